@@ -1,0 +1,50 @@
+"""Backends: the world a tree runs against (MuJoCo, the real arm, a remote driver on the bus).
+
+A backend is registered in the entry-point group ``bt_runtime.backends`` as a factory
+``make(options: dict) -> Backend``; options hold what the CLI was given (seed, ip, remote, connect,
+listen, rate, headless, tree). The built-in backend ``none`` has a stepped clock and no services.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import Any
+
+from .clock import Clock, SteppedClock
+from .errors import UserError
+from .registry import did_you_mean
+
+
+@dataclass
+class Backend:
+    """A clock and the services nodes use (by name: "robot", "vision", "hri", "glossary", ...)."""
+
+    clock: Clock = field(default_factory=SteppedClock)
+    services: dict[str, Any] = field(default_factory=dict)
+
+    def close(self) -> None:
+        """Release what the backend holds; the runner has already halted the tree (and stopped the arm)."""
+        for service in self.services.values():
+            close = getattr(service, "close", None)
+            if callable(close):
+                close()
+
+
+def backend_names() -> list[str]:
+    return sorted({"none", *(ep.name for ep in entry_points(group="bt_runtime.backends"))})
+
+
+def make_backend(name: str, options: dict[str, Any]) -> Backend:
+    """Build the named backend; an unknown or broken one is a UserError naming it."""
+    if name == "none":
+        return Backend()
+    eps = {ep.name: ep for ep in entry_points(group="bt_runtime.backends")}
+    if name not in eps:
+        raise UserError(f"unknown robot backend '{name}'{did_you_mean(name, backend_names())}; "
+                        f"available: {', '.join(backend_names())}")
+    try:
+        factory = eps[name].load()
+    except ImportError as exc:
+        raise UserError(f"robot backend '{name}' cannot be loaded: {exc}") from None
+    return factory(options)

@@ -1,0 +1,62 @@
+"""Clocks the runner ticks against: wall time for the real arm, stepped time for a simulator."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+
+class Clock:
+    """`now()` in seconds since the run started; `wait(period)` ends one tick period."""
+
+    def now(self) -> float:
+        raise NotImplementedError
+
+    def wait(self, period: float) -> None:
+        raise NotImplementedError
+
+
+class WallClock(Clock):
+    """Real time: `wait` sleeps to hold the period and counts the ticks that overran it."""
+
+    def __init__(self):
+        self._t0 = time.monotonic()
+        self._deadline: float | None = None
+        self.overruns = 0
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    def wait(self, period: float) -> None:
+        now = time.monotonic()
+        if self._deadline is None:
+            self._deadline = now
+        self._deadline += period
+        if now > self._deadline:
+            self.overruns += 1
+            self._deadline = now  # do not try to catch up with a burst of ticks
+            return
+        time.sleep(self._deadline - now)
+
+
+class SteppedClock(Clock):
+    """Simulated time: `wait(period)` advances every registered stepper by `period`, then the time.
+
+    A simulator registers `stepper(dt)` with `add_stepper`; the tree, the physics and time then move in
+    lock-step and a run repeats exactly for a seed, faster than real time.
+    """
+
+    def __init__(self):
+        self._t = 0.0
+        self._steppers: list[Callable[[float], None]] = []
+
+    def add_stepper(self, stepper: Callable[[float], None]) -> None:
+        self._steppers.append(stepper)
+
+    def now(self) -> float:
+        return self._t
+
+    def wait(self, period: float) -> None:
+        for stepper in self._steppers:
+            stepper(period)
+        self._t += period

@@ -1,0 +1,77 @@
+"""What a node factory receives, and `Leaf`, the base class of action and condition nodes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from ..blackboard import Literal, MissingEntry, Ref, Scope
+from ..context import Context, MissingService
+from ..registry import NodeSpec
+
+
+class NodeFailure(Exception):
+    """Raised inside a `Leaf` to fail the node with this message as its feedback."""
+
+
+@dataclass
+class NodeArgs:
+    """Everything a factory needs: compiled parameter values (defaults filled in), scope and context."""
+
+    spec: NodeSpec
+    name: str
+    params: dict[str, Any]  # name -> Literal | Ref | Composite
+    scope: Scope
+    context: Context
+    location: str = ""  # FILE:LINE:COLUMN of the node, for messages
+    children: list[py_trees.behaviour.Behaviour] = field(default_factory=list)
+
+    def literal(self, name: str) -> Any:
+        """The value of a parameter that must not be a reference (checked by validation)."""
+        return self.params[name].get(self.scope)
+
+
+class Leaf(py_trees.behaviour.Behaviour):
+    """Base of action and condition nodes, following py_trees' initialise / update / terminate.
+
+    `self.p(name)` reads a parameter now (so `{key}` references are read when called: in `initialise`
+    for actions, in `update` for conditions); `self.write(name, value)` writes the blackboard entry an
+    output parameter names. A missing entry, a missing service or a `NodeFailure` raised in
+    `initialise`/`update` fails the node with the message as feedback instead of crashing the run;
+    subclasses add their own error types to `expected_errors`.
+    """
+
+    expected_errors: tuple[type[BaseException], ...] = ()
+
+    def __init__(self, args: NodeArgs):
+        super().__init__(args.name)
+        self.args = args
+        self.context = args.context
+
+    def p(self, name: str) -> Any:
+        return self.args.params[name].get(self.args.scope)
+
+    def write(self, name: str, value: Any) -> None:
+        target = self.args.params[name]
+        if not isinstance(target, Ref):
+            raise NodeFailure(f"output '{name}' must name a blackboard entry like \"{{key}}\"")
+        self.args.scope.set(target.name, value)
+
+    def has(self, name: str) -> bool:
+        """True when the parameter was given (or has a default other than None)."""
+        value = self.args.params.get(name)
+        return value is not None and not (isinstance(value, Literal) and value.value is None)
+
+    def now(self) -> float:
+        return self.context.clock.now()
+
+    def tick(self):
+        try:
+            yield from super().tick()
+        except (MissingEntry, MissingService, NodeFailure, *self.expected_errors) as exc:
+            self.feedback_message = str(exc)
+            self.stop(Status.FAILURE)
+            yield self

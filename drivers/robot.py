@@ -1,0 +1,108 @@
+"""The one robot interface, the same for the MuJoCo cell and the real xArm6.
+
+Behaviour-tree leaves use only this. Units are SI; orientations are xyzw quaternions (scipy's order);
+the gripper is in the vendor's units, 0 closed to 850 open. Motions return at once with a `Motion`
+handle; a simulator advances them when the runner's stepped clock steps it.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+
+class RobotError(Exception):
+    """A controller error or a refused command; `code` is the controller's code when there is one."""
+
+    def __init__(self, message: str, code: int | None = None):
+        super().__init__(message)
+        self.code = code
+
+
+class TrajectoryRefused(RobotError):
+    """A command that would leave the workspace, speed, acceleration or joint limits: nothing moved."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The configured safety envelope; every command is checked against it before anything moves."""
+
+    workspace_min: tuple[float, float, float] = (0.15, -0.45, 0.0)
+    workspace_max: tuple[float, float, float] = (0.70, 0.45, 0.60)
+    max_tcp_speed: float = 0.30        # m/s
+    max_tcp_acc: float = 1.5           # m/s^2
+    max_tcp_jerk: float = 10.0         # m/s^3
+    max_angular_speed: float = 2.0     # rad/s
+    max_angular_acc: float = 8.0       # rad/s^2
+    max_joint_speed: float = 2.14      # rad/s (MoveIt's figure for the xArm6)
+    singularity_margin: float = 0.10   # rad: |joint5| and the elbow kept at least this far from 0
+
+
+@dataclass
+class RobotState:
+    """A snapshot of the robot."""
+
+    time: float
+    joints: np.ndarray            # (6,) rad
+    position: np.ndarray          # (3,) TCP position in the base frame, m
+    orientation: np.ndarray       # (4,) TCP orientation, xyzw
+    gripper: float                # 0 closed .. 850 open
+    moving: bool = False
+    error: str | None = None
+    error_code: int = 0
+
+
+class TrajectoryLike(Protocol):
+    """What `Robot.execute` takes (a `skills.Trajectory` is one): times and TCP poses, optional gripper."""
+
+    t: np.ndarray            # (M,) s, increasing
+    position: np.ndarray     # (M, 3) m
+    orientation: np.ndarray  # (M, 4) xyzw
+
+
+@dataclass
+class Motion:
+    """Progress of one command. `status` is "running", "done", "stopped" or "error"."""
+
+    status: str = "running"
+    progress: float = 0.0
+    error: str | None = None
+    duration: float = 0.0
+    history: list = field(default_factory=list, repr=False)
+
+    @property
+    def running(self) -> bool:
+        return self.status == "running"
+
+
+class Robot(ABC):
+    """An arm with a two-finger gripper."""
+
+    limits: Limits
+
+    @abstractmethod
+    def state(self) -> RobotState:
+        """The latest state."""
+
+    @abstractmethod
+    def execute(self, trajectory: TrajectoryLike) -> Motion:
+        """Check the trajectory against the limits (raise TrajectoryRefused, nothing moves), then start it."""
+
+    @abstractmethod
+    def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
+        """Jerk-limited motion of the TCP to a pose, checked like `execute`."""
+
+    @abstractmethod
+    def stop(self) -> None:
+        """Decelerate to rest within the acceleration limits and cancel the current motion."""
+
+    @abstractmethod
+    def gripper(self, position: float) -> Motion:
+        """Command the gripper (0 closed .. 850 open); returns at once."""
+
+    def close(self) -> None:
+        """Stop and release the connection."""
+        self.stop()
