@@ -1,0 +1,101 @@
+# Object glossary of the default cell (DESIGN.md): one entry per object, read by perception.glossary.
+#
+# Fields (SI units):
+#   tag_id          ArUco id in `dictionary` (unique across objects)
+#   marker_size     side of the black marker square, m (the printed border excluded); the scene renders
+#                   tags at exactly this size, so pose scale is right
+#   height, width   object bounding size, m (width = diameter for round objects)
+#   gripper_closing xArm gripper position 0 (closed) .. 850 (open, ~85 mm) that holds the object:
+#                   about 10 mm (100 units) below its width so the fingers squeeze; null = not graspable
+#   grasp_offset    TCP target relative to the object's reference point, m, in the object frame
+#   tag_offset      the object's reference point (centre of its bounding box) in the tag frame, m.
+#                   OpenCV marker frame: origin at the marker centre, x right, y up (as printed), z out
+#                   of the face. A tag on a face at distance d from the centre has tag_offset [0, 0, -d].
+#   yaw_symmetry    degrees after which the object looks the same about its vertical axis (90 for a
+#                   cube, 360 for none); the reported yaw is wrapped into [-sym/2, sym/2)
+#   placement       where the scene puts the tags (documentation for the scene builder)
+#
+# Object frame: origin at the reference point, z up (objects stand upright on the table), x along the
+# horizontal projection of the seen tag's x axis (its y axis when x is near vertical).
+dictionary: DICT_4X4_50
+objects:
+  red_cube:
+    tag_id: 1
+    marker_size: 0.030
+    height: 0.040
+    width: 0.040
+    gripper_closing: 300
+    grasp_offset: [0.0, 0.0, 0.0]
+    tag_offset: [0.0, 0.0, -0.020]
+    yaw_symmetry: 90
+    placement: same id centred on the top and the four side faces, tag x horizontal
+  green_cube:
+    tag_id: 2
+    marker_size: 0.030
+    height: 0.040
+    width: 0.040
+    gripper_closing: 300
+    grasp_offset: [0.0, 0.0, 0.0]
+    tag_offset: [0.0, 0.0, -0.020]
+    yaw_symmetry: 90
+    placement: same id centred on the top and the four side faces, tag x horizontal
+  blue_cube:
+    tag_id: 3
+    marker_size: 0.030
+    height: 0.040
+    width: 0.040
+    gripper_closing: 300
+    grasp_offset: [0.0, 0.0, 0.0]
+    tag_offset: [0.0, 0.0, -0.020]
+    yaw_symmetry: 90
+    placement: same id centred on the top and the four side faces, tag x horizontal
+  basket:
+    tag_id: 10
+    marker_size: 0.050
+    height: 0.080
+    width: 0.200           # 200 x 150 mm open box; the tag sits on the 200 mm front wall
+    gripper_closing: null
+    grasp_offset: [0.0, 0.0, 0.0]
+    tag_offset: [0.0, 0.0, -0.075]
+    yaw_symmetry: 180
+    placement: outer face of the 200 mm front wall (facing -y of the box), centred, tag x along the wall
+  tray:
+    tag_id: 11
+    marker_size: 0.050
+    height: 0.010
+    width: 0.250
+    gripper_closing: null
+    grasp_offset: [0.0, 0.0, 0.005]
+    tag_offset: [0.0, 0.0, -0.005]
+    yaw_symmetry: 180
+    placement: centre of the top face, tag x along the long side
+  bottle_a:
+    tag_id: 20
+    marker_size: 0.040
+    height: 0.200
+    width: 0.060
+    gripper_closing: 500
+    grasp_offset: [0.0, 0.0, 0.020]
+    tag_offset: [0.0, 0.0, -0.030]
+    yaw_symmetry: 360
+    placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
+  bottle_b:
+    tag_id: 21
+    marker_size: 0.040
+    height: 0.200
+    width: 0.060
+    gripper_closing: 500
+    grasp_offset: [0.0, 0.0, 0.020]
+    tag_offset: [0.0, 0.0, -0.030]
+    yaw_symmetry: 360
+    placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
+  glass:
+    tag_id: 30
+    marker_size: 0.040
+    height: 0.100
+    width: 0.070
+    gripper_closing: 600
+    grasp_offset: [0.0, 0.0, 0.0]
+    tag_offset: [0.0, 0.0, -0.035]
+    yaw_symmetry: 360
+    placement: side, a flat quad tangent to the glass at mid-height (z = 0.05 m), tag x horizontal
