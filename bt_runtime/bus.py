@@ -1,0 +1,290 @@
+"""The zenoh bus: one session per process, the project's key expressions, JSON messages.
+
+Peer mode by default (processes find each other by multicast scouting on a LAN, or by `connect` /
+`listen` endpoints such as `tcp/192.168.1.10:7447`); zenoh's own JSON5 config file (TLS, access
+control, routers) is passed through and the explicit options are applied on top of it. `LocalBus` has the
+same methods without zenoh, for tests and single-process runs.
+
+Keys, under a prefix (default `cobot/<robot>`, robot `xarm6`), are listed by `Keys`; docs/bus.md has the
+messages. Subscribers get decoded, validated message dicts: a malformed message is dropped with a warning.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from . import messages
+from .errors import UserError
+
+DEFAULT_ROBOT = "xarm6"
+log = logging.getLogger("bt_runtime.bus")
+
+Message = dict[str, Any]
+Callback = Callable[[Message], None]
+Handler = Callable[[Message | None], Message | None]
+
+_KEY_UNSAFE = re.compile(r"[^A-Za-z0-9_.\-]+")
+
+
+def key_chunk(name: str) -> str:
+    """`name` made safe as one key-expression chunk (no `/`, `*`, `$`, `?`, `#`, spaces)."""
+    return _KEY_UNSAFE.sub("_", name).strip("_") or "_"
+
+
+class Keys:
+    """The key expressions of one robot cell."""
+
+    def __init__(self, prefix: str):
+        self.prefix = prefix.strip("/")
+        self.state = f"{self.prefix}/state"
+        self.vision_objects = f"{self.prefix}/vision/objects"
+        self.hri_request = f"{self.prefix}/hri/request"
+        self.hri_response = f"{self.prefix}/hri/response"
+        self.command = f"{self.prefix}/driver/command"
+        self.heartbeat = f"{self.prefix}/driver/heartbeat"
+        self.all_status = self.bt_status("*")
+
+    def bt_status(self, tree: str) -> str:
+        """Status snapshots of tree `tree` (`*` for every tree)."""
+        return f"{self.prefix}/bt/{tree if tree == '*' else key_chunk(tree)}/status"
+
+
+@dataclass
+class BusConfig:
+    """How to join the bus. `prefix` defaults to `cobot/<robot>`."""
+
+    robot: str = DEFAULT_ROBOT
+    prefix: str | None = None
+    mode: str = "peer"
+    connect: list[str] = field(default_factory=list)
+    listen: list[str] = field(default_factory=list)
+    config_file: str | None = None
+    multicast: bool = True
+
+    @property
+    def keys(self) -> Keys:
+        return Keys(self.prefix or f"cobot/{key_chunk(self.robot)}")
+
+    @classmethod
+    def from_args(cls, args: Any) -> BusConfig:
+        """From the options `bus_cli.add_bus_arguments` adds."""
+        return cls(robot=args.robot_name, prefix=args.prefix, mode=args.mode, connect=list(args.connect or []),
+                   listen=list(args.listen or []), config_file=args.zenoh_config, multicast=not args.no_multicast)
+
+    def zenoh_config(self) -> zenoh.Config:
+        if self.config_file:
+            if not os.path.isfile(self.config_file):
+                raise UserError(f"zenoh config file '{self.config_file}' does not exist")
+            try:
+                conf = zenoh.Config.from_file(self.config_file)
+            except zenoh.ZError as exc:
+                raise UserError(f"zenoh config file '{self.config_file}': {exc}") from None
+        else:
+            conf = zenoh.Config()
+        settings = {"mode": self.mode}
+        if self.connect:
+            settings["connect/endpoints"] = self.connect
+        if self.listen:
+            settings["listen/endpoints"] = self.listen
+        if not self.multicast:
+            settings["scouting/multicast/enabled"] = False
+        for key, value in settings.items():
+            try:
+                conf.insert_json5(key, json.dumps(value))
+            except zenoh.ZError as exc:
+                raise UserError(f"bad bus setting {key}={value!r}: {exc}") from None
+        return conf
+
+
+class BusTimeout(Exception):
+    """No valid reply to a query within its timeout."""
+
+
+def _guarded(callback: Callable, key: str) -> Callable:
+    """A callback that logs its exceptions instead of raising them into zenoh's threads."""
+    def call(*args):
+        try:
+            return callback(*args)
+        except Exception:
+            log.exception("handler for %s failed", key)
+        return None
+    return call
+
+
+class Bus:
+    """A zenoh session with JSON message helpers. Use as a context manager or call `close()`."""
+
+    def __init__(self, config: BusConfig | None = None):
+        self.config = config or BusConfig()
+        self.keys = self.config.keys
+        zenoh.init_log_from_env_or("error")
+        try:
+            self._session = zenoh.open(self.config.zenoh_config())
+        except zenoh.ZError as exc:
+            endpoints = ", ".join(self.config.listen + self.config.connect) or "default endpoints"
+            raise UserError(f"cannot join the zenoh bus ({endpoints}): {exc}") from None
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._lock = threading.Lock()
+        self._entities: list[Any] = []
+
+    def put(self, key: str, msg: Message | bytes) -> None:
+        """Publish a message dict (or already encoded bytes) on `key` (a declared, express publisher)."""
+        pub = self._publishers.get(key)
+        if pub is None:
+            with self._lock:
+                pub = self._publishers.get(key) or self._session.declare_publisher(key, express=True)
+                self._publishers[key] = pub
+        pub.put(msg if isinstance(msg, bytes) else messages.encode(msg))
+
+    def subscribe(self, key: str, callback: Callback, kind: str | None = None) -> Any:
+        """Call `callback(msg)` (in a zenoh thread) for each valid message on `key` (may hold wildcards)."""
+        guarded = _guarded(callback, key)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            msg = messages.read(sample.payload.to_bytes(), str(sample.key_expr), kind)
+            if msg is not None:
+                guarded(msg)
+        sub = self._session.declare_subscriber(key, on_sample)
+        self._entities.append(sub)
+        return sub
+
+    def queryable(self, key: str, handler: Handler, kind: str | None = None) -> Any:
+        """Answer queries on `key` with `handler(msg or None) -> reply message or None (no reply)`.
+
+        A malformed query payload gets a `reply` with ok false (and a warning), so the asker need not
+        wait for its timeout."""
+        guarded = _guarded(handler, key)
+
+        def on_query(query: zenoh.Query) -> None:
+            msg = None
+            if query.payload is not None:
+                msg = messages.read(query.payload.to_bytes(), str(query.key_expr), kind)
+                if msg is None:
+                    query.reply(query.key_expr, messages.encode(
+                        messages.message("reply", ok=False, error=f"malformed {kind or 'message'} on {key}")))
+                    return
+            reply = guarded(msg)
+            if reply is not None:
+                query.reply(query.key_expr, reply if isinstance(reply, bytes) else messages.encode(reply))
+        qbl = self._session.declare_queryable(key, on_query)
+        self._entities.append(qbl)
+        return qbl
+
+    def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
+              every: bool = False) -> list[Message]:
+        """Ask `key`; the valid replies (all queryables with `every`, else the best one). Raises
+        BusTimeout when none came within `timeout` seconds."""
+        options: dict[str, Any] = {"timeout": timeout}
+        if msg is not None:
+            options["payload"] = messages.encode(msg)
+        if every:
+            options["target"] = zenoh.QueryTarget.ALL
+            options["consolidation"] = zenoh.ConsolidationMode.NONE
+        replies = []
+        for reply in self._session.get(key, **options):
+            if reply.ok is not None:
+                got = messages.read(reply.ok.payload.to_bytes(), str(reply.ok.key_expr), kind)
+                if got is not None:
+                    replies.append(got)
+        if not replies:
+            raise BusTimeout(f"no reply on {key} within {timeout:g} s")
+        return replies
+
+    def close(self) -> None:
+        for entity in self._entities:
+            entity.undeclare()
+        for pub in self._publishers.values():
+            pub.undeclare()
+        self._entities.clear()
+        self._publishers.clear()
+        self._session.close()
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+class _Declared:
+    def __init__(self, registry: list, entry: Any):
+        self._registry = registry
+        self._entry = entry
+
+    def undeclare(self) -> None:
+        if self._entry in self._registry:
+            self._registry.remove(self._entry)
+
+
+class LocalBus:
+    """`Bus` in one process, without zenoh: messages go through the same encode/validate path and are
+    delivered synchronously in the caller's thread. Key matching is zenoh's."""
+
+    def __init__(self, config: BusConfig | None = None):
+        self.config = config or BusConfig()
+        self.keys = self.config.keys
+        self._subscribers: list[tuple[zenoh.KeyExpr, Callable]] = []
+        self._queryables: list[tuple[zenoh.KeyExpr, str, Callable]] = []
+
+    def put(self, key: str, msg: Message | bytes) -> None:
+        payload = msg if isinstance(msg, bytes) else messages.encode(msg)
+        target = zenoh.KeyExpr(key)
+        for expr, callback in list(self._subscribers):
+            if expr.intersects(target):
+                callback(key, payload)
+
+    def subscribe(self, key: str, callback: Callback, kind: str | None = None) -> _Declared:
+        guarded = _guarded(callback, key)
+
+        def on_sample(sample_key: str, payload: bytes) -> None:
+            msg = messages.read(payload, sample_key, kind)
+            if msg is not None:
+                guarded(msg)
+        entry = (zenoh.KeyExpr(key), on_sample)
+        self._subscribers.append(entry)
+        return _Declared(self._subscribers, entry)
+
+    def queryable(self, key: str, handler: Handler, kind: str | None = None) -> _Declared:
+        entry = (zenoh.KeyExpr(key), kind, _guarded(handler, key))
+        self._queryables.append(entry)
+        return _Declared(self._queryables, entry)
+
+    def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
+              every: bool = False) -> list[Message]:
+        target = zenoh.KeyExpr(key)
+        replies = []
+        for expr, query_kind, handler in list(self._queryables):
+            if not expr.intersects(target):
+                continue
+            request = None if msg is None else messages.read(messages.encode(msg), key, query_kind)
+            if msg is not None and request is None:
+                continue
+            reply = handler(request)
+            got = None if reply is None else messages.read(
+                reply if isinstance(reply, bytes) else messages.encode(reply), str(expr), kind)
+            if got is not None:
+                replies.append(got)
+                if not every:
+                    break
+        if not replies:
+            raise BusTimeout(f"no reply on {key}")
+        return replies
+
+    def close(self) -> None:
+        self._subscribers.clear()
+        self._queryables.clear()
+
+    def __enter__(self) -> LocalBus:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
