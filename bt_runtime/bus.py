@@ -75,10 +75,12 @@ class BusConfig:
         return Keys(self.prefix or f"cobot/{key_chunk(self.robot)}")
 
     @classmethod
-    def from_args(cls, args: Any) -> BusConfig:
-        """From the options `bus_cli.add_bus_arguments` adds."""
-        return cls(robot=args.robot_name, prefix=args.prefix, mode=args.mode, connect=list(args.connect or []),
-                   listen=list(args.listen or []), config_file=args.zenoh_config, multicast=not args.no_multicast)
+    def from_options(cls, options: dict[str, Any]) -> BusConfig:
+        """From a mapping with the option names `bus_cli.add_bus_arguments` uses (missing ones: defaults)."""
+        return cls(robot=options.get("robot_name") or DEFAULT_ROBOT, prefix=options.get("prefix"),
+                   mode=options.get("mode") or "peer", connect=list(options.get("connect") or []),
+                   listen=list(options.get("listen") or []), config_file=options.get("zenoh_config"),
+                   multicast=not options.get("no_multicast", False))
 
     def zenoh_config(self) -> zenoh.Config:
         if self.config_file:

@@ -21,7 +21,7 @@ from importlib.metadata import entry_points
 from typing import Any
 
 KINDS = ("action", "condition", "composite", "decorator", "subtree")
-TYPES = ("string", "integer", "number", "boolean", "array", "object", "pose", "any")
+TYPES = ("string", "integer", "number", "boolean", "array", "object", "pose", "any", "node", "nodes")
 _NO_DEFAULT = object()
 
 
@@ -68,11 +68,15 @@ class NodeSpec:
     doc: str = ""
     aliases: tuple[str, ...] = ()
     module: str = ""
+    check: Callable[[dict[str, Any]], list[str]] | None = None  # extra checks on the given parameters
 
     @property
     def children_param(self) -> str | None:
-        """`children` for composites, `child` for decorators, None for leaves."""
-        return {"composite": "children", "decorator": "child"}.get(self.kind)
+        """The parameter holding child nodes (`children`, `child`), None for leaves."""
+        for p in self.params.values():
+            if p.type in ("node", "nodes"):
+                return p.name
+        return None
 
 
 class Registry:
@@ -133,10 +137,12 @@ def did_you_mean(name: str, candidates) -> str:
 REGISTRY = Registry()
 
 
-def register_node(type_name: str, *, kind: str, params=(), doc: str = "", aliases=(), registry=None):
+def register_node(type_name: str, *, kind: str, params=(), doc: str = "", aliases=(), check=None,
+                  registry=None):
     """Class or function decorator registering a node type; see the module docstring.
 
-    The factory is called as ``factory(args)`` with a `bt_runtime.nodes.base.NodeArgs`.
+    The factory is called as ``factory(args)`` with a `bt_runtime.nodes.base.NodeArgs`. `check`, when
+    given, receives the parameters written in the file and returns a list of problems (messages).
     """
     if kind not in KINDS:
         raise ValueError(f"{type_name}: unknown kind {kind!r}")
@@ -147,7 +153,7 @@ def register_node(type_name: str, *, kind: str, params=(), doc: str = "", aliase
         (registry or REGISTRY).add(NodeSpec(
             type=type_name, kind=kind, factory=factory, params=spec_params,
             doc=first_doc[0] if first_doc else "", aliases=tuple(aliases),
-            module=getattr(factory, "__module__", "") or sys.modules.get("__main__").__name__,
+            module=getattr(factory, "__module__", "") or sys.modules.get("__main__").__name__, check=check,
         ))
         return factory
 

@@ -28,26 +28,30 @@ class NodeArgs:
     context: Context
     location: str = ""  # FILE:LINE:COLUMN of the node, for messages
     children: list[py_trees.behaviour.Behaviour] = field(default_factory=list)
+    given: frozenset[str] = frozenset()  # the parameters written in the file
+    outer_scope: Scope | None = None  # a subtree instance's caller scope
 
     def literal(self, name: str) -> Any:
         """The value of a parameter that must not be a reference (checked by validation)."""
         return self.params[name].get(self.scope)
 
 
-class Leaf(py_trees.behaviour.Behaviour):
-    """Base of action and condition nodes, following py_trees' initialise / update / terminate.
+GUARDED_ERRORS = (MissingEntry, MissingService, NodeFailure)
+
+
+class NodeMixin:
+    """Parameter access for behaviours built from a tree file (leaves and the runtime's decorators).
 
     `self.p(name)` reads a parameter now (so `{key}` references are read when called: in `initialise`
     for actions, in `update` for conditions); `self.write(name, value)` writes the blackboard entry an
-    output parameter names. A missing entry, a missing service or a `NodeFailure` raised in
-    `initialise`/`update` fails the node with the message as feedback instead of crashing the run;
-    subclasses add their own error types to `expected_errors`.
+    output parameter names. A missing entry, a missing service or a `NodeFailure` raised while ticking
+    fails the node with the message as feedback instead of crashing the run; subclasses add their own
+    error types to `expected_errors`.
     """
 
     expected_errors: tuple[type[BaseException], ...] = ()
 
-    def __init__(self, args: NodeArgs):
-        super().__init__(args.name)
+    def bind(self, args: NodeArgs) -> None:
         self.args = args
         self.context = args.context
 
@@ -71,7 +75,15 @@ class Leaf(py_trees.behaviour.Behaviour):
     def tick(self):
         try:
             yield from super().tick()
-        except (MissingEntry, MissingService, NodeFailure, *self.expected_errors) as exc:
+        except (*GUARDED_ERRORS, *self.expected_errors) as exc:
             self.feedback_message = str(exc)
             self.stop(Status.FAILURE)
             yield self
+
+
+class Leaf(NodeMixin, py_trees.behaviour.Behaviour):
+    """Base of action and condition nodes, following py_trees' initialise / update / terminate."""
+
+    def __init__(self, args: NodeArgs):
+        super().__init__(args.name)
+        self.bind(args)

@@ -1,0 +1,262 @@
+"""The core node types of tree-format.md: py_trees' own composites and decorators where their semantics
+match, and what py_trees lacks (ForEach, a Timeout and a Wait on runner time, blackboard nodes)."""
+
+from __future__ import annotations
+
+import logging
+
+import py_trees
+from py_trees.common import OneShotPolicy, ParallelPolicy, Status
+
+from ..registry import Param, register_node
+from .base import GUARDED_ERRORS, Leaf, NodeArgs, NodeFailure, NodeMixin
+
+log = logging.getLogger("bt_runtime.tree")
+
+CHILDREN = Param("children", "nodes", required=True, doc="the child nodes, at least one", ref=False)
+CHILD = Param("child", "node", required=True, doc="the decorated node", ref=False)
+
+
+# -- composites -----------------------------------------------------------------------------------------
+@register_node("Sequence", kind="composite", params=[
+    CHILDREN, Param("memory", "boolean", default=True, ref=False, doc="resume at the running child")],
+    doc="Ticks children in order; fails at the first failure; with memory it resumes at the running child.")
+def sequence(a: NodeArgs):
+    return py_trees.composites.Sequence(a.name, memory=a.literal("memory"), children=a.children)
+
+
+@register_node("ReactiveSequence", kind="composite", params=[CHILDREN],
+               doc="Sequence without memory: re-checks earlier children every tick, halting later ones.")
+def reactive_sequence(a: NodeArgs):
+    return py_trees.composites.Sequence(a.name, memory=False, children=a.children)
+
+
+@register_node("Fallback", kind="composite", aliases=("Selector",), params=[
+    CHILDREN, Param("memory", "boolean", default=False, ref=False, doc="resume at the running child")],
+    doc="Ticks children in order until one does not fail.")
+def fallback(a: NodeArgs):
+    return py_trees.composites.Selector(a.name, memory=a.literal("memory"), children=a.children)
+
+
+@register_node("Parallel", kind="composite", params=[
+    CHILDREN, Param("success", "string", default="all", choices=("all", "one"), ref=False,
+                    doc="succeed when all children or one child succeeded")],
+    doc="Ticks all children each tick; fails when one fails.")
+def parallel(a: NodeArgs):
+    # synchronise: children that already succeeded are not re-run while the others finish
+    policy = (ParallelPolicy.SuccessOnAll(synchronise=True) if a.literal("success") == "all"
+              else ParallelPolicy.SuccessOnOne())
+    return py_trees.composites.Parallel(a.name, policy=policy, children=a.children)
+
+
+# -- decorators -----------------------------------------------------------------------------------------
+@register_node("Retry", kind="decorator", params=[
+    CHILD, Param("attempts", "integer", required=True, minimum=1, ref=False, doc="attempts in total")],
+    doc="Re-runs a failed child up to `attempts` times in total.")
+def retry(a: NodeArgs):
+    return py_trees.decorators.Retry(a.name, a.children[0], num_failures=a.literal("attempts"))
+
+
+@register_node("Repeat", kind="decorator", params=[
+    CHILD, Param("times", "integer", required=True, minimum=1, ref=False, doc="successful runs wanted")],
+    doc="Runs a succeeding child `times` times; fails when it fails.")
+def repeat(a: NodeArgs):
+    return py_trees.decorators.Repeat(a.name, a.children[0], num_success=a.literal("times"))
+
+
+@register_node("Inverter", kind="decorator", params=[CHILD], doc="Success becomes failure and failure success.")
+def inverter(a: NodeArgs):
+    return py_trees.decorators.Inverter(a.name, a.children[0])
+
+
+@register_node("ForceSuccess", kind="decorator", params=[CHILD], doc="Failure becomes success.")
+def force_success(a: NodeArgs):
+    return py_trees.decorators.FailureIsSuccess(a.name, a.children[0])
+
+
+@register_node("ForceFailure", kind="decorator", params=[CHILD], doc="Success becomes failure.")
+def force_failure(a: NodeArgs):
+    return py_trees.decorators.SuccessIsFailure(a.name, a.children[0])
+
+
+@register_node("OneShot", kind="decorator", params=[CHILD],
+               doc="Once the child has finished, returns that result without ticking it again.")
+def one_shot(a: NodeArgs):
+    return py_trees.decorators.OneShot(a.name, a.children[0], policy=OneShotPolicy.ON_COMPLETION)
+
+
+@register_node("Timeout", kind="decorator", params=[
+    CHILD, Param("seconds", "number", required=True, minimum=0, doc="runner time allowed")])
+class Timeout(NodeMixin, py_trees.decorators.Decorator):
+    """Fails, halting the child, when the child runs longer than `seconds` of runner time."""
+
+    def __init__(self, a: NodeArgs):
+        super().__init__(a.name, a.children[0])
+        self.bind(a)
+        self.deadline = 0.0
+
+    def initialise(self) -> None:
+        self.deadline = self.now() + float(self.p("seconds"))
+
+    def update(self) -> Status:
+        if self.decorated.status == Status.RUNNING and self.now() >= self.deadline:
+            self.feedback_message = f"timed out after {self.p('seconds')} s"
+            return Status.FAILURE
+        return self.decorated.status
+
+
+@register_node("ForEach", kind="decorator", params=[
+    CHILD, Param("items", "array", required=True, doc="a list, or a \"{key}\" holding one"),
+    Param("as", "string", required=True, ref=False, doc="the blackboard key set to each item in turn")])
+class ForEach(NodeMixin, py_trees.decorators.Decorator):
+    """Runs the child once per item with `{as}` set to it; fails at the first failure; empty: success."""
+
+    def __init__(self, a: NodeArgs):
+        super().__init__(a.name, a.children[0])
+        self.bind(a)
+        self.items: list = []
+        self.index = 0
+
+    def initialise(self) -> None:
+        items = self.p("items")
+        if not isinstance(items, (list, tuple)):
+            raise NodeFailure(f"'items' must be a list, got {type(items).__name__}")
+        self.items, self.index = list(items), 0
+        if self.items:
+            self._select()
+
+    def _select(self) -> None:
+        self.args.scope.set(self.args.literal("as"), self.items[self.index])
+        self.feedback_message = f"item {self.index + 1} of {len(self.items)}"
+
+    def tick(self):
+        # Decorator.tick always ticks the child; an empty list must not, so the tick is written out here.
+        try:
+            if self.status != Status.RUNNING:
+                self.initialise()
+        except GUARDED_ERRORS as exc:
+            self.feedback_message = str(exc)
+            self.stop(Status.FAILURE)
+            yield self
+            return
+        if not self.items:
+            self.feedback_message = "no items"
+            self.stop(Status.SUCCESS)
+            yield self
+            return
+        yield from self.decorated.tick()
+        status = self.update()
+        if status != Status.RUNNING:
+            self.stop(status)
+        self.status = status
+        yield self
+
+    def update(self) -> Status:
+        if self.decorated.status != Status.SUCCESS:
+            return self.decorated.status
+        self.index += 1
+        if self.index >= len(self.items):
+            return Status.SUCCESS
+        self._select()
+        return Status.RUNNING
+
+
+class SubTreeInstance(NodeMixin, py_trees.decorators.Decorator):
+    """One instance of a named subtree: sets its port values when it starts, passes its root's status."""
+
+    def __init__(self, a: NodeArgs, child, initial_ports: dict):
+        super().__init__(a.name, child)
+        self.bind(a)
+        self.initial_ports = initial_ports  # local key -> compiled value, read in the caller's scope
+
+    def initialise(self) -> None:
+        for key, value in self.initial_ports.items():
+            self.args.scope.set(key, value.get(self.args.outer_scope))
+
+    def update(self) -> Status:
+        return self.decorated.status
+
+
+register_node("SubTree", kind="subtree", params=[
+    Param("ref", "string", required=True, ref=False, doc="the name of the subtree"),
+], doc="Instantiates a named subtree; its ports are further parameters.")(SubTreeInstance)
+
+
+# -- leaves ---------------------------------------------------------------------------------------------
+@register_node("Success", kind="action", doc="Succeeds at once.")
+def success(a: NodeArgs):
+    return py_trees.behaviours.Success(a.name)
+
+
+@register_node("Failure", kind="action", doc="Fails at once.")
+def failure(a: NodeArgs):
+    return py_trees.behaviours.Failure(a.name)
+
+
+@register_node("Running", kind="action", doc="Always running.")
+def running(a: NodeArgs):
+    return py_trees.behaviours.Running(a.name)
+
+
+@register_node("Wait", kind="action", params=[
+    Param("seconds", "number", required=True, minimum=0, doc="runner time to wait")])
+class Wait(Leaf):
+    """Running until `seconds` of runner time have passed, then success."""
+
+    def initialise(self) -> None:
+        self.end = self.now() + float(self.p("seconds"))
+
+    def update(self) -> Status:
+        remaining = self.end - self.now()
+        if remaining <= 1e-9:
+            return Status.SUCCESS
+        self.feedback_message = f"{remaining:.2f} s left"
+        return Status.RUNNING
+
+
+@register_node("SetBlackboard", kind="action", params=[
+    Param("key", "string", required=True, ref=False, doc="the entry to write (`/key` for the root)"),
+    Param("value", "any", required=True, doc="the value (a \"{key}\" copies another entry)")])
+class SetBlackboard(Leaf):
+    """Writes `value` to the entry `key`, then succeeds."""
+
+    def update(self) -> Status:
+        self.args.scope.set(self.args.literal("key"), self.p("value"))
+        return Status.SUCCESS
+
+
+def _one_of_equals_exists(params: dict) -> list[str]:
+    given = [k for k in ("equals", "exists") if k in params]
+    return [] if len(given) == 1 else ["give exactly one of 'equals' and 'exists'"]
+
+
+@register_node("CheckBlackboard", kind="condition", check=_one_of_equals_exists, params=[
+    Param("key", "string", required=True, ref=False, doc="the entry to check"),
+    Param("equals", "any", doc="succeed when the entry equals this"),
+    Param("exists", "boolean", ref=False, doc="succeed when the entry exists (true) or not (false)")])
+class CheckBlackboard(Leaf):
+    """Condition on a blackboard entry: success or failure, never running."""
+
+    def update(self) -> Status:
+        key = self.args.literal("key")
+        present = self.args.scope.exists(key)
+        if "equals" in self.args.given:
+            ok = present and self.args.scope.get(key) == self.p("equals")
+        else:
+            ok = present == self.args.literal("exists")
+        self.feedback_message = f"{key} {'matches' if ok else 'does not match'}"
+        return Status.SUCCESS if ok else Status.FAILURE
+
+
+@register_node("Log", kind="action", params=[
+    Param("message", "any", required=True, doc="what to log (a \"{key}\" logs the entry)"),
+    Param("level", "string", default="info", choices=("debug", "info", "warning", "error"), ref=False,
+          doc="logging level")])
+class Log(Leaf):
+    """Logs the message (logger `bt_runtime.tree`), shows it as feedback, succeeds."""
+
+    def update(self) -> Status:
+        message = str(self.p("message"))
+        log.log(getattr(logging, self.args.literal("level").upper()), message)
+        self.feedback_message = message
+        return Status.SUCCESS

@@ -1,0 +1,364 @@
+"""Reading a tree file (format version 1, see tree-format.md) into a checked `TreeDoc`.
+
+Everything is checked before anything is built, and every problem found is reported in one pass as
+`FILE:LINE:COLUMN: message` (a `TreeError`): YAML syntax, duplicate keys, version, includes, plugins,
+unknown node types, parameters, subtrees and ports (with "did you mean" hints), value types, missing
+required parameters and ports, empty children and recursive subtrees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import yamlsource
+from .errors import TreeError
+from .registry import REGISTRY, NodeSpec, Registry, did_you_mean
+from .validate import type_problem, unknown_param_message
+from .yamlsource import Mark, Marks
+
+SUPPORTED_VERSIONS = (1,)
+TOP_KEYS = ("version", "name", "description", "plugins", "include", "blackboard", "root", "subtrees")
+SUBTREE_KEYS = ("description", "ports", "root")
+PORT_KEYS = ("required", "default", "doc")
+SUBTREE_TYPE = "SubTree"
+
+
+@dataclass
+class NodeDecl:
+    """One node of a file, checked against its spec. `args` are a SubTree's port arguments."""
+
+    spec: NodeSpec
+    name: str
+    params: dict[str, Any]
+    children: list[NodeDecl]
+    mark: Mark
+    args: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def type(self) -> str:
+        return self.spec.type
+
+
+@dataclass
+class Port:
+    name: str
+    required: bool = False
+    default: Any = None
+    doc: str = ""
+
+
+@dataclass
+class SubtreeDef:
+    name: str
+    ports: dict[str, Port]
+    root: NodeDecl | None
+    mark: Mark
+    description: str = ""
+
+
+@dataclass
+class TreeDoc:
+    """A checked tree file with the subtrees of its includes."""
+
+    path: Path
+    name: str
+    description: str
+    blackboard: dict[str, Any]
+    root: NodeDecl
+    subtrees: dict[str, SubtreeDef]
+    files: list[str]
+
+
+def read_tree(path: str | Path, registry: Registry = REGISTRY) -> TreeDoc:
+    """Read and check a tree file and its includes; raise TreeError listing every problem."""
+    reader = _Reader(registry)
+    doc = reader.read_main(Path(path))
+    if reader.problems:
+        raise TreeError(_sorted(reader.problems))
+    return doc
+
+
+def _sorted(problems: list[str]) -> list[str]:
+    def key(p: str):
+        file, _, rest = p.partition(":")
+        line, _, rest = rest.partition(":")
+        col, _, _ = rest.partition(":")
+        return (file, int(line) if line.isdigit() else 0, int(col) if col.isdigit() else 0)
+    unique = list(dict.fromkeys(problems))
+    return sorted(unique, key=key)
+
+
+class _Reader:
+    def __init__(self, registry: Registry):
+        self.registry = registry
+        self.problems: list[str] = []
+        self.subtrees: dict[str, SubtreeDef] = {}
+        self.subtree_files: dict[str, str] = {}
+        self.pending_refs: list[tuple[NodeDecl, dict, Marks]] = []
+        self.files: list[str] = []
+        self._reading: list[Path] = []
+        self.plugin_warnings = registry.load_entry_points()
+
+    # -- files ---------------------------------------------------------------------------------------
+    def read_main(self, path: Path) -> TreeDoc | None:
+        data, marks = self._read_file(path, str(path), main=True)
+        root_decl = None
+        if isinstance(data, dict) and "root" in data:
+            root_decl = self._node(data["root"], data, "root", marks)
+        self._check_subtree_refs()
+        self._check_recursion()
+        if self.problems or root_decl is None:
+            return None
+        return TreeDoc(
+            path=path, name=str(data.get("name") or path.stem), description=str(data.get("description") or ""),
+            blackboard=dict(data.get("blackboard") or {}), root=root_decl, subtrees=self.subtrees,
+            files=self.files,
+        )
+
+    def _read_file(self, path: Path, display: str, main: bool) -> tuple[Any, Marks]:
+        resolved = path.resolve()
+        self._reading.append(resolved)
+        self.files.append(display)
+        data, marks, problems = yamlsource.load(path, display)
+        self.problems += problems
+        if isinstance(data, dict):
+            self._check_top(data, marks, main)
+        elif data is not None or not problems:  # (None with problems: a syntax error, already reported)
+            self._err(Mark(display, 1, 1), "a tree file must be a mapping with at least 'version' and 'root'")
+        self._reading.pop()
+        return data, marks
+
+    def _check_top(self, data: dict, marks: Marks, main: bool) -> None:
+        for key in data:
+            if key not in TOP_KEYS:
+                self._err(marks.key(data, key), f"unknown top-level key '{key}'{did_you_mean(str(key), TOP_KEYS)}")
+        version = data.get("version")
+        if "version" not in data:
+            self._err(marks.of(data), f"missing 'version' (this runtime reads version {SUPPORTED_VERSIONS[-1]})")
+        elif version not in SUPPORTED_VERSIONS or isinstance(version, bool):
+            self._err(marks.value(data, "version"), f"unsupported version {version!r} "
+                      f"(this runtime reads version {', '.join(map(str, SUPPORTED_VERSIONS))})")
+        for key in ("name", "description"):
+            if key in data and not isinstance(data[key], str):
+                self._err(marks.value(data, key), f"'{key}' must be a string")
+        if main and "root" not in data:
+            self._err(marks.of(data), "missing 'root' (the tree's root node)")
+        plugins = self._string_list(data, "plugins", marks)
+        for i, module in plugins:
+            try:
+                self.registry.load_plugin(module)
+            except Exception as exc:  # any import-time error of a user's plugin is a problem to report
+                self._err(marks.value(data["plugins"], i), f"cannot import plugin '{module}': {exc}")
+        for i, inc in self._string_list(data, "include", marks):
+            self._include(Path(marks.file).parent / inc, marks.value(data["include"], i))
+        if "blackboard" in data and not isinstance(data["blackboard"], (dict, type(None))):
+            self._err(marks.value(data, "blackboard"), "'blackboard' must be a mapping of initial entries")
+        subtrees = data.get("subtrees")
+        if subtrees is None:
+            return
+        if not isinstance(subtrees, dict):
+            self._err(marks.value(data, "subtrees"), "'subtrees' must be a mapping of name: {ports, root}")
+            return
+        for name, body in subtrees.items():
+            self._subtree(str(name), body, subtrees, marks)
+
+    def _string_list(self, data: dict, key: str, marks: Marks) -> list[tuple[int, str]]:
+        value = data.get(key)
+        if value is None:
+            return []
+        if not isinstance(value, list):
+            self._err(marks.value(data, key), f"'{key}' must be a list of strings")
+            return []
+        good = []
+        for i, item in enumerate(value):
+            if isinstance(item, str):
+                good.append((i, item))
+            else:
+                self._err(marks.value(value, i), f"'{key}' entries must be strings")
+        return good
+
+    def _include(self, path: Path, mark: Mark) -> None:
+        resolved = path.resolve()
+        if resolved in self._reading:
+            self._err(mark, f"include cycle: '{path}' is already being read")
+            return
+        if str(path) in self.files or any(Path(f).resolve() == resolved for f in self.files):
+            return  # included twice through different files: read once
+        if not path.is_file():
+            self._err(mark, f"included file '{path}' not found")
+            return
+        self._read_file(path, str(path), main=False)
+
+    # -- subtrees ------------------------------------------------------------------------------------
+    def _subtree(self, name: str, body: Any, container: dict, marks: Marks) -> None:
+        mark = marks.key(container, name)
+        if name in self.subtrees:
+            self._err(mark, f"subtree '{name}' is already defined in {self.subtree_files[name]}")
+            return
+        if not isinstance(body, dict):
+            self._err(marks.value(container, name), f"subtree '{name}' must be a mapping with 'root' (and 'ports')")
+            return
+        for key in body:
+            if key not in SUBTREE_KEYS:
+                self._err(marks.key(body, key), f"unknown key '{key}' in subtree '{name}'{did_you_mean(str(key), SUBTREE_KEYS)}")
+        ports = self._ports(name, body, marks)
+        definition = SubtreeDef(name, ports, None, mark, str(body.get("description") or ""))
+        self.subtrees[name] = definition
+        self.subtree_files[name] = f"{mark}"
+        if "root" not in body:
+            self._err(mark, f"subtree '{name}' has no 'root'")
+        else:
+            definition.root = self._node(body["root"], body, "root", marks)
+
+    def _ports(self, name: str, body: dict, marks: Marks) -> dict[str, Port]:
+        raw = body.get("ports") or {}
+        if not isinstance(raw, dict):
+            self._err(marks.value(body, "ports"), f"'ports' of subtree '{name}' must be a mapping")
+            return {}
+        ports = {}
+        for port_name, spec in raw.items():
+            spec = {} if spec is None else spec
+            if not isinstance(spec, dict):
+                self._err(marks.value(raw, port_name), f"port '{port_name}' must be a mapping like {{required: true}} "
+                          "or {default: value}")
+                continue
+            for key in spec:
+                if key not in PORT_KEYS:
+                    self._err(marks.key(spec, key), f"unknown key '{key}' in port '{port_name}'{did_you_mean(str(key), PORT_KEYS)}")
+            required = spec.get("required", False)
+            if not isinstance(required, bool):
+                self._err(marks.value(spec, "required"), f"'required' of port '{port_name}' must be true or false")
+            if required and "default" in spec:
+                self._err(marks.key(spec, "default"), f"port '{port_name}' is required and cannot have a default")
+            ports[str(port_name)] = Port(str(port_name), required is True, spec.get("default"), str(spec.get("doc", "")))
+        return ports
+
+    # -- nodes ---------------------------------------------------------------------------------------
+    def _node(self, raw: Any, container: Any, key: Any, marks: Marks) -> NodeDecl | None:
+        mark = marks.value(container, key)
+        if isinstance(raw, str):
+            type_name, body = raw, {}
+        elif isinstance(raw, dict) and len(raw) == 1:
+            type_name, body = next(iter(raw.items()))
+            mark = marks.key(raw, type_name)
+            if body is None:
+                body = {}
+            if not isinstance(body, dict):
+                self._err(marks.value(raw, type_name), f"the parameters of {type_name} must be a mapping")
+                return None
+        elif isinstance(raw, dict):
+            found = ", ".join(map(str, raw)) or "none"
+            self._err(mark, f"a node is a mapping with exactly one key, the node type (found: {found})")
+            return None
+        else:
+            self._err(mark, "expected a node: a node type, or a mapping {NodeType: {parameters}}")
+            return None
+        spec = self.registry.get(str(type_name))
+        if spec is None:
+            self._err(mark, self._unknown_type(str(type_name)))
+            for child_key in ("children", "child"):  # still check what lies below, for a one-pass report
+                self._children(body.get(child_key), body, child_key, marks, many=child_key == "children")
+            return None
+        if spec.type == SUBTREE_TYPE:
+            return self._subtree_node(spec, body, mark, marks)
+        params: dict[str, Any] = {}
+        children: list[NodeDecl] = []
+        for pname, value in body.items():
+            param = spec.params.get(pname)
+            if param is None:
+                self._err(marks.key(body, pname), unknown_param_message(spec, pname))
+            elif param.type in ("node", "nodes"):
+                children = self._children(value, body, pname, marks, many=param.type == "nodes")
+            else:
+                problem = type_problem(param, value)
+                if problem:
+                    self._err(marks.value(body, pname), f"{spec.type}: {problem}")
+                params[pname] = value
+        for param in spec.params.values():
+            if param.required and param.name not in body:
+                self._err(mark, f"{spec.type}: missing required parameter '{param.name}'")
+        for problem in spec.check(body) if spec.check else ():
+            self._err(mark, f"{spec.type}: {problem}")
+        name = body.get("name") if isinstance(body.get("name"), str) else spec.type
+        return NodeDecl(spec, name, params, children, mark)
+
+    def _children(self, value: Any, body: dict, key: str, marks: Marks, many: bool) -> list[NodeDecl]:
+        if value is None and key not in body:
+            return []
+        if not many:
+            node = self._node(value, body, key, marks)
+            return [node] if node else []
+        if not isinstance(value, list):
+            self._err(marks.value(body, key), "'children' must be a list of nodes")
+            return []
+        if not value:
+            self._err(marks.value(body, key), "'children' is empty: a composite needs at least one child")
+        nodes = [self._node(item, value, i, marks) for i, item in enumerate(value)]
+        return [n for n in nodes if n is not None]
+
+    def _subtree_node(self, spec: NodeSpec, body: dict, mark: Mark, marks: Marks) -> NodeDecl | None:
+        ref = body.get("ref")
+        if "ref" not in body:
+            self._err(mark, "SubTree: missing required parameter 'ref' (the subtree's name)")
+            return None
+        if not isinstance(ref, str):
+            self._err(marks.value(body, "ref"), "SubTree: 'ref' must be the name of a subtree")
+            return None
+        name = body.get("name") if isinstance(body.get("name"), str) else ref
+        args = {k: v for k, v in body.items() if k not in ("ref", "name")}
+        decl = NodeDecl(spec, name, {"ref": ref}, [], mark, args)
+        self.pending_refs.append((decl, body, marks))
+        return decl
+
+    def _unknown_type(self, name: str) -> str:
+        message = f"unknown node type '{name}'{self.registry.suggest(name)}"
+        if self.plugin_warnings:
+            message += "; note: " + "; ".join(self.plugin_warnings)
+        return message
+
+    # -- whole-document checks -----------------------------------------------------------------------
+    def _check_subtree_refs(self) -> None:
+        for decl, body, marks in self.pending_refs:
+            ref = decl.params["ref"]
+            definition = self.subtrees.get(ref)
+            if definition is None:
+                self._err(marks.value(body, "ref"), f"unknown subtree '{ref}'{did_you_mean(ref, self.subtrees)}")
+                continue
+            for arg in decl.args:
+                if arg not in definition.ports:
+                    self._err(marks.key(body, arg), f"unknown port '{arg}' of subtree '{ref}'"
+                              f"{did_you_mean(str(arg), definition.ports)}")
+            for port in definition.ports.values():
+                if port.required and port.name not in decl.args:
+                    self._err(decl.mark, f"SubTree '{ref}': missing required port '{port.name}'")
+
+    def _check_recursion(self) -> None:
+        def refs(decl: NodeDecl | None):
+            if decl is None:
+                return
+            if decl.spec.type == SUBTREE_TYPE:
+                yield decl
+            for child in decl.children:
+                yield from refs(child)
+
+        done: set[str] = set()
+
+        def visit(name: str, stack: list[str]) -> None:
+            if name in done or name not in self.subtrees:
+                return
+            for decl in refs(self.subtrees[name].root):
+                ref = decl.params["ref"]
+                if ref in stack:
+                    cycle = " -> ".join([*stack[stack.index(ref):], ref])
+                    self._err(decl.mark, f"recursive subtree: {cycle}")
+                else:
+                    visit(ref, [*stack, ref])
+            done.add(name)
+
+        for name in self.subtrees:
+            visit(name, [name])
+
+    def _err(self, mark: Mark, message: str) -> None:
+        self.problems.append(f"{mark}: {message}")

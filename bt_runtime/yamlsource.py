@@ -1,0 +1,106 @@
+"""YAML reading that keeps line and column of every mapping key and item, and finds duplicate keys.
+
+pyyaml's `safe_load` silently keeps the last of two equal keys and forgets positions; this composes the
+node graph instead and builds plain Python values beside a `Marks` table of positions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+@dataclass(frozen=True)
+class Mark:
+    file: str
+    line: int  # 1-based
+    column: int  # 1-based
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+
+@dataclass
+class Marks:
+    """Positions in one file: of containers, of their keys and of their values/items (by container id)."""
+
+    file: str
+    containers: dict[int, Mark] = field(default_factory=dict)
+    keys: dict[tuple[int, Any], Mark] = field(default_factory=dict)
+    values: dict[tuple[int, Any], Mark] = field(default_factory=dict)
+    keep: list = field(default_factory=list)  # holds the containers so their ids stay unique
+
+    def of(self, container: Any) -> Mark:
+        return self.containers.get(id(container), Mark(self.file, 1, 1))
+
+    def key(self, container: Any, key: Any) -> Mark:
+        return self.keys.get((id(container), key)) or self.of(container)
+
+    def value(self, container: Any, key: Any) -> Mark:
+        return self.values.get((id(container), key)) or self.key(container, key)
+
+
+def _mark(file: str, node: yaml.Node) -> Mark:
+    return Mark(file, node.start_mark.line + 1, node.start_mark.column + 1)
+
+
+def load(path: str | Path, display: str | None = None) -> tuple[Any, Marks, list[str]]:
+    """Parse a YAML file: (data, marks, problems). A syntax error is a problem, not an exception."""
+    file = display or str(path)
+    marks = Marks(file)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        return None, marks, [f"{file}:1:1: cannot read file: {exc}"]
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+    except yaml.YAMLError as exc:
+        m = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+        where = f"{file}:{m.line + 1}:{m.column + 1}" if m else f"{file}:1:1"
+        problem = getattr(exc, "problem", None) or str(exc)
+        return None, marks, [f"{where}: YAML syntax error: {problem}"]
+    finally:
+        loader.dispose()
+    if node is None:
+        return None, marks, []
+    problems: list[str] = []
+    data = _build(node, loader, marks, problems)
+    return data, marks, problems
+
+
+def _build(node: yaml.Node, loader: yaml.SafeLoader, marks: Marks, problems: list[str]) -> Any:
+    if isinstance(node, yaml.MappingNode):
+        out: dict = {}
+        marks.containers[id(out)] = _mark(marks.file, node)
+        marks.keep.append(out)
+        for key_node, value_node in node.value:
+            key = _build(key_node, loader, marks, problems)
+            if not isinstance(key, (str, int, float, bool)) and key is not None:
+                problems.append(f"{_mark(marks.file, key_node)}: mapping keys must be plain scalars")
+                continue
+            if key in out:
+                first = marks.keys[(id(out), key)]
+                problems.append(f"{_mark(marks.file, key_node)}: duplicate key '{key}' "
+                                f"(first at line {first.line}); YAML would silently keep only the last")
+                continue
+            marks.keys[(id(out), key)] = _mark(marks.file, key_node)
+            marks.values[(id(out), key)] = _mark(marks.file, value_node)
+            out[key] = _build(value_node, loader, marks, problems)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        items: list = []
+        marks.containers[id(items)] = _mark(marks.file, node)
+        marks.keep.append(items)
+        for i, item in enumerate(node.value):
+            marks.values[(id(items), i)] = _mark(marks.file, item)
+            items.append(_build(item, loader, marks, problems))
+        return items
+    try:
+        return loader.construct_object(node, deep=True)
+    except yaml.YAMLError as exc:
+        problems.append(f"{_mark(marks.file, node)}: {getattr(exc, 'problem', exc)}")
+        return None
