@@ -1,0 +1,15 @@
+"""Robot drivers: one interface (`Robot`) for the MuJoCo xArm6 cell and the real arm, checked jerk-limited
+execution, and the demonstration recorder. MuJoCo is imported only when the simulation is used."""
+
+from .execution import Path, check_trajectory, plan_move, retime
+from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
+
+__all__ = ["Limits", "Motion", "Path", "Robot", "RobotError", "RobotState", "SimCell", "SimRobot",
+           "TrajectoryLike", "TrajectoryRefused", "check_trajectory", "plan_move", "retime"]
+
+
+def __getattr__(name):
+    if name in ("SimCell", "SimRobot"):
+        from . import sim
+        return getattr(sim, name)
+    raise AttributeError(f"module 'drivers' has no attribute {name!r}")
