@@ -1,0 +1,156 @@
+"""The object glossary: what each tag id is stuck on, how big it is and how to hold it (YAML)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from bt_runtime.errors import UserError
+
+from .markers import aruco_dictionary
+
+DEFAULT_GLOSSARY = Path(__file__).parent / "config" / "glossary.yaml"
+_FIELDS = {"tag_id", "marker_size", "height", "width", "gripper_closing", "grasp_offset", "tag_offset",
+           "yaw_symmetry", "placement"}
+_REQUIRED = {"tag_id", "marker_size", "height", "width"}
+
+
+class GlossaryError(UserError):
+    """A glossary file that cannot be read or breaks a rule; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One glossary entry (see config/glossary.yaml for the meaning of each field)."""
+
+    name: str
+    tag_id: int
+    marker_size: float
+    height: float
+    width: float
+    gripper_closing: int | None = None
+    grasp_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tag_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_symmetry: float = 360.0
+    placement: str = ""
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "tag_id": self.tag_id, "marker_size": self.marker_size, "height": self.height,
+                "width": self.width, "gripper_closing": self.gripper_closing,
+                "grasp_offset": list(self.grasp_offset), "tag_offset": list(self.tag_offset),
+                "yaw_symmetry": self.yaw_symmetry}
+
+
+class Glossary:
+    """Objects by name and by tag id."""
+
+    def __init__(self, objects: list[ObjectSpec], dictionary: str = "DICT_4X4_50", source: str = "<glossary>"):
+        self.dictionary, self.source = dictionary, source
+        self._by_name = {o.name: o for o in objects}
+        self._by_id = {o.tag_id: o for o in objects}
+
+    def __iter__(self):
+        return iter(self._by_name.values())
+
+    def __len__(self) -> int:
+        return len(self._by_name)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._by_name
+
+    @property
+    def names(self) -> list[str]:
+        return list(self._by_name)
+
+    def get(self, name: str) -> ObjectSpec:
+        if name not in self._by_name:
+            raise GlossaryError(f"unknown object '{name}' (not in {self.source}); known: {', '.join(self.names)}")
+        return self._by_name[name]
+
+    def by_id(self, tag_id: int) -> ObjectSpec | None:
+        """The object carrying `tag_id`, None for an id the glossary does not list."""
+        return self._by_id.get(int(tag_id))
+
+    def marker_sizes(self) -> dict[int, float]:
+        return {o.tag_id: o.marker_size for o in self}
+
+
+def load_glossary(path: str | Path | None = None) -> Glossary:
+    """Read and check a glossary file (the default cell's when `path` is None); GlossaryError if it is bad."""
+    path = Path(path) if path is not None else DEFAULT_GLOSSARY
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise GlossaryError(f"cannot read glossary {path}: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f":{mark.line + 1}:{mark.column + 1}" if mark else ""
+        raise GlossaryError(f"{path}{where}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    return parse_glossary(doc, str(path))
+
+
+def parse_glossary(doc, source: str = "<glossary>") -> Glossary:
+    """Check a parsed glossary document and build the Glossary."""
+    if not isinstance(doc, dict) or not isinstance(doc.get("objects"), dict) or not doc["objects"]:
+        raise GlossaryError(f"{source}: expected a mapping with a non-empty 'objects' mapping")
+    unknown = set(doc) - {"dictionary", "objects"}
+    if unknown:
+        raise GlossaryError(f"{source}: unknown top-level key(s) {', '.join(sorted(unknown))}")
+    dictionary = doc.get("dictionary", "DICT_4X4_50")
+    try:
+        n_ids = aruco_dictionary(str(dictionary)).bytesList.shape[0]
+    except UserError as exc:
+        raise GlossaryError(f"{source}: dictionary: {exc}") from None
+    objects, owners = [], {}
+    for name, entry in doc["objects"].items():
+        spec = _parse_object(str(name), entry, n_ids, f"{source}: objects.{name}")
+        if spec.tag_id in owners:
+            raise GlossaryError(f"{source}: objects.{name}.tag_id: {spec.tag_id} is already the tag of "
+                                f"'{owners[spec.tag_id]}'")
+        owners[spec.tag_id] = spec.name
+        objects.append(spec)
+    return Glossary(objects, str(dictionary), source)
+
+
+def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
+    if not isinstance(entry, dict):
+        raise GlossaryError(f"{where}: expected a mapping of fields, got {type(entry).__name__}")
+    missing, unknown = _REQUIRED - set(entry), set(entry) - _FIELDS
+    if missing:
+        raise GlossaryError(f"{where}: missing field(s) {', '.join(sorted(missing))}")
+    if unknown:
+        raise GlossaryError(f"{where}: unknown field(s) {', '.join(sorted(unknown))}; allowed: {', '.join(sorted(_FIELDS))}")
+
+    def integer(key, lo, hi):
+        v = entry[key]
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise GlossaryError(f"{where}.{key}: must be an integer {lo}..{hi}, got {v!r}")
+        return v
+
+    def length(key, lo=0.0, hi=2.0):
+        v = entry[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not lo < v <= hi:
+            raise GlossaryError(f"{where}.{key}: must be a length in metres in ({lo}, {hi}], got {v!r}")
+        return float(v)
+
+    def vector(key):
+        v = entry.get(key, [0.0, 0.0, 0.0])
+        if (not isinstance(v, list) or len(v) != 3
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)):
+            raise GlossaryError(f"{where}.{key}: must be a list of 3 numbers (m), got {v!r}")
+        return tuple(float(x) for x in v)
+
+    closing = entry.get("gripper_closing")
+    if closing is not None:
+        closing = integer("gripper_closing", 0, 850)
+    sym = entry.get("yaw_symmetry", 360)
+    if isinstance(sym, bool) or not isinstance(sym, (int, float)) or not 0 < sym <= 360 or not np.isclose(360 / sym, round(360 / sym)):
+        raise GlossaryError(f"{where}.yaw_symmetry: must be 360/k degrees for a whole k (360, 180, 90, ...), got {sym!r}")
+    return ObjectSpec(name=name, tag_id=integer("tag_id", 0, n_ids - 1), marker_size=length("marker_size", hi=1.0),
+                      height=length("height"), width=length("width"), gripper_closing=closing,
+                      grasp_offset=vector("grasp_offset"), tag_offset=vector("tag_offset"),
+                      yaw_symmetry=float(sym), placement=str(entry.get("placement", "")))

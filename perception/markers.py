@@ -1,0 +1,127 @@
+"""ArUco markers: detection, sub-pixel corners and the marker pose in the camera frame."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cache
+
+import cv2
+import numpy as np
+
+from bt_runtime.errors import UserError
+
+from .corners import refine_corners
+from .frames import make_T
+
+_SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+
+
+@dataclass
+class Marker:
+    """One detected marker.
+
+    corners: (4, 2) pixels, the marker's own order (top-left, top-right, bottom-right, bottom-left as
+    printed). T_cam_tag: 4x4, OpenCV's marker frame (origin at the centre, x right, y up, z out of the
+    face) in the camera frame; None when the marker's size is unknown. reprojection_error: RMS pixels of
+    the chosen pose (nan without a pose). depth_residual: median |measured - predicted| depth over the
+    marker face, m (None without depth).
+    """
+
+    id: int
+    corners: np.ndarray
+    T_cam_tag: np.ndarray | None = None
+    reprojection_error: float = float("nan")
+    marker_length: float | None = None
+    depth_residual: float | None = None
+
+    @property
+    def centre(self) -> np.ndarray:
+        return self.corners.mean(0)
+
+
+@cache
+def aruco_dictionary(name: str):
+    """The predefined dictionary called `name` (e.g. "DICT_4X4_50"); UserError for an unknown name."""
+    code = getattr(cv2.aruco, name, None) if name.startswith("DICT_") else None
+    if not isinstance(code, int):
+        known = [n for n in dir(cv2.aruco) if n.startswith("DICT_")]
+        raise UserError(f"unknown ArUco dictionary '{name}'; known: {', '.join(known)}")
+    return cv2.aruco.getPredefinedDictionary(code)
+
+
+@cache
+def _detector(name: str) -> cv2.aruco.ArucoDetector:
+    params = cv2.aruco.DetectorParameters()
+    # Corners are refined afterwards by edge fitting (see corners.py): the detector's own refinement
+    # would only cost time.
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_NONE
+    return cv2.aruco.ArucoDetector(aruco_dictionary(name), params)
+
+
+def detect_markers(image: np.ndarray, camera_matrix, dist_coeffs, marker_length: float | Mapping[int, float] | None,
+                   dictionary: str = "DICT_4X4_50", depth: np.ndarray | None = None) -> list[Marker]:
+    """Markers in an RGB or grey image, with poses where their size is known.
+
+    marker_length: side of the black square in m, one for all or per id ({id: m}; ids missing from the
+    mapping get no pose). depth: optional HxW metres aligned with the image; it settles the two-fold
+    ambiguity of a planar pose and gives each marker a depth residual.
+    """
+    gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+    K = np.asarray(camera_matrix, dtype=np.float64)
+    dist = np.zeros(5) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64)
+    corners, ids, _ = _detector(dictionary).detectMarkers(gray)
+    if ids is None:
+        return []
+    cells = aruco_dictionary(dictionary).markerSize + 2
+    markers = []
+    for c, marker_id in zip(corners, ids.ravel(), strict=True):
+        c = c.reshape(4, 2)
+        refined = refine_corners(gray, c, cells, K, dist)
+        if refined is None:  # an edge out of the image or too faint: settle for the corner windows
+            refined = cv2.cornerSubPix(gray, c.reshape(-1, 1, 2).copy(), (3, 3), (-1, -1), _SUBPIX).reshape(4, 2)
+        marker = Marker(int(marker_id), refined.astype(np.float64))
+        length = marker_length.get(marker.id) if isinstance(marker_length, Mapping) else marker_length
+        if length:
+            _estimate_pose(marker, float(length), K, dist, depth)
+        markers.append(marker)
+    return markers
+
+
+def marker_points(length: float) -> np.ndarray:
+    """The corners in the marker frame, in the order SOLVEPNP_IPPE_SQUARE requires."""
+    h = length / 2.0
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+def _estimate_pose(marker: Marker, length: float, K, dist, depth) -> None:
+    """Both IPPE solutions; the lower reprojection error wins unless depth says otherwise."""
+    n, rvecs, tvecs, errors = cv2.solvePnPGeneric(marker_points(length), marker.corners, K, dist,
+                                                  flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    if not n:
+        return
+    errors = np.asarray(errors, dtype=float).ravel()
+    poses = [make_T(t.ravel(), cv2.Rodrigues(r)[0]) for r, t in zip(rvecs, tvecs, strict=True)]
+    residuals = [_depth_residual(T, marker, length, depth) for T in poses]
+    best = 0
+    if residuals[0] is not None:
+        # A planar square seen nearly head-on fits two mirrored tilts almost equally well; among the
+        # solutions that explain the pixels, keep the one the depth image agrees with.
+        plausible = [i for i in range(n) if errors[i] <= max(2.0 * errors[0], errors[0] + 0.5)]
+        best = min(plausible, key=lambda i: residuals[i])
+    marker.T_cam_tag, marker.reprojection_error = poses[best], float(errors[best])
+    marker.marker_length, marker.depth_residual = length, residuals[best]
+
+
+def _depth_residual(T_cam_tag, marker: Marker, length: float, depth) -> float | None:
+    """Median |measured - predicted| depth at four points half-way between the centre and the corners."""
+    if depth is None:
+        return None
+    pixels = marker.centre + 0.5 * (marker.corners - marker.centre)
+    predicted = (T_cam_tag[:3, :3] @ (0.5 * marker_points(length)).T + T_cam_tag[:3, 3:4])[2]
+    h, w = depth.shape
+    cols = np.clip(np.rint(pixels[:, 0]).astype(int), 0, w - 1)
+    rows = np.clip(np.rint(pixels[:, 1]).astype(int), 0, h - 1)
+    measured = depth[rows, cols].astype(float)
+    ok = np.isfinite(measured) & (measured > 0)
+    return float(np.median(np.abs(measured[ok] - predicted[ok]))) if ok.any() else None
