@@ -23,7 +23,7 @@ def load_tree(path: str | Path, blackboard: Blackboard | dict[str, Any] | None =
 
     `blackboard` is a Blackboard to use, or a mapping of entries overriding the file's `blackboard:`.
     The tree carries `tree.blackboard`, `tree.context`, `tree.doc` and `tree.name`; every behaviour
-    carries `node_type` (the YAML type) and `location` (FILE:LINE:COLUMN). Raises TreeError.
+    carries `node_type` (the YAML type), `location` (FILE:LINE:COLUMN) and `yaml_params`. Raises TreeError.
     """
     return build_tree(read_tree(path, registry), blackboard, context)
 
@@ -56,6 +56,7 @@ class _Builder:
             behaviour = decl.spec.factory(self.args(decl, scope, children))
         behaviour.node_type = decl.type
         behaviour.location = str(decl.mark)
+        behaviour.yaml_params = {**decl.params, **decl.args}
         return behaviour
 
     def args(self, decl: NodeDecl, scope: Scope, children, outer: Scope | None = None) -> NodeArgs:

@@ -71,7 +71,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool]]] = {
     "objects": {"time": (_NUM, True), "frame": (_STR, False), "objects": (_DICT, True)},
     # a tree status snapshot, on <prefix>/bt/<tree>/status
     "status": {
-        "tree": (_STR, True), "seq": (_of(int), True), "tick": (_of(int), True), "time": (_NUM, True),
+        "tree": (_STR, True), "run": (_STR, False), "seq": (_of(int), True), "tick": (_of(int), True), "time": (_NUM, True),
         "root": (_choice(STATUSES), True), "nodes": (_LIST, True), "status": (_LIST, True),
         "feedback": (_DICT, True), "blackboard": (_DICT, True), "stats": (_DICT, True),
         "done": (_of(bool), False),

@@ -85,6 +85,7 @@ class Registry:
     def __init__(self):
         self._specs: dict[str, NodeSpec] = {}
         self._loaded_plugins: set[str] = set()
+        self._entry_point_warnings: dict[str, list[str]] = {}
 
     def add(self, spec: NodeSpec) -> None:
         for name in (spec.type, *spec.aliases):
@@ -118,11 +119,19 @@ class Registry:
         self._loaded_plugins.add(module)
 
     def load_entry_points(self, group: str = "bt_runtime.nodes") -> list[str]:
-        """Import every installed plugin of `group`; returns one warning per plugin that failed to import."""
-        warnings = []
+        """Import every installed plugin of `group`; returns one warning per plugin that failed to import.
+
+        A declared plugin module that does not exist (an optional part not installed) is skipped quietly.
+        """
+        if group in self._entry_point_warnings:
+            return self._entry_point_warnings[group]
+        warnings = self._entry_point_warnings[group] = []
         for ep in entry_points(group=group):
             try:
                 self.load_plugin(ep.value)
+            except ModuleNotFoundError as exc:
+                if exc.name != ep.value:  # the plugin exists but something it imports is missing
+                    warnings.append(f"plugin {ep.name} ({ep.value}) not loaded: {exc}")
             except Exception as exc:  # a broken plugin must not take the core down
                 warnings.append(f"plugin {ep.name} ({ep.value}) not loaded: {exc}")
         return warnings

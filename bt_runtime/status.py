@@ -11,6 +11,7 @@ goes out at least every `keepalive` seconds so that the tick statistics stay fre
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections import deque
 from collections.abc import Callable
@@ -113,9 +114,11 @@ class StatusTracker:
     # -- observer interface -------------------------------------------------------------------------
     def start(self, tree: py_trees.trees.BehaviourTree, context: Any = None) -> None:
         self._nodes, table = describe(tree.root)
+        run = f"{os.getpid()}-{time.time_ns()}"  # tells a monitor that seq numbers started again
         self._head = (f'{{"v":{messages.VERSION},"kind":"status","tree":{json.dumps(self.tree_name)},'
-                      f'"nodes":{messages.dumps(table)}')
+                      f'"run":"{run}","nodes":{messages.dumps(table)}')
         self.stats = TickStats()
+        self.seq = 0
         tree.add_pre_tick_handler(self._pre_tick)
         self._board = getattr(tree, "blackboard", None)
         self._entries = {}

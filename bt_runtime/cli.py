@@ -1,0 +1,217 @@
+"""`bt-runtime`: validate, show, run, nodes, schema, replay, and the sub-commands plugins register.
+
+Exit status: 0 success, 1 the tree failed, 2 invalid input, 130 interrupted (the arm stopped first).
+Plugins add sub-commands through the entry-point group ``bt_runtime.commands`` (``register(subparsers)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from importlib.metadata import entry_points
+from pathlib import Path
+
+import yaml
+
+from . import nodes  # noqa: F401  (registers the core node types)
+from .backend import backend_names, make_backend
+from .context import Context
+from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, TreeError, UserError
+from .loader import build_tree
+from .recorder import FlightRecorder, node_table
+from .registry import REGISTRY
+from .render import as_json, ascii_tree, dot
+from .replay import read_log, state_text, timeline
+from .runner import Runner
+from .schema import json_schema, node_reference
+from .treefile import read_tree
+
+
+def _parse_sets(items: list[str]) -> dict:
+    """`--set key=value` pairs; values are YAML scalars or flow collections (`n=3`, `xs=[1, 2]`)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"--set {item!r}: expected key=value")
+        try:
+            out[key.strip()] = yaml.safe_load(value) if value.strip() else ""
+        except yaml.YAMLError:
+            raise UserError(f"--set {item!r}: the value is not valid YAML") from None
+    return out
+
+
+def cmd_validate(args) -> int:
+    bad = 0
+    for path in args.files:
+        try:
+            read_tree(path)
+            print(f"{path}: ok")
+        except TreeError as exc:
+            bad += 1
+            print(str(exc), file=sys.stderr)
+    if bad:
+        print(f"{bad} of {len(args.files)} file(s) invalid", file=sys.stderr)
+    return EXIT_INVALID if bad else EXIT_OK
+
+
+def cmd_show(args) -> int:
+    tree = build_tree(read_tree(args.file))
+    table = node_table(tree.root)
+    print({"ascii": lambda: ascii_tree(table), "dot": lambda: dot(table, tree.name),
+           "json": lambda: as_json(table, tree.name)}[args.format]())
+    return EXIT_OK
+
+
+def _default_robot() -> str:
+    names = backend_names()
+    return "sim" if "sim" in names else "none"
+
+
+def cmd_run(args) -> int:
+    doc = read_tree(args.file)
+    overrides = _parse_sets(args.set)
+    options = {"seed": args.seed, "ip": args.ip, "tree": str(args.file), "rate": args.rate,
+               "remote": args.remote, "headless": True, "args": args}
+    backend = make_backend(args.robot, options)
+    try:
+        context = Context(clock=backend.clock, services=backend.services, seed=args.seed)
+        tree = build_tree(doc, overrides, context)
+        observers = []
+        if args.log:
+            Path(args.log).parent.mkdir(parents=True, exist_ok=True)
+            observers.append(FlightRecorder(args.log))
+        if args.publish:
+            from .bus_cli import status_publisher  # zenoh only when asked for
+
+            observers.append(status_publisher(args, tree))
+        result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
+    finally:
+        backend.close()
+    print(f"{tree.name}: {result.status.name} ({result.reason}) after {result.ticks} ticks, "
+          f"{result.time:.2f} s runner time" + (f", {result.overruns} overruns" if result.overruns else ""),
+          file=sys.stderr)
+    if args.log:
+        print(f"flight log: {args.log}  (bt-runtime replay {args.log})", file=sys.stderr)
+    return result.exit_code
+
+
+def cmd_nodes(args) -> int:
+    for warning in REGISTRY.load_entry_points():
+        print(f"warning: {warning}", file=sys.stderr)
+    specs = REGISTRY.specs()
+    if args.type:
+        spec = REGISTRY.get(args.type)
+        if spec is None:
+            raise UserError(f"unknown node type '{args.type}'{REGISTRY.suggest(args.type)}")
+        specs = [spec]
+    if args.format == "json":
+        print(json.dumps({s.type: json_schema()["definitions"][f"node_{s.type}"] for s in specs}, indent=2))
+    else:
+        from .registry import Registry
+
+        subset = Registry()
+        for spec in specs:
+            subset.add(spec)
+        print(node_reference(subset, markdown=args.format == "markdown"), end="")
+    return EXIT_OK
+
+
+def cmd_schema(args) -> int:
+    REGISTRY.load_entry_points()
+    text = json.dumps(json_schema(), indent=2) + "\n"
+    if args.out:
+        from .fileio import write_atomic
+
+        write_atomic(args.out, text)
+        print(f"wrote {args.out}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+def cmd_replay(args) -> int:
+    log = read_log(args.log)
+    for warning in log.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    if args.view:
+        from .bus_cli import replay_view
+
+        return replay_view(args, log)
+    if args.tick is None:
+        print(timeline(log))
+    else:
+        print(state_text(log, args.tick, colour=sys.stdout.isatty()))
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bt-runtime", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("validate", help="check tree files (exit 2 when one is invalid)")
+    p.add_argument("files", nargs="+", metavar="FILE")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("show", help="print a tree")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--format", choices=("ascii", "dot", "json"), default="ascii")
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("run", help="tick a tree to completion (in MuJoCo by default)")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a blackboard entry (repeatable)")
+    p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="tick rate (default 50)")
+    p.add_argument("--log", metavar="PATH", help="write the flight recorder's JSON Lines log here")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the simulated scene")
+    p.add_argument("--robot", default=_default_robot(), metavar="NAME",
+                   help=f"backend: {', '.join(backend_names())} (default: %(default)s)")
+    p.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
+    p.add_argument("--remote", action="store_true", help="use a driver and vision on the zenoh bus")
+    p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
+    p.add_argument("--time-limit", type=float, metavar="S", help="stop (and fail) after S seconds of runner time")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("nodes", help="the node reference (from the registry)")
+    p.add_argument("type", nargs="?", help="one node type")
+    p.add_argument("--format", choices=("text", "markdown", "json"), default="text")
+    p.set_defaults(func=cmd_nodes)
+
+    p = sub.add_parser("schema", help="JSON Schema of tree files, for editors")
+    p.add_argument("--out", metavar="FILE")
+    p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("replay", help="print a flight log's timeline, or the tree's state at a tick")
+    p.add_argument("log", metavar="LOG")
+    p.add_argument("--tick", type=int, metavar="N", help="show the tree and blackboard after tick N")
+    p.add_argument("--view", action="store_true", help="scrub the run in the web view")
+    p.add_argument("--port", type=int, default=8765, help="web view port (with --view)")
+    p.set_defaults(func=cmd_replay)
+
+    for ep in entry_points(group="bt_runtime.commands"):
+        try:
+            register = ep.load()
+        except ModuleNotFoundError as exc:
+            if exc.name != ep.value.split(":")[0]:
+                print(f"warning: commands of {ep.name} not loaded: {exc}", file=sys.stderr)
+            continue
+        register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except UserError as exc:
+        print(f"error: {exc}" if not isinstance(exc, TreeError) else str(exc), file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

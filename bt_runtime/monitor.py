@@ -1,0 +1,174 @@
+"""`bt-runtime monitor`: every tree on the bus, live in the terminal (unicode tree, ANSI colours).
+
+`TreeWatcher` collects the latest snapshot of every tree and the pending human requests; the web view
+uses it too. `render` is a pure function of what the watcher holds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable
+from typing import Any, TextIO
+
+from .bus import BusTimeout
+from .status import nodes_of
+
+SILENT_AFTER_S = 3.0  # a tree that sent nothing for this long (keep-alives come every second) is marked
+
+_COLOURS = {"RUNNING": "\x1b[33m", "SUCCESS": "\x1b[32m", "FAILURE": "\x1b[31m", "INVALID": "\x1b[90m"}
+_ICONS = {"RUNNING": "●", "SUCCESS": "✔", "FAILURE": "✘", "INVALID": "○"}
+_RESET, _BOLD, _DIM = "\x1b[0m", "\x1b[1m", "\x1b[2m"
+
+
+class TreeWatcher:
+    """Latest snapshot per tree and pending human requests, from the bus; `on_change(kind, msg)` is called
+    (in a bus thread) for every accepted message."""
+
+    def __init__(self, bus: Any, on_change: Callable[[str, dict], None] | None = None):
+        self.bus = bus
+        self.on_change = on_change
+        self.trees: dict[str, dict] = {}
+        self.heard: dict[str, float] = {}
+        self.requests: dict[str, dict] = {}
+        self.lock = threading.Lock()
+        self.changed = threading.Event()
+        bus.subscribe(bus.keys.all_status, self._on_status, kind="status")
+        bus.subscribe(bus.keys.hri_request, self._on_request, kind="hri.request")
+        bus.subscribe(bus.keys.hri_response, self._on_response, kind="hri.response")
+        try:  # trees already running answer with their latest snapshot
+            for snapshot in bus.query(bus.keys.all_status, timeout=0.5, kind="status", every=True):
+                self._on_status(snapshot)
+        except BusTimeout:
+            pass
+
+    def _on_status(self, msg: dict) -> None:
+        with self.lock:
+            current = self.trees.get(msg["tree"])
+            if current is not None and current.get("run") == msg.get("run") and current["seq"] >= msg["seq"]:
+                return  # a late reply to the start-up query, or out of order
+            self.trees[msg["tree"]] = msg
+            self.heard[msg["tree"]] = time.monotonic()
+        self._changed("status", msg)
+
+    def _on_request(self, msg: dict) -> None:
+        with self.lock:
+            self.requests[msg["id"]] = msg
+        self._changed("hri.request", msg)
+
+    def _on_response(self, msg: dict) -> None:
+        with self.lock:
+            self.requests.pop(msg["id"], None)
+        self._changed("hri.response", msg)
+
+    def _changed(self, kind: str, msg: dict) -> None:
+        self.changed.set()
+        if self.on_change is not None:
+            self.on_change(kind, msg)
+
+    def view(self) -> tuple[dict[str, dict], dict[str, float], list[dict]]:
+        """Copies of the snapshots, their ages (s) and the pending requests, taken under the lock."""
+        with self.lock:
+            now = time.monotonic()
+            return (dict(self.trees), {t: now - h for t, h in self.heard.items()}, list(self.requests.values()))
+
+    def all_done(self) -> bool:
+        with self.lock:
+            return bool(self.trees) and all(s.get("done") for s in self.trees.values())
+
+
+def _paint(text: str, status: str, color: bool) -> str:
+    return f"{_COLOURS.get(status, '')}{text}{_RESET}" if color else text
+
+
+def _branches(nodes: list[dict]) -> list[str]:
+    """The unicode tree prefix (`├─ `, `│  └─ `, ...) of each node, from the parent links."""
+    last_child: dict[Any, int] = {}
+    for node in nodes:
+        last_child[node["parent"]] = node["id"]
+    prefixes: dict[int, str] = {}  # id -> prefix its children continue with
+    out = []
+    for node in nodes:
+        if node["parent"] is None:
+            out.append("")
+            prefixes[node["id"]] = ""
+            continue
+        base = prefixes.get(node["parent"], "")
+        last = last_child[node["parent"]] == node["id"]
+        out.append(base + ("└─ " if last else "├─ "))
+        prefixes[node["id"]] = base + ("   " if last else "│  ")
+    return out
+
+
+def render_tree(snapshot: dict, color: bool = True, age: float = 0.0) -> list[str]:
+    """The lines showing one tree: header, nodes with status and feedback, blackboard."""
+    stats = snapshot.get("stats", {})
+    state = "done" if snapshot.get("done") else ("silent" if age > SILENT_AFTER_S else "live")
+    header = (f"━━ {snapshot['tree']}  {_paint(snapshot['root'], snapshot['root'], color)}  [{state}]  "
+              f"tick {snapshot['tick']}  t={snapshot['time']:.2f} s  {stats.get('rate_hz', 0):g} Hz  "
+              f"tick {stats.get('mean_ms', 0):g} ms mean / {stats.get('max_ms', 0):g} ms max")
+    lines = [f"{_BOLD}{header}{_RESET}" if color else header]
+    nodes = nodes_of(snapshot)
+    for prefix, node in zip(_branches(nodes), nodes, strict=True):
+        status = node["status"]
+        label = f"{_ICONS.get(status, '?')} {node['name']}"
+        kind = f" ({node['type']})" if node["type"] != node["name"] else ""
+        feedback = f"  — {node['feedback']}" if node["feedback"] and status != "INVALID" else ""
+        dim = (_DIM + kind + _RESET) if color else kind
+        lines.append(f"{prefix}{_paint(label, status, color)}{dim}  {status}{feedback}")
+    board = snapshot.get("blackboard", {})
+    if board:
+        lines.append("  blackboard:")
+        for key, value in sorted(board.items()):
+            text = json.dumps(value)
+            lines.append(f"    {key} = {text if len(text) <= 100 else text[:97] + '...'}")
+    return lines
+
+
+def render(trees: dict[str, dict], ages: dict[str, float], requests: list[dict], color: bool = True) -> str:
+    """The whole monitor screen."""
+    if not trees and not requests:
+        return "waiting for trees on the bus..."
+    lines: list[str] = []
+    for name in sorted(trees):
+        lines += render_tree(trees[name], color, ages.get(name, 0.0))
+        lines.append("")
+    for request in requests:
+        lines.append(f"? human request {request['id']}: {request['prompt']}")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def run_monitor(bus: Any, out: TextIO = sys.stdout, plain: bool | None = None, color: bool | None = None,
+                duration: float | None = None, until_done: bool = False, refresh_hz: float = 10.0) -> int:
+    """Draw the trees until interrupted, `duration` seconds, or (`until_done`) every tree has finished.
+
+    On a terminal the screen is redrawn in place; otherwise (or `plain`) each change appends a frame.
+    Returns 0, or 1 when `until_done` ends with a tree that failed or never finished."""
+    tty = out.isatty()
+    plain = (not tty) if plain is None else plain
+    color = (tty and "NO_COLOR" not in os.environ) if color is None else color
+    watcher = TreeWatcher(bus)
+    watcher.changed.set()
+    end = None if duration is None else time.monotonic() + duration
+    last_frame = ""
+    try:
+        while end is None or time.monotonic() < end:
+            watcher.changed.wait(1.0)  # wakes at least every second to mark silent trees
+            watcher.changed.clear()
+            frame = render(*watcher.view(), color=color)
+            if frame != last_frame:
+                out.write(frame + "\n" if plain else "\x1b[H\x1b[2J" + frame)
+                out.flush()
+                last_frame = frame
+            if until_done and watcher.all_done():
+                break
+            time.sleep(1.0 / refresh_hz)
+    except KeyboardInterrupt:
+        return 0
+    if not until_done:
+        return 0
+    trees = watcher.view()[0]
+    return 0 if trees and all(s.get("done") and s["root"] == "SUCCESS" for s in trees.values()) else 1

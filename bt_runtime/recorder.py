@@ -1,0 +1,115 @@
+"""The flight recorder: every status transition, feedback message and blackboard change as JSON Lines.
+
+One record a line, each with the tick number `tick` and clock time `t`:
+`start` (tree name, the nodes with id, parent, path, type, name, location, the initial blackboard),
+`status` (node, from, to), `feedback` (node, message), `bb` (key, value), `end` (status, reason).
+The file is flushed after every tick, so a crash loses at most the tick in progress.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import IO, Any
+
+import py_trees
+from py_trees.common import Status
+
+from .jsonsafe import to_jsonable
+
+FORMAT_VERSION = 1
+
+
+def preorder(root: py_trees.behaviour.Behaviour) -> list[tuple[py_trees.behaviour.Behaviour, int | None]]:
+    """The nodes in pre-order with their parent's index; a node's index is its stable id."""
+    out: list[tuple[py_trees.behaviour.Behaviour, int | None]] = []
+
+    def walk(node, parent: int | None) -> None:
+        index = len(out)
+        out.append((node, parent))
+        for child in node.children:
+            walk(child, index)
+
+    walk(root, None)
+    return out
+
+
+def node_table(root: py_trees.behaviour.Behaviour) -> list[dict[str, Any]]:
+    """The nodes in pre-order: id, parent id, path ("a/b/c" by names), type, name, location, params."""
+    table: list[dict[str, Any]] = []
+    for node, parent in preorder(root):
+        path = f"{table[parent]['path']}/{node.name}" if parent is not None else node.name
+        table.append({"id": len(table), "parent": parent, "path": path, "name": node.name,
+                      "type": getattr(node, "node_type", type(node).__name__),
+                      "location": getattr(node, "location", ""),
+                      "params": to_jsonable(getattr(node, "yaml_params", {}))})
+    return table
+
+
+class FlightRecorder:
+    """A runner observer writing the run to `path` (or an open text stream)."""
+
+    def __init__(self, path: str | Path | IO[str]):
+        self._own = not hasattr(path, "write")
+        self._out: IO[str] = open(path, "w", encoding="utf-8") if self._own else path  # noqa: SIM115
+        self._nodes: list[py_trees.behaviour.Behaviour] = []
+        self._status: list[Status] = []
+        self._feedback: list[str] = []
+        self._pending: list[str] = []
+        self._tick = 0
+        self._now = 0.0
+        self._board = None
+        self._clock = None
+
+    def _emit(self, record: dict[str, Any]) -> None:
+        self._pending.append(json.dumps(record, separators=(",", ":")))
+
+    def _flush(self) -> None:
+        if self._pending:
+            self._out.write("\n".join(self._pending) + "\n")
+            self._pending.clear()
+        self._out.flush()
+
+    def _on_write(self, key: str, value: Any) -> None:
+        # written during the tick in progress (or between ticks, by a service): stamped with the next tick
+        self._emit({"ev": "bb", "tick": self._tick + 1, "t": self._clock.now(), "key": key,
+                    "value": to_jsonable(value)})
+
+    def start(self, tree, context) -> None:
+        self._nodes = [node for node, _ in preorder(tree.root)]
+        self._status = [n.status for n in self._nodes]
+        self._feedback = [n.feedback_message for n in self._nodes]
+        self._board = tree.blackboard
+        self._clock = context.clock
+        self._now = self._clock.now()
+        self._emit({"ev": "start", "version": FORMAT_VERSION, "tick": 0, "t": self._now,
+                    "tree": getattr(tree, "name", ""), "nodes": node_table(tree.root),
+                    "blackboard": {k: to_jsonable(v) for k, v in self._board.items()}})
+        self._flush()
+        self._board.subscribe(self._on_write)
+
+    def tick(self, tree, tick_count: int, now: float) -> None:
+        self._tick, self._now = tick_count, now
+        self._diff()
+        self._flush()
+
+    def _diff(self) -> None:
+        status, feedback, emit = self._status, self._feedback, self._emit
+        for i, node in enumerate(self._nodes):
+            if node.status is not status[i]:
+                emit({"ev": "status", "tick": self._tick, "t": self._now, "node": i,
+                      "from": status[i].name, "to": node.status.name})
+                status[i] = node.status
+            if node.feedback_message != feedback[i]:
+                feedback[i] = node.feedback_message
+                emit({"ev": "feedback", "tick": self._tick, "t": self._now, "node": i, "message": feedback[i]})
+
+    def stop(self, tree, status: Status) -> None:
+        self._diff()  # the halt after the last tick
+        self._emit({"ev": "end", "tick": self._tick, "t": self._now, "status": status.name})
+        self._flush()
+        if self._board is not None:
+            self._board.unsubscribe(self._on_write)
+        if self._own:
+            self._out.close()
+

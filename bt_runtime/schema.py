@@ -1,0 +1,134 @@
+"""JSON Schema (draft-07, what the YAML language server reads) and the node reference, from the registry."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from .registry import REGISTRY, NodeSpec, Param, Registry
+from .treefile import SUBTREE_TYPE, SUPPORTED_VERSIONS
+
+REF_PATTERN = r"^\{/?[A-Za-z_][\w-]*(\.[\w-]+)*\}$"
+_BASIC = {"string": "string", "integer": "integer", "number": "number", "boolean": "boolean",
+          "array": "array", "object": "object"}
+
+
+def _param_schema(param: Param) -> dict[str, Any]:
+    ref = {"$ref": "#/definitions/ref"}
+    if param.direction == "out":
+        schema: dict[str, Any] = dict(ref)
+    elif param.type == "node":
+        schema = {"$ref": "#/definitions/node"}
+    elif param.type == "nodes":
+        schema = {"type": "array", "minItems": 1, "items": {"$ref": "#/definitions/node"}}
+    elif param.type == "any":
+        schema = {}
+    else:
+        value = {"$ref": "#/definitions/pose"} if param.type == "pose" else {"type": _BASIC[param.type]}
+        if param.minimum is not None:
+            value["minimum"] = param.minimum
+        if param.choices:
+            value["enum"] = list(param.choices)
+        schema = {"anyOf": [value, ref]} if param.ref else value
+    if param.doc:
+        schema["description"] = param.doc
+    if param.has_default and param.default is not None:
+        schema["default"] = param.default
+    return schema
+
+
+def _node_schema(spec: NodeSpec) -> dict[str, Any]:
+    body: dict[str, Any] = {
+        "type": ["object", "null"],
+        "properties": {name: _param_schema(p) for name, p in spec.params.items()},
+        "additionalProperties": spec.type == SUBTREE_TYPE,  # a SubTree's ports are further parameters
+    }
+    required = [p.name for p in spec.params.values() if p.required]
+    if required:
+        body["type"] = "object"
+        body["required"] = required
+    return {"type": "object", "description": spec.doc, "properties": {spec.type: body},
+            "required": [spec.type], "additionalProperties": False}
+
+
+def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
+    """The schema of tree files for the node types registered now (load plugins first)."""
+    definitions: dict[str, Any] = {
+        "ref": {"type": "string", "pattern": REF_PATTERN, "description": "a blackboard entry, \"{key}\""},
+        "pose": {"anyOf": [
+            {"type": "array", "items": {"type": "number"}, "minItems": 7, "maxItems": 7},
+            {"type": "object", "required": ["position"], "additionalProperties": False, "properties": {
+                "position": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+                "orientation": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+                "frame": {"type": "string"}}}]},
+    }
+    bare = []
+    variants = []
+    for spec in registry.specs():
+        for name in (spec.type, *spec.aliases):
+            aliased = NodeSpec(name, spec.kind, spec.factory, spec.params, spec.doc)
+            definitions[f"node_{name}"] = _node_schema(aliased)
+            variants.append({"$ref": f"#/definitions/node_{name}"})
+            if not any(p.required for p in spec.params.values()):
+                bare.append(name)
+    definitions["node"] = {"anyOf": [{"type": "string", "enum": sorted(bare)}, *variants]}
+    port = {"type": ["object", "null"], "additionalProperties": False,
+            "properties": {"required": {"type": "boolean"}, "default": {}, "doc": {"type": "string"}}}
+    return {
+        "$schema": "http://json-schema.org/draft-07/schema#",
+        "title": f"bt_runtime task tree, format version {SUPPORTED_VERSIONS[-1]}",
+        "type": "object",
+        "required": ["version", "root"],
+        "additionalProperties": False,
+        "properties": {
+            "version": {"enum": list(SUPPORTED_VERSIONS)},
+            "name": {"type": "string"},
+            "description": {"type": "string"},
+            "plugins": {"type": "array", "items": {"type": "string"}},
+            "include": {"type": "array", "items": {"type": "string"}},
+            "blackboard": {"type": ["object", "null"]},
+            "root": {"$ref": "#/definitions/node"},
+            "subtrees": {"type": "object", "additionalProperties": {
+                "type": "object", "required": ["root"], "additionalProperties": False,
+                "properties": {"description": {"type": "string"},
+                               "ports": {"type": ["object", "null"], "additionalProperties": port},
+                               "root": {"$ref": "#/definitions/node"}}}},
+        },
+        "definitions": definitions,
+    }
+
+
+def node_reference(registry: Registry = REGISTRY, markdown: bool = False) -> str:
+    """The node reference: every type with its kind, one-line doc and parameters."""
+    out = ["# Node reference", "", "Generated from the registry by `bt-runtime nodes --format markdown`.", ""] \
+        if markdown else []
+    for spec in registry.specs():
+        aliases = f" (alias {', '.join(spec.aliases)})" if spec.aliases else ""
+        params = [p for p in spec.params.values() if p.name != "name"]
+        if markdown:
+            out += [f"## `{spec.type}`{aliases}", "", f"*{spec.kind}* from `{spec.module}`. {spec.doc}", ""]
+            if params:
+                out += ["| parameter | type | in/out | required | default | description |",
+                        "| --- | --- | --- | --- | --- | --- |"]
+                out += [f"| `{p.name}` | {_type_text(p)} | {p.direction} | {'yes' if p.required else 'no'} | "
+                        f"{_default_text(p)} | {p.doc} |" for p in params]
+                out.append("")
+        else:
+            out.append(f"{spec.type}{aliases}  [{spec.kind}]  {spec.doc}")
+            out += [f"    {p.name}: {_type_text(p)}{' (output)' if p.direction == 'out' else ''}"
+                    f"{', required' if p.required else ''}{', default ' + _default_text(p) if p.has_default else ''}"
+                    f"  {p.doc}" for p in params]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def _type_text(p: Param) -> str:
+    text = {"node": "node", "nodes": "list of nodes"}.get(p.type, p.type)
+    if p.choices:
+        text += " (" + " | ".join(map(str, p.choices)) + ")"
+    if p.minimum is not None:
+        text += f" >= {p.minimum}"
+    return text
+
+
+def _default_text(p: Param) -> str:
+    return json.dumps(p.default) if p.has_default else ""

@@ -1,0 +1,189 @@
+"""`bt-runtime view`: the live tree page, served by the standard library on 127.0.0.1.
+
+Routes: `/` the page (index.html, app.js, style.css are package files), `/events` a server-sent-event
+stream (every event so far, then live ones: `hello`, `status`, `hri.request`, `hri.response`), and, only
+when human requests may be answered (`allow_hri`), `POST /hri` with `{"id": ..., "answer": ...}`.
+Requests whose Host is not this server (DNS rebinding) or whose Origin is another site are refused.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import threading
+from collections import deque
+from collections.abc import Callable
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from importlib.resources import files
+from typing import Any
+
+from .. import messages
+from ..errors import UserError
+from ..monitor import TreeWatcher
+
+log = logging.getLogger("bt_runtime.web")
+
+HISTORY = 20000  # events kept for pages that connect later (and for scrubbing)
+STATIC = {"/": ("index.html", "text/html"), "/index.html": ("index.html", "text/html"),
+          "/app.js": ("app.js", "text/javascript"), "/style.css": ("style.css", "text/css")}
+
+
+class ViewServer:
+    """An HTTP server streaming bus events to pages. `publish(kind, msg)` sends one event to every page;
+    `answer(id, answer)` is called for a human answer when `allow_hri`."""
+
+    def __init__(self, port: int = 8080, allow_hri: bool = False,
+                 answer: Callable[[str, str], None] | None = None, mode: str = "live"):
+        self.allow_hri = allow_hri and answer is not None
+        self.answer = answer
+        self._history: deque[str] = deque(maxlen=HISTORY)
+        self._clients: set[queue.Queue] = set()
+        self._lock = threading.Lock()
+        self._hello = _event("hello", {"allow_hri": self.allow_hri, "mode": mode})
+        try:
+            self.httpd = ThreadingHTTPServer(("127.0.0.1", port), self._handler_class())
+        except OSError as exc:
+            raise UserError(f"cannot serve the view on 127.0.0.1:{port}: {exc.strerror or exc}") from None
+        self.httpd.daemon_threads = True
+        self.port = self.httpd.server_address[1]
+        self._thread: threading.Thread | None = None
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}/"
+
+    def publish(self, kind: str, msg: dict | bytes | str) -> None:
+        data = msg.decode() if isinstance(msg, bytes) else msg if isinstance(msg, str) else messages.dumps(msg)
+        event = f"event: {kind}\ndata: {data}\n\n"
+        with self._lock:
+            self._history.append(event)
+            for client in self._clients:
+                client.put(event)
+
+    def start(self) -> ViewServer:
+        self._thread = threading.Thread(target=self.httpd.serve_forever, daemon=True, name="view-server")
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        with self._lock:
+            for client in self._clients:
+                client.put(None)
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+    def _subscribe(self) -> queue.Queue:
+        client: queue.Queue = queue.Queue()
+        with self._lock:
+            client.put(self._hello)
+            for event in self._history:
+                client.put(event)
+            self._clients.add(client)
+        return client
+
+    def _unsubscribe(self, client: queue.Queue) -> None:
+        with self._lock:
+            self._clients.discard(client)
+
+    def _handler_class(self) -> type[BaseHTTPRequestHandler]:
+        server = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def log_message(self, fmt: str, *args: Any) -> None:
+                log.debug("%s " + fmt, self.address_string(), *args)
+
+            def _trusted(self) -> bool:
+                host = self.headers.get("Host", "")
+                allowed = {f"127.0.0.1:{server.port}", f"localhost:{server.port}"}
+                origin = self.headers.get("Origin")
+                if host not in allowed or (origin is not None and origin.split("//", 1)[-1] not in allowed):
+                    self._reply(HTTPStatus.FORBIDDEN, b"forbidden\n", "text/plain")
+                    return False
+                return True
+
+            def _reply(self, status: HTTPStatus, body: bytes, ctype: str) -> None:
+                self.send_response(status)
+                self.send_header("Content-Type", ctype + "; charset=utf-8")
+                self.send_header("Content-Length", str(len(body)))
+                self.send_header("Cache-Control", "no-store")
+                self.end_headers()
+                self.wfile.write(body)
+
+            def do_GET(self) -> None:  # noqa: N802 (http.server's naming)
+                if not self._trusted():
+                    return
+                path = self.path.split("?", 1)[0]
+                if path == "/events":
+                    self._stream()
+                elif path in STATIC:
+                    name, ctype = STATIC[path]
+                    self._reply(HTTPStatus.OK, files(__package__).joinpath(name).read_bytes(), ctype)
+                else:
+                    self._reply(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
+
+            def do_POST(self) -> None:  # noqa: N802
+                if not self._trusted():
+                    return
+                if self.path != "/hri" or not server.allow_hri:
+                    self._reply(HTTPStatus.FORBIDDEN, b"read-only view (start it with --allow-hri)\n", "text/plain")
+                    return
+                try:
+                    length = int(self.headers.get("Content-Length", "0"))
+                    body = json.loads(self.rfile.read(min(length, 4096)) or b"null")
+                    reply = messages.hri_response(body["id"], body["answer"])
+                except (ValueError, KeyError, TypeError) as exc:
+                    self._reply(HTTPStatus.BAD_REQUEST, f"bad answer: {exc}\n".encode(), "text/plain")
+                    return
+                server.answer(reply["id"], reply["answer"])
+                self._reply(HTTPStatus.OK, b"{}", "application/json")
+
+            def _stream(self) -> None:
+                self.send_response(HTTPStatus.OK)
+                self.send_header("Content-Type", "text/event-stream")
+                self.send_header("Cache-Control", "no-store")
+                self.end_headers()
+                client = server._subscribe()
+                try:
+                    while True:
+                        try:
+                            event = client.get(timeout=15.0)
+                        except queue.Empty:
+                            event = ": keep-alive\n\n"
+                        if event is None:
+                            break
+                        self.wfile.write(event.encode())
+                        self.wfile.flush()
+                except (BrokenPipeError, ConnectionResetError):
+                    pass
+                finally:
+                    server._unsubscribe(client)
+                self.close_connection = True
+
+        return Handler
+
+
+def _event(kind: str, msg: dict) -> str:
+    return f"event: {kind}\ndata: {messages.dumps(msg)}\n\n"
+
+
+def run_view(bus: Any, port: int, allow_hri: bool = False, ready: Callable[[str], None] = print) -> int:
+    """Serve the live page for every tree on `bus` until interrupted."""
+    def answer(request_id: str, reply: str) -> None:
+        bus.put(bus.keys.hri_response, messages.hri_response(request_id, reply))
+
+    server = ViewServer(port, allow_hri, answer if allow_hri else None)
+    TreeWatcher(bus, on_change=server.publish)
+    server.start()
+    ready(f"tree view on {server.url} ({'human requests can be answered' if server.allow_hri else 'read-only'});"
+          " Ctrl-C to stop")
+    try:
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+    return 0
