@@ -1,0 +1,103 @@
+"""CLI commands that join the bus: `monitor`, `view`, `serve driver`; `add_bus_arguments` for the rest."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+from typing import Any
+
+from .backend import make_backend
+from .bus import DEFAULT_ROBOT, Bus, BusConfig
+from .errors import UserError
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of every command that joins the bus (read back with `BusConfig.from_options(vars(args))`)."""
+    group = parser.add_argument_group("bus (zenoh)")
+    group.add_argument("--connect", action="append", metavar="ENDPOINT", default=[],
+                       help="zenoh endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable)")
+    group.add_argument("--listen", action="append", metavar="ENDPOINT", default=[],
+                       help="zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+    group.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config file (TLS, access control, ...); "
+                       "the options above are applied on top of it")
+    group.add_argument("--mode", choices=("peer", "client", "router"), default="peer", help="zenoh mode (peer)")
+    group.add_argument("--no-multicast", action="store_true", help="no multicast scouting: use --connect/--listen")
+    group.add_argument("--robot-name", default=DEFAULT_ROBOT, metavar="NAME",
+                       help=f"robot cell name; the key prefix is cobot/NAME (default {DEFAULT_ROBOT})")
+    group.add_argument("--prefix", metavar="PREFIX", help="key-expression prefix (default cobot/<robot-name>)")
+
+
+def _bus(args: argparse.Namespace) -> Bus:
+    return Bus(BusConfig.from_options(vars(args)))
+
+
+def _monitor(args: argparse.Namespace) -> int:
+    from .monitor import run_monitor
+    with _bus(args) as bus:
+        return run_monitor(bus, plain=args.plain or None, color=False if args.no_color else None,
+                           duration=args.duration, until_done=args.until_done)
+
+
+def _view(args: argparse.Namespace) -> int:
+    from .web import run_view
+    with _bus(args) as bus:
+        return run_view(bus, args.port, allow_hri=args.allow_hri)
+
+
+def _serve_driver(args: argparse.Namespace) -> int:
+    try:  # imported here: the runtime core does not depend on drivers
+        from drivers.remote import serve_robot
+    except ImportError as exc:
+        raise UserError(f"serve driver: the drivers package is not available: {exc}") from None
+    if args.sim == (args.robot is not None):
+        raise UserError("serve driver: give either --sim or --robot xarm --ip IP")
+    if args.robot is not None and not args.ip:
+        raise UserError("serve driver --robot xarm: --ip IP is required")
+    if args.rate < 100:
+        raise UserError(f"serve driver: --rate must be at least 100 Hz, got {args.rate:g}")
+    if args.watchdog <= 0:
+        raise UserError(f"serve driver: --watchdog must be positive, got {args.watchdog:g}")
+    backend = make_backend("sim" if args.sim else "xarm", {"seed": args.seed, "ip": args.ip, "headless": True})
+    stopping = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    step = backend.clock.wait if args.sim else None  # the stepped clock steps the simulation, paced to wall time
+    try:
+        with _bus(args) as bus:
+            print(f"driver ({'simulation' if args.sim else 'xArm at ' + args.ip}) serving on {bus.keys.prefix}: "
+                  f"state at {args.rate:g} Hz, watchdog {args.watchdog:g} s; Ctrl-C to stop", flush=True)
+            serve_robot(backend.services["robot"], bus, rate_hz=args.rate, watchdog_s=args.watchdog, step=step,
+                        should_stop=stopping.is_set)
+    finally:
+        backend.close()
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("monitor", help="live terminal view of every tree on the bus")
+    add_bus_arguments(p)
+    p.add_argument("--plain", action="store_true", help="append frames instead of redrawing (default off a tty)")
+    p.add_argument("--no-color", action="store_true", help="no ANSI colours (also: NO_COLOR in the environment)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--until-done", action="store_true",
+                   help="stop when every tree seen has finished; exit 1 unless all succeeded")
+    p.set_defaults(func=_monitor)
+
+    p = subparsers.add_parser("view", help="live web page of every tree on the bus (http://127.0.0.1:PORT/)")
+    add_bus_arguments(p)
+    p.add_argument("--port", type=int, default=8080, help="port on 127.0.0.1 (default 8080; 0 picks a free one)")
+    p.add_argument("--allow-hri", action="store_true", help="show buttons that answer human requests")
+    p.set_defaults(func=_view)
+
+    serve = subparsers.add_parser("serve", help="serve a driver on the bus")
+    what = serve.add_subparsers(dest="service", metavar="SERVICE", required=True)
+    p = what.add_parser("driver", help="the robot: state at >= 100 Hz, commands as queries, a watchdog")
+    add_bus_arguments(p)
+    p.add_argument("--sim", action="store_true", help="the MuJoCo cell, stepped in real time")
+    p.add_argument("--robot", choices=("xarm",), help="a real robot (with --ip)")
+    p.add_argument("--ip", help="the xArm controller's address")
+    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
+    p.add_argument("--watchdog", type=float, default=0.5, metavar="S",
+                   help="stop the arm when the commanding runner is silent this long (default 0.5 s)")
+    p.add_argument("--seed", type=int, default=0, help="simulation seed")
+    p.set_defaults(func=_serve_driver)
