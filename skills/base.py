@@ -1,0 +1,196 @@
+"""`Learner`: what every method shares: demo preparation, the pose encoding, start/goal parsing, the
+gripper channel, and model-file state.
+
+Pose demos are learned as 6 motion features per sample: the position and the orientation's log map
+relative to that demo's final (goal) orientation, so the goal orientation is always the zero vector and
+re-targeting the orientation is re-targeting a 3-D point. Generic demos are learned as they are.
+
+The gripper is not learned: it is replayed against the phase. Every learner's output gets the mean
+gripper profile of the demos (aligned on phase [0, 1]) stretched over the generated duration. A gripper
+command is a step (open, close), which smooth learners blur and overshoot, and what matters is when it
+closes within the motion.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .demos import Demo
+from .errors import SkillError
+from .preprocess import align, phase, resample, trim_idle
+from .rotations import continuous_quaternions, exp_map, log_map, parse_pose, parse_vector
+from .trajectory import Trajectory
+
+Progress = Callable[[float, str], None]
+GRIPPER_PHASES = 201
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A start or goal: its motion features (Dm,) and, for poses, its position and rotation."""
+
+    features: np.ndarray
+    position: np.ndarray | None = None
+    rotation: Rotation | None = None
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One prepared demo: uniform times `t` from 0, motion features `f` (N, Dm), start and goal."""
+
+    t: np.ndarray
+    f: np.ndarray
+    start: Endpoint
+    goal: Endpoint
+
+
+class Learner:
+    """Base of DMP, GMMGMR, BehaviorCloning, RhythmicDMP and Replay.
+
+    Subclasses set `method`, take their hyperparameters as keyword arguments (stored in
+    `self.hyperparameters`, saved in model files) and implement `_fit`, `_generate`, `_state`, `_load_state`.
+    """
+
+    method = ""
+
+    def __init__(self, *, fit_dt: float = 0.01, trim: bool = True, **hyperparameters):
+        if not fit_dt > 0:
+            raise SkillError(f"{self.method}: fit_dt must be > 0, got {fit_dt}")
+        self.hyperparameters = {"fit_dt": fit_dt, "trim": trim, **hyperparameters}
+        self.fitted = False
+
+    # ---- fitting -------------------------------------------------------------------------------
+    def fit(self, demos: list[Demo] | Demo, progress: Progress | None = None):
+        """Learn from demos (all pose or all generic with one dimension); returns self."""
+        demos = [demos] if isinstance(demos, Demo) else list(demos)
+        if not demos:
+            raise SkillError(f"{self.method}: no demonstrations to learn from")
+        kinds = {(d.pose, d.dim) for d in demos}
+        if len(kinds) > 1:
+            raise SkillError(f"{self.method}: demos mix kinds or dimensions: "
+                             + ", ".join(f"{d.source} ({'pose' if d.pose else f'{d.dim}-D'})" for d in demos))
+        started = time.perf_counter()
+        self.pose, self.dim = demos[0].pose, demos[0].dim
+        hp = self.hyperparameters
+        prepared = [resample(trim_idle(d) if hp["trim"] else d, hp["fit_dt"]) for d in demos]
+        episodes = [self._episode(d) for d in prepared]
+        self.mean_duration = float(np.mean([d.duration for d in prepared]))
+        self.default_start = _mean_endpoint([e.start for e in episodes], self.pose)
+        self.default_goal = _mean_endpoint([e.goal for e in episodes], self.pose)
+        if self.pose:
+            self.gripper_profile = align(prepared, GRIPPER_PHASES)[1][:, :, 7].mean(axis=0)
+        self._fit(episodes, progress or (lambda fraction, message: None))
+        self.training_time = time.perf_counter() - started
+        self.demo_hashes = [d.sha256 for d in demos]
+        self.demo_sources = [d.source for d in demos]
+        self.fitted = True
+        return self
+
+    def _episode(self, demo: Demo) -> Episode:
+        t = demo.t - demo.t[0]
+        if not self.pose:
+            return Episode(t, demo.y.copy(), Endpoint(demo.y[0].copy()), Endpoint(demo.y[-1].copy()))
+        rotations = Rotation.from_quat(demo.y[:, 3:7])
+        goal_rot = rotations[-1]
+        f = np.column_stack([demo.y[:, :3], log_map(rotations, goal_rot)])
+        start = Endpoint(f[0].copy(), demo.y[0, :3].copy(), rotations[0])
+        goal = Endpoint(np.concatenate([demo.y[-1, :3], np.zeros(3)]), demo.y[-1, :3].copy(), goal_rot)
+        return Episode(t, f, start, goal)
+
+    # ---- generating ----------------------------------------------------------------------------
+    def generate(self, start=None, goal=None, duration: float | None = None, dt: float = 0.01) -> Trajectory:
+        """A trajectory from `start` to `goal` lasting `duration` s (default: the demos' mean), step `dt`.
+
+        For pose skills start and goal are poses: (position (3,), quaternion xyzw (4,)), a 7-vector or a
+        dict with `position` and `orientation`; None means the demos' mean start or goal. For generic
+        skills they are D-vectors.
+        """
+        if not self.fitted:
+            raise SkillError(f"{self.method}: generate() before fit() or load_model()")
+        if not (np.isfinite(dt) and dt > 0):
+            raise SkillError(f"{self.method}: dt must be a positive number of seconds, got {dt!r}")
+        if duration is not None and not (np.isfinite(duration) and duration >= 2 * dt):
+            raise SkillError(f"{self.method}: duration must be at least 2 dt = {2 * dt} s, got {duration!r}")
+        goal_ep = self._endpoint(goal, "goal", self.default_goal, None)
+        start_ep = self._endpoint(start, "start", self.default_start, goal_ep)
+        t, f = self._generate(start_ep, goal_ep, duration, dt)
+        return self._trajectory(t, f, goal_ep)
+
+    def _endpoint(self, value, what: str, default: Endpoint, goal: Endpoint | None) -> Endpoint:
+        """Parse a start or goal; the start's orientation features are taken relative to the goal."""
+        if not self.pose:
+            return default if value is None else Endpoint(parse_vector(value, self.dim, f"{self.method} {what}"))
+        if value is None:
+            position, rotation = default.position, default.rotation
+        else:
+            position, rotation = parse_pose(value, f"{self.method} {what}")
+        reference = rotation if goal is None else goal.rotation
+        features = np.concatenate([position, log_map(rotation, reference).reshape(3)])
+        return Endpoint(features, position, rotation)
+
+    def _trajectory(self, t: np.ndarray, f: np.ndarray, goal: Endpoint) -> Trajectory:
+        if not self.pose:
+            return Trajectory(t, f, pose=False)
+        quats = continuous_quaternions(exp_map(f[:, 3:6], goal.rotation).as_quat())
+        grid = np.linspace(0.0, 1.0, len(self.gripper_profile))
+        gripper = np.interp(phase(t), grid, self.gripper_profile)
+        return Trajectory(t, np.column_stack([f[:, :3], quats, gripper]), pose=True)
+
+    # ---- subclass hooks ------------------------------------------------------------------------
+    def _fit(self, episodes: list[Episode], progress: Progress) -> None:
+        raise NotImplementedError
+
+    def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
+        """Return (t (M,) from 0, motion features (M, Dm))."""
+        raise NotImplementedError
+
+    def _state(self) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
+        raise NotImplementedError
+
+    # ---- model files ---------------------------------------------------------------------------
+    def save(self, path) -> None:
+        """Write the model to a `.npz` file atomically (see `skills.model_io`)."""
+        from .model_io import save_model
+
+        save_model(self, path)
+
+    def common_state(self) -> dict[str, np.ndarray]:
+        state = {"mean_duration": np.array(self.mean_duration),
+                 "default_start": _endpoint_vector(self.default_start, self.pose),
+                 "default_goal": _endpoint_vector(self.default_goal, self.pose)}
+        if self.pose:
+            state["gripper_profile"] = self.gripper_profile
+        return state
+
+    def load_common_state(self, arrays: dict[str, np.ndarray], pose: bool, dim: int) -> None:
+        self.pose, self.dim = pose, dim
+        self.mean_duration = float(arrays["mean_duration"])
+        if pose:
+            self.gripper_profile = arrays["gripper_profile"]
+            self.default_goal = self._endpoint(arrays["default_goal"], "goal", None, None)
+            self.default_start = self._endpoint(arrays["default_start"], "start", None, self.default_goal)
+        else:
+            self.default_goal, self.default_start = Endpoint(arrays["default_goal"]), Endpoint(arrays["default_start"])
+        self.fitted = True
+
+
+def _mean_endpoint(endpoints: list[Endpoint], pose: bool) -> Endpoint:
+    if not pose:
+        return Endpoint(np.mean([e.features for e in endpoints], axis=0))
+    rotation = Rotation.concatenate([e.rotation for e in endpoints]).mean()
+    position = np.mean([e.position for e in endpoints], axis=0)
+    return Endpoint(np.concatenate([position, np.zeros(3)]), position, rotation)
+
+
+def _endpoint_vector(endpoint: Endpoint, pose: bool) -> np.ndarray:
+    if not pose:
+        return endpoint.features
+    return np.concatenate([endpoint.position, endpoint.rotation.as_quat()])

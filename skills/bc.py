@@ -1,0 +1,110 @@
+"""Behavioral Cloning: an MLP (sklearn MLPRegressor) from the z-scored state to the z-scored state
+difference over one fit step; the goal-conditioned variant (default) also takes the goal (as goal - state)
+so that it re-targets. The rollout iterates the network from the start and stops when the goal is reached
+(or after `max_duration_factor` times the demos' mean duration)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.neural_network import MLPRegressor
+
+from .base import Endpoint, Episode, Learner, Progress
+from .errors import SkillError
+
+
+class BehaviorCloning(Learner):
+    """Hyperparameters: hidden (layer sizes), max_iter (epochs), learning_rate, goal_conditioned,
+    stop_tolerance (the goal is reached when every motion feature is within it: m and rad for poses),
+    max_duration_factor, seed; noisy_copies, noise, correction: noise injection (DART-like) against
+    compounding errors: `noisy_copies` copies of the demos with states perturbed by `noise` times each
+    feature's range, whose targets take back `correction` of the perturbation per step."""
+
+    method = "bc"
+
+    def __init__(self, hidden=(64, 64), max_iter: int = 200, learning_rate: float = 1e-3,
+                 goal_conditioned: bool = True, stop_tolerance: float = 2e-3, max_duration_factor: float = 2.0,
+                 noisy_copies: int = 4, noise: float = 0.02, correction: float = 0.2, seed: int = 0, **common):
+        hidden = [int(h) for h in ([hidden] if np.isscalar(hidden) else hidden)]
+        if not hidden or min(hidden) < 1 or int(max_iter) < 1:
+            raise SkillError(f"bc: hidden layers and max_iter must be positive, got {hidden}, {max_iter}")
+        super().__init__(hidden=hidden, max_iter=int(max_iter), learning_rate=float(learning_rate),
+                         goal_conditioned=bool(goal_conditioned), stop_tolerance=float(stop_tolerance),
+                         max_duration_factor=float(max_duration_factor), noisy_copies=int(noisy_copies),
+                         noise=float(noise), correction=float(correction), seed=int(seed), **common)
+
+    def _inputs(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        return np.column_stack([state, goal - state]) if self.hyperparameters["goal_conditioned"] else state
+
+    def _fit(self, episodes: list[Episode], progress: Progress) -> None:
+        hp = self.hyperparameters
+        rng = np.random.default_rng(hp["seed"])
+        spread = np.ptp(np.vstack([ep.f for ep in episodes]), axis=0) * hp["noise"]
+        xs_, dys_ = [], []
+        for ep in episodes:
+            for copy in range(hp["noisy_copies"] + 1):
+                # noise injection: perturbed states learn to return towards the demo (an attractor)
+                eps = rng.normal(0.0, 1.0, ep.f[:-1].shape) * spread if copy else 0.0
+                xs_.append(self._inputs(ep.f[:-1] + eps, ep.goal.features))
+                dys_.append(np.diff(ep.f, axis=0) - hp["correction"] * eps)
+        x, dy = np.vstack(xs_), np.vstack(dys_)
+        self.x_mean, self.x_std = x.mean(axis=0), x.std(axis=0) + 1e-9
+        self.y_mean, self.y_std = dy.mean(axis=0), dy.std(axis=0) + 1e-9
+        xs, ys = (x - self.x_mean) / self.x_std, (dy - self.y_mean) / self.y_std
+        mlp = MLPRegressor(hidden_layer_sizes=hp["hidden"], learning_rate_init=hp["learning_rate"],
+                           batch_size=min(256, len(xs)), random_state=hp["seed"], max_iter=1, shuffle=True)
+        # one epoch per partial_fit so that the CLI can show progress; stop like sklearn's fit does
+        # (no improvement of the loss by tol over n_iter_no_change epochs)
+        best, stale = np.inf, 0
+        for epoch in range(hp["max_iter"]):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                mlp.partial_fit(xs, ys)
+            progress((epoch + 1) / hp["max_iter"], f"bc epoch {epoch + 1} loss {mlp.loss_:.2e}")
+            if mlp.loss_ < best - mlp.tol:
+                best, stale = mlp.loss_, 0
+            else:
+                stale += 1
+                if stale >= mlp.n_iter_no_change:
+                    break
+        self.coefs, self.intercepts = mlp.coefs_, mlp.intercepts_
+
+    def _step(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """One network step. Hand-written forward pass: sklearn's predict() re-validates its input on
+        every call, which costs more than the network itself in a rollout of hundreds of steps."""
+        h = (self._inputs(state[None], goal)[0] - self.x_mean) / self.x_std
+        for w, b in zip(self.coefs[:-1], self.intercepts[:-1]):
+            h = np.maximum(h @ w + b, 0.0)
+        return (h @ self.coefs[-1] + self.intercepts[-1]) * self.y_std + self.y_mean
+
+    def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
+        hp = self.hyperparameters
+        fit_dt = hp["fit_dt"]
+        max_steps = int(hp["max_duration_factor"] * self.mean_duration / fit_dt)
+        states = [start.features]
+        state = start.features
+        for _ in range(max_steps):
+            state = state + self._step(state, goal.features)
+            states.append(state)
+            if np.all(np.abs(state - goal.features) <= hp["stop_tolerance"]):
+                break
+        states = np.array(states)
+        natural = np.arange(len(states)) * fit_dt
+        total = natural[-1] if duration is None else float(duration)
+        t = np.linspace(0.0, total, max(int(round(total / dt)), 1) + 1)
+        return t, np.stack([np.interp(t * natural[-1] / total, natural, col) for col in states.T], axis=1)
+
+    def _state(self) -> dict[str, np.ndarray]:
+        state = {"x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std}
+        for i, (w, b) in enumerate(zip(self.coefs, self.intercepts)):
+            state[f"coef_{i}"], state[f"intercept_{i}"] = w, b
+        return state
+
+    def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
+        for name in ("x_mean", "x_std", "y_mean", "y_std"):
+            setattr(self, name, arrays[name])
+        n = len(self.hyperparameters["hidden"]) + 1
+        self.coefs = [arrays[f"coef_{i}"] for i in range(n)]
+        self.intercepts = [arrays[f"intercept_{i}"] for i in range(n)]

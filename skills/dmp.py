@@ -1,0 +1,144 @@
+"""Discrete Dynamic Movement Primitive, one transformation system per motion feature.
+
+Transformation system (tau: duration, s: phase from 1 decaying to ~0, tau ds/dt = -alpha_s s):
+
+    pastor (Hoffmann/Pastor 2009):  tau dv/dt = K (g - y) - D v - K (g - y0) s + K f(s),   tau dy/dt = v
+    classic (Ijspeert 2002):        tau dv/dt = K (g - y) - D v + (g - y0) f(s)
+
+with f(s) = s * sum_i psi_i(s) w_i / sum_i psi_i(s). The classic forcing term scales with g - y0, so a
+feature that starts and ends at the same value makes its fitted weights blow up (division by ~0) and a
+new goal changes the shape wildly; the Pastor form has no such division. The default is "pastor":
+measured in tests/skills/test_skills_dmp.py (same-start-and-end feature) and bench/skills.py.
+
+Rollout: once the phase is known, the system is linear time-invariant in (y, v) with a known input. It is
+discretised once per call with a first-order hold (scipy.signal.cont2discrete, exact for inputs linear
+between samples), turned into a transfer function and run through scipy.signal.lfilter over all features
+at once: no Python loop per step. The rollout runs at dt / SUBSTEPS internally. Because the system is
+linear, the goal term and the forcing term are filtered as separate columns and combined afterwards.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from .base import Endpoint, Episode, Learner, Progress
+from .errors import SkillError
+
+SUBSTEPS = 4  # internal steps per output step; see the accuracy test against a 1 ms Euler reference
+
+
+class DMP(Learner):
+    """Discrete DMP. Hyperparameters: n_basis, alpha (D = alpha, K = alpha^2 / 4: critically damped),
+    alpha_s (phase decay; s(1) = exp(-alpha_s)), formulation "pastor" | "classic", regularization (ridge),
+    goal_correction: the phase has not decayed to 0 at t = tau, so the plain rollout stops short of a new
+    goal by a few percent of the change in displacement; being linear, the system is fed the goal that
+    makes it end exactly on g at tau (for the demos' own goals the correction is ~0)."""
+
+    method = "dmp"
+
+    def __init__(self, n_basis: int = 50, alpha: float = 25.0, alpha_s: float = 4.0,
+                 formulation: str = "pastor", regularization: float = 1e-8, goal_correction: bool = True,
+                 **common):
+        if formulation not in ("pastor", "classic"):
+            raise SkillError(f"dmp: formulation must be 'pastor' or 'classic', got {formulation!r}")
+        if int(n_basis) < 2:
+            raise SkillError(f"dmp: n_basis must be at least 2, got {n_basis}")
+        super().__init__(n_basis=int(n_basis), alpha=float(alpha), alpha_s=float(alpha_s),
+                         formulation=formulation, regularization=float(regularization),
+                         goal_correction=bool(goal_correction), **common)
+
+    # ---- the pieces --------------------------------------------------------------------------------
+    @property
+    def _gains(self) -> tuple[float, float]:
+        alpha = self.hyperparameters["alpha"]
+        return alpha * alpha / 4.0, alpha
+
+    def _basis(self, s: np.ndarray) -> np.ndarray:
+        """Normalised, phase-weighted basis (N, n_basis): s * psi_i(s) / sum psi(s)."""
+        n, alpha_s = self.hyperparameters["n_basis"], self.hyperparameters["alpha_s"]
+        centres = np.exp(-alpha_s * np.linspace(0.0, 1.0, n))
+        widths = 1.0 / np.diff(centres) ** 2
+        widths = np.append(widths, widths[-1])
+        psi = np.exp(-widths * (s[:, None] - centres) ** 2)
+        return psi * (s / (psi.sum(axis=1) + 1e-300))[:, None]
+
+    def _phase(self, t: np.ndarray, tau: float) -> np.ndarray:
+        return np.exp(-self.hyperparameters["alpha_s"] * t / tau)
+
+    # ---- fitting -----------------------------------------------------------------------------------
+    def _fit(self, episodes: list[Episode], progress: Progress) -> None:
+        k, d = self._gains
+        classic = self.hyperparameters["formulation"] == "classic"
+        rows, targets = [], []
+        for ep in episodes:
+            tau = ep.t[-1]
+            dt = ep.t[1] - ep.t[0]
+            y0, g = ep.f[0], ep.f[-1]
+            v = tau * np.gradient(ep.f, dt, axis=0, edge_order=2)
+            dv = tau * np.gradient(v, dt, axis=0, edge_order=2)  # tau dv/dt
+            s = self._phase(ep.t, tau)
+            if classic:
+                scale = g - y0
+                scale = np.where(np.abs(scale) < 1e-10, 1e-10, scale)
+                targets.append((dv - k * (g - ep.f) + d * v) / scale)
+            else:
+                targets.append((dv + d * v) / k - (g - ep.f) + (g - y0) * s[:, None])
+            rows.append(self._basis(s))
+        phi, target = np.vstack(rows), np.vstack(targets)
+        lam = self.hyperparameters["regularization"] * len(phi)
+        self.weights = np.linalg.solve(phi.T @ phi + lam * np.eye(phi.shape[1]), phi.T @ target)
+        progress(1.0, "dmp fitted")
+
+    # ---- rollout -----------------------------------------------------------------------------------
+    def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
+        tau = self.mean_duration if duration is None else float(duration)
+        n = int(round(tau / dt)) + 1
+        t = np.linspace(0.0, tau, n)
+        return t, self.rollout(start.features, goal.features, tau, t)
+
+    def rollout(self, y0: np.ndarray, g: np.ndarray, tau: float, t: np.ndarray) -> np.ndarray:
+        """Positions (len(t), Dm) at times `t` (uniform, from 0) of the DMP from rest at y0 towards g."""
+        k, d = self._gains
+        fine_dt = (t[1] - t[0]) / SUBSTEPS
+        fine_t = np.arange((len(t) - 1) * SUBSTEPS + 1) * fine_dt
+        s = self._phase(fine_t, tau)
+        forcing = self._basis(s) @ self.weights
+        # In the deviation e = y - y0 from rest, tau^2 e'' + D tau e' + K e = u is linear, so e is the sum
+        # of the responses to the input's parts: a unit goal term (column 0) and the forcing term.
+        if self.hyperparameters["formulation"] == "classic":
+            u = np.column_stack([np.full(len(s), k), forcing])
+        else:
+            u = np.column_stack([k * (1.0 - s), k * forcing])
+        e = _response(k, d, tau, fine_dt, u)[::SUBSTEPS]
+        unit, forced = e[:, :1], e[:, 1:]
+        if self.hyperparameters["formulation"] == "classic":
+            gain = unit + forced  # e = (g - y0) (unit + forced)
+            if self.hyperparameters["goal_correction"]:
+                end = gain[-1]
+                gain = gain / np.where(np.abs(end) > 0.1, end, 1.0)
+            return y0 + (g - y0) * gain
+        displacement = g - y0
+        if self.hyperparameters["goal_correction"]:
+            # the goal fed to the system such that y(tau) = g exactly (the phase has not reached 0 at tau)
+            displacement = (g - y0 - forced[-1]) / unit[-1, 0]
+        return y0 + displacement * unit + forced
+
+    def _state(self) -> dict[str, np.ndarray]:
+        return {"weights": self.weights}
+
+    def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
+        self.weights = arrays["weights"]
+
+
+def _response(k: float, d: float, tau: float, dt: float, u: np.ndarray) -> np.ndarray:
+    """Exact-at-samples response e (N, C) from rest of tau^2 e'' + D tau e' + K e = u for inputs u (N, C)
+    linear between samples: a step of u[0] (ZOH, exact for a constant) plus FOH for u - u[0]."""
+    a = np.array([[0.0, 1.0 / tau], [-k / tau, -d / tau]])  # state (e, v), v = tau de/dt
+    b = np.array([[0.0], [1.0 / tau]])
+    c = np.array([[1.0, 0.0]])
+    (foh_b, foh_a), (zoh_b, zoh_a) = [
+        (num[0], den) for num, den in
+        (signal.ss2tf(*signal.cont2discrete((a, b, c, np.zeros((1, 1))), dt, method=m)[:4]) for m in ("foh", "zoh"))]
+    step = signal.lfilter(zoh_b, zoh_a, np.ones(len(u)))
+    return signal.lfilter(foh_b, foh_a, u - u[0], axis=0) + np.outer(step, u[0])

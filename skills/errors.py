@@ -1,0 +1,17 @@
+"""Errors a person can cause in the skills package; all are `UserError`s (one message, no traceback)."""
+
+from __future__ import annotations
+
+from bt_runtime.errors import UserError
+
+
+class SkillError(UserError):
+    """Bad input to a learner: unusable demos, a malformed start or goal, bad hyperparameters."""
+
+
+class DemoError(SkillError):
+    """A demonstration file or array that cannot be used; the message names the file and line."""
+
+
+class ModelError(SkillError):
+    """A model file that cannot be read: missing, corrupt, another format version or another method."""

@@ -1,0 +1,195 @@
+"""GMM-GMR: a Gaussian mixture over [phase, motion features] (sklearn), regression of the features on the
+phase (GMR, vectorised: means and covariances at every phase), K by BIC, and re-targeting.
+
+Re-targeting to a new start and goal:
+- task-parameterised (default): the mixture is fitted jointly over the features seen from a start frame
+  and from a goal frame (each demo's own start and goal poses, or points for generic skills); at
+  generation GMR runs in each frame, each frame's Gaussians are mapped to the new frame pose and their
+  product gives the trajectory (Calinon's TP-GMR);
+- plain (`task_parameterized=False`): GMR of the features, then the thesis' execution rescaling: per
+  feature, gamma = (g' - s') / (g - s) stretches the regressed curve between the new start s' and goal
+  g'; a feature whose demos barely move between start and goal (|g - s| under 10 % of its range) is
+  shifted instead, blending the start offset into the goal offset along the phase.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+from sklearn.mixture import GaussianMixture
+
+from .base import Endpoint, Episode, Learner, Progress
+from .errors import SkillError
+from .rotations import log_map
+
+
+def gmr(weights, means, covariances, x, n_in: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian mixture regression of the last dimensions on the first `n_in` ones.
+
+    weights (K,), means (K, n), covariances (K, n, n), x (M, n_in) or (M,): returns the conditional
+    mixture's mean (M, n - n_in) and covariance (M, n - n_in, n - n_in) at every x (moment matching).
+    """
+    x = np.asarray(x, dtype=float).reshape(len(x), n_in)
+    mu_i, mu_o = means[:, :n_in], means[:, n_in:]
+    s_ii, s_oi = covariances[:, :n_in, :n_in], covariances[:, n_in:, :n_in]
+    s_oo = covariances[:, n_in:, n_in:]
+    s_ii_inv = np.linalg.inv(s_ii)
+    diff = x[None, :, :] - mu_i[:, None, :]  # (K, M, n_in)
+    maha = np.einsum("kmi,kij,kmj->km", diff, s_ii_inv, diff)
+    _, logdet = np.linalg.slogdet(s_ii)
+    log_h = np.log(weights)[:, None] - 0.5 * (maha + logdet[:, None] + n_in * np.log(2 * np.pi))
+    log_h -= log_h.max(axis=0)
+    h = np.exp(log_h)
+    h /= h.sum(axis=0)  # (K, M) responsibilities
+    gain = s_oi @ s_ii_inv  # (K, O, n_in)
+    cond_mean = mu_o[:, None, :] + np.einsum("koi,kmi->kmo", gain, diff)  # (K, M, O)
+    cond_cov = s_oo - gain @ np.swapaxes(s_oi, 1, 2)  # (K, O, O)
+    mean = np.einsum("km,kmo->mo", h, cond_mean)
+    second = np.einsum("km,kop->mop", h, cond_cov) + np.einsum("km,kmo,kmp->mop", h, cond_mean, cond_mean)
+    return mean, second - np.einsum("mo,mp->mop", mean, mean)
+
+
+def time_based_init(x: np.ndarray, k: int, reg: float) -> dict:
+    """Initial weights, means and precisions from k equal phase bins (the first column is the phase)."""
+    bins = np.minimum((x[:, 0] * k).astype(int), k - 1)
+    means, precisions, weights = [], [], []
+    for j in range(k):
+        part = x[bins == j] if np.count_nonzero(bins == j) > x.shape[1] else x
+        means.append(part.mean(axis=0))
+        precisions.append(np.linalg.inv(np.cov(part.T) + reg * 10 * np.eye(x.shape[1])))
+        weights.append(len(part))
+    weights = np.array(weights, dtype=float)
+    return {"weights_init": weights / weights.sum(), "means_init": np.array(means),
+            "precisions_init": np.array(precisions)}
+
+
+def fit_gmm(x: np.ndarray, k: int, reg: float, max_iter: int = 100, seed: int = 0) -> GaussianMixture:
+    gmm = GaussianMixture(k, covariance_type="full", reg_covar=reg, max_iter=max_iter, random_state=seed,
+                          **time_based_init(x, k, reg))
+    return gmm.fit(x)
+
+
+def select_by_bic(x: np.ndarray, candidates, reg: float, progress: Progress) -> GaussianMixture:
+    """Fit one mixture per candidate K and keep the one with the lowest BIC."""
+    best, best_bic = None, np.inf
+    candidates = list(candidates)
+    for i, k in enumerate(candidates):
+        gmm = fit_gmm(x, k, reg)
+        bic = gmm.bic(x)
+        if bic < best_bic:
+            best, best_bic = gmm, bic
+        progress((i + 1) / len(candidates), f"gmm K={k} BIC={bic:.0f}")
+    return best
+
+
+class GMMGMR(Learner):
+    """GMM-GMR. Hyperparameters: n_components (None: BIC over 2..max_components), max_components,
+    task_parameterized, reg_covar, n_phases (samples per demo used for fitting)."""
+
+    method = "gmm"
+
+    def __init__(self, n_components: int | None = None, max_components: int = 10,
+                 task_parameterized: bool = True, reg_covar: float = 1e-6, n_phases: int = 200, **common):
+        if n_components is not None and int(n_components) < 1:
+            raise SkillError(f"gmm: n_components must be at least 1, got {n_components}")
+        super().__init__(n_components=None if n_components is None else int(n_components),
+                         max_components=int(max_components), task_parameterized=bool(task_parameterized),
+                         reg_covar=float(reg_covar), n_phases=int(n_phases), **common)
+
+    # ---- frames ------------------------------------------------------------------------------------
+    def _to_frame(self, f: np.ndarray, frame: Endpoint, goal: Endpoint) -> np.ndarray:
+        """Features (orientation relative to `goal`) as seen from `frame`."""
+        if not self.pose:
+            return f - frame.features
+        position = frame.rotation.inv().apply(f[:, :3] - frame.position)
+        rotations = goal.rotation * Rotation.from_rotvec(f[:, 3:6])
+        return np.column_stack([position, log_map(rotations, frame.rotation)])
+
+    def _from_frame(self, mean: np.ndarray, cov: np.ndarray, frame: Endpoint, goal: Endpoint):
+        """Gaussians in `frame` coordinates mapped to features relative to `goal` (linearised for the
+        orientation: a numerical Jacobian of the rotation-vector map)."""
+        if not self.pose:
+            return mean + frame.features, cov
+        rot = frame.rotation.as_matrix()
+        relative = goal.rotation.inv() * frame.rotation
+
+        def orient(r):
+            return (relative * Rotation.from_rotvec(r)).as_rotvec()
+
+        centre = orient(mean[:, 3:6])
+        eps = 1e-6
+        jac = np.stack([(orient(mean[:, 3:6] + eps * np.eye(3)[i]) - centre) / eps for i in range(3)], axis=2)
+        a = np.zeros((len(mean), 6, 6))
+        a[:, :3, :3] = rot
+        a[:, 3:, 3:] = jac
+        out_mean = np.column_stack([mean[:, :3] @ rot.T + frame.position, centre])
+        return out_mean, a @ cov @ np.swapaxes(a, 1, 2)
+
+    # ---- fitting -----------------------------------------------------------------------------------
+    def _fit(self, episodes: list[Episode], progress: Progress) -> None:
+        hp = self.hyperparameters
+        rows = []
+        for ep in episodes:
+            phases = np.linspace(0.0, 1.0, hp["n_phases"])
+            f = np.stack([np.interp(phases * ep.t[-1], ep.t, col) for col in ep.f.T], axis=1)
+            parts = ([self._to_frame(f, ep.start, ep.goal), self._to_frame(f, ep.goal, ep.goal)]
+                     if hp["task_parameterized"] else [f])
+            rows.append(np.column_stack([phases, *parts]))
+        x = np.vstack(rows)
+        if hp["n_components"] is None:
+            gmm = select_by_bic(x, range(2, hp["max_components"] + 1), hp["reg_covar"], progress)
+        else:
+            gmm = fit_gmm(x, hp["n_components"], hp["reg_covar"])
+            progress(1.0, f"gmm K={hp['n_components']}")
+        self.weights, self.means, self.covariances = gmm.weights_, gmm.means_, gmm.covariances_
+        if not hp["task_parameterized"]:
+            self.feature_range = np.ptp(x[:, 1:], axis=0)
+
+    @property
+    def n_components(self) -> int:
+        return len(self.weights)
+
+    def regress(self, phases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """GMR mean (M, F) and covariance (M, F, F) of the modelled features at `phases` in [0, 1]
+        (for task-parameterised models: the start-frame then the goal-frame features)."""
+        return gmr(self.weights, self.means, self.covariances, phases)
+
+    # ---- generating --------------------------------------------------------------------------------
+    def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
+        duration = self.mean_duration if duration is None else float(duration)
+        t = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
+        mean, cov = self.regress(t / duration)
+        if self.hyperparameters["task_parameterized"]:
+            return t, self._product(mean, cov, start, goal)[0]
+        return t, self._rescale(mean, t / duration, start.features, goal.features)
+
+    def _product(self, mean, cov, start: Endpoint, goal: Endpoint):
+        """Product of the start-frame and goal-frame Gaussians mapped to the new frames."""
+        n = mean.shape[1] // 2
+        gaussians = [self._from_frame(mean[:, sl], cov[:, sl, sl], frame, goal)
+                     for sl, frame in ((slice(0, n), start), (slice(n, 2 * n), goal))]
+        precisions = [np.linalg.inv(c) for _, c in gaussians]
+        cov_out = np.linalg.inv(precisions[0] + precisions[1])
+        info = sum(np.einsum("mij,mj->mi", p, m) for p, (m, _) in zip(precisions, gaussians))
+        return np.einsum("mij,mj->mi", cov_out, info), cov_out
+
+    def _rescale(self, mean: np.ndarray, phases: np.ndarray, s_new: np.ndarray, g_new: np.ndarray):
+        s_old, g_old = mean[0], mean[-1]
+        span = g_old - s_old
+        stretch = np.abs(span) > 0.1 * np.maximum(self.feature_range, 1e-12)
+        gamma = np.where(stretch, (g_new - s_new) / np.where(stretch, span, 1.0), 1.0)
+        scaled = s_new + gamma * (mean - s_old)
+        shifted = mean + (s_new - s_old) * (1 - phases[:, None]) + (g_new - g_old) * phases[:, None]
+        return np.where(stretch, scaled, shifted)
+
+    # ---- state -------------------------------------------------------------------------------------
+    def _state(self) -> dict[str, np.ndarray]:
+        state = {"weights": self.weights, "means": self.means, "covariances": self.covariances}
+        if not self.hyperparameters["task_parameterized"]:
+            state["feature_range"] = self.feature_range
+        return state
+
+    def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
+        self.weights, self.means, self.covariances = arrays["weights"], arrays["means"], arrays["covariances"]
+        if not self.hyperparameters["task_parameterized"]:
+            self.feature_range = arrays["feature_range"]
