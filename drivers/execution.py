@@ -210,11 +210,8 @@ def retime(traj, limits: Limits, dt: float = 0.01) -> Path:
     uniformly if needed so that TCP speed and acceleration and angular ones fit `limits`."""
     path = as_path(traj)
     v, a, w, al = _speeds(path)
-    factor = max(1.0,
-                 (v.max(initial=0) * TOLERANCE) / limits.max_tcp_speed,
-                 (w.max(initial=0) * TOLERANCE) / limits.max_angular_speed,
-                 np.sqrt(a.max(initial=0) * TOLERANCE / limits.max_tcp_acc),
-                 np.sqrt(al.max(initial=0) * TOLERANCE / limits.max_angular_acc))
+    factor = max(1.0, v.max(initial=0) / limits.max_tcp_speed, w.max(initial=0) / limits.max_angular_speed,
+                 np.sqrt(a.max(initial=0) / limits.max_tcp_acc), np.sqrt(al.max(initial=0) / limits.max_angular_acc))
     t = (path.t - path.t[0]) * factor
     new_t = np.append(np.arange(0.0, t[-1], dt), t[-1])
     if len(new_t) > 2 and new_t[-1] - new_t[-2] < 1e-9:

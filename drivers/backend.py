@@ -1,0 +1,59 @@
+"""Backend factories (entry points `sim` and `xarm` of the group bt_runtime.backends).
+
+`make_sim`: the MuJoCo cell in lock-step with the runner: a SteppedClock whose stepper advances physics by
+each tick's period. Services: "robot" (SimRobot) and "sim" (the SimCell: model, data, ground truth, the
+simulated person). `make_xarm`: the real arm over xarm-python-sdk with wall-clock time.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from bt_runtime.backend import Backend
+from bt_runtime.clock import SteppedClock, WallClock
+from bt_runtime.errors import UserError
+
+from .robot import Limits, RobotError
+
+
+def make_sim(options: dict[str, Any]) -> Backend:
+    """Options: seed (object placement; None = nominal), scene (name in drivers/assets or .xml path),
+    headless (default True; False opens MuJoCo's passive viewer, which needs a display)."""
+    from .sim import SimCell, SimRobot
+
+    seed = options.get("seed")
+    try:
+        cell = SimCell(options.get("scene"), seed=None if seed is None else int(seed))
+    except (FileNotFoundError, ValueError) as exc:
+        raise UserError(f"cannot build the simulated cell: {exc}") from None
+    robot = SimRobot(cell)
+    clock = SteppedClock()
+    clock.add_stepper(cell.step)
+    if options.get("headless", True) is False:
+        clock.add_stepper(_viewer(cell))
+    return Backend(clock, {"robot": robot, "sim": cell})
+
+
+def _viewer(cell):
+    try:
+        import mujoco.viewer
+        handle = mujoco.viewer.launch_passive(cell.model, cell.data)
+    except Exception as exc:  # noqa: BLE001 - any GLFW/display failure means the same thing to the user
+        raise UserError(f"cannot open the MuJoCo viewer ({exc}); run headless") from None
+    return lambda _dt: handle.sync()
+
+
+def make_xarm(options: dict[str, Any]) -> Backend:
+    """Options: ip (required). A missing SDK or an unreachable arm is a UserError."""
+    ip = options.get("ip")
+    if not ip:
+        raise UserError("the xarm backend needs the arm's address: --ip IP")
+    try:
+        from .xarm import XArmRobot
+    except ImportError as exc:
+        raise UserError(f"the xarm backend needs xarm-python-sdk (pip install 'bt-runtime[real]'): {exc}") from None
+    try:
+        robot = XArmRobot(str(ip), Limits())
+    except (RobotError, OSError, ConnectionError) as exc:
+        raise UserError(f"cannot reach the xArm at {ip}: {exc}") from None
+    return Backend(WallClock(), {"robot": robot})

@@ -1,0 +1,63 @@
+"""Seeded placement of the cell's objects on the table.
+
+Each object has a nominal place (the layout in scene.xml) and is moved within a box around it, with a random
+yaw, rejecting draws whose footprints (circles) overlap. Seed None keeps the nominal layout.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+# name: (nominal x, y), half-size of the jitter box (m), footprint radius (m), random yaw
+PLACEMENT = {
+    "basket": ((0.47, 0.30), (0.03, 0.02), 0.13, False),
+    "tray": ((0.52, -0.10), (0.03, 0.03), 0.12, False),
+    "red_cube": ((0.35, -0.17), (0.05, 0.05), 0.035, True),
+    "green_cube": ((0.42, -0.25), (0.05, 0.05), 0.035, True),
+    "blue_cube": ((0.30, -0.30), (0.04, 0.04), 0.035, True),
+    "bottle_a": ((0.30, 0.08), (0.03, 0.02), 0.045, True),
+    "bottle_b": ((0.30, 0.20), (0.03, 0.02), 0.045, True),
+    "glass": ((0.50, 0.10), (0.04, 0.03), 0.05, True),
+}
+ATTACHED = {"bottle_a_cap": ("bottle_a", 0.205), "bottle_b_cap": ("bottle_b", 0.205), "glass_lid": ("glass", 0.104)}
+HEIGHT = {"red_cube": 0.02, "green_cube": 0.02, "blue_cube": 0.02}
+
+
+def layout(rng: np.random.Generator | None) -> dict[str, tuple[np.ndarray, float]]:
+    """Object name -> (x, y) and yaw; nominal when `rng` is None."""
+    placed: dict[str, tuple[np.ndarray, float]] = {}
+    for name, (nominal, jitter, radius, spin) in PLACEMENT.items():
+        for _ in range(200):
+            xy = np.array(nominal) + (0 if rng is None else rng.uniform(-1, 1, 2) * jitter)
+            yaw = float(rng.uniform(-np.pi, np.pi)) if (rng is not None and spin) else 0.0
+            if all(np.linalg.norm(xy - other) >= radius + PLACEMENT[n][2] for n, (other, _) in placed.items()):
+                break
+        else:
+            raise RuntimeError(f"could not place {name} without overlap")
+        placed[name] = (xy, yaw)
+    return placed
+
+
+def apply(model: mujoco.MjModel, data: mujoco.MjData, placed: dict) -> None:
+    """Put objects at their places: free bodies through their joints, static ones through body_pos."""
+    for name, (xy, yaw) in placed.items():
+        quat_wxyz = np.roll(Rotation.from_euler("z", yaw).as_quat(), 1)
+        set_pose(model, data, name, np.array([xy[0], xy[1], HEIGHT.get(name, 0.0)]), quat_wxyz)
+    for part, (parent, dz) in ATTACHED.items():
+        xy, yaw = placed[parent]
+        set_pose(model, data, part, np.array([xy[0], xy[1], dz]), np.roll(Rotation.from_euler("z", yaw).as_quat(), 1))
+
+
+def set_pose(model, data, name: str, pos: np.ndarray, quat_wxyz: np.ndarray) -> None:
+    body = model.body(name)
+    if body.jntnum[0]:
+        adr = model.jnt_qposadr[body.jntadr[0]]
+        data.qpos[adr:adr + 3] = pos
+        data.qpos[adr + 3:adr + 7] = quat_wxyz
+        vadr = model.jnt_dofadr[body.jntadr[0]]
+        data.qvel[vadr:vadr + 6] = 0
+    else:
+        model.body_pos[body.id] = pos
+        model.body_quat[body.id] = quat_wxyz

@@ -1,0 +1,353 @@
+"""The MuJoCo xArm6 cell (`SimCell`) and the simulated arm (`SimRobot`).
+
+The cell owns the model and data, steps physics in control periods of 10 ms (each period: the robot's
+controller sets the servo targets, physics steps, the liquid is updated) and answers the ground-truth
+questions an evaluation asks (object poses, drops in the glass and spilled, caps and lid, what the gripper
+holds). It also plays the person for the human-helper tasks (`remove_cap`, `put_lid`, ...).
+
+SimRobot follows checked trajectories with the joint position servos: every trajectory is resampled at the
+control period, solved by IK once before it starts (that is the joint-limit check too), and each period the
+servo target is the interpolated joint position plus velocity feed-forward (kv/kp times the joint velocity),
+which removes the servo's velocity lag.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path as FilePath
+
+import cv2
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from . import kinematics, scene
+from .execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
+from .liquid import Liquid
+from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
+
+ASSETS = FilePath(__file__).parent / "assets"
+TAG_IDS = (1, 2, 3, 10, 11, 20, 21, 30)
+TAG_PIXELS = 150          # black square; the quad adds a white border of a tenth on each side
+CONTROL_DT = 0.01
+GRIPPER_OPEN_M = 0.085    # finger opening at 850 vendor units
+START_TOLERANCE = (0.01, 0.05)  # m, rad: how far a trajectory may start from the commanded pose
+OBJECTS = ("red_cube", "green_cube", "blue_cube", "basket", "tray", "bottle_a", "bottle_b", "glass",
+           "bottle_a_cap", "bottle_b_cap", "glass_lid")
+CAPS = {"bottle_a": "bottle_a_cap", "bottle_b": "bottle_b_cap", "glass": "glass_lid"}
+PARKED_CAPS = {"bottle_a_cap": (-0.08, 0.55), "bottle_b_cap": (-0.04, 0.55), "glass_lid": (0.02, 0.55)}
+
+
+def tag_png(tag_id: int) -> bytes:
+    """A DICT_4X4_50 marker with a white border (a tenth of its width each side) as PNG bytes."""
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    marker = cv2.aruco.generateImageMarker(dictionary, tag_id, TAG_PIXELS)
+    border = TAG_PIXELS // 10
+    image = cv2.copyMakeBorder(marker, border, border, border, border, cv2.BORDER_CONSTANT, value=255)
+    ok, png = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
+    assert ok
+    return png.tobytes()
+
+
+def load_model(scene_file: str | None = None) -> mujoco.MjModel:
+    """Compile a scene (a name in drivers/assets or a path; default the full cell) with generated tags."""
+    path = FilePath(scene_file) if scene_file and FilePath(scene_file).suffix == ".xml" else \
+        ASSETS / f"{scene_file or 'scene'}.xml"
+    if not path.is_file():
+        raise FileNotFoundError(f"scene '{scene_file}': no file {path}")
+    assets = {f"tag_{i}.png": tag_png(i) for i in TAG_IDS}
+    return mujoco.MjModel.from_xml_path(str(path), assets)
+
+
+def _quat_xyzw(xmat) -> np.ndarray:
+    return Rotation.from_matrix(np.asarray(xmat).reshape(3, 3)).as_quat()
+
+
+class SimCell:
+    """The simulated cell: model, data, stepping, rendering and ground truth."""
+
+    def __init__(self, scene_file: str | None = None, seed: int | None = None):
+        self.model = load_model(scene_file)
+        self.data = mujoco.MjData(self.model)
+        self._substeps = max(1, round(CONTROL_DT / self.model.opt.timestep))
+        self._pending = 0.0
+        self._controllers: list = []
+        self._renderers: dict = {}
+        self._pads = {self.model.geom("left_pad").id, self.model.geom("right_pad").id}
+        self.liquid = Liquid(self.model, self.data)
+        self.reset(seed)
+
+    # -- time ---------------------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> None:
+        """Objects placed by `seed` (nominal layout for None), caps and lid on, bottles full, arm at HOME."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:6] = kinematics.HOME
+        self.data.ctrl[:6] = kinematics.HOME
+        self.data.ctrl[6] = GRIPPER_OPEN_M
+        self.data.qpos[6:8] = GRIPPER_OPEN_M / 2
+        self.seed = seed
+        scene.apply(self.model, self.data, scene.layout(None if seed is None else np.random.default_rng(seed)))
+        self.data.eq_active[:] = 1
+        self.liquid.reset()
+        mujoco.mj_forward(self.model, self.data)
+        for controller in self._controllers:
+            controller.reset()
+
+    def add_controller(self, controller) -> None:
+        """`controller.control(time)` runs before every control period's physics; `reset()` on reset."""
+        self._controllers.append(controller)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def step(self, dt: float) -> None:
+        """Advance the simulation by `dt` seconds (whole control periods; the remainder carries over)."""
+        self._pending += dt
+        while self._pending >= CONTROL_DT - 1e-9:
+            for controller in self._controllers:
+                controller.control(self.data.time)
+            mujoco.mj_step(self.model, self.data, self._substeps)
+            self.liquid.update(CONTROL_DT)
+            self._pending -= CONTROL_DT
+
+    # -- ground truth -------------------------------------------------------------------------------------
+    def object_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Position (3,) and orientation (4,) xyzw of an object body (see OBJECTS) or a site (`human`)."""
+        if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0:
+            body = self.data.body(name)
+            return body.xpos.copy(), _quat_xyzw(body.xmat)
+        if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, name) >= 0:
+            site = self.data.site(name)
+            return site.xpos.copy(), _quat_xyzw(site.xmat)
+        raise KeyError(f"no object or site named '{name}' in the cell")
+
+    def held(self) -> str | None:
+        """The object both finger pads touch, or None."""
+        touching: dict[str, set[int]] = {}
+        for c in self.data.contact[:self.data.ncon]:
+            for pad, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if pad in self._pads:
+                    root = self.model.body(self.model.geom_bodyid[other]).name
+                    touching.setdefault(root, set()).add(pad)
+        both = [name for name, pads in touching.items() if pads == self._pads]
+        return both[0] if both else None
+
+    def is_capped(self, container: str) -> bool:
+        """Whether a bottle's cap or the glass's lid is on."""
+        return bool(self.data.eq_active[self.model.equality(CAPS[container]).id])
+
+    @property
+    def in_glass(self) -> int:
+        return self.liquid.in_glass
+
+    @property
+    def spilled(self) -> int:
+        return self.liquid.spilled
+
+    def remaining(self, bottle: str) -> int:
+        return self.liquid.remaining[bottle]
+
+    def tag_poses(self) -> list[tuple[int, np.ndarray]]:
+        """Every tag quad as (tag id, T_base_tag 4x4); the tag's z is the outward normal of its face."""
+        out = []
+        for g in range(self.model.ngeom):
+            mat = self.model.geom_matid[g]
+            if mat >= 0 and self.model.material(mat).name.startswith("tag"):
+                T = np.eye(4)
+                T[:3, :3] = self.data.geom_xmat[g].reshape(3, 3)
+                T[:3, 3] = self.data.geom_xpos[g]
+                out.append((int(self.model.material(mat).name[3:]), T))
+        return out
+
+    # -- the person ---------------------------------------------------------------------------------------
+    def remove_cap(self, container: str) -> None:
+        """The person takes the cap (or the lid) off and puts it down at the table's far corner."""
+        part = CAPS[container]
+        self.data.eq_active[self.model.equality(part).id] = 0
+        x, y = PARKED_CAPS[part]
+        scene.set_pose(self.model, self.data, part, np.array([x, y, 0.012]), np.array([1.0, 0, 0, 0]))
+        mujoco.mj_forward(self.model, self.data)
+
+    def put_cap(self, container: str) -> None:
+        """The person puts the cap (or the lid) back on, wherever the container is."""
+        part = CAPS[container]
+        eq = self.model.equality(part).id
+        T = np.eye(4)
+        T[:3, :3] = self.data.body(container).xmat.reshape(3, 3)
+        T[:3, 3] = self.data.body(container).xpos
+        pos = T[:3, :3] @ self.model.eq_data[eq][3:6] + T[:3, 3]
+        quat = np.roll(_quat_xyzw(T[:3, :3]), 1)
+        scene.set_pose(self.model, self.data, part, pos, quat)
+        self.data.eq_active[eq] = 1
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- cameras ------------------------------------------------------------------------------------------
+    def render(self, camera: str = "wrist_cam", width: int = 640, height: int = 480, depth: bool = True):
+        """RGB (H, W, 3) uint8 and, if `depth`, depth (H, W) float32 in metres from the named camera."""
+        key = (width, height)
+        if key not in self._renderers:
+            self._renderers[key] = mujoco.Renderer(self.model, height, width)
+        r = self._renderers[key]
+        r.update_scene(self.data, camera=camera)
+        rgb = r.render().copy()
+        if not depth:
+            return rgb, None
+        r.enable_depth_rendering()
+        r.update_scene(self.data, camera=camera)
+        d = r.render().copy()
+        r.disable_depth_rendering()
+        return rgb, d
+
+    def camera_matrix(self, camera: str = "wrist_cam", width: int = 640, height: int = 480) -> np.ndarray:
+        """OpenCV intrinsics K of a MuJoCo camera: fx = fy = (H/2)/tan(fovy/2), centre principal point."""
+        f = (height / 2) / np.tan(np.radians(self.model.camera(camera).fovy[0]) / 2)
+        return np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1.0]])
+
+    def camera_pose(self, camera: str = "wrist_cam") -> np.ndarray:
+        """T_base_cam of the camera's OpenCV optical frame (MuJoCo's camera frame turned by diag(1,-1,-1))."""
+        T = np.eye(4)
+        T[:3, :3] = self.data.camera(camera).xmat.reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = self.data.camera(camera).xpos
+        return T
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+
+
+class SimRobot(Robot):
+    """The simulated xArm6: motions progress only when the cell steps."""
+
+    def __init__(self, cell: SimCell, limits: Limits | None = None):
+        self.cell = cell
+        self.limits = limits or Limits()
+        m = cell.model
+        self._kv_over_kp = np.array([-m.actuator_biasprm[i, 2] / m.actuator_gainprm[i, 0] for i in range(6)])
+        self._tendon = m.tendon("grip").id
+        cell.add_controller(self)
+        self.reset()
+
+    def reset(self) -> None:
+        self._q_cmd = self.cell.data.qpos[:6].copy()
+        self._segment: dict | None = None
+        self._grip: Motion | None = None
+        self._grip_since = 0.0
+
+    # -- Robot interface ----------------------------------------------------------------------------------
+    def state(self) -> RobotState:
+        d = self.cell.data
+        site = d.site("tcp")
+        return RobotState(time=float(d.time), joints=d.qpos[:6].copy(), position=site.xpos.copy(),
+                          orientation=_quat_xyzw(site.xmat), gripper=self._gripper_units(),
+                          moving=self._segment is not None)
+
+    def commanded_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The TCP pose the servos are being driven to (where a new trajectory must start)."""
+        return kinematics.fk(self._q_cmd)
+
+    def execute(self, trajectory) -> Motion:
+        if self._segment is not None:
+            raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
+        path = as_path(trajectory)
+        check_trajectory(path, self.limits)
+        p0, o0 = self.commanded_pose()
+        dist = float(np.linalg.norm(path.position[0] - p0))
+        angle = float((Rotation.from_quat(path.orientation[0]) * Rotation.from_quat(o0).inv()).magnitude())
+        if dist > START_TOLERANCE[0] or angle > START_TOLERANCE[1]:
+            raise TrajectoryRefused(f"trajectory starts {dist * 1000:.0f} mm and {np.degrees(angle):.1f} deg from "
+                                    f"the current TCP pose (tolerance {START_TOLERANCE[0] * 1000:.0f} mm, "
+                                    f"{np.degrees(START_TOLERANCE[1]):.0f} deg); move_to its start first")
+        dense = retime(path, self.limits, CONTROL_DT)
+        q = check_trajectory(dense, self.limits, kinematics.ik, q_start=self._q_cmd)
+        return self._start(dense, q)
+
+    def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
+        return self.execute(plan_move(self.commanded_pose(), (position, orientation), self.limits, speed, acc,
+                                      CONTROL_DT))
+
+    def stop(self) -> None:
+        seg = self._segment
+        if seg is None or seg.get("stopping"):
+            return
+        path, tau = seg["path"], self.cell.time - seg["t0"]
+        i = int(np.clip(np.searchsorted(path.t, tau), 1, len(path.t) - 1))
+        dt = path.t[i] - path.t[i - 1]
+        v = (path.position[i] - path.position[i - 1]) / dt
+        rots = Rotation.from_quat(path.orientation[[i - 1, i]])
+        w = (rots[1] * rots[0].inv()).as_rotvec() / dt
+        p, o = kinematics.fk(self._q_cmd)
+        brake = stop_path(p, o, v, w, self.limits, CONTROL_DT)
+        q = np.empty((len(brake.t), 6))
+        q_prev = self._q_cmd
+        for k in range(len(brake.t)):
+            try:
+                q_prev = kinematics.ik(brake.position[k], brake.orientation[k], q_prev)
+            except TrajectoryRefused:
+                pass  # hold the last solvable target rather than refuse a stop
+            q[k] = q_prev
+        seg["motion"].status = "stopped"
+        self._start(brake, q)
+        self._segment["stopping"] = True
+
+    def _start(self, path: Path, q: np.ndarray) -> Motion:
+        motion = Motion(duration=path.duration)
+        self._segment = {"path": path, "q": q, "t0": self.cell.time, "motion": motion}
+        return motion
+
+    def gripper(self, position: float) -> Motion:
+        try:
+            value = float(position)
+        except (TypeError, ValueError):
+            raise RobotError(f"gripper position must be a number 0..850, got {position!r}") from None
+        if not 0 <= value <= 850:
+            raise RobotError(f"gripper position {value} outside 0..850 (0 closed, 850 open)")
+        self.cell.data.ctrl[6] = value / 850 * GRIPPER_OPEN_M
+        if self._grip is not None and self._grip.running:
+            self._grip.status = "stopped"
+        self._grip = Motion()
+        self._grip_since = self.cell.time
+        return self._grip
+
+    # -- control (called by the cell every period) --------------------------------------------------------
+    def control(self, time: float) -> None:
+        seg = self._segment
+        if seg is not None:
+            tau = time + CONTROL_DT - seg["t0"]   # the target for the end of this period
+            path, q = seg["path"], seg["q"]
+            k = np.searchsorted(path.t, tau)
+            if k >= len(path.t):
+                self._q_cmd = q[-1]
+                qd = np.zeros(6)
+                motion = seg["motion"]
+                if motion.running:
+                    motion.status, motion.progress = "done", 1.0
+                self._segment = None
+            else:
+                k = max(k, 1)
+                frac = (tau - path.t[k - 1]) / (path.t[k] - path.t[k - 1])
+                self._q_cmd = q[k - 1] + frac * (q[k] - q[k - 1])
+                qd = (q[k] - q[k - 1]) / (path.t[k] - path.t[k - 1])
+                if seg["motion"].running:
+                    seg["motion"].progress = float(tau / max(path.duration, 1e-9))
+                    if path.gripper is not None:
+                        self.cell.data.ctrl[6] = np.interp(tau, path.t, path.gripper) / 850 * GRIPPER_OPEN_M
+                seg["motion"].history.append((time, *self.cell.data.site("tcp").xpos))
+            self.cell.data.ctrl[:6] = self._q_cmd + self._kv_over_kp * qd
+        self._update_gripper(time)
+
+    def _gripper_units(self) -> float:
+        return float(self.cell.data.ten_length[self._tendon] / GRIPPER_OPEN_M * 850)
+
+    def _update_gripper(self, time: float) -> None:
+        grip = self._grip
+        if grip is None or not grip.running or time - self._grip_since < 0.1:
+            return
+        target = self.cell.data.ctrl[6] / GRIPPER_OPEN_M * 850
+        speed = abs(self.cell.data.qvel[6]) + abs(self.cell.data.qvel[7])
+        if abs(self._gripper_units() - target) < 20 or speed < 1e-3:   # reached, or blocked by an object
+            grip.status, grip.progress = "done", 1.0
+            grip.duration = time - self._grip_since
+
+
+
