@@ -1,0 +1,41 @@
+# `make demo` and `make test` set everything up in .venv on a fresh machine (see README.md).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+export OMP_NUM_THREADS := 1
+export OPENBLAS_NUM_THREADS := 1
+export MKL_NUM_THREADS := 1
+export MUJOCO_GL ?= egl
+
+DEMO_TREE ?= trees/examples/core_demo.yaml
+DEMO_ARGS ?= --robot none --log runs/demo.jsonl
+
+.PHONY: setup demo test lint docs bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+demo: setup
+	$(BIN)/bt-runtime run $(DEMO_TREE) $(DEMO_ARGS)
+
+test: setup
+	$(BIN)/python -m pytest
+
+lint: setup
+	$(BIN)/ruff check .
+
+docs: setup
+	$(BIN)/bt-runtime nodes --format markdown > docs/nodes.md.tmp && mv docs/nodes.md.tmp docs/nodes.md
+	$(BIN)/bt-runtime schema --out docs/tree.schema.json
+
+bench: setup
+	for b in bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

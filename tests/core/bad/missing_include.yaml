@@ -1,0 +1,4 @@
+# expect: 3:11 included file
+version: 1
+include: [nowhere.yaml]
+root: Success

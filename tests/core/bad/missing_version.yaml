@@ -1,0 +1,2 @@
+# expect: 2:1 missing 'version' (this runtime reads version 1)
+root: Success
