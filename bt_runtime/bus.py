@@ -107,6 +107,21 @@ class BusConfig:
         return conf
 
 
+class _Declared:
+    """A subscription or queryable; `undeclare()` ends it (once) and forgets it."""
+
+    def __init__(self, registry: list, entry: Any):
+        self._registry = registry
+        self._entry = entry
+        registry.append(self)
+
+    def undeclare(self) -> None:
+        if self in self._registry:
+            self._registry.remove(self)
+            if hasattr(self._entry, "undeclare"):
+                self._entry.undeclare()
+
+
 class BusTimeout(Exception):
     """No valid reply to a query within its timeout."""
 
@@ -155,9 +170,7 @@ class Bus:
             msg = messages.read(sample.payload.to_bytes(), str(sample.key_expr), kind)
             if msg is not None:
                 guarded(msg)
-        sub = self._session.declare_subscriber(key, on_sample)
-        self._entities.append(sub)
-        return sub
+        return _Declared(self._entities, self._session.declare_subscriber(key, on_sample))
 
     def queryable(self, key: str, handler: Handler, kind: str | None = None) -> Any:
         """Answer queries on `key` with `handler(msg or None) -> reply message or None (no reply)`.
@@ -177,9 +190,7 @@ class Bus:
             reply = guarded(msg)
             if reply is not None:
                 query.reply(query.key_expr, reply if isinstance(reply, bytes) else messages.encode(reply))
-        qbl = self._session.declare_queryable(key, on_query)
-        self._entities.append(qbl)
-        return qbl
+        return _Declared(self._entities, self._session.declare_queryable(key, on_query))
 
     def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
               every: bool = False) -> list[Message]:
@@ -202,7 +213,7 @@ class Bus:
         return replies
 
     def close(self) -> None:
-        for entity in self._entities:
+        for entity in list(self._entities):
             entity.undeclare()
         for pub in self._publishers.values():
             pub.undeclare()
@@ -217,16 +228,6 @@ class Bus:
         self.close()
 
 
-class _Declared:
-    def __init__(self, registry: list, entry: Any):
-        self._registry = registry
-        self._entry = entry
-
-    def undeclare(self) -> None:
-        if self._entry in self._registry:
-            self._registry.remove(self._entry)
-
-
 class LocalBus:
     """`Bus` in one process, without zenoh: messages go through the same encode/validate path and are
     delivered synchronously in the caller's thread. Key matching is zenoh's."""
@@ -234,13 +235,13 @@ class LocalBus:
     def __init__(self, config: BusConfig | None = None):
         self.config = config or BusConfig()
         self.keys = self.config.keys
-        self._subscribers: list[tuple[zenoh.KeyExpr, Callable]] = []
-        self._queryables: list[tuple[zenoh.KeyExpr, str, Callable]] = []
+        self._subscribers: list[_Declared] = []
+        self._queryables: list[_Declared] = []
 
     def put(self, key: str, msg: Message | bytes) -> None:
         payload = msg if isinstance(msg, bytes) else messages.encode(msg)
         target = zenoh.KeyExpr(key)
-        for expr, callback in list(self._subscribers):
+        for expr, callback in [d._entry for d in self._subscribers]:
             if expr.intersects(target):
                 callback(key, payload)
 
@@ -251,20 +252,16 @@ class LocalBus:
             msg = messages.read(payload, sample_key, kind)
             if msg is not None:
                 guarded(msg)
-        entry = (zenoh.KeyExpr(key), on_sample)
-        self._subscribers.append(entry)
-        return _Declared(self._subscribers, entry)
+        return _Declared(self._subscribers, (zenoh.KeyExpr(key), on_sample))
 
     def queryable(self, key: str, handler: Handler, kind: str | None = None) -> _Declared:
-        entry = (zenoh.KeyExpr(key), kind, _guarded(handler, key))
-        self._queryables.append(entry)
-        return _Declared(self._queryables, entry)
+        return _Declared(self._queryables, (zenoh.KeyExpr(key), kind, _guarded(handler, key)))
 
     def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
               every: bool = False) -> list[Message]:
         target = zenoh.KeyExpr(key)
         replies = []
-        for expr, query_kind, handler in list(self._queryables):
+        for expr, query_kind, handler in [d._entry for d in self._queryables]:
             if not expr.intersects(target):
                 continue
             request = None if msg is None else messages.read(messages.encode(msg), key, query_kind)

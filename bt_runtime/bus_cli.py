@@ -10,6 +10,7 @@ from typing import Any
 from .backend import make_backend
 from .bus import DEFAULT_ROBOT, Bus, BusConfig
 from .errors import UserError
+from .status import StatusPublisher
 
 
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
@@ -101,3 +102,31 @@ def register(subparsers: Any) -> None:
                    help="stop the arm when the commanding runner is silent this long (default 0.5 s)")
     p.add_argument("--seed", type=int, default=0, help="simulation seed")
     p.set_defaults(func=_serve_driver)
+
+
+def status_publisher(args: argparse.Namespace, tree: Any) -> StatusPublisher:
+    """`run --publish`: a StatusPublisher for `tree`, on the backend's bus when it has one (`run --remote`),
+    else on a session of its own (closed when the run stops)."""
+    bus = tree.context.services.get("bus") if getattr(tree, "context", None) else None
+    if bus is not None:
+        return StatusPublisher(bus, tree.name)
+    return StatusPublisher(_bus(args), tree.name, close_bus=True)
+
+
+def replay_view(args: argparse.Namespace, log: Any) -> int:
+    """`replay LOG --view`: the recorded run in the web page, to scrub (no bus)."""
+    from .web import ViewServer
+    from .web.replay import snapshots_from_log
+
+    server = ViewServer(args.port, mode="replay")
+    for snapshot in snapshots_from_log(log):
+        server.publish("status", snapshot)
+    server.start()
+    print(f"replay of {log.tree} on {server.url}; Ctrl-C to stop", flush=True)
+    try:
+        threading.Event().wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+    return 0

@@ -180,10 +180,12 @@ class StatusTracker:
 
 class StatusPublisher(StatusTracker):
     """Publishes a tree's snapshots on `<prefix>/bt/<tree>/status` and answers queries there with the
-    latest one (so a monitor that starts late sees the tree at once)."""
+    latest one (so a monitor that starts late sees the tree at once). With `close_bus` the bus is closed
+    when the run stops."""
 
-    def __init__(self, bus: Any, tree_name: str, keepalive: float = 1.0):
+    def __init__(self, bus: Any, tree_name: str, keepalive: float = 1.0, close_bus: bool = False):
         self.bus = bus
+        self.close_bus = close_bus
         self.key = bus.keys.bt_status(tree_name)
         super().__init__(tree_name, lambda payload: bus.put(self.key, payload), keepalive)
         self._queryable = None
@@ -192,6 +194,11 @@ class StatusPublisher(StatusTracker):
         if self._queryable is None:
             self._queryable = self.bus.queryable(self.key, lambda _msg: self.latest)
         super().start(tree, context)
+
+    def stop(self, tree: py_trees.trees.BehaviourTree, status: py_trees.common.Status) -> None:
+        super().stop(tree, status)
+        if self.close_bus:
+            self.bus.close()
 
 
 class StatusRecorder(StatusTracker):

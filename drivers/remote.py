@@ -282,8 +282,10 @@ class RemoteRobot(Robot):
 
 
 def make_remote(options: dict[str, Any]) -> Backend:
-    """Backend `remote`: wall clock, the robot served on the bus (bus options as `add_bus_arguments`)."""
-    bus = Bus(BusConfig.from_options(options))
+    """Backend `remote`: wall clock, the robot served on the bus, and the bus itself (service "bus", for
+    the status publisher). Bus options as `add_bus_arguments` names them, in `options` or its "args"."""
+    args = options.get("args")
+    bus = Bus(BusConfig.from_options({**(vars(args) if args is not None else {}), **options}))
     try:
         robot = RemoteRobot(bus)
     except RobotError as exc:

@@ -1,0 +1,47 @@
+"""A flight-recorder log (bt_runtime.replay.RunLog) as the status snapshots the web view scrubs."""
+
+from __future__ import annotations
+
+from itertools import groupby
+from typing import Any
+
+from .. import messages
+
+_STATIC = ("id", "parent", "path", "type", "name", "location")
+
+
+def snapshots_from_log(log: Any) -> list[dict[str, Any]]:
+    """One `status` message for the start, one per tick that changed something, one for the end."""
+    nodes = [{k: node.get(k) for k in _STATIC} for node in log.nodes]
+    status = ["INVALID"] * len(nodes)
+    feedback: dict[str, str] = {}
+    board = dict(log.blackboard)
+    run = f"replay-{log.tree}"
+    out: list[dict[str, Any]] = []
+
+    def snapshot(tick: int, t: float, done: bool = False) -> None:
+        out.append(messages.message(
+            "status", tree=log.tree or "replay", run=run, seq=len(out), tick=tick, time=float(t),
+            root=status[0] if status else "INVALID", done=done, nodes=nodes, status=list(status),
+            feedback=dict(feedback), blackboard=dict(board), stats={"ticks": tick}))
+
+    snapshot(0, log.events[0]["t"] if log.events else 0.0)
+    for tick, events in groupby(log.events, key=lambda ev: ev["tick"]):
+        t = 0.0
+        for ev in events:
+            t = ev["t"]
+            if ev["ev"] == "status":
+                status[ev["node"]] = ev["to"]
+            elif ev["ev"] == "feedback":
+                if ev["message"]:
+                    feedback[str(ev["node"])] = ev["message"]
+                else:
+                    feedback.pop(str(ev["node"]), None)
+            else:
+                board[ev["key"]] = ev["value"]
+        snapshot(tick, t)
+    if log.end:
+        if status and log.end.get("status") in messages.STATUSES:
+            status[0] = log.end["status"]
+        snapshot(log.end["tick"], log.end["t"], done=True)
+    return out

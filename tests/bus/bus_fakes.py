@@ -1,0 +1,75 @@
+"""Test helpers: a kinematic stand-in for the robot, free loopback ports, bus configs without scouting."""
+
+from __future__ import annotations
+
+import socket
+
+import numpy as np
+
+from bt_runtime.bus import BusConfig
+from drivers.robot import Limits, Motion, Robot, RobotState, TrajectoryRefused
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def loopback(listen: list[int] = (), connect: list[int] = (), **kw) -> BusConfig:
+    return BusConfig(listen=[f"tcp/127.0.0.1:{p}" for p in listen],
+                     connect=[f"tcp/127.0.0.1:{p}" for p in connect], multicast=False, **kw)
+
+
+class PointRobot(Robot):
+    """The TCP moves in a straight line at `speed` when `step(dt)` is called; stop() halts at once."""
+
+    def __init__(self, speed: float = 0.1):
+        self.limits = Limits()
+        self.speed = speed
+        self.t = 0.0
+        self.position = np.array([0.3, 0.0, 0.3])
+        self.orientation = np.array([1.0, 0.0, 0.0, 0.0])
+        self.grip = 850.0
+        self.stops = 0
+        self._motion: Motion | None = None
+        self._target = self.position
+        self._start = self.position
+
+    def state(self) -> RobotState:
+        return RobotState(self.t, np.zeros(6), self.position.copy(), self.orientation.copy(), self.grip,
+                          moving=bool(self._motion and self._motion.running))
+
+    def _check(self, position) -> None:
+        lo, hi = np.array(self.limits.workspace_min), np.array(self.limits.workspace_max)
+        if np.any(position < lo) or np.any(position > hi):
+            raise TrajectoryRefused(f"target {position.tolist()} outside the workspace")
+
+    def move_to(self, position, orientation, speed=None, acc=None) -> Motion:
+        position = np.asarray(position, float)
+        self._check(position)
+        self._start, self._target = self.position.copy(), position
+        self._motion = Motion(duration=float(np.linalg.norm(position - self.position)) / (speed or self.speed))
+        return self._motion
+
+    def execute(self, trajectory) -> Motion:
+        return self.move_to(np.asarray(trajectory.position)[-1], np.asarray(trajectory.orientation)[-1])
+
+    def gripper(self, position: float) -> Motion:
+        self.grip = float(position)
+        return Motion(status="done", progress=1.0)
+
+    def stop(self) -> None:
+        self.stops += 1
+        if self._motion is not None and self._motion.running:
+            self._motion.status = "stopped"
+
+    def step(self, dt: float) -> None:
+        self.t += dt
+        motion = self._motion
+        if motion is None or not motion.running:
+            return
+        motion.progress = min(1.0, motion.progress + dt / max(motion.duration, 1e-9))
+        self.position = self._start + motion.progress * (self._target - self._start)
+        if motion.progress >= 1.0:
+            motion.status = "done"

@@ -1,0 +1,121 @@
+"""Driver, runner and monitor as separate processes on loopback; the watchdog stopping the arm."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from bus_fakes import free_port, loopback
+
+from bt_runtime.bus import Bus
+
+HERE = Path(__file__).parent
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
+
+
+def spawn(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=ENV, cwd=HERE)
+
+
+def states(port: int):
+    """A bus connected to the driver on `port` and the list its state messages are appended to."""
+    bus = Bus(loopback(connect=[port]))
+    got: list[dict] = []
+    bus.subscribe(bus.keys.state, got.append, kind="state")
+    return bus, got
+
+
+def wait_for(predicate, timeout: float, what: str) -> None:
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.02)
+
+
+def finish(proc: subprocess.Popen, timeout: float = 15.0) -> tuple[int, str, str]:
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        raise AssertionError(f"process {proc.args} did not end:\n{out}\n{err}") from None
+    return proc.returncode, out, err
+
+
+@pytest.fixture
+def driver():
+    """A driver process serving a point robot (watchdog 0.3 s); yields its port, then stops it."""
+    port = free_port()
+    proc = spawn("bus_driver_proc.py", str(port), "0.3")
+    bus, got = states(port)
+    try:
+        wait_for(lambda: got or proc.poll() is not None, 20, "the driver's state")
+        assert proc.poll() is None, proc.communicate()
+        yield port, proc, got
+    finally:
+        bus.close()
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            finish(proc)
+
+
+def test_driver_runner_and_monitor_processes_reach_success(driver):
+    driver_port, driver_proc, _ = driver
+    monitor_port, runner_port = free_port(), free_port()
+    monitor = spawn("-m", "bt_runtime", "monitor", "--no-multicast", "--listen", f"tcp/127.0.0.1:{monitor_port}",
+                    "--connect", f"tcp/127.0.0.1:{driver_port}", "--until-done", "--duration", "40",
+                    "--plain", "--no-color")
+    time.sleep(1.5)  # the monitor is up and listening
+    with Bus(loopback(connect=[monitor_port])) as rogue:  # a broken publisher must not take the monitor down
+        time.sleep(0.5)
+        rogue.put(rogue.keys.bt_status("junk"), b"{not json")
+        rogue.put(rogue.keys.bt_status("junk"), b'{"v": 1, "kind": "status", "tree": "junk"}')
+        time.sleep(0.3)
+    runner = spawn("bus_runner_proc.py", str(runner_port), str(driver_port), str(monitor_port))
+    code, out, err = finish(runner, 40)
+    assert code == 0, f"runner failed:\n{out}\n{err}"
+    assert "runner: SUCCESS" in out
+    code, out, err = finish(monitor, 20)
+    assert code == 0, f"monitor:\n{out}\n{err}"
+    frames = out.split("━━ ")
+    assert any("approach" in f and "RUNNING" in f for f in frames), "the monitor never saw the tree running"
+    last = frames[-1]
+    assert last.startswith("deliver  SUCCESS  [done]"), last
+    assert "✔ place (MoveTo)  SUCCESS" in last and '/reached = "place"' in last
+    assert "junk" not in out
+    assert "ignored a malformed message on cobot/xarm6/bt/junk/status" in err
+    driver_proc.send_signal(signal.SIGTERM)
+    code, out, _ = finish(driver_proc)
+    assert code == 0 and "watchdog stops: 0" in out  # the runner released the arm when it finished
+
+
+def test_watchdog_stops_the_arm_when_the_commanding_runner_goes_silent(driver):
+    driver_port, driver_proc, got = driver
+    client = spawn("bus_client_proc.py", str(driver_port))
+    try:
+        assert client.stdout.readline().strip() == "moving: running"
+        wait_for(lambda: got[-1]["moving"], 5, "the arm to move")
+        time.sleep(1.0)  # heartbeats keep the arm moving well past the watchdog period
+        assert got[-1]["moving"], "the watchdog stopped an arm whose runner was alive"
+        client.kill()
+        killed = time.monotonic()
+        wait_for(lambda: not got[-1]["moving"], 5, "the watchdog to stop the arm")
+        stopped_after = time.monotonic() - killed
+    finally:
+        client.kill()
+        client.communicate()
+    assert 0.2 < stopped_after < 1.5, stopped_after
+    motions = got[-1]["motions"]
+    assert [m["status"] for m in motions.values()] == ["stopped"]
+    driver_proc.send_signal(signal.SIGTERM)
+    code, out, err = finish(driver_proc)
+    assert "watchdog stops: 1" in out
+    assert "watchdog: no word from" in err
