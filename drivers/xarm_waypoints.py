@@ -1,0 +1,93 @@
+"""Blended `set_position` waypoints from a trajectory: the thesis' post-processing for the xArm.
+
+A learned trajectory is sampled densely (100 Hz or more); the controller plans its own motion between
+`set_position` targets and blends consecutive ones within `radius`. So the samples are thinned: a pose
+is kept once it is DIST_MIN_MM away from the last kept one or has turned DIST_MIN_RAD from it (the
+last pose is always kept). Each kept pose becomes x, y, z in mm and roll, pitch, yaw in degrees (the
+SDK's fixed-axis x-y-z convention, scipy's lower-case "xyz"), a blending radius no larger than half
+of either neighbouring segment, the segment's mean speed (clipped to the TCP speed limit) and the
+configured acceleration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .robot import Limits, TrajectoryLike
+
+DIST_MIN_MM = 5.0          # keep a pose once it is this far from the last kept one
+DIST_MIN_RAD = 0.05        # ... or has turned this much (about 2.9 degrees)
+BLEND_RADIUS_MM = 10.0     # largest blending radius between segments
+MIN_SPEED_MM_S = 1.0       # the controller needs a positive speed even for rotation-only segments
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One `set_position` command in the SDK's units."""
+
+    pose: tuple[float, float, float, float, float, float]  # x, y, z (mm), roll, pitch, yaw (deg)
+    radius: float        # mm; 0 on the last waypoint so the arm stops exactly there
+    speed: float         # mm/s
+    mvacc: float         # mm/s^2
+    t: float             # time of the source sample, s (for progress)
+
+    def set_position_kwargs(self) -> dict:
+        x, y, z, roll, pitch, yaw = self.pose
+        return dict(x=x, y=y, z=z, roll=roll, pitch=pitch, yaw=yaw, radius=self.radius, speed=self.speed,
+                    mvacc=self.mvacc, is_radian=False, wait=False)
+
+
+def rpy_degrees(quat_xyzw: np.ndarray) -> np.ndarray:
+    """xyzw quaternions (..., 4) to the SDK's roll, pitch, yaw in degrees (..., 3)."""
+    return Rotation.from_quat(quat_xyzw).as_euler("xyz", degrees=True)
+
+
+def quat_from_rpy_degrees(rpy_deg) -> np.ndarray:
+    """The SDK's roll, pitch, yaw in degrees (..., 3) to xyzw quaternions (..., 4)."""
+    return Rotation.from_euler("xyz", rpy_deg, degrees=True).as_quat()
+
+
+def downsample(position: np.ndarray, orientation: np.ndarray, dist_min_mm: float = DIST_MIN_MM,
+               dist_min_rad: float = DIST_MIN_RAD) -> list[int]:
+    """Indices of the samples kept after the first: far enough (or turned enough) from the last kept one."""
+    position = np.asarray(position, dtype=float)
+    rotations = Rotation.from_quat(orientation)
+    kept: list[int] = []
+    last = 0
+    for i in range(1, len(position)):
+        moved_mm = 1000.0 * np.linalg.norm(position[i] - position[last])
+        turned = (rotations[last].inv() * rotations[i]).magnitude()
+        if moved_mm >= dist_min_mm or turned >= dist_min_rad:
+            kept.append(i)
+            last = i
+    if len(position) > 1 and (not kept or kept[-1] != len(position) - 1):
+        kept.append(len(position) - 1)
+    return kept
+
+
+def to_waypoints(traj: TrajectoryLike, limits: Limits, dist_min_mm: float = DIST_MIN_MM,
+                 dist_min_rad: float = DIST_MIN_RAD, blend_radius_mm: float = BLEND_RADIUS_MM) -> list[Waypoint]:
+    """The blended `set_position` commands that follow `traj` from its first sample (where the arm is)."""
+    t = np.asarray(traj.t, dtype=float)
+    position = np.asarray(traj.position, dtype=float)
+    orientation = np.asarray(traj.orientation, dtype=float)
+    kept = downsample(position, orientation, dist_min_mm, dist_min_rad)
+    if not kept:
+        return []
+    stops = [0, *kept]
+    lengths = 1000.0 * np.linalg.norm(np.diff(position[stops], axis=0), axis=1)   # mm, one per waypoint
+    durations = np.maximum(np.diff(t[stops]), 1e-6)
+    speeds = np.clip(lengths / durations, MIN_SPEED_MM_S, 1000.0 * limits.max_tcp_speed)
+    rpy = rpy_degrees(orientation[kept])
+    mvacc = 1000.0 * limits.max_tcp_acc
+    waypoints = []
+    for n, i in enumerate(kept):
+        last = n == len(kept) - 1
+        radius = 0.0 if last else min(blend_radius_mm, 0.5 * lengths[n], 0.5 * lengths[n + 1])
+        pose = (*(1000.0 * position[i]), *rpy[n])
+        waypoints.append(Waypoint(pose=tuple(float(v) for v in pose), radius=float(radius),
+                                  speed=float(speeds[n]), mvacc=mvacc, t=float(t[i])))
+    return waypoints
