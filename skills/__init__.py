@@ -8,11 +8,19 @@ learners with one interface, model files and the thesis' metrics.
 """
 
 from . import metrics
+from .base import Learner
 from .bc import BehaviorCloning
-from .demos import Demo, load_demos
+from .demos import POSE_COLUMNS, Demo, load_demos
 from .dmp import DMP
-from .gmm import GMMGMR
 from .errors import DemoError, ModelError, SkillError
+from .gmm import GMMGMR
+from .model_io import load_model, read_metadata
+from .replay import Replay
+from .rhythmic import RhythmicDMP
 from .trajectory import Trajectory
 
-__all__ = ["BehaviorCloning", "DMP", "GMMGMR", "Demo", "DemoError", "ModelError", "SkillError", "Trajectory", "load_demos", "metrics"]
+METHODS = {cls.method: cls for cls in (DMP, GMMGMR, BehaviorCloning, RhythmicDMP, Replay)}
+
+__all__ = ["BehaviorCloning", "DMP", "Demo", "DemoError", "GMMGMR", "Learner", "METHODS", "ModelError",
+           "POSE_COLUMNS", "Replay", "RhythmicDMP", "SkillError", "Trajectory", "load_demos", "load_model",
+           "metrics", "read_metadata"]

@@ -156,11 +156,11 @@ class Learner:
         raise NotImplementedError
 
     # ---- model files ---------------------------------------------------------------------------
-    def save(self, path) -> None:
+    def save(self, path, skill: str | None = None) -> None:
         """Write the model to a `.npz` file atomically (see `skills.model_io`)."""
         from .model_io import save_model
 
-        save_model(self, path)
+        save_model(self, path, skill)
 
     def common_state(self) -> dict[str, np.ndarray]:
         state = {"mean_duration": np.array(self.mean_duration),

@@ -75,7 +75,7 @@ class BehaviorCloning(Learner):
         """One network step. Hand-written forward pass: sklearn's predict() re-validates its input on
         every call, which costs more than the network itself in a rollout of hundreds of steps."""
         h = (self._inputs(state[None], goal)[0] - self.x_mean) / self.x_std
-        for w, b in zip(self.coefs[:-1], self.intercepts[:-1]):
+        for w, b in zip(self.coefs[:-1], self.intercepts[:-1], strict=True):
             h = np.maximum(h @ w + b, 0.0)
         return (h @ self.coefs[-1] + self.intercepts[-1]) * self.y_std + self.y_mean
 
@@ -98,7 +98,7 @@ class BehaviorCloning(Learner):
 
     def _state(self) -> dict[str, np.ndarray]:
         state = {"x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std}
-        for i, (w, b) in enumerate(zip(self.coefs, self.intercepts)):
+        for i, (w, b) in enumerate(zip(self.coefs, self.intercepts, strict=True)):
             state[f"coef_{i}"], state[f"intercept_{i}"] = w, b
         return state
 

@@ -108,7 +108,7 @@ def read_csv(path: str | Path) -> Demo:
         if len(row) != len(header):
             raise DemoError(f"{name}:{lineno}: {len(row)} fields, the header has {len(header)}")
         sample = []
-        for col, i in zip(POSE_COLUMNS, index):
+        for col, i in zip(POSE_COLUMNS, index, strict=True):
             try:
                 v = float(row[i])
             except ValueError:

@@ -170,7 +170,7 @@ class GMMGMR(Learner):
                      for sl, frame in ((slice(0, n), start), (slice(n, 2 * n), goal))]
         precisions = [np.linalg.inv(c) for _, c in gaussians]
         cov_out = np.linalg.inv(precisions[0] + precisions[1])
-        info = sum(np.einsum("mij,mj->mi", p, m) for p, (m, _) in zip(precisions, gaussians))
+        info = sum(np.einsum("mij,mj->mi", p, m) for p, (m, _) in zip(precisions, gaussians, strict=True))
         return np.einsum("mij,mj->mi", cov_out, info), cov_out
 
     def _rescale(self, mean: np.ndarray, phases: np.ndarray, s_new: np.ndarray, g_new: np.ndarray):

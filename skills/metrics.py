@@ -1,0 +1,74 @@
+"""The thesis' Table 5.1 metrics, comparing a generated trajectory with a reference demonstration.
+
+Both are compared on a common phase grid (each resampled at `n` equally spaced phases of its own
+duration), so trajectories of different durations (BC's rollout) are compared by shape. For pose
+trajectories "pos" uses the position and "ori" the orientation; for generic ones "pos" uses all the
+dimensions and "ori" is NaN.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import trapezoid
+from scipy.spatial.distance import directed_hausdorff
+from scipy.spatial.transform import Rotation
+
+from .demos import Demo
+from .preprocess import resample_phase
+from .trajectory import Trajectory
+
+COLUMNS = ("RMSE_pos", "RMSE_ori", "EE_pos", "EE_ori", "d_H", "J", "t_train")
+
+
+def _as_demo(x) -> Demo:
+    return x.as_demo() if isinstance(x, Trajectory) else x
+
+
+def _split(y: np.ndarray, pose: bool):
+    return (y[:, :3], Rotation.from_quat(y[:, 3:7])) if pose else (y, None)
+
+
+def rmse(a: np.ndarray, b: np.ndarray) -> float:
+    """Root mean square of the Euclidean distances between matching rows."""
+    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
+
+
+def angle_deg(a: Rotation, b: Rotation) -> np.ndarray:
+    """Angles (deg) of the rotations between matching orientations."""
+    return np.degrees((a.inv() * b).magnitude())
+
+
+def hausdorff(a: np.ndarray, b: np.ndarray) -> float:
+    """Symmetric Hausdorff distance between two point sets (rows)."""
+    return float(max(directed_hausdorff(a, b)[0], directed_hausdorff(b, a)[0]))
+
+
+def jerk(t: np.ndarray, x: np.ndarray) -> float:
+    """Integral over time of the squared norm of the third derivative of x (N, D) (m^2/s^5 for metres)."""
+    d3 = x
+    for _ in range(3):
+        d3 = np.gradient(d3, t, axis=0, edge_order=2)
+    return float(trapezoid(np.sum(d3**2, axis=1), t))
+
+
+def compare(generated, reference, n: int = 200, training_time: float = float("nan")) -> dict[str, float]:
+    """Table 5.1 row for one generated trajectory against one reference demo (Trajectory or Demo)."""
+    gen, ref = _as_demo(generated), _as_demo(reference)
+    pose = gen.pose and ref.pose
+    gen_pos, gen_rot = _split(resample_phase(gen, n), pose)
+    ref_pos, ref_rot = _split(resample_phase(ref, n), pose)
+    raw_pos, _ = _split(gen.y, pose)
+    row = {"RMSE_pos": rmse(gen_pos, ref_pos), "EE_pos": float(np.linalg.norm(gen_pos[-1] - ref_pos[-1])),
+           "d_H": hausdorff(gen_pos, ref_pos), "J": jerk(gen.t, raw_pos), "t_train": training_time}
+    if pose:
+        angles = angle_deg(gen_rot, ref_rot)
+        row["RMSE_ori"] = float(np.sqrt(np.mean(angles**2)))
+        row["EE_ori"] = float(angles[-1])
+    else:
+        row["RMSE_ori"] = row["EE_ori"] = float("nan")
+    return {k: row[k] for k in COLUMNS}
+
+
+def mean_rows(rows: list[dict[str, float]]) -> dict[str, float]:
+    """Column-wise mean of several rows (leave-one-out folds)."""
+    return {k: float(np.mean([r[k] for r in rows])) for k in COLUMNS}

@@ -1,0 +1,120 @@
+"""Rhythmic skills (SHAKE): a Fourier movement primitive.
+
+Learned from the demos: the fundamental frequency (FFT peak of the most varying feature, refined by least
+squares), each feature's amplitude and phase per harmonic (least squares on the steady middle part of
+each demo, phases aligned across demos on the first harmonic of the most varying feature) and the
+oscillation's centre offset from the start. Generated:
+
+    y(t) = base(t) + envelope(t) * (offset + sum_h a_h cos(h w t) + b_h sin(h w t))
+
+where base moves from start to goal with a minimum-jerk profile (goal defaults to the start: shaking in
+place) and the envelope rises and falls with minimum-jerk ramps of `ramp_cycles` periods, so position,
+velocity and acceleration start and end smoothly. The number of cycles is a hyperparameter (`cycles`,
+None: as demonstrated); a given `duration` overrides it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .base import Endpoint, Episode, Learner, Progress
+from .errors import SkillError
+
+STEADY = (0.2, 0.8)  # fraction of each demo used for the Fourier fit (ramps left out)
+
+
+def min_jerk(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x**2)
+
+
+def _design(t: np.ndarray, omega: float, harmonics: int) -> np.ndarray:
+    """Columns 1, cos(h w t), sin(h w t) for h = 1..harmonics."""
+    h = np.arange(1, harmonics + 1)
+    return np.column_stack([np.ones_like(t), np.cos(np.outer(t, h * omega)), np.sin(np.outer(t, h * omega))])
+
+
+def _residual(t, y, omega, harmonics) -> float:
+    a = _design(t, omega, harmonics)
+    return float(np.sum((y - a @ np.linalg.lstsq(a, y, rcond=None)[0]) ** 2))
+
+
+def estimate_frequency(t: np.ndarray, y: np.ndarray, harmonics: int) -> float:
+    """Angular frequency (rad/s) of a uniformly sampled signal y (N,): windowed FFT peak, refined."""
+    dt = t[1] - t[0]
+    centred = (y - y.mean()) * np.hanning(len(y))
+    n = 8 * len(y)
+    spectrum = np.abs(np.fft.rfft(centred, n))
+    freqs = np.fft.rfftfreq(n, dt)
+    peak = freqs[1 + np.argmax(spectrum[1:])]
+    if peak <= 0:
+        raise SkillError("rhythmic: the demonstration does not oscillate")
+    bin_width = 1.0 / (len(y) * dt)
+    result = minimize_scalar(lambda f: _residual(t, y, 2 * np.pi * f, harmonics),
+                             bounds=(max(peak - bin_width, 1e-3), peak + bin_width), method="bounded")
+    return 2 * np.pi * result.x
+
+
+class RhythmicDMP(Learner):
+    """Fourier primitive for periodic skills. Hyperparameters: harmonics, cycles, ramp_cycles."""
+
+    method = "rhythmic"
+
+    def __init__(self, harmonics: int = 3, cycles: float | None = None, ramp_cycles: float = 1.0, **common):
+        if int(harmonics) < 1:
+            raise SkillError(f"rhythmic: harmonics must be at least 1, got {harmonics}")
+        super().__init__(harmonics=int(harmonics), cycles=None if cycles is None else float(cycles),
+                         ramp_cycles=float(ramp_cycles), **common)
+
+    def _fit(self, episodes: list[Episode], progress: Progress) -> None:
+        h = self.hyperparameters["harmonics"]
+        steady = []
+        for ep in episodes:
+            lo, hi = (int(len(ep.t) * f) for f in STEADY)
+            steady.append((ep.t[lo:hi], ep.f[lo:hi], ep.f[0]))
+        dominant = int(np.argmax(np.var(np.vstack([f for _, f, _ in steady]), axis=0)))
+        omegas = [estimate_frequency(t, f[:, dominant], h) for t, f, _ in steady]
+        self.omega = float(np.mean(omegas))
+        coeffs, offsets = [], []
+        for t, f, start in steady:
+            c = np.linalg.lstsq(_design(t, self.omega, h), f, rcond=None)[0]  # (1 + 2h, Dm)
+            cos, sin = c[1:h + 1], c[h + 1:]
+            # shift time so that the dominant feature's first harmonic is a pure sine (phase 0)
+            shift = np.arctan2(cos[0, dominant], sin[0, dominant])
+            k = np.arange(1, h + 1)[:, None]
+            complex_c = (sin + 1j * cos) * np.exp(-1j * k * shift)
+            coeffs.append(np.concatenate([complex_c.imag, complex_c.real]))
+            offsets.append(c[0] - start)
+        self.coeffs, self.offset = np.mean(coeffs, axis=0), np.mean(offsets, axis=0)
+        self.demo_cycles = float(np.mean([ep.t[-1] for ep in episodes]) * self.omega / (2 * np.pi))
+        progress(1.0, f"rhythmic {self.omega / (2 * np.pi):.2f} Hz")
+
+    @property
+    def frequency(self) -> float:
+        """Fundamental frequency in Hz."""
+        return self.omega / (2 * np.pi)
+
+    def generate(self, start=None, goal=None, duration=None, dt=0.01):
+        """As `Learner.generate`; the goal defaults to the start (shaking in place)."""
+        return super().generate(start, start if goal is None else goal, duration, dt)
+
+    def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
+        hp = self.hyperparameters
+        period = 2 * np.pi / self.omega
+        if duration is None:
+            duration = (self.demo_cycles if hp["cycles"] is None else hp["cycles"]) * period
+        t = np.linspace(0.0, duration, max(int(round(duration / dt)), 2) + 1)
+        ramp = min(hp["ramp_cycles"] * period, duration / 2)
+        envelope = min_jerk(t / ramp) * min_jerk((duration - t) / ramp)
+        base = start.features + min_jerk(t / duration)[:, None] * (goal.features - start.features)
+        oscillation = _design(t, self.omega, hp["harmonics"])[:, 1:] @ self.coeffs
+        return t, base + envelope[:, None] * (self.offset + oscillation)
+
+    def _state(self) -> dict[str, np.ndarray]:
+        return {"omega": np.array(self.omega), "coeffs": self.coeffs, "offset": self.offset,
+                "demo_cycles": np.array(self.demo_cycles)}
+
+    def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
+        self.omega, self.demo_cycles = float(arrays["omega"]), float(arrays["demo_cycles"])
+        self.coeffs, self.offset = arrays["coeffs"], arrays["offset"]
