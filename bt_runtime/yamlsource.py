@@ -12,6 +12,9 @@ from typing import Any
 
 import yaml
 
+# libyaml's parser when pyyaml was built with it (about 10x faster), with the same marks and errors
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 
 @dataclass(frozen=True)
 class Mark:
@@ -55,7 +58,7 @@ def load(path: str | Path, display: str | None = None) -> tuple[Any, Marks, list
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         return None, marks, [f"{file}:1:1: cannot read file: {exc}"]
-    loader = yaml.SafeLoader(text)
+    loader = _Loader(text)
     try:
         node = loader.get_single_node()
     except yaml.YAMLError as exc:
@@ -72,7 +75,7 @@ def load(path: str | Path, display: str | None = None) -> tuple[Any, Marks, list
     return data, marks, problems
 
 
-def _build(node: yaml.Node, loader: yaml.SafeLoader, marks: Marks, problems: list[str]) -> Any:
+def _build(node: yaml.Node, loader, marks: Marks, problems: list[str]) -> Any:
     if isinstance(node, yaml.MappingNode):
         out: dict = {}
         marks.containers[id(out)] = _mark(marks.file, node)
