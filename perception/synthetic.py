@@ -65,6 +65,7 @@ class MarkerScene:
         x, y, z, w = Rotation.from_matrix(T[:3, :3]).as_quat()
         self.data.mocap_pos[mocap] = T[:3, 3]
         self.data.mocap_quat[mocap] = [w, x, y, z]
+        mujoco.mj_forward(self.model, self.data)  # so that camera.read() sees the new poses too
 
     def place_tag(self, index: int, T_world_tag: np.ndarray) -> None:
         self._set(index, T_world_tag)
@@ -76,7 +77,6 @@ class MarkerScene:
         self._set(len(self.tags), T)
 
     def render(self):
-        mujoco.mj_forward(self.model, self.data)
         return self.camera.read()
 
     def T_world_tag(self, index: int) -> np.ndarray:
