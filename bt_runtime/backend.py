@@ -3,6 +3,11 @@
 A backend is registered in the entry-point group ``bt_runtime.backends`` as a factory
 ``make(options: dict) -> Backend``; options hold what the CLI was given (seed, ip, remote, connect,
 listen, rate, headless, tree). The built-in backend ``none`` has a stepped clock and no services.
+
+Parts add services to whatever backend was made through the group ``bt_runtime.services``: each entry
+is ``provide(backend, options) -> None`` and may add entries to ``backend.services`` (perception adds
+"vision" from the backend's cameras, the HRI channel adds "hri", skills add the model library). They
+run in name order after the backend is built.
 """
 
 from __future__ import annotations
@@ -36,7 +41,25 @@ def backend_names() -> list[str]:
 
 
 def make_backend(name: str, options: dict[str, Any]) -> Backend:
-    """Build the named backend; an unknown or broken one is a UserError naming it."""
+    """Build the named backend and let the service providers add to it; an unknown or broken one is a
+    UserError naming it."""
+    backend = _make(name, options)
+    for ep in sorted(entry_points(group="bt_runtime.services"), key=lambda e: e.name):
+        try:
+            provide = ep.load()
+        except ModuleNotFoundError as exc:
+            if exc.name == ep.value.split(":")[0]:
+                continue  # that part is not installed
+            raise UserError(f"service provider '{ep.name}' cannot be loaded: {exc}") from None
+        try:
+            provide(backend, options)
+        except BaseException:
+            backend.close()
+            raise
+    return backend
+
+
+def _make(name: str, options: dict[str, Any]) -> Backend:
     if name == "none":
         return Backend()
     eps = {ep.name: ep for ep in entry_points(group="bt_runtime.backends")}

@@ -19,7 +19,7 @@ import numpy as np
 
 FILL = 30                     # drops in a full bottle
 RATE_MAX = 40.0               # drops per second at full flow
-OUTFLOW = 0.25                # m/s along the neck
+OUTFLOW = 0.12                # m/s along the neck
 GLASS_INNER_RADIUS = 0.032
 GLASS_HEIGHT = 0.10
 PARK_Z = -0.3

@@ -194,23 +194,24 @@ class XArmRobot(Robot):
 
     # the Robot interface ----------------------------------------------------------------------------
     def state(self) -> RobotState:
+        busy = self._busy()
         with self._lock:
-            running = self._motion is not None and self._motion.running
             return RobotState(time=time.monotonic() - self._t0, joints=self._joints.copy(),
                               position=self._position.copy(), orientation=self._orientation.copy(),
-                              gripper=self._gripper, moving=running or self._state == MOVING,
+                              gripper=self._gripper, moving=busy or self._state == MOVING,
                               error=describe_error(self._error_code) if self._error_code else None,
                               error_code=self._error_code)
 
     def execute(self, trajectory: TrajectoryLike, execution: str | None = None) -> Motion:
         """Check `trajectory` (TrajectoryRefused: nothing moves), then start it; returns at once.
 
-        A motion still running is stopped first (this call then waits for it to come to rest).
+        `execution` overrides the constructor's choice ("stream" or "waypoints") for this motion.
         """
         how = execution or self.execution
         if how not in (STREAM, WAYPOINTS):
             raise RobotError(f"unknown execution {how!r}: '{STREAM}' or '{WAYPOINTS}'")
-        self._preempt()
+        if self._busy():
+            raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
         self._raise_if_fault()
         path = as_path(trajectory)
         with self._lock:
@@ -231,16 +232,17 @@ class XArmRobot(Robot):
 
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
         """Jerk-limited straight line to the pose (`execution.plan_move`), checked and run like `execute`."""
-        self._preempt()
         with self._lock:
             start = (self._position.copy(), self._orientation.copy())
         goal = (np.asarray(position, dtype=float), np.asarray(orientation, dtype=float))
         return self.execute(plan_move(start, goal, self.limits, speed, acc, dt=self.dt))
 
     def stop(self) -> None:
-        """Decelerate to rest and cancel the current motion; returns at once (the Motion ends "stopped")."""
-        if self._motion is not None and self._motion.running:
-            self._cancel.set()
+        """Cancel the current motion (its status becomes "stopped") and decelerate to rest in the background;
+        returns at once, `state().moving` stays true until the arm rests."""
+        self._cancel.set()
+        if self._motion is not None:
+            self._finish(self._motion, "stopped")
 
     def gripper(self, position: float) -> Motion:
         """Command the gripper without waiting for the arm; the Motion is done on arrival or on a grasp."""
@@ -285,6 +287,17 @@ class XArmRobot(Robot):
             self._api.disconnect()
 
     # motions ----------------------------------------------------------------------------------------
+    def _busy(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    def _finish(self, motion: Motion, status: str, error: str | None = None) -> None:
+        """End `motion` once: a stopped motion stays stopped when its worker later completes or fails."""
+        with self._lock:
+            if motion.running:
+                if status == "done":
+                    motion.progress = 1.0
+                motion.status, motion.error = status, error
+
     def _preempt(self) -> None:
         """Stop a running motion and wait until its thread has brought the arm to rest."""
         self.stop()
@@ -306,10 +319,11 @@ class XArmRobot(Robot):
         try:
             worker(motion)
         except RobotError as exc:
-            motion.error, motion.status = str(exc), "error"
+            log.warning("xArm motion ended: %s", exc)
+            self._finish(motion, "error", str(exc))
         except Exception as exc:  # a bug or a dropped connection must still end the motion visibly
             log.exception("xArm motion failed")
-            motion.error, motion.status = f"xArm motion failed: {exc}", "error"
+            self._finish(motion, "error", f"xArm motion failed: {exc}")
 
     def _raise_if_fault(self) -> None:
         with self._lock:
@@ -327,14 +341,13 @@ class XArmRobot(Robot):
         for k in range(len(path.t)):
             if self._cancel.is_set():
                 self._stream_stop(path, k - 1, deadline)
-                motion.status = "stopped"
                 return
             self._raise_if_fault()
             self._servo(poses[k])
             follow.update(path.t[k])
             motion.progress = float(path.t[k] / path.t[-1])
             deadline = self._pace(deadline)
-        motion.progress, motion.status = 1.0, "done"
+        self._finish(motion, "done")
 
     def _servo(self, pose_sdk: np.ndarray) -> None:
         ret = self._api.set_servo_cartesian([float(v) for v in pose_sdk], speed=0, mvacc=0, mvtime=0,
@@ -398,13 +411,12 @@ class XArmRobot(Robot):
             if finished:
                 follow.update(waypoints[finished - 1].t)
             if reports > after + 1 and cmdnum == 0 and state != MOVING and sent == len(waypoints):
-                motion.progress, motion.status = 1.0, "done"
+                self._finish(motion, "done")
                 return
             if time.monotonic() > timeout:
                 raise RobotError(f"the xArm did not finish the waypoints in {3.0 * path.duration + 5.0:.1f} s")
             time.sleep(POLL_S)
         self._pause_and_flush()
-        motion.status = "stopped"
 
     def _pause_and_flush(self) -> None:
         """Pause (the controller decelerates along its path), wait for rest, then drop the queued moves."""

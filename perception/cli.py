@@ -43,7 +43,7 @@ def _numbers(text: str, option: str, counts: tuple[int, ...]) -> list[float]:
 
 
 def cmd_detect(args) -> int:
-    bgr = cv2.imread(args.image, cv2.IMREAD_COLOR)
+    bgr = cv2.imread(args.image, cv2.IMREAD_COLOR) if Path(args.image).is_file() else None
     if bgr is None:
         raise UserError(f"cannot read image {args.image} (missing or not an image)")
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)

@@ -89,15 +89,18 @@ def _edge_points(gray, c, side, half, step=0.25):
 
 
 def _fit_line(points):
-    """Total least squares: (a point on the line, its unit direction)."""
+    """Total least squares: (a point on the line, its unit direction), the principal axis in closed form."""
     centre = points.mean(0)
-    return centre, np.linalg.svd(points - centre)[2][0]
+    d = points - centre
+    angle = 0.5 * np.arctan2(2.0 * (d[:, 0] @ d[:, 1]), d[:, 0] @ d[:, 0] - d[:, 1] @ d[:, 1])
+    return centre, np.array([np.cos(angle), np.sin(angle)])
 
 
 def _intersect(l1, l2):
     (p, dp), (q, dq) = l1, l2
-    s = np.linalg.solve(np.array([dp, -dq]).T, q - p)
-    return p + s[0] * dp
+    w = q - p
+    s = (w[0] * dq[1] - w[1] * dq[0]) / (dp[0] * dq[1] - dp[1] * dq[0])  # Cramer's rule, 2x2
+    return p + s * dp
 
 
 def _distort(pixels, K, dist):

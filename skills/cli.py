@@ -16,7 +16,7 @@ from .errors import SkillError
 HYPERPARAMETERS = {
     "n_basis": ("n_basis", {"dmp"}), "alpha": ("alpha", {"dmp"}), "formulation": ("formulation", {"dmp"}),
     "n_components": ("n_components", {"gmm"}), "max_components": ("max_components", {"gmm"}),
-    "plain_gmm": ("task_parameterized", {"gmm"}), "hidden": ("hidden", {"bc"}),
+    "task_parameterized": ("task_parameterized", {"gmm"}), "hidden": ("hidden", {"bc"}),
     "max_iter": ("max_iter", {"bc"}), "harmonics": ("harmonics", {"rhythmic"}),
     "cycles": ("cycles", {"rhythmic"}), "demo_index": ("demo_index", {"replay"}),
     "fit_dt": ("fit_dt", None), "no_trim": ("trim", None),
@@ -53,8 +53,8 @@ def register(subparsers) -> None:
     h.add_argument("--formulation", choices=["pastor", "classic"], help="dmp: transformation system (pastor)")
     h.add_argument("--n-components", type=int, help="gmm: Gaussians (default: chosen by BIC)")
     h.add_argument("--max-components", type=int, help="gmm: largest K tried by BIC (10)")
-    h.add_argument("--plain-gmm", action="store_false", default=None,
-                   help="gmm: no task parameters; re-target by gamma rescaling")
+    h.add_argument("--task-parameterized", action="store_true", default=None,
+                   help="gmm: TP-GMM with start and goal frames (default: gamma rescaling)")
     h.add_argument("--hidden", type=int, nargs="+", help="bc: hidden layer sizes (64 64)")
     h.add_argument("--max-iter", type=int, help="bc: training epochs at most (200)")
     h.add_argument("--harmonics", type=int, help="rhythmic: Fourier harmonics (3)")
