@@ -3,10 +3,11 @@
 Why by hand: ArUco's SUBPIX refinement (cv2.cornerSubPix) looks at a small window around each corner,
 where blur rounds the corner off; on MuJoCo renders from 0.3 to 0.7 m it leaves poses about 4 mm off.
 APRILTAG refinement fits edges and is accurate, but runs the AprilTag quad detector over the whole
-frame, about 15 times slower than detection itself. Here each edge is located with sub-pixel precision
+frame: here it cut throughput to a quarter of plain detection, and still left ~1 mm median error. Here each edge is located with sub-pixel precision
 at a few dozen points along it (the intensity profile across the edge, where it crosses half-way between
 the black border and the white margin), a line is fitted through them, and adjacent lines are
-intersected. Only pixels within a cell of the edges are read, so the cost is ~0.1 ms per marker.
+intersected. Only pixels within a cell of the edges are read (~0.5 ms per marker, mostly numpy call
+overhead), independent of the frame size.
 """
 
 from __future__ import annotations
