@@ -49,7 +49,7 @@ def align(demos: list[Demo], n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.linspace(0.0, 1.0, n), np.stack([resample_phase(d, n) for d in demos])
 
 
-def trim_idle(demo: Demo, tolerance: float = 0.01) -> Demo:
+def trim_idle(demo: Demo, tolerance: float = 0.002) -> Demo:
     """Drop idle samples at the start and the end, keeping one rest sample on each side.
 
     A sample is idle while every channel stays within `tolerance` times that channel's range of its
