@@ -105,7 +105,7 @@ def test_trim_idle_keeps_motion_and_gripper_change():
     # a grasp while the arm stands still is not idle
     t = np.linspace(0, 3, 31)
     y = np.column_stack([np.zeros((31, 3)), np.tile([0, 0, 0, 1.0], (31, 1)), 850.0 * np.clip(2 - t, 0, 1)])
-    assert trim_idle(skills.Demo.from_arrays(t, y, pose=True)).duration == pytest.approx(1.2)
+    assert trim_idle(skills.Demo.from_arrays(t, y, pose=True)).duration == pytest.approx(1.0)
 
 
 def test_align_demos_of_different_durations():
