@@ -60,7 +60,7 @@ def _pose_matrix(pose_mm_deg) -> np.ndarray:
 
 def _matrix_pose(T) -> list[float]:
     rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz", degrees=True)
-    return [*(1000.0 * T[:3, 3]), *rpy]
+    return [float(v) for v in (*(1000.0 * T[:3, 3]), *rpy)]
 
 
 @dataclass
@@ -778,7 +778,7 @@ class FakeXArmAPI:
 
     def _out_pose(self, T, is_radian) -> list[float]:
         pose = _matrix_pose(T)
-        return pose[:3] + (list(np.radians(pose[3:])) if self._rad(is_radian) else pose[3:])
+        return pose[:3] + ([float(v) for v in np.radians(pose[3:])] if self._rad(is_radian) else pose[3:])
 
     def _in_joints(self, angles, is_radian) -> np.ndarray:
         q = np.asarray(list(angles)[:6], dtype=float)
