@@ -137,6 +137,13 @@ def _guarded(callback: Callable, key: str) -> Callable:
     return call
 
 
+def _direct(callback: Callable) -> zenoh.handlers.Callback:
+    """Run `callback` in zenoh's own receiving thread. zenoh-python's default hands every sample to an
+    extra Python thread: a thread switch per message (p99 latency) and a non-daemon thread that keeps a
+    process whose session was not closed from exiting. Callbacks here must not block or query the bus."""
+    return zenoh.handlers.Callback(callback, indirect=False)
+
+
 class Bus:
     """A zenoh session with JSON message helpers. Use as a context manager or call `close()`."""
 
@@ -170,7 +177,7 @@ class Bus:
             msg = messages.read(sample.payload.to_bytes(), str(sample.key_expr), kind)
             if msg is not None:
                 guarded(msg)
-        return _Declared(self._entities, self._session.declare_subscriber(key, on_sample))
+        return _Declared(self._entities, self._session.declare_subscriber(key, _direct(on_sample)))
 
     def queryable(self, key: str, handler: Handler, kind: str | None = None) -> Any:
         """Answer queries on `key` with `handler(msg or None) -> reply message or None (no reply)`.
@@ -190,7 +197,7 @@ class Bus:
             reply = guarded(msg)
             if reply is not None:
                 query.reply(query.key_expr, reply if isinstance(reply, bytes) else messages.encode(reply))
-        return _Declared(self._entities, self._session.declare_queryable(key, on_query))
+        return _Declared(self._entities, self._session.declare_queryable(key, _direct(on_query)))
 
     def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
               every: bool = False) -> list[Message]:
