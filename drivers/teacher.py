@@ -1,0 +1,189 @@
+"""A scripted demonstrator for the MuJoCo cell: moves the arm the way a person guiding it would.
+
+Each demonstration is a list of steps (TCP paths and gripper commands). Paths are minimum-jerk segments
+whose durations vary by about 20%, with occasional hesitations (short pauses mid-way), rest at the start
+and end, and about 1 mm of tremor (low-passed noise below 3 Hz, so it stays within the acceleration
+limits). The teacher knows the true object poses (it is the person); the pose variation comes from the
+cell's seeded layout. Skills: pick (a cube), place (a held cube on the tray or into the basket), pour (a
+held, uncapped bottle over the glass, pivoting about the spout), shake (the lidded glass, 2 Hz).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from scipy.signal import butter, sosfiltfilt
+from scipy.spatial.transform import Rotation, Slerp
+
+from .execution import Path
+
+DT = 0.01
+DOWN = Rotation.from_quat([1.0, 0, 0, 0])                           # TCP z pointing down
+SKILLS = ("pick", "place", "pour", "shake")
+CUBES = ("red_cube", "green_cube", "blue_cube")
+PEAK_SPEED, PEAK_ACC = 0.22, 1.0                   # m/s, m/s^2: a person guiding the arm, inside Limits
+PEAK_ANGULAR_SPEED, PEAK_ANGULAR_ACC = 1.2, 4.0    # rad/s, rad/s^2
+
+
+def min_jerk(s: np.ndarray) -> np.ndarray:
+    return 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+
+
+class Teacher:
+    """Builds demonstrations from the current cell state; `rng` sets the human variation."""
+
+    def __init__(self, cell, rng: np.random.Generator):
+        self.cell, self.rng = cell, rng
+
+    # -- building blocks ----------------------------------------------------------------------------------
+    def _duration(self, nominal: float) -> float:
+        return nominal * self.rng.uniform(0.8, 1.2)
+
+    def segment(self, start, goal, nominal: float, hesitate: bool = False) -> list[tuple[np.ndarray, Rotation]]:
+        """Poses every DT from `start` to `goal` ((position, Rotation) pairs), minimum jerk."""
+        if hesitate and self.rng.random() < 0.5:   # stop part-way and go on, as a person re-aiming would
+            f = self.rng.uniform(0.4, 0.7)
+            mid = (start[0] + f * (goal[0] - start[0]), Slerp([0, 1], Rotation.concatenate([start[1], goal[1]]))(f))
+            return (self.segment(start, mid, nominal * f) + self.rest(mid, self.rng.uniform(0.2, 0.5))
+                    + self.segment(mid, goal, nominal * (1 - f)))
+        length = float(np.linalg.norm(goal[0] - start[0]))
+        angle = float((goal[1] * start[1].inv()).magnitude())
+        # Minimum jerk peaks at 1.875 d/T in speed and 5.77 d/T^2 in acceleration: keep well inside the limits.
+        shortest = max(1.875 * length / PEAK_SPEED, np.sqrt(5.77 * length / PEAK_ACC),
+                       1.875 * angle / PEAK_ANGULAR_SPEED, np.sqrt(5.77 * angle / PEAK_ANGULAR_ACC))
+        n = max(2, int(round(max(self._duration(nominal), shortest * self.rng.uniform(1.0, 1.2)) / DT)))
+        s = min_jerk(np.linspace(0, 1, n))
+        slerp = Slerp([0, 1], Rotation.concatenate([start[1], goal[1]]))
+        return [(start[0] + si * (goal[0] - start[0]), slerp(si)) for si in s]
+
+    def rest(self, pose, seconds: float):
+        return [pose] * int(round(seconds * self.rng.uniform(0.8, 1.2) / DT))
+
+    def to_path(self, poses) -> Path:
+        """Poses every DT with tremor (about 1 mm, below 3 Hz) added to the position."""
+        p = np.array([x[0] for x in poses])
+        noise = sosfiltfilt(butter(2, 3.0, fs=1 / DT, output="sos"), self.rng.normal(size=(len(p) + 200, 3)), axis=0)
+        noise = noise[100:-100] / (noise.std() + 1e-12) * 0.001 / np.sqrt(3)
+        t = DT * np.arange(len(p))
+        return Path(t, p + noise, Rotation.concatenate([x[1] for x in poses]).as_quat())
+
+    # -- skills: each returns (setup steps, demonstrated steps) -------------------------------------------
+    def demo(self, skill: str, robot) -> tuple[list, list]:
+        return getattr(self, f"_{skill}")(robot)
+
+    def _here(self, robot):
+        p, q = robot.commanded_pose()
+        return np.asarray(p), Rotation.from_quat(q)
+
+    def _pick_steps(self, robot, cube: str, rest_first: bool = True):
+        c = self.cell.object_pose(cube)[0]
+        yaw = Rotation.from_quat(self.cell.object_pose(cube)[1]).as_euler("xyz")[2]
+        yaw = (yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4            # the nearest face pair to the fingers
+        grasp_R = Rotation.from_euler("z", yaw) * DOWN
+        above = (c + [0, 0, self.rng.uniform(0.08, 0.12)], grasp_R)
+        at = (c + [0, 0, 0.002], grasp_R)
+        here = self._here(robot)
+        approach = self.rest(here, 0.6) if rest_first else []
+        approach += self.segment(here, above, 2.0, hesitate=True) + self.segment(above, at, 1.2)
+        approach += self.rest(at, 0.3)
+        lift_to = (at[0] + [0, 0, self.rng.uniform(0.10, 0.14)], grasp_R)
+        lift = self.segment(at, lift_to, 1.2) + self.rest(lift_to, 0.6)
+        return [("move", self.to_path(approach)), ("grip", 0), ("move", self.to_path(lift))]
+
+    def _pick(self, robot):
+        return [], self._pick_steps(robot, CUBES[self.rng.integers(len(CUBES))])
+
+    def _place(self, robot):
+        setup = self._pick_steps(robot, CUBES[self.rng.integers(len(CUBES))], rest_first=False)
+        return setup, [("plan", self._place_plan)]
+
+    def _place_plan(self, robot):
+        target = "tray" if self.rng.random() < 0.5 else "basket"
+        p = self.cell.object_pose(target)[0] + [*self.rng.uniform(-0.03, 0.03, 2), 0]
+        here = self._here(robot)
+        drop_h = 0.035 if target == "tray" else 0.06
+        above = (p + [0, 0, 0.15], here[1])
+        at = (p + [0, 0, drop_h], here[1])
+        move = self.rest(here, 0.6) + self.segment(here, above, 2.2, hesitate=True) + self.segment(above, at, 1.2)
+        back = self.rest(at, 0.3) + self.segment(at, above, 1.0) + self.rest(above, 0.6)
+        return [("move", self.to_path(move + self.rest(at, 0.2))), ("grip", 850), ("move", self.to_path(back))]
+
+    def _grasp_side(self, robot, body: str, height: float, lift: float):
+        """Steps grasping `body` from the side at `height` and lifting it by `lift`.
+
+        The approach is tangential (perpendicular to the radial direction from the base): the tool then
+        stands 90 deg from the forearm, far from the wrist singularity (joint 5 at zero), and turning the
+        grasped object about the approach axis is mostly a joint-6 rotation."""
+        b = self.cell.object_pose(body)[0]
+        r = np.array([b[0], b[1], 0.0]) / np.linalg.norm(b[:2])
+        t = np.cross([0, 0, 1.0], r)
+        R = Rotation.from_matrix(np.column_stack([[0, 0, 1.0], np.cross(t, [0, 0, 1.0]), t]))
+        at = (np.array([b[0], b[1], height]), R)
+        pre = (at[0] - 0.12 * t, R)
+        here = self._here(robot)
+        up = (at[0] + [0, 0, lift], R)
+        approach = self.segment(here, (pre[0] + [0, 0, 0.05], R), 2.0) + self.segment((pre[0] + [0, 0, 0.05], R), pre, 0.8)
+        return [("move", self.to_path(approach + self.segment(pre, at, 1.2) + self.rest(at, 0.2))),
+                ("grip", 0), ("move", self.to_path(self.segment(at, up, 1.2)))]
+
+    def _pour(self, robot):
+        self.cell.remove_cap("bottle_a")
+        self.cell.remove_cap("glass")
+        return self._grasp_side(robot, "bottle_a", 0.09, 0.14), [("plan", self._pour_plan)]
+
+    def _pour_plan(self, robot):
+        here = self._here(robot)
+        spout = self.cell.data.site("bottle_a_spout").xpos.copy()
+        offset = here[1].inv().apply(spout - here[0])                 # spout in the TCP frame
+        glass = self.cell.object_pose("glass")[0]
+        lead = here[1].apply([0, 1.0, 0])                 # tcp y: where the spout points once tipped
+        target = glass - 0.012 * lead / np.linalg.norm(lead) + [0, 0, self.rng.uniform(0.13, 0.15)]
+        raised = np.array([0, 0, 0.22])   # upright, the bottle's bottom clears the rim; it descends as it tips
+        tilt = np.radians(self.rng.uniform(105, 120))
+        axis = here[1].apply([0, 0, 1.0])          # the approach direction: turning about it tips the bottle
+
+        def pivot(s):          # TCP pose with the bottle turned by s * tilt about the approach axis at the spout
+            R = Rotation.from_rotvec(s * tilt * axis) * here[1]
+            return target + (1 - s ** 2) * raised - R.apply(offset), R   # descend late, once the bottom swung clear
+
+        over = pivot(0.0)
+
+        n = int(round(max(self._duration(2.2), np.sqrt(5.77 * tilt / PEAK_ANGULAR_ACC)) / DT))
+        tip = [pivot(s) for s in min_jerk(np.linspace(0, 1, n))]
+        hold = self.rest(tip[-1], 1.5)
+        back = tip[::-1]
+        poses = (self.rest(here, 0.6) + self.segment(here, over, 2.2, hesitate=True) + tip + hold + back
+                 + self.rest(over, 0.6))
+        return [("move", self.to_path(poses))]
+
+    def _shake(self, robot):
+        return self._grasp_side(robot, "glass", 0.06, 0.12), [("plan", self._shake_plan)]
+
+    def _shake_plan(self, robot):
+        here = self._here(robot)
+        centre = (here[0] + [0, 0, 0.05], here[1])
+        freq = self.rng.uniform(2.0, 2.6)
+        amp = 1.1 / (2 * np.pi * freq) ** 2            # 1.1 m/s^2 peak: tremor and ramps stay under 1.5
+        seconds = self.rng.uniform(2.0, 3.0)
+        t = np.arange(0, seconds, DT)
+        envelope = min_jerk(np.clip(np.minimum(t, seconds - t) / 0.6, 0, 1))
+        axis = np.array([0, 1.0, 0.3]) / np.linalg.norm([0, 1.0, 0.3])
+        shake = [(centre[0] + a * axis, centre[1]) for a in amp * envelope * np.sin(2 * np.pi * freq * t)]
+        poses = self.rest(here, 0.6) + self.segment(here, centre, 1.0) + shake + self.rest(centre, 0.6)
+        return [("move", self.to_path(poses))]
+
+
+def run_steps(robot, cell, steps, sample: Callable[[], None] | None, period: float) -> None:
+    """Execute steps, stepping the cell by `period` and calling `sample()` after each step of time."""
+    for step in steps:
+        if step[0] == "plan":
+            run_steps(robot, cell, step[1](robot), sample, period)
+            continue
+        motion = robot.execute(step[1]) if step[0] == "move" else robot.gripper(step[1])
+        while motion.running:
+            cell.step(period)
+            if sample:
+                sample()
+        if motion.status != "done":
+            raise RuntimeError(f"teacher step {step[0]} ended {motion.status}: {motion.error}")
