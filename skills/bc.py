@@ -1,7 +1,8 @@
 """Behavioral Cloning: an MLP (sklearn MLPRegressor) from the z-scored state to the z-scored state
 difference over one fit step; the goal-conditioned variant (default) takes the goal in, as goal - state,
 so that it re-targets. The rollout iterates the network from the start and stops when the goal is reached
-(or after `max_duration_factor` times the demos' mean duration)."""
+(or after `max_duration_factor` times the demos' mean duration, or when it leaves the demos' region
+enlarged by half its size: BC has no convergence guarantee and can diverge far from the demos)."""
 
 from __future__ import annotations
 
@@ -73,6 +74,9 @@ class BehaviorCloning(Learner):
                 if stale >= mlp.n_iter_no_change:
                     break
         self.coefs, self.intercepts = mlp.coefs_, mlp.intercepts_
+        every = np.vstack([ep.f for ep in episodes])
+        margin = 0.5 * np.ptp(every, axis=0) + hp["stop_tolerance"]
+        self.lower, self.upper = every.min(axis=0) - margin, every.max(axis=0) + margin
 
     def _step(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """One network step. Hand-written forward pass: sklearn's predict() re-validates its input on
@@ -90,6 +94,8 @@ class BehaviorCloning(Learner):
         state = start.features
         for _ in range(max_steps):
             state = state + self._step(state, goal.features)
+            if np.any(state < self.lower) or np.any(state > self.upper):
+                break  # diverging: left the demos' region enlarged by half its size on each side
             states.append(state)
             if np.all(np.abs(state - goal.features) <= hp["stop_tolerance"]):
                 break
@@ -100,13 +106,14 @@ class BehaviorCloning(Learner):
         return t, np.stack([np.interp(t * natural[-1] / total, natural, col) for col in states.T], axis=1)
 
     def _state(self) -> dict[str, np.ndarray]:
-        state = {"x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std}
+        state = {"x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std,
+                 "lower": self.lower, "upper": self.upper}
         for i, (w, b) in enumerate(zip(self.coefs, self.intercepts, strict=True)):
             state[f"coef_{i}"], state[f"intercept_{i}"] = w, b
         return state
 
     def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
-        for name in ("x_mean", "x_std", "y_mean", "y_std"):
+        for name in ("x_mean", "x_std", "y_mean", "y_std", "lower", "upper"):
             setattr(self, name, arrays[name])
         n = len(self.hyperparameters["hidden"]) + 1
         self.coefs = [arrays[f"coef_{i}"] for i in range(n)]

@@ -1,0 +1,114 @@
+"""Model files, metrics against hand-computed values, and the CLI commands."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+from synth import reaches, shake, write_csv
+
+import skills
+from skills import metrics
+from skills.cli import register
+from skills.model_io import FORMAT_VERSION
+
+
+@pytest.mark.parametrize("cls", [skills.DMP, skills.GMMGMR, skills.RhythmicDMP, skills.Replay])
+def test_model_roundtrip(tmp_path, cls):
+    demos = [shake()] if cls is skills.RhythmicDMP else reaches(3)
+    model = cls().fit(demos)
+    path = tmp_path / "sub" / "m.npz"
+    model.save(path, skill="pick")
+    loaded = skills.load_model(path)
+    assert type(loaded) is cls and loaded.skill == "pick"
+    assert np.allclose(model.generate().y, loaded.generate().y, rtol=0, atol=1e-12)
+    meta = skills.read_metadata(path)
+    assert meta["format_version"] == FORMAT_VERSION and meta["method"] == cls.method
+    used = demos[:1] if cls is skills.Replay else demos
+    assert meta["demo_hashes"] == [d.sha256 for d in used] and meta["training_time"] > 0
+    assert {"numpy", "scipy", "scikit-learn"} <= set(meta["versions"])
+    assert [p.name for p in path.parent.iterdir()] == ["m.npz"]  # no temporary left behind
+
+
+def test_bad_model_files(tmp_path):
+    model = skills.DMP().fit(reaches(2))
+    good = tmp_path / "good.npz"
+    model.save(good)
+    corrupt = tmp_path / "corrupt.npz"
+    corrupt.write_bytes(good.read_bytes()[:200])
+    text = tmp_path / "text.npz"
+    text.write_text("hello")
+    plain = tmp_path / "plain.npz"
+    np.savez(plain, a=np.zeros(3))
+    data = dict(np.load(good))
+    meta = json.loads(str(data["__meta__"]))
+    meta["format_version"] = 99
+    data["__meta__"] = np.array(json.dumps(meta))
+    other = tmp_path / "other.npz"
+    np.savez(other, **data)
+    del data["weights"]
+    data["__meta__"] = np.array(json.dumps({**meta, "format_version": FORMAT_VERSION}))
+    partial = tmp_path / "partial.npz"
+    np.savez(partial, **data)
+    for path, message in [(tmp_path / "missing.npz", "no such model file"), (corrupt, "not a model file"),
+                          (text, "not a model file"), (plain, "no __meta__"), (other, "format version 99"),
+                          (partial, "incomplete")]:
+        with pytest.raises(skills.ModelError, match=message) as err:
+            skills.load_model(path)
+        assert str(err.value).startswith(str(path))
+
+
+def test_metrics_hand_computed():
+    t = np.linspace(0, 1, 1001)
+    zeros = np.zeros_like(t)
+    quat = np.tile([0, 0, 0, 1.0], (len(t), 1))
+    ref = skills.Demo.from_arrays(t, np.column_stack([t, zeros, zeros, quat]), pose=True)
+    # shifted by 3 mm in y, rotated by 2 deg about z: RMSE, endpoint and Hausdorff are 3 mm and 2 deg
+    rot = Rotation.from_euler("z", 2, degrees=True).as_quat()
+    gen = skills.Demo.from_arrays(t, np.column_stack([t, zeros + 0.003, zeros, np.tile(rot, (len(t), 1))]), pose=True)
+    row = metrics.compare(gen, ref, training_time=1.5)
+    assert row["RMSE_pos"] == pytest.approx(0.003) and row["EE_pos"] == pytest.approx(0.003)
+    assert row["d_H"] == pytest.approx(0.003) and row["RMSE_ori"] == pytest.approx(2.0)
+    assert row["EE_ori"] == pytest.approx(2.0) and row["t_train"] == 1.5
+    assert row["J"] == pytest.approx(0.0, abs=1e-9)  # a straight line at constant speed
+    # jerk of x = t^3 is 6: integral over [0, 1] of 36 is 36; of sin(w t) over k periods: w^6 T / 2
+    assert metrics.jerk(t, t[:, None] ** 3) == pytest.approx(36.0, rel=5e-3)
+    w = 2 * np.pi
+    assert metrics.jerk(t, np.sin(w * t)[:, None]) == pytest.approx(w**6 / 2, rel=1e-3)
+    # Hausdorff of two point sets worked out by hand
+    assert metrics.hausdorff(np.array([[0, 0], [1, 0]]), np.array([[0, 1], [3, 0]])) == pytest.approx(2.0)
+
+
+def run_cli(argv):
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_cli_train_and_evaluate(tmp_path, capsys):
+    demo_dir = tmp_path / "demos"
+    demo_dir.mkdir()
+    for i, demo in enumerate(reaches(3)):
+        write_csv(demo_dir / f"d{i}.csv", demo)
+    out = tmp_path / "pick_dmp.npz"
+    assert run_cli(["train", "pick", "--method", "dmp", "--demos", str(demo_dir), "--out", str(out),
+                    "--n-basis", "30"]) == 0
+    model = skills.load_model(out)
+    assert model.hyperparameters["n_basis"] == 30 and model.skill == "pick"
+    with pytest.raises(skills.SkillError, match="--n-basis does not apply to --method gmm"):
+        run_cli(["train", "pick", "--method", "gmm", "--demos", str(demo_dir), "--out", str(out), "--n-basis", "3"])
+    with pytest.raises(skills.DemoError, match="no such file"):
+        run_cli(["train", "pick", "--method", "dmp", "--demos", str(tmp_path / "x"), "--out", str(out)])
+    capsys.readouterr()
+    assert run_cli(["evaluate-skill", "pick", "--demos", str(demo_dir), "--json", str(tmp_path / "t.json"),
+                    "--plots", str(tmp_path / "plots")]) == 0
+    printed = capsys.readouterr().out
+    header = printed.splitlines()[1].split()
+    assert header == ["method", *metrics.COLUMNS]
+    assert [line.split()[0] for line in printed.splitlines()[2:5]] == ["BC", "DMP", "GMM"]
+    table = json.loads((tmp_path / "t.json").read_text())
+    assert set(table["rows"]) == {"BC", "DMP", "GMM"} and table["rows"]["DMP"]["EE_pos"] < 1e-4
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == sorted(
+        f"pick_{m}_{k}.png" for m in ("BC", "DMP", "GMM") for k in ("planes", "series"))

@@ -1,0 +1,191 @@
+"""The learners: reproduction, re-targeting, temporal scaling, exact DMP rollout, GMR, BC, rhythmic, replay."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp, trapezoid
+from scipy.spatial.transform import Rotation
+from scipy.stats import multivariate_normal
+from synth import reach, reaches, shake
+
+import skills
+from skills import metrics
+from skills.gmm import gmr
+from skills.preprocess import resample_phase
+
+
+def endpoints(d):
+    return (d.y[0, :3], d.y[0, 3:7]), (d.y[-1, :3], d.y[-1, 3:7])
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return reaches(6)
+
+
+def test_dmp_reproduces_single_demo():
+    d = reach([0.3, -0.2, 0.2], [0.45, 0.15, 0.1])
+    model = skills.DMP(trim=False).fit([d])
+    start, goal = endpoints(d)
+    row = metrics.compare(model.generate(start, goal, duration=d.duration), d)
+    assert row["RMSE_pos"] < 1e-4 and row["RMSE_ori"] < 0.05 and row["EE_pos"] < 1e-6
+
+
+@pytest.mark.parametrize("formulation", ["pastor", "classic"])
+def test_dmp_new_goals_within_1e4(demos, formulation):
+    model = skills.DMP(formulation=formulation).fit(demos)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        goal_p = np.array([0.45, 0.15, 0.1]) + rng.uniform(-0.15, 0.15, 3)
+        goal_q = Rotation.from_rotvec(rng.uniform(-0.5, 0.5, 3))
+        traj = model.generate(start=(np.array([0.3, -0.2, 0.2]), [0, 0, 0, 1]), goal=(goal_p, goal_q.as_quat()))
+        assert np.linalg.norm(traj.position[-1] - goal_p) <= 1e-4
+        assert (Rotation.from_quat(traj.orientation[-1]).inv() * goal_q).magnitude() < 1e-4
+        assert traj.gripper[0] > 800 and traj.gripper[-1] < 250
+
+
+def test_dmp_pastor_does_not_blow_up_when_start_equals_end():
+    """A dimension that starts and ends at the same value (a bump): classic divides by g - y0."""
+    t = np.linspace(0, 1, 101)
+    y = np.column_stack([t**3 * (10 - 15 * t + 6 * t**2), 0.1 * np.sin(np.pi * t) ** 2])
+    demo = skills.Demo.from_arrays(t, y)
+    new_goal = [1.0, 0.02]
+    peaks = {}
+    for form in ("pastor", "classic"):
+        traj = skills.DMP(formulation=form, trim=False).fit([demo]).generate(goal=new_goal)
+        peaks[form] = np.abs(traj.y[:, 1]).max()
+    assert peaks["pastor"] < 0.2  # the bump keeps its size
+    assert peaks["classic"] > 10 * peaks["pastor"]  # weights ~ 1/(g - y0) amplify the new offset
+
+
+def test_dmp_temporal_scaling_keeps_shape(demos):
+    model = skills.DMP().fit(demos)
+    start, goal = endpoints(demos[0])
+    fast, slow = (model.generate(start, goal, duration=d) for d in (1.0, 4.0))
+    assert slow.duration == pytest.approx(4.0) and fast.duration == pytest.approx(1.0)
+    assert np.abs(resample_phase(fast.as_demo(), 100)[:, :3] - resample_phase(slow.as_demo(), 100)[:, :3]).max() < 1e-3
+
+
+def test_dmp_rollout_at_least_as_accurate_as_1ms_euler():
+    t = np.linspace(0, 1.5, 151)
+    demo = skills.Demo.from_arrays(t, np.column_stack([np.sin(2 * t) * t, np.cos(3 * t)]))
+    model = skills.DMP(trim=False).fit([demo])
+    y0, g, tau = demo.y[0], np.array([1.0, -0.5]), 1.5
+    k, d = model._gains
+    alpha_s = model.hyperparameters["alpha_s"]
+
+    def rhs(time, state):  # the raw (uncorrected) Pastor system
+        y, v = state[:2], state[2:]
+        s = np.exp(-alpha_s * time / tau)
+        f = (model._basis(np.array([s])) @ model.weights)[0]
+        return np.concatenate([v / tau, (k * (g - y) - d * v - k * (g - y0) * s + k * f) / tau])
+
+    grid = np.linspace(0, tau, 151)
+    exact = solve_ivp(rhs, (0, tau), np.r_[y0, 0, 0], t_eval=grid, rtol=1e-11, atol=1e-12).y[:2].T
+    model.hyperparameters["goal_correction"] = False
+    ours = model.rollout(y0, g, tau, grid)
+    state, euler = np.r_[y0, 0, 0], [np.r_[y0]]
+    for i in range(1, 1501):
+        state = state + 1e-3 * rhs((i - 1) * 1e-3, state)
+        if i % 10 == 0:
+            euler.append(state[:2].copy())
+    err_ours, err_euler = np.abs(ours - exact).max(), np.abs(np.array(euler) - exact).max()
+    assert err_ours <= err_euler and err_ours < 1e-4
+
+
+def test_gmr_matches_analytic_two_component_case():
+    weights = np.array([0.3, 0.7])
+    means = np.array([[0.0, 1.0], [1.0, -1.0]])
+    covs = np.array([[[0.2, 0.1], [0.1, 0.3]], [[0.3, -0.2], [-0.2, 0.4]]])
+    x = np.linspace(-0.5, 1.5, 7)
+    mean, cov = gmr(weights, means, covs, x)
+    grid = np.linspace(-8, 8, 40001)
+    for xi, m, c in zip(x, mean, cov, strict=True):
+        points = np.column_stack([np.full_like(grid, xi), grid])
+        p = sum(w * multivariate_normal(mu, s).pdf(points) for w, mu, s in zip(weights, means, covs, strict=True))
+        p /= trapezoid(p, grid)
+        true_mean = trapezoid(grid * p, grid)
+        true_var = trapezoid((grid - true_mean) ** 2 * p, grid)
+        assert m[0] == pytest.approx(true_mean, abs=1e-6) and c[0, 0] == pytest.approx(true_var, abs=1e-6)
+
+
+def test_gmm_reproduces_and_retargets(demos):
+    model = skills.GMMGMR(n_components=6).fit(demos)
+    start, goal = endpoints(demos[1])
+    assert metrics.compare(model.generate(start, goal, duration=demos[1].duration), demos[1])["RMSE_pos"] < 0.025
+    new_goal = np.array([0.5, 0.25, 0.05])
+    traj = model.generate(start, (new_goal, [0, 0, 0.3, 0.954]))
+    assert np.linalg.norm(traj.position[-1] - new_goal) < 1e-6  # gamma rescaling ends on the goal
+    mean, cov = model.regress(np.linspace(0, 1, 500))
+    assert mean.shape == (500, 6) and cov.shape == (500, 6, 6)
+    assert (np.linalg.eigvalsh(cov) > 0).all()
+
+
+def test_tp_gmm_reaches_new_goals():
+    train = reaches(8, seed=2)
+    model = skills.GMMGMR(n_components=6, task_parameterized=True).fit(train)
+    for held in reaches(3, seed=11):
+        start, goal = endpoints(held)
+        traj = model.generate(start, goal, duration=held.duration)
+        assert np.linalg.norm(traj.position[-1] - goal[0]) < 0.025
+        assert metrics.compare(traj, held)["RMSE_pos"] < 0.025
+
+
+def test_gmm_bic_selects_k(demos):
+    model = skills.GMMGMR(max_components=5).fit(demos[:3])
+    assert 2 <= model.n_components <= 5
+
+
+def test_bc_reaches_goal_and_stops(demos):
+    model = skills.BehaviorCloning().fit(demos)
+    start, goal = endpoints(demos[0])
+    traj = model.generate(start, goal)
+    assert np.linalg.norm(traj.position[-1] - goal[0]) < 0.01
+    assert traj.duration < 2 * model.mean_duration  # stopped at the goal, not at the step limit
+    assert metrics.compare(traj, demos[0])["RMSE_pos"] < 0.08
+    far = model.generate(start, (goal[0] + [0.3, 0.3, 0.3], goal[1]))  # far outside the demos
+    assert (far.position <= model.upper[:3]).all() and (far.position >= model.lower[:3]).all()
+
+
+def test_rhythmic_learns_frequency_amplitude_and_stops_smoothly():
+    demo = shake(freq=2.0, amp=0.04)
+    model = skills.RhythmicDMP().fit([demo])
+    assert model.frequency == pytest.approx(2.0, rel=1e-3)
+    start = (demo.y[0, :3], demo.y[0, 3:7])
+    traj = model.generate(start=start, duration=demo.duration)
+    assert metrics.compare(traj, demo)["RMSE_pos"] < 0.003
+    assert np.ptp(traj.position[:, 1]) == pytest.approx(0.08, rel=0.05)
+    six = model.generate(start=start, goal=start)
+    model.hyperparameters["cycles"] = 3
+    three = model.generate(start=start)
+    assert three.duration == pytest.approx(1.5, rel=1e-2) and six.duration > 3.5
+    v = np.gradient(three.position, three.t, axis=0)
+    assert np.abs(v[[0, -1]]).max() < 0.01 and np.allclose(three.position[-1], start[0], atol=1e-6)
+
+
+def test_replay_is_the_demo(demos):
+    model = skills.Replay(demo_index=2, trim=False).fit(demos)
+    traj = model.generate(start=np.zeros(7) + [0, 0, 0, 0, 0, 0, 1])  # ignored
+    assert np.abs(traj.position - resample_phase(demos[2], len(traj))[:, :3]).max() < 1e-3
+
+
+def test_generic_dimensions_and_bad_inputs():
+    t = np.linspace(0, 2, 201)
+    demo = skills.Demo.from_arrays(t, np.column_stack([np.sin(t), t**2, np.cos(t), 0 * t]))
+    for cls in (skills.DMP, skills.GMMGMR):
+        traj = cls().fit([demo]).generate(goal=[1, 2, 3, 4])
+        assert traj.y.shape[1] == 4 and not traj.pose
+        with pytest.raises(skills.SkillError, match="expected 4"):
+            cls().fit([demo]).generate(goal=[1, 2])
+    with pytest.raises(skills.SkillError, match="not a pose"):
+        _ = traj.position
+    model = skills.DMP().fit(reaches(2))
+    for bad in ([1, 2, 3], ([0, 0], [0, 0, 0, 1]), (np.zeros(3), np.zeros(4))):
+        with pytest.raises(skills.SkillError, match="goal"):
+            model.generate(goal=bad)
+    with pytest.raises(skills.SkillError, match="dt"):
+        model.generate(dt=0)
+    with pytest.raises(skills.SkillError, match="mix"):
+        skills.DMP().fit([demo, *reaches(1)])
+    pose7 = np.r_[0.4, 0.1, 0.1, 0, 0, 0, 1.0]
+    assert model.generate(goal=pose7).pose  # 7-vector pose
+    assert model.generate(goal={"position": pose7[:3], "orientation": pose7[3:]}).pose
