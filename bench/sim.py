@@ -1,0 +1,64 @@
+"""Simulation cost: real-time factor of the full cell (physics only; liquid at rest and while pouring;
+with the wrist camera at 10 Hz) and milliseconds per 640x480 RGB-D frame.
+Goals: >= 20x at rest, >= 5x pouring, >= 5x with the camera, <= 10 ms a frame.
+Baseline (measured in the same run): the bare arm model stepped the same way."""
+
+import os
+import time
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from drivers.sim import CONTROL_DT, SimCell, SimRobot, load_model  # noqa: E402
+from drivers.teacher import Teacher, run_steps  # noqa: E402
+
+
+def rtf(step, seconds):
+    t = time.perf_counter()
+    sim = step(seconds)
+    return sim / (time.perf_counter() - t)
+
+
+def main():
+    arm = load_model("xarm6")
+    d = mujoco.MjData(arm)
+    base = rtf(lambda s: (mujoco.mj_step(arm, d, int(s / arm.opt.timestep)), s)[1], 5.0)
+    cell = SimCell()
+    SimRobot(cell)
+    rest = rtf(lambda s: (cell.step(s), s)[1], 5.0)
+
+    robot = cell._controllers[0]
+    cell.reset(0)
+    robot.reset()
+    teacher = Teacher(cell, np.random.default_rng(0))
+    setup, steps = teacher.demo("pour", robot)
+    run_steps(robot, cell, setup, None, CONTROL_DT)
+    t0, wall = cell.time, time.perf_counter()
+    run_steps(robot, cell, steps, None, 0.05)
+    pour = (cell.time - t0) / (time.perf_counter() - wall)
+
+    cell.reset(0)
+    cell.render()
+    t = time.perf_counter()
+    n = 20
+    for _ in range(n):
+        cell.render()
+    frame_ms = (time.perf_counter() - t) / n * 1000
+
+    def with_camera(seconds):
+        for _ in range(int(seconds * 10)):
+            cell.step(0.1)
+            cell.render()
+        return seconds
+    cam = rtf(with_camera, 3.0)
+    print(f"bare arm (baseline)        {base:7.1f}x real time")
+    print(f"cell, liquid at rest       {rest:7.1f}x  ({rest / base:.2f} of baseline; goal 20x)")
+    print(f"cell, pouring (demo)       {pour:7.1f}x  ({pour / base:.2f} of baseline; goal 5x, in_glass {cell.in_glass})")
+    print(f"cell + RGB-D at 10 Hz      {cam:7.1f}x  ({cam / base:.2f} of baseline; goal 5x)")
+    print(f"640x480 RGB-D frame        {frame_ms:7.1f} ms (goal 10 ms)")
+
+
+if __name__ == "__main__":
+    main()
