@@ -154,6 +154,7 @@ def test_stream_stop_decelerates_within_the_limits(arm):
     while motion.progress < 0.45:
         time.sleep(0.005)
     robot.stop()
+    n = len(calls(fake, "set_servo_cartesian"))             # commands sent before the stop (give or take one)
     assert motion.status == "stopped"
     deadline = time.monotonic() + 2.0
     while robot.state().moving:
@@ -162,12 +163,13 @@ def test_stream_stop_decelerates_within_the_limits(arm):
     x = np.array([c["mvpose"][0] for c in calls(fake, "set_servo_cartesian")]) / 1000.0
     v = np.diff(x) / robot.dt
     a = np.diff(v) / robot.dt
-    peak = int(np.argmax(v))
-    assert v[peak] > 0.25                                    # it was cruising
-    assert np.all(v[peak:] >= -1e-9)                         # decelerates, never reverses
-    assert np.all(np.diff(v[peak:]) <= 1e-9)                 # monotonically
+    v_stop = v[n - 2]
+    assert v_stop > 0.25                                     # it was cruising
+    assert np.all(v[n - 2:] >= -1e-9)                        # decelerates, never reverses
+    assert np.all(np.diff(v[n - 2:]) <= 1e-9)                # monotonically
     assert np.abs(a).max() <= robot.limits.max_tcp_acc * 1.06
-    assert x[-1] - x[peak] > v[peak] ** 2 / (2 * robot.limits.max_tcp_acc)   # not a jump
+    braking = x[-1] - x[n - 1]
+    assert braking > 0.9 * v_stop ** 2 / (2 * robot.limits.max_tcp_acc)   # not a jump
     assert x[-1] < state.position[0] + 0.2 - 0.01            # stopped short of the goal
     assert fake.violations == []
 

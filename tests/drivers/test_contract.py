@@ -1,0 +1,151 @@
+"""One contract for every `drivers.Robot`: the MuJoCo SimRobot and the XArmRobot on the fake XArmAPI.
+
+Time passes differently: the simulation moves only when its cell is stepped, the fake xArm in wall time.
+Each subject therefore brings `advance(seconds)`; the tests are otherwise identical.
+"""
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from drivers import kinematics
+from drivers.execution import Path
+from drivers.fake_xarm import FakeXArmAPI
+from drivers.robot import Motion, Robot, RobotError, TrajectoryRefused
+from drivers.sim import SimCell, SimRobot
+from drivers.xarm import XArmRobot
+
+STEP = 0.01
+
+
+@dataclass
+class Subject:
+    robot: Robot
+    advance: Callable[[float], None]
+
+    def until(self, done: Callable[[], bool], timeout: float) -> None:
+        waited = 0.0
+        while not done():
+            assert waited < timeout, f"not done after {timeout} s"
+            self.advance(STEP)
+            waited += STEP
+
+    def finish(self, motion: Motion, timeout: float = 5.0) -> Motion:
+        self.until(lambda: not motion.running, timeout)
+        return motion
+
+    def rest(self, timeout: float = 3.0) -> None:
+        self.until(lambda: not self.robot.state().moving, timeout)
+
+
+@pytest.fixture(scope="module")
+def sim():
+    cell = SimCell()
+    yield cell, SimRobot(cell)
+    cell.close()
+
+
+@pytest.fixture(params=["sim", "xarm-fake"])
+def subject(request):
+    if request.param == "sim":
+        cell, robot = request.getfixturevalue("sim")
+        cell.reset()                  # also resets the robot (a controller of the cell)
+        yield Subject(robot, cell.step)
+        return
+    robot = XArmRobot("192.0.2.20", api_factory=FakeXArmAPI)
+    yield Subject(robot, time.sleep)
+    robot.close()
+
+
+def test_state_has_si_shapes_consistent_with_the_kinematics(subject):
+    state = subject.robot.state()
+    assert state.joints.shape == (6,) and state.position.shape == (3,) and state.orientation.shape == (4,)
+    assert np.linalg.norm(state.orientation) == pytest.approx(1.0)
+    assert 0.0 <= state.gripper <= 850.0
+    assert state.error is None and state.error_code == 0 and not state.moving
+    p, q = kinematics.fk(state.joints)
+    assert np.linalg.norm(p - state.position) < 2e-3            # metres, not millimetres
+    assert (Rotation.from_quat(q).inv() * Rotation.from_quat(state.orientation)).magnitude() < 0.01
+    lo, hi = np.array(subject.robot.limits.workspace_min), np.array(subject.robot.limits.workspace_max)
+    assert np.all(lo <= state.position) and np.all(state.position <= hi)
+    t0 = state.time
+    subject.advance(0.05)
+    assert subject.robot.state().time > t0
+
+
+def test_execute_returns_a_running_motion_that_completes(subject):
+    start = subject.robot.state()
+    goal = start.position + [0.06, -0.04, 0.03]
+    motion = subject.robot.move_to(goal, start.orientation)
+    assert motion.status == "running" and motion.progress < 0.5 and motion.duration > 0.1
+    assert subject.robot.state().moving
+    subject.finish(motion)
+    assert motion.status == "done" and motion.progress == 1.0 and motion.error is None
+    subject.rest()
+    end = subject.robot.state()
+    assert np.linalg.norm(end.position - goal) < 5e-3
+    assert (Rotation.from_quat(end.orientation).inv() * Rotation.from_quat(start.orientation)).magnitude() < 0.02
+
+
+def test_limit_violations_are_refused_and_nothing_moves(subject):
+    robot = subject.robot
+    start = robot.state()
+    outside = start.position.copy()
+    outside[0] = robot.limits.workspace_max[0] + 0.05
+    with pytest.raises(TrajectoryRefused):
+        robot.move_to(outside, start.orientation)
+    t = np.linspace(0.0, 0.1, 11)
+    too_fast = Path(t, start.position + (t / 0.1)[:, None] * [0.1, 0.0, 0.0], np.tile(start.orientation, (11, 1)))
+    with pytest.raises(TrajectoryRefused, match="speed"):
+        robot.execute(too_fast)
+    subject.advance(0.2)
+    now = robot.state()
+    assert not now.moving and np.linalg.norm(now.position - start.position) < 1e-3
+
+
+def test_a_second_command_while_moving_is_refused(subject):
+    start = subject.robot.state()
+    motion = subject.robot.move_to(start.position + [0.1, 0.0, 0.0], start.orientation)
+    subject.advance(0.1)
+    with pytest.raises(RobotError, match="moving"):
+        subject.robot.move_to(start.position, start.orientation)
+    subject.finish(motion)
+    assert motion.status == "done"
+
+
+def test_stop_decelerates_to_rest(subject):
+    robot = subject.robot
+    start = robot.state()
+    motion = robot.move_to(start.position + [0.2, 0.0, 0.0], start.orientation)
+    samples = []
+    while motion.progress < 0.45:
+        subject.advance(STEP)
+        samples.append((robot.state().time, robot.state().position[0]))
+    (t0, x0), (t1, x1) = samples[-6], samples[-1]
+    v = (x1 - x0) / (t1 - t0)
+    robot.stop()
+    assert motion.status == "stopped"
+    subject.rest()
+    x_rest = robot.state().position[0]
+    subject.advance(0.1)
+    assert abs(robot.state().position[0] - x_rest) < 5e-4                  # at rest
+    a_max = robot.limits.max_tcp_acc
+    assert v > 0.2                                                         # it was moving fast
+    assert x_rest - x1 > 0.8 * v ** 2 / (2 * a_max)                        # braked, no harder than allowed
+    assert x_rest < start.position[0] + 0.2 - 0.01                         # and short of the goal
+
+
+def test_gripper_commands_return_at_once_and_complete(subject):
+    robot = subject.robot
+    motion = robot.gripper(400)
+    assert motion.running
+    subject.finish(motion, timeout=3.0)
+    assert motion.status == "done"
+    assert abs(robot.state().gripper - 400) < 25
+    for bad in (-5, 900):
+        with pytest.raises(RobotError, match="gripper"):
+            robot.gripper(bad)
