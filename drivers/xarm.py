@@ -421,12 +421,13 @@ class XArmRobot(Robot):
     def _pause_and_flush(self) -> None:
         """Pause (the controller decelerates along its path), wait for rest, then drop the queued moves."""
         self._check(self._api.set_state(PAUSED), "set_state(3)")
-        v = self.limits.max_tcp_speed
-        self._wait_still(timeout=2.0 * v / self.limits.max_tcp_acc + 1.0)
+        if not self._wait_still(timeout=2.0 * self.limits.max_tcp_speed / self.limits.max_tcp_acc + 1.0):
+            log.warning("the xArm was still moving when its paused queue was dropped")
         self._check(self._api.set_state(4), "set_state(4)")
         self._check(self._api.set_state(0), "set_state(0)")
 
-    def _wait_still(self, timeout: float, still_m: float = 5e-5, reports: int = 3) -> None:
+    def _wait_still(self, timeout: float, still_m: float = 5e-5, reports: int = 3) -> bool:
+        """Wait until `reports` consecutive reports show the TCP moving less than `still_m`."""
         deadline = time.monotonic() + timeout
         with self._lock:
             last, count, seen = self._position.copy(), self._reports, 0
@@ -438,6 +439,7 @@ class XArmRobot(Robot):
                 moved = float(np.linalg.norm(self._position - last))
                 last, count = self._position.copy(), self._reports
             seen = seen + 1 if moved < still_m else 0
+        return seen >= reports
 
     # gripper ----------------------------------------------------------------------------------------
     def _send_gripper(self, position: float) -> None:

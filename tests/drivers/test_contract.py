@@ -125,7 +125,7 @@ def test_stop_decelerates_to_rest(subject):
     while motion.progress < 0.45:
         subject.advance(STEP)
         samples.append((robot.state().time, robot.state().position[0]))
-    (t0, x0), (t1, x1) = samples[-6], samples[-1]
+    (t0, x0), (t1, x1) = samples[-11], samples[-1]       # 0.1 s of cruising
     v = (x1 - x0) / (t1 - t0)
     robot.stop()
     assert motion.status == "stopped"

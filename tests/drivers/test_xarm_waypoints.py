@@ -37,9 +37,10 @@ def test_downsampling_keeps_poses_at_least_dist_min_apart_and_the_last():
 
 
 def test_pure_rotation_is_downsampled_by_angle():
-    path = line(length=0.0, turn=1.0, n=201)
+    path = line(length=0.0, turn=1.0, n=201)            # 1 rad about z, evenly
     kept = downsample(path.position, path.orientation)
-    angles = np.diff(np.concatenate([[0.0], path.t[kept] / path.t[-1]])) * 1.0
+    turned = Rotation.from_quat(path.orientation[[0, *kept]])
+    angles = (turned[1:] * turned[:-1].inv()).magnitude()
     assert np.all(angles[:-1] >= DIST_MIN_RAD - 1e-9)
     assert len(kept) == pytest.approx(1.0 / DIST_MIN_RAD, abs=1)
 
