@@ -19,13 +19,15 @@ linear, the goal term and the forcing term are filtered as separate columns and 
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy import signal
 
 from .base import Endpoint, Episode, Learner, Progress
 from .errors import SkillError
 
-SUBSTEPS = 4  # internal steps per output step; see the accuracy test against a 1 ms Euler reference
+SUBSTEPS = 1  # internal steps per output step; 1 already beats 1 ms Euler (tests/skills/test_skills_learners.py)
 
 
 class DMP(Learner):
@@ -131,14 +133,19 @@ class DMP(Learner):
         self.weights = arrays["weights"]
 
 
-def _response(k: float, d: float, tau: float, dt: float, u: np.ndarray) -> np.ndarray:
-    """Exact-at-samples response e (N, C) from rest of tau^2 e'' + D tau e' + K e = u for inputs u (N, C)
-    linear between samples: a step of u[0] (ZOH, exact for a constant) plus FOH for u - u[0]."""
+@lru_cache(maxsize=64)
+def _filters(k: float, d: float, tau: float, dt: float):
+    """FOH and ZOH transfer functions (b, a) of the system at step dt (cached: repeated durations reuse them)."""
     a = np.array([[0.0, 1.0 / tau], [-k / tau, -d / tau]])  # state (e, v), v = tau de/dt
     b = np.array([[0.0], [1.0 / tau]])
     c = np.array([[1.0, 0.0]])
-    (foh_b, foh_a), (zoh_b, zoh_a) = [
-        (num[0], den) for num, den in
-        (signal.ss2tf(*signal.cont2discrete((a, b, c, np.zeros((1, 1))), dt, method=m)[:4]) for m in ("foh", "zoh"))]
+    return [(num[0], den) for num, den in
+            (signal.ss2tf(*signal.cont2discrete((a, b, c, np.zeros((1, 1))), dt, method=m)[:4]) for m in ("foh", "zoh"))]
+
+
+def _response(k: float, d: float, tau: float, dt: float, u: np.ndarray) -> np.ndarray:
+    """Exact-at-samples response e (N, C) from rest of tau^2 e'' + D tau e' + K e = u for inputs u (N, C)
+    linear between samples: a step of u[0] (ZOH, exact for a constant) plus FOH for u - u[0]."""
+    (foh_b, foh_a), (zoh_b, zoh_a) = _filters(k, d, float(tau), float(dt))
     step = signal.lfilter(zoh_b, zoh_a, np.ones(len(u)))
     return signal.lfilter(foh_b, foh_a, u - u[0], axis=0) + np.outer(step, u[0])
