@@ -1,3 +1,3 @@
 """Node types of the runtime core; importing this package registers them."""
 
-from . import core  # noqa: F401  (registers the core node types)
+from . import core, hri  # noqa: F401  (register the core and the human-in-the-loop node types)

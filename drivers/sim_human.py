@@ -1,0 +1,100 @@
+"""The simulated person of the human-helper tasks: does what an HRI request's `action` asks, then confirms.
+
+It watches the HRI channel every simulation step; a request it has not seen gets a reaction time (`delay`
+plus a seeded uniform jitter, in simulation seconds); when that has passed it performs the action on the
+SimCell and confirms. Actions: `uncap:<container>` (`SimCell.remove_cap`), `cap:<container>`
+(`SimCell.put_cap`); containers are the bottles and the glass. A request without an action is a plain
+question, confirmed. Anything else (including `take:<object>`: the cell has no way yet to take an object
+out of the gripper) is refused with the reason. Mode "refuse" refuses everything, for tests of that path.
+"""
+
+from __future__ import annotations
+
+import random
+from typing import Any
+
+from bt_runtime.errors import UserError
+from bt_runtime.hri import HriChannel, Request, parse_action
+
+from .sim import CAPS, SimCell
+
+MODES = ("act", "refuse")
+HUMAN_OPTIONS = ("sim", "refuse", "silent")  # values of the backend option `human`
+
+
+class SimHuman:
+    """Answers `channel`'s requests on `cell`, stepped by the clock it was attached to."""
+
+    def __init__(self, cell: SimCell, channel: HriChannel, delay: float = 2.0, jitter: float = 0.5,
+                 seed: int | None = None, mode: str = "act"):
+        if mode not in MODES:
+            raise ValueError(f"simulated person mode must be one of {', '.join(MODES)}, got {mode!r}")
+        if delay < 0 or jitter < 0:
+            raise ValueError(f"simulated person delay and jitter must be >= 0, got {delay}, {jitter}")
+        self.cell, self.channel, self.mode = cell, channel, mode
+        self.delay, self.jitter = delay, jitter
+        self._rng = random.Random(seed)
+        self._due: dict[str, float] = {}  # request id -> when the person answers it
+        self.done: list[tuple[str, str]] = []  # (request id, action) performed, for tests and evaluation
+
+    def step(self, _dt: float) -> None:
+        now = self.channel.clock.now()
+        pending = self.channel.pending()
+        self._due = {r.id: self._due.get(r.id, now + self._reaction()) for r in pending}
+        for req in pending:
+            if now >= self._due[req.id]:
+                self._answer(req)
+
+    def _reaction(self) -> float:
+        return max(0.0, self.delay + self._rng.uniform(-self.jitter, self.jitter))
+
+    def _answer(self, req: Request) -> None:
+        if self.mode == "refuse":
+            self.channel.answer(req.id, "refuse", "the simulated person was told to refuse", by="simulated person")
+            return
+        problem = self._perform(req) if req.action else None
+        if problem:
+            self.channel.answer(req.id, "refuse", problem, by="simulated person")
+        else:
+            self.channel.answer(req.id, "confirm", f"did {req.action}" if req.action else "", by="simulated person")
+
+    def _perform(self, req: Request) -> str | None:
+        """Do the request's action on the cell; None when done, else why not."""
+        verb, target = parse_action(req.action)
+        if verb == "take":
+            return "the simulated cell cannot take an object out of the gripper yet"
+        if verb not in ("uncap", "cap"):
+            return f"the simulated person does not know how to '{verb}' (known: uncap, cap)"
+        if target not in CAPS:
+            return f"'{target}' has no cap or lid (containers: {', '.join(CAPS)})"
+        (self.cell.remove_cap if verb == "uncap" else self.cell.put_cap)(target)
+        self.done.append((req.id, req.action))
+        return None
+
+
+def attach(cell: SimCell, channel: HriChannel, clock: Any, options: dict[str, Any]) -> SimHuman | None:
+    """The simulated person the backend options ask for (`human`: "sim" by default, "refuse", "silent" for
+    nobody; `human_delay`, `human_jitter`, `seed`), stepped by `clock`; None when silent."""
+    human = options.get("human") or "sim"
+    if human not in HUMAN_OPTIONS:
+        raise UserError(f"option human must be one of {', '.join(HUMAN_OPTIONS)}, got {human!r}")
+    if human == "silent":
+        return None
+    try:
+        person = SimHuman(cell, channel, delay=_number(options, "human_delay", 2.0),
+                          jitter=_number(options, "human_jitter", 0.5), seed=options.get("seed"),
+                          mode="refuse" if human == "refuse" else "act")
+    except ValueError as exc:
+        raise UserError(f"simulated person: {exc}") from None
+    clock.add_stepper(person.step)
+    return person
+
+
+def _number(options: dict[str, Any], name: str, default: float) -> float:
+    value = options.get(name)
+    if value is None:
+        return default
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise UserError(f"option {name} must be a number of seconds, got {value!r}") from None
