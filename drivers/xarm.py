@@ -41,7 +41,7 @@ from .xarm_waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_way
 log = logging.getLogger("drivers.xarm")
 
 STREAM, WAYPOINTS = "stream", "waypoints"
-SERVO_MODE, POSITION_MODE = 1, 0
+SERVO_MODE, POSITION_MODE, TEACH_MODE = 1, 0, 2
 MOVING, PAUSED = 1, 3
 RATE_HZ = 150.0
 MAX_QUEUED = 32               # set_position commands kept in the controller's cache (it holds 512)
@@ -259,6 +259,15 @@ class XArmRobot(Robot):
         threading.Thread(target=self._watch_gripper, args=(motion, start, position), name="xarm-gripper",
                          daemon=True).start()
         return motion
+
+    def free_drive(self, enabled: bool) -> None:
+        """Joint teaching mode (mode 2: the person guides the arm) on or off; the arm must be at rest."""
+        if enabled:
+            if self._busy():
+                raise RobotError("cannot enter free drive while the arm is moving: stop it first")
+            self._set_mode(TEACH_MODE, force=True)
+        else:
+            self._set_mode(SERVO_MODE if self.execution == STREAM else POSITION_MODE, force=True)
 
     def recover(self) -> None:
         """Clear a controller error and make the arm ready: clean_error, motion_enable(True), set_state(0)."""

@@ -380,3 +380,26 @@ def test_fake_gripper_with_wait_motion_waits_for_the_arm():
     assert fake.violations == []
     fake.set_gripper_position(300)
     assert "wait_motion=True" in fake.violations[-1]
+
+
+def test_free_drive_records_a_guided_demonstration(arm, tmp_path):
+    from drivers.kinematics import HOME
+    from drivers.recorder import record_robot
+
+    robot, fake = arm
+    guided = np.array(HOME, dtype=float)
+    samples = []
+
+    def person_moves_the_arm() -> bool:
+        samples.append(robot.state().position.copy())
+        guided[0] += 0.01
+        fake.drag(guided)
+        time.sleep(0.02)
+        return len(samples) >= 20
+
+    out = record_robot(robot, tmp_path / "demo.csv", rate=100.0, stop=person_moves_the_arm, log=lambda *_: None)
+    assert fake.violations == []
+    assert fake.mode == 1  # back in servo mode once the person is done
+    rows = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert len(rows) >= 10
+    assert np.linalg.norm(rows[-1, 1:4] - rows[0, 1:4]) > 0.02  # the guided motion was recorded
