@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from typing import Any, TextIO
 
+from . import messages
 from .bus import BusTimeout
 from .status import nodes_of
 
@@ -42,6 +43,14 @@ class TreeWatcher:
         try:  # trees already running answer with their latest snapshot
             for snapshot in bus.query(bus.keys.all_status, timeout=0.5, kind="status", every=True):
                 self._on_status(snapshot)
+        except BusTimeout:
+            pass
+        try:  # and HRI channels with their pending requests (bt_runtime.hri)
+            for reply in bus.query(bus.keys.hri_request, timeout=0.5, kind="reply", every=True):
+                for request in reply.get("result") or []:
+                    msg = messages.read(messages.dumps(request), bus.keys.hri_request, "hri.request")
+                    if msg is not None:
+                        self._on_request(msg)
         except BusTimeout:
             pass
 

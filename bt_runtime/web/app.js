@@ -105,20 +105,21 @@ function renderBlackboard(snap) {
 function renderTimeline(entry, snap) {
   const canvas = $("timeline");
   const rows = entry.segments.length;
-  const rowH = 8, gap = 2, labelW = 160;
+  const rowH = 11, gap = 3, labelW = 160;
   const width = canvas.clientWidth || 800;
   canvas.width = width;
   canvas.height = Math.max(20, rows * (rowH + gap) + gap);
   const ctx = canvas.getContext("2d");
   ctx.clearRect(0, 0, canvas.width, canvas.height);
   const t0 = entry.history[0].time;
-  const t1 = Math.max(entry.history[entry.history.length - 1].time, t0 + 1e-6);
+  const tLast = entry.history[entry.history.length - 1].time;
+  const t1 = tLast + Math.max(0.05 * (tLast - t0), 1e-3); // room to see the latest status
   const x = (t) => labelW + (width - labelW - 4) * (t - t0) / (t1 - t0);
-  ctx.font = "9px monospace";
+  ctx.font = "10px monospace";
   snap.nodes.forEach((node, i) => {
     const y = gap + i * (rowH + gap);
     ctx.fillStyle = "#444";
-    ctx.fillText(("  ".repeat(Math.min(depth(snap, i), 8)) + node.name).slice(0, 30), 2, y + rowH - 1);
+    ctx.fillText(("  ".repeat(Math.min(depth(snap, i), 8)) + node.name).slice(0, 30), 2, y + rowH - 2);
     const segs = entry.segments[i] || [];
     segs.forEach(([start, status], k) => {
       const end = k + 1 < segs.length ? segs[k + 1][0] : t1;

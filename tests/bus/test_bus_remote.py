@@ -1,0 +1,117 @@
+"""RemoteRobot against a RobotServer (in one process on a LocalBus): commands, motions, errors, watchdog."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+from bus_fakes import PointRobot
+
+from bt_runtime.bus import LocalBus
+from bt_runtime.errors import UserError
+from drivers.remote import RemoteRobot, RobotServer, make_remote
+from drivers.robot import RobotError, TrajectoryRefused
+
+
+class Served:
+    """A PointRobot served on a LocalBus, polled (and stepped) by a thread at 100 Hz."""
+
+    def __init__(self, watchdog_s=0.2):
+        self.bus = LocalBus()
+        self.robot = PointRobot(speed=0.5)
+        self.server = RobotServer(self.robot, self.bus, watchdog_s)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def _loop(self):
+        while not self._stop.wait(0.01):
+            with self.server.lock:
+                self.robot.step(0.01)
+            self.server.poll()
+
+    def close(self):
+        self._stop.set()
+        self.thread.join()
+
+
+@pytest.fixture
+def served():
+    s = Served()
+    yield s
+    s.close()
+
+
+def wait_until(predicate, timeout=5.0):
+    end = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < end:
+        time.sleep(0.01)
+    return predicate()
+
+
+def test_motion_progresses_through_state_messages(served):
+    robot = RemoteRobot(served.bus, heartbeat_s=0.05)
+    assert robot.limits == served.robot.limits
+    motion = robot.move_to([0.35, 0.0, 0.3], [1, 0, 0, 0])
+    assert motion.running and motion.duration == pytest.approx(0.1)
+    assert wait_until(lambda: not motion.running)
+    assert motion.status == "done" and motion.progress == 1.0
+    np.testing.assert_allclose(robot.state().position, [0.35, 0.0, 0.3])
+    assert robot.gripper(200).status == "done"
+    assert wait_until(lambda: robot.state().gripper == 200)  # the next state message shows it
+    robot.close()
+    assert served.server.owner is None and served.server.watchdog_stops == 0
+
+
+def test_refusals_and_errors_keep_their_type(served):
+    robot = RemoteRobot(served.bus)
+    with pytest.raises(TrajectoryRefused, match="outside the workspace"):
+        robot.move_to([2.0, 0, 0], [1, 0, 0, 0])
+    with pytest.raises(RobotError, match="bad arguments for 'gripper'"):
+        robot._command("gripper", width=3)
+    with pytest.raises(RobotError, match="unknown driver command 'teleport'"):
+        robot._command("teleport")
+    robot.close()
+
+
+def test_execute_sends_the_trajectory(served):
+    robot = RemoteRobot(served.bus)
+
+    class Trajectory:
+        t = np.linspace(0, 1, 5)
+        position = np.linspace([0.3, 0, 0.3], [0.32, 0.01, 0.3], 5)
+        orientation = np.tile([1.0, 0, 0, 0], (5, 1))
+    motion = robot.execute(Trajectory())
+    assert wait_until(lambda: motion.status == "done")
+    np.testing.assert_allclose(robot.state().position, [0.32, 0.01, 0.3])
+    robot.close()
+
+
+def test_heartbeats_keep_the_watchdog_quiet_and_silence_trips_it(served):
+    robot = RemoteRobot(served.bus, heartbeat_s=0.05)
+    motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
+    time.sleep(0.6)  # three watchdog periods
+    assert motion.running and served.server.watchdog_stops == 0
+    robot._closed.set()  # the heartbeat thread ends as if the runner hung
+    assert wait_until(lambda: served.server.watchdog_stops == 1, 2.0)
+    assert wait_until(lambda: motion.status == "stopped")
+    assert served.robot.stops == 1 and served.server.owner is None
+
+
+def test_stale_or_missing_state_is_a_robot_error(served):
+    robot = RemoteRobot(served.bus)
+    robot.state()
+    served.close()
+    time.sleep(0.6)
+    with pytest.raises(RobotError, match="is 0.[0-9]+ s old: driver silent"):
+        robot.state()
+    lonely = LocalBus()
+    with pytest.raises(RobotError, match="no driver answered on cobot/xarm6/driver/command"):
+        RemoteRobot(lonely, timeout=0.2)
+
+
+def test_make_remote_without_a_driver_is_a_user_error():
+    with pytest.raises(UserError, match="remote robot: no driver answered"):
+        make_remote({"no_multicast": True, "prefix": "test/nodriver", "listen": ["tcp/127.0.0.1:0"]})
