@@ -5,6 +5,8 @@ Both use the backend's "hri" service, a `bt_runtime.hri.HriChannel`.
 
 from __future__ import annotations
 
+import math
+
 from py_trees.common import Status
 
 from ..hri import CONFIRMED, EXPIRED, REFUSED, parse_action
@@ -57,7 +59,7 @@ class AskHuman(Leaf):
             self.feedback_message = f"confirmed{' by ' + req.by if req.by else ''}"
             return Status.SUCCESS
         if req.pending:
-            self.feedback_message = f"waiting for a person ({req.deadline - self.now():.0f} s left): {req.prompt}"
+            self.feedback_message = f"waiting for a person ({math.ceil(req.deadline - self.now())} s left): {req.prompt}"
             return Status.RUNNING
         if req.state == REFUSED:
             self.feedback_message = f"refused{' by ' + req.by if req.by else ''}" + \

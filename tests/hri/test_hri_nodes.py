@@ -54,13 +54,18 @@ def test_timeout_fails_the_node_and_the_fallback_takes_the_safe_branch(tmp_path,
     tree = build(tmp_path, """
         root:
           Fallback:
+            memory: true  # the safe branch runs for a while: do not ask again meanwhile
             children:
               - AskHuman: {name: ask, prompt: Cap the glass, action: "cap:glass", timeout: 1.5, out: "{req}"}
-              - SetBlackboard: {name: safe, key: put_back, value: true}
+              - Sequence:
+                  children:
+                    - Wait: {name: put the glass down, seconds: 1}
+                    - SetBlackboard: {name: safe, key: put_back, value: true}
         """, {"hri": hri}, clock)
     result = Runner(tree, rate=50, time_limit=10).run()
     assert result.status == Status.SUCCESS and tree.blackboard.get("/put_back") is True
-    assert 1.5 <= result.time <= 1.6
+    assert 2.5 <= result.time <= 2.6
+    assert len(hri.pending()) == 0 and hri.get(f"{hri.token}-2") is None  # asked once
     assert node(tree, "ask").feedback_message == "no answer within 1.5 s: Cap the glass"
     assert hri.get(tree.blackboard.get("/req")).state == EXPIRED
 
