@@ -79,9 +79,9 @@ class HriChannel:
         self._lock = threading.Lock()
         self._bus = bus
         self._owns_bus = owns_bus
-        if bus is not None:
-            bus.subscribe(bus.keys.hri_response, self._on_response, kind="hri.response")
-            bus.queryable(bus.keys.hri_request, self._on_list)
+        self._declared = [] if bus is None else [
+            bus.subscribe(bus.keys.hri_response, self._on_response, kind="hri.response"),
+            bus.queryable(bus.keys.hri_request, self._on_list)]
 
     # -- the tree's side ----------------------------------------------------------------------------------
     def request(self, prompt: str, timeout: float, action: str | None = None, node: str | None = None) -> Request:
@@ -129,9 +129,11 @@ class HriChannel:
         """Withdraw what is still pending; close the bus if the channel opened it."""
         for req in self.pending():
             self.withdraw(req.id, "the run ended")
+        for entity in self._declared:
+            entity.undeclare()
         if self._owns_bus:
             self._bus.close()
-        self._bus = None
+        self._declared, self._bus = [], None
 
     # -- internals ----------------------------------------------------------------------------------------
     def _close(self, request_id: str, state: str, reason: str, by: str, answer: str | None = None) -> bool:

@@ -5,7 +5,7 @@ import logging
 import pytest
 
 from bt_runtime import messages
-from bt_runtime.bus import LocalBus
+from bt_runtime.bus import BusTimeout, LocalBus
 from bt_runtime.clock import SteppedClock
 from bt_runtime.hri import CONFIRMED, EXPIRED, REFUSED, WITHDRAWN, HriChannel, parse_action
 
@@ -129,3 +129,13 @@ def test_expiry_is_published_so_views_drop_the_request(clock):
     clock.wait(0.6)
     assert channel.get(req.id).state == EXPIRED
     assert notices and notices[-1]["closed"] == "expired" and notices[-1]["answer"] == "refuse"
+
+
+def test_closing_withdraws_pending_requests_and_leaves_the_bus(clock):
+    bus = LocalBus()
+    channel = HriChannel(clock, bus)
+    req = channel.request("Cap the glass", 5.0)
+    channel.close()
+    assert channel.get(req.id).state == WITHDRAWN
+    with pytest.raises(BusTimeout):
+        bus.query(bus.keys.hri_request, kind="reply")
