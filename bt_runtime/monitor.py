@@ -165,7 +165,8 @@ def run_monitor(bus: Any, out: TextIO = sys.stdout, plain: bool | None = None, c
     last_frame = ""
     try:
         while end is None or time.monotonic() < end:
-            watcher.changed.wait(1.0)  # wakes at least every second to mark silent trees
+            # wakes at least every second to mark silent trees
+            watcher.changed.wait(1.0 if end is None else max(0.0, min(1.0, end - time.monotonic())))
             watcher.changed.clear()
             frame = render(*watcher.view(), color=color)
             if frame != last_frame:
