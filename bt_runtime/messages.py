@@ -52,6 +52,14 @@ def _choice(choices: tuple[str, ...]):
     return check
 
 
+def _objects(value: Any) -> bool:
+    """a list of objects, each with a name, a position (3) and a quaternion (4)"""
+    return isinstance(value, list) and all(
+        isinstance(o, dict) and isinstance(o.get("name"), str) and _VEC3(o.get("position"))
+        and _VEC4(o.get("quaternion")) for o in value)
+
+
+_VEC3, _VEC4 = _vector(3), _vector(4)
 _NUM = _of(int, float)
 _STR = _of(str)
 _OPT_STR = _of(str, type(None))
@@ -67,8 +75,9 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool]]] = {
         "error": (_OPT_STR, False), "error_code": (_of(int), False),
         "motions": (_DICT, False),  # motion id -> {status, progress, error, duration}
     },
-    # objects seen by vision, on <prefix>/vision/objects
-    "objects": {"time": (_NUM, True), "frame": (_STR, False), "objects": (_DICT, True)},
+    # objects seen by vision (perception.VisionService.snapshot()), on <prefix>/vision/objects
+    "objects": {"time": (_NUM, True), "frame": (_STR, False), "objects": (_objects, True),
+                "unknown_ids": (_LIST, False)},
     # a tree status snapshot, on <prefix>/bt/<tree>/status
     "status": {
         "tree": (_STR, True), "run": (_STR, False), "seq": (_of(int), True), "tick": (_of(int), True), "time": (_NUM, True),

@@ -84,3 +84,13 @@ def test_hri_messages():
                                                            "prompt": "Uncork?", "deadline": 12.5}
     with pytest.raises(MessageError, match="answer"):
         messages.hri_response("q1", "yes")
+
+
+def test_objects_message_takes_the_vision_snapshot():
+    snapshot = {"time": 2.0, "unknown_ids": [7], "objects": [
+        {"name": "red_cube", "tag_id": 1, "position": [0.4, 0.1, 0.02], "quaternion": [0, 0, 0, 1], "yaw": 0.0}]}
+    msg = messages.decode(messages.encode(messages.message("objects", **snapshot)), "objects")
+    assert msg["objects"][0]["name"] == "red_cube"
+    snapshot["objects"][0]["position"] = [0.4, 0.1]
+    with pytest.raises(MessageError, match="'objects' must be a list of objects, each with a name"):
+        messages.message("objects", **snapshot)
