@@ -29,8 +29,9 @@ class Backend:
     services: dict[str, Any] = field(default_factory=dict)
 
     def close(self) -> None:
-        """Release what the backend holds; the runner has already halted the tree (and stopped the arm)."""
-        for service in self.services.values():
+        """Release what the backend holds, the last added first (a service may use those added before
+        it); the runner has already halted the tree (and stopped the arm)."""
+        for service in reversed(list(self.services.values())):
             close = getattr(service, "close", None)
             if callable(close):
                 close()
@@ -42,8 +43,14 @@ def backend_names() -> list[str]:
 
 def make_backend(name: str, options: dict[str, Any]) -> Backend:
     """Build the named backend and let the service providers add to it; an unknown or broken one is a
-    UserError naming it."""
+    UserError naming it. With option `publish` the backend gets a bus session (service "bus") that the
+    status publisher and the providers share."""
     backend = _make(name, options)
+    if options.get("publish") and "bus" not in backend.services:
+        from .bus import Bus, BusConfig  # zenoh only when the run joins the bus
+
+        args = options.get("args")
+        backend.services["bus"] = Bus(BusConfig.from_options({**(vars(args) if args else {}), **options}))
     for ep in sorted(entry_points(group="bt_runtime.services"), key=lambda e: e.name):
         try:
             provide = ep.load()

@@ -73,8 +73,9 @@ def cmd_run(args) -> int:
     doc = read_tree(args.file)
     overrides = _parse_sets(args.set)
     options = {"seed": args.seed, "ip": args.ip, "tree": str(args.file), "rate": args.rate,
-               "remote": args.remote, "headless": True, "args": args}
-    backend = make_backend(args.robot, options)
+               "remote": args.remote, "publish": args.publish, "headless": True, "human": args.human,
+               "human_delay": args.human_delay, "human_jitter": args.human_jitter, "args": args}
+    backend = make_backend("remote" if args.remote else args.robot, options)
     try:
         context = Context(clock=backend.clock, services=backend.services, seed=args.seed)
         tree = build_tree(doc, overrides, context)
@@ -172,6 +173,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--remote", action="store_true", help="use a driver and vision on the zenoh bus")
     p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
     p.add_argument("--time-limit", type=float, metavar="S", help="stop (and fail) after S seconds of runner time")
+    sim = p.add_argument_group("simulated person (MuJoCo)")
+    sim.add_argument("--human", choices=("sim", "refuse", "silent"), default="sim",
+                     help="does what is asked and confirms (sim), refuses, or never answers (default sim)")
+    sim.add_argument("--human-delay", type=float, metavar="S", help="reaction time in sim seconds (default 2)")
+    sim.add_argument("--human-jitter", type=float, metavar="S", help="random spread of the reaction time")
+    from .bus_cli import add_bus_arguments  # the bus options, shared with every command that joins the bus
+
+    add_bus_arguments(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("nodes", help="the node reference (from the registry)")
