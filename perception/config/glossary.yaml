@@ -51,27 +51,27 @@ objects:
     placement: same id centred on the top and the four side faces, tag x horizontal
   basket:
     tag_id: 10
-    marker_size: 0.050
+    marker_size: 0.030
     height: 0.080
     width: 0.200           # 200 x 150 mm open box; the tag sits on the 200 mm front wall
     gripper_closing: null
     grasp_offset: [0.0, 0.0, 0.0]
-    tag_offset: [0.0, 0.0, -0.075]
+    tag_offset: [0.120, 0.0, -0.040]
     yaw_symmetry: 180
-    placement: outer face of the 200 mm front wall (facing -y of the box), centred, tag x along the wall
+    placement: horizontal tab on the front (robot-facing) wall, 120 mm from the centre, 80 mm up
   tray:
     tag_id: 11
-    marker_size: 0.050
+    marker_size: 0.030
     height: 0.010
     width: 0.250
     gripper_closing: null
     grasp_offset: [0.0, 0.0, 0.005]
-    tag_offset: [0.0, 0.0, -0.005]
+    tag_offset: [0.078, 0.0, -0.005]
     yaw_symmetry: 180
-    placement: centre of the top face, tag x along the long side
+    placement: top face, 78 mm from the centre towards the robot
   bottle_a:
     tag_id: 20
-    marker_size: 0.040
+    marker_size: 0.030
     height: 0.200
     width: 0.060
     gripper_closing: 500
@@ -81,7 +81,7 @@ objects:
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
   bottle_b:
     tag_id: 21
-    marker_size: 0.040
+    marker_size: 0.030
     height: 0.200
     width: 0.060
     gripper_closing: 500
@@ -91,7 +91,7 @@ objects:
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
   glass:
     tag_id: 30
-    marker_size: 0.040
+    marker_size: 0.030
     height: 0.100
     width: 0.070
     gripper_closing: 600
