@@ -1,0 +1,167 @@
+"""Robot node types: `MoveTo`, `GripperOpen`, `GripperClose`, `IsHolding` (service "robot"), and
+`MotionLeaf`, the base of every node that moves the arm (the `Skill` node too).
+
+A motion node is RUNNING while its motions run, with the progress as feedback; it fails with the
+driver's message when a command is refused or a motion ends in an error; halted (a Timeout, a
+ReactiveSequence, Ctrl-C), it stops the arm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+import numpy as np
+from py_trees.common import Status
+
+from bt_runtime.errors import UserError
+from bt_runtime.nodes.base import Leaf, NodeFailure
+from bt_runtime.registry import Param, register_node
+
+from .robot import Motion, RobotError
+
+GRIPPER_OPEN = 850
+EMPTY_CLOSED = 30      # vendor units: a gripper closed on nothing reads below this
+HOLD_MARGIN = 60       # vendor units above an object's width still counted as holding it
+
+Step = tuple[str, Callable[[], Motion]]
+
+
+def pose_parts(robot, pose, offset=None) -> tuple[np.ndarray, np.ndarray]:
+    """(position, quaternion) of a pose value (a mapping with `position` and optional `orientation`, or a
+    7-vector); a missing orientation keeps the tool's current one; `offset` (3,) is added to the position."""
+    if isinstance(pose, dict):
+        position, orientation = pose.get("position"), pose.get("orientation")
+    else:
+        flat = np.asarray(pose, dtype=float).reshape(-1)
+        position, orientation = (flat[:3], flat[3:7]) if flat.size == 7 else (flat, None)
+    try:
+        position = np.asarray(position, dtype=float).reshape(3)
+        if orientation is None:
+            orientation = robot.state().orientation
+        orientation = np.asarray(orientation, dtype=float).reshape(4)
+        if offset is not None:
+            position = position + np.asarray(offset, dtype=float).reshape(3)
+    except (TypeError, ValueError):
+        raise NodeFailure(f"not a pose (position [x, y, z], orientation [qx, qy, qz, qw]): {pose!r}") from None
+    return position, orientation
+
+
+class MotionLeaf(Leaf):
+    """Runs the steps of `plan()` one after the other: (label, start) pairs whose `start()` returns a
+    Motion (called only when the previous one is done, so it can plan from where the arm then is)."""
+
+    expected_errors = (RobotError,)
+
+    def robot(self):
+        return self.context.service("robot")
+
+    def plan(self) -> Iterable[Step]:
+        raise NotImplementedError
+
+    def initialise(self) -> None:
+        self._motion: Motion | None = None
+        self._steps = list(self.plan())
+        self._index = -1
+        self.progress = 0.0
+        self._next()
+
+    def _next(self) -> None:
+        self._index += 1
+        label, start = self._steps[self._index]
+        self._label = label
+        self._motion = start()
+
+    def update(self) -> Status:
+        while True:
+            motion = self._motion
+            n = len(self._steps)
+            if motion.running:
+                self.progress = (self._index + motion.progress) / n
+                self.feedback_message = f"{self._label}: {motion.progress:.0%}" + (
+                    f" (step {self._index + 1} of {n})" if n > 1 else "")
+                return Status.RUNNING
+            if motion.status != "done":
+                raise NodeFailure(f"{self._label} {motion.status}" + (f": {motion.error}" if motion.error else ""))
+            if self._index + 1 == n:
+                self.progress = 1.0
+                self.feedback_message = f"{self._label}: done"
+                return Status.SUCCESS
+            self._next()
+
+    def terminate(self, new_status: Status) -> None:
+        motion = getattr(self, "_motion", None)
+        if new_status == Status.INVALID and motion is not None and motion.running:
+            self.robot().stop()
+
+
+POSE_OFFSET = Param("offset", "array", doc="[dx, dy, dz] m added to the pose's position (base frame)")
+
+
+@register_node("MoveTo", kind="action", params=[
+    Param("pose", "pose", required=True, doc="target TCP pose; without an orientation the tool keeps its own"),
+    POSE_OFFSET,
+    Param("speed", "number", minimum=0, doc="TCP speed limit m/s (default: the robot's limit)"),
+    Param("acc", "number", minimum=0, doc="TCP acceleration limit m/s^2 (default: the robot's limit)")],
+    doc="Moves the TCP to `pose` in a straight line, jerk-limited.")
+class MoveTo(MotionLeaf):
+    def plan(self):
+        robot = self.robot()
+        position, orientation = pose_parts(robot, self.p("pose"), self.p("offset"))
+        speed, acc = self.p("speed"), self.p("acc")
+        yield "move", lambda: robot.move_to(position, orientation, speed=speed, acc=acc)
+
+
+@register_node("GripperOpen", kind="action", params=[
+    Param("position", "integer", default=GRIPPER_OPEN, minimum=0, doc="opening 0..850 (vendor units)")],
+    doc="Opens the gripper; success when it has stopped moving.")
+class GripperOpen(MotionLeaf):
+    def plan(self):
+        robot, position = self.robot(), self.p("position")
+        yield "gripper open", lambda: robot.gripper(position)
+
+
+def _one_of_position_object(params: dict) -> list[str]:
+    return ["give either 'position' or 'object', not both"] if {"position", "object"} <= set(params) else []
+
+
+def closing_for(context, name: str) -> int:
+    """The glossary's gripper closing for object `name` (NodeFailure if unknown or not graspable)."""
+    glossary = context.services.get("glossary")
+    if glossary is None:
+        raise NodeFailure(f"no glossary service to look up '{name}' (the perception part adds it)")
+    spec = glossary.get(name)
+    if spec.gripper_closing is None:
+        raise NodeFailure(f"{name} cannot be grasped: the glossary gives it no gripper_closing")
+    return int(spec.gripper_closing)
+
+
+@register_node("GripperClose", kind="action", params=[
+    Param("position", "integer", minimum=0, doc="closing 0..850 (vendor units; default 0, fully closed)"),
+    Param("object", "string", doc="close to this object's gripper_closing from the glossary")],
+    check=_one_of_position_object,
+    doc="Closes the gripper (to `position`, or the glossary's closing for `object`); success when it stops.")
+class GripperClose(MotionLeaf):
+    expected_errors = (RobotError, UserError)  # an unknown object name
+
+    def plan(self):
+        robot = self.robot()
+        position = closing_for(self.context, self.p("object")) if self.has("object") else (self.p("position") or 0)
+        yield "gripper close", lambda: robot.gripper(position)
+
+
+@register_node("IsHolding", kind="condition", params=[
+    Param("object", "string", doc="also require the opening to fit this object's width (glossary)")],
+    doc="Success when the gripper is stopped by something between its fingers (neither open nor closed "
+        "on nothing), and, with `object`, the opening fits that object.")
+class IsHolding(Leaf):
+    expected_errors = (UserError,)
+
+    def update(self) -> Status:
+        opening = float(self.context.service("robot").state().gripper)
+        holding = EMPTY_CLOSED < opening < GRIPPER_OPEN - HOLD_MARGIN
+        if holding and self.has("object"):
+            glossary = self.context.service("glossary")
+            width = glossary.get(self.p("object")).width * 10_000  # m -> vendor units (850 for 85 mm)
+            holding = 0.5 * width <= opening <= width + HOLD_MARGIN
+        self.feedback_message = f"gripper at {opening:.0f}"
+        return Status.SUCCESS if holding else Status.FAILURE

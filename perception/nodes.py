@@ -1,0 +1,159 @@
+"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible` (service "vision").
+
+A lock-step vision service (the simulated wrist camera) renders when these nodes ask (`refresh`); a
+threaded one (a real camera) is simply read. Poses written to the blackboard are plain lists,
+`{position: [x, y, z], orientation: [qx, qy, qz, qw]}` in the base frame, so that they are recorded and
+shown like any other entry.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+from scipy.spatial.transform import Rotation
+
+from bt_runtime.nodes.base import Leaf, NodeFailure
+from bt_runtime.registry import Param, register_node
+
+from .service import VisionError
+
+DOWN = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # TCP z pointing at the table
+GRASPS = ("top", "side", "object", "position")
+MAX_AGE = Param("max_age", "number", default=0.5, minimum=0, doc="how old (s) a sighting may be")
+SETTLE = Param("settle", "number", default=0.3, minimum=0,
+               doc="how long (s of runner time) to keep looking before giving up")
+
+
+def vision_of(leaf: Leaf):
+    """The vision service, refreshed (a lock-step one renders a frame if its latest is old)."""
+    if "vision" not in leaf.context.services:
+        raise NodeFailure("no vision service: this backend has no camera (configure one with BT_RUNTIME_CAMERA "
+                          "for the real arm; the simulated cell always has its wrist camera)")
+    vision = leaf.context.services["vision"]
+    refresh = getattr(vision, "refresh", None)
+    if refresh is not None:
+        refresh()
+    return vision
+
+
+def _tcp_yaw(leaf: Leaf) -> float:
+    robot = leaf.context.services.get("robot")
+    if robot is None:
+        return 0.0
+    down_yaw = Rotation.from_quat(robot.state().orientation) * DOWN.inv()
+    return float(down_yaw.as_euler("xyz")[2])
+
+
+def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0) -> dict:
+    """The TCP pose that takes `obj` (a TrackedObject with glossary entry `spec`) the way `kind` says.
+
+    top: from above, the fingers across a pair of faces; of the yaws the object's symmetry allows, the
+    one nearest the current TCP yaw (the wrist turns least). side: horizontally, along the tangent of the
+    circle about the robot's base through the object (the tool then stands square to the forearm, far
+    from the wrist singularity), the tool's x axis up. object: the object's own pose (z up, its yaw).
+    position: only the position (nodes then keep the tool's orientation).
+    """
+    position = [float(v) for v in obj.grasp_position]
+    if kind == "position":
+        return {"position": position}
+    if kind == "object":
+        return {"position": position, "orientation": obj.quaternion.tolist()}
+    if kind == "top":
+        sym = np.radians(spec.yaw_symmetry)
+        yaw = tcp_yaw if spec.yaw_symmetry >= 360 else obj.yaw + sym * np.round((tcp_yaw - obj.yaw) / sym)
+        rotation = Rotation.from_euler("z", yaw) * DOWN
+    else:
+        radial = np.array([obj.position[0], obj.position[1], 0.0])
+        radial /= max(np.linalg.norm(radial), 1e-9)
+        tangent = np.cross([0.0, 0.0, 1.0], radial)
+        rotation = Rotation.from_matrix(np.column_stack([[0.0, 0.0, 1.0], np.cross(tangent, [0.0, 0.0, 1.0]),
+                                                         tangent]))
+    return {"position": position, "orientation": rotation.as_quat().tolist()}
+
+
+class _Looking(Leaf):
+    """An action that keeps refreshing vision for up to `settle` seconds until `found()` is true."""
+
+    expected_errors = (VisionError,)
+
+    def initialise(self) -> None:
+        self._until = self.now() + float(self.p("settle"))
+
+    def update(self) -> Status:
+        vision = vision_of(self)
+        if self.found(vision):
+            return Status.SUCCESS
+        if self.now() >= self._until:
+            raise NodeFailure(self.give_up(vision))
+        return Status.RUNNING
+
+    def found(self, vision) -> bool:
+        raise NotImplementedError
+
+    def give_up(self, vision) -> str:
+        raise NotImplementedError
+
+
+@register_node("DetectObjects", kind="action", params=[
+    Param("out", "array", required=True, direction="out", doc="entry for the list of object names seen"),
+    Param("graspable", "boolean", default=False, doc="only objects the glossary gives a gripper closing"),
+    Param("exclude", "array", default=[], doc="object names to leave out"),
+    MAX_AGE, SETTLE],
+    doc="Looks for `settle` seconds, then writes the names of the objects seen (glossary order) to `out`.")
+class DetectObjects(Leaf):
+    expected_errors = (VisionError,)
+
+    def initialise(self) -> None:
+        self._until = self.now() + float(self.p("settle"))
+
+    def update(self) -> Status:
+        vision = vision_of(self)
+        if self.now() < self._until:
+            return Status.RUNNING
+        exclude = set(self.p("exclude") or [])
+        seen = {o.name for o in vision.objects(float(self.p("max_age"))) if not o.ambiguous}
+        names = [spec.name for spec in vision.glossary if spec.name in seen and spec.name not in exclude
+                 and (spec.gripper_closing is not None or not self.p("graspable"))]
+        self.write("out", names)
+        self.feedback_message = f"seen: {', '.join(names) or 'nothing'}"
+        return Status.SUCCESS
+
+
+@register_node("LocateObject", kind="action", params=[
+    Param("object", "string", required=True, doc="glossary name of the object"),
+    Param("out", "pose", required=True, direction="out", doc="entry for the pose"),
+    Param("grasp", "string", default="top", choices=GRASPS,
+          doc="which pose: top or side (a TCP pose that grasps it), object (its own pose), position (only)"),
+    MAX_AGE, SETTLE],
+    doc="Writes the pose of `object` to `out`; fails if it is not seen within `settle` seconds.")
+class LocateObject(_Looking):
+    def found(self, vision) -> bool:
+        name = self.p("object")
+        if name not in vision.glossary:
+            vision.glossary.get(name)  # raises naming the known objects
+        try:
+            obj = vision.locate(name, float(self.p("max_age")))
+        except VisionError:
+            return False
+        pose = grasp_pose(obj, vision.glossary.get(name), self.p("grasp"), _tcp_yaw(self))
+        self.write("out", pose)
+        self.feedback_message = f"{name} at {np.round(obj.position, 3).tolist()}"
+        return True
+
+    def give_up(self, vision) -> str:
+        try:
+            vision.locate(self.p("object"), float(self.p("max_age")))
+        except VisionError as exc:
+            return str(exc)
+        return f"{self.p('object')} not located"
+
+
+@register_node("ObjectVisible", kind="condition", params=[
+    Param("object", "string", required=True, doc="glossary name of the object"), MAX_AGE],
+    doc="Success while `object` is seen and its sighting is at most `max_age` old, else failure.")
+class ObjectVisible(Leaf):
+    expected_errors = (VisionError,)
+
+    def update(self) -> Status:
+        vision = vision_of(self)
+        return Status.SUCCESS if vision.visible(self.p("object"), float(self.p("max_age"))) else Status.FAILURE

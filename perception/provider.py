@@ -1,0 +1,101 @@
+"""Service provider (entry point `vision` of the group bt_runtime.services): "glossary" and "vision".
+
+- "glossary": the object glossary (option or env `BT_RUNTIME_GLOSSARY`, default the project's).
+- "vision" on a simulated cell (the backend has "sim"): a `LockstepVision` on the wrist camera, whose
+  pose is the arm's TCP pose times the hand-eye extrinsics. It renders only when a node asks and the
+  latest frame is older than `period` of simulation time (10 Hz by default), which keeps CI fast.
+- "vision" on other backends only when a camera is configured (option or env `BT_RUNTIME_CAMERA`:
+  `realsense` or an OpenCV device index / path with `BT_RUNTIME_CAMERA_MATRIX=fx,fy,cx,cy`); it then runs
+  in its own thread. Without one there is no vision service and nodes that need it fail saying so.
+A backend that already has a "vision" service (a remote one on the bus) keeps it.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from bt_runtime.errors import UserError
+
+from .glossary import load_glossary
+from .hand_eye import load_hand_eye
+from .service import VisionService
+
+SIM_CAMERA = "wrist_cam"
+SIM_RESOLUTION = (640, 480)
+SIM_PERIOD = 0.1  # s of simulation time between renders at most
+
+
+class LockstepVision(VisionService):
+    """A VisionService that processes a frame on demand (`refresh`), at most every `period` seconds of
+    the camera's clock; the simulation does not pay for images nobody looks at."""
+
+    def __init__(self, camera, glossary=None, *, period: float = SIM_PERIOD, **kwargs):
+        super().__init__(camera, glossary, **kwargs)
+        self.period = period
+        self._last_step: float | None = None
+
+    def refresh(self) -> None:
+        now = self.now()
+        if self._last_step is None or not 0 <= now - self._last_step < self.period - 1e-9:  # or time went back
+            self._last_step = now
+            self.step()
+
+
+def _option(options: dict[str, Any], key: str, env: str) -> Any:
+    return options.get(key) or os.environ.get(env) or None
+
+
+def provide(backend, options: dict[str, Any]) -> None:
+    glossary = load_glossary(_option(options, "glossary", "BT_RUNTIME_GLOSSARY"))
+    services = backend.services
+    services.setdefault("glossary", glossary)
+    if "vision" in services:
+        return
+    if "sim" in services:
+        services["vision"] = _sim_vision(services["sim"], services["robot"], glossary)
+        return
+    camera = _option(options, "camera", "BT_RUNTIME_CAMERA")
+    if camera:
+        vision = VisionService(_real_camera(str(camera), services.get("robot")), glossary)
+        vision.start()
+        services["vision"] = vision
+
+
+def _tcp_pose_fn(robot):
+    from .frames import make_T
+
+    def T_base_tcp():
+        state = robot.state()
+        return make_T(state.position, state.orientation)
+    return T_base_tcp
+
+
+def _sim_vision(cell, robot, glossary) -> LockstepVision:
+    from .mujoco_camera import MujocoCamera
+
+    extrinsics = load_hand_eye()[SIM_CAMERA]
+    camera = MujocoCamera(cell.model, cell.data, SIM_CAMERA, *SIM_RESOLUTION,
+                          T_base_cam_fn=extrinsics.camera_pose_fn(_tcp_pose_fn(robot)))
+    return LockstepVision(camera, glossary)
+
+
+def _real_camera(spec: str, robot):
+    hand_eye = load_hand_eye(os.environ.get("BT_RUNTIME_HAND_EYE"))
+    extrinsics = hand_eye.get(SIM_CAMERA) or next(iter(hand_eye.values()))
+    pose_fn = extrinsics.camera_pose_fn(_tcp_pose_fn(robot) if robot is not None else None)
+    if spec == "realsense":
+        from .realsense_camera import RealSenseCamera
+
+        return RealSenseCamera(T_base_cam_fn=pose_fn)
+    matrix = os.environ.get("BT_RUNTIME_CAMERA_MATRIX")
+    if not matrix:
+        raise UserError(f"camera '{spec}': an OpenCV camera needs its intrinsics in BT_RUNTIME_CAMERA_MATRIX=fx,fy,cx,cy")
+    try:
+        fx, fy, cx, cy = (float(v) for v in matrix.split(","))
+    except ValueError:
+        raise UserError(f"BT_RUNTIME_CAMERA_MATRIX: expected fx,fy,cx,cy, got '{matrix}'") from None
+    from .opencv_camera import OpenCVCamera
+
+    device = int(spec) if spec.isdigit() else spec
+    return OpenCVCamera(device, [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], T_base_cam_fn=pose_fn)

@@ -1,0 +1,94 @@
+"""The model library (service "skills", entry point `skills` of the group bt_runtime.services).
+
+`library.model(skill, method)` returns a fitted learner: the model file `<models>/<skill>_<method>.npz`
+when it is valid and was trained on exactly the demonstrations now in `<demos>/<skill>` (same SHA-256
+hashes, same order), otherwise a model trained from those demonstrations once and saved there
+(atomically, so a crash never leaves half a file). A model file without demonstrations beside it is
+used as it is. Loaded models are shared within the process, keyed by file and modification time, so
+an evaluation of many trials loads each once.
+
+Folders: options `models_dir` / `demos_dir`, else the environment's `BT_RUNTIME_MODELS` /
+`BT_RUNTIME_DEMOS`, else `models/` and `data/demos/` of the current folder when it has `data/demos`,
+else of the project's checkout.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+from pathlib import Path
+from typing import Any
+
+from .demos import load_demos
+from .errors import ModelError
+from .model_io import load_model, read_metadata
+
+log = logging.getLogger(__name__)
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+_LOADED: dict[tuple[str, int, int], Any] = {}
+
+
+def _root() -> Path:
+    return Path.cwd() if (Path.cwd() / "data" / "demos").is_dir() else PROJECT_ROOT
+
+
+class SkillLibrary:
+    """Finds, trains and caches skill models; see the module docstring."""
+
+    def __init__(self, models_dir: str | Path | None = None, demos_dir: str | Path | None = None):
+        self.models_dir = Path(models_dir) if models_dir else _root() / "models"
+        self.demos_dir = Path(demos_dir) if demos_dir else _root() / "data" / "demos"
+
+    def path(self, skill: str, method: str) -> Path:
+        return self.models_dir / f"{skill}_{method}.npz"
+
+    def demo_files(self, skill: str) -> list[Path]:
+        folder = self.demos_dir / skill
+        return sorted(folder.glob("*.csv")) if folder.is_dir() else []
+
+    def model(self, skill: str, method: str):
+        """The fitted learner of `skill` by `method` (SkillError/ModelError when there is none to be had)."""
+        from . import METHODS
+
+        if method not in METHODS:
+            raise ModelError(f"unknown method '{method}' for skill '{skill}' (known: {', '.join(METHODS)})")
+        path, demos = self.path(skill, method), self.demo_files(skill)
+        if path.is_file() and self._up_to_date(path, skill, method, demos):
+            return self._load(path)
+        if not demos:
+            raise ModelError(f"skill '{skill}': no model file {path} and no demonstrations in "
+                             f"{self.demos_dir / skill} to train one from")
+        log.warning("training %s with %s from %d demonstrations in %s", skill, method, len(demos),
+                    self.demos_dir / skill)
+        model = METHODS[method]().fit(load_demos(self.demos_dir / skill))
+        model.save(path, skill=skill)
+        return self._load(path)
+
+    @staticmethod
+    def _up_to_date(path: Path, skill: str, method: str, demos: list[Path]) -> bool:
+        try:
+            meta = read_metadata(path)
+        except ModelError as exc:
+            if not demos:
+                raise
+            log.warning("%s; retraining", exc)
+            return False
+        if meta.get("method") != method or meta.get("skill") not in (None, skill):
+            return False
+        return not demos or meta.get("demo_hashes") == [hashlib.sha256(f.read_bytes()).hexdigest() for f in demos]
+
+    @staticmethod
+    def _load(path: Path):
+        stat = path.stat()
+        key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+        if key not in _LOADED:
+            _LOADED[key] = load_model(path)
+        return _LOADED[key]
+
+
+def provide(backend, options: dict[str, Any]) -> None:
+    """Add the "skills" service (a SkillLibrary) to any backend."""
+    backend.services.setdefault("skills", SkillLibrary(
+        options.get("models_dir") or os.environ.get("BT_RUNTIME_MODELS"),
+        options.get("demos_dir") or os.environ.get("BT_RUNTIME_DEMOS")))

@@ -1,0 +1,189 @@
+"""The `Skill` node: runs a learned skill (PICK, PLACE, POUR, SHAKE, ...) on the arm.
+
+What it does when it starts:
+
+1. gets the model of `skill` by `method` from the "skills" service (found, or trained once and cached);
+2. generates a motion from where the arm is (or from `start`, moving there first) to the goal;
+3. shapes it (below), fits it into the robot's speed limits by slowing it down uniformly if needed;
+4. executes it through the robot, split at the gripper event: the arm stops there, the gripper
+   closes (to the glossary's closing for `object`, else fully) or opens, then the motion goes on.
+
+Goal and anchor. A demonstrated PICK ends lifted above the cube and a PLACE ends above the target;
+what a tree knows is where the cube is (perception). With `anchor: event` (the default) `goal` names
+the pose of the gripper event (where the gripper closes or opens), and the motion's end is that pose
+plus the event-to-end displacement of the model's own default motion. The generated motion is then
+bent so that its event sample is exactly at `goal`: the error is blended in along a minimum-jerk weight
+from 0 at the start to 1 at the event (a via-point, as in via-point conditioned primitives); learned
+motions retargeted to a new goal miss a grasp point by a few millimetres (DMP) to centimetres (GMM),
+which the gripper cannot forgive. A skill without a gripper event (POUR, SHAKE) is anchored at its end.
+
+Pouring. `max_tilt` (degrees) caps the rotation away from the starting orientation: the motion is
+followed (eased to rest) until it reaches that tilt, holds there `hold` seconds, and goes back the way
+it came to where the tipping began, then on to the end. A bottle whose flow stops at a tilt that grows
+as it empties pours a quantity set by the tilt; `hold` lets a slow flow finish.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from bt_runtime.errors import UserError
+from bt_runtime.nodes.base import NodeFailure
+from bt_runtime.registry import Param, register_node
+from drivers.execution import Path, retime
+from drivers.nodes import GRIPPER_OPEN, POSE_OFFSET, MotionLeaf, closing_for, pose_parts
+
+DT = 0.01
+METHODS = ("dmp", "gmm", "bc", "replay", "rhythmic")
+EVENT_MIN_CHANGE = 100   # vendor units: a smaller change of the gripper profile is no gripper event
+TILT_REST = np.radians(3.0)
+START_TOLERANCE = 0.005  # m: a given start further than this from the arm is moved to first
+
+
+def min_jerk(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x ** 3 * (10 - 15 * x + 6 * x ** 2)
+
+
+def gripper_event(gripper: np.ndarray) -> tuple[int, bool] | None:
+    """(index, closes) of the first sample past the middle of the gripper profile's change, or None."""
+    lo, hi = float(np.min(gripper)), float(np.max(gripper))
+    if hi - lo < EVENT_MIN_CHANGE:
+        return None
+    mid = 0.5 * (lo + hi)
+    past = np.flatnonzero((gripper - mid) * (gripper[0] - mid) < 0)
+    return (int(past[0]), bool(gripper[-1] < gripper[0])) if len(past) else None
+
+
+@lru_cache(maxsize=64)
+def event_to_end(model) -> tuple[np.ndarray, Rotation] | None:
+    """Displacement from the gripper event to the end of the model's default motion: (base-frame
+    translation, rotation in the event frame), or None for a skill without a gripper event."""
+    traj = model.generate(dt=DT)
+    event = gripper_event(traj.gripper)
+    if event is None:
+        return None
+    k = event[0]
+    rotations = Rotation.from_quat(traj.orientation)
+    return traj.position[-1] - traj.position[k], rotations[k].inv() * rotations[-1]
+
+
+def through(t: np.ndarray, position: np.ndarray, rotations: Rotation, k: int, target_p: np.ndarray,
+            target_r: Rotation) -> tuple[np.ndarray, Rotation]:
+    """The motion bent so that sample `k` is at the target: the error blended in by a minimum-jerk weight
+    rising from 0 at the start to 1 at sample k, and kept after it."""
+    w = min_jerk(t / t[k]) if t[k] > 0 else np.ones_like(t)
+    error_p = target_p - position[k]
+    error_r = (target_r * rotations[k].inv()).as_rotvec()
+    return position + w[:, None] * error_p, Rotation.from_rotvec(w[:, None] * error_r) * rotations
+
+
+def _resample(position: np.ndarray, rotations: Rotation, s: np.ndarray) -> tuple[np.ndarray, Rotation]:
+    """Poses at fractional sample indices `s` (linear in position, slerp in orientation)."""
+    idx = np.arange(len(position))
+    p = np.column_stack([np.interp(s, idx, position[:, i]) for i in range(3)])
+    return p, Slerp(idx, rotations)(np.clip(s, 0, len(position) - 1))
+
+
+def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None, hold: float,
+               dt: float = DT) -> tuple[np.ndarray, Rotation]:
+    """The motion with its rotation from the start capped at `max_tilt` (rad) and a `hold` s pause at its
+    most tilted point (see the module docstring); the tipping is eased in and out on the learned path."""
+    tilt = (rotations * rotations[0].inv()).magnitude()
+    peak = int(np.argmax(tilt))
+    if max_tilt is None or tilt[peak] <= max_tilt:
+        if hold <= 0:
+            return position, rotations
+        s = np.concatenate([np.arange(peak + 1), np.full(int(round(hold / dt)), peak), np.arange(peak, len(tilt))])
+        return _resample(position, rotations, s.astype(float))
+    before = np.flatnonzero(tilt[:peak] < TILT_REST)
+    after = np.flatnonzero(tilt[peak:] < TILT_REST)
+    a = int(before[-1]) if len(before) else 0
+    c = a + int(np.flatnonzero(tilt[a:peak + 1] >= max_tilt)[0])
+    n = max(2, int(round(1.5 * (c - a))))  # eased, so a little slower than the learned tipping
+    ease = a + (c - a) * min_jerk(np.linspace(0.0, 1.0, n))
+    s = np.concatenate([np.arange(a), ease, np.full(int(round(hold / dt)), float(c)), ease[::-1]])
+    if len(after):
+        s = np.concatenate([s, np.arange(peak + int(after[0]), len(tilt))])
+    return _resample(position, rotations, s)
+
+
+def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
+    """Where a new trajectory must start: the commanded pose when the driver tells it, else the state."""
+    if hasattr(robot, "commanded_pose"):
+        return robot.commanded_pose()
+    state = robot.state()
+    return state.position, state.orientation
+
+
+@register_node("Skill", kind="action", params=[
+    Param("skill", "string", required=True, doc="skill name: its model is models/<skill>_<method>.npz"),
+    Param("method", "string", default="dmp", choices=METHODS, doc="learning method"),
+    Param("goal", "pose", doc="pose of the gripper event (anchor event) or of the end; without an orientation "
+                              "the tool keeps its own; default: the demonstrations' mean goal"),
+    POSE_OFFSET,
+    Param("start", "pose", doc="where the motion starts (the arm moves there first); default: where it is"),
+    Param("anchor", "string", default="event", choices=("event", "end"),
+          doc="what `goal` names: the gripper event (falls back to the end without one) or the end"),
+    Param("duration_scale", "number", default=1.0, minimum=0.05, doc="duration relative to the demonstrations'"),
+    Param("cycles", "number", minimum=0.5, doc="rhythmic skills: number of cycles (sets the duration)"),
+    Param("object", "string", doc="what the gripper takes at a closing event (its glossary closing)"),
+    Param("max_tilt", "number", minimum=0, doc="cap on the rotation from the start, degrees (pouring)"),
+    Param("hold", "number", default=0.0, minimum=0, doc="pause at the most tilted point, s")],
+    doc="Runs a learned skill from the arm's pose to `goal`; running while moving, progress as feedback.")
+class Skill(MotionLeaf):
+    expected_errors = (*MotionLeaf.expected_errors, UserError)
+
+    def plan(self):
+        robot = self.robot()
+        model = self.context.service("skills").model(self.p("skill"), self.p("method"))
+        start = commanded_pose(robot)
+        if self.has("start"):
+            start = pose_parts(robot, self.p("start"))
+            if np.linalg.norm(start[0] - commanded_pose(robot)[0]) > START_TOLERANCE:
+                yield "to start", lambda: robot.move_to(*start)
+        parts, event = self.generate(model, start, robot)
+        name = self.p("skill")
+        yield name, lambda: robot.execute(parts[0])
+        if event is not None:
+            grip = (closing_for(self.context, self.p("object")) if self.has("object") else 0) if event \
+                else GRIPPER_OPEN
+            yield f"{name}: gripper {'close' if event else 'open'}", lambda: robot.gripper(grip)
+            yield name, lambda: robot.execute(parts[1])
+
+    def _duration(self, model) -> float:
+        if self.has("cycles"):
+            if not hasattr(model, "frequency"):
+                raise NodeFailure(f"'cycles' applies to rhythmic skills; {self.p('skill')} is {self.p('method')}")
+            return float(self.p("cycles")) / model.frequency
+        return model.mean_duration * float(self.p("duration_scale"))
+
+    def generate(self, model, start, robot) -> tuple[list[Path], bool | None]:
+        """The trajectory parts to execute and the gripper event between them (True: close, False: open,
+        None: a single part)."""
+        goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
+        displacement = event_to_end(model) if self.p("anchor") == "event" else None
+        end = goal
+        if goal is not None and displacement is not None:
+            end = (goal[0] + displacement[0], (Rotation.from_quat(goal[1]) * displacement[1]).as_quat())
+        traj = model.generate(start=start, goal=end, duration=self._duration(model), dt=DT)
+        position, rotations = traj.position, Rotation.from_quat(traj.orientation)
+        event = gripper_event(traj.gripper) if displacement is not None or goal is None else None
+        if goal is not None and event is not None:
+            position, rotations = through(traj.t, position, rotations, event[0], goal[0],
+                                          Rotation.from_quat(goal[1]))
+        max_tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
+        if (max_tilt is not None or self.p("hold") > 0) and event is not None:
+            raise NodeFailure("max_tilt and hold apply to skills without a gripper event (pouring)")
+        if max_tilt is not None or self.p("hold") > 0:
+            position, rotations = limit_tilt(position, rotations, max_tilt, float(self.p("hold")))
+        t = DT * np.arange(len(position))
+        if event is None:
+            return [retime(Path(t, position, rotations.as_quat()), robot.limits, DT)], None
+        k = event[0]
+        parts = [Path(t[:k + 1], position[:k + 1], rotations[:k + 1].as_quat()),
+                 Path(t[k:] - t[k], position[k:], rotations[k:].as_quat())]
+        return [retime(p, robot.limits, DT) for p in parts], event[1]
