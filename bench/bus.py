@@ -5,7 +5,7 @@ A child process publishes; this process subscribes. Rounds alternate raw and bus
 machine load. Latency is receive time minus the send time carried in the message (CLOCK_MONOTONIC is
 shared by processes). Goals: bus p99 within 1 ms and at most 20% over raw; a snapshot within 200 us.
 
-    python bench/bus.py [--seconds 4] [--rounds 2]
+    python bench/bus.py [--seconds 3] [--rounds 4]
 """
 
 from __future__ import annotations
@@ -137,10 +137,28 @@ def snapshot_timing(n_nodes: int = 100, repeats: int = 3000) -> tuple[float, flo
     return per_call(lambda: tracker.snapshot(1, 0.02)), per_call(naive), len(nodes)
 
 
+def codec_timing(repeats: int = 20000) -> tuple[float, float]:
+    """us per state message, encode then decode: the bus module (with validation) and plain json."""
+    msg = {**_state(3), "sent_ns": 1}
+
+    def ours():
+        messages.read(messages.encode(msg), "bench", "state")
+
+    def plain():
+        json.loads(json.dumps(msg, separators=(",", ":")).encode())
+    out = []
+    for fn in (ours, plain):
+        t = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        out.append((time.perf_counter() - t) / repeats * 1e6)
+    return out[0], out[1]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seconds", type=float, default=4.0, help="per round (default 4)")
-    parser.add_argument("--rounds", type=int, default=2, help="rounds per mode (default 2)")
+    parser.add_argument("--seconds", type=float, default=3.0, help="per round (default 3)")
+    parser.add_argument("--rounds", type=int, default=4, help="rounds per path, alternating (default 4)")
     parser.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -162,6 +180,8 @@ def main() -> None:
     print(f"  bus / raw: p50 x{p50_ratio:.2f}, p99 x{p99_ratio:.2f}  "
           f"(goal: p99 <= 1000 us: {'met' if stats['bus'][1] <= 1000 else 'MISSED'}; "
           f"<= x1.20: {'met' if p99_ratio <= 1.2 else 'MISSED'})")
+    ours, plain = codec_timing()
+    print(f"  CPU per message, encode + decode: bus {ours:.1f} us (validated), plain json {plain:.1f} us")
     fast, naive, n = snapshot_timing()
     print(f"snapshot of a {n}-node tree: {fast:.1f} us (naive json.dumps of the whole snapshot: {naive:.1f} us, "
           f"x{naive / fast:.1f}); goal <= 200 us: {'met' if fast <= 200 else 'MISSED'}")

@@ -48,7 +48,6 @@ for node in nodes:
     node.context = tree.context
 time.sleep(1.0)  # let the monitor's subscription reach this peer before the first snapshot
 result = Runner(tree, rate=50, time_limit=20, observers=[StatusPublisher(backend.services["bus"], "deliver")]).run()
-time.sleep(0.3)  # the last snapshot leaves before the session closes
 backend.close()
 print(f"runner: {result.status.name} after {result.ticks} ticks", flush=True)
 sys.exit(result.exit_code)
