@@ -122,7 +122,11 @@ class _Declared:
                 self._entry.undeclare()
 
 
-class BusTimeout(Exception):
+class BusError(Exception):
+    """The bus cannot carry a message (the session is closed, or zenoh refused)."""
+
+
+class BusTimeout(BusError):
     """No valid reply to a query within its timeout."""
 
 
@@ -161,13 +165,17 @@ class Bus:
         self._entities: list[Any] = []
 
     def put(self, key: str, msg: Message | bytes) -> None:
-        """Publish a message dict (or already encoded bytes) on `key` (a declared, express publisher)."""
-        pub = self._publishers.get(key)
-        if pub is None:
-            with self._lock:
-                pub = self._publishers.get(key) or self._session.declare_publisher(key, express=True)
-                self._publishers[key] = pub
-        pub.put(msg if isinstance(msg, bytes) else messages.encode(msg))
+        """Publish a message dict (or already encoded bytes) on `key` (a declared, express publisher);
+        BusError when the bus cannot."""
+        try:
+            pub = self._publishers.get(key)
+            if pub is None:
+                with self._lock:
+                    pub = self._publishers.get(key) or self._session.declare_publisher(key, express=True)
+                    self._publishers[key] = pub
+            pub.put(msg if isinstance(msg, bytes) else messages.encode(msg))
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot publish on {key}: {exc}") from None
 
     def subscribe(self, key: str, callback: Callback, kind: str | None = None) -> Any:
         """Call `callback(msg)` (in a zenoh thread) for each valid message on `key` (may hold wildcards)."""
@@ -202,7 +210,7 @@ class Bus:
     def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
               every: bool = False) -> list[Message]:
         """Ask `key`; the valid replies (all queryables with `every`, else the best one). Raises
-        BusTimeout when none came within `timeout` seconds."""
+        BusTimeout when none came within `timeout` seconds, BusError when the bus cannot ask."""
         options: dict[str, Any] = {"timeout": timeout}
         if msg is not None:
             options["payload"] = messages.encode(msg)
@@ -210,11 +218,14 @@ class Bus:
             options["target"] = zenoh.QueryTarget.ALL
             options["consolidation"] = zenoh.ConsolidationMode.NONE
         replies = []
-        for reply in self._session.get(key, **options):
-            if reply.ok is not None:
-                got = messages.read(reply.ok.payload.to_bytes(), str(reply.ok.key_expr), kind)
-                if got is not None:
-                    replies.append(got)
+        try:
+            for reply in self._session.get(key, **options):
+                if reply.ok is not None:
+                    got = messages.read(reply.ok.payload.to_bytes(), str(reply.ok.key_expr), kind)
+                    if got is not None:
+                        replies.append(got)
+        except zenoh.ZError as exc:
+            raise BusError(f"cannot query {key}: {exc}") from None
         if not replies:
             raise BusTimeout(f"no reply on {key} within {timeout:g} s")
         return replies

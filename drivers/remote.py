@@ -23,7 +23,7 @@ import numpy as np
 
 from bt_runtime import messages
 from bt_runtime.backend import Backend
-from bt_runtime.bus import Bus, BusConfig, BusTimeout
+from bt_runtime.bus import Bus, BusConfig, BusError, BusTimeout
 from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
@@ -197,8 +197,11 @@ class RemoteRobot(Robot):
 
     def _beat(self, period: float) -> None:
         while not self._closed.wait(period):
-            self.bus.put(self.bus.keys.heartbeat, {"v": messages.VERSION, "kind": "heartbeat",
-                                                   "client": self.client, "time": time.time()})
+            try:
+                self.bus.put(self.bus.keys.heartbeat, {"v": messages.VERSION, "kind": "heartbeat",
+                                                       "client": self.client, "time": time.time()})
+            except BusError:  # the bus closed under us: nothing to keep alive
+                return
 
     def _on_state(self, msg: dict) -> None:
         with self._lock:
@@ -223,6 +226,8 @@ class RemoteRobot(Robot):
             reply = self.bus.query(self.bus.keys.command, request, timeout=self.timeout, kind="reply")[0]
         except BusTimeout:
             raise RobotError(f"no driver answered on {self.bus.keys.command} within {self.timeout:g} s") from None
+        except BusError as exc:
+            raise RobotError(str(exc)) from None
         if not reply["ok"]:
             raise _ERRORS.get(reply.get("error_type"), RobotError)(reply.get("error") or "driver error",
                                                                    reply.get("code"))
@@ -291,4 +296,4 @@ def make_remote(options: dict[str, Any]) -> Backend:
     except RobotError as exc:
         bus.close()
         raise UserError(f"remote robot: {exc}") from None
-    return Backend(clock=WallClock(), services={"robot": robot, "bus": bus})
+    return Backend(clock=WallClock(), services={"bus": bus, "robot": robot})  # closed last added first
