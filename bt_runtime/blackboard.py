@@ -13,6 +13,7 @@ from typing import Any
 
 _REF = re.compile(r"^\{(/?)([A-Za-z_][\w-]*)((?:\.[\w-]+)*)\}$")
 _ESCAPED = re.compile(r"^\{\{(.*)\}\}$", re.S)
+_EMBEDDED = re.compile(r"\{\{|\}\}|\{(/?[A-Za-z_][\w-]*(?:\.[\w-]+)*)\}")
 _MISSING = object()
 
 
@@ -153,6 +154,16 @@ def parse_ref(text: str) -> Ref | None:
         return None
     root, name, path = m.groups()
     return Ref(root + name, tuple(p for p in path.split(".") if p))
+
+
+def interpolate(text: str, scope: Scope) -> str:
+    """`text` with every embedded `{key}` replaced by the entry's value (`{{` and `}}` are braces)."""
+    def replace(m: re.Match) -> str:
+        if m.group(1) is None:
+            return m.group(0)[0]
+        return str(parse_ref("{" + m.group(1) + "}").get(scope))
+
+    return _EMBEDDED.sub(replace, text)
 
 
 def compile_value(value: Any):

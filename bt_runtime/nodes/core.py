@@ -8,6 +8,7 @@ import logging
 import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
 
+from ..blackboard import interpolate
 from ..registry import Param, register_node
 from .base import GUARDED_ERRORS, Leaf, NodeArgs, NodeFailure, NodeMixin
 
@@ -249,14 +250,15 @@ class CheckBlackboard(Leaf):
 
 
 @register_node("Log", kind="action", params=[
-    Param("message", "any", required=True, doc="what to log (a \"{key}\" logs the entry)"),
+    Param("message", "any", required=True, doc="what to log; `{key}` inside the text is replaced by the entry"),
     Param("level", "string", default="info", choices=("debug", "info", "warning", "error"), ref=False,
           doc="logging level")])
 class Log(Leaf):
     """Logs the message (logger `bt_runtime.tree`), shows it as feedback, succeeds."""
 
     def update(self) -> Status:
-        message = str(self.p("message"))
+        message = self.p("message")
+        message = interpolate(message, self.args.scope) if isinstance(message, str) else str(message)
         log.log(getattr(logging, self.args.literal("level").upper()), message)
         self.feedback_message = message
         return Status.SUCCESS

@@ -300,3 +300,14 @@ def test_include_makes_subtrees_usable(tmp_path):
     (tmp_path / "lib.yaml").write_text("version: 1\nsubtrees:\n  hello:\n    root: {SetBlackboard: {key: /hi, value: 1}}\n")
     tree = build(tmp_path, "include: [lib.yaml]\nroot: {SubTree: {ref: hello}}\n")
     assert run(tree).status == Status.SUCCESS and tree.blackboard.get("/hi") == 1
+
+
+def test_log_replaces_entries_inside_its_message(tmp_path):
+    tree = build(tmp_path, """
+        blackboard: {obj: {name: cube, n: 2}}
+        root: {Log: {message: "picked {obj.name} x{obj.n} {{literal}}"}}
+    """)
+    assert tick(tree) == Status.SUCCESS
+    assert tree.root.feedback_message == "picked cube x2 {literal}"
+    tree = build(tmp_path, "root: {Log: {message: 'a {missing} b'}}\n")
+    assert tick(tree) == Status.FAILURE and "/missing" in tree.root.feedback_message
