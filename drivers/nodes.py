@@ -77,7 +77,7 @@ class MotionLeaf(Leaf):
             n = len(self._steps)
             if motion.running:
                 self.progress = (self._index + motion.progress) / n
-                self.feedback_message = f"{self._label}: {motion.progress:.0%}" + (
+                self.feedback_message = f"{self._label}: {10 * int(10 * motion.progress)}%" + (  # 10% steps
                     f" (step {self._index + 1} of {n})" if n > 1 else "")
                 return Status.RUNNING
             if motion.status != "done":

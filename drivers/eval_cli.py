@@ -1,0 +1,50 @@
+"""CLI plugin: `bt-runtime eval FILE --trials N --seed S [--json FILE] [--set key=value]...`."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from bt_runtime.cli import _parse_sets
+from bt_runtime.errors import UserError
+from bt_runtime.fileio import write_atomic
+from bt_runtime.treefile import read_tree
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("eval", help="task and subtask success rates of a tree over randomised MuJoCo scenes")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--trials", type=int, default=10, metavar="N", help="scenes to run (default 10)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the first scene (trial i: S + i)")
+    p.add_argument("--json", metavar="FILE", help="write the report as JSON")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a blackboard entry (repeatable)")
+    p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="tick rate (default 50)")
+    p.add_argument("--time-limit", type=float, default=600.0, metavar="S",
+                   help="fail a trial after S seconds of simulated time (default 600)")
+    p.set_defaults(func=eval_command)
+
+
+def summary(report: dict) -> str:
+    lines = [f"{report['task']}: TSR {report['tsr']:.2f} over {report['trials']} trials (seeds {report['seed']}.."
+             f"{report['seed'] + report['trials'] - 1}), {report['wall_time_per_trial']:.1f} s wall and "
+             f"{report['sim_time_per_trial']:.1f} s simulated per trial"]
+    lines += [f"  {name:<8} SSR {rate:.2f}" for name, rate in report["ssr"].items() if rate is not None]
+    for failure in report["failures"]:
+        lines.append(f"  seed {failure['seed']}: " + "; ".join(failure["causes"]))
+    return "\n".join(lines)
+
+
+def eval_command(args) -> int:
+    if args.trials < 1:
+        raise UserError(f"--trials must be at least 1, got {args.trials}")
+    from .evaluation import evaluate, progress_bar
+
+    doc = read_tree(args.file)
+    report = evaluate(doc, args.trials, args.seed, _parse_sets(args.set), progress=progress_bar(),
+                      rate=args.rate, time_limit=args.time_limit).as_dict()
+    print(summary(report))
+    if args.json:
+        write_atomic(args.json, json.dumps(report, indent=2) + "\n")
+        print(f"wrote {args.json}", file=sys.stderr)
+    return 0

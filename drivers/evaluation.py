@@ -1,0 +1,290 @@
+"""Task evaluation in MuJoCo: run a tree on N randomised scenes, judge each run from the simulator's
+ground truth, and report the task success rate (TSR), per-subtask success rates (SSR) and the causes
+of failure.
+
+Trial i uses the scene seed `seed + i`; everything (layout, physics, learners, the simulated person) is
+seeded, so a seed repeats exactly. A judge watches every tick (what the gripper held, whether the glass
+was capped while it was being shaken) and rules at the end:
+
+- pick_and_place: pick (the object was held), place (it rests on/in the target, let go);
+- collect_objects: pick and place per object (every cube that was on the table must end in the basket);
+- pour_drink*: pick (the bottle was held), pour (the glass holds the requested quantity within 15 % and
+  nothing was spilled), place (the bottle stands upright on the table, let go);
+- prepare_mixture*: pour per recipe item (what left that bottle within 15 % of its quantity, none
+  spilled), shake (the glass was held and shaken, capped whenever it moved fast), place (the glass stands
+  upright on the table, let go, nothing spilled);
+- any other tree: its root's result.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from py_trees.common import Status
+from scipy.spatial.transform import Rotation
+
+from bt_runtime.backend import make_backend
+from bt_runtime.context import Context
+from bt_runtime.loader import build_tree
+from bt_runtime.runner import Runner
+
+from .liquid import FILL
+
+QUANTITY_TOLERANCE = 0.15
+SHAKE_SPEED = 0.15       # m/s: the glass moving faster than this while held is being shaken
+SHAKE_TICKS = 10         # ticks of such motion that count as a shake
+UPRIGHT = np.radians(10)
+# Where an object counts as placed, in the target's frame: (half x, half y, z min, z max), m.
+TARGET_BOXES = {"tray": (0.10, 0.075, 0.005, 0.06), "basket": (0.095, 0.07, 0.0, 0.08)}
+CUBES = ("red_cube", "green_cube", "blue_cube")
+
+
+@dataclass
+class Verdict:
+    subtasks: dict[str, list[bool]]   # subtask -> outcomes (a subtask may occur several times per trial)
+    causes: list[str]
+
+
+class Judge:
+    """Watches a run (`tick`) and rules on it (`verdict`); subclasses know one task."""
+
+    def __init__(self, cell, board: dict[str, Any]):
+        self.cell, self.board = cell, board
+        self.held: set[str] = set()
+
+    def tick(self, now: float) -> None:
+        name = self.cell.held()
+        if name:
+            self.held.add(name)
+
+    def verdict(self, tree_ok: bool) -> Verdict:
+        return Verdict({}, [])
+
+    # -- ground-truth checks ----------------------------------------------------------------------------
+    def on_target(self, obj: str, target: str) -> tuple[bool, str]:
+        p, _ = self.cell.object_pose(obj)
+        tp, tq = self.cell.object_pose(target)
+        local = Rotation.from_quat(tq).inv().apply(p - tp)
+        hx, hy, z0, z1 = TARGET_BOXES[target]
+        inside = abs(local[0]) < hx and abs(local[1]) < hy and z0 < local[2] < z1
+        free = self.cell.held() != obj
+        if inside and free:
+            return True, ""
+        where = np.round(p, 3).tolist()
+        return False, f"{obj} not {'let go' if inside else f'in/on the {target}'} (at {where})"
+
+    def standing(self, obj: str) -> tuple[bool, str]:
+        p, q = self.cell.object_pose(obj)
+        tilt = float(np.arccos(np.clip(Rotation.from_quat(q).apply([0, 0, 1.0])[2], -1, 1)))
+        ok = tilt < UPRIGHT and abs(p[2]) < 0.01 and self.cell.held() != obj
+        return ok, "" if ok else f"{obj} not standing on the table, let go (at {np.round(p, 3).tolist()}, " \
+                                 f"tilted {np.degrees(tilt):.0f} deg)"
+
+
+def _quantity_ok(poured: int, wanted: float) -> bool:
+    return abs(poured - wanted) <= QUANTITY_TOLERANCE * wanted
+
+
+class PickAndPlace(Judge):
+    def verdict(self, tree_ok):
+        obj, target = self.board.get("object", "red_cube"), self.board.get("target", "tray")
+        placed, why = self.on_target(obj, target)
+        picked = obj in self.held
+        return Verdict({"pick": [picked], "place": [placed]},
+                       [] if placed else [why if picked else f"{obj} never picked"])
+
+
+class CollectObjects(Judge):
+    def verdict(self, tree_ok):
+        target = self.board.get("target", "basket")
+        picks, places, causes = [], [], []
+        for cube in CUBES:
+            placed, why = self.on_target(cube, target)
+            picks.append(cube in self.held)
+            places.append(placed)
+            if not placed:
+                causes.append(why if cube in self.held else f"{cube} never picked")
+        return Verdict({"pick": picks, "place": places}, causes)
+
+
+class Pour(Judge):
+    """Pouring tasks: also tracks the glass while it is held (shaking) and whether it was capped."""
+
+    def __init__(self, cell, board):
+        super().__init__(cell, board)
+        self._last: np.ndarray | None = None
+        self._last_t = 0.0
+        self.shake_ticks = 0
+        self.uncapped_shake = 0
+
+    def tick(self, now):
+        super().tick(now)
+        p = self.cell.object_pose("glass")[0]
+        if self._last is not None and now > self._last_t and self.cell.held() == "glass":
+            if np.linalg.norm(p - self._last) / (now - self._last_t) > SHAKE_SPEED:
+                self.shake_ticks += 1
+                self.uncapped_shake += not self.cell.is_capped("glass")
+        self._last, self._last_t = p, now
+
+    def poured(self, bottle: str) -> int:
+        return FILL - self.cell.remaining(bottle)
+
+    def pour_verdict(self, items) -> tuple[list[bool], list[str]]:
+        outcomes, causes = [], []
+        spilled = self.cell.spilled
+        for item in items:
+            bottle, quantity = item["bottle"], float(item["quantity"])
+            ok = _quantity_ok(self.poured(bottle), quantity) and spilled == 0
+            outcomes.append(ok)
+            if not ok:
+                causes.append(f"{bottle}: {self.poured(bottle)} poured for {quantity:g} wanted, "
+                              f"{spilled} spilled, {self.cell.in_glass} in the glass")
+        return outcomes, causes
+
+
+class PourDrink(Pour):
+    def verdict(self, tree_ok):
+        bottle = self.board.get("bottle", "bottle_a")
+        pours, causes = self.pour_verdict([{"bottle": bottle, "quantity": self.board.get("quantity", 10)}])
+        if not _quantity_ok(self.cell.in_glass, float(self.board.get("quantity", 10))):
+            pours, causes = [False], causes or [f"{self.cell.in_glass} drops in the glass"]
+        placed, why = self.standing(bottle)
+        return Verdict({"pick": [bottle in self.held], "pour": pours, "place": [placed]},
+                       causes + ([] if placed else [why]))
+
+
+class PrepareMixture(Pour):
+    def verdict(self, tree_ok):
+        pours, causes = self.pour_verdict(self.board.get("recipe", []))
+        shaken = "glass" in self.held and self.shake_ticks >= SHAKE_TICKS and self.uncapped_shake == 0
+        if not shaken:
+            causes.append(f"shake: glass {'held' if 'glass' in self.held else 'never held'}, "
+                          f"{self.shake_ticks} ticks shaken, {self.uncapped_shake} of them uncapped")
+        placed, why = self.standing("glass")
+        placed = placed and self.cell.spilled == 0
+        if not placed:
+            causes.append(why or f"{self.cell.spilled} drops spilled")
+        return Verdict({"pour": pours, "shake": [shaken], "place": [placed]}, causes)
+
+
+JUDGES = {"pick_and_place": PickAndPlace, "collect_objects": CollectObjects, "pour_drink": PourDrink,
+          "prepare_mixture": PrepareMixture}
+
+
+def judge_for(task: str):
+    for name, cls in JUDGES.items():
+        if task == name or task.startswith(name + "_"):
+            return cls
+    return Judge
+
+
+class _Watch:
+    """Runner observer feeding the judge every tick."""
+
+    def __init__(self, judge: Judge):
+        self.judge = judge
+
+    def start(self, tree, context):
+        pass
+
+    def tick(self, tree, tick_count, now):
+        self.judge.tick(now)
+
+    def stop(self, tree, status):
+        pass
+
+
+@dataclass
+class TrialResult:
+    seed: int
+    success: bool
+    subtasks: dict[str, list[bool]]
+    causes: list[str]
+    tree_status: str
+    sim_time: float
+    wall_time: float
+
+
+def tree_failure(root) -> str:
+    """The feedback of the first failed leaf on the failing path (why the tree says it failed)."""
+    node = root
+    while getattr(node, "children", None):
+        failed = [c for c in node.children if c.status == Status.FAILURE]
+        if not failed:
+            break
+        node = failed[-1]
+    return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name
+
+
+def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: float = 600.0) -> TrialResult:
+    """One run of a checked tree on the scene of `seed`, judged."""
+    started = time.perf_counter()
+    backend = make_backend("sim", {"seed": seed, "headless": True, "tree": doc.name})
+    try:
+        context = Context(clock=backend.clock, services=backend.services, seed=seed)
+        tree = build_tree(doc, overrides, context)
+        board = {**doc.blackboard, **overrides}
+        judge = judge_for(doc.name)(backend.services["sim"], board)
+        result = Runner(tree, rate=rate, time_limit=time_limit, observers=[_Watch(judge)]).run()
+        ok = result.status == Status.SUCCESS
+        verdict = judge.verdict(ok)
+        success = ok and all(all(v) for v in verdict.subtasks.values())
+        causes = list(verdict.causes)
+        if not ok:
+            causes.insert(0, f"tree {result.reason}: {tree_failure(tree.root)}")
+        return TrialResult(seed, success, verdict.subtasks, causes, result.status.name, result.time,
+                           time.perf_counter() - started)
+    finally:
+        backend.close()
+
+
+@dataclass
+class Report:
+    task: str
+    seed: int
+    trials: list[TrialResult] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        n = len(self.trials)
+        names = sorted({k for t in self.trials for k in t.subtasks})
+        ssr = {}
+        for name in names:
+            outcomes = [o for t in self.trials for o in t.subtasks.get(name, [])]
+            ssr[name] = sum(outcomes) / len(outcomes) if outcomes else None
+        return {"task": self.task, "seed": self.seed, "trials": n,
+                "tsr": sum(t.success for t in self.trials) / n if n else None, "ssr": ssr,
+                "failures": [{"seed": t.seed, "tree": t.tree_status, "causes": t.causes}
+                             for t in self.trials if not t.success],
+                "sim_time_per_trial": float(np.mean([t.sim_time for t in self.trials])) if n else None,
+                "wall_time_per_trial": float(np.mean([t.wall_time for t in self.trials])) if n else None,
+                "results": [{"seed": t.seed, "success": t.success, "subtasks": t.subtasks} for t in self.trials]}
+
+
+def evaluate(doc, trials: int, seed: int = 0, overrides: dict | None = None, progress=None, **run) -> Report:
+    """Run `trials` trials of a checked tree (seeds seed .. seed + trials - 1); `progress(i, n, trial)`."""
+    report = Report(doc.name, seed)
+    for i in range(trials):
+        report.trials.append(run_trial(doc, seed + i, dict(overrides or {}), **run))
+        if progress:
+            progress(i + 1, trials, report.trials[-1])
+    return report
+
+
+def progress_bar(stream=sys.stderr):
+    """A progress callback drawing `task [####  ] i/n, successes` on one line of `stream`."""
+    succeeded = 0
+
+    def draw(i: int, n: int, trial: TrialResult):
+        nonlocal succeeded
+        succeeded += trial.success
+        filled = int(30 * i / n)
+        stream.write(f"\r[{'#' * filled}{' ' * (30 - filled)}] {i}/{n} trials, {succeeded} succeeded, "
+                     f"last {trial.wall_time:.1f} s")
+        if i == n:
+            stream.write("\n")
+        stream.flush()
+    return draw
