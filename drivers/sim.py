@@ -27,7 +27,7 @@ from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefu
 
 ASSETS = FilePath(__file__).parent / "assets"
 TAG_IDS = (1, 2, 3, 10, 11, 20, 21, 30)
-TAG_PIXELS = 150          # black square; the quad adds a white border of a tenth on each side
+TAG_CELL_PIXELS = 16      # texture pixels per marker cell: 6 cells of black square, one white cell round it
 CONTROL_DT = 0.01
 GRIPPER_OPEN_M = 0.085    # finger opening at 850 vendor units
 START_TOLERANCE = (0.01, 0.05)  # m, rad: how far a trajectory may start from the commanded pose
@@ -38,11 +38,11 @@ PARKED_CAPS = {"bottle_a_cap": (-0.08, 0.55), "bottle_b_cap": (-0.04, 0.55), "gl
 
 
 def tag_png(tag_id: int) -> bytes:
-    """A DICT_4X4_50 marker with a white border (a tenth of its width each side) as PNG bytes."""
+    """A DICT_4X4_50 marker with a white margin of one cell on each side, as PNG bytes (128 x 128)."""
     dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
-    marker = cv2.aruco.generateImageMarker(dictionary, tag_id, TAG_PIXELS)
-    border = TAG_PIXELS // 10
-    image = cv2.copyMakeBorder(marker, border, border, border, border, cv2.BORDER_CONSTANT, value=255)
+    marker = cv2.aruco.generateImageMarker(dictionary, tag_id, (dictionary.markerSize + 2) * TAG_CELL_PIXELS)
+    m = TAG_CELL_PIXELS
+    image = cv2.copyMakeBorder(marker, m, m, m, m, cv2.BORDER_CONSTANT, value=255)
     ok, png = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_GRAY2BGR))
     assert ok
     return png.tobytes()
@@ -186,17 +186,8 @@ class SimCell:
         """RGB (H, W, 3) uint8 and, if `depth`, depth (H, W) float32 in metres from the named camera."""
         key = (width, height)
         if key not in self._renderers:
-            self._renderers[key] = mujoco.Renderer(self.model, height, width)
-        r = self._renderers[key]
-        r.update_scene(self.data, camera=camera)
-        rgb = r.render().copy()
-        if not depth:
-            return rgb, None
-        r.enable_depth_rendering()
-        r.update_scene(self.data, camera=camera)
-        d = r.render().copy()
-        r.disable_depth_rendering()
-        return rgb, d
+            self._renderers[key] = RgbdRenderer(self.model, width, height)
+        return self._renderers[key].render(self.data, camera, depth)
 
     def camera_matrix(self, camera: str = "wrist_cam", width: int = 640, height: int = 480) -> np.ndarray:
         """OpenCV intrinsics K of a MuJoCo camera: fx = fy = (H/2)/tan(fovy/2), centre principal point."""
@@ -214,6 +205,58 @@ class SimCell:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+
+
+class RgbdRenderer:
+    """Offscreen renderer of one image size: a frame is one render pass whose colour and depth buffers are
+    read together (mujoco.Renderer renders the scene a second time, flat-shaded, for depth).
+
+    Depth of that lit pass: transparent geoms (the glass walls) write none, so depth sees through them as
+    a depth sensor mostly does through clear glass; against ray casts it is within 0.3 mm at the wrist
+    camera's 0.1-0.6 m and about 1 mm at 2 m (the two-pass depth is exact)."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int):
+        buffer = (model.vis.global_.offwidth, model.vis.global_.offheight)
+        if width > buffer[0] or height > buffer[1]:
+            raise ValueError(f"image {width}x{height} is larger than the model's offscreen buffer "
+                             f"{buffer[0]}x{buffer[1]} (<visual><global offwidth offheight>)")
+        self.model = model
+        self._gl = mujoco.GLContext(width, height)
+        self._gl.make_current()
+        self._scene = mujoco.MjvScene(model, maxgeom=10000)
+        self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR   # reversed z: 1 at near, 0 at far
+        self._rect = mujoco.MjrRect(0, 0, width, height)
+        self._option, self._camera = mujoco.MjvOption(), mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._rgb = np.empty((height, width, 3), np.uint8)
+        self._depth = np.empty((height, width), np.float32)
+
+    def render(self, data: mujoco.MjData, camera: str, depth: bool = True):
+        """RGB (H, W, 3) uint8 and depth (H, W) float32 metres (None unless `depth`), rows top to bottom."""
+        cam = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, camera)
+        if cam < 0:
+            raise KeyError(f"no camera named '{camera}' in the cell")
+        self._camera.fixedcamid = cam
+        self._gl.make_current()
+        mujoco.mjv_updateScene(self.model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+                               self._scene)
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        mujoco.mjr_readPixels(self._rgb, self._depth if depth else None, self._rect, self._context)
+        rgb = self._rgb[::-1].copy()      # OpenGL rows run bottom to top
+        if not depth:
+            return rgb, None
+        near = self.model.vis.map.znear * self.model.stat.extent
+        far = self.model.vis.map.zfar * self.model.stat.extent
+        return rgb, (near * far / (self._depth[::-1] * (far - near) + near)).astype(np.float32)
+
+    def close(self) -> None:
+        if self._gl is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._gl.free()
+            self._gl = None
 
 
 class SimRobot(Robot):

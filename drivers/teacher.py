@@ -5,7 +5,8 @@ whose durations vary by about 20%, with occasional hesitations (short pauses mid
 and end, and about 1 mm of tremor (low-passed noise below 3 Hz, so it stays within the acceleration
 limits). The teacher knows the true object poses (it is the person); the pose variation comes from the
 cell's seeded layout. Skills: pick (a cube), place (a held cube on the tray or into the basket), pour (a
-held, uncapped bottle over the glass, pivoting about the spout), shake (the lidded glass, 2 Hz).
+held, uncapped bottle over the glass, pivoting about the spout), shake (the lidded glass, 2 to 2.6 Hz, peak
+acceleration 73% of the robot's limit).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ SKILLS = ("pick", "place", "pour", "shake")
 CUBES = ("red_cube", "green_cube", "blue_cube")
 PEAK_SPEED, PEAK_ACC = 0.22, 1.0                   # m/s, m/s^2: a person guiding the arm, inside Limits
 PEAK_ANGULAR_SPEED, PEAK_ANGULAR_ACC = 1.2, 4.0    # rad/s, rad/s^2
+SHAKE_ACC = 0.73                                   # shake peak acceleration / Limits.max_tcp_acc
 
 
 def min_jerk(s: np.ndarray) -> np.ndarray:
@@ -109,15 +111,17 @@ class Teacher:
         back = self.rest(at, 0.3) + self.segment(at, above, 1.0) + self.rest(above, 0.6)
         return [("move", self.to_path(move + self.rest(at, 0.2))), ("grip", 850), ("move", self.to_path(back))]
 
-    def _grasp_side(self, robot, body: str, height: float, lift: float):
+    def _grasp_side(self, robot, body: str, height: float, lift: float, turn: float = 0.0):
         """Steps grasping `body` from the side at `height` and lifting it by `lift`.
 
         The approach is tangential (perpendicular to the radial direction from the base): the tool then
         stands 90 deg from the forearm, far from the wrist singularity (joint 5 at zero), and turning the
-        grasped object about the approach axis is mostly a joint-6 rotation."""
+        grasped object about the approach axis is mostly a joint-6 rotation. `turn` (rad) swings the
+        approach outward, so that the wrist and the stand-off pose come nearer the base (far objects
+        otherwise stretch the elbow)."""
         b = self.cell.object_pose(body)[0]
         r = np.array([b[0], b[1], 0.0]) / np.linalg.norm(b[:2])
-        t = np.cross([0, 0, 1.0], r)
+        t = np.cos(turn) * np.cross([0, 0, 1.0], r) + np.sin(turn) * r
         R = Rotation.from_matrix(np.column_stack([[0, 0, 1.0], np.cross(t, [0, 0, 1.0]), t]))
         at = (np.array([b[0], b[1], height]), R)
         pre = (at[0] - 0.12 * t, R)
@@ -158,13 +162,15 @@ class Teacher:
         return [("move", self.to_path(poses))]
 
     def _shake(self, robot):
-        return self._grasp_side(robot, "glass", 0.06, 0.12), [("plan", self._shake_plan)]
+        return self._grasp_side(robot, "glass", 0.06, 0.12, turn=np.radians(15)), [("plan", self._shake_plan)]
 
     def _shake_plan(self, robot):
         here = self._here(robot)
-        centre = (here[0] + [0, 0, 0.05], here[1])
+        inward = -np.array([here[0][0], here[0][1], 0.0]) / np.linalg.norm(here[0][:2])
+        centre = (here[0] + [0, 0, 0.05] + 0.05 * inward, here[1])   # up and in: clear of the stretched elbow
         freq = self.rng.uniform(2.0, 2.6)
-        amp = 1.1 / (2 * np.pi * freq) ** 2            # 1.1 m/s^2 peak: tremor and ramps stay under 1.5
+        # Peak acceleration SHAKE_ACC of the limit: the tremor and the ramps in and out stay under it.
+        amp = SHAKE_ACC * robot.limits.max_tcp_acc / (2 * np.pi * freq) ** 2
         seconds = self.rng.uniform(2.0, 3.0)
         t = np.arange(0, seconds, DT)
         envelope = min_jerk(np.clip(np.minimum(t, seconds - t) / 0.6, 0, 1))
