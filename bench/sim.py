@@ -32,8 +32,10 @@ def ms_per_call(fn, n=20):
 
 def two_pass_renderer(cell):
     """The frame before the rendering fixes, on the same scene: mujoco.Renderer drawing colour and depth in
-    two passes, with MuJoCo's default visual quality (4x multisampling, fine tessellation, the headlight)."""
+    two passes, with MuJoCo's default visual quality (4x multisampling, fine tessellation, the headlight)
+    and the floor drawn."""
     model = load_model()
+    model.geom_group[model.geom("floor").id] = 0
     q = model.vis.quality
     q.offsamples, q.numslices, q.numstacks, q.numquads = 4, 28, 16, 4
     model.vis.headlight.active = 1

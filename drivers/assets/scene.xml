@@ -7,7 +7,7 @@
   <include file="xarm6.xml"/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <!-- Rendering is on the CPU (Mesa llvmpipe): no shadows, no multisampling (it doubled the cost of a frame),
-       coarser tessellation of round geoms and planes, one light (the headlight is off), untextured floor. -->
+       coarser tessellation of round geoms and planes, one light (the headlight is off), no floor drawn. -->
   <visual>
     <global offwidth="640" offheight="480"/>
     <quality shadowsize="0" offsamples="0" numslices="16" numstacks="8" numquads="1"/>
@@ -53,7 +53,10 @@
   <worldbody>
     <light name="sun" pos="0.4 0 2" dir="0.2 0.1 -1" directional="true" castshadow="false" ambient="0.45 0.45 0.45"
            diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1"/>
-    <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 -0.75" rgba="0.34 0.32 0.3 1" contype="1" conaffinity="1"/>
+    <!-- The floor is for physics (spilled drops land on it) and not drawn (group 3): drawn, it was a
+         screen-filling layer behind the table in every frame, a sixth of a frame's cost. -->
+    <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 -0.75" rgba="0.34 0.32 0.3 1" contype="1" conaffinity="1"
+          group="3"/>
     <geom name="table" type="box" size="0.5 0.65 0.025" pos="0.35 0 -0.025" rgba="0.75 0.68 0.55 1"
           contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
     <camera name="scene_cam" pos="1.3 0 0.9" xyaxes="0 1 0 -0.687 0 0.727" fovy="50"/>
