@@ -9,6 +9,7 @@ ReactiveSequence, Ctrl-C), it stops the arm.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 
 import numpy as np
 from py_trees.common import Status
@@ -17,11 +18,14 @@ from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param, register_node
 
-from .robot import Motion, RobotError
+from .execution import plan_move
+from .robot import Motion, RobotError, TrajectoryRefused
 
 GRIPPER_OPEN = 850
 EMPTY_CLOSED = 30      # vendor units: a gripper closed on nothing reads below this
 HOLD_MARGIN = 60       # vendor units above an object's width still counted as holding it
+CONTAINERS = ("bottle_a", "bottle_b", "glass")
+SLOWER = (1.0, 0.5, 0.25)  # MoveTo's limit scales, tried in turn while the driver refuses the motion
 
 Step = tuple[str, Callable[[], Motion]]
 
@@ -44,6 +48,30 @@ def pose_parts(robot, pose, offset=None) -> tuple[np.ndarray, np.ndarray]:
     except (TypeError, ValueError):
         raise NodeFailure(f"not a pose (position [x, y, z], orientation [qx, qy, qz, qw]): {pose!r}") from None
     return position, orientation
+
+
+def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
+    """Where a new trajectory must start: the commanded pose when the driver tells it, else the state."""
+    if hasattr(robot, "commanded_pose"):
+        return robot.commanded_pose()
+    state = robot.state()
+    return state.position, state.orientation
+
+
+def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Motion:
+    """A straight jerk-limited move, planned at the robot's limits and, while the driver refuses it
+    (a big wrist turn can break the joint-speed limit at full Cartesian speed), at half and a quarter."""
+    refusal = None
+    for scale in SLOWER:
+        limits = replace(robot.limits, max_tcp_speed=robot.limits.max_tcp_speed * scale,
+                         max_angular_speed=robot.limits.max_angular_speed * scale,
+                         max_tcp_acc=robot.limits.max_tcp_acc * scale,
+                         max_angular_acc=robot.limits.max_angular_acc * scale)
+        try:
+            return robot.execute(plan_move(commanded_pose(robot), (position, orientation), limits, speed, acc))
+        except TrajectoryRefused as exc:
+            refusal = exc
+    raise refusal
 
 
 class MotionLeaf(Leaf):
@@ -108,7 +136,7 @@ class MoveTo(MotionLeaf):
         robot = self.robot()
         position, orientation = pose_parts(robot, self.p("pose"), self.p("offset"))
         speed, acc = self.p("speed"), self.p("acc")
-        yield "move", lambda: robot.move_to(position, orientation, speed=speed, acc=acc)
+        yield "move", lambda: move_slow_enough(robot, position, orientation, speed, acc)
 
 
 @register_node("GripperOpen", kind="action", params=[
@@ -165,3 +193,20 @@ class IsHolding(Leaf):
             holding = 0.5 * width <= opening <= width + HOLD_MARGIN
         self.feedback_message = f"gripper at {opening:.0f}"
         return Status.SUCCESS if holding else Status.FAILURE
+
+
+@register_node("SceneSetup", kind="action", params=[
+    Param("uncap", "array", default=[], doc="containers whose cap or lid starts off (bottle_a, bottle_b, glass)")],
+    doc="In simulation, sets the scene up the way a task assumes (open bottles); nothing on the real arm.")
+class SceneSetup(Leaf):
+    def update(self) -> Status:
+        cell = self.context.services.get("sim")
+        if cell is None:
+            self.feedback_message = "not simulated: the cell is assumed set up"
+            return Status.SUCCESS
+        for container in self.p("uncap") or []:
+            if container not in CONTAINERS:
+                raise NodeFailure(f"uncap: '{container}' has no cap (containers: {', '.join(CONTAINERS)})")
+            if cell.is_capped(container):
+                cell.remove_cap(container)
+        return Status.SUCCESS

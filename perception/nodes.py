@@ -44,16 +44,20 @@ def _tcp_yaw(leaf: Leaf) -> float:
     return float(down_yaw.as_euler("xyz")[2])
 
 
-def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0) -> dict:
+def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0, on_table: bool = False) -> dict:
     """The TCP pose that takes `obj` (a TrackedObject with glossary entry `spec`) the way `kind` says.
 
     top: from above, the fingers across a pair of faces; of the yaws the object's symmetry allows, the
     one nearest the current TCP yaw (the wrist turns least). side: horizontally, along the tangent of the
     circle about the robot's base through the object (the tool then stands square to the forearm, far
     from the wrist singularity), the tool's x axis up. object: the object's own pose (z up, its yaw).
-    position: only the position (nodes then keep the tool's orientation).
+    position: only the position (nodes then keep the tool's orientation). `on_table`: the object stands
+    on the table (the base frame's z = 0), so the grasp height comes from the glossary (half its height
+    plus the grasp offset) rather than from the tag, whose height on a round object is less certain.
     """
     position = [float(v) for v in obj.grasp_position]
+    if on_table:
+        position[2] = spec.height / 2 + spec.grasp_offset[2]
     if kind == "position":
         return {"position": position}
     if kind == "object":
@@ -124,6 +128,8 @@ class DetectObjects(Leaf):
     Param("out", "pose", required=True, direction="out", doc="entry for the pose"),
     Param("grasp", "string", default="top", choices=GRASPS,
           doc="which pose: top or side (a TCP pose that grasps it), object (its own pose), position (only)"),
+    Param("on_table", "boolean", default=False,
+          doc="the object stands on the table: its height comes from the glossary, not from the tag"),
     MAX_AGE, SETTLE],
     doc="Writes the pose of `object` to `out`; fails if it is not seen within `settle` seconds.")
 class LocateObject(_Looking):
@@ -135,7 +141,7 @@ class LocateObject(_Looking):
             obj = vision.locate(name, float(self.p("max_age")))
         except VisionError:
             return False
-        pose = grasp_pose(obj, vision.glossary.get(name), self.p("grasp"), _tcp_yaw(self))
+        pose = grasp_pose(obj, vision.glossary.get(name), self.p("grasp"), _tcp_yaw(self), bool(self.p("on_table")))
         self.write("out", pose)
         self.feedback_message = f"{name} at {np.round(obj.position, 3).tolist()}"
         return True

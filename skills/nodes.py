@@ -34,7 +34,15 @@ from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import NodeFailure
 from bt_runtime.registry import Param, register_node
 from drivers.execution import Path, retime
-from drivers.nodes import GRIPPER_OPEN, POSE_OFFSET, MotionLeaf, closing_for, pose_parts
+from drivers.nodes import (
+    GRIPPER_OPEN,
+    POSE_OFFSET,
+    MotionLeaf,
+    closing_for,
+    commanded_pose,
+    move_slow_enough,
+    pose_parts,
+)
 
 DT = 0.01
 METHODS = ("dmp", "gmm", "bc", "replay", "rhythmic")
@@ -111,14 +119,6 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
     return _resample(position, rotations, s)
 
 
-def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
-    """Where a new trajectory must start: the commanded pose when the driver tells it, else the state."""
-    if hasattr(robot, "commanded_pose"):
-        return robot.commanded_pose()
-    state = robot.state()
-    return state.position, state.orientation
-
-
 @register_node("Skill", kind="action", params=[
     Param("skill", "string", required=True, doc="skill name: its model is models/<skill>_<method>.npz"),
     Param("method", "string", default="dmp", choices=METHODS, doc="learning method"),
@@ -144,7 +144,7 @@ class Skill(MotionLeaf):
         if self.has("start"):
             start = pose_parts(robot, self.p("start"))
             if np.linalg.norm(start[0] - commanded_pose(robot)[0]) > START_TOLERANCE:
-                yield "to start", lambda: robot.move_to(*start)
+                yield "to start", lambda: move_slow_enough(robot, *start)
         parts, event = self.generate(model, start, robot)
         name = self.p("skill")
         yield name, lambda: robot.execute(parts[0])

@@ -75,7 +75,7 @@ objects:
     height: 0.200
     width: 0.060
     gripper_closing: 500
-    grasp_offset: [0.0, 0.0, 0.020]
+    grasp_offset: [0.0, 0.0, -0.010]
     tag_offset: [0.0, 0.0, -0.030]
     yaw_symmetry: 360
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
@@ -85,7 +85,7 @@ objects:
     height: 0.200
     width: 0.060
     gripper_closing: 500
-    grasp_offset: [0.0, 0.0, 0.020]
+    grasp_offset: [0.0, 0.0, -0.010]
     tag_offset: [0.0, 0.0, -0.030]
     yaw_symmetry: 360
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
@@ -95,7 +95,7 @@ objects:
     height: 0.100
     width: 0.070
     gripper_closing: 600
-    grasp_offset: [0.0, 0.0, 0.0]
+    grasp_offset: [0.0, 0.0, 0.010]
     tag_offset: [0.0, 0.0, -0.035]
     yaw_symmetry: 360
     placement: side, a flat quad tangent to the glass at mid-height (z = 0.05 m), tag x horizontal

@@ -1,0 +1,28 @@
+version: 1
+name: collect_objects
+description: >
+  Detect every tagged object that can be grasped (the drinks excepted), then PICK each one and PLACE it
+  into the basket (the thesis' second task).
+include: [common.yaml]
+blackboard:
+  target: basket
+  pick_method: dmp
+  place_method: dmp
+root:
+  Sequence:
+    name: collect objects
+    children:
+      - SubTree: {ref: LOCATE_TARGET, target: "{target}", out: "{spot}"}
+      - SubTree: {ref: LOOK, view: cubes}
+      - DetectObjects: {out: "{objects}", graspable: true, exclude: [bottle_a, bottle_b, glass]}
+      - CheckBlackboard: {key: objects, exists: true}
+      - ForEach:
+          items: "{objects}"
+          as: object
+          child:
+            Sequence:
+              name: collect one
+              children:
+                - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
+                - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", height: 0.03}
+      - SubTree: {ref: HOME}
