@@ -35,6 +35,7 @@ OBJECTS = ("red_cube", "green_cube", "blue_cube", "basket", "tray", "bottle_a", 
            "bottle_a_cap", "bottle_b_cap", "glass_lid")
 CAPS = {"bottle_a": "bottle_a_cap", "bottle_b": "bottle_b_cap", "glass": "glass_lid"}
 PARKED_CAPS = {"bottle_a_cap": (-0.08, 0.55), "bottle_b_cap": (-0.04, 0.55), "glass_lid": (0.02, 0.55)}
+HANDED_OVER = (0.75, -0.58)  # the person's corner of the table, outside the arm's workspace
 
 
 def tag_png(tag_id: int) -> bytes:
@@ -56,6 +57,14 @@ def load_model(scene_file: str | None = None) -> mujoco.MjModel:
         raise FileNotFoundError(f"scene '{scene_file}': no file {path}")
     assets = {f"tag_{i}.png": tag_png(i) for i in TAG_IDS}
     return mujoco.MjModel.from_xml_path(str(path), assets)
+
+
+def _pose_T(data: mujoco.MjData, body: str) -> np.ndarray:
+    """T_base_body of a body (the world frame is the base frame)."""
+    T = np.eye(4)
+    T[:3, :3] = data.body(body).xmat.reshape(3, 3)
+    T[:3, 3] = data.body(body).xpos
+    return T
 
 
 def _quat_xyzw(xmat) -> np.ndarray:
@@ -172,14 +181,28 @@ class SimCell:
         """The person puts the cap (or the lid) back on, wherever the container is."""
         part = CAPS[container]
         eq = self.model.equality(part).id
-        T = np.eye(4)
-        T[:3, :3] = self.data.body(container).xmat.reshape(3, 3)
-        T[:3, 3] = self.data.body(container).xpos
+        T = _pose_T(self.data, container)
         pos = T[:3, :3] @ self.model.eq_data[eq][3:6] + T[:3, 3]
         quat = np.roll(_quat_xyzw(T[:3, :3]), 1)
         scene.set_pose(self.model, self.data, part, pos, quat)
         self.data.eq_active[eq] = 1
         mujoco.mj_forward(self.model, self.data)
+
+    def take(self, name: str) -> None:
+        """The person takes `name` out of the gripper and stands it in their corner (a cap that is on stays
+        on). Raises ValueError when the gripper does not hold it."""
+        if self.held() != name:
+            raise ValueError(f"the gripper does not hold {name} (it holds {self.held() or 'nothing'})")
+        body = self.model.body(name)
+        rest_z = self.model.qpos0[self.model.jnt_qposadr[body.jntadr[0]] + 2]
+        cap = CAPS[name] if name in CAPS and self.is_capped(name) else None
+        T_obj_cap = None if cap is None else np.linalg.inv(_pose_T(self.data, name)) @ _pose_T(self.data, cap)
+        scene.set_pose(self.model, self.data, name, np.array([*HANDED_OVER, rest_z]), np.array([1.0, 0, 0, 0]))
+        mujoco.mj_forward(self.model, self.data)
+        if T_obj_cap is not None:
+            T = _pose_T(self.data, name) @ T_obj_cap
+            scene.set_pose(self.model, self.data, cap, T[:3, 3], np.roll(_quat_xyzw(T[:3, :3]), 1))
+            mujoco.mj_forward(self.model, self.data)
 
     # -- cameras ------------------------------------------------------------------------------------------
     def render(self, camera: str = "wrist_cam", width: int = 640, height: int = 480, depth: bool = True):
@@ -190,9 +213,10 @@ class SimCell:
         return self._renderers[key].render(self.data, camera, depth)
 
     def camera_matrix(self, camera: str = "wrist_cam", width: int = 640, height: int = 480) -> np.ndarray:
-        """OpenCV intrinsics K of a MuJoCo camera: fx = fy = (H/2)/tan(fovy/2), centre principal point."""
+        """OpenCV intrinsics K of a MuJoCo camera: fx = fy = (H/2)/tan(fovy/2), principal point at the centre."""
         f = (height / 2) / np.tan(np.radians(self.model.camera(camera).fovy[0]) / 2)
-        return np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1.0]])
+        # the image centre in OpenCV's pixel coordinates (pixel i spans i-0.5..i+0.5) is (W-1)/2, (H-1)/2
+        return np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1.0]])
 
     def camera_pose(self, camera: str = "wrist_cam") -> np.ndarray:
         """T_base_cam of the camera's OpenCV optical frame (MuJoCo's camera frame turned by diag(1,-1,-1))."""

@@ -62,9 +62,14 @@ class SimHuman:
         """Do the request's action on the cell; None when done, else why not."""
         verb, target = parse_action(req.action)
         if verb == "take":
-            return "the simulated cell cannot take an object out of the gripper yet"
+            try:
+                self.cell.take(target)
+            except (ValueError, KeyError) as exc:
+                return f"cannot take {target}: {exc}"
+            self.done.append((req.id, req.action))
+            return None
         if verb not in ("uncap", "cap"):
-            return f"the simulated person does not know how to '{verb}' (known: uncap, cap)"
+            return f"the simulated person does not know how to '{verb}' (known: uncap, cap, take)"
         if target not in CAPS:
             return f"'{target}' has no cap or lid (containers: {', '.join(CAPS)})"
         (self.cell.remove_cap if verb == "uncap" else self.cell.put_cap)(target)

@@ -54,7 +54,7 @@ def test_the_person_refuses_what_it_cannot_do(tmp_path, sim):
         """, sim.services, sim.clock)
     result = Runner(tree, rate=50, time_limit=20).run()
     assert result.status == Status.FAILURE and result.reason == "finished"
-    assert "cannot take an object out of the gripper" in node(tree, "take").feedback_message
+    assert "cannot take glass: the gripper does not hold glass" in node(tree, "take").feedback_message
     assert "does not know how to 'juggle'" in node(tree, "juggle").feedback_message
     assert "'red_cube' has no cap or lid" in node(tree, "cube").feedback_message
 
