@@ -1,0 +1,62 @@
+"""The perception node types ticked against RemoteVision: what the tree sees is what came over the bus."""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+from test_vision_bus_remote import objects_message, record
+
+from bt_runtime import Runner, load_tree
+from bt_runtime.bus import LocalBus
+from bt_runtime.context import Context
+from perception import load_glossary
+from perception.remote import RemoteVision
+
+TREE = """\
+version: 1
+name: look
+root:
+  Sequence:
+    children:
+      - DetectObjects: {out: "{seen}", settle: 0.6}
+      - LocateObject: {name: locate, object: red_cube, out: "{grasp}", grasp: position, settle: 0.2}
+      - ObjectVisible: {object: red_cube}
+"""
+
+
+def run(tmp_path, bus: LocalBus, publish_until: float):
+    """Run the tree on a stepped clock; the publisher sends a fresh red cube each tick until `publish_until`."""
+    path = tmp_path / "look.yaml"
+    path.write_text(TREE)
+    context = Context()
+    vision = RemoteVision(bus, load_glossary(), clock=context.clock.now)
+    context.services.update(vision=vision, glossary=vision.glossary)
+    tree = load_tree(path, context=context)
+
+    class Publisher:
+        def start(self, tree, context):
+            self.tick(tree, 0, 0.0)
+
+        def tick(self, tree, ticks, now):
+            if now < publish_until:  # publisher time runs 40 s ahead of the runner's: it does not matter
+                bus.put(bus.keys.vision_objects, objects_message(now + 40, record("red_cube", [0.3, -0.15, 0.02],
+                                                                                  now + 40)))
+
+        def stop(self, tree, status):
+            pass
+    result = Runner(tree, rate=50, time_limit=5, observers=[Publisher()]).run()
+    return tree, result
+
+
+def test_the_nodes_see_the_objects_from_the_bus(tmp_path):
+    tree, result = run(tmp_path, LocalBus(), publish_until=99)
+    assert result.status == Status.SUCCESS
+    assert tree.blackboard.get("/seen") == ["red_cube"]
+    assert tree.blackboard.get("/grasp") == {"position": [0.3, -0.15, 0.03]}
+
+
+def test_locate_fails_naming_a_silent_vision_process(tmp_path):
+    tree, result = run(tmp_path, LocalBus(), publish_until=0.01)  # one message, before the first tick
+    assert result.status == Status.FAILURE and tree.blackboard.get("/seen") == []
+    (locate,) = [n for n in tree.root.iterate() if n.name == "locate"]
+    assert "red_cube (tag 1) last seen" in locate.feedback_message
+    assert "(vision silent for" in locate.feedback_message
