@@ -7,20 +7,22 @@ import argparse
 import logging
 import subprocess
 import sys
+import time
 from types import SimpleNamespace
 
+import cv2
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from bt_runtime import messages
-from bt_runtime.bus import LocalBus
+from bt_runtime.bus import Bus, LocalBus
 from bt_runtime.bus_cli import register
 from bt_runtime.errors import UserError
 from perception import CameraSource, VisionService, invert, make_T
 from perception.serve import WristPose, camera_pose_fn, serve_camera, wrist_extrinsics
 from perception.synthetic import MarkerScene, look_at
-from tests.bus.bus_fakes import free_port
+from tests.bus.bus_fakes import free_port, loopback
 
 
 class Clock:
@@ -147,3 +149,38 @@ def test_serve_vision_without_a_camera_exits_2_saying_so():
     assert proc.returncode == 2, proc.stderr
     assert "error: cannot open camera '/dev/no-such-camera' with cv2.VideoCapture" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_serve_vision_process_publishes_once_the_driver_state_arrives(tmp_path, rig):
+    """A video file stands in for the camera (cv2.VideoCapture reads both); the test plays the driver."""
+    video = str(tmp_path / "wrist.avi")
+    writer = cv2.VideoWriter(video, cv2.VideoWriter_fourcc(*"MJPG"), 10, (640, 480))
+    frame = rig.camera.read()
+    for _ in range(40):
+        writer.write(cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR))
+    writer.release()
+    fx, fy, cx, cy = frame.K[0, 0], frame.K[1, 1], frame.K[0, 2], frame.K[1, 2]
+    port = free_port()
+    with Bus(loopback(listen=[port])) as bus:
+        got: list[dict] = []
+        bus.subscribe(bus.keys.vision_objects, got.append, kind="objects")
+        proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "vision", "--camera", "opencv",
+                                 "--device", video, "--camera-matrix", f"{fx},{fy},{cx},{cy}", "--rate", "20",
+                                 "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert "serving on cobot/xarm6/vision/objects at 20 Hz" in proc.stdout.readline(), proc.stderr.read()
+        time.sleep(0.5)  # frames without a driver: read and dropped
+        assert got == []
+        end = time.monotonic() + 20
+        while proc.poll() is None and time.monotonic() < end:  # the driver's state at 50 Hz until the video ends
+            bus.put(bus.keys.state, rig.state)
+            time.sleep(0.02)
+        if proc.poll() is None:
+            proc.kill()
+        err = proc.communicate()[1]
+    assert "no objects published: no robot state on cobot/xarm6/state yet" in err
+    assert "camera pose known again: publishing objects" in err
+    assert proc.returncode == 2 and "delivered no frame (unplugged or end of stream)" in err  # the video's end
+    assert 5 <= len(got) < 40, len(got)
+    (red,) = got[-1]["objects"]
+    assert np.linalg.norm(np.array(red["position"]) - [0.35, -0.10, 0.02]) < 3e-3
