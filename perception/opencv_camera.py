@@ -29,6 +29,10 @@ class OpenCVCamera(CameraSource):
             self._cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
         if height:
             self._cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
+        if isinstance(device, int):
+            # a live camera: keep no queue, so a frame is not older than the wrist pose it is paired with
+            # (backends without the property ignore it)
+            self._cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         self._device = device
 
     def read(self) -> Frame:
