@@ -11,8 +11,8 @@ was capped while it was being shaken) and rules at the end:
 - pour_drink*: pick (the bottle was held), pour (the glass holds the requested quantity within 15 % and
   nothing was spilled), place (the bottle stands upright on the table, let go);
 - prepare_mixture*: pour per recipe item (what left that bottle within 15 % of its quantity, none
-  spilled), shake (the glass was held and shaken, capped whenever it moved fast), place (the glass stands
-  upright on the table, let go, nothing spilled);
+  spilled), shake (the held glass oscillated, off its moving average, for at least SHAKE_TIME, and was
+  capped all the while), place (the glass stands upright on the table, let go);
 - any other tree: its root's result.
 """
 
@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 from py_trees.common import Status
+from scipy.ndimage import uniform_filter1d
 from scipy.spatial.transform import Rotation
 
 from bt_runtime.backend import make_backend
@@ -35,8 +36,9 @@ from bt_runtime.runner import Runner
 from .liquid import FILL
 
 QUANTITY_TOLERANCE = 0.15
-SHAKE_SPEED = 0.15       # m/s: the glass moving faster than this while held is being shaken
-SHAKE_TICKS = 10         # ticks of such motion that count as a shake
+SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
+SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
+SHAKE_TIME = 0.5         # s of shaking that count as a shake
 UPRIGHT = np.radians(10)
 # Where an object counts as placed, in the target's frame: (half x, half y, z min, z max), m.
 TARGET_BOXES = {"tray": (0.10, 0.075, 0.005, 0.06), "basket": (0.095, 0.07, 0.0, 0.08)}
@@ -112,23 +114,29 @@ class CollectObjects(Judge):
 
 
 class Pour(Judge):
-    """Pouring tasks: also tracks the glass while it is held (shaking) and whether it was capped."""
+    """Pouring tasks: also records the glass while it is held, and whether it was capped, to judge a shake."""
 
     def __init__(self, cell, board):
         super().__init__(cell, board)
-        self._last: np.ndarray | None = None
-        self._last_t = 0.0
-        self.shake_ticks = 0
-        self.uncapped_shake = 0
+        self.glass: list[tuple[float, np.ndarray, bool]] = []  # (time, position, capped) while held
 
     def tick(self, now):
         super().tick(now)
-        p = self.cell.object_pose("glass")[0]
-        if self._last is not None and now > self._last_t and self.cell.held() == "glass":
-            if np.linalg.norm(p - self._last) / (now - self._last_t) > SHAKE_SPEED:
-                self.shake_ticks += 1
-                self.uncapped_shake += not self.cell.is_capped("glass")
-        self._last, self._last_t = p, now
+        if self.cell.held() == "glass":
+            self.glass.append((now, self.cell.object_pose("glass")[0], self.cell.is_capped("glass")))
+
+    def shaking(self) -> tuple[float, float]:
+        """Seconds the held glass was shaken (its motion off the moving average above SHAKE_AMPLITUDE),
+        and how many of them uncapped."""
+        if len(self.glass) < 3:
+            return 0.0, 0.0
+        t = np.array([g[0] for g in self.glass])
+        dt = float(np.median(np.diff(t)))
+        p = np.array([g[1] for g in self.glass])
+        capped = np.array([g[2] for g in self.glass])
+        size = max(3, int(round(SHAKE_WINDOW / dt)))
+        shaken = np.linalg.norm(p - uniform_filter1d(p, size, axis=0, mode="nearest"), axis=1) > SHAKE_AMPLITUDE
+        return float(shaken.sum() * dt), float((shaken & ~capped).sum() * dt)
 
     def poured(self, bottle: str) -> int:
         return FILL - self.cell.remaining(bottle)
@@ -160,14 +168,14 @@ class PourDrink(Pour):
 class PrepareMixture(Pour):
     def verdict(self, tree_ok):
         pours, causes = self.pour_verdict(self.board.get("recipe", []))
-        shaken = "glass" in self.held and self.shake_ticks >= SHAKE_TICKS and self.uncapped_shake == 0
+        seconds, uncapped = self.shaking()
+        shaken = seconds >= SHAKE_TIME and uncapped == 0
         if not shaken:
-            causes.append(f"shake: glass {'held' if 'glass' in self.held else 'never held'}, "
-                          f"{self.shake_ticks} ticks shaken, {self.uncapped_shake} of them uncapped")
+            causes.append(f"shake: glass {'held' if 'glass' in self.held else 'never held'}, shaken "
+                          f"{seconds:.1f} s, {uncapped:.1f} s of it uncapped")
         placed, why = self.standing("glass")
-        placed = placed and self.cell.spilled == 0
         if not placed:
-            causes.append(why or f"{self.cell.spilled} drops spilled")
+            causes.append(why)
         return Verdict({"pour": pours, "shake": [shaken], "place": [placed]}, causes)
 
 

@@ -8,11 +8,13 @@ ReactiveSequence, Ctrl-C), it stops the arm.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Iterable
 from dataclasses import replace
 
 import numpy as np
 from py_trees.common import Status
+from scipy.spatial.transform import Rotation
 
 from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import Leaf, NodeFailure
@@ -23,6 +25,7 @@ from .robot import Motion, RobotError, TrajectoryRefused
 
 GRIPPER_OPEN = 850
 EMPTY_CLOSED = 30      # vendor units: a gripper closed on nothing reads below this
+BLOCKED = 30           # vendor units: fingers this far short of the commanded closing are held up by something
 HOLD_MARGIN = 60       # vendor units above an object's width still counted as holding it
 CONTAINERS = ("bottle_a", "bottle_b", "glass")
 SLOWER = (1.0, 0.5, 0.25)  # MoveTo's limit scales, tried in turn while the driver refuses the motion
@@ -30,9 +33,10 @@ SLOWER = (1.0, 0.5, 0.25)  # MoveTo's limit scales, tried in turn while the driv
 Step = tuple[str, Callable[[], Motion]]
 
 
-def pose_parts(robot, pose, offset=None) -> tuple[np.ndarray, np.ndarray]:
+def pose_parts(robot, pose, offset=None, tool_offset=None) -> tuple[np.ndarray, np.ndarray]:
     """(position, quaternion) of a pose value (a mapping with `position` and optional `orientation`, or a
-    7-vector); a missing orientation keeps the tool's current one; `offset` (3,) is added to the position."""
+    7-vector); a missing orientation keeps the tool's current one; `offset` (3,) is added to the position
+    in the base frame, `tool_offset` (3,) in the pose's own frame."""
     if isinstance(pose, dict):
         position, orientation = pose.get("position"), pose.get("orientation")
     else:
@@ -45,9 +49,23 @@ def pose_parts(robot, pose, offset=None) -> tuple[np.ndarray, np.ndarray]:
         orientation = np.asarray(orientation, dtype=float).reshape(4)
         if offset is not None:
             position = position + np.asarray(offset, dtype=float).reshape(3)
+        if tool_offset is not None:
+            position = position + Rotation.from_quat(orientation).apply(np.asarray(tool_offset, dtype=float).reshape(3))
     except (TypeError, ValueError):
         raise NodeFailure(f"not a pose (position [x, y, z], orientation [qx, qy, qz, qw]): {pose!r}") from None
     return position, orientation
+
+
+# The last gripper command per robot: the Robot interface reports the opening, not what was asked for, and
+# "stopped short of the command" is what tells holding from closing on nothing.
+_GRIPPER_COMMANDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def command_gripper(robot, position: float) -> Motion:
+    """`robot.gripper(position)`, remembering the command for IsHolding."""
+    motion = robot.gripper(position)
+    _GRIPPER_COMMANDS[robot] = float(position)
+    return motion
 
 
 def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
@@ -128,13 +146,15 @@ POSE_OFFSET = Param("offset", "array", doc="[dx, dy, dz] m added to the pose's p
 @register_node("MoveTo", kind="action", params=[
     Param("pose", "pose", required=True, doc="target TCP pose; without an orientation the tool keeps its own"),
     POSE_OFFSET,
+    Param("tool_offset", "array", doc="[dx, dy, dz] m added in the pose's own frame ([0, 0, -0.1]: 10 cm "
+                                      "back along the approach axis)"),
     Param("speed", "number", minimum=0, doc="TCP speed limit m/s (default: the robot's limit)"),
     Param("acc", "number", minimum=0, doc="TCP acceleration limit m/s^2 (default: the robot's limit)")],
     doc="Moves the TCP to `pose` in a straight line, jerk-limited.")
 class MoveTo(MotionLeaf):
     def plan(self):
         robot = self.robot()
-        position, orientation = pose_parts(robot, self.p("pose"), self.p("offset"))
+        position, orientation = pose_parts(robot, self.p("pose"), self.p("offset"), self.p("tool_offset"))
         speed, acc = self.p("speed"), self.p("acc")
         yield "move", lambda: move_slow_enough(robot, position, orientation, speed, acc)
 
@@ -145,7 +165,7 @@ class MoveTo(MotionLeaf):
 class GripperOpen(MotionLeaf):
     def plan(self):
         robot, position = self.robot(), self.p("position")
-        yield "gripper open", lambda: robot.gripper(position)
+        yield "gripper open", lambda: command_gripper(robot, position)
 
 
 def _one_of_position_object(params: dict) -> list[str]:
@@ -174,19 +194,21 @@ class GripperClose(MotionLeaf):
     def plan(self):
         robot = self.robot()
         position = closing_for(self.context, self.p("object")) if self.has("object") else (self.p("position") or 0)
-        yield "gripper close", lambda: robot.gripper(position)
+        yield "gripper close", lambda: command_gripper(robot, position)
 
 
 @register_node("IsHolding", kind="condition", params=[
     Param("object", "string", doc="also require the opening to fit this object's width (glossary)")],
-    doc="Success when the gripper is stopped by something between its fingers (neither open nor closed "
-        "on nothing), and, with `object`, the opening fits that object.")
+    doc="Success when something between the fingers stopped them short of the last closing command (or, "
+        "with no command known, they are neither open nor shut), and, with `object`, the opening fits it.")
 class IsHolding(Leaf):
     expected_errors = (UserError,)
 
     def update(self) -> Status:
-        opening = float(self.context.service("robot").state().gripper)
-        holding = EMPTY_CLOSED < opening < GRIPPER_OPEN - HOLD_MARGIN
+        robot = self.context.service("robot")
+        opening = float(robot.state().gripper)
+        command = _GRIPPER_COMMANDS.get(robot)
+        holding = EMPTY_CLOSED < opening < GRIPPER_OPEN - HOLD_MARGIN and (command is None or opening > command + BLOCKED)
         if holding and self.has("object"):
             glossary = self.context.service("glossary")
             width = glossary.get(self.p("object")).width * 10_000  # m -> vendor units (850 for 85 mm)
@@ -196,17 +218,20 @@ class IsHolding(Leaf):
 
 
 @register_node("SceneSetup", kind="action", params=[
-    Param("uncap", "array", default=[], doc="containers whose cap or lid starts off (bottle_a, bottle_b, glass)")],
-    doc="In simulation, sets the scene up the way a task assumes (open bottles); nothing on the real arm.")
+    Param("uncap", "array", default=[], doc="containers to open (bottle_a, bottle_b, glass)"),
+    Param("cap", "array", default=[], doc="containers to close (the cell's capping station)")],
+    doc="In simulation, opens or closes containers the way a task without a helper assumes; on the real "
+        "arm it does nothing (the cell is assumed set up so).")
 class SceneSetup(Leaf):
     def update(self) -> Status:
         cell = self.context.services.get("sim")
         if cell is None:
             self.feedback_message = "not simulated: the cell is assumed set up"
             return Status.SUCCESS
-        for container in self.p("uncap") or []:
-            if container not in CONTAINERS:
-                raise NodeFailure(f"uncap: '{container}' has no cap (containers: {', '.join(CONTAINERS)})")
-            if cell.is_capped(container):
-                cell.remove_cap(container)
+        for key, wanted, act in (("uncap", False, cell.remove_cap), ("cap", True, cell.put_cap)):
+            for container in self.p(key) or []:
+                if container not in CONTAINERS:
+                    raise NodeFailure(f"{key}: '{container}' has no cap (containers: {', '.join(CONTAINERS)})")
+                if cell.is_capped(container) != wanted:
+                    act(container)
         return Status.SUCCESS

@@ -44,13 +44,15 @@ def _tcp_yaw(leaf: Leaf) -> float:
     return float(down_yaw.as_euler("xyz")[2])
 
 
-def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0, on_table: bool = False) -> dict:
+def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0, on_table: bool = False,
+               approach: float | None = None) -> dict:
     """The TCP pose that takes `obj` (a TrackedObject with glossary entry `spec`) the way `kind` says.
 
     top: from above, the fingers across a pair of faces; of the yaws the object's symmetry allows, the
-    one nearest the current TCP yaw (the wrist turns least). side: horizontally, along the tangent of the
-    circle about the robot's base through the object (the tool then stands square to the forearm, far
-    from the wrist singularity), the tool's x axis up. object: the object's own pose (z up, its yaw).
+    one nearest the current TCP yaw (the wrist turns least). side: horizontally, the tool's x axis up,
+    along `approach` (yaw of the approach direction in the base frame, rad) or by default the tangent of
+    the circle about the robot's base through the object (the tool then stands square to the forearm,
+    far from the wrist singularity). object: the object's own pose (z up, its yaw).
     position: only the position (nodes then keep the tool's orientation). `on_table`: the object stands
     on the table (the base frame's z = 0), so the grasp height comes from the glossary (half its height
     plus the grasp offset) rather than from the tag, whose height on a round object is less certain.
@@ -67,9 +69,11 @@ def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0, on_table: bool = Fals
         yaw = tcp_yaw if spec.yaw_symmetry >= 360 else obj.yaw + sym * np.round((tcp_yaw - obj.yaw) / sym)
         rotation = Rotation.from_euler("z", yaw) * DOWN
     else:
-        radial = np.array([obj.position[0], obj.position[1], 0.0])
-        radial /= max(np.linalg.norm(radial), 1e-9)
-        tangent = np.cross([0.0, 0.0, 1.0], radial)
+        if approach is None:
+            radial = np.array([obj.position[0], obj.position[1], 0.0])
+            tangent = np.cross([0.0, 0.0, 1.0], radial / max(np.linalg.norm(radial), 1e-9))
+        else:
+            tangent = np.array([np.cos(approach), np.sin(approach), 0.0])
         rotation = Rotation.from_matrix(np.column_stack([[0.0, 0.0, 1.0], np.cross(tangent, [0.0, 0.0, 1.0]),
                                                          tangent]))
     return {"position": position, "orientation": rotation.as_quat().tolist()}
@@ -128,6 +132,7 @@ class DetectObjects(Leaf):
     Param("out", "pose", required=True, direction="out", doc="entry for the pose"),
     Param("grasp", "string", default="top", choices=GRASPS,
           doc="which pose: top or side (a TCP pose that grasps it), object (its own pose), position (only)"),
+    Param("approach", "number", doc="side grasps: yaw of the approach direction, degrees (default: tangential)"),
     Param("on_table", "boolean", default=False,
           doc="the object stands on the table: its height comes from the glossary, not from the tag"),
     MAX_AGE, SETTLE],
@@ -141,7 +146,9 @@ class LocateObject(_Looking):
             obj = vision.locate(name, float(self.p("max_age")))
         except VisionError:
             return False
-        pose = grasp_pose(obj, vision.glossary.get(name), self.p("grasp"), _tcp_yaw(self), bool(self.p("on_table")))
+        approach = self.p("approach") if self.has("approach") else None
+        pose = grasp_pose(obj, vision.glossary.get(name), self.p("grasp"), _tcp_yaw(self), bool(self.p("on_table")),
+                          None if approach is None else np.radians(float(approach)))
         self.write("out", pose)
         self.feedback_message = f"{name} at {np.round(obj.position, 3).tolist()}"
         return True

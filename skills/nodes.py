@@ -33,16 +33,18 @@ from scipy.spatial.transform import Rotation, Slerp
 from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import NodeFailure
 from bt_runtime.registry import Param, register_node
-from drivers.execution import Path, retime
+from drivers.execution import Path, check_trajectory, retime
 from drivers.nodes import (
     GRIPPER_OPEN,
     POSE_OFFSET,
     MotionLeaf,
     closing_for,
+    command_gripper,
     commanded_pose,
     move_slow_enough,
     pose_parts,
 )
+from drivers.robot import TrajectoryRefused
 
 DT = 0.01
 METHODS = ("dmp", "gmm", "bc", "replay", "rhythmic")
@@ -92,31 +94,61 @@ def through(t: np.ndarray, position: np.ndarray, rotations: Rotation, k: int, ta
 def _resample(position: np.ndarray, rotations: Rotation, s: np.ndarray) -> tuple[np.ndarray, Rotation]:
     """Poses at fractional sample indices `s` (linear in position, slerp in orientation)."""
     idx = np.arange(len(position))
+    s = np.clip(s, 0, len(position) - 1)
     p = np.column_stack([np.interp(s, idx, position[:, i]) for i in range(3)])
-    return p, Slerp(idx, rotations)(np.clip(s, 0, len(position) - 1))
+    return p, Slerp(idx, rotations)(s)
+
+
+def _ease(i: float, j: float, samples: int) -> np.ndarray:
+    """Fractional indices from i to j, starting and ending at rest (minimum jerk)."""
+    return i + (j - i) * min_jerk(np.linspace(0.0, 1.0, max(2, samples)))
 
 
 def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None, hold: float,
                dt: float = DT) -> tuple[np.ndarray, Rotation]:
     """The motion with its rotation from the start capped at `max_tilt` (rad) and a `hold` s pause at its
-    most tilted point (see the module docstring); the tipping is eased in and out on the learned path."""
+    most tilted point (see the module docstring).
+
+    The tipping (from the last sample at rest orientation before the peak, a, to the first sample that
+    reaches the cap, c) is eased to rest at c; during the hold the pose blends (minimum jerk) from c to the
+    sample where the way back leaves the cap, c2 (same tilt; a retargeted primitive drifts a little in
+    between); from there the way back is eased from rest to the end of the tipping, b, and the motion
+    goes on as generated."""
     tilt = (rotations * rotations[0].inv()).magnitude()
     peak = int(np.argmax(tilt))
-    if max_tilt is None or tilt[peak] <= max_tilt:
-        if hold <= 0:
-            return position, rotations
-        s = np.concatenate([np.arange(peak + 1), np.full(int(round(hold / dt)), peak), np.arange(peak, len(tilt))])
-        return _resample(position, rotations, s.astype(float))
+    cap = tilt[peak] if max_tilt is None else min(max_tilt, tilt[peak])
+    if hold <= 0 and cap >= tilt[peak]:
+        return position, rotations
     before = np.flatnonzero(tilt[:peak] < TILT_REST)
     after = np.flatnonzero(tilt[peak:] < TILT_REST)
     a = int(before[-1]) if len(before) else 0
-    c = a + int(np.flatnonzero(tilt[a:peak + 1] >= max_tilt)[0])
-    n = max(2, int(round(1.5 * (c - a))))  # eased, so a little slower than the learned tipping
-    ease = a + (c - a) * min_jerk(np.linspace(0.0, 1.0, n))
-    s = np.concatenate([np.arange(a), ease, np.full(int(round(hold / dt)), float(c)), ease[::-1]])
-    if len(after):
-        s = np.concatenate([s, np.arange(peak + int(after[0]), len(tilt))])
-    return _resample(position, rotations, s)
+    b = peak + int(after[0]) if len(after) else len(tilt) - 1
+    c = a + int(np.flatnonzero(tilt[a:peak + 1] >= cap - 1e-9)[0])
+    c2 = peak + int(np.flatnonzero(tilt[peak:b + 1] >= cap - 1e-9)[-1])
+    slow = 1.5  # eased, so a little slower than the learned tipping
+    tip = _resample(position, rotations, _ease(a, c, int(slow * (c - a))))
+    back = _resample(position, rotations, _ease(c2, b, int(slow * (b - c2))))
+    w = min_jerk(np.linspace(0.0, 1.0, max(2, int(round(hold / dt)))))
+    blend_r = Slerp([0.0, 1.0], Rotation.concatenate([rotations[c], rotations[c2]]))(w)
+    blend_p = position[c] + w[:, None] * (position[c2] - position[c])
+    head = np.arange(a)
+    tail = np.arange(b + 1, len(tilt))
+    return (np.concatenate([position[head], tip[0], blend_p, back[0], position[tail]]),
+            Rotation.concatenate([rotations[head], tip[1], blend_r, back[1], rotations[tail]]))
+
+
+def fit_limits(path: Path, limits, tries: int = 5) -> Path:
+    """`path` slowed down uniformly until its sampled speeds and accelerations pass the robot's check
+    (retime's estimate from the input samples can fall short of what the resampled path shows). A path
+    the check refuses for another reason (the workspace) is returned as it is, for the driver to refuse."""
+    path = retime(path, limits, DT)
+    for _ in range(tries):
+        try:
+            check_trajectory(path, limits)
+            return path
+        except TrajectoryRefused:
+            path = retime(Path(path.t * 1.25, path.position, path.orientation), limits, DT)
+    return path
 
 
 @register_node("Skill", kind="action", params=[
@@ -151,7 +183,7 @@ class Skill(MotionLeaf):
         if event is not None:
             grip = (closing_for(self.context, self.p("object")) if self.has("object") else 0) if event \
                 else GRIPPER_OPEN
-            yield f"{name}: gripper {'close' if event else 'open'}", lambda: robot.gripper(grip)
+            yield f"{name}: gripper {'close' if event else 'open'}", lambda: command_gripper(robot, grip)
             yield name, lambda: robot.execute(parts[1])
 
     def _duration(self, model) -> float:
@@ -182,8 +214,8 @@ class Skill(MotionLeaf):
             position, rotations = limit_tilt(position, rotations, max_tilt, float(self.p("hold")))
         t = DT * np.arange(len(position))
         if event is None:
-            return [retime(Path(t, position, rotations.as_quat()), robot.limits, DT)], None
+            return [fit_limits(Path(t, position, rotations.as_quat()), robot.limits)], None
         k = event[0]
         parts = [Path(t[:k + 1], position[:k + 1], rotations[:k + 1].as_quat()),
                  Path(t[k:] - t[k], position[k:], rotations[k:].as_quat())]
-        return [retime(p, robot.limits, DT) for p in parts], event[1]
+        return [fit_limits(p, robot.limits) for p in parts], event[1]

@@ -24,5 +24,5 @@ root:
               name: collect one
               children:
                 - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
-                - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", height: 0.03}
+                - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: [0.0, 0.0, 0.03]}
       - SubTree: {ref: HOME}

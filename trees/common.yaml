@@ -1,7 +1,8 @@
 version: 1
 name: common
 description: >
-  Subtrees shared by the task trees (include: [common.yaml]): HOME, PICK, PLACE, POUR_DRINK, SHAKE.
+  Subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, LOCATE_TARGET, PLACE,
+  PICK_STRAIGHT, POUR, POUR_DRINK, SHAKE.
   Run on its own it surveys the table and reports the objects it sees.
 root:
   Sequence:
@@ -22,7 +23,9 @@ subtrees:
       MoveTo: {name: home, pose: {position: [0.369, 0.0, 0.197], orientation: [1.0, 0.0, 0.0, 0.0]}}
 
   LOOK:
-    description: Moves the wrist camera to a survey pose (cubes, or table for the tray, basket and glass).
+    description: >
+      Moves the wrist camera to a survey pose: `cubes`, `drinks` (the bottles' side tags) or `table`
+      (the tray, the basket and the glass).
     ports:
       view: {required: true}
     root:
@@ -32,6 +35,10 @@ subtrees:
               children:
                 - CheckBlackboard: {key: view, equals: cubes}
                 - MoveTo: {name: look at the cubes, pose: {position: [0.36, -0.22, 0.40], orientation: [0.7071, -0.7071, 0.0, 0.0]}}
+          - Sequence:
+              children:
+                - CheckBlackboard: {key: view, equals: drinks}
+                - MoveTo: {name: look at the drinks, pose: {position: [0.372, 0.029, 0.17], orientation: [0.7792, 0.3228, -0.2056, -0.4964]}}
           - MoveTo: {name: look at the table, pose: {position: [0.25, 0.10, 0.42], orientation: [0.683, 0.683, 0.183, 0.183]}}
 
   PICK:
@@ -43,6 +50,9 @@ subtrees:
       object: {required: true}
       method: {default: dmp}
       view: {default: cubes}
+      grasp: {default: top}
+      on_table: {default: false}
+      out: {default: "{/picked_at}"}
     root:
       Fallback:
         name: pick or give up
@@ -55,8 +65,10 @@ subtrees:
                   children:
                     - GripperOpen
                     - SubTree: {ref: LOOK, view: "{view}"}
-                    - LocateObject: {object: "{object}", out: "{grasp}", grasp: top}
-                    - Skill: {skill: pick, method: "{method}", goal: "{grasp}", object: "{object}"}
+                    - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
+                    - SetBlackboard: {key: out, value: "{at}"}
+                    - SubTree: {ref: HOME}
+                    - Skill: {skill: pick, method: "{method}", goal: "{at}", object: "{object}"}
                     - IsHolding: {object: "{object}"}
           - Sequence:
               name: give up the pick
@@ -81,16 +93,120 @@ subtrees:
 
   PLACE:
     description: >
-      Runs the learned place so that the gripper opens `height` above `spot` (a target's position from
-      LOCATE_TARGET) and checks that the gripper let go.
+      Runs the learned place so that the gripper opens at `spot` (a target's position from
+      LOCATE_TARGET) plus `offset` (base frame, m) and checks that the gripper let go.
     ports:
       spot: {required: true}
-      height: {default: 0.03}
+      offset: {default: [0.0, 0.0, 0.03]}
       method: {default: dmp}
     root:
       Sequence:
         name: place
         children:
-          - SetBlackboard: {key: lift, value: [0.0, 0.0, "{height}"]}
-          - Skill: {skill: place, method: "{method}", goal: "{spot}", offset: "{lift}"}
+          - Skill: {skill: place, method: "{method}", goal: "{spot}", offset: "{offset}"}
+          - Inverter: {child: {IsHolding: {}}}
+
+  POUR:
+    description: >
+      Runs the learned pour over `glass_at` (the glass's position): the motion ends `offset` from it, as
+      demonstrated, and tips the held bottle at most `tilt` degrees, which sets how much flows out.
+    ports:
+      glass_at: {required: true}
+      tilt: {default: 60}
+      hold: {default: 1.0}
+      method: {default: dmp}
+    root:
+      Skill:
+        name: pour
+        skill: pour
+        method: "{method}"
+        goal: "{glass_at}"
+        offset: [-0.011, -0.003, 0.15]
+        anchor: end
+        max_tilt: "{tilt}"
+        hold: "{hold}"
+
+  POUR_DRINK:
+    description: >
+      Takes `bottle` (from above, the fingers across it), pours `tilt` degrees' worth over the glass
+      (located beforehand: `glass_at`), and puts the bottle down `put` (m, base frame) from where it stood.
+    ports:
+      bottle: {required: true}
+      glass_at: {required: true}
+      tilt: {default: 60}
+      put: {default: [0.0, 0.0, 0.015]}
+      pour_method: {default: dmp}
+      place_method: {default: dmp}
+    root:
+      Sequence:
+        name: pour a drink
+        children:
+          - SubTree: {ref: PICK_STRAIGHT, object: "{bottle}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
+          - SubTree: {ref: PLACE, spot: "{stood_at}", method: "{place_method}", offset: "{put}"}
+          - MoveTo: {name: clear the bottle, pose: "{stood_at}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
+
+  PICK_STRAIGHT:
+    description: >
+      Takes a tall object from the side (approach direction `approach`, degrees of yaw: 105 is how the
+      pour was demonstrated) with straight moves from a high waypoint: to `above` over and `back`
+      behind the grasp pose (along the approach), in, close, up by `lift`. For the drinks, where the learned
+      pick (demonstrated on cubes, from the rest pose) would sweep low past the other bottle and the
+      open fingers clear the glass's lid by 4.5 mm a side. A miss is re-detected and retried, then
+      given up safely.
+    ports:
+      object: {required: true}
+      view: {default: drinks}
+      above: {default: 0.0}
+      back: {default: 0.0}
+      lift: {default: 0.2}
+      approach: {default: 105}
+      out: {default: "{/picked_at}"}
+    root:
+      Fallback:
+        name: take it or give up
+        children:
+          - Retry:
+              attempts: 3
+              child:
+                Sequence:
+                  name: take it
+                  children:
+                    - GripperOpen
+                    - SubTree: {ref: LOOK, view: "{view}"}
+                    - LocateObject: {object: "{object}", out: "{at}", grasp: side, on_table: true, approach: "{approach}"}
+                    - SetBlackboard: {key: out, value: "{at}"}
+                    - SetBlackboard: {key: up, value: [0.0, 0.0, "{above}"]}
+                    - SetBlackboard: {key: behind, value: [0.0, 0.0, "{back}"]}
+                    - SetBlackboard: {key: lifted, value: [0.0, 0.0, "{lift}"]}
+                    - MoveTo: {name: high, pose: {position: [0.40, 0.0, 0.32], orientation: [1.0, 0.0, 0.0, 0.0]}}
+                    - MoveTo: {name: before it, pose: "{at}", offset: "{up}", tool_offset: "{behind}"}
+                    - MoveTo: {name: at it, pose: "{at}", speed: 0.1}
+                    - GripperClose: {object: "{object}"}
+                    - IsHolding: {object: "{object}"}
+                    - MoveTo: {name: lift it, pose: "{at}", offset: "{lifted}", speed: 0.1}
+          - Sequence:
+              name: give up the pick
+              children:
+                - GripperOpen
+                - SubTree: {ref: HOME}
+                - Failure
+
+  SHAKE:
+    description: >
+      Takes the (lidded) glass, runs the learned shake where it was lifted (`duration_scale` stretches
+      it), sets the glass down where it stood and backs away.
+    ports:
+      duration_scale: {default: 1.0}
+      method: {default: dmp}
+    root:
+      Sequence:
+        name: shake
+        children:
+          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: table, back: -0.12, lift: 0.12, out: "{stood_at}"}
+          - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
+          - MoveTo: {name: above its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
+          - MoveTo: {name: set it down, pose: "{stood_at}", offset: [0.0, 0.0, 0.005], speed: 0.05}
+          - GripperOpen
+          - MoveTo: {name: back away, pose: "{stood_at}", tool_offset: [0.0, 0.0, -0.12]}
           - Inverter: {child: {IsHolding: {}}}

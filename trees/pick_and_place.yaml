@@ -13,5 +13,5 @@ root:
     children:
       - SubTree: {ref: LOCATE_TARGET, target: "{target}", out: "{spot}"}
       - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
-      - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", height: 0.025}
+      - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: [0.0, 0.0, 0.025]}
       - SubTree: {ref: HOME}

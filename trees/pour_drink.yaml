@@ -1,0 +1,23 @@
+version: 1
+name: pour_drink
+description: >
+  Pick the bottle, pour a quantity over the glass, put the bottle back (the thesis' third task). The
+  bottle and the glass start open. `tilt` (degrees) sets the quantity: a full bottle of this cell
+  stops pouring once it has emptied down to the tilt's threshold (40 deg full .. 100 deg empty), so
+  measured: 60 deg pours 7 drops, 70 deg 12, 80 deg 20 (docs/tasks.md).
+include: [common.yaml]
+blackboard:
+  bottle: bottle_a
+  quantity: 20
+  tilt: 80
+  pour_method: dmp
+  place_method: dmp
+root:
+  Sequence:
+    name: pour a drink
+    children:
+      - SceneSetup: {uncap: ["{bottle}", glass]}
+      - SubTree: {ref: LOOK, view: table}
+      - LocateObject: {object: glass, out: "{glass_at}", grasp: position}
+      - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", place_method: "{place_method}"}
+      - SubTree: {ref: HOME}
