@@ -2,7 +2,7 @@ version: 1
 name: common
 description: >
   Subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, LOCATE_TARGET, PLACE,
-  PICK_STRAIGHT, POUR, POUR_DRINK, SHAKE.
+  PICK_STRAIGHT, POUR, POUR_DRINK, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
 root:
   Sequence:
@@ -52,7 +52,6 @@ subtrees:
       view: {default: cubes}
       grasp: {default: top}
       on_table: {default: false}
-      out: {default: "{/picked_at}"}
     root:
       Fallback:
         name: pick or give up
@@ -66,7 +65,6 @@ subtrees:
                     - GripperOpen
                     - SubTree: {ref: LOOK, view: "{view}"}
                     - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
-                    - SetBlackboard: {key: out, value: "{at}"}
                     - SubTree: {ref: HOME}
                     - Skill: {skill: pick, method: "{method}", goal: "{at}", object: "{object}"}
                     - IsHolding: {object: "{object}"}
@@ -121,7 +119,7 @@ subtrees:
         skill: pour
         method: "{method}"
         goal: "{glass_at}"
-        offset: [-0.011, -0.003, 0.15]
+        offset: [-0.025, -0.003, 0.15]
         anchor: end
         max_tilt: "{tilt}"
         hold: "{hold}"
@@ -161,7 +159,7 @@ subtrees:
       back: {default: 0.0}
       lift: {default: 0.2}
       approach: {default: 105}
-      out: {default: "{/picked_at}"}
+      out: {required: true}
     root:
       Fallback:
         name: take it or give up
@@ -210,3 +208,23 @@ subtrees:
           - GripperOpen
           - MoveTo: {name: back away, pose: "{stood_at}", tool_offset: [0.0, 0.0, -0.12]}
           - Inverter: {child: {IsHolding: {}}}
+
+  ASK:
+    description: >
+      Asks the person to do `action` (uncap:<container>, cap:<container>, take:<object>) and waits up to
+      `timeout` s; without an answer, or on a refusal, the arm goes home and the task fails (safe branch).
+    ports:
+      prompt: {required: true}
+      action: {required: true}
+      timeout: {default: 60}
+    root:
+      Fallback:
+        name: ask or stop safely
+        children:
+          - AskHuman: {prompt: "{prompt}", action: "{action}", timeout: "{timeout}"}
+          - Sequence:
+              name: no help came
+              children:
+                - Log: {message: "no answer to: {prompt}"}
+                - SubTree: {ref: HOME}
+                - Failure

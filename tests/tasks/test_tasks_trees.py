@@ -1,0 +1,55 @@
+"""Every tree validates; every task succeeds in MuJoCo for a fixed seed; eval repeats exactly for a seed."""
+
+from pathlib import Path
+
+import pytest
+
+from bt_runtime.cli import main
+from bt_runtime.treefile import read_tree
+from drivers.evaluation import evaluate, run_trial
+
+TREES = Path(__file__).resolve().parents[2] / "trees"
+HRC = {"pour_drink_hrc.yaml", "prepare_mixture_hrc.yaml"}
+
+
+def tree_files():
+    return sorted(p for p in TREES.glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", tree_files(), ids=lambda p: p.name)
+def test_tree_validates(path, capsys):
+    assert main(["validate", str(path)]) == 0, capsys.readouterr().err
+
+
+def test_the_task_trees_are_there():
+    names = {p.name for p in tree_files()}
+    assert {"common.yaml", "pick_and_place.yaml", "collect_objects.yaml", "pour_drink.yaml",
+            "prepare_mixture.yaml"} <= names
+
+
+# (tree, seed): seeds where eval measured success; a regression in any part of the chain fails these
+TASKS = [("pick_and_place.yaml", 0), ("collect_objects.yaml", 0), ("pour_drink.yaml", 1),
+         ("prepare_mixture.yaml", 1)]
+
+
+@pytest.mark.parametrize("name,seed", TASKS, ids=[t[0] for t in TASKS])
+def test_task_succeeds_in_mujoco(name, seed):
+    trial = run_trial(read_tree(TREES / name), seed, {})
+    assert trial.success, trial.causes
+    assert all(all(v) for v in trial.subtasks.values())
+
+
+def test_a_failed_task_is_judged_failed_with_its_cause():
+    # a pick of a cube the glossary knows but the table does not hold in view of the cube survey
+    trial = run_trial(read_tree(TREES / "pick_and_place.yaml"), 0, {"object": "glass"})
+    assert not trial.success
+    assert any("glass" in cause for cause in trial.causes)
+
+
+def test_eval_repeats_exactly_for_a_seed():
+    doc = read_tree(TREES / "pick_and_place.yaml")
+    first, second = (evaluate(doc, 1, seed=7).as_dict() for _ in range(2))
+    for report in (first, second):
+        report.pop("wall_time_per_trial")
+    assert first == second
+    assert first["trials"] == 1 and set(first["ssr"]) == {"pick", "place"}

@@ -1,0 +1,26 @@
+version: 1
+name: pour_drink_hrc
+description: >
+  pour_drink with a person helping (the thesis' section 4.7.4): the bottle and the glass start closed;
+  the arm asks the person to uncork the bottle and to take the lid off the glass, then picks, pours and
+  puts the bottle back. No answer within the timeout: the arm goes home and the task fails.
+include: [common.yaml]
+blackboard:
+  bottle: bottle_a
+  uncork: "uncap:bottle_a"   # the request the person gets (VERB:OBJECT); keep it in step with `bottle`
+  quantity: 20
+  tilt: 80
+  pour_method: dmp
+  place_method: dmp
+  timeout: 60
+root:
+  Sequence:
+    name: pour a drink with help
+    children:
+      - SubTree: {ref: HOME}
+      - SubTree: {ref: ASK, prompt: "Please uncork the bottle", action: "{uncork}", timeout: "{timeout}"}
+      - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
+      - SubTree: {ref: LOOK, view: table}
+      - LocateObject: {object: glass, out: "{glass_at}", grasp: position}
+      - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", place_method: "{place_method}"}
+      - SubTree: {ref: HOME}
