@@ -24,8 +24,9 @@ subtrees:
 
   LOOK:
     description: >
-      Moves the wrist camera to a survey pose: `cubes`, `drinks` (the bottles' side tags) or `table`
-      (the tray, the basket and the glass).
+      Moves the wrist camera to a survey pose: `cubes`, `drinks` (the bottles' side tags, from the
+      glass's side), `drinks_side` (the same from the cubes' side: bottle_a when bottle_b hides it) or
+      `table` (the tray, the basket and the glass).
     ports:
       view: {required: true}
     root:
@@ -39,6 +40,10 @@ subtrees:
               children:
                 - CheckBlackboard: {key: view, equals: drinks}
                 - MoveTo: {name: look at the drinks, pose: {position: [0.372, 0.029, 0.17], orientation: [0.7792, 0.3228, -0.2056, -0.4964]}}
+          - Sequence:
+              children:
+                - CheckBlackboard: {key: view, equals: drinks_side}
+                - MoveTo: {name: look at the drinks from the side, pose: {position: [0.23, -0.089, 0.231], orientation: [0.9063, 0.0, 0.0, -0.4226]}}
           - MoveTo: {name: look at the table, pose: {position: [0.25, 0.10, 0.42], orientation: [0.683, 0.683, 0.183, 0.183]}}
 
   PICK:
@@ -55,6 +60,7 @@ subtrees:
     root:
       Fallback:
         name: pick or give up
+        memory: true   # once given up, stay on the safe branch
         children:
           - Retry:
               attempts: 3
@@ -163,6 +169,7 @@ subtrees:
     root:
       Fallback:
         name: take it or give up
+        memory: true   # once given up, stay on the safe branch
         children:
           - Retry:
               attempts: 3
@@ -171,8 +178,18 @@ subtrees:
                   name: take it
                   children:
                     - GripperOpen
-                    - SubTree: {ref: LOOK, view: "{view}"}
-                    - LocateObject: {object: "{object}", out: "{at}", grasp: side, on_table: true, approach: "{approach}"}
+                    - Fallback:
+                        name: locate it
+                        memory: true
+                        children:
+                          - Sequence:
+                              children:
+                                - SubTree: {ref: LOOK, view: "{view}"}
+                                - LocateObject: {object: "{object}", out: "{at}", grasp: side, on_table: true, approach: "{approach}"}
+                          - Sequence:
+                              children:
+                                - SubTree: {ref: LOOK, view: drinks_side}
+                                - LocateObject: {object: "{object}", out: "{at}", grasp: side, on_table: true, approach: "{approach}"}
                     - SetBlackboard: {key: out, value: "{at}"}
                     - SetBlackboard: {key: up, value: [0.0, 0.0, "{above}"]}
                     - SetBlackboard: {key: behind, value: [0.0, 0.0, "{back}"]}
@@ -220,6 +237,7 @@ subtrees:
     root:
       Fallback:
         name: ask or stop safely
+        memory: true   # once given up, stay on the safe branch
         children:
           - AskHuman: {prompt: "{prompt}", action: "{action}", timeout: "{timeout}"}
           - Sequence:
