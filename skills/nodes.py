@@ -104,6 +104,15 @@ def _ease(i: float, j: float, samples: int) -> np.ndarray:
     return i + (j - i) * min_jerk(np.linspace(0.0, 1.0, max(2, samples)))
 
 
+def _crossing(tilt: np.ndarray, cap: float, i: int, side: int) -> float:
+    """The fractional index next to sample i (at or over `cap`) where the tilt crosses `cap`, towards
+    sample i + side (under it)."""
+    j = i + side
+    if not 0 <= j < len(tilt) or tilt[j] >= tilt[i]:
+        return float(i)
+    return i + side * (tilt[i] - cap) / (tilt[i] - tilt[j])
+
+
 def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None, hold: float,
                dt: float = DT) -> tuple[np.ndarray, Rotation]:
     """The motion with its rotation from the start capped at `max_tilt` (rad) and a `hold` s pause at its
@@ -123,14 +132,15 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
     after = np.flatnonzero(tilt[peak:] < TILT_REST)
     a = int(before[-1]) if len(before) else 0
     b = peak + int(after[0]) if len(after) else len(tilt) - 1
-    c = a + int(np.flatnonzero(tilt[a:peak + 1] >= cap - 1e-9)[0])
-    c2 = peak + int(np.flatnonzero(tilt[peak:b + 1] >= cap - 1e-9)[-1])
+    c = _crossing(tilt, cap, a + int(np.flatnonzero(tilt[a:peak + 1] >= cap - 1e-9)[0]), -1)
+    c2 = _crossing(tilt, cap, peak + int(np.flatnonzero(tilt[peak:b + 1] >= cap - 1e-9)[-1]), +1)
     slow = 1.5  # eased, so a little slower than the learned tipping
     tip = _resample(position, rotations, _ease(a, c, int(slow * (c - a))))
     back = _resample(position, rotations, _ease(c2, b, int(slow * (b - c2))))
     w = min_jerk(np.linspace(0.0, 1.0, max(2, int(round(hold / dt)))))
-    blend_r = Slerp([0.0, 1.0], Rotation.concatenate([rotations[c], rotations[c2]]))(w)
-    blend_p = position[c] + w[:, None] * (position[c2] - position[c])
+    ends_p, ends_r = _resample(position, rotations, np.array([c, c2]))
+    blend_r = Slerp([0.0, 1.0], ends_r)(w)
+    blend_p = ends_p[0] + w[:, None] * (ends_p[1] - ends_p[0])
     head = np.arange(a)
     tail = np.arange(b + 1, len(tilt))
     return (np.concatenate([position[head], tip[0], blend_p, back[0], position[tail]]),

@@ -1,0 +1,116 @@
+"""The robot nodes against the MuJoCo cell: a halted Skill stops the arm, gripper/IsHolding semantics,
+clear failures without a camera, and the Skill's motion shaping."""
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+from scipy.spatial.transform import Rotation
+
+from bt_runtime.backend import Backend, make_backend
+from bt_runtime.context import Context
+from bt_runtime.loader import load_tree
+from skills.nodes import gripper_event, limit_tilt, through
+
+
+@pytest.fixture
+def tree_of(tmp_path):
+    def build(yaml_root: str, backend: Backend):
+        path = tmp_path / "tree.yaml"
+        path.write_text(f"version: 1\nroot:\n  {yaml_root}\n")
+        return load_tree(path, {}, Context(backend.clock, backend.services, 0))
+    return build
+
+
+@pytest.fixture
+def sim():
+    backend = make_backend("sim", {"seed": 0})
+    yield backend
+    backend.close()
+
+
+def tick(tree, backend, n=1):
+    """Tick up to n times, stopping when the root has finished."""
+    for _ in range(n):
+        tree.tick()
+        if tree.root.status != Status.RUNNING:
+            return
+        backend.clock.wait(0.02)
+
+
+def test_a_halted_skill_stops_the_arm_within_the_deceleration_time(sim, tree_of):
+    robot = sim.services["robot"]
+    tree = tree_of("Skill: {skill: place, goal: {position: [0.47, 0.25, 0.10]}}", sim)
+    tick(tree, sim, 60)   # 1.2 s into the motion
+    assert tree.root.status == Status.RUNNING and robot.state().moving
+    p0 = robot.state().position
+    tick(tree, sim, 1)
+    assert np.linalg.norm(robot.state().position - p0) > 1e-4  # it is really moving
+    tree.root.stop(Status.INVALID)
+    v, a = robot.limits.max_tcp_speed, robot.limits.max_tcp_acc
+    sim.clock.wait(v / a + 0.3)  # from full speed at full deceleration, plus the jerk ramps
+    assert not robot.state().moving
+    p1 = robot.state().position
+    sim.clock.wait(0.2)
+    assert np.linalg.norm(robot.state().position - p1) < 1e-3
+
+
+def test_a_refused_move_fails_the_node_with_the_refusal(sim, tree_of):
+    tree = tree_of("MoveTo: {pose: {position: [1.5, 0.0, 0.2]}}", sim)
+    tick(tree, sim)
+    assert tree.root.status == Status.FAILURE
+    assert "workspace" in tree.root.feedback_message
+
+
+def test_is_holding_needs_something_between_the_fingers(sim, tree_of):
+    empty = tree_of("Sequence: {children: [GripperClose: {object: red_cube}, IsHolding: {}]}", sim)
+    tick(empty, sim, 150)
+    assert empty.root.status == Status.FAILURE   # closed to the cube's closing on nothing
+    opened = tree_of("Sequence: {children: [GripperOpen, IsHolding: {}]}", sim)
+    tick(opened, sim, 150)
+    assert opened.root.status == Status.FAILURE
+
+
+def test_locate_fails_clearly_without_a_camera(tree_of):
+    backend = Backend()
+    tree = tree_of("LocateObject: {object: red_cube, out: '{p}'}", backend)
+    tick(tree, backend)
+    assert tree.root.status == Status.FAILURE
+    assert "no vision service" in tree.root.feedback_message
+
+
+def test_locate_finds_the_cube_where_the_simulator_has_it(sim, tree_of):
+    tree = tree_of("Sequence: {children: [MoveTo: {pose: {position: [0.36, -0.22, 0.40], orientation: "
+                   "[0.7071, -0.7071, 0.0, 0.0]}}, LocateObject: {object: red_cube, out: '{p}'}]}", sim)
+    tick(tree, sim, 200)
+    assert tree.root.status == Status.SUCCESS
+    found = np.array(tree.blackboard.get("/p")["position"])
+    truth = sim.services["sim"].object_pose("red_cube")[0]
+    assert np.linalg.norm(found - truth) < 0.01
+
+
+def test_gripper_event_and_via_point():
+    g = np.concatenate([np.full(50, 850.0), np.linspace(850, 350, 20), np.full(30, 350.0)])
+    k, closes = gripper_event(g)
+    assert closes and 55 <= k <= 65
+    t = 0.01 * np.arange(100)
+    p = np.column_stack([t, np.zeros(100), 0.2 - t * 0.1])
+    r = Rotation.from_euler("z", np.linspace(0, 0.2, 100)[:, None])
+    target = p[k] + [0.01, -0.02, 0.005]
+    p2, r2 = through(t, p, r, k, target, Rotation.from_euler("z", 0.5))
+    assert np.allclose(p2[k], target) and np.allclose(p2[0], p[0])
+    assert (r2[k] * Rotation.from_euler("z", 0.5).inv()).magnitude() < 1e-9
+
+
+def test_limit_tilt_caps_the_rotation_and_stays_continuous():
+    n = 400
+    s = np.clip((np.arange(n) - 100) / 100, 0, 1) * np.clip((350 - np.arange(n)) / 100, 0, 1)
+    angles = np.radians(110) * np.minimum(s * 1.5, 1.0)
+    r = Rotation.from_rotvec(np.outer(angles, [0, 0, 1.0]))
+    p = np.column_stack([0.3 + 0.05 * np.sin(angles), np.zeros(n), 0.2 + 0.02 * angles])
+    p2, r2 = limit_tilt(p, r, np.radians(60), hold=1.0)
+    tilt = (r2 * r2[0].inv()).magnitude()
+    assert np.degrees(tilt.max()) == pytest.approx(60, abs=0.5)
+    assert np.max(np.linalg.norm(np.diff(p2, axis=0), axis=1)) < 0.002   # no jumps
+    assert np.allclose(p2[-1], p[-1])
+    held = np.sum(np.abs(tilt - tilt.max()) < 1e-6)
+    assert held >= 100   # the 1 s hold at 100 samples/s
