@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -42,6 +44,27 @@ def _parse_sets(items: list[str]) -> dict:
     return out
 
 
+def positive_number(text: str) -> float:
+    """argparse type: a finite number > 0 (rates, durations)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
+    return value
+
+
+def _check_log(path: str) -> None:
+    """Fail before a backend starts when the flight log cannot be written (its folder is created)."""
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--log {path}: cannot create its folder: {exc.strerror or exc}") from None
+    if Path(path).is_dir() or not os.access(Path(path).parent, os.W_OK):
+        raise UserError(f"--log {path}: not a writable file path")
+
+
 def cmd_validate(args) -> int:
     bad = 0
     for path in args.files:
@@ -72,6 +95,8 @@ def _default_robot() -> str:
 def cmd_run(args) -> int:
     doc = read_tree(args.file)
     overrides = _parse_sets(args.set)
+    if args.log:
+        _check_log(args.log)
     options = {"seed": args.seed, "ip": args.ip, "tree": str(args.file), "rate": args.rate,
                "remote": args.remote, "publish": args.publish, "headless": True, "human": args.human,
                "human_delay": args.human_delay, "human_jitter": args.human_jitter, "args": args}
@@ -79,10 +104,7 @@ def cmd_run(args) -> int:
     try:
         context = Context(clock=backend.clock, services=backend.services, seed=args.seed)
         tree = build_tree(doc, overrides, context)
-        observers = []
-        if args.log:
-            Path(args.log).parent.mkdir(parents=True, exist_ok=True)
-            observers.append(FlightRecorder(args.log))
+        observers = [FlightRecorder(args.log)] if args.log else []
         if args.publish:
             from .bus_cli import status_publisher  # zenoh only when asked for
 
@@ -164,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a blackboard entry (repeatable)")
-    p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="tick rate (default 50)")
+    p.add_argument("--rate", type=positive_number, default=50.0, metavar="HZ", help="tick rate (default 50)")
     p.add_argument("--log", metavar="PATH", help="write the flight recorder's JSON Lines log here")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the simulated scene")
     p.add_argument("--robot", default=_default_robot(), metavar="NAME",
@@ -172,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
     p.add_argument("--remote", action="store_true", help="use a driver and vision on the zenoh bus")
     p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
-    p.add_argument("--time-limit", type=float, metavar="S", help="stop (and fail) after S seconds of runner time")
+    p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop (and fail) after S seconds of runner time")
     sim = p.add_argument_group("simulated person (MuJoCo)")
     sim.add_argument("--human", choices=("sim", "refuse", "silent"), default="sim",
                      help="does what is asked and confirms (sim), refuses, or never answers (default sim)")
@@ -218,6 +240,10 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"error: {exc}" if not isinstance(exc, TreeError) else str(exc), file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # a file or device the user named, not found or not usable
+        where = exc.filename2 or exc.filename
+        print(f"error: {where}: {exc.strerror}" if where else f"error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
 

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from bt_runtime.errors import UserError
 
-from .teacher import SKILLS
-
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("record", help="record demonstrations (scripted teacher in MuJoCo, or free drive)")
-    p.add_argument("skill", help=f"skill name ({', '.join(SKILLS)} in simulation)")
+    p.add_argument("skill", help="skill name (the simulated teacher knows pick, place, pour, shake)")
     p.add_argument("--out", required=True, help="folder for the CSV files")
     p.add_argument("--count", type=int, default=8, help="demonstrations to record (simulation)")
     p.add_argument("--seed", type=int, default=0, help="first seed (scene layout and teacher variation)")
@@ -24,12 +23,19 @@ def register(subparsers) -> None:
 
 
 def _record(args) -> int:
-    if args.count < 1 or args.rate <= 0:
+    if args.count < 1 or not 0 < args.rate < math.inf:
         raise UserError(f"record: --count must be at least 1 and --rate positive (got {args.count}, {args.rate})")
     from . import recorder
+    from .teacher import SKILLS  # scipy.signal: only when recording
+    if args.robot == "xarm" and not 50 <= args.rate <= 250:
+        raise UserError(f"record: --rate {args.rate} Hz; the real arm is sampled at 50 to 250 Hz")
+    if args.robot != "xarm" and args.skill not in SKILLS:
+        raise UserError(f"record: the simulated teacher knows {', '.join(SKILLS)}, not '{args.skill}'")
+    try:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"record: --out {args.out}: cannot create the folder: {exc.strerror or exc}") from None
     if args.robot == "xarm":
-        if not 50 <= args.rate <= 250:
-            raise UserError(f"record: --rate {args.rate} Hz; the real arm is sampled at 50 to 250 Hz")
         from .backend import make_xarm
         robot = make_xarm({"ip": args.ip}).services["robot"]
         try:
@@ -39,8 +45,6 @@ def _record(args) -> int:
         finally:
             robot.close()
         return 0
-    if args.skill not in SKILLS:
-        raise UserError(f"record: the simulated teacher knows {', '.join(SKILLS)}, not '{args.skill}'")
     written = recorder.record_sim(args.skill, args.out, args.count, args.seed, args.rate)
     if len(written) < args.count:
         raise UserError(f"record: only {len(written)} of {args.count} demonstrations succeeded")

@@ -7,10 +7,11 @@ from __future__ import annotations
 
 import csv
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from bt_runtime.fileio import atomic_open
 
 from .robot import RobotError
 
@@ -38,18 +39,11 @@ class Recording:
 def write_csv(path: str | os.PathLike, rows) -> Path:
     """Write rows under HEADER to `path` via a temporary file in the same folder and a rename."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(HEADER)
-            for row in rows:
-                writer.writerow([f"{row[0]:.4f}", *(f"{v:.6f}" for v in row[1:8]), f"{row[8]:.1f}"])
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(HEADER)
+        for row in rows:
+            writer.writerow([f"{row[0]:.4f}", *(f"{v:.6f}" for v in row[1:8]), f"{row[8]:.1f}"])
     return path
 
 

@@ -1,27 +1,25 @@
-"""The vision layer: camera sources, ArUco marker poses, the frame chain, the object glossary, the service."""
+"""The vision layer: camera sources, ArUco marker poses, the frame chain, the object glossary, the service.
 
-from .camera import CameraError, CameraSource, Frame, intrinsics_from_fovy
-from .frames import chain, invert, make_T, pose_of
-from .glossary import Glossary, GlossaryError, ObjectSpec, load_glossary
-from .hand_eye import Extrinsics, load_hand_eye
-from .markers import Marker, detect_markers
-from .objects import ObjectTracker, TrackedObject
-from .service import VisionError, VisionService
+Every name loads on first use (PEP 562): `bt-runtime` starts without importing OpenCV, SciPy or a camera
+driver (MujocoCamera pulls in mujoco, the others their drivers).
+"""
 
-__all__ = ["CameraError", "CameraSource", "Extrinsics", "Frame", "Glossary", "GlossaryError", "Marker", "ObjectSpec",
-           "ObjectTracker", "TrackedObject", "VisionError", "VisionService", "chain", "detect_markers",
-           "intrinsics_from_fovy", "invert", "load_glossary", "load_hand_eye", "make_T", "pose_of"]
+from importlib import import_module
+
+_SOURCES = {"CameraError": "camera", "CameraSource": "camera", "Frame": "camera", "intrinsics_from_fovy": "camera",
+            "chain": "frames", "invert": "frames", "make_T": "frames", "pose_of": "frames",
+            "Glossary": "glossary", "GlossaryError": "glossary", "ObjectSpec": "glossary",
+            "load_glossary": "glossary", "Extrinsics": "hand_eye", "load_hand_eye": "hand_eye",
+            "Marker": "markers", "detect_markers": "markers", "ObjectTracker": "objects",
+            "TrackedObject": "objects", "VisionError": "service", "VisionService": "service",
+            "MujocoCamera": "mujoco_camera", "OpenCVCamera": "opencv_camera", "RealSenseCamera": "realsense_camera"}
+
+__all__ = sorted(name for name, module in _SOURCES.items() if not module.endswith("_camera"))
 
 
-def __getattr__(name):
-    """Camera classes load lazily: MujocoCamera pulls in mujoco, the others their drivers."""
-    if name == "MujocoCamera":
-        from .mujoco_camera import MujocoCamera
-        return MujocoCamera
-    if name == "OpenCVCamera":
-        from .opencv_camera import OpenCVCamera
-        return OpenCVCamera
-    if name == "RealSenseCamera":
-        from .realsense_camera import RealSenseCamera
-        return RealSenseCamera
-    raise AttributeError(f"module 'perception' has no attribute {name!r}")
+def __getattr__(name: str):
+    if name not in _SOURCES:
+        raise AttributeError(f"module 'perception' has no attribute {name!r}")
+    value = getattr(import_module(f".{_SOURCES[name]}", __name__), name)
+    globals()[name] = value  # cached: later look-ups skip __getattr__
+    return value

@@ -5,15 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import cv2
-import numpy as np
-
 from bt_runtime.errors import UserError
-
-from .camera import intrinsics_from_fovy
-from .debug import draw_markers, save_image
-from .glossary import load_glossary
-from .markers import detect_markers
 
 
 def register(subparsers) -> None:
@@ -43,6 +35,14 @@ def _numbers(text: str, option: str, counts: tuple[int, ...]) -> list[float]:
 
 
 def cmd_detect(args) -> int:
+    import cv2  # OpenCV and numpy load when the command runs, not when `bt-runtime` starts
+    import numpy as np
+
+    from .camera import intrinsics_from_fovy
+    from .debug import draw_markers, save_image
+    from .glossary import load_glossary
+    from .markers import detect_markers
+
     bgr = cv2.imread(args.image, cv2.IMREAD_COLOR) if Path(args.image).is_file() else None
     if bgr is None:
         raise UserError(f"cannot read image {args.image} (missing or not an image)")

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from bt_runtime.errors import UserError
+from bt_runtime.fileio import write_atomic
 
 from .markers import Marker
 
@@ -36,17 +35,11 @@ def draw_markers(image: np.ndarray, markers: list[Marker], K, dist, names: dict[
 def save_image(path: str | Path, rgb: np.ndarray) -> Path:
     """Write an RGB image atomically (temporary file, then rename); the format follows the extension."""
     path = Path(path)
-    ok, data = cv2.imencode(path.suffix or ".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR) if rgb.ndim == 3 else rgb)
+    try:
+        ok, data = cv2.imencode(path.suffix or ".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR) if rgb.ndim == 3 else rgb)
+    except cv2.error:  # OpenCV raises, rather than returns False, for an extension it has no encoder for
+        ok = False
     if not ok:
         raise UserError(f"cannot encode an image as '{path.suffix}' for {path}")
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.tobytes())
-        os.replace(tmp, path)
-    except OSError as exc:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-        raise UserError(f"cannot write image {path}: {exc.strerror or exc}") from None
+    write_atomic(path, data.tobytes())
     return path

@@ -5,22 +5,29 @@ learners with one interface, model files and the thesis' metrics.
     model = skills.DMP(n_basis=50).fit(demos)
     traj = model.generate(start=pose, goal=pose, duration=None, dt=0.01)
     model.save("models/pick_dmp.npz"); skills.load_model("models/pick_dmp.npz")
+
+The names below load on first use (PEP 562), so `bt-runtime` starts without importing scikit-learn.
 """
 
-from . import metrics
-from .base import Learner
-from .bc import BehaviorCloning
-from .demos import POSE_COLUMNS, Demo, load_demos
-from .dmp import DMP
-from .errors import DemoError, ModelError, SkillError
-from .gmm import GMMGMR
-from .model_io import load_model, read_metadata
-from .replay import Replay
-from .rhythmic import RhythmicDMP
-from .trajectory import Trajectory
+from importlib import import_module
 
-METHODS = {cls.method: cls for cls in (DMP, GMMGMR, BehaviorCloning, RhythmicDMP, Replay)}
+_SOURCES = {"Learner": "base", "BehaviorCloning": "bc", "POSE_COLUMNS": "demos", "Demo": "demos",
+            "load_demos": "demos", "DMP": "dmp", "DemoError": "errors", "ModelError": "errors",
+            "SkillError": "errors", "GMMGMR": "gmm", "load_model": "model_io", "read_metadata": "model_io",
+            "Replay": "replay", "RhythmicDMP": "rhythmic", "Trajectory": "trajectory"}
 
-__all__ = ["BehaviorCloning", "DMP", "Demo", "DemoError", "GMMGMR", "Learner", "METHODS", "ModelError",
-           "POSE_COLUMNS", "Replay", "RhythmicDMP", "SkillError", "Trajectory", "load_demos", "load_model",
-           "metrics", "read_metadata"]
+__all__ = sorted([*_SOURCES, "METHODS", "metrics"])
+
+
+def __getattr__(name: str):
+    if name in _SOURCES:
+        value = getattr(import_module(f".{_SOURCES[name]}", __name__), name)
+    elif name == "METHODS":
+        value = {cls.method: cls for cls in (__getattr__(n) for n in ("DMP", "GMMGMR", "BehaviorCloning",
+                                                                       "RhythmicDMP", "Replay"))}
+    elif name == "metrics":
+        value = import_module(".metrics", __name__)
+    else:
+        raise AttributeError(f"module 'skills' has no attribute {name!r}")
+    globals()[name] = value  # cached: later look-ups skip __getattr__
+    return value

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
+
+from bt_runtime.fileio import write_atomic
 
 from .demos import load_demos
 from .errors import SkillError
@@ -137,8 +137,4 @@ def evaluate_command(args) -> int:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2, allow_nan=True)
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(data, indent=2, allow_nan=True) + "\n")

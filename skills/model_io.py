@@ -5,15 +5,15 @@ Written atomically (temporary file, then rename); read with allow_pickle=False."
 from __future__ import annotations
 
 import json
-import os
 import platform
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import scipy
 import sklearn
+
+from bt_runtime.fileio import atomic_open
 
 from .errors import ModelError
 
@@ -41,16 +41,8 @@ def save_model(model, path, skill: str | None = None) -> None:
     arrays = {f"{COMMON_PREFIX}{k}": v for k, v in model.common_state().items()}
     arrays.update(model._state())
     arrays[META_KEY] = np.array(json.dumps(meta))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    with atomic_open(path, "wb") as f:
+        np.savez(f, **arrays)
 
 
 def read_metadata(path) -> dict:

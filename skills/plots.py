@@ -3,7 +3,6 @@ Figures 5.1 to 5.5), with matplotlib's Agg backend."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +10,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+from bt_runtime.fileio import atomic_open  # noqa: E402
 
 from .demos import Demo  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402
@@ -20,10 +21,11 @@ PLANES = (("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2))
 
 def _save(fig, path: Path) -> None:
     """Atomic PNG write."""
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        with atomic_open(path, "wb") as f:
+            fig.savefig(f, format="png", dpi=90)
+    finally:
+        plt.close(fig)
 
 
 def plot_method(skill: str, method: str, references: list[Demo], generated: list[Trajectory],
