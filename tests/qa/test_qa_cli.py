@@ -124,6 +124,12 @@ CASES = [
     (["serve", "driver", "--sim", "--rate", "0"], 2, ["--rate"]),
     (["monitor", "--zenoh-config", "{d}/missing.json5", "--duration", "0.1"], 2, ["missing.json5"]),
     (["monitor", "--connect", "garbage", "--duration", "0.1"], 2, ["connect", "garbage"]),
+    pytest.param(["eval", str(TREE), "--trials", "1", "--rate", "0"], 2, ["--rate", "'0'"], marks=pytest.mark.xfail(
+        reason="drivers/eval_cli.py: --rate is a plain float; 0 raises ValueError in Runner (nan never ends); "
+               "fix: type=bt_runtime.cli.positive_number", strict=True)),
+    pytest.param(["eval", str(TREE), "--trials", "1", "--time-limit", "-1"], 2, ["--time-limit"],
+                 marks=pytest.mark.xfail(reason="drivers/eval_cli.py: a negative --time-limit is accepted "
+                                                "(every trial fails, exit 0)", strict=True)),
     pytest.param(["view", "--port", "-1"], 2, ["--port", "-1"], marks=pytest.mark.xfail(
         reason="bt_runtime/bus_cli.py (being edited by the bus helper): an out-of-range --port reaches "
                "socket.bind and raises OverflowError", strict=True)),
