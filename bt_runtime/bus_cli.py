@@ -8,6 +8,7 @@ import signal
 import threading
 from typing import Any
 
+from .argtypes import port_number
 from .backend import make_backend
 from .bus import DEFAULT_ROBOT, Bus, BusConfig
 from .errors import UserError
@@ -139,7 +140,7 @@ def register(subparsers: Any) -> None:
 
     p = subparsers.add_parser("view", help="live web page of every tree on the bus (http://127.0.0.1:PORT/)")
     add_bus_arguments(p)
-    p.add_argument("--port", type=int, default=8080, help="port on 127.0.0.1 (default 8080; 0 picks a free one)")
+    p.add_argument("--port", type=port_number, default=8080, help="port on 127.0.0.1 (default 8080; 0 picks a free one)")
     p.add_argument("--allow-hri", action="store_true", help="show buttons that answer human requests")
     p.set_defaults(func=_view)
 

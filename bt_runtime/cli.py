@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 from importlib.metadata import entry_points
@@ -17,6 +16,7 @@ from pathlib import Path
 import yaml
 
 from . import nodes  # noqa: F401  (registers the core node types)
+from .argtypes import port_number, positive_number
 from .backend import backend_names, make_backend
 from .context import Context
 from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, TreeError, UserError
@@ -42,17 +42,6 @@ def _parse_sets(items: list[str]) -> dict:
         except yaml.YAMLError:
             raise UserError(f"--set {item!r}: the value is not valid YAML") from None
     return out
-
-
-def positive_number(text: str) -> float:
-    """argparse type: a finite number > 0 (rates, durations)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
-    return value
 
 
 def _check_log(path: str) -> None:
@@ -218,7 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("log", metavar="LOG")
     p.add_argument("--tick", type=int, metavar="N", help="show the tree and blackboard after tick N")
     p.add_argument("--view", action="store_true", help="scrub the run in the web view")
-    p.add_argument("--port", type=int, default=8765, help="web view port (with --view)")
+    p.add_argument("--port", type=port_number, default=8765, help="web view port (with --view)")
     p.set_defaults(func=cmd_replay)
 
     for ep in entry_points(group="bt_runtime.commands"):

@@ -126,15 +126,12 @@ CASES = [
     (["monitor", "--connect", "garbage", "--duration", "0.1"], 2, ["connect", "garbage"]),
     pytest.param(["eval", str(TREE), "--trials", "1", "--rate", "0"], 2, ["--rate", "'0'"], marks=pytest.mark.xfail(
         reason="drivers/eval_cli.py: --rate is a plain float; 0 raises ValueError in Runner (nan never ends); "
-               "fix: type=bt_runtime.cli.positive_number", strict=True)),
+               "fix: type=bt_runtime.argtypes.positive_number", strict=True)),
     pytest.param(["eval", str(TREE), "--trials", "1", "--time-limit", "-1"], 2, ["--time-limit"],
                  marks=pytest.mark.xfail(reason="drivers/eval_cli.py: a negative --time-limit is accepted "
                                                 "(every trial fails, exit 0)", strict=True)),
-    pytest.param(["view", "--port", "-1"], 2, ["--port", "-1"], marks=pytest.mark.xfail(
-        reason="bt_runtime/bus_cli.py (being edited by the bus helper): an out-of-range --port reaches "
-               "socket.bind and raises OverflowError", strict=True)),
-    pytest.param(["replay", "{log}", "--view", "--port", "70000"], 2, ["--port", "70000"], marks=pytest.mark.xfail(
-        reason="bt_runtime/bus_cli.py replay_view: an out-of-range --port raises OverflowError", strict=True)),
+    (["view", "--port", "-1"], 2, ["--port", "-1"]),
+    (["replay", "{log}", "--view", "--port", "70000"], 2, ["--port", "70000"]),
 ]
 
 

@@ -82,4 +82,4 @@ def test_run_remote_picks_and_places_with_vision_on_the_bus(driver):
                           "--time-limit", "60", "--no-multicast", "--connect", f"tcp/127.0.0.1:{driver}"],
                          capture_output=True, text=True, timeout=90, cwd=ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "pick_and_place: SUCCESS" in run.stdout
+    assert "pick_and_place: SUCCESS" in run.stderr  # the run's summary goes to stderr
