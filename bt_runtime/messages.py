@@ -12,10 +12,11 @@ import dataclasses
 import json
 import logging
 import math
-import time
 from typing import Any
 
 import numpy as np
+
+from .logthrottle import ThrottledWarning
 
 VERSION = 1
 SUPPORTED_VERSIONS = frozenset({1})
@@ -174,26 +175,7 @@ def decode(payload: bytes | str, kind: str | None = None) -> dict[str, Any]:
     return msg
 
 
-class _WarnOnce:
-    """Warn about bad messages from one key at most every `interval` seconds (a broken publisher at
-    100 Hz must not flood the log), counting the ones dropped in between."""
-
-    def __init__(self, interval: float = 5.0):
-        self.interval = interval
-        self._last: dict[str, tuple[float, int]] = {}
-
-    def __call__(self, key: str, error: MessageError) -> None:
-        now = time.monotonic()
-        last, dropped = self._last.get(key, (-math.inf, 0))
-        if now - last < self.interval:
-            self._last[key] = (last, dropped + 1)
-            return
-        more = f" ({dropped} more dropped since the last warning)" if dropped else ""
-        log.warning("ignored a malformed message on %s: %s%s", key, error, more)
-        self._last[key] = (now, 0)
-
-
-_warn = _WarnOnce()
+_warn = ThrottledWarning(log)  # a broken publisher at 100 Hz must not flood the log
 
 
 def read(payload: bytes | str, key: str, kind: str | None = None) -> dict[str, Any] | None:
@@ -201,7 +183,7 @@ def read(payload: bytes | str, key: str, kind: str | None = None) -> dict[str, A
     try:
         return decode(payload, kind)
     except MessageError as exc:
-        _warn(key, exc)
+        _warn(key, f"ignored a malformed message on {key}: {exc}")
         return None
 
 

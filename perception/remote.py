@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from bt_runtime.logthrottle import ThrottledWarning
+
 from .glossary import Glossary, load_glossary
 from .objects import TrackedObject
 from .service import VisionError
@@ -57,7 +59,7 @@ class RemoteVision:
         self._unknown_ids: list[int] = []
         self._received: float | None = None
         self._lock = threading.Lock()
-        self._last_warning, self._dropped = -np.inf, 0
+        self._warn = ThrottledWarning(log, WARN_EVERY)  # a broken publisher at 10 Hz must not flood the log
         self._subscription = bus.subscribe(bus.keys.vision_objects, self._on_objects, kind="objects")
 
     def _on_objects(self, msg: dict) -> None:
@@ -70,20 +72,11 @@ class RemoteVision:
             unknown = sorted(int(i) for i in msg.get("unknown_ids", []))
         except (KeyError, TypeError, ValueError) as exc:
             problem = f"an object has no field {exc}" if isinstance(exc, KeyError) else f"{exc}"
-            self._warn(f"ignored a malformed objects message on {self.bus.keys.vision_objects}: {problem:.200}")
+            key = self.bus.keys.vision_objects
+            self._warn(key, f"ignored a malformed objects message on {key}: {problem:.200}")
             return
         with self._lock:
             self._objects, self._unknown_ids, self._received = objects, unknown, now
-
-    def _warn(self, text: str) -> None:
-        """At most one warning every WARN_EVERY seconds (a broken publisher at 10 Hz must not flood the log)."""
-        now = time.monotonic()
-        if now - self._last_warning < WARN_EVERY:
-            self._dropped += 1
-            return
-        more = f" ({self._dropped} more since the last warning)" if self._dropped else ""
-        log.warning("%s%s", text, more)
-        self._last_warning, self._dropped = now, 0
 
     def _silence(self) -> str:
         """Why nothing fresh may be known, for error messages."""

@@ -21,6 +21,7 @@ from bt_runtime import messages
 from bt_runtime.bus import BusError
 from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
+from bt_runtime.logthrottle import ThrottledWarning
 
 from .camera import CameraSource
 from .cli import _numbers
@@ -129,19 +130,20 @@ def serve_camera(service: VisionService, bus: Any, rate_hz: float = 10.0,
     is stale) is read, so the camera's queue does not fill with old frames, but neither processed nor
     published: a warning says why (`problem()`), again every WARN_EVERY seconds while it lasts."""
     publish = objects_publisher(bus)
-    published, stale, last_warning = 0, False, -np.inf
+    published, stale = 0, False
+    warn = ThrottledWarning(log, WARN_EVERY)
     pace = WallClock()
     try:
         while not should_stop():
             frame = service.camera.read()
             if frame.T_base_cam is None or not np.isfinite(frame.T_base_cam).all():
-                if not stale or time.monotonic() - last_warning > WARN_EVERY:
-                    why = (problem() if problem else None) or f"camera '{frame.camera}' gave no pose"
-                    log.warning("no objects published: %s", why)
-                    stale, last_warning = True, time.monotonic()
+                why = (problem() if problem else None) or f"camera '{frame.camera}' gave no pose"
+                warn("pose", f"no objects published: {why}")
+                stale = True
             else:
                 if stale:
                     log.warning("camera pose known again: publishing objects")
+                    warn.reset("pose")
                     stale = False
                 service.process(frame)
                 publish(service.snapshot())
