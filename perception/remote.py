@@ -20,7 +20,7 @@ from bt_runtime.logthrottle import ThrottledWarning
 
 from .glossary import Glossary, load_glossary
 from .objects import TrackedObject
-from .service import VisionError
+from .service import ObjectQueries
 
 log = logging.getLogger("perception.remote")
 
@@ -42,7 +42,7 @@ def tracked_object(record: dict, age: float, now: float) -> TrackedObject:
                          camera=str(record.get("camera", "")))
 
 
-class RemoteVision:
+class RemoteVision(ObjectQueries):
     """The query side of a VisionService (`objects`, `locate`, `visible`, `glossary`, `unknown_ids`), fed
     by the objects messages on `<prefix>/vision/objects`.
 
@@ -88,38 +88,8 @@ class RemoteVision:
         silent = self.now() - received
         return f" (vision silent for {silent:.2f} s)" if silent > 0.5 else ""
 
-    def objects(self, max_age: float | None = None) -> list[TrackedObject]:
-        """Every object the publisher has seen, or only those seen within `max_age` seconds."""
-        now = self.now()
-        with self._lock:
-            return [o for o in self._objects.values() if max_age is None or o.age(now) <= max_age]
-
-    def locate(self, name: str, max_age: float | None = None) -> TrackedObject:
-        """The object called `name`, seen within `max_age` (default `self.max_age`) and not ambiguous;
-        VisionError otherwise (GlossaryError for a name the glossary does not list)."""
-        spec = self.glossary.get(name)
-        max_age = self.max_age if max_age is None else max_age
-        with self._lock:
-            obj = self._objects.get(name)
-        if obj is None:
-            raise VisionError(f"{name} (tag {spec.tag_id}) has not been seen{self._silence()}")
-        if obj.ambiguous:
-            places = "; ".join(np.array2string(c, precision=3) for c in obj.candidates)
-            raise VisionError(f"{name}: tag {spec.tag_id} seen at {len(obj.candidates)} places ({places}): "
-                              "not averaged, remove the duplicate")
-        age = obj.age(self.now())
-        if age > max_age:
-            raise VisionError(f"{name} (tag {spec.tag_id}) last seen {age:.2f} s ago (limit {max_age:.2f} s)"
-                              f"{self._silence()}")
-        return obj
-
-    def visible(self, name: str, max_age: float | None = None) -> bool:
-        """Whether `locate(name, max_age)` would succeed (an unknown name is still an error)."""
-        try:
-            self.locate(name, max_age)
-        except VisionError:
-            return False
-        return True
+    def _tracked(self) -> dict[str, TrackedObject]:
+        return self._objects
 
     @property
     def unknown_ids(self) -> list[int]:

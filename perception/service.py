@@ -28,7 +28,53 @@ class VisionError(UserError):
     """An object that cannot be located: unknown name, never seen, stale, or its tag seen at two places."""
 
 
-class VisionService:
+class ObjectQueries:
+    """`objects`, `locate` and `visible` of a vision service: subclasses give `glossary`, `max_age`, `now()`,
+    `_lock` and `_tracked()` (name -> TrackedObject, read under `_lock`), and may say in `_silence()` why
+    nothing fresh may be known."""
+
+    def _tracked(self) -> dict[str, TrackedObject]:
+        raise NotImplementedError
+
+    def _silence(self) -> str:
+        """Appended to the errors of objects not seen or stale."""
+        return ""
+
+    def objects(self, max_age: float | None = None) -> list[TrackedObject]:
+        """Every object seen so far, or only those seen within `max_age` seconds."""
+        now = self.now()
+        with self._lock:
+            return [o for o in self._tracked().values() if max_age is None or o.age(now) <= max_age]
+
+    def locate(self, name: str, max_age: float | None = None) -> TrackedObject:
+        """The object called `name`, seen within `max_age` (default `self.max_age`) and not ambiguous;
+        VisionError otherwise (GlossaryError for a name the glossary does not list)."""
+        spec = self.glossary.get(name)
+        max_age = self.max_age if max_age is None else max_age
+        with self._lock:
+            obj = self._tracked().get(name)
+        if obj is None:
+            raise VisionError(f"{name} (tag {spec.tag_id}) has not been seen{self._silence()}")
+        if obj.ambiguous:
+            places = "; ".join(np.array2string(c, precision=3) for c in obj.candidates)
+            raise VisionError(f"{name}: tag {spec.tag_id} seen at {len(obj.candidates)} places ({places}): "
+                              "not averaged, remove the duplicate")
+        age = obj.age(self.now())
+        if age > max_age:
+            raise VisionError(f"{name} (tag {spec.tag_id}) last seen {age:.2f} s ago (limit {max_age:.2f} s)"
+                              f"{self._silence()}")
+        return obj
+
+    def visible(self, name: str, max_age: float | None = None) -> bool:
+        """Whether `locate(name, max_age)` would succeed (an unknown name is still an error)."""
+        try:
+            self.locate(name, max_age)
+        except VisionError:
+            return False
+        return True
+
+
+class VisionService(ObjectQueries):
     """Turns camera frames into tracked objects.
 
     Drive it in lock-step with a simulation (`step()` per tick) or from a thread (`start(period)`).
@@ -91,37 +137,12 @@ class VisionService:
         return markers
 
     # --- queries -----------------------------------------------------------------------------------
-    def objects(self, max_age: float | None = None) -> list[TrackedObject]:
-        """Every object seen so far, or only those seen within `max_age` seconds."""
-        now = self.now()
-        with self._lock:
-            return [o for o in self.tracker.objects.values() if max_age is None or o.age(now) <= max_age]
+    def _tracked(self) -> dict[str, TrackedObject]:
+        return self.tracker.objects
 
     def locate(self, name: str, max_age: float | None = None) -> TrackedObject:
-        """The object called `name`, seen within `max_age` (default the service's) and not ambiguous."""
         self._raise_thread_error()
-        spec = self.glossary.get(name)
-        max_age = self.max_age if max_age is None else max_age
-        with self._lock:
-            obj = self.tracker.objects.get(name)
-        if obj is None:
-            raise VisionError(f"{name} (tag {spec.tag_id}) has not been seen")
-        if obj.ambiguous:
-            places = "; ".join(np.array2string(c, precision=3) for c in obj.candidates)
-            raise VisionError(f"{name}: tag {spec.tag_id} seen at {len(obj.candidates)} places ({places}): "
-                              "not averaged, remove the duplicate")
-        age = obj.age(self.now())
-        if age > max_age:
-            raise VisionError(f"{name} (tag {spec.tag_id}) last seen {age:.2f} s ago (limit {max_age:.2f} s)")
-        return obj
-
-    def visible(self, name: str, max_age: float | None = None) -> bool:
-        """Whether `locate(name, max_age)` would succeed (an unknown name is still an error)."""
-        try:
-            self.locate(name, max_age)
-        except VisionError:
-            return False
-        return True
+        return super().locate(name, max_age)
 
     @property
     def unknown_ids(self) -> list[int]:
