@@ -1,8 +1,10 @@
-"""Test helpers: a kinematic stand-in for the robot, free loopback ports, bus configs without scouting."""
+"""Test helpers: a kinematic stand-in for the robot, free loopback ports, bus configs without scouting, waiting
+for what another thread or process does."""
 
 from __future__ import annotations
 
 import socket
+import time
 
 import numpy as np
 
@@ -14,6 +16,22 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def wait_until(predicate, timeout: float = 5.0):
+    """Poll `predicate` until it gives a true value or `timeout` seconds pass; its last value."""
+    end = time.monotonic() + timeout
+    while not (value := predicate()) and time.monotonic() < end:
+        time.sleep(0.01)
+    return value
+
+
+def wait_for(predicate, timeout: float = 5.0, what: str = "condition"):
+    """`wait_until`, but an AssertionError naming `what` when it times out."""
+    value = wait_until(predicate, timeout)
+    if not value:
+        raise AssertionError(f"timed out waiting for {what} ({timeout} s)")
+    return value
 
 
 def loopback(listen: list[int] = (), connect: list[int] = (), **kw) -> BusConfig:

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from bus_fakes import free_port, loopback
+from bus_fakes import free_port, loopback, wait_for
 
 from bt_runtime.bus import Bus
 
@@ -29,14 +29,6 @@ def states(port: int):
     got: list[dict] = []
     bus.subscribe(bus.keys.state, got.append, kind="state")
     return bus, got
-
-
-def wait_for(predicate, timeout: float, what: str) -> None:
-    end = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > end:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)
 
 
 def finish(proc: subprocess.Popen, timeout: float = 15.0) -> tuple[int, str, str]:

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from bus_fakes import PointRobot
+from bus_fakes import PointRobot, wait_until
 
 from bt_runtime.bus import LocalBus
 from bt_runtime.errors import UserError
@@ -42,13 +42,6 @@ def served():
     s = Served()
     yield s
     s.close()
-
-
-def wait_until(predicate, timeout=5.0):
-    end = time.monotonic() + timeout
-    while not predicate() and time.monotonic() < end:
-        time.sleep(0.01)
-    return predicate()
 
 
 def test_motion_progresses_through_state_messages(served):

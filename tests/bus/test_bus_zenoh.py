@@ -6,18 +6,11 @@ import logging
 import time
 
 import pytest
-from bus_fakes import free_port, loopback
+from bus_fakes import free_port, loopback, wait_until
 
 from bt_runtime import messages
 from bt_runtime.bus import Bus, BusConfig, BusTimeout, Keys, LocalBus
 from bt_runtime.errors import UserError
-
-
-def wait_until(predicate, timeout=5.0):
-    end = time.monotonic() + timeout
-    while not predicate() and time.monotonic() < end:
-        time.sleep(0.01)
-    return predicate()
 
 
 @pytest.fixture

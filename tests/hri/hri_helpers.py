@@ -1,10 +1,8 @@
-"""Shared helpers of the HRI tests: tree files, ticking on a stepped clock, free loopback ports."""
+"""Shared helpers of the HRI tests: tree files, ticking on a stepped clock."""
 
 from __future__ import annotations
 
-import socket
 import textwrap
-import time
 
 from bt_runtime import Context, load_tree
 
@@ -24,17 +22,3 @@ def tick(tree, n: int = 1, period: float = 0.02):
 
 def node(tree, name: str):
     return next(b for b in tree.root.iterate() if b.name == name)
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(predicate, timeout: float = 5.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout
-    while not (value := predicate()):
-        assert time.monotonic() < deadline, f"{what} not met within {timeout} s"
-        time.sleep(0.01)
-    return value

@@ -5,7 +5,7 @@ import sys
 import threading
 
 import pytest
-from hri_helpers import build, free_port, wait_for
+from hri_helpers import build
 from py_trees.common import Status
 
 from bt_runtime import Runner, messages
@@ -13,6 +13,7 @@ from bt_runtime.bus import Bus, BusConfig
 from bt_runtime.cli import main
 from bt_runtime.clock import WallClock
 from bt_runtime.hri import CONFIRMED, HriChannel
+from tests.bus.bus_fakes import free_port, wait_for
 
 
 @pytest.fixture

@@ -16,18 +16,10 @@ from bt_runtime.bus import Bus
 from drivers.remote import RemoteRobot
 from drivers.sim import SimCell
 from perception.remote import RemoteVision
-from tests.bus.bus_fakes import free_port, loopback
+from tests.bus.bus_fakes import free_port, loopback, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 LOOK_AT_THE_CUBES = ([0.36, -0.22, 0.40], [0.7071, -0.7071, 0.0, 0.0])  # trees/common.yaml's survey pose
-
-
-def wait_for(predicate, timeout: float, what: str) -> None:
-    end = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > end:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)
 
 
 @pytest.fixture(scope="module")
