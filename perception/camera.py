@@ -72,3 +72,21 @@ def intrinsics_from_fovy(fovy_deg: float, width: int, height: int) -> np.ndarray
     """
     f = (height / 2.0) / np.tan(np.deg2rad(fovy_deg) / 2.0)
     return np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
+
+
+def parse_numbers(text: str, option: str, counts: tuple[int, ...]) -> list[float]:
+    """The comma-separated numbers of an option's value (`--dist 0.1,0,0,0`); UserError naming `option`
+    unless there are `counts` of them."""
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) not in counts:
+        raise UserError(f"{option}: expected {' or '.join(map(str, counts))} comma-separated numbers, got '{text}'")
+    return values
+
+
+def parse_camera_matrix(text: str, option: str = "--camera-matrix") -> np.ndarray:
+    """The 3x3 camera matrix K of "FX,FY,CX,CY" (pixels)."""
+    fx, fy, cx, cy = parse_numbers(text, option, (4,))
+    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])

@@ -24,21 +24,11 @@ def register(subparsers) -> None:
     p.set_defaults(func=cmd_detect)
 
 
-def _numbers(text: str, option: str, counts: tuple[int, ...]) -> list[float]:
-    try:
-        values = [float(x) for x in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) not in counts:
-        raise UserError(f"{option}: expected {' or '.join(map(str, counts))} comma-separated numbers, got '{text}'")
-    return values
-
-
 def cmd_detect(args) -> int:
     import cv2  # OpenCV and numpy load when the command runs, not when `bt-runtime` starts
     import numpy as np
 
-    from .camera import intrinsics_from_fovy
+    from .camera import intrinsics_from_fovy, parse_camera_matrix, parse_numbers
     from .debug import draw_markers, save_image
     from .glossary import load_glossary
     from .markers import detect_markers
@@ -53,9 +43,8 @@ def cmd_detect(args) -> int:
             raise UserError(f"--fovy: must be between 0 and 180 degrees, got {args.fovy}")
         K = intrinsics_from_fovy(args.fovy, w, h)
     else:
-        fx, fy, cx, cy = _numbers(args.camera_matrix, "--camera-matrix", (4,))
-        K = np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]])
-    dist = np.array(_numbers(args.dist, "--dist", (4, 5, 8))) if args.dist else np.zeros(5)
+        K = parse_camera_matrix(args.camera_matrix)
+    dist = np.array(parse_numbers(args.dist, "--dist", (4, 5, 8))) if args.dist else np.zeros(5)
     glossary = load_glossary(args.glossary)
     if args.marker_length is not None and args.marker_length <= 0:
         raise UserError(f"--marker-length: must be positive, got {args.marker_length}")

@@ -23,8 +23,7 @@ from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 from bt_runtime.logthrottle import ThrottledWarning
 
-from .camera import CameraSource
-from .cli import _numbers
+from .camera import CameraSource, parse_camera_matrix, parse_numbers
 from .frames import make_T
 from .glossary import Glossary
 from .hand_eye import Extrinsics, load_hand_eye
@@ -114,12 +113,11 @@ def open_camera(kind: str, pose_fn: Callable[[], np.ndarray], *, device: str = "
         raise UserError(f"--camera: expected opencv or realsense, got '{kind}'")
     if not camera_matrix:
         raise UserError("--camera opencv: --camera-matrix FX,FY,CX,CY is required (the camera's calibration)")
-    fx, fy, cx, cy = _numbers(camera_matrix, "--camera-matrix", (4,))
-    coeffs = _numbers(dist, "--dist", (4, 5, 8)) if dist else None
+    K = parse_camera_matrix(camera_matrix)
+    coeffs = parse_numbers(dist, "--dist", (4, 5, 8)) if dist else None
     from .opencv_camera import OpenCVCamera
 
-    return OpenCVCamera(int(device) if device.isdigit() else device, [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], coeffs,
-                        width, height, T_base_cam_fn=pose_fn)
+    return OpenCVCamera(int(device) if device.isdigit() else device, K, coeffs, width, height, T_base_cam_fn=pose_fn)
 
 
 def serve_camera(service: VisionService, bus: Any, rate_hz: float = 10.0,
