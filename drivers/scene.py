@@ -43,14 +43,16 @@ def layout(rng: np.random.Generator | None) -> dict[str, tuple[np.ndarray, float
 def apply(model: mujoco.MjModel, data: mujoco.MjData, placed: dict) -> None:
     """Put objects at their places: free bodies through their joints, static ones through body_pos."""
     for name, (xy, yaw) in placed.items():
-        quat_wxyz = np.roll(Rotation.from_euler("z", yaw).as_quat(), 1)
-        set_pose(model, data, name, np.array([xy[0], xy[1], HEIGHT.get(name, 0.0)]), quat_wxyz)
+        set_pose(model, data, name, np.array([xy[0], xy[1], HEIGHT.get(name, 0.0)]), Rotation.from_euler("z", yaw))
     for part, (parent, dz) in ATTACHED.items():
         xy, yaw = placed[parent]
-        set_pose(model, data, part, np.array([xy[0], xy[1], dz]), np.roll(Rotation.from_euler("z", yaw).as_quat(), 1))
+        set_pose(model, data, part, np.array([xy[0], xy[1], dz]), Rotation.from_euler("z", yaw))
 
 
-def set_pose(model, data, name: str, pos: np.ndarray, quat_wxyz: np.ndarray) -> None:
+def set_pose(model, data, name: str, pos: np.ndarray, rotation: Rotation) -> None:
+    """Place body `name` at `pos` (base frame) turned by `rotation` (MuJoCo's w, x, y, z order is written
+    here only); a free body also comes to rest."""
+    quat_wxyz = rotation.as_quat(scalar_first=True)
     body = model.body(name)
     if body.jntnum[0]:
         adr = model.jnt_qposadr[body.jntadr[0]]

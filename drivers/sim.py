@@ -174,7 +174,7 @@ class SimCell:
         part = CAPS[container]
         self.data.eq_active[self.model.equality(part).id] = 0
         x, y = PARKED_CAPS[part]
-        scene.set_pose(self.model, self.data, part, np.array([x, y, 0.012]), np.array([1.0, 0, 0, 0]))
+        scene.set_pose(self.model, self.data, part, np.array([x, y, 0.012]), Rotation.identity())
         mujoco.mj_forward(self.model, self.data)
 
     def put_cap(self, container: str) -> None:
@@ -183,8 +183,7 @@ class SimCell:
         eq = self.model.equality(part).id
         T = _pose_T(self.data, container)
         pos = T[:3, :3] @ self.model.eq_data[eq][3:6] + T[:3, 3]
-        quat = np.roll(_quat_xyzw(T[:3, :3]), 1)
-        scene.set_pose(self.model, self.data, part, pos, quat)
+        scene.set_pose(self.model, self.data, part, pos, Rotation.from_matrix(T[:3, :3]))
         self.data.eq_active[eq] = 1
         mujoco.mj_forward(self.model, self.data)
 
@@ -197,11 +196,11 @@ class SimCell:
         rest_z = self.model.qpos0[self.model.jnt_qposadr[body.jntadr[0]] + 2]
         cap = CAPS[name] if name in CAPS and self.is_capped(name) else None
         T_obj_cap = None if cap is None else np.linalg.inv(_pose_T(self.data, name)) @ _pose_T(self.data, cap)
-        scene.set_pose(self.model, self.data, name, np.array([*HANDED_OVER, rest_z]), np.array([1.0, 0, 0, 0]))
+        scene.set_pose(self.model, self.data, name, np.array([*HANDED_OVER, rest_z]), Rotation.identity())
         mujoco.mj_forward(self.model, self.data)
         if T_obj_cap is not None:
             T = _pose_T(self.data, name) @ T_obj_cap
-            scene.set_pose(self.model, self.data, cap, T[:3, 3], np.roll(_quat_xyzw(T[:3, :3]), 1))
+            scene.set_pose(self.model, self.data, cap, T[:3, 3], Rotation.from_matrix(T[:3, :3]))
             mujoco.mj_forward(self.model, self.data)
 
     # -- cameras ------------------------------------------------------------------------------------------

@@ -44,8 +44,7 @@ def test_glass_held_through_a_shake(cell, closing, yaw_deg):
     cell._controllers.clear()
     robot = SimRobot(cell, Limits(max_tcp_acc=4.0))      # twice the teacher's shake, to have a margin
     glass = cell.object_pose("glass")[0]
-    scene.set_pose(cell.model, cell.data, "glass", glass, np.roll(Rotation.from_euler("z", yaw_deg, degrees=True)
-                                                                   .as_quat(), 1))
+    scene.set_pose(cell.model, cell.data, "glass", glass, Rotation.from_euler("z", yaw_deg, degrees=True))
     cell.put_cap("glass")
     steps = Teacher(cell, np.random.default_rng(0))._grasp_side(robot, "glass", 0.06, 0.12, turn=np.radians(15))
     run_steps(robot, cell, [(kind, closing if kind == "grip" else arg) for kind, arg in steps], None, 0.01)
