@@ -40,8 +40,9 @@ SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average o
 SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
 SHAKE_TIME = 0.5         # s of shaking that count as a shake
 UPRIGHT = np.radians(10)
-# Where an object counts as placed, in the target's frame: (half x, half y, z min, z max), m.
-TARGET_BOXES = {"tray": (0.10, 0.075, 0.005, 0.06), "basket": (0.095, 0.07, 0.0, 0.08)}
+# Where an object counts as placed, in the target's frame: (half x, half y, z min, z max), m. In the
+# basket, up to 0.14: a cube resting on two others within its walls is in it (its top above the 8 cm rim).
+TARGET_BOXES = {"tray": (0.10, 0.075, 0.005, 0.06), "basket": (0.095, 0.07, 0.0, 0.14)}
 CUBES = ("red_cube", "green_cube", "blue_cube")
 
 

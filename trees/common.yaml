@@ -1,7 +1,7 @@
 version: 1
 name: common
 description: >
-  Subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, LOCATE_TARGET, PLACE,
+  Subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, LOCATE_GLASS, LOCATE_TARGET, PLACE,
   PICK_STRAIGHT, POUR, POUR_DRINK, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
 root:
@@ -81,6 +81,24 @@ subtrees:
                 - SubTree: {ref: HOME}
                 - Failure
 
+  LOCATE_GLASS:
+    description: Locates the glass's position from the table view, or the drinks' view if it is hidden.
+    ports:
+      out: {required: true}
+    root:
+      Fallback:
+        name: locate the glass
+        memory: true
+        children:
+          - Sequence:
+              children:
+                - SubTree: {ref: LOOK, view: table}
+                - LocateObject: {object: glass, out: "{out}", grasp: position}
+          - Sequence:
+              children:
+                - SubTree: {ref: LOOK, view: drinks}
+                - LocateObject: {object: glass, out: "{out}", grasp: position}
+
   LOCATE_TARGET:
     description: >
       Locates a place target (tray, basket) from the table view and writes its position to `out`; done
@@ -112,10 +130,13 @@ subtrees:
 
   POUR:
     description: >
-      Runs the learned pour over `glass_at` (the glass's position): the motion ends `offset` from it, as
-      demonstrated, and tips the held bottle at most `tilt` degrees, which sets how much flows out.
+      Runs the learned pour over `glass_at` (the glass's position): it starts where the pours were
+      demonstrated (the held bottle is first moved there: `start`), ends 15 cm over the glass (the
+      demonstrated end, moved 2.5 cm against the jet) and tips the bottle at most `tilt` degrees,
+      which sets how much flows out.
     ports:
       glass_at: {required: true}
+      start: {default: {position: [0.30, 0.08, 0.22]}}
       tilt: {default: 60}
       hold: {default: 1.0}
       method: {default: dmp}
@@ -125,6 +146,7 @@ subtrees:
         skill: pour
         method: "{method}"
         goal: "{glass_at}"
+        start: "{start}"
         offset: [-0.025, -0.003, 0.15]
         anchor: end
         max_tilt: "{tilt}"
@@ -218,12 +240,12 @@ subtrees:
       Sequence:
         name: shake
         children:
-          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: table, back: -0.12, lift: 0.12, out: "{stood_at}"}
+          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: table, above: 0.05, back: -0.10, lift: 0.12, out: "{stood_at}"}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - MoveTo: {name: above its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
           - MoveTo: {name: set it down, pose: "{stood_at}", offset: [0.0, 0.0, 0.005], speed: 0.05}
           - GripperOpen
-          - MoveTo: {name: back away, pose: "{stood_at}", tool_offset: [0.0, 0.0, -0.12]}
+          - MoveTo: {name: back away, pose: "{stood_at}", offset: [0.0, 0.0, 0.05], tool_offset: [0.0, 0.0, -0.10]}
           - Inverter: {child: {IsHolding: {}}}
 
   ASK:

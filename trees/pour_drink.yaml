@@ -17,7 +17,6 @@ root:
     name: pour a drink
     children:
       - SceneSetup: {uncap: ["{bottle}", glass]}
-      - SubTree: {ref: LOOK, view: table}
-      - LocateObject: {object: glass, out: "{glass_at}", grasp: position}
+      - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", place_method: "{place_method}"}
       - SubTree: {ref: HOME}

@@ -20,7 +20,6 @@ root:
       - SubTree: {ref: HOME}
       - SubTree: {ref: ASK, prompt: "Please uncork the bottle", action: "{uncork}", timeout: "{timeout}"}
       - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
-      - SubTree: {ref: LOOK, view: table}
-      - LocateObject: {object: glass, out: "{glass_at}", grasp: position}
+      - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", place_method: "{place_method}"}
       - SubTree: {ref: HOME}

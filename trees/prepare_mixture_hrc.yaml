@@ -10,7 +10,7 @@ blackboard:
     # put: where the bottle goes afterwards, from where it stood (bottle_a moves aside: bottle_b is taken
     # with the wrist over bottle_a's place)
     - {bottle: bottle_a, quantity: 20, tilt: 80, put: [-0.08, -0.03, 0.015]}
-    - {bottle: bottle_b, quantity: 12, tilt: 65, put: [0.0, 0.0, 0.015]}
+    - {bottle: bottle_b, quantity: 12, tilt: 66, put: [0.0, 0.0, 0.015]}
   shake_scale: 1.0
   pour_method: dmp
   place_method: dmp
@@ -24,8 +24,7 @@ root:
       - SubTree: {ref: ASK, prompt: "Please uncork bottle A", action: "uncap:bottle_a", timeout: "{timeout}"}
       - SubTree: {ref: ASK, prompt: "Please uncork bottle B", action: "uncap:bottle_b", timeout: "{timeout}"}
       - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
-      - SubTree: {ref: LOOK, view: table}
-      - LocateObject: {object: glass, out: "{glass_at}", grasp: position}
+      - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - ForEach:
           items: "{recipe}"
           as: drink
