@@ -34,16 +34,28 @@ def preorder(root: py_trees.behaviour.Behaviour) -> list[tuple[py_trees.behaviou
     return out
 
 
-def node_table(root: py_trees.behaviour.Behaviour) -> list[dict[str, Any]]:
-    """The nodes in pre-order: id, parent id, path ("a/b/c" by names), type, name, location, params."""
+def describe(root: py_trees.behaviour.Behaviour, params: bool = False,
+             ) -> tuple[list[py_trees.behaviour.Behaviour], list[dict[str, Any]]]:
+    """The nodes in pre-order and their static descriptions: id, parent id, path ("a/b/c" by names), type
+    (the YAML type when the loader recorded it, else the py_trees class name), name, location, and with
+    `params` the node's YAML params."""
+    nodes: list[py_trees.behaviour.Behaviour] = []
     table: list[dict[str, Any]] = []
     for node, parent in preorder(root):
         path = f"{table[parent]['path']}/{node.name}" if parent is not None else node.name
-        table.append({"id": len(table), "parent": parent, "path": path, "name": node.name,
-                      "type": getattr(node, "node_type", type(node).__name__),
-                      "location": getattr(node, "location", ""),
-                      "params": to_jsonable(getattr(node, "yaml_params", {}))})
-    return table
+        row = {"id": len(table), "parent": parent, "path": path, "name": node.name,
+               "type": getattr(node, "node_type", None) or type(node).__name__,
+               "location": getattr(node, "location", "") or ""}
+        if params:
+            row["params"] = to_jsonable(getattr(node, "yaml_params", {}))
+        nodes.append(node)
+        table.append(row)
+    return nodes, table
+
+
+def node_table(root: py_trees.behaviour.Behaviour) -> list[dict[str, Any]]:
+    """`describe`'s table with the params (the flight recorder's `start` record, `show`)."""
+    return describe(root, params=True)[1]
 
 
 class FlightRecorder:
@@ -76,14 +88,14 @@ class FlightRecorder:
                     "value": to_jsonable(value)})
 
     def start(self, tree, context) -> None:
-        self._nodes = [node for node, _ in preorder(tree.root)]
+        self._nodes, nodes = describe(tree.root, params=True)
         self._status = [n.status for n in self._nodes]
         self._feedback = [n.feedback_message for n in self._nodes]
         self._board = tree.blackboard
         self._clock = context.clock
         self._now = self._clock.now()
         self._emit({"ev": "start", "version": FORMAT_VERSION, "tick": 0, "t": self._now,
-                    "tree": getattr(tree, "name", ""), "nodes": node_table(tree.root),
+                    "tree": getattr(tree, "name", ""), "nodes": nodes,
                     "blackboard": {k: to_jsonable(v) for k, v in self._board.items()}})
         self._flush()
         self._board.subscribe(self._on_write)

@@ -20,30 +20,9 @@ from typing import Any
 import py_trees
 
 from . import messages
+from .recorder import describe
 
 MAX_ENTRY_CHARS = 2000  # a blackboard value longer than this (as JSON) is shown as a summary
-
-
-def node_type(node: py_trees.behaviour.Behaviour) -> str:
-    """The YAML node type when the loader recorded it, else the py_trees class name."""
-    return getattr(node, "node_type", None) or type(node).__name__
-
-
-def describe(root: py_trees.behaviour.Behaviour) -> tuple[list[py_trees.behaviour.Behaviour], list[dict]]:
-    """The nodes of a tree in pre-order and their static descriptions."""
-    nodes: list[py_trees.behaviour.Behaviour] = []
-    table: list[dict] = []
-
-    def visit(node, parent: int | None, path: str) -> None:
-        index = len(nodes)
-        here = f"{path}/{node.name}" if path else node.name
-        nodes.append(node)
-        table.append({"id": index, "parent": parent, "path": here, "type": node_type(node), "name": node.name,
-                      "location": getattr(node, "location", "") or ""})
-        for child in node.children:
-            visit(child, index, here)
-    visit(root, None, "")
-    return nodes, table
 
 
 def _entry_json(value: Any) -> str:
