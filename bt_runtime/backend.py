@@ -37,6 +37,13 @@ class Backend:
                 close()
 
 
+def settings(options: dict[str, Any]) -> dict[str, Any]:
+    """The options with the CLI's parsed arguments (`options["args"]`) beneath them, for providers that
+    read command-line settings (bus endpoints, the simulated person) by name."""
+    args = options.get("args")
+    return {**(vars(args) if args is not None else {}), **options}
+
+
 def backend_names() -> list[str]:
     return sorted({"none", *(ep.name for ep in entry_points(group="bt_runtime.backends"))})
 
@@ -49,8 +56,7 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
     if options.get("publish") and "bus" not in backend.services:
         from .bus import Bus, BusConfig  # zenoh only when the run joins the bus
 
-        args = options.get("args")
-        backend.services["bus"] = Bus(BusConfig.from_options({**(vars(args) if args else {}), **options}))
+        backend.services["bus"] = Bus(BusConfig.from_options(settings(options)))
     for ep in sorted(entry_points(group="bt_runtime.services"), key=lambda e: e.name):
         try:
             provide = ep.load()

@@ -199,23 +199,7 @@ def _ignored(request_id: str, answer: str, req: Request | None) -> str:
 
 
 def provide(backend: Any, options: dict[str, Any]) -> None:
-    """Service provider (entry point `hri` of `bt_runtime.services`): adds services["hri"].
-
-    The channel is on the bus when the backend has one (service "bus") or the run publishes (`publish`,
-    with the bus options of `add_bus_arguments`); otherwise in-process. With a simulated cell (service
-    "sim") a simulated person answers, unless option `human` is "silent" (nobody answers) or "refuse";
-    `human_delay` and `human_jitter` (sim seconds) and `seed` shape its reaction time.
-    """
-    args = options.get("args")
-    settings = {**(vars(args) if args is not None else {}), **options}
-    bus, owns = backend.services.get("bus"), False
-    if bus is None and settings.get("publish"):
-        from .bus import Bus, BusConfig
-
-        bus, owns = Bus(BusConfig.from_options(settings)), True
-    channel = HriChannel(backend.clock, bus, owns_bus=owns)
-    backend.services["hri"] = channel
-    if "sim" in backend.services:
-        from drivers.sim_human import attach  # only with a simulator, which comes from drivers anyway
-
-        attach(backend.services["sim"], channel, backend.clock, settings)
+    """Service provider (entry point `hri` of `bt_runtime.services`): adds services["hri"], on the bus when
+    the backend has one (service "bus": `run --publish` or `--remote`), otherwise in-process. A simulated
+    person, where there is a simulator, is attached by drivers' own provider (`sim_human`)."""
+    backend.services["hri"] = HriChannel(backend.clock, backend.services.get("bus"))

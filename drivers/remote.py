@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from bt_runtime import messages
-from bt_runtime.backend import Backend
+from bt_runtime.backend import Backend, settings
 from bt_runtime.bus import Bus, BusConfig, BusError, BusTimeout
 from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
@@ -289,8 +289,7 @@ class RemoteRobot(Robot):
 def make_remote(options: dict[str, Any]) -> Backend:
     """Backend `remote`: wall clock, the robot served on the bus, and the bus itself (service "bus", for
     the status publisher). Bus options as `add_bus_arguments` names them, in `options` or its "args"."""
-    args = options.get("args")
-    bus = Bus(BusConfig.from_options({**(vars(args) if args is not None else {}), **options}))
+    bus = Bus(BusConfig.from_options(settings(options)))
     try:
         robot = RemoteRobot(bus)
     except RobotError as exc:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import random
 from typing import Any
 
+from bt_runtime.backend import settings
 from bt_runtime.errors import UserError
 from bt_runtime.hri import HriChannel, Request, parse_action
 
@@ -75,6 +76,13 @@ class SimHuman:
         (self.cell.remove_cap if verb == "uncap" else self.cell.put_cap)(target)
         self.done.append((req.id, req.action))
         return None
+
+
+def provide(backend: Any, options: dict[str, Any]) -> None:
+    """Service provider (entry point `sim_human` of `bt_runtime.services`, after `hri`): with a simulated
+    cell and an HRI channel, attaches the simulated person the options ask for (see `attach`)."""
+    if "sim" in backend.services and "hri" in backend.services:
+        attach(backend.services["sim"], backend.services["hri"], backend.clock, settings(options))
 
 
 def attach(cell: SimCell, channel: HriChannel, clock: Any, options: dict[str, Any]) -> SimHuman | None:

@@ -4,18 +4,17 @@ import pytest
 from hri_helpers import build, node
 from py_trees.common import Status
 
-from bt_runtime import Runner, UserError
-from bt_runtime.backend import Backend
+from bt_runtime import Runner, UserError, hri
+from bt_runtime.backend import Backend, make_backend
 from bt_runtime.clock import SteppedClock
-from bt_runtime.hri import CONFIRMED, REFUSED, HriChannel, provide
-from drivers.backend import make_sim
+from bt_runtime.hri import CONFIRMED, REFUSED, HriChannel
+from drivers import sim_human
 from drivers.sim_human import SimHuman
 
 
 @pytest.fixture(scope="module")
 def sim():
-    backend = make_sim({"seed": 0})
-    provide(backend, {"seed": 0, "human_delay": 1.0, "human_jitter": 0.2})
+    backend = make_backend("sim", {"seed": 0, "human_delay": 1.0, "human_jitter": 0.2})
     yield backend
     backend.close()
 
@@ -90,10 +89,14 @@ def test_refuse_mode_and_silence():
         clock.wait(0.01)
     assert channel.get(req.id).state == REFUSED
 
-    backend = Backend(SteppedClock(), {"sim": None})
-    provide(backend, {"human": "silent"})
-    assert backend.clock._steppers == []  # nobody answers: the timeout path
+    def with_person(options):
+        backend = Backend(SteppedClock(), {"sim": None})
+        hri.provide(backend, options)
+        sim_human.provide(backend, options)
+        return backend
+
+    assert with_person({"human": "silent"}).clock._steppers == []  # nobody answers: the timeout path
     with pytest.raises(UserError, match="option human must be one of sim, refuse, silent"):
-        provide(Backend(SteppedClock(), {"sim": None}), {"human": "robot"})
+        with_person({"human": "robot"})
     with pytest.raises(UserError, match="human_delay must be a number"):
-        provide(Backend(SteppedClock(), {"sim": None}), {"human_delay": "soon"})
+        with_person({"human_delay": "soon"})
