@@ -1,6 +1,13 @@
 """Robot drivers: one interface (`Robot`) for the MuJoCo xArm6 cell and the real arm, checked jerk-limited
 execution, and the demonstration recorder. MuJoCo is imported only when the simulation is used."""
 
+import os
+
+# MuJoCo chooses its OpenGL platform when it is first imported (by drivers.sim): without a display,
+# render offscreen through EGL (Mesa on the CPU here) unless the user chose a platform
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
 from .execution import Path, check_trajectory, plan_move, retime
 from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
 
