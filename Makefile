@@ -8,8 +8,10 @@ export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export MUJOCO_GL ?= egl
 
-DEMO_TREE ?= trees/examples/core_demo.yaml
-DEMO_ARGS ?= --robot none --log runs/demo.jsonl
+# the main job: the mixture task with a (simulated) person helping, in MuJoCo, headless, held to real time
+# and published on the bus so it can be watched live (`bt-runtime monitor` or `bt-runtime view`)
+DEMO_TREE ?= trees/prepare_mixture_hrc.yaml
+DEMO_ARGS ?= --seed 1 --log runs/demo.jsonl --publish --realtime
 
 .PHONY: setup demo test lint docs bench clean
 

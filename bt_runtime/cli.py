@@ -18,6 +18,7 @@ import yaml
 from . import nodes  # noqa: F401  (registers the core node types)
 from .argtypes import port_number, positive_number
 from .backend import backend_names, make_backend
+from .clock import PacedClock, SteppedClock
 from .context import Context
 from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, TreeError, UserError
 from .loader import build_tree
@@ -91,13 +92,18 @@ def cmd_run(args) -> int:
                "human_delay": args.human_delay, "human_jitter": args.human_jitter, "args": args}
     backend = make_backend("remote" if args.remote else args.robot, options)
     try:
-        context = Context(clock=backend.clock, services=backend.services, seed=args.seed)
+        clock = backend.clock
+        if args.realtime and isinstance(clock, SteppedClock):
+            clock = PacedClock(clock)
+        context = Context(clock=clock, services=backend.services, seed=args.seed)
         tree = build_tree(doc, overrides, context)
         observers = [FlightRecorder(args.log)] if args.log else []
         if args.publish:
             from .bus_cli import status_publisher  # zenoh only when asked for
 
             observers.append(status_publisher(args, tree))
+            print(f"publishing {tree.name}'s status on the bus: watch it with `bt-runtime monitor`, or "
+                  "`bt-runtime view --port 8080` and open http://127.0.0.1:8080/", file=sys.stderr)
         result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
     finally:
         backend.close()
@@ -183,6 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
     p.add_argument("--remote", action="store_true", help="use a driver and vision on the zenoh bus")
     p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
+    p.add_argument("--realtime", action="store_true",
+                   help="hold a simulated run to wall time (to watch it live); default: as fast as it goes")
     p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop (and fail) after S seconds of runner time")
     sim = p.add_argument_group("simulated person (MuJoCo)")
     sim.add_argument("--human", choices=("sim", "refuse", "silent"), default="sim",

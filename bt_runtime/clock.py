@@ -60,3 +60,23 @@ class SteppedClock(Clock):
         for stepper in self._steppers:
             stepper(period)
         self._t += period
+
+
+class PacedClock(Clock):
+    """A stepped clock held to wall time: `wait` advances the simulation by the period, then sleeps the
+    rest of it, so a person watching a simulated run sees it at the speed of the real arm."""
+
+    def __init__(self, stepped: SteppedClock):
+        self.stepped = stepped
+        self._wall = WallClock()
+
+    @property
+    def overruns(self) -> int:
+        return self._wall.overruns
+
+    def now(self) -> float:
+        return self.stepped.now()
+
+    def wait(self, period: float) -> None:
+        self.stepped.wait(period)
+        self._wall.wait(period)
