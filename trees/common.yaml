@@ -26,7 +26,7 @@ subtrees:
     description: >
       Moves the wrist camera to a survey pose: `cubes`, `drinks` (the bottles' side tags, from the
       glass's side), `drinks_side` (the same from the cubes' side: bottle_a when bottle_b hides it) or
-      `table` (the tray, the basket and the glass).
+      `glass` (its side tags, from the tray's side) or `table` (the tray, the basket and the glass).
     ports:
       view: {required: true}
     root:
@@ -40,6 +40,10 @@ subtrees:
               children:
                 - CheckBlackboard: {key: view, equals: drinks}
                 - MoveTo: {name: look at the drinks, pose: {position: [0.372, 0.029, 0.17], orientation: [0.7792, 0.3228, -0.2056, -0.4964]}}
+          - Sequence:
+              children:
+                - CheckBlackboard: {key: view, equals: glass}
+                - MoveTo: {name: look at the glass, pose: {position: [0.347, -0.024, 0.204], orientation: [0.8754, -0.2346, 0.1094, -0.4082]}}
           - Sequence:
               children:
                 - CheckBlackboard: {key: view, equals: drinks_side}
@@ -82,7 +86,7 @@ subtrees:
                 - Failure
 
   LOCATE_GLASS:
-    description: Locates the glass's position from the table view, or the drinks' view if it is hidden.
+    description: Locates the glass's position from its own view, or the table's if it is hidden.
     ports:
       out: {required: true}
     root:
@@ -92,11 +96,11 @@ subtrees:
         children:
           - Sequence:
               children:
-                - SubTree: {ref: LOOK, view: table}
+                - SubTree: {ref: LOOK, view: glass}
                 - LocateObject: {object: glass, out: "{out}", grasp: position}
           - Sequence:
               children:
-                - SubTree: {ref: LOOK, view: drinks}
+                - SubTree: {ref: LOOK, view: table}
                 - LocateObject: {object: glass, out: "{out}", grasp: position}
 
   LOCATE_TARGET:
@@ -240,7 +244,7 @@ subtrees:
       Sequence:
         name: shake
         children:
-          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: table, above: 0.05, back: -0.10, lift: 0.12, out: "{stood_at}"}
+          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: glass, above: 0.05, back: -0.10, lift: 0.12, out: "{stood_at}"}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - MoveTo: {name: above its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
           - MoveTo: {name: set it down, pose: "{stood_at}", offset: [0.0, 0.0, 0.005], speed: 0.05}
