@@ -244,12 +244,12 @@ subtrees:
       Sequence:
         name: shake
         children:
-          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: glass, above: 0.05, back: -0.10, lift: 0.12, out: "{stood_at}"}
+          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - MoveTo: {name: above its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
           - MoveTo: {name: set it down, pose: "{stood_at}", offset: [0.0, 0.0, 0.005], speed: 0.05}
           - GripperOpen
-          - MoveTo: {name: back away, pose: "{stood_at}", offset: [0.0, 0.0, 0.05], tool_offset: [0.0, 0.0, -0.10]}
+          - MoveTo: {name: back away, pose: "{stood_at}", offset: [0.0, 0.0, 0.08], tool_offset: [0.0, 0.0, -0.06]}
           - Inverter: {child: {IsHolding: {}}}
 
   ASK:
