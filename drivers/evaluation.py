@@ -229,10 +229,12 @@ def tree_failure(root) -> str:
     return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name
 
 
-def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: float = 600.0) -> TrialResult:
-    """One run of a checked tree on the scene of `seed`, judged."""
+def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: float = 600.0,
+              options: dict | None = None) -> TrialResult:
+    """One run of a checked tree on the scene of `seed`, judged; `options` go to the backend and its
+    service providers (e.g. {"human": "silent"} for a simulated person who never answers)."""
     started = time.perf_counter()
-    backend = make_backend("sim", {"seed": seed, "headless": True, "tree": doc.name})
+    backend = make_backend("sim", {"seed": seed, "headless": True, "tree": doc.name, **(options or {})})
     try:
         context = Context(clock=backend.clock, services=backend.services, seed=seed)
         tree = build_tree(doc, overrides, context)

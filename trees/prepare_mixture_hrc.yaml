@@ -10,7 +10,7 @@ blackboard:
     # put: where the bottle goes afterwards, from where it stood (bottle_a moves aside: bottle_b is taken
     # with the wrist over bottle_a's place)
     - {bottle: bottle_a, quantity: 20, tilt: 80, put: [-0.08, -0.03, 0.015]}
-    - {bottle: bottle_b, quantity: 12, tilt: 66, put: [0.0, 0.0, 0.015]}
+    - {bottle: bottle_b, quantity: 13, tilt: 66, put: [0.0, 0.0, 0.015]}
   shake_scale: 1.0
   pour_method: dmp
   place_method: dmp

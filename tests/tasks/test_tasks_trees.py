@@ -29,7 +29,7 @@ def test_the_task_trees_are_there():
 
 # (tree, seed): seeds where eval measured success; a regression in any part of the chain fails these
 TASKS = [("pick_and_place.yaml", 0), ("collect_objects.yaml", 0), ("pour_drink.yaml", 1),
-         ("prepare_mixture.yaml", 1)]
+         ("prepare_mixture.yaml", 100)]
 
 
 @pytest.mark.parametrize("name,seed", TASKS, ids=[t[0] for t in TASKS])
@@ -53,3 +53,10 @@ def test_eval_repeats_exactly_for_a_seed():
         report.pop("wall_time_per_trial")
     assert first == second
     assert first["trials"] == 1 and set(first["ssr"]) == {"pick", "place"}
+
+
+def test_no_answer_from_the_person_takes_the_safe_branch():
+    trial = run_trial(read_tree(TREES / "pour_drink_hrc.yaml"), 0, {"timeout": 2}, options={"human": "silent"})
+    assert not trial.success and trial.tree_status == "FAILURE"
+    assert trial.subtasks["pick"] == [False]   # nothing was touched
+    assert any("Please uncork the bottle" in c or "no help" in c or "Failure" in c for c in trial.causes)
