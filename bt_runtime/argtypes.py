@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import math
 
+import yaml
+
+from .errors import UserError
+
 
 def positive_number(text: str) -> float:
     """A finite number > 0 (rates, durations)."""
@@ -17,6 +21,17 @@ def positive_number(text: str) -> float:
     return value
 
 
+def positive_int(text: str) -> int:
+    """An integer >= 1 (counts)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got '{text}'")
+    return value
+
+
 def port_number(text: str) -> int:
     """A TCP port, 0 (any free port) to 65535."""
     try:
@@ -26,3 +41,17 @@ def port_number(text: str) -> int:
     if not 0 <= value <= 65535:
         raise argparse.ArgumentTypeError(f"expected a port number from 0 to 65535, got '{text}'")
     return value
+
+
+def parse_sets(items: list[str]) -> dict:
+    """`--set key=value` pairs; values are YAML scalars or flow collections (`n=3`, `xs=[1, 2]`)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UserError(f"--set {item!r}: expected key=value")
+        try:
+            out[key.strip()] = yaml.safe_load(value) if value.strip() else ""
+        except yaml.YAMLError:
+            raise UserError(f"--set {item!r}: the value is not valid YAML") from None
+    return out

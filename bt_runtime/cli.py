@@ -13,10 +13,8 @@ import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
-import yaml
-
 from . import nodes  # noqa: F401  (registers the core node types)
-from .argtypes import port_number, positive_number
+from .argtypes import parse_sets, port_number, positive_number
 from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
@@ -29,20 +27,6 @@ from .replay import read_log, state_text, timeline
 from .runner import Runner
 from .schema import json_schema, node_reference
 from .treefile import read_tree
-
-
-def _parse_sets(items: list[str]) -> dict:
-    """`--set key=value` pairs; values are YAML scalars or flow collections (`n=3`, `xs=[1, 2]`)."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise UserError(f"--set {item!r}: expected key=value")
-        try:
-            out[key.strip()] = yaml.safe_load(value) if value.strip() else ""
-        except yaml.YAMLError:
-            raise UserError(f"--set {item!r}: the value is not valid YAML") from None
-    return out
 
 
 def _check_log(path: str) -> None:
@@ -84,7 +68,7 @@ def _default_robot() -> str:
 
 def cmd_run(args) -> int:
     doc = read_tree(args.file)
-    overrides = _parse_sets(args.set)
+    overrides = parse_sets(args.set)
     if args.log:
         _check_log(args.log)
     options = {"seed": args.seed, "ip": args.ip, "tree": str(args.file), "rate": args.rate,

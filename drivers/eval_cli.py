@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-from bt_runtime.cli import _parse_sets
+from bt_runtime.argtypes import parse_sets, positive_int, positive_number
 from bt_runtime.errors import UserError
 from bt_runtime.fileio import write_atomic
 from bt_runtime.treefile import read_tree
@@ -14,13 +14,13 @@ from bt_runtime.treefile import read_tree
 def register(subparsers) -> None:
     p = subparsers.add_parser("eval", help="task and subtask success rates of a tree over randomised MuJoCo scenes")
     p.add_argument("file", metavar="FILE")
-    p.add_argument("--trials", type=int, default=10, metavar="N", help="scenes to run (default 10)")
+    p.add_argument("--trials", type=positive_int, default=10, metavar="N", help="scenes to run (default 10)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the first scene (trial i: S + i)")
     p.add_argument("--json", metavar="FILE", help="write the report as JSON")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a blackboard entry (repeatable)")
-    p.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="tick rate (default 50)")
-    p.add_argument("--time-limit", type=float, default=600.0, metavar="S",
+    p.add_argument("--rate", type=positive_number, default=50.0, metavar="HZ", help="tick rate (default 50)")
+    p.add_argument("--time-limit", type=positive_number, default=600.0, metavar="S",
                    help="fail a trial after S seconds of simulated time (default 600)")
     p.set_defaults(func=eval_command)
 
@@ -41,7 +41,7 @@ def eval_command(args) -> int:
     from .evaluation import evaluate, progress_bar
 
     doc = read_tree(args.file)
-    report = evaluate(doc, args.trials, args.seed, _parse_sets(args.set), progress=progress_bar(),
+    report = evaluate(doc, args.trials, args.seed, parse_sets(args.set), progress=progress_bar(),
                       rate=args.rate, time_limit=args.time_limit).as_dict()
     print(summary(report))
     if args.json:

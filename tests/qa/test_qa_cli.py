@@ -124,12 +124,9 @@ CASES = [
     (["serve", "driver", "--sim", "--rate", "0"], 2, ["--rate"]),
     (["monitor", "--zenoh-config", "{d}/missing.json5", "--duration", "0.1"], 2, ["missing.json5"]),
     (["monitor", "--connect", "garbage", "--duration", "0.1"], 2, ["connect", "garbage"]),
-    pytest.param(["eval", str(TREE), "--trials", "1", "--rate", "0"], 2, ["--rate", "'0'"], marks=pytest.mark.xfail(
-        reason="drivers/eval_cli.py: --rate is a plain float; 0 raises ValueError in Runner (nan never ends); "
-               "fix: type=bt_runtime.argtypes.positive_number", strict=True)),
-    pytest.param(["eval", str(TREE), "--trials", "1", "--time-limit", "-1"], 2, ["--time-limit"],
-                 marks=pytest.mark.xfail(reason="drivers/eval_cli.py: a negative --time-limit is accepted "
-                                                "(every trial fails, exit 0)", strict=True)),
+    (["eval", str(TREE), "--trials", "1", "--rate", "0"], 2, ["--rate", "'0'"]),
+    (["eval", str(TREE), "--trials", "1", "--time-limit", "-1"], 2, ["--time-limit"]),
+    (["eval", str(TREE), "--trials", "0"], 2, ["--trials", "'0'"]),
     (["view", "--port", "-1"], 2, ["--port", "-1"]),
     (["replay", "{log}", "--view", "--port", "70000"], 2, ["--port", "70000"]),
 ]
