@@ -52,6 +52,9 @@ class Keys:
         self.command = f"{self.prefix}/driver/command"
         self.heartbeat = f"{self.prefix}/driver/heartbeat"
         self.all_status = self.bt_status("*")
+        # topics where each message replaces the last: under congestion an old one may be dropped; on the
+        # others (tree status, HRI, ...) every message counts and the publisher waits instead
+        self.streams = frozenset((self.state, self.vision_objects, self.heartbeat))
 
     def bt_status(self, tree: str) -> str:
         """Status snapshots of tree `tree` (`*` for every tree)."""
@@ -165,13 +168,15 @@ class Bus:
         self._entities: list[Any] = []
 
     def put(self, key: str, msg: Message | bytes) -> None:
-        """Publish a message dict (or already encoded bytes) on `key` (a declared, express publisher);
-        BusError when the bus cannot."""
+        """Publish a message dict (or already encoded bytes) on `key` (a declared, express publisher that
+        drops under congestion only on stream topics); BusError when the bus cannot."""
         try:
             pub = self._publishers.get(key)
             if pub is None:
                 with self._lock:
-                    pub = self._publishers.get(key) or self._session.declare_publisher(key, express=True)
+                    pub = self._publishers.get(key) or self._session.declare_publisher(
+                        key, express=True, congestion_control=zenoh.CongestionControl.DROP
+                        if key in self.keys.streams else zenoh.CongestionControl.BLOCK)
                     self._publishers[key] = pub
             pub.put(msg if isinstance(msg, bytes) else messages.encode(msg))
         except zenoh.ZError as exc:
