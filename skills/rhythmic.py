@@ -1,9 +1,11 @@
 """Rhythmic skills (SHAKE): a Fourier movement primitive.
 
-Learned from the demos: the fundamental frequency (FFT peak of the most varying feature, refined by least
-squares), each feature's amplitude and phase per harmonic (least squares on the steady middle part of
-each demo, phases aligned across demos on the first harmonic of the most varying feature) and the
-oscillation's centre offset from the start. Generated:
+Learned from the demos: the fundamental frequency (FFT peak, above `min_frequency`, of the feature that
+oscillates most, refined by least squares), each feature's amplitude and phase per harmonic (least squares
+over the part of each demo where it oscillates at least half as much as at its peak, phases aligned across
+demos on the first harmonic of that feature) and the oscillation's centre offset from the start. Motion
+slower than `min_frequency` (reaching the shaking pose, lifting the glass) is filtered out first
+(zero-phase Butterworth high-pass), so it neither hides the frequency nor biases the fit. Generated:
 
     y(t) = base(t) + envelope(t) * (offset + sum_h a_h cos(h w t) + b_h sin(h w t))
 
@@ -17,11 +19,13 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import minimize_scalar
+from scipy.signal import butter, hilbert, sosfiltfilt
 
 from .base import Endpoint, Episode, Learner, Progress
 from .errors import SkillError
 
-STEADY = (0.2, 0.8)  # fraction of each demo used for the Fourier fit (ramps left out)
+STEADY = 0.9  # the fit uses the span where the oscillation's envelope is at least this share of its peak
+TREND_TERMS = 3  # 1, t, t^2: the slow motion fitted beside the harmonics over that span
 
 
 def min_jerk(x: np.ndarray) -> np.ndarray:
@@ -35,20 +39,30 @@ def _design(t: np.ndarray, omega: float, harmonics: int) -> np.ndarray:
     return np.column_stack([np.ones_like(t), np.cos(np.outer(t, h * omega)), np.sin(np.outer(t, h * omega))])
 
 
+def _fit_design(t: np.ndarray, omega: float, harmonics: int) -> np.ndarray:
+    """A quadratic trend (the slow motion under the oscillation) beside the Fourier columns of `_design`."""
+    return np.column_stack([np.vander(t - t.mean(), TREND_TERMS, increasing=True), _design(t, omega, harmonics)[:, 1:]])
+
+
 def _residual(t, y, omega, harmonics) -> float:
-    a = _design(t, omega, harmonics)
+    a = _fit_design(t, omega, harmonics)
     return float(np.sum((y - a @ np.linalg.lstsq(a, y, rcond=None)[0]) ** 2))
 
 
-def estimate_frequency(t: np.ndarray, y: np.ndarray, harmonics: int) -> float:
-    """Angular frequency (rad/s) of a uniformly sampled signal y (N,): windowed FFT peak, refined."""
+def estimate_frequency(t: np.ndarray, y: np.ndarray, harmonics: int, min_frequency: float = 0.0,
+                       oscillation: np.ndarray | None = None) -> float:
+    """Angular frequency (rad/s) of a uniformly sampled signal y (N,): the windowed FFT peak of
+    `oscillation` (y with the slow motion filtered out; y itself by default) at or above `min_frequency`
+    (Hz), refined by least squares on y with a trend."""
     dt = t[1] - t[0]
-    centred = (y - y.mean()) * np.hanning(len(y))
+    osc = y if oscillation is None else oscillation
+    centred = (osc - osc.mean()) * np.hanning(len(osc))
     n = 8 * len(y)
     spectrum = np.abs(np.fft.rfft(centred, n))
     freqs = np.fft.rfftfreq(n, dt)
-    peak = freqs[1 + np.argmax(spectrum[1:])]
-    if peak <= 0:
+    band = np.flatnonzero(freqs >= max(min_frequency, freqs[1]))
+    peak = freqs[band[np.argmax(spectrum[band])]] if band.size else 0.0
+    if peak <= 0 or spectrum[band].max() <= 1e-12:
         raise SkillError("rhythmic: the demonstration does not oscillate")
     bin_width = 1.0 / (len(y) * dt)
     result = minimize_scalar(lambda f: _residual(t, y, 2 * np.pi * f, harmonics),
@@ -57,35 +71,48 @@ def estimate_frequency(t: np.ndarray, y: np.ndarray, harmonics: int) -> float:
 
 
 class RhythmicDMP(Learner):
-    """Fourier primitive for periodic skills. Hyperparameters: harmonics, cycles, ramp_cycles."""
+    """Fourier primitive for periodic skills. Hyperparameters: harmonics, cycles, ramp_cycles and
+    min_frequency (Hz: slower motion in the demos is not part of the oscillation)."""
 
     method = "rhythmic"
 
-    def __init__(self, harmonics: int = 3, cycles: float | None = None, ramp_cycles: float = 1.0, **common):
+    def __init__(self, harmonics: int = 3, cycles: float | None = None, ramp_cycles: float = 1.0,
+                 min_frequency: float = 1.5, **common):
         if int(harmonics) < 1:
             raise SkillError(f"rhythmic: harmonics must be at least 1, got {harmonics}")
+        if not float(min_frequency) > 0:
+            raise SkillError(f"rhythmic: min_frequency must be positive, got {min_frequency}")
         super().__init__(harmonics=int(harmonics), cycles=None if cycles is None else float(cycles),
-                         ramp_cycles=float(ramp_cycles), **common)
+                         ramp_cycles=float(ramp_cycles), min_frequency=float(min_frequency), **common)
 
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
-        h = self.hyperparameters["harmonics"]
-        steady = []
+        h, f_min = self.hyperparameters["harmonics"], self.hyperparameters["min_frequency"]
+        oscillations = []
         for ep in episodes:
-            lo, hi = (int(len(ep.t) * f) for f in STEADY)
-            steady.append((ep.t[lo:hi], ep.f[lo:hi], ep.f[0]))
-        dominant = int(np.argmax(np.var(np.vstack([f for _, f, _ in steady]), axis=0)))
-        omegas = [estimate_frequency(t, f[:, dominant], h) for t, f, _ in steady]
+            sos = butter(4, f_min, btype="highpass", fs=1.0 / (ep.t[1] - ep.t[0]), output="sos")
+            oscillations.append(sosfiltfilt(sos, ep.f, axis=0))
+        dominant = int(np.argmax(np.var(np.vstack(oscillations), axis=0)))
+        steady = []
+        for ep, osc in zip(episodes, oscillations, strict=True):
+            envelope = np.abs(hilbert(osc[:, dominant]))
+            span = np.flatnonzero(envelope >= STEADY * envelope.max())
+            lo, hi = span[0], span[-1] + 1
+            steady.append((ep.t[lo:hi], ep.f[lo:hi], osc[lo:hi, dominant], ep.f[0]))
+        # the high-passed signal finds the frequency; the fits use the raw signal with a trend, because the
+        # filter, close to the oscillation's frequency, would also shrink its amplitude
+        omegas = [estimate_frequency(t, f[:, dominant], h, f_min, osc) for t, f, osc, _ in steady]
         self.omega = float(np.mean(omegas))
         coeffs, offsets = [], []
-        for t, f, start in steady:
-            c = np.linalg.lstsq(_design(t, self.omega, h), f, rcond=None)[0]  # (1 + 2h, Dm)
-            cos, sin = c[1:h + 1], c[h + 1:]
+        for t, f, _, start in steady:
+            c = np.linalg.lstsq(_fit_design(t, self.omega, h), f, rcond=None)[0]  # (3 + 2h, Dm)
+            cos, sin = c[TREND_TERMS:TREND_TERMS + h], c[TREND_TERMS + h:]
             # shift time so that the dominant feature's first harmonic is a pure sine (phase 0)
             shift = np.arctan2(cos[0, dominant], sin[0, dominant])
             k = np.arange(1, h + 1)[:, None]
             complex_c = (sin + 1j * cos) * np.exp(-1j * k * shift)
             coeffs.append(np.concatenate([complex_c.imag, complex_c.real]))
-            offsets.append(c[0] - start)
+            # the oscillation's centre: the trend averaged over the span (odd terms vanish), from the start
+            offsets.append(c[0] + c[2] * np.mean((t - t.mean()) ** 2) - start)
         self.coeffs, self.offset = np.mean(coeffs, axis=0), np.mean(offsets, axis=0)
         self.demo_cycles = float(np.mean([ep.t[-1] for ep in episodes]) * self.omega / (2 * np.pi))
         progress(1.0, f"rhythmic {self.omega / (2 * np.pi):.2f} Hz")

@@ -5,7 +5,7 @@ import pytest
 from scipy.integrate import solve_ivp, trapezoid
 from scipy.spatial.transform import Rotation
 from scipy.stats import multivariate_normal
-from synth import reach, reaches, shake
+from synth import min_jerk, reach, reaches, shake
 
 import skills
 from skills import metrics
@@ -189,3 +189,15 @@ def test_generic_dimensions_and_bad_inputs():
     pose7 = np.r_[0.4, 0.1, 0.1, 0, 0, 0, 1.0]
     assert model.generate(goal=pose7).pose  # 7-vector pose
     assert model.generate(goal={"position": pose7[:3], "orientation": pose7[3:]}).pose
+
+
+def test_rhythmic_ignores_the_slow_motion_around_the_shake():
+    # as the recorded SHAKE demos do: rest, lift the glass 5 cm, shake at 2.4 Hz, rest
+    demo = shake(duration=5.0, freq=2.4, amp=0.006)
+    t, y = demo.t, demo.y.copy()
+    y[:, 2] += 0.05 * min_jerk(np.clip((t - 0.3) / 0.8, 0, 1))
+    lifted = skills.Demo.from_arrays(t, y, pose=True)
+    model = skills.RhythmicDMP().fit([lifted])
+    assert model.frequency == pytest.approx(2.4, rel=0.02)
+    traj = model.generate(start=(y[0, :3], y[0, 3:7]), duration=demo.duration)
+    assert np.ptp(traj.position[:, 1]) == pytest.approx(0.012, rel=0.1)
