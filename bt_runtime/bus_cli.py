@@ -199,10 +199,4 @@ def replay_view(args: argparse.Namespace, log: Any) -> int:
         server.publish("status", snapshot)
     server.start()
     print(f"replay of {log.tree} on {server.url}; Ctrl-C to stop", flush=True)
-    try:
-        threading.Event().wait()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.close()
-    return 0
+    return server.run_until_interrupted()

@@ -67,6 +67,16 @@ class ViewServer:
         self._thread.start()
         return self
 
+    def run_until_interrupted(self) -> int:
+        """Serve (already started) until Ctrl-C, then close; exit status 0."""
+        try:
+            threading.Event().wait()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.close()
+        return 0
+
     def close(self) -> None:
         with self._lock:
             for client in self._clients:
@@ -180,10 +190,4 @@ def run_view(bus: Any, port: int, allow_hri: bool = False, ready: Callable[[str]
     server.start()
     ready(f"tree view on {server.url} ({'human requests can be answered' if server.allow_hri else 'read-only'});"
           " Ctrl-C to stop")
-    try:
-        threading.Event().wait()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        server.close()
-    return 0
+    return server.run_until_interrupted()
