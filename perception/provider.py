@@ -82,6 +82,9 @@ def _sim_vision(cell, robot, glossary) -> LockstepVision:
 
 def _real_camera(spec: str, robot):
     hand_eye = load_hand_eye(os.environ.get("BT_RUNTIME_HAND_EYE"))
+    if SIM_CAMERA not in hand_eye and len(hand_eye) != 1:
+        raise UserError(f"hand-eye config: no '{SIM_CAMERA}' entry for the wrist camera "
+                        f"(entries: {', '.join(hand_eye) or 'none'})")
     extrinsics = hand_eye.get(SIM_CAMERA) or next(iter(hand_eye.values()))
     pose_fn = extrinsics.camera_pose_fn(_tcp_pose_fn(robot) if robot is not None else None)
     if spec == "realsense":
@@ -91,11 +94,9 @@ def _real_camera(spec: str, robot):
     matrix = os.environ.get("BT_RUNTIME_CAMERA_MATRIX")
     if not matrix:
         raise UserError(f"camera '{spec}': an OpenCV camera needs its intrinsics in BT_RUNTIME_CAMERA_MATRIX=fx,fy,cx,cy")
-    try:
-        fx, fy, cx, cy = (float(v) for v in matrix.split(","))
-    except ValueError:
-        raise UserError(f"BT_RUNTIME_CAMERA_MATRIX: expected fx,fy,cx,cy, got '{matrix}'") from None
+    from .camera import parse_camera_matrix
     from .opencv_camera import OpenCVCamera
 
+    K = parse_camera_matrix(matrix, "BT_RUNTIME_CAMERA_MATRIX")
     device = int(spec) if spec.isdigit() else spec
-    return OpenCVCamera(device, [[fx, 0, cx], [0, fy, cy], [0, 0, 1]], T_base_cam_fn=pose_fn)
+    return OpenCVCamera(device, K, T_base_cam_fn=pose_fn)
