@@ -29,7 +29,8 @@ def test_the_task_trees_are_there():
 
 # (tree, seed): seeds where eval measured success; a regression in any part of the chain fails these
 TASKS = [("pick_and_place.yaml", 0), ("collect_objects.yaml", 0), ("pour_drink.yaml", 1),
-         ("prepare_mixture.yaml", 100)]
+         ("prepare_mixture.yaml", 100), ("pour_drink_hrc.yaml", 1000),
+         ("prepare_mixture_hrc.yaml", 1)]  # the README's main job, with its seed
 
 
 @pytest.mark.parametrize("name,seed", TASKS, ids=[t[0] for t in TASKS])
