@@ -79,13 +79,17 @@ def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0, on_table: bool = Fals
     return {"position": position, "orientation": rotation.as_quat().tolist()}
 
 
-class _Looking(Leaf):
-    """An action that keeps refreshing vision for up to `settle` seconds until `found()` is true."""
+class _Settling(Leaf):
+    """An action that gives vision `settle` seconds of runner time from when it starts."""
 
     expected_errors = (VisionError,)
 
     def initialise(self) -> None:
         self._until = self.now() + float(self.p("settle"))
+
+
+class _Looking(_Settling):
+    """Keeps refreshing vision for up to `settle` seconds until `found()` is true."""
 
     def update(self) -> Status:
         vision = vision_of(self)
@@ -108,12 +112,7 @@ class _Looking(Leaf):
     Param("exclude", "array", default=[], doc="object names to leave out"),
     MAX_AGE, SETTLE],
     doc="Looks for `settle` seconds, then writes the names of the objects seen (glossary order) to `out`.")
-class DetectObjects(Leaf):
-    expected_errors = (VisionError,)
-
-    def initialise(self) -> None:
-        self._until = self.now() + float(self.p("settle"))
-
+class DetectObjects(_Settling):
     def update(self) -> Status:
         vision = vision_of(self)
         if self.now() < self._until:
