@@ -32,11 +32,11 @@ from scipy.spatial.transform import Rotation
 
 from bt_runtime.errors import UserError
 
-from . import kinematics
-from .execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
-from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
-from .xarm_errors import check, controller_error, describe_error, describe_warning
-from .xarm_waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_waypoints
+from .. import kinematics
+from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
+from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
+from .errors import check, controller_error, describe_error, describe_warning
+from .waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_waypoints
 
 log = logging.getLogger("drivers.xarm")
 

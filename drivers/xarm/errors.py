@@ -6,7 +6,7 @@ error list); each entry adds what a person should do about it. `RobotError.code`
 
 from __future__ import annotations
 
-from .robot import RobotError
+from ..robot import RobotError
 
 # Controller error codes (the report's `error_code`, shown as C<code> in xArm Studio).
 CONTROLLER_ERRORS: dict[int, str] = {

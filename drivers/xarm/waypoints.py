@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .robot import Limits, TrajectoryLike
+from ..robot import Limits, TrajectoryLike
 
 DIST_MIN_MM = 5.0          # keep a pose once it is this far from the last kept one
 DIST_MIN_RAD = 0.05        # ... or has turned this much (about 2.9 degrees)

@@ -1,0 +1,132 @@
+"""The emulator's arm: the MuJoCo cell stepped in wall time, driven by the emulated controller.
+
+`CellArm` is what `Controller` commands: it measures joints and the TCP from the simulation and sets the
+joint position servos (with velocity feed-forward, as `SimRobot` does) and the gripper actuator.
+`PhysicsLoop` runs the control period in a thread paced by the wall clock: the controller computes the
+joint command, the cell steps, the simulated wrist camera (when there is one) takes its frame. It also
+keeps the TCP speed history that tells when the arm came to rest.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ...robot import RobotState
+from ...sim import CONTROL_DT, GRIPPER_OPEN_M, SimCell
+
+REST_SPEED = 0.002     # m/s: the TCP slower than this counts as at rest
+REST_HOLD_S = 0.05     # ... for this long
+HISTORY_S = 120.0      # seconds of speed history kept
+
+
+class CellArm:
+    """The arm and gripper of a `SimCell`, seen and commanded as the controller sees them."""
+
+    def __init__(self, cell: SimCell):
+        self.cell = cell
+        m = cell.model
+        self._kv_over_kp = np.array([-m.actuator_biasprm[i, 2] / m.actuator_gainprm[i, 0] for i in range(6)])
+        self._tendon = m.tendon("grip").id
+        self._q_prev = cell.data.qpos[:6].copy()
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Take the measurement (after a physics step): readers never see a step half done."""
+        d = self.cell.data
+        site = d.site("tcp")
+        self._measured = (d.qpos[:6].copy(), site.xpos.copy(),
+                          Rotation.from_matrix(site.xmat.reshape(3, 3)).as_quat())
+        self._gripper = float(d.ten_length[self._tendon] / GRIPPER_OPEN_M * 850)
+
+    def measured(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joints (6,) rad, TCP position (3,) m and orientation (4,) xyzw, as of the last step."""
+        q, position, quat = self._measured
+        return q.copy(), position.copy(), quat.copy()
+
+    def state(self) -> RobotState:
+        """The measured arm as a RobotState (what the simulated wrist camera's pose is computed from)."""
+        q, position, quat = self.measured()
+        return RobotState(time=self.cell.time, joints=q, position=position, orientation=quat,
+                          gripper=self.gripper_position())
+
+    def command(self, q: np.ndarray, dt: float) -> None:
+        qd = (q - self._q_prev) / dt
+        self.cell.data.ctrl[:6] = q + self._kv_over_kp * qd
+        self._q_prev = q.copy()
+
+    def gripper_position(self) -> float:
+        """The finger opening in the vendor's units (0 closed .. 850 open), as of the last step."""
+        return self._gripper
+
+    def command_gripper(self, units: float | None) -> None:
+        if units is not None:
+            self.cell.data.ctrl[6] = units / 850 * GRIPPER_OPEN_M
+
+
+class PhysicsLoop:
+    """Steps `controller` and `arm.cell` every CONTROL_DT of wall time in a thread; `after_step()` hooks
+    (the simulated camera) run after each step."""
+
+    def __init__(self, arm: CellArm, controller, after_step: list[Callable[[], None]] | None = None):
+        self.arm, self.controller = arm, controller
+        self.after_step = after_step or []
+        self.lock = threading.Lock()     # held while stepping: readers of the cell take it too
+        self._speeds: deque[tuple[float, float]] = deque(maxlen=int(HISTORY_S / CONTROL_DT))
+        self._stop = threading.Event()
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="xarm-emulator-physics", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _run(self) -> None:
+        deadline = time.monotonic()
+        _, last, _ = self.arm.measured()
+        try:
+            while not self._stop.is_set():
+                now = time.monotonic()
+                with self.lock:
+                    q = self.controller.control(now, CONTROL_DT)
+                    self.arm.command(q, CONTROL_DT)
+                    self.arm.cell.step(CONTROL_DT)
+                    self.arm.refresh()
+                    _, position, _ = self.arm.measured()
+                    for hook in self.after_step:
+                        hook()
+                self._speeds.append((now, float(np.linalg.norm(position - last)) / CONTROL_DT))
+                last = position
+                deadline += CONTROL_DT
+                delay = deadline - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                elif delay < -5 * CONTROL_DT:
+                    deadline = time.monotonic()   # far behind (a loaded machine): re-base, do not burst
+        except BaseException as exc:  # noqa: BLE001 - kept for the emulator's owner; the arm stops moving
+            self.error = exc
+            raise
+
+    def rest_time(self, since: float, speed: float = REST_SPEED, hold: float = REST_HOLD_S) -> float | None:
+        """The first time at or after `since` (monotonic) from which the TCP stayed slower than `speed` for
+        `hold` seconds, or None when it has not come to rest yet."""
+        start = None
+        for t, v in list(self._speeds):
+            if t < since:
+                continue
+            if v < speed:
+                start = t if start is None else start
+                if t - start >= hold:
+                    return start
+            else:
+                start = None
+        return None
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
