@@ -19,7 +19,8 @@ HEADER = ("t", "x", "y", "z", "qx", "qy", "qz", "qw", "gripper")
 
 
 class Recording:
-    """Rows of samples taken from `robot.state()`; time starts at 0 at the first sample."""
+    """Rows of samples taken from `robot.sample()` (a fresh measurement, timed when it was taken); time
+    starts at 0 at the first sample."""
 
     def __init__(self, robot):
         self.robot = robot
@@ -27,7 +28,7 @@ class Recording:
         self._t0: float | None = None
 
     def sample(self) -> None:
-        s = self.robot.state()
+        s = self.robot.sample()
         if self._t0 is None:
             self._t0 = s.time
         q = np.asarray(s.orientation, dtype=float)

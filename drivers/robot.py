@@ -87,6 +87,10 @@ class Robot(ABC):
     def state(self) -> RobotState:
         """The latest state."""
 
+    def sample(self) -> RobotState:
+        """A fresh measurement for recording; drivers whose `state()` is a cached report read afresh."""
+        return self.state()
+
     @abstractmethod
     def execute(self, trajectory: TrajectoryLike) -> Motion:
         """Check the trajectory against the limits (raise TrajectoryRefused, nothing moves), then start it."""

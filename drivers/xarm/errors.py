@@ -15,23 +15,36 @@ CONTROLLER_ERRORS: dict[int, str] = {
     3: "the emergency stop button of the three-state switch is pressed: release it, then recover",
     10: "servo motor error: power-cycle the arm; call UFACTORY support if it repeats",
     **{10 + j: f"servo motor {j} error: power-cycle the arm" for j in range(1, 8)},
+    18: "force-torque sensor communication error: check the sensor's cable",
     19: "end-effector (gripper) communication error: check the gripper cable and its baud rate",
     21: "kinematic error: re-plan the path",
     22: "self-collision: the arm was about to hit itself; re-plan the path",
     23: "a joint angle exceeds its limit: move the joint back into range (manual mode)",
     24: "speed exceeds the limit: the arm may be near a singularity; lower speed or acceleration",
     25: "planning error: re-plan the path or lower the speed",
+    26: "Linux real-time error in the controller: power-cycle the control box",
+    27: "command reply error: reconnect; power-cycle the control box if it repeats",
     28: "end-module communication error: power-cycle the arm",
     30: "feedback speed exceeds the limit",
     31: "collision caused abnormal current: check for a collision and the payload setting",
+    32: "three-point circle calculation error: the circle's points are collinear or too close",
     33: "controller GPIO error",
+    34: "recording timeout: a trajectory recording ran past its limit",
     35: "safety boundary reached: the TCP left the configured workspace box; "
         "move it back inside in manual mode",
     36: "too many delay or position-detection commands queued",
+    37: "abnormal movement in manual mode: release the arm, then recover",
     38: "abnormal joint angle: stop the arm and call UFACTORY support",
+    39: "abnormal communication between the power board's ICs: power-cycle the control box",
     40: "no inverse-kinematics solution for the commanded pose",
-    60: "servo step too large: the streamed set_servo_cartesian pose moved faster than servo mode "
-        "allows (linear speed exceeds the limit in servo mode)",
+    50: "six-axis force-torque sensor read error",
+    51: "six-axis force-torque sensor: setting its mode failed",
+    52: "six-axis force-torque sensor: setting its zero failed",
+    53: "six-axis force-torque sensor overloaded or reading beyond its limit",
+    60: "linear speed exceeded the limit in servo mode: the streamed set_servo_cartesian targets arrived "
+        "faster than 1.2 times the linear speed limit allows (check for late or bunched servo commands)",
+    110: "robot arm base board communication error: check the arm's cable",
+    111: "control box external RS-485 device communication error",
 }
 
 # Controller warning codes (the report's `warn_code`).
@@ -60,7 +73,14 @@ API_CODES: dict[int, str] = {
     10: "the result is invalid",
     11: "other error",
     12: "parameter error",
+    20: "wrong RS-485 host id (tool or control-box bus)",
+    21: "the modbus baud rate is not supported",
+    22: "the tool modbus baud rate is not the end effector's",
+    23: "the modbus reply has the wrong length",
     100: "waiting for the motion to finish timed out",
+    101: "checking the state while waiting failed too often",
+    102: "the end effector (gripper) has a fault: check it, then clear its error",
+    103: "the end effector (gripper) is not enabled",
 }
 
 
@@ -80,8 +100,16 @@ def controller_error(code: int, context: str = "") -> RobotError:
     return RobotError(f"{prefix}xArm controller error {describe_error(code)}", code=code)
 
 
-def check(ret: int, call: str, error_code: int = 0, warn_code: int = 0) -> None:
+def sdk_code(ret) -> int:
+    """An SDK call's return code: a few calls (`set_fence_mode`, `set_collision_rebound`) return `[code]`."""
+    if isinstance(ret, (list, tuple)):
+        ret = ret[0] if ret else -1
+    return int(ret)
+
+
+def check(ret, call: str, error_code: int = 0, warn_code: int = 0) -> None:
     """Raise a RobotError when an SDK call returned non-zero, naming the call and the cause."""
+    ret = sdk_code(ret)
     if ret == 0:
         return
     if ret == 1 and error_code:

@@ -1,28 +1,38 @@
 """The real xArm6 with its gripper over xarm-python-sdk (the optional extra `real`).
 
-SI units stop at this module's edge: the SDK gets millimetres and degrees. At connect the driver
-sets the gripper's TCP offset and the controller's own safety boundary (`set_reduced_tcp_boundary`,
-reduced TCP speed, fence mode) from the same `Limits` the trajectories are checked against, so the
-controller refuses what the software checks would have refused. Every trajectory is checked before
-anything moves (`drivers.execution.check_trajectory` with IK from `drivers.kinematics`) and then
-follows one of two ways:
+SI units stop at this module's edge: the SDK gets millimetres and degrees. At connect the driver reads
+the controller afresh (pose, joints, error, state: the SDK's properties are caches filled by reports),
+refuses an arm that is moving or outside the workspace box, leaves an arm in error alone (`recover()`
+arms it), and otherwise sets the gripper's TCP offset and payload, the collision sensitivity and the
+controller's own safety boundary (reduced TCP boundary, reduced TCP and joint speeds, fence mode) from
+the same `Limits` the trajectories are checked against, so the controller refuses what the software
+checks would have refused. The reduced TCP speed is REDUCED_SPEED_MARGIN times the streamed one: the
+controller's servo speed error (C60) is computed from command arrival times, which jitter.
+
+State comes from the 100 Hz report (`report_type="real"`); it carries no error codes, so a health thread
+polls them at HEALTH_HZ. Every trajectory is checked before anything moves (`drivers.execution`) and
+starts from the pose the last motion commanded, confirmed by a fresh synchronous read (a stale report,
+an arm that has not settled or was moved refuses the motion). Then one of two ways:
 
 - `execution="stream"` (the default): resampled every 1/rate_hz (100 to 250 Hz) and streamed with
-  `set_servo_cartesian` in mode 1 from a background thread paced by wall time; a late thread slows
-  the motion rather than skipping samples, so each step stays as small as planned. `stop()` streams a
-  jerk-limited deceleration (`execution.stop_path`) from the current velocity.
-- `execution="waypoints"`: the thesis' post-processing (`drivers.xarm_waypoints`) into blended
+  `set_servo_cartesian` in mode 1 from a thread paced by wall time; a late thread slows the motion rather
+  than skipping samples, so each step stays as small as planned. `stop()` streams a jerk-limited
+  deceleration from the last sent sample.
+- `execution="waypoints"`: the thesis' post-processing (`drivers.xarm.waypoints`) into blended
   `set_position` commands in mode 0, fed while the controller's command cache holds fewer than
   `max_queued`; `stop()` pauses (state 3, the controller decelerates), then discards the queue.
 
-State comes from the SDK's report callback; controller errors end the motion with a RobotError
-message naming the code and its meaning; `recover()` runs clean_error, motion_enable(True),
-set_state(0). The gripper is commanded with `wait_motion=False` so it never waits for the arm.
+A motion that fails for any reason stops the arm (the queue is flushed, a stream brakes), and so does
+the process exiting without `close()` (an atexit hook). Gripper I/O (RS-485 round trips through the
+controller) runs in its own thread and, while a stream runs, only in the slot right after a servo
+command, so it never delays one.
 """
 
 from __future__ import annotations
 
+import atexit
 import logging
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -35,22 +45,31 @@ from bt_runtime.errors import UserError
 from .. import kinematics
 from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
 from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
-from .errors import check, controller_error, describe_error, describe_warning
+from .errors import check, controller_error, describe_error, describe_warning, sdk_code
 from .waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_waypoints
 
 log = logging.getLogger("drivers.xarm")
 
 STREAM, WAYPOINTS = "stream", "waypoints"
-SERVO_MODE, POSITION_MODE, TEACH_MODE = 1, 0, 2
-MOVING, PAUSED = 1, 3
+POSITION_MODE, SERVO_MODE, TEACH_MODE = 0, 1, 2
+MOVING, READY, PAUSED, STOPPED, MODE_CHANGE, DECELERATING = 1, 2, 3, 4, 5, 6
+MOVING_STATES = (MOVING, DECELERATING)
 RATE_HZ = 150.0
-MAX_QUEUED = 32               # set_position commands kept in the controller's cache (it holds 512)
-START_TOLERANCE = (0.002, 0.02)   # m, rad: a trajectory must start this close to the TCP (one servo step)
+MAX_QUEUED = 32               # set_position commands kept in the controller's cache (the SDK allows 512)
+START_TOLERANCE = (0.002, 0.02)   # m, rad: a trajectory must start this close to the arm (one servo step)
+SETTLE_S = 0.5                # a motion waits this long for the arm to settle on the last commanded pose
+REPORT_MAX_AGE = 0.1          # s: a newer report than this is needed to start a motion
+HEALTH_HZ = 20.0              # error/warning poll (the 100 Hz report does not carry them)
+REDUCED_SPEED_MARGIN = 1.5    # controller's reduced TCP speed = this x Limits.max_tcp_speed
+GRIPPER_MASS_KG = 0.82        # UFACTORY xArm Gripper (datasheet figure; check it on the real tool)
+GRIPPER_COG_MM = (0.0, 0.0, 48.0)
+COLLISION_SENSITIVITY = 3     # the controller's default, set explicitly
 GRIPPER_SPEED = 3000          # r/min
 GRIPPER_STROKE_S = 1.5        # about the time a full stroke takes (an estimate for Motion.duration)
 GRIPPER_TOLERANCE = 5.0       # vendor units
 GRIPPER_STALL_S = 0.3         # no progress for this long: the fingers hold an object (done)
 GRIPPER_TIMEOUT_S = 5.0
+GRIPPER_POLL_S = 0.05         # gripper position poll while it moves (none while a servo stream runs)
 GRIPPER_FOLLOW_STEP = 20.0    # a trajectory's gripper column is re-sent when it changed this much
 POLL_S = 0.005
 DEFAULT_LIMITS = Limits()  # frozen, so one shared default is safe
@@ -63,7 +82,7 @@ def _sdk_factory(ip: str):
     except ImportError:
         raise UserError(f"cannot drive the xArm at {ip}: xarm-python-sdk is not installed "
                         "(pip install 'bt-runtime[real]')") from None
-    return XArmAPI(ip, is_radian=False)
+    return XArmAPI(ip, is_radian=False, report_type="real")
 
 
 def to_sdk_poses(position: np.ndarray, orientation: np.ndarray) -> np.ndarray:
@@ -75,6 +94,12 @@ def from_sdk_pose(pose, is_radian: bool = False) -> tuple[np.ndarray, np.ndarray
     """The SDK's [x, y, z, roll, pitch, yaw] (mm, degrees unless `is_radian`) to (m, xyzw)."""
     rpy = np.asarray(pose[3:6], dtype=float)
     return np.asarray(pose[:3], dtype=float) / 1000.0, quat_from_rpy_degrees(np.degrees(rpy) if is_radian else rpy)
+
+
+def _pose_gap(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+    """Distance (m) and angle (rad) between two poses (position, xyzw)."""
+    turn = (Rotation.from_quat(a[1]).inv() * Rotation.from_quat(b[1])).magnitude()
+    return float(np.linalg.norm(np.asarray(a[0]) - np.asarray(b[0]))), float(turn)
 
 
 class XArmRobot(Robot):
@@ -94,23 +119,33 @@ class XArmRobot(Robot):
         self._lock = threading.Lock()
         self._t0 = time.monotonic()
         self._cancel = threading.Event()
+        self._closing = threading.Event()
         self._motion: Motion | None = None
         self._thread: threading.Thread | None = None
-        self._gripper_motion: Motion | None = None
+        self._commanded: tuple[np.ndarray, np.ndarray] | None = None   # where the last motion left the arm
+        self._streaming = False
+        self._slot = threading.Event()          # set right after each servo command: side I/O goes then
         self._closed = False
         self._reports = 0
-        self._sent_since_report = 0
+        self._report_time = -np.inf
+        self._gripper = 0.0
         self._api = self._open(ip, api_factory or _sdk_factory)
         try:
             self._rad = bool(getattr(self._api, "default_is_radian", False))
-            self._configure()
             self._read_initial()
             self._api.register_report_callback(self._on_report)
-            if not self._error_code:
-                self._enable(SERVO_MODE if execution == STREAM else POSITION_MODE)
+            if self._error_code:
+                log.warning("the xArm at %s is in error %s: not arming it (fix the cause, then recover())",
+                            ip, describe_error(self._error_code))
+            else:
+                self._arm()
         except BaseException:
             self._api.disconnect()
             raise
+        self._gripper_worker = _GripperWorker(self)
+        self._health = threading.Thread(target=self._poll_health, name="xarm-health", daemon=True)
+        self._health.start()
+        atexit.register(self.close)
 
     # connection and set-up --------------------------------------------------------------------------
     @staticmethod
@@ -127,25 +162,64 @@ class XArmRobot(Robot):
         return api
 
     def _read_initial(self) -> None:
-        code, pose = self._api.get_position(is_radian=False)
-        code2, angles = self._api.get_servo_angle(is_radian=False)
-        if code or code2:
-            raise UserError(f"the xArm at {self.ip} answers but reports no pose (SDK codes {code}, {code2})")
-        self._position, self._orientation = from_sdk_pose(pose)
+        """Pose, joints, error and state read synchronously (the SDK's properties are not filled yet)."""
+        position, orientation = self._read_pose()
+        code, angles = self._api.get_servo_angle(is_radian=False)
+        if code:
+            raise UserError(f"the xArm at {self.ip} answers but reports no joint angles (SDK code {code})")
+        self._position, self._orientation = position, orientation
         self._joints = np.radians(np.asarray(angles[:6], dtype=float))
-        self._error_code, self._warn_code = int(self._api.error_code), int(self._api.warn_code)
-        self._state, self._cmdnum = int(self._api.state), int(self._api.cmd_num)
+        self._read_health()
+        code, state = self._api.get_state()
+        if code:
+            raise UserError(f"the xArm at {self.ip} answers but reports no state (SDK code {code})")
+        self._state, self._cmdnum = int(state), 0
+        if self._state in MOVING_STATES:
+            raise UserError(f"the xArm at {self.ip} is moving (another program commands it): stop it first")
+        lo, hi = np.asarray(self.limits.workspace_min), np.asarray(self.limits.workspace_max)
+        if np.any(position < lo) or np.any(position > hi):
+            raise UserError(f"the xArm's TCP at {np.round(1000 * position).tolist()} mm is outside the workspace "
+                            f"box {np.round(1000 * lo).tolist()} .. {np.round(1000 * hi).tolist()} mm: move it "
+                            "inside by hand (manual mode) before connecting, or the controller's fence stops it")
+
+    def _read_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        code, pose = self._api.get_position(is_radian=False)
+        if code:
+            raise RobotError(f"the xArm reports no pose (SDK code {code})", code=code)
+        return from_sdk_pose(pose)
+
+    def _read_health(self) -> None:
+        code, (error, warn) = self._api.get_err_warn_code()
+        if code == 0:
+            with self._lock:
+                self._error_code, self._warn_code = int(error), int(warn)
+        elif not hasattr(self, "_error_code"):
+            raise UserError(f"the xArm at {self.ip} answers but reports no error state (SDK code {code})")
+
+    def _arm(self) -> None:
+        """Configure the controller and enable it in the execution's mode (connect and recover)."""
+        if self._state == PAUSED:  # a paused arm blocks the SDK's set calls: drop its queue first
+            self._check(self._api.set_state(STOPPED), "set_state(4)")
+        self._configure()
+        self._enable(SERVO_MODE if self.execution == STREAM else POSITION_MODE)
+        # the payload is a queued command of the controller's: it needs the arm enabled and ready
+        self._check(self._api.set_tcp_load(GRIPPER_MASS_KG, list(GRIPPER_COG_MM)), "set_tcp_load")
 
     def _configure(self) -> None:
-        """TCP offset, the controller's safety boundary and reduced speed from `limits`, the gripper."""
+        """TCP offset, collision sensitivity, the controller's safety boundary and reduced
+        speeds from `limits`, the gripper."""
         api, lim = self._api, self.limits
         lo, hi = 1000.0 * np.asarray(lim.workspace_min), 1000.0 * np.asarray(lim.workspace_max)
         boundary = [float(v) for v in (hi[0], lo[0], hi[1], lo[1], hi[2], lo[2])]
         steps = (
             ("set_tcp_offset", lambda: api.set_tcp_offset([0, 0, 1000.0 * kinematics.TCP_OFFSET, 0, 0, 0],
-                                                          is_radian=False)),
+                                                          is_radian=False, wait=False)),
+            ("set_collision_sensitivity", lambda: api.set_collision_sensitivity(COLLISION_SENSITIVITY, wait=False)),
             ("set_reduced_tcp_boundary", lambda: api.set_reduced_tcp_boundary(boundary)),
-            ("set_reduced_max_tcp_speed", lambda: api.set_reduced_max_tcp_speed(1000.0 * lim.max_tcp_speed)),
+            ("set_reduced_max_tcp_speed",
+             lambda: api.set_reduced_max_tcp_speed(1000.0 * lim.max_tcp_speed * REDUCED_SPEED_MARGIN)),
+            ("set_reduced_max_joint_speed", lambda: api.set_reduced_max_joint_speed(lim.max_joint_speed,
+                                                                                    is_radian=True)),
             ("set_reduced_mode", lambda: api.set_reduced_mode(True)),
             ("set_fence_mode", lambda: api.set_fence_mode(True)),
             ("set_gripper_mode", lambda: api.set_gripper_mode(0)),
@@ -153,9 +227,15 @@ class XArmRobot(Robot):
         )
         for name, call in steps:
             self._check(call(), name)
-        code, pos = api.get_gripper_position()
+        code, states = api.get_reduced_states(is_radian=True)
+        if sdk_code(code) == 0:
+            log.info("xArm reduced mode %s, boundary %s mm, TCP speed %s mm/s", *states[:3])
+        self._gripper = self._read_gripper()
+
+    def _read_gripper(self) -> float:
+        code, position = _gripper_reply(self._api.get_gripper_position())
         self._check(code, "get_gripper_position")
-        self._gripper = float(pos)
+        return float(position)
 
     def _enable(self, mode: int) -> None:
         if self._api.warn_code:
@@ -164,8 +244,8 @@ class XArmRobot(Robot):
         self._set_mode(mode, force=True)
 
     def _set_mode(self, mode: int, force: bool = False) -> None:
-        """Switch the controller mode; it takes effect at set_state(0)."""
-        if not force and self._api.mode == mode and self._api.state not in (PAUSED, 4):
+        """Switch the controller mode (it takes effect at set_state(0)) and confirm it is ready."""
+        if not force and self._api.mode == mode and self._state not in (PAUSED, STOPPED, MODE_CHANGE):
             return
         self._check(self._api.set_mode(mode), f"set_mode({mode})")
         self._check(self._api.set_state(0), "set_state(0)")
@@ -174,9 +254,20 @@ class XArmRobot(Robot):
             if time.monotonic() > deadline:
                 raise RobotError(f"the xArm did not switch to mode {mode} (still {self._api.mode})")
             time.sleep(POLL_S)
+        code, state = self._api.get_state()   # the SDK masks set_state's refusals: ask the controller
+        self._read_health()
+        if self._error_code:
+            raise controller_error(self._error_code, f"the xArm refused mode {mode}")
+        if code or state not in (MOVING, READY):
+            raise RobotError(f"the xArm is not ready in mode {mode} (state {state}, SDK code {code})")
+        with self._lock:
+            self._state = state
 
-    def _check(self, ret: int, call: str) -> None:
-        check(ret, call, int(self._api.error_code), int(self._api.warn_code))
+    def _check(self, ret, call: str) -> None:
+        code = sdk_code(ret)
+        if code:
+            self._read_health()   # name the controller's error, not the SDK's "uncleared error"
+        check(code, call, self._error_code, self._warn_code)
 
     def _on_report(self, data: dict) -> None:
         with self._lock:
@@ -185,12 +276,30 @@ class XArmRobot(Robot):
             if "joints" in data:
                 q = np.asarray(data["joints"][:6], dtype=float)
                 self._joints = q if self._rad else np.radians(q)
-            self._error_code = int(data.get("error_code", self._error_code))
-            self._warn_code = int(data.get("warn_code", self._warn_code))
             self._state = int(data.get("state", self._state))
             self._cmdnum = int(data.get("cmdnum", self._cmdnum))
-            self._sent_since_report = 0
             self._reports += 1
+            self._report_time = time.monotonic()
+
+    def _poll_health(self) -> None:
+        """Error and warning codes at HEALTH_HZ; a lost connection ends the running motion."""
+        while not self._closing.wait(1.0 / HEALTH_HZ):
+            if not self._api.connected:
+                motion = self._motion
+                if motion is not None and motion.running:
+                    self._finish(motion, "error", f"lost the connection to the xArm at {self.ip}")
+                continue
+            self._side_slot()
+            try:
+                self._read_health()
+            except Exception:  # noqa: BLE001 - a dropped connection shows as connected=False next round
+                log.debug("xArm health poll failed", exc_info=True)
+
+    def _side_slot(self) -> None:
+        """While a stream runs, wait for the slot right after a servo command (side I/O never delays one)."""
+        if self._streaming:
+            self._slot.clear()
+            self._slot.wait(2 * self.dt)
 
     # the Robot interface ----------------------------------------------------------------------------
     def state(self) -> RobotState:
@@ -198,9 +307,21 @@ class XArmRobot(Robot):
         with self._lock:
             return RobotState(time=time.monotonic() - self._t0, joints=self._joints.copy(),
                               position=self._position.copy(), orientation=self._orientation.copy(),
-                              gripper=self._gripper, moving=busy or self._state == MOVING,
+                              gripper=self._gripper, moving=busy or self._state in MOVING_STATES,
                               error=describe_error(self._error_code) if self._error_code else None,
                               error_code=self._error_code)
+
+    def sample(self) -> RobotState:
+        """A fresh measurement: pose and joints read synchronously, timed when they were read."""
+        t = time.monotonic()
+        position, orientation = self._read_pose()
+        code, angles = self._api.get_servo_angle(is_radian=False)
+        if code:
+            raise RobotError(f"the xArm reports no joint angles (SDK code {code})", code=code)
+        state = self.state()
+        state.time, state.position, state.orientation = t - self._t0, position, orientation
+        state.joints = np.radians(np.asarray(angles[:6], dtype=float))
+        return state
 
     def execute(self, trajectory: TrajectoryLike, execution: str | None = None) -> Motion:
         """Check `trajectory` (TrajectoryRefused: nothing moves), then start it; returns at once.
@@ -210,30 +331,56 @@ class XArmRobot(Robot):
         how = execution or self.execution
         if how not in (STREAM, WAYPOINTS):
             raise RobotError(f"unknown execution {how!r}: '{STREAM}' or '{WAYPOINTS}'")
-        if self._busy():
-            raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
-        self._raise_if_fault()
         path = as_path(trajectory)
-        with self._lock:
-            position, orientation, joints = self._position.copy(), self._orientation.copy(), self._joints.copy()
-        gap = float(np.linalg.norm(path.position[0] - position))
-        turn = (Rotation.from_quat(orientation).inv() * Rotation.from_quat(path.orientation[0])).magnitude()
+        start, joints = self._start_pose()
+        gap, turn = _pose_gap((path.position[0], path.orientation[0]), start)
         if gap > START_TOLERANCE[0] or turn > START_TOLERANCE[1]:
             raise TrajectoryRefused(f"the trajectory starts {gap * 1000:.1f} mm and {np.degrees(turn):.1f} deg from "
                                     "the TCP; move_to its first pose before executing it")
         check_trajectory(path, self.limits, ik=kinematics.ik, q_start=joints)
         if how == STREAM:
             self._set_mode(SERVO_MODE)
+            if self._api.mode != SERVO_MODE:   # the SDK answers 0 to servo commands in another mode
+                raise RobotError(f"the xArm is in mode {self._api.mode}, not servo mode: nothing was sent")
             samples = retime(path, self.limits, dt=self.dt)
             return self._start(lambda m: self._stream(m, samples), samples.duration)
         self._set_mode(POSITION_MODE)
         waypoints = to_waypoints(path, self.limits)
         return self._start(lambda m: self._feed(m, waypoints, path), path.duration)
 
+    def _start_pose(self) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+        """Where a new motion starts: the pose the last motion commanded once the arm has settled on it
+        (or, with none, the arm's pose), confirmed by a fresh read; and the arm's joints."""
+        if self._busy():
+            raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
+        self._read_health()
+        self._raise_if_fault()
+        with self._lock:
+            age = time.monotonic() - self._report_time
+        if age > REPORT_MAX_AGE:
+            raise RobotError(f"no state report from the xArm for {age:.2f} s (report socket down?): not moving")
+        reference = self._commanded
+        deadline = time.monotonic() + SETTLE_S
+        while True:
+            measured = self._read_pose()
+            if reference is None:
+                reference = measured
+            gap, turn = _pose_gap(measured, reference)
+            if gap <= START_TOLERANCE[0] and turn <= START_TOLERANCE[1]:
+                break
+            if time.monotonic() > deadline:
+                raise TrajectoryRefused(f"the arm is {gap * 1000:.1f} mm and {np.degrees(turn):.1f} deg from where "
+                                        f"the last motion left it after {SETTLE_S} s (still moving, or moved by "
+                                        "someone): not moving")
+            time.sleep(POLL_S)
+        code, angles = self._api.get_servo_angle(is_radian=False)
+        if code:
+            raise RobotError(f"the xArm reports no joint angles (SDK code {code})", code=code)
+        return reference, np.radians(np.asarray(angles[:6], dtype=float))
+
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
         """Jerk-limited straight line to the pose (`execution.plan_move`), checked and run like `execute`."""
-        with self._lock:
-            start = (self._position.copy(), self._orientation.copy())
+        start, _ = self._start_pose()
         goal = (np.asarray(position, dtype=float), np.asarray(orientation, dtype=float))
         return self.execute(plan_move(start, goal, self.limits, speed, acc, dt=self.dt))
 
@@ -250,48 +397,46 @@ class XArmRobot(Robot):
         if not 0.0 <= position <= 850.0:
             raise TrajectoryRefused(f"gripper position {position} outside 0 (closed) .. 850 (open)")
         self._raise_if_fault()
-        self._send_gripper(position)
-        start = self._gripper
-        motion = Motion(duration=abs(position - start) / 850.0 * GRIPPER_STROKE_S)
-        if self._gripper_motion is not None and self._gripper_motion.running:
-            self._gripper_motion.status = "stopped"
-        self._gripper_motion = motion
-        threading.Thread(target=self._watch_gripper, args=(motion, start, position), name="xarm-gripper",
-                         daemon=True).start()
-        return motion
+        return self._gripper_worker.command(position)
 
     def free_drive(self, enabled: bool) -> None:
         """Joint teaching mode (mode 2: the person guides the arm) on or off; the arm must be at rest."""
-        if enabled:
-            if self._busy():
-                raise RobotError("cannot enter free drive while the arm is moving: stop it first")
+        if enabled and self._busy():
+            raise RobotError("cannot enter free drive while the arm is moving: stop it first")
+        self._commanded = None
+        if enabled:  # through mode 0: from another mode set_mode(2) can end in mode 0 (vendor issue)
+            self._set_mode(POSITION_MODE, force=True)
             self._set_mode(TEACH_MODE, force=True)
         else:
             self._set_mode(SERVO_MODE if self.execution == STREAM else POSITION_MODE, force=True)
 
     def recover(self) -> None:
-        """Clear a controller error and make the arm ready: clean_error, motion_enable(True), set_state(0)."""
+        """Clear a controller error and make the arm ready: clean_error, then configure and enable it."""
         self._preempt()
         api = self._api
         self._check(api.clean_error(), "clean_error")
         if api.warn_code:
             api.clean_warn()
-        self._check(api.motion_enable(True), "motion_enable(True)")
-        self._set_mode(SERVO_MODE if self.execution == STREAM else POSITION_MODE, force=True)
-        code = int(api.error_code)
-        with self._lock:
-            self._error_code, self._warn_code = code, int(api.warn_code)
-        if code:
-            raise controller_error(code, "recovery failed")
+        self._read_health()
+        if self._error_code:
+            raise controller_error(self._error_code, "recovery failed")
+        code, state = api.get_state()
+        self._state = int(state) if code == 0 else self._state
+        self._commanded = None
+        self._arm()
 
     def close(self) -> None:
         """Stop the arm (decelerating), wait for it to rest, release the callbacks and disconnect."""
         if self._closed:
             return
         self._closed = True
+        atexit.unregister(self.close)
         try:
-            self._preempt()
+            if self._api.connected:
+                self._preempt()
         finally:
+            self._closing.set()
+            self._gripper_worker.close()
             self._api.release_report_callback(self._on_report)
             self._api.disconnect()
 
@@ -320,6 +465,7 @@ class XArmRobot(Robot):
         motion = Motion(duration=duration)
         self._cancel.clear()
         self._motion = motion
+        self._commanded = None
         self._thread = threading.Thread(target=self._run, args=(motion, worker), name="xarm-motion", daemon=True)
         self._thread.start()
         return motion
@@ -327,12 +473,29 @@ class XArmRobot(Robot):
     def _run(self, motion: Motion, worker: Callable[[Motion], None]) -> None:
         try:
             worker(motion)
-        except RobotError as exc:
-            log.warning("xArm motion ended: %s", exc)
-            self._finish(motion, "error", str(exc))
-        except Exception as exc:  # a bug or a dropped connection must still end the motion visibly
-            log.exception("xArm motion failed")
-            self._finish(motion, "error", f"xArm motion failed: {exc}")
+        except Exception as exc:  # noqa: BLE001 - any failure must end the motion visibly and stop the arm
+            if isinstance(exc, RobotError):
+                log.warning("xArm motion ended: %s", exc)
+                self._finish(motion, "error", str(exc))
+            else:
+                log.exception("xArm motion failed")
+                self._finish(motion, "error", f"xArm motion failed: {exc}")
+            self._stop_after_failure()
+        finally:
+            self._streaming = False
+
+    def _stop_after_failure(self) -> None:
+        """A failed motion must not leave the arm moving: the controller flushes its queue and stops."""
+        if not self._api.connected:
+            log.error("the xArm connection is lost: the arm's own controller holds or finishes its motion")
+            return
+        if self._api.mode != POSITION_MODE:
+            return   # a stream has braked already (`_stream`); the controller holds the last target
+        try:
+            self._pause_and_flush()
+        except Exception:  # noqa: BLE001 - last resort below
+            log.exception("stopping the xArm after a failed motion")
+            self._api.set_state(STOPPED)
 
     def _raise_if_fault(self) -> None:
         with self._lock:
@@ -345,22 +508,35 @@ class XArmRobot(Robot):
     def _stream(self, motion: Motion, path: Path) -> None:
         """Servo mode: one `set_servo_cartesian` per sample, paced by wall time."""
         poses = to_sdk_poses(path.position, path.orientation)
-        follow = _GripperFollower(self, path)
+        follow = _GripperFollower(self._gripper_worker, path)
         deadline = time.monotonic()
-        for k in range(len(path.t)):
-            if self._cancel.is_set():
-                self._stream_stop(path, k - 1, deadline)
-                return
-            self._raise_if_fault()
-            self._servo(poses[k])
-            follow.update(path.t[k])
-            motion.progress = float(path.t[k] / path.t[-1])
-            deadline = self._pace(deadline)
+        self._streaming = True
+        sent = -1
+        try:
+            for k in range(len(path.t)):
+                if self._cancel.is_set():
+                    self._stream_stop(path, sent, deadline)
+                    return
+                self._raise_if_fault()
+                self._servo(poses[k])
+                sent = k
+                self._commanded = (path.position[k], path.orientation[k])
+                follow.update(path.t[k])
+                motion.progress = float(path.t[k] / path.t[-1])
+                deadline = self._pace(deadline)
+        except Exception:
+            if self._api.connected and not self._error_code and sent >= 0:
+                try:   # brake from the last sent sample rather than hold there at full speed
+                    self._stream_stop(path, sent, time.monotonic())
+                except Exception:  # noqa: BLE001 - the original failure is what the motion reports
+                    log.exception("braking the xArm after a failed stream")
+            raise
         self._finish(motion, "done")
 
     def _servo(self, pose_sdk: np.ndarray) -> None:
         ret = self._api.set_servo_cartesian([float(v) for v in pose_sdk], speed=0, mvacc=0, mvtime=0,
                                             is_radian=False)
+        self._slot.set()
         self._check(ret, "set_servo_cartesian")
 
     def _pace(self, deadline: float) -> float:
@@ -382,17 +558,24 @@ class XArmRobot(Robot):
         rots = Rotation.from_quat(path.orientation[[j, k]])
         omega = (rots[1] * rots[0].inv()).as_rotvec() / dt if k > j else np.zeros(3)
         brake = stop_path(path.position[k], path.orientation[k], velocity, omega, self.limits, dt=self.dt)
-        for pose in to_sdk_poses(brake.position[1:], brake.orientation[1:]):
+        for p, o, pose in zip(brake.position[1:], brake.orientation[1:],
+                              to_sdk_poses(brake.position[1:], brake.orientation[1:]), strict=True):
             self._servo(pose)
+            self._commanded = (p, o)
             deadline = self._pace(deadline)
 
     def _queued(self) -> int:
+        """Commands in the controller's cache, asked synchronously (a report may predate the last sends)."""
+        code, cmdnum = self._api.get_cmdnum()
+        if code:
+            raise RobotError(f"the xArm did not say how many commands it holds (SDK code {code})", code=code)
         with self._lock:
-            return self._cmdnum + self._sent_since_report
+            self._cmdnum = int(cmdnum)
+        return int(cmdnum)
 
     def _feed(self, motion: Motion, waypoints: list[Waypoint], path: Path) -> None:
         """Position mode: blended `set_position` commands, never more than `max_queued` in the cache."""
-        follow = _GripperFollower(self, path)
+        follow = _GripperFollower(self._gripper_worker, path)
         total = max(len(waypoints), 1)
         sent = 0
         for wp in waypoints:
@@ -403,11 +586,8 @@ class XArmRobot(Robot):
                 break
             self._raise_if_fault()
             self._check(self._api.set_position(**wp.set_position_kwargs()), "set_position")
-            with self._lock:
-                self._sent_since_report += 1
             sent += 1
-            done = max(sent - self._queued(), 0)
-            motion.progress = done / total
+            motion.progress = max(sent - self._queued(), 0) / total
         with self._lock:
             after = self._reports
         timeout = time.monotonic() + 3.0 * path.duration + 5.0
@@ -419,7 +599,8 @@ class XArmRobot(Robot):
             motion.progress = finished / total
             if finished:
                 follow.update(waypoints[finished - 1].t)
-            if reports > after + 1 and cmdnum == 0 and state != MOVING and sent == len(waypoints):
+            if reports > after + 1 and cmdnum == 0 and state not in MOVING_STATES and sent == len(waypoints):
+                self._commanded = (path.position[-1], path.orientation[-1])
                 self._finish(motion, "done")
                 return
             if time.monotonic() > timeout:
@@ -432,7 +613,7 @@ class XArmRobot(Robot):
         self._check(self._api.set_state(PAUSED), "set_state(3)")
         if not self._wait_still(timeout=2.0 * self.limits.max_tcp_speed / self.limits.max_tcp_acc + 1.0):
             log.warning("the xArm was still moving when its paused queue was dropped")
-        self._check(self._api.set_state(4), "set_state(4)")
+        self._check(self._api.set_state(STOPPED), "set_state(4)")
         self._check(self._api.set_state(0), "set_state(0)")
 
     def _wait_still(self, timeout: float, still_m: float = 5e-5, reports: int = 3) -> bool:
@@ -450,43 +631,119 @@ class XArmRobot(Robot):
             seen = seen + 1 if moved < still_m else 0
         return seen >= reports
 
-    # gripper ----------------------------------------------------------------------------------------
-    def _send_gripper(self, position: float) -> None:
-        ret = self._api.set_gripper_position(position, wait=False, speed=self.gripper_speed, auto_enable=True,
-                                             wait_motion=False)
-        self._check(ret, "set_gripper_position")
 
-    def _watch_gripper(self, motion: Motion, start_pos: float, target: float) -> None:
-        """Poll the gripper until it arrives or stalls on an object (both "done") or times out."""
-        start = last_change = time.monotonic()
-        last = start_pos
-        total = max(abs(target - start_pos), 1e-9)
-        while motion.running:
-            code, pos = self._api.get_gripper_position()
-            now = time.monotonic()
-            if code == 0 and pos is not None:
-                pos = float(pos)
-                with self._lock:
-                    self._gripper = pos
-                if abs(pos - last) >= 1.0:
-                    last, last_change = pos, now
-                motion.progress = float(np.clip(1.0 - abs(target - pos) / total, 0.0, 1.0))
-                if abs(pos - target) <= GRIPPER_TOLERANCE or now - last_change > GRIPPER_STALL_S:
-                    motion.progress, motion.status = 1.0, "done"
-                    return
-            if now - start > GRIPPER_TIMEOUT_S:
-                motion.error, motion.status = f"the gripper did not reach {target} in {GRIPPER_TIMEOUT_S} s", "error"
+def _gripper_reply(ret) -> tuple[int, float | None]:
+    """`get_gripper_position()` as (code, position): on a gripper fault the SDK returns a bare code (102),
+    and `(code, None)` when it could not read the gripper's error register."""
+    if isinstance(ret, (list, tuple)):
+        code, position = (ret[0], ret[1]) if len(ret) > 1 else (ret[0], None)
+    else:
+        code, position = ret, None
+    return int(code), None if position is None else float(position)
+
+
+class _GripperWorker:
+    """The gripper's own thread: it sends the newest command and watches it (arrival, grasp, fault,
+    timeout), in the servo stream's slots while one runs."""
+
+    def __init__(self, robot: XArmRobot):
+        self.robot = robot
+        self._commands: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._run, name="xarm-gripper", daemon=True)
+        self._thread.start()
+
+    def command(self, position: float, motion: Motion | None = None) -> Motion:
+        motion = motion or Motion(duration=abs(position - self.robot._gripper) / 850.0 * GRIPPER_STROKE_S)
+        self._commands.put((position, motion))
+        return motion
+
+    def close(self) -> None:
+        self._commands.put(None)
+        self._thread.join(timeout=2.0)
+
+    def _run(self) -> None:
+        current: tuple[float, Motion, float] | None = None     # target, motion, start position
+        watch = _Watch()
+        while True:
+            timeout = None if current is None else GRIPPER_POLL_S
+            try:
+                item = self._commands.get(timeout=timeout)
+            except queue.Empty:
+                item = ...
+            if item is None:
                 return
-            time.sleep(0.05)
+            try:
+                if item is not ...:
+                    while not self._commands.empty():   # only the newest command matters
+                        newer = self._commands.get_nowait()
+                        if newer is None:
+                            return
+                        item[1].status = "stopped"
+                        item = newer
+                    if current is not None and current[1].running:
+                        current[1].status = "stopped"
+                    current = (item[0], item[1], self.robot._gripper)
+                    self._send(item[0])
+                    watch = _Watch()
+                if current is not None and not self._poll(current, watch):
+                    current = None
+            except Exception as exc:  # noqa: BLE001 - the gripper motion ends with the cause, the thread goes on
+                log.warning("xArm gripper: %s", exc)
+                if current is not None and current[1].running:
+                    current[1].status, current[1].error = "error", f"xArm gripper: {exc}"
+                current = None
+
+    def _send(self, position: float) -> None:
+        self.robot._side_slot()
+        # no_check: the target register only (one RS-485 round trip); faults show in the next poll
+        ret = self.robot._api.set_gripper_position(position, wait=False, speed=self.robot.gripper_speed,
+                                                   auto_enable=True, wait_motion=False, no_check=True)
+        check(ret, f"set_gripper_position({position:g})")
+
+    def _poll(self, current: tuple[float, Motion, float], watch: _Watch) -> bool:
+        """One look at the gripper; False once its motion has ended."""
+        target, motion, start_pos = current
+        if not motion.running:
+            return False
+        if self.robot._streaming:   # a poll is two RS-485 round trips: none while a stream runs
+            return True
+        self.robot._side_slot()
+        code, pos = _gripper_reply(self.robot._api.get_gripper_position())
+        check(code, "get_gripper_position")
+        now = time.monotonic()
+        if pos is not None:
+            self.robot._gripper = pos
+            total = max(abs(target - start_pos), 1e-9)
+            motion.progress = float(np.clip(1.0 - abs(target - pos) / total, 0.0, 1.0))
+            if watch.stalled(pos, now) or abs(pos - target) <= GRIPPER_TOLERANCE:
+                motion.progress, motion.status = 1.0, "done"
+                return False
+        if now - watch.start > GRIPPER_TIMEOUT_S:
+            motion.error, motion.status = f"the gripper did not reach {target:g} in {GRIPPER_TIMEOUT_S} s", "error"
+            return False
+        return True
+
+
+class _Watch:
+    """When a gripper motion started and when its position last changed (a stall means a grasp)."""
+
+    def __init__(self):
+        self.start = self.last_change = time.monotonic()
+        self.last: float | None = None
+
+    def stalled(self, position: float, now: float) -> bool:
+        if self.last is None or abs(position - self.last) >= 1.0:
+            self.last, self.last_change = position, now
+        return now - self.last_change > GRIPPER_STALL_S
 
 
 class _GripperFollower:
-    """Sends a trajectory's gripper column (if any) as the motion passes its times, without waiting."""
+    """Hands a trajectory's gripper column (if any) to the gripper worker as the motion passes its times."""
 
-    def __init__(self, robot: XArmRobot, path: Path):
-        self.robot = robot
+    def __init__(self, worker: _GripperWorker, path: Path):
+        self.worker = worker
         self.times, self.values = path.t, path.gripper
-        self.sent = None if path.gripper is None else float(robot._gripper)
+        self.sent = None if path.gripper is None else float(worker.robot._gripper)
 
     def update(self, t: float) -> None:
         if self.values is None:
@@ -494,5 +751,5 @@ class _GripperFollower:
         value = float(np.clip(np.interp(t, self.times, self.values), 0.0, 850.0))
         final = t >= self.times[-1]
         if abs(value - self.sent) >= GRIPPER_FOLLOW_STEP or (final and abs(value - self.sent) >= 1.0):
-            self.robot._send_gripper(value)
+            self.worker.command(value)
             self.sent = value

@@ -4,7 +4,8 @@ A learned trajectory is sampled densely (100 Hz or more); the controller plans i
 `set_position` targets and blends consecutive ones within `radius`. So the samples are thinned: a pose
 is kept once it is DIST_MIN_MM away from the last kept one or has turned DIST_MIN_RAD from it (the
 last pose is always kept). Each kept pose becomes x, y, z in mm and roll, pitch, yaw in degrees (the
-SDK's fixed-axis x-y-z convention, scipy's lower-case "xyz"), a blending radius no larger than half
+SDK's fixed-axis x-y-z convention, scipy's lower-case "xyz"; each angle unwrapped to within 180 degrees
+of the previous waypoint's), a blending radius no larger than half
 of either neighbouring segment, the segment's mean speed (clipped to the TCP speed limit) and the
 configured acceleration.
 """
@@ -81,7 +82,9 @@ def to_waypoints(traj: TrajectoryLike, limits: Limits, dist_min_mm: float = DIST
     lengths = 1000.0 * np.linalg.norm(np.diff(position[stops], axis=0), axis=1)   # mm, one per waypoint
     durations = np.maximum(np.diff(t[stops]), 1e-6)
     speeds = np.clip(lengths / durations, MIN_SPEED_MM_S, 1000.0 * limits.max_tcp_speed)
-    rpy = rpy_degrees(orientation[kept])
+    # each angle within 180 degrees of the previous waypoint's (the same rotation): roll near +-180
+    # must not flip sign between neighbours, which could turn the wrist round in mode 0
+    rpy = np.unwrap(rpy_degrees(orientation[stops]), period=360.0, axis=0)[1:]
     mvacc = 1000.0 * limits.max_tcp_acc
     waypoints = []
     for n, i in enumerate(kept):

@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from drivers.execution import Path, plan_move
 from drivers.robot import Limits
-from drivers.xarm_waypoints import (
+from drivers.xarm.waypoints import (
     DIST_MIN_MM,
     DIST_MIN_RAD,
     downsample,

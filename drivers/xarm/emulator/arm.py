@@ -33,7 +33,11 @@ class CellArm:
         m = cell.model
         self._kv_over_kp = np.array([-m.actuator_biasprm[i, 2] / m.actuator_gainprm[i, 0] for i in range(6)])
         self._tendon = m.tendon("grip").id
-        self._q_prev = cell.data.qpos[:6].copy()
+        self.reset()
+
+    def reset(self) -> None:
+        """Measure afresh after the cell was changed from outside."""
+        self._q_prev = self.cell.data.qpos[:6].copy()
         self.refresh()
 
     def refresh(self) -> None:
@@ -64,9 +68,8 @@ class CellArm:
         """The finger opening in the vendor's units (0 closed .. 850 open), as of the last step."""
         return self._gripper
 
-    def command_gripper(self, units: float | None) -> None:
-        if units is not None:
-            self.cell.data.ctrl[6] = units / 850 * GRIPPER_OPEN_M
+    def command_gripper(self, units: float) -> None:
+        self.cell.data.ctrl[6] = units / 850 * GRIPPER_OPEN_M
 
 
 class PhysicsLoop:

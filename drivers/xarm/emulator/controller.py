@@ -93,6 +93,7 @@ class Controller:
         self.unknown_registers: set[int] = set()
         self.servo_commands: list[tuple[float, np.ndarray]] = []   # (arrival time, target mm) for measurements
         self.record_servo = False
+        self.handlers = _HANDLERS      # register -> handler(controller, payload, now); tests may spy on one
         self.reset()
 
     # -- state --------------------------------------------------------------------------------------------
@@ -108,9 +109,13 @@ class Controller:
             self.pose = Pose.at_rest(position, Rotation.from_quat(quat))
             self.q_cmd = np.asarray(q, float).copy()
             self.moves = LinearMoves()
-            self.servo = ServoMotion()
+            self._new_servo()
             self.motion = Hold()
-            self._last_servo: tuple[float, np.ndarray] | None = None
+
+    def _new_servo(self) -> None:
+        """Forget servo targets: the next one is measured against the commanded pose."""
+        self.servo = ServoMotion()
+        self._last_servo: tuple[float, np.ndarray] | None = None
 
     def raise_error(self, code: int) -> None:
         """The controller detects error `code`: it stops the arm and drops the cache."""
@@ -124,10 +129,11 @@ class Controller:
         with self.lock:
             self.gripper.error = code
             self.gripper.enabled = False
+            self.gripper.target = int(round(self.arm.gripper_position()))   # the fingers stop where they are
 
     def _halt(self, state: int) -> None:
         self.moves.clear()
-        self.servo = ServoMotion()
+        self._new_servo()
         self.motion = Brake(self.pose, self._now, self._dt)
         self.state = state
 
@@ -175,7 +181,7 @@ class Controller:
             self._follow(pose)
             if self.state in (MOVING, READY):
                 self.state = MOVING if self._moving(now) else READY
-            self.arm.command_gripper(self.gripper.target if self.gripper.enabled else None)
+            self.arm.command_gripper(self.gripper.target)
             return self.q_cmd.copy()
 
     def _moving(self, now: float) -> bool:
@@ -219,7 +225,7 @@ class Controller:
     # -- commands -----------------------------------------------------------------------------------------
     def handle(self, request: wire.Request, now: float) -> bytes:
         """The reply to one request."""
-        handler = _HANDLERS.get(request.register)
+        handler = self.handlers.get(request.register)
         if request.register == 124:   # the tool RS-485 bus is slow: wait outside the lock
             self._sleep(self.modbus_latency)
         with self.lock:
@@ -241,8 +247,7 @@ class Controller:
             if self.state == MODE_CHANGE or self.mode != self.pending_mode:
                 self.mode = self.pending_mode
                 self.moves.clear()
-                self.servo = ServoMotion()
-                self._last_servo = None
+                self._new_servo()
             if self.state == PAUSED:
                 self.moves.restart()
             self.state = READY
@@ -255,7 +260,7 @@ class Controller:
     def _set_mode(self, payload: bytes, now: float) -> None:
         self.pending_mode = payload[0]
         self.moves.clear()
-        self.servo = ServoMotion()
+        self._new_servo()
         if self.state != STOPPED:
             self.motion = Brake(self.pose, now, self._dt)
             self.state = MODE_CHANGE
@@ -407,5 +412,6 @@ _HANDLERS: dict[int, Callable] = {
     124: Controller._rs485,
     127: lambda self, payload, now: None,
     128: Controller._tgpio_read,
+    253: lambda self, payload, now: None,   # feedback check: no feedback frames (the SDK then polls the state)
     254: lambda self, payload, now: None,
 }

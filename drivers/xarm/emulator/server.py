@@ -15,6 +15,8 @@ import threading
 import time
 from dataclasses import dataclass
 
+import mujoco
+
 from ...sim import SimCell
 from . import wire
 from .arm import CellArm, PhysicsLoop
@@ -87,6 +89,7 @@ class XArmEmulator:
         for port, serve in ((self.ports.command, self._serve_commands), (self.ports.normal, self._reports("normal")),
                             (self.ports.rich, self._reports("rich")), (self.ports.real, self._reports("real"))):
             sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.settimeout(None)   # the SDK sets a process-wide default timeout of 1 s (socket.setdefaulttimeout)
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             try:
                 sock.bind((self.host, port))
@@ -176,6 +179,16 @@ class XArmEmulator:
                 client.shutdown(socket.SHUT_RDWR)
             except OSError:
                 pass
+
+    def place_arm(self, q) -> None:
+        """Put the arm at joints `q` (rad, at rest) and re-initialise the controller (power-on state)."""
+        with self.physics.lock:
+            self.cell.data.qpos[:6] = q
+            self.cell.data.qvel[:6] = 0.0
+            self.cell.data.ctrl[:6] = q
+            mujoco.mj_forward(self.cell.model, self.cell.data)
+            self.arm.reset()
+            self.controller.reset()
 
     # -- faults -------------------------------------------------------------------------------------------
     def inject(self, fault: str) -> None:

@@ -1,0 +1,68 @@
+"""The real xarm-python-sdk against an emulated controller on its own loopback address (no fake SDK)."""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import numpy as np
+
+from drivers.xarm import XArmRobot
+from drivers.xarm.emulator import XArmEmulator
+
+_hosts = itertools.count(1)
+
+
+def next_host() -> str:
+    """A loopback address of its own for each emulator (the SDK's ports are fixed)."""
+    n = next(_hosts)
+    return f"127.0.{10 + n // 250}.{1 + n % 250}"
+
+
+@contextmanager
+def emulated(seed: int | None = None, setup: Callable[[XArmEmulator], None] | None = None,
+             **robot_options) -> Iterator[tuple[XArmEmulator, XArmRobot]]:
+    """An emulator (with `setup(emulator)` applied before the driver connects) and an XArmRobot on it."""
+    host = next_host()
+    with XArmEmulator(host, seed=seed) as emulator:
+        if setup is not None:
+            setup(emulator)
+        robot = XArmRobot(host, **robot_options)
+        try:
+            yield emulator, robot
+        finally:
+            robot.close()
+
+
+def wait(motion, timeout: float = 10.0):
+    """Wait for a Motion to end (wall time)."""
+    deadline = time.monotonic() + timeout
+    while motion.running:
+        assert time.monotonic() < deadline, f"motion still running after {timeout} s: {motion}"
+        time.sleep(0.005)
+    return motion
+
+
+def wait_until(condition: Callable[[], bool], timeout: float = 5.0, what: str = "condition") -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"{what} not reached after {timeout} s"
+        time.sleep(0.005)
+
+
+def servo_targets(emulator: XArmEmulator) -> tuple[np.ndarray, np.ndarray]:
+    """Arrival times (s) and positions (mm) of the servo commands the controller received."""
+    commands = list(emulator.controller.servo_commands)
+    if not commands:
+        return np.empty(0), np.empty((0, 3))
+    return np.array([t for t, _ in commands]), np.array([p for _, p in commands])
+
+
+def spy_register(emulator: XArmEmulator, register: int, before: Callable[[bytes], None]) -> None:
+    """Call `before(payload)` ahead of the controller's own handling of `register` (on this emulator only)."""
+    original = emulator.controller.handlers[register]
+    handlers = dict(emulator.controller.handlers)
+    handlers[register] = lambda controller, payload, now: (before(payload), original(controller, payload, now))[1]
+    emulator.controller.handlers = handlers
