@@ -7,9 +7,10 @@ simulated person). `make_xarm`: the real arm over xarm-python-sdk with wall-cloc
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
-from bt_runtime.backend import Backend
+from bt_runtime.backend import Backend, settings
 from bt_runtime.clock import SteppedClock, WallClock
 from bt_runtime.errors import UserError
 
@@ -44,16 +45,28 @@ def _viewer(cell):
 
 
 def make_xarm(options: dict[str, Any]) -> Backend:
-    """Options: ip (required). A missing SDK or an unreachable arm is a UserError."""
+    """Options: ip (required). A missing SDK or an unreachable arm is a UserError. Unless a camera is
+    configured in this process (option or env BT_RUNTIME_CAMERA, see perception.provider), the backend
+    joins the bus (service "bus", bus options as `add_bus_arguments` names them): vision then comes from
+    whoever publishes it there (`bt-runtime serve vision` beside the camera, or `xarm-emulator --vision`)."""
     ip = options.get("ip")
     if not ip:
         raise UserError("the xarm backend needs the arm's address: --ip IP")
     try:
-        from .xarm import XArmRobot
+        from .xarm.robot import XArmRobot
     except ImportError as exc:
         raise UserError(f"the xarm backend needs xarm-python-sdk (pip install 'bt-runtime[real]'): {exc}") from None
     try:
         robot = XArmRobot(str(ip), Limits())
     except (RobotError, OSError, ConnectionError) as exc:
         raise UserError(f"cannot reach the xArm at {ip}: {exc}") from None
-    return Backend(WallClock(), {"robot": robot})
+    if options.get("camera") or os.environ.get("BT_RUNTIME_CAMERA"):
+        return Backend(WallClock(), {"robot": robot})
+    from bt_runtime.bus import Bus, BusConfig  # zenoh only for vision over the bus
+
+    try:
+        bus = Bus(BusConfig.from_options(settings(options)))
+    except BaseException:
+        robot.close()
+        raise
+    return Backend(WallClock(), {"bus": bus, "robot": robot})  # closed last added first: the arm first

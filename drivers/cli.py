@@ -9,6 +9,9 @@ from bt_runtime.errors import UserError
 
 
 def register(subparsers) -> None:
+    from .xarm.emulator.cli import register as register_emulator
+
+    register_emulator(subparsers)
     p = subparsers.add_parser("record", help="record demonstrations (scripted teacher in MuJoCo, or free drive)")
     p.add_argument("skill", help="skill name (the simulated teacher knows pick, place, pour, shake)")
     p.add_argument("--out", required=True, help="folder for the CSV files")

@@ -1,6 +1,7 @@
-"""One contract for every `drivers.Robot`: the MuJoCo SimRobot and the XArmRobot on the fake XArmAPI.
+"""One contract for every `drivers.Robot`: the MuJoCo SimRobot, and the XArmRobot on the real xarm-python-sdk
+against the emulated controller.
 
-Time passes differently: the simulation moves only when its cell is stepped, the fake xArm in wall time.
+Time passes differently: the simulation moves only when its cell is stepped, the emulated xArm in wall time.
 Each subject therefore brings `advance(seconds)`; the tests are otherwise identical.
 """
 
@@ -11,13 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from xarm_emulated import emulated
 
 from drivers import kinematics
 from drivers.execution import Path
-from drivers.fake_xarm import FakeXArmAPI
 from drivers.robot import Motion, Robot, RobotError, TrajectoryRefused
 from drivers.sim import SimCell, SimRobot
-from drivers.xarm import XArmRobot
 
 STEP = 0.01
 
@@ -49,16 +49,15 @@ def sim():
     cell.close()
 
 
-@pytest.fixture(params=["sim", "xarm-fake"])
+@pytest.fixture(params=["sim", "xarm-emulated"])
 def subject(request):
     if request.param == "sim":
         cell, robot = request.getfixturevalue("sim")
         cell.reset()                  # also resets the robot (a controller of the cell)
         yield Subject(robot, cell.step)
         return
-    robot = XArmRobot("192.0.2.20", api_factory=FakeXArmAPI)
-    yield Subject(robot, time.sleep)
-    robot.close()
+    with emulated() as (_, robot):
+        yield Subject(robot, time.sleep)
 
 
 def test_state_has_si_shapes_consistent_with_the_kinematics(subject):

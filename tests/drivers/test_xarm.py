@@ -16,7 +16,7 @@ from drivers import kinematics
 from drivers.execution import Path, plan_move
 from drivers.recorder import record_robot
 from drivers.robot import Limits, RobotError, TrajectoryRefused
-from drivers.xarm import XArmRobot, from_sdk_pose, to_sdk_poses
+from drivers.xarm.robot import XArmRobot, from_sdk_pose, to_sdk_poses
 from drivers.xarm.emulator import XArmEmulator
 from drivers.xarm.errors import check, describe_error
 
@@ -295,7 +295,7 @@ EXIT_WITHOUT_CLOSE = """
 import sys, time
 import numpy as np
 from drivers.execution import Path
-from drivers.xarm import XArmRobot
+from drivers.xarm.robot import XArmRobot
 robot = XArmRobot(sys.argv[1], execution="waypoints")
 s = robot.state()
 t = np.linspace(0.0, 3.0, 301)

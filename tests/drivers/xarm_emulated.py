@@ -9,7 +9,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from drivers.xarm import XArmRobot
+from drivers.xarm.robot import XArmRobot
 from drivers.xarm.emulator import XArmEmulator
 
 _hosts = itertools.count(1)

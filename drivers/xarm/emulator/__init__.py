@@ -1,9 +1,15 @@
 """An emulated xArm controller backed by the MuJoCo cell, for the real SDK over loopback.
 
 `XArmEmulator` (server) speaks the controller's wire protocol (`wire`), runs its state machine
-(`controller`, `motion`) and moves the simulated arm (`arm`); `bt-runtime xarm-emulator` starts one.
+(`controller`, `motion`) and moves the simulated arm (`arm`); `bt-runtime xarm-emulator` (`cli`) starts one.
+MuJoCo is imported only when the emulator itself is used.
 """
 
-from .server import FAULTS, Ports, ReportRates, XArmEmulator
-
 __all__ = ["FAULTS", "Ports", "ReportRates", "XArmEmulator"]
+
+
+def __getattr__(name):
+    if name in __all__:
+        from . import server
+        return getattr(server, name)
+    raise AttributeError(f"module 'drivers.xarm.emulator' has no attribute {name!r}")

@@ -65,6 +65,7 @@ class XArmEmulator:
         self._clients_lock = threading.Lock()
         self._closed = threading.Event()
         self._down_until = 0.0
+        self._closers: list = []
         self.connections = 0
 
     # -- life cycle ---------------------------------------------------------------------------------------
@@ -84,6 +85,8 @@ class XArmEmulator:
         self._close_listeners()
         self._drop_clients(None)
         self.physics.close()
+        for close in reversed(self._closers):
+            close()
 
     def _listen(self) -> None:
         for port, serve in ((self.ports.command, self._serve_commands), (self.ports.normal, self._reports("normal")),
@@ -179,6 +182,16 @@ class XArmEmulator:
                 client.shutdown(socket.SHUT_RDWR)
             except OSError:
                 pass
+
+    def publish_vision(self, bus, period: float = 0.1):
+        """Publish what the simulated wrist camera sees on `bus` every `period` seconds (as `serve driver
+        --sim --vision` does); returns the SimVision, closed with the emulator."""
+        from perception.serve import SimVision  # perception only when asked for
+
+        vision = SimVision(self.cell, self.arm, bus, period=period)
+        self.physics.after_step.append(vision.after_step)
+        self._closers.append(vision.close)
+        return vision
 
     def place_arm(self, q) -> None:
         """Put the arm at joints `q` (rad, at rest) and re-initialise the controller (power-on state)."""

@@ -1,0 +1,97 @@
+"""`bt-runtime xarm-emulator`: an emulated xArm6 controller on loopback, for running any tree "on the real
+arm" (`bt-runtime run FILE --robot xarm --ip HOST`) without one."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+
+from bt_runtime.bus_cli import add_bus_arguments
+from bt_runtime.errors import UserError
+
+DEFAULT_HOST = "127.0.0.1"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("xarm-emulator", help="an emulated xArm controller (MuJoCo) for the real SDK on loopback")
+    p.add_argument("--host", default=DEFAULT_HOST,
+                   help="loopback address to serve on (the SDK's ports 502 and 30001-30003 are fixed; "
+                        "give each emulator its own 127.x.y.z; default 127.0.0.1)")
+    p.add_argument("--seed", type=int, default=0, help="object placement of the simulated cell (default 0)")
+    p.add_argument("--vision", action="store_true",
+                   help="publish what the simulated wrist camera sees on the bus (objects in the base frame)")
+    p.add_argument("--vision-rate", type=float, default=10.0, metavar="HZ", help="objects per second (default 10)")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND@SECONDS",
+                   help="inject a fault SECONDS after the first client connects (repeatable); KIND is one of "
+                        "collision, servo-speed, gripper, drop-reports, close-command, restart")
+    p.add_argument("--modbus-latency", type=float, default=0.004, metavar="S",
+                   help="time one gripper (RS-485) transaction takes (default 0.004 s)")
+    add_bus_arguments(p)
+    p.set_defaults(func=_run)
+
+
+def parse_fault(text: str) -> tuple[str, float]:
+    """`KIND@SECONDS` -> (kind, seconds); a UserError naming the flag otherwise."""
+    from .server import FAULTS
+
+    kind, _, when = text.partition("@")
+    try:
+        seconds = float(when)
+    except ValueError:
+        seconds = -1.0
+    if kind not in FAULTS or not 0 <= seconds < float("inf"):
+        raise UserError(f"xarm-emulator --fault {text!r}: expected KIND@SECONDS with KIND one of "
+                        f"{', '.join(FAULTS)} and SECONDS >= 0")
+    return kind, seconds
+
+
+def _run(args: argparse.Namespace) -> int:
+    faults = [parse_fault(f) for f in args.fault]
+    if not 0 < args.vision_rate <= 100:
+        raise UserError(f"xarm-emulator: --vision-rate must be above 0 and at most 100 Hz, got {args.vision_rate:g}")
+    if not 0 <= args.modbus_latency <= 0.1:
+        raise UserError(f"xarm-emulator: --modbus-latency must be 0 to 0.1 s, got {args.modbus_latency:g}")
+    from bt_runtime.bus import Bus, BusConfig
+
+    from .server import XArmEmulator
+
+    stopping = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    try:
+        emulator = XArmEmulator(args.host, seed=args.seed, modbus_latency=args.modbus_latency).start()
+    except OSError as exc:
+        raise UserError(str(exc)) from None
+    bus = None
+    try:
+        seeing = ""
+        if args.vision:
+            bus = Bus(BusConfig.from_options(vars(args)))
+            emulator.publish_vision(bus, period=1.0 / args.vision_rate)
+            seeing = f", the wrist camera's objects on {bus.keys.vision_objects} at {args.vision_rate:g} Hz"
+        print(f"xArm emulator on {args.host} (ports 502, 30001-30003), MuJoCo cell seed {args.seed}{seeing}; "
+              f"run a tree with `bt-runtime run FILE --robot xarm --ip {args.host}`; Ctrl-C to stop", flush=True)
+        _serve(emulator, faults, stopping)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.close()
+        if bus is not None:
+            bus.close()
+    return 0
+
+
+def _serve(emulator, faults: list[tuple[str, float]], stopping: threading.Event) -> None:
+    import time
+
+    pending = sorted(faults, key=lambda f: f[1])
+    start = None
+    while not stopping.wait(0.01):
+        if emulator.physics.error is not None:
+            raise UserError(f"xarm-emulator: the simulation stopped: {emulator.physics.error}")
+        if start is None and emulator.connections:
+            start = time.monotonic()
+        while pending and start is not None and time.monotonic() - start >= pending[0][1]:
+            kind, at = pending.pop(0)
+            emulator.inject(kind)
+            print(f"fault injected: {kind} at {at:g} s", flush=True)
