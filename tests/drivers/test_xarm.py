@@ -16,9 +16,9 @@ from drivers import kinematics
 from drivers.execution import Path, plan_move
 from drivers.recorder import record_robot
 from drivers.robot import Limits, RobotError, TrajectoryRefused
-from drivers.xarm.robot import XArmRobot, from_sdk_pose, to_sdk_poses
 from drivers.xarm.emulator import XArmEmulator
 from drivers.xarm.errors import check, describe_error
+from drivers.xarm.robot import XArmRobot, from_sdk_pose, to_sdk_poses
 
 
 @pytest.fixture

@@ -9,8 +9,8 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from drivers.xarm.robot import XArmRobot
 from drivers.xarm.emulator import XArmEmulator
+from drivers.xarm.robot import XArmRobot
 
 _hosts = itertools.count(1)
 
