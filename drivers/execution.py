@@ -181,28 +181,29 @@ def _ruckig_1d(vmax: float, amax: float, jmax: float, dt: float) -> np.ndarray:
 
 
 def stop_path(position, orientation, velocity, angular_velocity, limits: Limits, dt: float = 0.01) -> Path:
-    """Jerk-limited deceleration to rest from a TCP state (ruckig, velocity interface, target zero).
-
-    Each axis gets the limit divided by sqrt(3) so that the norms of acceleration and jerk stay within the
-    limits whatever the direction of motion.
-    """
-    k = 1 / np.sqrt(3)
-    inp = InputParameter(6)
+    """Jerk-limited deceleration to rest from a TCP state: straight on along the velocity, and about the
+    angular velocity's axis, each speed brought to zero by ruckig (velocity interface) at the full linear
+    and angular acceleration and jerk limits."""
+    velocity, omega = np.asarray(velocity, dtype=float), np.asarray(angular_velocity, dtype=float)
+    speed, spin = float(np.linalg.norm(velocity)), float(np.linalg.norm(omega))
+    inp = InputParameter(2)
     inp.control_interface = ControlInterface.Velocity
-    inp.current_position = [0.0] * 6
-    inp.current_velocity = list(np.concatenate([velocity, angular_velocity]).astype(float))
-    inp.target_velocity = [0.0] * 6
-    inp.max_velocity = [limits.max_tcp_speed * 2] * 3 + [limits.max_angular_speed * 2] * 3
-    inp.max_acceleration = [limits.max_tcp_acc * k] * 3 + [limits.max_angular_acc * k] * 3
-    inp.max_jerk = [limits.max_tcp_jerk * k] * 3 + [limits.max_angular_acc * ANGULAR_JERK_PER_ACC * k] * 3
-    traj = Trajectory(6)
-    if Ruckig(6).calculate(inp, traj) not in (Result.Working, Result.Finished):
+    inp.current_position = [0.0, 0.0]
+    inp.current_velocity = [speed, spin]
+    inp.target_velocity = [0.0, 0.0]
+    inp.max_velocity = [max(limits.max_tcp_speed, speed) * 2, max(limits.max_angular_speed, spin) * 2]
+    inp.max_acceleration = [limits.max_tcp_acc, limits.max_angular_acc]
+    inp.max_jerk = [limits.max_tcp_jerk, limits.max_angular_acc * ANGULAR_JERK_PER_ACC]
+    traj = Trajectory(2)
+    if Ruckig(2).calculate(inp, traj) not in (Result.Working, Result.Finished):
         raise TrajectoryRefused("ruckig could not plan the stop")
     times = np.append(np.arange(0.0, traj.duration, dt), traj.duration + dt)
-    offsets = np.array([traj.at_time(float(min(ti, traj.duration)))[0] for ti in times])
+    s = np.array([traj.at_time(float(min(ti, traj.duration)))[0] for ti in times])   # (n, 2): metres, radians
+    direction = velocity / speed if speed > 0 else np.zeros(3)
+    axis = omega / spin if spin > 0 else np.zeros(3)
     R0 = Rotation.from_quat(orientation)
-    return Path(times, np.asarray(position) + offsets[:, :3],
-                (Rotation.from_rotvec(offsets[:, 3:]) * R0).as_quat())
+    return Path(times, np.asarray(position) + s[:, :1] * direction,
+                (Rotation.from_rotvec(s[:, 1:] * axis) * R0).as_quat())
 
 
 def retime(traj, limits: Limits, dt: float = 0.01) -> Path:

@@ -1,0 +1,104 @@
+"""A tree "on the real arm": `bt-runtime run ... --robot xarm --ip HOST` in its own process drives the
+emulated controller through the unmodified SDK, with vision over the bus; the world is then checked."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from xarm_emulated import next_host, wait_until
+
+from bt_runtime.bus import Bus
+from drivers.evaluation import PickAndPlace
+from drivers.execution import stop_path
+from drivers.robot import Limits
+from drivers.xarm.emulator import XArmEmulator
+from drivers.xarm.robot import XArmRobot
+from tests.bus.bus_fakes import free_port, loopback
+
+ROOT = Path(__file__).resolve().parents[2]
+SEED = 0
+
+
+def _run_tree(host: str, port: int, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "bt_runtime", "run", "trees/pick_and_place.yaml", "--robot", "xarm",
+                             "--ip", host, "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+
+
+@pytest.fixture
+def cell():
+    """An emulated arm on its own loopback address whose wrist camera publishes on a bus at `port`."""
+    port, host = free_port(), next_host()
+    with Bus(loopback(listen=[port])) as bus, XArmEmulator(host, seed=SEED) as emulator:
+        emulator.publish_vision(bus)
+        yield emulator, host, port
+
+
+def test_pick_and_place_on_the_emulated_arm_puts_the_cube_on_the_tray(cell):
+    emulator, host, port = cell
+    run = _run_tree(host, port, "--time-limit", "120")
+    out, err = run.communicate(timeout=240)
+    assert run.returncode == 0, out + err
+    assert "pick_and_place: SUCCESS" in err
+    with emulator.physics.lock:
+        placed, why = PickAndPlace(emulator.cell, {}).on_target("red_cube", "tray")
+    assert placed, why
+
+
+def test_sigint_stops_the_arm_before_the_runner_exits(cell):
+    emulator, host, port = cell
+    run = _run_tree(host, port, "--time-limit", "120")
+    try:
+        wait_until(lambda: _speed(emulator) > 0.05, 90.0, "the arm moving")
+        speed, t_signal = _speed(emulator), time.monotonic()
+        run.send_signal(signal.SIGINT)
+        _, err = run.communicate(timeout=30)
+    finally:
+        run.kill()
+    assert run.returncode == 130, err
+    rest = emulator.rest_time(t_signal)
+    assert rest is not None, "the arm still moves after the runner exited"
+    # the floor: the driver's jerk-limited brake within the configured limits, from the speed at the signal
+    brake = stop_path(np.zeros(3), [0, 0, 0, 1.0], [speed, 0, 0], np.zeros(3), Limits()).duration
+    assert rest - t_signal < brake + 0.12, \
+        f"at rest {1000 * (rest - t_signal):.0f} ms after SIGINT at {speed:.2f} m/s (brake {1000 * brake:.0f} ms)"
+    assert len(emulator.controller.moves) == 0
+
+
+def _speed(emulator: XArmEmulator) -> float:
+    history = list(emulator.physics._speeds)[-3:]
+    return min((v for _, v in history), default=0.0)
+
+
+def test_the_emulator_command_serves_injects_faults_and_stops_on_sigterm():
+    host = next_host()
+    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "xarm-emulator", "--host", host,
+                             "--fault", "collision@0.5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=ROOT)
+    try:
+        assert f"xArm emulator on {host}" in proc.stdout.readline()
+        robot = XArmRobot(host)
+        try:
+            assert robot.state().error is None
+            wait_until(lambda: robot.state().error_code == 31, 5.0, "the injected collision")
+        finally:
+            robot.close()
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0 and "Traceback" not in err, err
+    assert "fault injected: collision at 0.5 s" in out
+
+
+def test_a_bad_fault_flag_is_one_clear_message():
+    bad = subprocess.run([sys.executable, "-m", "bt_runtime", "xarm-emulator", "--fault", "meteor@3"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=30)
+    assert bad.returncode == 2 and "--fault 'meteor@3'" in bad.stderr and "Traceback" not in bad.stderr
+
