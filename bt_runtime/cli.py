@@ -1,4 +1,4 @@
-"""`bt-runtime`: validate, show, run, nodes, schema, replay, and the sub-commands plugins register.
+"""`bt-runtime`: validate, show, convert, run, nodes, schema, replay, and the sub-commands plugins register.
 
 Exit status: 0 success, 1 the tree failed, 2 invalid input, 130 interrupted (the arm stopped first).
 Plugins add sub-commands through the entry-point group ``bt_runtime.commands`` (``register(subparsers)``).
@@ -61,6 +61,20 @@ def cmd_show(args) -> int:
     return EXIT_OK
 
 
+def cmd_convert(args) -> int:
+    from .convert import convert  # BT.CPP XML only when asked for
+
+    text = convert(read_tree(args.file), args.to)
+    if args.out:
+        from .fileio import write_atomic
+
+        write_atomic(args.out, text)
+        print(f"wrote {args.out}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
 def _default_robot() -> str:
     names = backend_names()
     return "sim" if "sim" in names else "none"
@@ -110,12 +124,17 @@ def cmd_nodes(args) -> int:
         specs = [spec]
     if args.format == "json":
         print(json.dumps({s.type: json_schema()["definitions"][f"node_{s.type}"] for s in specs}, indent=2))
-    else:
-        from .registry import Registry
+        return EXIT_OK
+    from .registry import Registry
 
-        subset = Registry()
-        for spec in specs:
-            subset.add(spec)
+    subset = Registry()
+    for spec in specs:
+        subset.add(spec)
+    if args.format == "btcpp":
+        from .btcpp_xml import node_models_xml
+
+        print(node_models_xml(subset), end="")
+    else:
         print(node_reference(subset, markdown=args.format == "markdown"), end="")
     return EXIT_OK
 
@@ -161,6 +180,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=("ascii", "dot", "json"), default="ascii")
     p.set_defaults(func=cmd_show)
 
+    p = sub.add_parser("convert", help="write a tree as BehaviorTree.CPP 4 XML (Groot2) or as YAML")
+    p.add_argument("file", metavar="FILE", help="a tree file, .yaml or .xml")
+    p.add_argument("--to", choices=("xml", "yaml"), required=True)
+    p.add_argument("--out", metavar="FILE", help="write here instead of standard output")
+    p.set_defaults(func=cmd_convert)
+
     p = sub.add_parser("run", help="tick a tree to completion (in MuJoCo by default)")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -188,7 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("nodes", help="the node reference (from the registry)")
     p.add_argument("type", nargs="?", help="one node type")
-    p.add_argument("--format", choices=("text", "markdown", "json"), default="text")
+    p.add_argument("--format", choices=("text", "markdown", "json", "btcpp"), default="text",
+                   help="btcpp: BT.CPP 4 <TreeNodesModel> XML, for Groot2's node palette")
     p.set_defaults(func=cmd_nodes)
 
     p = sub.add_parser("schema", help="JSON Schema of tree files, for editors")

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import yamlsource
+from . import btcpp_xml, yamlsource
 from .errors import TreeError
 from .registry import REGISTRY, NodeSpec, Registry, did_you_mean
 from .validate import type_problem, unknown_param_message
@@ -69,6 +69,7 @@ class TreeDoc:
     root: NodeDecl
     subtrees: dict[str, SubtreeDef]
     files: list[str]
+    plugins: list[str] = field(default_factory=list)
 
 
 def read_tree(path: str | Path, registry: Registry = REGISTRY) -> TreeDoc:
@@ -114,14 +115,17 @@ class _Reader:
         return TreeDoc(
             path=path, name=str(data.get("name") or path.stem), description=str(data.get("description") or ""),
             blackboard=dict(data.get("blackboard") or {}), root=root_decl, subtrees=self.subtrees,
-            files=self.files,
+            files=self.files, plugins=list(data.get("plugins") or []),
         )
 
     def _read_file(self, path: Path, display: str, main: bool) -> tuple[Any, Marks]:
         resolved = path.resolve()
         self._reading.append(resolved)
         self.files.append(display)
-        data, marks, problems = yamlsource.load(path, display)
+        if path.suffix.lower() == ".xml":  # BehaviorTree.CPP 4 XML, read as the same data (btcpp_xml)
+            data, marks, problems = btcpp_xml.load(path, display, self.registry)
+        else:
+            data, marks, problems = yamlsource.load(path, display)
         self.problems += problems
         if isinstance(data, dict):
             self._check_top(data, marks, main)

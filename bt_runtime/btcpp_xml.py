@@ -1,0 +1,473 @@
+"""BehaviorTree.CPP 4 XML, both ways: `load` reads a `.xml` tree into the data a YAML tree file holds
+(then checked like one), `write_xml` writes a checked tree as XML with the `<TreeNodesModel>` that lets
+Groot2 open, edit and save it with our node types and their ports.
+
+The mapping (docs/interop.md): built-in node types become BT.CPP's built-ins (btcpp_map), the others
+custom nodes of the same name; every subtree a `<BehaviorTree>`, its ports the `<SubTree>` model's ports
+(no default: required); a `<SubTree>` element's attributes are its port arguments (`{key}` remaps,
+other text sets the value, `{=}` and `_autoremap="true"` remap to the same name); the tree's initial
+blackboard is the main tree's model ports with their defaults. What cannot be expressed (scripts, pre-
+and post-conditions, built-ins without an equivalent) is refused naming the element.
+
+py_trees 2.6 ships an experimental BT.CPP XML parser (py_trees.parsers.behaviour_tree_xml); it is not
+used: it builds py_trees behaviours from `PortsMixin` classes directly (our node types are registry
+factories checked before anything is built), inlines every subtree (ours keep their instance scopes),
+keeps no line numbers for messages, and does not write XML.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from xml.parsers import expat
+
+from . import btcpp_map as bmap
+from . import btcpp_values
+from .blackboard import parse_ref
+from .registry import REGISTRY, NodeSpec, Registry
+from .yamlsource import Mark, Marks
+
+FORMAT = "4"
+SUBTREE = "SubTree"
+
+
+# -- reading --------------------------------------------------------------------------------------------
+@dataclass
+class Element:
+    """One XML element with the position of its start tag."""
+
+    tag: str
+    attrs: dict[str, str]
+    mark: Mark
+    children: list[Element] = field(default_factory=list)
+
+
+def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
+    """The document's root element, or None and the problem (unreadable file, XML syntax)."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        return None, [f"{display}:1:1: cannot read file: {exc.strerror or exc}"]
+    parser = expat.ParserCreate()
+    stack: list[Element] = []
+    top: list[Element] = []
+
+    def start(tag, attrs):
+        element = Element(tag, attrs, Mark(display, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1))
+        (stack[-1].children if stack else top).append(element)
+        stack.append(element)
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = lambda tag: stack.pop()
+    try:
+        parser.Parse(data, True)
+    except expat.ExpatError as exc:
+        return None, [f"{display}:{exc.lineno}:{exc.offset + 1}: XML syntax error: {expat.errors.messages[exc.code]}"]
+    return top[0], []
+
+
+def load(path: str | Path, display: str | None = None, registry: Registry = REGISTRY
+         ) -> tuple[Any, Marks, list[str]]:
+    """Read a BT.CPP 4 XML tree as tree-file data: (data, marks, problems), like `yamlsource.load`."""
+    display = display or str(path)
+    root, problems = parse(path, display)
+    marks = Marks(display)
+    if root is None:
+        return None, marks, problems
+    reader = _XmlReader(registry, marks)
+    data = reader.document(root)
+    return data, marks, problems + reader.problems
+
+
+@dataclass
+class _SubtreeModel:
+    ports: dict[str, str | None]  # name -> default text (None: no default, so required)
+    metadata: dict[str, str]
+    mark: Mark
+
+
+class _XmlReader:
+    def __init__(self, registry: Registry, marks: Marks):
+        self.registry = registry
+        self.marks = marks
+        self.problems: list[str] = []
+        self.models: dict[str, _SubtreeModel] = {}
+        self.trees: dict[str, Element] = {}
+        self.extra_ports: dict[str, dict[str, Mark]] = {}  # subtree -> ports used by instances, not modelled
+
+    def document(self, root: Element) -> dict | None:
+        if root.tag != "root":
+            self._err(root.mark, f"<{root.tag}>: a BT.CPP tree file's top element is <root BTCPP_format=\"4\">")
+            return None
+        if root.attrs.get("BTCPP_format") != FORMAT:
+            found = root.attrs.get("BTCPP_format")
+            self._err(root.mark, f"<root>: BTCPP_format=\"{FORMAT}\" required (found "
+                      f"{'none' if found is None else repr(found)}; BT.CPP 3 files are not read)")
+            return None
+        includes: list[str] = []
+        for child in root.children:
+            if child.tag == "BehaviorTree":
+                self._tree_element(child)
+            elif child.tag == "TreeNodesModel":
+                self._models(child)
+            elif child.tag == "include" and "path" in child.attrs:
+                includes.append(child.attrs["path"])
+            else:
+                self._err(child.mark, f"<{child.tag}>: expected <BehaviorTree>, <TreeNodesModel> or <include path=...>")
+        main = self._main_id(root)
+        if main is None:
+            return None
+        for element in self.trees.values():
+            self._scan_instances(element)
+        model = self.models.get(main)
+        data = self._mapping(root.mark, {"version": 1, "name": main})
+        if model:
+            self._main_model(data, model)
+        if includes:
+            data["include"] = self._list(root.mark, includes)
+        data["root"] = self._tree_root(self.trees[main])
+        subtrees = {tid: self._subtree(tid, el) for tid, el in self.trees.items() if tid != main}
+        if subtrees:
+            data["subtrees"] = self._mapping(root.mark, subtrees)
+        return data
+
+    def _tree_element(self, element: Element) -> None:
+        tree_id = element.attrs.get("ID")
+        if not tree_id:
+            self._err(element.mark, "<BehaviorTree>: missing attribute ID")
+        elif tree_id in self.trees:
+            self._err(element.mark, f"<BehaviorTree ID=\"{tree_id}\">: defined twice (first at line "
+                      f"{self.trees[tree_id].mark.line})")
+        else:
+            self.trees[tree_id] = element
+
+    def _main_id(self, root: Element) -> str | None:
+        main = root.attrs.get("main_tree_to_execute")
+        if main is None and len(self.trees) == 1:
+            return next(iter(self.trees))
+        if main is None:
+            self._err(root.mark, "<root>: several <BehaviorTree> and no main_tree_to_execute attribute"
+                      if self.trees else "<root>: no <BehaviorTree>")
+            return None
+        if main not in self.trees:
+            self._err(root.mark, f"<root>: main_tree_to_execute=\"{main}\" names no <BehaviorTree>")
+            return None
+        return main
+
+    def _models(self, element: Element) -> None:
+        for model in element.children:
+            if model.tag != SUBTREE:
+                continue  # node models: ours come from the registry
+            ports: dict[str, str | None] = {}
+            metadata: dict[str, str] = {}
+            for item in model.children:
+                if item.tag in ("input_port", "output_port", "inout_port") and "name" in item.attrs:
+                    ports[item.attrs["name"]] = item.attrs.get("default")
+                elif item.tag == "MetadataFields":
+                    for meta in item.children:
+                        metadata.update(meta.attrs)
+            self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark)
+
+    def _main_model(self, data: dict, model: _SubtreeModel) -> None:
+        if "description" in model.metadata:
+            data["description"] = model.metadata["description"]
+        if model.metadata.get("plugins"):
+            data["plugins"] = self._list(model.mark, model.metadata["plugins"].split(";"))
+        entries = {}
+        for name, default in model.ports.items():
+            if default is None:
+                self._err(model.mark, f"<SubTree ID=\"{data['name']}\"> model: port '{name}' of the main tree "
+                          "has no default (its defaults are the initial blackboard)")
+            else:
+                entries[name] = self._value(default, "any", model.mark)
+        if entries:
+            data["blackboard"] = self._mapping(model.mark, entries)
+
+    def _scan_instances(self, element: Element) -> None:
+        """Note the ports each subtree's instances pass that its model does not declare."""
+        for child in element.children:
+            if child.tag == SUBTREE and "ID" in child.attrs:
+                declared = self.models.get(child.attrs["ID"])
+                for attr in child.attrs:
+                    if not attr.startswith("_") and attr not in ("ID", "name") and (
+                            declared is None or attr not in declared.ports):
+                        self.extra_ports.setdefault(child.attrs["ID"], {})[attr] = child.mark
+            self._scan_instances(child)
+
+    def _subtree(self, tree_id: str, element: Element) -> dict:
+        model = self.models.get(tree_id)
+        body: dict[str, Any] = {}
+        if model and "description" in model.metadata:
+            body["description"] = model.metadata["description"]
+        ports: dict[str, Any] = {}
+        for name, default in (model.ports.items() if model else ()):
+            spec = {"required": True} if default is None else {"default": self._value(default, "any", model.mark)}
+            ports[name] = self._mapping(model.mark, spec)
+        for name in self.extra_ports.get(tree_id, {}):
+            ports[name] = self._mapping(element.mark, {})
+        if ports:
+            body["ports"] = self._mapping(element.mark, ports)
+        body["root"] = self._tree_root(element)
+        return self._mapping(element.mark, body)
+
+    def _tree_root(self, element: Element) -> Any:
+        if len(element.children) != 1:
+            self._err(element.mark, f"<BehaviorTree ID=\"{element.attrs.get('ID', '')}\">: must hold exactly "
+                      f"one root node (found {len(element.children)})")
+            return None
+        return self._node(element.children[0])
+
+    # -- nodes ---------------------------------------------------------------------------------------
+    def _node(self, el: Element) -> Any:
+        tag = el.attrs.get("ID", el.tag) if el.tag in ("Action", "Condition", "Control", "Decorator") else el.tag
+        where = f"<{el.tag}{' ID=' + repr(el.attrs['ID']) if 'ID' in el.attrs else ''}>"
+        refused = [a for a in el.attrs if a in bmap.CONDITION_ATTRIBUTES]
+        if refused:
+            self._err(el.mark, f"{where}: pre- and post-conditions ({', '.join(refused)}) are scripts; "
+                      f"{bmap.UNSUPPORTED['Script']}")
+        if tag in bmap.UNSUPPORTED:
+            self._err(el.mark, f"{where}: {tag} {bmap.UNSUPPORTED[tag]}" if tag not in ("Script", "ScriptCondition")
+                      else f"{where}: {bmap.UNSUPPORTED[tag]}")
+            return None
+        if tag == SUBTREE:
+            return self._subtree_node(el, where)
+        attrs = {k: v for k, v in el.attrs.items()
+                 if k not in bmap.METADATA_ATTRIBUTES and k not in bmap.CONDITION_ATTRIBUTES
+                 and not (k == "ID" and tag != el.tag)}
+        candidates = bmap.builtins_of_tag(tag)
+        builtin = next((b for b in candidates if b.accepts(attrs)), None)
+        if candidates and builtin is None:
+            forms = "; ".join(", ".join(f'{k}="{v}"' for k, v in b.constants.items()) for b in candidates)
+            self._err(el.mark, f"{where}: only these forms have a bt-runtime equivalent: {forms}")
+            return None
+        type_name = builtin.ours if builtin else tag
+        spec = self.registry.get(type_name)
+        params: dict[str, Any] = {}
+        if builtin:
+            params.update({k: v for k, v in builtin.fixed.items() if spec.params[k].default != v})
+            ours = {port: name for name, port in builtin.ports.items()}
+            for attr, text in attrs.items():
+                if attr in builtin.constants:
+                    continue
+                name = ours.get(attr, "name" if attr == "name" else None)
+                if name is None:
+                    self._err(el.mark, f"{where}: port '{attr}' of BT.CPP's {tag} has no bt-runtime equivalent")
+                    continue
+                value = self._value(text, spec.params[name].type, el.mark)
+                scale = builtin.scale.get(name)
+                if scale and not isinstance(value, (int, float)):
+                    self._err(el.mark, f"{where}: '{attr}' must be a number of milliseconds to be read as "
+                              f"{type_name} '{name}' (found {text!r})")
+                params[name] = value / scale if scale and isinstance(value, (int, float)) else value
+        else:
+            for attr, text in attrs.items():
+                param = spec.params.get(attr) if spec else None
+                params[attr] = self._value(text, param.type if param else "any", el.mark)
+        if spec is not None and spec.children_param:
+            many = spec.params[spec.children_param].type == "nodes"
+            children = [self._node(child) for child in el.children]
+            if many:
+                params[spec.children_param] = self._list(el.mark, children)
+            elif len(children) == 1:
+                params[spec.children_param] = children[0]
+            elif children:
+                self._err(el.mark, f"{where}: a decorator has exactly one child (found {len(children)})")
+        elif el.children:
+            self._err(el.children[0].mark, f"{where}: {type_name} takes no child nodes")
+        return self._mapping(el.mark, {type_name: self._mapping(el.mark, params)})
+
+    def _subtree_node(self, el: Element, where: str) -> Any:
+        ref = el.attrs.get("ID")
+        if not ref:
+            self._err(el.mark, f"{where}: missing attribute ID (the subtree's name)")
+            return None
+        params: dict[str, Any] = {"ref": ref}
+        if "name" in el.attrs:
+            params["name"] = el.attrs["name"]
+        for attr, text in el.attrs.items():
+            if attr in ("ID", "name", "_autoremap") or attr in bmap.METADATA_ATTRIBUTES:
+                continue
+            params[attr] = "{" + attr + "}" if text == "{=}" else self._value(text, "any", el.mark)
+        autoremap = btcpp_values.decode(el.attrs.get("_autoremap", "false"), "boolean")
+        if autoremap is True:
+            model = self.models.get(ref)
+            for port in [*(model.ports if model else ()), *self.extra_ports.get(ref, ())]:
+                params.setdefault(port, "{" + port + "}")
+            undeclared = sorted(self._keys_used(self.trees.get(ref)) - set(params))
+            if undeclared:
+                self._err(el.mark, f"{where}: _autoremap would share the entries {', '.join(undeclared)} that "
+                          f"subtree '{ref}' does not declare as ports: declare them in its <TreeNodesModel> "
+                          "<SubTree> model or remap them by name")
+        elif autoremap is not False:
+            self._err(el.mark, f"{where}: _autoremap must be true or false")
+        return self._mapping(el.mark, {SUBTREE: self._mapping(el.mark, params)})
+
+    def _keys_used(self, element: Element | None) -> set[str]:
+        """The blackboard entries a subtree's own nodes name (not the root's `{/key}`)."""
+        if element is None:
+            return set()
+        keys = set()
+        for child in element.children:
+            for attr, text in child.attrs.items():
+                ref = parse_ref(text) if attr not in ("ID", "name") else None
+                if ref is not None and not ref.name.startswith("/"):
+                    keys.add(ref.name)
+            keys |= self._keys_used(child) if child.tag != SUBTREE else set()
+        return keys
+
+    # -- values with marks ---------------------------------------------------------------------------
+    def _value(self, text: str, type_name: str, mark: Mark) -> Any:
+        try:
+            return btcpp_values.decode(text, type_name)
+        except ValueError as exc:
+            self._err(mark, f"malformed {btcpp_values.JSON_PREFIX} value {text!r}: {exc}")
+            return text
+
+    def _mapping(self, mark: Mark, items: dict) -> dict:
+        out = dict(items)
+        self.marks.containers[id(out)] = mark
+        self.marks.keep.append(out)
+        for key in out:
+            self.marks.keys[(id(out), key)] = mark
+            self.marks.values[(id(out), key)] = mark
+        return out
+
+    def _list(self, mark: Mark, items: list) -> list:
+        out = [i for i in items if i is not None] if any(i is None for i in items) else list(items)
+        self.marks.containers[id(out)] = mark
+        self.marks.keep.append(out)
+        for i in range(len(out)):
+            self.marks.values[(id(out), i)] = mark
+        return out
+
+    def _err(self, mark: Mark, message: str) -> None:
+        self.problems.append(f"{mark}: {message}")
+
+
+# -- writing --------------------------------------------------------------------------------------------
+class NotExpressible(ValueError):
+    """A tree that BT.CPP 4 XML cannot express; the message names the node or port."""
+
+
+def node_element(spec: NodeSpec, params: dict[str, Any], name: str | None, where: str) -> ET.Element:
+    """The element of one node (children not included): a built-in's tag and ports, or a custom node.
+    `params` are the node's parameters as written (for a SubTree: `ref` and the port arguments)."""
+    if spec.type == SUBTREE:
+        attrs = {"ID": params["ref"], **({"name": name} if name and name != params["ref"] else {})}
+        attrs.update({k: btcpp_values.encode(v) for k, v in params.items() if k not in ("ref", "name")})
+        return ET.Element(SUBTREE, attrs)
+    builtin = bmap.builtin_for(spec, params)
+    if builtin is None and not bmap.custom_type(spec.type):
+        raise NotExpressible(f"{where}: this {spec.type} has no BT.CPP equivalent ({spec.type} is a BT.CPP "
+                             "built-in of other ports; a \"{key}\" holds seconds, its port milliseconds)")
+    tag = builtin.tag if builtin else spec.type
+    attrs = {"name": name} if name else {}
+    attrs.update(builtin.constants if builtin else {})
+    for pname, value in params.items():
+        param = spec.params[pname]
+        if pname == "name" or param.type in ("node", "nodes") or (builtin and pname in builtin.fixed):
+            continue
+        if builtin and pname in builtin.scale:
+            value = _scaled(value, builtin.scale[pname], f"{where}: {spec.type} '{pname}'")
+        attrs[builtin.ports[pname] if builtin else pname] = btcpp_values.encode(value, param.type)
+    return ET.Element(tag, attrs)
+
+
+def _scaled(value: float, scale: int, what: str) -> int:
+    scaled = round(value * scale, 6)
+    if scaled != int(scaled):
+        raise NotExpressible(f"{what} = {value} is not a whole number of milliseconds")
+    return int(scaled)
+
+
+def write_xml(doc, registry: Registry = REGISTRY) -> str:
+    """BT.CPP 4 XML of a checked TreeDoc: the main tree, every subtree, and the node models.
+    Raises NotExpressible naming what BT.CPP cannot express."""
+    root = ET.Element("root", {"BTCPP_format": FORMAT, "main_tree_to_execute": doc.name})
+    if doc.name in doc.subtrees:
+        raise NotExpressible(f"the tree's name '{doc.name}' is also a subtree's: rename one")
+    main = ET.SubElement(root, "BehaviorTree", {"ID": doc.name})
+    main.append(_decl_element(doc.root))
+    for name, definition in doc.subtrees.items():
+        ET.SubElement(root, "BehaviorTree", {"ID": name}).append(_decl_element(definition.root))
+    root.append(tree_nodes_model(registry, doc))
+    return document_text(root)
+
+
+def document_text(root: ET.Element) -> str:
+    """An XML document's text, indented, with its declaration."""
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _decl_element(decl) -> ET.Element:
+    params = {"ref": decl.params["ref"], **decl.args} if decl.type == SUBTREE else decl.params
+    given_name = decl.name if decl.type == SUBTREE else decl.params.get("name")
+    element = node_element(decl.spec, params, given_name, str(decl.mark))
+    for child in decl.children:
+        element.append(_decl_element(child))
+    return element
+
+
+def tree_nodes_model(registry: Registry = REGISTRY, doc=None) -> ET.Element:
+    """`<TreeNodesModel>`: every registered node type that is not a BT.CPP built-in, with its ports, and
+    (given a TreeDoc) the subtrees' ports and the main tree's (the initial blackboard)."""
+    model = ET.Element("TreeNodesModel")
+    for spec in registry.specs():
+        if not bmap.custom_type(spec.type) or spec.kind not in bmap.MODEL_KINDS:
+            continue
+        element = ET.SubElement(model, bmap.MODEL_KINDS[spec.kind], {"ID": spec.type})
+        for param in spec.params.values():
+            if param.name == "name" or param.type in ("node", "nodes"):
+                continue
+            attrs = {"name": param.name}
+            if param.type != "any":
+                attrs["type"] = bmap.CPP_TYPES.get(param.type, param.type)
+            if param.has_default and param.default is not None:
+                attrs["default"] = btcpp_values.encode(param.default, param.type)
+            port = ET.SubElement(element, "output_port" if param.direction == "out" else "input_port", attrs)
+            port.text = param.doc or None
+        if spec.doc:
+            _metadata(element, {"description": spec.doc})
+    if doc is not None:
+        _main_model(model, doc)
+        for name, definition in doc.subtrees.items():
+            element = ET.SubElement(model, SUBTREE, {"ID": name})
+            for port in definition.ports.values():
+                if not port.required and port.default is None:
+                    continue  # a key callers may remap, not a port BT.CPP's model can declare
+                attrs = {"name": port.name}
+                if not port.required:
+                    attrs["default"] = btcpp_values.encode(port.default)
+                ET.SubElement(element, "inout_port", attrs).text = port.doc or None
+            if definition.description:
+                _metadata(element, {"description": definition.description})
+    return model
+
+
+def _main_model(model: ET.Element, doc) -> None:
+    element = ET.SubElement(model, SUBTREE, {"ID": doc.name})
+    for key, value in doc.blackboard.items():
+        if value is None:
+            raise NotExpressible(f"blackboard entry '{key}' is null: BT.CPP has no null value")
+        ET.SubElement(element, "inout_port", {"name": key, "default": btcpp_values.encode(value)})
+    metadata = {"description": doc.description} if doc.description else {}
+    if doc.plugins:
+        metadata["plugins"] = ";".join(doc.plugins)
+    if metadata:
+        _metadata(element, metadata)
+
+
+def _metadata(element: ET.Element, fields: dict[str, str]) -> None:
+    fields_el = ET.SubElement(element, "MetadataFields")
+    for key, value in fields.items():
+        ET.SubElement(fields_el, "Metadata", {key: value.strip()})
+
+
+def node_models_xml(registry: Registry = REGISTRY) -> str:
+    """A BT.CPP 4 file holding only the `<TreeNodesModel>` of every registered type (Groot2's palette)."""
+    root = ET.Element("root", {"BTCPP_format": FORMAT})
+    root.append(tree_nodes_model(registry))
+    return document_text(root)
