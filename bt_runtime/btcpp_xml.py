@@ -31,6 +31,8 @@ from .yamlsource import Mark, Marks
 
 FORMAT = "4"
 SUBTREE = "SubTree"
+# stands in for a refused node (already reported) so that the checks do not report its absence again
+_STAND_IN = "Success"
 
 
 # -- reading --------------------------------------------------------------------------------------------
@@ -216,7 +218,7 @@ class _XmlReader:
         if len(element.children) != 1:
             self._err(element.mark, f"<BehaviorTree ID=\"{element.attrs.get('ID', '')}\">: must hold exactly "
                       f"one root node (found {len(element.children)})")
-            return None
+            return _STAND_IN
         return self._node(element.children[0])
 
     # -- nodes ---------------------------------------------------------------------------------------
@@ -230,7 +232,7 @@ class _XmlReader:
         if tag in bmap.UNSUPPORTED:
             self._err(el.mark, f"{where}: {tag} {bmap.UNSUPPORTED[tag]}" if tag not in ("Script", "ScriptCondition")
                       else f"{where}: {bmap.UNSUPPORTED[tag]}")
-            return None
+            return _STAND_IN
         if tag == SUBTREE:
             return self._subtree_node(el, where)
         attrs = {k: v for k, v in el.attrs.items()
@@ -241,7 +243,7 @@ class _XmlReader:
         if candidates and builtin is None:
             forms = "; ".join(", ".join(f'{k}="{v}"' for k, v in b.constants.items()) for b in candidates)
             self._err(el.mark, f"{where}: only these forms have a bt-runtime equivalent: {forms}")
-            return None
+            return _STAND_IN
         type_name = builtin.ours if builtin else tag
         spec = self.registry.get(type_name)
         params: dict[str, Any] = {}
@@ -282,7 +284,7 @@ class _XmlReader:
         ref = el.attrs.get("ID")
         if not ref:
             self._err(el.mark, f"{where}: missing attribute ID (the subtree's name)")
-            return None
+            return _STAND_IN
         params: dict[str, Any] = {"ref": ref}
         if "name" in el.attrs:
             params["name"] = el.attrs["name"]
@@ -335,7 +337,7 @@ class _XmlReader:
         return out
 
     def _list(self, mark: Mark, items: list) -> list:
-        out = [i for i in items if i is not None] if any(i is None for i in items) else list(items)
+        out = list(items)
         self.marks.containers[id(out)] = mark
         self.marks.keep.append(out)
         for i in range(len(out)):
