@@ -102,6 +102,12 @@ def cmd_run(args) -> int:
             observers.append(status_publisher(args, tree))
             print(f"publishing {tree.name}'s status on the bus: watch it with `bt-runtime monitor`, or "
                   "`bt-runtime view --port 8080` and open http://127.0.0.1:8080/", file=sys.stderr)
+        if args.groot2:
+            from .groot2 import Groot2Publisher  # ZeroMQ only when asked for
+
+            observers.append(Groot2Publisher(tree, args.groot2))
+            print(f"serving {tree.name} to Groot2 on port {args.groot2}: in Groot2's Monitor, connect to "
+                  f"this machine, port {args.groot2}", file=sys.stderr)
         result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
     finally:
         backend.close()
@@ -198,6 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
     p.add_argument("--remote", action="store_true", help="use a driver and vision on the zenoh bus")
     p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
+    p.add_argument("--groot2", type=port_number, nargs="?", const=1667, metavar="PORT",
+                   help="serve the running tree to Groot2's monitor on PORT and PORT+1 (default 1667)")
     p.add_argument("--realtime", action="store_true",
                    help="hold a simulated run to wall time (to watch it live); default: as fast as it goes")
     p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop (and fail) after S seconds of runner time")

@@ -1,0 +1,197 @@
+"""Watching a running tree in Groot2: the monitoring protocol BehaviorTree.CPP's `Groot2Publisher` serves.
+
+A ZeroMQ REP socket on PORT answers multipart requests whose first part is the 6-byte header
+(protocol id 2, request type, 32-bit request id, little-endian); every reply starts with the same
+header plus the 16-byte id of this tree:
+
+- FULLTREE ('T'): the tree as BT.CPP 4 XML, one `<BehaviorTree _fullpath=...>` per subtree instance,
+  every node with its `_uid`, and the node models;
+- STATUS ('S'): for every node its uid (uint16) and status (uint8: 0 idle, 1 running, 2 success,
+  3 failure, 10 + the last status once a node was reset);
+- BLACKBOARD ('B', second part "name;name"): MessagePack of {instance: {entry: value}}, the main tree
+  by its name and subtree instances by their `_fullpath`.
+
+Hooks (breakpoints and node replacement, Groot2 PRO) need a pre-tick callback py_trees does not offer:
+inserting one is answered with an error, and the requests that list or clear hooks see none. A PUB
+socket on PORT+1 is bound as BT.CPP does (breakpoint notifications), and stays silent.
+
+The tick thread only copies the statuses into a prepared buffer; a server thread answers requests.
+"""
+
+from __future__ import annotations
+
+import os
+import struct
+import threading
+import xml.etree.ElementTree as ET
+
+import msgpack
+import py_trees
+import zmq
+from py_trees.common import Status
+
+from .btcpp_xml import FORMAT, NotExpressible, document_text, node_element, tree_nodes_model
+from .errors import UserError
+from .jsonsafe import to_jsonable
+from .nodes.core import SubTreeInstance
+from .recorder import preorder
+from .registry import REGISTRY
+
+DEFAULT_PORT = 1667  # BT.CPP's default
+PROTOCOL = 2
+HEADER = struct.Struct("<BBI")  # protocol, request type, request id
+FULLTREE, STATUS, BLACKBOARD = b"T", b"S", b"B"
+HOOK_INSERT, HOOK_REMOVE, BREAKPOINT_UNLOCK = b"I", b"R", b"U"
+HOOKS_DUMP, REMOVE_ALL_HOOKS, DISABLE_ALL_HOOKS = b"D", b"A", b"X"
+IDLE, IDLE_FROM = 0, 10
+CODES = {Status.INVALID: IDLE, Status.RUNNING: 1, Status.SUCCESS: 2, Status.FAILURE: 3}
+POLL_MS = 100
+
+
+class Groot2Publisher:
+    """Runner observer serving the tree to Groot2 on `port` (and `port`+1). Binds when constructed, so a
+    port in use is a UserError before the run starts."""
+
+    def __init__(self, tree: py_trees.trees.BehaviourTree, port: int = DEFAULT_PORT, host: str = "*"):
+        self.port = port
+        self.nodes = [node for node, _ in preorder(tree.root)]
+        self.instances: dict[str, object] = {tree.name: None}  # blackboard name -> scope (None: the root)
+        self.board = tree.blackboard
+        self.xml = self._tree_xml(tree)
+        self._buffer = bytearray(3 * len(self.nodes))
+        for i in range(len(self.nodes)):
+            struct.pack_into("<HB", self._buffer, 3 * i, i + 1, IDLE)
+        self._codes = [IDLE] * len(self.nodes)
+        self.status = bytes(self._buffer)
+        self.tree_id = os.urandom(16)
+        self._context = zmq.Context()
+        self._server = self._context.socket(zmq.REP)
+        self._publisher = self._context.socket(zmq.PUB)
+        try:
+            for socket, p in ((self._server, port), (self._publisher, port + 1)):
+                socket.setsockopt(zmq.LINGER, 0)
+                socket.bind(f"tcp://{host}:{p}")
+        except zmq.ZMQError as exc:
+            self._close()
+            raise UserError(f"--groot2 {port}: cannot listen on port {p}: {exc.strerror}") from None
+        self._running = threading.Event()
+        self._thread = threading.Thread(target=self._serve, name="groot2", daemon=True)
+
+    # -- runner observer -----------------------------------------------------------------------------
+    def start(self, tree, context) -> None:
+        self._running.set()
+        self._thread.start()
+
+    def tick(self, tree, tick_count: int, now: float) -> None:
+        """Copy the statuses into the status buffer (a reset node shows 10 + its last status)."""
+        codes, buffer = self._codes, self._buffer
+        for i, node in enumerate(self.nodes):
+            code, last = CODES[node.status], codes[i]
+            if code == IDLE and last:
+                code = last if last >= IDLE_FROM else IDLE_FROM + last
+            if code != last:
+                codes[i] = code
+                buffer[3 * i + 2] = code
+        self.status = bytes(buffer)
+
+    def stop(self, tree, status) -> None:
+        self.tick(tree, 0, 0.0)
+        self.close()
+
+    def close(self) -> None:
+        """Stop serving and release the ports."""
+        self._running.clear()
+        if self._thread.is_alive():
+            self._thread.join()
+        self._close()
+
+    def _close(self) -> None:
+        self._server.close(0)
+        self._publisher.close(0)
+        self._context.term()
+
+    # -- the tree as BT.CPP XML, with uids -----------------------------------------------------------
+    def _tree_xml(self, tree) -> str:
+        uids = {id(node): i + 1 for i, node in enumerate(self.nodes)}
+        root = ET.Element("root", {"BTCPP_format": FORMAT})
+        main = ET.SubElement(root, "BehaviorTree", {"ID": tree.name, "_fullpath": ""})
+
+        def add(node, parent: ET.Element) -> None:
+            element = self._element(node)
+            element.set("_uid", str(uids[id(node)]))
+            parent.append(element)
+            if isinstance(node, SubTreeInstance):
+                path = node.args.scope.prefix.strip("/")
+                self.instances[path] = node.args.scope
+                element.set("_fullpath", path)
+                instance = ET.SubElement(root, "BehaviorTree", {"ID": element.get("ID"), "_fullpath": path})
+                add(node.decorated, instance)
+                return
+            for child in node.children:
+                add(child, element)
+
+        add(tree.root, main)
+        root.append(tree_nodes_model(REGISTRY, getattr(tree, "doc", None)))
+        return document_text(root)
+
+    @staticmethod
+    def _element(node) -> ET.Element:
+        spec = REGISTRY.get(getattr(node, "node_type", ""))
+        if spec is None:  # a behaviour not built from a tree file
+            return ET.Element(type(node).__name__, {"name": node.name})
+        try:
+            return node_element(spec, getattr(node, "yaml_params", {}), node.name, getattr(node, "location", ""))
+        except NotExpressible:  # shown as our own node type: Groot2 only draws it
+            return ET.Element(spec.type, {"name": node.name})
+
+    # -- the server ----------------------------------------------------------------------------------
+    def _serve(self) -> None:
+        poller = zmq.Poller()
+        poller.register(self._server, zmq.POLLIN)
+        while self._running.is_set():
+            if not poller.poll(POLL_MS):
+                continue
+            request = self._server.recv_multipart()
+            self._server.send_multipart(self.reply(request))
+
+    def reply(self, request: list[bytes]) -> list[bytes]:
+        """The reply parts to one request (an error reply is ["error", message])."""
+        if not request or len(request[0]) != HEADER.size:
+            return [b"error", b"wrong request header"]
+        _, kind, request_id = HEADER.unpack(request[0])
+        header = HEADER.pack(PROTOCOL, kind, request_id) + self.tree_id
+        kind = bytes([kind])
+        if kind == FULLTREE:
+            return [header, self.xml.encode()]
+        if kind == STATUS:
+            return [header, self.status]
+        if kind == BLACKBOARD:
+            if len(request) != 2:
+                return [b"error", b"must be 2 parts message"]
+            return [header, msgpack.packb(self.blackboards(request[1].decode().split(";")))]
+        if kind == HOOKS_DUMP:
+            return [header, b"[]"]
+        if kind in (REMOVE_ALL_HOOKS, DISABLE_ALL_HOOKS):
+            return [header]
+        if kind == HOOK_INSERT:
+            return [b"error", b"bt-runtime does not support hooks (breakpoints, node replacement)"]
+        if kind in (HOOK_REMOVE, BREAKPOINT_UNLOCK):
+            return [b"error", b"Node ID not found"]
+        return [b"error", b"Request not recognized"]
+
+    def blackboards(self, names: list[str]) -> dict[str, dict]:
+        """The entries of the named instances: their own, and the ports bound to their caller's."""
+        entries = list(self.board.items())
+        out = {}
+        for name in names:
+            if name not in self.instances:
+                continue
+            scope = self.instances[name]
+            prefix = scope.prefix if scope is not None else "/"
+            local = {key[len(prefix):]: value for key, value in entries
+                     if key.startswith(prefix) and "/" not in key[len(prefix):]}
+            if scope is not None:
+                local.update({port: self.board.get(key) for port, key in scope.bindings.items()
+                              if self.board.exists(key)})
+            out[name] = to_jsonable(local)
+        return out
