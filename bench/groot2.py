@@ -79,12 +79,12 @@ def main(rounds: int = 11, seconds: float = 0.3) -> int:
         poller.wait()
         publisher.close()
     base, with_groot2 = (sorted(v)[len(v) // 2] for v in samples.values())
-    extra = with_groot2 - base
+    extra = sorted(g - b for b, g in zip(samples["bare"], samples["groot2"], strict=True))[rounds // 2]
     print(f"{nodes}-node tree, median of {rounds} alternating rounds of {seconds} s, Groot2 stand-in polling "
           "STATUS every 20 ms")
     print(f"  tick without --groot2: {base:8.1f} us")
     print(f"  tick with    --groot2: {with_groot2:8.1f} us   (ratio {with_groot2 / base:.3f})")
-    print(f"  extra per tick:        {extra:8.1f} us   (the publisher's status copy alone: {copy:.1f} us)")
+    print(f"  extra per tick:        {extra:8.1f} us   (median of the rounds' differences; the publisher's status copy alone: {copy:.1f} us)")
     print(f"  goal: under {GOAL_US:.0f} us extra per tick: {'met' if extra < GOAL_US else 'NOT met'}")
     return 0
 

@@ -62,6 +62,7 @@ class Groot2Publisher:
         for i in range(len(self.nodes)):
             struct.pack_into("<HB", self._buffer, 3 * i, i + 1, IDLE)
         self._codes = [IDLE] * len(self.nodes)
+        self._statuses = [Status.INVALID] * len(self.nodes)
         self.status = bytes(self._buffer)
         self.tree_id = os.urandom(16)
         self._context = zmq.Context()
@@ -83,16 +84,22 @@ class Groot2Publisher:
         self._thread.start()
 
     def tick(self, tree, tick_count: int, now: float) -> None:
-        """Copy the statuses into the status buffer (a reset node shows 10 + its last status)."""
-        codes, buffer = self._codes, self._buffer
+        """Copy the changed statuses into the status buffer (a reset node shows 10 + its last status)."""
+        statuses, codes, buffer = self._statuses, self._codes, self._buffer
+        changed = False
         for i, node in enumerate(self.nodes):
-            code, last = CODES[node.status], codes[i]
+            status = node.status
+            if status is statuses[i]:
+                continue
+            statuses[i] = status
+            code, last = CODES[status], codes[i]
             if code == IDLE and last:
                 code = last if last >= IDLE_FROM else IDLE_FROM + last
-            if code != last:
-                codes[i] = code
-                buffer[3 * i + 2] = code
-        self.status = bytes(buffer)
+            codes[i] = code
+            buffer[3 * i + 2] = code
+            changed = True
+        if changed:
+            self.status = bytes(buffer)
 
     def stop(self, tree, status) -> None:
         self.tick(tree, 0, 0.0)
