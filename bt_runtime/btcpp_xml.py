@@ -224,7 +224,7 @@ class _XmlReader:
     # -- nodes ---------------------------------------------------------------------------------------
     def _node(self, el: Element) -> Any:
         tag = el.attrs.get("ID", el.tag) if el.tag in ("Action", "Condition", "Control", "Decorator") else el.tag
-        where = f"<{el.tag}{' ID=' + repr(el.attrs['ID']) if 'ID' in el.attrs else ''}>"
+        where = f'<{el.tag} ID="{el.attrs["ID"]}">' if "ID" in el.attrs else f"<{el.tag}>"
         refused = [a for a in el.attrs if a in bmap.CONDITION_ATTRIBUTES]
         if refused:
             self._err(el.mark, f"{where}: pre- and post-conditions ({', '.join(refused)}) are scripts; "

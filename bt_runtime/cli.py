@@ -102,7 +102,7 @@ def cmd_run(args) -> int:
             observers.append(status_publisher(args, tree))
             print(f"publishing {tree.name}'s status on the bus: watch it with `bt-runtime monitor`, or "
                   "`bt-runtime view --port 8080` and open http://127.0.0.1:8080/", file=sys.stderr)
-        if args.groot2:
+        if args.groot2 is not None:
             from .groot2 import Groot2Publisher  # ZeroMQ only when asked for
 
             observers.append(Groot2Publisher(tree, args.groot2))

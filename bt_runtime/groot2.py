@@ -53,6 +53,8 @@ class Groot2Publisher:
     port in use is a UserError before the run starts."""
 
     def __init__(self, tree: py_trees.trees.BehaviourTree, port: int = DEFAULT_PORT, host: str = "*"):
+        if not 0 < port < 65535:
+            raise UserError(f"--groot2 {port}: the port must be 1 to 65534 (the next one is used too)")
         self.port = port
         self.nodes = [node for node, _ in preorder(tree.root)]
         self.instances: dict[str, object] = {tree.name: None}  # blackboard name -> scope (None: the root)
@@ -138,7 +140,11 @@ class Groot2Publisher:
                 add(child, element)
 
         add(tree.root, main)
-        root.append(tree_nodes_model(REGISTRY, getattr(tree, "doc", None)))
+        try:
+            models = tree_nodes_model(REGISTRY, getattr(tree, "doc", None))
+        except NotExpressible:  # the subtrees' and the main tree's models: Groot2 draws the tree without them
+            models = tree_nodes_model(REGISTRY)
+        root.append(models)
         return document_text(root)
 
     @staticmethod

@@ -116,7 +116,7 @@ REFUSED = {
     "runonce_skip": '3:5: <RunOnce>: only these forms have a bt-runtime equivalent: then_skip="false"',
     "sleep_from_blackboard": "3:5: <Sleep>: 'msec' must be a number of milliseconds",
     "btcpp3": '1:1: <root>: BTCPP_format="4" required (found none',
-    "autoremap_undeclared": "3:5: <SubTree ID='Inner'>: _autoremap would share the entries secret",
+    "autoremap_undeclared": "3:5: <SubTree ID=\"Inner\">: _autoremap would share the entries secret",
     "mandatory_port": "3:5: SubTree 'Inner': missing required port 'text'",
     "unknown_node": "4:7: unknown node type 'GripperOpn' (did you mean 'GripperOpen'?)",
     "unknown_port": "3:5: <RetryUntilSuccessful>: port 'max_delay' of BT.CPP's RetryUntilSuccessful",
