@@ -1,4 +1,5 @@
-"""`bt-runtime monitor`: every tree on the bus, live in the terminal (unicode tree, ANSI colours).
+"""`bt-runtime monitor`: every tree on the bus, live in the terminal (unicode tree, ANSI colours), each
+folded to its share of the terminal's height around the running nodes (bt_runtime.treefold).
 
 `TreeWatcher` collects the latest snapshot of every tree and the pending human requests; the web view
 uses it too. `render` is a pure function of what the watcher holds.
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import sys
 import threading
 import time
@@ -17,6 +19,7 @@ from typing import Any, TextIO
 from . import messages
 from .bus import BusTimeout
 from .status import nodes_of
+from .treefold import fold
 
 SILENT_AFTER_S = 3.0  # a tree that sent nothing for this long (keep-alives come every second) is marked
 
@@ -112,8 +115,9 @@ def _branches(nodes: list[dict]) -> list[str]:
     return out
 
 
-def render_tree(snapshot: dict, color: bool = True, age: float = 0.0) -> list[str]:
-    """The lines showing one tree: header, nodes with status and feedback, blackboard."""
+def render_tree(snapshot: dict, color: bool = True, age: float = 0.0, height: int | None = None) -> list[str]:
+    """The lines showing one tree: header, nodes with status and feedback, blackboard; within `height`
+    lines (when given) the nodes away from the running ones are folded and the blackboard shortened."""
     stats = snapshot.get("stats", {})
     state = "done" if snapshot.get("done") else ("silent" if age > SILENT_AFTER_S else "live")
     header = (f"━━ {snapshot['tree']}  {_paint(snapshot['root'], snapshot['root'], color)}  [{state}]  "
@@ -121,29 +125,41 @@ def render_tree(snapshot: dict, color: bool = True, age: float = 0.0) -> list[st
               f"tick {stats.get('mean_ms', 0):g} ms mean / {stats.get('max_ms', 0):g} ms max")
     lines = [f"{_BOLD}{header}{_RESET}" if color else header]
     nodes = nodes_of(snapshot)
+    board = snapshot.get("blackboard", {})
+    shown_entries = len(board)
+    if height is not None:
+        shown_entries = min(len(board), max(2, height // 4))
+        board_lines = shown_entries + (1 if shown_entries else 0) + (1 if shown_entries < len(board) else 0)
+        nodes = fold(nodes, max(1, height - 1 - board_lines))
     for prefix, node in zip(_branches(nodes), nodes, strict=True):
+        if "folded" in node:
+            lines.append(prefix + (_DIM + node["summary"] + _RESET if color else node["summary"]))
+            continue
         status = node["status"]
         label = f"{_ICONS.get(status, '?')} {node['name']}"
         kind = f" ({node['type']})" if node["type"] != node["name"] else ""
         feedback = f"  — {node['feedback']}" if node["feedback"] and status != "INVALID" else ""
         dim = (_DIM + kind + _RESET) if color else kind
         lines.append(f"{prefix}{_paint(label, status, color)}{dim}  {status}{feedback}")
-    board = snapshot.get("blackboard", {})
-    if board:
+    if shown_entries:
         lines.append("  blackboard:")
-        for key, value in sorted(board.items()):
+        for key, value in sorted(board.items())[:shown_entries]:
             text = json.dumps(value)
             lines.append(f"    {key} = {text if len(text) <= 100 else text[:97] + '...'}")
+    if shown_entries < len(board):
+        lines.append(f"    … {len(board) - shown_entries} more entries")
     return lines
 
 
-def render(trees: dict[str, dict], ages: dict[str, float], requests: list[dict], color: bool = True) -> str:
-    """The whole monitor screen."""
+def render(trees: dict[str, dict], ages: dict[str, float], requests: list[dict], color: bool = True,
+           height: int | None = None) -> str:
+    """The whole monitor screen; within `height` lines when given (each tree gets an equal share)."""
     if not trees and not requests:
         return "waiting for trees on the bus..."
     lines: list[str] = []
+    share = None if height is None else max(4, (height - len(requests)) // max(1, len(trees)) - 1)
     for name in sorted(trees):
-        lines += render_tree(trees[name], color, ages.get(name, 0.0))
+        lines += render_tree(trees[name], color, ages.get(name, 0.0), share)
         lines.append("")
     for request in requests:
         lines.append(f"? human request {request['id']}: {request['prompt']}")
@@ -154,7 +170,8 @@ def run_monitor(bus: Any, out: TextIO = sys.stdout, plain: bool | None = None, c
                 duration: float | None = None, until_done: bool = False, refresh_hz: float = 10.0) -> int:
     """Draw the trees until interrupted, `duration` seconds, or (`until_done`) every tree has finished.
 
-    On a terminal the screen is redrawn in place; otherwise (or `plain`) each change appends a frame.
+    On a terminal the screen is redrawn in place, folded to the terminal's height; otherwise (or `plain`)
+    each change appends a whole frame.
     Returns 0, or 1 when `until_done` ends with a tree that failed or never finished."""
     tty = out.isatty()
     plain = (not tty) if plain is None else plain
@@ -168,7 +185,8 @@ def run_monitor(bus: Any, out: TextIO = sys.stdout, plain: bool | None = None, c
             # wakes at least every second to mark silent trees
             watcher.changed.wait(1.0 if end is None else max(0.0, min(1.0, end - time.monotonic())))
             watcher.changed.clear()
-            frame = render(*watcher.view(), color=color)
+            height = None if plain else shutil.get_terminal_size().lines - 1
+            frame = render(*watcher.view(), color=color, height=height)
             if frame != last_frame:
                 out.write(frame + "\n" if plain else "\x1b[H\x1b[2J" + frame)
                 out.flush()
