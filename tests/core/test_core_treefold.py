@@ -17,9 +17,13 @@ def big_snapshot(groups: int = 20, leaves: int = 10, entries: int = 30):
         py_trees.behaviours.Success(f"g{g}.{i}") for i in range(leaves)]) for g in range(groups - 1)]
     last = [py_trees.behaviours.Success(f"last.{i}") for i in range(leaves - 1)] + [py_trees.behaviours.Running("busy")]
     seqs.append(py_trees.composites.Sequence("last", memory=True, children=last))
-    tree = py_trees.trees.BehaviourTree(py_trees.composites.Sequence("root", memory=True, children=seqs))
-    tree.blackboard = Blackboard({f"k{i:02d}": i for i in range(entries)})
-    recorder = StatusRecorder("big")
+    return snapshot_after_one_tick(py_trees.composites.Sequence("root", memory=True, children=seqs),
+                                   Blackboard({f"k{i:02d}": i for i in range(entries)}))
+
+
+def snapshot_after_one_tick(root, board):
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.blackboard, recorder = board, StatusRecorder("big")
     recorder.start(tree)
     tree.tick()
     recorder.tick(tree, 1, 0.02)
