@@ -70,16 +70,17 @@ def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
     return top[0], []
 
 
-def load(path: str | Path, display: str | None = None, registry: Registry = REGISTRY
+def load(path: str | Path, display: str | None = None, registry: Registry = REGISTRY, main: bool = True
          ) -> tuple[Any, Marks, list[str]]:
-    """Read a BT.CPP 4 XML tree as tree-file data: (data, marks, problems), like `yamlsource.load`."""
+    """Read a BT.CPP 4 XML tree as tree-file data: (data, marks, problems), like `yamlsource.load`. An
+    included file (`main` false) contributes every `<BehaviorTree>` as a subtree."""
     display = display or str(path)
     root, problems = parse(path, display)
     marks = Marks(display)
     if root is None:
         return None, marks, problems
     reader = _XmlReader(registry, marks)
-    data = reader.document(root)
+    data = reader.document(root, main)
     return data, marks, problems + reader.problems
 
 
@@ -99,7 +100,7 @@ class _XmlReader:
         self.trees: dict[str, Element] = {}
         self.extra_ports: dict[str, dict[str, Mark]] = {}  # subtree -> ports used by instances, not modelled
 
-    def document(self, root: Element) -> dict | None:
+    def document(self, root: Element, is_main: bool) -> dict | None:
         if root.tag != "root":
             self._err(root.mark, f"<{root.tag}>: a BT.CPP tree file's top element is <root BTCPP_format=\"4\">")
             return None
@@ -118,18 +119,19 @@ class _XmlReader:
                 includes.append(child.attrs["path"])
             else:
                 self._err(child.mark, f"<{child.tag}>: expected <BehaviorTree>, <TreeNodesModel> or <include path=...>")
-        main = self._main_id(root)
-        if main is None:
+        main = self._main_id(root) if is_main else None
+        if main is None and is_main:
             return None
         for element in self.trees.values():
             self._scan_instances(element)
-        model = self.models.get(main)
-        data = self._mapping(root.mark, {"version": 1, "name": main})
-        if model:
-            self._main_model(data, model)
+        data = self._mapping(root.mark, {"version": 1})
+        if main is not None:
+            data["name"] = main
+            if main in self.models:
+                self._main_model(data, self.models[main])
+            data["root"] = self._tree_root(self.trees[main])
         if includes:
             data["include"] = self._list(root.mark, includes)
-        data["root"] = self._tree_root(self.trees[main])
         subtrees = {tid: self._subtree(tid, el) for tid, el in self.trees.items() if tid != main}
         if subtrees:
             data["subtrees"] = self._mapping(root.mark, subtrees)

@@ -123,7 +123,7 @@ class _Reader:
         self._reading.append(resolved)
         self.files.append(display)
         if path.suffix.lower() == ".xml":  # BehaviorTree.CPP 4 XML, read as the same data (btcpp_xml)
-            data, marks, problems = btcpp_xml.load(path, display, self.registry)
+            data, marks, problems = btcpp_xml.load(path, display, self.registry, main)
         else:
             data, marks, problems = yamlsource.load(path, display)
         self.problems += problems

@@ -95,8 +95,19 @@ def test_btcpp_node_set_loads_and_runs_with_bt_cpp_semantics():
     assert result.time == pytest.approx(0.16, abs=0.04)  # Sleep msec: 20 + 40 + 100 ms, and nothing waits 10 s
 
 
-def test_btcpp_xml_round_trips_through_yaml(tmp_path):
-    original = read_tree(XML / "btcpp_nodes.xml")
+def test_a_file_as_groot2_saves_it_loads_with_its_include():
+    tree = load_tree(XML / "groot2_saved.xml")
+    assert Runner(tree, rate=50, time_limit=5).run().status == Status.SUCCESS
+    board = tree.blackboard
+    assert board.get("/count") == [1, 2, 3]  # json: values
+    assert board.get("/who") == "robot"  # the main tree's model default: the initial blackboard
+    assert board.get("/said") == "hello robot"  # set by the included file's subtree, through {=}
+    assert [d.name for d in read_tree(XML / "groot2_saved.xml").subtrees.values()] == ["Greet"]
+
+
+@pytest.mark.parametrize("name", ["btcpp_nodes.xml", "groot2_saved.xml"])
+def test_btcpp_xml_round_trips_through_yaml(name, tmp_path):
+    original = read_tree(XML / name)
     yaml_path = tmp_path / "nodes.yaml"
     yaml_path.write_text(convert(original, "yaml"))
     xml_path = tmp_path / "nodes.xml"
