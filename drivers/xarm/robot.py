@@ -60,6 +60,8 @@ START_TOLERANCE = (0.002, 0.02)   # m, rad: a trajectory must start this close t
 SETTLE_S = 0.5                # a motion waits this long for the arm to settle on the last commanded pose
 REPORT_MAX_AGE = 0.1          # s: a newer report than this is needed to start a motion
 HEALTH_HZ = 20.0              # error/warning poll (the 100 Hz report does not carry them)
+LINK_CHECK_S = 0.02           # how often the connection is checked
+SDK_TIMEOUT_S = 1.0           # the SDK waits this long for a reply (its default is 2 s)
 REDUCED_SPEED_MARGIN = 1.5    # controller's reduced TCP speed = this x Limits.max_tcp_speed
 GRIPPER_MASS_KG = 0.82        # UFACTORY xArm Gripper (datasheet figure; check it on the real tool)
 GRIPPER_COG_MM = (0.0, 0.0, 48.0)
@@ -131,6 +133,7 @@ class XArmRobot(Robot):
         self._gripper = 0.0
         self._api = self._open(ip, api_factory or _sdk_factory)
         try:
+            self._api.set_timeout(SDK_TIMEOUT_S)
             self._rad = bool(getattr(self._api, "default_is_radian", False))
             self._read_initial()
             self._api.register_report_callback(self._on_report)
@@ -143,8 +146,8 @@ class XArmRobot(Robot):
             self._api.disconnect()
             raise
         self._gripper_worker = _GripperWorker(self)
-        self._health = threading.Thread(target=self._poll_health, name="xarm-health", daemon=True)
-        self._health.start()
+        for name, watch in (("xarm-health", self._poll_health), ("xarm-link", self._watch_link)):
+            threading.Thread(target=watch, name=name, daemon=True).start()
         atexit.register(self.close)
 
     # connection and set-up --------------------------------------------------------------------------
@@ -189,10 +192,11 @@ class XArmRobot(Robot):
         return from_sdk_pose(pose)
 
     def _read_health(self) -> None:
-        code, (error, warn) = self._api.get_err_warn_code()
+        ret = self._api.get_err_warn_code()   # (0, [error, warn]), or (code, message) when disconnected
+        code = sdk_code(ret)
         if code == 0:
             with self._lock:
-                self._error_code, self._warn_code = int(error), int(warn)
+                self._error_code, self._warn_code = (int(v) for v in ret[1][:2])
         elif not hasattr(self, "_error_code"):
             raise UserError(f"the xArm at {self.ip} answers but reports no error state (SDK code {code})")
 
@@ -265,6 +269,8 @@ class XArmRobot(Robot):
 
     def _check(self, ret, call: str) -> None:
         code = sdk_code(ret)
+        if code and not self._api.connected:
+            raise RobotError(f"{call}: lost the connection to the xArm at {self.ip} (SDK code {code})", code=code)
         if code:
             self._read_health()   # name the controller's error, not the SDK's "uncleared error"
         check(code, call, self._error_code, self._warn_code)
@@ -281,13 +287,19 @@ class XArmRobot(Robot):
             self._reports += 1
             self._report_time = time.monotonic()
 
+    def _watch_link(self) -> None:
+        """A lost connection ends the running motion at once (this thread never waits on the SDK's lock,
+        which a command waiting for its reply holds for up to the SDK's timeout)."""
+        while not self._closing.wait(LINK_CHECK_S):
+            motion = self._motion
+            if not self._api.connected and motion is not None and motion.running:
+                log.error("lost the connection to the xArm at %s", self.ip)
+                self._finish(motion, "error", f"lost the connection to the xArm at {self.ip}")
+
     def _poll_health(self) -> None:
-        """Error and warning codes at HEALTH_HZ; a lost connection ends the running motion."""
+        """Error and warning codes at HEALTH_HZ."""
         while not self._closing.wait(1.0 / HEALTH_HZ):
             if not self._api.connected:
-                motion = self._motion
-                if motion is not None and motion.running:
-                    self._finish(motion, "error", f"lost the connection to the xArm at {self.ip}")
                 continue
             self._side_slot()
             try:

@@ -387,3 +387,31 @@ def test_error_messages_name_the_call_code_and_meaning():
 def test_limits_are_frozen_defaults():
     assert Limits().max_tcp_speed == 0.30
 
+
+
+@pytest.mark.parametrize("fault, reported", [("collision", "C31"), ("servo-speed", "C60"),
+                                             ("close-command", "connection"), ("restart", "connection")])
+def test_a_fault_mid_stream_ends_the_motion_and_the_arm_rests(fault, reported):
+    """Each fault in the middle of a streamed motion: the motion ends with the cause, the arm is at rest
+    within 0.5 s of the fault (docs/xarm.md lists the measured times)."""
+    with emulated() as (emulator, robot):
+        state = robot.state()
+        motion = robot.move_to(state.position + [0.15, 0.0, 0.0], state.orientation)
+        wait_until(lambda: motion.progress > 0.4, 5.0, "cruising")
+        t_fault = time.monotonic()
+        emulator.inject(fault)
+        wait(motion, 2.0)
+        assert motion.status == "error" and reported in motion.error, motion.error
+        wait_until(lambda: emulator.rest_time(t_fault) is not None, 1.0, "the arm at rest")
+        assert emulator.rest_time(t_fault) - t_fault < 0.5
+
+
+def test_dropped_reports_refuse_new_motions_until_the_sdk_reconnects():
+    with emulated() as (emulator, robot):
+        emulator.inject("drop-reports")
+        time.sleep(0.3)
+        state = robot.state()
+        with pytest.raises(RobotError, match="no state report"):
+            robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)
+        wait_until(lambda: time.monotonic() - robot._report_time < 0.05, 5.0, "reports again")
+        assert wait(robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)).status == "done"
