@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from .demos import Demo
 from .errors import SkillError
-from .preprocess import align, phase, resample, trim_idle
+from .preprocess import align, resample, trim_idle
 from .rotations import continuous_quaternions, exp_map, log_map, parse_pose, parse_vector
 from .trajectory import Trajectory
 
@@ -77,9 +77,14 @@ class Learner:
         started = time.perf_counter()
         self.pose, self.dim = demos[0].pose, demos[0].dim
         hp = self.hyperparameters
-        prepared = [resample(trim_idle(d) if hp["trim"] else d, hp["fit_dt"]) for d in demos]
+        trimmed = [trim_idle(d) if hp["trim"] else d for d in demos]
+        prepared = [resample(d, hp["fit_dt"]) for d in trimmed]
         episodes = [self._episode(d) for d in prepared]
         self.mean_duration = float(np.mean([d.duration for d in prepared]))
+        self.recorded_duration = float(np.mean([d.duration for d in demos]))
+        # where the motion lay in the recorded time: shares of each demo's duration idle before and after
+        self.idle_shares = np.mean([[(m.t[0] - d.t[0]) / d.duration, (d.t[-1] - m.t[-1]) / d.duration]
+                                    for m, d in zip(trimmed, demos, strict=True)], axis=0)
         self.default_start = _mean_endpoint([e.start for e in episodes], self.pose)
         self.default_goal = _mean_endpoint([e.goal for e in episodes], self.pose)
         if self.pose:
@@ -103,23 +108,40 @@ class Learner:
         return Episode(t, f, start, goal)
 
     # ---- generating ----------------------------------------------------------------------------
-    def generate(self, start=None, goal=None, duration: float | None = None, dt: float = 0.01) -> Trajectory:
-        """A trajectory from `start` to `goal` lasting `duration` s (default: the demos' mean), step `dt`.
+    def generate(self, start=None, goal=None, duration: float | None = None, dt: float = 0.01,
+                 span: str = "motion") -> Trajectory:
+        """A trajectory from `start` to `goal` lasting `duration` s, step `dt`.
 
         For pose skills start and goal are poses: (position (3,), quaternion xyzw (4,)), a 7-vector or a
         dict with `position` and `orientation`; None means the demos' mean start or goal. For generic
         skills they are D-vectors.
+
+        `span` says which time the trajectory covers (and `duration` measures), as `Trajectory.motion` records:
+        "motion": the motion alone, the idle samples trimmed from the demos left out (default duration:
+        the demos' mean motion duration `mean_duration`); "recorded": the demos' own time base, the motion
+        placed where it lay in the recorded demos, start held before and goal after it (default duration:
+        the demos' mean recorded duration). Without trimming (`trim=False`) the two are the same.
         """
         if not self.fitted:
             raise SkillError(f"{self.method}: generate() before fit() or load_model()")
+        if span not in ("motion", "recorded"):
+            raise SkillError(f"{self.method}: span must be 'motion' or 'recorded', got {span!r}")
         if not (np.isfinite(dt) and dt > 0):
             raise SkillError(f"{self.method}: dt must be a positive number of seconds, got {dt!r}")
         if duration is not None and not (np.isfinite(duration) and duration >= 2 * dt):
             raise SkillError(f"{self.method}: duration must be at least 2 dt = {2 * dt} s, got {duration!r}")
         goal_ep = self._endpoint(goal, "goal", self.default_goal, None)
         start_ep = self._endpoint(start, "start", self.default_start, goal_ep)
-        t, f = self._generate(start_ep, goal_ep, duration, dt)
-        return self._trajectory(t, f, goal_ep)
+        if span == "motion":
+            t, f = self._generate(start_ep, goal_ep, duration, dt)
+            return self._trajectory(t, f, goal_ep, (0.0, float(t[-1])))
+        total = self.recorded_duration if duration is None else float(duration)
+        before, after = self.idle_shares * total
+        t_motion, f_motion = self._generate(start_ep, goal_ep, max(total - before - after, 2 * dt), dt)
+        t = np.linspace(0.0, total, max(int(round(total / dt)), 2) + 1)
+        # np.interp holds the first and last generated samples outside the motion
+        f = np.stack([np.interp(t - before, t_motion, col) for col in f_motion.T], axis=1)
+        return self._trajectory(t, f, goal_ep, (float(before), float(before + t_motion[-1])))
 
     def _endpoint(self, value, what: str, default: Endpoint, goal: Endpoint | None) -> Endpoint:
         """Parse a start or goal; the start's orientation features are taken relative to the goal."""
@@ -133,13 +155,13 @@ class Learner:
         features = np.concatenate([position, log_map(rotation, reference).reshape(3)])
         return Endpoint(features, position, rotation)
 
-    def _trajectory(self, t: np.ndarray, f: np.ndarray, goal: Endpoint) -> Trajectory:
+    def _trajectory(self, t: np.ndarray, f: np.ndarray, goal: Endpoint, motion: tuple[float, float]) -> Trajectory:
         if not self.pose:
-            return Trajectory(t, f, pose=False)
+            return Trajectory(t, f, pose=False, motion=motion)
         quats = continuous_quaternions(exp_map(f[:, 3:6], goal.rotation).as_quat())
         grid = np.linspace(0.0, 1.0, len(self.gripper_profile))
-        gripper = np.interp(phase(t), grid, self.gripper_profile)
-        return Trajectory(t, np.column_stack([f[:, :3], quats, gripper]), pose=True)
+        gripper = np.interp((t - motion[0]) / (motion[1] - motion[0]), grid, self.gripper_profile)
+        return Trajectory(t, np.column_stack([f[:, :3], quats, gripper]), pose=True, motion=motion)
 
     # ---- subclass hooks ------------------------------------------------------------------------
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
@@ -164,6 +186,7 @@ class Learner:
 
     def common_state(self) -> dict[str, np.ndarray]:
         state = {"mean_duration": np.array(self.mean_duration),
+                 "recorded_duration": np.array(self.recorded_duration), "idle_shares": self.idle_shares,
                  "default_start": _endpoint_vector(self.default_start, self.pose),
                  "default_goal": _endpoint_vector(self.default_goal, self.pose)}
         if self.pose:
@@ -173,6 +196,7 @@ class Learner:
     def load_common_state(self, arrays: dict[str, np.ndarray], pose: bool, dim: int) -> None:
         self.pose, self.dim = pose, dim
         self.mean_duration = float(arrays["mean_duration"])
+        self.recorded_duration, self.idle_shares = float(arrays["recorded_duration"]), arrays["idle_shares"]
         if pose:
             self.gripper_profile = arrays["gripper_profile"]
             self.default_goal = self._endpoint(arrays["default_goal"], "goal", None, None)

@@ -35,20 +35,22 @@ class DMP(Learner):
     alpha_s (phase decay; s(1) = exp(-alpha_s)), formulation "pastor" | "classic", regularization (ridge),
     goal_correction: the phase has not decayed to 0 at t = tau, so the plain rollout stops short of a new
     goal by a few percent of the change in displacement; being linear, the system is fed the goal that
-    makes it end exactly on g at tau (for the demos' own goals the correction is ~0)."""
+    makes it end exactly on g at tau (for the demos' own goals the correction is ~0); derivative_window
+    (s): the span of the Savitzky-Golay fit giving the demos' velocity and acceleration."""
 
     method = "dmp"
 
     def __init__(self, n_basis: int = 50, alpha: float = 25.0, alpha_s: float = 4.0,
                  formulation: str = "pastor", regularization: float = 1e-8, goal_correction: bool = True,
-                 **common):
+                 derivative_window: float = 0.1, **common):
         if formulation not in ("pastor", "classic"):
             raise SkillError(f"dmp: formulation must be 'pastor' or 'classic', got {formulation!r}")
         if int(n_basis) < 2:
             raise SkillError(f"dmp: n_basis must be at least 2, got {n_basis}")
         super().__init__(n_basis=int(n_basis), alpha=float(alpha), alpha_s=float(alpha_s),
                          formulation=formulation, regularization=float(regularization),
-                         goal_correction=bool(goal_correction), **common)
+                         goal_correction=bool(goal_correction), derivative_window=float(derivative_window),
+                         **common)
 
     # ---- the pieces --------------------------------------------------------------------------------
     @property
@@ -68,6 +70,18 @@ class DMP(Learner):
     def _phase(self, t: np.ndarray, tau: float) -> np.ndarray:
         return np.exp(-self.hyperparameters["alpha_s"] * t / tau)
 
+    def _derivatives(self, f: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """dy/dt and d2y/dt2 of uniform samples: a cubic Savitzky-Golay fit over `derivative_window`
+        seconds (finite differences when that is under 5 samples). Differentiating twice amplifies
+        measurement noise by 1/dt^2: on the noisy 2-D shapes of bench/skills.py finite differences
+        reproduce the demos 2 to 10 times worse than the 0.1 s window."""
+        samples = min(int(round(self.hyperparameters["derivative_window"] / dt)) // 2 * 2 + 1,
+                      (len(f) - 1) // 2 * 2 + 1)
+        if samples < 5:
+            v = np.gradient(f, dt, axis=0, edge_order=2)
+            return v, np.gradient(v, dt, axis=0, edge_order=2)
+        return tuple(signal.savgol_filter(f, samples, 3, deriv=k, delta=dt, axis=0) for k in (1, 2))
+
     # ---- fitting -----------------------------------------------------------------------------------
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
         k, d = self._gains
@@ -77,8 +91,8 @@ class DMP(Learner):
             tau = ep.t[-1]
             dt = ep.t[1] - ep.t[0]
             y0, g = ep.f[0], ep.f[-1]
-            v = tau * np.gradient(ep.f, dt, axis=0, edge_order=2)
-            dv = tau * np.gradient(v, dt, axis=0, edge_order=2)  # tau dv/dt
+            velocity, acceleration = self._derivatives(ep.f, dt)
+            v, dv = tau * velocity, tau * tau * acceleration  # v = tau dy/dt, tau dv/dt
             s = self._phase(ep.t, tau)
             if classic:
                 scale = g - y0

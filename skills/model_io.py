@@ -17,7 +17,7 @@ from bt_runtime.fileio import atomic_open
 
 from .errors import ModelError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the recorded time base (recorded_duration, idle_shares)
 META_KEY = "__meta__"
 COMMON_PREFIX = "common__"
 

@@ -25,9 +25,9 @@ class Replay(Learner):
             raise SkillError(f"replay: demo_index {index} but there are {len(demos)} demos")
         return super().fit([demos[index]], progress)
 
-    def generate(self, start=None, goal=None, duration=None, dt=0.01):
+    def generate(self, start=None, goal=None, duration=None, dt=0.01, span="motion"):
         """The recorded trajectory; `start` and `goal` are accepted and ignored."""
-        return super().generate(None, None, duration, dt)
+        return super().generate(None, None, duration, dt, span)
 
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
         self.times, self.features = episodes[0].t, episodes[0].f

@@ -122,9 +122,9 @@ class RhythmicDMP(Learner):
         """Fundamental frequency in Hz."""
         return self.omega / (2 * np.pi)
 
-    def generate(self, start=None, goal=None, duration=None, dt=0.01):
+    def generate(self, start=None, goal=None, duration=None, dt=0.01, span="motion"):
         """As `Learner.generate`; the goal defaults to the start (shaking in place)."""
-        return super().generate(start, start if goal is None else goal, duration, dt)
+        return super().generate(start, start if goal is None else goal, duration, dt, span)
 
     def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
         hp = self.hyperparameters

@@ -14,11 +14,15 @@ from .errors import SkillError
 @dataclass(frozen=True)
 class Trajectory:
     """Times `t` (M,) from 0 and samples `y` (M, D); pose trajectories have D = 8 like pose demos
-    (x y z, qx qy qz qw, gripper) and also give `position`, `orientation` (xyzw) and `gripper`."""
+    (x y z, qx qy qz qw, gripper) and also give `position`, `orientation` (xyzw) and `gripper`.
+    `motion` is the time interval (begin, end) of the learned motion: all of `t` unless the trajectory
+    was generated over the demos' recorded time base (`generate(span="recorded")`), when the start is held
+    before it and the goal after it."""
 
     t: np.ndarray
     y: np.ndarray
     pose: bool = False
+    motion: tuple[float, float] | None = None
 
     def _pose_only(self, what: str) -> None:
         if not self.pose:

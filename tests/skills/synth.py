@@ -67,3 +67,33 @@ def write_csv(path, demo: Demo) -> None:
     """Write a pose demo as the recorder's CSV."""
     rows = np.column_stack([demo.t, demo.y])
     np.savetxt(path, rows, delimiter=",", header=POSE_HEADER, comments="", fmt="%.9g")
+
+
+SHAPES = {  # control points of curved 2-D shapes (mm, ending at the origin like handwriting benchmarks)
+    "arc": [(-40, 0), (-30, 25), (-5, 35), (15, 20), (0, 0)],
+    "s": [(-35, 30), (-5, 35), (-20, 10), (5, -5), (-10, -20), (0, 0)],
+    "hook": [(30, 40), (-10, 30), (-25, 5), (-5, -15), (0, 0)],
+    "loop": [(-30, -20), (0, 20), (15, 5), (-5, -5), (10, 15), (0, 0)],
+}
+
+
+def curved_shape(name: str, demos: int = 4, samples: int = 1000, noise: float = 0.02, seed: int = 0) -> list[Demo]:
+    """Noisy 2-D demos of one shape in SHAPES (a spline through its control points, each demo's points
+    moved by ~2 mm, measurement noise `noise` mm): every other demo starts moving at its first sample; the others start from rest, a short idle before and after."""
+    from scipy.interpolate import CubicSpline
+
+    rng = np.random.default_rng(seed)
+    points = np.asarray(SHAPES[name], float)
+    out = []
+    for i in range(demos):
+        moved = points + rng.normal(0, 2.0, points.shape) * np.linspace(1, 0, len(points))[:, None]
+        spline = CubicSpline(np.linspace(0, 1, len(points)), moved)
+        duration = rng.uniform(3.0, 4.0)
+        tau = np.linspace(0, 1, samples)
+        if i % 2 == 0:  # moving at once (a minimum-jerk profile entered at 3 % of its course)
+            s = (min_jerk(0.03 + 0.97 * tau) - min_jerk(0.03)) / (1 - min_jerk(0.03))
+        else:  # from rest: 10 % idle before and after a minimum-jerk motion
+            s = min_jerk(np.clip((tau - 0.1) / 0.8, 0, 1))
+        y = spline(s) + rng.normal(0, noise, (samples, 2))
+        out.append(Demo.from_arrays(tau * duration, y, source=f"<{name} {i}>"))
+    return out

@@ -5,12 +5,12 @@ import pytest
 from scipy.integrate import solve_ivp, trapezoid
 from scipy.spatial.transform import Rotation
 from scipy.stats import multivariate_normal
-from synth import min_jerk, reach, reaches, shake
+from synth import curved_shape, min_jerk, reach, reaches, shake
 
 import skills
 from skills import metrics
 from skills.gmm import gmr
-from skills.preprocess import resample_phase
+from skills.preprocess import resample_phase, trim_idle
 
 
 def endpoints(d):
@@ -20,6 +20,32 @@ def endpoints(d):
 @pytest.fixture(scope="module")
 def demos():
     return reaches(6)
+
+
+def rmse_in_time(traj, demo) -> float:
+    """RMSE against the demo at the trajectory's own times (no phase alignment: the time base counts)."""
+    ref = np.stack([np.interp(traj.t, demo.t - demo.t[0], col) for col in demo.y.T], axis=1)
+    return metrics.rmse(traj.y, ref)
+
+
+@pytest.mark.parametrize("cls", [skills.DMP, skills.GMMGMR])
+def test_trimmed_fit_keeps_the_time_base(cls):
+    # moves at its first sample, slowly: trimming drops real motion at the start and the slow end
+    demo = curved_shape("s", demos=1)[0]
+    trimmed = trim_idle(demo)
+    assert trimmed.t[0] > demo.t[0] + 0.005 and trimmed.t[-1] < demo.t[-1] - 0.05
+    dt, ends = demo.t[1] - demo.t[0], {"start": demo.y[0], "goal": demo.y[-1]}
+    untrimmed = cls(trim=False, fit_dt=dt).fit([demo]).generate(**ends, duration=demo.duration, dt=dt)
+    model = cls(fit_dt=dt).fit([demo])
+    recorded = model.generate(**ends, duration=demo.duration, dt=dt, span="recorded")
+    motion = model.generate(**ends, dt=dt)
+    assert recorded.motion == pytest.approx((trimmed.t[0] - demo.t[0], trimmed.t[-1] - demo.t[0]), abs=dt)
+    assert recorded.duration == pytest.approx(demo.duration) and untrimmed.motion == (0.0, untrimmed.t[-1])
+    assert motion.duration == pytest.approx(trimmed.duration, abs=dt) and motion.motion == (0.0, motion.t[-1])
+    # over the demo's own time the trimmed fit follows the demo as the untrimmed one does (mm)
+    assert rmse_in_time(recorded, demo) < max(2 * rmse_in_time(untrimmed, demo), 0.5)
+    stretched = cls(fit_dt=dt).fit([demo]).generate(**ends, duration=demo.duration, dt=dt)
+    assert rmse_in_time(stretched, demo) > 2 * rmse_in_time(recorded, demo)  # the motion stretched over idle time
 
 
 def test_dmp_reproduces_single_demo():
