@@ -6,10 +6,19 @@ Re-targeting to a new start and goal:
   and from a goal frame (each demo's own start and goal poses, or points for generic skills); at
   generation GMR runs in each frame, each frame's Gaussians are mapped to the new frame pose and their
   product gives the trajectory (Calinon's TP-GMR);
-- plain (default): GMR of the features, then the thesis' execution rescaling: per
-  feature, gamma = (g' - s') / (g - s) stretches the regressed curve between the new start s' and goal
-  g'; a feature whose demos barely move between start and goal (|g - s| under 10 % of its range) is
-  shifted instead, blending the start offset into the goal offset along the phase.
+- plain (default), in two steps. First the endpoint anchoring: GMR smooths the ends, so its mean misses
+  the demos' mean start and goal (by 0.7 and 0.1 mm on the 2-D shapes of bench/skills.py); the miss is
+  corrected only near the ends, over the first and last `endpoint_blend` of the phase with minimum-jerk
+  weights, which leaves the regression as it is elsewhere. (Spreading the correction over the whole
+  motion, as a linear blend or the scaling below does, measured 15 % worse than the raw GMR there.)
+  Then the spatial re-targeting from the demos' mean start s and goal g to the new s' and g': per
+  feature, the curve is scaled by (g' - s') / (g - s) about the start; a feature whose demos barely
+  move between start and goal (|g - s| under 10 % of its range) is shifted instead, blending the start
+  offset into the goal offset along the phase. Both end exactly on s' and g'.
+
+The time factor (`time_factor`, the thesis' gamma) is temporal: the default duration of a generated
+motion is time_factor times the demos' mean duration (GMR runs on the phase, so the same curve is
+traversed slower or faster).
 
 Plain is the default because it measured better with few demos: leave-one-out on 4 synthetic reaches
 (3 for training), K = 5: RMSE 1.3 cm and exact endpoints plain, against 2.4 cm and 3 cm endpoint
@@ -26,6 +35,7 @@ from sklearn.mixture import GaussianMixture
 from .base import Endpoint, Episode, Learner, Progress
 from .errors import SkillError
 from .rotations import log_map
+from .trajectory import min_jerk
 
 
 def gmr(weights, means, covariances, x, n_in: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -89,17 +99,24 @@ def select_by_bic(x: np.ndarray, candidates, reg: float, progress: Progress) -> 
 
 class GMMGMR(Learner):
     """GMM-GMR. Hyperparameters: n_components (None: BIC over 2..max_components), max_components,
-    task_parameterized, reg_covar, n_phases (samples per demo used for fitting)."""
+    task_parameterized, reg_covar, n_phases (samples per demo used for fitting), endpoint_blend (share
+    of the phase at each end over which the regression is anchored to the demos' start and goal),
+    time_factor (default duration / the demos' mean duration)."""
 
     method = "gmm"
 
     def __init__(self, n_components: int | None = None, max_components: int = 10,
-                 task_parameterized: bool = False, reg_covar: float = 1e-4, n_phases: int = 200, **common):
+                 task_parameterized: bool = False, reg_covar: float = 1e-4, n_phases: int = 200,
+                 endpoint_blend: float = 0.1, time_factor: float = 1.0, **common):
         if n_components is not None and int(n_components) < 1:
             raise SkillError(f"gmm: n_components must be at least 1, got {n_components}")
+        if int(n_phases) < 2 or not 0 < float(endpoint_blend) <= 0.5 or not float(time_factor) > 0:
+            raise SkillError(f"gmm: n_phases must be >= 2, endpoint_blend in (0, 0.5], time_factor > 0; "
+                             f"got {n_phases}, {endpoint_blend}, {time_factor}")
         super().__init__(n_components=None if n_components is None else int(n_components),
                          max_components=int(max_components), task_parameterized=bool(task_parameterized),
-                         reg_covar=float(reg_covar), n_phases=int(n_phases), **common)
+                         reg_covar=float(reg_covar), n_phases=int(n_phases),
+                         endpoint_blend=float(endpoint_blend), time_factor=float(time_factor), **common)
 
     # ---- frames ------------------------------------------------------------------------------------
     def _to_frame(self, f: np.ndarray, frame: Endpoint, goal: Endpoint) -> np.ndarray:
@@ -149,6 +166,8 @@ class GMMGMR(Learner):
         self.weights, self.means, self.covariances = gmm.weights_, gmm.means_, gmm.covariances_
         if not hp["task_parameterized"]:
             self.feature_range = np.ptp(x[:, 1:], axis=0)
+            self.demo_start = np.mean([ep.f[0] for ep in episodes], axis=0)
+            self.demo_goal = np.mean([ep.f[-1] for ep in episodes], axis=0)
 
     @property
     def n_components(self) -> int:
@@ -161,12 +180,14 @@ class GMMGMR(Learner):
 
     # ---- generating --------------------------------------------------------------------------------
     def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
-        duration = self.mean_duration if duration is None else float(duration)
+        hp = self.hyperparameters
+        duration = hp["time_factor"] * self.mean_duration if duration is None else float(duration)
         t = np.linspace(0.0, duration, int(round(duration / dt)) + 1)
-        mean, cov = self.regress(t / duration)
-        if self.hyperparameters["task_parameterized"]:
+        phases = t / duration
+        mean, cov = self.regress(phases)
+        if hp["task_parameterized"]:
             return t, self._product(mean, cov, start, goal)[0]
-        return t, self._rescale(mean, t / duration, start.features, goal.features)
+        return t, self._retarget(self._anchor(mean, phases), phases, start.features, goal.features)
 
     def _product(self, mean, cov, start: Endpoint, goal: Endpoint):
         """Product of the start-frame and goal-frame Gaussians mapped to the new frames."""
@@ -178,12 +199,20 @@ class GMMGMR(Learner):
         info = sum(np.einsum("mij,mj->mi", p, m) for p, (m, _) in zip(precisions, gaussians, strict=True))
         return np.einsum("mij,mj->mi", cov_out, info), cov_out
 
-    def _rescale(self, mean: np.ndarray, phases: np.ndarray, s_new: np.ndarray, g_new: np.ndarray):
-        s_old, g_old = mean[0], mean[-1]
+    def _anchor(self, mean: np.ndarray, phases: np.ndarray) -> np.ndarray:
+        """The regressed mean corrected near its ends to start and end on the demos' mean start and goal."""
+        width = self.hyperparameters["endpoint_blend"]
+        near_start = min_jerk(1.0 - phases / width)[:, None]
+        near_goal = min_jerk(1.0 - (1.0 - phases) / width)[:, None]
+        return mean + (self.demo_start - mean[0]) * near_start + (self.demo_goal - mean[-1]) * near_goal
+
+    def _retarget(self, mean: np.ndarray, phases: np.ndarray, s_new: np.ndarray, g_new: np.ndarray):
+        """Spatial re-targeting of the anchored mean from the demos' start and goal to new ones."""
+        s_old, g_old = self.demo_start, self.demo_goal
         span = g_old - s_old
         stretch = np.abs(span) > 0.1 * np.maximum(self.feature_range, 1e-12)
-        gamma = np.where(stretch, (g_new - s_new) / np.where(stretch, span, 1.0), 1.0)
-        scaled = s_new + gamma * (mean - s_old)
+        scale = np.where(stretch, (g_new - s_new) / np.where(stretch, span, 1.0), 1.0)
+        scaled = s_new + scale * (mean - s_old)
         shifted = mean + (s_new - s_old) * (1 - phases[:, None]) + (g_new - g_old) * phases[:, None]
         return np.where(stretch, scaled, shifted)
 
@@ -191,10 +220,11 @@ class GMMGMR(Learner):
     def _state(self) -> dict[str, np.ndarray]:
         state = {"weights": self.weights, "means": self.means, "covariances": self.covariances}
         if not self.hyperparameters["task_parameterized"]:
-            state["feature_range"] = self.feature_range
+            state.update(feature_range=self.feature_range, demo_start=self.demo_start, demo_goal=self.demo_goal)
         return state
 
     def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
         self.weights, self.means, self.covariances = arrays["weights"], arrays["means"], arrays["covariances"]
         if not self.hyperparameters["task_parameterized"]:
-            self.feature_range = arrays["feature_range"]
+            self.feature_range, self.demo_start, self.demo_goal = (
+                arrays["feature_range"], arrays["demo_start"], arrays["demo_goal"])

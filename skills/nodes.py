@@ -46,16 +46,13 @@ from drivers.nodes import (
 )
 from drivers.robot import TrajectoryRefused
 
+from .trajectory import min_jerk
+
 DT = 0.01
 METHODS = ("dmp", "gmm", "bc", "replay", "rhythmic")
 EVENT_MIN_CHANGE = 100   # vendor units: a smaller change of the gripper profile is no gripper event
 TILT_REST = np.radians(3.0)
 START_TOLERANCE = 0.005  # m: a given start further than this from the arm is moved to first
-
-
-def min_jerk(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x ** 3 * (10 - 15 * x + 6 * x ** 2)
 
 
 def gripper_event(gripper: np.ndarray) -> tuple[int, bool] | None:

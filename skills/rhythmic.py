@@ -23,14 +23,10 @@ from scipy.signal import butter, hilbert, sosfiltfilt
 
 from .base import Endpoint, Episode, Learner, Progress
 from .errors import SkillError
+from .trajectory import min_jerk
 
 STEADY = 0.9  # the fit uses the span where the oscillation's envelope is at least this share of its peak
 TREND_TERMS = 3  # 1, t, t^2: the slow motion fitted beside the harmonics over that span
-
-
-def min_jerk(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x**3 * (10 - 15 * x + 6 * x**2)
 
 
 def _design(t: np.ndarray, omega: float, harmonics: int) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""`Trajectory`: what every learner's `generate` returns."""
+"""`Trajectory`: what every learner's `generate` returns; `min_jerk`, the profile that shapes several."""
 
 from __future__ import annotations
 
@@ -9,6 +9,12 @@ from scipy.spatial.transform import Rotation
 
 from .demos import Demo
 from .errors import SkillError
+
+
+def min_jerk(x: np.ndarray) -> np.ndarray:
+    """The minimum-jerk profile 10 x^3 - 15 x^4 + 6 x^5 of x clipped to [0, 1]."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x**2)
 
 
 @dataclass(frozen=True)

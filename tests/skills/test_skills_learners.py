@@ -10,7 +10,7 @@ from synth import curved_shape, min_jerk, reach, reaches, shake
 import skills
 from skills import metrics
 from skills.gmm import gmr
-from skills.preprocess import resample_phase, trim_idle
+from skills.preprocess import align, resample_phase, trim_idle
 
 
 def endpoints(d):
@@ -140,10 +140,28 @@ def test_gmm_reproduces_and_retargets(demos):
     assert metrics.compare(model.generate(start, goal, duration=demos[1].duration), demos[1])["RMSE_pos"] < 0.025
     new_goal = np.array([0.5, 0.25, 0.05])
     traj = model.generate(start, (new_goal, [0, 0, 0.3, 0.954]))
-    assert np.linalg.norm(traj.position[-1] - new_goal) < 1e-6  # gamma rescaling ends on the goal
+    assert np.linalg.norm(traj.position[-1] - new_goal) < 1e-6  # the spatial re-targeting ends on the goal
     mean, cov = model.regress(np.linspace(0, 1, 500))
     assert mean.shape == (500, 6) and cov.shape == (500, 6, 6)
     assert (np.linalg.eigvalsh(cov) > 0).all()
+
+
+@pytest.mark.parametrize("shape", ["s", "loop"])
+def test_gmm_is_as_accurate_as_its_raw_regression_and_ends_exactly(shape):
+    demos = curved_shape(shape)
+    phases, aligned = align(demos, 500)
+    mean_demo = aligned.mean(axis=0)
+    model = skills.GMMGMR(n_components=8, trim=False).fit(demos)
+    traj = model.generate(dt=model.mean_duration / 499)  # at the phases of the mean demo
+    assert len(traj) == 500 and np.allclose(traj.y[[0, -1]], mean_demo[[0, -1]], atol=1e-9)  # exact ends
+    raw = metrics.rmse(model.regress(phases)[0], mean_demo)
+    assert np.linalg.norm(model.regress(phases[:1])[0] - mean_demo[0]) > 0.1  # the raw regression misses
+    assert metrics.rmse(traj.y, mean_demo) <= 1.002 * raw  # anchoring: +0.13 % on "loop", -3 % on "s"
+    assert model.generate(duration=None).duration == pytest.approx(model.mean_duration, abs=0.01)
+    model.hyperparameters["time_factor"] = 1.5  # the time factor: slower, same curve
+    slow = model.generate()
+    assert slow.duration == pytest.approx(1.5 * model.mean_duration, abs=0.01)
+    assert np.abs(resample_phase(slow.as_demo(), 500) - resample_phase(traj.as_demo(), 500)).max() < 0.05
 
 
 def test_tp_gmm_reaches_new_goals():
