@@ -13,7 +13,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 
 from .base import Endpoint, Episode, Learner, Progress
-from .errors import SkillError
+from .errors import SkillError, check
 
 
 class BehaviorCloning(Learner):
@@ -31,6 +31,12 @@ class BehaviorCloning(Learner):
         hidden = [int(h) for h in ([hidden] if np.isscalar(hidden) else hidden)]
         if not hidden or min(hidden) < 1 or int(max_iter) < 1:
             raise SkillError(f"bc: hidden layers and max_iter must be positive, got {hidden}, {max_iter}")
+        for name, value in (("learning_rate", learning_rate), ("stop_tolerance", stop_tolerance),
+                            ("max_duration_factor", max_duration_factor)):
+            check("bc", name, value, float(value) > 0, "> 0")
+        check("bc", "noisy_copies", noisy_copies, int(noisy_copies) >= 0, ">= 0")
+        check("bc", "noise", noise, float(noise) >= 0, ">= 0")
+        check("bc", "correction", correction, 0 <= float(correction) <= 1, "in [0, 1]")
         super().__init__(hidden=hidden, max_iter=int(max_iter), learning_rate=float(learning_rate),
                          goal_conditioned=bool(goal_conditioned), stop_tolerance=float(stop_tolerance),
                          max_duration_factor=float(max_duration_factor), noisy_copies=int(noisy_copies),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from functools import partial
 from pathlib import Path
 
 from bt_runtime.fileio import write_atomic
@@ -12,7 +13,7 @@ from bt_runtime.fileio import write_atomic
 from .demos import load_demos
 from .errors import SkillError
 
-# option name -> (constructor keyword, methods it applies to)
+# shorthand options: option name -> (constructor keyword, methods it applies to); `--param` reaches all
 HYPERPARAMETERS = {
     "n_basis": ("n_basis", {"dmp"}), "alpha": ("alpha", {"dmp"}), "formulation": ("formulation", {"dmp"}),
     "n_components": ("n_components", {"gmm"}), "max_components": ("max_components", {"gmm"}),
@@ -47,7 +48,9 @@ def register(subparsers) -> None:
     p.add_argument("--method", required=True, choices=["dmp", "gmm", "bc", "rhythmic", "replay"])
     p.add_argument("--demos", required=True, metavar="DIR", help="a demo CSV or a folder of them")
     p.add_argument("--out", required=True, metavar="FILE", help="model file to write (.npz)")
-    h = p.add_argument_group("hyperparameters (defaults: the learner's)")
+    h = p.add_argument_group("hyperparameters (defaults: the learner's; docs/skills.md lists them all)")
+    h.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="any hyperparameter of the method, e.g. alpha_s=3 or hidden=32,32 (repeatable)")
     h.add_argument("--n-basis", type=int, help="dmp: basis functions per dimension (50)")
     h.add_argument("--alpha", type=float, help="dmp: damping gain D (25; K = D^2/4)")
     h.add_argument("--formulation", choices=["pastor", "classic"], help="dmp: transformation system (pastor)")
@@ -69,17 +72,26 @@ def register(subparsers) -> None:
     e.add_argument("--demos", required=True, metavar="DIR")
     e.add_argument("--json", metavar="FILE", help="also write the table as JSON")
     e.add_argument("--plots", metavar="DIR", help="write PNG plots of demos against generated trajectories")
+    e.add_argument("--param", action="append", default=[], metavar="[METHOD.]NAME=VALUE",
+                   help="a hyperparameter for every evaluated method that has it, or for one "
+                        "(bc., dmp., gmm.), e.g. fit_dt=0.02 or dmp.n_basis=30 (repeatable)")
     e.set_defaults(func=evaluate_command)
 
 
 def _hyperparameters(args) -> dict:
-    chosen = {}
+    from . import METHODS
+    from .params import parse_params
+
+    chosen = parse_params(args.param, {args.method: METHODS[args.method]}, "train")[args.method]
     for option, (keyword, methods) in HYPERPARAMETERS.items():
         value = getattr(args, option)
         if value is None:
             continue
+        flag = f"--{option.replace('_', '-')}"
         if methods is not None and args.method not in methods:
-            raise SkillError(f"train: --{option.replace('_', '-')} does not apply to --method {args.method}")
+            raise SkillError(f"train: {flag} does not apply to --method {args.method}")
+        if keyword in chosen:
+            raise SkillError(f"train: {flag} and --param {keyword}=... both given; give one")
         chosen[keyword] = value
     return chosen
 
@@ -114,9 +126,13 @@ def format_table(rows: dict[str, dict[str, float]]) -> str:
 def evaluate_command(args) -> int:
     from . import METHODS
     from .evaluation import leave_one_out
+    from .params import parse_params
 
+    chosen = parse_params(args.param, {method: METHODS[method] for _, method in EVALUATED}, "evaluate-skill")
+    # built once here, so that a value out of range fails before any training
+    settings = {name: METHODS[method](**chosen[method]).hyperparameters for name, method in EVALUATED}
     demos = load_demos(args.demos)
-    learners = {name: METHODS[method] for name, method in EVALUATED}
+    learners = {name: partial(METHODS[method], **chosen[method]) for name, method in EVALUATED}
     bar = ProgressBar(f"evaluate {args.skill}")
     try:
         rows, generated, references = leave_one_out(demos, learners, progress=bar)
@@ -125,8 +141,12 @@ def evaluate_command(args) -> int:
     print(f"{args.skill}: leave-one-out over {len(demos)} demos "
           "(RMSE/EE/d_H in m and deg, J in m^2/s^5, t_train in s)")
     print(format_table(rows))
+    for name, method in EVALUATED:
+        if chosen[method]:
+            print(f"{name} with " + ", ".join(f"{k}={v}" for k, v in chosen[method].items()))
     if args.json:
-        _write_json(Path(args.json), {"skill": args.skill, "demos": [d.source for d in demos], "rows": rows})
+        _write_json(Path(args.json), {"skill": args.skill, "demos": [d.source for d in demos], "rows": rows,
+                                      "hyperparameters": settings})
     if args.plots:
         from .plots import plot_method
 

@@ -25,7 +25,7 @@ import numpy as np
 from scipy import signal
 
 from .base import Endpoint, Episode, Learner, Progress
-from .errors import SkillError
+from .errors import SkillError, check
 
 SUBSTEPS = 1  # internal steps per output step; 1 already beats 1 ms Euler (tests/skills/test_skills_learners.py)
 
@@ -45,8 +45,11 @@ class DMP(Learner):
                  derivative_window: float = 0.1, **common):
         if formulation not in ("pastor", "classic"):
             raise SkillError(f"dmp: formulation must be 'pastor' or 'classic', got {formulation!r}")
-        if int(n_basis) < 2:
-            raise SkillError(f"dmp: n_basis must be at least 2, got {n_basis}")
+        check("dmp", "n_basis", n_basis, int(n_basis) >= 2, "at least 2")
+        for name, value in (("alpha", alpha), ("alpha_s", alpha_s)):
+            check("dmp", name, value, float(value) > 0, "> 0")
+        for name, value in (("regularization", regularization), ("derivative_window", derivative_window)):
+            check("dmp", name, value, float(value) >= 0, ">= 0")
         super().__init__(n_basis=int(n_basis), alpha=float(alpha), alpha_s=float(alpha_s),
                          formulation=formulation, regularization=float(regularization),
                          goal_correction=bool(goal_correction), derivative_window=float(derivative_window),

@@ -33,7 +33,7 @@ from scipy.spatial.transform import Rotation
 from sklearn.mixture import GaussianMixture
 
 from .base import Endpoint, Episode, Learner, Progress
-from .errors import SkillError
+from .errors import SkillError, check
 from .rotations import log_map
 from .trajectory import min_jerk
 
@@ -110,9 +110,11 @@ class GMMGMR(Learner):
                  endpoint_blend: float = 0.1, time_factor: float = 1.0, **common):
         if n_components is not None and int(n_components) < 1:
             raise SkillError(f"gmm: n_components must be at least 1, got {n_components}")
-        if int(n_phases) < 2 or not 0 < float(endpoint_blend) <= 0.5 or not float(time_factor) > 0:
-            raise SkillError(f"gmm: n_phases must be >= 2, endpoint_blend in (0, 0.5], time_factor > 0; "
-                             f"got {n_phases}, {endpoint_blend}, {time_factor}")
+        check("gmm", "max_components", max_components, int(max_components) >= 2, "at least 2")
+        check("gmm", "n_phases", n_phases, int(n_phases) >= 2, "at least 2")
+        check("gmm", "reg_covar", reg_covar, float(reg_covar) > 0, "> 0")
+        check("gmm", "endpoint_blend", endpoint_blend, 0 < float(endpoint_blend) <= 0.5, "in (0, 0.5]")
+        check("gmm", "time_factor", time_factor, float(time_factor) > 0, "> 0")
         super().__init__(n_components=None if n_components is None else int(n_components),
                          max_components=int(max_components), task_parameterized=bool(task_parameterized),
                          reg_covar=float(reg_covar), n_phases=int(n_phases),

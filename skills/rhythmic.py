@@ -22,7 +22,7 @@ from scipy.optimize import minimize_scalar
 from scipy.signal import butter, hilbert, sosfiltfilt
 
 from .base import Endpoint, Episode, Learner, Progress
-from .errors import SkillError
+from .errors import SkillError, check
 from .trajectory import min_jerk
 
 STEADY = 0.9  # the fit uses the span where the oscillation's envelope is at least this share of its peak
@@ -78,6 +78,8 @@ class RhythmicDMP(Learner):
             raise SkillError(f"rhythmic: harmonics must be at least 1, got {harmonics}")
         if not float(min_frequency) > 0:
             raise SkillError(f"rhythmic: min_frequency must be positive, got {min_frequency}")
+        check("rhythmic", "cycles", cycles, cycles is None or float(cycles) > 0, "> 0 or None")
+        check("rhythmic", "ramp_cycles", ramp_cycles, float(ramp_cycles) >= 0, ">= 0")
         super().__init__(harmonics=int(harmonics), cycles=None if cycles is None else float(cycles),
                          ramp_cycles=float(ramp_cycles), min_frequency=float(min_frequency), **common)
 

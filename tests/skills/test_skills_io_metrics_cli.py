@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import re
 
 import numpy as np
 import pytest
@@ -99,16 +100,46 @@ def test_cli_train_and_evaluate(tmp_path, capsys):
     assert model.hyperparameters["n_basis"] == 30 and model.skill == "pick"
     with pytest.raises(skills.SkillError, match="--n-basis does not apply to --method gmm"):
         run_cli(["train", "pick", "--method", "gmm", "--demos", str(demo_dir), "--out", str(out), "--n-basis", "3"])
+    assert run_cli(["train", "pick", "--method", "bc", "--demos", str(demo_dir), "--out", str(out),
+                    "--param", "hidden=8,4", "--param", "max_iter=3", "--param", "trim=false"]) == 0
+    meta = skills.read_metadata(out)["hyperparameters"]
+    assert meta["hidden"] == [8, 4] and meta["max_iter"] == 3 and meta["trim"] is False
+    for bad, message in ((["--param", "alpha=x"], "--param alpha=x: expected a finite number"),
+                         (["--param", "hidden=8"], "'hidden' is not a hyperparameter of dmp"),
+                         (["--param", "alpha=-1"], "dmp: alpha must be > 0"),
+                         (["--param", "n_basis=3", "--n-basis", "4"], "both given"),
+                         (["--param", "alpha"], "expected NAME=VALUE")):
+        with pytest.raises(skills.SkillError, match=re.escape(message)):
+            run_cli(["train", "pick", "--method", "dmp", "--demos", str(demo_dir), "--out", str(out), *bad])
     with pytest.raises(skills.DemoError, match="no such file"):
         run_cli(["train", "pick", "--method", "dmp", "--demos", str(tmp_path / "x"), "--out", str(out)])
     capsys.readouterr()
+    with pytest.raises(skills.SkillError, match="'n_basis' is not a hyperparameter of gmm"):
+        run_cli(["evaluate-skill", "pick", "--demos", str(demo_dir), "--param", "gmm.n_basis=3"])
     assert run_cli(["evaluate-skill", "pick", "--demos", str(demo_dir), "--json", str(tmp_path / "t.json"),
-                    "--plots", str(tmp_path / "plots")]) == 0
+                    "--plots", str(tmp_path / "plots"), "--param", "dmp.n_basis=20", "--param", "fit_dt=0.02",
+                    "--param", "max_iter=5"]) == 0
     printed = capsys.readouterr().out
     header = printed.splitlines()[1].split()
     assert header == ["method", *metrics.COLUMNS]
     assert [line.split()[0] for line in printed.splitlines()[2:5]] == ["BC", "DMP", "GMM"]
     table = json.loads((tmp_path / "t.json").read_text())
+    settings = table["hyperparameters"]
+    assert settings["DMP"]["n_basis"] == 20 and settings["BC"]["max_iter"] == 5
+    assert {row["fit_dt"] for row in settings.values()} == {0.02} and "n_basis" not in settings["GMM"]
     assert set(table["rows"]) == {"BC", "DMP", "GMM"} and table["rows"]["DMP"]["EE_pos"] < 1e-4
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == sorted(
         f"pick_{m}_{k}.png" for m in ("BC", "DMP", "GMM") for k in ("planes", "series"))
+
+
+def test_docs_list_every_hyperparameter():
+    from pathlib import Path
+
+    from skills.params import hyperparameters
+
+    table = {line.split("|")[1].strip(): line.split("|")[2] for line in
+             (Path(__file__).parents[2] / "docs" / "skills.md").read_text().splitlines()
+             if line.startswith("| ") and line.count("|") == 3}
+    for method, cls in skills.METHODS.items():
+        listed = {name.strip() for name in table[method].split(",")} | {"fit_dt", "trim"}
+        assert listed == set(hyperparameters(cls)), method
