@@ -1,7 +1,11 @@
 """Benchmark of skills' DMP and GMM-GMR against movement_primitives (DMP) and gmr (GMM/GMR) on the same
 data and hyperparameters, plus BC training time. Prints accuracy of both and time ratios (ours / theirs).
+The shapes section reproduces noisy curved 2-D demos (tests/skills/synth.py `curved_shape`, half of them
+moving at their first sample), trimmed and untrimmed, and measures what each step of GMM-GMR costs.
 
-    OMP_NUM_THREADS=1 .venv/bin/python bench/skills.py     (needs `pip install movement_primitives gmr`)
+    OMP_NUM_THREADS=1 .venv/bin/python bench/skills.py
+    (the comparisons need `pip install movement_primitives gmr pytransform3d`; a library that is not
+    installed is skipped with a message)
 """
 
 from __future__ import annotations
@@ -9,6 +13,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -19,12 +24,23 @@ sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != ROOT / "bench"
 sys.path[:0] = [str(ROOT), str(ROOT / "tests" / "skills")]
 
 import numpy as np  # noqa: E402
-from gmr import GMM  # noqa: E402
-from movement_primitives.dmp import DMP as MPDMP  # noqa: E402
-from synth import reaches  # noqa: E402
+from synth import SHAPES, curved_shape, reaches  # noqa: E402
 
 import skills  # noqa: E402
+from skills import metrics  # noqa: E402
 from skills.gmm import fit_gmm, gmr  # noqa: E402
+from skills.preprocess import align, resample, resample_phase  # noqa: E402
+
+try:
+    from movement_primitives.dmp import DMP as MPDMP
+except ImportError as exc:
+    MPDMP = None
+    print(f"movement_primitives not installed ({exc}): its comparisons are skipped")
+try:
+    from gmr import GMM
+except ImportError as exc:
+    GMM = None
+    print(f"gmr not installed ({exc}): its comparisons are skipped")
 
 
 def best(fn, repeat=20):
@@ -118,6 +134,106 @@ def bench_gmm():
           f"{np.mean(np.log(theirs.to_probability_density(x) + 1e-300)):.3f}")
 
 
+def in_time(t, y, demo) -> float:
+    """RMSE of samples y at times t against the demo at the same times (the time base counts)."""
+    return metrics.rmse(y, np.stack([np.interp(t, demo.t - demo.t[0], col) for col in demo.y.T], axis=1))
+
+
+def shape_demos():
+    return {name: curved_shape(name) for name in SHAPES}
+
+
+def ours_dmp(demo, options, span):
+    dt = demo.t[1] - demo.t[0]
+    model = skills.DMP(n_basis=50, fit_dt=dt, **options).fit([demo])
+    return model.generate(start=demo.y[0], goal=demo.y[-1], duration=demo.duration, dt=dt, span=span)
+
+
+def theirs_dmp(demo):
+    mp = MPDMP(n_dims=2, execution_time=demo.duration, dt=demo.t[1] - demo.t[0], n_weights_per_dim=50)
+    mp.imitate(demo.t - demo.t[0], demo.y)
+    mp.configure(start_y=demo.y[0], goal_y=demo.y[-1])
+    return mp.open_loop()
+
+
+def bench_shapes_dmp(shapes):
+    print(f"== shapes, DMP: {sum(map(len, shapes.values()))} noisy curved 2-D demos (mm), 50 basis "
+          "functions, each reproduced over its own duration ==")
+    variants = {"untrimmed": ({"trim": False}, "motion"), "trimmed": ({}, "recorded"),
+                "trimmed, motion stretched over the demo (the old time base)": ({}, "motion")}
+    errors = {name: [] for name in [*variants, "movement_primitives"]}
+    times = {name: 0.0 for name in errors}
+    for demo in (d for demos in shapes.values() for d in demos):
+        for name, (options, span) in variants.items():
+            elapsed, traj = best(partial(ours_dmp, demo, options, span), repeat=3)
+            errors[name].append(in_time(traj.t, traj.y, demo))
+            times[name] += elapsed
+        if MPDMP is not None:
+            elapsed, (t_mp, y_mp) = best(partial(theirs_dmp, demo), repeat=3)
+            errors["movement_primitives"].append(in_time(t_mp[:len(demo.t)], y_mp[:len(demo.t)], demo))
+            times["movement_primitives"] += elapsed
+    report(errors, times, "movement_primitives", "fit + generate")
+
+
+def report(errors, times, baseline, what):
+    """Mean RMSE and total time per variant, with ratios to `baseline` when it was measured."""
+    base = errors.get(baseline) or None
+    for name, values in errors.items():
+        if not values:
+            continue
+        rmse, elapsed = float(np.mean(values)), times[name]
+        ratios = (f"  RMSE ratio {rmse / np.mean(base):5.2f}  time ratio {elapsed / times[baseline]:5.2f}"
+                  if base and name != baseline else "")
+        print(f"  {name:<58} RMSE {rmse:7.3f} mm  {what} {elapsed * 1e3:8.1f} ms{ratios}")
+
+
+def phase_samples(demos, n=None):
+    """[phase, y] rows of every demo: all its samples, or `n` at equal phases."""
+    return np.vstack([np.column_stack([np.linspace(0, 1, n), resample_phase(d, n)]) if n else
+                      np.column_stack([(d.t - d.t[0]) / d.duration, d.y]) for d in demos])
+
+
+def raw_gmr(x, phases, k):
+    mixture = fit_gmm(x, k, 1e-4)
+    return gmr(mixture.weights_, mixture.means_, mixture.covariances_, phases)[0]
+
+
+def learner_gmr(demos, phases, k, options, span):
+    model = skills.GMMGMR(n_components=k, **options).fit(demos)
+    return resample_phase(model.generate(span=span).as_demo(), len(phases))
+
+
+def library_gmr(demos, phases, k):
+    return GMM(n_components=k, random_state=0).from_samples(phase_samples(demos)).predict(
+        np.array([0]), phases[:, None])
+
+
+def bench_shapes_gmm(shapes, k=8):
+    print(f"== shapes, GMM-GMR: K = {k}, {len(shapes)} shapes x 4 demos, reproducing the mean demonstration; "
+          "each step added to the raw GMR ==")
+    errors, times = {}, {}
+    raw, learner, library = "raw GMR of all samples", "GMMGMR untrimmed (+ anchoring, re-targeting)", "gmr library"
+    for demos in shapes.values():
+        phases, aligned = align(demos, 1000)
+        resampled = [resample(d, 0.01) for d in demos]
+        steps = {raw: partial(raw_gmr, phase_samples(demos), phases, k),
+                 "  + resampling at fit_dt = 0.01 s": partial(raw_gmr, phase_samples(resampled), phases, k),
+                 "  + n_phases = 200 per demo": partial(raw_gmr, phase_samples(resampled, 200), phases, k),
+                 learner: partial(learner_gmr, demos, phases, k, {"trim": False}, "motion"),
+                 "GMMGMR trimmed (recorded time base)": partial(learner_gmr, demos, phases, k, {}, "recorded")}
+        if GMM is not None:
+            steps[f"{library}, same samples and K"] = partial(library_gmr, demos, phases, k)
+        for name, fn in steps.items():
+            elapsed, y = best(fn, repeat=3)
+            errors.setdefault(name, []).append(metrics.rmse(y, aligned.mean(axis=0)))
+            times[name] = times.get(name, 0.0) + elapsed
+    report(errors, times, raw, "fit + regress")
+    if GMM is not None:
+        print("  against the gmr library:")
+        report({n: errors[n] for n in errors if "GMMGMR" in n or library in n}, times,
+               f"{library}, same samples and K", "fit + regress")
+
+
 def bench_bc():
     print("== BC: 6 demos ==")
     demos = reaches(6)
@@ -126,6 +242,11 @@ def bench_bc():
 
 
 if __name__ == "__main__":
-    bench_dmp()
-    bench_gmm()
+    shapes = shape_demos()
+    bench_shapes_dmp(shapes)
+    bench_shapes_gmm(shapes)
+    if MPDMP is not None:
+        bench_dmp()
+    if GMM is not None:
+        bench_gmm()
     bench_bc()
