@@ -22,15 +22,11 @@ from scipy.optimize import minimize_scalar
 from scipy.signal import butter, hilbert, sosfiltfilt
 
 from .base import Endpoint, Episode, Learner, Progress
-from .errors import SkillError
+from .errors import SkillError, check
+from .trajectory import min_jerk
 
 STEADY = 0.9  # the fit uses the span where the oscillation's envelope is at least this share of its peak
 TREND_TERMS = 3  # 1, t, t^2: the slow motion fitted beside the harmonics over that span
-
-
-def min_jerk(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x**3 * (10 - 15 * x + 6 * x**2)
 
 
 def _design(t: np.ndarray, omega: float, harmonics: int) -> np.ndarray:
@@ -82,6 +78,8 @@ class RhythmicDMP(Learner):
             raise SkillError(f"rhythmic: harmonics must be at least 1, got {harmonics}")
         if not float(min_frequency) > 0:
             raise SkillError(f"rhythmic: min_frequency must be positive, got {min_frequency}")
+        check("rhythmic", "cycles", cycles, cycles is None or float(cycles) > 0, "> 0 or None")
+        check("rhythmic", "ramp_cycles", ramp_cycles, float(ramp_cycles) >= 0, ">= 0")
         super().__init__(harmonics=int(harmonics), cycles=None if cycles is None else float(cycles),
                          ramp_cycles=float(ramp_cycles), min_frequency=float(min_frequency), **common)
 
@@ -122,9 +120,9 @@ class RhythmicDMP(Learner):
         """Fundamental frequency in Hz."""
         return self.omega / (2 * np.pi)
 
-    def generate(self, start=None, goal=None, duration=None, dt=0.01):
+    def generate(self, start=None, goal=None, duration=None, dt=0.01, span="motion"):
         """As `Learner.generate`; the goal defaults to the start (shaking in place)."""
-        return super().generate(start, start if goal is None else goal, duration, dt)
+        return super().generate(start, start if goal is None else goal, duration, dt, span)
 
     def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
         hp = self.hyperparameters

@@ -1,4 +1,4 @@
-"""`Trajectory`: what every learner's `generate` returns."""
+"""`Trajectory`: what every learner's `generate` returns; `min_jerk`, the profile that shapes several."""
 
 from __future__ import annotations
 
@@ -11,14 +11,24 @@ from .demos import Demo
 from .errors import SkillError
 
 
+def min_jerk(x: np.ndarray) -> np.ndarray:
+    """The minimum-jerk profile 10 x^3 - 15 x^4 + 6 x^5 of x clipped to [0, 1]."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10 - 15 * x + 6 * x**2)
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """Times `t` (M,) from 0 and samples `y` (M, D); pose trajectories have D = 8 like pose demos
-    (x y z, qx qy qz qw, gripper) and also give `position`, `orientation` (xyzw) and `gripper`."""
+    (x y z, qx qy qz qw, gripper) and also give `position`, `orientation` (xyzw) and `gripper`.
+    `motion` is the time interval (begin, end) of the learned motion: all of `t` unless the trajectory
+    was generated over the demos' recorded time base (`generate(span="recorded")`), when the start is held
+    before it and the goal after it."""
 
     t: np.ndarray
     y: np.ndarray
     pose: bool = False
+    motion: tuple[float, float] | None = None
 
     def _pose_only(self, what: str) -> None:
         if not self.pose:
