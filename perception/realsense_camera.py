@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 
 import numpy as np
 
 from .camera import CameraError, CameraSource, Frame
+
+log = logging.getLogger("perception.realsense")
 
 
 class RealSenseCamera(CameraSource):
@@ -37,13 +40,20 @@ class RealSenseCamera(CameraSource):
         intr = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
         self.K = np.array([[intr.fx, 0.0, intr.ppx], [0.0, intr.fy, intr.ppy], [0.0, 0.0, 1.0]])
         self.dist = np.asarray(intr.coeffs, dtype=float)
+        model = str(intr.model).split(".")[-1]
+        log.info("RealSense colour intrinsics: %s, distortion %s %s", self.K.tolist(), model, self.dist.tolist())
+        if model != "brown_conrady" and np.any(self.dist):
+            log.warning("RealSense distortion model %s is not OpenCV's (Brown-Conrady): its coefficients %s are "
+                        "used as OpenCV's; marker poses may be off near the image edges", model, self.dist.tolist())
+        self._started = True
 
     def read(self) -> Frame:
-        T_base_cam = self.T_base_cam()
         try:
             frames = self._align.process(self._pipeline.wait_for_frames())
         except RuntimeError as exc:
             raise CameraError(f"RealSense camera delivered no frame: {exc}") from None
+        # the pose once the frame is here: closer to its capture than before the wait (up to a frame period)
+        T_base_cam = self.T_base_cam()
         stamp = self.now()
         rgb = np.asanyarray(frames.get_color_frame().get_data()).copy()
         depth = np.asanyarray(frames.get_depth_frame().get_data()).astype(np.float32) * self._depth_scale
@@ -51,4 +61,6 @@ class RealSenseCamera(CameraSource):
                      T_base_cam=T_base_cam, camera=self.name)
 
     def close(self) -> None:
-        self._pipeline.stop()
+        if self._started:   # a second pipeline.stop() raises
+            self._started = False
+            self._pipeline.stop()

@@ -55,8 +55,8 @@ def test_sigint_stops_the_arm_before_the_runner_exits(cell):
     emulator, host, port = cell
     run = _run_tree(host, port, "--time-limit", "120")
     try:
-        wait_until(lambda: _speed(emulator) > 0.05, 90.0, "the arm moving")
-        speed, t_signal = _speed(emulator), time.monotonic()
+        wait_until(lambda: emulator.tcp_speed() > 0.05, 90.0, "the arm moving")
+        speed, t_signal = emulator.tcp_speed(), time.monotonic()
         run.send_signal(signal.SIGINT)
         _, err = run.communicate(timeout=30)
     finally:
@@ -69,11 +69,6 @@ def test_sigint_stops_the_arm_before_the_runner_exits(cell):
     assert rest - t_signal < brake + 0.12, \
         f"at rest {1000 * (rest - t_signal):.0f} ms after SIGINT at {speed:.2f} m/s (brake {1000 * brake:.0f} ms)"
     assert len(emulator.controller.moves) == 0
-
-
-def _speed(emulator: XArmEmulator) -> float:
-    history = list(emulator.physics._speeds)[-3:]
-    return min((v for _, v in history), default=0.0)
 
 
 def test_the_emulator_command_serves_injects_faults_and_stops_on_sigterm():

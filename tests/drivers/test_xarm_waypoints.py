@@ -86,3 +86,19 @@ def test_speeds_follow_a_jerk_limited_profile_and_respect_the_limit():
     assert speeds[0] < 0.5 * speeds.max() and speeds[-1] < 0.5 * speeds.max()   # starts and ends slow
     fast = line(length=0.2, duration=0.2)                               # 1 m/s asked for
     assert max(w.speed for w in to_waypoints(fast, limits)) == 1000.0 * limits.max_tcp_speed
+
+
+def test_roll_never_flips_between_plus_and_minus_180_from_one_waypoint_to_the_next():
+    """Audit finding 24: pointing down, roll sits at +-180 degrees; a tilt back and forth about x makes
+    scipy's angles jump by 360 between neighbours, which mode 0 might execute as a turn of the wrist."""
+    t = np.linspace(0.0, 2.0, 201)
+    tilt = 0.1 * np.sin(2 * np.pi * t / 2.0)                    # rad about x, through the pointing-down pose
+    orientation = (Rotation.from_rotvec(tilt[:, None] * [1.0, 0.0, 0.0]) * Rotation.from_quat(DOWN)).as_quat()
+    position = np.array([0.3, 0.0, 0.2]) + (t / 2.0)[:, None] * [0.1, 0.0, 0.0]
+    assert np.abs(np.diff(rpy_degrees(orientation)[:, 0])).max() > 300     # the raw angles do flip
+    waypoints = to_waypoints(Path(t, position, orientation), Limits())
+    rolls = np.array([w.pose[3] for w in waypoints])
+    assert np.abs(np.diff(rolls)).max() < 10.0
+    for w, i in zip(waypoints, [np.argmin(np.abs(t - w.t)) for w in waypoints], strict=True):  # same rotations
+        back = Rotation.from_quat(quat_from_rpy_degrees(w.pose[3:]))
+        assert (back.inv() * Rotation.from_quat(orientation[i])).magnitude() < 1e-6

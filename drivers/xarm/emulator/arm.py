@@ -114,6 +114,10 @@ class PhysicsLoop:
             self.error = exc
             raise
 
+    def speed(self, periods: int = 3) -> float:
+        """The TCP speed (m/s): the least of the last `periods` control periods (0 before any)."""
+        return min((v for _, v in list(self._speeds)[-periods:]), default=0.0)
+
     def rest_time(self, since: float, speed: float = REST_SPEED, hold: float = REST_HOLD_S) -> float | None:
         """The first time at or after `since` (monotonic) from which the TCP stayed slower than `speed` for
         `hold` seconds, or None when it has not come to rest yet."""

@@ -225,6 +225,10 @@ class XArmEmulator:
             raise ValueError(f"unknown fault '{fault}': one of {', '.join(FAULTS)}")
         log.info("fault injected: %s", fault)
 
+    def tcp_speed(self) -> float:
+        """The emulated TCP's speed now (m/s)."""
+        return self.physics.speed()
+
     def rest_time(self, since: float) -> float | None:
         """When the emulated arm came to rest after `since` (time.monotonic()), or None if still moving."""
         return self.physics.rest_time(since)
