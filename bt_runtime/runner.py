@@ -66,6 +66,9 @@ class Runner:
         root = self.tree.root
         ticks, reason = 0, "finished"
         try:
+            # py_trees' one-time set-up before the first tick: nodes load what they need (a Skill its
+            # model, trained if need be), so no tick stalls the control loop doing it
+            self.tree.setup()
             for obs in self.observers:
                 obs.start(self.tree, self.context)
             while True:

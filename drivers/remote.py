@@ -32,6 +32,7 @@ from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefu
 log = logging.getLogger("drivers.remote")
 
 FINISHED_MOTIONS_KEPT_S = 2.0  # a finished motion stays in the state messages this long
+STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
 _ERRORS = {"TrajectoryRefused": TrajectoryRefused, "RobotError": RobotError}
 
 
@@ -72,6 +73,8 @@ class RobotServer:
         self.owner: str | None = None
         self.last_heard = 0.0
         self.watchdog_stops = 0
+        self._last_poll = time.monotonic()
+        self._grace_until = 0.0
         self._ids = itertools.count(1)
         self._motions: dict[str, Motion] = {}
         self._finished: dict[str, float] = {}
@@ -129,10 +132,17 @@ class RobotServer:
         return asdict(self.robot.limits)
 
     def poll(self) -> None:
-        """Run the watchdog and publish the state; call at the state rate."""
+        """Run the watchdog and publish the state; call at the state rate.
+
+        When this loop itself was held up (a long simulation step or render holding the GIL), heartbeats
+        that arrived meanwhile may still wait to be delivered: the watchdog then judges STALL_GRACE_S later."""
         now = time.monotonic()
+        if now - self._last_poll > self.watchdog_s / 2:
+            log.info("the serving loop stalled for %.2f s: watchdog grace %.2f s", now - self._last_poll, STALL_GRACE_S)
+            self._grace_until = now + STALL_GRACE_S
+        self._last_poll = now
         with self.lock:
-            if self.owner is not None and now - self.last_heard > self.watchdog_s:
+            if self.owner is not None and now - self.last_heard > self.watchdog_s and now >= self._grace_until:
                 log.warning("watchdog: no word from %s for %.2f s, stopping the arm", self.owner, now - self.last_heard)
                 self.robot.stop()
                 self.owner = None

@@ -25,6 +25,7 @@ as it empties pours a quantity set by the tilt; `hold` lets a slow flow finish.
 
 from __future__ import annotations
 
+import logging
 from functools import lru_cache
 
 import numpy as np
@@ -53,6 +54,8 @@ METHODS = ("dmp", "gmm", "bc", "replay", "rhythmic")
 EVENT_MIN_CHANGE = 100   # vendor units: a smaller change of the gripper profile is no gripper event
 TILT_REST = np.radians(3.0)
 START_TOLERANCE = 0.005  # m: a given start further than this from the arm is moved to first
+
+log = logging.getLogger("skills.nodes")
 
 
 def gripper_event(gripper: np.ndarray) -> tuple[int, bool] | None:
@@ -175,6 +178,14 @@ def fit_limits(path: Path, limits, tries: int = 5) -> Path:
     doc="Runs a learned skill from the arm's pose to `goal`; running while moving, progress as feedback.")
 class Skill(MotionLeaf):
     expected_errors = (*MotionLeaf.expected_errors, UserError)
+
+    def setup(self, **kwargs) -> None:
+        """Load (or train) the model before the first tick when skill and method are known by then; when
+        they are not (written by another node later), or the model cannot be had, the tick says why."""
+        try:
+            self.context.service("skills").model(self.p("skill"), self.p("method"))
+        except Exception as exc:  # noqa: BLE001 - reported by the tick that needs the model
+            log.debug("%s: model not prepared before the run: %s", self.name, exc)
 
     def plan(self):
         robot = self.robot()
