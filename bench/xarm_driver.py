@@ -37,6 +37,7 @@ from xarm_emulated import emulated, next_host, servo_targets, wait, wait_until  
 from bt_runtime.bus import Bus  # noqa: E402
 from drivers.evaluation import PickAndPlace  # noqa: E402
 from drivers.execution import plan_move, stop_path  # noqa: E402
+from drivers.pacing import pace  # noqa: E402
 from drivers.robot import Limits  # noqa: E402
 from drivers.xarm.emulator import XArmEmulator  # noqa: E402
 from tests.bus.bus_fakes import free_port, loopback  # noqa: E402
@@ -47,12 +48,7 @@ def pacing_baseline(dt: float, n: int) -> np.ndarray:
     stamps, deadline = [], time.monotonic()
     for _ in range(n):
         stamps.append(time.monotonic())
-        deadline += dt
-        delay = deadline - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        else:
-            deadline = time.monotonic()
+        deadline = pace(deadline, dt)
     return np.diff(stamps)
 
 
@@ -144,9 +140,10 @@ def bench_sigint() -> None:
         run.communicate(timeout=30)
         wait_until(lambda: emulator.rest_time(t0) is not None, 5.0, "rest")
         rest = emulator.rest_time(t0) - t0
-        print(f"== SIGINT to bt-runtime run at {speed:.2f} m/s: the arm at rest after {ms(rest)} "
-              f"(brake from that speed {ms(brake_time(speed))}, so {ms(rest - brake_time(speed))} to react); "
-              f"exit {run.returncode}")
+        peak = max(v for t, v in emulator.physics.speeds(t0) if t <= t0 + rest)
+        print(f"== SIGINT to bt-runtime run at {speed:.2f} m/s (peak after it {peak:.2f} m/s): the arm at rest "
+              f"after {ms(rest)} (brake from the peak {ms(brake_time(peak))}, so {ms(rest - brake_time(peak))} to "
+              f"react, 50 ms of it the at-rest hold); exit {run.returncode}")
     finally:
         emulator.close()
         bus.close()

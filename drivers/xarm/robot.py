@@ -44,6 +44,7 @@ from bt_runtime.errors import UserError
 
 from .. import kinematics
 from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
+from ..pacing import pace
 from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
 from .errors import check, controller_error, describe_error, describe_warning, sdk_code
 from .waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_waypoints
@@ -535,7 +536,7 @@ class XArmRobot(Robot):
                 self._commanded = (path.position[k], path.orientation[k])
                 follow.update(path.t[k])
                 motion.progress = float(path.t[k] / path.t[-1])
-                deadline = self._pace(deadline)
+                deadline = pace(deadline, self.dt)
         except Exception:
             if self._api.connected and not self._error_code and sent >= 0:
                 try:   # brake from the last sent sample rather than hold there at full speed
@@ -551,15 +552,6 @@ class XArmRobot(Robot):
         self._slot.set()
         self._check(ret, "set_servo_cartesian")
 
-    def _pace(self, deadline: float) -> float:
-        """Sleep until the next sample is due; when late, restart the schedule rather than burst."""
-        deadline += self.dt
-        delay = deadline - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-            return deadline
-        return time.monotonic()
-
     def _stream_stop(self, path: Path, k: int, deadline: float) -> None:
         """Stream a jerk-limited deceleration from the last commanded sample `k`."""
         if k < 0:
@@ -574,7 +566,7 @@ class XArmRobot(Robot):
                               to_sdk_poses(brake.position[1:], brake.orientation[1:]), strict=True):
             self._servo(pose)
             self._commanded = (p, o)
-            deadline = self._pace(deadline)
+            deadline = pace(deadline, self.dt)
 
     def _queued(self) -> int:
         """Commands in the controller's cache, asked synchronously (a report may predate the last sends)."""

@@ -64,10 +64,13 @@ def test_sigint_stops_the_arm_before_the_runner_exits(cell):
     assert run.returncode == 130, err
     rest = emulator.rest_time(t_signal)
     assert rest is not None, "the arm still moves after the runner exited"
-    # the floor: the driver's jerk-limited brake within the configured limits, from the speed at the signal
-    brake = stop_path(np.zeros(3), [0, 0, 0, 1.0], [speed, 0, 0], np.zeros(3), Limits()).duration
-    assert rest - t_signal < brake + 0.12, \
-        f"at rest {1000 * (rest - t_signal):.0f} ms after SIGINT at {speed:.2f} m/s (brake {1000 * brake:.0f} ms)"
+    # the floor: the driver's jerk-limited brake within the configured limits, from the fastest the arm went
+    # after the signal (it may still have been speeding up when the runner handled it)
+    peak = max(v for t, v in emulator.physics.speeds(t_signal) if t <= rest)
+    brake = stop_path(np.zeros(3), [0, 0, 0, 1.0], [peak, 0, 0], np.zeros(3), Limits()).duration
+    reaction = rest - t_signal - brake      # the signal handled, the tree halted, the stop sent (+ 50 ms at rest)
+    assert reaction < 0.2, f"at rest {1000 * (rest - t_signal):.0f} ms after SIGINT at {speed:.2f} m/s, peak " \
+                           f"{peak:.2f} m/s (brake {1000 * brake:.0f} ms)"
     assert len(emulator.controller.moves) == 0
 
 

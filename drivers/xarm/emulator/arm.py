@@ -114,6 +114,10 @@ class PhysicsLoop:
             self.error = exc
             raise
 
+    def speeds(self, since: float) -> list[tuple[float, float]]:
+        """(time, TCP speed m/s) of every control period from `since` (monotonic) on."""
+        return [(t, v) for t, v in list(self._speeds) if t >= since]
+
     def speed(self, periods: int = 3) -> float:
         """The TCP speed (m/s): the least of the last `periods` control periods (0 before any)."""
         return min((v for _, v in list(self._speeds)[-periods:]), default=0.0)

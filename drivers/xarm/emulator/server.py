@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import mujoco
 
+from ...pacing import pace
 from ...sim import SimCell
 from . import wire
 from .arm import CellArm, PhysicsLoop
@@ -165,12 +166,7 @@ class XArmEmulator:
             deadline = time.monotonic()
             while not self._closed.is_set():
                 client.sendall(build(self.controller.snapshot()))
-                deadline += period
-                delay = deadline - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                else:
-                    deadline = time.monotonic()
+                deadline = pace(deadline, period)
         return serve
 
     def _drop_clients(self, port: int | None) -> None:
