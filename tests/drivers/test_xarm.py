@@ -9,14 +9,13 @@ import time
 
 import numpy as np
 import pytest
-from xarm_emulated import emulated, next_host, servo_targets, spy_register, wait, wait_until
+from xarm_emulated import emulated, emulator_on, next_host, servo_targets, spy_register, wait, wait_until
 
 from bt_runtime.errors import UserError
 from drivers import kinematics
 from drivers.execution import Path, plan_move
 from drivers.recorder import record_robot
 from drivers.robot import Limits, RobotError, TrajectoryRefused
-from drivers.xarm.emulator import XArmEmulator
 from drivers.xarm.errors import check, describe_error
 from drivers.xarm.robot import XArmRobot, from_sdk_pose, to_sdk_poses
 
@@ -64,7 +63,7 @@ def test_an_arm_outside_the_workspace_is_refused_before_the_fence_is_enabled():
     outside = kinematics.HOME.copy()
     outside[0] = np.pi                                                    # TCP behind the base, x < 0
     host = next_host()
-    with XArmEmulator(host) as emulator:
+    with emulator_on(host) as emulator:
         emulator.place_arm(outside)
         with pytest.raises(UserError, match="outside the workspace"):
             XArmRobot(host)
@@ -309,7 +308,7 @@ sys.exit(0)   # no close(): the driver must stop the arm on its way out
 def test_a_process_that_exits_without_closing_stops_the_arm():
     """Finding 8: on the real controller the queued moves outlive the client."""
     host = next_host()
-    with XArmEmulator(host) as emulator:
+    with emulator_on(host) as emulator:
         done = subprocess.run([sys.executable, "-c", EXIT_WITHOUT_CLOSE, host], capture_output=True, text=True,
                               timeout=60)
         t_exit = time.monotonic()

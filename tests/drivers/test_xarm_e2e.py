@@ -11,13 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from xarm_emulated import next_host, wait_until
+from xarm_emulated import emulator_on, next_host, wait_until
 
 from bt_runtime.bus import Bus
 from drivers.evaluation import PickAndPlace
 from drivers.execution import stop_path
 from drivers.robot import Limits
-from drivers.xarm.emulator import XArmEmulator
 from drivers.xarm.robot import XArmRobot
 from tests.bus.bus_fakes import free_port, loopback
 
@@ -35,7 +34,7 @@ def _run_tree(host: str, port: int, *extra: str) -> subprocess.Popen:
 def cell():
     """An emulated arm on its own loopback address whose wrist camera publishes on a bus at `port`."""
     port, host = free_port(), next_host()
-    with Bus(loopback(listen=[port])) as bus, XArmEmulator(host, seed=SEED) as emulator:
+    with Bus(loopback(listen=[port])) as bus, emulator_on(host, seed=SEED) as emulator:
         emulator.publish_vision(bus)
         yield emulator, host, port
 

@@ -8,6 +8,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import numpy as np
+import pytest
 
 from drivers.xarm.emulator import XArmEmulator
 from drivers.xarm.robot import XArmRobot
@@ -22,11 +23,26 @@ def next_host() -> str:
 
 
 @contextmanager
+def emulator_on(host: str, **options) -> Iterator[XArmEmulator]:
+    """A running XArmEmulator on `host`; the tests skip (saying why) where port 502 may not be bound."""
+    emulator = XArmEmulator(host, **options)
+    try:
+        emulator.start()
+    except PermissionError as exc:
+        emulator.close()
+        pytest.skip(f"the emulated xArm needs port 502 (root or CAP_NET_BIND_SERVICE): {exc}")
+    try:
+        yield emulator
+    finally:
+        emulator.close()
+
+
+@contextmanager
 def emulated(seed: int | None = None, setup: Callable[[XArmEmulator], None] | None = None,
              **robot_options) -> Iterator[tuple[XArmEmulator, XArmRobot]]:
     """An emulator (with `setup(emulator)` applied before the driver connects) and an XArmRobot on it."""
     host = next_host()
-    with XArmEmulator(host, seed=seed) as emulator:
+    with emulator_on(host, seed=seed) as emulator:
         if setup is not None:
             setup(emulator)
         robot = XArmRobot(host, **robot_options)

@@ -100,7 +100,8 @@ class XArmEmulator:
             except OSError as exc:
                 sock.close()
                 self._close_listeners()
-                raise OSError(f"xArm emulator: cannot listen on {self.host}:{port}: {exc.strerror or exc}") from None
+                raise type(exc)(exc.errno, f"xArm emulator: cannot listen on {self.host}:{port}: "
+                                           f"{exc.strerror or exc}") from None
             sock.listen(4)
             self._listeners.append(sock)
             threading.Thread(target=self._accept, args=(sock, serve), name=f"xarm-emulator-{port}",
