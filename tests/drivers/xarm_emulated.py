@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -17,9 +18,10 @@ _hosts = itertools.count(1)
 
 
 def next_host() -> str:
-    """A loopback address of its own for each emulator (the SDK's ports are fixed)."""
+    """A loopback address of its own for each emulator (the SDK's ports are fixed); the second byte comes
+    from the process id, so that test runs side by side do not meet."""
     n = next(_hosts)
-    return f"127.0.{10 + n // 250}.{1 + n % 250}"
+    return f"127.{10 + os.getpid() % 240}.{n // 250}.{1 + n % 250}"
 
 
 @contextmanager
