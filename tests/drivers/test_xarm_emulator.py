@@ -1,0 +1,91 @@
+"""The emulated controller as the plain xarm-python-sdk sees it (no driver in between): the behaviour the
+driver depends on, and the hazards it must guard against."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from xarm_emulated import emulator_on, next_host, wait_until
+
+xarm_wrapper = pytest.importorskip("xarm.wrapper")
+
+
+@pytest.fixture
+def sdk():
+    host = next_host()
+    with emulator_on(host) as emulator:
+        api = xarm_wrapper.XArmAPI(host, is_radian=False)
+        try:
+            yield emulator, api
+        finally:
+            api.disconnect()
+
+
+def ready(api, mode: int) -> None:
+    assert api.motion_enable(True) == 0 and api.set_mode(mode) == 0 and api.set_state(0) == 0
+    wait_until(lambda: api.mode == mode and api.state in (1, 2), 2.0, f"mode {mode}")
+
+
+def test_the_sdk_connects_and_reads_the_pose_of_the_simulated_arm(sdk):
+    emulator, api = sdk
+    assert api.connected and api.version_number == (2, 6, 0)
+    code, pose = api.get_position(is_radian=False)
+    _, position, _ = emulator.arm.measured()
+    assert code == 0 and np.allclose(pose[:3], 1000 * position, atol=0.01)
+    assert emulator.controller.unknown_registers == set()
+
+
+def test_a_mode_takes_effect_at_set_state_0_and_an_error_blocks_it(sdk):
+    emulator, api = sdk
+    api.motion_enable(True)
+    api.set_mode(1)
+    time.sleep(0.3)
+    assert api.mode == 0                              # not before set_state(0)
+    emulator.inject("collision")
+    assert api.set_state(0) == 0                      # the SDK masks the refusal ...
+    assert api.get_state() == (0, 4) and api.get_err_warn_code() == (0, [31, 0])   # ... the controller did not
+    assert api.clean_error() == 0 and api.get_state()[1] == 4                       # still stopped
+    ready(api, 1)
+
+
+def test_servo_steps_faster_than_the_reduced_speed_allows_raise_c60(sdk):
+    emulator, api = sdk
+    api.set_reduced_max_tcp_speed(100)
+    api.set_reduced_mode(True)
+    ready(api, 1)
+    _, pose = api.get_position(is_radian=False)
+    for _ in range(20):                               # 1 mm every 10 ms: 0.1 m/s, under 1.2 x 100 mm/s
+        pose[0] += 1.0
+        assert api.set_servo_cartesian(pose) == 0
+        time.sleep(0.01)
+    assert api.get_err_warn_code()[1][0] == 0
+    pose[0] += 3.0                                    # 3 mm in one period: 0.3 m/s
+    api.set_servo_cartesian(pose)
+    assert api.get_err_warn_code()[1][0] == 60
+    pose[0] += 1.0
+    assert api.set_servo_cartesian(pose) == 1         # refused: the controller has an error
+
+
+def test_a_target_outside_the_fenced_boundary_raises_c35(sdk):
+    emulator, api = sdk
+    api.set_reduced_tcp_boundary([500, 150, 300, -300, 400, 50])
+    api.set_reduced_mode(True)
+    api.set_fence_mode(True)
+    ready(api, 0)
+    _, pose = api.get_position(is_radian=False)
+    api.set_position(600, pose[1], pose[2], *pose[3:], speed=100, wait=False)
+    wait_until(lambda: api.get_err_warn_code()[1][0] == 35, 2.0, "C35")
+
+
+def test_queued_moves_keep_running_after_the_client_goes_away(sdk):
+    """The hazard behind audit finding 8: nothing but the controller stops a queue."""
+    emulator, api = sdk
+    ready(api, 0)
+    _, pose = api.get_position(is_radian=False)
+    for k in range(1, 6):
+        api.set_position(pose[0] + 20 * k, pose[1], pose[2], *pose[3:], speed=50, radius=5, wait=False)
+    api.disconnect()
+    time.sleep(0.5)
+    assert len(emulator.controller.moves) > 0 and emulator.tcp_speed() > 0.01
