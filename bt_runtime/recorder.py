@@ -15,6 +15,7 @@ from typing import IO, Any
 import py_trees
 from py_trees.common import Status
 
+from .blackboard import Composite, Ref
 from .jsonsafe import to_jsonable
 
 FORMAT_VERSION = 1
@@ -38,7 +39,7 @@ def describe(root: py_trees.behaviour.Behaviour, params: bool = False,
              ) -> tuple[list[py_trees.behaviour.Behaviour], list[dict[str, Any]]]:
     """The nodes in pre-order and their static descriptions: id, parent id, path ("a/b/c" by names), type
     (the YAML type when the loader recorded it, else the py_trees class name), name, location, and with
-    `params` the node's YAML params."""
+    `params` the node's YAML params and `ports` (`blackboard_ports`)."""
     nodes: list[py_trees.behaviour.Behaviour] = []
     table: list[dict[str, Any]] = []
     for node, parent in preorder(root):
@@ -48,9 +49,32 @@ def describe(root: py_trees.behaviour.Behaviour, params: bool = False,
                "location": getattr(node, "location", "") or ""}
         if params:
             row["params"] = to_jsonable(getattr(node, "yaml_params", {}))
+            row["ports"] = blackboard_ports(node)
         nodes.append(node)
         table.append(row)
     return nodes, table
+
+
+def blackboard_ports(node: py_trees.behaviour.Behaviour) -> list[dict[str, str]]:
+    """The blackboard entries a node's parameters name: `{param, key, dir}` with the absolute key (as
+    resolved in the node's instance scope) and "in" or "out"; empty for nodes not built from parameters."""
+    args = getattr(node, "args", None)
+    if args is None or not hasattr(args, "params"):
+        return []
+    out = []
+    for name, value in args.params.items():
+        direction = args.spec.params[name].direction if name in args.spec.params else "in"
+        out.extend({"param": name, "key": args.scope.key(ref.name), "dir": direction} for ref in _refs(value))
+    return out
+
+
+def _refs(value: Any) -> list[Ref]:
+    if isinstance(value, Ref):
+        return [value]
+    if isinstance(value, Composite):
+        items = value.items.values() if value.is_dict else value.items
+        return [ref for item in items for ref in _refs(item)]
+    return []
 
 
 def node_table(root: py_trees.behaviour.Behaviour) -> list[dict[str, Any]]:

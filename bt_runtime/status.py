@@ -3,7 +3,7 @@
 A runner observer (`start(tree, context)`, `tick(tree, tick_count, now)`, `stop(tree, status)`) builds a
 `status` message (bt_runtime.messages) after every tick in which something changed: a node's status or
 feedback, or a blackboard entry. Nodes are numbered in pre-order; their static part (id, parent, path,
-type, name, location) is encoded once at start and spliced into every snapshot, so that encoding a snapshot
+type, name, location, params, ports) is encoded once at start and spliced into every snapshot, so that encoding a snapshot
 costs only the per-node status list (a 100-node tree encodes in well under 200 us). A keep-alive snapshot
 goes out at least every `keepalive` seconds so that the tick statistics stay fresh.
 """
@@ -92,7 +92,7 @@ class StatusTracker:
 
     # -- observer interface -------------------------------------------------------------------------
     def start(self, tree: py_trees.trees.BehaviourTree, context: Any = None) -> None:
-        self._nodes, table = describe(tree.root)
+        self._nodes, table = describe(tree.root, params=True)
         run = f"{os.getpid()}-{time.time_ns()}"  # tells a monitor that seq numbers started again
         self._head = (f'{{"v":{messages.VERSION},"kind":"status","tree":{json.dumps(self.tree_name)},'
                       f'"run":"{run}","nodes":{messages.dumps(table)}')

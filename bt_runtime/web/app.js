@@ -1,13 +1,18 @@
-// The live tree page: draws the snapshots streamed on /events (see server.py and docs/bus.md).
+// The live tree page: draws the snapshots streamed on /events (see server.py and docs/viewing.md) as a
+// top-down tree of boxes, folds what is finished or untouched, follows the running node, and shows a
+// node's parameters and blackboard entries on click, the blackboard, and a timeline to scrub.
 "use strict";
 
-const COLOURS = { RUNNING: "#d49a00", SUCCESS: "#2f9e44", FAILURE: "#e03131", INVALID: "#9aa0a6" };
-const trees = new Map();   // name -> {run, history: [snapshot], segments: [[[time, status], ...] per node]}
+const COLOURS = { RUNNING: "#d49a00", SUCCESS: "#2f9e44", FAILURE: "#e03131", HANDLED: "#e9b9b9", INVALID: "#c4c8cc" };
+const ICONS = { RUNNING: "●", SUCCESS: "✔", FAILURE: "✘", HANDLED: "✘", INVALID: "○" };
+const BOX_W = 168, BOX_H = 54, GAP_X = 14, GAP_Y = 34, MARGIN = 16;
+const trees = new Map();   // name -> entry {run, nodes, children, depth, history: [snapshot], segments}
 const requests = new Map(); // id -> hri.request message
 let allowHri = false;
-let selected = null;
-let position = 0;          // index into the selected tree's history
-let drawn = null;          // {tree, run, items: [{li, status, feedback}]} of the DOM tree
+let selected = null;       // the tree shown
+let position = 0;          // index into the shown tree's history
+let picked = null;         // the node whose details are shown
+let drawn = null;          // the DOM of the shown tree: {tree, run, boxes, folds: Map id -> bool, layoutKey}
 let pending = false;
 
 const $ = (id) => document.getElementById(id);
@@ -18,17 +23,44 @@ const el = (tag, cls, text) => {
   return e;
 };
 
+// ---- snapshots -----------------------------------------------------------------------------------
+
+function newEntry(snap) {
+  const children = snap.nodes.map(() => []);
+  const depth = [];
+  snap.nodes.forEach((node, i) => {
+    depth[i] = node.parent === null ? 0 : depth[node.parent] + 1;
+    if (node.parent !== null) children[node.parent].push(i);
+  });
+  return { run: snap.run, nodes: snap.nodes, children, depth, history: [], segments: snap.nodes.map(() => []) };
+}
+
+// What each node's status means for a reader: a failure that an ancestor absorbed (a Fallback that went on
+// to its next child, a ForceSuccess, an Inverter) is normal routing, HANDLED, not a red FAILURE.
+function displayStatus(entry, status) {
+  const out = new Array(status.length);
+  const absorbed = new Array(status.length);
+  entry.nodes.forEach((node, i) => {
+    const p = node.parent;
+    absorbed[i] = p !== null && (status[p] !== "FAILURE" || absorbed[p]);
+    out[i] = status[i] === "FAILURE" && absorbed[i] ? "HANDLED" : (status[i] || "INVALID");
+  });
+  return out;
+}
+
 function onStatus(snap) {
   let entry = trees.get(snap.tree);
   if (!entry || entry.run !== snap.run) {
-    entry = { run: snap.run, history: [], segments: snap.nodes.map(() => []) };
+    entry = newEntry(snap);
     trees.set(snap.tree, entry);
-    if (selected === snap.tree) drawn = null;
+    if (selected === snap.tree) { drawn = null; picked = null; }
   }
+  delete snap.nodes; // the static part is the entry's; a snapshot keeps only what changes
+  snap.display = displayStatus(entry, snap.status);
   entry.history.push(snap);
-  snap.status.forEach((status, i) => {
+  snap.display.forEach((shown, i) => {
     const segs = entry.segments[i];
-    if (segs && (!segs.length || segs[segs.length - 1][1] !== status)) segs.push([snap.time, status]);
+    if (segs && (!segs.length || segs[segs.length - 1][1] !== shown)) segs.push([snap.time, shown]);
   });
   if (selected === null) selected = snap.tree;
   if (selected === snap.tree && $("live").checked) position = entry.history.length - 1;
@@ -42,112 +74,306 @@ function schedule() {
   }
 }
 
-function renderTabs() {
-  const nav = $("trees");
-  nav.replaceChildren(...[...trees.keys()].sort().map((name) => {
-    const b = el("button", name === selected ? "selected" : "", name);
-    b.onclick = () => { selected = name; drawn = null; position = trees.get(name).history.length - 1; schedule(); };
-    return b;
-  }));
+// ---- folding and layout --------------------------------------------------------------------------
+
+// Per node: the subtree's size, its statuses counted, and whether it holds a running node or a failure
+// that was not handled (those stay unfolded).
+function aggregate(entry, display) {
+  const n = display.length;
+  const counts = display.map((s) => ({ [s]: 1 }));
+  const size = new Array(n).fill(1);
+  for (let i = n - 1; i > 0; i--) {
+    const p = entry.nodes[i].parent;
+    size[p] += size[i];
+    for (const [s, c] of Object.entries(counts[i])) counts[p][s] = (counts[p][s] || 0) + c;
+  }
+  return { counts, size };
 }
 
-function buildTree(snap) {
-  const items = [];
-  const lists = new Map();
-  const root = $("tree");
-  root.replaceChildren();
-  for (const node of snap.nodes) {
-    const li = el("li", "node");
-    li.dataset.id = node.id;
-    li.dataset.path = node.path;
-    li.title = node.location || node.path;
-    const row = el("div", "row");
-    const status = el("span", "status");
-    const feedback = el("span", "feedback");
-    row.append(el("span", "dot"), el("span", "name", node.name), el("span", "type", node.type), status, feedback);
-    li.append(row);
-    const parent = node.parent === null ? root : lists.get(node.parent);
-    parent.append(li);
-    const children = el("ul");
-    li.append(children);
-    lists.set(node.id, children);
-    items.push({ li, status, feedback });
+function isFolded(entry, i, agg) {
+  if (!entry.children[i].length) return false;
+  if (drawn.folds.has(i)) return drawn.folds.get(i);
+  const c = agg.counts[i];
+  return $("autofold").checked && i !== 0 && !c.RUNNING && !c.FAILURE;
+}
+
+function visibleNodes(entry, agg) {
+  const out = [];
+  const walk = (i) => {
+    out.push(i);
+    if (!isFolded(entry, i, agg)) entry.children[i].forEach(walk);
+  };
+  walk(0);
+  return out;
+}
+
+// A tidy top-down layout (after Reingold and Tilford): each subtree keeps its left and right contour per
+// depth; siblings are pushed apart until their contours clear, and a parent sits centred over its
+// children. Hand-written because it is thirty lines and the page needs no build step or download.
+function layout(entry, shown) {
+  const visible = new Set(shown);
+  const kids = (i) => entry.children[i].filter((k) => visible.has(k));
+  const offset = new Map(); // node -> x relative to its parent
+  const step = BOX_W + GAP_X;
+  const contour = (i) => {
+    const ks = kids(i);
+    if (!ks.length) return { left: [0], right: [0] };
+    let left = null, right = null;
+    const xs = ks.map((k) => {
+      const c = contour(k);
+      if (!left) { left = c.left.slice(); right = c.right.slice(); return 0; }
+      let x = 0;
+      for (let d = 0; d < Math.min(right.length, c.left.length); d++) x = Math.max(x, right[d] - c.left[d] + step);
+      c.left.forEach((v, d) => {
+        if (d < right.length) right[d] = c.right[d] + x;
+        else { left.push(v + x); right.push(c.right[d] + x); }
+      });
+      return x;
+    });
+    const mid = (xs[0] + xs[xs.length - 1]) / 2;
+    ks.forEach((k, j) => offset.set(k, xs[j] - mid));
+    return { left: [0, ...left.map((v) => v - mid)], right: [0, ...right.map((v) => v - mid)] };
+  };
+  const extent = contour(0);
+  const x0 = MARGIN - Math.min(...extent.left);
+  const pos = new Map();
+  for (const i of shown) { // pre-order: a parent is placed before its children
+    const p = entry.nodes[i].parent;
+    const x = i === 0 ? x0 : pos.get(p).x + offset.get(i);
+    pos.set(i, { x, y: MARGIN + entry.depth[i] * (BOX_H + GAP_Y) });
   }
-  return items;
+  const width = x0 + Math.max(...extent.right) + BOX_W + MARGIN;
+  const height = MARGIN + (Math.max(...shown.map((i) => entry.depth[i])) + 1) * (BOX_H + GAP_Y);
+  return { pos, width, height };
+}
+
+function edge(a, b) {
+  const mid = b.y - GAP_Y / 2;
+  return `M${a.x + BOX_W / 2},${a.y + BOX_H}V${mid}H${b.x + BOX_W / 2}V${b.y}`;
+}
+
+// ---- drawing the tree ----------------------------------------------------------------------------
+
+function buildBoxes(entry) {
+  const layer = $("boxes");
+  layer.replaceChildren();
+  return entry.nodes.map((node, i) => {
+    const box = el("div", "node");
+    box.dataset.id = i;
+    box.dataset.path = node.path;
+    box.title = node.location || node.path;
+    box.append(el("div", "name", node.name), el("div", "type", node.type), el("div", "feedback"));
+    if (entry.children[i].length) {
+      const fold = el("button", "fold");
+      fold.type = "button";
+      fold.onclick = (ev) => {
+        ev.stopPropagation();
+        drawn.folds.set(i, box.dataset.folded !== "true");
+        schedule();
+      };
+      box.append(fold);
+    }
+    box.onclick = () => { picked = i; schedule(); };
+    box.style.display = "none";
+    layer.append(box);
+    return box;
+  });
+}
+
+function set(node, name, value) { // DOM writes only when something changed
+  if (node.dataset[name] !== value) node.dataset[name] = value;
 }
 
 function renderTree(entry, snap) {
   if (!drawn || drawn.tree !== snap.tree || drawn.run !== entry.run) {
-    drawn = { tree: snap.tree, run: entry.run, items: buildTree(snap) };
+    drawn = { tree: snap.tree, run: entry.run, boxes: buildBoxes(entry), folds: new Map(), layoutKey: "", pos: null };
   }
-  drawn.items.forEach((item, i) => {
-    const status = snap.status[i] || "INVALID";
-    item.li.dataset.status = status;
-    item.status.textContent = status;
-    item.feedback.textContent = status !== "INVALID" ? (snap.feedback[String(i)] || "") : "";
+  const display = snap.display;
+  const agg = aggregate(entry, display);
+  const shown = visibleNodes(entry, agg);
+  const folded = shown.map((i) => isFolded(entry, i, agg));
+  const key = shown.map((i, j) => (folded[j] ? `${i}+` : i)).join(",");
+  if (key !== drawn.layoutKey) {
+    const { pos, width, height } = layout(entry, shown);
+    drawn.layoutKey = key;
+    drawn.pos = pos;
+    for (const box of drawn.boxes) box.style.display = "none";
+    for (const i of shown) {
+      const box = drawn.boxes[i];
+      box.style.display = "";
+      box.style.transform = `translate(${pos.get(i).x}px, ${pos.get(i).y}px)`;
+    }
+    for (const layer of [$("boxes"), $("edges")]) {
+      layer.style.width = `${width}px`;
+      layer.style.height = `${height}px`;
+    }
+    $("edges").firstElementChild.setAttribute("d",
+      shown.slice(1).map((i) => edge(pos.get(entry.nodes[i].parent), pos.get(i))).join(""));
+  }
+  shown.forEach((i, j) => {
+    const box = drawn.boxes[i];
+    set(box, "status", snap.status[i] || "INVALID");
+    set(box, "muted", String(display[i] === "HANDLED"));
+    set(box, "folded", String(folded[j]));
+    set(box, "picked", String(i === picked));
+    const feedback = display[i] !== "INVALID" ? (snap.feedback[String(i)] || "") : "";
+    const fb = box.children[2];
+    if (fb.textContent !== feedback) { fb.textContent = feedback; fb.title = feedback; }
+    if (entry.children[i].length) {
+      const label = folded[j] ? foldLabel(agg, i, display[i]) : "▾";
+      if (box.lastChild.textContent !== label) box.lastChild.textContent = label;
+    }
   });
+  const focus = focusNode(entry, snap, shown);
+  if ($("follow").checked && focus !== null) keepInView(drawn.pos.get(focus));
   const st = snap.stats || {};
+  const focusPath = focus !== null ? ` · at ${entry.nodes[focus].path}` : "";
   $("summary").textContent = `${snap.tree}: ${snap.root}${snap.done ? " (finished)" : ""} · tick ${snap.tick}` +
-    ` · t = ${snap.time.toFixed(2)} s · ${st.rate_hz || 0} Hz · tick ${st.mean_ms || 0} ms mean, ${st.max_ms || 0} ms max`;
+    ` · t = ${snap.time.toFixed(2)} s · ${st.rate_hz || 0} Hz · tick ${st.mean_ms || 0} ms mean,` +
+    ` ${st.max_ms || 0} ms max · ${entry.nodes.length} nodes${focusPath}`;
   $("summary").dataset.root = snap.root;
+  return shown;
 }
 
-function renderBlackboard(snap) {
+function foldLabel(agg, i, own) { // the hidden descendants, counted by status
+  const c = { ...agg.counts[i], [own]: agg.counts[i][own] - 1 };
+  const parts = Object.entries(c).filter(([, n]) => n > 0).map(([s, n]) => `${ICONS[s]}${n}`);
+  return `▸ ${agg.size[i] - 1} · ${parts.join(" ")}`;
+}
+
+// The node to keep in view: the deepest running node (the last in pre-order), else a failure that was
+// not handled, else none; when the user folded it away, its nearest shown ancestor.
+function focusNode(entry, snap, shown) {
+  let focus = null;
+  for (const wanted of ["RUNNING", "FAILURE"]) {
+    for (let i = snap.display.length - 1; i >= 0 && focus === null; i--) if (snap.display[i] === wanted) focus = i;
+    if (focus !== null) break;
+  }
+  if (focus === null) return null;
+  const visible = new Set(shown);
+  while (!visible.has(focus)) focus = entry.nodes[focus].parent;
+  return focus;
+}
+
+let scrolling = false; // our own scrolls do not turn following off
+function keepInView(p) {
+  const g = $("graph");
+  const inside = p.x >= g.scrollLeft && p.x + BOX_W <= g.scrollLeft + g.clientWidth &&
+                 p.y >= g.scrollTop && p.y + BOX_H <= g.scrollTop + g.clientHeight;
+  if (inside) return;
+  scrolling = true;
+  g.scrollTo(p.x + BOX_W / 2 - g.clientWidth / 2, p.y + BOX_H / 2 - g.clientHeight / 2);
+}
+
+// ---- the side panels -----------------------------------------------------------------------------
+
+// A value as a person reads it: numbers to 4 decimals, short lists inline, long text cut (the whole
+// value is in the cell's title).
+function fmt(value, depth = 0) {
+  if (typeof value === "number") return Number.isInteger(value) ? String(value) : String(+value.toFixed(4));
+  if (value === null || typeof value !== "object") return JSON.stringify(value);
+  if (depth > 2) return Array.isArray(value) ? "[…]" : "{…}";
+  if (Array.isArray(value)) return `[${value.map((v) => fmt(v, depth + 1)).join(", ")}]`;
+  return `{${Object.entries(value).map(([k, v]) => `${k}: ${fmt(v, depth + 1)}`).join(", ")}}`;
+}
+
+function valueCell(value) {
+  const text = fmt(value);
+  const td = el("td", "value", text.length > 160 ? text.slice(0, 157) + "…" : text);
+  td.title = JSON.stringify(value, null, 1);
+  return td;
+}
+
+function keyCell(key) {
+  const td = el("td", "key");
+  const cut = key.lastIndexOf("/") + 1;
+  td.append(el("span", "scope", key.slice(0, cut)), key.slice(cut));
+  return td;
+}
+
+function renderBlackboard(entry, snap) {
+  const before = entry.history[position - 1]?.blackboard || {};
+  const ports = new Set(picked !== null ? (entry.nodes[picked].ports || []).map((p) => p.key) : []);
   const body = $("blackboard").tBodies[0];
+  const signature = JSON.stringify(snap.blackboard) + [...ports].join();
+  if (body.dataset.signature === signature) return;
+  body.dataset.signature = signature;
   body.replaceChildren(...Object.keys(snap.blackboard).sort().map((key) => {
     const tr = el("tr");
     tr.dataset.key = key;
-    tr.append(el("td", "key", key), el("td", "value", JSON.stringify(snap.blackboard[key])));
+    const changed = JSON.stringify(before[key]) !== JSON.stringify(snap.blackboard[key]) && position > 0;
+    tr.className = [changed ? "changed" : "", ports.has(key) ? "port" : ""].join(" ").trim();
+    tr.append(keyCell(key), valueCell(snap.blackboard[key]));
     return tr;
   }));
 }
 
-function renderTimeline(entry, snap) {
-  const canvas = $("timeline");
-  const rows = entry.segments.length;
-  const rowH = 11, gap = 3, labelW = 160;
-  const width = canvas.clientWidth || 800;
-  canvas.width = width;
-  canvas.height = Math.max(20, rows * (rowH + gap) + gap);
-  const ctx = canvas.getContext("2d");
-  ctx.clearRect(0, 0, canvas.width, canvas.height);
-  const t0 = entry.history[0].time;
-  const tLast = entry.history[entry.history.length - 1].time;
-  const t1 = tLast + Math.max(0.05 * (tLast - t0), 1e-3); // room to see the latest status
-  const x = (t) => labelW + (width - labelW - 4) * (t - t0) / (t1 - t0);
-  ctx.font = "10px monospace";
-  snap.nodes.forEach((node, i) => {
-    const y = gap + i * (rowH + gap);
-    ctx.fillStyle = "#444";
-    ctx.fillText(("  ".repeat(Math.min(depth(snap, i), 8)) + node.name).slice(0, 30), 2, y + rowH - 2);
-    const segs = entry.segments[i] || [];
-    segs.forEach(([start, status], k) => {
-      const end = k + 1 < segs.length ? segs[k + 1][0] : t1;
-      ctx.fillStyle = COLOURS[status] || "#000";
-      ctx.fillRect(x(start), y, Math.max(1, x(end) - x(start)), rowH);
-    });
-  });
-  ctx.fillStyle = "#000";
-  ctx.fillRect(x(snap.time), 0, 1, canvas.height);
-  canvas.onclick = (ev) => {
-    const t = t0 + (ev.offsetX - labelW) / (width - labelW - 4) * (t1 - t0);
-    let i = entry.history.findIndex((s) => s.time > t);
-    i = i < 0 ? entry.history.length - 1 : Math.max(0, i - 1);
-    $("live").checked = i === entry.history.length - 1;
-    position = i;
-    schedule();
-  };
+function renderDetails(entry, snap) {
+  const box = $("details");
+  if (picked === null) return;
+  const node = entry.nodes[picked];
+  const status = snap.display[picked];
+  const signature = JSON.stringify([picked, status, snap.feedback[String(picked)],
+    (node.ports || []).map((p) => snap.blackboard[p.key])]);
+  if (box.dataset.signature === signature) return;
+  box.dataset.signature = signature;
+  const head = el("div", "head");
+  head.append(el("strong", "", node.name), ` ${node.type} · `,
+              el("span", "status " + status, status === "HANDLED" ? "FAILURE (handled by a parent)" : status));
+  const rows = [["path", node.path], ["defined at", node.location || "—"],
+                ["feedback", snap.feedback[String(picked)] || "—"]];
+  const facts = el("table", "facts");
+  for (const [k, v] of rows) {
+    const tr = el("tr");
+    tr.append(el("th", "", k), el("td", "", v));
+    facts.append(tr);
+  }
+  const params = el("table", "params");
+  params.append(header(["parameter", "value"]));
+  for (const [k, v] of Object.entries(node.params || {})) {
+    if (k === "name") continue;
+    const tr = el("tr");
+    tr.append(el("td", "key", k), valueCell(v));
+    params.append(tr);
+  }
+  const ports = el("table", "ports");
+  ports.append(header(["port", "", "entry", "value now"]));
+  for (const port of node.ports || []) {
+    const tr = el("tr");
+    tr.dataset.key = port.key;
+    const value = port.key in snap.blackboard ? valueCell(snap.blackboard[port.key]) : el("td", "value none", "not set");
+    tr.append(el("td", "key", port.param), el("td", "dir", port.dir === "out" ? "writes" : "reads"),
+              keyCell(port.key), value);
+    ports.append(tr);
+  }
+  box.replaceChildren(head, facts, el("h3", "", "Parameters"), params, el("h3", "", "Blackboard entries"),
+                      (node.ports || []).length ? ports : el("p", "none", "none"));
 }
 
-function depth(snap, i) {
-  let d = 0;
-  for (let p = snap.nodes[i].parent; p !== null && d < 64; p = snap.nodes[p].parent) d++;
-  return d;
+function header(names) {
+  const tr = el("tr");
+  for (const name of names) tr.append(el("th", "", name));
+  return tr;
+}
+
+function renderTabs() {
+  const nav = $("trees");
+  const names = [...trees.keys()].sort();
+  if (nav.dataset.names === names.join("\n") + selected) return;
+  nav.dataset.names = names.join("\n") + selected;
+  nav.replaceChildren(...names.map((name) => {
+    const b = el("button", name === selected ? "selected" : "", name);
+    b.onclick = () => { selected = name; drawn = null; picked = null; position = trees.get(name).history.length - 1; schedule(); };
+    return b;
+  }));
 }
 
 function renderRequests() {
   const list = $("requests");
-  if (!requests.size) { list.replaceChildren(el("li", "none", "none")); return; }
+  if (!requests.size) {
+    if (!list.querySelector(".none")) list.replaceChildren(el("li", "none", "none"));
+    return;
+  }
   list.replaceChildren(...[...requests.values()].map((req) => {
     const li = el("li", "request");
     li.dataset.id = req.id;
@@ -165,6 +391,49 @@ function renderRequests() {
   }));
 }
 
+// ---- the timeline: one row per node shown in the tree ---------------------------------------------
+
+function renderTimeline(entry, snap, shown) {
+  const canvas = $("timeline");
+  const rowH = 11, gap = 3, labelW = 180;
+  const width = canvas.clientWidth || 800;
+  const height = Math.max(20, shown.length * (rowH + gap) + gap);
+  if (canvas.width !== width) canvas.width = width;
+  if (canvas.height !== height) canvas.height = height;
+  const ctx = canvas.getContext("2d");
+  ctx.clearRect(0, 0, canvas.width, canvas.height);
+  const t0 = entry.history[0].time;
+  const tLast = entry.history[entry.history.length - 1].time;
+  const t1 = tLast + Math.max(0.05 * (tLast - t0), 1e-3); // room to see the latest status
+  const x = (t) => labelW + (width - labelW - 4) * (t - t0) / (t1 - t0);
+  ctx.font = "10px monospace";
+  shown.forEach((i, row) => {
+    const y = gap + row * (rowH + gap);
+    ctx.fillStyle = "#444";
+    ctx.fillText(("  ".repeat(Math.min(entry.depth[i], 8)) + entry.nodes[i].name).slice(0, 32), 2, y + rowH - 2);
+    const segs = entry.segments[i];
+    let drawnTo = -1;
+    segs.forEach(([start, shownStatus], k) => {
+      const end = x(k + 1 < segs.length ? segs[k + 1][0] : t1);
+      if (end - drawnTo < 1 && k + 1 < segs.length) return; // under a pixel: the next one paints it
+      ctx.fillStyle = COLOURS[shownStatus] || "#000";
+      const from = Math.max(x(start), drawnTo);
+      ctx.fillRect(from, y, Math.max(1, end - from), rowH);
+      drawnTo = end;
+    });
+  });
+  ctx.fillStyle = "#000";
+  ctx.fillRect(x(snap.time), 0, 1, canvas.height);
+  canvas.onclick = (ev) => {
+    const t = t0 + (ev.offsetX - labelW) / (width - labelW - 4) * (t1 - t0);
+    let i = entry.history.findIndex((s) => s.time > t);
+    i = i < 0 ? entry.history.length - 1 : Math.max(0, i - 1);
+    $("live").checked = i === entry.history.length - 1;
+    position = i;
+    schedule();
+  };
+}
+
 function render() {
   renderTabs();
   renderRequests();
@@ -176,10 +445,13 @@ function render() {
   scrubber.max = entry.history.length - 1;
   scrubber.value = position;
   $("position").textContent = `snapshot ${position + 1} / ${entry.history.length}`;
-  renderTree(entry, snap);
-  renderBlackboard(snap);
-  renderTimeline(entry, snap);
+  const shown = renderTree(entry, snap);
+  renderDetails(entry, snap);
+  renderBlackboard(entry, snap);
+  renderTimeline(entry, snap, shown);
 }
+
+// ---- controls ------------------------------------------------------------------------------------
 
 $("scrubber").addEventListener("input", (ev) => {
   position = Number(ev.target.value);
@@ -191,6 +463,24 @@ $("live").addEventListener("change", (ev) => {
   const entry = trees.get(selected);
   if (ev.target.checked && entry) { position = entry.history.length - 1; schedule(); }
 });
+$("follow").addEventListener("change", schedule);
+$("autofold").addEventListener("change", () => { if (drawn) drawn.folds.clear(); schedule(); });
+$("expand-all").addEventListener("click", () => {
+  const entry = trees.get(selected);
+  if (!entry || !drawn) return;
+  entry.children.forEach((ks, i) => { if (ks.length) drawn.folds.set(i, false); });
+  schedule();
+});
+const graph = $("graph");
+graph.addEventListener("scroll", () => { if (!scrolling) $("follow").checked = false; scrolling = false; });
+graph.addEventListener("mousedown", (ev) => { // drag the background to pan
+  if (ev.target !== graph && ev.target.closest(".node")) return;
+  const start = { x: ev.clientX, y: ev.clientY, left: graph.scrollLeft, top: graph.scrollTop };
+  const move = (e) => graph.scrollTo(start.left - (e.clientX - start.x), start.top - (e.clientY - start.y));
+  const up = () => { window.removeEventListener("mousemove", move); window.removeEventListener("mouseup", up); };
+  window.addEventListener("mousemove", move);
+  window.addEventListener("mouseup", up);
+});
 
 const events = new EventSource("events");
 events.onopen = () => { $("connection").dataset.state = "open"; $("connection").textContent = "connected"; };
@@ -199,7 +489,7 @@ events.addEventListener("hello", (ev) => {
   const hello = JSON.parse(ev.data);
   allowHri = hello.allow_hri;
   if (hello.mode === "replay") $("live").checked = false;
-  trees.clear(); requests.clear(); drawn = null; // a reconnect replays the history
+  trees.clear(); requests.clear(); drawn = null; picked = null; // a reconnect replays the history
   schedule();
 });
 events.addEventListener("status", (ev) => onStatus(JSON.parse(ev.data)));

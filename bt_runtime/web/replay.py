@@ -7,7 +7,7 @@ from typing import Any
 
 from .. import messages
 
-_STATIC = ("id", "parent", "path", "type", "name", "location")
+_STATIC = ("id", "parent", "path", "type", "name", "location", "params", "ports")
 
 
 def snapshots_from_log(log: Any) -> list[dict[str, Any]]:

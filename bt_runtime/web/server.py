@@ -26,6 +26,7 @@ from ..monitor import TreeWatcher
 log = logging.getLogger("bt_runtime.web")
 
 HISTORY = 20000  # events kept for pages that connect later (and for scrubbing)
+HISTORY_BYTES = 256 << 20  # and at most this much of them (a 300-node tree's snapshot is about 60 kB)
 STATIC = {"/": ("index.html", "text/html"), "/index.html": ("index.html", "text/html"),
           "/app.js": ("app.js", "text/javascript"), "/style.css": ("style.css", "text/css")}
 
@@ -39,6 +40,7 @@ class ViewServer:
         self.allow_hri = allow_hri and answer is not None
         self.answer = answer
         self._history: deque[str] = deque(maxlen=HISTORY)
+        self._history_bytes = 0
         self._clients: set[queue.Queue] = set()
         self._lock = threading.Lock()
         self._hello = _event("hello", {"allow_hri": self.allow_hri, "mode": mode})
@@ -58,7 +60,12 @@ class ViewServer:
         data = msg.decode() if isinstance(msg, bytes) else msg if isinstance(msg, str) else messages.dumps(msg)
         event = f"event: {kind}\ndata: {data}\n\n"
         with self._lock:
+            if len(self._history) == self._history.maxlen:
+                self._history_bytes -= len(self._history[0])
             self._history.append(event)
+            self._history_bytes += len(event)
+            while self._history_bytes > HISTORY_BYTES and len(self._history) > 1:
+                self._history_bytes -= len(self._history.popleft())
             for client in self._clients:
                 client.put(event)
 

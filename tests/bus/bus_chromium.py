@@ -3,6 +3,7 @@ JavaScript in it while it runs."""
 
 from __future__ import annotations
 
+import base64
 import fcntl
 import json
 import os
@@ -25,7 +26,7 @@ def _high(fd: int) -> int:
 class Page:
     """One Chromium showing `url`; `evaluate(js)` returns the expression's value."""
 
-    def __init__(self, url: str, timeout: float = 20.0):
+    def __init__(self, url: str, timeout: float = 20.0, size: tuple[int, int] = (1280, 900)):
         self.timeout = timeout
         self._profile = tempfile.TemporaryDirectory(ignore_cleanup_errors=True)
         to_chrome_r, self._to_chrome = os.pipe()
@@ -33,7 +34,7 @@ class Page:
         # above fd 9, so that bash's `3<&N 4>&M` cannot overwrite one with the other
         to_chrome_r, from_chrome_w = (_high(fd) for fd in (to_chrome_r, from_chrome_w))
         # the DevTools pipe is fds 3 (commands in) and 4 (replies out) of the browser
-        cmd = " ".join([CHROMIUM, *FLAGS, f"--user-data-dir={self._profile.name}", "--remote-debugging-pipe",
+        cmd = " ".join([CHROMIUM, *FLAGS, f"--window-size={size[0]},{size[1]}", f"--user-data-dir={self._profile.name}", "--remote-debugging-pipe",
                         f"'{url}'", f"3<&{to_chrome_r}", f"4>&{from_chrome_w}"])
         self.proc = subprocess.Popen(["bash", "-c", "exec " + cmd], pass_fds=(to_chrome_r, from_chrome_w),
                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -78,6 +79,14 @@ class Page:
         if "exceptionDetails" in result:
             raise AssertionError(f"{expression}: {result['exceptionDetails']}")
         return result["result"].get("value")
+
+    def call(self, method: str, **params) -> dict:
+        """A DevTools command to the page (`Page.captureScreenshot`, `Performance.getMetrics`, ...)."""
+        return self._call(method, self.session, **params)
+
+    def screenshot(self) -> bytes:
+        """The page as it is drawn now, as PNG bytes."""
+        return base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
 
     def wait_for(self, expression: str, timeout: float | None = None):
         """Poll until `expression` is truthy; its value."""

@@ -24,7 +24,7 @@ from bt_runtime.web import ViewServer
 
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian package: chromium)")
 
-NODES_JS = "[...document.querySelectorAll('#tree li')].map(li => li.dataset.path + '=' + li.dataset.status).join(' ')"
+NODES_JS = "[...document.querySelectorAll('#boxes .node')].map(b => b.dataset.path + '=' + b.dataset.status).join(' ')"
 
 
 class Gate(py_trees.behaviour.Behaviour):
@@ -72,7 +72,7 @@ def test_live_page_in_chromium_shows_node_statuses_as_they_change_and_answers_a_
             publisher.tick(tree, 1, 0.02)
             with Page(url) as page:
                 page.wait_for(f"({NODES_JS}) === 'job=RUNNING job/wait=RUNNING job/done=INVALID'")
-                assert "waiting for the gate" in page.evaluate("document.getElementById('tree').textContent")
+                assert "waiting for the gate" in page.evaluate("document.getElementById('boxes').textContent")
                 assert page.evaluate("document.querySelector('#blackboard tr[data-key=\"/object\"] .value')"
                                      ".textContent") == '"red_cube"'
                 gate.open = True  # the same page, without a reload, follows the change
