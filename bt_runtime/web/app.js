@@ -76,25 +76,27 @@ function schedule() {
 
 // ---- folding and layout --------------------------------------------------------------------------
 
-// Per node: the subtree's size, its statuses counted, and whether it holds a running node or a failure
-// that was not handled (those stay unfolded).
+// Per node: the subtree's size and its statuses counted (typed arrays, one per shown status, as this
+// runs on every frame), which decide what folds: a subtree holding a running node or a failure that was
+// not handled stays unfolded.
+const SHOWN = ["RUNNING", "SUCCESS", "FAILURE", "HANDLED", "INVALID"];
 function aggregate(entry, display) {
   const n = display.length;
-  const counts = display.map((s) => ({ [s]: 1 }));
-  const size = new Array(n).fill(1);
+  const counts = Object.fromEntries(SHOWN.map((s) => [s, new Int32Array(n)]));
+  const size = new Int32Array(n).fill(1);
+  for (let i = 0; i < n; i++) counts[display[i]][i] = 1;
   for (let i = n - 1; i > 0; i--) {
     const p = entry.nodes[i].parent;
     size[p] += size[i];
-    for (const [s, c] of Object.entries(counts[i])) counts[p][s] = (counts[p][s] || 0) + c;
+    for (const s of SHOWN) counts[s][p] += counts[s][i];
   }
-  return { counts, size };
+  return { counts, size, autofold: $("autofold").checked };
 }
 
 function isFolded(entry, i, agg) {
   if (!entry.children[i].length) return false;
   if (drawn.folds.has(i)) return drawn.folds.get(i);
-  const c = agg.counts[i];
-  return $("autofold").checked && i !== 0 && !c.RUNNING && !c.FAILURE;
+  return agg.autofold && i !== 0 && !agg.counts.RUNNING[i] && !agg.counts.FAILURE[i];
 }
 
 function visibleNodes(entry, agg) {
@@ -180,13 +182,10 @@ function buildBoxes(entry) {
   });
 }
 
-function set(node, name, value) { // DOM writes only when something changed
-  if (node.dataset[name] !== value) node.dataset[name] = value;
-}
-
 function renderTree(entry, snap) {
   if (!drawn || drawn.tree !== snap.tree || drawn.run !== entry.run) {
-    drawn = { tree: snap.tree, run: entry.run, boxes: buildBoxes(entry), folds: new Map(), layoutKey: "", pos: null };
+    drawn = { tree: snap.tree, run: entry.run, boxes: buildBoxes(entry), folds: new Map(), layoutKey: "", pos: null,
+              cache: [], shownStatus: [] };
   }
   const display = snap.display;
   const agg = aggregate(entry, display);
@@ -195,8 +194,7 @@ function renderTree(entry, snap) {
   const key = shown.map((i, j) => (folded[j] ? `${i}+` : i)).join(",");
   if (key !== drawn.layoutKey) {
     const { pos, width, height } = layout(entry, shown);
-    drawn.layoutKey = key;
-    drawn.pos = pos;
+    Object.assign(drawn, { layoutKey: key, pos, width, height });
     for (const box of drawn.boxes) box.style.display = "none";
     for (const i of shown) {
       const box = drawn.boxes[i];
@@ -210,19 +208,22 @@ function renderTree(entry, snap) {
     $("edges").firstElementChild.setAttribute("d",
       shown.slice(1).map((i) => edge(pos.get(entry.nodes[i].parent), pos.get(i))).join(""));
   }
+  const cache = drawn.cache;
   shown.forEach((i, j) => {
     const box = drawn.boxes[i];
-    set(box, "status", snap.status[i] || "INVALID");
-    set(box, "muted", String(display[i] === "HANDLED"));
-    set(box, "folded", String(folded[j]));
-    set(box, "picked", String(i === picked));
     const feedback = display[i] !== "INVALID" ? (snap.feedback[String(i)] || "") : "";
-    const fb = box.children[2];
-    if (fb.textContent !== feedback) { fb.textContent = feedback; fb.title = feedback; }
-    if (entry.children[i].length) {
-      const label = folded[j] ? foldLabel(agg, i, display[i]) : "▾";
-      if (box.lastChild.textContent !== label) box.lastChild.textContent = label;
-    }
+    const state = `${snap.status[i]}|${display[i]}|${folded[j]}|${i === picked}|${feedback}`;
+    drawn.shownStatus[i] = display[i];
+    const label = entry.children[i].length ? (folded[j] ? foldLabel(agg, i) : "▾") : "";
+    if (cache[i] === state + label) return;
+    cache[i] = state + label;
+    box.dataset.status = snap.status[i] || "INVALID";
+    box.dataset.muted = String(display[i] === "HANDLED");
+    box.dataset.folded = String(folded[j]);
+    box.dataset.picked = String(i === picked);
+    box.children[2].textContent = feedback;
+    box.children[2].title = feedback;
+    if (label) box.lastChild.textContent = label;
   });
   const focus = focusNode(entry, snap, shown);
   if ($("follow").checked && focus !== null) keepInView(drawn.pos.get(focus));
@@ -235,9 +236,9 @@ function renderTree(entry, snap) {
   return shown;
 }
 
-function foldLabel(agg, i, own) { // the hidden descendants, counted by status
-  const c = { ...agg.counts[i], [own]: agg.counts[i][own] - 1 };
-  const parts = Object.entries(c).filter(([, n]) => n > 0).map(([s, n]) => `${ICONS[s]}${n}`);
+function foldLabel(agg, i) { // the hidden descendants, counted by status
+  const parts = SHOWN.map((s) => [s, agg.counts[s][i] - (drawn.shownStatus[i] === s ? 1 : 0)])
+    .filter(([, n]) => n > 0).map(([s, n]) => `${ICONS[s]}${n}`);
   return `▸ ${agg.size[i] - 1} · ${parts.join(" ")}`;
 }
 
@@ -255,14 +256,17 @@ function focusNode(entry, snap, shown) {
   return focus;
 }
 
-let scrolling = false; // our own scrolls do not turn following off
+// The graph's scroll position and size, kept here so that following the running node reads no layout.
+const view = { left: 0, top: 0, width: 0, height: 0, ours: false, timeline: 800 };
 function keepInView(p) {
-  const g = $("graph");
-  const inside = p.x >= g.scrollLeft && p.x + BOX_W <= g.scrollLeft + g.clientWidth &&
-                 p.y >= g.scrollTop && p.y + BOX_H <= g.scrollTop + g.clientHeight;
+  const inside = p.x >= view.left && p.x + BOX_W <= view.left + view.width &&
+                 p.y >= view.top && p.y + BOX_H <= view.top + view.height;
   if (inside) return;
-  scrolling = true;
-  g.scrollTo(p.x + BOX_W / 2 - g.clientWidth / 2, p.y + BOX_H / 2 - g.clientHeight / 2);
+  const clamp = (v, most) => Math.max(0, Math.min(v, most));
+  view.left = clamp(p.x + BOX_W / 2 - view.width / 2, drawn.width - view.width);
+  view.top = clamp(p.y + BOX_H / 2 - view.height / 2, drawn.height - view.height);
+  view.ours = true; // our own scrolls do not turn following off
+  $("graph").scrollTo(view.left, view.top);
 }
 
 // ---- the side panels -----------------------------------------------------------------------------
@@ -396,7 +400,7 @@ function renderRequests() {
 function renderTimeline(entry, snap, shown) {
   const canvas = $("timeline");
   const rowH = 11, gap = 3, labelW = 180;
-  const width = canvas.clientWidth || 800;
+  const width = view.timeline;
   const height = Math.max(20, shown.length * (rowH + gap) + gap);
   if (canvas.width !== width) canvas.width = width;
   if (canvas.height !== height) canvas.height = height;
@@ -448,6 +452,16 @@ function render() {
   const shown = renderTree(entry, snap);
   renderDetails(entry, snap);
   renderBlackboard(entry, snap);
+  timelineSoon(entry, snap, shown);
+}
+
+// The timeline is redrawn at most every 100 ms (drawing it is most of a frame's paint at 50 Hz updates).
+let timelineAt = 0, timelineTimer = null;
+function timelineSoon(entry, snap, shown) {
+  clearTimeout(timelineTimer);
+  const wait = timelineAt + 100 - performance.now();
+  if (wait > 0) { timelineTimer = setTimeout(schedule, wait); return; }
+  timelineAt = performance.now();
   renderTimeline(entry, snap, shown);
 }
 
@@ -472,7 +486,16 @@ $("expand-all").addEventListener("click", () => {
   schedule();
 });
 const graph = $("graph");
-graph.addEventListener("scroll", () => { if (!scrolling) $("follow").checked = false; scrolling = false; });
+graph.addEventListener("scroll", () => {
+  if (!view.ours) $("follow").checked = false;
+  view.ours = false;
+  view.left = graph.scrollLeft;
+  view.top = graph.scrollTop;
+});
+new ResizeObserver(() => {
+  Object.assign(view, { width: graph.clientWidth, height: graph.clientHeight, timeline: $("timeline").clientWidth });
+  schedule();
+}).observe(document.body);
 graph.addEventListener("mousedown", (ev) => { // drag the background to pan
   if (ev.target !== graph && ev.target.closest(".node")) return;
   const start = { x: ev.clientX, y: ev.clientY, left: graph.scrollLeft, top: graph.scrollTop };
