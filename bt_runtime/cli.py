@@ -85,6 +85,10 @@ def cmd_run(args) -> int:
     overrides = parse_sets(args.set)
     if args.log:
         _check_log(args.log)
+    if args.record:
+        from .mcap_recorder import check_record_path  # mcap only when asked for
+
+        check_record_path(args.record)
     options = {"seed": args.seed, "ip": args.ip, "tree": str(args.file), "rate": args.rate,
                "remote": args.remote, "publish": args.publish, "headless": True, "human": args.human,
                "human_delay": args.human_delay, "human_jitter": args.human_jitter, "args": args}
@@ -96,6 +100,10 @@ def cmd_run(args) -> int:
         context = Context(clock=clock, services=backend.services, seed=args.seed)
         tree = build_tree(doc, overrides, context)
         observers = [FlightRecorder(args.log)] if args.log else []
+        if args.record:
+            from .mcap_recorder import McapRecorder
+
+            observers.append(McapRecorder(args.record))
         if args.publish:
             from .bus_cli import status_publisher  # zenoh only when asked for
 
@@ -114,8 +122,9 @@ def cmd_run(args) -> int:
     print(f"{tree.name}: {result.status.name} ({result.reason}) after {result.ticks} ticks, "
           f"{result.time:.2f} s runner time" + (f", {result.overruns} overruns" if result.overruns else ""),
           file=sys.stderr)
-    if args.log:
-        print(f"flight log: {args.log}  (bt-runtime replay {args.log})", file=sys.stderr)
+    for path, what in ((args.log, "flight log"), (args.record, "recording (Foxglove opens it)")):
+        if path:
+            print(f"{what}: {path}  (bt-runtime replay {path})", file=sys.stderr)
     return result.exit_code
 
 
@@ -198,6 +207,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a blackboard entry (repeatable)")
     p.add_argument("--rate", type=positive_number, default=50.0, metavar="HZ", help="tick rate (default 50)")
     p.add_argument("--log", metavar="PATH", help="write the flight recorder's JSON Lines log here")
+    p.add_argument("--record", metavar="PATH.mcap",
+                   help="record the run (tree, blackboard, robot state) as MCAP, for Foxglove and replay")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the simulated scene")
     p.add_argument("--robot", default=_default_robot(), metavar="NAME",
                    help=f"backend: {', '.join(backend_names())} (default: %(default)s)")
@@ -230,7 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_schema)
 
     p = sub.add_parser("replay", help="print a flight log's timeline, or the tree's state at a tick")
-    p.add_argument("log", metavar="LOG")
+    p.add_argument("log", metavar="LOG", help="a JSON Lines flight log, or an MCAP recording (run --record)")
     p.add_argument("--tick", type=int, metavar="N", help="show the tree and blackboard after tick N")
     p.add_argument("--view", action="store_true", help="scrub the run in the web view")
     p.add_argument("--port", type=port_number, default=8765, help="web view port (with --view)")

@@ -26,9 +26,15 @@ class RunLog:
 
 
 def read_log(path: str | Path) -> RunLog:
-    """Parse a log; a truncated last line (a crash mid-write) is a warning, anything else a UserError."""
+    """Parse a log (JSON Lines, or the /bt/events of an MCAP recording); a truncated last line (a crash
+    mid-write) is a warning, anything else a UserError."""
     try:
-        lines = Path(path).read_text(encoding="utf-8").splitlines()
+        if Path(path).suffix == ".mcap":
+            from .mcap_recorder import read_events  # mcap only for recordings
+
+            lines = read_events(path)
+        else:
+            lines = Path(path).read_text(encoding="utf-8").splitlines()
     except OSError as exc:
         raise UserError(f"{path}: cannot read log: {exc}") from None
     records, warnings = [], []

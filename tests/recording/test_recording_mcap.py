@@ -1,0 +1,91 @@
+"""`run --record run.mcap`: an MCAP file with the tree's events and the robot state as Foxglove schemas,
+that `replay` reads as it reads the JSONL flight log; bad paths and files get one clear message."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from bt_runtime import load_tree
+from bt_runtime.cli import main
+from bt_runtime.context import Context
+from bt_runtime.mcap_recorder import TOPICS, McapRecorder
+from bt_runtime.recorder import FlightRecorder
+from bt_runtime.replay import read_log, timeline
+from bt_runtime.runner import Runner
+
+TREE = ("version: 1\nname: rec\nblackboard: {n: 1}\nroot:\n  Sequence:\n    children:\n"
+        "      - Fallback: {children: [Failure, {SetBlackboard: {key: n, value: 2}}]}\n"
+        "      - Wait: {seconds: 0.2}\n")
+
+
+class Arm:
+    """A robot stand-in: `state()` as drivers' RobotState has it (the TCP rises 1 mm per call)."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def state(self):
+        self.calls += 1
+        return SimpleNamespace(time=0.02 * self.calls, joints=np.full(6, 0.1), gripper=850.0,
+                               position=np.array([0.3, 0.0, 0.2 + 0.001 * self.calls]),
+                               orientation=np.array([1.0, 0.0, 0.0, 0.0]))
+
+
+def record(tmp_path):
+    tree_path = tmp_path / "rec.yaml"
+    tree_path.write_text(TREE)
+    arm = Arm()
+    tree = load_tree(tree_path, context=Context(services={"robot": arm}))
+    mcap_path, log_path = tmp_path / "run.mcap", tmp_path / "run.jsonl"
+    result = Runner(tree, rate=50.0, observers=[McapRecorder(mcap_path), FlightRecorder(log_path)]).run()
+    return result, mcap_path, log_path, arm
+
+
+def test_recording_replays_as_the_flight_log_does_and_carries_the_robot_as_foxglove_transforms(tmp_path):
+    result, mcap_path, log_path, arm = record(tmp_path)
+    assert result.status.name == "SUCCESS"
+    from_mcap, from_jsonl = read_log(mcap_path), read_log(log_path)
+    assert timeline(from_mcap) == timeline(from_jsonl)
+    assert from_mcap.end["status"] == "SUCCESS" and from_mcap.nodes == from_jsonl.nodes
+    assert any(ev["ev"] == "bb" and ev["key"] == "/n" and ev["value"] == 2 for ev in from_mcap.events)
+    with open(mcap_path, "rb") as stream:
+        reader = make_reader(stream)
+        by_topic: dict[str, list] = {}
+        for schema, channel, message in reader.iter_messages():
+            assert schema.name == TOPICS[channel.topic][0] and channel.message_encoding == "json"
+            by_topic.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data),
+                                                            json.loads(schema.data)))
+    assert set(by_topic) == set(TOPICS)
+    tf = by_topic["/tf"]
+    assert len(tf) == arm.calls == result.ticks + 1  # once at start, then every tick
+    for _, msg, schema in tf:
+        jsonschema.validate(msg, schema)
+        assert msg["parent_frame_id"] == "base" and msg["child_frame_id"] == "tcp"
+    assert tf[-1][1]["translation"]["z"] == pytest.approx(0.2 + 0.001 * arm.calls)
+    stamps = [sec * 10**9 + nsec for sec, nsec in ((m["timestamp"]["sec"], m["timestamp"]["nsec"]) for _, m, _ in tf)]
+    assert stamps == [t for t, _, _ in tf] and stamps == sorted(stamps)
+    assert (stamps[-1] - stamps[0]) / 1e9 == pytest.approx(result.time, abs=0.03)  # the run clock's span
+    assert by_topic["/robot/joints"][0][1]["position"] == [0.1] * 6
+
+
+def test_record_and_replay_refuse_bad_paths_and_files_with_one_message(tmp_path, capsys):
+    tree_path = tmp_path / "ok.yaml"
+    tree_path.write_text("version: 1\nroot: Success\n")
+    assert main(["run", str(tree_path), "--robot", "none", "--record", str(tmp_path / "run.json")]) == 2
+    assert "name it *.mcap" in capsys.readouterr().err
+    assert main(["run", str(tree_path), "--robot", "none", "--record", str(tmp_path / "no" / "run.mcap")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(b"not an mcap file at all")
+    assert main(["replay", str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert f"{broken}: not a readable MCAP recording" in err and "Traceback" not in err
+    assert main(["run", str(tree_path), "--robot", "none", "--record", str(tmp_path / "ok.mcap")]) == 0
+    assert main(["replay", str(tmp_path / "ok.mcap")]) == 0
+    assert "end: SUCCESS" in capsys.readouterr().out
