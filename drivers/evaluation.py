@@ -243,11 +243,13 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         result = Runner(tree, rate=rate, time_limit=time_limit, observers=[_Watch(judge)]).run()
         ok = result.status == Status.SUCCESS
         verdict = judge.verdict(ok)
-        success = ok and all(all(v) for v in verdict.subtasks.values())
+        # plain bools: a judge's checks are numpy comparisons, which json cannot write
+        subtasks = {name: [bool(o) for o in outcomes] for name, outcomes in verdict.subtasks.items()}
+        success = ok and all(all(v) for v in subtasks.values())
         causes = list(verdict.causes)
         if not ok:
             causes.insert(0, f"tree {result.reason}: {tree_failure(tree.root)}")
-        return TrialResult(seed, success, verdict.subtasks, causes, result.status.name, result.time,
+        return TrialResult(seed, success, subtasks, causes, result.status.name, result.time,
                            time.perf_counter() - started)
     finally:
         backend.close()
