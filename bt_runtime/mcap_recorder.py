@@ -6,6 +6,7 @@ Topics, every message JSON with a JSON Schema:
   /robot/joints   `{time, name, position}`: the six joint angles (rad), sampled every tick
   /robot/gripper  `{time, position}`: 0 closed .. 850 open
   /tf             `foxglove.FrameTransform` base -> tcp, so that Foxglove's 3-D panel draws the TCP
+Messages are queued on the tick thread and written by a thread of the recorder's own.
 Log times are the run clock's time after the wall-clock time the run started (ns), so that every topic
 lines up on one timeline. The robot is read by duck typing (`context.services["robot"].state()`): the
 core imports no drivers.
@@ -14,6 +15,8 @@ core imports no drivers.
 from __future__ import annotations
 
 import json
+import queue
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -92,9 +95,25 @@ class McapRecorder:
         self._t0_ns = time.time_ns()
         self._log_ns = self._t0_ns
         self._robot = None
+        self._path = path
+        self._error: BaseException | None = None
+        # the tick thread only queues messages: writing (chunking, compression, the disk) happens here
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._write, name="mcap-writer", daemon=True)
+        self._thread.start()
 
     def put_raw(self, topic: str, data: bytes) -> None:
-        self._writer.add_message(self._channels[topic], self._log_ns, data, self._log_ns)
+        self._queue.put((self._channels[topic], self._log_ns, data))
+
+    def _write(self) -> None:
+        while (item := self._queue.get()) is not None:
+            if self._error is not None:
+                continue   # keep draining; stop() reports the error
+            channel, log_ns, data = item
+            try:
+                self._writer.add_message(channel, log_ns, data, log_ns)
+            except BaseException as exc:  # noqa: BLE001 - a full disk, say: reported by stop()
+                self._error = exc
 
     def put(self, topic: str, message: dict[str, Any]) -> None:
         self.put_raw(topic, json.dumps(message, separators=(",", ":")).encode())
@@ -113,8 +132,15 @@ class McapRecorder:
 
     def stop(self, tree, status) -> None:
         self._events.stop(tree, status)
-        self._writer.finish()
-        self._file.close()
+        self._queue.put(None)
+        self._thread.join()
+        try:
+            if self._error is None:
+                self._writer.finish()
+        finally:
+            self._file.close()
+        if self._error is not None:
+            raise UserError(f"--record {self._path}: writing the recording failed: {self._error}")
 
     def _at(self, now: float) -> None:
         self._log_ns = self._t0_ns + int(now * 1e9)
