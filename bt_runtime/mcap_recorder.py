@@ -5,7 +5,13 @@ Topics, every message JSON with a JSON Schema:
                   message: `bt-runtime replay run.mcap` reads these as it reads a JSONL log
   /robot/joints   `{time, name, position}`: the six joint angles (rad), sampled every tick
   /robot/gripper  `{time, position}`: 0 closed .. 850 open
-  /tf             `foxglove.FrameTransform` base -> tcp, so that Foxglove's 3-D panel draws the TCP
+  /tf             `foxglove.FrameTransform` base -> tcp, so that Foxglove's 3-D panel draws the TCP, and
+                  base -> each object the vision service located
+  /camera/wrist   `foxglove.CompressedImage` (JPEG) of every frame the vision service processed, with the
+                  detected markers drawn on it
+  /vision/objects `{time, objects, unknown_ids}`: the vision service's snapshot after each frame
+Camera and objects come from a vision service of this process that offers `add_listener` and
+`debug_jpeg` (perception's VisionService); with vision on the bus they are not recorded here.
 Messages are queued on the tick thread and written by a thread of the recorder's own.
 Log times are the run clock's time after the wall-clock time the run started (ns), so that every topic
 lines up on one timeline. The robot is read by duck typing (`context.services["robot"].state()`): the
@@ -14,6 +20,7 @@ core imports no drivers.
 
 from __future__ import annotations
 
+import base64
 import json
 import queue
 import threading
@@ -22,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import UserError
+from .jsonsafe import to_jsonable
 from .recorder import FlightRecorder
 
 FRAME_TRANSFORM_SCHEMA = {  # Foxglove's foxglove.FrameTransform, JSON encoding
@@ -41,6 +49,12 @@ TOPICS = {  # topic -> (schema name, JSON Schema)
     "/robot/gripper": ("bt_runtime.Gripper", {"type": "object", "properties": {
         "time": {"type": "number"}, "position": {"type": "number"}}}),
     "/tf": ("foxglove.FrameTransform", FRAME_TRANSFORM_SCHEMA),
+    "/camera/wrist": ("foxglove.CompressedImage", {  # Foxglove's, JSON encoding: data is base64
+        "title": "foxglove.CompressedImage", "type": "object", "properties": {
+            "timestamp": FRAME_TRANSFORM_SCHEMA["properties"]["timestamp"], "frame_id": {"type": "string"},
+            "data": {"type": "string", "contentEncoding": "base64"}, "format": {"type": "string"}}}),
+    "/vision/objects": ("bt_runtime.VisionObjects", {"type": "object", "properties": {
+        "time": {"type": "number"}, "objects": {"type": "array"}, "unknown_ids": {"type": "array"}}}),
 }
 JOINTS = [f"joint{i}" for i in range(1, 7)]
 
@@ -119,8 +133,12 @@ class McapRecorder:
         self.put_raw(topic, json.dumps(message, separators=(",", ":")).encode())
 
     def start(self, tree, context) -> None:
-        robot = getattr(context, "services", {}).get("robot")
+        services = getattr(context, "services", {})
+        robot = services.get("robot")
         self._robot = robot if callable(getattr(robot, "state", None)) else None
+        vision = services.get("vision")
+        if callable(getattr(vision, "add_listener", None)) and callable(getattr(vision, "debug_jpeg", None)):
+            vision.add_listener(lambda snapshot: self._record_vision(vision, snapshot))
         self._at(context.clock.now())
         self._events.start(tree, context)
         self._record_robot()
@@ -145,6 +163,26 @@ class McapRecorder:
     def _at(self, now: float) -> None:
         self._log_ns = self._t0_ns + int(now * 1e9)
 
+    def _stamp(self) -> dict[str, int]:
+        sec, nsec = divmod(self._log_ns, 1_000_000_000)
+        return {"sec": sec, "nsec": nsec}
+
+    def _transform(self, child: str, position, quaternion) -> None:
+        x, y, z = (float(v) for v in position)
+        qx, qy, qz, qw = (float(v) for v in quaternion)
+        self.put("/tf", {"timestamp": self._stamp(), "parent_frame_id": "base", "child_frame_id": child,
+                         "translation": {"x": x, "y": y, "z": z}, "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})
+
+    def _record_vision(self, vision, snapshot: dict) -> None:
+        """After each processed frame (in the thread that processed it): the image and the objects."""
+        jpeg = vision.debug_jpeg()
+        if jpeg is not None:
+            self.put("/camera/wrist", {"timestamp": self._stamp(), "frame_id": "wrist_cam", "format": "jpeg",
+                                       "data": base64.b64encode(jpeg).decode()})
+        self.put("/vision/objects", to_jsonable(snapshot))
+        for obj in snapshot.get("objects", []):
+            self._transform(obj["name"], obj["position"], obj["quaternion"])
+
     def _record_robot(self) -> None:
         if self._robot is None:
             return
@@ -152,12 +190,7 @@ class McapRecorder:
         t = float(state.time)
         self.put("/robot/joints", {"time": t, "name": JOINTS, "position": [float(q) for q in state.joints]})
         self.put("/robot/gripper", {"time": t, "position": float(state.gripper)})
-        sec, nsec = divmod(self._log_ns, 1_000_000_000)
-        x, y, z = (float(v) for v in state.position)
-        qx, qy, qz, qw = (float(v) for v in state.orientation)
-        self.put("/tf", {"timestamp": {"sec": sec, "nsec": nsec}, "parent_frame_id": "base",
-                         "child_frame_id": "tcp", "translation": {"x": x, "y": y, "z": z},
-                         "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})
+        self._transform("tcp", state.position, state.orientation)
 
 
 def read_events(path: str | Path) -> list[str]:

@@ -32,6 +32,14 @@ def draw_markers(image: np.ndarray, markers: list[Marker], K, dist, names: dict[
     return out
 
 
+def encode_jpeg(rgb: np.ndarray, quality: int = 80) -> bytes:
+    """An RGB image as JPEG bytes."""
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:
+        raise UserError("cannot encode the camera image as JPEG")
+    return data.tobytes()
+
+
 def save_image(path: str | Path, rgb: np.ndarray) -> Path:
     """Write an RGB image atomically (temporary file, then rename); the format follows the extension."""
     path = Path(path)

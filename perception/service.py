@@ -16,7 +16,7 @@ import numpy as np
 from bt_runtime.errors import UserError
 
 from .camera import CameraSource, Frame
-from .debug import draw_markers, save_image
+from .debug import draw_markers, encode_jpeg, save_image
 from .glossary import Glossary, load_glossary
 from .markers import Marker, detect_markers
 from .objects import ObjectTracker, TrackedObject
@@ -167,6 +167,11 @@ class VisionService(ObjectQueries):
             return None
         frame, markers = last
         return draw_markers(frame.rgb, markers, frame.K, frame.dist, self._names)
+
+    def debug_jpeg(self, quality: int = 80) -> bytes | None:
+        """`debug_image()` as JPEG bytes (for recordings), None before the first frame."""
+        image = self.debug_image()
+        return None if image is None else encode_jpeg(image, quality)
 
     def save_debug(self, path: str | Path) -> Path:
         image = self.debug_image()

@@ -3,6 +3,7 @@ that `replay` reads as it reads the JSONL flight log; bad paths and files get on
 
 from __future__ import annotations
 
+import base64
 import json
 from types import SimpleNamespace
 
@@ -61,7 +62,7 @@ def test_recording_replays_as_the_flight_log_does_and_carries_the_robot_as_foxgl
             assert schema.name == TOPICS[channel.topic][0] and channel.message_encoding == "json"
             by_topic.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data),
                                                             json.loads(schema.data)))
-    assert set(by_topic) == set(TOPICS)
+    assert set(by_topic) == set(TOPICS) - {"/camera/wrist", "/vision/objects"}   # no vision service here
     tf = by_topic["/tf"]
     assert len(tf) == arm.calls == result.ticks + 1  # once at start, then every tick
     for _, msg, schema in tf:
@@ -89,3 +90,30 @@ def test_record_and_replay_refuse_bad_paths_and_files_with_one_message(tmp_path,
     assert main(["run", str(tree_path), "--robot", "none", "--record", str(tmp_path / "ok.mcap")]) == 0
     assert main(["replay", str(tmp_path / "ok.mcap")]) == 0
     assert "end: SUCCESS" in capsys.readouterr().out
+
+
+def test_a_simulated_run_records_the_wrist_camera_and_what_it_saw(tmp_path):
+    """pick_and_place in MuJoCo: JPEG frames with the markers drawn, the objects, and their transforms."""
+    import cv2
+
+    out = tmp_path / "pick.mcap"
+    assert main(["run", "trees/pick_and_place.yaml", "--seed", "0", "--record", str(out)]) == 0
+    frames, objects, children = [], [], set()
+    with open(out, "rb") as stream:
+        for schema, channel, message in make_reader(stream).iter_messages(
+                topics=["/camera/wrist", "/vision/objects", "/tf"]):
+            msg = json.loads(message.data)
+            if channel.topic == "/camera/wrist":
+                jsonschema.validate(msg, json.loads(schema.data))
+                frames.append(msg)
+            elif channel.topic == "/vision/objects":
+                objects.append(msg)
+            else:
+                children.add(msg["child_frame_id"])
+    # in the simulation the camera renders only when a node looks (the cube survey, the tray): each such
+    # frame is recorded with its objects
+    assert len(frames) >= 2 and len(frames) == len(objects) and frames[0]["format"] == "jpeg"
+    image = cv2.imdecode(np.frombuffer(base64.b64decode(frames[-1]["data"]), np.uint8), cv2.IMREAD_COLOR)
+    assert image.shape == (480, 640, 3)
+    assert any(o["name"] == "red_cube" for snapshot in objects for o in snapshot["objects"])
+    assert {"tcp", "red_cube", "tray"} <= children
