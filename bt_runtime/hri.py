@@ -22,6 +22,7 @@ import threading
 import time
 import uuid
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -79,9 +80,18 @@ class HriChannel:
         self._lock = threading.Lock()
         self._bus = bus
         self._owns_bus = owns_bus
+        self._listeners: list[Callable[[Request], None]] = []
         self._declared = [] if bus is None else [
             bus.subscribe(bus.keys.hri_response, self._on_response, kind="hri.response"),
             bus.queryable(bus.keys.hri_request, self._on_list)]
+
+    def add_listener(self, fn: Callable[[Request], None]) -> None:
+        """Call `fn(request)` when a request opens and when it closes (in the thread that did it)."""
+        self._listeners.append(fn)
+
+    def _notify(self, req: Request) -> None:
+        for fn in self._listeners:
+            fn(req)
 
     # -- the tree's side ----------------------------------------------------------------------------------
     def request(self, prompt: str, timeout: float, action: str | None = None, node: str | None = None) -> Request:
@@ -96,6 +106,7 @@ class HriChannel:
             while len(self._requests) > HISTORY and not next(iter(self._requests.values())).pending:
                 self._requests.popitem(last=False)
         log.info("request %s: %s%s (%g s)", req.id, prompt, f" [{action}]" if action else "", timeout)
+        self._notify(req)
         if self._bus is not None:
             self._publish(self._bus.keys.hri_request, self._request_message(req, now))
         return req
@@ -149,6 +160,7 @@ class HriChannel:
                 log.warning("ignored %s", _ignored(request_id, answer, req))
             return False
         log.info("request %s %s%s%s", request_id, state, f" by {by}" if by else "", f": {reason}" if reason else "")
+        self._notify(req)
         if self._bus is not None:
             self._publish(self._bus.keys.hri_response, messages.message(
                 "hri.response", id=request_id, answer="confirm" if state == CONFIRMED else "refuse", closed=state,

@@ -10,6 +10,8 @@ Topics, every message JSON with a JSON Schema:
   /camera/wrist   `foxglove.CompressedImage` (JPEG) of every frame the vision service processed, with the
                   detected markers drawn on it
   /vision/objects `{time, objects, unknown_ids}`: the vision service's snapshot after each frame
+  /hri            each request to the person when it opens and when it closes (confirmed, refused,
+                  expired, withdrawn), with who answered and why
 Camera and objects come from a vision service of this process that offers `add_listener` and
 `debug_jpeg` (perception's VisionService); with vision on the bus they are not recorded here.
 Messages are queued on the tick thread and written by a thread of the recorder's own.
@@ -53,6 +55,9 @@ TOPICS = {  # topic -> (schema name, JSON Schema)
         "title": "foxglove.CompressedImage", "type": "object", "properties": {
             "timestamp": FRAME_TRANSFORM_SCHEMA["properties"]["timestamp"], "frame_id": {"type": "string"},
             "data": {"type": "string", "contentEncoding": "base64"}, "format": {"type": "string"}}}),
+    "/hri": ("bt_runtime.HriRequest", {"type": "object", "properties": {
+        "id": {"type": "string"}, "prompt": {"type": "string"}, "state": {"type": "string"},
+        "action": {"type": ["string", "null"]}, "by": {"type": "string"}, "reason": {"type": "string"}}}),
     "/vision/objects": ("bt_runtime.VisionObjects", {"type": "object", "properties": {
         "time": {"type": "number"}, "objects": {"type": "array"}, "unknown_ids": {"type": "array"}}}),
 }
@@ -136,6 +141,9 @@ class McapRecorder:
         services = getattr(context, "services", {})
         robot = services.get("robot")
         self._robot = robot if callable(getattr(robot, "state", None)) else None
+        hri = services.get("hri")
+        if callable(getattr(hri, "add_listener", None)):
+            hri.add_listener(lambda request: self.put("/hri", to_jsonable(request)))
         vision = services.get("vision")
         if callable(getattr(vision, "add_listener", None)) and callable(getattr(vision, "debug_jpeg", None)):
             vision.add_listener(lambda snapshot: self._record_vision(vision, snapshot))

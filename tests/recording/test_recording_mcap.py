@@ -62,7 +62,7 @@ def test_recording_replays_as_the_flight_log_does_and_carries_the_robot_as_foxgl
             assert schema.name == TOPICS[channel.topic][0] and channel.message_encoding == "json"
             by_topic.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data),
                                                             json.loads(schema.data)))
-    assert set(by_topic) == set(TOPICS) - {"/camera/wrist", "/vision/objects"}   # no vision service here
+    assert set(by_topic) == set(TOPICS) - {"/camera/wrist", "/vision/objects", "/hri"}   # no vision, no person
     tf = by_topic["/tf"]
     assert len(tf) == arm.calls == result.ticks + 1  # once at start, then every tick
     for _, msg, schema in tf:
@@ -117,3 +117,13 @@ def test_a_simulated_run_records_the_wrist_camera_and_what_it_saw(tmp_path):
     assert image.shape == (480, 640, 3)
     assert any(o["name"] == "red_cube" for snapshot in objects for o in snapshot["objects"])
     assert {"tcp", "red_cube", "tray"} <= children
+
+
+def test_a_run_with_the_person_records_the_requests_and_how_they_closed(tmp_path):
+    out = tmp_path / "hrc.mcap"
+    assert main(["run", "trees/pour_drink_hrc.yaml", "--seed", "0", "--human-delay", "0.5", "--record", str(out)]) == 0
+    with open(out, "rb") as stream:
+        events = [json.loads(m.data) for _, _, m in make_reader(stream).iter_messages(topics=["/hri"])]
+    opened = [e for e in events if e["state"] == "pending"]
+    closed = {e["id"]: e["state"] for e in events if e["state"] != "pending"}
+    assert opened and all(closed.get(e["id"]) == "confirmed" for e in opened)
