@@ -710,6 +710,7 @@ class _GripperWorker:
         if not motion.running:
             return False
         if self.robot._streaming:   # a poll is two RS-485 round trips: none while a stream runs
+            watch.start = watch.last_change = time.monotonic()   # the timeout counts watched time only
             return True
         self.robot._side_slot()
         code, pos = _gripper_reply(self.robot._api.get_gripper_position())
