@@ -10,15 +10,24 @@ import yaml
 from .errors import UserError
 
 
-def positive_number(text: str) -> float:
-    """A finite number > 0 (rates, durations)."""
+def _finite(text: str, ok, expected: str) -> float:
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
+    if not (math.isfinite(value) and ok(value)):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got '{text}'")
     return value
+
+
+def positive_number(text: str) -> float:
+    """A finite number > 0 (rates, durations)."""
+    return _finite(text, lambda v: v > 0, "a positive number")
+
+
+def non_negative_number(text: str) -> float:
+    """A finite number >= 0 (delays)."""
+    return _finite(text, lambda v: v >= 0, "a number of at least 0")
 
 
 def positive_int(text: str) -> int:

@@ -8,7 +8,7 @@ import signal
 import threading
 from typing import Any
 
-from .argtypes import port_number
+from .argtypes import port_number, positive_number
 from .backend import make_backend
 from .bus import DEFAULT_ROBOT, Bus, BusConfig
 from .errors import UserError
@@ -59,8 +59,6 @@ def _serve_driver(args: argparse.Namespace) -> int:
         raise UserError("serve driver --robot xarm: --ip IP is required")
     if args.rate < 100:
         raise UserError(f"serve driver: --rate must be at least 100 Hz, got {args.rate:g}")
-    if args.watchdog <= 0:
-        raise UserError(f"serve driver: --watchdog must be positive, got {args.watchdog:g}")
     if args.vision and not args.sim:
         raise UserError("serve driver --vision: only with --sim (beside a real camera run `bt-runtime serve vision`)")
     _check_rate(args.vision_rate, "serve driver: --vision-rate")
@@ -133,7 +131,7 @@ def register(subparsers: Any) -> None:
     add_bus_arguments(p)
     p.add_argument("--plain", action="store_true", help="append frames instead of redrawing (default off a tty)")
     p.add_argument("--no-color", action="store_true", help="no ANSI colours (also: NO_COLOR in the environment)")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=positive_number, metavar="S", help="stop after S seconds")
     p.add_argument("--until-done", action="store_true",
                    help="stop when every tree seen has finished; exit 1 unless all succeeded")
     p.set_defaults(func=_monitor)
@@ -151,13 +149,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sim", action="store_true", help="the MuJoCo cell, stepped in real time")
     p.add_argument("--robot", choices=("xarm",), help="a real robot (with --ip)")
     p.add_argument("--ip", help="the xArm controller's address")
-    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
-    p.add_argument("--watchdog", type=float, default=0.5, metavar="S",
+    p.add_argument("--rate", type=positive_number, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
+    p.add_argument("--watchdog", type=positive_number, default=0.5, metavar="S",
                    help="stop the arm when the commanding runner is silent this long (default 0.5 s)")
     p.add_argument("--seed", type=int, default=0, help="simulation seed")
     p.add_argument("--vision", action="store_true",
                    help="with --sim: also publish the objects the simulated wrist camera sees")
-    p.add_argument("--vision-rate", type=float, default=10.0, metavar="HZ",
+    p.add_argument("--vision-rate", type=positive_number, default=10.0, metavar="HZ",
                    help="objects per second of simulation time with --vision (default 10)")
     p.set_defaults(func=_serve_driver)
 
@@ -174,8 +172,8 @@ def register(subparsers: Any) -> None:
                    help="the camera's entry in the hand-eye file (default wrist_cam)")
     p.add_argument("--hand-eye", metavar="FILE", help="hand-eye extrinsics YAML (default the project's)")
     p.add_argument("--glossary", metavar="FILE", help="object glossary YAML (default the project's)")
-    p.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="frames per second (default 10)")
-    p.add_argument("--state-timeout", type=float, default=0.2, metavar="S",
+    p.add_argument("--rate", type=positive_number, default=10.0, metavar="HZ", help="frames per second (default 10)")
+    p.add_argument("--state-timeout", type=positive_number, default=0.2, metavar="S",
                    help="publish nothing while the robot state is older than this (default 0.2 s)")
     p.set_defaults(func=_serve_vision)
 

@@ -14,7 +14,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from . import nodes  # noqa: F401  (registers the core node types)
-from .argtypes import parse_sets, port_number, positive_number
+from .argtypes import non_negative_number, parse_sets, port_number, positive_number
 from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
@@ -39,11 +39,21 @@ def _check_log(path: str) -> None:
         raise UserError(f"--log {path}: not a writable file path")
 
 
+def _read(args, path: str):
+    """read_tree with the command's --include-dir folders (and plugins unless the command gates them)."""
+    return read_tree(path, include_dirs=args.include_dir, plugins=getattr(args, "allow_plugins", True))
+
+
+def _add_tree_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--include-dir", action="append", default=[], metavar="DIR",
+                   help="also allow includes from DIR (default: only the tree's own folder and below)")
+
+
 def cmd_validate(args) -> int:
     bad = 0
     for path in args.files:
         try:
-            read_tree(path)
+            _read(args, path)
             print(f"{path}: ok")
         except TreeError as exc:
             bad += 1
@@ -54,7 +64,7 @@ def cmd_validate(args) -> int:
 
 
 def cmd_show(args) -> int:
-    tree = build_tree(read_tree(args.file))
+    tree = build_tree(_read(args, args.file))
     table = node_table(tree.root)
     print({"ascii": lambda: ascii_tree(table), "dot": lambda: dot(table, tree.name),
            "json": lambda: as_json(table, tree.name)}[args.format]())
@@ -64,7 +74,7 @@ def cmd_show(args) -> int:
 def cmd_convert(args) -> int:
     from .convert import convert  # BT.CPP XML only when asked for
 
-    text = convert(read_tree(args.file), args.to)
+    text = convert(_read(args, args.file), args.to)
     if args.out:
         from .fileio import write_atomic
 
@@ -81,7 +91,7 @@ def _default_robot() -> str:
 
 
 def cmd_run(args) -> int:
-    doc = read_tree(args.file)
+    doc = _read(args, args.file)
     overrides = parse_sets(args.set)
     if args.log:
         _check_log(args.log)
@@ -179,23 +189,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="check tree files (exit 2 when one is invalid)")
     p.add_argument("files", nargs="+", metavar="FILE")
+    p.add_argument("--allow-plugins", action="store_true",
+                   help="import the files' plugins (Python code: only for files you trust)")
+    _add_tree_options(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("show", help="print a tree")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--format", choices=("ascii", "dot", "json"), default="ascii")
+    _add_tree_options(p)
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("convert", help="write a tree as BehaviorTree.CPP 4 XML (Groot2) or as YAML")
     p.add_argument("file", metavar="FILE", help="a tree file, .yaml or .xml")
     p.add_argument("--to", choices=("xml", "yaml"), required=True)
     p.add_argument("--out", metavar="FILE", help="write here instead of standard output")
+    _add_tree_options(p)
     p.set_defaults(func=cmd_convert)
 
     p = sub.add_parser("run", help="tick a tree to completion (in MuJoCo by default)")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a blackboard entry (repeatable)")
+    _add_tree_options(p)
     p.add_argument("--rate", type=positive_number, default=50.0, metavar="HZ", help="tick rate (default 50)")
     p.add_argument("--log", metavar="PATH", help="write the flight recorder's JSON Lines log here")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the simulated scene")
@@ -212,8 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim = p.add_argument_group("simulated person (MuJoCo)")
     sim.add_argument("--human", choices=("sim", "refuse", "silent"), default="sim",
                      help="does what is asked and confirms (sim), refuses, or never answers (default sim)")
-    sim.add_argument("--human-delay", type=float, metavar="S", help="reaction time in sim seconds (default 2)")
-    sim.add_argument("--human-jitter", type=float, metavar="S", help="random spread of the reaction time")
+    sim.add_argument("--human-delay", type=non_negative_number, metavar="S", help="reaction time in sim seconds (default 2)")
+    sim.add_argument("--human-jitter", type=non_negative_number, metavar="S", help="random spread of the reaction time")
     from .bus_cli import add_bus_arguments  # the bus options, shared with every command that joins the bus
 
     add_bus_arguments(p)

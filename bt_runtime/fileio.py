@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
+import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -19,8 +20,13 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
     path = Path(path)
     tmp = None
     try:
+        old_mode = _existing_mode(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        name = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the umask applies, as for open()
+        tmp = name
+        if old_mode is not None:
+            os.fchmod(fd, old_mode)
         with os.fdopen(fd, mode, **kwargs) as f:
             yield f
             f.flush()
@@ -32,6 +38,18 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
         if isinstance(exc, OSError):
             raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
         raise
+
+
+def _existing_mode(path: Path) -> int | None:
+    """The permissions of the regular file at `path`, or None for a new path. Anything else (a device,
+    a FIFO, a folder) is refused: renaming over it would replace, say, /dev/null with a regular file."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    if not stat.S_ISREG(st.st_mode):
+        raise UserError(f"cannot write {path}: not a regular file (only a regular file or a new path is replaced)")
+    return stat.S_IMODE(st.st_mode)
 
 
 def write_atomic(path: str | Path, data: str | bytes) -> None:

@@ -22,6 +22,7 @@ VERSION = 1
 SUPPORTED_VERSIONS = frozenset({1})
 HRI_ANSWERS = ("confirm", "refuse")
 STATUSES = ("INVALID", "RUNNING", "SUCCESS", "FAILURE")
+MAX_PAYLOAD_BYTES = 32 * 2**20  # a long trajectory at 100 Hz is a few MB
 
 log = logging.getLogger("bt_runtime.bus")
 
@@ -163,12 +164,27 @@ def validate(msg: Any) -> dict[str, Any]:
     return msg
 
 
+def _no_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a JSON number (numbers on the bus are finite)")
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} is out of range (numbers on the bus are finite)")
+    return value
+
+
 def decode(payload: bytes | str, kind: str | None = None) -> dict[str, Any]:
     """Parse and validate a payload; with `kind`, also require that kind. Raises MessageError."""
+    if len(payload) > MAX_PAYLOAD_BYTES:
+        raise MessageError(f"{len(payload)} bytes, more than the {MAX_PAYLOAD_BYTES // 2**20} MB a message may have")
     try:
-        msg = json.loads(payload)
+        msg = json.loads(payload, parse_constant=_no_constant, parse_float=_finite_float)
     except (ValueError, UnicodeDecodeError) as exc:
         raise MessageError(f"not JSON: {exc}") from None
+    except RecursionError:
+        raise MessageError("nested too deep") from None
     validate(msg)
     if kind is not None and msg["kind"] != kind:
         raise MessageError(f"expected a {kind} message, got {msg['kind']}")

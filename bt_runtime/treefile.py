@@ -8,6 +8,7 @@ required parameters and ports, empty children and recursive subtrees.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -72,10 +73,16 @@ class TreeDoc:
     plugins: list[str] = field(default_factory=list)
 
 
-def read_tree(path: str | Path, registry: Registry = REGISTRY) -> TreeDoc:
-    """Read and check a tree file and its includes; raise TreeError listing every problem."""
-    reader = _Reader(registry)
-    doc = reader.read_main(Path(path))
+def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: Sequence[str | Path] = (),
+              plugins: bool = True) -> TreeDoc:
+    """Read and check a tree file and its includes; raise TreeError listing every problem.
+
+    Includes must lie in the main file's folder (or below it) or in one of `include_dirs`. A tree's
+    `plugins:` are Python modules, that is code: with `plugins=False` they are not imported but reported."""
+    path = Path(path)
+    roots = [path.resolve().parent, *(Path(d).resolve() for d in include_dirs)]
+    reader = _Reader(registry, roots, plugins)
+    doc = reader.read_main(path)
     if reader.problems:
         raise TreeError(_sorted(reader.problems))
     return doc
@@ -92,8 +99,10 @@ def _sorted(problems: list[str]) -> list[str]:
 
 
 class _Reader:
-    def __init__(self, registry: Registry):
+    def __init__(self, registry: Registry, include_roots: list[Path], plugins: bool):
         self.registry = registry
+        self.include_roots = include_roots
+        self.import_plugins = plugins
         self.problems: list[str] = []
         self.subtrees: dict[str, SubtreeDef] = {}
         self.subtree_files: dict[str, str] = {}
@@ -127,7 +136,10 @@ class _Reader:
         else:
             data, marks, problems = yamlsource.load(path, display)
         self.problems += problems
-        if isinstance(data, dict):
+        if not main and data is not None and not (isinstance(data, dict) and "version" in data):
+            # not a tree file: one message that quotes none of its content (it may be any readable file)
+            self._err(Mark(display, 1, 1), "not a tree file (an included file is a mapping with 'version')")
+        elif isinstance(data, dict):
             self._check_top(data, marks, main)
         elif data is not None or not problems:  # (None with problems: a syntax error, already reported)
             self._err(Mark(display, 1, 1), "a tree file must be a mapping with at least 'version' and 'root'")
@@ -151,6 +163,10 @@ class _Reader:
             self._err(marks.of(data), "missing 'root' (the tree's root node)")
         plugins = self._string_list(data, "plugins", marks)
         for i, module in plugins:
+            if not self.import_plugins:
+                self._err(marks.value(data["plugins"], i), f"plugin '{module}' not imported: plugins are Python "
+                          "code, imported only when asked for (validate --allow-plugins)")
+                continue
             try:
                 self.registry.load_plugin(module)
             except Exception as exc:  # any import-time error of a user's plugin is a problem to report
@@ -185,6 +201,10 @@ class _Reader:
 
     def _include(self, path: Path, mark: Mark) -> None:
         resolved = path.resolve()
+        if not any(resolved.is_relative_to(root) for root in self.include_roots):
+            self._err(mark, f"included file '{path}' is outside the tree's folder {self.include_roots[0]}; "
+                      "name its folder with --include-dir to allow it")
+            return
         if resolved in self._reading:
             self._err(mark, f"include cycle: '{path}' is already being read")
             return

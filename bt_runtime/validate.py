@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from .blackboard import parse_ref
@@ -33,6 +34,8 @@ def type_problem(param: Param, value: Any) -> str | None:
         return f"'{param.name}' must be {_article(param.type)}, not a boolean"
     if not isinstance(value, allowed):
         return f"'{param.name}' must be {_article(param.type)}, not {_describe(value)}"
+    if isinstance(value, float) and not math.isfinite(value):  # NaN would pass every `minimum` (nan < 0 is False)
+        return f"'{param.name}' must be a finite number, got {value}"
     if param.minimum is not None and value < param.minimum:
         return f"'{param.name}' must be at least {param.minimum}, got {value}"
     if param.choices and value not in param.choices:
@@ -58,7 +61,7 @@ def _is_pose(value: Any) -> bool:
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool)
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _article(type_name: str) -> str:

@@ -6,6 +6,7 @@ node graph instead and builds plain Python values beside a `Marks` table of posi
 
 from __future__ import annotations
 
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,16 @@ import yaml
 
 # libyaml's parser when pyyaml was built with it (about 10x faster), with the same marks and errors
 _Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+# Values that aliases (`*name`) may expand to in one file. Every alias is built as a fresh copy (the
+# checks and marks need distinct containers), so nested aliases grow exponentially: ten levels of ten
+# aliases in 545 bytes ask for 10^10 values (a "billion laughs"). Real files reuse a pose or a list.
+ALIAS_BUDGET = 10_000
+MAX_FILE_BYTES = 64 * 2**20  # a tree file, with its blackboard
+
+
+class _AliasBudgetExceeded(Exception):
+    pass
 
 
 @dataclass(frozen=True)
@@ -50,12 +61,23 @@ def _mark(file: str, node: yaml.Node) -> Mark:
     return Mark(file, node.start_mark.line + 1, node.start_mark.column + 1)
 
 
+def _read_text(path: Path) -> str:
+    """A regular file's text, at most MAX_FILE_BYTES (a device or a FIFO would never end)."""
+    if not stat.S_ISREG(path.stat().st_mode):  # checked before opening: opening a FIFO blocks
+        raise OSError("not a regular file")
+    with path.open("rb") as f:
+        data = f.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        raise OSError(f"larger than {MAX_FILE_BYTES // 2**20} MB")
+    return data.decode("utf-8")
+
+
 def load(path: str | Path, display: str | None = None) -> tuple[Any, Marks, list[str]]:
     """Parse a YAML file: (data, marks, problems). A syntax error is a problem, not an exception."""
     file = display or str(path)
     marks = Marks(file)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = _read_text(Path(path))
     except (OSError, UnicodeDecodeError) as exc:
         return None, marks, [f"{file}:1:1: cannot read file: {exc}"]
     loader = _Loader(text)
@@ -71,39 +93,61 @@ def load(path: str | Path, display: str | None = None) -> tuple[Any, Marks, list
     if node is None:
         return None, marks, []
     problems: list[str] = []
-    data = _build(node, loader, marks, problems)
+    try:
+        data = _Builder(loader, marks, problems).build(node)
+    except _AliasBudgetExceeded:
+        return None, marks, [f"{file}:1:1: YAML aliases expand to more than {ALIAS_BUDGET} values; "
+                             "refused (write the repeated parts out, or use a subtree)"]
+    except RecursionError:
+        return None, marks, [f"{file}:1:1: nesting too deep to read"]
     return data, marks, problems
 
 
-def _build(node: yaml.Node, loader, marks: Marks, problems: list[str]) -> Any:
-    if isinstance(node, yaml.MappingNode):
-        out: dict = {}
-        marks.containers[id(out)] = _mark(marks.file, node)
-        marks.keep.append(out)
-        for key_node, value_node in node.value:
-            key = _build(key_node, loader, marks, problems)
-            if not isinstance(key, (str, int, float, bool)) and key is not None:
-                problems.append(f"{_mark(marks.file, key_node)}: mapping keys must be plain scalars")
-                continue
-            if key in out:
-                first = marks.keys[(id(out), key)]
-                problems.append(f"{_mark(marks.file, key_node)}: duplicate key '{key}' "
-                                f"(first at line {first.line}); YAML would silently keep only the last")
-                continue
-            marks.keys[(id(out), key)] = _mark(marks.file, key_node)
-            marks.values[(id(out), key)] = _mark(marks.file, value_node)
-            out[key] = _build(value_node, loader, marks, problems)
-        return out
-    if isinstance(node, yaml.SequenceNode):
-        items: list = []
-        marks.containers[id(items)] = _mark(marks.file, node)
-        marks.keep.append(items)
-        for i, item in enumerate(node.value):
-            marks.values[(id(items), i)] = _mark(marks.file, item)
-            items.append(_build(item, loader, marks, problems))
-        return items
-    try:
-        return loader.construct_object(node, deep=True)
-    except yaml.YAMLError as exc:
-        problems.append(f"{_mark(marks.file, node)}: {getattr(exc, 'problem', exc)}")
-        return None
+class _Builder:
+    """Plain values from a composed node graph, counting the values that aliases repeat."""
+
+    def __init__(self, loader, marks: Marks, problems: list[str]):
+        self.loader, self.marks, self.problems = loader, marks, problems
+        self.seen: set[int] = set()
+        self.repeated = 0
+
+    def build(self, node: yaml.Node, repeat: bool = False) -> Any:
+        if isinstance(node, yaml.CollectionNode) and id(node) in self.seen:
+            repeat = True  # an alias of a node already built: all it expands to counts against the budget
+        self.seen.add(id(node))
+        if repeat:
+            self.repeated += 1
+            if self.repeated > ALIAS_BUDGET:
+                raise _AliasBudgetExceeded
+        marks, problems = self.marks, self.problems
+        if isinstance(node, yaml.MappingNode):
+            out: dict = {}
+            marks.containers[id(out)] = _mark(marks.file, node)
+            marks.keep.append(out)
+            for key_node, value_node in node.value:
+                key = self.build(key_node, repeat)
+                if not isinstance(key, (str, int, float, bool)) and key is not None:
+                    problems.append(f"{_mark(marks.file, key_node)}: mapping keys must be plain scalars")
+                    continue
+                if key in out:
+                    first = marks.keys[(id(out), key)]
+                    problems.append(f"{_mark(marks.file, key_node)}: duplicate key '{key}' "
+                                    f"(first at line {first.line}); YAML would silently keep only the last")
+                    continue
+                marks.keys[(id(out), key)] = _mark(marks.file, key_node)
+                marks.values[(id(out), key)] = _mark(marks.file, value_node)
+                out[key] = self.build(value_node, repeat)
+            return out
+        if isinstance(node, yaml.SequenceNode):
+            items: list = []
+            marks.containers[id(items)] = _mark(marks.file, node)
+            marks.keep.append(items)
+            for i, item in enumerate(node.value):
+                marks.values[(id(items), i)] = _mark(marks.file, item)
+                items.append(self.build(item, repeat))
+            return items
+        try:
+            return self.loader.construct_object(node, deep=True)
+        except yaml.YAMLError as exc:
+            problems.append(f"{_mark(marks.file, node)}: {getattr(exc, 'problem', exc)}")
+            return None

@@ -29,6 +29,11 @@ from .robot import Limits, TrajectoryRefused
 
 # Finite differences of a sampled trajectory overshoot the true derivatives slightly.
 TOLERANCE = 1.05
+# Bounds checked before any work: a motion is planned, sampled and solved sample by sample, so one
+# message asking for a move at 1e-7 m/s or spanning 1e4 s would take minutes and gigabytes.
+MAX_DURATION_S = 60.0  # a skill lasts seconds; the sim solves IK for each 10 ms sample (about 1.3 s for 60 s)
+MAX_SAMPLES = 60_000  # 60 s at 1 kHz
+GRIPPER_MAX = 850.0  # gripper units, as Robot.gripper takes them
 ANGULAR_JERK_PER_ACC = 6.0  # s^-1: angular jerk limit = max_angular_acc * this (Limits has no angular jerk)
 
 
@@ -57,23 +62,31 @@ def as_path(traj) -> Path:
     g = getattr(traj, "gripper", None)
     g = None if g is None else np.asarray(g, dtype=float).reshape(-1)
     m = len(t)
-    if m < 2:
-        raise TrajectoryRefused(f"trajectory has {m} sample(s); at least 2 are needed")
+    if not 2 <= m <= MAX_SAMPLES:
+        raise TrajectoryRefused(f"trajectory has {m} sample(s); 2 to {MAX_SAMPLES} are accepted")
     for name, arr, shape in (("position", p, (m, 3)), ("orientation", o, (m, 4))):
         if arr.shape != shape:
             raise TrajectoryRefused(f"trajectory {name} has shape {arr.shape}, expected {shape}")
     if g is not None and g.shape != (m,):
         raise TrajectoryRefused(f"trajectory gripper has shape {g.shape}, expected ({m},)")
-    for name, arr in (("t", t), ("position", p), ("orientation", o)):
-        if not np.all(np.isfinite(arr)):
+    for name, arr in (("t", t), ("position", p), ("orientation", o), ("gripper", g)):
+        if arr is not None and not np.all(np.isfinite(arr)):
             raise TrajectoryRefused(f"trajectory {name} holds non-finite values")
+    if g is not None and not np.all((g >= 0) & (g <= GRIPPER_MAX)):
+        raise TrajectoryRefused(f"trajectory gripper values must lie in 0..{GRIPPER_MAX:g} (0 closed, 850 open)")
     bad = np.nonzero(np.diff(t) <= 0)[0]
     if len(bad):
         raise TrajectoryRefused(f"trajectory time does not increase at sample {bad[0] + 1} (t = {t[bad[0] + 1]})")
+    _check_duration(t[-1] - t[0], "trajectory")
     norms = np.linalg.norm(o, axis=1)
     if np.any(norms < 1e-6):
         raise TrajectoryRefused(f"trajectory orientation at sample {int(np.argmin(norms))} is a zero quaternion")
     return Path(t, p, o / norms[:, None], g)
+
+
+def _check_duration(duration: float, what: str) -> None:
+    if duration > MAX_DURATION_S:
+        raise TrajectoryRefused(f"{what} would last {duration:.4g} s, more than the {MAX_DURATION_S:g} s a motion may")
 
 
 def _speeds(path: Path):
@@ -148,10 +161,11 @@ def plan_move(start_pose, goal_pose, limits: Limits, speed: float | None = None,
     R1 = Rotation.from_quat(np.asarray(goal_pose[1], dtype=float).reshape(4))
     rotvec = (R0.inv() * R1).as_rotvec()
     length, angle = float(np.linalg.norm(p1 - p0)), float(np.linalg.norm(rotvec))
-    vmax = min(limits.max_tcp_speed, speed or np.inf)
-    amax = min(limits.max_tcp_acc, acc or np.inf)
-    if vmax <= 0 or amax <= 0:
-        raise TrajectoryRefused(f"move speed {speed} and acceleration {acc} must be positive")
+    for name, value in (("speed", speed), ("acceleration", acc)):
+        if value is not None and not (np.isfinite(value) and value > 0):  # 0 is not "unset": it is refused
+            raise TrajectoryRefused(f"move {name} {value} must be a positive number (or left out for the limit)")
+    vmax = min(limits.max_tcp_speed, np.inf if speed is None else speed)
+    amax = min(limits.max_tcp_acc, np.inf if acc is None else acc)
     jmax = limits.max_tcp_jerk * amax / limits.max_tcp_acc
     bounds = [(vmax, amax, jmax, length),
               (limits.max_angular_speed, limits.max_angular_acc,
@@ -159,7 +173,9 @@ def plan_move(start_pose, goal_pose, limits: Limits, speed: float | None = None,
     scale = [(v / d, a / d, j / d) for v, a, j, d in bounds if d > 1e-9]
     if not scale:
         return Path(np.array([0.0, dt]), np.stack([p0, p0]), np.stack([R0.as_quat()] * 2))
-    s = _ruckig_1d(*(min(x[k] for x in scale) for k in range(3)), dt)
+    vs, as_, js = (min(x[k] for x in scale) for k in range(3))
+    _check_duration(max(1.0 / vs, 2.0 * np.sqrt(1.0 / as_)), "the move")  # lower bounds of ruckig's time
+    s = _ruckig_1d(vs, as_, js, dt)
     t = dt * np.arange(len(s))
     position = p0 + s[:, None] * (p1 - p0)
     orientation = (R0 * Rotation.from_rotvec(s[:, None] * rotvec)).as_quat()
@@ -214,6 +230,7 @@ def retime(traj, limits: Limits, dt: float = 0.01) -> Path:
     factor = max(1.0, v.max(initial=0) / limits.max_tcp_speed, w.max(initial=0) / limits.max_angular_speed,
                  np.sqrt(a.max(initial=0) / limits.max_tcp_acc), np.sqrt(al.max(initial=0) / limits.max_angular_acc))
     t = (path.t - path.t[0]) * factor
+    _check_duration(t[-1], "the trajectory slowed to the limits")
     new_t = np.append(np.arange(0.0, t[-1], dt), t[-1])
     if len(new_t) > 2 and new_t[-1] - new_t[-2] < 1e-9:
         new_t = new_t[:-1]

@@ -32,6 +32,7 @@ from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefu
 log = logging.getLogger("drivers.remote")
 
 FINISHED_MOTIONS_KEPT_S = 2.0  # a finished motion stays in the state messages this long
+READ_ONLY_OPS = frozenset({"limits"})
 _ERRORS = {"TrajectoryRefused": TrajectoryRefused, "RobotError": RobotError}
 
 
@@ -95,7 +96,8 @@ class RobotServer:
             return messages.message("reply", ok=False, error=f"unknown driver command '{op}'", error_type="RobotError")
         try:
             with self.lock:
-                self.owner, self.last_heard = msg["client"], time.monotonic()
+                if op not in READ_ONLY_OPS:  # a query of the limits commands nothing: it takes no ownership
+                    self.owner, self.last_heard = msg["client"], time.monotonic()
                 result = handler(**args)
         except RobotError as exc:
             kind = "TrajectoryRefused" if isinstance(exc, TrajectoryRefused) else "RobotError"

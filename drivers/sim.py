@@ -353,6 +353,9 @@ class SimRobot(Robot):
                 pass  # hold the last solvable target rather than refuse a stop
             q[k] = q_prev
         seg["motion"].status = "stopped"
+        if len(brake.t) < 2:  # at rest already (stop_path gives one sample): hold here, nothing to play
+            self._q_cmd, self._segment = q[-1], None
+            return
         self._start(brake, q)
         self._segment["stopping"] = True
 

@@ -10,6 +10,7 @@ out of the gripper) is refused with the reason. Mode "refuse" refuses everything
 
 from __future__ import annotations
 
+import math
 import random
 from typing import Any
 
@@ -108,6 +109,9 @@ def _number(options: dict[str, Any], name: str, default: float) -> float:
     if value is None:
         return default
     try:
-        return float(value)
+        number = float(value)
     except (TypeError, ValueError):
-        raise UserError(f"option {name} must be a number of seconds, got {value!r}") from None
+        number = math.nan
+    if not (math.isfinite(number) and number >= 0):
+        raise UserError(f"option {name} must be a number of seconds of at least 0, got {value!r}")
+    return number

@@ -30,6 +30,12 @@ Progress = Callable[[float, str], None]
 GRIPPER_PHASES = 201
 
 
+def non_finite_arrays(arrays: dict[str, np.ndarray]) -> list[str]:
+    """Names of the numeric arrays in `arrays` that hold a NaN or an infinity."""
+    return [name for name, a in arrays.items()
+            if np.asarray(a).dtype.kind in "fc" and not np.isfinite(np.asarray(a)).all()]
+
+
 @dataclass(frozen=True)
 class Endpoint:
     """A start or goal: its motion features (Dm,) and, for poses, its position and rotation."""
@@ -85,6 +91,10 @@ class Learner:
         if self.pose:
             self.gripper_profile = align(prepared, GRIPPER_PHASES)[1][:, :, 7].mean(axis=0)
         self._fit(episodes, progress or (lambda fraction, message: None))
+        bad = non_finite_arrays({**self.common_state(), **self._state()})
+        if bad:  # e.g. one value of 1e308 in a demo overflows the velocities: no silently poisoned model
+            raise SkillError(f"{self.method}: training gave non-finite {', '.join(bad)} (a demonstration value "
+                             "too large?): " + ", ".join(d.source for d in demos))
         self.training_time = time.perf_counter() - started
         self.demo_hashes = [d.sha256 for d in demos]
         self.demo_sources = [d.source for d in demos]

@@ -130,7 +130,11 @@ class DMP(Learner):
         return {"weights": self.weights}
 
     def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
-        self.weights = arrays["weights"]
+        weights = arrays["weights"]
+        n_basis = self.hyperparameters["n_basis"]
+        if weights.ndim != 2 or weights.shape[0] != n_basis:  # the sizes come from the file: check them first
+            raise ValueError(f"weights of shape {weights.shape} for n_basis {n_basis}")
+        self.weights = weights
 
 
 @lru_cache(maxsize=64)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -26,11 +27,20 @@ from .model_io import load_model, read_metadata
 
 log = logging.getLogger(__name__)
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
+_SKILL_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 _LOADED: dict[tuple[str, int, int], Any] = {}
 
 
 def _root() -> Path:
     return Path.cwd() if (Path.cwd() / "data" / "demos").is_dir() else PROJECT_ROOT
+
+
+def _checked_name(skill: str) -> str:
+    """A skill name is one file-name part, so that its model stays in the models folder and its
+    demonstrations in the demos folder (a name like "/tmp/x" or "../x" would leave them)."""
+    if not isinstance(skill, str) or not _SKILL_NAME.fullmatch(skill):
+        raise ModelError(f"skill name {skill!r} is not a plain name (letters, digits, '_', '-', '.'; no folders)")
+    return skill
 
 
 class SkillLibrary:
@@ -41,10 +51,10 @@ class SkillLibrary:
         self.demos_dir = Path(demos_dir) if demos_dir else _root() / "data" / "demos"
 
     def path(self, skill: str, method: str) -> Path:
-        return self.models_dir / f"{skill}_{method}.npz"
+        return self.models_dir / f"{_checked_name(skill)}_{method}.npz"
 
     def demo_files(self, skill: str) -> list[Path]:
-        folder = self.demos_dir / skill
+        folder = self.demos_dir / _checked_name(skill)
         return sorted(folder.glob("*.csv")) if folder.is_dir() else []
 
     def model(self, skill: str, method: str):

@@ -15,6 +15,7 @@ import sklearn
 
 from bt_runtime.fileio import atomic_open
 
+from .base import non_finite_arrays
 from .errors import ModelError
 
 FORMAT_VERSION = 1
@@ -59,10 +60,13 @@ def load_model(path):
         common = {k[len(COMMON_PREFIX):]: v for k, v in arrays.items() if k.startswith(COMMON_PREFIX)}
         model.load_common_state(common, bool(meta["pose"]), int(meta["dim"]))
         model._load_state(arrays)
+        model.training_time = float(meta["training_time"])
+        model.demo_hashes, model.demo_sources = list(meta["demo_hashes"]), list(meta["demo_sources"])
     except (KeyError, TypeError, ValueError) as exc:
         raise ModelError(f"{path}: incomplete or inconsistent {meta['method']} model ({exc!r})") from None
-    model.training_time = float(meta["training_time"])
-    model.demo_hashes, model.demo_sources = list(meta["demo_hashes"]), list(meta["demo_sources"])
+    bad = non_finite_arrays(arrays)
+    if bad:
+        raise ModelError(f"{path}: non-finite values in {', '.join(bad)}")
     model.skill = meta.get("skill")
     return model
 

@@ -24,8 +24,8 @@ def cli(*args: str, timeout: float = 60, **kwargs) -> subprocess.CompletedProces
 def test_validate_exit_codes(tmp_path, capsys):
     good = tree_file(tmp_path, "root: Success\n", "good.yaml")
     bad = tree_file(tmp_path, "root: {Wait: {}}\n", "bad.yaml")
-    assert main(["validate", str(good)]) == 0
-    assert main(["validate", str(good), str(bad)]) == 2
+    assert main(["validate", "--allow-plugins", str(good)]) == 0
+    assert main(["validate", "--allow-plugins", str(good), str(bad)]) == 2
     err = capsys.readouterr().err
     assert f"{bad}:3:8: Wait: missing required parameter 'seconds'" in err
     assert "Traceback" not in err
