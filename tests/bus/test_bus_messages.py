@@ -33,6 +33,14 @@ def test_state_message_round_trips():
     (b'{"v": 1, "kind": "hri.response", "id": "q1"}', "hri.response message: missing field 'answer'"),
     (b'{"v": 1, "kind": "hri.response", "id": "q1", "answer": "maybe"}', "'answer' must be one of confirm, refuse"),
     (b'{"v": 1, "kind": "heartbeat", "client": "c", "time": true}', "'time' must be int or float"),
+    # red-team D3, D5, D6: non-finite numbers (JSON has none; Python's parser takes NaN, Infinity, 1e999)
+    (b'{"v": 1, "kind": "heartbeat", "client": "c", "time": NaN}', "NaN is not a JSON number"),
+    (b'{"v": 1, "kind": "command", "client": "c", "op": "move_to", "args": {"speed": Infinity}}',
+     "Infinity is not a JSON number"),
+    (b'{"v": 1, "kind": "heartbeat", "client": "c", "time": 1e999}', "1e999 is out of range"),
+    (b"[" * 100_000 + b"]" * 100_000, "nested too deep"),
+    (b'{"v": 1, "kind": "heartbeat", "client": "' + b"a" * messages.MAX_PAYLOAD_BYTES + b'", "time": 1}',
+     "more than the 32 MB a message may have"),
 ])
 def test_malformed_payloads_are_named(payload, error):
     with pytest.raises(MessageError, match=error.replace("(", r"\(").replace(")", r"\)")):

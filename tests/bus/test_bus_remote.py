@@ -108,3 +108,16 @@ def test_stale_or_missing_state_is_a_robot_error(served):
 def test_make_remote_without_a_driver_is_a_user_error():
     with pytest.raises(UserError, match="remote robot: no driver answered"):
         make_remote({"no_multicast": True, "prefix": "test/nodriver", "listen": ["tcp/127.0.0.1:0"]})
+
+
+def test_a_limits_query_takes_no_ownership(served):
+    """D16: a read-only query from another client made it the owner, and the watchdog then stopped the
+    runner's motion for want of that client's heartbeats."""
+    robot = RemoteRobot(served.bus, heartbeat_s=0.05)
+    motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
+    observer = {"v": 1, "kind": "command", "client": "read-only-observer", "op": "limits", "args": {}}
+    assert served.bus.query(served.bus.keys.command, observer, timeout=1.0, kind="reply")[0]["ok"]
+    assert served.server.owner == robot.client
+    time.sleep(0.5)  # over two watchdog periods
+    assert motion.running and served.server.watchdog_stops == 0
+    robot.close()

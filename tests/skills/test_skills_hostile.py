@@ -1,0 +1,66 @@
+"""Hostile demonstrations, model files and skill names (the red-team sweep's B8, B19, B20, B21, A22)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from synth import reaches
+
+import skills
+from skills import Demo, SkillError
+from skills.library import SkillLibrary
+
+
+def _rewrite(path, out, meta_change=None, **arrays):
+    data = dict(np.load(path))
+    meta = json.loads(str(data["__meta__"]))
+    if meta_change:
+        meta_change(meta)
+    data.update(arrays, __meta__=np.array(json.dumps(meta)))
+    np.savez(out, **data)
+    return out
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    path = tmp_path_factory.mktemp("models") / "good.npz"
+    skills.DMP().fit(reaches(2)).save(path)
+    return path
+
+
+def test_one_huge_demo_value_is_refused_not_trained_into_nan():
+    demos = reaches(2)
+    y = demos[0].y.copy()
+    y[50, 0] = 1e308  # finite, so the CSV check passes; its velocity overflows
+    poisoned = Demo.from_arrays(demos[0].t, y, pose=True, source="d.csv")
+    with pytest.raises(SkillError, match="non-finite .*d.csv"):
+        skills.DMP().fit([poisoned, demos[1]])
+
+
+def test_a_model_asking_for_a_billion_basis_functions_is_refused_at_load(good, tmp_path):
+    huge = _rewrite(good, tmp_path / "huge.npz", lambda m: m["hyperparameters"].update(n_basis=1e9))
+    with pytest.raises(skills.ModelError, match="inconsistent dmp model .*n_basis 1000000000"):
+        skills.load_model(huge)
+
+
+def test_nan_weights_are_refused_at_load(good, tmp_path):
+    weights = np.load(good)["weights"].copy()
+    weights[0, 0] = np.nan
+    with pytest.raises(skills.ModelError, match="non-finite values in weights"):
+        skills.load_model(_rewrite(good, tmp_path / "nan.npz", weights=weights))
+
+
+def test_missing_training_time_is_a_model_error(good, tmp_path):
+    path = _rewrite(good, tmp_path / "old.npz", lambda m: m.pop("training_time"))
+    with pytest.raises(skills.ModelError, match="incomplete or inconsistent"):
+        skills.load_model(path)
+
+
+@pytest.mark.parametrize("name", ["/tmp/x", "../x", "B/travdemos/x", ".hidden", ""])
+def test_skill_names_cannot_leave_the_models_folder(tmp_path, name):
+    library = SkillLibrary(tmp_path / "models", tmp_path / "demos")
+    with pytest.raises(skills.ModelError, match="not a plain name"):
+        library.model(name, "dmp")
+    assert library.path("pick", "dmp") == tmp_path / "models" / "pick_dmp.npz"
