@@ -26,6 +26,7 @@ from .render import as_json, ascii_tree, dot
 from .replay import read_log, state_text, timeline
 from .runner import Runner
 from .schema import json_schema, node_reference
+from .termtext import printable, printable_lines
 from .treefile import read_tree
 
 
@@ -57,7 +58,7 @@ def cmd_validate(args) -> int:
             print(f"{path}: ok")
         except TreeError as exc:
             bad += 1
-            print(str(exc), file=sys.stderr)
+            print(printable_lines(str(exc)), file=sys.stderr)
     if bad:
         print(f"{bad} of {len(args.files)} file(s) invalid", file=sys.stderr)
     return EXIT_INVALID if bad else EXIT_OK
@@ -121,7 +122,7 @@ def cmd_run(args) -> int:
         result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
     finally:
         backend.close()
-    print(f"{tree.name}: {result.status.name} ({result.reason}) after {result.ticks} ticks, "
+    print(f"{printable(tree.name)}: {result.status.name} ({result.reason}) after {result.ticks} ticks, "
           f"{result.time:.2f} s runner time" + (f", {result.overruns} overruns" if result.overruns else ""),
           file=sys.stderr)
     if args.log:
@@ -269,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except UserError as exc:
-        print(f"error: {exc}" if not isinstance(exc, TreeError) else str(exc), file=sys.stderr)
+        print(printable_lines(f"error: {exc}" if not isinstance(exc, TreeError) else str(exc)), file=sys.stderr)
         return exc.exit_code
     except OSError as exc:  # a file or device the user named, not found or not usable
         where = exc.filename2 or exc.filename

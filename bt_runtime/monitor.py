@@ -19,6 +19,7 @@ from typing import Any, TextIO
 from . import messages
 from .bus import BusTimeout
 from .status import nodes_of
+from .termtext import printable, printable_data
 from .treefold import fold
 
 SILENT_AFTER_S = 3.0  # a tree that sent nothing for this long (keep-alives come every second) is marked
@@ -117,7 +118,9 @@ def _branches(nodes: list[dict]) -> list[str]:
 
 def render_tree(snapshot: dict, color: bool = True, age: float = 0.0, height: int | None = None) -> list[str]:
     """The lines showing one tree: header, nodes with status and feedback, blackboard; within `height`
-    lines (when given) the nodes away from the running ones are folded and the blackboard shortened."""
+    lines (when given) the nodes away from the running ones are folded and the blackboard shortened.
+    Strings from the bus are shown with their control characters escaped (`termtext.printable`)."""
+    snapshot = printable_data(snapshot)
     stats = snapshot.get("stats", {})
     state = "done" if snapshot.get("done") else ("silent" if age > SILENT_AFTER_S else "live")
     header = (f"━━ {snapshot['tree']}  {_paint(snapshot['root'], snapshot['root'], color)}  [{state}]  "
@@ -162,7 +165,7 @@ def render(trees: dict[str, dict], ages: dict[str, float], requests: list[dict],
         lines += render_tree(trees[name], color, ages.get(name, 0.0), share)
         lines.append("")
     for request in requests:
-        lines.append(f"? human request {request['id']}: {request['prompt']}")
+        lines.append(f"? human request {printable(request['id'])}: {printable(request['prompt'])}")
     return "\n".join(lines).rstrip() + "\n"
 
 

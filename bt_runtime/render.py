@@ -5,13 +5,16 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from .termtext import printable
+
 SYMBOLS = {"SUCCESS": "✓", "FAILURE": "✕", "RUNNING": "●", "INVALID": "-"}
 COLOURS = {"SUCCESS": "\033[32m", "FAILURE": "\033[31m", "RUNNING": "\033[33m", "INVALID": "\033[2m"}
 RESET = "\033[0m"
 
 
 def _label(node: dict[str, Any]) -> str:
-    label = node["type"] if node["name"] == node["type"] else f'{node["type"]} "{node["name"]}"'
+    kind, name = printable(node["type"]), printable(node["name"])
+    label = kind if name == kind else f'{kind} "{name}"'
     params = {k: v for k, v in (node.get("params") or {}).items() if k != "name"}
     if params:
         label += " " + ", ".join(f"{k}={json.dumps(v)}" for k, v in params.items())
@@ -38,7 +41,7 @@ def ascii_tree(table: list[dict[str, Any]], status: dict[int, str] | None = None
                 text = f"{COLOURS.get(st, '')}{text}{RESET}"
             message = (feedback or {}).get(index)
             if message:
-                text += f"  -- {message}"
+                text += f"  -- {printable(message)}"
         lines.append(prefix + branch + text)
         kids = children.get(index, [])
         for i, kid in enumerate(kids):

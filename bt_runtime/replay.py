@@ -9,6 +9,7 @@ from typing import Any
 
 from .errors import UserError
 from .render import ascii_tree
+from .termtext import printable
 
 
 @dataclass
@@ -76,11 +77,11 @@ def timeline(log: RunLog) -> str:
     for ev in log.events:
         head = f"{ev['t']:9.3f}s  #{ev['tick']:<6}"
         if ev["ev"] == "status":
-            lines.append(f"{head} {log.nodes[ev['node']]['path']}: {ev['from']} -> {ev['to']}")
+            lines.append(f"{head} {printable(log.nodes[ev['node']]['path'])}: {ev['from']} -> {ev['to']}")
         elif ev["ev"] == "feedback":
-            lines.append(f"{head} {log.nodes[ev['node']]['path']}: \"{ev['message']}\"")
+            lines.append(f"{head} {printable(log.nodes[ev['node']]['path'])}: \"{printable(ev['message'])}\"")
         else:
-            lines.append(f"{head} blackboard {ev['key']} = {json.dumps(ev['value'])}")
+            lines.append(f"{head} blackboard {printable(ev['key'])} = {json.dumps(ev['value'])}")
     if log.end:
         lines.append(f"{log.end['t']:9.3f}s  #{log.end['tick']:<6} end: {log.end['status']}")
     return "\n".join(lines)
@@ -88,6 +89,6 @@ def timeline(log: RunLog) -> str:
 
 def state_text(log: RunLog, tick: int, colour: bool = False) -> str:
     status, feedback, board = state_at(log, tick)
-    out = [f"{log.tree} at tick {tick}:", ascii_tree(log.nodes, status, feedback, colour), "blackboard:"]
-    out += [f"  {k} = {json.dumps(v)}" for k, v in sorted(board.items())] or ["  (empty)"]
+    out = [f"{printable(log.tree)} at tick {tick}:", ascii_tree(log.nodes, status, feedback, colour), "blackboard:"]
+    out += [f"  {printable(k)} = {json.dumps(v)}" for k, v in sorted(board.items())] or ["  (empty)"]
     return "\n".join(out)
