@@ -1,8 +1,11 @@
 """The zenoh bus: one session per process, the project's key expressions, JSON messages.
 
-Peer mode by default (processes find each other by multicast scouting on a LAN, or by `connect` /
-`listen` endpoints such as `tcp/192.168.1.10:7447`); zenoh's own JSON5 config file (TLS, access
-control, routers) is passed through and the explicit options are applied on top of it. `LocalBus` has the
+Peer mode by default. With no endpoints and no config file the bus stays on this machine: every process
+listens on the loopback hub `tcp/127.0.0.1:7447` (the first to start gets it) and on a loopback port of
+its own, connects to the hub, and the peers meet through zenoh's gossip. Otherwise they meet through
+`connect` / `listen` endpoints such as `tcp/192.168.1.10:7447`, and by multicast scouting only when it is
+asked for; zenoh's own JSON5 config file (TLS, access control, routers) is passed through and the
+explicit options are applied on top of it. docs/security.md says who may do what on the bus. `LocalBus` has the
 same methods without zenoh, for tests and single-process runs.
 
 Keys, under a prefix (default `cobot/<robot>`, robot `xarm6`), are listed by `Keys`; docs/bus.md has the
@@ -26,6 +29,7 @@ from . import messages
 from .errors import UserError
 
 DEFAULT_ROBOT = "xarm6"
+LOCAL_HUB = "tcp/127.0.0.1:7447"  # where the processes of one machine meet by default (zenoh's own port)
 log = logging.getLogger("bt_runtime.bus")
 
 Message = dict[str, Any]
@@ -71,7 +75,7 @@ class BusConfig:
     connect: list[str] = field(default_factory=list)
     listen: list[str] = field(default_factory=list)
     config_file: str | None = None
-    multicast: bool = True
+    multicast: bool | None = None  # None: off, unless the config file turns it on
 
     @property
     def keys(self) -> Keys:
@@ -83,7 +87,7 @@ class BusConfig:
         return cls(robot=options.get("robot_name") or DEFAULT_ROBOT, prefix=options.get("prefix"),
                    mode=options.get("mode") or "peer", connect=list(options.get("connect") or []),
                    listen=list(options.get("listen") or []), config_file=options.get("zenoh_config"),
-                   multicast=not options.get("no_multicast", False))
+                   multicast=options.get("multicast"))
 
     def zenoh_config(self) -> zenoh.Config:
         if self.config_file:
@@ -95,13 +99,16 @@ class BusConfig:
                 raise UserError(f"zenoh config file '{self.config_file}': {exc}") from None
         else:
             conf = zenoh.Config()
-        settings = {"mode": self.mode}
+        settings: dict[str, Any] = {"mode": self.mode}
+        if not (self.connect or self.listen or self.config_file):  # this machine only
+            settings.update({"listen/endpoints": [LOCAL_HUB, "tcp/127.0.0.1:0"], "listen/exit_on_failure": False,
+                             "connect/endpoints": [LOCAL_HUB]})
         if self.connect:
             settings["connect/endpoints"] = self.connect
         if self.listen:
             settings["listen/endpoints"] = self.listen
-        if not self.multicast:
-            settings["scouting/multicast/enabled"] = False
+        if self.multicast is not None or not self.config_file:
+            settings["scouting/multicast/enabled"] = bool(self.multicast)
         for key, value in settings.items():
             try:
                 conf.insert_json5(key, json.dumps(value))

@@ -17,15 +17,22 @@ from .status import StatusPublisher
 
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of every command that joins the bus (read back with `BusConfig.from_options(vars(args))`)."""
-    group = parser.add_argument_group("bus (zenoh)")
+    group = parser.add_argument_group(
+        "bus (zenoh)", "without --connect, --listen or --zenoh-config the bus stays on this machine "
+        "(loopback, port 7447); the bus has no authentication of its own: see docs/security.md")
     group.add_argument("--connect", action="append", metavar="ENDPOINT", default=[],
                        help="zenoh endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable)")
     group.add_argument("--listen", action="append", metavar="ENDPOINT", default=[],
-                       help="zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+                       help="zenoh endpoint to listen on, e.g. tcp/192.168.1.10:7447 (repeatable; "
+                       "every host that reaches it can command the arm unless --zenoh-config restricts it)")
     group.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config file (TLS, access control, ...); "
                        "the options above are applied on top of it")
     group.add_argument("--mode", choices=("peer", "client", "router"), default="peer", help="zenoh mode (peer)")
-    group.add_argument("--no-multicast", action="store_true", help="no multicast scouting: use --connect/--listen")
+    scouting = group.add_mutually_exclusive_group()
+    scouting.add_argument("--multicast", action="store_true", default=None,
+                          help="find peers by multicast scouting on the LAN (off unless asked for)")
+    scouting.add_argument("--no-multicast", dest="multicast", action="store_false",
+                          help="no multicast scouting, even if the --zenoh-config file enables it")
     group.add_argument("--robot-name", default=DEFAULT_ROBOT, metavar="NAME",
                        help=f"robot cell name; the key prefix is cobot/NAME (default {DEFAULT_ROBOT})")
     group.add_argument("--prefix", metavar="PREFIX", help="key-expression prefix (default cobot/<robot-name>)")

@@ -38,7 +38,7 @@ class MoveTo(py_trees.behaviour.Behaviour):
 
 listen, connect = sys.argv[1], sys.argv[2:]
 backend = make_remote({"listen": [f"tcp/127.0.0.1:{listen}"], "connect": [f"tcp/127.0.0.1:{p}" for p in connect],
-                       "no_multicast": True})
+                       "multicast": False})
 board = Blackboard({"object": "red_cube"})
 nodes = [MoveTo("approach", [0.35, 0.05, 0.25], board), MoveTo("place", [0.4, -0.05, 0.2], board)]
 root = py_trees.composites.Sequence("deliver", memory=True, children=nodes)

@@ -47,12 +47,21 @@ def test_bus_arguments_become_a_bus_config():
     (["serve", "driver", "--sim", "--robot", "xarm"], "give either --sim or --robot xarm --ip IP"),
     (["serve", "driver", "--robot", "xarm"], "--ip IP is required"),
     (["serve", "driver", "--sim", "--rate", "50"], "--rate must be at least 100 Hz, got 50"),
-    (["serve", "driver", "--sim", "--watchdog", "0"], "--watchdog must be positive"),
 ])
 def test_serve_driver_refuses_bad_options(argv, message):
     args = parse(*argv)
     with pytest.raises(UserError, match=message.replace("(", r"\(")):
         args.func(args)
+
+
+@pytest.mark.parametrize("option", ["--watchdog", "--rate"])
+@pytest.mark.parametrize("value", ["0", "nan", "inf", "-1"])
+def test_serve_driver_refuses_non_finite_or_non_positive_numbers(capsys, option, value):
+    """Red-team D19: `--watchdog nan` or `inf` ran with no watchdog at all; `--rate nan` was a traceback."""
+    with pytest.raises(SystemExit) as info:
+        parse("serve", "driver", "--sim", option, value)
+    assert info.value.code == 2
+    assert f"argument {option}: expected a positive number, got '{value}'" in capsys.readouterr().err
 
 
 def test_serve_driver_sim_publishes_state_at_100_hz_and_moves_the_simulated_arm():

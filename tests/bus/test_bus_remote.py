@@ -107,7 +107,7 @@ def test_stale_or_missing_state_is_a_robot_error(served):
 
 def test_make_remote_without_a_driver_is_a_user_error():
     with pytest.raises(UserError, match="remote robot: no driver answered"):
-        make_remote({"no_multicast": True, "prefix": "test/nodriver", "listen": ["tcp/127.0.0.1:0"]})
+        make_remote({"multicast": False, "prefix": "test/nodriver", "listen": ["tcp/127.0.0.1:0"]})
 
 
 def test_a_limits_query_takes_no_ownership(served):
