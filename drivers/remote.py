@@ -199,11 +199,23 @@ class RemoteRobot(Robot):
 
     def _beat(self, period: float) -> None:
         while not self._closed.wait(period):
+            self._fail_motions_if_driver_silent()
             try:
                 self.bus.put(self.bus.keys.heartbeat, {"v": messages.VERSION, "kind": "heartbeat",
                                                        "client": self.client, "time": time.time()})
             except BusError:  # the bus closed under us: nothing to keep alive
                 return
+
+    def _fail_motions_if_driver_silent(self) -> None:
+        """Running motions end in "error" once the state is older than `stale_s`: their progress comes only
+        from state messages, so a dead driver would otherwise leave them running for ever."""
+        with self._lock:
+            age = time.monotonic() - self._received
+            if not self._motions or age <= self.stale_s:
+                return
+            for motion in self._motions.values():
+                motion.status, motion.error = "error", f"driver silent: no state on {self.bus.keys.state} for {age:.2f} s"
+            self._motions.clear()
 
     def _on_state(self, msg: dict) -> None:
         with self._lock:

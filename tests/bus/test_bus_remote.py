@@ -121,3 +121,16 @@ def test_a_limits_query_takes_no_ownership(served):
     time.sleep(0.5)  # over two watchdog periods
     assert motion.running and served.server.watchdog_stops == 0
     robot.close()
+
+
+def test_a_dead_driver_fails_the_running_motion_within_the_stale_time(served):
+    """D20: a runner whose driver died mid-motion stayed RUNNING for 11 minutes."""
+    robot = RemoteRobot(served.bus, heartbeat_s=0.05, stale_s=0.3)
+    motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
+    assert motion.running
+    served.close()  # the driver goes silent: no more state messages
+    died = time.monotonic()
+    assert wait_until(lambda: not motion.running, 2.0)
+    assert time.monotonic() - died < 0.5
+    assert motion.status == "error" and "driver silent" in motion.error
+    robot._closed.set()
