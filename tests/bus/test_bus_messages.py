@@ -39,12 +39,17 @@ def test_state_message_round_trips():
      "Infinity is not a JSON number"),
     (b'{"v": 1, "kind": "heartbeat", "client": "c", "time": 1e999}', "1e999 is out of range"),
     (b"[" * 100_000 + b"]" * 100_000, "nested too deep"),
-    (b'{"v": 1, "kind": "heartbeat", "client": "' + b"a" * messages.MAX_PAYLOAD_BYTES + b'", "time": 1}',
-     "more than the 32 MB a message may have"),
 ])
 def test_malformed_payloads_are_named(payload, error):
     with pytest.raises(MessageError, match=error.replace("(", r"\(").replace(")", r"\)")):
         messages.decode(payload)
+
+
+def test_an_oversized_payload_is_refused_before_parsing():
+    """D11: a 200 MB query was parsed whole (a 909 ms gap in the driver's state)."""
+    big = b'{"v": 1, "kind": "heartbeat", "client": "' + b"a" * (32 * 2**20) + b'", "time": 1}'
+    with pytest.raises(MessageError, match="more than the 32 MB a message may have"):
+        messages.decode(big)
 
 
 def test_state_vectors_are_checked():
