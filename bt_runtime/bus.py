@@ -71,7 +71,7 @@ class BusConfig:
 
     robot: str = DEFAULT_ROBOT
     prefix: str | None = None
-    mode: str = "peer"
+    mode: str | None = None  # None: the config file's, else peer
     connect: list[str] = field(default_factory=list)
     listen: list[str] = field(default_factory=list)
     config_file: str | None = None
@@ -85,7 +85,7 @@ class BusConfig:
     def from_options(cls, options: dict[str, Any]) -> BusConfig:
         """From a mapping with the option names `bus_cli.add_bus_arguments` uses (missing ones: defaults)."""
         return cls(robot=options.get("robot_name") or DEFAULT_ROBOT, prefix=options.get("prefix"),
-                   mode=options.get("mode") or "peer", connect=list(options.get("connect") or []),
+                   mode=options.get("mode"), connect=list(options.get("connect") or []),
                    listen=list(options.get("listen") or []), config_file=options.get("zenoh_config"),
                    multicast=options.get("multicast"))
 
@@ -99,7 +99,7 @@ class BusConfig:
                 raise UserError(f"zenoh config file '{self.config_file}': {exc}") from None
         else:
             conf = zenoh.Config()
-        settings: dict[str, Any] = {"mode": self.mode}
+        settings: dict[str, Any] = {} if self.mode is None and self.config_file else {"mode": self.mode or "peer"}
         if not (self.connect or self.listen or self.config_file):  # this machine only
             settings.update({"listen/endpoints": [LOCAL_HUB, "tcp/127.0.0.1:0"], "listen/exit_on_failure": False,
                              "connect/endpoints": [LOCAL_HUB]})

@@ -27,7 +27,8 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
                        "every host that reaches it can command the arm unless --zenoh-config restricts it)")
     group.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config file (TLS, access control, ...); "
                        "the options above are applied on top of it")
-    group.add_argument("--mode", choices=("peer", "client", "router"), default="peer", help="zenoh mode (peer)")
+    group.add_argument("--mode", choices=("peer", "client", "router"),
+                       help="zenoh mode (default: the --zenoh-config file's, else peer)")
     scouting = group.add_mutually_exclusive_group()
     scouting.add_argument("--multicast", action="store_true", default=None,
                           help="find peers by multicast scouting on the LAN (off unless asked for)")
@@ -162,7 +163,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="simulation seed")
     p.add_argument("--vision", action="store_true",
                    help="with --sim: also publish the objects the simulated wrist camera sees")
-    p.add_argument("--vision-rate", type=positive_number, default=10.0, metavar="HZ",
+    p.add_argument("--vision-rate", type=float, default=10.0, metavar="HZ",
                    help="objects per second of simulation time with --vision (default 10)")
     p.set_defaults(func=_serve_driver)
 
@@ -179,7 +180,7 @@ def register(subparsers: Any) -> None:
                    help="the camera's entry in the hand-eye file (default wrist_cam)")
     p.add_argument("--hand-eye", metavar="FILE", help="hand-eye extrinsics YAML (default the project's)")
     p.add_argument("--glossary", metavar="FILE", help="object glossary YAML (default the project's)")
-    p.add_argument("--rate", type=positive_number, default=10.0, metavar="HZ", help="frames per second (default 10)")
+    p.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="frames per second (default 10)")
     p.add_argument("--state-timeout", type=positive_number, default=0.2, metavar="S",
                    help="publish nothing while the robot state is older than this (default 0.2 s)")
     p.set_defaults(func=_serve_vision)

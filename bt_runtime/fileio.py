@@ -47,6 +47,8 @@ def _existing_mode(path: Path) -> int | None:
         st = path.stat()
     except FileNotFoundError:
         return None
+    if stat.S_ISDIR(st.st_mode):
+        raise UserError(f"cannot write {path}: Is a directory")
     if not stat.S_ISREG(st.st_mode):
         raise UserError(f"cannot write {path}: not a regular file (only a regular file or a new path is replaced)")
     return stat.S_IMODE(st.st_mode)

@@ -63,7 +63,10 @@ def _mark(file: str, node: yaml.Node) -> Mark:
 
 def _read_text(path: Path) -> str:
     """A regular file's text, at most MAX_FILE_BYTES (a device or a FIFO would never end)."""
-    if not stat.S_ISREG(path.stat().st_mode):  # checked before opening: opening a FIFO blocks
+    mode = path.stat().st_mode
+    if stat.S_ISDIR(mode):
+        raise OSError("Is a directory")
+    if not stat.S_ISREG(mode):  # checked before opening: opening a FIFO blocks
         raise OSError("not a regular file")
     with path.open("rb") as f:
         data = f.read(MAX_FILE_BYTES + 1)

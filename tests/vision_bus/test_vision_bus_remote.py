@@ -98,7 +98,7 @@ def test_each_message_replaces_the_objects_and_ambiguity_is_an_error(remote):
     ({"v": 1, "kind": "objects", "time": 1.0, "objects": [{"name": "red_cube", "position": [0.3, 0, 0.02],
                                                              "quaternion": [0, 0, 0, 1]}]},
      "ignored a malformed objects message on {key}: an object has no field 'timestamp'"),
-    ("yaw-nan", "yaw of red_cube is not finite"),
+    ("yaw-nan", "NaN is not a JSON number"),  # refused by messages.decode before the vision checks
 ])
 def test_malformed_objects_messages_are_ignored_with_a_warning(payload, warning, caplog):
     bus = LocalBus(BusConfig(prefix=f"test/{uuid.uuid4().hex}"))  # the bus warns once per key every 5 s
