@@ -99,6 +99,9 @@ def read_csv(path: str | Path) -> Demo:
     if missing:
         raise DemoError(f"{name}:1: missing column(s) {', '.join(missing)} "
                         f"(expected {','.join(POSE_COLUMNS)})")
+    twice = [c for c in POSE_COLUMNS if header.count(c) > 1]
+    if twice:
+        raise DemoError(f"{name}:1: column(s) {', '.join(twice)} appear more than once: which one is meant?")
     index = [header.index(c) for c in POSE_COLUMNS]
     values = []
     lines = []

@@ -64,3 +64,12 @@ def test_skill_names_cannot_leave_the_models_folder(tmp_path, name):
     with pytest.raises(skills.ModelError, match="not a plain name"):
         library.model(name, "dmp")
     assert library.path("pick", "dmp") == tmp_path / "models" / "pick_dmp.npz"
+
+
+def test_a_column_named_twice_is_refused(tmp_path):
+    """B4: the first of two `x` columns was used silently."""
+    path = tmp_path / "d.csv"
+    rows = "".join(f"{i * 0.1},0.3,0,0.2,1,0,0,0,850,0.9\n" for i in range(6))
+    path.write_text("t,x,y,z,qx,qy,qz,qw,gripper,x\n" + rows)
+    with pytest.raises(skills.DemoError, match="d.csv:1: column\\(s\\) x appear more than once"):
+        skills.load_demos(path)
