@@ -30,6 +30,12 @@ def non_negative_number(text: str) -> float:
     return _finite(text, lambda v: v >= 0, "a number of at least 0")
 
 
+def tick_rate(text: str) -> float:
+    """A tick rate in Hz, 0.1 to 10 000: at 1e-300 Hz the first wait would never end, at 1e9 Hz a tick of
+    runner time takes millions of ticks."""
+    return _finite(text, lambda v: 0.1 <= v <= 10_000, "a rate from 0.1 to 10000 Hz")
+
+
 def positive_int(text: str) -> int:
     """An integer >= 1 (counts)."""
     try:

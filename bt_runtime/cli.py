@@ -14,7 +14,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from . import nodes  # noqa: F401  (registers the core node types)
-from .argtypes import non_negative_number, parse_sets, port_number, positive_number
+from .argtypes import non_negative_number, parse_sets, port_number, positive_number, tick_rate
 from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
@@ -213,7 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a blackboard entry (repeatable)")
     _add_tree_options(p)
-    p.add_argument("--rate", type=positive_number, default=50.0, metavar="HZ", help="tick rate (default 50)")
+    p.add_argument("--rate", type=tick_rate, default=50.0, metavar="HZ", help="tick rate, 0.1..10000 (default 50)")
     p.add_argument("--log", metavar="PATH", help="write the flight recorder's JSON Lines log here")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the simulated scene")
     p.add_argument("--robot", default=_default_robot(), metavar="NAME",

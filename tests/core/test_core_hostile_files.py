@@ -166,3 +166,13 @@ def test_the_laughs_file_validates_in_bounded_time(tmp_path):
                             text=True, timeout=60)
     assert result.returncode == 2 and time.perf_counter() - started < 30
     assert "YAML aliases expand" in result.stderr and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("rate", ["1e-300", "1e9", "nan"])
+def test_absurd_tick_rates_are_refused(tmp_path, capsys, rate):
+    """F7: `--rate 1e-300` never returned (one endless wait), SIGTERM included."""
+    path = write(tmp_path, "version: 1\nroot: Success\n")
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(path), "--robot", "none", "--rate", rate])
+    assert info.value.code == 2
+    assert f"expected a rate from 0.1 to 10000 Hz, got '{rate}'" in capsys.readouterr().err
