@@ -10,15 +10,30 @@ import yaml
 from .errors import UserError
 
 
-def positive_number(text: str) -> float:
-    """A finite number > 0 (rates, durations)."""
+def _finite(text: str, ok, expected: str) -> float:
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
+    if not (math.isfinite(value) and ok(value)):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got '{text}'")
     return value
+
+
+def positive_number(text: str) -> float:
+    """A finite number > 0 (rates, durations)."""
+    return _finite(text, lambda v: v > 0, "a positive number")
+
+
+def non_negative_number(text: str) -> float:
+    """A finite number >= 0 (delays)."""
+    return _finite(text, lambda v: v >= 0, "a number of at least 0")
+
+
+def tick_rate(text: str) -> float:
+    """A tick rate in Hz, 0.1 to 10 000: at 1e-300 Hz the first wait would never end, at 1e9 Hz a tick of
+    runner time takes millions of ticks."""
+    return _finite(text, lambda v: 0.1 <= v <= 10_000, "a rate from 0.1 to 10000 Hz")
 
 
 def positive_int(text: str) -> int:

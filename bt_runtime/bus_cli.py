@@ -8,7 +8,7 @@ import signal
 import threading
 from typing import Any
 
-from .argtypes import port_number
+from .argtypes import port_number, positive_number
 from .backend import make_backend
 from .bus import DEFAULT_ROBOT, Bus, BusConfig
 from .errors import UserError
@@ -17,15 +17,23 @@ from .status import StatusPublisher
 
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of every command that joins the bus (read back with `BusConfig.from_options(vars(args))`)."""
-    group = parser.add_argument_group("bus (zenoh)")
+    group = parser.add_argument_group(
+        "bus (zenoh)", "without --connect, --listen or --zenoh-config the bus stays on this machine "
+        "(loopback, port 7447); the bus has no authentication of its own: see docs/security.md")
     group.add_argument("--connect", action="append", metavar="ENDPOINT", default=[],
                        help="zenoh endpoint to connect to, e.g. tcp/192.168.1.10:7447 (repeatable)")
     group.add_argument("--listen", action="append", metavar="ENDPOINT", default=[],
-                       help="zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)")
+                       help="zenoh endpoint to listen on, e.g. tcp/192.168.1.10:7447 (repeatable; "
+                       "every host that reaches it can command the arm unless --zenoh-config restricts it)")
     group.add_argument("--zenoh-config", metavar="FILE", help="zenoh JSON5 config file (TLS, access control, ...); "
                        "the options above are applied on top of it")
-    group.add_argument("--mode", choices=("peer", "client", "router"), default="peer", help="zenoh mode (peer)")
-    group.add_argument("--no-multicast", action="store_true", help="no multicast scouting: use --connect/--listen")
+    group.add_argument("--mode", choices=("peer", "client", "router"),
+                       help="zenoh mode (default: the --zenoh-config file's, else peer)")
+    scouting = group.add_mutually_exclusive_group()
+    scouting.add_argument("--multicast", action="store_true", default=None,
+                          help="find peers by multicast scouting on the LAN (off unless asked for)")
+    scouting.add_argument("--no-multicast", dest="multicast", action="store_false",
+                          help="no multicast scouting, even if the --zenoh-config file enables it")
     group.add_argument("--robot-name", default=DEFAULT_ROBOT, metavar="NAME",
                        help=f"robot cell name; the key prefix is cobot/NAME (default {DEFAULT_ROBOT})")
     group.add_argument("--prefix", metavar="PREFIX", help="key-expression prefix (default cobot/<robot-name>)")
@@ -59,8 +67,6 @@ def _serve_driver(args: argparse.Namespace) -> int:
         raise UserError("serve driver --robot xarm: --ip IP is required")
     if args.rate < 100:
         raise UserError(f"serve driver: --rate must be at least 100 Hz, got {args.rate:g}")
-    if args.watchdog <= 0:
-        raise UserError(f"serve driver: --watchdog must be positive, got {args.watchdog:g}")
     if args.vision and not args.sim:
         raise UserError("serve driver --vision: only with --sim (beside a real camera run `bt-runtime serve vision`)")
     _check_rate(args.vision_rate, "serve driver: --vision-rate")
@@ -133,7 +139,7 @@ def register(subparsers: Any) -> None:
     add_bus_arguments(p)
     p.add_argument("--plain", action="store_true", help="append frames instead of redrawing (default off a tty)")
     p.add_argument("--no-color", action="store_true", help="no ANSI colours (also: NO_COLOR in the environment)")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=positive_number, metavar="S", help="stop after S seconds")
     p.add_argument("--until-done", action="store_true",
                    help="stop when every tree seen has finished; exit 1 unless all succeeded")
     p.set_defaults(func=_monitor)
@@ -151,8 +157,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--sim", action="store_true", help="the MuJoCo cell, stepped in real time")
     p.add_argument("--robot", choices=("xarm",), help="a real robot (with --ip)")
     p.add_argument("--ip", help="the xArm controller's address")
-    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
-    p.add_argument("--watchdog", type=float, default=0.5, metavar="S",
+    p.add_argument("--rate", type=positive_number, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
+    p.add_argument("--watchdog", type=positive_number, default=0.5, metavar="S",
                    help="stop the arm when the commanding runner is silent this long (default 0.5 s)")
     p.add_argument("--seed", type=int, default=0, help="simulation seed")
     p.add_argument("--vision", action="store_true",
@@ -175,7 +181,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--hand-eye", metavar="FILE", help="hand-eye extrinsics YAML (default the project's)")
     p.add_argument("--glossary", metavar="FILE", help="object glossary YAML (default the project's)")
     p.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="frames per second (default 10)")
-    p.add_argument("--state-timeout", type=float, default=0.2, metavar="S",
+    p.add_argument("--state-timeout", type=positive_number, default=0.2, metavar="S",
                    help="publish nothing while the robot state is older than this (default 0.2 s)")
     p.set_defaults(func=_serve_vision)
 

@@ -33,6 +33,7 @@ log = logging.getLogger("drivers.remote")
 
 FINISHED_MOTIONS_KEPT_S = 2.0  # a finished motion stays in the state messages this long
 STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
+READ_ONLY_OPS = frozenset({"limits"})
 _ERRORS = {"TrajectoryRefused": TrajectoryRefused, "RobotError": RobotError}
 
 
@@ -98,7 +99,8 @@ class RobotServer:
             return messages.message("reply", ok=False, error=f"unknown driver command '{op}'", error_type="RobotError")
         try:
             with self.lock:
-                self.owner, self.last_heard = msg["client"], time.monotonic()
+                if op not in READ_ONLY_OPS:  # a query of the limits commands nothing: it takes no ownership
+                    self.owner, self.last_heard = msg["client"], time.monotonic()
                 result = handler(**args)
         except RobotError as exc:
             kind = "TrajectoryRefused" if isinstance(exc, TrajectoryRefused) else "RobotError"
@@ -207,11 +209,23 @@ class RemoteRobot(Robot):
 
     def _beat(self, period: float) -> None:
         while not self._closed.wait(period):
+            self._fail_motions_if_driver_silent()
             try:
                 self.bus.put(self.bus.keys.heartbeat, {"v": messages.VERSION, "kind": "heartbeat",
                                                        "client": self.client, "time": time.time()})
             except BusError:  # the bus closed under us: nothing to keep alive
                 return
+
+    def _fail_motions_if_driver_silent(self) -> None:
+        """Running motions end in "error" once the state is older than `stale_s`: their progress comes only
+        from state messages, so a dead driver would otherwise leave them running for ever."""
+        with self._lock:
+            age = time.monotonic() - self._received
+            if not self._motions or age <= self.stale_s:
+                return
+            for motion in self._motions.values():
+                motion.status, motion.error = "error", f"driver silent: no state on {self.bus.keys.state} for {age:.2f} s"
+            self._motions.clear()
 
     def _on_state(self, msg: dict) -> None:
         with self._lock:

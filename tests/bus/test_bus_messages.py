@@ -33,10 +33,23 @@ def test_state_message_round_trips():
     (b'{"v": 1, "kind": "hri.response", "id": "q1"}', "hri.response message: missing field 'answer'"),
     (b'{"v": 1, "kind": "hri.response", "id": "q1", "answer": "maybe"}', "'answer' must be one of confirm, refuse"),
     (b'{"v": 1, "kind": "heartbeat", "client": "c", "time": true}', "'time' must be int or float"),
+    # red-team D3, D5, D6: non-finite numbers (JSON has none; Python's parser takes NaN, Infinity, 1e999)
+    (b'{"v": 1, "kind": "heartbeat", "client": "c", "time": NaN}', "NaN is not a JSON number"),
+    (b'{"v": 1, "kind": "command", "client": "c", "op": "move_to", "args": {"speed": Infinity}}',
+     "Infinity is not a JSON number"),
+    (b'{"v": 1, "kind": "heartbeat", "client": "c", "time": 1e999}', "1e999 is out of range"),
+    (b"[" * 100_000 + b"]" * 100_000, "nested too deep"),
 ])
 def test_malformed_payloads_are_named(payload, error):
     with pytest.raises(MessageError, match=error.replace("(", r"\(").replace(")", r"\)")):
         messages.decode(payload)
+
+
+def test_an_oversized_payload_is_refused_before_parsing():
+    """D11: a 200 MB query was parsed whole (a 909 ms gap in the driver's state)."""
+    big = b'{"v": 1, "kind": "heartbeat", "client": "' + b"a" * (32 * 2**20) + b'", "time": 1}'
+    with pytest.raises(MessageError, match="more than the 32 MB a message may have"):
+        messages.decode(big)
 
 
 def test_state_vectors_are_checked():
