@@ -72,18 +72,23 @@ def cmd_show(args) -> int:
     return EXIT_OK
 
 
+def _emit(text: str, out: str | None) -> int:
+    """`text` to the file `out` (written atomically) or, without one, to standard output."""
+    if out:
+        from .fileio import write_atomic
+
+        write_atomic(out, text)
+        print(f"wrote {out}", file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
 def cmd_convert(args) -> int:
     from .convert import convert  # BT.CPP XML only when asked for
 
     text = convert(_read(args, args.file), args.to)
-    if args.out:
-        from .fileio import write_atomic
-
-        write_atomic(args.out, text)
-        print(f"wrote {args.out}", file=sys.stderr)
-    else:
-        sys.stdout.write(text)
-    return EXIT_OK
+    return _emit(text, args.out)
 
 
 def _default_robot() -> str:
@@ -168,14 +173,7 @@ def cmd_nodes(args) -> int:
 def cmd_schema(args) -> int:
     REGISTRY.load_entry_points()
     text = json.dumps(json_schema(), indent=2) + "\n"
-    if args.out:
-        from .fileio import write_atomic
-
-        write_atomic(args.out, text)
-        print(f"wrote {args.out}", file=sys.stderr)
-    else:
-        sys.stdout.write(text)
-    return EXIT_OK
+    return _emit(text, args.out)
 
 
 def cmd_replay(args) -> int:
