@@ -245,6 +245,10 @@ class RemoteRobot(Robot):
         motion.duration = report.get("duration", motion.duration)
 
     def _command(self, op: str, **args: Any) -> Any:
+        with self._lock:
+            age = time.monotonic() - self._received
+        if self._state is not None and age > self.stale_s:   # a dead driver: fail now, not after `timeout`
+            raise RobotError(f"driver silent: no state on {self.bus.keys.state} for {age:.2f} s")
         request = {"v": messages.VERSION, "kind": "command", "client": self.client, "op": op, "args": args}
         try:
             reply = self.bus.query(self.bus.keys.command, request, timeout=self.timeout, kind="reply")[0]

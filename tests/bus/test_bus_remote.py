@@ -134,3 +134,16 @@ def test_a_dead_driver_fails_the_running_motion_within_the_stale_time(served):
     assert time.monotonic() - died < 0.5
     assert motion.status == "error" and "driver silent" in motion.error
     robot._closed.set()
+
+
+def test_commands_to_a_dead_driver_fail_at_once_and_close_does_not_wait(served):
+    """D20: each command to a dead driver waited out the 2 s query timeout (stop and release on close too)."""
+    robot = RemoteRobot(served.bus, heartbeat_s=0.05, stale_s=0.3)
+    robot.state()
+    served.close()
+    time.sleep(0.4)
+    t0 = time.monotonic()
+    with pytest.raises(RobotError, match="driver silent"):
+        robot.move_to([0.35, 0.0, 0.3], [1, 0, 0, 0])
+    robot.close()
+    assert time.monotonic() - t0 < 0.3
