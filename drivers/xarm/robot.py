@@ -168,12 +168,9 @@ class XArmRobot(Robot):
     def _read_initial(self) -> None:
         """Pose, joints, error and state read synchronously (the SDK's properties are not filled yet)."""
         position, orientation = self._read_pose()
-        code, angles = self._api.get_servo_angle(is_radian=False)
-        if code:
-            raise UserError(f"the xArm at {self.ip} answers but reports no joint angles (SDK code {code})")
         self._position, self._orientation = position, orientation
-        self._joints = np.radians(np.asarray(angles[:6], dtype=float))
-        self._read_health()
+        self._joints = self._read_joints()
+        self._read_health(required=True)
         code, state = self._api.get_state()
         if code:
             raise UserError(f"the xArm at {self.ip} answers but reports no state (SDK code {code})")
@@ -192,13 +189,20 @@ class XArmRobot(Robot):
             raise RobotError(f"the xArm reports no pose (SDK code {code})", code=code)
         return from_sdk_pose(pose)
 
-    def _read_health(self) -> None:
+    def _read_joints(self) -> np.ndarray:
+        code, angles = self._api.get_servo_angle(is_radian=False)
+        if code:
+            raise RobotError(f"the xArm reports no joint angles (SDK code {code})", code=code)
+        return np.radians(np.asarray(angles[:6], dtype=float))
+
+    def _read_health(self, required: bool = False) -> None:
+        """Error and warning codes afresh; when the read fails the last ones stand, unless `required`."""
         ret = self._api.get_err_warn_code()   # (0, [error, warn]), or (code, message) when disconnected
         code = sdk_code(ret)
         if code == 0:
             with self._lock:
                 self._error_code, self._warn_code = (int(v) for v in ret[1][:2])
-        elif not hasattr(self, "_error_code"):
+        elif required:
             raise UserError(f"the xArm at {self.ip} answers but reports no error state (SDK code {code})")
 
     def _arm(self) -> None:
@@ -328,12 +332,9 @@ class XArmRobot(Robot):
         """A fresh measurement: pose and joints read synchronously, timed when they were read."""
         t = time.monotonic()
         position, orientation = self._read_pose()
-        code, angles = self._api.get_servo_angle(is_radian=False)
-        if code:
-            raise RobotError(f"the xArm reports no joint angles (SDK code {code})", code=code)
+        joints = self._read_joints()
         state = self.state()
-        state.time, state.position, state.orientation = t - self._t0, position, orientation
-        state.joints = np.radians(np.asarray(angles[:6], dtype=float))
+        state.time, state.position, state.orientation, state.joints = t - self._t0, position, orientation, joints
         return state
 
     def execute(self, trajectory: TrajectoryLike, execution: str | None = None) -> Motion:
@@ -341,11 +342,15 @@ class XArmRobot(Robot):
 
         `execution` overrides the constructor's choice ("stream" or "waypoints") for this motion.
         """
+        path = as_path(trajectory)
+        return self._execute(path, execution, *self._start_pose())
+
+    def _execute(self, path: Path, execution: str | None, start: tuple[np.ndarray, np.ndarray],
+                 joints: np.ndarray) -> Motion:
+        """`execute` of a path, the arm at `start` with `joints` (read by `_start_pose`)."""
         how = execution or self.execution
         if how not in (STREAM, WAYPOINTS):
             raise RobotError(f"unknown execution {how!r}: '{STREAM}' or '{WAYPOINTS}'")
-        path = as_path(trajectory)
-        start, joints = self._start_pose()
         gap, turn = _pose_gap((path.position[0], path.orientation[0]), start)
         if gap > START_TOLERANCE[0] or turn > START_TOLERANCE[1]:
             raise TrajectoryRefused(f"the trajectory starts {gap * 1000:.1f} mm and {np.degrees(turn):.1f} deg from "
@@ -386,16 +391,13 @@ class XArmRobot(Robot):
                                         f"the last motion left it after {SETTLE_S} s (still moving, or moved by "
                                         "someone): not moving")
             time.sleep(POLL_S)
-        code, angles = self._api.get_servo_angle(is_radian=False)
-        if code:
-            raise RobotError(f"the xArm reports no joint angles (SDK code {code})", code=code)
-        return reference, np.radians(np.asarray(angles[:6], dtype=float))
+        return reference, self._read_joints()
 
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
         """Jerk-limited straight line to the pose (`execution.plan_move`), checked and run like `execute`."""
-        start, _ = self._start_pose()
+        start, joints = self._start_pose()
         goal = (np.asarray(position, dtype=float), np.asarray(orientation, dtype=float))
-        return self.execute(plan_move(start, goal, self.limits, speed, acc, dt=self.dt))
+        return self._execute(plan_move(start, goal, self.limits, speed, acc, dt=self.dt), None, start, joints)
 
     def stop(self) -> None:
         """Cancel the current motion (its status becomes "stopped") and decelerate to rest in the background;
@@ -656,8 +658,9 @@ class _GripperWorker:
         self._thread = threading.Thread(target=self._run, name="xarm-gripper", daemon=True)
         self._thread.start()
 
-    def command(self, position: float, motion: Motion | None = None) -> Motion:
-        motion = motion or Motion(duration=abs(position - self.robot._gripper) / 850.0 * GRIPPER_STROKE_S)
+    def command(self, position: float) -> Motion:
+        """Send `position` (the newest command wins); its Motion ends on arrival, a grasp, a fault or timeout."""
+        motion = Motion(duration=abs(position - self.robot._gripper) / 850.0 * GRIPPER_STROKE_S)
         self._commands.put((position, motion))
         return motion
 

@@ -94,6 +94,7 @@ class Controller:
         self.servo_commands: list[tuple[float, np.ndarray]] = []   # (arrival time, target mm) for measurements
         self.record_servo = False
         self.handlers = _HANDLERS      # register -> handler(controller, payload, now); tests may spy on one
+        self._now, self._dt = 0.0, 0.01   # the latest time seen and control period (a brake starts from them)
         self.reset()
 
     # -- state --------------------------------------------------------------------------------------------
@@ -164,8 +165,6 @@ class Controller:
                 teach_sensitivity=self.settings.teach_sensitivity)
 
     # -- the control period -------------------------------------------------------------------------------
-    _now, _dt = 0.0, 0.01
-
     def control(self, now: float, dt: float) -> np.ndarray:
         """Advance the commanded pose by one period; returns the joint command (6,) for the arm."""
         with self.lock:
