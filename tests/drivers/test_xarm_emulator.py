@@ -87,5 +87,9 @@ def test_queued_moves_keep_running_after_the_client_goes_away(sdk):
     for k in range(1, 6):
         api.set_position(pose[0] + 20 * k, pose[1], pose[2], *pose[3:], speed=50, radius=5, wait=False)
     api.disconnect()
+    time.sleep(0.3)
+    _, before, _ = emulator.arm.measured()
     time.sleep(0.5)
-    assert len(emulator.controller.moves) > 0 and emulator.tcp_speed() > 0.01
+    _, after, _ = emulator.arm.measured()
+    # still moving without a client (a speed sample could fall between two moves: compare positions)
+    assert len(emulator.controller.moves) > 0 and np.linalg.norm(after - before) > 0.01
