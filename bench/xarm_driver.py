@@ -35,9 +35,9 @@ import numpy as np  # noqa: E402
 from xarm_emulated import emulated, next_host, servo_targets, wait, wait_until  # noqa: E402
 
 from bt_runtime.bus import Bus  # noqa: E402
+from bt_runtime.clock import WallClock  # noqa: E402
 from drivers.evaluation import PickAndPlace  # noqa: E402
 from drivers.execution import plan_move, stop_path  # noqa: E402
-from drivers.pacing import pace  # noqa: E402
 from drivers.robot import Limits  # noqa: E402
 from drivers.xarm.emulator import XArmEmulator  # noqa: E402
 from tests.bus.bus_fakes import free_port, loopback  # noqa: E402
@@ -45,10 +45,10 @@ from tests.bus.bus_fakes import free_port, loopback  # noqa: E402
 
 def pacing_baseline(dt: float, n: int) -> np.ndarray:
     """The driver's pacing (sleep to the next deadline) with no SDK call: intervals (s)."""
-    stamps, deadline = [], time.monotonic()
+    stamps, pacing = [], WallClock()
     for _ in range(n):
         stamps.append(time.monotonic())
-        deadline = pace(deadline, dt)
+        pacing.wait(dt)
     return np.diff(stamps)
 
 

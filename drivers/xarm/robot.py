@@ -40,11 +40,11 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
 from .. import kinematics
 from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
-from ..pacing import pace
 from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
 from .errors import check, controller_error, describe_error, describe_warning, sdk_code
 from .waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_waypoints
@@ -524,13 +524,13 @@ class XArmRobot(Robot):
         """Servo mode: one `set_servo_cartesian` per sample, paced by wall time."""
         poses = to_sdk_poses(path.position, path.orientation)
         follow = _GripperFollower(self._gripper_worker, path)
-        deadline = time.monotonic()
+        pacing = WallClock()   # holds the period; a late thread restarts its schedule rather than burst
         self._streaming = True
         sent = -1
         try:
             for k in range(len(path.t)):
                 if self._cancel.is_set():
-                    self._stream_stop(path, sent, deadline)
+                    self._stream_stop(path, sent, pacing)
                     return
                 self._raise_if_fault()
                 self._servo(poses[k])
@@ -538,11 +538,11 @@ class XArmRobot(Robot):
                 self._commanded = (path.position[k], path.orientation[k])
                 follow.update(path.t[k])
                 motion.progress = float(path.t[k] / path.t[-1])
-                deadline = pace(deadline, self.dt)
+                pacing.wait(self.dt)
         except Exception:
             if self._api.connected and not self._error_code and sent >= 0:
                 try:   # brake from the last sent sample rather than hold there at full speed
-                    self._stream_stop(path, sent, time.monotonic())
+                    self._stream_stop(path, sent, WallClock())
                 except Exception:  # noqa: BLE001 - the original failure is what the motion reports
                     log.exception("braking the xArm after a failed stream")
             raise
@@ -554,7 +554,7 @@ class XArmRobot(Robot):
         self._slot.set()
         self._check(ret, "set_servo_cartesian")
 
-    def _stream_stop(self, path: Path, k: int, deadline: float) -> None:
+    def _stream_stop(self, path: Path, k: int, pacing: WallClock) -> None:
         """Stream a jerk-limited deceleration from the last commanded sample `k`."""
         if k < 0:
             return
@@ -568,7 +568,7 @@ class XArmRobot(Robot):
                               to_sdk_poses(brake.position[1:], brake.orientation[1:]), strict=True):
             self._servo(pose)
             self._commanded = (p, o)
-            deadline = pace(deadline, self.dt)
+            pacing.wait(self.dt)
 
     def _queued(self) -> int:
         """Commands in the controller's cache, asked synchronously (a report may predate the last sends)."""

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import mujoco
 
-from ...pacing import pace
+from bt_runtime.clock import WallClock
+
 from ...sim import SimCell
 from . import wire
 from .arm import CellArm, PhysicsLoop
@@ -164,10 +165,10 @@ class XArmEmulator:
 
         def serve(client: socket.socket) -> None:
             client.settimeout(2.0)
-            deadline = time.monotonic()
+            pacing = WallClock()
             while not self._closed.is_set():
                 client.sendall(build(self.controller.snapshot()))
-                deadline = pace(deadline, period)
+                pacing.wait(period)
         return serve
 
     def _drop_clients(self, port: int | None) -> None:
