@@ -13,7 +13,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from drivers.sim import CONTROL_DT, SimCell, SimRobot, load_model  # noqa: E402
-from drivers.teacher import Teacher, run_steps  # noqa: E402
+from drivers.sim.teacher import Teacher, run_steps  # noqa: E402
 
 
 def rtf(step, seconds):

@@ -18,7 +18,7 @@ from .robot import Limits, RobotError
 
 
 def make_sim(options: dict[str, Any]) -> Backend:
-    """Options: seed (object placement; None = nominal), scene (name in drivers/assets or .xml path),
+    """Options: seed (object placement; None = nominal), scene (name in drivers/sim/assets or .xml path),
     headless (default True; False opens MuJoCo's passive viewer, which needs a display)."""
     from .sim import SimCell, SimRobot
 

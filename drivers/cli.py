@@ -29,7 +29,7 @@ def _record(args) -> int:
     if args.count < 1 or not 0 < args.rate < math.inf:
         raise UserError(f"record: --count must be at least 1 and --rate positive (got {args.count}, {args.rate})")
     from . import recorder
-    from .teacher import SKILLS  # scipy.signal: only when recording
+    from .sim.teacher import SKILLS  # scipy.signal: only when recording
     if args.robot == "xarm" and not 50 <= args.rate <= 250:
         raise UserError(f"record: --rate {args.rate} Hz; the real arm is sampled at 50 to 250 Hz")
     if args.robot != "xarm" and args.skill not in SKILLS:

@@ -2,7 +2,7 @@
 
 The chain is hand-written with numpy (six fixed transforms and z rotations) rather than loaded from the MJCF
 so that the real-arm driver can check joint limits without MuJoCo; tests check it matches
-`drivers/assets/xarm6.xml`. IK is damped least squares on the geometric Jacobian, warm-started from
+`drivers/sim/assets/xarm6.xml`. IK is damped least squares on the geometric Jacobian, warm-started from
 `q_init`, respecting the vendor's joint limits.
 """
 

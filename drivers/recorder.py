@@ -54,7 +54,7 @@ def record_sim(skill: str, out_dir, count: int = 8, seed: int = 0, rate: float =
     `seed`, `seed + 1`, ...; a seed whose demonstration is refused by the limits or fails (object not
     held, nothing poured) is reported and skipped. Returns the files written (`<skill>_<seed>.csv`)."""
     from .sim import CONTROL_DT, SimCell, SimRobot
-    from .teacher import SKILLS, Teacher, run_steps
+    from .sim.teacher import SKILLS, Teacher, run_steps
 
     if skill not in SKILLS:
         raise ValueError(f"unknown skill '{skill}'; the teacher knows {', '.join(SKILLS)}")

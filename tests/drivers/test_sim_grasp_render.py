@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from drivers import Limits, kinematics, scene  # noqa: E402
 from drivers.execution import Path  # noqa: E402
 from drivers.sim import SimCell, SimRobot  # noqa: E402
-from drivers.teacher import Teacher, run_steps  # noqa: E402
+from drivers.sim.teacher import Teacher, run_steps  # noqa: E402
 from perception import detect_markers  # noqa: E402
 
 GLASS_CLOSING = 600          # perception/config/glossary.yaml: the gripper position that holds the glass

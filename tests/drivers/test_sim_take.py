@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drivers.sim import HANDED_OVER, SimCell, SimRobot
-from drivers.teacher import Teacher, run_steps
+from drivers.sim.teacher import Teacher, run_steps
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ from bt_runtime import Runner, UserError, hri
 from bt_runtime.backend import Backend, make_backend
 from bt_runtime.clock import SteppedClock
 from bt_runtime.hri import CONFIRMED, REFUSED, HriChannel
-from drivers import sim_human
-from drivers.sim_human import SimHuman
+from drivers.sim import human as sim_human
+from drivers.sim.human import SimHuman
 
 
 @pytest.fixture(scope="module")

@@ -162,7 +162,7 @@ def test_unwritable_log_fails_before_the_robot_backend_starts(bad, monkeypatch, 
 
 
 def test_record_help_names_every_skill_the_teacher_knows(capsys):
-    from drivers.teacher import SKILLS
+    from drivers.sim.teacher import SKILLS
 
     with pytest.raises(SystemExit):
         cli.main(["record", "--help"])

@@ -1,9 +1,4 @@
-"""Task evaluation in MuJoCo: run a tree on N randomised scenes, judge each run from the simulator's
-ground truth, and report the task success rate (TSR), per-subtask success rates (SSR) and the causes
-of failure.
-
-Trial i uses the scene seed `seed + i`; everything (layout, physics, learners, the simulated person) is
-seeded, so a seed repeats exactly. A judge watches every tick (what the gripper held, whether the glass
+"""Judges of a task run from the simulator's ground truth. A judge watches every tick (what the gripper held, whether the glass
 was capped while it was being shaken) and rules at the end:
 
 - pick_and_place: pick (the object was held), place (it rests on/in the target, let go);
@@ -18,22 +13,14 @@ was capped while it was being shaken) and rules at the end:
 
 from __future__ import annotations
 
-import sys
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from py_trees.common import Status
 from scipy.ndimage import uniform_filter1d
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.backend import make_backend
-from bt_runtime.context import Context
-from bt_runtime.loader import build_tree
-from bt_runtime.runner import Runner
-
-from .liquid import FILL
+from ..sim.liquid import FILL
 
 QUANTITY_TOLERANCE = 0.15
 SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
@@ -189,115 +176,3 @@ def judge_for(task: str):
         if task == name or task.startswith(name + "_"):
             return cls
     return Judge
-
-
-class _Watch:
-    """Runner observer feeding the judge every tick."""
-
-    def __init__(self, judge: Judge):
-        self.judge = judge
-
-    def start(self, tree, context):
-        pass
-
-    def tick(self, tree, tick_count, now):
-        self.judge.tick(now)
-
-    def stop(self, tree, status):
-        pass
-
-
-@dataclass
-class TrialResult:
-    seed: int
-    success: bool
-    subtasks: dict[str, list[bool]]
-    causes: list[str]
-    tree_status: str
-    sim_time: float
-    wall_time: float
-
-
-def tree_failure(root) -> str:
-    """The feedback of the first failed leaf on the failing path (why the tree says it failed)."""
-    node = root
-    while getattr(node, "children", None):
-        failed = [c for c in node.children if c.status == Status.FAILURE]
-        if not failed:
-            break
-        node = failed[-1]
-    return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name
-
-
-def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: float = 600.0,
-              options: dict | None = None) -> TrialResult:
-    """One run of a checked tree on the scene of `seed`, judged; `options` go to the backend and its
-    service providers (e.g. {"human": "silent"} for a simulated person who never answers)."""
-    started = time.perf_counter()
-    backend = make_backend("sim", {"seed": seed, "headless": True, "tree": doc.name, **(options or {})})
-    try:
-        context = Context(clock=backend.clock, services=backend.services, seed=seed)
-        tree = build_tree(doc, overrides, context)
-        board = {**doc.blackboard, **overrides}
-        judge = judge_for(doc.name)(backend.services["sim"], board)
-        result = Runner(tree, rate=rate, time_limit=time_limit, observers=[_Watch(judge)]).run()
-        ok = result.status == Status.SUCCESS
-        verdict = judge.verdict(ok)
-        # plain bools: a judge's checks are numpy comparisons, which json cannot write
-        subtasks = {name: [bool(o) for o in outcomes] for name, outcomes in verdict.subtasks.items()}
-        success = ok and all(all(v) for v in subtasks.values())
-        causes = list(verdict.causes)
-        if not ok:
-            causes.insert(0, f"tree {result.reason}: {tree_failure(tree.root)}")
-        return TrialResult(seed, success, subtasks, causes, result.status.name, result.time,
-                           time.perf_counter() - started)
-    finally:
-        backend.close()
-
-
-@dataclass
-class Report:
-    task: str
-    seed: int
-    trials: list[TrialResult] = field(default_factory=list)
-
-    def as_dict(self) -> dict:
-        n = len(self.trials)
-        names = sorted({k for t in self.trials for k in t.subtasks})
-        ssr = {}
-        for name in names:
-            outcomes = [o for t in self.trials for o in t.subtasks.get(name, [])]
-            ssr[name] = sum(outcomes) / len(outcomes) if outcomes else None
-        return {"task": self.task, "seed": self.seed, "trials": n,
-                "tsr": sum(t.success for t in self.trials) / n if n else None, "ssr": ssr,
-                "failures": [{"seed": t.seed, "tree": t.tree_status, "causes": t.causes}
-                             for t in self.trials if not t.success],
-                "sim_time_per_trial": float(np.mean([t.sim_time for t in self.trials])) if n else None,
-                "wall_time_per_trial": float(np.mean([t.wall_time for t in self.trials])) if n else None,
-                "results": [{"seed": t.seed, "success": t.success, "subtasks": t.subtasks} for t in self.trials]}
-
-
-def evaluate(doc, trials: int, seed: int = 0, overrides: dict | None = None, progress=None, **run) -> Report:
-    """Run `trials` trials of a checked tree (seeds seed .. seed + trials - 1); `progress(i, n, trial)`."""
-    report = Report(doc.name, seed)
-    for i in range(trials):
-        report.trials.append(run_trial(doc, seed + i, dict(overrides or {}), **run))
-        if progress:
-            progress(i + 1, trials, report.trials[-1])
-    return report
-
-
-def progress_bar(stream=sys.stderr):
-    """A progress callback drawing `task [####  ] i/n, successes` on one line of `stream`."""
-    succeeded = 0
-
-    def draw(i: int, n: int, trial: TrialResult):
-        nonlocal succeeded
-        succeeded += trial.success
-        filled = int(30 * i / n)
-        stream.write(f"\r[{'#' * filled}{' ' * (30 - filled)}] {i}/{n} trials, {succeeded} succeeded, "
-                     f"last {trial.wall_time:.1f} s")
-        if i == n:
-            stream.write("\n")
-        stream.flush()
-    return draw

@@ -38,7 +38,7 @@ def summary(report: dict) -> str:
 def eval_command(args) -> int:
     if args.trials < 1:
         raise UserError(f"--trials must be at least 1, got {args.trials}")
-    from .evaluation import evaluate, progress_bar
+    from .trials import evaluate, progress_bar
 
     doc = read_tree(args.file)
     report = evaluate(doc, args.trials, args.seed, parse_sets(args.set), progress=progress_bar(),

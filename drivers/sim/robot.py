@@ -1,0 +1,155 @@
+"""The simulated xArm6 (`SimRobot`): follows checked trajectories with the cell's joint position servos.
+
+Every trajectory is resampled at the control period, solved by IK once before it starts (that is the
+joint-limit check too), and each period the servo target is the interpolated joint position plus velocity
+feed-forward (kv/kp times the joint velocity), which removes the servo's velocity lag.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .. import kinematics
+from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
+from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
+from .cell import CONTROL_DT, GRIPPER_OPEN_M, SimCell, quat_xyzw
+
+START_TOLERANCE = (0.01, 0.05)  # m, rad: how far a trajectory may start from the commanded pose
+
+
+class SimRobot(Robot):
+    """The simulated xArm6: motions progress only when the cell steps."""
+
+    def __init__(self, cell: SimCell, limits: Limits | None = None):
+        self.cell = cell
+        self.limits = limits or Limits()
+        m = cell.model
+        self._kv_over_kp = np.array([-m.actuator_biasprm[i, 2] / m.actuator_gainprm[i, 0] for i in range(6)])
+        self._tendon = m.tendon("grip").id
+        cell.add_controller(self)
+        self.reset()
+
+    def reset(self) -> None:
+        self._q_cmd = self.cell.data.qpos[:6].copy()
+        self._segment: dict | None = None
+        self._grip: Motion | None = None
+        self._grip_since = 0.0
+
+    # -- Robot interface ----------------------------------------------------------------------------------
+    def state(self) -> RobotState:
+        d = self.cell.data
+        site = d.site("tcp")
+        return RobotState(time=float(d.time), joints=d.qpos[:6].copy(), position=site.xpos.copy(),
+                          orientation=quat_xyzw(site.xmat), gripper=self._gripper_units(),
+                          moving=self._segment is not None)
+
+    def commanded_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The TCP pose the servos are being driven to (where a new trajectory must start)."""
+        return kinematics.fk(self._q_cmd)
+
+    def execute(self, trajectory) -> Motion:
+        if self._segment is not None:
+            raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
+        path = as_path(trajectory)
+        check_trajectory(path, self.limits)
+        p0, o0 = self.commanded_pose()
+        dist = float(np.linalg.norm(path.position[0] - p0))
+        angle = float((Rotation.from_quat(path.orientation[0]) * Rotation.from_quat(o0).inv()).magnitude())
+        if dist > START_TOLERANCE[0] or angle > START_TOLERANCE[1]:
+            raise TrajectoryRefused(f"trajectory starts {dist * 1000:.0f} mm and {np.degrees(angle):.1f} deg from "
+                                    f"the current TCP pose (tolerance {START_TOLERANCE[0] * 1000:.0f} mm, "
+                                    f"{np.degrees(START_TOLERANCE[1]):.0f} deg); move_to its start first")
+        dense = retime(path, self.limits, CONTROL_DT)
+        q = check_trajectory(dense, self.limits, kinematics.ik, q_start=self._q_cmd)
+        return self._start(dense, q)
+
+    def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
+        return self.execute(plan_move(self.commanded_pose(), (position, orientation), self.limits, speed, acc,
+                                      CONTROL_DT))
+
+    def stop(self) -> None:
+        seg = self._segment
+        if seg is None or seg.get("stopping"):
+            return
+        path, tau = seg["path"], self.cell.time - seg["t0"]
+        i = int(np.clip(np.searchsorted(path.t, tau), 1, len(path.t) - 1))
+        dt = path.t[i] - path.t[i - 1]
+        v = (path.position[i] - path.position[i - 1]) / dt
+        rots = Rotation.from_quat(path.orientation[[i - 1, i]])
+        w = (rots[1] * rots[0].inv()).as_rotvec() / dt
+        p, o = kinematics.fk(self._q_cmd)
+        brake = stop_path(p, o, v, w, self.limits, CONTROL_DT)
+        q = np.empty((len(brake.t), 6))
+        q_prev = self._q_cmd
+        for k in range(len(brake.t)):
+            try:
+                q_prev = kinematics.ik(brake.position[k], brake.orientation[k], q_prev)
+            except TrajectoryRefused:
+                pass  # hold the last solvable target rather than refuse a stop
+            q[k] = q_prev
+        seg["motion"].status = "stopped"
+        if len(brake.t) < 2:  # at rest already (stop_path gives one sample): hold here, nothing to play
+            self._q_cmd, self._segment = q[-1], None
+            return
+        self._start(brake, q)
+        self._segment["stopping"] = True
+
+    def _start(self, path: Path, q: np.ndarray) -> Motion:
+        motion = Motion(duration=path.duration)
+        self._segment = {"path": path, "q": q, "t0": self.cell.time, "motion": motion}
+        return motion
+
+    def gripper(self, position: float) -> Motion:
+        try:
+            value = float(position)
+        except (TypeError, ValueError):
+            raise RobotError(f"gripper position must be a number 0..850, got {position!r}") from None
+        if not 0 <= value <= 850:
+            raise RobotError(f"gripper position {value} outside 0..850 (0 closed, 850 open)")
+        self.cell.data.ctrl[6] = value / 850 * GRIPPER_OPEN_M
+        if self._grip is not None and self._grip.running:
+            self._grip.status = "stopped"
+        self._grip = Motion()
+        self._grip_since = self.cell.time
+        return self._grip
+
+    # -- control (called by the cell every period) --------------------------------------------------------
+    def control(self, time: float) -> None:
+        seg = self._segment
+        if seg is not None:
+            tau = time + CONTROL_DT - seg["t0"]   # the target for the end of this period
+            path, q = seg["path"], seg["q"]
+            k = np.searchsorted(path.t, tau)
+            if k >= len(path.t):
+                self._q_cmd = q[-1]
+                qd = np.zeros(6)
+                motion = seg["motion"]
+                if motion.running:
+                    motion.status, motion.progress = "done", 1.0
+                self._segment = None
+            else:
+                k = max(k, 1)
+                frac = (tau - path.t[k - 1]) / (path.t[k] - path.t[k - 1])
+                self._q_cmd = q[k - 1] + frac * (q[k] - q[k - 1])
+                qd = (q[k] - q[k - 1]) / (path.t[k] - path.t[k - 1])
+                if seg["motion"].running:
+                    seg["motion"].progress = float(tau / max(path.duration, 1e-9))
+                    if path.gripper is not None:
+                        self.cell.data.ctrl[6] = np.interp(tau, path.t, path.gripper) / 850 * GRIPPER_OPEN_M
+                seg["motion"].history.append((time, *self.cell.data.site("tcp").xpos))
+            self.cell.data.ctrl[:6] = self._q_cmd + self._kv_over_kp * qd
+        self._update_gripper(time)
+
+    def _gripper_units(self) -> float:
+        return float(self.cell.data.ten_length[self._tendon] / GRIPPER_OPEN_M * 850)
+
+    def _update_gripper(self, time: float) -> None:
+        grip = self._grip
+        if grip is None or not grip.running or time - self._grip_since < 0.1:
+            return
+        target = self.cell.data.ctrl[6] / GRIPPER_OPEN_M * 850
+        speed = abs(self.cell.data.qvel[6]) + abs(self.cell.data.qvel[7])
+        if abs(self._gripper_units() - target) < 20 or speed < 1e-3:   # reached, or blocked by an object
+            grip.status, grip.progress = "done", 1.0
+            grip.duration = time - self._grip_since
