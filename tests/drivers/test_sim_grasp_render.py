@@ -9,7 +9,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from drivers import Limits, kinematics, scene  # noqa: E402
+from drivers import Limits, kinematics  # noqa: E402
+from drivers.sim import scene  # noqa: E402
 from drivers.execution import Path  # noqa: E402
 from drivers.sim import SimCell, SimRobot  # noqa: E402
 from drivers.sim.teacher import Teacher, run_steps  # noqa: E402
