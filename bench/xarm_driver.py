@@ -36,7 +36,7 @@ from xarm_emulated import emulated, next_host, servo_targets, wait, wait_until  
 
 from bt_runtime.bus import Bus  # noqa: E402
 from bt_runtime.clock import WallClock  # noqa: E402
-from drivers.evaluation import PickAndPlace  # noqa: E402
+from drivers.evaluation.judges import PickAndPlace  # noqa: E402
 from drivers.execution import plan_move, stop_path  # noqa: E402
 from drivers.robot import Limits  # noqa: E402
 from drivers.xarm.emulator import XArmEmulator  # noqa: E402

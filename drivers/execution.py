@@ -89,20 +89,34 @@ def _check_duration(duration: float, what: str) -> None:
         raise TrajectoryRefused(f"{what} would last {duration:.4g} s, more than the {MAX_DURATION_S:g} s a motion may")
 
 
-def _speeds(path: Path):
+def _speeds(path: Path, at_rest: bool):
+    """Norms of TCP speed (M-1,), acceleration, angular speed (M-1,) and angular acceleration: (M-2,)
+    between samples, or with `at_rest` (M,), the steps from rest into the first sample and from the
+    last sample to rest included (a path that starts or ends at speed would command an unbounded
+    acceleration there)."""
     dt = np.diff(path.t)
     v = np.diff(path.position, axis=0) / dt[:, None]
     rots = Rotation.from_quat(path.orientation)
     w = (rots[1:] * rots[:-1].inv()).as_rotvec() / dt[:, None]
     tm = 0.5 * (path.t[1:] + path.t[:-1])
-    a = np.diff(v, axis=0) / np.diff(tm)[:, None] if len(v) > 1 else np.zeros((0, 3))
-    al = np.diff(w, axis=0) / np.diff(tm)[:, None] if len(w) > 1 else np.zeros((0, 3))
+    if at_rest:
+        rest = np.zeros((1, 3))
+        tm = np.concatenate([[tm[0] - dt[0]], tm, [tm[-1] + dt[-1]]])
+        v_ext, w_ext = np.vstack([rest, v, rest]), np.vstack([rest, w, rest])
+    else:
+        v_ext, w_ext = v, w
+    a = np.diff(v_ext, axis=0) / np.diff(tm)[:, None] if len(v_ext) > 1 else np.zeros((0, 3))
+    al = np.diff(w_ext, axis=0) / np.diff(tm)[:, None] if len(w_ext) > 1 else np.zeros((0, 3))
     return (np.linalg.norm(v, axis=1), np.linalg.norm(a, axis=1),
             np.linalg.norm(w, axis=1), np.linalg.norm(al, axis=1))
 
 
-def check_trajectory(traj, limits: Limits, ik: Callable | None = None, q_start=None) -> np.ndarray | None:
+def check_trajectory(traj, limits: Limits, ik: Callable | None = None, q_start=None,
+                     at_rest: bool = True) -> np.ndarray | None:
     """Refuse `traj` (TrajectoryRefused) if any sample breaks a limit; nothing is moved either way.
+
+    `at_rest`: the trajectory is what the arm is commanded, from rest and to rest, so the first and last
+    steps count; False for a path still to be retimed (which brings its ends to rest).
 
     With `ik(position, quat, q_init) -> q` (e.g. `drivers.kinematics.ik`) every sample is solved from
     `q_start` (default `kinematics.HOME`) on and the joint path (M, 6) is returned after checking joint
@@ -117,16 +131,20 @@ def check_trajectory(traj, limits: Limits, ik: Callable | None = None, q_start=N
         raise TrajectoryRefused(
             f"sample {i} (t = {path.t[i]:.3f} s) at {np.round(path.position[i], 3).tolist()} m is outside "
             f"the workspace box {list(limits.workspace_min)} .. {list(limits.workspace_max)}")
-    v, a, w, al = _speeds(path)
+    v, a, w, al = _speeds(path, at_rest)
+    acc_offset = 0 if at_rest else 1
     for name, values, limit, unit, offset in (
-            ("TCP speed", v, limits.max_tcp_speed, "m/s", 1), ("TCP acceleration", a, limits.max_tcp_acc, "m/s^2", 1),
+            ("TCP speed", v, limits.max_tcp_speed, "m/s", 1),
+            ("TCP acceleration", a, limits.max_tcp_acc, "m/s^2", acc_offset),
             ("angular speed", w, limits.max_angular_speed, "rad/s", 1),
-            ("angular acceleration", al, limits.max_angular_acc, "rad/s^2", 1)):
+            ("angular acceleration", al, limits.max_angular_acc, "rad/s^2", acc_offset)):
         over = np.nonzero(values > limit * TOLERANCE)[0]
         if len(over):
             i = over[0]
+            rest = " (the arm rests before and after a trajectory)" if at_rest and offset == 0 and \
+                i in (0, len(path.t) - 1) else ""
             raise TrajectoryRefused(f"{name} {values[i]:.3f} {unit} at sample {i + offset} "
-                                    f"(t = {path.t[i + offset]:.3f} s) exceeds the limit {limit} {unit}")
+                                    f"(t = {path.t[i + offset]:.3f} s) exceeds the limit {limit} {unit}{rest}")
     if ik is None:
         return None
     q = np.empty((len(path.t), 6))
@@ -224,18 +242,52 @@ def stop_path(position, orientation, velocity, angular_velocity, limits: Limits,
 
 def retime(traj, limits: Limits, dt: float = 0.01) -> Path:
     """`traj` resampled every `dt` (cubic spline in position, rotation spline in orientation), slowed down
-    uniformly if needed so that TCP speed and acceleration and angular ones fit `limits`."""
+    uniformly if needed so that TCP speed and acceleration and angular ones fit `limits`, and brought
+    from rest and to rest along its own path where it starts or ends at speed (a learned skill's part
+    ending at the gripper event does): the path is unchanged, only its timing at the ends."""
     path = as_path(traj)
-    v, a, w, al = _speeds(path)
+    v, a, w, al = _speeds(path, at_rest=False)
     factor = max(1.0, v.max(initial=0) / limits.max_tcp_speed, w.max(initial=0) / limits.max_angular_speed,
                  np.sqrt(a.max(initial=0) / limits.max_tcp_acc), np.sqrt(al.max(initial=0) / limits.max_angular_acc))
+    ramps = [_ramp_time(v[i] / factor, w[i] / factor, limits, dt) for i in (0, -1)]
+    while sum(ramps) > 2 * (path.t[-1] - path.t[0]) * factor:   # too short for both ramps: slow it more
+        factor *= 1.25
+        ramps = [_ramp_time(v[i] / factor, w[i] / factor, limits, dt) for i in (0, -1)]
     t = (path.t - path.t[0]) * factor
-    _check_duration(t[-1], "the trajectory slowed to the limits")
-    new_t = np.append(np.arange(0.0, t[-1], dt), t[-1])
-    if len(new_t) > 2 and new_t[-1] - new_t[-2] < 1e-9:
-        new_t = new_t[:-1]
-        new_t[-1] = t[-1]
-    position = CubicSpline(t, path.position)(new_t)
-    orientation = RotationSpline(t, Rotation.from_quat(path.orientation))(new_t).as_quat()
-    gripper = None if path.gripper is None else np.interp(new_t, t, path.gripper)
-    return Path(new_t, position, orientation, gripper)
+    _check_duration(t[-1] + 0.5 * sum(ramps), "the trajectory slowed to the limits")
+    tau = _time_law(t[-1], *ramps, dt)
+    position = CubicSpline(t, path.position)(tau)
+    orientation = RotationSpline(t, Rotation.from_quat(path.orientation))(tau).as_quat()
+    gripper = None if path.gripper is None else np.interp(tau, t, path.gripper)
+    return Path(dt * np.arange(len(tau)), position, orientation, gripper)
+
+
+def _ramp_time(speed: float, spin: float, limits: Limits, dt: float) -> float:
+    """How long the time law takes to bring the path's end speed from or to rest: 0 when one sample step
+    does it within half the acceleration limits, else long enough that the ramp's peak acceleration
+    (1.875 speed / ramp for the smoothstep) stays under half of them, the other half left to the path."""
+    need = max(speed / limits.max_tcp_acc, spin / limits.max_angular_acc)
+    return 0.0 if need <= 0.5 * dt else 3.75 * need
+
+
+def _time_law(duration: float, ramp_in: float, ramp_out: float, dt: float) -> np.ndarray:
+    """Path times to sample at new times 0, dt, 2dt, ...: the path's own timing in the middle; over
+    `ramp_in` and `ramp_out` seconds at the ends its rate rises from 0 / falls to 0 as a quintic
+    smoothstep, whose integral is ramp * (2.5x^4 - 3x^5 + x^6), x the fraction of the ramp. Hand-written:
+    no library offers a time law that keeps a given path (ruckig plans its own)."""
+    def integral(x):
+        return 2.5 * x**4 - 3 * x**5 + x**6
+
+    total = duration + 0.5 * (ramp_in + ramp_out)
+    sigma = np.append(np.arange(0.0, total, dt), total)
+    if sigma.size > 2 and sigma[-1] - sigma[-2] < 1e-9:
+        sigma = sigma[:-1]
+        sigma[-1] = total
+    tau = sigma - 0.5 * ramp_in
+    if ramp_in > 0:
+        head = sigma < ramp_in
+        tau[head] = ramp_in * integral(sigma[head] / ramp_in)
+    if ramp_out > 0:
+        tail = total - sigma < ramp_out
+        tau[tail] = duration - ramp_out * integral((total - sigma[tail]) / ramp_out)
+    return np.clip(tau, 0.0, duration)

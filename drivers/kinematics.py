@@ -131,11 +131,13 @@ def ik(position, quat, q_init=None, tol: float = 1e-4, max_iter: int = 200, damp
     target_R = Rotation.from_quat(np.asarray(quat, dtype=float).reshape(4))
     q = HOME.copy() if q_init is None else _as_joints(q_init).copy()
     lam2 = damping ** 2
-    for _ in range(max_iter):
+    for i in range(max_iter):
         T = fk_matrix(q)
         e_pos = target_p - T[:3, 3]
         e_rot = (target_R * Rotation.from_matrix(T[:3, :3]).inv()).as_rotvec()
-        if np.linalg.norm(e_pos) < tol and np.linalg.norm(e_rot) < 10 * tol:
+        # at least one step: a warm start already within `tol` would otherwise be returned unchanged, and
+        # a slow trajectory's joints would move in steps of `tol` (0.1 mm lumps, accelerations of 2 m/s^2)
+        if i > 0 and np.linalg.norm(e_pos) < tol and np.linalg.norm(e_rot) < 10 * tol:
             return q
         e = np.concatenate([e_pos, 0.3 * e_rot])  # weight rotation error: 0.3 m per rad
         J = jacobian(q)

@@ -222,3 +222,6 @@ class SimCell:
         for r in self._renderers.values():
             r.close()
         self._renderers.clear()
+        # the robot and the cell refer to each other: left to the cycle collector, closed cells piled up
+        # (30 MB more after 30 cells, before a full collection)
+        self._controllers.clear()

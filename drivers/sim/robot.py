@@ -52,7 +52,7 @@ class SimRobot(Robot):
         if self._segment is not None:
             raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
         path = as_path(trajectory)
-        check_trajectory(path, self.limits)
+        check_trajectory(path, self.limits, at_rest=False)   # retimed below: from and to rest
         p0, o0 = self.commanded_pose()
         dist = float(np.linalg.norm(path.position[0] - p0))
         angle = float((Rotation.from_quat(path.orientation[0]) * Rotation.from_quat(o0).inv()).magnitude())

@@ -355,12 +355,13 @@ class XArmRobot(Robot):
         if gap > START_TOLERANCE[0] or turn > START_TOLERANCE[1]:
             raise TrajectoryRefused(f"the trajectory starts {gap * 1000:.1f} mm and {np.degrees(turn):.1f} deg from "
                                     "the TCP; move_to its first pose before executing it")
-        check_trajectory(path, self.limits, ik=kinematics.ik, q_start=joints)
+        check_trajectory(path, self.limits, ik=kinematics.ik, q_start=joints, at_rest=False)
         if how == STREAM:
             self._set_mode(SERVO_MODE)
             if self._api.mode != SERVO_MODE:   # the SDK answers 0 to servo commands in another mode
                 raise RobotError(f"the xArm is in mode {self._api.mode}, not servo mode: nothing was sent")
             samples = retime(path, self.limits, dt=self.dt)
+            check_trajectory(samples, self.limits)   # what is streamed, from and to rest
             return self._start(lambda m: self._stream(m, samples), samples.duration)
         self._set_mode(POSITION_MODE)
         waypoints = to_waypoints(path, self.limits)

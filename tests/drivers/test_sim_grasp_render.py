@@ -10,9 +10,12 @@ import pytest  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from drivers import Limits, kinematics  # noqa: E402
-from drivers.sim import scene  # noqa: E402
 from drivers.execution import Path  # noqa: E402
-from drivers.sim import SimCell, SimRobot  # noqa: E402
+from drivers.sim import (  # noqa: E402
+    SimCell,
+    SimRobot,
+    scene,  # noqa: E402
+)
 from drivers.sim.teacher import Teacher, run_steps  # noqa: E402
 from perception import detect_markers  # noqa: E402
 

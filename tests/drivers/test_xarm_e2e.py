@@ -14,7 +14,7 @@ import pytest
 from xarm_emulated import emulator_on, next_host, wait_until
 
 from bt_runtime.bus import Bus
-from drivers.evaluation import PickAndPlace
+from drivers.evaluation.judges import PickAndPlace
 from drivers.execution import stop_path
 from drivers.robot import Limits
 from drivers.xarm.robot import XArmRobot

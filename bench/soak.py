@@ -1,0 +1,97 @@
+"""Soak: many simulated episodes in one process, and the memory they leave behind.
+
+Each episode is what a long-running service does per task: a MuJoCo backend (cell, simulated arm,
+services), the tree built on it, run to the end by the Runner with the flight recorder on, everything
+closed. The tree moves the arm, closes and opens the gripper and waits (bench/soak_tree.yaml). The
+baseline, in the same run, is the backend alone made and closed as often (MuJoCo's and the services'
+share). Prints resident memory after a warm-up and at the end, the growth per episode, and the ratio
+of the episodes' growth to the baseline's. Goal: under 10 MB of growth over 1000 episodes.
+
+    python bench/soak.py [--episodes 1000] [--warmup 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import sys
+import time
+from pathlib import Path
+
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(var, "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from py_trees.common import Status  # noqa: E402
+
+from bt_runtime.backend import make_backend  # noqa: E402
+from bt_runtime.context import Context  # noqa: E402
+from bt_runtime.loader import build_tree  # noqa: E402
+from bt_runtime.recorder import FlightRecorder  # noqa: E402
+from bt_runtime.runner import Runner  # noqa: E402
+from bt_runtime.treefile import read_tree  # noqa: E402
+
+TREE = Path(__file__).with_name("soak_tree.yaml")
+
+
+def rss_mb() -> float:
+    """Resident set size of this process, MB (Linux /proc)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError("no VmRSS in /proc/self/status")
+
+
+def episode(doc, seed: int, log: Path) -> None:
+    backend = make_backend("sim", {"seed": seed, "headless": True, "tree": doc.name})
+    try:
+        tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=seed))
+        result = Runner(tree, rate=50.0, time_limit=60.0, observers=[FlightRecorder(log)]).run()
+        if result.status != Status.SUCCESS:
+            raise SystemExit(f"episode {seed}: the soak tree ended {result.status.name} ({result.reason})")
+    finally:
+        backend.close()
+
+
+def backend_only(seed: int) -> None:
+    make_backend("sim", {"seed": seed, "headless": True, "tree": "soak"}).close()
+
+
+def soak(step, episodes: int, warmup: int) -> tuple[float, float, float]:
+    """(MB after warm-up, MB at the end, seconds per episode) of `episodes` calls of step(i)."""
+    for i in range(warmup):
+        step(i)
+    gc.collect()
+    before, started = rss_mb(), time.perf_counter()
+    for i in range(warmup, warmup + episodes):
+        step(i)
+    gc.collect()
+    return before, rss_mb(), (time.perf_counter() - started) / episodes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--warmup", type=int, default=20)
+    args = parser.parse_args()
+    doc = read_tree(TREE)
+    log = Path(os.environ.get("TMPDIR", "/tmp")) / f"soak-{os.getpid()}.jsonl"
+    try:
+        b0, b1, bt = soak(backend_only, args.episodes, args.warmup)
+        e0, e1, et = soak(lambda i: episode(doc, i, log), args.episodes, args.warmup)
+    finally:
+        log.unlink(missing_ok=True)
+    base, grow = b1 - b0, e1 - e0
+    print(f"baseline (backend made and closed) x{args.episodes}: {b0:.1f} -> {b1:.1f} MB, growth {base:+.2f} MB, "
+          f"{bt * 1000:.0f} ms each")
+    print(f"episodes (tree run, recorded)     x{args.episodes}: {e0:.1f} -> {e1:.1f} MB, growth {grow:+.2f} MB "
+          f"({grow * 1024 / args.episodes:+.1f} kB per episode), {et:.2f} s each")
+    print(f"growth ratio episodes / baseline: {grow / base:.2f}" if abs(base) > 0.05 else
+          "growth ratio: baseline grew less than 0.05 MB")
+    print(f"goal: under 10 MB over 1000 episodes: {'met' if grow * 1000 / args.episodes < 10 else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
