@@ -12,7 +12,6 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 _REF = re.compile(r"^\{(/?)([A-Za-z_][\w-]*)((?:\.[\w-]+)*)\}$")
-_ESCAPED = re.compile(r"^\{\{(.*)\}\}$", re.S)
 _EMBEDDED = re.compile(r"\{\{|\}\}|\{(/?[A-Za-z_][\w-]*(?:\.[\w-]+)*)\}")
 _MISSING = object()
 
@@ -156,8 +155,13 @@ def parse_ref(text: str) -> Ref | None:
     return Ref(root + name, tuple(p for p in path.split(".") if p))
 
 
+def has_refs(text: str) -> bool:
+    """Whether `text` names a blackboard entry: whole (`"{key}"`) or inside (`"uncap:{key}"`)."""
+    return any(m.group(1) is not None for m in _EMBEDDED.finditer(text))
+
+
 def interpolate(text: str, scope: Scope) -> str:
-    """`text` with every embedded `{key}` replaced by the entry's value (`{{` and `}}` are braces)."""
+    """`text` with every embedded `{key}` replaced by the entry's text (`{{` and `}}` are braces)."""
     def replace(m: re.Match) -> str:
         if m.group(1) is None:
             return m.group(0)[0]
@@ -166,20 +170,35 @@ def interpolate(text: str, scope: Scope) -> str:
     return _EMBEDDED.sub(replace, text)
 
 
+class Interpolated:
+    """A string with `{key}` references inside it, read (as text) when `get` is called."""
+
+    __slots__ = ("text",)
+
+    def __init__(self, text: str):
+        self.text = text
+
+    def get(self, scope: Scope) -> str:
+        return interpolate(self.text, scope)
+
+
 def compile_value(value: Any):
-    """A Literal, Ref or Composite for a raw YAML value; `{{text}}` becomes the literal `{text}`."""
+    """A Literal, Ref, Interpolated or Composite for a raw YAML value.
+
+    A whole-string `"{key}"` is a Ref (the entry keeps its type); a string with `{key}` inside is
+    Interpolated (a string); `{{` and `}}` are literal braces in either kind of string."""
     if isinstance(value, str):
         ref = parse_ref(value)
         if ref is not None:
             return ref
-        esc = _ESCAPED.match(value)
-        return Literal("{" + esc.group(1) + "}" if esc else value)
+        return Interpolated(value) if has_refs(value) else Literal(_EMBEDDED.sub(lambda m: m.group(0)[0], value))
     if isinstance(value, list):
         items = [compile_value(v) for v in value]
-        return Composite(items, False) if any(not isinstance(v, Literal) for v in items) else Literal(value)
+        return Composite(items, False) if any(not isinstance(v, Literal) for v in items) else Literal(
+            [v.value for v in items])
     if isinstance(value, dict):
         items = {k: compile_value(v) for k, v in value.items()}
         if any(not isinstance(v, Literal) for v in items.values()):
             return Composite(items, True)
-        return Literal(value)
+        return Literal({k: v.value for k, v in items.items()})
     return Literal(value)

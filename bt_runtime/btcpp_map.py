@@ -3,8 +3,9 @@
 A `Builtin` says: our type `ours` with the parameter values `fixed` is BT.CPP's `<tag>` with the
 attributes `constants`; our parameters `ports` are its ports of other names, multiplied by `scale`
 (seconds to milliseconds). The other core and robot node types are custom BT.CPP nodes of the same
-name and parameters, declared in `<TreeNodesModel>`. BT.CPP built-ins without an equivalent here are
-listed in UNSUPPORTED with the reason a refusal gives.
+name and parameters, declared in `<TreeNodesModel>`. `Switch` and `TryCatch` arrange their children by
+parameter, so btcpp_xml maps them itself (SWITCH_TAGS, TRY_CATCH). BT.CPP built-ins without an equivalent
+here are listed in UNSUPPORTED with the reason a refusal gives.
 """
 
 from __future__ import annotations
@@ -57,16 +58,19 @@ BUILTINS = (
 )
 BTCPP_DEFAULTS = {("Parallel", "success_count"): "-1", ("Parallel", "failure_count"): "1",
                   ("RunOnce", "then_skip"): "true"}
-BUILTIN_TYPES = frozenset(b.ours for b in BUILTINS)
+# Switch: `<SwitchN variable=".." case_1=".." .. case_N="..">` with N case children and the default last
+SWITCH_TAGS = {f"Switch{n}": n for n in range(2, 7)}
+TRY_CATCH = "TryCatch"  # `<TryCatch>`: the try children, then the catch child; catch_on_halt="false" only
+STRUCTURED_TYPES = frozenset({"Switch", TRY_CATCH})
+BUILTIN_TYPES = frozenset(b.ours for b in BUILTINS) | STRUCTURED_TYPES
 SCALED_TYPES = frozenset(b.ours for b in BUILTINS if b.scale)  # custom nodes when the value is a `{key}`
 
 _SCRIPT = "BT.CPP scripts are not supported: write the logic as nodes (SetBlackboard, CheckBlackboard)"
 _CONTROL = "is a BT.CPP built-in without a bt-runtime equivalent"
 UNSUPPORTED = {
     **dict.fromkeys(("Script", "ScriptCondition"), _SCRIPT),
-    **dict.fromkeys(("IfThenElse", "WhileDoElse", "Switch2", "Switch3", "Switch4", "Switch5", "Switch6",
-                     "ParallelAll", "SequenceWithMemory", "ManualSelector", "KeepRunningUntilFailure",
-                     "Delay", "Precondition", "LoopInt", "LoopDouble", "LoopString", "LoopBool",
+    **dict.fromkeys(("IfThenElse", "WhileDoElse", "ParallelAll", "SequenceWithMemory", "ManualSelector",
+                     "KeepRunningUntilFailure", "Delay", "Precondition", "LoopInt", "LoopDouble", "LoopString", "LoopBool",
                      "EntryUpdated", "SkipUnlessUpdated", "WaitValueUpdate", "WasEntryUpdated",
                      "UnsetBlackboard", "PopFromQueue", "QueueSize", "AlwaysRunning"), _CONTROL),
 }
@@ -80,7 +84,7 @@ MODEL_KINDS = {"action": "Action", "condition": "Condition", "composite": "Contr
 CPP_TYPES = {"string": "std::string", "number": "double", "integer": "int", "boolean": "bool"}
 
 
-BTCPP_TAGS = frozenset({b.tag for b in BUILTINS} | set(UNSUPPORTED) | {"SubTree"})
+BTCPP_TAGS = frozenset({b.tag for b in BUILTINS} | set(UNSUPPORTED) | set(SWITCH_TAGS) | {"SubTree", TRY_CATCH})
 
 
 def custom_type(type_name: str) -> bool:

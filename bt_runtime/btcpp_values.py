@@ -2,7 +2,7 @@
 
 BT.CPP ports are strings converted by the reading node (`convertFromString`): numbers as written,
 `true`/`false`, vectors as `1;2;3`, and anything with a JSON converter as `json:{...}`. Written here:
-`{key}` references and strings as they are, numbers and booleans plainly, flat lists of scalars for
+`{key}` references, strings and pose names as they are, numbers and booleans plainly, flat lists of scalars for
 `array`/`pose` parameters as `a;b;c`, and everything else (mappings, nested lists, a string of an `any`
 parameter that would read back as a number or boolean) as `json:` plus JSON, so that a value written and
 read back is the value that was written.
@@ -43,6 +43,8 @@ def decode(text: str, type_name: str = "any") -> Any:
     if type_name == "boolean":
         lowered = text.lower()
         return True if lowered in _TRUE else False if lowered in _FALSE else text
+    if type_name == "pose" and ";" not in text and isinstance(scalar(text), str):
+        return text  # a pose name
     if type_name in _LIST_TYPES:
         return [scalar(item) for item in text.split(";")] if text else []
     return scalar(text)

@@ -26,7 +26,7 @@ from xml.parsers import expat
 from . import btcpp_map as bmap
 from . import btcpp_values
 from .blackboard import parse_ref
-from .registry import REGISTRY, NodeSpec, Registry
+from .registry import CHILD_TYPES, REGISTRY, NodeSpec, Registry
 from .yamlsource import Mark, Marks
 
 FORMAT = "4"
@@ -179,6 +179,8 @@ class _XmlReader:
             data["description"] = model.metadata["description"]
         if model.metadata.get("plugins"):
             data["plugins"] = self._list(model.mark, model.metadata["plugins"].split(";"))
+        if "poses" in model.metadata:
+            data["poses"] = self._value(model.metadata["poses"], "object", model.mark)
         entries = {}
         for name, default in model.ports.items():
             if default is None:
@@ -240,6 +242,10 @@ class _XmlReader:
         attrs = {k: v for k, v in el.attrs.items()
                  if k not in bmap.METADATA_ATTRIBUTES and k not in bmap.CONDITION_ATTRIBUTES
                  and not (k == "ID" and tag != el.tag)}
+        if tag in bmap.SWITCH_TAGS:
+            return self._switch(el, where, bmap.SWITCH_TAGS[tag], attrs)
+        if tag == bmap.TRY_CATCH:
+            return self._try_catch(el, where, attrs)
         candidates = bmap.builtins_of_tag(tag)
         builtin = next((b for b in candidates if b.accepts(attrs)), None)
         if candidates and builtin is None:
@@ -269,18 +275,51 @@ class _XmlReader:
             for attr, text in attrs.items():
                 param = spec.params.get(attr) if spec else None
                 params[attr] = self._value(text, param.type if param else "any", el.mark)
-        if spec is not None and spec.children_param:
-            many = spec.params[spec.children_param].type == "nodes"
+        if spec is not None and spec.child_params:
+            key = spec.child_params[0].name
+            many = spec.params[key].type == "nodes"
             children = [self._node(child) for child in el.children]
             if many:
-                params[spec.children_param] = self._list(el.mark, children)
+                params[key] = self._list(el.mark, children)
             elif len(children) == 1:
-                params[spec.children_param] = children[0]
+                params[key] = children[0]
             elif children:
                 self._err(el.mark, f"{where}: a decorator has exactly one child (found {len(children)})")
         elif el.children:
             self._err(el.children[0].mark, f"{where}: {type_name} takes no child nodes")
         return self._mapping(el.mark, {type_name: self._mapping(el.mark, params)})
+
+    def _switch(self, el: Element, where: str, n: int, attrs: dict[str, str]) -> Any:
+        """`<SwitchN>` as our Switch; a default that is a bare `<AlwaysFailure/>` is no default (the same)."""
+        labels = [attrs.get(f"case_{i}") for i in range(1, n + 1)]
+        allowed = {"name", "variable", *(f"case_{i}" for i in range(1, n + 1))}
+        problems = [f"missing attribute {a}" for a in ("variable", *(f"case_{i}" for i in range(1, n + 1)))
+                    if a not in attrs] + [f"unknown attribute {a}" for a in attrs if a not in allowed]
+        if len(el.children) != n + 1:
+            problems.append(f"needs {n + 1} children, the {n} cases and the default (found {len(el.children)})")
+        if problems:
+            self._err(el.mark, f"{where}: " + "; ".join(problems))
+            return _STAND_IN
+        children = [self._node(child) for child in el.children]
+        params: dict[str, Any] = {"variable": self._value(attrs["variable"], "any", el.mark),
+                                  "cases": self._mapping(el.mark, dict(zip(labels, children[:n], strict=True)))}
+        last = el.children[-1]
+        if not (last.tag == "AlwaysFailure" and not last.children and set(last.attrs) <= set(bmap.METADATA_ATTRIBUTES)):
+            params["default"] = children[-1]
+        if "name" in attrs:
+            params["name"] = attrs["name"]
+        return self._mapping(el.mark, {"Switch": self._mapping(el.mark, params)})
+
+    def _try_catch(self, el: Element, where: str, attrs: dict[str, str]) -> Any:
+        extra = [a for a in attrs if a not in ("name", "catch_on_halt")]
+        if extra or attrs.get("catch_on_halt", "false") != "false" or len(el.children) < 2:
+            self._err(el.mark, f"{where}: only the form with at least 2 children (the try children, then the catch) "
+                      "and catch_on_halt=\"false\" has a bt-runtime equivalent")
+            return _STAND_IN
+        children = [self._node(child) for child in el.children]
+        params = {"try": self._list(el.mark, children[:-1]), "catch": children[-1],
+                  **({"name": attrs["name"]} if "name" in attrs else {})}
+        return self._mapping(el.mark, {bmap.TRY_CATCH: self._mapping(el.mark, params)})
 
     def _subtree_node(self, el: Element, where: str) -> Any:
         ref = el.attrs.get("ID")
@@ -362,6 +401,8 @@ def node_element(spec: NodeSpec, params: dict[str, Any], name: str | None, where
         attrs = {"ID": params["ref"], **({"name": name} if name and name != params["ref"] else {})}
         attrs.update({k: btcpp_values.encode(v) for k, v in params.items() if k not in ("ref", "name")})
         return ET.Element(SUBTREE, attrs)
+    if spec.type in bmap.STRUCTURED_TYPES:
+        return _structured_element(spec, params, name, where)
     builtin = bmap.builtin_for(spec, params)
     if builtin is None and not bmap.custom_type(spec.type):
         raise NotExpressible(f"{where}: this {spec.type} has no BT.CPP equivalent ({spec.type} is a BT.CPP "
@@ -371,11 +412,25 @@ def node_element(spec: NodeSpec, params: dict[str, Any], name: str | None, where
     attrs.update(builtin.constants if builtin else {})
     for pname, value in params.items():
         param = spec.params[pname]
-        if pname == "name" or param.type in ("node", "nodes") or (builtin and pname in builtin.fixed):
+        if pname == "name" or param.type in CHILD_TYPES or (builtin and pname in builtin.fixed):
             continue
         if builtin and pname in builtin.scale:
             value = _scaled(value, builtin.scale[pname], f"{where}: {spec.type} '{pname}'")
         attrs[builtin.ports[pname] if builtin else pname] = btcpp_values.encode(value, param.type)
+    return ET.Element(tag, attrs)
+
+
+def _structured_element(spec: NodeSpec, params: dict[str, Any], name: str | None, where: str) -> ET.Element:
+    """A Switch (`params["cases"]`: its labels, in order) as `<SwitchN>`, a TryCatch as `<TryCatch>`."""
+    attrs = {"name": name} if name else {}
+    if spec.type == bmap.TRY_CATCH:
+        return ET.Element(bmap.TRY_CATCH, attrs)
+    labels = list(params["cases"])
+    tag = f"Switch{len(labels)}"
+    if tag not in bmap.SWITCH_TAGS:
+        raise NotExpressible(f"{where}: a Switch of {len(labels)} cases (BT.CPP's Switch2..Switch6 take 2 to 6)")
+    attrs["variable"] = btcpp_values.encode(params["variable"])
+    attrs.update({f"case_{i}": btcpp_values.encode(label, "string") for i, label in enumerate(labels, 1)})
     return ET.Element(tag, attrs)
 
 
@@ -407,11 +462,13 @@ def document_text(root: ET.Element) -> str:
 
 
 def _decl_element(decl) -> ET.Element:
-    params = {"ref": decl.params["ref"], **decl.args} if decl.type == SUBTREE else decl.params
+    params = {"ref": decl.params["ref"], **decl.args} if decl.type == SUBTREE else {**decl.params, **decl.branches}
     given_name = decl.name if decl.type == SUBTREE else decl.params.get("name")
     element = node_element(decl.spec, params, given_name, str(decl.mark))
     for child in decl.children:
         element.append(_decl_element(child))
+    if decl.type == "Switch" and "default" not in decl.branches:
+        ET.SubElement(element, "AlwaysFailure")  # BT.CPP's Switch has a default child: ours fails without one
     return element
 
 
@@ -424,7 +481,7 @@ def tree_nodes_model(registry: Registry = REGISTRY, doc=None) -> ET.Element:
             continue
         element = ET.SubElement(model, bmap.MODEL_KINDS[spec.kind], {"ID": spec.type})
         for param in spec.params.values():
-            if param.name == "name" or param.type in ("node", "nodes"):
+            if param.name == "name" or param.type in CHILD_TYPES:
                 continue
             attrs = {"name": param.name}
             if param.type != "any":
@@ -460,6 +517,8 @@ def _main_model(model: ET.Element, doc) -> None:
     metadata = {"description": doc.description} if doc.description else {}
     if doc.plugins:
         metadata["plugins"] = ";".join(doc.plugins)
+    if doc.poses:
+        metadata["poses"] = btcpp_values.encode({name: pose.written for name, pose in doc.poses.items()})
     if metadata:
         _metadata(element, metadata)
 

@@ -23,6 +23,8 @@ def tree_data(doc: TreeDoc) -> dict[str, Any]:
         data["plugins"] = list(doc.plugins)
     if doc.blackboard:
         data["blackboard"] = dict(doc.blackboard)
+    if doc.poses:
+        data["poses"] = {name: pose.written for name, pose in doc.poses.items()}
     data["root"] = node_data(doc.root)
     subtrees = {}
     for name, definition in doc.subtrees.items():
@@ -30,7 +32,8 @@ def tree_data(doc: TreeDoc) -> dict[str, Any]:
         ports = {}
         for port in definition.ports.values():
             spec = {"required": True} if port.required else {"default": port.default} if port.default is not None else {}
-            ports[port.name] = {**spec, **({"doc": port.doc} if port.doc else {})} or None
+            ports[port.name] = {**spec, **({"choices": list(port.choices)} if port.choices else {}),
+                                **({"doc": port.doc} if port.doc else {})} or None
         if ports:
             body["ports"] = ports
         body["root"] = node_data(definition.root)
@@ -47,10 +50,11 @@ def node_data(decl: NodeDecl) -> Any:
                   **decl.args}
     else:
         params = dict(decl.params)
-        key = decl.spec.children_param
-        if key:
-            children = [node_data(c) for c in decl.children]
-            params[key] = children if decl.spec.params[key].type == "nodes" else children[0]
+        for key, branch in decl.branches.items():
+            if isinstance(branch, dict):
+                params[key] = {label: node_data(child) for label, child in branch.items()}
+            else:
+                params[key] = [node_data(c) for c in branch] if isinstance(branch, list) else node_data(branch)
     return {decl.type: params} if params else decl.type
 
 

@@ -9,11 +9,12 @@ from typing import Any
 import py_trees
 
 from . import nodes  # noqa: F401  (registers the core node types)
-from .blackboard import Blackboard, Ref, Scope, absolute, compile_value
+from .blackboard import Blackboard, Literal, Ref, Scope, absolute, compile_value
 from .context import Context
 from .nodes.base import NodeArgs
 from .nodes.core import SubTreeInstance
-from .registry import REGISTRY, Registry
+from .poses import PoseValue, resolve
+from .registry import CHILD_TYPES, REGISTRY, Registry
 from .treefile import SUBTREE_TYPE, NodeDecl, TreeDoc, read_tree
 
 
@@ -47,25 +48,29 @@ class _Builder:
         self.doc = doc
         self.context = context
         self.instances = count(1)
+        self.poses = {name: pose.value for name, pose in doc.poses.items()}
 
     def node(self, decl: NodeDecl, scope: Scope) -> py_trees.behaviour.Behaviour:
         if decl.type == SUBTREE_TYPE:
             behaviour = self.subtree(decl, scope)
         else:
-            children = [self.node(child, scope) for child in decl.children]
-            behaviour = decl.spec.factory(self.args(decl, scope, children))
+            built = {id(child): self.node(child, scope) for child in decl.children}
+            args = self.args(decl, scope, list(built.values()))
+            args.branches = {name: _map(branch, lambda child: built[id(child)]) for name, branch in decl.branches.items()}
+            behaviour = decl.spec.factory(args)
         behaviour.node_type = decl.type
         behaviour.location = str(decl.mark)
-        behaviour.yaml_params = {**decl.params, **decl.args}
+        behaviour.yaml_params = {**decl.params, **decl.args,  # and a Switch's case labels
+                                 **{k: list(v) for k, v in decl.branches.items() if isinstance(v, dict)}}
         return behaviour
 
     def args(self, decl: NodeDecl, scope: Scope, children, outer: Scope | None = None) -> NodeArgs:
         params = {}
         for name, param in decl.spec.params.items():
-            if param.type in ("node", "nodes"):
+            if param.type in CHILD_TYPES:
                 continue
             value = decl.params.get(name, param.default if param.has_default else None)
-            params[name] = compile_value(value)
+            params[name] = self.pose(value) if param.type == "pose" and param.direction == "in" else compile_value(value)
         return NodeArgs(decl.spec, decl.name, params, scope, self.context, str(decl.mark), children,
                         frozenset(decl.params), outer)
 
@@ -87,7 +92,22 @@ class _Builder:
                 initial[port.name] = compile_value(port.default)
         inner = outer.child(prefix, bindings)
         child = self.node(definition.root, inner)
-        return SubTreeInstance(self.args(decl, inner, [child], outer), child, initial)
+        choices = {port.name: port.choices for port in definition.ports.values() if port.choices}
+        return SubTreeInstance(self.args(decl, inner, [child], outer), child, initial, choices)
+
+    def pose(self, value: Any):
+        """A pose parameter: names and `rpy_deg` resolved now, or when a `{key}` is read."""
+        compiled = compile_value(value)
+        if isinstance(compiled, Literal):
+            return Literal(None if value is None else resolve(value, self.poses))
+        return PoseValue(compiled, self.poses)
+
+
+def _map(branch, f):
+    """A `NodeDecl.branches` value (a node, list or mapping of nodes) with `f` applied to each node."""
+    if isinstance(branch, dict):
+        return {label: f(node) for label, node in branch.items()}
+    return [f(node) for node in branch] if isinstance(branch, list) else f(branch)
 
 
 __all__ = ["load_tree", "build_tree"]

@@ -21,7 +21,8 @@ from importlib.metadata import entry_points
 from typing import Any
 
 KINDS = ("action", "condition", "composite", "decorator", "subtree")
-TYPES = ("string", "integer", "number", "boolean", "array", "object", "pose", "any", "node", "nodes")
+TYPES = ("string", "integer", "number", "boolean", "array", "object", "pose", "any", "node", "nodes", "cases")
+CHILD_TYPES = ("node", "nodes", "cases")  # parameters holding child nodes: one, a list, a mapping label -> node
 _NO_DEFAULT = object()
 
 
@@ -71,12 +72,10 @@ class NodeSpec:
     check: Callable[[dict[str, Any]], list[str]] | None = None  # extra checks on the given parameters
 
     @property
-    def children_param(self) -> str | None:
-        """The parameter holding child nodes (`children`, `child`), None for leaves."""
-        for p in self.params.values():
-            if p.type in ("node", "nodes"):
-                return p.name
-        return None
+    def child_params(self) -> list[Param]:
+        """The parameters holding child nodes (`children`, `child`, a Switch's `cases` and `default`), in
+        the order the children are built; empty for leaves."""
+        return [p for p in self.params.values() if p.type in CHILD_TYPES]
 
 
 class Registry:

@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from .poses import NAME
 from .registry import REGISTRY, NodeSpec, Param, Registry
 from .treefile import SUBTREE_TYPE, SUPPORTED_VERSIONS
 
 REF_PATTERN = r"^\{/?[A-Za-z_][\w-]*(\.[\w-]+)*\}$"
+POSE_NAME_PATTERN = NAME.pattern
 _BASIC = {"string": "string", "integer": "integer", "number": "number", "boolean": "boolean",
           "array": "array", "object": "object"}
 
@@ -21,6 +23,8 @@ def _param_schema(param: Param) -> dict[str, Any]:
         schema = {"$ref": "#/definitions/node"}
     elif param.type == "nodes":
         schema = {"type": "array", "minItems": 1, "items": {"$ref": "#/definitions/node"}}
+    elif param.type == "cases":
+        schema = {"type": "object", "minProperties": 1, "additionalProperties": {"$ref": "#/definitions/node"}}
     elif param.type == "any":
         schema = {}
     else:
@@ -55,12 +59,16 @@ def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
     """The schema of tree files for the node types registered now (load plugins first)."""
     definitions: dict[str, Any] = {
         "ref": {"type": "string", "pattern": REF_PATTERN, "description": "a blackboard entry, \"{key}\""},
-        "pose": {"anyOf": [
-            {"type": "array", "items": {"type": "number"}, "minItems": 7, "maxItems": 7},
-            {"type": "object", "required": ["position"], "additionalProperties": False, "properties": {
-                "position": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
-                "orientation": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
-                "frame": {"type": "string"}}}]},
+        "pose_mapping": {
+            "type": "object", "required": ["position"], "additionalProperties": False,
+            "not": {"required": ["orientation", "rpy_deg"]}, "properties": {
+                "position": _numbers(3, "[x, y, z], m, base frame"),
+                "orientation": _numbers(4, "[qx, qy, qz, qw], a unit quaternion"),
+                "rpy_deg": _numbers(3, "[roll, pitch, yaw], degrees, extrinsic x-y-z (the xArm's convention)"),
+                "frame": {"type": "string"}}},
+        "pose": {"anyOf": [{"$ref": "#/definitions/pose_mapping"},
+                           _numbers(7, "[x, y, z, qx, qy, qz, qw]"),
+                           {"type": "string", "pattern": POSE_NAME_PATTERN, "description": "a name from `poses:`"}]},
     }
     bare = []
     variants = []
@@ -73,7 +81,8 @@ def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
                 bare.append(name)
     definitions["node"] = {"anyOf": [{"type": "string", "enum": sorted(bare)}, *variants]}
     port = {"type": ["object", "null"], "additionalProperties": False,
-            "properties": {"required": {"type": "boolean"}, "default": {}, "doc": {"type": "string"}}}
+            "properties": {"required": {"type": "boolean"}, "default": {}, "doc": {"type": "string"},
+                           "choices": {"type": "array", "minItems": 1, "description": "the values allowed"}}}
     return {
         "$schema": "http://json-schema.org/draft-07/schema#",
         "title": f"bt_runtime task tree, format version {SUPPORTED_VERSIONS[-1]}",
@@ -87,6 +96,9 @@ def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
             "plugins": {"type": "array", "items": {"type": "string"}},
             "include": {"type": "array", "items": {"type": "string"}},
             "blackboard": {"type": ["object", "null"]},
+            "poses": {"type": "object", "description": "named poses, usable by name in every pose parameter",
+                      "propertyNames": {"pattern": POSE_NAME_PATTERN},
+                      "additionalProperties": {"$ref": "#/definitions/pose_mapping"}},
             "root": {"$ref": "#/definitions/node"},
             "subtrees": {"type": "object", "additionalProperties": {
                 "type": "object", "required": ["root"], "additionalProperties": False,
@@ -96,6 +108,10 @@ def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
         },
         "definitions": definitions,
     }
+
+
+def _numbers(n: int, description: str) -> dict[str, Any]:
+    return {"type": "array", "items": {"type": "number"}, "minItems": n, "maxItems": n, "description": description}
 
 
 def node_reference(registry: Registry = REGISTRY, markdown: bool = False) -> str:
@@ -122,7 +138,7 @@ def node_reference(registry: Registry = REGISTRY, markdown: bool = False) -> str
 
 
 def _type_text(p: Param) -> str:
-    text = {"node": "node", "nodes": "list of nodes"}.get(p.type, p.type)
+    text = {"node": "node", "nodes": "list of nodes", "cases": "mapping case: node"}.get(p.type, p.type)
     if p.choices:
         text += " (" + " | ".join(map(str, p.choices)) + ")"
     if p.minimum is not None:

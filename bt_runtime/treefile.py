@@ -2,8 +2,8 @@
 
 Everything is checked before anything is built, and every problem found is reported in one pass as
 `FILE:LINE:COLUMN: message` (a `TreeError`): YAML syntax, duplicate keys, version, includes, plugins,
-unknown node types, parameters, subtrees and ports (with "did you mean" hints), value types, missing
-required parameters and ports, empty children and recursive subtrees.
+unknown node types, parameters, subtrees, ports and pose names (with "did you mean" hints), value types,
+port choices, missing required parameters and ports, empty children and recursive subtrees.
 """
 
 from __future__ import annotations
@@ -14,21 +14,25 @@ from pathlib import Path
 from typing import Any
 
 from . import btcpp_xml, yamlsource
+from .blackboard import has_refs
 from .errors import TreeError
+from .poses import canonical, pose_problem
 from .registry import REGISTRY, NodeSpec, Registry, did_you_mean
-from .validate import type_problem, unknown_param_message
+from .validate import choice_problem, type_problem, unknown_param_message
 from .yamlsource import Mark, Marks
 
 SUPPORTED_VERSIONS = (1,)
-TOP_KEYS = ("version", "name", "description", "plugins", "include", "blackboard", "root", "subtrees")
+TOP_KEYS = ("version", "name", "description", "plugins", "include", "blackboard", "poses", "root", "subtrees")
 SUBTREE_KEYS = ("description", "ports", "root")
-PORT_KEYS = ("required", "default", "doc")
+PORT_KEYS = ("required", "default", "choices", "doc")
 SUBTREE_TYPE = "SubTree"
 
 
 @dataclass
 class NodeDecl:
-    """One node of a file, checked against its spec. `args` are a SubTree's port arguments."""
+    """One node of a file, checked against its spec. `args` are a SubTree's port arguments; `branches`
+    holds the children as written, by parameter: a node (`child`), a list (`children`) or a mapping of
+    labels (`cases`); `children` is the same nodes in one list, in the order of `spec.child_params`."""
 
     spec: NodeSpec
     name: str
@@ -36,6 +40,7 @@ class NodeDecl:
     children: list[NodeDecl]
     mark: Mark
     args: dict[str, Any] = field(default_factory=dict)
+    branches: dict[str, Any] = field(default_factory=dict)
 
     @property
     def type(self) -> str:
@@ -48,6 +53,17 @@ class Port:
     required: bool = False
     default: Any = None
     doc: str = ""
+    choices: tuple = ()
+
+
+@dataclass
+class PoseDef:
+    """A named pose of the `poses:` section: as written, and as nodes read it (`orientation` xyzw)."""
+
+    name: str
+    written: dict[str, Any]
+    value: dict[str, Any]
+    mark: Mark
 
 
 @dataclass
@@ -71,6 +87,7 @@ class TreeDoc:
     subtrees: dict[str, SubtreeDef]
     files: list[str]
     plugins: list[str] = field(default_factory=list)
+    poses: dict[str, PoseDef] = field(default_factory=dict)
 
 
 def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: Sequence[str | Path] = (),
@@ -107,6 +124,10 @@ class _Reader:
         self.subtrees: dict[str, SubtreeDef] = {}
         self.subtree_files: dict[str, str] = {}
         self.pending_refs: list[tuple[NodeDecl, dict, Marks]] = []
+        self.poses: dict[str, PoseDef] = {}
+        self.pending_poses: list[tuple[str, Mark, str]] = []  # (name, where, node type) of pose names used
+        self.included_blackboard: dict[str, Any] = {}
+        self.blackboard_files: dict[str, str] = {}
         self.files: list[str] = []
         self._reading: list[Path] = []
         self.plugin_warnings = registry.load_entry_points()
@@ -118,13 +139,14 @@ class _Reader:
         if isinstance(data, dict) and "root" in data:
             root_decl = self._node(data["root"], data, "root", marks)
         self._check_subtree_refs()
+        self._check_pose_refs()
         self._check_recursion()
         if self.problems or root_decl is None:
             return None
         return TreeDoc(
             path=path, name=str(data.get("name") or path.stem), description=str(data.get("description") or ""),
-            blackboard=dict(data.get("blackboard") or {}), root=root_decl, subtrees=self.subtrees,
-            files=self.files, plugins=list(data.get("plugins") or []),
+            blackboard={**self.included_blackboard, **(data.get("blackboard") or {})}, root=root_decl,
+            subtrees=self.subtrees, files=self.files, plugins=list(data.get("plugins") or []), poses=self.poses,
         )
 
     def _read_file(self, path: Path, display: str, main: bool) -> tuple[Any, Marks]:
@@ -175,6 +197,9 @@ class _Reader:
             self._include(Path(marks.file).parent / inc, marks.value(data["include"], i))
         if "blackboard" in data and not isinstance(data["blackboard"], (dict, type(None))):
             self._err(marks.value(data, "blackboard"), "'blackboard' must be a mapping of initial entries")
+        elif not main:
+            self._included_blackboard(data.get("blackboard") or {}, marks)
+        self._poses(data, marks)
         subtrees = data.get("subtrees")
         if subtrees is None:
             return
@@ -198,6 +223,35 @@ class _Reader:
             else:
                 self._err(marks.value(value, i), f"'{key}' entries must be strings")
         return good
+
+    def _included_blackboard(self, entries: dict, marks: Marks) -> None:
+        """An included file's entries are initial entries too (the including file's override them)."""
+        for key, value in entries.items():
+            if key in self.included_blackboard:
+                self._err(marks.key(entries, key), f"blackboard entry '{key}' is already set by "
+                          f"{self.blackboard_files[key]}")
+                continue
+            self.included_blackboard[key] = value
+            self.blackboard_files[key] = str(marks.key(entries, key))
+
+    def _poses(self, data: dict, marks: Marks) -> None:
+        raw = data.get("poses")
+        if raw is None:
+            return
+        if not isinstance(raw, dict):
+            self._err(marks.value(data, "poses"), "'poses' must be a mapping of name: {position, rpy_deg | orientation}")
+            return
+        for name, written in raw.items():
+            mark = marks.key(raw, name)
+            if not isinstance(name, str) or pose_problem(name) is not None:
+                self._err(mark, f"pose name {name!r} must be a word (letters, digits, _ and -)")
+            elif name in self.poses:
+                self._err(mark, f"pose '{name}' is already defined at {self.poses[name].mark}")
+            elif (problem := pose_problem(written, names=False) if isinstance(written, dict)
+                  else "must be a mapping {position, rpy_deg | orientation}") is not None:
+                self._err(marks.value(raw, name), f"pose '{name}': {problem}")
+            else:
+                self.poses[name] = PoseDef(name, written, canonical(written), mark)
 
     def _include(self, path: Path, mark: Mark) -> None:
         resolved = path.resolve()
@@ -256,8 +310,24 @@ class _Reader:
                 self._err(marks.value(spec, "required"), f"'required' of port '{port_name}' must be true or false")
             if required and "default" in spec:
                 self._err(marks.key(spec, "default"), f"port '{port_name}' is required and cannot have a default")
-            ports[str(port_name)] = Port(str(port_name), required is True, spec.get("default"), str(spec.get("doc", "")))
+            choices = self._choices(name, str(port_name), spec, marks)
+            ports[str(port_name)] = Port(str(port_name), required is True, spec.get("default"), str(spec.get("doc", "")),
+                                         choices)
         return ports
+
+    def _choices(self, subtree: str, port: str, spec: dict, marks: Marks) -> tuple:
+        choices = spec.get("choices")
+        if choices is None:
+            return ()
+        if not (isinstance(choices, list) and choices
+                and all(isinstance(c, (str, int, float, bool)) for c in choices)):
+            self._err(marks.value(spec, "choices"), f"'choices' of port '{port}' must be a list of values")
+            return ()
+        if "default" in spec and _literal(spec["default"]):
+            problem = choice_problem(port, spec["default"], choices)
+            if problem:
+                self._err(marks.value(spec, "default"), f"subtree '{subtree}': default of port {problem}")
+        return tuple(choices)
 
     # -- nodes ---------------------------------------------------------------------------------------
     def _node(self, raw: Any, container: Any, key: Any, marks: Marks) -> NodeDecl | None:
@@ -288,17 +358,22 @@ class _Reader:
         if spec.type == SUBTREE_TYPE:
             return self._subtree_node(spec, body, mark, marks)
         params: dict[str, Any] = {}
-        children: list[NodeDecl] = []
+        branches: dict[str, Any] = {}
         for pname, value in body.items():
             param = spec.params.get(pname)
             if param is None:
                 self._err(marks.key(body, pname), unknown_param_message(spec, pname))
+            elif param.type == "cases":
+                branches[pname] = self._cases(value, body, pname, marks)
             elif param.type in ("node", "nodes"):
-                children = self._children(value, body, pname, marks, many=param.type == "nodes")
+                nodes = self._children(value, body, pname, marks, many=param.type == "nodes")
+                branches[pname] = nodes if param.type == "nodes" else next(iter(nodes), None)
             else:
                 problem = type_problem(param, value)
                 if problem:
                     self._err(marks.value(body, pname), f"{spec.type}: {problem}")
+                elif param.type == "pose" and isinstance(value, str) and not has_refs(value):
+                    self.pending_poses.append((value, marks.value(body, pname), spec.type))
                 params[pname] = value
         for param in spec.params.values():
             if param.required and param.name not in body:
@@ -306,7 +381,15 @@ class _Reader:
         for problem in spec.check(body) if spec.check else ():
             self._err(mark, f"{spec.type}: {problem}")
         name = body.get("name") if isinstance(body.get("name"), str) else spec.type
-        return NodeDecl(spec, name, params, children, mark)
+        branches = {p.name: branches[p.name] for p in spec.child_params if branches.get(p.name) is not None}
+        return NodeDecl(spec, name, params, _flatten(branches), mark, branches=branches)
+
+    def _cases(self, value: Any, body: dict, key: str, marks: Marks) -> dict[str, NodeDecl]:
+        if not isinstance(value, dict) or not value:
+            self._err(marks.value(body, key), f"'{key}' must be a mapping of case value: node (at least one)")
+            return {}
+        cases = {str(label): self._node(node, value, label, marks) for label, node in value.items()}
+        return {label: node for label, node in cases.items() if node is not None}
 
     def _children(self, value: Any, body: dict, key: str, marks: Marks, many: bool) -> list[NodeDecl]:
         if value is None and key not in body:
@@ -357,6 +440,17 @@ class _Reader:
             for port in definition.ports.values():
                 if port.required and port.name not in decl.args:
                     self._err(decl.mark, f"SubTree '{ref}': missing required port '{port.name}'")
+                value = decl.args.get(port.name)
+                if port.choices and port.name in decl.args and _literal(value):
+                    problem = choice_problem(port.name, value, port.choices)
+                    if problem:
+                        self._err(marks.value(body, port.name), f"SubTree '{ref}': port {problem}")
+
+    def _check_pose_refs(self) -> None:
+        for name, mark, type_name in self.pending_poses:
+            if name not in self.poses:
+                self._err(mark, f"{type_name}: unknown pose '{name}'{did_you_mean(name, self.poses)}"
+                          + ("" if self.poses else " (no file defines 'poses:')"))
 
     def _check_recursion(self) -> None:
         def refs(decl: NodeDecl | None):
@@ -386,3 +480,15 @@ class _Reader:
 
     def _err(self, mark: Mark, message: str) -> None:
         self.problems.append(f"{mark}: {message}")
+
+
+def _literal(value: Any) -> bool:
+    """Whether a value is known when the file is read (not a string naming blackboard entries)."""
+    return not (isinstance(value, str) and has_refs(value))
+
+
+def _flatten(branches: dict[str, Any]) -> list[NodeDecl]:
+    children: list[NodeDecl] = []
+    for value in branches.values():
+        children += list(value.values()) if isinstance(value, dict) else value if isinstance(value, list) else [value]
+    return children

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .blackboard import parse_ref
+from .blackboard import has_refs, parse_ref
+from .poses import FORMS, pose_problem
 from .registry import NodeSpec, Param, did_you_mean
 
 _JSON_TYPES = {
@@ -21,14 +22,18 @@ def type_problem(param: Param, value: Any) -> str | None:
         return None if is_ref else f"'{param.name}' is an output: it must name a blackboard entry like \"{{key}}\""
     if is_ref:
         return None if param.ref else f"'{param.name}' cannot be a blackboard reference"
+    if isinstance(value, str) and has_refs(value):  # "text {key} text": a string read when the node starts
+        if not param.ref:
+            return f"'{param.name}' cannot hold blackboard references (write {{{{ and }}}} for braces)"
+        return None if param.type in ("string", "any") else f"'{param.name}' must be {_article(param.type)}, " \
+            "not a string with references inside"
     if value is None and not param.required:
         return None
     if param.type == "any":
         return None
     if param.type == "pose":
-        return None if _is_pose(value) else (
-            f"'{param.name}' must be a pose: {{position: [x, y, z], orientation: [qx, qy, qz, qw]}}, "
-            f"a list of 7 numbers, or a \"{{key}}\" reference")
+        problem = pose_problem(value)
+        return None if problem is None else f"'{param.name}': {problem}; it must be {FORMS} or a \"{{key}}\""
     allowed = _JSON_TYPES[param.type]
     if isinstance(value, bool) and bool not in allowed:
         return f"'{param.name}' must be {_article(param.type)}, not a boolean"
@@ -38,30 +43,22 @@ def type_problem(param: Param, value: Any) -> str | None:
         return f"'{param.name}' must be a finite number, got {value}"
     if param.minimum is not None and value < param.minimum:
         return f"'{param.name}' must be at least {param.minimum}, got {value}"
-    if param.choices and value not in param.choices:
-        options = ", ".join(repr(c) for c in param.choices)
-        return f"'{param.name}' must be one of {options}, got {value!r}{did_you_mean(str(value), map(str, param.choices))}"
+    if param.choices:
+        return choice_problem(param.name, value, param.choices)
     return None
+
+
+def choice_problem(name: str, value: Any, choices) -> str | None:
+    """Why `value` is not one of `choices` (with a did-you-mean hint), or None when it is."""
+    if value in choices:
+        return None
+    options = ", ".join(repr(c) for c in choices)
+    return f"'{name}' must be one of {options}, got {value!r}{did_you_mean(str(value), map(str, choices))}"
 
 
 def unknown_param_message(spec: NodeSpec, name: Any, extra: tuple[str, ...] = ()) -> str:
     known = [*spec.params, *extra]
     return f"unknown parameter '{name}' for {spec.type}{did_you_mean(str(name), known)}"
-
-
-def _is_pose(value: Any) -> bool:
-    if isinstance(value, list):
-        return len(value) == 7 and all(_is_number(v) for v in value)
-    if isinstance(value, dict):
-        pos, ori = value.get("position"), value.get("orientation", [0, 0, 0, 1])
-        return (isinstance(pos, list) and len(pos) == 3 and all(map(_is_number, pos))
-                and isinstance(ori, list) and len(ori) == 4 and all(map(_is_number, ori))
-                and set(value) <= {"position", "orientation", "frame"})
-    return False
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _article(type_name: str) -> str:

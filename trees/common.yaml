@@ -1,17 +1,26 @@
 version: 1
 name: common
 description: >
-  Subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, LOCATE_GLASS, LOCATE_TARGET, PLACE,
-  PICK_STRAIGHT, POUR, POUR_DRINK, SHAKE, ASK.
+  Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, GIVE_UP,
+  LOCATE_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, POUR, POUR_DRINK, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
+poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, pitch, yaw (degrees, extrinsic x-y-z)
+  home:             {position: [0.369, 0.0, 0.197],    rpy_deg: [180, 0, 0]}     # the rest pose, tool down
+  high:             {position: [0.40, 0.0, 0.32],      rpy_deg: [180, 0, 0]}     # over the table, clear of every object
+  look_cubes:       {position: [0.36, -0.22, 0.40],    rpy_deg: [180, 0, -90]}
+  look_table:       {position: [0.25, 0.10, 0.42],     rpy_deg: [150, 0, 90]}
+  look_drinks:      {position: [0.372, 0.029, 0.17],   rpy_deg: [-115, 0, 45]}
+  look_glass:       {position: [0.347, -0.024, 0.204], rpy_deg: [-130, 0, -30]}
+  look_drinks_side: {position: [0.23, -0.089, 0.231],  rpy_deg: [-130, 0, 0]}
+  pour_start:       {position: [0.30, 0.08, 0.22]}   # where the pours were demonstrated; the held bottle keeps its tilt
 root:
   Sequence:
     name: survey
     children:
       - SubTree: {ref: HOME}
-      - MoveTo: {name: look at the cubes, pose: {position: [0.36, -0.22, 0.40], orientation: [0.7071, -0.7071, 0.0, 0.0]}}
+      - SubTree: {ref: LOOK, view: cubes}
       - DetectObjects: {name: cubes, out: "{cubes}"}
-      - MoveTo: {name: look at the table, pose: {position: [0.25, 0.10, 0.42], orientation: [0.683, 0.683, 0.183, 0.183]}}
+      - SubTree: {ref: LOOK, view: table}
       - DetectObjects: {name: table, out: "{table}"}
       - Log: {message: "cubes: {cubes}; on the table: {table}"}
       - SubTree: {ref: HOME}
@@ -20,7 +29,7 @@ subtrees:
   HOME:
     description: The rest pose, tool down above the middle of the table.
     root:
-      MoveTo: {name: home, pose: {position: [0.369, 0.0, 0.197], orientation: [1.0, 0.0, 0.0, 0.0]}}
+      MoveTo: {name: home, pose: home}
 
   LOOK:
     description: >
@@ -28,27 +37,16 @@ subtrees:
       glass's side), `drinks_side` (the same from the cubes' side: bottle_a when bottle_b hides it) or
       `glass` (its side tags, from the tray's side) or `table` (the tray, the basket and the glass).
     ports:
-      view: {required: true}
+      view: {required: true, choices: [cubes, drinks, drinks_side, glass, table]}
     root:
-      Fallback:
-        children:
-          - Sequence:
-              children:
-                - CheckBlackboard: {key: view, equals: cubes}
-                - MoveTo: {name: look at the cubes, pose: {position: [0.36, -0.22, 0.40], orientation: [0.7071, -0.7071, 0.0, 0.0]}}
-          - Sequence:
-              children:
-                - CheckBlackboard: {key: view, equals: drinks}
-                - MoveTo: {name: look at the drinks, pose: {position: [0.372, 0.029, 0.17], orientation: [0.7792, 0.3228, -0.2056, -0.4964]}}
-          - Sequence:
-              children:
-                - CheckBlackboard: {key: view, equals: glass}
-                - MoveTo: {name: look at the glass, pose: {position: [0.347, -0.024, 0.204], orientation: [0.8754, -0.2346, 0.1094, -0.4082]}}
-          - Sequence:
-              children:
-                - CheckBlackboard: {key: view, equals: drinks_side}
-                - MoveTo: {name: look at the drinks from the side, pose: {position: [0.23, -0.089, 0.231], orientation: [0.9063, 0.0, 0.0, -0.4226]}}
-          - MoveTo: {name: look at the table, pose: {position: [0.25, 0.10, 0.42], orientation: [0.683, 0.683, 0.183, 0.183]}}
+      Switch:
+        variable: "{view}"
+        cases:
+          cubes:       {MoveTo: {name: look at the cubes, pose: look_cubes}}
+          drinks:      {MoveTo: {name: look at the drinks, pose: look_drinks}}
+          drinks_side: {MoveTo: {name: look at the drinks from the side, pose: look_drinks_side}}
+          glass:       {MoveTo: {name: look at the glass, pose: look_glass}}
+          table:       {MoveTo: {name: look at the table, pose: look_table}}
 
   PICK:
     description: >
@@ -62,10 +60,9 @@ subtrees:
       grasp: {default: top}
       on_table: {default: false}
     root:
-      Fallback:
+      TryCatch:
         name: pick or give up
-        memory: true   # once given up, stay on the safe branch
-        children:
+        try:
           - Retry:
               attempts: 3
               child:
@@ -78,12 +75,16 @@ subtrees:
                     - SubTree: {ref: HOME}
                     - Skill: {skill: pick, method: "{method}", goal: "{at}", object: "{object}"}
                     - IsHolding: {object: "{object}"}
-          - Sequence:
-              name: give up the pick
-              children:
-                - GripperOpen
-                - SubTree: {ref: HOME}
-                - Failure
+        catch: {SubTree: {ref: GIVE_UP}}
+
+  GIVE_UP:
+    description: Gives a failed pick up safely; its TryCatch then fails with the pick's cause.
+    root:
+      Sequence:
+        name: give up the pick
+        children:
+          - GripperOpen
+          - SubTree: {ref: HOME}
 
   LOCATE_GLASS:
     description: Locates the glass's position from its own view, or the table's if it is hidden.
@@ -140,7 +141,7 @@ subtrees:
       which sets how much flows out.
     ports:
       glass_at: {required: true}
-      start: {default: {position: [0.30, 0.08, 0.22]}}
+      start: {default: pour_start}
       tilt: {default: 60}
       hold: {default: 1.0}
       method: {default: dmp}
@@ -193,10 +194,9 @@ subtrees:
       approach: {default: 105}
       out: {required: true}
     root:
-      Fallback:
+      TryCatch:
         name: take it or give up
-        memory: true   # once given up, stay on the safe branch
-        children:
+        try:
           - Retry:
               attempts: 3
               child:
@@ -217,21 +217,13 @@ subtrees:
                                 - SubTree: {ref: LOOK, view: drinks_side}
                                 - LocateObject: {object: "{object}", out: "{at}", grasp: side, on_table: true, approach: "{approach}"}
                     - SetBlackboard: {key: out, value: "{at}"}
-                    - SetBlackboard: {key: up, value: [0.0, 0.0, "{above}"]}
-                    - SetBlackboard: {key: behind, value: [0.0, 0.0, "{back}"]}
-                    - SetBlackboard: {key: lifted, value: [0.0, 0.0, "{lift}"]}
-                    - MoveTo: {name: high, pose: {position: [0.40, 0.0, 0.32], orientation: [1.0, 0.0, 0.0, 0.0]}}
-                    - MoveTo: {name: before it, pose: "{at}", offset: "{up}", tool_offset: "{behind}"}
+                    - MoveTo: {name: high, pose: high}
+                    - MoveTo: {name: before it, pose: "{at}", offset: [0.0, 0.0, "{above}"], tool_offset: [0.0, 0.0, "{back}"]}
                     - MoveTo: {name: at it, pose: "{at}", speed: 0.1}
                     - GripperClose: {object: "{object}"}
                     - IsHolding: {object: "{object}"}
-                    - MoveTo: {name: lift it, pose: "{at}", offset: "{lifted}", speed: 0.1}
-          - Sequence:
-              name: give up the pick
-              children:
-                - GripperOpen
-                - SubTree: {ref: HOME}
-                - Failure
+                    - MoveTo: {name: lift it, pose: "{at}", offset: [0.0, 0.0, "{lift}"], speed: 0.1}
+        catch: {SubTree: {ref: GIVE_UP}}
 
   SHAKE:
     description: >
@@ -261,14 +253,13 @@ subtrees:
       action: {required: true}
       timeout: {default: 60}
     root:
-      Fallback:
+      TryCatch:
         name: ask or stop safely
-        memory: true   # once given up, stay on the safe branch
-        children:
+        try:
           - AskHuman: {prompt: "{prompt}", action: "{action}", timeout: "{timeout}"}
-          - Sequence:
-              name: no help came
-              children:
-                - Log: {message: "no answer to: {prompt}"}
-                - SubTree: {ref: HOME}
-                - Failure
+        catch:
+          Sequence:
+            name: no help came
+            children:
+              - Log: {message: "no answer to: {prompt}"}
+              - SubTree: {ref: HOME}

@@ -7,7 +7,6 @@ description: >
 include: [common.yaml]
 blackboard:
   bottle: bottle_a
-  uncork: "uncap:bottle_a"   # the request the person gets (VERB:OBJECT); keep it in step with `bottle`
   quantity: 20
   tilt: 80
   pour_method: dmp
@@ -18,7 +17,7 @@ root:
     name: pour a drink with help
     children:
       - SubTree: {ref: HOME}
-      - SubTree: {ref: ASK, prompt: "Please uncork the bottle", action: "{uncork}", timeout: "{timeout}"}
+      - SubTree: {ref: ASK, prompt: "Please uncork the bottle", action: "uncap:{bottle}", timeout: "{timeout}"}
       - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", place_method: "{place_method}"}

@@ -4,7 +4,8 @@ description: >
   Pour each drink of a recipe into the glass, then shake the glass and put it back (the thesis' fourth
   task). The bottles and the glass start open; used bottles are put down as the item says; the cell's capping station puts the lid on before the
   shake. Each recipe item gives the bottle, the quantity (drops) and the tilt that pours it from a full
-  bottle (see docs/tasks.md for the measured tilt-to-quantity table).
+  bottle (see docs/tasks.md for the measured tilt-to-quantity table). The recipe and POUR_RECIPE are
+  shared with prepare_mixture_hrc, which includes this file.
 include: [common.yaml]
 blackboard:
   recipe:
@@ -22,11 +23,22 @@ root:
     children:
       - SceneSetup: {uncap: [bottle_a, bottle_b, glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - ForEach:
-          items: "{recipe}"
-          as: drink
-          child:
-            SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", put: "{drink.put}", pour_method: "{pour_method}", place_method: "{place_method}"}
+      - SubTree: {ref: POUR_RECIPE, recipe: "{recipe}", glass_at: "{glass_at}", pour_method: "{pour_method}", place_method: "{place_method}"}
       - SceneSetup: {cap: [glass]}
       - SubTree: {ref: SHAKE, duration_scale: "{shake_scale}", method: "{shake_method}"}
       - SubTree: {ref: HOME}
+
+subtrees:
+  POUR_RECIPE:
+    description: Pours each item of `recipe` over the glass (POUR_DRINK with the item's bottle, tilt and put).
+    ports:
+      recipe: {required: true}
+      glass_at: {required: true}
+      pour_method: {default: dmp}
+      place_method: {default: dmp}
+    root:
+      ForEach:
+        items: "{recipe}"
+        as: drink
+        child:
+          SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", put: "{drink.put}", pour_method: "{pour_method}", place_method: "{place_method}"}

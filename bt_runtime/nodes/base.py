@@ -30,6 +30,7 @@ class NodeArgs:
     children: list[py_trees.behaviour.Behaviour] = field(default_factory=list)
     given: frozenset[str] = frozenset()  # the parameters written in the file
     outer_scope: Scope | None = None  # a subtree instance's caller scope
+    branches: dict[str, Any] = field(default_factory=dict)  # the built children by parameter (NodeDecl.branches)
 
     def literal(self, name: str) -> Any:
         """The value of a parameter that must not be a reference (checked by validation)."""

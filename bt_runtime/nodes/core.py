@@ -1,5 +1,6 @@
 """The core node types of tree-format.md: py_trees' own composites and decorators where their semantics
-match, and what py_trees lacks (ForEach, a Timeout and a Wait on runner time, blackboard nodes)."""
+match, and what py_trees lacks (Switch, TryCatch, ForEach, a Timeout and a Wait on runner time,
+blackboard nodes)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import logging
 import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
 
-from ..blackboard import interpolate
 from ..registry import Param, register_node
+from ..validate import choice_problem
 from .base import GUARDED_ERRORS, Leaf, NodeArgs, NodeFailure, NodeMixin
 
 log = logging.getLogger("bt_runtime.tree")
@@ -48,6 +49,108 @@ def parallel(a: NodeArgs):
     policy = (ParallelPolicy.SuccessOnAll(synchronise=True) if a.literal("success") == "all"
               else ParallelPolicy.SuccessOnOne())
     return py_trees.composites.Parallel(a.name, policy=policy, children=a.children)
+
+
+def case_text(value) -> str:
+    """The text a Switch compares with its case labels: booleans as YAML writes them, else `str`."""
+    return ("true" if value else "false") if isinstance(value, bool) else str(value)
+
+
+class _SwitchTick(py_trees.composites.Composite):
+    """Switch's tick (below NodeMixin, which turns a missing entry into a failure with its message)."""
+
+    def tick(self):
+        if self.status != Status.RUNNING:
+            for child in self.children:
+                if child.status != Status.INVALID:
+                    child.stop(Status.INVALID)
+            value = self.p("variable")  # read when the Switch starts; the route holds until it finishes
+            label = case_text(value)
+            self.current_child = self.cases.get(label, self.default)
+            if self.current_child is None:
+                self.feedback_message = f"no case for {value!r} (cases: {', '.join(self.cases)})"
+                self.stop(Status.FAILURE)
+                yield self
+                return
+            self.feedback_message = f"case {label}" if label in self.cases else f"default ({value!r})"
+        child = self.current_child
+        yield from child.tick()
+        if child.status == Status.RUNNING:
+            self.status = Status.RUNNING
+        else:
+            self.stop(child.status)
+        yield self
+
+
+@register_node("Switch", kind="composite", params=[
+    Param("variable", "any", required=True, doc="the value to route on, usually a \"{key}\"; read when the Switch starts"),
+    Param("cases", "cases", required=True, doc="case value: node; the value is compared as text"),
+    Param("default", "node", doc="the node for any other value (none: the Switch fails)")],
+    doc="Runs the one child whose case equals `variable` (or `default`) and returns its result; the others stay idle.")
+class Switch(NodeMixin, _SwitchTick):
+    """Routes on a value: only the chosen child runs, so the cases not taken never tick (nor fail)."""
+
+    def __init__(self, a: NodeArgs):
+        super().__init__(a.name, children=a.children)
+        self.bind(a)
+        self.cases = {str(label): child for label, child in a.branches["cases"].items()}
+        self.default = a.branches.get("default")
+
+
+@register_node("TryCatch", kind="composite", params=[
+    Param("try", "nodes", required=True, doc="run in order, as a Sequence with memory", ref=False),
+    Param("catch", "node", required=True, doc="run to its end when a `try` node fails", ref=False)],
+    doc="Runs `try` in order; on a failure runs `catch` to its end and then fails with the original cause.")
+class TryCatch(NodeMixin, py_trees.composites.Composite):
+    """Try, and clean up on failure: once a `try` node has failed only `catch` is ticked until it has
+    finished (whatever ticks above), then the node fails with the try's failure as feedback."""
+
+    def __init__(self, a: NodeArgs):
+        super().__init__(a.name, children=a.children)
+        self.bind(a)
+        self.tries, self.catch = a.children[:-1], a.children[-1]
+        self.index, self.cause = 0, None
+
+    def tick(self):
+        if self.status != Status.RUNNING:
+            for child in self.children:
+                if child.status != Status.INVALID:
+                    child.stop(Status.INVALID)
+            self.index, self.cause = 0, None
+        while self.cause is None and self.index < len(self.tries):
+            child = self.current_child = self.tries[self.index]
+            yield from child.tick()
+            if child.status == Status.RUNNING:
+                self.status = Status.RUNNING
+                yield self
+                return
+            if child.status == Status.FAILURE:
+                self.cause = failure_cause(child)
+            else:
+                self.index += 1
+        if self.cause is None:
+            self.stop(Status.SUCCESS)
+            yield self
+            return
+        self.current_child = self.catch
+        yield from self.catch.tick()
+        if self.catch.status == Status.RUNNING:
+            self.feedback_message = f"catching: {self.cause}"
+            self.status = Status.RUNNING
+        else:
+            self.feedback_message = self.cause if self.catch.status == Status.SUCCESS else (
+                f"{self.cause}; the catch failed too: {failure_cause(self.catch)}")
+            self.stop(Status.FAILURE)
+        yield self
+
+
+def failure_cause(node) -> str:
+    """`name: feedback` of the failed leaf below `node` (the last failed child at each level)."""
+    while True:
+        failed = [c for c in getattr(node, "children", ()) if c.status == Status.FAILURE]
+        if not failed:
+            return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name
+        node = failed[-1]
 
 
 # -- decorators -----------------------------------------------------------------------------------------
@@ -165,14 +268,21 @@ class ForEach(NodeMixin, py_trees.decorators.Decorator):
 class SubTreeInstance(NodeMixin, py_trees.decorators.Decorator):
     """One instance of a named subtree: sets its port values when it starts, passes its root's status."""
 
-    def __init__(self, a: NodeArgs, child, initial_ports: dict):
+    def __init__(self, a: NodeArgs, child, initial_ports: dict, choices: dict | None = None):
         super().__init__(a.name, child)
         self.bind(a)
         self.initial_ports = initial_ports  # local key -> compiled value, read in the caller's scope
+        self.choices = choices or {}  # port -> the values it allows
 
     def initialise(self) -> None:
         for key, value in self.initial_ports.items():
             self.args.scope.set(key, value.get(self.args.outer_scope))
+        for port, choices in self.choices.items():
+            if not self.args.scope.exists(port):
+                continue  # an optional port nobody set: nodes reading it fail on the missing entry
+            problem = choice_problem(port, self.args.scope.get(port), choices)
+            if problem:
+                raise NodeFailure(f"{self.args.location}: SubTree '{self.args.params['ref'].value}': port {problem}")
 
     def update(self) -> Status:
         return self.decorated.status
@@ -257,8 +367,7 @@ class Log(Leaf):
     """Logs the message (logger `bt_runtime.tree`), shows it as feedback, succeeds."""
 
     def update(self) -> Status:
-        message = self.p("message")
-        message = interpolate(message, self.args.scope) if isinstance(message, str) else str(message)
+        message = str(self.p("message"))  # `{key}` inside the text was replaced when read
         log.log(getattr(logging, self.args.literal("level").upper()), message)
         self.feedback_message = message
         return Status.SUCCESS
