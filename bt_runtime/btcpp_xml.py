@@ -89,6 +89,7 @@ class _SubtreeModel:
     ports: dict[str, str | None]  # name -> default text (None: no default, so required)
     metadata: dict[str, str]
     mark: Mark
+    choices: dict[str, str] = field(default_factory=dict)  # name -> `a;b;c` (our `choices` attribute)
 
 
 class _XmlReader:
@@ -165,14 +166,17 @@ class _XmlReader:
             if model.tag != SUBTREE:
                 continue  # node models: ours come from the registry
             ports: dict[str, str | None] = {}
+            choices: dict[str, str] = {}
             metadata: dict[str, str] = {}
             for item in model.children:
                 if item.tag in ("input_port", "output_port", "inout_port") and "name" in item.attrs:
                     ports[item.attrs["name"]] = item.attrs.get("default")
+                    if "choices" in item.attrs:
+                        choices[item.attrs["name"]] = item.attrs["choices"]
                 elif item.tag == "MetadataFields":
                     for meta in item.children:
                         metadata.update(meta.attrs)
-            self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark)
+            self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark, choices)
 
     def _main_model(self, data: dict, model: _SubtreeModel) -> None:
         if "description" in model.metadata:
@@ -210,6 +214,8 @@ class _XmlReader:
         ports: dict[str, Any] = {}
         for name, default in (model.ports.items() if model else ()):
             spec = {"required": True} if default is None else {"default": self._value(default, "any", model.mark)}
+            if name in model.choices:
+                spec["choices"] = self._list(model.mark, self._value(model.choices[name], "array", model.mark))
             ports[name] = self._mapping(model.mark, spec)
         for name in self.extra_ports.get(tree_id, {}):
             ports[name] = self._mapping(element.mark, {})
@@ -502,6 +508,8 @@ def tree_nodes_model(registry: Registry = REGISTRY, doc=None) -> ET.Element:
                 attrs = {"name": port.name}
                 if not port.required:
                     attrs["default"] = btcpp_values.encode(port.default)
+                if port.choices:  # not BT.CPP's: read back by bt-runtime, ignored by BT.CPP
+                    attrs["choices"] = btcpp_values.encode(list(port.choices), "array")
                 ET.SubElement(element, "inout_port", attrs).text = port.doc or None
             if definition.description:
                 _metadata(element, {"description": definition.description})

@@ -14,7 +14,7 @@ from bt_runtime.cli import main
 from bt_runtime.convert import convert
 from bt_runtime.errors import TreeError
 from bt_runtime.recorder import describe
-from bt_runtime.registry import REGISTRY
+from bt_runtime.registry import CHILD_TYPES, REGISTRY
 from bt_runtime.treefile import read_tree
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -24,19 +24,22 @@ XML = Path(__file__).parent / "xml"
 
 def canonical(doc):
     """What a tree means: node types (a memoryless Sequence is a ReactiveSequence), names, parameters with
-    their defaults filled in, subtrees with their ports; descriptions without the folding whitespace."""
+    their defaults filled in, a Switch's case labels, subtrees with their ports, the named poses as
+    written; descriptions without the folding whitespace."""
     def node(decl):
         params = {name: decl.params.get(name, p.default if p.has_default else None)
-                  for name, p in decl.spec.params.items() if p.type not in ("node", "nodes") and name != "name"}
+                  for name, p in decl.spec.params.items() if p.type not in CHILD_TYPES and name != "name"}
         kind = decl.type
         if kind == "Sequence" and params["memory"] is False:
             kind, params = "ReactiveSequence", {}
-        return (kind, decl.name, params, dict(decl.args), [node(c) for c in decl.children])
+        labels = {k: list(v) for k, v in decl.branches.items() if isinstance(v, dict)}
+        return (kind, decl.name, params, labels, dict(decl.args), [node(c) for c in decl.children])
 
     return {"name": doc.name, "description": " ".join(doc.description.split()),
             "blackboard": doc.blackboard, "plugins": doc.plugins, "root": node(doc.root),
+            "poses": {name: pose.written for name, pose in doc.poses.items()},
             "subtrees": {name: (" ".join(d.description.split()), node(d.root),
-                                {p.name: (p.required, p.default) for p in d.ports.values()
+                                {p.name: (p.required, p.default, p.choices) for p in d.ports.values()
                                  if p.required or p.default is not None})
                          for name, d in doc.subtrees.items()}}
 
@@ -78,7 +81,14 @@ def test_xml_of_a_tree_is_bt_cpp_4_with_node_models(tmp_path):
     assert main_ports["tilt"] == "80"  # the initial blackboard
     # the built-ins under BT.CPP's names and ports
     pick_tree = root.find("BehaviorTree[@ID='PICK']")
-    assert pick_tree.find("Fallback/RetryUntilSuccessful").attrib == {"num_attempts": "3"}
+    assert pick_tree.find("TryCatch/RetryUntilSuccessful").attrib == {"num_attempts": "3"}
+    assert [c.tag for c in pick_tree.find("TryCatch")] == ["RetryUntilSuccessful", "SubTree"]  # try, then catch
+    switch = root.find("BehaviorTree[@ID='LOOK']/Switch5")
+    assert {k: switch.get(k) for k in ("variable", "case_1", "case_5")} == {
+        "variable": "{view}", "case_1": "cubes", "case_5": "table"}
+    assert [c.tag for c in switch] == ["MoveTo"] * 5 + ["AlwaysFailure"]  # BT.CPP's default child: none here
+    look = models.find("SubTree[@ID='LOOK']/inout_port[@name='view']")
+    assert look.get("choices") == "cubes;drinks;drinks_side;glass;table"
 
 
 def test_btcpp_node_set_loads_and_runs_with_bt_cpp_semantics():
@@ -90,6 +100,8 @@ def test_btcpp_node_set_loads_and_runs_with_bt_cpp_semantics():
     assert board.get("/fallback_reached") is True  # the Fallback went past two failing children
     assert board.get("/copied") == "hello"  # value="{greeting}" remapped in, target="{copied}" out
     assert board.get("/answer") == 42  # a literal port value, typed like BT.CPP does
+    assert board.get("/switched") == "the hello case"  # Switch3 took case_2
+    assert board.get("/caught") is True  # TryCatch: the second try child failed, the catch ran
     assert board.get("/target") == "auto"  # _autoremap: the subtree's ports are the parent's same names
     assert board.get("/out") == 7  # {=} remaps to the same name; the model's default fills the other port
     assert result.time == pytest.approx(0.16, abs=0.04)  # Sleep msec: 20 + 40 + 100 ms, and nothing waits 10 s
@@ -121,9 +133,12 @@ REFUSED = {
     **{f"condition{a}": f"4:7: <AlwaysSuccess>: pre- and post-conditions ({a}) are scripts"
        for a in ("_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure", "_post", "_onHalted")},
     **{f"builtin_{t}": f"3:5: <{t}>: {t} is a BT.CPP built-in without a bt-runtime equivalent"
-       for t in ("IfThenElse", "WhileDoElse", "Switch2", "SequenceWithMemory", "ParallelAll",
+       for t in ("IfThenElse", "WhileDoElse", "SequenceWithMemory", "ParallelAll",
                  "KeepRunningUntilFailure", "Delay", "Precondition", "LoopDouble")},
     "parallel_two": "3:5: <Parallel>: only these forms have a bt-runtime equivalent",
+    "switch_without_cases": "3:5: <Switch2>: missing attribute variable; missing attribute case_1",
+    "trycatch_on_halt": "3:5: <TryCatch>: only the form with at least 2 children (the try children, then the catch) "
+                        'and catch_on_halt="false"',
     "runonce_skip": '3:5: <RunOnce>: only these forms have a bt-runtime equivalent: then_skip="false"',
     "sleep_from_blackboard": "3:5: <Sleep>: 'msec' must be a number of milliseconds",
     "btcpp3": '1:1: <root>: BTCPP_format="4" required (found none',

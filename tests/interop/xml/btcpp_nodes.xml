@@ -29,6 +29,19 @@
       <RetryUntilSuccessful num_attempts="3"><AlwaysSuccess/></RetryUntilSuccessful>
       <Repeat num_cycles="2"><Action ID="Log" message="hello is {greeting}"/></Repeat>
       <RunOnce then_skip="false"><AlwaysSuccess/></RunOnce>
+      <Switch3 variable="{greeting}" case_1="hi" case_2="hello" case_3="bye">
+        <AlwaysFailure/>
+        <SetBlackboard output_key="switched" value="the hello case"/>
+        <AlwaysFailure/>
+        <AlwaysFailure/>
+      </Switch3>
+      <ForceSuccess>
+        <TryCatch name="try, fail, catch">
+          <AlwaysSuccess/>
+          <AlwaysFailure/>
+          <SetBlackboard output_key="caught" value="true"/>
+        </TryCatch>
+      </ForceSuccess>
       <SubTree ID="Store" name="copy" value="{greeting}" target="{copied}"/>
       <SubTree ID="Store" name="literal" value="42" target="{answer}"/>
       <SubTree ID="Store" name="same names" _autoremap="true"/>
