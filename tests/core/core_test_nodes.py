@@ -58,3 +58,13 @@ class CrashAt(Leaf):
         if self.count == self.p("tick"):
             os._exit(3)
         return Status.RUNNING
+
+
+@register_node("StorePose", kind="action", params=[
+    Param("pose", "pose", required=True), Param("out", "any", required=True, direction="out")])
+class StorePose(Leaf):
+    """Writes the pose it was given (as a node reads it) to `out`, then succeeds."""
+
+    def update(self) -> Status:
+        self.write("out", self.p("pose"))
+        return Status.SUCCESS
