@@ -14,11 +14,11 @@ from pathlib import Path
 from typing import Any
 
 from . import btcpp_xml, yamlsource
-from .blackboard import has_refs
+from .blackboard import has_refs, parse_ref
 from .errors import TreeError
 from .poses import canonical, pose_problem
 from .registry import REGISTRY, NodeSpec, Registry, did_you_mean
-from .validate import choice_problem, type_problem, unknown_param_message
+from .validate import case_text, choice_problem, type_problem, unknown_param_message
 from .yamlsource import Mark, Marks
 
 SUPPORTED_VERSIONS = (1,)
@@ -126,6 +126,7 @@ class _Reader:
         self.pending_refs: list[tuple[NodeDecl, dict, Marks]] = []
         self.poses: dict[str, PoseDef] = {}
         self.pending_poses: list[tuple[str, Mark, str]] = []  # (name, where, node type) of pose names used
+        self.ports: dict[str, Port] = {}  # the ports of the subtree being read
         self.included_blackboard: dict[str, Any] = {}
         self.blackboard_files: dict[str, str] = {}
         self.files: list[str] = []
@@ -288,7 +289,9 @@ class _Reader:
         if "root" not in body:
             self._err(mark, f"subtree '{name}' has no 'root'")
         else:
+            self.ports = ports
             definition.root = self._node(body["root"], body, "root", marks)
+            self.ports = {}
 
     def _ports(self, name: str, body: dict, marks: Marks) -> dict[str, Port]:
         raw = body.get("ports") or {}
@@ -365,6 +368,7 @@ class _Reader:
                 self._err(marks.key(body, pname), unknown_param_message(spec, pname))
             elif param.type == "cases":
                 branches[pname] = self._cases(value, body, pname, marks)
+                self._check_cases(spec, body, pname, marks)
             elif param.type in ("node", "nodes"):
                 nodes = self._children(value, body, pname, marks, many=param.type == "nodes")
                 branches[pname] = nodes if param.type == "nodes" else next(iter(nodes), None)
@@ -388,7 +392,7 @@ class _Reader:
         if not isinstance(value, dict) or not value:
             self._err(marks.value(body, key), f"'{key}' must be a mapping of case value: node (at least one)")
             return {}
-        cases = {str(label): self._node(node, value, label, marks) for label, node in value.items()}
+        cases = {case_text(label): self._node(node, value, label, marks) for label, node in value.items()}
         return {label: node for label, node in cases.items() if node is not None}
 
     def _children(self, value: Any, body: dict, key: str, marks: Marks, many: bool) -> list[NodeDecl]:
@@ -404,6 +408,22 @@ class _Reader:
             self._err(marks.value(body, key), "'children' is empty: a composite needs at least one child")
         nodes = [self._node(item, value, i, marks) for i, item in enumerate(value)]
         return [n for n in nodes if n is not None]
+
+    def _check_cases(self, spec: NodeSpec, body: dict, key: str, marks: Marks) -> None:
+        """A Switch on a port with `choices`: every case is a choice, every choice has a case (or a default)."""
+        ref = parse_ref(body["variable"]) if isinstance(body.get("variable"), str) else None
+        port = self.ports.get(ref.name) if ref is not None and not ref.path else None
+        if port is None or not port.choices or not isinstance(body[key], dict):
+            return
+        choices = {case_text(c): c for c in port.choices}
+        for label in body[key]:
+            if case_text(label) not in choices:
+                self._err(marks.key(body[key], label), f"{spec.type}: case '{label}' is not one of port '{port.name}''s "
+                          f"choices{did_you_mean(case_text(label), choices)}")
+        missing = [text for text in choices if text not in map(case_text, body[key])]
+        if missing and "default" not in body:
+            self._err(marks.key(body, key), f"{spec.type}: no case for {', '.join(map(repr, missing))} of port "
+                      f"'{port.name}''s choices, and no default")
 
     def _subtree_node(self, spec: NodeSpec, body: dict, mark: Mark, marks: Marks) -> NodeDecl | None:
         ref = body.get("ref")

@@ -48,6 +48,11 @@ def type_problem(param: Param, value: Any) -> str | None:
     return None
 
 
+def case_text(value: Any) -> str:
+    """The text a Switch compares with its case labels: booleans as YAML writes them, else `str`."""
+    return ("true" if value else "false") if isinstance(value, bool) else str(value)
+
+
 def choice_problem(name: str, value: Any, choices) -> str | None:
     """Why `value` is not one of `choices` (with a did-you-mean hint), or None when it is."""
     if value in choices:

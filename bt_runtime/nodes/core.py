@@ -10,7 +10,7 @@ import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
 
 from ..registry import Param, register_node
-from ..validate import choice_problem
+from ..validate import case_text, choice_problem
 from .base import GUARDED_ERRORS, Leaf, NodeArgs, NodeFailure, NodeMixin
 
 log = logging.getLogger("bt_runtime.tree")
@@ -51,11 +51,6 @@ def parallel(a: NodeArgs):
     return py_trees.composites.Parallel(a.name, policy=policy, children=a.children)
 
 
-def case_text(value) -> str:
-    """The text a Switch compares with its case labels: booleans as YAML writes them, else `str`."""
-    return ("true" if value else "false") if isinstance(value, bool) else str(value)
-
-
 class _SwitchTick(py_trees.composites.Composite):
     """Switch's tick (below NodeMixin, which turns a missing entry into a failure with its message)."""
 
@@ -93,7 +88,7 @@ class Switch(NodeMixin, _SwitchTick):
     def __init__(self, a: NodeArgs):
         super().__init__(a.name, children=a.children)
         self.bind(a)
-        self.cases = {str(label): child for label, child in a.branches["cases"].items()}
+        self.cases = a.branches["cases"]  # label (text, see case_text) -> child
         self.default = a.branches.get("default")
 
 

@@ -38,6 +38,7 @@ def test_switch_runs_only_the_chosen_case_and_holds_the_route_until_it_ends(tmp_
     assert tick(tree) == Status.SUCCESS
     assert events("init", "a") == [] and len(events("tick", "b")) == 2
     assert tree.root.children[0].status == Status.INVALID  # the case not taken is idle, not failed
+    assert not [n.name for n in tree.root.iterate() if n.status == Status.FAILURE]  # monitors show no red
     assert tick(tree) == Status.SUCCESS and len(events("tick", "a")) == 1  # a new start reads again
 
 
@@ -194,3 +195,22 @@ def test_the_mixture_trees_share_one_recipe():
     alone, helped = read_tree(TREES / "prepare_mixture.yaml"), read_tree(TREES / "prepare_mixture_hrc.yaml")
     assert helped.blackboard["recipe"] == alone.blackboard["recipe"]
     assert "recipe" not in (TREES / "prepare_mixture_hrc.yaml").read_text().split("blackboard:")[1].split("root:")[0]
+
+
+def test_a_switch_on_a_port_with_choices_covers_exactly_its_choices(tmp_path):
+    found = problems(tmp_path, """
+        root: {SubTree: {ref: S, v: a}}
+        subtrees:
+          S:
+            ports:
+              v: {required: true, choices: [a, b, c]}
+            root:
+              Switch:
+                variable: "{v}"
+                cases:
+                  a: Success
+                  bb: Success
+    """)
+    assert [p.split(":", 1)[1] for p in found] == [
+        "12:9: Switch: no case for 'b', 'c' of port 'v''s choices, and no default",
+        "14:11: Switch: case 'bb' is not one of port 'v''s choices (did you mean 'b'?)"]

@@ -12,7 +12,7 @@ from py_trees.common import Status
 from bt_runtime import Runner, load_tree
 from bt_runtime.cli import main
 from bt_runtime.convert import convert
-from bt_runtime.errors import TreeError
+from bt_runtime.errors import TreeError, UserError
 from bt_runtime.recorder import describe
 from bt_runtime.registry import CHILD_TYPES, REGISTRY
 from bt_runtime.treefile import read_tree
@@ -188,3 +188,10 @@ def test_node_models_cover_the_registry(capsys):
     assert {"MoveTo", "Skill", "AskHuman", "CheckBlackboard", "Wait"} <= declared
     assert not declared & {"Sequence", "Fallback", "Timeout", "SubTree"}
     assert all(REGISTRY.get(t) is not None for t in declared)
+
+
+def test_a_switch_of_one_case_cannot_be_written(tmp_path):
+    tree = tmp_path / "t.yaml"
+    tree.write_text("version: 1\nroot: {Switch: {variable: '{v}', cases: {a: Success}}}\n")
+    with pytest.raises(UserError, match=r"t.yaml:2:8: a Switch of 1 cases \(BT.CPP's Switch2..Switch6 take 2 to 6\)"):
+        convert(read_tree(tree), "xml")

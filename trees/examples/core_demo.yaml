@@ -14,18 +14,26 @@ root:
           child:
             SubTree: {ref: handle, item: "{order}"}
       - CheckBlackboard: {key: last_done, exists: true}
-      - Log: {message: "{last_done}"}
+      - Log: {message: "last done: {last_done}"}
 subtrees:
   handle:
     ports:
       item: {required: true}
       seconds: {default: 0.2}
     root:
-      Timeout:
-        seconds: 2.0
-        child:
-          Sequence:
-            children:
-              - Log: {message: "{item}"}
-              - Wait: {seconds: "{seconds}"}
-              - SetBlackboard: {key: /last_done, value: "{item}"}
+      TryCatch:
+        try:
+          - Timeout:
+              seconds: 2.0
+              child:
+                Sequence:
+                  children:
+                    - Switch:
+                        variable: "{item}"
+                        cases:
+                          red_cube: {Log: {message: "{item}: the first of the usual orders"}}
+                          blue_cube: {Log: {message: "{item}: the last of the usual orders"}}
+                        default: {Log: {message: "{item}"}}
+                    - Wait: {seconds: "{seconds}"}
+                    - SetBlackboard: {key: /last_done, value: "{item}"}
+        catch: {Log: {message: "gave up on {item}", level: warning}}
