@@ -402,10 +402,10 @@ class _Reader:
             node = self._node(value, body, key, marks)
             return [node] if node else []
         if not isinstance(value, list):
-            self._err(marks.value(body, key), "'children' must be a list of nodes")
+            self._err(marks.value(body, key), f"'{key}' must be a list of nodes")
             return []
         if not value:
-            self._err(marks.value(body, key), "'children' is empty: a composite needs at least one child")
+            self._err(marks.value(body, key), f"'{key}' is empty: a composite needs at least one child")
         nodes = [self._node(item, value, i, marks) for i, item in enumerate(value)]
         return [n for n in nodes if n is not None]
 

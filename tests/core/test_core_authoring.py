@@ -214,3 +214,18 @@ def test_a_switch_on_a_port_with_choices_covers_exactly_its_choices(tmp_path):
     assert [p.split(":", 1)[1] for p in found] == [
         "12:9: Switch: no case for 'b', 'c' of port 'v''s choices, and no default",
         "14:11: Switch: case 'bb' is not one of port 'v''s choices (did you mean 'b'?)"]
+
+
+def test_switch_and_try_catch_name_their_missing_parts(tmp_path):
+    found = problems(tmp_path, """
+        root:
+          Sequence:
+            children:
+              - Switch: {variable: "{v}", cases: {}}
+              - TryCatch: {try: [], catch: Success}
+              - TryCatch: {try: [Success]}
+    """)
+    assert [p.split(":", 1)[1].split(":", 2)[2] for p in found] == [
+        " 'cases' must be a mapping of case value: node (at least one)",
+        " 'try' is empty: a composite needs at least one child",
+        " TryCatch: missing required parameter 'catch'"]
