@@ -36,7 +36,7 @@ from xarm_emulated import emulated, next_host, servo_targets, wait, wait_until  
 
 from bt_runtime.bus import Bus  # noqa: E402
 from bt_runtime.clock import WallClock  # noqa: E402
-from drivers.evaluation import PickAndPlace  # noqa: E402
+from drivers.evaluation.predicates import Placed  # noqa: E402
 from drivers.execution import plan_move, stop_path  # noqa: E402
 from drivers.robot import Limits  # noqa: E402
 from drivers.xarm.emulator import XArmEmulator  # noqa: E402
@@ -159,7 +159,7 @@ def bench_tasks(seeds: int) -> None:
             run = run_tree(host, port, seed)
             _, err = run.communicate(timeout=240)
             with emulator.physics.lock:
-                placed, why = PickAndPlace(emulator.cell, {}).on_target("red_cube", "tray")
+                placed, why = Placed(emulator.cell, object="red_cube", target="tray").result()
             summary = next((line for line in err.splitlines() if line.startswith("pick_and_place:")), err[-200:])
             ok += run.returncode == 0 and placed
             print(f"   seed {seed}: exit {run.returncode}, placed {placed} {why} | {summary} ({time.monotonic() - t0:.0f} s)")

@@ -23,6 +23,8 @@ def tree_data(doc: TreeDoc) -> dict[str, Any]:
         data["plugins"] = list(doc.plugins)
     if doc.blackboard:
         data["blackboard"] = dict(doc.blackboard)
+    if doc.expect_data is not None:
+        data["expect"] = doc.expect_data
     data["root"] = node_data(doc.root)
     subtrees = {}
     for name, definition in doc.subtrees.items():
@@ -58,6 +60,9 @@ def convert(doc: TreeDoc, to: str) -> str:
     """The tree as `xml` or `yaml` text; raises UserError naming what the target cannot express."""
     if to == "yaml":
         return yaml.safe_dump(tree_data(doc), sort_keys=False, allow_unicode=True, width=110, default_flow_style=None)
+    if doc.expect_data is not None:
+        raise UserError(f"{doc.path}: cannot be written as BT.CPP XML: its 'expect' section (XML has no success "
+                        "section; convert to YAML keeps it)")
     try:
         return write_xml(doc)
     except NotExpressible as exc:

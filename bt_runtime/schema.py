@@ -72,6 +72,19 @@ def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
             if not any(p.required for p in spec.params.values()):
                 bare.append(name)
     definitions["node"] = {"anyOf": [{"type": "string", "enum": sorted(bare)}, *variants]}
+    predicate = {"oneOf": [{"type": "string"}, {"type": "object", "minProperties": 1, "maxProperties": 1,
+                                                 "propertyNames": {"not": {"const": "each"}},
+                                                 "additionalProperties": {"type": ["object", "null"]}}]}
+    definitions["predicate"] = predicate
+    definitions["expect"] = {
+        "type": "object", "minProperties": 1,
+        "description": "success of the task, by subtask: predicates on the world that the evaluator checks",
+        "additionalProperties": {"type": "array", "minItems": 1, "items": {"anyOf": [
+            {"type": "object", "required": ["each"], "additionalProperties": False, "properties": {"each": {
+                "type": "object", "required": ["items", "as", "expect"], "additionalProperties": False,
+                "properties": {"items": {"anyOf": [{"type": "array"}, {"$ref": "#/definitions/ref"}]},
+                               "as": {"type": "string"}, "expect": {"$ref": "#/definitions/predicate"}}}}},
+            {"$ref": "#/definitions/predicate"}]}}}
     port = {"type": ["object", "null"], "additionalProperties": False,
             "properties": {"required": {"type": "boolean"}, "default": {}, "doc": {"type": "string"}}}
     return {
@@ -87,6 +100,7 @@ def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
             "plugins": {"type": "array", "items": {"type": "string"}},
             "include": {"type": "array", "items": {"type": "string"}},
             "blackboard": {"type": ["object", "null"]},
+            "expect": {"$ref": "#/definitions/expect"},
             "root": {"$ref": "#/definitions/node"},
             "subtrees": {"type": "object", "additionalProperties": {
                 "type": "object", "required": ["root"], "additionalProperties": False,

@@ -20,10 +20,11 @@ from .validate import type_problem, unknown_param_message
 from .yamlsource import Mark, Marks
 
 SUPPORTED_VERSIONS = (1,)
-TOP_KEYS = ("version", "name", "description", "plugins", "include", "blackboard", "root", "subtrees")
+TOP_KEYS = ("version", "name", "description", "plugins", "include", "blackboard", "expect", "root", "subtrees")
 SUBTREE_KEYS = ("description", "ports", "root")
 PORT_KEYS = ("required", "default", "doc")
 SUBTREE_TYPE = "SubTree"
+EACH_KEYS = ("items", "as", "expect")
 
 
 @dataclass
@@ -60,6 +61,18 @@ class SubtreeDef:
 
 
 @dataclass
+class Expectation:
+    """One predicate of a tree's `expect:` section, unevaluated: `predicate` with `args` (values may be
+    `{key}` references) under `subtask`; `each` = (items, name) repeats it per item with `{name}` bound."""
+
+    subtask: str
+    predicate: str
+    args: dict[str, Any]
+    mark: Mark
+    each: tuple[Any, str] | None = None
+
+
+@dataclass
 class TreeDoc:
     """A checked tree file with the subtrees of its includes."""
 
@@ -71,6 +84,8 @@ class TreeDoc:
     subtrees: dict[str, SubtreeDef]
     files: list[str]
     plugins: list[str] = field(default_factory=list)
+    expect: list[Expectation] | None = None  # None: the file has no `expect:` section
+    expect_data: dict[str, Any] | None = None  # the section as written (for convert)
 
 
 def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: Sequence[str | Path] = (),
@@ -114,9 +129,11 @@ class _Reader:
     # -- files ---------------------------------------------------------------------------------------
     def read_main(self, path: Path) -> TreeDoc | None:
         data, marks = self._read_file(path, str(path), main=True)
-        root_decl = None
+        root_decl, expect = None, None
         if isinstance(data, dict) and "root" in data:
             root_decl = self._node(data["root"], data, "root", marks)
+        if isinstance(data, dict) and data.get("expect") is not None:
+            expect = self._expect(data["expect"], data, marks)
         self._check_subtree_refs()
         self._check_recursion()
         if self.problems or root_decl is None:
@@ -125,6 +142,7 @@ class _Reader:
             path=path, name=str(data.get("name") or path.stem), description=str(data.get("description") or ""),
             blackboard=dict(data.get("blackboard") or {}), root=root_decl, subtrees=self.subtrees,
             files=self.files, plugins=list(data.get("plugins") or []),
+            expect=expect, expect_data=data["expect"] if expect is not None else None,
         )
 
     def _read_file(self, path: Path, display: str, main: bool) -> tuple[Any, Marks]:
@@ -161,6 +179,8 @@ class _Reader:
                 self._err(marks.value(data, key), f"'{key}' must be a string")
         if main and "root" not in data:
             self._err(marks.of(data), "missing 'root' (the tree's root node)")
+        if not main and "expect" in data:
+            self._err(marks.key(data, "expect"), "'expect' belongs in the main tree file, not in an included one")
         plugins = self._string_list(data, "plugins", marks)
         for i, module in plugins:
             if not self.import_plugins:
@@ -341,6 +361,69 @@ class _Reader:
         if self.plugin_warnings:
             message += "; note: " + "; ".join(self.plugin_warnings)
         return message
+
+    # -- the success section --------------------------------------------------------------------------
+    def _expect(self, raw: Any, data: dict, marks: Marks) -> list[Expectation]:
+        """`expect:` is a mapping subtask -> list of predicates, each `{name: {args}}` or
+        `{each: {items, as, expect: {name: {args}}}}`; only the structure is checked here (the predicates
+        are the evaluator's)."""
+        out: list[Expectation] = []
+        if not isinstance(raw, dict) or not raw:
+            self._err(marks.value(data, "expect"), "'expect' must be a mapping of subtask: [predicates]")
+            return out
+        for subtask, entries in raw.items():
+            if not isinstance(entries, list) or not entries:
+                self._err(marks.value(raw, subtask), f"expect.{subtask} must be a non-empty list of predicates "
+                          "like {held: {object: red_cube}}")
+                continue
+            for i, entry in enumerate(entries):
+                where = f"expect.{subtask}[{i}]"
+                found = self._predicate(entry, entries, i, marks, where)
+                if found is None:
+                    continue
+                name, args, mark = found
+                if name != "each":
+                    out.append(Expectation(str(subtask), name, args, mark))
+                    continue
+                for key in args:
+                    if key not in EACH_KEYS:
+                        self._err(marks.key(args, key), f"{where}: unknown key '{key}' of each"
+                                  f"{did_you_mean(str(key), EACH_KEYS)} (each takes items, as, expect)")
+                missing = [k for k in EACH_KEYS if k not in args]
+                if missing:
+                    self._err(mark, f"{where}: each needs {', '.join(missing)}")
+                    continue
+                if not isinstance(args["as"], str) or not args["as"].isidentifier():
+                    self._err(marks.value(args, "as"), f"{where}: each's 'as' must be a name")
+                    continue
+                if not isinstance(args["items"], (list, str)):
+                    self._err(marks.value(args, "items"), f"{where}: each's 'items' must be a list or \"{{key}}\"")
+                    continue
+                inner = self._predicate(args["expect"], args, "expect", marks, f"{where}.each")
+                if inner is not None and inner[0] == "each":
+                    self._err(inner[2], f"{where}: each cannot hold another each")
+                elif inner is not None:
+                    out.append(Expectation(str(subtask), inner[0], inner[1], inner[2], (args["items"], args["as"])))
+        return out
+
+    def _predicate(self, entry: Any, container: Any, key: Any, marks: Marks, where: str):
+        """(name, args, mark) of `{name: {args}}` (or a bare name), else None with the problem reported."""
+        if isinstance(entry, str):
+            return entry, {}, marks.value(container, key)
+        if isinstance(entry, dict) and len(entry) == 1:
+            name, args = next(iter(entry.items()))
+            args = {} if args is None else args
+            if not isinstance(name, str):
+                self._err(marks.key(entry, name), f"{where}: a predicate's name must be a string, got {name!r} "
+                          "(YAML reads on, off, yes, no as booleans: quote them)")
+            elif isinstance(args, dict):
+                return name, args, marks.key(entry, name)
+            else:
+                self._err(marks.value(entry, name), f"{where}: the arguments of '{name}' must be a mapping")
+            return None
+        self._err(marks.value(container, key), f"{where}: a predicate is a mapping with one key, its name "
+                  "(like {on: {object: red_cube, target: tray}})")
+        return None
 
     # -- whole-document checks -----------------------------------------------------------------------
     def _check_subtree_refs(self) -> None:

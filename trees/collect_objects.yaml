@@ -8,6 +8,11 @@ blackboard:
   target: basket
   pick_method: dmp
   place_method: dmp
+expect:   # every cube that was on the table ends in the target
+  pick:
+    - each: {items: [red_cube, green_cube, blue_cube], as: cube, expect: {held: {object: "{cube}"}}}
+  place:
+    - each: {items: [red_cube, green_cube, blue_cube], as: cube, expect: {placed: {object: "{cube}", target: "{target}"}}}
 root:
   Sequence:
     name: collect objects

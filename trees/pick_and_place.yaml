@@ -7,6 +7,11 @@ blackboard:
   target: tray
   pick_method: dmp
   place_method: dmp
+expect:
+  pick:
+    - held: {object: "{object}"}
+  place:
+    - placed: {object: "{object}", target: "{target}"}
 root:
   Sequence:
     name: pick and place

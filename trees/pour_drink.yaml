@@ -12,6 +12,15 @@ blackboard:
   tilt: 80
   pour_method: dmp
   place_method: dmp
+expect:
+  pick:
+    - held: {object: "{bottle}"}
+  pour:
+    - poured: {bottle: "{bottle}", quantity: "{quantity}"}
+    - contains: {container: glass, quantity: "{quantity}"}
+    - not_spilled
+  place:
+    - upright: {object: "{bottle}"}
 root:
   Sequence:
     name: pour a drink

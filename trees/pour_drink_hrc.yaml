@@ -13,6 +13,15 @@ blackboard:
   pour_method: dmp
   place_method: dmp
   timeout: 60
+expect:
+  pick:
+    - held: {object: "{bottle}"}
+  pour:
+    - poured: {bottle: "{bottle}", quantity: "{quantity}"}
+    - contains: {container: glass, quantity: "{quantity}"}
+    - not_spilled
+  place:
+    - upright: {object: "{bottle}"}
 root:
   Sequence:
     name: pour a drink with help

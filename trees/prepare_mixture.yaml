@@ -16,6 +16,15 @@ blackboard:
   pour_method: dmp
   place_method: dmp
   shake_method: dmp
+expect:
+  pour:
+    - each: {items: "{recipe}", as: drink, expect: {poured: {bottle: "{drink.bottle}", quantity: "{drink.quantity}"}}}
+    - not_spilled
+  shake:
+    - shaken: {object: glass, capped: true}
+  place:
+    - upright: {object: glass}
+    - each: {items: "{recipe}", as: drink, expect: {upright: {object: "{drink.bottle}"}}}
 root:
   Sequence:
     name: prepare a mixture

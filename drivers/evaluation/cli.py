@@ -41,6 +41,9 @@ def eval_command(args) -> int:
     from .trials import evaluate, progress_bar
 
     doc = read_tree(args.file)
+    if doc.expect is None:
+        print(f"warning: {args.file} has no 'expect:' section; each trial is judged by its root's result alone",
+              file=sys.stderr)
     report = evaluate(doc, args.trials, args.seed, parse_sets(args.set), progress=progress_bar(),
                       rate=args.rate, time_limit=args.time_limit).as_dict()
     print(summary(report))

@@ -1,5 +1,5 @@
 """Task evaluation in MuJoCo: run a tree on N randomised scenes, judge each run from the simulator's
-ground truth (`judges`), and report the task success rate (TSR), per-subtask success rates (SSR) and the
+ground truth by the tree's `expect:` section (`judges`), and report the task success rate (TSR), per-subtask success rates (SSR) and the
 causes of failure.
 
 Trial i uses the scene seed `seed + i`; everything (layout, physics, learners, the simulated person) is
@@ -20,7 +20,7 @@ from bt_runtime.context import Context
 from bt_runtime.loader import build_tree
 from bt_runtime.runner import Runner
 
-from .judges import Judge, judge_for
+from .judges import Judge
 
 
 class _Watch:
@@ -71,7 +71,7 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         context = Context(clock=backend.clock, services=backend.services, seed=seed)
         tree = build_tree(doc, overrides, context)
         board = {**doc.blackboard, **overrides}
-        judge = judge_for(doc.name)(backend.services["sim"], board)
+        judge = Judge(backend.services["sim"], doc.expect, board)
         result = Runner(tree, rate=rate, time_limit=time_limit, observers=[_Watch(judge)]).run()
         ok = result.status == Status.SUCCESS
         verdict = judge.verdict(ok)

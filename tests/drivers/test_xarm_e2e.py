@@ -14,7 +14,7 @@ import pytest
 from xarm_emulated import emulator_on, next_host, wait_until
 
 from bt_runtime.bus import Bus
-from drivers.evaluation import PickAndPlace
+from drivers.evaluation.predicates import Placed
 from drivers.execution import stop_path
 from drivers.robot import Limits
 from drivers.xarm.robot import XArmRobot
@@ -46,7 +46,7 @@ def test_pick_and_place_on_the_emulated_arm_puts_the_cube_on_the_tray(cell):
     assert run.returncode == 0, out + err
     assert "pick_and_place: SUCCESS" in err
     with emulator.physics.lock:
-        placed, why = PickAndPlace(emulator.cell, {}).on_target("red_cube", "tray")
+        placed, why = Placed(emulator.cell, object="red_cube", target="tray").result()
     assert placed, why
 
 

@@ -9,7 +9,7 @@ import pytest
 from bt_runtime.cli import main
 from bt_runtime.treefile import read_tree
 from drivers import evaluation
-from drivers.evaluation import Report, evaluate, run_trial
+from drivers.evaluation import Report, evaluate, run_trial, trials
 
 TREES = Path(__file__).resolve().parents[2] / "trees"
 HRC = {"pour_drink_hrc.yaml", "prepare_mixture_hrc.yaml"}
@@ -55,7 +55,7 @@ def test_the_report_is_json_whatever_types_a_judge_uses(monkeypatch):
     class NumpyJudge(evaluation.Judge):
         def verdict(self, tree_ok):
             return evaluation.Verdict({"place": [np.float64(1.0) > 2.0]}, ["numpy says no"])
-    monkeypatch.setattr(evaluation, "judge_for", lambda name: NumpyJudge)
+    monkeypatch.setattr(trials, "Judge", NumpyJudge)
     trial = run_trial(read_tree(TREES / "pick_and_place.yaml"), 0, {"object": "glass"})
     report = Report("pick_and_place", 0, [trial]).as_dict()
     assert json.loads(json.dumps(report))["results"][0]["subtasks"] == {"place": [False]}

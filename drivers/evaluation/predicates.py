@@ -1,0 +1,277 @@
+"""The predicates of a tree's `expect:` section, evaluated from the simulator's ground truth.
+
+Each predicate is a class registered under its name with the arguments it takes. It is built once per
+trial on the cell (`tick(now)` then runs every tick, for what must be watched while it happens: what
+the gripper held, the shaking of a capped glass) and rules at the end (`result()`: ok, and the cause when
+not). `build(expectation, cell, board)` resolves `{key}` references against the trial's blackboard
+(the tree's entries and the `--set` overrides) and checks the arguments, naming the file, the line and
+the predicate of a bad one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+from scipy.spatial.transform import Rotation
+
+from bt_runtime.blackboard import Blackboard, MissingEntry, Scope, compile_value
+from bt_runtime.errors import UserError
+from bt_runtime.registry import did_you_mean
+
+from ..sim.cell import CAPS, HANDED_OVER, OBJECTS
+from ..sim.liquid import FILL
+
+QUANTITY_TOLERANCE = 0.15
+UPRIGHT_DEG = 10.0
+SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
+SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
+SHAKE_TIME = 0.5         # s of shaking that count as a shake
+WITH_PERSON = 0.08       # m: an object this close (horizontally) to the person's corner is theirs
+# Where an object counts as on/in a target, in the target's frame: (half x, half y, z min, z max), m. In
+# the basket, up to 0.14: a cube resting on two others within its walls is in it (its top above the rim).
+TARGET_BOXES = {"tray": (0.10, 0.075, 0.005, 0.06), "basket": (0.095, 0.07, 0.0, 0.14)}
+LIQUID_CONTAINERS = ("glass",)
+BOTTLES = ("bottle_a", "bottle_b")
+
+
+@dataclass(frozen=True)
+class Arg:
+    """An argument of a predicate: `kind` is one of object, target, bottle, container, liquid (a glass),
+    number, boolean; `default` None means required."""
+
+    kind: str
+    default: Any = None
+
+
+CHOICES = {"object": OBJECTS, "target": tuple(TARGET_BOXES), "bottle": BOTTLES, "container": tuple(CAPS),
+           "liquid": LIQUID_CONTAINERS}
+
+
+class Predicate:
+    """A check on the cell: `tick(now)` every tick, `result()` -> (ok, cause) at the end."""
+
+    args: ClassVar[dict[str, Arg]] = {}
+    doc: ClassVar[str] = ""
+
+    def __init__(self, cell, **args):
+        self.cell = cell
+        self.__dict__.update(args)
+
+    def tick(self, now: float) -> None:
+        pass
+
+    def result(self) -> tuple[bool, str]:
+        raise NotImplementedError
+
+    # -- ground truth shared by several predicates -------------------------------------------------------
+    def let_go(self, name: str) -> bool:
+        return self.cell.held() != name
+
+    def where(self, name: str) -> list[float]:
+        return np.round(self.cell.object_pose(name)[0], 3).tolist()
+
+
+PREDICATES: dict[str, type[Predicate]] = {}
+
+
+def predicate(name: str):
+    """Class decorator: register a Predicate subclass under `name`."""
+    def register(cls):
+        PREDICATES[name] = cls
+        return cls
+    return register
+
+
+@predicate("held")
+class Held(Predicate):
+    args = {"object": Arg("object")}
+    doc = "the gripper held `object` at some time during the run"
+
+    def __init__(self, cell, **args):
+        super().__init__(cell, **args)
+        self.seen = False
+
+    def tick(self, now):
+        self.seen = self.seen or self.cell.held() == self.object
+
+    def result(self):
+        return self.seen, "" if self.seen else f"{self.object} never held"
+
+
+@predicate("placed")
+class Placed(Predicate):
+    args = {"object": Arg("object"), "target": Arg("target")}
+    doc = "`object` rests on or in `target` (tray, basket) and the gripper let go of it"
+
+    def result(self):
+        p, _ = self.cell.object_pose(self.object)
+        tp, tq = self.cell.object_pose(self.target)
+        local = Rotation.from_quat(tq).inv().apply(p - tp)
+        hx, hy, z0, z1 = TARGET_BOXES[self.target]
+        inside = abs(local[0]) < hx and abs(local[1]) < hy and z0 < local[2] < z1
+        if inside and self.let_go(self.object):
+            return True, ""
+        return False, f"{self.object} not {'let go' if inside else f'on/in the {self.target}'} (at {self.where(self.object)})"
+
+
+@predicate("upright")
+class Upright(Predicate):
+    args = {"object": Arg("object"), "on_table": Arg("boolean", True), "degrees": Arg("number", UPRIGHT_DEG)}
+    doc = "`object` stands within `degrees` of upright, let go, and (`on_table`) on the table"
+
+    def result(self):
+        p, q = self.cell.object_pose(self.object)
+        tilt = float(np.degrees(np.arccos(np.clip(Rotation.from_quat(q).apply([0, 0, 1.0])[2], -1, 1))))
+        ok = tilt < self.degrees and (not self.on_table or abs(p[2]) < 0.01) and self.let_go(self.object)
+        where = "on the table, " if self.on_table else ""
+        return ok, "" if ok else f"{self.object} not standing {where}let go (at {self.where(self.object)}, " \
+                                 f"tilted {tilt:.0f} deg)"
+
+
+def _within(value: float, wanted: float, tolerance: float) -> bool:
+    return abs(value - wanted) <= tolerance * wanted
+
+
+@predicate("poured")
+class Poured(Predicate):
+    args = {"bottle": Arg("bottle"), "quantity": Arg("number"), "tolerance": Arg("number", QUANTITY_TOLERANCE)}
+    doc = "what left `bottle` is `quantity` drops within `tolerance` (a fraction of it)"
+
+    def result(self):
+        out = FILL - self.cell.remaining(self.bottle)
+        ok = _within(out, self.quantity, self.tolerance)
+        return ok, "" if ok else f"{self.bottle}: {out} poured for {self.quantity:g} wanted"
+
+
+@predicate("contains")
+class Contains(Predicate):
+    args = {"container": Arg("liquid", "glass"), "quantity": Arg("number"),
+            "tolerance": Arg("number", QUANTITY_TOLERANCE)}
+    doc = "the glass holds `quantity` drops within `tolerance` (a fraction of it)"
+
+    def result(self):
+        ok = _within(self.cell.in_glass, self.quantity, self.tolerance)
+        return ok, "" if ok else f"{self.cell.in_glass} drops in the {self.container} for {self.quantity:g} wanted"
+
+
+@predicate("not_spilled")
+class NotSpilled(Predicate):
+    args = {"max": Arg("number", 0)}
+    doc = "at most `max` drops fell outside the glass"
+
+    def result(self):
+        ok = self.cell.spilled <= self.max
+        return ok, "" if ok else f"{self.cell.spilled} drops spilled"
+
+
+@predicate("capped")
+class Capped(Predicate):
+    args = {"container": Arg("container")}
+    doc = "`container`'s cap (the glass's lid) is on at the end"
+
+    def result(self):
+        ok = self.cell.is_capped(self.container)
+        return ok, "" if ok else f"{self.container} not capped"
+
+
+@predicate("shaken")
+class Shaken(Predicate):
+    args = {"object": Arg("object", "glass"), "seconds": Arg("number", SHAKE_TIME), "capped": Arg("boolean", True)}
+    doc = ("the held `object` oscillated (off its moving average by more than 2 mm) for at least `seconds`, "
+           "and (`capped`) was capped all the while")
+
+    def __init__(self, cell, **args):
+        super().__init__(cell, **args)
+        self.samples: list[tuple[float, np.ndarray, bool]] = []  # (time, position, capped) while held
+
+    def tick(self, now):
+        if self.cell.held() == self.object:
+            capped = self.cell.is_capped(self.object) if self.object in CAPS else True
+            self.samples.append((now, self.cell.object_pose(self.object)[0], capped))
+
+    def shaking(self) -> tuple[float, float]:
+        """Seconds the held object was shaken, and how many of them uncapped."""
+        if len(self.samples) < 3:
+            return 0.0, 0.0
+        t = np.array([s[0] for s in self.samples])
+        dt = float(np.median(np.diff(t)))
+        p = np.array([s[1] for s in self.samples])
+        capped = np.array([s[2] for s in self.samples])
+        size = max(3, int(round(SHAKE_WINDOW / dt)))
+        shaken = np.linalg.norm(p - uniform_filter1d(p, size, axis=0, mode="nearest"), axis=1) > SHAKE_AMPLITUDE
+        return float(shaken.sum() * dt), float((shaken & ~capped).sum() * dt)
+
+    def result(self):
+        seconds, uncapped = self.shaking()
+        ok = seconds >= self.seconds and (not self.capped or uncapped == 0)
+        return ok, "" if ok else (f"{self.object} {'held' if self.samples else 'never held'}, shaken {seconds:.1f} s, "
+                                  f"{uncapped:.1f} s of it uncapped")
+
+
+@predicate("with_person")
+class WithPerson(Predicate):
+    args = {"object": Arg("object")}
+    doc = "`object` was handed over: it stands in the person's corner of the table, out of the gripper"
+
+    def result(self):
+        p, _ = self.cell.object_pose(self.object)
+        ok = float(np.linalg.norm(p[:2] - np.array(HANDED_OVER))) < WITH_PERSON and self.let_go(self.object)
+        return ok, "" if ok else f"{self.object} not with the person (at {self.where(self.object)})"
+
+
+# -- building predicates from a tree's expectations ---------------------------------------------------------
+def _resolve(value: Any, board: dict[str, Any]) -> Any:
+    return compile_value(value).get(Scope(Blackboard(board)))
+
+
+def _checked(name: str, arg: str, kind: str, value: Any) -> Any:
+    if kind in ("number", "boolean"):
+        good = isinstance(value, bool) if kind == "boolean" else \
+            isinstance(value, (int, float)) and not isinstance(value, bool) and value >= 0
+        if not good:
+            raise ValueError(f"'{arg}' must be {'true or false' if kind == 'boolean' else 'a number >= 0'}, "
+                             f"got {value!r}")
+        return float(value) if kind == "number" else value
+    if value not in CHOICES[kind]:
+        raise ValueError(f"'{arg}' must be one of {', '.join(CHOICES[kind])}, got {value!r}"
+                         f"{did_you_mean(str(value), CHOICES[kind])}")
+    return value
+
+
+def build(expectation, cell, board: dict[str, Any]) -> list[Predicate]:
+    """The predicates of one expectation (one per item of an `each`), their arguments resolved against
+    `board`; UserError naming the file, line and predicate for an unknown name or a bad argument."""
+    where = f"{expectation.mark}: expect.{expectation.subtask}: {expectation.predicate}"
+    cls = PREDICATES.get(expectation.predicate)
+    if cls is None:
+        raise UserError(f"{expectation.mark}: expect.{expectation.subtask}: unknown predicate "
+                        f"'{expectation.predicate}'{did_you_mean(expectation.predicate, PREDICATES)}; known: "
+                        f"{', '.join(PREDICATES)}")
+    for arg in expectation.args:
+        if arg not in cls.args:
+            raise UserError(f"{where}: unknown argument '{arg}'{did_you_mean(str(arg), cls.args)}; it takes "
+                            f"{', '.join(cls.args) or 'none'}")
+    boards = [board]
+    try:
+        if expectation.each is not None:
+            items, name = expectation.each
+            items = _resolve(items, board)
+            if not isinstance(items, list):
+                raise ValueError(f"each's items must be a list, got {items!r}")
+            boards = [{**board, name: item} for item in items]
+        built = []
+        for b in boards:
+            values = {}
+            for arg, spec in cls.args.items():
+                if arg not in expectation.args and spec.default is None:
+                    raise ValueError(f"missing argument '{arg}'")
+                raw = _resolve(expectation.args[arg], b) if arg in expectation.args else spec.default
+                values[arg] = _checked(expectation.predicate, arg, spec.kind, raw)
+            built.append(cls(cell, **values))
+        return built
+    except (ValueError, MissingEntry) as exc:
+        raise UserError(f"{where}: {exc}") from None
+
