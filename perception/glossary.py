@@ -15,7 +15,7 @@ from .markers import aruco_dictionary
 
 DEFAULT_GLOSSARY = Path(__file__).parent / "config" / "glossary.yaml"
 _FIELDS = {"tag_id", "marker_size", "height", "width", "gripper_closing", "grasp_offset", "tag_offset",
-           "yaw_symmetry", "placement"}
+           "yaw_symmetry", "placement", "place_area"}
 _REQUIRED = {"tag_id", "marker_size", "height", "width"}
 
 
@@ -37,12 +37,13 @@ class ObjectSpec:
     tag_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw_symmetry: float = 360.0
     placement: str = ""
+    place_area: tuple[float, float, float, float] | None = None
 
     def to_dict(self) -> dict:
         return {"name": self.name, "tag_id": self.tag_id, "marker_size": self.marker_size, "height": self.height,
                 "width": self.width, "gripper_closing": self.gripper_closing,
                 "grasp_offset": list(self.grasp_offset), "tag_offset": list(self.tag_offset),
-                "yaw_symmetry": self.yaw_symmetry}
+                "yaw_symmetry": self.yaw_symmetry, "place_area": list(self.place_area) if self.place_area else None}
 
 
 class Glossary:
@@ -144,6 +145,14 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
             raise GlossaryError(f"{where}.{key}: must be a list of 3 numbers (m), got {v!r}")
         return tuple(float(x) for x in v)
 
+    area = entry.get("place_area")
+    if area is not None:
+        if (not isinstance(area, list) or len(area) != 4
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in area)
+                or not (area[0] < area[1] and area[2] < area[3])):
+            raise GlossaryError(f"{where}.place_area: must be [x min, x max, y min, y max] (m, object frame) with "
+                                f"min < max, got {area!r}")
+        area = tuple(float(x) for x in area)
     closing = entry.get("gripper_closing")
     if closing is not None:
         closing = integer("gripper_closing", 0, 850)
@@ -153,4 +162,4 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
     return ObjectSpec(name=name, tag_id=integer("tag_id", 0, n_ids - 1), marker_size=length("marker_size", hi=1.0),
                       height=length("height"), width=length("width"), gripper_closing=closing,
                       grasp_offset=vector("grasp_offset"), tag_offset=vector("tag_offset"),
-                      yaw_symmetry=float(sym), placement=str(entry.get("placement", "")))
+                      yaw_symmetry=float(sym), placement=str(entry.get("placement", "")), place_area=area)

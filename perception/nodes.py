@@ -1,4 +1,5 @@
-"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible` (service "vision").
+"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible`, `FreeSpot`, `ObjectAt` (service
+"vision").
 
 A lock-step vision service (the simulated wrist camera) renders when these nodes ask (`refresh`); a
 threaded one (a real camera) is simply read. Poses written to the blackboard are plain lists,
@@ -15,6 +16,7 @@ from scipy.spatial.transform import Rotation
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param, register_node
 
+from .placement import Disc, footprint_radius, free_spots
 from .service import VisionError
 
 DOWN = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # TCP z pointing at the table
@@ -169,3 +171,81 @@ class ObjectVisible(Leaf):
     def update(self) -> Status:
         vision = vision_of(self)
         return Status.SUCCESS if vision.visible(self.p("object"), float(self.p("max_age"))) else Status.FAILURE
+
+
+def _position(value, what: str) -> np.ndarray:
+    """The position of a pose value: {position: [x, y, z], ...}, [x, y, z, ...] or a list of 7."""
+    position = value.get("position") if isinstance(value, dict) else value
+    try:
+        return np.asarray(position, float)[:3].reshape(3)
+    except (TypeError, ValueError):
+        raise NodeFailure(f"{what} must be a pose or a position [x, y, z], got {value!r}") from None
+
+
+@register_node("FreeSpot", kind="action", params=[
+    Param("target", "string", required=True, doc="glossary name of the place target (an entry with a place_area)"),
+    Param("object", "string", required=True, doc="glossary name of the object to put down there"),
+    Param("out", "pose", required=True, direction="out",
+          doc="entry for the spot: a position on the target, at the target's own height (as LocateObject position)"),
+    MAX_AGE, SETTLE],
+    doc="Locates `target` and what already stands on it, and writes a free spot for `object` to `out` "
+        "(perception/placement.py packs from a corner); fails when the target is not seen or nothing fits.")
+class FreeSpot(_Looking):
+    def found(self, vision) -> bool:
+        glossary, target_name, name = vision.glossary, self.p("target"), self.p("object")
+        spec, obj_spec = glossary.get(target_name), glossary.get(name)
+        if spec.place_area is None:
+            raise NodeFailure(f"{target_name} has no place_area in {glossary.source}: not a place target")
+        try:
+            target = vision.locate(target_name, float(self.p("max_age")))
+        except VisionError:
+            return False
+        others = [o for o in vision.objects(float(self.p("max_age")))
+                  if o.name not in (target_name, name) and not o.ambiguous]
+        occupied = [Disc(float(o.position[0]), float(o.position[1]),
+                         footprint_radius(glossary.get(o.name).width, glossary.get(o.name).yaw_symmetry)) for o in others]
+        spots = free_spots(spec.place_area, (float(target.position[0]), float(target.position[1])), target.yaw,
+                           occupied, footprint_radius(obj_spec.width, obj_spec.yaw_symmetry))
+        if not spots:
+            raise NodeFailure(f"no room for {name} on the {target_name}: seen there "
+                              f"{', '.join(o.name for o in others) or 'nothing'}")
+        x, y = spots[0]
+        self.write("out", {"position": [x, y, float(target.grasp_position[2])]})
+        self.feedback_message = f"{name} goes to {[round(x, 3), round(y, 3)]} on the {target_name}"
+        return True
+
+    def give_up(self, vision) -> str:
+        try:
+            vision.locate(self.p("target"), float(self.p("max_age")))
+        except VisionError as exc:
+            return str(exc)
+        return f"{self.p('target')} not located"
+
+
+@register_node("ObjectAt", kind="action", params=[
+    Param("object", "string", required=True, doc="glossary name of the object"),
+    Param("at", "pose", required=True, doc="where it should be: a pose or a position (only x, y are compared)"),
+    Param("tolerance", "number", default=0.03, minimum=0, doc="horizontal distance allowed, m"),
+    MAX_AGE, SETTLE],
+    doc="Checks with the camera that `object` is where it was put: success once it is seen within "
+        "`tolerance` of `at`; after `settle` s fails naming where it was seen instead, or why not seen.")
+class ObjectAt(_Looking):
+    def found(self, vision) -> bool:
+        try:
+            obj = vision.locate(self.p("object"), float(self.p("max_age")))
+        except VisionError:
+            return False
+        wanted = _position(self.p("at"), "ObjectAt's at")
+        self._off = float(np.linalg.norm(obj.position[:2] - wanted[:2]))
+        self._seen = np.round(obj.position, 3).tolist()
+        self.feedback_message = f"{self.p('object')} seen at {self._seen}, {1000 * self._off:.0f} mm from where it was put"
+        return self._off <= float(self.p("tolerance"))
+
+    def give_up(self, vision) -> str:
+        try:
+            vision.locate(self.p("object"), float(self.p("max_age")))
+        except VisionError as exc:
+            return f"{self.p('object')} not where it was put: {exc}"
+        return (f"{self.p('object')} not where it was put: seen at {self._seen}, {1000 * self._off:.0f} mm "
+                f"from {np.round(_position(self.p('at'), 'at'), 3).tolist()} (tolerance "
+                f"{1000 * float(self.p('tolerance')):.0f} mm)")

@@ -2,8 +2,8 @@ version: 1
 name: collect_objects
 description: >
   Detect every tagged object that can be grasped (the drinks excepted), then PICK each one and PLACE it
-  into the basket (the thesis' second task).
-include: [common.yaml]
+  into the basket, each on a free spot, checked with the camera (the thesis' second task).
+include: [common.yaml, checks.yaml]
 blackboard:
   target: basket
   pick_method: dmp
@@ -17,7 +17,6 @@ root:
   Sequence:
     name: collect objects
     children:
-      - SubTree: {ref: LOCATE_TARGET, target: "{target}", out: "{spot}"}
       - SubTree: {ref: LOOK, view: cubes}
       - DetectObjects: {out: "{objects}", graspable: true, exclude: [bottle_a, bottle_b, glass]}
       - CheckBlackboard: {key: objects, exists: true}
@@ -25,9 +24,5 @@ root:
           items: "{objects}"
           as: object
           child:
-            Sequence:
-              name: collect one
-              children:
-                - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
-                - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: [0.0, 0.0, 0.03]}
+            SubTree: {ref: PICK_PLACE_CHECKED, name: collect one, object: "{object}", target: "{target}", pick_method: "{pick_method}", place_method: "{place_method}"}
       - SubTree: {ref: HOME}

@@ -1,7 +1,8 @@
 version: 1
 name: pick_and_place
-description: PICK a cube, PLACE it on the tray (the thesis' first task).
-include: [common.yaml]
+description: >
+  PICK a cube, PLACE it on a free spot of the tray and see that it is there (the thesis' first task).
+include: [common.yaml, checks.yaml]
 blackboard:
   object: red_cube
   target: tray
@@ -16,7 +17,5 @@ root:
   Sequence:
     name: pick and place
     children:
-      - SubTree: {ref: LOCATE_TARGET, target: "{target}", out: "{spot}"}
-      - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
-      - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: [0.0, 0.0, 0.025]}
+      - SubTree: {ref: PICK_PLACE_CHECKED, object: "{object}", target: "{target}", pick_method: "{pick_method}", place_method: "{place_method}", offset: [0.0, 0.0, 0.025]}
       - SubTree: {ref: HOME}

@@ -14,6 +14,8 @@
 #   yaw_symmetry    degrees after which the object looks the same about its vertical axis (90 for a
 #                   cube, 360 for none); the reported yaw is wrapped into [-sym/2, sym/2)
 #   placement       where the scene puts the tags (documentation for the scene builder)
+#   place_area      place targets only: [x min, x max, y min, y max] of the object frame, m, where objects
+#                   may be put down (inside the walls, off the tag); FreeSpot packs objects into it
 #
 # Object frame: origin at the reference point, z up (objects stand upright on the table), x along the
 # horizontal projection of the seen tag's x axis (its y axis when x is near vertical).
@@ -59,6 +61,7 @@ objects:
     tag_offset: [0.120, 0.0, -0.040]
     yaw_symmetry: 180
     placement: horizontal tab on the front (robot-facing) wall, 120 mm from the centre, 80 mm up
+    place_area: [-0.095, 0.095, -0.07, 0.07]   # inside the 5 mm walls of the 200 x 150 mm box
   tray:
     tag_id: 11
     marker_size: 0.030
@@ -69,6 +72,7 @@ objects:
     tag_offset: [0.078, 0.0, -0.005]
     yaw_symmetry: 180
     placement: top face, 78 mm from the centre towards the robot
+    place_area: [-0.056, 0.10, -0.075, 0.075]  # the 200 x 150 mm top, but the 40 mm tag (at x -0.078)
   bottle_a:
     tag_id: 20
     marker_size: 0.030

@@ -1,0 +1,69 @@
+version: 1
+name: checks
+description: >
+  Subtrees that plan a place and check its outcome with the camera, as on a real table (include:
+  [common.yaml, checks.yaml]): FIND_SPOT, CHECK_PLACED, PICK_PLACE_CHECKED.
+  Run on its own it looks at the tray and logs where a cube would go.
+include: [common.yaml]
+root:
+  Sequence:
+    name: where would a cube go
+    children:
+      - SubTree: {ref: FIND_SPOT, target: tray, object: red_cube, out: "{spot}"}
+      - Log: {message: "red_cube would go to {spot}"}
+      - SubTree: {ref: HOME}
+
+subtrees:
+  FIND_SPOT:
+    description: >
+      From the table view, locates `target` and what already stands on it, and writes a free spot for
+      `object` to `out` (packed from a corner of the target's place area); done before the pick, because
+      a held object hides part of the wrist camera's view. Fails when nothing more fits.
+    ports:
+      target: {required: true}
+      object: {required: true}
+      out: {required: true}
+    root:
+      Sequence:
+        name: find a spot
+        children:
+          - SubTree: {ref: LOOK, view: table}
+          - FreeSpot: {target: "{target}", object: "{object}", out: "{out}"}
+
+  CHECK_PLACED:
+    description: >
+      Looks at the table again and checks that `object` is seen within `tolerance` (m, horizontally) of
+      `at`; fails naming where it was seen, or why it was not.
+    ports:
+      object: {required: true}
+      at: {required: true}
+      tolerance: {default: 0.03}
+    root:
+      Sequence:
+        name: check the place
+        children:
+          - SubTree: {ref: LOOK, view: table}
+          - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
+
+  PICK_PLACE_CHECKED:
+    description: >
+      Finds a free spot for `object` on `target`, picks the object, places it there (the gripper opens
+      `offset` above the spot) and checks with the camera that it landed there; a failed attempt is
+      tried once more from the start (a new spot, a new look for the object), then fails with its cause.
+    ports:
+      object: {required: true}
+      target: {required: true}
+      pick_method: {default: dmp}
+      place_method: {default: dmp}
+      offset: {default: [0.0, 0.0, 0.03]}
+    root:
+      Retry:
+        attempts: 2
+        child:
+          Sequence:
+            name: pick, place and check
+            children:
+              - SubTree: {ref: FIND_SPOT, target: "{target}", object: "{object}", out: "{spot}"}
+              - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
+              - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: "{offset}"}
+              - SubTree: {ref: CHECK_PLACED, object: "{object}", at: "{spot}"}
