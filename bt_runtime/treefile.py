@@ -422,7 +422,7 @@ class _Reader:
                 self._err(marks.value(entry, name), f"{where}: the arguments of '{name}' must be a mapping")
             return None
         self._err(marks.value(container, key), f"{where}: a predicate is a mapping with one key, its name "
-                  "(like {on: {object: red_cube, target: tray}})")
+                  "(like {placed: {object: red_cube, target: tray}})")
         return None
 
     # -- whole-document checks -----------------------------------------------------------------------

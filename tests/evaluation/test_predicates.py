@@ -1,0 +1,138 @@
+"""The expect: predicates on a real simulated cell (objects put where a test wants them), their building
+from a tree file (references, bad names and arguments), and eval judging a tree by its own expect:."""
+
+import textwrap
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from bt_runtime.errors import UserError
+from bt_runtime.treefile import read_tree
+from drivers.evaluation import Judge, run_trial
+from drivers.sim import SimCell, scene
+from drivers.sim.cell import HANDED_OVER
+from drivers.sim.liquid import FILL
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return SimCell(seed=3)
+
+
+@pytest.fixture
+def cell(sim):
+    sim.reset(3)
+    return sim
+
+
+def put(cell, name, xyz, rotation=Rotation.identity()):
+    scene.set_pose(cell.model, cell.data, name, np.asarray(xyz, float), rotation)
+    mujoco.mj_forward(cell.model, cell.data)
+
+
+def tree(tmp_path, expect: str, blackboard: str = "{object: red_cube, target: tray}", name="custom"):
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(textwrap.dedent(f"""\
+        version: 1
+        name: {name}
+        blackboard: {blackboard}
+        """) + expect + "root: {Wait: {seconds: 0.2}}\n")
+    return read_tree(path)
+
+
+def verdict(cell, doc, board=None, ticks=3):
+    judge = Judge(cell, doc.expect, {**doc.blackboard, **(board or {})})
+    for i in range(ticks):
+        judge.tick(0.02 * i)
+    return judge.verdict(True)
+
+
+PLACE = "expect:\n  place:\n    - placed: {object: \"{object}\", target: \"{target}\"}\n"
+
+
+def test_placed_follows_the_object_on_and_off_the_target(cell, tmp_path):
+    doc = tree(tmp_path, PLACE)
+    tray, _ = cell.object_pose("tray")
+    put(cell, "red_cube", tray + [0.03, 0.02, 0.03])
+    assert verdict(cell, doc).subtasks == {"place": [True]}
+    put(cell, "red_cube", tray + [0.0, 0.12, 0.02])   # beside the tray
+    v = verdict(cell, doc)
+    assert v.subtasks == {"place": [False]} and "red_cube not on/in the tray" in v.causes[0]
+    # the target comes from the blackboard: the same cube is not in the basket
+    put(cell, "red_cube", tray + [0.03, 0.02, 0.03])
+    assert verdict(cell, doc, {"target": "basket"}).subtasks == {"place": [False]}
+
+
+def test_upright_with_person_and_capped(cell, tmp_path):
+    doc = tree(tmp_path, textwrap.dedent("""\
+        expect:
+          place:
+            - upright: {object: bottle_a}
+          hand:
+            - with_person: {object: glass}
+          close:
+            - capped: {container: glass}
+        """))
+    at, _ = cell.object_pose("bottle_a")
+    assert verdict(cell, doc).subtasks == {"place": [True], "hand": [False], "close": [True]}
+    put(cell, "bottle_a", at + [0, 0, 0.05], Rotation.from_euler("x", 30, degrees=True))
+    put(cell, "glass", [*HANDED_OVER, 0.0])
+    cell.remove_cap("glass")
+    v = verdict(cell, doc)
+    assert v.subtasks == {"place": [False], "hand": [True], "close": [False]}
+    assert any("tilted 30 deg" in c for c in v.causes) and any("glass not capped" in c for c in v.causes)
+
+
+def test_quantities_each_over_a_recipe_and_spills(cell, tmp_path):
+    doc = tree(tmp_path, textwrap.dedent("""\
+        expect:
+          pour:
+            - each: {items: "{recipe}", as: drink, expect: {poured: {bottle: "{drink.bottle}", quantity: "{drink.quantity}"}}}
+            - contains: {quantity: 33, tolerance: 0.1}
+            - not_spilled
+        """), "{recipe: [{bottle: bottle_a, quantity: 20}, {bottle: bottle_b, quantity: 13}]}")
+    cell.liquid.remaining.update(bottle_a=FILL - 21, bottle_b=FILL - 13)
+    cell.liquid.in_glass = 34
+    assert verdict(cell, doc).subtasks == {"pour": [True, True, True, True]}
+    cell.liquid.remaining["bottle_b"] = FILL - 9     # 9 for 13: off by more than 15 %
+    cell.liquid.spilled = 1
+    v = verdict(cell, doc)
+    assert v.subtasks == {"pour": [True, False, True, False]}
+    assert "bottle_b: 9 poured for 13 wanted" in v.causes[0] and "1 drops spilled" in v.causes[1]
+
+
+def test_held_and_shaken_need_the_gripper(cell, tmp_path):
+    doc = tree(tmp_path, "expect:\n  pick:\n    - held: {object: \"{object}\"}\n  shake:\n    - shaken\n")
+    v = verdict(cell, doc, ticks=50)
+    assert v.subtasks == {"pick": [False], "shake": [False]}
+    assert "red_cube never held" in v.causes[0] and "glass never held" in v.causes[1]
+
+
+@pytest.mark.parametrize("expect,message", [
+    ("  place:\n    - placd: {object: red_cube, target: tray}\n", "unknown predicate 'placd' (did you mean 'placed'"),
+    ("  place:\n    - placed: {object: red_cube, targt: tray}\n", "placed: unknown argument 'targt'"),
+    ("  place:\n    - placed: {object: red_cube, target: glass}\n", "'target' must be one of tray, basket"),
+    ("  place:\n    - placed: {object: \"{nothing}\", target: tray}\n", "blackboard entry '/nothing' is not set"),
+    ("  place:\n    - placed: {object: red_cube}\n", "missing argument 'target'"),
+    ("  pour:\n    - poured: {bottle: bottle_a, quantity: -1}\n", "'quantity' must be a number >= 0"),
+])
+def test_a_bad_predicate_is_named_with_its_file_and_line(cell, tmp_path, expect, message):
+    doc = tree(tmp_path, "expect:\n" + expect)
+    with pytest.raises(UserError) as err:
+        Judge(cell, doc.expect, doc.blackboard)
+    assert message in str(err.value) and f"{tmp_path / 'custom.yaml'}:6:" in str(err.value)
+
+
+def test_eval_judges_a_tree_by_its_own_expect(tmp_path):
+    # the cube stays where the scene put it: the tree succeeds, its expect says the task failed
+    doc = tree(tmp_path, PLACE + "  stand:\n    - upright: {object: bottle_a}\n")
+    trial = run_trial(doc, 5, {})
+    assert trial.tree_status == "SUCCESS" and not trial.success
+    assert trial.subtasks == {"place": [False], "stand": [True]}
+    assert trial.causes == [trial.causes[0]] and "red_cube not on/in the tray" in trial.causes[0]
+    bare = tree(tmp_path, "", name="bare")
+    assert bare.expect is None
+    trial = run_trial(bare, 5, {})
+    assert trial.success and trial.subtasks == {}
