@@ -27,8 +27,8 @@ def cell(sim):
     return sim
 
 
-def put(cell, name, xyz, rotation=Rotation.identity()):
-    scene.set_pose(cell.model, cell.data, name, np.asarray(xyz, float), rotation)
+def put(cell, name, xyz, rotation=None):
+    scene.set_pose(cell.model, cell.data, name, np.asarray(xyz, float), rotation or Rotation.identity())
     mujoco.mj_forward(cell.model, cell.data)
 
 
