@@ -5,6 +5,7 @@ The YAML written holds the included subtrees inline, so the file stands alone li
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import yaml
@@ -60,9 +61,8 @@ def convert(doc: TreeDoc, to: str) -> str:
     """The tree as `xml` or `yaml` text; raises UserError naming what the target cannot express."""
     if to == "yaml":
         return yaml.safe_dump(tree_data(doc), sort_keys=False, allow_unicode=True, width=110, default_flow_style=None)
-    if doc.expect_data is not None:
-        raise UserError(f"{doc.path}: cannot be written as BT.CPP XML: its 'expect' section (XML has no success "
-                        "section; convert to YAML keeps it)")
+    if doc.expect_data is not None:  # evaluation data, not part of the tree BT.CPP runs
+        print(f"warning: {doc.path}: its 'expect' section is left out of the XML (BT.CPP has none)", file=sys.stderr)
     try:
         return write_xml(doc)
     except NotExpressible as exc:
