@@ -4,10 +4,19 @@ description: >
   prepare_mixture with a person helping (the thesis' section 4.7.4): everything starts closed; the arm
   asks the person to uncork both bottles and open the glass, pours the recipe, asks them to put the lid
   on the glass, shakes it and puts it back. No answer within the timeout: home, and the task fails. The
-  recipe, the methods and POUR_RECIPE come from prepare_mixture.yaml.
-include: [prepare_mixture.yaml]
+  recipe, the methods and POUR_RECIPE come from mixture.yaml.
+include: [mixture.yaml]
 blackboard:
   timeout: 60
+expect:
+  pour:
+    - each: {items: "{recipe}", as: drink, expect: {poured: {bottle: "{drink.bottle}", quantity: "{drink.quantity}"}}}
+    - not_spilled
+  shake:
+    - shaken: {object: glass, capped: true}
+  place:
+    - upright: {object: glass}
+    - each: {items: "{recipe}", as: drink, expect: {upright: {object: "{drink.bottle}"}}}
 root:
   Sequence:
     name: prepare a mixture with help

@@ -55,7 +55,7 @@ def test_the_report_is_json_whatever_types_a_judge_uses(monkeypatch):
     class NumpyJudge(judges.Judge):
         def verdict(self, tree_ok):
             return judges.Verdict({"place": [np.float64(1.0) > 2.0]}, ["numpy says no"])
-    monkeypatch.setattr(trials, "judge_for", lambda name: NumpyJudge)
+    monkeypatch.setattr(trials, "Judge", NumpyJudge)
     trial = run_trial(read_tree(TREES / "pick_and_place.yaml"), 0, {"object": "glass"})
     report = Report("pick_and_place", 0, [trial]).as_dict()
     assert json.loads(json.dumps(report))["results"][0]["subtasks"] == {"place": [False]}
