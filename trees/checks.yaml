@@ -32,8 +32,9 @@ subtrees:
 
   CHECK_PLACED:
     description: >
-      Looks at the table again and checks that `object` is seen within `tolerance` (m, horizontally) of
-      `at`; fails naming where it was seen, or why it was not.
+      Looks down at `at` from 25 cm above it, the tool as it is (the wrist camera, 7 cm ahead of the tool, over it:
+      the table view can miss a spot in a corner of the target) and checks that `object` is seen within
+      `tolerance` (m, horizontally) of it; fails naming where it was seen, or why it was not.
     ports:
       object: {required: true}
       at: {required: true}
@@ -42,7 +43,7 @@ subtrees:
       Sequence:
         name: check the place
         children:
-          - SubTree: {ref: LOOK, view: table}
+          - MoveTo: {name: look down at the spot, pose: "{at}", tool_offset: [-0.07, 0.0, -0.25]}
           - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
 
   PICK_PLACE_CHECKED:

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from helpers import build, events, tick, tree_file
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
@@ -194,7 +195,8 @@ def test_included_blackboards_are_initial_entries_the_including_file_overrides(t
 def test_the_mixture_trees_share_one_recipe():
     alone, helped = read_tree(TREES / "prepare_mixture.yaml"), read_tree(TREES / "prepare_mixture_hrc.yaml")
     assert helped.blackboard["recipe"] == alone.blackboard["recipe"]
-    assert "recipe" not in (TREES / "prepare_mixture_hrc.yaml").read_text().split("blackboard:")[1].split("root:")[0]
+    for name in ("prepare_mixture.yaml", "prepare_mixture_hrc.yaml"):   # set in trees/mixture.yaml only
+        assert "recipe" not in (yaml.safe_load((TREES / name).read_text()).get("blackboard") or {})
 
 
 def test_a_switch_on_a_port_with_choices_covers_exactly_its_choices(tmp_path):
