@@ -16,7 +16,6 @@ Trajectories are duck-typed (`drivers.robot.TrajectoryLike`): `.t (M,)`, `.posit
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,13 +100,13 @@ def _speeds(path: Path):
             np.linalg.norm(w, axis=1), np.linalg.norm(al, axis=1))
 
 
-def check_trajectory(traj, limits: Limits, ik: Callable | None = None, q_start=None) -> np.ndarray | None:
+def check_trajectory(traj, limits: Limits, q_start=None) -> np.ndarray | None:
     """Refuse `traj` (TrajectoryRefused) if any sample breaks a limit; nothing is moved either way.
 
-    With `ik(position, quat, q_init) -> q` (e.g. `drivers.kinematics.ik`) every sample is solved from
-    `q_start` (default `kinematics.HOME`) on and the joint path (M, 6) is returned after checking joint
-    limits, joint speed and the singularity margin; without it the joint checks are skipped and None is
-    returned.
+    Given the arm's joints `q_start`, every sample is solved by IK (`kinematics.ik_path`: each the
+    solution nearest the one before, the first nearest `q_start`) and the joint path (M, 6) is returned
+    after checking joint limits, joint speed and the singularity margin on every sample; without it the
+    joint checks are skipped and None is returned.
     """
     path = as_path(traj)
     lo, hi = np.asarray(limits.workspace_min), np.asarray(limits.workspace_max)
@@ -127,20 +126,16 @@ def check_trajectory(traj, limits: Limits, ik: Callable | None = None, q_start=N
             i = over[0]
             raise TrajectoryRefused(f"{name} {values[i]:.3f} {unit} at sample {i + offset} "
                                     f"(t = {path.t[i + offset]:.3f} s) exceeds the limit {limit} {unit}")
-    if ik is None:
+    if q_start is None:
         return None
-    q = np.empty((len(path.t), 6))
-    q_prev = kinematics.HOME if q_start is None else np.asarray(q_start, dtype=float)
-    for i in range(len(path.t)):
-        try:
-            q[i] = ik(path.position[i], path.orientation[i], q_prev)
-        except TrajectoryRefused as exc:
-            raise TrajectoryRefused(f"sample {i} (t = {path.t[i]:.3f} s): {exc}") from None
-        for problem in (kinematics.joint_limit_problem(q[i]),
-                        kinematics.singularity_problem(q[i], limits.singularity_margin)):
-            if problem:
-                raise TrajectoryRefused(f"sample {i} (t = {path.t[i]:.3f} s): {problem}")
-        q_prev = q[i]
+    try:
+        q = kinematics.ik_path(path.position, path.orientation, q_start)
+    except kinematics.UnsolvedSample as exc:
+        raise TrajectoryRefused(f"sample {exc.sample} (t = {path.t[exc.sample]:.3f} s): {exc}") from None
+    problem = kinematics.joint_problem(q, limits.singularity_margin)
+    if problem:
+        i, what = problem
+        raise TrajectoryRefused(f"sample {i} (t = {path.t[i]:.3f} s): {what}")
     qd = np.abs(np.diff(q, axis=0)) / np.diff(path.t)[:, None]
     over = np.argwhere(qd > limits.max_joint_speed * TOLERANCE)
     if len(over):

@@ -39,7 +39,8 @@ def _fixed(xyz, roll) -> np.ndarray:
     return T
 
 
-_FIXED = [_fixed(xyz, roll) for xyz, roll in JOINT_ORIGINS]
+_FIXED = np.stack([_fixed(xyz, roll) for xyz, roll in JOINT_ORIGINS])  # (6, 4, 4)
+_EYE6 = np.eye(6)
 
 
 def _as_joints(q) -> np.ndarray:
@@ -49,29 +50,43 @@ def _as_joints(q) -> np.ndarray:
     return q
 
 
+def _frames(q: np.ndarray) -> np.ndarray:
+    """World frames (N, 6, 4, 4) of joints 1..6 after their rotation for joint vectors q (N, 6)."""
+    c, s = np.cos(q)[:, :, None], np.sin(q)[:, :, None]
+    frames = np.empty((len(q), 6, 4, 4))
+    parent = np.broadcast_to(np.eye(4), (len(q), 4, 4))
+    for i in range(6):
+        # parent @ fixed transform as one (4N x 4) product, then the z rotation turns columns x and y
+        T = (parent.reshape(-1, 4) @ _FIXED[i]).reshape(-1, 4, 4)
+        x, y = T[:, :, 0].copy(), T[:, :, 1]
+        T[:, :, 0] = c[:, i] * x + s[:, i] * y
+        T[:, :, 1] = c[:, i] * y - s[:, i] * x
+        frames[:, i] = parent = T
+    return frames
+
+
+def _tcp(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """TCP positions (N, 3) and rotation matrices (N, 3, 3) from `_frames`."""
+    flange = frames[:, 5]
+    return flange[:, :3, 3] + TCP_OFFSET * flange[:, :3, 2], flange[:, :3, :3]
+
+
 def joint_frames(q) -> list[np.ndarray]:
     """World 4x4 frames of joints 1..6 after their rotation (index 5 is the flange)."""
-    q = _as_joints(q)
-    T = np.eye(4)
-    frames = []
-    for Tf, qi in zip(_FIXED, q, strict=True):
-        c, s = np.cos(qi), np.sin(qi)
-        Rz = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
-        T = T @ Tf @ Rz
-        frames.append(T)
-    return frames
+    return list(_frames(_as_joints(q)[None])[0])
 
 
 def fk_matrix(q) -> np.ndarray:
     """T_base_tcp as a 4x4 array."""
-    T = joint_frames(q)[-1].copy()
-    T[:3, 3] += TCP_OFFSET * T[:3, 2]
+    p, R = _tcp(_frames(_as_joints(q)[None]))
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R[0], p[0]
     return T
 
 
 def flange(q) -> np.ndarray:
     """Flange position (3,) in the base frame."""
-    return joint_frames(q)[-1][:3, 3].copy()
+    return _frames(_as_joints(q)[None])[0, 5, :3, 3].copy()
 
 
 def fk(q) -> tuple[np.ndarray, np.ndarray]:
@@ -82,43 +97,103 @@ def fk(q) -> tuple[np.ndarray, np.ndarray]:
 
 def wrist_centre(q) -> np.ndarray:
     """Origin of joint 5 (where the wrist axes 4 and 5 meet)."""
-    return joint_frames(q)[4][:3, 3].copy()
+    return _frames(_as_joints(q)[None])[0, 4, :3, 3].copy()
+
+
+def _jacobian(frames: np.ndarray) -> np.ndarray:
+    """Geometric Jacobians (N, 6, 6) of the TCP from `_frames`: rows linear then angular velocity."""
+    p, _ = _tcp(frames)
+    z = frames[:, :, :3, 2]                       # (N, 6, 3) joint axes
+    d = p[:, None] - frames[:, :, :3, 3]          # joint origin to TCP
+    J = np.empty((len(frames), 6, 6))
+    J[:, 0] = z[..., 1] * d[..., 2] - z[..., 2] * d[..., 1]   # z x d, row by row
+    J[:, 1] = z[..., 2] * d[..., 0] - z[..., 0] * d[..., 2]
+    J[:, 2] = z[..., 0] * d[..., 1] - z[..., 1] * d[..., 0]
+    J[:, 3:] = z.transpose(0, 2, 1)
+    return J
+
+
+def _rotvec(E: np.ndarray) -> np.ndarray:
+    """Rotation vectors (N, 3) of rotation matrices E (N, 3, 3) (scipy's from_matrix is slow for few)."""
+    s = 0.5 * np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0], E[:, 1, 0] - E[:, 0, 1]], axis=1)
+    sin = np.linalg.norm(s, axis=1)   # s = sin(angle) * axis
+    angle = np.arctan2(sin, 0.5 * (np.trace(E, axis1=1, axis2=2) - 1.0))
+    return s * np.where(sin > 1e-12, angle / np.maximum(sin, 1e-12), 1.0)[:, None]
 
 
 def jacobian(q) -> np.ndarray:
     """Geometric Jacobian (6, 6) of the TCP: rows are linear then angular velocity in the base frame."""
-    frames = joint_frames(q)
-    p = frames[-1][:3, 3] + TCP_OFFSET * frames[-1][:3, 2]
-    J = np.empty((6, 6))
-    for i, T in enumerate(frames):
-        z = T[:3, 2]
-        J[:3, i] = np.cross(z, p - T[:3, 3])
-        J[3:, i] = z
-    return J
+    return _jacobian(_frames(_as_joints(q)[None]))[0]
 
 
-def singularity_problem(q, margin: float) -> str | None:
-    """Which singularity `q` is within `margin` (rad) of (wrist, elbow, shoulder), or None."""
-    q = _as_joints(q)
-    if abs(np.arctan2(np.sin(q[4]), np.cos(q[4]))) < margin:
-        return f"wrist singularity: |joint5| = {abs(q[4]):.3f} rad < margin {margin:.3f}"
-    elbow = np.arctan2(np.sin(q[2] - ELBOW_STRAIGHT), np.cos(q[2] - ELBOW_STRAIGHT))
-    if abs(elbow) < margin:
-        return f"elbow singularity: joint3 {q[2]:.3f} rad is {abs(elbow):.3f} rad from the stretched arm"
-    radius = float(np.hypot(*wrist_centre(q)[:2]))
-    if radius < SHOULDER_MIN_RADIUS:
-        return f"shoulder singularity: wrist centre {radius:.3f} m from the joint-1 axis"
-    return None
+def joint_problem(q: np.ndarray, margin: float) -> tuple[int, str] | None:
+    """The first row of joint vectors `q` (N, 6) outside the vendor's joint limits or within `margin`
+    (rad) of a singularity (wrist, elbow, shoulder), and what is wrong with it; None if every row is fine."""
+    q = np.asarray(q, dtype=float).reshape(-1, 6)
+    lo, hi = JOINT_LIMITS[:, 0] - 1e-9, JOINT_LIMITS[:, 1] + 1e-9
+    wrist = np.abs(np.arctan2(np.sin(q[:, 4]), np.cos(q[:, 4])))
+    elbow = np.abs(np.arctan2(np.sin(q[:, 2] - ELBOW_STRAIGHT), np.cos(q[:, 2] - ELBOW_STRAIGHT)))
+    radius = np.hypot(*_frames(q)[:, 4, :2, 3].T)
+    outside = (q < lo) | (q > hi)
+    bad = outside.any(axis=1) | (wrist < margin) | (elbow < margin) | (radius < SHOULDER_MIN_RADIUS)
+    if not bad.any():
+        return None
+    i = int(np.argmax(bad))
+    if outside[i].any():
+        j = int(np.argmax(outside[i]))
+        return i, (f"joint{j + 1} = {np.degrees(q[i, j]):.1f} deg outside "
+                   f"[{np.degrees(JOINT_LIMITS[j, 0]):.0f}, {np.degrees(JOINT_LIMITS[j, 1]):.0f}] deg")
+    if wrist[i] < margin:
+        return i, f"wrist singularity: |joint5| = {abs(q[i, 4]):.3f} rad < margin {margin:.3f}"
+    if elbow[i] < margin:
+        return i, f"elbow singularity: joint3 {q[i, 2]:.3f} rad is {elbow[i]:.3f} rad from the stretched arm"
+    return i, f"shoulder singularity: wrist centre {radius[i]:.3f} m from the joint-1 axis"
 
 
-def joint_limit_problem(q) -> str | None:
-    """Which joint is outside the vendor's limits, or None."""
-    q = _as_joints(q)
-    for i, (lo, hi) in enumerate(JOINT_LIMITS):
-        if not lo - 1e-9 <= q[i] <= hi + 1e-9:
-            return (f"joint{i + 1} = {np.degrees(q[i]):.1f} deg outside "
-                    f"[{np.degrees(lo):.0f}, {np.degrees(hi):.0f}] deg")
-    return None
+class UnsolvedSample(TrajectoryRefused):
+    """`ik_path` found no joint solution for sample `sample` of the path."""
+
+    def __init__(self, message: str, sample: int):
+        super().__init__(message)
+        self.sample = sample
+
+
+def _dls(target_p, target_R, q, tol: float, max_iter: int, damping: float):
+    """Damped least squares for N poses at once: targets (N, 3) and (N, 3, 3) from joints q (N, 6).
+
+    Steps are capped at 0.3 rad and joints clipped to their limits. Returns the joints, which rows
+    converged (position within `tol` m, rotation within 10 `tol` rad), and the last residuals (N, 2).
+    """
+    q = q.copy()
+    residual = np.full((len(q), 2), np.inf)
+    active = np.arange(len(q))
+    for _ in range(max_iter):
+        frames = _frames(q[active])
+        p, R = _tcp(frames)
+        e_pos = target_p[active] - p
+        e_rot = _rotvec(target_R[active] @ R.transpose(0, 2, 1))
+        residual[active] = np.stack([np.linalg.norm(e_pos, axis=1), np.linalg.norm(e_rot, axis=1)], axis=1)
+        going = (residual[active, 0] >= tol) | (residual[active, 1] >= 10 * tol)
+        active, frames = active[going], frames[going]
+        if not len(active):
+            break
+        e = np.concatenate([e_pos[going], 0.3 * e_rot[going]], axis=1)  # weight rotation error: 0.3 m per rad
+        J = _jacobian(frames)
+        J[:, 3:] *= 0.3
+        JT = np.ascontiguousarray(J.transpose(0, 2, 1))
+        dq = (JT @ np.linalg.solve(J @ JT + damping ** 2 * _EYE6, e[..., None]))[..., 0]
+        dq *= np.minimum(1.0, 0.3 / np.maximum(np.abs(dq).max(axis=1), 1e-12))[:, None]
+        q[active] = np.clip(q[active] + dq, JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1])
+    converged = np.ones(len(q), dtype=bool)
+    converged[active] = False
+    return q, converged, residual
+
+
+def _unsolved(position, R, residual, max_iter: int) -> str:
+    return (f"no joint solution for TCP position {np.round(position, 4).tolist()} m, orientation "
+            f"{np.round(Rotation.from_matrix(R).as_quat(), 3).tolist()} (xyzw): residual "
+            f"{residual[0] * 1000:.1f} mm, {np.degrees(residual[1]):.1f} deg after {max_iter} iterations "
+            "(outside reach or joint limits)")
 
 
 def ik(position, quat, q_init=None, tol: float = 1e-4, max_iter: int = 200, damping: float = 0.02):
@@ -127,25 +202,59 @@ def ik(position, quat, q_init=None, tol: float = 1e-4, max_iter: int = 200, damp
     Damped least squares with steps capped at 0.3 rad and joints clipped to their limits. Raises
     TrajectoryRefused naming the pose and the residual when it does not converge (unreachable pose).
     """
-    target_p = np.asarray(position, dtype=float).reshape(3)
-    target_R = Rotation.from_quat(np.asarray(quat, dtype=float).reshape(4))
-    q = HOME.copy() if q_init is None else _as_joints(q_init).copy()
-    lam2 = damping ** 2
-    for _ in range(max_iter):
-        T = fk_matrix(q)
-        e_pos = target_p - T[:3, 3]
-        e_rot = (target_R * Rotation.from_matrix(T[:3, :3]).inv()).as_rotvec()
-        if np.linalg.norm(e_pos) < tol and np.linalg.norm(e_rot) < 10 * tol:
-            return q
-        e = np.concatenate([e_pos, 0.3 * e_rot])  # weight rotation error: 0.3 m per rad
-        J = jacobian(q)
-        J[3:] *= 0.3
-        dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(6), e)
-        step = np.max(np.abs(dq))
-        if step > 0.3:
-            dq *= 0.3 / step
-        q = np.clip(q + dq, JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1])
-    raise TrajectoryRefused(
-        f"no joint solution for TCP position {np.round(target_p, 4).tolist()} m, orientation "
-        f"{np.round(target_R.as_quat(), 3).tolist()} (xyzw): residual {np.linalg.norm(e_pos) * 1000:.1f} mm, "
-        f"{np.degrees(np.linalg.norm(e_rot)):.1f} deg after {max_iter} iterations (outside reach or joint limits)")
+    target_p = np.asarray(position, dtype=float).reshape(1, 3)
+    target_R = Rotation.from_quat(np.asarray(quat, dtype=float).reshape(1, 4)).as_matrix()
+    q0 = HOME if q_init is None else _as_joints(q_init)
+    q, ok, residual = _dls(target_p, target_R, q0[None], tol, max_iter, damping)
+    if not ok[0]:
+        raise TrajectoryRefused(_unsolved(target_p[0], target_R[0], residual[0], max_iter))
+    return q[0]
+
+
+# ik_path solves a path coarse to fine, each stride's samples all at once: one sample in STRIDES[0] from
+# q_start, then at each finer stride those not yet solved from the joint interpolation of those that are.
+# That is kept when every sample converged and no two neighbours (q_start first) differ by more than JUMP
+# (rad: no change of branch); otherwise the path is solved sample after sample, each from the one before,
+# as `ik` would be called.
+STRIDES = (50, 10, 1)
+JUMP = 0.3
+
+
+def ik_path(positions, quats, q_start, tol: float = 1e-4, max_iter: int = 200, damping: float = 0.02):
+    """Joints (M, 6) for the TCP poses of a path (positions (M, 3) m, quats (M, 4) xyzw), each sample the
+    solution nearest the one before it, the first nearest `q_start`: what `ik` sample after sample,
+    warm-started, gives, at a fraction of the cost. Raises UnsolvedSample naming the first sample
+    without a solution."""
+    target_p = np.asarray(positions, dtype=float).reshape(-1, 3)
+    target_R = Rotation.from_quat(np.asarray(quats, dtype=float).reshape(-1, 4)).as_matrix()
+    solve = lambda idx, q0: _dls(target_p[idx], target_R[idx], q0, tol, max_iter, damping)  # noqa: E731
+    q_start = _as_joints(q_start)
+    q = _coarse_to_fine(len(target_p), solve, q_start)
+    if q is not None:
+        return q
+    q, q_prev = np.empty((len(target_p), 6)), q_start
+    for i in range(len(target_p)):
+        q_i, ok, residual = solve([i], q_prev[None])
+        if not ok[0]:
+            raise UnsolvedSample(_unsolved(target_p[i], target_R[i], residual[0], max_iter), i)
+        q[i] = q_prev = q_i[0]
+    return q
+
+
+def _coarse_to_fine(m: int, solve, q_start: np.ndarray) -> np.ndarray | None:
+    """ik_path's fast way (see STRIDES), or None where it does not hold."""
+    q = np.empty((m, 6))
+    solved = np.zeros(m, dtype=bool)
+    for stride in STRIDES:
+        new = np.unique(np.append(np.arange(0, m, stride), m - 1))
+        new = new[~solved[new]]
+        if not len(new):
+            continue
+        known = np.nonzero(solved)[0]
+        guess = (np.stack([np.interp(new, known, q[known, j]) for j in range(6)], axis=1) if len(known)
+                 else np.broadcast_to(q_start, (len(new), 6)))
+        q_new, ok, _ = solve(new, guess)
+        if not ok.all():
+            return None
+        q[new], solved[new] = q_new, True
+    return q if np.abs(np.diff(np.vstack([q_start, q]), axis=0)).max() <= JUMP else None

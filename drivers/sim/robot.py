@@ -61,7 +61,7 @@ class SimRobot(Robot):
                                     f"the current TCP pose (tolerance {START_TOLERANCE[0] * 1000:.0f} mm, "
                                     f"{np.degrees(START_TOLERANCE[1]):.0f} deg); move_to its start first")
         dense = retime(path, self.limits, CONTROL_DT)
-        q = check_trajectory(dense, self.limits, kinematics.ik, q_start=self._q_cmd)
+        q = check_trajectory(dense, self.limits, q_start=self._q_cmd)
         return self._start(dense, q)
 
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:

@@ -355,7 +355,7 @@ class XArmRobot(Robot):
         if gap > START_TOLERANCE[0] or turn > START_TOLERANCE[1]:
             raise TrajectoryRefused(f"the trajectory starts {gap * 1000:.1f} mm and {np.degrees(turn):.1f} deg from "
                                     "the TCP; move_to its first pose before executing it")
-        check_trajectory(path, self.limits, ik=kinematics.ik, q_start=joints)
+        check_trajectory(path, self.limits, q_start=joints)
         if how == STREAM:
             self._set_mode(SERVO_MODE)
             if self._api.mode != SERVO_MODE:   # the SDK answers 0 to servo commands in another mode

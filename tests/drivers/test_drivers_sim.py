@@ -84,7 +84,7 @@ def test_singularity_refused():
     q[4] = 0.02
     p, o = kinematics.fk(q)
     with pytest.raises(TrajectoryRefused, match="wrist singularity"):
-        check_trajectory(Path(np.array([0, 0.1]), np.stack([p, p]), np.stack([o, o])), Limits(), kinematics.ik, q)
+        check_trajectory(Path(np.array([0, 0.1]), np.stack([p, p]), np.stack([o, o])), Limits(), q)
 
 
 def test_tracking_within_5mm(cell, robot):
