@@ -51,11 +51,11 @@ def instrument():
     tick, wait, check = py_trees.trees.BehaviourTree.tick, SteppedClock.wait, sim_robot.check_trajectory
 
     def timed_tick(self, *a, **k):
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.thread_time()
         try:
             return tick(self, *a, **k)
         finally:
-            ticks.append((time.perf_counter() - t, node_path(self)))
+            ticks.append((time.perf_counter() - t, time.thread_time() - cpu, node_path(self)))
 
     def timed_wait(self, period):
         t = time.perf_counter()
@@ -97,16 +97,19 @@ def main(argv: list[str]) -> int:
     if code != 0 or not ticks:
         print(f"the run failed (exit {code})", file=sys.stderr)
         return 1
-    tick_ms = np.array([d for d, _ in ticks]) * 1000
+    tick_ms = np.array([d for d, _, _ in ticks]) * 1000
+    cpu_ms = np.array([c for _, c, _ in ticks]) * 1000
     step_ms = np.array(steps[:len(ticks)] + [0.0] * (len(ticks) - len(steps))) * 1000
     gap_ms = tick_ms + step_ms
     print(f"bt-runtime run {' '.join(args)}: {len(ticks)} ticks, {wall:.1f} s wall")
-    for name, ms in (("tick", tick_ms), ("physics step", step_ms), ("tick + step", gap_ms)):
+    print(f"  load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores (wall times "
+          "include waiting for a core; CPU times do not)")
+    for name, ms in (("tick", tick_ms), ("tick CPU", cpu_ms), ("physics step", step_ms), ("tick + step", gap_ms)):
         print(f"  {name:<13} median {np.median(ms):6.2f} ms  p99 {np.percentile(ms, 99):6.2f} ms  "
               f"max {ms.max():7.2f} ms")
     print("  largest ticks (tick + step after it):")
     for i in np.argsort(gap_ms)[::-1][:8]:
-        print(f"    #{i:<6} {tick_ms[i]:7.2f} + {step_ms[i]:6.2f} ms  {ticks[i][1]}")
+        print(f"    #{i:<6} {tick_ms[i]:7.2f} + {step_ms[i]:6.2f} ms (tick CPU {cpu_ms[i]:6.2f})  {ticks[i][2]}")
     if checks:
         seconds, traj, q_start = max(checks, key=lambda c: len(c[1].t))
         old, diff = baseline(traj, sim_robot.Limits(), q_start)

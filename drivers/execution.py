@@ -219,13 +219,18 @@ def stop_path(position, orientation, velocity, angular_velocity, limits: Limits,
 
 def retime(traj, limits: Limits, dt: float = 0.01) -> Path:
     """`traj` resampled every `dt` (cubic spline in position, rotation spline in orientation), slowed down
-    uniformly if needed so that TCP speed and acceleration and angular ones fit `limits`."""
+    uniformly if needed so that TCP speed and acceleration and angular ones fit `limits`. A trajectory
+    within them whose samples are `dt` apart (the last at most `dt`) is already that: it is returned as
+    it is, from time 0."""
     path = as_path(traj)
     v, a, w, al = _speeds(path)
     factor = max(1.0, v.max(initial=0) / limits.max_tcp_speed, w.max(initial=0) / limits.max_angular_speed,
                  np.sqrt(a.max(initial=0) / limits.max_tcp_acc), np.sqrt(al.max(initial=0) / limits.max_angular_acc))
     t = (path.t - path.t[0]) * factor
     _check_duration(t[-1], "the trajectory slowed to the limits")
+    steps = np.diff(t)
+    if factor < 1 + 1e-9 and np.all(np.abs(steps[:-1] - dt) < 1e-9) and 1e-9 < steps[-1] < dt + 1e-9:
+        return Path(path.t - path.t[0], path.position, path.orientation, path.gripper)  # the samples are it
     new_t = np.append(np.arange(0.0, t[-1], dt), t[-1])
     if len(new_t) > 2 and new_t[-1] - new_t[-2] < 1e-9:
         new_t = new_t[:-1]

@@ -1,34 +1,88 @@
-"""CLI plugin: `bt-runtime eval FILE --trials N --seed S [--json FILE] [--set key=value]...`."""
+"""CLI plugin: `bt-runtime eval FILE... --trials N --seed S [--workers N | --ray ADDRESS] [--sweep KEY=A,B]...
+[--json FILE] [--set key=value]...`.
+
+Every FILE is evaluated under every combination of the `--sweep` values (a sweep of methods x tasks x
+randomisation levels is one command); all trials of all of them are scheduled together.
+"""
 
 from __future__ import annotations
 
+import itertools
 import json
+import os
 import sys
+
+import yaml
 
 from bt_runtime.argtypes import parse_sets, positive_int, positive_number
 from bt_runtime.errors import UserError
 from bt_runtime.fileio import write_atomic
 from bt_runtime.treefile import read_tree
 
+OPTION_PREFIX = "option:"  # a sweep key naming a backend option rather than a blackboard entry
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("eval", help="task and subtask success rates of a tree over randomised MuJoCo scenes")
-    p.add_argument("file", metavar="FILE")
+    p = subparsers.add_parser("eval", help="task and subtask success rates of trees over randomised MuJoCo scenes")
+    p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument("--trials", type=positive_int, default=10, metavar="N", help="scenes to run (default 10)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the first scene (trial i: S + i)")
     p.add_argument("--json", metavar="FILE", help="write the report as JSON")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a blackboard entry (repeatable)")
+    p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="evaluate every combination of these values (repeatable): KEY is a blackboard entry, "
+                        f"or {OPTION_PREFIX}NAME a backend option; values as --set takes them")
+    p.add_argument("--workers", type=positive_int, default=_cores(), metavar="N",
+                   help="run trials in N processes at once (default: the core count, %(default)s)")
+    p.add_argument("--ray", metavar="ADDRESS",
+                   help="run the trials on the Ray cluster at ADDRESS ('auto': the one this machine is in, "
+                        "'local': start one here); needs bt-runtime[ray]")
     p.add_argument("--rate", type=positive_number, default=50.0, metavar="HZ", help="tick rate (default 50)")
     p.add_argument("--time-limit", type=positive_number, default=600.0, metavar="S",
                    help="fail a trial after S seconds of simulated time (default 600)")
     p.set_defaults(func=eval_command)
 
 
+def parse_sweeps(items: list[str]) -> list[dict]:
+    """The combinations of `--sweep KEY=V1,V2` values, each a dict key -> value ([{}] without sweeps)."""
+    axes = []
+    for item in items:
+        key, sep, values = item.partition("=")
+        key = key.strip()
+        if not sep or not key or key == OPTION_PREFIX or not values.strip():
+            raise UserError(f"--sweep {item!r}: expected KEY=V1,V2,... (e.g. pick_method=dmp,gmm)")
+        try:
+            parsed = yaml.safe_load(f"[{values}]")
+        except yaml.YAMLError:
+            raise UserError(f"--sweep {item!r}: the values are not valid YAML") from None
+        if any(key == k for k, _ in axes):
+            raise UserError(f"--sweep {key}: given twice; list all its values in one --sweep")
+        axes.append((key, parsed))
+    return [dict(zip([k for k, _ in axes], combo, strict=True)) for combo in itertools.product(*[v for _, v in axes])]
+
+
+def settings(files: list[str], sets: dict, sweeps: list[dict]) -> list[tuple]:
+    """(file, sweep, (doc, overrides, options)) for every file and sweep combination."""
+    out = []
+    for file in files:
+        doc = read_tree(file)
+        for sweep in sweeps:
+            overrides = {**sets, **{k: v for k, v in sweep.items() if not k.startswith(OPTION_PREFIX)}}
+            options = {k[len(OPTION_PREFIX):]: v for k, v in sweep.items() if k.startswith(OPTION_PREFIX)}
+            out.append((file, sweep, (doc, overrides, options)))
+    return out
+
+
 def summary(report: dict) -> str:
-    lines = [f"{report['task']}: TSR {report['tsr']:.2f} over {report['trials']} trials (seeds {report['seed']}.."
-             f"{report['seed'] + report['trials'] - 1}), {report['wall_time_per_trial']:.1f} s wall and "
-             f"{report['sim_time_per_trial']:.1f} s simulated per trial"]
+    label = " ".join(f"{k}={v}" for k, v in report.get("sweep", {}).items())
+    lines = [f"{report['task']}{f' [{label}]' if label else ''}: TSR {report['tsr']:.2f} over {report['trials']} "
+             f"trials (seeds {report['seed']}..{report['seed'] + report['trials'] - 1}), "
+             f"{report['wall_time_per_trial']:.1f} s wall and {report['sim_time_per_trial']:.1f} s simulated per trial"]
     lines += [f"  {name:<8} SSR {rate:.2f}" for name, rate in report["ssr"].items() if rate is not None]
     for failure in report["failures"]:
         lines.append(f"  seed {failure['seed']}: " + "; ".join(failure["causes"]))
@@ -36,15 +90,15 @@ def summary(report: dict) -> str:
 
 
 def eval_command(args) -> int:
-    if args.trials < 1:
-        raise UserError(f"--trials must be at least 1, got {args.trials}")
-    from .trials import evaluate, progress_bar
+    from .trials import evaluate_all, progress_bar
 
-    doc = read_tree(args.file)
-    report = evaluate(doc, args.trials, args.seed, parse_sets(args.set), progress=progress_bar(),
-                      rate=args.rate, time_limit=args.time_limit).as_dict()
-    print(summary(report))
+    runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep))
+    reports = evaluate_all([run for _, _, run in runs], args.trials, args.seed, progress=progress_bar(),
+                           workers=args.workers, ray_address=args.ray, rate=args.rate, time_limit=args.time_limit)
+    out = [{**report.as_dict(), **({"file": file, "sweep": sweep} if len(runs) > 1 else {})}
+           for (file, sweep, _), report in zip(runs, reports, strict=True)]
+    print("\n".join(summary(r) for r in out))
     if args.json:
-        write_atomic(args.json, json.dumps(report, indent=2) + "\n")
+        write_atomic(args.json, json.dumps(out[0] if len(out) == 1 else {"evaluations": out}, indent=2) + "\n")
         print(f"wrote {args.json}", file=sys.stderr)
     return 0

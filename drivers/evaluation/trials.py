@@ -21,6 +21,7 @@ from bt_runtime.loader import build_tree
 from bt_runtime.runner import Runner
 
 from .judges import Judge, judge_for
+from .workers import run_jobs
 
 
 class _Watch:
@@ -109,14 +110,28 @@ class Report:
                 "results": [{"seed": t.seed, "success": t.success, "subtasks": t.subtasks} for t in self.trials]}
 
 
-def evaluate(doc, trials: int, seed: int = 0, overrides: dict | None = None, progress=None, **run) -> Report:
-    """Run `trials` trials of a checked tree (seeds seed .. seed + trials - 1); `progress(i, n, trial)`."""
-    report = Report(doc.name, seed)
-    for i in range(trials):
-        report.trials.append(run_trial(doc, seed + i, dict(overrides or {}), **run))
+def evaluate_all(settings: list[tuple], trials: int, seed: int = 0, progress=None, workers: int = 1,
+                 ray_address: str | None = None, **run) -> list[Report]:
+    """Evaluate each setting `(doc, overrides, options)` (a checked tree, its blackboard overrides, its
+    backend options) over `trials` trials, seeds seed .. seed + trials - 1: every trial of every setting
+    in one schedule, serially, in `workers` processes, or on the Ray cluster at `ray_address`
+    (`workers.run_jobs`); the reports are the same wherever the trials ran. `progress(i, n, trial)` as
+    trials finish; `run` is rate and time_limit."""
+    jobs = [{"doc": doc, "seed": seed + i, "overrides": dict(overrides or {}), "options": dict(options or {}),
+             **run} for doc, overrides, options in settings for i in range(trials)]
+    results: list[TrialResult | None] = [None] * len(jobs)
+    for done, (index, result) in enumerate(run_jobs(run_trial, jobs, workers, ray_address), 1):
+        results[index] = result
         if progress:
-            progress(i + 1, trials, report.trials[-1])
-    return report
+            progress(done, len(jobs), result)
+    return [Report(doc.name, seed, results[k * trials:(k + 1) * trials]) for k, (doc, _, _) in enumerate(settings)]
+
+
+def evaluate(doc, trials: int, seed: int = 0, overrides: dict | None = None, progress=None,
+             options: dict | None = None, **schedule) -> Report:
+    """Run `trials` trials of a checked tree (seeds seed .. seed + trials - 1); `progress(i, n, trial)`;
+    `schedule` is evaluate_all's workers, ray_address, rate and time_limit."""
+    return evaluate_all([(doc, overrides, options)], trials, seed, progress, **schedule)[0]
 
 
 def progress_bar(stream=sys.stderr):

@@ -1,0 +1,111 @@
+"""eval in parallel: the same reports as a serial run, a dead worker named by its trial's seed, Ctrl-C
+stopping the workers, sweeps, and Ray where it is installed."""
+
+import json
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from bt_runtime.cli import main
+from bt_runtime.errors import UserError
+from drivers.evaluation.cli import parse_sweeps, settings
+from drivers.evaluation.workers import TrialCrashed, run_jobs
+
+TREES = Path(__file__).resolve().parents[2] / "trees"
+
+
+def square(seed: int, pause: float = 0.0, die: int | None = None, fail: int | None = None):
+    """A stand-in trial: sleeps `pause`, kills its own process at seed `die`, raises at seed `fail`;
+    returns the seed's square and the process it ran in."""
+    time.sleep(pause)
+    if seed == die:
+        os.kill(os.getpid(), signal.SIGKILL)
+    if seed == fail:
+        raise ValueError(f"no square for {seed}")
+    return seed * seed, os.getpid()
+
+
+def without_wall_times(report: dict) -> dict:
+    report.pop("wall_time_per_trial")
+    return report
+
+
+def test_parallel_eval_reports_what_a_serial_one_does(tmp_path):
+    tree = str(TREES / "pick_and_place.yaml")
+    serial, parallel = tmp_path / "serial.json", tmp_path / "parallel.json"
+    for out, workers in ((serial, "1"), (parallel, "2")):
+        assert main(["eval", tree, "--trials", "3", "--seed", "4", "--workers", workers, "--json", str(out)]) == 0
+    first, second = (without_wall_times(json.loads(p.read_text())) for p in (serial, parallel))
+    assert first == second
+    assert [r["seed"] for r in second["results"]] == [4, 5, 6]
+
+
+def test_jobs_run_in_parallel_and_come_back_by_index():
+    results = dict(run_jobs(square, [{"seed": s, "pause": 0.5} for s in range(4)], workers=2))
+    assert {i: r[0] for i, r in results.items()} == {i: i * i for i in range(4)}
+    pids = {r[1] for r in results.values()}
+    assert len(pids) == 2 and os.getpid() not in pids
+
+
+def test_a_dead_worker_names_the_trial_and_does_not_hang():
+    jobs = [{"seed": s, "pause": 0.2, "die": 3} for s in range(6)]
+    started = time.perf_counter()
+    with pytest.raises(TrialCrashed, match="trial seed 3: its worker process was killed by SIGKILL"):
+        list(run_jobs(square, jobs, workers=2))
+    assert time.perf_counter() - started < 30
+    assert not multiprocessing.active_children()
+
+
+def test_a_trial_that_raises_is_named_with_its_error():
+    with pytest.raises(TrialCrashed, match=r"trial seed 1 raised in its worker:(.|\n)*no square for 1"):
+        list(run_jobs(square, [{"seed": s, "fail": 1} for s in range(3)], workers=2))
+    assert not multiprocessing.active_children()
+
+
+def test_ctrl_c_stops_the_workers():
+    threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT)).start()   # what Ctrl-C sends
+    started = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        list(run_jobs(square, [{"seed": s, "pause": 60.0} for s in range(4)], workers=2))
+    assert time.perf_counter() - started < 15
+    assert not multiprocessing.active_children()
+
+
+def test_a_sweep_is_every_combination():
+    combos = parse_sweeps(["pick_method=dmp,gmm", "option:randomize=0,1,2"])
+    assert len(combos) == 6 and {"pick_method": "gmm", "option:randomize": 2} in combos
+    runs = settings([str(TREES / "pick_and_place.yaml")], {"object": "red_cube"}, combos)
+    _, sweep, (doc, overrides, options) = runs[-1]
+    assert overrides == {"object": "red_cube", "pick_method": "gmm"} and options == {"randomize": 2}
+    assert parse_sweeps([]) == [{}]
+    for bad in ("pick_method", "pick_method=", "=dmp"):
+        with pytest.raises(UserError, match="expected KEY=V1,V2"):
+            parse_sweeps([bad])
+    with pytest.raises(UserError, match="given twice"):
+        parse_sweeps(["a=1", "a=2"])
+
+
+def test_eval_sweeps_files_and_values_in_one_command(tmp_path, capsys):
+    out = tmp_path / "sweep.json"
+    tree = str(TREES / "pick_and_place.yaml")
+    assert main(["eval", tree, "--trials", "1", "--seed", "0", "--sweep", "object=red_cube,glass",
+                 "--json", str(out)]) == 0
+    evaluations = json.loads(out.read_text())["evaluations"]
+    assert [(e["file"], e["sweep"]) for e in evaluations] == [(tree, {"object": "red_cube"}), (tree, {"object": "glass"})]
+    assert [e["tsr"] for e in evaluations] == [1.0, 0.0]   # the glass is not where the cube survey looks
+    assert "[object=glass]" in capsys.readouterr().out
+
+
+def test_ray_runs_the_jobs_and_names_a_crash(monkeypatch):
+    pytest.importorskip("ray")
+    # the local cluster's workers import this checkout (and this test module) like this process does
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), str(TREES.parent)]))
+    results = dict(run_jobs(square, [{"seed": s} for s in range(3)], ray_address="local"))
+    assert {i: r[0] for i, r in results.items()} == {0: 0, 1: 1, 2: 4}
+    with pytest.raises(TrialCrashed, match="trial seed 2 failed on the Ray cluster"):
+        list(run_jobs(square, [{"seed": s, "fail": 2} for s in range(3)], ray_address="local"))
