@@ -22,7 +22,20 @@ from typing import Any
 
 KINDS = ("action", "condition", "composite", "decorator", "subtree")
 TYPES = ("string", "integer", "number", "boolean", "array", "object", "pose", "any", "node", "nodes")
-_NO_DEFAULT = object()
+
+
+class _NoDefault:
+    """The default of a parameter without one. Unpickled, it is the same object again (a checked tree
+    is pickled to the processes that evaluate it): a plain object() would come back as a default."""
+
+    def __reduce__(self):
+        return "_NO_DEFAULT"
+
+    def __repr__(self):
+        return "<no default>"
+
+
+_NO_DEFAULT = _NoDefault()
 
 
 @dataclass(frozen=True)

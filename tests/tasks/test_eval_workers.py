@@ -13,6 +13,8 @@ import pytest
 
 from bt_runtime.cli import main
 from bt_runtime.errors import UserError
+from bt_runtime.treefile import read_tree
+from drivers.evaluation import evaluate
 from drivers.evaluation.cli import parse_sweeps, settings
 from drivers.evaluation.workers import TrialCrashed, run_jobs
 
@@ -102,10 +104,18 @@ def test_eval_sweeps_files_and_values_in_one_command(tmp_path, capsys):
 
 
 def test_ray_runs_the_jobs_and_names_a_crash(monkeypatch):
-    pytest.importorskip("ray")
+    ray = pytest.importorskip("ray")
     # the local cluster's workers import this checkout (and this test module) like this process does
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(Path(__file__).parent), str(TREES.parent)]))
-    results = dict(run_jobs(square, [{"seed": s} for s in range(3)], ray_address="local"))
-    assert {i: r[0] for i, r in results.items()} == {0: 0, 1: 1, 2: 4}
-    with pytest.raises(TrialCrashed, match="trial seed 2 failed on the Ray cluster"):
-        list(run_jobs(square, [{"seed": s, "fail": 2} for s in range(3)], ray_address="local"))
+    ray.init(address="local", log_to_driver=False)   # run_jobs uses the cluster it finds and leaves it up
+    try:
+        results = dict(run_jobs(square, [{"seed": s} for s in range(3)], ray_address="local"))
+        assert {i: r[0] for i, r in results.items()} == {0: 0, 1: 1, 2: 4}
+        with pytest.raises(TrialCrashed, match="trial seed 2 failed on the Ray cluster"):
+            list(run_jobs(square, [{"seed": s, "fail": 2} for s in range(3)], ray_address="local"))
+        doc = read_tree(TREES / "pick_and_place.yaml")
+        on_ray, here = (without_wall_times(evaluate(doc, 2, seed=0, overrides={"object": "glass"},
+                                                    ray_address=address).as_dict()) for address in ("local", None))
+        assert on_ray == here and on_ray["trials"] == 2
+    finally:
+        ray.shutdown()
