@@ -88,11 +88,21 @@ def _check_duration(duration: float, what: str) -> None:
         raise TrajectoryRefused(f"{what} would last {duration:.4g} s, more than the {MAX_DURATION_S:g} s a motion may")
 
 
+def _steps_rotvec(quats: np.ndarray) -> np.ndarray:
+    """Rotation vectors (M-1, 3) of q[i+1] q[i]^-1 for unit quaternions (M, 4) xyzw (scipy's Rotation
+    product costs ~1.5 ms for 2000 of them; this, a tenth)."""
+    v0, w0, v1, w1 = quats[:-1, :3], quats[:-1, 3:], quats[1:, :3], quats[1:, 3:]
+    v = w0 * v1 - w1 * v0 - np.cross(v1, v0)
+    w = (w1 * w0 + np.sum(v1 * v0, axis=1, keepdims=True))[:, 0]
+    norm = np.linalg.norm(v, axis=1)
+    angle = 2.0 * np.arctan2(norm, np.abs(w))   # the shorter way round
+    return v * (np.sign(w + (w == 0)) * np.where(norm > 1e-12, angle / np.maximum(norm, 1e-12), 2.0))[:, None]
+
+
 def _speeds(path: Path):
     dt = np.diff(path.t)
     v = np.diff(path.position, axis=0) / dt[:, None]
-    rots = Rotation.from_quat(path.orientation)
-    w = (rots[1:] * rots[:-1].inv()).as_rotvec() / dt[:, None]
+    w = _steps_rotvec(path.orientation) / dt[:, None]
     tm = 0.5 * (path.t[1:] + path.t[:-1])
     a = np.diff(v, axis=0) / np.diff(tm)[:, None] if len(v) > 1 else np.zeros((0, 3))
     al = np.diff(w, axis=0) / np.diff(tm)[:, None] if len(w) > 1 else np.zeros((0, 3))

@@ -216,7 +216,7 @@ def ik(position, quat, q_init=None, tol: float = 1e-4, max_iter: int = 200, damp
 # That is kept when every sample converged and no two neighbours (q_start first) differ by more than JUMP
 # (rad: no change of branch); otherwise the path is solved sample after sample, each from the one before,
 # as `ik` would be called.
-STRIDES = (50, 10, 1)
+STRIDES = (40, 4, 1)
 JUMP = 0.3
 
 
