@@ -4,7 +4,8 @@ Runs `bt-runtime run` in this process with the demo's arguments (or those given 
 timing every `tree.tick()` and every physics step between ticks (the stepped clock's `wait`, without the
 real-time sleep). Baseline in the same run: the longest joint path checked (one `check_trajectory` with
 IK) solved again sample by sample with the warm-started `kinematics.ik`, as it was before `ik_path`.
-Goal: the largest tick (tick plus the physics step after it) at most 50 ms.
+Goal: the largest tick (tick plus the physics step after it) at most 50 ms. Wall and CPU (thread) time are
+both printed: on a loaded machine a tick's wall time includes waiting for a core.
 
     python bench/ticks.py                       # make demo's run
     python bench/ticks.py trees/pick_and_place.yaml --seed 3
@@ -58,9 +59,9 @@ def instrument():
             ticks.append((time.perf_counter() - t, time.thread_time() - cpu, node_path(self)))
 
     def timed_wait(self, period):
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.thread_time()
         wait(self, period)
-        steps.append(time.perf_counter() - t)
+        steps.append((time.perf_counter() - t, time.thread_time() - cpu))
 
     def recorded_check(traj, limits, *a, **k):
         t = time.perf_counter()
@@ -99,17 +100,19 @@ def main(argv: list[str]) -> int:
         return 1
     tick_ms = np.array([d for d, _, _ in ticks]) * 1000
     cpu_ms = np.array([c for _, c, _ in ticks]) * 1000
-    step_ms = np.array(steps[:len(ticks)] + [0.0] * (len(ticks) - len(steps))) * 1000
+    step_ms, step_cpu_ms = (np.array(steps[:len(ticks)] + [(0.0, 0.0)] * (len(ticks) - len(steps))).T * 1000)
     gap_ms = tick_ms + step_ms
     print(f"bt-runtime run {' '.join(args)}: {len(ticks)} ticks, {wall:.1f} s wall")
     print(f"  load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores (wall times "
           "include waiting for a core; CPU times do not)")
-    for name, ms in (("tick", tick_ms), ("tick CPU", cpu_ms), ("physics step", step_ms), ("tick + step", gap_ms)):
+    for name, ms in (("tick", tick_ms), ("tick CPU", cpu_ms), ("physics step", step_ms),
+                     ("step CPU", step_cpu_ms), ("tick + step", gap_ms), ("CPU of both", cpu_ms + step_cpu_ms)):
         print(f"  {name:<13} median {np.median(ms):6.2f} ms  p99 {np.percentile(ms, 99):6.2f} ms  "
               f"max {ms.max():7.2f} ms")
     print("  largest ticks (tick + step after it):")
     for i in np.argsort(gap_ms)[::-1][:8]:
-        print(f"    #{i:<6} {tick_ms[i]:7.2f} + {step_ms[i]:6.2f} ms (tick CPU {cpu_ms[i]:6.2f})  {ticks[i][2]}")
+        print(f"    #{i:<6} {tick_ms[i]:7.2f} + {step_ms[i]:6.2f} ms (CPU {cpu_ms[i]:6.2f} + {step_cpu_ms[i]:5.2f})  "
+              f"{ticks[i][2]}")
     if checks:
         seconds, traj, q_start = max(checks, key=lambda c: len(c[1].t))
         old, diff = baseline(traj, sim_robot.Limits(), q_start)
@@ -117,8 +120,9 @@ def main(argv: list[str]) -> int:
               f"baseline sample by sample {old * 1000:.1f} ms; joint paths differ by at most {diff:.1e} rad")
         print(f"  joint paths checked: {len(checks)}, {sum(len(c[1].t) for c in checks)} samples, "
               f"{sum(c[0] for c in checks) * 1000:.0f} ms in all")
-    worst = gap_ms.max()
-    print(f"largest tick {worst:.1f} ms: {'meets' if worst <= GOAL_MS else 'misses'} the goal of {GOAL_MS:g} ms")
+    worst, worst_cpu = gap_ms.max(), (cpu_ms + step_cpu_ms).max()
+    print(f"largest tick {worst:.1f} ms ({worst_cpu:.1f} ms CPU): "
+          f"{'meets' if worst <= GOAL_MS else 'misses'} the goal of {GOAL_MS:g} ms")
     return 0 if worst <= GOAL_MS else 1
 
 

@@ -11,6 +11,7 @@ import itertools
 import json
 import os
 import sys
+import time
 
 import yaml
 
@@ -93,11 +94,15 @@ def eval_command(args) -> int:
     from .trials import evaluate_all, progress_bar
 
     runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep))
+    started = time.perf_counter()
     reports = evaluate_all([run for _, _, run in runs], args.trials, args.seed, progress=progress_bar(),
                            workers=args.workers, ray_address=args.ray, rate=args.rate, time_limit=args.time_limit)
     out = [{**report.as_dict(), **({"file": file, "sweep": sweep} if len(runs) > 1 else {})}
            for (file, sweep, _), report in zip(runs, reports, strict=True)]
     print("\n".join(summary(r) for r in out))
+    n, elapsed = args.trials * len(runs), time.perf_counter() - started
+    where = f"on Ray at {args.ray}" if args.ray else f"{min(args.workers, n)} at a time"
+    print(f"{n} trials in {elapsed:.1f} s wall, {elapsed / n:.1f} s per trial ({where})", file=sys.stderr)
     if args.json:
         write_atomic(args.json, json.dumps(out[0] if len(out) == 1 else {"evaluations": out}, indent=2) + "\n")
         print(f"wrote {args.json}", file=sys.stderr)

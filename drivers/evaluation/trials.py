@@ -74,6 +74,8 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         board = {**doc.blackboard, **overrides}
         judge = judge_for(doc.name)(backend.services["sim"], board)
         result = Runner(tree, rate=rate, time_limit=time_limit, observers=[_Watch(judge)]).run()
+        if result.reason == "interrupted":   # Ctrl-C (SIGINT) or SIGTERM: the evaluation stops, not this trial
+            raise KeyboardInterrupt
         ok = result.status == Status.SUCCESS
         verdict = judge.verdict(ok)
         # plain bools: a judge's checks are numpy comparisons, which json cannot write

@@ -53,6 +53,8 @@ def _serve(run: Callable, conn) -> None:
             return
         try:
             conn.send((index, run(**job), None))
+        except KeyboardInterrupt:   # stopped by the parent (SIGTERM) or Ctrl-C: it knows
+            return
         except Exception:  # noqa: BLE001 - sent to the parent, which names the trial
             conn.send((index, None, traceback.format_exc()))
 

@@ -119,3 +119,10 @@ def test_ray_runs_the_jobs_and_names_a_crash(monkeypatch):
         assert on_ray == here and on_ray["trials"] == 2
     finally:
         ray.shutdown()
+
+
+def test_ctrl_c_stops_a_serial_evaluation_not_just_its_trial():
+    doc = read_tree(TREES / "pick_and_place.yaml")
+    threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+    with pytest.raises(KeyboardInterrupt):
+        evaluate(doc, 3, seed=0, workers=1)
