@@ -30,7 +30,7 @@ from .robot import Limits, TrajectoryRefused
 TOLERANCE = 1.05
 # Bounds checked before any work: a motion is planned, sampled and solved sample by sample, so one
 # message asking for a move at 1e-7 m/s or spanning 1e4 s would take minutes and gigabytes.
-MAX_DURATION_S = 60.0  # a skill lasts seconds; the sim solves IK for each 10 ms sample (about 1.3 s for 60 s)
+MAX_DURATION_S = 60.0  # a skill lasts seconds; the sim solves IK for each 10 ms sample (ik_path: ~30 ms for 60 s)
 MAX_SAMPLES = 60_000  # 60 s at 1 kHz
 GRIPPER_MAX = 850.0  # gripper units, as Robot.gripper takes them
 ANGULAR_JERK_PER_ACC = 6.0  # s^-1: angular jerk limit = max_angular_acc * this (Limits has no angular jerk)
