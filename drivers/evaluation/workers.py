@@ -38,7 +38,11 @@ def run_jobs(run: Callable, jobs: list[dict], workers: int = 1,
         yield from _on_ray(run, jobs, ray_address)
     elif workers <= 1 or len(jobs) <= 1:
         for index, job in enumerate(jobs):
-            yield index, run(**job)
+            try:
+                result = run(**job)
+            except Exception:  # noqa: BLE001 - named like a worker's
+                raise TrialCrashed(f"trial seed {job['seed']} raised:\n{traceback.format_exc().rstrip()}") from None
+            yield index, result
     else:
         yield from _in_processes(run, jobs, workers)
 

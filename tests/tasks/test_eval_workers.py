@@ -63,9 +63,10 @@ def test_a_dead_worker_names_the_trial_and_does_not_hang():
     assert not multiprocessing.active_children()
 
 
-def test_a_trial_that_raises_is_named_with_its_error():
-    with pytest.raises(TrialCrashed, match=r"trial seed 1 raised in its worker:(.|\n)*no square for 1"):
-        list(run_jobs(square, [{"seed": s, "fail": 1} for s in range(3)], workers=2))
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_trial_that_raises_is_named_with_its_error(workers):
+    with pytest.raises(TrialCrashed, match=r"trial seed 1 raised(.|\n)*no square for 1"):
+        list(run_jobs(square, [{"seed": s, "fail": 1} for s in range(3)], workers=workers))
     assert not multiprocessing.active_children()
 
 
