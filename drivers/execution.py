@@ -16,7 +16,6 @@ Trajectories are duck-typed (`drivers.robot.TrajectoryLike`): `.t (M,)`, `.posit
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +30,7 @@ from .robot import Limits, TrajectoryRefused
 TOLERANCE = 1.05
 # Bounds checked before any work: a motion is planned, sampled and solved sample by sample, so one
 # message asking for a move at 1e-7 m/s or spanning 1e4 s would take minutes and gigabytes.
-MAX_DURATION_S = 60.0  # a skill lasts seconds; the sim solves IK for each 10 ms sample (about 1.3 s for 60 s)
+MAX_DURATION_S = 60.0  # a skill lasts seconds; the sim solves IK for each 10 ms sample (ik_path: ~30 ms for 60 s)
 MAX_SAMPLES = 60_000  # 60 s at 1 kHz
 GRIPPER_MAX = 850.0  # gripper units, as Robot.gripper takes them
 ANGULAR_JERK_PER_ACC = 6.0  # s^-1: angular jerk limit = max_angular_acc * this (Limits has no angular jerk)
@@ -89,6 +88,17 @@ def _check_duration(duration: float, what: str) -> None:
         raise TrajectoryRefused(f"{what} would last {duration:.4g} s, more than the {MAX_DURATION_S:g} s a motion may")
 
 
+def _steps_rotvec(quats: np.ndarray) -> np.ndarray:
+    """Rotation vectors (M-1, 3) of q[i+1] q[i]^-1 for unit quaternions (M, 4) xyzw (scipy's Rotation
+    product costs ~1.5 ms for 2000 of them; this, a tenth)."""
+    v0, w0, v1, w1 = quats[:-1, :3], quats[:-1, 3:], quats[1:, :3], quats[1:, 3:]
+    v = w0 * v1 - w1 * v0 - np.cross(v1, v0)
+    w = (w1 * w0 + np.sum(v1 * v0, axis=1, keepdims=True))[:, 0]
+    norm = np.linalg.norm(v, axis=1)
+    angle = 2.0 * np.arctan2(norm, np.abs(w))   # the shorter way round
+    return v * (np.sign(w + (w == 0)) * np.where(norm > 1e-12, angle / np.maximum(norm, 1e-12), 2.0))[:, None]
+
+
 def _speeds(path: Path, at_rest: bool):
     """Norms of TCP speed (M-1,), acceleration, angular speed (M-1,) and angular acceleration: (M-2,)
     between samples, or with `at_rest` (M,), the steps from rest into the first sample and from the
@@ -96,8 +106,7 @@ def _speeds(path: Path, at_rest: bool):
     acceleration there)."""
     dt = np.diff(path.t)
     v = np.diff(path.position, axis=0) / dt[:, None]
-    rots = Rotation.from_quat(path.orientation)
-    w = (rots[1:] * rots[:-1].inv()).as_rotvec() / dt[:, None]
+    w = _steps_rotvec(path.orientation) / dt[:, None]
     tm = 0.5 * (path.t[1:] + path.t[:-1])
     if at_rest:
         rest = np.zeros((1, 3))
@@ -111,17 +120,16 @@ def _speeds(path: Path, at_rest: bool):
             np.linalg.norm(w, axis=1), np.linalg.norm(al, axis=1))
 
 
-def check_trajectory(traj, limits: Limits, ik: Callable | None = None, q_start=None,
-                     at_rest: bool = True) -> np.ndarray | None:
+def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -> np.ndarray | None:
     """Refuse `traj` (TrajectoryRefused) if any sample breaks a limit; nothing is moved either way.
 
     `at_rest`: the trajectory is what the arm is commanded, from rest and to rest, so the first and last
     steps count; False for a path still to be retimed (which brings its ends to rest).
 
-    With `ik(position, quat, q_init) -> q` (e.g. `drivers.kinematics.ik`) every sample is solved from
-    `q_start` (default `kinematics.HOME`) on and the joint path (M, 6) is returned after checking joint
-    limits, joint speed and the singularity margin; without it the joint checks are skipped and None is
-    returned.
+    Given the arm's joints `q_start`, every sample is solved by IK (`kinematics.ik_path`: each the
+    solution nearest the one before, the first nearest `q_start`) and the joint path (M, 6) is returned
+    after checking joint limits, joint speed and the singularity margin on every sample; without it the
+    joint checks are skipped and None is returned.
     """
     path = as_path(traj)
     lo, hi = np.asarray(limits.workspace_min), np.asarray(limits.workspace_max)
@@ -145,20 +153,16 @@ def check_trajectory(traj, limits: Limits, ik: Callable | None = None, q_start=N
                 i in (0, len(path.t) - 1) else ""
             raise TrajectoryRefused(f"{name} {values[i]:.3f} {unit} at sample {i + offset} "
                                     f"(t = {path.t[i + offset]:.3f} s) exceeds the limit {limit} {unit}{rest}")
-    if ik is None:
+    if q_start is None:
         return None
-    q = np.empty((len(path.t), 6))
-    q_prev = kinematics.HOME if q_start is None else np.asarray(q_start, dtype=float)
-    for i in range(len(path.t)):
-        try:
-            q[i] = ik(path.position[i], path.orientation[i], q_prev)
-        except TrajectoryRefused as exc:
-            raise TrajectoryRefused(f"sample {i} (t = {path.t[i]:.3f} s): {exc}") from None
-        for problem in (kinematics.joint_limit_problem(q[i]),
-                        kinematics.singularity_problem(q[i], limits.singularity_margin)):
-            if problem:
-                raise TrajectoryRefused(f"sample {i} (t = {path.t[i]:.3f} s): {problem}")
-        q_prev = q[i]
+    try:
+        q = kinematics.ik_path(path.position, path.orientation, q_start)
+    except kinematics.UnsolvedSample as exc:
+        raise TrajectoryRefused(f"sample {exc.sample} (t = {path.t[exc.sample]:.3f} s): {exc}") from None
+    problem = kinematics.joint_problem(q, limits.singularity_margin)
+    if problem:
+        i, what = problem
+        raise TrajectoryRefused(f"sample {i} (t = {path.t[i]:.3f} s): {what}")
     qd = np.abs(np.diff(q, axis=0)) / np.diff(path.t)[:, None]
     over = np.argwhere(qd > limits.max_joint_speed * TOLERANCE)
     if len(over):
@@ -244,7 +248,9 @@ def retime(traj, limits: Limits, dt: float = 0.01) -> Path:
     """`traj` resampled every `dt` (cubic spline in position, rotation spline in orientation), slowed down
     uniformly if needed so that TCP speed and acceleration and angular ones fit `limits`, and brought
     from rest and to rest along its own path where it starts or ends at speed (a learned skill's part
-    ending at the gripper event does): the path is unchanged, only its timing at the ends."""
+    ending at the gripper event does): the path is unchanged, only its timing at the ends. A trajectory
+    already within them, at rest at its ends, whose samples are `dt` apart (the last at most `dt`) is
+    returned as it is, from time 0."""
     path = as_path(traj)
     v, a, w, al = _speeds(path, at_rest=False)
     factor = max(1.0, v.max(initial=0) / limits.max_tcp_speed, w.max(initial=0) / limits.max_angular_speed,
@@ -255,6 +261,10 @@ def retime(traj, limits: Limits, dt: float = 0.01) -> Path:
         ramps = [_ramp_time(v[i] / factor, w[i] / factor, limits, dt) for i in (0, -1)]
     t = (path.t - path.t[0]) * factor
     _check_duration(t[-1] + 0.5 * sum(ramps), "the trajectory slowed to the limits")
+    steps = np.diff(t)
+    if factor < 1 + 1e-9 and not any(ramps) and np.all(np.abs(steps[:-1] - dt) < 1e-9) and \
+            1e-9 < steps[-1] < dt + 1e-9:
+        return Path(path.t - path.t[0], path.position, path.orientation, path.gripper)  # the samples are it
     tau = _time_law(t[-1], *ramps, dt)
     position = CubicSpline(t, path.position)(tau)
     orientation = RotationSpline(t, Rotation.from_quat(path.orientation))(tau).as_quat()

@@ -21,6 +21,7 @@ from bt_runtime.loader import build_tree
 from bt_runtime.runner import Runner
 
 from .judges import Judge
+from .workers import run_jobs
 
 
 class _Watch:
@@ -73,6 +74,8 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         board = {**doc.blackboard, **overrides}
         judge = Judge(backend.services["sim"], doc.expect, board)
         result = Runner(tree, rate=rate, time_limit=time_limit, observers=[_Watch(judge)]).run()
+        if result.reason == "interrupted":   # Ctrl-C (SIGINT) or SIGTERM: the evaluation stops, not this trial
+            raise KeyboardInterrupt
         ok = result.status == Status.SUCCESS
         verdict = judge.verdict(ok)
         # plain bools: a judge's checks are numpy comparisons, which json cannot write
@@ -100,8 +103,11 @@ class Report:
         for name in names:
             outcomes = [o for t in self.trials for o in t.subtasks.get(name, [])]
             ssr[name] = sum(outcomes) / len(outcomes) if outcomes else None
+        # a false success: the tree reported SUCCESS and the world (the judge) says the task failed
+        false = [t.seed for t in self.trials if t.tree_status == "SUCCESS" and not t.success]
         return {"task": self.task, "seed": self.seed, "trials": n,
                 "tsr": sum(t.success for t in self.trials) / n if n else None, "ssr": ssr,
+                "false_successes": len(false), "false_success_seeds": false,
                 "failures": [{"seed": t.seed, "tree": t.tree_status, "causes": t.causes}
                              for t in self.trials if not t.success],
                 "sim_time_per_trial": float(np.mean([t.sim_time for t in self.trials])) if n else None,
@@ -109,14 +115,28 @@ class Report:
                 "results": [{"seed": t.seed, "success": t.success, "subtasks": t.subtasks} for t in self.trials]}
 
 
-def evaluate(doc, trials: int, seed: int = 0, overrides: dict | None = None, progress=None, **run) -> Report:
-    """Run `trials` trials of a checked tree (seeds seed .. seed + trials - 1); `progress(i, n, trial)`."""
-    report = Report(doc.name, seed)
-    for i in range(trials):
-        report.trials.append(run_trial(doc, seed + i, dict(overrides or {}), **run))
+def evaluate_all(settings: list[tuple], trials: int, seed: int = 0, progress=None, workers: int = 1,
+                 ray_address: str | None = None, **run) -> list[Report]:
+    """Evaluate each setting `(doc, overrides, options)` (a checked tree, its blackboard overrides, its
+    backend options) over `trials` trials, seeds seed .. seed + trials - 1: every trial of every setting
+    in one schedule, serially, in `workers` processes, or on the Ray cluster at `ray_address`
+    (`workers.run_jobs`); the reports are the same wherever the trials ran. `progress(i, n, trial)` as
+    trials finish; `run` is rate and time_limit."""
+    jobs = [{"doc": doc, "seed": seed + i, "overrides": dict(overrides or {}), "options": dict(options or {}),
+             **run} for doc, overrides, options in settings for i in range(trials)]
+    results: list[TrialResult | None] = [None] * len(jobs)
+    for done, (index, result) in enumerate(run_jobs(run_trial, jobs, workers, ray_address), 1):
+        results[index] = result
         if progress:
-            progress(i + 1, trials, report.trials[-1])
-    return report
+            progress(done, len(jobs), result)
+    return [Report(doc.name, seed, results[k * trials:(k + 1) * trials]) for k, (doc, _, _) in enumerate(settings)]
+
+
+def evaluate(doc, trials: int, seed: int = 0, overrides: dict | None = None, progress=None,
+             options: dict | None = None, **schedule) -> Report:
+    """Run `trials` trials of a checked tree (seeds seed .. seed + trials - 1); `progress(i, n, trial)`;
+    `schedule` is evaluate_all's workers, ray_address, rate and time_limit."""
+    return evaluate_all([(doc, overrides, options)], trials, seed, progress, **schedule)[0]
 
 
 def progress_bar(stream=sys.stderr):
