@@ -31,6 +31,7 @@ test: setup
 
 lint: setup
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports
 
 docs: setup
 	$(BIN)/bt-runtime nodes --format markdown > docs/nodes.md.tmp && mv docs/nodes.md.tmp docs/nodes.md

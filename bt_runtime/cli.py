@@ -1,7 +1,9 @@
 """`bt-runtime`: validate, show, convert, run, nodes, schema, replay, and the sub-commands plugins register.
 
 Exit status: 0 success, 1 the tree failed, 2 invalid input, 130 interrupted (the arm stopped first).
-Plugins add sub-commands through the entry-point group ``bt_runtime.commands`` (``register(subparsers)``).
+Plugins add sub-commands through the entry-point group ``bt_runtime.commands`` (``register(subparsers)``);
+a plugin's ``register`` may also add to the core's commands: the options of ``run`` its backends and
+services read (``subparsers.choices["run"]``), and services of ``serve`` (``bus_cli.serve_services``).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from . import nodes  # noqa: F401  (registers the core node types)
-from .argtypes import non_negative_number, parse_sets, port_number, positive_number, tick_rate
+from .argtypes import parse_sets, port_number, positive_number, tick_rate
 from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
@@ -105,9 +107,9 @@ def cmd_run(args) -> int:
         from .mcap_recorder import check_record_path  # mcap only when asked for
 
         check_record_path(args.record)
-    options = {"seed": args.seed, "ip": args.ip, "tree": str(args.file), "rate": args.rate,
-               "remote": args.remote, "publish": args.publish, "headless": True, "human": args.human,
-               "human_delay": args.human_delay, "human_jitter": args.human_jitter, "args": args}
+    # the options plugins added to `run` (--ip, --human, ...) reach their backends and services in "args"
+    options = {"seed": args.seed, "tree": str(args.file), "rate": args.rate, "remote": args.remote,
+               "publish": args.publish, "headless": True, "args": args}
     backend = make_backend("remote" if args.remote else args.robot, options)
     try:
         clock = backend.clock
@@ -227,7 +229,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the simulated scene")
     p.add_argument("--robot", default=_default_robot(), metavar="NAME",
                    help=f"backend: {', '.join(backend_names())} (default: %(default)s)")
-    p.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
     p.add_argument("--remote", action="store_true", help="use a driver and vision on the zenoh bus")
     p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
     p.add_argument("--groot2", type=port_number, nargs="?", const=1667, metavar="PORT",
@@ -235,11 +236,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true",
                    help="hold a simulated run to wall time (to watch it live); default: as fast as it goes")
     p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop (and fail) after S seconds of runner time")
-    sim = p.add_argument_group("simulated person (MuJoCo)")
-    sim.add_argument("--human", choices=("sim", "refuse", "silent"), default="sim",
-                     help="does what is asked and confirms (sim), refuses, or never answers (default sim)")
-    sim.add_argument("--human-delay", type=non_negative_number, metavar="S", help="reaction time in sim seconds (default 2)")
-    sim.add_argument("--human-jitter", type=non_negative_number, metavar="S", help="random spread of the reaction time")
     from .bus_cli import add_bus_arguments  # the bus options, shared with every command that joins the bus
 
     add_bus_arguments(p)

@@ -3,6 +3,7 @@
 `make_sim`: the MuJoCo cell in lock-step with the runner: a SteppedClock whose stepper advances physics by
 each tick's period. Services: "robot" (SimRobot) and "sim" (the SimCell: model, data, ground truth, the
 simulated person). `make_xarm`: the real arm over xarm-python-sdk with wall-clock time.
+`add_run_arguments`: the options of `bt-runtime run` these backends and the simulated person read.
 """
 
 from __future__ import annotations
@@ -10,11 +11,25 @@ from __future__ import annotations
 import os
 from typing import Any
 
+from bt_runtime.argtypes import non_negative_number
 from bt_runtime.backend import Backend, settings
 from bt_runtime.clock import SteppedClock, WallClock
 from bt_runtime.errors import UserError
 
 from .robot import Limits, RobotError
+
+HUMAN_OPTIONS = ("sim", "refuse", "silent")  # the simulated person's modes (option `human`, drivers.sim.human)
+
+
+def add_run_arguments(parser) -> None:
+    """`run`'s options for the xarm backend (`--ip`) and the simulated person of the sim backend (`--human*`);
+    they reach the backend and the service as options of the same names (`bt_runtime.backend.settings`)."""
+    parser.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
+    sim = parser.add_argument_group("simulated person (MuJoCo)")
+    sim.add_argument("--human", choices=HUMAN_OPTIONS, default="sim",
+                     help="does what is asked and confirms (sim), refuses, or never answers (default sim)")
+    sim.add_argument("--human-delay", type=non_negative_number, metavar="S", help="reaction time in sim seconds (default 2)")
+    sim.add_argument("--human-jitter", type=non_negative_number, metavar="S", help="random spread of the reaction time")
 
 
 def make_sim(options: dict[str, Any]) -> Backend:
@@ -49,7 +64,7 @@ def make_xarm(options: dict[str, Any]) -> Backend:
     configured in this process (option or env BT_RUNTIME_CAMERA, see perception.provider), the backend
     joins the bus (service "bus", bus options as `add_bus_arguments` names them): vision then comes from
     whoever publishes it there (`bt-runtime serve vision` beside the camera, or `xarm-emulator --vision`)."""
-    ip = options.get("ip")
+    ip = settings(options).get("ip")
     if not ip:
         raise UserError("the xarm backend needs the arm's address: --ip IP")
     try:

@@ -1,17 +1,27 @@
-"""`bt-runtime record SKILL --out DIR [--count N] [--seed S] [--rate HZ] [--sim | --robot xarm --ip IP]`."""
+"""The drivers' commands: `record` (demonstrations), `serve driver` (the robot on the bus), the emulator's,
+and the options of `run` that the drivers' backends and services read (`--ip`, `--human*`)."""
 
 from __future__ import annotations
 
+import argparse
 import math
 from pathlib import Path
 
+from bt_runtime.argtypes import positive_number
+from bt_runtime.backend import make_backend
+from bt_runtime.bus_cli import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
 from bt_runtime.errors import UserError
+
+from .backend import add_run_arguments
 
 
 def register(subparsers) -> None:
     from .xarm.emulator.cli import register as register_emulator
 
     register_emulator(subparsers)
+    if "run" in subparsers.choices:
+        add_run_arguments(subparsers.choices["run"])
+    _register_serve(serve_services(subparsers))
     p = subparsers.add_parser("record", help="record demonstrations (scripted teacher in MuJoCo, or free drive)")
     p.add_argument("skill", help="skill name (the simulated teacher knows pick, place, pour, shake)")
     p.add_argument("--out", required=True, help="folder for the CSV files")
@@ -51,4 +61,59 @@ def _record(args) -> int:
     written = recorder.record_sim(args.skill, args.out, args.count, args.seed, args.rate)
     if len(written) < args.count:
         raise UserError(f"record: only {len(written)} of {args.count} demonstrations succeeded")
+    return 0
+
+
+def _register_serve(what) -> None:
+    p = what.add_parser("driver", help="the robot: state at >= 100 Hz, commands as queries, a watchdog")
+    add_bus_arguments(p)
+    p.add_argument("--sim", action="store_true", help="the MuJoCo cell, stepped in real time")
+    p.add_argument("--robot", choices=("xarm",), help="a real robot (with --ip)")
+    p.add_argument("--ip", help="the xArm controller's address")
+    p.add_argument("--rate", type=positive_number, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
+    p.add_argument("--watchdog", type=positive_number, default=0.5, metavar="S",
+                   help="stop the arm when the commanding runner is silent this long (default 0.5 s)")
+    p.add_argument("--seed", type=int, default=0, help="simulation seed")
+    p.add_argument("--vision", action="store_true",
+                   help="with --sim: also publish the objects the simulated wrist camera sees")
+    p.add_argument("--vision-rate", type=float, default=10.0, metavar="HZ",
+                   help="objects per second of simulation time with --vision (default 10)")
+    p.set_defaults(func=_serve_driver)
+
+
+def _serve_driver(args: argparse.Namespace) -> int:
+    from .remote import serve_robot
+
+    if args.sim == (args.robot is not None):
+        raise UserError("serve driver: give either --sim or --robot xarm --ip IP")
+    if args.robot is not None and not args.ip:
+        raise UserError("serve driver --robot xarm: --ip IP is required")
+    if args.rate < 100:
+        raise UserError(f"serve driver: --rate must be at least 100 Hz, got {args.rate:g}")
+    if args.vision and not args.sim:
+        raise UserError("serve driver --vision: only with --sim (beside a real camera run `bt-runtime serve vision`)")
+    check_rate(args.vision_rate, "serve driver: --vision-rate")
+    backend = make_backend("sim" if args.sim else "xarm", {"seed": args.seed, "ip": args.ip, "headless": True})
+    stopping = stop_on_sigterm()
+    step = backend.clock.wait if args.sim else None  # the stepped clock steps the simulation, paced to wall time
+    vision = None
+    try:
+        with bus_from_args(args) as bus:
+            if args.vision:  # the wrist camera lives in the simulation, so in this process
+                from perception.serve import SimVision
+
+                vision = SimVision(backend.services["sim"], backend.services["robot"], bus,
+                                   period=1.0 / args.vision_rate)
+                step = vision.stepping(step)
+            seeing = f", objects at {args.vision_rate:g} Hz of sim time" if vision else ""
+            print(f"driver ({'simulation' if args.sim else 'xArm at ' + args.ip}) serving on {bus.keys.prefix}: "
+                  f"state at {args.rate:g} Hz, watchdog {args.watchdog:g} s{seeing}; Ctrl-C to stop", flush=True)
+            try:
+                serve_robot(backend.services["robot"], bus, rate_hz=args.rate, watchdog_s=args.watchdog, step=step,
+                            should_stop=stopping.is_set)
+            finally:
+                if vision is not None:
+                    vision.close()
+    finally:
+        backend.close()
     return 0

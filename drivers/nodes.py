@@ -1,146 +1,33 @@
-"""Robot node types: `MoveTo`, `GripperOpen`, `GripperClose`, `IsHolding` (service "robot"), and
-`MotionLeaf`, the base of every node that moves the arm (the `Skill` node too).
+"""Robot node types: `MoveTo`, `GripperOpen`, `GripperClose`, `IsHolding` (service "robot"), `SceneSetup`.
 
-A motion node is RUNNING while its motions run, with the progress as feedback; it fails with the
-driver's message when a command is refused or a motion ends in an error; halted (a Timeout, a
-ReactiveSequence, Ctrl-C), it stops the arm.
+They are built on `drivers.motion` (`MotionLeaf` and its helpers), as the `Skill` node of skills is.
 """
 
 from __future__ import annotations
 
-import weakref
-from collections.abc import Callable, Iterable
-from dataclasses import replace
-
-import numpy as np
 from py_trees.common import Status
-from scipy.spatial.transform import Rotation
 
 from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param, register_node
 
-from .execution import plan_move
-from .robot import Motion, RobotError, TrajectoryRefused
+from . import gripper
+from .motion import (
+    GRIPPER_OPEN,
+    POSE_OFFSET,
+    MotionLeaf,
+    closing_for,
+    command_gripper,
+    last_gripper_command,
+    move_slow_enough,
+    pose_parts,
+)
+from .robot import RobotError
 
-GRIPPER_OPEN = 850
 EMPTY_CLOSED = 30      # vendor units: a gripper closed on nothing reads below this
 BLOCKED = 30           # vendor units: fingers this far short of the commanded closing are held up by something
 HOLD_MARGIN = 60       # vendor units above an object's width still counted as holding it
 CONTAINERS = ("bottle_a", "bottle_b", "glass")
-SLOWER = (1.0, 0.5, 0.25)  # MoveTo's limit scales, tried in turn while the driver refuses the motion
-
-Step = tuple[str, Callable[[], Motion]]
-
-
-def pose_parts(robot, pose, offset=None, tool_offset=None) -> tuple[np.ndarray, np.ndarray]:
-    """(position, quaternion) of a pose value (a mapping with `position` and optional `orientation`, or a
-    7-vector); a missing orientation keeps the tool's current one; `offset` (3,) is added to the position
-    in the base frame, `tool_offset` (3,) in the pose's own frame."""
-    if isinstance(pose, dict):
-        position, orientation = pose.get("position"), pose.get("orientation")
-    else:
-        flat = np.asarray(pose, dtype=float).reshape(-1)
-        position, orientation = (flat[:3], flat[3:7]) if flat.size == 7 else (flat, None)
-    try:
-        position = np.asarray(position, dtype=float).reshape(3)
-        if orientation is None:
-            orientation = robot.state().orientation
-        orientation = np.asarray(orientation, dtype=float).reshape(4)
-        if offset is not None:
-            position = position + np.asarray(offset, dtype=float).reshape(3)
-        if tool_offset is not None:
-            position = position + Rotation.from_quat(orientation).apply(np.asarray(tool_offset, dtype=float).reshape(3))
-    except (TypeError, ValueError):
-        raise NodeFailure(f"not a pose (position [x, y, z], orientation [qx, qy, qz, qw]): {pose!r}") from None
-    return position, orientation
-
-
-# The last gripper command per robot: the Robot interface reports the opening, not what was asked for, and
-# "stopped short of the command" is what tells holding from closing on nothing.
-_GRIPPER_COMMANDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def command_gripper(robot, position: float) -> Motion:
-    """`robot.gripper(position)`, remembering the command for IsHolding."""
-    motion = robot.gripper(position)
-    _GRIPPER_COMMANDS[robot] = float(position)
-    return motion
-
-
-def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
-    """Where a new trajectory must start: the commanded pose when the driver tells it, else the state."""
-    if hasattr(robot, "commanded_pose"):
-        return robot.commanded_pose()
-    state = robot.state()
-    return state.position, state.orientation
-
-
-def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Motion:
-    """A straight jerk-limited move, planned at the robot's limits and, while the driver refuses it
-    (a big wrist turn can break the joint-speed limit at full Cartesian speed), at half and a quarter."""
-    refusal = None
-    for scale in SLOWER:
-        limits = replace(robot.limits, max_tcp_speed=robot.limits.max_tcp_speed * scale,
-                         max_angular_speed=robot.limits.max_angular_speed * scale,
-                         max_tcp_acc=robot.limits.max_tcp_acc * scale,
-                         max_angular_acc=robot.limits.max_angular_acc * scale)
-        try:
-            return robot.execute(plan_move(commanded_pose(robot), (position, orientation), limits, speed, acc))
-        except TrajectoryRefused as exc:
-            refusal = exc
-    raise refusal
-
-
-class MotionLeaf(Leaf):
-    """Runs the steps of `plan()` one after the other: (label, start) pairs whose `start()` returns a
-    Motion (called only when the previous one is done, so it can plan from where the arm then is)."""
-
-    expected_errors = (RobotError,)
-
-    def robot(self):
-        return self.context.service("robot")
-
-    def plan(self) -> Iterable[Step]:
-        raise NotImplementedError
-
-    def initialise(self) -> None:
-        self._motion: Motion | None = None
-        self._steps = list(self.plan())
-        self._index = -1
-        self.progress = 0.0
-        self._next()
-
-    def _next(self) -> None:
-        self._index += 1
-        label, start = self._steps[self._index]
-        self._label = label
-        self._motion = start()
-
-    def update(self) -> Status:
-        while True:
-            motion = self._motion
-            n = len(self._steps)
-            if motion.running:
-                self.progress = (self._index + motion.progress) / n
-                self.feedback_message = f"{self._label}: {10 * int(10 * motion.progress)}%" + (  # 10% steps
-                    f" (step {self._index + 1} of {n})" if n > 1 else "")
-                return Status.RUNNING
-            if motion.status != "done":
-                raise NodeFailure(f"{self._label} {motion.status}" + (f": {motion.error}" if motion.error else ""))
-            if self._index + 1 == n:
-                self.progress = 1.0
-                self.feedback_message = f"{self._label}: done"
-                return Status.SUCCESS
-            self._next()
-
-    def terminate(self, new_status: Status) -> None:
-        motion = getattr(self, "_motion", None)
-        if new_status == Status.INVALID and motion is not None and motion.running:
-            self.robot().stop()
-
-
-POSE_OFFSET = Param("offset", "array", doc="[dx, dy, dz] m added to the pose's position (base frame)")
 
 
 @register_node("MoveTo", kind="action", params=[
@@ -160,7 +47,7 @@ class MoveTo(MotionLeaf):
 
 
 @register_node("GripperOpen", kind="action", params=[
-    Param("position", "integer", default=GRIPPER_OPEN, minimum=0, doc="opening 0..850 (vendor units)")],
+    Param("position", "integer", default=GRIPPER_OPEN, minimum=0, doc=f"opening {gripper.RANGE} (vendor units)")],
     doc="Opens the gripper; success when it has stopped moving.")
 class GripperOpen(MotionLeaf):
     def plan(self):
@@ -172,19 +59,8 @@ def _one_of_position_object(params: dict) -> list[str]:
     return ["give either 'position' or 'object', not both"] if {"position", "object"} <= set(params) else []
 
 
-def closing_for(context, name: str) -> int:
-    """The glossary's gripper closing for object `name` (NodeFailure if unknown or not graspable)."""
-    glossary = context.services.get("glossary")
-    if glossary is None:
-        raise NodeFailure(f"no glossary service to look up '{name}' (the perception part adds it)")
-    spec = glossary.get(name)
-    if spec.gripper_closing is None:
-        raise NodeFailure(f"{name} cannot be grasped: the glossary gives it no gripper_closing")
-    return int(spec.gripper_closing)
-
-
 @register_node("GripperClose", kind="action", params=[
-    Param("position", "integer", minimum=0, doc="closing 0..850 (vendor units; default 0, fully closed)"),
+    Param("position", "integer", minimum=0, doc=f"closing {gripper.RANGE} (vendor units; default 0, fully closed)"),
     Param("object", "string", doc="close to this object's gripper_closing from the glossary")],
     check=_one_of_position_object,
     doc="Closes the gripper (to `position`, or the glossary's closing for `object`); success when it stops.")
@@ -207,11 +83,11 @@ class IsHolding(Leaf):
     def update(self) -> Status:
         robot = self.context.service("robot")
         opening = float(robot.state().gripper)
-        command = _GRIPPER_COMMANDS.get(robot)
+        command = last_gripper_command(robot)
         holding = EMPTY_CLOSED < opening < GRIPPER_OPEN - HOLD_MARGIN and (command is None or opening > command + BLOCKED)
         if holding and self.has("object"):
             glossary = self.context.service("glossary")
-            width = glossary.get(self.p("object")).width * 10_000  # m -> vendor units (850 for 85 mm)
+            width = gripper.from_metres(glossary.get(self.p("object")).width)
             holding = 0.5 * width <= opening <= width + HOLD_MARGIN
         self.feedback_message = f"gripper at {opening:.0f}"
         return Status.SUCCESS if holding else Status.FAILURE

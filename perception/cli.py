@@ -1,10 +1,14 @@
-"""`bt-runtime detect IMAGE`: markers and their camera-frame poses in one image (and a debug picture)."""
+"""Perception's commands: `detect IMAGE` (markers and their camera-frame poses in one image, and a debug
+picture) and `serve vision` (a camera's objects on the bus)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 from pathlib import Path
 
+from bt_runtime.argtypes import positive_number
+from bt_runtime.bus_cli import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
 from bt_runtime.errors import UserError
 
 
@@ -22,6 +26,7 @@ def register(subparsers) -> None:
     p.add_argument("--debug", metavar="OUT.png", help="save the image with the detections drawn")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=cmd_detect)
+    _register_serve(serve_services(subparsers))
 
 
 def cmd_detect(args) -> int:
@@ -68,4 +73,50 @@ def cmd_detect(args) -> int:
     if not markers:
         print(f"no markers found in {args.image}")
         return 1
+    return 0
+
+
+def _register_serve(what) -> None:
+    p = what.add_parser("vision", help="a camera: objects in the base frame, the wrist pose from the driver's state")
+    add_bus_arguments(p)
+    p.add_argument("--camera", choices=("opencv", "realsense"), required=True,
+                   help="cv2.VideoCapture (with --camera-matrix) or an Intel RealSense (pyrealsense2)")
+    p.add_argument("--device", default="0", help="OpenCV device index, video file or stream URL (default 0)")
+    p.add_argument("--camera-matrix", metavar="FX,FY,CX,CY", help="OpenCV camera intrinsics in pixels")
+    p.add_argument("--dist", metavar="K1,K2,P1,P2[,K3]", help="OpenCV camera distortion (default none)")
+    p.add_argument("--width", type=int, help="image width to ask the camera for")
+    p.add_argument("--height", type=int, help="image height to ask the camera for")
+    p.add_argument("--camera-name", default="wrist_cam", metavar="NAME",
+                   help="the camera's entry in the hand-eye file (default wrist_cam)")
+    p.add_argument("--hand-eye", metavar="FILE", help="hand-eye extrinsics YAML (default the project's)")
+    p.add_argument("--glossary", metavar="FILE", help="object glossary YAML (default the project's)")
+    p.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="frames per second (default 10)")
+    p.add_argument("--state-timeout", type=positive_number, default=0.2, metavar="S",
+                   help="publish nothing while the robot state is older than this (default 0.2 s)")
+    p.set_defaults(func=_serve_vision)
+
+
+def _serve_vision(args: argparse.Namespace) -> int:
+    from .glossary import load_glossary
+    from .serve import WristPose, camera_pose_fn, open_camera, serve_camera, wrist_extrinsics
+    from .service import VisionService
+
+    check_rate(args.rate, "serve vision: --rate")
+    if args.state_timeout <= 0:
+        raise UserError(f"serve vision: --state-timeout must be positive, got {args.state_timeout:g}")
+    glossary = load_glossary(args.glossary)
+    extrinsics = wrist_extrinsics(args.hand_eye, args.camera_name)
+    with bus_from_args(args) as bus:
+        wrist = WristPose(bus, max_age=args.state_timeout)
+        camera = open_camera(args.camera, camera_pose_fn(extrinsics, wrist), device=args.device,
+                             camera_matrix=args.camera_matrix, dist=args.dist, width=args.width, height=args.height)
+        stopping = stop_on_sigterm()
+        service = VisionService(camera, glossary)
+        try:
+            print(f"vision ({args.camera} camera '{args.camera_name}') serving on {bus.keys.vision_objects} at "
+                  f"{args.rate:g} Hz; Ctrl-C to stop", flush=True)
+            serve_camera(service, bus, args.rate, problem=lambda: wrist.problem, should_stop=stopping.is_set)
+        finally:
+            service.close()
+            wrist.close()
     return 0

@@ -34,18 +34,20 @@ from scipy.spatial.transform import Rotation, Slerp
 from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import NodeFailure
 from bt_runtime.registry import Param, register_node
-from drivers.execution import Path, check_trajectory, retime
-from drivers.nodes import (
+from drivers.motion import (
     GRIPPER_OPEN,
     POSE_OFFSET,
     MotionLeaf,
+    Path,
+    TrajectoryRefused,
+    check_trajectory,
     closing_for,
     command_gripper,
     commanded_pose,
     move_slow_enough,
     pose_parts,
+    retime,
 )
-from drivers.robot import TrajectoryRefused
 
 from .trajectory import min_jerk
 

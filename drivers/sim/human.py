@@ -18,10 +18,10 @@ from bt_runtime.backend import settings
 from bt_runtime.errors import UserError
 from bt_runtime.hri import HriChannel, Request, parse_action
 
+from ..backend import HUMAN_OPTIONS
 from .cell import CAPS, SimCell
 
 MODES = ("act", "refuse")
-HUMAN_OPTIONS = ("sim", "refuse", "silent")  # values of the backend option `human`
 
 
 class SimHuman:

@@ -15,7 +15,8 @@ from bus_fakes import free_port, loopback
 
 from bt_runtime.blackboard import Blackboard
 from bt_runtime.bus import Bus, BusConfig
-from bt_runtime.bus_cli import add_bus_arguments, register
+from bt_runtime.bus_cli import add_bus_arguments
+from bt_runtime.cli import build_parser
 from bt_runtime.context import Context
 from bt_runtime.errors import UserError
 from bt_runtime.recorder import FlightRecorder
@@ -26,9 +27,8 @@ from drivers.remote import RemoteRobot
 
 
 def parse(*argv: str) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    register(parser.add_subparsers(dest="command"))
-    return parser.parse_args(argv)
+    """`argv` parsed by the CLI with every part's commands (serve driver and vision come from the plugins)."""
+    return build_parser().parse_args(argv)
 
 
 def test_bus_arguments_become_a_bus_config():

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from bt_runtime import messages
 from bt_runtime.bus import Bus, LocalBus
-from bt_runtime.bus_cli import register
+from bt_runtime.cli import build_parser
 from bt_runtime.errors import UserError
 from perception import CameraSource, VisionService, invert, make_T
 from perception.serve import WristPose, camera_pose_fn, serve_camera, wrist_extrinsics
@@ -121,9 +121,8 @@ def test_no_objects_while_the_robot_state_is_missing_or_stale(rig, caplog):
 
 
 def parse(*argv: str) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    register(parser.add_subparsers(dest="command"))
-    return parser.parse_args(argv)
+    """`argv` parsed by the CLI with every part's commands (serve driver and vision come from the plugins)."""
+    return build_parser().parse_args(argv)
 
 
 @pytest.mark.parametrize("argv, message", [
