@@ -24,7 +24,7 @@ from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from . import kinematics
+from . import gripper, kinematics
 from .robot import Limits, TrajectoryRefused
 
 # Finite differences of a sampled trajectory overshoot the true derivatives slightly.
@@ -33,7 +33,7 @@ TOLERANCE = 1.05
 # message asking for a move at 1e-7 m/s or spanning 1e4 s would take minutes and gigabytes.
 MAX_DURATION_S = 60.0  # a skill lasts seconds; the sim solves IK for each 10 ms sample (about 1.3 s for 60 s)
 MAX_SAMPLES = 60_000  # 60 s at 1 kHz
-GRIPPER_MAX = 850.0  # gripper units, as Robot.gripper takes them
+GRIPPER_MAX = gripper.OPEN  # gripper units, as Robot.gripper takes them
 ANGULAR_JERK_PER_ACC = 6.0  # s^-1: angular jerk limit = max_angular_acc * this (Limits has no angular jerk)
 
 
@@ -73,7 +73,7 @@ def as_path(traj) -> Path:
         if arr is not None and not np.all(np.isfinite(arr)):
             raise TrajectoryRefused(f"trajectory {name} holds non-finite values")
     if g is not None and not np.all((g >= 0) & (g <= GRIPPER_MAX)):
-        raise TrajectoryRefused(f"trajectory gripper values must lie in 0..{GRIPPER_MAX:g} (0 closed, 850 open)")
+        raise TrajectoryRefused(f"trajectory gripper values must lie in {gripper.RANGE}")
     bad = np.nonzero(np.diff(t) <= 0)[0]
     if len(bad):
         raise TrajectoryRefused(f"trajectory time does not increase at sample {bad[0] + 1} (t = {t[bad[0] + 1]})")

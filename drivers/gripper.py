@@ -7,7 +7,7 @@ from __future__ import annotations
 CLOSED = 0.0         # vendor units: the fingers shut
 OPEN = 850.0         # vendor units: fully open
 OPENING_M = 0.085    # m: the finger gap at OPEN
-RANGE = f"{CLOSED:g}..{OPEN:g}"  # for messages and docs: 0 closed, 850 open
+RANGE = f"{CLOSED:g} (closed) .. {OPEN:g} (open)"  # for messages
 
 
 def to_metres(units: float) -> float:

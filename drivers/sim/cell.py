@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .. import kinematics
+from .. import gripper, kinematics
 from . import scene
 from .liquid import Liquid
 from .render import RgbdRenderer
@@ -24,7 +24,7 @@ ASSETS = Path(__file__).parent / "assets"
 TAG_IDS = (1, 2, 3, 10, 11, 20, 21, 30)
 TAG_CELL_PIXELS = 16      # texture pixels per marker cell: 6 cells of black square, one white cell round it
 CONTROL_DT = 0.01
-GRIPPER_OPEN_M = 0.085    # finger opening at 850 vendor units
+GRIPPER_OPEN_M = gripper.OPENING_M  # finger opening at gripper.OPEN vendor units
 OBJECTS = ("red_cube", "green_cube", "blue_cube", "basket", "tray", "bottle_a", "bottle_b", "glass",
            "bottle_a_cap", "bottle_b_cap", "glass_lid")
 CAPS = {"bottle_a": "bottle_a_cap", "bottle_b": "bottle_b_cap", "glass": "glass_lid"}

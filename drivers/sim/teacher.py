@@ -17,6 +17,7 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation, Slerp
 
+from .. import gripper
 from ..execution import Path
 
 DT = 0.01
@@ -109,7 +110,7 @@ class Teacher:
         at = (p + [0, 0, drop_h], here[1])
         move = self.rest(here, 0.6) + self.segment(here, above, 2.2, hesitate=True) + self.segment(above, at, 1.2)
         back = self.rest(at, 0.3) + self.segment(at, above, 1.0) + self.rest(above, 0.6)
-        return [("move", self.to_path(move + self.rest(at, 0.2))), ("grip", 850), ("move", self.to_path(back))]
+        return [("move", self.to_path(move + self.rest(at, 0.2))), ("grip", gripper.OPEN), ("move", self.to_path(back))]
 
     def _grasp_side(self, robot, body: str, height: float, lift: float, turn: float = 0.0):
         """Steps grasping `body` from the side at `height` and lifting it by `lift`.

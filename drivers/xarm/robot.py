@@ -43,18 +43,16 @@ from scipy.spatial.transform import Rotation
 from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
-from .. import kinematics
+from .. import gripper, kinematics
 from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
 from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
 from .errors import check, controller_error, describe_error, describe_warning, sdk_code
+from .sdk import MOVING_STATES, Mode, State
 from .waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_waypoints
 
 log = logging.getLogger("drivers.xarm")
 
 STREAM, WAYPOINTS = "stream", "waypoints"
-POSITION_MODE, SERVO_MODE, TEACH_MODE = 0, 1, 2
-MOVING, READY, PAUSED, STOPPED, MODE_CHANGE, DECELERATING = 1, 2, 3, 4, 5, 6
-MOVING_STATES = (MOVING, DECELERATING)
 RATE_HZ = 150.0
 MAX_QUEUED = 32               # set_position commands kept in the controller's cache (the SDK allows 512)
 START_TOLERANCE = (0.002, 0.02)   # m, rad: a trajectory must start this close to the arm (one servo step)
@@ -207,10 +205,10 @@ class XArmRobot(Robot):
 
     def _arm(self) -> None:
         """Configure the controller and enable it in the execution's mode (connect and recover)."""
-        if self._state == PAUSED:  # a paused arm blocks the SDK's set calls: drop its queue first
-            self._check(self._api.set_state(STOPPED), "set_state(4)")
+        if self._state == State.PAUSED:  # a paused arm blocks the SDK's set calls: drop its queue first
+            self._set_state(State.STOPPED)
         self._configure()
-        self._enable(SERVO_MODE if self.execution == STREAM else POSITION_MODE)
+        self._enable(Mode.SERVO if self.execution == STREAM else Mode.POSITION)
         # the payload is a queued command of the controller's: it needs the arm enabled and ready
         self._check(self._api.set_tcp_load(GRIPPER_MASS_KG, list(GRIPPER_COG_MM)), "set_tcp_load")
 
@@ -252,12 +250,15 @@ class XArmRobot(Robot):
         self._check(self._api.motion_enable(True), "motion_enable(True)")
         self._set_mode(mode, force=True)
 
-    def _set_mode(self, mode: int, force: bool = False) -> None:
-        """Switch the controller mode (it takes effect at set_state(0)) and confirm it is ready."""
-        if not force and self._api.mode == mode and self._state not in (PAUSED, STOPPED, MODE_CHANGE):
+    def _set_state(self, state: State) -> None:
+        self._check(self._api.set_state(state), f"set_state({int(state)})")
+
+    def _set_mode(self, mode: Mode, force: bool = False) -> None:
+        """Switch the controller mode (it takes effect at set_state(START)) and confirm it is ready."""
+        if not force and self._api.mode == mode and self._state not in (State.PAUSED, State.STOPPED, State.MODE_CHANGE):
             return
-        self._check(self._api.set_mode(mode), f"set_mode({mode})")
-        self._check(self._api.set_state(0), "set_state(0)")
+        self._check(self._api.set_mode(mode), f"set_mode({int(mode)})")
+        self._set_state(State.START)
         deadline = time.monotonic() + 2.0
         while self._api.mode != mode:
             if time.monotonic() > deadline:
@@ -267,7 +268,7 @@ class XArmRobot(Robot):
         self._read_health()
         if self._error_code:
             raise controller_error(self._error_code, f"the xArm refused mode {mode}")
-        if code or state not in (MOVING, READY):
+        if code or state not in (State.MOVING, State.READY):
             raise RobotError(f"the xArm is not ready in mode {mode} (state {state}, SDK code {code})")
         with self._lock:
             self._state = state
@@ -357,12 +358,12 @@ class XArmRobot(Robot):
                                     "the TCP; move_to its first pose before executing it")
         check_trajectory(path, self.limits, ik=kinematics.ik, q_start=joints)
         if how == STREAM:
-            self._set_mode(SERVO_MODE)
-            if self._api.mode != SERVO_MODE:   # the SDK answers 0 to servo commands in another mode
+            self._set_mode(Mode.SERVO)
+            if self._api.mode != Mode.SERVO:   # the SDK answers 0 to servo commands in another mode
                 raise RobotError(f"the xArm is in mode {self._api.mode}, not servo mode: nothing was sent")
             samples = retime(path, self.limits, dt=self.dt)
             return self._start(lambda m: self._stream(m, samples), samples.duration)
-        self._set_mode(POSITION_MODE)
+        self._set_mode(Mode.POSITION)
         waypoints = to_waypoints(path, self.limits)
         return self._start(lambda m: self._feed(m, waypoints, path), path.duration)
 
@@ -409,8 +410,8 @@ class XArmRobot(Robot):
     def gripper(self, position: float) -> Motion:
         """Command the gripper without waiting for the arm; the Motion is done on arrival or on a grasp."""
         position = float(position)
-        if not 0.0 <= position <= 850.0:
-            raise TrajectoryRefused(f"gripper position {position} outside 0 (closed) .. 850 (open)")
+        if not gripper.in_range(position):
+            raise TrajectoryRefused(f"gripper position {position} outside {gripper.RANGE}")
         self._raise_if_fault()
         return self._gripper_worker.command(position)
 
@@ -420,10 +421,10 @@ class XArmRobot(Robot):
             raise RobotError("cannot enter free drive while the arm is moving: stop it first")
         self._commanded = None
         if enabled:  # through mode 0: from another mode set_mode(2) can end in mode 0 (vendor issue)
-            self._set_mode(POSITION_MODE, force=True)
-            self._set_mode(TEACH_MODE, force=True)
+            self._set_mode(Mode.POSITION, force=True)
+            self._set_mode(Mode.TEACH, force=True)
         else:
-            self._set_mode(SERVO_MODE if self.execution == STREAM else POSITION_MODE, force=True)
+            self._set_mode(Mode.SERVO if self.execution == STREAM else Mode.POSITION, force=True)
 
     def recover(self) -> None:
         """Clear a controller error and make the arm ready: clean_error, then configure and enable it."""
@@ -504,13 +505,13 @@ class XArmRobot(Robot):
         if not self._api.connected:
             log.error("the xArm connection is lost: the arm's own controller holds or finishes its motion")
             return
-        if self._api.mode != POSITION_MODE:
+        if self._api.mode != Mode.POSITION:
             return   # a stream has braked already (`_stream`); the controller holds the last target
         try:
             self._pause_and_flush()
         except Exception:  # noqa: BLE001 - last resort below
             log.exception("stopping the xArm after a failed motion")
-            self._api.set_state(STOPPED)
+            self._api.set_state(State.STOPPED)
 
     def _raise_if_fault(self) -> None:
         with self._lock:
@@ -616,11 +617,11 @@ class XArmRobot(Robot):
 
     def _pause_and_flush(self) -> None:
         """Pause (the controller decelerates along its path), wait for rest, then drop the queued moves."""
-        self._check(self._api.set_state(PAUSED), "set_state(3)")
+        self._set_state(State.PAUSED)
         if not self._wait_still(timeout=2.0 * self.limits.max_tcp_speed / self.limits.max_tcp_acc + 1.0):
             log.warning("the xArm was still moving when its paused queue was dropped")
-        self._check(self._api.set_state(STOPPED), "set_state(4)")
-        self._check(self._api.set_state(0), "set_state(0)")
+        self._set_state(State.STOPPED)
+        self._set_state(State.START)
 
     def _wait_still(self, timeout: float, still_m: float = 5e-5, reports: int = 3) -> bool:
         """Wait until `reports` consecutive reports show the TCP moving less than `still_m`."""
@@ -660,7 +661,7 @@ class _GripperWorker:
 
     def command(self, position: float) -> Motion:
         """Send `position` (the newest command wins); its Motion ends on arrival, a grasp, a fault or timeout."""
-        motion = Motion(duration=abs(position - self.robot._gripper) / 850.0 * GRIPPER_STROKE_S)
+        motion = Motion(duration=abs(position - self.robot._gripper) / gripper.OPEN * GRIPPER_STROKE_S)
         self._commands.put((position, motion))
         return motion
 
@@ -756,7 +757,7 @@ class _GripperFollower:
     def update(self, t: float) -> None:
         if self.values is None:
             return
-        value = float(np.clip(np.interp(t, self.times, self.values), 0.0, 850.0))
+        value = float(np.clip(np.interp(t, self.times, self.values), gripper.CLOSED, gripper.OPEN))
         final = t >= self.times[-1]
         if abs(value - self.sent) >= GRIPPER_FOLLOW_STEP or (final and abs(value - self.sent) >= 1.0):
             self.worker.command(value)

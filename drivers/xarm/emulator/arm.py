@@ -17,8 +17,9 @@ from collections.abc import Callable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ... import gripper
 from ...robot import RobotState
-from ...sim import CONTROL_DT, GRIPPER_OPEN_M, SimCell
+from ...sim import CONTROL_DT, SimCell
 
 REST_SPEED = 0.002     # m/s: the TCP slower than this counts as at rest
 REST_HOLD_S = 0.05     # ... for this long
@@ -46,7 +47,7 @@ class CellArm:
         site = d.site("tcp")
         self._measured = (d.qpos[:6].copy(), site.xpos.copy(),
                           Rotation.from_matrix(site.xmat.reshape(3, 3)).as_quat())
-        self._gripper = float(d.ten_length[self._tendon] / GRIPPER_OPEN_M * 850)
+        self._gripper = gripper.from_metres(float(d.ten_length[self._tendon]))
 
     def measured(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joints (6,) rad, TCP position (3,) m and orientation (4,) xyzw, as of the last step."""
@@ -69,7 +70,7 @@ class CellArm:
         return self._gripper
 
     def command_gripper(self, units: float) -> None:
-        self.cell.data.ctrl[6] = units / 850 * GRIPPER_OPEN_M
+        self.cell.data.ctrl[6] = gripper.to_metres(units)
 
 
 class PhysicsLoop:

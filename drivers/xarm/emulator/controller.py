@@ -30,15 +30,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ... import kinematics
+from ... import gripper, kinematics
 from ...robot import TrajectoryRefused
+from ..sdk import Mode, State
 from . import wire
 from .motion import Brake, Hold, LinearMove, LinearMoves, Pose, ServoMotion
 
 log = logging.getLogger("drivers.xarm.emulator")
 
-MOVING, READY, PAUSED, STOPPED, MODE_CHANGE, DECELERATING = 1, 2, 3, 4, 5, 6
-POSITION_MODE, SERVO_MODE, TEACH_MODE = 0, 1, 2
 C_JOINT_LIMIT, C_COLLISION, C_BOUNDARY, C_SERVO_SPEED = 23, 31, 35, 60
 W_CACHE_FULL = 11
 CACHE_SIZE = 1024               # the controller's command cache (the SDK stops sending at 512)
@@ -75,7 +74,7 @@ class Gripper:
     enabled: bool = False
     mode: int = 0
     speed: int = 0
-    target: int = 850
+    target: int = int(gripper.OPEN)
     error: int = 0
 
 
@@ -104,7 +103,7 @@ class Controller:
             q, position, quat = self.arm.measured()
             self.settings = Settings()
             self.gripper = Gripper(target=int(round(self.arm.gripper_position())))
-            self.state, self.mode, self.pending_mode = STOPPED, POSITION_MODE, POSITION_MODE
+            self.state, self.mode, self.pending_mode = State.STOPPED, Mode.POSITION, Mode.POSITION
             self.error_code = self.warn_code = 0
             self.enabled = False
             self.pose = Pose.at_rest(position, Rotation.from_quat(quat))
@@ -124,7 +123,7 @@ class Controller:
             if self.error_code == 0:
                 log.info("controller error C%d", code)
             self.error_code = code
-            self._halt(STOPPED)
+            self._halt(State.STOPPED)
 
     def set_gripper_fault(self, code: int) -> None:
         with self.lock:
@@ -140,7 +139,7 @@ class Controller:
 
     @property
     def ready(self) -> bool:
-        return self.enabled and self.error_code == 0 and self.state not in (STOPPED, MODE_CHANGE)
+        return self.enabled and self.error_code == 0 and self.state not in (State.STOPPED, State.MODE_CHANGE)
 
     def status(self) -> int:
         flags = 0
@@ -169,24 +168,24 @@ class Controller:
         """Advance the commanded pose by one period; returns the joint command (6,) for the arm."""
         with self.lock:
             self._now, self._dt = now, dt
-            if self.state in (MOVING, READY) and self.ready:
-                self.motion = self.servo if self.mode == SERVO_MODE else \
-                    self.moves if self.mode == POSITION_MODE else Hold()
+            if self.state in (State.MOVING, State.READY) and self.ready:
+                self.motion = self.servo if self.mode == Mode.SERVO else \
+                    self.moves if self.mode == Mode.POSITION else Hold()
             pose = self.motion.step(self.pose, now, dt)
             if isinstance(self.motion, Brake) and self.motion.finished(now):
                 self.motion = Hold()
-                if self.state == DECELERATING:
-                    self.state = STOPPED
+                if self.state == State.DECELERATING:
+                    self.state = State.STOPPED
             self._follow(pose)
-            if self.state in (MOVING, READY):
-                self.state = MOVING if self._moving(now) else READY
+            if self.state in (State.MOVING, State.READY):
+                self.state = State.MOVING if self._moving(now) else State.READY
             self.arm.command_gripper(self.gripper.target)
             return self.q_cmd.copy()
 
     def _moving(self, now: float) -> bool:
-        if self.mode == SERVO_MODE:
+        if self.mode == Mode.SERVO:
             return now - self.servo.last_change < SERVO_IDLE_S
-        return self.mode == POSITION_MODE and self.moves.active
+        return self.mode == Mode.POSITION and self.moves.active
 
     def _follow(self, pose: Pose) -> None:
         """Solve the commanded pose; a pose out of reach or out of the boundary is a controller error."""
@@ -215,7 +214,7 @@ class Controller:
     def guide(self, q) -> None:
         """The person moves the arm by hand (teaching mode only): the joints follow `q`."""
         with self.lock:
-            if self.mode != TEACH_MODE or not self.ready:
+            if self.mode != Mode.TEACH or not self.ready:
                 raise RuntimeError("the arm can be guided by hand only in teaching mode (mode 2)")
             self.q_cmd = np.asarray(q, float).copy()
             position, quat = kinematics.fk(self.q_cmd)
@@ -240,37 +239,37 @@ class Controller:
 
     def _set_state(self, payload: bytes, now: float) -> None:
         target = payload[0]
-        if target == 0:
+        if target == State.START:
             if self.error_code or not self.enabled:
                 return
-            if self.state == MODE_CHANGE or self.mode != self.pending_mode:
+            if self.state == State.MODE_CHANGE or self.mode != self.pending_mode:
                 self.mode = self.pending_mode
                 self.moves.clear()
                 self._new_servo()
-            if self.state == PAUSED:
+            if self.state == State.PAUSED:
                 self.moves.restart()
-            self.state = READY
-        elif target == PAUSED and self.state == MOVING:
+            self.state = State.READY
+        elif target == State.PAUSED and self.state == State.MOVING:
             self.motion = Brake(self.pose, now, self._dt)
-            self.state = PAUSED
-        elif target in (STOPPED, DECELERATING):
-            self._halt(STOPPED if target == STOPPED else DECELERATING)
+            self.state = State.PAUSED
+        elif target in (State.STOPPED, State.DECELERATING):
+            self._halt(State.STOPPED if target == State.STOPPED else State.DECELERATING)
 
     def _set_mode(self, payload: bytes, now: float) -> None:
         self.pending_mode = payload[0]
         self.moves.clear()
         self._new_servo()
-        if self.state != STOPPED:
+        if self.state != State.STOPPED:
             self.motion = Brake(self.pose, now, self._dt)
-            self.state = MODE_CHANGE
+            self.state = State.MODE_CHANGE
 
     def _motion_enable(self, payload: bytes, now: float) -> None:
         enable = bool(payload[1])
         if not enable and self.enabled:
-            self._halt(STOPPED)
+            self._halt(State.STOPPED)
         self.enabled = enable
-        if enable and self.state not in (STOPPED, MODE_CHANGE):
-            self.state = STOPPED
+        if enable and self.state not in (State.STOPPED, State.MODE_CHANGE):
+            self.state = State.STOPPED
 
     def _clean_error(self, payload: bytes, now: float) -> None:
         self.error_code = 0
@@ -280,7 +279,7 @@ class Controller:
 
     def _move_line(self, payload: bytes, now: float) -> bytes:
         values = wire.floats(payload, 10 if len(payload) >= 40 else 9)
-        if not self.ready or self.mode != POSITION_MODE:
+        if not self.ready or self.mode != Mode.POSITION:
             return b"\0" * 3
         if len(self.moves) >= CACHE_SIZE:
             self.warn_code = W_CACHE_FULL
@@ -295,12 +294,12 @@ class Controller:
         self.moves.push(LinearMove(position, Rotation.from_euler("xyz", [roll, pitch, yaw]),
                                    speed=min(max(speed, 0.1), limit) / 1000.0, acc=max(acc, 1.0) / 1000.0,
                                    radius=radius / 1000.0 if radius >= 0 else -1.0))
-        self.state = MOVING
+        self.state = State.MOVING
         return b"\0" * 3
 
     def _servo_cartesian(self, payload: bytes, now: float) -> None:
         x, y, z, roll, pitch, yaw = wire.floats(payload, 6)
-        if not self.ready or self.mode != SERVO_MODE:
+        if not self.ready or self.mode != Mode.SERVO:
             return   # the SDK answers 0 for a wrong mode (it only logs a warning); nothing moves
         target = np.array([x, y, z])
         if self.record_servo:
@@ -350,7 +349,7 @@ class Controller:
             elif address == 0x0303:
                 g.speed = struct.unpack(">H", values)[0]
             elif address == 0x0700 and g.error == 0:
-                g.target = int(np.clip(struct.unpack(">i", values)[0], 0, 850))
+                g.target = int(np.clip(struct.unpack(">i", values)[0], gripper.CLOSED, gripper.OPEN))
             elif address == 0x0109:
                 g.error = 0
             return bytes([host, slave, function]) + struct.pack(">HH", address, count)
