@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from bt_runtime.argtypes import non_negative_number
+from bt_runtime.argtypes import non_negative_number, positive_number
 from bt_runtime.backend import Backend, settings
 from bt_runtime.clock import SteppedClock, WallClock
 from bt_runtime.errors import UserError
@@ -22,9 +22,13 @@ HUMAN_OPTIONS = ("sim", "refuse", "silent")  # the simulated person's modes (opt
 
 
 def add_run_arguments(parser) -> None:
-    """`run`'s options for the xarm backend (`--ip`) and the simulated person of the sim backend (`--human*`);
+    """`run`'s options for the xarm backend (`--ip`), the remote one (`--driver-timeout`) and the simulated
+    person of the sim backend (`--human*`);
     they reach the backend and the service as options of the same names (`bt_runtime.backend.settings`)."""
     parser.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
+    parser.add_argument("--driver-timeout", type=positive_number, metavar="S",
+                        help="with --remote: fail commands and motions when the driver is silent this long "
+                             "(default 0.5 s)")
     sim = parser.add_argument_group("simulated person (MuJoCo)")
     sim.add_argument("--human", choices=HUMAN_OPTIONS, default="sim",
                      help="does what is asked and confirms (sim), refuses, or never answers (default sim)")

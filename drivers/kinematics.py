@@ -1,4 +1,4 @@
-"""xArm6 forward and inverse kinematics from UFACTORY's URDF joint origins (DESIGN.md), no simulator needed.
+"""xArm6 forward and inverse kinematics from UFACTORY's URDF joint origins (docs/design.md), no simulator needed.
 
 The chain is hand-written with numpy (six fixed transforms and z rotations) rather than loaded from the MJCF
 so that the real-arm driver can check joint limits without MuJoCo; tests check it matches

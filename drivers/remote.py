@@ -32,6 +32,8 @@ from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefu
 log = logging.getLogger("drivers.remote")
 
 FINISHED_MOTIONS_KEPT_S = 2.0  # a finished motion stays in the state messages this long
+STALE_S = 0.5                  # a RemoteRobot fails its commands and motions when the state is older than this
+QUERY_TIMEOUT_S = 2.0          # a RemoteRobot's wait for the driver's reply to a command
 STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
 READ_ONLY_OPS = frozenset({"limits"})
 _ERRORS = {"TrajectoryRefused": TrajectoryRefused, "RobotError": RobotError}
@@ -189,8 +191,8 @@ def serve_robot(robot: Robot, bus: Any, rate_hz: float = 100.0, watchdog_s: floa
 class RemoteRobot(Robot):
     """The Robot interface as a client of a driver served on the bus."""
 
-    def __init__(self, bus: Any, client: str | None = None, timeout: float = 2.0, heartbeat_s: float = 0.1,
-                 stale_s: float = 0.5):
+    def __init__(self, bus: Any, client: str | None = None, timeout: float = QUERY_TIMEOUT_S, heartbeat_s: float = 0.1,
+                 stale_s: float = STALE_S):
         self.bus = bus
         self.client = client or f"{socket.gethostname()}-{os.getpid()}-{id(self):x}"
         self.timeout = timeout
@@ -316,10 +318,13 @@ class RemoteRobot(Robot):
 
 def make_remote(options: dict[str, Any]) -> Backend:
     """Backend `remote`: wall clock, the robot served on the bus, and the bus itself (service "bus", for
-    the status publisher). Bus options as `add_bus_arguments` names them, in `options` or its "args"."""
-    bus = Bus(BusConfig.from_options(settings(options)))
+    the status publisher). Bus options as `add_bus_arguments` names them, in `options` or its "args";
+    `driver_timeout` (s, default STALE_S): how long the driver may be silent before commands and motions fail."""
+    options = settings(options)
+    silence = options.get("driver_timeout") or STALE_S
+    bus = Bus(BusConfig.from_options(options))
     try:
-        robot = RemoteRobot(bus)
+        robot = RemoteRobot(bus, timeout=max(QUERY_TIMEOUT_S, silence), stale_s=silence)
     except RobotError as exc:
         bus.close()
         raise UserError(f"remote robot: {exc}") from None

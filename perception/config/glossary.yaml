@@ -1,4 +1,4 @@
-# Object glossary of the default cell (DESIGN.md): one entry per object, read by perception.glossary.
+# Object glossary of the default cell (docs/design.md): one entry per object, read by perception.glossary.
 #
 # Fields (SI units):
 #   tag_id          ArUco id in `dictionary` (unique across objects)

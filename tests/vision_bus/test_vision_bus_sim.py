@@ -19,6 +19,10 @@ from perception.remote import RemoteVision
 from tests.bus.bus_fakes import free_port, loopback, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
+# The processes share two cores with the rest of the suite and may be starved for seconds: the driver's
+# watchdog and the runner's patience with a silent driver get that long here (their production defaults,
+# 0.5 s each, and what they do when they fire are tested in tests/bus and tests/vision_bus/test_dead_driver.py).
+STARVATION_S = "5"
 LOOK_AT_THE_CUBES = ([0.36, -0.22, 0.40], [0.7071, -0.7071, 0.0, 0.0])  # trees/common.yaml's survey pose
 
 
@@ -27,11 +31,11 @@ def driver():
     """The simulated driver with vision, seed 0; yields its port; on the way out it must stop cleanly."""
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--vision", "--seed", "0",
-                             "--no-multicast", "--listen", f"tcp/127.0.0.1:{port}"],
+                             "--watchdog", STARVATION_S, "--no-multicast", "--listen", f"tcp/127.0.0.1:{port}"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         line = proc.stdout.readline()
-        assert "state at 100 Hz, watchdog 0.5 s, objects at 10 Hz of sim time" in line, proc.stderr.read()
+        assert "state at 100 Hz, watchdog 5 s, objects at 10 Hz of sim time" in line, proc.stderr.read()
         yield port
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -71,7 +75,7 @@ def test_the_driver_publishes_what_the_wrist_camera_sees_where_it_is(driver):
 
 def test_run_remote_picks_and_places_with_vision_on_the_bus(driver):
     run = subprocess.run([sys.executable, "-m", "bt_runtime", "run", "trees/pick_and_place.yaml", "--remote",
-                          "--time-limit", "60", "--no-multicast", "--connect", f"tcp/127.0.0.1:{driver}"],
-                         capture_output=True, text=True, timeout=90, cwd=ROOT)
+                          "--driver-timeout", STARVATION_S, "--time-limit", "120", "--no-multicast",
+                          "--connect", f"tcp/127.0.0.1:{driver}"], capture_output=True, text=True, timeout=180, cwd=ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "pick_and_place: SUCCESS" in run.stderr  # the run's summary goes to stderr

@@ -1,4 +1,4 @@
-<!-- UFACTORY xArm6 with a simplified two-finger gripper, written from the URDF joint origins in DESIGN.md.
+<!-- UFACTORY xArm6 with a simplified two-finger gripper, written from the URDF joint origins in docs/design.md.
      Bodies follow the URDF frames exactly (each joint axis is the local z); geometry is capsules and boxes so
      that CPU rendering stays fast. Position servos with armature; gravity is compensated in the bodies
      (gravcomp) the way the controller does, so the servo gains only track. -->
