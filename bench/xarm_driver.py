@@ -12,7 +12,7 @@
 
     python bench/xarm_driver.py [--seeds 10] [--skip-tasks]
 
-(Not bench/xarm.py: run as a script, that name would shadow the SDK's own package `xarm`.)
+(Not named xarm.py: run as a script, that name would shadow the SDK's own package `xarm`.)
 """
 
 from __future__ import annotations

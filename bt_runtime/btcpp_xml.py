@@ -1,6 +1,6 @@
-"""BehaviorTree.CPP 4 XML, both ways: `load` reads a `.xml` tree into the data a YAML tree file holds
-(then checked like one), `write_xml` writes a checked tree as XML with the `<TreeNodesModel>` that lets
-Groot2 open, edit and save it with our node types and their ports.
+"""Reading BehaviorTree.CPP 4 XML: `load` reads a `.xml` tree into the data a YAML tree file holds (then
+checked like one). Writing (`write_xml`, the `<TreeNodesModel>` that lets Groot2 open, edit and save a
+tree with our node types and their ports) is `bt_runtime.btcpp_write`.
 
 The mapping (docs/interop.md): built-in node types become BT.CPP's built-ins (btcpp_map), the others
 custom nodes of the same name; every subtree a `<BehaviorTree>`, its ports the `<SubTree>` model's ports
@@ -17,7 +17,6 @@ keeps no line numbers for messages, and does not write XML.
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,7 @@ from xml.parsers import expat
 from . import btcpp_map as bmap
 from . import btcpp_values
 from .blackboard import parse_ref
-from .registry import REGISTRY, NodeSpec, Registry
+from .registry import REGISTRY, Registry
 from .yamlsource import Mark, Marks
 
 FORMAT = "4"
@@ -35,7 +34,6 @@ SUBTREE = "SubTree"
 _STAND_IN = "Success"
 
 
-# -- reading --------------------------------------------------------------------------------------------
 @dataclass
 class Element:
     """One XML element with the position of its start tag."""
@@ -348,130 +346,3 @@ class _XmlReader:
 
     def _err(self, mark: Mark, message: str) -> None:
         self.problems.append(f"{mark}: {message}")
-
-
-# -- writing --------------------------------------------------------------------------------------------
-class NotExpressible(ValueError):
-    """A tree that BT.CPP 4 XML cannot express; the message names the node or port."""
-
-
-def node_element(spec: NodeSpec, params: dict[str, Any], name: str | None, where: str) -> ET.Element:
-    """The element of one node (children not included): a built-in's tag and ports, or a custom node.
-    `params` are the node's parameters as written (for a SubTree: `ref` and the port arguments)."""
-    if spec.type == SUBTREE:
-        attrs = {"ID": params["ref"], **({"name": name} if name and name != params["ref"] else {})}
-        attrs.update({k: btcpp_values.encode(v) for k, v in params.items() if k not in ("ref", "name")})
-        return ET.Element(SUBTREE, attrs)
-    builtin = bmap.builtin_for(spec, params)
-    if builtin is None and not bmap.custom_type(spec.type):
-        raise NotExpressible(f"{where}: this {spec.type} has no BT.CPP equivalent ({spec.type} is a BT.CPP "
-                             "built-in of other ports; a \"{key}\" holds seconds, its port milliseconds)")
-    tag = builtin.tag if builtin else spec.type
-    attrs = {"name": name} if name else {}
-    attrs.update(builtin.constants if builtin else {})
-    for pname, value in params.items():
-        param = spec.params[pname]
-        if pname == "name" or param.type in ("node", "nodes") or (builtin and pname in builtin.fixed):
-            continue
-        if builtin and pname in builtin.scale:
-            value = _scaled(value, builtin.scale[pname], f"{where}: {spec.type} '{pname}'")
-        attrs[builtin.ports[pname] if builtin else pname] = btcpp_values.encode(value, param.type)
-    return ET.Element(tag, attrs)
-
-
-def _scaled(value: float, scale: int, what: str) -> int:
-    scaled = round(value * scale, 6)
-    if scaled != int(scaled):
-        raise NotExpressible(f"{what} = {value} is not a whole number of milliseconds")
-    return int(scaled)
-
-
-def write_xml(doc, registry: Registry = REGISTRY) -> str:
-    """BT.CPP 4 XML of a checked TreeDoc: the main tree, every subtree, and the node models.
-    Raises NotExpressible naming what BT.CPP cannot express."""
-    root = ET.Element("root", {"BTCPP_format": FORMAT, "main_tree_to_execute": doc.name})
-    if doc.name in doc.subtrees:
-        raise NotExpressible(f"the tree's name '{doc.name}' is also a subtree's: rename one")
-    main = ET.SubElement(root, "BehaviorTree", {"ID": doc.name})
-    main.append(_decl_element(doc.root))
-    for name, definition in doc.subtrees.items():
-        ET.SubElement(root, "BehaviorTree", {"ID": name}).append(_decl_element(definition.root))
-    root.append(tree_nodes_model(registry, doc))
-    return document_text(root)
-
-
-def document_text(root: ET.Element) -> str:
-    """An XML document's text, indented, with its declaration."""
-    ET.indent(root)
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
-
-
-def _decl_element(decl) -> ET.Element:
-    params = {"ref": decl.params["ref"], **decl.args} if decl.type == SUBTREE else decl.params
-    given_name = decl.name if decl.type == SUBTREE else decl.params.get("name")
-    element = node_element(decl.spec, params, given_name, str(decl.mark))
-    for child in decl.children:
-        element.append(_decl_element(child))
-    return element
-
-
-def tree_nodes_model(registry: Registry = REGISTRY, doc=None) -> ET.Element:
-    """`<TreeNodesModel>`: every registered node type that is not a BT.CPP built-in, with its ports, and
-    (given a TreeDoc) the subtrees' ports and the main tree's (the initial blackboard)."""
-    model = ET.Element("TreeNodesModel")
-    for spec in registry.specs():
-        if not bmap.custom_type(spec.type) or spec.kind not in bmap.MODEL_KINDS:
-            continue
-        element = ET.SubElement(model, bmap.MODEL_KINDS[spec.kind], {"ID": spec.type})
-        for param in spec.params.values():
-            if param.name == "name" or param.type in ("node", "nodes"):
-                continue
-            attrs = {"name": param.name}
-            if param.type != "any":
-                attrs["type"] = bmap.CPP_TYPES.get(param.type, param.type)
-            if param.has_default and param.default is not None:
-                attrs["default"] = btcpp_values.encode(param.default, param.type)
-            port = ET.SubElement(element, "output_port" if param.direction == "out" else "input_port", attrs)
-            port.text = param.doc or None
-        if spec.doc:
-            _metadata(element, {"description": spec.doc})
-    if doc is not None:
-        _main_model(model, doc)
-        for name, definition in doc.subtrees.items():
-            element = ET.SubElement(model, SUBTREE, {"ID": name})
-            for port in definition.ports.values():
-                if not port.required and port.default is None:
-                    continue  # a key callers may remap, not a port BT.CPP's model can declare
-                attrs = {"name": port.name}
-                if not port.required:
-                    attrs["default"] = btcpp_values.encode(port.default)
-                ET.SubElement(element, "inout_port", attrs).text = port.doc or None
-            if definition.description:
-                _metadata(element, {"description": definition.description})
-    return model
-
-
-def _main_model(model: ET.Element, doc) -> None:
-    element = ET.SubElement(model, SUBTREE, {"ID": doc.name})
-    for key, value in doc.blackboard.items():
-        if value is None:
-            raise NotExpressible(f"blackboard entry '{key}' is null: BT.CPP has no null value")
-        ET.SubElement(element, "inout_port", {"name": key, "default": btcpp_values.encode(value)})
-    metadata = {"description": doc.description} if doc.description else {}
-    if doc.plugins:
-        metadata["plugins"] = ";".join(doc.plugins)
-    if metadata:
-        _metadata(element, metadata)
-
-
-def _metadata(element: ET.Element, fields: dict[str, str]) -> None:
-    fields_el = ET.SubElement(element, "MetadataFields")
-    for key, value in fields.items():
-        ET.SubElement(fields_el, "Metadata", {key: value.strip()})
-
-
-def node_models_xml(registry: Registry = REGISTRY) -> str:
-    """A BT.CPP 4 file holding only the `<TreeNodesModel>` of every registered type (Groot2's palette)."""
-    root = ET.Element("root", {"BTCPP_format": FORMAT})
-    root.append(tree_nodes_model(registry))
-    return document_text(root)

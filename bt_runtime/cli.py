@@ -164,7 +164,7 @@ def cmd_nodes(args) -> int:
     for spec in specs:
         subset.add(spec)
     if args.format == "btcpp":
-        from .btcpp_xml import node_models_xml
+        from .btcpp_write import node_models_xml
 
         print(node_models_xml(subset), end="")
     else:

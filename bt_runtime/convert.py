@@ -9,7 +9,7 @@ from typing import Any
 
 import yaml
 
-from .btcpp_xml import NotExpressible, write_xml
+from .btcpp_write import NotExpressible, write_xml
 from .errors import UserError
 from .treefile import SUBTREE_TYPE, NodeDecl, TreeDoc
 

@@ -30,7 +30,8 @@ import py_trees
 import zmq
 from py_trees.common import Status
 
-from .btcpp_xml import FORMAT, NotExpressible, document_text, node_element, tree_nodes_model
+from .btcpp_write import NotExpressible, document_text, node_element, tree_nodes_model
+from .btcpp_xml import FORMAT
 from .errors import UserError
 from .jsonsafe import to_jsonable
 from .nodes.core import SubTreeInstance

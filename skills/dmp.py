@@ -8,7 +8,7 @@ Transformation system (tau: duration, s: phase from 1 decaying to ~0, tau ds/dt 
 with f(s) = s * sum_i psi_i(s) w_i / sum_i psi_i(s). The classic forcing term scales with g - y0, so a
 feature that starts and ends at the same value makes its fitted weights blow up (division by ~0) and a
 new goal changes the shape wildly; the Pastor form has no such division. The default is "pastor":
-measured in tests/skills/test_skills_dmp.py (same-start-and-end feature) and bench/skills.py.
+measured in tests/skills/test_skills_learners.py (test_dmp_pastor_does_not_blow_up_when_start_equals_end) and bench/skills.py.
 
 Rollout: once the phase is known, the system is linear time-invariant in (y, v) with a known input. It is
 discretised once per call with a first-order hold (scipy.signal.cont2discrete, exact for inputs linear
