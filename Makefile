@@ -13,7 +13,7 @@ export MUJOCO_GL ?= egl
 DEMO_TREE ?= trees/prepare_mixture_hrc.yaml
 DEMO_ARGS ?= --seed 1 --log runs/demo.jsonl --publish --realtime
 
-.PHONY: setup demo test lint docs bench clean
+.PHONY: setup demo test test-fast lint docs bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -28,6 +28,10 @@ demo: setup
 
 test: setup
 	$(BIN)/python -m pytest
+
+# the inner loop: every test but those marked slow (see CONTRIBUTING.md)
+test-fast: setup
+	$(BIN)/python -m pytest -m "not slow"
 
 lint: setup
 	$(BIN)/ruff check .

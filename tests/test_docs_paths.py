@@ -14,7 +14,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 TOP = ("bt_runtime", "skills", "perception", "drivers", "trees", "tests", "docs", "bench", "examples", "data", ".ci")
-PATH = re.compile(r"(?<![\w./-])((?:%s)/[\w./*<>{}-]*)" % "|".join(re.escape(t) for t in TOP))
+FOLDERS = "|".join(re.escape(t) for t in TOP)
+PATH = re.compile(r"(?<![\w./-])((?:" + FOLDERS + r")/[\w./*<>{}-]*)")
 TEST_FILE = re.compile(r"(?<![\w/.-])(test_\w+\.py)\b")
 
 

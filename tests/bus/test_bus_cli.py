@@ -64,6 +64,7 @@ def test_serve_driver_refuses_non_finite_or_non_positive_numbers(capsys, option,
     assert f"argument {option}: expected a positive number, got '{value}'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_serve_driver_sim_publishes_state_at_100_hz_and_moves_the_simulated_arm():
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--no-multicast",

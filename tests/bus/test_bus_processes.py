@@ -14,6 +14,8 @@ from bus_fakes import free_port, loopback, wait_for
 
 from bt_runtime.bus import Bus
 
+pytestmark = pytest.mark.slow  # several processes or a whole task (make test-fast skips it)
+
 HERE = Path(__file__).parent
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
 

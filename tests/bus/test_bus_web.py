@@ -51,6 +51,7 @@ def gated_tree():
     return tree, gate
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_live_page_in_chromium_shows_node_statuses_as_they_change_and_answers_a_human_request():
     port = free_port()
@@ -168,6 +169,7 @@ def test_event_stream_replays_history_to_a_late_page(server):
     assert events[2][1]["status"] == ["RUNNING", "RUNNING", "INVALID"]
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_read_only_page_shows_human_requests_without_answer_buttons(server):
     server.publish("hri.request", messages.hri_request("q2", "Cap the glass?"))

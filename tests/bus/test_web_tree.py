@@ -62,6 +62,7 @@ def serve(tmp_path):
         server.close()
 
 
+@pytest.mark.slow
 def test_running_node_of_a_200_node_tree_is_drawn_inside_the_viewport_and_handled_failures_are_not_red(
         serve, tmp_path):
     tree = wide_tree(tmp_path, groups=20, leaves=6)
@@ -95,6 +96,7 @@ def test_running_node_of_a_200_node_tree_is_drawn_inside_the_viewport_and_handle
         assert region.size and share_of(FAILURE_RGB, region) == 0.0
 
 
+@pytest.mark.slow
 def test_a_failure_nobody_handled_is_red_and_a_click_shows_the_nodes_ports(serve, tmp_path):
     path = tmp_path / "fails.yaml"
     path.write_text("version: 1\nname: fails\nblackboard: {hold: 0.5}\nroot:\n  Sequence:\n    name: job\n"
@@ -114,6 +116,7 @@ def test_a_failure_nobody_handled_is_red_and_a_click_shows_the_nodes_ports(serve
         assert page.evaluate("document.querySelector('#blackboard tr[data-key=\"/hold\"]').className") == "port"
 
 
+@pytest.mark.slow
 def test_folding_by_hand_overrides_the_automatic_fold(serve, tmp_path):
     server = serve(wide_tree(tmp_path, groups=3, leaves=2))
     with Page(server.url) as page:

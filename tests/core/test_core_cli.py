@@ -7,6 +7,7 @@ import subprocess
 import sys
 import time
 
+import pytest
 from helpers import tree_file
 
 from bt_runtime.cli import main
@@ -74,6 +75,7 @@ def test_nodes_and_schema_come_from_the_registry(tmp_path, capsys):
     assert "node_Selector" in schema["definitions"]
 
 
+@pytest.mark.slow
 def test_sigint_halts_the_tree_and_exits_130(tmp_path):
     flag = tmp_path / "halted"
     log = tmp_path / "run.jsonl"
@@ -91,6 +93,7 @@ def test_sigint_halts_the_tree_and_exits_130(tmp_path):
     assert end["ev"] == "end" and end["status"] == "FAILURE"
 
 
+@pytest.mark.slow
 def test_flight_log_after_a_crash_mid_tick_keeps_every_finished_tick(tmp_path):
     log = tmp_path / "crash.jsonl"
     tree = tree_file(tmp_path, "root: {Sequence: {children: [{Log: {message: hi}}, {CrashAt: {tick: 5}}]}}\n")
@@ -106,6 +109,7 @@ def test_flight_log_after_a_crash_mid_tick_keeps_every_finished_tick(tmp_path):
     assert status[0] == "RUNNING" and status[1] == "SUCCESS" and feedback[1] == "hi"
 
 
+@pytest.mark.slow
 def test_replay_prints_timeline_and_state(tmp_path):
     log = tmp_path / "run.jsonl"
     tree = tree_file(tmp_path, SUCCESS_TREE)

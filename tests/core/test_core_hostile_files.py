@@ -158,6 +158,7 @@ def test_written_files_follow_the_umask_and_keep_their_mode(tmp_path):
         os.umask(old)
 
 
+@pytest.mark.slow
 def test_the_laughs_file_validates_in_bounded_time(tmp_path):
     path = write(tmp_path, LAUGHS)
     assert len(path.read_bytes()) == 545

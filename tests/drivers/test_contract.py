@@ -49,7 +49,7 @@ def sim():
     cell.close()
 
 
-@pytest.fixture(params=["sim", "xarm-emulated"])
+@pytest.fixture(params=["sim", pytest.param("xarm-emulated", marks=pytest.mark.slow)])  # the emulator runs in real time
 def subject(request):
     if request.param == "sim":
         cell, robot = request.getfixturevalue("sim")

@@ -115,6 +115,7 @@ def test_stop_decelerates(cell, robot):
     assert np.all(np.abs(np.diff(v)) / 0.01 < Limits().max_tcp_acc * 2)
 
 
+@pytest.mark.slow
 def test_friction_grasp_holds_through_fast_move(cell, robot):
     cube = cell.object_pose("red_cube")[0]
     run(cell, robot.move_to(cube + [0, 0, 0.1], DOWN))
@@ -127,6 +128,7 @@ def test_friction_grasp_holds_through_fast_move(cell, robot):
     assert np.linalg.norm(cell.object_pose("red_cube")[0] - robot.state().position) < 0.01
 
 
+@pytest.mark.slow
 def test_pour_only_when_uncapped(tmp_path):
     written = record_sim("pour", tmp_path, count=1, seed=0, log=lambda _m: None)
     assert written
@@ -139,6 +141,7 @@ def test_pour_only_when_uncapped(tmp_path):
     assert capped.in_glass == 0 and capped.spilled == 0 and capped.remaining("bottle_a") == 30
 
 
+@pytest.mark.slow
 def test_recorded_csv_loads_back(tmp_path):
     path = record_sim("pick", tmp_path, count=1, seed=3, log=lambda _m: None)[0]
     with open(path) as fh:

@@ -20,6 +20,7 @@ def test_take_refuses_what_the_gripper_does_not_hold(cell):
         cell.take("glass")
 
 
+@pytest.mark.slow
 def test_the_person_takes_the_held_glass_with_its_lid(cell):
     cell.reset()
     cell._controllers.clear()

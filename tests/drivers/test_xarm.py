@@ -19,6 +19,8 @@ from drivers.robot import Limits, RobotError, TrajectoryRefused
 from drivers.xarm.errors import check, describe_error
 from drivers.xarm.robot import XArmRobot, from_sdk_pose, to_sdk_poses
 
+pytestmark = pytest.mark.slow  # the real SDK against the emulated controller, in real time
+
 
 @pytest.fixture
 def arm():

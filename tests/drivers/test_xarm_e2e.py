@@ -20,6 +20,8 @@ from drivers.robot import Limits
 from drivers.xarm.robot import XArmRobot
 from tests.bus.bus_fakes import free_port, loopback
 
+pytestmark = pytest.mark.slow  # several processes or a whole task (make test-fast skips it)
+
 ROOT = Path(__file__).resolve().parents[2]
 SEED = 0
 

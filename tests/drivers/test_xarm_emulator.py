@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from xarm_emulated import emulator_on, next_host, wait_until
 
+pytestmark = pytest.mark.slow  # the real SDK against the emulated controller, in real time
+
 xarm_wrapper = pytest.importorskip("xarm.wrapper")
 
 

@@ -18,6 +18,7 @@ EXPECTED = {  # the line each lesson prints when it worked
     "04_learn_a_skill_from_demos.py": "within the limits:",
     "05_plugin_package/run.py": "plugin_demo: SUCCESS",
 }
+SLOW = {"03_tree_in_mujoco.py", "04_learn_a_skill_from_demos.py", "05_plugin_package/run.py"}  # 6-10 s each here
 
 
 def lessons() -> list[str]:
@@ -29,7 +30,8 @@ def test_every_lesson_is_run_here():
     assert lessons() == sorted(EXPECTED)
 
 
-@pytest.mark.parametrize("lesson", lessons())
+@pytest.mark.parametrize("lesson", [pytest.param(name, marks=[pytest.mark.slow] if name in SLOW else [])
+                                    for name in lessons()])
 def test_lesson_runs(lesson):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's packages, wherever the venv points
     proc = subprocess.run([sys.executable, str(EXAMPLES / lesson)], capture_output=True, text=True, timeout=120,

@@ -47,6 +47,7 @@ def test_requests_and_answers_cross_two_sessions(runner_bus, endpoint):
         assert wait_for(lambda: notices, what="the closing notice")[0]["closed"] == "confirmed"
 
 
+@pytest.mark.slow
 def test_hri_confirm_from_another_process_answers_a_running_tree(tmp_path, runner_bus, endpoint, capsys):
     channel = HriChannel(WallClock(), runner_bus)
     tree = build(tmp_path, 'root: {AskHuman: {prompt: Cap the glass, action: "cap:glass", timeout: 30}}\n',

@@ -126,6 +126,7 @@ def test_a_port_in_use_is_a_user_error(tree):
         first.close()
 
 
+@pytest.mark.slow
 def test_run_groot2_serves_the_running_tree(tmp_path):
     path = tmp_path / "slow.yaml"
     path.write_text("version: 1\nroot: {Sequence: {children: [Success, {Wait: {name: slow, seconds: 30}}]}}\n")

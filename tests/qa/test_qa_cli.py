@@ -187,6 +187,7 @@ def test_atomic_write_names_the_path_it_cannot_write(tmp_path):
             f.write("{}")
 
 
+@pytest.mark.slow
 def test_real_process_prints_no_traceback(tmp_path):
     """The installed entry point: exit 2 and one message, and starting it imports no heavy plugin deps."""
     proc = subprocess.run([str(BT_RUNTIME), "schema", "--out", str(tmp_path)], capture_output=True, text=True,
@@ -199,6 +200,7 @@ def test_real_process_prints_no_traceback(tmp_path):
     assert proc.stdout.strip() == "[]", proc.stdout + proc.stderr
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_a_simulated_run_exits_130_and_ends_the_log(tmp_path):
     tree = ROOT / "trees" / "pick_and_place.yaml"
     tree = tree if tree.exists() and cli.main(["validate", str(tree)]) == 0 else TREE

@@ -92,6 +92,7 @@ def test_record_and_replay_refuse_bad_paths_and_files_with_one_message(tmp_path,
     assert "end: SUCCESS" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_a_simulated_run_records_the_wrist_camera_and_what_it_saw(tmp_path):
     """pick_and_place in MuJoCo: JPEG frames with the markers drawn, the objects, and their transforms."""
     import cv2
@@ -119,6 +120,7 @@ def test_a_simulated_run_records_the_wrist_camera_and_what_it_saw(tmp_path):
     assert {"tcp", "red_cube", "tray"} <= children
 
 
+@pytest.mark.slow
 def test_a_run_with_the_person_records_the_requests_and_how_they_closed(tmp_path):
     out = tmp_path / "hrc.mcap"
     assert main(["run", "trees/pour_drink_hrc.yaml", "--seed", "0", "--human-delay", "0.5", "--record", str(out)]) == 0

@@ -88,6 +88,7 @@ def run_cli(argv):
     return args.func(args)
 
 
+@pytest.mark.slow
 def test_cli_train_and_evaluate(tmp_path, capsys):
     demo_dir = tmp_path / "demos"
     demo_dir.mkdir()

@@ -179,6 +179,7 @@ def test_gmm_bic_selects_k(demos):
     assert 2 <= model.n_components <= 5
 
 
+@pytest.mark.slow
 def test_bc_reaches_goal_and_stops(demos):
     model = skills.BehaviorCloning().fit(demos)
     start, goal = endpoints(demos[0])

@@ -37,6 +37,7 @@ def tick(tree, backend, n=1):
         backend.clock.wait(0.02)
 
 
+@pytest.mark.slow
 def test_a_halted_skill_stops_the_arm_within_the_deceleration_time(sim, tree_of):
     robot = sim.services["robot"]
     tree = tree_of("Skill: {skill: place, goal: {position: [0.47, 0.25, 0.10]}}", sim)

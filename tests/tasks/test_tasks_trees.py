@@ -36,6 +36,7 @@ TASKS = [("pick_and_place.yaml", 0), ("collect_objects.yaml", 0), ("pour_drink.y
          ("prepare_mixture_hrc.yaml", 1)]  # the README's main job, with its seed
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,seed", TASKS, ids=[t[0] for t in TASKS])
 def test_task_succeeds_in_mujoco(name, seed):
     trial = run_trial(read_tree(TREES / name), seed, {})
@@ -43,6 +44,7 @@ def test_task_succeeds_in_mujoco(name, seed):
     assert all(all(v) for v in trial.subtasks.values())
 
 
+@pytest.mark.slow
 def test_a_failed_task_is_judged_failed_with_its_cause():
     # a pick of a cube the glossary knows but the table does not hold in view of the cube survey
     trial = run_trial(read_tree(TREES / "pick_and_place.yaml"), 0, {"object": "glass"})
@@ -50,6 +52,7 @@ def test_a_failed_task_is_judged_failed_with_its_cause():
     assert any("glass" in cause for cause in trial.causes)
 
 
+@pytest.mark.slow
 def test_the_report_is_json_whatever_types_a_judge_uses(monkeypatch):
     """`eval --json` crashed when a judge's check was a numpy comparison (a numpy bool)."""
     class NumpyJudge(evaluation.Judge):
@@ -61,6 +64,7 @@ def test_the_report_is_json_whatever_types_a_judge_uses(monkeypatch):
     assert json.loads(json.dumps(report))["results"][0]["subtasks"] == {"place": [False]}
 
 
+@pytest.mark.slow
 def test_eval_repeats_exactly_for_a_seed():
     doc = read_tree(TREES / "pick_and_place.yaml")
     first, second = (evaluate(doc, 1, seed=7).as_dict() for _ in range(2))

@@ -10,7 +10,11 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from tests.bus.bus_fakes import free_port
+
+pytestmark = pytest.mark.slow  # several processes or a whole task (make test-fast skips it)
 
 ROOT = Path(__file__).resolve().parents[2]
 TREE = """version: 1

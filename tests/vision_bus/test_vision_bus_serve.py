@@ -141,6 +141,7 @@ def test_serve_vision_and_driver_vision_refuse_bad_options(argv, message):
         args.func(args)
 
 
+@pytest.mark.slow
 def test_serve_vision_without_a_camera_exits_2_saying_so():
     proc = subprocess.run([sys.executable, "-m", "bt_runtime", "serve", "vision", "--camera", "opencv", "--device",
                            "/dev/no-such-camera", "--camera-matrix", "600,600,319.5,239.5", "--no-multicast",
@@ -150,6 +151,7 @@ def test_serve_vision_without_a_camera_exits_2_saying_so():
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_serve_vision_process_publishes_once_the_driver_state_arrives(tmp_path, rig):
     """A video file stands in for the camera (cv2.VideoCapture reads both); the test plays the driver."""
     video = str(tmp_path / "wrist.avi")

@@ -18,6 +18,8 @@ from drivers.sim import SimCell
 from perception.remote import RemoteVision
 from tests.bus.bus_fakes import free_port, loopback, wait_for
 
+pytestmark = pytest.mark.slow  # several processes or a whole task (make test-fast skips it)
+
 ROOT = Path(__file__).resolve().parents[2]
 # The processes share two cores with the rest of the suite and may be starved for seconds: the driver's
 # watchdog and the runner's patience with a silent driver get that long here (their production defaults,
