@@ -1,8 +1,8 @@
 """Backends: the world a tree runs against (MuJoCo, the real arm, a remote driver on the bus).
 
 A backend is registered in the entry-point group ``bt_runtime.backends`` as a factory
-``make(options: dict) -> Backend``; options hold what the CLI was given (seed, ip, remote, connect,
-listen, rate, headless, tree). The built-in backend ``none`` has a stepped clock and no services.
+``make(options: dict) -> Backend``; options hold what the CLI was given (seed, remote, publish, rate,
+headless, tree, and in "args" every parsed option, those plugins add to `run` included: `settings`). The built-in backend ``none`` has a stepped clock and no services.
 
 Parts add services to whatever backend was made through the group ``bt_runtime.services``: each entry
 is ``provide(backend, options) -> None`` and may add entries to ``backend.services`` (perception adds

@@ -21,10 +21,11 @@ from tests.bus.bus_fakes import free_port, loopback, wait_for
 pytestmark = pytest.mark.slow  # several processes or a whole task (make test-fast skips it)
 
 ROOT = Path(__file__).resolve().parents[2]
-# The processes share two cores with the rest of the suite and may be starved for seconds: the driver's
-# watchdog and the runner's patience with a silent driver get that long here (their production defaults,
-# 0.5 s each, and what they do when they fire are tested in tests/bus and tests/vision_bus/test_dead_driver.py).
-STARVATION_S = "5"
+# The processes share two cores with the rest of the suite and may be starved for seconds (measured: the
+# runner heard no state for 5 s at load average 16): the driver's watchdog and the runner's patience with
+# a silent driver get STARVATION_S here. Their production defaults (0.5 s each) and what they do when they
+# fire are tested in tests/bus and tests/vision_bus/test_dead_driver.py.
+STARVATION_S = "20"
 LOOK_AT_THE_CUBES = ([0.36, -0.22, 0.40], [0.7071, -0.7071, 0.0, 0.0])  # trees/common.yaml's survey pose
 
 
@@ -37,12 +38,12 @@ def driver():
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         line = proc.stdout.readline()
-        assert "state at 100 Hz, watchdog 5 s, objects at 10 Hz of sim time" in line, proc.stderr.read()
+        assert "state at 100 Hz, watchdog 20 s, objects at 10 Hz of sim time" in line, proc.stderr.read()
         yield port
     finally:
         proc.send_signal(signal.SIGTERM)
         try:
-            _, err = proc.communicate(timeout=10)
+            _, err = proc.communicate(timeout=60)  # a bound on a hang: a starved driver may take a while to stop
         except subprocess.TimeoutExpired:
             proc.kill()
             raise
