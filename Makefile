@@ -13,7 +13,7 @@ export MUJOCO_GL ?= egl
 DEMO_TREE ?= trees/prepare_mixture_hrc.yaml
 DEMO_ARGS ?= --seed 1 --log runs/demo.jsonl --publish --realtime
 
-.PHONY: setup demo test lint docs bench clean
+.PHONY: setup demo test test-fast lint docs bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -29,8 +29,13 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest
 
+# the inner loop: every test but those marked slow (see CONTRIBUTING.md)
+test-fast: setup
+	$(BIN)/python -m pytest -m "not slow"
+
 lint: setup
 	$(BIN)/ruff check .
+	$(BIN)/lint-imports
 
 docs: setup
 	$(BIN)/bt-runtime nodes --format markdown > docs/nodes.md.tmp && mv docs/nodes.md.tmp docs/nodes.md

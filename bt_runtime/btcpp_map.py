@@ -4,7 +4,7 @@ A `Builtin` says: our type `ours` with the parameter values `fixed` is BT.CPP's 
 attributes `constants`; our parameters `ports` are its ports of other names, multiplied by `scale`
 (seconds to milliseconds). The other core and robot node types are custom BT.CPP nodes of the same
 name and parameters, declared in `<TreeNodesModel>`. `Switch` and `TryCatch` arrange their children by
-parameter, so btcpp_xml maps them itself (SWITCH_TAGS, TRY_CATCH). BT.CPP built-ins without an equivalent
+parameter, so btcpp_xml and btcpp_write map them themselves (SWITCH_TAGS, TRY_CATCH). BT.CPP built-ins without an equivalent
 here are listed in UNSUPPORTED with the reason a refusal gives.
 """
 

@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import atexit
 import logging
-import queue
 import threading
 import time
 from collections.abc import Callable
@@ -43,18 +42,17 @@ from scipy.spatial.transform import Rotation
 from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
-from .. import kinematics
+from .. import gripper, kinematics
 from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
 from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
 from .errors import check, controller_error, describe_error, describe_warning, sdk_code
+from .gripper_worker import GripperFollower, GripperWorker, gripper_reply
+from .sdk import MOVING_STATES, Mode, State
 from .waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_waypoints
 
 log = logging.getLogger("drivers.xarm")
 
 STREAM, WAYPOINTS = "stream", "waypoints"
-POSITION_MODE, SERVO_MODE, TEACH_MODE = 0, 1, 2
-MOVING, READY, PAUSED, STOPPED, MODE_CHANGE, DECELERATING = 1, 2, 3, 4, 5, 6
-MOVING_STATES = (MOVING, DECELERATING)
 RATE_HZ = 150.0
 MAX_QUEUED = 32               # set_position commands kept in the controller's cache (the SDK allows 512)
 START_TOLERANCE = (0.002, 0.02)   # m, rad: a trajectory must start this close to the arm (one servo step)
@@ -68,12 +66,6 @@ GRIPPER_MASS_KG = 0.82        # UFACTORY xArm Gripper (datasheet figure; check i
 GRIPPER_COG_MM = (0.0, 0.0, 48.0)
 COLLISION_SENSITIVITY = 3     # the controller's default, set explicitly
 GRIPPER_SPEED = 3000          # r/min
-GRIPPER_STROKE_S = 1.5        # about the time a full stroke takes (an estimate for Motion.duration)
-GRIPPER_TOLERANCE = 5.0       # vendor units
-GRIPPER_STALL_S = 0.3         # no progress for this long: the fingers hold an object (done)
-GRIPPER_TIMEOUT_S = 5.0
-GRIPPER_POLL_S = 0.05         # gripper position poll while it moves (none while a servo stream runs)
-GRIPPER_FOLLOW_STEP = 20.0    # a trajectory's gripper column is re-sent when it changed this much
 POLL_S = 0.005
 DEFAULT_LIMITS = Limits()  # frozen, so one shared default is safe
 JOIN_TIMEOUT_S = 3.0
@@ -146,7 +138,7 @@ class XArmRobot(Robot):
         except BaseException:
             self._api.disconnect()
             raise
-        self._gripper_worker = _GripperWorker(self)
+        self._gripper_worker = GripperWorker(self)
         for name, watch in (("xarm-health", self._poll_health), ("xarm-link", self._watch_link)):
             threading.Thread(target=watch, name=name, daemon=True).start()
         atexit.register(self.close)
@@ -207,10 +199,10 @@ class XArmRobot(Robot):
 
     def _arm(self) -> None:
         """Configure the controller and enable it in the execution's mode (connect and recover)."""
-        if self._state == PAUSED:  # a paused arm blocks the SDK's set calls: drop its queue first
-            self._check(self._api.set_state(STOPPED), "set_state(4)")
+        if self._state == State.PAUSED:  # a paused arm blocks the SDK's set calls: drop its queue first
+            self._set_state(State.STOPPED)
         self._configure()
-        self._enable(SERVO_MODE if self.execution == STREAM else POSITION_MODE)
+        self._enable(Mode.SERVO if self.execution == STREAM else Mode.POSITION)
         # the payload is a queued command of the controller's: it needs the arm enabled and ready
         self._check(self._api.set_tcp_load(GRIPPER_MASS_KG, list(GRIPPER_COG_MM)), "set_tcp_load")
 
@@ -242,7 +234,7 @@ class XArmRobot(Robot):
         self._gripper = self._read_gripper()
 
     def _read_gripper(self) -> float:
-        code, position = _gripper_reply(self._api.get_gripper_position())
+        code, position = gripper_reply(self._api.get_gripper_position())
         self._check(code, "get_gripper_position")
         return float(position)
 
@@ -252,12 +244,15 @@ class XArmRobot(Robot):
         self._check(self._api.motion_enable(True), "motion_enable(True)")
         self._set_mode(mode, force=True)
 
-    def _set_mode(self, mode: int, force: bool = False) -> None:
-        """Switch the controller mode (it takes effect at set_state(0)) and confirm it is ready."""
-        if not force and self._api.mode == mode and self._state not in (PAUSED, STOPPED, MODE_CHANGE):
+    def _set_state(self, state: State) -> None:
+        self._check(self._api.set_state(state), f"set_state({int(state)})")
+
+    def _set_mode(self, mode: Mode, force: bool = False) -> None:
+        """Switch the controller mode (it takes effect at set_state(START)) and confirm it is ready."""
+        if not force and self._api.mode == mode and self._state not in (State.PAUSED, State.STOPPED, State.MODE_CHANGE):
             return
-        self._check(self._api.set_mode(mode), f"set_mode({mode})")
-        self._check(self._api.set_state(0), "set_state(0)")
+        self._check(self._api.set_mode(mode), f"set_mode({int(mode)})")
+        self._set_state(State.START)
         deadline = time.monotonic() + 2.0
         while self._api.mode != mode:
             if time.monotonic() > deadline:
@@ -267,7 +262,7 @@ class XArmRobot(Robot):
         self._read_health()
         if self._error_code:
             raise controller_error(self._error_code, f"the xArm refused mode {mode}")
-        if code or state not in (MOVING, READY):
+        if code or state not in (State.MOVING, State.READY):
             raise RobotError(f"the xArm is not ready in mode {mode} (state {state}, SDK code {code})")
         with self._lock:
             self._state = state
@@ -357,13 +352,13 @@ class XArmRobot(Robot):
                                     "the TCP; move_to its first pose before executing it")
         check_trajectory(path, self.limits, q_start=joints, at_rest=False)
         if how == STREAM:
-            self._set_mode(SERVO_MODE)
-            if self._api.mode != SERVO_MODE:   # the SDK answers 0 to servo commands in another mode
+            self._set_mode(Mode.SERVO)
+            if self._api.mode != Mode.SERVO:   # the SDK answers 0 to servo commands in another mode
                 raise RobotError(f"the xArm is in mode {self._api.mode}, not servo mode: nothing was sent")
             samples = retime(path, self.limits, dt=self.dt)
             check_trajectory(samples, self.limits)   # what is streamed, from and to rest
             return self._start(lambda m: self._stream(m, samples), samples.duration)
-        self._set_mode(POSITION_MODE)
+        self._set_mode(Mode.POSITION)
         waypoints = to_waypoints(path, self.limits)
         return self._start(lambda m: self._feed(m, waypoints, path), path.duration)
 
@@ -410,8 +405,8 @@ class XArmRobot(Robot):
     def gripper(self, position: float) -> Motion:
         """Command the gripper without waiting for the arm; the Motion is done on arrival or on a grasp."""
         position = float(position)
-        if not 0.0 <= position <= 850.0:
-            raise TrajectoryRefused(f"gripper position {position} outside 0 (closed) .. 850 (open)")
+        if not gripper.in_range(position):
+            raise TrajectoryRefused(f"gripper position {position} outside {gripper.RANGE}")
         self._raise_if_fault()
         return self._gripper_worker.command(position)
 
@@ -421,10 +416,10 @@ class XArmRobot(Robot):
             raise RobotError("cannot enter free drive while the arm is moving: stop it first")
         self._commanded = None
         if enabled:  # through mode 0: from another mode set_mode(2) can end in mode 0 (vendor issue)
-            self._set_mode(POSITION_MODE, force=True)
-            self._set_mode(TEACH_MODE, force=True)
+            self._set_mode(Mode.POSITION, force=True)
+            self._set_mode(Mode.TEACH, force=True)
         else:
-            self._set_mode(SERVO_MODE if self.execution == STREAM else POSITION_MODE, force=True)
+            self._set_mode(Mode.SERVO if self.execution == STREAM else Mode.POSITION, force=True)
 
     def recover(self) -> None:
         """Clear a controller error and make the arm ready: clean_error, then configure and enable it."""
@@ -505,13 +500,13 @@ class XArmRobot(Robot):
         if not self._api.connected:
             log.error("the xArm connection is lost: the arm's own controller holds or finishes its motion")
             return
-        if self._api.mode != POSITION_MODE:
+        if self._api.mode != Mode.POSITION:
             return   # a stream has braked already (`_stream`); the controller holds the last target
         try:
             self._pause_and_flush()
         except Exception:  # noqa: BLE001 - last resort below
             log.exception("stopping the xArm after a failed motion")
-            self._api.set_state(STOPPED)
+            self._api.set_state(State.STOPPED)
 
     def _raise_if_fault(self) -> None:
         with self._lock:
@@ -524,7 +519,7 @@ class XArmRobot(Robot):
     def _stream(self, motion: Motion, path: Path) -> None:
         """Servo mode: one `set_servo_cartesian` per sample, paced by wall time."""
         poses = to_sdk_poses(path.position, path.orientation)
-        follow = _GripperFollower(self._gripper_worker, path)
+        follow = GripperFollower(self._gripper_worker, path)
         pacing = WallClock()   # holds the period; a late thread restarts its schedule rather than burst
         self._streaming = True
         sent = -1
@@ -582,7 +577,7 @@ class XArmRobot(Robot):
 
     def _feed(self, motion: Motion, waypoints: list[Waypoint], path: Path) -> None:
         """Position mode: blended `set_position` commands, never more than `max_queued` in the cache."""
-        follow = _GripperFollower(self._gripper_worker, path)
+        follow = GripperFollower(self._gripper_worker, path)
         total = max(len(waypoints), 1)
         sent = 0
         for wp in waypoints:
@@ -617,11 +612,11 @@ class XArmRobot(Robot):
 
     def _pause_and_flush(self) -> None:
         """Pause (the controller decelerates along its path), wait for rest, then drop the queued moves."""
-        self._check(self._api.set_state(PAUSED), "set_state(3)")
+        self._set_state(State.PAUSED)
         if not self._wait_still(timeout=2.0 * self.limits.max_tcp_speed / self.limits.max_tcp_acc + 1.0):
             log.warning("the xArm was still moving when its paused queue was dropped")
-        self._check(self._api.set_state(STOPPED), "set_state(4)")
-        self._check(self._api.set_state(0), "set_state(0)")
+        self._set_state(State.STOPPED)
+        self._set_state(State.START)
 
     def _wait_still(self, timeout: float, still_m: float = 5e-5, reports: int = 3) -> bool:
         """Wait until `reports` consecutive reports show the TCP moving less than `still_m`."""
@@ -637,128 +632,3 @@ class XArmRobot(Robot):
                 last, count = self._position.copy(), self._reports
             seen = seen + 1 if moved < still_m else 0
         return seen >= reports
-
-
-def _gripper_reply(ret) -> tuple[int, float | None]:
-    """`get_gripper_position()` as (code, position): on a gripper fault the SDK returns a bare code (102),
-    and `(code, None)` when it could not read the gripper's error register."""
-    if isinstance(ret, (list, tuple)):
-        code, position = (ret[0], ret[1]) if len(ret) > 1 else (ret[0], None)
-    else:
-        code, position = ret, None
-    return int(code), None if position is None else float(position)
-
-
-class _GripperWorker:
-    """The gripper's own thread: it sends the newest command and watches it (arrival, grasp, fault,
-    timeout), in the servo stream's slots while one runs."""
-
-    def __init__(self, robot: XArmRobot):
-        self.robot = robot
-        self._commands: queue.Queue = queue.Queue()
-        self._thread = threading.Thread(target=self._run, name="xarm-gripper", daemon=True)
-        self._thread.start()
-
-    def command(self, position: float) -> Motion:
-        """Send `position` (the newest command wins); its Motion ends on arrival, a grasp, a fault or timeout."""
-        motion = Motion(duration=abs(position - self.robot._gripper) / 850.0 * GRIPPER_STROKE_S)
-        self._commands.put((position, motion))
-        return motion
-
-    def close(self) -> None:
-        self._commands.put(None)
-        self._thread.join(timeout=2.0)
-
-    def _run(self) -> None:
-        current: tuple[float, Motion, float] | None = None     # target, motion, start position
-        watch = _Watch()
-        while True:
-            timeout = None if current is None else GRIPPER_POLL_S
-            try:
-                item = self._commands.get(timeout=timeout)
-            except queue.Empty:
-                item = ...
-            if item is None:
-                return
-            try:
-                if item is not ...:
-                    while not self._commands.empty():   # only the newest command matters
-                        newer = self._commands.get_nowait()
-                        if newer is None:
-                            return
-                        item[1].status = "stopped"
-                        item = newer
-                    if current is not None and current[1].running:
-                        current[1].status = "stopped"
-                    current = (item[0], item[1], self.robot._gripper)
-                    self._send(item[0])
-                    watch = _Watch()
-                if current is not None and not self._poll(current, watch):
-                    current = None
-            except Exception as exc:  # noqa: BLE001 - the gripper motion ends with the cause, the thread goes on
-                log.warning("xArm gripper: %s", exc)
-                if current is not None and current[1].running:
-                    current[1].status, current[1].error = "error", f"xArm gripper: {exc}"
-                current = None
-
-    def _send(self, position: float) -> None:
-        self.robot._side_slot()
-        # no_check: the target register only (one RS-485 round trip); faults show in the next poll
-        ret = self.robot._api.set_gripper_position(position, wait=False, speed=self.robot.gripper_speed,
-                                                   auto_enable=True, wait_motion=False, no_check=True)
-        check(ret, f"set_gripper_position({position:g})")
-
-    def _poll(self, current: tuple[float, Motion, float], watch: _Watch) -> bool:
-        """One look at the gripper; False once its motion has ended."""
-        target, motion, start_pos = current
-        if not motion.running:
-            return False
-        if self.robot._streaming:   # a poll is two RS-485 round trips: none while a stream runs
-            watch.start = watch.last_change = time.monotonic()   # the timeout counts watched time only
-            return True
-        self.robot._side_slot()
-        code, pos = _gripper_reply(self.robot._api.get_gripper_position())
-        check(code, "get_gripper_position")
-        now = time.monotonic()
-        if pos is not None:
-            self.robot._gripper = pos
-            total = max(abs(target - start_pos), 1e-9)
-            motion.progress = float(np.clip(1.0 - abs(target - pos) / total, 0.0, 1.0))
-            if watch.stalled(pos, now) or abs(pos - target) <= GRIPPER_TOLERANCE:
-                motion.progress, motion.status = 1.0, "done"
-                return False
-        if now - watch.start > GRIPPER_TIMEOUT_S:
-            motion.error, motion.status = f"the gripper did not reach {target:g} in {GRIPPER_TIMEOUT_S} s", "error"
-            return False
-        return True
-
-
-class _Watch:
-    """When a gripper motion started and when its position last changed (a stall means a grasp)."""
-
-    def __init__(self):
-        self.start = self.last_change = time.monotonic()
-        self.last: float | None = None
-
-    def stalled(self, position: float, now: float) -> bool:
-        if self.last is None or abs(position - self.last) >= 1.0:
-            self.last, self.last_change = position, now
-        return now - self.last_change > GRIPPER_STALL_S
-
-
-class _GripperFollower:
-    """Hands a trajectory's gripper column (if any) to the gripper worker as the motion passes its times."""
-
-    def __init__(self, worker: _GripperWorker, path: Path):
-        self.worker = worker
-        self.times, self.values = path.t, path.gripper
-        self.sent = None if path.gripper is None else float(worker.robot._gripper)
-
-    def update(self, t: float) -> None:
-        if self.values is None:
-            return
-        value = float(np.clip(np.interp(t, self.times, self.values), 0.0, 850.0))
-        final = t >= self.times[-1]
-        if abs(value - self.sent) >= GRIPPER_FOLLOW_STEP or (final and abs(value - self.sent) >= 1.0):
-            self.worker.command(value)
-            self.sent = value

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from bt_runtime import messages
 from bt_runtime.bus import Bus, LocalBus
-from bt_runtime.bus_cli import register
+from bt_runtime.cli import build_parser
 from bt_runtime.errors import UserError
 from perception import CameraSource, VisionService, invert, make_T
 from perception.serve import WristPose, camera_pose_fn, serve_camera, wrist_extrinsics
@@ -121,9 +121,8 @@ def test_no_objects_while_the_robot_state_is_missing_or_stale(rig, caplog):
 
 
 def parse(*argv: str) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    register(parser.add_subparsers(dest="command"))
-    return parser.parse_args(argv)
+    """`argv` parsed by the CLI with every part's commands (serve driver and vision come from the plugins)."""
+    return build_parser().parse_args(argv)
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -142,6 +141,7 @@ def test_serve_vision_and_driver_vision_refuse_bad_options(argv, message):
         args.func(args)
 
 
+@pytest.mark.slow
 def test_serve_vision_without_a_camera_exits_2_saying_so():
     proc = subprocess.run([sys.executable, "-m", "bt_runtime", "serve", "vision", "--camera", "opencv", "--device",
                            "/dev/no-such-camera", "--camera-matrix", "600,600,319.5,239.5", "--no-multicast",
@@ -151,6 +151,7 @@ def test_serve_vision_without_a_camera_exits_2_saying_so():
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_serve_vision_process_publishes_once_the_driver_state_arrives(tmp_path, rig):
     """A video file stands in for the camera (cv2.VideoCapture reads both); the test plays the driver."""
     video = str(tmp_path / "wrist.avi")
