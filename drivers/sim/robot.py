@@ -10,10 +10,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .. import kinematics
+from .. import gripper, kinematics
 from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
 from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
-from .cell import CONTROL_DT, GRIPPER_OPEN_M, SimCell, quat_xyzw
+from .cell import CONTROL_DT, SimCell, quat_xyzw
 
 START_TOLERANCE = (0.01, 0.05)  # m, rad: how far a trajectory may start from the commanded pose
 
@@ -104,10 +104,10 @@ class SimRobot(Robot):
         try:
             value = float(position)
         except (TypeError, ValueError):
-            raise RobotError(f"gripper position must be a number 0..850, got {position!r}") from None
-        if not 0 <= value <= 850:
-            raise RobotError(f"gripper position {value} outside 0..850 (0 closed, 850 open)")
-        self.cell.data.ctrl[6] = value / 850 * GRIPPER_OPEN_M
+            raise RobotError(f"gripper position must be a number {gripper.RANGE}, got {position!r}") from None
+        if not gripper.in_range(value):
+            raise RobotError(f"gripper position {value} outside {gripper.RANGE}")
+        self.cell.data.ctrl[6] = gripper.to_metres(value)
         if self._grip is not None and self._grip.running:
             self._grip.status = "stopped"
         self._grip = Motion()
@@ -136,19 +136,19 @@ class SimRobot(Robot):
                 if seg["motion"].running:
                     seg["motion"].progress = float(tau / max(path.duration, 1e-9))
                     if path.gripper is not None:
-                        self.cell.data.ctrl[6] = np.interp(tau, path.t, path.gripper) / 850 * GRIPPER_OPEN_M
+                        self.cell.data.ctrl[6] = gripper.to_metres(np.interp(tau, path.t, path.gripper))
                 seg["motion"].history.append((time, *self.cell.data.site("tcp").xpos))
             self.cell.data.ctrl[:6] = self._q_cmd + self._kv_over_kp * qd
         self._update_gripper(time)
 
     def _gripper_units(self) -> float:
-        return float(self.cell.data.ten_length[self._tendon] / GRIPPER_OPEN_M * 850)
+        return float(gripper.from_metres(self.cell.data.ten_length[self._tendon]))
 
     def _update_gripper(self, time: float) -> None:
         grip = self._grip
         if grip is None or not grip.running or time - self._grip_since < 0.1:
             return
-        target = self.cell.data.ctrl[6] / GRIPPER_OPEN_M * 850
+        target = gripper.from_metres(self.cell.data.ctrl[6])
         speed = abs(self.cell.data.qvel[6]) + abs(self.cell.data.qvel[7])
         if abs(self._gripper_units() - target) < 20 or speed < 1e-3:   # reached, or blocked by an object
             grip.status, grip.progress = "done", 1.0
