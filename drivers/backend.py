@@ -19,12 +19,15 @@ from .robot import Limits, RobotError
 
 def make_sim(options: dict[str, Any]) -> Backend:
     """Options: seed (object placement; None = nominal), scene (name in drivers/sim/assets or .xml path),
-    headless (default True; False opens MuJoCo's passive viewer, which needs a display)."""
-    from .sim import SimCell, SimRobot
+    headless (default True; False opens MuJoCo's passive viewer, which needs a display), randomize (a level
+    0, 1, 2 or a scenario file: drivers/sim/randomize.py; the draw is the service "randomization")."""
+    from .sim import SimCell, SimRobot, randomize
 
     seed = options.get("seed")
     try:
         cell = SimCell(options.get("scene"), seed=None if seed is None else int(seed))
+        scenario = randomize.draw(randomize.spec(options.get("randomize")), seed)
+        randomize.apply(cell, scenario)
     except (FileNotFoundError, ValueError) as exc:
         raise UserError(f"cannot build the simulated cell: {exc}") from None
     robot = SimRobot(cell)
@@ -32,7 +35,7 @@ def make_sim(options: dict[str, Any]) -> Backend:
     clock.add_stepper(cell.step)
     if options.get("headless", True) is False:
         clock.add_stepper(_viewer(cell))
-    return Backend(clock, {"robot": robot, "sim": cell})
+    return Backend(clock, {"robot": robot, "sim": cell, "randomization": scenario})
 
 
 def _viewer(cell):

@@ -59,13 +59,33 @@ def _detector(name: str) -> cv2.aruco.ArucoDetector:
     return cv2.aruco.ArucoDetector(aruco_dictionary(name), params)
 
 
+class MarkerNoise:
+    """Detection noise for randomised simulations: each detected marker is missed with probability
+    `dropout`, and its corners get Gaussian noise of `corner_px` (std, pixels), from a generator seeded
+    by `seed` (the same frames give the same noise)."""
+
+    def __init__(self, corner_px: float = 0.0, dropout: float = 0.0, seed: int | None = None):
+        if corner_px < 0 or not 0 <= dropout <= 1:
+            raise ValueError(f"marker noise: corner_px >= 0 and dropout in [0, 1], got {corner_px}, {dropout}")
+        self.corner_px, self.dropout = float(corner_px), float(dropout)
+        self._rng = np.random.default_rng(seed)
+
+    def __call__(self, corners: np.ndarray) -> np.ndarray | None:
+        """The corners as detected with noise, or None when the marker is missed."""
+        if self.dropout and self._rng.random() < self.dropout:
+            return None
+        return corners + self._rng.normal(0.0, self.corner_px, corners.shape) if self.corner_px else corners
+
+
 def detect_markers(image: np.ndarray, camera_matrix, dist_coeffs, marker_length: float | Mapping[int, float] | None,
-                   dictionary: str = "DICT_4X4_50", depth: np.ndarray | None = None) -> list[Marker]:
+                   dictionary: str = "DICT_4X4_50", depth: np.ndarray | None = None,
+                   noise: MarkerNoise | None = None) -> list[Marker]:
     """Markers in an RGB or grey image, with poses where their size is known.
 
     marker_length: side of the black square in m, one for all or per id ({id: m}; ids missing from the
     mapping get no pose). depth: optional HxW metres aligned with the image; it settles the two-fold
-    ambiguity of a planar pose and gives each marker a depth residual.
+    ambiguity of a planar pose and gives each marker a depth residual. noise: applied to the refined
+    corners before the pose (randomised simulations).
     """
     gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
     K = np.asarray(camera_matrix, dtype=np.float64)
@@ -80,6 +100,10 @@ def detect_markers(image: np.ndarray, camera_matrix, dist_coeffs, marker_length:
         refined = refine_corners(gray, c, cells, K, dist)
         if refined is None:  # an edge out of the image or too faint: settle for the corner windows
             refined = cv2.cornerSubPix(gray, c.reshape(-1, 1, 2).copy(), (3, 3), (-1, -1), _SUBPIX).reshape(4, 2)
+        if noise is not None:
+            refined = noise(refined.astype(np.float64))
+            if refined is None:
+                continue
         marker = Marker(int(marker_id), refined.astype(np.float64))
         length = marker_length.get(marker.id) if isinstance(marker_length, Mapping) else marker_length
         if length:

@@ -6,9 +6,31 @@ from collections.abc import Callable
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .camera import CameraError, CameraSource, Frame, intrinsics_from_fovy
-from .frames import R_MJCAM_CVCAM, make_T
+from .frames import R_MJCAM_CVCAM, invert, make_T
+
+
+def mount_camera(model: mujoco.MjModel, camera_name: str, site: str, T_site_cam: np.ndarray) -> None:
+    """Mount a MuJoCo camera (on the body that carries `site`) so that its OpenCV optical frame is
+    `T_site_cam` in the site's frame: the simulated camera then sits where a hand-eye file says (times
+    any error the caller applies). The camera's pose follows at the next kinematics pass (mj_forward)."""
+    cam, st = model.camera(camera_name), model.site(site)
+    if model.cam_bodyid[cam.id] != model.site_bodyid[st.id]:
+        raise CameraError(f"camera '{camera_name}' and site '{site}' are on different bodies")
+    T_body_site = make_T(model.site_pos[st.id], Rotation.from_quat(model.site_quat[st.id], scalar_first=True))
+    T_body_cam = T_body_site @ T_site_cam
+    model.cam_pos[cam.id] = T_body_cam[:3, 3]
+    model.cam_quat[cam.id] = Rotation.from_matrix(T_body_cam[:3, :3] @ R_MJCAM_CVCAM).as_quat(scalar_first=True)
+
+
+def camera_in_site(model: mujoco.MjModel, camera_name: str, site: str) -> np.ndarray:
+    """T_site_cam (OpenCV optical frame) of a MuJoCo camera as the model mounts it."""
+    cam, st = model.camera(camera_name), model.site(site)
+    T_body_site = make_T(model.site_pos[st.id], Rotation.from_quat(model.site_quat[st.id], scalar_first=True))
+    R = Rotation.from_quat(model.cam_quat[cam.id], scalar_first=True).as_matrix() @ R_MJCAM_CVCAM
+    return invert(T_body_site) @ make_T(model.cam_pos[cam.id], R)
 
 
 class MujocoCamera(CameraSource):
@@ -17,11 +39,13 @@ class MujocoCamera(CameraSource):
     T_base_cam defaults to the camera's world pose turned into the OpenCV optical frame (the world frame
     taken as the base frame); pass `T_base_cam_fn` to use another chain, e.g. the arm's TCP pose times the
     hand-eye extrinsics. Timestamps are simulation time (`data.time`). `depth=False` skips the second
-    (depth) render pass.
+    (depth) render pass. The frames carry the camera matrix the model renders with, or `believed_K` (a
+    calibration error: `believed_K(K)` of the true K).
     """
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, camera_name: str, width: int = 640,
-                 height: int = 480, T_base_cam_fn: Callable[[], np.ndarray] | None = None, *, depth: bool = True):
+                 height: int = 480, T_base_cam_fn: Callable[[], np.ndarray] | None = None, *, depth: bool = True,
+                 believed_K: Callable[[np.ndarray], np.ndarray] | None = None):
         cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera_name)
         if cam_id < 0:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
@@ -37,6 +61,8 @@ class MujocoCamera(CameraSource):
         except Exception as exc:  # no GL context (MUJOCO_GL unset, no EGL)
             raise CameraError(f"cannot render MuJoCo camera '{camera_name}': {exc} (set MUJOCO_GL=egl)") from None
         self.K = intrinsics_from_fovy(float(model.cam_fovy[cam_id]), self.width, self.height)
+        if believed_K is not None:
+            self.K = np.asarray(believed_K(self.K), dtype=float)
         self.dist = np.zeros(5)
 
     def _world_pose(self) -> np.ndarray:

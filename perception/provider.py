@@ -2,8 +2,12 @@
 
 - "glossary": the object glossary (option or env `BT_RUNTIME_GLOSSARY`, default the project's).
 - "vision" on a simulated cell (the backend has "sim"): a `LockstepVision` on the wrist camera, whose
-  pose is the arm's TCP pose times the hand-eye extrinsics. It renders only when a node asks and the
-  latest frame is older than `period` of simulation time (10 Hz by default), which keeps CI fast.
+  pose is the arm's TCP pose times the hand-eye extrinsics (option `hand_eye` or env
+  `BT_RUNTIME_HAND_EYE`, default the project's file). The simulated camera is mounted where that file
+  says, off by the randomised cell's mount error if there is one (service "randomization", see
+  drivers/sim/randomize.py, which also gives the believed intrinsics and the detection noise). It renders
+  only when a node asks and the latest frame is older than `period` of simulation time (10 Hz by
+  default), which keeps CI fast.
 - "vision" on other backends only when a camera is configured (option or env `BT_RUNTIME_CAMERA`:
   `realsense` or an OpenCV device index / path with `BT_RUNTIME_CAMERA_MATRIX=fx,fy,cx,cy`); it then runs
   in its own thread. Without one there is no vision service and nodes that need it fail saying so.
@@ -53,7 +57,8 @@ def provide(backend, options: dict[str, Any]) -> None:
     if "vision" in services:
         return
     if "sim" in services:
-        services["vision"] = _sim_vision(services["sim"], services["robot"], glossary)
+        services["vision"] = _sim_vision(services["sim"], services["robot"], glossary,
+                                         _hand_eye(options, SIM_CAMERA), services.get("randomization"))
         return
     camera = _option(options, "camera", "BT_RUNTIME_CAMERA")
     if camera:
@@ -71,21 +76,39 @@ def _tcp_pose_fn(robot):
     return T_base_tcp
 
 
-def _sim_vision(cell, robot, glossary) -> LockstepVision:
-    from .mujoco_camera import MujocoCamera
+def _hand_eye(options: dict[str, Any], camera: str):
+    """The wrist camera's extrinsics from the hand-eye file (option `hand_eye`, env, or the project's)."""
+    hand_eye = load_hand_eye(_option(options, "hand_eye", "BT_RUNTIME_HAND_EYE"))
+    if camera not in hand_eye and len(hand_eye) != 1:
+        raise UserError(f"hand-eye config: no '{camera}' entry for the wrist camera "
+                        f"(entries: {', '.join(hand_eye) or 'none'})")
+    return hand_eye.get(camera) or next(iter(hand_eye.values()))
 
-    extrinsics = load_hand_eye()[SIM_CAMERA]
+
+def _sim_vision(cell, robot, glossary, extrinsics, scenario=None) -> LockstepVision:
+    """The wrist camera of the simulated cell: mounted as `extrinsics` say (times the scenario's mount
+    error), seen through the scenario's believed intrinsics and detection noise."""
+    import mujoco
+
+    from .markers import MarkerNoise
+    from .mujoco_camera import MujocoCamera, mount_camera
+
+    if extrinsics.parent != "tcp":
+        raise UserError(f"hand-eye config: the simulated wrist camera rides on the tcp, not the {extrinsics.parent}")
+    T_mount = extrinsics.T_parent_cam if scenario is None else extrinsics.T_parent_cam @ scenario.T_mount_error
+    mount_camera(cell.model, SIM_CAMERA, "tcp", T_mount)
+    mujoco.mj_forward(cell.model, cell.data)
+    noise = None
+    if scenario is not None and (scenario.level.corner_px or scenario.level.dropout_pct):
+        noise = MarkerNoise(scenario.level.corner_px, scenario.level.dropout_pct / 100, seed=scenario.seed)
     camera = MujocoCamera(cell.model, cell.data, SIM_CAMERA, *SIM_RESOLUTION,
-                          T_base_cam_fn=extrinsics.camera_pose_fn(_tcp_pose_fn(robot)))
-    return LockstepVision(camera, glossary)
+                          T_base_cam_fn=extrinsics.camera_pose_fn(_tcp_pose_fn(robot)),
+                          believed_K=None if scenario is None else scenario.believed_K)
+    return LockstepVision(camera, glossary, noise=noise)
 
 
 def _real_camera(spec: str, robot):
-    hand_eye = load_hand_eye(os.environ.get("BT_RUNTIME_HAND_EYE"))
-    if SIM_CAMERA not in hand_eye and len(hand_eye) != 1:
-        raise UserError(f"hand-eye config: no '{SIM_CAMERA}' entry for the wrist camera "
-                        f"(entries: {', '.join(hand_eye) or 'none'})")
-    extrinsics = hand_eye.get(SIM_CAMERA) or next(iter(hand_eye.values()))
+    extrinsics = _hand_eye({}, SIM_CAMERA)
     pose_fn = extrinsics.camera_pose_fn(_tcp_pose_fn(robot) if robot is not None else None)
     if spec == "realsense":
         from .realsense_camera import RealSenseCamera

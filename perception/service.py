@@ -18,7 +18,7 @@ from bt_runtime.errors import UserError
 from .camera import CameraSource, Frame
 from .debug import draw_markers, encode_jpeg, save_image
 from .glossary import Glossary, load_glossary
-from .markers import Marker, detect_markers
+from .markers import Marker, MarkerNoise, detect_markers
 from .objects import ObjectTracker, TrackedObject
 
 log = logging.getLogger(__name__)
@@ -80,11 +80,13 @@ class VisionService(ObjectQueries):
     Drive it in lock-step with a simulation (`step()` per tick) or from a thread (`start(period)`).
     Markers whose depth disagrees with their pose by more than `depth_tolerance` (m) are dropped.
     `max_age` (s, on the camera's clock) is the default staleness limit of `locate` and `visible`.
+    `noise` (a MarkerNoise) perturbs the detections, for randomised simulations.
     """
 
     def __init__(self, camera: CameraSource, glossary: Glossary | None = None, *, window: float = 0.5,
-                 max_age: float = 1.0, depth_tolerance: float = 0.02, now: Callable[[], float] | None = None):
-        self.camera = camera
+                 max_age: float = 1.0, depth_tolerance: float = 0.02, now: Callable[[], float] | None = None,
+                 noise: MarkerNoise | None = None):
+        self.camera, self.noise = camera, noise
         self.glossary = glossary if glossary is not None else load_glossary()
         self.tracker = ObjectTracker(self.glossary, window=window)
         self.max_age, self.depth_tolerance = max_age, depth_tolerance
@@ -113,7 +115,7 @@ class VisionService(ObjectQueries):
             raise VisionError(f"camera '{frame.camera}' gave a frame without its pose (T_base_cam): "
                               "objects cannot be placed in the base frame")
         markers = detect_markers(frame.rgb, frame.K, frame.dist, self.glossary.marker_sizes(),
-                                 self.glossary.dictionary, depth=frame.depth)
+                                 self.glossary.dictionary, depth=frame.depth, noise=self.noise)
         seen, unknown = [], []
         for m in markers:
             if m.T_cam_tag is None:  # no size: an id the glossary does not list

@@ -2,24 +2,23 @@ version: 1
 name: pour_drink_hrc
 description: >
   pour_drink with a person helping (the thesis' section 4.7.4): the bottle and the glass start closed;
-  the arm asks the person to uncork the bottle and to take the lid off the glass, then picks, pours and
-  puts the bottle back. No answer within the timeout: the arm goes home and the task fails.
-include: [common.yaml]
+  the arm asks the person to take the lid off the glass, takes the bottle, brings it to the person, who
+  uncorks it while the arm holds it, pours, and gives the bottle back to the person, who corks it and
+  puts it away. No answer within the timeout (asked twice at a handover): the arm goes home and the task
+  fails.
+include: [common.yaml, handover.yaml]
 blackboard:
   bottle: bottle_a
-  uncork: "uncap:bottle_a"   # the request the person gets (VERB:OBJECT); keep it in step with `bottle`
   quantity: 20
   tilt: 80
   pour_method: dmp
-  place_method: dmp
   timeout: 60
 root:
   Sequence:
     name: pour a drink with help
     children:
       - SubTree: {ref: HOME}
-      - SubTree: {ref: ASK, prompt: "Please uncork the bottle", action: "{uncork}", timeout: "{timeout}"}
       - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", place_method: "{place_method}"}
+      - SubTree: {ref: POUR_WITH_HELP, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", timeout: "{timeout}"}
       - SubTree: {ref: HOME}

@@ -14,11 +14,20 @@ from ..registry import Param, register_node
 from .base import Leaf, NodeArgs, NodeFailure
 
 
+def _full_action(action, obj) -> str:
+    """VERB:OBJECT from `action` and, when it is given apart, `obj`."""
+    if obj is None:
+        return action
+    if not isinstance(action, str) or ":" in action:
+        raise ValueError(f"with object, action must be a bare VERB (e.g. uncap), got {action!r}")
+    return f"{action}:{obj}"
+
+
 def _check_action(params: dict) -> list[str]:
-    action = params.get("action")
-    if isinstance(action, str) and not action.startswith("{"):
+    action, obj = params.get("action"), params.get("object")
+    if isinstance(action, str) and not action.startswith("{") and not (isinstance(obj, str) and obj.startswith("{")):
         try:
-            parse_action(action)
+            parse_action(_full_action(action, obj))
         except ValueError as exc:
             return [str(exc)]
     return []
@@ -29,7 +38,8 @@ def _check_action(params: dict) -> list[str]:
     Param("prompt", "string", required=True, doc="what the person is asked, as shown to them"),
     Param("timeout", "number", default=60.0, minimum=0, doc="seconds of runner time to wait for an answer"),
     Param("action", "string", doc="what is asked as VERB:OBJECT, for a simulated person: uncap:bottle_a, "
-                                  "cap:glass, uncap:glass, take:glass"),
+                                  "cap:glass, uncap:glass, take:glass; or only the VERB, with `object`"),
+    Param("object", "string", doc="the OBJECT of `action` given apart (action: uncap, object: \"{bottle}\")"),
     Param("out", "string", direction="out", doc="the entry receiving the request id (for HumanConfirmed)")])
 class AskHuman(Leaf):
     """Publishes a request when it starts and is running until it is answered: success on confirm, failure
@@ -44,6 +54,7 @@ class AskHuman(Leaf):
         action = self.p("action") if self.has("action") else None
         if action is not None:
             try:
+                action = _full_action(action, self.p("object") if self.has("object") else None)
                 parse_action(action)
             except ValueError as exc:
                 raise NodeFailure(str(exc)) from None

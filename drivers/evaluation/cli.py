@@ -1,4 +1,4 @@
-"""CLI plugin: `bt-runtime eval FILE --trials N --seed S [--json FILE] [--set key=value]...`."""
+"""CLI plugin: `bt-runtime eval FILE --trials N --seed S [--randomize LEVEL|FILE] [--json FILE] [--set key=value]...`."""
 
 from __future__ import annotations
 
@@ -22,6 +22,8 @@ def register(subparsers) -> None:
     p.add_argument("--rate", type=positive_number, default=50.0, metavar="HZ", help="tick rate (default 50)")
     p.add_argument("--time-limit", type=positive_number, default=600.0, metavar="S",
                    help="fail a trial after S seconds of simulated time (default 600)")
+    p.add_argument("--randomize", metavar="LEVEL|FILE",
+                   help="randomised cells: level 0, 1 or 2, or a scenario YAML file (drivers/sim/randomize.py)")
     p.set_defaults(func=eval_command)
 
 
@@ -40,9 +42,17 @@ def eval_command(args) -> int:
         raise UserError(f"--trials must be at least 1, got {args.trials}")
     from .trials import evaluate, progress_bar
 
+    from ..sim import randomize
+
+    try:
+        randomize.spec(args.randomize)  # a bad level or scenario file fails before the first trial
+    except randomize.ScenarioError as exc:
+        raise UserError(str(exc)) from None
     doc = read_tree(args.file)
     report = evaluate(doc, args.trials, args.seed, parse_sets(args.set), progress=progress_bar(),
-                      rate=args.rate, time_limit=args.time_limit).as_dict()
+                      rate=args.rate, time_limit=args.time_limit,
+                      options={"randomize": args.randomize}).as_dict()
+    report["randomize"] = args.randomize
     print(summary(report))
     if args.json:
         write_atomic(args.json, json.dumps(report, indent=2) + "\n")

@@ -20,8 +20,6 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 from scipy.spatial.transform import Rotation
 
-from ..sim.liquid import FILL
-
 QUANTITY_TOLERANCE = 0.15
 SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
 SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
@@ -127,7 +125,7 @@ class Pour(Judge):
         return float(shaken.sum() * dt), float((shaken & ~capped).sum() * dt)
 
     def poured(self, bottle: str) -> int:
-        return FILL - self.cell.remaining(bottle)
+        return self.cell.poured(bottle)
 
     def pour_verdict(self, items) -> tuple[list[bool], list[str]]:
         outcomes, causes = [], []

@@ -30,6 +30,10 @@ OBJECTS = ("red_cube", "green_cube", "blue_cube", "basket", "tray", "bottle_a", 
 CAPS = {"bottle_a": "bottle_a_cap", "bottle_b": "bottle_b_cap", "glass": "glass_lid"}
 PARKED_CAPS = {"bottle_a_cap": (-0.08, 0.55), "bottle_b_cap": (-0.04, 0.55), "glass_lid": (0.02, 0.55)}
 HANDED_OVER = (0.75, -0.58)  # the person's corner of the table, outside the arm's workspace
+# where the person stands each object they were given (their corner; anything else at HANDED_OVER)
+PERSON_SPOTS = {"bottle_a": (0.59, -0.58), "bottle_b": (0.67, -0.58)}
+HANDOVER_SITE = "human"   # the handover pose: where the arm meets the person
+HANDOVER_REACH = 0.15     # m: the person reaches a held object this far from the handover pose
 
 
 def tag_png(tag_id: int) -> bytes:
@@ -88,6 +92,7 @@ class SimCell:
         self.data.ctrl[6] = GRIPPER_OPEN_M
         self.data.qpos[6:8] = GRIPPER_OPEN_M / 2
         self.seed = seed
+        self.given: set[str] = set()  # objects the person took from the gripper
         scene.apply(self.model, self.data, scene.layout(None if seed is None else np.random.default_rng(seed)))
         self.data.eq_active[:] = 1
         self.liquid.reset()
@@ -150,6 +155,19 @@ class SimCell:
     def remaining(self, bottle: str) -> int:
         return self.liquid.remaining[bottle]
 
+    def poured(self, bottle: str) -> int:
+        """Drops that left `bottle` since the reset (whatever its fill level)."""
+        return self.liquid.initial[bottle] - self.liquid.remaining[bottle]
+
+    def handover_distance(self, name: str) -> float:
+        """How far (m) object `name` is from the handover pose."""
+        return float(np.linalg.norm(self.object_pose(name)[0] - self.data.site(HANDOVER_SITE).xpos))
+
+    def with_person(self, name: str) -> bool:
+        """Whether the person took `name` from the gripper and it still stands in their corner."""
+        xy = np.array(PERSON_SPOTS.get(name, HANDED_OVER))
+        return name in self.given and float(np.linalg.norm(self.object_pose(name)[0][:2] - xy)) < 0.05
+
     def tag_poses(self) -> list[tuple[int, np.ndarray]]:
         """Every tag quad as (tag id, T_base_tag 4x4); the tag's z is the outward normal of its face."""
         out = []
@@ -181,17 +199,23 @@ class SimCell:
         self.data.eq_active[eq] = 1
         mujoco.mj_forward(self.model, self.data)
 
-    def take(self, name: str) -> None:
+    def take(self, name: str, reach: float | None = None) -> None:
         """The person takes `name` out of the gripper and stands it in their corner (a cap that is on stays
-        on). Raises ValueError when the gripper does not hold it."""
+        on). Raises ValueError when the gripper does not hold it, or, with `reach` (m), when it is farther
+        than that from the handover pose."""
         if self.held() != name:
             raise ValueError(f"the gripper does not hold {name} (it holds {self.held() or 'nothing'})")
+        if reach is not None and self.handover_distance(name) > reach:
+            raise ValueError(f"{name} is {self.handover_distance(name):.2f} m from the handover pose "
+                             f"(the person reaches {reach:.2f} m)")
         body = self.model.body(name)
         rest_z = self.model.qpos0[self.model.jnt_qposadr[body.jntadr[0]] + 2]
         cap = CAPS[name] if name in CAPS and self.is_capped(name) else None
         T_obj_cap = None if cap is None else np.linalg.inv(_pose_T(self.data, name)) @ _pose_T(self.data, cap)
-        scene.set_pose(self.model, self.data, name, np.array([*HANDED_OVER, rest_z]), Rotation.identity())
+        spot = PERSON_SPOTS.get(name, HANDED_OVER)
+        scene.set_pose(self.model, self.data, name, np.array([*spot, rest_z]), Rotation.identity())
         mujoco.mj_forward(self.model, self.data)
+        self.given.add(name)
         if T_obj_cap is not None:
             T = _pose_T(self.data, name) @ T_obj_cap
             scene.set_pose(self.model, self.data, cap, T[:3, 3], Rotation.from_matrix(T[:3, :3]))

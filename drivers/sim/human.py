@@ -2,10 +2,17 @@
 
 It watches the HRI channel every simulation step; a request it has not seen gets a reaction time (`delay`
 plus a seeded uniform jitter, in simulation seconds); when that has passed it performs the action on the
-SimCell and confirms. Actions: `uncap:<container>` (`SimCell.remove_cap`), `cap:<container>`
-(`SimCell.put_cap`); containers are the bottles and the glass. A request without an action is a plain
-question, confirmed. Anything else (including `take:<object>`: the cell has no way yet to take an object
-out of the gripper) is refused with the reason. Mode "refuse" refuses everything, for tests of that path.
+SimCell and confirms. Actions (`ACTIONS`):
+
+- `uncap:<container>`, `cap:<container>`: the cap or lid off or on (`SimCell.remove_cap`, `put_cap`), on the
+  table or, held by the gripper, within the person's reach of the handover pose (`SimCell.HANDOVER_REACH`);
+- `take:<object>`: takes it out of the gripper at the handover pose and keeps it (`SimCell.take`);
+- `put_away:<container>`: takes it out of the gripper at the handover pose, caps it and stands it in the
+  person's corner of the table.
+
+A request without an action is a plain question, confirmed. Anything else is refused with the reason.
+With `refusal` > 0 the person also refuses that fraction of requests (seeded), as a busy person would.
+Mode "refuse" refuses everything, for tests of that path.
 """
 
 from __future__ import annotations
@@ -18,8 +25,9 @@ from bt_runtime.backend import settings
 from bt_runtime.errors import UserError
 from bt_runtime.hri import HriChannel, Request, parse_action
 
-from .cell import CAPS, SimCell
+from .cell import CAPS, HANDOVER_REACH, SimCell
 
+ACTIONS = ("uncap", "cap", "take", "put_away")
 MODES = ("act", "refuse")
 HUMAN_OPTIONS = ("sim", "refuse", "silent")  # values of the backend option `human`
 
@@ -28,13 +36,15 @@ class SimHuman:
     """Answers `channel`'s requests on `cell`, stepped by the clock it was attached to."""
 
     def __init__(self, cell: SimCell, channel: HriChannel, delay: float = 2.0, jitter: float = 0.5,
-                 seed: int | None = None, mode: str = "act"):
+                 seed: int | None = None, mode: str = "act", refusal: float = 0.0):
         if mode not in MODES:
             raise ValueError(f"simulated person mode must be one of {', '.join(MODES)}, got {mode!r}")
         if delay < 0 or jitter < 0:
             raise ValueError(f"simulated person delay and jitter must be >= 0, got {delay}, {jitter}")
+        if not 0 <= refusal <= 1:
+            raise ValueError(f"simulated person refusal must be a fraction from 0 to 1, got {refusal}")
         self.cell, self.channel, self.mode = cell, channel, mode
-        self.delay, self.jitter = delay, jitter
+        self.delay, self.jitter, self.refusal = delay, jitter, refusal
         self._rng = random.Random(seed)
         self._due: dict[str, float] = {}  # request id -> when the person answers it
         self.done: list[tuple[str, str]] = []  # (request id, action) performed, for tests and evaluation
@@ -54,6 +64,10 @@ class SimHuman:
         if self.mode == "refuse":
             self.channel.answer(req.id, "refuse", "the simulated person was told to refuse", by="simulated person")
             return
+        if self.refusal and self._rng.random() < self.refusal:
+            self.channel.answer(req.id, "refuse", "the simulated person is busy (random refusal)",
+                                by="simulated person")
+            return
         problem = self._perform(req) if req.action else None
         if problem:
             self.channel.answer(req.id, "refuse", problem, by="simulated person")
@@ -63,18 +77,22 @@ class SimHuman:
     def _perform(self, req: Request) -> str | None:
         """Do the request's action on the cell; None when done, else why not."""
         verb, target = parse_action(req.action)
-        if verb == "take":
-            try:
-                self.cell.take(target)
-            except (ValueError, KeyError) as exc:
-                return f"cannot take {target}: {exc}"
-            self.done.append((req.id, req.action))
-            return None
-        if verb not in ("uncap", "cap"):
-            return f"the simulated person does not know how to '{verb}' (known: uncap, cap, take)"
-        if target not in CAPS:
+        if verb not in ACTIONS:
+            return f"the simulated person does not know how to '{verb}' (known: {', '.join(ACTIONS)})"
+        if verb != "take" and target not in CAPS:
             return f"'{target}' has no cap or lid (containers: {', '.join(CAPS)})"
-        (self.cell.remove_cap if verb == "uncap" else self.cell.put_cap)(target)
+        try:
+            if verb in ("take", "put_away"):
+                self.cell.take(target, reach=HANDOVER_REACH)
+            elif self.cell.held() == target and self.cell.handover_distance(target) > HANDOVER_REACH:
+                raise ValueError(f"{target} is held {self.cell.handover_distance(target):.2f} m from the "
+                                 f"handover pose (the person reaches {HANDOVER_REACH:.2f} m)")
+        except (ValueError, KeyError) as exc:
+            return f"cannot {verb} {target}: {exc}"
+        if verb == "uncap":
+            self.cell.remove_cap(target)
+        elif verb == "cap" or (verb == "put_away" and not self.cell.is_capped(target)):
+            self.cell.put_cap(target)
         self.done.append((req.id, req.action))
         return None
 
@@ -83,21 +101,27 @@ def provide(backend: Any, options: dict[str, Any]) -> None:
     """Service provider (entry point `sim_human` of `bt_runtime.services`, after `hri`): with a simulated
     cell and an HRI channel, attaches the simulated person the options ask for (see `attach`)."""
     if "sim" in backend.services and "hri" in backend.services:
-        attach(backend.services["sim"], backend.services["hri"], backend.clock, settings(options))
+        attach(backend.services["sim"], backend.services["hri"], backend.clock, settings(options),
+               backend.services.get("randomization"))
 
 
-def attach(cell: SimCell, channel: HriChannel, clock: Any, options: dict[str, Any]) -> SimHuman | None:
+def attach(cell: SimCell, channel: HriChannel, clock: Any, options: dict[str, Any],
+           scenario=None) -> SimHuman | None:
     """The simulated person the backend options ask for (`human`: "sim" by default, "refuse", "silent" for
-    nobody; `human_delay`, `human_jitter`, `seed`), stepped by `clock`; None when silent."""
+    nobody; `human_delay`, `human_jitter`, `seed`), stepped by `clock`; None when silent. A randomised
+    cell (`scenario`, a drivers.sim.randomize.Draw) sets the reaction time the options leave out and the
+    refusals."""
     human = options.get("human") or "sim"
     if human not in HUMAN_OPTIONS:
         raise UserError(f"option human must be one of {', '.join(HUMAN_OPTIONS)}, got {human!r}")
     if human == "silent":
         return None
     try:
-        person = SimHuman(cell, channel, delay=_number(options, "human_delay", 2.0),
-                          jitter=_number(options, "human_jitter", 0.5), seed=options.get("seed"),
-                          mode="refuse" if human == "refuse" else "act")
+        level = scenario.level if scenario is not None else None
+        person = SimHuman(cell, channel, delay=_number(options, "human_delay", level.human_delay_s if level else 2.0),
+                          jitter=_number(options, "human_jitter", level.human_jitter_s if level else 0.5),
+                          seed=options.get("seed"), mode="refuse" if human == "refuse" else "act",
+                          refusal=level.refusal_pct / 100 if level else 0.0)
     except ValueError as exc:
         raise UserError(f"simulated person: {exc}") from None
     clock.add_stepper(person.step)

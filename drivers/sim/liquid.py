@@ -40,9 +40,10 @@ class Liquid:
         self.lid = model.equality("glass_lid").id
         self.reset()
 
-    def reset(self, fill: int = FILL) -> None:
-        self.remaining = {name: fill for name in self.bottles}
-        self._fill = fill
+    def reset(self, fill: int | dict[str, int] = FILL) -> None:
+        """Every drop retired; each bottle holds `fill` drops (one count, or one per bottle; at most FILL)."""
+        self.initial = {name: int(fill[name] if isinstance(fill, dict) else fill) for name in self.bottles}
+        self.remaining = dict(self.initial)
         self._credit = dict.fromkeys(self.bottles, 0.0)
         self.in_glass = 0
         self.spilled = 0
@@ -61,7 +62,7 @@ class Liquid:
             if self.d.eq_active[cap] or self.remaining[name] <= 0:
                 self._credit[name] = 0.0
                 continue
-            threshold = np.radians(40 + 60 * (1 - self.remaining[name] / self._fill))
+            threshold = np.radians(40 + 60 * (1 - self.remaining[name] / FILL))
             flow = np.clip((self.tilt(name) - threshold) / np.radians(30), 0.0, 1.0)
             self._credit[name] = self._credit[name] + RATE_MAX * flow * dt if flow > 0 else 0.0
             while self._credit[name] >= 1 and self.remaining[name] > 0 and self._emit(body, spout):

@@ -25,12 +25,12 @@ ATTACHED = {"bottle_a_cap": ("bottle_a", 0.205), "bottle_b_cap": ("bottle_b", 0.
 HEIGHT = {"red_cube": 0.02, "green_cube": 0.02, "blue_cube": 0.02}
 
 
-def layout(rng: np.random.Generator | None) -> dict[str, tuple[np.ndarray, float]]:
-    """Object name -> (x, y) and yaw; nominal when `rng` is None."""
+def layout(rng: np.random.Generator | None, spread: float = 1.0) -> dict[str, tuple[np.ndarray, float]]:
+    """Object name -> (x, y) and yaw; nominal when `rng` is None; `spread` scales the jitter boxes."""
     placed: dict[str, tuple[np.ndarray, float]] = {}
     for name, (nominal, jitter, radius, spin) in PLACEMENT.items():
         for _ in range(200):
-            xy = np.array(nominal) + (0 if rng is None else rng.uniform(-1, 1, 2) * jitter)
+            xy = np.array(nominal) + (0 if rng is None else rng.uniform(-1, 1, 2) * jitter * spread)
             yaw = float(rng.uniform(-np.pi, np.pi)) if (rng is not None and spin) else 0.0
             if all(np.linalg.norm(xy - other) >= radius + PLACEMENT[n][2] for n, (other, _) in placed.items()):
                 break
