@@ -40,9 +40,8 @@ def summary(report: dict) -> str:
 def eval_command(args) -> int:
     if args.trials < 1:
         raise UserError(f"--trials must be at least 1, got {args.trials}")
-    from .trials import evaluate, progress_bar
-
     from ..sim import randomize
+    from .trials import evaluate, progress_bar
 
     try:
         randomize.spec(args.randomize)  # a bad level or scenario file fails before the first trial

@@ -5,7 +5,10 @@ was capped while it was being shaken) and rules at the end:
 - collect_objects: pick and place per object (every cube that was on the table must end in the basket);
 - pour_drink*: pick (the bottle was held), pour (the glass holds the requested quantity within 15 % and
   nothing was spilled), place (the bottle stands upright on the table, let go);
-- prepare_mixture*: pour per recipe item (what left that bottle within 15 % of its quantity, none
+- pour_drink_hrc, prepare_mixture_hrc (the handovers): as their tasks, with every bottle and the glass
+  picked, and place judged where the arm gives things to the person: each bottle with the person, capped
+  and standing; the glass with the person;
+- prepare_mixture: pour per recipe item (what left that bottle within 15 % of its quantity, none
   spilled), shake (the held glass oscillated, off its moving average, for at least SHAKE_TIME, and was
   capped all the while), place (the glass stands upright on the table, let go);
 - any other tree: its root's result.
@@ -19,6 +22,8 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 from scipy.spatial.transform import Rotation
+
+from ..sim.cell import CAPS
 
 QUANTITY_TOLERANCE = 0.15
 SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
@@ -165,7 +170,42 @@ class PrepareMixture(Pour):
         return Verdict({"pour": pours, "shake": [shaken], "place": [placed]}, causes)
 
 
-JUDGES = {"pick_and_place": PickAndPlace, "collect_objects": CollectObjects, "pour_drink": PourDrink,
+class Handovers:
+    """What the person was given: `given(obj)` holds when `obj` stands with the person, let go, and (a
+    container) capped."""
+
+    def given(self, obj: str) -> tuple[bool, str]:
+        standing, why = self.standing(obj)
+        with_person = self.cell.with_person(obj)
+        capped = obj not in CAPS or self.cell.is_capped(obj)
+        ok = standing and with_person and capped
+        return ok, "" if ok else (why or f"{obj} {'not with the person' if not with_person else 'not capped'}")
+
+
+class PourDrinkHrc(Handovers, PourDrink):
+    def verdict(self, tree_ok):
+        verdict = super().verdict(tree_ok)
+        bottle = self.board.get("bottle", "bottle_a")
+        given, why = self.given(bottle)
+        causes = [c for c in verdict.causes if not c.startswith(f"{bottle} not standing")] + ([] if given else [why])
+        return Verdict({**verdict.subtasks, "place": [given]}, causes)
+
+
+class PrepareMixtureHrc(Handovers, PrepareMixture):
+    def verdict(self, tree_ok):
+        verdict = super().verdict(tree_ok)
+        objects = [item["bottle"] for item in self.board.get("recipe", [])] + ["glass"]
+        picks = [obj in self.held for obj in objects]
+        places, causes = [], [c for c in verdict.causes if not c.startswith("glass not standing")]
+        for obj in objects:
+            given, why = self.given(obj)
+            places.append(given)
+            if not given:
+                causes.append(why)
+        return Verdict({**verdict.subtasks, "pick": picks, "place": places}, causes)
+
+
+JUDGES = {"pour_drink_hrc": PourDrinkHrc, "prepare_mixture_hrc": PrepareMixtureHrc, "pick_and_place": PickAndPlace, "collect_objects": CollectObjects, "pour_drink": PourDrink,
           "prepare_mixture": PrepareMixture}
 
 
