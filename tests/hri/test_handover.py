@@ -1,0 +1,105 @@
+"""Handovers in MuJoCo: the arm holds an object out at the person's handover pose, the simulated person
+works on it or takes it (trees/handover.yaml)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from py_trees.common import Status
+from scipy.spatial.transform import Rotation
+
+from bt_runtime import Context, Runner
+from bt_runtime.backend import make_backend
+from bt_runtime.clock import SteppedClock
+from bt_runtime.hri import CONFIRMED, REFUSED, HriChannel
+from bt_runtime.loader import build_tree
+from bt_runtime.treefile import read_tree
+from drivers.sim import SimCell, SimRobot, human
+from drivers.sim.cell import HANDOVER_SITE
+from drivers.sim.human import SimHuman
+from drivers.sim.teacher import Teacher, run_steps
+
+TREES = Path(__file__).parents[2] / "trees"
+
+
+def _run(options: dict, seed: int = 1):
+    """trees/handover.yaml (take the glass, hand it over) on the cell of `seed`: the result, the backend and
+    every state a request went through."""
+    backend = make_backend("sim", {"seed": seed, "human_delay": 0.5, "human_jitter": 0.1, **options})
+    states: list[tuple[str, str]] = []
+    backend.services["hri"].add_listener(lambda req: states.append((req.id, req.state)))
+    doc = read_tree(TREES / "handover.yaml")
+    tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=seed))
+    return Runner(tree, rate=50, time_limit=120).run(), backend, states
+
+
+def test_the_person_takes_the_glass_at_the_handover_pose():
+    result, backend, _ = _run({})
+    try:
+        cell = backend.services["sim"]
+        assert result.status == Status.SUCCESS
+        assert cell.with_person("glass") and cell.held() is None and cell.is_capped("glass")
+    finally:
+        backend.close()
+
+
+def test_a_person_who_refuses_leaves_the_glass_in_the_gripper():
+    result, backend, states = _run({"human": "refuse"})
+    try:
+        cell = backend.services["sim"]
+        assert result.status == Status.FAILURE
+        assert cell.held() == "glass" and not cell.with_person("glass")  # asked twice, then home, still holding
+        assert len({i for i, state in states if state == REFUSED}) == 2
+    finally:
+        backend.close()
+
+
+def test_the_handover_pose_of_the_trees_is_the_cell_s_site():
+    doc = yaml.safe_load((TREES / "handover.yaml").read_text())
+    cell = SimCell()
+    try:
+        position, quat = cell.object_pose(HANDOVER_SITE)
+        for name in ("BRING_TO_HUMAN", "GIVE_TO_HUMAN"):
+            at = doc["subtrees"][name]["ports"]["at"]["default"]
+            assert np.allclose(at["position"], position, atol=1e-6)
+            turn = Rotation.from_quat(at["orientation"]).inv() * Rotation.from_quat(quat)
+            assert np.degrees(turn.magnitude()) < 0.01
+    finally:
+        cell.close()
+
+
+@pytest.fixture(scope="module")
+def held_glass():
+    """A cell whose gripper holds the lidded glass where it stood, lifted 12 cm (far from the person)."""
+    cell = SimCell()
+    robot = SimRobot(cell)
+    steps = Teacher(cell, np.random.default_rng(0))._grasp_side(robot, "glass", 0.06, 0.12, turn=np.radians(15))
+    run_steps(robot, cell, [(kind, 600 if kind == "grip" else arg) for kind, arg in steps], None, 0.01)
+    assert cell.held() == "glass"
+    yield cell
+    cell.close()
+
+
+def _ask(cell, action: str) -> tuple[str, str]:
+    clock = SteppedClock()
+    channel = HriChannel(clock)
+    clock.add_stepper(SimHuman(cell, channel, delay=0.0, jitter=0.0).step)
+    req = channel.request("please", 5, action=action)
+    clock.wait(0.05)
+    return channel.get(req.id).state, channel.get(req.id).reason
+
+
+def test_the_person_reaches_a_held_object_only_at_the_handover_pose(held_glass, monkeypatch):
+    far = held_glass.handover_distance("glass")
+    assert far > human.HANDOVER_REACH
+    for action in ("take:glass", "put_away:glass", "uncap:glass"):
+        state, reason = _ask(held_glass, action)
+        assert state == REFUSED and f"{far:.2f} m from the handover pose" in reason
+    assert held_glass.held() == "glass" and held_glass.is_capped("glass")
+    # within reach (the reach stretched to where the glass is): opened, then closed and put away
+    monkeypatch.setattr(human, "HANDOVER_REACH", far + 0.01)
+    assert _ask(held_glass, "uncap:glass")[0] == CONFIRMED and not held_glass.is_capped("glass")
+    assert _ask(held_glass, "put_away:glass")[0] == CONFIRMED
+    held_glass.step(1.0)
+    assert held_glass.with_person("glass") and held_glass.is_capped("glass") and held_glass.held() is None
