@@ -9,9 +9,12 @@ from scipy.spatial.transform import Rotation
 
 from bt_runtime import UserError
 from bt_runtime.backend import make_backend
+from bt_runtime.cli import main
 from bt_runtime.clock import SteppedClock
 from bt_runtime.hri import REFUSED, HriChannel
+from bt_runtime.treefile import read_tree
 from drivers import kinematics
+from drivers.evaluation import evaluate
 from drivers.sim import randomize, scene
 from drivers.sim.human import SimHuman
 from drivers.sim.liquid import FILL
@@ -162,3 +165,13 @@ def test_the_randomised_person_refuses_and_takes_its_time():
 
 def test_docs_carry_the_level_table():
     assert randomize.describe() in (Path(__file__).parents[2] / "docs" / "tasks.md").read_text()
+
+
+def test_eval_at_a_level_repeats_exactly_for_a_seed(capsys):
+    doc = read_tree(Path(__file__).parents[2] / "trees" / "pick_and_place.yaml")
+    first, second = (evaluate(doc, 1, seed=7, options={"randomize": "2"}).as_dict() for _ in range(2))
+    for report in (first, second):
+        report.pop("wall_time_per_trial")
+    assert first == second
+    assert main(["eval", "trees/pick_and_place.yaml", "--randomize", "7"]) != 0
+    assert "randomize: level must be one of 0, 1, 2" in capsys.readouterr().err
