@@ -164,13 +164,15 @@ def apply(cell, d: Draw) -> None:
 
 def describe(levels: dict[int, Level] = LEVELS) -> str:
     """A Markdown table of what each level perturbs (docs/tasks.md carries it)."""
+    cube = 1000 * scene.PLACEMENT["red_cube"][1][0]
     rows = [
         ("hand-eye error (camera mount vs file)", lambda v: f"{v.hand_eye_mm:g} mm, {v.hand_eye_deg:g} deg"),
         ("focal length error", lambda v: f"+-{v.focal_pct:g} %"),
         ("principal point error", lambda v: f"+-{v.principal_px:g} px"),
         ("marker corner noise (std)", lambda v: f"{v.corner_px:g} px"),
         ("marker dropout per frame", lambda v: f"{v.dropout_pct:g} %"),
-        ("object placement box", lambda v: f"+{v.spread_pct:g} %"),
+        ("object placement box (a cube's, half-size)",
+         lambda v: f"+{v.spread_pct:g} % ({cube * (1 + v.spread_pct / 100):g} mm)"),
         ("object friction", lambda v: f"+-{v.friction_pct:g} %"),
         ("object mass", lambda v: f"+-{v.mass_pct:g} %"),
         ("bottle fill", lambda v: f"100 % to {100 - v.fill_pct:g} %"),
