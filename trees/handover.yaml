@@ -5,8 +5,11 @@ description: >
   BRING_TO_HUMAN (the arm holds an object out to the person, who works on it), GIVE_TO_HUMAN (the person
   takes it), POUR_WITH_HELP (take a closed bottle, have it opened, pour, give it back to be closed and put
   away) and SHAKE_AND_SERVE (shake the lidded glass and give it to the person). The handover pose is the
-  cell's `human` site: (0.40, -0.38, 0.30), a side grasp (tool x up: a held bottle stays upright)
-  approaching along yaw -90 deg (towards the person). Run on its own it hands the glass to the person.
+  cell's `human` site: (0.30, 0.35, 0.36), the person at the table's left side, a side grasp's TCP (tool
+  x up: a held bottle stands upright) approaching along yaw 105 deg, the way the drinks are taken, so
+  nothing turns in the gripper on the way (turned towards a person on the right side, a bottle slid 12 mm
+  in the fingers and, off by a 2 mm hand-eye error, then fell out during the pour). Run on its own it
+  hands the glass to the person.
 include: [common.yaml]
 root:
   Sequence:
@@ -18,33 +21,17 @@ root:
       - SubTree: {ref: HOME}
 
 subtrees:
-  TO_HUMAN:
-    description: >
-      Moves the held object to the handover pose `at` by way of `via` (the tool turned to approach along
-      +x): turned straight from a grasp approaching along +y, the arm would stretch out past the elbow
-      singularity.
-    ports:
-      at: {required: true}
-      via: {required: true}
-    root:
-      Sequence:
-        name: to the person
-        children:
-          - MoveTo: {name: turn towards the person, pose: "{via}"}
-          - MoveTo: {name: to the person, pose: "{at}"}
-
   BRING_TO_HUMAN:
     description: >
       Holds `object` out at the handover pose `at` and asks the person to do `action` to it while the arm
-      holds it (`uncap`: they open it). Waits up to `timeout` s; a refusal or no answer is
-      asked again once; then the arm goes home holding the object and the subtree fails.
+      holds it (`uncap`: they open it). Waits up to `timeout` s; a refusal or no answer is asked again
+      once; then the arm goes home holding the object and the subtree fails.
     ports:
       object: {required: true}
       action: {required: true}   # a VERB the person does to `object`
       prompt: {required: true}
       timeout: {default: 60}
-      at: {default: {position: [0.40, -0.38, 0.30], orientation: [0.5, -0.5, 0.5, 0.5]}}
-      via: {default: {position: [0.40, -0.15, 0.30], orientation: [0.7071, 0.0, 0.7071, 0.0]}}
+      at: {default: {position: [0.30, 0.35, 0.36], orientation: [0.4305, 0.561, 0.4305, -0.561]}}
     root:
       Fallback:
         name: hold it out or stop safely
@@ -54,7 +41,7 @@ subtrees:
               name: hold it out
               children:
                 - IsHolding: {object: "{object}"}
-                - SubTree: {ref: TO_HUMAN, at: "{at}", via: "{via}"}
+                - MoveTo: {name: to the person, pose: "{at}"}
                 - Retry:
                     attempts: 2
                     child:
@@ -68,20 +55,16 @@ subtrees:
 
   GIVE_TO_HUMAN:
     description: >
-      Holds `object` out at the handover pose `at`, asks the person to take it (`action`: `take`
-      keeps it, `put_away` closes it and stands it in their corner), lets go once they
-      confirm, backs away, checks the gripper is empty and goes home by way of `back`
-      (the tool approaching along yaw 60 deg: straight home the wrist ends a turn wound up, and a look
-      at the table from there fails at the joint limits). A refusal or no answer within `timeout` s is
-      asked again once; then the arm goes home still holding the object and the subtree fails.
+      Holds `object` out at the handover pose `at`, asks the person to take it (`action`: `take` keeps
+      it, `put_away` closes it and stands it in their corner), lets go once they confirm, backs away,
+      checks the gripper is empty and goes home. A refusal or no answer within `timeout` s is asked
+      again once; then the arm goes home still holding the object and the subtree fails.
     ports:
       object: {required: true}
       action: {required: true}   # a VERB the person does to `object`
       prompt: {required: true}
       timeout: {default: 60}
-      at: {default: {position: [0.40, -0.38, 0.30], orientation: [0.5, -0.5, 0.5, 0.5]}}
-      via: {default: {position: [0.40, -0.15, 0.30], orientation: [0.7071, 0.0, 0.7071, 0.0]}}
-      back: {default: {position: [0.35, -0.10, 0.30], orientation: [0.6124, 0.3536, 0.6124, -0.3536]}}
+      at: {default: {position: [0.30, 0.35, 0.36], orientation: [0.4305, 0.561, 0.4305, -0.561]}}
     root:
       Fallback:
         name: hand it over or stop safely
@@ -91,7 +74,7 @@ subtrees:
               name: hand it over
               children:
                 - IsHolding: {object: "{object}"}
-                - SubTree: {ref: TO_HUMAN, at: "{at}", via: "{via}"}
+                - MoveTo: {name: to the person, pose: "{at}"}
                 - Retry:
                     attempts: 2
                     child:
@@ -99,7 +82,6 @@ subtrees:
                 - GripperOpen
                 - MoveTo: {name: back away, pose: "{at}", tool_offset: [0.0, 0.0, -0.1]}
                 - Inverter: {child: {IsHolding: {}}}
-                - MoveTo: {name: turn back, pose: "{back}"}
                 - SubTree: {ref: HOME}
           - Sequence:
               name: not taken
@@ -108,25 +90,11 @@ subtrees:
                 - SubTree: {ref: HOME}
                 - Failure
 
-  BACK_FROM_HUMAN:
-    description: From the handover pose back to `to` plus `offset` (base frame), by way of `back`.
-    ports:
-      to: {required: true}
-      offset: {default: [0.0, 0.0, 0.0]}
-      back: {default: {position: [0.35, -0.10, 0.30], orientation: [0.6124, 0.3536, 0.6124, -0.3536]}}
-
-    root:
-      Sequence:
-        name: back from the person
-        children:
-          - MoveTo: {name: turn back, pose: "{back}"}
-          - MoveTo: {name: back over the table, pose: "{to}", offset: "{offset}"}
-
   POUR_WITH_HELP:
     description: >
-      Takes the closed `bottle`, has the person uncork it at the handover pose, pours `tilt` degrees'
-      worth over the glass (located beforehand: `glass_at`) and gives the bottle back to the person, who
-      corks it and puts it away.
+      Takes the closed `bottle`, lifts it over the other bottle, has the person uncork it at the handover
+      pose, comes back the same way, pours `tilt` degrees' worth over the glass (located beforehand:
+      `glass_at`) and gives the bottle back to the person, who corks it and puts it away.
     ports:
       bottle: {required: true}
       glass_at: {required: true}
@@ -138,8 +106,9 @@ subtrees:
         name: pour with help
         children:
           - SubTree: {ref: PICK_STRAIGHT, object: "{bottle}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", timeout: "{timeout}"}
-          - SubTree: {ref: BACK_FROM_HUMAN, to: "{stood_at}", offset: [0.0, 0.0, 0.13]}
+          - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
           - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", timeout: "{timeout}"}
 

@@ -29,9 +29,9 @@ OBJECTS = ("red_cube", "green_cube", "blue_cube", "basket", "tray", "bottle_a", 
            "bottle_a_cap", "bottle_b_cap", "glass_lid")
 CAPS = {"bottle_a": "bottle_a_cap", "bottle_b": "bottle_b_cap", "glass": "glass_lid"}
 PARKED_CAPS = {"bottle_a_cap": (-0.08, 0.55), "bottle_b_cap": (-0.04, 0.55), "glass_lid": (0.02, 0.55)}
-HANDED_OVER = (0.75, -0.58)  # the person's corner of the table, outside the arm's workspace
+HANDED_OVER = (0.26, 0.58)  # the person's corner of the table (their side, +y), past the parked caps
 # where the person stands each object they were given (their corner; anything else at HANDED_OVER)
-PERSON_SPOTS = {"bottle_a": (0.59, -0.58), "bottle_b": (0.67, -0.58)}
+PERSON_SPOTS = {"bottle_a": (0.10, 0.58), "bottle_b": (0.18, 0.58)}
 HANDOVER_SITE = "human"   # the handover pose: where the arm meets the person
 HANDOVER_REACH = 0.15     # m: the person reaches a held object this far from the handover pose
 

@@ -5,7 +5,7 @@ plus a seeded uniform jitter, in simulation seconds); when that has passed it pe
 SimCell and confirms. Actions (`ACTIONS`):
 
 - `uncap:<container>`, `cap:<container>`: the cap or lid off or on (`SimCell.remove_cap`, `put_cap`), on the
-  table or, held by the gripper, within the person's reach of the handover pose (`SimCell.HANDOVER_REACH`);
+  table or, held by the gripper, within the person's reach of the handover pose (`cell.HANDOVER_REACH`);
 - `take:<object>`: takes it out of the gripper at the handover pose and keeps it (`SimCell.take`);
 - `put_away:<container>`: takes it out of the gripper at the handover pose, caps it and stands it in the
   person's corner of the table.

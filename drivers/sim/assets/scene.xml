@@ -60,10 +60,11 @@
     <geom name="table" type="box" size="0.5 0.65 0.025" pos="0.35 0 -0.025" rgba="0.75 0.68 0.55 1"
           contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
     <camera name="scene_cam" pos="1.3 0 0.9" xyaxes="0 1 0 -0.687 0 0.727" fovy="50"/>
-    <!-- Handover pose: where the arm meets the person, a side grasp's TCP (tool x up, so a held bottle
-         stands upright) approaching along yaw -90 deg, towards the person at the table's right side. trees/handover.yaml
-         holds the same pose. -->
-    <site name="human" pos="0.40 -0.38 0.30" quat="0.5 0.5 -0.5 0.5" size="0.01" group="4"/>
+    <!-- Handover pose: where the arm meets the person at the table's left side (+y), a side grasp's TCP
+         (tool x up, so a held bottle stands upright) approaching along yaw 105 deg, the way the bottles
+         and the glass are taken: nothing turns in the gripper on the way. trees/handover.yaml holds the
+         same pose. -->
+    <site name="human" pos="0.30 0.35 0.36" quat="-0.561 0.4305 0.561 0.4305" size="0.01" group="4"/>
 
     <body name="red_cube" pos="0.35 -0.15 0.02">
       <freejoint name="red_cube"/>
