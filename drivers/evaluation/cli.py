@@ -1,5 +1,5 @@
 """CLI plugin: `bt-runtime eval FILE... --trials N --seed S [--workers N | --ray ADDRESS] [--sweep KEY=A,B]...
-[--json FILE] [--set key=value]...`.
+[--randomize LEVEL|FILE] [--json FILE] [--set key=value]...`.
 
 Every FILE is evaluated under every combination of the `--sweep` values (a sweep of methods x tasks x
 randomisation levels is one command); all trials of all of them are scheduled together.
@@ -46,6 +46,8 @@ def register(subparsers) -> None:
     p.add_argument("--rate", type=positive_number, default=50.0, metavar="HZ", help="tick rate (default 50)")
     p.add_argument("--time-limit", type=positive_number, default=600.0, metavar="S",
                    help="fail a trial after S seconds of simulated time (default 600)")
+    p.add_argument("--randomize", metavar="LEVEL|FILE",
+                   help="randomised cells: level 0, 1 or 2, or a scenario YAML file (drivers/sim/randomize.py)")
     p.set_defaults(func=eval_command)
 
 
@@ -67,8 +69,9 @@ def parse_sweeps(items: list[str]) -> list[dict]:
     return [dict(zip([k for k, _ in axes], combo, strict=True)) for combo in itertools.product(*[v for _, v in axes])]
 
 
-def settings(files: list[str], sets: dict, sweeps: list[dict]) -> list[tuple]:
-    """(file, sweep, (doc, overrides, options)) for every file and sweep combination."""
+def settings(files: list[str], sets: dict, sweeps: list[dict], base_options: dict | None = None) -> list[tuple]:
+    """(file, sweep, (doc, overrides, options)) for every file and sweep combination; a sweep's
+    `option:` values override `base_options`."""
     out = []
     for file in files:
         doc = read_tree(file)
@@ -77,7 +80,8 @@ def settings(files: list[str], sets: dict, sweeps: list[dict]) -> list[tuple]:
                   file=sys.stderr)
         for sweep in sweeps:
             overrides = {**sets, **{k: v for k, v in sweep.items() if not k.startswith(OPTION_PREFIX)}}
-            options = {k[len(OPTION_PREFIX):]: v for k, v in sweep.items() if k.startswith(OPTION_PREFIX)}
+            options = {**(base_options or {}),
+                       **{k[len(OPTION_PREFIX):]: v for k, v in sweep.items() if k.startswith(OPTION_PREFIX)}}
             out.append((file, sweep, (doc, overrides, options)))
     return out
 
@@ -95,14 +99,20 @@ def summary(report: dict) -> str:
 
 
 def eval_command(args) -> int:
+    from ..sim import randomize
     from .trials import evaluate_all, progress_bar
 
-    runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep))
+    try:
+        randomize.spec(args.randomize)  # a bad level or scenario file fails before the first trial
+    except randomize.ScenarioError as exc:
+        raise UserError(str(exc)) from None
+    runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep), {"randomize": args.randomize})
     started = time.perf_counter()
     reports = evaluate_all([run for _, _, run in runs], args.trials, args.seed, progress=progress_bar(),
                            workers=args.workers, ray_address=args.ray, rate=args.rate, time_limit=args.time_limit)
-    out = [{**report.as_dict(), **({"file": file, "sweep": sweep} if len(runs) > 1 else {})}
-           for (file, sweep, _), report in zip(runs, reports, strict=True)]
+    out = [{**report.as_dict(), "randomize": options.get("randomize"),
+            **({"file": file, "sweep": sweep} if len(runs) > 1 else {})}
+           for (file, sweep, (_, _, options)), report in zip(runs, reports, strict=True)]
     print("\n".join(summary(r) for r in out))
     n, elapsed = args.trials * len(runs), time.perf_counter() - started
     where = f"on Ray at {args.ray}" if args.ray else f"{min(args.workers, n)} at a time"

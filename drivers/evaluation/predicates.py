@@ -21,8 +21,7 @@ from bt_runtime.blackboard import Blackboard, MissingEntry, Scope, compile_value
 from bt_runtime.errors import UserError
 from bt_runtime.registry import did_you_mean
 
-from ..sim.cell import CAPS, HANDED_OVER, OBJECTS
-from ..sim.liquid import FILL
+from ..sim.cell import CAPS, OBJECTS
 
 QUANTITY_TOLERANCE = 0.15
 UPRIGHT_DEG = 10.0
@@ -141,7 +140,7 @@ class Poured(Predicate):
     doc = "what left `bottle` is `quantity` drops within `tolerance` (a fraction of it)"
 
     def result(self):
-        out = FILL - self.cell.remaining(self.bottle)
+        out = self.cell.poured(self.bottle)   # from its own fill level (randomised cells vary it)
         ok = _within(out, self.quantity, self.tolerance)
         return ok, "" if ok else f"{self.bottle}: {out} poured for {self.quantity:g} wanted"
 
@@ -214,11 +213,10 @@ class Shaken(Predicate):
 @predicate("with_person")
 class WithPerson(Predicate):
     args = {"object": Arg("object")}
-    doc = "`object` was handed over: it stands in the person's corner of the table, out of the gripper"
+    doc = "`object` was handed over: the person took it from the gripper and it stands in their corner"
 
     def result(self):
-        p, _ = self.cell.object_pose(self.object)
-        ok = float(np.linalg.norm(p[:2] - np.array(HANDED_OVER))) < WITH_PERSON and self.let_go(self.object)
+        ok = self.cell.with_person(self.object)
         return ok, "" if ok else f"{self.object} not with the person (at {self.where(self.object)})"
 
 

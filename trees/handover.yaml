@@ -1,0 +1,122 @@
+version: 1
+name: handover
+description: >
+  Subtrees of the handovers with a person (the thesis' section 4.7.4), for trees that include this file:
+  BRING_TO_HUMAN (the arm holds an object out to the person, who works on it), GIVE_TO_HUMAN (the person
+  takes it), POUR_WITH_HELP (take a closed bottle, have it opened, pour, give it back to be closed and put
+  away) and SHAKE_AND_SERVE (shake the lidded glass and give it to the person). The handover pose is the
+  cell's `human` site: (0.30, 0.35, 0.36), the person at the table's left side, a side grasp's TCP (tool
+  x up: a held bottle stands upright) approaching along yaw 105 deg, the way the drinks are taken, so
+  nothing turns in the gripper on the way (turned towards a person on the right side, a bottle slid 12 mm
+  in the fingers and, off by a 2 mm hand-eye error, then fell out during the pour). Run on its own it
+  hands the glass to the person.
+include: [common.yaml]
+poses:
+  # a side grasp's TCP (tool x up) approaching along yaw 105 deg: quaternion [0.4305, 0.561, 0.4305, -0.561]
+  handover: {position: [0.30, 0.35, 0.36], rpy_deg: [-75, -90, 0]}
+root:
+  Sequence:
+    name: hand the glass over
+    children:
+      - SubTree: {ref: HOME}
+      - SubTree: {ref: PICK_STRAIGHT, object: glass, view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
+      - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass"}
+      - SubTree: {ref: HOME}
+
+subtrees:
+  BRING_TO_HUMAN:
+    description: >
+      Holds `object` out at the handover pose `at` and asks the person to do `action` to it while the arm
+      holds it (`uncap`: they open it). Waits up to `timeout` s; a refusal or no answer is asked again
+      once; then the arm goes home holding the object and the subtree fails.
+    ports:
+      object: {required: true}
+      action: {required: true}   # a VERB the person does to `object`
+      prompt: {required: true}
+      timeout: {default: 60}
+      at: {default: handover}
+    root:
+      TryCatch:
+        try:
+          - IsHolding: {object: "{object}"}
+          - MoveTo: {name: to the person, pose: "{at}"}
+          - Retry:
+              attempts: 2
+              child:
+                AskHuman: {prompt: "{prompt}", action: "{action}", object: "{object}", timeout: "{timeout}"}
+        catch:
+          Sequence:
+            name: no help came
+            children:
+              - Log: {message: "no help with {object}: {prompt}"}
+              - SubTree: {ref: HOME}
+
+  GIVE_TO_HUMAN:
+    description: >
+      Holds `object` out at the handover pose `at`, asks the person to take it (`action`: `take` keeps
+      it, `put_away` closes it and stands it in their corner), lets go once they confirm, backs away,
+      checks the gripper is empty and goes home. A refusal or no answer within `timeout` s is asked
+      again once; then the arm goes home still holding the object and the subtree fails.
+    ports:
+      object: {required: true}
+      action: {required: true}   # a VERB the person does to `object`
+      prompt: {required: true}
+      timeout: {default: 60}
+      at: {default: handover}
+    root:
+      TryCatch:
+        try:
+          - IsHolding: {object: "{object}"}
+          - MoveTo: {name: to the person, pose: "{at}"}
+          - Retry:
+              attempts: 2
+              child:
+                AskHuman: {prompt: "{prompt}", action: "{action}", object: "{object}", timeout: "{timeout}"}
+          - GripperOpen
+          - MoveTo: {name: back away, pose: "{at}", tool_offset: [0.0, 0.0, -0.1]}
+          - Inverter: {child: {IsHolding: {}}}
+          - SubTree: {ref: HOME}
+        catch:
+          Sequence:
+            name: not taken
+            children:
+              - Log: {message: "{object} not taken: {prompt}"}
+              - SubTree: {ref: HOME}
+
+  POUR_WITH_HELP:
+    description: >
+      Takes the closed `bottle`, lifts it over the other bottle, has the person uncork it at the handover
+      pose, comes back the same way, pours `tilt` degrees' worth over the glass (located beforehand:
+      `glass_at`) and gives the bottle back to the person, who corks it and puts it away.
+    ports:
+      bottle: {required: true}
+      glass_at: {required: true}
+      tilt: {default: 60}
+      pour_method: {default: dmp}
+      timeout: {default: 60}
+    root:
+      Sequence:
+        name: pour with help
+        children:
+          - SubTree: {ref: PICK_STRAIGHT, object: "{bottle}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
+          - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", timeout: "{timeout}"}
+          - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
+          - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
+          - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", timeout: "{timeout}"}
+
+  SHAKE_AND_SERVE:
+    description: >
+      Takes the (lidded) glass, runs the learned shake where it was lifted and gives the glass to the
+      person.
+    ports:
+      duration_scale: {default: 1.0}
+      method: {default: dmp}
+      timeout: {default: 60}
+    root:
+      Sequence:
+        name: shake and serve
+        children:
+          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
+          - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
+          - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", timeout: "{timeout}"}
