@@ -32,7 +32,7 @@ class BehaviorCloning(Learner):
     def __init__(self, hidden=(64, 64), max_iter: int = 200, learning_rate: float = 1e-3,
                  goal_conditioned: bool = True, stop_tolerance: float = 2e-3, max_duration_factor: float = 2.0,
                  noisy_copies: int = 4, noise: float = 0.02, correction: float = 0.2, goal_gain: float = 5.0,
-                 seed: int = 0, **common):
+                 phase_input: bool = True, seed: int = 0, **common):
         hidden = [int(h) for h in ([hidden] if np.isscalar(hidden) else hidden)]
         if not hidden or min(hidden) < 1 or int(max_iter) < 1:
             raise SkillError(f"bc: hidden layers and max_iter must be positive, got {hidden}, {max_iter}")
@@ -47,13 +47,16 @@ class BehaviorCloning(Learner):
                          goal_conditioned=bool(goal_conditioned), stop_tolerance=float(stop_tolerance),
                          max_duration_factor=float(max_duration_factor), noisy_copies=int(noisy_copies),
                          noise=float(noise), correction=float(correction), goal_gain=float(goal_gain),
-                         seed=int(seed), **common)
+                         phase_input=bool(phase_input), seed=int(seed), **common)
 
-    def _inputs(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    def _inputs(self, state: np.ndarray, goal: np.ndarray, phase: np.ndarray) -> np.ndarray:
         # the goal-conditioned policy sees the state relative to the goal: with a handful of demos, feeding
         # state and goal separately diverged at new goals (leave-one-out on 4 reaches: 0.77 m RMSE against
         # 0.05 m), while goal - state is invariant to moving start and goal together
-        return goal - state if self.hyperparameters["goal_conditioned"] else state
+        x = goal - state if self.hyperparameters["goal_conditioned"] else state
+        # the phase (time over the demos' mean duration) tells the policy where it is in a motion that
+        # passes the same relative state twice (a pick goes down to the cube and back up towards its goal)
+        return np.column_stack([x, phase]) if self.hyperparameters["phase_input"] else x
 
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
         hp = self.hyperparameters
@@ -64,7 +67,7 @@ class BehaviorCloning(Learner):
             for copy in range(hp["noisy_copies"] + 1):
                 # noise injection: perturbed states learn to return towards the demo (an attractor)
                 eps = rng.normal(0.0, 1.0, ep.f[:-1].shape) * spread if copy else 0.0
-                xs_.append(self._inputs(ep.f[:-1] + eps, ep.goal.features))
+                xs_.append(self._inputs(ep.f[:-1] + eps, ep.goal.features, ep.t[:-1] / self.mean_duration))
                 dys_.append(np.diff(ep.f, axis=0) - hp["correction"] * eps
                             - self._pull(ep.f[:-1] + eps, ep.goal.features))
         x, dy = np.vstack(xs_), np.vstack(dys_)
@@ -96,10 +99,10 @@ class BehaviorCloning(Learner):
         """The spring part of a step: `goal_gain` (1/s) times the remaining displacement, over one fit step."""
         return min(self.hyperparameters["goal_gain"] * self.hyperparameters["fit_dt"], 1.0) * (goal - state)
 
-    def _step(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    def _step(self, state: np.ndarray, goal: np.ndarray, phase: float) -> np.ndarray:
         """One network step. Hand-written forward pass: sklearn's predict() re-validates its input on
         every call, which costs more than the network itself in a rollout of hundreds of steps."""
-        h = (self._inputs(state[None], goal)[0] - self.x_mean) / self.x_std
+        h = (self._inputs(state[None], goal, np.array([phase]))[0] - self.x_mean) / self.x_std
         for w, b in zip(self.coefs[:-1], self.intercepts[:-1], strict=True):
             h = np.maximum(h @ w + b, 0.0)
         return (h @ self.coefs[-1] + self.intercepts[-1]) * self.y_std + self.y_mean
@@ -110,12 +113,14 @@ class BehaviorCloning(Learner):
         max_steps = int(hp["max_duration_factor"] * self.mean_duration / fit_dt)
         states = [start.features]
         state = start.features
-        for _ in range(max_steps):
-            state = state + self._step(state, goal.features) + self._pull(state, goal.features)
+        for i in range(max_steps):
+            phase = i * fit_dt / self.mean_duration
+            state = state + self._step(state, goal.features, phase) + self._pull(state, goal.features)
             if np.any(state < self.lower) or np.any(state > self.upper):
                 break  # diverging: left the demos' region enlarged by half its size on each side
             states.append(state)
-            if np.all(np.abs(state - goal.features) <= hp["stop_tolerance"]):
+            if np.all(np.abs(state - goal.features) <= hp["stop_tolerance"]) and (
+                    not hp["phase_input"] or phase >= 1.0):
                 break
         states = np.array(states)
         natural = np.arange(len(states)) * fit_dt

@@ -13,10 +13,12 @@ from .trajectory import Trajectory
 
 
 def leave_one_out(demos: list[Demo], learners: dict[str, Callable[[], Learner]],
-                  progress: Callable[[float, str], None] | None = None, dt: float = 0.01):
+                  progress: Callable[[float, str], None] | None = None, dt: float = 0.01,
+                  compare: Callable[..., dict[str, float]] = metrics.compare):
     """For each held-out demo, fit every learner on the others and generate from the held-out demo's
-    start to its goal over its duration. Returns ({name: mean row}, {name: [generated Trajectory]},
-    held-out references (trimmed like the training demos))."""
+    start to its goal over its duration; `compare(generated, reference, training_time=...)` gives each
+    fold's row (`metrics.compare`, or `metrics.compare_rhythmic`). Returns ({name: mean row},
+    {name: [generated Trajectory]}, held-out references (trimmed like the training demos))."""
     if len(demos) < 2:
         raise SkillError(f"evaluate: leave-one-out needs at least 2 demos, got {len(demos)}")
     progress = progress or (lambda fraction, message: None)
@@ -32,7 +34,7 @@ def leave_one_out(demos: list[Demo], learners: dict[str, Callable[[], Learner]],
         for name, make in learners.items():
             model = make().fit(rest)
             traj = model.generate(start=start, goal=goal, duration=reference.duration, dt=dt)
-            rows[name].append(metrics.compare(traj, reference, training_time=model.training_time))
+            rows[name].append(compare(traj, reference, training_time=model.training_time))
             generated[name].append(traj)
             done += 1
             progress(done / total, f"{name} fold {i + 1}/{len(demos)}")

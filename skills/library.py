@@ -15,6 +15,7 @@ else of the project's checkout.
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import os
 import re
@@ -86,7 +87,14 @@ class SkillLibrary:
             return False
         if meta.get("method") != method or meta.get("skill") not in (None, skill):
             return False
-        return not demos or meta.get("demo_hashes") == [hashlib.sha256(f.read_bytes()).hexdigest() for f in demos]
+        if not demos:
+            return True
+        # trained by the learner as it is now: a changed default (or a new hyperparameter) retrains
+        from . import METHODS
+
+        defaults = json.loads(json.dumps(METHODS[method]().hyperparameters))
+        return (meta.get("hyperparameters") == defaults
+                and meta.get("demo_hashes") == [hashlib.sha256(f.read_bytes()).hexdigest() for f in demos])
 
     @staticmethod
     def _load(path: Path):

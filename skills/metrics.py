@@ -18,6 +18,7 @@ from .preprocess import resample_phase
 from .trajectory import Trajectory
 
 COLUMNS = ("RMSE_pos", "RMSE_ori", "EE_pos", "EE_ori", "d_H", "J", "t_train")
+RHYTHMIC_COLUMNS = ("f", "f_err", "A", "A_err", "t_train")   # Hz, Hz, m, m, s
 
 
 def _as_demo(x) -> Demo:
@@ -69,6 +70,16 @@ def compare(generated, reference, n: int = 200, training_time: float = float("na
     return {k: row[k] for k in COLUMNS}
 
 
+def compare_rhythmic(generated, reference, training_time: float = float("nan")) -> dict[str, float]:
+    """Row for a rhythmic skill: the generated oscillation's frequency `f` (Hz) and amplitude `A` (m, the
+    position's) and their absolute errors against the reference's (`rhythmic.measure_oscillation`)."""
+    from .rhythmic import measure_oscillation
+
+    gen, ref = _as_demo(generated), _as_demo(reference)
+    (f, a), (f_ref, a_ref) = (measure_oscillation(d.t, _split(d.y, d.pose)[0]) for d in (gen, ref))
+    return {"f": f, "f_err": abs(f - f_ref), "A": a, "A_err": abs(a - a_ref), "t_train": training_time}
+
+
 def mean_rows(rows: list[dict[str, float]]) -> dict[str, float]:
     """Column-wise mean of several rows (leave-one-out folds)."""
-    return {k: float(np.mean([r[k] for r in rows])) for k in COLUMNS}
+    return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}

@@ -26,6 +26,7 @@ as it empties pours a quantity set by the tilt; `hold` lets a slow flow finish.
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from functools import lru_cache
 
 import numpy as np
@@ -34,7 +35,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import NodeFailure
 from bt_runtime.registry import Param, register_node
-from drivers.execution import Path, check_trajectory, retime
+from drivers.execution import TOLERANCE, Path, check_trajectory, retime
 from drivers.nodes import (
     GRIPPER_OPEN,
     POSE_OFFSET,
@@ -53,7 +54,7 @@ DT = 0.01
 METHODS = ("dmp", "gmm", "bc", "replay", "rhythmic")
 EVENT_MIN_CHANGE = 100   # vendor units: a smaller change of the gripper profile is no gripper event
 TILT_REST = np.radians(3.0)
-START_TOLERANCE = 0.005  # m: a given start further than this from the arm is moved to first
+START_TOLERANCE = (0.005, np.radians(1.0))  # m, rad: a motion starting further from the arm is moved to first
 
 log = logging.getLogger("skills.nodes")
 
@@ -147,17 +148,29 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
             Rotation.concatenate([rotations[head], tip[1], blend_r, back[1], rotations[tail]]))
 
 
-def fit_limits(path: Path, limits, tries: int = 5) -> Path:
-    """`path` slowed down uniformly until its sampled speeds and accelerations pass the robot's check
-    (retime's estimate from the input samples can fall short of what the resampled path shows). A path
-    the check refuses for another reason (the workspace) is returned as it is, for the driver to refuse."""
-    path = retime(path, limits, DT)
+def near(a, b) -> bool:
+    """Whether two poses (position, quaternion) are within START_TOLERANCE of each other."""
+    angle = (Rotation.from_quat(a[1]) * Rotation.from_quat(b[1]).inv()).magnitude()
+    return bool(np.linalg.norm(np.asarray(a[0]) - np.asarray(b[0])) <= START_TOLERANCE[0] and angle <= START_TOLERANCE[1])
+
+
+def fit_limits(path: Path, limits, tries: int = 10) -> Path:
+    """`path` slowed down uniformly until its sampled speeds and accelerations are within the limits
+    themselves, not only within the check's tolerance: the driver retimes what it is given again, and a
+    path over a limit by less than the tolerance is slowed by a factor that moves every sample off the
+    grid, and resampled between the samples of a rollout (BC's) its accelerations grew by 7 %, past the
+    tolerance (refused: "TCP acceleration 1.661 m/s^2 exceeds the limit 1.5"). Within the limits the
+    driver's retime keeps the path as it is. A path the check refuses for another reason (the workspace)
+    is returned as it is, for the driver to refuse."""
+    strict = replace(limits, **{name: getattr(limits, name) / TOLERANCE for name in
+                                ("max_tcp_speed", "max_tcp_acc", "max_angular_speed", "max_angular_acc")})
+    path = retime(path, strict, DT)
     for _ in range(tries):
         try:
-            check_trajectory(path, limits)
+            check_trajectory(path, strict)
             return path
         except TrajectoryRefused:
-            path = retime(Path(path.t * 1.25, path.position, path.orientation), limits, DT)
+            path = retime(Path(path.t * 1.05, path.position, path.orientation), strict, DT)
     return path
 
 
@@ -190,12 +203,13 @@ class Skill(MotionLeaf):
     def plan(self):
         robot = self.robot()
         model = self.context.service("skills").model(self.p("skill"), self.p("method"))
-        start = commanded_pose(robot)
-        if self.has("start"):
-            start = pose_parts(robot, self.p("start"))
-            if np.linalg.norm(start[0] - commanded_pose(robot)[0]) > START_TOLERANCE:
-                yield "to start", lambda: move_slow_enough(robot, *start)
+        here = commanded_pose(robot)
+        start = pose_parts(robot, self.p("start")) if self.has("start") else here
         parts, event = self.generate(model, start, robot)
+        # the motion's own first pose: `start` when given, the recorded one for a replay (which ignores it)
+        first = (parts[0].position[0], parts[0].orientation[0])
+        if not near(first, here):
+            yield "to start", lambda: move_slow_enough(robot, *first)
         name = self.p("skill")
         yield name, lambda: robot.execute(parts[0])
         if event is not None:

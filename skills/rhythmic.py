@@ -60,10 +60,31 @@ def estimate_frequency(t: np.ndarray, y: np.ndarray, harmonics: int, min_frequen
     peak = freqs[band[np.argmax(spectrum[band])]] if band.size else 0.0
     if peak <= 0 or spectrum[band].max() <= 1e-12:
         raise SkillError("rhythmic: the demonstration does not oscillate")
-    bin_width = 1.0 / (len(y) * dt)
+    # within half a bin of the peak, and not below min_frequency: over a short span a bin is wide, and
+    # a search down to a whole bin below reached half the frequency, where the second harmonic fits the
+    # oscillation as well (one SHAKE demo: 1.16 Hz for 2.30 Hz, which pulled the model to 2.16 Hz)
+    half_bin = 0.5 / (len(y) * dt)
     result = minimize_scalar(lambda f: _residual(t, y, 2 * np.pi * f, harmonics),
-                             bounds=(max(peak - bin_width, 1e-3), peak + bin_width), method="bounded")
+                             bounds=(max(peak - half_bin, min_frequency, 1e-3), peak + half_bin), method="bounded")
     return 2 * np.pi * result.x
+
+
+def measure_oscillation(t: np.ndarray, y: np.ndarray, min_frequency: float = 1.5) -> tuple[float, float]:
+    """(frequency in Hz, amplitude) of the oscillation in a uniformly sampled y (N, D), as a person would
+    read them off a plot: motion slower than `min_frequency` (Hz) filtered out, the direction it
+    oscillates along (the principal axis of what is left), and over the span where its envelope is at
+    least STEADY of its peak, the frequency (`estimate_frequency`) and the first harmonic's amplitude (least
+    squares beside a trend, so the filter does not shrink it)."""
+    sos = butter(4, min_frequency, btype="highpass", fs=1.0 / (t[1] - t[0]), output="sos")
+    osc = sosfiltfilt(sos, y, axis=0)
+    axis = np.linalg.svd(osc - osc.mean(axis=0), full_matrices=False)[2][0]
+    along, raw = osc @ axis, y @ axis
+    envelope = np.abs(hilbert(along))
+    span = np.flatnonzero(envelope >= STEADY * envelope.max())
+    ts, lo, hi = t[span[0]:span[-1] + 1], span[0], span[-1] + 1
+    omega = estimate_frequency(ts, raw[lo:hi], 1, min_frequency, along[lo:hi])
+    c = np.linalg.lstsq(_fit_design(ts, omega, 1), raw[lo:hi], rcond=None)[0]
+    return omega / (2 * np.pi), float(np.hypot(c[TREND_TERMS], c[TREND_TERMS + 1]))
 
 
 class RhythmicDMP(Learner):
