@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 import yaml
 
@@ -59,14 +60,31 @@ def port_number(text: str) -> int:
 
 
 def parse_sets(items: list[str]) -> dict:
-    """`--set key=value` pairs; values are YAML scalars or flow collections (`n=3`, `xs=[1, 2]`)."""
+    """`--set key=value` pairs, values YAML scalars or flow collections (`n=3`, `xs=[1, 2]`), and
+    `--set @FILE`: every entry of a YAML mapping file (a preset such as trees/presets/thesis.yaml);
+    later items override earlier ones."""
     out = {}
     for item in items:
+        if item.startswith("@"):
+            out.update(_set_file(item[1:]))
+            continue
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise UserError(f"--set {item!r}: expected key=value")
+            raise UserError(f"--set {item!r}: expected key=value or @FILE")
         try:
             out[key.strip()] = yaml.safe_load(value) if value.strip() else ""
         except yaml.YAMLError:
             raise UserError(f"--set {item!r}: the value is not valid YAML") from None
     return out
+
+
+def _set_file(path: str) -> dict:
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise UserError(f"--set @{path}: cannot read it: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise UserError(f"--set @{path}: not valid YAML: {exc}") from None
+    if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
+        raise UserError(f"--set @{path}: expected a mapping of blackboard keys to values")
+    return data

@@ -14,6 +14,10 @@ from sklearn.neural_network import MLPRegressor
 
 from .base import Endpoint, Episode, Learner, Progress
 from .errors import SkillError, check
+from .trajectory import min_jerk
+
+PULL_RAMP = 0.05  # share of the demos' mean duration over which the spring towards the goal comes in
+STEP_MARGIN = 1.5  # a rollout step is at most this times the demos' largest step, per feature
 
 
 class BehaviorCloning(Learner):
@@ -67,9 +71,10 @@ class BehaviorCloning(Learner):
             for copy in range(hp["noisy_copies"] + 1):
                 # noise injection: perturbed states learn to return towards the demo (an attractor)
                 eps = rng.normal(0.0, 1.0, ep.f[:-1].shape) * spread if copy else 0.0
-                xs_.append(self._inputs(ep.f[:-1] + eps, ep.goal.features, ep.t[:-1] / self.mean_duration))
+                phase = ep.t[:-1] / self.mean_duration
+                xs_.append(self._inputs(ep.f[:-1] + eps, ep.goal.features, phase))
                 dys_.append(np.diff(ep.f, axis=0) - hp["correction"] * eps
-                            - self._pull(ep.f[:-1] + eps, ep.goal.features))
+                            - self._pull(ep.f[:-1] + eps, ep.goal.features, phase))
         x, dy = np.vstack(xs_), np.vstack(dys_)
         self.x_mean, self.x_std = x.mean(axis=0), x.std(axis=0) + 1e-9
         self.y_mean, self.y_std = dy.mean(axis=0), dy.std(axis=0) + 1e-9
@@ -92,12 +97,23 @@ class BehaviorCloning(Learner):
                     break
         self.coefs, self.intercepts = mlp.coefs_, mlp.intercepts_
         every = np.vstack([ep.f for ep in episodes])
+        # no rollout step faster than the demos went (per feature, with a margin): at a goal beyond the
+        # demos' the network's step can be several times that (a pick of a cube turned 46 deg: 1.4 rad/s
+        # from the first sample), and slowing the whole motion to the limits for it took 28 s
+        self.max_step = STEP_MARGIN * np.max([np.abs(np.diff(ep.f, axis=0)).max(axis=0) for ep in episodes], axis=0)
         margin = 0.5 * np.ptp(every, axis=0) + hp["stop_tolerance"]
         self.lower, self.upper = every.min(axis=0) - margin, every.max(axis=0) + margin
 
-    def _pull(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """The spring part of a step: `goal_gain` (1/s) times the remaining displacement, over one fit step."""
-        return min(self.hyperparameters["goal_gain"] * self.hyperparameters["fit_dt"], 1.0) * (goal - state)
+    def _pull(self, state: np.ndarray, goal: np.ndarray, phase) -> np.ndarray:
+        """The spring part of a step: `goal_gain` (1/s) times the remaining displacement, over one fit step;
+        with the phase as input it rises from 0 at the start to full at the demos' mean duration (minimum
+        jerk), so that the motion starts from rest: at full strength from the first step, a pick from
+        the rest pose started turning at 7.9 rad/s and was slowed to 23 s to fit the limits."""
+        hp = self.hyperparameters
+        gain = min(hp["goal_gain"] * hp["fit_dt"], 1.0)
+        if hp["phase_input"]:
+            gain = gain * np.reshape(min_jerk(np.clip(phase / PULL_RAMP, 0.0, 1.0)), (-1, 1) if np.ndim(phase) else ())
+        return gain * (goal - state)
 
     def _step(self, state: np.ndarray, goal: np.ndarray, phase: float) -> np.ndarray:
         """One network step. Hand-written forward pass: sklearn's predict() re-validates its input on
@@ -115,7 +131,8 @@ class BehaviorCloning(Learner):
         state = start.features
         for i in range(max_steps):
             phase = i * fit_dt / self.mean_duration
-            state = state + self._step(state, goal.features, phase) + self._pull(state, goal.features)
+            step = np.clip(self._step(state, goal.features, phase), -self.max_step, self.max_step)
+            state = state + step + self._pull(state, goal.features, phase)
             if np.any(state < self.lower) or np.any(state > self.upper):
                 break  # diverging: left the demos' region enlarged by half its size on each side
             states.append(state)
@@ -130,13 +147,13 @@ class BehaviorCloning(Learner):
 
     def _state(self) -> dict[str, np.ndarray]:
         state = {"x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std,
-                 "lower": self.lower, "upper": self.upper}
+                 "lower": self.lower, "upper": self.upper, "max_step": self.max_step}
         for i, (w, b) in enumerate(zip(self.coefs, self.intercepts, strict=True)):
             state[f"coef_{i}"], state[f"intercept_{i}"] = w, b
         return state
 
     def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
-        for name in ("x_mean", "x_std", "y_mean", "y_std", "lower", "upper"):
+        for name in ("x_mean", "x_std", "y_mean", "y_std", "lower", "upper", "max_step"):
             setattr(self, name, arrays[name])
         n = len(self.hyperparameters["hidden"]) + 1
         self.coefs = [arrays[f"coef_{i}"] for i in range(n)]

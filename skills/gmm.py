@@ -12,9 +12,12 @@ Re-targeting to a new start and goal:
   weights, which leaves the regression as it is elsewhere. (Spreading the correction over the whole
   motion, as a linear blend or the scaling below does, measured 15 % worse than the raw GMR there.)
   Then the spatial re-targeting from the demos' mean start s and goal g to the new s' and g': per
-  feature, the curve is scaled by (g' - s') / (g - s) about the start; a feature whose demos barely
-  move between start and goal (|g - s| under 10 % of its range) is shifted instead, blending the start
-  offset into the goal offset along the phase. Both end exactly on s' and g'.
+  feature, the curve is scaled by (g' - s') / (g - s) about the start when the motion is mostly the
+  way from start to goal (|g - s| at least half the feature's range); any other feature is shifted,
+  blending the start offset into the goal offset along the phase. Both end exactly on s' and g'. (Scaled
+  from 10 % of the range, the POUR's height, 2 cm from start to goal under a 7 cm dip while tipping, was
+  multiplied by the new goal's height difference: the dip ranged 3.2 to 16.3 cm for goals 2 cm lower to
+  2 cm higher, against 5.8 to 7.9 cm in the demos; shifted, 6.2 to 8.0 cm.)
 
 The time factor (`time_factor`, the thesis' gamma) is temporal: the default duration of a generated
 motion is time_factor times the demos' mean duration (GMR runs on the phase, so the same curve is
@@ -212,7 +215,7 @@ class GMMGMR(Learner):
         """Spatial re-targeting of the anchored mean from the demos' start and goal to new ones."""
         s_old, g_old = self.demo_start, self.demo_goal
         span = g_old - s_old
-        stretch = np.abs(span) > 0.1 * np.maximum(self.feature_range, 1e-12)
+        stretch = np.abs(span) >= 0.5 * np.maximum(self.feature_range, 1e-12)
         scale = np.where(stretch, (g_new - s_new) / np.where(stretch, span, 1.0), 1.0)
         scaled = s_new + scale * (mean - s_old)
         shifted = mean + (s_new - s_old) * (1 - phases[:, None]) + (g_new - g_old) * phases[:, None]

@@ -1,0 +1,9 @@
+# The learning method of each skill as the thesis chose them (its Tables 5.6 and 5.8), for any task tree:
+#   bt-runtime run trees/prepare_mixture.yaml --set @data/presets/thesis.yaml
+#   bt-runtime eval trees/pick_and_place.yaml --set @data/presets/thesis.yaml
+# SHAKE by replay is the thesis' stated choice; PICK by BC, POUR by GMM-GMR and PLACE by the DMP are
+# to be checked against those tables. Keys a tree does not use are ignored.
+pick_method: bc
+place_method: dmp
+pour_method: gmm
+shake_method: replay
