@@ -13,7 +13,7 @@ export MUJOCO_GL ?= egl
 DEMO_TREE ?= trees/prepare_mixture_hrc.yaml
 DEMO_ARGS ?= --seed 1 --log runs/demo.jsonl --publish --realtime
 
-.PHONY: setup demo test lint docs bench clean
+.PHONY: setup demo test lint docs skill-tables bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -35,6 +35,11 @@ lint: setup
 docs: setup
 	$(BIN)/bt-runtime nodes --format markdown > docs/nodes.md.tmp && mv docs/nodes.md.tmp docs/nodes.md
 	$(BIN)/bt-runtime schema --out docs/tree.schema.json
+
+# the leave-one-out tables of docs/skills.md
+skill-tables: setup
+	for s in pick place pour; do $(BIN)/bt-runtime evaluate-skill $$s --demos data/demos/$$s --methods dmp,gmm --markdown docs/skills.md || exit 1; done
+	$(BIN)/bt-runtime evaluate-skill shake --demos data/demos/shake --methods rhythmic,replay,dmp --markdown docs/skills.md
 
 bench: setup
 	for b in bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

@@ -131,8 +131,8 @@ class BehaviorCloning(Learner):
         state = start.features
         for i in range(max_steps):
             phase = i * fit_dt / self.mean_duration
-            step = np.clip(self._step(state, goal.features, phase), -self.max_step, self.max_step)
-            state = state + step + self._pull(state, goal.features, phase)
+            step = self._step(state, goal.features, phase) + self._pull(state, goal.features, phase)
+            state = state + np.clip(step, -self.max_step, self.max_step)
             if np.any(state < self.lower) or np.any(state > self.upper):
                 break  # diverging: left the demos' region enlarged by half its size on each side
             states.append(state)

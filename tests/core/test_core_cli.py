@@ -41,6 +41,22 @@ def test_run_exit_codes_follow_the_root_status(tmp_path):
     assert main(["run", str(ok), "--robot", "none", "--set", "novalue"]) == 2
 
 
+def test_set_from_a_preset_file(tmp_path, capsys):
+    from bt_runtime.argtypes import parse_sets
+
+    preset = tmp_path / "preset.yaml"
+    preset.write_text("# a preset\nmethod: bc\nn: 3\n")
+    assert parse_sets([f"@{preset}", "n=4"]) == {"method": "bc", "n": 4}  # later items override
+    assert parse_sets(["n=4", f"@{preset}"]) == {"method": "bc", "n": 3}
+    ok = tree_file(tmp_path, SUCCESS_TREE, "ok.yaml")
+    assert main(["run", str(ok), "--robot", "none", "--set", f"@{preset}"]) == 0
+    (tmp_path / "list.yaml").write_text("[1, 2]\n")
+    for bad, message in ((tmp_path / "list.yaml", "expected a mapping"), (tmp_path / "none.yaml", "cannot read")):
+        capsys.readouterr()
+        assert main(["run", str(ok), "--robot", "none", "--set", f"@{bad}"]) == 2
+        assert message in capsys.readouterr().err
+
+
 def test_time_limit_fails_and_halts(tmp_path):
     flag = tmp_path / "halted"
     tree = tree_file(tmp_path, f"root: {{TouchOnHalt: {{path: '{flag}'}}}}\n")
