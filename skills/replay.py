@@ -23,7 +23,11 @@ class Replay(Learner):
         index = self.hyperparameters["demo_index"]
         if not -len(demos) <= index < len(demos):
             raise SkillError(f"replay: demo_index {index} but there are {len(demos)} demos")
-        return super().fit([demos[index]], progress)
+        super().fit([demos[index]], progress)
+        # trained on the whole set as far as the library is concerned (it picks one): else its cache,
+        # keyed by every demonstration's hash, never matched and retrained the replay in every run
+        self.demo_hashes, self.demo_sources = [d.sha256 for d in demos], [d.source for d in demos]
+        return self
 
     def generate(self, start=None, goal=None, duration=None, dt=0.01, span="motion"):
         """The recorded trajectory; `start` and `goal` are accepted and ignored."""
