@@ -26,8 +26,8 @@ def test_model_roundtrip(tmp_path, cls):
     assert np.allclose(model.generate().y, loaded.generate().y, rtol=0, atol=1e-12)
     meta = skills.read_metadata(path)
     assert meta["format_version"] == FORMAT_VERSION and meta["method"] == cls.method
-    used = demos[:1] if cls is skills.Replay else demos
-    assert meta["demo_hashes"] == [d.sha256 for d in used] and meta["training_time"] > 0
+    # every demonstration given, also for the replay (which uses one): the library's cache compares them all
+    assert meta["demo_hashes"] == [d.sha256 for d in demos] and meta["training_time"] > 0
     assert {"numpy", "scipy", "scikit-learn"} <= set(meta["versions"])
     assert [p.name for p in path.parent.iterdir()] == ["m.npz"]  # no temporary left behind
 
