@@ -27,9 +27,10 @@ class BehaviorCloning(Learner):
     compounding errors: `noisy_copies` copies of the demos with states perturbed by `noise` times each
     feature's range, whose targets take back `correction` of the perturbation per step; goal_gain (1/s):
     a spring towards the goal added to every step (the network learns the rest of the demos' steps), so
-    the rollout converges on the goal. Leave-one-out on the 8 PICK demos, endpoint error: 17.2 cm mean
-    without it (the evaluate-skill table), 10.9 cm at 2/s, 0.77 cm at 5/s (7 folds within 2 mm, one at
-    5.0 cm)."""
+    the rollout converges on the goal; phase_input: the phase is an input (see `_inputs`). Measured on
+    the PICK demos from the rest pose to 6 cube poses: without the phase the gripper came down 6.5 to
+    11 cm beside the cube (the last 3 cm above it) and the closing sample missed the grasp by up to
+    45 cm; with it, 1 to 2 mm beside it and 3.6 cm at most."""
 
     method = "bc"
 
