@@ -157,11 +157,10 @@ def near(a, b) -> bool:
 def fit_limits(path: Path, limits, tries: int = 10) -> Path:
     """`path` slowed down uniformly until its sampled speeds and accelerations are within the limits
     themselves, not only within the check's tolerance: the driver retimes what it is given again, and a
-    path over a limit by less than the tolerance is slowed by a factor that moves every sample off the
-    grid, and resampled between the samples of a rollout (BC's) its accelerations grew by 7 %, past the
-    tolerance (refused: "TCP acceleration 1.661 m/s^2 exceeds the limit 1.5"). Within the limits the
-    driver's retime keeps the path as it is. A path the check refuses for another reason (the workspace)
-    is returned as it is, for the driver to refuse."""
+    path over a limit by less than the tolerance is slowed there by a factor that moves every sample off
+    the grid, where the resampled accelerations of an uneven path (a BC rollout) can exceed the
+    tolerance. Within the limits the driver's retime keeps the path as it is. A path the check refuses
+    for another reason (the workspace) is returned as it is, for the driver to refuse."""
     strict = replace(limits, **{name: getattr(limits, name) / TOLERANCE for name in
                                 ("max_tcp_speed", "max_tcp_acc", "max_angular_speed", "max_angular_acc")})
     path = retime(path, strict, DT)
