@@ -61,7 +61,7 @@ def port_number(text: str) -> int:
 
 def parse_sets(items: list[str]) -> dict:
     """`--set key=value` pairs, values YAML scalars or flow collections (`n=3`, `xs=[1, 2]`), and
-    `--set @FILE`: every entry of a YAML mapping file (a preset such as trees/presets/thesis.yaml);
+    `--set @FILE`: every entry of a YAML mapping file (a preset such as data/presets/thesis.yaml);
     later items override earlier ones."""
     out = {}
     for item in items:

@@ -30,7 +30,7 @@ print(f"{len(demos)} demonstrations; the learnt motion lasts {moved.t[-1]:.2f} s
 limits = Limits()
 path = retime(moved, limits, 0.01)             # slowed down uniformly if it is too fast for the arm
 try:
-    joints = check_trajectory(path, limits, ik=kinematics.ik)
+    joints = check_trajectory(path, limits, q_start=kinematics.HOME)   # IK of every sample too
     print(f"within the limits: {len(path.t)} samples, joint path {joints.shape}")
 except TrajectoryRefused as exc:
     raise SystemExit(f"refused: {exc}") from None

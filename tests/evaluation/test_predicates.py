@@ -80,6 +80,7 @@ def test_upright_with_person_and_capped(cell, tmp_path):
     assert verdict(cell, doc).subtasks == {"place": [True], "hand": [False], "close": [True]}
     put(cell, "bottle_a", at + [0, 0, 0.05], Rotation.from_euler("x", 30, degrees=True))
     put(cell, "glass", [*HANDED_OVER, 0.0])
+    cell.given.add("glass")          # as cell.take records it: the person took it from the gripper
     cell.remove_cap("glass")
     v = verdict(cell, doc)
     assert v.subtasks == {"place": [False], "hand": [True], "close": [False]}

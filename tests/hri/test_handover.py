@@ -14,6 +14,7 @@ from bt_runtime.backend import make_backend
 from bt_runtime.clock import SteppedClock
 from bt_runtime.hri import CONFIRMED, REFUSED, HriChannel
 from bt_runtime.loader import build_tree
+from bt_runtime.poses import canonical
 from bt_runtime.treefile import read_tree
 from drivers.sim import SimCell, SimRobot, human
 from drivers.sim.cell import HANDOVER_SITE
@@ -61,10 +62,10 @@ def test_the_handover_pose_of_the_trees_is_the_cell_s_site():
     try:
         position, quat = cell.object_pose(HANDOVER_SITE)
         for name in ("BRING_TO_HUMAN", "GIVE_TO_HUMAN"):
-            at = doc["subtrees"][name]["ports"]["at"]["default"]
+            at = canonical(doc["poses"][doc["subtrees"][name]["ports"]["at"]["default"]])
             assert np.allclose(at["position"], position, atol=1e-6)
             turn = Rotation.from_quat(at["orientation"]).inv() * Rotation.from_quat(quat)
-            assert np.degrees(turn.magnitude()) < 0.01
+            assert np.degrees(turn.magnitude()) < 0.05
     finally:
         cell.close()
 

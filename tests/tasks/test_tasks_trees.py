@@ -78,4 +78,4 @@ def test_no_answer_from_the_person_takes_the_safe_branch():
     trial = run_trial(read_tree(TREES / "pour_drink_hrc.yaml"), 0, {"timeout": 2}, options={"human": "silent"})
     assert not trial.success and trial.tree_status == "FAILURE"
     assert trial.subtasks["pick"] == [False]   # nothing was touched
-    assert any("Please uncork the bottle" in c or "no help" in c or "Failure" in c for c in trial.causes)
+    assert any("no answer within 2 s" in c for c in trial.causes)
