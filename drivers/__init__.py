@@ -8,10 +8,10 @@ import os
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-from .execution import Path, check_trajectory, plan_move, retime
+from .execution import TcpTrajectory, check_trajectory, plan_move, retime
 from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
 
-__all__ = ["Limits", "Motion", "Path", "Robot", "RobotError", "RobotState", "SimCell", "SimRobot",
+__all__ = ["Limits", "Motion", "TcpTrajectory", "Robot", "RobotError", "RobotState", "SimCell", "SimRobot",
            "TrajectoryLike", "TrajectoryRefused", "check_trajectory", "plan_move", "retime"]
 
 

@@ -1,7 +1,7 @@
 """Checking, planning and retiming TCP trajectories before anything moves.
 
 Trajectories are duck-typed (`drivers.robot.TrajectoryLike`): `.t (M,)`, `.position (M, 3)`,
-`.orientation (M, 4 xyzw)`, optional `.gripper (M,)`. `Path` is this package's own concrete one.
+`.orientation (M, 4 xyzw)`, optional `.gripper (M,)`. `TcpTrajectory` is this package's own concrete one.
 
 - `check_trajectory` refuses (TrajectoryRefused, naming the sample and the limit) anything outside the
   workspace box, over the TCP speed/acceleration limits, outside the joint limits through IK, or near a
@@ -37,8 +37,9 @@ ANGULAR_JERK_PER_ACC = 6.0  # s^-1: angular jerk limit = max_angular_acc * this 
 
 
 @dataclass
-class Path:
-    """A time-parameterised TCP trajectory (what the drivers produce)."""
+class TcpTrajectory:
+    """A time-parameterised TCP trajectory: the one type the drivers produce, check, stream and receive
+    over the bus (skills hand the drivers theirs as it)."""
 
     t: np.ndarray
     position: np.ndarray
@@ -50,8 +51,8 @@ class Path:
         return float(self.t[-1] - self.t[0])
 
 
-def as_path(traj) -> Path:
-    """Validate a duck-typed trajectory's shapes into a Path (TrajectoryRefused naming the field)."""
+def as_path(traj) -> TcpTrajectory:
+    """Validate a duck-typed trajectory's shapes into a TcpTrajectory (TrajectoryRefused naming the field)."""
     try:
         t = np.asarray(traj.t, dtype=float).reshape(-1)
         p = np.asarray(traj.position, dtype=float)
@@ -80,7 +81,7 @@ def as_path(traj) -> Path:
     norms = np.linalg.norm(o, axis=1)
     if np.any(norms < 1e-6):
         raise TrajectoryRefused(f"trajectory orientation at sample {int(np.argmin(norms))} is a zero quaternion")
-    return Path(t, p, o / norms[:, None], g)
+    return TcpTrajectory(t, p, o / norms[:, None], g)
 
 
 def _check_duration(duration: float, what: str) -> None:
@@ -99,7 +100,7 @@ def _steps_rotvec(quats: np.ndarray) -> np.ndarray:
     return v * (np.sign(w + (w == 0)) * np.where(norm > 1e-12, angle / np.maximum(norm, 1e-12), 2.0))[:, None]
 
 
-def _speeds(path: Path, at_rest: bool):
+def _speeds(path: TcpTrajectory, at_rest: bool):
     """Norms of TCP speed (M-1,), acceleration, angular speed (M-1,) and angular acceleration: (M-2,)
     between samples, or with `at_rest` (M,), the steps from rest into the first sample and from the
     last sample to rest included (a path that starts or ends at speed would command an unbounded
@@ -173,7 +174,7 @@ def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -
 
 
 def plan_move(start_pose, goal_pose, limits: Limits, speed: float | None = None, acc: float | None = None,
-              dt: float = 0.01) -> Path:
+              dt: float = 0.01) -> TcpTrajectory:
     """Jerk-limited straight-line TCP motion between two poses `(position, quat_xyzw)`, sampled every `dt`.
 
     `speed` (m/s) and `acc` (m/s^2) lower the limits' linear ones; angular limits always apply.
@@ -194,14 +195,14 @@ def plan_move(start_pose, goal_pose, limits: Limits, speed: float | None = None,
                limits.max_angular_acc * ANGULAR_JERK_PER_ACC, angle)]
     scale = [(v / d, a / d, j / d) for v, a, j, d in bounds if d > 1e-9]
     if not scale:
-        return Path(np.array([0.0, dt]), np.stack([p0, p0]), np.stack([R0.as_quat()] * 2))
+        return TcpTrajectory(np.array([0.0, dt]), np.stack([p0, p0]), np.stack([R0.as_quat()] * 2))
     vs, as_, js = (min(x[k] for x in scale) for k in range(3))
     _check_duration(max(1.0 / vs, 2.0 * np.sqrt(1.0 / as_)), "the move")  # lower bounds of ruckig's time
     s = _ruckig_1d(vs, as_, js, dt)
     t = dt * np.arange(len(s))
     position = p0 + s[:, None] * (p1 - p0)
     orientation = (R0 * Rotation.from_rotvec(s[:, None] * rotvec)).as_quat()
-    return Path(t, position, orientation)
+    return TcpTrajectory(t, position, orientation)
 
 
 def _ruckig_1d(vmax: float, amax: float, jmax: float, dt: float) -> np.ndarray:
@@ -218,7 +219,7 @@ def _ruckig_1d(vmax: float, amax: float, jmax: float, dt: float) -> np.ndarray:
     return np.array([traj.at_time(float(ti))[0][0] for ti in times])
 
 
-def stop_path(position, orientation, velocity, angular_velocity, limits: Limits, dt: float = 0.01) -> Path:
+def stop_path(position, orientation, velocity, angular_velocity, limits: Limits, dt: float = 0.01) -> TcpTrajectory:
     """Jerk-limited deceleration to rest from a TCP state: straight on along the velocity, and about the
     angular velocity's axis, each speed brought to zero by ruckig (velocity interface) at the full linear
     and angular acceleration and jerk limits."""
@@ -240,11 +241,11 @@ def stop_path(position, orientation, velocity, angular_velocity, limits: Limits,
     direction = velocity / speed if speed > 0 else np.zeros(3)
     axis = omega / spin if spin > 0 else np.zeros(3)
     R0 = Rotation.from_quat(orientation)
-    return Path(times, np.asarray(position) + s[:, :1] * direction,
+    return TcpTrajectory(times, np.asarray(position) + s[:, :1] * direction,
                 (Rotation.from_rotvec(s[:, 1:] * axis) * R0).as_quat())
 
 
-def retime(traj, limits: Limits, dt: float = 0.01) -> Path:
+def retime(traj, limits: Limits, dt: float = 0.01) -> TcpTrajectory:
     """`traj` resampled every `dt` (cubic spline in position, rotation spline in orientation), slowed down
     uniformly if needed so that TCP speed and acceleration and angular ones fit `limits`, and brought
     from rest and to rest along its own path where it starts or ends at speed (a learned skill's part
@@ -264,12 +265,12 @@ def retime(traj, limits: Limits, dt: float = 0.01) -> Path:
     steps = np.diff(t)
     if factor < 1 + 1e-9 and not any(ramps) and np.all(np.abs(steps[:-1] - dt) < 1e-9) and \
             1e-9 < steps[-1] < dt + 1e-9:
-        return Path(path.t - path.t[0], path.position, path.orientation, path.gripper)  # the samples are it
+        return TcpTrajectory(path.t - path.t[0], path.position, path.orientation, path.gripper)  # the samples are it
     tau = _time_law(t[-1], *ramps, dt)
     position = CubicSpline(t, path.position)(tau)
     orientation = RotationSpline(t, Rotation.from_quat(path.orientation))(tau).as_quat()
     gripper = None if path.gripper is None else np.interp(tau, t, path.gripper)
-    return Path(dt * np.arange(len(tau)), position, orientation, gripper)
+    return TcpTrajectory(dt * np.arange(len(tau)), position, orientation, gripper)
 
 
 def _ramp_time(speed: float, spin: float, limits: Limits, dt: float) -> float:
@@ -281,7 +282,7 @@ def _ramp_time(speed: float, spin: float, limits: Limits, dt: float) -> float:
 
 
 def _time_law(duration: float, ramp_in: float, ramp_out: float, dt: float) -> np.ndarray:
-    """Path times to sample at new times 0, dt, 2dt, ...: the path's own timing in the middle; over
+    """Times along the path to sample at new times 0, dt, 2dt, ...: the path's own timing in the middle; over
     `ramp_in` and `ramp_out` seconds at the ends its rate rises from 0 / falls to 0 as a quintic
     smoothstep, whose integral is ramp * (2.5x^4 - 3x^5 + x^6), x the fraction of the ramp. Hand-written:
     no library offers a time law that keeps a given path (ruckig plans its own)."""

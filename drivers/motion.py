@@ -5,7 +5,7 @@
   halted (a Timeout, a ReactiveSequence, Ctrl-C), it stops the arm.
 - `pose_parts`, `commanded_pose`, `move_slow_enough`, `command_gripper`, `closing_for`, `POSE_OFFSET`:
   reading a pose port, where a new motion starts, a straight move within the limits, the gripper.
-- `Path`, `check_trajectory`, `retime`, `TOLERANCE`, `TrajectoryRefused`, `GRIPPER_OPEN`: trajectories and
+- `TcpTrajectory`, `check_trajectory`, `retime`, `TOLERANCE`, `TrajectoryRefused`, `GRIPPER_OPEN`: trajectories and
   their checks.
 
 Other parts import these names from here, not from the modules that define them.
@@ -25,10 +25,10 @@ from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param
 
 from . import gripper
-from .execution import TOLERANCE, Path, check_trajectory, plan_move, retime
+from .execution import TOLERANCE, TcpTrajectory, check_trajectory, plan_move, retime
 from .robot import Motion, RobotError, TrajectoryRefused
 
-__all__ = ["GRIPPER_OPEN", "POSE_OFFSET", "TOLERANCE", "MotionLeaf", "Path", "Step", "TrajectoryRefused", "check_trajectory",
+__all__ = ["GRIPPER_OPEN", "POSE_OFFSET", "TOLERANCE", "MotionLeaf", "TcpTrajectory", "Step", "TrajectoryRefused", "check_trajectory",
            "closing_for", "command_gripper", "commanded_pose", "last_gripper_command", "move_slow_enough",
            "pose_parts", "retime"]
 

@@ -16,7 +16,7 @@ import socket
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -27,6 +27,7 @@ from bt_runtime.bus import Bus, BusConfig, BusError, BusTimeout
 from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
+from .execution import TcpTrajectory
 from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
 
 log = logging.getLogger("drivers.remote")
@@ -37,16 +38,6 @@ QUERY_TIMEOUT_S = 2.0          # a RemoteRobot's wait for the driver's reply to 
 STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
 READ_ONLY_OPS = frozenset({"limits"})
 _ERRORS = {"TrajectoryRefused": TrajectoryRefused, "RobotError": RobotError}
-
-
-@dataclass
-class RemoteTrajectory:
-    """A trajectory as it arrives over the bus (what `Robot.execute` takes)."""
-
-    t: np.ndarray
-    position: np.ndarray
-    orientation: np.ndarray
-    gripper: np.ndarray | None = None
 
 
 def _trajectory_args(trajectory: Any) -> dict[str, Any]:
@@ -118,7 +109,7 @@ class RobotServer:
         return {"motion": motion_id, **_motion_report(motion)}
 
     def _op_execute(self, t, position, orientation, gripper=None) -> dict:
-        return self._track(self.robot.execute(RemoteTrajectory(
+        return self._track(self.robot.execute(TcpTrajectory(
             np.asarray(t, float), np.asarray(position, float), np.asarray(orientation, float),
             None if gripper is None else np.asarray(gripper, float))))
 

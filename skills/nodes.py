@@ -40,7 +40,7 @@ from drivers.motion import (
     POSE_OFFSET,
     TOLERANCE,
     MotionLeaf,
-    Path,
+    TcpTrajectory,
     TrajectoryRefused,
     check_trajectory,
     closing_for,
@@ -157,7 +157,7 @@ def near(a, b) -> bool:
     return bool(np.linalg.norm(np.asarray(a[0]) - np.asarray(b[0])) <= START_TOLERANCE[0] and angle <= START_TOLERANCE[1])
 
 
-def fit_limits(path: Path, limits, tries: int = 10) -> Path:
+def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
     """`path` slowed down uniformly until its sampled speeds and accelerations are within the limits
     themselves, not only within the check's tolerance: the driver retimes what it is given again, and a
     path over a limit by less than the tolerance is slowed there by a factor that moves every sample off
@@ -172,7 +172,7 @@ def fit_limits(path: Path, limits, tries: int = 10) -> Path:
             check_trajectory(path, strict)
             return path
         except TrajectoryRefused:
-            path = retime(Path(path.t * 1.05, path.position, path.orientation), strict, DT)
+            path = retime(TcpTrajectory(path.t * 1.05, path.position, path.orientation), strict, DT)
     return path
 
 
@@ -227,7 +227,7 @@ class Skill(MotionLeaf):
             return float(self.p("cycles")) / model.frequency
         return model.mean_duration * float(self.p("duration_scale"))
 
-    def generate(self, model, start, robot) -> tuple[list[Path], bool | None]:
+    def generate(self, model, start, robot) -> tuple[list[TcpTrajectory], bool | None]:
         """The trajectory parts to execute and the gripper event between them (True: close, False: open,
         None: a single part)."""
         goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
@@ -248,8 +248,8 @@ class Skill(MotionLeaf):
             position, rotations = limit_tilt(position, rotations, max_tilt, float(self.p("hold")))
         t = DT * np.arange(len(position))
         if event is None:
-            return [fit_limits(Path(t, position, rotations.as_quat()), robot.limits)], None
+            return [fit_limits(TcpTrajectory(t, position, rotations.as_quat()), robot.limits)], None
         k = event[0]
-        parts = [Path(t[:k + 1], position[:k + 1], rotations[:k + 1].as_quat()),
-                 Path(t[k:] - t[k], position[k:], rotations[k:].as_quat())]
+        parts = [TcpTrajectory(t[:k + 1], position[:k + 1], rotations[:k + 1].as_quat()),
+                 TcpTrajectory(t[k:] - t[k], position[k:], rotations[k:].as_quat())]
         return [fit_limits(p, robot.limits) for p in parts], event[1]

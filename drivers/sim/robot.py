@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .. import gripper, kinematics
-from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
+from ..execution import TcpTrajectory, as_path, check_trajectory, plan_move, retime, stop_path
 from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
 from .cell import CONTROL_DT, SimCell, quat_xyzw
 
@@ -95,7 +95,7 @@ class SimRobot(Robot):
         self._start(brake, q)
         self._segment["stopping"] = True
 
-    def _start(self, path: Path, q: np.ndarray) -> Motion:
+    def _start(self, path: TcpTrajectory, q: np.ndarray) -> Motion:
         motion = Motion(duration=path.duration)
         self._segment = {"path": path, "q": q, "t0": self.cell.time, "motion": motion}
         return motion

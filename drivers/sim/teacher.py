@@ -18,7 +18,7 @@ from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation, Slerp
 
 from .. import gripper
-from ..execution import Path
+from ..execution import TcpTrajectory
 
 DT = 0.01
 DOWN = Rotation.from_quat([1.0, 0, 0, 0])                           # TCP z pointing down
@@ -63,13 +63,13 @@ class Teacher:
     def rest(self, pose, seconds: float):
         return [pose] * int(round(seconds * self.rng.uniform(0.8, 1.2) / DT))
 
-    def to_path(self, poses) -> Path:
+    def to_path(self, poses) -> TcpTrajectory:
         """Poses every DT with tremor (about 1 mm, below 3 Hz) added to the position."""
         p = np.array([x[0] for x in poses])
         noise = sosfiltfilt(butter(2, 3.0, fs=1 / DT, output="sos"), self.rng.normal(size=(len(p) + 200, 3)), axis=0)
         noise = noise[100:-100] / (noise.std() + 1e-12) * 0.001 / np.sqrt(3)
         t = DT * np.arange(len(p))
-        return Path(t, p + noise, Rotation.concatenate([x[1] for x in poses]).as_quat())
+        return TcpTrajectory(t, p + noise, Rotation.concatenate([x[1] for x in poses]).as_quat())
 
     # -- skills: each returns (setup steps, demonstrated steps) -------------------------------------------
     def demo(self, skill: str, robot) -> tuple[list, list]:

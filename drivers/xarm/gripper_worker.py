@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .. import gripper
-from ..execution import Path
+from ..execution import TcpTrajectory
 from ..robot import Motion
 from .errors import check
 
@@ -142,7 +142,7 @@ class _Watch:
 class GripperFollower:
     """Hands a trajectory's gripper column (if any) to the gripper worker as the motion passes its times."""
 
-    def __init__(self, worker: GripperWorker, path: Path):
+    def __init__(self, worker: GripperWorker, path: TcpTrajectory):
         self.worker = worker
         self.times, self.values = path.t, path.gripper
         self.sent = None if path.gripper is None else float(worker.robot._gripper)

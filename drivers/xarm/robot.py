@@ -43,7 +43,7 @@ from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
 from .. import gripper, kinematics
-from ..execution import Path, as_path, check_trajectory, plan_move, retime, stop_path
+from ..execution import TcpTrajectory, as_path, check_trajectory, plan_move, retime, stop_path
 from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
 from .errors import check, controller_error, describe_error, describe_warning, sdk_code
 from .gripper_worker import GripperFollower, GripperWorker, gripper_reply
@@ -340,7 +340,7 @@ class XArmRobot(Robot):
         path = as_path(trajectory)
         return self._execute(path, execution, *self._start_pose())
 
-    def _execute(self, path: Path, execution: str | None, start: tuple[np.ndarray, np.ndarray],
+    def _execute(self, path: TcpTrajectory, execution: str | None, start: tuple[np.ndarray, np.ndarray],
                  joints: np.ndarray) -> Motion:
         """`execute` of a path, the arm at `start` with `joints` (read by `_start_pose`)."""
         how = execution or self.execution
@@ -516,7 +516,7 @@ class XArmRobot(Robot):
         if warn == 11:
             raise RobotError(f"xArm warning {describe_warning(warn)}", code=warn)
 
-    def _stream(self, motion: Motion, path: Path) -> None:
+    def _stream(self, motion: Motion, path: TcpTrajectory) -> None:
         """Servo mode: one `set_servo_cartesian` per sample, paced by wall time."""
         poses = to_sdk_poses(path.position, path.orientation)
         follow = GripperFollower(self._gripper_worker, path)
@@ -550,7 +550,7 @@ class XArmRobot(Robot):
         self._slot.set()
         self._check(ret, "set_servo_cartesian")
 
-    def _stream_stop(self, path: Path, k: int, pacing: WallClock) -> None:
+    def _stream_stop(self, path: TcpTrajectory, k: int, pacing: WallClock) -> None:
         """Stream a jerk-limited deceleration from the last commanded sample `k`."""
         if k < 0:
             return
@@ -575,7 +575,7 @@ class XArmRobot(Robot):
             self._cmdnum = int(cmdnum)
         return int(cmdnum)
 
-    def _feed(self, motion: Motion, waypoints: list[Waypoint], path: Path) -> None:
+    def _feed(self, motion: Motion, waypoints: list[Waypoint], path: TcpTrajectory) -> None:
         """Position mode: blended `set_position` commands, never more than `max_queued` in the cache."""
         follow = GripperFollower(self._gripper_worker, path)
         total = max(len(waypoints), 1)

@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 from xarm_emulated import emulated
 
 from drivers import kinematics
-from drivers.execution import Path
+from drivers.execution import TcpTrajectory
 from drivers.robot import Motion, Robot, RobotError, TrajectoryRefused
 from drivers.sim import SimCell, SimRobot
 
@@ -98,7 +98,7 @@ def test_limit_violations_are_refused_and_nothing_moves(subject):
     with pytest.raises(TrajectoryRefused):
         robot.move_to(outside, start.orientation)
     t = np.linspace(0.0, 0.1, 11)
-    too_fast = Path(t, start.position + (t / 0.1)[:, None] * [0.1, 0.0, 0.0], np.tile(start.orientation, (11, 1)))
+    too_fast = TcpTrajectory(t, start.position + (t / 0.1)[:, None] * [0.1, 0.0, 0.0], np.tile(start.orientation, (11, 1)))
     with pytest.raises(TrajectoryRefused, match="speed"):
         robot.execute(too_fast)
     subject.advance(0.2)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drivers import Limits, TrajectoryRefused, plan_move
-from drivers.execution import MAX_DURATION_S, Path, as_path, retime
+from drivers.execution import MAX_DURATION_S, TcpTrajectory, as_path, retime
 from drivers.sim import SimCell, SimRobot
 
 DOWN = np.array([1.0, 0, 0, 0])
@@ -39,18 +39,18 @@ def test_a_slow_but_sane_move_is_planned():
 
 def test_a_long_or_huge_trajectory_is_refused_before_sampling():
     p, o = np.array([START[0]] * 2), np.array([DOWN] * 2)
-    refused_quickly(lambda: as_path(Path(np.array([0.0, 1e4]), p, o)), "would last 1e\\+04 s")
+    refused_quickly(lambda: as_path(TcpTrajectory(np.array([0.0, 1e4]), p, o)), "would last 1e\\+04 s")
     n = 200_000
-    refused_quickly(lambda: as_path(Path(np.arange(n) * 1e-4, np.repeat(p[:1], n, 0), np.repeat(o[:1], n, 0))),
+    refused_quickly(lambda: as_path(TcpTrajectory(np.arange(n) * 1e-4, np.repeat(p[:1], n, 0), np.repeat(o[:1], n, 0))),
                     "200000 sample")
-    fast = Path(np.array([0.0, 1e-3]), np.array([[0.3, 0, 0.3], [1e4, 0, 0.3]]), o)  # 1e7 m/s, slowed: 1e4 s
+    fast = TcpTrajectory(np.array([0.0, 1e-3]), np.array([[0.3, 0, 0.3], [1e4, 0, 0.3]]), o)  # 1e7 m/s, slowed: 1e4 s
     refused_quickly(lambda: retime(fast, Limits()), "slowed to the limits would last")
 
 
 @pytest.mark.parametrize("value", [np.nan, 1e6, -5])
 def test_a_gripper_column_out_of_range_is_refused(value):
     p, o = np.array([START[0]] * 2), np.array([DOWN] * 2)
-    refused_quickly(lambda: as_path(Path(np.array([0.0, 1.0]), p, o, np.array([850.0, value]))), "gripper")
+    refused_quickly(lambda: as_path(TcpTrajectory(np.array([0.0, 1.0]), p, o, np.array([850.0, value]))), "gripper")
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,7 @@ def test_stopping_at_rest_holds_the_arm(sim):
     cell, robot = sim
     cell.reset()
     p, o = robot.commanded_pose()
-    motion = robot.execute(Path(np.array([0.0, 1.0, 2.0]), np.array([p] * 3), np.array([o] * 3)))
+    motion = robot.execute(TcpTrajectory(np.array([0.0, 1.0, 2.0]), np.array([p] * 3), np.array([o] * 3)))
     robot.stop()
     assert motion.status == "stopped"
     cell.step(0.2)

@@ -8,7 +8,7 @@ import pytest
 from scipy.interpolate import interp1d
 
 from drivers import Limits, TrajectoryRefused, check_trajectory, kinematics, plan_move
-from drivers.execution import Path
+from drivers.execution import TcpTrajectory
 from drivers.recorder import record_sim
 from drivers.sim import SimCell, SimRobot, load_model
 
@@ -71,7 +71,7 @@ def test_limit_violations_refused_and_nothing_moves(cell, robot):
         robot.move_to(p + [0, 0, 0.6], o)
     fast = plan_move((p, o), (p + [0.1, 0, 0], o), Limits())
     with pytest.raises(TrajectoryRefused, match="TCP speed"):
-        robot.execute(Path(fast.t / 3, fast.position, fast.orientation))
+        robot.execute(TcpTrajectory(fast.t / 3, fast.position, fast.orientation))
     with pytest.raises(TrajectoryRefused, match="starts"):
         robot.execute(plan_move((p + [0.05, 0, 0], o), (p + [0.1, 0, 0], o), Limits()))
     cell.step(0.2)
@@ -84,7 +84,7 @@ def test_singularity_refused():
     q[4] = 0.02
     p, o = kinematics.fk(q)
     with pytest.raises(TrajectoryRefused, match="wrist singularity"):
-        check_trajectory(Path(np.array([0, 0.1]), np.stack([p, p]), np.stack([o, o])), Limits(), q)
+        check_trajectory(TcpTrajectory(np.array([0, 0.1]), np.stack([p, p]), np.stack([o, o])), Limits(), q)
 
 
 def test_tracking_within_5mm(cell, robot):

@@ -5,17 +5,17 @@ to rest along the same path (found by tests/drivers/test_limits_property.py: 12.
 import numpy as np
 import pytest
 
-from drivers.execution import Path, check_trajectory, retime
+from drivers.execution import TcpTrajectory, check_trajectory, retime
 from drivers.robot import Limits, TrajectoryRefused
 
 LIMITS = Limits()
 DOWN = np.array([1.0, 0.0, 0.0, 0.0])
 
 
-def line(speed: float, seconds: float = 1.0) -> Path:
+def line(speed: float, seconds: float = 1.0) -> TcpTrajectory:
     """A straight line along x at constant `speed`, sampled every 10 ms: at speed at both ends."""
     t = np.arange(0.0, seconds, 0.01)
-    return Path(t, np.c_[0.3 + speed * t, np.zeros_like(t), np.full_like(t, 0.3)], np.tile(DOWN, (len(t), 1)))
+    return TcpTrajectory(t, np.c_[0.3 + speed * t, np.zeros_like(t), np.full_like(t, 0.3)], np.tile(DOWN, (len(t), 1)))
 
 
 def test_a_trajectory_at_speed_at_its_ends_is_refused_naming_the_rest():
@@ -39,6 +39,6 @@ def test_retime_brings_it_from_and_to_rest_along_the_same_path(speed):
 def test_a_rest_to_rest_path_keeps_its_timing():
     t = np.linspace(0.0, 2.0, 201)
     s = 10 * (t / 2) ** 3 - 15 * (t / 2) ** 4 + 6 * (t / 2) ** 5
-    path = Path(t, np.c_[0.3 + 0.1 * s, np.zeros_like(t), np.full_like(t, 0.3)], np.tile(DOWN, (len(t), 1)))
+    path = TcpTrajectory(t, np.c_[0.3 + 0.1 * s, np.zeros_like(t), np.full_like(t, 0.3)], np.tile(DOWN, (len(t), 1)))
     dense = retime(path, LIMITS)
     assert dense.duration == pytest.approx(2.0) and np.allclose(dense.position, path.position, atol=1e-9)

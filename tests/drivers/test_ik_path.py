@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from drivers import Limits, TrajectoryRefused, check_trajectory, kinematics
-from drivers.execution import Path
+from drivers.execution import TcpTrajectory
 
 
 def wavy(seconds: float, dt: float = 0.01):
@@ -56,7 +56,7 @@ def test_every_sample_is_checked_for_singularities():
     q = np.tile(kinematics.HOME, (400, 1))
     q[:, 4] = np.linspace(1.1, 0.0512, 400)     # joint 5 runs towards 0, no sample on the margin
     poses = [kinematics.fk(qi) for qi in q]
-    path = Path(np.arange(400) * 0.01, np.array([p for p, _ in poses]), np.array([o for _, o in poses]))
+    path = TcpTrajectory(np.arange(400) * 0.01, np.array([p for p, _ in poses]), np.array([o for _, o in poses]))
     first = int(np.argmax(q[:, 4] < Limits().singularity_margin))
     with pytest.raises(TrajectoryRefused, match=f"sample {first} .*wrist singularity"):
         check_trajectory(path, Limits(), kinematics.HOME, at_rest=False)   # at speed at its ends: not the point here

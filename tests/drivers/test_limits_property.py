@@ -16,7 +16,7 @@ from scipy.interpolate import interp1d
 from scipy.spatial.transform import Rotation, Slerp
 from xarm_emulated import emulated, servo_targets, wait, wait_until
 
-from drivers.execution import TOLERANCE, Path
+from drivers.execution import TOLERANCE, TcpTrajectory
 from drivers.robot import Limits, TrajectoryRefused
 from drivers.sim import CONTROL_DT, SimCell, SimRobot
 
@@ -38,7 +38,7 @@ def trajectories(draw):
     return np.array(offsets), np.array(tilts), np.array(durations), smooth, stop_at
 
 
-def build(start_p, start_o, offsets, tilts, durations, smooth) -> Path:
+def build(start_p, start_o, offsets, tilts, durations, smooth) -> TcpTrajectory:
     """A trajectory from the commanded pose through the drawn waypoints: linear between them, or `smooth`:
     each segment rest to rest with a minimum-jerk time law (so that many fit the limits)."""
     knots_p = np.vstack([start_p, start_p + offsets])
@@ -52,7 +52,7 @@ def build(start_p, start_o, offsets, tilts, durations, smooth) -> Path:
         u = np.clip(knots_t[k] + durations[k] * (10 * tau**3 - 15 * tau**4 + 6 * tau**5), 0.0, knots_t[-1])
     position = interp1d(knots_t, knots_p, axis=0)(u)
     orientation = Slerp(knots_t, Rotation.from_quat(knots_o))(u).as_quat()
-    return Path(t, position, orientation)
+    return TcpTrajectory(t, position, orientation)
 
 
 def assert_within_limits(positions: np.ndarray, dt: float) -> None:

@@ -10,7 +10,7 @@ import pytest  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from drivers import Limits, kinematics  # noqa: E402
-from drivers.execution import Path  # noqa: E402
+from drivers.execution import TcpTrajectory  # noqa: E402
 from drivers.sim import (  # noqa: E402
     SimCell,
     SimRobot,
@@ -29,7 +29,7 @@ def cell():
     c.close()
 
 
-def shake_path(robot, freq: float, acc: float, seconds: float) -> Path:
+def shake_path(robot, freq: float, acc: float, seconds: float) -> TcpTrajectory:
     """A sinusoid along world y (and a little z) about the commanded pose, peak acceleration `acc`."""
     p0, q0 = robot.commanded_pose()
     t = np.arange(0, seconds, 0.01)
@@ -37,7 +37,7 @@ def shake_path(robot, freq: float, acc: float, seconds: float) -> Path:
     ramp = 10 * ramp ** 3 - 15 * ramp ** 4 + 6 * ramp ** 5
     axis = np.array([0, 1.0, 0.3]) / np.linalg.norm([0, 1.0, 0.3])
     offset = acc / (2 * np.pi * freq) ** 2 * ramp * np.sin(2 * np.pi * freq * t)
-    return Path(t, p0 + offset[:, None] * axis, np.tile(q0, (len(t), 1)))
+    return TcpTrajectory(t, p0 + offset[:, None] * axis, np.tile(q0, (len(t), 1)))
 
 
 # Closing fully presses with the gripper's whole force (30 N), which used to push the pads through the

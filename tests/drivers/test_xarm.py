@@ -13,7 +13,7 @@ from xarm_emulated import emulated, emulator_on, next_host, servo_targets, spy_r
 
 from bt_runtime.errors import UserError
 from drivers import kinematics
-from drivers.execution import Path, plan_move
+from drivers.execution import TcpTrajectory, plan_move
 from drivers.recorder import record_robot
 from drivers.robot import Limits, RobotError, TrajectoryRefused
 from drivers.xarm.errors import check, describe_error
@@ -116,7 +116,7 @@ def test_a_trajectory_that_does_not_start_at_the_arm_is_refused(arm):
     state = robot.state()
     t = np.linspace(0.0, 1.0, 101)
     away = state.position + [0.01, 0.0, 0.0]
-    path = Path(t, away + t[:, None] * [0.02, 0.0, 0.0], np.tile(state.orientation, (101, 1)))
+    path = TcpTrajectory(t, away + t[:, None] * [0.02, 0.0, 0.0], np.tile(state.orientation, (101, 1)))
     with pytest.raises(TrajectoryRefused, match="mm"):
         robot.execute(path)
     assert emulator.controller.servo_commands == []
@@ -158,7 +158,7 @@ def test_waypoint_motion_keeps_the_cache_small_and_reaches_the_goal():
         start = robot.state()
         t = np.linspace(0.0, 2.0, 201)
         goal = start.position + [0.1, 0.05, 0.0]
-        path = Path(t, start.position + (t / 2.0)[:, None] * (goal - start.position), np.tile(start.orientation, (201, 1)))
+        path = TcpTrajectory(t, start.position + (t / 2.0)[:, None] * (goal - start.position), np.tile(start.orientation, (201, 1)))
         motion = wait(robot.execute(path), 20.0)
         assert motion.status == "done", motion.error
         wait_until(lambda: not robot.state().moving)
@@ -170,7 +170,7 @@ def test_waypoint_stop_pauses_then_drops_the_queue():
     with emulated(execution="waypoints") as (emulator, robot):
         start = robot.state()
         t = np.linspace(0.0, 2.0, 201)
-        path = Path(t, start.position + (t / 2.0)[:, None] * [0.15, 0.0, 0.0], np.tile(start.orientation, (201, 1)))
+        path = TcpTrajectory(t, start.position + (t / 2.0)[:, None] * [0.15, 0.0, 0.0], np.tile(start.orientation, (201, 1)))
         motion = robot.execute(path)
         wait_until(lambda: robot.state().position[0] > start.position[0] + 0.04, 10.0, "halfway")
         t0 = time.monotonic()
@@ -273,7 +273,7 @@ def test_a_failing_waypoint_worker_stops_the_arm():
     with emulated(execution="waypoints", max_queued=8) as (emulator, robot):
         start = robot.state()
         t = np.linspace(0.0, 2.0, 201)
-        path = Path(t, start.position + (t / 2.0)[:, None] * [0.15, 0.0, 0.0], np.tile(start.orientation, (201, 1)))
+        path = TcpTrajectory(t, start.position + (t / 2.0)[:, None] * [0.15, 0.0, 0.0], np.tile(start.orientation, (201, 1)))
         sent = []
         real = robot._api.set_position
 
@@ -295,12 +295,12 @@ def test_a_failing_waypoint_worker_stops_the_arm():
 EXIT_WITHOUT_CLOSE = """
 import sys, time
 import numpy as np
-from drivers.execution import Path
+from drivers.execution import TcpTrajectory
 from drivers.xarm.robot import XArmRobot
 robot = XArmRobot(sys.argv[1], execution="waypoints")
 s = robot.state()
 t = np.linspace(0.0, 3.0, 301)
-robot.execute(Path(t, s.position + (t / 3.0)[:, None] * [0.15, 0.0, 0.0], np.tile(s.orientation, (301, 1))))
+robot.execute(TcpTrajectory(t, s.position + (t / 3.0)[:, None] * [0.15, 0.0, 0.0], np.tile(s.orientation, (301, 1))))
 time.sleep(0.5)
 print("exiting", flush=True)
 sys.exit(0)   # no close(): the driver must stop the arm on its way out

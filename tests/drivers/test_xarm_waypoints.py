@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from drivers.execution import Path, plan_move
+from drivers.execution import TcpTrajectory, plan_move
 from drivers.robot import Limits
 from drivers.xarm.waypoints import (
     DIST_MIN_MM,
@@ -23,7 +23,7 @@ def line(length=0.2, duration=2.0, n=201, turn=0.0):
     s = t / duration
     position = np.array([0.3, 0.0, 0.2]) + s[:, None] * np.array([length, 0.0, 0.0])
     orientation = (Rotation.from_rotvec(s[:, None] * np.array([0.0, 0.0, turn])) * Rotation.from_quat(DOWN)).as_quat()
-    return Path(t, position, orientation)
+    return TcpTrajectory(t, position, orientation)
 
 
 def test_downsampling_keeps_poses_at_least_dist_min_apart_and_the_last():
@@ -96,7 +96,7 @@ def test_roll_never_flips_between_plus_and_minus_180_from_one_waypoint_to_the_ne
     orientation = (Rotation.from_rotvec(tilt[:, None] * [1.0, 0.0, 0.0]) * Rotation.from_quat(DOWN)).as_quat()
     position = np.array([0.3, 0.0, 0.2]) + (t / 2.0)[:, None] * [0.1, 0.0, 0.0]
     assert np.abs(np.diff(rpy_degrees(orientation)[:, 0])).max() > 300     # the raw angles do flip
-    waypoints = to_waypoints(Path(t, position, orientation), Limits())
+    waypoints = to_waypoints(TcpTrajectory(t, position, orientation), Limits())
     rolls = np.array([w.pose[3] for w in waypoints])
     assert np.abs(np.diff(rolls)).max() < 10.0
     for w, i in zip(waypoints, [np.argmin(np.abs(t - w.t)) for w in waypoints], strict=True):  # same rotations
