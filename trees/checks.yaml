@@ -33,7 +33,8 @@ subtrees:
   CHECK_PLACED:
     description: >
       Looks down at `at` from 25 cm above it, the tool as it is (the wrist camera, 7 cm ahead of the tool, over it:
-      the table view can miss a spot in a corner of the target) and checks that `object` is seen within
+      the table view can miss a spot in a corner of the target), from 16 cm where that is out of reach, else
+      from the table view, and checks that `object` is seen within
       `tolerance` (m, horizontally) of it; fails naming where it was seen, or why it was not.
     ports:
       object: {required: true}
@@ -43,7 +44,12 @@ subtrees:
       Sequence:
         name: check the place
         children:
-          - MoveTo: {name: look down at the spot, pose: "{at}", tool_offset: [-0.07, 0.0, -0.25]}
+          - Fallback:
+              name: a view of the spot
+              children:   # a spot far out is out of reach from above: lower, then the table view
+                - MoveTo: {name: look down at the spot, pose: "{at}", tool_offset: [-0.07, 0.0, -0.25]}
+                - MoveTo: {name: look down at the spot from lower, pose: "{at}", tool_offset: [-0.07, 0.0, -0.16]}
+                - SubTree: {ref: LOOK, view: table}
           - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
 
   PICK_PLACE_CHECKED:
