@@ -25,8 +25,19 @@ ATTACHED = {"bottle_a_cap": ("bottle_a", 0.205), "bottle_b_cap": ("bottle_b", 0.
 HEIGHT = {"red_cube": 0.02, "green_cube": 0.02, "blue_cube": 0.02}
 
 
-def layout(rng: np.random.Generator | None, spread: float = 1.0) -> dict[str, tuple[np.ndarray, float]]:
-    """Object name -> (x, y) and yaw; nominal when `rng` is None; `spread` scales the jitter boxes."""
+def layout(rng: np.random.Generator | None, spread: float = 1.0, attempts: int = 50) -> dict[str, tuple[np.ndarray, float]]:
+    """Object name -> (x, y) and yaw; nominal when `rng` is None; `spread` scales the jitter boxes. Objects
+    are placed in turn, each away from those before it; when one finds no room (wider boxes let an earlier
+    object cover a later one's whole box), the layout starts over, up to `attempts` times (the same rng,
+    so a seed still gives one layout)."""
+    for _ in range(attempts if rng is not None else 1):
+        placed = _place_in_turn(rng, spread)
+        if placed is not None:
+            return placed
+    raise RuntimeError(f"could not lay the cell out without overlap in {attempts} attempts (spread {spread:g})")
+
+
+def _place_in_turn(rng: np.random.Generator | None, spread: float) -> dict[str, tuple[np.ndarray, float]] | None:
     placed: dict[str, tuple[np.ndarray, float]] = {}
     for name, (nominal, jitter, radius, spin) in PLACEMENT.items():
         for _ in range(200):
@@ -35,7 +46,7 @@ def layout(rng: np.random.Generator | None, spread: float = 1.0) -> dict[str, tu
             if all(np.linalg.norm(xy - other) >= radius + PLACEMENT[n][2] for n, (other, _) in placed.items()):
                 break
         else:
-            raise RuntimeError(f"could not place {name} without overlap")
+            return None
         placed[name] = (xy, yaw)
     return placed
 
