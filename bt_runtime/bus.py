@@ -164,7 +164,11 @@ class Bus:
     def __init__(self, config: BusConfig | None = None):
         self.config = config or BusConfig()
         self.keys = self.config.keys
-        zenoh.init_log_from_env_or("error")
+        # On this machine only, the process that holds the hub also connects to it, to itself: zenoh refuses
+        # that and logs an ERROR on every retry (every 4 s of `make demo`). That refusal is the design, so
+        # those connection messages are silenced there; with configured endpoints every error shows.
+        local = not (self.config.connect or self.config.listen or self.config.config_file)
+        zenoh.init_log_from_env_or(f"error{',zenoh_transport::unicast::establishment::open=off' if local else ''}")
         try:
             self._session = zenoh.open(self.config.zenoh_config())
         except zenoh.ZError as exc:
