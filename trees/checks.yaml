@@ -39,7 +39,7 @@ subtrees:
     ports:
       object: {required: true}
       at: {required: true}
-      tolerance: {default: 0.03}
+      tolerance: {default: 0.04}   # m: a cube may slide 3 cm on landing; spots lie 8 cm or more apart
     root:
       Sequence:
         name: check the place
