@@ -55,6 +55,7 @@ class Keys:
         self.hri_response = f"{self.prefix}/hri/response"
         self.command = f"{self.prefix}/driver/command"
         self.heartbeat = f"{self.prefix}/driver/heartbeat"
+        self.driver_alive = f"{self.prefix}/driver/alive"  # the driver's liveliness token
         self.all_status = self.bt_status("*")
         # topics where each message replaces the last: under congestion an old one may be dropped; on the
         # others (tree status, HRI, ...) every message counts and the publisher waits instead
@@ -219,6 +220,21 @@ class Bus:
                 query.reply(query.key_expr, reply if isinstance(reply, bytes) else messages.encode(reply))
         return _Declared(self._entities, self._session.declare_queryable(key, _direct(on_query)))
 
+    def declare_token(self, key: str) -> Any:
+        """Announce this session on `key` (a zenoh liveliness token) until undeclared or the session ends."""
+        return _Declared(self._entities, self._session.liveliness().declare_token(key))
+
+    def watch_presence(self, key: str, callback: Callable[[str, bool], None]) -> Any:
+        """Call `callback(key, alive)` (in a zenoh thread) when a token on `key` appears (also one already
+        there) or goes: undeclared, its session closed, or the link to it lost (zenoh notices a closed
+        connection at once, a silent link after its transport lease)."""
+        guarded = _guarded(callback, key)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            guarded(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+        return _Declared(self._entities, self._session.liveliness().declare_subscriber(
+            key, _direct(on_sample), history=True))
+
     def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
               every: bool = False) -> list[Message]:
         """Ask `key`; the valid replies (all queryables with `every`, else the best one). Raises
@@ -267,6 +283,32 @@ class LocalBus:
         self.keys = self.config.keys
         self._subscribers: list[_Declared] = []
         self._queryables: list[_Declared] = []
+        self._tokens: list[_Declared] = []
+        self._watchers: list[_Declared] = []
+
+    def _presence(self, key: str, alive: bool) -> None:
+        target = zenoh.KeyExpr(key)
+        for expr, callback in [d._entry for d in self._watchers]:
+            if expr.intersects(target):
+                callback(key, alive)
+
+    def declare_token(self, key: str) -> _Declared:
+        bus = self
+
+        class Token:
+            def undeclare(self) -> None:
+                bus._presence(key, False)
+        token = _Declared(self._tokens, Token())
+        token.key = key
+        self._presence(key, True)
+        return token
+
+    def watch_presence(self, key: str, callback: Callable[[str, bool], None]) -> _Declared:
+        watcher = _Declared(self._watchers, (zenoh.KeyExpr(key), _guarded(callback, key)))
+        for token in self._tokens:
+            if zenoh.KeyExpr(key).intersects(zenoh.KeyExpr(token.key)):
+                callback(token.key, True)
+        return watcher
 
     def put(self, key: str, msg: Message | bytes) -> None:
         payload = msg if isinstance(msg, bytes) else messages.encode(msg)
@@ -309,8 +351,8 @@ class LocalBus:
         return replies
 
     def close(self) -> None:
-        self._subscribers.clear()
-        self._queryables.clear()
+        for entries in (self._subscribers, self._queryables, self._tokens, self._watchers):
+            entries.clear()
 
     def __enter__(self) -> LocalBus:
         return self

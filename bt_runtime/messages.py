@@ -91,13 +91,15 @@ SCHEMA: dict[str, dict[str, tuple[Any, bool]]] = {
     "hri.request": {"id": (_STR, True), "prompt": (_STR, True), "deadline": (_of(int, float, type(None)), True)},
     # the human's answer, on <prefix>/hri/response
     "hri.response": {"id": (_STR, True), "answer": (_choice(HRI_ANSWERS), True)},
-    # a command to the driver: the payload of a query on <prefix>/driver/command
-    "command": {"client": (_STR, True), "op": (_STR, True), "args": (_DICT, True)},
+    # a command to the driver: the payload of a query on <prefix>/driver/command; `lease` is the token
+    # `acquire` returned (every command but `limits` and `acquire` needs the lease's)
+    "command": {"client": (_STR, True), "op": (_STR, True), "args": (_DICT, True), "lease": (_OPT_STR, False)},
     # the driver's reply to a command
     "reply": {"ok": (_of(bool), True), "result": (lambda v: True, False), "error": (_OPT_STR, False),
               "error_type": (_OPT_STR, False), "code": (_of(int, type(None)), False)},
-    # "I am still commanding you", from the runner to the driver on <prefix>/driver/heartbeat
-    "heartbeat": {"client": (_STR, True), "time": (_NUM, True)},
+    # "I am still commanding you", from the lease holder's ticking thread on <prefix>/driver/heartbeat:
+    # only one carrying the lease's token renews it
+    "heartbeat": {"client": (_STR, True), "time": (_NUM, True), "lease": (_OPT_STR, False)},
 }
 
 

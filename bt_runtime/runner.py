@@ -2,7 +2,9 @@
 
 Whatever ends the run (success, failure, time limit, SIGINT/SIGTERM, an exception), a tree still
 running is halted first: every running behaviour's `terminate` runs, so a driver stops the arm before
-the process exits. Observers (the flight recorder, the status publisher) see every tick.
+the process exits. Observers (the flight recorder, the status publisher) see every tick. A service with
+an `on_tick()` method is called after every tick, in the ticking thread (the remote robot renews its
+lease there, so a stalled tick loop lets the lease expire and the driver stop the arm).
 """
 
 from __future__ import annotations
@@ -71,11 +73,15 @@ class Runner:
             self.tree.setup()
             for obs in self.observers:
                 obs.start(self.tree, self.context)
+            hooks = [hook for service in self.context.services.values()
+                     if callable(hook := getattr(service, "on_tick", None))]
             while True:
                 if self._stop_requested.is_set():
                     reason = "interrupted"
                     break
                 self.tree.tick()
+                for hook in hooks:
+                    hook()
                 ticks += 1
                 now = self.clock.now()
                 for obs in self.observers:

@@ -2,16 +2,19 @@
 
 Commands are zenoh queries on `<prefix>/driver/command` (`command` messages, answered by a `reply`);
 the driver publishes `state` at `rate_hz` on `<prefix>/state`, including the progress of recent motions,
-which is how a `RemoteRobot`'s `Motion` handles advance. The client that commands the arm sends
-heartbeats on `<prefix>/driver/heartbeat`; when the driver hears nothing from it (no heartbeat, no
-command) for `watchdog_s` it stops the arm.
+which is how a `RemoteRobot`'s `Motion` handles advance. Only the holder of the arm's lease commands it:
+`acquire` returns a token that its commands and its heartbeats (on `<prefix>/driver/heartbeat`) carry;
+when the driver hears nothing bearing it for `watchdog_s` the lease expires and the arm stops. The driver
+holds a liveliness token on `<prefix>/driver/alive`, so its clients see at once when its session ends.
 """
 
 from __future__ import annotations
 
+import hmac
 import itertools
 import logging
 import os
+import secrets
 import socket
 import threading
 import time
@@ -33,7 +36,9 @@ log = logging.getLogger("drivers.remote")
 
 FINISHED_MOTIONS_KEPT_S = 2.0  # a finished motion stays in the state messages this long
 STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
-READ_ONLY_OPS = frozenset({"limits"})
+READ_ONLY_OPS = frozenset({"limits"})  # commands anyone may send: they take and need no lease
+ENDED_LEASES_KEPT = 16         # how many ended leases the driver remembers, to say why a late command is refused
+STALE_S = 0.4                  # a driver whose state is older than this is taken for dead
 _ERRORS = {"TrajectoryRefused": TrajectoryRefused, "RobotError": RobotError}
 
 
@@ -60,20 +65,32 @@ def _motion_report(motion: Motion) -> dict[str, Any]:
             "duration": float(motion.duration)}
 
 
-class RobotServer:
-    """Executes `command` queries on a robot, publishes its state, and runs the watchdog.
+@dataclass
+class Lease:
+    """Who may command the arm: the token `acquire` gave `holder`, renewed (`heard`) by its heartbeats."""
 
-    Every call into the robot holds one lock, so that the commands (in zenoh threads) and the
-    simulation steps (the serving loop) never overlap."""
+    token: str
+    holder: str
+    heard: float
+
+
+class RobotServer:
+    """Executes `command` queries on a robot, publishes its state, and runs the lease's watchdog.
+
+    The arm is commanded only by the holder of its lease: `acquire` (refused while another client holds
+    it) returns a token that every later command and heartbeat carries; the lease expires, stopping the
+    arm, after `watchdog_s` without a heartbeat or command bearing it; `release` by the holder ends it
+    (and stops the arm). Every call into the robot holds one lock, so that the commands (in zenoh
+    threads) and the simulation steps (the serving loop) never overlap."""
 
     def __init__(self, robot: Robot, bus: Any, watchdog_s: float = 0.5):
         self.robot = robot
         self.bus = bus
         self.watchdog_s = watchdog_s
         self.lock = threading.Lock()
-        self.owner: str | None = None
-        self.last_heard = 0.0
+        self.lease: Lease | None = None
         self.watchdog_stops = 0
+        self._ended: dict[str, str] = {}  # token -> how that lease ended, for the refusal's message
         self._last_poll = time.monotonic()
         self._grace_until = 0.0
         self._ids = itertools.count(1)
@@ -81,27 +98,52 @@ class RobotServer:
         self._finished: dict[str, float] = {}
         bus.queryable(bus.keys.command, self._on_command, kind="command")
         bus.subscribe(bus.keys.heartbeat, self._on_heartbeat, kind="heartbeat")
+        self._token = bus.declare_token(bus.keys.driver_alive)
+
+    def _holds(self, token: Any) -> bool:
+        return self.lease is not None and isinstance(token, str) and hmac.compare_digest(token, self.lease.token)
 
     def _on_heartbeat(self, msg: dict) -> None:
-        if msg["client"] == self.owner:
-            self.last_heard = time.monotonic()
+        lease = self.lease  # no lock: zenoh's receiving thread must not wait for a simulation step
+        if lease is not None and isinstance(msg.get("lease"), str) and hmac.compare_digest(msg["lease"], lease.token):
+            lease.heard = time.monotonic()
+
+    def _end_lease(self, how: str) -> None:
+        if len(self._ended) >= ENDED_LEASES_KEPT:
+            self._ended.pop(next(iter(self._ended)))
+        self._ended[self.lease.token] = f"the lease of {self.lease.holder} {how}"
+        self.lease = None
+
+    def _refusal(self, op: str, client: str, token: Any) -> str | None:
+        """Why `client` may not run `op` with `token` now (None: it may)."""
+        if op in READ_ONLY_OPS or self._holds(token):
+            return None
+        if self.lease is not None:
+            return (f"'{op}' refused: the arm is leased by {self.lease.holder}"
+                    + (" (a lease token that is not the current one)" if token is not None else ""))
+        if op in ("acquire", "stop"):  # stopping an arm nobody leases is always allowed
+            return None
+        ended = self._ended.get(token) if isinstance(token, str) else None
+        return f"'{op}' refused: {ended}" if ended else f"'{op}' refused: the arm is not leased (send 'acquire' first)"
 
     def _on_command(self, msg: dict | None) -> dict:
         if msg is None:
             return messages.message("reply", ok=False, error="a command query needs a command message")
-        op, args = msg["op"], msg["args"]
-        if op == "release":  # the commanding client is done (a clean exit): disarm the watchdog
-            if self.owner == msg["client"]:
-                self.owner = None
-            return messages.message("reply", ok=True)
-        handler = getattr(self, f"_op_{op}", None)
+        op, args, client, token = msg["op"], msg["args"], msg["client"], msg.get("lease")
+        handler = self._acquire if op == "acquire" else getattr(self, f"_op_{op}", None)
         if handler is None:
             return messages.message("reply", ok=False, error=f"unknown driver command '{op}'", error_type="RobotError")
+        if op == "acquire":
+            args = {"client": client}
         try:
             with self.lock:
-                if op not in READ_ONLY_OPS:  # a query of the limits commands nothing: it takes no ownership
-                    self.owner, self.last_heard = msg["client"], time.monotonic()
+                refusal = self._refusal(op, client, token)
+                if refusal is not None:
+                    log.warning("%s from %s", refusal, client)
+                    return messages.message("reply", ok=False, error=refusal, error_type="RobotError")
                 result = handler(**args)
+                if self.lease is not None and op != "release":
+                    self.lease.heard = time.monotonic()  # a long command counts as word from the holder
         except RobotError as exc:
             kind = "TrajectoryRefused" if isinstance(exc, TrajectoryRefused) else "RobotError"
             return messages.message("reply", ok=False, error=str(exc), error_type=kind, code=exc.code)
@@ -133,6 +175,18 @@ class RobotServer:
     def _op_limits(self) -> dict:
         return asdict(self.robot.limits)
 
+    def _acquire(self, client: str) -> dict:
+        self.lease = Lease(secrets.token_hex(16), client, time.monotonic())
+        log.info("lease acquired by %s", client)
+        return {"lease": self.lease.token, "holder": client, "watchdog": self.watchdog_s}
+
+    def _op_release(self) -> None:
+        """The holder is done (a clean exit): the arm stops and the lease ends."""
+        if self.robot.state().moving:
+            self.robot.stop()
+        if self.lease is not None:
+            self._end_lease("was released")
+
     def poll(self) -> None:
         """Run the watchdog and publish the state; call at the state rate.
 
@@ -144,10 +198,12 @@ class RobotServer:
             self._grace_until = now + STALL_GRACE_S
         self._last_poll = now
         with self.lock:
-            if self.owner is not None and now - self.last_heard > self.watchdog_s and now >= self._grace_until:
-                log.warning("watchdog: no word from %s for %.2f s, stopping the arm", self.owner, now - self.last_heard)
+            lease = self.lease
+            if lease is not None and now - lease.heard > self.watchdog_s and now >= self._grace_until:
+                silent = now - lease.heard
+                log.warning("watchdog: no word from %s for %.2f s, its lease expired: stopping the arm", lease.holder, silent)
                 self.robot.stop()
-                self.owner = None
+                self._end_lease(f"expired (no heartbeat for {silent:.2f} s) and the arm was stopped")
                 self.watchdog_stops += 1
             state = self.robot.state()
             motions = {}
@@ -187,45 +243,83 @@ def serve_robot(robot: Robot, bus: Any, rate_hz: float = 100.0, watchdog_s: floa
 
 
 class RemoteRobot(Robot):
-    """The Robot interface as a client of a driver served on the bus."""
+    """The Robot interface as a client of a driver served on the bus.
+
+    The first motion command acquires the arm's lease; every command carries its token. `heartbeat()`
+    renews it and must be called from the thread that ticks the tree (the runner calls `on_tick` after
+    every tick), so a tick loop that stalls lets the lease expire and the driver stop the arm. A driver
+    whose bus session ends (its liveliness token goes) or whose state is older than `stale_s` fails the
+    running motions and every later command at once."""
 
     def __init__(self, bus: Any, client: str | None = None, timeout: float = 2.0, heartbeat_s: float = 0.1,
-                 stale_s: float = 0.5):
+                 stale_s: float = STALE_S):
         self.bus = bus
         self.client = client or f"{socket.gethostname()}-{os.getpid()}-{id(self):x}"
         self.timeout = timeout
+        self.heartbeat_s = heartbeat_s
         self.stale_s = stale_s
+        self.lease: str | None = None
+        self._beat_sent = 0.0
         self._state: dict | None = None
-        self._received = 0.0
+        self._received: float | None = None  # when the driver was last heard: a state message or a reply
+        self._gone: str | None = None  # why the driver is known to be dead
         self._motions: dict[str, Motion] = {}
         self._lock = threading.Lock()
         self._subscription = bus.subscribe(bus.keys.state, self._on_state, kind="state")
+        self._presence = bus.watch_presence(bus.keys.driver_alive, self._on_presence)
+        self._closed = False
         self.limits = Limits(**{k: tuple(v) if isinstance(v, list) else v
                                 for k, v in self._command("limits").items()})
-        self._closed = threading.Event()
-        self._heartbeat = threading.Thread(target=self._beat, args=(heartbeat_s,), daemon=True,
-                                           name="remote-robot-heartbeat")
-        self._heartbeat.start()
 
-    def _beat(self, period: float) -> None:
-        while not self._closed.wait(period):
-            self._fail_motions_if_driver_silent()
-            try:
-                self.bus.put(self.bus.keys.heartbeat, {"v": messages.VERSION, "kind": "heartbeat",
-                                                       "client": self.client, "time": time.time()})
-            except BusError:  # the bus closed under us: nothing to keep alive
-                return
+    def acquire(self) -> str:
+        """Take the arm's lease (the driver refuses while another client holds it); its token."""
+        self.lease = self._command("acquire")["lease"]
+        self._beat_sent = time.monotonic()
+        return self.lease
+
+    def heartbeat(self) -> None:
+        """Renew the lease (at most every `heartbeat_s`) and fail the running motions of a silent driver.
+        Call it from the thread that ticks the tree, never from a thread of its own."""
+        self._fail_motions_if_driver_silent()
+        now = time.monotonic()
+        if self.lease is None or self._closed or now - self._beat_sent < self.heartbeat_s:
+            return
+        self._beat_sent = now
+        try:
+            self.bus.put(self.bus.keys.heartbeat, {"v": messages.VERSION, "kind": "heartbeat", "client": self.client,
+                                                   "time": time.time(), "lease": self.lease})
+        except BusError:  # the bus closed under us: nothing to keep alive
+            pass
+
+    on_tick = heartbeat  # the runner's hook, called in its thread after every tick
+
+    def _silence(self) -> str | None:
+        """Why the driver counts as dead now (None while it is heard)."""
+        if self._gone is not None:
+            return self._gone
+        age = None if self._received is None else time.monotonic() - self._received
+        if age is not None and age > self.stale_s:
+            return f"driver silent: no state on {self.bus.keys.state} for {age:.2f} s"
+        return None
+
+    def _fail_motions(self, cause: str) -> None:
+        for motion in self._motions.values():
+            motion.status, motion.error = "error", cause
+        self._motions.clear()
 
     def _fail_motions_if_driver_silent(self) -> None:
-        """Running motions end in "error" once the state is older than `stale_s`: their progress comes only
-        from state messages, so a dead driver would otherwise leave them running for ever."""
+        """Running motions end in "error" once the driver counts as dead: their progress comes only from
+        state messages, so a dead driver would otherwise leave them running for ever."""
         with self._lock:
-            age = time.monotonic() - self._received
-            if not self._motions or age <= self.stale_s:
-                return
-            for motion in self._motions.values():
-                motion.status, motion.error = "error", f"driver silent: no state on {self.bus.keys.state} for {age:.2f} s"
-            self._motions.clear()
+            cause = self._silence() if self._motions else None
+            if cause is not None:
+                self._fail_motions(cause)
+
+    def _on_presence(self, key: str, alive: bool) -> None:
+        with self._lock:
+            self._gone = None if alive else f"driver gone: its bus session ended ({key})"
+            if not alive:
+                self._fail_motions(self._gone)
 
     def _on_state(self, msg: dict) -> None:
         with self._lock:
@@ -246,20 +340,30 @@ class RemoteRobot(Robot):
 
     def _command(self, op: str, **args: Any) -> Any:
         with self._lock:
-            age = time.monotonic() - self._received
-        if self._state is not None and age > self.stale_s:   # a dead driver: fail now, not after `timeout`
-            raise RobotError(f"driver silent: no state on {self.bus.keys.state} for {age:.2f} s")
+            cause = self._silence()
+        if cause is not None:  # a dead driver: fail now, not after `timeout`
+            raise RobotError(cause)
         request = {"v": messages.VERSION, "kind": "command", "client": self.client, "op": op, "args": args}
+        if self.lease is not None:
+            request["lease"] = self.lease
         try:
             reply = self.bus.query(self.bus.keys.command, request, timeout=self.timeout, kind="reply")[0]
         except BusTimeout:
             raise RobotError(f"no driver answered on {self.bus.keys.command} within {self.timeout:g} s") from None
         except BusError as exc:
             raise RobotError(str(exc)) from None
+        with self._lock:
+            self._received = time.monotonic()  # a reply is word from the driver too
         if not reply["ok"]:
             raise _ERRORS.get(reply.get("error_type"), RobotError)(reply.get("error") or "driver error",
                                                                    reply.get("code"))
         return reply.get("result")
+
+    def _leased(self, op: str, **args: Any) -> Any:
+        """A command that needs the lease: acquired first if this client has none yet."""
+        if self.lease is None:
+            self.acquire()
+        return self._command(op, **args)
 
     def _motion(self, result: dict) -> Motion:
         motion = Motion()
@@ -277,6 +381,8 @@ class RemoteRobot(Robot):
             msg, age = self._state, time.monotonic() - self._received
         if msg is None:
             raise RobotError(f"no robot state on {self.bus.keys.state} within {self.timeout:g} s")
+        if self._gone is not None:
+            raise RobotError(self._gone)
         if age > self.stale_s:
             raise RobotError(f"robot state on {self.bus.keys.state} is {age:.2f} s old: driver silent")
         return RobotState(time=msg["time"], joints=np.array(msg["joints"]), position=np.array(msg["position"]),
@@ -284,34 +390,39 @@ class RemoteRobot(Robot):
                           error=msg.get("error"), error_code=msg.get("error_code", 0))
 
     def execute(self, trajectory: Any) -> Motion:
-        return self._motion(self._command("execute", **_trajectory_args(trajectory)))
+        return self._motion(self._leased("execute", **_trajectory_args(trajectory)))
 
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
-        return self._motion(self._command("move_to", position=np.asarray(position, float).tolist(),
+        return self._motion(self._leased("move_to", position=np.asarray(position, float).tolist(),
                                           orientation=np.asarray(orientation, float).tolist(), speed=speed, acc=acc))
 
-    def stop(self) -> None:
-        self._command("stop")
+    def _forget_motions(self, status: str) -> None:
         with self._lock:
             for motion in self._motions.values():
-                motion.status = "stopped"
+                motion.status = status
             self._motions.clear()
 
+    def stop(self) -> None:
+        self._command("stop")  # with the lease's token if held; an arm nobody leases anyone may stop
+        self._forget_motions("stopped")
+
     def gripper(self, position: float) -> Motion:
-        return self._motion(self._command("gripper", position=float(position)))
+        return self._motion(self._leased("gripper", position=float(position)))
 
     def close(self) -> None:
-        """Stop the arm, tell the driver this client is done (disarming its watchdog), stop heartbeats."""
-        if self._closed.is_set():
+        """Release the lease, if held (the driver stops the arm and its watchdog disarms), stop listening."""
+        if self._closed:
             return
-        try:
-            self.stop()
-            self._command("release")
-        except RobotError as exc:
-            log.warning("closing the remote robot: %s", exc)
-        self._closed.set()
-        self._heartbeat.join(timeout=1.0)
+        if self.lease is not None:
+            try:
+                self._command("release")
+            except RobotError as exc:
+                log.warning("closing the remote robot: %s", exc)
+            self.lease = None
+            self._forget_motions("stopped")
+        self._closed = True
         self._subscription.undeclare()
+        self._presence.undeclare()
 
 
 def make_remote(options: dict[str, Any]) -> Backend:

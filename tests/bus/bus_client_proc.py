@@ -1,4 +1,4 @@
-"""A commanding client that goes silent: starts a long motion, then hangs (the test kills it).
+"""A commanding client: starts a long motion, then heartbeats from its one thread until the test kills it.
 
 `python bus_client_proc.py DRIVER_PORT`."""
 
@@ -14,4 +14,6 @@ bus = Bus(loopback(connect=[int(sys.argv[1])]))
 robot = RemoteRobot(bus)
 motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
 print(f"moving: {motion.status}", flush=True)
-time.sleep(600)
+while True:
+    robot.heartbeat()
+    time.sleep(0.02)

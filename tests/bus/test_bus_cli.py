@@ -87,6 +87,7 @@ def test_serve_driver_sim_publishes_state_at_100_hz_and_moves_the_simulated_arm(
             motion = robot.move_to(target, before.orientation)
             end = time.monotonic() + 10
             while motion.running and time.monotonic() < end:
+                robot.heartbeat()
                 time.sleep(0.02)
             assert motion.status == "done"
             time.sleep(0.1)

@@ -55,7 +55,7 @@ def test_motion_progresses_through_state_messages(served):
     assert robot.gripper(200).status == "done"
     assert wait_until(lambda: robot.state().gripper == 200)  # the next state message shows it
     robot.close()
-    assert served.server.owner is None and served.server.watchdog_stops == 0
+    assert served.server.lease is None and served.server.watchdog_stops == 0
 
 
 def test_refusals_and_errors_keep_their_type(served):
@@ -82,15 +82,25 @@ def test_execute_sends_the_trajectory(served):
     robot.close()
 
 
+def beat_for(robot, seconds: float) -> None:
+    """What the runner's tick loop does: heartbeats from this thread, for `seconds`."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        robot.heartbeat()
+        time.sleep(0.01)
+
+
 def test_heartbeats_keep_the_watchdog_quiet_and_silence_trips_it(served):
     robot = RemoteRobot(served.bus, heartbeat_s=0.05)
     motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
-    time.sleep(0.6)  # three watchdog periods
+    beat_for(robot, 0.6)  # three watchdog periods
     assert motion.running and served.server.watchdog_stops == 0
-    robot._closed.set()  # the heartbeat thread ends as if the runner hung
+    # no more heartbeats, as if the tick loop hung (the client has no thread of its own that would beat)
     assert wait_until(lambda: served.server.watchdog_stops == 1, 2.0)
-    assert wait_until(lambda: motion.status == "stopped")
-    assert served.robot.stops == 1 and served.server.owner is None
+    assert wait_until(lambda: served.robot.stops == 1)
+    assert served.server.lease is None
+    with pytest.raises(RobotError, match=f"the lease of {robot.client} expired .no heartbeat for 0.2. s. and the arm was stopped"):
+        robot.move_to([0.35, 0.0, 0.3], [1, 0, 0, 0])
 
 
 def test_stale_or_missing_state_is_a_robot_error(served):
@@ -117,8 +127,8 @@ def test_a_limits_query_takes_no_ownership(served):
     motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
     observer = {"v": 1, "kind": "command", "client": "read-only-observer", "op": "limits", "args": {}}
     assert served.bus.query(served.bus.keys.command, observer, timeout=1.0, kind="reply")[0]["ok"]
-    assert served.server.owner == robot.client
-    time.sleep(0.5)  # over two watchdog periods
+    assert served.server.lease.holder == robot.client
+    beat_for(robot, 0.5)  # over two watchdog periods
     assert motion.running and served.server.watchdog_stops == 0
     robot.close()
 
@@ -130,10 +140,9 @@ def test_a_dead_driver_fails_the_running_motion_within_the_stale_time(served):
     assert motion.running
     served.close()  # the driver goes silent: no more state messages
     died = time.monotonic()
-    assert wait_until(lambda: not motion.running, 2.0)
+    assert wait_until(lambda: robot.heartbeat() or not motion.running, 2.0)
     assert time.monotonic() - died < 0.5
     assert motion.status == "error" and "driver silent" in motion.error
-    robot._closed.set()
 
 
 def test_commands_to_a_dead_driver_fail_at_once_and_close_does_not_wait(served):
@@ -147,3 +156,45 @@ def test_commands_to_a_dead_driver_fail_at_once_and_close_does_not_wait(served):
         robot.move_to([0.35, 0.0, 0.3], [1, 0, 0, 0])
     robot.close()
     assert time.monotonic() - t0 < 0.3
+
+
+def command(bus, client: str, op: str, lease: str | None = None, **args) -> dict:
+    msg = {"v": 1, "kind": "command", "client": client, "op": op, "args": args}
+    if lease is not None:
+        msg["lease"] = lease
+    return bus.query(bus.keys.command, msg, timeout=1.0, kind="reply")[0]
+
+
+def test_only_the_lease_holder_commands_and_releases(served):
+    """D15 and D17: any client could move the arm, and a release in the runner's name disarmed the watchdog."""
+    robot = RemoteRobot(served.bus, client="runner", heartbeat_s=0.05)
+    motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
+    holder = served.server.lease
+    assert holder.holder == "runner" and holder.token == robot.lease
+    for op, args in (("move_to", {"position": [0.3, 0, 0.3], "orientation": [1, 0, 0, 0]}), ("stop", {}),
+                     ("acquire", {}), ("release", {})):
+        reply = command(served.bus, "intruder", op, **args)
+        assert not reply["ok"] and reply["error"] == f"'{op}' refused: the arm is leased by runner", reply
+    spoofed = command(served.bus, "runner", "release", lease="0" * 32)  # the holder's name without its token
+    assert not spoofed["ok"] and "a lease token that is not the current one" in spoofed["error"]
+    served.bus.put(served.bus.keys.heartbeat, {"v": 1, "kind": "heartbeat", "client": "runner", "time": 0.0})
+    assert served.server.lease is holder and motion.running and served.robot.stops == 0
+    # the spoofed heartbeat (no token) renews nothing: the holder's silence still stops the arm
+    assert wait_until(lambda: served.server.watchdog_stops == 1, 1.0)
+    assert served.robot.stops == 1
+
+
+def test_release_ends_the_lease_and_stops_the_arm(served):
+    first = RemoteRobot(served.bus, client="first")
+    motion = first.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
+    assert motion.running
+    first.close()
+    assert served.server.lease is None and served.robot.stops == 1 and motion.status == "stopped"
+    second = RemoteRobot(served.bus, client="second")
+    second.move_to([0.35, 0.0, 0.3], [1, 0, 0, 0])
+    assert served.server.lease.holder == "second"
+    reply = command(served.bus, "first", "move_to", lease=first.lease, position=[0.3, 0, 0.3], orientation=[1, 0, 0, 0])
+    assert not reply["ok"] and reply["error"] == "'move_to' refused: the arm is leased by second"
+    second.close()
+    reply = command(served.bus, "anyone", "move_to", position=[0.3, 0, 0.3], orientation=[1, 0, 0, 0])
+    assert not reply["ok"] and reply["error"] == "'move_to' refused: the arm is not leased (send 'acquire' first)"

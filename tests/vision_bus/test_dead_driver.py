@@ -1,5 +1,5 @@
-"""A remote runner whose driver process dies mid-motion (SIGKILL): the tree fails with the cause, the run
-exits 1 soon after, and the flight log ends with its `end` record."""
+"""A remote runner whose driver process dies (SIGKILL) or freezes (SIGSTOP) mid-motion: the tree fails with
+the cause within 0.5 s, the run exits 1 soon after, and the flight log ends with its `end` record."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+import pytest
 
 from tests.bus.bus_fakes import free_port
 
@@ -26,29 +28,42 @@ root:
 """
 
 
-def test_a_killed_driver_fails_the_run_within_a_second_and_the_log_is_complete(tmp_path):
+def fail_driver_mid_run(tmp_path, sig: int) -> tuple[subprocess.Popen, str, float | None, float, list[dict]]:
+    """Run TREE against a simulated driver, send `sig` to the driver 4 s in; (run, stderr, seconds until
+    the log shows the tree failing, seconds until the run exited, the log's records)."""
     tree, log = tmp_path / "tree.yaml", tmp_path / "run.jsonl"
     tree.write_text(TREE)
     port = free_port()
     driver = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--no-multicast",
                                "--listen", f"tcp/127.0.0.1:{port}"], stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                              stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
     try:
-        assert "serving on" in driver.stdout.readline(), driver.stderr.read()
+        assert "serving on" in driver.stdout.readline()
         run = subprocess.Popen([sys.executable, "-m", "bt_runtime", "run", str(tree), "--remote", "--log", str(log),
                                 "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        time.sleep(4.0)                       # well into the motions
+        time.sleep(5.0)                       # well into the motions
         assert run.poll() is None, run.communicate()
-        driver.send_signal(signal.SIGKILL)
-        killed = time.monotonic()
+        driver.send_signal(sig)
+        hit, failed = time.monotonic(), None
+        while run.poll() is None and time.monotonic() - hit < 30:
+            if failed is None and log.exists() and '"to":"FAILURE"' in log.read_text():
+                failed = time.monotonic() - hit
+            time.sleep(0.002)
         _, err = run.communicate(timeout=30)
-        took = time.monotonic() - killed
+        took = time.monotonic() - hit
     finally:
         driver.kill()
         driver.communicate()
+    return run, err, failed, took, [json.loads(line) for line in log.read_text().splitlines()]
+
+
+@pytest.mark.parametrize("sig, cause", [(signal.SIGKILL, "driver gone: its bus session ended"),
+                                        (signal.SIGSTOP, "driver silent: no state")])
+def test_a_dead_driver_fails_the_tree_within_half_a_second_and_the_log_is_complete(tmp_path, sig, cause):
+    run, err, failed, took, records = fail_driver_mid_run(tmp_path, sig)
     assert run.returncode == 1, err
-    assert took < 1.5, f"the run took {took:.2f} s to end after the driver died"
-    records = [json.loads(line) for line in log.read_text().splitlines()]
+    assert failed is not None and failed < 0.5, f"the tree failed {failed} s after the driver died"
+    assert took < 2.0, f"the run took {took:.2f} s to end after the driver died"
     assert records[-1]["ev"] == "end" and records[-1]["status"] == "FAILURE"
-    assert any("driver silent" in r.get("message", "") for r in records if r["ev"] == "feedback")
+    assert any(cause in r.get("message", "") for r in records if r["ev"] == "feedback"), records[-5:]

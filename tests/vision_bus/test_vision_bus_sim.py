@@ -52,7 +52,7 @@ def test_the_driver_publishes_what_the_wrist_camera_sees_where_it_is(driver):
         robot = RemoteRobot(bus)
         try:
             motion = robot.move_to(*LOOK_AT_THE_CUBES)
-            wait_for(lambda: not motion.running, 15, "the arm to reach the survey pose")
+            wait_for(lambda: robot.heartbeat() or not motion.running, 15, "the arm to reach the survey pose")
             assert motion.status == "done", motion.error
             wait_for(lambda: vision.visible("red_cube", 0.3), 5, "the red cube")
             start = len(got)
