@@ -110,3 +110,15 @@ def test_only_the_driver_publishes_state_and_only_the_operator_answers(cell):
     time.sleep(0.3)
     assert [s["position"] for s in states] == [[0.3, 0.0, 0.3]]
     assert [a["id"] for a in answers] == ["q2"]
+
+
+def test_the_runner_sees_the_drivers_presence_come_and_go(cell):
+    """The driver's liveliness token reaches the runner through the profile, so a dead driver is seen at once."""
+    router, join, _ = cell
+    runner = join("runner")
+    seen: list[bool] = []
+    runner.watch_presence(runner.keys.driver_alive, lambda key, alive: seen.append(alive))
+    token = router.declare_token(router.keys.driver_alive)
+    assert wait_until(lambda: seen == [True], 3.0), seen
+    token.undeclare()
+    assert wait_until(lambda: seen == [True, False], 3.0), seen

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import threading
+import time
 
 from py_trees.common import Status
 
@@ -67,4 +69,21 @@ class StorePose(Leaf):
 
     def update(self) -> Status:
         self.write("out", self.p("pose"))
+        return Status.SUCCESS
+
+
+BLOCKED: list[float] = []  # time.monotonic() at which each Block started blocking
+
+
+@register_node("Block", kind="action", params=[
+    Param("seconds", "number", doc="wall seconds to block for (default: for ever)")])
+class Block(Leaf):
+    """Blocks inside its first tick (a hung call: a sleep, or a wait nobody ends), then succeeds."""
+
+    def update(self) -> Status:
+        BLOCKED.append(time.monotonic())
+        if self.has("seconds"):
+            time.sleep(self.p("seconds"))
+        else:
+            threading.Event().wait()
         return Status.SUCCESS
