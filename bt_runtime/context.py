@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .clock import Clock, SteppedClock
+from .deadline import Deadlines
 
 
 class MissingService(LookupError):
@@ -19,6 +20,7 @@ class Context:
     clock: Clock = field(default_factory=SteppedClock)
     services: dict[str, Any] = field(default_factory=dict)
     seed: int | None = None
+    deadlines: Deadlines = field(default_factory=Deadlines)  # of the running Timeouts (bt_runtime.deadline)
 
     def service(self, name: str) -> Any:
         try:

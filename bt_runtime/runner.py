@@ -1,7 +1,9 @@
 """The runner: ticks a tree at a set rate against a clock until it finishes, a time limit, or a signal.
 
 Whatever ends the run (success, failure, time limit, SIGINT/SIGTERM, an exception), a tree still
-running is halted first: every running behaviour's `terminate` runs, so a driver stops the arm before
+running is halted first, also one whose tick is blocked: the time limit and every running `Timeout`
+interrupt a tick that runs past them, and a signal one still running `STOP_GRACE_S` later
+(bt_runtime.deadline; in the main thread): every running behaviour's `terminate` runs, so a driver stops the arm before
 the process exits. Observers (the flight recorder, the status publisher) see every tick. A service with
 an `on_tick()` method is called after every tick, in the ticking thread (the remote robot renews its
 lease there, so a stalled tick loop lets the lease expire and the driver stop the arm).
@@ -18,6 +20,7 @@ import py_trees
 from py_trees.common import Status
 
 from .clock import Clock
+from .deadline import STOP_GRACE_S, TickAlarm, TickInterrupted
 from .errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK
 
 
@@ -58,15 +61,42 @@ class Runner:
         self.time_limit = time_limit
         self.observers = list(observers)
         self._stop_requested = threading.Event()
+        self._alarm: TickAlarm | None = None
 
     def request_stop(self) -> None:
         """Ask the run to end after the tick in progress (thread- and signal-safe)."""
         self._stop_requested.set()
 
+    def _on_signal(self, signum, frame) -> None:
+        self.request_stop()
+        if self._alarm is not None:  # a tick that blocks is cut short
+            self._alarm.soon(self, STOP_GRACE_S)
+
+    def _tick(self, alarm: TickAlarm | None) -> bool:
+        """One tick, cut short by a deadline that passes during it; False when the run must end."""
+        if alarm is None:
+            self.tree.tick()
+            return True
+        try:
+            with alarm:
+                self.tree.tick()
+        except TickInterrupted as exc:
+            _count_as_running(exc.__traceback__)
+            if exc.owner is self:
+                return False
+            exc.owner.expire()  # a Timeout: it fails at the next tick
+        return True
+
     def run(self) -> RunResult:
         previous = self._install_signal_handlers()
         root = self.tree.root
         ticks, reason = 0, "finished"
+        deadlines = self.context.deadlines
+        if self.time_limit is not None:
+            deadlines.set(self, self.time_limit)
+        self._alarm = TickAlarm(self.clock, deadlines) if previous is not None else None
+        if self._alarm is not None:
+            self._alarm.install()
         try:
             # py_trees' one-time set-up before the first tick: nodes load what they need (a Skill its
             # model, trained if need be), so no tick stalls the control loop doing it
@@ -79,13 +109,16 @@ class Runner:
                 if self._stop_requested.is_set():
                     reason = "interrupted"
                     break
-                self.tree.tick()
+                cut_short = not self._tick(self._alarm)
                 for hook in hooks:
                     hook()
                 ticks += 1
                 now = self.clock.now()
                 for obs in self.observers:
                     obs.tick(self.tree, ticks, now)
+                if cut_short:
+                    reason = "interrupted" if self._stop_requested.is_set() else "time limit"
+                    break
                 if root.status != Status.RUNNING:
                     break
                 if self.time_limit is not None and now >= self.time_limit:
@@ -99,17 +132,30 @@ class Runner:
             status = Status.FAILURE if halted else root.status
             for obs in self.observers:
                 obs.stop(self.tree, status)
+            if self._alarm is not None:
+                self._alarm.uninstall()
+                self._alarm = None
+            deadlines.clear(self)
             self._restore_signal_handlers(previous)
         return RunResult(status, ticks, self.clock.now(), reason, getattr(self.clock, "overruns", 0))
 
     def _install_signal_handlers(self):
         if threading.current_thread() is not threading.main_thread():
             return None
-        handler = lambda signum, frame: self.request_stop()  # noqa: E731
-        return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+        return {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     @staticmethod
     def _restore_signal_handlers(previous) -> None:
         for sig, old in (previous or {}).items():
             signal.signal(sig, old)
 
+
+
+def _count_as_running(traceback) -> None:
+    """The nodes whose tick a TickInterrupted unwound count as running (a node caught in its first tick
+    is still INVALID), so that halting their ancestors halts them too."""
+    while traceback is not None:
+        node = traceback.tb_frame.f_locals.get("self")
+        if isinstance(node, py_trees.behaviour.Behaviour) and node.status == Status.INVALID:
+            node.status = Status.RUNNING
+        traceback = traceback.tb_next

@@ -136,7 +136,8 @@ class MotionLeaf(Leaf):
 
     def terminate(self, new_status: Status) -> None:
         motion = getattr(self, "_motion", None)
-        if new_status == Status.INVALID and motion is not None and motion.running:
+        # RUNNING with no motion: a deadline cut the tick short while it started one (bt_runtime.deadline)
+        if new_status == Status.INVALID and (motion.running if motion is not None else self.status == Status.RUNNING):
             self.robot().stop()
 
 

@@ -187,21 +187,40 @@ def one_shot(a: NodeArgs):
 @register_node("Timeout", kind="decorator", params=[
     CHILD, Param("seconds", "number", required=True, minimum=0, doc="runner time allowed")])
 class Timeout(NodeMixin, py_trees.decorators.Decorator):
-    """Fails, halting the child, when the child runs longer than `seconds` of runner time."""
+    """Fails, halting the child, when the child runs longer than `seconds` of runner time; the runner
+    interrupts a tick that blocks past the deadline (bt_runtime.deadline), and the Timeout then fails."""
 
     def __init__(self, a: NodeArgs):
         super().__init__(a.name, a.children[0])
         self.bind(a)
         self.deadline = 0.0
+        self.expired = False
 
     def initialise(self) -> None:
         self.deadline = self.now() + float(self.p("seconds"))
+        self.expired = False
+        self.context.deadlines.set(self, self.deadline)
+
+    def expire(self) -> None:
+        """The runner interrupted a tick that ran past the deadline: fail at the next tick."""
+        self.expired = True
+
+    def tick(self):
+        if self.expired and self.status == Status.RUNNING:  # the child is not ticked again: it blocked
+            self.feedback_message = f"timed out after {self.p('seconds')} s (a tick blocked past the deadline)"
+            self.stop(Status.FAILURE)
+            yield self
+            return
+        yield from super().tick()
 
     def update(self) -> Status:
         if self.decorated.status == Status.RUNNING and self.now() >= self.deadline:
             self.feedback_message = f"timed out after {self.p('seconds')} s"
             return Status.FAILURE
         return self.decorated.status
+
+    def terminate(self, new_status: Status) -> None:
+        self.context.deadlines.clear(self)
 
 
 @register_node("ForEach", kind="decorator", params=[
