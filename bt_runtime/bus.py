@@ -56,6 +56,7 @@ class Keys:
         self.command = f"{self.prefix}/driver/command"
         self.heartbeat = f"{self.prefix}/driver/heartbeat"
         self.driver_alive = f"{self.prefix}/driver/alive"  # the driver's liveliness token
+        self.lease_holder = f"{self.prefix}/driver/holder"  # /<lease id>: the lease holder's liveliness token
         self.all_status = self.bt_status("*")
         # topics where each message replaces the last: under congestion an old one may be dropped; on the
         # others (tree status, HRI, ...) every message counts and the publisher waits instead

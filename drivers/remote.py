@@ -67,11 +67,13 @@ def _motion_report(motion: Motion) -> dict[str, Any]:
 
 @dataclass
 class Lease:
-    """Who may command the arm: the token `acquire` gave `holder`, renewed (`heard`) by its heartbeats."""
+    """Who may command the arm: the token `acquire` gave `holder` (secret), renewed (`heard`) by its
+    heartbeats, and the lease's public `id`, under which the holder declares its liveliness token."""
 
     token: str
     holder: str
     heard: float
+    id: str
 
 
 class RobotServer:
@@ -99,6 +101,19 @@ class RobotServer:
         bus.queryable(bus.keys.command, self._on_command, kind="command")
         bus.subscribe(bus.keys.heartbeat, self._on_heartbeat, kind="heartbeat")
         self._token = bus.declare_token(bus.keys.driver_alive)
+        self._holders = bus.watch_presence(f"{bus.keys.lease_holder}/*", self._on_holder)
+
+    def _on_holder(self, key: str, alive: bool) -> None:
+        """The holder's session ended (killed, exited, its link lost): the lease ends now, not at its expiry."""
+        if alive:
+            return
+        with self.lock:
+            lease = self.lease
+            if lease is not None and key.rsplit("/", 1)[-1] == lease.id:
+                log.warning("the bus session of %s ended: its lease ends, stopping the arm", lease.holder)
+                self.robot.stop()
+                self._end_lease("ended with its bus session and the arm was stopped")
+                self.watchdog_stops += 1
 
     def _holds(self, token: Any) -> bool:
         return self.lease is not None and isinstance(token, str) and hmac.compare_digest(token, self.lease.token)
@@ -176,9 +191,9 @@ class RobotServer:
         return asdict(self.robot.limits)
 
     def _acquire(self, client: str) -> dict:
-        self.lease = Lease(secrets.token_hex(16), client, time.monotonic())
+        self.lease = Lease(secrets.token_hex(16), client, time.monotonic(), secrets.token_hex(4))
         log.info("lease acquired by %s", client)
-        return {"lease": self.lease.token, "holder": client, "watchdog": self.watchdog_s}
+        return {"lease": self.lease.token, "id": self.lease.id, "holder": client, "watchdog": self.watchdog_s}
 
     def _op_release(self) -> None:
         """The holder is done (a clean exit): the arm stops and the lease ends."""
@@ -268,13 +283,17 @@ class RemoteRobot(Robot):
         self._subscription = bus.subscribe(bus.keys.state, self._on_state, kind="state")
         self._presence = bus.watch_presence(bus.keys.driver_alive, self._on_presence)
         self._closed = False
+        self._holding: Any = None  # this client's liveliness token while it holds the lease
         self.limits = Limits(**{k: tuple(v) if isinstance(v, list) else v
                                 for k, v in self._command("limits").items()})
 
     def acquire(self) -> str:
         """Take the arm's lease (the driver refuses while another client holds it); its token."""
-        self.lease = self._command("acquire")["lease"]
-        self._beat_sent = time.monotonic()
+        result = self._command("acquire")
+        self.lease, self._beat_sent = result["lease"], time.monotonic()
+        if self._holding is not None:
+            self._holding.undeclare()
+        self._holding = self.bus.declare_token(f"{self.bus.keys.lease_holder}/{result['id']}")
         return self.lease
 
     def heartbeat(self) -> None:
@@ -421,8 +440,9 @@ class RemoteRobot(Robot):
             self.lease = None
             self._forget_motions("stopped")
         self._closed = True
-        self._subscription.undeclare()
-        self._presence.undeclare()
+        for entity in (self._subscription, self._presence, self._holding):
+            if entity is not None:
+                entity.undeclare()
 
 
 def make_remote(options: dict[str, Any]) -> Backend:

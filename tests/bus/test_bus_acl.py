@@ -122,3 +122,14 @@ def test_the_runner_sees_the_drivers_presence_come_and_go(cell):
     assert wait_until(lambda: seen == [True], 3.0), seen
     token.undeclare()
     assert wait_until(lambda: seen == [True, False], 3.0), seen
+
+
+def test_only_the_runner_announces_itself_as_the_lease_holder(cell):
+    router, join, _ = cell
+    holders: list[tuple[str, bool]] = []
+    router.watch_presence(f"{router.keys.lease_holder}/*", lambda key, alive: holders.append((key, alive)))
+    join("monitor").declare_token(f"{router.keys.lease_holder}/monitor")
+    join("runner").declare_token(f"{router.keys.lease_holder}/runner")
+    assert wait_until(lambda: holders, 3.0)
+    time.sleep(0.3)
+    assert holders == [(f"{router.keys.lease_holder}/runner", True)]

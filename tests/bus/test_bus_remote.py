@@ -184,6 +184,16 @@ def test_only_the_lease_holder_commands_and_releases(served):
     assert served.robot.stops == 1
 
 
+def test_the_lease_ends_with_its_holders_bus_session(served):
+    robot = RemoteRobot(served.bus, client="runner")
+    motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
+    assert motion.running
+    robot._holding.undeclare()  # what zenoh does when the holder's session ends or its link is lost
+    assert served.server.lease is None and served.robot.stops == 1 and served.server.watchdog_stops == 1
+    with pytest.raises(RobotError, match="the lease of runner ended with its bus session and the arm was stopped"):
+        robot.move_to([0.35, 0.0, 0.3], [1, 0, 0, 0])
+
+
 def test_release_ends_the_lease_and_stops_the_arm(served):
     first = RemoteRobot(served.bus, client="first")
     motion = first.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
