@@ -262,39 +262,43 @@ def _signal_driver(sig: int) -> Callable[[Cell], dict]:
 
 
 HOSTILE = """
-import json, sys
+import json, sys, time
 from bt_runtime import messages
 from bt_runtime.bus import Bus, BusConfig
 n = 60_000
 bus = Bus(BusConfig(connect=[f"tcp/127.0.0.1:{sys.argv[1]}"], multicast=False))
-holder, refused = None, []
+holder, refused, windows = None, [], []
 for op, args in (("move_to", {"position": [0.4, 0.0, 0.3], "orientation": [1, 0, 0, 0], "speed": 1e-7}),
                  ("execute", {"t": [60 * i / (n - 1) for i in range(n)], "position": [[0.4, 0.0, 0.3]] * n,
                               "orientation": [[1.0, 0.0, 0.0, 0.0]] * n}),
                  ("release", {}), ("limits", {"junk": "x" * (30 * 2**20)})):
     msg = messages.message("command", client=holder or "intruder", op=op, args=args)
+    t0 = time.time()
     reply = bus.query(bus.keys.command, msg, timeout=5.0, kind="reply")[0]
+    windows.append((t0, time.time()))
     refused.append(f"{op}: {reply.get('error')}")
     holder = holder or (reply.get("error") or "").rsplit("leased by ", 1)[-1]
-print(json.dumps(refused))
+print(json.dumps({"refused": refused, "windows": windows}))
 bus.close()
 """
 
 
 def hostile(cell: Cell) -> dict:
     """Another client process: commands without the lease (a move at 1e-7 m/s, a 60 s execute of 60 000
-    samples, a release in the runner's name) and a 30 MB query; then the run is interrupted to end it."""
+    samples, a release in the runner's name) and a 30 MB query; then the run is interrupted to end it.
+    The state gap is the longest while a query was on its way (building the messages is the sender's
+    work, on the same two cores)."""
     cell.start("moves")
     cell.wait_moving()
-    t0 = time.time()
     out = subprocess.run([sys.executable, "-c", HOSTILE, str(cell.port)], cwd=ROOT, env=ENV, capture_output=True,
                          text=True, timeout=60)
-    t1 = time.time()
+    sent = json.loads(out.stdout) if out.stdout else {"refused": [out.stderr[-300:]], "windows": []}
     time.sleep(1.0)
     still_moving = cell.states[-1][1]
     cell.run.send_signal(signal.SIGINT)
-    return {"rest": None, "gap": cell.max_state_gap(t0, t1), "moving": still_moving,
-            "refused": json.loads(out.stdout or "[]") or [out.stderr[-300:]], **cell.finish()}
+    gap = max((cell.max_state_gap(t0, t1 + 0.05) for t0, t1 in sent["windows"]), default=float("nan"))
+    return {"rest": None, "gap": gap, "moving": still_moving,
+            "refused": sent["refused"], **cell.finish()}
 
 
 def full_disk(cell: Cell) -> dict:
@@ -389,7 +393,7 @@ def row(name: str, how: str, got: dict) -> str:
         arm = "n/a: the simulated arm is in the driver's process"
     elif name == "hostile messages":
         arm = (f"not stopped: the run's motion went on ({'moving' if got['moving'] else 'NOT moving'} 1 s after); "
-               f"longest state gap {got['gap'] * 1000:.0f} ms")
+               f"longest state gap while a query was out {got['gap'] * 1000:.0f} ms")
     elif name == "corrupt model":
         arm = "never moved" if not got["moved"] else "MOVED"
     reports = got["cause"] or got["summary"]

@@ -35,6 +35,7 @@ log = logging.getLogger("bt_runtime.bus")
 Message = dict[str, Any]
 Callback = Callable[[Message], None]
 Handler = Callable[[Message | None], Message | None]
+Admit = Callable[[int, bytes | None], str | None]  # (payload size, attachment) -> a refusal, or None
 
 _KEY_UNSAFE = re.compile(r"[^A-Za-z0-9_.\-]+")
 
@@ -201,17 +202,24 @@ class Bus:
                 guarded(msg)
         return _Declared(self._entities, self._session.declare_subscriber(key, _direct(on_sample)))
 
-    def queryable(self, key: str, handler: Handler, kind: str | None = None) -> Any:
+    def queryable(self, key: str, handler: Handler, kind: str | None = None, admit: Admit | None = None) -> Any:
         """Answer queries on `key` with `handler(msg or None) -> reply message or None (no reply)`.
 
         A malformed query payload gets a `reply` with ok false (and a warning), so the asker need not
-        wait for its timeout."""
+        wait for its timeout. `admit(size, attachment)`, when given, sees the payload's size and the
+        query's attachment before anything is decoded and may refuse (a reason: the reply's error)."""
         guarded = _guarded(handler, key)
 
         def on_query(query: zenoh.Query) -> None:
             msg = None
             if query.payload is not None:
-                msg = messages.read(query.payload.to_bytes(), str(query.key_expr), kind)
+                payload = query.payload.to_bytes()
+                refusal = None if admit is None else admit(
+                    len(payload), None if query.attachment is None else query.attachment.to_bytes())
+                if refusal is not None:
+                    query.reply(query.key_expr, messages.encode(messages.message("reply", ok=False, error=refusal)))
+                    return
+                msg = messages.read(payload, str(query.key_expr), kind)
                 if msg is None:
                     query.reply(query.key_expr, messages.encode(
                         messages.message("reply", ok=False, error=f"malformed {kind or 'message'} on {key}")))
@@ -237,12 +245,15 @@ class Bus:
             key, _direct(on_sample), history=True))
 
     def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
-              every: bool = False) -> list[Message]:
-        """Ask `key`; the valid replies (all queryables with `every`, else the best one). Raises
-        BusTimeout when none came within `timeout` seconds, BusError when the bus cannot ask."""
+              every: bool = False, attachment: bytes | None = None) -> list[Message]:
+        """Ask `key` (with `attachment` beside the payload); the valid replies (all queryables with `every`,
+        else the best one). Raises BusTimeout when none came within `timeout` seconds, BusError when the
+        bus cannot ask."""
         options: dict[str, Any] = {"timeout": timeout}
         if msg is not None:
             options["payload"] = messages.encode(msg)
+        if attachment is not None:
+            options["attachment"] = attachment
         if every:
             options["target"] = zenoh.QueryTarget.ALL
             options["consolidation"] = zenoh.ConsolidationMode.NONE
@@ -327,20 +338,22 @@ class LocalBus:
                 guarded(msg)
         return _Declared(self._subscribers, (zenoh.KeyExpr(key), on_sample))
 
-    def queryable(self, key: str, handler: Handler, kind: str | None = None) -> _Declared:
-        return _Declared(self._queryables, (zenoh.KeyExpr(key), kind, _guarded(handler, key)))
+    def queryable(self, key: str, handler: Handler, kind: str | None = None, admit: Admit | None = None) -> _Declared:
+        return _Declared(self._queryables, (zenoh.KeyExpr(key), kind, _guarded(handler, key), admit))
 
     def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
-              every: bool = False) -> list[Message]:
+              every: bool = False, attachment: bytes | None = None) -> list[Message]:
         target = zenoh.KeyExpr(key)
         replies = []
-        for expr, query_kind, handler in [d._entry for d in self._queryables]:
+        for expr, query_kind, handler, admit in [d._entry for d in self._queryables]:
             if not expr.intersects(target):
                 continue
-            request = None if msg is None else messages.read(messages.encode(msg), key, query_kind)
-            if msg is not None and request is None:
+            payload = None if msg is None else messages.encode(msg)
+            refusal = None if admit is None or payload is None else admit(len(payload), attachment)
+            request = None if payload is None or refusal else messages.read(payload, key, query_kind)
+            if payload is not None and request is None and refusal is None:
                 continue
-            reply = handler(request)
+            reply = messages.message("reply", ok=False, error=refusal) if refusal else handler(request)
             got = None if reply is None else messages.read(
                 reply if isinstance(reply, bytes) else messages.encode(reply), str(expr), kind)
             if got is not None:

@@ -38,6 +38,7 @@ FINISHED_MOTIONS_KEPT_S = 2.0  # a finished motion stays in the state messages t
 STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
 READ_ONLY_OPS = frozenset({"limits"})  # commands anyone may send: they take and need no lease
 ENDED_LEASES_KEPT = 16         # how many ended leases the driver remembers, to say why a late command is refused
+OPEN_COMMAND_BYTES = 64 * 1024  # the largest command payload the driver decodes for a client without the lease
 STALE_S = 0.4                  # a driver whose state is older than this is taken for dead
 _ERRORS = {"TrajectoryRefused": TrajectoryRefused, "RobotError": RobotError}
 
@@ -98,7 +99,7 @@ class RobotServer:
         self._ids = itertools.count(1)
         self._motions: dict[str, Motion] = {}
         self._finished: dict[str, float] = {}
-        bus.queryable(bus.keys.command, self._on_command, kind="command")
+        bus.queryable(bus.keys.command, self._on_command, kind="command", admit=self._admit)
         bus.subscribe(bus.keys.heartbeat, self._on_heartbeat, kind="heartbeat")
         self._token = bus.declare_token(bus.keys.driver_alive)
         self._holders = bus.watch_presence(f"{bus.keys.lease_holder}/*", self._on_holder)
@@ -117,6 +118,14 @@ class RobotServer:
 
     def _holds(self, token: Any) -> bool:
         return self.lease is not None and isinstance(token, str) and hmac.compare_digest(token, self.lease.token)
+
+    def _admit(self, size: int, attachment: bytes | None) -> str | None:
+        """A large command is decoded only for the lease holder (its token rides as the query's attachment):
+        decoding megabytes of JSON holds up the state loop, so nobody else may make the driver do it."""
+        if size <= OPEN_COMMAND_BYTES or (attachment is not None and self._holds(attachment.decode("latin-1"))):
+            return None
+        return (f"a command of {size} bytes is read only from the lease holder (others may send "
+                f"{OPEN_COMMAND_BYTES // 1024} KB)")
 
     def _on_heartbeat(self, msg: dict) -> None:
         lease = self.lease  # no lock: zenoh's receiving thread must not wait for a simulation step
@@ -366,7 +375,8 @@ class RemoteRobot(Robot):
         if self.lease is not None:
             request["lease"] = self.lease
         try:
-            reply = self.bus.query(self.bus.keys.command, request, timeout=self.timeout, kind="reply")[0]
+            reply = self.bus.query(self.bus.keys.command, request, timeout=self.timeout, kind="reply",
+                                   attachment=None if self.lease is None else self.lease.encode())[0]
         except BusTimeout:
             raise RobotError(f"no driver answered on {self.bus.keys.command} within {self.timeout:g} s") from None
         except BusError as exc:

@@ -88,7 +88,7 @@ def test_driver_runner_and_monitor_processes_reach_success(driver):
     assert code == 0 and "watchdog stops: 0" in out  # the runner released the arm when it finished
 
 
-def test_watchdog_stops_the_arm_when_the_commanding_runner_goes_silent(driver):
+def test_the_driver_stops_the_arm_when_the_lease_holder_is_killed(driver):
     driver_port, driver_proc, got = driver
     client = spawn("bus_client_proc.py", str(driver_port))
     try:
@@ -103,10 +103,10 @@ def test_watchdog_stops_the_arm_when_the_commanding_runner_goes_silent(driver):
     finally:
         client.kill()
         client.communicate()
-    assert 0.2 < stopped_after < 1.5, stopped_after
+    assert stopped_after < 0.5, stopped_after  # its session ends with it, and the lease with the session
     motions = got[-1]["motions"]
     assert [m["status"] for m in motions.values()] == ["stopped"]
     driver_proc.send_signal(signal.SIGTERM)
     code, out, err = finish(driver_proc)
     assert "watchdog stops: 1" in out
-    assert "watchdog: no word from" in err
+    assert "ended: its lease ends, stopping the arm" in err

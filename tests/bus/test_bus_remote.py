@@ -208,3 +208,19 @@ def test_release_ends_the_lease_and_stops_the_arm(served):
     second.close()
     reply = command(served.bus, "anyone", "move_to", position=[0.3, 0, 0.3], orientation=[1, 0, 0, 0])
     assert not reply["ok"] and reply["error"] == "'move_to' refused: the arm is not leased (send 'acquire' first)"
+
+
+def test_a_large_command_is_read_only_from_the_lease_holder(served):
+    """Decoding a 30 MB payload held the driver's state up for 0.5-0.7 s (bench/faults.py, hostile
+    messages): without the lease's token beside it, a command over 64 KB is refused before it is decoded."""
+    robot = RemoteRobot(served.bus, client="runner")
+    robot.acquire()
+    big = {"t": [i / 100 for i in range(6000)], "position": [[0.3, 0.0, 0.3]] * 6000,
+           "orientation": [[1.0, 0.0, 0.0, 0.0]] * 6000}
+    reply = command(served.bus, "intruder", "limits", junk="x" * 100_000)
+    assert not reply["ok"] and "bytes is read only from the lease holder" in reply["error"]
+    reply = command(served.bus, "runner", "execute", lease=robot.lease, **big)  # the token, not as attachment
+    assert not reply["ok"] and "read only from the lease holder" in reply["error"]
+    motion = robot._motion(robot._command("execute", **big))  # the holder's: decoded and run
+    assert motion.running
+    robot.close()

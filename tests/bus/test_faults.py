@@ -19,8 +19,9 @@ CHECKS = {
     "bus link lost": lambda r: r["rest"] < 0.5 and r["react"] < 0.6 and "driver " in r["cause"],
     "driver killed": lambda r: r["react"] < 0.5 and "driver gone" in r["cause"],
     "driver frozen": lambda r: r["react"] < 0.5 and "driver silent" in r["cause"],
-    "hostile messages": lambda r: r["moving"] and r["code"] == 130 and all(
-        "refused: the arm is leased by" in x for x in r["refused"][:3]),
+    "hostile messages": lambda r: r["moving"] and r["code"] == 130 and r["gap"] < 0.3 and all(
+        "refused: the arm is leased by" in r["refused"][i] for i in (0, 2)) and all(
+        "read only from the lease holder" in r["refused"][i] for i in (1, 3)),
     "full disk": lambda r: r["rest"] is not None and r["rest"] < 0.5 and r["code"] == 2 and "File too large" in r["summary"],
     "corrupt model": lambda r: not r["moved"] and r["code"] == 1 and "not a model file" in r["cause"],
     "camera gone": lambda r: r["rest"] < 1.0 and r["cause"] == "ObjectVisible failed",  # max_age 0.3 s, then the stop
