@@ -200,8 +200,9 @@ class FreeSpot(_Looking):
             target = vision.locate(target_name, float(self.p("max_age")))
         except VisionError:
             return False
+        # other place targets (the tray beside the basket) are flat: their footprint blocks nothing here
         others = [o for o in vision.objects(float(self.p("max_age")))
-                  if o.name not in (target_name, name) and not o.ambiguous]
+                  if o.name not in (target_name, name) and not o.ambiguous and glossary.get(o.name).place_area is None]
         occupied = [Disc(float(o.position[0]), float(o.position[1]),
                          footprint_radius(glossary.get(o.name).width, glossary.get(o.name).yaw_symmetry)) for o in others]
         spots = free_spots(spec.place_area, (float(target.position[0]), float(target.position[1])), target.yaw,
