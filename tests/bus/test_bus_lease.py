@@ -90,6 +90,9 @@ def test_a_stalled_tick_loop_lets_the_lease_expire_and_the_driver_stop_the_arm(s
     busy = threading.Event()
     threading.Thread(target=lambda: [time.sleep(0.01) for _ in iter(busy.is_set, True)], daemon=True).start()
     robot = RemoteRobot(bus, client="stalling-runner")
+    deadline = time.monotonic() + 3.0   # the test before may leave the arm braking: a move would be refused
+    while robot.state().moving and time.monotonic() < deadline:
+        time.sleep(0.02)
     p = robot.state().position
     path = tmp_path / "tree.yaml"
     path.write_text(f"""version: 1
@@ -105,6 +108,8 @@ root:
     result = Runner(tree, rate=50, time_limit=10).run()
     busy.set()
     robot.close()
+    assert core_test_nodes.BLOCKED, f"the tree ended before the block: {result.reason}: " + \
+        str([(n.name, n.status.name, n.feedback_message) for n in tree.root.iterate()])
     blocked = core_test_nodes.BLOCKED[0]
     assert any(m for t, m in moving if t < blocked), "the arm never moved before the block"
     at_rest = next(t for t, m in moving if t > blocked and not m) - blocked
