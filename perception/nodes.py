@@ -107,6 +107,14 @@ class _Looking(_Settling):
     def give_up(self, vision) -> str:
         raise NotImplementedError
 
+    def why_not_located(self, vision, name: str) -> str:
+        """Why `name` is not located: the vision service's reason, or that it is located after all."""
+        try:
+            vision.locate(name, float(self.p("max_age")))
+        except VisionError as exc:
+            return str(exc)
+        return f"{name} not located"
+
 
 @register_node("DetectObjects", kind="action", params=[
     Param("out", "array", required=True, direction="out", doc="entry for the list of object names seen"),
@@ -155,11 +163,7 @@ class LocateObject(_Looking):
         return True
 
     def give_up(self, vision) -> str:
-        try:
-            vision.locate(self.p("object"), float(self.p("max_age")))
-        except VisionError as exc:
-            return str(exc)
-        return f"{self.p('object')} not located"
+        return self.why_not_located(vision, self.p("object"))
 
 
 @register_node("ObjectVisible", kind="condition", params=[
@@ -216,11 +220,7 @@ class FreeSpot(_Looking):
         return True
 
     def give_up(self, vision) -> str:
-        try:
-            vision.locate(self.p("target"), float(self.p("max_age")))
-        except VisionError as exc:
-            return str(exc)
-        return f"{self.p('target')} not located"
+        return self.why_not_located(vision, self.p("target"))
 
 
 @register_node("ObjectAt", kind="action", params=[
