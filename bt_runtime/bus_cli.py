@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 import signal
-import threading
 from typing import Any
 
 from .argtypes import port_number, positive_number
@@ -62,11 +61,27 @@ def check_rate(rate: float, what: str) -> None:
         raise UserError(f"{what} must be above 0 and at most 100 Hz, got {rate:g}")
 
 
-def stop_on_sigterm() -> threading.Event:
-    """An event set when the process gets SIGTERM: a serving loop's `should_stop`."""
-    stopping = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
-    return stopping
+class SigtermFlag:
+    """Set when the process gets SIGTERM; poll `is_set()` (a serving loop's `should_stop`).
+
+    Not a `threading.Event`: `Event.set` takes the event's lock, and a handler that runs while the main
+    thread is inside `Event.wait` (which holds that lock between bytecodes) waits for it forever. That
+    deadlock once left the emulator deaf to SIGTERM."""
+
+    def __init__(self) -> None:
+        self._set = False
+        signal.signal(signal.SIGTERM, self._on_sigterm)
+
+    def _on_sigterm(self, *_: Any) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
+
+
+def stop_on_sigterm() -> SigtermFlag:
+    """A flag set when the process gets SIGTERM (install from the main thread)."""
+    return SigtermFlag()
 
 
 def register(subparsers: Any) -> None:

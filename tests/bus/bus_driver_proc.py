@@ -1,20 +1,18 @@
 """A driver process for the tests: a PointRobot served on the bus (`python bus_driver_proc.py PORT WATCHDOG`)."""
 
 import logging
-import signal
 import sys
-import threading
 
 from bus_fakes import PointRobot, loopback
 
 from bt_runtime.bus import Bus
+from bt_runtime.bus_cli import stop_on_sigterm
 from drivers.remote import serve_robot
 
 logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
 port, watchdog = int(sys.argv[1]), float(sys.argv[2])
 robot = PointRobot(speed=float(sys.argv[3]) if len(sys.argv) > 3 else 0.2)
-stopping = threading.Event()
-signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+stopping = stop_on_sigterm()
 with Bus(loopback(listen=[port])) as bus:
     server = serve_robot(robot, bus, rate_hz=100, watchdog_s=watchdog, step=robot.step, should_stop=stopping.is_set)
 print(f"watchdog stops: {server.watchdog_stops}", flush=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from bus_fakes import free_port, loopback
 
 from bt_runtime.blackboard import Blackboard
 from bt_runtime.bus import Bus, BusConfig
-from bt_runtime.bus_cli import add_bus_arguments
+from bt_runtime.bus_cli import add_bus_arguments, stop_on_sigterm
 from bt_runtime.cli import build_parser
 from bt_runtime.context import Context
 from bt_runtime.errors import UserError
@@ -129,3 +130,14 @@ def test_replay_snapshots_match_the_live_ones(tmp_path):
     assert [s["status"] for s in replayed] == [s["status"] for s in live.snapshots]
     assert replayed[-1]["done"] and replayed[-1]["root"] == "FAILURE"
     assert replayed[-1]["nodes"] == live.snapshots[-1]["nodes"]
+
+
+def test_sigterm_sets_the_stop_flag_and_the_process_lives_on():
+    previous = signal.getsignal(signal.SIGTERM)
+    try:
+        stopping = stop_on_sigterm()
+        assert not stopping.is_set()
+        os.kill(os.getpid(), signal.SIGTERM)   # handled in this (the main) thread before kill returns
+        assert stopping.is_set()
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -4,10 +4,8 @@ arm" (`bt-runtime run FILE --robot xarm --ip HOST`) without one."""
 from __future__ import annotations
 
 import argparse
-import signal
-import threading
 
-from bt_runtime.bus_cli import add_bus_arguments
+from bt_runtime.bus_cli import add_bus_arguments, stop_on_sigterm
 from bt_runtime.errors import UserError
 
 DEFAULT_HOST = "127.0.0.1"
@@ -56,8 +54,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from .server import XArmEmulator
 
-    stopping = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    stopping = stop_on_sigterm()
     try:
         emulator = XArmEmulator(args.host, seed=args.seed, modbus_latency=args.modbus_latency).start()
     except OSError as exc:
@@ -81,12 +78,13 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _serve(emulator, faults: list[tuple[str, float]], stopping: threading.Event) -> None:
+def _serve(emulator, faults: list[tuple[str, float]], stopping) -> None:
     import time
 
     pending = sorted(faults, key=lambda f: f[1])
     start = None
-    while not stopping.wait(0.01):
+    while not stopping.is_set():
+        time.sleep(0.01)
         if emulator.physics.error is not None:
             raise UserError(f"xarm-emulator: the simulation stopped: {emulator.physics.error}")
         if start is None and emulator.connections:
