@@ -3,7 +3,7 @@
 `make_sim`: the MuJoCo cell in lock-step with the runner: a SteppedClock whose stepper advances physics by
 each tick's period. Services: "robot" (SimRobot) and "sim" (the SimCell: model, data, ground truth, the
 simulated person). `make_xarm`: the real arm over xarm-python-sdk with wall-clock time.
-`add_run_arguments`: the options of `bt-runtime run` these backends and the simulated person read.
+`add_run_arguments`: the options of `bt-runtime run` these backends, the simulated cell and person read.
 """
 
 from __future__ import annotations
@@ -22,14 +22,17 @@ HUMAN_OPTIONS = ("sim", "refuse", "silent")  # the simulated person's modes (opt
 
 
 def add_run_arguments(parser) -> None:
-    """`run`'s options for the xarm backend (`--ip`), the remote one (`--driver-timeout`) and the simulated
-    person of the sim backend (`--human*`);
+    """`run`'s options for the xarm backend (`--ip`), the remote one (`--driver-timeout`), the sim backend's
+    randomised cell (`--randomize`) and its simulated person (`--human*`);
     they reach the backend and the service as options of the same names (`bt_runtime.backend.settings`)."""
     parser.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
     parser.add_argument("--driver-timeout", type=positive_number, metavar="S",
                         help="with --remote: fail commands and motions when the driver is silent this long "
                              "(default 0.5 s)")
-    sim = parser.add_argument_group("simulated person (MuJoCo)")
+    sim = parser.add_argument_group("simulated cell and person (MuJoCo)")
+    sim.add_argument("--randomize", metavar="LEVEL|FILE",
+                     help="a randomised cell, drawn from --seed: level 0, 1 or 2, or a scenario YAML file "
+                          "(as `eval --randomize`; drivers/sim/randomize.py)")
     sim.add_argument("--human", choices=HUMAN_OPTIONS, default="sim",
                      help="does what is asked and confirms (sim), refuses, or never answers (default sim)")
     sim.add_argument("--human-delay", type=non_negative_number, metavar="S", help="reaction time in sim seconds (default 2)")
@@ -45,7 +48,7 @@ def make_sim(options: dict[str, Any]) -> Backend:
     seed = options.get("seed")
     try:
         cell = SimCell(options.get("scene"), seed=None if seed is None else int(seed))
-        scenario = randomize.draw(randomize.spec(options.get("randomize")), seed)
+        scenario = randomize.draw(randomize.spec(settings(options).get("randomize")), seed)
         randomize.apply(cell, scenario)
     except (FileNotFoundError, ValueError) as exc:
         raise UserError(f"cannot build the simulated cell: {exc}") from None

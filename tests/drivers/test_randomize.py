@@ -175,3 +175,17 @@ def test_eval_at_a_level_repeats_exactly_for_a_seed(capsys):
     assert first == second
     assert main(["eval", "trees/pick_and_place.yaml", "--randomize", "7"]) != 0
     assert "randomize: level must be one of 0, 1, 2" in capsys.readouterr().err
+
+
+def test_run_takes_randomize_as_eval_does(capsys):
+    from bt_runtime.cli import build_parser
+
+    args = build_parser().parse_args(["run", "trees/pick_and_place.yaml", "--randomize", "2"])
+    backend = make_backend("sim", {"seed": 5, "args": args})
+    try:
+        drawn = backend.services["randomization"]
+        assert drawn.level == randomize.LEVELS[2] and _same(drawn, randomize.draw(randomize.LEVELS[2], 5))
+    finally:
+        backend.close()
+    assert main(["run", "trees/pick_and_place.yaml", "--randomize", "7"]) == 2
+    assert "randomize: level must be one of 0, 1, 2" in capsys.readouterr().err
