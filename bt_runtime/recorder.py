@@ -38,8 +38,9 @@ def preorder(root: py_trees.behaviour.Behaviour) -> list[tuple[py_trees.behaviou
 def describe(root: py_trees.behaviour.Behaviour, params: bool = False,
              ) -> tuple[list[py_trees.behaviour.Behaviour], list[dict[str, Any]]]:
     """The nodes in pre-order and their static descriptions: id, parent id, path ("a/b/c" by names), type
-    (the YAML type when the loader recorded it, else the py_trees class name), name, location, and with
-    `params` the node's YAML params and `ports` (`blackboard_ports`)."""
+    (the YAML type when the loader recorded it, else the py_trees class name), name, location, `role`
+    where the parent names its children's roles (a Switch's case label, a TryCatch's "try" or "catch"),
+    and with `params` the node's YAML params and `ports` (`blackboard_ports`)."""
     nodes: list[py_trees.behaviour.Behaviour] = []
     table: list[dict[str, Any]] = []
     for node, parent in preorder(root):
@@ -47,6 +48,9 @@ def describe(root: py_trees.behaviour.Behaviour, params: bool = False,
         row = {"id": len(table), "parent": parent, "path": path, "name": node.name,
                "type": getattr(node, "node_type", None) or type(node).__name__,
                "location": getattr(node, "location", "") or ""}
+        role = getattr(nodes[parent], "child_role", None) if parent is not None else None
+        if role is not None:
+            row["role"] = role(node)
         if params:
             row["params"] = to_jsonable(getattr(node, "yaml_params", {}))
             row["ports"] = blackboard_ports(node)

@@ -33,6 +33,8 @@ def ascii_tree(table: list[dict[str, Any]], status: dict[int, str] | None = None
         node = table[index]
         branch = "" if top else ("└── " if last else "├── ")
         text = _label(node)
+        if "role" in node:
+            text = f"[{printable(str(node['role']))}] {text}"
         if status is not None:
             st = status.get(index, "INVALID")
             mark = SYMBOLS.get(st, "?")
@@ -58,7 +60,8 @@ def dot(table: list[dict[str, Any]], title: str = "tree") -> str:
     for node in table:
         out.append(f"  n{node['id']} [label={json.dumps(_label(node))}];")
         if node["parent"] is not None:
-            out.append(f"  n{node['parent']} -> n{node['id']};")
+            edge = f" [label={json.dumps(str(node['role']))}]" if "role" in node else ""
+            out.append(f"  n{node['parent']} -> n{node['id']}{edge};")
     out.append("}")
     return "\n".join(out)
 

@@ -91,6 +91,10 @@ class Switch(NodeMixin, _SwitchTick):
         self.cases = a.branches["cases"]  # label (text, see case_text) -> child
         self.default = a.branches.get("default")
 
+    def child_role(self, child) -> str:
+        """The case label that routes to `child`, or "default"."""
+        return next((label for label, node in self.cases.items() if node is child), "default")
+
 
 @register_node("TryCatch", kind="composite", params=[
     Param("try", "nodes", required=True, doc="run in order, as a Sequence with memory", ref=False),
@@ -105,6 +109,9 @@ class TryCatch(NodeMixin, py_trees.composites.Composite):
         self.bind(a)
         self.tries, self.catch = a.children[:-1], a.children[-1]
         self.index, self.cause = 0, None
+
+    def child_role(self, child) -> str:
+        return "catch" if child is self.catch else "try"
 
     def tick(self):
         if self.status != Status.RUNNING:

@@ -231,3 +231,16 @@ def test_switch_and_try_catch_name_their_missing_parts(tmp_path):
         " 'cases' must be a mapping of case value: node (at least one)",
         " 'try' is empty: a composite needs at least one child",
         " TryCatch: missing required parameter 'catch'"]
+
+
+def test_show_labels_switch_cases_and_try_catch_parts(tmp_path):
+    from bt_runtime.recorder import node_table
+    from bt_runtime.render import ascii_tree, dot
+
+    switch = build(tmp_path, SWITCH + "        default: {Scripted: {name: d}}\n")
+    lines = ascii_tree(node_table(switch.root)).splitlines()
+    assert [line.split("── ")[1].split(" ")[0] for line in lines[1:]] == ["[a]", "[b]", "[default]"]
+    assert 'n0 -> n3 [label="default"]' in dot(node_table(switch.root))
+    catch = build(tmp_path, TRY)
+    roles = [row.get("role") for row in node_table(catch.root)]
+    assert roles.count("catch") == 1 and roles.count("try") == 2   # first, and the Retry (not its child)
