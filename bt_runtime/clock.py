@@ -7,7 +7,10 @@ from collections.abc import Callable
 
 
 class Clock:
-    """`now()` in seconds since the run started; `wait(period)` ends one tick period."""
+    """`now()` in seconds since the run started; `wait(period)` ends one tick period. `realtime`: time
+    goes on while a tick computes (a node must not hold the tick long), as opposed to stepped time."""
+
+    realtime = True
 
     def now(self) -> float:
         raise NotImplementedError
@@ -45,6 +48,8 @@ class SteppedClock(Clock):
     A simulator registers `stepper(dt)` with `add_stepper`; the tree, the physics and time then move in
     lock-step and a run repeats exactly for a seed, faster than real time.
     """
+
+    realtime = False
 
     def __init__(self):
         self._t = 0.0

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Callable, Iterable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -36,6 +37,8 @@ GRIPPER_OPEN = int(gripper.OPEN)  # the default of an opening command
 SLOWER = (1.0, 0.5, 0.25)  # the limit scales move_slow_enough tries in turn while the driver refuses the motion
 
 Step = tuple[str, Callable[[], Motion]]
+# plans computed off the tick thread (MotionLeaf.background_plan): one at a time, in submission order
+_PLANNER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motion-planner")
 
 
 def pose_parts(robot, pose, offset=None, tool_offset=None) -> tuple[np.ndarray, np.ndarray]:
@@ -104,7 +107,13 @@ def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Moti
 
 class MotionLeaf(Leaf):
     """Runs the steps of `plan()` one after the other: (label, start) pairs whose `start()` returns a
-    Motion (called only when the previous one is done, so it can plan from where the arm then is)."""
+    Motion (called only when the previous one is done, so it can plan from where the arm then is).
+
+    A node whose planning is long (a learned skill's) offers `background_plan()`: when the clock runs in
+    real time the steps are computed in a planner thread while the node is RUNNING ("planning"), so no
+    tick holds the tree (its heartbeats, its other branches) for the planning's tens of milliseconds;
+    the motions still start on the tick thread. In stepped time it plans within the tick, so a run
+    still repeats exactly for a seed."""
 
     expected_errors = (RobotError,)
 
@@ -114,12 +123,34 @@ class MotionLeaf(Leaf):
     def plan(self) -> Iterable[Step]:
         raise NotImplementedError
 
+    def background_plan(self) -> Callable[[], list[Step]] | None:
+        """None (plan within the tick), or a function computing the steps that may run in another
+        thread: it reads the blackboard and the robot here, on the tick thread, and the function only
+        computes from what was read."""
+        return None
+
     def initialise(self) -> None:
         self._motion: Motion | None = None
-        self._steps = list(self.plan())
+        self._steps: list[Step] | None = None
+        self._planning: Future | None = None
         self._index = -1
         self.progress = 0.0
-        self._next()
+        work = self.background_plan() if self.context.clock.realtime else None
+        if work is None:
+            self._steps = list(self.plan())
+            self._next()
+        else:
+            self._planning = _PLANNER.submit(work)
+
+    def _planned(self) -> bool:
+        """Whether the steps are there (and the first one started): the background plan has finished."""
+        if self._steps is None:
+            if not self._planning.done():
+                self.feedback_message = "planning"
+                return False
+            self._steps = self._planning.result()   # its NodeFailure or refusal is raised here, on the tick
+            self._next()
+        return True
 
     def _next(self) -> None:
         self._index += 1
@@ -128,6 +159,8 @@ class MotionLeaf(Leaf):
         self._motion = start()
 
     def update(self) -> Status:
+        if not self._planned():
+            return Status.RUNNING
         while True:
             motion = self._motion
             n = len(self._steps)
@@ -146,8 +179,13 @@ class MotionLeaf(Leaf):
 
     def terminate(self, new_status: Status) -> None:
         motion = getattr(self, "_motion", None)
-        # RUNNING with no motion: a deadline cut the tick short while it started one (bt_runtime.deadline)
-        if new_status == Status.INVALID and (motion.running if motion is not None else self.status == Status.RUNNING):
+        planning = getattr(self, "_planning", None)
+        if planning is not None:
+            planning.cancel()   # a plan still computing only computes: nothing has moved for it
+        # RUNNING with steps but no motion: a deadline cut the tick short while it started one
+        # (bt_runtime.deadline)
+        if new_status == Status.INVALID and (motion.running if motion is not None else
+                                             self.status == Status.RUNNING and self._steps is not None):
             self.robot().stop()
 
 

@@ -26,7 +26,7 @@ as it empties pours a quantity set by the tilt; `hold` lets a slow flow finish.
 from __future__ import annotations
 
 import logging
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -203,22 +203,36 @@ class Skill(MotionLeaf):
             log.debug("%s: model not prepared before the run: %s", self.name, exc)
 
     def plan(self):
+        return self._steps_from(self._request())
+
+    def background_plan(self):
+        request = self._request()
+        return lambda: list(self._steps_from(request))
+
+    def _request(self) -> Request:
+        """What planning needs from the blackboard and the robot, read now (on the tick thread)."""
         robot = self.robot()
         model = self.context.service("skills").model(self.p("skill"), self.p("method"))
         here = commanded_pose(robot)
         start = pose_parts(robot, self.p("start")) if self.has("start") else here
-        parts, event = self.generate(model, start, robot)
+        goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
+        tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
+        return Request(robot, model, here, start, goal, self._duration(model), self.p("anchor"), tilt,
+                       float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"))
+
+    def _steps_from(self, r: Request):
+        parts, event = generate(r)
         # the motion's own first pose: `start` when given, the recorded one for a replay (which ignores it)
         first = (parts[0].position[0], parts[0].orientation[0])
-        if not near(first, here):
-            yield "to start", lambda: move_slow_enough(robot, *first)
-        name = self.p("skill")
-        yield name, lambda: robot.execute(parts[0])
+        if not near(first, r.here):
+            yield "to start", lambda: move_slow_enough(r.robot, *first)
+        yield r.skill, lambda: r.robot.execute(parts[0])
         if event is not None:
-            grip = (closing_for(self.context, self.p("object")) if self.has("object") else 0) if event \
-                else GRIPPER_OPEN
-            yield f"{name}: gripper {'close' if event else 'open'}", lambda: command_gripper(robot, grip)
-            yield name, lambda: robot.execute(parts[1])
+            def grip():   # on the tick thread: the glossary's closing for `object` (else fully), or open
+                closing = (closing_for(self.context, r.object) if r.object else 0) if event else GRIPPER_OPEN
+                return command_gripper(r.robot, closing)
+            yield f"{r.skill}: gripper {'close' if event else 'open'}", grip
+            yield r.skill, lambda: r.robot.execute(parts[1])
 
     def _duration(self, model) -> float:
         if self.has("cycles"):
@@ -227,29 +241,46 @@ class Skill(MotionLeaf):
             return float(self.p("cycles")) / model.frequency
         return model.mean_duration * float(self.p("duration_scale"))
 
-    def generate(self, model, start, robot) -> tuple[list[TcpTrajectory], bool | None]:
-        """The trajectory parts to execute and the gripper event between them (True: close, False: open,
-        None: a single part)."""
-        goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
-        displacement = event_to_end(model) if self.p("anchor") == "event" else None
-        end = goal
-        if goal is not None and displacement is not None:
-            end = (goal[0] + displacement[0], (Rotation.from_quat(goal[1]) * displacement[1]).as_quat())
-        traj = model.generate(start=start, goal=end, duration=self._duration(model), dt=DT)
-        position, rotations = traj.position, Rotation.from_quat(traj.orientation)
-        event = gripper_event(traj.gripper) if displacement is not None or goal is None else None
-        if goal is not None and event is not None:
-            position, rotations = through(traj.t, position, rotations, event[0], goal[0],
-                                          Rotation.from_quat(goal[1]))
-        max_tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
-        if (max_tilt is not None or self.p("hold") > 0) and event is not None:
-            raise NodeFailure("max_tilt and hold apply to skills without a gripper event (pouring)")
-        if max_tilt is not None or self.p("hold") > 0:
-            position, rotations = limit_tilt(position, rotations, max_tilt, float(self.p("hold")))
-        t = DT * np.arange(len(position))
-        if event is None:
-            return [fit_limits(TcpTrajectory(t, position, rotations.as_quat()), robot.limits)], None
-        k = event[0]
-        parts = [TcpTrajectory(t[:k + 1], position[:k + 1], rotations[:k + 1].as_quat()),
-                 TcpTrajectory(t[k:] - t[k], position[k:], rotations[k:].as_quat())]
-        return [fit_limits(p, robot.limits) for p in parts], event[1]
+
+@dataclass(frozen=True)
+class Request:
+    """A Skill's planning inputs, read on the tick thread (`generate` may then run in another)."""
+
+    robot: object
+    model: object
+    here: tuple            # (position, quaternion) where the arm's next trajectory starts
+    start: tuple           # where the skill's motion starts
+    goal: tuple | None     # the anchor's pose, offset applied
+    duration: float        # s
+    anchor: str            # "event" or "end"
+    max_tilt: float | None  # rad
+    hold: float            # s
+    object: str | None     # what the gripper takes at a closing event
+    skill: str
+
+
+def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
+    """The trajectory parts to execute and the gripper event between them (True: close, False: open,
+    None: a single part)."""
+    displacement = event_to_end(r.model) if r.anchor == "event" else None
+    end = r.goal
+    if r.goal is not None and displacement is not None:
+        end = (r.goal[0] + displacement[0], (Rotation.from_quat(r.goal[1]) * displacement[1]).as_quat())
+    traj = r.model.generate(start=r.start, goal=end, duration=r.duration, dt=DT)
+    position, rotations = traj.position, Rotation.from_quat(traj.orientation)
+    event = gripper_event(traj.gripper) if displacement is not None or r.goal is None else None
+    if r.goal is not None and event is not None:
+        position, rotations = through(traj.t, position, rotations, event[0], r.goal[0],
+                                      Rotation.from_quat(r.goal[1]))
+    if (r.max_tilt is not None or r.hold > 0) and event is not None:
+        raise NodeFailure("max_tilt and hold apply to skills without a gripper event (pouring)")
+    if r.max_tilt is not None or r.hold > 0:
+        position, rotations = limit_tilt(position, rotations, r.max_tilt, r.hold)
+    t = DT * np.arange(len(position))
+    limits = r.robot.limits
+    if event is None:
+        return [fit_limits(TcpTrajectory(t, position, rotations.as_quat()), limits)], None
+    k = event[0]
+    parts = [TcpTrajectory(t[:k + 1], position[:k + 1], rotations[:k + 1].as_quat()),
+             TcpTrajectory(t[k:] - t[k], position[k:], rotations[k:].as_quat())]
+    return [fit_limits(p, limits) for p in parts], event[1]

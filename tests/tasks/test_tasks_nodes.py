@@ -7,6 +7,7 @@ from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
 from bt_runtime.backend import Backend, make_backend
+from bt_runtime.clock import PacedClock
 from bt_runtime.context import Context
 from bt_runtime.loader import load_tree
 from skills.nodes import gripper_event, limit_tilt, through
@@ -53,6 +54,27 @@ def test_a_halted_skill_stops_the_arm_within_the_deceleration_time(sim, tree_of)
     p1 = robot.state().position
     sim.clock.wait(0.2)
     assert np.linalg.norm(robot.state().position - p1) < 1e-3
+
+
+def test_in_real_time_a_skill_plans_off_the_tick_thread_and_a_halt_while_planning_moves_nothing(sim, tree_of):
+    robot, paced = sim.services["robot"], PacedClock(sim.clock)
+    realtime = Backend(paced, sim.services)
+    skill = "Skill: {skill: place, goal: {position: [0.47, 0.25, 0.10]}}"
+    tree = tree_of(skill, realtime)
+    tree.tick()
+    assert tree.root.status == Status.RUNNING and tree.root.feedback_message == "planning"
+    tree.root.stop(Status.INVALID)                      # halted before its plan is there
+    before = robot.state().position
+    paced.wait(0.5)                                     # long past the plan's end: nothing may start
+    assert not robot.state().moving and np.linalg.norm(robot.state().position - before) < 1e-4
+    tree = tree_of(skill, realtime)
+    for _ in range(100):
+        tree.tick()
+        if robot.state().moving:
+            break
+        paced.wait(0.02)
+    assert robot.state().moving and tree.root.feedback_message.startswith("place: ")   # planned, then started
+    tree.root.stop(Status.INVALID)
 
 
 def test_a_refused_move_fails_the_node_with_the_refusal(sim, tree_of):
