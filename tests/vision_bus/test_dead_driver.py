@@ -31,7 +31,7 @@ root:
 
 
 def fail_driver_mid_run(tmp_path, sig: int) -> tuple[subprocess.Popen, str, float | None, float, list[dict]]:
-    """Run TREE against a simulated driver, send `sig` to the driver 4 s in; (run, stderr, seconds until
+    """Run TREE against a simulated driver, send `sig` to the driver 1 s into the motions; (run, stderr, seconds until
     the log shows the tree failing, seconds until the run exited, the log's records)."""
     tree, log = tmp_path / "tree.yaml", tmp_path / "run.jsonl"
     tree.write_text(TREE)
@@ -44,7 +44,11 @@ def fail_driver_mid_run(tmp_path, sig: int) -> tuple[subprocess.Popen, str, floa
         run = subprocess.Popen([sys.executable, "-m", "bt_runtime", "run", str(tree), "--remote", "--log", str(log),
                                 "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        time.sleep(5.0)                       # well into the motions
+        started = time.monotonic()            # well into the motions: the tree has ticked for a second
+        while not (log.exists() and '"to":"RUNNING"' in log.read_text()) and time.monotonic() - started < 60:
+            assert run.poll() is None, run.communicate()
+            time.sleep(0.05)
+        time.sleep(1.0)
         assert run.poll() is None, run.communicate()
         driver.send_signal(sig)
         hit, failed = time.monotonic(), None
