@@ -12,12 +12,21 @@ Topics, every message JSON with a JSON Schema:
   /vision/objects `{time, objects, unknown_ids}`: the vision service's snapshot after each frame
   /hri            each request to the person when it opens and when it closes (confirmed, refused,
                   expired, withdrawn), with who answered and why
+  /trajectory/planned   `foxglove.PosesInFrame`: each trajectory handed to the robot's `execute` (a
+                  skill's, MoveTo's plan) when the robot accepts it; a `move_to` the driver plans itself
+                  (the xArm's) as its start and target, the straight line the driver follows
+  /trajectory/executed  `foxglove.PosesInFrame`: the TCP poses sampled while that motion ran, published
+                  when it ends (done, stopped, failed) or when the recording closes
 Camera and objects come from a vision service of this process that offers `add_listener` and
-`debug_jpeg` (perception's VisionService); with vision on the bus they are not recorded here.
+`debug_jpeg` (perception's VisionService); with vision on the bus (a `services["bus"]` and a vision
+service without listeners: `serve vision`, `serve driver --sim --vision`, `xarm-emulator --vision`) the
+objects messages are recorded from the bus instead (there are no frames in this process then).
 Messages are queued on the tick thread and written by a thread of the recorder's own.
 Log times are the run clock's time after the wall-clock time the run started (ns), so that every topic
-lines up on one timeline. The robot is read by duck typing (`context.services["robot"].state()`): the
-core imports no drivers.
+lines up on one timeline; a recording without a tree (`serve driver --record`, `sample_every`) stamps
+the wall clock. The robot is read by duck typing (`state()`, `execute`, `move_to`): the core imports no
+drivers. To see the trajectories, `watch_robot` wraps the robot's `execute` and `move_to` on the
+instance (so the driver's own `move_to` -> `execute` is seen too) and `close` unwraps them.
 """
 
 from __future__ import annotations
@@ -43,6 +52,16 @@ FRAME_TRANSFORM_SCHEMA = {  # Foxglove's foxglove.FrameTransform, JSON encoding
         "rotation": {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}},
     },
 }
+_VECTOR = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
+_QUATERNION = {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}
+POSES_IN_FRAME_SCHEMA = {  # Foxglove's foxglove.PosesInFrame, JSON encoding
+    "title": "foxglove.PosesInFrame", "type": "object",
+    "properties": {
+        "timestamp": FRAME_TRANSFORM_SCHEMA["properties"]["timestamp"], "frame_id": {"type": "string"},
+        "poses": {"type": "array", "items": {"type": "object", "properties": {
+            "position": _VECTOR, "orientation": _QUATERNION}}},
+    },
+}
 TOPICS = {  # topic -> (schema name, JSON Schema)
     "/bt/events": ("bt_runtime.FlightRecord", {"type": "object", "properties": {"ev": {"type": "string"}}}),
     "/robot/joints": ("bt_runtime.JointState", {"type": "object", "properties": {
@@ -60,6 +79,8 @@ TOPICS = {  # topic -> (schema name, JSON Schema)
         "action": {"type": ["string", "null"]}, "by": {"type": "string"}, "reason": {"type": "string"}}}),
     "/vision/objects": ("bt_runtime.VisionObjects", {"type": "object", "properties": {
         "time": {"type": "number"}, "objects": {"type": "array"}, "unknown_ids": {"type": "array"}}}),
+    "/trajectory/planned": ("foxglove.PosesInFrame", POSES_IN_FRAME_SCHEMA),
+    "/trajectory/executed": ("foxglove.PosesInFrame", POSES_IN_FRAME_SCHEMA),
 }
 JOINTS = [f"joint{i}" for i in range(1, 7)]
 
@@ -96,12 +117,14 @@ class _Lines:
 
 
 class McapRecorder:
-    """A runner observer writing the run (tree, blackboard, robot state) to an MCAP file at `path`."""
+    """A runner observer writing the run (tree, blackboard, robot state) to an MCAP file at `path`.
+
+    Without a tree (`serve driver --record`): `watch_robot`, `sample_every`, then `close`."""
 
     def __init__(self, path: str | Path):
         writer = _writer_module()
         try:
-            self._file = open(path, "wb")  # noqa: SIM115 (closed in stop)
+            self._file = open(path, "wb")  # noqa: SIM115 (closed in close)
         except OSError as exc:
             raise UserError(f"--record {path}: cannot write: {exc.strerror or exc}") from None
         self._writer = writer.Writer(self._file)
@@ -112,8 +135,12 @@ class McapRecorder:
             self._channels[topic] = self._writer.register_channel(topic, "json", schema_id)
         self._events = FlightRecorder(_Lines(self))
         self._t0_ns = time.time_ns()
-        self._log_ns = self._t0_ns
+        self._log_ns: int | None = None   # the run clock's time of the tick; None: the wall clock
         self._robot = None
+        self._motions = _Motions(self)
+        self._undo: list = []             # what close() takes back: listeners, subscriptions, wrappers
+        self._sampler: threading.Thread | None = None
+        self._closing = threading.Event()
         self._path = path
         self._error: BaseException | None = None
         # the tick thread only queues messages: writing (chunking, compression, the disk) happens here
@@ -121,43 +148,86 @@ class McapRecorder:
         self._thread = threading.Thread(target=self._write, name="mcap-writer", daemon=True)
         self._thread.start()
 
+    def _now_ns(self) -> int:
+        return time.time_ns() if self._log_ns is None else self._log_ns
+
     def put_raw(self, topic: str, data: bytes) -> None:
-        self._queue.put((self._channels[topic], self._log_ns, data))
+        self._queue.put((self._channels[topic], self._now_ns(), data))
 
     def _write(self) -> None:
         while (item := self._queue.get()) is not None:
             if self._error is not None:
-                continue   # keep draining; stop() reports the error
+                continue   # keep draining; close() reports the error
             channel, log_ns, data = item
             try:
                 self._writer.add_message(channel, log_ns, data, log_ns)
-            except BaseException as exc:  # noqa: BLE001 - a full disk, say: reported by stop()
+            except BaseException as exc:  # noqa: BLE001 - a full disk, say: reported by close()
                 self._error = exc
 
     def put(self, topic: str, message: dict[str, Any]) -> None:
         self.put_raw(topic, json.dumps(message, separators=(",", ":")).encode())
 
+    # -- the runner's observer ------------------------------------------------------------------------
     def start(self, tree, context) -> None:
         services = getattr(context, "services", {})
+        self._at(context.clock.now())
         robot = services.get("robot")
-        self._robot = robot if callable(getattr(robot, "state", None)) else None
+        if callable(getattr(robot, "state", None)):
+            self.watch_robot(robot)
         hri = services.get("hri")
         if callable(getattr(hri, "add_listener", None)):
             hri.add_listener(lambda request: self.put("/hri", to_jsonable(request)))
         vision = services.get("vision")
         if callable(getattr(vision, "add_listener", None)) and callable(getattr(vision, "debug_jpeg", None)):
             vision.add_listener(lambda snapshot: self._record_vision(vision, snapshot))
-        self._at(context.clock.now())
+        elif vision is not None and "bus" in services:
+            self.watch_bus_vision(services["bus"])
         self._events.start(tree, context)
-        self._record_robot()
+        self.record_robot()
 
     def tick(self, tree, tick_count: int, now: float) -> None:
         self._at(now)
         self._events.tick(tree, tick_count, now)
-        self._record_robot()
+        self.record_robot()
 
     def stop(self, tree, status) -> None:
         self._events.stop(tree, status)
+        self.close()
+
+    def _at(self, now: float) -> None:
+        self._log_ns = self._t0_ns + int(now * 1e9)
+
+    # -- sources --------------------------------------------------------------------------------------
+    def watch_robot(self, robot) -> None:
+        """Record `robot`'s state at each `record_robot()` and the trajectories its `execute` and
+        `move_to` accept (planned), with the TCP poses sampled while each runs (executed)."""
+        self._robot = robot
+        for name in ("execute", "move_to"):
+            if callable(getattr(robot, name, None)):
+                setattr(robot, name, self._motions.wrap(robot, name, getattr(robot, name)))
+                self._undo.append(lambda name=name: robot.__dict__.pop(name, None))
+
+    def watch_bus_vision(self, bus) -> None:
+        """Record the objects messages of a vision process on `bus` (its `keys.vision_objects`)."""
+        subscription = bus.subscribe(bus.keys.vision_objects, self._record_objects, kind="objects")
+        self._undo.append(subscription.undeclare)
+
+    def sample_every(self, period: float) -> None:
+        """Record the watched robot every `period` seconds of wall time from a thread, until `close`."""
+        def sample() -> None:
+            while not self._closing.wait(period):
+                self.record_robot()
+        self._sampler = threading.Thread(target=sample, name="mcap-sampler", daemon=True)
+        self._sampler.start()
+
+    def close(self) -> None:
+        """End the recording: sources released, running motions' executed paths published, file finished."""
+        self._closing.set()
+        if self._sampler is not None:
+            self._sampler.join()
+        for undo in reversed(self._undo):
+            undo()
+        self._motions.finish_all()
         self._queue.put(None)
         self._thread.join()
         try:
@@ -168,11 +238,9 @@ class McapRecorder:
         if self._error is not None:
             raise UserError(f"--record {self._path}: writing the recording failed: {self._error}")
 
-    def _at(self, now: float) -> None:
-        self._log_ns = self._t0_ns + int(now * 1e9)
-
+    # -- messages -------------------------------------------------------------------------------------
     def _stamp(self) -> dict[str, int]:
-        sec, nsec = divmod(self._log_ns, 1_000_000_000)
+        sec, nsec = divmod(self._now_ns(), 1_000_000_000)
         return {"sec": sec, "nsec": nsec}
 
     def _transform(self, child: str, position, quaternion) -> None:
@@ -181,17 +249,29 @@ class McapRecorder:
         self.put("/tf", {"timestamp": self._stamp(), "parent_frame_id": "base", "child_frame_id": child,
                          "translation": {"x": x, "y": y, "z": z}, "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})
 
+    def put_poses(self, topic: str, positions, orientations) -> None:
+        """A path of TCP poses in the base frame as a foxglove.PosesInFrame on `topic`."""
+        poses = [{"position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
+                  "orientation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}}
+                 for p, q in zip(positions, orientations, strict=True)]
+        self.put(topic, {"timestamp": self._stamp(), "frame_id": "base", "poses": poses})
+
     def _record_vision(self, vision, snapshot: dict) -> None:
         """After each processed frame (in the thread that processed it): the image and the objects."""
         jpeg = vision.debug_jpeg()
         if jpeg is not None:
             self.put("/camera/wrist", {"timestamp": self._stamp(), "frame_id": "wrist_cam", "format": "jpeg",
                                        "data": base64.b64encode(jpeg).decode()})
-        self.put("/vision/objects", to_jsonable(snapshot))
+        self._record_objects(snapshot)
+
+    def _record_objects(self, snapshot: dict) -> None:
+        self.put("/vision/objects", {"time": snapshot["time"], "objects": to_jsonable(snapshot["objects"]),
+                                     "unknown_ids": to_jsonable(snapshot.get("unknown_ids", []))})
         for obj in snapshot.get("objects", []):
             self._transform(obj["name"], obj["position"], obj["quaternion"])
 
-    def _record_robot(self) -> None:
+    def record_robot(self) -> None:
+        """The watched robot's state now (joints, gripper, the TCP transform); nothing without a robot."""
         if self._robot is None:
             return
         state = self._robot.state()
@@ -199,6 +279,56 @@ class McapRecorder:
         self.put("/robot/joints", {"time": t, "name": JOINTS, "position": [float(q) for q in state.joints]})
         self.put("/robot/gripper", {"time": t, "position": float(state.gripper)})
         self._transform("tcp", state.position, state.orientation)
+        self._motions.sampled(state)
+
+
+class _Motions:
+    """The motions the watched robot accepted: each one's planned path, and its executed one collected
+    from the state samples while it runs. `execute` may come from another thread (the driver's server)."""
+
+    def __init__(self, recorder: McapRecorder):
+        self.recorder = recorder
+        self._running: list[tuple[Any, list, list]] = []   # (motion, positions, orientations)
+        self._lock = threading.Lock()
+        self._executed = threading.local()               # count: executes recorded in this thread
+
+    def wrap(self, robot, name: str, method):
+        """`method` (the robot's `execute` or `move_to`) recording the motion it starts: an execute's
+        trajectory; a move_to's start and target unless it called the (wrapped) execute itself."""
+        def recorded(first, *args, **kwargs):
+            local = self._executed
+            before, state = getattr(local, "count", 0), robot.state()   # where the motion starts
+            motion = method(first, *args, **kwargs)
+            if name == "execute":
+                local.count = getattr(local, "count", 0) + 1
+                self._accepted(motion, first.position, first.orientation, state)
+            elif getattr(local, "count", 0) == before:
+                target = args[0] if args else kwargs["orientation"]
+                self._accepted(motion, [state.position, first], [state.orientation, target], state)
+            return motion
+        return recorded
+
+    def _accepted(self, motion, positions, orientations, state) -> None:
+        self.recorder.put_poses("/trajectory/planned", positions, orientations)
+        with self._lock:
+            self._running.append((motion, [state.position], [state.orientation]))
+
+    def sampled(self, state) -> None:
+        with self._lock:
+            running = self._running
+            for _, positions, orientations in running:
+                positions.append(state.position)
+                orientations.append(state.orientation)
+            self._running = [entry for entry in running if getattr(entry[0], "running", False)]
+            ended = [entry for entry in running if not getattr(entry[0], "running", False)]
+        for _, positions, orientations in ended:
+            self.recorder.put_poses("/trajectory/executed", positions, orientations)
+
+    def finish_all(self) -> None:
+        with self._lock:
+            running, self._running = self._running, []
+        for _, positions, orientations in running:
+            self.recorder.put_poses("/trajectory/executed", positions, orientations)
 
 
 def read_events(path: str | Path) -> list[str]:

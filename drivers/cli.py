@@ -78,6 +78,9 @@ def _register_serve(what) -> None:
                    help="with --sim: also publish the objects the simulated wrist camera sees")
     p.add_argument("--vision-rate", type=float, default=10.0, metavar="HZ",
                    help="objects per second of simulation time with --vision (default 10)")
+    p.add_argument("--record", metavar="PATH.mcap",
+                   help="record the robot state (joints, TCP, gripper) at the state rate, the trajectories it "
+                        "executes and the objects on the bus as MCAP (as `run --record`)")
     p.set_defaults(func=_serve_driver)
 
 
@@ -93,10 +96,14 @@ def _serve_driver(args: argparse.Namespace) -> int:
     if args.vision and not args.sim:
         raise UserError("serve driver --vision: only with --sim (beside a real camera run `bt-runtime serve vision`)")
     check_rate(args.vision_rate, "serve driver: --vision-rate")
+    if args.record:
+        from bt_runtime.mcap_recorder import check_record_path
+
+        check_record_path(args.record)
     backend = make_backend("sim" if args.sim else "xarm", {"seed": args.seed, "ip": args.ip, "headless": True})
     stopping = stop_on_sigterm()
     step = backend.clock.wait if args.sim else None  # the stepped clock steps the simulation, paced to wall time
-    vision = None
+    vision = recorder = None
     try:
         with bus_from_args(args) as bus:
             if args.vision:  # the wrist camera lives in the simulation, so in this process
@@ -105,15 +112,26 @@ def _serve_driver(args: argparse.Namespace) -> int:
                 vision = SimVision(backend.services["sim"], backend.services["robot"], bus,
                                    period=1.0 / args.vision_rate)
                 step = vision.stepping(step)
+            if args.record:
+                from bt_runtime.mcap_recorder import McapRecorder
+
+                recorder = McapRecorder(args.record)
+                recorder.watch_robot(backend.services["robot"])
+                recorder.watch_bus_vision(bus)
+                recorder.sample_every(1.0 / args.rate)
             seeing = f", objects at {args.vision_rate:g} Hz of sim time" if vision else ""
             print(f"driver ({'simulation' if args.sim else 'xArm at ' + args.ip}) serving on {bus.keys.prefix}: "
-                  f"state at {args.rate:g} Hz, watchdog {args.watchdog:g} s{seeing}; Ctrl-C to stop", flush=True)
+                  f"state at {args.rate:g} Hz, watchdog {args.watchdog:g} s{seeing}"
+                  f"{', recording to ' + args.record if recorder else ''}; Ctrl-C to stop", flush=True)
             try:
                 serve_robot(backend.services["robot"], bus, rate_hz=args.rate, watchdog_s=args.watchdog, step=step,
                             should_stop=stopping.is_set)
             finally:
                 if vision is not None:
                     vision.close()
+                if recorder is not None:
+                    recorder.close()
+                    print(f"recording: {args.record}", flush=True)
     finally:
         backend.close()
     return 0

@@ -62,7 +62,9 @@ def test_recording_replays_as_the_flight_log_does_and_carries_the_robot_as_foxgl
             assert schema.name == TOPICS[channel.topic][0] and channel.message_encoding == "json"
             by_topic.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data),
                                                             json.loads(schema.data)))
-    assert set(by_topic) == set(TOPICS) - {"/camera/wrist", "/vision/objects", "/hri"}   # no vision, no person
+    # no vision, no person, and a robot that is never commanded
+    assert set(by_topic) == set(TOPICS) - {"/camera/wrist", "/vision/objects", "/hri", "/trajectory/planned",
+                                           "/trajectory/executed"}
     tf = by_topic["/tf"]
     assert len(tf) == arm.calls == result.ticks + 1  # once at start, then every tick
     for _, msg, schema in tf:
