@@ -1,10 +1,12 @@
-"""What `bt-runtime run --record run.mcap` costs: trees/pick_and_place.yaml in MuJoCo (as fast as it goes),
-run bare and recorded, alternating.
+"""What `bt-runtime run --record run.mcap` costs: `make demo`'s run (trees/prepare_mixture_hrc.yaml, seed 1,
+in MuJoCo with the simulated person) as fast as it goes, or with `--realtime` paced as `make demo` is,
+run bare and recorded, alternating (`--tree FILE --seed N` for another tree).
 
-Prints the process CPU time of a bare run (the baseline) and of a recorded one, the recorder's own CPU
-time (measured inside its start/tick/stop) as a share of the recorded run's, the longest a tick waited
-for the recorder, and the file's size, all also per minute of runner time. Goal: under 10 % of the
-run's CPU.
+Prints the process CPU time (every thread) of a bare run (the baseline) and of a recorded one and the
+difference as a share of the recorded run's CPU (goal: under 10 %), the recorder's own CPU time on the
+tick thread (measured inside its start/tick/stop), the longest a tick waited for the recorder, the ticks
+that overran their period (with `--realtime`: a delayed tick), and the file's size, all also per minute
+of runner time.
 
 `python bench/record.py --writers`: one minute of robot state at the runner's 50 Hz (six joints, the
 gripper, the TCP as a transform) written by the `mcap` package as the recorder writes it, by the Foxglove
@@ -15,8 +17,10 @@ file's size and the import time. A library that is not installed is reported as 
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
+import re
 import statistics
 import sys
 import tempfile
@@ -28,7 +32,7 @@ sys.path.insert(0, str(ROOT))
 from bt_runtime import mcap_recorder  # noqa: E402
 from bt_runtime.cli import main as cli  # noqa: E402
 
-TREE = str(ROOT / "trees" / "pick_and_place.yaml")
+DEMO_TREE, DEMO_SEED = str(ROOT / "trees" / "prepare_mixture_hrc.yaml"), 1   # as the Makefile's demo
 GOAL = 0.10
 
 
@@ -42,11 +46,12 @@ class TimedRecorder(mcap_recorder.McapRecorder):
         self.cpu, self.worst, self.ticks, self.path = 0.0, 0.0, 0, path
         TimedRecorder.runs.append(self.__dict__)
 
-    def _timed(self, method, *args):
+    def _timed(self, method, *args) -> float:
+        """Run `method`, adding its CPU time; its wall time."""
         t0, w0 = time.thread_time(), time.perf_counter()
         method(*args)
         self.cpu += time.thread_time() - t0
-        self.worst = max(self.worst, time.perf_counter() - w0)
+        return time.perf_counter() - w0
 
     def start(self, tree, context):
         self._timed(super().start, tree, context)
@@ -54,44 +59,51 @@ class TimedRecorder(mcap_recorder.McapRecorder):
     def tick(self, tree, tick_count, now):
         self.ticks += 1
         self.runtime = now
-        self._timed(super().tick, tree, tick_count, now)
+        self.worst = max(self.worst, self._timed(super().tick, tree, tick_count, now))
 
     def stop(self, tree, status):
         self._timed(super().stop, tree, status)
 
 
-def run(args: list[str]) -> float:
-    """Process CPU seconds of one `bt-runtime run`."""
+def run(tree: str, args: list[str]) -> tuple[float, int]:
+    """Process CPU seconds of one `bt-runtime run` and the ticks that overran their period."""
     t0 = time.process_time()
-    with contextlib.redirect_stderr(io.StringIO()):
-        code = cli(["run", TREE, *args])
+    with contextlib.redirect_stderr(io.StringIO()) as err:
+        code = cli(["run", tree, *args])
     if code != 0:
-        raise SystemExit(f"bt-runtime run {TREE} {' '.join(args)} failed ({code})")
-    return time.process_time() - t0
+        raise SystemExit(f"bt-runtime run {tree} {' '.join(args)} failed ({code}):\n{err.getvalue()[-2000:]}")
+    overruns = re.search(r"(\d+) overruns", err.getvalue())
+    return time.process_time() - t0, int(overruns.group(1)) if overruns else 0
 
 
-def main(rounds: int = 3) -> int:
+def main(tree: str, seed: int, rounds: int, realtime: bool) -> int:
     mcap_recorder.McapRecorder = TimedRecorder  # cli imports it when --record is given
+    common = ["--seed", str(seed), *(["--realtime"] if realtime else [])]
     bare, recorded = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        run([])  # warm-up: imports, the skills' caches
+        if not realtime:
+            run(tree, common)  # warm-up: imports, the skills' caches
         for k in range(rounds):
-            bare.append(run([]))
-            recorded.append(run(["--record", str(Path(tmp) / f"run{k}.mcap")]))
+            bare.append(run(tree, common))
+            recorded.append(run(tree, [*common, "--record", str(Path(tmp) / f"run{k}.mcap")]))
         sizes = [Path(r["path"]).stat().st_size for r in TimedRecorder.runs]
     runs = TimedRecorder.runs
     minutes = statistics.median(r["runtime"] for r in runs) / 60.0
     own = statistics.median(r["cpu"] for r in runs)
-    cpu_bare, cpu_rec = statistics.median(bare), statistics.median(recorded)
-    print(f"{Path(TREE).name} in MuJoCo, {rounds} bare and {rounds} recorded runs, "
-          f"{minutes * 60:.1f} s of runner time and {runs[0]['ticks']} ticks each (medians)")
-    print(f"  CPU per run: bare {cpu_bare:.2f} s, recorded {cpu_rec:.2f} s (x{cpu_rec / cpu_bare:.3f})")
-    print(f"  the recorder itself: {own * 1e3:.0f} ms CPU = {own / cpu_rec:.1%} of the recorded run's CPU"
-          f" (goal < {GOAL:.0%}); {own / minutes:.2f} s CPU per minute of run;"
-          f" {own / runs[0]['ticks'] * 1e6:.0f} us per tick, longest {max(r['worst'] for r in runs) * 1e3:.2f} ms")
+    cpu_bare, cpu_rec = statistics.median(c for c, _ in bare), statistics.median(c for c, _ in recorded)
+    share = (cpu_rec - cpu_bare) / cpu_rec
+    print(f"{Path(tree).name} seed {seed} in MuJoCo {'paced to wall time' if realtime else 'as fast as it goes'}, "
+          f"{rounds} bare and {rounds} recorded runs, {minutes * 60:.1f} s of runner time and {runs[0]['ticks']} "
+          "ticks each (medians)")
+    print(f"  process CPU per run: bare {cpu_bare:.2f} s, recorded {cpu_rec:.2f} s: recording costs {share:.1%} "
+          f"of the recorded run's CPU (goal < {GOAL:.0%}), {(cpu_rec - cpu_bare) / minutes:.2f} s CPU per minute")
+    print(f"  the recorder on the tick thread: {own * 1e3:.0f} ms CPU, {own / cpu_rec:.1%} of the run's;"
+          f" {own / runs[0]['ticks'] * 1e6:.0f} us per tick; the longest a tick waited for it"
+          f" {max(r['worst'] for r in runs) * 1e3:.2f} ms (wall time)")
+    print(f"  ticks overrunning their period: bare {[o for _, o in bare]}, recorded {[o for _, o in recorded]}")
     print(f"  file: {statistics.median(sizes) / 1e3:.0f} kB, {statistics.median(sizes) / minutes / 1e6:.2f} MB"
           " per minute of run")
-    return 0 if own / cpu_rec < GOAL else 1
+    return 0 if share < GOAL else 1
 
 
 STATE_HZ = 50.0
@@ -200,4 +212,12 @@ def compare_writers(rounds: int = 3) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(compare_writers() if "--writers" in sys.argv[1:] else main())
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--writers", action="store_true", help="compare the writers on one minute of state")
+    parser.add_argument("--tree", default=DEMO_TREE)
+    parser.add_argument("--seed", type=int, default=DEMO_SEED)
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--realtime", action="store_true", help="paced to wall time, as `make demo` runs")
+    options = parser.parse_args()
+    sys.exit(compare_writers() if options.writers else
+             main(options.tree, options.seed, options.rounds, options.realtime))

@@ -21,7 +21,9 @@ Camera and objects come from a vision service of this process that offers `add_l
 `debug_jpeg` (perception's VisionService); with vision on the bus (a `services["bus"]` and a vision
 service without listeners: `serve vision`, `serve driver --sim --vision`, `xarm-emulator --vision`) the
 objects messages are recorded from the bus instead (there are no frames in this process then).
-Messages are queued on the tick thread and written by a thread of the recorder's own.
+Messages are appended to a list on the tick thread (and the threads of vision, the bus and the driver's
+server); a thread of the recorder's own takes the list every WRITE_PERIOD and writes it, so that a tick
+neither waits for the disk nor wakes a thread per message.
 Log times are the run clock's time after the wall-clock time the run started (ns), so that every topic
 lines up on one timeline; a recording without a tree (`serve driver --record`, `sample_every`) stamps
 the wall clock. The robot is read by duck typing (`state()`, `execute`, `move_to`): the core imports no
@@ -33,7 +35,6 @@ from __future__ import annotations
 
 import base64
 import json
-import queue
 import threading
 import time
 from pathlib import Path
@@ -83,6 +84,7 @@ TOPICS = {  # topic -> (schema name, JSON Schema)
     "/trajectory/executed": ("foxglove.PosesInFrame", POSES_IN_FRAME_SCHEMA),
 }
 JOINTS = [f"joint{i}" for i in range(1, 7)]
+WRITE_PERIOD = 0.1  # s between the writer thread's turns
 
 
 def _writer_module():
@@ -143,8 +145,10 @@ class McapRecorder:
         self._closing = threading.Event()
         self._path = path
         self._error: BaseException | None = None
-        # the tick thread only queues messages: writing (chunking, compression, the disk) happens here
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        # the tick thread only appends messages: writing (chunking, compression, the disk) happens here
+        self._pending: list[tuple[int, int, bytes]] = []
+        self._pending_lock = threading.Lock()
+        self._written = threading.Event()   # set: the writer's last turn
         self._thread = threading.Thread(target=self._write, name="mcap-writer", daemon=True)
         self._thread.start()
 
@@ -152,15 +156,19 @@ class McapRecorder:
         return time.time_ns() if self._log_ns is None else self._log_ns
 
     def put_raw(self, topic: str, data: bytes) -> None:
-        self._queue.put((self._channels[topic], self._now_ns(), data))
+        item = (self._channels[topic], self._now_ns(), data)
+        with self._pending_lock:
+            self._pending.append(item)
 
     def _write(self) -> None:
-        while (item := self._queue.get()) is not None:
-            if self._error is not None:
-                continue   # keep draining; close() reports the error
-            channel, log_ns, data = item
+        last = False
+        while not last:
+            last = self._written.wait(WRITE_PERIOD)
+            with self._pending_lock:
+                batch, self._pending = self._pending, []
             try:
-                self._writer.add_message(channel, log_ns, data, log_ns)
+                for channel, log_ns, data in batch if self._error is None else ():  # after an error: dropped
+                    self._writer.add_message(channel, log_ns, data, log_ns)
             except BaseException as exc:  # noqa: BLE001 - a full disk, say: reported by close()
                 self._error = exc
 
@@ -228,7 +236,7 @@ class McapRecorder:
         for undo in reversed(self._undo):
             undo()
         self._motions.finish_all()
-        self._queue.put(None)
+        self._written.set()
         self._thread.join()
         try:
             if self._error is None:
