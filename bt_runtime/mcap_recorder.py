@@ -3,7 +3,8 @@
 Topics, every message JSON with a JSON Schema:
   /bt/events      the flight recorder's records (start, status, feedback, bb, end; see recorder.py), one a
                   message: `bt-runtime replay run.mcap` reads these as it reads a JSONL log
-  /robot/joints   `{time, name, position}`: the six joint angles (rad), sampled every tick
+  /robot/joints   `{time, name, position}`: the six joint angles (rad), sampled after the ticks at least
+                  STATE_PERIOD of run time apart (25 Hz at the runner's 50 Hz), and at the end
   /robot/gripper  `{time, position}`: 0 closed .. 850 open
   /tf             `foxglove.FrameTransform` base -> tcp, so that Foxglove's 3-D panel draws the TCP, and
                   base -> each object the vision service located
@@ -35,6 +36,7 @@ from __future__ import annotations
 
 import base64
 import json
+import logging
 import threading
 import time
 from pathlib import Path
@@ -42,6 +44,7 @@ from typing import Any
 
 from .errors import UserError
 from .jsonsafe import to_jsonable
+from .logthrottle import ThrottledWarning
 from .recorder import FlightRecorder
 
 FRAME_TRANSFORM_SCHEMA = {  # Foxglove's foxglove.FrameTransform, JSON encoding
@@ -83,8 +86,10 @@ TOPICS = {  # topic -> (schema name, JSON Schema)
     "/trajectory/planned": ("foxglove.PosesInFrame", POSES_IN_FRAME_SCHEMA),
     "/trajectory/executed": ("foxglove.PosesInFrame", POSES_IN_FRAME_SCHEMA),
 }
+log = logging.getLogger("bt_runtime.mcap_recorder")
 JOINTS = [f"joint{i}" for i in range(1, 7)]
 WRITE_PERIOD = 0.1  # s between the writer thread's turns
+STATE_PERIOD = 0.04  # s of run time between the robot's samples in a run (reading the state is most of the cost)
 
 
 def _writer_module():
@@ -138,6 +143,7 @@ class McapRecorder:
         self._events = FlightRecorder(_Lines(self))
         self._t0_ns = time.time_ns()
         self._log_ns: int | None = None   # the run clock's time of the tick; None: the wall clock
+        self._sampled_at = -float("inf")  # the run clock's time of the last robot sample
         self._robot = None
         self._motions = _Motions(self)
         self._undo: list = []             # what close() takes back: listeners, subscriptions, wrappers
@@ -191,15 +197,19 @@ class McapRecorder:
         elif vision is not None and "bus" in services:
             self.watch_bus_vision(services["bus"])
         self._events.start(tree, context)
+        self._sampled_at = context.clock.now()
         self.record_robot()
 
     def tick(self, tree, tick_count: int, now: float) -> None:
         self._at(now)
         self._events.tick(tree, tick_count, now)
-        self.record_robot()
+        if now - self._sampled_at >= STATE_PERIOD - 1e-9:
+            self._sampled_at = now
+            self.record_robot()
 
     def stop(self, tree, status) -> None:
         self._events.stop(tree, status)
+        self.record_robot()   # where the robot ended
         self.close()
 
     def _at(self, now: float) -> None:
@@ -222,9 +232,14 @@ class McapRecorder:
 
     def sample_every(self, period: float) -> None:
         """Record the watched robot every `period` seconds of wall time from a thread, until `close`."""
+        warn = ThrottledWarning(log, 5.0)
+
         def sample() -> None:
             while not self._closing.wait(period):
-                self.record_robot()
+                try:
+                    self.record_robot()
+                except Exception as exc:  # noqa: BLE001 - a robot that cannot be read now: the next sample tries
+                    warn("sample", f"recording {self._path}: the robot state could not be read: {exc}")
         self._sampler = threading.Thread(target=sample, name="mcap-sampler", daemon=True)
         self._sampler.start()
 
@@ -275,8 +290,9 @@ class McapRecorder:
     def _record_objects(self, snapshot: dict) -> None:
         self.put("/vision/objects", {"time": snapshot["time"], "objects": to_jsonable(snapshot["objects"]),
                                      "unknown_ids": to_jsonable(snapshot.get("unknown_ids", []))})
-        for obj in snapshot.get("objects", []):
-            self._transform(obj["name"], obj["position"], obj["quaternion"])
+        for obj in snapshot["objects"]:
+            if "position" in obj and "quaternion" in obj:   # a publisher may send positions alone
+                self._transform(obj["name"], obj["position"], obj["quaternion"])
 
     def record_robot(self) -> None:
         """The watched robot's state now (joints, gripper, the TCP transform); nothing without a robot."""

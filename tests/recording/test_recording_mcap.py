@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from bt_runtime import load_tree
 from bt_runtime.cli import main
 from bt_runtime.context import Context
-from bt_runtime.mcap_recorder import TOPICS, McapRecorder
+from bt_runtime.mcap_recorder import STATE_PERIOD, TOPICS, McapRecorder
 from bt_runtime.recorder import FlightRecorder
 from bt_runtime.replay import read_log, timeline
 from bt_runtime.runner import Runner
@@ -66,13 +66,15 @@ def test_recording_replays_as_the_flight_log_does_and_carries_the_robot_as_foxgl
     assert set(by_topic) == set(TOPICS) - {"/camera/wrist", "/vision/objects", "/hri", "/trajectory/planned",
                                            "/trajectory/executed"}
     tf = by_topic["/tf"]
-    assert len(tf) == arm.calls == result.ticks + 1  # once at start, then every tick
+    # at start, after every other tick (STATE_PERIOD 40 ms at 50 Hz), and at the end
+    assert STATE_PERIOD == pytest.approx(0.04) and len(tf) == arm.calls == 2 + result.ticks // 2
     for _, msg, schema in tf:
         jsonschema.validate(msg, schema)
         assert msg["parent_frame_id"] == "base" and msg["child_frame_id"] == "tcp"
     assert tf[-1][1]["translation"]["z"] == pytest.approx(0.2 + 0.001 * arm.calls)
     stamps = [sec * 10**9 + nsec for sec, nsec in ((m["timestamp"]["sec"], m["timestamp"]["nsec"]) for _, m, _ in tf)]
     assert stamps == [t for t, _, _ in tf] and stamps == sorted(stamps)
+    assert np.diff(stamps[:-1]) / 1e9 == pytest.approx(np.full(len(stamps) - 2, 0.04), abs=1e-6)
     assert (stamps[-1] - stamps[0]) / 1e9 == pytest.approx(result.time, abs=0.03)  # the run clock's span
     assert by_topic["/robot/joints"][0][1]["position"] == [0.1] * 6
 
