@@ -174,3 +174,10 @@ def test_serve_driver_records_the_robot_state_and_what_it_executed_until_sigterm
     assert run_topics["/vision/objects"] and {"tcp", "red_cube"} <= {m["child_frame_id"] for m in run_topics["/tf"]}
     run_plans = np.array([ends(p)[1] for p in run_topics["/trajectory/planned"]])
     assert run_plans == pytest.approx(np.array(TARGETS), abs=1e-9)
+
+
+def test_serve_driver_refuses_a_recording_path_before_starting(tmp_path, capsys):
+    assert main(["serve", "driver", "--sim", "--no-multicast", "--record", str(tmp_path / "arm.json")]) == 2
+    assert "--record" in (err := capsys.readouterr().err) and "name it *.mcap" in err and "Traceback" not in err
+    assert main(["serve", "driver", "--sim", "--no-multicast", "--record", str(tmp_path / "no" / "arm.mcap")]) == 2
+    assert "no such folder" in capsys.readouterr().err
