@@ -246,3 +246,16 @@ def test_rhythmic_ignores_the_slow_motion_around_the_shake():
     assert model.frequency == pytest.approx(2.4, rel=0.02)
     traj = model.generate(start=(y[0, :3], y[0, 3:7]), duration=demo.duration)
     assert np.ptp(traj.position[:, 1]) == pytest.approx(0.012, rel=0.1)
+
+
+@pytest.mark.parametrize("window", [0.05, 0.1, 0.3])
+def test_dmp_derivatives_are_scipy_savgol(window):
+    # the DMP's own Savitzky-Golay operators (for speed) give scipy's savgol_filter(mode="interp")
+    from scipy.signal import savgol_filter
+
+    f = np.cumsum(np.random.default_rng(0).normal(size=(400, 3)), axis=0)
+    model = skills.DMP(derivative_window=window)
+    samples = int(round(window / 0.01)) // 2 * 2 + 1
+    for deriv, ours in zip((1, 2), model._derivatives(f, 0.01), strict=True):
+        ref = savgol_filter(f, samples, 3, deriv=deriv, delta=0.01, axis=0)
+        assert np.abs(ours - ref).max() < 1e-9 * np.abs(ref).max()
