@@ -87,7 +87,8 @@ class DMP(Learner):
         if samples < 5:
             v = np.gradient(f, dt, axis=0, edge_order=2)
             return v, np.gradient(v, dt, axis=0, edge_order=2)
-        return tuple(_savgol(f, op) for op in _savgol_operators(samples, float(dt)))
+        first, second = _savgol_operators(samples)
+        return _savgol(f, first) / dt, _savgol(f, second) / dt**2
 
     # ---- fitting -----------------------------------------------------------------------------------
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
@@ -159,18 +160,22 @@ class DMP(Learner):
 
 
 @lru_cache(maxsize=64)
-def _savgol_operators(window: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """(window, window) operators of the first and second derivative of a cubic fitted to `window`
-    samples, evaluated at each of them (row i: at sample i): scipy's savgol_filter(mode="interp") in one
-    matrix, the middle row in the interior and the edge rows at the ends."""
-    return tuple(np.array([signal.savgol_coeffs(window, 3, deriv=k, delta=dt, pos=i, use="dot")
-                           for i in range(window)]) for k in (1, 2))
+def _savgol_operators(window: int) -> tuple[np.ndarray, np.ndarray]:
+    """(window, window) operators of the first and second derivative (per sample step) of the cubic
+    fitted by least squares to `window` samples, evaluated at each of them (row i: at sample i):
+    scipy's savgol_filter(mode="interp") in one matrix, the middle row in the interior and the edge rows
+    at the ends. Unit step, so that demos resampled at slightly different steps share them."""
+    x = np.arange(window) - window // 2
+    fit = np.linalg.pinv(np.vander(x, 4, increasing=True))  # samples -> the cubic's coefficients
+    ones, zeros = np.ones(window), np.zeros(window)
+    return (np.column_stack([zeros, ones, 2 * x, 3 * x**2]) @ fit,
+            np.column_stack([zeros, zeros, 2 * ones, 6 * x]) @ fit)
 
 
 def _savgol(f: np.ndarray, op: np.ndarray) -> np.ndarray:
-    """savgol_filter(f, len(op), 3, mode="interp", axis=0) for the derivative `op` of `_savgol_operators`:
-    the same numbers (to 1e-12) in a sixth of the time, as scipy fits both edges with a least-squares
-    polynomial on every call (2.3 of 3.8 ms for 1000 x 6 samples, twice per fit)."""
+    """savgol_filter(f, len(op), 3, deriv, mode="interp", axis=0) at unit step, `op` one of
+    `_savgol_operators`: the same numbers (to 1e-12) in a sixth of the time, as scipy fits both edges
+    with a least-squares polynomial on every call (2.3 of 3.8 ms for 1000 x 6 samples, twice per fit)."""
     window, half = len(op), len(op) // 2
     out = np.empty_like(f)
     out[half:len(f) - half] = sliding_window_view(f, window, axis=0) @ op[half]
