@@ -84,6 +84,10 @@ class Learner:
         self.pose, self.dim = demos[0].pose, demos[0].dim
         hp = self.hyperparameters
         trimmed = [trim_idle(d) if hp["trim"] else d for d in demos]
+        shortest = min(trimmed, key=lambda d: d.duration)
+        if hp["fit_dt"] > shortest.duration / 4:  # resampled at it, the demo would keep 5 samples or fewer
+            raise SkillError(f"{self.method}: fit_dt {hp['fit_dt']:g} s is more than a quarter of the shortest "
+                             f"demonstration's motion ({shortest.duration:.3g} s: {shortest.source})")
         prepared = [resample(d, hp["fit_dt"]) for d in trimmed]
         episodes = [self._episode(d) for d in prepared]
         self.mean_duration = float(np.mean([d.duration for d in prepared]))

@@ -1,8 +1,24 @@
-"""Behavioral Cloning: an MLP (sklearn MLPRegressor) from the z-scored state to the z-scored state
-difference over one fit step; the goal-conditioned variant (default) takes the goal in, as goal - state,
-so that it re-targets. The rollout iterates the network from the start and stops when the goal is reached
-(or after `max_duration_factor` times the demos' mean duration, or when it leaves the demos' region
-enlarged by half its size: BC has no convergence guarantee and can diverge far from the demos)."""
+"""Behavioral Cloning: an MLP (sklearn MLPRegressor) policy on a goal-relative state. The state is the
+deviation d = y - l(phase) from the line l from start to goal (minimum-jerk along it), the action the
+rate dd/dphase; the rollout integrates it from d = 0 at the start over the duration, so that a new start
+and goal are re-targeted as the line is moved, then lets d decay onto the goal (`goal_gain`) and stops
+when the goal is reached (or after `max_duration_factor` times the duration more, or when it leaves the
+demos' region enlarged by half its size: BC has no convergence guarantee and can diverge far from the
+demos).
+
+Why this representation, measured in leave-one-out on the 8 PICK demos (EE: distance of the end from
+the held-out goal): the policy before it (input goal - state and the phase, output the next step beside
+a spring towards the goal, 64x64, 200 epochs at fit_dt 0.01 s: 29 s of training per fold) ended
+0.5 to 47.7 mm from the goal (16 to 48 mm in 3 folds: it came within 2 mm of the goal near the demos'
+end, then its steps, learned where the demos had stopped, carried it away), and with less training
+(50 epochs, or 32x32, or fit_dt 0.04 s) it diverged in 2 to 5 folds (ends 20 to 52 cm away): the
+held-out start, relative to the goal, lies outside what the other 7 demos show. The deviation from the
+line starts at 0 for every demo and every new start and goal, so the policy begins where it was
+trained: with it, ends 2.1 to 2.6 mm from the held-out goals (the stop tolerance), RMSE 29.9 mm (the
+DMP's 21.7), 2.1 s of training per fold (defaults: 32x32, 25 epochs, 4 noisy copies at noise 0.1; 50
+epochs: 28.7 mm in 4 to 9 s; 2 copies: 29.6 mm, the gripper's closing position 3.5 cm off in one
+fold; seed 1: 34.6 mm, ends 2.2 to 2.7 mm). Feeding the displacement goal - start in as well made it extrapolate (RMSE 0.56 m).
+"""
 
 from __future__ import annotations
 
@@ -13,133 +29,115 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 
 from .base import Endpoint, Episode, Learner, Progress
-from .errors import SkillError, check
+from .errors import check
 from .trajectory import min_jerk
 
-PULL_RAMP = 0.05  # share of the demos' mean duration over which the spring towards the goal comes in
-STEP_MARGIN = 1.5  # a rollout step is at most this times the demos' largest step, per feature
+RATE_MARGIN = 1.5  # a rollout's dd/dphase is at most this times the demos' largest, per feature
 
 
 class BehaviorCloning(Learner):
-    """Hyperparameters: hidden (layer sizes), max_iter (epochs), learning_rate, goal_conditioned,
-    stop_tolerance (the goal is reached when every motion feature is within it: m and rad for poses),
-    max_duration_factor, seed; noisy_copies, noise, correction: noise injection (DART-like) against
-    compounding errors: `noisy_copies` copies of the demos with states perturbed by `noise` times each
-    feature's range, whose targets take back `correction` of the perturbation per step; goal_gain (1/s):
-    a spring towards the goal added to every step (the network learns the rest of the demos' steps), so
-    the rollout converges on the goal; phase_input: the phase is an input (see `_inputs`). Measured on
-    the PICK demos from the rest pose to 6 cube poses: without the phase the gripper came down 6.5 to
-    11 cm beside the cube (the last 3 cm above it) and the closing sample missed the grasp by up to
-    45 cm; with it, 1 to 2 mm beside it and 3.6 cm at most."""
+    """Hyperparameters: hidden (layer sizes), max_iter (epochs at most; sklearn stops earlier when the
+    loss improves by less than 1e-4 over 10 epochs), learning_rate, stop_tolerance (the goal is reached
+    when every motion feature is within it: m and rad for poses), max_duration_factor (the settling after
+    the motion lasts at most this times its duration), seed; noisy_copies, noise, correction: noise
+    injection (DART-like) against compounding errors: `noisy_copies` copies of the demos with deviations
+    perturbed by `noise` times each feature's range of deviation, whose targets take back `correction`
+    of the perturbation per step; goal_gain (1/s): how fast what deviation is left at the end of the
+    motion decays onto the goal. BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
+    and as redundant, PICK's leave-one-out trained 3.7 s per fold against 2.3, RMSE 31.9 mm against 29.9)."""
 
     method = "bc"
 
-    def __init__(self, hidden=(64, 64), max_iter: int = 200, learning_rate: float = 1e-3,
-                 goal_conditioned: bool = True, stop_tolerance: float = 2e-3, max_duration_factor: float = 2.0,
-                 noisy_copies: int = 4, noise: float = 0.02, correction: float = 0.2, goal_gain: float = 5.0,
-                 phase_input: bool = True, seed: int = 0, **common):
+    def __init__(self, hidden=(32, 32), max_iter: int = 25, learning_rate: float = 1e-3,
+                 stop_tolerance: float = 2e-3, max_duration_factor: float = 1.0, noisy_copies: int = 4,
+                 noise: float = 0.1, correction: float = 0.2, goal_gain: float = 5.0, seed: int = 0,
+                 fit_dt: float = 0.02, **common):
         hidden = [int(h) for h in ([hidden] if np.isscalar(hidden) else hidden)]
-        if not hidden or min(hidden) < 1 or int(max_iter) < 1:
-            raise SkillError(f"bc: hidden layers and max_iter must be positive, got {hidden}, {max_iter}")
+        check("bc", "hidden", hidden, bool(hidden) and min(hidden) >= 1, "one or more positive layer sizes")
+        check("bc", "max_iter", max_iter, int(max_iter) >= 1, ">= 1")
+        check("bc", "seed", seed, int(seed) >= 0, ">= 0")
         for name, value in (("learning_rate", learning_rate), ("stop_tolerance", stop_tolerance),
-                            ("max_duration_factor", max_duration_factor)):
+                            ("max_duration_factor", max_duration_factor), ("goal_gain", goal_gain)):
             check("bc", name, value, float(value) > 0, "> 0")
         check("bc", "noisy_copies", noisy_copies, int(noisy_copies) >= 0, ">= 0")
         check("bc", "noise", noise, float(noise) >= 0, ">= 0")
         check("bc", "correction", correction, 0 <= float(correction) <= 1, "in [0, 1]")
-        check("bc", "goal_gain", goal_gain, float(goal_gain) >= 0, ">= 0")
         super().__init__(hidden=hidden, max_iter=int(max_iter), learning_rate=float(learning_rate),
-                         goal_conditioned=bool(goal_conditioned), stop_tolerance=float(stop_tolerance),
-                         max_duration_factor=float(max_duration_factor), noisy_copies=int(noisy_copies),
-                         noise=float(noise), correction=float(correction), goal_gain=float(goal_gain),
-                         phase_input=bool(phase_input), seed=int(seed), **common)
+                         stop_tolerance=float(stop_tolerance), max_duration_factor=float(max_duration_factor),
+                         noisy_copies=int(noisy_copies), noise=float(noise), correction=float(correction),
+                         goal_gain=float(goal_gain), seed=int(seed), fit_dt=fit_dt, **common)
 
-    def _inputs(self, state: np.ndarray, goal: np.ndarray, phase: np.ndarray) -> np.ndarray:
-        # the goal-conditioned policy sees the state relative to the goal: with a handful of demos, feeding
-        # state and goal separately diverged at new goals (leave-one-out on 4 reaches: 0.77 m RMSE against
-        # 0.05 m), while goal - state is invariant to moving start and goal together
-        x = goal - state if self.hyperparameters["goal_conditioned"] else state
-        # the phase (time over the demos' mean duration) tells the policy where it is in a motion that
-        # passes the same relative state twice (a pick goes down to the cube and back up towards its goal)
-        return np.column_stack([x, phase]) if self.hyperparameters["phase_input"] else x
+    @staticmethod
+    def _line(start: np.ndarray, goal: np.ndarray, phase) -> np.ndarray:
+        """The reference line from start to goal at `phase` (minimum jerk along it)."""
+        return start + np.multiply.outer(min_jerk(phase), goal - start)
 
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
         hp = self.hyperparameters
         rng = np.random.default_rng(hp["seed"])
-        spread = np.ptp(np.vstack([ep.f for ep in episodes]), axis=0) * hp["noise"]
-        xs_, dys_ = [], []
-        for ep in episodes:
+        phases = [ep.t / ep.t[-1] for ep in episodes]
+        deviations = [ep.f - self._line(ep.start.features, ep.goal.features, p) for ep, p in zip(episodes, phases,
+                                                                                                  strict=True)]
+        spread = np.ptp(np.vstack(deviations), axis=0) * hp["noise"]
+        xs_, ys_ = [], []
+        for phase, d in zip(phases, deviations, strict=True):
             for copy in range(hp["noisy_copies"] + 1):
                 # noise injection: perturbed states learn to return towards the demo (an attractor)
-                eps = rng.normal(0.0, 1.0, ep.f[:-1].shape) * spread if copy else 0.0
-                phase = ep.t[:-1] / self.mean_duration
-                xs_.append(self._inputs(ep.f[:-1] + eps, ep.goal.features, phase))
-                dys_.append(np.diff(ep.f, axis=0) - hp["correction"] * eps
-                            - self._pull(ep.f[:-1] + eps, ep.goal.features, phase))
-        x, dy = np.vstack(xs_), np.vstack(dys_)
+                eps = rng.normal(0.0, 1.0, d[:-1].shape) * spread if copy else 0.0
+                xs_.append(np.column_stack([d[:-1] + eps, phase[:-1]]))
+                ys_.append((np.diff(d, axis=0) - hp["correction"] * eps) / np.diff(phase)[:, None])
+        x, y = np.vstack(xs_), np.vstack(ys_)
         self.x_mean, self.x_std = x.mean(axis=0), x.std(axis=0) + 1e-9
-        self.y_mean, self.y_std = dy.mean(axis=0), dy.std(axis=0) + 1e-9
-        xs, ys = (x - self.x_mean) / self.x_std, (dy - self.y_mean) / self.y_std
+        self.y_mean, self.y_std = y.mean(axis=0), y.std(axis=0) + 1e-9
         mlp = MLPRegressor(hidden_layer_sizes=hp["hidden"], learning_rate_init=hp["learning_rate"],
-                           batch_size=min(256, len(xs)), random_state=hp["seed"], max_iter=1, shuffle=True)
-        # one epoch per partial_fit so that the CLI can show progress; stop like sklearn's fit does
-        # (no improvement of the loss by tol over n_iter_no_change epochs)
-        best, stale = np.inf, 0
-        for epoch in range(hp["max_iter"]):
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                mlp.partial_fit(xs, ys)
-            progress((epoch + 1) / hp["max_iter"], f"bc epoch {epoch + 1} loss {mlp.loss_:.2e}")
-            if mlp.loss_ < best - mlp.tol:
-                best, stale = mlp.loss_, 0
-            else:
-                stale += 1
-                if stale >= mlp.n_iter_no_change:
-                    break
+                           batch_size=min(256, len(x)), random_state=hp["seed"], max_iter=hp["max_iter"])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            mlp.fit((x - self.x_mean) / self.x_std, (y - self.y_mean) / self.y_std)
+        progress(1.0, f"bc {mlp.n_iter_} epochs, loss {mlp.loss_:.2e}")
         self.coefs, self.intercepts = mlp.coefs_, mlp.intercepts_
+        # no rollout faster than the demos deviate (per feature, with a margin): at states the demos never
+        # reached the network's output can be many times that
+        self.max_rate = RATE_MARGIN * np.abs(np.vstack([np.diff(d, axis=0) / np.diff(p)[:, None] for p, d
+                                                        in zip(phases, deviations, strict=True)])).max(axis=0)
         every = np.vstack([ep.f for ep in episodes])
-        # no rollout step faster than the demos went (per feature, with a margin): at a goal beyond the
-        # demos' the network's step can be several times that (a pick of a cube turned 46 deg: 1.4 rad/s
-        # from the first sample), and slowing the whole motion to the limits for it took 28 s
-        self.max_step = STEP_MARGIN * np.max([np.abs(np.diff(ep.f, axis=0)).max(axis=0) for ep in episodes], axis=0)
         margin = 0.5 * np.ptp(every, axis=0) + hp["stop_tolerance"]
         self.lower, self.upper = every.min(axis=0) - margin, every.max(axis=0) + margin
 
-    def _pull(self, state: np.ndarray, goal: np.ndarray, phase) -> np.ndarray:
-        """The spring part of a step: `goal_gain` (1/s) times the remaining displacement, over one fit step;
-        with the phase as input it rises from 0 at the start to full at the demos' mean duration (minimum
-        jerk), so that the motion starts from rest: at full strength from the first step, a pick from
-        the rest pose started turning at 7.9 rad/s and was slowed to 23 s to fit the limits."""
-        hp = self.hyperparameters
-        gain = min(hp["goal_gain"] * hp["fit_dt"], 1.0)
-        if hp["phase_input"]:
-            gain = gain * np.reshape(min_jerk(np.clip(phase / PULL_RAMP, 0.0, 1.0)), (-1, 1) if np.ndim(phase) else ())
-        return gain * (goal - state)
-
-    def _step(self, state: np.ndarray, goal: np.ndarray, phase: float) -> np.ndarray:
-        """One network step. Hand-written forward pass: sklearn's predict() re-validates its input on
-        every call, which costs more than the network itself in a rollout of hundreds of steps."""
-        h = (self._inputs(state[None], goal, np.array([phase]))[0] - self.x_mean) / self.x_std
+    def _rate(self, d: np.ndarray, phase: float) -> np.ndarray:
+        """dd/dphase of the network at deviation d. Hand-written forward pass: sklearn's predict()
+        re-validates its input on every call, which costs more than the network itself in a rollout of
+        hundreds of steps."""
+        h = (np.append(d, phase) - self.x_mean) / self.x_std
         for w, b in zip(self.coefs[:-1], self.intercepts[:-1], strict=True):
             h = np.maximum(h @ w + b, 0.0)
-        return (h @ self.coefs[-1] + self.intercepts[-1]) * self.y_std + self.y_mean
+        rate = (h @ self.coefs[-1] + self.intercepts[-1]) * self.y_std + self.y_mean
+        return np.clip(rate, -self.max_rate, self.max_rate)
 
     def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
         hp = self.hyperparameters
-        fit_dt = hp["fit_dt"]
-        max_steps = int(hp["max_duration_factor"] * self.mean_duration / fit_dt)
-        states = [start.features]
-        state = start.features
-        for i in range(max_steps):
-            phase = i * fit_dt / self.mean_duration
-            step = self._step(state, goal.features, phase) + self._pull(state, goal.features, phase)
-            state = state + np.clip(step, -self.max_step, self.max_step)
-            if np.any(state < self.lower) or np.any(state > self.upper):
-                break  # diverging: left the demos' region enlarged by half its size on each side
+        fit_dt, y0, g = hp["fit_dt"], start.features, goal.features
+        n = max(int(round((self.mean_duration if duration is None else float(duration)) / fit_dt)), 2)
+        # the demos' region enlarged by half its size, and as much around the start and goal asked for: a
+        # PICK demo held out in leave-one-out starts turned 0.74 rad from its goal, at the edge of the
+        # other demos' region
+        margin = (self.upper - self.lower) / 4
+        lower = np.minimum(self.lower, np.minimum(y0, g) - margin)
+        upper = np.maximum(self.upper, np.maximum(y0, g) + margin)
+        d, states = np.zeros_like(y0), [y0]
+        for i in range(n):
+            d = d + self._rate(d, i / n) / n
+            state = self._line(y0, g, (i + 1) / n) + d
+            if np.any(state < lower) or np.any(state > upper):
+                break  # diverging
             states.append(state)
-            if np.all(np.abs(state - goal.features) <= hp["stop_tolerance"]) and (
-                    not hp["phase_input"] or phase >= 1.0):
-                break
+        else:  # the motion's end: what deviation is left decays onto the goal
+            decay = 1.0 - min(hp["goal_gain"] * fit_dt, 1.0)
+            for _ in range(int(hp["max_duration_factor"] * n)):
+                if np.all(np.abs(d) <= hp["stop_tolerance"]):
+                    break
+                d = d * decay
+                states.append(g + d)
         states = np.array(states)
         natural = np.arange(len(states)) * fit_dt
         total = natural[-1] if duration is None else float(duration)
@@ -148,13 +146,13 @@ class BehaviorCloning(Learner):
 
     def _state(self) -> dict[str, np.ndarray]:
         state = {"x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std,
-                 "lower": self.lower, "upper": self.upper, "max_step": self.max_step}
+                 "lower": self.lower, "upper": self.upper, "max_rate": self.max_rate}
         for i, (w, b) in enumerate(zip(self.coefs, self.intercepts, strict=True)):
             state[f"coef_{i}"], state[f"intercept_{i}"] = w, b
         return state
 
     def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
-        for name in ("x_mean", "x_std", "y_mean", "y_std", "lower", "upper", "max_step"):
+        for name in ("x_mean", "x_std", "y_mean", "y_std", "lower", "upper", "max_rate"):
             setattr(self, name, arrays[name])
         n = len(self.hyperparameters["hidden"]) + 1
         self.coefs = [arrays[f"coef_{i}"] for i in range(n)]

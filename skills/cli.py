@@ -60,12 +60,12 @@ def register(subparsers) -> None:
     h.add_argument("--max-components", type=int, help="gmm: largest K tried by BIC (10)")
     h.add_argument("--task-parameterized", action="store_true", default=None,
                    help="gmm: TP-GMM with start and goal frames (default: gamma rescaling)")
-    h.add_argument("--hidden", type=int, nargs="+", help="bc: hidden layer sizes (64 64)")
-    h.add_argument("--max-iter", type=int, help="bc: training epochs at most (200)")
+    h.add_argument("--hidden", type=int, nargs="+", help="bc: hidden layer sizes (32 32)")
+    h.add_argument("--max-iter", type=int, help="bc: training epochs at most (25)")
     h.add_argument("--harmonics", type=int, help="rhythmic: Fourier harmonics (3)")
     h.add_argument("--cycles", type=float, help="rhythmic: cycles per execution (as demonstrated)")
     h.add_argument("--demo-index", type=int, help="replay: which demo (0)")
-    h.add_argument("--fit-dt", type=float, help="resampling step of the demos in s (0.01)")
+    h.add_argument("--fit-dt", type=float, help="resampling step of the demos in s (0.01; bc: 0.02)")
     h.add_argument("--no-trim", action="store_false", default=None, help="keep idle samples at start and end")
     p.set_defaults(func=train_command)
 

@@ -181,3 +181,20 @@ def test_evaluate_skill_methods_and_markdown_between_markers(tmp_path, capsys):
     assert rhythmic_f_err < 0.25  # the mean of the other two is 0.1 to 0.2 Hz off the held-out one
     with pytest.raises(skills.SkillError, match="unknown spline"):
         run_cli(["evaluate-skill", "shake", "--demos", str(demo_dir), "--methods", "dmp,spline"])
+
+
+@pytest.mark.parametrize("method, item, message", [
+    ("bc", "seed=-1", "bc: seed must be >= 0"), ("bc", "hidden=0", "bc: hidden must be one or more positive"),
+    ("bc", "max_iter=0", "bc: max_iter must be >= 1"), ("dmp", "n_basis=1.5", "n_basis=1.5: expected an integer"),
+    ("gmm", "trim=maybe", "trim=maybe: expected true or false"), ("dmp", "fit_dt=0", "dmp: fit_dt must be > 0")])
+def test_bad_param_is_one_message_naming_it(method, item, message):
+    # each refused before any training, as evaluate-skill builds the learners first
+    from skills.params import parse_params
+
+    with pytest.raises(skills.SkillError, match=re.escape(message)):
+        skills.METHODS[method](**parse_params([item], {method: skills.METHODS[method]}, "train")[method])
+
+
+def test_fit_dt_beyond_the_demos_is_refused():
+    with pytest.raises(skills.SkillError, match="fit_dt 3 s is more than a quarter of the shortest"):
+        skills.DMP(fit_dt=3.0).fit(reaches(2))
