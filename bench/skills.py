@@ -1,5 +1,6 @@
 """Benchmark of skills' DMP and GMM-GMR against movement_primitives (DMP) and gmr (GMM/GMR) on the same
-data and hyperparameters, plus BC training time. Prints accuracy of both and time ratios (ours / theirs).
+data and hyperparameters (accuracy of both and time ratios, ours / theirs), plus BC's leave-one-out on
+the PICK demos.
 The shapes section reproduces noisy curved 2-D demos (tests/skills/synth.py `curved_shape`, half of them
 moving at their first sample), trimmed and untrimmed, and measures what each step of GMM-GMR costs.
 
@@ -28,6 +29,7 @@ from synth import SHAPES, curved_shape, reaches  # noqa: E402
 
 import skills  # noqa: E402
 from skills import metrics  # noqa: E402
+from skills.evaluation import leave_one_out  # noqa: E402
 from skills.gmm import fit_gmm, gmr  # noqa: E402
 from skills.preprocess import align, resample, resample_phase  # noqa: E402
 
@@ -235,10 +237,14 @@ def bench_shapes_gmm(shapes, k=8):
 
 
 def bench_bc():
-    print("== BC: 6 demos ==")
-    demos = reaches(6)
-    train, model = best(lambda: skills.BehaviorCloning().fit(demos), repeat=1)
-    line("BC training", train, None, 5.0)
+    print("== BC: leave-one-out on the PICK demos (ends: distance of the generated end from the held-out goal) ==")
+    demos = skills.load_demos(ROOT / "data" / "demos" / "pick")
+    rows, generated, references = leave_one_out(demos, {"BC": skills.BehaviorCloning})
+    ends = np.array([np.linalg.norm(g.position[-1] - r.y[-1, :3]) for g, r in zip(generated["BC"], references,
+                                                                                 strict=True)])
+    print(f"  ends mean {ends.mean() * 1e3:.1f} mm, worst fold {ends.max() * 1e3:.1f} mm (goal 20 mm: "
+          f"{'OK' if ends.max() <= 0.02 else 'MISSED'}); RMSE_pos {rows['BC']['RMSE_pos'] * 1e3:.1f} mm; "
+          f"training {rows['BC']['t_train']:.2f} s per fold")
 
 
 if __name__ == "__main__":
