@@ -4,13 +4,14 @@ the PICK demos.
 The shapes section reproduces noisy curved 2-D demos (tests/skills/synth.py `curved_shape`, half of them
 moving at their first sample), trimmed and untrimmed, and measures what each step of GMM-GMR costs.
 
-    OMP_NUM_THREADS=1 .venv/bin/python bench/skills.py
+    OMP_NUM_THREADS=1 .venv/bin/python bench/skills.py [--seed N]
     (the comparisons need `pip install movement_primitives gmr pytransform3d`; a library that is not
     installed is skipped with a message)
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -141,8 +142,8 @@ def in_time(t, y, demo) -> float:
     return metrics.rmse(y, np.stack([np.interp(t, demo.t - demo.t[0], col) for col in demo.y.T], axis=1))
 
 
-def shape_demos():
-    return {name: curved_shape(name) for name in SHAPES}
+def shape_demos(seed):
+    return {name: curved_shape(name, seed=seed) for name in SHAPES}
 
 
 def ours_dmp(demo, options, span):
@@ -248,7 +249,9 @@ def bench_bc():
 
 
 if __name__ == "__main__":
-    shapes = shape_demos()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=0, help="of the noisy 2-D shapes (0)")
+    shapes = shape_demos(parser.parse_args().seed)
     bench_shapes_dmp(shapes)
     bench_shapes_gmm(shapes)
     if MPDMP is not None:
