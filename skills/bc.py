@@ -1,10 +1,11 @@
 """Behavioral Cloning: an MLP (sklearn MLPRegressor) policy on a goal-relative state. The state is the
 deviation d = y - l(phase) from the line l from start to goal (minimum-jerk along it), the action the
 rate dd/dphase; the rollout integrates it from d = 0 at the start over the duration, so that a new start
-and goal are re-targeted as the line is moved, then lets d decay onto the goal (`goal_gain`) and stops
-when the goal is reached (or after `max_duration_factor` times the duration more, or when it leaves the
-demos' region enlarged by half its size: BC has no convergence guarantee and can diverge far from the
-demos).
+and goal are re-targeted as the line is moved. What deviation is left at the end is taken out along the
+motion (a minimum-jerk weight from 0 at the start to 1 at the end), so that the motion ends on the goal
+at the duration and its time base stays the demos' (the gripper profile follows the phase). It stops
+early when it leaves the demos' region enlarged by half its size: BC has no convergence guarantee and
+can diverge far from the demos.
 
 Why this representation, measured in leave-one-out on the 8 PICK demos (EE: distance of the end from
 the held-out goal): the policy before it (input goal - state and the phase, output the next step beside
@@ -14,10 +15,12 @@ end, then its steps, learned where the demos had stopped, carried it away), and 
 (50 epochs, or 32x32, or fit_dt 0.04 s) it diverged in 2 to 5 folds (ends 20 to 52 cm away): the
 held-out start, relative to the goal, lies outside what the other 7 demos show. The deviation from the
 line starts at 0 for every demo and every new start and goal, so the policy begins where it was
-trained: with it, ends 2.1 to 2.6 mm from the held-out goals (the stop tolerance), RMSE 29.9 mm (the
-DMP's 21.7), 2.1 s of training per fold (defaults: 32x32, 25 epochs, 4 noisy copies at noise 0.1; 50
-epochs: 28.7 mm in 4 to 9 s; 2 copies: 29.6 mm, the gripper's closing position 3.5 cm off in one
-fold; seed 1: 34.6 mm, ends 2.2 to 2.7 mm). Feeding the displacement goal - start in as well made it extrapolate (RMSE 0.56 m).
+trained: with it every fold ends on its held-out goal, RMSE 29.5 mm (the DMP's 21.7), the gripper's
+closing position 1.0 to 2.8 cm from the held-out demo's, 2 to 3 s of training per fold (defaults: 32x32,
+25 epochs, 4 noisy copies at noise 0.1; measured with a settling at the end instead of the correction,
+ends 2 to 3 mm away: 50 epochs gave RMSE 28.7 mm in 4 to 9 s; 2 copies 29.6 mm, the closing position
+3.5 cm off in one fold; seed 1 34.6 mm). Feeding the displacement goal - start in as well made it
+extrapolate (RMSE 0.56 m).
 """
 
 from __future__ import annotations
@@ -37,35 +40,28 @@ RATE_MARGIN = 1.5  # a rollout's dd/dphase is at most this times the demos' larg
 
 class BehaviorCloning(Learner):
     """Hyperparameters: hidden (layer sizes), max_iter (epochs at most; sklearn stops earlier when the
-    loss improves by less than 1e-4 over 10 epochs), learning_rate, stop_tolerance (the goal is reached
-    when every motion feature is within it: m and rad for poses), max_duration_factor (the settling after
-    the motion lasts at most this times its duration), seed; noisy_copies, noise, correction: noise
-    injection (DART-like) against compounding errors: `noisy_copies` copies of the demos with deviations
-    perturbed by `noise` times each feature's range of deviation, whose targets take back `correction`
-    of the perturbation per step; goal_gain (1/s): how fast what deviation is left at the end of the
-    motion decays onto the goal. BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
+    loss improves by less than 1e-4 over 10 epochs), learning_rate, seed; noisy_copies, noise,
+    correction: noise injection (DART-like) against compounding errors: `noisy_copies` copies of the
+    demos with deviations perturbed by `noise` times each feature's range of deviation, whose targets
+    take back `correction` of the perturbation per step. BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
     and as redundant, PICK's leave-one-out trained 3.7 s per fold against 2.3, RMSE 31.9 mm against 29.9)."""
 
     method = "bc"
 
     def __init__(self, hidden=(32, 32), max_iter: int = 25, learning_rate: float = 1e-3,
-                 stop_tolerance: float = 2e-3, max_duration_factor: float = 1.0, noisy_copies: int = 4,
-                 noise: float = 0.1, correction: float = 0.2, goal_gain: float = 5.0, seed: int = 0,
+                 noisy_copies: int = 4, noise: float = 0.1, correction: float = 0.2, seed: int = 0,
                  fit_dt: float = 0.02, **common):
         hidden = [int(h) for h in ([hidden] if np.isscalar(hidden) else hidden)]
         check("bc", "hidden", hidden, bool(hidden) and min(hidden) >= 1, "one or more positive layer sizes")
         check("bc", "max_iter", max_iter, int(max_iter) >= 1, ">= 1")
         check("bc", "seed", seed, int(seed) >= 0, ">= 0")
-        for name, value in (("learning_rate", learning_rate), ("stop_tolerance", stop_tolerance),
-                            ("max_duration_factor", max_duration_factor), ("goal_gain", goal_gain)):
-            check("bc", name, value, float(value) > 0, "> 0")
+        check("bc", "learning_rate", learning_rate, float(learning_rate) > 0, "> 0")
         check("bc", "noisy_copies", noisy_copies, int(noisy_copies) >= 0, ">= 0")
         check("bc", "noise", noise, float(noise) >= 0, ">= 0")
         check("bc", "correction", correction, 0 <= float(correction) <= 1, "in [0, 1]")
         super().__init__(hidden=hidden, max_iter=int(max_iter), learning_rate=float(learning_rate),
-                         stop_tolerance=float(stop_tolerance), max_duration_factor=float(max_duration_factor),
                          noisy_copies=int(noisy_copies), noise=float(noise), correction=float(correction),
-                         goal_gain=float(goal_gain), seed=int(seed), fit_dt=fit_dt, **common)
+                         seed=int(seed), fit_dt=fit_dt, **common)
 
     @staticmethod
     def _line(start: np.ndarray, goal: np.ndarray, phase) -> np.ndarray:
@@ -101,7 +97,7 @@ class BehaviorCloning(Learner):
         self.max_rate = RATE_MARGIN * np.abs(np.vstack([np.diff(d, axis=0) / np.diff(p)[:, None] for p, d
                                                         in zip(phases, deviations, strict=True)])).max(axis=0)
         every = np.vstack([ep.f for ep in episodes])
-        margin = 0.5 * np.ptp(every, axis=0) + hp["stop_tolerance"]
+        margin = 0.5 * np.ptp(every, axis=0)
         self.lower, self.upper = every.min(axis=0) - margin, every.max(axis=0) + margin
 
     def _rate(self, d: np.ndarray, phase: float) -> np.ndarray:
@@ -115,34 +111,33 @@ class BehaviorCloning(Learner):
         return np.clip(rate, -self.max_rate, self.max_rate)
 
     def _generate(self, start: Endpoint, goal: Endpoint, duration: float | None, dt: float):
-        hp = self.hyperparameters
-        fit_dt, y0, g = hp["fit_dt"], start.features, goal.features
-        n = max(int(round((self.mean_duration if duration is None else float(duration)) / fit_dt)), 2)
+        y0, g = start.features, goal.features
+        tau = self.mean_duration if duration is None else float(duration)
+        n = max(int(round(tau / self.hyperparameters["fit_dt"])), 2)
         # the demos' region enlarged by half its size, and as much around the start and goal asked for: a
         # PICK demo held out in leave-one-out starts turned 0.74 rad from its goal, at the edge of the
         # other demos' region
         margin = (self.upper - self.lower) / 4
         lower = np.minimum(self.lower, np.minimum(y0, g) - margin)
         upper = np.maximum(self.upper, np.maximum(y0, g) + margin)
-        d, states = np.zeros_like(y0), [y0]
+        deviations = [np.zeros_like(y0)]
         for i in range(n):
-            d = d + self._rate(d, i / n) / n
+            d = deviations[-1] + self._rate(deviations[-1], i / n) / n
             state = self._line(y0, g, (i + 1) / n) + d
             if np.any(state < lower) or np.any(state > upper):
-                break  # diverging
-            states.append(state)
-        else:  # the motion's end: what deviation is left decays onto the goal
-            decay = 1.0 - min(hp["goal_gain"] * fit_dt, 1.0)
-            for _ in range(int(hp["max_duration_factor"] * n)):
-                if np.all(np.abs(d) <= hp["stop_tolerance"]):
-                    break
-                d = d * decay
-                states.append(g + d)
-        states = np.array(states)
-        natural = np.arange(len(states)) * fit_dt
-        total = natural[-1] if duration is None else float(duration)
-        t = np.linspace(0.0, total, max(int(round(total / dt)), 1) + 1)
-        return t, np.stack([np.interp(t * natural[-1] / total, natural, col) for col in states.T], axis=1)
+                break  # diverging: the motion ends here
+            deviations.append(d)
+        phase = np.arange(len(deviations)) / n
+        d = np.array(deviations)
+        if len(deviations) == n + 1:
+            # the end on the goal: settling the leftover deviation after the duration instead (decaying at
+            # 5/s, as the version before did) put the gripper event, which follows the phase, 15 % late
+            # behind the descent, and collect_objects' picks pushed the cubes (2 of 5 seeds failed)
+            d = d - np.multiply.outer(min_jerk(phase), d[-1])
+        t_natural = phase * tau
+        t = np.linspace(0.0, t_natural[-1], max(int(round(t_natural[-1] / dt)), 1) + 1)
+        states = self._line(y0, g, phase) + d
+        return t, np.stack([np.interp(t, t_natural, col) for col in states.T], axis=1)
 
     def _state(self) -> dict[str, np.ndarray]:
         state = {"x_mean": self.x_mean, "x_std": self.x_std, "y_mean": self.y_mean, "y_std": self.y_std,

@@ -183,18 +183,18 @@ def test_bc_reaches_goal_and_stops(demos):
     model = skills.BehaviorCloning().fit(demos)
     start, goal = endpoints(demos[0])
     traj = model.generate(start, goal)
-    assert np.linalg.norm(traj.position[-1] - goal[0]) < 0.005
-    assert traj.duration < 2 * model.mean_duration  # stopped at the goal, not at the step limit
+    assert np.linalg.norm(traj.position[-1] - goal[0]) < 1e-9
+    assert traj.duration == pytest.approx(model.mean_duration, abs=0.02)  # the demos' time base, no settling
     assert metrics.compare(traj, demos[0])["RMSE_pos"] < 0.015
     for held in reaches(3, seed=11):  # re-targets to demos it did not see
         start, goal = endpoints(held)
         traj = model.generate(start, goal, duration=held.duration)
-        assert np.linalg.norm(traj.position[-1] - goal[0]) < 0.005
+        assert np.linalg.norm(traj.position[-1] - goal[0]) < 1e-9 and traj.duration == pytest.approx(held.duration)
         assert metrics.compare(traj, held)["RMSE_pos"] < 0.015
     far_goal = goal[0] + [0.3, 0.3, 0.3]  # far outside the demos: reached, without leaving the region
     far = model.generate(start, (far_goal, goal[1]))
     margin = (model.upper - model.lower)[:3] / 4
-    assert np.linalg.norm(far.position[-1] - far_goal) < 0.005
+    assert np.linalg.norm(far.position[-1] - far_goal) < 1e-9
     assert (far.position <= np.maximum(model.upper[:3], far_goal + margin)).all()
     assert (far.position >= np.minimum(model.lower[:3], np.minimum(start[0], far_goal) - margin)).all()
 
