@@ -15,12 +15,13 @@ end, then its steps, learned where the demos had stopped, carried it away), and 
 (50 epochs, or 32x32, or fit_dt 0.04 s) it diverged in 2 to 5 folds (ends 20 to 52 cm away): the
 held-out start, relative to the goal, lies outside what the other 7 demos show. The deviation from the
 line starts at 0 for every demo and every new start and goal, so the policy begins where it was
-trained: with it every fold ends on its held-out goal, RMSE 29.5 mm (the DMP's 21.7), the gripper's
-closing position 1.0 to 2.8 cm from the held-out demo's, 2 to 3 s of training per fold (defaults: 32x32,
-25 epochs, 4 noisy copies at noise 0.1; measured with a settling at the end instead of the correction,
-ends 2 to 3 mm away: 50 epochs gave RMSE 28.7 mm in 4 to 9 s; 2 copies 29.6 mm, the closing position
-3.5 cm off in one fold; seed 1 34.6 mm). Feeding the displacement goal - start in as well made it
-extrapolate (RMSE 0.56 m).
+trained: with it every fold ends on its held-out goal, RMSE 27.2 mm (the DMP's 21.7), the gripper's
+closing position 0.7 to 2.9 cm from the held-out demo's, 4 s of training per fold (defaults: 64x64, 50
+epochs, 4 noisy copies at noise 0.1). 32x32 and 25 epochs: RMSE 29.5 mm in 2 to 3 s, but
+collect_objects with the thesis preset (BC picks) scored 0.80 over seeds 3000-3004 (a cube placed
+86 mm off after its pick), 1.00 with the defaults. Measured with a settling at the end instead of the
+correction: 2 noisy copies 29.6 mm, the closing position 3.5 cm off in one fold; seed 1 34.6 mm.
+Feeding the displacement goal - start in as well made it extrapolate (RMSE 0.56 m).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ class BehaviorCloning(Learner):
 
     method = "bc"
 
-    def __init__(self, hidden=(32, 32), max_iter: int = 25, learning_rate: float = 1e-3,
+    def __init__(self, hidden=(64, 64), max_iter: int = 50, learning_rate: float = 1e-3,
                  noisy_copies: int = 4, noise: float = 0.1, correction: float = 0.2, seed: int = 0,
                  fit_dt: float = 0.02, **common):
         hidden = [int(h) for h in ([hidden] if np.isscalar(hidden) else hidden)]

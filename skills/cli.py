@@ -60,8 +60,8 @@ def register(subparsers) -> None:
     h.add_argument("--max-components", type=int, help="gmm: largest K tried by BIC (10)")
     h.add_argument("--task-parameterized", action="store_true", default=None,
                    help="gmm: TP-GMM with start and goal frames (default: gamma rescaling)")
-    h.add_argument("--hidden", type=int, nargs="+", help="bc: hidden layer sizes (32 32)")
-    h.add_argument("--max-iter", type=int, help="bc: training epochs at most (25)")
+    h.add_argument("--hidden", type=int, nargs="+", help="bc: hidden layer sizes (64 64)")
+    h.add_argument("--max-iter", type=int, help="bc: training epochs at most (50)")
     h.add_argument("--harmonics", type=int, help="rhythmic: Fourier harmonics (3)")
     h.add_argument("--cycles", type=float, help="rhythmic: cycles per execution (as demonstrated)")
     h.add_argument("--demo-index", type=int, help="replay: which demo (0)")
