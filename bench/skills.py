@@ -1,15 +1,17 @@
 """Benchmark of skills' DMP and GMM-GMR against movement_primitives (DMP) and gmr (GMM/GMR) on the same
-data and hyperparameters, plus BC training time. Prints accuracy of both and time ratios (ours / theirs).
+data and hyperparameters (accuracy of both and time ratios, ours / theirs), plus BC's leave-one-out on
+the PICK demos.
 The shapes section reproduces noisy curved 2-D demos (tests/skills/synth.py `curved_shape`, half of them
 moving at their first sample), trimmed and untrimmed, and measures what each step of GMM-GMR costs.
 
-    OMP_NUM_THREADS=1 .venv/bin/python bench/skills.py
+    OMP_NUM_THREADS=1 .venv/bin/python bench/skills.py [--seed N]
     (the comparisons need `pip install movement_primitives gmr pytransform3d`; a library that is not
     installed is skipped with a message)
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -28,6 +30,7 @@ from synth import SHAPES, curved_shape, reaches  # noqa: E402
 
 import skills  # noqa: E402
 from skills import metrics  # noqa: E402
+from skills.evaluation import leave_one_out  # noqa: E402
 from skills.gmm import fit_gmm, gmr  # noqa: E402
 from skills.preprocess import align, resample, resample_phase  # noqa: E402
 
@@ -139,8 +142,8 @@ def in_time(t, y, demo) -> float:
     return metrics.rmse(y, np.stack([np.interp(t, demo.t - demo.t[0], col) for col in demo.y.T], axis=1))
 
 
-def shape_demos():
-    return {name: curved_shape(name) for name in SHAPES}
+def shape_demos(seed):
+    return {name: curved_shape(name, seed=seed) for name in SHAPES}
 
 
 def ours_dmp(demo, options, span):
@@ -235,14 +238,20 @@ def bench_shapes_gmm(shapes, k=8):
 
 
 def bench_bc():
-    print("== BC: 6 demos ==")
-    demos = reaches(6)
-    train, model = best(lambda: skills.BehaviorCloning().fit(demos), repeat=1)
-    line("BC training", train, None, 5.0)
+    print("== BC: leave-one-out on the PICK demos (ends: distance of the generated end from the held-out goal) ==")
+    demos = skills.load_demos(ROOT / "data" / "demos" / "pick")
+    rows, generated, references = leave_one_out(demos, {"BC": skills.BehaviorCloning})
+    ends = np.array([np.linalg.norm(g.position[-1] - r.y[-1, :3]) for g, r in zip(generated["BC"], references,
+                                                                                 strict=True)])
+    print(f"  ends mean {ends.mean() * 1e3:.1f} mm, worst fold {ends.max() * 1e3:.1f} mm (goal 20 mm: "
+          f"{'OK' if ends.max() <= 0.02 else 'MISSED'}); RMSE_pos {rows['BC']['RMSE_pos'] * 1e3:.1f} mm; "
+          f"training {rows['BC']['t_train']:.2f} s per fold")
 
 
 if __name__ == "__main__":
-    shapes = shape_demos()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=0, help="of the noisy 2-D shapes (0)")
+    shapes = shape_demos(parser.parse_args().seed)
     bench_shapes_dmp(shapes)
     bench_shapes_gmm(shapes)
     if MPDMP is not None:

@@ -179,16 +179,24 @@ def test_gmm_bic_selects_k(demos):
     assert 2 <= model.n_components <= 5
 
 
-@pytest.mark.slow
 def test_bc_reaches_goal_and_stops(demos):
     model = skills.BehaviorCloning().fit(demos)
     start, goal = endpoints(demos[0])
     traj = model.generate(start, goal)
-    assert np.linalg.norm(traj.position[-1] - goal[0]) < 0.01
-    assert traj.duration < 2 * model.mean_duration  # stopped at the goal, not at the step limit
-    assert metrics.compare(traj, demos[0])["RMSE_pos"] < 0.08
-    far = model.generate(start, (goal[0] + [0.3, 0.3, 0.3], goal[1]))  # far outside the demos
-    assert (far.position <= model.upper[:3]).all() and (far.position >= model.lower[:3]).all()
+    assert np.linalg.norm(traj.position[-1] - goal[0]) < 1e-9
+    assert traj.duration == pytest.approx(model.mean_duration, abs=0.02)  # the demos' time base, no settling
+    assert metrics.compare(traj, demos[0])["RMSE_pos"] < 0.015
+    for held in reaches(3, seed=11):  # re-targets to demos it did not see
+        start, goal = endpoints(held)
+        traj = model.generate(start, goal, duration=held.duration)
+        assert np.linalg.norm(traj.position[-1] - goal[0]) < 1e-9 and traj.duration == pytest.approx(held.duration)
+        assert metrics.compare(traj, held)["RMSE_pos"] < 0.015
+    far_goal = goal[0] + [0.3, 0.3, 0.3]  # far outside the demos: reached, without leaving the region
+    far = model.generate(start, (far_goal, goal[1]))
+    margin = (model.upper - model.lower)[:3] / 4
+    assert np.linalg.norm(far.position[-1] - far_goal) < 1e-9
+    assert (far.position <= np.maximum(model.upper[:3], far_goal + margin)).all()
+    assert (far.position >= np.minimum(model.lower[:3], np.minimum(start[0], far_goal) - margin)).all()
 
 
 def test_rhythmic_learns_frequency_amplitude_and_stops_smoothly():
@@ -246,3 +254,16 @@ def test_rhythmic_ignores_the_slow_motion_around_the_shake():
     assert model.frequency == pytest.approx(2.4, rel=0.02)
     traj = model.generate(start=(y[0, :3], y[0, 3:7]), duration=demo.duration)
     assert np.ptp(traj.position[:, 1]) == pytest.approx(0.012, rel=0.1)
+
+
+@pytest.mark.parametrize("window", [0.05, 0.1, 0.3])
+def test_dmp_derivatives_are_scipy_savgol(window):
+    # the DMP's own Savitzky-Golay operators (for speed) give scipy's savgol_filter(mode="interp")
+    from scipy.signal import savgol_filter
+
+    f = np.cumsum(np.random.default_rng(0).normal(size=(400, 3)), axis=0)
+    model = skills.DMP(derivative_window=window)
+    samples = int(round(window / 0.01)) // 2 * 2 + 1
+    for deriv, ours in zip((1, 2), model._derivatives(f, 0.01), strict=True):
+        ref = savgol_filter(f, samples, 3, deriv=deriv, delta=0.01, axis=0)
+        assert np.abs(ours - ref).max() < 1e-9 * np.abs(ref).max()
