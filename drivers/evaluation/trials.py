@@ -2,7 +2,8 @@
 ground truth by the tree's `expect:` section (`judges`), and report the task success rate (TSR), per-subtask success rates (SSR) and the
 causes of failure.
 
-Trial i uses the scene seed `seed + i`; everything (layout, physics, learners, the simulated person) is
+A trial that raises, or whose simulation goes unstable (MuJoCo's bad-value warnings), is a failed trial
+with that cause, and the evaluation goes on. Trial i uses the scene seed `seed + i`; everything (layout, physics, learners, the simulated person) is
 seeded, so a seed repeats exactly.
 """
 
@@ -12,6 +13,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 from py_trees.common import Status
 
@@ -23,17 +25,41 @@ from bt_runtime.runner import Runner
 from .judges import Judge
 from .workers import run_jobs
 
+# MuJoCo's warnings that it found the simulation unstable (and reset the data: the world is broken)
+UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+def instability(cell) -> str | None:
+    """Why the simulation of `cell` is not to be judged (MuJoCo found a NaN, Inf or huge value in a
+    position, velocity or acceleration since the reset), naming the body of the degree of freedom; or None."""
+    model, data = cell.model, cell.data
+    for kind in UNSTABLE:
+        stat = data.warning[kind]
+        if stat.number:
+            what = kind.name.removeprefix("mjWARN_BAD")
+            dof = int(stat.lastinfo)
+            body = model.body(model.dof_bodyid[dof]).name if 0 <= dof < model.nv else "?"
+            return (f"the simulation went unstable (MuJoCo: NaN, Inf or huge value in {what} at DOF {dof}, "
+                    f"body {body}); the world was reset by MuJoCo and is not judged")
+    return None
+
 
 class _Watch:
-    """Runner observer feeding the judge every tick."""
+    """Runner observer feeding the judge every tick; stops the run when the simulation goes unstable."""
 
-    def __init__(self, judge: Judge):
-        self.judge = judge
+    def __init__(self, judge: Judge, cell):
+        self.judge, self.cell = judge, cell
+        self.runner: Runner | None = None
+        self.unstable: str | None = None
 
     def start(self, tree, context):
         pass
 
     def tick(self, tree, tick_count, now):
+        self.unstable = self.unstable or instability(self.cell)
+        if self.unstable:
+            self.runner.request_stop()
+            return
         self.judge.tick(now)
 
     def stop(self, tree, status):
@@ -72,8 +98,14 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         context = Context(clock=backend.clock, services=backend.services, seed=seed)
         tree = build_tree(doc, overrides, context)
         board = {**doc.blackboard, **overrides}
-        judge = Judge(backend.services["sim"], doc.expect, board)
-        result = Runner(tree, rate=rate, time_limit=time_limit, observers=[_Watch(judge)]).run()
+        cell = backend.services["sim"]
+        judge = Judge(cell, doc.expect, board)
+        watch = _Watch(judge, cell)
+        watch.runner = Runner(tree, rate=rate, time_limit=time_limit, observers=[watch])
+        result = watch.runner.run()
+        if watch.unstable:
+            return TrialResult(seed, False, {}, [watch.unstable], "UNSTABLE", result.time,
+                               time.perf_counter() - started)
         if result.reason == "interrupted":   # Ctrl-C (SIGINT) or SIGTERM: the evaluation stops, not this trial
             raise KeyboardInterrupt
         ok = result.status == Status.SUCCESS
@@ -115,6 +147,14 @@ class Report:
                 "results": [{"seed": t.seed, "success": t.success, "subtasks": t.subtasks} for t in self.trials]}
 
 
+def crashed(job: dict, error: str) -> TrialResult:
+    """A trial that raised: failed, its cause the error's last line and where it was raised."""
+    lines = [line.strip() for line in error.splitlines() if line.strip()]
+    where = next((line for line in reversed(lines) if line.startswith("File ")), "")
+    return TrialResult(job["seed"], False, {}, [f"trial raised {lines[-1] if lines else 'an error'}"
+                                                + (f" ({where})" if where else "")], "ERROR", 0.0, 0.0)
+
+
 def evaluate_all(settings: list[tuple], trials: int, seed: int = 0, progress=None, workers: int = 1,
                  ray_address: str | None = None, **run) -> list[Report]:
     """Evaluate each setting `(doc, overrides, options)` (a checked tree, its blackboard overrides, its
@@ -125,7 +165,7 @@ def evaluate_all(settings: list[tuple], trials: int, seed: int = 0, progress=Non
     jobs = [{"doc": doc, "seed": seed + i, "overrides": dict(overrides or {}), "options": dict(options or {}),
              **run} for doc, overrides, options in settings for i in range(trials)]
     results: list[TrialResult | None] = [None] * len(jobs)
-    for done, (index, result) in enumerate(run_jobs(run_trial, jobs, workers, ray_address), 1):
+    for done, (index, result) in enumerate(run_jobs(run_trial, jobs, workers, ray_address, crashed), 1):
         results[index] = result
         if progress:
             progress(done, len(jobs), result)

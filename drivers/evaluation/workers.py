@@ -5,9 +5,10 @@ tree, the seed, the blackboard overrides, the backend options, the rate and time
 "seed"). `run_jobs` yields `(index, result)` as trials finish, in any order; every trial is seeded, so
 where it ran does not change its result.
 
-A worker that dies (a segfault, the out-of-memory killer) or a trial that raises ends the evaluation
-with TrialCrashed naming the trial's seed; Ctrl-C (KeyboardInterrupt) stops the local workers before it
-propagates and cancels the Ray tasks.
+A trial that raises is handed to `on_error(job, error)`, whose return value stands for its result (the
+evaluation goes on); without `on_error` it ends the run with TrialCrashed naming the trial's seed, as does a
+worker that dies (a segfault, the out-of-memory killer). Ctrl-C (KeyboardInterrupt) stops the local
+workers before it propagates and cancels the Ray tasks.
 """
 
 from __future__ import annotations
@@ -29,22 +30,29 @@ class TrialCrashed(UserError):
     exit_code = EXIT_FAILURE
 
 
-def run_jobs(run: Callable, jobs: list[dict], workers: int = 1,
-             ray_address: str | None = None) -> Iterator[tuple[int, object]]:
+def run_jobs(run: Callable, jobs: list[dict], workers: int = 1, ray_address: str | None = None,
+             on_error: Callable[[dict, str], object] | None = None) -> Iterator[tuple[int, object]]:
     """`run(**job)` for every job: serially (workers 1), in `workers` local processes, or on the Ray
     cluster at `ray_address` ("local" starts one on this machine); yields (index, result). `run` must be
-    a module-level function (it is sent to the workers by name)."""
+    a module-level function (it is sent to the workers by name). A job that raises yields
+    `on_error(job, error text)` (the traceback, or Ray's account), or without `on_error` raises TrialCrashed."""
+    def failed(index: int, where: str, error: str):
+        if on_error is None:
+            raise TrialCrashed(f"trial seed {jobs[index]['seed']} {where}:\n{error.rstrip()}")
+        return index, on_error(jobs[index], error.rstrip())
+
     if ray_address:
-        yield from _on_ray(run, jobs, ray_address)
+        yield from _on_ray(run, jobs, ray_address, failed)
     elif workers <= 1 or len(jobs) <= 1:
         for index, job in enumerate(jobs):
             try:
                 result = run(**job)
-            except Exception:  # noqa: BLE001 - named like a worker's
-                raise TrialCrashed(f"trial seed {job['seed']} raised:\n{traceback.format_exc().rstrip()}") from None
+            except Exception:  # noqa: BLE001 - the trial's own failure, not the evaluation's
+                yield failed(index, "raised", traceback.format_exc())
+                continue
             yield index, result
     else:
-        yield from _in_processes(run, jobs, workers)
+        yield from _in_processes(run, jobs, workers, failed)
 
 
 def _serve(run: Callable, conn) -> None:
@@ -73,7 +81,7 @@ def _died(process) -> str:
     return f"its worker process exited with status {code}"
 
 
-def _in_processes(run: Callable, jobs: list[dict], workers: int) -> Iterator[tuple[int, object]]:
+def _in_processes(run: Callable, jobs: list[dict], workers: int, failed: Callable) -> Iterator[tuple[int, object]]:
     # spawn, not fork: a forked child would inherit the parent's threads and GL state half-copied
     ctx = multiprocessing.get_context("spawn")
     queue = list(range(len(jobs)))[::-1]
@@ -97,13 +105,11 @@ def _in_processes(run: Callable, jobs: list[dict], workers: int) -> Iterator[tup
                     done, result, error = conn.recv()
                 except EOFError:
                     raise TrialCrashed(f"trial seed {seed}: {_died(process)} before it finished") from None
-                if error:
-                    raise TrialCrashed(f"trial seed {seed} raised in its worker:\n{error.rstrip()}")
                 if queue:
                     nxt = queue.pop()
                     conn.send((nxt, jobs[nxt]))
                     running[conn] = (process, nxt)
-                yield done, result
+                yield failed(done, "raised in its worker", error) if error else (done, result)
     finally:
         for conn, process in procs:
             conn.close()   # an idle worker's recv ends: it exits
@@ -116,7 +122,7 @@ def _in_processes(run: Callable, jobs: list[dict], workers: int) -> Iterator[tup
                 process.join()
 
 
-def _on_ray(run: Callable, jobs: list[dict], address: str) -> Iterator[tuple[int, object]]:
+def _on_ray(run: Callable, jobs: list[dict], address: str, failed: Callable) -> Iterator[tuple[int, object]]:
     try:
         import ray
     except ImportError:
@@ -136,7 +142,8 @@ def _on_ray(run: Callable, jobs: list[dict], address: str) -> Iterator[tuple[int
             try:
                 result = ray.get(ref)
             except ray.exceptions.RayError as exc:
-                raise TrialCrashed(f"trial seed {jobs[index]['seed']} failed on the Ray cluster: {exc}") from None
+                yield failed(index, "failed on the Ray cluster", str(exc))
+                continue
             yield index, result
     finally:
         for ref in pending:

@@ -70,6 +70,14 @@ def test_a_trial_that_raises_is_named_with_its_error(workers):
     assert not multiprocessing.active_children()
 
 
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_trial_that_raises_is_handed_to_on_error_and_the_rest_run(workers):
+    jobs = [{"seed": s, "fail": 1} for s in range(3)]
+    results = dict(run_jobs(square, jobs, workers=workers, on_error=lambda job, error: (job["seed"], error)))
+    assert results[0][0] == 0 and results[2][0] == 4
+    assert results[1][0] == 1 and "ValueError: no square for 1" in results[1][1]
+
+
 def test_ctrl_c_stops_the_workers():
     threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT)).start()   # what Ctrl-C sends
     started = time.perf_counter()
