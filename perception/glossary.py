@@ -15,7 +15,7 @@ from .markers import aruco_dictionary
 
 DEFAULT_GLOSSARY = Path(__file__).parent / "config" / "glossary.yaml"
 _FIELDS = {"tag_id", "marker_size", "height", "width", "gripper_closing", "grasp_offset", "tag_offset",
-           "yaw_symmetry", "placement", "place_area"}
+           "yaw_symmetry", "placement", "place_area", "tag_up"}
 _REQUIRED = {"tag_id", "marker_size", "height", "width"}
 
 
@@ -38,12 +38,14 @@ class ObjectSpec:
     yaw_symmetry: float = 360.0
     placement: str = ""
     place_area: tuple[float, float, float, float] | None = None
+    tag_up: tuple[float, float, float] | None = None
 
     def to_dict(self) -> dict:
         return {"name": self.name, "tag_id": self.tag_id, "marker_size": self.marker_size, "height": self.height,
                 "width": self.width, "gripper_closing": self.gripper_closing,
                 "grasp_offset": list(self.grasp_offset), "tag_offset": list(self.tag_offset),
-                "yaw_symmetry": self.yaw_symmetry, "place_area": list(self.place_area) if self.place_area else None}
+                "yaw_symmetry": self.yaw_symmetry, "place_area": list(self.place_area) if self.place_area else None,
+                "tag_up": list(self.tag_up) if self.tag_up else None}
 
 
 class Glossary:
@@ -153,6 +155,12 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
             raise GlossaryError(f"{where}.place_area: must be [x min, x max, y min, y max] (m, object frame) with "
                                 f"min < max, got {area!r}")
         area = tuple(float(x) for x in area)
+    up = entry.get("tag_up")
+    if up is not None:
+        up = vector("tag_up")
+        if not np.isclose(np.linalg.norm(up), 1.0, atol=1e-3):
+            raise GlossaryError(f"{where}.tag_up: must be a unit vector (the object's up axis in the tag frame), "
+                                f"got {list(up)}")
     closing = entry.get("gripper_closing")
     if closing is not None:
         closing = integer("gripper_closing", 0, 850)
@@ -162,4 +170,5 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
     return ObjectSpec(name=name, tag_id=integer("tag_id", 0, n_ids - 1), marker_size=length("marker_size", hi=1.0),
                       height=length("height"), width=length("width"), gripper_closing=closing,
                       grasp_offset=vector("grasp_offset"), tag_offset=vector("tag_offset"),
-                      yaw_symmetry=float(sym), placement=str(entry.get("placement", "")), place_area=area)
+                      yaw_symmetry=float(sym), placement=str(entry.get("placement", "")), place_area=area,
+                      tag_up=up)

@@ -225,28 +225,47 @@ class FreeSpot(_Looking):
 
 @register_node("ObjectAt", kind="action", params=[
     Param("object", "string", required=True, doc="glossary name of the object"),
-    Param("at", "pose", required=True, doc="where it should be: a pose or a position (only x, y are compared)"),
+    Param("at", "pose", doc="where it should be: a pose or a position (only x, y are compared); "
+                            "none: anywhere (only `upright` is checked)"),
+    Param("offset", "array", default=[0.0, 0.0, 0.0], doc="added to `at` (base frame, m)"),
     Param("tolerance", "number", default=0.03, minimum=0, doc="horizontal distance allowed, m"),
+    Param("upright", "number", minimum=0,
+          doc="also check it stands: its tags show it tilted at most this many degrees (default: not checked)"),
     MAX_AGE, SETTLE],
-    doc="Checks with the camera that `object` is where it was put: success once it is seen within "
-        "`tolerance` of `at`; after `settle` s fails naming where it was seen instead, or why not seen.")
+    doc="Checks with the camera that `object` is where it was put (and, with `upright`, that it stands): "
+        "success once it is seen so; after `settle` s fails naming where and how it was seen, or why not seen.")
 class ObjectAt(_Looking):
     def found(self, vision) -> bool:
         try:
             obj = vision.locate(self.p("object"), float(self.p("max_age")))
         except VisionError:
             return False
-        wanted = _position(self.p("at"), "ObjectAt's at")
-        self._off = float(np.linalg.norm(obj.position[:2] - wanted[:2]))
+        self._off = float(np.linalg.norm(obj.position[:2] - self._wanted()[:2])) if self._placed() else 0.0
         self._seen = np.round(obj.position, 3).tolist()
-        self.feedback_message = f"{self.p('object')} seen at {self._seen}, {1000 * self._off:.0f} mm from where it was put"
-        return self._off <= float(self.p("tolerance"))
+        self._tilt = float(obj.tilt)
+        where = f", {1000 * self._off:.0f} mm from where it was put" if self._placed() else ""
+        self.feedback_message = f"{self.p('object')} seen at {self._seen}{where}, tilted {self._tilt:.0f} deg"
+        return self._off <= float(self.p("tolerance")) and not self._fallen()
+
+    def _placed(self) -> bool:
+        """Whether a place to check was given (`at` may be a reference to null: anywhere)."""
+        return self.has("at") and self.p("at") is not None
+
+    def _wanted(self) -> np.ndarray:
+        return _position(self.p("at"), "ObjectAt's at") + _position(self.p("offset"), "ObjectAt's offset")
+
+    def _fallen(self) -> bool:
+        return self.has("upright") and self._tilt > float(self.p("upright"))
 
     def give_up(self, vision) -> str:
+        name = self.p("object")
         try:
-            vision.locate(self.p("object"), float(self.p("max_age")))
+            vision.locate(name, float(self.p("max_age")))
         except VisionError as exc:
-            return f"{self.p('object')} not where it was put: {exc}"
-        return (f"{self.p('object')} not where it was put: seen at {self._seen}, {1000 * self._off:.0f} mm "
-                f"from {np.round(_position(self.p('at'), 'at'), 3).tolist()} (tolerance "
+            return f"{name} not {'where it was put' if self._placed() else 'seen standing'}: {exc}"
+        if self._fallen():
+            return (f"{name} fell over: its tags show it tilted {self._tilt:.0f} deg (at most "
+                    f"{float(self.p('upright')):g} allowed), seen at {self._seen}")
+        return (f"{name} not where it was put: seen at {self._seen}, {1000 * self._off:.0f} mm "
+                f"from {np.round(self._wanted(), 3).tolist()} (tolerance "
                 f"{1000 * float(self.p('tolerance')):.0f} mm)")

@@ -35,6 +35,7 @@ class TrackedObject:
     ambiguous: bool = False
     candidates: list[np.ndarray] = field(default_factory=list)
     camera: str = ""
+    tilt: float = 0.0   # degrees between the object's up axis (as its tags show it) and the base's z
 
     @property
     def quaternion(self) -> np.ndarray:
@@ -55,7 +56,7 @@ class TrackedObject:
                 "quaternion": self.quaternion.tolist(), "yaw": self.yaw,
                 "grasp_position": self.grasp_position.tolist(), "timestamp": self.timestamp,
                 "confidence": self.confidence, "observations": self.observations, "ambiguous": self.ambiguous,
-                "candidates": [c.tolist() for c in self.candidates], "camera": self.camera}
+                "candidates": [c.tolist() for c in self.candidates], "camera": self.camera, "tilt": self.tilt}
 
 
 @dataclass
@@ -66,6 +67,7 @@ class Observation:
     yaw: float
     quality: float
     timestamp: float
+    tilt: float = 0.0
 
 
 def wrap_yaw(yaw: float, symmetry_deg: float) -> float:
@@ -80,13 +82,17 @@ def observe(spec: ObjectSpec, T_base_tag: np.ndarray, marker: Marker, timestamp:
     The reference point is `tag_offset` carried through the tag frame. Objects stand upright, so the
     yaw is that of the tag's x axis projected on the table (its y axis when x is near vertical, as for a
     tag turned on its face), folded by the object's symmetry: any face of a cube gives the same answer.
+    The tilt (degrees) is how far the object's up axis is from the base's z: `tag_up` in the tag frame, or
+    without it (a cube: any face down is standing) the tag axis nearest the vertical.
     """
     R = T_base_tag[:3, :3]
     position = R @ np.asarray(spec.tag_offset) + T_base_tag[:3, 3]
     axis = R[:, 0] if abs(R[2, 0]) < 0.7 else R[:, 1]
     yaw = wrap_yaw(math.atan2(axis[1], axis[0]), spec.yaw_symmetry)
     quality = 1.0 / (1.0 + max(marker.reprojection_error, 0.0))  # 1 for a perfect fit, 0.5 at 1 px RMS
-    return Observation(position, yaw, quality, timestamp)
+    up_z = R[2] @ np.asarray(spec.tag_up) if spec.tag_up is not None else np.abs(R[2]).max()
+    tilt = math.degrees(math.acos(float(np.clip(up_z, -1.0, 1.0))))
+    return Observation(position, yaw, quality, timestamp, tilt)
 
 
 def mean_yaw(yaws: list[float], symmetry_deg: float) -> float:
@@ -153,4 +159,5 @@ class ObjectTracker:
         confidence = float(np.mean([o.quality for o in history]) * seen_share)
         grasp = position + Rotation.from_euler("z", yaw).apply(spec.grasp_offset)
         self.objects[spec.name] = TrackedObject(spec.name, spec.tag_id, position, yaw, timestamp, confidence, grasp,
-                                                observations=len(history), camera=camera)
+                                                observations=len(history), camera=camera,
+                                                tilt=float(np.median([o.tilt for o in history])))

@@ -39,7 +39,7 @@ def tracked_object(record: dict, age: float, now: float) -> TrackedObject:
                          yaw=float(record["yaw"]), timestamp=now - age, confidence=float(record["confidence"]),
                          grasp_position=grasp, observations=int(record.get("observations", 1)),
                          ambiguous=bool(record.get("ambiguous", False)), candidates=candidates,
-                         camera=str(record.get("camera", "")))
+                         camera=str(record.get("camera", "")), tilt=float(record.get("tilt", 0.0)))
 
 
 class RemoteVision(ObjectQueries):

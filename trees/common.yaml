@@ -2,7 +2,7 @@ version: 1
 name: common
 description: >
   Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, GIVE_UP,
-  LOCATE_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, POUR, POUR_DRINK, SHAKE, ASK.
+  LOCATE_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, POUR, POUR_DRINK, CHECK_STANDING, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
 poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, pitch, yaw (degrees, extrinsic x-y-z)
   home:             {position: [0.369, 0.0, 0.197],    rpy_deg: [180, 0, 0]}     # the rest pose, tool down
@@ -13,6 +13,9 @@ poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, p
   look_glass:       {position: [0.347, -0.024, 0.204], rpy_deg: [-130, 0, -30]}
   look_drinks_side: {position: [0.23, -0.089, 0.231],  rpy_deg: [-130, 0, 0]}
   pour_start:       {position: [0.30, 0.08, 0.22]}   # where the pours were demonstrated; the held bottle keeps its tilt
+  # where a used bottle is put aside: a bottle held from the side (approach yaw 105 deg) standing on the
+  # table, clear of the path from the other bottle's place to pour_start and of the wrist behind it as it is taken
+  aside:            {position: [0.20, 0.0, 0.09],      orientation: [0.4305, 0.561, 0.4305, -0.561]}
 root:
   Sequence:
     name: survey
@@ -159,12 +162,15 @@ subtrees:
 
   POUR_DRINK:
     description: >
-      Takes `bottle` (from above, the fingers across it), pours `tilt` degrees' worth over the glass
-      (located beforehand: `glass_at`), and puts the bottle down `put` (m, base frame) from where it stood.
+      Takes `bottle` (from the side), pours `tilt` degrees' worth over the glass (located beforehand:
+      `glass_at`), puts the bottle down at `put_at` (a pose; `back`: where it stood) moved by `put`
+      (m, base frame: the gripper opens this far above the table), and checks with the camera that it
+      stands there (CHECK_STANDING).
     ports:
       bottle: {required: true}
       glass_at: {required: true}
       tilt: {default: 60}
+      put_at: {default: back}
       put: {default: [0.0, 0.0, 0.015]}
       pour_method: {default: dmp}
       place_method: {default: dmp}
@@ -173,9 +179,42 @@ subtrees:
         name: pour a drink
         children:
           - SubTree: {ref: PICK_STRAIGHT, object: "{bottle}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - Switch:
+              name: where it goes
+              variable: "{put_at}"
+              cases:
+                back: {SetBlackboard: {key: put_spot, value: "{stood_at}"}}
+              default: {SetBlackboard: {key: put_spot, value: "{put_at}"}}
           - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
-          - SubTree: {ref: PLACE, spot: "{stood_at}", method: "{place_method}", offset: "{put}"}
-          - MoveTo: {name: clear the bottle, pose: "{stood_at}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
+          - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}
+          - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
+          - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}"}
+
+  CHECK_STANDING:
+    description: >
+      Looks at `object` (a bottle or the glass: tags on its sides) from the drinks' views and checks that
+      its tags show it upright (tilted at most `upright` degrees) and, given `at` (a pose, moved by
+      `offset`), within `tolerance` (m, horizontally) of it (`at: null`: anywhere); fails naming how it
+      was seen, or why not.
+    ports:
+      object: {required: true}
+      at: {required: true}
+      offset: {default: [0.0, 0.0, 0.0]}
+      tolerance: {default: 0.04}
+      upright: {default: 15}
+    root:
+      Fallback:
+        name: seen standing
+        memory: true
+        children:
+          - Sequence:
+              children:
+                - SubTree: {ref: LOOK, view: drinks}
+                - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
+          - Sequence:
+              children:
+                - SubTree: {ref: LOOK, view: drinks_side}
+                - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
 
   PICK_STRAIGHT:
     description: >

@@ -8,10 +8,11 @@ description: >
 include: [common.yaml]
 blackboard:
   recipe:
-    # put: where the bottle goes afterwards, from where it stood (bottle_a moves aside: bottle_b is taken
-    # with the wrist over bottle_a's place and the table nearer the robot)
-    - {bottle: bottle_a, quantity: 20, tilt: 80, put: [-0.08, -0.03, 0.015]}
-    - {bottle: bottle_b, quantity: 13, tilt: 66, put: [0.0, 0.0, 0.015]}
+    # put_at: where the bottle goes afterwards (a pose, or back where it stood). bottle_a goes aside:
+    # bottle_b is taken with the wrist over bottle_a's place; put down a fixed offset from where it stood,
+    # it was in bottle_b's way in other layouts (knocked over as bottle_b was taken)
+    - {bottle: bottle_a, quantity: 20, tilt: 80, put_at: aside}
+    - {bottle: bottle_b, quantity: 13, tilt: 66, put_at: back}
   shake_scale: 1.0
   pour_method: dmp
   place_method: dmp
@@ -27,15 +28,25 @@ root:
 
 subtrees:
   POUR_RECIPE:
-    description: Pours each item of `recipe` over the glass (POUR_DRINK with the item's bottle, tilt and put).
+    description: >
+      Pours each item of `recipe` over the glass (POUR_DRINK with the item's bottle, tilt and put_at),
+      then checks with the camera that every bottle still stands (taking one can knock another over).
     ports:
       recipe: {required: true}
       glass_at: {required: true}
       pour_method: {default: dmp}
       place_method: {default: dmp}
     root:
-      ForEach:
-        items: "{recipe}"
-        as: drink
-        child:
-          SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", put: "{drink.put}", pour_method: "{pour_method}", place_method: "{place_method}"}
+      Sequence:
+        name: pour the recipe and check
+        children:
+          - ForEach:
+              items: "{recipe}"
+              as: drink
+              child:
+                SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", put_at: "{drink.put_at}", pour_method: "{pour_method}", place_method: "{place_method}"}
+          - ForEach:
+              items: "{recipe}"
+              as: drink
+              child:
+                SubTree: {ref: CHECK_STANDING, object: "{drink.bottle}", at: null}

@@ -16,6 +16,8 @@
 #   placement       where the scene puts the tags (documentation for the scene builder)
 #   place_area      place targets only: [x min, x max, y min, y max] of the object frame, m, where objects
 #                   may be put down (inside the walls, off the tag); FreeSpot packs objects into it
+#   tag_up          the object's up axis in the tag frame (a unit vector), for objects that must stand one
+#                   way up (their tilt is measured from it); without it any tag axis may be up (a cube)
 #
 # Object frame: origin at the reference point, z up (objects stand upright on the table), x along the
 # horizontal projection of the seen tag's x axis (its y axis when x is near vertical).
@@ -82,6 +84,7 @@ objects:
     grasp_offset: [0.0, 0.0, -0.010]
     tag_offset: [0.0, 0.0, -0.030]
     yaw_symmetry: 360
+    tag_up: [0.0, 1.0, 0.0]
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
   bottle_b:
     tag_id: 21
@@ -92,6 +95,7 @@ objects:
     grasp_offset: [0.0, 0.0, -0.010]
     tag_offset: [0.0, 0.0, -0.030]
     yaw_symmetry: 360
+    tag_up: [0.0, 1.0, 0.0]
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
   glass:
     tag_id: 30
@@ -102,4 +106,5 @@ objects:
     grasp_offset: [0.0, 0.0, 0.010]
     tag_offset: [0.0, 0.0, -0.035]
     yaw_symmetry: 360
+    tag_up: [0.0, 1.0, 0.0]
     placement: side, a flat quad tangent to the glass at mid-height (z = 0.05 m), tag x horizontal

@@ -119,10 +119,10 @@
       <geom name="bottle_a" class="object" type="cylinder" size="0.03 0.085" pos="0 0 0.085" rgba="0.55 0.3 0.1 1"/>
       <geom name="bottle_a_neck" class="object" type="cylinder" size="0.012 0.015" pos="0 0 0.185" rgba="0.55 0.3 0.1 1"/>
       <site name="bottle_a_spout" pos="0 0 0.2" size="0.004" group="4"/>
-        <geom class="tag" material="tag20" pos="0.0305 0 0.09" euler="0 1.5708 0"/>
-        <geom class="tag" material="tag20" pos="-0.0305 0 0.09" euler="0 -1.5708 0"/>
-        <geom class="tag" material="tag20" pos="0 0.0305 0.09" euler="-1.5708 0 0"/>
-        <geom class="tag" material="tag20" pos="0 -0.0305 0.09" euler="1.5708 0 0"/>
+        <geom class="tag" material="tag20" pos="0.0305 0 0.09" xyaxes="0 1 0 0 0 1"/>
+        <geom class="tag" material="tag20" pos="-0.0305 0 0.09" xyaxes="0 -1 0 0 0 1"/>
+        <geom class="tag" material="tag20" pos="0 0.0305 0.09" xyaxes="-1 0 0 0 0 1"/>
+        <geom class="tag" material="tag20" pos="0 -0.0305 0.09" xyaxes="1 0 0 0 0 1"/>
     </body>
     <body name="bottle_a_cap" pos="0.28 0.1 0.205">
       <freejoint name="bottle_a_cap"/>
@@ -135,10 +135,10 @@
       <geom name="bottle_b" class="object" type="cylinder" size="0.03 0.085" pos="0 0 0.085" rgba="0.2 0.45 0.25 1"/>
       <geom name="bottle_b_neck" class="object" type="cylinder" size="0.012 0.015" pos="0 0 0.185" rgba="0.2 0.45 0.25 1"/>
       <site name="bottle_b_spout" pos="0 0 0.2" size="0.004" group="4"/>
-        <geom class="tag" material="tag21" pos="0.0305 0 0.09" euler="0 1.5708 0"/>
-        <geom class="tag" material="tag21" pos="-0.0305 0 0.09" euler="0 -1.5708 0"/>
-        <geom class="tag" material="tag21" pos="0 0.0305 0.09" euler="-1.5708 0 0"/>
-        <geom class="tag" material="tag21" pos="0 -0.0305 0.09" euler="1.5708 0 0"/>
+        <geom class="tag" material="tag21" pos="0.0305 0 0.09" xyaxes="0 1 0 0 0 1"/>
+        <geom class="tag" material="tag21" pos="-0.0305 0 0.09" xyaxes="0 -1 0 0 0 1"/>
+        <geom class="tag" material="tag21" pos="0 0.0305 0.09" xyaxes="-1 0 0 0 0 1"/>
+        <geom class="tag" material="tag21" pos="0 -0.0305 0.09" xyaxes="1 0 0 0 0 1"/>
     </body>
     <body name="bottle_b_cap" pos="0.28 0.2 0.205">
       <freejoint name="bottle_b_cap"/>
@@ -163,10 +163,10 @@
       <geom class="glass_wall" pos="-0.02369 -0.02369 0.053" euler="0 0 3.92699"/>
       <geom class="glass_wall" pos="-0.00000 -0.03350 0.053" euler="0 0 4.71239"/>
       <geom class="glass_wall" pos="0.02369 -0.02369 0.053" euler="0 0 5.49779"/>
-        <geom class="tag" material="tag30" pos="0.0365 0 0.05" euler="0 1.5708 0"/>
-        <geom class="tag" material="tag30" pos="-0.0365 0 0.05" euler="0 -1.5708 0"/>
-        <geom class="tag" material="tag30" pos="0 0.0365 0.05" euler="-1.5708 0 0"/>
-        <geom class="tag" material="tag30" pos="0 -0.0365 0.05" euler="1.5708 0 0"/>
+        <geom class="tag" material="tag30" pos="0.0365 0 0.05" xyaxes="0 1 0 0 0 1"/>
+        <geom class="tag" material="tag30" pos="-0.0365 0 0.05" xyaxes="0 -1 0 0 0 1"/>
+        <geom class="tag" material="tag30" pos="0 0.0365 0.05" xyaxes="-1 0 0 0 0 1"/>
+        <geom class="tag" material="tag30" pos="0 -0.0365 0.05" xyaxes="1 0 0 0 0 1"/>
     </body>
     <body name="glass_lid" pos="0.55 0.10 0.104">
       <freejoint name="glass_lid"/>
