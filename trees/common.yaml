@@ -12,6 +12,7 @@ poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, p
   look_drinks:      {position: [0.372, 0.029, 0.17],   rpy_deg: [-115, 0, 45]}
   look_glass:       {position: [0.347, -0.024, 0.204], rpy_deg: [-130, 0, -30]}
   look_drinks_side: {position: [0.23, -0.089, 0.231],  rpy_deg: [-130, 0, 0]}
+  look_aside:       {position: [0.20, -0.20, 0.231],   rpy_deg: [-130, 0, 0]}    # a bottle put aside (pose aside), from the cubes' side
   pour_start:       {position: [0.30, 0.08, 0.22]}   # where the pours were demonstrated; the held bottle keeps its tilt
   # where a used bottle is put aside: a bottle held from the side (approach yaw 105 deg) standing on the
   # table, clear of the path from the other bottle's place to pour_start and of the wrist behind it as it is taken
@@ -37,10 +38,11 @@ subtrees:
   LOOK:
     description: >
       Moves the wrist camera to a survey pose: `cubes`, `drinks` (the bottles' side tags, from the
-      glass's side), `drinks_side` (the same from the cubes' side: bottle_a when bottle_b hides it) or
-      `glass` (its side tags, from the tray's side) or `table` (the tray, the basket and the glass).
+      glass's side), `drinks_side` (the same from the cubes' side: bottle_a when bottle_b hides it),
+      `aside` (a bottle put aside), `glass` (its side tags, from the tray's side) or `table` (the tray,
+      the basket and the glass).
     ports:
-      view: {required: true, choices: [cubes, drinks, drinks_side, glass, table]}
+      view: {required: true, choices: [cubes, drinks, drinks_side, aside, glass, table]}
     root:
       Switch:
         variable: "{view}"
@@ -48,6 +50,7 @@ subtrees:
           cubes:       {MoveTo: {name: look at the cubes, pose: look_cubes}}
           drinks:      {MoveTo: {name: look at the drinks, pose: look_drinks}}
           drinks_side: {MoveTo: {name: look at the drinks from the side, pose: look_drinks_side}}
+          aside:       {MoveTo: {name: look at the bottle put aside, pose: look_aside}}
           glass:       {MoveTo: {name: look at the glass, pose: look_glass}}
           table:       {MoveTo: {name: look at the table, pose: look_table}}
 
@@ -164,14 +167,15 @@ subtrees:
     description: >
       Takes `bottle` (from the side), pours `tilt` degrees' worth over the glass (located beforehand:
       `glass_at`), puts the bottle down at `put_at` (a pose; `back`: where it stood) moved by `put`
-      (m, base frame: the gripper opens this far above the table), and checks with the camera that it
-      stands there (CHECK_STANDING).
+      (m, base frame: the gripper opens this far above the table), and checks with the camera (from
+      `put_view` first) that it stands there (CHECK_STANDING).
     ports:
       bottle: {required: true}
       glass_at: {required: true}
       tilt: {default: 60}
       put_at: {default: back}
       put: {default: [0.0, 0.0, 0.015]}
+      put_view: {default: drinks}
       pour_method: {default: dmp}
       place_method: {default: dmp}
     root:
@@ -188,11 +192,12 @@ subtrees:
           - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
           - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}
           - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
-          - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}"}
+          - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}", view: "{put_view}"}
 
   CHECK_STANDING:
     description: >
-      Looks at `object` (a bottle or the glass: tags on its sides) from the drinks' views and checks that
+      Looks at `object` (a bottle or the glass: tags on its sides) from `view`, else from the drinks'
+      side view, and checks that
       its tags show it upright (tilted at most `upright` degrees) and, given `at` (a pose, moved by
       `offset`), within `tolerance` (m, horizontally) of it (`at: null`: anywhere); fails naming how it
       was seen, or why not.
@@ -202,6 +207,7 @@ subtrees:
       offset: {default: [0.0, 0.0, 0.0]}
       tolerance: {default: 0.04}
       upright: {default: 15}
+      view: {default: drinks}
     root:
       Fallback:
         name: seen standing
@@ -209,7 +215,7 @@ subtrees:
         children:
           - Sequence:
               children:
-                - SubTree: {ref: LOOK, view: drinks}
+                - SubTree: {ref: LOOK, view: "{view}"}
                 - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
           - Sequence:
               children:
@@ -286,7 +292,8 @@ subtrees:
   ASK:
     description: >
       Asks the person to do `action` (uncap:<container>, cap:<container>, take:<object>) and waits up to
-      `timeout` s; without an answer, or on a refusal, the arm goes home and the task fails (safe branch).
+      `timeout` s; a refusal or no answer is asked again once (as at a handover); then the arm goes home
+      and the task fails (safe branch).
     ports:
       prompt: {required: true}
       action: {required: true}
@@ -295,7 +302,10 @@ subtrees:
       TryCatch:
         name: ask or stop safely
         try:
-          - AskHuman: {prompt: "{prompt}", action: "{action}", timeout: "{timeout}"}
+          - Retry:
+              attempts: 2
+              child:
+                AskHuman: {prompt: "{prompt}", action: "{action}", timeout: "{timeout}"}
         catch:
           Sequence:
             name: no help came

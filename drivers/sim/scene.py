@@ -21,12 +21,16 @@ PLACEMENT = {
     "bottle_b": ((0.30, 0.20), (0.03, 0.02), 0.045, True),
     "glass": ((0.50, 0.10), (0.04, 0.03), 0.05, True),
 }
+# where an object's centre must stay, however far a randomised layout stretches its box (x and y ranges, m;
+# None: open): the glass beyond x 0.54 is out of the arm's reach for the side grasp the shake takes it by
+BOUNDS = {"glass": ((None, 0.54), (None, None))}
 ATTACHED = {"bottle_a_cap": ("bottle_a", 0.205), "bottle_b_cap": ("bottle_b", 0.205), "glass_lid": ("glass", 0.104)}
 HEIGHT = {"red_cube": 0.02, "green_cube": 0.02, "blue_cube": 0.02}
 
 
 def layout(rng: np.random.Generator | None, spread: float = 1.0, attempts: int = 50) -> dict[str, tuple[np.ndarray, float]]:
-    """Object name -> (x, y) and yaw; nominal when `rng` is None; `spread` scales the jitter boxes. Objects
+    """Object name -> (x, y) and yaw; nominal when `rng` is None; `spread` scales the jitter boxes, each
+    side cut at the object's BOUNDS (the same draws: a box inside its bounds is not changed). Objects
     are placed in turn, each away from those before it; when one finds no room (wider boxes let an earlier
     object cover a later one's whole box), the layout starts over, up to `attempts` times (the same rng,
     so a seed still gives one layout)."""
@@ -40,8 +44,13 @@ def layout(rng: np.random.Generator | None, spread: float = 1.0, attempts: int =
 def _place_in_turn(rng: np.random.Generator | None, spread: float) -> dict[str, tuple[np.ndarray, float]] | None:
     placed: dict[str, tuple[np.ndarray, float]] = {}
     for name, (nominal, jitter, radius, spin) in PLACEMENT.items():
+        reach = _reach(name, nominal, np.asarray(jitter) * spread)
         for _ in range(200):
-            xy = np.array(nominal) + (0 if rng is None else rng.uniform(-1, 1, 2) * jitter * spread)
+            if rng is None:
+                xy = np.array(nominal, float)
+            else:
+                u = rng.uniform(-1, 1, 2)
+                xy = np.array(nominal) + u * np.where(u > 0, reach[1], reach[0])
             yaw = float(rng.uniform(-np.pi, np.pi)) if (rng is not None and spin) else 0.0
             if all(np.linalg.norm(xy - other) >= radius + PLACEMENT[n][2] for n, (other, _) in placed.items()):
                 break
@@ -49,6 +58,18 @@ def _place_in_turn(rng: np.random.Generator | None, spread: float) -> dict[str, 
             return None
         placed[name] = (xy, yaw)
     return placed
+
+
+def _reach(name: str, nominal, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far (m, per axis) `name` may move from `nominal` towards lower and higher values: `half`, cut
+    at its BOUNDS."""
+    low, high = half.astype(float).copy(), half.astype(float).copy()
+    for axis, (lo, hi) in enumerate(BOUNDS.get(name, ((None, None), (None, None)))):
+        if lo is not None:
+            low[axis] = min(low[axis], nominal[axis] - lo)
+        if hi is not None:
+            high[axis] = min(high[axis], hi - nominal[axis])
+    return low, high
 
 
 def apply(model: mujoco.MjModel, data: mujoco.MjData, placed: dict) -> None:
