@@ -1,4 +1,4 @@
-"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible`, `FreeSpot`, `ObjectAt` (service
+"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible`, `FreeSpot`, `ObjectAt`, `ObjectIn` (service
 "vision").
 
 A lock-step vision service (the simulated wrist camera) renders when these nodes ask (`refresh`); a
@@ -269,3 +269,41 @@ class ObjectAt(_Looking):
         return (f"{name} not where it was put: seen at {self._seen}, {1000 * self._off:.0f} mm "
                 f"from {np.round(self._wanted(), 3).tolist()} (tolerance "
                 f"{1000 * float(self.p('tolerance')):.0f} mm)")
+
+
+@register_node("ObjectIn", kind="action", params=[
+    Param("object", "string", required=True, doc="glossary name of the object"),
+    Param("target", "string", required=True, doc="glossary name of the place target (an entry with a place_area)"),
+    Param("target_age", "number", default=120.0, minimum=0,
+          doc="how old (s) the target's sighting may be (a target is not moved: an earlier look will do)"),
+    MAX_AGE, SETTLE],
+    doc="Checks with the camera that `object` lies inside `target`'s place area (wherever on it): success once "
+        "it is seen there; after `settle` s fails naming where it was seen, or why it or the target was not.")
+class ObjectIn(_Looking):
+    def found(self, vision) -> bool:
+        spec = vision.glossary.get(self.p("target"))
+        if spec.place_area is None:
+            raise NodeFailure(f"{spec.name} has no place_area in {vision.glossary.source}: not a place target")
+        try:
+            obj = vision.locate(self.p("object"), float(self.p("max_age")))
+            target = vision.locate(spec.name, float(self.p("target_age")))
+        except VisionError:
+            return False
+        c, s = np.cos(target.yaw), np.sin(target.yaw)
+        dx, dy = obj.position[:2] - target.position[:2]
+        self._local = np.array([c * dx + s * dy, -s * dx + c * dy])   # in the target's frame
+        self._seen = np.round(obj.position, 3).tolist()
+        x0, x1, y0, y1 = spec.place_area
+        self.feedback_message = f"{self.p('object')} seen at {self._seen}, {np.round(self._local, 3).tolist()} on the {spec.name}"
+        return bool(x0 <= self._local[0] <= x1 and y0 <= self._local[1] <= y1)
+
+    def give_up(self, vision) -> str:
+        name, target = self.p("object"), self.p("target")
+        try:
+            vision.locate(name, float(self.p("max_age")))
+            vision.locate(target, float(self.p("target_age")))
+        except VisionError as exc:
+            return f"{name} not seen in the {target}: {exc}"
+        area = [round(v, 3) for v in vision.glossary.get(target).place_area]
+        return (f"{name} not in the {target}: seen at {self._seen}, {np.round(self._local, 3).tolist()} in the "
+                f"{target}'s frame, outside its place area {area}")

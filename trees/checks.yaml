@@ -35,10 +35,13 @@ subtrees:
       Looks down at `at` from 25 cm above it, the tool as it is (the wrist camera, 7 cm ahead of the tool, over it:
       the table view can miss a spot in a corner of the target), from 16 cm where that is out of reach, else
       from the table view, and checks that `object` is seen within
-      `tolerance` (m, horizontally) of it; fails naming where it was seen, or why it was not.
+      `tolerance` (m, horizontally) of it, or else anywhere inside `target`'s place area (a cube that slid
+      against the basket's wall is in the basket all the same: picking it again from the cubes fails);
+      fails naming where it was seen, or why it was not.
     ports:
       object: {required: true}
       at: {required: true}
+      target: {required: true}
       tolerance: {default: 0.04}   # m: a cube may slide 3 cm on landing; spots lie 8 cm or more apart
     root:
       Sequence:
@@ -50,7 +53,11 @@ subtrees:
                 - MoveTo: {name: look down at the spot, pose: "{at}", tool_offset: [-0.07, 0.0, -0.25]}
                 - MoveTo: {name: look down at the spot from lower, pose: "{at}", tool_offset: [-0.07, 0.0, -0.16]}
                 - SubTree: {ref: LOOK, view: table}
-          - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
+          - Fallback:
+              name: where it landed
+              children:
+                - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
+                - ObjectIn: {object: "{object}", target: "{target}"}
 
   PICK_PLACE_CHECKED:
     description: >
@@ -71,6 +78,6 @@ subtrees:
             name: pick, place and check
             children:
               - SubTree: {ref: FIND_SPOT, target: "{target}", object: "{object}", out: "{spot}"}
-              - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
+              - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}", other_view: table}
               - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: "{offset}"}
-              - SubTree: {ref: CHECK_PLACED, object: "{object}", at: "{spot}"}
+              - SubTree: {ref: CHECK_PLACED, object: "{object}", at: "{spot}", target: "{target}"}
