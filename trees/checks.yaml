@@ -55,6 +55,7 @@ subtrees:
                 - SubTree: {ref: LOOK, view: table}
           - Fallback:
               name: where it landed
+              memory: true
               children:
                 - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
                 - ObjectIn: {object: "{object}", target: "{target}"}
