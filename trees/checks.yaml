@@ -79,6 +79,6 @@ subtrees:
             name: pick, place and check
             children:
               - SubTree: {ref: FIND_SPOT, target: "{target}", object: "{object}", out: "{spot}"}
-              - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}", other_view: table}
+              - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
               - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: "{offset}"}
               - SubTree: {ref: CHECK_PLACED, object: "{object}", at: "{spot}", target: "{target}"}

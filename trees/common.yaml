@@ -56,15 +56,13 @@ subtrees:
 
   PICK:
     description: >
-      Looks (from `view`, else from `other_view`: a cube that fell off its target lies elsewhere), locates
-      the object, runs the learned pick (the gripper closes at the located grasp pose) and checks the
-      gripper holds it; a miss is re-detected and retried, then given up safely (gripper open, arm home,
-      failure).
+      Looks, locates the object, runs the learned pick (the gripper closes at the located grasp pose)
+      and checks the gripper holds it; a miss is re-detected and retried, then given up safely (gripper
+      open, arm home, failure).
     ports:
       object: {required: true}
       method: {default: dmp}
       view: {default: cubes}
-      other_view: {default: cubes}
       grasp: {default: top}
       on_table: {default: false}
     root:
@@ -78,18 +76,8 @@ subtrees:
                   name: pick
                   children:
                     - GripperOpen
-                    - Fallback:
-                        name: locate it
-                        memory: true
-                        children:
-                          - Sequence:
-                              children:
-                                - SubTree: {ref: LOOK, view: "{view}"}
-                                - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
-                          - Sequence:
-                              children:
-                                - SubTree: {ref: LOOK, view: "{other_view}"}
-                                - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
+                    - SubTree: {ref: LOOK, view: "{view}"}
+                    - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
                     - SubTree: {ref: HOME}
                     - Skill: {skill: pick, method: "{method}", goal: "{at}", object: "{object}"}
                     - IsHolding: {object: "{object}"}
