@@ -1,4 +1,4 @@
-"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible`, `FreeSpot`, `ObjectAt` (service
+"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible`, `FreeSpot`, `ObjectAt`, `ObjectIn` (service
 "vision").
 
 A lock-step vision service (the simulated wrist camera) renders when these nodes ask (`refresh`); a
@@ -225,28 +225,85 @@ class FreeSpot(_Looking):
 
 @register_node("ObjectAt", kind="action", params=[
     Param("object", "string", required=True, doc="glossary name of the object"),
-    Param("at", "pose", required=True, doc="where it should be: a pose or a position (only x, y are compared)"),
+    Param("at", "pose", doc="where it should be: a pose or a position (only x, y are compared); "
+                            "none: anywhere (only `upright` is checked)"),
+    Param("offset", "array", default=[0.0, 0.0, 0.0], doc="added to `at` (base frame, m)"),
     Param("tolerance", "number", default=0.03, minimum=0, doc="horizontal distance allowed, m"),
+    Param("upright", "number", minimum=0,
+          doc="also check it stands: its tags show it tilted at most this many degrees (default: not checked)"),
     MAX_AGE, SETTLE],
-    doc="Checks with the camera that `object` is where it was put: success once it is seen within "
-        "`tolerance` of `at`; after `settle` s fails naming where it was seen instead, or why not seen.")
+    doc="Checks with the camera that `object` is where it was put (and, with `upright`, that it stands): "
+        "success once it is seen so; after `settle` s fails naming where and how it was seen, or why not seen.")
 class ObjectAt(_Looking):
     def found(self, vision) -> bool:
         try:
             obj = vision.locate(self.p("object"), float(self.p("max_age")))
         except VisionError:
             return False
-        wanted = _position(self.p("at"), "ObjectAt's at")
-        self._off = float(np.linalg.norm(obj.position[:2] - wanted[:2]))
+        self._off = float(np.linalg.norm(obj.position[:2] - self._wanted()[:2])) if self._placed() else 0.0
         self._seen = np.round(obj.position, 3).tolist()
-        self.feedback_message = f"{self.p('object')} seen at {self._seen}, {1000 * self._off:.0f} mm from where it was put"
-        return self._off <= float(self.p("tolerance"))
+        self._tilt = float(obj.tilt)
+        where = f", {1000 * self._off:.0f} mm from where it was put" if self._placed() else ""
+        self.feedback_message = f"{self.p('object')} seen at {self._seen}{where}, tilted {self._tilt:.0f} deg"
+        return self._off <= float(self.p("tolerance")) and not self._fallen()
+
+    def _placed(self) -> bool:
+        """Whether a place to check was given (`at` may be a reference to null: anywhere)."""
+        return self.has("at") and self.p("at") is not None
+
+    def _wanted(self) -> np.ndarray:
+        return _position(self.p("at"), "ObjectAt's at") + _position(self.p("offset"), "ObjectAt's offset")
+
+    def _fallen(self) -> bool:
+        return self.has("upright") and self._tilt > float(self.p("upright"))
 
     def give_up(self, vision) -> str:
+        name = self.p("object")
         try:
-            vision.locate(self.p("object"), float(self.p("max_age")))
+            vision.locate(name, float(self.p("max_age")))
         except VisionError as exc:
-            return f"{self.p('object')} not where it was put: {exc}"
-        return (f"{self.p('object')} not where it was put: seen at {self._seen}, {1000 * self._off:.0f} mm "
-                f"from {np.round(_position(self.p('at'), 'at'), 3).tolist()} (tolerance "
+            return f"{name} not {'where it was put' if self._placed() else 'seen standing'}: {exc}"
+        if self._fallen():
+            return (f"{name} fell over: its tags show it tilted {self._tilt:.0f} deg (at most "
+                    f"{float(self.p('upright')):g} allowed), seen at {self._seen}")
+        return (f"{name} not where it was put: seen at {self._seen}, {1000 * self._off:.0f} mm "
+                f"from {np.round(self._wanted(), 3).tolist()} (tolerance "
                 f"{1000 * float(self.p('tolerance')):.0f} mm)")
+
+
+@register_node("ObjectIn", kind="action", params=[
+    Param("object", "string", required=True, doc="glossary name of the object"),
+    Param("target", "string", required=True, doc="glossary name of the place target (an entry with a place_area)"),
+    Param("target_age", "number", default=120.0, minimum=0,
+          doc="how old (s) the target's sighting may be (a target is not moved: an earlier look will do)"),
+    MAX_AGE, SETTLE],
+    doc="Checks with the camera that `object` lies inside `target`'s place area (wherever on it): success once "
+        "it is seen there; after `settle` s fails naming where it was seen, or why it or the target was not.")
+class ObjectIn(_Looking):
+    def found(self, vision) -> bool:
+        spec = vision.glossary.get(self.p("target"))
+        if spec.place_area is None:
+            raise NodeFailure(f"{spec.name} has no place_area in {vision.glossary.source}: not a place target")
+        try:
+            obj = vision.locate(self.p("object"), float(self.p("max_age")))
+            target = vision.locate(spec.name, float(self.p("target_age")))
+        except VisionError:
+            return False
+        c, s = np.cos(target.yaw), np.sin(target.yaw)
+        dx, dy = obj.position[:2] - target.position[:2]
+        self._local = np.array([c * dx + s * dy, -s * dx + c * dy])   # in the target's frame
+        self._seen = np.round(obj.position, 3).tolist()
+        x0, x1, y0, y1 = spec.place_area
+        self.feedback_message = f"{self.p('object')} seen at {self._seen}, {np.round(self._local, 3).tolist()} on the {spec.name}"
+        return bool(x0 <= self._local[0] <= x1 and y0 <= self._local[1] <= y1)
+
+    def give_up(self, vision) -> str:
+        name, target = self.p("object"), self.p("target")
+        try:
+            vision.locate(name, float(self.p("max_age")))
+            vision.locate(target, float(self.p("target_age")))
+        except VisionError as exc:
+            return f"{name} not seen in the {target}: {exc}"
+        area = [round(v, 3) for v in vision.glossary.get(target).place_area]
+        return (f"{name} not in the {target}: seen at {self._seen}, {np.round(self._local, 3).tolist()} in the "
+                f"{target}'s frame, outside its place area {area}")
