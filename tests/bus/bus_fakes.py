@@ -1,14 +1,16 @@
-"""Test helpers: a kinematic stand-in for the robot, free loopback ports, bus configs without scouting, waiting
+"""Test helpers: a kinematic stand-in for the robot and a driver serving it, free loopback ports, bus configs without scouting, waiting
 for what another thread or process does."""
 
 from __future__ import annotations
 
 import socket
+import threading
 import time
 
 import numpy as np
 
-from bt_runtime.bus import BusConfig
+from bt_runtime.bus import BusConfig, LocalBus
+from drivers.remote import RobotServer
 from drivers.robot import Limits, Motion, Robot, RobotState, TrajectoryRefused
 
 
@@ -91,3 +93,25 @@ class PointRobot(Robot):
         self.position = self._start + motion.progress * (self._target - self._start)
         if motion.progress >= 1.0:
             motion.status = "done"
+
+
+class Served:
+    """A PointRobot served on `bus` (a new LocalBus by default), polled (and stepped) by a thread at 100 Hz."""
+
+    def __init__(self, watchdog_s=0.2, bus=None):
+        self.bus = bus or LocalBus()
+        self.robot = PointRobot(speed=0.5)
+        self.server = RobotServer(self.robot, self.bus, watchdog_s)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def _loop(self):
+        while not self._stop.wait(0.01):
+            with self.server.lock:
+                self.robot.step(0.01)
+            self.server.poll()
+
+    def close(self):
+        self._stop.set()
+        self.thread.join()

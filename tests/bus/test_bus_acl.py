@@ -1,56 +1,99 @@
-"""The cell profile of docs/security.md with real zenoh sessions (docs/zenoh/*.json5): the router (the
-driver's process) authenticates every client by user name and password, and each user may publish only
-its own keys. A client without the credentials cannot join; the runner can command; nobody else can
-command, spoof the state or answer a person's request (the red-team sweep's D17, D18, E12)."""
+"""The cell profile of docs/security.md with real zenoh sessions (docs/zenoh/*.json5) and throwaway
+certificates: every link is TLS with mutual authentication, the router (the driver's process) accepts only
+clients whose certificate the cell's CA signed, and each certificate's common name may publish only its own
+keys. A client without such a certificate cannot join; the runner can command; nobody else can command,
+spoof the state or answer a person's request (the red-team sweep's D17, D18, E12)."""
 
 from __future__ import annotations
 
-import json
+import shutil
+import subprocess
 import time
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
-from bus_fakes import free_port, wait_until
+from bus_fakes import Served, free_port, wait_until
 
 from bt_runtime import messages
 from bt_runtime.bus import Bus, BusConfig, BusTimeout
 from bt_runtime.errors import UserError
+from drivers.remote import RemoteRobot
+from drivers.robot import RobotError
 
 PROFILE = Path(__file__).resolve().parents[2] / "docs" / "zenoh"
-USERS = {"runner": "r-secret", "vision": "v-secret", "operator": "o-secret", "monitor": "m-secret"}
+PLACEHOLDER = "/etc/bt-runtime/tls/"
+CELL = ("driver", "runner", "vision", "operator", "monitor", "stranger")  # signed by the cell's CA
+
+pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command")
 
 
-def router_file(tmp_path, port: int) -> Path:
-    """cell-router.json5 with a test dictionary file (JSON5 is read by zenoh; JSON is JSON5)."""
-    users = tmp_path / "users.txt"
-    users.write_text("".join(f"{u}:{p}\n" for u, p in USERS.items()))
-    text = (PROFILE / "cell-router.json5").read_text().replace("/etc/bt-runtime/zenoh-users.txt", str(users))
-    path = tmp_path / "router.json5"
-    path.write_text(text)
+def openssl(*args: str) -> None:
+    subprocess.run(["openssl", *args], check=True, capture_output=True)
+
+
+def make_ca(folder: Path, name: str) -> None:
+    openssl("req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes", "-days", "1",
+            "-keyout", str(folder / f"{name}.key"), "-out", str(folder / f"{name}.pem"), "-subj", f"/CN={name}",
+            "-addext", "basicConstraints=critical,CA:TRUE", "-addext", "keyUsage=critical,keyCertSign")
+
+
+def make_leaf(folder: Path, name: str, ca: str) -> None:
+    """A certificate of common name `name` signed by `ca`, valid for localhost and 127.0.0.1."""
+    ext = folder / f"{name}.ext"
+    ext.write_text("basicConstraints=CA:FALSE\nkeyUsage=critical,digitalSignature\n"
+                   "extendedKeyUsage=serverAuth,clientAuth\nsubjectAltName=DNS:localhost,IP:127.0.0.1\n")
+    openssl("req", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes", "-subj", f"/CN={name}",
+            "-keyout", str(folder / f"{name}.key"), "-out", str(folder / f"{name}.csr"))
+    openssl("x509", "-req", "-days", "1", "-in", str(folder / f"{name}.csr"), "-CA", str(folder / f"{ca}.pem"),
+            "-CAkey", str(folder / f"{ca}.key"), "-CAcreateserial", "-out", str(folder / f"{name}.pem"),
+            "-extfile", str(ext))
+
+
+@pytest.fixture(scope="module")
+def pki(tmp_path_factory) -> Path:
+    """The cell's CA and its certificates, and an intruder's certificate from another CA."""
+    folder = tmp_path_factory.mktemp("tls")
+    make_ca(folder, "cell-ca")
+    make_ca(folder, "other-ca")
+    for name in CELL:
+        make_leaf(folder, name, "cell-ca")
+    make_leaf(folder, "intruder", "other-ca")
+    return folder
+
+
+def profile(pki: Path, tmp_path: Path, name: str, identity: str = "runner") -> Path:
+    """docs/zenoh/`name` with the test's certificate folder, as `identity` (JSON5 is read by zenoh)."""
+    text = (PROFILE / name).read_text().replace(PLACEHOLDER, f"{pki}/")
+    path = tmp_path / f"{identity}-{name}"
+    path.write_text(text.replace("/runner.", f"/{identity}."))
     return path
 
 
-def client(tmp_path, port: int, user: str, password: str) -> Bus:
-    text = (PROFILE / "cell-client.json5").read_text().replace('"runner"', json.dumps(user)).replace(
-        '"CHANGE-ME"', json.dumps(password))
-    path = tmp_path / f"{user}-{password}.json5"
-    path.write_text(text)
-    return Bus(BusConfig(config_file=str(path), connect=[f"tcp/127.0.0.1:{port}"]))
+def open_router(pki: Path, tmp_path: Path, port: int) -> Bus:
+    return Bus(BusConfig(config_file=str(profile(pki, tmp_path, "cell-router.json5")), mode="router",
+                         listen=[f"tls/127.0.0.1:{port}"]))
+
+
+def open_client(pki: Path, tmp_path: Path, port: int, identity: str) -> Bus:
+    return Bus(BusConfig(config_file=str(profile(pki, tmp_path, "cell-client.json5", identity)),
+                         connect=[f"tls/localhost:{port}"]))
 
 
 @pytest.fixture
-def cell(tmp_path):
+def cell(pki, tmp_path):
     port = free_port()
-    router = Bus(BusConfig(config_file=str(router_file(tmp_path, port)), mode="router",
-                           listen=[f"tcp/127.0.0.1:{port}"]))
+    router = open_router(pki, tmp_path, port)
     router.queryable(router.keys.command, lambda msg: messages.message("reply", ok=True, result=msg["client"]),
                      kind="command")
     heard: list[dict] = []
     router.subscribe(router.keys.heartbeat, heard.append, kind="heartbeat")
     clients: list[Bus] = []
 
-    def join(user: str, password: str | None = None) -> Bus:
-        bus = client(tmp_path, port, user, USERS.get(user, "x") if password is None else password)
+    def join(identity: str, config: Path | None = None, endpoint: str = "tls/localhost") -> Bus:
+        bus = (Bus(BusConfig(config_file=str(config), connect=[f"{endpoint}:{port}"])) if config
+               else open_client(pki, tmp_path, port, identity))
         clients.append(bus)
         return bus
 
@@ -66,12 +109,48 @@ def command(bus: Bus, client_name: str):
                      timeout=1.0, kind="reply")
 
 
-def test_a_client_without_the_credentials_cannot_join(cell):
+def test_a_client_without_a_certificate_of_the_cells_ca_cannot_join(cell, pki, tmp_path):
     _, join, _ = cell
+    client = profile(pki, tmp_path, "cell-client.json5").read_text()
+    no_certificate = tmp_path / "no-certificate.json5"  # trusts the router, but shows no certificate of its own
+    no_certificate.write_text("\n".join(line for line in client.splitlines() if "connect_" not in line))
+    no_mtls = tmp_path / "no-mtls.json5"  # does not even offer mutual authentication
+    no_mtls.write_text(no_certificate.read_text().replace("enable_mtls: true", "enable_mtls: false"))
+    plain = tmp_path / "plain.json5"  # no TLS at all
+    plain.write_text('{mode: "client", scouting: {multicast: {enabled: false}}}')
+    for config, endpoint in ((no_certificate, "tls/localhost"), (no_mtls, "tls/localhost"), (plain, "tcp/127.0.0.1")):
+        with pytest.raises(UserError, match="cannot join the zenoh bus"):
+            join("runner", config, endpoint)
     with pytest.raises(UserError, match="cannot join the zenoh bus"):
-        join("runner", "wrong")
-    with pytest.raises(UserError, match="cannot join the zenoh bus"):
-        join("intruder", "guess")
+        join("intruder")  # a certificate from another CA, although it trusts the cell's
+    assert command(join("runner"), "runner")[0]["result"] == "runner"  # the router still serves the cell
+
+
+def test_the_runner_drives_the_real_driver_and_a_spoofed_state_never_reaches_it(pki, tmp_path):
+    """A RobotServer on the router and a RemoteRobot on the runner's certificate: the lease, the motion and
+    the state all pass; vision's robot client cannot even read the limits, and its fake state is dropped."""
+    port = free_port()
+    served = Served(watchdog_s=0.5, bus=open_router(pki, tmp_path, port))
+    runner, vision = open_client(pki, tmp_path, port, "runner"), open_client(pki, tmp_path, port, "vision")
+    try:
+        time.sleep(0.3)
+        robot = RemoteRobot(runner, heartbeat_s=0.05)
+        motion = robot.move_to([0.35, 0.0, 0.3], [1, 0, 0, 0])
+        assert served.server.lease.holder == robot.client
+        assert wait_until(lambda: robot.heartbeat() or not motion.running, 3.0) and motion.status == "done"
+        with pytest.raises(RobotError, match="no driver answered"):
+            RemoteRobot(vision, timeout=0.5)
+        for _ in range(20):
+            vision.put(vision.keys.state, messages.state_message(replace(
+                served.robot.state(), position=np.array([0.123, 0.456, 0.789])), {}))
+            assert robot.state().position.tolist() == pytest.approx([0.35, 0.0, 0.3])
+            time.sleep(0.01)
+        robot.close()
+        assert served.server.lease is None and served.server.watchdog_stops == 0
+    finally:
+        served.close()
+        for bus in (runner, vision, served.bus):
+            bus.close()
 
 
 def test_the_runner_commands_and_others_cannot(cell):
@@ -81,8 +160,8 @@ def test_the_runner_commands_and_others_cannot(cell):
     assert command(runner, "runner")[0]["result"] == "runner"
     runner.put(runner.keys.heartbeat, messages.message("heartbeat", client="runner", time=1.0))
     assert wait_until(lambda: heard)
-    for user in ("monitor", "vision", "operator"):
-        other = join(user)
+    for identity in ("monitor", "vision", "operator", "stranger"):  # stranger: the cell's CA, a name nobody gave rights
+        other = join(identity)
         time.sleep(0.2)
         with pytest.raises(BusTimeout):
             command(other, "runner")  # its query never reaches the driver
@@ -93,7 +172,7 @@ def test_the_runner_commands_and_others_cannot(cell):
 
 def test_only_the_driver_publishes_state_and_only_the_operator_answers(cell):
     router, join, _ = cell
-    runner, operator, vision = join("runner"), join("operator"), join("vision")
+    runner, operator, vision, stranger = join("runner"), join("operator"), join("vision"), join("stranger")
     states: list[dict] = []
     answers: list[dict] = []
     runner.subscribe(runner.keys.state, states.append, kind="state")
@@ -101,9 +180,10 @@ def test_only_the_driver_publishes_state_and_only_the_operator_answers(cell):
     time.sleep(0.5)
     fake = {"v": 1, "kind": "state", "time": 0.0, "joints": [0.0] * 6, "position": [0.123, 0.456, 0.789],
             "orientation": [0.0, 0.0, 0.0, 1.0], "gripper": 850.0, "moving": False}
-    vision.put(vision.keys.state, fake)
-    operator.put(operator.keys.state, fake)
+    for spoofer in (vision, operator, stranger):
+        spoofer.put(spoofer.keys.state, fake)
     vision.put(vision.keys.hri_response, messages.hri_response("q1", "confirm"))
+    stranger.put(stranger.keys.hri_response, messages.hri_response("q0", "confirm"))
     router.put(router.keys.state, {**fake, "position": [0.3, 0.0, 0.3]})
     operator.put(operator.keys.hri_response, messages.hri_response("q2", "refuse"))
     assert wait_until(lambda: states and answers, 3.0)

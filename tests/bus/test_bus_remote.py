@@ -2,39 +2,16 @@
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
 import pytest
-from bus_fakes import PointRobot, wait_until
+from bus_fakes import Served, wait_until
 
 from bt_runtime.bus import LocalBus
 from bt_runtime.errors import UserError
-from drivers.remote import RemoteRobot, RobotServer, make_remote
+from drivers.remote import RemoteRobot, make_remote
 from drivers.robot import RobotError, TrajectoryRefused
-
-
-class Served:
-    """A PointRobot served on a LocalBus, polled (and stepped) by a thread at 100 Hz."""
-
-    def __init__(self, watchdog_s=0.2):
-        self.bus = LocalBus()
-        self.robot = PointRobot(speed=0.5)
-        self.server = RobotServer(self.robot, self.bus, watchdog_s)
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._loop, daemon=True)
-        self.thread.start()
-
-    def _loop(self):
-        while not self._stop.wait(0.01):
-            with self.server.lock:
-                self.robot.step(0.01)
-            self.server.poll()
-
-    def close(self):
-        self._stop.set()
-        self.thread.join()
 
 
 @pytest.fixture
