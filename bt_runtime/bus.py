@@ -223,10 +223,10 @@ class Bus:
                 if refusal is not None:
                     query.reply(query.key_expr, messages.encode(messages.message("reply", ok=False, error=refusal)))
                     return
-                msg = messages.read(payload, str(query.key_expr), kind)
+                msg, error = messages.read_explained(payload, str(query.key_expr), kind)
                 if msg is None:
                     query.reply(query.key_expr, messages.encode(
-                        messages.message("reply", ok=False, error=f"malformed {kind or 'message'} on {key}")))
+                        messages.message("reply", ok=False, error=f"malformed {kind or 'message'} on {key}: {error}")))
                     return
             reply = guarded(msg)
             if reply is not None:
@@ -248,14 +248,14 @@ class Bus:
         return _Declared(self._entities, self._session.liveliness().declare_subscriber(
             key, _direct(on_sample), history=True))
 
-    def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
+    def query(self, key: str, msg: Message | bytes | None = None, timeout: float = 1.0, kind: str | None = None,
               every: bool = False, attachment: bytes | None = None) -> list[Message]:
-        """Ask `key` (with `attachment` beside the payload); the valid replies (all queryables with `every`,
-        else the best one). Raises BusTimeout when none came within `timeout` seconds, BusError when the
-        bus cannot ask."""
+        """Ask `key` with a message dict (or already encoded bytes) and `attachment` beside it; the valid
+        replies (all queryables with `every`, else the best one). Raises BusTimeout when none came within
+        `timeout` seconds, BusError when the bus cannot ask."""
         options: dict[str, Any] = {"timeout": timeout}
         if msg is not None:
-            options["payload"] = messages.encode(msg)
+            options["payload"] = msg if isinstance(msg, bytes) else messages.encode(msg)
         if attachment is not None:
             options["attachment"] = attachment
         if every:
@@ -345,18 +345,20 @@ class LocalBus:
     def queryable(self, key: str, handler: Handler, kind: str | None = None, admit: Admit | None = None) -> _Declared:
         return _Declared(self._queryables, (zenoh.KeyExpr(key), kind, _guarded(handler, key), admit))
 
-    def query(self, key: str, msg: Message | None = None, timeout: float = 1.0, kind: str | None = None,
+    def query(self, key: str, msg: Message | bytes | None = None, timeout: float = 1.0, kind: str | None = None,
               every: bool = False, attachment: bytes | None = None) -> list[Message]:
         target = zenoh.KeyExpr(key)
         replies = []
+        payload = msg if msg is None or isinstance(msg, bytes) else messages.encode(msg)
         for expr, query_kind, handler, admit in [d._entry for d in self._queryables]:
             if not expr.intersects(target):
                 continue
-            payload = None if msg is None else messages.encode(msg)
             refusal = None if admit is None or payload is None else admit(len(payload), attachment)
-            request = None if payload is None or refusal else messages.read(payload, key, query_kind)
-            if payload is not None and request is None and refusal is None:
-                continue
+            request = error = None
+            if payload is not None and refusal is None:
+                request, error = messages.read_explained(payload, key, query_kind)
+            if error is not None:
+                refusal = f"malformed {query_kind or 'message'} on {expr}: {error}"  # as Bus.queryable answers
             reply = messages.message("reply", ok=False, error=refusal) if refusal else handler(request)
             got = None if reply is None else messages.read(
                 reply if isinstance(reply, bytes) else messages.encode(reply), str(expr), kind)

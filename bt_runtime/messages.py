@@ -23,6 +23,7 @@ SUPPORTED_VERSIONS = frozenset({1})
 HRI_ANSWERS = ("confirm", "refuse")
 STATUSES = ("INVALID", "RUNNING", "SUCCESS", "FAILURE")
 MAX_PAYLOAD_BYTES = 32 * 2**20  # a long trajectory at 100 Hz is a few MB
+MAX_INT = 2**63  # larger integers are refused: no field needs them, and beyond 1.8e308 a float cannot hold one
 
 log = logging.getLogger("bt_runtime.bus")
 
@@ -173,7 +174,14 @@ def _no_constant(name: str) -> float:
 def _finite_float(text: str) -> float:
     value = float(text)
     if not math.isfinite(value):
-        raise ValueError(f"{text} is out of range (numbers on the bus are finite)")
+        raise ValueError(f"{text:.40} is out of range (numbers on the bus are finite)")
+    return value
+
+
+def _bounded_int(text: str) -> int:
+    value = int(text)
+    if abs(value) > MAX_INT:
+        raise ValueError(f"the integer {text:.40} is out of range (at most {MAX_INT:.3g} in magnitude)")
     return value
 
 
@@ -182,7 +190,7 @@ def decode(payload: bytes | str, kind: str | None = None) -> dict[str, Any]:
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise MessageError(f"{len(payload)} bytes, more than the {MAX_PAYLOAD_BYTES // 2**20} MB a message may have")
     try:
-        msg = json.loads(payload, parse_constant=_no_constant, parse_float=_finite_float)
+        msg = json.loads(payload, parse_constant=_no_constant, parse_float=_finite_float, parse_int=_bounded_int)
     except (ValueError, UnicodeDecodeError) as exc:
         raise MessageError(f"not JSON: {exc}") from None
     except RecursionError:
@@ -198,11 +206,16 @@ _warn = ThrottledWarning(log)  # a broken publisher at 100 Hz must not flood the
 
 def read(payload: bytes | str, key: str, kind: str | None = None) -> dict[str, Any] | None:
     """`decode`, but a malformed message is logged as a warning (naming `key`) and gives None."""
+    return read_explained(payload, key, kind)[0]
+
+
+def read_explained(payload: bytes | str, key: str, kind: str | None = None) -> tuple[dict[str, Any] | None, str | None]:
+    """`read`, and what is wrong with a malformed message (None for a valid one): a query's refusal."""
     try:
-        return decode(payload, kind)
+        return decode(payload, kind), None
     except MessageError as exc:
         _warn(key, f"ignored a malformed message on {key}: {exc}")
-        return None
+        return None, str(exc)
 
 
 def state_message(state: Any, motions: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:

@@ -31,7 +31,7 @@ def pose_problem(value: Any, names: bool = True) -> str | None:
     if isinstance(value, str):
         return None if names and NAME.match(value) else f"'{value}' is not a pose name"
     if isinstance(value, list):
-        return None if len(value) == 7 and all(map(_is_number, value)) else "a pose list has 7 numbers"
+        return None if len(value) == 7 and all(map(is_number, value)) else "a pose list has 7 numbers"
     if not isinstance(value, dict):
         return "not a pose"
     unknown = [str(k) for k in value if k not in POSE_KEYS]
@@ -88,8 +88,14 @@ def resolve(value: Any, poses: dict[str, dict]) -> Any:
 
 
 def _numbers(value: Any, n: int) -> bool:
-    return isinstance(value, list) and len(value) == n and all(map(_is_number, value))
+    return isinstance(value, list) and len(value) == n and all(map(is_number, value))
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+def is_number(v: Any) -> bool:
+    """A finite real number that a float can hold (not a bool, not NaN or an infinity, no 400-digit integer)."""
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond 1.8e308
+        return False

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from .blackboard import has_refs, parse_ref
-from .poses import FORMS, pose_problem
+from .poses import FORMS, is_number, pose_problem
 from .registry import NodeSpec, Param, did_you_mean
 
 _JSON_TYPES = {
@@ -39,8 +38,9 @@ def type_problem(param: Param, value: Any) -> str | None:
         return f"'{param.name}' must be {_article(param.type)}, not a boolean"
     if not isinstance(value, allowed):
         return f"'{param.name}' must be {_article(param.type)}, not {_describe(value)}"
-    if isinstance(value, float) and not math.isfinite(value):  # NaN would pass every `minimum` (nan < 0 is False)
-        return f"'{param.name}' must be a finite number, got {value}"
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and not is_number(value):
+        # NaN would pass every `minimum` (nan < 0 is False); a 400-digit integer would fail on float()
+        return f"'{param.name}' must be a finite number, got {str(value)[:20]}{'...' if len(str(value)) > 20 else ''}"
     if param.minimum is not None and value < param.minimum:
         return f"'{param.name}' must be at least {param.minimum}, got {value}"
     if param.choices:

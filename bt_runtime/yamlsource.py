@@ -154,3 +154,7 @@ class _Builder:
         except yaml.YAMLError as exc:
             problems.append(f"{_mark(marks.file, node)}: {getattr(exc, 'problem', exc)}")
             return None
+        except ValueError:  # Python reads no integer of over 4300 digits
+            problems.append(f"{_mark(marks.file, node)}: the number {node.value[:20]}... has {len(node.value)} "
+                            "characters; refused")
+            return None

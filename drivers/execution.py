@@ -183,7 +183,10 @@ def plan_move(start_pose, goal_pose, limits: Limits, speed: float | None = None,
     R0 = Rotation.from_quat(np.asarray(start_pose[1], dtype=float).reshape(4))
     R1 = Rotation.from_quat(np.asarray(goal_pose[1], dtype=float).reshape(4))
     rotvec = (R0.inv() * R1).as_rotvec()
-    length, angle = float(np.linalg.norm(p1 - p0)), float(np.linalg.norm(rotvec))
+    with np.errstate(over="ignore"):
+        length, angle = float(np.linalg.norm(p1 - p0)), float(np.linalg.norm(rotvec))
+    if not (np.isfinite(length) and np.isfinite(angle)):  # a target 1e308 away: no time law can be planned
+        raise TrajectoryRefused(f"move target {p1.tolist()} is not a finite distance away")
     for name, value in (("speed", speed), ("acceleration", acc)):
         if value is not None and not (np.isfinite(value) and value > 0):  # 0 is not "unset": it is refused
             raise TrajectoryRefused(f"move {name} {value} must be a positive number (or left out for the limit)")

@@ -164,7 +164,7 @@ class RobotServer:
         except RobotError as exc:
             kind = "TrajectoryRefused" if isinstance(exc, TrajectoryRefused) else "RobotError"
             return messages.message("reply", ok=False, error=str(exc), error_type=kind, code=exc.code)
-        except (TypeError, ValueError, KeyError) as exc:
+        except (TypeError, ValueError, KeyError, ArithmeticError) as exc:
             log.warning("bad arguments for driver command %s: %s", op, exc)
             return messages.message("reply", ok=False, error=f"bad arguments for '{op}': {exc}", error_type="RobotError")
         return {"v": messages.VERSION, "kind": "reply", "ok": True, "result": result}
