@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -89,4 +90,7 @@ def parse_numbers(text: str, option: str, counts: tuple[int, ...]) -> list[float
 def parse_camera_matrix(text: str, option: str = "--camera-matrix") -> np.ndarray:
     """The 3x3 camera matrix K of "FX,FY,CX,CY" (pixels)."""
     fx, fy, cx, cy = parse_numbers(text, option, (4,))
+    if not (all(map(math.isfinite, (fx, fy, cx, cy))) and fx > 0 and fy > 0 and cx >= 0 and cy >= 0):
+        raise UserError(f"{option}: the focal lengths FX, FY must be positive and the centre CX, CY at least 0, "
+                        f"all finite; got '{text}'")
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])

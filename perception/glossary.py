@@ -7,8 +7,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from bt_runtime import yamlsource
 from bt_runtime.errors import UserError
 
 from .markers import aruco_dictionary
@@ -83,14 +83,9 @@ class Glossary:
 def load_glossary(path: str | Path | None = None) -> Glossary:
     """Read and check a glossary file (the default cell's when `path` is None); GlossaryError if it is bad."""
     path = Path(path) if path is not None else DEFAULT_GLOSSARY
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise GlossaryError(f"cannot read glossary {path}: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f":{mark.line + 1}:{mark.column + 1}" if mark else ""
-        raise GlossaryError(f"{path}{where}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    doc, _, problems = yamlsource.load(path)  # also refuses duplicate keys (two objects of one name)
+    if problems:
+        raise GlossaryError(f"glossary {problems[0]}")
     return parse_glossary(doc, str(path))
 
 

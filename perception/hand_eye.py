@@ -7,14 +7,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation
 
+from bt_runtime import yamlsource
 from bt_runtime.errors import UserError
 
 from .frames import make_T
 
 DEFAULT_HAND_EYE = Path(__file__).parent / "config" / "hand_eye.yaml"
+MAX_OFFSET_M = 10.0  # a camera further than this from its parent frame is a typo, not a cell
 
 
 @dataclass(frozen=True)
@@ -37,10 +38,9 @@ class Extrinsics:
 def load_hand_eye(path: str | Path | None = None) -> dict[str, Extrinsics]:
     """Extrinsics per camera name from a hand-eye file (the project's when `path` is None)."""
     path = Path(path) if path is not None else DEFAULT_HAND_EYE
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise UserError(f"cannot read hand-eye file {path}: {exc}") from None
+    doc, _, problems = yamlsource.load(path)
+    if problems:
+        raise UserError(f"hand-eye file {problems[0]}")
     if not isinstance(doc, dict) or not isinstance(doc.get("cameras"), dict):
         raise UserError(f"{path}: expected a 'cameras' mapping")
     out = {}
@@ -52,6 +52,8 @@ def load_hand_eye(path: str | Path | None = None) -> dict[str, Extrinsics]:
             q = np.asarray(entry.get("quaternion", [0, 0, 0, 1]), dtype=float).reshape(4)
         except (TypeError, KeyError, ValueError) as exc:
             raise UserError(f"{where}: needs parent, translation [x, y, z] and quaternion [x, y, z, w] ({exc})") from None
+        if not (np.all(np.isfinite(t)) and np.all(np.abs(t) <= MAX_OFFSET_M)):
+            raise UserError(f"{where}.translation: must be finite and within {MAX_OFFSET_M:g} m, got {t.tolist()}")
         if parent not in ("tcp", "base"):
             raise UserError(f"{where}.parent: must be 'tcp' or 'base', got {parent!r}")
         if not np.isclose(np.linalg.norm(q), 1.0, atol=1e-3):

@@ -2,9 +2,12 @@
 
 import mujoco
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation
 
+from bt_runtime.errors import UserError
 from perception import chain, detect_markers, invert, load_hand_eye, make_T, pose_of
+from perception.camera import parse_camera_matrix
 from perception.mujoco_camera import MujocoCamera
 from perception.synthetic import marker_texture
 
@@ -63,3 +66,23 @@ def test_transform_helpers():
     p, q = pose_of(T)
     assert np.allclose(make_T(p, q), T)
     assert np.allclose(chain(T, invert(T), T), T)
+
+
+def test_hand_eye_files_that_cannot_be_right_are_refused(tmp_path):
+    """Red-team C6, C7: a NaN or 1e308 translation was accepted, invalid UTF-8 was a traceback."""
+    path = tmp_path / "h.yaml"
+    for translation in ("[.nan, 0, 0]", "[1e+308, 1e+308, 1e+308]", "[0, 0, 11.0]"):
+        path.write_text(f"cameras:\n  wrist_cam: {{parent: tcp, translation: {translation}}}\n")
+        with pytest.raises(UserError, match="cameras.wrist_cam.translation: must be finite and within 10 m"):
+            load_hand_eye(path)
+    path.write_bytes(b"\xff\xfecameras: {}")
+    with pytest.raises(UserError, match="h.yaml:1:1: cannot read file: 'utf-8' codec"):
+        load_hand_eye(path)
+
+
+@pytest.mark.parametrize("text", ["nan,nan,nan,nan", "0,0,0,0", "-600,-600,320,240", "inf,1,1,1", "600,600,-1,240"])
+def test_camera_intrinsics_that_cannot_be_right_are_refused(text):
+    """Red-team C9, C10: NaN or zero intrinsics crashed LocateObject; negative ones mirrored the poses."""
+    with pytest.raises(UserError, match="BT_RUNTIME_CAMERA_MATRIX: the focal lengths FX, FY must be positive"):
+        parse_camera_matrix(text, "BT_RUNTIME_CAMERA_MATRIX")
+    np.testing.assert_allclose(parse_camera_matrix("600,610,320,240")[:2], [[600, 0, 320], [0, 610, 240]])

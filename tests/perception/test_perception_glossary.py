@@ -53,10 +53,20 @@ def test_bad_glossaries(tmp_path, edit, message):
 
 
 def test_unreadable_files(tmp_path):
-    with pytest.raises(GlossaryError, match="cannot read glossary"):
+    with pytest.raises(GlossaryError, match="glossary .*missing.yaml:1:1: cannot read file"):
         load_glossary(tmp_path / "missing.yaml")
-    with pytest.raises(GlossaryError, match=r"g.yaml:\d+:\d+: not valid YAML: expected"):
+    with pytest.raises(GlossaryError, match=r"g.yaml:\d+:\d+: YAML syntax error: did not find expected"):
         load_glossary(write(tmp_path, "objects:\n  a: [1, 2\n  b: 3\n"))
+    bad = tmp_path / "g.yaml"
+    bad.write_bytes(b"\xff\xfeobjects: {}")  # red-team C2: a UnicodeDecodeError traceback
+    with pytest.raises(GlossaryError, match="g.yaml:1:1: cannot read file: 'utf-8' codec can't decode"):
+        load_glossary(bad)
+
+
+def test_an_object_named_twice_is_refused(tmp_path):
+    """Red-team C3: the last of two entries of one name silently won."""
+    with pytest.raises(GlossaryError, match=r"g.yaml:3:3: duplicate key 'cube' \(first at line 2\)"):
+        load_glossary(write(tmp_path, "objects:\n  cube: {tag_id: 1}\n  cube: {tag_id: 2}\n"))
 
 
 def test_unknown_name_lists_the_known_ones():
