@@ -27,6 +27,7 @@ log = logging.getLogger("bt_runtime.web")
 
 HISTORY = 20000  # events kept for pages that connect later (and for scrubbing)
 HISTORY_BYTES = 256 << 20  # and at most this much of them (a 300-node tree's snapshot is about 60 kB)
+PAGE_BACKLOG_BYTES = 64 << 20  # a page that falls this far behind the history is ended
 STATIC = {"/": ("index.html", "text/html"), "/index.html": ("index.html", "text/html"),
           "/app.js": ("app.js", "text/javascript"), "/style.css": ("style.css", "text/css")}
 
@@ -41,7 +42,7 @@ class ViewServer:
         self.answer = answer
         self._history: deque[str] = deque(maxlen=HISTORY)
         self._history_bytes = 0
-        self._clients: set[queue.Queue] = set()
+        self._clients: set[_Page] = set()
         self._lock = threading.Lock()
         self._hello = _event("hello", {"allow_hri": self.allow_hri, "mode": mode})
         try:
@@ -66,8 +67,11 @@ class ViewServer:
             self._history_bytes += len(event)
             while self._history_bytes > HISTORY_BYTES and len(self._history) > 1:
                 self._history_bytes -= len(self._history.popleft())
-            for client in self._clients:
-                client.put(event)
+            for client in list(self._clients):
+                if not client.put(event):
+                    log.warning("a page stopped reading the view's events (%d MB behind): dropped it",
+                                client.pending >> 20)
+                    self._clients.discard(client)
 
     def start(self) -> ViewServer:
         self._thread = threading.Thread(target=self.httpd.serve_forever, daemon=True, name="view-server")
@@ -87,20 +91,19 @@ class ViewServer:
     def close(self) -> None:
         with self._lock:
             for client in self._clients:
-                client.put(None)
+                client.end()
         self.httpd.shutdown()
         self.httpd.server_close()
 
-    def _subscribe(self) -> queue.Queue:
-        client: queue.Queue = queue.Queue()
+    def _subscribe(self) -> _Page:
+        client = _Page()
         with self._lock:
-            client.put(self._hello)
-            for event in self._history:
+            for event in (self._hello, *self._history):
                 client.put(event)
             self._clients.add(client)
         return client
 
-    def _unsubscribe(self, client: queue.Queue) -> None:
+    def _unsubscribe(self, client: _Page) -> None:
         with self._lock:
             self._clients.discard(client)
 
@@ -113,11 +116,16 @@ class ViewServer:
             def log_message(self, fmt: str, *args: Any) -> None:
                 log.debug("%s " + fmt, self.address_string(), *args)
 
-            def _trusted(self) -> bool:
-                host = self.headers.get("Host", "")
-                allowed = {f"127.0.0.1:{server.port}", f"localhost:{server.port}"}
+            def _trusted(self, answer: bool = False) -> bool:
+                """The Host is this server and the Origin, if any, is exactly its page (scheme included).
+                An `answer` must also come from the page: an Origin and a JSON body, which a form or a
+                no-cors request of another site cannot send."""
+                hosts = {f"127.0.0.1:{server.port}", f"localhost:{server.port}"}
                 origin = self.headers.get("Origin")
-                if host not in allowed or (origin is not None and origin.split("//", 1)[-1] not in allowed):
+                content = self.headers.get("Content-Type", "").split(";", 1)[0].strip().lower()
+                if (self.headers.get("Host", "") not in hosts
+                        or (origin is not None and origin not in {f"http://{h}" for h in hosts})
+                        or (answer and (origin is None or content != "application/json"))):
                     self._reply(HTTPStatus.FORBIDDEN, b"forbidden\n", "text/plain")
                     return False
                 return True
@@ -143,7 +151,7 @@ class ViewServer:
                     self._reply(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
 
             def do_POST(self) -> None:  # noqa: N802
-                if not self._trusted():
+                if not self._trusted(answer=True):
                     return
                 if self.path != "/hri" or not server.allow_hri:
                     self._reply(HTTPStatus.FORBIDDEN, b"read-only view (start it with --allow-hri)\n", "text/plain")
@@ -166,10 +174,7 @@ class ViewServer:
                 client = server._subscribe()
                 try:
                     while True:
-                        try:
-                            event = client.get(timeout=15.0)
-                        except queue.Empty:
-                            event = ": keep-alive\n\n"
+                        event = client.get(timeout=15.0)
                         if event is None:
                             break
                         self.wfile.write(event.encode())
@@ -181,6 +186,43 @@ class ViewServer:
                 self.close_connection = True
 
         return Handler
+
+
+class _Page:
+    """The events waiting for one page. A page that stops reading while the history's worth of bytes and
+    PAGE_BACKLOG_BYTES more pile up is ended (`put` says False): a stalled page cannot hold memory."""
+
+    def __init__(self):
+        self._queue: queue.Queue = queue.Queue()
+        self._lock = threading.Lock()
+        self.pending = 0  # bytes queued and not yet taken
+
+    def put(self, event: str) -> bool:
+        if self.pending > HISTORY_BYTES + PAGE_BACKLOG_BYTES:
+            self.end()
+            return False
+        with self._lock:
+            self.pending += len(event)
+        self._queue.put(event)
+        return True
+
+    def end(self) -> None:
+        """What is queued is forgotten and the page's stream ends."""
+        with self._queue.mutex, self._lock:
+            self._queue.queue.clear()
+            self.pending = 0
+        self._queue.put(None)
+
+    def get(self, timeout: float) -> str | None:
+        """The next event (None: the stream ends), or a keep-alive comment after `timeout` s of none."""
+        try:
+            event = self._queue.get(timeout=timeout)
+        except queue.Empty:
+            return ": keep-alive\n\n"
+        if event is not None:
+            with self._lock:
+                self.pending -= len(event)
+        return event
 
 
 def _event(kind: str, msg: dict) -> str:

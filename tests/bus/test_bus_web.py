@@ -21,6 +21,7 @@ from bt_runtime.blackboard import Blackboard
 from bt_runtime.bus import Bus
 from bt_runtime.status import StatusPublisher, StatusTracker
 from bt_runtime.web import ViewServer
+from bt_runtime.web import server as web_server
 
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian package: chromium)")
 
@@ -143,12 +144,51 @@ def test_view_refuses_foreign_hosts_and_origins():
         conn.request("GET", "/", headers={"Host": "evil.example:80"})
         assert conn.getresponse().status == 403  # DNS rebinding
         assert _post(srv.url + "hri", {"id": "q1", "answer": "confirm"}, {"Origin": "http://evil.example"}) == 403
-        assert _post(srv.url + "hri", {"id": "q1", "answer": "maybe"}) == 400
+        assert _post(srv.url + "hri", {"id": "q1", "answer": "maybe"}, {"Origin": srv.url.rstrip("/")}) == 400
         assert answers == []
         assert _post(srv.url + "hri", {"id": "q1", "answer": "refuse"}, {"Origin": srv.url.rstrip("/")}) == 200
         assert answers == [("q1", "refuse")]
     finally:
         srv.close()
+
+
+def test_an_answer_must_come_from_the_page_itself():
+    """Red-team E4, E5: an Origin of another scheme (`https://127.0.0.1:PORT`, `evil://localhost:PORT`) or none
+    at all, and a text/plain or form body, were taken; a text/plain POST confirmed a person's request."""
+    answers: list = []
+    srv = ViewServer(0, allow_hri=True, answer=lambda *a: answers.append(a)).start()
+    try:
+        page = srv.url.rstrip("/")
+        body = {"id": "q1", "answer": "confirm"}
+        for origin in (f"https://127.0.0.1:{srv.port}", f"evil://localhost:{srv.port}", f"localhost:{srv.port}",
+                       f"{page}.evil.example"):
+            assert _post(srv.url + "hri", body, {"Origin": origin}) == 403, origin
+        assert _post(srv.url + "hri", body) == 403  # no Origin: not the page's fetch
+        for content in ("text/plain", "application/x-www-form-urlencoded"):
+            assert _post(srv.url + "hri", body, {"Origin": page, "Content-Type": content}) == 403, content
+        assert answers == []
+        for origin in (page, f"http://localhost:{srv.port}"):
+            assert _post(srv.url + "hri", body, {"Origin": origin,
+                                                 "Content-Type": "application/json; charset=utf-8"}) == 200
+        assert answers == [("q1", "confirm")] * 2
+    finally:
+        srv.close()
+
+
+def test_a_page_that_stops_reading_is_dropped_and_its_backlog_freed(server, monkeypatch):
+    """Red-team E11: a stalled page's queue held every event published after it stopped (the view went from
+    109 to 894 MB with three stalled pages)."""
+    monkeypatch.setattr(web_server, "HISTORY_BYTES", 1 << 20)
+    monkeypatch.setattr(web_server, "PAGE_BACKLOG_BYTES", 1 << 20)
+    stalled, reading = server._subscribe(), server._subscribe()
+    event = {"v": 1, "kind": "hri.request", "id": "q", "prompt": "x" * 100_000, "deadline": None}
+    for _ in range(30):  # 3 MB
+        server.publish("hri.request", event)
+        while reading.pending:
+            reading.get(timeout=1.0)
+    assert stalled not in server._clients and reading in server._clients
+    assert stalled.pending == 0 and stalled.get(timeout=1.0) is None  # its stream ends
+    assert len(server._history) <= 11  # the history keeps its own bound
 
 
 def test_event_stream_replays_history_to_a_late_page(server):
