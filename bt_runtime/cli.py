@@ -12,15 +12,18 @@ import argparse
 import json
 import os
 import sys
+import traceback
 from importlib.metadata import entry_points
 from pathlib import Path
+
+import py_trees
 
 from . import nodes  # noqa: F401  (registers the core node types)
 from .argtypes import parse_sets, port_number, positive_number, tick_rate
 from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
-from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, TreeError, UserError
+from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, NodeCrashed, TreeError, UserError
 from .loader import build_tree
 from .recorder import FlightRecorder, node_table
 from .registry import REGISTRY
@@ -134,7 +137,12 @@ def cmd_run(args) -> int:
             observers.append(Groot2Publisher(tree, args.groot2))
             print(f"serving {tree.name} to Groot2 on port {args.groot2}: in Groot2's Monitor, connect to "
                   f"this machine, port {args.groot2}", file=sys.stderr)
-        result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
+        try:
+            result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
+        except (UserError, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # a bug in a node (a plugin's, often): one message, its own exit status
+            raise NodeCrashed(crash_report(exc) + (f"; flight log: {args.log}" if args.log else "")) from exc
     finally:
         backend.close()
     print(f"{printable(tree.name)}: {result.status.name} ({result.reason}) after {result.ticks} ticks, "
@@ -144,6 +152,19 @@ def cmd_run(args) -> int:
         if path:
             print(f"{what}: {path}  (bt-runtime replay {path})", file=sys.stderr)
     return result.exit_code
+
+
+def crash_report(exc: BaseException) -> str:
+    """Which node raised `exc`, where: "node 'Boom' raised RuntimeError at boom.py:11 (in update): ...; the
+    tree was halted" (the innermost behaviour among the traceback's frames' `self`)."""
+    node, frame = None, None
+    for frame, _ in traceback.walk_tb(exc.__traceback__):
+        owner = frame.f_locals.get("self")
+        if isinstance(owner, py_trees.behaviour.Behaviour):
+            node = owner
+    where = "" if frame is None else f" at {frame.f_code.co_filename}:{frame.f_lineno} (in {frame.f_code.co_name})"
+    who = "the runner" if node is None else f"node '{node.name}'"
+    return f"{who} raised {type(exc).__name__}{where}: {exc}; the tree was halted"  # main() escapes it
 
 
 def cmd_nodes(args) -> int:

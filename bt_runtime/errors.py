@@ -5,6 +5,7 @@ from __future__ import annotations
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_INVALID = 2
+EXIT_CRASHED = 3  # a node raised an exception: a bug in it, not a failure of the task
 EXIT_INTERRUPTED = 130
 
 
@@ -20,3 +21,9 @@ class TreeError(UserError):
     def __init__(self, problems: list[str]):
         self.problems = list(problems)
         super().__init__("\n".join(self.problems))
+
+
+class NodeCrashed(UserError):
+    """A node raised an exception while the tree ran (the runner halted the tree first)."""
+
+    exit_code = EXIT_CRASHED

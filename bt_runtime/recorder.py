@@ -2,7 +2,7 @@
 
 One record a line, each with the tick number `tick` and clock time `t`:
 `start` (tree name, the nodes with id, parent, path, type, name, location, the initial blackboard),
-`status` (node, from, to), `feedback` (node, message), `bb` (key, value), `end` (status, reason).
+`status` (node, from, to), `feedback` (node, message), `bb` (key, value), `end` (status).
 The file is flushed after every tick, so a crash loses at most the tick in progress.
 """
 
@@ -16,6 +16,7 @@ import py_trees
 from py_trees.common import Status
 
 from .blackboard import Composite, Ref
+from .errors import UserError
 from .jsonsafe import to_jsonable
 
 FORMAT_VERSION = 1
@@ -87,6 +88,8 @@ class FlightRecorder:
 
     def __init__(self, path: str | Path | IO[str]):
         self._own = not hasattr(path, "write")
+        self._name = str(path) if self._own else getattr(path, "name", "the flight log")
+        self._broken = False  # a write failed (a full disk): nothing more is written
         self._out: IO[str] = open(path, "w", encoding="utf-8") if self._own else path  # noqa: SIM115
         self._nodes: list[py_trees.behaviour.Behaviour] = []
         self._status: list[Status] = []
@@ -101,10 +104,18 @@ class FlightRecorder:
         self._pending.append(json.dumps(record, separators=(",", ":")))
 
     def _flush(self) -> None:
-        if self._pending:
-            self._out.write("\n".join(self._pending) + "\n")
+        if self._broken:
             self._pending.clear()
-        self._out.flush()
+            return
+        try:
+            if self._pending:
+                self._out.write("\n".join(self._pending) + "\n")
+                self._pending.clear()
+            self._out.flush()
+        except OSError as exc:  # the run stops: a run without its log is not what was asked for
+            self._broken = True
+            raise UserError(f"cannot write the flight log {self._name}: {exc.strerror or exc}; the tree was "
+                            "halted (the log ends at the last tick written)") from None
 
     def _on_write(self, key: str, value: Any) -> None:
         # written during the tick in progress (or between ticks, by a service): stamped with the next tick
@@ -147,5 +158,9 @@ class FlightRecorder:
         if self._board is not None:
             self._board.unsubscribe(self._on_write)
         if self._own:
-            self._out.close()
+            try:
+                self._out.close()
+            except OSError:  # what was buffered cannot be written either: _flush has said so
+                if not self._broken:
+                    raise
 
