@@ -8,6 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from .errors import UserError
+from .messages import STATUSES
+from .recorder import FORMAT_VERSION
 from .render import ascii_tree
 from .termtext import printable
 
@@ -38,25 +40,75 @@ def read_log(path: str | Path) -> RunLog:
             lines = Path(path).read_text(encoding="utf-8").splitlines()
     except OSError as exc:
         raise UserError(f"{path}: cannot read log: {exc}") from None
-    records, warnings = [], []
+    records, numbers, warnings = [], [], []
     for number, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
             records.append(json.loads(line))
+            numbers.append(number)
         except json.JSONDecodeError:
             if number == len(lines):
                 warnings.append(f"{path}:{number}: last line is incomplete (the run was cut off); ignored")
                 continue
             raise UserError(f"{path}:{number}: not a flight-recorder record") from None
-    if not records or records[0].get("ev") != "start":
+    if not records or not isinstance(records[0], dict) or records[0].get("ev") != "start":
         raise UserError(f"{path}:1: not a flight-recorder log (no start record)")
     start = records[0]
+    if start.get("version") != FORMAT_VERSION:
+        raise UserError(f"{path}:1: flight-log format version {start.get('version')!r}; this runtime reads "
+                        f"version {FORMAT_VERSION}")
+    for i, record in enumerate(records):
+        problem = _record_problem(record, len(start.get("nodes") or []), records[i - 1] if i else None)
+        if problem:
+            raise UserError(f"{path}:{numbers[i]}: {problem}")
     end = next((r for r in records if r.get("ev") == "end"), None)
     if end is None:
         warnings.append(f"{path}: no end record: the run did not finish cleanly")
     events = [r for r in records[1:] if r.get("ev") in ("status", "feedback", "bb")]
     return RunLog(start.get("tree", ""), start["nodes"], start.get("blackboard", {}), events, end, warnings)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _record_problem(record: Any, n_nodes: int, previous: Any) -> str | None:
+    """What is wrong with one record of a log whose tree has `n_nodes` nodes (None: nothing)."""
+    if not isinstance(record, dict):
+        return f"not a flight-recorder record (a JSON {'null' if record is None else type(record).__name__})"
+    kind = record.get("ev")
+    if kind == "start":
+        nodes = record.get("nodes")
+        if previous is not None:
+            return "a second start record"
+        if not isinstance(nodes, list) or not all(
+                isinstance(n, dict) and n.get("id") == i and (n.get("parent") is None or (
+                    isinstance(n.get("parent"), int) and 0 <= n["parent"] < i))
+                and all(isinstance(n.get(k), str) for k in ("path", "type", "name")) for i, n in enumerate(nodes)):
+            return "the start record's nodes are not a node table (id, parent, path, type, name)"
+        return None if isinstance(record.get("blackboard", {}), dict) else "the start record's blackboard is not a mapping"
+    if kind not in ("status", "feedback", "bb", "end"):
+        return None  # a kind of a newer recorder: ignored
+    tick, t = record.get("tick"), record.get("t")
+    if not (isinstance(tick, int) and not isinstance(tick, bool) and tick >= 0 and _is_number(t)):
+        return f"a {kind} record needs a tick (an integer) and a time t (a number)"
+    # a blackboard write during the halt is stamped with the next tick, the halt's status changes with the last
+    if isinstance(previous, dict) and isinstance(previous.get("tick"), int) and tick < previous["tick"] - 1:
+        return f"tick {tick} after tick {previous['tick']}: the records are out of order"
+    if kind in ("status", "feedback"):
+        node = record.get("node")
+        if not (isinstance(node, int) and not isinstance(node, bool) and 0 <= node < n_nodes):
+            return f"node {node!r} is not one of the tree's {n_nodes} nodes"
+    if kind == "status" and not (record.get("from") in STATUSES and record.get("to") in STATUSES):
+        return f"a status change must be between {', '.join(STATUSES)}"
+    if kind == "feedback" and not isinstance(record.get("message"), str):
+        return "a feedback message must be a string"
+    if kind == "bb" and not isinstance(record.get("key"), str):
+        return "a blackboard key must be a string"
+    if kind == "end" and record.get("status") not in STATUSES:
+        return f"the end status must be one of {', '.join(STATUSES)}"
+    return None
 
 
 def state_at(log: RunLog, tick: int) -> tuple[dict[int, str], dict[int, str], dict[str, Any]]:
