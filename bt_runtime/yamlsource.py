@@ -20,7 +20,9 @@ _Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 # checks and marks need distinct containers), so nested aliases grow exponentially: ten levels of ten
 # aliases in 545 bytes ask for 10^10 values (a "billion laughs"). Real files reuse a pose or a list.
 ALIAS_BUDGET = 10_000
-MAX_FILE_BYTES = 64 * 2**20  # a tree file, with its blackboard
+# A tree file, with its blackboard. Reading one costs about 180 times its size in memory (a 3.7 MB file of
+# 120 000 Log nodes took 680 MB and 30 s to validate); the largest tree shipped is 11 KB.
+MAX_FILE_BYTES = 2 * 2**20
 
 
 class _AliasBudgetExceeded(Exception):
