@@ -28,6 +28,7 @@ from .trajectory import Trajectory
 
 Progress = Callable[[float, str], None]
 GRIPPER_PHASES = 201
+MAX_FIT_SAMPLES = 200_000  # samples of one resampled demo: 2000 s at the default 10 ms
 
 
 def non_finite_arrays(arrays: dict[str, np.ndarray]) -> list[str]:
@@ -84,6 +85,11 @@ class Learner:
         self.pose, self.dim = demos[0].pose, demos[0].dim
         hp = self.hyperparameters
         trimmed = [trim_idle(d) if hp["trim"] else d for d in demos]
+        for d in trimmed:  # before anything is allocated: a time column in microseconds, a fit_dt of 1e-7
+            if d.duration / hp["fit_dt"] > MAX_FIT_SAMPLES:
+                raise SkillError(f"{self.method}: {d.source} lasts {d.duration:.4g} s: at fit_dt {hp['fit_dt']:g} s "
+                                 f"that is {d.duration / hp['fit_dt']:.3g} samples, more than {MAX_FIT_SAMPLES} "
+                                 "(is its time column in seconds?)")
         prepared = [resample(d, hp["fit_dt"]) for d in trimmed]
         episodes = [self._episode(d) for d in prepared]
         self.mean_duration = float(np.mean([d.duration for d in prepared]))

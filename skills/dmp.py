@@ -30,6 +30,9 @@ from .errors import SkillError, check
 SUBSTEPS = 1  # internal steps per output step; 1 already beats 1 ms Euler (tests/skills/test_skills_learners.py)
 
 
+MAX_BASIS = 2000  # basis functions per dimension: 50 by default, 2000 already over-fits 10 ms demos
+
+
 class DMP(Learner):
     """Discrete DMP. Hyperparameters: n_basis, alpha (D = alpha, K = alpha^2 / 4: critically damped),
     alpha_s (phase decay; s(1) = exp(-alpha_s)), formulation "pastor" | "classic", regularization (ridge),
@@ -45,7 +48,7 @@ class DMP(Learner):
                  derivative_window: float = 0.1, **common):
         if formulation not in ("pastor", "classic"):
             raise SkillError(f"dmp: formulation must be 'pastor' or 'classic', got {formulation!r}")
-        check("dmp", "n_basis", n_basis, int(n_basis) >= 2, "at least 2")
+        check("dmp", "n_basis", n_basis, 2 <= int(n_basis) <= MAX_BASIS, f"2 to {MAX_BASIS}")
         for name, value in (("alpha", alpha), ("alpha_s", alpha_s)):
             check("dmp", name, value, float(value) > 0, "> 0")
         for name, value in (("regularization", regularization), ("derivative_window", derivative_window)):

@@ -16,11 +16,12 @@ import sklearn
 from bt_runtime.fileio import atomic_open
 
 from .base import non_finite_arrays
-from .errors import ModelError
+from .errors import ModelError, SkillError
 
 FORMAT_VERSION = 2  # 2: the recorded time base (recorded_duration, idle_shares)
 META_KEY = "__meta__"
 COMMON_PREFIX = "common__"
+MAX_MODEL_BYTES = 256 << 20  # inflated arrays of one model file (the largest shipped are under 1 MB)
 
 
 def _methods() -> dict:
@@ -62,7 +63,7 @@ def load_model(path):
         model._load_state(arrays)
         model.training_time = float(meta["training_time"])
         model.demo_hashes, model.demo_sources = list(meta["demo_hashes"]), list(meta["demo_sources"])
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, SkillError) as exc:  # SkillError: a hyperparameter out of range
         raise ModelError(f"{path}: incomplete or inconsistent {meta['method']} model ({exc!r})") from None
     bad = non_finite_arrays(arrays)
     if bad:
@@ -74,6 +75,11 @@ def load_model(path):
 def _read(path) -> tuple[dict, dict[str, np.ndarray]]:
     path = Path(path)
     try:
+        with zipfile.ZipFile(path) as archive:  # sizes from the directory, before anything is inflated
+            inflated = sum(entry.file_size for entry in archive.infolist())
+        if inflated > MAX_MODEL_BYTES:
+            raise ModelError(f"{path}: its arrays would take {inflated / 2**20:.0f} MB, more than the "
+                             f"{MAX_MODEL_BYTES >> 20} MB a model may")
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
     except FileNotFoundError:

@@ -41,7 +41,7 @@ def test_one_huge_demo_value_is_refused_not_trained_into_nan():
 
 def test_a_model_asking_for_a_billion_basis_functions_is_refused_at_load(good, tmp_path):
     huge = _rewrite(good, tmp_path / "huge.npz", lambda m: m["hyperparameters"].update(n_basis=1e9))
-    with pytest.raises(skills.ModelError, match="inconsistent dmp model .*n_basis 1000000000"):
+    with pytest.raises(skills.ModelError, match="inconsistent dmp model .*n_basis must be 2 to 2000, got 1000000000"):
         skills.load_model(huge)
 
 
