@@ -246,8 +246,8 @@ def link_cut(cell: Cell) -> dict:
     cell.wait_moving()
     t0 = time.time()
     proxy.cut()
-    rest = cell.at_rest_after(t0)
-    return {"rest": rest, "react": log_failure_after(cell, t0), **cell.finish()}
+    react = log_failure_after(cell, t0)  # first: it times what it sees when it looks (at_rest_after waits 0.3 s more)
+    return {"rest": cell.at_rest_after(t0), "react": react, **cell.finish()}
 
 
 def _signal_driver(sig: int) -> Callable[[Cell], dict]:

@@ -71,8 +71,9 @@ def _register_serve(what) -> None:
     p.add_argument("--robot", choices=("xarm",), help="a real robot (with --ip)")
     p.add_argument("--ip", help="the xArm controller's address")
     p.add_argument("--rate", type=positive_number, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
-    p.add_argument("--watchdog", type=positive_number, default=0.5, metavar="S",
-                   help="stop the arm when the commanding runner is silent this long (default 0.5 s)")
+    p.add_argument("--watchdog", type=positive_number, metavar="S",
+                   help="stop the arm when the commanding runner is silent this long (default drivers.remote."
+                        "WATCHDOG_S, 0.3 s)")
     p.add_argument("--seed", type=int, default=0, help="simulation seed")
     p.add_argument("--vision", action="store_true",
                    help="with --sim: also publish the objects the simulated wrist camera sees")
@@ -82,7 +83,9 @@ def _register_serve(what) -> None:
 
 
 def _serve_driver(args: argparse.Namespace) -> int:
-    from .remote import serve_robot
+    from .remote import WATCHDOG_S, serve_robot
+
+    args.watchdog = args.watchdog or WATCHDOG_S
 
     if args.sim == (args.robot is not None):
         raise UserError("serve driver: give either --sim or --robot xarm --ip IP")

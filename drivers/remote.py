@@ -36,8 +36,12 @@ from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefu
 log = logging.getLogger("drivers.remote")
 
 FINISHED_MOTIONS_KEPT_S = 2.0  # a finished motion stays in the state messages this long
-STALE_S = 0.5                  # a RemoteRobot fails its commands and motions when the state is older than this
 QUERY_TIMEOUT_S = 2.0          # a RemoteRobot's wait for the driver's reply to a command
+# The lease expires (and the arm stops) after this long without a heartbeat: with heartbeats every tick (20 ms
+# at 50 Hz) the longest gap seen was 91 ms, 176 ms with three busy processes beside the runner on 2 cores;
+# braking from 0.1 m/s takes about 0.2 s more, so a frozen runner's arm rests within 0.5 s.
+WATCHDOG_S = 0.3
+HEARTBEAT_S = 0.01             # a RemoteRobot sends a heartbeat at most this often: every tick up to 100 Hz
 STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
 READ_ONLY_OPS = frozenset({"limits"})  # commands anyone may send: they take and need no lease
 ENDED_LEASES_KEPT = 16         # how many ended leases the driver remembers, to say why a late command is refused
@@ -79,7 +83,7 @@ class RobotServer:
     (and stops the arm). Every call into the robot holds one lock, so that the commands (in zenoh
     threads) and the simulation steps (the serving loop) never overlap."""
 
-    def __init__(self, robot: Robot, bus: Any, watchdog_s: float = 0.5):
+    def __init__(self, robot: Robot, bus: Any, watchdog_s: float = WATCHDOG_S):
         self.robot = robot
         self.bus = bus
         self.watchdog_s = watchdog_s
@@ -234,7 +238,7 @@ class RobotServer:
         self.bus.put(self.bus.keys.state, messages.state_message(state, motions))
 
 
-def serve_robot(robot: Robot, bus: Any, rate_hz: float = 100.0, watchdog_s: float = 0.5,
+def serve_robot(robot: Robot, bus: Any, rate_hz: float = 100.0, watchdog_s: float = WATCHDOG_S,
                 step: Callable[[float], None] | None = None, should_stop: Callable[[], bool] = lambda: False,
                 ) -> RobotServer:
     """Serve `robot` on the bus until `should_stop()` (or KeyboardInterrupt): state at `rate_hz`.
@@ -268,7 +272,7 @@ class RemoteRobot(Robot):
     whose bus session ends (its liveliness token goes) or whose state is older than `stale_s` fails the
     running motions and every later command at once."""
 
-    def __init__(self, bus: Any, client: str | None = None, timeout: float = QUERY_TIMEOUT_S, heartbeat_s: float = 0.1,
+    def __init__(self, bus: Any, client: str | None = None, timeout: float = QUERY_TIMEOUT_S, heartbeat_s: float = HEARTBEAT_S,
                  stale_s: float = STALE_S):
         self.bus = bus
         self.client = client or f"{socket.gethostname()}-{os.getpid()}-{id(self):x}"

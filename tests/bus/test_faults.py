@@ -16,7 +16,7 @@ CHECKS = {
     "runner killed": lambda r: r["rest"] is not None and r["rest"] < 0.5,
     "runner frozen": lambda r: r["rest"] is not None and r["rest"] < 1.0,  # the lease (0.5 s), then the stop
     # zenoh sees the closed link at once (driver gone) or the state goes stale (0.4 s): driver silent
-    "bus link lost": lambda r: r["rest"] < 0.5 and r["react"] < 0.6 and "driver " in r["cause"],
+    "bus link lost": lambda r: r["rest"] < 0.5 and r["react"] < 0.5 and "driver " in r["cause"],
     "driver killed": lambda r: r["react"] < 0.5 and "driver gone" in r["cause"],
     "driver frozen": lambda r: r["react"] < 0.5 and "driver silent" in r["cause"],
     "hostile messages": lambda r: r["moving"] and r["code"] == 130 and r["gap"] < 0.3 and all(
