@@ -74,10 +74,11 @@ def test_another_client_is_refused_naming_the_holder_and_only_the_holder_release
     assert motion.running, "a refused command or a spoofed release stopped the holder's motion"
     runner.close()  # the holder's release: the arm stops and anyone may acquire
     assert motion.status == "stopped"
-    other = RemoteRobot(intruder, client="next")
+    late = RemoteRobot(session(), client="late")  # joined first: "next" sends no heartbeat, so its lease
+    other = RemoteRobot(intruder, client="next")   # lasts only the watchdog's 0.3 s
     assert other.acquire() != lease
     with pytest.raises(RobotError, match="'stop' refused: the arm is leased by next"):
-        RemoteRobot(session(), client="late").stop()
+        late.stop()
     other.close()
 
 
