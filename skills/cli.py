@@ -59,7 +59,7 @@ def register(subparsers) -> None:
     h.add_argument("--n-components", type=int, help="gmm: Gaussians (default: chosen by BIC)")
     h.add_argument("--max-components", type=int, help="gmm: largest K tried by BIC (10)")
     h.add_argument("--task-parameterized", action="store_true", default=None,
-                   help="gmm: TP-GMM with start and goal frames (default: gamma rescaling)")
+                   help="gmm: TP-GMM with start and goal frames (default: the endpoint re-targeting, scaled or shifted per feature)")
     h.add_argument("--hidden", type=int, nargs="+", help="bc: hidden layer sizes (64 64)")
     h.add_argument("--max-iter", type=int, help="bc: training epochs at most (50)")
     h.add_argument("--harmonics", type=int, help="rhythmic: Fourier harmonics (3)")
