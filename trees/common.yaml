@@ -186,8 +186,9 @@ subtrees:
           - Switch:
               name: where it goes
               variable: "{put_at}"
-              cases:
+              cases:   # `aside` spelled out as well: BT.CPP's Switch (the XML export) takes 2 to 6 cases
                 back: {SetBlackboard: {key: put_spot, value: "{stood_at}"}}
+                aside: {SetBlackboard: {key: put_spot, value: aside}}
               default: {SetBlackboard: {key: put_spot, value: "{put_at}"}}
           - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
           - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}

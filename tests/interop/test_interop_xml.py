@@ -83,12 +83,12 @@ def test_xml_of_a_tree_is_bt_cpp_4_with_node_models(tmp_path):
     pick_tree = root.find("BehaviorTree[@ID='PICK']")
     assert pick_tree.find("TryCatch/RetryUntilSuccessful").attrib == {"num_attempts": "3"}
     assert [c.tag for c in pick_tree.find("TryCatch")] == ["RetryUntilSuccessful", "SubTree"]  # try, then catch
-    switch = root.find("BehaviorTree[@ID='LOOK']/Switch5")
-    assert {k: switch.get(k) for k in ("variable", "case_1", "case_5")} == {
-        "variable": "{view}", "case_1": "cubes", "case_5": "table"}
-    assert [c.tag for c in switch] == ["MoveTo"] * 5 + ["AlwaysFailure"]  # BT.CPP's default child: none here
+    switch = root.find("BehaviorTree[@ID='LOOK']/Switch6")
+    assert {k: switch.get(k) for k in ("variable", "case_1", "case_6")} == {
+        "variable": "{view}", "case_1": "cubes", "case_6": "table"}
+    assert [c.tag for c in switch] == ["MoveTo"] * 6 + ["AlwaysFailure"]  # BT.CPP's default child: none here
     look = models.find("SubTree[@ID='LOOK']/inout_port[@name='view']")
-    assert look.get("choices") == "cubes;drinks;drinks_side;glass;table"
+    assert look.get("choices") == "cubes;drinks;drinks_side;aside;glass;table"
 
 
 def test_btcpp_node_set_loads_and_runs_with_bt_cpp_semantics():
