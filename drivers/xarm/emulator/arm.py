@@ -15,11 +15,11 @@ from collections import deque
 from collections.abc import Callable
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ... import gripper
 from ...robot import RobotState
 from ...sim import CONTROL_DT, SimCell
+from ...sim.cell import quat_xyzw
 
 REST_SPEED = 0.002     # m/s: the TCP slower than this counts as at rest
 REST_HOLD_S = 0.05     # ... for this long
@@ -46,7 +46,7 @@ class CellArm:
         d = self.cell.data
         site = d.site("tcp")
         self._measured = (d.qpos[:6].copy(), site.xpos.copy(),
-                          Rotation.from_matrix(site.xmat.reshape(3, 3)).as_quat())
+                          quat_xyzw(site.xmat))
         self._gripper = gripper.from_metres(float(d.ten_length[self._tendon]))
 
     def measured(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
