@@ -15,6 +15,7 @@ not by one that is merely slow, and so repeats exactly for a seed.
 from __future__ import annotations
 
 import signal
+import time
 from typing import Any
 
 from .clock import Clock, WallClock
@@ -60,6 +61,7 @@ class TickAlarm:
         self.deadlines = deadlines
         self._ticking = False
         self._owner: Any = None
+        self._fires_at = float("inf")  # time.monotonic() when the armed timer is due
         self._previous = None
 
     def install(self) -> None:
@@ -76,22 +78,28 @@ class TickAlarm:
             return
         earliest = self.deadlines.earliest()
         if earliest is None:
-            signal.setitimer(signal.ITIMER_REAL, 0)
+            self._set_timer(None, 0)
             return
-        self._owner, at = earliest
+        owner, at = earliest
         left = at - self.clock.now()
         if not isinstance(self.clock, WallClock):
             left = max(left, STEPPED_MIN_S)
-        signal.setitimer(signal.ITIMER_REAL, max(left, 1e-4))
+        self._set_timer(owner, max(left, 1e-4))
 
     def soon(self, owner: Any, seconds: float) -> None:
         """Interrupt the tick in progress, if any, `seconds` from now in the name of `owner`."""
         if self._ticking:
-            self._owner = owner
-            signal.setitimer(signal.ITIMER_REAL, seconds)
+            self._set_timer(owner, seconds)
+
+    def _set_timer(self, owner: Any, seconds: float) -> None:
+        self._owner = owner
+        self._fires_at = time.monotonic() + seconds if seconds > 0 else float("inf")
+        signal.setitimer(signal.ITIMER_REAL, seconds)
 
     def _fire(self, signum, frame) -> None:
-        if self._ticking:
+        # Python runs this handler some bytecodes after the timer went off; a timer re-armed in between
+        # (a deadline cleared or set) makes the signal stale, and the new timer is still due
+        if self._ticking and time.monotonic() >= self._fires_at:
             self._ticking = False
             raise TickInterrupted(self._owner)
 

@@ -85,6 +85,7 @@ class Runner:
             if exc.owner is self:
                 return False
             exc.owner.expire()  # a Timeout: it fails at the next tick
+            self.context.deadlines.clear(exc.owner)  # and its deadline, met, arms no timer then
         return True
 
     def run(self) -> RunResult:

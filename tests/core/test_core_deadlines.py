@@ -3,6 +3,7 @@ blocking in planning froze the runner past its own Timeout and the time limit)."
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import time
@@ -15,6 +16,7 @@ from py_trees.common import Status
 
 from bt_runtime.clock import WallClock
 from bt_runtime.context import Context
+from bt_runtime.deadline import Deadlines, TickAlarm, TickInterrupted
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -47,6 +49,32 @@ def test_a_timeout_fails_a_node_blocked_in_its_tick_and_the_tree_goes_on(tmp_pat
     assert ("terminate", "beside", "INVALID") in events()  # the halt reached the blocked node's siblings
     assert ("init", "recovery") in events()
     assert tree.context.deadlines.earliest() is None
+
+
+def test_a_timer_that_went_off_before_a_deadline_changed_interrupts_nothing():
+    """Python runs a signal handler bytecodes after the signal: a Timeout's timer that went off while
+    the Timeout cleared its deadline must not end the tick in the name of the next deadline (the run's
+    time limit; CI once failed a run 19.7 s early that way)."""
+    deadlines, clock = Deadlines(), WallClock()
+    run_owner, timeout_owner = object(), object()
+    alarm = TickAlarm(clock, deadlines)
+    alarm.install()
+    try:
+        deadlines.set(run_owner, clock.now() + 20)
+        with alarm:
+            signal.pthread_sigmask(signal.SIG_BLOCK, [signal.SIGALRM])
+            deadlines.set(timeout_owner, clock.now() + 0.001)
+            time.sleep(0.02)  # the timer went off; its signal waits
+            deadlines.clear(timeout_owner)  # re-arms on the time limit, 20 s away
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGALRM])  # the stale signal arrives
+            time.sleep(0.01)
+        with pytest.raises(TickInterrupted) as caught, alarm:  # a timer still due fires as before
+            deadlines.set(timeout_owner, clock.now() + 0.001)
+            time.sleep(1)
+        assert caught.value.owner is timeout_owner
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGALRM])
+        alarm.uninstall()
 
 
 def test_the_time_limit_ends_a_run_blocked_in_its_first_tick_and_halts_it(tmp_path):
