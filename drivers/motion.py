@@ -3,6 +3,8 @@
 - `MotionLeaf`: the base of a motion node: RUNNING while its planned steps run, with the progress as
   feedback; fails with the driver's message when a command is refused or a motion ends in an error;
   halted (a Timeout, a ReactiveSequence, Ctrl-C), it stops the arm.
+- `Step`, `trajectory_step`, `move_step`, `gripper_step`: the motions a MotionLeaf plans, each prepared
+  (checked) before it starts.
 - `pose_parts`, `commanded_pose`, `move_slow_enough`, `command_gripper`, `closing_for`, `POSE_OFFSET`:
   reading a pose port, where a new motion starts, a straight move within the limits, the gripper.
 - `TcpTrajectory`, `check_trajectory`, `retime`, `TOLERANCE`, `TrajectoryRefused`, `GRIPPER_OPEN`: trajectories and
@@ -14,9 +16,9 @@ Other parts import these names from here, not from the modules that define them.
 from __future__ import annotations
 
 import weakref
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from py_trees.common import Status
@@ -27,17 +29,16 @@ from bt_runtime.registry import Param
 
 from . import gripper
 from .execution import TOLERANCE, TcpTrajectory, check_trajectory, plan_move, retime
-from .robot import Motion, RobotError, TrajectoryRefused
+from .robot import Motion, Prepared, RobotError, TrajectoryRefused
 
 __all__ = ["GRIPPER_OPEN", "POSE_OFFSET", "TOLERANCE", "MotionLeaf", "TcpTrajectory", "Step", "TrajectoryRefused", "check_trajectory",
-           "closing_for", "command_gripper", "commanded_pose", "last_gripper_command", "move_slow_enough",
-           "pose_parts", "retime"]
+           "closing_for", "command_gripper", "commanded_pose", "gripper_step", "last_gripper_command",
+           "move_slow_enough", "move_step", "pose_parts", "retime", "trajectory_step"]
 
 GRIPPER_OPEN = int(gripper.OPEN)  # the default of an opening command
 SLOWER = (1.0, 0.5, 0.25)  # the limit scales move_slow_enough tries in turn while the driver refuses the motion
 
-Step = tuple[str, Callable[[], Motion]]
-# plans computed off the tick thread (MotionLeaf.background_plan): one at a time, in submission order
+# plans and preparations computed off the tick thread (MotionLeaf in real time): one at a time, in order
 _PLANNER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motion-planner")
 
 
@@ -89,9 +90,10 @@ def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
     return state.position, state.orientation
 
 
-def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Motion:
-    """A straight jerk-limited move, planned at the robot's limits and, while the driver refuses it
-    (a big wrist turn can break the joint-speed limit at full Cartesian speed), at half and a quarter."""
+def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Prepared:
+    """A straight jerk-limited move from the commanded pose, prepared at the robot's limits and, while
+    the driver refuses it (a big wrist turn can break the joint-speed limit at full Cartesian speed), at
+    half and a quarter; `start()` it."""
     refusal = None
     for scale in SLOWER:
         limits = replace(robot.limits, max_tcp_speed=robot.limits.max_tcp_speed * scale,
@@ -99,69 +101,96 @@ def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Moti
                          max_tcp_acc=robot.limits.max_tcp_acc * scale,
                          max_angular_acc=robot.limits.max_angular_acc * scale)
         try:
-            return robot.execute(plan_move(commanded_pose(robot), (position, orientation), limits, speed, acc))
+            return robot.prepare(plan_move(commanded_pose(robot), (position, orientation), limits, speed, acc))
         except TrajectoryRefused as exc:
             refusal = exc
     raise refusal
 
 
-class MotionLeaf(Leaf):
-    """Runs the steps of `plan()` one after the other: (label, start) pairs whose `start()` returns a
-    Motion (called only when the previous one is done, so it can plan from where the arm then is).
+@dataclass(frozen=True)
+class Step:
+    """One motion of a MotionLeaf. `prepare()` plans and checks it from where the arm is when the step
+    before has ended, moving nothing (in real time it runs in the planner thread); it returns the
+    function that starts it, called on the tick thread."""
 
-    A node whose planning is long (a learned skill's) offers `background_plan()`: when the clock runs in
-    real time the steps are computed in a planner thread while the node is RUNNING ("planning"), so no
-    tick holds the tree (its heartbeats, its other branches) for the planning's tens of milliseconds;
-    the motions still start on the tick thread. In stepped time it plans within the tick, so a run
-    still repeats exactly for a seed."""
+    label: str
+    prepare: Callable[[], Callable[[], Motion]]
+
+
+def trajectory_step(label: str, robot, trajectory) -> Step:
+    """Execute `trajectory`, prepared (checked, solved) by the driver ahead of its start."""
+    return Step(label, lambda: robot.prepare(trajectory).start)
+
+
+def move_step(label: str, robot, position, orientation, speed=None, acc=None) -> Step:
+    """A straight move to a pose (`move_slow_enough`)."""
+    return Step(label, lambda: move_slow_enough(robot, position, orientation, speed, acc).start)
+
+
+def gripper_step(label: str, robot, position: Callable[[], float]) -> Step:
+    """A gripper command; `position()` is read when it starts, on the tick thread."""
+    return Step(label, lambda: lambda: command_gripper(robot, position()))
+
+
+class MotionLeaf(Leaf):
+    """Runs the steps of its plan one after the other, RUNNING while they run, the progress as feedback.
+
+    `plan()` reads what the motion needs (the ports, the blackboard, the robot) on the tick thread and
+    returns a function that computes the steps from what was read. Planning a step and preparing it
+    (checking it against the limits, solving its joints: tens of milliseconds) is compute only: when the
+    clock runs in real time it happens in a planner thread while the node is RUNNING ("planning"), so no
+    tick holds the tree (its heartbeats, its other branches); each motion still starts on the tick thread.
+    In stepped time it happens within the tick, so a run still repeats exactly for a seed."""
 
     expected_errors = (RobotError,)
 
     def robot(self):
         return self.context.service("robot")
 
-    def plan(self) -> Iterable[Step]:
+    def plan(self) -> Callable[[], list[Step]]:
+        """Read the inputs now, on the tick thread; return the function computing the steps from them."""
         raise NotImplementedError
-
-    def background_plan(self) -> Callable[[], list[Step]] | None:
-        """None (plan within the tick), or a function computing the steps that may run in another
-        thread: it reads the blackboard and the robot here, on the tick thread, and the function only
-        computes from what was read."""
-        return None
 
     def initialise(self) -> None:
         self._motion: Motion | None = None
-        self._steps: list[Step] | None = None
-        self._planning: Future | None = None
+        self._steps: list[Step] = []
+        self._pending: Future | None = None
+        self._starting = False
         self._index = -1
         self.progress = 0.0
-        work = self.background_plan() if self.context.clock.realtime else None
-        if work is None:
-            self._steps = list(self.plan())
-            self._next()
-        else:
-            self._planning = _PLANNER.submit(work)
+        self.feedback_message = "planning"
+        compute = self.plan()
 
-    def _planned(self) -> bool:
-        """Whether the steps are there (and the first one started): the background plan has finished."""
-        if self._steps is None:
-            if not self._planning.done():
-                self.feedback_message = "planning"
+        def first():
+            steps = list(compute())
+            return steps, steps[0].prepare()
+        self._prepare(first)
+
+    def _prepare(self, work: Callable[[], tuple[list[Step], Callable[[], Motion]]]) -> None:
+        """Compute the next step (steps and its start) now, or in the planner thread in real time."""
+        if self.context.clock.realtime:
+            self._pending = _PLANNER.submit(work)
+        else:
+            self._start(*work())
+
+    def _start(self, steps: list[Step], start: Callable[[], Motion]) -> None:
+        self._steps, self._index = steps, self._index + 1
+        self._label = steps[self._index].label
+        self._starting = True   # a deadline may cut the tick short in start(): terminate stops the arm
+        self._motion = start()
+        self._starting = False
+
+    def _ready(self) -> bool:
+        """Whether the next step has started: its preparation in the planner thread has finished."""
+        if self._pending is not None:
+            if not self._pending.done():
                 return False
-            self._steps = self._planning.result()   # its NodeFailure or refusal is raised here, on the tick
-            self._next()
+            pending, self._pending = self._pending, None
+            self._start(*pending.result())   # its NodeFailure or refusal is raised here, on the tick
         return True
 
-    def _next(self) -> None:
-        self._index += 1
-        label, start = self._steps[self._index]
-        self._label = label
-        self._motion = start()
-
     def update(self) -> Status:
-        if not self._planned():
-            return Status.RUNNING
-        while True:
+        while self._ready():
             motion = self._motion
             n = len(self._steps)
             if motion.running:
@@ -175,17 +204,17 @@ class MotionLeaf(Leaf):
                 self.progress = 1.0
                 self.feedback_message = f"{self._label}: done"
                 return Status.SUCCESS
-            self._next()
+            step = self._steps[self._index + 1]
+            self.feedback_message = f"{step.label}: planning"
+            self._prepare(lambda steps=self._steps, step=step: (steps, step.prepare()))
+        return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        motion = getattr(self, "_motion", None)
-        planning = getattr(self, "_planning", None)
-        if planning is not None:
-            planning.cancel()   # a plan still computing only computes: nothing has moved for it
-        # RUNNING with steps but no motion: a deadline cut the tick short while it started one
-        # (bt_runtime.deadline)
-        if new_status == Status.INVALID and (motion.running if motion is not None else
-                                             self.status == Status.RUNNING and self._steps is not None):
+        pending, motion = getattr(self, "_pending", None), getattr(self, "_motion", None)
+        if pending is not None:
+            pending.cancel()   # a step still being prepared only computes: nothing has moved for it
+        if new_status == Status.INVALID and (getattr(self, "_starting", False) or
+                                             motion is not None and motion.running):
             self.robot().stop()
 
 

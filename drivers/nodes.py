@@ -17,9 +17,9 @@ from .motion import (
     POSE_OFFSET,
     MotionLeaf,
     closing_for,
-    command_gripper,
+    gripper_step,
     last_gripper_command,
-    move_slow_enough,
+    move_step,
     pose_parts,
 )
 from .robot import RobotError
@@ -43,7 +43,7 @@ class MoveTo(MotionLeaf):
         robot = self.robot()
         position, orientation = pose_parts(robot, self.p("pose"), self.p("offset"), self.p("tool_offset"))
         speed, acc = self.p("speed"), self.p("acc")
-        yield "move", lambda: move_slow_enough(robot, position, orientation, speed, acc)
+        return lambda: [move_step("move", robot, position, orientation, speed, acc)]
 
 
 @register_node("GripperOpen", kind="action", params=[
@@ -52,7 +52,7 @@ class MoveTo(MotionLeaf):
 class GripperOpen(MotionLeaf):
     def plan(self):
         robot, position = self.robot(), self.p("position")
-        yield "gripper open", lambda: command_gripper(robot, position)
+        return lambda: [gripper_step("gripper open", robot, lambda: position)]
 
 
 def _one_of_position_object(params: dict) -> list[str]:
@@ -70,7 +70,7 @@ class GripperClose(MotionLeaf):
     def plan(self):
         robot = self.robot()
         position = closing_for(self.context, self.p("object")) if self.has("object") else (self.p("position") or 0)
-        yield "gripper close", lambda: command_gripper(robot, position)
+        return lambda: [gripper_step("gripper close", robot, lambda: position)]
 
 
 @register_node("IsHolding", kind="condition", params=[

@@ -3,13 +3,16 @@
 Behaviour-tree leaves use only this. Units are SI; orientations are xyzw quaternions (scipy's order);
 the gripper is in the vendor's units, 0 closed to 850 open. Motions return at once with a `Motion`
 handle; a simulator advances them when the runner's stepped clock steps it.
+
+A trajectory can also be checked ahead (`prepare`, which may run off the tick thread and moves nothing)
+and started later (`start`, on the tick thread), so that a tick only starts what was already checked.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -78,6 +81,19 @@ class Motion:
         return self.status == "running"
 
 
+@dataclass(eq=False)
+class Prepared:
+    """A trajectory `Robot.prepare` checked, to be started with `start()`."""
+
+    robot: Robot
+    trajectory: TrajectoryLike
+    plan: Any = None  # what the driver computed ahead for `start` (None: it checks again there)
+
+    def start(self) -> Motion:
+        """Start the motion (on the tick thread); the driver re-checks what may have changed since."""
+        return self.robot.start(self)
+
+
 class Robot(ABC):
     """An arm with a two-finger gripper."""
 
@@ -94,6 +110,18 @@ class Robot(ABC):
     @abstractmethod
     def execute(self, trajectory: TrajectoryLike) -> Motion:
         """Check the trajectory against the limits (raise TrajectoryRefused, nothing moves), then start it."""
+
+    def prepare(self, trajectory: TrajectoryLike) -> Prepared:
+        """Check `trajectory` as `execute` will, from the arm's present joints (TrajectoryRefused; nothing
+        moves); it may run off the tick thread. This default keeps nothing, so `start` checks again."""
+        from .execution import check_trajectory  # execution builds on this module's types
+
+        check_trajectory(trajectory, self.limits, q_start=self.state().joints, at_rest=False)
+        return Prepared(self, trajectory)
+
+    def start(self, prepared: Prepared) -> Motion:
+        """Start a trajectory `prepare` checked; returns at once."""
+        return self.execute(prepared.trajectory)
 
     @abstractmethod
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:

@@ -27,14 +27,15 @@ SETTLE = Param("settle", "number", default=0.3, minimum=0,
 
 
 def vision_of(leaf: Leaf):
-    """The vision service, refreshed (a lock-step one renders a frame if its latest is old)."""
+    """The vision service, refreshed (a lock-step one renders a frame if its latest is old; in a run in real
+    time it detects the markers off the tick thread)."""
     if "vision" not in leaf.context.services:
         raise NodeFailure("no vision service: this backend has no camera (configure one with BT_RUNTIME_CAMERA "
                           "for the real arm; the simulated cell always has its wrist camera)")
     vision = leaf.context.services["vision"]
     refresh = getattr(vision, "refresh", None)
     if refresh is not None:
-        refresh()
+        refresh(background=leaf.context.clock.realtime)
     return vision
 
 

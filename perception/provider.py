@@ -17,6 +17,7 @@ A backend that already has a "vision" service (a remote one on the bus) keeps it
 from __future__ import annotations
 
 import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 from bt_runtime.errors import UserError
@@ -38,12 +39,35 @@ class LockstepVision(VisionService):
         super().__init__(camera, glossary, **kwargs)
         self.period = period
         self._last_step: float | None = None
+        self._detector: ThreadPoolExecutor | None = None
+        self._detecting: Future | None = None
 
-    def refresh(self) -> None:
+    def refresh(self, background: bool = False) -> None:
+        """Take a frame if the latest is older than `period` and process it. `background` (a run in real
+        time): the frame is rendered here, on the caller's thread, which also steps the simulation, and
+        the markers are detected in a thread of their own, one frame at a time, so that the tick is not
+        held for the detection; the objects are updated when it ends. Otherwise all at once, so that a
+        stepped run repeats exactly."""
+        if self._detecting is not None and self._detecting.done():
+            done, self._detecting = self._detecting, None
+            done.result()   # a failed detection is raised here, on the caller's thread
         now = self.now()
-        if self._last_step is None or not 0 <= now - self._last_step < self.period - 1e-9:  # or time went back
+        if self._last_step is not None and 0 <= now - self._last_step < self.period - 1e-9:  # time may go back
+            return
+        if not background:
             self._last_step = now
             self.step()
+        elif self._detecting is None:
+            self._last_step = now
+            if self._detector is None:
+                self._detector = ThreadPoolExecutor(max_workers=1, thread_name_prefix="marker-detector")
+            self._detecting = self._detector.submit(self.process, self.camera.read())
+
+    def close(self) -> None:
+        if self._detector is not None:
+            self._detector.shutdown(wait=True)
+            self._detector = None
+        super().close()
 
 
 def _option(options: dict[str, Any], key: str, env: str) -> Any:

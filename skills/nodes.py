@@ -44,11 +44,12 @@ from drivers.motion import (
     TrajectoryRefused,
     check_trajectory,
     closing_for,
-    command_gripper,
     commanded_pose,
-    move_slow_enough,
+    gripper_step,
+    move_step,
     pose_parts,
     retime,
+    trajectory_step,
 )
 
 from .trajectory import min_jerk
@@ -203,9 +204,6 @@ class Skill(MotionLeaf):
             log.debug("%s: model not prepared before the run: %s", self.name, exc)
 
     def plan(self):
-        return self._steps_from(self._request())
-
-    def background_plan(self):
         request = self._request()
         return lambda: list(self._steps_from(request))
 
@@ -225,14 +223,13 @@ class Skill(MotionLeaf):
         # the motion's own first pose: `start` when given, the recorded one for a replay (which ignores it)
         first = (parts[0].position[0], parts[0].orientation[0])
         if not near(first, r.here):
-            yield "to start", lambda: move_slow_enough(r.robot, *first)
-        yield r.skill, lambda: r.robot.execute(parts[0])
+            yield move_step("to start", r.robot, *first)
+        yield trajectory_step(r.skill, r.robot, parts[0])
         if event is not None:
-            def grip():   # on the tick thread: the glossary's closing for `object` (else fully), or open
-                closing = (closing_for(self.context, r.object) if r.object else 0) if event else GRIPPER_OPEN
-                return command_gripper(r.robot, closing)
-            yield f"{r.skill}: gripper {'close' if event else 'open'}", grip
-            yield r.skill, lambda: r.robot.execute(parts[1])
+            def closing():   # the glossary's closing for `object` (else fully), or open
+                return (closing_for(self.context, r.object) if r.object else 0) if event else GRIPPER_OPEN
+            yield gripper_step(f"{r.skill}: gripper {'close' if event else 'open'}", r.robot, closing)
+            yield trajectory_step(r.skill, r.robot, parts[1])
 
     def _duration(self, model) -> float:
         if self.has("cycles"):

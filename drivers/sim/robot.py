@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from .. import gripper, kinematics
 from ..execution import TcpTrajectory, as_path, check_trajectory, plan_move, retime, stop_path
-from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
+from ..robot import Limits, Motion, Prepared, Robot, RobotError, RobotState, TrajectoryRefused
 from .cell import CONTROL_DT, SimCell, quat_xyzw
 
 START_TOLERANCE = (0.01, 0.05)  # m, rad: how far a trajectory may start from the commanded pose
@@ -49,11 +49,16 @@ class SimRobot(Robot):
         return kinematics.fk(self._q_cmd)
 
     def execute(self, trajectory) -> Motion:
-        if self._segment is not None:
-            raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
+        self._refuse_if_moving()
+        return self.start(self.prepare(trajectory))
+
+    def prepare(self, trajectory) -> Prepared:
+        """Check `trajectory`, resample it at the control period and solve its joint path from the joints
+        commanded now; `start` uses that path while the commanded joints stay the same."""
         path = as_path(trajectory)
         check_trajectory(path, self.limits, at_rest=False)   # retimed below: from and to rest
-        p0, o0 = self.commanded_pose()
+        q_from = self._q_cmd.copy()
+        p0, o0 = kinematics.fk(q_from)
         dist = float(np.linalg.norm(path.position[0] - p0))
         angle = float((Rotation.from_quat(path.orientation[0]) * Rotation.from_quat(o0).inv()).magnitude())
         if dist > START_TOLERANCE[0] or angle > START_TOLERANCE[1]:
@@ -61,8 +66,19 @@ class SimRobot(Robot):
                                     f"the current TCP pose (tolerance {START_TOLERANCE[0] * 1000:.0f} mm, "
                                     f"{np.degrees(START_TOLERANCE[1]):.0f} deg); move_to its start first")
         dense = retime(path, self.limits, CONTROL_DT)
-        q = check_trajectory(dense, self.limits, q_start=self._q_cmd)
+        q = check_trajectory(dense, self.limits, q_start=q_from)
+        return Prepared(self, path, (q_from, dense, q))
+
+    def start(self, prepared: Prepared) -> Motion:
+        self._refuse_if_moving()
+        if prepared.robot is not self or prepared.plan is None or not np.array_equal(prepared.plan[0], self._q_cmd):
+            prepared = self.prepare(prepared.trajectory)   # not ours, or the arm was commanded since
+        _, dense, q = prepared.plan
         return self._start(dense, q)
+
+    def _refuse_if_moving(self) -> None:
+        if self._segment is not None:
+            raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
 
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
         return self.execute(plan_move(self.commanded_pose(), (position, orientation), self.limits, speed, acc,

@@ -18,10 +18,12 @@ GOAL = (np.array([0.45, 0.0, 0.3]), DOWN)
 
 
 def refused_quickly(call, match: str) -> None:
-    started = time.perf_counter()
+    """Refused within 0.1 s of this thread's CPU (wall time on a loaded machine includes waiting for a core;
+    sampling what is refused would take seconds of CPU)."""
+    started = time.thread_time()
     with pytest.raises(TrajectoryRefused, match=match):
         call()
-    assert time.perf_counter() - started < 0.1
+    assert time.thread_time() - started < 0.1
 
 
 @pytest.mark.parametrize("speed, acc, match", [

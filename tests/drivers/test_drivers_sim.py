@@ -79,6 +79,21 @@ def test_limit_violations_refused_and_nothing_moves(cell, robot):
     assert not robot.state().moving
 
 
+def test_a_prepared_trajectory_starts_as_checked_and_a_stale_one_is_checked_again(cell, robot):
+    p0, o0 = robot.commanded_pose()
+    there = plan_move((p0, o0), (p0 + [0.0, 0.08, 0.0], o0), robot.limits)
+    prepared = robot.prepare(there)            # checked and solved; nothing moves
+    cell.step(0.2)
+    assert not robot.state().moving
+    run(cell, prepared.start())
+    np.testing.assert_allclose(robot.commanded_pose()[0], p0 + [0.0, 0.08, 0.0], atol=1e-6)
+    back = robot.prepare(plan_move(robot.commanded_pose(), (p0, o0), robot.limits))
+    run(cell, robot.move_to(p0 + [0.0, 0.08, 0.05], o0))   # the arm is commanded elsewhere meanwhile
+    with pytest.raises(TrajectoryRefused, match="from the current TCP pose"):
+        back.start()                           # its start is no longer where the arm is: refused
+    assert not robot.state().moving
+
+
 def test_singularity_refused():
     q = kinematics.HOME.copy()
     q[4] = 0.02

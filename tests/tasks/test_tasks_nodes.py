@@ -1,6 +1,8 @@
 """The robot nodes against the MuJoCo cell: a halted Skill stops the arm, gripper/IsHolding semantics,
 clear failures without a camera, and the Skill's motion shaping."""
 
+import threading
+
 import numpy as np
 import pytest
 from py_trees.common import Status
@@ -77,6 +79,26 @@ def test_in_real_time_a_skill_plans_off_the_tick_thread_and_a_halt_while_plannin
     tree.root.stop(Status.INVALID)
 
 
+def test_in_real_time_a_move_is_checked_off_the_tick_thread_and_started_on_it(sim, tree_of, monkeypatch):
+    from drivers import kinematics
+    solved_in, ik_path = [], kinematics.ik_path
+    monkeypatch.setattr(kinematics, "ik_path", lambda *a, **k: solved_in.append(threading.current_thread()) or ik_path(*a, **k))
+    robot, paced = sim.services["robot"], PacedClock(sim.clock)
+    p, o = robot.commanded_pose()
+    tree = tree_of(f"MoveTo: {{pose: {{position: {(p + [0.0, 0.1, 0.0]).tolist()}, orientation: {o.tolist()}}}}}",
+                   Backend(paced, sim.services))
+    tree.tick()
+    assert tree.root.feedback_message == "planning" and not robot.state().moving
+    for _ in range(100):
+        paced.wait(0.02)
+        tree.tick()
+        if robot.state().moving:
+            break
+    assert robot.state().moving and tree.root.feedback_message.startswith("move: ")
+    assert solved_in and threading.main_thread() not in solved_in   # every IK check ran in the planner
+    tree.root.stop(Status.INVALID)
+
+
 def test_a_refused_move_fails_the_node_with_the_refusal(sim, tree_of):
     tree = tree_of("MoveTo: {pose: {position: [1.5, 0.0, 0.2]}}", sim)
     tick(tree, sim)
@@ -109,6 +131,26 @@ def test_locate_finds_the_cube_where_the_simulator_has_it(sim, tree_of):
     found = np.array(tree.blackboard.get("/p")["position"])
     truth = sim.services["sim"].object_pose("red_cube")[0]
     assert np.linalg.norm(found - truth) < 0.01
+
+
+def test_in_real_time_vision_detects_off_the_tick_thread_and_still_locates_the_cube(sim, tree_of, monkeypatch):
+    from perception import service
+    detected_in, detect = [], service.detect_markers
+    monkeypatch.setattr(service, "detect_markers",
+                        lambda *a, **k: detected_in.append(threading.current_thread()) or detect(*a, **k))
+    paced = PacedClock(sim.clock)
+    tree = tree_of("Sequence: {children: [MoveTo: {pose: {position: [0.36, -0.22, 0.40], orientation: "
+                   "[0.7071, -0.7071, 0.0, 0.0]}}, LocateObject: {object: red_cube, out: '{p}'}]}",
+                   Backend(paced, sim.services))
+    for _ in range(400):
+        tree.tick()
+        if tree.root.status != Status.RUNNING:
+            break
+        paced.wait(0.02)
+    assert tree.root.status == Status.SUCCESS, tree.root.tip().feedback_message
+    assert detected_in and threading.main_thread() not in detected_in
+    truth = sim.services["sim"].object_pose("red_cube")[0]
+    assert np.linalg.norm(np.array(tree.blackboard.get("/p")["position"]) - truth) < 0.01
 
 
 def test_gripper_event_and_via_point():
