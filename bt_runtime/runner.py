@@ -7,10 +7,16 @@ interrupt a tick that runs past them, and a signal one still running `STOP_GRACE
 the process exits. Observers (the flight recorder, the status publisher) see every tick. A service with
 an `on_tick()` method is called after every tick, in the ticking thread (the remote robot renews its
 lease there, so a stalled tick loop lets the lease expire and the driver stop the arm).
+
+While the tree ticks, the objects the process held when it started (the tree, models, the simulator's
+and the bus's Python side) are frozen out of garbage collection (`gc.freeze`): a full collection that
+scans them all took 40 to 100 ms of a tick in `make demo`; the run's own garbage is still collected,
+and all of it is handed back to the collector when the run ends.
 """
 
 from __future__ import annotations
 
+import gc
 import signal
 import threading
 from dataclasses import dataclass
@@ -104,6 +110,7 @@ class Runner:
             self.tree.setup()
             for obs in self.observers:
                 obs.start(self.tree, self.context)
+            gc.freeze()
             hooks = [hook for service in self.context.services.values()
                      if callable(hook := getattr(service, "on_tick", None))]
             while True:
@@ -138,6 +145,7 @@ class Runner:
                 self._alarm = None
             deadlines.clear(self)
             self._restore_signal_handlers(previous)
+            gc.unfreeze()
         return RunResult(status, ticks, self.clock.now(), reason, getattr(self.clock, "overruns", 0))
 
     def _install_signal_handlers(self):

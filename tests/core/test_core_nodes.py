@@ -311,3 +311,22 @@ def test_log_replaces_entries_inside_its_message(tmp_path):
     assert tree.root.feedback_message == "picked cube x2 {literal}"
     tree = build(tmp_path, "root: {Log: {message: 'a {missing} b'}}\n")
     assert tick(tree) == Status.FAILURE and "/missing" in tree.root.feedback_message
+
+
+def test_the_run_freezes_what_existed_before_it_out_of_garbage_collection_and_hands_it_back(tmp_path):
+    import gc
+
+    from bt_runtime.runner import Runner
+
+    class FreezeSeen:
+        counts: list[int] = []
+
+        def start(self, tree, context): ...
+        def tick(self, tree, tick_count, now): self.counts.append(gc.get_freeze_count())
+        def stop(self, tree, status): ...
+
+    tree = build(tmp_path, "root: {Wait: {seconds: 0.1}}")
+    before = gc.get_freeze_count()
+    Runner(tree, rate=50, time_limit=5, observers=[FreezeSeen()]).run()
+    assert min(FreezeSeen.counts) > before   # a full collection during a tick skips the tree, the models...
+    assert gc.get_freeze_count() == 0        # ...and after the run they are collectable again
