@@ -16,15 +16,19 @@ _SOURCES = {"Learner": "base", "BehaviorCloning": "bc", "POSE_COLUMNS": "demos",
             "SkillError": "errors", "GMMGMR": "gmm", "load_model": "model_io", "read_metadata": "model_io",
             "Replay": "replay", "RhythmicDMP": "rhythmic", "Trajectory": "trajectory"}
 
-__all__ = sorted([*_SOURCES, "METHODS", "metrics"])
+# method name -> its learner's class: the one list of methods (the Skill node's choices, train, models)
+_METHOD_CLASSES = {"dmp": "DMP", "gmm": "GMMGMR", "bc": "BehaviorCloning", "replay": "Replay",
+                   "rhythmic": "RhythmicDMP"}
+METHOD_NAMES = tuple(_METHOD_CLASSES)
+
+__all__ = sorted([*_SOURCES, "METHODS", "METHOD_NAMES", "metrics"])
 
 
 def __getattr__(name: str):
     if name in _SOURCES:
         value = getattr(import_module(f".{_SOURCES[name]}", __name__), name)
     elif name == "METHODS":
-        value = {cls.method: cls for cls in (__getattr__(n) for n in ("DMP", "GMMGMR", "BehaviorCloning",
-                                                                       "RhythmicDMP", "Replay"))}
+        value = {method: __getattr__(cls) for method, cls in _METHOD_CLASSES.items()}
     elif name == "metrics":
         value = import_module(".metrics", __name__)
     else:

@@ -52,10 +52,10 @@ from drivers.motion import (
     trajectory_step,
 )
 
+from . import METHOD_NAMES
 from .trajectory import min_jerk
 
 DT = 0.01
-METHODS = ("dmp", "gmm", "bc", "replay", "rhythmic")
 EVENT_MIN_CHANGE = 100   # vendor units: a smaller change of the gripper profile is no gripper event
 TILT_REST = np.radians(3.0)
 START_TOLERANCE = (0.005, np.radians(1.0))  # m, rad: a motion starting further from the arm is moved to first
@@ -179,7 +179,7 @@ def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
 
 @register_node("Skill", kind="action", params=[
     Param("skill", "string", required=True, doc="skill name: its model is models/<skill>_<method>.npz"),
-    Param("method", "string", default="dmp", choices=METHODS, doc="learning method"),
+    Param("method", "string", default="dmp", choices=METHOD_NAMES, doc="learning method"),
     Param("goal", "pose", doc="pose of the gripper event (anchor event) or of the end; without an orientation "
                               "the tool keeps its own; default: the demonstrations' mean goal"),
     POSE_OFFSET,

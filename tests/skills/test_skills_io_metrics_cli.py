@@ -146,6 +146,15 @@ def test_docs_list_every_hyperparameter():
         assert listed == set(hyperparameters(cls)), method
 
 
+def test_every_method_is_named_once_for_the_library_and_the_skill_node():
+    import skills.nodes  # noqa: F401 - registers Skill
+    from bt_runtime.registry import REGISTRY
+
+    assert all(cls.method == name for name, cls in skills.METHODS.items())   # a model file names its class
+    method = REGISTRY.get("Skill").params["method"]
+    assert tuple(method.choices) == skills.METHOD_NAMES == tuple(skills.METHODS)
+
+
 def test_oscillation_metrics_measure_frequency_and_amplitude_under_a_lift():
     from skills.preprocess import resample
     from skills.rhythmic import measure_oscillation
