@@ -30,11 +30,12 @@ class Backend:
 
     def close(self) -> None:
         """Release what the backend holds, the last added first (a service may use those added before
-        it); the runner has already halted the tree (and stopped the arm)."""
+        it), then the clock's steppers; the runner has already halted the tree (and stopped the arm)."""
         for service in reversed(list(self.services.values())):
             close = getattr(service, "close", None)
             if callable(close):
                 close()
+        self.clock.close()
 
 
 def settings(options: dict[str, Any]) -> dict[str, Any]:

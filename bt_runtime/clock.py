@@ -18,6 +18,9 @@ class Clock:
     def wait(self, period: float) -> None:
         raise NotImplementedError
 
+    def close(self) -> None:
+        """Let go of what the clock holds (nothing here; a SteppedClock's steppers)."""
+
 
 class WallClock(Clock):
     """Real time: `wait` sleeps to hold the period and counts the ticks that overran it."""
@@ -57,6 +60,12 @@ class SteppedClock(Clock):
 
     def add_stepper(self, stepper: Callable[[float], None]) -> None:
         self._steppers.append(stepper)
+
+    def close(self) -> None:
+        """Drop the steppers (their backend is closed). A stepper that reads this clock (the simulated
+        person does, through its HRI channel) makes a reference cycle that kept a closed cell, MuJoCo's
+        model and data with it, until a full garbage collection: the soak's memory grew by them."""
+        self._steppers.clear()
 
     def now(self) -> float:
         return self._t
