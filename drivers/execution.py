@@ -222,10 +222,13 @@ def _ruckig_1d(vmax: float, amax: float, jmax: float, dt: float) -> np.ndarray:
     return np.array([traj.at_time(float(ti))[0][0] for ti in times])
 
 
-def stop_path(position, orientation, velocity, angular_velocity, limits: Limits, dt: float = 0.01) -> TcpTrajectory:
+def stop_path(position, orientation, velocity, angular_velocity, limits: Limits, dt: float = 0.01,
+              ramp_s: float | None = None) -> TcpTrajectory:
     """Jerk-limited deceleration to rest from a TCP state: straight on along the velocity, and about the
     angular velocity's axis, each speed brought to zero by ruckig (velocity interface) at the full linear
-    and angular acceleration and jerk limits."""
+    and angular acceleration and jerk limits. With `ramp_s` (an emergency stop) the jerk is whatever
+    reaches each acceleration limit within `ramp_s` seconds (at least the configured jerk): from 0.1 m/s
+    at 1.5 m/s^2 the arm rests in 0.08 s instead of 0.2 s, the acceleration limits kept."""
     velocity, omega = np.asarray(velocity, dtype=float), np.asarray(angular_velocity, dtype=float)
     speed, spin = float(np.linalg.norm(velocity)), float(np.linalg.norm(omega))
     inp = InputParameter(2)
@@ -236,6 +239,8 @@ def stop_path(position, orientation, velocity, angular_velocity, limits: Limits,
     inp.max_velocity = [max(limits.max_tcp_speed, speed) * 2, max(limits.max_angular_speed, spin) * 2]
     inp.max_acceleration = [limits.max_tcp_acc, limits.max_angular_acc]
     inp.max_jerk = [limits.max_tcp_jerk, limits.max_angular_acc * ANGULAR_JERK_PER_ACC]
+    if ramp_s is not None:
+        inp.max_jerk = [max(jerk, acc / ramp_s) for jerk, acc in zip(inp.max_jerk, inp.max_acceleration, strict=True)]
     traj = Trajectory(2)
     if Ruckig(2).calculate(inp, traj) not in (Result.Working, Result.Finished):
         raise TrajectoryRefused("ruckig could not plan the stop")

@@ -39,7 +39,7 @@ FINISHED_MOTIONS_KEPT_S = 2.0  # a finished motion stays in the state messages t
 QUERY_TIMEOUT_S = 2.0          # a RemoteRobot's wait for the driver's reply to a command
 # The lease expires (and the arm stops) after this long without a heartbeat: with heartbeats every tick (20 ms
 # at 50 Hz) the longest gap seen was 91 ms, 176 ms with three busy processes beside the runner on 2 cores;
-# braking from 0.1 m/s takes about 0.2 s more, so a frozen runner's arm rests within 0.5 s.
+# the emergency stop from 0.1 m/s takes under 0.1 s more, so a frozen runner's arm rests within 0.5 s.
 WATCHDOG_S = 0.3
 HEARTBEAT_S = 0.01             # a RemoteRobot sends a heartbeat at most this often: every tick up to 100 Hz
 STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
@@ -109,9 +109,14 @@ class RobotServer:
             lease = self.lease
             if lease is not None and key.rsplit("/", 1)[-1] == lease.id:
                 log.warning("the bus session of %s ended: its lease ends, stopping the arm", lease.holder)
-                self.robot.stop()
+                self._stop_at_once()
                 self._end_lease("ended with its bus session and the arm was stopped")
                 self.watchdog_stops += 1
+
+    def _stop_at_once(self) -> None:
+        """The arm's emergency stop where it has one (`emergency_stop`: the simulated arm brakes at its
+        acceleration limits without the jerk ramp), else `stop()`: for a lease that ended unasked."""
+        getattr(self.robot, "emergency_stop", self.robot.stop)()
 
     def _holds(self, token: Any) -> bool:
         return self.lease is not None and isinstance(token, str) and hmac.compare_digest(token, self.lease.token)
@@ -223,7 +228,7 @@ class RobotServer:
             if lease is not None and now - lease.heard > self.watchdog_s and now >= self._grace_until:
                 silent = now - lease.heard
                 log.warning("watchdog: no word from %s for %.2f s, its lease expired: stopping the arm", lease.holder, silent)
-                self.robot.stop()
+                self._stop_at_once()
                 self._end_lease(f"expired (no heartbeat for {silent:.2f} s) and the arm was stopped")
                 self.watchdog_stops += 1
             state = self.robot.state()

@@ -69,8 +69,16 @@ class SimRobot(Robot):
                                       CONTROL_DT))
 
     def stop(self) -> None:
+        self._brake(emergency=False)
+
+    def emergency_stop(self) -> None:
+        """Brake at the acceleration limits, reached within one control period rather than along the jerk
+        limit (the driver's watchdog and a lost lease holder stop the arm so); overrides a stop() under way."""
+        self._brake(emergency=True)
+
+    def _brake(self, emergency: bool) -> None:
         seg = self._segment
-        if seg is None or seg.get("stopping"):
+        if seg is None or (seg.get("stopping") and (seg.get("emergency") or not emergency)):
             return
         path, tau = seg["path"], self.cell.time - seg["t0"]
         i = int(np.clip(np.searchsorted(path.t, tau), 1, len(path.t) - 1))
@@ -79,7 +87,7 @@ class SimRobot(Robot):
         rots = Rotation.from_quat(path.orientation[[i - 1, i]])
         w = (rots[1] * rots[0].inv()).as_rotvec() / dt
         p, o = kinematics.fk(self._q_cmd)
-        brake = stop_path(p, o, v, w, self.limits, CONTROL_DT)
+        brake = stop_path(p, o, v, w, self.limits, CONTROL_DT, ramp_s=CONTROL_DT if emergency else None)
         q = np.empty((len(brake.t), 6))
         q_prev = self._q_cmd
         for k in range(len(brake.t)):
@@ -93,7 +101,7 @@ class SimRobot(Robot):
             self._q_cmd, self._segment = q[-1], None
             return
         self._start(brake, q)
-        self._segment["stopping"] = True
+        self._segment.update(stopping=True, emergency=emergency)
 
     def _start(self, path: TcpTrajectory, q: np.ndarray) -> Motion:
         motion = Motion(duration=path.duration)
