@@ -354,7 +354,7 @@ def corrupt_model(cell: Cell) -> dict:
     cell.start("skill", env={"BT_RUNTIME_MODELS": str(models), "BT_RUNTIME_DEMOS": str(demos)})
     result = cell.finish()
     moved = any(m for t, m in cell.states if t >= t0)
-    return {"rest": None, "moved": moved, **result, "cause": (result["cause"] or "").replace(str(models), "MODELS")}
+    return {"rest": None, "moved": moved, **result}
 
 
 FAULTS: dict[str, tuple[str, Callable[[Cell], dict]]] = {
@@ -374,13 +374,15 @@ FAULTS: dict[str, tuple[str, Callable[[Cell], dict]]] = {
 
 def measure(name: str) -> dict:
     """Inject fault `name` into a fresh cell; what was measured (rest, react: seconds or None; code, cause,
-    summary, end: the runner's outcome; and what the fault adds)."""
+    summary, end: the runner's outcome; and what the fault adds). The run's temporary folder reads WORK in
+    the texts (the table stays the same from run to run)."""
     with tempfile.TemporaryDirectory() as work:
         cell = Cell(Path(work))
         try:
-            return FAULTS[name][1](cell)
+            got = FAULTS[name][1](cell)
         finally:
             cell.close()
+    return {key: value.replace(work, "WORK") if isinstance(value, str) else value for key, value in got.items()}
 
 
 def seconds(value: float | None) -> str:

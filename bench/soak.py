@@ -5,9 +5,10 @@ services), the tree built on it, run to the end by the Runner with the flight re
 closed. The tree moves the arm, closes and opens the gripper and waits (bench/soak_tree.yaml). The
 baseline, in the same run, is the backend alone made and closed as often (MuJoCo's and the services'
 share). Prints resident memory after a warm-up and at the end, the growth per episode, and the ratio
-of the episodes' growth to the baseline's. Goal: under 10 MB of growth over 1000 episodes.
+of the episodes' growth to the baseline's. Goal: under 10 MB of growth over 1000 episodes. With `--out`
+the figures replace the soak section of that markdown file (docs/faults.md), so they come from here only.
 
-    python bench/soak.py [--episodes 1000] [--warmup 20]
+    python bench/soak.py [--episodes 1000] [--warmup 20] [--out docs/faults.md]
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from bt_runtime.runner import Runner  # noqa: E402
 from bt_runtime.treefile import read_tree  # noqa: E402
 
 TREE = Path(__file__).with_name("soak_tree.yaml")
+START, STOP = "<!-- soak: bench/soak.py -->", "<!-- end of the soak -->"  # the section --out replaces
 
 
 def rss_mb() -> float:
@@ -71,26 +73,60 @@ def soak(step, episodes: int, warmup: int) -> tuple[float, float, float]:
     return before, rss_mb(), (time.perf_counter() - started) / episodes
 
 
+def count(text: str) -> int:
+    """A positive whole number of an option; one clear message (exit status 2) otherwise."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"a whole number of at least 1, got {text!r}")
+    return value
+
+
+def report(episodes: int, baseline: tuple[float, float, float], run: tuple[float, float, float],
+           load: tuple[float, float]) -> list[str]:
+    """The soak's figures as markdown lines: both growths, per episode, the goal, and the machine's load."""
+    (b0, b1, bt), (e0, e1, et) = baseline, run
+    base, grow = b1 - b0, e1 - e0
+    ratio = f"{grow / base:.2f}" if abs(base) > 0.05 else "n/a (the baseline grew less than 0.05 MB)"
+    return [
+        f"- episodes (tree run, recorded) x{episodes}: resident memory {e0:.1f} -> {e1:.1f} MB, growth "
+        f"**{grow:+.2f} MB** ({grow * 1024 / episodes:+.1f} kB per episode), {et:.2f} s each",
+        f"- baseline (the backend made and closed, no tree) x{episodes}: {b0:.1f} -> {b1:.1f} MB, growth "
+        f"{base:+.2f} MB, {bt * 1000:.0f} ms each",
+        f"- growth ratio episodes / baseline: {ratio}",
+        f"- goal, under 10 MB over 1000 episodes: {'met' if grow * 1000 / episodes < 10 else 'NOT met'}",
+        f"- load average (1 min) at the start and the end: {load[0]:.1f}, {load[1]:.1f} (2 cores)",
+    ]
+
+
+def write_section(path: Path, lines: list[str]) -> None:
+    """Replace the text between the soak markers of `path` (checked before the run) with `lines`."""
+    head, rest = path.read_text().split(START)
+    path.write_text("\n".join([head + START, *lines, STOP]) + rest.split(STOP)[1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=1000)
-    parser.add_argument("--warmup", type=int, default=20)
+    parser.add_argument("--episodes", type=count, default=1000)
+    parser.add_argument("--warmup", type=count, default=20)
+    parser.add_argument("--out", type=Path, help="write the figures into this markdown file's soak section")
     args = parser.parse_args()
+    if args.out and not (args.out.is_file() and {START, STOP} <= set(args.out.read_text().splitlines())):
+        parser.error(f"--out {args.out}: not a markdown file with a soak section (the lines {START} and {STOP})")
     doc = read_tree(TREE)
     log = Path(os.environ.get("TMPDIR", "/tmp")) / f"soak-{os.getpid()}.jsonl"
+    load = os.getloadavg()[0]
     try:
-        b0, b1, bt = soak(backend_only, args.episodes, args.warmup)
-        e0, e1, et = soak(lambda i: episode(doc, i, log), args.episodes, args.warmup)
+        baseline = soak(backend_only, args.episodes, args.warmup)
+        run = soak(lambda i: episode(doc, i, log), args.episodes, args.warmup)
     finally:
         log.unlink(missing_ok=True)
-    base, grow = b1 - b0, e1 - e0
-    print(f"baseline (backend made and closed) x{args.episodes}: {b0:.1f} -> {b1:.1f} MB, growth {base:+.2f} MB, "
-          f"{bt * 1000:.0f} ms each")
-    print(f"episodes (tree run, recorded)     x{args.episodes}: {e0:.1f} -> {e1:.1f} MB, growth {grow:+.2f} MB "
-          f"({grow * 1024 / args.episodes:+.1f} kB per episode), {et:.2f} s each")
-    print(f"growth ratio episodes / baseline: {grow / base:.2f}" if abs(base) > 0.05 else
-          "growth ratio: baseline grew less than 0.05 MB")
-    print(f"goal: under 10 MB over 1000 episodes: {'met' if grow * 1000 / args.episodes < 10 else 'NOT met'}")
+    lines = report(args.episodes, baseline, run, (load, os.getloadavg()[0]))
+    print("\n".join(lines))
+    if args.out:
+        write_section(args.out, lines)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ import faults  # noqa: E402
 
 CHECKS = {
     "runner killed": lambda r: r["rest"] is not None and r["rest"] < 0.5,
-    "runner frozen": lambda r: r["rest"] is not None and r["rest"] < 1.0,  # the lease (0.5 s), then the stop
+    "runner frozen": lambda r: r["rest"] is not None and r["rest"] < 0.5,  # the lease (0.3 s), then the emergency stop
     # zenoh sees the closed link at once (driver gone) or the state goes stale (0.4 s): driver silent
     "bus link lost": lambda r: r["rest"] < 0.5 and r["react"] < 0.5 and "driver " in r["cause"],
     "driver killed": lambda r: r["react"] < 0.5 and "driver gone" in r["cause"],
