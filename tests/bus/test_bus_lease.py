@@ -17,7 +17,7 @@ from bt_runtime import Runner, load_tree
 from bt_runtime.bus import Bus
 from bt_runtime.clock import WallClock
 from bt_runtime.context import Context
-from drivers.remote import RemoteRobot
+from drivers.remote import WATCHDOG_S, RemoteRobot
 from drivers.robot import RobotError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -114,7 +114,9 @@ root:
     blocked = core_test_nodes.BLOCKED[0]
     assert any(m for t, m in moving if t < blocked), "the arm never moved before the block"
     at_rest = next(t for t, m in moving if t > blocked and not m) - blocked
-    assert 0.4 < at_rest < 1.0, f"the arm came to rest {at_rest:.2f} s into the 1.5 s block"
+    # not before the lease expired (the last heartbeat came at most a tick before the block); the emergency
+    # stop from 0.04 m/s then takes 0.04 s
+    assert WATCHDOG_S < at_rest < 1.0, f"the arm came to rest {at_rest:.2f} s into the 1.5 s block"
     assert result.status.name == "FAILURE"
     feedback = [n.feedback_message for n in tree.root.iterate() if n.name == "MoveTo"]
     assert feedback and "move stopped" in feedback[0], feedback
