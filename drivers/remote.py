@@ -114,9 +114,9 @@ class RobotServer:
                 self.watchdog_stops += 1
 
     def _stop_at_once(self) -> None:
-        """The arm's emergency stop where it has one (`emergency_stop`: the simulated arm brakes at its
-        acceleration limits without the jerk ramp), else `stop()`: for a lease that ended unasked."""
-        getattr(self.robot, "emergency_stop", self.robot.stop)()
+        """The arm's emergency stop (the simulated arm brakes at its acceleration limits without the jerk
+        ramp; other drivers stop): for a lease that ended unasked."""
+        self.robot.emergency_stop()
 
     def _holds(self, token: Any) -> bool:
         return self.lease is not None and isinstance(token, str) and hmac.compare_digest(token, self.lease.token)

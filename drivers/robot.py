@@ -131,6 +131,10 @@ class Robot(ABC):
     def stop(self) -> None:
         """Decelerate to rest within the acceleration limits and cancel the current motion."""
 
+    def emergency_stop(self) -> None:
+        """Stop as fast as the limits allow (a lease lost unasked); a driver without a faster brake stops."""
+        self.stop()
+
     @abstractmethod
     def gripper(self, position: float) -> Motion:
         """Command the gripper (0 closed .. 850 open); returns at once."""
