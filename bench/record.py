@@ -129,9 +129,9 @@ def write_mcap(path, samples) -> None:
     t0 = time.time_ns()
     for t, joints, gripper, position, quaternion in samples:
         recorder._log_ns = t0 + int(t * 1e9)
-        recorder.put("/robot/joints", {"time": t, "name": mcap_recorder.JOINTS, "position": joints})
-        recorder.put("/robot/gripper", {"time": t, "position": gripper})
-        recorder._transform("tcp", position, quaternion)
+        recorder.defer("/robot/joints", mcap_recorder._joints, t, joints)
+        recorder.defer("/robot/gripper", mcap_recorder._gripper, t, gripper)
+        recorder.defer("/tf", mcap_recorder._transform, "tcp", position, quaternion)
     recorder.close()
 
 

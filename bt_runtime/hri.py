@@ -87,7 +87,11 @@ class HriChannel:
 
     def add_listener(self, fn: Callable[[Request], None]) -> None:
         """Call `fn(request)` when a request opens and when it closes (in the thread that did it)."""
-        self._listeners.append(fn)
+        self._listeners = [*self._listeners, fn]
+
+    def remove_listener(self, fn: Callable[[Request], None]) -> None:
+        """Stop calling `fn` (added by `add_listener`)."""
+        self._listeners = [f for f in self._listeners if f != fn]
 
     def _notify(self, req: Request) -> None:
         for fn in self._listeners:

@@ -13,34 +13,39 @@ Topics, every message JSON with a JSON Schema:
   /vision/objects `{time, objects, unknown_ids}`: the vision service's snapshot after each frame
   /hri            each request to the person when it opens and when it closes (confirmed, refused,
                   expired, withdrawn), with who answered and why
-  /trajectory/planned   `foxglove.PosesInFrame`: each trajectory handed to the robot's `execute` (a
-                  skill's, MoveTo's plan) when the robot accepts it; a `move_to` the driver plans itself
-                  (the xArm's) as its start and target, the straight line the driver follows
+  /trajectory/planned   `foxglove.PosesInFrame`: each motion the robot accepted, as its trajectory
+                  listeners hear of it (drivers/robot.py): the trajectory handed to `execute` (a skill's,
+                  MoveTo's plan), a pose every PATH_PERIOD of its time and its last; a `move_to` the
+                  driver plans itself (the xArm's) as its start and target
   /trajectory/executed  `foxglove.PosesInFrame`: the TCP poses sampled while that motion ran, published
                   when it ends (done, stopped, failed) or when the recording closes
 Camera and objects come from a vision service of this process that offers `add_listener` and
 `debug_jpeg` (perception's VisionService); with vision on the bus (a `services["bus"]` and a vision
 service without listeners: `serve vision`, `serve driver --sim --vision`, `xarm-emulator --vision`) the
 objects messages are recorded from the bus instead (there are no frames in this process then).
-Messages are appended to a list on the tick thread (and the threads of vision, the bus and the driver's
-server); a thread of the recorder's own takes the list every WRITE_PERIOD and writes it, so that a tick
-neither waits for the disk nor wakes a thread per message.
+The calling threads (the tick thread; vision's, the bus's and the driver's server's) only append a message's
+parts to a list; a thread of the recorder's own takes the list every WRITE_PERIOD, encodes the messages
+(JSON, base64) and writes them, so that a tick neither encodes, nor waits for the disk, nor wakes a thread
+per message. The camera's JPEG is encoded in the thread that processed the frame (the image with its
+markers drawn is that frame's).
 Log times are the run clock's time after the wall-clock time the run started (ns), so that every topic
 lines up on one timeline; a recording without a tree (`serve driver --record`, `sample_every`) stamps
-the wall clock. The robot is read by duck typing (`state()`, `execute`, `move_to`): the core imports no
-drivers. To see the trajectories, `watch_robot` wraps the robot's `execute` and `move_to` on the
-instance (so the driver's own `move_to` -> `execute` is seen too) and `close` unwraps them.
+the wall clock. The robot is read by duck typing (`state()`, `add_trajectory_listener`): the core imports
+no drivers. `close` removes every listener the recorder added (robot, person, vision, bus).
 """
 
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import logging
 import threading
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from .errors import UserError
 from .jsonsafe import to_jsonable
@@ -90,6 +95,7 @@ log = logging.getLogger("bt_runtime.mcap_recorder")
 JOINTS = [f"joint{i}" for i in range(1, 7)]
 WRITE_PERIOD = 0.1  # s between the writer thread's turns
 STATE_PERIOD = 0.04  # s of run time between the robot's samples in a run (reading the state is most of the cost)
+PATH_PERIOD = 0.02  # s of a planned trajectory's time between the poses recorded of it (50 Hz)
 
 
 def _writer_module():
@@ -146,13 +152,14 @@ class McapRecorder:
         self._sampled_at = -float("inf")  # the run clock's time of the last robot sample
         self._robot = None
         self._motions = _Motions(self)
-        self._undo: list = []             # what close() takes back: listeners, subscriptions, wrappers
+        self._undo: list = []             # what close() takes back: listeners, subscriptions
         self._sampler: threading.Thread | None = None
         self._closing = threading.Event()
         self._path = path
         self._error: BaseException | None = None
-        # the tick thread only appends messages: writing (chunking, compression, the disk) happens here
-        self._pending: list[tuple[int, int, bytes]] = []
+        # the calling threads only append (channel, log time, encoder, its arguments): encoding, chunking,
+        # compression and the disk happen in the writer thread
+        self._pending: list[tuple[int, int, Any, tuple]] = []
         self._pending_lock = threading.Lock()
         self._written = threading.Event()   # set: the writer's last turn
         self._thread = threading.Thread(target=self._write, name="mcap-writer", daemon=True)
@@ -161,10 +168,20 @@ class McapRecorder:
     def _now_ns(self) -> int:
         return time.time_ns() if self._log_ns is None else self._log_ns
 
-    def put_raw(self, topic: str, data: bytes) -> None:
-        item = (self._channels[topic], self._now_ns(), data)
+    def defer(self, topic: str, encode, *args) -> None:
+        """A message on `topic` stamped now, whose bytes the writer thread makes: `encode(log_ns, *args)`."""
+        item = (self._channels[topic], self._now_ns(), encode, args)
         with self._pending_lock:
             self._pending.append(item)
+
+    def put_raw(self, topic: str, data: bytes) -> None:
+        """A message of encoded bytes on `topic`, stamped now."""
+        self.defer(topic, _as_is, data)
+
+    def put(self, topic: str, message: dict[str, Any]) -> None:
+        """A JSON-serialisable message on `topic`, stamped now (encoded in the writer thread: pass what
+        does not change afterwards)."""
+        self.defer(topic, _json, message)
 
     def _write(self) -> None:
         last = False
@@ -173,13 +190,13 @@ class McapRecorder:
             with self._pending_lock:
                 batch, self._pending = self._pending, []
             try:
-                for channel, log_ns, data in batch if self._error is None else ():  # after an error: dropped
-                    self._writer.add_message(channel, log_ns, data, log_ns)
+                for item in batch if self._error is None else ():  # after an error: dropped
+                    self._write_message(*item)
             except BaseException as exc:  # noqa: BLE001 - a full disk, say: reported by close()
                 self._error = exc
 
-    def put(self, topic: str, message: dict[str, Any]) -> None:
-        self.put_raw(topic, json.dumps(message, separators=(",", ":")).encode())
+    def _write_message(self, channel: int, log_ns: int, encode, args: tuple) -> None:
+        self._writer.add_message(channel, log_ns, encode(log_ns, *args), log_ns)
 
     # -- the runner's observer ------------------------------------------------------------------------
     def start(self, tree, context) -> None:
@@ -190,10 +207,10 @@ class McapRecorder:
             self.watch_robot(robot)
         hri = services.get("hri")
         if callable(getattr(hri, "add_listener", None)):
-            hri.add_listener(lambda request: self.put("/hri", to_jsonable(request)))
+            self._listen(hri, self._record_hri)
         vision = services.get("vision")
         if callable(getattr(vision, "add_listener", None)) and callable(getattr(vision, "debug_jpeg", None)):
-            vision.add_listener(lambda snapshot: self._record_vision(vision, snapshot))
+            self._listen(vision, functools.partial(self._record_vision, vision))
         elif vision is not None and "bus" in services:
             self.watch_bus_vision(services["bus"])
         self._events.start(tree, context)
@@ -216,14 +233,21 @@ class McapRecorder:
         self._log_ns = self._t0_ns + int(now * 1e9)
 
     # -- sources --------------------------------------------------------------------------------------
+    def _listen(self, source, fn) -> None:
+        """`source.add_listener(fn)`, removed again by `close` (when the source offers `remove_listener`)."""
+        source.add_listener(fn)
+        remove = getattr(source, "remove_listener", None)
+        if callable(remove):
+            self._undo.append(lambda: remove(fn))
+
     def watch_robot(self, robot) -> None:
-        """Record `robot`'s state at each `record_robot()` and the trajectories its `execute` and
-        `move_to` accept (planned), with the TCP poses sampled while each runs (executed)."""
+        """Record `robot`'s state at each `record_robot()` and, when it takes trajectory listeners (every
+        drivers.robot.Robot does), each motion it accepts (planned) with the TCP poses sampled while it
+        runs (executed)."""
         self._robot = robot
-        for name in ("execute", "move_to"):
-            if callable(getattr(robot, name, None)):
-                setattr(robot, name, self._motions.wrap(robot, name, getattr(robot, name)))
-                self._undo.append(lambda name=name: robot.__dict__.pop(name, None))
+        if callable(getattr(robot, "add_trajectory_listener", None)):
+            robot.add_trajectory_listener(self._motions.accepted)
+            self._undo.append(lambda: robot.remove_trajectory_listener(self._motions.accepted))
 
     def watch_bus_vision(self, bus) -> None:
         """Record the objects messages of a vision process on `bus` (its `keys.vision_objects`)."""
@@ -250,6 +274,7 @@ class McapRecorder:
             self._sampler.join()
         for undo in reversed(self._undo):
             undo()
+        self._undo.clear()
         self._motions.finish_all()
         self._written.set()
         self._thread.join()
@@ -262,29 +287,19 @@ class McapRecorder:
             raise UserError(f"--record {self._path}: writing the recording failed: {self._error}")
 
     # -- messages -------------------------------------------------------------------------------------
-    def _stamp(self) -> dict[str, int]:
-        sec, nsec = divmod(self._now_ns(), 1_000_000_000)
-        return {"sec": sec, "nsec": nsec}
+    def put_poses(self, topic: str, positions, orientations, t=None) -> None:
+        """A path of TCP poses in the base frame as a foxglove.PosesInFrame on `topic`; with its times `t`,
+        a pose every PATH_PERIOD of them (and the last)."""
+        self.defer(topic, _poses, positions, orientations, t)
 
-    def _transform(self, child: str, position, quaternion) -> None:
-        x, y, z = (float(v) for v in position)
-        qx, qy, qz, qw = (float(v) for v in quaternion)
-        self.put("/tf", {"timestamp": self._stamp(), "parent_frame_id": "base", "child_frame_id": child,
-                         "translation": {"x": x, "y": y, "z": z}, "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})
-
-    def put_poses(self, topic: str, positions, orientations) -> None:
-        """A path of TCP poses in the base frame as a foxglove.PosesInFrame on `topic`."""
-        poses = [{"position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
-                  "orientation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])}}
-                 for p, q in zip(positions, orientations, strict=True)]
-        self.put(topic, {"timestamp": self._stamp(), "frame_id": "base", "poses": poses})
+    def _record_hri(self, request) -> None:
+        self.put("/hri", to_jsonable(request))
 
     def _record_vision(self, vision, snapshot: dict) -> None:
         """After each processed frame (in the thread that processed it): the image and the objects."""
         jpeg = vision.debug_jpeg()
         if jpeg is not None:
-            self.put("/camera/wrist", {"timestamp": self._stamp(), "frame_id": "wrist_cam", "format": "jpeg",
-                                       "data": base64.b64encode(jpeg).decode()})
+            self.defer("/camera/wrist", _image, jpeg)
         self._record_objects(snapshot)
 
     def _record_objects(self, snapshot: dict) -> None:
@@ -292,50 +307,82 @@ class McapRecorder:
                                      "unknown_ids": to_jsonable(snapshot.get("unknown_ids", []))})
         for obj in snapshot["objects"]:
             if "position" in obj and "quaternion" in obj:   # a publisher may send positions alone
-                self._transform(obj["name"], obj["position"], obj["quaternion"])
+                self.defer("/tf", _transform, obj["name"], obj["position"], obj["quaternion"])
 
     def record_robot(self) -> None:
         """The watched robot's state now (joints, gripper, the TCP transform); nothing without a robot."""
         if self._robot is None:
             return
-        state = self._robot.state()
-        t = float(state.time)
-        self.put("/robot/joints", {"time": t, "name": JOINTS, "position": [float(q) for q in state.joints]})
-        self.put("/robot/gripper", {"time": t, "position": float(state.gripper)})
-        self._transform("tcp", state.position, state.orientation)
+        state = self._robot.state()   # a snapshot: its arrays are not changed afterwards
+        self.defer("/robot/joints", _joints, state.time, state.joints)
+        self.defer("/robot/gripper", _gripper, state.time, state.gripper)
+        self.defer("/tf", _transform, "tcp", state.position, state.orientation)
         self._motions.sampled(state)
+
+
+# -- encoders: `encode(log_ns, *args) -> bytes`, run in the writer thread --------------------------------
+_dumps = json.JSONEncoder(separators=(",", ":")).encode
+
+
+def _as_is(_log_ns: int, data: bytes) -> bytes:
+    return data
+
+
+def _json(_log_ns: int, message: dict) -> bytes:
+    return _dumps(message).encode()
+
+
+def _stamp(log_ns: int) -> dict[str, int]:
+    sec, nsec = divmod(log_ns, 1_000_000_000)
+    return {"sec": sec, "nsec": nsec}
+
+
+def _joints(_log_ns: int, t, joints) -> bytes:
+    return _dumps({"time": float(t), "name": JOINTS, "position": np.asarray(joints, float).tolist()}).encode()
+
+
+def _gripper(_log_ns: int, t, position) -> bytes:
+    return _dumps({"time": float(t), "position": float(position)}).encode()
+
+
+def _transform(log_ns: int, child: str, position, quaternion) -> bytes:
+    x, y, z = np.asarray(position, float).tolist()
+    qx, qy, qz, qw = np.asarray(quaternion, float).tolist()
+    return _dumps({"timestamp": _stamp(log_ns), "parent_frame_id": "base", "child_frame_id": child,
+                   "translation": {"x": x, "y": y, "z": z}, "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}}).encode()
+
+
+def _poses(log_ns: int, positions, orientations, t) -> bytes:
+    positions, orientations = np.asarray(positions, float), np.asarray(orientations, float)
+    if t is not None and len(t) > 2:
+        slot = np.floor(np.asarray(t, float) / PATH_PERIOD + 1e-6)   # 1e-6: 0.06 / 0.02 is 2.9999...
+        keep = np.flatnonzero(np.diff(slot, prepend=-np.inf) > 0)   # the first pose in each period
+        keep = keep if keep[-1] == len(slot) - 1 else np.append(keep, len(slot) - 1)
+        positions, orientations = positions[keep], orientations[keep]
+    poses = [{"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+             for (x, y, z), (qx, qy, qz, qw) in zip(positions.tolist(), orientations.tolist(), strict=True)]
+    return _dumps({"timestamp": _stamp(log_ns), "frame_id": "base", "poses": poses}).encode()
+
+
+def _image(log_ns: int, jpeg: bytes) -> bytes:
+    return _dumps({"timestamp": _stamp(log_ns), "frame_id": "wrist_cam", "format": "jpeg",
+                   "data": base64.b64encode(jpeg).decode()}).encode()
 
 
 class _Motions:
     """The motions the watched robot accepted: each one's planned path, and its executed one collected
-    from the state samples while it runs. `execute` may come from another thread (the driver's server)."""
+    from the state samples while it runs. A motion may come from another thread (the driver's server)."""
 
     def __init__(self, recorder: McapRecorder):
         self.recorder = recorder
         self._running: list[tuple[Any, list, list]] = []   # (motion, positions, orientations)
         self._lock = threading.Lock()
-        self._executed = threading.local()               # count: executes recorded in this thread
 
-    def wrap(self, robot, name: str, method):
-        """`method` (the robot's `execute` or `move_to`) recording the motion it starts: an execute's
-        trajectory; a move_to's start and target unless it called the (wrapped) execute itself."""
-        def recorded(first, *args, **kwargs):
-            local = self._executed
-            before, state = getattr(local, "count", 0), robot.state()   # where the motion starts
-            motion = method(first, *args, **kwargs)
-            if name == "execute":
-                local.count = getattr(local, "count", 0) + 1
-                self._accepted(motion, first.position, first.orientation, state)
-            elif getattr(local, "count", 0) == before:
-                target = args[0] if args else kwargs["orientation"]
-                self._accepted(motion, [state.position, first], [state.orientation, target], state)
-            return motion
-        return recorded
-
-    def _accepted(self, motion, positions, orientations, state) -> None:
-        self.recorder.put_poses("/trajectory/planned", positions, orientations)
+    def accepted(self, planned) -> None:
+        """The robot's trajectory listener: `planned` (a drivers.robot.PlannedMotion) was started."""
+        self.recorder.put_poses("/trajectory/planned", planned.position, planned.orientation, planned.t)
         with self._lock:
-            self._running.append((motion, [state.position], [state.orientation]))
+            self._running.append((planned.motion, [planned.start.position], [planned.start.orientation]))
 
     def sampled(self, state) -> None:
         with self._lock:

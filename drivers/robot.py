@@ -3,15 +3,24 @@
 Behaviour-tree leaves use only this. Units are SI; orientations are xyzw quaternions (scipy's order);
 the gripper is in the vendor's units, 0 closed to 850 open. Motions return at once with a `Motion`
 handle; a simulator advances them when the runner's stepped clock steps it.
+
+Trajectory listeners (`add_trajectory_listener`) hear of each motion a robot accepts, with its planned
+path: every driver's `execute` and `move_to` tell them (the base class wraps each subclass's own).
 """
 
 from __future__ import annotations
 
+import functools
+import logging
+import threading
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+
+log = logging.getLogger("drivers.robot")
 
 
 class RobotError(Exception):
@@ -78,10 +87,85 @@ class Motion:
         return self.status == "running"
 
 
+@dataclass(frozen=True)
+class PlannedMotion:
+    """A motion a robot accepted, as its trajectory listeners hear of it."""
+
+    start: RobotState          # the state when the command came
+    position: np.ndarray       # (M, 3) the planned TCP path: the trajectory `execute` was given, or a
+    orientation: np.ndarray    # (M, 4)   `move_to` the driver planned without its `execute`: start, target
+    t: np.ndarray | None       # (M,) s of the trajectory; None for a start and a target
+    motion: Motion
+
+
+TrajectoryListener = Callable[[PlannedMotion], None]
+_commands = threading.local()   # `frames`: the listened-to commands running in this thread, innermost last
+
+
+def _argument(args: tuple, kwargs: dict, index: int, name: str):
+    return args[index] if len(args) > index else kwargs[name]
+
+
+def _telling(name: str, method):
+    """`method` (a driver's own `execute` or `move_to`) telling the robot's trajectory listeners of the
+    motion it started. Only the innermost command tells: a `move_to` that runs the driver's `execute`
+    is one motion, with the trajectory `execute` was given."""
+    @functools.wraps(method)
+    def command(self, *args, **kwargs):
+        listeners = self._trajectory_listeners
+        if not listeners:
+            return method(self, *args, **kwargs)
+        start = self.state()
+        frames = _commands.__dict__.setdefault("frames", [])
+        frame = [self, False]   # [robot, told]
+        frames.append(frame)
+        try:
+            motion = method(self, *args, **kwargs)
+        finally:
+            frames.pop()
+        if frame[1]:
+            return motion
+        for outer in frames:
+            if outer[0] is self:
+                outer[1] = True
+        if name == "execute":
+            path = _argument(args, kwargs, 0, "trajectory")
+            position, orientation, t = path.position, path.orientation, getattr(path, "t", None)
+        else:
+            position = [start.position, _argument(args, kwargs, 0, "position")]
+            orientation, t = [start.orientation, _argument(args, kwargs, 1, "orientation")], None
+        planned = PlannedMotion(start, np.asarray(position, float), np.asarray(orientation, float),
+                                None if t is None else np.asarray(t, float), motion)
+        for listener in listeners:
+            try:
+                listener(planned)
+            except Exception:  # noqa: BLE001 - the arm is moving: the command must not look refused
+                log.exception("a trajectory listener failed on %s's %s", type(self).__name__, name)
+        return motion
+    return command
+
+
 class Robot(ABC):
     """An arm with a two-finger gripper."""
 
     limits: Limits
+    _trajectory_listeners: tuple[TrajectoryListener, ...] = ()
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        for name in ("execute", "move_to"):
+            method = cls.__dict__.get(name)
+            if method is not None and not getattr(method, "__isabstractmethod__", False):
+                setattr(cls, name, _telling(name, method))
+
+    def add_trajectory_listener(self, fn: TrajectoryListener) -> None:
+        """Call `fn(planned)` (a PlannedMotion) for each motion `execute` or `move_to` starts, in the thread
+        that commanded it, after the robot accepted it; a listener that raises is logged."""
+        self._trajectory_listeners = (*self._trajectory_listeners, fn)
+
+    def remove_trajectory_listener(self, fn: TrajectoryListener) -> None:
+        """Stop calling `fn` (added by `add_trajectory_listener`)."""
+        self._trajectory_listeners = tuple(f for f in self._trajectory_listeners if f != fn)
 
     @abstractmethod
     def state(self) -> RobotState:

@@ -103,7 +103,11 @@ class VisionService(ObjectQueries):
     # --- input -------------------------------------------------------------------------------------
     def add_listener(self, fn: Callable[[dict], None]) -> None:
         """Call `fn(snapshot)` after each processed frame (from the thread that processed it)."""
-        self._listeners.append(fn)
+        self._listeners = [*self._listeners, fn]
+
+    def remove_listener(self, fn: Callable[[dict], None]) -> None:
+        """Stop calling `fn` (added by `add_listener`)."""
+        self._listeners = [f for f in self._listeners if f != fn]
 
     def step(self) -> list[Marker]:
         """Read one frame from the camera and process it."""

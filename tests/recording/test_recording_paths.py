@@ -21,7 +21,7 @@ from bt_runtime.bus import LocalBus
 from bt_runtime.cli import main
 from bt_runtime.context import Context
 from bt_runtime.mcap_recorder import McapRecorder
-from drivers.robot import Motion
+from drivers.robot import Motion, Robot
 from perception.remote import RemoteVision
 from tests.bus.bus_fakes import free_port
 
@@ -67,7 +67,7 @@ def test_a_simulated_run_records_each_planned_path_and_the_path_the_tcp_took(tmp
     assert ends(planned[1])[0] == pytest.approx(TARGETS[0], abs=0.002)  # the second starts where the first ended
 
 
-class Driver:
+class Driver(Robot):
     """A driver stand-in: `move_to` planned inside like the xArm's (`plans_itself`), or through its own
     `execute` like SimRobot's. A motion is done at the third `state()` after it started."""
 
@@ -95,6 +95,12 @@ class Driver:
         self.position = np.asarray(position)
         return self.motions[-1]
 
+    def stop(self):
+        pass
+
+    def gripper(self, position):
+        return Motion(status="done")
+
 
 @pytest.mark.parametrize("plans_itself, poses", [(False, 5), (True, 2)])
 def test_a_move_to_is_one_planned_path_whether_the_driver_plans_it_or_executes_it(tmp_path, plans_itself, poses):
@@ -105,12 +111,28 @@ def test_a_move_to_is_one_planned_path_whether_the_driver_plans_it_or_executes_i
     for _ in range(3):
         recorder.record_robot()
     recorder.close()
-    assert "execute" not in vars(driver) and "move_to" not in vars(driver)   # unwrapped on close
+    driver.move_to([0.3, 0.0, 0.3], [1.0, 0.0, 0.0, 0.0])   # after close: not the recorder's
     _, topics = read(out)
     (plan,), (went,) = topics["/trajectory/planned"], topics["/trajectory/executed"]
     assert len(plan["poses"]) == poses
     assert ends(plan)[0] == pytest.approx([0.3, 0.0, 0.3]) and ends(plan)[1] == pytest.approx([0.4, 0.1, 0.2])
     assert len(went["poses"]) == 4    # at the hand-over, then the three samples until it was done
+
+
+def test_a_planned_trajectory_is_recorded_at_50_hz_of_its_time_with_its_last_pose(tmp_path):
+    """A 1.01 s trajectory at the controller's 2 ms: a pose every 20 ms (51) and the last, not 506."""
+    driver, out = Driver(plans_itself=False), tmp_path / "dense.mcap"
+    t = np.arange(506) * 0.002
+    line = np.linspace([0.3, 0.0, 0.3], [0.5, 0.0, 0.3], len(t))
+    recorder = McapRecorder(out)
+    recorder.watch_robot(driver)
+    driver.execute(SimpleNamespace(t=t, position=line, orientation=np.tile([1.0, 0.0, 0.0, 0.0], (len(t), 1))))
+    recorder.close()
+    _, topics = read(out)
+    (plan,) = topics["/trajectory/planned"]
+    xs = [pose["position"]["x"] for pose in plan["poses"]]
+    assert len(xs) == 52 and xs[0] == 0.3 and xs[-1] == 0.5
+    assert np.diff(xs[:-1]) == pytest.approx(0.2 / 505 * 10)    # evenly every 10th sample
 
 
 def test_objects_from_a_vision_process_on_the_bus_are_recorded_with_their_transforms(tmp_path):
