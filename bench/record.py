@@ -2,11 +2,12 @@
 in MuJoCo with the simulated person) as fast as it goes, or with `--realtime` paced as `make demo` is,
 run bare and recorded, alternating (`--tree FILE --seed N` for another tree).
 
-Prints the process CPU time (every thread) of a bare run (the baseline) and of a recorded one and the
-difference as a share of the recorded run's CPU (goal: under 10 %), the recorder's own CPU time on the
-tick thread (measured inside its start/tick/stop), the longest a tick waited for the recorder, the ticks
-that overran their period (with `--realtime`: a delayed tick), and the file's size, all also per minute
-of runner time.
+Prints the process CPU time (every thread) of the bare runs (the baseline) and of the recorded ones and
+the difference as a share of the recorded run's CPU; the recorder's own CPU time (goal: under 10 % of the
+run's), measured where it is spent: its observer calls on the tick thread (start/tick/stop), its listeners
+(robot, person, camera) on the threads that call them, and its writer thread, that one per topic; the
+longest a tick waited for the recorder, the ticks that overran their period (with `--realtime`: a delayed
+tick), the file's size, and the load average while it ran.
 
 `python bench/record.py --writers`: one minute of robot state at the runner's 50 Hz (six joints, the
 gripper, the TCP as a transform) written by the `mcap` package as the recorder writes it, by the Foxglove
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import os
 import re
 import statistics
 import sys
@@ -37,13 +39,18 @@ GOAL = 0.10
 
 
 class TimedRecorder(mcap_recorder.McapRecorder):
-    """The recorder, timing itself (thread CPU time, so that other threads' work is not counted)."""
+    """The recorder, timing itself (thread CPU time, so that other threads' work is not counted): its
+    observer calls and listeners on the threads that call them, and its writer thread per topic."""
 
     runs: list[dict] = []
 
     def __init__(self, path):
-        super().__init__(path)
         self.cpu, self.worst, self.ticks, self.path = 0.0, 0.0, 0, path
+        self.listeners, self.worst_listener, self.writer = 0.0, 0.0, 0.0
+        self.topics: dict[str, list[float]] = {}   # topic -> [writer CPU s, messages]
+        super().__init__(path)
+        self._topic_of = {channel: topic for topic, channel in self._channels.items()}
+        self._motions.accepted = self._listener(self._motions.accepted)
         TimedRecorder.runs.append(self.__dict__)
 
     def _timed(self, method, *args) -> float:
@@ -52,6 +59,14 @@ class TimedRecorder(mcap_recorder.McapRecorder):
         method(*args)
         self.cpu += time.thread_time() - t0
         return time.perf_counter() - w0
+
+    def _listener(self, fn):
+        def timed(*args):
+            t0, w0 = time.thread_time(), time.perf_counter()
+            fn(*args)
+            self.listeners += time.thread_time() - t0
+            self.worst_listener = max(self.worst_listener, time.perf_counter() - w0)
+        return timed
 
     def start(self, tree, context):
         self._timed(super().start, tree, context)
@@ -64,46 +79,79 @@ class TimedRecorder(mcap_recorder.McapRecorder):
     def stop(self, tree, status):
         self._timed(super().stop, tree, status)
 
+    def _record_hri(self, request):
+        self._listener(super()._record_hri)(request)
 
-def run(tree: str, args: list[str]) -> tuple[float, int]:
-    """Process CPU seconds of one `bt-runtime run` and the ticks that overran their period."""
-    t0 = time.process_time()
+    def _record_vision(self, vision, snapshot):
+        self._listener(super()._record_vision)(vision, snapshot)
+
+    def _write(self):
+        t0 = time.thread_time()
+        super()._write()
+        self.writer = time.thread_time() - t0
+
+    def _write_message(self, channel, log_ns, encode, args):
+        t0 = time.thread_time()
+        super()._write_message(channel, log_ns, encode, args)
+        cost = self.topics.setdefault(self._topic_of[channel], [0.0, 0])
+        cost[0] += time.thread_time() - t0
+        cost[1] += 1
+
+
+def run(tree: str, args: list[str]) -> tuple[float, float, int]:
+    """Process and main (tick) thread CPU seconds of one `bt-runtime run`, and the ticks that overran."""
+    t0, m0 = time.process_time(), time.thread_time()
     with contextlib.redirect_stderr(io.StringIO()) as err:
         code = cli(["run", tree, *args])
     if code != 0:
         raise SystemExit(f"bt-runtime run {tree} {' '.join(args)} failed ({code}):\n{err.getvalue()[-2000:]}")
     overruns = re.search(r"(\d+) overruns", err.getvalue())
-    return time.process_time() - t0, int(overruns.group(1)) if overruns else 0
+    return time.process_time() - t0, time.thread_time() - m0, int(overruns.group(1)) if overruns else 0
+
+
+def _spread(values) -> str:
+    return f"{statistics.median(values):.2f} s ({min(values):.2f} to {max(values):.2f})"
 
 
 def main(tree: str, seed: int, rounds: int, realtime: bool) -> int:
     mcap_recorder.McapRecorder = TimedRecorder  # cli imports it when --record is given
     common = ["--seed", str(seed), *(["--realtime"] if realtime else [])]
     bare, recorded = [], []
+    load = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as tmp:
         if not realtime:
             run(tree, common)  # warm-up: imports, the skills' caches
         for k in range(rounds):
             bare.append(run(tree, common))
             recorded.append(run(tree, [*common, "--record", str(Path(tmp) / f"run{k}.mcap")]))
+            load.append(os.getloadavg()[0])
         sizes = [Path(r["path"]).stat().st_size for r in TimedRecorder.runs]
     runs = TimedRecorder.runs
     minutes = statistics.median(r["runtime"] for r in runs) / 60.0
-    own = statistics.median(r["cpu"] for r in runs)
-    cpu_bare, cpu_rec = statistics.median(c for c, _ in bare), statistics.median(c for c, _ in recorded)
+    med = statistics.median
+    own_tick, listeners, writer = med(r["cpu"] for r in runs), med(r["listeners"] for r in runs), med(r["writer"] for r in runs)
+    own = med(r["cpu"] + r["listeners"] + r["writer"] for r in runs)
+    cpu_bare, cpu_rec = med(c for c, _, _ in bare), med(c for c, _, _ in recorded)
     share = (cpu_rec - cpu_bare) / cpu_rec
+    ticks = runs[0]["ticks"]
     print(f"{Path(tree).name} seed {seed} in MuJoCo {'paced to wall time' if realtime else 'as fast as it goes'}, "
-          f"{rounds} bare and {rounds} recorded runs, {minutes * 60:.1f} s of runner time and {runs[0]['ticks']} "
-          "ticks each (medians)")
-    print(f"  process CPU per run: bare {cpu_bare:.2f} s, recorded {cpu_rec:.2f} s: recording costs {share:.1%} "
-          f"of the recorded run's CPU (goal < {GOAL:.0%}), {(cpu_rec - cpu_bare) / minutes:.2f} s CPU per minute")
-    print(f"  the recorder on the tick thread: {own * 1e3:.0f} ms CPU, {own / cpu_rec:.1%} of the run's;"
-          f" {own / runs[0]['ticks'] * 1e6:.0f} us per tick; the longest a tick waited for it"
-          f" {max(r['worst'] for r in runs) * 1e3:.2f} ms (wall time)")
-    print(f"  ticks overrunning their period: bare {[o for _, o in bare]}, recorded {[o for _, o in recorded]}")
-    print(f"  file: {statistics.median(sizes) / 1e3:.0f} kB, {statistics.median(sizes) / minutes / 1e6:.2f} MB"
-          " per minute of run")
-    return 0 if share < GOAL else 1
+          f"{rounds} bare and {rounds} recorded runs alternating, {minutes * 60:.1f} s of runner time and {ticks} "
+          f"ticks each (medians); load average {min(load):.1f} to {max(load):.1f} (2 cores)")
+    print(f"  process CPU per run: bare {_spread([c for c, _, _ in bare])}, recorded {_spread([c for c, _, _ in recorded])}:"
+          f" the difference is {share:.1%} of the recorded run's CPU")
+    print(f"  the recorder's own CPU: {own:.2f} s, {own / cpu_rec:.1%} of the recorded run's (goal < {GOAL:.0%}), "
+          f"{own / minutes:.2f} s per minute of run:")
+    print(f"    observer calls on the tick thread {own_tick * 1e3:.0f} ms ({own_tick / ticks * 1e6:.0f} us a tick), "
+          f"listeners (robot, person, camera) {listeners * 1e3:.0f} ms, writer thread {writer * 1e3:.0f} ms")
+    print(f"  the longest a tick waited for the recorder: {max(r['worst'] for r in runs) * 1e3:.2f} ms in its "
+          f"observer calls, {max(r['worst_listener'] for r in runs) * 1e3:.2f} ms in a listener (wall time)")
+    print("  the writer thread per topic (encoding and writing; median run):")
+    for topic in sorted(runs[0]["topics"], key=lambda t: -runs[0]["topics"][t][0]):
+        cpu, count = med(r["topics"].get(topic, [0.0, 0])[0] for r in runs), runs[0]["topics"][topic][1]
+        print(f"    {topic}: {cpu * 1e3:.0f} ms, {count} messages, {cpu / count * 1e6:.0f} us each")
+    print(f"  ticks overrunning their period: bare {[o for _, _, o in bare]}, recorded {[o for _, _, o in recorded]}")
+    print(f"  file: {med(sizes) / 1e3:.0f} kB, {med(sizes) / minutes / 1e6:.2f} MB per minute of run")
+    return 0 if own / cpu_rec < GOAL else 1
 
 
 STATE_HZ = 50.0

@@ -321,7 +321,19 @@ class McapRecorder:
 
 
 # -- encoders: `encode(log_ns, *args) -> bytes`, run in the writer thread --------------------------------
+# The state's three topics (3 of every 4 messages) and the paths' poses are formatted from templates, their
+# lengths (m), angles (rad) and quaternions to six decimals (1 um, 1 urad: below what the arm resolves):
+# a quarter of the time of the JSON encoder's shortest-repr floats, and shorter (bench/record.py per topic).
 _dumps = json.JSONEncoder(separators=(",", ":")).encode
+_F = "%.6f"
+_JOINTS = '{"time":%r,"name":' + _dumps(JOINTS) + ',"position":[' + ",".join([_F] * 6) + "]}"
+_GRIPPER = '{"time":%r,"position":%r}'
+_STAMP = '"timestamp":{"sec":%d,"nsec":%d}'
+_XYZ, _XYZW = '{"x":%s,"y":%s,"z":%s}' % ((_F,) * 3), '{"x":%s,"y":%s,"z":%s,"w":%s}' % ((_F,) * 4)
+_TRANSFORM = ("{" + _STAMP + ',"parent_frame_id":"base","child_frame_id":%s,"translation":' + _XYZ
+              + ',"rotation":' + _XYZW + "}")
+_POSE = '{"position":' + _XYZ + ',"orientation":' + _XYZW + "}"
+_POSES = '{' + _STAMP + ',"frame_id":"base","poses":[%s]}'
 
 
 def _as_is(_log_ns: int, data: bytes) -> bytes:
@@ -338,30 +350,26 @@ def _stamp(log_ns: int) -> dict[str, int]:
 
 
 def _joints(_log_ns: int, t, joints) -> bytes:
-    return _dumps({"time": float(t), "name": JOINTS, "position": np.asarray(joints, float).tolist()}).encode()
+    return (_JOINTS % (float(t), *np.asarray(joints, float).tolist())).encode()
 
 
 def _gripper(_log_ns: int, t, position) -> bytes:
-    return _dumps({"time": float(t), "position": float(position)}).encode()
+    return (_GRIPPER % (float(t), float(position))).encode()
 
 
 def _transform(log_ns: int, child: str, position, quaternion) -> bytes:
-    x, y, z = np.asarray(position, float).tolist()
-    qx, qy, qz, qw = np.asarray(quaternion, float).tolist()
-    return _dumps({"timestamp": _stamp(log_ns), "parent_frame_id": "base", "child_frame_id": child,
-                   "translation": {"x": x, "y": y, "z": z}, "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}}).encode()
+    return (_TRANSFORM % (*divmod(log_ns, 1_000_000_000), _dumps(child), *np.asarray(position, float).tolist(),
+                          *np.asarray(quaternion, float).tolist())).encode()
 
 
 def _poses(log_ns: int, positions, orientations, t) -> bytes:
-    positions, orientations = np.asarray(positions, float), np.asarray(orientations, float)
+    poses = np.hstack([np.asarray(positions, float).reshape(-1, 3), np.asarray(orientations, float).reshape(-1, 4)])
     if t is not None and len(t) > 2:
         slot = np.floor(np.asarray(t, float) / PATH_PERIOD + 1e-6)   # 1e-6: 0.06 / 0.02 is 2.9999...
         keep = np.flatnonzero(np.diff(slot, prepend=-np.inf) > 0)   # the first pose in each period
-        keep = keep if keep[-1] == len(slot) - 1 else np.append(keep, len(slot) - 1)
-        positions, orientations = positions[keep], orientations[keep]
-    poses = [{"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
-             for (x, y, z), (qx, qy, qz, qw) in zip(positions.tolist(), orientations.tolist(), strict=True)]
-    return _dumps({"timestamp": _stamp(log_ns), "frame_id": "base", "poses": poses}).encode()
+        poses = poses[keep if keep[-1] == len(slot) - 1 else np.append(keep, len(slot) - 1)]
+    body = ",".join([_POSE % tuple(pose) for pose in poses.tolist()])
+    return (_POSES % (*divmod(log_ns, 1_000_000_000), body)).encode()
 
 
 def _image(log_ns: int, jpeg: bytes) -> bytes:

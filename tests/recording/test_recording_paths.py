@@ -59,7 +59,7 @@ def test_a_simulated_run_records_each_planned_path_and_the_path_the_tcp_took(tmp
     for plan, went, target in zip(planned, executed, TARGETS, strict=True):
         assert plan["frame_id"] == "base" and len(plan["poses"]) > 10   # MoveTo's jerk-limited samples
         start, end = ends(plan)
-        assert end == pytest.approx(target, abs=1e-9)                   # the commanded target
+        assert end == pytest.approx(target, abs=1e-6)                   # the commanded target (to 1 um)
         went_start, went_end = ends(went)
         assert went_start == pytest.approx(start, abs=0.01)           # the TCP was where the plan began
         assert went_end == pytest.approx(target, abs=0.002)           # and ended on the target
@@ -132,7 +132,7 @@ def test_a_planned_trajectory_is_recorded_at_50_hz_of_its_time_with_its_last_pos
     (plan,) = topics["/trajectory/planned"]
     xs = [pose["position"]["x"] for pose in plan["poses"]]
     assert len(xs) == 52 and xs[0] == 0.3 and xs[-1] == 0.5
-    assert np.diff(xs[:-1]) == pytest.approx(0.2 / 505 * 10)    # evenly every 10th sample
+    assert np.diff(xs[:-1]) == pytest.approx(0.2 / 505 * 10, abs=2e-6)   # every 10th sample (to 1 um)
 
 
 def test_objects_from_a_vision_process_on_the_bus_are_recorded_with_their_transforms(tmp_path):
@@ -189,13 +189,13 @@ def test_serve_driver_records_the_robot_state_and_what_it_executed_until_sigterm
     joints, tcp = topics["/robot/joints"], [m for m in topics["/tf"] if m["child_frame_id"] == "tcp"]
     span = (joints[-1]["log_time"] - joints[0]["log_time"]) / 1e9
     assert len(joints) == len(topics["/robot/gripper"]) == len(tcp) > 50 * span   # the state at ~100 Hz
-    assert np.array([ends(p)[1] for p in topics["/trajectory/planned"]]) == pytest.approx(np.array(TARGETS), abs=1e-9)
+    assert np.array([ends(p)[1] for p in topics["/trajectory/planned"]]) == pytest.approx(np.array(TARGETS), abs=1e-6)
     assert ends(topics["/trajectory/executed"][-1])[1] == pytest.approx(TARGETS[-1], abs=0.002)
     assert any(o["name"] == "red_cube" for m in topics["/vision/objects"] for o in m["objects"])
     _, run_topics = read(run_file)     # the runner's side: objects from the bus, the same plans
     assert run_topics["/vision/objects"] and {"tcp", "red_cube"} <= {m["child_frame_id"] for m in run_topics["/tf"]}
     run_plans = np.array([ends(p)[1] for p in run_topics["/trajectory/planned"]])
-    assert run_plans == pytest.approx(np.array(TARGETS), abs=1e-9)
+    assert run_plans == pytest.approx(np.array(TARGETS), abs=1e-6)
 
 
 def test_serve_driver_refuses_a_recording_path_before_starting(tmp_path, capsys):
