@@ -137,8 +137,10 @@ def main(tree: str, seed: int, rounds: int, realtime: bool) -> int:
     print(f"{Path(tree).name} seed {seed} in MuJoCo {'paced to wall time' if realtime else 'as fast as it goes'}, "
           f"{rounds} bare and {rounds} recorded runs alternating, {minutes * 60:.1f} s of runner time and {ticks} "
           f"ticks each (medians); load average {min(load):.1f} to {max(load):.1f} (2 cores)")
+    pairs = [(r - b) / r for (b, _, _), (r, _, _) in zip(bare, recorded, strict=True)]
     print(f"  process CPU per run: bare {_spread([c for c, _, _ in bare])}, recorded {_spread([c for c, _, _ in recorded])}:"
-          f" the difference is {share:.1%} of the recorded run's CPU")
+          f" the difference of the medians is {share:.1%} of the recorded run's CPU; of each recorded run and the bare"
+          f" one before it {', '.join(f'{d:.1%}' for d in pairs)} (median {statistics.median(pairs):.1%})")
     print(f"  the recorder's own CPU: {own:.2f} s, {own / cpu_rec:.1%} of the recorded run's (goal < {GOAL:.0%}), "
           f"{own / minutes:.2f} s per minute of run:")
     print(f"    observer calls on the tick thread {own_tick * 1e3:.0f} ms ({own_tick / ticks * 1e6:.0f} us a tick), "

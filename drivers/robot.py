@@ -115,7 +115,10 @@ def _telling(name: str, method):
         listeners = self._trajectory_listeners
         if not listeners:
             return method(self, *args, **kwargs)
-        start = self.state()
+        try:
+            start = self.state()
+        except RobotError:   # no state to tell from now (a silent remote driver): the command decides alone
+            return method(self, *args, **kwargs)
         frames = _commands.__dict__.setdefault("frames", [])
         frame = [self, False]   # [robot, told]
         frames.append(frame)

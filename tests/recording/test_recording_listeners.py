@@ -17,6 +17,7 @@ from bt_runtime.clock import SteppedClock
 from bt_runtime.context import Context
 from bt_runtime.hri import HriChannel
 from bt_runtime.mcap_recorder import McapRecorder
+from drivers.robot import RobotError
 from perception.camera import Frame
 from perception.service import VisionService
 from tests.recording.test_recording_paths import Driver
@@ -94,3 +95,15 @@ def test_a_failing_trajectory_listener_is_logged_and_the_started_motion_still_re
     assert motion is driver.motions[-1] and len(heard) == 1   # the arm is moving: the command is not refused
     assert "trajectory listener failed on Driver's execute" in caplog.text and "disk full" in caplog.text
 
+
+
+def test_a_robot_whose_state_cannot_be_read_runs_a_listened_command_untold():
+    """Listening never changes what the robot does: without a state to start the path from, the command
+    still runs (and is the one to fail or not), the listeners hear nothing."""
+    driver, heard = Driver(plans_itself=True), []
+
+    def silent():
+        raise RobotError("robot state is 0.50 s old: driver silent")
+    driver.state = silent
+    driver.add_trajectory_listener(heard.append)
+    assert driver.move_to([0.4, 0.1, 0.2], DOWN) is driver.motions[-1] and heard == []
