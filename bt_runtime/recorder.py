@@ -9,7 +9,6 @@ The file is flushed after every tick, so a crash loses at most the tick in progr
 from __future__ import annotations
 
 import json
-from operator import attrgetter
 from pathlib import Path
 from typing import IO, Any
 
@@ -21,7 +20,6 @@ from .errors import UserError
 from .jsonsafe import to_jsonable
 
 FORMAT_VERSION = 1
-_STATUS, _FEEDBACK = attrgetter("status"), attrgetter("feedback_message")
 
 
 def preorder(root: py_trees.behaviour.Behaviour) -> list[tuple[py_trees.behaviour.Behaviour, int | None]]:
@@ -147,19 +145,15 @@ class FlightRecorder:
         self._flush()
 
     def _diff(self) -> None:
-        # the nodes' statuses and feedback read in one pass each and compared as lists: most ticks change
-        # nothing, and a per-node loop over a 170-node tree cost 45 us a tick
-        status, feedback = list(map(_STATUS, self._nodes)), list(map(_FEEDBACK, self._nodes))
-        was, said = self._status, self._feedback
-        if status == was and feedback == said:
-            return
-        for i in range(len(status)):
-            if status[i] is not was[i]:
-                self._emit({"ev": "status", "tick": self._tick, "t": self._now, "node": i,
-                            "from": was[i].name, "to": status[i].name})
-            if feedback[i] != said[i]:
-                self._emit({"ev": "feedback", "tick": self._tick, "t": self._now, "node": i, "message": feedback[i]})
-        self._status, self._feedback = status, feedback
+        status, feedback, emit = self._status, self._feedback, self._emit
+        for i, node in enumerate(self._nodes):
+            if node.status is not status[i]:
+                emit({"ev": "status", "tick": self._tick, "t": self._now, "node": i,
+                      "from": status[i].name, "to": node.status.name})
+                status[i] = node.status
+            if node.feedback_message != feedback[i]:
+                feedback[i] = node.feedback_message
+                emit({"ev": "feedback", "tick": self._tick, "t": self._now, "node": i, "message": feedback[i]})
 
     def stop(self, tree, status: Status) -> None:
         self._diff()  # the halt after the last tick
