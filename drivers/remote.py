@@ -421,11 +421,13 @@ class RemoteRobot(Robot):
                           error=msg.get("error"), error_code=msg.get("error_code", 0))
 
     def execute(self, trajectory: Any) -> Motion:
-        return self._motion(self._leased("execute", **_trajectory_args(trajectory)))
+        motion = self._motion(self._leased("execute", **_trajectory_args(trajectory)))
+        return self._tell(motion, trajectory.position, trajectory.orientation, trajectory.t)
 
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
-        return self._motion(self._leased("move_to", position=np.asarray(position, float).tolist(),
-                                          orientation=np.asarray(orientation, float).tolist(), speed=speed, acc=acc))
+        motion = self._motion(self._leased("move_to", position=np.asarray(position, float).tolist(),
+                                            orientation=np.asarray(orientation, float).tolist(), speed=speed, acc=acc))
+        return self._tell(motion, position, orientation)   # the driver plans it: its start and target
 
     def _forget_motions(self, status: str) -> None:
         with self._lock:

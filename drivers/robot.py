@@ -6,15 +6,22 @@ handle; a simulator advances them when the runner's stepped clock steps it.
 
 A trajectory can also be checked ahead (`prepare`, which may run off the tick thread and moves nothing)
 and started later (`start`, on the tick thread), so that a tick only starts what was already checked.
+
+Trajectory listeners (`add_trajectory_listener`, the recorder's) hear of each motion a robot starts,
+with its planned path: each driver calls `_tell` where its motions begin.
 """
 
 from __future__ import annotations
 
+import logging
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
+
+log = logging.getLogger("drivers.robot")
 
 
 class RobotError(Exception):
@@ -94,10 +101,57 @@ class Prepared:
         return self.robot.start(self)
 
 
+@dataclass(frozen=True)
+class PlannedMotion:
+    """A motion a robot started, as its trajectory listeners hear of it."""
+
+    start: RobotState          # the state when it started
+    position: np.ndarray       # (M, 3) the planned TCP path: the trajectory started, or for a `move_to`
+    orientation: np.ndarray    # (M, 4)   the driver planned out of sight (a remote one), start and target
+    t: np.ndarray | None       # (M,) s of the trajectory; None for a start and a target
+    motion: Motion
+
+
+TrajectoryListener = Callable[[PlannedMotion], None]
+
+
 class Robot(ABC):
     """An arm with a two-finger gripper."""
 
     limits: Limits
+    _trajectory_listeners: tuple[TrajectoryListener, ...] = ()
+
+    def add_trajectory_listener(self, fn: TrajectoryListener) -> None:
+        """Call `fn(planned)` (a PlannedMotion) for each motion the robot starts, in the thread that started
+        it; a listener that raises is logged."""
+        self._trajectory_listeners = (*self._trajectory_listeners, fn)
+
+    def remove_trajectory_listener(self, fn: TrajectoryListener) -> None:
+        """Stop calling `fn` (added by `add_trajectory_listener`)."""
+        self._trajectory_listeners = tuple(f for f in self._trajectory_listeners if f != fn)
+
+    def _tell(self, motion: Motion, position, orientation, t=None) -> Motion:
+        """Tell the trajectory listeners that `motion` started along the planned path (position, orientation,
+        t); drivers call it where their motions begin. With `t` None, `position` and `orientation` are the
+        target of a move planned out of sight, told as a line from the start. Listening never changes what
+        the robot does: without a state to tell from, or with a listener that raises, the motion still runs."""
+        listeners = self._trajectory_listeners
+        if not listeners:
+            return motion
+        try:
+            start = self.state()
+        except RobotError:   # no state now (a silent remote driver): nothing to tell from
+            return motion
+        if t is None:
+            position, orientation = [start.position, position], [start.orientation, orientation]
+        planned = PlannedMotion(start, np.asarray(position, float), np.asarray(orientation, float),
+                                None if t is None else np.asarray(t, float), motion)
+        for listener in listeners:
+            try:
+                listener(planned)
+            except Exception:  # noqa: BLE001 - the arm is moving: the command must not look refused
+                log.exception("a trajectory listener failed on %s's motion", type(self).__name__)
+        return motion
 
     @abstractmethod
     def state(self) -> RobotState:

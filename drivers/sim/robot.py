@@ -74,7 +74,8 @@ class SimRobot(Robot):
         if prepared.robot is not self or prepared.plan is None or not np.array_equal(prepared.plan[0], self._q_cmd):
             prepared = self.prepare(prepared.trajectory)   # not ours, or the arm was commanded since
         _, dense, q = prepared.plan
-        return self._start(dense, q)
+        path = prepared.trajectory
+        return self._tell(self._start(dense, q), path.position, path.orientation, path.t)
 
     def _refuse_if_moving(self) -> None:
         if self._segment is not None:

@@ -357,10 +357,12 @@ class XArmRobot(Robot):
                 raise RobotError(f"the xArm is in mode {self._api.mode}, not servo mode: nothing was sent")
             samples = retime(path, self.limits, dt=self.dt)
             check_trajectory(samples, self.limits)   # what is streamed, from and to rest
-            return self._start(lambda m: self._stream(m, samples), samples.duration)
+            motion = self._start(lambda m: self._stream(m, samples), samples.duration)
+            return self._tell(motion, path.position, path.orientation, path.t)
         self._set_mode(Mode.POSITION)
         waypoints = to_waypoints(path, self.limits)
-        return self._start(lambda m: self._feed(m, waypoints, path), path.duration)
+        motion = self._start(lambda m: self._feed(m, waypoints, path), path.duration)
+        return self._tell(motion, path.position, path.orientation, path.t)
 
     def _start_pose(self) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
         """Where a new motion starts: the pose the last motion commanded once the arm has settled on it

@@ -21,7 +21,7 @@ from bt_runtime.bus import LocalBus
 from bt_runtime.cli import main
 from bt_runtime.context import Context
 from bt_runtime.mcap_recorder import McapRecorder
-from drivers.robot import Motion
+from drivers.robot import Motion, Robot
 from perception.remote import RemoteVision
 from tests.bus.bus_fakes import free_port
 
@@ -59,7 +59,7 @@ def test_a_simulated_run_records_each_planned_path_and_the_path_the_tcp_took(tmp
     for plan, went, target in zip(planned, executed, TARGETS, strict=True):
         assert plan["frame_id"] == "base" and len(plan["poses"]) > 10   # MoveTo's jerk-limited samples
         start, end = ends(plan)
-        assert end == pytest.approx(target, abs=1e-9)                   # the commanded target
+        assert end == pytest.approx(target, abs=1e-6)                   # the commanded target (to 1 um)
         went_start, went_end = ends(went)
         assert went_start == pytest.approx(start, abs=0.01)           # the TCP was where the plan began
         assert went_end == pytest.approx(target, abs=0.002)           # and ended on the target
@@ -67,33 +67,41 @@ def test_a_simulated_run_records_each_planned_path_and_the_path_the_tcp_took(tmp
     assert ends(planned[1])[0] == pytest.approx(TARGETS[0], abs=0.002)  # the second starts where the first ended
 
 
-class Driver:
+class Driver(Robot):
     """A driver stand-in: `move_to` planned inside like the xArm's (`plans_itself`), or through its own
-    `execute` like SimRobot's. A motion is done at the third `state()` after it started."""
+    `execute` like SimRobot's. A motion is done, at its target, at the third `advance()` after it started."""
 
     def __init__(self, plans_itself: bool):
-        self.plans_itself, self.position, self.motions = plans_itself, np.array([0.3, 0.0, 0.3]), []
+        self.plans_itself, self.position, self.motions, self.target = plans_itself, np.array([0.3, 0.0, 0.3]), [], None
 
-    def state(self):
+    def advance(self):
         for motion in self.motions:
             motion.progress += 0.4
-            if motion.progress >= 1.0:
-                motion.status = "done"
+            if motion.progress >= 1.0 and motion.running:
+                motion.status, self.position = "done", self.target
+
+    def state(self):
         return SimpleNamespace(time=0.0, joints=np.zeros(6), gripper=850.0, position=self.position.copy(),
                                orientation=np.array([1.0, 0.0, 0.0, 0.0]))
 
     def execute(self, trajectory):
         self.motions.append(Motion())
-        self.position = np.asarray(trajectory.position[-1])
-        return self.motions[-1]
+        self.target = np.asarray(trajectory.position[-1], float)
+        return self._tell(self.motions[-1], trajectory.position, trajectory.orientation, trajectory.t)
 
     def move_to(self, position, orientation, speed=None, acc=None):
         if not self.plans_itself:
             line = np.linspace(self.position, position, 5)
-            return self.execute(SimpleNamespace(position=line, orientation=[orientation] * 5))
+            return self.execute(SimpleNamespace(t=np.linspace(0, 1, 5), position=line, orientation=[orientation] * 5))
         self.motions.append(Motion())
-        self.position = np.asarray(position)
-        return self.motions[-1]
+        self.target = np.asarray(position, float)
+        return self._tell(self.motions[-1], position, orientation)
+
+    def stop(self):
+        pass
+
+    def gripper(self, position):
+        return Motion(status="done")
 
 
 @pytest.mark.parametrize("plans_itself, poses", [(False, 5), (True, 2)])
@@ -103,14 +111,31 @@ def test_a_move_to_is_one_planned_path_whether_the_driver_plans_it_or_executes_i
     recorder.watch_robot(driver)
     driver.move_to([0.4, 0.1, 0.2], [1.0, 0.0, 0.0, 0.0])
     for _ in range(3):
+        driver.advance()
         recorder.record_robot()
     recorder.close()
-    assert "execute" not in vars(driver) and "move_to" not in vars(driver)   # unwrapped on close
+    driver.move_to([0.3, 0.0, 0.3], [1.0, 0.0, 0.0, 0.0])   # after close: not the recorder's
     _, topics = read(out)
     (plan,), (went,) = topics["/trajectory/planned"], topics["/trajectory/executed"]
     assert len(plan["poses"]) == poses
     assert ends(plan)[0] == pytest.approx([0.3, 0.0, 0.3]) and ends(plan)[1] == pytest.approx([0.4, 0.1, 0.2])
     assert len(went["poses"]) == 4    # at the hand-over, then the three samples until it was done
+
+
+def test_a_planned_trajectory_is_recorded_at_50_hz_of_its_time_with_its_last_pose(tmp_path):
+    """A 1.01 s trajectory at the controller's 2 ms: a pose every 20 ms (51) and the last, not 506."""
+    driver, out = Driver(plans_itself=False), tmp_path / "dense.mcap"
+    t = np.arange(506) * 0.002
+    line = np.linspace([0.3, 0.0, 0.3], [0.5, 0.0, 0.3], len(t))
+    recorder = McapRecorder(out)
+    recorder.watch_robot(driver)
+    driver.execute(SimpleNamespace(t=t, position=line, orientation=np.tile([1.0, 0.0, 0.0, 0.0], (len(t), 1))))
+    recorder.close()
+    _, topics = read(out)
+    (plan,) = topics["/trajectory/planned"]
+    xs = [pose["position"]["x"] for pose in plan["poses"]]
+    assert len(xs) == 52 and xs[0] == 0.3 and xs[-1] == 0.5
+    assert np.diff(xs[:-1]) == pytest.approx(0.2 / 505 * 10, abs=2e-6)   # every 10th sample (to 1 um)
 
 
 def test_objects_from_a_vision_process_on_the_bus_are_recorded_with_their_transforms(tmp_path):
@@ -167,13 +192,13 @@ def test_serve_driver_records_the_robot_state_and_what_it_executed_until_sigterm
     joints, tcp = topics["/robot/joints"], [m for m in topics["/tf"] if m["child_frame_id"] == "tcp"]
     span = (joints[-1]["log_time"] - joints[0]["log_time"]) / 1e9
     assert len(joints) == len(topics["/robot/gripper"]) == len(tcp) > 50 * span   # the state at ~100 Hz
-    assert np.array([ends(p)[1] for p in topics["/trajectory/planned"]]) == pytest.approx(np.array(TARGETS), abs=1e-9)
+    assert np.array([ends(p)[1] for p in topics["/trajectory/planned"]]) == pytest.approx(np.array(TARGETS), abs=1e-6)
     assert ends(topics["/trajectory/executed"][-1])[1] == pytest.approx(TARGETS[-1], abs=0.002)
     assert any(o["name"] == "red_cube" for m in topics["/vision/objects"] for o in m["objects"])
     _, run_topics = read(run_file)     # the runner's side: objects from the bus, the same plans
     assert run_topics["/vision/objects"] and {"tcp", "red_cube"} <= {m["child_frame_id"] for m in run_topics["/tf"]}
     run_plans = np.array([ends(p)[1] for p in run_topics["/trajectory/planned"]])
-    assert run_plans == pytest.approx(np.array(TARGETS), abs=1e-9)
+    assert run_plans == pytest.approx(np.array(TARGETS), abs=1e-6)
 
 
 def test_serve_driver_refuses_a_recording_path_before_starting(tmp_path, capsys):
