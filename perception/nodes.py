@@ -24,6 +24,10 @@ GRASPS = ("top", "side", "object", "position")
 MAX_AGE = Param("max_age", "number", default=0.5, minimum=0, doc="how old (s) a sighting may be")
 SETTLE = Param("settle", "number", default=0.3, minimum=0,
                doc="how long (s of runner time) to keep looking before giving up")
+LEVEL = Param("level", "number", default=10.0, minimum=0,
+              doc="a place target stands level on the table: a sighting whose tags show it tilted more (deg) is "
+                  "not used (a small tag seen from afar fits a mirrored tilt too, which moves the target's "
+                  "centre 9 cm up and turns it 14 deg) and the node looks again")
 
 
 def vision_of(leaf: Leaf):
@@ -107,6 +111,25 @@ class _Looking(_Settling):
     def give_up(self, vision) -> str:
         raise NotImplementedError
 
+    def level_target(self, vision, name: str, max_age: float):
+        """The place target `name` as seen standing level (tilted at most `level` degrees), else None."""
+        try:
+            target = vision.locate(name, max_age)
+        except VisionError:
+            return None
+        return target if target.tilt <= float(self.p("level")) else None
+
+    def why_not_level(self, vision, name: str, max_age: float) -> str | None:
+        """Why the place target `name` is seen but not level, or None (not seen, or level)."""
+        try:
+            target = vision.locate(name, max_age)
+        except VisionError:
+            return None
+        if target.tilt <= float(self.p("level")):
+            return None
+        return (f"{name}'s tags show it tilted {target.tilt:.0f} deg (a place target stands level: at most "
+                f"{float(self.p('level')):g} allowed), a pose not to be trusted")
+
     def why_not_located(self, vision, name: str) -> str:
         """Why `name` is not located: the vision service's reason, or that it is located after all."""
         try:
@@ -186,29 +209,39 @@ def _position(value, what: str) -> np.ndarray:
         raise NodeFailure(f"{what} must be a pose or a position [x, y, z], got {value!r}") from None
 
 
+def _places(obj) -> list:
+    """Where a tracked object may be: its position, and every candidate when it is ambiguous (seen at two
+    places at once: which one it is is not known, so neither is free)."""
+    return [obj.position, *obj.candidates] if obj.ambiguous else [obj.position]
+
+
 @register_node("FreeSpot", kind="action", params=[
     Param("target", "string", required=True, doc="glossary name of the place target (an entry with a place_area)"),
     Param("object", "string", required=True, doc="glossary name of the object to put down there"),
     Param("out", "pose", required=True, direction="out",
           doc="entry for the spot: a position on the target, at the target's own height (as LocateObject position)"),
-    MAX_AGE, SETTLE],
-    doc="Locates `target` and what already stands on it, and writes a free spot for `object` to `out` "
-        "(perception/placement.py packs from a corner); fails when the target is not seen or nothing fits.")
+    Param("occupant_age", "number", default=120.0, minimum=0,
+          doc="how old (s) a sighting of what stands there may be: objects do not move by themselves, and from "
+              "where the target is seen its walls can hide one that was put in and checked from above"),
+    MAX_AGE, SETTLE, LEVEL],
+    doc="Locates `target` (seen standing level) and what already stands on it, and writes a free spot for "
+        "`object` to `out` (perception/placement.py packs from a corner); fails when the target is not seen "
+        "level or nothing fits.")
 class FreeSpot(_Looking):
     def found(self, vision) -> bool:
         glossary, target_name, name = vision.glossary, self.p("target"), self.p("object")
         spec, obj_spec = glossary.get(target_name), glossary.get(name)
         if spec.place_area is None:
             raise NodeFailure(f"{target_name} has no place_area in {glossary.source}: not a place target")
-        try:
-            target = vision.locate(target_name, float(self.p("max_age")))
-        except VisionError:
+        target = self.level_target(vision, target_name, float(self.p("max_age")))
+        if target is None:
             return False
         # other place targets (the tray beside the basket) are flat: their footprint blocks nothing here
-        others = [o for o in vision.objects(float(self.p("max_age")))
-                  if o.name not in (target_name, name) and not o.ambiguous and glossary.get(o.name).place_area is None]
-        occupied = [Disc(float(o.position[0]), float(o.position[1]),
-                         footprint_radius(glossary.get(o.name).width, glossary.get(o.name).yaw_symmetry)) for o in others]
+        others = [o for o in vision.objects(float(self.p("occupant_age")))
+                  if o.name not in (target_name, name) and glossary.get(o.name).place_area is None]
+        occupied = [Disc(float(p[0]), float(p[1]), footprint_radius(glossary.get(o.name).width,
+                                                                    glossary.get(o.name).yaw_symmetry))
+                    for o in others for p in _places(o)]
         spots = free_spots(spec.place_area, (float(target.position[0]), float(target.position[1])), target.yaw,
                            occupied, footprint_radius(obj_spec.width, obj_spec.yaw_symmetry))
         if not spots:
@@ -220,7 +253,8 @@ class FreeSpot(_Looking):
         return True
 
     def give_up(self, vision) -> str:
-        return self.why_not_located(vision, self.p("target"))
+        return (self.why_not_level(vision, self.p("target"), float(self.p("max_age")))
+                or self.why_not_located(vision, self.p("target")))
 
 
 @register_node("ObjectAt", kind="action", params=[
@@ -276,7 +310,7 @@ class ObjectAt(_Looking):
     Param("target", "string", required=True, doc="glossary name of the place target (an entry with a place_area)"),
     Param("target_age", "number", default=120.0, minimum=0,
           doc="how old (s) the target's sighting may be (a target is not moved: an earlier look will do)"),
-    MAX_AGE, SETTLE],
+    MAX_AGE, SETTLE, LEVEL],
     doc="Checks with the camera that `object` lies inside `target`'s place area (wherever on it): success once "
         "it is seen there; after `settle` s fails naming where it was seen, or why it or the target was not.")
 class ObjectIn(_Looking):
@@ -286,8 +320,10 @@ class ObjectIn(_Looking):
             raise NodeFailure(f"{spec.name} has no place_area in {vision.glossary.source}: not a place target")
         try:
             obj = vision.locate(self.p("object"), float(self.p("max_age")))
-            target = vision.locate(spec.name, float(self.p("target_age")))
         except VisionError:
+            return False
+        target = self.level_target(vision, spec.name, float(self.p("target_age")))
+        if target is None:
             return False
         c, s = np.cos(target.yaw), np.sin(target.yaw)
         dx, dy = obj.position[:2] - target.position[:2]
@@ -304,6 +340,9 @@ class ObjectIn(_Looking):
             vision.locate(target, float(self.p("target_age")))
         except VisionError as exc:
             return f"{name} not seen in the {target}: {exc}"
+        tilted = self.why_not_level(vision, target, float(self.p("target_age")))
+        if tilted:
+            return f"{name} not checked in the {target}: {tilted}"
         area = [round(v, 3) for v in vision.glossary.get(target).place_area]
         return (f"{name} not in the {target}: seen at {self._seen}, {np.round(self._local, 3).tolist()} in the "
                 f"{target}'s frame, outside its place area {area}")

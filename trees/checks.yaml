@@ -28,7 +28,7 @@ subtrees:
         name: find a spot
         children:
           - SubTree: {ref: LOOK, view: table}
-          - FreeSpot: {target: "{target}", object: "{object}", out: "{out}"}
+          - FreeSpot: {target: "{target}", object: "{object}", out: "{out}", settle: 1.0}
 
   CHECK_PLACED:
     description: >
@@ -80,5 +80,6 @@ subtrees:
             children:
               - SubTree: {ref: FIND_SPOT, target: "{target}", object: "{object}", out: "{spot}"}
               - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
+              - MoveTo: {name: carry it high, pose: high}
               - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: "{offset}"}
               - SubTree: {ref: CHECK_PLACED, object: "{object}", at: "{spot}", target: "{target}"}
