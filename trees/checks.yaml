@@ -62,9 +62,11 @@ subtrees:
 
   PICK_PLACE_CHECKED:
     description: >
-      Finds a free spot for `object` on `target`, picks the object, places it there (the gripper opens
-      `offset` above the spot) and checks with the camera that it landed there; a failed attempt is
-      tried once more from the start (a new spot, a new look for the object), then fails with its cause.
+      Finds a free spot for `object` on `target`, picks the object, carries it over the table at `high`
+      (the learned place carries at the demonstrations' 15 cm, below the bottles' tops: from the cubes to
+      the basket it swept a bottle off the table), places it there (the gripper opens `offset` above the
+      spot) and checks with the camera that it landed there; a failed attempt is tried once more from the
+      start (a new spot, a new look for the object), then fails with its cause.
     ports:
       object: {required: true}
       target: {required: true}

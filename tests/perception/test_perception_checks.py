@@ -1,5 +1,7 @@
-"""The nodes that check a place with the camera: ObjectAt with `upright` tells a fallen bottle from a
-standing one and names the cause; ObjectIn accepts an object anywhere inside its target's place area."""
+"""The nodes that plan and check a place with the camera: ObjectAt with `upright` tells a fallen bottle from
+a standing one and names the cause; ObjectIn accepts an object anywhere inside its target's place area;
+FreeSpot and ObjectIn trust only a level sighting of the target; FreeSpot keeps clear of what it saw there
+earlier and of every place an ambiguous sighting allows."""
 
 import numpy as np
 import pytest
@@ -14,18 +16,27 @@ from perception.service import VisionError
 
 
 class Seen:
-    """A vision service that sees the objects it is given (name -> (position, yaw, tilt))."""
+    """A vision service that sees the objects it is given (name -> (position, yaw, tilt[, age s[, candidates]]));
+    an object with candidates is ambiguous (seen at those places at once)."""
 
     def __init__(self, objects: dict):
         self.glossary = load_glossary()
         self.seen = objects
 
-    def locate(self, name: str, max_age: float | None = None) -> TrackedObject:
-        if name not in self.seen:
-            raise VisionError(f"{name} not seen")
-        position, yaw, tilt = self.seen[name]
+    def _tracked(self, name: str) -> TrackedObject:
+        entry = self.seen[name]
+        position, yaw, tilt, age, candidates = (*entry, *(0.0, [])[len(entry) - 3:])
         p = np.asarray(position, float)
-        return TrackedObject(name, self.glossary.get(name).tag_id, p, yaw, 0.0, 1.0, p, tilt=tilt)
+        return TrackedObject(name, self.glossary.get(name).tag_id, p, yaw, -age, 1.0, p, tilt=tilt,
+                             ambiguous=bool(candidates), candidates=[np.asarray(c, float) for c in candidates])
+
+    def locate(self, name: str, max_age: float | None = None) -> TrackedObject:
+        if name not in self.seen or (max_age is not None and self._tracked(name).age(0.0) > max_age):
+            raise VisionError(f"{name} not seen")
+        return self._tracked(name)
+
+    def objects(self, max_age: float | None = None) -> list[TrackedObject]:
+        return [o for o in map(self._tracked, self.seen) if max_age is None or o.age(0.0) <= max_age]
 
 
 def run(tmp_path, node: str, objects: dict):
@@ -74,3 +85,45 @@ def test_object_in_accepts_anywhere_in_the_place_area(tmp_path, cube, inside):
     assert (root.status == Status.SUCCESS) == inside
     if not inside:
         assert "outside its place area [-0.095, 0.095, -0.07, 0.07]" in root.feedback_message
+
+
+BASKET = ([0.47, 0.30, 0.04], 0.0, 1.0)
+SPOT = "FreeSpot: {target: basket, object: blue_cube, out: '{spot}', settle: 0}"
+
+
+def test_free_spot_does_not_trust_a_tilted_sighting_of_the_target(tmp_path):
+    # a 30 mm tag seen from afar also fits a mirrored tilt: the basket 9 cm up, turned 14 deg, tilted 48 deg
+    root = run(tmp_path, SPOT, {"basket": ([0.465, 0.297, 0.133], -0.25, 48.0)})
+    assert root.status == Status.FAILURE
+    assert "basket's tags show it tilted 48 deg (a place target stands level: at most 10 allowed)" in root.feedback_message
+    assert run(tmp_path, SPOT, {"basket": BASKET}).status == Status.SUCCESS
+
+
+def test_object_in_does_not_trust_a_tilted_sighting_of_the_target(tmp_path):
+    seen = {"basket": ([0.465, 0.297, 0.133], -0.25, 48.0), "red_cube": ([0.47, 0.30, 0.02], 0.0, 0.0)}
+    root = run(tmp_path, "ObjectIn: {object: red_cube, target: basket, settle: 0}", seen)
+    assert root.status == Status.FAILURE and "basket's tags show it tilted 48 deg" in root.feedback_message
+
+
+def free_spot(tmp_path, objects: dict) -> np.ndarray:
+    """The spot FreeSpot writes for a blue cube in the basket, seeing `objects` beside it."""
+    backend = Backend(services={"vision": Seen({"basket": BASKET, **objects})})
+    path = tmp_path / "spot.yaml"
+    path.write_text(f"version: 1\nroot:\n  {SPOT}\n")
+    tree = load_tree(path, {}, Context(backend.clock, backend.services, 0))
+    tree.tick()
+    assert tree.root.status == Status.SUCCESS, tree.root.feedback_message
+    return np.array(tree.root.feedback_message.split("goes to ")[1].split(" on")[0].strip("[]").split(", "), float)
+
+
+def test_free_spot_keeps_clear_of_a_cube_seen_there_a_while_ago(tmp_path):
+    # the basket's walls hide a cube put in its corner from the table view; it was seen when it was checked
+    empty = free_spot(tmp_path, {})
+    cube_there = {"red_cube": ([*empty, 0.025], 0.0, 0.0, 30.0)}
+    assert np.linalg.norm(free_spot(tmp_path, cube_there) - empty) > 0.08
+
+
+def test_free_spot_keeps_clear_of_every_place_an_ambiguous_sighting_allows(tmp_path):
+    empty = free_spot(tmp_path, {})
+    ambiguous = {"green_cube": ([0.60, 0.10, 0.02], 0.0, 0.0, 0.0, [[*empty, 0.025], [0.60, 0.10, 0.02]])}
+    assert np.linalg.norm(free_spot(tmp_path, ambiguous) - empty) > 0.08
