@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param, register_node
 
-from .placement import Disc, footprint_radius, free_spots
+from .placement import Disc, footprint_radius, free_spots, on_area
 from .service import VisionError
 
 DOWN = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # TCP z pointing at the table
@@ -209,12 +209,6 @@ def _position(value, what: str) -> np.ndarray:
         raise NodeFailure(f"{what} must be a pose or a position [x, y, z], got {value!r}") from None
 
 
-def _places(obj) -> list:
-    """Where a tracked object may be: its position, and every candidate when it is ambiguous (seen at two
-    places at once: which one it is is not known, so neither is free)."""
-    return [obj.position, *obj.candidates] if obj.ambiguous else [obj.position]
-
-
 @register_node("FreeSpot", kind="action", params=[
     Param("target", "string", required=True, doc="glossary name of the place target (an entry with a place_area)"),
     Param("object", "string", required=True, doc="glossary name of the object to put down there"),
@@ -236,17 +230,20 @@ class FreeSpot(_Looking):
         target = self.level_target(vision, target_name, float(self.p("max_age")))
         if target is None:
             return False
-        # other place targets (the tray beside the basket) are flat: their footprint blocks nothing here
+        # other place targets (the tray beside the basket) are flat: their footprint blocks nothing here; an
+        # ambiguous object (its tag seen at two places at once: a cube's side face half behind the basket's
+        # wall) is where it was last seen unambiguously, not nowhere
         others = [o for o in vision.objects(float(self.p("occupant_age")))
                   if o.name not in (target_name, name) and glossary.get(o.name).place_area is None]
-        occupied = [Disc(float(p[0]), float(p[1]), footprint_radius(glossary.get(o.name).width,
-                                                                    glossary.get(o.name).yaw_symmetry))
-                    for o in others for p in _places(o)]
-        spots = free_spots(spec.place_area, (float(target.position[0]), float(target.position[1])), target.yaw,
-                           occupied, footprint_radius(obj_spec.width, obj_spec.yaw_symmetry))
+        occupied = [Disc(float(o.position[0]), float(o.position[1]),
+                         footprint_radius(glossary.get(o.name).width, glossary.get(o.name).yaw_symmetry)) for o in others]
+        origin = (float(target.position[0]), float(target.position[1]))
+        spots = free_spots(spec.place_area, origin, target.yaw, occupied,
+                           footprint_radius(obj_spec.width, obj_spec.yaw_symmetry))
         if not spots:
-            raise NodeFailure(f"no room for {name} on the {target_name}: seen there "
-                              f"{', '.join(o.name for o in others) or 'nothing'}")
+            there = [o.name for o, disc in zip(others, occupied, strict=True)
+                     if on_area(spec.place_area, origin, target.yaw, disc)]
+            raise NodeFailure(f"no room for {name} on the {target_name}: seen there {', '.join(there) or 'nothing'}")
         x, y = spots[0]
         self.write("out", {"position": [x, y, float(target.grasp_position[2])]})
         self.feedback_message = f"{name} goes to {[round(x, 3), round(y, 3)]} on the {target_name}"

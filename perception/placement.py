@@ -33,6 +33,16 @@ def footprint_radius(width: float, yaw_symmetry: float) -> float:
     return width / 2 if yaw_symmetry >= 360 else width / np.sqrt(2)
 
 
+def on_area(area: tuple[float, float, float, float], origin: tuple[float, float], yaw: float, disc: Disc) -> bool:
+    """Whether footprint `disc` (base frame) reaches into `area` of the target's frame at `origin`, turned by
+    `yaw` rad (the area's rectangle widened by the footprint's radius)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    dx, dy = disc.x - origin[0], disc.y - origin[1]
+    x, y = c * dx + s * dy, -s * dx + c * dy
+    x0, x1, y0, y1 = area
+    return x0 - disc.radius <= x <= x1 + disc.radius and y0 - disc.radius <= y <= y1 + disc.radius
+
+
 def free_spots(area: tuple[float, float, float, float], origin: tuple[float, float], yaw: float,
                occupied: list[Disc], radius: float, count: int = 1, reach: float = GRIPPER_REACH,
                clearance: float = CLEARANCE) -> list[tuple[float, float]]:

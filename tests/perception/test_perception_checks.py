@@ -1,7 +1,7 @@
 """The nodes that plan and check a place with the camera: ObjectAt with `upright` tells a fallen bottle from
 a standing one and names the cause; ObjectIn accepts an object anywhere inside its target's place area;
 FreeSpot and ObjectIn trust only a level sighting of the target; FreeSpot keeps clear of what it saw there
-earlier and of every place an ambiguous sighting allows."""
+earlier, an ambiguous sighting included."""
 
 import numpy as np
 import pytest
@@ -123,7 +123,8 @@ def test_free_spot_keeps_clear_of_a_cube_seen_there_a_while_ago(tmp_path):
     assert np.linalg.norm(free_spot(tmp_path, cube_there) - empty) > 0.08
 
 
-def test_free_spot_keeps_clear_of_every_place_an_ambiguous_sighting_allows(tmp_path):
+def test_free_spot_keeps_clear_of_an_ambiguous_cube_where_it_was_last_seen_unambiguously(tmp_path):
+    # its tag seen at two places at once (a side face half behind the basket's wall gives a wrong pose)
     empty = free_spot(tmp_path, {})
-    ambiguous = {"green_cube": ([0.60, 0.10, 0.02], 0.0, 0.0, 0.0, [[*empty, 0.025], [0.60, 0.10, 0.02]])}
+    ambiguous = {"green_cube": ([*empty, 0.025], 0.0, 0.0, 0.0, [[*empty, 0.025], [0.50, 0.31, 0.006]])}
     assert np.linalg.norm(free_spot(tmp_path, ambiguous) - empty) > 0.08

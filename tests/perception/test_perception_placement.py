@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from perception.glossary import load_glossary
-from perception.placement import GRIPPER_REACH, Disc, footprint_radius, free_spots
+from perception.placement import GRIPPER_REACH, Disc, footprint_radius, free_spots, on_area
 
 CUBE = footprint_radius(0.04, 90)
 
@@ -60,3 +60,11 @@ def test_a_full_or_blocked_target_has_no_spot():
     assert free_spots((0.0, 0.03, 0.0, 0.03), (0.0, 0.0), 0.0, [], CUBE) == []   # smaller than a cube
     # an object beside the target changes nothing on it
     assert free_spots(area, (0.5, -0.1), 0.0, [Disc(0.9, 0.4, 0.05)], CUBE) == free_spots(area, (0.5, -0.1), 0.0, [], CUBE)
+
+
+def test_only_what_reaches_into_the_area_is_on_it():
+    """What a 'no room' failure names: the cube in the basket (turned 90 deg), not the glass beside it."""
+    area = areas()["basket"]   # x +-0.095, y +-0.07 of the basket's frame: along the base's y once turned
+    assert on_area(area, (0.47, 0.30), np.pi / 2, Disc(0.52, 0.38, CUBE))
+    assert on_area(area, (0.47, 0.30), np.pi / 2, Disc(0.47 + 0.07 + 0.02, 0.30, CUBE))   # its edge reaches in
+    assert not on_area(area, (0.47, 0.30), np.pi / 2, Disc(0.47, 0.30 - 0.095 - 0.05, 0.035))

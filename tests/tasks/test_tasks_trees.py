@@ -45,6 +45,14 @@ def test_task_succeeds_in_mujoco(name, seed):
 
 
 @pytest.mark.slow
+def test_collecting_in_a_stretched_cell_leaves_the_bottles_standing():
+    """Level 1, seed 3003: the learned place carried each cube 15 cm above the table, through bottle_a's
+    place, and knocked the bottle off the table (MuJoCo went unstable); the cubes now go over at `high`."""
+    trial = run_trial(read_tree(TREES / "collect_objects.yaml"), 3003, {}, options={"randomize": 1})
+    assert trial.success, trial.causes
+
+
+@pytest.mark.slow
 def test_a_failed_task_is_judged_failed_with_its_cause():
     # a pick of a cube the glossary knows but the table does not hold in view of the cube survey
     trial = run_trial(read_tree(TREES / "pick_and_place.yaml"), 0, {"object": "glass"})
