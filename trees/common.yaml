@@ -56,7 +56,7 @@ subtrees:
 
   PICK:
     description: >
-      Looks, locates the object, runs the learned pick (the gripper closes at the located grasp pose)
+      Looks (from `view`, else from the table view), locates the object, runs the learned pick (the gripper closes at the located grasp pose)
       and checks the gripper holds it; a miss is re-detected and retried, then given up safely (gripper
       open, arm home, failure).
     ports:
@@ -76,8 +76,18 @@ subtrees:
                   name: pick
                   children:
                     - GripperOpen
-                    - SubTree: {ref: LOOK, view: "{view}"}
-                    - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
+                    - Fallback:
+                        name: locate it
+                        memory: true
+                        children:   # a cube that fell beside the basket is out of the cube view
+                          - Sequence:
+                              children:
+                                - SubTree: {ref: LOOK, view: "{view}"}
+                                - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
+                          - Sequence:
+                              children:
+                                - SubTree: {ref: LOOK, view: table}
+                                - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
                     - SubTree: {ref: HOME}
                     - Skill: {skill: pick, method: "{method}", goal: "{at}", object: "{object}"}
                     - IsHolding: {object: "{object}"}

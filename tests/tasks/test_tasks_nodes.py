@@ -1,6 +1,8 @@
 """The robot nodes against the MuJoCo cell: a halted Skill stops the arm, gripper/IsHolding semantics,
 clear failures without a camera, and the Skill's motion shaping."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from py_trees.common import Status
@@ -9,7 +11,8 @@ from scipy.spatial.transform import Rotation
 from bt_runtime.backend import Backend, make_backend
 from bt_runtime.clock import PacedClock
 from bt_runtime.context import Context
-from bt_runtime.loader import load_tree
+from bt_runtime.loader import build_tree, load_tree
+from bt_runtime.treefile import read_tree
 from skills.nodes import gripper_event, limit_tilt, through
 
 
@@ -137,3 +140,20 @@ def test_limit_tilt_caps_the_rotation_and_stays_continuous():
     assert np.allclose(p2[-1], p[-1])
     held = np.sum(np.abs(tilt - tilt.max()) < 1e-6)
     assert held >= 100   # the 1 s hold at 100 samples/s
+
+
+@pytest.mark.slow
+def test_pick_looks_from_the_table_view_for_an_object_out_of_its_own_view(sim, tmp_path):
+    """A cube that missed the basket lies beside it, out of the cube view (level 1, seed 3002): the retried
+    pick looked for it there three times and gave up; it now looks from the table view too."""
+    from drivers.sim import scene
+
+    cell = sim.services["sim"]
+    scene.set_pose(cell.model, cell.data, "red_cube", np.array([0.574, 0.162, 0.02]), Rotation.from_euler("z", 0.3))
+    trees = Path(__file__).resolve().parents[2] / "trees"
+    path = tmp_path / "pick.yaml"
+    path.write_text(f"version: 1\ninclude: ['{trees / 'common.yaml'}']\nroot:\n  SubTree: {{ref: PICK, object: red_cube}}\n")
+    tree = build_tree(read_tree(path, include_dirs=[trees]), {}, Context(sim.clock, sim.services, 0))
+    tick(tree, sim, 2000)
+    assert tree.root.status == Status.SUCCESS, tree.root.feedback_message
+    assert cell.data.body("red_cube").xpos[2] > 0.1   # held, lifted
