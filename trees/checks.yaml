@@ -36,7 +36,8 @@ subtrees:
       the table view can miss a spot in a corner of the target), from 16 cm where that is out of reach, else
       from the table view, and checks that `object` is seen within
       `tolerance` (m, horizontally) of it, or else anywhere inside `target`'s place area (a cube that slid
-      against the basket's wall is in the basket all the same: picking it again from the cubes fails);
+      against the basket's wall is in the basket all the same: picking it again from the cubes fails), or
+      else in the place area as seen from the table view (a cube that landed upside down shows no tag from above);
       fails naming where it was seen, or why it was not.
     ports:
       object: {required: true}
@@ -59,6 +60,11 @@ subtrees:
               children:
                 - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
                 - ObjectIn: {object: "{object}", target: "{target}"}
+                - Sequence:
+                    name: from the side
+                    children:   # a cube upside down shows no tag from above (its bottom has none)
+                      - SubTree: {ref: LOOK, view: table}
+                      - ObjectIn: {object: "{object}", target: "{target}"}
 
   PICK_PLACE_CHECKED:
     description: >
