@@ -157,3 +157,23 @@ def test_pick_looks_from_the_table_view_for_an_object_out_of_its_own_view(sim, t
     tick(tree, sim, 2000)
     assert tree.root.status == Status.SUCCESS, tree.root.feedback_message
     assert cell.data.body("red_cube").xpos[2] > 0.1   # held, lifted
+
+
+@pytest.mark.slow
+def test_a_cube_upside_down_in_the_basket_is_checked_from_the_side(sim, tmp_path):
+    """Its bottom has no tag: the look from above sees none (the BC pick flipped a cube, thesis preset, seed
+    3006); CHECK_PLACED then looks from the table view and finds it in the basket."""
+    from drivers.sim import scene
+
+    cell = sim.services["sim"]
+    basket = cell.data.body("basket").xpos.copy()
+    spot = basket + [0.03, 0.03, 0.0]
+    scene.set_pose(cell.model, cell.data, "red_cube", spot + [0.0, 0.0, 0.025], Rotation.from_euler("x", np.pi))
+    trees = Path(__file__).resolve().parents[2] / "trees"
+    path = tmp_path / "check.yaml"
+    path.write_text(f"version: 1\ninclude: ['{trees / 'common.yaml'}', '{trees / 'checks.yaml'}']\nroot:\n"
+                    f"  SubTree: {{ref: CHECK_PLACED, object: red_cube, target: basket, "
+                    f"at: {{position: [{spot[0]}, {spot[1]}, 0.04]}}}}\n")
+    tree = build_tree(read_tree(path, include_dirs=[trees]), {}, Context(sim.clock, sim.services, 0))
+    tick(tree, sim, 1500)
+    assert tree.root.status == Status.SUCCESS, tree.root.feedback_message
