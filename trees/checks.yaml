@@ -28,7 +28,7 @@ subtrees:
         name: find a spot
         children:
           - SubTree: {ref: LOOK, view: table}
-          - FreeSpot: {target: "{target}", object: "{object}", out: "{out}"}
+          - FreeSpot: {target: "{target}", object: "{object}", out: "{out}", settle: 1.0}
 
   CHECK_PLACED:
     description: >
@@ -36,7 +36,8 @@ subtrees:
       the table view can miss a spot in a corner of the target), from 16 cm where that is out of reach, else
       from the table view, and checks that `object` is seen within
       `tolerance` (m, horizontally) of it, or else anywhere inside `target`'s place area (a cube that slid
-      against the basket's wall is in the basket all the same: picking it again from the cubes fails);
+      against the basket's wall is in the basket all the same: picking it again from the cubes fails), or
+      else in the place area as seen from the table view (a cube that landed upside down shows no tag from above);
       fails naming where it was seen, or why it was not.
     ports:
       object: {required: true}
@@ -59,12 +60,19 @@ subtrees:
               children:
                 - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
                 - ObjectIn: {object: "{object}", target: "{target}"}
+                - Sequence:
+                    name: from the side
+                    children:   # a cube upside down shows no tag from above (its bottom has none)
+                      - SubTree: {ref: LOOK, view: table}
+                      - ObjectIn: {object: "{object}", target: "{target}"}
 
   PICK_PLACE_CHECKED:
     description: >
-      Finds a free spot for `object` on `target`, picks the object, places it there (the gripper opens
-      `offset` above the spot) and checks with the camera that it landed there; a failed attempt is
-      tried once more from the start (a new spot, a new look for the object), then fails with its cause.
+      Finds a free spot for `object` on `target`, picks the object, carries it over the table at `high`
+      (the learned place carries at the demonstrations' 15 cm, below the bottles' tops: from the cubes to
+      the basket it swept a bottle off the table), places it there (the gripper opens `offset` above the
+      spot) and checks with the camera that it landed there; a failed attempt is tried once more from the
+      start (a new spot, a new look for the object), then fails with its cause.
     ports:
       object: {required: true}
       target: {required: true}
@@ -80,5 +88,6 @@ subtrees:
             children:
               - SubTree: {ref: FIND_SPOT, target: "{target}", object: "{object}", out: "{spot}"}
               - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
+              - MoveTo: {name: carry it high, pose: high}
               - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: "{offset}"}
               - SubTree: {ref: CHECK_PLACED, object: "{object}", at: "{spot}", target: "{target}"}
