@@ -62,18 +62,15 @@ def test_a_timer_that_went_off_before_a_deadline_changed_interrupts_nothing():
     try:
         deadlines.set(run_owner, clock.now() + 20)
         with alarm:
-            signal.pthread_sigmask(signal.SIG_BLOCK, [signal.SIGALRM])
-            deadlines.set(timeout_owner, clock.now() + 0.001)
-            time.sleep(0.02)  # the timer went off; its signal waits
-            deadlines.clear(timeout_owner)  # re-arms on the time limit, 20 s away
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGALRM])  # the stale signal arrives
+            deadlines.set(timeout_owner, clock.now() + 0.5)
+            deadlines.clear(timeout_owner)        # re-armed on the time limit, 20 s away...
+            alarm._fire(signal.SIGALRM, None)     # ...when the handler of the Timeout's signal runs late
             time.sleep(0.01)
         with pytest.raises(TickInterrupted) as caught, alarm:  # a timer still due fires as before
             deadlines.set(timeout_owner, clock.now() + 0.001)
             time.sleep(1)
         assert caught.value.owner is timeout_owner
     finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGALRM])
         alarm.uninstall()
 
 
