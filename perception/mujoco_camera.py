@@ -64,6 +64,7 @@ class MujocoCamera(CameraSource):
         if believed_K is not None:
             self.K = np.asarray(believed_K(self.K), dtype=float)
         self.dist = np.zeros(5)
+        self._render()   # the first render of a context takes ~5 times a later one's CPU: not in a tick
 
     def _world_pose(self) -> np.ndarray:
         R = self.data.cam_xmat[self._cam_id].reshape(3, 3) @ R_MJCAM_CVCAM
@@ -71,6 +72,12 @@ class MujocoCamera(CameraSource):
 
     def read(self) -> Frame:
         T_base_cam = self.T_base_cam()
+        rgb, depth = self._render()
+        return Frame(rgb=rgb, depth=depth, K=self.K.copy(), dist=self.dist.copy(), timestamp=float(self.data.time),
+                     T_base_cam=T_base_cam, camera=self.name)
+
+    def _render(self) -> tuple[np.ndarray, np.ndarray | None]:
+        """The camera's image and depth (None without `depth`) of the simulation as it is now."""
         r = self._renderer
         r.update_scene(self.data, camera=self._cam_id)
         rgb = r.render().copy()
@@ -81,8 +88,7 @@ class MujocoCamera(CameraSource):
                 depth = r.render().copy()
             finally:
                 r.disable_depth_rendering()
-        return Frame(rgb=rgb, depth=depth, K=self.K.copy(), dist=self.dist.copy(), timestamp=float(self.data.time),
-                     T_base_cam=T_base_cam, camera=self.name)
+        return rgb, depth
 
     def close(self) -> None:
         self._renderer.close()
