@@ -27,6 +27,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from py_trees.common import Status  # noqa: E402
 
+from bt_runtime.argtypes import positive_int  # noqa: E402
 from bt_runtime.backend import make_backend  # noqa: E402
 from bt_runtime.context import Context  # noqa: E402
 from bt_runtime.loader import build_tree  # noqa: E402
@@ -73,17 +74,6 @@ def soak(step, episodes: int, warmup: int) -> tuple[float, float, float]:
     return before, rss_mb(), (time.perf_counter() - started) / episodes
 
 
-def count(text: str) -> int:
-    """A positive whole number of an option; one clear message (exit status 2) otherwise."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"a whole number of at least 1, got {text!r}")
-    return value
-
-
 def report(episodes: int, baseline: tuple[float, float, float], run: tuple[float, float, float],
            load: tuple[float, float]) -> list[str]:
     """The soak's figures as markdown lines: both growths, per episode, the goal, and the machine's load."""
@@ -109,8 +99,8 @@ def write_section(path: Path, lines: list[str]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=count, default=1000)
-    parser.add_argument("--warmup", type=count, default=20)
+    parser.add_argument("--episodes", type=positive_int, default=1000)
+    parser.add_argument("--warmup", type=positive_int, default=20)
     parser.add_argument("--out", type=Path, help="write the figures into this markdown file's soak section")
     args = parser.parse_args()
     if args.out and not (args.out.is_file() and {START, STOP} <= set(args.out.read_text().splitlines())):
