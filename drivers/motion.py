@@ -29,7 +29,7 @@ from bt_runtime.registry import Param
 
 from . import gripper
 from .execution import TOLERANCE, TcpTrajectory, check_trajectory, plan_move, retime
-from .robot import Motion, Prepared, RobotError, TrajectoryRefused
+from .robot import Motion, RobotError, TrajectoryRefused
 
 __all__ = ["GRIPPER_OPEN", "POSE_OFFSET", "TOLERANCE", "MotionLeaf", "TcpTrajectory", "Step", "TrajectoryRefused", "check_trajectory",
            "closing_for", "command_gripper", "commanded_pose", "gripper_step", "last_gripper_command",
@@ -90,21 +90,26 @@ def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
     return state.position, state.orientation
 
 
-def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Prepared:
-    """A straight jerk-limited move from the commanded pose, prepared at the robot's limits and, while
-    the driver refuses it (a big wrist turn can break the joint-speed limit at full Cartesian speed), at
-    half and a quarter; `start()` it."""
-    refusal = None
-    for scale in SLOWER:
-        limits = replace(robot.limits, max_tcp_speed=robot.limits.max_tcp_speed * scale,
-                         max_angular_speed=robot.limits.max_angular_speed * scale,
-                         max_tcp_acc=robot.limits.max_tcp_acc * scale,
-                         max_angular_acc=robot.limits.max_angular_acc * scale)
-        try:
-            return robot.prepare(plan_move(commanded_pose(robot), (position, orientation), limits, speed, acc))
-        except TrajectoryRefused as exc:
-            refusal = exc
-    raise refusal
+def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Callable[[], Motion]:
+    """A straight jerk-limited move from the commanded pose, planned at the robot's limits and, while the
+    driver refuses it (a big wrist turn can break the joint-speed limit at full Cartesian speed), at half
+    and a quarter; returns the function that starts it. A driver that `prepares_ahead` is asked here;
+    another refuses only when a motion starts, so then the slower plans are tried when it is started."""
+    def first_accepted(attempt):
+        refusal = None
+        for scale in SLOWER:
+            limits = replace(robot.limits, max_tcp_speed=robot.limits.max_tcp_speed * scale,
+                             max_angular_speed=robot.limits.max_angular_speed * scale,
+                             max_tcp_acc=robot.limits.max_tcp_acc * scale,
+                             max_angular_acc=robot.limits.max_angular_acc * scale)
+            try:
+                return attempt(plan_move(commanded_pose(robot), (position, orientation), limits, speed, acc))
+            except TrajectoryRefused as exc:
+                refusal = exc
+        raise refusal
+    if robot.prepares_ahead:
+        return first_accepted(robot.prepare).start
+    return lambda: first_accepted(robot.execute)
 
 
 @dataclass(frozen=True)
@@ -124,7 +129,7 @@ def trajectory_step(label: str, robot, trajectory) -> Step:
 
 def move_step(label: str, robot, position, orientation, speed=None, acc=None) -> Step:
     """A straight move to a pose (`move_slow_enough`)."""
-    return Step(label, lambda: move_slow_enough(robot, position, orientation, speed, acc).start)
+    return Step(label, lambda: move_slow_enough(robot, position, orientation, speed, acc))
 
 
 def gripper_step(label: str, robot, position: Callable[[], float]) -> Step:

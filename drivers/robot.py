@@ -119,6 +119,7 @@ class Robot(ABC):
     """An arm with a two-finger gripper."""
 
     limits: Limits
+    prepares_ahead = False   # whether `prepare` checks (and `start` needs no more than a re-check)
     _trajectory_listeners: tuple[TrajectoryListener, ...] = ()
 
     def add_trajectory_listener(self, fn: TrajectoryListener) -> None:
@@ -166,11 +167,9 @@ class Robot(ABC):
         """Check the trajectory against the limits (raise TrajectoryRefused, nothing moves), then start it."""
 
     def prepare(self, trajectory: TrajectoryLike) -> Prepared:
-        """Check `trajectory` as `execute` will, from the arm's present joints (TrajectoryRefused; nothing
-        moves); it may run off the tick thread. This default keeps nothing, so `start` checks again."""
-        from .execution import check_trajectory  # execution builds on this module's types
-
-        check_trajectory(trajectory, self.limits, q_start=self.state().joints, at_rest=False)
+        """Check `trajectory` as `execute` will (TrajectoryRefused; nothing moves); it may run off the tick
+        thread. A driver that does (`prepares_ahead`) keeps what it computed for `start`; this default
+        checks nothing ahead: `start` executes, and the driver checks then, from joints it reads afresh."""
         return Prepared(self, trajectory)
 
     def start(self, prepared: Prepared) -> Motion:

@@ -21,6 +21,8 @@ START_TOLERANCE = (0.01, 0.05)  # m, rad: how far a trajectory may start from th
 class SimRobot(Robot):
     """The simulated xArm6: motions progress only when the cell steps."""
 
+    prepares_ahead = True
+
     def __init__(self, cell: SimCell, limits: Limits | None = None):
         self.cell = cell
         self.limits = limits or Limits()
