@@ -143,7 +143,8 @@ class MotionLeaf(Leaf):
     `plan()` reads what the motion needs (the ports, the blackboard, the robot) on the tick thread and
     returns a function that computes the steps from what was read. Planning a step and preparing it
     (checking it against the limits, solving its joints: tens of milliseconds) is compute only: when the
-    clock runs in real time it happens in a planner thread while the node is RUNNING ("planning"), so no
+    clock runs in real time and the robot `prepares_ahead` (the simulated arm) it happens in a planner
+    thread while the node is RUNNING ("planning"), so no
     tick holds the tree (its heartbeats, its other branches); each motion still starts on the tick thread.
     In stepped time it happens within the tick, so a run still repeats exactly for a seed."""
 
@@ -172,8 +173,11 @@ class MotionLeaf(Leaf):
         self._prepare(first)
 
     def _prepare(self, work: Callable[[], tuple[list[Step], Callable[[], Motion]]]) -> None:
-        """Compute the next step (steps and its start) now, or in the planner thread in real time."""
-        if self.context.clock.realtime:
+        """Compute the next step (steps and its start) now, or, in real time on a robot that `prepares_ahead`,
+        in the planner thread. On the others (the xArm, the remote robot) it stays on the tick: with it off
+        the tick, a remote run halted by a full disk left the arm moving 1.2-1.6 s (tests/bus/test_faults.py),
+        a cause not yet found."""
+        if self.context.clock.realtime and self.robot().prepares_ahead:
             self._pending = _PLANNER.submit(work)
         else:
             self._start(*work())
