@@ -7,7 +7,9 @@ description: >
 poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, pitch, yaw (degrees, extrinsic x-y-z)
   home:             {position: [0.369, 0.0, 0.197],    rpy_deg: [180, 0, 0]}     # the rest pose, tool down
   high:             {position: [0.40, 0.0, 0.32],      rpy_deg: [180, 0, 0]}     # over the table, clear of every object
-  look_cubes:       {position: [0.36, -0.22, 0.40],    rpy_deg: [180, 0, -90]}
+  # the camera is 70 mm off the tool axis, so the views are turned for the wrist's sake: no two of them are a
+  # half turn apart (tests/tasks/test_tree_poses.py), where the driver and the controller could turn opposite ways
+  look_cubes:       {position: [0.36, -0.36, 0.40],    rpy_deg: [180, 0, 90]}
   look_table:       {position: [0.25, 0.10, 0.42],     rpy_deg: [150, 0, 90]}
   look_drinks:      {position: [0.372, 0.029, 0.17],   rpy_deg: [-115, 0, 45]}
   look_glass:       {position: [0.347, -0.024, 0.204], rpy_deg: [-130, 0, -30]}

@@ -85,7 +85,7 @@ def test_try_catch_reports_a_failing_catch_and_skips_it_on_success(tmp_path):
 
 # The quaternions (xyzw) the trees wrote before they named their poses in rpy degrees.
 OLD_ORIENTATIONS = {
-    "home": [1.0, 0.0, 0.0, 0.0], "high": [1.0, 0.0, 0.0, 0.0], "look_cubes": [0.7071, -0.7071, 0.0, 0.0],
+    "home": [1.0, 0.0, 0.0, 0.0], "high": [1.0, 0.0, 0.0, 0.0], "look_cubes": [0.7071, 0.7071, 0.0, 0.0],  # turned a half turn about the tool axis since
     "look_table": [0.683, 0.683, 0.183, 0.183], "look_drinks": [0.7792, 0.3228, -0.2056, -0.4964],
     "look_glass": [0.8754, -0.2346, 0.1094, -0.4082], "look_drinks_side": [0.9063, 0.0, 0.0, -0.4226],
 }

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[2]
 # a silent driver get STARVATION_S here. Their production defaults (0.5 s each) and what they do when they
 # fire are tested in tests/bus and tests/vision_bus/test_dead_driver.py.
 STARVATION_S = "20"
-LOOK_AT_THE_CUBES = ([0.36, -0.22, 0.40], [0.7071, -0.7071, 0.0, 0.0])  # trees/common.yaml's survey pose
+LOOK_AT_THE_CUBES = ([0.36, -0.22, 0.40], [0.7071, -0.7071, 0.0, 0.0])  # over the cubes, tool down
 
 
 @pytest.fixture(scope="module")
