@@ -2,7 +2,7 @@ version: 1
 name: common
 description: >
   Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, GIVE_UP,
-  LOCATE_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, POUR, POUR_DRINK, CHECK_STANDING, SHAKE, ASK.
+  LOCATE_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, LOCATE_SIDE, PICK_SIDE, TAKE_SIDE, POUR, POUR_DRINK, CHECK_STANDING, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
 poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, pitch, yaw (degrees, extrinsic x-y-z)
   home:             {position: [0.369, 0.0, 0.197],    rpy_deg: [180, 0, 0]}     # the rest pose, tool down
@@ -177,7 +177,7 @@ subtrees:
 
   POUR_DRINK:
     description: >
-      Takes `bottle` (from the side), pours `tilt` degrees' worth over the glass (located beforehand:
+      Takes `bottle` (from the side: TAKE_SIDE by `pick_method`), pours `tilt` degrees' worth over the glass (located beforehand:
       `glass_at`), puts the bottle down at `put_at` (a pose; `back`: where it stood) moved by `put`
       (m, base frame: the gripper opens this far above the table), and checks with the camera (from
       `put_view` first) that it stands there (CHECK_STANDING).
@@ -190,11 +190,12 @@ subtrees:
       put_view: {default: drinks}
       pour_method: {default: dmp}
       place_method: {default: dmp}
+      pick_method: {default: straight}
     root:
       Sequence:
         name: pour a drink
         children:
-          - SubTree: {ref: PICK_STRAIGHT, object: "{bottle}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
           - Switch:
               name: where it goes
               variable: "{put_at}"
@@ -242,7 +243,7 @@ subtrees:
       behind the grasp pose (along the approach), in, close, up by `lift`. For the drinks, where the learned
       pick (demonstrated on cubes, from the rest pose) would sweep low past the other bottle and the
       open fingers clear the glass's lid by 4.5 mm a side. A miss is re-detected and retried, then
-      given up safely.
+      given up safely. TAKE_SIDE's `straight` choice; PICK_SIDE is the learned one.
     ports:
       object: {required: true}
       view: {default: drinks}
@@ -262,18 +263,7 @@ subtrees:
                   name: take it
                   children:
                     - GripperOpen
-                    - Fallback:
-                        name: locate it
-                        memory: true
-                        children:
-                          - Sequence:
-                              children:
-                                - SubTree: {ref: LOOK, view: "{view}"}
-                                - LocateObject: {object: "{object}", out: "{at}", grasp: side, on_table: true, approach: "{approach}"}
-                          - Sequence:
-                              children:
-                                - SubTree: {ref: LOOK, view: drinks_side}
-                                - LocateObject: {object: "{object}", out: "{at}", grasp: side, on_table: true, approach: "{approach}"}
+                    - SubTree: {ref: LOCATE_SIDE, object: "{object}", view: "{view}", approach: "{approach}", out: "{at}"}
                     - SetBlackboard: {key: out, value: "{at}"}
                     - MoveTo: {name: high, pose: high}
                     - MoveTo: {name: before it, pose: "{at}", offset: [0.0, 0.0, "{above}"], tool_offset: [0.0, 0.0, "{back}"]}
@@ -283,18 +273,93 @@ subtrees:
                     - MoveTo: {name: lift it, pose: "{at}", offset: [0.0, 0.0, "{lift}"], speed: 0.1}
         catch: {SubTree: {ref: GIVE_UP}}
 
+  LOCATE_SIDE:
+    description: >
+      Locates a tall object standing on the table (a bottle, the glass) from `view`, else from the drinks'
+      side view, and writes to `out` the pose that grasps it from the side along `approach` (yaw, degrees).
+    ports:
+      object: {required: true}
+      view: {default: drinks}
+      approach: {default: 105}
+      out: {required: true}
+    root:
+      Fallback:
+        name: locate it
+        memory: true
+        children:
+          - Sequence:
+              children:
+                - SubTree: {ref: LOOK, view: "{view}"}
+                - LocateObject: {object: "{object}", out: "{out}", grasp: side, on_table: true, approach: "{approach}"}
+          - Sequence:
+              children:
+                - SubTree: {ref: LOOK, view: drinks_side}
+                - LocateObject: {object: "{object}", out: "{out}", grasp: side, on_table: true, approach: "{approach}"}
+
+  PICK_SIDE:
+    description: >
+      Takes a tall object from the side with the learned side pick (skill `pick_side` by `method`,
+      demonstrated on the bottles and the glass from the pose `high`: over the grasp, down onto it with
+      the fingers astride, close, lift): locates it (LOCATE_SIDE), goes to `high`, runs the skill so that
+      the gripper closes at the located grasp pose and checks it holds it; writes that pose to `out`. A
+      miss is re-detected and retried, then given up safely.
+    ports:
+      object: {required: true}
+      method: {default: dmp}
+      view: {default: drinks}
+      approach: {default: 105}
+      out: {required: true}
+    root:
+      TryCatch:
+        name: pick it from the side or give up
+        try:
+          - Retry:
+              attempts: 3
+              child:
+                Sequence:
+                  name: pick it from the side
+                  children:
+                    - GripperOpen
+                    - SubTree: {ref: LOCATE_SIDE, object: "{object}", view: "{view}", approach: "{approach}", out: "{at}"}
+                    - SetBlackboard: {key: out, value: "{at}"}
+                    - MoveTo: {name: high, pose: high}
+                    - Skill: {skill: pick_side, method: "{method}", goal: "{at}", object: "{object}"}
+                    - IsHolding: {object: "{object}"}
+        catch: {SubTree: {ref: GIVE_UP}}
+
+  TAKE_SIDE:
+    description: >
+      Takes a tall object from the side the way `method` says: `straight` (PICK_STRAIGHT, with `above`,
+      `back` and `lift`) or the learned side pick by `dmp`, `gmm` or `bc` (PICK_SIDE; the skill's own
+      approach and lift). Writes the grasp pose to `out`.
+    ports:
+      object: {required: true}
+      method: {default: straight, choices: [straight, dmp, gmm, bc]}
+      view: {default: drinks}
+      above: {default: 0.0}
+      back: {default: 0.0}
+      lift: {default: 0.2}
+      out: {required: true}
+    root:
+      Switch:
+        variable: "{method}"
+        cases:
+          straight: {SubTree: {ref: PICK_STRAIGHT, object: "{object}", view: "{view}", above: "{above}", back: "{back}", lift: "{lift}", out: "{out}"}}
+        default: {SubTree: {ref: PICK_SIDE, object: "{object}", view: "{view}", method: "{method}", out: "{out}"}}
+
   SHAKE:
     description: >
-      Takes the (lidded) glass, runs the learned shake where it was lifted (`duration_scale` stretches
+      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), runs the learned shake where it was lifted (`duration_scale` stretches
       it), sets the glass down where it stood and backs away.
     ports:
       duration_scale: {default: 1.0}
       method: {default: dmp}
+      pick_method: {default: straight}
     root:
       Sequence:
         name: shake
         children:
-          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: glass, method: "{pick_method}", view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - MoveTo: {name: above its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
           - MoveTo: {name: set it down, pose: "{stood_at}", offset: [0.0, 0.0, 0.005], speed: 0.05}

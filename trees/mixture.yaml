@@ -17,13 +17,15 @@ blackboard:
   pour_method: dmp
   place_method: dmp
   shake_method: dmp
+  bottle_pick_method: straight   # how the bottles and the glass are taken: straight (scripted moves) or the
+  glass_pick_method: straight    # learned side pick (dmp, gmm, bc); see TAKE_SIDE
 root:
   Sequence:
     name: pour the recipe
     children:
       - SceneSetup: {uncap: [bottle_a, bottle_b, glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: POUR_RECIPE, recipe: "{recipe}", glass_at: "{glass_at}", pour_method: "{pour_method}", place_method: "{place_method}"}
+      - SubTree: {ref: POUR_RECIPE, recipe: "{recipe}", glass_at: "{glass_at}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
       - SubTree: {ref: HOME}
 
 subtrees:
@@ -36,6 +38,7 @@ subtrees:
       glass_at: {required: true}
       pour_method: {default: dmp}
       place_method: {default: dmp}
+      pick_method: {default: straight}
     root:
       Sequence:
         name: pour the recipe and check
@@ -44,7 +47,7 @@ subtrees:
               items: "{recipe}"
               as: drink
               child:
-                SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", put_at: "{drink.put_at}", put_view: "{drink.put_view}", pour_method: "{pour_method}", place_method: "{place_method}"}
+                SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", put_at: "{drink.put_at}", put_view: "{drink.put_view}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{pick_method}"}
           - ForEach:
               items: "{recipe}"
               as: drink

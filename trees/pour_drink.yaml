@@ -12,6 +12,7 @@ blackboard:
   tilt: 80
   pour_method: dmp
   place_method: dmp
+  bottle_pick_method: straight   # straight (scripted moves) or the learned side pick: dmp, gmm, bc
 expect:
   pick:
     - held: {object: "{bottle}"}
@@ -27,5 +28,5 @@ root:
     children:
       - SceneSetup: {uncap: ["{bottle}", glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", place_method: "{place_method}"}
+      - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
       - SubTree: {ref: HOME}

@@ -21,7 +21,7 @@ root:
     children:
       - SceneSetup: {uncap: [bottle_a, bottle_b, glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: POUR_RECIPE, recipe: "{recipe}", glass_at: "{glass_at}", pour_method: "{pour_method}", place_method: "{place_method}"}
+      - SubTree: {ref: POUR_RECIPE, recipe: "{recipe}", glass_at: "{glass_at}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
       - SceneSetup: {cap: [glass]}
-      - SubTree: {ref: SHAKE, duration_scale: "{shake_scale}", method: "{shake_method}"}
+      - SubTree: {ref: SHAKE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}"}
       - SubTree: {ref: HOME}

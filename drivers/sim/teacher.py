@@ -4,9 +4,10 @@ Each demonstration is a list of steps (TCP paths and gripper commands). Paths ar
 whose durations vary by about 20%, with occasional hesitations (short pauses mid-way), rest at the start
 and end, and about 1 mm of tremor (low-passed noise below 3 Hz, so it stays within the acceleration
 limits). The teacher knows the true object poses (it is the person); the pose variation comes from the
-cell's seeded layout. Skills: pick (a cube), place (a held cube on the tray or into the basket), pour (a
-held, uncapped bottle over the glass, pivoting about the spout), shake (the lidded glass, 2 to 2.6 Hz, peak
-acceleration 73% of the robot's limit).
+cell's seeded layout. Skills: pick (a cube, from above), pick_side (a bottle or the lidded glass from the
+side, from the `high` pose: down onto it along the approach, as PICK_STRAIGHT takes it), place (a held cube on
+the tray or into the basket), pour (a held, uncapped bottle over the glass, pivoting about the spout), shake
+(the lidded glass, 2 to 2.6 Hz, peak acceleration 73% of the robot's limit).
 """
 
 from __future__ import annotations
@@ -22,8 +23,13 @@ from ..execution import TcpTrajectory
 
 DT = 0.01
 DOWN = Rotation.from_quat([1.0, 0, 0, 0])                           # TCP z pointing down
-SKILLS = ("pick", "place", "pour", "shake")
+SKILLS = ("pick", "pick_side", "place", "pour", "shake")
 CUBES = ("red_cube", "green_cube", "blue_cube")
+# pick_side: what it takes, at the grasp height LocateObject gives a standing object (half its height plus
+# the glossary's grasp offset), from the trees' approach (yaw, as PICK_STRAIGHT's default) and start pose
+SIDE_GRASPS = {"bottle_a": 0.09, "bottle_b": 0.09, "glass": 0.06}
+SIDE_APPROACH = np.radians(105)
+HIGH = np.array([0.40, 0.0, 0.32])                 # trees/common.yaml's pose `high`, tool down
 PEAK_SPEED, PEAK_ACC = 0.22, 1.0                   # m/s, m/s^2: a person guiding the arm, inside Limits
 PEAK_ANGULAR_SPEED, PEAK_ANGULAR_ACC = 1.2, 4.0    # rad/s, rad/s^2
 SHAKE_ACC = 0.73                                   # shake peak acceleration / Limits.max_tcp_acc
@@ -96,6 +102,26 @@ class Teacher:
 
     def _pick(self, robot):
         return [], self._pick_steps(robot, CUBES[self.rng.integers(len(CUBES))])
+
+    def _pick_side(self, robot):
+        body = tuple(SIDE_GRASPS)[self.rng.integers(len(SIDE_GRASPS))]
+        setup = [("move", self.to_path(self.segment(self._here(robot), (HIGH, DOWN), 1.5)))]
+        return setup, [("plan", lambda r: self._pick_side_steps(r, body))]
+
+    def _pick_side_steps(self, robot, body: str):
+        """From `high`: over the grasp (the tool already turned to the side), straight down onto it with the
+        fingers astride, close, lift."""
+        b = self.cell.object_pose(body)[0]
+        t = np.array([np.cos(SIDE_APPROACH), np.sin(SIDE_APPROACH), 0.0])
+        R = Rotation.from_matrix(np.column_stack([[0, 0, 1.0], np.cross(t, [0, 0, 1.0]), t]))
+        at = (np.array([b[0], b[1], SIDE_GRASPS[body]]), R)
+        over = (at[0] + [0, 0, self.rng.uniform(0.17, 0.21)], R)
+        here = self._here(robot)
+        approach = (self.rest(here, 0.6) + self.segment(here, over, 2.0, hesitate=True) + self.segment(over, at, 1.6)
+                    + self.rest(at, 0.3))
+        lift_to = (at[0] + [0, 0, self.rng.uniform(0.11, 0.14)], R)
+        lift = self.segment(at, lift_to, 1.2) + self.rest(lift_to, 0.6)
+        return [("move", self.to_path(approach)), ("grip", 0), ("move", self.to_path(lift))]
 
     def _place(self, robot):
         setup = self._pick_steps(robot, CUBES[self.rng.integers(len(CUBES))], rest_first=False)
