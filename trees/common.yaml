@@ -343,8 +343,9 @@ subtrees:
     root:
       Switch:
         variable: "{method}"
-        cases:
+        cases:   # `dmp` spelled out as well: BT.CPP's Switch (the XML export) takes 2 to 6 cases
           straight: {SubTree: {ref: PICK_STRAIGHT, object: "{object}", view: "{view}", above: "{above}", back: "{back}", lift: "{lift}", out: "{out}"}}
+          dmp: {SubTree: {ref: PICK_SIDE, object: "{object}", view: "{view}", method: dmp, out: "{out}"}}
         default: {SubTree: {ref: PICK_SIDE, object: "{object}", view: "{view}", method: "{method}", out: "{out}"}}
 
   SHAKE:

@@ -1,0 +1,82 @@
+"""The learned side pick (skill pick_side, TAKE_SIDE in trees/common.yaml): it re-targets to a bottle where
+none was demonstrated, coming down onto it from above, and the tree's choice of method is checked."""
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from bt_runtime import Runner, load_tree
+from bt_runtime.cli import main
+from drivers.robot import Limits
+from skills.library import SkillLibrary
+from skills.nodes import Request, event_to_end, generate, gripper_event
+
+ROOT = Path(__file__).resolve().parents[2]
+HIGH = (np.array([0.40, 0.0, 0.32]), np.array([1.0, 0.0, 0.0, 0.0]))   # trees/common.yaml's `high`, where it starts
+APPROACH = np.radians(105)                                           # PICK_SIDE's default approach
+TANGENT = np.array([np.cos(APPROACH), np.sin(APPROACH), 0.0])
+GRASP_R = Rotation.from_matrix(np.column_stack([[0, 0, 1.0], np.cross(TANGENT, [0, 0, 1.0]), TANGENT]))
+BOTTLE_TOP = 0.11   # m above its grasp height (0.09 of 0.20)
+
+
+class _Arm:
+    limits = Limits()
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    return SkillLibrary(tmp_path_factory.mktemp("models"), ROOT / "data" / "demos").model("pick_side", "dmp")
+
+
+def test_the_side_pick_re_targets_to_a_bottle_where_none_was_demonstrated(model):
+    grasp = np.array([0.30, 0.12, 0.09])
+    displacement = event_to_end(model)
+    end = (grasp + displacement[0], (GRASP_R * displacement[1]).as_quat())
+    raw = model.generate(start=HIGH, goal=end, dt=0.01)
+    k, closes = gripper_event(raw.gripper)
+    assert closes
+    # the learned motion itself generalises to within a couple of cm (the Skill node bends in the rest)
+    assert np.linalg.norm(raw.position[k] - grasp) < 0.02
+    assert np.degrees((Rotation.from_quat(raw.orientation[k]) * GRASP_R.inv()).magnitude()) < 2.0
+
+    (to_grasp, lift), closes = generate(Request(_Arm(), model, HIGH, HIGH, (grasp, GRASP_R.as_quat()),
+                                                model.mean_duration, "event", None, 0.0, "bottle_a", "pick_side"))
+    assert closes
+    assert np.linalg.norm(to_grasp.position[-1] - grasp) < 0.001
+    assert np.degrees((Rotation.from_quat(to_grasp.orientation[-1]) * GRASP_R.inv()).magnitude()) < 0.5
+    # down onto it: beside the bottle (from its top to the grasp) the open fingers (85 mm apart) stay
+    # astride it (60 mm), drifting across their axis (tool y) at most 25 mm at its top (measured 21 mm:
+    # a DMP re-targeted to a new goal comes down slightly aslant) and 10 mm near the grasp (8 mm)
+    p = to_grasp.position
+    across = np.abs((p - grasp) @ GRASP_R.apply([0, 1.0, 0]))
+    beside = (p[:, 2] > grasp[2] + 0.005) & (p[:, 2] < grasp[2] + BOTTLE_TOP)
+    near = (p[:, 2] > grasp[2] + 0.005) & (p[:, 2] < grasp[2] + 0.02)
+    assert beside.sum() > 20 and near.sum() > 5
+    assert np.max(across[beside]) < 0.025 and np.max(across[near]) < 0.010
+    assert p[:, 2].min() > grasp[2] - 0.003
+    assert lift.position[-1][2] - grasp[2] > 0.08     # and lifts it clear of the table
+
+
+def _take_side_tree(tmp_path, method: str) -> Path:
+    shutil.copy(ROOT / "trees" / "common.yaml", tmp_path / "common.yaml")
+    path = tmp_path / "take.yaml"
+    path.write_text("version: 1\nname: take\ninclude: [common.yaml]\nblackboard: {how: dpm}\nroot:\n"
+                    f"  SubTree: {{ref: TAKE_SIDE, object: bottle_a, method: {method}, out: \"{{at}}\"}}\n")
+    return path
+
+
+def test_a_misspelt_pick_method_in_a_tree_file_is_invalid(tmp_path, capsys):
+    assert main(["validate", str(_take_side_tree(tmp_path, "dpm"))]) == 2
+    assert ("port 'method' must be one of 'straight', 'dmp', 'gmm', 'bc', got 'dpm' (did you mean 'dmp'?)"
+            in capsys.readouterr().err)
+
+
+def test_a_misspelt_pick_method_on_the_blackboard_fails_before_anything_moves(tmp_path):
+    tree = load_tree(_take_side_tree(tmp_path, '"{how}"'))
+    result = Runner(tree, rate=50, time_limit=5).run()
+    assert result.status.name == "FAILURE" and result.ticks == 1
+    assert "must be one of 'straight', 'dmp', 'gmm', 'bc', got 'dpm'" in tree.root.feedback_message
+    assert all(node.status.name == "INVALID" for node in tree.root.children[0].iterate())
