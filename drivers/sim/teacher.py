@@ -14,12 +14,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import mujoco
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation, Slerp
 
 from .. import gripper
 from ..execution import TcpTrajectory
+from .scene import ATTACHED, set_pose
 
 DT = 0.01
 DOWN = Rotation.from_quat([1.0, 0, 0, 0])                           # TCP z pointing down
@@ -30,6 +32,7 @@ CUBES = ("red_cube", "green_cube", "blue_cube")
 SIDE_GRASPS = {"bottle_a": 0.09, "bottle_b": 0.09, "glass": 0.06}
 SIDE_APPROACH = np.radians(105)
 HIGH = np.array([0.40, 0.0, 0.32])                 # trees/common.yaml's pose `high`, tool down
+ASIDE = np.array([0.20, 0.0])    # where the recipe (trees/mixture.yaml) puts bottle_a before it takes bottle_b
 PEAK_SPEED, PEAK_ACC = 0.22, 1.0                   # m/s, m/s^2: a person guiding the arm, inside Limits
 PEAK_ANGULAR_SPEED, PEAK_ANGULAR_ACC = 1.2, 4.0    # rad/s, rad/s^2
 SHAKE_ACC = 0.73                                   # shake peak acceleration / Limits.max_tcp_acc
@@ -104,7 +107,12 @@ class Teacher:
         return [], self._pick_steps(robot, CUBES[self.rng.integers(len(CUBES))])
 
     def _pick_side(self, robot):
-        body = tuple(SIDE_GRASPS)[self.rng.integers(len(SIDE_GRASPS))]
+        # each in turn by the scene's seed (the generator's first draws for small seeds are mostly alike)
+        body = tuple(SIDE_GRASPS)[(self.cell.seed or 0) % len(SIDE_GRASPS)]
+        if body == "bottle_b":   # the wrist comes down over bottle_a's place
+            for part, z in (("bottle_a", 0.0), ("bottle_a_cap", ATTACHED["bottle_a_cap"][1])):
+                set_pose(self.cell.model, self.cell.data, part, np.array([*ASIDE, z]), Rotation.identity())
+            mujoco.mj_forward(self.cell.model, self.cell.data)
         setup = [("move", self.to_path(self.segment(self._here(robot), (HIGH, DOWN), 1.5)))]
         return setup, [("plan", lambda r: self._pick_side_steps(r, body))]
 
