@@ -48,14 +48,14 @@ def test_the_side_pick_re_targets_to_a_bottle_where_none_was_demonstrated(model)
     assert np.linalg.norm(to_grasp.position[-1] - grasp) < 0.001
     assert np.degrees((Rotation.from_quat(to_grasp.orientation[-1]) * GRASP_R.inv()).magnitude()) < 0.5
     # down onto it: beside the bottle (from its top to the grasp) the open fingers (85 mm apart) stay
-    # astride it (60 mm), drifting across their axis (tool y) at most 25 mm at its top (measured 21 mm:
-    # a DMP re-targeted to a new goal comes down slightly aslant) and 10 mm near the grasp (8 mm)
+    # astride it (60 mm), drifting across their axis (tool y) at most 10 mm at its top (measured 6.6 mm:
+    # a DMP re-targeted to a new goal comes down slightly aslant) and 5 mm near the grasp (3.3 mm)
     p = to_grasp.position
     across = np.abs((p - grasp) @ GRASP_R.apply([0, 1.0, 0]))
     beside = (p[:, 2] > grasp[2] + 0.005) & (p[:, 2] < grasp[2] + BOTTLE_TOP)
     near = (p[:, 2] > grasp[2] + 0.005) & (p[:, 2] < grasp[2] + 0.02)
     assert beside.sum() > 20 and near.sum() > 5
-    assert np.max(across[beside]) < 0.025 and np.max(across[near]) < 0.010
+    assert np.max(across[beside]) < 0.010 and np.max(across[near]) < 0.005
     assert p[:, 2].min() > grasp[2] - 0.003
     assert lift.position[-1][2] - grasp[2] > 0.08     # and lifts it clear of the table
 
