@@ -1,5 +1,7 @@
 """The learners: reproduction, re-targeting, temporal scaling, exact DMP rollout, GMR, BC, rhythmic, replay."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp, trapezoid
@@ -9,6 +11,7 @@ from synth import curved_shape, min_jerk, reach, reaches, shake
 
 import skills
 from skills import metrics
+from skills.demos import load_demos
 from skills.gmm import gmr
 from skills.preprocess import align, resample_phase, trim_idle
 
@@ -267,3 +270,22 @@ def test_dmp_derivatives_are_scipy_savgol(window):
     for deriv, ours in zip((1, 2), model._derivatives(f, 0.01), strict=True):
         ref = savgol_filter(f, samples, 3, deriv=deriv, delta=0.01, axis=0)
         assert np.abs(ours - ref).max() < 1e-9 * np.abs(ref).max()
+
+
+def test_gmm_pour_tips_where_the_demos_do_on_a_nearer_glass():
+    # The POUR demos tip the bottle about 104 mm (x) and 30 mm (y) before their end, whatever the glass's
+    # distance; the fixed rule scaled that by the nearer goal's span (0.72 for this one: the pour of trees/
+    # pour_drink.yaml's seed 3003) and tipped 34 mm too far along the jet, spilling over the far rim.
+    demos = load_demos(Path(__file__).resolve().parents[2] / "data" / "demos" / "pour")
+    quat = [0.43072, 0.56116, 0.43021, -0.56080]
+    start, goal = ([0.30, 0.08, 0.22], quat), ([0.43744, 0.09885, 0.20987], quat)
+
+    def tipped(y):   # the TCP where the bottle first reaches 80 deg, from the end (m); y: poses (N, 7+)
+        rotations = Rotation.from_quat(y[:, 3:7])
+        tilt = (rotations * rotations[0].inv()).magnitude()
+        return y[np.flatnonzero(tilt >= np.radians(80))[0], :3] - y[-1, :3]
+
+    wanted = np.mean([tipped(d.y) for d in demos], axis=0)
+    traj = skills.GMMGMR().fit(demos).generate(start, goal, duration=9.59)
+    assert np.allclose(traj.position[[0, -1]], [start[0], goal[0]], atol=1e-9)
+    assert np.linalg.norm((tipped(traj.y) - wanted)[:2]) < 0.012   # 8.5 mm; 34 mm with the fixed rule
