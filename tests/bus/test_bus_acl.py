@@ -158,16 +158,26 @@ def test_the_runner_commands_and_others_cannot(cell):
     runner = join("runner")
     time.sleep(0.3)
     assert command(runner, "runner")[0]["result"] == "runner"
-    runner.put(runner.keys.heartbeat, messages.message("heartbeat", client="runner", time=1.0))
-    assert wait_until(lambda: heard)
+    # heartbeats are a stream, each one best effort (one put just after joining was lost once in a CI run):
+    # the runner's get through, a stream of the others' in the runner's name does not
+    assert _beat_until(runner, 1.0, lambda: heard)
     for identity in ("monitor", "vision", "operator", "stranger"):  # stranger: the cell's CA, a name nobody gave rights
         other = join(identity)
         time.sleep(0.2)
         with pytest.raises(BusTimeout):
             command(other, "runner")  # its query never reaches the driver
-        other.put(other.keys.heartbeat, messages.message("heartbeat", client="runner", time=2.0))
+        _beat_until(other, 2.0, lambda: False, timeout=0.5)
     time.sleep(0.3)
-    assert [m["time"] for m in heard] == [1.0]  # nobody else kept the watchdog quiet in the runner's name
+    assert {m["time"] for m in heard} == {1.0}  # nobody else kept the watchdog quiet in the runner's name
+
+
+def _beat_until(bus: Bus, t: float, done, timeout: float = 5.0, period: float = 0.05):
+    """Put a heartbeat in the runner's name (time `t`) every `period` s until `done()` or `timeout`."""
+    end = time.monotonic() + timeout
+    while not (value := done()) and time.monotonic() < end:
+        bus.put(bus.keys.heartbeat, messages.message("heartbeat", client="runner", time=t))
+        time.sleep(period)
+    return value
 
 
 def test_only_the_driver_publishes_state_and_only_the_operator_answers(cell):
