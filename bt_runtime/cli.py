@@ -29,7 +29,7 @@ from .recorder import FlightRecorder, node_table
 from .registry import REGISTRY
 from .render import as_json, ascii_tree, dot
 from .replay import read_log, state_text, timeline
-from .runner import Runner
+from .runner import Runner, tree_failure
 from .schema import json_schema, node_reference
 from .termtext import printable, printable_lines
 from .treefile import read_tree
@@ -148,6 +148,8 @@ def cmd_run(args) -> int:
     print(f"{printable(tree.name)}: {result.status.name} ({result.reason}) after {result.ticks} ticks, "
           f"{result.time:.2f} s runner time" + (f", {result.overruns} overruns" if result.overruns else ""),
           file=sys.stderr)
+    if result.status == py_trees.common.Status.FAILURE and result.reason == "finished":   # halted runs keep no failed path
+        print(f"  failed at {printable(tree_failure(tree.root))}", file=sys.stderr)
     for path, what in ((args.log, "flight log"), (args.record, "recording (Foxglove opens it)")):
         if path:
             print(f"{what}: {path}  (bt-runtime replay {path})", file=sys.stderr)

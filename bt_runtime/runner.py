@@ -168,3 +168,14 @@ def _count_as_running(traceback) -> None:
         if isinstance(node, py_trees.behaviour.Behaviour) and node.status == Status.INVALID:
             node.status = Status.RUNNING
         traceback = traceback.tb_next
+
+
+def tree_failure(root) -> str:
+    """The feedback of the first failed leaf on the failing path (why the tree says it failed)."""
+    node = root
+    while getattr(node, "children", None):
+        failed = [c for c in node.children if c.status == Status.FAILURE]
+        if not failed:
+            break
+        node = failed[-1]
+    return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name

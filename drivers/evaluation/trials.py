@@ -20,7 +20,7 @@ from py_trees.common import Status
 from bt_runtime.backend import make_backend
 from bt_runtime.context import Context
 from bt_runtime.loader import build_tree
-from bt_runtime.runner import Runner
+from bt_runtime.runner import Runner, tree_failure
 
 from .judges import Judge
 from .workers import run_jobs
@@ -75,17 +75,6 @@ class TrialResult:
     tree_status: str
     sim_time: float
     wall_time: float
-
-
-def tree_failure(root) -> str:
-    """The feedback of the first failed leaf on the failing path (why the tree says it failed)."""
-    node = root
-    while getattr(node, "children", None):
-        failed = [c for c in node.children if c.status == Status.FAILURE]
-        if not failed:
-            break
-        node = failed[-1]
-    return f"{node.name}: {node.feedback_message}" if node.feedback_message else node.name
 
 
 def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: float = 600.0,

@@ -58,6 +58,20 @@ def test_set_from_a_preset_file(tmp_path, capsys):
         assert message in capsys.readouterr().err
 
 
+def test_a_failed_run_says_where_and_why(tmp_path, capsys):
+    tree = tree_file(tmp_path, """
+        root:
+          Sequence:
+            children:
+              - Log: {message: first}
+              - Timeout: {name: waited too long, seconds: 0.1, child: {Wait: {seconds: 5}}}
+        """)
+    assert main(["run", str(tree), "--robot", "none"]) == 1
+    assert "  failed at waited too long: timed out after 0.1 s" in capsys.readouterr().err
+    assert main(["run", str(tree), "--robot", "none", "--time-limit", "0.05"]) == 1
+    assert "failed at" not in capsys.readouterr().err   # halted by the time limit: no failed path to name
+
+
 def test_time_limit_fails_and_halts(tmp_path):
     flag = tmp_path / "halted"
     tree = tree_file(tmp_path, f"root: {{TouchOnHalt: {{path: '{flag}'}}}}\n")
