@@ -1,12 +1,12 @@
 """Evaluation in worker processes against serial evaluation, in the same run: wall time and speed-up.
 
-The same trials (the trees given, seeds `--seed` ..) run first one after the other in this process
-(the baseline), then in `--workers` processes (`drivers.evaluation.trials.evaluate_all`); the per-trial
-results must be identical (the wall times aside), and the speed-up is serial wall / parallel wall.
-The run's wall time includes starting the workers (each imports the project and loads its models)
-and the tail, when fewer trials than workers are left; the busy share says how much of the workers'
-time went into trials. Goal: a speed-up of at least 1.8 with 2 workers. Run it on a quiet machine:
-the load is printed before and after.
+The same trials (the trees given, seeds `--seed` ..) run as two `bt-runtime eval` commands, as a user
+runs them: first `--workers 1` (the baseline), then `--workers N`. Each command's wall time counts
+everything it does (imports, loading the models, every trial, the report); the per-trial results must be
+identical, and the speed-up is serial wall / parallel wall. The busy share says how much of the
+workers' time went into trials (the rest: each worker's start, importing the project and loading its
+models, and the tail, when fewer trials than workers are left). Goal: a speed-up of at least 1.8 with 2
+workers. Run it on a quiet machine: the load is printed before and after.
 
     python bench/eval_workers.py                          # pick_and_place and pour_drink, 10 seeds each
     python bench/eval_workers.py trees/collect_objects.yaml --trials 4 --workers 2
@@ -15,33 +15,38 @@ the load is printed before and after.
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(var, "1")
-os.environ.setdefault("MUJOCO_GL", "egl")
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from bt_runtime.treefile import read_tree  # noqa: E402
-from drivers.evaluation.trials import evaluate_all  # noqa: E402
-
+ROOT = Path(__file__).resolve().parents[1]
 GOAL = 1.8
 DEFAULT_TREES = ["trees/pick_and_place.yaml", "trees/pour_drink.yaml"]
 
 
-def _timed(settings, trials: int, seed: int, workers: int):
-    started = time.perf_counter()
-    reports = evaluate_all(settings, trials, seed, workers=workers)
-    return time.perf_counter() - started, reports
+def _timed(trees: list[str], trials: int, seed: int, workers: int) -> tuple[float, list[dict]]:
+    """Wall time of one `bt-runtime eval` command and its reports."""
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, "1")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "report.json"
+        command = [sys.executable, "-m", "bt_runtime", "eval", *trees, "--trials", str(trials),
+                   "--seed", str(seed), "--workers", str(workers), "--json", str(out)]
+        started = time.perf_counter()
+        subprocess.run(command, cwd=ROOT, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        elapsed = time.perf_counter() - started
+        report = json.loads(out.read_text())
+    return elapsed, report.get("evaluations", [report])
 
 
-def _outcomes(reports) -> list:
-    """What a trial found, without how long it took."""
-    return [(r.task, t.seed, t.success, t.subtasks, t.causes, t.tree_status, round(t.sim_time, 9))
-            for r in reports for t in r.trials]
+def _outcomes(reports: list[dict]) -> list:
+    """What the trials found, without how long they took."""
+    return [(r["task"], r["results"], r["failures"], round(r["sim_time_per_trial"], 9)) for r in reports]
 
 
 def main(argv=None) -> int:
@@ -51,12 +56,12 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=3000)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
-    settings = [(read_tree(path), {}, {}) for path in args.trees]
-    n = len(settings) * args.trials
+    n = len(args.trees) * args.trials
     print(f"load before: {os.getloadavg()[0]:.2f}; {n} trials ({', '.join(args.trees)}, seeds {args.seed}..)")
-    serial, serial_reports = _timed(settings, args.trials, args.seed, 1)
-    parallel, parallel_reports = _timed(settings, args.trials, args.seed, args.workers)
-    busy = sum(t.wall_time for r in parallel_reports for t in r.trials) / (args.workers * parallel)
+    serial, serial_reports = _timed(args.trees, args.trials, args.seed, 1)
+    parallel, parallel_reports = _timed(args.trees, args.trials, args.seed, args.workers)
+    in_trials = sum(r["wall_time_per_trial"] * r["trials"] for r in parallel_reports)
+    busy = in_trials / (args.workers * parallel)
     same = _outcomes(serial_reports) == _outcomes(parallel_reports)
     print(f"serial:        {serial:7.1f} s wall, {serial / n:5.2f} s per trial (baseline)")
     print(f"{args.workers} workers:     {parallel:7.1f} s wall, {parallel / n:5.2f} s per trial, workers busy "
