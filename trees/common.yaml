@@ -298,11 +298,12 @@ subtrees:
 
   PICK_SIDE:
     description: >
-      Takes a tall object from the side with the learned side pick (skill `pick_side` by `method`,
-      demonstrated on the bottles and the glass from the pose `high`: over the grasp, down onto it with
-      the fingers astride, close, lift): locates it (LOCATE_SIDE), goes to `high`, runs the skill so that
-      the gripper closes at the located grasp pose and checks it holds it; writes that pose to `out`. A
-      miss is re-detected and retried, then given up safely.
+      Takes a tall object from the side with the learned side pick (by `method`, demonstrated from the
+      pose `high`: over the grasp, down onto it with the fingers astride, close, lift; the glass by skill
+      `pick_side_glass`, demonstrated on the glass alone, the bottles by `pick_side`): locates it
+      (LOCATE_SIDE), goes to `high`, runs the skill so that the gripper closes at the located grasp pose
+      and checks it holds it; writes that pose to `out`. A miss is re-detected and retried, then given
+      up safely.
     ports:
       object: {required: true}
       method: {default: dmp}
@@ -323,7 +324,12 @@ subtrees:
                     - SubTree: {ref: LOCATE_SIDE, object: "{object}", view: "{view}", approach: "{approach}", out: "{at}"}
                     - SetBlackboard: {key: out, value: "{at}"}
                     - MoveTo: {name: high, pose: high}
-                    - Skill: {skill: pick_side, method: "{method}", goal: "{at}", object: "{object}"}
+                    - Switch:
+                        variable: "{object}"
+                        cases:   # BC learns no skill of both: the bottles lie behind `high`, the glass before it
+                          glass: {Skill: {skill: pick_side_glass, method: "{method}", goal: "{at}", object: glass}}
+                          bottle_a: {Skill: {skill: pick_side, method: "{method}", goal: "{at}", object: bottle_a}}
+                        default: {Skill: {skill: pick_side, method: "{method}", goal: "{at}", object: "{object}"}}
                     - IsHolding: {object: "{object}"}
         catch: {SubTree: {ref: GIVE_UP}}
 

@@ -8,8 +8,9 @@ description: >
   cell's `human` site: (0.30, 0.35, 0.36), the person at the table's left side, a side grasp's TCP (tool
   x up: a held bottle stands upright) approaching along yaw 105 deg, the way the drinks are taken, so
   nothing turns in the gripper on the way (turned towards a person on the right side, a bottle slid 12 mm
-  in the fingers and, off by a 2 mm hand-eye error, then fell out during the pour). Run on its own it
-  hands the glass to the person.
+  in the fingers and, off by a 2 mm hand-eye error, then fell out during the pour). The bottles and the
+  glass are taken as POUR_WITH_HELP's and SHAKE_AND_SERVE's `pick_method` says (TAKE_SIDE: straight moves
+  by default, or the learned side pick). Run on its own it hands the glass to the person.
 include: [common.yaml]
 poses:
   # a side grasp's TCP (tool x up) approaching along yaw 105 deg: quaternion [0.4305, 0.561, 0.4305, -0.561]
@@ -85,20 +86,22 @@ subtrees:
 
   POUR_WITH_HELP:
     description: >
-      Takes the closed `bottle`, lifts it over the other bottle, has the person uncork it at the handover
-      pose, comes back the same way, pours `tilt` degrees' worth over the glass (located beforehand:
-      `glass_at`) and gives the bottle back to the person, who corks it and puts it away.
+      Takes the closed `bottle` (TAKE_SIDE by `pick_method`), lifts it over the other bottle, has the
+      person uncork it at the handover pose, comes back the same way, pours `tilt` degrees' worth over
+      the glass (located beforehand: `glass_at`) and gives the bottle back to the person, who corks it
+      and puts it away.
     ports:
       bottle: {required: true}
       glass_at: {required: true}
       tilt: {default: 60}
       pour_method: {default: dmp}
+      pick_method: {default: straight}
       timeout: {default: 60}
     root:
       Sequence:
         name: pour with help
         children:
-          - SubTree: {ref: PICK_STRAIGHT, object: "{bottle}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
           - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", timeout: "{timeout}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
@@ -107,16 +110,17 @@ subtrees:
 
   SHAKE_AND_SERVE:
     description: >
-      Takes the (lidded) glass, runs the learned shake where it was lifted and gives the glass to the
-      person.
+      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), runs the learned shake where it was lifted
+      and gives the glass to the person.
     ports:
       duration_scale: {default: 1.0}
       method: {default: dmp}
+      pick_method: {default: straight}
       timeout: {default: 60}
     root:
       Sequence:
         name: shake and serve
         children:
-          - SubTree: {ref: PICK_STRAIGHT, object: glass, view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: glass, method: "{pick_method}", view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", timeout: "{timeout}"}

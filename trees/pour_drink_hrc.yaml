@@ -12,6 +12,7 @@ blackboard:
   quantity: 20
   tilt: 80
   pour_method: dmp
+  bottle_pick_method: straight   # straight (scripted moves) or the learned side pick: dmp, gmm, bc
   timeout: 60
 expect:
   pick:
@@ -31,5 +32,5 @@ root:
       - SubTree: {ref: HOME}
       - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: POUR_WITH_HELP, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", timeout: "{timeout}"}
+      - SubTree: {ref: POUR_WITH_HELP, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
       - SubTree: {ref: HOME}

@@ -35,8 +35,8 @@ root:
           items: "{recipe}"
           as: drink
           child:
-            SubTree: {ref: POUR_WITH_HELP, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", pour_method: "{pour_method}", timeout: "{timeout}"}
+            SubTree: {ref: POUR_WITH_HELP, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
       - SubTree: {ref: HOME}
       - SubTree: {ref: ASK, prompt: "Please put the lid on the glass", action: "cap:glass", timeout: "{timeout}"}
-      - SubTree: {ref: SHAKE_AND_SERVE, duration_scale: "{shake_scale}", method: "{shake_method}", timeout: "{timeout}"}
+      - SubTree: {ref: SHAKE_AND_SERVE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}", timeout: "{timeout}"}
       - SubTree: {ref: HOME}

@@ -5,7 +5,8 @@ whose durations vary by about 20%, with occasional hesitations (short pauses mid
 and end, and about 1 mm of tremor (low-passed noise below 3 Hz, so it stays within the acceleration
 limits). The teacher knows the true object poses (it is the person); the pose variation comes from the
 cell's seeded layout. Skills: pick (a cube, from above), pick_side (a bottle or the lidded glass from the
-side, from the `high` pose: down onto it along the approach, as PICK_STRAIGHT takes it), place (a held cube on
+side, from the `high` pose: down onto it along the approach, as PICK_STRAIGHT takes it), pick_side_glass (the
+same, always the lidded glass), place (a held cube on
 the tray or into the basket), pour (a held, uncapped bottle over the glass, pivoting about the spout), shake
 (the lidded glass, 2 to 2.6 Hz, peak acceleration 73% of the robot's limit).
 """
@@ -25,7 +26,7 @@ from .scene import ATTACHED, set_pose
 
 DT = 0.01
 DOWN = Rotation.from_quat([1.0, 0, 0, 0])                           # TCP z pointing down
-SKILLS = ("pick", "pick_side", "place", "pour", "shake")
+SKILLS = ("pick", "pick_side", "pick_side_glass", "place", "pour", "shake")
 CUBES = ("red_cube", "green_cube", "blue_cube")
 # pick_side: what it takes, at the grasp height LocateObject gives a standing object (half its height plus
 # the glossary's grasp offset), from the trees' approach (yaw, as PICK_STRAIGHT's default) and start pose
@@ -108,7 +109,12 @@ class Teacher:
 
     def _pick_side(self, robot):
         # each in turn by the scene's seed (the generator's first draws for small seeds are mostly alike)
-        body = tuple(SIDE_GRASPS)[(self.cell.seed or 0) % len(SIDE_GRASPS)]
+        return self._side_pick_of(robot, tuple(SIDE_GRASPS)[(self.cell.seed or 0) % len(SIDE_GRASPS)])
+
+    def _pick_side_glass(self, robot):
+        return self._side_pick_of(robot, "glass")
+
+    def _side_pick_of(self, robot, body: str):
         if body == "bottle_b":   # the wrist comes down over bottle_a's place
             for part, z in (("bottle_a", 0.0), ("bottle_a_cap", ATTACHED["bottle_a_cap"][1])):
                 set_pose(self.cell.model, self.cell.data, part, np.array([*ASIDE, z]), Rotation.identity())
