@@ -3,11 +3,11 @@
 #   bt-runtime eval trees/pick_and_place.yaml --set @data/presets/thesis.yaml
 # SHAKE by replay is the thesis' stated choice; PICK by BC, POUR by GMM-GMR and PLACE by the DMP are
 # to be checked against those tables. Keys a tree does not use are ignored. The thesis took the
-# bottles with its learned PICK too: here the learned side pick by BC (TAKE_SIDE). The glass stays with
-# straight moves: the BC side pick missed it in every trial (docs/tasks.md).
+# bottles and the glass with its learned PICK too: here the learned side pick by BC (TAKE_SIDE; the glass
+# by skill pick_side_glass, demonstrated on the glass alone), in the HRC trees' handovers as well.
 pick_method: bc
 bottle_pick_method: bc
-glass_pick_method: straight
+glass_pick_method: bc
 place_method: dmp
 pour_method: gmm
 shake_method: replay
