@@ -1,5 +1,6 @@
 """The learned side pick (skill pick_side, TAKE_SIDE in trees/common.yaml): it re-targets to a bottle where
-none was demonstrated, coming down onto it from above, and the tree's choice of method is checked."""
+none was demonstrated, coming down onto it from above; the glass's (skill pick_side_glass) comes down with
+the fingers astride its lid by every method; and the tree's choice of method is checked."""
 
 import shutil
 from pathlib import Path
@@ -20,6 +21,8 @@ APPROACH = np.radians(105)                                           # PICK_SIDE
 TANGENT = np.array([np.cos(APPROACH), np.sin(APPROACH), 0.0])
 GRASP_R = Rotation.from_matrix(np.column_stack([[0, 0, 1.0], np.cross(TANGENT, [0, 0, 1.0]), TANGENT]))
 BOTTLE_TOP = 0.11   # m above its grasp height (0.09 of 0.20)
+LID_TOP = 0.048     # the glass's lid top (0.108 m) above its grasp height (0.06 m)
+LID_GAP = 0.0045    # m a side between the open fingers (85 mm) and the lid (76 mm)
 
 
 class _Arm:
@@ -27,8 +30,14 @@ class _Arm:
 
 
 @pytest.fixture(scope="module")
-def model(tmp_path_factory):
-    return SkillLibrary(tmp_path_factory.mktemp("models"), ROOT / "data" / "demos").model("pick_side", "dmp")
+def library(tmp_path_factory):
+    """Models trained once for the module from the demonstrations in data/demos."""
+    return SkillLibrary(tmp_path_factory.mktemp("models"), ROOT / "data" / "demos")
+
+
+@pytest.fixture(scope="module")
+def model(library):
+    return library.model("pick_side", "dmp")
 
 
 def test_the_side_pick_re_targets_to_a_bottle_where_none_was_demonstrated(model):
@@ -58,6 +67,25 @@ def test_the_side_pick_re_targets_to_a_bottle_where_none_was_demonstrated(model)
     assert np.max(across[beside]) < 0.010 and np.max(across[near]) < 0.005
     assert p[:, 2].min() > grasp[2] - 0.003
     assert lift.position[-1][2] - grasp[2] > 0.08     # and lifts it clear of the table
+
+
+@pytest.mark.parametrize("method", ["bc", "dmp", "gmm"])
+@pytest.mark.parametrize("glass", [(0.50, 0.10), (0.515, 0.07)], ids=["nominal", "evaluation seeds"])
+def test_the_glass_side_pick_comes_down_with_the_fingers_astride_the_lid(library, method, glass):
+    # measured beside the lid, across the fingers' axis: BC 0.5 and 0.6 mm, the DMP 0.6 and 0.7, GMM-GMR
+    # 0.4 and 0.3; on the bottles' and the glass's demos together (skill pick_side) BC came down 34 and
+    # 35 mm off (the fingers closed beside the glass in every prepare_mixture trial), the DMP 7.4 and 7.8,
+    # GMM-GMR 5.3 and 5.6
+    model = library.model("pick_side_glass", method)
+    grasp = np.array([*glass, 0.06])
+    (to_grasp, _), closes = generate(Request(_Arm(), model, HIGH, HIGH, (grasp, GRASP_R.as_quat()),
+                                             model.mean_duration, "event", None, 0.0, "glass", "pick_side_glass"))
+    assert closes
+    p = to_grasp.position
+    across = np.abs((p - grasp) @ GRASP_R.apply([0, 1.0, 0]))
+    beside = (p[:, 2] > grasp[2] + 0.005) & (p[:, 2] < grasp[2] + LID_TOP)
+    assert beside.sum() > 20
+    assert np.max(across[beside]) < LID_GAP
 
 
 def _take_side_tree(tmp_path, method: str) -> Path:
