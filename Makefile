@@ -43,7 +43,7 @@ docs: setup
 
 # the leave-one-out tables of docs/skills.md
 skill-tables: setup
-	for s in pick pick_side place pour; do $(BIN)/bt-runtime evaluate-skill $$s --demos data/demos/$$s --methods bc,dmp,gmm --markdown docs/skills.md || exit 1; done
+	for s in pick pick_side pick_side_glass place pour; do $(BIN)/bt-runtime evaluate-skill $$s --demos data/demos/$$s --methods bc,dmp,gmm --markdown docs/skills.md || exit 1; done
 	$(BIN)/bt-runtime evaluate-skill shake --demos data/demos/shake --methods rhythmic,replay,dmp --markdown docs/skills.md
 
 bench: setup
