@@ -32,6 +32,12 @@ CUBES = ("red_cube", "green_cube", "blue_cube")
 SIDE_GRASPS = {"bottle_a": 0.09, "bottle_b": 0.09, "glass": 0.06}
 SIDE_APPROACH = np.radians(105)
 HIGH = np.array([0.40, 0.0, 0.32])                 # trees/common.yaml's pose `high`, tool down
+PLACE_TARGETS = ("tray", "basket")
+# m, x and y: where on the target the cube goes; in the basket the open fingers (85 mm, across y) keep
+# 1 cm from its walls (145 mm apart inside; at 3 cm off the middle a finger caught the wall going back up)
+PLACE_JITTER = {"tray": np.array([0.03, 0.03]), "basket": np.array([0.03, 0.015])}
+PLACE_START_JITTER = 0.02   # m, each axis: where the place starts, about `high`
+PLACE_CARRY = 3.5           # s, nominal: from `high` to over the tray or the basket
 ASIDE = np.array([0.20, 0.0])    # where the recipe (trees/mixture.yaml) puts bottle_a before it takes bottle_b
 PEAK_SPEED, PEAK_ACC = 0.22, 1.0                   # m/s, m/s^2: a person guiding the arm, inside Limits
 PEAK_ANGULAR_SPEED, PEAK_ANGULAR_ACC = 1.2, 4.0    # rad/s, rad/s^2
@@ -132,17 +138,28 @@ class Teacher:
         return [("move", self.to_path(approach)), ("grip", 0), ("move", self.to_path(lift))]
 
     def _place(self, robot):
+        """Picks a cube and carries it to about `high` (tool down), where the trees place from (their
+        carry over the table, clear of the bottles: trees/checks.yaml's PICK_PLACE_CHECKED)."""
         setup = self._pick_steps(robot, CUBES[self.rng.integers(len(CUBES))], rest_first=False)
-        return setup, [("plan", self._place_plan)]
+        lifted = setup[-1][1]
+        carry_from = (lifted.position[-1], Rotation.from_quat(lifted.orientation[-1]))
+        carry_to = (HIGH + self.rng.uniform(-PLACE_START_JITTER, PLACE_START_JITTER, 3), DOWN)
+        setup.append(("move", self.to_path(self.segment(carry_from, carry_to, 2.0))))
+        # the tray and the basket in turn by the scene's seed, as pick_side's objects
+        target = PLACE_TARGETS[(self.cell.seed or 0) % len(PLACE_TARGETS)]
+        return setup, [("plan", lambda r: self._place_steps(r, target))]
 
-    def _place_plan(self, robot):
-        target = "tray" if self.rng.random() < 0.5 else "basket"
-        p = self.cell.object_pose(target)[0] + [*self.rng.uniform(-0.03, 0.03, 2), 0]
+    def _place_steps(self, robot, target: str):
+        """Over the spot, 15 cm above it, down to where the cube is let go, open, back up. The carry takes
+        about PLACE_CARRY s to the tray or to the basket alike, so that the gripper opens at about the
+        same share of the motion whatever the target (the learners align the demos by phase)."""
+        p = self.cell.object_pose(target)[0] + [*self.rng.uniform(-1, 1, 2) * PLACE_JITTER[target], 0]
         here = self._here(robot)
         drop_h = 0.035 if target == "tray" else 0.06
         above = (p + [0, 0, 0.15], here[1])
         at = (p + [0, 0, drop_h], here[1])
-        move = self.rest(here, 0.6) + self.segment(here, above, 2.2, hesitate=True) + self.segment(above, at, 1.2)
+        move = (self.rest(here, 0.6) + self.segment(here, above, PLACE_CARRY, hesitate=True)
+                + self.segment(above, at, 1.2))
         back = self.rest(at, 0.3) + self.segment(at, above, 1.0) + self.rest(above, 0.6)
         return [("move", self.to_path(move + self.rest(at, 0.2))), ("grip", gripper.OPEN), ("move", self.to_path(back))]
 
