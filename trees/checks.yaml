@@ -69,16 +69,20 @@ subtrees:
   PICK_PLACE_CHECKED:
     description: >
       Finds a free spot for `object` on `target`, picks the object, carries it over the table at `high`
-      (the learned place carries at the demonstrations' 15 cm, below the bottles' tops: from the cubes to
-      the basket it swept a bottle off the table), places it there (the gripper opens `offset` above the
-      spot) and checks with the camera that it landed there; a failed attempt is tried once more from the
-      start (a new spot, a new look for the object), then fails with its cause.
+      (from the cubes to the basket at 15 cm, below the bottles' tops, a carry swept a bottle off the table)
+      and on to `approach` from the spot, where the place demonstrations start (drivers/sim/teacher.py's
+      PLACE_FROM from where the gripper opens, plus `offset`: every learner then re-targets the place by a
+      translation; from `high` itself BC and GMM-GMR came down aslant onto a spot they were not shown, BC
+      below the table), places it there (the gripper opens `offset` above the spot) and checks with the
+      camera that it landed there; a failed attempt is tried once more from the start (a new spot, a new
+      look for the object), then fails with its cause.
     ports:
       object: {required: true}
       target: {required: true}
       pick_method: {default: dmp}
       place_method: {default: dmp}
       offset: {default: [0.0, 0.0, 0.03]}
+      approach: {default: [-0.05, -0.15, 0.29]}   # m from the spot: PLACE_FROM + offset
     root:
       Retry:
         attempts: 2
@@ -89,5 +93,6 @@ subtrees:
               - SubTree: {ref: FIND_SPOT, target: "{target}", object: "{object}", out: "{spot}"}
               - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
               - MoveTo: {name: carry it high, pose: high}
+              - MoveTo: {name: to where the place starts, pose: "{spot}", offset: "{approach}"}
               - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: "{offset}"}
               - SubTree: {ref: CHECK_PLACED, object: "{object}", at: "{spot}", target: "{target}"}

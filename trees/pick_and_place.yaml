@@ -17,5 +17,5 @@ root:
   Sequence:
     name: pick and place
     children:
-      - SubTree: {ref: PICK_PLACE_CHECKED, object: "{object}", target: "{target}", pick_method: "{pick_method}", place_method: "{place_method}", offset: [0.0, 0.0, 0.025]}
+      - SubTree: {ref: PICK_PLACE_CHECKED, object: "{object}", target: "{target}", pick_method: "{pick_method}", place_method: "{place_method}", offset: [0.0, 0.0, 0.025], approach: [-0.05, -0.15, 0.285]}
       - SubTree: {ref: HOME}

@@ -5,8 +5,8 @@ whose durations vary by about 20%, with occasional hesitations (short pauses mid
 and end, and about 1 mm of tremor (low-passed noise below 3 Hz, so it stays within the acceleration
 limits). The teacher knows the true object poses (it is the person); the pose variation comes from the
 cell's seeded layout. Skills: pick (a cube, from above), pick_side (a bottle or the lidded glass from the
-side, from the `high` pose: down onto it along the approach, as PICK_STRAIGHT takes it), place (a held cube on
-the tray or into the basket), pour (a held, uncapped bottle over the glass, pivoting about the spout), shake
+side, from the `high` pose: down onto it along the approach, as PICK_STRAIGHT takes it), place (a held cube
+into the basket, from where the cube trees let go of it: PLACE_FROM), pour (a held, uncapped bottle over the glass, pivoting about the spout), shake
 (the lidded glass, 2 to 2.6 Hz, peak acceleration 73% of the robot's limit).
 """
 
@@ -32,12 +32,13 @@ CUBES = ("red_cube", "green_cube", "blue_cube")
 SIDE_GRASPS = {"bottle_a": 0.09, "bottle_b": 0.09, "glass": 0.06}
 SIDE_APPROACH = np.radians(105)
 HIGH = np.array([0.40, 0.0, 0.32])                 # trees/common.yaml's pose `high`, tool down
-PLACE_TARGETS = ("tray", "basket")
-# m, x and y: where on the target the cube goes; in the basket the open fingers (85 mm, across y) keep
-# 1 cm from its walls (145 mm apart inside; at 3 cm off the middle a finger caught the wall going back up)
-PLACE_JITTER = {"tray": np.array([0.03, 0.03]), "basket": np.array([0.03, 0.015])}
-PLACE_START_JITTER = 0.02   # m, each axis: where the place starts, about `high`
-PLACE_CARRY = 3.5           # s, nominal: from `high` to over the tray or the basket
+# place: the cube is let go PLACE_DROP over the basket's floor, at a spot up to PLACE_JITTER (x, y) off its
+# middle (the open fingers, 85 mm across y, keep 1 cm from its walls, 145 mm apart inside: at 3 cm off, a
+# finger caught the wall going back up); the place starts PLACE_FROM from there, over the table at about
+# `high`'s height (trees/checks.yaml's PICK_PLACE_CHECKED carries the cube there: `approach`)
+PLACE_DROP = 0.06
+PLACE_JITTER = np.array([0.03, 0.015])
+PLACE_FROM = np.array([-0.05, -0.15, 0.26])
 ASIDE = np.array([0.20, 0.0])    # where the recipe (trees/mixture.yaml) puts bottle_a before it takes bottle_b
 PEAK_SPEED, PEAK_ACC = 0.22, 1.0                   # m/s, m/s^2: a person guiding the arm, inside Limits
 PEAK_ANGULAR_SPEED, PEAK_ANGULAR_ACC = 1.2, 4.0    # rad/s, rad/s^2
@@ -138,30 +139,33 @@ class Teacher:
         return [("move", self.to_path(approach)), ("grip", 0), ("move", self.to_path(lift))]
 
     def _place(self, robot):
-        """Picks a cube and carries it to about `high` (tool down), where the trees place from (their
-        carry over the table, clear of the bottles: trees/checks.yaml's PICK_PLACE_CHECKED)."""
+        """Picks a cube, carries it over the table at `high` (tool down) and on to PLACE_FROM from where it
+        will be let go, as the cube trees do (trees/checks.yaml's PICK_PLACE_CHECKED). Into the basket
+        only: every learner re-targets the place to another spot by a translation (the motion from its
+        start to the release is the same), and demonstrations into two targets make two clusters of
+        positions, whose mean GMM-GMR's regression wavers between."""
         setup = self._pick_steps(robot, CUBES[self.rng.integers(len(CUBES))], rest_first=False)
         lifted = setup[-1][1]
         carry_from = (lifted.position[-1], Rotation.from_quat(lifted.orientation[-1]))
-        carry_to = (HIGH + self.rng.uniform(-PLACE_START_JITTER, PLACE_START_JITTER, 3), DOWN)
-        setup.append(("move", self.to_path(self.segment(carry_from, carry_to, 2.0))))
-        # the tray and the basket in turn by the scene's seed, as pick_side's objects
-        target = PLACE_TARGETS[(self.cell.seed or 0) % len(PLACE_TARGETS)]
-        return setup, [("plan", lambda r: self._place_steps(r, target))]
+        spot = self.cell.object_pose("basket")[0] + [*self.rng.uniform(-1, 1, 2) * PLACE_JITTER, 0]
+        at = spot + [0, 0, PLACE_DROP]
+        start = (at + PLACE_FROM + self.rng.uniform(-0.01, 0.01, 3), DOWN)
+        setup += [("move", self.to_path(self.segment(carry_from, (HIGH, DOWN), 2.0))),
+                  ("move", self.to_path(self.segment((HIGH, DOWN), start, 1.5)))]
+        return setup, [("plan", lambda r: self._place_steps(r, at))]
 
-    def _place_steps(self, robot, target: str):
-        """Over the spot, 15 cm above it, down to where the cube is let go, open, back up. The carry takes
-        about PLACE_CARRY s to the tray or to the basket alike, so that the gripper opens at about the
-        same share of the motion whatever the target (the learners align the demos by phase)."""
-        p = self.cell.object_pose(target)[0] + [*self.rng.uniform(-1, 1, 2) * PLACE_JITTER[target], 0]
+    def _place_steps(self, robot, at: np.ndarray):
+        """Over the spot at the start's height, straight down to where the cube is let go (`at`), open,
+        back up 9 cm."""
         here = self._here(robot)
-        drop_h = 0.035 if target == "tray" else 0.06
-        above = (p + [0, 0, 0.15], here[1])
-        at = (p + [0, 0, drop_h], here[1])
-        move = (self.rest(here, 0.6) + self.segment(here, above, PLACE_CARRY, hesitate=True)
-                + self.segment(above, at, 1.2))
-        back = self.rest(at, 0.3) + self.segment(at, above, 1.0) + self.rest(above, 0.6)
-        return [("move", self.to_path(move + self.rest(at, 0.2))), ("grip", gripper.OPEN), ("move", self.to_path(back))]
+        over = (np.array([at[0], at[1], here[0][2]]), here[1])
+        release = (at, here[1])
+        above = (at + [0, 0, 0.09], here[1])
+        move = (self.rest(here, 0.6) + self.segment(here, over, 2.2, hesitate=True)
+                + self.segment(over, release, 1.5))
+        back = self.rest(release, 0.3) + self.segment(release, above, 1.0) + self.rest(above, 0.6)
+        return [("move", self.to_path(move + self.rest(release, 0.2))), ("grip", gripper.OPEN),
+                ("move", self.to_path(back))]
 
     def _grasp_side(self, robot, body: str, height: float, lift: float, turn: float = 0.0):
         """Steps grasping `body` from the side at `height` and lifting it by `lift`.
