@@ -104,12 +104,12 @@ def test_a_sweep_is_every_combination():
 def test_eval_sweeps_files_and_values_in_one_command(tmp_path, capsys):
     out = tmp_path / "sweep.json"
     tree = str(TREES / "pick_and_place.yaml")
-    assert main(["eval", tree, "--trials", "1", "--seed", "0", "--sweep", "object=red_cube,glass",
+    assert main(["eval", tree, "--trials", "1", "--seed", "0", "--sweep", "object=red_cube,basket",
                  "--json", str(out)]) == 0
     evaluations = json.loads(out.read_text())["evaluations"]
-    assert [(e["file"], e["sweep"]) for e in evaluations] == [(tree, {"object": "red_cube"}), (tree, {"object": "glass"})]
-    assert [e["tsr"] for e in evaluations] == [1.0, 0.0]   # the glass is not where the cube survey looks
-    assert "[object=glass]" in capsys.readouterr().out
+    assert [(e["file"], e["sweep"]) for e in evaluations] == [(tree, {"object": "red_cube"}), (tree, {"object": "basket"})]
+    assert [e["tsr"] for e in evaluations] == [1.0, 0.0]   # the basket cannot be grasped
+    assert "[object=basket]" in capsys.readouterr().out
 
 
 def test_ray_runs_the_jobs_and_names_a_crash(monkeypatch):

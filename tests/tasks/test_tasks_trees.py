@@ -54,10 +54,11 @@ def test_collecting_in_a_stretched_cell_leaves_the_bottles_standing():
 
 @pytest.mark.slow
 def test_a_failed_task_is_judged_failed_with_its_cause():
-    # a pick of a cube the glossary knows but the table does not hold in view of the cube survey
-    trial = run_trial(read_tree(TREES / "pick_and_place.yaml"), 0, {"object": "glass"})
-    assert not trial.success
-    assert any("glass" in cause for cause in trial.causes)
+    # a pick of an object the glossary knows but gives no grasp (the basket); the glass, once the example,
+    # is found from the table view and put on the tray
+    trial = run_trial(read_tree(TREES / "pick_and_place.yaml"), 0, {"object": "basket"})
+    assert not trial.success and trial.tree_status == "FAILURE"
+    assert any("basket" in cause for cause in trial.causes), trial.causes
 
 
 @pytest.mark.slow
