@@ -104,9 +104,22 @@ def _resample(position: np.ndarray, rotations: Rotation, s: np.ndarray) -> tuple
     return p, Slerp(idx, rotations)(s)
 
 
-def _ease(i: float, j: float, samples: int) -> np.ndarray:
-    """Fractional indices from i to j, starting and ending at rest (minimum jerk)."""
-    return i + (j - i) * min_jerk(np.linspace(0.0, 1.0, max(2, samples)))
+def _slowing(u: np.ndarray) -> np.ndarray:
+    """From 0 at rate 2 to 1 at rest, u from 0 to 1, with no acceleration at either end (the quintic
+    Hermite profile 2u - 2u^3 + u^4; its rate 2 (1 - u)^2 (1 + 2u) never turns negative)."""
+    return 2 * u - 2 * u ** 3 + u ** 4
+
+
+def _ease_out(i: float, j: float) -> np.ndarray:
+    """Fractional indices from i, at the motion's own pace (one index a sample), slowing to rest at j."""
+    u = np.linspace(0.0, 1.0, max(2, int(round(2 * (j - i)))) + 1)
+    return i + (j - i) * _slowing(u)
+
+
+def _ease_in(i: float, j: float) -> np.ndarray:
+    """Fractional indices from rest at i, gathering pace to one index a sample at j."""
+    u = np.linspace(0.0, 1.0, max(2, int(round(2 * (j - i)))) + 1)
+    return j - (j - i) * _slowing(1.0 - u)
 
 
 def _crossing(tilt: np.ndarray, cap: float, i: int, side: int) -> float:
@@ -124,10 +137,13 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
     most tilted point (see the module docstring).
 
     The tipping (from the last sample at rest orientation before the peak, a, to the first sample that
-    reaches the cap, c) is eased to rest at c; during the hold the pose blends (minimum jerk) from c to the
-    sample where the way back leaves the cap, c2 (same tilt; a retargeted primitive drifts a little in
-    between); from there the way back is eased from rest to the end of the tipping, b, and the motion
-    goes on as generated."""
+    reaches the cap, c) slows from the motion's own pace at a to rest at c; during the hold the pose blends
+    (minimum jerk) from c to the sample where the way back leaves the cap, c2 (same tilt; a retargeted
+    primitive drifts a little in between); from there the way back gathers pace from rest to the motion's
+    own at the end of the tipping, b, and the motion goes on as generated. The pace matches where the
+    generated motion is joined (at a and b the arm is still moving: the tilt is under TILT_REST, not
+    nought): eased to rest there instead, the speed jumped at the joins, and fitting that into the
+    acceleration limits slowed the whole pour 2 to 3.4 times (GMM-GMR's to 34 s for 9.6 s demonstrated)."""
     tilt = (rotations * rotations[0].inv()).magnitude()
     peak = int(np.argmax(tilt))
     cap = tilt[peak] if max_tilt is None else min(max_tilt, tilt[peak])
@@ -139,9 +155,8 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
     b = peak + int(after[0]) if len(after) else len(tilt) - 1
     c = _crossing(tilt, cap, a + int(np.flatnonzero(tilt[a:peak + 1] >= cap - 1e-9)[0]), -1)
     c2 = _crossing(tilt, cap, peak + int(np.flatnonzero(tilt[peak:b + 1] >= cap - 1e-9)[-1]), +1)
-    slow = 1.5  # eased, so a little slower than the learned tipping
-    tip = _resample(position, rotations, _ease(a, c, int(slow * (c - a))))
-    back = _resample(position, rotations, _ease(c2, b, int(slow * (b - c2))))
+    tip = _resample(position, rotations, _ease_out(a, c))
+    back = _resample(position, rotations, _ease_in(c2, b))
     w = min_jerk(np.linspace(0.0, 1.0, max(2, int(round(hold / dt)))))
     ends_p, ends_r = _resample(position, rotations, np.array([c, c2]))
     blend_r = Slerp([0.0, 1.0], ends_r)(w)

@@ -183,6 +183,31 @@ def test_limit_tilt_caps_the_rotation_and_stays_continuous():
     assert held >= 100   # the 1 s hold at 100 samples/s
 
 
+def test_limit_tilt_joins_the_motion_at_its_own_pace():
+    """Where the capped tipping leaves and rejoins the generated motion (tilt under 3 deg, the arm still
+    moving) the pace matches: eased to rest there, the speed jumped at the joins, and fitting the pour
+    into the acceleration limits slowed all of it 2 to 3.4 times (GMM-GMR's 9.6 s pour took 34 s)."""
+    dt, n = 0.01, 700
+    t = dt * np.arange(n)
+    ramp = np.clip((t - 1.0) / 2.0, 0, 1) - np.clip((t - 4.0) / 2.0, 0, 1)
+    angles = np.radians(110) * (10 * ramp**3 - 15 * ramp**4 + 6 * ramp**5)   # tip 2 s, 1 s at 110 deg, back 2 s
+    r = Rotation.from_rotvec(np.outer(angles, [1.0, 0, 0]))
+    # moving before and after the tipping, slowing down into it and speeding up out of it, as a pour does
+    pace = 0.5 * (1 + np.cos(np.pi * np.clip(t - 1.0, 0, 1))) + 0.5 * (1 - np.cos(np.pi * np.clip(t - 5.0, 0, 1)))
+    p = np.column_stack([0.3 + 0.05 * np.cumsum(pace) * dt, np.zeros(n), 0.2 - 0.05 * np.sin(angles)])
+
+    def peak_acc(position, rotations):
+        linear = np.linalg.norm(np.diff(position, 2, axis=0), axis=1) / dt**2
+        turning = (rotations[1:] * rotations[:-1].inv()).as_rotvec() / dt
+        return linear.max(), np.linalg.norm(np.diff(turning, axis=0), axis=1).max() / dt
+
+    p2, r2 = limit_tilt(p, r, np.radians(60), hold=1.0)
+    assert np.degrees((r2 * r2[0].inv()).magnitude().max()) == pytest.approx(60, abs=0.5)
+    linear, angular = peak_acc(p, r)
+    linear2, angular2 = peak_acc(p2, r2)
+    assert linear2 < 1.2 * linear and angular2 < 1.2 * angular, (linear, linear2, angular, angular2)
+
+
 @pytest.mark.slow
 def test_pick_looks_from_the_table_view_for_an_object_out_of_its_own_view(sim, tmp_path):
     """A cube that missed the basket lies beside it, out of the cube view (level 1, seed 3002): the retried
