@@ -17,6 +17,17 @@ from 0 at the start to 1 at the event (a via-point, as in via-point conditioned 
 motions retargeted to a new goal miss a grasp point by a few millimetres (DMP) to centimetres (GMM),
 which the gripper cannot forgive. A skill without a gripper event (POUR, SHAKE) is anchored at its end.
 
+Start. By default the motion starts where the arm is, or at `start` (the arm moves there first). With
+`relative_start` it starts where the demonstrations started relative to their end: the end's position
+less the demos' mean start-to-end span, the tool's orientation kept. Every learner then generates the
+motion it was shown, moved to the goal, instead of stretching it over a span it was not shown. For the
+POUR this is what sets where the bottle tips over the glass: started from a fixed place, the spans
+followed the glass (x 13 to 22 cm against the demonstrated 16 to 24, y -3 to +4 against -2.5 to +4,
+height -1.4 cm against +1.1 to +2.8), and BC, which adds its learned deviation to the straight line from
+start to end, tipped the spout up to 43 mm off the spot where the drops land in the glass over the 40
+layouts of seeds 3000-3019 at levels 0 and 1 (over 25 mm in 17; the glass's inner radius is 32 mm);
+started relative, 17 mm in every one (the DMP's 17 and GMM-GMR's 11 mm became 7).
+
 Pouring. `max_tilt` (degrees) caps the rotation away from the starting orientation: the motion is
 followed (eased to rest) until it reaches that tilt, holds there `hold` seconds, and goes back the way
 it came to where the tipping began, then on to the end. A bottle whose flow stops at a tilt that grows
@@ -199,6 +210,9 @@ def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
                               "the tool keeps its own; default: the demonstrations' mean goal"),
     POSE_OFFSET,
     Param("start", "pose", doc="where the motion starts (the arm moves there first); default: where it is"),
+    Param("relative_start", "boolean", default=False,
+          doc="start where the demonstrations started relative to their end (the arm moves there first, the "
+              "tool's orientation kept): the learned motion moved to the goal, not stretched; not with `start`"),
     Param("anchor", "string", default="event", choices=("event", "end"),
           doc="what `goal` names: the gripper event (falls back to the end without one) or the end"),
     Param("duration_scale", "number", default=1.0, minimum=0.05, doc="duration relative to the demonstrations'"),
@@ -227,11 +241,15 @@ class Skill(MotionLeaf):
         robot = self.robot()
         model = self.context.service("skills").model(self.p("skill"), self.p("method"))
         here = commanded_pose(robot)
+        relative = bool(self.p("relative_start"))
+        if relative and self.has("start"):
+            raise NodeFailure("give either `start` or `relative_start`, not both")
         start = pose_parts(robot, self.p("start")) if self.has("start") else here
         goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
         tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
         return Request(robot, model, here, start, goal, self._duration(model), self.p("anchor"), tilt,
-                       float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"))
+                       float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"),
+                       relative)
 
     def _steps_from(self, r: Request):
         parts, event = generate(r)
@@ -269,6 +287,7 @@ class Request:
     hold: float            # s
     object: str | None     # what the gripper takes at a closing event
     skill: str
+    relative_start: bool = False  # start at the end less the demos' mean span (`start`'s orientation kept)
 
 
 def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
@@ -278,7 +297,11 @@ def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
     end = r.goal
     if r.goal is not None and displacement is not None:
         end = (r.goal[0] + displacement[0], (Rotation.from_quat(r.goal[1]) * displacement[1]).as_quat())
-    traj = r.model.generate(start=r.start, goal=end, duration=r.duration, dt=DT)
+    start = r.start
+    if r.relative_start:
+        span = r.model.default_goal.position - r.model.default_start.position
+        start = ((r.model.default_goal.position if end is None else end[0]) - span, r.start[1])
+    traj = r.model.generate(start=start, goal=end, duration=r.duration, dt=DT)
     position, rotations = traj.position, Rotation.from_quat(traj.orientation)
     event = gripper_event(traj.gripper) if displacement is not None or r.goal is None else None
     if r.goal is not None and event is not None:

@@ -15,9 +15,8 @@ poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, p
   look_glass:       {position: [0.347, -0.024, 0.204], rpy_deg: [-130, 0, -30]}
   look_drinks_side: {position: [0.23, -0.089, 0.231],  rpy_deg: [-130, 0, 0]}
   look_aside:       {position: [0.20, -0.20, 0.231],   rpy_deg: [-130, 0, 0]}    # a bottle put aside (pose aside), from the cubes' side
-  pour_start:       {position: [0.30, 0.08, 0.22]}   # where the pours were demonstrated; the held bottle keeps its tilt
   # where a used bottle is put aside: a bottle held from the side (approach yaw 105 deg) standing on the
-  # table, clear of the path from the other bottle's place to pour_start and of the wrist behind it as it is taken
+  # table, clear of the path from the other bottle's place to the pour's start and of the wrist behind it as it is taken
   aside:            {position: [0.20, 0.0, 0.09],      orientation: [0.4305, 0.561, 0.4305, -0.561]}
 root:
   Sequence:
@@ -153,13 +152,13 @@ subtrees:
 
   POUR:
     description: >
-      Runs the learned pour over `glass_at` (the glass's position): it starts where the pours were
-      demonstrated (the held bottle is first moved there: `start`), ends 15 cm over the glass (the
-      demonstrated end, moved 2.5 cm against the jet) and tips the bottle at most `tilt` degrees,
-      which sets how much flows out.
+      Runs the learned pour over `glass_at` (the glass's position): it ends 15 cm over the glass (the
+      demonstrated end, moved 2.5 cm against the jet), starts where the demonstrations started
+      relative to their end (the held bottle is first moved there: `relative_start`), so that every
+      method tips the bottle where it was shown to, and tips it at most `tilt` degrees, which sets how
+      much flows out.
     ports:
       glass_at: {required: true}
-      start: {default: pour_start}
       tilt: {default: 60}
       hold: {default: 1.0}
       method: {default: dmp}
@@ -169,7 +168,7 @@ subtrees:
         skill: pour
         method: "{method}"
         goal: "{glass_at}"
-        start: "{start}"
+        relative_start: true
         offset: [-0.025, -0.003, 0.15]
         anchor: end
         max_tilt: "{tilt}"

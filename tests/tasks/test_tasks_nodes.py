@@ -14,7 +14,9 @@ from bt_runtime.clock import PacedClock
 from bt_runtime.context import Context
 from bt_runtime.loader import build_tree, load_tree
 from bt_runtime.treefile import read_tree
-from skills.nodes import gripper_event, limit_tilt, through
+from drivers.robot import Limits
+from skills import DMP, load_demos
+from skills.nodes import Request, generate, gripper_event, limit_tilt, through
 
 
 @pytest.fixture
@@ -206,6 +208,30 @@ def test_limit_tilt_joins_the_motion_at_its_own_pace():
     linear, angular = peak_acc(p, r)
     linear2, angular2 = peak_acc(p2, r2)
     assert linear2 < 1.2 * linear and angular2 < 1.2 * angular, (linear, linear2, angular, angular2)
+
+
+def test_a_relative_start_moves_the_demonstrated_pour_to_the_glass():
+    """With `relative_start` the pour starts at its end less the demos' mean span, wherever the glass is, so
+    the learned motion is the one shown, moved (tipped at the same place over the glass), not stretched
+    over the span from a fixed start (BC then tipped up to 43 mm off where the drops land in the glass)."""
+    model = DMP().fit(load_demos(Path(__file__).resolve().parents[2] / "data" / "demos" / "pour"))
+    held = Rotation.from_euler("x", 90, degrees=True).as_quat()      # the bottle held from the side
+    here = (np.array([0.30, 0.08, 0.22]), held)
+
+    class Robot:
+        limits = Limits()
+
+    span = model.default_goal.position - model.default_start.position
+    shapes = []
+    for glass in ([0.43, 0.07, 0.06], [0.52, 0.12, 0.06]):
+        end = (np.array(glass) + [-0.025, -0.003, 0.15], held)
+        request = Request(Robot(), model, here, here, end, model.mean_duration, "end", np.radians(80), 1.0, None,
+                          "pour", relative_start=True)
+        path = generate(request)[0][0]
+        assert np.allclose(path.position[0], end[0] - span) and np.allclose(path.position[-1], end[0])
+        assert np.allclose(path.orientation[0], held) or np.allclose(path.orientation[0], -held)
+        shapes.append(path.position - path.position[-1])
+    assert len(shapes[0]) == len(shapes[1]) and np.abs(shapes[0] - shapes[1]).max() < 1e-6
 
 
 @pytest.mark.slow
