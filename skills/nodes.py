@@ -26,7 +26,10 @@ followed the glass (x 13 to 22 cm against the demonstrated 16 to 24, y -3 to +4 
 height -1.4 cm against +1.1 to +2.8), and BC, which adds its learned deviation to the straight line from
 start to end, tipped the spout up to 43 mm off the spot where the drops land in the glass over the 40
 layouts of seeds 3000-3019 at levels 0 and 1 (over 25 mm in 17; the glass's inner radius is 32 mm);
-started relative, 17 mm in every one (the DMP's 17 and GMM-GMR's 11 mm became 7).
+started relative, 17 mm in every one (the DMP's 17 and GMM-GMR's 11 mm became 7). `start_min` keeps
+the start's coordinates from going below given values (base frame): for a glass near the robot the
+relative start took the wrist over the spot where the first bottle was put aside and knocked it over
+(level 1, seed 3003, x 0.236); POUR keeps x at 0.28 or more (BC then 24 mm at most over those layouts).
 
 Pouring. `max_tilt` (degrees) caps the rotation away from the starting orientation: the motion is
 followed (eased to rest) until it reaches that tilt, holds there `hold` seconds, and goes back the way
@@ -203,6 +206,16 @@ def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
     return path
 
 
+def _bounds(value) -> np.ndarray:
+    """`start_min` as (3,) floats, -inf where null; a bad value fails the node naming it."""
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise NodeFailure(f"start_min: expected [x, y, z] (numbers or null), got {value!r}")
+    try:
+        return np.array([-np.inf if v is None else float(v) for v in value])
+    except (TypeError, ValueError):
+        raise NodeFailure(f"start_min: expected [x, y, z] (numbers or null), got {value!r}") from None
+
+
 @register_node("Skill", kind="action", params=[
     Param("skill", "string", required=True, doc="skill name: its model is models/<skill>_<method>.npz"),
     Param("method", "string", default="dmp", choices=METHOD_NAMES, doc="learning method"),
@@ -213,6 +226,8 @@ def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
     Param("relative_start", "boolean", default=False,
           doc="start where the demonstrations started relative to their end (the arm moves there first, the "
               "tool's orientation kept): the learned motion moved to the goal, not stretched; not with `start`"),
+    Param("start_min", "array", doc="[x, y, z] m, base frame (null: no bound): the start's coordinates are "
+                                    "kept at these values or more (clear of what stands nearer)"),
     Param("anchor", "string", default="event", choices=("event", "end"),
           doc="what `goal` names: the gripper event (falls back to the end without one) or the end"),
     Param("duration_scale", "number", default=1.0, minimum=0.05, doc="duration relative to the demonstrations'"),
@@ -245,11 +260,12 @@ class Skill(MotionLeaf):
         if relative and self.has("start"):
             raise NodeFailure("give either `start` or `relative_start`, not both")
         start = pose_parts(robot, self.p("start")) if self.has("start") else here
+        start_min = _bounds(self.p("start_min")) if self.has("start_min") else None
         goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
         tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
         return Request(robot, model, here, start, goal, self._duration(model), self.p("anchor"), tilt,
                        float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"),
-                       relative)
+                       relative, start_min)
 
     def _steps_from(self, r: Request):
         parts, event = generate(r)
@@ -288,6 +304,7 @@ class Request:
     object: str | None     # what the gripper takes at a closing event
     skill: str
     relative_start: bool = False  # start at the end less the demos' mean span (`start`'s orientation kept)
+    start_min: np.ndarray | None = None  # (3,) the start's lowest coordinates (-inf: none)
 
 
 def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
@@ -301,6 +318,8 @@ def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
     if r.relative_start:
         span = r.model.default_goal.position - r.model.default_start.position
         start = ((r.model.default_goal.position if end is None else end[0]) - span, r.start[1])
+    if r.start_min is not None:
+        start = (np.maximum(start[0], r.start_min), start[1])
     traj = r.model.generate(start=start, goal=end, duration=r.duration, dt=DT)
     position, rotations = traj.position, Rotation.from_quat(traj.orientation)
     event = gripper_event(traj.gripper) if displacement is not None or r.goal is None else None

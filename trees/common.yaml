@@ -154,9 +154,9 @@ subtrees:
     description: >
       Runs the learned pour over `glass_at` (the glass's position): it ends 15 cm over the glass (the
       demonstrated end, moved 2.5 cm against the jet), starts where the demonstrations started
-      relative to their end (the held bottle is first moved there: `relative_start`), so that every
-      method tips the bottle where it was shown to, and tips it at most `tilt` degrees, which sets how
-      much flows out.
+      relative to their end (the held bottle is first moved there: `relative_start`; x at least 0.28,
+      clear of the spot `aside`), so that every method tips the bottle where it was shown to, and tips
+      it at most `tilt` degrees, which sets how much flows out.
     ports:
       glass_at: {required: true}
       tilt: {default: 60}
@@ -169,6 +169,7 @@ subtrees:
         method: "{method}"
         goal: "{glass_at}"
         relative_start: true
+        start_min: [0.28, null, null]   # the wrist clear of bottle_a put aside (at x 0.236 it knocked it over)
         offset: [-0.025, -0.003, 0.15]
         anchor: end
         max_tilt: "{tilt}"

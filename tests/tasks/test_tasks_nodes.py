@@ -232,6 +232,11 @@ def test_a_relative_start_moves_the_demonstrated_pour_to_the_glass():
         assert np.allclose(path.orientation[0], held) or np.allclose(path.orientation[0], -held)
         shapes.append(path.position - path.position[-1])
     assert len(shapes[0]) == len(shapes[1]) and np.abs(shapes[0] - shapes[1]).max() < 1e-6
+    # start_min keeps the start clear of what stands nearer the robot (the bottle put aside)
+    request = Request(Robot(), model, here, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
+                      relative_start=True, start_min=np.array([0.40, -np.inf, -np.inf]))
+    first = generate(request)[0][0].position[0]
+    assert first[0] == pytest.approx(0.40) and np.allclose(first[1:], (end[0] - span)[1:])
 
 
 @pytest.mark.slow
