@@ -17,6 +17,20 @@ from 0 at the start to 1 at the event (a via-point, as in via-point conditioned 
 motions retargeted to a new goal miss a grasp point by a few millimetres (DMP) to centimetres (GMM),
 which the gripper cannot forgive. A skill without a gripper event (POUR, SHAKE) is anchored at its end.
 
+Start. By default the motion starts where the arm is, or at `start` (the arm moves there first). With
+`relative_start` it starts where the demonstrations started relative to their end: the end's position
+less the demos' mean start-to-end span, the tool's orientation kept. Every learner then generates the
+motion it was shown, moved to the goal, instead of stretching it over a span it was not shown. For the
+POUR this is what sets where the bottle tips over the glass: started from a fixed place, the spans
+followed the glass (x 13 to 22 cm against the demonstrated 16 to 24, y -3 to +4 against -2.5 to +4,
+height -1.4 cm against +1.1 to +2.8), and BC, which adds its learned deviation to the straight line from
+start to end, tipped the spout up to 43 mm off the spot where the drops land in the glass over the 40
+layouts of seeds 3000-3019 at levels 0 and 1 (over 25 mm in 17; the glass's inner radius is 32 mm);
+started relative, 17 mm in every one (the DMP's 17 and GMM-GMR's 11 mm became 7). `start_min` keeps
+the start's coordinates from going below given values (base frame): for a glass near the robot the
+relative start took the wrist over the spot where the first bottle was put aside and knocked it over
+(level 1, seed 3003, x 0.236); POUR keeps x at 0.28 or more (BC then 24 mm at most over those layouts).
+
 Pouring. `max_tilt` (degrees) caps the rotation away from the starting orientation: the motion is
 followed (eased to rest) until it reaches that tilt, holds there `hold` seconds, and goes back the way
 it came to where the tipping began, then on to the end. A bottle whose flow stops at a tilt that grows
@@ -104,9 +118,22 @@ def _resample(position: np.ndarray, rotations: Rotation, s: np.ndarray) -> tuple
     return p, Slerp(idx, rotations)(s)
 
 
-def _ease(i: float, j: float, samples: int) -> np.ndarray:
-    """Fractional indices from i to j, starting and ending at rest (minimum jerk)."""
-    return i + (j - i) * min_jerk(np.linspace(0.0, 1.0, max(2, samples)))
+def _slowing(u: np.ndarray) -> np.ndarray:
+    """From 0 at rate 2 to 1 at rest, u from 0 to 1, with no acceleration at either end (the quintic
+    Hermite profile 2u - 2u^3 + u^4; its rate 2 (1 - u)^2 (1 + 2u) never turns negative)."""
+    return 2 * u - 2 * u ** 3 + u ** 4
+
+
+def _ease_out(i: float, j: float) -> np.ndarray:
+    """Fractional indices from i, at the motion's own pace (one index a sample), slowing to rest at j."""
+    u = np.linspace(0.0, 1.0, max(2, int(round(2 * (j - i)))) + 1)
+    return i + (j - i) * _slowing(u)
+
+
+def _ease_in(i: float, j: float) -> np.ndarray:
+    """Fractional indices from rest at i, gathering pace to one index a sample at j."""
+    u = np.linspace(0.0, 1.0, max(2, int(round(2 * (j - i)))) + 1)
+    return j - (j - i) * _slowing(1.0 - u)
 
 
 def _crossing(tilt: np.ndarray, cap: float, i: int, side: int) -> float:
@@ -124,10 +151,13 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
     most tilted point (see the module docstring).
 
     The tipping (from the last sample at rest orientation before the peak, a, to the first sample that
-    reaches the cap, c) is eased to rest at c; during the hold the pose blends (minimum jerk) from c to the
-    sample where the way back leaves the cap, c2 (same tilt; a retargeted primitive drifts a little in
-    between); from there the way back is eased from rest to the end of the tipping, b, and the motion
-    goes on as generated."""
+    reaches the cap, c) slows from the motion's own pace at a to rest at c; during the hold the pose blends
+    (minimum jerk) from c to the sample where the way back leaves the cap, c2 (same tilt; a retargeted
+    primitive drifts a little in between); from there the way back gathers pace from rest to the motion's
+    own at the end of the tipping, b, and the motion goes on as generated. The pace matches where the
+    generated motion is joined (at a and b the arm is still moving: the tilt is under TILT_REST, not
+    nought): eased to rest there instead, the speed jumped at the joins, and fitting that into the
+    acceleration limits slowed the whole pour 2 to 3.4 times (GMM-GMR's to 34 s for 9.6 s demonstrated)."""
     tilt = (rotations * rotations[0].inv()).magnitude()
     peak = int(np.argmax(tilt))
     cap = tilt[peak] if max_tilt is None else min(max_tilt, tilt[peak])
@@ -139,9 +169,8 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
     b = peak + int(after[0]) if len(after) else len(tilt) - 1
     c = _crossing(tilt, cap, a + int(np.flatnonzero(tilt[a:peak + 1] >= cap - 1e-9)[0]), -1)
     c2 = _crossing(tilt, cap, peak + int(np.flatnonzero(tilt[peak:b + 1] >= cap - 1e-9)[-1]), +1)
-    slow = 1.5  # eased, so a little slower than the learned tipping
-    tip = _resample(position, rotations, _ease(a, c, int(slow * (c - a))))
-    back = _resample(position, rotations, _ease(c2, b, int(slow * (b - c2))))
+    tip = _resample(position, rotations, _ease_out(a, c))
+    back = _resample(position, rotations, _ease_in(c2, b))
     w = min_jerk(np.linspace(0.0, 1.0, max(2, int(round(hold / dt)))))
     ends_p, ends_r = _resample(position, rotations, np.array([c, c2]))
     blend_r = Slerp([0.0, 1.0], ends_r)(w)
@@ -177,6 +206,16 @@ def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
     return path
 
 
+def _bounds(value) -> np.ndarray:
+    """`start_min` as (3,) floats, -inf where null; a bad value fails the node naming it."""
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise NodeFailure(f"start_min: expected [x, y, z] (numbers or null), got {value!r}")
+    try:
+        return np.array([-np.inf if v is None else float(v) for v in value])
+    except (TypeError, ValueError):
+        raise NodeFailure(f"start_min: expected [x, y, z] (numbers or null), got {value!r}") from None
+
+
 @register_node("Skill", kind="action", params=[
     Param("skill", "string", required=True, doc="skill name: its model is models/<skill>_<method>.npz"),
     Param("method", "string", default="dmp", choices=METHOD_NAMES, doc="learning method"),
@@ -184,6 +223,11 @@ def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
                               "the tool keeps its own; default: the demonstrations' mean goal"),
     POSE_OFFSET,
     Param("start", "pose", doc="where the motion starts (the arm moves there first); default: where it is"),
+    Param("relative_start", "boolean", default=False,
+          doc="start where the demonstrations started relative to their end (the arm moves there first, the "
+              "tool's orientation kept): the learned motion moved to the goal, not stretched; not with `start`"),
+    Param("start_min", "array", doc="[x, y, z] m, base frame (null: no bound): the start's coordinates are "
+                                    "kept at these values or more (clear of what stands nearer)"),
     Param("anchor", "string", default="event", choices=("event", "end"),
           doc="what `goal` names: the gripper event (falls back to the end without one) or the end"),
     Param("duration_scale", "number", default=1.0, minimum=0.05, doc="duration relative to the demonstrations'"),
@@ -212,11 +256,16 @@ class Skill(MotionLeaf):
         robot = self.robot()
         model = self.context.service("skills").model(self.p("skill"), self.p("method"))
         here = commanded_pose(robot)
+        relative = bool(self.p("relative_start"))
+        if relative and self.has("start"):
+            raise NodeFailure("give either `start` or `relative_start`, not both")
         start = pose_parts(robot, self.p("start")) if self.has("start") else here
+        start_min = _bounds(self.p("start_min")) if self.has("start_min") else None
         goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
         tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
         return Request(robot, model, here, start, goal, self._duration(model), self.p("anchor"), tilt,
-                       float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"))
+                       float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"),
+                       relative, start_min)
 
     def _steps_from(self, r: Request):
         parts, event = generate(r)
@@ -254,6 +303,8 @@ class Request:
     hold: float            # s
     object: str | None     # what the gripper takes at a closing event
     skill: str
+    relative_start: bool = False  # start at the end less the demos' mean span (`start`'s orientation kept)
+    start_min: np.ndarray | None = None  # (3,) the start's lowest coordinates (-inf: none)
 
 
 def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
@@ -263,7 +314,13 @@ def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
     end = r.goal
     if r.goal is not None and displacement is not None:
         end = (r.goal[0] + displacement[0], (Rotation.from_quat(r.goal[1]) * displacement[1]).as_quat())
-    traj = r.model.generate(start=r.start, goal=end, duration=r.duration, dt=DT)
+    start = r.start
+    if r.relative_start:
+        span = r.model.default_goal.position - r.model.default_start.position
+        start = ((r.model.default_goal.position if end is None else end[0]) - span, r.start[1])
+    if r.start_min is not None:
+        start = (np.maximum(start[0], r.start_min), start[1])
+    traj = r.model.generate(start=start, goal=end, duration=r.duration, dt=DT)
     position, rotations = traj.position, Rotation.from_quat(traj.orientation)
     event = gripper_event(traj.gripper) if displacement is not None or r.goal is None else None
     if r.goal is not None and event is not None:

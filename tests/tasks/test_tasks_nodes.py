@@ -14,7 +14,9 @@ from bt_runtime.clock import PacedClock
 from bt_runtime.context import Context
 from bt_runtime.loader import build_tree, load_tree
 from bt_runtime.treefile import read_tree
-from skills.nodes import gripper_event, limit_tilt, through
+from drivers.robot import Limits
+from skills import DMP, load_demos
+from skills.nodes import Request, generate, gripper_event, limit_tilt, through
 
 
 @pytest.fixture
@@ -181,6 +183,60 @@ def test_limit_tilt_caps_the_rotation_and_stays_continuous():
     assert np.allclose(p2[-1], p[-1])
     held = np.sum(np.abs(tilt - tilt.max()) < 1e-6)
     assert held >= 100   # the 1 s hold at 100 samples/s
+
+
+def test_limit_tilt_joins_the_motion_at_its_own_pace():
+    """Where the capped tipping leaves and rejoins the generated motion (tilt under 3 deg, the arm still
+    moving) the pace matches: eased to rest there, the speed jumped at the joins, and fitting the pour
+    into the acceleration limits slowed all of it 2 to 3.4 times (GMM-GMR's 9.6 s pour took 34 s)."""
+    dt, n = 0.01, 700
+    t = dt * np.arange(n)
+    ramp = np.clip((t - 1.0) / 2.0, 0, 1) - np.clip((t - 4.0) / 2.0, 0, 1)
+    angles = np.radians(110) * (10 * ramp**3 - 15 * ramp**4 + 6 * ramp**5)   # tip 2 s, 1 s at 110 deg, back 2 s
+    r = Rotation.from_rotvec(np.outer(angles, [1.0, 0, 0]))
+    # moving before and after the tipping, slowing down into it and speeding up out of it, as a pour does
+    pace = 0.5 * (1 + np.cos(np.pi * np.clip(t - 1.0, 0, 1))) + 0.5 * (1 - np.cos(np.pi * np.clip(t - 5.0, 0, 1)))
+    p = np.column_stack([0.3 + 0.05 * np.cumsum(pace) * dt, np.zeros(n), 0.2 - 0.05 * np.sin(angles)])
+
+    def peak_acc(position, rotations):
+        linear = np.linalg.norm(np.diff(position, 2, axis=0), axis=1) / dt**2
+        turning = (rotations[1:] * rotations[:-1].inv()).as_rotvec() / dt
+        return linear.max(), np.linalg.norm(np.diff(turning, axis=0), axis=1).max() / dt
+
+    p2, r2 = limit_tilt(p, r, np.radians(60), hold=1.0)
+    assert np.degrees((r2 * r2[0].inv()).magnitude().max()) == pytest.approx(60, abs=0.5)
+    linear, angular = peak_acc(p, r)
+    linear2, angular2 = peak_acc(p2, r2)
+    assert linear2 < 1.2 * linear and angular2 < 1.2 * angular, (linear, linear2, angular, angular2)
+
+
+def test_a_relative_start_moves_the_demonstrated_pour_to_the_glass():
+    """With `relative_start` the pour starts at its end less the demos' mean span, wherever the glass is, so
+    the learned motion is the one shown, moved (tipped at the same place over the glass), not stretched
+    over the span from a fixed start (BC then tipped up to 43 mm off where the drops land in the glass)."""
+    model = DMP().fit(load_demos(Path(__file__).resolve().parents[2] / "data" / "demos" / "pour"))
+    held = Rotation.from_euler("x", 90, degrees=True).as_quat()      # the bottle held from the side
+    here = (np.array([0.30, 0.08, 0.22]), held)
+
+    class Robot:
+        limits = Limits()
+
+    span = model.default_goal.position - model.default_start.position
+    shapes = []
+    for glass in ([0.43, 0.07, 0.06], [0.52, 0.12, 0.06]):
+        end = (np.array(glass) + [-0.025, -0.003, 0.15], held)
+        request = Request(Robot(), model, here, here, end, model.mean_duration, "end", np.radians(80), 1.0, None,
+                          "pour", relative_start=True)
+        path = generate(request)[0][0]
+        assert np.allclose(path.position[0], end[0] - span) and np.allclose(path.position[-1], end[0])
+        assert np.allclose(path.orientation[0], held) or np.allclose(path.orientation[0], -held)
+        shapes.append(path.position - path.position[-1])
+    assert len(shapes[0]) == len(shapes[1]) and np.abs(shapes[0] - shapes[1]).max() < 1e-6
+    # start_min keeps the start clear of what stands nearer the robot (the bottle put aside)
+    request = Request(Robot(), model, here, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
+                      relative_start=True, start_min=np.array([0.40, -np.inf, -np.inf]))
+    first = generate(request)[0][0].position[0]
+    assert first[0] == pytest.approx(0.40) and np.allclose(first[1:], (end[0] - span)[1:])
 
 
 @pytest.mark.slow
