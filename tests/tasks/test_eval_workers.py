@@ -79,10 +79,16 @@ def test_a_trial_that_raises_is_handed_to_on_error_and_the_rest_run(workers):
 
 
 def test_ctrl_c_stops_the_workers():
-    threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT)).start()   # what Ctrl-C sends
-    started = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        list(run_jobs(square, [{"seed": s, "pause": 60.0} for s in range(4)], workers=2))
+    # as in a terminal: a shell starts a background job (a CI runner's, say) with SIGINT ignored, and Python
+    # keeps that; then Ctrl-C cannot reach this process at all
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT)).start()   # what Ctrl-C sends
+        started = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt):
+            list(run_jobs(square, [{"seed": s, "pause": 60.0} for s in range(4)], workers=2))
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - started < 15
     assert not multiprocessing.active_children()
 
