@@ -22,14 +22,11 @@ Start. By default the motion starts where the arm is, or at `start` (the arm mov
 less the demos' mean start-to-end span, the tool's orientation kept. Every learner then generates the
 motion it was shown, moved to the goal, instead of stretching it over a span it was not shown. For the
 POUR this is what sets where the bottle tips over the glass: started from a fixed place, the spans
-followed the glass (x 13 to 22 cm against the demonstrated 16 to 24, y -3 to +4 against -2.5 to +4,
-height -1.4 cm against +1.1 to +2.8), and BC, which adds its learned deviation to the straight line from
-start to end, tipped the spout up to 43 mm off the spot where the drops land in the glass over the 40
-layouts of seeds 3000-3019 at levels 0 and 1 (over 25 mm in 17; the glass's inner radius is 32 mm);
-started relative, 17 mm in every one (the DMP's 17 and GMM-GMR's 11 mm became 7). `start_min` keeps
-the start's coordinates from going below given values (base frame): for a glass near the robot the
-relative start took the wrist over the spot where the first bottle was put aside and knocked it over
-(level 1, seed 3003, x 0.236); POUR keeps x at 0.28 or more (BC then 24 mm at most over those layouts).
+followed the glass, and BC, which adds its learned deviation to the straight line from start to end,
+tipped the spout off the spot where the drops land (docs/tasks.md, "Results", has the figures).
+`start_min` keeps the start's coordinates from going below given values (base frame): for a glass near
+the robot the relative start took the wrist over the spot where the first bottle was put aside and
+knocked it over; POUR keeps x at 0.28 or more.
 
 Pouring. `max_tilt` (degrees) caps the rotation away from the starting orientation: the motion is
 followed (eased to rest) until it reaches that tilt, holds there `hold` seconds, and goes back the way
@@ -157,7 +154,7 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
     own at the end of the tipping, b, and the motion goes on as generated. The pace matches where the
     generated motion is joined (at a and b the arm is still moving: the tilt is under TILT_REST, not
     nought): eased to rest there instead, the speed jumped at the joins, and fitting that into the
-    acceleration limits slowed the whole pour 2 to 3.4 times (GMM-GMR's to 34 s for 9.6 s demonstrated)."""
+    acceleration limits slowed the whole pour several times over (docs/tasks.md, "Results")."""
     tilt = (rotations * rotations[0].inv()).magnitude()
     peak = int(np.argmax(tilt))
     cap = tilt[peak] if max_tilt is None else min(max_tilt, tilt[peak])
