@@ -88,9 +88,10 @@ class TreeWatcher:
             now = time.monotonic()
             return (dict(self.trees), {t: now - h for t, h in self.heard.items()}, list(self.requests.values()))
 
-    def all_done(self) -> bool:
-        with self.lock:
-            return bool(self.trees) and all(s.get("done") for s in self.trees.values())
+
+def all_done(trees: dict[str, dict]) -> bool:
+    """Whether there are trees and every one of them has finished."""
+    return bool(trees) and all(s.get("done") for s in trees.values())
 
 
 def _paint(text: str, status: str, color: bool) -> str:
@@ -189,12 +190,13 @@ def run_monitor(bus: Any, out: TextIO = sys.stdout, plain: bool | None = None, c
             watcher.changed.wait(1.0 if end is None else max(0.0, min(1.0, end - time.monotonic())))
             watcher.changed.clear()
             height = None if plain else shutil.get_terminal_size().lines - 1
-            frame = render(*watcher.view(), color=color, height=height)
+            view = watcher.view()  # one view drawn and judged: the last frame drawn is the state ended on
+            frame = render(*view, color=color, height=height)
             if frame != last_frame:
                 out.write(frame + "\n" if plain else "\x1b[H\x1b[2J" + frame)
                 out.flush()
                 last_frame = frame
-            if until_done and watcher.all_done():
+            if until_done and all_done(view[0]):
                 break
             time.sleep(1.0 / refresh_hz)
     except KeyboardInterrupt:

@@ -9,7 +9,7 @@ import py_trees
 from bt_runtime import messages
 from bt_runtime.blackboard import Blackboard
 from bt_runtime.bus import LocalBus
-from bt_runtime.monitor import TreeWatcher, render, run_monitor
+from bt_runtime.monitor import TreeWatcher, all_done, render, run_monitor
 from bt_runtime.status import StatusPublisher, StatusRecorder
 
 
@@ -59,7 +59,7 @@ def test_watcher_follows_trees_and_requests_and_ignores_stale_snapshots():
     tree.tick()
     publisher.tick(tree, 1, 0.1)
     publisher.stop(tree, tree.root.status)
-    assert watcher.trees["one"]["seq"] == 2 and watcher.all_done()
+    assert watcher.trees["one"]["seq"] == 2 and all_done(watcher.trees)
     bus.put(bus.keys.bt_status("one"), messages.encode(first))  # a late, older snapshot of the same run
     assert watcher.trees["one"]["seq"] == 2
     bus.put(bus.keys.hri_request, messages.hri_request("q1", "Cap the glass?"))
@@ -85,3 +85,27 @@ def test_run_monitor_until_done_fails_when_nothing_finished():
     out = io.StringIO()
     assert run_monitor(LocalBus(), out=out, duration=0.3, until_done=True) == 1
     assert out.getvalue() == "waiting for trees on the bus...\n"
+
+
+def test_run_monitor_until_done_ends_on_a_drawn_final_frame(monkeypatch):
+    """The tree finishing between a frame being drawn and the done check must still get its frame drawn
+    (a CI run ended on a RUNNING frame although the monitor returned 0)."""
+    bus = LocalBus()
+    tree = py_trees.trees.BehaviourTree(py_trees.behaviours.Success("only"))
+    tree.blackboard = Blackboard()
+    publisher = StatusPublisher(bus, "one")
+    publisher.start(tree)  # a first snapshot, not done
+    real_view = TreeWatcher.view
+
+    def view_then_finish(self):
+        seen = real_view(self)
+        if b'"done":true' not in publisher.latest:
+            tree.tick()
+            publisher.stop(tree, tree.root.status)  # arrives just after this view was taken
+        return seen
+
+    monkeypatch.setattr(TreeWatcher, "view", view_then_finish)
+    out = io.StringIO()
+    assert run_monitor(bus, out=out, plain=True, color=False, duration=5, until_done=True) == 0
+    last = out.getvalue().split("━━ ")[-1]
+    assert last.startswith("one  SUCCESS  [done]"), last
