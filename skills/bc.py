@@ -1,7 +1,8 @@
 """Behavioral Cloning: an MLP (sklearn MLPRegressor) policy on a goal-relative state. The state is the
 deviation d = y - l(phase) from the line l from start to goal (minimum-jerk along it), the action the
 rate dd/dphase; the rollout integrates it from d = 0 at the start over the duration, so that a new start
-and goal are re-targeted as the line is moved. What deviation is left at the end is taken out along the
+and goal are re-targeted as the line is moved. The deviation's x and y are taken in the motion's heading
+frame (`_turn`): in the world frame the thesis preset's side pick came down 19.1 mm beside bottle_b. What deviation is left at the end is taken out along the
 motion (a minimum-jerk weight from 0 at the start to 1 at the end), so that the motion ends on the goal
 at the duration and its time base stays the demos' (the gripper profile follows the phase). It stops
 early when it leaves the demos' region enlarged by half its size: BC has no convergence guarantee and
@@ -44,14 +45,15 @@ class BehaviorCloning(Learner):
     loss improves by less than 1e-4 over 10 epochs), learning_rate, seed; noisy_copies, noise,
     correction: noise injection (DART-like) against compounding errors: `noisy_copies` copies of the
     demos with deviations perturbed by `noise` times each feature's range of deviation, whose targets
-    take back `correction` of the perturbation per step. BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
+    take back `correction` of the perturbation per step; frame: "heading" (the deviations in the
+    motion's heading frame, `_turn`) or "world". BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
     and as redundant, PICK's leave-one-out trained 3.7 s per fold against 2.3, RMSE 31.9 mm against 29.9)."""
 
     method = "bc"
 
     def __init__(self, hidden=(64, 64), max_iter: int = 50, learning_rate: float = 1e-3,
                  noisy_copies: int = 4, noise: float = 0.1, correction: float = 0.2, seed: int = 0,
-                 fit_dt: float = 0.02, **common):
+                 frame: str = "heading", fit_dt: float = 0.02, **common):
         hidden = [int(h) for h in ([hidden] if np.isscalar(hidden) else hidden)]
         check("bc", "hidden", hidden, bool(hidden) and min(hidden) >= 1, "one or more positive layer sizes")
         check("bc", "max_iter", max_iter, int(max_iter) >= 1, ">= 1")
@@ -60,9 +62,26 @@ class BehaviorCloning(Learner):
         check("bc", "noisy_copies", noisy_copies, int(noisy_copies) >= 0, ">= 0")
         check("bc", "noise", noise, float(noise) >= 0, ">= 0")
         check("bc", "correction", correction, 0 <= float(correction) <= 1, "in [0, 1]")
+        check("bc", "frame", frame, frame in ("heading", "world"), "'heading' or 'world'")
         super().__init__(hidden=hidden, max_iter=int(max_iter), learning_rate=float(learning_rate),
                          noisy_copies=int(noisy_copies), noise=float(noise), correction=float(correction),
-                         seed=int(seed), fit_dt=fit_dt, **common)
+                         seed=int(seed), frame=frame, fit_dt=fit_dt, **common)
+
+    def _turn(self, d: np.ndarray, start: np.ndarray, goal: np.ndarray, back: bool = False) -> np.ndarray:
+        """Deviations `d` (..., Dm) taken into (or `back` out of) the heading frame of a motion: for pose
+        skills the position's x and y turned about the vertical so that the horizontal start-to-goal
+        displacement points along +x. The deviation from the line alone does not say which way the goal
+        lies, so demos towards goals on different sides of the start (the side pick's bottles behind the
+        carry pose, in every direction from it) look alike only in this frame."""
+        turned = self.pose and self.hyperparameters["frame"] == "heading"
+        dx, dy = (goal - start)[:2] if turned else (0.0, 0.0)
+        norm = np.hypot(dx, dy)
+        if norm < 1e-6:  # no horizontal motion (generic skills, frame "world"): no heading to turn to
+            return d
+        c, s = dx / norm, (-dy if back else dy) / norm
+        out = np.array(d, dtype=float, copy=True)
+        out[..., 0], out[..., 1] = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
+        return out
 
     @staticmethod
     def _line(start: np.ndarray, goal: np.ndarray, phase) -> np.ndarray:
@@ -73,8 +92,8 @@ class BehaviorCloning(Learner):
         hp = self.hyperparameters
         rng = np.random.default_rng(hp["seed"])
         phases = [ep.t / ep.t[-1] for ep in episodes]
-        deviations = [ep.f - self._line(ep.start.features, ep.goal.features, p) for ep, p in zip(episodes, phases,
-                                                                                                  strict=True)]
+        deviations = [self._turn(ep.f - self._line(ep.start.features, ep.goal.features, p), ep.start.features,
+                                 ep.goal.features) for ep, p in zip(episodes, phases, strict=True)]
         spread = np.ptp(np.vstack(deviations), axis=0) * hp["noise"]
         xs_, ys_ = [], []
         for phase, d in zip(phases, deviations, strict=True):
@@ -124,7 +143,7 @@ class BehaviorCloning(Learner):
         deviations = [np.zeros_like(y0)]
         for i in range(n):
             d = deviations[-1] + self._rate(deviations[-1], i / n) / n
-            state = self._line(y0, g, (i + 1) / n) + d
+            state = self._line(y0, g, (i + 1) / n) + self._turn(d, y0, g, back=True)
             if np.any(state < lower) or np.any(state > upper):
                 break  # diverging: the motion ends here
             deviations.append(d)
@@ -137,7 +156,7 @@ class BehaviorCloning(Learner):
             d = d - np.multiply.outer(min_jerk(phase), d[-1])
         t_natural = phase * tau
         t = np.linspace(0.0, t_natural[-1], max(int(round(t_natural[-1] / dt)), 1) + 1)
-        states = self._line(y0, g, phase) + d
+        states = self._line(y0, g, phase) + self._turn(d, y0, g, back=True)
         return t, np.stack([np.interp(t, t_natural, col) for col in states.T], axis=1)
 
     def _state(self) -> dict[str, np.ndarray]:

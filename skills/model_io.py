@@ -65,6 +65,10 @@ def load_model(path):
         model.demo_hashes, model.demo_sources = list(meta["demo_hashes"]), list(meta["demo_sources"])
     except (KeyError, TypeError, ValueError, SkillError) as exc:  # SkillError: a hyperparameter out of range
         raise ModelError(f"{path}: incomplete or inconsistent {meta['method']} model ({exc!r})") from None
+    missing = sorted(set(model.hyperparameters) - set(meta["hyperparameters"]))
+    if missing:  # a hyperparameter added since: its default now may not be what the model was trained with
+        raise ModelError(f"{path}: trained by an older version of {meta['method']} (no hyperparameter "
+                         f"{', '.join(missing)}); train it again")
     bad = non_finite_arrays(arrays)
     if bad:
         raise ModelError(f"{path}: non-finite values in {', '.join(bad)}")

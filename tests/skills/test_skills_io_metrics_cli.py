@@ -52,9 +52,17 @@ def test_bad_model_files(tmp_path):
     data["__meta__"] = np.array(json.dumps({**meta, "format_version": FORMAT_VERSION}))
     partial = tmp_path / "partial.npz"
     np.savez(partial, **data)
+    bc = skills.BehaviorCloning(max_iter=2).fit(reaches(2))
+    bc.save(tmp_path / "bc.npz")
+    data = dict(np.load(tmp_path / "bc.npz"))
+    meta = json.loads(str(data["__meta__"]))
+    del meta["hyperparameters"]["frame"]  # a BC model saved before its frame became a hyperparameter
+    data["__meta__"] = np.array(json.dumps(meta))
+    older = tmp_path / "older.npz"
+    np.savez(older, **data)
     for path, message in [(tmp_path / "missing.npz", "no such model file"), (corrupt, "not a model file"),
                           (text, "not a model file"), (plain, "no __meta__"), (other, "format version 99"),
-                          (partial, "incomplete")]:
+                          (partial, "incomplete"), (older, "older version of bc \\(no hyperparameter frame\\)")]:
         with pytest.raises(skills.ModelError, match=message) as err:
             skills.load_model(path)
         assert str(err.value).startswith(str(path))

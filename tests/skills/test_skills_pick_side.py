@@ -73,9 +73,9 @@ def test_the_side_pick_re_targets_to_a_bottle_where_none_was_demonstrated(model)
 @pytest.mark.parametrize("glass", [(0.50, 0.10), (0.515, 0.07)], ids=["nominal", "evaluation seeds"])
 def test_the_glass_side_pick_comes_down_with_the_fingers_astride_the_lid(library, method, glass):
     # measured beside the lid, across the fingers' axis: BC 0.5 and 0.6 mm, the DMP 0.6 and 0.7, GMM-GMR
-    # 0.4 and 0.3; on the bottles' and the glass's demos together (skill pick_side) BC came down 34 and
-    # 35 mm off (the fingers closed beside the glass in every prepare_mixture trial), the DMP 7.4 and 7.8,
-    # GMM-GMR 5.3 and 5.6
+    # 0.4 and 0.3; on the bottles' and the glass's demos together (skill pick_side) BC in the world frame
+    # came down 34 and 35 mm off (the fingers closed beside the glass in every prepare_mixture trial), in
+    # the heading frame 3.8 and 5.2, the DMP 7.4 and 7.8, GMM-GMR 5.3 and 5.6
     model = library.model("pick_side_glass", method)
     grasp = np.array([*glass, 0.06])
     (to_grasp, _), closes = generate(Request(_Arm(), model, HIGH, HIGH, (grasp, GRASP_R.as_quat()),
@@ -86,6 +86,32 @@ def test_the_glass_side_pick_comes_down_with_the_fingers_astride_the_lid(library
     beside = (p[:, 2] > grasp[2] + 0.005) & (p[:, 2] < grasp[2] + LID_TOP)
     assert beside.sum() > 20
     assert np.max(across[beside]) < LID_GAP
+
+
+BOTTLE_GAP = 0.0125  # m a side between the open fingers (85 mm) and a bottle (60 mm)
+
+
+def test_bc_comes_down_astride_every_bottle_from_the_mixed_side_pick_demos(library):
+    # the bottles stand behind the carry pose, the glass before it, and BC's state (the deviation from the
+    # start-to-goal line) does not say which way the goal lies: taken in the world frame it learned a
+    # blend and came down 19.1 mm off at bottle_b's place (0.33, 0.20), past the 12.5 mm clearance (it
+    # knocked bottle_b over in the thesis preset's mixtures); in the heading frame 0.3 mm, at most
+    # 10.9 mm over the bottles' spread
+    model = library.model("pick_side", "bc")
+    worst = {}
+    for x in (0.27, 0.30, 0.33):
+        for y in (0.06, 0.12, 0.17, 0.20, 0.23):
+            grasp = np.array([x, y, 0.09])
+            (to_grasp, _), closes = generate(Request(_Arm(), model, HIGH, HIGH, (grasp, GRASP_R.as_quat()),
+                                                     model.mean_duration, "event", None, 0.0, "bottle_b",
+                                                     "pick_side"))
+            assert closes
+            p = to_grasp.position
+            beside = (p[:, 2] > grasp[2] + 0.005) & (p[:, 2] < grasp[2] + BOTTLE_TOP)
+            assert beside.sum() > 20
+            worst[(x, y)] = np.max(np.abs((p[beside] - grasp) @ GRASP_R.apply([0, 1.0, 0])))
+    assert worst[(0.33, 0.20)] < 0.003
+    assert max(worst.values()) < BOTTLE_GAP
 
 
 def _take_side_tree(tmp_path, method: str) -> Path:
