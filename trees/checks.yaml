@@ -16,18 +16,30 @@ root:
 subtrees:
   FIND_SPOT:
     description: >
-      From the table view, locates `target` and what already stands on it, and writes a free spot for
-      `object` to `out` (packed from a corner of the target's place area); done before the pick, because
-      a held object hides part of the wrist camera's view. Fails when nothing more fits.
+      From the table view (or, when `target` is not seen from there, from `other_view`: a tray moved
+      towards the cubes lies at the table view's edge), locates `target` and what already stands on it,
+      and writes a free spot for `object` to `out` (packed from a corner of the target's place area);
+      done before the pick, because a held object hides part of the wrist camera's view. Fails when
+      nothing more fits.
     ports:
       target: {required: true}
       object: {required: true}
       out: {required: true}
+      other_view: {default: cubes}
     root:
       Sequence:
         name: find a spot
         children:
-          - SubTree: {ref: LOOK, view: table}
+          - Fallback:
+              name: a view of the target
+              memory: true   # the table view is not moved back to while the other view's move runs
+              children:
+                - Sequence:
+                    name: from the table view
+                    children:
+                      - SubTree: {ref: LOOK, view: table}
+                      - LocateObject: {object: "{target}", grasp: position, out: "{target_seen}", settle: 1.0}
+                - SubTree: {ref: LOOK, view: "{other_view}"}
           - FreeSpot: {target: "{target}", object: "{object}", out: "{out}", settle: 1.0}
 
   CHECK_PLACED:

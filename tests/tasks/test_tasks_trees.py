@@ -53,6 +53,15 @@ def test_collecting_in_a_stretched_cell_leaves_the_bottles_standing():
 
 
 @pytest.mark.slow
+def test_a_tray_at_the_table_views_edge_is_found_from_the_other_view():
+    """Level 1, seed 3020: the tray, moved towards the cubes, lies at the table view's edge, and its tag
+    was never detected there ("FreeSpot: tray (tag 11) has not been seen"); FIND_SPOT then looks from the
+    cubes' view."""
+    trial = run_trial(read_tree(TREES / "pick_and_place.yaml"), 3020, {}, options={"randomize": 1})
+    assert trial.success, trial.causes
+
+
+@pytest.mark.slow
 def test_a_failed_task_is_judged_failed_with_its_cause():
     # a pick of an object the glossary knows but gives no grasp (the basket); the glass, once the example,
     # is found from the table view and put on the tray
