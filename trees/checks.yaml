@@ -62,6 +62,7 @@ subtrees:
         children:
           - Fallback:
               name: a view of the spot
+              memory: true   # the views out of reach are not planned again on every tick of the one moving
               children:   # a spot far out is out of reach from above: lower, then the table view
                 - MoveTo: {name: look down at the spot, pose: "{at}", tool_offset: [-0.07, 0.0, -0.25]}
                 - MoveTo: {name: look down at the spot from lower, pose: "{at}", tool_offset: [-0.07, 0.0, -0.16]}
@@ -87,7 +88,7 @@ subtrees:
       translation; from `high` itself BC and GMM-GMR came down aslant onto a spot they were not shown, BC
       below the table), places it there (the gripper opens `offset` above the spot) and checks with the
       camera that it landed there; a failed attempt is tried once more from the start (a new spot, a new
-      look for the object), then fails with its cause.
+      look for the object; the pick left out when the object is still in hand), then fails with its cause.
     ports:
       object: {required: true}
       target: {required: true}
@@ -103,7 +104,12 @@ subtrees:
             name: pick, place and check
             children:
               - SubTree: {ref: FIND_SPOT, target: "{target}", object: "{object}", out: "{spot}"}
-              - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
+              - Fallback:
+                  name: have it in hand
+                  memory: true
+                  children:   # a retry after a refused place: opening the gripper would drop it from there
+                    - IsHolding: {object: "{object}"}
+                    - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
               - MoveTo: {name: carry it high, pose: high}
               - MoveTo: {name: to where the place starts, pose: "{spot}", offset: "{approach}"}
               - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: "{offset}"}

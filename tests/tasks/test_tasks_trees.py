@@ -62,6 +62,28 @@ def test_a_tray_at_the_table_views_edge_is_found_from_the_other_view():
 
 
 @pytest.mark.slow
+def test_a_retry_after_a_refused_place_keeps_the_cube_in_hand():
+    """Level 1, seed 3008, GMM-GMR's place: the third cube's place is refused before it moves (no joint
+    solution at the basket's far corner); the retry's PICK opened the gripper first and dropped the cube
+    from 30 cm. Now the tree fails with the cause and the cube still in hand."""
+    from bt_runtime.backend import make_backend
+    from bt_runtime.context import Context
+    from bt_runtime.loader import build_tree
+    from bt_runtime.runner import Runner, tree_failure
+
+    backend = make_backend("sim", {"seed": 3008, "randomize": 1})
+    try:
+        tree = build_tree(read_tree(TREES / "collect_objects.yaml"), {"place_method": "gmm"},
+                          Context(clock=backend.clock, services=backend.services, seed=3008))
+        result = Runner(tree, rate=50, time_limit=300).run()
+        assert result.status.name == "FAILURE"
+        assert "no joint solution" in tree_failure(tree.root)
+        assert backend.services["sim"].held() == "blue_cube"
+    finally:
+        backend.close()
+
+
+@pytest.mark.slow
 def test_a_failed_task_is_judged_failed_with_its_cause():
     # a pick of an object the glossary knows but gives no grasp (the basket); the glass, once the example,
     # is found from the table view and put on the tray
