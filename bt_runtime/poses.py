@@ -1,4 +1,5 @@
-"""Pose values of tree files: checking them, turning roll/pitch/yaw into quaternions, and pose names.
+"""Pose values of tree files: checking them, turning roll/pitch/yaw into quaternions, and pose names;
+and the tool's orientation for a side grasp, which perception, the simulated teacher and the tests share.
 
 A pose is written as a mapping `{position: [x, y, z]}` (m, base frame) with at most one of
 `orientation: [qx, qy, qz, qw]` (the project's scalar-last order, as scipy's `Rotation.from_quat`) and
@@ -14,6 +15,7 @@ import math
 import re
 from typing import Any
 
+import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .blackboard import MissingEntry, Scope
@@ -85,6 +87,14 @@ def resolve(value: Any, poses: dict[str, dict]) -> Any:
             raise MissingEntry(f"'{value}' is not a pose name{did_you_mean(value, poses)}")
         return poses[value]
     return canonical(value)
+
+
+def side_grasp(direction) -> Rotation:
+    """The tool's orientation grasping from the side while moving horizontally along `direction` (x, y):
+    its approach axis z along it, its x axis up, so the fingers (along tool y) close horizontally."""
+    approach = np.array([direction[0], direction[1], 0.0]) / np.hypot(direction[0], direction[1])
+    up = np.array([0.0, 0.0, 1.0])
+    return Rotation.from_matrix(np.column_stack([up, np.cross(approach, up), approach]))
 
 
 def _numbers(value: Any, n: int) -> bool:

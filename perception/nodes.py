@@ -14,6 +14,7 @@ from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
 from bt_runtime.nodes.base import Leaf, NodeFailure
+from bt_runtime.poses import side_grasp
 from bt_runtime.registry import Param, register_node
 
 from .placement import Disc, footprint_radius, free_spots, on_area
@@ -81,8 +82,7 @@ def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0, on_table: bool = Fals
             tangent = np.cross([0.0, 0.0, 1.0], radial / max(np.linalg.norm(radial), 1e-9))
         else:
             tangent = np.array([np.cos(approach), np.sin(approach), 0.0])
-        rotation = Rotation.from_matrix(np.column_stack([[0.0, 0.0, 1.0], np.cross(tangent, [0.0, 0.0, 1.0]),
-                                                         tangent]))
+        rotation = side_grasp(tangent)
     return {"position": position, "orientation": rotation.as_quat().tolist()}
 
 

@@ -20,6 +20,8 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation, Slerp
 
+from bt_runtime.poses import side_grasp
+
 from .. import gripper
 from ..execution import TcpTrajectory
 from .scene import ATTACHED, set_pose
@@ -134,7 +136,7 @@ class Teacher:
         fingers astride, close, lift."""
         b = self.cell.object_pose(body)[0]
         t = np.array([np.cos(SIDE_APPROACH), np.sin(SIDE_APPROACH), 0.0])
-        R = Rotation.from_matrix(np.column_stack([[0, 0, 1.0], np.cross(t, [0, 0, 1.0]), t]))
+        R = side_grasp(t)
         at = (np.array([b[0], b[1], SIDE_GRASPS[body]]), R)
         over = (at[0] + [0, 0, self.rng.uniform(0.17, 0.21)], R)
         here = self._here(robot)
@@ -184,7 +186,7 @@ class Teacher:
         b = self.cell.object_pose(body)[0]
         r = np.array([b[0], b[1], 0.0]) / np.linalg.norm(b[:2])
         t = np.cos(turn) * np.cross([0, 0, 1.0], r) + np.sin(turn) * r
-        R = Rotation.from_matrix(np.column_stack([[0, 0, 1.0], np.cross(t, [0, 0, 1.0]), t]))
+        R = side_grasp(t)
         at = (np.array([b[0], b[1], height]), R)
         pre = (at[0] - 0.12 * t, R)
         here = self._here(robot)

@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from bt_runtime import Runner, load_tree
 from bt_runtime.cli import main
+from bt_runtime.poses import side_grasp
 from drivers.robot import Limits
 from skills.library import SkillLibrary
 from skills.nodes import Request, event_to_end, generate, gripper_event
@@ -19,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 HIGH = (np.array([0.40, 0.0, 0.32]), np.array([1.0, 0.0, 0.0, 0.0]))   # trees/common.yaml's `high`, where it starts
 APPROACH = np.radians(105)                                           # PICK_SIDE's default approach
 TANGENT = np.array([np.cos(APPROACH), np.sin(APPROACH), 0.0])
-GRASP_R = Rotation.from_matrix(np.column_stack([[0, 0, 1.0], np.cross(TANGENT, [0, 0, 1.0]), TANGENT]))
+GRASP_R = side_grasp(TANGENT)
 BOTTLE_TOP = 0.11   # m above its grasp height (0.09 of 0.20)
 LID_TOP = 0.048     # the glass's lid top (0.108 m) above its grasp height (0.06 m)
 LID_GAP = 0.0045    # m a side between the open fingers (85 mm) and the lid (76 mm)
