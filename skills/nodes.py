@@ -205,12 +205,12 @@ def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
 
 def _bounds(value) -> np.ndarray:
     """`start_min` as (3,) floats, -inf where null; a bad value fails the node naming it."""
-    if not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise NodeFailure(f"start_min: expected [x, y, z] (numbers or null), got {value!r}")
     try:
-        return np.array([-np.inf if v is None else float(v) for v in value])
+        if isinstance(value, (list, tuple)) and len(value) == 3:
+            return np.array([-np.inf if v is None else float(v) for v in value])
     except (TypeError, ValueError):
-        raise NodeFailure(f"start_min: expected [x, y, z] (numbers or null), got {value!r}") from None
+        pass
+    raise NodeFailure(f"start_min: expected [x, y, z] (numbers or null), got {value!r}")
 
 
 @register_node("Skill", kind="action", params=[

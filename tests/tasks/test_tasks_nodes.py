@@ -239,6 +239,16 @@ def test_a_relative_start_moves_the_demonstrated_pour_to_the_glass():
     assert first[0] == pytest.approx(0.40) and np.allclose(first[1:], (end[0] - span)[1:])
 
 
+@pytest.mark.parametrize("value", [[0.4, None], "0.4", [0.4, "x", None], None])
+def test_a_malformed_start_min_fails_the_node_naming_it(value):
+    from bt_runtime.nodes.base import NodeFailure
+    from skills.nodes import _bounds
+
+    with pytest.raises(NodeFailure, match=r"start_min: expected \[x, y, z\] \(numbers or null\), got"):
+        _bounds(value)
+    assert _bounds([0.28, None, None]).tolist() == [0.28, -np.inf, -np.inf]
+
+
 @pytest.mark.slow
 def test_pick_looks_from_the_table_view_for_an_object_out_of_its_own_view(sim, tmp_path):
     """A cube that missed the basket lies beside it, out of the cube view (level 1, seed 3002): the retried
