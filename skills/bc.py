@@ -72,7 +72,8 @@ class BehaviorCloning(Learner):
         skills the position's x and y turned about the vertical so that the horizontal start-to-goal
         displacement points along +x. The deviation from the line alone does not say which way the goal
         lies, so demos towards goals on different sides of the start (the side pick's bottles behind the
-        carry pose, in every direction from it) look alike only in this frame."""
+        carry pose, in every direction from it) look alike only in this frame. A skill whose start lies
+        (nearly) straight above or below its goal has no heading to speak of: train it with frame "world"."""
         turned = self.pose and self.hyperparameters["frame"] == "heading"
         dx, dy = (goal - start)[:2] if turned else (0.0, 0.0)
         norm = np.hypot(dx, dy)
