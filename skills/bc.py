@@ -16,7 +16,8 @@ end, then its steps, learned where the demos had stopped, carried it away), and 
 (50 epochs, or 32x32, or fit_dt 0.04 s) it diverged in 2 to 5 folds (ends 20 to 52 cm away): the
 held-out start, relative to the goal, lies outside what the other 7 demos show. The deviation from the
 line starts at 0 for every demo and every new start and goal, so the policy begins where it was
-trained: with it every fold ends on its held-out goal, RMSE 27.2 mm (the DMP's 21.7), the gripper's
+trained: with it every fold ends on its held-out goal, RMSE 27.2 mm in the world frame (the DMP's 21.7;
+docs/skills.md has the current tables), the gripper's
 closing position 0.7 to 2.9 cm from the held-out demo's, 4 s of training per fold (defaults: 64x64, 50
 epochs, 4 noisy copies at noise 0.1). 32x32 and 25 epochs: RMSE 29.5 mm in 2 to 3 s, but
 collect_objects with the thesis preset (BC picks) scored 0.80 over seeds 3000-3004 (a cube placed

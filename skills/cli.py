@@ -87,7 +87,7 @@ def register(subparsers) -> None:
 
 def _hyperparameters(args) -> dict:
     from . import METHODS
-    from .params import parse_params
+    from .params import parse_params, skill_hyperparameters
 
     chosen = parse_params(args.param, {args.method: METHODS[args.method]}, "train")[args.method]
     for option, (keyword, methods) in HYPERPARAMETERS.items():
@@ -100,7 +100,8 @@ def _hyperparameters(args) -> dict:
         if keyword in chosen:
             raise SkillError(f"train: {flag} and --param {keyword}=... both given; give one")
         chosen[keyword] = value
-    return chosen
+    # the command line's over the skill's own (hyperparameters.yaml in its demos folder)
+    return {**skill_hyperparameters(args.demos, {args.method: METHODS[args.method]})[args.method], **chosen}
 
 
 def train_command(args) -> int:
@@ -165,11 +166,13 @@ def _methods(text: str) -> list[str]:
 def evaluate_command(args) -> int:
     from . import METHODS, metrics
     from .evaluation import leave_one_out
-    from .params import parse_params
+    from .params import parse_params, skill_hyperparameters
 
     methods = _methods(args.methods)
     names = {m: m.upper() for m in methods}
-    chosen = parse_params(args.param, {m: METHODS[m] for m in methods}, "evaluate-skill")
+    classes = {m: METHODS[m] for m in methods}
+    given, own = parse_params(args.param, classes, "evaluate-skill"), skill_hyperparameters(args.demos, classes)
+    chosen = {m: {**own[m], **given[m]} for m in methods}   # --param over the skill's hyperparameters.yaml
     # built once here, so that a value out of range fails before any training
     settings = {names[m]: METHODS[m](**chosen[m]).hyperparameters for m in methods}
     demos = load_demos(args.demos)

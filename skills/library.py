@@ -5,7 +5,9 @@ when it is valid and was trained on exactly the demonstrations now in `<demos>/<
 hashes, same order), otherwise a model trained from those demonstrations once and saved there
 (atomically, so a crash never leaves half a file). A model file without demonstrations beside it is
 used as it is. Loaded models are shared within the process, keyed by file and modification time, so
-an evaluation of many trials loads each once.
+an evaluation of many trials loads each once. A skill's demos folder may hold `hyperparameters.yaml`
+(per method, skills/params.py): its models are trained with those, and a model trained otherwise is
+trained again.
 
 Folders: options `models_dir` / `demos_dir`, else the environment's `BT_RUNTIME_MODELS` /
 `BT_RUNTIME_DEMOS`, else `models/` and `data/demos/` of the current folder when it has `data/demos`,
@@ -25,6 +27,7 @@ from typing import Any
 from .demos import load_demos
 from .errors import ModelError
 from .model_io import load_model, read_metadata
+from .params import skill_hyperparameters
 
 log = logging.getLogger(__name__)
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
@@ -65,19 +68,20 @@ class SkillLibrary:
         if method not in METHODS:
             raise ModelError(f"unknown method '{method}' for skill '{skill}' (known: {', '.join(METHODS)})")
         path, demos = self.path(skill, method), self.demo_files(skill)
-        if path.is_file() and self._up_to_date(path, skill, method, demos):
+        chosen = skill_hyperparameters(self.demos_dir / skill, {method: METHODS[method]})[method]
+        if path.is_file() and self._up_to_date(path, skill, method, demos, chosen):
             return self._load(path)
         if not demos:
             raise ModelError(f"skill '{skill}': no model file {path} and no demonstrations in "
                              f"{self.demos_dir / skill} to train one from")
         log.warning("training %s with %s from %d demonstrations in %s", skill, method, len(demos),
                     self.demos_dir / skill)
-        model = METHODS[method]().fit(load_demos(self.demos_dir / skill))
+        model = METHODS[method](**chosen).fit(load_demos(self.demos_dir / skill))
         model.save(path, skill=skill)
         return self._load(path)
 
     @staticmethod
-    def _up_to_date(path: Path, skill: str, method: str, demos: list[Path]) -> bool:
+    def _up_to_date(path: Path, skill: str, method: str, demos: list[Path], chosen: dict) -> bool:
         try:
             meta = read_metadata(path)
         except ModelError as exc:
@@ -89,11 +93,12 @@ class SkillLibrary:
             return False
         if not demos:
             return True
-        # trained by the learner as it is now: a changed default (or a new hyperparameter) retrains
+        # trained by the learner as it is now, with the skill's own hyperparameters: a changed default (or a
+        # new hyperparameter, or a changed hyperparameters.yaml) retrains
         from . import METHODS
 
-        defaults = json.loads(json.dumps(METHODS[method]().hyperparameters))
-        return (meta.get("hyperparameters") == defaults
+        wanted = json.loads(json.dumps(METHODS[method](**chosen).hyperparameters))
+        return (meta.get("hyperparameters") == wanted
                 and meta.get("demo_hashes") == [hashlib.sha256(f.read_bytes()).hexdigest() for f in demos])
 
     @staticmethod

@@ -1,13 +1,17 @@
-"""Hyperparameters from the command line: each learner's are the keyword arguments of its constructor
-(and the common `fit_dt`, `trim` of `Learner`), so a new one needs no CLI change. `--param k=v` values
-are parsed to the type of the default (or of the annotation when the default is None); the learner's
-constructor checks the ranges."""
+"""Hyperparameters from the command line and from a skill's demos folder: each learner's are the keyword
+arguments of its constructor (and the common `fit_dt`, `trim` of `Learner`), so a new one needs no CLI
+change. `--param k=v` values are parsed to the type of the default (or of the annotation when the default
+is None); a skill's `hyperparameters.yaml` beside its demonstrations sets its own per method; the
+learner's constructor checks the ranges."""
 
 from __future__ import annotations
 
 import inspect
 import math
 import typing
+from pathlib import Path
+
+import yaml
 
 from .base import Learner
 from .errors import SkillError
@@ -76,4 +80,38 @@ def parse_params(items: list[str], methods: dict[str, type], command: str) -> di
         for m in having:
             kind, default = known[m][name]
             chosen[m][name] = parse_value(kind, default, text, where)
+    return chosen
+
+
+SKILL_FILE = "hyperparameters.yaml"
+
+
+def skill_hyperparameters(folder, methods: dict[str, type]) -> dict[str, dict[str, object]]:
+    """What `folder`/hyperparameters.yaml (a skill's demos folder) sets for each of `methods`
+    ({method: class}): {method: {name: value}}, empty without the file. The file is a mapping
+    `method: {name: value}`; a malformed one, an unknown method or name is a SkillError naming the file."""
+    from . import METHODS
+
+    chosen: dict[str, dict[str, object]] = {m: {} for m in methods}
+    path = Path(folder) / SKILL_FILE
+    if not path.is_file():
+        return chosen
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise SkillError(f"{path}: cannot read it: {exc}") from None
+    if doc is None:
+        return chosen
+    if not isinstance(doc, dict) or not all(isinstance(v, dict) for v in doc.values()):
+        raise SkillError(f"{path}: expected a mapping of method to {{hyperparameter: value}}")
+    for method, values in doc.items():
+        if method not in METHODS:
+            raise SkillError(f"{path}: unknown method {method!r} (known: {', '.join(METHODS)})")
+        known = hyperparameters(METHODS[method])
+        unknown = [str(name) for name in values if name not in known]
+        if unknown:
+            raise SkillError(f"{path}: {unknown[0]!r} is not a hyperparameter of {method} "
+                             f"(known: {', '.join(sorted(known))})")
+        if method in chosen:
+            chosen[method] = dict(values)
     return chosen

@@ -141,6 +141,23 @@ def test_cli_train_and_evaluate(tmp_path, capsys):
         f"pick_{m}_{k}.png" for m in ("BC", "DMP", "GMM") for k in ("planes", "series"))
 
 
+def test_train_and_evaluate_take_the_skills_own_hyperparameters_under_the_command_lines(tmp_path, capsys):
+    demo_dir = tmp_path / "demos"
+    demo_dir.mkdir()
+    for i, demo in enumerate(reaches(3)):
+        write_csv(demo_dir / f"d{i}.csv", demo)
+    (demo_dir / "hyperparameters.yaml").write_text("dmp: {n_basis: 12, alpha: 20}\n")
+    out = tmp_path / "m.npz"
+    assert run_cli(["train", "pick", "--method", "dmp", "--demos", str(demo_dir), "--out", str(out),
+                    "--n-basis", "30"]) == 0
+    meta = skills.read_metadata(out)["hyperparameters"]
+    assert meta["n_basis"] == 30 and meta["alpha"] == 20    # the flag over the file, the rest the file's
+    assert run_cli(["evaluate-skill", "pick", "--demos", str(demo_dir), "--methods", "dmp",
+                    "--json", str(tmp_path / "t.json")]) == 0
+    assert json.loads((tmp_path / "t.json").read_text())["hyperparameters"]["DMP"]["n_basis"] == 12
+    assert "DMP with n_basis=12, alpha=20" in capsys.readouterr().out
+
+
 def test_docs_list_every_hyperparameter():
     from pathlib import Path
 

@@ -52,3 +52,43 @@ def test_no_model_and_no_demos_is_a_clear_error(library):
         library.model("pour", "dmp")
     with pytest.raises(ModelError, match="unknown method 'svm'"):
         library.model("pick", "svm")
+
+
+def test_a_skills_own_hyperparameters_train_its_models_and_a_change_retrains(library):
+    folder = library.demos_dir / "pick"
+    (folder / "hyperparameters.yaml").write_text("dmp: {n_basis: 12}\ngmm: {n_components: 3}\n")
+    model = library.model("pick", "dmp")
+    assert model.hyperparameters["n_basis"] == 12
+    assert read_metadata(library.path("pick", "dmp"))["hyperparameters"]["n_basis"] == 12
+    (folder / "hyperparameters.yaml").write_text("dmp: {n_basis: 15}\n")
+    assert library.model("pick", "dmp").hyperparameters["n_basis"] == 15   # trained again
+    (folder / "hyperparameters.yaml").unlink()
+    assert library.model("pick", "dmp").hyperparameters["n_basis"] != 15   # the defaults again
+
+
+@pytest.mark.parametrize("text,message", [
+    ("dmp: [1, 2]\n", "expected a mapping of method to {hyperparameter: value}"),
+    ("dpm: {n_basis: 12}\n", "unknown method 'dpm'"),
+    ("dmp: {n_basis: 12, alfa: 3}\n", "'alfa' is not a hyperparameter of dmp"),
+    ("dmp: {n_basis: [\n", "cannot read it"),
+])
+def test_a_malformed_skill_hyperparameters_file_is_one_message_naming_it(library, text, message):
+    from skills.errors import SkillError
+
+    path = library.demos_dir / "pick" / "hyperparameters.yaml"
+    path.write_text(text)
+    with pytest.raises(SkillError, match=message) as err:
+        library.model("pick", "dmp")
+    assert str(err.value).startswith(str(path))
+    assert not library.path("pick", "dmp").exists()   # nothing trained
+
+
+def test_the_pour_is_learned_by_bc_in_the_world_frame():
+    """data/demos/pour/hyperparameters.yaml: in the heading frame BC's pour spilled a drop (prepare_mixture,
+    level 0, seed 3003); the side picks keep the heading frame, which their demos need."""
+    from skills import METHODS
+    from skills.params import skill_hyperparameters
+
+    assert skill_hyperparameters(DEMOS / "pour", METHODS)["bc"] == {"frame": "world"}
+    assert skill_hyperparameters(DEMOS / "pick_side", METHODS)["bc"] == {}
+    assert METHODS["bc"]().hyperparameters["frame"] == "heading"
