@@ -2,8 +2,9 @@
 deviation d = y - l(phase) from the line l from start to goal (minimum-jerk along it), the action the
 rate dd/dphase; the rollout integrates it from d = 0 at the start over the duration, so that a new start
 and goal are re-targeted as the line is moved. The deviation's x and y are taken in the motion's heading
-frame (`_turn`): in the world frame the thesis preset's side pick came down 19.1 mm beside bottle_b. What deviation is left at the end is taken out along the
-motion (a minimum-jerk weight from 0 at the start to 1 at the end), so that the motion ends on the goal
+frame (`_turn`): in the world frame the thesis preset's side pick came down 19.1 mm beside bottle_b.
+What deviation is left at the end is taken out along the motion (a minimum-jerk weight from 0 at the
+start to 1 at the end), so that the motion ends on the goal
 at the duration and its time base stays the demos' (the gripper profile follows the phase). It stops
 early when it leaves the demos' region enlarged by half its size: BC has no convergence guarantee and
 can diverge far from the demos.
@@ -17,8 +18,8 @@ end, then its steps, learned where the demos had stopped, carried it away), and 
 held-out start, relative to the goal, lies outside what the other 7 demos show. The deviation from the
 line starts at 0 for every demo and every new start and goal, so the policy begins where it was
 trained: with it every fold ends on its held-out goal, RMSE 27.2 mm in the world frame (the DMP's 21.7;
-docs/skills.md has the current tables), the gripper's
-closing position 0.7 to 2.9 cm from the held-out demo's, 4 s of training per fold (defaults: 64x64, 50
+docs/skills.md has the current tables), the gripper's closing position 0.7 to 2.9 cm from the held-out
+demo's, 4 s of training per fold (defaults: 64x64, 50
 epochs, 4 noisy copies at noise 0.1). 32x32 and 25 epochs: RMSE 29.5 mm in 2 to 3 s, but
 collect_objects with the thesis preset (BC picks) scored 0.80 over seeds 3000-3004 (a cube placed
 86 mm off after its pick), 1.00 with the defaults. Measured with a settling at the end instead of the
