@@ -89,7 +89,8 @@ SKILL_FILE = "hyperparameters.yaml"
 def skill_hyperparameters(folder, methods: dict[str, type]) -> dict[str, dict[str, object]]:
     """What `folder`/hyperparameters.yaml (a skill's demos folder) sets for each of `methods`
     ({method: class}): {method: {name: value}}, empty without the file. The file is a mapping
-    `method: {name: value}`; a malformed one, an unknown method or name is a SkillError naming the file."""
+    `method: {name: value}`; a malformed one, an unknown method or name, or a value out of range is a
+    SkillError naming the file."""
     from . import METHODS
 
     chosen: dict[str, dict[str, object]] = {m: {} for m in methods}
@@ -112,6 +113,10 @@ def skill_hyperparameters(folder, methods: dict[str, type]) -> dict[str, dict[st
         if unknown:
             raise SkillError(f"{path}: {unknown[0]!r} is not a hyperparameter of {method} "
                              f"(known: {', '.join(sorted(known))})")
+        try:
+            METHODS[method](**values)   # the constructor's range checks, here where the file can be named
+        except SkillError as exc:
+            raise SkillError(f"{path}: {exc}") from None
         if method in chosen:
             chosen[method] = dict(values)
     return chosen
