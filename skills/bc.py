@@ -2,7 +2,7 @@
 deviation d = y - l(phase) from the line l from start to goal (minimum-jerk along it), the action the
 rate dd/dphase; the rollout integrates it from d = 0 at the start over the duration, so that a new start
 and goal are re-targeted as the line is moved. The deviation's x and y are taken in the motion's heading
-frame (`_turn`): in the world frame the thesis preset's side pick came down 19.1 mm beside bottle_b.
+frame (`_heading`): in the world frame the thesis preset's side pick came down 19.1 mm beside bottle_b.
 What deviation is left at the end is taken out along the motion (a minimum-jerk weight from 0 at the
 start to 1 at the end), so that the motion ends on the goal
 at the duration and its time base stays the demos' (the gripper profile follows the phase). It stops
@@ -48,7 +48,7 @@ class BehaviorCloning(Learner):
     correction: noise injection (DART-like) against compounding errors: `noisy_copies` copies of the
     demos with deviations perturbed by `noise` times each feature's range of deviation, whose targets
     take back `correction` of the perturbation per step; frame: "heading" (the deviations in the
-    motion's heading frame, `_turn`) or "world". BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
+    motion's heading frame, `_heading`) or "world". BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
     and as redundant, PICK's leave-one-out trained 3.7 s per fold against 2.3, RMSE 31.9 mm against 29.9)."""
 
     method = "bc"
@@ -69,19 +69,25 @@ class BehaviorCloning(Learner):
                          noisy_copies=int(noisy_copies), noise=float(noise), correction=float(correction),
                          seed=int(seed), frame=frame, fit_dt=fit_dt, **common)
 
-    def _turn(self, d: np.ndarray, start: np.ndarray, goal: np.ndarray, back: bool = False) -> np.ndarray:
-        """Deviations `d` (..., Dm) taken into (or `back` out of) the heading frame of a motion: for pose
-        skills the position's x and y turned about the vertical so that the horizontal start-to-goal
-        displacement points along +x. The deviation from the line alone does not say which way the goal
-        lies, so demos towards goals on different sides of the start (the side pick's bottles behind the
-        carry pose, in every direction from it) look alike only in this frame. A skill whose start lies
-        (nearly) straight above or below its goal has no heading to speak of: train it with frame "world"."""
-        turned = self.pose and self.hyperparameters["frame"] == "heading"
-        dx, dy = (goal - start)[:2] if turned else (0.0, 0.0)
+    def _heading(self, start: np.ndarray, goal: np.ndarray) -> tuple[float, float] | None:
+        """(cos, sin) of the motion's heading frame: for pose skills the position's x and y turned about
+        the vertical so that the horizontal start-to-goal displacement points along +x; None for none.
+        The deviation from the line alone does not say which way the goal lies, so demos towards goals on
+        different sides of the start (the side pick's bottles behind the carry pose, in every direction
+        from it) look alike only in this frame. A skill whose start lies (nearly) straight above or below
+        its goal has no heading to speak of: train it with frame "world"."""
+        if not self.pose or self.hyperparameters["frame"] != "heading":
+            return None
+        dx, dy = (goal - start)[:2]
         norm = np.hypot(dx, dy)
-        if norm < 1e-6:  # no horizontal motion (generic skills, frame "world"): no heading to turn to
+        return None if norm < 1e-6 else (dx / norm, dy / norm)   # no horizontal motion: nothing to turn to
+
+    @staticmethod
+    def _turn(d: np.ndarray, heading: tuple[float, float] | None, back: bool = False) -> np.ndarray:
+        """Deviations `d` (..., Dm) taken into (or `back` out of) the heading frame `heading`."""
+        if heading is None:
             return d
-        c, s = dx / norm, (-dy if back else dy) / norm
+        c, s = heading[0], -heading[1] if back else heading[1]
         out = np.array(d, dtype=float, copy=True)
         out[..., 0], out[..., 1] = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
         return out
@@ -95,8 +101,9 @@ class BehaviorCloning(Learner):
         hp = self.hyperparameters
         rng = np.random.default_rng(hp["seed"])
         phases = [ep.t / ep.t[-1] for ep in episodes]
-        deviations = [self._turn(ep.f - self._line(ep.start.features, ep.goal.features, p), ep.start.features,
-                                 ep.goal.features) for ep, p in zip(episodes, phases, strict=True)]
+        deviations = [self._turn(ep.f - self._line(ep.start.features, ep.goal.features, p),
+                                 self._heading(ep.start.features, ep.goal.features))
+                      for ep, p in zip(episodes, phases, strict=True)]
         spread = np.ptp(np.vstack(deviations), axis=0) * hp["noise"]
         xs_, ys_ = [], []
         for phase, d in zip(phases, deviations, strict=True):
@@ -143,10 +150,11 @@ class BehaviorCloning(Learner):
         margin = (self.upper - self.lower) / 4
         lower = np.minimum(self.lower, np.minimum(y0, g) - margin)
         upper = np.maximum(self.upper, np.maximum(y0, g) + margin)
+        heading = self._heading(y0, g)
         deviations = [np.zeros_like(y0)]
         for i in range(n):
             d = deviations[-1] + self._rate(deviations[-1], i / n) / n
-            state = self._line(y0, g, (i + 1) / n) + self._turn(d, y0, g, back=True)
+            state = self._line(y0, g, (i + 1) / n) + self._turn(d, heading, back=True)
             if np.any(state < lower) or np.any(state > upper):
                 break  # diverging: the motion ends here
             deviations.append(d)
@@ -159,7 +167,7 @@ class BehaviorCloning(Learner):
             d = d - np.multiply.outer(min_jerk(phase), d[-1])
         t_natural = phase * tau
         t = np.linspace(0.0, t_natural[-1], max(int(round(t_natural[-1] / dt)), 1) + 1)
-        states = self._line(y0, g, phase) + self._turn(d, y0, g, back=True)
+        states = self._line(y0, g, phase) + self._turn(d, heading, back=True)
         return t, np.stack([np.interp(t, t_natural, col) for col in states.T], axis=1)
 
     def _state(self) -> dict[str, np.ndarray]:
