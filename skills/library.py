@@ -68,20 +68,21 @@ class SkillLibrary:
         if method not in METHODS:
             raise ModelError(f"unknown method '{method}' for skill '{skill}' (known: {', '.join(METHODS)})")
         path, demos = self.path(skill, method), self.demo_files(skill)
-        chosen = skill_hyperparameters(self.demos_dir / skill, {method: METHODS[method]})[method]
-        if path.is_file() and self._up_to_date(path, skill, method, demos, chosen):
+        # the learner as it is now, with the skill's own hyperparameters (its hyperparameters.yaml)
+        learner = METHODS[method](**skill_hyperparameters(self.demos_dir / skill, {method: METHODS[method]})[method])
+        if path.is_file() and self._up_to_date(path, skill, method, demos, learner.hyperparameters):
             return self._load(path)
         if not demos:
             raise ModelError(f"skill '{skill}': no model file {path} and no demonstrations in "
                              f"{self.demos_dir / skill} to train one from")
         log.warning("training %s with %s from %d demonstrations in %s", skill, method, len(demos),
                     self.demos_dir / skill)
-        model = METHODS[method](**chosen).fit(load_demos(self.demos_dir / skill))
+        model = learner.fit(load_demos(self.demos_dir / skill))
         model.save(path, skill=skill)
         return self._load(path)
 
     @staticmethod
-    def _up_to_date(path: Path, skill: str, method: str, demos: list[Path], chosen: dict) -> bool:
+    def _up_to_date(path: Path, skill: str, method: str, demos: list[Path], hyperparameters: dict) -> bool:
         try:
             meta = read_metadata(path)
         except ModelError as exc:
@@ -93,12 +94,9 @@ class SkillLibrary:
             return False
         if not demos:
             return True
-        # trained by the learner as it is now, with the skill's own hyperparameters: a changed default (or a
-        # new hyperparameter, or a changed hyperparameters.yaml) retrains
-        from . import METHODS
-
-        wanted = json.loads(json.dumps(METHODS[method](**chosen).hyperparameters))
-        return (meta.get("hyperparameters") == wanted
+        # trained with `hyperparameters`: a changed default (or a new hyperparameter, or a changed
+        # hyperparameters.yaml) retrains
+        return (meta.get("hyperparameters") == json.loads(json.dumps(hyperparameters))
                 and meta.get("demo_hashes") == [hashlib.sha256(f.read_bytes()).hexdigest() for f in demos])
 
     @staticmethod
