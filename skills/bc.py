@@ -32,14 +32,16 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.neural_network import MLPRegressor
 
 from .base import Endpoint, Episode, Learner, Progress
-from .errors import check
+from .errors import SkillError, check
 from .trajectory import min_jerk
 
 RATE_MARGIN = 1.5  # a rollout's dd/dphase is at most this times the demos' largest, per feature
+PROGRESS_KNOTS = 21  # phases at which line "demos" takes the demos' mean progress (PCHIP between them)
 
 
 class BehaviorCloning(Learner):
@@ -48,14 +50,16 @@ class BehaviorCloning(Learner):
     correction: noise injection (DART-like) against compounding errors: `noisy_copies` copies of the
     demos with deviations perturbed by `noise` times each feature's range of deviation, whose targets
     take back `correction` of the perturbation per step; frame: "heading" (the deviations in the
-    motion's heading frame, `_heading`) or "world". BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
+    motion's heading frame, `_heading`) or "world"; line: "min_jerk" (the reference line's progress from
+    start to goal a minimum-jerk profile over the whole duration) or "demos" (the demos' mean progress,
+    `_fit_progress`; the leftover deviation at the end is then taken out at that pace too). BC's own fit_dt default is 0.02 s (at 0.01 s, twice as many samples
     and as redundant, PICK's leave-one-out trained 3.7 s per fold against 2.3, RMSE 31.9 mm against 29.9)."""
 
     method = "bc"
 
     def __init__(self, hidden=(64, 64), max_iter: int = 50, learning_rate: float = 1e-3,
                  noisy_copies: int = 4, noise: float = 0.1, correction: float = 0.2, seed: int = 0,
-                 frame: str = "heading", fit_dt: float = 0.02, **common):
+                 frame: str = "heading", line: str = "min_jerk", fit_dt: float = 0.02, **common):
         hidden = [int(h) for h in ([hidden] if np.isscalar(hidden) else hidden)]
         check("bc", "hidden", hidden, bool(hidden) and min(hidden) >= 1, "one or more positive layer sizes")
         check("bc", "max_iter", max_iter, int(max_iter) >= 1, ">= 1")
@@ -65,9 +69,11 @@ class BehaviorCloning(Learner):
         check("bc", "noise", noise, float(noise) >= 0, ">= 0")
         check("bc", "correction", correction, 0 <= float(correction) <= 1, "in [0, 1]")
         check("bc", "frame", frame, frame in ("heading", "world"), "'heading' or 'world'")
+        check("bc", "line", line, line in ("min_jerk", "demos"), "'min_jerk' or 'demos'")
         super().__init__(hidden=hidden, max_iter=int(max_iter), learning_rate=float(learning_rate),
                          noisy_copies=int(noisy_copies), noise=float(noise), correction=float(correction),
-                         seed=int(seed), frame=frame, fit_dt=fit_dt, **common)
+                         seed=int(seed), frame=frame, line=line, fit_dt=fit_dt, **common)
+        self._set_progress(None)
 
     def _heading(self, start: np.ndarray, goal: np.ndarray) -> tuple[float, float] | None:
         """(cos, sin) of the motion's heading frame: for pose skills the position's x and y turned about
@@ -92,14 +98,46 @@ class BehaviorCloning(Learner):
         out[..., 0], out[..., 1] = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
         return out
 
-    @staticmethod
-    def _line(start: np.ndarray, goal: np.ndarray, phase) -> np.ndarray:
-        """The reference line from start to goal at `phase` (minimum jerk along it)."""
-        return start + np.multiply.outer(min_jerk(phase), goal - start)
+    def _set_progress(self, knots: np.ndarray | None) -> None:
+        """Line "demos": the mean progress at PROGRESS_KNOTS phases (None for line "min_jerk")."""
+        self.progress_knots = knots
+        self._pace = min_jerk if knots is None else PchipInterpolator(np.linspace(0.0, 1.0, len(knots)), knots)
+
+    def _progress(self, phase) -> np.ndarray:
+        """The share of the way from start to goal the reference line has come at `phase`."""
+        return self._pace(phase)
+
+    def _line(self, start: np.ndarray, goal: np.ndarray, phase) -> np.ndarray:
+        """The reference line from start to goal at `phase` (at `_progress`'s pace along it)."""
+        return start + np.multiply.outer(self._progress(phase), goal - start)
+
+    def _fit_progress(self, episodes: list[Episode]) -> np.ndarray:
+        """Line "demos": the demos' mean progress from start to goal (the position's displacement from
+        the start projected on the start-to-goal displacement), made non-decreasing from 0 to 1, at
+        PROGRESS_KNOTS phases. A POUR's demos carry the bottle to the glass in their first third and
+        tip it there; against a minimum-jerk line over the whole duration BC's learned deviation was
+        largest just where the bottle tips, and its rollouts tipped the bottle 30 mm (leave-one-out
+        mean) from where the held-out demo did, against 6 mm with this line (docs/skills.md)."""
+        grid = np.linspace(0.0, 1.0, PROGRESS_KNOTS)
+        shares = []
+        for ep in episodes:
+            span = (ep.goal.features - ep.start.features)[:3 if self.pose else None]
+            if span @ span > 1e-12:
+                moved = (ep.f[:, :len(span)] - ep.start.features[:len(span)]) @ span / (span @ span)
+                shares.append(np.interp(grid, ep.t / ep.t[-1], moved))
+        if not shares:
+            raise SkillError("bc: line 'demos' needs demonstrations whose goal lies away from their start")
+        progress = np.maximum.accumulate(np.clip(np.mean(shares, axis=0), 0.0, None))
+        if progress[-1] <= 0:
+            raise SkillError("bc: line 'demos': the demonstrations make no progress towards their goals")
+        progress /= progress[-1]
+        progress[0] = 0.0
+        return progress
 
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
         hp = self.hyperparameters
         rng = np.random.default_rng(hp["seed"])
+        self._set_progress(self._fit_progress(episodes) if hp["line"] == "demos" else None)
         phases = [ep.t / ep.t[-1] for ep in episodes]
         deviations = [self._turn(ep.f - self._line(ep.start.features, ep.goal.features, p),
                                  self._heading(ep.start.features, ep.goal.features))
@@ -164,7 +202,7 @@ class BehaviorCloning(Learner):
             # the end on the goal: settling the leftover deviation after the duration instead (decaying at
             # 5/s, as the version before did) put the gripper event, which follows the phase, 15 % late
             # behind the descent, and collect_objects' picks pushed the cubes (2 of 5 seeds failed)
-            d = d - np.multiply.outer(min_jerk(phase), d[-1])
+            d = d - np.multiply.outer(self._progress(phase), d[-1])
         t_natural = phase * tau
         t = np.linspace(0.0, t_natural[-1], max(int(round(t_natural[-1] / dt)), 1) + 1)
         states = self._line(y0, g, phase) + self._turn(d, heading, back=True)
@@ -175,6 +213,8 @@ class BehaviorCloning(Learner):
                  "lower": self.lower, "upper": self.upper, "max_rate": self.max_rate}
         for i, (w, b) in enumerate(zip(self.coefs, self.intercepts, strict=True)):
             state[f"coef_{i}"], state[f"intercept_{i}"] = w, b
+        if self.progress_knots is not None:
+            state["progress_knots"] = self.progress_knots
         return state
 
     def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
@@ -183,3 +223,4 @@ class BehaviorCloning(Learner):
         n = len(self.hyperparameters["hidden"]) + 1
         self.coefs = [arrays[f"coef_{i}"] for i in range(n)]
         self.intercepts = [arrays[f"intercept_{i}"] for i in range(n)]
+        self._set_progress(arrays["progress_knots"] if self.hyperparameters["line"] == "demos" else None)

@@ -289,3 +289,31 @@ def test_gmm_pour_tips_where_the_demos_do_on_a_nearer_glass():
     traj = skills.GMMGMR().fit(demos).generate(start, goal, duration=9.59)
     assert np.allclose(traj.position[[0, -1]], [start[0], goal[0]], atol=1e-9)
     assert np.linalg.norm((tipped(traj.y) - wanted)[:2]) < 0.012   # 8.5 mm; 34 mm with the fixed rule
+
+
+def test_bc_pour_on_the_demos_line_tips_where_the_held_out_demo_does(tmp_path):
+    # The POUR demos carry the bottle to the glass in their first third and tip it there. Along a
+    # minimum-jerk line over the whole pour, BC (world frame) tipped the bottle 48 and 42 mm from where
+    # held-out demos 1 and 2 did (a drop spilled past the glass in prepare_mixture at level 1, seed
+    # 3003); along the demos' own progress 9 and 4 mm.
+    demos = load_demos(Path(__file__).resolve().parents[2] / "data" / "demos" / "pour")
+
+    def tipped(y):   # the TCP where the bottle first reaches 60 deg
+        rotations = Rotation.from_quat(y[:, 3:7])
+        tilt = (rotations * rotations[0].inv()).magnitude()
+        return y[np.flatnonzero(tilt >= np.radians(60))[0], :3]
+
+    for held_out in (1, 2):
+        reference = trim_idle(demos[held_out])
+        model = skills.BehaviorCloning(frame="world", line="demos").fit(demos[:held_out] + demos[held_out + 1:])
+        traj = model.generate(reference.y[0], reference.y[-1], duration=reference.duration)
+        assert np.allclose(traj.position[[0, -1]], reference.y[[0, -1], :3], atol=1e-9)
+        assert np.linalg.norm(tipped(traj.y) - tipped(reference.y)) < 0.015
+    model.save(tmp_path / "bc.npz")   # the line's progress is part of the model
+    assert np.allclose(skills.load_model(tmp_path / "bc.npz").generate().y, model.generate().y, rtol=0, atol=1e-12)
+
+
+def test_bc_line_demos_needs_demos_that_go_somewhere():
+    still = [reach(np.zeros(3), np.zeros(3)) for _ in range(2)]
+    with pytest.raises(skills.SkillError, match="line 'demos'"):
+        skills.BehaviorCloning(line="demos").fit(still)
