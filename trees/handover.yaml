@@ -21,7 +21,7 @@ root:
     children:
       - SubTree: {ref: HOME}
       - SubTree: {ref: PICK_STRAIGHT, object: glass, view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
-      - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass"}
+      - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", put_back: "{stood_at}"}
       - SubTree: {ref: HOME}
 
 subtrees:
@@ -29,11 +29,13 @@ subtrees:
     description: >
       Holds `object` out at the handover pose `at` and asks the person to do `action` to it while the arm
       holds it (`uncap`: they open it). Waits up to `timeout` s; a refusal or no answer is asked again
-      once; then the arm goes home holding the object and the subtree fails.
+      once; then the arm puts the object back where it stood (NOT_HANDED_OVER: `put_back`) and the
+      subtree fails.
     ports:
       object: {required: true}
       action: {required: true}   # a VERB the person does to `object`
       prompt: {required: true}
+      put_back: {required: true}   # where `object` stood: TAKE_SIDE's grasp pose
       timeout: {default: 60}
       at: {default: handover}
     root:
@@ -50,18 +52,20 @@ subtrees:
             name: no help came
             children:
               - Log: {message: "no help with {object}: {prompt}"}
-              - SubTree: {ref: HOME}
+              - SubTree: {ref: NOT_HANDED_OVER, object: "{object}", at: "{at}", put_back: "{put_back}"}
 
   GIVE_TO_HUMAN:
     description: >
       Holds `object` out at the handover pose `at`, asks the person to take it (`action`: `take` keeps
       it, `put_away` closes it and stands it in their corner), lets go once they confirm, backs away,
       checks the gripper is empty and goes home. A refusal or no answer within `timeout` s is asked
-      again once; then the arm goes home still holding the object and the subtree fails.
+      again once; then the arm puts the object back where it stood (NOT_HANDED_OVER: `put_back`) and the
+      subtree fails.
     ports:
       object: {required: true}
       action: {required: true}   # a VERB the person does to `object`
       prompt: {required: true}
+      put_back: {required: true}   # where `object` stood: TAKE_SIDE's grasp pose
       timeout: {default: 60}
       at: {default: handover}
     root:
@@ -82,7 +86,41 @@ subtrees:
             name: not taken
             children:
               - Log: {message: "{object} not taken: {prompt}"}
-              - SubTree: {ref: HOME}
+              - SubTree: {ref: NOT_HANDED_OVER, object: "{object}", at: "{at}", put_back: "{put_back}"}
+
+  NOT_HANDED_OVER:
+    description: >
+      After a handover that did not happen: backs away from the person (from `at`, along the approach)
+      and, still holding `object`, puts it back where it stood (`put_back`, a side grasp's pose:
+      straight down from `above` over it, let go `put` above it, back out along the approach by `back`
+      and up), then goes home. The held object stays upright all the way: carried home tool down
+      instead, an open bottle turned on its side and poured itself out. Without the object in hand it
+      only goes home.
+    ports:
+      object: {required: true}
+      at: {required: true}
+      put_back: {required: true}
+      above: {default: 0.27}
+      put: {default: 0.015}
+      back: {default: -0.06}
+    root:
+      Sequence:
+        name: put it back
+        children:
+          - Fallback:
+              memory: true
+              children:
+                - Sequence:
+                    children:
+                      - IsHolding: {object: "{object}"}
+                      - MoveTo: {name: away from the person, pose: "{at}", tool_offset: [0.0, 0.0, -0.1]}
+                      - MoveTo: {name: over its place, pose: "{put_back}", offset: [0.0, 0.0, "{above}"]}
+                      - MoveTo: {name: down to its place, pose: "{put_back}", offset: [0.0, 0.0, "{put}"], speed: 0.1}
+                      - GripperOpen
+                      - MoveTo: {name: out of the grasp, pose: "{put_back}", offset: [0.0, 0.0, "{put}"], tool_offset: [0.0, 0.0, "{back}"], speed: 0.1}
+                      - MoveTo: {name: up from it, pose: "{put_back}", offset: [0.0, 0.0, 0.2], tool_offset: [0.0, 0.0, "{back}"]}
+                - Log: {message: "{object} not in hand: going home"}
+          - SubTree: {ref: HOME}
 
   POUR_WITH_HELP:
     description: >
@@ -103,10 +141,10 @@ subtrees:
         children:
           - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
           - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
-          - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", timeout: "{timeout}"}
+          - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", put_back: "{stood_at}", timeout: "{timeout}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
-          - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", timeout: "{timeout}"}
+          - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{stood_at}", timeout: "{timeout}"}
 
   SHAKE_AND_SERVE:
     description: >
@@ -123,4 +161,4 @@ subtrees:
         children:
           - SubTree: {ref: TAKE_SIDE, object: glass, method: "{pick_method}", view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
-          - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", timeout: "{timeout}"}
+          - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", put_back: "{stood_at}", timeout: "{timeout}"}

@@ -5,7 +5,8 @@ description: >
   asks the person to open the glass; for each recipe item it takes the bottle, brings it to the person,
   who uncorks it while the arm holds it, pours, and gives the bottle back to the person, who corks it and
   puts it away; then it asks them to put the lid on the glass, shakes the glass and brings it to the
-  person, who takes it. No answer within the timeout (asked twice at a handover): home, and the task
+  person, who takes it. No answer within the timeout (asked twice at a handover): the object put back
+  where it stood, home, and the task
   fails. The recipe and the methods come from mixture.yaml.
 include: [mixture.yaml, handover.yaml]
 blackboard:

@@ -45,13 +45,49 @@ def test_the_person_takes_the_glass_at_the_handover_pose():
         backend.close()
 
 
-def test_a_person_who_refuses_leaves_the_glass_in_the_gripper():
+def test_a_person_who_refuses_gets_the_glass_put_back_where_it_stood():
+    stood = SimCell(seed=1)
+    try:
+        before = stood.object_pose("glass")[0]
+    finally:
+        stood.close()
     result, backend, states = _run({"human": "refuse"})
     try:
         cell = backend.services["sim"]
         assert result.status == Status.FAILURE
-        assert cell.held() == "glass" and not cell.with_person("glass")  # asked twice, then home, still holding
-        assert len({i for i, state in states if state == REFUSED}) == 2
+        assert len({i for i, state in states if state == REFUSED}) == 2   # asked twice, then put back
+        position, quat = cell.object_pose("glass")
+        tilt = np.degrees(np.arccos(Rotation.from_quat(quat).apply([0.0, 0.0, 1.0])[2]))
+        assert cell.held() is None and not cell.with_person("glass") and cell.is_capped("glass")
+        assert tilt < 5 and np.linalg.norm((position - before)[:2]) < 0.02
+    finally:
+        backend.close()
+
+
+def test_a_bottle_not_taken_back_is_put_back_upright_where_it_stood():
+    """Level 1, seed 3028 of prepare_mixture_hrc: the person refused both asks to take back the poured
+    bottle; the arm went home holding it tool down, turning the open bottle on its side: 5 drops on the
+    table. Now NOT_HANDED_OVER puts it back where it stood, upright, and the tree fails."""
+    backend = make_backend("sim", {"seed": 1, "human_delay": 0.5, "human_jitter": 0.1})
+    try:
+        cell, hri = backend.services["sim"], backend.services["hri"]
+        refused: list[str] = []
+
+        def refuse_put_away(req):
+            if req.pending and (req.action or "").startswith("put_away"):
+                refused.append(req.id)
+                hri.answer(req.id, "refuse", "busy", by="test")
+        hri.add_listener(refuse_put_away)
+        stood = cell.object_pose("bottle_a")[0]
+        doc = read_tree(TREES / "pour_drink_hrc.yaml")
+        tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=1))
+        result = Runner(tree, rate=50, time_limit=240).run()
+        assert result.status == Status.FAILURE and len(refused) == 2
+        position, quat = cell.object_pose("bottle_a")
+        tilt = np.degrees(np.arccos(Rotation.from_quat(quat).apply([0.0, 0.0, 1.0])[2]))
+        assert cell.poured("bottle_a") > 0 and cell.spilled == 0    # poured, then nothing more left it
+        assert cell.held() is None and tilt < 5 and np.linalg.norm((position - stood)[:2]) < 0.02
+        assert np.allclose(backend.services["robot"].state().position, [0.369, 0.0, 0.197], atol=0.01)  # home
     finally:
         backend.close()
 
