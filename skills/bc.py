@@ -1,10 +1,11 @@
 """Behavioral Cloning: an MLP (sklearn MLPRegressor) policy on a goal-relative state. The state is the
-deviation d = y - l(phase) from the line l from start to goal (minimum-jerk along it), the action the
+deviation d = y - l(phase) from the line l from start to goal (minimum-jerk along it, or with `line`
+"demos" at the demos' mean progress along it: `_fit_progress`), the action the
 rate dd/dphase; the rollout integrates it from d = 0 at the start over the duration, so that a new start
 and goal are re-targeted as the line is moved. The deviation's x and y are taken in the motion's heading
 frame (`_heading`): in the world frame the thesis preset's side pick came down 19.1 mm beside bottle_b.
-What deviation is left at the end is taken out along the motion (a minimum-jerk weight from 0 at the
-start to 1 at the end), so that the motion ends on the goal
+What deviation is left at the end is taken out along the motion (weighted by the line's progress, from
+0 at the start to 1 at the end), so that the motion ends on the goal
 at the duration and its time base stays the demos' (the gripper profile follows the phase). It stops
 early when it leaves the demos' region enlarged by half its size: BC has no convergence guarantee and
 can diverge far from the demos.
