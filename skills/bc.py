@@ -190,10 +190,11 @@ class BehaviorCloning(Learner):
         lower = np.minimum(self.lower, np.minimum(y0, g) - margin)
         upper = np.maximum(self.upper, np.maximum(y0, g) + margin)
         heading = self._heading(y0, g)
+        line = self._line(y0, g, np.arange(n + 1) / n)
         deviations = [np.zeros_like(y0)]
         for i in range(n):
             d = deviations[-1] + self._rate(deviations[-1], i / n) / n
-            state = self._line(y0, g, (i + 1) / n) + self._turn(d, heading, back=True)
+            state = line[i + 1] + self._turn(d, heading, back=True)
             if np.any(state < lower) or np.any(state > upper):
                 break  # diverging: the motion ends here
             deviations.append(d)
