@@ -84,6 +84,16 @@ def test_a_retry_after_a_refused_place_keeps_the_cube_in_hand():
 
 
 @pytest.mark.slow
+def test_pour_drink_sees_a_glass_knocked_over_by_the_bottle_s_place():
+    """Level 1, seed 3015, the DMP side pick and GMM-GMR's place: putting bottle_a back swept it past the
+    glass, which fell and lost the 19 drops poured; the tree checked only the bottle and said SUCCESS."""
+    trial = run_trial(read_tree(TREES / "pour_drink.yaml"), 3015,
+                      {"bottle_pick_method": "dmp", "place_method": "gmm"}, options={"randomize": 1})
+    assert trial.tree_status == "FAILURE" and not trial.success
+    assert "glass fell over" in trial.causes[0], trial.causes
+
+
+@pytest.mark.slow
 def test_a_failed_task_is_judged_failed_with_its_cause():
     # a pick of an object the glossary knows but gives no grasp (the basket); the glass, once the example,
     # is found from the table view and put on the tray
