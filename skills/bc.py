@@ -100,13 +100,11 @@ class BehaviorCloning(Learner):
         return out
 
     def _set_progress(self, knots: np.ndarray | None) -> None:
-        """Line "demos": the mean progress at PROGRESS_KNOTS phases (None for line "min_jerk")."""
+        """Sets `_progress(phase)`, the share of the way from start to goal the reference line has come:
+        minimum jerk (`knots` None, line "min_jerk"), or PCHIP through the demos' mean progress at
+        PROGRESS_KNOTS phases (line "demos")."""
         self.progress_knots = knots
-        self._pace = min_jerk if knots is None else PchipInterpolator(np.linspace(0.0, 1.0, len(knots)), knots)
-
-    def _progress(self, phase) -> np.ndarray:
-        """The share of the way from start to goal the reference line has come at `phase`."""
-        return self._pace(phase)
+        self._progress = min_jerk if knots is None else PchipInterpolator(np.linspace(0.0, 1.0, len(knots)), knots)
 
     def _line(self, start: np.ndarray, goal: np.ndarray, phase) -> np.ndarray:
         """The reference line from start to goal at `phase` (at `_progress`'s pace along it)."""
