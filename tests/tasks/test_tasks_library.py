@@ -84,12 +84,14 @@ def test_a_malformed_skill_hyperparameters_file_is_one_message_naming_it(library
     assert not library.path("pick", "dmp").exists()   # nothing trained
 
 
-def test_the_pour_is_learned_by_bc_in_the_world_frame():
+def test_the_pour_is_learned_by_bc_in_the_world_frame_on_the_demos_line():
     """data/demos/pour/hyperparameters.yaml: in the heading frame BC's pour spilled a drop (prepare_mixture,
-    level 0, seed 3003); the side picks keep the heading frame, which their demos need."""
+    level 0, seed 3003), and on the minimum-jerk line another (level 1, seed 3003); the side picks keep
+    the defaults (the heading frame, which their demos need)."""
     from skills import METHODS
     from skills.params import skill_hyperparameters
 
-    assert skill_hyperparameters(DEMOS / "pour", METHODS)["bc"] == {"frame": "world"}
+    assert skill_hyperparameters(DEMOS / "pour", METHODS)["bc"] == {"frame": "world", "line": "demos"}
     assert skill_hyperparameters(DEMOS / "pick_side", METHODS)["bc"] == {}
-    assert METHODS["bc"]().hyperparameters["frame"] == "heading"
+    defaults = METHODS["bc"]().hyperparameters
+    assert defaults["frame"] == "heading" and defaults["line"] == "min_jerk"
