@@ -126,12 +126,9 @@ class BehaviorCloning(Learner):
                 shares.append(np.interp(grid, ep.t / ep.t[-1], moved))
         if not shares:
             raise SkillError("bc: line 'demos' needs demonstrations whose goal lies away from their start")
+        # every demo's share is 0 at its start and 1 at its end; the running maximum keeps it >= 1 there
         progress = np.maximum.accumulate(np.clip(np.mean(shares, axis=0), 0.0, None))
-        if progress[-1] <= 0:
-            raise SkillError("bc: line 'demos': the demonstrations make no progress towards their goals")
-        progress /= progress[-1]
-        progress[0] = 0.0
-        return progress
+        return progress / progress[-1]
 
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
         hp = self.hyperparameters

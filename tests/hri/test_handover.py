@@ -35,6 +35,12 @@ def _run(options: dict, seed: int = 1):
     return Runner(tree, rate=50, time_limit=120).run(), backend, states
 
 
+def _stands(cell, name: str) -> tuple[np.ndarray, float]:
+    """Where object `name` is and how far (deg) its axis is from up, from the simulator."""
+    position, quat = cell.object_pose(name)
+    return position, float(np.degrees(np.arccos(Rotation.from_quat(quat).apply([0.0, 0.0, 1.0])[2])))
+
+
 def test_the_person_takes_the_glass_at_the_handover_pose():
     result, backend, _ = _run({})
     try:
@@ -56,8 +62,7 @@ def test_a_person_who_refuses_gets_the_glass_put_back_where_it_stood():
         cell = backend.services["sim"]
         assert result.status == Status.FAILURE
         assert len({i for i, state in states if state == REFUSED}) == 2   # asked twice, then put back
-        position, quat = cell.object_pose("glass")
-        tilt = np.degrees(np.arccos(Rotation.from_quat(quat).apply([0.0, 0.0, 1.0])[2]))
+        position, tilt = _stands(cell, "glass")
         assert cell.held() is None and not cell.with_person("glass") and cell.is_capped("glass")
         assert tilt < 5 and np.linalg.norm((position - before)[:2]) < 0.02
     finally:
@@ -83,8 +88,7 @@ def test_a_bottle_not_taken_back_is_put_back_upright_where_it_stood():
         tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=1))
         result = Runner(tree, rate=50, time_limit=240).run()
         assert result.status == Status.FAILURE and len(refused) == 2
-        position, quat = cell.object_pose("bottle_a")
-        tilt = np.degrees(np.arccos(Rotation.from_quat(quat).apply([0.0, 0.0, 1.0])[2]))
+        position, tilt = _stands(cell, "bottle_a")
         assert cell.poured("bottle_a") > 0 and cell.spilled == 0    # poured, then nothing more left it
         assert cell.held() is None and tilt < 5 and np.linalg.norm((position - stood)[:2]) < 0.02
         assert np.allclose(backend.services["robot"].state().position, [0.369, 0.0, 0.197], atol=0.01)  # home
