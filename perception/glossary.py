@@ -15,12 +15,22 @@ from .markers import aruco_dictionary
 
 DEFAULT_GLOSSARY = Path(__file__).parent / "config" / "glossary.yaml"
 _FIELDS = {"tag_id", "marker_size", "height", "width", "gripper_closing", "grasp_offset", "tag_offset",
-           "yaw_symmetry", "placement", "place_area", "tag_up"}
+           "yaw_symmetry", "placement", "place_area", "tag_up", "liquid"}
 _REQUIRED = {"tag_id", "marker_size", "height", "width"}
 
 
 class GlossaryError(UserError):
     """A glossary file that cannot be read or breaks a rule; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class LiquidSpec:
+    """What an open container holds, as its level: inside `radius` (m), inside bottom `floor` m above its
+    base, `per_mm` quantity units (drops) per mm of level."""
+
+    radius: float
+    floor: float
+    per_mm: float
 
 
 @dataclass(frozen=True)
@@ -39,13 +49,15 @@ class ObjectSpec:
     placement: str = ""
     place_area: tuple[float, float, float, float] | None = None
     tag_up: tuple[float, float, float] | None = None
+    liquid: LiquidSpec | None = None
 
     def to_dict(self) -> dict:
         return {"name": self.name, "tag_id": self.tag_id, "marker_size": self.marker_size, "height": self.height,
                 "width": self.width, "gripper_closing": self.gripper_closing,
                 "grasp_offset": list(self.grasp_offset), "tag_offset": list(self.tag_offset),
                 "yaw_symmetry": self.yaw_symmetry, "place_area": list(self.place_area) if self.place_area else None,
-                "tag_up": list(self.tag_up) if self.tag_up else None}
+                "tag_up": list(self.tag_up) if self.tag_up else None,
+                "liquid": vars(self.liquid) if self.liquid else None}
 
 
 class Glossary:
@@ -156,6 +168,9 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
         if not np.isclose(np.linalg.norm(up), 1.0, atol=1e-3):
             raise GlossaryError(f"{where}.tag_up: must be a unit vector (the object's up axis in the tag frame), "
                                 f"got {list(up)}")
+    liquid = entry.get("liquid")
+    if liquid is not None:
+        liquid = _parse_liquid(liquid, f"{where}.liquid", width=length("width"), height=length("height"))
     closing = entry.get("gripper_closing")
     if closing is not None:
         closing = integer("gripper_closing", 0, 850)
@@ -166,4 +181,19 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
                       height=length("height"), width=length("width"), gripper_closing=closing,
                       grasp_offset=vector("grasp_offset"), tag_offset=vector("tag_offset"),
                       yaw_symmetry=float(sym), placement=str(entry.get("placement", "")), place_area=area,
-                      tag_up=up)
+                      tag_up=up, liquid=liquid)
+
+
+def _parse_liquid(entry, where: str, width: float, height: float) -> LiquidSpec:
+    keys = {"radius", "floor", "per_mm"}
+    if not isinstance(entry, dict) or set(entry) != keys:
+        raise GlossaryError(f"{where}: must be a mapping of exactly {', '.join(sorted(keys))}, got {entry!r}")
+    # (lowest, above, below): radius inside the width, floor inside the height, per_mm any positive number
+    bounds = {"radius": (0.0, False, width / 2), "floor": (0.0, True, height), "per_mm": (0.0, False, math.inf)}
+    for key, (low, low_allowed, high) in bounds.items():
+        v = entry[key]
+        if (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v >= high
+                or v < low or (v == low and not low_allowed)):
+            raise GlossaryError(f"{where}.{key}: must be a number in {'[' if low_allowed else '('}{low:g}, {high:g}), "
+                                f"got {v!r}")
+    return LiquidSpec(**{key: float(entry[key]) for key in keys})

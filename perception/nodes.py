@@ -1,5 +1,5 @@
-"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible`, `FreeSpot`, `ObjectAt`, `ObjectIn` (service
-"vision").
+"""Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible`, `FreeSpot`, `ObjectAt`, `ObjectIn`,
+`LiquidLevel` (service "vision").
 
 A lock-step vision service (the simulated wrist camera) renders when these nodes ask (`refresh`); a
 threaded one (a real camera) is simply read. Poses written to the blackboard are plain lists,
@@ -17,6 +17,7 @@ from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.poses import side_grasp
 from bt_runtime.registry import Param, register_node
 
+from .liquid import read_level
 from .placement import Disc, footprint_radius, free_spots, on_area
 from .service import VisionError
 
@@ -344,3 +345,65 @@ class ObjectIn(_Looking):
         area = [round(v, 3) for v in vision.glossary.get(target).place_area]
         return (f"{name} not in the {target}: seen at {self._seen}, {np.round(self._local, 3).tolist()} in the "
                 f"{target}'s frame, outside its place area {area}")
+
+
+@register_node("LiquidLevel", kind="action", params=[
+    Param("container", "string", default="glass", doc="glossary name of the container (an entry with `liquid`)"),
+    Param("at", "pose", required=True, doc="where it stands: a pose or a position (only x, y are used)"),
+    Param("quantity", "number", minimum=0,
+          doc="what should have been poured into it since `since` (default or null: only read)"),
+    Param("since", "number", default=0.0, minimum=0, doc="what it held before (the `out` of an earlier reading)"),
+    Param("tolerance", "number", default=0.15, minimum=0, doc="fraction of `quantity` the pour may be off"),
+    Param("out", "number", direction="out", doc="entry for what it holds now (glossary units: drops)"),
+    SETTLE],
+    doc="Reads what the container holds from the depth camera looking into it from above (perception/liquid.py), "
+        "writes it to `out` and, given `quantity`, checks that `quantity` was poured since `since`; fails "
+        "naming what it read, or why it could not.")
+class LiquidLevel(_Looking):
+    def initialise(self) -> None:
+        super().initialise()
+        self._after: float | None = None   # only frames taken once the node ran: the arm stands over it
+        self._why = "no frame taken since the look began"
+        self._reading = None
+        self._since = float(self.p("since"))   # read now: `out` may name the same entry
+
+    def found(self, vision) -> bool:
+        if self._after is None:
+            self._after = vision.now()
+        latest = getattr(vision, "latest_frame", None)
+        if latest is None:
+            raise NodeFailure("this vision service sends objects only (no depth images): the level in the "
+                              f"{self.p('container')} cannot be read here")
+        frame = latest()
+        if frame.timestamp < self._after:
+            return False
+        spec = vision.glossary.get(self.p("container"))
+        try:
+            reading = read_level(frame, _position(self.p("at"), "LiquidLevel's at"), spec)
+        except VisionError as exc:
+            self._why = str(exc)
+            return False
+        self._reading = reading
+        held = round(reading.quantity, 1)
+        if self.has("out"):
+            self.write("out", held)
+        self.feedback_message = f"the {spec.name} holds {held:g} ({1000 * reading.level:.0f} mm)"
+        return not self._checking() or self._poured_ok()
+
+    def _checking(self) -> bool:
+        return self.has("quantity") and self.p("quantity") is not None
+
+    def _poured(self) -> float:
+        return self._reading.quantity - self._since
+
+    def _poured_ok(self) -> bool:
+        wanted = float(self.p("quantity"))
+        return abs(self._poured() - wanted) <= float(self.p("tolerance")) * wanted
+
+    def give_up(self, vision) -> str:
+        name = self.p("container")
+        if self._reading is None:
+            return f"level in the {name} not read: {self._why}"
+        return (f"{self._poured():.1f} poured into the {name} for {float(self.p('quantity')):g} wanted (tolerance "
+                f"{100 * float(self.p('tolerance')):g} %): it holds {self._reading.quantity:.1f} "
+                f"({1000 * self._reading.level:.0f} mm), it held {self._since:g} before")

@@ -164,6 +164,15 @@ class VisionService(ObjectQueries):
             unknown = sorted(self._unknown_ids)
         return {"time": now, "objects": objects, "unknown_ids": unknown}
 
+    def latest_frame(self) -> Frame:
+        """The latest frame processed (its depth image too, if the camera gives one); VisionError before the first."""
+        self._raise_thread_error()
+        with self._lock:
+            last = self._last
+        if last is None:
+            raise VisionError(f"no frame processed yet{self._silence()}")
+        return last[0]
+
     # --- debug images --------------------------------------------------------------------------------
     def debug_image(self) -> np.ndarray | None:
         """The latest frame with its detections drawn (None before the first frame)."""

@@ -2,7 +2,8 @@ version: 1
 name: common
 description: >
   Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, GIVE_UP,
-  LOCATE_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, LOCATE_SIDE, PICK_SIDE, TAKE_SIDE, POUR, POUR_DRINK, CHECK_STANDING, SHAKE, ASK.
+  LOCATE_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, LOCATE_SIDE, PICK_SIDE, TAKE_SIDE, POUR, POUR_DRINK, CHECK_STANDING,
+  LIQUID_IN_GLASS, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
 poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, pitch, yaw (degrees, extrinsic x-y-z)
   home:             {position: [0.369, 0.0, 0.197],    rpy_deg: [180, 0, 0]}     # the rest pose, tool down
@@ -121,6 +122,26 @@ subtrees:
                 - SubTree: {ref: LOOK, view: table}
                 - LocateObject: {object: glass, out: "{out}", grasp: position}
 
+  LIQUID_IN_GLASS:
+    description: >
+      Looks into the open glass (standing at `glass_at`) from above, the camera over its axis, and reads
+      what it holds with the depth camera (LiquidLevel); writes it to `out` and, given `quantity`, checks
+      that this much was poured since it held `since`, else fails naming both. A pour is set by its
+      tilt, which pours the wanted quantity only from a full bottle: this is where a bottle that was not
+      full, or a pour that missed the glass, shows.
+    ports:
+      glass_at: {required: true}
+      out: {required: true}
+      quantity: {required: true}   # null: only read
+      since: {default: 0}
+    root:
+      Sequence:
+        name: look into the glass
+        children:
+          - SubTree: {ref: HOME}   # tool down, its x axis along the base's: the camera is 7 cm along it
+          - MoveTo: {name: over the glass, pose: "{glass_at}", offset: [-0.07, 0.0, 0.25]}
+          - LiquidLevel: {container: glass, at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{out}"}
+
   LOCATE_TARGET:
     description: >
       Locates a place target (tray, basket) from the table view and writes its position to `out`; done
@@ -180,10 +201,15 @@ subtrees:
       Takes `bottle` (from the side: TAKE_SIDE by `pick_method`), pours `tilt` degrees' worth over the glass (located beforehand:
       `glass_at`), puts the bottle down at `put_at` (a pose; `back`: where it stood) moved by `put`
       (m, base frame: the gripper opens this far above the table), and checks with the camera (from
-      `put_view` first) that it stands there (CHECK_STANDING).
+      `put_view` first) that it stands there (CHECK_STANDING); then looks into the glass, which held
+      `since`, and checks that `quantity` was poured (LIQUID_IN_GLASS, which writes what the glass holds
+      to `holds`).
     ports:
       bottle: {required: true}
       glass_at: {required: true}
+      quantity: {required: true}
+      holds: {required: true}
+      since: {default: 0}
       tilt: {default: 60}
       put_at: {default: back}
       put: {default: [0.0, 0.0, 0.015]}
@@ -207,6 +233,7 @@ subtrees:
           - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}
           - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
           - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}", view: "{put_view}"}
+          - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{holds}"}
 
   CHECK_STANDING:
     description: >

@@ -31,8 +31,9 @@ root:
 subtrees:
   POUR_RECIPE:
     description: >
-      Pours each item of `recipe` over the glass (POUR_DRINK with the item's bottle, tilt and put_at),
-      then checks with the camera that every bottle still stands (taking one can knock another over).
+      Reads what the glass holds, pours each item of `recipe` over it (POUR_DRINK with the item's bottle,
+      tilt, quantity and put_at: each pour is checked in the glass), then checks with the camera that
+      every bottle still stands (taking one can knock another over).
     ports:
       recipe: {required: true}
       glass_at: {required: true}
@@ -43,11 +44,12 @@ subtrees:
       Sequence:
         name: pour the recipe and check
         children:
+          - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
           - ForEach:
               items: "{recipe}"
               as: drink
               child:
-                SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", put_at: "{drink.put_at}", put_view: "{drink.put_view}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{pick_method}"}
+                SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", put_at: "{drink.put_at}", put_view: "{drink.put_view}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{pick_method}"}
           - ForEach:
               items: "{recipe}"
               as: drink

@@ -33,5 +33,6 @@ root:
       - SubTree: {ref: HOME}
       - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: POUR_WITH_HELP, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
+      - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
+      - SubTree: {ref: POUR_WITH_HELP, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", quantity: "{quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
       - SubTree: {ref: HOME}

@@ -32,11 +32,12 @@ root:
       - SubTree: {ref: HOME}
       - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
+      - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
       - ForEach:
           items: "{recipe}"
           as: drink
           child:
-            SubTree: {ref: POUR_WITH_HELP, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
+            SubTree: {ref: POUR_WITH_HELP, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
       - SubTree: {ref: HOME}
       - SubTree: {ref: ASK, prompt: "Please put the lid on the glass", action: "cap:glass", timeout: "{timeout}"}
       - SubTree: {ref: SHAKE_AND_SERVE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}", timeout: "{timeout}"}

@@ -10,6 +10,8 @@ landed: counted `in_glass` when it is inside the glass below the rim and slow, `
 lands anywhere else. Whether a pour succeeds is decided by where the spout is and how the arm moves, which
 is what a pour should be judged on; only the flow out of the bottle is modelled, not the liquid at rest.
 An uncovered glass tipped past 60 deg loses its contents to `spilled`.
+What the glass holds is shown to the cameras as a surface at LEVEL_PER_DROP per drop (geom `glass_liquid`,
+drawn and never touched), so a depth camera looking into the glass can measure it.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ RATE_MAX = 40.0               # drops per second at full flow
 OUTFLOW = 0.12                # m/s along the neck
 GLASS_INNER_RADIUS = 0.032
 GLASS_HEIGHT = 0.10
+GLASS_FLOOR = 0.006           # the inside bottom above the glass's base
+LEVEL_PER_DROP = 0.002        # m of level a drop adds in the glass (a drop stands for about 6 ml)
 PARK_Z = -0.3
 
 
@@ -38,6 +42,7 @@ class Liquid:
                         for name in bottles}
         self.glass = model.body("glass").id
         self.lid = model.equality("glass_lid").id
+        self.surface = model.geom("glass_liquid").id
         self.reset()
 
     def reset(self, fill: int | dict[str, int] = FILL) -> None:
@@ -50,6 +55,7 @@ class Liquid:
         self.active: dict[int, float] = {}  # pool index -> emission time
         for i in range(len(self.drops)):
             self._retire(i)
+        self._show_level()
 
     def tilt(self, bottle: str) -> float:
         """Angle (rad) between the bottle's axis and up."""
@@ -73,6 +79,14 @@ class Liquid:
         if not self.d.eq_active[self.lid] and glass_up < np.cos(np.radians(60)) and self.in_glass:
             self.spilled += self.in_glass
             self.in_glass = 0
+        self._show_level()
+
+    def _show_level(self) -> None:
+        """The surface geom from the glass's floor up to the level of `in_glass` drops (hidden when empty)."""
+        height = min(self.in_glass * LEVEL_PER_DROP, GLASS_HEIGHT - GLASS_FLOOR - 0.004)
+        self.m.geom_size[self.surface, 1] = max(height / 2, 1e-4)
+        self.m.geom_pos[self.surface, 2] = GLASS_FLOOR + height / 2
+        self.m.geom_rgba[self.surface, 3] = 1.0 if self.in_glass else 0.0
 
     def _emit(self, body: int, spout: int) -> bool:
         free = next((i for i in range(len(self.drops)) if i not in self.active), None)

@@ -1,6 +1,7 @@
 """Every tree validates; every task succeeds in MuJoCo for a fixed seed; eval repeats exactly for a seed."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +92,30 @@ def test_pour_drink_sees_a_glass_knocked_over_by_the_bottle_s_place():
                       {"bottle_pick_method": "dmp", "place_method": "gmm"}, options={"randomize": 1})
     assert trial.tree_status == "FAILURE" and not trial.success
     assert "glass fell over" in trial.causes[0], trial.causes
+
+
+@pytest.mark.slow
+def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little():
+    """The tilt pours the wanted 20 drops only from a full bottle: from one of 25 it pours 15, which the
+    tree reported as SUCCESS until it looked into the glass."""
+    from bt_runtime.backend import make_backend
+    from bt_runtime.context import Context
+    from bt_runtime.loader import build_tree
+    from bt_runtime.runner import Runner, tree_failure
+
+    backend = make_backend("sim", {"seed": 3001})
+    try:
+        cell = backend.services["sim"]
+        cell.liquid.reset({"bottle_a": 25, "bottle_b": 30})
+        tree = build_tree(read_tree(TREES / "pour_drink.yaml"), {},
+                          Context(clock=backend.clock, services=backend.services, seed=3001))
+        result = Runner(tree, rate=50, time_limit=300).run()
+        assert cell.in_glass == cell.poured("bottle_a") <= 16 and cell.spilled == 0
+        assert result.status.name == "FAILURE"
+        read = re.search(r"([\d.]+) poured into the glass for 20 wanted", tree_failure(tree.root))
+        assert read and float(read.group(1)) == pytest.approx(cell.in_glass, abs=0.5), tree_failure(tree.root)
+    finally:
+        backend.close()
 
 
 @pytest.mark.slow

@@ -163,6 +163,10 @@
       <geom class="glass_wall" pos="-0.02369 -0.02369 0.053" euler="0 0 3.92699"/>
       <geom class="glass_wall" pos="-0.00000 -0.03350 0.053" euler="0 0 4.71239"/>
       <geom class="glass_wall" pos="0.02369 -0.02369 0.053" euler="0 0 5.49779"/>
+      <!-- The liquid in the glass as the camera sees it: a surface at the level its drops make (liquid.py
+           sets its height and shows it only when there is some); drawn, never touched. -->
+      <geom name="glass_liquid" type="cylinder" size="0.0318 0.047" pos="0 0 0.053" contype="0" conaffinity="0"
+            rgba="0.3 0.5 1 0"/>
         <geom class="tag" material="tag30" pos="0.0365 0 0.05" xyaxes="0 1 0 0 0 1"/>
         <geom class="tag" material="tag30" pos="-0.0365 0 0.05" xyaxes="0 -1 0 0 0 1"/>
         <geom class="tag" material="tag30" pos="0 0.0365 0.05" xyaxes="-1 0 0 0 0 1"/>

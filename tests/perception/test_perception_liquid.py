@@ -1,0 +1,96 @@
+"""The level in the glass read from a MuJoCo depth image of the real cell model (perception/liquid.py)."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from drivers.sim.cell import SimCell
+from perception.frames import make_T
+from perception.glossary import GlossaryError, load_glossary, parse_glossary
+from perception.liquid import read_level
+from perception.mujoco_camera import MujocoCamera
+from perception.service import VisionError
+from scipy.spatial.transform import Rotation
+
+GLASS = load_glossary().get("glass")
+
+
+@pytest.fixture(scope="module")
+def cell():
+    cell = SimCell()
+    lid = cell.model.equality("glass_lid").id
+    cell.data.eq_active[lid] = 0
+    adr = cell.model.jnt_qposadr[cell.model.body_jntadr[cell.model.body("glass_lid").id]]
+    cell.data.qpos[adr:adr + 3] = [0.9, 0.9, 0.004]   # the lid off the glass, out of the way
+    mujoco.mj_forward(cell.model, cell.data)
+    return cell
+
+
+def _look(cell, in_glass: int, over=(0.0, 0.0), height=0.32) -> tuple:
+    """A frame from a camera looking straight down, `height` over the glass's rim, moved `over` (x, y)
+    from its axis; the glass holding `in_glass` drops."""
+    cell.liquid.in_glass = in_glass
+    cell.liquid._show_level()
+    glass = cell.data.xpos[cell.model.body("glass").id].copy()
+    cam = cell.model.camera("scene_cam").id
+    cell.model.cam_pos[cam] = glass + [over[0], over[1], GLASS.height + height]
+    cell.model.cam_quat[cam] = [1, 0, 0, 0]   # MuJoCo's camera looks along its -z: down
+    mujoco.mj_forward(cell.model, cell.data)
+    camera = MujocoCamera(cell.model, cell.data, "scene_cam", 640, 480)
+    try:
+        return camera.read(), glass
+    finally:
+        camera.close()
+
+
+@pytest.mark.parametrize("drops", [0, 5, 13, 20, 33])
+@pytest.mark.parametrize("over", [(0.0, 0.0), (0.07, 0.0)])   # on the axis; 7 cm off it, like the wrist camera
+def test_the_level_read_is_what_the_glass_holds(cell, drops, over):
+    frame, glass = _look(cell, drops, over)
+    reading = read_level(frame, glass, GLASS)
+    assert reading.quantity == pytest.approx(drops, abs=0.3)
+    assert reading.table_z == pytest.approx(0.0, abs=0.001)
+
+
+def test_a_camera_pose_error_cancels_against_the_table_seen_round_the_glass(cell):
+    """A hand-eye error of 8 mm along the optical axis and 1.5 deg: the table is seen 8 mm off, the level is
+    not (within a quarter of a drop)."""
+    frame, glass = _look(cell, 20)
+    error = make_T([0.004, -0.003, 0.008], Rotation.from_euler("xy", [1.5, -1.0], degrees=True).as_matrix())
+    believed = dataclasses.replace(frame, T_base_cam=frame.T_base_cam @ error)
+    reading = read_level(believed, glass, GLASS)
+    assert abs(reading.table_z) > 0.006
+    assert reading.quantity == pytest.approx(20, abs=0.25)
+
+
+def test_a_lidded_glass_is_not_read_as_full(cell):
+    frame, glass = _look(cell, 0)
+    lid_on = frame.depth.copy()
+    centre = np.array(frame.depth.shape) // 2
+    lid_on[centre[0] - 60:centre[0] + 60, centre[1] - 60:centre[1] + 60] -= GLASS.height   # a cover at the rim
+    with pytest.raises(VisionError, match="covered"):
+        read_level(dataclasses.replace(frame, depth=lid_on), glass, GLASS)
+
+
+def test_a_glass_out_of_view_or_without_depth_is_refused_with_the_reason(cell):
+    frame, glass = _look(cell, 10)
+    with pytest.raises(VisionError, match="not in view"):
+        read_level(frame, glass + [0.5, 0.0, 0.0], GLASS)
+    with pytest.raises(VisionError, match="no depth image"):
+        read_level(dataclasses.replace(frame, depth=None), glass, GLASS)
+    with pytest.raises(VisionError, match="no 'liquid' entry"):
+        read_level(frame, glass, load_glossary().get("bottle_a"))
+
+
+@pytest.mark.parametrize("liquid, message", [
+    ({"radius": 0.05, "floor": 0.006, "per_mm": 0.5}, "radius: must be a number in \\(0, 0.035\\)"),
+    ({"radius": 0.03, "floor": -0.001, "per_mm": 0.5}, "floor: must be a number in \\[0, 0.1\\)"),
+    ({"radius": 0.03, "floor": 0.006, "per_mm": 0}, "per_mm: must be a number in \\(0, inf\\)"),
+    ({"radius": 0.03, "floor": 0.006}, "must be a mapping of exactly floor, per_mm, radius"),
+])
+def test_a_bad_liquid_entry_names_the_field(liquid, message):
+    doc = {"objects": {"cup": {"tag_id": 3, "marker_size": 0.03, "height": 0.1, "width": 0.07, "liquid": liquid}}}
+    with pytest.raises(GlossaryError, match=f"objects.cup.liquid.*{message}"):
+        parse_glossary(doc, "g.yaml")
