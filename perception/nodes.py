@@ -354,6 +354,9 @@ class ObjectIn(_Looking):
           doc="what should have been poured into it since `since` (default or null: only read)"),
     Param("since", "number", default=0.0, minimum=0, doc="what it held before (the `out` of an earlier reading)"),
     Param("tolerance", "number", default=0.15, minimum=0, doc="fraction of `quantity` the pour may be off"),
+    Param("short", "boolean", default=False,
+          doc="succeed only when less than `quantity` was poured, by more than the tolerance (the case for "
+              "pouring more)"),
     Param("out", "number", direction="out", doc="entry for what it holds now (glossary units: drops)"),
     SETTLE],
     doc="Reads what the container holds from the depth camera looking into it from above (perception/liquid.py), "
@@ -397,13 +400,15 @@ class LiquidLevel(_Looking):
         return self._reading.quantity - self._since
 
     def _poured_ok(self) -> bool:
-        wanted = float(self.p("quantity"))
-        return abs(self._poured() - wanted) <= float(self.p("tolerance")) * wanted
+        wanted, tolerance = float(self.p("quantity")), float(self.p("tolerance")) * float(self.p("quantity"))
+        if self.p("short"):
+            return self._poured() < wanted - tolerance
+        return abs(self._poured() - wanted) <= tolerance
 
     def give_up(self, vision) -> str:
         name = self.p("container")
         if self._reading is None:
             return f"level in the {name} not read: {self._why}"
-        return (f"{self._poured():.1f} poured into the {name} for {float(self.p('quantity')):g} wanted (tolerance "
-                f"{100 * float(self.p('tolerance')):g} %): it holds {self._reading.quantity:.1f} "
-                f"({1000 * self._reading.level:.0f} mm), it held {self._since:g} before")
+        why = "not short: no more poured" if self.p("short") else f"tolerance {100 * float(self.p('tolerance')):g} %"
+        return (f"{self._poured():.1f} poured into the {name} for {float(self.p('quantity')):g} wanted ({why}): it "
+                f"holds {self._reading.quantity:.1f} ({1000 * self._reading.level:.0f} mm), it held {self._since:g} before")

@@ -2,8 +2,8 @@ version: 1
 name: common
 description: >
   Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, GIVE_UP,
-  LOCATE_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, LOCATE_SIDE, PICK_SIDE, TAKE_SIDE, POUR, POUR_DRINK, CHECK_STANDING,
-  LIQUID_IN_GLASS, SHAKE, ASK.
+  LOCATE_GLASS, LOOK_INTO_GLASS, LIQUID_IN_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, LOCATE_SIDE, PICK_SIDE,
+  TAKE_SIDE, POUR, POUR_DRINK, POUR_AND_PUT, CHECK_STANDING, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
 poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, pitch, yaw (degrees, extrinsic x-y-z)
   home:             {position: [0.369, 0.0, 0.197],    rpy_deg: [180, 0, 0]}     # the rest pose, tool down
@@ -122,13 +122,22 @@ subtrees:
                 - SubTree: {ref: LOOK, view: table}
                 - LocateObject: {object: glass, out: "{out}", grasp: position}
 
+  LOOK_INTO_GLASS:
+    description: Puts the wrist camera over the glass (standing at `glass_at`), looking down its axis.
+    ports:
+      glass_at: {required: true}
+    root:
+      Sequence:
+        name: look into the glass
+        children:
+          - SubTree: {ref: HOME}   # tool down, its x axis along the base's: the camera is 7 cm along it
+          - MoveTo: {name: over the glass, pose: "{glass_at}", offset: [-0.07, 0.0, 0.25]}
+
   LIQUID_IN_GLASS:
     description: >
-      Looks into the open glass (standing at `glass_at`) from above, the camera over its axis, and reads
-      what it holds with the depth camera (LiquidLevel); writes it to `out` and, given `quantity`, checks
-      that this much was poured since it held `since`, else fails naming both. A pour is set by its
-      tilt, which pours the wanted quantity only from a full bottle: this is where a bottle that was not
-      full, or a pour that missed the glass, shows.
+      Looks into the open glass (standing at `glass_at`) from above and reads what it holds with the
+      depth camera (LiquidLevel); writes it to `out` and, given `quantity`, checks that this much was
+      poured since it held `since`, else fails naming both.
     ports:
       glass_at: {required: true}
       out: {required: true}
@@ -136,10 +145,9 @@ subtrees:
       since: {default: 0}
     root:
       Sequence:
-        name: look into the glass
+        name: read the glass
         children:
-          - SubTree: {ref: HOME}   # tool down, its x axis along the base's: the camera is 7 cm along it
-          - MoveTo: {name: over the glass, pose: "{glass_at}", offset: [-0.07, 0.0, 0.25]}
+          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
           - LiquidLevel: {container: glass, at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{out}"}
 
   LOCATE_TARGET:
@@ -198,12 +206,12 @@ subtrees:
 
   POUR_DRINK:
     description: >
-      Takes `bottle` (from the side: TAKE_SIDE by `pick_method`), pours `tilt` degrees' worth over the glass (located beforehand:
-      `glass_at`), puts the bottle down at `put_at` (a pose; `back`: where it stood) moved by `put`
-      (m, base frame: the gripper opens this far above the table), and checks with the camera (from
-      `put_view` first) that it stands there (CHECK_STANDING); then looks into the glass, which held
-      `since`, and checks that `quantity` was poured (LIQUID_IN_GLASS, which writes what the glass holds
-      to `holds`).
+      Takes `bottle` (from the side: TAKE_SIDE by `pick_method`), pours `tilt` degrees' worth over the
+      glass (located beforehand: `glass_at`), puts the bottle down at `put_at` (a pose; `back`: where it
+      stood) and checks that it stands there (POUR_AND_PUT); then looks into the glass, which held
+      `since`, and checks that `quantity` was poured (LiquidLevel, which writes what the glass holds to
+      `holds`). A tilt pours the quantity only from a full bottle: while too little was poured, it
+      takes the bottle again and pours at the next tilt of `top_up` (each a little more than the last).
     ports:
       bottle: {required: true}
       glass_at: {required: true}
@@ -211,6 +219,7 @@ subtrees:
       holds: {required: true}
       since: {default: 0}
       tilt: {default: 60}
+      top_up: {default: []}
       put_at: {default: back}
       put: {default: [0.0, 0.0, 0.015]}
       put_view: {default: drinks}
@@ -221,6 +230,7 @@ subtrees:
       Sequence:
         name: pour a drink
         children:
+          - SetBlackboard: {key: before, value: "{since}"}   # `holds` may name the same entry as `since`
           - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
           - Switch:
               name: where it goes
@@ -229,11 +239,48 @@ subtrees:
                 back: {SetBlackboard: {key: put_spot, value: "{stood_at}"}}
                 aside: {SetBlackboard: {key: put_spot, value: aside}}
               default: {SetBlackboard: {key: put_spot, value: "{put_at}"}}
+          - SubTree: {ref: POUR_AND_PUT, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", put_spot: "{put_spot}", put: "{put}", put_view: "{put_view}", pour_method: "{pour_method}", place_method: "{place_method}"}
+          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
+          - ForEach:
+              items: "{top_up}"
+              as: more
+              child:
+                Fallback:
+                  name: enough, or pour more
+                  memory: true
+                  children:
+                    # not read (the reason is the last check's), or enough, or too much: no more poured
+                    - Inverter: {child: {LiquidLevel: {name: too little, at: "{glass_at}", quantity: "{quantity}", since: "{before}", short: true}}}
+                    - Sequence:
+                        name: pour more
+                        children:
+                          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{put_view}", above: 0.2, lift: 0.13, out: "{taken_at}"}
+                          - SubTree: {ref: POUR_AND_PUT, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{more}", put_spot: "{put_spot}", put: "{put}", put_view: "{put_view}", pour_method: "{pour_method}", place_method: "{place_method}"}
+                          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
+          - LiquidLevel: {name: poured, at: "{glass_at}", quantity: "{quantity}", since: "{before}", out: "{holds}"}
+
+  POUR_AND_PUT:
+    description: >
+      Pours the held `bottle` `tilt` degrees' worth over the glass at `glass_at` (POUR), puts it down at
+      `put_spot` moved by `put` (m, base frame: the gripper opens this far above the table) and checks
+      with the camera (from `put_view` first) that it stands there (CHECK_STANDING).
+    ports:
+      bottle: {required: true}
+      glass_at: {required: true}
+      tilt: {required: true}
+      put_spot: {required: true}
+      put: {required: true}
+      put_view: {required: true}
+      pour_method: {required: true}
+      place_method: {required: true}
+    root:
+      Sequence:
+        name: pour and put down
+        children:
           - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
           - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}
           - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
           - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}", view: "{put_view}"}
-          - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{holds}"}
 
   CHECK_STANDING:
     description: >

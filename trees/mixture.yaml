@@ -11,8 +11,9 @@ blackboard:
     # put_at: where the bottle goes afterwards (a pose, or back where it stood), seen from put_view.
     # bottle_a goes aside: bottle_b is taken with the wrist over bottle_a's place; put down a fixed
     # offset from where it stood, it was in bottle_b's way in other layouts (knocked over as bottle_b was taken)
-    - {bottle: bottle_a, quantity: 20, tilt: 80, put_at: aside, put_view: aside}
-    - {bottle: bottle_b, quantity: 13, tilt: 66, put_at: back, put_view: drinks}
+    # top_up: the tilts of further pours while the glass holds too little (a bottle short of full)
+    - {bottle: bottle_a, quantity: 20, tilt: 80, top_up: [84, 88, 92], put_at: aside, put_view: aside}
+    - {bottle: bottle_b, quantity: 13, tilt: 66, top_up: [70, 74, 78], put_at: back, put_view: drinks}
   shake_scale: 1.0
   pour_method: dmp
   place_method: dmp
@@ -49,7 +50,7 @@ subtrees:
               items: "{recipe}"
               as: drink
               child:
-                SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", put_at: "{drink.put_at}", put_view: "{drink.put_view}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{pick_method}"}
+                SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", top_up: "{drink.top_up}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", put_at: "{drink.put_at}", put_view: "{drink.put_view}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{pick_method}"}
           - ForEach:
               items: "{recipe}"
               as: drink

@@ -12,6 +12,7 @@ blackboard:
   bottle: bottle_a
   quantity: 20
   tilt: 80
+  top_up: [84, 88, 92]   # the tilts of further pours while the glass holds too little (a bottle short of full)
   pour_method: dmp
   place_method: dmp
   bottle_pick_method: straight   # straight (scripted moves) or the learned side pick: dmp, gmm, bc
@@ -31,7 +32,7 @@ root:
       - SceneSetup: {uncap: ["{bottle}", glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
-      - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", quantity: "{quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
+      - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", top_up: "{top_up}", quantity: "{quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
       # the bottle is put back beside the glass: a place that swept past it knocked it over and the drink
       # ran out (GMM-GMR's place, level 1, seed 3015), while the tree reported success
       - SubTree: {ref: CHECK_STANDING, object: glass, at: "{glass_at}", view: glass}
