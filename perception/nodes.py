@@ -397,7 +397,10 @@ class LiquidLevel(_Looking):
         return self.has("quantity") and self.p("quantity") is not None
 
     def _poured(self) -> float:
-        return self._reading.quantity - self._since
+        """What was poured since `since`, in whole units: a quantity is counted in them (drops), and a
+        reading is off by a fraction of one (at 16.98 for 17, the edge of the tolerance, it failed a pour
+        the judge passed)."""
+        return float(round(self._reading.quantity - self._since))
 
     def _poured_ok(self) -> bool:
         wanted, tolerance = float(self.p("quantity")), float(self.p("tolerance")) * float(self.p("quantity"))
@@ -410,5 +413,5 @@ class LiquidLevel(_Looking):
         if self._reading is None:
             return f"level in the {name} not read: {self._why}"
         why = "not short: no more poured" if self.p("short") else f"tolerance {100 * float(self.p('tolerance')):g} %"
-        return (f"{self._poured():.1f} poured into the {name} for {float(self.p('quantity')):g} wanted ({why}): it "
+        return (f"{self._poured():g} poured into the {name} for {float(self.p('quantity')):g} wanted ({why}): it "
                 f"holds {self._reading.quantity:.1f} ({1000 * self._reading.level:.0f} mm), it held {self._since:g} before")

@@ -5,6 +5,7 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from drivers.sim.cell import SimCell
 from perception.frames import make_T
@@ -12,7 +13,6 @@ from perception.glossary import GlossaryError, load_glossary, parse_glossary
 from perception.liquid import read_level
 from perception.mujoco_camera import MujocoCamera
 from perception.service import VisionError
-from scipy.spatial.transform import Rotation
 
 GLASS = load_glossary().get("glass")
 
