@@ -355,8 +355,9 @@ class ObjectIn(_Looking):
     Param("since", "number", default=0.0, minimum=0, doc="what it held before (the `out` of an earlier reading)"),
     Param("tolerance", "number", default=0.15, minimum=0, doc="fraction of `quantity` the pour may be off"),
     Param("short", "boolean", default=False,
-          doc="succeed only when less than `quantity` was poured, by more than the tolerance (the case for "
-              "pouring more)"),
+          doc="succeed only when less than `quantity` was poured, by more than the tolerance, but at least half "
+              "of it (the case for pouring more: under half, the pour missed the glass, or the liquid does not "
+              "show, and more would go the same way)"),
     Param("out", "number", direction="out", doc="entry for what it holds now (glossary units: drops)"),
     SETTLE],
     doc="Reads what the container holds from the depth camera looking into it from above (perception/liquid.py), "
@@ -405,13 +406,15 @@ class LiquidLevel(_Looking):
     def _poured_ok(self) -> bool:
         wanted, tolerance = float(self.p("quantity")), float(self.p("tolerance")) * float(self.p("quantity"))
         if self.p("short"):
-            return self._poured() < wanted - tolerance
+            return wanted / 2 <= self._poured() < wanted - tolerance
         return abs(self._poured() - wanted) <= tolerance
 
     def give_up(self, vision) -> str:
         name = self.p("container")
         if self._reading is None:
             return f"level in the {name} not read: {self._why}"
-        why = "not short: no more poured" if self.p("short") else f"tolerance {100 * float(self.p('tolerance')):g} %"
+        why = f"tolerance {100 * float(self.p('tolerance')):g} %"
+        if self.p("short"):
+            why = "under half of it: not poured again" if self._poured() < float(self.p("quantity")) / 2 else "not short"
         return (f"{self._poured():g} poured into the {name} for {float(self.p('quantity')):g} wanted ({why}): it "
                 f"holds {self._reading.quantity:.1f} ({1000 * self._reading.level:.0f} mm), it held {self._since:g} before")
