@@ -95,11 +95,12 @@ def test_pour_drink_sees_a_glass_knocked_over_by_the_bottle_s_place():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("top_up", [None, []])
-def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little(top_up):
+@pytest.mark.parametrize("fill, top_up, poured", [(25, None, 17), (25, [], 15), (12, None, 2)])
+def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little(fill, top_up, poured):
     """The tilt pours the wanted 20 drops only from a full bottle: from one of 25 it pours 15, which the
     tree reported as SUCCESS until it looked into the glass. It now pours more at the next tilt of
-    `top_up`; with none, it fails naming what it read."""
+    `top_up` (84 deg: 2 more); with none, it fails naming what it read. Under half of it (2 from a bottle of 12) is not
+    poured again: more would go where the first went."""
     from bt_runtime.backend import make_backend
     from bt_runtime.context import Context
     from bt_runtime.loader import build_tree
@@ -108,17 +109,17 @@ def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little(top_up):
     backend = make_backend("sim", {"seed": 3001})
     try:
         cell = backend.services["sim"]
-        cell.liquid.reset({"bottle_a": 25, "bottle_b": 30})
+        cell.liquid.reset({"bottle_a": fill, "bottle_b": 30})
         tree = build_tree(read_tree(TREES / "pour_drink.yaml"), {} if top_up is None else {"top_up": top_up},
                           Context(clock=backend.clock, services=backend.services, seed=3001))
         result = Runner(tree, rate=50, time_limit=300).run()
-        assert cell.in_glass == cell.poured("bottle_a") and cell.spilled == 0
-        if top_up is None:
-            assert result.status.name == "SUCCESS" and 17 <= cell.in_glass <= 23, tree_failure(tree.root)
+        assert cell.in_glass == cell.poured("bottle_a") == poured and cell.spilled == 0
+        if top_up is None and fill == 25:   # 15, then 2 more at 84 deg: inside the tolerance (17 to 23)
+            assert result.status.name == "SUCCESS", tree_failure(tree.root)
         else:
-            assert result.status.name == "FAILURE" and cell.in_glass <= 16
+            assert result.status.name == "FAILURE"
             read = re.search(r"(\d+) poured into the glass for 20 wanted", tree_failure(tree.root))
-            assert read and int(read.group(1)) == cell.in_glass, tree_failure(tree.root)
+            assert read and int(read.group(1)) == poured, tree_failure(tree.root)
     finally:
         backend.close()
 
