@@ -123,14 +123,20 @@ subtrees:
                 - LocateObject: {object: glass, out: "{out}", grasp: position}
 
   LOOK_INTO_GLASS:
-    description: Puts the wrist camera over the glass (standing at `glass_at`), looking down its axis.
+    description: >
+      Puts the wrist camera over the glass (standing at `glass_at`), looking down its axis, coming by
+      `high`; trees leave by `high` too: the views they take next were made for moves from elsewhere,
+      and straight from over the glass the wrist swept a bottle standing near the drinks' view (level 2,
+      seed 3002).
     ports:
       glass_at: {required: true}
     root:
       Sequence:
         name: look into the glass
         children:
-          - SubTree: {ref: HOME}   # tool down, its x axis along the base's: the camera is 7 cm along it
+          # by `high`, not HOME: at level 2 a bottle can stand under HOME, and the move there from the
+          # glass's view knocked it over (seed 3002). Tool down, its x axis along the base's: the camera is 7 cm along it
+          - MoveTo: {name: high, pose: high}
           - MoveTo: {name: over the glass, pose: "{glass_at}", offset: [-0.07, 0.0, 0.25]}
 
   LIQUID_IN_GLASS:
@@ -149,6 +155,7 @@ subtrees:
         children:
           - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
           - LiquidLevel: {container: glass, at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{out}"}
+          - MoveTo: {name: up from the glass, pose: high}
 
   LOCATE_TARGET:
     description: >
@@ -254,10 +261,12 @@ subtrees:
                     - Sequence:
                         name: pour more
                         children:
+                          - MoveTo: {name: up from the glass, pose: high}
                           - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{put_view}", above: 0.2, lift: 0.13, out: "{taken_at}"}
                           - SubTree: {ref: POUR_AND_PUT, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{more}", put_spot: "{put_spot}", put: "{put}", put_view: "{put_view}", pour_method: "{pour_method}", place_method: "{place_method}"}
                           - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
           - LiquidLevel: {name: poured, at: "{glass_at}", quantity: "{quantity}", since: "{before}", out: "{holds}"}
+          - MoveTo: {name: up from the glass, pose: high}
 
   POUR_AND_PUT:
     description: >
