@@ -124,16 +124,18 @@ subtrees:
 
   LOOK_INTO_GLASS:
     description: >
-      Puts the wrist camera over the glass (standing at `glass_at`), looking down its axis, coming by
-      `high`; trees leave by `high` too: the views they take next were made for moves from elsewhere,
-      and straight from over the glass the wrist swept a bottle standing near the drinks' view (level 2,
-      seed 3002).
+      Checks that the glass still stands at `glass_at` (CHECK_STANDING from its view: a level read in a
+      glass lying on its side is its wall, 64 mm up), then puts the wrist camera over it, looking down
+      its axis, coming by `high`; trees leave by `high` too: the views they take next were made for
+      moves from elsewhere, and straight from over the glass the wrist swept a bottle standing near the
+      drinks' view (level 2, seed 3002).
     ports:
       glass_at: {required: true}
     root:
       Sequence:
         name: look into the glass
         children:
+          - SubTree: {ref: CHECK_STANDING, object: glass, at: "{glass_at}", view: glass}
           # by `high`, not HOME: at level 2 a bottle can stand under HOME, and the move there from the
           # glass's view knocked it over (seed 3002). Tool down, its x axis along the base's: the camera is 7 cm along it
           - MoveTo: {name: high, pose: high}

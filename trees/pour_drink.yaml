@@ -1,9 +1,9 @@
 version: 1
 name: pour_drink
 description: >
-  Look into the glass, pick the bottle, pour a quantity over the glass, put the bottle back, look into
-  the glass again to check what was poured, and check that the glass still stands where it was (the
-  thesis' third task). The
+  Look into the glass, pick the bottle, pour a quantity over the glass, put the bottle back, check that
+  the glass still stands where it was and look into it again to check what was poured (the thesis'
+  third task). The
   bottle and the glass start open. `tilt` (degrees) sets the quantity: a full bottle of this cell
   stops pouring once it has emptied down to the tilt's threshold (40 deg full .. 100 deg empty), so
   measured: 60 deg pours 7 drops, 70 deg 12, 80 deg 20 (docs/tasks.md).
@@ -33,7 +33,4 @@ root:
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
       - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", top_up: "{top_up}", quantity: "{quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
-      # the bottle is put back beside the glass: a place that swept past it knocked it over and the drink
-      # ran out (GMM-GMR's place, level 1, seed 3015), while the tree reported success
-      - SubTree: {ref: CHECK_STANDING, object: glass, at: "{glass_at}", view: glass}
       - SubTree: {ref: HOME}
