@@ -188,12 +188,10 @@ def _parse_liquid(entry, where: str, width: float, height: float) -> LiquidSpec:
     keys = {"radius", "floor", "per_mm"}
     if not isinstance(entry, dict) or set(entry) != keys:
         raise GlossaryError(f"{where}: must be a mapping of exactly {', '.join(sorted(keys))}, got {entry!r}")
-    # (lowest, above, below): radius inside the width, floor inside the height, per_mm any positive number
-    bounds = {"radius": (0.0, False, width / 2), "floor": (0.0, True, height), "per_mm": (0.0, False, math.inf)}
-    for key, (low, low_allowed, high) in bounds.items():
+    # radius inside the width, floor inside the height (0 allowed), per_mm any positive number
+    for key, high, zero_ok in (("radius", width / 2, False), ("floor", height, True), ("per_mm", math.inf, False)):
         v = entry[key]
-        if (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v >= high
-                or v < low or (v == low and not low_allowed)):
-            raise GlossaryError(f"{where}.{key}: must be a number in {'[' if low_allowed else '('}{low:g}, {high:g}), "
-                                f"got {v!r}")
+        number = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+        if not number or v >= high or v < 0 or (v == 0 and not zero_ok):
+            raise GlossaryError(f"{where}.{key}: must be a number in {'[' if zero_ok else '('}0, {high:g}), got {v!r}")
     return LiquidSpec(**{key: float(entry[key]) for key in keys})
