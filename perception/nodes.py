@@ -366,33 +366,38 @@ class ObjectIn(_Looking):
 class LiquidLevel(_Looking):
     def initialise(self) -> None:
         super().initialise()
-        self._after: float | None = None   # only frames taken once the node ran: the arm stands over it
+        self._request = None   # the read of a frame, by the vision service (see measure())
         self._why = "no frame taken since the look began"
         self._reading = None
         self._since = float(self.p("since"))   # read now: `out` may name the same entry
 
     def found(self, vision) -> bool:
-        if self._after is None:
-            self._after = vision.now()
-        latest = getattr(vision, "latest_frame", None)
-        if latest is None:
-            raise NodeFailure("this vision service sends objects only (no depth images): the level in the "
-                              f"{self.p('container')} cannot be read here")
-        frame = latest()
-        if frame.timestamp < self._after:
+        if self._request is None:
+            if getattr(vision, "measure", None) is None:
+                raise NodeFailure("this vision service sends objects only (no depth images): the level in the "
+                                  f"{self.p('container')} cannot be read here")
+            spec, axis = vision.glossary.get(self.p("container")), _position(self.p("at"), "LiquidLevel's at")
+            # only frames taken from now on: the arm stands over the container
+            self._request = vision.measure(lambda frame: read_level(frame, axis, spec), after=vision.now())
+        if not self._request.done():
             return False
-        spec = vision.glossary.get(self.p("container"))
+        request, self._request = self._request, None
         try:
-            reading = read_level(frame, _position(self.p("at"), "LiquidLevel's at"), spec)
+            reading = request.result()
         except VisionError as exc:
-            self._why = str(exc)
+            self._why = str(exc)   # a later frame may serve
             return False
         self._reading = reading
         held = round(reading.quantity, 1)
         if self.has("out"):
             self.write("out", held)
-        self.feedback_message = f"the {spec.name} holds {held:g} ({1000 * reading.level:.0f} mm)"
+        self.feedback_message = f"the {self.p('container')} holds {held:g} ({1000 * reading.level:.0f} mm)"
         return not self._checking() or self._poured_ok()
+
+    def terminate(self, new_status: Status) -> None:
+        if getattr(self, "_request", None) is not None:
+            self._request.cancel()
+            self._request = None
 
     def _checking(self) -> bool:
         return self.has("quantity") and self.p("quantity") is not None

@@ -24,7 +24,7 @@ from bt_runtime.errors import UserError
 
 from .glossary import load_glossary
 from .hand_eye import load_hand_eye
-from .service import VisionService
+from .service import VisionService, fulfil
 
 SIM_CAMERA = "wrist_cam"
 SIM_RESOLUTION = (640, 480)
@@ -41,6 +41,7 @@ class LockstepVision(VisionService):
         self._last_step: float | None = None
         self._detector: ThreadPoolExecutor | None = None
         self._detecting: Future | None = None
+        self._background = False
 
     def refresh(self, background: bool = False) -> None:
         """Take a frame if the latest is older than `period` and process it. `background` (a run in real
@@ -48,6 +49,7 @@ class LockstepVision(VisionService):
         the markers are detected in a thread of their own, one frame at a time, so that the tick is not
         held for the detection; the objects are updated when it ends. Otherwise all at once, so that a
         stepped run repeats exactly."""
+        self._background = background
         if self._detecting is not None and self._detecting.done():
             done, self._detecting = self._detecting, None
             done.result()   # a failed detection is raised here, on the caller's thread
@@ -62,6 +64,18 @@ class LockstepVision(VisionService):
             if self._detector is None:
                 self._detector = ThreadPoolExecutor(max_workers=1, thread_name_prefix="marker-detector")
             self._detecting = self._detector.submit(self.process, self.camera.read())
+
+    def measure(self, fn, after: float) -> Future:
+        """As VisionService.measure; in a stepped run, the frame just processed serves if it is recent
+        enough, and `fn` runs here and now (the frame is taken on the tick thread anyway, and the run
+        repeats exactly)."""
+        with self._lock:
+            last = self._last
+        if self._background or last is None or last[0].timestamp < after:
+            return super().measure(fn, after)
+        request: Future = Future()
+        fulfil(request, fn, last[0])
+        return request
 
     def close(self) -> None:
         if self._detector is not None:

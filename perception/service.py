@@ -9,7 +9,9 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable
+from concurrent.futures import Future
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -95,6 +97,7 @@ class VisionService(ObjectQueries):
         self._listeners: list[Callable[[dict], None]] = []
         self._last: tuple[Frame, list[Marker]] | None = None
         self._unknown_ids: dict[int, float] = {}  # tag id -> last time seen
+        self._requests: list[tuple[float, Callable[[Frame], Any], Future]] = []   # see measure()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -136,6 +139,10 @@ class VisionService(ObjectQueries):
                 self._unknown_ids[tag_id] = frame.timestamp
             self.tracker.update(seen, frame.timestamp, frame.camera)
             self._last = (frame, markers)
+            due = [r for r in self._requests if frame.timestamp >= r[0]]
+            self._requests = [r for r in self._requests if frame.timestamp < r[0]]
+        for _, fn, request in due:
+            fulfil(request, fn, frame)
         if self._listeners:
             snap = self.snapshot()
             for fn in self._listeners:
@@ -164,14 +171,14 @@ class VisionService(ObjectQueries):
             unknown = sorted(self._unknown_ids)
         return {"time": now, "objects": objects, "unknown_ids": unknown}
 
-    def latest_frame(self) -> Frame:
-        """The latest frame processed (its depth image too, if the camera gives one); VisionError before the first."""
-        self._raise_thread_error()
+    def measure(self, fn: Callable[[Frame], Any], after: float) -> Future:
+        """`fn(frame)` of the first frame taken at or after `after` (camera clock) and processed from now on,
+        as a Future (its exception if `fn` raises). It runs on the thread that processes that frame, so a
+        slow measurement (a depth image's, say) holds no tick; cancel the Future to drop the request."""
+        request: Future = Future()
         with self._lock:
-            last = self._last
-        if last is None:
-            raise VisionError(f"no frame processed yet{self._silence()}")
-        return last[0]
+            self._requests.append((after, fn, request))
+        return request
 
     # --- debug images --------------------------------------------------------------------------------
     def debug_image(self) -> np.ndarray | None:
@@ -226,3 +233,13 @@ class VisionService(ObjectQueries):
     def close(self) -> None:
         self.stop()
         self.camera.close()
+
+
+def fulfil(request: Future, fn: Callable[[Frame], Any], frame: Frame) -> None:
+    """Set `request`'s result to `fn(frame)`, or its exception; nothing if it was cancelled."""
+    if not request.set_running_or_notify_cancel():
+        return
+    try:
+        request.set_result(fn(frame))
+    except Exception as exc:  # handed to whoever waits on the request, on their thread
+        request.set_exception(exc)

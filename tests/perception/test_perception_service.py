@@ -147,3 +147,55 @@ def test_missing_cameras_are_clear_errors(scene):
         MujocoCamera(scene.model, scene.data, "nope", 64, 48)
     with pytest.raises(CameraError, match="cannot open camera '/dev/video99'"):
         OpenCVCamera("/dev/video99", np.eye(3))
+
+
+def test_a_measurement_is_made_on_the_first_frame_at_or_after_its_time_by_the_thread_that_processes_it(scene):
+    import threading
+
+    def process_elsewhere(frame):
+        worker = threading.Thread(target=service.process, args=(frame,))
+        worker.start()
+        worker.join()
+
+    service = VisionService(scene.camera)
+    service.step()                                   # frame at t = 0, processed before the requests: not used
+    early = service.measure(lambda frame: (frame.timestamp, threading.get_ident()), after=0.0)
+    late = service.measure(lambda frame: frame.timestamp, after=0.1)
+    failing = service.measure(lambda frame: 1 / 0, after=0.0)
+    dropped = service.measure(lambda frame: pytest.fail("a cancelled request ran"), after=0.0)
+    assert dropped.cancel() and not early.done()
+    scene.data.time = 0.05
+    process_elsewhere(scene.camera.read())
+    timestamp, thread = early.result(timeout=0)
+    assert timestamp == pytest.approx(0.05) and thread != threading.get_ident()
+    assert not late.done()
+    with pytest.raises(ZeroDivisionError):
+        failing.result(timeout=0)
+    scene.data.time = 0.1
+    service.step()
+    assert late.result(timeout=0) == pytest.approx(0.1)
+
+
+def test_a_lockstep_service_measures_on_the_tick_thread_when_stepped_and_off_it_in_real_time(scene):
+    import threading
+
+    from perception.provider import LockstepVision
+
+    service = LockstepVision(scene.camera, period=0.1)
+    try:
+        service.refresh()                                    # stepped: frame at t = 0, processed here
+        now = service.measure(lambda frame: (frame.timestamp, threading.get_ident()), after=0.0)
+        assert now.result(timeout=0) == (0.0, threading.get_ident())   # the frame just taken, at once
+        off = service.measure(lambda frame: (frame.timestamp, threading.get_ident()), after=0.1)
+        scene.data.time = 0.1
+        service.refresh(background=True)                     # frame at t = 0.1, detected in a thread
+        timestamp, thread = off.result(timeout=5)
+        assert timestamp == pytest.approx(0.1) and thread != threading.get_ident()
+        service.refresh(background=True)                     # same time: no new frame
+        waiting = service.measure(lambda frame: frame.timestamp, after=0.1)
+        assert not waiting.done()                            # not run on the tick thread on the old frame
+        scene.data.time = 0.2
+        service.refresh(background=True)
+        assert waiting.result(timeout=5) == pytest.approx(0.2)
+    finally:
+        service.close()
