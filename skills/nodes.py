@@ -24,9 +24,11 @@ motion it was shown, moved to the goal, instead of stretching it over a span it 
 POUR this is what sets where the bottle tips over the glass: started from a fixed place, the spans
 followed the glass, and BC, which adds its learned deviation to the straight line from start to end,
 tipped the spout off the spot where the drops land (docs/tasks.md, "Results", has the figures).
-`start_min` keeps the start's coordinates from going below given values (base frame): for a glass near
-the robot the relative start took the wrist over the spot where the first bottle was put aside and
-knocked it over; POUR keeps x at 0.28 or more.
+`start_min` bounds the start's coordinates from below (base frame): the motion starts at its first pose
+within the bounds, gathering pace from rest there, the way to it left out. For a glass near the robot
+the relative start took the wrist over the spot where the first bottle was put aside and knocked it
+over; POUR keeps x at 0.28 or more. (Raising the start to the bound instead squeezed the whole motion
+towards the glass, and the jet missed it.)
 
 Pouring. `max_tilt` (degrees) caps the rotation away from the starting orientation: the motion is
 followed (eased to rest) until it reaches that tilt, holds there `hold` seconds, and goes back the way
@@ -69,6 +71,7 @@ from .trajectory import min_jerk
 DT = 0.01
 EVENT_MIN_CHANGE = 100   # vendor units: a smaller change of the gripper profile is no gripper event
 TILT_REST = np.radians(3.0)
+RAMP = 25    # samples over which a motion started part way (start_min) gathers pace from rest
 START_TOLERANCE = (0.005, np.radians(1.0))  # m, rad: a motion starting further from the arm is moved to first
 
 log = logging.getLogger("skills.nodes")
@@ -178,6 +181,27 @@ def limit_tilt(position: np.ndarray, rotations: Rotation, max_tilt: float | None
             Rotation.concatenate([rotations[head], tip[1], blend_r, back[1], rotations[tail]]))
 
 
+def within_bounds(position: np.ndarray, rotations: Rotation, bound: np.ndarray,
+                  event: int | None = None) -> tuple[np.ndarray, Rotation, int | None]:
+    """The motion from its first sample with every coordinate at `bound` or more, gathering pace there
+    from rest (over RAMP samples of it), and where sample `event` is in it. What is left out is the way
+    from a start that the bound forbids; the rest stays where it was generated. Raising the start to the
+    bound instead squeezed the motion towards its end: a pour over a glass near the robot tipped the
+    bottle 3.3 cm too far on, and the jet missed the glass (level 2, seed 3007)."""
+    inside = np.flatnonzero(np.all(position >= bound, axis=1))
+    if not len(inside):
+        raise NodeFailure(f"the motion never comes within start_min {np.round(bound, 3).tolist()}")
+    k = int(inside[0])
+    if k == 0:
+        return position, rotations, event
+    if event is not None and event < k:
+        raise NodeFailure(f"start_min {np.round(bound, 3).tolist()} leaves out the motion's gripper event")
+    j = min(k + RAMP, len(position) - 1)
+    s = np.concatenate([_ease_in(k, j), np.arange(j + 1, len(position))])
+    position, rotations = _resample(position, rotations, s)
+    return position, rotations, None if event is None else int(np.searchsorted(s, event))
+
+
 def near(a, b) -> bool:
     """Whether two poses (position, quaternion) are within START_TOLERANCE of each other."""
     angle = (Rotation.from_quat(a[1]) * Rotation.from_quat(b[1]).inv()).magnitude()
@@ -223,8 +247,9 @@ def _bounds(value) -> np.ndarray:
     Param("relative_start", "boolean", default=False,
           doc="start where the demonstrations started relative to their end (the arm moves there first, the "
               "tool's orientation kept): the learned motion moved to the goal, not stretched; not with `start`"),
-    Param("start_min", "array", doc="[x, y, z] m, base frame (null: no bound): the start's coordinates are "
-                                    "kept at these values or more (clear of what stands nearer)"),
+    Param("start_min", "array", doc="[x, y, z] m, base frame (null: no bound): the motion starts at its first "
+                                    "pose with every coordinate at these values or more (clear of what stands "
+                                    "nearer), the way there left out"),
     Param("anchor", "string", default="event", choices=("event", "end"),
           doc="what `goal` names: the gripper event (falls back to the end without one) or the end"),
     Param("duration_scale", "number", default=1.0, minimum=0.05, doc="duration relative to the demonstrations'"),
@@ -315,8 +340,6 @@ def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
     if r.relative_start:
         span = r.model.default_goal.position - r.model.default_start.position
         start = ((r.model.default_goal.position if end is None else end[0]) - span, r.start[1])
-    if r.start_min is not None:
-        start = (np.maximum(start[0], r.start_min), start[1])
     traj = r.model.generate(start=start, goal=end, duration=r.duration, dt=DT)
     position, rotations = traj.position, Rotation.from_quat(traj.orientation)
     event = gripper_event(traj.gripper) if displacement is not None or r.goal is None else None
@@ -327,6 +350,9 @@ def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
         raise NodeFailure("max_tilt and hold apply to skills without a gripper event (pouring)")
     if r.max_tilt is not None or r.hold > 0:
         position, rotations = limit_tilt(position, rotations, r.max_tilt, r.hold)
+    if r.start_min is not None:
+        position, rotations, k = within_bounds(position, rotations, r.start_min, None if event is None else event[0])
+        event = None if event is None else (k, event[1])
     t = DT * np.arange(len(position))
     limits = r.robot.limits
     if event is None:

@@ -105,7 +105,11 @@ subtrees:
           - SubTree: {ref: HOME}
 
   LOCATE_GLASS:
-    description: Locates the glass's position from its own view, or the table's if it is hidden.
+    description: >
+      Locates the glass's position from its own view, or the table's if it is hidden; its height from
+      the glossary (it stands on the table): the pour passes the held bottle 1 to 2 cm over the rim,
+      and a tag's height on the round glass was 7 mm low at level 2 (seed 3007: the bottle pushed the
+      glass over).
     ports:
       out: {required: true}
     root:
@@ -116,11 +120,11 @@ subtrees:
           - Sequence:
               children:
                 - SubTree: {ref: LOOK, view: glass}
-                - LocateObject: {object: glass, out: "{out}", grasp: position}
+                - LocateObject: {object: glass, out: "{out}", grasp: position, on_table: true}
           - Sequence:
               children:
                 - SubTree: {ref: LOOK, view: table}
-                - LocateObject: {object: glass, out: "{out}", grasp: position}
+                - LocateObject: {object: glass, out: "{out}", grasp: position, on_table: true}
 
   LOOK_INTO_GLASS:
     description: >
@@ -192,8 +196,9 @@ subtrees:
     description: >
       Runs the learned pour over `glass_at` (the glass's position): it ends 15 cm over the glass (the
       demonstrated end, moved 2.5 cm against the jet), starts where the demonstrations started
-      relative to their end (the held bottle is first moved there: `relative_start`; x at least 0.28,
-      clear of the spot `aside`), so that every method tips the bottle where it was shown to, and tips
+      relative to their end (`relative_start`; for a glass near the robot, where the motion first is
+      at x 0.28 or more, clear of the spot `aside`: the held bottle is first moved there), so that
+      every method tips the bottle where it was shown to, and tips
       it at most `tilt` degrees, which sets how much flows out.
     ports:
       glass_at: {required: true}

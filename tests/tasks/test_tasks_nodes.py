@@ -232,11 +232,18 @@ def test_a_relative_start_moves_the_demonstrated_pour_to_the_glass():
         assert np.allclose(path.orientation[0], held) or np.allclose(path.orientation[0], -held)
         shapes.append(path.position - path.position[-1])
     assert len(shapes[0]) == len(shapes[1]) and np.abs(shapes[0] - shapes[1]).max() < 1e-6
-    # start_min keeps the start clear of what stands nearer the robot (the bottle put aside)
-    request = Request(Robot(), model, here, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
-                      relative_start=True, start_min=np.array([0.40, -np.inf, -np.inf]))
-    first = generate(request)[0][0].position[0]
-    assert first[0] == pytest.approx(0.40) and np.allclose(first[1:], (end[0] - span)[1:])
+    # start_min keeps the start clear of what stands nearer the robot (the bottle put aside): the motion
+    # starts where it first is within the bound, from rest, and the rest of it is the motion generated
+    # (raising the start to the bound squeezed the pour towards the glass: 3.3 cm too far on, level 2)
+    free = generate(Request(Robot(), model, here, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
+                            relative_start=True))[0][0]
+    bounded = generate(Request(Robot(), model, here, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
+                               relative_start=True, start_min=np.array([0.40, -np.inf, -np.inf])))[0][0]
+    assert free.position[0][0] < 0.40 <= bounded.position[0][0] < 0.405
+    assert np.linalg.norm(bounded.position[1] - bounded.position[0]) < 1e-4           # from rest
+    off_path = [np.linalg.norm(free.position - p, axis=1).min() for p in bounded.position]
+    assert max(off_path) < 1e-3 and np.allclose(bounded.position[-1], end[0])
+    assert len(bounded.position) < len(free.position)
 
 
 @pytest.mark.parametrize("value", [[0.4, None], "0.4", [0.4, "x", None], None])
