@@ -273,16 +273,12 @@ class ObjectAt(_Looking):
             obj = vision.locate(self.p("object"), float(self.p("max_age")))
         except VisionError:
             return False
-        self._off = float(np.linalg.norm(obj.position[:2] - self._wanted()[:2])) if self._placed() else 0.0
+        self._off = float(np.linalg.norm(obj.position[:2] - self._wanted()[:2])) if self.given("at") else 0.0
         self._seen = np.round(obj.position, 3).tolist()
         self._tilt = float(obj.tilt)
-        where = f", {1000 * self._off:.0f} mm from where it was put" if self._placed() else ""
+        where = f", {1000 * self._off:.0f} mm from where it was put" if self.given("at") else ""
         self.feedback_message = f"{self.p('object')} seen at {self._seen}{where}, tilted {self._tilt:.0f} deg"
         return self._off <= float(self.p("tolerance")) and not self._fallen()
-
-    def _placed(self) -> bool:
-        """Whether a place to check was given (`at` may be a reference to null: anywhere)."""
-        return self.has("at") and self.p("at") is not None
 
     def _wanted(self) -> np.ndarray:
         return _position(self.p("at"), "ObjectAt's at") + _position(self.p("offset"), "ObjectAt's offset")
@@ -295,7 +291,7 @@ class ObjectAt(_Looking):
         try:
             vision.locate(name, float(self.p("max_age")))
         except VisionError as exc:
-            return f"{name} not {'where it was put' if self._placed() else 'seen standing'}: {exc}"
+            return f"{name} not {'where it was put' if self.given('at') else 'seen standing'}: {exc}"
         if self._fallen():
             return (f"{name} fell over: its tags show it tilted {self._tilt:.0f} deg (at most "
                     f"{float(self.p('upright')):g} allowed), seen at {self._seen}")
@@ -392,15 +388,12 @@ class LiquidLevel(_Looking):
         if self.has("out"):
             self.write("out", held)
         self.feedback_message = f"the {self.p('container')} holds {held:g} ({1000 * reading.level:.0f} mm)"
-        return not self._checking() or self._poured_ok()
+        return not self.given("quantity") or self._poured_ok()
 
     def terminate(self, new_status: Status) -> None:
         if getattr(self, "_request", None) is not None:
             self._request.cancel()
             self._request = None
-
-    def _checking(self) -> bool:
-        return self.has("quantity") and self.p("quantity") is not None
 
     def _poured(self) -> float:
         """What was poured since `since`, in whole units: a quantity is counted in them (drops), and a

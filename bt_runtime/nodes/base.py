@@ -70,6 +70,11 @@ class NodeMixin:
         value = self.args.params.get(name)
         return value is not None and not (isinstance(value, Literal) and value.value is None)
 
+    def given(self, name: str) -> bool:
+        """True when the parameter was given and its value now is not null (a reference may name a null
+        entry: a subtree port left at its default)."""
+        return self.has(name) and self.p(name) is not None
+
     def now(self) -> float:
         return self.context.clock.now()
 

@@ -55,6 +55,7 @@ class Liquid:
         self.active: dict[int, float] = {}  # pool index -> emission time
         for i in range(len(self.drops)):
             self._retire(i)
+        self._shown: int | None = None
         self._show_level()
 
     def tilt(self, bottle: str) -> float:
@@ -82,7 +83,11 @@ class Liquid:
         self._show_level()
 
     def _show_level(self) -> None:
-        """The surface geom from the glass's floor up to the level of `in_glass` drops (hidden when empty)."""
+        """The surface geom from the glass's floor up to the level of `in_glass` drops (hidden when empty);
+        written only when `in_glass` changed."""
+        if self.in_glass == self._shown:
+            return
+        self._shown = self.in_glass
         height = min(self.in_glass * LEVEL_PER_DROP, GLASS_HEIGHT - GLASS_FLOOR - 0.004)
         self.m.geom_size[self.surface, 1] = max(height / 2, 1e-4)
         self.m.geom_pos[self.surface, 2] = GLASS_FLOOR + height / 2
