@@ -127,7 +127,9 @@ subtrees:
       Takes the closed `bottle` (TAKE_SIDE by `pick_method`), lifts it over the other bottle, has the
       person uncork it at the handover pose, comes back the same way, pours `tilt` degrees' worth over
       the glass (located beforehand: `glass_at`) and gives the bottle back to the person, who corks it
-      and puts it away; then looks into the glass, which held `since`, and checks that `quantity` was
+      and puts it away, going there the same way again (straight from the pour to the person, the held
+      bottle swept the other bottle over: level 2, seed 3004); then looks into the glass, which held
+      `since`, and checks that `quantity` was
       poured (LIQUID_IN_GLASS, which writes what the glass holds to `holds`).
     ports:
       bottle: {required: true}
@@ -148,6 +150,7 @@ subtrees:
           - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", put_back: "{stood_at}", timeout: "{timeout}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
+          - MoveTo: {name: up over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{stood_at}", timeout: "{timeout}"}
           - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{holds}"}
 
