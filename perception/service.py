@@ -174,7 +174,9 @@ class VisionService(ObjectQueries):
     def measure(self, fn: Callable[[Frame], Any], after: float) -> Future:
         """`fn(frame)` of the first frame taken at or after `after` (camera clock) and processed from now on,
         as a Future (its exception if `fn` raises). It runs on the thread that processes that frame, so a
-        slow measurement (a depth image's, say) holds no tick; cancel the Future to drop the request."""
+        slow measurement (a depth image's, say) holds no tick; cancel the Future to drop the request.
+        VisionError at once if the vision thread has stopped (no frame would come)."""
+        self._raise_thread_error()
         request: Future = Future()
         with self._lock:
             self._requests.append((after, fn, request))
