@@ -9,6 +9,7 @@ simulated person). `make_xarm`: the real arm over xarm-python-sdk with wall-cloc
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from typing import Any
 
 from bt_runtime.argtypes import non_negative_number, positive_number
@@ -18,14 +19,49 @@ from bt_runtime.errors import UserError
 
 from .robot import Limits, RobotError
 
+EXECUTIONS = ("stream", "waypoints")  # how the xArm driver sends motions (drivers.xarm.robot)
+
 HUMAN_OPTIONS = ("sim", "refuse", "silent")  # the simulated person's modes (option `human`, drivers.sim.human)
 
 
+def add_limit_arguments(parser) -> None:
+    """The safety limits a user lowers on first contact with an arm (`--max-tcp-speed`, `--max-tcp-acc`):
+    options of every command that drives a robot, read by `limits_from`."""
+    group = parser.add_argument_group("safety limits (lower only; e.g. --max-tcp-speed 0.1 for a first run)")
+    default = Limits()
+    group.add_argument("--max-tcp-speed", type=positive_number, metavar="M/S",
+                       help=f"TCP speed limit (default {default.max_tcp_speed:g} m/s, the most allowed)")
+    group.add_argument("--max-tcp-acc", type=positive_number, metavar="M/S2",
+                       help=f"TCP acceleration limit (default {default.max_tcp_acc:g} m/s^2, the most allowed)")
+
+
+def limits_from(options: dict[str, Any]) -> Limits:
+    """The `Limits` with the `--max-tcp-*` options applied (each may only lower its default: UserError)."""
+    given, default = settings(options), Limits()
+    lowered = {}
+    for name in ("max_tcp_speed", "max_tcp_acc"):
+        value = given.get(name)
+        if value is None:
+            continue
+        if not 0 < float(value) <= getattr(default, name):
+            raise UserError(f"--{name.replace('_', '-')} {float(value):g}: must be above 0 and at most the default "
+                            f"{getattr(default, name):g} (limits can only be lowered)")
+        lowered[name] = float(value)
+    return replace(default, **lowered)
+
+
 def add_run_arguments(parser) -> None:
-    """`run`'s options for the xarm backend (`--ip`), the remote one (`--driver-timeout`), the sim backend's
-    randomised cell (`--randomize`) and its simulated person (`--human*`);
+    """`run`'s options for the xarm backend (`--ip`, `--execution`), the remote one (`--driver-timeout`), the
+    safety limits, the sim backend's randomised cell (`--randomize`) and its simulated person (`--human*`);
     they reach the backend and the service as options of the same names (`bt_runtime.backend.settings`)."""
     parser.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
+    parser.add_argument("--on-interrupt", choices=("fail", "ask"), default="fail",
+                        help="with --robot xarm, when someone else pauses or stops the arm mid-motion: fail the "
+                             "motion (default), or ask the operator (`bt-runtime hri`) to re-arm it and go on")
+    parser.add_argument("--execution", choices=EXECUTIONS,
+                        help="with --robot xarm: stream servo targets (default) or feed blended waypoints (the "
+                             "thesis' set_position post-processing)")
+    add_limit_arguments(parser)
     parser.add_argument("--driver-timeout", type=positive_number, metavar="S",
                         help="with --remote: fail commands and motions when the driver is silent this long "
                              "(default 0.5 s)")
@@ -40,7 +76,7 @@ def add_run_arguments(parser) -> None:
 
 
 def make_sim(options: dict[str, Any]) -> Backend:
-    """Options: seed (object placement; None = nominal), scene (name in drivers/sim/assets or .xml path),
+    """Options: seed (object placement; None = nominal), the safety limits (`limits_from`), scene (name in drivers/sim/assets or .xml path),
     headless (default True; False opens MuJoCo's passive viewer, which needs a display), randomize (a level
     0, 1, 2 or a scenario file: drivers/sim/randomize.py; the draw is the service "randomization")."""
     from .sim import SimCell, SimRobot, randomize
@@ -52,7 +88,7 @@ def make_sim(options: dict[str, Any]) -> Backend:
         randomize.apply(cell, scenario)
     except (FileNotFoundError, ValueError) as exc:
         raise UserError(f"cannot build the simulated cell: {exc}") from None
-    robot = SimRobot(cell)
+    robot = SimRobot(cell, limits_from(options))
     clock = SteppedClock()
     clock.add_stepper(cell.step)
     if options.get("headless", True) is False:
@@ -70,23 +106,30 @@ def _viewer(cell):
 
 
 def make_xarm(options: dict[str, Any]) -> Backend:
-    """Options: ip (required). A missing SDK or an unreachable arm is a UserError. Unless a camera is
+    """Options: ip (required), execution ("stream" or "waypoints"), the safety limits (`limits_from`). A missing SDK or an unreachable arm is a UserError. Unless a camera is
     configured in this process (option or env BT_RUNTIME_CAMERA, see perception.provider), the backend
     joins the bus (service "bus", bus options as `add_bus_arguments` names them): vision then comes from
     whoever publishes it there (`bt-runtime serve vision` beside the camera, or `xarm-emulator --vision`)."""
-    ip = settings(options).get("ip")
+    given = settings(options)
+    ip = given.get("ip")
     if not ip:
         raise UserError("the xarm backend needs the arm's address: --ip IP")
+    limits = limits_from(options)
     try:
         from .xarm.robot import XArmRobot
     except ImportError as exc:
         raise UserError(f"the xarm backend needs xarm-python-sdk (pip install 'bt-runtime[real]'): {exc}") from None
     try:
-        robot = XArmRobot(str(ip), Limits())
+        robot = XArmRobot(str(ip), limits, execution=given.get("execution") or EXECUTIONS[0])
     except (RobotError, OSError, ConnectionError) as exc:
         raise UserError(f"cannot reach the xArm at {ip}: {exc}") from None
+    services: dict[str, Any] = {"robot": robot}
+    if given.get("on_interrupt") == "ask":
+        from .rearm import OperatorReArm
+
+        services["rearm"] = OperatorReArm()
     if options.get("camera") or os.environ.get("BT_RUNTIME_CAMERA"):
-        return Backend(WallClock(), {"robot": robot})
+        return Backend(WallClock(), services)
     from bt_runtime.bus import Bus, BusConfig  # zenoh only for vision over the bus
 
     try:
@@ -94,4 +137,4 @@ def make_xarm(options: dict[str, Any]) -> Backend:
     except BaseException:
         robot.close()
         raise
-    return Backend(WallClock(), {"bus": bus, "robot": robot})  # closed last added first: the arm first
+    return Backend(WallClock(), {"bus": bus, **services})  # closed last added first: the arm first

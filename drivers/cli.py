@@ -12,7 +12,7 @@ from bt_runtime.backend import make_backend
 from bt_runtime.bus_cli import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
 from bt_runtime.errors import UserError
 
-from .backend import add_run_arguments
+from .backend import EXECUTIONS, add_limit_arguments, add_run_arguments
 
 
 def register(subparsers) -> None:
@@ -32,6 +32,7 @@ def register(subparsers) -> None:
     source.add_argument("--sim", action="store_true", help="the MuJoCo cell with the scripted teacher (default)")
     source.add_argument("--robot", choices=["xarm"], help="the real arm in free drive")
     p.add_argument("--ip", help="the xArm's address (with --robot xarm)")
+    add_limit_arguments(p)
     p.set_defaults(func=_record)
 
 
@@ -50,7 +51,7 @@ def _record(args) -> int:
         raise UserError(f"record: --out {args.out}: cannot create the folder: {exc.strerror or exc}") from None
     if args.robot == "xarm":
         from .backend import make_xarm
-        robot = make_xarm({"ip": args.ip}).services["robot"]
+        robot = make_xarm({"ip": args.ip, "args": args}).services["robot"]
         try:
             out = Path(args.out) / f"{args.skill}_{len(list(Path(args.out).glob('*.csv'))):03d}.csv"
             recorder.record_robot(robot, out, args.rate)
@@ -70,6 +71,9 @@ def _register_serve(what) -> None:
     p.add_argument("--sim", action="store_true", help="the MuJoCo cell, stepped in real time")
     p.add_argument("--robot", choices=("xarm",), help="a real robot (with --ip)")
     p.add_argument("--ip", help="the xArm controller's address")
+    p.add_argument("--execution", choices=EXECUTIONS,
+                   help="with --robot xarm: stream servo targets (default) or feed blended waypoints")
+    add_limit_arguments(p)
     p.add_argument("--rate", type=positive_number, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
     p.add_argument("--watchdog", type=positive_number, metavar="S",
                    help="stop the arm when the commanding runner is silent this long (default drivers.remote."
@@ -103,7 +107,8 @@ def _serve_driver(args: argparse.Namespace) -> int:
         from bt_runtime.mcap_recorder import check_record_path
 
         check_record_path(args.record)
-    backend = make_backend("sim" if args.sim else "xarm", {"seed": args.seed, "ip": args.ip, "headless": True})
+    backend = make_backend("sim" if args.sim else "xarm", {"seed": args.seed, "ip": args.ip, "headless": True,
+                                                            "args": args})
     stopping = stop_on_sigterm()
     step = backend.clock.wait if args.sim else None  # the stepped clock steps the simulation, paced to wall time
     vision = recorder = None

@@ -160,7 +160,7 @@ def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -
         q = kinematics.ik_path(path.position, path.orientation, q_start)
     except kinematics.UnsolvedSample as exc:
         raise TrajectoryRefused(f"sample {exc.sample} (t = {path.t[exc.sample]:.3f} s): {exc}") from None
-    problem = kinematics.joint_problem(q, limits.singularity_margin)
+    problem = kinematics.joint_problem(q, limits.singularity_margin, limits.joint_limits)
     if problem:
         i, what = problem
         raise TrajectoryRefused(f"sample {i} (t = {path.t[i]:.3f} s): {what}")

@@ -126,11 +126,13 @@ def jacobian(q) -> np.ndarray:
     return _jacobian(_frames(_as_joints(q)[None]))[0]
 
 
-def joint_problem(q: np.ndarray, margin: float) -> tuple[int, str] | None:
-    """The first row of joint vectors `q` (N, 6) outside the vendor's joint limits or within `margin`
-    (rad) of a singularity (wrist, elbow, shoulder), and what is wrong with it; None if every row is fine."""
+def joint_problem(q: np.ndarray, margin: float, joint_limits=None) -> tuple[int, str] | None:
+    """The first row of joint vectors `q` (N, 6) outside the joint limits (`joint_limits` (6, 2) rad, by
+    default the vendor's JOINT_LIMITS) or within `margin` (rad) of a singularity (wrist, elbow, shoulder),
+    and what is wrong with it; None if every row is fine."""
     q = np.asarray(q, dtype=float).reshape(-1, 6)
-    lo, hi = JOINT_LIMITS[:, 0] - 1e-9, JOINT_LIMITS[:, 1] + 1e-9
+    limits = JOINT_LIMITS if joint_limits is None else np.asarray(joint_limits, dtype=float).reshape(6, 2)
+    lo, hi = limits[:, 0] - 1e-9, limits[:, 1] + 1e-9
     wrist = np.abs(np.arctan2(np.sin(q[:, 4]), np.cos(q[:, 4])))
     elbow = np.abs(np.arctan2(np.sin(q[:, 2] - ELBOW_STRAIGHT), np.cos(q[:, 2] - ELBOW_STRAIGHT)))
     radius = np.hypot(*_frames(q)[:, 4, :2, 3].T)
@@ -142,7 +144,7 @@ def joint_problem(q: np.ndarray, margin: float) -> tuple[int, str] | None:
     if outside[i].any():
         j = int(np.argmax(outside[i]))
         return i, (f"joint{j + 1} = {np.degrees(q[i, j]):.1f} deg outside "
-                   f"[{np.degrees(JOINT_LIMITS[j, 0]):.0f}, {np.degrees(JOINT_LIMITS[j, 1]):.0f}] deg")
+                   f"[{np.degrees(limits[j, 0]):.1f}, {np.degrees(limits[j, 1]):.1f}] deg")
     if wrist[i] < margin:
         return i, f"wrist singularity: |joint5| = {abs(q[i, 4]):.3f} rad < margin {margin:.3f}"
     if elbow[i] < margin:

@@ -19,6 +19,7 @@ import weakref
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from py_trees.common import Status
@@ -28,8 +29,11 @@ from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param
 
 from . import gripper
-from .execution import TOLERANCE, TcpTrajectory, check_trajectory, plan_move, retime
+from .execution import TOLERANCE, TcpTrajectory, as_path, check_trajectory, plan_move, retime
 from .robot import Motion, RobotError, TrajectoryRefused
+
+if TYPE_CHECKING:
+    from .rearm import OperatorRequest
 
 __all__ = ["GRIPPER_OPEN", "POSE_OFFSET", "TOLERANCE", "MotionLeaf", "TcpTrajectory", "Step", "TrajectoryRefused", "check_trajectory",
            "closing_for", "command_gripper", "commanded_pose", "gripper_step", "last_gripper_command",
@@ -116,15 +120,32 @@ def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Call
 class Step:
     """One motion of a MotionLeaf. `prepare()` plans and checks it from where the arm is when the step
     before has ended, moving nothing (in real time it runs in the planner thread); it returns the
-    function that starts it, called on the tick thread."""
+    function that starts it, called on the tick thread. `resume(progress)`: the steps that finish it from
+    where the arm is after an interruption at `progress` (None: the step again, from there)."""
 
     label: str
     prepare: Callable[[], Callable[[], Motion]]
+    resume: Callable[[float], list[Step]] | None = None
+
+
+RESUME_WINDOW = 0.1  # a resumed trajectory goes on from the sample nearest the arm at least this much before `progress`
 
 
 def trajectory_step(label: str, robot, trajectory) -> Step:
-    """Execute `trajectory`, prepared (checked, solved) by the driver ahead of its start."""
-    return Step(label, lambda: robot.prepare(trajectory).start)
+    """Execute `trajectory`, prepared (checked, solved) by the driver ahead of its start; resumed from the
+    sample nearest the arm (not before the interruption's progress, less RESUME_WINDOW: a path that
+    passes a point twice, a shake, goes on from the later pass), after a straight move back onto it."""
+    def resume(progress: float) -> list[Step]:
+        path = as_path(trajectory)
+        here, _ = commanded_pose(robot)
+        share = (path.t - path.t[0]) / max(path.duration, 1e-9)
+        candidates = np.nonzero(share >= progress - RESUME_WINDOW)[0][:-1]   # leave at least two samples
+        k = int(candidates[np.argmin(np.linalg.norm(path.position[candidates] - here, axis=1))])
+        rest = TcpTrajectory(path.t[k:] - path.t[k], path.position[k:], path.orientation[k:],
+                             None if path.gripper is None else path.gripper[k:])
+        return [move_step(f"{label}: back onto its path", robot, rest.position[0], rest.orientation[0]),
+                trajectory_step(label, robot, rest)]
+    return Step(label, lambda: robot.prepare(trajectory).start, resume)
 
 
 def move_step(label: str, robot, position, orientation, speed=None, acc=None) -> Step:
@@ -163,6 +184,7 @@ class MotionLeaf(Leaf):
         self._pending: Future | None = None
         self._starting = False
         self._index = -1
+        self._operator: OperatorRequest | None = None
         self.progress = 0.0
         self.feedback_message = "planning"
         compute = self.plan()
@@ -199,6 +221,8 @@ class MotionLeaf(Leaf):
         return True
 
     def update(self) -> Status:
+        if self._operator is not None and not self._operator_done():
+            return Status.RUNNING
         while self._ready():
             motion = self._motion
             n = len(self._steps)
@@ -206,6 +230,8 @@ class MotionLeaf(Leaf):
                 self.progress = (self._index + motion.progress) / n
                 self.feedback_message = f"{self._label}: {10 * int(10 * motion.progress)}%" + (  # 10% steps
                     f" (step {self._index + 1} of {n})" if n > 1 else "")
+                return Status.RUNNING
+            if motion.status == "interrupted" and self._ask_operator(motion):
                 return Status.RUNNING
             if motion.status != "done":
                 raise NodeFailure(f"{self._label} {motion.status}" + (f": {motion.error}" if motion.error else ""))
@@ -218,7 +244,39 @@ class MotionLeaf(Leaf):
             self._prepare(lambda steps=self._steps, step=step: (steps, step.prepare()))
         return Status.RUNNING
 
+    def _ask_operator(self, motion: Motion) -> bool:
+        """The arm stopped obeying mid-step: with an operator to re-arm it (service "rearm", `run
+        --on-interrupt ask`), ask, and resume the step once re-armed; False: the node fails."""
+        rearm = self.context.services.get("rearm")
+        if rearm is None:
+            return False
+        self._operator = rearm.ask(self.context, self.robot(), motion.error or "the arm was interrupted", self.name)
+        self._resume_at = (self._index, motion.progress)
+        self.feedback_message = self._operator.waiting_for()
+        return True
+
+    def _operator_done(self) -> bool:
+        """Whether the operator has re-armed the arm (the interrupted step is then prepared again, resumed
+        from where the arm is); NodeFailure when they refused."""
+        operator = self._operator
+        self.feedback_message = operator.waiting_for()
+        if not operator.rearmed():
+            return False
+        self._operator = None
+        index, progress = self._resume_at
+        step = self._steps[index]
+        resumed = step.resume(progress) if step.resume is not None else [step]
+        self._steps = [*self._steps[:index], *resumed, *self._steps[index + 1:]]
+        self._index = index - 1
+        self.feedback_message = f"{resumed[0].label}: planning"
+        self._prepare(lambda steps=self._steps, first=resumed[0]: (steps, first.prepare()))
+        return True
+
     def terminate(self, new_status: Status) -> None:
+        operator = getattr(self, "_operator", None)
+        if operator is not None:
+            operator.withdraw(f"{self.name} was halted")
+            self._operator = None
         pending, motion = getattr(self, "_pending", None), getattr(self, "_motion", None)
         if pending is not None:
             pending.cancel()   # a step still being prepared only computes: nothing has moved for it

@@ -50,6 +50,11 @@ STALE_S = 0.4                  # a driver whose state is older than this is take
 _ERRORS = {"TrajectoryRefused": TrajectoryRefused, "RobotError": RobotError}
 
 
+def _tuples(value: Any) -> Any:
+    """A JSON value with its lists as tuples (what the frozen `Limits` holds: ranges of ranges too)."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
 def _trajectory_args(trajectory: Any) -> dict[str, Any]:
     args = {name: np.asarray(getattr(trajectory, name), float).tolist() for name in ("t", "position", "orientation")}
     gripper = getattr(trajectory, "gripper", None)
@@ -295,8 +300,7 @@ class RemoteRobot(Robot):
         self._presence = bus.watch_presence(bus.keys.driver_alive, self._on_presence)
         self._closed = False
         self._holding: Any = None  # this client's liveliness token while it holds the lease
-        self.limits = Limits(**{k: tuple(v) if isinstance(v, list) else v
-                                for k, v in self._command("limits").items()})
+        self.limits = Limits(**{k: _tuples(v) for k, v in self._command("limits").items()})
 
     def acquire(self) -> str:
         """Take the arm's lease (the driver refuses while another client holds it); its token."""

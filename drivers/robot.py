@@ -36,6 +36,16 @@ class TrajectoryRefused(RobotError):
     """A command that would leave the workspace, speed, acceleration or joint limits: nothing moved."""
 
 
+class Interrupted(RobotError):
+    """The arm stopped obeying this driver: someone else paused, stopped or reconfigured it, another
+    program commanded it, or the link to it was lost. `kind` says which; the driver holds the arm and
+    refuses motions until an operator re-arms it (`recover()`)."""
+
+    def __init__(self, message: str, kind: str):
+        super().__init__(message)
+        self.kind = kind
+
+
 @dataclass(frozen=True)
 class Limits:
     """The configured safety envelope; every command is checked against it before anything moves."""
@@ -49,6 +59,9 @@ class Limits:
     max_angular_acc: float = 8.0       # rad/s^2
     max_joint_speed: float = 2.14      # rad/s (MoveIt's figure for the xArm6)
     singularity_margin: float = 0.10   # rad: |joint5| and the elbow kept at least this far from 0
+    # rad, (low, high) per joint: the connected arm's own ranges (the xArm driver sets them from its serial
+    # number); None: the xArm6 ranges of `drivers.kinematics.JOINT_LIMITS`
+    joint_limits: tuple[tuple[float, float], ...] | None = None
 
 
 @dataclass
@@ -75,7 +88,8 @@ class TrajectoryLike(Protocol):
 
 @dataclass
 class Motion:
-    """Progress of one command. `status` is "running", "done", "stopped" or "error"."""
+    """Progress of one command. `status` is "running", "done", "stopped", "error" or "interrupted" (the
+    arm stopped obeying this driver: `Interrupted`)."""
 
     status: str = "running"
     progress: float = 0.0
@@ -191,6 +205,11 @@ class Robot(ABC):
     @abstractmethod
     def gripper(self, position: float) -> Motion:
         """Command the gripper (0 closed .. 850 open); returns at once."""
+
+    def recover(self) -> None:
+        """The operator's re-arm after an error or an interruption (`Interrupted`); a driver whose arm is
+        never interrupted has nothing to re-arm."""
+        raise RobotError(f"{type(self).__name__} has nothing to re-arm: it is never interrupted")
 
     def close(self) -> None:
         """Stop and release the connection."""

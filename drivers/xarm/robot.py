@@ -1,31 +1,40 @@
 """The real xArm6 with its gripper over xarm-python-sdk (the optional extra `real`).
 
-SI units stop at this module's edge: the SDK gets millimetres and degrees. At connect the driver reads
-the controller afresh (pose, joints, error, state: the SDK's properties are caches filled by reports),
-refuses an arm that is moving or outside the workspace box, leaves an arm in error alone (`recover()`
-arms it), and otherwise sets the gripper's TCP offset and payload, the collision sensitivity and the
-controller's own safety boundary (reduced TCP boundary, reduced TCP and joint speeds, fence mode) from
-the same `Limits` the trajectories are checked against, so the controller refuses what the software
-checks would have refused. The reduced TCP speed is REDUCED_SPEED_MARGIN times the streamed one: the
-controller's servo speed error (C60) is computed from command arrival times, which jitter.
+SI units stop at this package's edge: the SDK gets millimetres and degrees. This module keeps the
+connection, the controller's configuration, its health and state, and where motions start; how a
+motion is sent is one of two strategies chosen once, `ServoStream` (`stream.py`, mode 1, the default)
+or `WaypointFeed` (`feed.py`, mode 0, the thesis' blended waypoints); the gripper has its own thread
+(`gripper_worker.py`).
 
-State comes from the 100 Hz report (`report_type="real"`); it carries no error codes, so a health thread
-polls them at HEALTH_HZ. Every trajectory is checked before anything moves (`drivers.execution`) and
-starts from the pose the last motion commanded, confirmed by a fresh synchronous read (a stale report,
-an arm that has not settled or was moved refuses the motion). Then one of two ways:
+At connect the driver reads the controller afresh (pose, joints, error, state: the SDK's properties are
+caches filled by reports), refuses an arm that is moving, paused or outside the workspace box (judged
+from its joints, whatever TCP offset the controller has stored), leaves an arm in error alone
+(`recover()` arms it) and otherwise arms it:
 
-- `execution="stream"` (the default): resampled every 1/rate_hz (100 to 250 Hz) and streamed with
-  `set_servo_cartesian` in mode 1 from a thread paced by wall time; a late thread slows the motion rather
-  than skipping samples, so each step stays as small as planned. `stop()` streams a jerk-limited
-  deceleration from the last sent sample.
-- `execution="waypoints"`: the thesis' post-processing (`drivers.xarm.waypoints`) into blended
-  `set_position` commands in mode 0, fed while the controller's command cache holds fewer than
-  `max_queued`; `stop()` pauses (state 3, the controller decelerates), then discards the queue.
+1. motion enabled, the configuration that resets the controller written first, each reset waited out:
+   collision sensitivity (at rest in state 4, where the SDK's own wait returns at once), then in mode 0
+   and ready the payload and the TCP offset (a vendor maintainer: "collision sensitivity, operation
+   mode, payload or TCP offset modification will trigger a system reset ... going to mode 0 and
+   setting state to 5", xArm-Python-SDK issue #107);
+2. the controller's own safety boundary from the same `Limits` the trajectories are checked against
+   (reduced TCP boundary, reduced TCP and joint speeds with a margin, fence mode), its self-collision
+   detection with the gripper's model, the gripper;
+3. the execution's mode, confirmed by fresh reads; then the reported TCP is checked against the
+   gripper's TCP computed from the joints (a wrong offset is refused).
 
-A motion that fails for any reason stops the arm (the queue is flushed, a stream brakes), and so does
-the process exiting without `close()` (an atexit hook). Gripper I/O (RS-485 round trips through the
-controller) runs in its own thread and, while a stream runs, only in the slot right after a servo
-command, so it never delays one.
+Interruptions. The controller serves several clients and obeys a safeguard input and the pendant, so
+the arm can stop obeying this driver at any time. Every 100 Hz report is judged: a pause (state 3), a
+stop (4 or 6, when it is no controller error), a reset (5), another mode, or a pose that none of the
+driver's recent targets explains (another commander) that the driver did not cause ends the running
+motion at once ("interrupted", naming the cause), latches the interruption in `state().error`, and
+refuses motions until `recover()`: the driver never re-arms an arm someone else stopped. A pause in
+servo mode is answered by sending the measured pose as the latest target, so that a resume by anyone
+moves nothing (the controller goes at once to the latest target it received: xArm-Python-SDK issue #80);
+another commander is answered with a stop (state 4). No report for LINK_LOST_S is a lost link.
+
+The API is built with `check_is_pause=False`: the SDK's own pause wait (`wait_until_not_pause`) has no
+timeout and is woken only by this process's own `set_state` with the 100 Hz report, so a gripper call
+during someone else's pause blocked until then; pauses are the driver's business here.
 """
 
 from __future__ import annotations
@@ -34,21 +43,33 @@ import atexit
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
 from .. import gripper, kinematics
-from ..execution import TcpTrajectory, as_path, check_trajectory, plan_move, retime, stop_path
-from ..robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
+from ..execution import TcpTrajectory, as_path, plan_move
+from ..robot import (
+    Interrupted,
+    Limits,
+    Motion,
+    Robot,
+    RobotError,
+    RobotState,
+    TrajectoryLike,
+    TrajectoryRefused,
+)
+from .arm_model import arm_limits, reduced_joint_speed
 from .errors import check, controller_error, describe_error, describe_warning, sdk_code
-from .gripper_worker import GripperFollower, GripperWorker, gripper_reply
+from .gripper_worker import GripperWorker, gripper_reply
 from .sdk import MOVING_STATES, Mode, State
-from .waypoints import Waypoint, quat_from_rpy_degrees, rpy_degrees, to_waypoints
+from .units import from_sdk_pose, to_sdk_poses
 
 log = logging.getLogger("drivers.xarm")
 
@@ -58,17 +79,32 @@ MAX_QUEUED = 32               # set_position commands kept in the controller's c
 START_TOLERANCE = (0.002, 0.02)   # m, rad: a trajectory must start this close to the arm (one servo step)
 SETTLE_S = 0.5                # a motion waits this long for the arm to settle on the last commanded pose
 REPORT_MAX_AGE = 0.1          # s: a newer report than this is needed to start a motion
+LINK_LOST_S = 0.2             # no report for this long (100 Hz expected): the link is lost
 HEALTH_HZ = 20.0              # error/warning poll (the 100 Hz report does not carry them)
-LINK_CHECK_S = 0.02           # how often the connection is checked
+WATCH_S = 0.005               # how often the link is checked
 SDK_TIMEOUT_S = 1.0           # the SDK waits this long for a reply (its default is 2 s)
+RESET_WAIT_S = 0.5            # how long a configuration write's reset (state 5) is waited for
+HOLD_CHECK_S = 0.1            # after arming, the state must stay ready this long (a late reset shows)
+OWN_GRACE_S = 0.05            # reports this soon after the driver's own state change are not judged
+FOREIGN_GAP_M = 0.004         # the reported TCP this far from every recent target: another commander
+RECENT_TARGETS = 24           # targets a report is compared with (160 ms at 150 Hz)
+TCP_CHECK_M = 0.005           # the reported TCP and the gripper's TCP from the joints may differ this much
 REDUCED_SPEED_MARGIN = 1.5    # controller's reduced TCP speed = this x Limits.max_tcp_speed
 GRIPPER_MASS_KG = 0.82        # UFACTORY xArm Gripper (datasheet figure; check it on the real tool)
 GRIPPER_COG_MM = (0.0, 0.0, 48.0)
 COLLISION_SENSITIVITY = 3     # the controller's default, set explicitly
+TOOL_MODEL_XARM_GRIPPER = 1   # `set_collision_tool_model(1)`: the xArm Gripper in the self-collision model
 GRIPPER_SPEED = 3000          # r/min
 POLL_S = 0.005
 DEFAULT_LIMITS = Limits()  # frozen, so one shared default is safe
 JOIN_TIMEOUT_S = 3.0
+
+# interruption kinds (`Interrupted.kind`)
+PAUSED, STOPPED, RECONFIGURED, FOREIGN, LINK = "paused", "stopped", "reconfigured", "foreign", "link"
+_STOPPED_BY_SOMEONE = ("the xArm was stopped by someone else (state 4: a stop input, xArm Studio, the pendant or "
+                       "another program): its commands were dropped")
+NOT_READY = 9                 # the SDK's code for a command refused in a state not ready to move
+_HOW_TO_GO_ON = "when the cell is safe, re-arm it (recover(); a tree run: --on-interrupt ask, docs/xarm.md)"
 
 
 def _sdk_factory(ip: str):
@@ -77,24 +113,21 @@ def _sdk_factory(ip: str):
     except ImportError:
         raise UserError(f"cannot drive the xArm at {ip}: xarm-python-sdk is not installed "
                         "(pip install 'bt-runtime[real]')") from None
-    return XArmAPI(ip, is_radian=False, report_type="real")
+    return XArmAPI(ip, is_radian=False, report_type="real", check_is_pause=False)
 
 
-def to_sdk_poses(position: np.ndarray, orientation: np.ndarray) -> np.ndarray:
-    """TCP poses (N, 3) m and (N, 4) xyzw to the SDK's (N, 6) x, y, z mm and roll, pitch, yaw degrees."""
-    return np.hstack([1000.0 * np.atleast_2d(position), np.atleast_2d(rpy_degrees(orientation))])
-
-
-def from_sdk_pose(pose, is_radian: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """The SDK's [x, y, z, roll, pitch, yaw] (mm, degrees unless `is_radian`) to (m, xyzw)."""
-    rpy = np.asarray(pose[3:6], dtype=float)
-    return np.asarray(pose[:3], dtype=float) / 1000.0, quat_from_rpy_degrees(np.degrees(rpy) if is_radian else rpy)
-
-
-def _pose_gap(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+def pose_gap(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
     """Distance (m) and angle (rad) between two poses (position, xyzw)."""
     turn = (Rotation.from_quat(a[1]).inv() * Rotation.from_quat(b[1])).magnitude()
     return float(np.linalg.norm(np.asarray(a[0]) - np.asarray(b[0]))), float(turn)
+
+
+@dataclass(frozen=True)
+class Interruption:
+    """Why the arm stopped obeying this driver (latched until `recover()`)."""
+
+    kind: str
+    message: str
 
 
 class XArmRobot(Robot):
@@ -103,42 +136,59 @@ class XArmRobot(Robot):
     def __init__(self, ip: str, limits: Limits = DEFAULT_LIMITS, api_factory: Callable | None = None, *,
                  execution: str = STREAM, rate_hz: float = RATE_HZ, max_queued: int = MAX_QUEUED,
                  gripper_speed: float = GRIPPER_SPEED):
-        if execution not in (STREAM, WAYPOINTS):
+        from .feed import WaypointFeed
+        from .stream import ServoStream
+
+        strategies = {STREAM: ServoStream, WAYPOINTS: WaypointFeed}
+        if execution not in strategies:
             raise UserError(f"xArm execution must be '{STREAM}' or '{WAYPOINTS}', not {execution!r}")
         if not 100.0 <= rate_hz <= 250.0:
             raise UserError(f"xArm streaming rate must be 100 to 250 Hz, not {rate_hz}")
-        self.ip, self.limits, self.execution = ip, limits, execution
+        self.ip, self.execution = ip, execution
         self.dt = 1.0 / rate_hz
         self.max_queued = max_queued
         self.gripper_speed = gripper_speed
         self._lock = threading.Lock()
         self._t0 = time.monotonic()
-        self._cancel = threading.Event()
+        self.cancelled = threading.Event()
         self._closing = threading.Event()
+        self._check_health = threading.Event()  # wakes the health thread at once (a stop seen in a report)
         self._motion: Motion | None = None
         self._thread: threading.Thread | None = None
-        self._commanded: tuple[np.ndarray, np.ndarray] | None = None   # where the last motion left the arm
-        self._streaming = False
-        self._slot = threading.Event()          # set right after each servo command: side I/O goes then
+        self.commanded: tuple[np.ndarray, np.ndarray] | None = None   # where the arm was last commanded
+        self._targets: deque | None = deque(maxlen=RECENT_TARGETS)    # recent target positions; None: unknown
+        self.streaming = False
+        self.slot = threading.Event()          # set right after each servo command: side I/O goes then
         self._closed = False
+        self._armed = False                    # configured and obeying: reports are judged
+        self._interruption: Interruption | None = None
+        self._own = 0                          # the driver's own state changes in progress
+        self._own_until = 0.0
+        self._free_drive = False
         self._reports = 0
         self._report_time = -np.inf
-        self._gripper = 0.0
+        self._error_code = self._warn_code = 0
+        self.gripper_opening = 0.0
         self._api = self._open(ip, api_factory or _sdk_factory)
         try:
             self._api.set_timeout(SDK_TIMEOUT_S)
             self._rad = bool(getattr(self._api, "default_is_radian", False))
+            self.limits = arm_limits(limits, getattr(self._api, "axis", None), getattr(self._api, "device_type", None),
+                                     getattr(self._api, "sn", None), ip)
+            self._strategy = strategies[execution](self)
             self._read_initial()
             self._api.register_report_callback(self._on_report)
+            self.gripper_worker = GripperWorker(self)
             if self._error_code:
                 log.warning("the xArm at %s is in error %s: not arming it (fix the cause, then recover())",
                             ip, describe_error(self._error_code))
             else:
                 self._arm()
         except BaseException:
+            if hasattr(self, "gripper_worker"):
+                self.gripper_worker.close()
             self._api.disconnect()
             raise
-        self._gripper_worker = GripperWorker(self)
         for name, watch in (("xarm-health", self._poll_health), ("xarm-link", self._watch_link)):
             threading.Thread(target=watch, name=name, daemon=True).start()
         atexit.register(self.close)
@@ -159,8 +209,7 @@ class XArmRobot(Robot):
 
     def _read_initial(self) -> None:
         """Pose, joints, error and state read synchronously (the SDK's properties are not filled yet)."""
-        position, orientation = self._read_pose()
-        self._position, self._orientation = position, orientation
+        self._position, self._orientation = self._read_pose()
         self._joints = self._read_joints()
         self._read_health(required=True)
         code, state = self._api.get_state()
@@ -169,9 +218,13 @@ class XArmRobot(Robot):
         self._state, self._cmdnum = int(state), 0
         if self._state in MOVING_STATES:
             raise UserError(f"the xArm at {self.ip} is moving (another program commands it): stop it first")
+        if self._state == State.PAUSED:
+            raise UserError(f"the xArm at {self.ip} is paused (state 3: a safeguard input, the pendant, xArm Studio "
+                            "or another program): release the pause there, or stop the arm (state 4), then connect")
+        tcp, _ = kinematics.fk(self._joints)   # the gripper's TCP, whatever offset the controller has stored
         lo, hi = np.asarray(self.limits.workspace_min), np.asarray(self.limits.workspace_max)
-        if np.any(position < lo) or np.any(position > hi):
-            raise UserError(f"the xArm's TCP at {np.round(1000 * position).tolist()} mm is outside the workspace "
+        if np.any(tcp < lo) or np.any(tcp > hi):
+            raise UserError(f"the xArm's gripper TCP at {np.round(1000 * tcp).tolist()} mm is outside the workspace "
                             f"box {np.round(1000 * lo).tolist()} .. {np.round(1000 * hi).tolist()} mm: move it "
                             "inside by hand (manual mode) before connecting, or the controller's fence stops it")
 
@@ -198,31 +251,48 @@ class XArmRobot(Robot):
             raise UserError(f"the xArm at {self.ip} answers but reports no error state (SDK code {code})")
 
     def _arm(self) -> None:
-        """Configure the controller and enable it in the execution's mode (connect and recover)."""
-        if self._state == State.PAUSED:  # a paused arm blocks the SDK's set calls: drop its queue first
-            self._set_state(State.STOPPED)
-        self._configure()
-        self._enable(Mode.SERVO if self.execution == STREAM else Mode.POSITION)
-        # the payload is a queued command of the controller's: it needs the arm enabled and ready
-        self._check(self._api.set_tcp_load(GRIPPER_MASS_KG, list(GRIPPER_COG_MM)), "set_tcp_load")
+        """Configure the controller and enable it in the strategy's mode (connect and recover): the
+        settings that reset the controller first, each reset waited out, the mode last and confirmed."""
+        api = self._api
+        with self.own_change():
+            if api.warn_code:
+                api.clean_warn()
+            self._check(api.motion_enable(True), "motion_enable(True)")
+            self.set_state(State.STOPPED)   # drops whatever was queued, before anything is written
+            # in state 4 the SDK's wait before the write returns at once; the SDK then calls set_state(0) itself
+            self._check(api.set_collision_sensitivity(COLLISION_SENSITIVITY, wait=False), "set_collision_sensitivity")
+            self._wait_reset("set_collision_sensitivity")
+            for call, write in (
+                    ("set_tcp_load", lambda: api.set_tcp_load(GRIPPER_MASS_KG, list(GRIPPER_COG_MM), wait=False)),
+                    ("set_tcp_offset", lambda: api.set_tcp_offset([0, 0, 1000.0 * kinematics.TCP_OFFSET, 0, 0, 0],
+                                                                  is_radian=False, wait=False))):
+                self._switch(Mode.POSITION)   # the payload is a queued (motion) command: mode 0, ready
+                self._check(write(), call)
+                self._wait_reset(call)
+            self._configure()
+            self._switch(self._strategy.mode, hold=HOLD_CHECK_S)
+        self._check_tcp()
+        with self._lock:
+            self.commanded = (self._position.copy(), self._orientation.copy())
+            self._targets = deque([self.commanded[0]], maxlen=RECENT_TARGETS)
+            self._armed = True
 
     def _configure(self) -> None:
-        """TCP offset, collision sensitivity, the controller's safety boundary and reduced
-        speeds from `limits`, the gripper."""
+        """The controller's own safety boundary and reduced speeds from `limits`, its self-collision
+        detection, the gripper (none of these resets the controller)."""
         api, lim = self._api, self.limits
         lo, hi = 1000.0 * np.asarray(lim.workspace_min), 1000.0 * np.asarray(lim.workspace_max)
         boundary = [float(v) for v in (hi[0], lo[0], hi[1], lo[1], hi[2], lo[2])]
         steps = (
-            ("set_tcp_offset", lambda: api.set_tcp_offset([0, 0, 1000.0 * kinematics.TCP_OFFSET, 0, 0, 0],
-                                                          is_radian=False, wait=False)),
-            ("set_collision_sensitivity", lambda: api.set_collision_sensitivity(COLLISION_SENSITIVITY, wait=False)),
             ("set_reduced_tcp_boundary", lambda: api.set_reduced_tcp_boundary(boundary)),
             ("set_reduced_max_tcp_speed",
              lambda: api.set_reduced_max_tcp_speed(1000.0 * lim.max_tcp_speed * REDUCED_SPEED_MARGIN)),
-            ("set_reduced_max_joint_speed", lambda: api.set_reduced_max_joint_speed(lim.max_joint_speed,
+            ("set_reduced_max_joint_speed", lambda: api.set_reduced_max_joint_speed(reduced_joint_speed(lim),
                                                                                     is_radian=True)),
             ("set_reduced_mode", lambda: api.set_reduced_mode(True)),
             ("set_fence_mode", lambda: api.set_fence_mode(True)),
+            ("set_collision_tool_model", lambda: api.set_collision_tool_model(TOOL_MODEL_XARM_GRIPPER)),
+            ("set_self_collision_detection", lambda: api.set_self_collision_detection(True)),
             ("set_gripper_mode", lambda: api.set_gripper_mode(0)),
             ("set_gripper_enable", lambda: api.set_gripper_enable(True)),
         )
@@ -230,42 +300,86 @@ class XArmRobot(Robot):
             self._check(call(), name)
         code, states = api.get_reduced_states(is_radian=True)
         if sdk_code(code) == 0:
-            log.info("xArm reduced mode %s, boundary %s mm, TCP speed %s mm/s", *states[:3])
-        self._gripper = self._read_gripper()
+            log.info("xArm reduced mode %s, boundary %s mm, TCP speed %s mm/s, joint speed %s rad/s", *states[:4])
+        self.gripper_opening = self._read_gripper()
 
     def _read_gripper(self) -> float:
         code, position = gripper_reply(self._api.get_gripper_position())
         self._check(code, "get_gripper_position")
+        if position is None:
+            raise UserError(f"the xArm at {self.ip} answers but its gripper reports no position (SDK code {code}): "
+                            "check the gripper cable and its baud rate")
         return float(position)
 
-    def _enable(self, mode: int) -> None:
-        if self._api.warn_code:
-            self._api.clean_warn()
-        self._check(self._api.motion_enable(True), "motion_enable(True)")
-        self._set_mode(mode, force=True)
+    def _check_tcp(self) -> None:
+        """The TCP the controller reports is the gripper's, computed from its joints (the offset took)."""
+        position, _ = self._read_pose()
+        expected, _ = kinematics.fk(self._read_joints())
+        gap = float(np.linalg.norm(position - expected))
+        log.info("xArm TCP %.1f mm from the gripper's TCP computed from the joints", 1000 * gap)
+        if gap > TCP_CHECK_M:
+            raise UserError(f"the xArm at {self.ip} reports its TCP {1000 * gap:.0f} mm from the gripper's TCP "
+                            "computed from its joints: the TCP offset did not take (check it in xArm Studio)")
 
-    def _set_state(self, state: State) -> None:
-        self._check(self._api.set_state(state), f"set_state({int(state)})")
-
-    def _set_mode(self, mode: Mode, force: bool = False) -> None:
-        """Switch the controller mode (it takes effect at set_state(START)) and confirm it is ready."""
-        if not force and self._api.mode == mode and self._state not in (State.PAUSED, State.STOPPED, State.MODE_CHANGE):
-            return
-        self._check(self._api.set_mode(mode), f"set_mode({int(mode)})")
-        self._set_state(State.START)
-        deadline = time.monotonic() + 2.0
-        while self._api.mode != mode:
+    def _wait_state(self, states: set[int], what: str, timeout: float = RESET_WAIT_S,
+                    required: bool = True) -> bool:
+        """Poll the state afresh until it is one of `states`; RobotError after `timeout` if `required`."""
+        deadline = time.monotonic() + timeout
+        while True:
+            code, state = self._api.get_state()
+            if code == 0:
+                with self._lock:
+                    self._state = int(state)
+                if state in states:
+                    return True
             if time.monotonic() > deadline:
-                raise RobotError(f"the xArm did not switch to mode {mode} (still {self._api.mode})")
+                if required:
+                    raise RobotError(f"the xArm is not {what} after {timeout} s (state {state}, SDK code {code})")
+                return False
             time.sleep(POLL_S)
-        code, state = self._api.get_state()   # the SDK masks set_state's refusals: ask the controller
-        self._read_health()
-        if self._error_code:
-            raise controller_error(self._error_code, f"the xArm refused mode {mode}")
-        if code or state not in (State.MOVING, State.READY):
-            raise RobotError(f"the xArm is not ready in mode {mode} (state {state}, SDK code {code})")
+
+    def _wait_reset(self, call: str) -> None:
+        """Wait for the system reset (state 5) a configuration write causes; a controller that does not
+        reset (or did before the first read) is logged, and the mode set afterwards is confirmed anyway."""
+        if not self._wait_state({State.MODE_CHANGE}, "reset", required=False):
+            log.info("no system reset (state 5) seen within %s s of %s", RESET_WAIT_S, call)
+
+    def set_state(self, state: State) -> None:
+        with self.own_change():
+            self._check(self._api.set_state(state), f"set_state({int(state)})")
+
+    def _switch(self, mode: Mode, hold: float = 0.0) -> None:
+        """Switch the controller to `mode` (it takes effect at set_state(START)), confirm it with fresh reads
+        and, with `hold`, that it stays ready that long (a reset landing late shows as state 5)."""
+        api = self._api
+        with self.own_change():
+            self._check(api.set_mode(mode), f"set_mode({int(mode)})")
+            self.set_state(State.START)
+            deadline = time.monotonic() + 2.0
+            with self._lock:
+                seen = self._reports
+            while api.mode != mode or self._reports_since(seen) < 2:   # the mode as reports show it, afresh
+                if time.monotonic() > deadline:
+                    raise RobotError(f"the xArm did not switch to mode {mode} (still {api.mode})")
+                time.sleep(POLL_S)
+            end = time.monotonic() + hold
+            while True:
+                code, state = api.get_state()   # the SDK masks set_state's refusals: ask the controller
+                self._read_health()
+                if self._error_code:
+                    raise controller_error(self._error_code, f"the xArm refused mode {mode}")
+                if code or state not in (State.MOVING, State.READY) or api.mode != mode:
+                    raise RobotError(f"the xArm is not ready in mode {mode} (mode {api.mode}, state {state}, "
+                                     f"SDK code {code})")
+                with self._lock:
+                    self._state = state
+                if time.monotonic() >= end:
+                    return
+                time.sleep(POLL_S)
+
+    def _reports_since(self, count: int) -> int:
         with self._lock:
-            self._state = state
+            return self._reports - count
 
     def _check(self, ret, call: str) -> None:
         code = sdk_code(ret)
@@ -273,8 +387,40 @@ class XArmRobot(Robot):
             raise RobotError(f"{call}: lost the connection to the xArm at {self.ip} (SDK code {code})", code=code)
         if code:
             self._read_health()   # name the controller's error, not the SDK's "uncleared error"
+        if code == NOT_READY and not self._error_code:
+            self._judge_afresh()   # someone changed the state since the last report: name who
         check(code, call, self._error_code, self._warn_code)
 
+    def _judge_afresh(self) -> None:
+        """Judge the controller's state read synchronously (a command was refused before a report showed
+        why); an interruption it reveals is raised."""
+        code, state = self._api.get_state()
+        if code:
+            return
+        with self._lock:
+            self._state = int(state)
+            judged = self._armed and self._own == 0 and time.monotonic() >= self._own_until
+            verdict = self._judge(self._state, self._api.mode) if judged else None
+        if verdict == STOPPED:
+            self.interrupt(STOPPED, _STOPPED_BY_SOMEONE)
+        elif verdict is not None:
+            self.interrupt(*verdict)
+        self.check_running()
+
+    @contextmanager
+    def own_change(self) -> Iterator[None]:
+        """The driver changes the controller's state or mode itself: the reports showing it are not judged
+        (nor, for OWN_GRACE_S, those still on their way)."""
+        with self._lock:
+            self._own += 1
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._own -= 1
+                self._own_until = time.monotonic() + OWN_GRACE_S
+
+    # reports, health and interruptions -----------------------------------------------------------------
     def _on_report(self, data: dict) -> None:
         with self._lock:
             if "cartesian" in data:
@@ -286,42 +432,137 @@ class XArmRobot(Robot):
             self._cmdnum = int(data.get("cmdnum", self._cmdnum))
             self._reports += 1
             self._report_time = time.monotonic()
+            judged = self._armed and self._own == 0 and self._report_time >= self._own_until
+            verdict = self._judge(self._state, self._api.mode) if judged else None
+        if verdict == STOPPED:
+            self._check_health.set()   # a controller error or someone's stop: the health thread tells
+        elif verdict is not None:
+            self.interrupt(*verdict)
+
+    def _judge(self, state: int, mode: int) -> tuple[str, str] | str | None:
+        """What a report (with the lock held) says about someone else: an interruption (kind, message),
+        STOPPED when the health read must tell an error from an operator's stop, or None."""
+        if state == State.PAUSED:
+            return PAUSED, ("the xArm was paused by someone else (state 3: a safeguard input, the pendant, xArm "
+                            "Studio or another program); it holds where it stopped")
+        if state in (State.STOPPED, State.DECELERATING):
+            return STOPPED
+        if state == State.MODE_CHANGE:
+            return RECONFIGURED, ("the xArm was reconfigured by someone else (state 5: a mode, TCP offset, payload "
+                                  "or sensitivity change): its commands were dropped")
+        expected = Mode.TEACH if self._free_drive else self._strategy.mode
+        if mode != expected:
+            return RECONFIGURED, f"someone else switched the xArm to mode {mode} (this driver uses mode {expected})"
+        if self._free_drive or self._targets is None:
+            return None
+        gap = min(float(np.linalg.norm(self._position - p)) for p in self._targets)
+        if gap > FOREIGN_GAP_M:
+            return FOREIGN, (f"another program is commanding the xArm: its TCP is {1000 * gap:.1f} mm from every "
+                             "target this driver sent")
+        return None
+
+    def interrupt(self, kind: str, message: str) -> None:
+        """Latch an interruption and end the running motion with it at once."""
+        with self._lock:
+            if self._interruption is not None:
+                return
+            self._interruption = Interruption(kind, message)
+            self._armed = False
+            motion = self._motion
+        log.warning("xArm interrupted: %s", message)
+        if motion is not None:
+            self.finish(motion, "interrupted", f"{message}; {_HOW_TO_GO_ON}")
+
+    def interruption(self) -> Interruption | None:
+        """The latched interruption, if any (cleared by `recover()`)."""
+        with self._lock:
+            return self._interruption
+
+    def targets_sent(self, *positions: np.ndarray) -> None:
+        """Record target positions just sent (a report is judged against them)."""
+        with self._lock:
+            if self._targets is not None:
+                self._targets.extend(positions)
+
+    def targets_unknown(self, unknown: bool) -> None:
+        """While the controller plans its own path (queued moves), reports are not compared with targets."""
+        with self._lock:
+            self._targets = None if unknown else deque([self.commanded[0]], maxlen=RECENT_TARGETS)
 
     def _watch_link(self) -> None:
-        """A lost connection ends the running motion at once (this thread never waits on the SDK's lock,
-        which a command waiting for its reply holds for up to the SDK's timeout)."""
-        while not self._closing.wait(LINK_CHECK_S):
-            motion = self._motion
-            if not self._api.connected and motion is not None and motion.running:
-                log.error("lost the connection to the xArm at %s", self.ip)
-                self._finish(motion, "error", f"lost the connection to the xArm at {self.ip}")
+        """No report for LINK_LOST_S, or the connection gone, is a lost link (this thread never waits on the
+        SDK's lock, which a command waiting for its reply holds for up to the SDK's timeout)."""
+        while not self._closing.wait(WATCH_S):
+            with self._lock:
+                age, armed = time.monotonic() - self._report_time, self._armed
+            if not armed:
+                continue
+            if not self._api.connected:
+                self.interrupt(LINK, f"lost the connection to the xArm at {self.ip}")
+            elif age > LINK_LOST_S:
+                self.interrupt(LINK, f"no report from the xArm at {self.ip} for {age:.2f} s (network cable, "
+                                      "switch or control box): the arm holds its last target, or in mode 0 may "
+                                      f"finish up to {self.max_queued} queued moves")
 
     def _poll_health(self) -> None:
-        """Error and warning codes at HEALTH_HZ."""
-        while not self._closing.wait(1.0 / HEALTH_HZ):
-            if not self._api.connected:
+        """Error and warning codes at HEALTH_HZ, and at once when a report shows the arm stopped: a stop
+        with no controller error is someone else's."""
+        while not self._closing.is_set():
+            asked = self._check_health.wait(1.0 / HEALTH_HZ)
+            self._check_health.clear()
+            if not self._api.connected or self._closing.is_set():
                 continue
-            self._side_slot()
+            if not asked:
+                self.side_slot()
             try:
                 self._read_health()
-            except Exception:  # noqa: BLE001 - a dropped connection shows as connected=False next round
+            except Exception:  # noqa: BLE001 - a dropped connection shows as a lost link
                 log.debug("xArm health poll failed", exc_info=True)
+                continue
+            with self._lock:
+                error, motion = self._error_code, self._motion
+                stopped = self._armed and self._own == 0 and time.monotonic() >= self._own_until and \
+                    self._state in (State.STOPPED, State.DECELERATING)
+            if error:
+                with self._lock:
+                    self._armed = False
+                if motion is not None:
+                    self.finish(motion, "error", str(controller_error(error, "the xArm stopped")))
+            elif stopped:
+                self.interrupt(STOPPED, _STOPPED_BY_SOMEONE)
 
-    def _side_slot(self) -> None:
+    def side_slot(self) -> None:
         """While a stream runs, wait for the slot right after a servo command (side I/O never delays one)."""
-        if self._streaming:
-            self._slot.clear()
-            self._slot.wait(2 * self.dt)
+        if self.streaming:
+            self.slot.clear()
+            self.slot.wait(2 * self.dt)
+
+    def check_running(self) -> None:
+        """Raise if the arm may not go on: a controller error, a full command cache, an interruption."""
+        with self._lock:
+            error, warn, interruption = self._error_code, self._warn_code, self._interruption
+        if error:
+            raise controller_error(error, "the xArm is in error (fix the cause, then recover())")
+        if warn == 11:
+            raise RobotError(f"xArm warning {describe_warning(warn)}", code=warn)
+        if interruption is not None:
+            raise Interrupted(f"{interruption.message}; {_HOW_TO_GO_ON}", interruption.kind)
+
+    def link_up(self) -> bool:
+        """Whether commands can still reach the controller (no lost link latched)."""
+        interruption = self.interruption()
+        return self._api.connected and (interruption is None or interruption.kind != LINK)
 
     # the Robot interface ----------------------------------------------------------------------------
     def state(self) -> RobotState:
         busy = self._busy()
         with self._lock:
+            error = describe_error(self._error_code) if self._error_code else \
+                self._interruption.message if self._interruption is not None else None
             return RobotState(time=time.monotonic() - self._t0, joints=self._joints.copy(),
                               position=self._position.copy(), orientation=self._orientation.copy(),
-                              gripper=self._gripper, moving=busy or self._state in MOVING_STATES,
-                              error=describe_error(self._error_code) if self._error_code else None,
-                              error_code=self._error_code)
+                              gripper=self.gripper_opening, moving=busy or self._state in MOVING_STATES,
+                              error=error, error_code=self._error_code)
 
     def sample(self) -> RobotState:
         """A fresh measurement: pose and joints read synchronously, timed when they were read."""
@@ -332,56 +573,43 @@ class XArmRobot(Robot):
         state.time, state.position, state.orientation, state.joints = t - self._t0, position, orientation, joints
         return state
 
-    def execute(self, trajectory: TrajectoryLike, execution: str | None = None) -> Motion:
-        """Check `trajectory` (TrajectoryRefused: nothing moves), then start it; returns at once.
-
-        `execution` overrides the constructor's choice ("stream" or "waypoints") for this motion.
-        """
+    def execute(self, trajectory: TrajectoryLike) -> Motion:
+        """Check `trajectory` (TrajectoryRefused: nothing moves), then start it; returns at once."""
         path = as_path(trajectory)
-        return self._execute(path, execution, *self._start_pose())
+        return self._execute(path, *self._start_pose())
 
-    def _execute(self, path: TcpTrajectory, execution: str | None, start: tuple[np.ndarray, np.ndarray],
-                 joints: np.ndarray) -> Motion:
+    def _execute(self, path: TcpTrajectory, start: tuple[np.ndarray, np.ndarray], joints: np.ndarray) -> Motion:
         """`execute` of a path, the arm at `start` with `joints` (read by `_start_pose`)."""
-        how = execution or self.execution
-        if how not in (STREAM, WAYPOINTS):
-            raise RobotError(f"unknown execution {how!r}: '{STREAM}' or '{WAYPOINTS}'")
-        gap, turn = _pose_gap((path.position[0], path.orientation[0]), start)
+        gap, turn = pose_gap((path.position[0], path.orientation[0]), start)
         if gap > START_TOLERANCE[0] or turn > START_TOLERANCE[1]:
             raise TrajectoryRefused(f"the trajectory starts {gap * 1000:.1f} mm and {np.degrees(turn):.1f} deg from "
                                     "the TCP; move_to its first pose before executing it")
-        check_trajectory(path, self.limits, q_start=joints, at_rest=False)
-        if how == STREAM:
-            self._set_mode(Mode.SERVO)
-            if self._api.mode != Mode.SERVO:   # the SDK answers 0 to servo commands in another mode
-                raise RobotError(f"the xArm is in mode {self._api.mode}, not servo mode: nothing was sent")
-            samples = retime(path, self.limits, dt=self.dt)
-            check_trajectory(samples, self.limits)   # what is streamed, from and to rest
-            motion = self._start(lambda m: self._stream(m, samples), samples.duration)
-            return self._tell(motion, path.position, path.orientation, path.t)
-        self._set_mode(Mode.POSITION)
-        waypoints = to_waypoints(path, self.limits)
-        motion = self._start(lambda m: self._feed(m, waypoints, path), path.duration)
+        plan = self._strategy.prepare(path, joints)
+        motion = Motion(duration=plan.duration)
+        self.cancelled.clear()
+        self._motion = motion
+        self._thread = threading.Thread(target=self._run, args=(motion, plan), name="xarm-motion", daemon=True)
+        self._thread.start()
         return self._tell(motion, path.position, path.orientation, path.t)
 
     def _start_pose(self) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
-        """Where a new motion starts: the pose the last motion commanded once the arm has settled on it
-        (or, with none, the arm's pose), confirmed by a fresh read; and the arm's joints."""
+        """Where a new motion starts: the pose the last motion commanded once the arm has settled on it,
+        confirmed by a fresh read; and the arm's joints."""
         if self._busy():
             raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
         self._read_health()
-        self._raise_if_fault()
+        self.check_running()
+        if not self._armed:
+            raise RobotError("the xArm is not armed (it was in error at connect): recover() arms it")
         with self._lock:
             age = time.monotonic() - self._report_time
         if age > REPORT_MAX_AGE:
             raise RobotError(f"no state report from the xArm for {age:.2f} s (report socket down?): not moving")
-        reference = self._commanded
+        reference = self.commanded
         deadline = time.monotonic() + SETTLE_S
         while True:
             measured = self._read_pose()
-            if reference is None:
-                reference = measured
-            gap, turn = _pose_gap(measured, reference)
+            gap, turn = pose_gap(measured, reference)
             if gap <= START_TOLERANCE[0] and turn <= START_TOLERANCE[1]:
                 break
             if time.monotonic() > deadline:
@@ -395,36 +623,44 @@ class XArmRobot(Robot):
         """Jerk-limited straight line to the pose (`execution.plan_move`), checked and run like `execute`."""
         start, joints = self._start_pose()
         goal = (np.asarray(position, dtype=float), np.asarray(orientation, dtype=float))
-        return self._execute(plan_move(start, goal, self.limits, speed, acc, dt=self.dt), None, start, joints)
+        return self._execute(plan_move(start, goal, self.limits, speed, acc, dt=self.dt), start, joints)
 
     def stop(self) -> None:
         """Cancel the current motion (its status becomes "stopped") and decelerate to rest in the background;
         returns at once, `state().moving` stays true until the arm rests."""
-        self._cancel.set()
+        self.cancelled.set()
         if self._motion is not None:
-            self._finish(self._motion, "stopped")
+            self.finish(self._motion, "stopped")
 
     def gripper(self, position: float) -> Motion:
         """Command the gripper without waiting for the arm; the Motion is done on arrival or on a grasp."""
         position = float(position)
         if not gripper.in_range(position):
             raise TrajectoryRefused(f"gripper position {position} outside {gripper.RANGE}")
-        self._raise_if_fault()
-        return self._gripper_worker.command(position)
+        self.check_running()
+        return self.gripper_worker.command(position)
 
     def free_drive(self, enabled: bool) -> None:
         """Joint teaching mode (mode 2: the person guides the arm) on or off; the arm must be at rest."""
         if enabled and self._busy():
             raise RobotError("cannot enter free drive while the arm is moving: stop it first")
-        self._commanded = None
-        if enabled:  # through mode 0: from another mode set_mode(2) can end in mode 0 (vendor issue)
-            self._set_mode(Mode.POSITION, force=True)
-            self._set_mode(Mode.TEACH, force=True)
-        else:
-            self._set_mode(Mode.SERVO if self.execution == STREAM else Mode.POSITION, force=True)
+        self.check_running()
+        with self.own_change():
+            if enabled:  # through mode 0: from another mode set_mode(2) can end in mode 0 (xArm-Python-SDK #141)
+                self._switch(Mode.POSITION)
+                self._free_drive = True
+                self._switch(Mode.TEACH)
+                return
+            self._switch(self._strategy.mode)
+            with self._lock:
+                self._free_drive = False
+                self.commanded = (self._position.copy(), self._orientation.copy())
+                self._targets = deque([self.commanded[0]], maxlen=RECENT_TARGETS)
 
     def recover(self) -> None:
-        """Clear a controller error and make the arm ready: clean_error, then configure and enable it."""
+        """The operator's re-arm: clear a controller error or an interruption and make the arm ready
+        (clean_error, then configure and enable it as at connect). The measured pose is sent first as the
+        latest servo target of a paused arm, so that re-arming it moves nothing."""
         self._preempt()
         api = self._api
         self._check(api.clean_error(), "clean_error")
@@ -434,9 +670,35 @@ class XArmRobot(Robot):
         if self._error_code:
             raise controller_error(self._error_code, "recovery failed")
         code, state = api.get_state()
-        self._state = int(state) if code == 0 else self._state
-        self._commanded = None
+        with self._lock:
+            self._state = int(state) if code == 0 else self._state
+            self._interruption = None
+        if self._state == State.PAUSED and api.mode == Mode.SERVO:
+            self.hold_here()
         self._arm()
+
+    def hold_here(self) -> None:
+        """Send the measured pose as the latest servo target (mode 1): a paused arm resumed by anyone then
+        stays where it is."""
+        position, orientation = self._read_pose()
+        self._servo_pose(to_sdk_poses(position, orientation)[0])
+        with self._lock:
+            self.commanded = (position, orientation)
+
+    def send_servo(self, pose_sdk: np.ndarray, position: np.ndarray, orientation: np.ndarray) -> None:
+        """One servo target (SDK units) for the TCP pose (position, orientation): sent, then recorded as
+        commanded and as a target the reports are judged against."""
+        self._servo_pose(pose_sdk)
+        with self._lock:
+            self.commanded = (position, orientation)
+            if self._targets is not None:
+                self._targets.append(position)
+
+    def _servo_pose(self, pose_sdk: np.ndarray) -> None:
+        ret = self._api.set_servo_cartesian([float(v) for v in pose_sdk], speed=0, mvacc=0, mvtime=0,
+                                            is_radian=False)
+        self.slot.set()
+        self._check(ret, "set_servo_cartesian")
 
     def close(self) -> None:
         """Stop the arm (decelerating), wait for it to rest, release the callbacks and disconnect."""
@@ -449,7 +711,7 @@ class XArmRobot(Robot):
                 self._preempt()
         finally:
             self._closing.set()
-            self._gripper_worker.close()
+            self.gripper_worker.close()
             self._api.release_report_callback(self._on_report)
             self._api.disconnect()
 
@@ -457,7 +719,7 @@ class XArmRobot(Robot):
     def _busy(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
-    def _finish(self, motion: Motion, status: str, error: str | None = None) -> None:
+    def finish(self, motion: Motion, status: str, error: str | None = None) -> None:
         """End `motion` once: a stopped motion stays stopped when its worker later completes or fails."""
         with self._lock:
             if motion.running:
@@ -474,153 +736,23 @@ class XArmRobot(Robot):
             if thread.is_alive():
                 raise RobotError("the previous xArm motion did not come to rest in time")
 
-    def _start(self, worker: Callable[[Motion], None], duration: float) -> Motion:
-        motion = Motion(duration=duration)
-        self._cancel.clear()
-        self._motion = motion
-        self._commanded = None
-        self._thread = threading.Thread(target=self._run, args=(motion, worker), name="xarm-motion", daemon=True)
-        self._thread.start()
-        return motion
-
-    def _run(self, motion: Motion, worker: Callable[[Motion], None]) -> None:
+    def _run(self, motion: Motion, plan) -> None:
         try:
-            worker(motion)
+            self._strategy.run(motion, plan)
+            self.finish(motion, "done")
+        except Interrupted as exc:
+            self.finish(motion, "interrupted", str(exc))
         except Exception as exc:  # noqa: BLE001 - any failure must end the motion visibly and stop the arm
             if isinstance(exc, RobotError):
                 log.warning("xArm motion ended: %s", exc)
-                self._finish(motion, "error", str(exc))
+                self.finish(motion, "error", str(exc))
             else:
                 log.exception("xArm motion failed")
-                self._finish(motion, "error", f"xArm motion failed: {exc}")
-            self._stop_after_failure()
+                self.finish(motion, "error", f"xArm motion failed: {exc}")
         finally:
-            self._streaming = False
+            self.streaming = False
 
-    def _stop_after_failure(self) -> None:
-        """A failed motion must not leave the arm moving: the controller flushes its queue and stops."""
-        if not self._api.connected:
-            log.error("the xArm connection is lost: the arm's own controller holds or finishes its motion")
-            return
-        if self._api.mode != Mode.POSITION:
-            return   # a stream has braked already (`_stream`); the controller holds the last target
-        try:
-            self._pause_and_flush()
-        except Exception:  # noqa: BLE001 - last resort below
-            log.exception("stopping the xArm after a failed motion")
-            self._api.set_state(State.STOPPED)
-
-    def _raise_if_fault(self) -> None:
-        with self._lock:
-            error, warn = self._error_code, self._warn_code
-        if error:
-            raise controller_error(error, "the xArm is in error (fix the cause, then recover())")
-        if warn == 11:
-            raise RobotError(f"xArm warning {describe_warning(warn)}", code=warn)
-
-    def _stream(self, motion: Motion, path: TcpTrajectory) -> None:
-        """Servo mode: one `set_servo_cartesian` per sample, paced by wall time."""
-        poses = to_sdk_poses(path.position, path.orientation)
-        follow = GripperFollower(self._gripper_worker, path)
-        pacing = WallClock()   # holds the period; a late thread restarts its schedule rather than burst
-        self._streaming = True
-        sent = -1
-        try:
-            for k in range(len(path.t)):
-                if self._cancel.is_set():
-                    self._stream_stop(path, sent, pacing)
-                    return
-                self._raise_if_fault()
-                self._servo(poses[k])
-                sent = k
-                self._commanded = (path.position[k], path.orientation[k])
-                follow.update(path.t[k])
-                motion.progress = float(path.t[k] / path.t[-1])
-                pacing.wait(self.dt)
-        except Exception:
-            if self._api.connected and not self._error_code and sent >= 0:
-                try:   # brake from the last sent sample rather than hold there at full speed
-                    self._stream_stop(path, sent, WallClock())
-                except Exception:  # noqa: BLE001 - the original failure is what the motion reports
-                    log.exception("braking the xArm after a failed stream")
-            raise
-        self._finish(motion, "done")
-
-    def _servo(self, pose_sdk: np.ndarray) -> None:
-        ret = self._api.set_servo_cartesian([float(v) for v in pose_sdk], speed=0, mvacc=0, mvtime=0,
-                                            is_radian=False)
-        self._slot.set()
-        self._check(ret, "set_servo_cartesian")
-
-    def _stream_stop(self, path: TcpTrajectory, k: int, pacing: WallClock) -> None:
-        """Stream a jerk-limited deceleration from the last commanded sample `k`."""
-        if k < 0:
-            return
-        j = max(k - 1, 0)
-        dt = max(path.t[k] - path.t[j], 1e-9)
-        velocity = (path.position[k] - path.position[j]) / dt if k > j else np.zeros(3)
-        rots = Rotation.from_quat(path.orientation[[j, k]])
-        omega = (rots[1] * rots[0].inv()).as_rotvec() / dt if k > j else np.zeros(3)
-        brake = stop_path(path.position[k], path.orientation[k], velocity, omega, self.limits, dt=self.dt)
-        for p, o, pose in zip(brake.position[1:], brake.orientation[1:],
-                              to_sdk_poses(brake.position[1:], brake.orientation[1:]), strict=True):
-            self._servo(pose)
-            self._commanded = (p, o)
-            pacing.wait(self.dt)
-
-    def _queued(self) -> int:
-        """Commands in the controller's cache, asked synchronously (a report may predate the last sends)."""
-        code, cmdnum = self._api.get_cmdnum()
-        if code:
-            raise RobotError(f"the xArm did not say how many commands it holds (SDK code {code})", code=code)
-        with self._lock:
-            self._cmdnum = int(cmdnum)
-        return int(cmdnum)
-
-    def _feed(self, motion: Motion, waypoints: list[Waypoint], path: TcpTrajectory) -> None:
-        """Position mode: blended `set_position` commands, never more than `max_queued` in the cache."""
-        follow = GripperFollower(self._gripper_worker, path)
-        total = max(len(waypoints), 1)
-        sent = 0
-        for wp in waypoints:
-            while self._queued() >= self.max_queued and not self._cancel.is_set():
-                self._raise_if_fault()
-                time.sleep(POLL_S)
-            if self._cancel.is_set():
-                break
-            self._raise_if_fault()
-            self._check(self._api.set_position(**wp.set_position_kwargs()), "set_position")
-            sent += 1
-            motion.progress = max(sent - self._queued(), 0) / total
-        with self._lock:
-            after = self._reports
-        timeout = time.monotonic() + 3.0 * path.duration + 5.0
-        while not self._cancel.is_set():
-            self._raise_if_fault()
-            with self._lock:
-                reports, cmdnum, state = self._reports, self._cmdnum, self._state
-            finished = max(sent - cmdnum, 0)
-            motion.progress = finished / total
-            if finished:
-                follow.update(waypoints[finished - 1].t)
-            if reports > after + 1 and cmdnum == 0 and state not in MOVING_STATES and sent == len(waypoints):
-                self._commanded = (path.position[-1], path.orientation[-1])
-                self._finish(motion, "done")
-                return
-            if time.monotonic() > timeout:
-                raise RobotError(f"the xArm did not finish the waypoints in {3.0 * path.duration + 5.0:.1f} s")
-            time.sleep(POLL_S)
-        self._pause_and_flush()
-
-    def _pause_and_flush(self) -> None:
-        """Pause (the controller decelerates along its path), wait for rest, then drop the queued moves."""
-        self._set_state(State.PAUSED)
-        if not self._wait_still(timeout=2.0 * self.limits.max_tcp_speed / self.limits.max_tcp_acc + 1.0):
-            log.warning("the xArm was still moving when its paused queue was dropped")
-        self._set_state(State.STOPPED)
-        self._set_state(State.START)
-
-    def _wait_still(self, timeout: float, still_m: float = 5e-5, reports: int = 3) -> bool:
+    def wait_still(self, timeout: float, still_m: float = 5e-5, reports: int = 3) -> bool:
         """Wait until `reports` consecutive reports show the TCP moving less than `still_m`."""
         deadline = time.monotonic() + timeout
         with self._lock:
@@ -634,3 +766,17 @@ class XArmRobot(Robot):
                 last, count = self._position.copy(), self._reports
             seen = seen + 1 if moved < still_m else 0
         return seen >= reports
+
+    def reported(self) -> tuple[int, int, int]:
+        """The latest report's (count, state, cmdnum)."""
+        with self._lock:
+            return self._reports, self._state, self._cmdnum
+
+    def queued(self) -> int:
+        """Commands in the controller's cache, asked synchronously (a report may predate the last sends)."""
+        code, cmdnum = self._api.get_cmdnum()
+        if code:
+            raise RobotError(f"the xArm did not say how many commands it holds (SDK code {code})", code=code)
+        with self._lock:
+            self._cmdnum = int(cmdnum)
+        return int(cmdnum)

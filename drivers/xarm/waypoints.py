@@ -18,6 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..robot import Limits, TrajectoryLike
+from .units import rpy_degrees
 
 DIST_MIN_MM = 5.0          # keep a pose once it is this far from the last kept one
 DIST_MIN_RAD = 0.05        # ... or has turned this much (about 2.9 degrees)
@@ -39,16 +40,6 @@ class Waypoint:
         x, y, z, roll, pitch, yaw = self.pose
         return dict(x=x, y=y, z=z, roll=roll, pitch=pitch, yaw=yaw, radius=self.radius, speed=self.speed,
                     mvacc=self.mvacc, is_radian=False, wait=False)
-
-
-def rpy_degrees(quat_xyzw: np.ndarray) -> np.ndarray:
-    """xyzw quaternions (..., 4) to the SDK's roll, pitch, yaw in degrees (..., 3)."""
-    return Rotation.from_quat(quat_xyzw).as_euler("xyz", degrees=True)
-
-
-def quat_from_rpy_degrees(rpy_deg) -> np.ndarray:
-    """The SDK's roll, pitch, yaw in degrees (..., 3) to xyzw quaternions (..., 4)."""
-    return Rotation.from_euler("xyz", rpy_deg, degrees=True).as_quat()
 
 
 def downsample(position: np.ndarray, orientation: np.ndarray, dist_min_mm: float = DIST_MIN_MM,

@@ -17,7 +17,9 @@ from drivers.execution import TcpTrajectory, plan_move
 from drivers.recorder import record_robot
 from drivers.robot import Limits, RobotError, TrajectoryRefused
 from drivers.xarm.errors import check, describe_error
-from drivers.xarm.robot import XArmRobot, from_sdk_pose, to_sdk_poses
+from drivers.xarm.arm_model import reduced_joint_speed
+from drivers.xarm.robot import XArmRobot
+from drivers.xarm.units import from_sdk_pose, to_sdk_poses
 
 pytestmark = pytest.mark.slow  # the real SDK against the emulated controller, in real time
 
@@ -40,7 +42,8 @@ def test_connect_configures_the_controller_from_the_limits(arm):
                                                              lim.workspace_max[2], lim.workspace_min[2])]
     assert c.settings.reduced_mode and c.settings.fence
     assert c.settings.reduced_speed > 1000 * lim.max_tcp_speed          # a margin over what is streamed
-    assert c.settings.reduced_joint_speed == pytest.approx(lim.max_joint_speed)
+    assert c.settings.reduced_joint_speed == pytest.approx(reduced_joint_speed(lim))   # a margin, capped
+    assert lim.max_joint_speed < c.settings.reduced_joint_speed <= np.pi
     assert c.settings.tcp_load[0] > 0.5                                   # the gripper's mass is set
     assert c.mode == 1 and c.state == 2 and c.enabled
     assert c.gripper.enabled
@@ -390,8 +393,11 @@ def test_limits_are_frozen_defaults():
 
 
 
+LINK_FAULTS = ("close-command", "restart")   # the link to the controller goes: an interruption, not an error
+
+
 @pytest.mark.parametrize("fault, reported", [("collision", "C31"), ("servo-speed", "C60"),
-                                             ("close-command", "connection"), ("restart", "connection")])
+                                             ("close-command", "connection"), ("restart", "xArm at")])
 def test_a_fault_mid_stream_ends_the_motion_and_the_arm_rests(fault, reported):
     """Each fault in the middle of a streamed motion: the motion ends with the cause, the arm is at rest
     within 0.5 s of the fault (docs/xarm.md lists the measured times)."""
@@ -402,17 +408,22 @@ def test_a_fault_mid_stream_ends_the_motion_and_the_arm_rests(fault, reported):
         t_fault = time.monotonic()
         emulator.inject(fault)
         wait(motion, 2.0)
-        assert motion.status == "error" and reported in motion.error, motion.error
+        assert motion.status == ("interrupted" if fault in LINK_FAULTS else "error") and reported in motion.error, \
+            motion.error
         wait_until(lambda: emulator.rest_time(t_fault) is not None, 1.0, "the arm at rest")
         assert emulator.rest_time(t_fault) - t_fault < 0.5
 
 
-def test_dropped_reports_refuse_new_motions_until_the_sdk_reconnects():
+def test_dropped_reports_are_a_lost_link_that_refuses_motions_until_recover():
     with emulated() as (emulator, robot):
         emulator.inject("drop-reports")
         time.sleep(0.3)
         state = robot.state()
-        with pytest.raises(RobotError, match="no state report"):
+        assert "no report from the xArm" in state.error
+        with pytest.raises(RobotError, match="no report from the xArm"):
             robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)
         wait_until(lambda: time.monotonic() - robot._report_time < 0.05, 5.0, "reports again")
+        with pytest.raises(RobotError, match="no report from the xArm"):   # reports again: still latched
+            robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)
+        robot.recover()
         assert wait(robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)).status == "done"

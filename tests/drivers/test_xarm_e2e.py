@@ -78,7 +78,7 @@ def test_sigint_stops_the_arm_before_the_runner_exits(cell):
 def test_the_emulator_command_serves_injects_faults_and_stops_on_sigterm():
     host = next_host()
     proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "xarm-emulator", "--host", host,
-                             "--fault", "collision@0.5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             "--fault", "collision@4"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=ROOT)
     try:
         assert f"xArm emulator on {host}" in proc.stdout.readline()
@@ -93,7 +93,7 @@ def test_the_emulator_command_serves_injects_faults_and_stops_on_sigterm():
     finally:
         proc.kill()
     assert proc.returncode == 0 and "Traceback" not in err, err
-    assert "fault injected: collision at 0.5 s" in out
+    assert "fault injected: collision at 4 s" in out
 
 
 def test_a_bad_fault_flag_is_one_clear_message():

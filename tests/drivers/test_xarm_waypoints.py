@@ -6,14 +6,8 @@ from scipy.spatial.transform import Rotation
 
 from drivers.execution import TcpTrajectory, plan_move
 from drivers.robot import Limits
-from drivers.xarm.waypoints import (
-    DIST_MIN_MM,
-    DIST_MIN_RAD,
-    downsample,
-    quat_from_rpy_degrees,
-    rpy_degrees,
-    to_waypoints,
-)
+from drivers.xarm.units import quat_from_rpy_degrees, rpy_degrees
+from drivers.xarm.waypoints import DIST_MIN_MM, DIST_MIN_RAD, downsample, to_waypoints
 
 DOWN = Rotation.from_euler("x", np.pi).as_quat()
 
