@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 from xarm.wrapper import XArmAPI
-from xarm_emulated import emulated, servo_targets, wait, wait_until
+from xarm_emulated import emulated, peak_speed, servo_targets, wait, wait_until
 
 from drivers.robot import RobotError
 
@@ -55,7 +55,7 @@ def test_a_pause_mid_stream_ends_the_motion_holds_the_arm_and_a_resume_moves_not
     other.set_state(0)                                                    # the safeguard released, by anyone
     time.sleep(1.0)
     _, after, _ = emulator.arm.measured()
-    peak = max(v for t, v in emulator.physics.speeds(t_resume))
+    peak = peak_speed(emulator, t_resume)
     assert peak <= robot.limits.max_tcp_speed and np.linalg.norm(after - rest_position) < 5e-3, \
         f"on resume the arm went {1000 * np.linalg.norm(after - rest_position):.1f} mm at up to {peak:.2f} m/s"
     with pytest.raises(RobotError, match="paused by someone else"):
@@ -169,3 +169,55 @@ def test_a_gripper_command_during_a_pause_ends_at_once_and_the_next_one_works_af
     other.set_state(0)
     robot.recover()
     assert wait(robot.gripper(600), 4.0).status == "done"
+
+
+TREE = """version: 1
+name: there_and_back
+root:
+  Sequence:
+    children:
+      - MoveTo: {pose: {position: [0.55, 0.0, 0.30], orientation: [1.0, 0.0, 0.0, 0.0]}}
+      - MoveTo: {pose: {position: [0.35, 0.0, 0.30], orientation: [1.0, 0.0, 0.0, 0.0]}}
+"""
+
+
+def test_with_an_operator_an_interrupted_tree_waits_says_why_and_goes_on_once_re_armed(arm, tmp_path):
+    """`run --on-interrupt ask`: the paused motion's node asks the operator through the HRI channel and
+    says so; confirmed, the arm is re-armed and the move goes on from where it stopped; the tree succeeds."""
+    import threading
+
+    from bt_runtime.clock import WallClock
+    from bt_runtime.context import Context
+    from bt_runtime.hri import HriChannel
+    from bt_runtime.loader import load_tree
+    from bt_runtime.runner import Runner
+    from drivers.rearm import OperatorReArm
+
+    emulator, robot, other = arm
+    (tmp_path / "tree.yaml").write_text(TREE)
+    clock = WallClock()
+    hri = HriChannel(clock)
+    context = Context(clock=clock, services={"robot": robot, "hri": hri, "rearm": OperatorReArm()})
+    tree = load_tree(tmp_path / "tree.yaml", context=context)
+    result = {}
+    runner = threading.Thread(target=lambda: result.update(done=Runner(tree, rate=50.0, time_limit=60.0).run()))
+    runner.start()
+    try:
+        wait_until(lambda: emulator.tcp_speed() > 0.1, 20.0, "the arm moving")
+        t_pause = time.monotonic()
+        other.set_state(3)
+        wait_until(lambda: hri.pending(), 2.0, "a request to the operator")
+        request = hri.pending()[0]
+        move = next(n for n in tree.root.iterate() if n.status.name == "RUNNING" and n.node_type == "MoveTo")
+        assert "waiting for the operator to re-arm the arm" in move.feedback_message
+        assert request.id in move.feedback_message and "paused by someone else" in request.prompt
+        time.sleep(0.5)
+        assert emulator.rest_time(t_pause) is not None                   # held still while it waits
+        other.set_state(0)                                                # the safeguard released...
+        hri.answer(request.id, "confirm", by="operator")                  # ... and the operator confirms
+        runner.join(60.0)
+    finally:
+        runner.join(1.0)
+    assert result["done"].status.name == "SUCCESS", result
+    assert peak_speed(emulator, t_pause) <= robot.limits.max_tcp_speed * 1.1
+    assert np.linalg.norm(robot.state().position - [0.35, 0.0, 0.30]) < 2e-3
