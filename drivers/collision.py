@@ -1,0 +1,253 @@
+"""Self-collision and table check of planned joint paths: the first sample at which two parts of the xArm6 and
+its gripper touch, or come closer than a clearance margin, or a part reaches the table top.
+
+The geometry is the arm's own MJCF (`drivers/sim/assets/xarm6.xml`: capsules, boxes, cylinders) and every
+distance comes from MuJoCo's collision routines: `mj_kinematics`, then `mj_collision` over explicit geom
+pairs whose contact margin is `REACH`, so that each contact's `dist` is the signed distance of a pair nearer
+than that. The checker's copy of the model differs from the
+file, which the simulation uses as it is, in three ways:
+
+- the pairs it collides are listed (`<pair>`) and nothing else collides: in the file the arm's geoms
+  (contype 2, conaffinity 5) cannot touch each other, and the base and the wrist camera mount (contype 0)
+  touch nothing;
+- the table top is a plane, z = 0 in the base frame (the cell's table is in `scene.xml`, not the arm's file);
+- body pairs that touch by construction are left out, by one rule (`CollisionChecker.excluded`): those
+  nearer than the margin in every one of `SAMPLES` configurations (HOME, then uniform within the joint limits
+  and the gripper's range, seeded), and the gripper's own parts with each other (`GRIPPER`: the fingers slide
+  in the housing and close on each other). The first are the links on either side of each joint, whose
+  capsules meet at the joint's point at any angle, and link3 with link5 (both capsules end at the wrist
+  centre). MuJoCo measures a capsule pair between their segments, which share that point, so such a pair
+  reads the same overlap at every angle: a fold at a joint shows as the parts beyond it meeting instead (the
+  wrist or gripper on the upper arm, the base or link 1; the gripper on the forearm), which are checked.
+
+A path is not collided sample by sample. At a sample where a pair's slack (its distance less its margin) is
+s, the pair is certified clear until the joints have moved enough that its distance may have changed by s,
+by a bound on how fast each joint moves the pair's two bodies (`_pair_rates`); the next sample collided is
+the first that some pair is not certified for. The first contact found is the one colliding every sample
+would find.
+
+Thread-safety: the compiled model is only read; each call takes an MjData of its own from a pool.
+"""
+
+from __future__ import annotations
+
+import functools
+import queue
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import gripper as gripper_units
+from .kinematics import HOME, JOINT_LIMITS
+from .robot import TrajectoryRefused
+
+MJCF = Path(__file__).parent / "sim" / "assets" / "xarm6.xml"
+# Default clearances (m). Between parts of the arm: the joint path is checked at its samples only and the
+# arm tracks it within a millimetre or two, while between two samples at the TCP speed limit (0.3 m/s,
+# 100 Hz) the TCP moves 3 mm, so a pair clear at two samples by 5 mm has not met in between. Above the
+# table: 2 mm, as fingertips are meant to come near it (grasping a 40 mm cube at its middle, the pads'
+# tips pass 7 to 9 mm above the table) and the table's height in the base frame is known (the base is
+# bolted on it).
+MARGIN = 0.005
+TABLE_MARGIN = 0.002
+# Distances up to REACH (m) are measured (the pairs' contact margin); a pair farther apart counts as that far.
+# Larger lets a check skip more samples, at the price of more contacts at each: 0.05 m made paths 1.5 to 2
+# times slower to check, 0.1 to 0.3 m about alike (bench/collision.py).
+REACH = 0.2
+GRIPPER = ("link6", "left_finger", "right_finger")
+TABLE = "table"
+SAMPLES, SEED = 300, 0
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Two parts of the arm (or one and the table) in contact or closer than the margin at `sample`."""
+
+    sample: int
+    parts: tuple[str, str]   # a body's name, "body/geom" where the geom has a name of its own, or "table"
+    point: np.ndarray        # (3,) m in the base frame, midway between the two surfaces
+    distance: float          # m between the surfaces, negative where they overlap
+
+    @property
+    def bodies(self) -> tuple[str, str]:
+        """The bodies of `parts` ("world" for the table)."""
+        return tuple("world" if part == TABLE else part.split("/")[0] for part in self.parts)
+
+
+class CollisionChecker:
+    """The self-collision and table check built from `MJCF`, `margin` (m) between parts of the arm and
+    `table_margin` (m) above the table top (`table=False`: no table)."""
+
+    def __init__(self, margin: float = MARGIN, table_margin: float = TABLE_MARGIN, table: bool = True):
+        import mujoco
+
+        for name, value in (("margin", margin), ("table_margin", table_margin)):
+            if not 0.0 <= value < REACH:
+                raise ValueError(f"{name} {value} m must lie in [0, {REACH}) m")
+        self._mj, self.margin, self.table_margin, self._table = mujoco, margin, table_margin, table
+        self._pool: queue.SimpleQueue = queue.SimpleQueue()
+        m = self._compile(())
+        self._nq, self._arm = m.nq, [m.joint(f"joint{i}").qposadr[0] for i in range(1, 7)]
+        self._fingers = [m.joint(name).qposadr[0] for name in ("left_finger", "right_finger")]
+        self._body = [m.body(b).name for b in m.geom_bodyid]
+        self._parts = [name if name in (TABLE, body) else f"{body}/{name}"
+                       for name, body in ((m.geom(g).name, self._body[g]) for g in range(m.ngeom))]
+        on_table = np.array([part == TABLE for part in self._parts])
+        self._threshold = np.where(on_table[:, None] | on_table[None], table_margin, margin)   # (ngeom, ngeom)
+        static = m.body_weldid[m.geom_bodyid] == 0
+        candidates = [(g1, g2) for g1 in range(m.ngeom) for g2 in range(g1 + 1, m.ngeom)
+                      if not (static[g1] and static[g2]) and m.geom_bodyid[g1] != m.geom_bodyid[g2]]
+        gripper_pairs = {frozenset((a, b)) for a in GRIPPER for b in GRIPPER if a != b}
+        excluded = self._touching_everywhere(self._compile(candidates)) | gripper_pairs
+        order = {name: b for b, name in enumerate(m.body(b).name for b in range(m.nbody))}
+        self.excluded = tuple(sorted((tuple(sorted(pair, key=order.get)) for pair in excluded),
+                                     key=lambda pair: [order[name] for name in pair]))
+        self.model = self._compile([(g1, g2) for g1, g2 in candidates
+                                    if frozenset((self._body[g1], self._body[g2])) not in excluded])
+        self.checked = tuple(dict.fromkeys((self._body[g1], self._body[g2])    # the body pairs checked
+                                           for g1, g2 in zip(self.model.pair_geom1, self.model.pair_geom2, strict=True)))
+        self._row, self._rates = _pair_rates(self.model)
+        pairs = self.model.pair_geom1, self.model.pair_geom2
+        self._far = np.full(len(self._rates), np.inf)   # a row's slack when none of its pairs is in contact
+        np.minimum.at(self._far, self._row[pairs], self.model.pair_margin - self._threshold[pairs])
+
+    def first_contact(self, q, gripper=gripper_units.OPEN) -> Contact | None:
+        """The first sample of joint path `q` (M, 6) rad at which two parts are in contact or nearer than
+        their margin, the nearest pair there (the one deepest within its margin); None if the path is clear.
+        `gripper`: the opening in vendor units (0 closed .. 850 open), one value or one per sample."""
+        qpos = self._qpos(q, gripper)
+        m, rows = len(qpos), len(self._rates)
+        # travel[r, k]: how far the distances of row r's pairs may have changed from sample 0 to k, each row
+        # offset above the one before so that one searchsorted finds every row's next sample to collide
+        travel = np.zeros((rows, m))
+        np.cumsum(np.abs(np.diff(qpos, axis=0)) @ self._rates.T, axis=0, out=travel[:, 1:].T)
+        travel += np.cumsum(np.append(0.0, travel[:-1, -1] + self._far[:-1] + 1.0))[:, None]
+        flat, starts = travel.ravel(), m * np.arange(rows)
+        data = self._data()
+        try:
+            i = 0
+            while i < m:
+                self._collide(self.model, data, qpos[i])
+                geom = data.contact.geom
+                slack = data.contact.dist - self._threshold[geom[:, 0], geom[:, 1]]
+                if len(slack) and slack.min() < 0:
+                    k = int(np.argmin(slack))
+                    return Contact(i, (self._parts[geom[k, 0]], self._parts[geom[k, 1]]),
+                                   data.contact.pos[k].copy(), float(data.contact.dist[k]))
+                ahead = self._far.copy()
+                np.minimum.at(ahead, self._row[geom[:, 0], geom[:, 1]], slack)
+                i = max(i + 1, int((np.searchsorted(flat, travel[:, i] + ahead) - starts).min()))
+            return None
+        finally:
+            self._pool.put(data)
+
+    def check(self, q, gripper=gripper_units.OPEN, t=None) -> None:
+        """Raise TrajectoryRefused naming the sample (and its time, given times `t` (M,) s), the two parts,
+        the point and the distance of `first_contact(q, gripper)`; nothing if the path is clear."""
+        contact = self.first_contact(q, gripper)
+        if contact is None:
+            return
+        (a, b), table = contact.parts, TABLE in contact.parts
+        when = "" if t is None else f" (t = {np.asarray(t)[contact.sample]:.3f} s)"
+        how = (f"overlap by {-contact.distance * 1000:.1f} mm" if contact.distance < 0
+               else f"are {contact.distance * 1000:.1f} mm apart")
+        raise TrajectoryRefused(
+            f"sample {contact.sample}{when}: {'the arm reaches the table' if table else 'self-collision'}: "
+            f"{a} and {b} {how} at {np.round(contact.point, 3).tolist()} m "
+            f"(clearance {(self.table_margin if table else self.margin) * 1000:g} mm)")
+
+    # -- internals ------------------------------------------------------------------------------------------
+    def _compile(self, pairs):
+        """The model from MJCF colliding exactly `pairs` (geom ids), with the table if asked for."""
+        mj = self._mj
+        spec = mj.MjSpec.from_file(str(MJCF))
+        for geom in spec.geoms:
+            geom.contype, geom.conaffinity, geom.name = 0, 0, geom.name or geom.parent.name
+        if self._table:
+            spec.worldbody.add_geom(name=TABLE, type=mj.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], contype=0, conaffinity=0)
+        names = [geom.name for geom in spec.geoms]
+        for g1, g2 in pairs:
+            spec.add_pair(geomname1=names[g1], geomname2=names[g2], margin=REACH)
+        return spec.compile()
+
+    def _qpos(self, q, gripper) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 2 or q.shape[1] != 6 or not len(q) or not np.isfinite(q).all():
+            raise ValueError(f"a joint path is (M, 6) finite joint angles (rad), M >= 1; got shape {q.shape}")
+        g = np.asarray(gripper, dtype=float)
+        if g.shape not in ((), (len(q),)) or not np.all((g >= gripper_units.CLOSED) & (g <= gripper_units.OPEN)):
+            raise ValueError(f"gripper is one opening or one per sample in {gripper_units.RANGE}; got {g!r}")
+        qpos = np.zeros((len(q), self._nq))
+        qpos[:, self._arm] = q
+        qpos[:, self._fingers] = (gripper_units.to_metres(g) / 2 * np.ones(len(q)))[:, None]
+        return qpos
+
+    def _data(self):
+        try:
+            return self._pool.get_nowait()
+        except queue.Empty:
+            return self._mj.MjData(self.model)
+
+    def _collide(self, model, data, qpos: np.ndarray) -> None:
+        data.qpos[:] = qpos
+        self._mj.mj_kinematics(model, data)
+        self._mj.mj_collision(model, data)
+
+    def _touching_everywhere(self, model) -> set[frozenset[str]]:
+        """Body pairs nearer than the margin in each of SAMPLES configurations (see the module's docstring)."""
+        rng = np.random.default_rng(SEED)
+        q = np.vstack([HOME, rng.uniform(JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1], (SAMPLES - 1, 6))])
+        g = np.append(gripper_units.OPEN, rng.uniform(gripper_units.CLOSED, gripper_units.OPEN, SAMPLES - 1))
+        data, pairs = self._mj.MjData(model), None
+        for row in self._qpos(q, g):
+            self._collide(model, data, row)
+            geom = data.contact.geom[data.contact.dist < self._threshold[data.contact.geom1, data.contact.geom2]]
+            found = {frozenset((self._body[g1], self._body[g2])) for g1, g2 in geom}
+            pairs = found if pairs is None else pairs & found
+        return pairs
+
+
+def _pair_rates(model) -> tuple[np.ndarray, np.ndarray]:
+    """Rates (R, nq), one row per body pair of the model's pairs, and the row of each geom pair (ngeom,
+    ngeom; -1 for none): moving the joints by dq along a straight line changes the distance of two geoms by
+    at most |dq| @ their row.
+
+    A row sums, over the joints between the two bodies and their lowest common ancestor (the others move
+    both alike), how far a point of either body's geoms can move per unit of the joint: 1 for a slide; for a
+    hinge (m/rad), how far such a point can be from its anchor, by the triangle inequality along the chain
+    of body offsets (a slide at its full travel)."""
+    parent, body, adr = model.body_parentid, model.geom_bodyid, model.jnt_qposadr
+    own = np.zeros(model.nbody)      # how far from its origin a point of a body's own geoms can be
+    np.maximum.at(own, body, np.linalg.norm(model.geom_pos, axis=1) + model.geom_rbound)
+    slide = np.zeros(model.nbody)
+    np.add.at(slide, model.jnt_bodyid, np.where(model.jnt_type == 2, np.abs(model.jnt_range).max(axis=1), 0.0))
+
+    def ancestors(b):
+        return [b] + ([] if b == 0 else ancestors(parent[b]))
+
+    def rates_to(b, top):   # how far points of b's geoms move per unit of each joint below `top`
+        rates, far = np.zeros(model.nq), own[b]
+        while b != top:
+            for j in np.nonzero(model.jnt_bodyid == b)[0]:
+                rates[adr[j]] = 1.0 if model.jnt_type[j] == 2 else np.linalg.norm(model.jnt_pos[j]) + far
+            far += np.linalg.norm(model.body_pos[b]) + slide[b]
+            b = parent[b]
+        return rates
+
+    body_pairs = sorted({tuple(sorted(pair)) for pair in zip(body[model.pair_geom1], body[model.pair_geom2],
+                                                             strict=True)})
+    rows = np.full((model.nbody, model.nbody), -1)
+    rates = np.empty((len(body_pairs), model.nq))
+    for r, (b1, b2) in enumerate(body_pairs):
+        top = next(a for a in ancestors(b1) if a in ancestors(b2))
+        rates[r] = rates_to(b1, top) + rates_to(b2, top)
+        rows[b1, b2] = rows[b2, b1] = r
+    return rows[body[:, None], body[None]], rates
+
+
+@functools.cache
+def shared() -> CollisionChecker:
+    """The checker with the default margins, built on first use (two threads racing may each build one:
+    both are the same check)."""
+    return CollisionChecker()
