@@ -2,10 +2,9 @@
 its gripper touch, or come closer than a clearance margin, or a part reaches the table top.
 
 The geometry is the arm's own MJCF (`drivers/sim/assets/xarm6.xml`: capsules, boxes, cylinders) and every
-distance comes from MuJoCo's collision routines: `mj_kinematics`, then `mj_collision` over explicit geom
-pairs whose contact margin is `REACH`, so that each contact's `dist` is the signed distance of a pair nearer
-than that. The checker's copy of the model differs from the
-file, which the simulation uses as it is, in three ways:
+contact comes from MuJoCo's collision routines: `mj_kinematics`, then `mj_collision` over explicit geom
+pairs, each with its clearance as its contact margin. The checker's copy of the model differs from the file,
+which the simulation uses as it is, in three ways:
 
 - the pairs it collides are listed (`<pair>`) and nothing else collides: in the file the arm's geoms
   (contype 2, conaffinity 5) cannot touch each other, and the base and the wrist camera mount (contype 0)
@@ -20,17 +19,20 @@ file, which the simulation uses as it is, in three ways:
   reads the same overlap at every angle: a fold at a joint shows as the parts beyond it meeting instead (the
   wrist or gripper on the upper arm, the base or link 1; the gripper on the forearm), which are checked.
 
-A path is not collided sample by sample. At a sample where a pair's slack (its distance less its margin) is
-s, the pair is certified clear until the joints have moved enough that its distance may have changed by s,
-by a bound on how fast each joint moves the pair's two bodies (`_pair_rates`); the next sample collided is
-the first that some pair is not certified for. The first contact found is the one colliding every sample
-would find.
+A path is not collided sample by sample. It is cut into windows of `WINDOWS[0]` samples; a window is clear
+when, at its middle sample, no pair is in contact within its clearance plus how far its distance may change
+within the window, by a bound on how fast each joint moves the pair's two bodies (`_pair_rates`, written
+here: MuJoCo has no routine bounding how far points move with the joints); a window
+that is not clear is searched the same way in windows of `WINDOWS[1]` samples, and so on down to single
+samples. The first contact found is the one colliding every sample would find.
 
-Thread-safety: the compiled model is only read; each call takes an MjData of its own from a pool.
+Thread-safety: each call takes a copy of the model (whose pair margins it sets) and an MjData of its own
+from a pool.
 """
 
 from __future__ import annotations
 
+import copy
 import functools
 import queue
 from dataclasses import dataclass
@@ -43,18 +45,17 @@ from .kinematics import HOME, JOINT_LIMITS
 from .robot import TrajectoryRefused
 
 MJCF = Path(__file__).parent / "sim" / "assets" / "xarm6.xml"
-# Default clearances (m). Between parts of the arm: the joint path is checked at its samples only and the
-# arm tracks it within a millimetre or two, while between two samples at the TCP speed limit (0.3 m/s,
-# 100 Hz) the TCP moves 3 mm, so a pair clear at two samples by 5 mm has not met in between. Above the
-# table: 2 mm, as fingertips are meant to come near it (grasping a 40 mm cube at its middle, the pads'
-# tips pass 7 to 9 mm above the table) and the table's height in the base frame is known (the base is
-# bolted on it).
+# Default clearances (m). Between parts of the arm, 5 mm: a path is checked at its samples, and in the
+# demonstrations no point of the arm moves more than 3.5 mm from one sample to the next (100 Hz; the TCP
+# 2.3 mm, 3 mm at the 0.3 m/s limit), so a pair 5 mm apart at two neighbouring samples stays over 3 mm apart
+# between them, room for the arm's tracking error (a millimetre or two). Above the table, 2 mm: fingertips
+# are meant to come near it (the pads reach 13 mm below the TCP: grasping a 40 mm cube at its middle they
+# pass 7 to 9 mm above the table) and the table's height in the base frame is known (the base is bolted on).
 MARGIN = 0.005
 TABLE_MARGIN = 0.002
-# Distances up to REACH (m) are measured (the pairs' contact margin); a pair farther apart counts as that far.
-# Larger lets a check skip more samples, at the price of more contacts at each: 0.05 m made paths 1.5 to 2
-# times slower to check, 0.1 to 0.3 m about alike (bench/collision.py).
-REACH = 0.2
+# Window sizes (samples) of the search, coarse to fine, each a multiple of the next, the last 1
+# (bench/collision.py compares choices).
+WINDOWS = (32, 8, 1)
 GRIPPER = ("link6", "left_finger", "right_finger")
 TABLE = "table"
 SAMPLES, SEED = 300, 0
@@ -83,8 +84,8 @@ class CollisionChecker:
         import mujoco
 
         for name, value in (("margin", margin), ("table_margin", table_margin)):
-            if not 0.0 <= value < REACH:
-                raise ValueError(f"{name} {value} m must lie in [0, {REACH}) m")
+            if not 0.0 <= value <= 0.1:
+                raise ValueError(f"{name} {value} m must lie in [0, 0.1] m")
         self._mj, self.margin, self.table_margin, self._table = mujoco, margin, table_margin, table
         self._pool: queue.SimpleQueue = queue.SimpleQueue()
         m = self._compile(())
@@ -107,40 +108,23 @@ class CollisionChecker:
                                     if frozenset((self._body[g1], self._body[g2])) not in excluded])
         self.checked = tuple(dict.fromkeys((self._body[g1], self._body[g2])    # the body pairs checked
                                            for g1, g2 in zip(self.model.pair_geom1, self.model.pair_geom2, strict=True)))
-        self._row, self._rates = _pair_rates(self.model)
-        pairs = self.model.pair_geom1, self.model.pair_geom2
-        self._far = np.full(len(self._rates), np.inf)   # a row's slack when none of its pairs is in contact
-        np.minimum.at(self._far, self._row[pairs], self.model.pair_margin - self._threshold[pairs])
+        self._rates = _pair_rates(self.model)
+        self._pair_threshold = self.model.pair_margin.copy()
 
     def first_contact(self, q, gripper=gripper_units.OPEN) -> Contact | None:
         """The first sample of joint path `q` (M, 6) rad at which two parts are in contact or nearer than
         their margin, the nearest pair there (the one deepest within its margin); None if the path is clear.
-        `gripper`: the opening in vendor units (0 closed .. 850 open), one value or one per sample."""
+        `gripper`: the opening in vendor units (0 closed .. 850 open), one value or one per sample; by default
+        open, the fingers spread widest."""
         qpos = self._qpos(q, gripper)
-        m, rows = len(qpos), len(self._rates)
-        # travel[r, k]: how far the distances of row r's pairs may have changed from sample 0 to k, each row
-        # offset above the one before so that one searchsorted finds every row's next sample to collide
-        travel = np.zeros((rows, m))
-        np.cumsum(np.abs(np.diff(qpos, axis=0)) @ self._rates.T, axis=0, out=travel[:, 1:].T)
-        travel += np.cumsum(np.append(0.0, travel[:-1, -1] + self._far[:-1] + 1.0))[:, None]
-        flat, starts = travel.ravel(), m * np.arange(rows)
-        data = self._data()
+        moved = np.zeros_like(qpos)   # how far each joint has moved, sample 0 to each
+        np.cumsum(np.abs(np.diff(qpos, axis=0)), axis=0, out=moved[1:])
+        margins = [self._margins(moved, size) for size in WINDOWS[:-1]] + [self._pair_threshold[None]]
+        model, data = self._take()
         try:
-            i = 0
-            while i < m:
-                self._collide(self.model, data, qpos[i])
-                geom = data.contact.geom
-                slack = data.contact.dist - self._threshold[geom[:, 0], geom[:, 1]]
-                if len(slack) and slack.min() < 0:
-                    k = int(np.argmin(slack))
-                    return Contact(i, (self._parts[geom[k, 0]], self._parts[geom[k, 1]]),
-                                   data.contact.pos[k].copy(), float(data.contact.dist[k]))
-                ahead = self._far.copy()
-                np.minimum.at(ahead, self._row[geom[:, 0], geom[:, 1]], slack)
-                i = max(i + 1, int((np.searchsorted(flat, travel[:, i] + ahead) - starts).min()))
-            return None
+            return self._search(model, data, qpos, margins, 0, range(len(margins[0])))
         finally:
-            self._pool.put(data)
+            self._pool.put((model, data))
 
     def check(self, q, gripper=gripper_units.OPEN, t=None) -> None:
         """Raise TrajectoryRefused naming the sample (and its time, given times `t` (M,) s), the two parts,
@@ -168,7 +152,7 @@ class CollisionChecker:
             spec.worldbody.add_geom(name=TABLE, type=mj.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], contype=0, conaffinity=0)
         names = [geom.name for geom in spec.geoms]
         for g1, g2 in pairs:
-            spec.add_pair(geomname1=names[g1], geomname2=names[g2], margin=REACH)
+            spec.add_pair(geomname1=names[g1], geomname2=names[g2], margin=self._threshold[g1, g2])
         return spec.compile()
 
     def _qpos(self, q, gripper) -> np.ndarray:
@@ -183,11 +167,41 @@ class CollisionChecker:
         qpos[:, self._fingers] = (gripper_units.to_metres(g) / 2 * np.ones(len(q)))[:, None]
         return qpos
 
-    def _data(self):
+    def _take(self):
         try:
             return self._pool.get_nowait()
         except queue.Empty:
-            return self._mj.MjData(self.model)
+            return copy.copy(self.model), self._mj.MjData(self.model)
+
+    def _margins(self, moved: np.ndarray, size: int) -> np.ndarray:
+        """The pairs' margins (windows, pairs) for windows of `size` samples: each pair's clearance plus how far
+        its distance may change between the window's middle sample and any other of it."""
+        start = np.arange(0, len(moved), size)
+        end = np.minimum(start + size, len(moved)) - 1
+        mid = (start + end) // 2
+        return self._pair_threshold + np.maximum((moved[end] - moved[mid]) @ self._rates.T,
+                                                 (moved[mid] - moved[start]) @ self._rates.T)
+
+    def _search(self, model, data, qpos, margins, level: int, windows) -> Contact | None:
+        """The first contact in `windows` of WINDOWS[level] samples (see the module's docstring)."""
+        size, m = WINDOWS[level], len(qpos)
+        for w in windows:
+            model.pair_margin[:] = margins[level][w if size > 1 else 0]
+            mid = (w * size + min((w + 1) * size, m) - 1) // 2
+            self._collide(model, data, qpos[mid])
+            if not data.ncon:
+                continue
+            if size == 1:   # the margins are the clearances: each contact is one
+                geom = data.contact.geom
+                k = int(np.argmin(data.contact.dist - self._threshold[geom[:, 0], geom[:, 1]]))
+                return Contact(mid, (self._parts[geom[k, 0]], self._parts[geom[k, 1]]),
+                               data.contact.pos[k].copy(), float(data.contact.dist[k]))
+            finer = WINDOWS[level + 1]   # the finer windows covering this one's samples, the last maybe short
+            found = self._search(model, data, qpos, margins, level + 1,
+                                 range(w * size // finer, -(-min((w + 1) * size, m) // finer)))
+            if found is not None:
+                return found
+        return None
 
     def _collide(self, model, data, qpos: np.ndarray) -> None:
         data.qpos[:] = qpos
@@ -202,24 +216,22 @@ class CollisionChecker:
         data, pairs = self._mj.MjData(model), None
         for row in self._qpos(q, g):
             self._collide(model, data, row)
-            geom = data.contact.geom[data.contact.dist < self._threshold[data.contact.geom1, data.contact.geom2]]
-            found = {frozenset((self._body[g1], self._body[g2])) for g1, g2 in geom}
+            found = {frozenset((self._body[g1], self._body[g2])) for g1, g2 in data.contact.geom}
             pairs = found if pairs is None else pairs & found
         return pairs
 
 
-def _pair_rates(model) -> tuple[np.ndarray, np.ndarray]:
-    """Rates (R, nq), one row per body pair of the model's pairs, and the row of each geom pair (ngeom,
-    ngeom; -1 for none): moving the joints by dq along a straight line changes the distance of two geoms by
-    at most |dq| @ their row.
+def _pair_rates(model) -> np.ndarray:
+    """Rates (pairs, nq) for the model's geom pairs: moving the joints by dq along a straight line changes the
+    distance of a pair by at most |dq| @ its rates.
 
-    A row sums, over the joints between the two bodies and their lowest common ancestor (the others move
-    both alike), how far a point of either body's geoms can move per unit of the joint: 1 for a slide; for a
-    hinge (m/rad), how far such a point can be from its anchor, by the triangle inequality along the chain
-    of body offsets (a slide at its full travel)."""
-    parent, body, adr = model.body_parentid, model.geom_bodyid, model.jnt_qposadr
+    A pair's rates sum, over the joints between its two bodies and their lowest common ancestor (the others
+    move both alike), how far a point of either body's geoms can move per unit of the joint: 1 for a slide;
+    for a hinge (m/rad), how far such a point can be from its anchor, by the triangle inequality along the
+    chain of body offsets (a slide at its full travel)."""
+    parent, adr = model.body_parentid, model.jnt_qposadr
     own = np.zeros(model.nbody)      # how far from its origin a point of a body's own geoms can be
-    np.maximum.at(own, body, np.linalg.norm(model.geom_pos, axis=1) + model.geom_rbound)
+    np.maximum.at(own, model.geom_bodyid, np.linalg.norm(model.geom_pos, axis=1) + model.geom_rbound)
     slide = np.zeros(model.nbody)
     np.add.at(slide, model.jnt_bodyid, np.where(model.jnt_type == 2, np.abs(model.jnt_range).max(axis=1), 0.0))
 
@@ -235,15 +247,13 @@ def _pair_rates(model) -> tuple[np.ndarray, np.ndarray]:
             b = parent[b]
         return rates
 
-    body_pairs = sorted({tuple(sorted(pair)) for pair in zip(body[model.pair_geom1], body[model.pair_geom2],
-                                                             strict=True)})
-    rows = np.full((model.nbody, model.nbody), -1)
-    rates = np.empty((len(body_pairs), model.nq))
-    for r, (b1, b2) in enumerate(body_pairs):
+    @functools.cache
+    def body_pair(b1, b2):
         top = next(a for a in ancestors(b1) if a in ancestors(b2))
-        rates[r] = rates_to(b1, top) + rates_to(b2, top)
-        rows[b1, b2] = rows[b2, b1] = r
-    return rows[body[:, None], body[None]], rates
+        return rates_to(b1, top) + rates_to(b2, top)
+
+    body = model.geom_bodyid
+    return np.array([body_pair(body[g1], body[g2]) for g1, g2 in zip(model.pair_geom1, model.pair_geom2, strict=True)])
 
 
 @functools.cache

@@ -43,7 +43,8 @@ def every_sample(checker, q, g=gripper.OPEN):
 def test_the_excluded_pairs_are_the_joints_and_the_gripper(checker):
     """The rule (touching in every sampled configuration, or both parts of the gripper) leaves out the links
     on either side of each joint, the forearm with link 5 (their capsules end at the wrist centre) and the
-    gripper's own parts: nothing else, so no pair the arm can bring together is hidden."""
+    gripper's own parts, and nothing else. (A fold at a joint, which its two links cannot show, is found
+    through the parts beyond them: FOLDS below.)"""
     assert checker.excluded == (
         ("link_base", "link1"), ("link1", "link2"), ("link2", "link3"), ("link3", "link4"), ("link3", "link5"),
         ("link4", "link5"), ("link5", "link6"), ("link6", "left_finger"), ("link6", "right_finger"),
@@ -75,6 +76,7 @@ FOLDS = {
 def test_a_fold_is_found_at_the_sample_colliding_every_sample_finds(checker, name):
     delta, one, other = FOLDS[name]
     q = towards(delta)
+    assert np.all((q >= kinematics.JOINT_LIMITS[:, 0]) & (q <= kinematics.JOINT_LIMITS[:, 1]))
     contact = checker.first_contact(q)
     assert contact is not None, name
     a, b = contact.bodies
@@ -126,6 +128,46 @@ def test_skipping_samples_finds_what_colliding_every_sample_finds(checker):
         assert (None if contact is None else (contact.sample, contact.parts)) == expected, k
         found += expected is not None
     assert 6 <= found <= 18   # the paths are a mix of clear ones and ones that hit
+
+
+def test_a_clear_path_is_cleared_colliding_few_samples(checker, monkeypatch):
+    """A smooth 10 s path moving all six joints around HOME (test_ik_path.py's): a window of 32 samples
+    at a time, so a small fraction of the samples is collided."""
+    t = np.arange(0.0, 10.0, 0.01)
+    q = HOME + 0.2 * np.sin(np.outer(t, [0.5, 0.7, 0.9, 0.6, 0.4, 0.3]))
+    collided = []
+    collide = checker._collide
+    monkeypatch.setattr(checker, "_collide", lambda *args: (collided.append(1), collide(*args)))
+    assert checker.first_contact(q) is None
+    assert len(collided) < len(q) / 10
+
+
+def test_a_pairs_distance_changes_no_faster_than_its_rates(checker):
+    """The bound the search rests on, against MuJoCo's own distance query (mj_geomDistance): between random
+    configurations a small random step apart, no checked pair's distance changes by more than its rates
+    times the step."""
+    import mujoco
+
+    model, data = checker.model, mujoco.MjData(checker.model)
+    lo, hi = kinematics.JOINT_LIMITS.T
+    rng = np.random.default_rng(3)
+    pairs = list(zip(model.pair_geom1, model.pair_geom2, strict=True))
+
+    def distances(q, opening):
+        data.qpos[:] = checker._qpos(q[None], opening)[0]
+        mujoco.mj_kinematics(model, data)
+        return np.array([mujoco.mj_geomDistance(model, data, g1, g2, 10.0, None) for g1, g2 in pairs])
+
+    worst = 0.0
+    for _ in range(100):
+        q0, g0 = rng.uniform(lo, hi), rng.uniform(0, 850)
+        q1, g1 = q0 + rng.normal(0, 0.02, 6), np.clip(g0 + rng.normal(0, 50), 0, 850)
+        d0, d1 = distances(q0, g0), distances(q1, g1)
+        bound = checker._rates @ np.abs(np.diff(checker._qpos(np.stack([q0, q1]), np.array([g0, g1])), axis=0))[0]
+        apart = (d0 > 0) & (d1 > 0)            # penetration depths are estimates; distances are exact
+        assert np.all(np.abs(d1 - d0)[apart] <= bound[apart] + 1e-9)
+        worst = max(worst, (np.abs(d1 - d0)[apart] / bound[apart]).max())
+    assert worst > 0.3   # the bound is not vacuous: some pair moves at a third of it or more
 
 
 def demo_paths():
