@@ -26,8 +26,9 @@ here: MuJoCo has no routine bounding how far points move with the joints); a win
 that is not clear is searched the same way in windows of `WINDOWS[1]` samples, and so on down to single
 samples. The first contact found is the one colliding every sample would find.
 
-Thread-safety: each call takes a copy of the model (whose pair margins it sets) and an MjData of its own
-from a pool.
+Thread-safety: MuJoCo's calls release the GIL, so calls from two threads run at once (sharing one MjData
+between threads crashed MuJoCo): each call takes a copy of the model (whose pair margins it sets) and an
+MjData of its own from a pool, and gives them back.
 """
 
 from __future__ import annotations

@@ -170,19 +170,24 @@ def test_a_pairs_distance_changes_no_faster_than_its_rates(checker):
     assert worst > 0.3   # the bound is not vacuous: some pair moves at a third of it or more
 
 
+def solve(position, orientation, q_start=HOME) -> np.ndarray:
+    """The joint path ik_path gives from `q_start`, warm-started at ik's solution of the first pose (which is
+    ik_path's first sample): the same path, within 0.1 mrad on the demonstrations, without ik_path falling
+    back to solving sample after sample from a distant start (0.2 s for all of them instead of 8)."""
+    return kinematics.ik_path(position, orientation, kinematics.ik(position[0], orientation[0], q_start))
+
+
 def demo_paths():
+    """(file name, joint path from HOME, gripper openings) of each demonstration in data/demos."""
     for path in sorted((ROOT / "data" / "demos").glob("*/*.csv")):
         demo = read_csv(path)
-        yield path.name, demo.y[:, :3], demo.y[:, 3:7], demo.y[:, 7]
+        yield path.name, solve(demo.y[:, :3], demo.y[:, 3:7]), demo.y[:, 7]
 
 
 def test_every_demonstration_is_clear(checker):
-    """Each demonstration in data/demos, solved by ik_path from HOME, gripper as demonstrated. (Its first
-    sample is ik's from HOME; warm-started from that, ik_path gives the same path, within 0.1 mrad on these,
-    without falling back to solving sample after sample: 0.2 s for all instead of 8.)"""
+    """Each demonstration in data/demos, solved from HOME, gripper as demonstrated."""
     names = []
-    for name, position, orientation, opening in demo_paths():
-        q = kinematics.ik_path(position, orientation, kinematics.ik(position[0], orientation[0], HOME))
+    for name, q, opening in demo_paths():
         assert checker.first_contact(q, opening) is None, name
         names.append(name)
     assert len(names) >= 50
@@ -204,14 +209,17 @@ def cell_poses():
             "human": (at["human"], np.roll(np.array(human, dtype=float), -1))}
 
 
+def cell_move(name: str) -> np.ndarray:
+    """The joint path of the straight move (plan_move) from HOME to cell_poses()[name] and back."""
+    home, pose = kinematics.fk(HOME), cell_poses()[name]
+    there, back = plan_move(home, pose, Limits()), plan_move(pose, home, Limits())
+    q = solve(there.position, there.orientation)
+    return np.vstack([q, solve(back.position, back.orientation, q[-1])])
+
+
 @pytest.mark.parametrize("name", list(cell_poses()))
 def test_straight_moves_between_home_and_the_cells_objects_are_clear(checker, name):
-    home = kinematics.fk(HOME)
-    there = plan_move(home, cell_poses()[name], Limits())
-    q_there = kinematics.ik_path(there.position, there.orientation, HOME)
-    back = plan_move(cell_poses()[name], home, Limits())
-    q_back = kinematics.ik_path(back.position, back.orientation, q_there[-1])
-    assert checker.first_contact(np.vstack([q_there, q_back])) is None
+    assert checker.first_contact(cell_move(name)) is None
 
 
 def test_calls_from_several_threads_each_get_their_own_data(checker):
