@@ -104,8 +104,8 @@ def test_check_names_the_sample_time_parts_and_point(checker):
 
 
 def test_the_gripper_opening_moves_the_fingers(checker):
-    """With the fingers closing vertically, the TCP 50 mm over the table, open ones reach into it and closed ones do
-    not; given per sample, the first sample it opens at is refused."""
+    """Fingers closing vertically, the TCP 50 mm over the table: open ones reach into it, closed ones do not;
+    given per sample, the first sample at which it is open is refused."""
     R = side_grasp([1.0, 0.0]) * Rotation.from_euler("z", 90, degrees=True)    # tool y (the fingers) vertical
     q = kinematics.ik([0.4, 0.0, 0.05], R.as_quat(), HOME)[None].repeat(100, axis=0)
     assert checker.first_contact(q, gripper.CLOSED) is None
@@ -120,8 +120,8 @@ def test_skipping_samples_finds_what_colliding_every_sample_finds(checker):
     lo, hi = kinematics.JOINT_LIMITS.T
     found = 0
     for k in range(24):
-        steps = rng.normal(0, 0.004 * (1 + k % 4), (300, 6)).cumsum(axis=0)   # up to 0.016 rad per sample
-        q = np.clip(HOME + steps.cumsum(axis=0) / 10, lo, hi)
+        speed = rng.normal(0, 0.004 * (1 + k % 4), (300, 6)).cumsum(axis=0)   # steps up to about 0.05 rad
+        q = np.clip(HOME + speed.cumsum(axis=0) / 10, lo, hi)
         g = np.clip(425 + np.cumsum(rng.normal(0, 20, 300)), 0, 850)
         expected = every_sample(checker, q, g)
         contact = checker.first_contact(q, g)
@@ -131,8 +131,8 @@ def test_skipping_samples_finds_what_colliding_every_sample_finds(checker):
 
 
 def test_a_clear_path_is_cleared_colliding_few_samples(checker, monkeypatch):
-    """A smooth 10 s path moving all six joints around HOME (test_ik_path.py's): a window of 32 samples
-    at a time, so a small fraction of the samples is collided."""
+    """A smooth 10 s joint path around HOME, all six joints moving: cleared a window of 32 samples at a time,
+    so few samples are collided."""
     t = np.arange(0.0, 10.0, 0.01)
     q = HOME + 0.2 * np.sin(np.outer(t, [0.5, 0.7, 0.9, 0.6, 0.4, 0.3]))
     collided = []
@@ -223,6 +223,7 @@ def test_straight_moves_between_home_and_the_cells_objects_are_clear(checker, na
 
 
 def test_calls_from_several_threads_each_get_their_own_data(checker):
+    """MuJoCo releases the GIL, so these run at once (threads sharing one MjData crashed MuJoCo)."""
     paths = [towards(delta) for delta, _, _ in FOLDS.values()] + [towards(np.zeros(6))]
     expected = [checker.first_contact(q) for q in paths]
     results, errors = {}, []
