@@ -178,28 +178,9 @@ class Cell:
 
     def finish(self, timeout: float = 30.0) -> dict:
         """Wait for the runner; its exit code, summary line, failure cause and whether the log has its end."""
-        try:
-            _, err = self.run.communicate(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            self.run.kill()
-            _, err = self.run.communicate()
-        lines = self.log.read_text().splitlines() if self.log.exists() else []
-        records = []
-        for line in lines:
-            try:
-                records.append(json.loads(line))
-            except ValueError:
-                pass  # a line cut off by the fault
-        types = {n["id"]: n["type"] for r in records if r.get("ev") == "start" for n in r["nodes"]}
-        failed = [r["node"] for r in records if r.get("ev") == "status" and r.get("to") == "FAILURE"]
-        first = [r["node"] for r in records if r.get("ev") == "status" and r.get("to") == "FAILURE"
-                 and r["tick"] == min(r2["tick"] for r2 in records if r2.get("to") == "FAILURE")] if failed else []
-        cause = next((r["message"] for r in reversed(records) if r.get("ev") == "feedback" and r["node"] in failed),
-                     f"{types.get(max(first), '?')} failed" if first else None)
-        self.err = err
-        summary = [line for line in err.splitlines() if line.strip() and not line.startswith(("flight log", "recording"))]
-        return {"code": self.run.returncode, "summary": summary[-1] if summary else "", "cause": cause,
-                "end": bool(records) and records[-1].get("ev") == "end"}
+        result = outcome(self.run, self.log, timeout)
+        self.err = result.pop("stderr")
+        return result
 
     def driver_said(self, word: str) -> str:
         """The driver's last log line holding `word`, without its logger prefix."""
@@ -213,6 +194,32 @@ class Cell:
         self.bus.close()
         self.driver.kill()
         self.driver.communicate()
+
+
+def outcome(run: subprocess.Popen, log: Path, timeout: float = 30.0) -> dict:
+    """Wait for a runner process; its exit code, summary line, the failure cause its flight log `log`
+    shows, whether the log has its end record, and its standard error."""
+    try:
+        _, err = run.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        run.kill()
+        _, err = run.communicate()
+    lines = log.read_text().splitlines() if log.exists() else []
+    records = []
+    for line in lines:
+        try:
+            records.append(json.loads(line))
+        except ValueError:
+            pass  # a line cut off by the fault
+    types = {n["id"]: n["type"] for r in records if r.get("ev") == "start" for n in r["nodes"]}
+    failed = [r["node"] for r in records if r.get("ev") == "status" and r.get("to") == "FAILURE"]
+    first = [r["node"] for r in records if r.get("ev") == "status" and r.get("to") == "FAILURE"
+             and r["tick"] == min(r2["tick"] for r2 in records if r2.get("to") == "FAILURE")] if failed else []
+    cause = next((r["message"] for r in reversed(records) if r.get("ev") == "feedback" and r["node"] in failed),
+                 f"{types.get(max(first), '?')} failed" if first else None)
+    summary = [line for line in err.splitlines() if line.strip() and not line.startswith(("flight log", "recording"))]
+    return {"code": run.returncode, "summary": summary[-1] if summary else "", "cause": cause,
+            "end": bool(records) and records[-1].get("ev") == "end", "stderr": err}
 
 
 def log_failure_after(cell: Cell, t0: float, timeout: float = 10.0) -> float | None:
@@ -421,12 +428,14 @@ def main() -> int:
     table = "\n".join(["| fault | injected | arm at rest after | the tree reports | exit | `end` record |",
                        "| --- | --- | --- | --- | --- | --- |", *rows])
     if args.out:
-        path = Path(args.out)
-        text = path.read_text()
-        start, stop = "<!-- faults table: bench/faults.py -->", "<!-- end of the faults table -->"
-        head, rest = text.split(start)
-        path.write_text(f"{head}{start}\n{table}\n{stop}{rest.split(stop)[1]}")
+        write_block(Path(args.out), "<!-- faults table: bench/faults.py -->", "<!-- end of the faults table -->", table)
     return 0
+
+
+def write_block(path: Path, start: str, stop: str, text: str) -> None:
+    """Replace what stands between the markers `start` and `stop` in the markdown file `path` with `text`."""
+    head, rest = path.read_text().split(start)
+    path.write_text(f"{head}{start}\n{text}\n{stop}{rest.split(stop)[1]}")
 
 
 if __name__ == "__main__":

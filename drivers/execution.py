@@ -4,8 +4,8 @@ Trajectories are duck-typed (`drivers.robot.TrajectoryLike`): `.t (M,)`, `.posit
 `.orientation (M, 4 xyzw)`, optional `.gripper (M,)`. `TcpTrajectory` is this package's own concrete one.
 
 - `check_trajectory` refuses (TrajectoryRefused, naming the sample and the limit) anything outside the
-  workspace box, over the TCP speed/acceleration limits, outside the joint limits through IK, or near a
-  singularity.
+  workspace box, over the TCP speed/acceleration limits, outside the joint limits through IK, near a
+  singularity, or where the arm would touch itself or the table.
 - `plan_move` is a jerk-limited point-to-point motion from ruckig: one ruckig degree of freedom is the
   path parameter s in [0, 1] of a straight line in position and a constant-axis rotation (the rotation
   vector of R_start^-1 R_goal scaled by s). Its limits are the tightest of the linear and angular ones
@@ -23,7 +23,7 @@ from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from . import gripper, kinematics
+from . import collision, gripper, kinematics
 from .robot import Limits, TrajectoryRefused
 
 # Finite differences of a sampled trajectory overshoot the true derivatives slightly.
@@ -129,8 +129,9 @@ def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -
 
     Given the arm's joints `q_start`, every sample is solved by IK (`kinematics.ik_path`: each the
     solution nearest the one before, the first nearest `q_start`) and the joint path (M, 6) is returned
-    after checking joint limits, joint speed and the singularity margin on every sample; without it the
-    joint checks are skipped and None is returned.
+    after checking joint limits, joint speed, the singularity margin and self-collision and the table
+    (`drivers.collision`, with the trajectory's gripper column, open without one) on every sample;
+    without it the joint checks are skipped and None is returned.
     """
     path = as_path(traj)
     lo, hi = np.asarray(limits.workspace_min), np.asarray(limits.workspace_max)
@@ -170,6 +171,7 @@ def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -
         i, j = over[0]
         raise TrajectoryRefused(f"joint{j + 1} speed {qd[i, j]:.2f} rad/s at sample {i + 1} "
                                 f"(t = {path.t[i + 1]:.3f} s) exceeds the limit {limits.max_joint_speed} rad/s")
+    collision.shared().check(q, gripper.OPEN if path.gripper is None else path.gripper, path.t)
     return q
 
 

@@ -103,6 +103,7 @@ JOIN_TIMEOUT_S = 3.0
 PAUSED, STOPPED, RECONFIGURED, FOREIGN, LINK = "paused", "stopped", "reconfigured", "foreign", "link"
 _STOPPED_BY_SOMEONE = ("the xArm was stopped by someone else (state 4: a stop input, xArm Studio, the pendant or "
                        "another program): its commands were dropped")
+C_SERVO_SPEED = 60            # the controller's servo linear speed error
 NOT_READY = 9                 # the SDK's code for a command refused in a state not ready to move
 _HOW_TO_GO_ON = "when the cell is safe, re-arm it (recover(); a tree run: --on-interrupt ask, docs/xarm.md)"
 
@@ -289,6 +290,8 @@ class XArmRobot(Robot):
              lambda: api.set_reduced_max_tcp_speed(1000.0 * lim.max_tcp_speed * REDUCED_SPEED_MARGIN)),
             ("set_reduced_max_joint_speed", lambda: api.set_reduced_max_joint_speed(reduced_joint_speed(lim),
                                                                                     is_radian=True)),
+            ("set_reduced_joint_range", lambda: api.set_reduced_joint_range(
+                [float(v) for pair in lim.joint_limits for v in pair], is_radian=True)),
             ("set_reduced_mode", lambda: api.set_reduced_mode(True)),
             ("set_fence_mode", lambda: api.set_fence_mode(True)),
             ("set_collision_tool_model", lambda: api.set_collision_tool_model(TOOL_MODEL_XARM_GRIPPER)),
@@ -525,7 +528,9 @@ class XArmRobot(Robot):
                     self._state in (State.STOPPED, State.DECELERATING)
             if error:
                 with self._lock:
-                    self._armed = False
+                    newly, self._armed = self._armed, False
+                if newly and error == C_SERVO_SPEED:
+                    log.warning("xArm C60: [limit, commanded] linear speed %s", self._api.get_c60_error_info())
                 if motion is not None:
                     self.finish(motion, "error", str(controller_error(error, "the xArm stopped")))
             elif stopped:

@@ -134,6 +134,10 @@ def test_refused_trajectories_send_no_motion_command(execution):
         outside[2] = robot.limits.workspace_max[2] + 0.05
         with pytest.raises(TrajectoryRefused):
             robot.move_to(outside, state.orientation)
+        into_the_table = state.position.copy()
+        into_the_table[2] = 0.005          # inside the box (z >= 0), but the finger pads reach 13 mm below the TCP
+        with pytest.raises(TrajectoryRefused, match="the arm reaches the table: table and .*pad"):
+            robot.move_to(into_the_table, state.orientation)
         assert emulator.controller.servo_commands == [] and len(emulator.controller.moves) == 0
 
 
