@@ -15,6 +15,7 @@ from bt_runtime.cli import main
 from bt_runtime.errors import UserError
 from bt_runtime.treefile import read_tree
 from drivers.evaluation.cli import parse_sweeps, settings
+from drivers.evaluation import trials
 from drivers.evaluation.trials import evaluate
 from drivers.evaluation.workers import TrialCrashed, run_jobs
 
@@ -136,8 +137,19 @@ def test_ray_runs_the_jobs_and_names_a_crash(monkeypatch):
         ray.shutdown()
 
 
-def test_ctrl_c_stops_a_serial_evaluation_not_just_its_trial():
+def test_ctrl_c_stops_a_serial_evaluation_not_just_its_trial(monkeypatch):
+    """SIGINT in the middle of the second trial (its tenth tick, not a timer that a fast machine outruns)
+    ends the evaluation, not only that trial."""
     doc = read_tree(TREES / "pick_and_place.yaml")
-    threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+    watched, tick = [], trials._Watch.tick
+
+    def tick_and_interrupt(self, tree, count, now):
+        if count == 1:
+            watched.append(self)
+        tick(self, tree, count, now)
+        if len(watched) == 2 and count == 10:
+            os.kill(os.getpid(), signal.SIGINT)
+    monkeypatch.setattr(trials._Watch, "tick", tick_and_interrupt)
     with pytest.raises(KeyboardInterrupt):
         evaluate(doc, 3, seed=0, workers=1)
+    assert len(watched) == 2   # the third trial never started
