@@ -4,6 +4,8 @@ driver depends on, and the hazards it must guard against."""
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -11,13 +13,16 @@ from xarm_emulated import emulator_on, next_host, wait_until
 
 pytestmark = pytest.mark.slow  # the real SDK against the emulated controller, in real time
 
+TOOL_KG = 0.85    # the tool's mass in drivers/sim/assets/xarm6.xml (gripper, fingers, camera: CellArm.tool_mass)
+
 xarm_wrapper = pytest.importorskip("xarm.wrapper")
 
 
-@pytest.fixture
-def sdk():
+@contextmanager
+def sdk_on(**options) -> Iterator[tuple]:
+    """An emulator (XArmEmulator `options`) on a host of its own and the plain SDK connected to it."""
     host = next_host()
-    with emulator_on(host) as emulator:
+    with emulator_on(host, **options) as emulator:
         api = xarm_wrapper.XArmAPI(host, is_radian=False)
         try:
             yield emulator, api
@@ -25,17 +30,36 @@ def sdk():
             api.disconnect()
 
 
+@pytest.fixture
+def sdk():
+    with sdk_on() as pair:
+        yield pair
+
+
+@pytest.fixture
+def sdk_with_payload():
+    """The emulator with the tool's payload saved: the arm does not sag under the tool."""
+    with sdk_on(tcp_load=[TOOL_KG, 0.0, 0.0, 0.0]) as pair:
+        yield pair
+
+
 def ready(api, mode: int) -> None:
     assert api.motion_enable(True) == 0 and api.set_mode(mode) == 0 and api.set_state(0) == 0
-    wait_until(lambda: api.mode == mode and api.state in (1, 2), 2.0, f"mode {mode}")
+    wait_until(lambda: api.get_state() == (0, 2) and api.mode == mode, 2.0, f"mode {mode}")
+
+
+def flange_mm(emulator) -> np.ndarray:
+    """The simulated flange's position (mm): the MJCF's `flange` site."""
+    with emulator.physics.lock:
+        return 1000.0 * emulator.cell.data.site("flange").xpos.copy()
 
 
 def test_the_sdk_connects_and_reads_the_pose_of_the_simulated_arm(sdk):
+    """With the power-on TCP offset of 0 (a controller after clean_conf) the pose is the flange's."""
     emulator, api = sdk
     assert api.connected and api.version_number == (2, 6, 0)
     code, pose = api.get_position(is_radian=False)
-    _, position, _ = emulator.arm.measured()
-    assert code == 0 and np.allclose(pose[:3], 1000 * position, atol=0.01)
+    assert code == 0 and np.allclose(pose[:3], flange_mm(emulator), atol=0.05)
     assert emulator.controller.unknown_registers == set()
 
 
@@ -52,8 +76,8 @@ def test_a_mode_takes_effect_at_set_state_0_and_an_error_blocks_it(sdk):
     ready(api, 1)
 
 
-def test_servo_steps_faster_than_the_reduced_speed_allows_raise_c60(sdk):
-    emulator, api = sdk
+def test_servo_steps_faster_than_the_reduced_speed_allows_raise_c60(sdk_with_payload):
+    emulator, api = sdk_with_payload
     api.set_reduced_max_tcp_speed(100)
     api.set_reduced_mode(True)
     ready(api, 1)

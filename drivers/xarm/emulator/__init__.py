@@ -8,6 +8,9 @@ MuJoCo is imported only when the emulator itself is used.
 __all__ = ["FAULTS", "Ports", "ReportRates", "XArmEmulator"]
 
 
+from .faults import FAULTS
+
+
 def __getattr__(name):
     if name in __all__:
         from . import server

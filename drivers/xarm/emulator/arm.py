@@ -1,7 +1,11 @@
 """The emulator's arm: the MuJoCo cell stepped in wall time, driven by the emulated controller.
 
 `CellArm` is what `Controller` commands: it measures joints and the TCP from the simulation and sets the
-joint position servos (with velocity feed-forward, as `SimRobot` does) and the gripper actuator.
+joint position servos (with velocity feed-forward, as `SimRobot` does) and the gripper actuator. The MJCF
+compensates gravity in the bodies (`gravcomp`) as the controller does; `set_payload` makes the tool's
+share follow the payload the controller was given (this cell's model only), so a payload set too low
+lets the arm sag under its tool, and an object in the gripper is compensated only by a payload above the
+tool's mass.
 `PhysicsLoop` runs the control period in a thread paced by the wall clock: the controller computes the
 joint command, the cell steps, the simulated wrist camera (when there is one) takes its frame. It also
 keeps the TCP speed history that tells when the arm came to rest.
@@ -21,6 +25,8 @@ from ...robot import RobotState
 from ...sim import CONTROL_DT, SimCell
 from ...sim.cell import quat_xyzw
 
+TOOL_BODIES = ("link6", "left_finger", "right_finger")   # the bodies that carry the tool in xarm6.xml
+FLANGE_KG = 0.2        # link6's own flange disc in xarm6.xml: the arm's, compensated whatever the payload
 REST_SPEED = 0.002     # m/s: the TCP slower than this counts as at rest
 REST_HOLD_S = 0.05     # ... for this long
 HISTORY_S = 120.0      # seconds of speed history kept
@@ -34,6 +40,8 @@ class CellArm:
         m = cell.model
         self._kv_over_kp = np.array([-m.actuator_biasprm[i, 2] / m.actuator_gainprm[i, 0] for i in range(6)])
         self._tendon = m.tendon("grip").id
+        self._tool = np.array([m.body(name).id for name in TOOL_BODIES])
+        self.tool_mass = float(m.body_mass[self._tool].sum()) - FLANGE_KG   # kg: gripper, fingers, camera
         self.reset()
 
     def reset(self) -> None:
@@ -59,6 +67,10 @@ class CellArm:
         q, position, quat = self.measured()
         return RobotState(time=self.cell.time, joints=q, position=position, orientation=quat,
                           gripper=self.gripper_position())
+
+    def set_payload(self, kg: float) -> None:
+        """Gravity compensation of the tool's bodies for a payload of `kg` (the flange's own is kept)."""
+        self.cell.model.body_gravcomp[self._tool] = max(FLANGE_KG + kg, 0.0) / (FLANGE_KG + self.tool_mass)
 
     def command(self, q: np.ndarray, dt: float) -> None:
         qd = (q - self._q_prev) / dt

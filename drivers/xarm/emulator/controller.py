@@ -2,21 +2,64 @@
 
 `Controller.handle(request, now)` answers one command-socket request (`wire.Request`) as the controller
 does for the registers xarm-python-sdk uses; `Controller.control(now, dt)` runs once per control period
-(the arm model's thread) and returns the joint command. The behaviour the driver depends on:
+(the arm model's thread) and returns the joint command. Sources: the xArm User Manual V2.0.0 p.187
+("manual"), xArm-Python-SDK issues (SDK#N), xarm_ros(2) issues, and the SDK 1.18.4 source.
 
-- states 1 moving, 2 ready, 3 paused, 4 stopped, 5 mode change, 6 decelerating; modes 0 position,
-  1 servo, 2 joint teaching. `set_mode` takes effect at `set_state(0)` (state 5 until then, the command
-  cache is cleared); `set_state(0)` is refused (state stays 4) while an error is set or a motor is off.
-- `clean_error` clears the error but leaves the arm stopped: `motion_enable` and `set_state(0)` again.
-- errors: C23 when no joint solution is within the joint limits, C35 when a target leaves the reduced TCP
-  boundary with fence mode on, C60 when a servo target implies a TCP speed above 1.2 times the linear
-  speed limit (the reduced one in reduced mode), measured from the command arrival times. Any error
-  stops the arm with the controller's brake and clears the command cache.
-- the command cache (mode 0) keeps running when the client goes away: nothing but `set_state(3/4)`,
-  an error or a controller restart stops it.
-- the gripper on the tool RS-485 (register 124, Modbus RTU to slave 8): enable, mode, speed, target and
-  current position, error code and reset; each transaction costs `modbus_latency` seconds.
+States (manual): 1 moving, 2 ready, 3 paused, 4 stopped (power-on), 5 system reset, 6 decelerating;
+modes 0 position, 1 servo, 2 joint teaching.
+- `set_state(0)` starts the pending mode; refused (state stays) while an error is set or a motor is off.
+- pause, `set_state(3)` from 1 or 2: the arm brakes and holds; the mode-0 cache is kept and
+  `set_state(0)` resumes the interrupted move from where the arm stopped (manual: "resume the motion at
+  the interruption"; SDK#80: a pause keeps the mode and the queue). In mode 1 servo targets are still
+  taken while paused, the newest wins and nothing moves; `set_state(0)` goes to it at once, in one
+  control period (SDK#80: "will immediately respond to the latest received command"). A move sent while
+  paused is cached and the arm stays paused (an assumption; manual, state 3: "the motion commands buffer
+  may not be empty"). A pause asked in 4, 5 or 6 is ignored (no source: the arm is already stopping or
+  stopped and still needs `set_state(0)`).
+- stop, `set_state(4)` (or 6: decelerating, then 4): brake, drop the cache and the servo target, mode 0
+  (manual: "terminates the current motion and clears the cached subsequent commands"; SDK#80's reporter:
+  a stop "takes the robot out of servoJ mode and into position mode"; 6 the same: no source). Motion
+  commands in 4, 5 and 6 are discarded (manual: "Otherwise the commands sent will be discarded").
+- `set_mode` brakes, clears the cache, state 5 until `set_state(0)` (manual: state 5 "after the mode
+  switch").
+- configuration resets: writes of the TCP offset (register 35), the payload (36) and the collision
+  sensitivity (37) are stored at once and reset the system `reset_delay` s later: brake, cache and servo
+  target cleared, mode 0, state 5 (state 4 stays 4) (SDK#107: "clearing command buffer, going to mode 0
+  and setting state to 5 ... some reaction time"; xarm_ros#46; manual, state 5). The new offset and
+  payload take effect at the reset; `reset_delay` (0.05 s) is an assumption. The payload is a motion
+  command to the SDK (`xarm/x3/base.py: set_tcp_load`, `xarm_is_ready` and `_check_code(...,
+  is_move_cmd=True)`): not ready, it is discarded as motion commands are.
+- the reported pose (register 41, every report) is the flange (forward kinematics of the measured
+  joints) composed with the TCP offset (`frames.Tool`); targets (servo, queued, the boundary check) are
+  TCP poses under the offset in effect. The power-on offset and payload stand for the controller's
+  saved configuration (a controller after `clean_conf`: zeros); what the SDK sets is lost at a restart
+  (the `set_tcp_offset` docstring, `xarm/wrapper/xarm_api.py`: "If not saved, it will be lost after
+  reboot").
+- errors, each braking the arm with the controller's brake and dropping the cache (state 4; the mode is
+  kept: no source says an error changes it): C23 when a target needs a joint beyond the limits of the
+  serial number's table (`xarm/core/config/x_config.py` XARM6_X4 / XARM6_X4_1305, the switch in
+  `xarm/x3/xarm.py: _is_out_of_joint_range`), C35 when a target leaves the reduced TCP boundary with
+  fence mode on, C60 when a servo target implies a TCP speed above C60_FACTOR (1.2, an assumption) times
+  the linear speed limit (the reduced one in reduced mode), C24 in reduced mode when it implies a joint
+  speed above the reduced max joint speed (register 48, rad/s; C24_FACTOR 1.0: none is documented)
+  (`xarm/core/config/x_code.py`: C24 "Speed Exceeds Limit", C60 "Linear speed exceeded limit in servo_j
+  mode").
+- servo targets are judged as they arrive, from real arrival times: against the newest target of an
+  earlier 4 ms receive cycle (xarm_ros2#89; the controller executes the newest of a cycle: "execute only
+  the last instruction", the `set_servo_cartesian` docstring), over the time between the two arrivals,
+  at least one cycle; the first target after a start against the commanded pose over one control period
+  (an assumption). Two commands in one cycle are a recorded violation (`servo_violations`), no error
+  (xarm_ros2#89 documents none).
+- the command cache (mode 0) keeps running when the client goes away: nothing but a pause, a stop, an
+  error, a reset or a controller restart stops it.
+- the gripper on the tool RS-485 (`modbus.XArmGripper`); each transaction costs `modbus_latency` s.
+- the serial number (register 2 and the version string) is settable.
 Every reply's status byte carries the error, warning and not-ready flags.
+
+Not emulated: the controller's own IK and planner (the project's kinematics stand in), self-collision
+(C22), joint speed outside reduced mode, the payload's centre of mass (stored, not used), whether the
+controller queues a payload write behind the cached moves (here it resets at once), when a new offset
+applies on a real controller (here at its reset, the old one until then), feedback frames, `save_conf`.
 """
 
 from __future__ import annotations
@@ -24,31 +67,55 @@ from __future__ import annotations
 import logging
 import struct
 import threading
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ... import gripper, kinematics
+from ... import kinematics
 from ...robot import TrajectoryRefused
 from ..sdk import Mode, State
 from . import wire
+from .frames import Tool
+from .modbus import XArmGripper
 from .motion import Brake, Hold, LinearMove, LinearMoves, Pose, ServoMotion
 
 log = logging.getLogger("drivers.xarm.emulator")
 
-C_JOINT_LIMIT, C_COLLISION, C_BOUNDARY, C_SERVO_SPEED = 23, 31, 35, 60
+C_JOINT_LIMIT, C_JOINT_SPEED, C_COLLISION, C_BOUNDARY, C_SERVO_SPEED = 23, 24, 31, 35, 60
 W_CACHE_FULL = 11
 CACHE_SIZE = 1024               # the controller's command cache (the SDK stops sending at 512)
 MAX_LINEAR_SPEED = 1.0          # m/s: the linear speed limit outside reduced mode
 C60_FACTOR = 1.2
-SERVO_PERIOD_RANGE = (0.004, 0.010)   # s: the arrival interval a servo step is divided by, clamped
+C24_FACTOR = 1.0                # joint speed limit factor: none documented
+RECEIVE_CYCLE = 0.004           # s: the controller reads servo commands once per cycle (xarm_ros2#89)
 SERVO_IDLE_S = 0.05             # servo mode counts as moving this long after a target changed
-VERSION = "6,6,XF1300000001,AC1300000001,v2.6.0"   # shorter than 40 bytes: the SDK cuts at the first NUL
-ROBOT_SN, BOX_SN = "XF1300000001", "AC1300000001"
-GRIPPER_SLAVE, RS485_HOST = 8, 9
+RESET_DELAY = 0.05              # s: a configuration write to its system reset (SDK#107 "some reaction time")
+DEFAULT_SERIAL, BOX_SN, FIRMWARE = "XF1300000001", "AC1300000001", "v2.6.0"
 GRIPPER_BAUD_INDEX = 11         # 2 000 000 baud, the SDK's default for the xArm gripper
+_STOPPED_STATES = (State.STOPPED, State.MODE_CHANGE, State.DECELERATING)
+
+# xarm/core/config/x_config.py: XCONF.Robot.JOINT_LIMITS[XARM6], rad
+_FULL_TURN = (-2 * np.pi, 2 * np.pi)
+JOINT_LIMITS_X4 = np.array([_FULL_TURN, (-2.059488, 2.094395), (-3.92699, 0.191986), _FULL_TURN,
+                            (-1.692969, np.pi), _FULL_TURN])
+JOINT_LIMITS_X4_1305 = np.array([_FULL_TURN, (-2.042035, 2.024581), (-3.822271, 0.174532), _FULL_TURN,
+                                 (-1.692969, np.pi), _FULL_TURN])
+
+
+def joint_limits(serial: str) -> np.ndarray:
+    """(6, 2) rad for an xArm6 of this serial number: serial digits 3-6 from 1305 up to below 8500 take
+    XARM6_X4_1305 (`xarm/x3/xarm.py: _is_out_of_joint_range`), the rest XARM6_X4."""
+    return JOINT_LIMITS_X4_1305 if 1305 <= int(serial[2:6]) < 8500 else JOINT_LIMITS_X4
+
+
+def _checked_serial(serial: str) -> str:
+    if not (isinstance(serial, str) and serial[2:6].isdigit() and len(serial) <= 16 and serial.isalnum()):
+        raise ValueError(f"xArm serial number {serial!r}: expected up to 16 letters and digits, digits 3-6 "
+                         "numeric (e.g. XF1305000001)")
+    return serial
 
 
 @dataclass
@@ -67,47 +134,63 @@ class Settings:
     teach_sensitivity: int = 3
 
 
-@dataclass
-class Gripper:
-    """The xArm gripper's Modbus registers."""
+@dataclass(frozen=True)
+class ServoArrival:
+    """A servo target as the controller received it: arrival time, receive cycle, position (m) and its
+    joints (None when not solved)."""
 
-    enabled: bool = False
-    mode: int = 0
-    speed: int = 0
-    target: int = int(gripper.OPEN)
-    error: int = 0
+    time: float
+    cycle: int
+    position: np.ndarray
+    q: np.ndarray | None
 
 
 class Controller:
-    """The controller over `arm`, an object with `measured() -> (q (6,), position (3,), quat (4,))`,
-    `gripper_position() -> units`, `command_gripper(units)`."""
+    """The controller over `arm`, an object with `measured() -> (q (6,), ...)`, `gripper_position() ->
+    units`, `command_gripper(units)` and `set_payload(kg)`. `tcp_offset` (mm, rad) and `tcp_load` (kg, mm)
+    are the saved configuration a power-on starts from."""
 
-    def __init__(self, arm, modbus_latency: float = 0.004, sleep: Callable[[float], None] | None = None):
+    def __init__(self, arm, modbus_latency: float = 0.004, sleep: Callable[[float], None] | None = None, *,
+                 reset_delay: float = RESET_DELAY, tcp_offset=None, tcp_load=None, serial: str = DEFAULT_SERIAL):
         import time
 
         self.arm = arm
         self.modbus_latency = modbus_latency
+        self.reset_delay = reset_delay
+        self.serial = _checked_serial(serial)
+        self.joint_limits = joint_limits(serial)
+        self._saved = Settings(tcp_offset=[float(v) for v in (tcp_offset or [0.0] * 6)],
+                               tcp_load=[float(v) for v in (tcp_load or [0.0] * 4)])
         self._sleep = sleep or time.sleep
         self.lock = threading.RLock()
         self.unknown_registers: set[int] = set()
         self.servo_commands: list[tuple[float, np.ndarray]] = []   # (arrival time, target mm) for measurements
         self.record_servo = False
+        self.servo_violations: list[float] = []   # arrival times of servo commands a second in their cycle
         self.handlers = _HANDLERS      # register -> handler(controller, payload, now); tests may spy on one
         self._now, self._dt = 0.0, 0.01   # the latest time seen and control period (a brake starts from them)
         self.reset()
 
+    @property
+    def version(self) -> str:
+        return f"6,6,{self.serial},{BOX_SN},{FIRMWARE}"   # under 40 bytes: the SDK cuts at the first NUL
+
     # -- state --------------------------------------------------------------------------------------------
     def reset(self) -> None:
-        """Power-on state: motors off, stopped, mode 0, no error, factory settings."""
+        """Power-on: motors off, stopped, mode 0, no error, the saved configuration."""
         with self.lock:
-            q, position, quat = self.arm.measured()
-            self.settings = Settings()
-            self.gripper = Gripper(target=int(round(self.arm.gripper_position())))
+            q, _, _ = self.arm.measured()
+            self.settings = Settings(tcp_offset=list(self._saved.tcp_offset), tcp_load=list(self._saved.tcp_load))
+            self.gripper = XArmGripper(self.arm.gripper_position())
             self.state, self.mode, self.pending_mode = State.STOPPED, Mode.POSITION, Mode.POSITION
             self.error_code = self.warn_code = 0
             self.enabled = False
-            self.pose = Pose.at_rest(position, Rotation.from_quat(quat))
+            self._resets: deque[float] = deque()
+            self._solved: tuple[tuple[bytes, bytes], np.ndarray] | None = None
             self.q_cmd = np.asarray(q, float).copy()
+            self.tool = Tool.from_offset(self.settings.tcp_offset)
+            self.pose = Pose.at_rest(*self.tool.tcp(self.q_cmd))
+            self._apply_settings()
             self.moves = LinearMoves()
             self._new_servo()
             self.motion = Hold()
@@ -115,10 +198,17 @@ class Controller:
     def _new_servo(self) -> None:
         """Forget servo targets: the next one is measured against the commanded pose."""
         self.servo = ServoMotion()
-        self._last_servo: tuple[float, np.ndarray] | None = None
+        self._servo_last: ServoArrival | None = None    # the newest target
+        self._servo_ref: ServoArrival | None = None     # the newest of an earlier receive cycle
+
+    def _apply_settings(self) -> None:
+        """The stored TCP offset and payload take effect: the commanded pose is the new TCP's."""
+        tool = Tool.from_offset(self.settings.tcp_offset)
+        self.pose, self.tool = tool.reexpress(self.pose, self.tool), tool
+        self.arm.set_payload(self.settings.tcp_load[0])
 
     def raise_error(self, code: int) -> None:
-        """The controller detects error `code`: it stops the arm and drops the cache."""
+        """The controller detects error `code`: it stops the arm and drops the cache (the mode stays)."""
         with self.lock:
             if self.error_code == 0:
                 log.info("controller error C%d", code)
@@ -127,9 +217,7 @@ class Controller:
 
     def set_gripper_fault(self, code: int) -> None:
         with self.lock:
-            self.gripper.error = code
-            self.gripper.enabled = False
-            self.gripper.target = int(round(self.arm.gripper_position()))   # the fingers stop where they are
+            self.gripper.fault(code)
 
     def _halt(self, state: int) -> None:
         self.moves.clear()
@@ -137,9 +225,27 @@ class Controller:
         self.motion = Brake(self.pose, self._now, self._dt)
         self.state = state
 
+    def _stop(self, state: int) -> None:
+        """`set_state(4)` (or 6): halt, and back to mode 0 (SDK#80)."""
+        self._halt(state)
+        self.mode = self.pending_mode = Mode.POSITION
+
+    def _system_reset(self) -> None:
+        """A configuration change lands (SDK#107): halt in state 5 (4 stays 4), mode 0, new offset and payload."""
+        log.info("system reset after a configuration change")
+        self._apply_settings()
+        self.mode = self.pending_mode = Mode.POSITION
+        self._halt(State.STOPPED if self.state == State.STOPPED else State.MODE_CHANGE)
+
+    def _advance(self, now: float) -> None:
+        """Run the system resets that are due."""
+        while self._resets and self._resets[0] <= now:
+            self._resets.popleft()
+            self._system_reset()
+
     @property
     def ready(self) -> bool:
-        return self.enabled and self.error_code == 0 and self.state not in (State.STOPPED, State.MODE_CHANGE)
+        return self.enabled and self.error_code == 0 and self.state not in _STOPPED_STATES
 
     def status(self) -> int:
         flags = 0
@@ -153,12 +259,12 @@ class Controller:
 
     def snapshot(self) -> wire.Snapshot:
         with self.lock:
-            q, position, quat = self.arm.measured()
-            rpy = Rotation.from_quat(quat).as_euler("xyz")
+            q, _, _ = self.arm.measured()
+            position, rotation = self.tool.tcp(q)
             motors = 0x3F if self.enabled else 0
             return wire.Snapshot(
                 state=self.state, mode=self.mode, cmdnum=len(self.moves), joints=(*q, 0.0),
-                pose=(*(1000.0 * np.asarray(position)), *rpy), mtbrake=motors, mtable=motors,
+                pose=(*(1000.0 * position), *rotation.as_euler("xyz")), mtbrake=motors, mtable=motors,
                 error_code=self.error_code, warn_code=self.warn_code, tcp_offset=tuple(self.settings.tcp_offset),
                 tcp_load=tuple(self.settings.tcp_load), collision_sensitivity=self.settings.collision_sensitivity,
                 teach_sensitivity=self.settings.teach_sensitivity)
@@ -168,6 +274,7 @@ class Controller:
         """Advance the commanded pose by one period; returns the joint command (6,) for the arm."""
         with self.lock:
             self._now, self._dt = now, dt
+            self._advance(now)
             if self.state in (State.MOVING, State.READY) and self.ready:
                 self.motion = self.servo if self.mode == Mode.SERVO else \
                     self.moves if self.mode == Mode.POSITION else Hold()
@@ -179,7 +286,7 @@ class Controller:
             self._follow(pose)
             if self.state in (State.MOVING, State.READY):
                 self.state = State.MOVING if self._moving(now) else State.READY
-            self.arm.command_gripper(self.gripper.target)
+            self.arm.command_gripper(self.gripper.command(self.arm.gripper_position(), now, dt))
             return self.q_cmd.copy()
 
     def _moving(self, now: float) -> bool:
@@ -197,11 +304,26 @@ class Controller:
             self.raise_error(C_BOUNDARY)
             return
         try:
-            self.q_cmd = kinematics.ik(pose.position, pose.rotation.as_quat(), self.q_cmd)
+            self.q_cmd = self._solve(pose.position, pose.rotation, self.q_cmd)
         except TrajectoryRefused:
             self.raise_error(C_JOINT_LIMIT)
             return
         self.pose = pose
+
+    def _solve(self, position, rotation: Rotation, q_init) -> np.ndarray:
+        """Joints putting the TCP (under the offset in effect) at `position` (m), `rotation`, within this
+        serial number's joint limits; TrajectoryRefused otherwise. The last solution is kept: a servo
+        target solved on arrival is not solved again when the arm goes there."""
+        target = self.tool.ik_target(position, rotation)
+        key = (target[0].tobytes(), target[1].tobytes())
+        if self._solved is not None and self._solved[0] == key:
+            return self._solved[1]
+        q = kinematics.ik(*target, q_init)
+        if np.any(q < self.joint_limits[:, 0] - 1e-9) or np.any(q > self.joint_limits[:, 1] + 1e-9):
+            raise TrajectoryRefused(f"joints {np.round(np.degrees(q), 1).tolist()} deg outside the limits of "
+                                    f"serial {self.serial}")
+        self._solved = (key, q)
+        return q
 
     def _outside_boundary(self, position) -> bool:
         s = self.settings
@@ -217,8 +339,7 @@ class Controller:
             if self.mode != Mode.TEACH or not self.ready:
                 raise RuntimeError("the arm can be guided by hand only in teaching mode (mode 2)")
             self.q_cmd = np.asarray(q, float).copy()
-            position, quat = kinematics.fk(self.q_cmd)
-            self.pose = Pose.at_rest(position, Rotation.from_quat(quat))
+            self.pose = Pose.at_rest(*self.tool.tcp(self.q_cmd))
 
     # -- commands -----------------------------------------------------------------------------------------
     def handle(self, request: wire.Request, now: float) -> bytes:
@@ -228,6 +349,7 @@ class Controller:
             self._sleep(self.modbus_latency)
         with self.lock:
             self._now = now
+            self._advance(now)
             if handler is None:
                 if request.register not in self.unknown_registers:
                     log.warning("register %d is not emulated: answered with no data", request.register)
@@ -240,20 +362,23 @@ class Controller:
     def _set_state(self, payload: bytes, now: float) -> None:
         target = payload[0]
         if target == State.START:
-            if self.error_code or not self.enabled:
-                return
-            if self.state == State.MODE_CHANGE or self.mode != self.pending_mode:
-                self.mode = self.pending_mode
-                self.moves.clear()
-                self._new_servo()
-            if self.state == State.PAUSED:
-                self.moves.restart()
-            self.state = State.READY
-        elif target == State.PAUSED and self.state == State.MOVING:
+            self._start()
+        elif target == State.PAUSED and self.state in (State.MOVING, State.READY):
             self.motion = Brake(self.pose, now, self._dt)
             self.state = State.PAUSED
         elif target in (State.STOPPED, State.DECELERATING):
-            self._halt(State.STOPPED if target == State.STOPPED else State.DECELERATING)
+            self._stop(target)
+
+    def _start(self) -> None:
+        if self.error_code or not self.enabled:
+            return
+        if self.state == State.MODE_CHANGE or self.mode != self.pending_mode:
+            self.mode = self.pending_mode
+            self.moves.clear()
+            self._new_servo()
+        if self.state == State.PAUSED:
+            self.moves.restart()
+        self.state = State.READY
 
     def _set_mode(self, payload: bytes, now: float) -> None:
         self.pending_mode = payload[0]
@@ -294,27 +419,64 @@ class Controller:
         self.moves.push(LinearMove(position, Rotation.from_euler("xyz", [roll, pitch, yaw]),
                                    speed=min(max(speed, 0.1), limit) / 1000.0, acc=max(acc, 1.0) / 1000.0,
                                    radius=radius / 1000.0 if radius >= 0 else -1.0))
-        self.state = State.MOVING
+        if self.state == State.READY:
+            self.state = State.MOVING
         return b"\0" * 3
 
     def _servo_cartesian(self, payload: bytes, now: float) -> None:
         x, y, z, roll, pitch, yaw = wire.floats(payload, 6)
         if not self.ready or self.mode != Mode.SERVO:
             return   # the SDK answers 0 for a wrong mode (it only logs a warning); nothing moves
-        target = np.array([x, y, z])
+        position, rotation = np.array([x, y, z]) / 1000.0, Rotation.from_euler("xyz", [roll, pitch, yaw])
         if self.record_servo:
-            self.servo_commands.append((now, target))
-        previous = self._last_servo
-        reference = previous[1] if previous is not None else 1000.0 * self.pose.position
-        interval = now - previous[0] if previous is not None else SERVO_PERIOD_RANGE[1]
-        speed = np.linalg.norm(target - reference) / 1000.0 / float(np.clip(interval, *SERVO_PERIOD_RANGE))
-        self._last_servo = (now, target)
-        if speed > C60_FACTOR * self.linear_speed_limit:
-            log.info("C60: servo step %.1f mm after %.1f ms (%.2f m/s)", np.linalg.norm(target - reference),
-                     1000 * interval, speed)
-            self.raise_error(C_SERVO_SPEED)
+            self.servo_commands.append((now, 1000.0 * position))
+        cycle = int(now // RECEIVE_CYCLE)
+        reference = self._servo_reference(now, cycle)
+        q = self._servo_joints(position, rotation, reference)
+        code = self._servo_speed_error(position, q, reference, now)
+        if code:
+            self.raise_error(code)
             return
-        self.servo.set_target(target / 1000.0, Rotation.from_euler("xyz", [roll, pitch, yaw]), now)
+        self.servo.set_target(position, rotation, now)
+        self._servo_last = ServoArrival(now, cycle, position, q)
+
+    def _servo_reference(self, now: float, cycle: int) -> ServoArrival:
+        """What a servo target arriving now is measured against: the newest target of an earlier receive
+        cycle (the controller executes the newest of each cycle), else the commanded pose one control
+        period ago. A second command in one cycle is recorded in `servo_violations` (xarm_ros2#89)."""
+        last = self._servo_last
+        if last is not None and last.cycle == cycle:
+            self.servo_violations.append(now)
+            log.debug("two servo commands in one %g ms receive cycle", 1000 * RECEIVE_CYCLE)
+        else:
+            self._servo_ref = last
+        return self._servo_ref or ServoArrival(now - self._dt, cycle - 1, self.pose.position, self.q_cmd)
+
+    def _servo_joints(self, position, rotation: Rotation, reference: ServoArrival) -> np.ndarray | None:
+        """The joints of a servo target, solved on arrival in reduced mode only (for C24); None when
+        not needed or not solvable (C23 follows when the arm gets there)."""
+        if not self.settings.reduced_mode:
+            return None
+        try:
+            return self._solve(position, rotation, self.q_cmd if reference.q is None else reference.q)
+        except TrajectoryRefused:
+            return None
+
+    def _servo_speed_error(self, position, q, reference: ServoArrival, now: float) -> int:
+        """C60 or C24 for a servo target, from the real time between its arrival and the reference's
+        (at least one receive cycle: the controller sees no finer), else 0."""
+        interval = max(now - reference.time, RECEIVE_CYCLE)
+        step = float(np.linalg.norm(position - reference.position))
+        if step / interval > C60_FACTOR * self.linear_speed_limit:
+            log.info("C60: servo step %.1f mm after %.1f ms (%.2f m/s)", 1000 * step, 1000 * interval, step / interval)
+            return C_SERVO_SPEED
+        if q is not None and reference.q is not None:
+            joint_speed = float(np.abs(q - reference.q).max()) / interval
+            if joint_speed > C24_FACTOR * self.settings.reduced_joint_speed:
+                log.info("C24: servo joint step %.2f deg after %.1f ms (%.2f rad/s)",
+                         np.degrees(joint_speed * interval), 1000 * interval, joint_speed)
+                return C_JOINT_SPEED
+        return 0
 
     @property
     def linear_speed_limit(self) -> float:
@@ -333,40 +495,9 @@ class Controller:
             wire.pack_floats([s.reduced_speed, s.reduced_joint_speed])
         return data + wire.pack_floats([0.0] * 14) + bytes([int(s.fence), int(s.collision_rebound)])
 
-    def _rs485(self, payload: bytes, now: float) -> bytes:
-        """Modbus RTU to the gripper: [host, slave, function, address, ...]."""
-        host, slave, function = payload[0], payload[1], payload[2]
-        address, count = struct.unpack_from(">HH", payload, 3)
-        g = self.gripper
-        if slave != GRIPPER_SLAVE:
-            return bytes([host, slave, function | 0x80, 0x0B])
-        if function == 0x10:
-            values = payload[8:8 + 2 * count]
-            if address == 0x0100:
-                g.enabled = bool(struct.unpack(">H", values)[0]) and g.error == 0
-            elif address == 0x0101:
-                g.mode = struct.unpack(">H", values)[0]
-            elif address == 0x0303:
-                g.speed = struct.unpack(">H", values)[0]
-            elif address == 0x0700 and g.error == 0:
-                g.target = int(np.clip(struct.unpack(">i", values)[0], gripper.CLOSED, gripper.OPEN))
-            elif address == 0x0109:
-                g.error = 0
-            return bytes([host, slave, function]) + struct.pack(">HH", address, count)
-        if function == 0x03:
-            if address == 0x0702:
-                value = struct.pack(">i", int(round(self.arm.gripper_position())))
-            elif address == 0x000F:
-                value = struct.pack(">H", g.error)
-            else:
-                value = b"\0" * (2 * count)
-            return bytes([host, slave, function, len(value)]) + value
-        return bytes([host, slave, function | 0x80, 0x01])
-
     def _tgpio_read(self, payload: bytes, now: float) -> bytes:
         address = struct.unpack_from(">H", payload, 1)[0]
         return struct.pack(">i", GRIPPER_BAUD_INDEX if address == 0x0A0B else 0)
-
 
 
 def _setting(attribute: str, decode: Callable) -> Callable:
@@ -376,13 +507,26 @@ def _setting(attribute: str, decode: Callable) -> Callable:
     return setter
 
 
-def _text(value: str) -> Callable:
-    return lambda self, payload, now: value.encode().ljust(40, b"\0")
+def _resetting(attribute: str, decode: Callable, motion_command: bool = False) -> Callable:
+    """A `_setting` whose write resets the system `reset_delay` s later (SDK#107); a `motion_command`
+    is discarded when the controller is not ready."""
+    store = _setting(attribute, decode)
+
+    def setter(self: Controller, payload: bytes, now: float) -> None:
+        if motion_command and not self.ready:
+            return
+        store(self, payload, now)
+        self._resets.append(now + self.reset_delay)
+    return setter
+
+
+def _text(text: Callable[[Controller], str]) -> Callable:
+    return lambda self, payload, now: text(self).encode().ljust(40, b"\0")
 
 
 _HANDLERS: dict[int, Callable] = {
-    1: _text(VERSION),
-    2: _text(ROBOT_SN + "\0" + BOX_SN),
+    1: _text(lambda self: self.version),
+    2: _text(lambda self: self.serial + "\0" + BOX_SN),
     11: Controller._motion_enable,
     12: Controller._set_state,
     13: lambda self, payload, now: bytes([self.state]),
@@ -393,9 +537,9 @@ _HANDLERS: dict[int, Callable] = {
     19: Controller._set_mode,
     21: Controller._move_line,
     30: Controller._servo_cartesian,
-    35: _setting("tcp_offset", lambda p: wire.floats(p, 6)),
-    36: _setting("tcp_load", lambda p: wire.floats(p, 4)),
-    37: _setting("collision_sensitivity", lambda p: p[0]),
+    35: _resetting("tcp_offset", lambda p: wire.floats(p, 6)),
+    36: _resetting("tcp_load", lambda p: wire.floats(p, 4), motion_command=True),
+    37: _resetting("collision_sensitivity", lambda p: p[0]),
     38: _setting("teach_sensitivity", lambda p: p[0]),
     41: Controller._get_pose,
     42: Controller._get_joints,
@@ -407,7 +551,7 @@ _HANDLERS: dict[int, Callable] = {
     53: Controller._get_reduced_states,
     59: _setting("fence", lambda p: bool(p[0])),
     60: _setting("collision_rebound", lambda p: bool(p[0])),
-    124: Controller._rs485,
+    124: lambda self, payload, now: self.gripper.request(payload, now),
     127: lambda self, payload, now: None,
     128: Controller._tgpio_read,
     253: lambda self, payload, now: None,   # feedback check: no feedback frames (the SDK then polls the state)

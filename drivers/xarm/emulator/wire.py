@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 HEADER = struct.Struct(">HHHB")
 STATUS_ERROR, STATUS_WARN, STATUS_NOT_READY = 0x40, 0x20, 0x10
+PROTOCOL = 2            # the SDK's private Modbus-TCP protocol (`uxbus_cmd_tcp.py: PRIVATE_MODBUS_TCP_PROTOCOL`)
 HEARTBEAT_PROTOCOL = 1  # the SDK's HeartBeatThread frames: protocol 1, nothing to answer
 
 REAL_SIZE, NORMAL_SIZE, RICH_SIZE = 87, 145, 245
