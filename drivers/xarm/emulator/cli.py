@@ -1,14 +1,20 @@
 """`bt-runtime xarm-emulator`: an emulated xArm6 controller on loopback, for running any tree "on the real
-arm" (`bt-runtime run FILE --robot xarm --ip HOST`) without one."""
+arm" (`bt-runtime run FILE --robot xarm --ip HOST`) without one. At start it prints the `run` command
+that works with the options it was started with (`run_hint`)."""
 
 from __future__ import annotations
 
 import argparse
+import shlex
 
+from bt_runtime.bus import DEFAULT_ROBOT
 from bt_runtime.bus_cli import add_bus_arguments, stop_on_sigterm
 from bt_runtime.errors import UserError
 
+from .faults import FAULTS
+
 DEFAULT_HOST = "127.0.0.1"
+_ANY_ADDRESS = {"0.0.0.0": "127.0.0.1", "[::]": "[::1]"}   # a listener on every address is reached on loopback
 
 
 def register(subparsers) -> None:
@@ -22,7 +28,7 @@ def register(subparsers) -> None:
     p.add_argument("--vision-rate", type=float, default=10.0, metavar="HZ", help="objects per second (default 10)")
     p.add_argument("--fault", action="append", default=[], metavar="KIND@SECONDS",
                    help="inject a fault SECONDS after the first client connects (repeatable); KIND is one of "
-                        "collision, servo-speed, gripper, drop-reports, close-command, restart")
+                        + "; ".join(f"{name}: {what}" for name, what in FAULTS.items()))
     p.add_argument("--modbus-latency", type=float, default=0.004, metavar="S",
                    help="time one gripper (RS-485) transaction takes (default 0.004 s)")
     add_bus_arguments(p)
@@ -31,8 +37,6 @@ def register(subparsers) -> None:
 
 def parse_fault(text: str) -> tuple[str, float]:
     """`KIND@SECONDS` -> (kind, seconds); a UserError naming the flag otherwise."""
-    from .server import FAULTS
-
     kind, _, when = text.partition("@")
     try:
         seconds = float(when)
@@ -67,7 +71,7 @@ def _run(args: argparse.Namespace) -> int:
             emulator.publish_vision(bus, period=1.0 / args.vision_rate)
             seeing = f", the wrist camera's objects on {bus.keys.vision_objects} at {args.vision_rate:g} Hz"
         print(f"xArm emulator on {args.host} (ports 502, 30001-30003), MuJoCo cell seed {args.seed}{seeing}; "
-              f"run a tree with `bt-runtime run FILE --robot xarm --ip {args.host}`; Ctrl-C to stop", flush=True)
+              f"{run_hint(args)}; Ctrl-C to stop", flush=True)
         _serve(emulator, faults, stopping)
     except KeyboardInterrupt:
         pass
@@ -76,6 +80,40 @@ def _run(args: argparse.Namespace) -> int:
         if bus is not None:
             bus.close()
     return 0
+
+
+def run_hint(args: argparse.Namespace) -> str:
+    """How to run a tree on this emulator: the `bt-runtime run` command, on the same bus as its vision."""
+    command = f"bt-runtime run FILE --robot xarm --ip {args.host}"
+    if not args.vision:
+        return (f"run a tree with `{command}` (trees that look for objects need this emulator started with "
+                "--vision, or a `bt-runtime serve vision` on the run's bus)")
+    hint = f"run a tree with `{command}{''.join(' ' + option for option in _run_bus_options(args))}`"
+    if args.zenoh_config:
+        hint += f" (if {args.zenoh_config} listens, give the run a config that connects there instead)"
+    return hint
+
+
+def _run_bus_options(args: argparse.Namespace) -> list[str]:
+    """The bus options of a run that joins this emulator's bus: its listeners connected to, its peers too."""
+    endpoints = [_reachable(endpoint) for endpoint in args.listen] + list(args.connect)
+    options = [f"--connect {shlex.quote(endpoint)}" for endpoint in endpoints]
+    if args.zenoh_config:
+        options.append(f"--zenoh-config {shlex.quote(args.zenoh_config)}")
+    if args.multicast is not None:
+        options.append("--multicast" if args.multicast else "--no-multicast")
+    if args.robot_name != DEFAULT_ROBOT:
+        options.append(f"--robot-name {shlex.quote(args.robot_name)}")
+    if args.prefix:
+        options.append(f"--prefix {shlex.quote(args.prefix)}")
+    return options
+
+
+def _reachable(endpoint: str) -> str:
+    """A listening endpoint as a peer connects to it (an any-address listener on loopback)."""
+    protocol, _, rest = endpoint.partition("/")
+    host, colon, port = rest.rpartition(":")
+    return f"{protocol}/{_ANY_ADDRESS.get(host, host)}{colon}{port}" if colon else endpoint
 
 
 def _serve(emulator, faults: list[tuple[str, float]], stopping) -> None:
