@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 from test_xarm_emulator import TOOL_KG, flange_mm, ready, sdk_on
-from xarm_emulated import wait_until
+from xarm_emulated import next_host, wait_until
 
 from drivers import kinematics
+from drivers.xarm.emulator import XArmEmulator, wire
 
 pytestmark = pytest.mark.slow
 
@@ -52,17 +53,35 @@ def test_c60_is_judged_from_the_real_arrival_interval():
         _, pose = api.get_position(is_radian=False)
         api.set_servo_cartesian(pose)
         time.sleep(0.05)
-        pose[0] += 8.0                            # 8 mm 50 ms after the last command: 0.16 m/s
+        pose[0] += 8.0                            # 8 mm 50 ms (or more) after the last command: 0.16 m/s
         api.set_servo_cartesian(pose)
-        time.sleep(0.02)
-        for _ in range(2):                        # a pair 20 ms on: 5 mm from the target before it
-            pose[0] += 2.5
-            api.set_servo_cartesian(pose)
         assert api.get_err_warn_code() == (0, [0, 0])
-        time.sleep(0.005)
-        pose[0] += 3.0                            # 3 mm about 5 ms after the last: 0.6 m/s
+        pose[0] += 10.0                           # 10 mm right after: over 0.3 m/s however late it arrives
         api.set_servo_cartesian(pose)
         assert api.get_err_warn_code() == (0, [60, 0])
+
+
+def test_a_second_command_in_a_receive_cycle_is_judged_against_the_earlier_cycles_target():
+    """On chosen arrival times (the controller alone, no SDK): the newest target of a cycle is what moves."""
+    emulator = XArmEmulator(next_host())         # not started
+    c = emulator.controller
+
+    def send(register: int, payload: bytes, now: float) -> None:
+        c.handle(wire.Request(1, wire.PROTOCOL, register, payload), now)
+    t0 = 1000.0005                                # 0.5 ms into a 4 ms receive cycle
+    for register, payload in ((11, bytes([8, 1])), (19, bytes([1])), (12, bytes([0]))):
+        send(register, payload, t0)
+    c.settings.reduced_mode, c.settings.reduced_speed = True, 250.0
+    pose = [*(1000 * c.pose.position), *c.pose.rotation.as_euler("xyz"), 0.0, 0.0, 0.0]
+
+    def servo(dx: float, now: float) -> None:
+        send(30, wire.pack_floats([pose[0] + dx, *pose[1:]]), now)
+    servo(0.0, t0)
+    servo(2.5, t0 + 0.0200)                       # cycle k
+    servo(5.0, t0 + 0.0203)                       # cycle k again: 5 mm from t0's target over 20.3 ms
+    assert c.error_code == 0 and c.servo_violations == [t0 + 0.0203]
+    servo(7.5, t0 + 0.0245)                       # cycle k + 1: 2.5 mm from the newest over 4.2 ms
+    assert c.error_code == 60
 
 
 def test_a_servo_target_too_fast_for_the_reduced_joint_speed_raises_c24():

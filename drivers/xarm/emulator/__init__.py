@@ -1,7 +1,9 @@
 """An emulated xArm controller backed by the MuJoCo cell, for the real SDK over loopback.
 
 `XArmEmulator` (server) speaks the controller's wire protocol (`wire`), runs its state machine
-(`controller`, `motion`) and moves the simulated arm (`arm`); `bt-runtime xarm-emulator` (`cli`) starts one.
+(`controller`, `motion`, the TCP offset in `frames`), emulates the gripper on the tool RS-485 (`modbus`) and
+moves the simulated arm (`arm`); `faults` names what it can inject; `bt-runtime xarm-emulator` (`cli`)
+starts one.
 MuJoCo is imported only when the emulator itself is used.
 """
 

@@ -111,6 +111,14 @@ def joint_limits(serial: str) -> np.ndarray:
     return JOINT_LIMITS_X4_1305 if 1305 <= int(serial[2:6]) < 8500 else JOINT_LIMITS_X4
 
 
+def _numbers(values, count: int, what: str) -> list[float]:
+    """`values` as `count` floats (None: zeros)."""
+    values = [0.0] * count if values is None else [float(v) for v in values]
+    if len(values) != count:
+        raise ValueError(f"{what}: expected {count} numbers, got {len(values)}")
+    return values
+
+
 def _checked_serial(serial: str) -> str:
     if not (isinstance(serial, str) and serial[2:6].isdigit() and len(serial) <= 16 and serial.isalnum()):
         raise ValueError(f"xArm serial number {serial!r}: expected up to 16 letters and digits, digits 3-6 "
@@ -159,8 +167,8 @@ class Controller:
         self.reset_delay = reset_delay
         self.serial = _checked_serial(serial)
         self.joint_limits = joint_limits(serial)
-        self._saved = Settings(tcp_offset=[float(v) for v in (tcp_offset or [0.0] * 6)],
-                               tcp_load=[float(v) for v in (tcp_load or [0.0] * 4)])
+        self._saved = Settings(tcp_offset=_numbers(tcp_offset, 6, "tcp_offset"),
+                               tcp_load=_numbers(tcp_load, 4, "tcp_load"))
         self._sleep = sleep or time.sleep
         self.lock = threading.RLock()
         self.unknown_registers: set[int] = set()
