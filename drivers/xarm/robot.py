@@ -176,6 +176,10 @@ class XArmRobot(Robot):
             self._rad = bool(getattr(self._api, "default_is_radian", False))
             self.limits = arm_limits(limits, getattr(self._api, "axis", None), getattr(self._api, "device_type", None),
                                      getattr(self._api, "sn", None), ip)
+            log.info("xArm at %s: %s-axis type %s, serial %s, firmware %s; joint ranges %s deg", ip,
+                     getattr(self._api, "axis", "?"), getattr(self._api, "device_type", "?"),
+                     getattr(self._api, "sn", "?"), getattr(self._api, "version", "?"),
+                     np.round(np.degrees(self.limits.joint_limits), 1).tolist())
             self._strategy = strategies[execution](self)
             self._read_initial()
             self._api.register_report_callback(self._on_report)
