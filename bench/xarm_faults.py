@@ -6,8 +6,9 @@ fast it went after the fault. Writes the xArm table of docs/faults.md, so its fi
 
     python bench/xarm_faults.py [--out docs/faults.md] [--only NAME ...]
 
-Times are wall seconds from the fault; speeds are the emulated TCP's, averaged over three 10 ms control
-periods (`tests/drivers/xarm_emulated.peak_speed`); distances in mm from the TCP at the fault.
+Times are wall seconds from the fault; speeds are those of the TCP the emulated controller commands and
+of the simulated arm following it, averaged over three 10 ms control periods
+(`tests/drivers/xarm_emulated.peak_speed`); distances in mm from the TCP at the fault.
 """
 
 from __future__ import annotations
@@ -153,7 +154,8 @@ def _with_resume(inject: Callable[[XArmCell], None], resume: Callable[[XArmCell]
         p_resume, t_resume = cell.tcp(), time.monotonic()
         resume(cell)
         time.sleep(1.5)
-        got.update(peak=peak_speed(cell.emulator, t_fault), after_resume=1000 * float(np.linalg.norm(cell.tcp() - p_resume)),
+        got.update(peak=peak_speed(cell.emulator, t_fault), arm_peak=peak_speed(cell.emulator, t_fault, commanded=False),
+                   after_resume=1000 * float(np.linalg.norm(cell.tcp() - p_resume)),
                    resumed_peak=peak_speed(cell.emulator, t_resume))
         return {**got, **_end(cell)}
     return fault
@@ -171,7 +173,8 @@ def _once(inject: Callable[[XArmCell], None], tree: str = "moves", at_rest: bool
         t_fault, p_fault = time.monotonic(), cell.tcp()
         inject(cell)
         got = _observe(cell, t_fault, p_fault, 2.0)
-        return {**got, "peak": peak_speed(cell.emulator, t_fault), **_end(cell)}
+        return {**got, "peak": peak_speed(cell.emulator, t_fault),
+                "arm_peak": peak_speed(cell.emulator, t_fault, commanded=False), **_end(cell)}
     return fault
 
 
@@ -207,7 +210,8 @@ def _ask_and_confirm(cell: XArmCell) -> dict:
     got = _end(cell)
     with cell.emulator.physics.lock:
         placed, why = Placed(cell.emulator.cell, object="red_cube", target="tray").result()
-    return {"react": None, "rest": rest, "moved": moved, "peak": peak_speed(cell.emulator, t_fault), **got,
+    return {"react": None, "rest": rest, "moved": moved, "peak": peak_speed(cell.emulator, t_fault),
+            "arm_peak": peak_speed(cell.emulator, t_fault, commanded=False), **got,
             "confirmed": answered.returncode == 0, "placed": placed, "why": why}
 
 
@@ -251,13 +255,13 @@ def measure(name: str) -> dict:
 
 
 def row(name: str, how: str, got: dict) -> str:
-    reports = got["cause"] or got["summary"]
+    reports = (got["cause"] or got["summary"]).split("; when the cell is safe")[0]   # the same advice in every row
     if got.get("react") is not None:
         reports += f" (in the log {got['react']:.2f} s after the fault)"
     if "placed" in got:
         reports += f"; operator confirmed: {got['confirmed']}; the cube on the tray (simulator): {got['placed']}"
     rest = "n/a" if got["rest"] is None else f"{got['rest']:.2f} s, {got['moved']:.0f} mm from the fault"
-    speed = f"{got['peak']:.2f} m/s"
+    speed = f"{got['peak']:.2f} m/s (the simulated arm {got['arm_peak']:.2f})"
     if "after_resume" in got:
         speed += f"; after the resume {got['resumed_peak']:.2f} m/s, moved {got['after_resume']:.1f} mm"
     return f"| {name} | {how} | {reports.replace('|', '/')} | {got['code']} | {rest} | {speed} |"

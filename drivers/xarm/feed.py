@@ -109,6 +109,7 @@ class WaypointFeed:
             if time.monotonic() > timeout:
                 raise RobotError(f"the xArm did not finish the waypoints in {3.0 * path.duration + 5.0:.1f} s")
             time.sleep(WAIT_POLL_S)
+        robot.check_running()   # a stop after someone else's pause must not end in this driver's set_state(0)
         self.pause_and_flush()
         self._settled_where_it_is()
 

@@ -604,6 +604,7 @@ class XArmRobot(Robot):
     def _start_pose(self) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
         """Where a new motion starts: the pose the last motion commanded once the arm has settled on it,
         confirmed by a fresh read; and the arm's joints."""
+        self.check_running()   # an interruption first: the motion thread may still be holding the arm for it
         if self._busy():
             raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
         self._read_health()
@@ -696,7 +697,10 @@ class XArmRobot(Robot):
 
     def send_servo(self, pose_sdk: np.ndarray, position: np.ndarray, orientation: np.ndarray) -> None:
         """One servo target (SDK units) for the TCP pose (position, orientation): sent, then recorded as
-        commanded and as a target the reports are judged against."""
+        commanded and as a target the reports are judged against. Refused (the error or `Interrupted`)
+        once the arm stopped obeying: a paused controller keeps every target and goes to the latest when
+        resumed, so nothing but `hold_here` may reach it then, not even a brake."""
+        self.check_running()
         self._servo_pose(pose_sdk)
         with self._lock:
             self.commanded = (position, orientation)

@@ -3,10 +3,10 @@
 A path is resampled every 1/rate_hz (100 to 250 Hz) and checked as streamed (workspace, speeds, joints
 and self-collision from the arm's joints), then sent from a thread paced by wall time; a late thread slows
 the motion rather than skipping samples, so each step stays as small as planned, and two targets are never
-sent less than half a period apart (commands arriving within one controller cycle corrupt its estimates:
-xarm_ros2 issue #89). `stop()` (the robot's cancel) streams a jerk-limited deceleration from the last sent
+sent less than MIN_SPACING periods apart (commands arriving within one controller cycle corrupt its
+estimates: xarm_ros2 issue #89; and the controller judges speed from arrival times). `stop()` (the robot's cancel) streams a jerk-limited deceleration from the last sent
 sample. An interruption ends the stream at once; a pause is answered by sending the measured pose as the
-latest target, at once and again once the arm rests, because a paused controller keeps the targets it
+latest target, soon (PAUSE_HOLD_AFTER_S) and again once the arm rests, because a paused controller keeps the targets it
 receives and goes to the latest one as soon as it is resumed (xArm-Python-SDK issue #80); another
 commander is answered with a stop (state 4), since two commanders cannot both be obeyed.
 """
@@ -33,7 +33,17 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("drivers.xarm")
 
+# Targets closer together than planned read as faster than planned: the controller judges speed (C60, C24)
+# from arrival times. At this floor a step planned at the joint speed limit (2.14 rad/s, 1.05 allowed)
+# reads at most 2.8 rad/s, under the reduced joint speed set (pi rad/s), and one at the TCP limit 0.375
+# m/s, under C60 at 1.2 x the reduced TCP speed (0.54 m/s).
+MIN_SPACING = 0.8
 PAUSE_REST_S = 1.0   # how long a paused arm is given to come to rest before its pose is sent again
+# The first hold target waits this long after the last streamed one: the arm lags its targets by a step or
+# two, and sent at once the way back would read as a joint speed above the limit (C24; the emulator judges
+# every target from arrival times, a real controller's judgement of targets received while paused is not
+# documented); a resume within it would go to the last streamed target, one step ahead.
+PAUSE_HOLD_AFTER_S = 0.05
 
 
 class ServoStream:
@@ -46,11 +56,13 @@ class ServoStream:
         self._last_send = -np.inf
 
     def prepare(self, path: TcpTrajectory, joints: np.ndarray) -> TcpTrajectory:
-        """The samples to stream: `path` retimed at the servo period within the limits and checked as sent,
-        from rest and to rest, from the arm's `joints` (TrajectoryRefused: nothing moves)."""
+        """The samples to stream: `path`, checked against the limits as given, retimed at the servo period
+        and checked as sent, from rest and to rest, from the arm's `joints` (TrajectoryRefused: nothing
+        moves)."""
         robot = self.robot
         if robot._api.mode != Mode.SERVO:   # the SDK answers 0 to servo commands in another mode
             raise Interrupted(f"the xArm is in mode {robot._api.mode}, not servo mode: nothing was sent", "reconfigured")
+        check_trajectory(path, robot.limits, at_rest=False)   # as given: one over the limits is refused, not slowed
         samples = retime(path, robot.limits, dt=robot.dt)
         check_trajectory(samples, robot.limits, q_start=joints)
         return samples
@@ -65,10 +77,10 @@ class ServoStream:
         sent = -1
         try:
             for k in range(len(path.t)):
+                robot.check_running()   # before a stop's brake: nothing is sent to an arm that stopped obeying
                 if robot.cancelled.is_set():
                     self._brake(path, sent)
                     return
-                robot.check_running()
                 self._send(poses[k], path.position[k], path.orientation[k])
                 sent = k
                 follow.update(path.t[k])
@@ -88,10 +100,11 @@ class ServoStream:
             robot.streaming = False
 
     def _send(self, pose_sdk: np.ndarray, position: np.ndarray, orientation: np.ndarray) -> None:
-        """One target, at least half a servo period after the one before."""
+        """One target, started at least MIN_SPACING servo periods after the one before returned (so it
+        arrives at least that much later)."""
         gap = time.monotonic() - self._last_send
-        if gap < 0.5 * self.robot.dt:
-            time.sleep(0.5 * self.robot.dt - gap)
+        if gap < MIN_SPACING * self.robot.dt:
+            time.sleep(MIN_SPACING * self.robot.dt - gap)
         self.robot.send_servo(pose_sdk, position, orientation)
         self._last_send = time.monotonic()
 
@@ -116,6 +129,7 @@ class ServoStream:
         robot = self.robot
         try:
             if kind == "paused":
+                time.sleep(PAUSE_HOLD_AFTER_S)
                 robot.hold_here()
                 robot.wait_still(PAUSE_REST_S)
                 robot.hold_here()

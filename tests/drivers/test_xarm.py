@@ -16,8 +16,8 @@ from drivers import kinematics
 from drivers.execution import TcpTrajectory, plan_move
 from drivers.recorder import record_robot
 from drivers.robot import Limits, RobotError, TrajectoryRefused
-from drivers.xarm.errors import check, describe_error
 from drivers.xarm.arm_model import reduced_joint_speed
+from drivers.xarm.errors import check, describe_error
 from drivers.xarm.robot import XArmRobot
 from drivers.xarm.units import from_sdk_pose, to_sdk_poses
 
@@ -43,7 +43,7 @@ def test_connect_configures_the_controller_from_the_limits(arm):
     assert c.settings.reduced_mode and c.settings.fence
     assert c.settings.reduced_speed > 1000 * lim.max_tcp_speed          # a margin over what is streamed
     assert c.settings.reduced_joint_speed == pytest.approx(reduced_joint_speed(lim))   # a margin, capped
-    assert lim.max_joint_speed < c.settings.reduced_joint_speed <= np.pi
+    assert lim.max_joint_speed < c.settings.reduced_joint_speed <= np.pi + 1e-6   # float32 on the wire
     assert c.settings.tcp_load[0] > 0.5                                   # the gripper's mass is set
     assert c.mode == 1 and c.state == 2 and c.enabled
     assert c.gripper.enabled

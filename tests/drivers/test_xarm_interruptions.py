@@ -65,6 +65,33 @@ def test_a_pause_mid_stream_ends_the_motion_holds_the_arm_and_a_resume_moves_not
     assert wait(robot.move_to(here.position + [0.0, 0.02, 0.0], here.orientation)).status == "done"
 
 
+@pytest.mark.parametrize("execution", ["stream", "waypoints"])
+def test_a_stop_right_after_a_pause_sends_no_brake_and_re_arms_nothing(execution):
+    """The tree fails on the interruption and halts, so stop() follows the pause within a tick: a brake
+    streamed to the paused controller would be its latest target on resume, a waypoint stop would end
+    in this driver's own set_state(0) (both seen before the fix)."""
+    with emulated(execution=execution) as (emulator, robot):
+        state = robot.state()
+        motion = robot.move_to(state.position + [0.2, 0.0, 0.0], state.orientation)
+        wait_until(lambda: robot.state().position[0] > state.position[0] + 0.05, 10.0, "under way")
+        stopped = []
+
+        def halt_on_the_pause(report):   # after the driver's own report callback: as soon as it latched
+            if report.get("state") == 3 and not stopped:
+                stopped.append(robot.stop())
+        robot._api.register_report_callback(halt_on_the_pause)
+        emulator.inject("pause")
+        wait_until(lambda: not motion.running and stopped, 0.5, "the motion ended and stopped")
+        wait_until(lambda: not robot._busy(), 3.0, "the motion thread done")
+        assert emulator.controller.state in (3, 4)                          # still paused, or its queue dropped
+        _, rest_position, _ = emulator.arm.measured()
+        t_resume = time.monotonic()
+        emulator.inject("resume")
+        time.sleep(1.0)
+        _, after, _ = emulator.arm.measured()
+        assert peak_speed(emulator, t_resume) < 0.02 and np.linalg.norm(after - rest_position) < 2e-3
+
+
 def test_an_operator_stop_at_rest_is_never_re_armed_by_the_next_motion(arm):
     emulator, robot, other = arm
     other.set_state(4)
@@ -158,7 +185,10 @@ def test_a_pause_during_a_waypoint_motion_drops_the_queue_so_a_resume_moves_noth
 
 
 def test_a_gripper_command_during_a_pause_ends_at_once_and_the_next_one_works_after_recover(arm):
+    """(The emulated fingers close in about 50 ms: held by a stuck gripper, the command is still running
+    when the pause comes.)"""
     emulator, robot, other = arm
+    emulator.inject("gripper-stuck")
     grip = robot.gripper(300)
     time.sleep(0.1)
     other.set_state(3)
@@ -167,6 +197,7 @@ def test_a_gripper_command_during_a_pause_ends_at_once_and_the_next_one_works_af
     with pytest.raises(RobotError, match="paused"):
         robot.gripper(600)
     other.set_state(0)
+    emulator.controller.gripper.stuck = False
     robot.recover()
     assert wait(robot.gripper(600), 4.0).status == "done"
 

@@ -14,8 +14,8 @@ import pytest
 from bt_runtime.cli import main
 from bt_runtime.errors import UserError
 from bt_runtime.treefile import read_tree
-from drivers.evaluation.cli import parse_sweeps, settings
 from drivers.evaluation import trials
+from drivers.evaluation.cli import parse_sweeps, settings
 from drivers.evaluation.trials import evaluate
 from drivers.evaluation.workers import TrialCrashed, run_jobs
 

@@ -13,6 +13,7 @@ keeps the TCP speed history that tells when the arm came to rest.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections import deque
@@ -27,9 +28,12 @@ from ...sim.cell import quat_xyzw
 
 TOOL_BODIES = ("link6", "left_finger", "right_finger")   # the bodies that carry the tool in xarm6.xml
 FLANGE_KG = 0.2        # link6's own flange disc in xarm6.xml: the arm's, compensated whatever the payload
+log = logging.getLogger("drivers.xarm.emulator")
+
 REST_SPEED = 0.002     # m/s: the TCP slower than this counts as at rest
 REST_HOLD_S = 0.05     # ... for this long
 HISTORY_S = 120.0      # seconds of speed history kept
+CATCH_UP_S = 0.5       # a physics thread further behind than this re-bases instead of catching up
 
 
 class CellArm:
@@ -94,6 +98,7 @@ class PhysicsLoop:
         self.after_step = after_step or []
         self.lock = threading.Lock()     # held while stepping: readers of the cell take it too
         self._speeds: deque[tuple[float, float]] = deque(maxlen=int(HISTORY_S / CONTROL_DT))
+        self._commanded: deque[tuple[float, float]] = deque(maxlen=int(HISTORY_S / CONTROL_DT))
         self._stop = threading.Event()
         self.error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="xarm-emulator-physics", daemon=True)
@@ -102,34 +107,43 @@ class PhysicsLoop:
         self._thread.start()
 
     def _run(self) -> None:
+        """Each period runs at its scheduled time: a late thread (a loaded machine) catches up period by
+        period, and the controller executes the targets that had arrived by each period's scheduled time,
+        as a controller whose real-time loop never stalls would have, instead of jumping to the newest."""
         deadline = time.monotonic()
         _, last, _ = self.arm.measured()
+        last_commanded = self.controller.pose.position.copy()
         try:
             while not self._stop.is_set():
-                now = time.monotonic()
+                now = deadline
                 with self.lock:
                     q = self.controller.control(now, CONTROL_DT)
                     self.arm.command(q, CONTROL_DT)
                     self.arm.cell.step(CONTROL_DT)
                     self.arm.refresh()
                     _, position, _ = self.arm.measured()
+                    commanded = self.controller.pose.position.copy()
                     for hook in self.after_step:
                         hook()
                 self._speeds.append((now, float(np.linalg.norm(position - last)) / CONTROL_DT))
-                last = position
+                self._commanded.append((now, float(np.linalg.norm(commanded - last_commanded)) / CONTROL_DT))
+                last, last_commanded = position, commanded
                 deadline += CONTROL_DT
                 delay = deadline - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
-                elif delay < -5 * CONTROL_DT:
-                    deadline = time.monotonic()   # far behind (a loaded machine): re-base, do not burst
+                elif delay < -CATCH_UP_S:
+                    log.warning("the emulated controller fell %.2f s behind real time: re-based", -delay)
+                    deadline = time.monotonic()
         except BaseException as exc:  # noqa: BLE001 - kept for the emulator's owner; the arm stops moving
             self.error = exc
             raise
 
-    def speeds(self, since: float) -> list[tuple[float, float]]:
-        """(time, TCP speed m/s) of every control period from `since` (monotonic) on."""
-        return [(t, v) for t, v in list(self._speeds) if t >= since]
+    def speeds(self, since: float, commanded: bool = False) -> list[tuple[float, float]]:
+        """(time, TCP speed m/s) of every control period from `since` (monotonic) on: the simulated arm's,
+        or with `commanded` the controller's commanded pose's (what it executes, apart from how the
+        simulated servos follow it)."""
+        return [(t, v) for t, v in list(self._commanded if commanded else self._speeds) if t >= since]
 
     def speed(self, periods: int = 3) -> float:
         """The TCP speed (m/s): the least of the last `periods` control periods (0 before any)."""

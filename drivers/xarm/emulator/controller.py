@@ -43,7 +43,12 @@ modes 0 position, 1 servo, 2 joint teaching.
   the linear speed limit (the reduced one in reduced mode), C24 in reduced mode when it implies a joint
   speed above the reduced max joint speed (register 48, rad/s; C24_FACTOR 1.0: none is documented)
   (`xarm/core/config/x_code.py`: C24 "Speed Exceeds Limit", C60 "Linear speed exceeded limit in servo_j
-  mode").
+  mode"); in reduced mode the reduced joint range (register 58) narrows the joint limits (the
+  `set_reduced_joint_range` docstring: it takes effect with the reduced mode); C22 with self-collision
+  detection on (register 77) and the xArm Gripper as the tool model (register 78, model 1), when the
+  commanded joints put two parts of the arm and gripper in contact (the arm's own MJCF geometry,
+  `drivers.collision`, no clearance; the `set_self_collision_detection` docstring); C60's speeds for
+  `get_c60_error_info` (register 234, info 105).
 - servo targets are judged as they arrive, from real arrival times: against the newest target of an
   earlier 4 ms receive cycle (xarm_ros2#89; the controller executes the newest of a cycle: "execute only
   the last instruction", the `set_servo_cartesian` docstring), over the time between the two arrivals,
@@ -57,7 +62,7 @@ modes 0 position, 1 servo, 2 joint teaching.
 Every reply's status byte carries the error, warning and not-ready flags.
 
 Not emulated: the controller's own IK and planner (the project's kinematics stand in), self-collision
-(C22), joint speed outside reduced mode, the payload's centre of mass (stored, not used), whether the
+with tool models other than the xArm Gripper, joint speed outside reduced mode, the payload's centre of mass (stored, not used), whether the
 controller queues a payload write behind the cached moves (here it resets at once), when a new offset
 applies on a real controller (here at its reset, the old one until then), feedback frames, `save_conf`.
 """
@@ -74,8 +79,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ... import kinematics
+from ... import collision, gripper, kinematics
 from ...robot import TrajectoryRefused
+from ..arm_model import joint_ranges
 from ..sdk import Mode, State
 from . import wire
 from .frames import Tool
@@ -96,20 +102,9 @@ RESET_DELAY = 0.05              # s: a configuration write to its system reset (
 DEFAULT_SERIAL, BOX_SN, FIRMWARE = "XF1300000001", "AC1300000001", "v2.6.0"
 GRIPPER_BAUD_INDEX = 11         # 2 000 000 baud, the SDK's default for the xArm gripper
 _STOPPED_STATES = (State.STOPPED, State.MODE_CHANGE, State.DECELERATING)
-
-# xarm/core/config/x_config.py: XCONF.Robot.JOINT_LIMITS[XARM6], rad
-_FULL_TURN = (-2 * np.pi, 2 * np.pi)
-JOINT_LIMITS_X4 = np.array([_FULL_TURN, (-2.059488, 2.094395), (-3.92699, 0.191986), _FULL_TURN,
-                            (-1.692969, np.pi), _FULL_TURN])
-JOINT_LIMITS_X4_1305 = np.array([_FULL_TURN, (-2.042035, 2.024581), (-3.822271, 0.174532), _FULL_TURN,
-                                 (-1.692969, np.pi), _FULL_TURN])
-
-
-def joint_limits(serial: str) -> np.ndarray:
-    """(6, 2) rad for an xArm6 of this serial number: serial digits 3-6 from 1305 up to below 8500 take
-    XARM6_X4_1305 (`xarm/x3/xarm.py: _is_out_of_joint_range`), the rest XARM6_X4."""
-    return JOINT_LIMITS_X4_1305 if 1305 <= int(serial[2:6]) < 8500 else JOINT_LIMITS_X4
-
+C_SELF_COLLISION = 22
+TOOL_XARM_GRIPPER = 1           # `set_collision_tool_model(1)`: the xArm Gripper, the cell's tool
+C60_INFO = 105                  # `get_common_info(105)`: [linear speed limit, the speed that tripped C60] mm/s
 
 def _numbers(values, count: int, what: str) -> list[float]:
     """`values` as `count` floats (None: zeros)."""
@@ -140,6 +135,9 @@ class Settings:
     collision_rebound: bool = False
     collision_sensitivity: int = 3
     teach_sensitivity: int = 3
+    reduced_joint_range: list | None = None                         # rad, [min, max] per joint (14 numbers)
+    self_collision: bool = False
+    collision_tool: int = 0                                          # the end effector's model for C22
 
 
 @dataclass(frozen=True)
@@ -166,7 +164,7 @@ class Controller:
         self.modbus_latency = modbus_latency
         self.reset_delay = reset_delay
         self.serial = _checked_serial(serial)
-        self.joint_limits = joint_limits(serial)
+        self.joint_limits = np.array(joint_ranges(serial))
         self._saved = Settings(tcp_offset=_numbers(tcp_offset, 6, "tcp_offset"),
                                tcp_load=_numbers(tcp_load, 4, "tcp_load"))
         self._sleep = sleep or time.sleep
@@ -176,6 +174,8 @@ class Controller:
         self.record_servo = False
         self.servo_violations: list[float] = []   # arrival times of servo commands a second in their cycle
         self.handlers = _HANDLERS      # register -> handler(controller, payload, now); tests may spy on one
+        self._checker = collision.CollisionChecker(margin=0.0, table=False)
+        self._c60_info = (0.0, 0.0)    # mm/s: the limit and the speed of the last C60
         self._now, self._dt = 0.0, 0.01   # the latest time seen and control period (a brake starts from them)
         self.reset()
 
@@ -312,10 +312,14 @@ class Controller:
             self.raise_error(C_BOUNDARY)
             return
         try:
-            self.q_cmd = self._solve(pose.position, pose.rotation, self.q_cmd)
+            q = self._solve(pose.position, pose.rotation, self.q_cmd)
         except TrajectoryRefused:
             self.raise_error(C_JOINT_LIMIT)
             return
+        if self._self_collides(q):
+            self.raise_error(C_SELF_COLLISION)
+            return
+        self.q_cmd = q
         self.pose = pose
 
     def _solve(self, position, rotation: Rotation, q_init) -> np.ndarray:
@@ -327,11 +331,32 @@ class Controller:
         if self._solved is not None and self._solved[0] == key:
             return self._solved[1]
         q = kinematics.ik(*target, q_init)
-        if np.any(q < self.joint_limits[:, 0] - 1e-9) or np.any(q > self.joint_limits[:, 1] + 1e-9):
+        limits = self.active_joint_limits()
+        if np.any(q < limits[:, 0] - 1e-9) or np.any(q > limits[:, 1] + 1e-9):
             raise TrajectoryRefused(f"joints {np.round(np.degrees(q), 1).tolist()} deg outside the limits of "
                                     f"serial {self.serial}")
         self._solved = (key, q)
         return q
+
+    def active_joint_limits(self) -> np.ndarray:
+        """(6, 2) rad: the serial number's table, within the reduced joint range in reduced mode (the
+        `set_reduced_joint_range` docstring: it takes effect with `set_reduced_mode(True)`)."""
+        s = self.settings
+        if not (s.reduced_mode and s.reduced_joint_range):
+            return self.joint_limits
+        reduced = np.asarray(s.reduced_joint_range, float).reshape(7, 2)[:6]
+        return np.stack([np.maximum(self.joint_limits[:, 0], reduced[:, 0]),
+                         np.minimum(self.joint_limits[:, 1], reduced[:, 1])], axis=1)
+
+    def _self_collides(self, q) -> bool:
+        """With self-collision detection on and the xArm Gripper as the tool model, whether joints `q` put
+        two parts of the arm and gripper in contact (the arm's own collision geometry, `drivers.collision`,
+        no clearance and no table: the controller knows neither)."""
+        s = self.settings
+        if not (s.self_collision and s.collision_tool == TOOL_XARM_GRIPPER):
+            return False
+        opening = float(np.clip(self.arm.gripper_position(), gripper.CLOSED, gripper.OPEN))   # measured: may be off by a hair
+        return self._checker.first_contact(np.asarray(q)[None], opening) is not None
 
     def _outside_boundary(self, position) -> bool:
         s = self.settings
@@ -477,6 +502,7 @@ class Controller:
         step = float(np.linalg.norm(position - reference.position))
         if step / interval > C60_FACTOR * self.linear_speed_limit:
             log.info("C60: servo step %.1f mm after %.1f ms (%.2f m/s)", 1000 * step, 1000 * interval, step / interval)
+            self._c60_info = (1000.0 * self.linear_speed_limit, 1000.0 * step / interval)
             return C_SERVO_SPEED
         if q is not None and reference.q is not None:
             joint_speed = float(np.abs(q - reference.q).max()) / interval
@@ -502,6 +528,10 @@ class Controller:
         data = bytes([int(s.reduced_mode)]) + struct.pack(">6h", *(int(v) for v in s.boundary)) + \
             wire.pack_floats([s.reduced_speed, s.reduced_joint_speed])
         return data + wire.pack_floats([0.0] * 14) + bytes([int(s.fence), int(s.collision_rebound)])
+
+    def _common_info(self, payload: bytes, now: float) -> bytes:
+        """`get_common_info`: only C60's, [limit, tripping speed] mm/s (the `get_c60_error_info` docstring)."""
+        return wire.pack_floats(self._c60_info) if payload[:1] == bytes([C60_INFO]) else b""
 
     def _tgpio_read(self, payload: bytes, now: float) -> bytes:
         address = struct.unpack_from(">H", payload, 1)[0]
@@ -557,11 +587,15 @@ _HANDLERS: dict[int, Callable] = {
     50: _setting("reduced_mode", lambda p: bool(p[0])),
     52: _setting("boundary", lambda p: list(struct.unpack("<6i", p[:24]))),
     53: Controller._get_reduced_states,
+    58: _setting("reduced_joint_range", lambda p: wire.floats(p, 14)),
     59: _setting("fence", lambda p: bool(p[0])),
     60: _setting("collision_rebound", lambda p: bool(p[0])),
+    77: _setting("self_collision", lambda p: bool(p[0])),
+    78: _setting("collision_tool", lambda p: p[0]),
     124: lambda self, payload, now: self.gripper.request(payload, now),
     127: lambda self, payload, now: None,
     128: Controller._tgpio_read,
     253: lambda self, payload, now: None,   # feedback check: no feedback frames (the SDK then polls the state)
+    234: Controller._common_info,
     254: lambda self, payload, now: None,
 }

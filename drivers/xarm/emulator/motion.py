@@ -30,6 +30,8 @@ STOP_LIMITS = Limits(max_tcp_speed=2.0, max_tcp_acc=6.0, max_tcp_jerk=300.0, max
 ANGULAR_SPEED = 1.0       # rad/s for the orientation part of a set_position move (the controller's own)
 ANGULAR_ACC = 5.0         # rad/s^2
 JERK_PER_ACC = 20.0       # s^-1: the controller's jerk limit relative to the acceleration asked for
+STREAM_GAP_S = 0.05       # servo targets further apart than this are not one stream (no velocity between them)
+VELOCITY_WINDOW_S = 0.02  # the commanded velocity of a servo stream: over its targets of about this long
 
 
 @dataclass
@@ -58,27 +60,47 @@ class Hold:
 
 
 class ServoMotion:
-    """Mode 1: the latest target, reached in one control period."""
+    """Mode 1: the newest target received by a control period's (scheduled) time, reached in that period.
+    The commanded velocity (what a brake starts from) is the targets' own over VELOCITY_WINDOW_S of their
+    arrival times: per control period it would alias (150 Hz targets in 100 Hz periods read as 0.5 and 1.5
+    times the speed), and between two targets whose arrivals jitter it reads up to twice the speed."""
 
     def __init__(self):
-        self.target: tuple[np.ndarray, Rotation] | None = None
-        self.last_change = -np.inf
+        self._received: deque[tuple[float, np.ndarray, Rotation]] = deque()   # (arrival, position, rotation)
+        self._taken: deque[tuple[float, np.ndarray, Rotation]] = deque()      # executed, newest last
+        self.last_change = -np.inf                                            # the newest arrival
+
+    @property
+    def target(self) -> tuple[np.ndarray, Rotation] | None:
+        """What the arm goes to now."""
+        return self._taken[-1][1:] if self._taken else None
 
     def set_target(self, position, rotation: Rotation, now: float) -> None:
-        self.target = (np.asarray(position, float), rotation)
+        self._received.append((now, np.asarray(position, float), rotation))
         self.last_change = now
 
     def step(self, pose: Pose, now: float, dt: float) -> Pose:
-        if self.target is None:
+        while self._received and self._received[0][0] <= now:
+            self._take(self._received.popleft())
+        if not self._taken:
             return Pose.at_rest(pose.position, pose.rotation)
-        position, rotation = self.target
-        velocity = (position - pose.position) / dt
-        omega = (rotation * pose.rotation.inv()).as_rotvec() / dt
-        return Pose(position, rotation, velocity, omega)
+        arrival, position, rotation = self._taken[-1]
+        first = self._taken[0]
+        span = arrival - first[0]
+        if span <= 0 or now - arrival > max(span / max(len(self._taken) - 1, 1) * 1.5, dt):
+            return Pose.at_rest(position, rotation)   # a single target, or the stream has stopped
+        return Pose(position, rotation, (position - first[1]) / span, (rotation * first[2].inv()).as_rotvec() / span)
+
+    def _take(self, received: tuple[float, np.ndarray, Rotation]) -> None:
+        if self._taken and received[0] - self._taken[-1][0] > STREAM_GAP_S:
+            self._taken.clear()   # not one stream: no velocity across the gap
+        self._taken.append(received)
+        while len(self._taken) > 2 and received[0] - self._taken[1][0] >= VELOCITY_WINDOW_S:
+            self._taken.popleft()
 
     @property
     def active(self) -> bool:
-        return self.target is not None
+        return bool(self._taken or self._received)
 
 
 @dataclass
