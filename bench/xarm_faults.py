@@ -7,7 +7,7 @@ fast it went after the fault. Writes the xArm table of docs/faults.md, so its fi
     python bench/xarm_faults.py [--out docs/faults.md] [--only NAME ...]
 
 Times are wall seconds from the fault; speeds are those of the TCP the emulated controller commands and
-of the simulated arm following it, averaged over three 10 ms control periods
+of the simulated arm following it, averaged over five 10 ms control periods
 (`tests/drivers/xarm_emulated.peak_speed`); distances in mm from the TCP at the fault.
 """
 
@@ -204,15 +204,15 @@ def _ask_and_confirm(cell: XArmCell) -> dict:
     time.sleep(3.0)
     moved = 1000 * float(np.linalg.norm(cell.tcp() - p_fault))
     other.set_state(0)
-    confirm = _hri(cell, "list")
-    request = next(line.split()[0] for line in confirm.stdout.splitlines() if "re-arm" in line)
-    answered = _hri(cell, "confirm", request)
+    listed = _hri(cell, "list").stdout.splitlines()
+    request = next((line.split()[0] for line in listed if "re-arm" in line), None)
+    answered = _hri(cell, "confirm", request) if request else None
     got = _end(cell)
     with cell.emulator.physics.lock:
         placed, why = Placed(cell.emulator.cell, object="red_cube", target="tray").result()
     return {"react": None, "rest": rest, "moved": moved, "peak": peak_speed(cell.emulator, t_fault),
             "arm_peak": peak_speed(cell.emulator, t_fault, commanded=False), **got,
-            "confirmed": answered.returncode == 0, "placed": placed, "why": why}
+            "confirmed": answered is not None and answered.returncode == 0, "placed": placed, "why": why}
 
 
 def _hri(cell: XArmCell, *args: str) -> subprocess.CompletedProcess:
@@ -251,11 +251,14 @@ def measure(name: str) -> dict:
             got = FAULTS[name][1](cell)
         finally:
             cell.close()
-    return {key: value.replace(work, "WORK") if isinstance(value, str) else value for key, value in got.items()}
+    # the texts name the run's folder and the emulator's address: WORK and HOST (the table stays the same)
+    return {key: value.replace(work, "WORK").replace(cell.host, "HOST") if isinstance(value, str) else value
+            for key, value in got.items()}
 
 
 def row(name: str, how: str, got: dict) -> str:
-    reports = (got["cause"] or got["summary"]).split("; when the cell is safe")[0]   # the same advice in every row
+    told = got["summary"] if got["code"] == 0 or not got["cause"] else got["cause"]
+    reports = told.split("; when the cell is safe")[0]   # the same advice in every row
     if got.get("react") is not None:
         reports += f" (in the log {got['react']:.2f} s after the fault)"
     if "placed" in got:

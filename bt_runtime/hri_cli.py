@@ -13,6 +13,7 @@ import argparse
 import queue
 import socket
 import sys
+import time
 from typing import Any
 
 from . import messages
@@ -22,14 +23,21 @@ from .errors import EXIT_FAILURE, EXIT_OK, UserError
 from .registry import did_you_mean
 
 _ACCEPTED = {"confirm": "confirmed", "refuse": "refused"}
+ASK_AGAIN_S = 0.25
 
 
 def pending_requests(bus: Any, timeout: float) -> list[dict]:
-    """Pending requests of every runner that answers within `timeout` s, oldest deadline first."""
-    try:
-        replies = bus.query(bus.keys.hri_request, timeout=timeout, kind="reply", every=True)
-    except BusTimeout:
-        return []
+    """Pending requests of every runner that answers within `timeout` s, oldest deadline first. Asked
+    again every ASK_AGAIN_S until one answers: a session just opened reaches a runner connected to a third
+    one (an emulator's or a router's) only once the runner's queryable has been announced to it."""
+    deadline = time.monotonic() + timeout
+    replies: list[dict] = []
+    while not replies and time.monotonic() < deadline:
+        try:
+            replies = bus.query(bus.keys.hri_request, timeout=min(ASK_AGAIN_S, max(deadline - time.monotonic(), 0.01)),
+                                kind="reply", every=True)
+        except BusTimeout:
+            replies = []
     found = []
     for reply in replies:
         for item in reply.get("result") or [] if reply.get("ok") else []:

@@ -86,11 +86,12 @@ def spy_register(emulator: XArmEmulator, register: int, before: Callable[[bytes]
     emulator.controller.handlers = handlers
 
 
-def peak_speed(emulator: XArmEmulator, since: float, periods: int = 3, commanded: bool = True) -> float:
-    """The fastest the emulated TCP went since `since` (m/s), averaged over `periods` control periods (the
-    physics steps at 100 Hz while servo targets come at 150 Hz, so one period's speed aliases by about 10 %):
-    the controller's commanded pose, or with `commanded` False the simulated arm, whose wrist servos swing
-    under the controller's own hard brake (a jump to a far target is metres a second either way)."""
+def peak_speed(emulator: XArmEmulator, since: float, periods: int = 5, commanded: bool = True) -> float:
+    """The fastest the emulated TCP went since `since` (m/s), averaged over `periods` control periods: the
+    controller's commanded pose, or with `commanded` False the simulated arm following it. The emulated
+    controller steps at 100 Hz while servo targets come at 150 Hz, so a period executes one, two or (a late
+    thread) three targets: one period's speed reads 0.7 to 2 times the stream's, five periods' within about
+    10 %; a jump to a far target is metres a second either way."""
     speeds = np.array([v for _, v in emulator.physics.speeds(since, commanded)])
     if len(speeds) < periods:
         return float(speeds.max(initial=0.0))
