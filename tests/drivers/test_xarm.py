@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from xarm.wrapper import XArmAPI
 from xarm_emulated import emulated, emulator_on, next_host, servo_targets, spy_register, wait, wait_until
 
 from bt_runtime.errors import UserError
@@ -47,9 +48,62 @@ def test_connect_configures_the_controller_from_the_limits(arm):
     assert c.settings.tcp_load[0] > 0.5                                   # the gripper's mass is set
     assert c.mode == 1 and c.state == 2 and c.enabled
     assert c.gripper.enabled
+    assert c.settings.self_collision and c.settings.collision_tool == 1   # the xArm Gripper in its model
+    ranges = np.asarray(c.settings.reduced_joint_range).reshape(7, 2)[:6]
+    assert np.allclose(ranges, np.asarray(lim.joint_limits), atol=1e-5)   # the controller's own joint check
     assert c.unknown_registers == set()
     state = robot.state()
     assert state.error is None and not state.moving
+
+
+def test_no_resetting_setting_is_written_after_the_mode_is_started():
+    """Audit 2, N2: the TCP offset, payload and collision sensitivity reset the controller (mode 0, state
+    5; SDK#107), so they are written first and the mode is started and confirmed after them; a move right
+    after connect then runs (it raised C60 from the flange's pose, the offset's reset landing later)."""
+    writes = []
+    with emulated(setup=lambda e: [spy_register(e, register, lambda payload, r=register: writes.append(r))
+                                   for register in (12, 35, 36, 37)]) as (emulator, robot):
+        starts = [i for i, r in enumerate(writes) if r == 12]
+        assert {35, 36, 37} <= set(writes) and max(i for i, r in enumerate(writes) if r != 12) < starts[-1]
+        assert emulator.controller.mode == 1 and emulator.controller.state == 2
+        state = robot.state()
+        motion = wait(robot.move_to(state.position + [0.0, 0.2, 0.0], state.orientation))
+        assert motion.status == "done", motion.error
+
+
+def test_the_box_is_judged_on_the_gripper_tcp_whatever_offset_the_controller_stored():
+    """Audit 2, N6: with a stored offset of 0 the controller reports the flange: here inside the box while
+    the gripper TCP is outside it (x max 0.70 m)."""
+    host = next_host()
+    q = np.array([-0.01, 0.56, -1.8, 0.78, 0.81, 0.0])
+    assert kinematics.fk(q)[0][0] > Limits().workspace_max[0] > kinematics.flange(q)[0]
+    with emulator_on(host) as emulator:
+        emulator.place_arm(q)
+        with pytest.raises(UserError, match="gripper TCP .* outside the workspace"):
+            XArmRobot(host)
+
+
+def test_with_a_stored_offset_of_zero_the_driver_reports_the_gripper_tcp(arm):
+    """Audit 2, N6: the emulator powers on with the offset 0 (the flange); after connect the pose is the
+    gripper's TCP, the forward kinematics of the joints."""
+    _, robot = arm
+    state = robot.sample()
+    assert np.linalg.norm(state.position - kinematics.fk(state.joints)[0]) < 1e-3
+
+
+@pytest.mark.parametrize("serial, refused", [("XF1305000001", True), ("XF1300000001", False)])
+def test_joint_ranges_follow_the_arms_serial_number(serial, refused):
+    """Audit 2, N8: serials 1305 up to below 8500 have the SDK's tighter XARM6_X4_1305 ranges (J2 up to
+    116 deg): a move to J2 = 118 deg is refused before anything moves there, the older arm's is accepted."""
+    start, goal_q = np.array([0, 2.0, -3.536, 0, -1.217, 0]), np.array([0, 2.06, -3.536, 0, -1.217, 0])
+    with emulated(setup=lambda e: e.place_arm(start), emulator_options={"serial": serial}) as (emulator, robot):
+        goal = kinematics.fk(goal_q)
+        if refused:
+            with pytest.raises(TrajectoryRefused, match="joint2 .* outside"):
+                robot.move_to(*goal)
+            assert emulator.controller.error_code == 0
+        else:
+            assert wait(robot.move_to(*goal)).status == "done"
 
 
 def test_waypoint_execution_connects_in_position_mode():
@@ -431,3 +485,65 @@ def test_dropped_reports_are_a_lost_link_that_refuses_motions_until_recover():
             robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)
         robot.recover()
         assert wait(robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)).status == "done"
+
+
+def test_fingers_that_never_move_are_a_failed_grasp_not_done(arm):
+    """Audit 2, N5: a stuck gripper was "done" after 0.37 s with progress 1.0."""
+    emulator, robot = arm
+    emulator.inject("gripper-stuck")
+    t0 = time.monotonic()
+    motion = wait(robot.gripper(300), 3.0)
+    assert motion.status == "error" and "did not move" in motion.error and motion.progress < 0.1
+    assert time.monotonic() - t0 < 1.5
+
+
+def test_a_gripper_disabled_by_someone_else_is_enabled_again_and_arrives(arm):
+    emulator, robot = arm
+    other = XArmAPI(robot.ip, is_radian=False, check_is_pause=False)
+    try:
+        other.set_gripper_enable(False)
+    finally:
+        other.disconnect()
+    motion = wait(robot.gripper(300), 3.0)
+    assert motion.status == "done" and abs(robot.state().gripper - 300) < 10
+
+
+def test_fingers_stopped_short_after_moving_are_a_grasp(arm):
+    """An object between the fingers: they move, then stall short of the target (stuck here on the way)."""
+    emulator, robot = arm
+    start = robot.state().gripper
+    motion = robot.gripper(100)
+    wait_until(lambda: emulator.arm.gripper_position() < start - 100, 2.0, "the fingers moving")
+    emulator.inject("gripper-stuck")
+    wait(motion, 3.0)
+    assert motion.status == "done" and 0.1 < motion.progress < 0.99
+
+
+def test_a_pulled_cable_ends_the_motion_within_half_a_second_and_stays_latched(arm):
+    """Audit 2, N7: the motion ended after 6.0 s, `state()` said moving with no error for 40 s."""
+    emulator, robot = arm
+    state = robot.state()
+    motion = robot.move_to(state.position + [0.15, 0.0, 0.0], state.orientation)
+    wait_until(lambda: motion.progress > 0.3, 5.0, "under way")
+    t0 = time.monotonic()
+    emulator.inject("pull-cable")
+    wait(motion, 1.0)
+    assert time.monotonic() - t0 < 0.5
+    assert motion.status == "interrupted" and "no report from the xArm" in motion.error
+    assert "no report from the xArm" in robot.state().error
+    emulator.inject("plug-cable")
+    wait_until(lambda: time.monotonic() - robot._report_time < 0.05, 5.0, "reports again")
+    with pytest.raises(RobotError, match="no report from the xArm"):
+        robot.move_to(state.position, state.orientation)
+    robot.recover()
+    assert wait(robot.move_to(state.position, state.orientation)).status == "done"
+
+
+def test_servo_commands_arrive_at_least_a_receive_cycle_apart(arm):
+    """Audit 2, N11: two commands in one 4 ms controller cycle corrupt its estimates (xarm_ros2#89); the
+    driver keeps them 0.8 periods apart even when its thread runs late."""
+    emulator, robot = arm
+    state = robot.state()
+    wait(robot.move_to(state.position + [0.1, 0.05, 0.0], state.orientation))
+    times, _ = servo_targets(emulator)
+    assert len(times) > 50 and np.diff(times).min() >= 0.004 and emulator.controller.servo_violations == []

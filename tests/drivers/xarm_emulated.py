@@ -41,10 +41,11 @@ def emulator_on(host: str, **options) -> Iterator[XArmEmulator]:
 
 @contextmanager
 def emulated(seed: int | None = None, setup: Callable[[XArmEmulator], None] | None = None,
-             **robot_options) -> Iterator[tuple[XArmEmulator, XArmRobot]]:
-    """An emulator (with `setup(emulator)` applied before the driver connects) and an XArmRobot on it."""
+             emulator_options: dict | None = None, **robot_options) -> Iterator[tuple[XArmEmulator, XArmRobot]]:
+    """An emulator (XArmEmulator `emulator_options`, with `setup(emulator)` applied before the driver
+    connects) and an XArmRobot (`robot_options`) on it."""
     host = next_host()
-    with emulator_on(host, seed=seed) as emulator:
+    with emulator_on(host, seed=seed, **(emulator_options or {})) as emulator:
         if setup is not None:
             setup(emulator)
         robot = XArmRobot(host, **robot_options)

@@ -40,7 +40,8 @@ class XArmGripper:
         self.mode = self.speed = self.error = 0
         self.target = int(round(opening))
         self.stuck = False
-        self._opening = self._hold = float(opening)
+        self._opening = float(opening)
+        self._hold: float | None = float(opening)   # where undriven fingers stay (None: driven)
         self._moved = -np.inf        # when the fingers last moved or got a target
 
     @property
@@ -62,8 +63,10 @@ class XArmGripper:
             self._moved = now
         self._opening = opening
         if not self.driven:
+            if self._hold is None:   # they stop where they are now, not where the last period began
+                self._hold = opening
             return self._hold
-        self._hold = opening
+        self._hold = None
         return float(self.target)
 
     def status(self, now: float) -> int:
