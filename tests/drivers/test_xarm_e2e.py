@@ -101,3 +101,21 @@ def test_a_bad_fault_flag_is_one_clear_message():
                          capture_output=True, text=True, cwd=ROOT, timeout=30)
     assert bad.returncode == 2 and "--fault 'meteor@3'" in bad.stderr and "Traceback" not in bad.stderr
 
+
+
+def test_the_emulators_start_up_hint_runs_a_tree_as_printed():
+    """The README's way: start the emulator with --vision, then run what it prints (FILE a task tree)."""
+    host, port = next_host(), free_port()
+    emulator = subprocess.Popen([sys.executable, "-m", "bt_runtime", "xarm-emulator", "--host", host, "--vision",
+                                 "--no-multicast", "--listen", f"tcp/127.0.0.1:{port}"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        hint = emulator.stdout.readline()
+        command = hint.split("`")[1].replace("FILE", "trees/pick_and_place.yaml").split()
+        assert command[:2] == ["bt-runtime", "run"], hint
+        run = subprocess.run([sys.executable, "-m", "bt_runtime", *command[1:], "--time-limit", "120"],
+                             capture_output=True, text=True, cwd=ROOT, timeout=240)
+        assert run.returncode == 0 and "pick_and_place: SUCCESS" in run.stderr, run.stderr[-2000:]
+    finally:
+        emulator.send_signal(signal.SIGTERM)
+        emulator.communicate(timeout=10)
