@@ -10,7 +10,7 @@
 3. pick_and_place "on the real arm" (`bt-runtime run ... --robot xarm`) for several seeds, judged by the
    simulation's ground truth.
 
-    python bench/xarm_driver.py [--seeds 10] [--skip-tasks]
+    python bench/xarm_driver.py [--seeds 10] [--skip-tasks] [--out docs/xarm.md]
 
 (Not named xarm.py: run as a script, that name would shadow the SDK's own package `xarm`.)
 """
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -29,9 +30,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests" / "drivers")]
+sys.path[:0] = [str(ROOT), str(ROOT / "bench"), str(ROOT / "tests" / "drivers")]
 
 import numpy as np  # noqa: E402
+from faults import write_block  # noqa: E402
 from xarm_emulated import emulated, next_host, servo_targets, wait, wait_until  # noqa: E402
 
 from bt_runtime.bus import Bus  # noqa: E402
@@ -68,35 +70,38 @@ def stream(with_gripper: bool) -> tuple[np.ndarray, float, float]:
 
 
 def ms(x: float) -> str:
-    return f"{1000 * x:6.2f} ms"
+    return f"{1000 * x:.1f} ms"
 
 
-def bench_streaming() -> None:
-    print("== servo streaming through the SDK at 150 Hz (intervals as the controller received them)")
+def bench_streaming() -> list[tuple[str, str]]:
+    """Rows: the servo command intervals at 150 Hz as the controller received them, against the pacing
+    alone in the same run, and the largest step against the planned one."""
     dt = 1 / 150
     base = pacing_baseline(dt, 400)
-    print(f"   baseline (pacing, no SDK)   p50 {ms(np.median(base))}  p99 {ms(np.percentile(base, 99))}  "
-          f"max {ms(base.max())}")
+    rows = []
     for gripper in (False, True):
         gaps, step, planned = stream(gripper)
-        label = "with a gripper column   " if gripper else "arm only                "
-        print(f"   {label}    p50 {ms(np.median(gaps))}  p99 {ms(np.percentile(gaps, 99))}  max {ms(gaps.max())}"
-              f"  | p99 - period {ms(np.percentile(gaps, 99) - dt)}, p99 ratio to baseline "
-              f"{np.percentile(gaps, 99) / np.percentile(base, 99):.2f}")
-        print(f"   {'':24}    largest step {step:.3f} mm, planned {planned:.3f} mm (difference {step - planned:+.3f} mm)")
+        rows += [
+            (f"servo command interval at 150 Hz (period 6.67 ms){', with a gripper column' if gripper else ''}",
+             f"p50 {ms(np.median(gaps))}, p99 {ms(np.percentile(gaps, 99))}, max {ms(gaps.max())}; p99 "
+             f"{np.percentile(gaps, 99) / np.percentile(base, 99):.2f} x the pacing alone (p99 {ms(np.percentile(base, 99))})"),
+            ("largest step between servo commands" + (", with a gripper column" if gripper else ""),
+             f"{step:.3f} mm, planned {planned:.3f} mm")]
+    return rows
 
 
 def brake_time(speed: float) -> float:
     return stop_path(np.zeros(3), [0, 0, 0, 1.0], [speed, 0, 0], np.zeros(3), Limits()).duration
 
 
-def bench_faults() -> None:
-    print("== time from a fault mid-stream (0.3 m/s) to the emulated arm at rest")
-    print(f"   the driver's own brake from 0.3 m/s within the limits: {ms(brake_time(0.3))}")
-    for fault in ("stop()", "collision", "servo-speed", "gripper", "close-command", "restart", "drop-reports"):
+def bench_faults() -> list[tuple[str, str]]:
+    """Rows: from a fault mid-stream at 0.3 m/s to the emulated arm at rest, and how the motion ended."""
+    rows = [("the driver's own brake from 0.3 m/s within the limits", ms(brake_time(0.3)))]
+    for fault in ("stop()", "collision", "servo-speed", "close-command", "restart", "drop-reports"):
         rest, motion = fault_to_rest(fault)
-        print(f"   {fault:14} at rest after {ms(rest)}; the motion: {motion.status}"
-              + (f" ({motion.error[:70]})" if motion.error else ""))
+        rows.append((f"to rest after {fault if fault == 'stop()' else '`' + fault + '`'} at 0.3 m/s",
+                     f"{ms(rest)}; the motion {motion.status}"))
+    return rows
 
 
 def fault_to_rest(fault: str):
@@ -129,7 +134,8 @@ def on_cell(seed: int):
     return bus, emulator, host, port
 
 
-def bench_sigint() -> None:
+def bench_sigint() -> list[tuple[str, str]]:
+    """Row: from SIGINT to `bt-runtime run` to the arm at rest, against the brake from the peak speed."""
     bus, emulator, host, port = on_cell(0)
     try:
         run = run_tree(host, port, 0)
@@ -141,44 +147,46 @@ def bench_sigint() -> None:
         wait_until(lambda: emulator.rest_time(t0) is not None, 5.0, "rest")
         rest = emulator.rest_time(t0) - t0
         peak = max(v for t, v in emulator.physics.speeds(t0) if t <= t0 + rest)
-        print(f"== SIGINT to bt-runtime run at {speed:.2f} m/s (peak after it {peak:.2f} m/s): the arm at rest "
-              f"after {ms(rest)} (brake from the peak {ms(brake_time(peak))}, so {ms(rest - brake_time(peak))} to "
-              f"react, 50 ms of it the at-rest hold); exit {run.returncode}")
     finally:
         emulator.close()
         bus.close()
+    return [(f"to rest after SIGINT to `bt-runtime run` (at {speed:.2f} m/s, peak {peak:.2f})",
+             f"{ms(rest)}, of it the brake from the peak {ms(brake_time(peak))}; exit {run.returncode}")]
 
 
-def bench_tasks(seeds: int) -> None:
-    print(f"== pick_and_place through the SDK on the emulated arm, seeds 0..{seeds - 1}")
-    ok = 0
+def bench_tasks(seeds: int) -> list[tuple[str, str]]:
+    """Row: pick_and_place through the SDK for several seeds, judged by the simulation's ground truth."""
+    ok, times = 0, []
     for seed in range(seeds):
         bus, emulator, host, port = on_cell(seed)
         try:
-            t0 = time.monotonic()
             run = run_tree(host, port, seed)
             _, err = run.communicate(timeout=240)
             with emulator.physics.lock:
                 placed, why = Placed(emulator.cell, object="red_cube", target="tray").result()
             summary = next((line for line in err.splitlines() if line.startswith("pick_and_place:")), err[-200:])
             ok += run.returncode == 0 and placed
-            print(f"   seed {seed}: exit {run.returncode}, placed {placed} {why} | {summary} ({time.monotonic() - t0:.0f} s)")
+            times += [float(t) for t in re.findall(r"([0-9.]+) s runner time", summary)]
+            print(f"   seed {seed}: exit {run.returncode}, placed {placed} {why} | {summary}", flush=True)
         finally:
             emulator.close()
             bus.close()
-    print(f"   successes: {ok}/{seeds} (tree SUCCESS and the cube on the tray)")
+    return [(f"pick_and_place through the SDK, seeds 0 to {seeds - 1}, judged by the simulation",
+             f"{ok} of {seeds}" + (f" ({min(times):.0f}-{max(times):.0f} s of runner time each)" if times else ""))]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--skip-tasks", action="store_true")
+    parser.add_argument("--out", help="write the table into this markdown file (docs/xarm.md, between its markers)")
     args = parser.parse_args()
-    bench_streaming()
-    bench_faults()
-    bench_sigint()
-    if not args.skip_tasks:
-        bench_tasks(args.seeds)
+    rows = bench_streaming() + bench_faults() + bench_sigint() + ([] if args.skip_tasks else bench_tasks(args.seeds))
+    table = "\n".join(["| what | figure |", "| --- | --- |", *(f"| {what} | {figure} |" for what, figure in rows)])
+    print(table)
+    if args.out:
+        write_block(Path(args.out), "<!-- xarm driver figures: bench/xarm_driver.py -->",
+                    "<!-- end of the xarm driver figures -->", table)
 
 
 if __name__ == "__main__":
