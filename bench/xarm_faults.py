@@ -8,7 +8,7 @@ fast it went after the fault. Writes the xArm table of docs/faults.md, so its fi
 
 Times are wall seconds from the fault; speeds are those of the TCP the emulated controller commands and
 of the simulated arm following it, averaged over five 10 ms control periods
-(`tests/drivers/xarm_emulated.peak_speed`); distances in mm from the TCP at the fault.
+(`peak_speed` in `tests/drivers/xarm_emulated.py`); distances in mm from the TCP at the fault.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """`bt-runtime`: validate, show, convert, run, nodes, schema, replay, and the sub-commands plugins register.
 
-Exit status: 0 success, 1 the tree failed, 2 invalid input, 130 interrupted (the arm stopped first).
+Exit status: 0 success, 1 the tree failed, 2 invalid input, 3 a node raised, 130 interrupted (the arm stopped
+first).
 Plugins add sub-commands through the entry-point group ``bt_runtime.commands`` (``register(subparsers)``);
 a plugin's ``register`` may also add to the core's commands: the options of ``run`` its backends and
 services read (``subparsers.choices["run"]``), and services of ``serve`` (``bus_cli.serve_services``).

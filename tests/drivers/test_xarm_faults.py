@@ -16,7 +16,7 @@ import xarm_faults  # noqa: E402
 
 pytestmark = pytest.mark.slow  # whole runs against the emulated arm, in real time
 
-FAST = xarm_faults.LIMIT * 1.1      # the arm's own tracking overshoot (tests/drivers/xarm_emulated.peak_speed)
+FAST = xarm_faults.LIMIT * 1.1      # the arm's own tracking overshoot (`peak_speed` in xarm_emulated.py)
 STILL = 0.02                         # m/s: nothing moved
 
 
