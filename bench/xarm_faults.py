@@ -227,8 +227,8 @@ FAULTS: dict[str, tuple[str, Callable[[XArmCell], dict]]] = {
     "pause at rest": ("paused while the tree waits between two motions", _once(lambda c: c.emulator.inject("pause"),
                                                                                "rest", at_rest=True)),
     "operator stop, re-armed by another client": (
-        "a stop input mid-motion (state 4); 3 s later another client's set_state(0)",
-        _with_resume(lambda c: c.emulator.inject("operator-stop"), lambda c: c.other_client().set_state(0))),
+        "another SDK client's stop mid-motion (set_state(4), as a stop input or Studio); 3 s later its set_state(0)",
+        _with_resume(lambda c: c.other_client().set_state(4), lambda c: c.other_client().set_state(0))),
     "configuration change": ("another client writes the TCP offset mid-motion (the controller resets: state 5)",
                              _once(lambda c: c.emulator.inject("reconfigure"))),
     "second client commanding": ("another client streams servo targets 5 mm off the arm for 0.2 s", _once(_foreign)),

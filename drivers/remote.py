@@ -468,6 +468,9 @@ def make_remote(options: dict[str, Any]) -> Backend:
     the status publisher). Bus options as `add_bus_arguments` names them, in `options` or its "args";
     `driver_timeout` (s, default STALE_S): how long the driver may be silent before commands and motions fail."""
     options = settings(options)
+    if options.get("on_interrupt") == "ask":
+        raise UserError("--on-interrupt ask: only with --robot xarm; a driver served on the bus (`serve driver "
+                        "--robot xarm`) is re-armed by restarting it")
     silence = options.get("driver_timeout") or STALE_S
     bus = Bus(BusConfig.from_options(options))
     try:
