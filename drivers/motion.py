@@ -132,20 +132,27 @@ RESUME_WINDOW = 0.1  # a resumed trajectory goes on from the sample nearest the 
 
 
 def trajectory_step(label: str, robot, trajectory) -> Step:
-    """Execute `trajectory`, prepared (checked, solved) by the driver ahead of its start; resumed from the
-    sample nearest the arm (not before the interruption's progress, less RESUME_WINDOW: a path that
-    passes a point twice, a shake, goes on from the later pass), after a straight move back onto it."""
+    """Execute `trajectory`, prepared (checked, solved) by the driver ahead of its start; resumed after an
+    interruption with the rest of it (`rest_of`) after a straight move back onto it."""
     def resume(progress: float) -> list[Step]:
-        path = as_path(trajectory)
-        here, _ = commanded_pose(robot)
-        share = (path.t - path.t[0]) / max(path.duration, 1e-9)
-        candidates = np.nonzero(share >= progress - RESUME_WINDOW)[0][:-1]   # leave at least two samples
-        k = int(candidates[np.argmin(np.linalg.norm(path.position[candidates] - here, axis=1))])
-        rest = TcpTrajectory(path.t[k:] - path.t[k], path.position[k:], path.orientation[k:],
-                             None if path.gripper is None else path.gripper[k:])
+        rest = rest_of(trajectory, commanded_pose(robot)[0], progress)
         return [move_step(f"{label}: back onto its path", robot, rest.position[0], rest.orientation[0]),
                 trajectory_step(label, robot, rest)]
     return Step(label, lambda: robot.prepare(trajectory).start, resume)
+
+
+def rest_of(trajectory, here, progress: float) -> TcpTrajectory:
+    """What is left of `trajectory` after an interruption at `progress` (its share of the time) with the TCP
+    at `here`: from the sample nearest `here` that is not before `progress` less RESUME_WINDOW (a path that
+    passes a point twice, a shake, goes on from the later pass), at least two samples."""
+    path = as_path(trajectory)
+    share = (path.t - path.t[0]) / max(path.duration, 1e-9)
+    candidates = np.nonzero(share[:-1] >= progress - RESUME_WINDOW)[0]
+    if not len(candidates):
+        candidates = np.array([len(share) - 2])
+    k = int(candidates[np.argmin(np.linalg.norm(path.position[candidates] - np.asarray(here), axis=1))])
+    return TcpTrajectory(path.t[k:] - path.t[k], path.position[k:], path.orientation[k:],
+                         None if path.gripper is None else path.gripper[k:])
 
 
 def move_step(label: str, robot, position, orientation, speed=None, acc=None) -> Step:

@@ -406,8 +406,7 @@ class XArmRobot(Robot):
             return
         with self._lock:
             self._state = int(state)
-            judged = self._armed and self._own == 0 and time.monotonic() >= self._own_until
-            verdict = self._judge(self._state, self._api.mode) if judged else None
+            verdict = self._judge(self._state, self._api.mode) if self._judging() else None
         if verdict == STOPPED:
             self.interrupt(STOPPED, _STOPPED_BY_SOMEONE)
         elif verdict is not None:
@@ -439,12 +438,16 @@ class XArmRobot(Robot):
             self._cmdnum = int(data.get("cmdnum", self._cmdnum))
             self._reports += 1
             self._report_time = time.monotonic()
-            judged = self._armed and self._own == 0 and self._report_time >= self._own_until
-            verdict = self._judge(self._state, self._api.mode) if judged else None
+            verdict = self._judge(self._state, self._api.mode) if self._judging() else None
         if verdict == STOPPED:
             self._check_health.set()   # a controller error or someone's stop: the health thread tells
         elif verdict is not None:
             self.interrupt(*verdict)
+
+    def _judging(self) -> bool:
+        """(The lock held.) Whether the controller's state is judged now: the arm armed, and no change of
+        the driver's own in progress or just made."""
+        return self._armed and self._own == 0 and time.monotonic() >= self._own_until
 
     def _judge(self, state: int, mode: int) -> tuple[str, str] | str | None:
         """What a report (with the lock held) says about someone else: an interruption (kind, message),
@@ -485,12 +488,6 @@ class XArmRobot(Robot):
         with self._lock:
             return self._interruption
 
-    def targets_sent(self, *positions: np.ndarray) -> None:
-        """Record target positions just sent (a report is judged against them)."""
-        with self._lock:
-            if self._targets is not None:
-                self._targets.extend(positions)
-
     def targets_unknown(self, unknown: bool) -> None:
         """While the controller plans its own path (queued moves), reports are not compared with targets."""
         with self._lock:
@@ -528,8 +525,7 @@ class XArmRobot(Robot):
                 continue
             with self._lock:
                 error, motion = self._error_code, self._motion
-                stopped = self._armed and self._own == 0 and time.monotonic() >= self._own_until and \
-                    self._state in (State.STOPPED, State.DECELERATING)
+                stopped = self._judging() and self._state in (State.STOPPED, State.DECELERATING)
             if error:
                 with self._lock:
                     newly, self._armed = self._armed, False
