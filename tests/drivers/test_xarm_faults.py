@@ -13,10 +13,11 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
 import xarm_faults  # noqa: E402
+from xarm_emulated import STREAM_PEAK  # noqa: E402
 
 pytestmark = pytest.mark.slow  # whole runs against the emulated arm, in real time
 
-FAST = xarm_faults.LIMIT * 1.1      # the arm's own tracking overshoot (`peak_speed` in xarm_emulated.py)
+FAST = xarm_faults.LIMIT * STREAM_PEAK   # a stream at the limit, as `peak_speed` reads it
 STILL = 0.02                         # m/s: nothing moved
 
 

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 from xarm.wrapper import XArmAPI
-from xarm_emulated import emulated, peak_speed, servo_targets, wait, wait_until
+from xarm_emulated import STREAM_PEAK, emulated, peak_speed, servo_targets, wait, wait_until
 
 from drivers.robot import RobotError
 
@@ -250,5 +250,5 @@ def test_with_an_operator_an_interrupted_tree_waits_says_why_and_goes_on_once_re
     finally:
         runner.join(1.0)
     assert result["done"].status.name == "SUCCESS", result
-    assert peak_speed(emulator, t_pause) <= robot.limits.max_tcp_speed * 1.1
+    assert peak_speed(emulator, t_pause) <= robot.limits.max_tcp_speed * STREAM_PEAK
     assert np.linalg.norm(robot.state().position - [0.35, 0.0, 0.30]) < 2e-3

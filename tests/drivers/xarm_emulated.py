@@ -87,6 +87,13 @@ def spy_register(emulator: XArmEmulator, register: int, before: Callable[[bytes]
     emulator.controller.handlers = handlers
 
 
+# How far above the speed limit a stream at the limit may read in `peak_speed`: a path is accepted up to
+# 1.05 times the limit, and five 100 Hz periods execute seven or eight of the 150 Hz targets (7.5 on
+# average): 1.12 at most, measured up to 1.14 (the MuJoCo arm's own overshoot); a jump to a far target, the
+# fault this bounds, reads metres a second.
+STREAM_PEAK = 1.2
+
+
 def peak_speed(emulator: XArmEmulator, since: float, periods: int = 5, commanded: bool = True) -> float:
     """The fastest the emulated TCP went since `since` (m/s), averaged over `periods` control periods: the
     controller's commanded pose, or with `commanded` False the simulated arm following it. The emulated

@@ -63,23 +63,35 @@ def test_a_tray_at_the_table_views_edge_is_found_from_the_other_view():
 
 
 @pytest.mark.slow
-def test_a_retry_after_a_refused_place_keeps_the_cube_in_hand():
-    """Level 1, seed 3008, GMM-GMR's place: the third cube's place is refused before it moves (no joint
-    solution at the basket's far corner); the retry's PICK opened the gripper first and dropped the cube
-    from 30 cm. Now the tree fails with the cause and the cube still in hand."""
+def test_a_retry_after_a_refused_place_keeps_the_cube_in_hand(monkeypatch):
+    """A place refused before it moves (found at level 1, seed 3008, GMM-GMR's place: no joint solution at
+    the basket's far corner, a model that later package versions train differently): the retry's PICK
+    opened the gripper first and dropped the cube from 30 cm. Now the tree fails with the cause and the cube
+    still in hand. The refusal is made certain here: every motion ending over the basket is refused as
+    that one was, by the check the simulated arm runs on every trajectory."""
     from bt_runtime.backend import make_backend
     from bt_runtime.context import Context
     from bt_runtime.loader import build_tree
     from bt_runtime.runner import Runner, tree_failure
+    from drivers.robot import TrajectoryRefused
+    from drivers.sim import robot as sim_robot
 
-    backend = make_backend("sim", {"seed": 3008, "randomize": 1})
+    backend = make_backend("sim", {"seed": 3008})
+    basket, _ = backend.services["sim"].object_pose("basket")
+    checked = sim_robot.check_trajectory
+
+    def refusing_the_basket(traj, limits, **kwargs):
+        if np.linalg.norm(np.asarray(traj.position)[-1, :2] - basket[:2]) < 0.12:
+            raise TrajectoryRefused("sample 120 (t = 1.200 s): no joint solution for TCP position over the basket")
+        return checked(traj, limits, **kwargs)
+    monkeypatch.setattr(sim_robot, "check_trajectory", refusing_the_basket)
     try:
         tree = build_tree(read_tree(TREES / "collect_objects.yaml"), {"place_method": "gmm"},
                           Context(clock=backend.clock, services=backend.services, seed=3008))
         result = Runner(tree, rate=50, time_limit=300).run()
         assert result.status.name == "FAILURE"
         assert "no joint solution" in tree_failure(tree.root)
-        assert backend.services["sim"].held() == "blue_cube"
+        assert backend.services["sim"].held() is not None
     finally:
         backend.close()
 
