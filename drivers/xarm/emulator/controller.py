@@ -59,7 +59,9 @@ modes 0 position, 1 servo, 2 joint teaching.
   error, a reset or a controller restart stops it.
 - the gripper on the tool RS-485 (`modbus.XArmGripper`); each transaction costs `modbus_latency` s.
 - the serial number (register 2 and the version string) is settable.
-Every reply's status byte carries the error, warning and not-ready flags.
+Every reply's status byte carries the error, warning and not-ready flags; a request too short for its
+register, holding a NaN or an infinity, or whose frame declares an impossible length is answered with
+the invalid bit (0x08: the SDK's code 10), and changes nothing.
 
 Not emulated: the controller's own IK and planner (the project's kinematics stand in), self-collision
 with tool models other than the xArm Gripper, joint speed outside reduced mode, the payload's centre of mass (stored, not used), whether the
@@ -383,13 +385,18 @@ class Controller:
         with self.lock:
             self._now = now
             self._advance(now)
+            if request.malformed:
+                return wire.reply(request, self.status() | wire.STATUS_INVALID)
             if handler is None:
                 if request.register not in self.unknown_registers:
                     log.warning("register %d is not emulated: answered with no data", request.register)
                 self.unknown_registers.add(request.register)
-                data = b""
-            else:
+                return wire.reply(request, self.status())
+            try:
                 data = handler(self, request.payload, now) or b""
+            except (ValueError, IndexError, struct.error) as exc:   # a payload too short, or a NaN: nothing changes
+                log.info("register %d: invalid request (%s)", request.register, exc)
+                return wire.reply(request, self.status() | wire.STATUS_INVALID)
             return wire.reply(request, self.status(), data)
 
     def _set_state(self, payload: bytes, now: float) -> None:

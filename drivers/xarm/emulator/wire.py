@@ -13,11 +13,16 @@ integers big-endian, floats little-endian fp32, positions in mm, angles in radia
 
 from __future__ import annotations
 
+import math
 import struct
 from dataclasses import dataclass, field
 
 HEADER = struct.Struct(">HHHB")
 STATUS_ERROR, STATUS_WARN, STATUS_NOT_READY = 0x40, 0x20, 0x10
+# A request the controller cannot carry out: the SDK reads this bit as code 10, "the result is invalid or
+# execution failed" (`check_private_protocol`); which requests a real controller answers so is not documented
+STATUS_INVALID = 0x08
+MAX_FRAME = 1024        # bytes of register and payload: a longer declared length is not the SDK speaking
 PROTOCOL = 2            # the SDK's private Modbus-TCP protocol (`uxbus_cmd_tcp.py: PRIVATE_MODBUS_TCP_PROTOCOL`)
 HEARTBEAT_PROTOCOL = 1  # the SDK's HeartBeatThread frames: protocol 1, nothing to answer
 
@@ -30,18 +35,24 @@ class Request:
     protocol: int
     register: int
     payload: bytes
+    malformed: bool = False   # a frame whose declared length cannot be a request (answered as invalid)
 
 
 def split_frames(buffer: bytes) -> tuple[list[Request], bytes]:
-    """The complete requests at the front of `buffer`, and the bytes left over."""
+    """The complete requests at the front of `buffer`, and the bytes left over. A frame declaring no
+    register (length 0) is a malformed request of its 6 header bytes; one declaring more than MAX_FRAME
+    takes what was received with it (the stream cannot be resynchronised)."""
     requests = []
     while len(buffer) >= 6:
-        length = struct.unpack_from(">H", buffer, 4)[0]
+        transaction, protocol, length = struct.unpack_from(">HHH", buffer)
+        if not 1 <= length <= MAX_FRAME:
+            requests.append(Request(transaction, protocol, 0, b"", malformed=True))
+            buffer = buffer[6:] if length < 1 else b""
+            continue
         end = 6 + length
-        if length < 1 or len(buffer) < end:
+        if len(buffer) < end:
             break
-        transaction, protocol, _, register = HEADER.unpack_from(buffer)
-        requests.append(Request(transaction, protocol, register, bytes(buffer[7:end])))
+        requests.append(Request(transaction, protocol, buffer[6], bytes(buffer[7:end])))
         buffer = buffer[end:]
     return requests, buffer
 
@@ -53,8 +64,12 @@ def reply(request: Request, status: int, data: bytes = b"") -> bytes:
 
 
 def floats(payload: bytes, count: int, offset: int = 0) -> list[float]:
-    """`count` little-endian fp32 from `payload` (the SDK's `BytesData.from_fp32_list`)."""
-    return list(struct.unpack_from(f"<{count}f", payload, offset))
+    """`count` little-endian fp32 from `payload` (the SDK's `BytesData.from_fp32_list`); struct.error for a
+    payload too short, ValueError for a NaN or an infinity."""
+    values = list(struct.unpack_from(f"<{count}f", payload, offset))
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"non-finite value in {values}")
+    return values
 
 
 def pack_floats(values) -> bytes:
