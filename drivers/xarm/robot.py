@@ -83,6 +83,7 @@ LINK_LOST_S = 0.2             # no report for this long (100 Hz expected): the l
 HEALTH_HZ = 20.0              # error/warning poll (the 100 Hz report does not carry them)
 WATCH_S = 0.005               # how often the link is checked
 SDK_TIMEOUT_S = 1.0           # the SDK waits this long for a reply (its default is 2 s)
+CONNECT_TIMEOUT_S = 10.0      # the SDK's connect, version check included (about 0.1 s on the emulator)
 RESET_WAIT_S = 0.5            # how long a configuration write's reset (state 5) is waited for
 HOLD_CHECK_S = 0.1            # after arming, the state must stay ready this long (a late reset shows)
 OWN_GRACE_S = 0.05            # reports this soon after the driver's own state change are not judged
@@ -114,7 +115,7 @@ def _sdk_factory(ip: str):
     except ImportError:
         raise UserError(f"cannot drive the xArm at {ip}: xarm-python-sdk is not installed "
                         "(pip install 'bt-runtime[real]')") from None
-    return XArmAPI(ip, is_radian=False, report_type="real", check_is_pause=False)
+    return XArmAPI(ip, is_radian=False, report_type="real", check_is_pause=False, do_not_open=True)
 
 
 def pose_gap(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
@@ -201,12 +202,31 @@ class XArmRobot(Robot):
     # connection and set-up --------------------------------------------------------------------------
     @staticmethod
     def _open(ip: str, factory: Callable):
+        """The SDK object for `ip`, connected within CONNECT_TIMEOUT_S: the SDK's own connect retries for
+        good against something that answers but is no xArm controller (it never gets a version)."""
         try:
             api = factory(ip)
         except UserError:
             raise
         except Exception as exc:
             raise UserError(f"cannot connect to the xArm at {ip}: {exc}") from None
+        if not getattr(api, "connected", False):
+            failure: list[BaseException] = []
+
+            def connect() -> None:
+                try:
+                    api.connect()
+                except Exception as exc:  # noqa: BLE001 - reported below, naming the address
+                    failure.append(exc)
+            thread = threading.Thread(target=connect, name="xarm-connect", daemon=True)
+            thread.start()
+            thread.join(CONNECT_TIMEOUT_S)
+            if thread.is_alive():
+                api.disconnect()   # its sockets closed, the SDK's retries fail and the thread ends
+                raise UserError(f"cannot connect to the xArm at {ip}: something answers there, but did not finish "
+                                f"the SDK's connect within {CONNECT_TIMEOUT_S:g} s (is {ip} an xArm control box?)")
+            if failure:
+                raise UserError(f"cannot connect to the xArm at {ip}: {failure[0]}")
         if not getattr(api, "connected", False):
             raise UserError(f"cannot connect to the xArm at {ip}: no answer (check the network cable, the IP "
                             "address and that the control box is switched on)")

@@ -547,3 +547,47 @@ def test_servo_commands_arrive_at_least_a_receive_cycle_apart(arm):
     wait(robot.move_to(state.position + [0.1, 0.05, 0.0], state.orientation))
     times, _ = servo_targets(emulator)
     assert len(times) > 50 and np.diff(times).min() >= 0.004 and emulator.controller.servo_violations == []
+
+
+def test_a_controller_answering_garbage_is_refused_within_the_connect_deadline():
+    """Something on the xArm's ports that answers random bytes: the SDK's connect retried for good (the
+    run hung); now one message naming the address, within CONNECT_TIMEOUT_S."""
+    import os
+    import socket
+
+    from drivers.xarm.robot import CONNECT_TIMEOUT_S
+
+    host, stop = next_host(), threading.Event()
+
+    def serve(port: int, answers: bool) -> None:
+        with socket.create_server((host, port)) as server:
+            server.settimeout(0.2)
+            while not stop.is_set():
+                try:
+                    client, _ = server.accept()
+                except TimeoutError:
+                    continue
+                threading.Thread(target=talk, args=(client, answers), daemon=True).start()
+
+    def talk(client: socket.socket, answers: bool) -> None:
+        with client:
+            try:
+                while not stop.is_set():
+                    if answers:
+                        if not client.recv(4096):
+                            return
+                    else:
+                        time.sleep(0.01)
+                    client.sendall(os.urandom(64))
+            except OSError:
+                return
+    for port, answers in ((502, True), (30001, False), (30002, False), (30003, False)):
+        threading.Thread(target=serve, args=(port, answers), daemon=True).start()
+    time.sleep(0.2)
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(UserError, match=rf"{host.replace('.', '[.]')}: something answers there"):
+            XArmRobot(host)
+    finally:
+        stop.set()
+    assert time.monotonic() - t0 < CONNECT_TIMEOUT_S + 3
