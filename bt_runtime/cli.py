@@ -135,7 +135,7 @@ def cmd_run(args) -> int:
         if args.groot2 is not None:
             from .groot2 import Groot2Publisher  # ZeroMQ only when asked for
 
-            observers.append(Groot2Publisher(tree, args.groot2))
+            observers.append(Groot2Publisher(tree, args.groot2, args.groot2_listen))
             print(f"serving {tree.name} to Groot2 on port {args.groot2}: in Groot2's Monitor, connect to "
                   f"this machine, port {args.groot2}", file=sys.stderr)
         try:
@@ -256,7 +256,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--remote", action="store_true", help="use a driver and vision on the zenoh bus")
     p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
     p.add_argument("--groot2", type=port_number, nargs="?", const=1667, metavar="PORT",
-                   help="serve the running tree to Groot2's monitor on PORT and PORT+1 (default 1667)")
+                   help="serve the running tree to Groot2's monitor on PORT and PORT+1 (default 1667) of 127.0.0.1")
+    p.add_argument("--groot2-listen", default="127.0.0.1", metavar="ADDRESS",
+                   help="serve Groot2 on ADDRESS instead (0.0.0.0: every interface): every host that reaches it "
+                        "reads the tree and every blackboard entry, with no authentication")
     p.add_argument("--realtime", action="store_true",
                    help="hold a simulated run to wall time (to watch it live); default: as fast as it goes")
     p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop (and fail) after S seconds of runner time")

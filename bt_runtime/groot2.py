@@ -15,19 +15,21 @@ Hooks (breakpoints and node replacement, Groot2 PRO) need a pre-tick callback py
 inserting one is answered with an error, and the requests that list or clear hooks see none. A PUB
 socket on PORT+1 is bound as BT.CPP does (breakpoint notifications), and stays silent.
 
-The tick thread only copies the statuses into a prepared buffer; a server thread answers requests.
+Both listen on 127.0.0.1 unless given another address (`run --groot2-listen`), with no authentication.
+The sockets are `zmtp.ZmtpServer`'s, which bounds each request's size and time and the connections; a
+request that cannot be answered (not UTF-8, a failure reading the blackboard) gets an error reply.
+The tick thread only copies the statuses into a prepared buffer; the server's thread answers requests.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import struct
-import threading
 import xml.etree.ElementTree as ET
 
 import msgpack
 import py_trees
-import zmq
 from py_trees.common import Status
 
 from .btcpp_write import NotExpressible, document_text, node_element, tree_nodes_model
@@ -37,6 +39,9 @@ from .jsonsafe import to_jsonable
 from .nodes.core import SubTreeInstance
 from .recorder import preorder
 from .registry import REGISTRY
+from .zmtp import ZmtpServer
+
+log = logging.getLogger("bt_runtime.groot2")
 
 DEFAULT_PORT = 1667  # BT.CPP's default
 PROTOCOL = 2
@@ -46,14 +51,14 @@ HOOK_INSERT, HOOK_REMOVE, BREAKPOINT_UNLOCK = b"I", b"R", b"U"
 HOOKS_DUMP, REMOVE_ALL_HOOKS, DISABLE_ALL_HOOKS = b"D", b"A", b"X"
 IDLE, IDLE_FROM = 0, 10
 CODES = {Status.INVALID: IDLE, Status.RUNNING: 1, Status.SUCCESS: 2, Status.FAILURE: 3}
-POLL_MS = 100
+LOOPBACK = "127.0.0.1"
 
 
 class Groot2Publisher:
-    """Runner observer serving the tree to Groot2 on `port` (and `port`+1). Binds when constructed, so a
-    port in use is a UserError before the run starts."""
+    """Runner observer serving the tree to Groot2 on `host`:`port` (and `port`+1). Binds when constructed,
+    so a port in use is a UserError before the run starts."""
 
-    def __init__(self, tree: py_trees.trees.BehaviourTree, port: int = DEFAULT_PORT, host: str = "*"):
+    def __init__(self, tree: py_trees.trees.BehaviourTree, port: int = DEFAULT_PORT, host: str = LOOPBACK):
         if not 0 < port < 65535:
             raise UserError(f"--groot2 {port}: the port must be 1 to 65534 (the next one is used too)")
         self.port = port
@@ -68,23 +73,17 @@ class Groot2Publisher:
         self._statuses = [Status.INVALID] * len(self.nodes)
         self.status = bytes(self._buffer)
         self.tree_id = os.urandom(16)
-        self._context = zmq.Context()
-        self._server = self._context.socket(zmq.REP)
-        self._publisher = self._context.socket(zmq.PUB)
-        try:
-            for socket, p in ((self._server, port), (self._publisher, port + 1)):
-                socket.setsockopt(zmq.LINGER, 0)
-                socket.bind(f"tcp://{host}:{p}")
-        except zmq.ZMQError as exc:
-            self._close()
-            raise UserError(f"--groot2 {port}: cannot listen on port {p}: {exc.strerror}") from None
-        self._running = threading.Event()
-        self._thread = threading.Thread(target=self._serve, name="groot2", daemon=True)
+        self._server = ZmtpServer(self.answer)
+        for kind, p in (("REP", port), ("PUB", port + 1)):
+            try:
+                self._server.bind(host, p, kind)
+            except OSError as exc:
+                self._server.close()
+                raise UserError(f"--groot2 {port}: cannot listen on {host}:{p}: {exc.strerror or exc}") from None
 
     # -- runner observer -----------------------------------------------------------------------------
     def start(self, tree, context) -> None:
-        self._running.set()
-        self._thread.start()
+        self._server.start()
 
     def tick(self, tree, tick_count: int, now: float) -> None:
         """Copy the changed statuses into the status buffer (a reset node shows 10 + its last status)."""
@@ -110,15 +109,7 @@ class Groot2Publisher:
 
     def close(self) -> None:
         """Stop serving and release the ports."""
-        self._running.clear()
-        if self._thread.is_alive():
-            self._thread.join()
-        self._close()
-
-    def _close(self) -> None:
-        self._server.close(0)
-        self._publisher.close(0)
-        self._context.term()
+        self._server.close()
 
     # -- the tree as BT.CPP XML, with uids -----------------------------------------------------------
     def _tree_xml(self, tree) -> str:
@@ -159,14 +150,13 @@ class Groot2Publisher:
             return ET.Element(spec.type, {"name": node.name})
 
     # -- the server ----------------------------------------------------------------------------------
-    def _serve(self) -> None:
-        poller = zmq.Poller()
-        poller.register(self._server, zmq.POLLIN)
-        while self._running.is_set():
-            if not poller.poll(POLL_MS):
-                continue
-            request = self._server.recv_multipart()
-            self._server.send_multipart(self.reply(request))
+    def answer(self, request: list[bytes]) -> list[bytes]:
+        """`reply`, or an error reply naming what failed: the server goes on either way."""
+        try:
+            return self.reply(request)
+        except Exception as exc:  # noqa: BLE001 (a request must not end the server)
+            log.warning("a Groot2 request failed: %s: %s", type(exc).__name__, exc)
+            return [b"error", f"the request failed: {type(exc).__name__}: {exc}".encode()]
 
     def reply(self, request: list[bytes]) -> list[bytes]:
         """The reply parts to one request (an error reply is ["error", message])."""
@@ -182,7 +172,11 @@ class Groot2Publisher:
         if kind == BLACKBOARD:
             if len(request) != 2:
                 return [b"error", b"must be 2 parts message"]
-            return [header, msgpack.packb(self.blackboards(request[1].decode().split(";")))]
+            try:
+                names = request[1].decode()
+            except UnicodeDecodeError:
+                return [b"error", b"the blackboard names are not UTF-8"]
+            return [header, msgpack.packb(self.blackboards(names.split(";")))]
         if kind == HOOKS_DUMP:
             return [header, b"[]"]
         if kind in (REMOVE_ALL_HOOKS, DISABLE_ALL_HOOKS):

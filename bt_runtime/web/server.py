@@ -4,14 +4,22 @@ Routes: `/` the page (index.html, app.js, style.css are package files), `/events
 stream (every event so far, then live ones: `hello`, `status`, `hri.request`, `hri.response`), and, only
 when human requests may be answered (`allow_hri`), `POST /hri` with `{"id": ..., "answer": ...}`.
 Requests whose Host is not this server (DNS rebinding) or whose Origin is another site are refused.
+Bounds: a request (line, headers, body) must arrive within TIMEOUT s of the connection or of the previous
+reply, and each write must end within TIMEOUT s; an answer's body is at most MAX_BODY bytes, declared by
+its Content-Length; at most MAX_CONNECTIONS connections at once, more are closed at once.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import logging
+import math
 import queue
+import re
+import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from http import HTTPStatus
@@ -21,6 +29,7 @@ from typing import Any
 
 from .. import messages
 from ..errors import UserError
+from ..logthrottle import ThrottledWarning
 from ..monitor import TreeWatcher
 
 log = logging.getLogger("bt_runtime.web")
@@ -28,6 +37,9 @@ log = logging.getLogger("bt_runtime.web")
 HISTORY = 20000  # events kept for pages that connect later (and for scrubbing)
 HISTORY_BYTES = 256 << 20  # and at most this much of them (a 300-node tree's snapshot is about 60 kB)
 PAGE_BACKLOG_BYTES = 64 << 20  # a page that falls this far behind the history is ended
+TIMEOUT = 10.0  # s for each request to arrive, and for each write
+MAX_BODY = 4096  # bytes of an answer's body
+MAX_CONNECTIONS = 64
 STATIC = {"/": ("index.html", "text/html"), "/index.html": ("index.html", "text/html"),
           "/app.js": ("app.js", "text/javascript"), "/style.css": ("style.css", "text/css")}
 
@@ -46,10 +58,9 @@ class ViewServer:
         self._lock = threading.Lock()
         self._hello = _event("hello", {"allow_hri": self.allow_hri, "mode": mode})
         try:
-            self.httpd = ThreadingHTTPServer(("127.0.0.1", port), self._handler_class())
+            self.httpd = _Server(("127.0.0.1", port), self._handler_class())
         except OSError as exc:
             raise UserError(f"cannot serve the view on 127.0.0.1:{port}: {exc.strerror or exc}") from None
-        self.httpd.daemon_threads = True
         self.port = self.httpd.server_address[1]
         self._thread: threading.Thread | None = None
 
@@ -112,6 +123,16 @@ class ViewServer:
 
         class Handler(BaseHTTPRequestHandler):
             protocol_version = "HTTP/1.1"
+            timeout = TIMEOUT  # of each write (and of each read, which the request's deadline shortens)
+
+            def setup(self) -> None:
+                super().setup()
+                self.rfile.close()
+                self.rfile = io.BufferedReader(_Deadline(self.connection))
+
+            def handle_one_request(self) -> None:
+                self.rfile.raw.deadline = time.monotonic() + TIMEOUT
+                super().handle_one_request()
 
             def log_message(self, fmt: str, *args: Any) -> None:
                 log.debug("%s " + fmt, self.address_string(), *args)
@@ -135,6 +156,8 @@ class ViewServer:
                 self.send_header("Content-Type", ctype + "; charset=utf-8")
                 self.send_header("Content-Length", str(len(body)))
                 self.send_header("Cache-Control", "no-store")
+                if self.close_connection:
+                    self.send_header("Connection", "close")
                 self.end_headers()
                 self.wfile.write(body)
 
@@ -151,19 +174,34 @@ class ViewServer:
                     self._reply(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain")
 
             def do_POST(self) -> None:  # noqa: N802
+                self.close_connection = True  # what is left of a refused body is never read as a request
                 if not self._trusted(answer=True):
                     return
                 if self.path != "/hri" or not server.allow_hri:
                     self._reply(HTTPStatus.FORBIDDEN, b"read-only view (start it with --allow-hri)\n", "text/plain")
                     return
+                lengths = self.headers.get_all("Content-Length") or []
+                if len(lengths) != 1 or not re.fullmatch(r"[0-9]{1,9}", lengths[0].strip()):
+                    self._reply(HTTPStatus.LENGTH_REQUIRED,
+                                f"an answer needs one Content-Length of 0 to {MAX_BODY} bytes\n".encode(), "text/plain")
+                    return
+                length = int(lengths[0])
+                if length > MAX_BODY:
+                    self._reply(HTTPStatus.REQUEST_ENTITY_TOO_LARGE,
+                                f"an answer is at most {MAX_BODY} bytes, not {length}\n".encode(), "text/plain")
+                    return
                 try:
-                    length = int(self.headers.get("Content-Length", "0"))
-                    body = json.loads(self.rfile.read(min(length, 4096)) or b"null")
+                    body = json.loads(self.rfile.read(length) or b"null")
                     reply = messages.hri_response(body["id"], body["answer"])
                 except (ValueError, KeyError, TypeError) as exc:
                     self._reply(HTTPStatus.BAD_REQUEST, f"bad answer: {exc}\n".encode(), "text/plain")
                     return
-                server.answer(reply["id"], reply["answer"])
+                try:
+                    server.answer(reply["id"], reply["answer"])
+                except Exception as exc:  # the bus refused it: the page is told, the view goes on
+                    log.warning("could not send the answer to %s: %s", reply["id"], exc)
+                    self._reply(HTTPStatus.INTERNAL_SERVER_ERROR, f"answer not sent: {exc}\n".encode(), "text/plain")
+                    return
                 self._reply(HTTPStatus.OK, b"{}", "application/json")
 
             def _stream(self) -> None:
@@ -179,13 +217,63 @@ class ViewServer:
                             break
                         self.wfile.write(event.encode())
                         self.wfile.flush()
-                except (BrokenPipeError, ConnectionResetError):
+                except OSError:  # the page went away, or stopped reading for TIMEOUT s
                     pass
                 finally:
                     server._unsubscribe(client)
                 self.close_connection = True
 
         return Handler
+
+
+class _Server(ThreadingHTTPServer):
+    """At most MAX_CONNECTIONS connections, one thread each; a client that goes away is no error."""
+
+    def __init__(self, *args: Any):
+        self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
+        self._refused = ThrottledWarning(log)
+        super().__init__(*args)
+
+    def verify_request(self, request: Any, client_address: Any) -> bool:
+        if self._slots.acquire(blocking=False):
+            return True
+        self._refused("full", f"the view already has {MAX_CONNECTIONS} connections: closed a new one")
+        return False
+
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        exc = sys.exc_info()[1]
+        if isinstance(exc, OSError):  # it closed early, reset, or timed out
+            log.debug("connection from %s ended: %s", client_address, exc)
+        else:
+            log.error("the view failed to serve %s", client_address, exc_info=True)
+
+
+class _Deadline(io.RawIOBase):
+    """A socket's reads, each allowed only the time left until `deadline` (time.monotonic): a request
+    that trickles in a byte at a time still ends there, with TimeoutError."""
+
+    def __init__(self, sock: Any):
+        self.sock = sock
+        self.deadline = math.inf
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        left = self.deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError("the request took too long")
+        self.sock.settimeout(left)
+        try:
+            return self.sock.recv_into(buffer)
+        finally:
+            self.sock.settimeout(TIMEOUT)
 
 
 class _Page:
