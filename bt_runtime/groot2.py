@@ -154,7 +154,7 @@ class Groot2Publisher:
         """`reply`, or an error reply naming what failed: the server goes on either way."""
         try:
             return self.reply(request)
-        except Exception as exc:  # noqa: BLE001 (a request must not end the server)
+        except Exception as exc:  # a request must not end the server
             log.warning("a Groot2 request failed: %s: %s", type(exc).__name__, exc)
             return [b"error", f"the request failed: {type(exc).__name__}: {exc}".encode()]
 

@@ -18,6 +18,8 @@ import threading
 from collections.abc import Callable
 from functools import partial
 
+from .logthrottle import ThrottledWarning
+
 log = logging.getLogger("bt_runtime.zmtp")
 
 MAX_MESSAGE = 64 << 10  # bytes on the wire per message, frame headers included
@@ -47,6 +49,7 @@ class ZmtpServer:
         self._servers: list[asyncio.base_events.Server] = []
         self._peers: list[set[asyncio.StreamWriter]] = []  # each socket's connections
         self._thread = threading.Thread(target=self._loop.run_forever, name="zmtp", daemon=True)
+        self._refused = ThrottledWarning(log)
 
     def bind(self, host: str, port: int, kind: str) -> None:
         """Listen on host:port (its first address) as a "REP" or "PUB" socket."""
@@ -60,7 +63,7 @@ class ZmtpServer:
             sock.close()
             raise
         peers: set[asyncio.StreamWriter] = set()
-        server = asyncio.start_server(partial(self._connection, kind.encode(), peers), sock=sock)
+        server = asyncio.start_server(partial(self._connection, kind.encode(), port, peers), sock=sock)
         self._servers.append(self._loop.run_until_complete(server))
         self._peers.append(peers)
 
@@ -79,9 +82,10 @@ class ZmtpServer:
         self._loop.run_until_complete(_finish(asyncio.all_tasks(self._loop)))
         self._loop.close()
 
-    async def _connection(self, kind: bytes, peers: set[asyncio.StreamWriter], reader: asyncio.StreamReader,
-                          writer: asyncio.StreamWriter) -> None:
+    async def _connection(self, kind: bytes, port: int, peers: set[asyncio.StreamWriter],
+                          reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         if len(peers) >= MAX_CONNECTIONS:
+            self._refused(str(port), f"port {port} already has {MAX_CONNECTIONS} connections: closed a new one")
             writer.close()
             return
         peers.add(writer)

@@ -17,6 +17,7 @@ import logging
 import math
 import queue
 import re
+import socket
 import sys
 import threading
 import time
@@ -228,6 +229,8 @@ class ViewServer:
 
 class _Server(ThreadingHTTPServer):
     """At most MAX_CONNECTIONS connections, one thread each; a client that goes away is no error."""
+
+    request_queue_size = socket.SOMAXCONN  # a burst waits to be accepted (or closed), not for a SYN retry
 
     def __init__(self, *args: Any):
         self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
