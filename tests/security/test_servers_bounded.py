@@ -197,6 +197,18 @@ def test_groot2_connections_past_the_cap_are_closed_at_once(groot2, monkeypatch)
     assert answered(port)
 
 
+def test_groot2_client_idle_past_the_timeout_is_answered_again(groot2):
+    """The server closes an idle connection; libzmq reconnects by itself, and the next request is answered."""
+    port, _ = groot2
+    client = Client(port)
+    try:
+        assert client.request(b"S")[0] != b"error"
+        time.sleep(1.0)  # twice the timeout
+        assert client.blackboard("watched") == {"watched": {"greeting": "hello"}}
+    finally:
+        client.close()
+
+
 def test_groot2_heartbeats_are_answered(groot2, monkeypatch):
     """A libzmq client with heartbeats (a PING every 50 ms, the connection dropped after 150 ms without
     traffic) stays connected while it is idle for 0.6 s, within the (here 2 s) timeout."""
