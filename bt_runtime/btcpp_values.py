@@ -14,6 +14,9 @@ import json
 from typing import Any
 
 JSON_PREFIX = "json:"
+# Lists and mappings nested in one `json:` value (a pose is 1 or 2): a deeper one is refused before
+# the checks and the loader, which recurse through values, meet it.
+MAX_JSON_DEPTH = 32
 _LIST_TYPES = ("array", "pose")
 _TRUE, _FALSE = ("true", "1"), ("false", "0")
 
@@ -37,7 +40,14 @@ def decode(text: str, type_name: str = "any") -> Any:
     """The value of attribute text for a parameter of type `type_name`; text that does not fit the type
     stays a string, for the tree checks to report. Raises ValueError for malformed `json:` text."""
     if text.startswith(JSON_PREFIX) and type_name != "string":
-        return json.loads(text[len(JSON_PREFIX):])
+        try:
+            value = json.loads(text[len(JSON_PREFIX):])
+        except RecursionError:   # deeper than Python's recursion limit
+            value = None
+        else:
+            if nesting(value) <= MAX_JSON_DEPTH:
+                return value
+        raise ValueError(f"nesting too deep (more than {MAX_JSON_DEPTH} levels of lists and mappings)")
     if type_name == "string" or _is_ref(text):
         return text
     if type_name == "boolean":
@@ -48,6 +58,15 @@ def decode(text: str, type_name: str = "any") -> Any:
     if type_name in _LIST_TYPES:
         return [scalar(item) for item in text.split(";")] if text else []
     return scalar(text)
+
+
+def nesting(value: Any) -> int:
+    """How many lists and mappings deep `value` is (0: a scalar), counted without recursion."""
+    depth, level = 0, [value]
+    while containers := [v for v in level if isinstance(v, (list, dict))]:
+        depth += 1
+        level = [item for v in containers for item in (v.values() if isinstance(v, dict) else v)]
+    return depth
 
 
 def scalar(text: str) -> Any:

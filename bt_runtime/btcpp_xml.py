@@ -25,10 +25,14 @@ from xml.parsers import expat
 from . import btcpp_map as bmap
 from . import btcpp_values
 from .blackboard import parse_ref
+from .fileio import read_bytes
 from .registry import REGISTRY, Registry
-from .yamlsource import Mark, Marks
+from .yamlsource import MAX_FILE_BYTES, Mark, Marks
 
 FORMAT = "4"
+# Elements nested in one file, <root> and <BehaviorTree> included. The reader, the checks and the tree
+# recurse several frames per level (writing YAML the most); a real tree nests a dozen levels.
+MAX_DEPTH = 100
 SUBTREE = "SubTree"
 # stands in for a refused node (already reported) so that the checks do not report its absence again
 _STAND_IN = "Success"
@@ -45,10 +49,14 @@ class Element:
     children: list[Element] = field(default_factory=list)
 
 
+class _TooDeep(Exception):
+    pass
+
+
 def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
-    """The document's root element, or None and the problem (unreadable file, XML syntax)."""
+    """The document's root element, or None and the problem (unreadable file, XML syntax, nesting)."""
     try:
-        data = Path(path).read_bytes()
+        data = read_bytes(path, MAX_FILE_BYTES)   # a tree file's bound, as for YAML
     except OSError as exc:
         return None, [f"{display}:1:1: cannot read file: {exc.strerror or exc}"]
     parser = expat.ParserCreate()
@@ -56,7 +64,10 @@ def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
     top: list[Element] = []
 
     def start(tag, attrs):
-        element = Element(tag, attrs, Mark(display, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1))
+        mark = Mark(display, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1)
+        if len(stack) == MAX_DEPTH:
+            raise _TooDeep(mark)
+        element = Element(tag, attrs, mark)
         (stack[-1].children if stack else top).append(element)
         stack.append(element)
 
@@ -66,6 +77,8 @@ def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
         parser.Parse(data, True)
     except expat.ExpatError as exc:
         return None, [f"{display}:{exc.lineno}:{exc.offset + 1}: XML syntax error: {expat.errors.messages[exc.code]}"]
+    except _TooDeep as exc:
+        return None, [f"{exc.args[0]}: nesting too deep (more than {MAX_DEPTH} levels of elements)"]
     return top[0], []
 
 
@@ -370,7 +383,8 @@ class _XmlReader:
         try:
             return btcpp_values.decode(text, type_name)
         except ValueError as exc:
-            self._err(mark, f"malformed {btcpp_values.JSON_PREFIX} value {text!r}: {exc}")
+            shown = text if len(text) <= 60 else text[:60] + "..."
+            self._err(mark, f"malformed {btcpp_values.JSON_PREFIX} value {shown!r}: {exc}")
             return text
 
     def _mapping(self, mark: Mark, items: dict) -> dict:

@@ -1,16 +1,99 @@
-"""Atomic file writes: a reader never sees a half-written file, a failed write leaves the old one intact."""
+"""The one way the project reads and writes files.
+
+Reading (`open_regular`, `read_bytes`): only a regular file, of at most a bound the caller names. The kind
+is checked before the file is opened (opening a FIFO blocks; opening a device may do something), and
+again on what was opened (O_NONBLOCK: a path swapped for a FIFO in between does not block either).
+
+Writing: a path is created new or replaces a regular file; a symbolic link, a folder, a device or a FIFO
+there is refused. `atomic_open` / `write_atomic` write a temporary file beside the path and rename it over
+the path when done (a reader never sees a half-written file, a failed write leaves the old one intact).
+`create_stream` is for recordings, which grow while the run goes on and must survive a crash where they
+are: it creates a new file (O_EXCL, so it never follows a link or writes into another inode) and renames it
+over the path at once. New files follow the umask; a replaced file's permissions are kept.
+
+A refusal is an OSError whose `strerror` says why ("not a regular file (a FIFO)", "larger than 2 MB"), so
+that a caller reports it like "No such file or directory", naming the file.
+"""
 
 from __future__ import annotations
 
+import errno
 import os
 import secrets
 import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO
+from typing import IO, BinaryIO
 
 from .errors import UserError
+
+_KINDS = ((stat.S_ISLNK, "a symbolic link"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def _refuse_kind(path: str | Path, mode: int, written: bool) -> None:
+    """An OSError unless `mode` (of `path`) is a regular file's."""
+    if stat.S_ISREG(mode):
+        return
+    if stat.S_ISDIR(mode):
+        raise OSError(errno.EISDIR, "Is a directory", str(path))
+    kind = next((name for test, name in _KINDS if test(mode)), "not a file")
+    rule = "; only a regular file or a new path is written" if written else ""
+    raise OSError(errno.EINVAL, f"not a regular file ({kind}){rule}", str(path))
+
+
+def _megabytes(n: int) -> str:
+    return f"{n / 2**20:g} MB" if n >= 2**20 else f"{n / 2**10:g} KB"
+
+
+def open_regular(path: str | Path, limit: int | None = None) -> BinaryIO:
+    """`path` opened for reading (binary, buffered) when it is a regular file of at most `limit` bytes (a
+    link to one is followed); else an OSError saying why."""
+    _refuse_kind(path, os.stat(path).st_mode, written=False)   # before opening: a FIFO would block the open
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | os.O_CLOEXEC)
+    try:
+        st = os.fstat(fd)
+        _refuse_kind(path, st.st_mode, written=False)   # what was opened, should the path have changed
+        if limit is not None and st.st_size > limit:
+            raise OSError(errno.EFBIG, f"larger than {_megabytes(limit)}", str(path))
+        os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def read_bytes(path: str | Path, limit: int) -> bytes:
+    """The content of the regular file `path`, at most `limit` bytes (a file growing while read included)."""
+    with open_regular(path, limit) as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise OSError(errno.EFBIG, f"larger than {_megabytes(limit)}", str(path))
+    return data
+
+
+def _existing_mode(path: Path) -> int | None:
+    """The permissions of the regular file at `path`, or None for a new path; anything else is refused
+    (renaming over it would replace, say, /dev/null with a regular file; a link's target is not written)."""
+    try:
+        st = path.lstat()
+    except FileNotFoundError:
+        return None
+    _refuse_kind(path, st.st_mode, written=True)
+    return stat.S_IMODE(st.st_mode)
+
+
+def _create_beside(path: Path) -> tuple[int, Path]:
+    """A new file beside `path` (parents created) with `path`'s permissions when it replaces one: (fd, name)."""
+    old_mode = _existing_mode(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    name = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+    # O_EXCL: a new inode, never a link's target; the umask applies, as for open()
+    fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
+    if old_mode is not None:
+        os.fchmod(fd, old_mode)
+    return fd, name
 
 
 @contextmanager
@@ -20,13 +103,7 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
     path = Path(path)
     tmp = None
     try:
-        old_mode = _existing_mode(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        name = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
-        fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the umask applies, as for open()
-        tmp = name
-        if old_mode is not None:
-            os.fchmod(fd, old_mode)
+        fd, tmp = _create_beside(path)
         with os.fdopen(fd, mode, **kwargs) as f:
             yield f
             f.flush()
@@ -34,27 +111,27 @@ def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
         os.replace(tmp, path)
     except BaseException as exc:
         if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError):
             raise UserError(f"cannot write {path}: {exc.strerror or exc}") from None
         raise
-
-
-def _existing_mode(path: Path) -> int | None:
-    """The permissions of the regular file at `path`, or None for a new path. Anything else (a device,
-    a FIFO, a folder) is refused: renaming over it would replace, say, /dev/null with a regular file."""
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        return None
-    if stat.S_ISDIR(st.st_mode):
-        raise UserError(f"cannot write {path}: Is a directory")
-    if not stat.S_ISREG(st.st_mode):
-        raise UserError(f"cannot write {path}: not a regular file (only a regular file or a new path is replaced)")
-    return stat.S_IMODE(st.st_mode)
 
 
 def write_atomic(path: str | Path, data: str | bytes) -> None:
     """Write `data` (text as UTF-8) to `path` atomically."""
     with atomic_open(path, "wb") as f:
         f.write(data.encode("utf-8") if isinstance(data, str) else data)
+
+
+def create_stream(path: str | Path, mode: str = "wb", **kwargs) -> IO:
+    """A new file at `path` to write a recording into as it grows (what is written is there after a crash):
+    created beside it and renamed over it at once. An OSError says why not."""
+    path = Path(path)
+    fd, tmp = _create_beside(path)
+    try:
+        os.replace(tmp, path)
+        return os.fdopen(fd, mode, **kwargs)
+    except BaseException:
+        os.close(fd)
+        tmp.unlink(missing_ok=True)
+        raise

@@ -6,12 +6,13 @@ node graph instead and builds plain Python values beside a `Marks` table of posi
 
 from __future__ import annotations
 
-import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
+
+from .fileio import read_bytes
 
 # libyaml's parser when pyyaml was built with it (about 10x faster), with the same marks and errors
 _Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
@@ -64,17 +65,8 @@ def _mark(file: str, node: yaml.Node) -> Mark:
 
 
 def _read_text(path: Path) -> str:
-    """A regular file's text, at most MAX_FILE_BYTES (a device or a FIFO would never end)."""
-    mode = path.stat().st_mode
-    if stat.S_ISDIR(mode):
-        raise OSError("Is a directory")
-    if not stat.S_ISREG(mode):  # checked before opening: opening a FIFO blocks
-        raise OSError("not a regular file")
-    with path.open("rb") as f:
-        data = f.read(MAX_FILE_BYTES + 1)
-    if len(data) > MAX_FILE_BYTES:
-        raise OSError(f"larger than {MAX_FILE_BYTES // 2**20} MB")
-    return data.decode("utf-8")
+    """A regular file's text, at most MAX_FILE_BYTES (fileio.read_bytes: a device or a FIFO is refused)."""
+    return read_bytes(path, MAX_FILE_BYTES).decode("utf-8")
 
 
 def load(path: str | Path, display: str | None = None) -> tuple[Any, Marks, list[str]]:
@@ -83,7 +75,9 @@ def load(path: str | Path, display: str | None = None) -> tuple[Any, Marks, list
     marks = Marks(file)
     try:
         text = _read_text(Path(path))
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
+        return None, marks, [f"{file}:1:1: cannot read file: {exc.strerror or exc}"]
+    except UnicodeDecodeError as exc:
         return None, marks, [f"{file}:1:1: cannot read file: {exc}"]
     loader = _Loader(text)
     try:
