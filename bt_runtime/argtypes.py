@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 import yaml
 
+from . import yamlsource
 from .errors import UserError
 
 
@@ -79,12 +79,9 @@ def parse_sets(items: list[str]) -> dict:
 
 
 def _set_file(path: str) -> dict:
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise UserError(f"--set @{path}: cannot read it: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise UserError(f"--set @{path}: not valid YAML: {exc}") from None
+    data, _, problems = yamlsource.load(path)   # as a tree file: a regular file, duplicate keys refused
+    if problems:
+        raise UserError(f"--set @FILE: {problems[0]}")
     if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
         raise UserError(f"--set @{path}: expected a mapping of blackboard keys to values")
     return data

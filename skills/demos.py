@@ -10,12 +10,22 @@ from pathlib import Path
 
 import numpy as np
 
+from bt_runtime.fileio import read_bytes
+
 from .errors import DemoError
 from .rotations import continuous_quaternions
 
 POSE_COLUMNS = ("t", "x", "y", "z", "qx", "qy", "qz", "qw", "gripper")
 MIN_ROWS = 5
 QUAT_NORM_TOL = 0.05  # larger deviations from a unit norm are errors, smaller ones are normalised
+# A pose demo's TCP positions are in the base frame, whose origin is the arm's base: the arm reaches about
+# 0.7 m, and a person's hand may start a little beyond, so a position further than this is a unit mistake
+# (millimetres) or garbage, which would train a model that no motion check lets through
+MAX_REACH_M = 1.5
+GRIPPER_RANGE = (0.0, 850.0)  # the vendor's units: closed .. open
+# One CSV file; parsing costs about 5 times its size. The shipped demos are under 60 KB; this is 100 Hz
+# for over 50 minutes
+MAX_CSV_BYTES = 32 << 20
 
 
 @dataclass(frozen=True)
@@ -33,8 +43,12 @@ class Demo:
     sha256: str = field(default="", compare=False)
 
     @classmethod
-    def from_arrays(cls, t, y, pose: bool = False, source: str = "<array>") -> Demo:
-        """Build and check a demo from arrays; a pose demo may omit the gripper column (then 0)."""
+    def from_arrays(cls, t, y, pose: bool = False, source: str = "<array>", lines: list[int] | None = None) -> Demo:
+        """Build and check a demo from arrays; a pose demo may omit the gripper column (then 0). A problem
+        names the sample, or with `lines` (each sample's line in `source`) its FILE:LINE."""
+        def at(i: int) -> str:
+            return f"{source}:{lines[i]}" if lines else f"{source}: sample {i}"
+
         t = np.asarray(t, dtype=float).reshape(-1)
         y = np.asarray(y, dtype=float)
         if y.ndim == 1:
@@ -50,14 +64,15 @@ class Demo:
             raise DemoError(f"{source}: {len(t)} samples, at least {MIN_ROWS} needed")
         bad = np.flatnonzero(~np.isfinite(y).all(axis=1) | ~np.isfinite(t))
         if bad.size:
-            raise DemoError(f"{source}: sample {bad[0]}: NaN or infinite value")
+            raise DemoError(f"{at(bad[0])}: NaN or infinite value")
         back = np.flatnonzero(np.diff(t) <= 0)
         if back.size:
             i = back[0] + 1
-            raise DemoError(f"{source}: sample {i}: time {t[i]} does not increase (previous {t[i - 1]})")
+            raise DemoError(f"{at(i)}: time {t[i]} does not increase (previous {t[i - 1]})")
         if pose:
+            _check_plausible(y, at)
             y = y.copy()
-            y[:, 3:7] = _unit_quaternions(y[:, 3:7], source)
+            y[:, 3:7] = _unit_quaternions(y[:, 3:7], at)
         digest = hashlib.sha256(np.ascontiguousarray(np.column_stack([t, y])).tobytes()).hexdigest()
         return cls(t=t, y=y, pose=pose, source=source, sha256=digest)
 
@@ -70,24 +85,44 @@ class Demo:
         return float(self.t[-1] - self.t[0])
 
 
-def _unit_quaternions(q: np.ndarray, source: str) -> np.ndarray:
+def _check_plausible(y: np.ndarray, at) -> None:
+    """A pose demo's positions within MAX_REACH_M of the base and its gripper within GRIPPER_RANGE."""
+    reach = np.linalg.norm(y[:, :3], axis=1)
+    far = np.flatnonzero(reach > MAX_REACH_M)
+    if far.size:
+        i = far[0]
+        raise DemoError(f"{at(i)}: position {y[i, :3].tolist()} is {reach[i]:.3g} m from the arm's base, more "
+                        f"than {MAX_REACH_M} m (the arm reaches about 0.7 m; positions are in metres)")
+    low, high = GRIPPER_RANGE
+    bad = np.flatnonzero((y[:, 7] < low) | (y[:, 7] > high))
+    if bad.size:
+        raise DemoError(f"{at(bad[0])}: gripper {y[bad[0], 7]:g} is outside {low:g} (closed) .. {high:g} (open)")
+
+
+def _unit_quaternions(q: np.ndarray, at) -> np.ndarray:
     """Normalise near-unit quaternions and put them in one hemisphere; far-from-unit ones are errors."""
     norms = np.linalg.norm(q, axis=1)
     bad = np.flatnonzero(np.abs(norms - 1.0) > QUAT_NORM_TOL)
     if bad.size:
-        raise DemoError(f"{source}: sample {bad[0]}: quaternion norm {norms[bad[0]]:.3f} is far from 1")
+        raise DemoError(f"{at(bad[0])}: quaternion norm {norms[bad[0]]:.3f} is far from 1")
     return continuous_quaternions(q / norms[:, None])
+
+
+def read_demo_bytes(path: str | Path) -> bytes:
+    """A demonstration file's bytes (a regular file of at most MAX_CSV_BYTES); DemoError naming it."""
+    try:
+        return read_bytes(path, MAX_CSV_BYTES)
+    except OSError as exc:
+        raise DemoError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
 def read_csv(path: str | Path) -> Demo:
     """Read one pose CSV (header `t,x,y,z,qx,qy,qz,qw,gripper`, any column order, extra columns ignored)."""
     path = Path(path)
     name = str(path)
+    raw = read_demo_bytes(path)
     try:
-        raw = path.read_bytes()
         text = raw.decode("utf-8-sig")
-    except OSError as exc:
-        raise DemoError(f"{name}: cannot read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise DemoError(f"{name}:1: not a text CSV file") from None
     rows = csv.reader(text.splitlines())
@@ -119,18 +154,12 @@ def read_csv(path: str | Path) -> Demo:
             if not math.isfinite(v):
                 raise DemoError(f"{name}:{lineno}: column {col}: {row[i].strip()} is not a finite number")
             sample.append(v)
-        if values and sample[0] <= values[-1][0]:
-            raise DemoError(f"{name}:{lineno}: time {sample[0]} does not increase (previous {values[-1][0]})")
         values.append(sample)
         lines.append(lineno)
     if len(values) < MIN_ROWS:
         raise DemoError(f"{name}:{lines[-1] if lines else 1}: {len(values)} data rows, at least {MIN_ROWS} needed")
     data = np.array(values)
-    norms = np.linalg.norm(data[:, 4:8], axis=1)
-    bad = np.flatnonzero(np.abs(norms - 1.0) > QUAT_NORM_TOL)
-    if bad.size:
-        raise DemoError(f"{name}:{lines[bad[0]]}: quaternion norm {norms[bad[0]]:.3f} is far from 1")
-    demo = Demo.from_arrays(data[:, 0], data[:, 1:], pose=True, source=name)
+    demo = Demo.from_arrays(data[:, 0], data[:, 1:], pose=True, source=name, lines=lines)
     return Demo(t=demo.t, y=demo.y, pose=True, source=name, sha256=hashlib.sha256(raw).hexdigest())
 
 

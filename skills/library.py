@@ -24,7 +24,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from .demos import load_demos
+from .demos import load_demos, read_demo_bytes
 from .errors import ModelError
 from .model_io import load_model, read_metadata
 from .params import skill_hyperparameters
@@ -97,7 +97,7 @@ class SkillLibrary:
         # trained with `hyperparameters`: a changed default (or a new hyperparameter, or a changed
         # hyperparameters.yaml) retrains
         return (meta.get("hyperparameters") == json.loads(json.dumps(hyperparameters))
-                and meta.get("demo_hashes") == [hashlib.sha256(f.read_bytes()).hexdigest() for f in demos])
+                and meta.get("demo_hashes") == [hashlib.sha256(read_demo_bytes(f)).hexdigest() for f in demos])
 
     @staticmethod
     def _load(path: Path):

@@ -11,7 +11,7 @@ import math
 import typing
 from pathlib import Path
 
-import yaml
+from bt_runtime import yamlsource
 
 from .base import Learner
 from .errors import SkillError
@@ -33,6 +33,20 @@ def hyperparameters(cls) -> dict[str, tuple[type, object]]:
                 kind = next(a for a in typing.get_args(hints[name]) if a is not type(None))
             out.setdefault(name, (kind, p.default))
     return out
+
+
+def fits(kind: type, default, value) -> bool:
+    """Whether `value` (read from a file) has a hyperparameter's type (`kind`, `default` from `hyperparameters`):
+    a float any finite number, an int an integer, a tuple a list of its first item's type."""
+    if value is None:
+        return default is None
+    if kind is tuple:
+        return isinstance(value, list) and all(fits(type(default[0]), default[0], v) for v in value)
+    if isinstance(value, bool) != (kind is bool):
+        return False
+    if kind is float:
+        return isinstance(value, (int, float)) and math.isfinite(value)
+    return isinstance(value, kind)
 
 
 def parse_value(kind: type, default, text: str, where: str):
@@ -83,6 +97,17 @@ def parse_params(items: list[str], methods: dict[str, type], command: str) -> di
     return chosen
 
 
+def check_types(method: str, known: dict[str, tuple[type, object]], values: dict, where: str) -> None:
+    """SkillError naming `where` unless every value of `values` fits its hyperparameter in `known`."""
+    for name, value in values.items():
+        kind, default = known[name]
+        if not fits(kind, default, value):
+            expected = {bool: "true or false", int: "an integer", float: "a finite number", tuple: "a list"}.get(
+                kind, kind.__name__)
+            raise SkillError(f"{where}: {method} {name} must be {expected}"
+                             f"{' or none' if default is None else ''}, got {value!r}")
+
+
 SKILL_FILE = "hyperparameters.yaml"
 
 
@@ -95,12 +120,11 @@ def skill_hyperparameters(folder, methods: dict[str, type]) -> dict[str, dict[st
 
     chosen: dict[str, dict[str, object]] = {m: {} for m in methods}
     path = Path(folder) / SKILL_FILE
-    if not path.is_file():
+    if not path.exists():   # a FIFO or a device there is refused by the reader, not skipped
         return chosen
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise SkillError(f"{path}: cannot read it: {exc}") from None
+    doc, _, problems = yamlsource.load(path)
+    if problems:
+        raise SkillError(problems[0])
     if doc is None:
         return chosen
     if not isinstance(doc, dict) or not all(isinstance(v, dict) for v in doc.values()):
@@ -113,6 +137,7 @@ def skill_hyperparameters(folder, methods: dict[str, type]) -> dict[str, dict[st
         if unknown:
             raise SkillError(f"{path}: {unknown[0]!r} is not a hyperparameter of {method} "
                              f"(known: {', '.join(sorted(known))})")
+        check_types(method, known, values, str(path))
         try:
             METHODS[method](**values)   # the constructor's range checks, here where the file can be named
         except SkillError as exc:

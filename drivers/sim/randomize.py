@@ -14,8 +14,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation
+
+from bt_runtime import yamlsource
 
 from . import scene
 from .liquid import FILL
@@ -74,10 +75,9 @@ def spec(value) -> Level:
 
 def load_scenario(path: Path) -> Level:
     """A scenario file: `level: N` (default 0) and any Level field overriding it."""
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ScenarioError(f"randomize: cannot read scenario file {path}: {exc}") from None
+    doc, _, problems = yamlsource.load(path)   # a regular file of at most 2 MB, duplicate keys refused
+    if problems:
+        raise ScenarioError(f"randomize: scenario file {problems[0]}")
     if not isinstance(doc, dict):
         raise ScenarioError(f"{path}: a scenario is a mapping (level and fields of a level)")
     doc = dict(doc)

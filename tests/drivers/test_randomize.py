@@ -61,7 +61,7 @@ def test_scenario_files_override_a_level_and_bad_ones_say_where(tmp_path):
         randomize.spec(str(bad))
     with pytest.raises(randomize.ScenarioError, match="level must be one of 0, 1, 2"):
         randomize.spec("3")
-    with pytest.raises(UserError, match="cannot build the simulated cell: randomize: cannot read"):
+    with pytest.raises(UserError, match="cannot build the simulated cell: randomize: scenario file .*missing.yaml:1:1: cannot read file"):
         make_backend("sim", {"seed": 1, "randomize": str(tmp_path / "missing.yaml")})
 
 

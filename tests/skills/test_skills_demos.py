@@ -89,10 +89,10 @@ def test_log_exp_maps_are_inverse():
 
 def test_resample_slerp_and_phase():
     demo = skills.Demo.from_arrays([0, 1, 2, 3, 4], np.column_stack([
-        np.arange(5.0), np.zeros((5, 2)), Rotation.from_rotvec(np.outer([0, 0.4, 0.8, 1.2, 1.6], [1, 0, 0])).as_quat(),
+        np.arange(5.0) / 10, np.zeros((5, 2)), Rotation.from_rotvec(np.outer([0, 0.4, 0.8, 1.2, 1.6], [1, 0, 0])).as_quat(),
         np.full(5, 850.0)]), pose=True)
     fine = resample(demo, 0.5)
-    assert len(fine.t) == 9 and np.allclose(fine.y[:, 0], fine.t)
+    assert len(fine.t) == 9 and np.allclose(fine.y[:, 0], fine.t / 10)
     angles = Rotation.from_quat(fine.y[:, 3:7]).as_rotvec()[:, 0]
     assert np.allclose(angles, 0.4 * fine.t)  # Slerp: constant angular rate between samples
     assert np.allclose(phase(fine.t), np.linspace(0, 1, 9))

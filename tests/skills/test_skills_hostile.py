@@ -33,14 +33,14 @@ def good(tmp_path_factory):
 def test_one_huge_demo_value_is_refused_not_trained_into_nan():
     demos = reaches(2)
     y = demos[0].y.copy()
-    y[50, 0] = 1e308  # finite, so the CSV check passes; its velocity overflows
-    poisoned = Demo.from_arrays(demos[0].t, y, pose=True, source="d.csv")
+    y[50, 0] = 1e308  # finite, so the CSV check passes; its velocity overflows (a generic demo has no bounds)
+    poisoned = Demo.from_arrays(demos[0].t, y, source="d.csv")
     with pytest.raises(SkillError, match="non-finite .*d.csv"):
-        skills.DMP().fit([poisoned, demos[1]])
+        skills.DMP().fit([poisoned, Demo.from_arrays(demos[1].t, demos[1].y)])
 
 
 def test_a_model_asking_for_a_billion_basis_functions_is_refused_at_load(good, tmp_path):
-    huge = _rewrite(good, tmp_path / "huge.npz", lambda m: m["hyperparameters"].update(n_basis=1e9))
+    huge = _rewrite(good, tmp_path / "huge.npz", lambda m: m["hyperparameters"].update(n_basis=10**9))
     with pytest.raises(skills.ModelError, match="inconsistent dmp model .*n_basis must be 2 to 2000, got 1000000000"):
         skills.load_model(huge)
 

@@ -70,7 +70,8 @@ def test_a_skills_own_hyperparameters_train_its_models_and_a_change_retrains(lib
     ("dmp: [1, 2]\n", "expected a mapping of method to {hyperparameter: value}"),
     ("dpm: {n_basis: 12}\n", "unknown method 'dpm'"),
     ("dmp: {n_basis: 12, alfa: 3}\n", "'alfa' is not a hyperparameter of dmp"),
-    ("dmp: {n_basis: [\n", "cannot read it"),
+    ("dmp: {n_basis: [\n", "YAML syntax error"),
+    ("dmp: {n_basis: '12'}\n", "dmp n_basis must be an integer, got '12'"),
     ("bc: {frame: sideways}\n", "bc: frame must be 'heading' or 'world', got 'sideways'"),
 ])
 def test_a_malformed_skill_hyperparameters_file_is_one_message_naming_it(library, text, message):
