@@ -84,6 +84,11 @@ def _existing_mode(path: Path) -> int | None:
     return stat.S_IMODE(st.st_mode)
 
 
+def check_writable(path: str | Path) -> None:
+    """An OSError when something other than a regular file is at `path` (a link, a folder, a device, a FIFO)."""
+    _existing_mode(Path(path))
+
+
 def _create_beside(path: Path) -> tuple[int, Path]:
     """A new file beside `path` (parents created) with `path`'s permissions when it replaces one: (fd, name)."""
     old_mode = _existing_mode(path)

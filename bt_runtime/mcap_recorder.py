@@ -28,6 +28,10 @@ parts to a list; a thread of the recorder's own takes the list every WRITE_PERIO
 (JSON, base64) and writes them, so that a tick neither encodes, nor waits for the disk, nor wakes a thread
 per message. The camera's JPEG is encoded in the thread that processed the frame (the image with its
 markers drawn is that frame's).
+The file survives a crash (SIGKILL, the OOM killer, a power cut): the header is on disk when the recorder
+starts, and the writer thread closes a chunk, writes and syncs it every CHUNK_PERIOD, so a run killed
+loses about its last second; `read_events` reads such a file to where it ends. A write that fails (a full
+disk) stops the run at the next tick, as a flight log's does, and is reported once, naming the file.
 Log times are the run clock's time after the wall-clock time the run started (ns), so that every topic
 lines up on one timeline; a recording without a tree (`serve driver --record`, `sample_every`) stamps
 the wall clock. The robot is read by duck typing (`state()`, `add_trajectory_listener`): the core imports
@@ -40,6 +44,7 @@ import base64
 import functools
 import json
 import logging
+import os
 import threading
 import time
 from pathlib import Path
@@ -48,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from .errors import UserError
+from .fileio import check_writable, create_stream, open_regular
 from .jsonsafe import to_jsonable
 from .logthrottle import ThrottledWarning
 from .recorder import FlightRecorder
@@ -94,6 +100,7 @@ TOPICS = {  # topic -> (schema name, JSON Schema)
 log = logging.getLogger("bt_runtime.mcap_recorder")
 JOINTS = [f"joint{i}" for i in range(1, 7)]
 WRITE_PERIOD = 0.1  # s between the writer thread's turns
+CHUNK_PERIOD = 1.0  # s between the chunks written and synced: what a crash may lose
 STATE_PERIOD = 0.04  # s of run time between the robot's samples in a run (reading the state is most of the cost)
 PATH_PERIOD = 0.02  # s of a planned trajectory's time between the poses recorded of it (50 Hz)
 
@@ -113,6 +120,10 @@ def check_record_path(path: str) -> None:
     _writer_module()
     if not Path(path).resolve().parent.is_dir():
         raise UserError(f"--record {path}: no such folder")
+    try:
+        check_writable(path)
+    except OSError as exc:
+        raise UserError(f"--record {path}: cannot write: {exc.strerror or exc}") from None
 
 
 class _Lines:
@@ -137,11 +148,12 @@ class McapRecorder:
     def __init__(self, path: str | Path):
         writer = _writer_module()
         try:
-            self._file = open(path, "wb")  # noqa: SIM115 (closed in close)
+            self._file = create_stream(path)   # closed in close
+            self._writer = writer.Writer(self._file)
+            self._writer.start(library="bt-runtime")
+            self._file.flush()                 # the magic and the header, on disk at once
         except OSError as exc:
             raise UserError(f"--record {path}: cannot write: {exc.strerror or exc}") from None
-        self._writer = writer.Writer(self._file)
-        self._writer.start(library="bt-runtime")
         self._channels = {}
         for topic, (name, schema) in TOPICS.items():
             schema_id = self._writer.register_schema(name, "jsonschema", json.dumps(schema).encode())
@@ -156,7 +168,8 @@ class McapRecorder:
         self._sampler: threading.Thread | None = None
         self._closing = threading.Event()
         self._path = path
-        self._error: BaseException | None = None
+        self._error: BaseException | None = None   # the writer thread's, raised once by _report
+        self._reported = self._closed = False
         # the calling threads only append (channel, log time, encoder, its arguments): encoding, chunking,
         # compression and the disk happen in the writer thread
         self._pending: list[tuple[int, int, Any, tuple]] = []
@@ -185,15 +198,29 @@ class McapRecorder:
 
     def _write(self) -> None:
         last = False
+        synced = time.monotonic()
         while not last:
             last = self._written.wait(WRITE_PERIOD)
             with self._pending_lock:
                 batch, self._pending = self._pending, []
+            if self._error is not None:
+                continue   # after an error: dropped
             try:
-                for item in batch if self._error is None else ():  # after an error: dropped
+                for item in batch:
                     self._write_message(*item)
-            except BaseException as exc:  # noqa: BLE001 - a full disk, say: reported by close()
+                if not last and time.monotonic() - synced >= CHUNK_PERIOD:
+                    synced = time.monotonic()
+                    self._writer.flush()   # the chunk so far, with its index, out of memory ...
+                    os.fsync(self._file.fileno())   # ... and on the disk
+            except BaseException as exc:  # noqa: BLE001 - a full disk, say: reported by the next tick or close()
                 self._error = exc
+
+    def _report(self) -> None:
+        """A UserError for the writer's error, the first time it is seen."""
+        if self._error is not None and not self._reported:
+            self._reported = True
+            reason = getattr(self._error, "strerror", None) or self._error
+            raise UserError(f"--record {self._path}: writing the recording failed: {reason}")
 
     def _write_message(self, channel: int, log_ns: int, encode, args: tuple) -> None:
         self._writer.add_message(channel, log_ns, encode(log_ns, *args), log_ns)
@@ -218,6 +245,7 @@ class McapRecorder:
         self.record_robot()
 
     def tick(self, tree, tick_count: int, now: float) -> None:
+        self._report()   # a recording that fails stops the run, as a flight log does
         self._at(now)
         self._events.tick(tree, tick_count, now)
         if now - self._sampled_at >= STATE_PERIOD - 1e-9:
@@ -268,7 +296,11 @@ class McapRecorder:
         self._sampler.start()
 
     def close(self) -> None:
-        """End the recording: sources released, running motions' executed paths published, file finished."""
+        """End the recording: sources released, running motions' executed paths published, file finished
+        (a UserError when writing failed and no tick has said so yet)."""
+        if self._closed:
+            return
+        self._closed = True
         self._closing.set()
         if self._sampler is not None:
             self._sampler.join()
@@ -281,10 +313,12 @@ class McapRecorder:
         try:
             if self._error is None:
                 self._writer.finish()
-        finally:
             self._file.close()
-        if self._error is not None:
-            raise UserError(f"--record {self._path}: writing the recording failed: {self._error}")
+        except OSError as exc:
+            self._error = self._error or exc
+        finally:
+            self._file.close()   # closed even when its last flush failed
+        self._report()
 
     # -- messages -------------------------------------------------------------------------------------
     def put_poses(self, topic: str, positions, orientations, t=None) -> None:
@@ -410,16 +444,31 @@ class _Motions:
             self.recorder.put_poses("/trajectory/executed", positions, orientations)
 
 
-def read_events(path: str | Path) -> list[str]:
-    """The /bt/events records of a recording, as the lines of a JSONL flight log."""
+def read_events(path: str | Path, limit: int) -> tuple[list[str], str | None]:
+    """The /bt/events records of a recording (at most `limit` bytes of them), as the lines of a JSONL flight
+    log, and for a recording that ends before its footer (a run killed) a warning saying so. The file is
+    read as a stream, so that one without its summary is read to where it ends."""
     try:
-        from mcap.exceptions import McapError
-        from mcap.reader import make_reader
+        from mcap.reader import NonSeekingReader
     except ImportError:
         raise UserError(f"{path}: reading MCAP needs the mcap package: pip install 'bt-runtime[record]'") from None
-    with open(path, "rb") as stream:
+    lines: list[str] = []
+    total = 0
+    with open_regular(path) as stream:
+        size = os.fstat(stream.fileno()).st_size
+        reader = NonSeekingReader(stream, record_size_limit=size)   # no record is longer than the file
         try:
-            return [message.data.decode() for _, _, message in
-                    make_reader(stream).iter_messages(topics=["/bt/events"], log_time_order=False)]
-        except (McapError, ValueError, EOFError) as exc:
-            raise UserError(f"{path}: not a readable MCAP recording: {exc}") from None
+            for _, _, message in reader.iter_messages(topics=["/bt/events"], log_time_order=False):
+                total += len(message.data)
+                if total > limit:
+                    raise UserError(f"{path}: its flight-recorder records take more than {limit >> 20} MB")
+                lines.append(message.data.decode())
+        except UserError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the parser of a hostile file raises struct, zstd, mcap errors
+            if stream.tell() < size:
+                raise UserError(f"{path}: not a readable MCAP recording: {str(exc) or type(exc).__name__} "
+                                f"(at byte {stream.tell()} of {size})") from None
+            return lines, (f"{path}: the recording ends in the middle, without its footer (the run was cut "
+                           f"off): read to byte {size}")
+    return lines, None

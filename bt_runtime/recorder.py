@@ -3,7 +3,8 @@
 One record a line, each with the tick number `tick` and clock time `t`:
 `start` (tree name, the nodes with id, parent, path, type, name, location, the initial blackboard),
 `status` (node, from, to), `feedback` (node, message), `bb` (key, value), `end` (status).
-The file is flushed after every tick, so a crash loses at most the tick in progress.
+The file is flushed after every tick, so a crash loses at most the tick in progress. It is created new
+(fileio.create_stream: a link, a device or a FIFO at the path is refused, not written through).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from py_trees.common import Status
 
 from .blackboard import Composite, Ref
 from .errors import UserError
+from .fileio import create_stream
 from .jsonsafe import to_jsonable
 
 FORMAT_VERSION = 1
@@ -94,7 +96,10 @@ class FlightRecorder:
         self._own = not hasattr(path, "write")
         self._name = str(path) if self._own else getattr(path, "name", "the flight log")
         self._broken = False  # a write failed (a full disk): nothing more is written
-        self._out: IO[str] = open(path, "w", encoding="utf-8") if self._own else path  # noqa: SIM115
+        try:
+            self._out: IO[str] = create_stream(path, "w", encoding="utf-8") if self._own else path
+        except OSError as exc:
+            raise UserError(f"cannot write the flight log {self._name}: {exc.strerror or exc}") from None
         self._nodes: list[py_trees.behaviour.Behaviour] = []
         self._status: list[Status] = []
         self._feedback: list[str] = []
@@ -117,6 +122,11 @@ class FlightRecorder:
                 self._pending.clear()
             self._out.flush()
         except OSError as exc:  # the run stops: a run without its log is not what was asked for
+            self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """The UserError for a write that failed, the first time one does (later ones write nothing)."""
+        if not self._broken:
             self._broken = True
             raise UserError(f"cannot write the flight log {self._name}: {exc.strerror or exc}; the tree was "
                             "halted (the log ends at the last tick written)") from None
@@ -136,8 +146,8 @@ class FlightRecorder:
         self._emit({"ev": "start", "version": FORMAT_VERSION, "tick": 0, "t": self._now,
                     "tree": getattr(tree, "name", ""), "nodes": nodes,
                     "blackboard": {k: to_jsonable(v) for k, v in self._board.items()}})
+        self._board.subscribe(self._on_write)   # before a write that may fail: stop() unsubscribes it
         self._flush()
-        self._board.subscribe(self._on_write)
 
     def tick(self, tree, tick_count: int, now: float) -> None:
         self._tick, self._now = tick_count, now
@@ -158,13 +168,15 @@ class FlightRecorder:
     def stop(self, tree, status: Status) -> None:
         self._diff()  # the halt after the last tick
         self._emit({"ev": "end", "tick": self._tick, "t": self._now, "status": status.name})
-        self._flush()
-        if self._board is not None:
-            self._board.unsubscribe(self._on_write)
-        if self._own:
-            try:
-                self._out.close()
-            except OSError:  # what was buffered cannot be written either: _flush has said so
-                if not self._broken:
-                    raise
+        try:
+            self._flush()
+        finally:   # released also when the last write failed
+            if self._board is not None:
+                self._board.unsubscribe(self._on_write)
+                self._board = None
+            if self._own:
+                try:
+                    self._out.close()
+                except OSError as exc:
+                    self._fail(exc)
 

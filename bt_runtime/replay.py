@@ -8,10 +8,15 @@ from pathlib import Path
 from typing import Any
 
 from .errors import UserError
+from .fileio import read_bytes
 from .messages import STATUSES
 from .recorder import FORMAT_VERSION
 from .render import ascii_tree
 from .termtext import printable
+
+# The flight-recorder records read at once (a JSONL log, or those in a recording): parsing them takes about
+# 11 times their size in memory. `make demo` logs 2.8 KB per second of its run: this is over 12 hours of it
+MAX_LOG_BYTES = 128 << 20
 
 
 @dataclass
@@ -29,18 +34,25 @@ class RunLog:
 
 
 def read_log(path: str | Path) -> RunLog:
-    """Parse a log (JSON Lines, or the /bt/events of an MCAP recording); a truncated last line (a crash
-    mid-write) is a warning, anything else a UserError."""
+    """Parse a log (JSON Lines, or the /bt/events of an MCAP recording, also one cut off); a truncated last
+    line or recording (a crash mid-write) is a warning, anything else a UserError."""
+    warnings = []
     try:
         if Path(path).suffix == ".mcap":
             from .mcap_recorder import read_events  # mcap only for recordings
 
-            lines = read_events(path)
+            lines, cut = read_events(path, MAX_LOG_BYTES)
+            warnings += [cut] if cut else []
         else:
-            lines = Path(path).read_text(encoding="utf-8").splitlines()
+            data = read_bytes(path, MAX_LOG_BYTES)
+            try:
+                lines = data.decode("utf-8").splitlines()   # the recorder writes ASCII
+            except UnicodeDecodeError as exc:
+                line = data.count(b"\n", 0, exc.start) + 1
+                raise UserError(f"{path}:{line}: not UTF-8 text") from None
     except OSError as exc:
-        raise UserError(f"{path}: cannot read log: {exc}") from None
-    records, numbers, warnings = [], [], []
+        raise UserError(f"{path}: cannot read log: {exc.strerror or exc}") from None
+    records, numbers = [], []
     for number, line in enumerate(lines, 1):
         if not line.strip():
             continue
@@ -52,6 +64,8 @@ def read_log(path: str | Path) -> RunLog:
                 warnings.append(f"{path}:{number}: last line is incomplete (the run was cut off); ignored")
                 continue
             raise UserError(f"{path}:{number}: not a flight-recorder record") from None
+        except RecursionError:
+            raise UserError(f"{path}:{number}: not a flight-recorder record (nesting too deep)") from None
     if not records or not isinstance(records[0], dict) or records[0].get("ev") != "start":
         raise UserError(f"{path}:1: not a flight-recorder log (no start record)")
     start = records[0]

@@ -4,9 +4,10 @@ Whatever ends the run (success, failure, time limit, SIGINT/SIGTERM, an exceptio
 running is halted first, also one whose tick is blocked: the time limit and every running `Timeout`
 interrupt a tick that runs past them, and a signal one still running `STOP_GRACE_S` later
 (bt_runtime.deadline; in the main thread): every running behaviour's `terminate` runs, so a driver stops the arm before
-the process exits. Observers (the flight recorder, the status publisher) see every tick. A service with
-an `on_tick()` method is called after every tick, in the ticking thread (the remote robot renews its
-lease there, so a stalled tick loop lets the lease expire and the driver stop the arm).
+the process exits. Observers (the flight recorder, the status publisher) see every tick, and every one is
+stopped, also when another fails. A service with an `on_tick()` method is called after every tick, in the
+ticking thread (the remote robot renews its lease there, so a stalled tick loop lets the lease expire and
+the driver stop the arm).
 
 While the tree ticks, the objects the process held when it started (the tree, models, the simulator's
 and the bus's Python side) are frozen out of garbage collection (`gc.freeze`): a full collection that
@@ -138,14 +139,20 @@ class Runner:
             if halted:
                 root.stop(Status.INVALID)  # halts every running behaviour: drivers stop the arm here
             status = Status.FAILURE if halted else root.status
-            for obs in self.observers:
-                obs.stop(self.tree, status)
+            failed = []
+            for obs in self.observers:  # every one, so that one that fails leaves no other file unfinished
+                try:
+                    obs.stop(self.tree, status)
+                except Exception as exc:  # noqa: BLE001 - raised below, after the clean-up
+                    failed.append(exc)
             if self._alarm is not None:
                 self._alarm.uninstall()
                 self._alarm = None
             deadlines.clear(self)
             self._restore_signal_handlers(previous)
             gc.unfreeze()
+            if failed:
+                raise failed[0]
         return RunResult(status, ticks, self.clock.now(), reason, getattr(self.clock, "overruns", 0))
 
     def _install_signal_handlers(self):
