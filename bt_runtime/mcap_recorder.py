@@ -310,14 +310,15 @@ class McapRecorder:
         self._motions.finish_all()
         self._written.set()
         self._thread.join()
-        try:
-            if self._error is None:
+        if self._error is None:
+            try:
                 self._writer.finish()
-            self._file.close()
+            except OSError as exc:
+                self._error = exc
+        try:
+            self._file.close()   # closes the file also when its last flush fails
         except OSError as exc:
             self._error = self._error or exc
-        finally:
-            self._file.close()   # closed even when its last flush failed
         self._report()
 
     # -- messages -------------------------------------------------------------------------------------

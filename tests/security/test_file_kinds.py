@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import os
 import resource
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -17,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from bt_runtime.fileio import read_bytes
+from tests.security.timebox import within
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -51,21 +51,14 @@ print(json.dumps(out))
 
 
 def read(kind: str, path: Path) -> str:
-    """What reading `path` as a `kind` file raised (within 5 s: a FIFO that blocks fails the test)."""
-    def late(signum, frame):
-        raise TimeoutError(f"reading a {kind} file blocked")
-
-    previous = signal.signal(signal.SIGALRM, late)
-    signal.setitimer(signal.ITIMER_REAL, 5.0)
+    """What reading `path` as a `kind` file raised (a FIFO that blocks fails the test after 5 s)."""
     try:
-        exec(READERS[kind][1], {"PATH": path, "FOLDER": path.parent})
+        with within(5.0, f"reading a {kind} file"):
+            exec(READERS[kind][1], {"PATH": path, "FOLDER": path.parent})
     except TimeoutError:
         raise
     except Exception as exc:  # noqa: BLE001 - each reader raises its own kind of UserError (a scenario: ValueError)
         return str(exc)
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
     return "read without complaint"
 
 
