@@ -91,7 +91,8 @@ def _check_plausible(y: np.ndarray, at) -> None:
     far = np.flatnonzero(reach > MAX_REACH_M)
     if far.size:
         i = far[0]
-        raise DemoError(f"{at(i)}: position {y[i, :3].tolist()} is {reach[i]:.3g} m from the arm's base, more "
+        position = ", ".join(f"{v:.6g}" for v in y[i, :3])
+        raise DemoError(f"{at(i)}: position [{position}] is {reach[i]:.3g} m from the arm's base, more "
                         f"than {MAX_REACH_M} m (the arm reaches about 0.7 m; positions are in metres)")
     low, high = GRIPPER_RANGE
     bad = np.flatnonzero((y[:, 7] < low) | (y[:, 7] > high))
