@@ -60,8 +60,8 @@ def load_model(path):
     """A fitted learner from a model file written by `save`; ModelError names the file and the problem."""
     meta, arrays = _read(path)
     cls = _methods()[meta["method"]]
+    _check_meta(meta, cls, str(path))
     try:
-        _check_meta(meta, cls, str(path))
         model = cls(**meta["hyperparameters"])
         common = {k[len(COMMON_PREFIX):]: v for k, v in arrays.items() if k.startswith(COMMON_PREFIX)}
         model.load_common_state(common, meta["pose"], meta["dim"])
@@ -87,13 +87,17 @@ def _check_meta(meta: dict, cls, where: str) -> None:
     fields = {"hyperparameters": dict, "pose": bool, "dim": int, "training_time": (int, float),
               "demo_hashes": list, "demo_sources": list}
     for name, kind in fields.items():
-        value = meta.get(name)
-        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
-            raise ModelError(f"{where}: metadata field {name} is {value!r}, not of its type")
+        if name not in meta:
+            raise ModelError(f"{where}: incomplete {meta['method']} model: its metadata has no field {name}")
+        if not isinstance(meta[name], kind) or (kind is int and isinstance(meta[name], bool)):
+            raise ModelError(f"{where}: metadata field {name} is {meta[name]!r}, not of its type")
     if not all(isinstance(v, str) for v in meta["demo_hashes"] + meta["demo_sources"]):
         raise ModelError(f"{where}: metadata fields demo_hashes and demo_sources must be lists of strings")
     known = hyperparameters(cls)
-    check_types(meta["method"], known, {k: v for k, v in meta["hyperparameters"].items() if k in known}, where)
+    try:
+        check_types(meta["method"], known, {k: v for k, v in meta["hyperparameters"].items() if k in known}, where)
+    except SkillError as exc:
+        raise ModelError(str(exc)) from None
 
 
 def _check_plausible(model, where: str) -> None:

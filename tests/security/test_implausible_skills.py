@@ -88,11 +88,11 @@ def rewrite(good: Path, out: Path, meta=None, **arrays) -> Path:
     ({}, {"common__default_start": np.array([0.3, 2.0, 0.2, 1, 0, 0, 0])}, r"common__default_start is 2.0\d* m"),
     ({}, {"common__gripper_profile": np.full(201, 1e6)}, r"common__gripper_profile leaves 0 .. 850"),
     ({}, {"common__mean_duration": np.array(1e30)}, r"common__mean_duration 1e\+30 s is not in \(0, 2000\]"),
-    ({}, {"common__idle_shares": np.array([0.7, 0.6])}, r"idle_shares \[0.7, 0.6\] are not two shares"),
+    ({}, {"common__idle_shares": np.array([0.7, 0.6])}, r"common__idle_shares \[0.7, 0.6\] are not two shares"),
 ])
 def test_an_implausible_model_is_refused_naming_the_field(good, tmp_path, meta, arrays, message):
     path = rewrite(good, tmp_path / "bad_dmp.npz", meta, **arrays)
-    with pytest.raises(skills.ModelError, match=rf"bad_dmp.npz: .*{message}"):
+    with pytest.raises(skills.ModelError, match=rf"bad_dmp.npz: {message}"):
         skills.load_model(path)
 
 

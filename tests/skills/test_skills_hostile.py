@@ -54,7 +54,7 @@ def test_nan_weights_are_refused_at_load(good, tmp_path):
 
 def test_missing_training_time_is_a_model_error(good, tmp_path):
     path = _rewrite(good, tmp_path / "old.npz", lambda m: m.pop("training_time"))
-    with pytest.raises(skills.ModelError, match="incomplete or inconsistent"):
+    with pytest.raises(skills.ModelError, match="incomplete dmp model: its metadata has no field training_time"):
         skills.load_model(path)
 
 
