@@ -1,5 +1,6 @@
-"""The drivers' commands: `record` (demonstrations), `serve driver` (the robot on the bus), the emulator's,
-and the options of `run` that the drivers' backends and services read (`--ip`, `--human*`)."""
+"""The drivers' commands: `record` (demonstrations), `serve driver` (the robot on the bus), `stop` (its arm,
+by anyone), the emulator's, and the options of `run` that the drivers' backends and services read (`--ip`,
+`--human*`)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from bt_runtime.bus_cli import add_bus_arguments, bus_from_args, check_rate, ser
 from bt_runtime.errors import UserError
 
 from .backend import EXECUTIONS, add_limit_arguments, add_run_arguments
+from .robot import RobotError
 
 
 def register(subparsers) -> None:
@@ -34,6 +36,10 @@ def register(subparsers) -> None:
     p.add_argument("--ip", help="the xArm's address (with --robot xarm)")
     add_limit_arguments(p)
     p.set_defaults(func=_record)
+    p = subparsers.add_parser("stop", help="stop the arm a driver serves on the bus (anyone may: a monitor, a "
+                                           "second operator; moving it stays the lease holder's)")
+    add_bus_arguments(p)
+    p.set_defaults(func=_stop)
 
 
 def _record(args) -> int:
@@ -62,6 +68,23 @@ def _record(args) -> int:
     written = recorder.record_sim(args.skill, args.out, args.count, args.seed, args.rate)
     if len(written) < args.count:
         raise UserError(f"record: only {len(written)} of {args.count} demonstrations succeeded")
+    return 0
+
+
+def _stop(args: argparse.Namespace) -> int:
+    """`bt-runtime stop`: the driver on the bus stops the arm (decelerating), whoever holds its lease."""
+    import socket
+
+    from .remote import RemoteRobot
+
+    with bus_from_args(args) as bus:
+        try:
+            robot = RemoteRobot(bus, client=f"stop on {socket.gethostname()}")
+            robot.stop()
+        except RobotError as exc:
+            raise UserError(f"stop: {exc}") from None
+        robot.close()
+    print(f"stopped the arm served on {bus.keys.prefix}")
     return 0
 
 

@@ -43,7 +43,9 @@ QUERY_TIMEOUT_S = 2.0          # a RemoteRobot's wait for the driver's reply to 
 WATCHDOG_S = 0.3
 HEARTBEAT_S = 0.01             # a RemoteRobot sends a heartbeat at most this often: every tick up to 100 Hz
 STALL_GRACE_S = 0.1            # after the serving loop itself stalled, heartbeats get this long to arrive
-READ_ONLY_OPS = frozenset({"limits"})  # commands anyone may send: they take and need no lease
+# commands anyone may send, lease or none: reading the limits, and stopping the arm (a stop is never
+# unsafe, and a monitor or a second operator must be able to stop an arm someone else's tree moves)
+ANYONE_OPS = frozenset({"limits", "stop"})
 ENDED_LEASES_KEPT = 16         # how many ended leases the driver remembers, to say why a late command is refused
 OPEN_COMMAND_BYTES = 64 * 1024  # the largest command payload the driver decodes for a client without the lease
 STALE_S = 0.4                  # a driver whose state is older than this is taken for dead
@@ -147,12 +149,14 @@ class RobotServer:
 
     def _refusal(self, op: str, client: str, token: Any) -> str | None:
         """Why `client` may not run `op` with `token` now (None: it may)."""
-        if op in READ_ONLY_OPS or self._holds(token):
+        if op in ANYONE_OPS or self._holds(token):
+            if op == "stop" and self.lease is not None and not self._holds(token):
+                log.warning("the arm leased by %s is stopped by %s", self.lease.holder, client)
             return None
         if self.lease is not None:
             return (f"'{op}' refused: the arm is leased by {self.lease.holder}"
                     + (" (a lease token that is not the current one)" if token is not None else ""))
-        if op in ("acquire", "stop"):  # stopping an arm nobody leases is always allowed
+        if op == "acquire":
             return None
         ended = self._ended.get(token) if isinstance(token, str) else None
         return f"'{op}' refused: {ended}" if ended else f"'{op}' refused: the arm is not leased (send 'acquire' first)"
@@ -440,7 +444,7 @@ class RemoteRobot(Robot):
             self._motions.clear()
 
     def stop(self) -> None:
-        self._command("stop")  # with the lease's token if held; an arm nobody leases anyone may stop
+        self._command("stop")  # anyone may stop the arm, lease or none
         self._forget_motions("stopped")
 
     def gripper(self, position: float) -> Motion:

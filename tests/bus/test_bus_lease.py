@@ -64,7 +64,7 @@ def test_another_client_is_refused_naming_the_holder_and_only_the_holder_release
     motion = runner.move_to(start.position + [0.0, 0.08, 0.0], start.orientation, speed=0.04)
     lease = runner.lease
     for op, args in (("move_to", {"position": [0.4, 0.0, 0.3], "orientation": DOWN}), ("gripper", {"position": 0}),
-                     ("stop", {}), ("acquire", {}), ("release", {})):
+                     ("acquire", {}), ("release", {})):
         reply = raw(intruder, "intruder", op, **args)
         assert reply == {**reply, "ok": False, "error": f"'{op}' refused: the arm is leased by runner"}
     assert not raw(intruder, "runner", "release", lease="f" * 32)["ok"]  # the holder's name is not enough
@@ -77,8 +77,12 @@ def test_another_client_is_refused_naming_the_holder_and_only_the_holder_release
     late = RemoteRobot(session(), client="late")  # joined first: "next" sends no heartbeat, so its lease
     other = RemoteRobot(intruder, client="next")   # lasts only the watchdog's 0.3 s
     assert other.acquire() != lease
-    with pytest.raises(RobotError, match="'stop' refused: the arm is leased by next"):
-        late.stop()
+    here = other.state()
+    moving = other.move_to(here.position + [0.0, -0.08, 0.0], here.orientation, speed=0.04)
+    late.stop()   # a monitor or a second operator: anyone may stop the arm, the holder's motion ends stopped
+    wait_for(lambda: moving.status == "stopped", what="the holder's motion stopped")
+    with pytest.raises(RobotError, match="'acquire' refused: the arm is leased by next"):
+        late.move_to(here.position, here.orientation)   # moving it is still the holder's alone
     other.close()
 
 
@@ -121,3 +125,16 @@ root:
     feedback = [n.feedback_message for n in tree.root.iterate() if n.name == "MoveTo"]
     assert feedback and "move stopped" in feedback[0], feedback
     wait_for(lambda: not moving[-1][1], 1, "the arm at rest")
+
+
+def test_bt_runtime_stop_from_another_process_stops_a_leased_arm(session, driver):
+    """A monitor or a second operator stops the arm a runner holds: `bt-runtime stop` on the bus."""
+    runner = RemoteRobot(session(), client="runner")
+    wait_for(lambda: not runner.state().moving, what="the arm at rest after the tests before")
+    here = runner.state()
+    motion = runner.move_to(here.position + [0.0, 0.08, 0.0], here.orientation, speed=0.04)
+    done = subprocess.run([sys.executable, "-m", "bt_runtime", "stop", "--no-multicast", "--connect",
+                           f"tcp/127.0.0.1:{driver}"], capture_output=True, text=True, cwd=ROOT, timeout=30)
+    assert done.returncode == 0 and "stopped the arm" in done.stdout, done.stderr
+    wait_for(lambda: motion.status == "stopped", what="the holder's motion stopped")
+    runner.close()
