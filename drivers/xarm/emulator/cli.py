@@ -20,8 +20,9 @@ _ANY_ADDRESS = {"0.0.0.0": "127.0.0.1", "[::]": "[::1]"}   # a listener on every
 def register(subparsers) -> None:
     p = subparsers.add_parser("xarm-emulator", help="an emulated xArm controller (MuJoCo) for the real SDK on loopback")
     p.add_argument("--host", default=DEFAULT_HOST,
-                   help="loopback address to serve on (the SDK's ports 502 and 30001-30003 are fixed; "
-                        "give each emulator its own 127.x.y.z; default 127.0.0.1)")
+                   help="address to serve on, default 127.0.0.1 (the SDK's ports 502 and 30001-30003 are fixed: "
+                        "give each emulator its own 127.x.y.z; an address other hosts reach lets each of them "
+                        "command the emulated arm, with no authentication, as on a real controller)")
     p.add_argument("--seed", type=int, default=0, help="object placement of the simulated cell (default 0)")
     p.add_argument("--vision", action="store_true",
                    help="publish what the simulated wrist camera sees on the bus (objects in the base frame)")
