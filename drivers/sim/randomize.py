@@ -52,6 +52,12 @@ LEVELS = {
              spread_pct=100, friction_pct=40, mass_pct=40, fill_pct=15, human_delay_s=5, human_jitter_s=4,
              refusal_pct=15),
 }
+# The most a scenario may ask of each field: twice level 2 or so for the cell's own, whole percentages for
+# chances, below 100 % for scales (a scale of 0 is no object); beyond, the cell is no longer the task's
+# (objects placed off the table, a camera that sees nothing), or the value is a typo (1e300).
+MAXIMA = {"hand_eye_mm": 20.0, "hand_eye_deg": 5.0, "focal_pct": 10.0, "principal_px": 20.0, "corner_px": 2.0,
+          "dropout_pct": 100.0, "spread_pct": 200.0, "friction_pct": 99.0, "mass_pct": 99.0, "fill_pct": 100.0,
+          "human_delay_s": 60.0, "human_jitter_s": 60.0, "refusal_pct": 100.0}
 FREE_OBJECTS = ("red_cube", "green_cube", "blue_cube", "bottle_a", "bottle_b", "glass")
 BOTTLES = ("bottle_a", "bottle_b")
 
@@ -88,15 +94,9 @@ def load_scenario(path: Path) -> Level:
     for key, value in doc.items():
         if key not in known:
             raise ScenarioError(f"{path}: unknown field '{key}' (known: level, {', '.join(sorted(known))})")
-        if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
-            raise ScenarioError(f"{path}: {key} must be a number of at least 0, got {value!r}")
-    level = replace(LEVELS[base], **{k: float(v) for k, v in doc.items()})
-    for key in ("dropout_pct", "refusal_pct", "fill_pct"):
-        if getattr(level, key) > 100:
-            raise ScenarioError(f"{path}: {key} is a percentage, at most 100, got {getattr(level, key)}")
-    if level.friction_pct >= 100 or level.mass_pct >= 100:
-        raise ScenarioError(f"{path}: friction_pct and mass_pct must stay below 100 (a scale above 0)")
-    return level
+        if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= MAXIMA[key]:
+            raise ScenarioError(f"{path}: {key} must be a number from 0 to {MAXIMA[key]:g}, got {value!r}")
+    return replace(LEVELS[base], **{k: float(v) for k, v in doc.items()})
 
 
 @dataclass(frozen=True)

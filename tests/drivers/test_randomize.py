@@ -1,5 +1,6 @@
 """Randomised cells: a seed repeats exactly, and each perturbation reaches what it perturbs (in MuJoCo)."""
 
+from dataclasses import fields
 from pathlib import Path
 
 import mujoco
@@ -56,13 +57,22 @@ def test_scenario_files_override_a_level_and_bad_ones_say_where(tmp_path):
     bad.write_text("hand_eye_cm: 1\n")
     with pytest.raises(randomize.ScenarioError, match=r"bad.yaml: unknown field 'hand_eye_cm'"):
         randomize.spec(str(bad))
-    bad.write_text("dropout_pct: 150\n")
-    with pytest.raises(randomize.ScenarioError, match="dropout_pct is a percentage"):
-        randomize.spec(str(bad))
+    for field, value in (("dropout_pct", "150"), ("spread_pct", "1.0e+300"), ("human_delay_s", ".inf"),
+                         ("hand_eye_mm", ".nan"), ("mass_pct", "100"), ("corner_px", "-1")):
+        bad.write_text(f"{field}: {value}\n")
+        with pytest.raises(randomize.ScenarioError, match=rf"bad.yaml: {field} must be a number from 0 to"):
+            randomize.spec(str(bad))
     with pytest.raises(randomize.ScenarioError, match="level must be one of 0, 1, 2"):
         randomize.spec("3")
     with pytest.raises(UserError, match="cannot build the simulated cell: randomize: scenario file .*missing.yaml:1:1: cannot read file"):
         make_backend("sim", {"seed": 1, "randomize": str(tmp_path / "missing.yaml")})
+
+
+def test_every_field_of_a_level_has_a_maximum_the_levels_keep():
+    names = {f.name for f in fields(randomize.Level)}
+    assert set(randomize.MAXIMA) == names
+    for level in randomize.LEVELS.values():
+        assert all(0 <= getattr(level, name) <= randomize.MAXIMA[name] for name in names)
 
 
 def _look_and_locate(options: dict, name: str = "red_cube") -> np.ndarray:
