@@ -58,8 +58,8 @@ root:
 """,
 }
 class XArmCell:
-    """An emulated xArm in this process, its wrist camera's objects on a bus, and one runner process
-    driving it through the vendor SDK."""
+    """An emulated xArm in this process, its wrist camera's objects on a bus, a second vendor-SDK client
+    of its controller, and one runner process driving it through the SDK."""
 
     def __init__(self, work: Path):
         self.work, self.host, self.port = work, next_host(), free_port()
@@ -68,7 +68,11 @@ class XArmCell:
         self.emulator.publish_vision(self.bus)
         self.log = work / "run.jsonl"
         self.run: subprocess.Popen | None = None
-        self._others: list = []
+        from xarm.wrapper import XArmAPI
+
+        # a second vendor-SDK client, connected before the run as xArm Studio or another program would be:
+        # a fault it sends lands at once (a fresh connection takes a tenth of a second)
+        self.other = XArmAPI(self.host, is_radian=False, check_is_pause=False)
 
     def start(self, tree: str, *args: str) -> None:
         path = ROOT / "trees" / f"{tree}.yaml"
@@ -79,14 +83,6 @@ class XArmCell:
             [sys.executable, "-m", "bt_runtime", "run", str(path), "--robot", "xarm", "--ip", self.host, "--log",
              str(self.log), "--no-multicast", "--connect", f"tcp/127.0.0.1:{self.port}", "--time-limit", "150", *args],
             cwd=ROOT, env=ENV, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-
-    def other_client(self):
-        """A second vendor-SDK client of the controller (as xArm Studio or another program)."""
-        from xarm.wrapper import XArmAPI
-
-        client = XArmAPI(self.host, is_radian=False, check_is_pause=False)
-        self._others.append(client)
-        return client
 
     def wait_moving(self, speed: float = 0.2, after: float = 0.0, timeout: float = 90.0) -> None:
         """Until the TCP goes faster than `speed` (m/s), `after` seconds into the run's motions."""
@@ -128,8 +124,7 @@ class XArmCell:
         if self.run is not None and self.run.poll() is None:
             self.run.kill()
             self.run.communicate()
-        for client in self._others:
-            client.disconnect()
+        self.other.disconnect()
         self.emulator.close()
         self.bus.close()
 
@@ -186,7 +181,7 @@ def _end(cell: XArmCell) -> dict:
 
 def _foreign(cell: XArmCell) -> None:
     """A second client streams servo targets 5 mm from the arm's pose for 0.2 s."""
-    other = cell.other_client()
+    other = cell.other
     for _ in range(30):
         _, pose = other.get_position(is_radian=False)
         other.set_servo_cartesian([pose[0], pose[1] + 5.0, *pose[2:]], is_radian=False)
@@ -197,7 +192,7 @@ def _ask_and_confirm(cell: XArmCell) -> dict:
     """pick_and_place with --on-interrupt ask: paused by a second client, resumed, the operator confirms."""
     cell.start("pick_and_place", "--on-interrupt", "ask")
     cell.wait_moving(after=4.0)
-    other = cell.other_client()
+    other = cell.other
     t_fault, p_fault = time.monotonic(), cell.tcp()
     other.set_state(3)
     rest = cell.rest_after(t_fault)
@@ -228,7 +223,7 @@ FAULTS: dict[str, tuple[str, Callable[[XArmCell], dict]]] = {
                                                                                "rest", at_rest=True)),
     "operator stop, re-armed by another client": (
         "another SDK client's stop mid-motion (set_state(4), as a stop input or Studio); 3 s later its set_state(0)",
-        _with_resume(lambda c: c.other_client().set_state(4), lambda c: c.other_client().set_state(0))),
+        _with_resume(lambda c: c.other.set_state(4), lambda c: c.other.set_state(0))),
     "configuration change": ("another client writes the TCP offset mid-motion (the controller resets: state 5)",
                              _once(lambda c: c.emulator.inject("reconfigure"))),
     "second client commanding": ("another client streams servo targets 5 mm off the arm for 0.2 s", _once(_foreign)),
@@ -236,7 +231,7 @@ FAULTS: dict[str, tuple[str, Callable[[XArmCell], dict]]] = {
                      _with_resume(lambda c: c.emulator.inject("pull-cable"), lambda c: c.emulator.inject("plug-cable"))),
     "pick_and_place paused, resumed": (
         "a second SDK client pauses pick_and_place mid-motion, resumes it 3 s later",
-        _with_resume(lambda c: c.other_client().set_state(3), lambda c: c.other_client().set_state(0),
+        _with_resume(lambda c: c.other.set_state(3), lambda c: c.other.set_state(0),
                      tree="pick_and_place", after=4.0)),
     "pick_and_place paused, operator confirms": (
         "as above, run with --on-interrupt ask; after the resume `bt-runtime hri confirm ID`", _ask_and_confirm),
