@@ -154,7 +154,7 @@ def test_only_the_lease_holder_commands_and_releases(served):
     motion = robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
     holder = served.server.lease
     assert holder.holder == "runner" and holder.token == robot.lease
-    for op, args in (("move_to", {"position": [0.3, 0, 0.3], "orientation": [1, 0, 0, 0]}), ("stop", {}),
+    for op, args in (("move_to", {"position": [0.3, 0, 0.3], "orientation": [1, 0, 0, 0]}),
                      ("acquire", {}), ("release", {})):
         reply = command(served.bus, "intruder", op, **args)
         assert not reply["ok"] and reply["error"] == f"'{op}' refused: the arm is leased by runner", reply
@@ -165,6 +165,18 @@ def test_only_the_lease_holder_commands_and_releases(served):
     # the spoofed heartbeat (no token) renews nothing: the holder's silence still stops the arm
     assert wait_until(lambda: served.server.watchdog_stops == 1, 1.0)
     assert served.robot.stops == 1
+
+
+def test_anyone_may_stop_a_leased_arm_and_the_lease_stays_the_holders(served):
+    """A monitor or a second operator stops the arm (`bt-runtime stop`); moving it stays the holder's."""
+    robot = RemoteRobot(served.bus, client="runner", heartbeat_s=0.05)
+    robot.move_to([0.6, 0.3, 0.5], [1, 0, 0, 0], speed=0.05)
+    holder = served.server.lease
+    assert command(served.bus, "monitor", "stop")["ok"] and served.robot.stops == 1
+    assert served.server.lease is holder
+    moved = command(served.bus, "monitor", "move_to", position=[0.3, 0, 0.3], orientation=[1, 0, 0, 0])
+    assert not moved["ok"] and moved["error"] == "'move_to' refused: the arm is leased by runner"
+    robot.close()
 
 
 def test_the_lease_ends_with_its_holders_bus_session(served):
