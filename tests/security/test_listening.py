@@ -1,12 +1,11 @@
 """Everything that listens listens on loopback unless asked (red-team G1: `run --groot2` bound every interface):
 each command is run as a process and its listening sockets are read from /proc (TCP in LISTEN, every UDP
-socket), then the process is interrupted."""
+socket), then the process is killed."""
 
 from __future__ import annotations
 
 import ipaddress
 import os
-import signal
 import struct
 import subprocess
 import sys
@@ -69,13 +68,9 @@ def sockets_of(args: list[str], ports: set[int], cwd: Path, at_least: int = 1):
             pytest.skip(f"the emulated xArm needs its ports (root or CAP_NET_BIND_SERVICE, 502 free): {err.strip()}")
         pytest.fail(f"bt-runtime {' '.join(args)} did not open {sorted(ports)} (rc {proc.returncode}): {err[-2000:]}")
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.communicate(timeout=30)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.communicate()
+        if proc.poll() is None:   # only its sockets were wanted (SIGINT may be ignored: a background job's)
+            proc.kill()
+            proc.communicate()
 
 
 def assert_loopback(found) -> None:
