@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
@@ -235,6 +235,10 @@ def stop_path(position, orientation, velocity, angular_velocity, limits: Limits,
     speed, spin = float(np.linalg.norm(velocity)), float(np.linalg.norm(omega))
     inp = InputParameter(2)
     inp.control_interface = ControlInterface.Velocity
+    # each speed brought to rest as fast as its own limits allow: synchronised in time (ruckig's default),
+    # the linear stop waits for a wrist still turning and runs on three times as far (29 mm from 0.3 m/s
+    # against 10 mm while the wrist turns at 1.7 rad/s)
+    inp.synchronization = Synchronization.No
     inp.current_position = [0.0, 0.0]
     inp.current_velocity = [speed, spin]
     inp.target_velocity = [0.0, 0.0]

@@ -5,7 +5,7 @@ to rest along the same path (found by tests/drivers/test_limits_property.py: 12.
 import numpy as np
 import pytest
 
-from drivers.execution import TcpTrajectory, check_trajectory, retime
+from drivers.execution import TcpTrajectory, check_trajectory, retime, stop_path
 from drivers.robot import Limits, TrajectoryRefused
 
 LIMITS = Limits()
@@ -42,3 +42,13 @@ def test_a_rest_to_rest_path_keeps_its_timing():
     path = TcpTrajectory(t, np.c_[0.3 + 0.1 * s, np.zeros_like(t), np.full_like(t, 0.3)], np.tile(DOWN, (len(t), 1)))
     dense = retime(path, LIMITS)
     assert dense.duration == pytest.approx(2.0) and np.allclose(dense.position, path.position, atol=1e-9)
+
+
+def test_a_stop_brakes_the_tcp_as_fast_as_its_own_limits_allow_while_the_wrist_turns():
+    """Synchronised with a wrist still turning (ruckig's default), the linear stop from 0.3 m/s ran 29 mm
+    instead of about 10: every stop (the driver's, the emulated controller's) is a stopping distance."""
+    limits = Limits(max_tcp_acc=6.0, max_tcp_jerk=300.0, max_angular_acc=30.0)
+    turning = stop_path(np.zeros(3), [0, 0, 0, 1.0], [0.3, 0.0, 0.0], [0.0, 0.0, 1.7], limits, dt=0.001)
+    straight = stop_path(np.zeros(3), [0, 0, 0, 1.0], [0.3, 0.0, 0.0], np.zeros(3), limits, dt=0.001)
+    assert turning.position[-1][0] == pytest.approx(straight.position[-1][0], abs=1e-4)
+    assert straight.position[-1][0] < 0.3 ** 2 / (2 * 6.0) + 0.3 * 6.0 / 300.0   # v^2/2a plus the jerk ramp
