@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 import yaml
 
+from . import yamlsource
+from .blackboard import Overrides
 from .errors import UserError
 
 
@@ -59,32 +60,41 @@ def port_number(text: str) -> int:
     return value
 
 
-def parse_sets(items: list[str]) -> dict:
+def parse_sets(items: list[str]) -> Overrides:
     """`--set key=value` pairs, values YAML scalars or flow collections (`n=3`, `xs=[1, 2]`), and
-    `--set @FILE`: every entry of a YAML mapping file (a preset such as data/presets/thesis.yaml);
-    later items override earlier ones."""
-    out = {}
+    `--set @FILE`: every entry of a YAML mapping file (a preset such as data/presets/thesis.yaml, whose
+    entries a tree that lacks them ignores); later items override earlier ones. What the values must be
+    is the tree's to say (`loader.check_entries`)."""
+    out = Overrides()
     for item in items:
         if item.startswith("@"):
-            out.update(_set_file(item[1:]))
+            entries = _set_file(item[1:])
+            out = out.merged(entries, dict.fromkeys(entries, f"--set {item}"), optional=True)
             continue
         key, sep, value = item.partition("=")
-        if not sep or not key.strip():
+        key = key.strip()
+        if not sep or not key:
             raise UserError(f"--set {item!r}: expected key=value or @FILE")
-        try:
-            out[key.strip()] = yaml.safe_load(value) if value.strip() else ""
-        except yaml.YAMLError:
-            raise UserError(f"--set {item!r}: the value is not valid YAML") from None
+        out = out.merged({key: _value(item, value)}, {key: f"--set {key}"})
     return out
 
 
-def _set_file(path: str) -> dict:
+def _value(item: str, text: str):
+    if not text.strip():
+        return ""
     try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise UserError(f"--set @{path}: cannot read it: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise UserError(f"--set @{path}: not valid YAML: {exc}") from None
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise UserError(f"--set {item!r}: the value is not valid YAML") from None
+    except (ValueError, RecursionError):  # an integer of over 4300 digits; nesting deeper than Python's stack
+        raise UserError(f"--set {item[:60]!r}...: the value is too large or too deeply nested") from None
+
+
+def _set_file(path: str) -> dict:
+    """A preset, read as a tree file is (a regular file of at most 2 MB, aliases bounded, no duplicate keys)."""
+    data, _, problems = yamlsource.load(path)
+    if problems:
+        raise UserError(f"--set @{path}: " + "; ".join(problems))
     if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
         raise UserError(f"--set @{path}: expected a mapping of blackboard keys to values")
     return data

@@ -3,6 +3,9 @@
 Keys are absolute paths: `/object` at the root, `/pick#1/object` inside the first instance of the subtree
 `pick`. A `Scope` maps the names a node uses to absolute keys: `{/key}` is always the root, a port
 bound to `{outer}` aliases the outer key, anything else is local to the instance.
+
+Every entry keeps where its value came from (`source`: "set by --set t", "written by Wait 'w' at
+FILE:LINE:COLUMN", ...), so that a value a node cannot use is reported with its origin (`origin_of`).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ class Blackboard:
 
     def __init__(self, initial: dict[str, Any] | None = None):
         self._data: dict[str, Any] = {}
+        self._sources: dict[str, str] = {}
         self._listeners: list[Callable[[str, Any], None]] = []
         for key, value in (initial or {}).items():
             self.set(absolute(key), value)
@@ -37,13 +41,26 @@ class Blackboard:
                 raise MissingEntry(f"blackboard entry '{key}' is not set") from None
             return default
 
-    def set(self, key: str, value: Any) -> None:
+    def set(self, key: str, value: Any, source: str = "") -> None:
+        """Write an entry; `source` says where the value came from (see the module docstring)."""
         self._data[key] = value
+        self._sources[key] = source
         for listener in self._listeners:
             listener(key, value)
 
+    def source(self, key: str) -> str:
+        """Where the entry's value came from ("" when whoever wrote it did not say)."""
+        return self._sources.get(key, "")
+
+    def copy(self) -> Blackboard:
+        """The entries and their sources, without the listeners."""
+        board = Blackboard()
+        board._data, board._sources = dict(self._data), dict(self._sources)
+        return board
+
     def unset(self, key: str) -> None:
         self._data.pop(key, None)
+        self._sources.pop(key, None)
 
     def exists(self, key: str) -> bool:
         return key in self._data
@@ -79,11 +96,18 @@ class Scope:
     def child(self, prefix: str, bindings: dict[str, str]) -> Scope:
         return Scope(self.board, prefix, bindings)
 
+    def on(self, board: Blackboard) -> Scope:
+        """The same names resolved on another board."""
+        return Scope(board, self.prefix, self.bindings)
+
     def get(self, name: str, default: Any = _MISSING) -> Any:
         return self.board.get(self.key(name), default)
 
-    def set(self, name: str, value: Any) -> None:
-        self.board.set(self.key(name), value)
+    def set(self, name: str, value: Any, source: str = "") -> None:
+        self.board.set(self.key(name), value, source)
+
+    def source(self, name: str) -> str:
+        return self.board.source(self.key(name))
 
     def exists(self, name: str) -> bool:
         return self.board.exists(self.key(name))
@@ -100,6 +124,10 @@ class Literal:
     def get(self, scope: Scope) -> Any:
         return self.value
 
+    def refs(self) -> list[Ref]:
+        """The references read by `get`: none."""
+        return []
+
 
 class Ref:
     """A `{key}` or `{key.attr}` reference, read when `get` is called."""
@@ -115,6 +143,9 @@ class Ref:
         for part in self.path:
             value = _item(value, part, self)
         return value
+
+    def refs(self) -> list[Ref]:
+        return [self]
 
     def __str__(self) -> str:
         return "{" + ".".join((self.name, *self.path)) + "}"
@@ -133,6 +164,9 @@ class Composite:
         if self.is_dict:
             return {k: v.get(scope) for k, v in self.items.items()}
         return [v.get(scope) for v in self.items]
+
+    def refs(self) -> list[Ref]:
+        return [ref for v in (self.items.values() if self.is_dict else self.items) for ref in v.refs()]
 
 
 def _item(value: Any, part: str, ref: Ref) -> Any:
@@ -181,6 +215,9 @@ class Interpolated:
     def get(self, scope: Scope) -> str:
         return interpolate(self.text, scope)
 
+    def refs(self) -> list[Ref]:
+        return [parse_ref("{" + m.group(1) + "}") for m in _EMBEDDED.finditer(self.text) if m.group(1) is not None]
+
 
 def compile_value(value: Any):
     """A Literal, Ref, Interpolated or Composite for a raw YAML value.
@@ -202,3 +239,31 @@ def compile_value(value: Any):
             return Composite(items, True)
         return Literal({k: v.value for k, v in items.items()})
     return Literal(value)
+
+
+def origin_of(value, scope: Scope) -> str:
+    """The references a compiled value reads and where their entries came from: `{t} (set by --set t)`,
+    `{view} = /v (...)` for a subtree port bound to another entry, several joined by "and"."""
+    def one(ref: Ref) -> str:
+        alias = f" = {scope.key(ref.name)}" if ref.name in scope.bindings else ""
+        return f"{ref}{alias} ({scope.source(ref.name) or 'its writer did not say where from'})"
+
+    return " and ".join(map(one, value.refs()))
+
+
+class Overrides(dict):
+    """Entries given for one run over a tree's `blackboard:`, with where each came from: `origins[key]`
+    names the option ("--set t", "--set @presets/thesis.yaml"); `optional` holds the keys a tree may
+    lack (a preset's, written for many trees), which a tree that does not have them ignores. Made from
+    another Overrides, it keeps their origins."""
+
+    def __init__(self, entries=(), origins: dict[str, str] | None = None, optional=()):
+        super().__init__(entries)
+        self.origins = {**getattr(entries, "origins", {}), **(origins or {})}
+        self.optional = set(getattr(entries, "optional", ())) | set(optional)
+
+    def merged(self, entries: dict, origins: dict[str, str], optional: bool = False) -> Overrides:
+        """These entries with `entries` over them, from `origins` (optional ones with `optional`)."""
+        keys = set(entries)
+        return Overrides({**self, **entries}, {**self.origins, **origins},
+                         self.optional | keys if optional else self.optional - keys)

@@ -25,7 +25,7 @@ from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
 from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, NodeCrashed, TreeError, UserError
-from .loader import build_tree
+from .loader import build_tree, check_entries
 from .recorder import FlightRecorder, node_table
 from .registry import REGISTRY
 from .render import as_json, ascii_tree, dot
@@ -105,6 +105,7 @@ def _default_robot() -> str:
 def cmd_run(args) -> int:
     doc = _read(args, args.file)
     overrides = parse_sets(args.set)
+    check_entries(doc, overrides)  # a --set key the tree lacks, a value its parameters refuse: before the backend
     if args.log:
         _check_log(args.log)
     if args.record:

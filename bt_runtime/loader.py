@@ -1,4 +1,11 @@
-"""Building py_trees trees from checked tree files: `load_tree(path) -> py_trees.trees.BehaviourTree`."""
+"""Building py_trees trees from checked tree files: `load_tree(path) -> py_trees.trees.BehaviourTree`.
+
+Building also checks the blackboard's initial entries (the file's `blackboard:` defaults and the
+overrides, `--set`) against the tree: every value a parameter reads through a reference, known before the
+run, must fit the parameter's spec as a literal must; every number must be finite; an override must name
+an entry of the tree: one it (or an included file) declares, or one that a node reads or writes or its
+`expect:` reads, at the root (inside a subtree instance only through its ports). Keys local to an
+instance are not the tree's: `--set` sets root entries."""
 
 from __future__ import annotations
 
@@ -9,22 +16,35 @@ from typing import Any
 import py_trees
 
 from . import nodes  # noqa: F401  (registers the core node types)
-from .blackboard import Blackboard, Literal, Ref, Scope, absolute, compile_value
+from .blackboard import (
+    Blackboard,
+    Literal,
+    MissingEntry,
+    Overrides,
+    Ref,
+    Scope,
+    absolute,
+    compile_value,
+    origin_of,
+)
 from .context import Context
+from .errors import TreeError
 from .nodes.base import NodeArgs
-from .nodes.core import SubTreeInstance
+from .nodes.core import SubTreeInstance, Switch
 from .poses import PoseValue, resolve
-from .registry import CHILD_TYPES, REGISTRY, Registry
+from .registry import CHILD_TYPES, REGISTRY, Registry, did_you_mean
 from .treefile import SUBTREE_TYPE, NodeDecl, TreeDoc, read_tree
+from .validate import case_text, non_finite, value_problem
 
 
 def load_tree(path: str | Path, blackboard: Blackboard | dict[str, Any] | None = None,
               context: Context | None = None, registry: Registry = REGISTRY) -> py_trees.trees.BehaviourTree:
     """Read, check and build a tree file.
 
-    `blackboard` is a Blackboard to use, or a mapping of entries overriding the file's `blackboard:`.
-    The tree carries `tree.blackboard`, `tree.context`, `tree.doc` and `tree.name`; every behaviour
-    carries `node_type` (the YAML type), `location` (FILE:LINE:COLUMN) and `yaml_params`. Raises TreeError.
+    `blackboard` is a Blackboard to use, or a mapping of entries overriding the file's `blackboard:` (an
+    `Overrides` says where each came from). The tree carries `tree.blackboard`, `tree.context`, `tree.doc`
+    and `tree.name`; every behaviour carries `node_type` (the YAML type), `location` (FILE:LINE:COLUMN)
+    and `yaml_params`. Raises TreeError, also for what `check_entries` refuses.
     """
     return build_tree(read_tree(path, registry), blackboard, context)
 
@@ -34,21 +54,154 @@ def build_tree(doc: TreeDoc, blackboard: Blackboard | dict[str, Any] | None = No
     """Build a checked TreeDoc (see `load_tree`)."""
     board = blackboard if isinstance(blackboard, Blackboard) else Blackboard()
     overrides = blackboard if isinstance(blackboard, dict) else {}
-    for key, value in {**doc.blackboard, **overrides}.items():
-        board.set(absolute(key), value)
     ctx = context or Context()
-    root = _Builder(doc, ctx).node(doc.root, Scope(board))
+    builder = _Builder(doc, ctx)
+    root = builder.node(doc.root, Scope(board))
+    entries = _Entries(doc, builder.args_of)
+    problems = entries.set_initial(board, doc, overrides)
+    problems += entries.check(board, root)
+    if problems:
+        raise TreeError(problems)
     tree = py_trees.trees.BehaviourTree(root)
     tree.blackboard, tree.context, tree.doc, tree.name = board, ctx, doc, doc.name
     return tree
+
+
+def check_entries(doc: TreeDoc, overrides: Overrides | dict[str, Any]) -> None:
+    """Refuse, before a backend starts, what `build_tree` refuses about the blackboard (see the module
+    docstring): raises TreeError listing every problem. It builds the tree without a backend (a few ms)."""
+    build_tree(doc, overrides)
+
+
+def _inputs(args: NodeArgs):
+    """(parameter, compiled value) of a node's inputs that read the blackboard through references."""
+    for name, value in args.params.items():
+        param = args.spec.params[name]
+        if param.direction == "in" and not param.names_entry and value.refs():
+            yield param, value
+
+
+class _Entries:
+    """The blackboard entries of a built tree: the keys its nodes write, the root keys it names anywhere
+    (`tree_keys`); setting the initial entries with their sources, and checking them."""
+
+    def __init__(self, doc: TreeDoc, args_of: dict[py_trees.behaviour.Behaviour, NodeArgs]):
+        self.args_of = args_of
+        self.written: set[str] = set()
+        self.where: dict[str, str] = {}  # initial entry -> where it was given (FILE:LINE:COLUMN, "--set t")
+        named = {absolute(k) for k in doc.blackboard}
+        for node, args in args_of.items():
+            for name, value in args.params.items():
+                param = args.spec.params[name]
+                literal = value.value if isinstance(value, Literal) else None
+                keys = ([args.scope.key(literal)] if isinstance(literal, str) else []) if param.names_entry else [
+                    args.scope.key(ref.name) for ref in value.refs()]
+                if param.direction == "out" or param.names_entry == "write":
+                    self.written.update(keys)
+                named.update(keys)
+            if isinstance(node, SubTreeInstance):  # its bound ports, and what its other ports read outside
+                named.update(args.scope.bindings.values())
+                named.update(args.outer_scope.key(ref.name) for value, _ in node.initial_ports.values()
+                             for ref in value.refs())
+        for expectation in doc.expect or ():
+            bound = expectation.each[1] if expectation.each else None
+            values = [expectation.args, *([expectation.each[0]] if expectation.each else [])]
+            named.update(absolute(ref.name) for ref in compile_value(values).refs() if ref.name != bound)
+        self.tree_keys = {key for key in named if "/" not in key[1:]}
+
+    def set_initial(self, board: Blackboard, doc: TreeDoc, overrides: dict[str, Any]) -> list[str]:
+        """Set the file's defaults and the overrides on `board`, each with its source; the problems: an
+        override of a key that is not the tree's (a preset's is left out instead)."""
+        origins = getattr(overrides, "origins", {})
+        optional = getattr(overrides, "optional", set())
+        sources = {}
+        for key, mark in doc.blackboard_marks.items():
+            self.where[absolute(key)] = mark
+            sources[absolute(key)] = f"the tree's blackboard default at {mark}"
+        problems = []
+        for key in overrides:
+            origin = self.where[absolute(key)] = origins.get(key, f"the override '{key}'")
+            sources[absolute(key)] = f"set by {origin}"
+            if absolute(key) not in self.tree_keys and key not in optional:
+                names = sorted(k[1:] for k in self.tree_keys)
+                problems.append(f"{origin}: the tree has no blackboard entry '{key}'{did_you_mean(key, names)}")
+        for key, value in {**doc.blackboard, **overrides}.items():
+            if absolute(key) in self.tree_keys or key not in optional:
+                board.set(absolute(key), value, sources.get(absolute(key), ""))
+        return problems
+
+    def check(self, board: Blackboard, root: py_trees.behaviour.Behaviour) -> list[str]:
+        """What the initial entries give the parameters and subtree ports that read them before any node
+        has written them, checked as a node checks what it reads; and every number in them, finite.
+        The tree is walked as it would start: a subtree instance sets its ports (on a copy of the board)
+        before its nodes read them, and a Switch whose value is known runs only the case it routes to."""
+        problems: list[str] = []
+        reported: set[str] = set()
+        scratch, dynamic = board.copy(), set(self.written)
+
+        def known(value, scope: Scope) -> bool:
+            return all(scope.key(r.name) not in dynamic and scope.exists(r.name) for r in value.refs())
+
+        def report(message: str, value, scope: Scope) -> None:
+            problems.append(f"{message}, read from {origin_of(value, scope)}")
+            reported.update(scope.key(r.name) for r in value.refs())
+
+        stack = [root]
+        while stack:
+            node = stack.pop()
+            children = list(node.children)
+            args = self.args_of.get(node)
+            if args is None:
+                stack.extend(reversed(children))
+                continue
+            scope = args.scope.on(scratch)
+            if isinstance(node, SubTreeInstance):
+                outer = args.outer_scope.on(scratch)
+                for port, (value, _) in node.initial_ports.items():
+                    try:
+                        if known(value, outer):
+                            scratch.set(scope.key(port), *node.port_value(port, outer))
+                            continue
+                    except MissingEntry:
+                        pass  # `{cfg.x}` without an x: the SubTree fails when it starts, naming it
+                    dynamic.add(scope.key(port))
+                for port in node.choices:
+                    ref = Ref(port, ())
+                    problem = known(ref, scope) and node.port_problem(port, scope)
+                    if problem:
+                        report(problem, ref, scope)
+            for param, value in _inputs(args):
+                if not known(value, scope):
+                    continue
+                try:
+                    problem = value_problem(param, value.get(scope))
+                except MissingEntry as exc:
+                    problem = str(exc)
+                if problem:
+                    report(f"{args.location}: {args.spec.type}: {problem}", value, scope)
+            if isinstance(node, Switch) and known(args.params["variable"], scope):
+                try:
+                    routed = node.cases.get(case_text(args.params["variable"].get(scope)), node.default)
+                    children = [routed] if routed is not None else []
+                except MissingEntry:
+                    pass
+            stack.extend(reversed(children))
+        for key, value in board.items():
+            bad = non_finite(value)
+            if bad is not None and key not in reported:
+                at = f" at {bad[0]}" if bad[0] else ""
+                problems.append(f"{self.where.get(key, key)}: blackboard entry '{key[1:]}' holds {bad[1]}{at}: "
+                                "numbers must be finite")
+        return problems
 
 
 class _Builder:
     def __init__(self, doc: TreeDoc, context: Context):
         self.doc = doc
         self.context = context
-        self.instances = count(1)
+        self.count = count(1)
         self.poses = {name: pose.value for name, pose in doc.poses.items()}
+        self.args_of: dict[py_trees.behaviour.Behaviour, NodeArgs] = {}  # of every node built
 
     def node(self, decl: NodeDecl, scope: Scope) -> py_trees.behaviour.Behaviour:
         if decl.type == SUBTREE_TYPE:
@@ -58,6 +211,7 @@ class _Builder:
             args = self.args(decl, scope, list(built.values()))
             args.branches = {name: _map(branch, lambda child: built[id(child)]) for name, branch in decl.branches.items()}
             behaviour = decl.spec.factory(args)
+            self.args_of[behaviour] = args
         behaviour.node_type = decl.type
         behaviour.location = str(decl.mark)
         behaviour.yaml_params = {**decl.params, **decl.args,  # and a Switch's case labels
@@ -78,22 +232,25 @@ class _Builder:
         """An instance: its own key prefix; ports bound to `{outer}` entries alias them, others are set
         when the instance starts (literal arguments, references with a path, defaults)."""
         definition = self.doc.subtrees[decl.params["ref"]]
-        prefix = f"{outer.prefix}{definition.name}#{next(self.instances)}/"
+        prefix = f"{outer.prefix}{definition.name}#{next(self.count)}/"
         bindings: dict[str, str] = {}
-        initial: dict[str, Any] = {}
+        initial: dict[str, tuple[Any, str]] = {}
         for port in definition.ports.values():
             if port.name in decl.args:
                 value = compile_value(decl.args[port.name])
                 if isinstance(value, Ref) and not value.path:
                     bindings[port.name] = outer.key(value.name)
                     continue
-                initial[port.name] = value
+                initial[port.name] = (value, f"passed to port '{port.name}' of SubTree '{definition.name}' at {decl.mark}")
             elif port.default is not None:
-                initial[port.name] = compile_value(port.default)
+                initial[port.name] = (compile_value(port.default), f"the default of port '{port.name}' of subtree "
+                                                                   f"'{definition.name}' at {definition.mark}")
         inner = outer.child(prefix, bindings)
-        child = self.node(definition.root, inner)
         choices = {port.name: port.choices for port in definition.ports.values() if port.choices}
-        return SubTreeInstance(self.args(decl, inner, [child], outer), child, initial, choices)
+        child = self.node(definition.root, inner)
+        instance = SubTreeInstance(self.args(decl, inner, [child], outer), child, initial, choices)
+        self.args_of[instance] = instance.args
+        return instance
 
     def pose(self, value: Any):
         """A pose parameter: names and `rpy_deg` resolved now, or when a `{key}` is read."""

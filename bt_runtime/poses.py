@@ -79,6 +79,9 @@ class PoseValue:
     def get(self, scope: Scope) -> Any:
         return resolve(self.inner.get(scope), self.poses)
 
+    def refs(self) -> list:
+        return self.inner.refs()
+
 
 def resolve(value: Any, poses: dict[str, dict]) -> Any:
     """The canonical pose of a pose value: a name is looked up in `poses` (MissingEntry if unknown)."""

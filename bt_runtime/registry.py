@@ -23,6 +23,7 @@ from typing import Any
 KINDS = ("action", "condition", "composite", "decorator", "subtree")
 TYPES = ("string", "integer", "number", "boolean", "array", "object", "pose", "any", "node", "nodes", "cases")
 CHILD_TYPES = ("node", "nodes", "cases")  # parameters holding child nodes: one, a list, a mapping label -> node
+MAX_SECONDS = 86_400.0  # a day: the longest wait, timeout or age a tree may give in runner time
 
 
 class _NoDefault:
@@ -45,6 +46,10 @@ class Param:
 
     `type` is one of TYPES; `direction` is "in" or "out" (an output names the blackboard entry the node
     writes, so its value must be a `"{key}"`). Inputs may be `"{key}"` references unless `ref=False`.
+    `minimum`, `exclusive_minimum` and `maximum` bound a number (as JSON Schema's keywords do); a value is
+    checked against the spec where it is written and, read through a reference, when the node reads it.
+    `names_entry` ("read" or "write") marks a plain name of a blackboard entry that the node reads or
+    writes (SetBlackboard's `key`): such entries belong to the tree (see `loader.check_entries`).
     """
 
     name: str
@@ -56,12 +61,17 @@ class Param:
     choices: tuple = ()
     minimum: float | None = None
     ref: bool = True
+    maximum: float | None = None
+    exclusive_minimum: float | None = None
+    names_entry: str = ""
 
     def __post_init__(self):
         if self.type not in TYPES:
             raise ValueError(f"parameter {self.name}: unknown type {self.type!r}")
         if self.direction not in ("in", "out"):
             raise ValueError(f"parameter {self.name}: direction must be 'in' or 'out'")
+        if self.names_entry not in ("", "read", "write"):
+            raise ValueError(f"parameter {self.name}: names_entry must be 'read' or 'write'")
 
     @property
     def has_default(self) -> bool:

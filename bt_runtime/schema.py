@@ -29,8 +29,9 @@ def _param_schema(param: Param) -> dict[str, Any]:
         schema = {}
     else:
         value = {"$ref": "#/definitions/pose"} if param.type == "pose" else {"type": _BASIC[param.type]}
-        if param.minimum is not None:
-            value["minimum"] = param.minimum
+        for bound in ("minimum", "exclusive_minimum", "maximum"):
+            if getattr(param, bound) is not None:
+                value["exclusiveMinimum" if bound == "exclusive_minimum" else bound] = getattr(param, bound)
         if param.choices:
             value["enum"] = list(param.choices)
         schema = {"anyOf": [value, ref]} if param.ref else value
@@ -155,8 +156,11 @@ def _type_text(p: Param) -> str:
     text = {"node": "node", "nodes": "list of nodes", "cases": "mapping case: node"}.get(p.type, p.type)
     if p.choices:
         text += " (" + " | ".join(map(str, p.choices)) + ")"
-    if p.minimum is not None:
-        text += f" >= {p.minimum}"
+    if p.minimum is not None and p.maximum is not None:
+        return f"{text} {p.minimum:g}..{p.maximum:g}"
+    for bound, sign in (("minimum", ">="), ("exclusive_minimum", ">"), ("maximum", "<=")):
+        if getattr(p, bound) is not None:
+            text += f" {sign} {getattr(p, bound):g}"
     return text
 
 

@@ -104,6 +104,7 @@ class TreeDoc:
     poses: dict[str, PoseDef] = field(default_factory=dict)
     expect: list[Expectation] | None = None  # None: the file has no `expect:` section
     expect_data: dict[str, Any] | None = None  # the section as written (for convert)
+    blackboard_marks: dict[str, str] = field(default_factory=dict)  # key -> FILE:LINE:COLUMN of its default
 
 
 def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: Sequence[str | Path] = (),
@@ -111,13 +112,17 @@ def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: 
     """Read and check a tree file and its includes; raise TreeError listing every problem.
 
     Includes must lie in the main file's folder (or below it) or in one of `include_dirs`. A tree's
-    `plugins:` are Python modules, that is code: with `plugins=False` they are not imported but reported."""
+    `plugins:` are Python modules, that is code: with `plugins=False` they are not imported but reported.
+    The `blackboard:` defaults are checked against the parameters that read them (`loader.check_entries`)."""
     path = Path(path)
     roots = [path.resolve().parent, *(Path(d).resolve() for d in include_dirs)]
     reader = _Reader(registry, roots, plugins)
     doc = reader.read_main(path)
     if reader.problems:
         raise TreeError(_sorted(reader.problems))
+    from .loader import check_entries  # last: which entries each node reads is known from the built tree
+
+    check_entries(doc, {})
     return doc
 
 
@@ -162,11 +167,13 @@ class _Reader:
         self._check_recursion()
         if self.problems or root_decl is None:
             return None
+        entries = data.get("blackboard") or {}
         return TreeDoc(
             path=path, name=str(data.get("name") or path.stem), description=str(data.get("description") or ""),
-            blackboard={**self.included_blackboard, **(data.get("blackboard") or {})}, root=root_decl,
+            blackboard={**self.included_blackboard, **entries}, root=root_decl,
             subtrees=self.subtrees, files=self.files, plugins=list(data.get("plugins") or []), poses=self.poses,
             expect=expect, expect_data=data["expect"] if expect is not None else None,
+            blackboard_marks={**self.blackboard_files, **{k: str(marks.key(entries, k)) for k in entries}},
         )
 
     def _read_file(self, path: Path, display: str, main: bool) -> tuple[Any, Marks]:
@@ -219,8 +226,13 @@ class _Reader:
             self._include(Path(marks.file).parent / inc, marks.value(data["include"], i))
         if "blackboard" in data and not isinstance(data["blackboard"], (dict, type(None))):
             self._err(marks.value(data, "blackboard"), "'blackboard' must be a mapping of initial entries")
-        elif not main:
-            self._included_blackboard(data.get("blackboard") or {}, marks)
+        else:
+            for key in data.get("blackboard") or {}:
+                if not (isinstance(key, str) and parse_ref(f"{{{key}}}") and "." not in key):
+                    self._err(marks.key(data["blackboard"], key), f"blackboard entry {key!r} must be a name "
+                              "(a letter or _, then letters, digits, _ and -), as \"{key}\" reads it")
+            if not main:
+                self._included_blackboard(data.get("blackboard") or {}, marks)
         self._poses(data, marks)
         subtrees = data.get("subtrees")
         if subtrees is None:

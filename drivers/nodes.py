@@ -35,8 +35,8 @@ CONTAINERS = ("bottle_a", "bottle_b", "glass")
     POSE_OFFSET,
     Param("tool_offset", "array", doc="[dx, dy, dz] m added in the pose's own frame ([0, 0, -0.1]: 10 cm "
                                       "back along the approach axis)"),
-    Param("speed", "number", minimum=0, doc="TCP speed limit m/s (default: the robot's limit)"),
-    Param("acc", "number", minimum=0, doc="TCP acceleration limit m/s^2 (default: the robot's limit)")],
+    Param("speed", "number", exclusive_minimum=0, doc="TCP speed limit m/s (default: the robot's limit)"),
+    Param("acc", "number", exclusive_minimum=0, doc="TCP acceleration limit m/s^2 (default: the robot's limit)")],
     doc="Moves the TCP to `pose` in a straight line, jerk-limited.")
 class MoveTo(MotionLeaf):
     def plan(self):
@@ -47,7 +47,7 @@ class MoveTo(MotionLeaf):
 
 
 @register_node("GripperOpen", kind="action", params=[
-    Param("position", "integer", default=GRIPPER_OPEN, minimum=0, doc=f"opening {gripper.CLOSED:g}..{gripper.OPEN:g} (vendor units)")],
+    Param("position", "integer", default=GRIPPER_OPEN, minimum=0, maximum=GRIPPER_OPEN, doc=f"opening {gripper.CLOSED:g}..{gripper.OPEN:g} (vendor units)")],
     doc="Opens the gripper; success when it has stopped moving.")
 class GripperOpen(MotionLeaf):
     def plan(self):
@@ -60,7 +60,7 @@ def _one_of_position_object(params: dict) -> list[str]:
 
 
 @register_node("GripperClose", kind="action", params=[
-    Param("position", "integer", minimum=0, doc=f"closing {gripper.CLOSED:g}..{gripper.OPEN:g} (vendor units; default 0, fully closed)"),
+    Param("position", "integer", minimum=0, maximum=GRIPPER_OPEN, doc=f"closing {gripper.CLOSED:g}..{gripper.OPEN:g} (vendor units; default 0, fully closed)"),
     Param("object", "string", doc="close to this object's gripper_closing from the glossary")],
     check=_one_of_position_object,
     doc="Closes the gripper (to `position`, or the glossary's closing for `object`); success when it stops.")

@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.poses import side_grasp
-from bt_runtime.registry import Param, register_node
+from bt_runtime.registry import MAX_SECONDS, Param, register_node
 
 from .liquid import read_level
 from .placement import Disc, footprint_radius, free_spots, on_area
@@ -23,10 +23,10 @@ from .service import VisionError
 
 DOWN = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # TCP z pointing at the table
 GRASPS = ("top", "side", "object", "position")
-MAX_AGE = Param("max_age", "number", default=0.5, minimum=0, doc="how old (s) a sighting may be")
-SETTLE = Param("settle", "number", default=0.3, minimum=0,
+MAX_AGE = Param("max_age", "number", default=0.5, minimum=0, maximum=MAX_SECONDS, doc="how old (s) a sighting may be")
+SETTLE = Param("settle", "number", default=0.3, minimum=0, maximum=MAX_SECONDS,
                doc="how long (s of runner time) to keep looking before giving up")
-LEVEL = Param("level", "number", default=10.0, minimum=0,
+LEVEL = Param("level", "number", default=10.0, minimum=0, maximum=180,
               doc="a place target stands level on the table: a sighting whose tags show it tilted more (deg) is "
                   "not used (a small tag seen from afar fits a mirrored tilt too, which moves the target's "
                   "centre 9 cm up and turns it 14 deg) and the node looks again")
@@ -166,7 +166,7 @@ class DetectObjects(_Settling):
     Param("out", "pose", required=True, direction="out", doc="entry for the pose"),
     Param("grasp", "string", default="top", choices=GRASPS,
           doc="which pose: top or side (a TCP pose that grasps it), object (its own pose), position (only)"),
-    Param("approach", "number", doc="side grasps: yaw of the approach direction, degrees (default: tangential)"),
+    Param("approach", "number", minimum=-360, maximum=360, doc="side grasps: yaw of the approach direction, degrees (default: tangential)"),
     Param("on_table", "boolean", default=False,
           doc="the object stands on the table: its height comes from the glossary, not from the tag"),
     MAX_AGE, SETTLE],
@@ -216,7 +216,7 @@ def _position(value, what: str) -> np.ndarray:
     Param("object", "string", required=True, doc="glossary name of the object to put down there"),
     Param("out", "pose", required=True, direction="out",
           doc="entry for the spot: a position on the target, at the target's own height (as LocateObject position)"),
-    Param("occupant_age", "number", default=120.0, minimum=0,
+    Param("occupant_age", "number", default=120.0, minimum=0, maximum=MAX_SECONDS,
           doc="how old (s) a sighting of what stands there may be: objects do not move by themselves, and from "
               "where the target is seen its walls can hide one that was put in and checked from above"),
     MAX_AGE, SETTLE, LEVEL],
@@ -262,7 +262,7 @@ class FreeSpot(_Looking):
                             "none: anywhere (only `upright` is checked)"),
     Param("offset", "array", default=[0.0, 0.0, 0.0], doc="added to `at` (base frame, m)"),
     Param("tolerance", "number", default=0.03, minimum=0, doc="horizontal distance allowed, m"),
-    Param("upright", "number", minimum=0,
+    Param("upright", "number", minimum=0, maximum=180,
           doc="also check it stands: its tags show it tilted at most this many degrees (default: not checked)"),
     MAX_AGE, SETTLE],
     doc="Checks with the camera that `object` is where it was put (and, with `upright`, that it stands): "
@@ -303,7 +303,7 @@ class ObjectAt(_Looking):
 @register_node("ObjectIn", kind="action", params=[
     Param("object", "string", required=True, doc="glossary name of the object"),
     Param("target", "string", required=True, doc="glossary name of the place target (an entry with a place_area)"),
-    Param("target_age", "number", default=120.0, minimum=0,
+    Param("target_age", "number", default=120.0, minimum=0, maximum=MAX_SECONDS,
           doc="how old (s) the target's sighting may be (a target is not moved: an earlier look will do)"),
     MAX_AGE, SETTLE, LEVEL],
     doc="Checks with the camera that `object` lies inside `target`'s place area (wherever on it): success once "
@@ -349,7 +349,7 @@ class ObjectIn(_Looking):
     Param("quantity", "number", minimum=0,
           doc="what should have been poured into it since `since` (default or null: only read)"),
     Param("since", "number", default=0.0, minimum=0, doc="what it held before (the `out` of an earlier reading)"),
-    Param("tolerance", "number", default=0.15, minimum=0, doc="fraction of `quantity` the pour may be off"),
+    Param("tolerance", "number", default=0.15, minimum=0, maximum=1, doc="fraction of `quantity` the pour may be off"),
     Param("short", "boolean", default=False,
           doc="succeed only when less than `quantity` was poured, by more than the tolerance, but at least half "
               "of it (the case for pouring more: under half, the pour missed the glass, or the liquid does not "

@@ -252,11 +252,12 @@ def _bounds(value) -> np.ndarray:
                                     "nearer), the way there left out"),
     Param("anchor", "string", default="event", choices=("event", "end"),
           doc="what `goal` names: the gripper event (falls back to the end without one) or the end"),
-    Param("duration_scale", "number", default=1.0, minimum=0.05, doc="duration relative to the demonstrations'"),
-    Param("cycles", "number", minimum=0.5, doc="rhythmic skills: number of cycles (sets the duration)"),
+    Param("duration_scale", "number", default=1.0, minimum=0.05, maximum=20,
+          doc="duration relative to the demonstrations' (a motion lasts at most 60 s)"),
+    Param("cycles", "number", minimum=0.5, maximum=50, doc="rhythmic skills: number of cycles (sets the duration)"),
     Param("object", "string", doc="what the gripper takes at a closing event (its glossary closing)"),
-    Param("max_tilt", "number", minimum=0, doc="cap on the rotation from the start, degrees (pouring)"),
-    Param("hold", "number", default=0.0, minimum=0, doc="pause at the most tilted point, s")],
+    Param("max_tilt", "number", minimum=0, maximum=180, doc="cap on the rotation from the start, degrees (pouring)"),
+    Param("hold", "number", default=0.0, minimum=0, maximum=60, doc="pause at the most tilted point, s")],
     doc="Runs a learned skill from the arm's pose to `goal`; running while moving, progress as feedback.")
 class Skill(MotionLeaf):
     expected_errors = (*MotionLeaf.expected_errors, UserError)

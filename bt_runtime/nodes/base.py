@@ -8,9 +8,10 @@ from typing import Any
 import py_trees
 from py_trees.common import Status
 
-from ..blackboard import Literal, MissingEntry, Ref, Scope
+from ..blackboard import Literal, MissingEntry, Ref, Scope, origin_of
 from ..context import Context, MissingService
 from ..registry import NodeSpec
+from ..validate import value_problem
 
 
 class NodeFailure(Exception):
@@ -44,7 +45,9 @@ class NodeMixin:
     """Parameter access for behaviours built from a tree file (leaves and the runtime's decorators).
 
     `self.p(name)` reads a parameter now (so `{key}` references are read when called: in `initialise`
-    for actions, in `update` for conditions); `self.write(name, value)` writes the blackboard entry an
+    for actions, in `update` for conditions) and checks what a reference gave against the parameter's
+    spec, as the file's literals were (a bad value fails the node naming the parameter, the reference and
+    where its entry came from); `self.write(name, value)` writes the blackboard entry an
     output parameter names. A missing entry, a missing service or a `NodeFailure` raised while ticking
     fails the node with the message as feedback instead of crashing the run; subclasses add their own
     error types to `expected_errors`.
@@ -57,13 +60,24 @@ class NodeMixin:
         self.context = args.context
 
     def p(self, name: str) -> Any:
-        return self.args.params[name].get(self.args.scope)
+        compiled = self.args.params[name]
+        value = compiled.get(self.args.scope)
+        param = self.args.spec.params[name]
+        if not isinstance(compiled, Literal) and param.direction == "in":
+            problem = value_problem(param, value)
+            if problem:
+                raise NodeFailure(f"{problem}, read from {origin_of(compiled, self.args.scope)}")
+        return value
 
     def write(self, name: str, value: Any) -> None:
         target = self.args.params[name]
         if not isinstance(target, Ref):
             raise NodeFailure(f"output '{name}' must name a blackboard entry like \"{{key}}\"")
-        self.args.scope.set(target.name, value)
+        self.args.scope.set(target.name, value, self.writer())
+
+    def writer(self) -> str:
+        """The source of the entries this node writes: "written by TYPE 'name' at FILE:LINE:COLUMN"."""
+        return f"written by {self.args.spec.type} '{self.name}' at {self.args.location}"
 
     def has(self, name: str) -> bool:
         """True when the parameter was given (or has a default other than None)."""

@@ -5,11 +5,13 @@ blackboard nodes)."""
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
 
-from ..registry import Param, register_node
+from ..blackboard import Ref, Scope, origin_of
+from ..registry import MAX_SECONDS, Param, register_node
 from ..validate import case_text, choice_problem
 from .base import GUARDED_ERRORS, Leaf, NodeArgs, NodeFailure, NodeMixin
 
@@ -192,7 +194,7 @@ def one_shot(a: NodeArgs):
 
 
 @register_node("Timeout", kind="decorator", params=[
-    CHILD, Param("seconds", "number", required=True, minimum=0, doc="runner time allowed")])
+    CHILD, Param("seconds", "number", required=True, minimum=0, maximum=MAX_SECONDS, doc="runner time allowed")])
 class Timeout(NodeMixin, py_trees.decorators.Decorator):
     """Fails, halting the child, when the child runs longer than `seconds` of runner time; the runner
     interrupts a tick that blocks past the deadline (bt_runtime.deadline), and the Timeout then fails."""
@@ -232,7 +234,8 @@ class Timeout(NodeMixin, py_trees.decorators.Decorator):
 
 @register_node("ForEach", kind="decorator", params=[
     CHILD, Param("items", "array", required=True, doc="a list, or a \"{key}\" holding one"),
-    Param("as", "string", required=True, ref=False, doc="the blackboard key set to each item in turn")])
+    Param("as", "string", required=True, ref=False, names_entry="write",
+          doc="the blackboard key set to each item in turn")])
 class ForEach(NodeMixin, py_trees.decorators.Decorator):
     """Runs the child once per item with `{as}` set to it; fails at the first failure; empty: success."""
 
@@ -247,11 +250,14 @@ class ForEach(NodeMixin, py_trees.decorators.Decorator):
         if not isinstance(items, (list, tuple)):
             raise NodeFailure(f"'items' must be a list, got {type(items).__name__}")
         self.items, self.index = list(items), 0
+        compiled = self.args.params["items"]
+        self.source = origin_of(compiled, self.args.scope) if compiled.refs() else "its items"
         if self.items:
             self._select()
 
     def _select(self) -> None:
-        self.args.scope.set(self.args.literal("as"), self.items[self.index])
+        self.args.scope.set(self.args.literal("as"), self.items[self.index],
+                            f"{self.writer()}, item {self.index + 1} of {self.source}")
         self.feedback_message = f"item {self.index + 1} of {len(self.items)}"
 
     def tick(self):
@@ -292,18 +298,29 @@ class SubTreeInstance(NodeMixin, py_trees.decorators.Decorator):
     def __init__(self, a: NodeArgs, child, initial_ports: dict, choices: dict | None = None):
         super().__init__(a.name, child)
         self.bind(a)
-        self.initial_ports = initial_ports  # local key -> compiled value, read in the caller's scope
+        # local key -> (compiled value, read in the caller's scope; where it is written: the source)
+        self.initial_ports = initial_ports
         self.choices = choices or {}  # port -> the values it allows
 
+    def port_value(self, port: str, outer: Scope) -> tuple[Any, str]:
+        """The value a port is set to when the instance starts, read in `outer`, and its source."""
+        value, where = self.initial_ports[port]
+        return value.get(outer), f"{where}, from {origin_of(value, outer)}" if value.refs() else where
+
+    def port_problem(self, port: str, scope: Scope) -> str | None:
+        """Why the port's value (in the instance's `scope`) is not one of its choices, or None."""
+        problem = choice_problem(port, scope.get(port), self.choices[port])
+        return problem and f"{self.args.location}: SubTree '{self.args.params['ref'].value}': port {problem}"
+
     def initialise(self) -> None:
-        for key, value in self.initial_ports.items():
-            self.args.scope.set(key, value.get(self.args.outer_scope))
-        for port, choices in self.choices.items():
+        for port in self.initial_ports:
+            self.args.scope.set(port, *self.port_value(port, self.args.outer_scope))
+        for port in self.choices:
             if not self.args.scope.exists(port):
                 continue  # an optional port nobody set: nodes reading it fail on the missing entry
-            problem = choice_problem(port, self.args.scope.get(port), choices)
+            problem = self.port_problem(port, self.args.scope)
             if problem:
-                raise NodeFailure(f"{self.args.location}: SubTree '{self.args.params['ref'].value}': port {problem}")
+                raise NodeFailure(f"{problem}, read from {origin_of(Ref(port, ()), self.args.scope)}")
 
     def update(self) -> Status:
         return self.decorated.status
@@ -331,7 +348,7 @@ def running(a: NodeArgs):
 
 
 @register_node("Wait", kind="action", params=[
-    Param("seconds", "number", required=True, minimum=0, doc="runner time to wait")])
+    Param("seconds", "number", required=True, minimum=0, maximum=MAX_SECONDS, doc="runner time to wait")])
 class Wait(Leaf):
     """Running until `seconds` of runner time have passed, then success."""
 
@@ -347,13 +364,14 @@ class Wait(Leaf):
 
 
 @register_node("SetBlackboard", kind="action", params=[
-    Param("key", "string", required=True, ref=False, doc="the entry to write (`/key` for the root)"),
+    Param("key", "string", required=True, ref=False, names_entry="write",
+          doc="the entry to write (`/key` for the root)"),
     Param("value", "any", required=True, doc="the value (a \"{key}\" copies another entry)")])
 class SetBlackboard(Leaf):
     """Writes `value` to the entry `key`, then succeeds."""
 
     def update(self) -> Status:
-        self.args.scope.set(self.args.literal("key"), self.p("value"))
+        self.args.scope.set(self.args.literal("key"), self.p("value"), self.writer())
         return Status.SUCCESS
 
 
@@ -363,7 +381,7 @@ def _one_of_equals_exists(params: dict) -> list[str]:
 
 
 @register_node("CheckBlackboard", kind="condition", check=_one_of_equals_exists, params=[
-    Param("key", "string", required=True, ref=False, doc="the entry to check"),
+    Param("key", "string", required=True, ref=False, names_entry="read", doc="the entry to check"),
     Param("equals", "any", doc="succeed when the entry equals this"),
     Param("exists", "boolean", ref=False, doc="succeed when the entry exists (true) or not (false)")])
 class CheckBlackboard(Leaf):

@@ -10,7 +10,7 @@ import math
 from py_trees.common import Status
 
 from ..hri import CONFIRMED, EXPIRED, REFUSED, parse_action
-from ..registry import Param, register_node
+from ..registry import MAX_SECONDS, Param, register_node
 from .base import Leaf, NodeArgs, NodeFailure
 
 
@@ -36,7 +36,8 @@ def _check_action(params: dict) -> list[str]:
 @register_node("AskHuman", kind="action", check=_check_action, doc="Asks a person and is running until they answer: "
                "success on confirm, failure on refusal or timeout; a halt withdraws the request.", params=[
     Param("prompt", "string", required=True, doc="what the person is asked, as shown to them"),
-    Param("timeout", "number", default=60.0, minimum=0, doc="seconds of runner time to wait for an answer"),
+    Param("timeout", "number", default=60.0, minimum=0, maximum=MAX_SECONDS,
+          doc="seconds of runner time to wait for an answer"),
     Param("action", "string", doc="what is asked as VERB:OBJECT, for a simulated person: uncap:bottle_a, "
                                   "cap:glass, uncap:glass, take:glass; or only the VERB, with `object`"),
     Param("object", "string", doc="the OBJECT of `action` given apart (action: uncap, object: \"{bottle}\")"),

@@ -16,8 +16,10 @@ import time
 import yaml
 
 from bt_runtime.argtypes import parse_sets, positive_int, positive_number
+from bt_runtime.blackboard import Overrides
 from bt_runtime.errors import UserError
 from bt_runtime.fileio import write_atomic
+from bt_runtime.loader import check_entries
 from bt_runtime.treefile import read_tree
 
 OPTION_PREFIX = "option:"  # a sweep key naming a backend option rather than a blackboard entry
@@ -71,7 +73,7 @@ def parse_sweeps(items: list[str]) -> list[dict]:
 
 def settings(files: list[str], sets: dict, sweeps: list[dict], base_options: dict | None = None) -> list[tuple]:
     """(file, sweep, (doc, overrides, options)) for every file and sweep combination; a sweep's
-    `option:` values override `base_options`."""
+    `option:` values override `base_options`. A key or value the tree refuses is refused here, before any trial."""
     out = []
     for file in files:
         doc = read_tree(file)
@@ -79,7 +81,9 @@ def settings(files: list[str], sets: dict, sweeps: list[dict], base_options: dic
             print(f"warning: {file} has no 'expect:' section; each trial is judged by its root's result alone",
                   file=sys.stderr)
         for sweep in sweeps:
-            overrides = {**sets, **{k: v for k, v in sweep.items() if not k.startswith(OPTION_PREFIX)}}
+            entries = {k: v for k, v in sweep.items() if not k.startswith(OPTION_PREFIX)}
+            overrides = Overrides(sets).merged(entries, {k: f"--sweep {k}" for k in entries})
+            check_entries(doc, overrides)
             options = {**(base_options or {}),
                        **{k[len(OPTION_PREFIX):]: v for k, v in sweep.items() if k.startswith(OPTION_PREFIX)}}
             out.append((file, sweep, (doc, overrides, options)))

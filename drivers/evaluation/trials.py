@@ -18,6 +18,7 @@ import numpy as np
 from py_trees.common import Status
 
 from bt_runtime.backend import make_backend
+from bt_runtime.blackboard import Overrides
 from bt_runtime.context import Context
 from bt_runtime.loader import build_tree
 from bt_runtime.runner import Runner, tree_failure
@@ -151,7 +152,7 @@ def evaluate_all(settings: list[tuple], trials: int, seed: int = 0, progress=Non
     in one schedule, serially, in `workers` processes, or on the Ray cluster at `ray_address`
     (`workers.run_jobs`); the reports are the same wherever the trials ran. `progress(i, n, trial)` as
     trials finish; `run` is rate and time_limit."""
-    jobs = [{"doc": doc, "seed": seed + i, "overrides": dict(overrides or {}), "options": dict(options or {}),
+    jobs = [{"doc": doc, "seed": seed + i, "overrides": Overrides(overrides or {}), "options": dict(options or {}),
              **run} for doc, overrides, options in settings for i in range(trials)]
     results: list[TrialResult | None] = [None] * len(jobs)
     for done, (index, result) in enumerate(run_jobs(run_trial, jobs, workers, ray_address, crashed), 1):

@@ -106,25 +106,32 @@ def test_named_poses_in_rpy_degrees_are_the_quaternions_the_trees_used():
                            atol=1e-2)
 
 
+POSE_NAMES = """
+    poses:
+      up: {position: [0.1, 0.2, 0.3], rpy_deg: [180, 0, 0]}
+    blackboard: {where: up}
+    root:
+      Sequence:
+        children:
+          - StorePose: {pose: up, out: "{a}"}
+          - StorePose: {pose: "{where}", out: "{b}"}
+          - StorePose: {pose: {position: [0, 0, 0], orientation: [0, 0, 0, 1]}, out: "{c}"}
+          - SetBlackboard: {key: nowhere, value: upp}
+          - StorePose: {pose: "{nowhere}", out: "{d}"}
+"""
+
+
 def test_pose_parameters_take_names_literals_and_entries_holding_names(tmp_path):
-    tree = build(tmp_path, """
-        poses:
-          up: {position: [0.1, 0.2, 0.3], rpy_deg: [180, 0, 0]}
-        blackboard: {where: up}
-        root:
-          Sequence:
-            children:
-              - StorePose: {pose: up, out: "{a}"}
-              - StorePose: {pose: "{where}", out: "{b}"}
-              - StorePose: {pose: {position: [0, 0, 0], orientation: [0, 0, 0, 1]}, out: "{c}"}
-              - StorePose: {pose: "{nowhere}", out: "{d}"}
-        blackboard: {where: up, nowhere: upp}
-    """.replace("        blackboard: {where: up}\n", ""))
+    tree = build(tmp_path, POSE_NAMES)
     assert tick(tree) == Status.FAILURE
     board = tree.blackboard
     assert board.get("/a") == board.get("/b") == {"position": [0.1, 0.2, 0.3], "orientation": [1.0, 0.0, 0.0, 0.0]}
     assert board.get("/c") == {"position": [0, 0, 0], "orientation": [0, 0, 0, 1]}
-    assert "'upp' is not a pose name (did you mean 'up'?)" in tree.root.children[3].feedback_message
+    assert "'upp' is not a pose name (did you mean 'up'?)" in tree.root.children[4].feedback_message
+    # the same name as a default, known before the run: refused when the file is read
+    [problem] = problems(tmp_path, POSE_NAMES.replace("{where: up}", "{where: upp}"))
+    assert problem.endswith("11:9: StorePose: 'upp' is not a pose name (did you mean 'up'?), read from {where} "
+                            f"(the tree's blackboard default at {tmp_path / 'tree.yaml'}:6:14)")
 
 
 def test_bad_poses_are_reported_with_their_place(tmp_path):
@@ -158,10 +165,20 @@ def test_a_port_value_outside_its_choices_is_an_error_naming_file_subtree_port_a
     [problem] = problems(tmp_path, CHOICES.replace("VIEW", "drink"))
     assert problem == (f"{tmp_path / 'tree.yaml'}:5:35: SubTree 'LOOK': port 'view' must be one of 'cubes', "
                        "'drinks', 'table', got 'drink' (did you mean 'drinks'?)")
-    tree = build(tmp_path, CHOICES.replace("VIEW", '"{v}"'))  # from the blackboard: checked when it starts
+    # from a default, known before the run: refused when the file is read, naming where the value came from
+    [problem] = problems(tmp_path, CHOICES.replace("VIEW", '"{v}"'))
+    assert problem == (f"{tmp_path / 'tree.yaml'}:5:8: SubTree 'LOOK': port 'view' must be one of 'cubes', 'drinks', "
+                       "'table', got 'drink' (did you mean 'drinks'?), read from {view} = /v (the tree's blackboard "
+                       f"default at {tmp_path / 'tree.yaml'}:4:14)")
+    # written by a node at run time: checked when the instance starts
+    tree = build(tmp_path, CHOICES.replace("{v: drink}", "{v: cubes}").replace(
+        "root: {SubTree: {ref: LOOK, view: VIEW}}",
+        'root: {Sequence: {children: [{SetBlackboard: {key: v, value: drink}}, {SubTree: {ref: LOOK, view: "{v}"}}]}}'))
     assert tick(tree) == Status.FAILURE
-    assert tree.root.feedback_message.endswith(
-        "SubTree 'LOOK': port 'view' must be one of 'cubes', 'drinks', 'table', got 'drink' (did you mean 'drinks'?)")
+    assert tree.root.children[1].feedback_message.endswith(
+        "SubTree 'LOOK': port 'view' must be one of 'cubes', 'drinks', 'table', got 'drink' (did you mean 'drinks'?), "
+        "read from {view} = /v (written by SetBlackboard 'SetBlackboard' at "
+        f"{tmp_path / 'tree.yaml'}:5:31)")
     assert "default of port 'view'" in problems(tmp_path, CHOICES.replace("VIEW", "cubes").replace("{required: true,", "{default: tabel,"))[0]
 
 
