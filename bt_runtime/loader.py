@@ -132,67 +132,86 @@ class _Entries:
 
     def check(self, board: Blackboard, root: py_trees.behaviour.Behaviour) -> list[str]:
         """What the initial entries give the parameters and subtree ports that read them before any node
-        has written them, checked as a node checks what it reads; and every number in them, finite.
-        The tree is walked as it would start: a subtree instance sets its ports (on a copy of the board)
-        before its nodes read them, and a Switch whose value is known runs only the case it routes to."""
-        problems: list[str] = []
-        reported: set[str] = set()
-        scratch, dynamic = board.copy(), set(self.written)
+        has written them, checked as a node checks what it reads (`_Start`); and every number in them,
+        finite (an entry a reported problem names is not reported again)."""
+        start = _Start(board, self.written, self.args_of)
+        start.walk(root)
+        for key, value in board.items():
+            bad = non_finite(value)
+            if bad is not None and key not in start.reported:
+                at = f" at {bad[0]}" if bad[0] else ""
+                start.problems.append(f"{self.where.get(key, key)}: blackboard entry '{key[1:]}' holds {bad[1]}{at}: "
+                                      "numbers must be finite")
+        return start.problems
 
-        def known(value, scope: Scope) -> bool:
-            return all(scope.key(r.name) not in dynamic and scope.exists(r.name) for r in value.refs())
 
-        def report(message: str, value, scope: Scope) -> None:
-            problems.append(f"{message}, read from {origin_of(value, scope)}")
-            reported.update(scope.key(r.name) for r in value.refs())
+class _Start:
+    """A walk of a built tree as it would start, on a copy of its board: a subtree instance sets its ports
+    before its nodes read them, and a Switch whose value is known runs only the case it routes to. Entries
+    a node writes (`dynamic`) are not known before the run, nor what is read from them."""
 
+    def __init__(self, board: Blackboard, written: set[str], args_of: dict):
+        self.board, self.dynamic, self.args_of = board.copy(), set(written), args_of
+        self.problems: list[str] = []
+        self.reported: set[str] = set()  # the keys the problems name
+
+    def known(self, value, scope: Scope) -> bool:
+        return all(scope.key(r.name) not in self.dynamic and scope.exists(r.name) for r in value.refs())
+
+    def report(self, message: str, value, scope: Scope) -> None:
+        self.problems.append(f"{message}, read from {origin_of(value, scope)}")
+        self.reported.update(scope.key(r.name) for r in value.refs())
+
+    def walk(self, root: py_trees.behaviour.Behaviour) -> None:
         stack = [root]
         while stack:
             node = stack.pop()
-            children = list(node.children)
             args = self.args_of.get(node)
-            if args is None:
-                stack.extend(reversed(children))
-                continue
-            scope = args.scope.on(scratch)
-            if isinstance(node, SubTreeInstance):
-                outer = args.outer_scope.on(scratch)
-                for port, (value, _) in node.initial_ports.items():
-                    try:
-                        if known(value, outer):
-                            scratch.set(scope.key(port), *node.port_value(port, outer))
-                            continue
-                    except MissingEntry:
-                        pass  # `{cfg.x}` without an x: the SubTree fails when it starts, naming it
-                    dynamic.add(scope.key(port))
-                for port in node.choices:
-                    ref = Ref(port, ())
-                    problem = known(ref, scope) and node.port_problem(port, scope)
-                    if problem:
-                        report(problem, ref, scope)
-            for param, value in _inputs(args):
-                if not known(value, scope):
-                    continue
+            children = list(node.children)
+            if args is not None:
+                children = self.visit(node, args, args.scope.on(self.board), children)
+            stack.extend(reversed(children))
+
+    def visit(self, node, args: NodeArgs, scope: Scope, children: list) -> list:
+        """Check what the node reads; the children that would run."""
+        if isinstance(node, SubTreeInstance) and not self.start(node, scope, args.outer_scope.on(self.board)):
+            return []  # the instance fails when it starts: its nodes never run
+        for param, value in _inputs(args):
+            if self.known(value, scope):
                 try:
                     problem = value_problem(param, value.get(scope))
                 except MissingEntry as exc:
                     problem = str(exc)
                 if problem:
-                    report(f"{args.location}: {args.spec.type}: {problem}", value, scope)
-            if isinstance(node, Switch) and known(args.params["variable"], scope):
-                try:
-                    routed = node.cases.get(case_text(args.params["variable"].get(scope)), node.default)
-                    children = [routed] if routed is not None else []
-                except MissingEntry:
-                    pass
-            stack.extend(reversed(children))
-        for key, value in board.items():
-            bad = non_finite(value)
-            if bad is not None and key not in reported:
-                at = f" at {bad[0]}" if bad[0] else ""
-                problems.append(f"{self.where.get(key, key)}: blackboard entry '{key[1:]}' holds {bad[1]}{at}: "
-                                "numbers must be finite")
-        return problems
+                    self.report(f"{args.location}: {args.spec.type}: {problem}", value, scope)
+        variable = args.params.get("variable")
+        if isinstance(node, Switch) and self.known(variable, scope):
+            try:
+                routed = node.cases.get(case_text(variable.get(scope)), node.default)
+            except MissingEntry:
+                return children
+            return [routed] if routed is not None else []
+        return children
+
+    def start(self, instance: SubTreeInstance, scope: Scope, outer: Scope) -> bool:
+        """Set the instance's ports as it sets them when it starts; False when it would fail then."""
+        for port, (value, _) in instance.initial_ports.items():
+            try:
+                if self.known(value, outer):
+                    self.board.set(scope.key(port), *instance.port_value(port, outer))
+                    continue
+            except MissingEntry as exc:  # `{cfg.x}` without an x
+                self.report(f"{instance.args.location}: SubTree '{instance.args.params['ref'].value}': port "
+                            f"'{port}': {exc}", value, outer)
+                return False
+            self.dynamic.add(scope.key(port))
+        for port in instance.choices:
+            ref = Ref(port, ())
+            problem = self.known(ref, scope) and instance.port_problem(port, scope)
+            if problem:
+                self.report(problem, ref, scope)
+                return False
+        return True
 
 
 class _Builder:

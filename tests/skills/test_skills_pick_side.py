@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bt_runtime import Runner, load_tree
+from bt_runtime import load_tree
 from bt_runtime.cli import main
+from bt_runtime.errors import TreeError
 from bt_runtime.poses import side_grasp
 from drivers.robot import Limits
 from skills.library import SkillLibrary
@@ -130,8 +131,8 @@ def test_a_misspelt_pick_method_in_a_tree_file_is_invalid(tmp_path, capsys):
 
 
 def test_a_misspelt_pick_method_on_the_blackboard_fails_before_anything_moves(tmp_path):
-    tree = load_tree(_take_side_tree(tmp_path, '"{how}"'))
-    result = Runner(tree, rate=50, time_limit=5).run()
-    assert result.status.name == "FAILURE" and result.ticks == 1
-    assert "must be one of 'straight', 'dmp', 'gmm', 'bc', got 'dpm'" in tree.root.feedback_message
-    assert all(node.status.name == "INVALID" for node in tree.root.children[0].iterate())
+    with pytest.raises(TreeError) as refused:  # a default, known before the run: refused when the file is read
+        load_tree(_take_side_tree(tmp_path, '"{how}"'))
+    assert [p.split(": ", 1)[1] for p in refused.value.problems] == [
+        "SubTree 'TAKE_SIDE': port 'method' must be one of 'straight', 'dmp', 'gmm', 'bc', got 'dpm' (did you mean "
+        f"'dmp'?), read from {{method}} = /how (the tree's blackboard default at {tmp_path / 'take.yaml'}:4:14)"]
