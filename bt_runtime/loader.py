@@ -30,7 +30,7 @@ from .blackboard import (
 from .context import Context
 from .errors import TreeError
 from .nodes.base import NodeArgs
-from .nodes.core import SubTreeInstance, Switch
+from .nodes.core import ForEach, SubTreeInstance, Switch
 from .poses import PoseValue, resolve
 from .registry import CHILD_TYPES, REGISTRY, Registry, did_you_mean
 from .treefile import SUBTREE_TYPE, NodeDecl, TreeDoc, read_tree
@@ -87,7 +87,7 @@ class _Entries:
 
     def __init__(self, doc: TreeDoc, args_of: dict[py_trees.behaviour.Behaviour, NodeArgs]):
         self.args_of = args_of
-        self.written: set[str] = set()
+        self.writers: dict[str, list[py_trees.behaviour.Behaviour]] = {}  # key -> the nodes that write it
         self.where: dict[str, str] = {}  # initial entry -> where it was given (FILE:LINE:COLUMN, "--set t")
         named = {absolute(k) for k in doc.blackboard}
         for node, args in args_of.items():
@@ -97,7 +97,8 @@ class _Entries:
                 keys = ([args.scope.key(literal)] if isinstance(literal, str) else []) if param.names_entry else [
                     args.scope.key(ref.name) for ref in value.refs()]
                 if param.direction == "out" or param.names_entry == "write":
-                    self.written.update(keys)
+                    for key in keys:
+                        self.writers.setdefault(key, []).append(node)
                 named.update(keys)
             if isinstance(node, SubTreeInstance):  # its bound ports, and what its other ports read outside
                 named.update(args.scope.bindings.values())
@@ -134,7 +135,7 @@ class _Entries:
         """What the initial entries give the parameters and subtree ports that read them before any node
         has written them, checked as a node checks what it reads (`_Start`); and every number in them,
         finite (an entry a reported problem names is not reported again)."""
-        start = _Start(board, self.written, self.args_of)
+        start = _Start(board, self.writers, self.args_of)
         start.walk(root)
         for key, value in board.items():
             bad = non_finite(value)
@@ -147,25 +148,37 @@ class _Entries:
 
 class _Start:
     """A walk of a built tree as it would start, on a copy of its board: a subtree instance sets its ports
-    before its nodes read them, and a Switch whose value is known runs only the case it routes to. Entries
-    a node writes (`dynamic`) are not known before the run, nor what is read from them."""
+    before its nodes read them, a ForEach runs its child once per item, a Switch whose value is known runs
+    only the case it routes to. An entry a node writes is not known before the run (`dynamic`), nor what
+    is read from it, but for a ForEach's item while it walks its child, when only ForEach nodes write it
+    (one writes its `as` only while its own child runs)."""
 
-    def __init__(self, board: Blackboard, written: set[str], args_of: dict):
-        self.board, self.dynamic, self.args_of = board.copy(), set(written), args_of
+    def __init__(self, board: Blackboard, writers: dict[str, list[py_trees.behaviour.Behaviour]], args_of: dict):
+        self.board, self.writers, self.args_of = board.copy(), writers, args_of
+        self.dynamic = set(writers)
+        self.derived: dict[str, set[str]] = {}  # a port set from other entries -> their keys
         self.problems: list[str] = []
-        self.reported: set[str] = set()  # the keys the problems name
+        self.reported: set[str] = set()  # the keys the problems name, and those their values came from
 
     def known(self, value, scope: Scope) -> bool:
         return all(scope.key(r.name) not in self.dynamic and scope.exists(r.name) for r in value.refs())
 
     def report(self, message: str, value, scope: Scope) -> None:
         self.problems.append(f"{message}, read from {origin_of(value, scope)}")
-        self.reported.update(scope.key(r.name) for r in value.refs())
+        keys = [scope.key(r.name) for r in value.refs()]
+        while keys:
+            key = keys.pop()
+            if key not in self.reported:
+                self.reported.add(key)
+                keys += self.derived.get(key, ())
 
     def walk(self, root: py_trees.behaviour.Behaviour) -> None:
-        stack = [root]
+        stack: list = [root]  # nodes to visit, and steps (callables) between them
         while stack:
             node = stack.pop()
+            if not isinstance(node, py_trees.behaviour.Behaviour):
+                node()
+                continue
             args = self.args_of.get(node)
             children = list(node.children)
             if args is not None:
@@ -173,7 +186,7 @@ class _Start:
             stack.extend(reversed(children))
 
     def visit(self, node, args: NodeArgs, scope: Scope, children: list) -> list:
-        """Check what the node reads; the children that would run."""
+        """Check what the node reads; what runs below it: children, and steps between them."""
         if isinstance(node, SubTreeInstance) and not self.start(node, scope, args.outer_scope.on(self.board)):
             return []  # the instance fails when it starts: its nodes never run
         for param, value in _inputs(args):
@@ -184,27 +197,39 @@ class _Start:
                     problem = str(exc)
                 if problem:
                     self.report(f"{args.location}: {args.spec.type}: {problem}", value, scope)
-        variable = args.params.get("variable")
-        if isinstance(node, Switch) and self.known(variable, scope):
-            try:
-                routed = node.cases.get(case_text(variable.get(scope)), node.default)
-            except MissingEntry:
-                return children
-            return [routed] if routed is not None else []
+        try:
+            if isinstance(node, Switch) and self.known(args.params["variable"], scope):
+                routed = node.cases.get(case_text(args.params["variable"].get(scope)), node.default)
+                return [routed] if routed is not None else []
+            if isinstance(node, ForEach) and self.known(args.params["items"], scope):
+                return self.items(node, scope, args.params["items"].get(scope), children)
+        except MissingEntry:
+            pass
         return children
+
+    def items(self, node: ForEach, scope: Scope, items: Any, children: list) -> list:
+        key = scope.key(node.args.literal("as"))
+        if not isinstance(items, list) or not all(isinstance(w, ForEach) for w in self.writers[key]):
+            return children  # not a list: the ForEach fails (reported above); `as` written by other nodes too
+        self.dynamic.discard(key)
+        steps = [step for i, item in enumerate(items) for step in (lambda i=i, item=item: node.put(scope, i, item),
+                                                                   *children)]
+        return [*steps, lambda: self.dynamic.add(key)]
 
     def start(self, instance: SubTreeInstance, scope: Scope, outer: Scope) -> bool:
         """Set the instance's ports as it sets them when it starts; False when it would fail then."""
         for port, (value, _) in instance.initial_ports.items():
+            key = scope.key(port)
             try:
                 if self.known(value, outer):
-                    self.board.set(scope.key(port), *instance.port_value(port, outer))
+                    self.board.set(key, *instance.port_value(port, outer))
+                    self.derived[key] = {outer.key(r.name) for r in value.refs()}
                     continue
             except MissingEntry as exc:  # `{cfg.x}` without an x
                 self.report(f"{instance.args.location}: SubTree '{instance.args.params['ref'].value}': port "
                             f"'{port}': {exc}", value, outer)
                 return False
-            self.dynamic.add(scope.key(port))
+            self.dynamic.add(key)
         for port in instance.choices:
             ref = Ref(port, ())
             problem = self.known(ref, scope) and instance.port_problem(port, scope)

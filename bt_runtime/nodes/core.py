@@ -246,18 +246,18 @@ class ForEach(NodeMixin, py_trees.decorators.Decorator):
         self.index = 0
 
     def initialise(self) -> None:
-        items = self.p("items")
-        if not isinstance(items, (list, tuple)):
-            raise NodeFailure(f"'items' must be a list, got {type(items).__name__}")
-        self.items, self.index = list(items), 0
-        compiled = self.args.params["items"]
-        self.source = origin_of(compiled, self.args.scope) if compiled.refs() else "its items"
+        self.items, self.index = list(self.p("items")), 0  # a list: p() checks it
         if self.items:
             self._select()
 
+    def put(self, scope: Scope, index: int, item: Any) -> None:
+        """Set `{as}` in `scope` to item `index` (from 0), its source this node and where the items came from."""
+        items = self.args.params["items"]
+        of = origin_of(items, scope) if items.refs() else "its items"
+        scope.set(self.args.literal("as"), item, f"{self.writer()}, item {index + 1} of {of}")
+
     def _select(self) -> None:
-        self.args.scope.set(self.args.literal("as"), self.items[self.index],
-                            f"{self.writer()}, item {self.index + 1} of {self.source}")
+        self.put(self.args.scope, self.index, self.items[self.index])
         self.feedback_message = f"item {self.index + 1} of {len(self.items)}"
 
     def tick(self):
