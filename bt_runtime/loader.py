@@ -125,7 +125,7 @@ class _Entries:
             sources[absolute(key)] = f"set by {origin}"
             if absolute(key) not in self.tree_keys and key not in optional:
                 names = sorted(k[1:] for k in self.tree_keys)
-                problems.append(f"{origin}: the tree has no blackboard entry '{key}'{did_you_mean(key, names)}")
+                problems.append(f"{origin}: {doc.path} has no blackboard entry '{key}'{did_you_mean(key, names)}")
         for key, value in {**doc.blackboard, **overrides}.items():
             if absolute(key) in self.tree_keys or key not in optional:
                 board.set(absolute(key), value, sources.get(absolute(key), ""))
@@ -288,7 +288,7 @@ class _Builder:
                 initial[port.name] = (value, f"passed to port '{port.name}' of SubTree '{definition.name}' at {decl.mark}")
             elif port.default is not None:
                 initial[port.name] = (compile_value(port.default), f"the default of port '{port.name}' of subtree "
-                                                                   f"'{definition.name}' at {definition.mark}")
+                                                                   f"'{definition.name}' at {port.mark}")
         inner = outer.child(prefix, bindings)
         choices = {port.name: port.choices for port in definition.ports.values() if port.choices}
         child = self.node(definition.root, inner)

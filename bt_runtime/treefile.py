@@ -56,6 +56,7 @@ class Port:
     default: Any = None
     doc: str = ""
     choices: tuple = ()
+    mark: str = ""  # FILE:LINE:COLUMN of the default
 
 
 @dataclass
@@ -348,7 +349,7 @@ class _Reader:
                 self._err(marks.key(spec, "default"), f"port '{port_name}' is required and cannot have a default")
             choices = self._choices(name, str(port_name), spec, marks)
             ports[str(port_name)] = Port(str(port_name), required is True, spec.get("default"), str(spec.get("doc", "")),
-                                         choices)
+                                         choices, str(marks.value(spec, "default")))
         return ports
 
     def _choices(self, subtree: str, port: str, spec: dict, marks: Marks) -> tuple:
