@@ -79,10 +79,10 @@ def test_stopping_at_rest_holds_the_arm(sim):
     assert again.status == "done"
 
 
-@pytest.mark.parametrize("move, message", [
-    ("speed: 0.0000001", "would last"),  # A23: froze the runner in planning past Timeout and --time-limit
-    ("speed: 0, acc: 0", "must be a positive number")])  # A24: 0 meant "the robot's full limit"
-def test_a_tree_asking_for_an_absurd_move_fails_at_once(tmp_path, capsys, move, message):
+@pytest.mark.parametrize("move, status, message", [
+    ("speed: 0.0000001", 1, "would last"),  # A23: froze the runner in planning past Timeout and --time-limit
+    ("speed: 0, acc: 0", 2, "'acc' must be more than 0")])  # A24: 0 meant "the robot's full limit"; now refused as written
+def test_a_tree_asking_for_an_absurd_move_fails_at_once(tmp_path, capsys, move, status, message):
     from bt_runtime.cli import main
 
     tree = tmp_path / "slow.yaml"
@@ -90,7 +90,8 @@ def test_a_tree_asking_for_an_absurd_move_fails_at_once(tmp_path, capsys, move, 
                     f"[0.45, 0.05, 0.25], orientation: [1, 0, 0, 0]}}, {move}}}\n")
     log = tmp_path / "run.jsonl"
     started = time.perf_counter()
-    assert main(["run", str(tree), "--time-limit", "10", "--log", str(log)]) == 1
+    assert main(["run", str(tree), "--time-limit", "10", "--log", str(log)]) == status
     assert time.perf_counter() - started < 30  # most of it MuJoCo's start
-    assert message in log.read_text()
-    assert "Traceback" not in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert message in (log.read_text() if status == 1 else err)
+    assert "Traceback" not in err
