@@ -36,6 +36,11 @@ from .registry import CHILD_TYPES, REGISTRY, Registry, did_you_mean
 from .treefile import SUBTREE_TYPE, NodeDecl, TreeDoc, read_tree
 from .validate import case_text, non_finite, value_problem
 
+# Nodes the check before the run visits at most: a ForEach's child is walked once per item only while the
+# walk is below this (a list of a million items, or nested ForEach over long lists, would take minutes);
+# past it, what the items give is checked when it is read, as for an entry a node writes.
+WALK_BUDGET = 50_000
+
 
 def load_tree(path: str | Path, blackboard: Blackboard | dict[str, Any] | None = None,
               context: Context | None = None, registry: Registry = REGISTRY) -> py_trees.trees.BehaviourTree:
@@ -93,9 +98,10 @@ class _Entries:
         for node, args in args_of.items():
             for name, value in args.params.items():
                 param = args.spec.params[name]
-                literal = value.value if isinstance(value, Literal) else None
-                keys = ([args.scope.key(literal)] if isinstance(literal, str) else []) if param.names_entry else [
-                    args.scope.key(ref.name) for ref in value.refs()]
+                if param.names_entry:  # a plain name (given: a string, checked when the file was read)
+                    keys = [args.scope.key(value.value)] if isinstance(getattr(value, "value", None), str) else []
+                else:
+                    keys = [args.scope.key(ref.name) for ref in value.refs()]
                 if param.direction == "out" or param.names_entry == "write":
                     for key in keys:
                         self.writers.setdefault(key, []).append(node)
@@ -143,7 +149,7 @@ class _Entries:
                 at = f" at {bad[0]}" if bad[0] else ""
                 start.problems.append(f"{self.where.get(key, key)}: blackboard entry '{key[1:]}' holds {bad[1]}{at}: "
                                       "numbers must be finite")
-        return start.problems
+        return list(dict.fromkeys(start.problems))  # a ForEach walks the same nodes once per item
 
 
 class _Start:
@@ -159,6 +165,7 @@ class _Start:
         self.derived: dict[str, set[str]] = {}  # a port set from other entries -> their keys
         self.problems: list[str] = []
         self.reported: set[str] = set()  # the keys the problems name, and those their values came from
+        self.visits = 0
 
     def known(self, value, scope: Scope) -> bool:
         return all(scope.key(r.name) not in self.dynamic and scope.exists(r.name) for r in value.refs())
@@ -179,6 +186,7 @@ class _Start:
             if not isinstance(node, py_trees.behaviour.Behaviour):
                 node()
                 continue
+            self.visits += 1
             args = self.args_of.get(node)
             children = list(node.children)
             if args is not None:
@@ -209,11 +217,13 @@ class _Start:
 
     def items(self, node: ForEach, scope: Scope, items: Any, children: list) -> list:
         key = scope.key(node.args.literal("as"))
-        if not isinstance(items, list) or not all(isinstance(w, ForEach) for w in self.writers[key]):
+        if (not isinstance(items, list) or not all(isinstance(w, ForEach) for w in self.writers[key])
+                or self.visits + len(items) * len(list(node.iterate())) > WALK_BUDGET):
             return children  # not a list: the ForEach fails (reported above); `as` written by other nodes too
         self.dynamic.discard(key)
-        steps = [step for i, item in enumerate(items) for step in (lambda i=i, item=item: node.put(scope, i, item),
-                                                                   *children)]
+        steps: list = []
+        for i, item in enumerate(items):
+            steps += [lambda i=i, item=item: node.put(scope, i, item), *children]
         return [*steps, lambda: self.dynamic.add(key)]
 
     def start(self, instance: SubTreeInstance, scope: Scope, outer: Scope) -> bool:
@@ -243,7 +253,7 @@ class _Builder:
     def __init__(self, doc: TreeDoc, context: Context):
         self.doc = doc
         self.context = context
-        self.count = count(1)
+        self.instances = count(1)
         self.poses = {name: pose.value for name, pose in doc.poses.items()}
         self.args_of: dict[py_trees.behaviour.Behaviour, NodeArgs] = {}  # of every node built
 
@@ -276,7 +286,7 @@ class _Builder:
         """An instance: its own key prefix; ports bound to `{outer}` entries alias them, others are set
         when the instance starts (literal arguments, references with a path, defaults)."""
         definition = self.doc.subtrees[decl.params["ref"]]
-        prefix = f"{outer.prefix}{definition.name}#{next(self.count)}/"
+        prefix = f"{outer.prefix}{definition.name}#{next(self.instances)}/"
         bindings: dict[str, str] = {}
         initial: dict[str, tuple[Any, str]] = {}
         for port in definition.ports.values():
@@ -290,8 +300,8 @@ class _Builder:
                 initial[port.name] = (compile_value(port.default), f"the default of port '{port.name}' of subtree "
                                                                    f"'{definition.name}' at {port.mark}")
         inner = outer.child(prefix, bindings)
-        choices = {port.name: port.choices for port in definition.ports.values() if port.choices}
         child = self.node(definition.root, inner)
+        choices = {port.name: port.choices for port in definition.ports.values() if port.choices}
         instance = SubTreeInstance(self.args(decl, inner, [child], outer), child, initial, choices)
         self.args_of[instance] = instance.args
         return instance

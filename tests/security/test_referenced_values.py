@@ -207,3 +207,24 @@ def test_non_finite_numbers_inside_lists_are_refused_written_or_referenced(tmp_p
     err = refused(capsys, "run", tree, "--robot", "none", "--set", "lift=.inf")
     assert err == (f"{tree}:4:8: MoveTo: 'offset' must hold finite numbers only, got inf at [2], read from {{lift}} "
                    "(set by --set lift)\n")
+
+
+def test_the_check_before_the_run_is_bounded_however_long_the_lists(tmp_path):
+    """A ForEach's child is followed item by item up to loader.WALK_BUDGET nodes: nested ForEach over two
+    --set lists of 100 000 items is checked in well under a second, what lies past the budget when read."""
+    import time
+
+    tree = read_tree(write(tmp_path, """version: 1
+name: big
+blackboard: {outer: [1], inner: [0.1]}
+root:
+  ForEach:
+    items: "{outer}"
+    as: o
+    child: {ForEach: {items: "{inner}", as: i, child: {Wait: {seconds: "{i}"}}}}
+"""))
+    started = time.perf_counter()
+    check_entries(tree, Overrides({"outer": list(range(100_000)), "inner": [0.1] * 100_000 + [-1]}))
+    assert time.perf_counter() - started < 2.0
+    with pytest.raises(TreeError, match=r"got -1, read from \{i\} \(written by ForEach .* item 11 of \{inner\}"):
+        check_entries(tree, Overrides({"outer": [1, 2], "inner": [0.1] * 10 + [-1]}))
