@@ -228,3 +228,10 @@ root:
     assert time.perf_counter() - started < 2.0
     with pytest.raises(TreeError, match=r"got -1, read from \{i\} \(written by ForEach .* item 11 of \{inner\}"):
         check_entries(tree, Overrides({"outer": [1, 2], "inner": [0.1] * 10 + [-1]}))
+
+
+@pytest.mark.parametrize("value", ["[" * 100_000, "1" + "0" * 5000])
+def test_a_set_value_too_deep_or_too_long_for_python_is_one_message(tmp_path, capsys, value):
+    """yaml.safe_load raised RecursionError or ValueError (an integer of over 4300 digits): a traceback."""
+    err = refused(capsys, "run", write(tmp_path, WAIT), "--robot", "none", "--set", f"secs={value}")
+    assert err.startswith("error: --set 'secs=") and err.endswith("...: the value is too large or too deeply nested\n")
