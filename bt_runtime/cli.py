@@ -25,6 +25,7 @@ from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
 from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, NodeCrashed, TreeError, UserError
+from .fileio import check_writable
 from .loader import build_tree, check_entries
 from .recorder import FlightRecorder, node_table
 from .registry import REGISTRY
@@ -42,8 +43,12 @@ def _check_log(path: str) -> None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--log {path}: cannot create its folder: {exc.strerror or exc}") from None
-    if Path(path).is_dir() or not os.access(Path(path).parent, os.W_OK):
-        raise UserError(f"--log {path}: not a writable file path")
+    try:
+        check_writable(path)   # a link, a folder, a device or a FIFO there is refused (as --record's)
+    except OSError as exc:
+        raise UserError(f"--log {printable(path)}: {exc.strerror or exc}") from None
+    if not os.access(Path(path).parent, os.W_OK):
+        raise UserError(f"--log {printable(path)}: not a writable file path")
 
 
 def _read(args, path: str):
@@ -106,6 +111,8 @@ def cmd_run(args) -> int:
     doc = _read(args, args.file)
     overrides = parse_sets(args.set)
     check_entries(doc, overrides)  # a --set key the tree lacks, a value its parameters refuse: before the backend
+    if args.groot2 is None and args.groot2_listen is not None:
+        raise UserError("--groot2-listen: only with --groot2 PORT")
     if args.log:
         _check_log(args.log)
     if args.record:
@@ -134,11 +141,12 @@ def cmd_run(args) -> int:
             print(f"publishing {tree.name}'s status on the bus: watch it with `bt-runtime monitor`, or "
                   "`bt-runtime view --port 8080` and open http://127.0.0.1:8080/", file=sys.stderr)
         if args.groot2 is not None:
-            from .groot2 import Groot2Publisher  # ZeroMQ only when asked for
+            from .groot2 import LOOPBACK, Groot2Publisher  # its wire protocol only when asked for
 
-            observers.append(Groot2Publisher(tree, args.groot2, args.groot2_listen))
-            print(f"serving {tree.name} to Groot2 on port {args.groot2}: in Groot2's Monitor, connect to "
-                  f"this machine, port {args.groot2}", file=sys.stderr)
+            host = args.groot2_listen or LOOPBACK
+            observers.append(Groot2Publisher(tree, args.groot2, host))
+            print(f"serving {printable(tree.name)} to Groot2 on {host} port {args.groot2}: in Groot2's Monitor, "
+                  "connect to that address and port", file=sys.stderr)
         try:
             result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
         except (UserError, KeyboardInterrupt):
@@ -154,7 +162,7 @@ def cmd_run(args) -> int:
         print(f"  failed at {printable(tree_failure(tree.root))}", file=sys.stderr)
     for path, what in ((args.log, "flight log"), (args.record, "recording (Foxglove opens it)")):
         if path:
-            print(f"{what}: {path}  (bt-runtime replay {path})", file=sys.stderr)
+            print(f"{what}: {printable(path)}  (bt-runtime replay {printable(path)})", file=sys.stderr)
     return result.exit_code
 
 
@@ -258,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
     p.add_argument("--groot2", type=port_number, nargs="?", const=1667, metavar="PORT",
                    help="serve the running tree to Groot2's monitor on PORT and PORT+1 (default 1667) of 127.0.0.1")
-    p.add_argument("--groot2-listen", default="127.0.0.1", metavar="ADDRESS",
+    p.add_argument("--groot2-listen", metavar="ADDRESS",
                    help="serve Groot2 on ADDRESS instead (0.0.0.0: every interface): every host that reaches it "
                         "reads the tree and every blackboard entry, with no authentication")
     p.add_argument("--realtime", action="store_true",
