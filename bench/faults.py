@@ -222,13 +222,15 @@ def outcome(run: subprocess.Popen, log: Path, timeout: float = 30.0) -> dict:
             "end": bool(records) and records[-1].get("ev") == "end", "stderr": err}
 
 
-def log_failure_after(cell: Cell, t0: float, timeout: float = 10.0) -> float | None:
-    """Seconds from `t0` until the flight log shows a node failing (the tree's reaction)."""
+def log_failure_after(log: Path, run: subprocess.Popen, t0: float, timeout: float = 10.0,
+                      clock: Callable[[], float] = time.time) -> float | None:
+    """Seconds from `t0` (on `clock`) until the flight log `log` of the runner `run` shows a node failing
+    (the tree's reaction); None when the runner ended first or it did not within `timeout`."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if cell.log.exists() and '"to":"FAILURE"' in cell.log.read_text():
-            return time.time() - t0
-        if cell.run.poll() is not None:
+        if log.exists() and '"to":"FAILURE"' in log.read_text():
+            return clock() - t0
+        if run.poll() is not None:
             return None
         time.sleep(0.002)
     return None
@@ -253,7 +255,7 @@ def link_cut(cell: Cell) -> dict:
     cell.wait_moving()
     t0 = time.time()
     proxy.cut()
-    react = log_failure_after(cell, t0)  # first: it times what it sees when it looks (at_rest_after waits 0.3 s more)
+    react = log_failure_after(cell.log, cell.run, t0)  # first: it times what it sees when it looks (at_rest_after waits 0.3 s more)
     return {"rest": cell.at_rest_after(t0), "react": react, **cell.finish()}
 
 
@@ -263,7 +265,7 @@ def _signal_driver(sig: int) -> Callable[[Cell], dict]:
         cell.wait_moving()
         t0 = time.time()
         cell.driver.send_signal(sig)
-        react = log_failure_after(cell, t0)
+        react = log_failure_after(cell.log, cell.run, t0)
         return {"rest": None, "react": react, **cell.finish()}
     return fault
 
@@ -416,20 +418,29 @@ def row(name: str, how: str, got: dict) -> str:
     return f"| {name} | {how} | {arm} | {reports.replace('|', '/')} | {got['code']} | {end} |"
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def matrix_main(doc: str, faults: dict, measure: Callable[[str], dict], row: Callable[[str, str, dict], str],
+                header: str, markers: tuple[str, str]) -> int:
+    """A fault matrix's command line: each fault measured (or those of --only), its row printed, and with
+    --out the table (`header`, then the rows) written between `markers` of a markdown file."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--out", help="write the table into this markdown file (between its markers)")
-    parser.add_argument("--only", nargs="*", choices=sorted(FAULTS), help="these faults only")
+    parser.add_argument("--only", nargs="*", choices=sorted(faults), help="these faults only")
     args = parser.parse_args()
     rows = []
-    for name in args.only or FAULTS:
-        rows.append(row(name, FAULTS[name][0], measure(name)))
+    for name in args.only or faults:
+        rows.append(row(name, faults[name][0], measure(name)))
         print(rows[-1], flush=True)
-    table = "\n".join(["| fault | injected | arm at rest after | the tree reports | exit | `end` record |",
-                       "| --- | --- | --- | --- | --- | --- |", *rows])
+    columns = header.count("|") - 1
+    table = "\n".join([header, "|" + " --- |" * columns, *rows])
     if args.out:
-        write_block(Path(args.out), "<!-- faults table: bench/faults.py -->", "<!-- end of the faults table -->", table)
+        write_block(Path(args.out), *markers, table)
     return 0
+
+
+def main() -> int:
+    return matrix_main(__doc__, FAULTS, measure, row,
+                       "| fault | injected | arm at rest after | the tree reports | exit | `end` record |",
+                       ("<!-- faults table: bench/faults.py -->", "<!-- end of the faults table -->"))
 
 
 def write_block(path: Path, start: str, stop: str, text: str) -> None:

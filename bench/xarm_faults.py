@@ -13,7 +13,6 @@ of the simulated arm following it, averaged over five 10 ms control periods
 
 from __future__ import annotations
 
-import argparse
 import subprocess
 import sys
 import tempfile
@@ -25,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "bench"), str(ROOT / "tests" / "drivers")]
 
 import numpy as np  # noqa: E402
-from faults import ENV, free_port, outcome, write_block  # noqa: E402
+from faults import ENV, free_port, log_failure_after, matrix_main, outcome  # noqa: E402
 from xarm_emulated import next_host, peak_speed  # noqa: E402
 
 from bt_runtime.bus import Bus, BusConfig  # noqa: E402
@@ -100,17 +99,6 @@ class XArmCell:
     def tcp(self) -> np.ndarray:
         return self.emulator.arm.measured()[1]
 
-    def failed_after(self, t0: float, timeout: float = 10.0) -> float | None:
-        """Seconds from `t0` until the flight log shows a node failing (the tree told)."""
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if self.log.exists() and '"to":"FAILURE"' in self.log.read_text():
-                return time.monotonic() - t0
-            if self.run.poll() is not None:
-                return None
-            time.sleep(0.002)
-        return None
-
     def rest_after(self, t0: float, timeout: float = 5.0) -> float | None:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
@@ -131,7 +119,7 @@ class XArmCell:
 
 def _observe(cell: XArmCell, t_fault: float, p_fault: np.ndarray, hold: float) -> dict:
     """What follows a fault: when the tree was told, when the arm rested and where, over `hold` seconds."""
-    react = cell.failed_after(t_fault, hold)
+    react = log_failure_after(cell.log, cell.run, t_fault, hold, clock=time.monotonic)
     rest = cell.rest_after(t_fault)
     time.sleep(max(0.0, hold - (time.monotonic() - t_fault)))
     return {"react": react, "rest": rest, "moved": 1000 * float(np.linalg.norm(cell.tcp() - p_fault))}
@@ -266,20 +254,10 @@ def row(name: str, how: str, got: dict) -> str:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", help="write the table into this markdown file (between its markers)")
-    parser.add_argument("--only", nargs="*", choices=sorted(FAULTS), help="these faults only")
-    args = parser.parse_args()
-    rows = []
-    for name in args.only or FAULTS:
-        rows.append(row(name, FAULTS[name][0], measure(name)))
-        print(rows[-1], flush=True)
-    table = "\n".join([f"| fault | injected | the tree reports | exit | arm at rest after | fastest after the fault "
-                       f"(limit {LIMIT:.2f} m/s) |", "| --- | --- | --- | --- | --- | --- |", *rows])
-    if args.out:
-        write_block(Path(args.out), "<!-- xarm faults table: bench/xarm_faults.py -->",
-                    "<!-- end of the xarm faults table -->", table)
-    return 0
+    return matrix_main(__doc__, FAULTS, measure, row,
+                       "| fault | injected | the tree reports | exit | arm at rest after | fastest after the fault "
+                       f"(limit {LIMIT:.2f} m/s) |",
+                       ("<!-- xarm faults table: bench/xarm_faults.py -->", "<!-- end of the xarm faults table -->"))
 
 
 if __name__ == "__main__":

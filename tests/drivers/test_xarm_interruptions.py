@@ -35,6 +35,15 @@ def _stream(robot, dx: float = 0.25):
     return motion
 
 
+def _latched(robot, cause: str):
+    """Wait until the robot's state names `cause`; a motion is then refused naming it. The state."""
+    wait_until(lambda: cause in (robot.state().error or ""), 1.0, cause)
+    state = robot.state()
+    with pytest.raises(RobotError, match=cause):
+        robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)
+    return state
+
+
 def test_a_pause_mid_stream_ends_the_motion_holds_the_arm_and_a_resume_moves_nothing(arm):
     emulator, robot, other = arm
     state = robot.state()
@@ -95,11 +104,7 @@ def test_a_stop_right_after_a_pause_sends_no_brake_and_re_arms_nothing(execution
 def test_an_operator_stop_at_rest_is_never_re_armed_by_the_next_motion(arm):
     emulator, robot, other = arm
     other.set_state(4)
-    wait_until(lambda: robot.state().error is not None, 1.0, "the stop seen")
-    assert "stopped by someone else" in robot.state().error
-    state = robot.state()
-    with pytest.raises(RobotError, match="stopped by someone else"):
-        robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)
+    state = _latched(robot, "stopped by someone else")
     assert emulator.controller.state == 4                                 # the driver did not undo the stop
     with pytest.raises(RobotError, match="stopped by someone else"):
         robot.gripper(400)
@@ -107,14 +112,16 @@ def test_an_operator_stop_at_rest_is_never_re_armed_by_the_next_motion(arm):
     assert wait(robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)).status == "done"
 
 
-def test_an_operator_stop_mid_stream_names_the_stop_not_a_controller_error(arm):
+@pytest.mark.parametrize("act, says", [(lambda other: other.set_state(4), "stopped by someone else (state 4"),
+                                       (lambda other: other.set_mode(0), "reconfigured by someone else (state 5")],
+                         ids=["operator stop", "mode change"])
+def test_another_clients_stop_or_mode_change_mid_stream_is_named_not_a_controller_error(arm, act, says):
     emulator, robot, other = arm
     motion = _stream(robot)
-    other.set_state(4)
+    act(other)
     wait(motion, 1.0)
-    assert motion.status == "interrupted" and "stopped by someone else" in motion.error, motion.error
-    assert emulator.controller.state == 4
-
+    assert motion.status == "interrupted" and says in motion.error, motion.error
+    assert says in robot.state().error and emulator.controller.error_code == 0
 
 def test_a_collision_is_a_controller_error_not_someone_elses_stop(arm):
     emulator, robot, _ = arm
@@ -146,20 +153,7 @@ def test_another_program_moving_the_arm_at_rest_is_noticed_and_refuses_the_next_
     for k in range(1, 61):                                                # 10 mm in 0.4 s, smooth
         other.set_servo_cartesian([pose[0], pose[1] + 10.0 * k / 60, *pose[2:]], is_radian=False)
         time.sleep(0.0067)
-    wait_until(lambda: robot.state().error is not None, 1.0, "the foreign motion seen")
-    assert "another program is commanding the xArm" in robot.state().error
-    state = robot.state()
-    with pytest.raises(RobotError, match="another program"):
-        robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)
-
-
-def test_another_clients_mode_change_mid_stream_is_named(arm):
-    emulator, robot, other = arm
-    motion = _stream(robot)
-    other.set_mode(0)
-    wait(motion, 1.0)
-    assert motion.status == "interrupted" and "state 5" in motion.error, motion.error
-    assert "reconfigured by someone else" in robot.state().error
+    _latched(robot, "another program is commanding the xArm")
 
 
 def test_a_pause_during_a_waypoint_motion_drops_the_queue_so_a_resume_moves_nothing():
