@@ -148,4 +148,4 @@ def test_run_groot2_serves_the_running_tree(tmp_path):
         proc.terminate()
         _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130 and "Traceback" not in err
-    assert f"serving slow to Groot2 on port {port}" in err
+    assert f"serving slow to Groot2 on 127.0.0.1 port {port}" in err

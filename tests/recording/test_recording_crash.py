@@ -89,7 +89,8 @@ def test_a_simulated_task_killed_keeps_the_robot_state_to_the_last_second(tmp_pa
             pass
     events, joints = times["/bt/events"], times["/robot/joints"]
     assert len(joints) > 8 * 20                    # 25 Hz for 8 s, less the last second
-    assert max(joints) >= max(events)              # the state sampled as far as the tree's events go
+    # the state sampled as far as the tree's events go, to within its sample period (25 Hz: 40 ms)
+    assert max(joints) >= max(events) - 40_000_000
 
 
 def test_replay_gives_the_reason_it_cannot_read_a_recording(tmp_path, capsys):
