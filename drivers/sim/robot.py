@@ -80,6 +80,8 @@ class SimRobot(Robot):
         return self._tell(self._start(dense, q), path.position, path.orientation, path.t)
 
     def _refuse_if_moving(self) -> None:
+        if self._segment is not None and self._segment.get("stopping"):
+            raise RobotError("the arm is braking to a stop: wait until it is at rest (state().moving false)")
         if self._segment is not None:
             raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
 

@@ -77,6 +77,7 @@ def test_another_client_is_refused_naming_the_holder_and_only_the_holder_release
     late = RemoteRobot(session(), client="late")  # joined first: "next" sends no heartbeat, so its lease
     other = RemoteRobot(intruder, client="next")   # lasts only the watchdog's 0.3 s
     assert other.acquire() != lease
+    wait_for(lambda: not other.state().moving, what="the arm at rest after the release's stop")
     here = other.state()
     moving = other.move_to(here.position + [0.0, -0.08, 0.0], here.orientation, speed=0.04)
     late.stop()   # a monitor or a second operator: anyone may stop the arm, the holder's motion ends stopped

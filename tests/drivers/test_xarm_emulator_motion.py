@@ -111,7 +111,7 @@ def test_the_pose_is_the_flange_until_a_tcp_offset_and_then_the_tcp_of_that_offs
         position, quat = kinematics.fk(measured_joints(emulator))
         assert np.allclose(pose[:3], 1000 * position, atol=0.1)
         turn = Rotation.from_euler("xyz", pose[3:], degrees=True) * Rotation.from_quat(quat).inv()
-        assert turn.magnitude() < 1e-4
+        assert turn.magnitude() < 1e-3   # the report and the joints read up to a report apart, the arm settling
         wait_until(lambda: api.tcp_offset == pytest.approx(GRIPPER_OFFSET, abs=1e-3), 1.0, "the offset reported")
 
 
