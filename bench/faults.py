@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from bt_runtime.bus import Bus, BusConfig  # noqa: E402
+from bt_runtime.fileio import write_block  # noqa: E402
 
 MOVES = """Repeat:
   times: 50
@@ -441,12 +442,6 @@ def main() -> int:
     return matrix_main(__doc__, FAULTS, measure, row,
                        "| fault | injected | arm at rest after | the tree reports | exit | `end` record |",
                        ("<!-- faults table: bench/faults.py -->", "<!-- end of the faults table -->"))
-
-
-def write_block(path: Path, start: str, stop: str, text: str) -> None:
-    """Replace what stands between the markers `start` and `stop` in the markdown file `path` with `text`."""
-    head, rest = path.read_text().split(start)
-    path.write_text(f"{head}{start}\n{text}\n{stop}{rest.split(stop)[1]}")
 
 
 if __name__ == "__main__":

@@ -62,8 +62,8 @@ def port_number(text: str) -> int:
 
 def parse_sets(items: list[str]) -> Overrides:
     """`--set key=value` pairs, values YAML scalars or flow collections (`n=3`, `xs=[1, 2]`), and
-    `--set @FILE`: every entry of a YAML mapping file (a preset such as data/presets/thesis.yaml, whose
-    entries a tree that lacks them ignores); later items override earlier ones. What the values must be
+    `--set @FILE`: every entry of a YAML mapping file (entries a tree that lacks them ignores; a preset
+    of rows per task is `--preset`'s, and refused here); later items override earlier ones. What the values must be
     is the tree's to say (`loader.check_entries`)."""
     out = Overrides()
     for item in items:
@@ -97,4 +97,6 @@ def _set_file(path: str) -> dict:
         raise UserError(f"--set @{path}: " + "; ".join(problems))
     if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
         raise UserError(f"--set @{path}: expected a mapping of blackboard keys to values")
+    if isinstance(data.get("tasks"), dict):   # its rows would all be keys no tree has: ignored, silently
+        raise UserError(f"--set @{path}: a preset with a row per task: give it as --preset {path}")
     return data

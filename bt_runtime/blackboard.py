@@ -253,7 +253,7 @@ def origin_of(value, scope: Scope) -> str:
 
 class Overrides(dict):
     """Entries given for one run over a tree's `blackboard:`, with where each came from: `origins[key]`
-    names the option ("--set t", "--set @presets/thesis.yaml"); `optional` holds the keys a tree may
+    names the option ("--set t", "--preset thesis (pour_drink)"); `optional` holds the keys a tree may
     lack (a preset's, written for many trees), which a tree that does not have them ignores. Made from
     another Overrides, it keeps their origins."""
 

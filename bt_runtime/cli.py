@@ -27,6 +27,7 @@ from .context import Context
 from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, NodeCrashed, TreeError, UserError
 from .fileio import check_writable
 from .loader import build_tree, check_entries
+from .presets import add_preset_argument, with_preset
 from .recorder import FlightRecorder, node_table
 from .registry import REGISTRY
 from .render import as_json, ascii_tree, dot
@@ -109,7 +110,7 @@ def _default_robot() -> str:
 
 def cmd_run(args) -> int:
     doc = _read(args, args.file)
-    overrides = parse_sets(args.set)
+    overrides = with_preset(args.preset, doc.name, parse_sets(args.set))
     check_entries(doc, overrides)  # a --set key the tree lacks, a value its parameters refuse: before the backend
     if args.groot2 is None and args.groot2_listen is not None:
         raise UserError("--groot2-listen: only with --groot2 PORT")
@@ -254,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a blackboard entry (repeatable)")
+    add_preset_argument(p)
     _add_tree_options(p)
     p.add_argument("--rate", type=tick_rate, default=50.0, metavar="HZ", help="tick rate, 0.1..10000 (default 50)")
     p.add_argument("--log", metavar="PATH", help="write the flight recorder's JSON Lines log here")

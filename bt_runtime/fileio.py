@@ -128,6 +128,22 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
         f.write(data.encode("utf-8") if isinstance(data, str) else data)
 
 
+def write_block(path: str | Path, begin: str, end: str, block: str) -> None:
+    """Put `block` between the markers `begin` and `end` of the text file `path` (a generated part of a
+    document), replacing what stood there, or append it with its markers when the file has none; atomic.
+    UserError when only one marker is there, or they are in the wrong order."""
+    path = Path(path)
+    text = read_bytes(path, 16 << 20).decode("utf-8") if path.exists() else ""
+    if (begin in text) != (end in text) or text.find(begin) > text.find(end):
+        raise UserError(f"{path}: the markers {begin!r} and {end!r} must both be there, in that order")
+    new = f"{begin}\n{block}\n{end}"
+    if begin in text:
+        text = text[:text.index(begin)] + new + text[text.index(end) + len(end):]
+    else:
+        text += ("\n" if text and not text.endswith("\n") else "") + new + "\n"
+    write_atomic(path, text)
+
+
 def create_stream(path: str | Path, mode: str = "wb", **kwargs) -> IO:
     """A new file at `path` to write a recording into as it grows (what is written is there after a crash):
     created beside it and renamed over it at once. An OSError says why not."""

@@ -24,6 +24,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .demos import load_demos, read_demo_bytes
 from .errors import ModelError
 from .model_io import load_model, read_metadata
@@ -80,6 +82,24 @@ class SkillLibrary:
         model = learner.fit(load_demos(self.demos_dir / skill))
         model.save(path, skill=skill)
         return self._load(path)
+
+    def oscillation(self, skill: str) -> tuple[float, float]:
+        """The mean frequency (Hz) and amplitude (m) of the demonstrations of a rhythmic `skill`'s TCP
+        position (`measure_oscillation` of each); SkillError when it has none."""
+        from .rhythmic import measure_oscillation
+
+        folder = self.demos_dir / _checked_name(skill)
+        if not self.demo_files(skill):
+            raise ModelError(f"skill '{skill}': no demonstrations in {folder} to compare a motion with")
+        measured = [measure_oscillation(d.t, d.y[:, :3]) for d in load_demos(folder)]
+        return float(np.mean([f for f, _ in measured])), float(np.mean([a for _, a in measured]))
+
+    @staticmethod
+    def measure_oscillation(t, y) -> tuple[float, float]:
+        """`skills.rhythmic.measure_oscillation`: (Hz, amplitude) of a uniformly sampled motion y (N, D)."""
+        from .rhythmic import measure_oscillation
+
+        return measure_oscillation(t, y)
 
     @staticmethod
     def _up_to_date(path: Path, skill: str, method: str, demos: list[Path], hyperparameters: dict) -> bool:

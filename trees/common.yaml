@@ -446,11 +446,12 @@ subtrees:
 
   SHAKE:
     description: >
-      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), runs the learned shake where it was lifted (`duration_scale` stretches
+      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), runs the shake where it was lifted (by
+      `method`: a demonstration replayed, as the thesis did, or a learned one; `duration_scale` stretches
       it), sets the glass down where it stood and backs away.
     ports:
       duration_scale: {default: 1.0}
-      method: {default: dmp}
+      method: {default: replay}
       pick_method: {default: straight}
     root:
       Sequence:

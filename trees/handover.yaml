@@ -156,11 +156,12 @@ subtrees:
 
   SHAKE_AND_SERVE:
     description: >
-      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), runs the learned shake where it was lifted
-      and gives the glass to the person.
+      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), runs the shake where it was lifted (by
+      `method`: a demonstration replayed, as the thesis did, or a learned one) and gives the glass to the
+      person.
     ports:
       duration_scale: {default: 1.0}
-      method: {default: dmp}
+      method: {default: replay}
       pick_method: {default: straight}
       timeout: {default: 60}
     root:

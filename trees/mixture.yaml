@@ -17,7 +17,7 @@ blackboard:
   shake_scale: 1.0
   pour_method: dmp
   place_method: dmp
-  shake_method: dmp
+  shake_method: replay           # the thesis replayed a demonstration (its section 5.1.4); or dmp, rhythmic, gmm
   bottle_pick_method: straight   # how the bottles and the glass are taken: straight (scripted moves) or the
   glass_pick_method: straight    # learned side pick (dmp, gmm, bc); see TAKE_SIDE
 root:

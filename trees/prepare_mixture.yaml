@@ -7,11 +7,14 @@ description: >
   in mixture.yaml, shared with prepare_mixture_hrc.
 include: [mixture.yaml]
 expect:
+  pick:
+    - each: {items: "{recipe}", as: drink, expect: {held: {object: "{drink.bottle}"}}}
+    - held: {object: glass}
   pour:
     - each: {items: "{recipe}", as: drink, expect: {poured: {bottle: "{drink.bottle}", quantity: "{drink.quantity}"}}}
     - not_spilled
   shake:
-    - shaken: {object: glass, capped: true}
+    - shaken: {object: glass, capped: true, like: shake}   # at the demonstrations' frequency and amplitude (10 %)
   place:
     - upright: {object: glass}
     - each: {items: "{recipe}", as: drink, expect: {upright: {object: "{drink.bottle}"}}}

@@ -19,7 +19,7 @@ expect:
     - each: {items: "{recipe}", as: drink, expect: {poured: {bottle: "{drink.bottle}", quantity: "{drink.quantity}"}}}
     - not_spilled
   shake:
-    - shaken: {object: glass, capped: true}
+    - shaken: {object: glass, capped: true, like: shake}   # at the demonstrations' frequency and amplitude (10 %)
   place:                                 # every bottle given back, corked and standing; the glass served
     - each: {items: "{recipe}", as: drink, expect: {with_person: {object: "{drink.bottle}"}}}
     - each: {items: "{recipe}", as: drink, expect: {capped: {container: "{drink.bottle}"}}}

@@ -1,5 +1,5 @@
 """CLI plugin: `bt-runtime eval FILE... --trials N --seed S [--workers N | --ray ADDRESS] [--sweep KEY=A,B]...
-[--randomize LEVEL|FILE] [--json FILE] [--set key=value]...`.
+[--randomize LEVEL|FILE] [--json FILE] [--preset NAME] [--set key=value]...`.
 
 Every FILE is evaluated under every combination of the `--sweep` values (a sweep of methods x tasks x
 randomisation levels is one command); all trials of all of them are scheduled together.
@@ -20,12 +20,15 @@ from bt_runtime.blackboard import Overrides
 from bt_runtime.errors import UserError
 from bt_runtime.fileio import write_atomic
 from bt_runtime.loader import check_entries
+from bt_runtime.presets import add_preset_argument, with_preset
 from bt_runtime.treefile import read_tree
+
+from . import thesis
 
 OPTION_PREFIX = "option:"  # a sweep key naming a backend option rather than a blackboard entry
 
 
-def _cores() -> int:
+def cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
@@ -37,10 +40,11 @@ def register(subparsers) -> None:
     p.add_argument("--json", metavar="FILE", help="write the report as JSON")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a blackboard entry (repeatable)")
+    add_preset_argument(p)
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="evaluate every combination of these values (repeatable): KEY is a blackboard entry, "
                         f"or {OPTION_PREFIX}NAME a backend option; values as --set takes them")
-    p.add_argument("--workers", type=positive_int, default=_cores(), metavar="N",
+    p.add_argument("--workers", type=positive_int, default=cores(), metavar="N",
                    help="run trials in N processes at once (default: the core count, %(default)s)")
     p.add_argument("--ray", metavar="ADDRESS",
                    help="run the trials on the Ray cluster at ADDRESS ('auto': the one this machine is in, "
@@ -51,6 +55,7 @@ def register(subparsers) -> None:
     p.add_argument("--randomize", metavar="LEVEL|FILE",
                    help="randomised cells: level 0, 1 or 2, or a scenario YAML file (drivers/sim/randomize.py)")
     p.set_defaults(func=eval_command)
+    thesis.register(subparsers)
 
 
 def parse_sweeps(items: list[str]) -> list[dict]:
@@ -71,9 +76,11 @@ def parse_sweeps(items: list[str]) -> list[dict]:
     return [dict(zip([k for k, _ in axes], combo, strict=True)) for combo in itertools.product(*[v for _, v in axes])]
 
 
-def settings(files: list[str], sets: dict, sweeps: list[dict], base_options: dict | None = None) -> list[tuple]:
-    """(file, sweep, (doc, overrides, options)) for every file and sweep combination; a sweep's
-    `option:` values override `base_options`. A key or value the tree refuses is refused here, before any trial."""
+def settings(files: list[str], sets: Overrides, sweeps: list[dict], base_options: dict | None = None,
+             preset: str | None = None) -> list[tuple]:
+    """(file, sweep, (doc, overrides, options)) for every file and sweep combination: each tree's row of
+    `preset`, `sets` over it, the sweep's entries over those; a sweep's `option:` values override
+    `base_options`. A key or value the tree refuses is refused here, before any trial."""
     out = []
     for file in files:
         doc = read_tree(file)
@@ -82,7 +89,7 @@ def settings(files: list[str], sets: dict, sweeps: list[dict], base_options: dic
                   file=sys.stderr)
         for sweep in sweeps:
             entries = {k: v for k, v in sweep.items() if not k.startswith(OPTION_PREFIX)}
-            overrides = Overrides(sets).merged(entries, {k: f"--sweep {k}" for k in entries})
+            overrides = with_preset(preset, doc.name, sets).merged(entries, {k: f"--sweep {k}" for k in entries})
             check_entries(doc, overrides)
             options = {**(base_options or {}),
                        **{k[len(OPTION_PREFIX):]: v for k, v in sweep.items() if k.startswith(OPTION_PREFIX)}}
@@ -95,7 +102,8 @@ def summary(report: dict) -> str:
     lines = [f"{report['task']}{f' [{label}]' if label else ''}: TSR {report['tsr']:.2f} over {report['trials']} "
              f"trials (seeds {report['seed']}..{report['seed'] + report['trials'] - 1}), "
              f"{report['wall_time_per_trial']:.1f} s wall and {report['sim_time_per_trial']:.1f} s simulated per trial"]
-    lines += [f"  {name:<8} SSR {rate:.2f}" for name, rate in report["ssr"].items() if rate is not None]
+    lines += [f"  {name:<8} SSR {rate:.2f}  ({report['methods'][name]}; checks held {report['check_rate'][name]:.2f})"
+              for name, rate in report["ssr"].items() if report["check_rate"][name] is not None]
     lines.append(f"  false successes (tree SUCCESS, judged failed): {report['false_successes']}")
     for failure in report["failures"]:
         lines.append(f"  seed {failure['seed']}: " + "; ".join(failure["causes"]))
@@ -110,7 +118,8 @@ def eval_command(args) -> int:
         randomize.spec(args.randomize)  # a bad level or scenario file fails before the first trial
     except randomize.ScenarioError as exc:
         raise UserError(str(exc)) from None
-    runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep), {"randomize": args.randomize})
+    runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep), {"randomize": args.randomize},
+                    args.preset)
     started = time.perf_counter()
     reports = evaluate_all([run for _, _, run in runs], args.trials, args.seed, progress=progress_bar(),
                            workers=args.workers, ray_address=args.ray, rate=args.rate, time_limit=args.time_limit)

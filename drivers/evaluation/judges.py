@@ -19,11 +19,12 @@ class Verdict:
 
 class Judge:
     """Watches a run (`tick`) and rules on it (`verdict`) by `expectations` (a TreeDoc's `expect`, or None),
-    their references resolved against `board`; UserError for an unknown predicate or a bad argument."""
+    their references resolved against `board`, predicates reading the backend's `services` where they need
+    one; UserError for an unknown predicate or a bad argument."""
 
-    def __init__(self, cell, expectations, board: dict[str, Any]):
+    def __init__(self, cell, expectations, board: dict[str, Any], services: dict | None = None):
         self.checks: list[tuple[str, Predicate]] = [
-            (e.subtask, p) for e in expectations or () for p in build(e, cell, board)]
+            (e.subtask, p) for e in expectations or () for p in build(e, cell, board, services)]
 
     def tick(self, now: float) -> None:
         for _, check in self.checks:

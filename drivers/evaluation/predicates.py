@@ -28,6 +28,7 @@ UPRIGHT_DEG = 10.0
 SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
 SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
 SHAKE_TIME = 0.5         # s of shaking that count as a shake
+SHAKE_TOLERANCE = 0.10   # a shake `like` a skill: its frequency and amplitude within 10 % of the demos'
 WITH_PERSON = 0.08       # m: an object this close (horizontally) to the person's corner is theirs
 # Where an object counts as on/in a target, in the target's frame: (half x, half y, z min, z max), m. In
 # the basket, up to 0.14: a cube resting on two others within its walls is in it (its top above the rim).
@@ -39,7 +40,7 @@ BOTTLES = ("bottle_a", "bottle_b")
 @dataclass(frozen=True)
 class Arg:
     """An argument of a predicate: `kind` is one of object, target, bottle, container, liquid (a glass),
-    number, boolean; `default` None means required."""
+    number, boolean, skill (a skill name, "" for none); `default` None means required."""
 
     kind: str
     default: Any = None
@@ -55,8 +56,8 @@ class Predicate:
     args: ClassVar[dict[str, Arg]] = {}
     doc: ClassVar[str] = ""
 
-    def __init__(self, cell, **args):
-        self.cell = cell
+    def __init__(self, cell, services: dict | None = None, **args):
+        self.cell, self.services = cell, services or {}
         self.__dict__.update(args)
 
     def tick(self, now: float) -> None:
@@ -89,8 +90,8 @@ class Held(Predicate):
     args = {"object": Arg("object")}
     doc = "the gripper held `object` at some time during the run"
 
-    def __init__(self, cell, **args):
-        super().__init__(cell, **args)
+    def __init__(self, cell, services=None, **args):
+        super().__init__(cell, services, **args)
         self.seen = False
 
     def tick(self, now):
@@ -178,12 +179,14 @@ class Capped(Predicate):
 
 @predicate("shaken")
 class Shaken(Predicate):
-    args = {"object": Arg("object", "glass"), "seconds": Arg("number", SHAKE_TIME), "capped": Arg("boolean", True)}
+    args = {"object": Arg("object", "glass"), "seconds": Arg("number", SHAKE_TIME), "capped": Arg("boolean", True),
+            "like": Arg("skill", ""), "tolerance": Arg("number", SHAKE_TOLERANCE)}
     doc = ("the held `object` oscillated (off its moving average by more than 2 mm) for at least `seconds`, "
-           "and (`capped`) was capped all the while")
+           "(`capped`) capped all the while, and (`like`: a skill) at the frequency and amplitude of that "
+           "skill's demonstrations, each within `tolerance` (a fraction) of their mean")
 
-    def __init__(self, cell, **args):
-        super().__init__(cell, **args)
+    def __init__(self, cell, services=None, **args):
+        super().__init__(cell, services, **args)
         self.samples: list[tuple[float, np.ndarray, bool]] = []  # (time, position, capped) while held
 
     def tick(self, now):
@@ -206,8 +209,27 @@ class Shaken(Predicate):
     def result(self):
         seconds, uncapped = self.shaking()
         ok = seconds >= self.seconds and (not self.capped or uncapped == 0)
-        return ok, "" if ok else (f"{self.object} {'held' if self.samples else 'never held'}, shaken {seconds:.1f} s, "
-                                  f"{uncapped:.1f} s of it uncapped")
+        if not ok:
+            return False, (f"{self.object} {'held' if self.samples else 'never held'}, shaken {seconds:.1f} s, "
+                           f"{uncapped:.1f} s of it uncapped")
+        return self.like_demos() if self.like else (True, "")
+
+    def like_demos(self) -> tuple[bool, str]:
+        """The held object's oscillation against the demonstrations of skill `like`, both measured by the
+        skills service's `measure_oscillation` (one definition for the learners' tables and this judge)."""
+        library = self.services.get("skills")
+        if library is None:
+            return False, f"shaken like '{self.like}': no skills service to read its demonstrations"
+        f_demo, a_demo = library.oscillation(self.like)
+        t = np.array([s[0] for s in self.samples])
+        uniform = np.arange(t[0], t[-1], float(np.median(np.diff(t))))
+        p = np.array([s[1] for s in self.samples])
+        f, a = library.measure_oscillation(uniform, np.stack([np.interp(uniform, t, p[:, k]) for k in range(3)], 1))
+        off = [f"{name} {got:.{digits}f} {unit} against the demos' {want:.{digits}f}"
+               for name, got, want, unit, digits in (("frequency", f, f_demo, "Hz", 2), ("amplitude", a * 1e3, a_demo * 1e3, "mm", 1))
+               if not _within(got, want, self.tolerance)]
+        return not off, "" if not off else f"{self.object} shaken unlike '{self.like}' ({'; '.join(off)}; tolerance " \
+                                           f"{self.tolerance:.0%})"
 
 
 @predicate("with_person")
@@ -233,15 +255,20 @@ def _checked(name: str, arg: str, kind: str, value: Any) -> Any:
             raise ValueError(f"'{arg}' must be {'true or false' if kind == 'boolean' else 'a number >= 0'}, "
                              f"got {value!r}")
         return float(value) if kind == "number" else value
+    if kind == "skill":
+        if not isinstance(value, str):
+            raise ValueError(f"'{arg}' must be a skill name, got {value!r}")
+        return value
     if value not in CHOICES[kind]:
         raise ValueError(f"'{arg}' must be one of {', '.join(CHOICES[kind])}, got {value!r}"
                          f"{did_you_mean(str(value), CHOICES[kind])}")
     return value
 
 
-def build(expectation, cell, board: dict[str, Any]) -> list[Predicate]:
+def build(expectation, cell, board: dict[str, Any], services: dict | None = None) -> list[Predicate]:
     """The predicates of one expectation (one per item of an `each`), their arguments resolved against
-    `board`; UserError naming the file, line and predicate for an unknown name or a bad argument."""
+    `board`, reading `services` (the backend's) where they need one; UserError naming the file, line and
+    predicate for an unknown name or a bad argument."""
     where = f"{expectation.mark}: expect.{expectation.subtask}: {expectation.predicate}"
     cls = PREDICATES.get(expectation.predicate)
     if cls is None:
@@ -268,7 +295,7 @@ def build(expectation, cell, board: dict[str, Any]) -> list[Predicate]:
                     raise ValueError(f"missing argument '{arg}'")
                 raw = _resolve(expectation.args[arg], b) if arg in expectation.args else spec.default
                 values[arg] = _checked(expectation.predicate, arg, spec.kind, raw)
-            built.append(cls(cell, **values))
+            built.append(cls(cell, services, **values))
         return built
     except (ValueError, MissingEntry) as exc:
         raise UserError(f"{where}: {exc}") from None

@@ -21,6 +21,7 @@ from bt_runtime.backend import make_backend
 from bt_runtime.blackboard import Overrides
 from bt_runtime.context import Context
 from bt_runtime.loader import build_tree
+from bt_runtime.nodes.base import GUARDED_ERRORS
 from bt_runtime.runner import Runner, tree_failure
 
 from .judges import Judge
@@ -45,16 +46,25 @@ def instability(cell) -> str | None:
     return None
 
 
+def subtask_of(skill: str) -> str:
+    """The subtask a learned skill serves: its name's first word (pick_side_glass: pick)."""
+    return skill.split("_", 1)[0]
+
+
 class _Watch:
-    """Runner observer feeding the judge every tick; stops the run when the simulation goes unstable."""
+    """Runner observer feeding the judge every tick, and noting the method of every learned-skill leaf
+    (a node with `skill` and `method` parameters) that ran; stops the run when the simulation goes unstable."""
 
     def __init__(self, judge: Judge, cell):
         self.judge, self.cell = judge, cell
         self.runner: Runner | None = None
         self.unstable: str | None = None
+        self.learned: list = []
+        self.methods: dict[str, set[str]] = {}   # skill -> the methods it ran with
 
     def start(self, tree, context):
-        pass
+        self.learned = [n for n in tree.root.iterate()
+                        if hasattr(n, "args") and {"skill", "method"} <= set(n.args.spec.params)]
 
     def tick(self, tree, tick_count, now):
         self.unstable = self.unstable or instability(self.cell)
@@ -62,6 +72,12 @@ class _Watch:
             self.runner.request_stop()
             return
         self.judge.tick(now)
+        for node in self.learned:
+            if node.status == Status.RUNNING:
+                try:
+                    self.methods.setdefault(str(node.p("skill")), set()).add(str(node.p("method")))
+                except GUARDED_ERRORS:   # a reference the node itself will fail on
+                    pass
 
     def stop(self, tree, status):
         pass
@@ -76,6 +92,7 @@ class TrialResult:
     tree_status: str
     sim_time: float
     wall_time: float
+    methods: dict[str, list[str]] = field(default_factory=dict)   # learned skill -> the methods it ran with
 
 
 def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: float = 600.0,
@@ -89,7 +106,7 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         tree = build_tree(doc, overrides, context)
         board = {**doc.blackboard, **overrides}
         cell = backend.services["sim"]
-        judge = Judge(cell, doc.expect, board)
+        judge = Judge(cell, doc.expect, board, backend.services)
         watch = _Watch(judge, cell)
         watch.runner = Runner(tree, rate=rate, time_limit=time_limit, observers=[watch])
         result = watch.runner.run()
@@ -107,7 +124,7 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         if not ok:
             causes.insert(0, f"tree {result.reason}: {tree_failure(tree.root)}")
         return TrialResult(seed, success, subtasks, causes, result.status.name, result.time,
-                           time.perf_counter() - started)
+                           time.perf_counter() - started, {k: sorted(v) for k, v in watch.methods.items()})
     finally:
         backend.close()
 
@@ -119,22 +136,33 @@ class Report:
     trials: list[TrialResult] = field(default_factory=list)
 
     def as_dict(self) -> dict:
+        """The report: TSR; per subtask its SSR as the thesis counts it (`ssr`: the fraction of trials in
+        which every check of the subtask held; a trial that ended before it was judged counts as failed)
+        and the fraction of its checks that held (`check_rate`, an `each` item counting once); the
+        methods its learned skills ran with (`methods`, "scripted" where none ran, `skills` per skill)."""
         n = len(self.trials)
         names = sorted({k for t in self.trials for k in t.subtasks})
-        ssr = {}
-        for name in names:
-            outcomes = [o for t in self.trials for o in t.subtasks.get(name, [])]
-            ssr[name] = sum(outcomes) / len(outcomes) if outcomes else None
+        ssr = {name: sum(all(t.subtasks.get(name) or [False]) for t in self.trials) / n for name in names}
+        checks = {name: [o for t in self.trials for o in t.subtasks.get(name, [])] for name in names}
+        check_rate = {name: sum(c) / len(c) if c else None for name, c in checks.items()}
+        skills = {}
+        for t in self.trials:
+            for skill, used in t.methods.items():
+                skills.setdefault(skill, set()).update(used)
+        methods = {name: "+".join(sorted(set().union(*[m for s, m in skills.items() if subtask_of(s) == name])))
+                   or "scripted" for name in names}
         # a false success: the tree reported SUCCESS and the world (the judge) says the task failed
         false = [t.seed for t in self.trials if t.tree_status == "SUCCESS" and not t.success]
         return {"task": self.task, "seed": self.seed, "trials": n,
                 "tsr": sum(t.success for t in self.trials) / n if n else None, "ssr": ssr,
+                "check_rate": check_rate, "methods": methods, "skills": {k: sorted(v) for k, v in skills.items()},
                 "false_successes": len(false), "false_success_seeds": false,
                 "failures": [{"seed": t.seed, "tree": t.tree_status, "causes": t.causes}
                              for t in self.trials if not t.success],
                 "sim_time_per_trial": float(np.mean([t.sim_time for t in self.trials])) if n else None,
                 "wall_time_per_trial": float(np.mean([t.wall_time for t in self.trials])) if n else None,
-                "results": [{"seed": t.seed, "success": t.success, "subtasks": t.subtasks} for t in self.trials]}
+                "results": [{"seed": t.seed, "success": t.success, "subtasks": t.subtasks, "methods": t.methods}
+                            for t in self.trials]}
 
 
 def crashed(job: dict, error: str) -> TrialResult:
