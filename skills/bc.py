@@ -3,7 +3,7 @@ deviation d = y - l(phase) from the line l from start to goal (minimum-jerk alon
 "demos" at the demos' mean progress along it: `_fit_progress`), the action the
 rate dd/dphase; the rollout integrates it from d = 0 at the start over the duration, so that a new start
 and goal are re-targeted as the line is moved. The deviation's x and y are taken in the motion's heading
-frame (`_heading`): in the world frame the thesis preset's side pick came down 19.1 mm beside bottle_b.
+frame (`_heading`): in the world frame the mixed preset's side pick (docs/tasks.md) came down 19.1 mm beside bottle_b.
 What deviation is left at the end is taken out along the motion (weighted by the line's progress, from
 0 at the start to 1 at the end), so that the motion ends on the goal
 at the duration and its time base stays the demos' (the gripper profile follows the phase). It stops
@@ -22,7 +22,7 @@ trained: with it every fold ends on its held-out goal, RMSE 27.2 mm in the world
 docs/skills.md has the current tables), the gripper's closing position 0.7 to 2.9 cm from the held-out
 demo's, 4 s of training per fold (defaults: 64x64, 50
 epochs, 4 noisy copies at noise 0.1). 32x32 and 25 epochs: RMSE 29.5 mm in 2 to 3 s, but
-collect_objects with the thesis preset (BC picks) scored 0.80 over seeds 3000-3004 (a cube placed
+collect_objects with the mixed preset (BC picks) scored 0.80 over seeds 3000-3004 (a cube placed
 86 mm off after its pick), 1.00 with the defaults. Measured with a settling at the end instead of the
 correction: 2 noisy copies 29.6 mm, the closing position 3.5 cm off in one fold; seed 1 34.6 mm.
 Feeding the displacement goal - start in as well made it extrapolate (RMSE 0.56 m).

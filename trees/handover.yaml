@@ -4,7 +4,7 @@ description: >
   Subtrees of the handovers with a person (the thesis' section 4.7.4), for trees that include this file:
   BRING_TO_HUMAN (the arm holds an object out to the person, who works on it), GIVE_TO_HUMAN (the person
   takes it), POUR_WITH_HELP (take a closed bottle, have it opened, pour, give it back to be closed and put
-  away) and SHAKE_AND_SERVE (shake the lidded glass and give it to the person). The handover pose is the
+  away) and SHAKE_AND_SERVE (have the held glass lidded, shake it and give it to the person). The handover pose is the
   cell's `human` site: (0.30, 0.35, 0.36), the person at the table's left side, a side grasp's TCP (tool
   x up: a held bottle stands upright) approaching along yaw 105 deg, the way the drinks are taken, so
   nothing turns in the gripper on the way (turned towards a person on the right side, a bottle slid 12 mm
@@ -156,9 +156,10 @@ subtrees:
 
   SHAKE_AND_SERVE:
     description: >
-      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), runs the shake where it was lifted (by
-      `method`: a demonstration replayed, as the thesis did, or a learned one) and gives the glass to the
-      person.
+      The thesis' end of PREPARE_MIXTURE_HRC: takes the open glass (TAKE_SIDE by `pick_method`), brings it
+      to the person, who puts the lid on while the arm holds it (BRING_TO_HUMAN), comes back over its
+      place, shakes it there (by `method`: a demonstration replayed, as the thesis did, or a learned one;
+      not beside the person) and gives the glass to the person.
     ports:
       duration_scale: {default: 1.0}
       method: {default: replay}
@@ -169,5 +170,7 @@ subtrees:
         name: shake and serve
         children:
           - SubTree: {ref: TAKE_SIDE, object: glass, method: "{pick_method}", view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
+          - SubTree: {ref: BRING_TO_HUMAN, object: glass, action: cap, prompt: "Please put the lid on the glass", put_back: "{stood_at}", timeout: "{timeout}"}
+          - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", put_back: "{stood_at}", timeout: "{timeout}"}

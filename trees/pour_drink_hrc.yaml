@@ -1,12 +1,10 @@
 version: 1
 name: pour_drink_hrc
 description: >
-  pour_drink with a person helping (the thesis' section 4.7.4): the bottle and the glass start closed;
-  the arm asks the person to take the lid off the glass, takes the bottle, brings it to the person, who
-  uncorks it while the arm holds it, pours, and gives the bottle back to the person, who corks it and
-  puts it away. No answer within the timeout (asked twice at a handover): the arm puts the bottle back
-  where it stood, goes home, and the task
-  fails.
+  pour_drink with a person helping (the thesis' section 4.7.4): the bottle starts corked, the glass open;
+  the arm takes the bottle, brings it to the person, who uncorks it while the arm holds it, pours, and
+  gives the bottle back to the person, who corks it and puts it away. No answer within the timeout
+  (asked twice at a handover): the arm puts the bottle back where it stood, goes home, and the task fails.
 include: [common.yaml, handover.yaml]
 blackboard:
   bottle: bottle_a
@@ -31,7 +29,7 @@ root:
     name: pour a drink with help
     children:
       - SubTree: {ref: HOME}
-      - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
+      - SceneSetup: {uncap: [glass]}   # the glass starts open, as in the thesis (only the bottles are corked)
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
       - SubTree: {ref: POUR_WITH_HELP, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", quantity: "{quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}

@@ -1,13 +1,12 @@
 version: 1
 name: prepare_mixture_hrc
 description: >
-  prepare_mixture with a person helping (the thesis' section 4.7.4): everything starts closed; the arm
-  asks the person to open the glass; for each recipe item it takes the bottle, brings it to the person,
-  who uncorks it while the arm holds it, pours, and gives the bottle back to the person, who corks it and
-  puts it away; then it asks them to put the lid on the glass, shakes the glass and brings it to the
-  person, who takes it. No answer within the timeout (asked twice at a handover): the object put back
-  where it stood, home, and the task
-  fails. The recipe and the methods come from mixture.yaml.
+  prepare_mixture with a person helping (the thesis' section 4.7.4): the bottles start corked, the glass
+  open; for each recipe item the arm takes the bottle, brings it to the person, who uncorks it while the
+  arm holds it, pours, and gives the bottle back to the person, who corks it and puts it away; then it
+  takes the glass, brings it to the person, who puts the lid on while the arm holds it, shakes it and
+  gives it to the person. No answer within the timeout (asked twice at a handover): the object put back
+  where it stood, home, and the task fails. The recipe and the methods come from mixture.yaml.
 include: [mixture.yaml, handover.yaml]
 blackboard:
   timeout: 60
@@ -30,7 +29,7 @@ root:
     name: prepare a mixture with help
     children:
       - SubTree: {ref: HOME}
-      - SubTree: {ref: ASK, prompt: "Please take the lid off the glass", action: "uncap:glass", timeout: "{timeout}"}
+      - SceneSetup: {uncap: [glass]}   # the glass starts open, as in the thesis (only the bottles are corked)
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
       - ForEach:
@@ -39,6 +38,5 @@ root:
           child:
             SubTree: {ref: POUR_WITH_HELP, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
       - SubTree: {ref: HOME}
-      - SubTree: {ref: ASK, prompt: "Please put the lid on the glass", action: "cap:glass", timeout: "{timeout}"}
       - SubTree: {ref: SHAKE_AND_SERVE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}", timeout: "{timeout}"}
       - SubTree: {ref: HOME}

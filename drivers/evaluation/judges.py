@@ -26,8 +26,11 @@ class Judge:
         self.checks: list[tuple[str, Predicate]] = [
             (e.subtask, p) for e in expectations or () for p in build(e, cell, board, services)]
 
-    def tick(self, now: float) -> None:
+    def tick(self, now: float, running: frozenset[str] = frozenset()) -> None:
+        """Every tick; `running`: the learned skills running now (what a check such as `shaken ... like`
+        measures during)."""
         for _, check in self.checks:
+            check.running = running
             check.tick(now)
 
     def verdict(self, tree_ok: bool) -> Verdict:

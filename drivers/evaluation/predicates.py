@@ -28,6 +28,7 @@ UPRIGHT_DEG = 10.0
 SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
 SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
 SHAKE_TIME = 0.5         # s of shaking that count as a shake
+SHAKE_GAP = 0.25         # s: shaking this close in time is one shake (a half period at the demos' 2 Hz)
 SHAKE_TOLERANCE = 0.10   # a shake `like` a skill: its frequency and amplitude within 10 % of the demos'
 WITH_PERSON = 0.08       # m: an object this close (horizontally) to the person's corner is theirs
 # Where an object counts as on/in a target, in the target's frame: (half x, half y, z min, z max), m. In
@@ -58,6 +59,7 @@ class Predicate:
 
     def __init__(self, cell, services: dict | None = None, **args):
         self.cell, self.services = cell, services or {}
+        self.running: frozenset[str] = frozenset()   # the learned skills running now (set by the judge)
         self.__dict__.update(args)
 
     def tick(self, now: float) -> None:
@@ -181,8 +183,8 @@ class Capped(Predicate):
 class Shaken(Predicate):
     args = {"object": Arg("object", "glass"), "seconds": Arg("number", SHAKE_TIME), "capped": Arg("boolean", True),
             "like": Arg("skill", ""), "tolerance": Arg("number", SHAKE_TOLERANCE)}
-    doc = ("the held `object` oscillated (off its moving average by more than 2 mm) for at least `seconds`, "
-           "(`capped`) capped all the while, and (`like`: a skill) at the frequency and amplitude of that "
+    doc = ("the held `object` oscillated (off its moving average by more than 2 mm) for at least `seconds` in "
+           "one shake, (`capped`) capped all the while, and (`like`: a skill) at the frequency and amplitude of that "
            "skill's demonstrations, each within `tolerance` (a fraction) of their mean")
 
     def __init__(self, cell, services=None, **args):
@@ -192,19 +194,29 @@ class Shaken(Predicate):
     def tick(self, now):
         if self.cell.held() == self.object:
             capped = self.cell.is_capped(self.object) if self.object in CAPS else True
-            self.samples.append((now, self.cell.object_pose(self.object)[0], capped))
+            self.samples.append((now, self.cell.object_pose(self.object)[0], capped, self.like in self.running))
+
+    def shake(self) -> np.ndarray:
+        """Indices of the samples of the held object's longest shake: off their moving average by more than
+        SHAKE_AMPLITUDE, gaps under SHAKE_GAP bridged (a transport before it is a separate burst)."""
+        if len(self.samples) < 3:
+            return np.array([], int)
+        t = np.array([s[0] for s in self.samples])
+        p = np.array([s[1] for s in self.samples])
+        size = max(3, int(round(SHAKE_WINDOW / float(np.median(np.diff(t))))))
+        shaken = np.flatnonzero(np.linalg.norm(p - uniform_filter1d(p, size, axis=0, mode="nearest"), axis=1)
+                                > SHAKE_AMPLITUDE)
+        if not len(shaken):
+            return shaken
+        return max(np.split(shaken, np.flatnonzero(np.diff(t[shaken]) > SHAKE_GAP) + 1), key=len)
 
     def shaking(self) -> tuple[float, float]:
-        """Seconds the held object was shaken, and how many of them uncapped."""
-        if len(self.samples) < 3:
+        """Seconds the held object was shaken in its longest shake, and how many of them uncapped."""
+        shake = self.shake()
+        if not len(shake):
             return 0.0, 0.0
-        t = np.array([s[0] for s in self.samples])
-        dt = float(np.median(np.diff(t)))
-        p = np.array([s[1] for s in self.samples])
-        capped = np.array([s[2] for s in self.samples])
-        size = max(3, int(round(SHAKE_WINDOW / dt)))
-        shaken = np.linalg.norm(p - uniform_filter1d(p, size, axis=0, mode="nearest"), axis=1) > SHAKE_AMPLITUDE
-        return float(shaken.sum() * dt), float((shaken & ~capped).sum() * dt)
+        dt = float(np.median(np.diff([s[0] for s in self.samples])))
+        return float(len(shake) * dt), float(sum(not self.samples[i][2] for i in shake) * dt)
 
     def result(self):
         seconds, uncapped = self.shaking()
@@ -215,18 +227,23 @@ class Shaken(Predicate):
         return self.like_demos() if self.like else (True, "")
 
     def like_demos(self) -> tuple[bool, str]:
-        """The held object's oscillation against the demonstrations of skill `like`, both measured by the
-        skills service's `measure_oscillation` (one definition for the learners' tables and this judge)."""
+        """The held object's oscillation while skill `like` ran (the tree's shake: the transport around it
+        is not measured) against that skill's demonstrations, both measured by the skills service's
+        `measure_oscillation` (one definition for the learners' tables and this judge)."""
         library = self.services.get("skills")
         if library is None:
             return False, f"shaken like '{self.like}': no skills service to read its demonstrations"
+        during = [s for s in self.samples if s[3]]
+        if len(during) < 3:
+            return False, f"{self.object} shaken, but not by skill '{self.like}' (it never ran while it was held)"
         f_demo, a_demo = library.oscillation(self.like)
-        t = np.array([s[0] for s in self.samples])
+        t = np.array([s[0] for s in during])
+        p = np.array([s[1] for s in during])
         uniform = np.arange(t[0], t[-1], float(np.median(np.diff(t))))
-        p = np.array([s[1] for s in self.samples])
         f, a = library.measure_oscillation(uniform, np.stack([np.interp(uniform, t, p[:, k]) for k in range(3)], 1))
         off = [f"{name} {got:.{digits}f} {unit} against the demos' {want:.{digits}f}"
-               for name, got, want, unit, digits in (("frequency", f, f_demo, "Hz", 2), ("amplitude", a * 1e3, a_demo * 1e3, "mm", 1))
+               for name, got, want, unit, digits in (("frequency", f, f_demo, "Hz", 2),
+                                                     ("amplitude", a * 1e3, a_demo * 1e3, "mm", 1))
                if not _within(got, want, self.tolerance)]
         return not off, "" if not off else f"{self.object} shaken unlike '{self.like}' ({'; '.join(off)}; tolerance " \
                                            f"{self.tolerance:.0%})"

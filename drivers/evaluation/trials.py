@@ -71,13 +71,16 @@ class _Watch:
         if self.unstable:
             self.runner.request_stop()
             return
-        self.judge.tick(now)
+        running = set()
         for node in self.learned:
             if node.status == Status.RUNNING:
                 try:
-                    self.methods.setdefault(str(node.p("skill")), set()).add(str(node.p("method")))
+                    skill = str(node.p("skill"))
+                    self.methods.setdefault(skill, set()).add(str(node.p("method")))
+                    running.add(skill)
                 except GUARDED_ERRORS:   # a reference the node itself will fail on
                     pass
+        self.judge.tick(now, frozenset(running))
 
     def stop(self, tree, status):
         pass

@@ -99,11 +99,22 @@ def test_a_shake_like_its_demonstrations_is_within_ten_percent_of_their_frequenc
     assert 2.0 < f < 2.6 and 0.0049 < a < 0.0066   # the demos' 4.9 to 6.6 mm
     cell = ShakenGlass(f * scale_f, a * scale_a)
     check = Shaken(cell, {"skills": library}, object="glass", seconds=0.5, capped=True, like="shake", tolerance=0.1)
-    for k in range(400):   # 8 s at 50 Hz
+    for k in range(400):   # 8 s at 50 Hz, the shake skill running from 1 s to 7 s
         cell.now = 0.02 * k
+        check.running = frozenset({"shake"} if 1.0 <= cell.now < 7.0 else ())
         check.tick(cell.now)
     result = check.result()
     assert result[0] is ok and says in result[1]
+
+
+def test_a_shake_is_measured_while_the_shake_skill_runs_and_not_by_another():
+    cell, library = ShakenGlass(2.3, 0.0057), SkillLibrary()
+    check = Shaken(cell, {"skills": library}, object="glass", seconds=0.5, capped=True, like="shake", tolerance=0.1)
+    for k in range(400):
+        cell.now = 0.02 * k
+        check.running = frozenset({"pour"})
+        check.tick(cell.now)
+    assert check.result() == (False, "glass shaken, but not by skill 'shake' (it never ran while it was held)")
 
 
 def test_eval_thesis_prints_the_thesis_rows_beside_ours_and_writes_only_its_block(tmp_path):
