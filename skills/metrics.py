@@ -1,9 +1,15 @@
-"""The thesis' Table 5.1 metrics, comparing a generated trajectory with a reference demonstration.
+"""The thesis' Table 5.1 metrics (Section 4.3: Eq. 4.7 to 4.9 and 4.11), comparing a generated trajectory
+with a reference demonstration.
 
 Both are compared on a common phase grid (each resampled at `n` equally spaced phases of its own
 duration), so trajectories of different durations (BC's rollout) are compared by shape. For pose
 trajectories "pos" uses the position and "ori" the orientation; for generic ones "pos" uses all the
 dimensions and "ori" is NaN.
+
+Smoothness has two columns, because the thesis is not consistent about it: Eq. 4.11 as printed is
+J = integral of |x''(t)|^2 dt, the acceleration's (`J_acc`, m^2/s^3 for metres), while its text calls J
+"the derivative of the acceleration" and Table 5.1 gives J in m/s^3. `J_jerk` is the squared-jerk cost,
+the integral of |x'''(t)|^2 dt (m^2/s^5). Both are of the generated position, on its own time base.
 """
 
 from __future__ import annotations
@@ -17,7 +23,9 @@ from .demos import Demo
 from .preprocess import resample_phase
 from .trajectory import Trajectory
 
-COLUMNS = ("RMSE_pos", "RMSE_ori", "EE_pos", "EE_ori", "d_H", "J", "t_train")
+COLUMNS = ("RMSE_pos", "RMSE_ori", "EE_pos", "EE_ori", "d_H", "J_acc", "J_jerk", "t_train")
+UNITS = {"RMSE_pos": "m", "RMSE_ori": "deg", "EE_pos": "m", "EE_ori": "deg", "d_H": "m", "J_acc": "m^2/s^3",
+         "J_jerk": "m^2/s^5", "t_train": "s"}   # for positions in metres
 RHYTHMIC_COLUMNS = ("f", "f_err", "A", "A_err", "t_train")   # Hz, Hz, m, m, s
 
 
@@ -44,23 +52,38 @@ def hausdorff(a: np.ndarray, b: np.ndarray) -> float:
     return float(max(directed_hausdorff(a, b)[0], directed_hausdorff(b, a)[0]))
 
 
+def squared_derivative_integral(t: np.ndarray, x: np.ndarray, order: int) -> float:
+    """Integral over time of the squared norm of the `order`-th time derivative of x (N, D) sampled at
+    t (N,) (second-order finite differences, trapezoidal rule)."""
+    d = x
+    for _ in range(order):
+        d = np.gradient(d, t, axis=0, edge_order=2)
+    return float(trapezoid(np.sum(d**2, axis=1), t))
+
+
+def acceleration_cost(t: np.ndarray, x: np.ndarray) -> float:
+    """The thesis' Eq. 4.11 as printed: the integral of the squared norm of the second derivative of
+    x (N, D) (m^2/s^3 for metres); column `J_acc`."""
+    return squared_derivative_integral(t, x, 2)
+
+
 def jerk(t: np.ndarray, x: np.ndarray) -> float:
-    """Integral over time of the squared norm of the third derivative of x (N, D) (m^2/s^5 for metres)."""
-    d3 = x
-    for _ in range(3):
-        d3 = np.gradient(d3, t, axis=0, edge_order=2)
-    return float(trapezoid(np.sum(d3**2, axis=1), t))
+    """The squared-jerk cost: the integral of the squared norm of the third derivative of x (N, D)
+    (m^2/s^5 for metres); column `J_jerk`."""
+    return squared_derivative_integral(t, x, 3)
 
 
 def compare(generated, reference, n: int = 200, training_time: float = float("nan")) -> dict[str, float]:
-    """Table 5.1 row for one generated trajectory against one reference demo (Trajectory or Demo)."""
+    """Table 5.1 row (`COLUMNS`, in `UNITS`) for one generated trajectory against one reference demo
+    (Trajectory or Demo)."""
     gen, ref = _as_demo(generated), _as_demo(reference)
     pose = gen.pose and ref.pose
     gen_pos, gen_rot = _split(resample_phase(gen, n), pose)
     ref_pos, ref_rot = _split(resample_phase(ref, n), pose)
     raw_pos, _ = _split(gen.y, pose)
     row = {"RMSE_pos": rmse(gen_pos, ref_pos), "EE_pos": float(np.linalg.norm(gen_pos[-1] - ref_pos[-1])),
-           "d_H": hausdorff(gen_pos, ref_pos), "J": jerk(gen.t, raw_pos), "t_train": training_time}
+           "d_H": hausdorff(gen_pos, ref_pos), "J_acc": acceleration_cost(gen.t, raw_pos),
+           "J_jerk": jerk(gen.t, raw_pos), "t_train": training_time}
     if pose:
         angles = angle_deg(gen_rot, ref_rot)
         row["RMSE_ori"] = float(np.sqrt(np.mean(angles**2)))
@@ -81,5 +104,5 @@ def compare_rhythmic(generated, reference, training_time: float = float("nan")) 
 
 
 def mean_rows(rows: list[dict[str, float]]) -> dict[str, float]:
-    """Column-wise mean of several rows (leave-one-out folds)."""
+    """Column-wise mean of several rows (one per demo)."""
     return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}

@@ -80,7 +80,7 @@ def test_metrics_hand_computed():
     assert row["RMSE_pos"] == pytest.approx(0.003) and row["EE_pos"] == pytest.approx(0.003)
     assert row["d_H"] == pytest.approx(0.003) and row["RMSE_ori"] == pytest.approx(2.0)
     assert row["EE_ori"] == pytest.approx(2.0) and row["t_train"] == 1.5
-    assert row["J"] == pytest.approx(0.0, abs=1e-9)  # a straight line at constant speed
+    assert row["J_acc"] == pytest.approx(0.0, abs=1e-9) and row["J_jerk"] == pytest.approx(0.0, abs=1e-9)  # a straight line at constant speed
     # jerk of x = t^3 is 6: integral over [0, 1] of 36 is 36; of sin(w t) over k periods: w^6 T / 2
     assert metrics.jerk(t, t[:, None] ** 3) == pytest.approx(36.0, rel=5e-3)
     w = 2 * np.pi
