@@ -45,6 +45,7 @@ docs: setup
 skill-tables: setup
 	for s in pick pick_side pick_side_glass place pour; do $(BIN)/bt-runtime evaluate-skill $$s --demos data/demos/$$s --methods bc,dmp,gmm --markdown docs/skills.md || exit 1; done
 	$(BIN)/bt-runtime evaluate-skill shake --demos data/demos/shake --methods rhythmic,replay,dmp --markdown docs/skills.md
+	$(BIN)/bt-runtime evaluate-skill --thesis-tables --markdown docs/skills.md
 
 bench: setup
 	for b in bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

@@ -249,9 +249,6 @@ def evaluate_command(args) -> int:
     protocol = args.protocol or "retarget"
     methods = _methods(args.methods or ",".join(EVALUATED))
     rhythmic = "rhythmic" in methods
-    if protocol == "thesis" and rhythmic:
-        raise SkillError("evaluate-skill: --protocol thesis is defined for the thesis' bc, dmp and gmm; "
-                         "score rhythmic skills with --protocol retarget")
     ev = _evaluate(args.skill, args.demos, methods, args.param, protocol)
     caption = f"{args.skill}: {PROTOCOL_CAPTIONS[protocol]} over {len(ev.demos)} demos ({_units(rhythmic)})"
     print(caption)
@@ -277,14 +274,14 @@ def evaluate_command(args) -> int:
 
 def thesis_rows(table, ours: dict[str, dict[str, float]]) -> dict[str, dict[str, float | str]]:
     """Rows "M thesis" and "M ours" for each of the thesis' methods M, in `metrics.COLUMNS`: the thesis'
-    J (Eq. 4.11) under J_acc, "-" where the thesis has no value."""
+    values as printed (its J under J_acc, `thesis_tables.BESIDE`), "-" where it has none."""
     from . import metrics
+    from .thesis_tables import BESIDE
 
     rows = {}
     for method in table.printed:
         printed = table.row(method)
-        rows[f"{method} thesis"] = {c: printed["J" if c == "J_acc" else c] if c != "J_jerk" else "-"
-                                    for c in metrics.COLUMNS}
+        rows[f"{method} thesis"] = {c: printed.get(BESIDE.get(c, c), "-") for c in metrics.COLUMNS}
         rows[f"{method} ours"] = ours[method]
     return rows
 
@@ -292,13 +289,13 @@ def thesis_rows(table, ours: dict[str, dict[str, float]]) -> dict[str, dict[str,
 def thesis_tables_command(args) -> int:
     """`evaluate-skill --thesis-tables`: the thesis protocol on each skill of Tables 5.2 to 5.4, each
     table printed (and written with --markdown, --json) with the thesis' rows beside ours."""
-    from .thesis_tables import TABLES
+    from .thesis_tables import METHODS, TABLES
 
     if args.skill is not None or args.methods is not None or args.protocol not in (None, "thesis"):
         raise SkillError("evaluate-skill: --thesis-tables takes no SKILL, --methods or --protocol other than "
                          "thesis: it runs the thesis protocol for BC, DMP and GMM on pick, place and pour")
     root = args.demos or "data/demos"
-    methods = [m.lower() for m in next(iter(TABLES.values())).printed]
+    methods = [m.lower() for m in METHODS]
     started = time.perf_counter()
     blocks, report = [], {}
     for skill, table in TABLES.items():
@@ -316,7 +313,7 @@ def thesis_tables_command(args) -> int:
                          "thesis": {m: table.row(m) for m in table.printed}, "hyperparameters": ev.settings}
         if args.plots:
             _plot(ev, args.plots)
-    print(f"{THESIS_NOTE} ({time.perf_counter() - started:.1f} s)")
+    print(f"{THESIS_NOTE}.\n{len(TABLES)} tables in {time.perf_counter() - started:.1f} s")
     if args.json:
         _write_json(Path(args.json), {"protocol": "thesis", "skills": report})
     if args.markdown:

@@ -6,7 +6,8 @@ demo]}, the reference demos (trimmed of idle samples and resampled, as the learn
 - "retarget" (`leave_one_out`), the project's own: how well does a learner reproduce a demonstration it
   did not see, when it is sent to that demonstration's start and goal? Each demo is held out in turn,
   and every learner is fitted on the others and generated from the held-out demo's start to its goal
-  over its duration. Every learner here can be re-targeted, so EE is 0 by construction.
+  over its duration. BC, DMP and GMM-GMR are all built to end on the goal they are given, so their EE
+  is 0 by construction.
 - "thesis" (`in_sample`): the thesis' Tables 5.2 to 5.4, as far as the thesis tells. It does not say how
   the demonstrations were split (Section 4.3 and Chapter 5 say nothing of holding any out), so every
   learner is fitted on all the demos and compared with each of them. Only the DMP is sent to each demo's

@@ -11,9 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+METHODS = ("BC", "DMP", "GMM")
 COLUMNS = ("RMSE_pos", "RMSE_ori", "EE_pos", "EE_ori", "d_H", "J", "t_train")
 UNITS = {"RMSE_pos": "m", "RMSE_ori": "deg", "EE_pos": "m", "EE_ori": "deg", "d_H": "m", "J": "m/s^3",
          "t_train": "s"}   # Table 5.1
+# our column (`skills.metrics.COLUMNS`) -> the thesis' set beside it, where the names differ
+BESIDE = {"J_acc": "J"}   # the thesis defines J by Eq. 4.11, our J_acc
 
 
 @dataclass(frozen=True)
