@@ -13,7 +13,7 @@ export MUJOCO_GL ?= egl
 DEMO_TREE ?= trees/prepare_mixture_hrc.yaml
 DEMO_ARGS ?= --seed 1 --log runs/demo.jsonl --publish --realtime
 
-.PHONY: setup demo test test-fast lint docs skill-tables bench clean
+.PHONY: setup demo test test-fast lint docs skill-tables results bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -45,7 +45,11 @@ docs: setup
 skill-tables: setup
 	for s in pick pick_side pick_side_glass place pour; do $(BIN)/bt-runtime evaluate-skill $$s --demos data/demos/$$s --methods bc,dmp,gmm --markdown docs/skills.md || exit 1; done
 	$(BIN)/bt-runtime evaluate-skill shake --demos data/demos/shake --methods rhythmic,replay,dmp --markdown docs/skills.md
-	$(BIN)/bt-runtime evaluate-skill --thesis-tables --markdown docs/skills.md
+
+# the thesis' Tables 5.2 to 5.8 beside ours (docs/results.md)
+results: setup
+	$(BIN)/bt-runtime evaluate-skill --thesis-tables --markdown docs/results.md
+	$(BIN)/bt-runtime eval-thesis --markdown docs/results.md
 
 bench: setup
 	for b in bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
-from bt_runtime.fileio import write_atomic
+from bt_runtime.fileio import write_atomic, write_block
 
 from .demos import load_demos
 from .errors import SkillError
@@ -163,16 +163,7 @@ def markdown_table(rows: dict[str, dict[str, float | str]]) -> str:
 def write_markdown(path: Path, name: str, block: str) -> None:
     """`block` between the markers of `name` (a skill, "SKILL thesis", "thesis-tables") in `path`, replacing
     what was there (appended when absent)."""
-    begin, end = (m.format(skill=name) for m in MARKERS)
-    text = path.read_text() if path.is_file() else ""
-    if (begin in text) != (end in text) or text.find(begin) > text.find(end):
-        raise SkillError(f"{path}: the markers {begin!r} and {end!r} must both be there, in that order")
-    new = f"{begin}\n{block}\n{end}"
-    if begin in text:
-        text = text[:text.index(begin)] + new + text[text.index(end) + len(end):]
-    else:
-        text = text + ("\n" if text and not text.endswith("\n") else "") + new + "\n"
-    write_atomic(path, text)
+    write_block(path, *(m.format(skill=name) for m in MARKERS), block)
 
 
 def _methods(text: str) -> list[str]:
