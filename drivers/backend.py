@@ -50,6 +50,20 @@ def limits_from(options: dict[str, Any]) -> Limits:
     return replace(default, **lowered)
 
 
+def add_execution_arguments(parser) -> None:
+    """How the xArm executes a path: `--execution`, and the waypoints' thinning (the thesis' Table 4.6)."""
+    parser.add_argument("--execution", choices=EXECUTIONS,
+                        help="with --robot xarm: stream servo targets (default) or feed blended waypoints (the "
+                             "thesis' set_position post-processing)")
+    thin = parser.add_argument_group("waypoints (--execution waypoints; the thesis' Table 4.6 and its ranges)")
+    thin.add_argument("--blend-radius", type=positive_number, metavar="MM", dest="blend_radius_mm",
+                      help="blending radius between waypoints, 10-30 mm (RADIUS; default 10)")
+    thin.add_argument("--dist-min-mm", type=positive_number, metavar="MM",
+                      help="keep a pose once this far from the last kept, 10-30 mm (DIST_MIN_MM; default 10)")
+    thin.add_argument("--dist-min-deg", type=positive_number, metavar="DEG",
+                      help="... or turned this much, 1-3 deg (DIST_MIN_RAD; default 2)")
+
+
 def add_run_arguments(parser) -> None:
     """`run`'s options for the xarm backend (`--ip`, `--execution`), the remote one (`--driver-timeout`), the
     safety limits, the sim backend's randomised cell (`--randomize`) and its simulated person (`--human*`);
@@ -58,9 +72,7 @@ def add_run_arguments(parser) -> None:
     parser.add_argument("--on-interrupt", choices=("fail", "ask"), default="fail",
                         help="with --robot xarm, when someone else pauses or stops the arm mid-motion: fail the "
                              "motion (default), or ask the operator (`bt-runtime hri`) to re-arm it and go on")
-    parser.add_argument("--execution", choices=EXECUTIONS,
-                        help="with --robot xarm: stream servo targets (default) or feed blended waypoints (the "
-                             "thesis' set_position post-processing)")
+    add_execution_arguments(parser)
     add_limit_arguments(parser)
     parser.add_argument("--driver-timeout", type=positive_number, metavar="S",
                         help="with --remote: fail commands and motions when the driver is silent this long "
@@ -117,10 +129,13 @@ def make_xarm(options: dict[str, Any]) -> Backend:
     limits = limits_from(options)
     try:
         from .xarm.robot import XArmRobot
+        from .xarm.waypoints import Thinning
     except ImportError as exc:
         raise UserError(f"the xarm backend needs xarm-python-sdk (pip install 'bt-runtime[real]'): {exc}") from None
+    thinning = {name: given.get(name) for name in ("blend_radius_mm", "dist_min_mm", "dist_min_deg")}
     try:
-        robot = XArmRobot(str(ip), limits, execution=given.get("execution") or EXECUTIONS[0])
+        robot = XArmRobot(str(ip), limits, execution=given.get("execution") or EXECUTIONS[0],
+                          thinning=Thinning.checked(**thinning) if any(v is not None for v in thinning.values()) else None)
     except (RobotError, OSError, ConnectionError) as exc:
         raise UserError(f"cannot reach the xArm at {ip}: {exc}") from None
     services: dict[str, Any] = {"robot": robot}

@@ -13,7 +13,7 @@ from bt_runtime.backend import make_backend
 from bt_runtime.bus_cli import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
 from bt_runtime.errors import UserError
 
-from .backend import EXECUTIONS, add_limit_arguments, add_run_arguments
+from .backend import add_execution_arguments, add_limit_arguments, add_run_arguments
 from .robot import RobotError
 
 
@@ -94,8 +94,7 @@ def _register_serve(what) -> None:
     p.add_argument("--sim", action="store_true", help="the MuJoCo cell, stepped in real time")
     p.add_argument("--robot", choices=("xarm",), help="a real robot (with --ip)")
     p.add_argument("--ip", help="the xArm controller's address")
-    p.add_argument("--execution", choices=EXECUTIONS,
-                   help="with --robot xarm: stream servo targets (default) or feed blended waypoints")
+    add_execution_arguments(p)
     add_limit_arguments(p)
     p.add_argument("--rate", type=positive_number, default=100.0, metavar="HZ", help="state rate (default 100 Hz)")
     p.add_argument("--watchdog", type=positive_number, metavar="S",

@@ -64,6 +64,12 @@ class Limits:
     joint_limits: tuple[tuple[float, float], ...] | None = None
 
 
+# The thesis' execution parameters and the ranges it gives them (its Table 4.6): SPEED and ACC of a motion
+# (m/s, m/s^2; the table's mm/s), and the waypoint post-processing's blending radius and thinning (mm, deg).
+EXECUTION_RANGES = {"speed": (0.07, 0.30), "acc": (0.3, 1.0), "blend_radius_mm": (10.0, 30.0),
+                    "dist_min_mm": (10.0, 30.0), "dist_min_deg": (1.0, 3.0)}
+
+
 @dataclass
 class RobotState:
     """A snapshot of the robot."""

@@ -26,11 +26,16 @@ class GlossaryError(UserError):
 @dataclass(frozen=True)
 class LiquidSpec:
     """What an open container holds, as its level: inside `radius` (m), inside bottom `floor` m above its
-    base, `per_mm` quantity units (drops) per mm of level."""
+    base; the quantity (mL) is the level times the inside cross-section, rounded to `step` mL where the
+    liquid comes in portions (the simulated cell's drops; 0: not rounded)."""
 
     radius: float
     floor: float
-    per_mm: float
+    step: float
+
+    def millilitres(self, level: float) -> float:
+        """The quantity in mL that a level of `level` m holds."""
+        return 1e6 * math.pi * self.radius**2 * level
 
 
 @dataclass(frozen=True)
@@ -185,11 +190,11 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
 
 
 def _parse_liquid(entry, where: str, width: float, height: float) -> LiquidSpec:
-    keys = {"radius", "floor", "per_mm"}
+    keys = {"radius", "floor", "step"}
     if not isinstance(entry, dict) or set(entry) != keys:
         raise GlossaryError(f"{where}: must be a mapping of exactly {', '.join(sorted(keys))}, got {entry!r}")
-    # radius inside the width, floor inside the height (0 allowed), per_mm any positive number
-    for key, high, zero_ok in (("radius", width / 2, False), ("floor", height, True), ("per_mm", math.inf, False)):
+    # radius inside the width, floor inside the height (0 allowed), step any number >= 0
+    for key, high, zero_ok in (("radius", width / 2, False), ("floor", height, True), ("step", math.inf, True)):
         v = entry[key]
         number = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
         if not number or v >= high or v < 0 or (v == 0 and not zero_ok):

@@ -76,7 +76,7 @@ def read_level(frame: Frame, axis: np.ndarray, spec: ObjectSpec) -> LevelReading
         raise VisionError(f"the {spec.name} is covered (its lid?): the surface inside it is seen {1000 * top:.0f} mm "
                           f"above the table, over its {1000 * spec.height:.0f} mm rim")
     level = max(0.0, top - spec.liquid.floor)
-    return LevelReading(level, 1000 * level * spec.liquid.per_mm, len(surface), len(ground), table)
+    return LevelReading(level, spec.liquid.millilitres(level), len(surface), len(ground), table)
 
 
 def _table_at(ground: np.ndarray, axis: np.ndarray) -> float:

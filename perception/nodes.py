@@ -347,14 +347,14 @@ class ObjectIn(_Looking):
     Param("container", "string", default="glass", doc="glossary name of the container (an entry with `liquid`)"),
     Param("at", "pose", required=True, doc="where it stands: a pose or a position (only x, y are used)"),
     Param("quantity", "number", minimum=0,
-          doc="what should have been poured into it since `since` (default or null: only read)"),
+          doc="mL that should have been poured into it since `since` (default or null: only read)"),
     Param("since", "number", default=0.0, minimum=0, doc="what it held before (the `out` of an earlier reading)"),
     Param("tolerance", "number", default=0.15, minimum=0, maximum=1, doc="fraction of `quantity` the pour may be off"),
     Param("short", "boolean", default=False,
           doc="succeed only when less than `quantity` was poured, by more than the tolerance, but at least half "
               "of it (the case for pouring more: under half, the pour missed the glass, or the liquid does not "
               "show, and more would go the same way)"),
-    Param("out", "number", direction="out", doc="entry for what it holds now (glossary units: drops)"),
+    Param("out", "number", direction="out", doc="entry for what it holds now, mL"),
     SETTLE],
     doc="Reads what the container holds from the depth camera looking into it from above (perception/liquid.py), "
         "writes it to `out` and, given `quantity`, checks that `quantity` was poured since `since`; fails "
@@ -387,7 +387,7 @@ class LiquidLevel(_Looking):
         held = round(reading.quantity, 1)
         if self.has("out"):
             self.write("out", held)
-        self.feedback_message = f"the {self.p('container')} holds {held:g} ({1000 * reading.level:.0f} mm)"
+        self.feedback_message = f"the {self.p('container')} holds {held:g} mL ({1000 * reading.level:.0f} mm)"
         return not self.given("quantity") or self._poured_ok()
 
     def terminate(self, new_status: Status) -> None:
@@ -396,10 +396,12 @@ class LiquidLevel(_Looking):
             self._request = None
 
     def _poured(self) -> float:
-        """What was poured since `since`, in whole units: a quantity is counted in them (drops), and a
-        reading is off by a fraction of one (at 16.98 for 17, the edge of the tolerance, it failed a pour
-        the judge passed)."""
-        return float(round(self._reading.quantity - self._since))
+        """What was poured since `since`, mL, rounded to the glossary's `step` where the liquid comes in
+        portions (a reading is off by a fraction of one: at 16.98 drops for 17, the edge of the tolerance,
+        it failed a pour the judge passed)."""
+        step = self.context.service("vision").glossary.get(self.p("container")).liquid.step
+        poured = self._reading.quantity - self._since
+        return float(step * round(poured / step)) if step else float(poured)
 
     def _poured_ok(self) -> bool:
         wanted, tolerance = float(self.p("quantity")), float(self.p("tolerance")) * float(self.p("quantity"))
@@ -414,5 +416,5 @@ class LiquidLevel(_Looking):
         why = f"tolerance {100 * float(self.p('tolerance')):g} %"
         if self.p("short"):
             why = "under half of it: not poured again" if self._poured() < float(self.p("quantity")) / 2 else "not short"
-        return (f"{self._poured():g} poured into the {name} for {float(self.p('quantity')):g} wanted ({why}): it "
-                f"holds {self._reading.quantity:.1f} ({1000 * self._reading.level:.0f} mm), it held {self._since:g} before")
+        return (f"{self._poured():.1f} mL poured into the {name} for {float(self.p('quantity')):g} wanted ({why}): it "
+                f"holds {self._reading.quantity:.1f} mL ({1000 * self._reading.level:.0f} mm), it held {self._since:g} before")

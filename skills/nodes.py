@@ -49,6 +49,7 @@ from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import NodeFailure
 from bt_runtime.registry import Param, register_node
 from drivers.motion import (
+    EXECUTION_RANGES,
     GRIPPER_OPEN,
     POSE_OFFSET,
     TOLERANCE,
@@ -69,6 +70,7 @@ from . import METHOD_NAMES
 from .trajectory import min_jerk
 
 DT = 0.01
+SPEED_RANGE, ACC_RANGE = EXECUTION_RANGES["speed"], EXECUTION_RANGES["acc"]
 EVENT_MIN_CHANGE = 100   # vendor units: a smaller change of the gripper profile is no gripper event
 TILT_REST = np.radians(3.0)
 RAMP = 25    # samples over which a motion started part way (start_min) gathers pace from rest
@@ -257,7 +259,13 @@ def _bounds(value) -> np.ndarray:
     Param("cycles", "number", minimum=0.5, maximum=50, doc="rhythmic skills: number of cycles (sets the duration)"),
     Param("object", "string", doc="what the gripper takes at a closing event (its glossary closing)"),
     Param("max_tilt", "number", minimum=0, maximum=180, doc="cap on the rotation from the start, degrees (pouring)"),
-    Param("hold", "number", default=0.0, minimum=0, maximum=60, doc="pause at the most tilted point, s")],
+    Param("hold", "number", default=0.0, minimum=0, maximum=60, doc="pause at the most tilted point, s"),
+    Param("speed", "number", minimum=SPEED_RANGE[0], maximum=SPEED_RANGE[1],
+          doc="TCP speed limit of this motion, m/s, within the thesis' SPEED range (its Table 4.6; default: "
+              "the robot's limit): a faster learned motion is slowed down as a whole"),
+    Param("acc", "number", minimum=ACC_RANGE[0], maximum=ACC_RANGE[1],
+          doc="TCP acceleration limit of this motion, m/s^2, within the thesis' ACC range (default: the robot's "
+              "limit); slowing a rhythmic skill lowers its frequency")],
     doc="Runs a learned skill from the arm's pose to `goal`; running while moving, progress as feedback.")
 class Skill(MotionLeaf):
     expected_errors = (*MotionLeaf.expected_errors, UserError)
@@ -286,9 +294,11 @@ class Skill(MotionLeaf):
         start_min = _bounds(self.p("start_min")) if self.has("start_min") else None
         goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
         tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
+        lowered = {name: min(getattr(robot.limits, name), float(self.p(param)))
+                   for name, param in (("max_tcp_speed", "speed"), ("max_tcp_acc", "acc")) if self.has(param)}
         return Request(robot, model, here, start, goal, self._duration(model), self.p("anchor"), tilt,
                        float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"),
-                       relative, start_min)
+                       relative, start_min, replace(robot.limits, **lowered))
 
     def _steps_from(self, r: Request):
         parts, event = generate(r)
@@ -328,6 +338,7 @@ class Request:
     skill: str
     relative_start: bool = False  # start at the end less the demos' mean span (`start`'s orientation kept)
     start_min: np.ndarray | None = None  # (3,) the start's lowest coordinates (-inf: none)
+    limits: object = None   # the robot's limits, lowered by the node's speed and acc (None: the robot's)
 
 
 def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
@@ -355,7 +366,7 @@ def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
         position, rotations, k = within_bounds(position, rotations, r.start_min, None if event is None else event[0])
         event = None if event is None else (k, event[1])
     t = DT * np.arange(len(position))
-    limits = r.robot.limits
+    limits = r.limits or r.robot.limits
     if event is None:
         return [fit_limits(TcpTrajectory(t, position, rotations.as_quat()), limits)], None
     k = event[0]

@@ -2,7 +2,7 @@ version: 1
 name: mixture
 description: >
   What prepare_mixture and prepare_mixture_hrc share: the recipe, the methods and POUR_RECIPE. Each recipe
-  item gives the bottle, the quantity (drops) and the tilt that pours it from a full bottle (see
+  item gives the bottle, the quantity (mL) and the tilt that pours it from a full bottle (see
   docs/tasks.md for the measured tilt-to-quantity table). Run on its own it pours the recipe from open
   bottles into the open glass.
 include: [common.yaml]
@@ -12,8 +12,8 @@ blackboard:
     # bottle_a goes aside: bottle_b is taken with the wrist over bottle_a's place; put down a fixed
     # offset from where it stood, it was in bottle_b's way in other layouts (knocked over as bottle_b was taken)
     # top_up: the tilts of further pours while the glass holds too little (a bottle short of full)
-    - {bottle: bottle_a, quantity: 20, tilt: 80, top_up: [84, 88, 92], put_at: aside, put_view: aside}
-    - {bottle: bottle_b, quantity: 13, tilt: 66, top_up: [70, 74, 78], put_at: back, put_view: drinks}
+    - {bottle: bottle_a, quantity: 125, tilt: 80, top_up: [84, 88, 92], put_at: aside, put_view: aside}
+    - {bottle: bottle_b, quantity: 85, tilt: 66, top_up: [70, 74, 78], put_at: back, put_view: drinks}
   shake_scale: 1.0
   pour_method: dmp
   place_method: dmp

@@ -4,13 +4,13 @@ description: >
   Look into the glass, pick the bottle, pour a quantity over the glass, put the bottle back, check that
   the glass still stands where it was and look into it again to check what was poured (the thesis'
   third task). The
-  bottle and the glass start open. `tilt` (degrees) sets the quantity: a full bottle of this cell
-  stops pouring once it has emptied down to the tilt's threshold (40 deg full .. 100 deg empty), so
-  measured: 60 deg pours 7 drops, 70 deg 12, 80 deg 20 (docs/tasks.md).
+  bottle and the glass start open. `quantity` is in mL; `tilt` (degrees) sets it: a full bottle of this
+  cell stops pouring once it has emptied down to the tilt's threshold (40 deg full .. 100 deg empty), so
+  measured: 60 deg pours 45 mL, 70 deg 77, 80 deg 129 (docs/tasks.md).
 include: [common.yaml]
 blackboard:
   bottle: bottle_a
-  quantity: 20
+  quantity: 125   # mL (tilt 80 pours 20 drops of the simulated liquid, 129 mL; the thesis poured 100 mL: docs/tasks.md)
   tilt: 80
   top_up: [84, 88, 92]   # the tilts of further pours while the glass holds too little (a bottle short of full)
   pour_method: dmp

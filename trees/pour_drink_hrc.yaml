@@ -8,7 +8,7 @@ description: >
 include: [common.yaml, handover.yaml]
 blackboard:
   bottle: bottle_a
-  quantity: 20
+  quantity: 125   # mL, as pour_drink
   tilt: 80
   pour_method: dmp
   bottle_pick_method: straight   # straight (scripted moves) or the learned side pick: dmp, gmm, bc

@@ -22,6 +22,7 @@ from bt_runtime.errors import UserError
 from bt_runtime.registry import did_you_mean
 
 from ..sim.cell import CAPS, OBJECTS
+from ..sim.liquid import ML_PER_DROP
 
 QUANTITY_TOLERANCE = 0.15
 UPRIGHT_DEG = 10.0
@@ -137,36 +138,41 @@ def _within(value: float, wanted: float, tolerance: float) -> bool:
     return abs(value - wanted) <= tolerance * wanted
 
 
+def _ml(drops: int) -> str:
+    """A count of the simulated liquid's drops in mL, the drops beside it."""
+    return f"{drops * ML_PER_DROP:.0f} mL ({drops} drops)"
+
+
 @predicate("poured")
 class Poured(Predicate):
     args = {"bottle": Arg("bottle"), "quantity": Arg("number"), "tolerance": Arg("number", QUANTITY_TOLERANCE)}
-    doc = "what left `bottle` is `quantity` drops within `tolerance` (a fraction of it)"
+    doc = "what left `bottle` is `quantity` mL within `tolerance` (a fraction of it)"
 
     def result(self):
-        out = self.cell.poured(self.bottle)   # from its own fill level (randomised cells vary it)
-        ok = _within(out, self.quantity, self.tolerance)
-        return ok, "" if ok else f"{self.bottle}: {out} poured for {self.quantity:g} wanted"
+        drops = self.cell.poured(self.bottle)   # from its own fill level (randomised cells vary it)
+        ok = _within(drops * ML_PER_DROP, self.quantity, self.tolerance)
+        return ok, "" if ok else f"{self.bottle}: {_ml(drops)} poured for {self.quantity:g} mL wanted"
 
 
 @predicate("contains")
 class Contains(Predicate):
     args = {"container": Arg("liquid", "glass"), "quantity": Arg("number"),
             "tolerance": Arg("number", QUANTITY_TOLERANCE)}
-    doc = "the glass holds `quantity` drops within `tolerance` (a fraction of it)"
+    doc = "the glass holds `quantity` mL within `tolerance` (a fraction of it)"
 
     def result(self):
-        ok = _within(self.cell.in_glass, self.quantity, self.tolerance)
-        return ok, "" if ok else f"{self.cell.in_glass} drops in the {self.container} for {self.quantity:g} wanted"
+        ok = _within(self.cell.in_glass * ML_PER_DROP, self.quantity, self.tolerance)
+        return ok, "" if ok else f"{_ml(self.cell.in_glass)} in the {self.container} for {self.quantity:g} mL wanted"
 
 
 @predicate("not_spilled")
 class NotSpilled(Predicate):
     args = {"max": Arg("number", 0)}
-    doc = "at most `max` drops fell outside the glass"
+    doc = "at most `max` mL fell outside the glass"
 
     def result(self):
-        ok = self.cell.spilled <= self.max
-        return ok, "" if ok else f"{self.cell.spilled} drops spilled"
+        ok = self.cell.spilled * ML_PER_DROP <= self.max
+        return ok, "" if ok else f"{_ml(self.cell.spilled)} spilled"
 
 
 @predicate("capped")

@@ -25,7 +25,8 @@ OUTFLOW = 0.12                # m/s along the neck
 GLASS_INNER_RADIUS = 0.032
 GLASS_HEIGHT = 0.10
 GLASS_FLOOR = 0.006           # the inside bottom above the glass's base
-LEVEL_PER_DROP = 0.002        # m of level a drop adds in the glass (a drop stands for about 6 ml)
+LEVEL_PER_DROP = 0.002        # m of level a drop adds in the glass
+ML_PER_DROP = 1e6 * np.pi * GLASS_INNER_RADIUS**2 * LEVEL_PER_DROP   # 6.43 mL: the thesis' 100 mL is 15.5 drops
 PARK_Z = -0.3
 
 

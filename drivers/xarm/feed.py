@@ -23,7 +23,7 @@ from ..execution import TcpTrajectory, check_trajectory
 from ..robot import Interrupted, Motion, RobotError
 from .gripper_worker import GripperFollower
 from .sdk import MOVING_STATES, Mode, State
-from .waypoints import Waypoint, to_waypoints
+from .waypoints import Thinning, Waypoint, to_waypoints
 
 if TYPE_CHECKING:
     from .robot import XArmRobot
@@ -47,17 +47,18 @@ class FeedPlan:
 
 
 class WaypointFeed:
-    """Mode 0: the controller's command cache, kept at most `robot.max_queued` deep."""
+    """Mode 0: the controller's command cache, kept at most `robot.max_queued` deep; paths thinned into
+    waypoints by `thinning`."""
 
     mode = Mode.POSITION
 
-    def __init__(self, robot: XArmRobot):
-        self.robot = robot
+    def __init__(self, robot: XArmRobot, thinning: Thinning):
+        self.robot, self.thinning = robot, thinning
 
     def prepare(self, path: TcpTrajectory, joints: np.ndarray) -> FeedPlan:
         """The waypoints for `path`, checked from the arm's `joints` (TrajectoryRefused: nothing moves)."""
         check_trajectory(path, self.robot.limits, q_start=joints, at_rest=False)
-        return FeedPlan(to_waypoints(path, self.robot.limits), path)
+        return FeedPlan(to_waypoints(path, self.robot.limits, self.thinning), path)
 
     def run(self, motion: Motion, plan: FeedPlan) -> None:
         """Feed the waypoints, then wait for the controller to finish them (in the motion thread)."""

@@ -70,6 +70,7 @@ from .errors import check, controller_error, describe_error, describe_warning, s
 from .gripper_worker import GripperWorker, gripper_reply
 from .sdk import MOVING_STATES, Mode, State
 from .units import from_sdk_pose, to_sdk_poses
+from .waypoints import Thinning
 
 log = logging.getLogger("drivers.xarm")
 
@@ -137,13 +138,15 @@ class XArmRobot(Robot):
 
     def __init__(self, ip: str, limits: Limits = DEFAULT_LIMITS, api_factory: Callable | None = None, *,
                  execution: str = STREAM, rate_hz: float = RATE_HZ, max_queued: int = MAX_QUEUED,
-                 gripper_speed: float = GRIPPER_SPEED):
+                 gripper_speed: float = GRIPPER_SPEED, thinning: Thinning | None = None):
         from .feed import WaypointFeed
         from .stream import ServoStream
 
-        strategies = {STREAM: ServoStream, WAYPOINTS: WaypointFeed}
+        strategies = {STREAM: ServoStream, WAYPOINTS: lambda robot: WaypointFeed(robot, thinning or Thinning())}
         if execution not in strategies:
             raise UserError(f"xArm execution must be '{STREAM}' or '{WAYPOINTS}', not {execution!r}")
+        if thinning is not None and execution != WAYPOINTS:
+            raise UserError("--blend-radius, --dist-min-mm and --dist-min-deg apply to --execution waypoints")
         if not 100.0 <= rate_hz <= 250.0:
             raise UserError(f"xArm streaming rate must be 100 to 250 Hz, not {rate_hz}")
         self.ip, self.execution = ip, execution

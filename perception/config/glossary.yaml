@@ -19,8 +19,9 @@
 #   tag_up          the object's up axis in the tag frame (a unit vector), for objects that must stand one
 #                   way up (their tilt is measured from it); without it any tag axis may be up (a cube)
 #   liquid          open containers only: {radius: inside radius m, floor: inside bottom above the base m,
-#                   per_mm: quantity (drops, the unit the trees pour in) per mm of level}; the level is read
-#                   with the depth camera looking in from above (perception/liquid.py)
+#                   step: mL the liquid comes in, 0 for any}; the level is read with the depth camera
+#                   looking in from above (perception/liquid.py) and is a quantity in mL (the trees pour
+#                   in mL): the level times the inside cross-section, rounded to `step`
 #
 # Object frame: origin at the reference point, z up (objects stand upright on the table), x along the
 # horizontal projection of the seen tag's x axis (its y axis when x is near vertical).
@@ -110,5 +111,5 @@ objects:
     tag_offset: [0.0, 0.0, -0.035]
     yaw_symmetry: 360
     tag_up: [0.0, 1.0, 0.0]
-    liquid: {radius: 0.032, floor: 0.006, per_mm: 0.5}   # 2 mm of level a drop
+    liquid: {radius: 0.032, floor: 0.006, step: 6.434}   # the simulated liquid's drop: 2 mm of level, 6.43 mL
     placement: side, a flat quad tangent to the glass at mid-height (z = 0.05 m), tag x horizontal

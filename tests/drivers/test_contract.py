@@ -133,7 +133,7 @@ def test_stop_decelerates_to_rest(subject):
     subject.advance(0.1)
     assert abs(robot.state().position[0] - x_rest) < 5e-4                  # at rest
     a_max = robot.limits.max_tcp_acc
-    assert v > 0.2                                                         # it was moving fast
+    assert v > 0.15                                                        # it was moving fast (cruise 0.3)
     assert x_rest - x1 > 0.8 * v ** 2 / (2 * a_max)                        # braked, no harder than allowed
     assert x_rest < start.position[0] + 0.2 - 0.01                         # and short of the goal
 

@@ -92,17 +92,18 @@ def test_quantities_each_over_a_recipe_and_spills(cell, tmp_path):
         expect:
           pour:
             - each: {items: "{recipe}", as: drink, expect: {poured: {bottle: "{drink.bottle}", quantity: "{drink.quantity}"}}}
-            - contains: {quantity: 33, tolerance: 0.1}
+            - contains: {quantity: 212, tolerance: 0.1}
             - not_spilled
-        """), "{recipe: [{bottle: bottle_a, quantity: 20}, {bottle: bottle_b, quantity: 13}]}")
+        """), "{recipe: [{bottle: bottle_a, quantity: 130}, {bottle: bottle_b, quantity: 85}]}")   # mL: 20 and 13 drops
     cell.liquid.remaining.update(bottle_a=FILL - 21, bottle_b=FILL - 13)
     cell.liquid.in_glass = 34
     assert verdict(cell, doc).subtasks == {"pour": [True, True, True, True]}
-    cell.liquid.remaining["bottle_b"] = FILL - 9     # 9 for 13: off by more than 15 %
+    cell.liquid.remaining["bottle_b"] = FILL - 9     # 58 mL for 85: off by more than 15 %
     cell.liquid.spilled = 1
     v = verdict(cell, doc)
     assert v.subtasks == {"pour": [True, False, True, False]}
-    assert "bottle_b: 9 poured for 13 wanted" in v.causes[0] and "1 drops spilled" in v.causes[1]
+    assert "bottle_b: 58 mL (9 drops) poured for 85 mL wanted" in v.causes[0]
+    assert "6 mL (1 drops) spilled" in v.causes[1]
 
 
 def test_held_and_shaken_need_the_gripper(cell, tmp_path):

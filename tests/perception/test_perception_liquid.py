@@ -8,6 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from drivers.sim.cell import SimCell
+from drivers.sim.liquid import ML_PER_DROP
 from perception.frames import make_T
 from perception.glossary import GlossaryError, load_glossary, parse_glossary
 from perception.liquid import read_level
@@ -50,7 +51,7 @@ def _look(cell, in_glass: int, over=(0.0, 0.0), height=0.32) -> tuple:
 def test_the_level_read_is_what_the_glass_holds(cell, drops, over):
     frame, glass = _look(cell, drops, over)
     reading = read_level(frame, glass, GLASS)
-    assert reading.quantity == pytest.approx(drops, abs=0.3)
+    assert reading.quantity == pytest.approx(drops * ML_PER_DROP, abs=0.3 * ML_PER_DROP)   # mL
     assert reading.table_z == pytest.approx(0.0, abs=0.001)
 
 
@@ -62,7 +63,7 @@ def test_a_camera_pose_error_cancels_against_the_table_seen_round_the_glass(cell
     believed = dataclasses.replace(frame, T_base_cam=frame.T_base_cam @ error)
     reading = read_level(believed, glass, GLASS)
     assert abs(reading.table_z) > 0.006
-    assert reading.quantity == pytest.approx(20, abs=0.25)
+    assert reading.quantity == pytest.approx(20 * ML_PER_DROP, abs=0.25 * ML_PER_DROP)
 
 
 def test_a_lidded_glass_is_not_read_as_full(cell):
@@ -85,10 +86,10 @@ def test_a_glass_out_of_view_or_without_depth_is_refused_with_the_reason(cell):
 
 
 @pytest.mark.parametrize("liquid, message", [
-    ({"radius": 0.05, "floor": 0.006, "per_mm": 0.5}, "radius: must be a number in \\(0, 0.035\\)"),
-    ({"radius": 0.03, "floor": -0.001, "per_mm": 0.5}, "floor: must be a number in \\[0, 0.1\\)"),
-    ({"radius": 0.03, "floor": 0.006, "per_mm": 0}, "per_mm: must be a number in \\(0, inf\\)"),
-    ({"radius": 0.03, "floor": 0.006}, "must be a mapping of exactly floor, per_mm, radius"),
+    ({"radius": 0.05, "floor": 0.006, "step": 6.4}, "radius: must be a number in \\(0, 0.035\\)"),
+    ({"radius": 0.03, "floor": -0.001, "step": 6.4}, "floor: must be a number in \\[0, 0.1\\)"),
+    ({"radius": 0.03, "floor": 0.006, "step": -1}, "step: must be a number in \\[0, inf\\)"),
+    ({"radius": 0.03, "floor": 0.006}, "must be a mapping of exactly floor, radius, step"),
 ])
 def test_a_bad_liquid_entry_names_the_field(liquid, message):
     doc = {"objects": {"cup": {"tag_id": 3, "marker_size": 0.03, "height": 0.1, "width": 0.07, "liquid": liquid}}}

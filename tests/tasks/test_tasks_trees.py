@@ -11,6 +11,7 @@ from bt_runtime.cli import main
 from bt_runtime.treefile import read_tree
 from drivers.evaluation import judges, trials
 from drivers.evaluation.trials import Report, evaluate, run_trial
+from drivers.sim.liquid import ML_PER_DROP
 
 TREES = Path(__file__).resolve().parents[2] / "trees"
 HRC = {"pour_drink_hrc.yaml", "prepare_mixture_hrc.yaml"}
@@ -109,7 +110,7 @@ def test_pour_drink_sees_a_glass_knocked_over_by_the_bottle_s_place():
 @pytest.mark.slow
 @pytest.mark.parametrize("fill, top_up, poured", [(25, None, 17), (25, [], 15), (12, None, 2)])
 def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little(fill, top_up, poured):
-    """The tilt pours the wanted 20 drops only from a full bottle: from one of 25 it pours 15, which the
+    """The tilt pours the wanted 125 mL (20 drops) only from a full bottle: from one of 25 it pours 15, which the
     tree reported as SUCCESS until it looked into the glass. It now pours more at the next tilt of
     `top_up` (84 deg: 2 more); with none, it fails naming what it read. Under half of it (2 from a bottle of 12) is not
     poured again: more would go where the first went."""
@@ -126,12 +127,12 @@ def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little(fill, top
                           Context(clock=backend.clock, services=backend.services, seed=3001))
         result = Runner(tree, rate=50, time_limit=300).run()
         assert cell.in_glass == cell.poured("bottle_a") == poured and cell.spilled == 0
-        if top_up is None and fill == 25:   # 15, then 2 more at 84 deg: inside the tolerance (17 to 23)
+        if top_up is None and fill == 25:   # 15, then 2 more at 84 deg: inside the tolerance (106 to 144 mL)
             assert result.status.name == "SUCCESS", tree_failure(tree.root)
         else:
             assert result.status.name == "FAILURE"
-            read = re.search(r"(\d+) poured into the glass for 20 wanted", tree_failure(tree.root))
-            assert read and int(read.group(1)) == poured, tree_failure(tree.root)
+            read = re.search(r"([\d.]+) mL poured into the glass for 125 wanted", tree_failure(tree.root))
+            assert read and float(read.group(1)) == pytest.approx(poured * ML_PER_DROP, abs=0.05), tree_failure(tree.root)
     finally:
         backend.close()
 
