@@ -60,6 +60,12 @@ def port_number(text: str) -> int:
     return value
 
 
+def add_tree_options(parser: argparse.ArgumentParser) -> None:
+    """The options of every command that reads a tree file: `--include-dir` (repeatable)."""
+    parser.add_argument("--include-dir", action="append", default=[], metavar="DIR",
+                        help="also allow includes from DIR (default: only the tree's own folder and below)")
+
+
 def parse_sets(items: list[str]) -> Overrides:
     """`--set key=value` pairs, values YAML scalars or flow collections (`n=3`, `xs=[1, 2]`), and
     `--set @FILE`: every entry of a YAML mapping file (entries a tree that lacks them ignores; a preset

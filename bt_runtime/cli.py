@@ -20,7 +20,7 @@ from pathlib import Path
 import py_trees
 
 from . import nodes  # noqa: F401  (registers the core node types)
-from .argtypes import parse_sets, port_number, positive_number, tick_rate
+from .argtypes import add_tree_options, parse_sets, port_number, positive_number, tick_rate
 from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
@@ -55,11 +55,6 @@ def _check_log(path: str) -> None:
 def _read(args, path: str):
     """read_tree with the command's --include-dir folders (and plugins unless the command gates them)."""
     return read_tree(path, include_dirs=args.include_dir, plugins=getattr(args, "allow_plugins", True))
-
-
-def _add_tree_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--include-dir", action="append", default=[], metavar="DIR",
-                   help="also allow includes from DIR (default: only the tree's own folder and below)")
 
 
 def cmd_validate(args) -> int:
@@ -235,20 +230,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("files", nargs="+", metavar="FILE")
     p.add_argument("--allow-plugins", action="store_true",
                    help="import the files' plugins (Python code: only for files you trust)")
-    _add_tree_options(p)
+    add_tree_options(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("show", help="print a tree")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--format", choices=("ascii", "dot", "json"), default="ascii")
-    _add_tree_options(p)
+    add_tree_options(p)
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("convert", help="write a tree as BehaviorTree.CPP 4 XML (Groot2) or as YAML")
     p.add_argument("file", metavar="FILE", help="a tree file, .yaml or .xml")
     p.add_argument("--to", choices=("xml", "yaml"), required=True)
     p.add_argument("--out", metavar="FILE", help="write here instead of standard output")
-    _add_tree_options(p)
+    add_tree_options(p)
     p.set_defaults(func=cmd_convert)
 
     p = sub.add_parser("run", help="tick a tree to completion (in MuJoCo by default)")
@@ -256,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a blackboard entry (repeatable)")
     add_preset_argument(p)
-    _add_tree_options(p)
+    add_tree_options(p)
     p.add_argument("--rate", type=tick_rate, default=50.0, metavar="HZ", help="tick rate, 0.1..10000 (default 50)")
     p.add_argument("--log", metavar="PATH", help="write the flight recorder's JSON Lines log here")
     p.add_argument("--record", metavar="PATH.mcap",

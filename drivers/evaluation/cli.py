@@ -15,7 +15,7 @@ import time
 
 import yaml
 
-from bt_runtime.argtypes import parse_sets, positive_int, positive_number
+from bt_runtime.argtypes import add_tree_options, parse_sets, positive_int, positive_number
 from bt_runtime.blackboard import Overrides
 from bt_runtime.errors import UserError
 from bt_runtime.fileio import write_atomic
@@ -35,6 +35,7 @@ def cores() -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("eval", help="task and subtask success rates of trees over randomised MuJoCo scenes")
     p.add_argument("files", nargs="+", metavar="FILE")
+    add_tree_options(p)
     p.add_argument("--trials", type=positive_int, default=10, metavar="N", help="scenes to run (default 10)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the first scene (trial i: S + i)")
     p.add_argument("--json", metavar="FILE", help="write the report as JSON")
@@ -77,13 +78,13 @@ def parse_sweeps(items: list[str]) -> list[dict]:
 
 
 def settings(files: list[str], sets: Overrides, sweeps: list[dict], base_options: dict | None = None,
-             preset: str | None = None) -> list[tuple]:
+             preset: str | None = None, include_dirs: list[str] = ()) -> list[tuple]:
     """(file, sweep, (doc, overrides, options)) for every file and sweep combination: each tree's row of
     `preset`, `sets` over it, the sweep's entries over those; a sweep's `option:` values override
     `base_options`. A key or value the tree refuses is refused here, before any trial."""
     out = []
     for file in files:
-        doc = read_tree(file)
+        doc = read_tree(file, include_dirs=include_dirs)
         if doc.expect is None:
             print(f"warning: {file} has no 'expect:' section; each trial is judged by its root's result alone",
                   file=sys.stderr)
@@ -119,7 +120,7 @@ def eval_command(args) -> int:
     except randomize.ScenarioError as exc:
         raise UserError(str(exc)) from None
     runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep), {"randomize": args.randomize},
-                    args.preset)
+                    args.preset, args.include_dir)
     started = time.perf_counter()
     reports = evaluate_all([run for _, _, run in runs], args.trials, args.seed, progress=progress_bar(),
                            workers=args.workers, ray_address=args.ray, rate=args.rate, time_limit=args.time_limit)

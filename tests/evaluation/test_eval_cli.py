@@ -1,0 +1,16 @@
+"""`bt-runtime eval` reads trees as every command does: includes from `--include-dir`, refused without it."""
+
+from bt_runtime.cli import main
+
+
+def test_eval_takes_include_dirs_like_run(tmp_path, capsys):
+    shared, mine = tmp_path / "shared", tmp_path / "mine"
+    shared.mkdir()
+    mine.mkdir()
+    (shared / "lib.yaml").write_text("version: 1\nname: lib\nsubtrees:\n  PAUSE:\n    root: {Wait: {seconds: 0.1}}\n")
+    tree = mine / "task.yaml"
+    tree.write_text(f"version: 1\nname: task\ninclude: [{shared / 'lib.yaml'}]\nroot: {{SubTree: {{ref: PAUSE}}}}\n")
+    assert main(["eval", str(tree), "--trials", "1", "--workers", "1"]) == 2
+    assert "--include-dir" in capsys.readouterr().err
+    assert main(["eval", str(tree), "--trials", "1", "--workers", "1", "--include-dir", str(shared)]) == 0
+    assert "task: TSR 1.00 over 1 trials" in capsys.readouterr().out
