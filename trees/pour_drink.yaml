@@ -23,8 +23,9 @@ expect:
     - poured: {bottle: "{bottle}", quantity: "{quantity}"}
     - contains: {container: glass, quantity: "{quantity}"}
     - not_spilled
-  place:
+  place:                                 # put back where it stood, as the thesis' place(ID_drink)
     - upright: {object: "{bottle}"}
+    - near: {object: "{bottle}", of: start, within: 0.02}
 root:
   Sequence:
     name: pour a drink

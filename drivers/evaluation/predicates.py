@@ -26,6 +26,7 @@ from ..sim.liquid import ML_PER_DROP
 
 QUANTITY_TOLERANCE = 0.15
 UPRIGHT_DEG = 10.0
+NEAR = 0.03              # m: `near`'s default reach (horizontal)
 SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
 SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
 SHAKE_TIME = 0.5         # s of shaking that count as a shake
@@ -42,14 +43,15 @@ BOTTLES = ("bottle_a", "bottle_b")
 @dataclass(frozen=True)
 class Arg:
     """An argument of a predicate: `kind` is one of object, target, bottle, container, liquid (a glass),
-    number, boolean, skill (a skill name, "" for none); `default` None means required."""
+    number, boolean, skill (a skill name, "" for none), place (an object or `start`); `default` None means
+    required."""
 
     kind: str
     default: Any = None
 
 
 CHOICES = {"object": OBJECTS, "target": tuple(TARGET_BOXES), "bottle": BOTTLES, "container": tuple(CAPS),
-           "liquid": LIQUID_CONTAINERS}
+           "liquid": LIQUID_CONTAINERS, "place": ("start", *OBJECTS)}
 
 
 class Predicate:
@@ -118,6 +120,26 @@ class Placed(Predicate):
         if inside and self.let_go(self.object):
             return True, ""
         return False, f"{self.object} not {'let go' if inside else f'on/in the {self.target}'} (at {self.where(self.object)})"
+
+
+@predicate("near")
+class Near(Predicate):
+    args = {"object": Arg("object"), "of": Arg("place", "start"), "within": Arg("number", NEAR)}
+    doc = ("`object` rests let go within `within` m (horizontally) of `of`: where it stood when the run began "
+           "(`start`: put back where it was) or another object")
+
+    def __init__(self, cell, services=None, **args):
+        super().__init__(cell, services, **args)
+        self.start = cell.object_pose(self.object)[0].copy()   # the judge is built before the run
+
+    def result(self):
+        p = self.cell.object_pose(self.object)[0]
+        ref = self.start if self.of == "start" else self.cell.object_pose(self.of)[0]
+        off = float(np.linalg.norm(p[:2] - ref[:2]))
+        ok = off <= self.within and self.let_go(self.object)
+        what = "where it stood" if self.of == "start" else f"the {self.of}"
+        return ok, "" if ok else f"{self.object} {1000 * off:.0f} mm from {what} (within {1000 * self.within:.0f} " \
+                                 f"mm{'' if self.let_go(self.object) else ', and still held'})"
 
 
 @predicate("upright")

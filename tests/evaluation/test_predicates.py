@@ -87,6 +87,21 @@ def test_upright_with_person_and_capped(cell, tmp_path):
     assert any("tilted 30 deg" in c for c in v.causes) and any("glass not capped" in c for c in v.causes)
 
 
+def test_near_its_start_or_another_object(cell, tmp_path):
+    doc = tree(tmp_path, "expect:\n  place:\n    - near: {object: bottle_a, of: start, within: 0.02}\n"
+                         "    - near: {object: bottle_a, of: glass, within: 0.05}\n")
+    judge = Judge(cell, doc.expect, doc.blackboard)   # built before the run: the start is where it stands now
+    start, _ = cell.object_pose("bottle_a")
+    glass, _ = cell.object_pose("glass")
+    put(cell, "bottle_a", start + [0.015, 0.0, 0.0])
+    assert judge.verdict(True).subtasks == {"place": [True, False]}
+    put(cell, "bottle_a", glass + [0.0, 0.1, 0.0])
+    v = judge.verdict(True)
+    assert v.subtasks == {"place": [False, False]} and "bottle_a 100 mm from the glass (within 50 mm)" in v.causes[1]
+    put(cell, "bottle_a", glass + [0.0, 0.04, 0.0])
+    assert judge.verdict(True).subtasks["place"][1]
+
+
 def test_quantities_each_over_a_recipe_and_spills(cell, tmp_path):
     doc = tree(tmp_path, textwrap.dedent("""\
         expect:
