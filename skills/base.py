@@ -61,14 +61,18 @@ class Learner:
 
     Subclasses set `method`, take their hyperparameters as keyword arguments (stored in
     `self.hyperparameters`, saved in model files) and implement `_fit`, `_generate`, `_state`, `_load_state`.
+    Common ones: `fit_dt` (resampling step, s), `trim` (drop idle runs at the start and end) and
+    `min_idle` (s: the shortest run that counts as idle, `preprocess.trim_idle`).
     """
 
     method = ""
 
-    def __init__(self, *, fit_dt: float = 0.01, trim: bool = True, **hyperparameters):
+    def __init__(self, *, fit_dt: float = 0.01, trim: bool = True, min_idle: float = 0.5, **hyperparameters):
         if not fit_dt > 0:
             raise SkillError(f"{self.method}: fit_dt must be > 0, got {fit_dt}")
-        self.hyperparameters = {"fit_dt": fit_dt, "trim": trim, **hyperparameters}
+        if not min_idle >= 0:
+            raise SkillError(f"{self.method}: min_idle must be >= 0 s, got {min_idle}")
+        self.hyperparameters = {"fit_dt": fit_dt, "trim": trim, "min_idle": float(min_idle), **hyperparameters}
         self.fitted = False
 
     # ---- fitting -------------------------------------------------------------------------------
@@ -84,7 +88,7 @@ class Learner:
         started = time.perf_counter()
         self.pose, self.dim = demos[0].pose, demos[0].dim
         hp = self.hyperparameters
-        trimmed = [trim_idle(d) if hp["trim"] else d for d in demos]
+        trimmed = [trim_idle(d, min_idle=hp["min_idle"]) if hp["trim"] else d for d in demos]
         shortest = min(trimmed, key=lambda d: d.duration)
         if hp["fit_dt"] > shortest.duration / 4:  # resampled at it, the demo would keep 5 samples or fewer
             raise SkillError(f"{self.method}: fit_dt {hp['fit_dt']:g} s is more than a quarter of the shortest "

@@ -10,6 +10,11 @@ feature that starts and ends at the same value makes its fitted weights blow up 
 new goal changes the shape wildly; the Pastor form has no such division. The default is "pastor":
 measured in tests/skills/test_skills_learners.py (test_dmp_pastor_does_not_blow_up_when_start_equals_end) and bench/skills.py.
 
+Demos that all oscillate (a SHAKE) are learned from their phase-aligned mean
+(`rhythmic.phase_aligned_mean`): fitted as they are, demos shaking out of phase average out (the DMP
+learned on data/demos/shake shook 3.3 mm for their 4.9 to 6.6; aligned, within 5 % of their mean). Other
+demos are fitted together as they are.
+
 Rollout: once the phase is known, the system is linear time-invariant in (y, v) with a known input. It is
 discretised once per call with a first-order hold (scipy.signal.cont2discrete, exact for inputs linear
 between samples), turned into a transfer function and run through scipy.signal.lfilter over all features
@@ -27,6 +32,7 @@ from scipy import signal
 
 from .base import Endpoint, Episode, Learner, Progress
 from .errors import SkillError, check
+from .rhythmic import phase_aligned_mean
 
 SUBSTEPS = 1  # internal steps per output step; 1 already beats 1 ms Euler (tests/skills/test_skills_learners.py)
 
@@ -95,6 +101,9 @@ class DMP(Learner):
 
     # ---- fitting -----------------------------------------------------------------------------------
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
+        aligned = phase_aligned_mean(episodes) if len(episodes) > 1 else None
+        if aligned is not None:  # oscillating demos (SHAKE): their phase-aligned mean, not their blur
+            episodes = [aligned]
         k, d = self._gains
         classic = self.hyperparameters["formulation"] == "classic"
         rows, targets = [], []

@@ -49,12 +49,14 @@ def align(demos: list[Demo], n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.linspace(0.0, 1.0, n), np.stack([resample_phase(d, n) for d in demos])
 
 
-def trim_idle(demo: Demo, tolerance: float = 0.002) -> Demo:
-    """Drop idle samples at the start and the end, keeping one rest sample on each side.
+def trim_idle(demo: Demo, tolerance: float = 0.002, min_idle: float = 0.5) -> Demo:
+    """Drop idle runs at the start and the end, keeping one rest sample on each side.
 
-    A sample is idle while every channel stays within `tolerance` times that channel's range of its
-    first (or last) value; constant channels are ignored. The gripper counts as a channel, so a grasp
-    at rest is kept.
+    A leading (trailing) run is idle while every channel stays within `tolerance` times that channel's
+    range of its first (last) value, and only when it lasts at least `min_idle` s: a shorter one is the
+    slow start or end of the motion itself (a minimum-jerk motion of T s stays within 0.2 % of its range
+    for its first and last 0.058 T), which trimming would cut. Constant channels are ignored. The gripper
+    counts as a channel, so a grasp at rest is kept.
     """
     y = demo.y
     span = np.ptp(y, axis=0)
@@ -66,7 +68,11 @@ def trim_idle(demo: Demo, tolerance: float = 0.002) -> Demo:
     away_from_end = np.flatnonzero((np.abs(scaled - scaled[-1]) > tolerance).any(axis=1))
     first = max(away_from_start[0] - 1, 0)
     last = min(away_from_end[-1] + 1, len(y) - 1)
-    if last - first + 1 < 5:
+    if demo.t[first] - demo.t[0] < min_idle:
+        first = 0
+    if demo.t[-1] - demo.t[last] < min_idle:
+        last = len(y) - 1
+    if last - first + 1 < 5 or (first, last) == (0, len(y) - 1):
         return demo
     keep = slice(first, last + 1)
     return Demo(t=demo.t[keep], y=y[keep], pose=demo.pose, source=demo.source, sha256=demo.sha256)

@@ -27,6 +27,9 @@ from .trajectory import min_jerk
 
 STEADY = 0.9  # the fit uses the span where the oscillation's envelope is at least this share of its peak
 TREND_TERMS = 3  # 1, t, t^2: the slow motion fitted beside the harmonics over that span
+# what `phase_aligned_mean` takes for an oscillation: cycles over the steady span, the share of the
+# high-passed signal's variance there that one sinusoid explains, its amplitude over the feature's range
+OSCILLATING_CYCLES, OSCILLATING_FIT, OSCILLATING_AMPLITUDE = 1.5, 0.9, 0.1
 
 
 def _design(t: np.ndarray, omega: float, harmonics: int) -> np.ndarray:
@@ -72,12 +75,17 @@ def estimate_frequency(t: np.ndarray, y: np.ndarray, harmonics: int, min_frequen
 def measure_oscillation(t: np.ndarray, y: np.ndarray, min_frequency: float = 1.5) -> tuple[float, float]:
     """(frequency in Hz, amplitude) of the oscillation in a uniformly sampled y (N, D), as a person would
     read them off a plot: motion slower than `min_frequency` (Hz) filtered out, the direction it
-    oscillates along (the principal axis of what is left), and over the span where its envelope is at
-    least STEADY of its peak, the frequency (`estimate_frequency`) and the first harmonic's amplitude (least
-    squares beside a trend, so the filter does not shrink it)."""
+    oscillates along (the principal axis of the windowed spectrum's peak component, so that a quick
+    non-periodic move left by the filter does not tilt it), and over the span where its envelope is at
+    least STEADY of its peak, the frequency (`estimate_frequency`) and the first harmonic's amplitude
+    (least squares beside a trend, so the filter does not shrink it)."""
     sos = butter(4, min_frequency, btype="highpass", fs=1.0 / (t[1] - t[0]), output="sos")
     osc = sosfiltfilt(sos, y, axis=0)
-    axis = np.linalg.svd(osc - osc.mean(axis=0), full_matrices=False)[2][0]
+    n = 8 * len(t)
+    spectrum = np.fft.rfft((osc - osc.mean(axis=0)) * np.hanning(len(t))[:, None], n, axis=0)
+    band = np.flatnonzero(np.fft.rfftfreq(n, t[1] - t[0]) >= min_frequency)
+    peak = spectrum[band[np.argmax(np.sum(np.abs(spectrum[band]) ** 2, axis=1))]]
+    axis = np.linalg.svd(np.vstack([peak.real, peak.imag]), full_matrices=False)[2][0]
     along, raw = osc @ axis, y @ axis
     envelope = np.abs(hilbert(along))
     span = np.flatnonzero(envelope >= STEADY * envelope.max())
@@ -85,6 +93,78 @@ def measure_oscillation(t: np.ndarray, y: np.ndarray, min_frequency: float = 1.5
     omega = estimate_frequency(ts, raw[lo:hi], 1, min_frequency, along[lo:hi])
     c = np.linalg.lstsq(_fit_design(ts, omega, 1), raw[lo:hi], rcond=None)[0]
     return omega / (2 * np.pi), float(np.hypot(c[TREND_TERMS], c[TREND_TERMS + 1]))
+
+
+def steady_oscillations(episodes: list[Episode], min_frequency: float):
+    """The feature that oscillates most over all `episodes` once motion slower than `min_frequency` (Hz) is
+    filtered out (zero-phase Butterworth high-pass), and per episode (lo, hi, that feature high-passed):
+    samples lo:hi are where its envelope is at least STEADY of its peak."""
+    oscillations = []
+    for ep in episodes:
+        sos = butter(4, min_frequency, btype="highpass", fs=1.0 / (ep.t[1] - ep.t[0]), output="sos")
+        oscillations.append(sosfiltfilt(sos, ep.f, axis=0))
+    dominant = int(np.argmax(np.var(np.vstack(oscillations), axis=0)))
+    spans = []
+    for osc in oscillations:
+        envelope = np.abs(hilbert(osc[:, dominant]))
+        span = np.flatnonzero(envelope >= STEADY * envelope.max())
+        if not span.size:  # non-finite after filtering (a demo value near the float limit)
+            raise SkillError("rhythmic: the demonstration's oscillation is not finite")
+        spans.append((span[0], span[-1] + 1, osc[:, dominant]))
+    return dominant, spans
+
+
+def phase_aligned_mean(episodes: list[Episode], min_frequency: float = 1.5) -> Episode | None:
+    """The mean of the demos time-warped so that their oscillations are in phase, or None unless every
+    demo oscillates: over its steady span (`steady_oscillations`) at least OSCILLATING_CYCLES cycles of
+    a first harmonic that explains OSCILLATING_FIT of the high-passed feature, OSCILLATING_AMPLITUDE
+    of that feature's range or more (the SHAKE demos: 1.9 cycles, 0.99, 0.26; the discrete demos of
+    data/demos fail at least one).
+
+    Each demo's time is mapped linearly onto a common clock: scaled by its frequency over the reference
+    one (the demos' cycles over their time) and shifted by a phase, the whole cycles of which put its
+    steady span's middle nearest the demos' mean middle. The clock runs from the demos' mean mapped start
+    to their mean mapped end (as long as their mean duration); a demo is held at its first or last
+    sample outside its own span. Averaged unaligned, demos shaking at 2.1 to 2.6 Hz cancel: the DMP
+    learned on data/demos/shake shook 3.3 mm for their 4.9 to 6.6."""
+    try:
+        dominant, spans = steady_oscillations(episodes, min_frequency)
+    except SkillError:
+        return None
+    if any(osc[lo:hi].std() * np.sqrt(2) < OSCILLATING_AMPLITUDE * np.ptp(ep.f[:, dominant])
+           for ep, (lo, hi, osc) in zip(episodes, spans, strict=True)):
+        return None  # cheap first: no discrete motion of data/demos comes near
+    omegas, phases, middles = [], [], []
+    for ep, (lo, hi, osc) in zip(episodes, spans, strict=True):
+        t = ep.t[lo:hi]
+        try:
+            omega = estimate_frequency(t, ep.f[lo:hi, dominant], 1, min_frequency, osc[lo:hi])
+        except SkillError:
+            return None
+        harmonic = _design(t, omega, 1)
+        fitted = harmonic @ np.linalg.lstsq(harmonic, osc[lo:hi], rcond=None)[0]
+        explained = 1.0 - np.var(osc[lo:hi] - fitted) / np.var(osc[lo:hi])
+        if (t[-1] - t[0]) * omega / (2 * np.pi) < OSCILLATING_CYCLES or explained < OSCILLATING_FIT:
+            return None
+        c = np.linalg.lstsq(_fit_design(t, omega, 1), ep.f[lo:hi, dominant], rcond=None)[0]
+        omegas.append(omega)
+        phases.append(np.arctan2(c[TREND_TERMS], c[TREND_TERMS + 1]))  # a cos + b sin = A sin(w t + phase)
+        middles.append(t.mean())
+    omegas, phases, middles = np.array(omegas), np.array(phases), np.array(middles)
+    durations = np.array([ep.t[-1] for ep in episodes])
+    omega = float(np.sum(omegas * durations) / durations.sum())
+    # clock time u of demo time t: omega u = omega_i t + phase_i - 2 pi k_i
+    turns = np.round((omegas * middles + phases - omega * middles.mean()) / (2 * np.pi))
+    offsets = phases - 2 * np.pi * turns
+    begin, end = np.mean(offsets / omega), np.mean((omegas * durations + offsets) / omega)
+    dt = float(np.mean([ep.t[1] - ep.t[0] for ep in episodes]))
+    u = np.linspace(begin, end, max(int(round((end - begin) / dt)), 4) + 1)
+    warped = []
+    for ep, omega_i, offset in zip(episodes, omegas, offsets, strict=True):
+        t = np.clip((omega * u - offset) / omega_i, 0.0, ep.t[-1])
+        warped.append(np.stack([np.interp(t, ep.t, col) for col in ep.f.T], axis=1))
+    f = np.mean(warped, axis=0)
+    return Episode(u - begin, f, Endpoint(f[0]), Endpoint(f[-1]))
 
 
 class RhythmicDMP(Learner):
@@ -106,24 +186,17 @@ class RhythmicDMP(Learner):
 
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
         h, f_min = self.hyperparameters["harmonics"], self.hyperparameters["min_frequency"]
-        oscillations = []
-        for ep in episodes:
-            sos = butter(4, f_min, btype="highpass", fs=1.0 / (ep.t[1] - ep.t[0]), output="sos")
-            oscillations.append(sosfiltfilt(sos, ep.f, axis=0))
-        dominant = int(np.argmax(np.var(np.vstack(oscillations), axis=0)))
-        steady = []
-        for ep, osc in zip(episodes, oscillations, strict=True):
-            envelope = np.abs(hilbert(osc[:, dominant]))
-            span = np.flatnonzero(envelope >= STEADY * envelope.max())
-            lo, hi = span[0], span[-1] + 1
-            steady.append((ep.t[lo:hi], ep.f[lo:hi], osc[lo:hi, dominant], ep.f[0]))
+        dominant, spans = steady_oscillations(episodes, f_min)
+        steady = [(ep.t[lo:hi], ep.f[lo:hi], osc[lo:hi], ep.f[0]) for ep, (lo, hi, osc) in zip(episodes, spans, strict=True)]
         # the high-passed signal finds the frequency; the fits use the raw signal with a trend, because the
         # filter, close to the oscillation's frequency, would also shrink its amplitude
         omegas = [estimate_frequency(t, f[:, dominant], h, f_min, osc) for t, f, osc, _ in steady]
         self.omega = float(np.mean(omegas))
         coeffs, offsets = [], []
-        for t, f, _, start in steady:
-            c = np.linalg.lstsq(_fit_design(t, self.omega, h), f, rcond=None)[0]  # (3 + 2h, Dm)
+        # each demo at its own frequency: at the mean one, a demo 10 % faster drifts a whole cycle over 10
+        # cycles and its fitted amplitude shrinks (4.78 mm for the SHAKE demos' 5.70)
+        for (t, f, _, start), omega in zip(steady, omegas, strict=True):
+            c = np.linalg.lstsq(_fit_design(t, omega, h), f, rcond=None)[0]  # (3 + 2h, Dm)
             cos, sin = c[TREND_TERMS:TREND_TERMS + h], c[TREND_TERMS + h:]
             # shift time so that the dominant feature's first harmonic is a pure sine (phase 0)
             shift = np.arctan2(cos[0, dominant], sin[0, dominant])

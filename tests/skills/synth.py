@@ -1,4 +1,5 @@
-"""Synthetic demonstrations for the skills tests: minimum-jerk reaches with a gripper close, a shake."""
+"""Synthetic demonstrations for the skills tests: minimum-jerk reaches with a gripper close, a shake, curved
+2-D shapes (LASA-like among them)."""
 
 from __future__ import annotations
 
@@ -96,4 +97,25 @@ def curved_shape(name: str, demos: int = 4, samples: int = 1000, noise: float = 
             s = min_jerk(np.clip((tau - 0.1) / 0.8, 0, 1))
         y = spline(s) + rng.normal(0, noise, (samples, 2))
         out.append(Demo.from_arrays(tau * duration, y, source=f"<{name} {i}>"))
+    return out
+
+
+def lasa_like(name: str, demos: int = 7, samples: int = 1000, noise: float = 0.01, seed: int = 0) -> list[Demo]:
+    """Demos shaped like the LASA handwriting dataset's (7 per shape, 1000 samples, mm, ending at the
+    origin) for one shape of SHAPES: a spline through its control points, each demo's points moved by
+    ~2 mm, traversed from rest to rest with slow ends (a regularised incomplete beta profile, velocity
+    rising as t^1.5 to t^2.5), 3 to 5 s, measurement noise `noise` mm. No idle samples: every sample is
+    part of the motion."""
+    from scipy.interpolate import CubicSpline
+    from scipy.special import betainc
+
+    rng = np.random.default_rng(seed)
+    points = np.asarray(SHAPES[name], float)
+    out = []
+    for i in range(demos):
+        moved = points + rng.normal(0, 2.0, points.shape) * np.linspace(1, 0, len(points))[:, None]
+        spline = CubicSpline(np.linspace(0, 1, len(points)), moved)
+        tau = np.linspace(0, 1, samples)
+        y = spline(betainc(*rng.uniform(2.5, 3.5, 2), tau)) + rng.normal(0, noise, (samples, 2))
+        out.append(Demo.from_arrays(tau * rng.uniform(3.0, 5.0), y, source=f"<{name}-like {i}>"))
     return out

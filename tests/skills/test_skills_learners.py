@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp, trapezoid
 from scipy.spatial.transform import Rotation
 from scipy.stats import multivariate_normal
-from synth import curved_shape, min_jerk, reach, reaches, shake
+from synth import curved_shape, lasa_like, min_jerk, reach, reaches, shake
 
 import skills
 from skills import metrics
@@ -31,12 +31,24 @@ def rmse_in_time(traj, demo) -> float:
     return metrics.rmse(traj.y, ref)
 
 
+def padded(demo, seconds=1.0, noise=0.0, seed=0):
+    """`demo` with `seconds` of idle samples (its first and last, plus `noise`) before and after."""
+    dt = demo.t[1] - demo.t[0]
+    k = int(round(seconds / dt))
+    rng = np.random.default_rng(seed)
+    y = np.vstack([demo.y[:1] + rng.normal(0, noise, (k, demo.dim)), demo.y,
+                   demo.y[-1:] + rng.normal(0, noise, (k, demo.dim))])
+    return skills.Demo.from_arrays(demo.t[0] + dt * np.arange(len(y)), y, source="<padded>")
+
+
 @pytest.mark.parametrize("cls", [skills.DMP, skills.GMMGMR])
 def test_trimmed_fit_keeps_the_time_base(cls):
-    # moves at its first sample, slowly: trimming drops real motion at the start and the slow end
-    demo = curved_shape("s", demos=1)[0]
+    # moves at its first sample, slowly, padded with 1 s at rest (measurement noise) each side
+    motion_only = curved_shape("s", demos=1)[0]
+    demo = padded(motion_only, noise=0.02)
     trimmed = trim_idle(demo)
-    assert trimmed.t[0] > demo.t[0] + 0.005 and trimmed.t[-1] < demo.t[-1] - 0.05
+    for idle in (trimmed.t[0] - demo.t[0], demo.t[-1] - trimmed.t[-1]):  # and the slow start or end
+        assert 0.95 <= idle <= 1.0 + 0.06 * motion_only.duration
     dt, ends = demo.t[1] - demo.t[0], {"start": demo.y[0], "goal": demo.y[-1]}
     untrimmed = cls(trim=False, fit_dt=dt).fit([demo]).generate(**ends, duration=demo.duration, dt=dt)
     model = cls(fit_dt=dt).fit([demo])
@@ -49,6 +61,26 @@ def test_trimmed_fit_keeps_the_time_base(cls):
     assert rmse_in_time(recorded, demo) < max(2 * rmse_in_time(untrimmed, demo), 0.5)
     stretched = cls(fit_dt=dt).fit([demo]).generate(**ends, duration=demo.duration, dt=dt)
     assert rmse_in_time(stretched, demo) > 2 * rmse_in_time(recorded, demo)  # the motion stretched over idle time
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.01])
+def test_default_trim_keeps_the_whole_motion_and_drops_idle_samples(noise):
+    """LASA-like demos (slow ends, no idle samples) are kept whole; the same demos padded with 1 s at rest
+    each side (exact repeats, or 0.01 mm of noise on a 40 to 70 mm range) lose the padding and keep their
+    motion, to within the slow start and end that stays within 0.2 % of the range (old default: cut
+    either way)."""
+    for demo in lasa_like("s", demos=3, noise=0.01):
+        assert trim_idle(demo) is demo
+        assert trim_idle(demo, min_idle=0.0).duration < demo.duration - 0.2  # the old default's cut
+        idle = padded(demo, noise=noise)
+        trimmed = trim_idle(idle)
+        assert 0.95 <= trimmed.t[0] - idle.t[0] <= 1.0 + 0.06 * demo.duration
+        assert 0.95 <= idle.t[-1] - trimmed.t[-1] <= 1.0 + 0.06 * demo.duration
+    # the learners: the default DMP reproduces a LASA-like demo in time as well as untrimmed
+    dt = demo.t[1] - demo.t[0]
+    runs = {trim: skills.DMP(trim=trim).fit([demo]).generate(start=demo.y[0], goal=demo.y[-1], duration=demo.duration,
+                                                              dt=dt) for trim in (True, False)}
+    assert rmse_in_time(runs[True], demo) == pytest.approx(rmse_in_time(runs[False], demo), abs=1e-9)
 
 
 def test_dmp_reproduces_single_demo():
