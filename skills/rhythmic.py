@@ -187,14 +187,15 @@ class RhythmicDMP(Learner):
     def _fit(self, episodes: list[Episode], progress: Progress) -> None:
         h, f_min = self.hyperparameters["harmonics"], self.hyperparameters["min_frequency"]
         dominant, spans = steady_oscillations(episodes, f_min)
-        steady = [(ep.t[lo:hi], ep.f[lo:hi], osc[lo:hi], ep.f[0]) for ep, (lo, hi, osc) in zip(episodes, spans, strict=True)]
+        steady = [(ep.t[lo:hi], ep.f[lo:hi], osc[lo:hi], ep.f[0])
+                  for ep, (lo, hi, osc) in zip(episodes, spans, strict=True)]
         # the high-passed signal finds the frequency; the fits use the raw signal with a trend, because the
         # filter, close to the oscillation's frequency, would also shrink its amplitude
         omegas = [estimate_frequency(t, f[:, dominant], h, f_min, osc) for t, f, osc, _ in steady]
         self.omega = float(np.mean(omegas))
         coeffs, offsets = [], []
-        # each demo at its own frequency: at the mean one, a demo 10 % faster drifts a whole cycle over 10
-        # cycles and its fitted amplitude shrinks (4.78 mm for the SHAKE demos' 5.70)
+        # each demo at its own frequency: at the mean one, a demo 10 % faster drifts out of phase over its
+        # steady span and its fitted amplitude shrinks (the SHAKE demos' first harmonic: 5.34 mm for 5.70)
         for (t, f, _, start), omega in zip(steady, omegas, strict=True):
             c = np.linalg.lstsq(_fit_design(t, omega, h), f, rcond=None)[0]  # (3 + 2h, Dm)
             cos, sin = c[TREND_TERMS:TREND_TERMS + h], c[TREND_TERMS + h:]
