@@ -18,7 +18,8 @@ from skills.model_io import MAX_MODEL_BYTES, load_model
 
 
 def demo(scale: float = 1.0) -> Demo:
-    """A 1-D reach of 2 s, 1.9 s of it moving (times multiplied by `scale`: 1e6 is a column in microseconds)."""
+    """A 1-D reach of 2 s, its last 0.1 s slow enough to pass for idle once it lasts 0.5 s (times multiplied by
+    `scale`: 1e6 is a column in microseconds, which trims it to 1.9e6 s)."""
     t = np.linspace(0.0, 2.0, 201)
     return Demo(t * scale, (np.sin(np.pi * t / 4.0) ** 2)[:, None], source=f"reach_x{scale:g}.csv")
 
@@ -27,7 +28,7 @@ def test_a_demo_that_would_resample_to_too_many_samples_is_refused():
     with pytest.raises(SkillError, match=r"reach_x1e\+06.csv lasts 1.9e\+06 s: at fit_dt 0.01 s that is 1.9e\+08 "
                                          rf"samples, more than {MAX_FIT_SAMPLES} \(is its time column in seconds\?\)"):
         DMP().fit([demo(1e6)])
-    with pytest.raises(SkillError, match=r"at fit_dt 1e-07 s that is 1.9e\+07 samples"):
+    with pytest.raises(SkillError, match=r"at fit_dt 1e-07 s that is 2e\+07 samples"):
         DMP(fit_dt=1e-7).fit([demo()])
     assert DMP().fit([demo(1e3)]).fitted  # milliseconds taken for seconds: long, but within the bound
 
