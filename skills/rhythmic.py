@@ -7,11 +7,14 @@ demos on the first harmonic of that feature) and the oscillation's centre offset
 slower than `min_frequency` (reaching the shaking pose, lifting the glass) is filtered out first
 (zero-phase Butterworth high-pass), so it neither hides the frequency nor biases the fit. Generated:
 
-    y(t) = base(t) + envelope(t) * (offset + sum_h a_h cos(h w t) + b_h sin(h w t))
+    y(t) = base(t) + centre(t) * offset + envelope(t) * (sum_h a_h cos(h w t) + b_h sin(h w t))
 
 where base moves from start to goal with a minimum-jerk profile (goal defaults to the start: shaking in
-place) and the envelope rises and falls with minimum-jerk ramps of `ramp_cycles` periods, so position,
-velocity and acceleration start and end smoothly. The number of cycles is a hyperparameter (`cycles`,
+place), the envelope rises and falls with minimum-jerk ramps of `ramp_cycles` periods, so position,
+velocity and acceleration start and end smoothly, and centre takes the motion to the oscillation's
+centre and back with minimum-jerk ramps as long as the demos took to get there and back (their mean
+time before and after the steady oscillation): over one period, the SHAKE's 7 cm lift ran at 0.3 m/s and
+2.4 m/s^2, and the driver's limits then slowed the whole shake, frequency and all, by a quarter. The number of cycles is a hyperparameter (`cycles`,
 None: as demonstrated); a given `duration` overrides it.
 """
 
@@ -194,6 +197,8 @@ class RhythmicDMP(Learner):
         omegas = [estimate_frequency(t, f[:, dominant], h, f_min, osc) for t, f, osc, _ in steady]
         self.omega = float(np.mean(omegas))
         coeffs, offsets = [], []
+        self.lead = np.mean([(ep.t[lo] - ep.t[0], ep.t[-1] - ep.t[hi - 1])
+                             for ep, (lo, hi, _) in zip(episodes, spans, strict=True)], axis=0)
         # each demo at its own frequency: at the mean one, a demo 10 % faster drifts out of phase over its
         # steady span and its fitted amplitude shrinks (the SHAKE demos' first harmonic: 5.34 mm for 5.70)
         for (t, f, _, start), omega in zip(steady, omegas, strict=True):
@@ -227,14 +232,16 @@ class RhythmicDMP(Learner):
         t = np.linspace(0.0, duration, max(int(round(duration / dt)), 2) + 1)
         ramp = min(hp["ramp_cycles"] * period, duration / 2)
         envelope = min_jerk(t / ramp) * min_jerk((duration - t) / ramp)
+        lead_in, lead_out = (max(min(lead, duration / 2), ramp) for lead in self.lead)
+        centre = min_jerk(t / lead_in) * min_jerk((duration - t) / lead_out)
         base = start.features + min_jerk(t / duration)[:, None] * (goal.features - start.features)
         oscillation = _design(t, self.omega, hp["harmonics"])[:, 1:] @ self.coeffs
-        return t, base + envelope[:, None] * (self.offset + oscillation)
+        return t, base + centre[:, None] * self.offset + envelope[:, None] * oscillation
 
     def _state(self) -> dict[str, np.ndarray]:
         return {"omega": np.array(self.omega), "coeffs": self.coeffs, "offset": self.offset,
-                "demo_cycles": np.array(self.demo_cycles)}
+                "demo_cycles": np.array(self.demo_cycles), "lead": self.lead}
 
     def _load_state(self, arrays: dict[str, np.ndarray]) -> None:
         self.omega, self.demo_cycles = float(arrays["omega"]), float(arrays["demo_cycles"])
-        self.coeffs, self.offset = arrays["coeffs"], arrays["offset"]
+        self.coeffs, self.offset, self.lead = arrays["coeffs"], arrays["offset"], arrays["lead"]

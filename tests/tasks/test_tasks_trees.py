@@ -169,7 +169,9 @@ def test_eval_repeats_exactly_for_a_seed():
 
 
 def test_no_answer_from_the_person_takes_the_safe_branch():
+    """The bottle, held out to be uncorked, gets no answer: it is put back where it stood, upright, corked."""
     trial = run_trial(read_tree(TREES / "pour_drink_hrc.yaml"), 0, {"timeout": 2}, options={"human": "silent"})
     assert not trial.success and trial.tree_status == "FAILURE"
-    assert trial.subtasks["pick"] == [False]   # nothing was touched
+    assert trial.subtasks["pick"] == [True] and trial.subtasks["pour"] == [False, False, True]  # nothing spilled
+    assert trial.subtasks["place"] == [False, True, True]   # not with the person; still corked, standing
     assert any("no answer within 2 s" in c for c in trial.causes)
