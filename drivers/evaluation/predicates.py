@@ -225,8 +225,9 @@ class Shaken(Predicate):
             self.samples.append((now, self.cell.object_pose(self.object)[0], capped, self.like in self.running))
 
     def shake(self) -> np.ndarray:
-        """Indices of the samples of the held object's longest shake: off their moving average by more than
-        SHAKE_AMPLITUDE, gaps under SHAKE_GAP bridged (a transport before it is a separate burst)."""
+        """Indices of the samples of the held object's shake: off their moving average by more than
+        SHAKE_AMPLITUDE, and while skill `like` ran (given one), else in the longest burst of such samples
+        (gaps under SHAKE_GAP bridged: a transport before it is a separate burst)."""
         if len(self.samples) < 3:
             return np.array([], int)
         t = np.array([s[0] for s in self.samples])
@@ -234,8 +235,8 @@ class Shaken(Predicate):
         size = max(3, int(round(SHAKE_WINDOW / float(np.median(np.diff(t))))))
         shaken = np.flatnonzero(np.linalg.norm(p - uniform_filter1d(p, size, axis=0, mode="nearest"), axis=1)
                                 > SHAKE_AMPLITUDE)
-        if not len(shaken):
-            return shaken
+        if self.like or not len(shaken):
+            return np.array([i for i in shaken if self.samples[i][3]], int)
         return max(np.split(shaken, np.flatnonzero(np.diff(t[shaken]) > SHAKE_GAP) + 1), key=len)
 
     def shaking(self) -> tuple[float, float]:
@@ -247,6 +248,8 @@ class Shaken(Predicate):
         return float(len(shake) * dt), float(sum(not self.samples[i][2] for i in shake) * dt)
 
     def result(self):
+        if self.like and sum(s[3] for s in self.samples) < 3:
+            return False, f"{self.object} not shaken by skill '{self.like}' (it never ran while it was held)"
         seconds, uncapped = self.shaking()
         ok = seconds >= self.seconds and (not self.capped or uncapped == 0)
         if not ok:
@@ -262,8 +265,6 @@ class Shaken(Predicate):
         if library is None:
             return False, f"shaken like '{self.like}': no skills service to read its demonstrations"
         during = [s for s in self.samples if s[3]]
-        if len(during) < 3:
-            return False, f"{self.object} shaken, but not by skill '{self.like}' (it never ran while it was held)"
         f_demo, a_demo = library.oscillation(self.like)
         t = np.array([s[0] for s in during])
         p = np.array([s[1] for s in during])

@@ -1,12 +1,15 @@
 """The simulated xArm6 (`SimRobot`): follows checked trajectories with the cell's joint position servos.
 
 Every trajectory is resampled at the control period, solved by IK once before it starts (that is the
-joint-limit check too), and each period the servo target is the interpolated joint position plus velocity
-feed-forward (kv/kp times the joint velocity), which removes the servo's velocity lag.
+joint-limit check too), and each period the servo target is the interpolated joint position plus
+feed-forward of the velocity (kv/kp times the joint velocity, which removes the servo's velocity lag) and
+of the acceleration (the arm's inertia times the joint acceleration, over kp: without it the servos
+amplified a 2.3 Hz shake by 13 %, 6.4 mm for 5.7 commanded).
 """
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -28,6 +31,8 @@ class SimRobot(Robot):
         self.limits = limits or Limits()
         m = cell.model
         self._kv_over_kp = np.array([-m.actuator_biasprm[i, 2] / m.actuator_gainprm[i, 0] for i in range(6)])
+        self._kp = np.array([m.actuator_gainprm[i, 0] for i in range(6)])
+        self._dof = np.array([m.jnt_dofadr[m.actuator_trnid[i, 0]] for i in range(6)])
         self._tendon = m.tendon("grip").id
         cell.add_controller(self)
         self.reset()
@@ -152,23 +157,34 @@ class SimRobot(Robot):
             k = np.searchsorted(path.t, tau)
             if k >= len(path.t):
                 self._q_cmd = q[-1]
-                qd = np.zeros(6)
+                qd = qdd = np.zeros(6)
                 motion = seg["motion"]
                 if motion.running:
                     motion.status, motion.progress = "done", 1.0
                 self._segment = None
             else:
-                k = max(k, 1)
+                k, qdd = max(k, 1), np.zeros(6)
                 frac = (tau - path.t[k - 1]) / (path.t[k] - path.t[k - 1])
                 self._q_cmd = q[k - 1] + frac * (q[k] - q[k - 1])
                 qd = (q[k] - q[k - 1]) / (path.t[k] - path.t[k - 1])
+                if k >= 2:
+                    qdd = (qd - (q[k - 1] - q[k - 2]) / (path.t[k - 1] - path.t[k - 2])) / (path.t[k] - path.t[k - 1])
                 if seg["motion"].running:
                     seg["motion"].progress = float(tau / max(path.duration, 1e-9))
                     if path.gripper is not None:
                         self.cell.data.ctrl[6] = gripper.to_metres(np.interp(tau, path.t, path.gripper))
                 seg["motion"].history.append((time, *self.cell.data.site("tcp").xpos))
-            self.cell.data.ctrl[:6] = self._q_cmd + self._kv_over_kp * qd
+            self.cell.data.ctrl[:6] = self._q_cmd + self._kv_over_kp * qd + self._inertial(qdd) / self._kp
         self._update_gripper(time)
+
+    def _inertial(self, qdd: np.ndarray) -> np.ndarray:
+        """The joint torques the arm's inertia needs for the joint accelerations `qdd` (M qdd, arm rows)."""
+        m, d = self.cell.model, self.cell.data
+        full = np.zeros(m.nv)
+        full[self._dof] = qdd
+        out = np.zeros(m.nv)
+        mujoco.mj_mulM(m, d, out, full)
+        return out[self._dof]
 
     def _gripper_units(self) -> float:
         return float(gripper.from_metres(self.cell.data.ten_length[self._tendon]))

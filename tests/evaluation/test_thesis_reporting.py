@@ -114,7 +114,7 @@ def test_a_shake_is_measured_while_the_shake_skill_runs_and_not_by_another():
         cell.now = 0.02 * k
         check.running = frozenset({"pour"})
         check.tick(cell.now)
-    assert check.result() == (False, "glass shaken, but not by skill 'shake' (it never ran while it was held)")
+    assert check.result() == (False, "glass not shaken by skill 'shake' (it never ran while it was held)")
 
 
 def test_eval_thesis_prints_the_thesis_rows_beside_ours_and_writes_only_its_block(tmp_path):
