@@ -81,7 +81,10 @@ def settings(files: list[str], sets: Overrides, sweeps: list[dict], base_options
              preset: str | None = None, include_dirs: list[str] = ()) -> list[tuple]:
     """(file, sweep, (doc, overrides, options)) for every file and sweep combination: each tree's row of
     `preset`, `sets` over it, the sweep's entries over those; a sweep's `option:` values override
-    `base_options`. A key or value the tree refuses is refused here, before any trial."""
+    `base_options`. A key or value the tree refuses, or a predicate of its `expect:`, is refused here,
+    before any trial."""
+    from . import predicates  # MuJoCo (the cell's object names): only when evaluating
+
     out = []
     for file in files:
         doc = read_tree(file, include_dirs=include_dirs)
@@ -92,6 +95,7 @@ def settings(files: list[str], sets: Overrides, sweeps: list[dict], base_options
             entries = {k: v for k, v in sweep.items() if not k.startswith(OPTION_PREFIX)}
             overrides = with_preset(preset, doc.name, sets).merged(entries, {k: f"--sweep {k}" for k in entries})
             check_entries(doc, overrides)
+            predicates.check(doc.expect, {**doc.blackboard, **overrides})   # a bad one: exit 2, no trial run
             options = {**(base_options or {}),
                        **{k[len(OPTION_PREFIX):]: v for k, v in sweep.items() if k.startswith(OPTION_PREFIX)}}
             out.append((file, sweep, (doc, overrides, options)))

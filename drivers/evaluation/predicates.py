@@ -311,10 +311,10 @@ def _checked(name: str, arg: str, kind: str, value: Any) -> Any:
     return value
 
 
-def build(expectation, cell, board: dict[str, Any], services: dict | None = None) -> list[Predicate]:
-    """The predicates of one expectation (one per item of an `each`), their arguments resolved against
-    `board`, reading `services` (the backend's) where they need one; UserError naming the file, line and
-    predicate for an unknown name or a bad argument."""
+def arguments(expectation, board: dict[str, Any]) -> tuple[type[Predicate], list[dict[str, Any]]]:
+    """The predicate class of one expectation and its checked arguments (one set per item of an `each`),
+    resolved against `board`; UserError naming the file, line and predicate for an unknown name or a bad
+    argument. Needs no cell: `eval` calls it through `check` before the first trial."""
     where = f"{expectation.mark}: expect.{expectation.subtask}: {expectation.predicate}"
     cls = PREDICATES.get(expectation.predicate)
     if cls is None:
@@ -333,7 +333,7 @@ def build(expectation, cell, board: dict[str, Any], services: dict | None = None
             if not isinstance(items, list):
                 raise ValueError(f"each's items must be a list, got {items!r}")
             boards = [{**board, name: item} for item in items]
-        built = []
+        sets = []
         for b in boards:
             values = {}
             for arg, spec in cls.args.items():
@@ -341,8 +341,20 @@ def build(expectation, cell, board: dict[str, Any], services: dict | None = None
                     raise ValueError(f"missing argument '{arg}'")
                 raw = _resolve(expectation.args[arg], b) if arg in expectation.args else spec.default
                 values[arg] = _checked(expectation.predicate, arg, spec.kind, raw)
-            built.append(cls(cell, services, **values))
-        return built
+            sets.append(values)
+        return cls, sets
     except (ValueError, MissingEntry) as exc:
         raise UserError(f"{where}: {exc}") from None
 
+
+def check(expectations, board: dict[str, Any]) -> None:
+    """Refuse, before any trial, what `build` would refuse in each of them (UserError)."""
+    for expectation in expectations or ():
+        arguments(expectation, board)
+
+
+def build(expectation, cell, board: dict[str, Any], services: dict | None = None) -> list[Predicate]:
+    """The predicates of one expectation (`arguments`), on `cell`, reading `services` (the backend's)
+    where they need one."""
+    cls, sets = arguments(expectation, board)
+    return [cls(cell, services, **values) for values in sets]
