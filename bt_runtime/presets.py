@@ -4,7 +4,7 @@ A preset file is YAML: `description:` (text) and `tasks:`, a mapping of tree nam
 `name:`) to the entries that tree gets, e.g. the thesis' learning method of each subtask of each task
 (data/presets/thesis.yaml). A row's keys are the tree's own: a key the tree lacks is an error, as
 `--set` of one is, and a tree the preset has no row for is an error naming the rows it has. `--set`
-entries go over the preset's. NAME is a file `data/presets/NAME.yaml` of the current folder when it
+entries go over the preset's. A NAME is the file `data/presets/<name>.yaml` of the current folder when it
 has one, else of the project's checkout.
 """
 
@@ -27,7 +27,7 @@ def add_preset_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def preset_path(spec: str) -> Path:
-    """The file a `--preset` names: a path as given, or data/presets/NAME.yaml (see the module docstring)."""
+    """The file a `--preset` names: a path as given, or data/presets/<name>.yaml (see the module docstring)."""
     if "/" in spec or spec.endswith((".yaml", ".yml")):
         return Path(spec)
     local = Path.cwd() / "data" / "presets" / f"{spec}.yaml"

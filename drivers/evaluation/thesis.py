@@ -53,9 +53,11 @@ def _pct(value) -> str:
 
 
 def table(rows: dict[str, dict], reports: dict[str, dict]) -> str:
-    """Markdown: per task the thesis' figure and ours (thesis / here) for N_exp, TSR and each SSR, and the
-    methods each subtask ran with here."""
-    head = ["task", "table", "N_exp", "TSR"] + [f"SSR_{s.upper()}" for s in SUBTASKS] + ["methods here"]
+    """Markdown: per task the thesis' figure and ours (thesis / here) for N_exp, TSR and each SSR, the
+    methods each subtask ran with here, and the trials here whose tree said SUCCESS while the judge failed
+    them."""
+    head = ["task", "table", "N_exp", "TSR"] + [f"SSR_{s.upper()}" for s in SUBTASKS] + ["methods here",
+                                                                                     "false successes here"]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for task, thesis in rows.items():
         ours = reports[task]
@@ -63,7 +65,7 @@ def table(rows: dict[str, dict], reports: dict[str, dict]) -> str:
                  f"{_pct(thesis['tsr'])} / {_pct(ours['tsr'])}"]
         cells += [f"{_pct(thesis['ssr'].get(s))} / {_pct(ours['ssr'].get(s))}" if s in thesis["ssr"] else "-"
                   for s in SUBTASKS]
-        cells.append(", ".join(f"{s} {m}" for s, m in ours["methods"].items()))
+        cells += [", ".join(f"{s} {m}" for s, m in ours["methods"].items()), str(ours["false_successes"])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

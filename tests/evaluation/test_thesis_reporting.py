@@ -121,9 +121,9 @@ def test_eval_thesis_prints_the_thesis_rows_beside_ours_and_writes_only_its_bloc
     rows = thesis_rows()
     assert rows["collect_objects"] == {"table": "5.5", "n_exp": 15, "tsr": 0.733, "ssr": {"pick": 0.733, "place": 1.0}}
     ours = {task: {"trials": 2, "tsr": 0.5, "ssr": {"pick": 1.0, "place": 0.5, "pour": 0.5},
-                   "methods": {"pick": "gmm", "place": "gmm"}} for task in rows}
+                   "methods": {"pick": "gmm", "place": "gmm"}, "false_successes": 0} for task in rows}
     text = table(rows, ours)
-    assert "| collect_objects | 5.5 | 15 / 2 | 73% / 50% | 73% / 100% | 100% / 50% | - | pick gmm, place gmm |" in text
+    assert "| collect_objects | 5.5 | 15 / 2 | 73% / 50% | 73% / 100% | 100% / 50% | - | pick gmm, place gmm | 0 |" in text
     assert "| pour_drink | 5.7 | 10 / 2 | 90% / 50% | 100% / 100% | 90% / 50% | 90% / 50% |" in text
     doc = tmp_path / "results.md"
     doc.write_text("# Results\nbefore\n<!-- b -->\nold\n<!-- e -->\nafter\n")
