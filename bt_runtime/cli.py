@@ -79,6 +79,13 @@ def cmd_show(args) -> int:
     return EXIT_OK
 
 
+def cmd_subtrees(args) -> int:
+    from .subtrees import listing
+
+    print(listing([_read(args, path) for path in args.files], markdown=args.format == "markdown"))
+    return EXIT_OK
+
+
 def _emit(text: str, out: str | None) -> int:
     """`text` to the file `out` (written atomically) or, without one, to standard output."""
     if out:
@@ -238,6 +245,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=("ascii", "dot", "json"), default="ascii")
     add_tree_options(p)
     p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("subtrees", help="the subtrees tree files offer (with their includes'), with their ports")
+    p.add_argument("files", nargs="+", metavar="FILE", help="e.g. trees/*.yaml")
+    p.add_argument("--format", choices=("text", "markdown"), default="text")
+    add_tree_options(p)
+    p.set_defaults(func=cmd_subtrees)
 
     p = sub.add_parser("convert", help="write a tree as BehaviorTree.CPP 4 XML (Groot2) or as YAML")
     p.add_argument("file", metavar="FILE", help="a tree file, .yaml or .xml")
