@@ -89,7 +89,8 @@ RESET_WAIT_S = 0.5            # how long a configuration write's reset (state 5)
 HOLD_CHECK_S = 0.1            # after arming, the state must stay ready this long (a late reset shows)
 OWN_GRACE_S = 0.05            # reports this soon after the driver's own state change are not judged
 FOREIGN_GAP_M = 0.004         # the reported TCP this far from every recent target: another commander
-RECENT_TARGETS = 24           # targets a report is compared with (160 ms at 150 Hz)
+RECENT_TARGETS = 75           # targets a report is compared with (0.5 s at 150 Hz: a report delayed by a loaded
+                              # host, 160 ms of them once read as another commander, 4.2 mm from the last 24)
 TCP_CHECK_M = 0.005           # the reported TCP and the gripper's TCP from the joints may differ this much
 REDUCED_SPEED_MARGIN = 1.5    # controller's reduced TCP speed = this x Limits.max_tcp_speed
 GRIPPER_MASS_KG = 0.82        # UFACTORY xArm Gripper (datasheet figure; check it on the real tool)

@@ -58,8 +58,10 @@ def test_the_sdk_connects_and_reads_the_pose_of_the_simulated_arm(sdk):
     """With the power-on TCP offset of 0 (a controller after clean_conf) the pose is the flange's."""
     emulator, api = sdk
     assert api.connected and api.version_number == (2, 6, 0)
-    code, pose = api.get_position(is_radian=False)
-    assert code == 0 and np.allclose(pose[:3], flange_mm(emulator), atol=0.05)
+    assert api.get_position(is_radian=False)[0] == 0
+    # the report is at most one report period old: compared once the arm has settled from power-on
+    wait_until(lambda: np.allclose(api.get_position(is_radian=False)[1][:3], flange_mm(emulator), atol=0.05), 2.0,
+               "the reported pose at the flange")
     assert emulator.controller.unknown_registers == set()
 
 
