@@ -103,8 +103,9 @@ def test_a_servo_target_too_fast_for_the_reduced_joint_speed_raises_c24():
 
 def test_the_pose_is_the_flange_until_a_tcp_offset_and_then_the_tcp_of_that_offset():
     with sdk_on() as (emulator, api):
-        _, pose = api.get_position(is_radian=False)
-        assert np.allclose(pose[:3], flange_mm(emulator), atol=0.05)
+        # the first reports can be of the arm before it settled from power-on (0.15 mm higher)
+        wait_until(lambda: np.allclose(api.get_position(is_radian=False)[1][:3], flange_mm(emulator), atol=0.05),
+                   2.0, "the reported pose at the flange")
         api.set_tcp_offset(GRIPPER_OFFSET, wait=False)
         wait_until(lambda: emulator.controller.tool.translation[2] > 0, 1.0, "the offset in effect")
         _, pose = api.get_position(is_radian=False)
