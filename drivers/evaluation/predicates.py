@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import mujoco
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 from scipy.spatial.transform import Rotation
@@ -145,15 +146,30 @@ class Near(Predicate):
 @predicate("upright")
 class Upright(Predicate):
     args = {"object": Arg("object"), "on_table": Arg("boolean", True), "degrees": Arg("number", UPRIGHT_DEG)}
-    doc = "`object` stands within `degrees` of upright, let go, and (`on_table`) on the table"
+    doc = ("`object` stands within `degrees` of upright (a cube: on any of its faces), let go, and (`on_table`) "
+           "on the table")
 
     def result(self):
         p, q = self.cell.object_pose(self.object)
-        tilt = float(np.degrees(np.arccos(np.clip(Rotation.from_quat(q).apply([0, 0, 1.0])[2], -1, 1))))
+        # a cube (a box geom with three equal sides, its origin at its centre) stands on any face: its axis
+        # nearest the vertical counts, and its base is a half side below its origin
+        half = _cube_half_side(self.cell.model, self.object)
+        axes = np.vstack([np.eye(3), -np.eye(3)]) if half else np.array([[0, 0, 1.0]])
+        p = p - [0.0, 0.0, half or 0.0]
+        up = float(np.max(Rotation.from_quat(q).apply(axes)[:, 2]))
+        tilt = float(np.degrees(np.arccos(np.clip(up, -1, 1))))
         ok = tilt < self.degrees and (not self.on_table or abs(p[2]) < 0.01) and self.let_go(self.object)
         where = "on the table, " if self.on_table else ""
         return ok, "" if ok else f"{self.object} not standing {where}let go (at {self.where(self.object)}, " \
                                  f"tilted {tilt:.0f} deg)"
+
+
+def _cube_half_side(model, name: str) -> float | None:
+    """Half the side of body `name` when its first geom is a box with three equal sides, else None."""
+    geom = model.body(name).geomadr[0]
+    size = model.geom_size[geom]
+    cube = int(model.geom_type[geom]) == int(mujoco.mjtGeom.mjGEOM_BOX) and bool(np.allclose(size, size[0]))
+    return float(size[0]) if cube else None
 
 
 def _within(value: float, wanted: float, tolerance: float) -> bool:

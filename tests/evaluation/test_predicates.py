@@ -87,6 +87,19 @@ def test_upright_with_person_and_capped(cell, tmp_path):
     assert any("tilted 30 deg" in c for c in v.causes) and any("glass not capped" in c for c in v.causes)
 
 
+def test_a_cube_is_upright_on_any_face_a_bottle_only_on_its_base(cell, tmp_path):
+    doc = tree(tmp_path, "expect:\n  stand:\n    - upright: {object: red_cube}\n    - upright: {object: bottle_a}\n")
+    cube, _ = cell.object_pose("red_cube")
+    bottle, _ = cell.object_pose("bottle_a")
+    side = Rotation.from_euler("x", 90, degrees=True)
+    put(cell, "red_cube", cube, side)
+    put(cell, "bottle_a", bottle + [0, 0, 0.04], side)
+    v = verdict(cell, doc)
+    assert v.subtasks == {"stand": [True, False]} and "tilted 90 deg" in v.causes[0]
+    put(cell, "red_cube", cube + [0, 0, 0.008], Rotation.from_euler("y", 45, degrees=True))
+    assert verdict(cell, doc).subtasks["stand"][0] is False   # on an edge
+
+
 def test_near_its_start_or_another_object(cell, tmp_path):
     doc = tree(tmp_path, "expect:\n  place:\n    - near: {object: bottle_a, of: start, within: 0.02}\n"
                          "    - near: {object: bottle_a, of: glass, within: 0.05}\n")
