@@ -166,7 +166,9 @@ class Upright(Predicate):
 
 def _cube_half_side(model, name: str) -> float | None:
     """Half the side of body `name` when its first geom is a box with three equal sides, else None."""
-    geom = model.body(name).geomadr[0]
+    geom = int(model.body(name).geomadr[0])
+    if geom < 0:   # a body without geoms of its own
+        return None
     size = model.geom_size[geom]
     cube = int(model.geom_type[geom]) == int(mujoco.mjtGeom.mjGEOM_BOX) and bool(np.allclose(size, size[0]))
     return float(size[0]) if cube else None
