@@ -70,6 +70,21 @@ def write_csv(path, demo: Demo) -> None:
     np.savetxt(path, rows, delimiter=",", header=POSE_HEADER, comments="", fmt="%.9g")
 
 
+def write_demos(folder, demos: list[Demo], prefix: str = "d") -> None:
+    """The demos as the recorder's CSVs `<prefix><i>.csv` in `folder` (made here)."""
+    folder.mkdir(parents=True)
+    for i, demo in enumerate(demos):
+        write_csv(folder / f"{prefix}{i}.csv", demo)
+
+
+def _jittered_spline(points: np.ndarray, rng):
+    """A spline through `points` moved by ~2 mm (less towards the last, the goal)."""
+    from scipy.interpolate import CubicSpline
+
+    moved = points + rng.normal(0, 2.0, points.shape) * np.linspace(1, 0, len(points))[:, None]
+    return CubicSpline(np.linspace(0, 1, len(points)), moved)
+
+
 SHAPES = {  # control points of curved 2-D shapes (mm, ending at the origin like handwriting benchmarks)
     "arc": [(-40, 0), (-30, 25), (-5, 35), (15, 20), (0, 0)],
     "s": [(-35, 30), (-5, 35), (-20, 10), (5, -5), (-10, -20), (0, 0)],
@@ -81,14 +96,11 @@ SHAPES = {  # control points of curved 2-D shapes (mm, ending at the origin like
 def curved_shape(name: str, demos: int = 4, samples: int = 1000, noise: float = 0.02, seed: int = 0) -> list[Demo]:
     """Noisy 2-D demos of one shape in SHAPES (a spline through its control points, each demo's points
     moved by ~2 mm, measurement noise `noise` mm): every other demo starts moving at its first sample; the others start from rest, a short idle before and after."""
-    from scipy.interpolate import CubicSpline
-
     rng = np.random.default_rng(seed)
     points = np.asarray(SHAPES[name], float)
     out = []
     for i in range(demos):
-        moved = points + rng.normal(0, 2.0, points.shape) * np.linspace(1, 0, len(points))[:, None]
-        spline = CubicSpline(np.linspace(0, 1, len(points)), moved)
+        spline = _jittered_spline(points, rng)
         duration = rng.uniform(3.0, 4.0)
         tau = np.linspace(0, 1, samples)
         if i % 2 == 0:  # moving at once (a minimum-jerk profile entered at 3 % of its course)
@@ -106,15 +118,13 @@ def lasa_like(name: str, demos: int = 7, samples: int = 1000, noise: float = 0.0
     ~2 mm, traversed from rest to rest with slow ends (a regularised incomplete beta profile, velocity
     rising as t^1.5 to t^2.5), 3 to 5 s, measurement noise `noise` mm. No idle samples: every sample is
     part of the motion."""
-    from scipy.interpolate import CubicSpline
     from scipy.special import betainc
 
     rng = np.random.default_rng(seed)
     points = np.asarray(SHAPES[name], float)
     out = []
     for i in range(demos):
-        moved = points + rng.normal(0, 2.0, points.shape) * np.linspace(1, 0, len(points))[:, None]
-        spline = CubicSpline(np.linspace(0, 1, len(points)), moved)
+        spline = _jittered_spline(points, rng)
         tau = np.linspace(0, 1, samples)
         y = spline(betainc(*rng.uniform(2.5, 3.5, 2), tau)) + rng.normal(0, noise, (samples, 2))
         out.append(Demo.from_arrays(tau * rng.uniform(3.0, 5.0), y, source=f"<{name}-like {i}>"))

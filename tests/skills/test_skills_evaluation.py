@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from synth import reaches, write_csv
+from synth import reaches, write_demos
 
 import skills
 from skills import metrics
@@ -74,9 +74,7 @@ def test_thesis_protocol_refuses_methods_the_thesis_did_not_score():
 def thesis_demos(tmp_path) -> Path:
     root = tmp_path / "demos"
     for skill in TABLES:
-        (root / skill).mkdir(parents=True)
-        for i, demo in enumerate(reaches(3, seed=len(skill))):
-            write_csv(root / skill / f"{skill}_{i}.csv", demo)
+        write_demos(root / skill, reaches(3, seed=len(skill)), prefix=f"{skill}_")
     return root
 
 
@@ -133,9 +131,7 @@ def test_thesis_tables_carry_the_thesis_numbers_beside_ours_and_replace_only_the
 
 def test_evaluate_skill_names_its_protocol_and_keeps_the_blocks_apart(tmp_path, capsys):
     demo_dir = tmp_path / "pick"
-    demo_dir.mkdir()
-    for i, demo in enumerate(reaches(3)):
-        write_csv(demo_dir / f"d{i}.csv", demo)
+    write_demos(demo_dir, reaches(3))
     doc = tmp_path / "doc.md"
     for protocol in ("retarget", "thesis"):
         assert run_cli(["evaluate-skill", "pick", "--demos", str(demo_dir), "--methods", "dmp,gmm",

@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from synth import reaches, shake, write_csv
+from synth import reaches, shake, write_csv, write_demos
 
 import skills
 from skills import metrics
@@ -99,9 +99,7 @@ def run_cli(argv):
 @pytest.mark.slow
 def test_cli_train_and_evaluate(tmp_path, capsys):
     demo_dir = tmp_path / "demos"
-    demo_dir.mkdir()
-    for i, demo in enumerate(reaches(3)):
-        write_csv(demo_dir / f"d{i}.csv", demo)
+    write_demos(demo_dir, reaches(3))
     out = tmp_path / "pick_dmp.npz"
     assert run_cli(["train", "pick", "--method", "dmp", "--demos", str(demo_dir), "--out", str(out),
                     "--n-basis", "30"]) == 0
@@ -143,9 +141,7 @@ def test_cli_train_and_evaluate(tmp_path, capsys):
 
 def test_train_and_evaluate_take_the_skills_own_hyperparameters_under_the_command_lines(tmp_path, capsys):
     demo_dir = tmp_path / "demos"
-    demo_dir.mkdir()
-    for i, demo in enumerate(reaches(3)):
-        write_csv(demo_dir / f"d{i}.csv", demo)
+    write_demos(demo_dir, reaches(3))
     (demo_dir / "hyperparameters.yaml").write_text("dmp: {n_basis: 12, alpha: 20}\n")
     out = tmp_path / "m.npz"
     assert run_cli(["train", "pick", "--method", "dmp", "--demos", str(demo_dir), "--out", str(out),
