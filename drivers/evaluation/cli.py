@@ -115,14 +115,20 @@ def summary(report: dict) -> str:
     return "\n".join(lines)
 
 
-def eval_command(args) -> int:
+def check_randomize(spec: str | None) -> None:
+    """A bad `--randomize` level or scenario file: UserError, before the first trial."""
     from ..sim import randomize
-    from .trials import evaluate_all, progress_bar
 
     try:
-        randomize.spec(args.randomize)  # a bad level or scenario file fails before the first trial
+        randomize.spec(spec)
     except randomize.ScenarioError as exc:
         raise UserError(str(exc)) from None
+
+
+def eval_command(args) -> int:
+    from .trials import evaluate_all, progress_bar
+
+    check_randomize(args.randomize)
     runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep), {"randomize": args.randomize},
                     args.preset, args.include_dir)
     started = time.perf_counter()

@@ -80,14 +80,10 @@ def _commit() -> str:
 
 
 def command(args) -> int:
-    from ..sim import randomize
-    from .cli import cores, summary
+    from .cli import check_randomize, cores, summary
     from .trials import evaluate_all, progress_bar
 
-    try:
-        randomize.spec(args.randomize)
-    except randomize.ScenarioError as exc:
-        raise UserError(str(exc)) from None
+    check_randomize(args.randomize)
     rows = thesis_rows()
     settings = []
     for task in rows:
