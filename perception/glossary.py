@@ -10,11 +10,12 @@ import numpy as np
 
 from bt_runtime import yamlsource
 from bt_runtime.errors import UserError
+from bt_runtime.registry import did_you_mean
 
 from .markers import aruco_dictionary
 
 DEFAULT_GLOSSARY = Path(__file__).parent / "config" / "glossary.yaml"
-_FIELDS = {"tag_id", "marker_size", "height", "width", "gripper_closing", "grasp_offset", "tag_offset",
+_FIELDS = {"kind", "colour", "tag_id", "marker_size", "height", "width", "gripper_closing", "grasp_offset", "tag_offset",
            "yaw_symmetry", "placement", "place_area", "tag_up", "liquid"}
 _REQUIRED = {"tag_id", "marker_size", "height", "width"}
 
@@ -55,9 +56,11 @@ class ObjectSpec:
     place_area: tuple[float, float, float, float] | None = None
     tag_up: tuple[float, float, float] | None = None
     liquid: LiquidSpec | None = None
+    kind: str = ""
+    colour: str = ""
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "tag_id": self.tag_id, "marker_size": self.marker_size, "height": self.height,
+        return {"name": self.name, "kind": self.kind, "colour": self.colour, "tag_id": self.tag_id, "marker_size": self.marker_size, "height": self.height,
                 "width": self.width, "gripper_closing": self.gripper_closing,
                 "grasp_offset": list(self.grasp_offset), "tag_offset": list(self.tag_offset),
                 "yaw_symmetry": self.yaw_symmetry, "place_area": list(self.place_area) if self.place_area else None,
@@ -94,6 +97,18 @@ class Glossary:
     def by_id(self, tag_id: int) -> ObjectSpec | None:
         """The object carrying `tag_id`, None for an id the glossary does not list."""
         return self._by_id.get(int(tag_id))
+
+    def matching(self, **attributes: str | None) -> list[ObjectSpec]:
+        """The objects (glossary order) whose attributes (`kind`, `colour`) equal those given (None: any);
+        a GlossaryError naming the values the glossary has when one matches nothing at all."""
+        wanted = {k: v for k, v in attributes.items() if v is not None}
+        for key, value in wanted.items():
+            have = sorted({getattr(o, key) for o in self if getattr(o, key)})
+            if value not in have:
+                hint = did_you_mean(value, have)
+                raise GlossaryError(f"no object of {key} '{value}' in {self.source}{hint}; {key}s there: "
+                                    f"{', '.join(have) or 'none'}")
+        return [o for o in self if all(getattr(o, k) == v for k, v in wanted.items())]
 
     def marker_sizes(self) -> dict[int, float]:
         return {o.tag_id: o.marker_size for o in self}
@@ -159,6 +174,12 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
             raise GlossaryError(f"{where}.{key}: must be a list of 3 numbers (m), got {v!r}")
         return tuple(float(x) for x in v)
 
+    def word(key):
+        v = entry.get(key, "")
+        if not isinstance(v, str) or (v and not v.replace("_", "").isalnum()):
+            raise GlossaryError(f"{where}.{key}: must be a word (letters, digits, _), got {v!r}")
+        return v
+
     area = entry.get("place_area")
     if area is not None:
         if (not isinstance(area, list) or len(area) != 4
@@ -186,7 +207,7 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
                       height=length("height"), width=length("width"), gripper_closing=closing,
                       grasp_offset=vector("grasp_offset"), tag_offset=vector("tag_offset"),
                       yaw_symmetry=float(sym), placement=str(entry.get("placement", "")), place_area=area,
-                      tag_up=up, liquid=liquid)
+                      tag_up=up, liquid=liquid, kind=word("kind"), colour=word("colour"))
 
 
 def _parse_liquid(entry, where: str, width: float, height: float) -> LiquidSpec:

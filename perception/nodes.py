@@ -17,6 +17,7 @@ from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.poses import side_grasp
 from bt_runtime.registry import MAX_SECONDS, Param, register_node
 
+from .glossary import GlossaryError
 from .liquid import read_level
 from .placement import Disc, footprint_radius, free_spots, on_area
 from .service import VisionError
@@ -145,16 +146,23 @@ class _Looking(_Settling):
     Param("out", "array", required=True, direction="out", doc="entry for the list of object names seen"),
     Param("graspable", "boolean", default=False, doc="only objects the glossary gives a gripper closing"),
     Param("exclude", "array", default=[], doc="object names to leave out"),
+    Param("kind", "string", doc="only objects of this glossary `kind` (cube, bottle, glass, ...)"),
+    Param("colour", "string", doc="only objects of this glossary `colour` (red, green, blue, ...)"),
     MAX_AGE, SETTLE],
-    doc="Looks for `settle` seconds, then writes the names of the objects seen (glossary order) to `out`.")
+    doc="Looks for `settle` seconds, then writes the names of the objects seen (glossary order) to `out`: "
+        "every object, or those the glossary describes as asked (`graspable`, `kind`, `colour`).")
 class DetectObjects(_Settling):
     def update(self) -> Status:
         vision = vision_of(self)
         if self.now() < self._until:
             return Status.RUNNING
         exclude = set(self.p("exclude") or [])
+        try:
+            wanted = vision.glossary.matching(kind=self.p("kind"), colour=self.p("colour"))
+        except GlossaryError as exc:
+            raise NodeFailure(str(exc)) from None
         seen = {o.name for o in vision.objects(float(self.p("max_age"))) if not o.ambiguous}
-        names = [spec.name for spec in vision.glossary if spec.name in seen and spec.name not in exclude
+        names = [spec.name for spec in wanted if spec.name in seen and spec.name not in exclude
                  and (spec.gripper_closing is not None or not self.p("graspable"))]
         self.write("out", names)
         self.feedback_message = f"seen: {', '.join(names) or 'nothing'}"

@@ -33,6 +33,7 @@ SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
 SHAKE_TIME = 0.5         # s of shaking that count as a shake
 SHAKE_GAP = 0.25         # s: shaking this close in time is one shake (a half period at the demos' 2 Hz)
 SHAKE_TOLERANCE = 0.10   # a shake `like` a skill: its frequency and amplitude within 10 % of the demos'
+SUPPORT_COS = np.cos(np.radians(45))   # `on_top_of`: a supporting contact's normal within this of vertical
 WITH_PERSON = 0.08       # m: an object this close (horizontally) to the person's corner is theirs
 # Where an object counts as on/in a target, in the target's frame: (half x, half y, z min, z max), m. In
 # the basket, up to 0.14: a cube resting on two others within its walls is in it (its top above the rim).
@@ -162,6 +163,85 @@ class Upright(Predicate):
         where = "on the table, " if self.on_table else ""
         return ok, "" if ok else f"{self.object} not standing {where}let go (at {self.where(self.object)}, " \
                                  f"tilted {tilt:.0f} deg)"
+
+
+@predicate("on_top_of")
+class OnTopOf(Predicate):
+    args = {"object": Arg("object"), "support": Arg("object")}
+    doc = ("`object` rests on `support` (any object: a cube on a cube, the tray, a basket's floor), let go: "
+           "they touch, and the contact is under `object` with its normal within 45 deg of vertical")
+
+    def result(self):
+        touching = _contacts(self.cell, self.object, self.support)
+        resting = [n for point, n in touching if abs(n[2]) > SUPPORT_COS and point[2] < self.cell.object_pose(self.object)[0][2]]
+        ok = bool(resting) and self.let_go(self.object)
+        if ok:
+            return True, ""
+        why = "not let go" if resting else "touches it only from the side or below" if touching else "does not touch it"
+        return False, f"{self.object} not on the {self.support}: {why} (at {self.where(self.object)})"
+
+
+@predicate("inside")
+class Inside(Predicate):
+    args = {"object": Arg("object"), "container": Arg("object")}
+    doc = ("`object`'s centre lies within `container`'s collision geometry's box (its own frame, walls and "
+           "floor included: a basket, a glass), let go")
+
+    def result(self):
+        p, _ = self.cell.object_pose(self.object)
+        cp, cq = self.cell.object_pose(self.container)
+        local = Rotation.from_quat(cq).inv().apply(p - cp)
+        lo, hi = _body_box(self.cell.model, self.container)
+        inside = bool(np.all(local >= lo) and np.all(local <= hi))
+        if inside and self.let_go(self.object):
+            return True, ""
+        return False, f"{self.object} not {'let go' if inside else f'inside the {self.container}'} (at " \
+                      f"{self.where(self.object)})"
+
+
+def _body_ids(model, name: str) -> set[int]:
+    """Body `name` and the bodies below it in the kinematic tree (a bottle's cap is not below the bottle)."""
+    root = model.body(name).id
+    ids, found = {root}, True
+    while found:
+        found = False
+        for b in range(model.nbody):
+            if b not in ids and model.body_parentid[b] in ids:
+                ids.add(b)
+                found = True
+    return ids
+
+
+def _contacts(cell, a: str, b: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The contacts between the geoms of bodies `a` and `b` as (point, unit normal pointing from b to a)."""
+    model, data = cell.model, cell.data
+    a_ids, b_ids = _body_ids(model, a), _body_ids(model, b)
+    out = []
+    for c in data.contact[:data.ncon]:
+        b1, b2 = int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])
+        normal = np.asarray(c.frame[:3], float)   # MuJoCo: the normal points from geom1 to geom2
+        if b1 in b_ids and b2 in a_ids:
+            out.append((np.asarray(c.pos, float).copy(), normal))
+        elif b1 in a_ids and b2 in b_ids:
+            out.append((np.asarray(c.pos, float).copy(), -normal))
+    return out
+
+
+def _body_box(model, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi): the box, in body `name`'s frame, around its colliding geoms (MuJoCo's geom_aabb)."""
+    corners = []
+    body = model.body(name)
+    for g in range(int(body.geomadr[0]), int(body.geomadr[0]) + int(body.geomnum[0])):
+        if not (model.geom_contype[g] or model.geom_conaffinity[g]):
+            continue   # a tag quad or another decoration
+        centre, half = model.geom_aabb[g][:3], model.geom_aabb[g][3:]
+        box = centre + half * np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+        q = model.geom_quat[g]   # wxyz
+        corners.append(Rotation.from_quat([q[1], q[2], q[3], q[0]]).apply(box) + model.geom_pos[g])
+    if not corners:
+        raise ValueError(f"the body '{name}' has no collision geometry")
+    points = np.vstack(corners)
+    return points.min(axis=0), points.max(axis=0)
 
 
 def _cube_half_side(model, name: str) -> float | None:

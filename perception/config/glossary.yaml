@@ -1,6 +1,9 @@
 # Object glossary of the default cell (docs/design.md): one entry per object, read by perception.glossary.
 #
 # Fields (SI units):
+#   kind            what the object is (cube, basket, tray, bottle, glass, ...): trees choose objects by it
+#                   (DetectObjects `kind`) rather than by name; optional
+#   colour          its colour as a person names it (red, green, ...); optional, chosen by like `kind`
 #   tag_id          ArUco id in `dictionary` (unique across objects)
 #   marker_size     side of the black marker square, m (the printed border excluded); the scene renders
 #                   tags at exactly this size, so pose scale is right
@@ -28,6 +31,8 @@
 dictionary: DICT_4X4_50
 objects:
   red_cube:
+    kind: cube
+    colour: red
     tag_id: 1
     marker_size: 0.030
     height: 0.040
@@ -38,6 +43,8 @@ objects:
     yaw_symmetry: 90
     placement: same id centred on the top and the four side faces, tag x horizontal
   green_cube:
+    kind: cube
+    colour: green
     tag_id: 2
     marker_size: 0.030
     height: 0.040
@@ -48,6 +55,8 @@ objects:
     yaw_symmetry: 90
     placement: same id centred on the top and the four side faces, tag x horizontal
   blue_cube:
+    kind: cube
+    colour: blue
     tag_id: 3
     marker_size: 0.030
     height: 0.040
@@ -58,6 +67,7 @@ objects:
     yaw_symmetry: 90
     placement: same id centred on the top and the four side faces, tag x horizontal
   basket:
+    kind: basket
     tag_id: 10
     marker_size: 0.030
     height: 0.080
@@ -69,6 +79,7 @@ objects:
     placement: horizontal tab on the front (robot-facing) wall, 120 mm from the centre, 80 mm up
     place_area: [-0.095, 0.095, -0.07, 0.07]   # inside the 5 mm walls of the 200 x 150 mm box
   tray:
+    kind: tray
     tag_id: 11
     marker_size: 0.030
     height: 0.010
@@ -80,6 +91,7 @@ objects:
     placement: top face, 78 mm from the centre towards the robot
     place_area: [-0.056, 0.10, -0.075, 0.075]  # the 200 x 150 mm top, but the 40 mm tag (at x -0.078)
   bottle_a:
+    kind: bottle
     tag_id: 20
     marker_size: 0.030
     height: 0.200
@@ -91,6 +103,7 @@ objects:
     tag_up: [0.0, 1.0, 0.0]
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
   bottle_b:
+    kind: bottle
     tag_id: 21
     marker_size: 0.030
     height: 0.200
@@ -102,6 +115,7 @@ objects:
     tag_up: [0.0, 1.0, 0.0]
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
   glass:
+    kind: glass
     tag_id: 30
     marker_size: 0.030
     height: 0.100

@@ -104,3 +104,26 @@ def peak_speed(emulator: XArmEmulator, since: float, periods: int = 5, commanded
     if len(speeds) < periods:
         return float(speeds.max(initial=0.0))
     return float(np.convolve(speeds, np.ones(periods) / periods, mode="valid").max())
+
+
+STARVED = "a starved host"   # what the emulator logs when it fell behind real time (drivers/xarm/emulator)
+TRIES = 3
+
+
+def in_real_time(attempt: Callable[[list[str]], object], tries: int = TRIES):
+    """Run `attempt(starved)` until its assertions pass, again only while it failed with the emulator
+    starved (what it adds to `starved` before asserting: `XArmEmulator.starved()`, or the STARVED lines an
+    emulator process logged): a controller that fell behind real time is no real-time controller, and a
+    driver's reaction to it says nothing about the driver. A failure in real time fails at once."""
+    starvations = []
+    for _ in range(tries):
+        starved: list[str] = []
+        try:
+            return attempt(starved)
+        except AssertionError as exc:
+            if not starved:
+                raise
+            starvations.append(starved[:3])
+            failure = str(exc)[-1500:]
+    pytest.fail(f"the host starved the emulated controller in all {tries} attempts ({starvations}); the last "
+                f"one failed with: {failure}")

@@ -12,20 +12,9 @@ from bt_runtime.errors import UserError
 from bt_runtime.treefile import read_tree
 from drivers.evaluation.judges import Judge
 from drivers.evaluation.trials import run_trial
-from drivers.sim import SimCell, scene
+from drivers.sim import scene
 from drivers.sim.cell import HANDED_OVER
 from drivers.sim.liquid import FILL
-
-
-@pytest.fixture(scope="module")
-def sim():
-    return SimCell(seed=3)
-
-
-@pytest.fixture
-def cell(sim):
-    sim.reset(3)
-    return sim
 
 
 def put(cell, name, xyz, rotation=None):

@@ -39,7 +39,7 @@ def default_doc():
     (lambda d: d["objects"]["tray"].update(grasp_offset=[0, 0]), "objects.tray.grasp_offset: must be a list of 3"),
     (lambda d: d["objects"]["tray"].update(yaw_symmetry=70), "objects.tray.yaw_symmetry"),
     (lambda d: d["objects"]["glass"].update(tag_up=[0, 2, 0]), "objects.glass.tag_up: must be a unit vector"),
-    (lambda d: d["objects"]["tray"].update(colour="red"), "objects.tray: unknown field(s) colour"),
+    (lambda d: d["objects"]["tray"].update(color="red"), "objects.tray: unknown field(s) color"),
     (lambda d: d.update(dictionary="DICT_9X9_1"), "dictionary: unknown ArUco dictionary 'DICT_9X9_1'"),
     (lambda d: d.update(objects={}), "non-empty 'objects'"),
 ])

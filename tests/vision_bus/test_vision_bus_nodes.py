@@ -23,28 +23,33 @@ root:
 """
 
 
-def run(tmp_path, bus: LocalBus, publish_until: float):
-    """Run the tree on a stepped clock; the publisher sends a fresh red cube each tick until `publish_until`."""
+def red_cube(now: float) -> list[dict]:
+    """A fresh red cube (publisher time runs 40 s ahead of the runner's: it does not matter)."""
+    return [record("red_cube", [0.3, -0.15, 0.02], now + 40)]
+
+
+def run(tmp_path, bus: LocalBus, publish_until: float, tree: str = TREE, objects=red_cube, time_limit: float = 5):
+    """Run `tree` on a stepped clock; the publisher sends `objects(now)` each tick until `publish_until`."""
     path = tmp_path / "look.yaml"
-    path.write_text(TREE)
+    path.write_text(tree)
     context = Context()
     vision = RemoteVision(bus, load_glossary(), clock=context.clock.now)
     context.services.update(vision=vision, glossary=vision.glossary)
-    tree = load_tree(path, context=context)
+    loaded = load_tree(path, context=context)
 
     class Publisher:
         def start(self, tree, context):
             self.tick(tree, 0, 0.0)
 
         def tick(self, tree, ticks, now):
-            if now < publish_until:  # publisher time runs 40 s ahead of the runner's: it does not matter
-                bus.put(bus.keys.vision_objects, objects_message(now + 40, record("red_cube", [0.3, -0.15, 0.02],
-                                                                                  now + 40)))
+            if now < publish_until:
+                bus.put(bus.keys.vision_objects, objects_message(now + 40, *objects(now)))
 
         def stop(self, tree, status):
             pass
-    result = Runner(tree, rate=50, time_limit=5, observers=[Publisher()]).run()
-    return tree, result
+    result = Runner(loaded, rate=50, time_limit=time_limit, observers=[Publisher()]).run()
+    vision.close()
+    return loaded, result
 
 
 def test_the_nodes_see_the_objects_from_the_bus(tmp_path):

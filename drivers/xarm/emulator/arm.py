@@ -34,6 +34,7 @@ REST_SPEED = 0.002     # m/s: the TCP slower than this counts as at rest
 REST_HOLD_S = 0.05     # ... for this long
 HISTORY_S = 120.0      # seconds of speed history kept
 CATCH_UP_S = 0.5       # a physics thread further behind than this re-bases instead of catching up
+LATE_S = 0.1           # a real-time thread later than this is recorded (`late`): the host starved it
 
 
 class CellArm:
@@ -101,6 +102,10 @@ class PhysicsLoop:
         self._commanded: deque[tuple[float, float]] = deque(maxlen=int(HISTORY_S / CONTROL_DT))
         self._stop = threading.Event()
         self.error: BaseException | None = None
+        # (monotonic time, s): when the control loop ran more than LATE_S behind real time, and how far. A
+        # real controller's loop has a CPU of its own; this one shares the host with the program under test,
+        # and starved it no longer emulates one (see XArmEmulator.starved).
+        self.late: list[tuple[float, float]] = []
         self._thread = threading.Thread(target=self._run, name="xarm-emulator-physics", daemon=True)
 
     def start(self) -> None:
@@ -130,6 +135,9 @@ class PhysicsLoop:
                 last, last_commanded = position, commanded
                 deadline += CONTROL_DT
                 delay = deadline - time.monotonic()
+                if delay < -LATE_S and (not self.late or self.late[-1][0] < now - 1.0):
+                    self.late.append((now, -delay))
+                    log.warning("the emulated controller runs %.0f ms behind real time (a starved host)", -1000 * delay)
                 if delay > 0:
                     time.sleep(delay)
                 elif delay < -CATCH_UP_S:

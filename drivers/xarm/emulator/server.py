@@ -30,6 +30,7 @@ import select
 import socket
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 import mujoco
@@ -39,7 +40,7 @@ from bt_runtime.clock import WallClock
 from ...sim import SimCell
 from ..sdk import State
 from . import wire
-from .arm import CellArm, PhysicsLoop
+from .arm import LATE_S, CellArm, PhysicsLoop
 from .controller import C_COLLISION, C_SERVO_SPEED, DEFAULT_SERIAL, RESET_DELAY, Controller
 from .faults import FAULTS
 
@@ -93,6 +94,7 @@ class XArmEmulator:
         self._clients: set[socket.socket] = set()
         self._clients_lock = threading.Lock()
         self._closed = threading.Event()
+        self._late_reports: deque[tuple[float, float]] = deque(maxlen=1000)   # (monotonic time, s between two)
         self._down_until = 0.0
         self._closers: list = []
         self.connections = 0
@@ -204,11 +206,26 @@ class XArmEmulator:
         def serve(client: socket.socket) -> None:
             client.settimeout(2.0)
             pacing = WallClock()
+            sent = time.monotonic()
             while not self._closed.is_set():
                 if not self._unplugged.is_set():
                     client.sendall(build(self.controller.snapshot()))
+                    now = time.monotonic()
+                    if now - sent > period + LATE_S:
+                        if not self._late_reports or self._late_reports[-1][0] < now - 1.0:
+                            log.warning("a report went out %.0f ms after the one before (a starved host)",
+                                        1000 * (now - sent))
+                        self._late_reports.append((now, now - sent))
+                    sent = now
                 pacing.wait(period)
         return serve
+
+    def starved(self, since: float = 0.0) -> list[str]:
+        """What the host's load did to the emulated controller since `since` (monotonic): its control loop
+        behind real time, or a report sent late, by more than LATE_S. Where any is listed, the emulation
+        was not a real-time controller's, and a driver's reaction to it says nothing about the driver."""
+        return ([f"control loop {1000 * lag:.0f} ms behind real time" for t, lag in self.physics.late if t >= since]
+                + [f"{1000 * gap:.0f} ms between two reports" for t, gap in list(self._late_reports) if t >= since])
 
     def _drop_clients(self, *ports: int) -> None:
         """Close the accepted sockets whose local port is one of `ports` (none given: all)."""
