@@ -434,7 +434,7 @@ def matrix_main(doc: str, faults: dict, measure: Callable[[str], dict], row: Cal
     columns = header.count("|") - 1
     table = "\n".join([header, "|" + " --- |" * columns, *rows])
     if args.out:
-        write_block(Path(args.out), *markers, table)
+        write_block(Path(args.out), *markers, table, "python " + " ".join(sys.argv))
     return 0
 
 

@@ -186,7 +186,7 @@ def main() -> None:
     print(table)
     if args.out:
         write_block(Path(args.out), "<!-- xarm driver figures: bench/xarm_driver.py -->",
-                    "<!-- end of the xarm driver figures -->", table)
+                    "<!-- end of the xarm driver figures -->", table, "python " + " ".join(sys.argv))
 
 
 if __name__ == "__main__":

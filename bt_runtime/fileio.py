@@ -17,10 +17,12 @@ that a caller reports it like "No such file or directory", naming the file.
 
 from __future__ import annotations
 
+import datetime
 import errno
 import os
 import secrets
 import stat
+import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -128,20 +130,32 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
         f.write(data.encode("utf-8") if isinstance(data, str) else data)
 
 
-def write_block(path: str | Path, begin: str, end: str, block: str) -> None:
+def write_block(path: str | Path, begin: str, end: str, block: str, command: str) -> None:
     """Put `block` between the markers `begin` and `end` of the text file `path` (a generated part of a
     document), replacing what stood there, or append it with its markers when the file has none; atomic.
-    UserError when only one marker is there, or they are in the wrong order."""
+    The block opens with what wrote it: `command`, the commit and the date (`provenance`). UserError when
+    only one marker is there, or they are in the wrong order."""
     path = Path(path)
     text = read_bytes(path, 16 << 20).decode("utf-8") if path.exists() else ""
     if (begin in text) != (end in text) or text.find(begin) > text.find(end):
         raise UserError(f"{path}: the markers {begin!r} and {end!r} must both be there, in that order")
-    new = f"{begin}\n{block}\n{end}"
+    new = f"{begin}\n{provenance(command, path.parent)}\n\n{block}\n{end}"
     if begin in text:
         text = text[:text.index(begin)] + new + text[text.index(end) + len(end):]
     else:
         text += ("\n" if text and not text.endswith("\n") else "") + new + "\n"
     write_atomic(path, text)
+
+
+def provenance(command: str, where: str | Path = ".") -> str:
+    """`command` at COMMIT, DATE: the line a generated block opens with (COMMIT: `git describe --dirty` of
+    the checkout `where` is in, "-dirty" when it had changes not committed; "unknown" outside one)."""
+    try:
+        out = subprocess.run(["git", "-C", str(where), "describe", "--always", "--dirty"],
+                             capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        out = ""
+    return f"`{command}` at {out or 'unknown'}, {datetime.date.today().isoformat()}:"
 
 
 def create_stream(path: str | Path, mode: str = "wb", **kwargs) -> IO:

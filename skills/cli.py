@@ -160,10 +160,10 @@ def markdown_table(rows: dict[str, dict[str, float | str]]) -> str:
     return "\n".join(lines)
 
 
-def write_markdown(path: Path, name: str, block: str) -> None:
-    """`block` between the markers of `name` (a skill, "SKILL thesis", "thesis-tables") in `path`, replacing
-    what was there (appended when absent)."""
-    write_block(path, *(m.format(skill=name) for m in MARKERS), block)
+def write_markdown(path: Path, name: str, block: str, command: str) -> None:
+    """`block` (written by `command`) between the markers of `name` (a skill, "SKILL thesis",
+    "thesis-tables") in `path`, replacing what was there (appended when absent)."""
+    write_block(path, *(m.format(skill=name) for m in MARKERS), block, command)
 
 
 def _methods(text: str) -> list[str]:
@@ -254,9 +254,9 @@ def evaluate_command(args) -> int:
         command = " ".join(["bt-runtime evaluate-skill", args.skill, "--demos", args.demos,
                             *(["--protocol", protocol] if protocol != "retarget" else []),
                             "--methods", ",".join(methods), *(f"--param {p}" for p in args.param)])
-        block = f"{caption}; `{command}`:\n\n{markdown_table(ev.rows)}"
+        block = f"{caption}:\n\n{markdown_table(ev.rows)}"
         name = args.skill if protocol == "retarget" else f"{args.skill} {protocol}"
-        write_markdown(Path(args.markdown), name, block)
+        write_markdown(Path(args.markdown), name, block, command)
         print(f"wrote the {name} table into {args.markdown}")
     if args.plots:
         _plot(ev, args.plots)
@@ -310,9 +310,8 @@ def thesis_tables_command(args) -> int:
     if args.markdown:
         command = " ".join(["bt-runtime evaluate-skill --thesis-tables", *(["--demos", root] if args.demos else []),
                             *(f"--param {p}" for p in args.param)])
-        block = "\n\n".join([f"`{command}` (units: {_units(False)}; the thesis' in Table 5.1's):", *blocks,
-                              THESIS_NOTE + "."])
-        write_markdown(Path(args.markdown), "thesis-tables", block)
+        block = "\n\n".join([f"Units: {_units(False)}; the thesis' in Table 5.1's.", *blocks, THESIS_NOTE + "."])
+        write_markdown(Path(args.markdown), "thesis-tables", block, command)
         print(f"wrote the thesis tables into {args.markdown}")
     return 0
 

@@ -9,9 +9,7 @@ the same way); SSR counts a trial as the thesis' tables do (`Report.as_dict`).
 
 from __future__ import annotations
 
-import datetime
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -70,15 +68,6 @@ def table(rows: dict[str, dict], reports: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
-def _commit() -> str:
-    try:
-        out = subprocess.run(["git", "-C", str(PROJECT_ROOT), "describe", "--always", "--dirty"],
-                             capture_output=True, text=True, timeout=10)
-    except OSError:
-        return "unknown"
-    return out.stdout.strip() or "unknown"
-
-
 def command(args) -> int:
     from .cli import check_randomize, cores, summary
     from .trials import evaluate_all, progress_bar
@@ -99,11 +88,10 @@ def command(args) -> int:
     text = table(rows, reports)
     print(text)
     seeds = ", ".join(f"{t} {args.seed}-{args.seed + n - 1}" for t, n in counts.items())
-    block = (f"`bt-runtime eval-thesis --randomize {args.randomize} --seed {args.seed}"
-             f"{f' --trials {args.trials}' if args.trials else ''}` at {_commit()}, "
-             f"{datetime.date.today().isoformat()}; seeds {seeds}; thesis / here:\n\n{text}")
     if args.markdown:
-        write_block(args.markdown, *MARKERS, block)
+        run = (f"bt-runtime eval-thesis --randomize {args.randomize} --seed {args.seed}"
+               f"{f' --trials {args.trials}' if args.trials else ''}")
+        write_block(args.markdown, *MARKERS, f"Seeds {seeds}; thesis / here:\n\n{text}", run)
         print(f"wrote {args.markdown}", file=sys.stderr)
     if args.json:
         write_atomic(args.json, json.dumps({"thesis": rows, "here": reports}, indent=2) + "\n")

@@ -2,6 +2,8 @@
 5.5 and 5.7, the methods each subtask ran with, a shake judged against its demonstrations, and the
 generated table of `eval-thesis`."""
 
+import datetime
+import re
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +12,7 @@ import pytest
 from bt_runtime.blackboard import Overrides
 from bt_runtime.cli import main
 from bt_runtime.errors import UserError
-from bt_runtime.fileio import write_block
+from bt_runtime.fileio import provenance, write_block
 from bt_runtime.loader import check_entries
 from bt_runtime.presets import read_preset, with_preset
 from bt_runtime.treefile import read_tree
@@ -117,6 +119,11 @@ def test_a_shake_is_measured_while_the_shake_skill_runs_and_not_by_another():
     assert check.result() == (False, "glass not shaken by skill 'shake' (it never ran while it was held)")
 
 
+def test_a_generated_block_in_the_project_names_its_commit():
+    assert re.fullmatch(r"`make results` at [0-9a-f]{7,40}(-dirty)?, \d{4}-\d\d-\d\d:",
+                        provenance("make results", Path(__file__).parent))
+
+
 def test_eval_thesis_prints_the_thesis_rows_beside_ours_and_writes_only_its_block(tmp_path):
     rows = thesis_rows()
     assert rows["collect_objects"] == {"table": "5.5", "n_exp": 15, "tsr": 0.733, "ssr": {"pick": 0.733, "place": 1.0}}
@@ -127,8 +134,9 @@ def test_eval_thesis_prints_the_thesis_rows_beside_ours_and_writes_only_its_bloc
     assert "| pour_drink | 5.7 | 10 / 2 | 90% / 50% | 100% / 100% | 90% / 50% | 90% / 50% |" in text
     doc = tmp_path / "results.md"
     doc.write_text("# Results\nbefore\n<!-- b -->\nold\n<!-- e -->\nafter\n")
-    write_block(doc, "<!-- b -->", "<!-- e -->", text)
-    assert doc.read_text() == f"# Results\nbefore\n<!-- b -->\n{text}\n<!-- e -->\nafter\n"
+    write_block(doc, "<!-- b -->", "<!-- e -->", text, "bt-runtime eval-thesis")
+    stamp = f"`bt-runtime eval-thesis` at unknown, {datetime.date.today().isoformat()}:"   # tmp_path: no checkout
+    assert doc.read_text() == f"# Results\nbefore\n<!-- b -->\n{stamp}\n\n{text}\n<!-- e -->\nafter\n"
     doc.write_text("<!-- e -->\n<!-- b -->\n")
     with pytest.raises(UserError, match="must both be there, in that order"):
-        write_block(doc, "<!-- b -->", "<!-- e -->", text)
+        write_block(doc, "<!-- b -->", "<!-- e -->", text, "bt-runtime eval-thesis")
