@@ -1,5 +1,5 @@
-"""The fault matrix: faults injected into a remote run (`bt-runtime run --remote` against `bt-runtime serve
-driver --sim`, both real processes on loopback), each with the time until the arm is at rest and what the
+"""The fault matrix: faults injected into a remote run (`bt-runtime run --robot remote` against `bt-runtime serve
+driver --robot sim`, both real processes on loopback), each with the time until the arm is at rest and what the
 tree reports. Writes the table of docs/faults.md, so the figures there come from this script only.
 
     python bench/faults.py [--out docs/faults.md] [--only NAME ...]
@@ -126,7 +126,7 @@ class Cell:
         self.work = work
         self.port = free_port()
         self.driver = subprocess.Popen(
-            [sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--no-multicast",
+            [sys.executable, "-m", "bt_runtime", "serve", "driver", "--robot", "sim", "--no-multicast",
              "--listen", f"tcp/127.0.0.1:{self.port}"], cwd=ROOT, env=ENV, text=True,
             stdout=subprocess.PIPE, stderr=open(work / "driver.err", "w"))
         assert "serving on" in self.driver.stdout.readline(), (work / "driver.err").read_text()
@@ -143,7 +143,7 @@ class Cell:
         path = self.work / "tree.yaml"
         path.write_text(TREES[tree])
         self.run = subprocess.Popen(
-            [sys.executable, "-m", "bt_runtime", "run", str(path), "--remote", "--log", str(self.log),
+            [sys.executable, "-m", "bt_runtime", "run", str(path), "--robot", "remote", "--log", str(self.log),
              "--no-multicast", "--connect", f"tcp/127.0.0.1:{port or self.port}", *args],
             cwd=ROOT, env={**ENV, **(env or {})}, preexec_fn=preexec, text=True,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE)

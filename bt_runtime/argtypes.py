@@ -66,6 +66,24 @@ def add_tree_options(parser: argparse.ArgumentParser) -> None:
                         help="also allow includes from DIR (default: only the tree's own folder and below)")
 
 
+# Spellings of an earlier release, accepted (not shown in --help) for one more: the CLI's words are in
+# CONTRIBUTING.md ("The command line's words").
+_ROBOT_ALIASES = {"sim": "--sim", "remote": "--remote"}
+
+
+def add_robot_argument(parser: argparse.ArgumentParser, names, default: str | None, help: str,
+                       checked: bool = True) -> None:
+    """`--robot NAME`, the one way a command is told which robot it drives (one of `names`; not `checked`:
+    the command checks it), with the old flags (`--sim`, `--remote`) of the names that had one as hidden
+    aliases."""
+    parser.add_argument("--robot", choices=list(names) if checked else None, default=default, metavar="NAME",
+                        help=f"{help}: {', '.join(names)}" + (" (default: %(default)s)" if default else ""))
+    for name in names:
+        if name in _ROBOT_ALIASES:
+            parser.add_argument(_ROBOT_ALIASES[name], dest="robot", action="store_const", const=name,
+                                help=argparse.SUPPRESS)
+
+
 def parse_sets(items: list[str]) -> Overrides:
     """`--set key=value` pairs, values YAML scalars or flow collections (`n=3`, `xs=[1, 2]`), and
     `--set @FILE`: every entry of a YAML mapping file (entries a tree that lacks them ignores; a preset

@@ -46,7 +46,7 @@ def _monitor(args: argparse.Namespace) -> int:
     from .monitor import run_monitor
     with bus_from_args(args) as bus:
         return run_monitor(bus, plain=args.plain or None, color=False if args.no_color else None,
-                           duration=args.duration, until_done=args.until_done)
+                           duration=args.time_limit, until_done=args.until_done)
 
 
 def _view(args: argparse.Namespace) -> int:
@@ -89,7 +89,8 @@ def register(subparsers: Any) -> None:
     add_bus_arguments(p)
     p.add_argument("--plain", action="store_true", help="append frames instead of redrawing (default off a tty)")
     p.add_argument("--no-color", action="store_true", help="no ANSI colours (also: NO_COLOR in the environment)")
-    p.add_argument("--duration", type=positive_number, metavar="S", help="stop after S seconds")
+    p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", dest="time_limit", type=positive_number, help=argparse.SUPPRESS)   # the old spelling
     p.add_argument("--until-done", action="store_true",
                    help="stop when every tree seen has finished; exit 1 unless all succeeded")
     p.set_defaults(func=_monitor)
@@ -114,7 +115,7 @@ def serve_services(subparsers: Any) -> Any:
 
 
 def status_publisher(args: argparse.Namespace, tree: Any) -> StatusPublisher:
-    """`run --publish`: a StatusPublisher for `tree`, on the backend's bus when it has one (`run --remote`),
+    """`run --publish`: a StatusPublisher for `tree`, on the backend's bus when it has one (`run --robot remote`),
     else on a session of its own (closed when the run stops)."""
     bus = tree.context.services.get("bus") if getattr(tree, "context", None) else None
     if bus is not None:

@@ -20,7 +20,14 @@ from pathlib import Path
 import py_trees
 
 from . import nodes  # noqa: F401  (registers the core node types)
-from .argtypes import add_tree_options, parse_sets, port_number, positive_number, tick_rate
+from .argtypes import (
+    add_robot_argument,
+    add_tree_options,
+    parse_sets,
+    port_number,
+    positive_number,
+    tick_rate,
+)
 from .backend import backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
@@ -123,9 +130,8 @@ def cmd_run(args) -> int:
 
         check_record_path(args.record)
     # the options plugins added to `run` (--ip, --human, ...) reach their backends and services in "args"
-    options = {"seed": args.seed, "tree": str(args.file), "rate": args.rate, "remote": args.remote,
-               "publish": args.publish, "headless": True, "args": args}
-    backend = make_backend("remote" if args.remote else args.robot, options)
+    options = {"seed": args.seed, "tree": str(args.file), "rate": args.rate, "publish": args.publish, "headless": True, "args": args}
+    backend = make_backend(args.robot, options)
     try:
         clock = backend.clock
         if args.realtime and isinstance(clock, SteppedClock):
@@ -270,9 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", metavar="PATH.mcap",
                    help="record the run (tree, blackboard, robot state) as MCAP, for Foxglove and replay")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the simulated scene")
-    p.add_argument("--robot", default=_default_robot(), metavar="NAME",
-                   help=f"backend: {', '.join(backend_names())} (default: %(default)s)")
-    p.add_argument("--remote", action="store_true", help="use a driver and vision on the zenoh bus")
+    add_robot_argument(p, backend_names(), _default_robot(), "the robot (backend; remote: a driver and vision on "
+                                                             "the zenoh bus)", checked=False)
     p.add_argument("--publish", action="store_true", help="publish the tree status on the zenoh bus")
     p.add_argument("--groot2", type=port_number, nargs="?", const=1667, metavar="PORT",
                    help="serve the running tree to Groot2's monitor on PORT and PORT+1 (default 1667) of 127.0.0.1")

@@ -216,6 +216,6 @@ def _ignored(request_id: str, answer: str, req: Request | None) -> str:
 
 def provide(backend: Any, options: dict[str, Any]) -> None:
     """Service provider (entry point `hri` of `bt_runtime.services`): adds services["hri"], on the bus when
-    the backend has one (service "bus": `run --publish` or `--remote`), otherwise in-process. A simulated
+    the backend has one (service "bus": `run --publish` or `--robot remote`), otherwise in-process. A simulated
     person, where there is a simulator, is attached by drivers' own provider (`sim_human`)."""
     backend.services["hri"] = HriChannel(backend.clock, backend.services.get("bus"))

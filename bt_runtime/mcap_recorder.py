@@ -21,7 +21,7 @@ Topics, every message JSON with a JSON Schema:
                   when it ends (done, stopped, failed) or when the recording closes
 Camera and objects come from a vision service of this process that offers `add_listener` and
 `debug_jpeg` (perception's VisionService); with vision on the bus (a `services["bus"]` and a vision
-service without listeners: `serve vision`, `serve driver --sim --vision`, `xarm-emulator --vision`) the
+service without listeners: `serve vision`, `serve driver --robot sim --vision`, `xarm-emulator --vision`) the
 objects messages are recorded from the bus instead (there are no frames in this process then).
 The calling threads (the tick thread; vision's, the bus's and the driver's server's) only append a message's
 parts to a list; a thread of the recorder's own takes the list every WRITE_PERIOD, encodes the messages

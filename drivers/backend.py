@@ -75,7 +75,7 @@ def add_run_arguments(parser) -> None:
     add_execution_arguments(parser)
     add_limit_arguments(parser)
     parser.add_argument("--driver-timeout", type=positive_number, metavar="S",
-                        help="with --remote: fail commands and motions when the driver is silent this long "
+                        help="with --robot remote: fail commands and motions when the driver is silent this long "
                              "(default 0.5 s)")
     sim = parser.add_argument_group("simulated cell and person (MuJoCo)")
     sim.add_argument("--randomize", metavar="LEVEL|FILE",

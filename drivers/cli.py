@@ -8,7 +8,7 @@ import argparse
 import math
 from pathlib import Path
 
-from bt_runtime.argtypes import positive_number
+from bt_runtime.argtypes import add_robot_argument, positive_number
 from bt_runtime.backend import make_backend
 from bt_runtime.bus_cli import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
 from bt_runtime.errors import UserError
@@ -30,9 +30,8 @@ def register(subparsers) -> None:
     p.add_argument("--count", type=int, default=8, help="demonstrations to record (simulation)")
     p.add_argument("--seed", type=int, default=0, help="first seed (scene layout and teacher variation)")
     p.add_argument("--rate", type=float, default=100.0, help="sampling rate in Hz (50..100 on the real arm)")
-    source = p.add_mutually_exclusive_group()
-    source.add_argument("--sim", action="store_true", help="the MuJoCo cell with the scripted teacher (default)")
-    source.add_argument("--robot", choices=["xarm"], help="the real arm in free drive")
+    add_robot_argument(p, ("sim", "xarm"), "sim", "sim: the MuJoCo cell with the scripted teacher; xarm: the "
+                                                  "real arm in free drive")
     p.add_argument("--ip", help="the xArm's address (with --robot xarm)")
     add_limit_arguments(p)
     p.set_defaults(func=_record)
@@ -91,8 +90,8 @@ def _stop(args: argparse.Namespace) -> int:
 def _register_serve(what) -> None:
     p = what.add_parser("driver", help="the robot: state at >= 100 Hz, commands as queries, a watchdog")
     add_bus_arguments(p)
-    p.add_argument("--sim", action="store_true", help="the MuJoCo cell, stepped in real time")
-    p.add_argument("--robot", choices=("xarm",), help="a real robot (with --ip)")
+    add_robot_argument(p, ("sim", "xarm"), None, "sim: the MuJoCo cell, stepped in real time; xarm: the real arm "
+                                                "(with --ip)")
     p.add_argument("--ip", help="the xArm controller's address")
     add_execution_arguments(p)
     add_limit_arguments(p)
@@ -102,7 +101,7 @@ def _register_serve(what) -> None:
                         "WATCHDOG_S, 0.3 s)")
     p.add_argument("--seed", type=int, default=0, help="simulation seed")
     p.add_argument("--vision", action="store_true",
-                   help="with --sim: also publish the objects the simulated wrist camera sees")
+                   help="with --robot sim: also publish the objects the simulated wrist camera sees")
     p.add_argument("--vision-rate", type=float, default=10.0, metavar="HZ",
                    help="objects per second of simulation time with --vision (default 10)")
     p.add_argument("--record", metavar="PATH.mcap",
@@ -116,23 +115,24 @@ def _serve_driver(args: argparse.Namespace) -> int:
 
     args.watchdog = args.watchdog or WATCHDOG_S
 
-    if args.sim == (args.robot is not None):
-        raise UserError("serve driver: give either --sim or --robot xarm --ip IP")
-    if args.robot is not None and not args.ip:
+    if args.robot is None:
+        raise UserError("serve driver: give --robot sim, or --robot xarm --ip IP")
+    sim = args.robot == "sim"
+    if not sim and not args.ip:
         raise UserError("serve driver --robot xarm: --ip IP is required")
     if args.rate < 100:
         raise UserError(f"serve driver: --rate must be at least 100 Hz, got {args.rate:g}")
-    if args.vision and not args.sim:
-        raise UserError("serve driver --vision: only with --sim (beside a real camera run `bt-runtime serve vision`)")
+    if args.vision and not sim:
+        raise UserError("serve driver --vision: only with --robot sim (beside a real camera run `bt-runtime serve vision`)")
     check_rate(args.vision_rate, "serve driver: --vision-rate")
     if args.record:
         from bt_runtime.mcap_recorder import check_record_path
 
         check_record_path(args.record)
-    backend = make_backend("sim" if args.sim else "xarm", {"seed": args.seed, "ip": args.ip, "headless": True,
+    backend = make_backend(args.robot, {"seed": args.seed, "ip": args.ip, "headless": True,
                                                             "args": args})
     stopping = stop_on_sigterm()
-    step = backend.clock.wait if args.sim else None  # the stepped clock steps the simulation, paced to wall time
+    step = backend.clock.wait if sim else None  # the stepped clock steps the simulation, paced to wall time
     vision = recorder = None
     try:
         with bus_from_args(args) as bus:
@@ -150,7 +150,7 @@ def _serve_driver(args: argparse.Namespace) -> int:
                 recorder.watch_bus_vision(bus)
                 recorder.sample_every(1.0 / args.rate)
             seeing = f", objects at {args.vision_rate:g} Hz of sim time" if vision else ""
-            print(f"driver ({'simulation' if args.sim else 'xArm at ' + args.ip}) serving on {bus.keys.prefix}: "
+            print(f"driver ({'simulation' if sim else 'xArm at ' + args.ip}) serving on {bus.keys.prefix}: "
                   f"state at {args.rate:g} Hz, watchdog {args.watchdog:g} s{seeing}"
                   f"{', recording to ' + args.record if recorder else ''}; Ctrl-C to stop", flush=True)
             try:

@@ -1,8 +1,8 @@
 """Vision over the bus: `RemoteVision` answers the vision nodes' queries from the objects messages of a
-vision process (`bt-runtime serve vision`, or `serve driver --sim --vision`).
+vision process (`bt-runtime serve vision`, or `serve driver --robot sim --vision`).
 
 `provide` (entry point `vision_remote` of the group bt_runtime.services) gives a backend with a bus and no
-camera of its own (`run --remote`, or `run --robot xarm --publish` with vision elsewhere) this service.
+camera of its own (`run --robot remote`, or `run --robot xarm --publish` with vision elsewhere) this service.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ class RemoteVision(ObjectQueries):
             received = self._received
         if received is None:
             return (f": no objects message on {self.bus.keys.vision_objects} yet (is `bt-runtime serve vision` "
-                    "or `serve driver --sim --vision` running?)")
+                    "or `serve driver --robot sim --vision` running?)")
         silent = self.now() - received
         return f" (vision silent for {silent:.2f} s)" if silent > 0.5 else ""
 

@@ -1,5 +1,5 @@
 """Vision as a process on the bus: objects messages from a real camera (`bt-runtime serve vision`) or from
-the simulated wrist camera inside the driver process (`bt-runtime serve driver --sim --vision`).
+the simulated wrist camera inside the driver process (`bt-runtime serve driver --robot sim --vision`).
 
 Both publish `messages.message("objects", frame="base", **VisionService.snapshot())` on
 `<prefix>/vision/objects` after every processed frame. The wrist camera's pose is T_base_tcp @ T_tcp_cam

@@ -1,4 +1,4 @@
-"""The bus commands: `serve driver --sim` over zenoh, bad options, the replay view's snapshots."""
+"""The bus commands: `serve driver --robot sim` over zenoh, bad options, the replay view's snapshots."""
 
 from __future__ import annotations
 
@@ -44,10 +44,10 @@ def test_bus_arguments_become_a_bus_config():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["serve", "driver"], "give either --sim or --robot xarm --ip IP"),
-    (["serve", "driver", "--sim", "--robot", "xarm"], "give either --sim or --robot xarm --ip IP"),
+    (["serve", "driver"], "give --robot sim, or --robot xarm --ip IP"),
     (["serve", "driver", "--robot", "xarm"], "--ip IP is required"),
-    (["serve", "driver", "--sim", "--rate", "50"], "--rate must be at least 100 Hz, got 50"),
+    (["serve", "driver", "--robot", "sim", "--rate", "50"], "--rate must be at least 100 Hz, got 50"),
+    (["serve", "driver", "--sim", "--rate", "50"], "--rate must be at least 100 Hz, got 50"),   # the old spelling
 ])
 def test_serve_driver_refuses_bad_options(argv, message):
     args = parse(*argv)
@@ -60,7 +60,7 @@ def test_serve_driver_refuses_bad_options(argv, message):
 def test_serve_driver_refuses_non_finite_or_non_positive_numbers(capsys, option, value):
     """Red-team D19: `--watchdog nan` or `inf` ran with no watchdog at all; `--rate nan` was a traceback."""
     with pytest.raises(SystemExit) as info:
-        parse("serve", "driver", "--sim", option, value)
+        parse("serve", "driver", "--robot", "sim", option, value)
     assert info.value.code == 2
     assert f"argument {option}: expected a positive number, got '{value}'" in capsys.readouterr().err
 
@@ -68,7 +68,7 @@ def test_serve_driver_refuses_non_finite_or_non_positive_numbers(capsys, option,
 @pytest.mark.slow
 def test_serve_driver_sim_publishes_state_at_100_hz_and_moves_the_simulated_arm():
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--no-multicast",
+    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--robot", "sim", "--no-multicast",
                              "--listen", f"tcp/127.0.0.1:{port}", "--watchdog", "1.0"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

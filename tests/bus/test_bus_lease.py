@@ -1,4 +1,4 @@
-"""The arm's lease with real zenoh sessions against `bt-runtime serve driver --sim`: only its holder
+"""The arm's lease with real zenoh sessions against `bt-runtime serve driver --robot sim`: only its holder
 commands and releases it, another client is refused with the holder's name, and a tick loop that stalls
 (while other threads of its process run on) lets the lease expire and the driver stop the arm."""
 
@@ -30,7 +30,7 @@ DOWN = [0.0, 1.0, 0.0, 0.0]  # tool pointing down (xyzw)
 @pytest.fixture(scope="module")
 def driver():
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--no-multicast",
+    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--robot", "sim", "--no-multicast",
                              "--listen", f"tcp/127.0.0.1:{port}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=ROOT)
     assert "serving on" in proc.stdout.readline(), proc.stderr.read()

@@ -64,7 +64,7 @@ def test_driver_runner_and_monitor_processes_reach_success(driver):
     driver_port, driver_proc, _ = driver
     monitor_port, runner_port = free_port(), free_port()
     monitor = spawn("-m", "bt_runtime", "monitor", "--no-multicast", "--listen", f"tcp/127.0.0.1:{monitor_port}",
-                    "--connect", f"tcp/127.0.0.1:{driver_port}", "--until-done", "--duration", "40",
+                    "--connect", f"tcp/127.0.0.1:{driver_port}", "--until-done", "--time-limit", "40",
                     "--plain", "--no-color")
     time.sleep(1.5)  # the monitor is up and listening
     with Bus(loopback(connect=[monitor_port])) as rogue:  # a broken publisher must not take the monitor down

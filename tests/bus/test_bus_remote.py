@@ -98,7 +98,7 @@ def test_make_remote_without_a_driver_is_a_user_error():
 
 
 def test_make_remote_takes_its_reply_timeout_from_the_driver_timeout_option():
-    """`run --remote --driver-timeout S` (a starved test machine's setting) also stretches the reply timeout."""
+    """`run --robot remote --driver-timeout S` (a starved test machine's setting) also stretches the reply timeout."""
     with pytest.raises(UserError, match=r"no driver answered on test/nodriver/driver/command within 2.5 s"):
         make_remote({"multicast": False, "prefix": "test/nodriver", "listen": ["tcp/127.0.0.1:0"], "driver_timeout": 2.5})
 

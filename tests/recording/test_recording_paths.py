@@ -171,13 +171,13 @@ def test_serve_driver_records_the_robot_state_and_what_it_executed_until_sigterm
     tree, driver_file, run_file = tmp_path / "moves.yaml", tmp_path / "driver.mcap", tmp_path / "run.mcap"
     tree.write_text(MOVES)
     port = free_port()
-    driver = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--vision",
+    driver = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--robot", "sim", "--vision",
                                "--vision-rate", "5", "--record", str(driver_file), "--no-multicast",
                                "--listen", f"tcp/127.0.0.1:{port}"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         assert f"recording to {driver_file}" in driver.stdout.readline(), driver.stderr.read()
-        assert main(["run", str(tree), "--remote", "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}",
+        assert main(["run", str(tree), "--robot", "remote", "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}",
                      "--record", str(run_file)]) == 0
         driver.send_signal(signal.SIGTERM)
         out, err = driver.communicate(timeout=20)
@@ -202,7 +202,7 @@ def test_serve_driver_records_the_robot_state_and_what_it_executed_until_sigterm
 
 
 def test_serve_driver_refuses_a_recording_path_before_starting(tmp_path, capsys):
-    assert main(["serve", "driver", "--sim", "--no-multicast", "--record", str(tmp_path / "arm.json")]) == 2
+    assert main(["serve", "driver", "--robot", "sim", "--no-multicast", "--record", str(tmp_path / "arm.json")]) == 2
     assert "--record" in (err := capsys.readouterr().err) and "name it *.mcap" in err and "Traceback" not in err
-    assert main(["serve", "driver", "--sim", "--no-multicast", "--record", str(tmp_path / "no" / "arm.mcap")]) == 2
+    assert main(["serve", "driver", "--robot", "sim", "--no-multicast", "--record", str(tmp_path / "no" / "arm.mcap")]) == 2
     assert "no such folder" in capsys.readouterr().err

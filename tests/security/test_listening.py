@@ -122,7 +122,7 @@ def test_bus_sessions_listen_on_loopback_only(long_tree, args):
 
 @pytest.mark.slow
 def test_serve_driver_sim_listens_on_loopback_only(tmp_path):
-    assert_loopback(sockets_of(["serve", "driver", "--sim", *BUS], set(), tmp_path))
+    assert_loopback(sockets_of(["serve", "driver", "--robot", "sim", *BUS], set(), tmp_path))
 
 
 @pytest.mark.slow

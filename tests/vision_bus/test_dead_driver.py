@@ -36,12 +36,12 @@ def fail_driver_mid_run(tmp_path, sig: int) -> tuple[subprocess.Popen, str, floa
     tree, log = tmp_path / "tree.yaml", tmp_path / "run.jsonl"
     tree.write_text(TREE)
     port = free_port()
-    driver = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--no-multicast",
+    driver = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--robot", "sim", "--no-multicast",
                                "--listen", f"tcp/127.0.0.1:{port}"], stdout=subprocess.PIPE,
                               stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
     try:
         assert "serving on" in driver.stdout.readline()
-        run = subprocess.Popen([sys.executable, "-m", "bt_runtime", "run", str(tree), "--remote", "--log", str(log),
+        run = subprocess.Popen([sys.executable, "-m", "bt_runtime", "run", str(tree), "--robot", "remote", "--log", str(log),
                                 "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
         started = time.monotonic()            # well into the motions: the tree has ticked for a second

@@ -132,8 +132,8 @@ def parse(*argv: str) -> argparse.Namespace:
     (["serve", "vision", "--camera", "realsense", "--no-multicast"], "RealSense"),
     (["serve", "vision", "--camera", "opencv", "--rate", "0"], "--rate must be above 0 and at most 100 Hz"),
     (["serve", "vision", "--camera", "opencv", "--camera-name", "scene_cam"], "no camera 'scene_cam'; cameras: wrist_cam"),
-    (["serve", "driver", "--robot", "xarm", "--ip", "10.0.0.9", "--vision"], "--vision: only with --sim"),
-    (["serve", "driver", "--sim", "--vision", "--vision-rate", "-1"], "--vision-rate must be above 0"),
+    (["serve", "driver", "--robot", "xarm", "--ip", "10.0.0.9", "--vision"], "--vision: only with --robot sim"),
+    (["serve", "driver", "--robot", "sim", "--vision", "--vision-rate", "-1"], "--vision-rate must be above 0"),
 ])
 def test_serve_vision_and_driver_vision_refuse_bad_options(argv, message):
     args = parse(*argv)

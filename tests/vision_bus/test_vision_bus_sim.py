@@ -1,5 +1,5 @@
-"""`serve driver --sim --vision` in its own process on loopback: objects from the simulated wrist camera match
-the cell's ground truth, and `run --remote` picks and places against it."""
+"""`serve driver --robot sim --vision` in its own process on loopback: objects from the simulated wrist camera match
+the cell's ground truth, and `run --robot remote` picks and places against it."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ LOOK_AT_THE_CUBES = ([0.36, -0.22, 0.40], [0.7071, -0.7071, 0.0, 0.0])  # over t
 def driver():
     """The simulated driver with vision, seed 0; yields its port; on the way out it must stop cleanly."""
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--sim", "--vision", "--seed", "0",
+    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "serve", "driver", "--robot", "sim", "--vision", "--seed", "0",
                              "--watchdog", STARVATION_S, "--no-multicast", "--listen", f"tcp/127.0.0.1:{port}"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
@@ -77,7 +77,7 @@ def test_the_driver_publishes_what_the_wrist_camera_sees_where_it_is(driver):
 
 
 def test_run_remote_picks_and_places_with_vision_on_the_bus(driver):
-    run = subprocess.run([sys.executable, "-m", "bt_runtime", "run", "trees/pick_and_place.yaml", "--remote",
+    run = subprocess.run([sys.executable, "-m", "bt_runtime", "run", "trees/pick_and_place.yaml", "--robot", "remote",
                           "--driver-timeout", STARVATION_S, "--time-limit", "120", "--no-multicast",
                           "--connect", f"tcp/127.0.0.1:{driver}"], capture_output=True, text=True, timeout=180, cwd=ROOT)
     assert run.returncode == 0, run.stdout + run.stderr
