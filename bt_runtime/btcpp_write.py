@@ -7,6 +7,7 @@ BT.CPP cannot express is refused (`NotExpressible`) naming the node or port.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from typing import Any
 
 from . import btcpp_map as bmap
@@ -66,18 +67,31 @@ def _scaled(value: float, scale: int, what: str) -> int:
     return int(scaled)
 
 
-def write_xml(doc, registry: Registry = REGISTRY) -> str:
-    """BT.CPP 4 XML of a checked TreeDoc: the main tree, every subtree, and the node models.
-    Raises NotExpressible naming what BT.CPP cannot express."""
+def write_xml(doc, registry: Registry = REGISTRY, includes: Sequence[str] = ()) -> str:
+    """BT.CPP 4 XML of a checked TreeDoc: `<include>` of these paths, the main tree, every subtree of the
+    TreeDoc, and the models of the node types they use. Raises NotExpressible naming what BT.CPP cannot
+    express."""
     root = ET.Element("root", {"BTCPP_format": FORMAT, "main_tree_to_execute": doc.name})
     if doc.name in doc.subtrees:
         raise NotExpressible(f"the tree's name '{doc.name}' is also a subtree's: rename one")
+    for path in includes:
+        ET.SubElement(root, "include", {"path": path})
     main = ET.SubElement(root, "BehaviorTree", {"ID": doc.name})
     main.append(_decl_element(doc.root))
     for name, definition in doc.subtrees.items():
         ET.SubElement(root, "BehaviorTree", {"ID": name}).append(_decl_element(definition.root))
-    root.append(tree_nodes_model(registry, doc))
+    used = _types_used([doc.root, *(d.root for d in doc.subtrees.values())])
+    root.append(tree_nodes_model(registry, doc, types=used))
     return document_text(root)
+
+
+def _types_used(decls) -> set[str]:
+    types, todo = set(), list(decls)
+    while todo:
+        decl = todo.pop()
+        types.add(decl.type)
+        todo += decl.children
+    return types
 
 
 def document_text(root: ET.Element) -> str:
@@ -97,12 +111,13 @@ def _decl_element(decl) -> ET.Element:
     return element
 
 
-def tree_nodes_model(registry: Registry = REGISTRY, doc=None) -> ET.Element:
-    """`<TreeNodesModel>`: every registered node type that is not a BT.CPP built-in, with its ports, and
-    (given a TreeDoc) the subtrees' ports and the main tree's (the initial blackboard)."""
+def tree_nodes_model(registry: Registry = REGISTRY, doc=None, types: set[str] | None = None) -> ET.Element:
+    """`<TreeNodesModel>`: every registered node type (of `types`, if given) that is not a BT.CPP built-in,
+    with its ports, and (given a TreeDoc) the subtrees' ports and the main tree's (the initial blackboard)."""
     model = ET.Element("TreeNodesModel")
     for spec in registry.specs():
-        if not bmap.custom_type(spec.type) or spec.kind not in bmap.MODEL_KINDS:
+        if not bmap.custom_type(spec.type) or spec.kind not in bmap.MODEL_KINDS or (
+                types is not None and spec.type not in types):
             continue
         element = ET.SubElement(model, bmap.MODEL_KINDS[spec.kind], {"ID": spec.type})
         for param in spec.params.values():
@@ -146,6 +161,8 @@ def _main_model(model: ET.Element, doc) -> None:
         metadata["plugins"] = ";".join(doc.plugins)
     if doc.poses:
         metadata["poses"] = btcpp_values.encode({name: pose.written for name, pose in doc.poses.items()})
+    if doc.expect_data is not None:  # the success checks: not BT.CPP's, which ignores metadata
+        metadata["expect"] = btcpp_values.encode(doc.expect_data)
     if metadata:
         _metadata(element, metadata)
 

@@ -26,6 +26,7 @@ from . import btcpp_map as bmap
 from . import btcpp_values
 from .blackboard import parse_ref
 from .fileio import read_bytes
+from .poses import is_number
 from .registry import REGISTRY, Registry
 from .yamlsource import MAX_FILE_BYTES, Mark, Marks
 
@@ -112,6 +113,7 @@ class _XmlReader:
         self.models: dict[str, _SubtreeModel] = {}
         self.trees: dict[str, Element] = {}
         self.extra_ports: dict[str, dict[str, Mark]] = {}  # subtree -> ports used by instances, not modelled
+        self.unnamed = 0  # <BehaviorTree> elements without an ID so far
 
     def document(self, root: Element, is_main: bool) -> dict | None:
         if root.tag != "root":
@@ -141,8 +143,10 @@ class _XmlReader:
         if main is not None:
             data["name"] = main
             if main in self.models:
-                self._main_model(data, self.models[main])
+                self._main_model(data, main, self.models[main])
             data["root"] = self._tree_root(self.trees[main])
+        elif (own := root.attrs.get("main_tree_to_execute")) in self.models:
+            self._main_model(data, own, self.models[own], included=True)  # its tree stays a subtree, as in BT.CPP
         if includes:
             data["include"] = self._list(root.mark, includes)
         subtrees = {tid: self._subtree(tid, el) for tid, el in self.trees.items() if tid != main}
@@ -152,8 +156,11 @@ class _XmlReader:
 
     def _tree_element(self, element: Element) -> None:
         tree_id = element.attrs.get("ID")
+        if tree_id is None:  # BT.CPP names it so
+            tree_id = f"BehaviorTree_{self.unnamed}"
+            self.unnamed += 1
         if not tree_id:
-            self._err(element.mark, "<BehaviorTree>: missing attribute ID")
+            self._err(element.mark, "<BehaviorTree>: empty attribute ID")
         elif tree_id in self.trees:
             self._err(element.mark, f"<BehaviorTree ID=\"{tree_id}\">: defined twice (first at line "
                       f"{self.trees[tree_id].mark.line})")
@@ -190,19 +197,23 @@ class _XmlReader:
                         metadata.update(meta.attrs)
             self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark, choices)
 
-    def _main_model(self, data: dict, model: _SubtreeModel) -> None:
-        if "description" in model.metadata:
+    def _main_model(self, data: dict, tree_id: str, model: _SubtreeModel, included: bool = False) -> None:
+        """The main tree's model: the file's description, plugins, poses, `expect` (not of an included file)
+        and initial blackboard (its ports' defaults; an included file's ports without one are ports only)."""
+        if "description" in model.metadata and not included:
             data["description"] = model.metadata["description"]
         if model.metadata.get("plugins"):
             data["plugins"] = self._list(model.mark, model.metadata["plugins"].split(";"))
-        if "poses" in model.metadata:
-            data["poses"] = self._value(model.metadata["poses"], "object", model.mark)
+        for key in ("poses",) if included else ("poses", "expect"):
+            if key in model.metadata:
+                value = self._value(model.metadata[key], "object", model.mark)
+                data[key] = self._mapping(model.mark, value) if isinstance(value, dict) else value
         entries = {}
         for name, default in model.ports.items():
-            if default is None:
-                self._err(model.mark, f"<SubTree ID=\"{data['name']}\"> model: port '{name}' of the main tree "
+            if default is None and not included:
+                self._err(model.mark, f"<SubTree ID=\"{tree_id}\"> model: port '{name}' of the main tree "
                           "has no default (its defaults are the initial blackboard)")
-            else:
+            elif default is not None:
                 entries[name] = self._value(default, "any", model.mark)
         if entries:
             data["blackboard"] = self._mapping(model.mark, entries)
@@ -249,11 +260,11 @@ class _XmlReader:
         where = f'<{el.tag} ID="{el.attrs["ID"]}">' if "ID" in el.attrs else f"<{el.tag}>"
         refused = [a for a in el.attrs if a in bmap.CONDITION_ATTRIBUTES]
         if refused:
-            self._err(el.mark, f"{where}: pre- and post-conditions ({', '.join(refused)}) are scripts; "
-                      f"{bmap.UNSUPPORTED['Script']}")
+            self._err(el.mark, f"{where}: pre- and post-conditions ({', '.join(refused)}) are scripts, which "
+                      f"bt-runtime does not run; nearest: a Sequence of {bmap.CHECK_NODE} "
+                      "and the node")
         if tag in bmap.UNSUPPORTED:
-            self._err(el.mark, f"{where}: {tag} {bmap.UNSUPPORTED[tag]}" if tag not in ("Script", "ScriptCondition")
-                      else f"{where}: {bmap.UNSUPPORTED[tag]}")
+            self._err(el.mark, f"{where}: {tag} has no bt-runtime equivalent: {bmap.UNSUPPORTED[tag]}")
             return _STAND_IN
         if tag == SUBTREE:
             return self._subtree_node(el, where)
@@ -264,11 +275,16 @@ class _XmlReader:
             return self._switch(el, where, bmap.SWITCH_TAGS[tag], attrs)
         if tag == bmap.TRY_CATCH:
             return self._try_catch(el, where, attrs)
+        if tag == bmap.DELAY:
+            return self._delay(el, where, attrs)
+        if tag in bmap.LOOP_TYPES:
+            return self._loop(el, where, tag, attrs)
         candidates = bmap.builtins_of_tag(tag)
         builtin = next((b for b in candidates if b.accepts(attrs)), None)
         if candidates and builtin is None:
-            forms = "; ".join(", ".join(f'{k}="{v}"' for k, v in b.constants.items()) for b in candidates)
-            self._err(el.mark, f"{where}: only these forms have a bt-runtime equivalent: {forms}")
+            form = " ".join(f'{k}="{attrs.get(k, bmap.BTCPP_DEFAULTS.get((tag, k)))}"'
+                            for k in candidates[0].constants)
+            self._err(el.mark, f"{where}: {form} has no bt-runtime equivalent; {bmap.FORMS[tag]}")
             return _STAND_IN
         type_name = builtin.ours if builtin else tag
         spec = self.registry.get(type_name)
@@ -284,6 +300,10 @@ class _XmlReader:
                     self._err(el.mark, f"{where}: port '{attr}' of BT.CPP's {tag} has no bt-runtime equivalent")
                     continue
                 value = self._value(text, spec.params[name].type, el.mark)
+                if value == -1 and (tag, attr) in bmap.FOREVER:
+                    self._err(el.mark, f"{where}: {attr}=\"-1\" (forever) has no bt-runtime equivalent; nearest: "
+                              f"{bmap.FOREVER[tag, attr]} with a number of times")
+                    return _STAND_IN
                 scale = builtin.scale.get(name)
                 if scale and not isinstance(value, (int, float)):
                     self._err(el.mark, f"{where}: '{attr}' must be a number of milliseconds to be read as "
@@ -338,6 +358,59 @@ class _XmlReader:
         params = {"try": self._list(el.mark, children[:-1]), "catch": children[-1],
                   **({"name": attrs["name"]} if "name" in attrs else {})}
         return self._mapping(el.mark, {bmap.TRY_CATCH: self._mapping(el.mark, params)})
+
+    def _composed_problems(self, el: Element, tag: str, attrs: dict[str, str], required: str) -> list[str]:
+        """What keeps a Delay or Loop element from being read: ports not BT.CPP's, a missing one, children."""
+        problems = [f"port '{a}' of BT.CPP's {tag} has no bt-runtime equivalent"
+                    for a in attrs if a != "name" and a not in bmap.LIBRARY[tag]]
+        if required not in attrs:
+            problems.append(f"missing attribute {required}")
+        if len(el.children) != 1:
+            problems.append(f"a decorator has exactly one child (found {len(el.children)})")
+        return problems
+
+    def _delay(self, el: Element, where: str, attrs: dict[str, str]) -> Any:
+        """`<Delay delay_msec="N">child` as a Sequence (memory) of a Wait of N/1000 s and the child."""
+        problems = self._composed_problems(el, bmap.DELAY, attrs, "delay_msec")
+        msec = self._value(attrs["delay_msec"], "number", el.mark) if "delay_msec" in attrs else 0
+        if not is_number(msec):
+            problems.append(f"'delay_msec' must be a number of milliseconds (found {attrs['delay_msec']!r})")
+        if problems:
+            self._err(el.mark, f"{where}: " + "; ".join(problems))
+            return _STAND_IN
+        wait = self._mapping(el.mark, {"Wait": self._mapping(el.mark, {"seconds": msec / 1000})})
+        params = {**({"name": attrs["name"]} if "name" in attrs else {}),
+                  "children": self._list(el.mark, [wait, self._node(el.children[0])])}
+        if self.registry.get("Sequence").params["memory"].default is not True:
+            params["memory"] = True
+        return self._mapping(el.mark, {"Sequence": self._mapping(el.mark, params)})
+
+    def _loop(self, el: Element, where: str, tag: str, attrs: dict[str, str]) -> Any:
+        """`<LoopInt queue="1;2;3" value="{x}">child` (or LoopDouble, LoopString, LoopBool; queue a `{key}`)
+        as a ForEach of the items with `as` the key of `value`."""
+        problems = self._composed_problems(el, tag, attrs, "queue")
+        kind = bmap.LOOP_TYPES[tag]
+        queue = attrs.get("queue", "")
+        items: Any = queue
+        if parse_ref(queue) is None:
+            items = [btcpp_values.decode(text, kind) for text in queue.split(";")] if queue else []
+            wrong = [text for text, item in zip(queue.split(";"), items, strict=False) if not _is_kind(item, kind)]
+            if wrong:
+                problems.append(f"queue item {wrong[0]!r} is not a {kind}")
+            items = [float(i) if kind == "number" else i for i in items]
+        key = parse_ref(attrs.get("value", ""))
+        if key is None:
+            problems.append("value must name the entry each item is written to, as \"{key}\"")
+        if attrs.get("if_empty", "SUCCESS") != "SUCCESS":
+            problems.append(f"if_empty=\"{attrs['if_empty']}\" has no bt-runtime equivalent; nearest: ForEach, "
+                            "which succeeds on an empty queue")
+        if problems:
+            self._err(el.mark, f"{where}: " + "; ".join(problems))
+            return _STAND_IN
+        params = {**({"name": attrs["name"]} if "name" in attrs else {}),
+                  "items": items if isinstance(items, str) else self._list(el.mark, items),
+                  "as": key.name, "child": self._node(el.children[0])}
+        return self._mapping(el.mark, {"ForEach": self._mapping(el.mark, params)})
 
     def _subtree_node(self, el: Element, where: str) -> Any:
         ref = el.attrs.get("ID")
@@ -406,6 +479,13 @@ class _XmlReader:
 
     def _err(self, mark: Mark, message: str) -> None:
         self.problems.append(f"{mark}: {message}")
+
+
+def _is_kind(value: Any, kind: str) -> bool:
+    """Whether a decoded queue item is of a Loop's item type (`string` takes any text)."""
+    if kind == "boolean" or isinstance(value, bool):
+        return kind in ("boolean", "string") and isinstance(value, bool) or kind == "string"
+    return kind == "string" or isinstance(value, int) or (kind == "number" and isinstance(value, float))
 
 
 # -- writing --------------------------------------------------------------------------------------------

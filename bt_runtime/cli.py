@@ -99,9 +99,21 @@ def _emit(text: str, out: str | None) -> int:
 
 
 def cmd_convert(args) -> int:
-    from .convert import convert  # BT.CPP XML only when asked for
+    # BT.CPP XML only when asked for
+    from .convert import convert, converted_include, converted_includes, includes
 
-    text = convert(_read(args, args.file), args.to)
+    doc = _read(args, args.file)
+    text = convert(doc, args.to)
+    if args.with_includes:
+        if not args.out:
+            raise UserError("convert --with-includes writes the included files beside --out FILE: give --out")
+        for path, included in converted_includes(doc, args.to, Path(args.out), lambda p: _read(args, p)):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            _emit(included, str(path))
+    elif includes(doc):
+        print(f"note: {args.file} includes {', '.join(includes(doc))}: what is written includes "
+              f"{', '.join(converted_include(p, args.to) for p in includes(doc))}; --with-includes converts "
+              "those files too", file=sys.stderr)
     return _emit(text, args.out)
 
 
@@ -256,6 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE", help="a tree file, .yaml or .xml")
     p.add_argument("--to", choices=("xml", "yaml"), required=True)
     p.add_argument("--out", metavar="FILE", help="write here instead of standard output")
+    p.add_argument("--with-includes", action="store_true",
+                   help="also convert the included files, written beside --out under their include paths")
     add_tree_options(p)
     p.set_defaults(func=cmd_convert)
 

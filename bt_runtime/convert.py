@@ -1,27 +1,60 @@
-"""`bt-runtime convert`: a checked tree (YAML or BT.CPP 4 XML) written as the other format.
+"""`bt-runtime convert`: a checked tree (YAML or BT.CPP 4 XML) written as the other format, file for file.
 
-The YAML written holds the included subtrees inline, so the file stands alone like the XML does.
+What is written is the file's own content: its root, the subtrees it defines, its blackboard, poses and
+`expect:` (in XML a `<Metadata expect="json:...">` of the main tree's model, which BT.CPP ignores). Its
+includes stay includes, their suffix the target format's (`include: [common.yaml]` is `<include
+path="common.xml"/>` and back): `converted_includes` converts the included files too, to write beside it.
 """
 
 from __future__ import annotations
 
-import sys
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import yaml
 
+from . import btcpp_xml, yamlsource
 from .btcpp_write import NotExpressible, write_xml
 from .errors import UserError
 from .treefile import SUBTREE_TYPE, NodeDecl, TreeDoc
 
+SUFFIXES = {"xml": ".xml", "yaml": ".yaml"}
 
-def tree_data(doc: TreeDoc) -> dict[str, Any]:
-    """The tree-file data (format version 1) of a checked tree."""
+
+def own_part(doc: TreeDoc) -> TreeDoc:
+    """The tree as its own file holds it: without what its includes define (subtrees, entries, poses)."""
+    file = str(doc.path)
+    return replace(doc, subtrees={n: d for n, d in doc.subtrees.items() if d.mark.file == file},
+                   blackboard={k: v for k, v in doc.blackboard.items()
+                               if doc.blackboard_marks.get(k, "").startswith(f"{file}:")},
+                   poses={n: p for n, p in doc.poses.items() if p.mark.file == file})
+
+
+def includes(doc: TreeDoc) -> list[str]:
+    """The file's `include:` list as written (the checked TreeDoc merges what they define)."""
+    if doc.path.suffix.lower() == ".xml":
+        data, _, _ = btcpp_xml.load(doc.path)
+    else:
+        data, _, _ = yamlsource.load(doc.path)
+    return list(data.get("include") or []) if isinstance(data, dict) else []
+
+
+def converted_include(path: str, to: str) -> str:
+    """An include path as the converted file names it: the target format's suffix."""
+    return str(Path(path).with_suffix(SUFFIXES[to]))
+
+
+def tree_data(doc: TreeDoc, included: list[str] = ()) -> dict[str, Any]:
+    """The tree-file data (format version 1) of a checked tree, with these includes."""
     data: dict[str, Any] = {"version": 1, "name": doc.name}
     if doc.description:
         data["description"] = doc.description
     if doc.plugins:
         data["plugins"] = list(doc.plugins)
+    if included:
+        data["include"] = list(included)
     if doc.blackboard:
         data["blackboard"] = dict(doc.blackboard)
     if doc.poses:
@@ -62,12 +95,46 @@ def node_data(decl: NodeDecl) -> Any:
 
 
 def convert(doc: TreeDoc, to: str) -> str:
-    """The tree as `xml` or `yaml` text; raises UserError naming what the target cannot express."""
+    """The tree's own file as `xml` or `yaml` text, its includes renamed to the target format's suffix;
+    raises UserError naming what the target cannot express."""
+    own, included = own_part(doc), [converted_include(p, to) for p in includes(doc)]
     if to == "yaml":
-        return yaml.safe_dump(tree_data(doc), sort_keys=False, allow_unicode=True, width=110, default_flow_style=None)
-    if doc.expect_data is not None:  # evaluation data, not part of the tree BT.CPP runs
-        print(f"warning: {doc.path}: its 'expect' section is left out of the XML (BT.CPP has none)", file=sys.stderr)
+        return yaml.safe_dump(tree_data(own, included), sort_keys=False, allow_unicode=True, width=110,
+                              default_flow_style=None)
     try:
-        return write_xml(doc)
+        return write_xml(own, includes=included)
     except NotExpressible as exc:
         raise UserError(f"{doc.path}: cannot be written as BT.CPP XML: {exc}") from None
+
+
+def converted_includes(doc: TreeDoc, to: str, out: Path, read: Callable[[str], TreeDoc]
+                       ) -> list[tuple[Path, str]]:
+    """Every file the tree includes (and they include), each read as a tree of its own with `read` and
+    converted, with where it goes: its include path, renamed, from the folder of `out` (the tree's own
+    converted file). Raises UserError for an include outside that folder, or a target that is a source of
+    the tree or an existing file of other content (an included file is not overwritten unasked)."""
+    sources = {Path(f).resolve() for f in doc.files}
+    written: list[tuple[Path, str]] = []
+    todo, seen = [(doc, out)], {doc.path.resolve()}
+    while todo:
+        including, target = todo.pop(0)
+        for path in includes(including):
+            source = including.path.parent / path
+            if source.resolve() in seen:
+                continue
+            seen.add(source.resolve())
+            place = target.parent / converted_include(path, to)
+            if not place.resolve().is_relative_to(out.parent.resolve()):
+                raise UserError(f"{including.path}: include '{path}' lies outside the folder of {out}: "
+                                "convert that file on its own")
+            if place.resolve() in sources:
+                raise UserError(f"{including.path}: converting include '{path}' to {place} would overwrite "
+                                "a file of the tree: write elsewhere with --out")
+            included = read(str(source))
+            text = convert(included, to)
+            if place.exists() and (not place.is_file() or place.read_text(encoding="utf-8", errors="replace") != text):
+                raise UserError(f"{including.path}: converting include '{path}' would overwrite {place}, which "
+                                "holds something else: remove it or write elsewhere with --out")
+            written.append((place, text))
+            todo.append((included, place))
+    return written
