@@ -68,19 +68,20 @@ def _scaled(value: float, scale: int, what: str) -> int:
 
 
 def write_xml(doc, registry: Registry = REGISTRY, includes: Sequence[str] = ()) -> str:
-    """BT.CPP 4 XML of a checked TreeDoc: `<include>` of these paths, the main tree, every subtree of the
-    TreeDoc, and the models of the node types they use. Raises NotExpressible naming what BT.CPP cannot
+    """BT.CPP 4 XML of a checked TreeDoc: `<include>` of these paths, the main tree (none for a library of
+    subtrees, `root` None), every subtree of the TreeDoc, and the models of the node types they use. Raises NotExpressible naming what BT.CPP cannot
     express."""
-    root = ET.Element("root", {"BTCPP_format": FORMAT, "main_tree_to_execute": doc.name})
+    root = ET.Element("root", {"BTCPP_format": FORMAT, **(
+        {"main_tree_to_execute": doc.name} if doc.root is not None else {})})
     if doc.name in doc.subtrees:
         raise NotExpressible(f"the tree's name '{doc.name}' is also a subtree's: rename one")
     for path in includes:
         ET.SubElement(root, "include", {"path": path})
-    main = ET.SubElement(root, "BehaviorTree", {"ID": doc.name})
-    main.append(_decl_element(doc.root))
+    if doc.root is not None:
+        ET.SubElement(root, "BehaviorTree", {"ID": doc.name}).append(_decl_element(doc.root))
     for name, definition in doc.subtrees.items():
         ET.SubElement(root, "BehaviorTree", {"ID": name}).append(_decl_element(definition.root))
-    used = _types_used([doc.root, *(d.root for d in doc.subtrees.values())])
+    used = _types_used([d for d in (doc.root, *(d.root for d in doc.subtrees.values())) if d is not None])
     root.append(tree_nodes_model(registry, doc, types=used))
     return document_text(root)
 
@@ -132,8 +133,12 @@ def tree_nodes_model(registry: Registry = REGISTRY, doc=None, types: set[str] | 
             port.text = param.doc or None
         if spec.doc:
             _metadata(element, {"description": spec.doc})
-    if doc is not None:
+    if doc is not None and doc.root is not None:
         _main_model(model, doc)
+    elif doc is not None and (doc.blackboard or doc.poses):
+        raise NotExpressible("a file without a root tree keeps its blackboard and poses in the model of its "
+                             "main tree: give it a root")
+    if doc is not None:
         for name, definition in doc.subtrees.items():
             element = ET.SubElement(model, SUBTREE, {"ID": name})
             for port in definition.ports.values():

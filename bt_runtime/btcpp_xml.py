@@ -77,7 +77,12 @@ def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
     try:
         parser.Parse(data, True)
     except expat.ExpatError as exc:
-        return None, [f"{display}:{exc.lineno}:{exc.offset + 1}: XML syntax error: {expat.errors.messages[exc.code]}"]
+        line = data.splitlines()[exc.lineno - 1] if exc.lineno <= len(data.splitlines()) else b""
+        # BT.CPP's parser (tinyxml2) takes a bare & or < in an attribute (a script's `&&`): XML does not
+        hint = (" (in XML an & is written &amp; and a < &lt;, a script's && as &amp;&amp;)"
+                if line[exc.offset:exc.offset + 1] in (b"&", b"<") else "")
+        return None, [f"{display}:{exc.lineno}:{exc.offset + 1}: XML syntax error: "
+                      f"{expat.errors.messages[exc.code]}{hint}"]
     except _TooDeep as exc:
         return None, [f"{exc.args[0]}: nesting too deep (more than {MAX_DEPTH} levels of elements)"]
     return top[0], []
@@ -119,10 +124,9 @@ class _XmlReader:
         if root.tag != "root":
             self._err(root.mark, f"<{root.tag}>: a BT.CPP tree file's top element is <root BTCPP_format=\"4\">")
             return None
-        if root.attrs.get("BTCPP_format") != FORMAT:
-            found = root.attrs.get("BTCPP_format")
-            self._err(root.mark, f"<root>: BTCPP_format=\"{FORMAT}\" required (found "
-                      f"{'none' if found is None else repr(found)}; BT.CPP 3 files are not read)")
+        if root.attrs.get("BTCPP_format", FORMAT) != FORMAT:  # none: read as 4, as BT.CPP 4 does (with a warning)
+            self._err(root.mark, f"<root>: BTCPP_format=\"{root.attrs['BTCPP_format']}\": only BT.CPP 4 files "
+                      f"(BTCPP_format=\"{FORMAT}\") are read")
             return None
         includes: list[str] = []
         for child in root.children:
@@ -172,8 +176,8 @@ class _XmlReader:
         if main is None and len(self.trees) == 1:
             return next(iter(self.trees))
         if main is None:
-            self._err(root.mark, "<root>: several <BehaviorTree> and no main_tree_to_execute attribute"
-                      if self.trees else "<root>: no <BehaviorTree>")
+            self._err(root.mark, "<root>: several <BehaviorTree> and no main_tree_to_execute attribute to say "
+                      f"which to run (one of {', '.join(self.trees)})" if self.trees else "<root>: no <BehaviorTree>")
             return None
         if main not in self.trees:
             self._err(root.mark, f"<root>: main_tree_to_execute=\"{main}\" names no <BehaviorTree>")
@@ -195,6 +199,8 @@ class _XmlReader:
                 elif item.tag == "MetadataFields":
                     for meta in item.children:
                         metadata.update(meta.attrs)
+            if "ID" not in model.attrs:
+                self._err(model.mark, "<SubTree> model: missing attribute ID (the subtree it describes)")
             self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark, choices)
 
     def _main_model(self, data: dict, tree_id: str, model: _SubtreeModel, included: bool = False) -> None:

@@ -23,22 +23,38 @@ from .treefile import SUBTREE_TYPE, NodeDecl, TreeDoc
 SUFFIXES = {"xml": ".xml", "yaml": ".yaml"}
 
 
-def own_part(doc: TreeDoc) -> TreeDoc:
-    """The tree as its own file holds it: without what its includes define (subtrees, entries, poses)."""
-    file = str(doc.path)
-    return replace(doc, subtrees={n: d for n, d in doc.subtrees.items() if d.mark.file == file},
-                   blackboard={k: v for k, v in doc.blackboard.items()
-                               if doc.blackboard_marks.get(k, "").startswith(f"{file}:")},
-                   poses={n: p for n, p in doc.poses.items() if p.mark.file == file})
+def own_part(doc: TreeDoc, library: Path | None = None) -> TreeDoc:
+    """The tree as its own file holds it, without what its includes define (subtrees, entries, poses); or
+    the part that `library`, a file it includes without a root of its own, defines (no root then)."""
+    file = str(library or doc.path)
+    own = replace(doc, subtrees={n: d for n, d in doc.subtrees.items() if d.mark.file == file},
+                  blackboard={k: v for k, v in doc.blackboard.items()
+                              if doc.blackboard_marks.get(k, "").startswith(f"{file}:")},
+                  poses={n: p for n, p in doc.poses.items() if p.mark.file == file})
+    return own if library is None else replace(own, path=library, name=library.stem, description="", plugins=[],
+                                               root=None, expect_data=None)
+
+
+def _data(path: Path) -> Any:
+    if path.suffix.lower() == ".xml":
+        return btcpp_xml.load(path, main=False)[0]
+    return yamlsource.load(path)[0]
 
 
 def includes(doc: TreeDoc) -> list[str]:
     """The file's `include:` list as written (the checked TreeDoc merges what they define)."""
-    if doc.path.suffix.lower() == ".xml":
-        data, _, _ = btcpp_xml.load(doc.path)
-    else:
-        data, _, _ = yamlsource.load(doc.path)
+    data = _data(doc.path)
     return list(data.get("include") or []) if isinstance(data, dict) else []
+
+
+def has_root(path: Path) -> bool:
+    """Whether an included file is a tree of its own (YAML `root:`, XML `main_tree_to_execute`), or only
+    a library of subtrees (every `<BehaviorTree>` of an included XML file is a subtree, as in BT.CPP)."""
+    if path.suffix.lower() == ".xml":
+        root, _ = btcpp_xml.parse(path, str(path))
+        return root is not None and "main_tree_to_execute" in root.attrs
+    data = _data(path)
+    return isinstance(data, dict) and "root" in data
 
 
 def converted_include(path: str, to: str) -> str:
@@ -48,7 +64,7 @@ def converted_include(path: str, to: str) -> str:
 
 def tree_data(doc: TreeDoc, included: list[str] = ()) -> dict[str, Any]:
     """The tree-file data (format version 1) of a checked tree, with these includes."""
-    data: dict[str, Any] = {"version": 1, "name": doc.name}
+    data: dict[str, Any] = {"version": 1, **({"name": doc.name} if doc.root is not None else {})}
     if doc.description:
         data["description"] = doc.description
     if doc.plugins:
@@ -61,7 +77,8 @@ def tree_data(doc: TreeDoc, included: list[str] = ()) -> dict[str, Any]:
         data["poses"] = {name: pose.written for name, pose in doc.poses.items()}
     if doc.expect_data is not None:
         data["expect"] = doc.expect_data
-    data["root"] = node_data(doc.root)
+    if doc.root is not None:
+        data["root"] = node_data(doc.root)
     subtrees = {}
     for name, definition in doc.subtrees.items():
         body: dict[str, Any] = {"description": definition.description} if definition.description else {}
@@ -94,47 +111,49 @@ def node_data(decl: NodeDecl) -> Any:
     return {decl.type: params} if params else decl.type
 
 
-def convert(doc: TreeDoc, to: str) -> str:
-    """The tree's own file as `xml` or `yaml` text, its includes renamed to the target format's suffix;
-    raises UserError naming what the target cannot express."""
-    own, included = own_part(doc), [converted_include(p, to) for p in includes(doc)]
+def convert(doc: TreeDoc, to: str, library: Path | None = None) -> str:
+    """The tree's own file (or the part of `library`, see `own_part`) as `xml` or `yaml` text, its includes
+    renamed to the target format's suffix; raises UserError naming what the target cannot express."""
+    own = own_part(doc, library)
+    included = [converted_include(p, to) for p in includes(own)]
     if to == "yaml":
         return yaml.safe_dump(tree_data(own, included), sort_keys=False, allow_unicode=True, width=110,
                               default_flow_style=None)
     try:
         return write_xml(own, includes=included)
     except NotExpressible as exc:
-        raise UserError(f"{doc.path}: cannot be written as BT.CPP XML: {exc}") from None
+        raise UserError(f"{own.path}: cannot be written as BT.CPP XML: {exc}") from None
 
 
 def converted_includes(doc: TreeDoc, to: str, out: Path, read: Callable[[str], TreeDoc]
                        ) -> list[tuple[Path, str]]:
-    """Every file the tree includes (and they include), each read as a tree of its own with `read` and
-    converted, with where it goes: its include path, renamed, from the folder of `out` (the tree's own
-    converted file). Raises UserError for an include outside that folder, or a target that is a source of
-    the tree or an existing file of other content (an included file is not overwritten unasked)."""
+    """Every file the tree includes (and they include) converted, with where it goes: its include path,
+    renamed, from the folder of `out` (the tree's own converted file). A file with a root of its own is
+    read as a tree with `read`; a library of subtrees is the part of the tree that it defines. Raises
+    UserError for an include outside that folder, or a target that is a source of the tree or an existing
+    file of other content (an included file is not overwritten unasked)."""
     sources = {Path(f).resolve() for f in doc.files}
     written: list[tuple[Path, str]] = []
-    todo, seen = [(doc, out)], {doc.path.resolve()}
+    todo, seen = [(doc, doc.path, out)], {doc.path.resolve()}
     while todo:
-        including, target = todo.pop(0)
-        for path in includes(including):
-            source = including.path.parent / path
+        context, including, target = todo.pop(0)
+        for path in includes(replace(context, path=including)):
+            source = including.parent / path
             if source.resolve() in seen:
                 continue
             seen.add(source.resolve())
             place = target.parent / converted_include(path, to)
             if not place.resolve().is_relative_to(out.parent.resolve()):
-                raise UserError(f"{including.path}: include '{path}' lies outside the folder of {out}: "
+                raise UserError(f"{including}: include '{path}' lies outside the folder of {out}: "
                                 "convert that file on its own")
             if place.resolve() in sources:
-                raise UserError(f"{including.path}: converting include '{path}' to {place} would overwrite "
+                raise UserError(f"{including}: converting include '{path}' to {place} would overwrite "
                                 "a file of the tree: write elsewhere with --out")
-            included = read(str(source))
-            text = convert(included, to)
+            part = read(str(source)) if has_root(source) else context
+            text = convert(part, to, library=None if part is not context else source)
             if place.exists() and (not place.is_file() or place.read_text(encoding="utf-8", errors="replace") != text):
-                raise UserError(f"{including.path}: converting include '{path}' would overwrite {place}, which "
+                raise UserError(f"{including}: converting include '{path}' would overwrite {place}, which "
                                 "holds something else: remove it or write elsewhere with --out")
             written.append((place, text))
-            todo.append((included, place))
+            todo.append((part, source, place))
     return written

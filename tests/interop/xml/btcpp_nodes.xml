@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- BT.CPP 4's node set as far as bt-runtime has equivalents, subtree remapping, {=} and _autoremap -->
+<!-- BT.CPP 4's node set as far as bt-runtime has equivalents (Delay and Loop* as compositions), subtree remapping, {=} and _autoremap -->
 <root BTCPP_format="4" main_tree_to_execute="Main">
   <BehaviorTree ID="Main">
     <Sequence name="all">
@@ -46,6 +46,11 @@
       <SubTree ID="Store" name="literal" value="42" target="{answer}"/>
       <SubTree ID="Store" name="same names" _autoremap="true"/>
       <SubTree ID="Defaults" out="{=}"/>
+      <Delay delay_msec="30"><SetBlackboard output_key="delayed" value="true"/></Delay>
+      <AsyncSequence><AlwaysSuccess/><AlwaysSuccess/></AsyncSequence>
+      <AsyncFallback><AlwaysFailure/><AlwaysSuccess/></AsyncFallback>
+      <LoopInt queue="1;2;3" value="{i}"><SetBlackboard output_key="last" value="{i}"/></LoopInt>
+      <LoopString queue="{words}" value="{word}"><SetBlackboard output_key="last_word" value="{word}"/></LoopString>
       <Condition ID="CheckBlackboard" key="copied" equals="hello"/>
     </Sequence>
   </BehaviorTree>
@@ -62,6 +67,7 @@
     <SubTree ID="Main">
       <inout_port name="value" default="auto"/>
       <inout_port name="target" default="none"/>
+      <inout_port name="words" default="json:[&quot;a&quot;, &quot;b&quot;]"/>
     </SubTree>
     <SubTree ID="Store">
       <input_port name="value"/>

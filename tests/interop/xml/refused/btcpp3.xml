@@ -1,4 +1,4 @@
-<root main_tree_to_execute="Main">
+<root BTCPP_format="3" main_tree_to_execute="Main">
   <BehaviorTree ID="Main">
     <AlwaysSuccess/>
   </BehaviorTree>

@@ -1,7 +1,7 @@
 <root BTCPP_format="4">
   <BehaviorTree ID="Main">
-    <Delay>
+    <RetryUntilSuccessful num_attempts="-1">
       <AlwaysSuccess/>
-    </Delay>
+    </RetryUntilSuccessful>
   </BehaviorTree>
 </root>

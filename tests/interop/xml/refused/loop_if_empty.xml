@@ -1,6 +1,6 @@
 <root BTCPP_format="4">
   <BehaviorTree ID="Main">
-    <LoopDouble>
+    <LoopDouble queue="" if_empty="FAILURE" value="{x}">
       <AlwaysSuccess/>
     </LoopDouble>
   </BehaviorTree>

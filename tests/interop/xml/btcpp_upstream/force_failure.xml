@@ -1,0 +1,7 @@
+<root BTCPP_format="4">
+       <BehaviorTree>
+          <ForceFailure>
+            <AlwaysSuccess/>
+          </ForceFailure>
+       </BehaviorTree>
+    </root>

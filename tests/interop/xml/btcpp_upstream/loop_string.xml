@@ -1,0 +1,7 @@
+<root BTCPP_format="4">
+       <BehaviorTree>
+          <LoopString queue="hello;world;test" value="{val}">
+            <RecordStringValue value="{val}"/>
+          </LoopString>
+       </BehaviorTree>
+    </root>

@@ -1,0 +1,8 @@
+<root BTCPP_format="4" >
+       <BehaviorTree>
+          <Sequence>
+            <RunOnce> <TestA/> </RunOnce>
+            <TestB/>
+          </Sequence>
+       </BehaviorTree>
+    </root>
