@@ -1,5 +1,6 @@
 """BT.CPP 4 XML both ways, counted: every tree in trees/ converted YAML -> XML -> YAML and compared as
-the tests compare it (tests/interop/test_interop_xml.py's `canonical`), and the XML files of
+the tests compare it (tests/interop/test_interop_xml.py's `canonical`, with its includes converted
+beside it), and the XML files of
 tests/interop/xml/ read: those at the top must load (but a file another includes, which is read through
 it), those in refused/ must be refused with a message naming where the element is (`FILE:LINE:COL: ...`).
 
@@ -17,7 +18,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from bt_runtime.convert import convert  # noqa: E402
+from bt_runtime.convert import convert, converted_includes  # noqa: E402
 from bt_runtime.errors import TreeError, UserError  # noqa: E402
 from bt_runtime.treefile import read_tree  # noqa: E402
 from tests.interop.test_interop_xml import canonical  # noqa: E402
@@ -28,24 +29,32 @@ XML = ROOT / "tests" / "interop" / "xml"
 def round_trips(tmp: Path) -> tuple[list[str], list[str], list[float], list[float]]:
     """The trees that came back the same and those that did not (with why); seconds per conversion."""
     same, different, to_xml, to_yaml = [], [], [], []
-    for path in sorted((ROOT / "trees").rglob("*.yaml")):
+    for path in sorted((ROOT / "trees").rglob("*.yaml")):  # trees/examples/ too
         try:
-            original = read_tree(path)   # a tree's `expect` section is left out of the XML, with a warning
+            original = read_tree(path)
             t0 = time.perf_counter()
             xml = convert(original, "xml")
             to_xml.append(time.perf_counter() - t0)
-            (tmp / f"{path.stem}.xml").write_text(xml)
-            from_xml = read_tree(tmp / f"{path.stem}.xml")
+            xml_path = write(tmp / "xml" / f"{path.stem}.xml", xml, original)
+            from_xml = read_tree(xml_path)
             t0 = time.perf_counter()
             yaml = convert(from_xml, "yaml")
             to_yaml.append(time.perf_counter() - t0)
-            (tmp / f"{path.stem}.yaml").write_text(yaml)
-            again = read_tree(tmp / f"{path.stem}.yaml")
+            again = read_tree(write(tmp / "yaml" / f"{path.stem}.yaml", yaml, from_xml))
         except (TreeError, UserError) as exc:
             different.append(f"{path.name}: {exc}")
             continue
-        (same if canonical(again) == canonical(original) else different).append(path.name)
+        names = set(original.subtrees)  # an included XML file's own tree is a subtree too (as in BT.CPP)
+        (same if canonical(again, names) == canonical(original) else different).append(path.name)
     return same, different, to_xml, to_yaml
+
+
+def write(out: Path, text: str, doc) -> Path:
+    """The converted file and its converted includes (`convert --with-includes`), written; its path."""
+    for place, included in [*converted_includes(doc, out.suffix[1:], out, read_tree), (out, text)]:
+        place.parent.mkdir(parents=True, exist_ok=True)
+        place.write_text(included)
+    return out
 
 
 def reads(paths: list[Path]) -> tuple[list[str], list[str]]:

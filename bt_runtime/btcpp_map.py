@@ -84,7 +84,7 @@ SCALED_TYPES = frozenset(b.ours for b in BUILTINS if b.scale)  # custom nodes wh
 
 # Read as a composition of ours (btcpp_xml); written back as that composition.
 DELAY = "Delay"
-LOOP_TYPES = {"LoopInt": "integer", "LoopDouble": "number", "LoopString": "string", "LoopBool": "boolean"}
+LOOP_TYPES = {"LoopInt": "integer", "LoopBool": "boolean", "LoopDouble": "number", "LoopString": "string"}
 COMPOSED = {
     DELAY: "`Sequence` (memory: true) of `Wait` (seconds = delay_msec / 1000) and the child",
     **dict.fromkeys(LOOP_TYPES, "`ForEach`: items = queue (a `{key}` or `a;b;c`), as = the key of value "

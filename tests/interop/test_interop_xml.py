@@ -299,7 +299,8 @@ def test_the_docs_table_is_the_mapping():
     assert bmap.library_table() in (ROOT / "docs" / "interop.md").read_text()
     handled = set(bmap.UNSUPPORTED) | set(bmap.COMPOSED) | set(bmap.SWITCH_TAGS) | {"SubTree", bmap.TRY_CATCH} | {
         b.tag for b in bmap.BUILTINS}
-    assert set(bmap.LIBRARY) <= handled and len(bmap.LIBRARY) == 44  # src/bt_factory.cpp registers 44
+    assert set(bmap.LIBRARY) <= handled and len(bmap.LIBRARY) == 42  # src/bt_factory.cpp registers 42 (and SequenceStar
+    # only under USE_BTCPP3_OLD_NAMES)
 
 
 # The C++ nodes BT.CPP's own tests register, as stand-ins that succeed (with the ports the snippets pass)
