@@ -4,9 +4,9 @@ A `Builtin` says: our type `ours` with the parameter values `fixed` is BT.CPP's 
 attributes `constants`; our parameters `ports` are its ports of other names, multiplied by `scale`
 (seconds to milliseconds). The other core and robot node types are custom BT.CPP nodes of the same
 name and parameters, declared in `<TreeNodesModel>`. `Switch` and `TryCatch` arrange their children by
-parameter, so btcpp_xml and btcpp_write map them themselves (SWITCH_TAGS, TRY_CATCH); `Delay` and the
-`Loop*` decorators are read as a composition of ours (COMPOSED). BT.CPP built-ins without an equivalent
-are in UNSUPPORTED with the nearest equivalent a refusal names. LIBRARY is BT.CPP's own list, with each
+parameter, so btcpp_xml and btcpp_write map them themselves (SWITCH_TAGS, TRY_CATCH); `Delay`, the
+`Loop*` decorators and scripts of literals (btcpp_script) are read as a composition of ours (COMPOSED).
+BT.CPP built-ins without an equivalent are in UNSUPPORTED with the nearest equivalent a refusal names. LIBRARY is BT.CPP's own list, with each
 node's ports as its headers declare them: `library_table` (docs/interop.md) shows how each is read.
 """
 
@@ -82,21 +82,25 @@ STRUCTURED_TYPES = frozenset({"Switch", TRY_CATCH})
 BUILTIN_TYPES = frozenset(b.ours for b in BUILTINS) | STRUCTURED_TYPES
 SCALED_TYPES = frozenset(b.ours for b in BUILTINS if b.scale)  # custom nodes when the value is a `{key}`
 
+SET_NODE, CHECK_NODE = "SetBlackboard (key, value)", "CheckBlackboard (key, equals or exists)"
 # Read as a composition of ours (btcpp_xml); written back as that composition.
 DELAY = "Delay"
 LOOP_TYPES = {"LoopInt": "integer", "LoopBool": "boolean", "LoopDouble": "number", "LoopString": "string"}
+SCRIPT_TAGS = ("Script", "ScriptCondition", "Precondition")  # scripts of literals (btcpp_script)
 COMPOSED = {
     DELAY: "`Sequence` (memory: true) of `Wait` (seconds = delay_msec / 1000) and the child",
+    "Script": "`SetBlackboard` (key, value) for `key := literal` (`=` too), a `Sequence` of them for several "
+              "(`a := 1; b := 'x'`); other scripts refused",
+    "ScriptCondition": "`CheckBlackboard` (key, equals) for `key == literal`, in an `Inverter` for `!=`; other "
+                       "scripts refused",
+    "Precondition": "`Sequence` (memory: true) of the `CheckBlackboard` its `if` is (as ScriptCondition's code) "
+                    "and the child; else=\"FAILURE\" only",
     **dict.fromkeys(LOOP_TYPES, "`ForEach`: items = queue (a `{key}` or `a;b;c`), as = the key of value "
                                 "`{key}`; if_empty SUCCESS only (ours leaves a `{key}` queue as it was: "
                                 "BT.CPP's pops it)"),
 }
 
-SET_NODE, CHECK_NODE = "SetBlackboard (key, value)", "CheckBlackboard (key, equals or exists)"
 UNSUPPORTED = {
-    "Script": f"a script; nearest: {SET_NODE} for an assignment `key := value`",
-    "ScriptCondition": f"a script; nearest: {CHECK_NODE} for a test `key == value`",
-    "Precondition": f"its `if` is a script; nearest: a Sequence of {CHECK_NODE} and the child",
     "IfThenElse": "nearest: Switch on an entry (variable, cases, default), or a Fallback of a Sequence "
                   "[condition, then] and else, which runs else also when then fails",
     "WhileDoElse": "nearest: a ReactiveSequence of the condition and the do branch, which halts do when the "
@@ -117,6 +121,12 @@ UNSUPPORTED = {
 }
 # Forms of a mapped tag that have no equivalent: the nearest one named
 FORMS = {
+    "Script": f"only assignments of literals are read (`key := 3; text := 'hi'`); nearest: {SET_NODE}, a value "
+              "\"{other}\" copying an entry",
+    "ScriptCondition": f"only a test of one entry against a literal is read (`key == 3`, `key != 'hi'`); nearest: "
+                       f"{CHECK_NODE}",
+    "Precondition": "only if=\"key == literal\" (or !=) with else=\"FAILURE\" and one child is read; nearest: a "
+                    f"Sequence of {CHECK_NODE} and the child",
     "Parallel": 'nearest: Parallel success all (success_count="-1" failure_count="1") or one '
                 '(success_count="1" failure_count="1")',
     "RunOnce": "nearest: OneShot (then_skip=\"false\"), which returns the child's first result again where "

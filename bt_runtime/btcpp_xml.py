@@ -23,7 +23,7 @@ from typing import Any
 from xml.parsers import expat
 
 from . import btcpp_map as bmap
-from . import btcpp_values
+from . import btcpp_script, btcpp_values
 from .blackboard import parse_ref
 from .fileio import read_bytes
 from .poses import is_number
@@ -283,6 +283,8 @@ class _XmlReader:
             return self._try_catch(el, where, attrs)
         if tag == bmap.DELAY:
             return self._delay(el, where, attrs)
+        if tag in bmap.SCRIPT_TAGS:
+            return self._script(el, where, tag, attrs)
         if tag in bmap.LOOP_TYPES:
             return self._loop(el, where, tag, attrs)
         candidates = bmap.builtins_of_tag(tag)
@@ -384,12 +386,49 @@ class _XmlReader:
         if problems:
             self._err(el.mark, f"{where}: " + "; ".join(problems))
             return _STAND_IN
-        wait = self._mapping(el.mark, {"Wait": self._mapping(el.mark, {"seconds": msec / 1000})})
-        params = {**({"name": attrs["name"]} if "name" in attrs else {}),
-                  "children": self._list(el.mark, [wait, self._node(el.children[0])])}
+        wait = self._one(el, "Wait", {"seconds": msec / 1000})
+        return self._sequence(el, attrs, [wait, self._node(el.children[0])])
+
+    def _one(self, el: Element, type_name: str, params: dict) -> dict:
+        return self._mapping(el.mark, {type_name: self._mapping(el.mark, params)})
+
+    def _sequence(self, el: Element, attrs: dict[str, str], children: list) -> dict:
+        """A Sequence with memory (BT.CPP's) of these children, named as the element."""
+        params = {**({"name": attrs["name"]} if "name" in attrs else {}), "children": self._list(el.mark, children)}
         if self.registry.get("Sequence").params["memory"].default is not True:
             params["memory"] = True
-        return self._mapping(el.mark, {"Sequence": self._mapping(el.mark, params)})
+        return self._one(el, "Sequence", params)
+
+    def _script(self, el: Element, where: str, tag: str, attrs: dict[str, str]) -> Any:
+        """A Script of literal assignments as SetBlackboard nodes, a ScriptCondition or Precondition that
+        tests one entry against a literal as a CheckBlackboard (btcpp_script)."""
+        port = "if" if tag == "Precondition" else "code"
+        code = attrs.get(port, "")
+        allowed = {"name", port, *(("else",) if tag == "Precondition" else ())}
+        pairs = btcpp_script.assignments(code) if tag == "Script" else None
+        test = btcpp_script.test(code) if tag != "Script" else None
+        children = 1 if tag == "Precondition" else 0
+        shown = code if len(code) <= 60 else code[:60] + "..."
+        wrong = (f"{port}=\"{shown}\"" if (pairs or test) is None
+                 else f"port '{sorted(set(attrs) - allowed)[0]}'" if set(attrs) - allowed
+                 else f"else=\"{attrs['else']}\"" if attrs.get("else", "FAILURE") != "FAILURE"
+                 else f"{len(el.children)} children" if len(el.children) != children else None)
+        if wrong:
+            self._err(el.mark, f"{where}: {wrong} has no bt-runtime equivalent; {bmap.FORMS[tag]}")
+            return _STAND_IN
+        named = {"name": attrs["name"]} if "name" in attrs else {}
+        if pairs is not None:
+            if len(pairs) > 1:
+                return self._sequence(el, attrs, [self._one(el, "SetBlackboard", {"key": k, "value": v})
+                                                  for k, v in pairs])
+            return self._one(el, "SetBlackboard", {**named, "key": pairs[0][0], "value": pairs[0][1]})
+        key, equal, value = test
+        if tag == "Precondition":
+            named = {}  # the Sequence's
+        check = self._one(el, "CheckBlackboard", {**(named if equal else {}), "key": key, "equals": value})
+        if not equal:
+            check = self._one(el, "Inverter", {**named, "child": check})
+        return self._sequence(el, attrs, [check, self._node(el.children[0])]) if tag == "Precondition" else check
 
     def _loop(self, el: Element, where: str, tag: str, attrs: dict[str, str]) -> Any:
         """`<LoopInt queue="1;2;3" value="{x}">child` (or LoopDouble, LoopString, LoopBool; queue a `{key}`)

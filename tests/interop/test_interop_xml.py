@@ -196,14 +196,17 @@ def test_btcpp_xml_round_trips_through_yaml(name, tmp_path):
 
 NONE = "has no bt-runtime equivalent"
 REFUSED = {
-    "script": f"4:7: <Script>: Script {NONE}: a script; nearest: SetBlackboard (key, value)",
-    "script_condition": f"3:5: <ScriptCondition>: ScriptCondition {NONE}: a script; nearest: CheckBlackboard",
+    "script": f'4:7: <Script>: code="answer := 6 * 7" {NONE}; only assignments of literals are read '
+              "(`key := 3; text := 'hi'`); nearest: SetBlackboard (key, value)",
+    "script_condition": f'3:5: <ScriptCondition>: code="answer > 41" {NONE}; only a test of one entry against a '
+                        "literal is read (`key == 3`, `key != 'hi'`); nearest: CheckBlackboard",
+    "precondition_else": f'3:5: <Precondition>: else="SUCCESS" {NONE}; only if="key == literal" (or !=) with '
+                         'else="FAILURE" and one child is read; nearest: a Sequence of CheckBlackboard',
     **{f"condition{a}": f"4:7: <AlwaysSuccess>: pre- and post-conditions ({a}) are scripts, which bt-runtime does "
                         "not run; nearest: a Sequence of CheckBlackboard (key, equals or exists) and the node"
        for a in ("_skipIf", "_successIf", "_failureIf", "_while", "_onSuccess", "_onFailure", "_post", "_onHalted")},
     **{f"builtin_{t}": f"3:5: <{t}>: {t} {NONE}: {bmap.UNSUPPORTED[t]}"
-       for t in ("IfThenElse", "WhileDoElse", "SequenceWithMemory", "ParallelAll", "KeepRunningUntilFailure",
-                 "Precondition")},
+       for t in ("IfThenElse", "WhileDoElse", "SequenceWithMemory", "ParallelAll", "KeepRunningUntilFailure")},
     "parallel_two": f'3:5: <Parallel>: success_count="2" failure_count="1" {NONE}; nearest: Parallel success all',
     "switch_without_cases": "3:5: <Switch2>: missing attribute variable; missing attribute case_1",
     "trycatch_on_halt": "3:5: <TryCatch>: only the form with at least 2 children (the try children, then the catch) "
@@ -247,7 +250,7 @@ def test_cli_convert_and_refusal_exit_codes(tmp_path, capsys):
     assert main(["validate", str(out)]) == 0
     assert main(["convert", str(XML / "refused" / "script.xml"), "--to", "yaml"]) == 2
     err = capsys.readouterr().err
-    assert "<Script>: Script has no bt-runtime equivalent" in err and "Traceback" not in err
+    assert '<Script>: code="answer := 6 * 7" has no bt-runtime equivalent' in err and "Traceback" not in err
 
 
 def test_a_timeout_from_the_blackboard_cannot_be_written(tmp_path):
@@ -357,10 +360,9 @@ UPSTREAM_REFUSED = {
     "entry_updated.xml": ["6:11: <WasEntryUpdated>: WasEntryUpdated has no bt-runtime equivalent: nearest: "
                           "CheckBlackboard", "10:9: <SkipUnlessUpdated>: SkipUnlessUpdated has no bt-runtime "
                           "equivalent: nearest: CheckBlackboard"],
-    "precondition.xml": ["4:17: <Script>: Script has no bt-runtime equivalent: a script; nearest: SetBlackboard",
-                         "5:17: <Script>: Script has no bt-runtime equivalent",
-                         "6:17: <Precondition>: Precondition has no bt-runtime equivalent: its `if` is a script; "
-                         "nearest: a Sequence of CheckBlackboard"],
+    # its Script A:=0, B:=0 and Precondition if=" A==0 " are read; KeepRunning is a C++ node of its own
+    "precondition.xml": ["7:21: <KeepRunning>: pre- and post-conditions (_while) are scripts, which bt-runtime does "
+                         "not run; nearest: a Sequence of CheckBlackboard", "7:21: unknown node type 'KeepRunning'"],
     "scripting.xml": ["6:37: XML syntax error: not well-formed (invalid token) (in XML an & is written &amp;"],
     "switch3.xml": ["4:90: XML syntax error: not well-formed"],  # upstream's own typo: case_2="42 case_3=...
     "first_tree.xml": ["5:13: unknown node type 'CheckBattery'",
@@ -401,3 +403,27 @@ def test_bt_cpp_examples_and_tests_are_refused_naming_element_line_and_nearest(n
     assert len(err.value.problems) == len(expected), err.value.problems
     for problem, start in zip(err.value.problems, expected, strict=True):
         assert problem.startswith(start), (problem, start)
+
+
+def test_scripts_of_literals_are_blackboard_nodes(tmp_path):
+    path = tmp_path / "t.xml"
+    path.write_text("""<root BTCPP_format="4"><BehaviorTree ID="Main"><Sequence>
+      <Script code=" msg:='hello; world'; n = -3 ;ok:=true " />
+      <Script name="one" code="x := 2.5"/>
+      <ScriptCondition code="n == -3"/>
+      <ScriptCondition name="not" code="msg != 'bye'"/>
+      <Precondition if="ok == true" else="FAILURE"><SetBlackboard output_key="ran" value="yes"/></Precondition>
+    </Sequence></BehaviorTree></root>""")
+    root = read_tree(path).root
+    sets, one, check, differs, pre = root.children
+    assert [(c.type, c.params) for c in sets.children] == [
+        ("SetBlackboard", {"key": "msg", "value": "hello; world"}), ("SetBlackboard", {"key": "n", "value": -3}),
+        ("SetBlackboard", {"key": "ok", "value": True})]
+    assert (one.type, one.params) == ("SetBlackboard", {"name": "one", "key": "x", "value": 2.5})
+    assert (check.type, check.params) == ("CheckBlackboard", {"key": "n", "equals": -3})
+    assert (differs.type, differs.params["name"], differs.children[0].params) == (
+        "Inverter", "not", {"key": "msg", "equals": "bye"})
+    assert [c.type for c in pre.children] == ["CheckBlackboard", "SetBlackboard"]
+    tree = load_tree(path)
+    assert Runner(tree, rate=50, time_limit=5).run().status == Status.SUCCESS
+    assert tree.blackboard.get("/ran") == "yes" and tree.blackboard.get("/msg") == "hello; world"

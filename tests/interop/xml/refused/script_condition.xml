@@ -1,5 +1,5 @@
 <root BTCPP_format="4">
   <BehaviorTree ID="Main">
-    <ScriptCondition code="answer == 42"/>
+    <ScriptCondition code="answer > 41"/>
   </BehaviorTree>
 </root>

@@ -1,6 +1,6 @@
 <root BTCPP_format="4">
   <BehaviorTree ID="Main">
-    <Precondition>
+    <Precondition if="A == 0" else="SUCCESS">
       <AlwaysSuccess/>
     </Precondition>
   </BehaviorTree>
