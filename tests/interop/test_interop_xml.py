@@ -7,6 +7,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+import yaml
 from py_trees.common import Status
 
 from bt_runtime import Runner, load_tree
@@ -427,3 +428,20 @@ def test_scripts_of_literals_are_blackboard_nodes(tmp_path):
     tree = load_tree(path)
     assert Runner(tree, rate=50, time_limit=5).run().status == Status.SUCCESS
     assert tree.blackboard.get("/ran") == "yes" and tree.blackboard.get("/msg") == "hello; world"
+
+
+def test_an_included_file_of_subtrees_only_stays_one(tmp_path, capsys):
+    (tmp_path / "lib.yaml").write_text("version: 1\nsubtrees:\n  HELLO:\n    root: {Log: {message: hi}}\n")
+    (tmp_path / "main.yaml").write_text("version: 1\ninclude: [lib.yaml]\nroot: {SubTree: {ref: HELLO}}\n")
+    xml_path = converted(tmp_path / "main.yaml", "xml", tmp_path / "xml")
+    lib = ET.parse(tmp_path / "xml" / "lib.xml").getroot()
+    assert lib.attrib == {"BTCPP_format": "4"} and [t.get("ID") for t in lib.findall("BehaviorTree")] == ["HELLO"]
+    converted(xml_path, "yaml", tmp_path / "back")
+    assert yaml.safe_load((tmp_path / "back" / "lib.yaml").read_text()) == yaml.safe_load(
+        (tmp_path / "lib.yaml").read_text())
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "main.yaml").write_text("version: 1\ninclude: [../lib.yaml]\nroot: {SubTree: {ref: HELLO}}\n")
+    out = tmp_path / "sub" / "out" / "main.xml"
+    assert main(["convert", str(tmp_path / "sub" / "main.yaml"), "--to", "xml", "--include-dir", str(tmp_path),
+                 "--out", str(out), "--with-includes"]) == 2
+    assert f"include '../lib.yaml' lies outside the folder of {out}" in capsys.readouterr().err
