@@ -6,8 +6,10 @@ The mapping (docs/interop.md): built-in node types become BT.CPP's built-ins (bt
 custom nodes of the same name; every subtree a `<BehaviorTree>`, its ports the `<SubTree>` model's ports
 (no default: required); a `<SubTree>` element's attributes are its port arguments (`{key}` remaps,
 other text sets the value, `{=}` and `_autoremap="true"` remap to the same name); the tree's initial
-blackboard is the main tree's model ports with their defaults. What cannot be expressed (scripts, pre-
-and post-conditions, built-ins without an equivalent) is refused naming the element.
+blackboard is the main tree's model ports with their defaults, its poses and `expect` that model's
+metadata. `Delay`, the `Loop*` decorators and scripts of literals become compositions of our nodes.
+What cannot be expressed (other scripts, pre- and post-conditions, built-ins without an equivalent) is
+refused naming the element and the nearest equivalent.
 
 py_trees 2.6 ships an experimental BT.CPP XML parser (py_trees.parsers.behaviour_tree_xml); it is not
 used: it builds py_trees behaviours from `PortsMixin` classes directly (our node types are registry
