@@ -79,7 +79,8 @@ def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
     try:
         parser.Parse(data, True)
     except expat.ExpatError as exc:
-        line = data.splitlines()[exc.lineno - 1] if exc.lineno <= len(data.splitlines()) else b""
+        lines = data.splitlines()
+        line = lines[exc.lineno - 1] if exc.lineno <= len(lines) else b""
         # BT.CPP's parser (tinyxml2) takes a bare & or < in an attribute (a script's `&&`): XML does not
         hint = (" (in XML an & is written &amp; and a < &lt;, a script's && as &amp;&amp;)"
                 if line[exc.offset:exc.offset + 1] in (b"&", b"<") else "")
@@ -411,7 +412,7 @@ class _XmlReader:
         test = btcpp_script.test(code) if tag != "Script" else None
         children = 1 if tag == "Precondition" else 0
         shown = code if len(code) <= 60 else code[:60] + "..."
-        wrong = (f"{port}=\"{shown}\"" if (pairs or test) is None
+        wrong = (f"{port}=\"{shown}\"" if pairs is None and test is None
                  else f"port '{sorted(set(attrs) - allowed)[0]}'" if set(attrs) - allowed
                  else f"else=\"{attrs['else']}\"" if attrs.get("else", "FAILURE") != "FAILURE"
                  else f"{len(el.children)} children" if len(el.children) != children else None)
@@ -443,10 +444,10 @@ class _XmlReader:
             items = [btcpp_values.decode(text, kind) for text in queue.split(";")] if queue else []
             wrong = [text for text, item in zip(queue.split(";"), items, strict=False) if not _is_kind(item, kind)]
             if wrong:
-                problems.append(f"queue item {wrong[0]!r} is not a {kind}")
+                problems.append(f"queue item {wrong[0]!r} is not of type {kind}")
             items = [float(i) if kind == "number" else i for i in items]
         key = parse_ref(attrs.get("value", ""))
-        if key is None:
+        if key is None or key.path:
             problems.append("value must name the entry each item is written to, as \"{key}\"")
         if attrs.get("if_empty", "SUCCESS") != "SUCCESS":
             problems.append(f"if_empty=\"{attrs['if_empty']}\" has no bt-runtime equivalent; nearest: ForEach, "
@@ -457,7 +458,7 @@ class _XmlReader:
         params = {**({"name": attrs["name"]} if "name" in attrs else {}),
                   "items": items if isinstance(items, str) else self._list(el.mark, items),
                   "as": key.name, "child": self._node(el.children[0])}
-        return self._mapping(el.mark, {"ForEach": self._mapping(el.mark, params)})
+        return self._one(el, "ForEach", params)
 
     def _subtree_node(self, el: Element, where: str) -> Any:
         ref = el.attrs.get("ID")
@@ -530,9 +531,9 @@ class _XmlReader:
 
 def _is_kind(value: Any, kind: str) -> bool:
     """Whether a decoded queue item is of a Loop's item type (`string` takes any text)."""
-    if kind == "boolean" or isinstance(value, bool):
-        return kind in ("boolean", "string") and isinstance(value, bool) or kind == "string"
-    return kind == "string" or isinstance(value, int) or (kind == "number" and isinstance(value, float))
+    if kind in ("string", "boolean"):
+        return kind == "string" or isinstance(value, bool)
+    return not isinstance(value, bool) and (isinstance(value, int) or (kind == "number" and isinstance(value, float)))
 
 
 # -- writing --------------------------------------------------------------------------------------------

@@ -215,6 +215,7 @@ REFUSED = {
     "runonce_skip": f'3:5: <RunOnce>: then_skip="true" {NONE}; nearest: OneShot (then_skip="false")',
     "sleep_from_blackboard": "3:5: <Sleep>: 'msec' must be a number of milliseconds",
     "delay_from_blackboard": "3:5: <Delay>: 'delay_msec' must be a number of milliseconds (found '{wait}')",
+    "loop_bad_item": "3:5: <LoopInt>: queue item '2.5' is not of type integer",
     "loop_if_empty": f'3:5: <LoopDouble>: if_empty="FAILURE" {NONE}; nearest: ForEach, which succeeds on an empty',
     "retry_forever": f'3:5: <RetryUntilSuccessful>: num_attempts="-1" (forever) {NONE}; nearest: Retry with a number',
     "script_ampersand": "3:35: XML syntax error: not well-formed (invalid token) (in XML an & is written &amp;",
