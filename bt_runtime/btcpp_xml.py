@@ -6,8 +6,10 @@ The mapping (docs/interop.md): built-in node types become BT.CPP's built-ins (bt
 custom nodes of the same name; every subtree a `<BehaviorTree>`, its ports the `<SubTree>` model's ports
 (no default: required); a `<SubTree>` element's attributes are its port arguments (`{key}` remaps,
 other text sets the value, `{=}` and `_autoremap="true"` remap to the same name); the tree's initial
-blackboard is the main tree's model ports with their defaults. What cannot be expressed (scripts, pre-
-and post-conditions, built-ins without an equivalent) is refused naming the element.
+blackboard is the main tree's model ports with their defaults, its poses and `expect` that model's
+metadata. `Delay`, the `Loop*` decorators and scripts of literals become compositions of our nodes.
+What cannot be expressed (other scripts, pre- and post-conditions, built-ins without an equivalent) is
+refused naming the element and the nearest equivalent.
 
 py_trees 2.6 ships an experimental BT.CPP XML parser (py_trees.parsers.behaviour_tree_xml); it is not
 used: it builds py_trees behaviours from `PortsMixin` classes directly (our node types are registry
@@ -23,9 +25,10 @@ from typing import Any
 from xml.parsers import expat
 
 from . import btcpp_map as bmap
-from . import btcpp_values
+from . import btcpp_script, btcpp_values
 from .blackboard import parse_ref
 from .fileio import read_bytes
+from .poses import is_number
 from .registry import REGISTRY, Registry
 from .yamlsource import MAX_FILE_BYTES, Mark, Marks
 
@@ -76,7 +79,13 @@ def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
     try:
         parser.Parse(data, True)
     except expat.ExpatError as exc:
-        return None, [f"{display}:{exc.lineno}:{exc.offset + 1}: XML syntax error: {expat.errors.messages[exc.code]}"]
+        lines = data.splitlines()
+        line = lines[exc.lineno - 1] if exc.lineno <= len(lines) else b""
+        # BT.CPP's parser (tinyxml2) takes a bare & or < in an attribute (a script's `&&`): XML does not
+        hint = (" (in XML an & is written &amp; and a < &lt;, a script's && as &amp;&amp;)"
+                if line[exc.offset:exc.offset + 1] in (b"&", b"<") else "")
+        return None, [f"{display}:{exc.lineno}:{exc.offset + 1}: XML syntax error: "
+                      f"{expat.errors.messages[exc.code]}{hint}"]
     except _TooDeep as exc:
         return None, [f"{exc.args[0]}: nesting too deep (more than {MAX_DEPTH} levels of elements)"]
     return top[0], []
@@ -112,15 +121,15 @@ class _XmlReader:
         self.models: dict[str, _SubtreeModel] = {}
         self.trees: dict[str, Element] = {}
         self.extra_ports: dict[str, dict[str, Mark]] = {}  # subtree -> ports used by instances, not modelled
+        self.unnamed = 0  # <BehaviorTree> elements without an ID so far
 
     def document(self, root: Element, is_main: bool) -> dict | None:
         if root.tag != "root":
             self._err(root.mark, f"<{root.tag}>: a BT.CPP tree file's top element is <root BTCPP_format=\"4\">")
             return None
-        if root.attrs.get("BTCPP_format") != FORMAT:
-            found = root.attrs.get("BTCPP_format")
-            self._err(root.mark, f"<root>: BTCPP_format=\"{FORMAT}\" required (found "
-                      f"{'none' if found is None else repr(found)}; BT.CPP 3 files are not read)")
+        if root.attrs.get("BTCPP_format", FORMAT) != FORMAT:  # none: read as 4, as BT.CPP 4 does (with a warning)
+            self._err(root.mark, f"<root>: BTCPP_format=\"{root.attrs['BTCPP_format']}\": only BT.CPP 4 files "
+                      f"(BTCPP_format=\"{FORMAT}\") are read")
             return None
         includes: list[str] = []
         for child in root.children:
@@ -141,8 +150,10 @@ class _XmlReader:
         if main is not None:
             data["name"] = main
             if main in self.models:
-                self._main_model(data, self.models[main])
+                self._main_model(data, main, self.models[main])
             data["root"] = self._tree_root(self.trees[main])
+        elif (own := root.attrs.get("main_tree_to_execute")) in self.models:
+            self._main_model(data, own, self.models[own], included=True)  # its tree stays a subtree, as in BT.CPP
         if includes:
             data["include"] = self._list(root.mark, includes)
         subtrees = {tid: self._subtree(tid, el) for tid, el in self.trees.items() if tid != main}
@@ -152,8 +163,11 @@ class _XmlReader:
 
     def _tree_element(self, element: Element) -> None:
         tree_id = element.attrs.get("ID")
+        if tree_id is None:  # BT.CPP names it so
+            tree_id = f"BehaviorTree_{self.unnamed}"
+            self.unnamed += 1
         if not tree_id:
-            self._err(element.mark, "<BehaviorTree>: missing attribute ID")
+            self._err(element.mark, "<BehaviorTree>: empty attribute ID")
         elif tree_id in self.trees:
             self._err(element.mark, f"<BehaviorTree ID=\"{tree_id}\">: defined twice (first at line "
                       f"{self.trees[tree_id].mark.line})")
@@ -165,8 +179,8 @@ class _XmlReader:
         if main is None and len(self.trees) == 1:
             return next(iter(self.trees))
         if main is None:
-            self._err(root.mark, "<root>: several <BehaviorTree> and no main_tree_to_execute attribute"
-                      if self.trees else "<root>: no <BehaviorTree>")
+            self._err(root.mark, "<root>: several <BehaviorTree> and no main_tree_to_execute attribute to say "
+                      f"which to run (one of {', '.join(self.trees)})" if self.trees else "<root>: no <BehaviorTree>")
             return None
         if main not in self.trees:
             self._err(root.mark, f"<root>: main_tree_to_execute=\"{main}\" names no <BehaviorTree>")
@@ -188,21 +202,27 @@ class _XmlReader:
                 elif item.tag == "MetadataFields":
                     for meta in item.children:
                         metadata.update(meta.attrs)
+            if "ID" not in model.attrs:
+                self._err(model.mark, "<SubTree> model: missing attribute ID (the subtree it describes)")
             self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark, choices)
 
-    def _main_model(self, data: dict, model: _SubtreeModel) -> None:
-        if "description" in model.metadata:
+    def _main_model(self, data: dict, tree_id: str, model: _SubtreeModel, included: bool = False) -> None:
+        """The main tree's model: the file's description, plugins, poses, `expect` (not of an included file)
+        and initial blackboard (its ports' defaults; an included file's ports without one are ports only)."""
+        if "description" in model.metadata and not included:
             data["description"] = model.metadata["description"]
         if model.metadata.get("plugins"):
             data["plugins"] = self._list(model.mark, model.metadata["plugins"].split(";"))
-        if "poses" in model.metadata:
-            data["poses"] = self._value(model.metadata["poses"], "object", model.mark)
+        for key in ("poses",) if included else ("poses", "expect"):
+            if key in model.metadata:
+                value = self._value(model.metadata[key], "object", model.mark)
+                data[key] = self._mapping(model.mark, value) if isinstance(value, dict) else value
         entries = {}
         for name, default in model.ports.items():
-            if default is None:
-                self._err(model.mark, f"<SubTree ID=\"{data['name']}\"> model: port '{name}' of the main tree "
+            if default is None and not included:
+                self._err(model.mark, f"<SubTree ID=\"{tree_id}\"> model: port '{name}' of the main tree "
                           "has no default (its defaults are the initial blackboard)")
-            else:
+            elif default is not None:
                 entries[name] = self._value(default, "any", model.mark)
         if entries:
             data["blackboard"] = self._mapping(model.mark, entries)
@@ -249,11 +269,11 @@ class _XmlReader:
         where = f'<{el.tag} ID="{el.attrs["ID"]}">' if "ID" in el.attrs else f"<{el.tag}>"
         refused = [a for a in el.attrs if a in bmap.CONDITION_ATTRIBUTES]
         if refused:
-            self._err(el.mark, f"{where}: pre- and post-conditions ({', '.join(refused)}) are scripts; "
-                      f"{bmap.UNSUPPORTED['Script']}")
+            self._err(el.mark, f"{where}: pre- and post-conditions ({', '.join(refused)}) are scripts, which "
+                      f"bt-runtime does not run; nearest: a Sequence of {bmap.CHECK_NODE} "
+                      "and the node")
         if tag in bmap.UNSUPPORTED:
-            self._err(el.mark, f"{where}: {tag} {bmap.UNSUPPORTED[tag]}" if tag not in ("Script", "ScriptCondition")
-                      else f"{where}: {bmap.UNSUPPORTED[tag]}")
+            self._err(el.mark, f"{where}: {tag} has no bt-runtime equivalent: {bmap.UNSUPPORTED[tag]}")
             return _STAND_IN
         if tag == SUBTREE:
             return self._subtree_node(el, where)
@@ -264,11 +284,18 @@ class _XmlReader:
             return self._switch(el, where, bmap.SWITCH_TAGS[tag], attrs)
         if tag == bmap.TRY_CATCH:
             return self._try_catch(el, where, attrs)
+        if tag == bmap.DELAY:
+            return self._delay(el, where, attrs)
+        if tag in bmap.SCRIPT_TAGS:
+            return self._script(el, where, tag, attrs)
+        if tag in bmap.LOOP_TYPES:
+            return self._loop(el, where, tag, attrs)
         candidates = bmap.builtins_of_tag(tag)
         builtin = next((b for b in candidates if b.accepts(attrs)), None)
         if candidates and builtin is None:
-            forms = "; ".join(", ".join(f'{k}="{v}"' for k, v in b.constants.items()) for b in candidates)
-            self._err(el.mark, f"{where}: only these forms have a bt-runtime equivalent: {forms}")
+            form = " ".join(f'{k}="{attrs.get(k, bmap.BTCPP_DEFAULTS.get((tag, k)))}"'
+                            for k in candidates[0].constants)
+            self._err(el.mark, f"{where}: {form} has no bt-runtime equivalent; {bmap.FORMS[tag]}")
             return _STAND_IN
         type_name = builtin.ours if builtin else tag
         spec = self.registry.get(type_name)
@@ -284,6 +311,10 @@ class _XmlReader:
                     self._err(el.mark, f"{where}: port '{attr}' of BT.CPP's {tag} has no bt-runtime equivalent")
                     continue
                 value = self._value(text, spec.params[name].type, el.mark)
+                if value == -1 and (tag, attr) in bmap.FOREVER:
+                    self._err(el.mark, f"{where}: {attr}=\"-1\" (forever) has no bt-runtime equivalent; nearest: "
+                              f"{bmap.FOREVER[tag, attr]} with a number of times")
+                    return _STAND_IN
                 scale = builtin.scale.get(name)
                 if scale and not isinstance(value, (int, float)):
                     self._err(el.mark, f"{where}: '{attr}' must be a number of milliseconds to be read as "
@@ -338,6 +369,96 @@ class _XmlReader:
         params = {"try": self._list(el.mark, children[:-1]), "catch": children[-1],
                   **({"name": attrs["name"]} if "name" in attrs else {})}
         return self._mapping(el.mark, {bmap.TRY_CATCH: self._mapping(el.mark, params)})
+
+    def _composed_problems(self, el: Element, tag: str, attrs: dict[str, str], required: str) -> list[str]:
+        """What keeps a Delay or Loop element from being read: ports not BT.CPP's, a missing one, children."""
+        problems = [f"port '{a}' of BT.CPP's {tag} has no bt-runtime equivalent"
+                    for a in attrs if a != "name" and a not in bmap.LIBRARY[tag]]
+        if required not in attrs:
+            problems.append(f"missing attribute {required}")
+        if len(el.children) != 1:
+            problems.append(f"a decorator has exactly one child (found {len(el.children)})")
+        return problems
+
+    def _delay(self, el: Element, where: str, attrs: dict[str, str]) -> Any:
+        """`<Delay delay_msec="N">child` as a Sequence (memory) of a Wait of N/1000 s and the child."""
+        problems = self._composed_problems(el, bmap.DELAY, attrs, "delay_msec")
+        msec = self._value(attrs["delay_msec"], "number", el.mark) if "delay_msec" in attrs else 0
+        if not is_number(msec):
+            problems.append(f"'delay_msec' must be a number of milliseconds (found {attrs['delay_msec']!r})")
+        if problems:
+            self._err(el.mark, f"{where}: " + "; ".join(problems))
+            return _STAND_IN
+        wait = self._one(el, "Wait", {"seconds": msec / 1000})
+        return self._sequence(el, attrs, [wait, self._node(el.children[0])])
+
+    def _one(self, el: Element, type_name: str, params: dict) -> dict:
+        return self._mapping(el.mark, {type_name: self._mapping(el.mark, params)})
+
+    def _sequence(self, el: Element, attrs: dict[str, str], children: list) -> dict:
+        """A Sequence with memory (BT.CPP's) of these children, named as the element."""
+        params = {**({"name": attrs["name"]} if "name" in attrs else {}), "children": self._list(el.mark, children)}
+        if self.registry.get("Sequence").params["memory"].default is not True:
+            params["memory"] = True
+        return self._one(el, "Sequence", params)
+
+    def _script(self, el: Element, where: str, tag: str, attrs: dict[str, str]) -> Any:
+        """A Script of literal assignments as SetBlackboard nodes, a ScriptCondition or Precondition that
+        tests one entry against a literal as a CheckBlackboard (btcpp_script)."""
+        port = "if" if tag == "Precondition" else "code"
+        code = attrs.get(port, "")
+        allowed = {"name", port, *(("else",) if tag == "Precondition" else ())}
+        pairs = btcpp_script.assignments(code) if tag == "Script" else None
+        test = btcpp_script.test(code) if tag != "Script" else None
+        children = 1 if tag == "Precondition" else 0
+        shown = code if len(code) <= 60 else code[:60] + "..."
+        wrong = (f"{port}=\"{shown}\"" if pairs is None and test is None
+                 else f"port '{sorted(set(attrs) - allowed)[0]}'" if set(attrs) - allowed
+                 else f"else=\"{attrs['else']}\"" if attrs.get("else", "FAILURE") != "FAILURE"
+                 else f"{len(el.children)} children" if len(el.children) != children else None)
+        if wrong:
+            self._err(el.mark, f"{where}: {wrong} has no bt-runtime equivalent; {bmap.FORMS[tag]}")
+            return _STAND_IN
+        named = {"name": attrs["name"]} if "name" in attrs else {}
+        if pairs is not None:
+            if len(pairs) > 1:
+                return self._sequence(el, attrs, [self._one(el, "SetBlackboard", {"key": k, "value": v})
+                                                  for k, v in pairs])
+            return self._one(el, "SetBlackboard", {**named, "key": pairs[0][0], "value": pairs[0][1]})
+        key, equal, value = test
+        if tag == "Precondition":
+            named = {}  # the Sequence's
+        check = self._one(el, "CheckBlackboard", {**(named if equal else {}), "key": key, "equals": value})
+        if not equal:
+            check = self._one(el, "Inverter", {**named, "child": check})
+        return self._sequence(el, attrs, [check, self._node(el.children[0])]) if tag == "Precondition" else check
+
+    def _loop(self, el: Element, where: str, tag: str, attrs: dict[str, str]) -> Any:
+        """`<LoopInt queue="1;2;3" value="{x}">child` (or LoopDouble, LoopString, LoopBool; queue a `{key}`)
+        as a ForEach of the items with `as` the key of `value`."""
+        problems = self._composed_problems(el, tag, attrs, "queue")
+        kind = bmap.LOOP_TYPES[tag]
+        queue = attrs.get("queue", "")
+        items: Any = queue
+        if parse_ref(queue) is None:
+            items = [btcpp_values.decode(text, kind) for text in queue.split(";")] if queue else []
+            wrong = [text for text, item in zip(queue.split(";"), items, strict=False) if not _is_kind(item, kind)]
+            if wrong:
+                problems.append(f"queue item {wrong[0]!r} is not of type {kind}")
+            items = [float(i) if kind == "number" else i for i in items]
+        key = parse_ref(attrs.get("value", ""))
+        if key is None or key.path:
+            problems.append("value must name the entry each item is written to, as \"{key}\"")
+        if attrs.get("if_empty", "SUCCESS") != "SUCCESS":
+            problems.append(f"if_empty=\"{attrs['if_empty']}\" has no bt-runtime equivalent; nearest: ForEach, "
+                            "which succeeds on an empty queue")
+        if problems:
+            self._err(el.mark, f"{where}: " + "; ".join(problems))
+            return _STAND_IN
+        params = {**({"name": attrs["name"]} if "name" in attrs else {}),
+                  "items": items if isinstance(items, str) else self._list(el.mark, items),
+                  "as": key.name, "child": self._node(el.children[0])}
+        return self._one(el, "ForEach", params)
 
     def _subtree_node(self, el: Element, where: str) -> Any:
         ref = el.attrs.get("ID")
@@ -406,6 +527,13 @@ class _XmlReader:
 
     def _err(self, mark: Mark, message: str) -> None:
         self.problems.append(f"{mark}: {message}")
+
+
+def _is_kind(value: Any, kind: str) -> bool:
+    """Whether a decoded queue item is of a Loop's item type (`string` takes any text)."""
+    if kind in ("string", "boolean"):
+        return kind == "string" or isinstance(value, bool)
+    return not isinstance(value, bool) and (isinstance(value, int) or (kind == "number" and isinstance(value, float)))
 
 
 # -- writing --------------------------------------------------------------------------------------------

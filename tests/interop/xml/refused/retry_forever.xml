@@ -1,7 +1,7 @@
 <root BTCPP_format="4">
   <BehaviorTree ID="Main">
-    <Precondition>
+    <RetryUntilSuccessful num_attempts="-1">
       <AlwaysSuccess/>
-    </Precondition>
+    </RetryUntilSuccessful>
   </BehaviorTree>
 </root>

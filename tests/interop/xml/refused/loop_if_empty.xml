@@ -1,7 +1,7 @@
 <root BTCPP_format="4">
   <BehaviorTree ID="Main">
-    <Delay>
+    <LoopDouble queue="" if_empty="FAILURE" value="{x}">
       <AlwaysSuccess/>
-    </Delay>
+    </LoopDouble>
   </BehaviorTree>
 </root>
