@@ -9,7 +9,7 @@ from .poses import NAME
 from .registry import REGISTRY, NodeSpec, Param, Registry
 from .treefile import SUBTREE_TYPE, SUPPORTED_VERSIONS
 
-REF_PATTERN = r"^\{/?[A-Za-z_][\w-]*(\.[\w-]+)*\}$"
+REF_PATTERN = r"^\{(=|/?[A-Za-z_][\w-]*(\.[\w-]+)*)\}$"  # `{=}`: the entry of the parameter's own name
 POSE_NAME_PATTERN = NAME.pattern
 _BASIC = {"string": "string", "integer": "integer", "number": "number", "boolean": "boolean",
           "array": "array", "object": "object"}
@@ -59,7 +59,7 @@ def _node_schema(spec: NodeSpec) -> dict[str, Any]:
 def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
     """The schema of tree files for the node types registered now (load plugins first)."""
     definitions: dict[str, Any] = {
-        "ref": {"type": "string", "pattern": REF_PATTERN, "description": "a blackboard entry, \"{key}\""},
+        "ref": {"type": "string", "pattern": REF_PATTERN, "description": "a blackboard entry, \"{key}\" (\"{=}\": the parameter's own name)"},
         "pose_mapping": {
             "type": "object", "required": ["position"], "additionalProperties": False,
             "not": {"required": ["orientation", "rpy_deg"]}, "properties": {

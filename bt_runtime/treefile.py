@@ -8,25 +8,33 @@ port choices, missing required parameters and ports, empty children and recursiv
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from . import btcpp_xml, yamlsource
-from .blackboard import has_refs, parse_ref
+from .blackboard import compile_value, has_refs, parse_ref
 from .errors import TreeError
 from .poses import canonical, pose_problem
 from .registry import REGISTRY, NodeSpec, Registry, did_you_mean
 from .validate import case_text, choice_problem, type_problem, unknown_param_message
 from .yamlsource import Mark, Marks
 
-SUPPORTED_VERSIONS = (1,)
+log = logging.getLogger("bt_runtime.treefile")
+_warned: set[str] = set()
+
+SUPPORTED_VERSIONS = (1, 2)  # 2 is 1 with one change: Fallback remembers its running child by default
+FALLBACK_MEMORY_VERSION = 2
+_VERSIONS = " or ".join(map(str, SUPPORTED_VERSIONS))
 TOP_KEYS = ("version", "name", "description", "plugins", "include", "blackboard", "poses", "expect", "root",
             "subtrees")
 SUBTREE_KEYS = ("description", "ports", "root")
 PORT_KEYS = ("required", "default", "choices", "doc")
 SUBTREE_TYPE = "SubTree"
+AUTOREMAP = "_autoremap"  # a SubTree's switch (BT.CPP's name): bind the ports it is not given by name
+SAME_NAME = "{=}"  # an argument that is the entry of the parameter's or port's own name (BT.CPP's `{=}`)
 EACH_KEYS = ("items", "as", "expect")
 
 
@@ -106,6 +114,7 @@ class TreeDoc:
     expect: list[Expectation] | None = None  # None: the file has no `expect:` section
     expect_data: dict[str, Any] | None = None  # the section as written (for convert)
     blackboard_marks: dict[str, str] = field(default_factory=dict)  # key -> FILE:LINE:COLUMN of its default
+    warnings: list[str] = field(default_factory=list)  # FILE:LINE:COLUMN: warning: ... (logged by read_tree)
 
 
 def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: Sequence[str | Path] = (),
@@ -124,6 +133,10 @@ def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: 
     from .loader import check_entries  # last: which entries each node reads is known from the built tree
 
     check_entries(doc, {})
+    for warning in doc.warnings:
+        if warning not in _warned:  # once per process: commands that read a file again say nothing new
+            _warned.add(warning)
+            log.warning(warning)
     return doc
 
 
@@ -145,7 +158,13 @@ class _Reader:
         self.problems: list[str] = []
         self.subtrees: dict[str, SubtreeDef] = {}
         self.subtree_files: dict[str, str] = {}
-        self.pending_refs: list[tuple[NodeDecl, dict, Marks]] = []
+        self.pending_refs: list[tuple[NodeDecl, dict, Marks, str | None]] = []  # ..., the caller (see _caller_names)
+        self.caller: str | None = None  # the subtree being read; None: the main file's root
+        self.versions: dict[str, int] = {}  # file -> its format version
+        self.warnings: list[str] = []
+        self.main_root: NodeDecl | None = None  # the main file's root, `blackboard:` and `expect:`
+        self.main_blackboard: dict[str, Any] = {}
+        self.expect: list[Expectation] = []
         self.poses: dict[str, PoseDef] = {}
         self.pending_poses: list[tuple[str, Mark, str]] = []  # (name, where, node type) of pose names used
         self.ports: dict[str, Port] = {}  # the ports of the subtree being read
@@ -163,6 +182,9 @@ class _Reader:
             root_decl = self._node(data["root"], data, "root", marks)
         if isinstance(data, dict) and data.get("expect") is not None:
             expect = self._expect(data["expect"], data, marks)
+        self.main_root, self.expect = root_decl, expect or []
+        entries = data.get("blackboard") if isinstance(data, dict) else None
+        self.main_blackboard = entries if isinstance(entries, dict) else {}
         self._check_subtree_refs()
         self._check_pose_refs()
         self._check_recursion()
@@ -175,6 +197,7 @@ class _Reader:
             subtrees=self.subtrees, files=self.files, plugins=list(data.get("plugins") or []), poses=self.poses,
             expect=expect, expect_data=data["expect"] if expect is not None else None,
             blackboard_marks={**self.blackboard_files, **{k: str(marks.key(entries, k)) for k in entries}},
+            warnings=self.warnings,
         )
 
     def _read_file(self, path: Path, display: str, main: bool) -> tuple[Any, Marks]:
@@ -202,10 +225,12 @@ class _Reader:
                 self._err(marks.key(data, key), f"unknown top-level key '{key}'{did_you_mean(str(key), TOP_KEYS)}")
         version = data.get("version")
         if "version" not in data:
-            self._err(marks.of(data), f"missing 'version' (this runtime reads version {SUPPORTED_VERSIONS[-1]})")
+            self._err(marks.of(data), f"missing 'version' (this runtime reads version {_VERSIONS})")
         elif version not in SUPPORTED_VERSIONS or isinstance(version, bool):
-            self._err(marks.value(data, "version"), f"unsupported version {version!r} "
-                      f"(this runtime reads version {', '.join(map(str, SUPPORTED_VERSIONS))})")
+            self._err(marks.value(data, "version"), f"unsupported version {version!r} (this runtime reads version "
+                      f"{_VERSIONS})")
+        else:
+            self.versions[marks.file] = version
         for key in ("name", "description"):
             if key in data and not isinstance(data[key], str):
                 self._err(marks.value(data, key), f"'{key}' must be a string")
@@ -323,9 +348,9 @@ class _Reader:
         if "root" not in body:
             self._err(mark, f"subtree '{name}' has no 'root'")
         else:
-            self.ports = ports
+            self.ports, self.caller = ports, name
             definition.root = self._node(body["root"], body, "root", marks)
-            self.ports = {}
+            self.ports, self.caller = {}, None
 
     def _ports(self, name: str, body: dict, marks: Marks) -> dict[str, Port]:
         raw = body.get("ports") or {}
@@ -335,6 +360,10 @@ class _Reader:
         ports = {}
         for port_name, spec in raw.items():
             spec = {} if spec is None else spec
+            if port_name == AUTOREMAP:
+                self._err(marks.key(raw, port_name), f"'{AUTOREMAP}' is not a port name: a SubTree call's "
+                          f"'{AUTOREMAP}: true' binds the ports it is not given to the caller's entries")
+                continue
             if not isinstance(spec, dict):
                 self._err(marks.value(raw, port_name), f"port '{port_name}' must be a mapping like {{required: true}} "
                           "or {default: value}")
@@ -397,6 +426,7 @@ class _Reader:
         params: dict[str, Any] = {}
         branches: dict[str, Any] = {}
         for pname, value in body.items():
+            value = "{" + str(pname) + "}" if value == SAME_NAME else value
             param = spec.params.get(pname)
             if param is None:
                 self._err(marks.key(body, pname), unknown_param_message(spec, pname))
@@ -418,6 +448,8 @@ class _Reader:
                 self._err(mark, f"{spec.type}: missing required parameter '{param.name}'")
         for problem in spec.check(body) if spec.check else ():
             self._err(mark, f"{spec.type}: {problem}")
+        if spec.type == "Fallback" and "memory" not in body:
+            self._fallback_memory(params, mark)
         name = body.get("name") if isinstance(body.get("name"), str) else spec.type
         branches = {p.name: branches[p.name] for p in spec.child_params if branches.get(p.name) is not None}
         return NodeDecl(spec, name, params, _flatten(branches), mark, branches=branches)
@@ -468,10 +500,24 @@ class _Reader:
             self._err(marks.value(body, "ref"), "SubTree: 'ref' must be the name of a subtree")
             return None
         name = body.get("name") if isinstance(body.get("name"), str) else ref
-        args = {k: v for k, v in body.items() if k not in ("ref", "name")}
+        args = {k: "{" + str(k) + "}" if v == SAME_NAME else v for k, v in body.items()
+                if k not in ("ref", "name", AUTOREMAP)}
+        if body.get(AUTOREMAP, False) not in (True, False):
+            self._err(marks.value(body, AUTOREMAP), f"SubTree: '{AUTOREMAP}' must be true or false")
         decl = NodeDecl(spec, name, {"ref": ref}, [], mark, args)
-        self.pending_refs.append((decl, body, marks))
+        self.pending_refs.append((decl, body, marks, self.caller))
         return decl
+
+    def _fallback_memory(self, params: dict[str, Any], mark: Mark) -> None:
+        """A Fallback without `memory`: from version 2 it remembers (BT.CPP's Fallback); in version 1 it
+        re-checks, as it always did, with a warning (a BT.CPP 4 XML file says which it is by its tag)."""
+        if self.versions.get(mark.file, 1) >= FALLBACK_MEMORY_VERSION:
+            params["memory"] = True
+        elif Path(mark.file).suffix.lower() != ".xml":
+            self.warnings.append(
+                f"{mark}: warning: in a version 1 file a Fallback without 'memory' re-checks its earlier "
+                "children on every tick (BT.CPP's Fallback resumes at the running child): write "
+                "ReactiveFallback to keep that, or 'memory: true' to resume (the default from version 2)")
 
     def _unknown_type(self, name: str) -> str:
         message = f"unknown node type '{name}'{self.registry.suggest(name)}"
@@ -544,7 +590,8 @@ class _Reader:
 
     # -- whole-document checks -----------------------------------------------------------------------
     def _check_subtree_refs(self) -> None:
-        for decl, body, marks in self.pending_refs:
+        names: dict[str | None, set[str]] = {}
+        for decl, body, marks, caller in self.pending_refs:
             ref = decl.params["ref"]
             definition = self.subtrees.get(ref)
             if definition is None:
@@ -554,14 +601,45 @@ class _Reader:
                 if arg not in definition.ports:
                     self._err(marks.key(body, arg), f"unknown port '{arg}' of subtree '{ref}'"
                               f"{did_you_mean(str(arg), definition.ports)}")
+            autoremap = body.get(AUTOREMAP) is True
+            if autoremap:
+                if caller not in names:
+                    names[caller] = self._caller_names(caller)
+                decl.args.update({port: "{" + port + "}" for port in definition.ports
+                                  if port not in decl.args and port in names[caller]})
             for port in definition.ports.values():
                 if port.required and port.name not in decl.args:
-                    self._err(decl.mark, f"SubTree '{ref}': missing required port '{port.name}'")
+                    why = f" ({AUTOREMAP}: the caller has no entry '{port.name}')" if autoremap else ""
+                    self._err(decl.mark, f"SubTree '{ref}': missing required port '{port.name}'{why}")
                 value = decl.args.get(port.name)
                 if port.choices and port.name in decl.args and _literal(value):
                     problem = choice_problem(port.name, value, port.choices)
                     if problem:
                         self._err(marks.value(body, port.name), f"SubTree '{ref}': port {problem}")
+
+    def _caller_names(self, caller: str | None) -> set[str]:
+        """The entries a caller has, for `_autoremap`: the ports of the subtree `caller` (None: the main
+        file's blackboard entries, its own and its includes', and what its `expect:` reads), and every
+        entry its own nodes name (by `{key}` or as a plain name like SetBlackboard's `key`), the arguments
+        of its SubTree calls included, not what the subtrees it calls name inside."""
+        if caller is None:
+            found = set(self.included_blackboard) | set(self.main_blackboard)
+            for e in self.expect:
+                read = compile_value([e.args, *([e.each[0]] if e.each else [])]).refs()
+                found |= {ref.name for ref in read if not (e.each and ref.name == e.each[1])}
+            root = self.main_root
+        else:
+            found = set(self.subtrees[caller].ports)
+            root = self.subtrees[caller].root
+        stack = [root] if root is not None else []
+        while stack:
+            decl = stack.pop()
+            values = decl.args.values() if decl.type == SUBTREE_TYPE else decl.params.values()
+            found |= {ref.name for ref in compile_value(list(values)).refs()}
+            found |= {value for name, value in decl.params.items() if isinstance(value, str)
+                      and name in decl.spec.params and decl.spec.params[name].names_entry}
+            stack += [] if decl.type == SUBTREE_TYPE else decl.children
+        return {name for name in found if not name.startswith("/")}
 
     def _check_pose_refs(self) -> None:
         for name, mark, type_name in self.pending_poses:

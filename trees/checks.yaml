@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: checks
 description: >
   Subtrees that plan a place and check its outcome with the camera, as on a real table (include:
@@ -31,8 +31,7 @@ subtrees:
         name: find a spot
         children:
           - Fallback:
-              name: a view of the target
-              memory: true   # the table view is not moved back to while the other view's move runs
+              name: a view of the target   # remembers: the table view is not moved back to while the other view's move runs
               children:
                 - Sequence:
                     name: from the table view
@@ -61,15 +60,13 @@ subtrees:
         name: check the place
         children:
           - Fallback:
-              name: a view of the spot
-              memory: true   # the views out of reach are not planned again on every tick of the one moving
+              name: a view of the spot   # remembers: the views out of reach are not planned again on every tick of the one moving
               children:   # a spot far out is out of reach from above: lower, then the table view
                 - MoveTo: {name: look down at the spot, pose: "{at}", tool_offset: [-0.07, 0.0, -0.25]}
                 - MoveTo: {name: look down at the spot from lower, pose: "{at}", tool_offset: [-0.07, 0.0, -0.16]}
                 - SubTree: {ref: LOOK, view: table}
           - Fallback:
               name: where it landed
-              memory: true
               children:
                 - ObjectAt: {object: "{object}", at: "{at}", tolerance: "{tolerance}"}
                 - ObjectIn: {object: "{object}", target: "{target}"}
@@ -103,14 +100,13 @@ subtrees:
           Sequence:
             name: pick, place and check
             children:
-              - SubTree: {ref: FIND_SPOT, target: "{target}", object: "{object}", out: "{spot}"}
+              - SubTree: {ref: FIND_SPOT, _autoremap: true, out: "{spot}"}
               - Fallback:
                   name: have it in hand
-                  memory: true
                   children:   # a retry after a refused place: opening the gripper would drop it from there
                     - IsHolding: {object: "{object}"}
-                    - SubTree: {ref: PICK, object: "{object}", method: "{pick_method}"}
+                    - SubTree: {ref: PICK, object: "{=}", method: "{pick_method}"}
               - MoveTo: {name: carry it high, pose: high}
               - MoveTo: {name: to where the place starts, pose: "{spot}", offset: "{approach}"}
-              - SubTree: {ref: PLACE, spot: "{spot}", method: "{place_method}", offset: "{offset}"}
-              - SubTree: {ref: CHECK_PLACED, object: "{object}", at: "{spot}", target: "{target}"}
+              - SubTree: {ref: PLACE, _autoremap: true, method: "{place_method}"}
+              - SubTree: {ref: CHECK_PLACED, _autoremap: true, at: "{spot}"}

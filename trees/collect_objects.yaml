@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: collect_objects
 description: >
   Detect every tagged object that can be grasped (the drinks excepted), then PICK each one and PLACE it
@@ -24,5 +24,5 @@ root:
           items: "{objects}"
           as: object
           child:
-            SubTree: {ref: PICK_PLACE_CHECKED, name: collect one, object: "{object}", target: "{target}", pick_method: "{pick_method}", place_method: "{place_method}"}
+            SubTree: {ref: PICK_PLACE_CHECKED, _autoremap: true, name: collect one}
       - SubTree: {ref: HOME}

@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: common
 description: >
   Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, GIVE_UP,
@@ -80,11 +80,10 @@ subtrees:
                     - GripperOpen
                     - Fallback:
                         name: locate it
-                        memory: true
                         children:   # a cube that fell beside the basket is out of the cube view
                           - Sequence:
                               children:
-                                - SubTree: {ref: LOOK, view: "{view}"}
+                                - SubTree: {ref: LOOK, view: "{=}"}
                                 - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
                           - Sequence:
                               children:
@@ -115,7 +114,6 @@ subtrees:
     root:
       Fallback:
         name: locate the glass
-        memory: true
         children:
           - Sequence:
               children:
@@ -159,7 +157,7 @@ subtrees:
       Sequence:
         name: read the glass
         children:
-          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
+          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
           - LiquidLevel: {container: glass, at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{out}"}
           - MoveTo: {name: up from the glass, pose: high}
 
@@ -253,15 +251,14 @@ subtrees:
                 back: {SetBlackboard: {key: put_spot, value: "{stood_at}"}}
                 aside: {SetBlackboard: {key: put_spot, value: aside}}
               default: {SetBlackboard: {key: put_spot, value: "{put_at}"}}
-          - SubTree: {ref: POUR_AND_PUT, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", put_spot: "{put_spot}", put: "{put}", put_view: "{put_view}", pour_method: "{pour_method}", place_method: "{place_method}"}
-          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
+          - SubTree: {ref: POUR_AND_PUT, _autoremap: true}
+          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
           - ForEach:
               items: "{top_up}"
               as: more
               child:
                 Fallback:
                   name: enough, or pour more
-                  memory: true
                   children:
                     # not read (the reason is the last check's), or enough, or too much: no more poured
                     - Inverter: {child: {LiquidLevel: {name: too little, at: "{glass_at}", quantity: "{quantity}", since: "{before}", short: true}}}
@@ -270,8 +267,8 @@ subtrees:
                         children:
                           - MoveTo: {name: up from the glass, pose: high}
                           - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{put_view}", above: 0.2, lift: 0.13, out: "{taken_at}"}
-                          - SubTree: {ref: POUR_AND_PUT, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{more}", put_spot: "{put_spot}", put: "{put}", put_view: "{put_view}", pour_method: "{pour_method}", place_method: "{place_method}"}
-                          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
+                          - SubTree: {ref: POUR_AND_PUT, _autoremap: true, tilt: "{more}"}
+                          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
           - LiquidLevel: {name: poured, at: "{glass_at}", quantity: "{quantity}", since: "{before}", out: "{holds}"}
           - MoveTo: {name: up from the glass, pose: high}
 
@@ -293,7 +290,7 @@ subtrees:
       Sequence:
         name: pour and put down
         children:
-          - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
+          - SubTree: {ref: POUR, _autoremap: true, method: "{pour_method}"}
           - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}
           - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
           - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}", view: "{put_view}"}
@@ -315,11 +312,10 @@ subtrees:
     root:
       Fallback:
         name: seen standing
-        memory: true
         children:
           - Sequence:
               children:
-                - SubTree: {ref: LOOK, view: "{view}"}
+                - SubTree: {ref: LOOK, view: "{=}"}
                 - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
           - Sequence:
               children:
@@ -353,7 +349,7 @@ subtrees:
                   name: take it
                   children:
                     - GripperOpen
-                    - SubTree: {ref: LOCATE_SIDE, object: "{object}", view: "{view}", approach: "{approach}", out: "{at}"}
+                    - SubTree: {ref: LOCATE_SIDE, _autoremap: true, out: "{at}"}
                     - SetBlackboard: {key: out, value: "{at}"}
                     - MoveTo: {name: high, pose: high}
                     - MoveTo: {name: before it, pose: "{at}", offset: [0.0, 0.0, "{above}"], tool_offset: [0.0, 0.0, "{back}"]}
@@ -375,11 +371,10 @@ subtrees:
     root:
       Fallback:
         name: locate it
-        memory: true
         children:
           - Sequence:
               children:
-                - SubTree: {ref: LOOK, view: "{view}"}
+                - SubTree: {ref: LOOK, view: "{=}"}
                 - LocateObject: {object: "{object}", out: "{out}", grasp: side, on_table: true, approach: "{approach}"}
           - Sequence:
               children:
@@ -411,7 +406,7 @@ subtrees:
                   name: pick it from the side
                   children:
                     - GripperOpen
-                    - SubTree: {ref: LOCATE_SIDE, object: "{object}", view: "{view}", approach: "{approach}", out: "{at}"}
+                    - SubTree: {ref: LOCATE_SIDE, _autoremap: true, out: "{at}"}
                     - SetBlackboard: {key: out, value: "{at}"}
                     - MoveTo: {name: high, pose: high}
                     - Switch:
@@ -440,9 +435,9 @@ subtrees:
       Switch:
         variable: "{method}"
         cases:   # `dmp` spelled out as well: BT.CPP's Switch (the XML export) takes 2 to 6 cases
-          straight: {SubTree: {ref: PICK_STRAIGHT, object: "{object}", view: "{view}", above: "{above}", back: "{back}", lift: "{lift}", out: "{out}"}}
-          dmp: {SubTree: {ref: PICK_SIDE, object: "{object}", view: "{view}", method: dmp, out: "{out}"}}
-        default: {SubTree: {ref: PICK_SIDE, object: "{object}", view: "{view}", method: "{method}", out: "{out}"}}
+          straight: {SubTree: {ref: PICK_STRAIGHT, _autoremap: true}}
+          dmp: {SubTree: {ref: PICK_SIDE, _autoremap: true, method: dmp}}
+        default: {SubTree: {ref: PICK_SIDE, _autoremap: true}}
 
   SHAKE:
     description: >

@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: handover
 description: >
   Subtrees of the handovers with a person (the thesis' section 4.7.4), for trees that include this file:
@@ -52,7 +52,7 @@ subtrees:
             name: no help came
             children:
               - Log: {message: "no help with {object}: {prompt}"}
-              - SubTree: {ref: NOT_HANDED_OVER, object: "{object}", at: "{at}", put_back: "{put_back}"}
+              - SubTree: {ref: NOT_HANDED_OVER, _autoremap: true}
 
   GIVE_TO_HUMAN:
     description: >
@@ -86,7 +86,7 @@ subtrees:
             name: not taken
             children:
               - Log: {message: "{object} not taken: {prompt}"}
-              - SubTree: {ref: NOT_HANDED_OVER, object: "{object}", at: "{at}", put_back: "{put_back}"}
+              - SubTree: {ref: NOT_HANDED_OVER, _autoremap: true}
 
   NOT_HANDED_OVER:
     description: >
@@ -108,7 +108,6 @@ subtrees:
         name: put it back
         children:
           - Fallback:
-              memory: true
               children:
                 - Sequence:
                     children:
@@ -147,12 +146,12 @@ subtrees:
         children:
           - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
           - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
-          - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", put_back: "{stood_at}", timeout: "{timeout}"}
+          - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", put_back: "{stood_at}", timeout: "{=}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
-          - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
+          - SubTree: {ref: POUR, _autoremap: true, method: "{pour_method}"}
           - MoveTo: {name: up over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
-          - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{stood_at}", timeout: "{timeout}"}
-          - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{holds}"}
+          - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{stood_at}", timeout: "{=}"}
+          - SubTree: {ref: LIQUID_IN_GLASS, _autoremap: true, out: "{holds}"}
 
   SHAKE_AND_SERVE:
     description: >
@@ -170,7 +169,7 @@ subtrees:
         name: shake and serve
         children:
           - SubTree: {ref: TAKE_SIDE, object: glass, method: "{pick_method}", view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
-          - SubTree: {ref: BRING_TO_HUMAN, object: glass, action: cap, prompt: "Please put the lid on the glass", put_back: "{stood_at}", timeout: "{timeout}"}
+          - SubTree: {ref: BRING_TO_HUMAN, object: glass, action: cap, prompt: "Please put the lid on the glass", put_back: "{stood_at}", timeout: "{=}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
-          - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", put_back: "{stood_at}", timeout: "{timeout}"}
+          - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", put_back: "{stood_at}", timeout: "{=}"}

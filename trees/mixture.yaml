@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: mixture
 description: >
   What prepare_mixture and prepare_mixture_hrc share: the recipe, the methods and POUR_RECIPE. Each recipe
@@ -26,7 +26,7 @@ root:
     children:
       - SceneSetup: {uncap: [bottle_a, bottle_b, glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: POUR_RECIPE, recipe: "{recipe}", glass_at: "{glass_at}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
+      - SubTree: {ref: POUR_RECIPE, _autoremap: true, pick_method: "{bottle_pick_method}"}
       - SubTree: {ref: HOME}
 
 subtrees:
@@ -45,12 +45,12 @@ subtrees:
       Sequence:
         name: pour the recipe and check
         children:
-          - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
+          - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
           - ForEach:
               items: "{recipe}"
               as: drink
               child:
-                SubTree: {ref: POUR_DRINK, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", top_up: "{drink.top_up}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", put_at: "{drink.put_at}", put_view: "{drink.put_view}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{pick_method}"}
+                SubTree: {ref: POUR_DRINK, _autoremap: true, bottle: "{drink.bottle}", tilt: "{drink.tilt}", top_up: "{drink.top_up}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", put_at: "{drink.put_at}", put_view: "{drink.put_view}"}
           - ForEach:
               items: "{recipe}"
               as: drink

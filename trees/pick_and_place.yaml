@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: pick_and_place
 description: >
   PICK a cube, PLACE it on a free spot of the tray and see that it is there (the thesis' first task).
@@ -17,5 +17,5 @@ root:
   Sequence:
     name: pick and place
     children:
-      - SubTree: {ref: PICK_PLACE_CHECKED, object: "{object}", target: "{target}", pick_method: "{pick_method}", place_method: "{place_method}", offset: [0.0, 0.0, 0.025], approach: [-0.05, -0.15, 0.285]}
+      - SubTree: {ref: PICK_PLACE_CHECKED, _autoremap: true, offset: [0.0, 0.0, 0.025], approach: [-0.05, -0.15, 0.285]}
       - SubTree: {ref: HOME}

@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: pour_drink
 description: >
   Look into the glass, pick the bottle, pour a quantity over the glass, put the bottle back, check that
@@ -32,6 +32,6 @@ root:
     children:
       - SceneSetup: {uncap: ["{bottle}", glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
-      - SubTree: {ref: POUR_DRINK, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", top_up: "{top_up}", quantity: "{quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
+      - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
+      - SubTree: {ref: POUR_DRINK, _autoremap: true, since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}"}
       - SubTree: {ref: HOME}

@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: pour_drink_hrc
 description: >
   pour_drink with a person helping (the thesis' section 4.7.4): the bottle starts corked, the glass open;
@@ -31,6 +31,6 @@ root:
       - SubTree: {ref: HOME}
       - SceneSetup: {uncap: [glass]}   # the glass starts open, as in the thesis (only the bottles are corked)
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
-      - SubTree: {ref: POUR_WITH_HELP, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", quantity: "{quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
+      - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
+      - SubTree: {ref: POUR_WITH_HELP, _autoremap: true, since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}"}
       - SubTree: {ref: HOME}

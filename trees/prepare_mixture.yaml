@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: prepare_mixture
 description: >
   Pour each drink of a recipe into the glass, then shake the glass and put it back (the thesis' fourth
@@ -24,7 +24,7 @@ root:
     children:
       - SceneSetup: {uncap: [bottle_a, bottle_b, glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: POUR_RECIPE, recipe: "{recipe}", glass_at: "{glass_at}", pour_method: "{pour_method}", place_method: "{place_method}", pick_method: "{bottle_pick_method}"}
+      - SubTree: {ref: POUR_RECIPE, _autoremap: true, pick_method: "{bottle_pick_method}"}
       - SceneSetup: {cap: [glass]}
       - SubTree: {ref: SHAKE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}"}
       - SubTree: {ref: HOME}

@@ -1,4 +1,4 @@
-version: 1
+version: 2
 name: prepare_mixture_hrc
 description: >
   prepare_mixture with a person helping (the thesis' section 4.7.4): the bottles start corked, the glass
@@ -31,12 +31,12 @@ root:
       - SubTree: {ref: HOME}
       - SceneSetup: {uncap: [glass]}   # the glass starts open, as in the thesis (only the bottles are corked)
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
-      - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{glass_at}", quantity: null, out: "{glass_holds}"}
+      - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
       - ForEach:
           items: "{recipe}"
           as: drink
           child:
-            SubTree: {ref: POUR_WITH_HELP, bottle: "{drink.bottle}", glass_at: "{glass_at}", tilt: "{drink.tilt}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", pour_method: "{pour_method}", pick_method: "{bottle_pick_method}", timeout: "{timeout}"}
+            SubTree: {ref: POUR_WITH_HELP, _autoremap: true, bottle: "{drink.bottle}", tilt: "{drink.tilt}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}"}
       - SubTree: {ref: HOME}
-      - SubTree: {ref: SHAKE_AND_SERVE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}", timeout: "{timeout}"}
+      - SubTree: {ref: SHAKE_AND_SERVE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}", timeout: "{=}"}
       - SubTree: {ref: HOME}

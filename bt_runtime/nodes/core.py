@@ -36,10 +36,17 @@ def reactive_sequence(a: NodeArgs):
 
 
 @register_node("Fallback", kind="composite", aliases=("Selector",), params=[
-    CHILDREN, Param("memory", "boolean", default=False, ref=False, doc="resume at the running child")],
-    doc="Ticks children in order until one does not fail.")
+    CHILDREN, Param("memory", "boolean", default=False, ref=False,
+                    doc="resume at the running child (default true in a version 2 file)")],
+    doc="Ticks children in order until one does not fail; with memory it resumes at the running child.")
 def fallback(a: NodeArgs):
     return py_trees.composites.Selector(a.name, memory=a.literal("memory"), children=a.children)
+
+
+@register_node("ReactiveFallback", kind="composite", params=[CHILDREN],
+               doc="Fallback without memory: re-checks earlier children every tick, halting later ones.")
+def reactive_fallback(a: NodeArgs):
+    return py_trees.composites.Selector(a.name, memory=False, children=a.children)
 
 
 @register_node("Parallel", kind="composite", params=[
@@ -328,7 +335,10 @@ class SubTreeInstance(NodeMixin, py_trees.decorators.Decorator):
 
 register_node("SubTree", kind="subtree", params=[
     Param("ref", "string", required=True, ref=False, doc="the name of the subtree"),
-], doc="Instantiates a named subtree; its ports are further parameters.")(SubTreeInstance)
+    Param("_autoremap", "boolean", default=False, ref=False,
+          doc="bind each port not given to the caller's entry of the same name, where the caller has one"),
+], doc="Instantiates a named subtree; its ports are further parameters (`port: \"{=}\"`: the caller's entry `port`).")(
+    SubTreeInstance)
 
 
 # -- leaves ---------------------------------------------------------------------------------------------

@@ -35,7 +35,7 @@ def test_schema_accepts_project_trees(validator, path):
     "version: 1\nroot: {Retry: {attempts: 0, child: Success}}",
     "version: 1\nroot: {Sequence: {children: []}}",
     "version: 1\nroot: {Parallel: {success: most, children: [Success]}}",
-    "version: 2\nroot: Success",
+    "version: 3\nroot: Success",
     "version: 1\nroot: Wait",  # a required parameter is missing: not usable bare
 ])
 def test_schema_rejects_invalid_trees(validator, text):
