@@ -1,7 +1,7 @@
 version: 2
 name: common
 description: >
-  Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, GIVE_UP,
+  Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, LOCATE, PICK, GIVE_UP,
   LOCATE_GLASS, LOOK_INTO_GLASS, LIQUID_IN_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, LOCATE_SIDE, PICK_SIDE,
   TAKE_SIDE, POUR, POUR_DRINK, POUR_AND_PUT, CHECK_STANDING, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
@@ -56,6 +56,30 @@ subtrees:
           glass:       {MoveTo: {name: look at the glass, pose: look_glass}}
           table:       {MoveTo: {name: look at the table, pose: look_table}}
 
+  LOCATE:
+    description: >
+      Looks from each of `views` in turn (LOOK) until `object` is located (LocateObject: the pose that
+      grasps it the way `grasp` says, `on_table`, along `approach` for a side grasp) and writes that pose
+      to `out`; fails when no view shows it. The one look-then-locate of the trees.
+    ports:
+      object: {required: true}
+      views: {required: true}   # a list of LOOK's views, the first tried first
+      out: {required: true}
+      grasp: {default: top}
+      on_table: {default: false}
+      approach: {default: 105}
+    root:
+      ForEach:
+        name: look until located
+        items: "{views}"
+        as: view
+        until: success
+        child:
+          Sequence:
+            children:
+              - SubTree: {ref: LOOK, view: "{=}"}
+              - LocateObject: {object: "{object}", out: "{out}", grasp: "{grasp}", on_table: "{on_table}", approach: "{approach}"}
+
   PICK:
     description: >
       Looks (from `view`, else from the table view), locates the object, runs the learned pick (the gripper closes at the located grasp pose)
@@ -78,17 +102,8 @@ subtrees:
                   name: pick
                   children:
                     - GripperOpen
-                    - Fallback:
-                        name: locate it
-                        children:   # a cube that fell beside the basket is out of the cube view
-                          - Sequence:
-                              children:
-                                - SubTree: {ref: LOOK, view: "{=}"}
-                                - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
-                          - Sequence:
-                              children:
-                                - SubTree: {ref: LOOK, view: table}
-                                - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
+                    # then the table view: a cube that fell beside the basket is out of the cube view
+                    - SubTree: {ref: LOCATE, _autoremap: true, views: ["{view}", table], out: "{at}"}
                     - SubTree: {ref: HOME}
                     - Skill: {skill: pick, method: "{method}", goal: "{at}", object: "{object}"}
                     - IsHolding: {object: "{object}"}
@@ -112,17 +127,7 @@ subtrees:
     ports:
       out: {required: true}
     root:
-      Fallback:
-        name: locate the glass
-        children:
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: glass}
-                - LocateObject: {object: glass, out: "{out}", grasp: position, on_table: true}
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: table}
-                - LocateObject: {object: glass, out: "{out}", grasp: position, on_table: true}
+      SubTree: {ref: LOCATE, name: locate the glass, object: glass, views: [glass, table], grasp: position, on_table: true, out: "{=}"}
 
   LOOK_INTO_GLASS:
     description: >
@@ -169,11 +174,7 @@ subtrees:
       target: {required: true}
       out: {required: true}
     root:
-      Sequence:
-        name: locate the target
-        children:
-          - SubTree: {ref: LOOK, view: table}
-          - LocateObject: {object: "{target}", out: "{out}", grasp: position}
+      SubTree: {ref: LOCATE, name: locate the target, object: "{target}", views: [table], grasp: position, out: "{=}"}
 
   PLACE:
     description: >
@@ -310,17 +311,16 @@ subtrees:
       upright: {default: 15}
       view: {default: drinks}
     root:
-      Fallback:
+      ForEach:   # LOCATE's idiom, with ObjectAt for LocateObject
         name: seen standing
-        children:
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: "{=}"}
-                - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: drinks_side}
-                - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
+        items: ["{view}", drinks_side]
+        as: seen_from
+        until: success
+        child:
+          Sequence:
+            children:
+              - SubTree: {ref: LOOK, view: "{seen_from}"}
+              - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
 
   PICK_STRAIGHT:
     description: >
@@ -369,17 +369,7 @@ subtrees:
       approach: {default: 105}
       out: {required: true}
     root:
-      Fallback:
-        name: locate it
-        children:
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: "{=}"}
-                - LocateObject: {object: "{object}", out: "{out}", grasp: side, on_table: true, approach: "{approach}"}
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: drinks_side}
-                - LocateObject: {object: "{object}", out: "{out}", grasp: side, on_table: true, approach: "{approach}"}
+      SubTree: {ref: LOCATE, name: locate it, _autoremap: true, views: ["{view}", drinks_side], grasp: side, on_table: true}
 
   PICK_SIDE:
     description: >

@@ -242,9 +242,12 @@ class Timeout(NodeMixin, py_trees.decorators.Decorator):
 @register_node("ForEach", kind="decorator", params=[
     CHILD, Param("items", "array", required=True, doc="a list, or a \"{key}\" holding one"),
     Param("as", "string", required=True, ref=False, names_entry="write",
-          doc="the blackboard key set to each item in turn")])
+          doc="the blackboard key set to each item in turn"),
+    Param("until", "string", default="failure", choices=("failure", "success"), ref=False,
+          doc="`failure`: every item, failing at the first failure; `success`: the first item the child succeeds "
+              "for, failing when it fails for all")])
 class ForEach(NodeMixin, py_trees.decorators.Decorator):
-    """Runs the child once per item with `{as}` set to it; fails at the first failure; empty: success."""
+    """Runs the child once per item with `{as}` set to it, until it fails (`until: success`: succeeds)."""
 
     def __init__(self, a: NodeArgs):
         super().__init__(a.name, a.children[0])
@@ -279,7 +282,7 @@ class ForEach(NodeMixin, py_trees.decorators.Decorator):
             return
         if not self.items:
             self.feedback_message = "no items"
-            self.stop(Status.SUCCESS)
+            self.stop(Status.FAILURE if self.args.literal("until") == "success" else Status.SUCCESS)
             yield self
             return
         yield from self.decorated.tick()
@@ -290,11 +293,13 @@ class ForEach(NodeMixin, py_trees.decorators.Decorator):
         yield self
 
     def update(self) -> Status:
-        if self.decorated.status != Status.SUCCESS:
-            return self.decorated.status
+        status = self.decorated.status
+        go_on = Status.FAILURE if self.args.literal("until") == "success" else Status.SUCCESS
+        if status != go_on:
+            return status
         self.index += 1
         if self.index >= len(self.items):
-            return Status.SUCCESS
+            return go_on
         self._select()
         return Status.RUNNING
 
