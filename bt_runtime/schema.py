@@ -59,7 +59,8 @@ def _node_schema(spec: NodeSpec) -> dict[str, Any]:
 def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
     """The schema of tree files for the node types registered now (load plugins first)."""
     definitions: dict[str, Any] = {
-        "ref": {"type": "string", "pattern": REF_PATTERN, "description": "a blackboard entry, \"{key}\" (\"{=}\": the parameter's own name)"},
+        "ref": {"type": "string", "pattern": REF_PATTERN,
+                "description": "a blackboard entry, \"{key}\" (\"{=}\": the parameter's own name)"},
         "pose_mapping": {
             "type": "object", "required": ["position"], "additionalProperties": False,
             "not": {"required": ["orientation", "rpy_deg"]}, "properties": {
