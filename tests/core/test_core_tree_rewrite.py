@@ -28,9 +28,10 @@ def _git(*args: str) -> str:
 def _rewrite_commit() -> str | None:
     try:
         found = _git("log", "--reverse", "--format=%H", "-S_autoremap", "--", "trees/").split()
-    except (OSError, subprocess.CalledProcessError):
+        _git("rev-parse", "--verify", f"{found[0]}^")  # a shallow clone may lack the parent
+    except (OSError, IndexError, subprocess.CalledProcessError):
         return None
-    return found[0] if found else None
+    return found[0]
 
 
 REWRITE = _rewrite_commit()
