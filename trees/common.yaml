@@ -1,7 +1,7 @@
-version: 1
+version: 2
 name: common
 description: >
-  Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, PICK, GIVE_UP,
+  Named poses and the subtrees shared by the task trees (include: [common.yaml]): HOME, LOOK, LOCATE, PICK, GIVE_UP,
   LOCATE_GLASS, LOOK_INTO_GLASS, LIQUID_IN_GLASS, LOCATE_TARGET, PLACE, PICK_STRAIGHT, LOCATE_SIDE, PICK_SIDE,
   TAKE_SIDE, POUR, POUR_DRINK, POUR_AND_PUT, CHECK_STANDING, SHAKE, ASK.
   Run on its own it surveys the table and reports the objects it sees.
@@ -56,6 +56,30 @@ subtrees:
           glass:       {MoveTo: {name: look at the glass, pose: look_glass}}
           table:       {MoveTo: {name: look at the table, pose: look_table}}
 
+  LOCATE:
+    description: >
+      Looks from each of `views` in turn (LOOK) until `object` is located (LocateObject: the pose that
+      grasps it the way `grasp` says, `on_table`, along `approach` for a side grasp) and writes that pose
+      to `out`; fails when no view shows it. The one look-then-locate of the trees.
+    ports:
+      object: {required: true}
+      views: {required: true}   # a list of LOOK's views, the first tried first
+      out: {required: true}
+      grasp: {default: top}
+      on_table: {default: false}
+      approach: {default: 105}
+    root:
+      ForEach:
+        name: look until located
+        items: "{views}"
+        as: view
+        until: success
+        child:
+          Sequence:
+            children:
+              - SubTree: {ref: LOOK, view: "{=}"}
+              - LocateObject: {object: "{object}", out: "{out}", grasp: "{grasp}", on_table: "{on_table}", approach: "{approach}"}
+
   PICK:
     description: >
       Looks (from `view`, else from the table view), locates the object, runs the learned pick (the gripper closes at the located grasp pose)
@@ -78,18 +102,8 @@ subtrees:
                   name: pick
                   children:
                     - GripperOpen
-                    - Fallback:
-                        name: locate it
-                        memory: true
-                        children:   # a cube that fell beside the basket is out of the cube view
-                          - Sequence:
-                              children:
-                                - SubTree: {ref: LOOK, view: "{view}"}
-                                - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
-                          - Sequence:
-                              children:
-                                - SubTree: {ref: LOOK, view: table}
-                                - LocateObject: {object: "{object}", out: "{at}", grasp: "{grasp}", on_table: "{on_table}"}
+                    # then the table view: a cube that fell beside the basket is out of the cube view
+                    - SubTree: {ref: LOCATE, _autoremap: true, views: ["{view}", table], out: "{at}"}
                     - SubTree: {ref: HOME}
                     - Skill: {skill: pick, method: "{method}", goal: "{at}", object: "{object}"}
                     - IsHolding: {object: "{object}"}
@@ -113,18 +127,7 @@ subtrees:
     ports:
       out: {required: true}
     root:
-      Fallback:
-        name: locate the glass
-        memory: true
-        children:
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: glass}
-                - LocateObject: {object: glass, out: "{out}", grasp: position, on_table: true}
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: table}
-                - LocateObject: {object: glass, out: "{out}", grasp: position, on_table: true}
+      SubTree: {ref: LOCATE, name: locate the glass, object: glass, views: [glass, table], grasp: position, on_table: true, out: "{=}"}
 
   LOOK_INTO_GLASS:
     description: >
@@ -159,7 +162,7 @@ subtrees:
       Sequence:
         name: read the glass
         children:
-          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
+          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
           - LiquidLevel: {container: glass, at: "{glass_at}", quantity: "{quantity}", since: "{since}", out: "{out}"}
           - MoveTo: {name: up from the glass, pose: high}
 
@@ -171,11 +174,7 @@ subtrees:
       target: {required: true}
       out: {required: true}
     root:
-      Sequence:
-        name: locate the target
-        children:
-          - SubTree: {ref: LOOK, view: table}
-          - LocateObject: {object: "{target}", out: "{out}", grasp: position}
+      SubTree: {ref: LOCATE, name: locate the target, object: "{target}", views: [table], grasp: position, out: "{=}"}
 
   PLACE:
     description: >
@@ -253,15 +252,14 @@ subtrees:
                 back: {SetBlackboard: {key: put_spot, value: "{stood_at}"}}
                 aside: {SetBlackboard: {key: put_spot, value: aside}}
               default: {SetBlackboard: {key: put_spot, value: "{put_at}"}}
-          - SubTree: {ref: POUR_AND_PUT, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{tilt}", put_spot: "{put_spot}", put: "{put}", put_view: "{put_view}", pour_method: "{pour_method}", place_method: "{place_method}"}
-          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
+          - SubTree: {ref: POUR_AND_PUT, _autoremap: true}
+          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
           - ForEach:
               items: "{top_up}"
               as: more
               child:
                 Fallback:
                   name: enough, or pour more
-                  memory: true
                   children:
                     # not read (the reason is the last check's), or enough, or too much: no more poured
                     - Inverter: {child: {LiquidLevel: {name: too little, at: "{glass_at}", quantity: "{quantity}", since: "{before}", short: true}}}
@@ -270,8 +268,8 @@ subtrees:
                         children:
                           - MoveTo: {name: up from the glass, pose: high}
                           - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{put_view}", above: 0.2, lift: 0.13, out: "{taken_at}"}
-                          - SubTree: {ref: POUR_AND_PUT, bottle: "{bottle}", glass_at: "{glass_at}", tilt: "{more}", put_spot: "{put_spot}", put: "{put}", put_view: "{put_view}", pour_method: "{pour_method}", place_method: "{place_method}"}
-                          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{glass_at}"}
+                          - SubTree: {ref: POUR_AND_PUT, _autoremap: true, tilt: "{more}"}
+                          - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
           - LiquidLevel: {name: poured, at: "{glass_at}", quantity: "{quantity}", since: "{before}", out: "{holds}"}
           - MoveTo: {name: up from the glass, pose: high}
 
@@ -293,7 +291,7 @@ subtrees:
       Sequence:
         name: pour and put down
         children:
-          - SubTree: {ref: POUR, glass_at: "{glass_at}", tilt: "{tilt}", method: "{pour_method}"}
+          - SubTree: {ref: POUR, _autoremap: true, method: "{pour_method}"}
           - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}
           - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
           - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}", view: "{put_view}"}
@@ -313,18 +311,16 @@ subtrees:
       upright: {default: 15}
       view: {default: drinks}
     root:
-      Fallback:
+      ForEach:   # LOCATE's idiom, with ObjectAt for LocateObject
         name: seen standing
-        memory: true
-        children:
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: "{view}"}
-                - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: drinks_side}
-                - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
+        items: ["{view}", drinks_side]
+        as: seen_from
+        until: success
+        child:
+          Sequence:
+            children:
+              - SubTree: {ref: LOOK, view: "{seen_from}"}
+              - ObjectAt: {object: "{object}", at: "{at}", offset: "{offset}", tolerance: "{tolerance}", upright: "{upright}"}
 
   PICK_STRAIGHT:
     description: >
@@ -353,7 +349,7 @@ subtrees:
                   name: take it
                   children:
                     - GripperOpen
-                    - SubTree: {ref: LOCATE_SIDE, object: "{object}", view: "{view}", approach: "{approach}", out: "{at}"}
+                    - SubTree: {ref: LOCATE_SIDE, _autoremap: true, out: "{at}"}
                     - SetBlackboard: {key: out, value: "{at}"}
                     - MoveTo: {name: high, pose: high}
                     - MoveTo: {name: before it, pose: "{at}", offset: [0.0, 0.0, "{above}"], tool_offset: [0.0, 0.0, "{back}"]}
@@ -373,18 +369,7 @@ subtrees:
       approach: {default: 105}
       out: {required: true}
     root:
-      Fallback:
-        name: locate it
-        memory: true
-        children:
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: "{view}"}
-                - LocateObject: {object: "{object}", out: "{out}", grasp: side, on_table: true, approach: "{approach}"}
-          - Sequence:
-              children:
-                - SubTree: {ref: LOOK, view: drinks_side}
-                - LocateObject: {object: "{object}", out: "{out}", grasp: side, on_table: true, approach: "{approach}"}
+      SubTree: {ref: LOCATE, name: locate it, _autoremap: true, views: ["{view}", drinks_side], grasp: side, on_table: true}
 
   PICK_SIDE:
     description: >
@@ -411,7 +396,7 @@ subtrees:
                   name: pick it from the side
                   children:
                     - GripperOpen
-                    - SubTree: {ref: LOCATE_SIDE, object: "{object}", view: "{view}", approach: "{approach}", out: "{at}"}
+                    - SubTree: {ref: LOCATE_SIDE, _autoremap: true, out: "{at}"}
                     - SetBlackboard: {key: out, value: "{at}"}
                     - MoveTo: {name: high, pose: high}
                     - Switch:
@@ -440,9 +425,9 @@ subtrees:
       Switch:
         variable: "{method}"
         cases:   # `dmp` spelled out as well: BT.CPP's Switch (the XML export) takes 2 to 6 cases
-          straight: {SubTree: {ref: PICK_STRAIGHT, object: "{object}", view: "{view}", above: "{above}", back: "{back}", lift: "{lift}", out: "{out}"}}
-          dmp: {SubTree: {ref: PICK_SIDE, object: "{object}", view: "{view}", method: dmp, out: "{out}"}}
-        default: {SubTree: {ref: PICK_SIDE, object: "{object}", view: "{view}", method: "{method}", out: "{out}"}}
+          straight: {SubTree: {ref: PICK_STRAIGHT, _autoremap: true}}
+          dmp: {SubTree: {ref: PICK_SIDE, _autoremap: true, method: dmp}}
+        default: {SubTree: {ref: PICK_SIDE, _autoremap: true}}
 
   SHAKE:
     description: >
