@@ -54,6 +54,7 @@ BUILTINS = (
     Builtin("Sequence", "Sequence", fixed={"memory": True}),
     Builtin("Sequence", "ReactiveSequence", fixed={"memory": False}),
     Builtin("Sequence", "AsyncSequence", fixed={"memory": True}),
+    Builtin("ReactiveFallback", "ReactiveFallback"),
     Builtin("Fallback", "Fallback", fixed={"memory": True}),
     Builtin("Fallback", "ReactiveFallback", fixed={"memory": False}),
     Builtin("Fallback", "AsyncFallback", fixed={"memory": True}),

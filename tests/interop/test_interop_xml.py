@@ -333,7 +333,7 @@ def _foreach(doc):
 UPSTREAM_LOADS = {
     "delay.xml": lambda d: [c.type for c in d.root.children] == ["Wait", "Success"],
     "force_failure.xml": lambda d: d.root.type == "ForceFailure",
-    "reactive_fallback.xml": lambda d: (d.root.type, d.root.params.get("memory", False)) == ("Fallback", False),
+    "reactive_fallback.xml": lambda d: d.root.type == "ReactiveFallback",
     "async_sequence.xml": lambda d: [(c.type, c.params.get("memory", True)) for c in d.root.children] == [
         ("Sequence", True), ("Sequence", True)],
     "try_catch.xml": lambda d: d.root.type == "TryCatch" and len(d.root.branches["try"]) == 1,
