@@ -219,12 +219,9 @@ subtrees:
 
   POUR_DRINK:
     description: >
-      Takes `bottle` (from the side: TAKE_SIDE by `pick_method`), pours `tilt` degrees' worth over the
-      glass (located beforehand: `glass_at`), puts the bottle down at `put_at` (a pose; `back`: where it
-      stood) and checks that it stands there (POUR_AND_PUT); then looks into the glass, which held
-      `since`, and checks that `quantity` was poured (LiquidLevel, which writes what the glass holds to
-      `holds`). A tilt pours the quantity only from a full bottle: while too little was poured, it
-      takes the bottle again and pours at the next tilt of `top_up` (each a little more than the last).
+      Takes `bottle` (from the side: TAKE_SIDE by `pick_method`) and pours `quantity` into the glass
+      (located beforehand: `glass_at`) from it, putting the bottle down at `put_at` (a pose; `back`: where
+      it stood) between pours (POUR_AND_TOP_UP).
     ports:
       bottle: {required: true}
       glass_at: {required: true}
@@ -243,7 +240,6 @@ subtrees:
       Sequence:
         name: pour a drink
         children:
-          - SetBlackboard: {key: before, value: "{since}"}   # `holds` may name the same entry as `since`
           - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
           - Switch:
               name: where it goes
@@ -252,6 +248,35 @@ subtrees:
                 back: {SetBlackboard: {key: put_spot, value: "{stood_at}"}}
                 aside: {SetBlackboard: {key: put_spot, value: aside}}
               default: {SetBlackboard: {key: put_spot, value: "{put_at}"}}
+          - SubTree: {ref: POUR_AND_TOP_UP, _autoremap: true}
+
+  POUR_AND_TOP_UP:
+    description: >
+      Pours the held `bottle` `tilt` degrees' worth over the glass at `glass_at`, puts it down at
+      `put_spot` and checks that it stands there (POUR_AND_PUT); then looks into the glass, which held
+      `since`, and checks that `quantity` was poured (LiquidLevel, which writes what the glass holds to
+      `holds`). A tilt pours the quantity only from a full bottle: while too little was poured, it
+      takes the bottle again (from `put_view` first) and pours at the next tilt of `top_up` (each a
+      little more than the last). Too much, or too little once `top_up` is spent, fails naming both.
+    ports:
+      bottle: {required: true}
+      glass_at: {required: true}
+      quantity: {required: true}
+      holds: {required: true}
+      since: {default: 0}
+      tilt: {default: 60}
+      top_up: {default: []}
+      put_spot: {required: true}
+      put: {default: [0.0, 0.0, 0.015]}
+      put_view: {default: drinks}
+      pour_method: {default: dmp}
+      place_method: {default: dmp}
+      pick_method: {default: straight}
+    root:
+      Sequence:
+        name: pour and top up
+        children:
+          - SetBlackboard: {key: before, value: "{since}"}   # `holds` may name the same entry as `since`
           - SubTree: {ref: POUR_AND_PUT, _autoremap: true}
           - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
           - ForEach:

@@ -124,12 +124,12 @@ subtrees:
   POUR_WITH_HELP:
     description: >
       Takes the closed `bottle` (TAKE_SIDE by `pick_method`), lifts it over the other bottle, has the
-      person uncork it at the handover pose, comes back the same way, pours `tilt` degrees' worth over
-      the glass (located beforehand: `glass_at`) and gives the bottle back to the person, who corks it
-      and puts it away, going there the same way again (straight from the pour to the person, the held
-      bottle swept the other bottle over: level 2, seed 3004); then looks into the glass, which held
-      `since`, and checks that `quantity` was
-      poured (LIQUID_IN_GLASS, which writes what the glass holds to `holds`).
+      person uncork it at the handover pose, comes back the same way and pours `quantity` into the glass
+      (located beforehand: `glass_at`), putting the bottle back where it stood between pours and topping
+      up at the tilts of `top_up` while the glass holds too little (POUR_AND_TOP_UP: the glass is read
+      with the wrist camera looking down, which a held bottle would spill); then takes the bottle again
+      and gives it back to the person, who corks it and puts it away, going there over its place (straight
+      from the pour to the person, the held bottle swept the other bottle over: level 2, seed 3004).
     ports:
       bottle: {required: true}
       glass_at: {required: true}
@@ -137,7 +137,9 @@ subtrees:
       holds: {required: true}
       since: {default: 0}
       tilt: {default: 60}
+      top_up: {default: []}
       pour_method: {default: dmp}
+      place_method: {default: dmp}
       pick_method: {default: straight}
       timeout: {default: 60}
     root:
@@ -148,10 +150,10 @@ subtrees:
           - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", put_back: "{stood_at}", timeout: "{=}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
-          - SubTree: {ref: POUR, _autoremap: true, method: "{pour_method}"}
-          - MoveTo: {name: up over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
-          - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{stood_at}", timeout: "{=}"}
-          - SubTree: {ref: LIQUID_IN_GLASS, _autoremap: true, out: "{holds}"}
+          - SubTree: {ref: POUR_AND_TOP_UP, _autoremap: true, put_spot: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{taken_at}"}
+          - MoveTo: {name: up over its place, pose: "{taken_at}", offset: [0.0, 0.0, 0.27]}
+          - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{taken_at}", timeout: "{=}"}
 
   SHAKE_AND_SERVE:
     description: >

@@ -10,6 +10,7 @@ blackboard:
   bottle: bottle_a
   quantity: 125   # mL, as pour_drink
   tilt: 80
+  top_up: [84, 88, 92]   # as pour_drink: the tilts of further pours while the glass holds too little
   pour_method: dmp
   bottle_pick_method: straight   # straight (scripted moves) or the learned side pick: dmp, gmm, bc
   timeout: 60
