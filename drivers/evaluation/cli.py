@@ -104,15 +104,23 @@ def settings(files: list[str], sets: Overrides, sweeps: list[dict], base_options
 
 def summary(report: dict) -> str:
     label = " ".join(f"{k}={v}" for k, v in report.get("sweep", {}).items())
-    lines = [f"{report['task']}{f' [{label}]' if label else ''}: TSR {report['tsr']:.2f} over {report['trials']} "
-             f"trials (seeds {report['seed']}..{report['seed'] + report['trials'] - 1}), "
+    blocked = report["blocked_by_person"]
+    tsr = "n/a" if report["tsr"] is None else f"{report['tsr']:.2f}"
+    lines = [f"{report['task']}{f' [{label}]' if label else ''}: TSR {tsr} over {report['trials'] - blocked} "
+             f"trials (seeds {report['seed']}..{report['seed'] + report['trials'] - 1}"
+             f"{f'; {blocked} more the person refused wholly, apart: {blocked_seeds(report)}' if blocked else ''}), "
              f"{report['wall_time_per_trial']:.1f} s wall and {report['sim_time_per_trial']:.1f} s simulated per trial"]
     lines += [f"  {name:<8} SSR {rate:.2f}  ({report['methods'][name]}; checks held {report['check_rate'][name]:.2f})"
-              for name, rate in report["ssr"].items() if report["check_rate"][name] is not None]
+              for name, rate in report["ssr"].items() if rate is not None and report["check_rate"][name] is not None]
     lines.append(f"  false successes (tree SUCCESS, judged failed): {report['false_successes']}")
     for failure in report["failures"]:
-        lines.append(f"  seed {failure['seed']}: " + "; ".join(failure["causes"]))
+        person = f"apart: {failure['person']}; " if failure.get("person") else ""
+        lines.append(f"  seed {failure['seed']}: {person}" + "; ".join(failure["causes"]))
     return "\n".join(lines)
+
+
+def blocked_seeds(report: dict) -> str:
+    return ", ".join(map(str, report["blocked_by_person_seeds"]))
 
 
 def check_randomize(spec: str | None) -> None:

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 from py_trees.common import Status
 
+from bt_runtime import hri
 from bt_runtime.backend import make_backend
 from bt_runtime.blackboard import Overrides
 from bt_runtime.context import Context
@@ -96,6 +97,9 @@ class TrialResult:
     sim_time: float
     wall_time: float
     methods: dict[str, list[str]] = field(default_factory=dict)   # learned skill -> the methods it ran with
+    # a failed trial in which the person helped with none of the requests they were asked (how many, and
+    # how they ended): not the robot's failure, reported apart from TSR; "" otherwise
+    person: str = ""
 
 
 def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: float = 600.0,
@@ -109,6 +113,7 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         tree = build_tree(doc, overrides, context)
         board = {**doc.blackboard, **overrides}
         cell = backend.services["sim"]
+        answered = _Answers(backend.services.get("hri"))
         judge = Judge(cell, doc.expect, board, backend.services)
         watch = _Watch(judge, cell)
         watch.runner = Runner(tree, rate=rate, time_limit=time_limit, observers=[watch])
@@ -127,9 +132,27 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
         if not ok:
             causes.insert(0, f"tree {result.reason}: {tree_failure(tree.root)}")
         return TrialResult(seed, success, subtasks, causes, result.status.name, result.time,
-                           time.perf_counter() - started, {k: sorted(v) for k, v in watch.methods.items()})
+                           time.perf_counter() - started, {k: sorted(v) for k, v in watch.methods.items()},
+                           "" if success else answered.no_help())
     finally:
         backend.close()
+
+
+class _Answers:
+    """How the requests of a trial's tree to the person ended (the HRI channel's, when it has one)."""
+
+    def __init__(self, channel):
+        self.ended: list[str] = []
+        if channel is not None:
+            channel.add_listener(lambda req: None if req.pending else self.ended.append(req.state))
+
+    def no_help(self) -> str:
+        """"" when there were no requests or the person confirmed one; else how many, and how they ended."""
+        asked = [s for s in self.ended if s != hri.WITHDRAWN]   # a withdrawn one was not left to the person
+        if not asked or hri.CONFIRMED in asked:
+            return ""
+        counts = ", ".join(f"{asked.count(s)} {s}" for s in (hri.REFUSED, hri.EXPIRED) if s in asked)
+        return f"the person helped with none of the {len(asked)} requests ({counts})"
 
 
 @dataclass
@@ -142,11 +165,16 @@ class Report:
         """The report: TSR; per subtask its SSR as the thesis counts it (`ssr`: the fraction of trials in
         which every check of the subtask held; a trial that ended before it was judged counts as failed)
         and the fraction of its checks that held (`check_rate`, an `each` item counting once); the
-        methods its learned skills ran with (`methods`, "scripted" where none ran, `skills` per skill)."""
+        methods its learned skills ran with (`methods`, "scripted" where none ran, `skills` per skill). TSR
+        and SSR count the trials the robot can be judged on: a failed one in which the person helped with
+        none of the requests (`TrialResult.person`) is counted apart (`blocked_by_person`)."""
+        blocked = [t.seed for t in self.trials if t.person]
+        judged = [t for t in self.trials if not t.person]
         n = len(self.trials)
         names = sorted({k for t in self.trials for k in t.subtasks})
-        ssr = {name: sum(all(t.subtasks.get(name) or [False]) for t in self.trials) / n for name in names}
-        checks = {name: [o for t in self.trials for o in t.subtasks.get(name, [])] for name in names}
+        ssr = {name: sum(all(t.subtasks.get(name) or [False]) for t in judged) / len(judged) if judged else None
+               for name in names}
+        checks = {name: [o for t in judged for o in t.subtasks.get(name, [])] for name in names}
         check_rate = {name: sum(c) / len(c) if c else None for name, c in checks.items()}
         skills = {}
         for t in self.trials:
@@ -157,10 +185,12 @@ class Report:
         # a false success: the tree reported SUCCESS and the world (the judge) says the task failed
         false = [t.seed for t in self.trials if t.tree_status == "SUCCESS" and not t.success]
         return {"task": self.task, "seed": self.seed, "trials": n,
-                "tsr": sum(t.success for t in self.trials) / n if n else None, "ssr": ssr,
+                # TSR of the trials the robot can be judged on: those the person refused wholly are apart
+                "tsr": sum(t.success for t in judged) / len(judged) if judged else None, "ssr": ssr,
+                "blocked_by_person": len(blocked), "blocked_by_person_seeds": blocked,
                 "check_rate": check_rate, "methods": methods, "skills": {k: sorted(v) for k, v in skills.items()},
                 "false_successes": len(false), "false_success_seeds": false,
-                "failures": [{"seed": t.seed, "tree": t.tree_status, "causes": t.causes}
+                "failures": [{"seed": t.seed, "tree": t.tree_status, "causes": t.causes, "person": t.person}
                              for t in self.trials if not t.success],
                 "sim_time_per_trial": float(np.mean([t.sim_time for t in self.trials])) if n else None,
                 "wall_time_per_trial": float(np.mean([t.wall_time for t in self.trials])) if n else None,
