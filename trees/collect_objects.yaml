@@ -1,7 +1,7 @@
 version: 2
 name: collect_objects
 description: >
-  Detect every tagged object that can be grasped (the drinks excepted), then PICK each one and PLACE it
+  Detect every cube on the table (the glossary's kind), then PICK each one and PLACE it
   into the basket, each on a free spot, checked with the camera (the thesis' second task).
 include: [common.yaml, checks.yaml]
 blackboard:
@@ -18,7 +18,7 @@ root:
     name: collect objects
     children:
       - SubTree: {ref: LOOK, view: cubes}
-      - DetectObjects: {out: "{objects}", graspable: true, exclude: [bottle_a, bottle_b, glass]}
+      - DetectObjects: {out: "{objects}", kind: cube}   # by the glossary's kind, not by name
       - CheckBlackboard: {key: objects, exists: true}
       - ForEach:
           items: "{objects}"

@@ -16,6 +16,7 @@ from bt_runtime.btcpp_values import decode
 from bt_runtime.cli import main
 from bt_runtime.convert import convert, includes, own_part, tree_data
 from bt_runtime.errors import TreeError, UserError
+from bt_runtime.loader import build_tree
 from bt_runtime.recorder import describe
 from bt_runtime.registry import CHILD_TYPES, REGISTRY, Param, Registry, register_node
 from bt_runtime.treefile import read_tree
@@ -26,10 +27,20 @@ XML = Path(__file__).parent / "xml"
 UPSTREAM = XML / "btcpp_upstream"
 
 
-def converted(path: Path, to: str, folder: Path) -> Path:
-    """`bt-runtime convert PATH --to TO --out FOLDER/NAME --with-includes`, as the CLI writes it."""
-    out = folder / path.with_suffix(".xml" if to == "xml" else ".yaml").name
-    assert main(["convert", str(path), "--to", to, "--out", str(out), "--with-includes"]) == 0
+def converted(path: Path, to: str, folder: Path, base: Path | None = None) -> Path:
+    """`bt-runtime convert PATH --to TO --out FOLDER/NAME --with-includes`, as the CLI writes it; given
+    `base` (the folder of the trees PATH includes from above its own), at PATH's place below `base`, with
+    `--include-dir BASE`."""
+    name = path.relative_to(base) if base else Path(path.name)
+    out = folder / name.with_suffix(".xml" if to == "xml" else ".yaml")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    extra = ["--include-dir", str(base)] if base else []
+    # an include above PATH's folder is converted on its own, as convert's note says
+    above = [inc for inc in includes(read_tree(path, include_dirs=[base] if base else [])) if inc.startswith("..")]
+    for inc in above:
+        converted((path.parent / inc).resolve(), to, folder, base)
+    assert main(["convert", str(path), "--to", to, "--out", str(out), *extra,
+                 *([] if above else ["--with-includes"])]) == 0
     return out
 
 
@@ -67,8 +78,8 @@ def canonical(doc, subtrees=None):
                          for name, d in doc.subtrees.items() if subtrees is None or name in subtrees}}
 
 
-def built(doc_path):
-    nodes, table = describe(load_tree(doc_path).root)
+def built(doc_path, base: Path | None = None):
+    nodes, table = describe(build_tree(read_tree(doc_path, include_dirs=[base] if base else [])).root)
     return [(type(n).__name__, row["name"], row["parent"]) for n, row in zip(nodes, table, strict=True)]
 
 
@@ -76,17 +87,18 @@ def built(doc_path):
 def test_every_tree_survives_yaml_xml_yaml(path, tmp_path):
     """The file's own data comes back as it was (root, its subtrees, includes, blackboard, poses, expect),
     and the tree with its includes means and builds the same."""
-    original = read_tree(path)
-    xml_path = converted(path, "xml", tmp_path / "xml")
-    from_xml = read_tree(xml_path)
-    yaml_path = converted(xml_path, "yaml", tmp_path / "yaml")
-    again = read_tree(yaml_path)
+    base = ROOT / "trees"   # trees/examples include the shared subtrees from there
+    original = read_tree(path, include_dirs=[base])
+    xml_path = converted(path, "xml", tmp_path / "xml", base)
+    from_xml = read_tree(xml_path, include_dirs=[tmp_path / "xml"])
+    yaml_path = converted(xml_path, "yaml", tmp_path / "yaml", tmp_path / "xml")
+    again = read_tree(yaml_path, include_dirs=[tmp_path / "yaml"])
     assert file_data(again) == file_data(from_xml) == file_data(original)
     assert includes(from_xml) == [str(Path(p).with_suffix(".xml")) for p in includes(original)]
     assert includes(again) == includes(original)
     names = set(original.subtrees)
     assert canonical(from_xml, names) == canonical(original) == canonical(again, names)
-    assert built(xml_path) == built(path) == built(yaml_path)  # the loaded py_trees structure
+    assert built(xml_path, tmp_path / "xml") == built(path, base) == built(yaml_path, tmp_path / "yaml")
 
 
 def test_a_round_trip_keeps_the_tree_short_with_its_includes_and_checks(tmp_path):

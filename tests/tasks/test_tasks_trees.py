@@ -47,6 +47,16 @@ def test_task_succeeds_in_mujoco(name, seed):
 
 
 @pytest.mark.slow
+def test_the_worked_example_stacks_one_cube_on_the_other_from_a_folder_of_its_own():
+    """docs/tasks.md's worked example: a tree outside trees/ built from the shared subtrees, judged by its
+    own expect (on_top_of from the simulator's contacts)."""
+    doc = read_tree(TREES / "examples" / "stack_cubes.yaml", include_dirs=[TREES])
+    trial = run_trial(doc, 1, {})
+    assert trial.success, trial.causes
+    assert trial.subtasks == {"pick": [True], "stack": [True, True]}
+
+
+@pytest.mark.slow
 def test_collecting_in_a_stretched_cell_leaves_the_bottles_standing():
     """Level 1, seed 3003: the learned place carried each cube 15 cm above the table, through bottle_a's
     place, and knocked the bottle off the table (MuJoCo went unstable); the cubes now go over at `high`."""
