@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 import traceback
 from importlib.metadata import entry_points
@@ -337,6 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # how it was called (what a generated document says made it)
+    args.command_line = " ".join(["bt-runtime", *map(shlex.quote, sys.argv[1:] if argv is None else argv)])
     try:
         return args.func(args)
     except UserError as exc:

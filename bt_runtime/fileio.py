@@ -136,15 +136,27 @@ def write_block(path: str | Path, begin: str, end: str, block: str, command: str
     The block opens with what wrote it: `command`, the commit and the date (`provenance`). UserError when
     only one marker is there, or they are in the wrong order."""
     path = Path(path)
-    text = read_bytes(path, 16 << 20).decode("utf-8") if path.exists() else ""
-    if (begin in text) != (end in text) or text.find(begin) > text.find(end):
-        raise UserError(f"{path}: the markers {begin!r} and {end!r} must both be there, in that order")
+    text = check_block(path, begin, end)
     new = f"{begin}\n{provenance(command, path.parent)}\n\n{block}\n{end}"
     if begin in text:
         text = text[:text.index(begin)] + new + text[text.index(end) + len(end):]
     else:
         text += ("\n" if text and not text.endswith("\n") else "") + new + "\n"
     write_atomic(path, text)
+
+
+def check_block(path: str | Path, begin: str, end: str) -> str:
+    """The text of `path` ("" when it does not exist yet) if `write_block` can put a block there: both
+    markers or neither, in that order; a UserError naming the file otherwise (call it before the work
+    whose result goes there, so nothing measured is lost to a bad document)."""
+    path = Path(path)
+    try:
+        text = read_bytes(path, 16 << 20).decode("utf-8") if path.exists() else ""
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read it to write a table into: {getattr(exc, 'strerror', None) or exc}") from None
+    if (begin in text) != (end in text) or text.find(begin) > text.find(end):
+        raise UserError(f"{path}: the markers {begin!r} and {end!r} must both be there, in that order")
+    return text
 
 
 def provenance(command: str, where: str | Path = ".") -> str:

@@ -16,7 +16,7 @@ from pathlib import Path
 from bt_runtime import yamlsource
 from bt_runtime.argtypes import positive_int
 from bt_runtime.errors import UserError
-from bt_runtime.fileio import write_atomic, write_block
+from bt_runtime.fileio import check_block, write_atomic, write_block
 from bt_runtime.presets import with_preset
 from bt_runtime.treefile import read_tree
 
@@ -73,6 +73,8 @@ def command(args) -> int:
     from .trials import evaluate_all, progress_bar
 
     check_randomize(args.randomize)
+    if args.markdown:   # before the trials: a document the table cannot go into loses no measurement
+        check_block(args.markdown, *MARKERS)
     rows = thesis_rows()
     settings = []
     for task in rows:
