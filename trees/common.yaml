@@ -478,8 +478,8 @@ subtrees:
   ASK:
     description: >
       Asks the person to do `action` (uncap:<container>, cap:<container>, take:<object>) and waits up to
-      `timeout` s; a refusal or no answer is asked again once (as at a handover); then the arm goes home
-      and the task fails (safe branch).
+      `timeout` s; a refusal or no answer is asked again, three asks in all (as at a handover); then
+      the arm goes home and the task fails (safe branch).
     ports:
       prompt: {required: true}
       action: {required: true}
@@ -489,7 +489,7 @@ subtrees:
         name: ask or stop safely
         try:
           - Retry:
-              attempts: 2
+              attempts: 3
               child:
                 AskHuman: {prompt: "{prompt}", action: "{action}", timeout: "{timeout}"}
         catch:

@@ -28,9 +28,9 @@ subtrees:
   BRING_TO_HUMAN:
     description: >
       Holds `object` out at the handover pose `at` and asks the person to do `action` to it while the arm
-      holds it (`uncap`: they open it). Waits up to `timeout` s; a refusal or no answer is asked again
-      once; then the arm puts the object back where it stood (NOT_HANDED_OVER: `put_back`) and the
-      subtree fails.
+      holds it (`uncap`: they open it). Waits up to `timeout` s; a refusal or no answer is asked again,
+      three asks in all (a busy person says no now and yes later); then the arm puts the object back
+      where it stood (NOT_HANDED_OVER: `put_back`) and the subtree fails.
     ports:
       object: {required: true}
       action: {required: true}   # a VERB the person does to `object`
@@ -44,7 +44,7 @@ subtrees:
           - IsHolding: {object: "{object}"}
           - MoveTo: {name: to the person, pose: "{at}"}
           - Retry:
-              attempts: 2
+              attempts: 3
               child:
                 AskHuman: {prompt: "{prompt}", action: "{action}", object: "{object}", timeout: "{timeout}"}
         catch:
@@ -59,8 +59,8 @@ subtrees:
       Holds `object` out at the handover pose `at`, asks the person to take it (`action`: `take` keeps
       it, `put_away` closes it and stands it in their corner), lets go once they confirm, backs away,
       checks the gripper is empty and goes home. A refusal or no answer within `timeout` s is asked
-      again once; then the arm puts the object back where it stood (NOT_HANDED_OVER: `put_back`) and the
-      subtree fails.
+      again, three asks in all; then the arm puts the object back where it stood (NOT_HANDED_OVER:
+      `put_back`) and the subtree fails.
     ports:
       object: {required: true}
       action: {required: true}   # a VERB the person does to `object`
@@ -74,7 +74,7 @@ subtrees:
           - IsHolding: {object: "{object}"}
           - MoveTo: {name: to the person, pose: "{at}"}
           - Retry:
-              attempts: 2
+              attempts: 3
               child:
                 AskHuman: {prompt: "{prompt}", action: "{action}", object: "{object}", timeout: "{timeout}"}
           - GripperOpen

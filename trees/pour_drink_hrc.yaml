@@ -4,7 +4,7 @@ description: >
   pour_drink with a person helping (the thesis' section 4.7.4): the bottle starts corked, the glass open;
   the arm takes the bottle, brings it to the person, who uncorks it while the arm holds it, pours, and
   gives the bottle back to the person, who corks it and puts it away. No answer within the timeout
-  (asked twice at a handover): the arm puts the bottle back where it stood, goes home, and the task fails.
+  (asked three times at a handover): the arm puts the bottle back where it stood, goes home, and the task fails.
 include: [common.yaml, handover.yaml]
 blackboard:
   bottle: bottle_a

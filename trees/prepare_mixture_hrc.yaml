@@ -5,7 +5,7 @@ description: >
   open; for each recipe item the arm takes the bottle, brings it to the person, who uncorks it while the
   arm holds it, pours, and gives the bottle back to the person, who corks it and puts it away; then it
   takes the glass, brings it to the person, who puts the lid on while the arm holds it, shakes it and
-  gives it to the person. No answer within the timeout (asked twice at a handover): the object put back
+  gives it to the person. No answer within the timeout (asked three times at a handover): the object put back
   where it stood, home, and the task fails. The recipe and the methods come from mixture.yaml.
 include: [mixture.yaml, handover.yaml]
 blackboard:

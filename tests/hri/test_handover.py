@@ -61,7 +61,7 @@ def test_a_person_who_refuses_gets_the_glass_put_back_where_it_stood():
     try:
         cell = backend.services["sim"]
         assert result.status == Status.FAILURE
-        assert len({i for i, state in states if state == REFUSED}) == 2   # asked twice, then put back
+        assert len({i for i, state in states if state == REFUSED}) == 3   # asked three times, then put back
         position, tilt = _stands(cell, "glass")
         assert cell.held() is None and not cell.with_person("glass") and cell.is_capped("glass")
         assert tilt < 5 and np.linalg.norm((position - before)[:2]) < 0.02
@@ -87,7 +87,7 @@ def test_a_bottle_not_taken_back_is_put_back_upright_where_it_stood():
         doc = read_tree(TREES / "pour_drink_hrc.yaml")
         tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=1))
         result = Runner(tree, rate=50, time_limit=240).run()
-        assert result.status == Status.FAILURE and len(refused) == 2
+        assert result.status == Status.FAILURE and len(refused) == 3   # three asks
         position, tilt = _stands(cell, "bottle_a")
         assert cell.poured("bottle_a") > 0 and cell.spilled == 0    # poured, then nothing more left it
         assert cell.held() is None and tilt < 5 and np.linalg.norm((position - stood)[:2]) < 0.02
