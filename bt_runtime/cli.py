@@ -65,11 +65,22 @@ def _read(args, path: str):
     return read_tree(path, include_dirs=args.include_dir, plugins=getattr(args, "allow_plugins", True))
 
 
+def expectation_problems(doc) -> list[str]:
+    """What the plugins' checks of success predicates (entry points `bt_runtime.expectations`: a function
+    of the tree giving `FILE:LINE:COLUMN: message` lines) refuse in the tree's `expect:`."""
+    if not doc.expect:
+        return []
+    return [p for ep in sorted(entry_points(group="bt_runtime.expectations"), key=lambda e: e.name)
+            for p in ep.load()(doc)]
+
+
 def cmd_validate(args) -> int:
     bad = 0
     for path in args.files:
         try:
-            _read(args, path)
+            problems = expectation_problems(_read(args, path))
+            if problems:
+                raise TreeError(problems)
             print(f"{path}: ok")
         except TreeError as exc:
             bad += 1

@@ -87,7 +87,7 @@ def settings(files: list[str], sets: Overrides, sweeps: list[dict], base_options
     `preset`, `sets` over it, the sweep's entries over those; a sweep's `option:` values override
     `base_options`. A key or value the tree refuses, or a predicate of its `expect:`, is refused here,
     before any trial."""
-    from . import predicates  # MuJoCo (the cell's object names): only when evaluating
+    from . import expectations
 
     out = []
     for file in files:
@@ -99,7 +99,7 @@ def settings(files: list[str], sets: Overrides, sweeps: list[dict], base_options
             entries = {k: v for k, v in sweep.items() if not k.startswith(OPTION_PREFIX)}
             overrides = with_preset(preset, doc.name, sets).merged(entries, {k: f"--sweep {k}" for k in entries})
             check_entries(doc, overrides)
-            predicates.check(doc.expect, {**doc.blackboard, **overrides})   # a bad one: exit 2, no trial run
+            expectations.check(doc.expect, {**doc.blackboard, **overrides})   # a bad one: exit 2, no trial run
             options = {**(base_options or {}),
                        **{k[len(OPTION_PREFIX):]: v for k, v in sweep.items() if k.startswith(OPTION_PREFIX)}}
             out.append((file, sweep, (doc, overrides, options)))

@@ -10,7 +10,6 @@ the predicate of a bad one.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import mujoco
@@ -18,42 +17,19 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.blackboard import Blackboard, MissingEntry, Scope, compile_value
-from bt_runtime.errors import UserError
-from bt_runtime.registry import did_you_mean
-
-from ..sim.cell import CAPS, OBJECTS
 from ..sim.liquid import ML_PER_DROP
+from ..sim.names import CAPS
+from .expectations import SPECS, TARGETS, Arg, arguments
 
-QUANTITY_TOLERANCE = 0.15
-UPRIGHT_DEG = 10.0
-NEAR = 0.03              # m: `near`'s default reach (horizontal)
 SHAKE_WINDOW = 0.4       # s: the glass's held motion minus its moving average over this is the shaking
 SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
-SHAKE_TIME = 0.5         # s of shaking that count as a shake
 SHAKE_GAP = 0.25         # s: shaking this close in time is one shake (a half period at the demos' 2 Hz)
-SHAKE_TOLERANCE = 0.10   # a shake `like` a skill: its frequency and amplitude within 10 % of the demos'
 SUPPORT_COS = np.cos(np.radians(45))   # `on_top_of`: a supporting contact's normal within this of vertical
 WITH_PERSON = 0.08       # m: an object this close (horizontally) to the person's corner is theirs
 # Where an object counts as on/in a target, in the target's frame: (half x, half y, z min, z max), m. In
 # the basket, up to 0.14: a cube resting on two others within its walls is in it (its top above the rim).
 TARGET_BOXES = {"tray": (0.10, 0.075, 0.005, 0.06), "basket": (0.095, 0.07, 0.0, 0.14)}
-LIQUID_CONTAINERS = ("glass",)
-BOTTLES = ("bottle_a", "bottle_b")
-
-
-@dataclass(frozen=True)
-class Arg:
-    """An argument of a predicate: `kind` is one of object, target, bottle, container, liquid (a glass),
-    number, boolean, skill (a skill name, "" for none), place (an object or `start`); `default` None means
-    required."""
-
-    kind: str
-    default: Any = None
-
-
-CHOICES = {"object": OBJECTS, "target": tuple(TARGET_BOXES), "bottle": BOTTLES, "container": tuple(CAPS),
-           "liquid": LIQUID_CONTAINERS, "place": ("start", *OBJECTS)}
+assert tuple(TARGET_BOXES) == TARGETS
 
 
 class Predicate:
@@ -85,8 +61,10 @@ PREDICATES: dict[str, type[Predicate]] = {}
 
 
 def predicate(name: str):
-    """Class decorator: register a Predicate subclass under `name`."""
+    """Class decorator: register a Predicate subclass as the predicate `name` of SPECS (its arguments and
+    doc, which `validate` checks without MuJoCo)."""
     def register(cls):
+        cls.args, cls.doc = SPECS[name].args, SPECS[name].doc
         PREDICATES[name] = cls
         return cls
     return register
@@ -94,8 +72,6 @@ def predicate(name: str):
 
 @predicate("held")
 class Held(Predicate):
-    args = {"object": Arg("object")}
-    doc = "the gripper held `object` at some time during the run"
 
     def __init__(self, cell, services=None, **args):
         super().__init__(cell, services, **args)
@@ -110,8 +86,6 @@ class Held(Predicate):
 
 @predicate("placed")
 class Placed(Predicate):
-    args = {"object": Arg("object"), "target": Arg("target")}
-    doc = "`object` rests on or in `target` (tray, basket) and the gripper let go of it"
 
     def result(self):
         p, _ = self.cell.object_pose(self.object)
@@ -126,9 +100,6 @@ class Placed(Predicate):
 
 @predicate("near")
 class Near(Predicate):
-    args = {"object": Arg("object"), "of": Arg("place", "start"), "within": Arg("number", NEAR)}
-    doc = ("`object` rests let go within `within` m (horizontally) of `of`: where it stood when the run began "
-           "(`start`: put back where it was) or another object")
 
     def __init__(self, cell, services=None, **args):
         super().__init__(cell, services, **args)
@@ -146,9 +117,6 @@ class Near(Predicate):
 
 @predicate("upright")
 class Upright(Predicate):
-    args = {"object": Arg("object"), "on_table": Arg("boolean", True), "degrees": Arg("number", UPRIGHT_DEG)}
-    doc = ("`object` stands within `degrees` of upright (a cube: on any of its faces), let go, and (`on_table`) "
-           "on the table")
 
     def result(self):
         p, q = self.cell.object_pose(self.object)
@@ -167,9 +135,6 @@ class Upright(Predicate):
 
 @predicate("on_top_of")
 class OnTopOf(Predicate):
-    args = {"object": Arg("object"), "support": Arg("object")}
-    doc = ("`object` rests on `support` (any object: a cube on a cube, the tray, a basket's floor), let go: "
-           "they touch, and the contact is under `object` with its normal within 45 deg of vertical")
 
     def result(self):
         touching = _contacts(self.cell, self.object, self.support)
@@ -183,9 +148,6 @@ class OnTopOf(Predicate):
 
 @predicate("inside")
 class Inside(Predicate):
-    args = {"object": Arg("object"), "container": Arg("object")}
-    doc = ("`object`'s centre lies within `container`'s collision geometry's box (its own frame, walls and "
-           "floor included: a basket, a glass), let go")
 
     def result(self):
         p, _ = self.cell.object_pose(self.object)
@@ -265,8 +227,6 @@ def _ml(drops: int) -> str:
 
 @predicate("poured")
 class Poured(Predicate):
-    args = {"bottle": Arg("bottle"), "quantity": Arg("number"), "tolerance": Arg("number", QUANTITY_TOLERANCE)}
-    doc = "what left `bottle` is `quantity` mL within `tolerance` (a fraction of it)"
 
     def result(self):
         drops = self.cell.poured(self.bottle)   # from its own fill level (randomised cells vary it)
@@ -276,9 +236,6 @@ class Poured(Predicate):
 
 @predicate("contains")
 class Contains(Predicate):
-    args = {"container": Arg("liquid", "glass"), "quantity": Arg("number"),
-            "tolerance": Arg("number", QUANTITY_TOLERANCE)}
-    doc = "the glass holds `quantity` mL within `tolerance` (a fraction of it)"
 
     def result(self):
         ok = _within(self.cell.in_glass * ML_PER_DROP, self.quantity, self.tolerance)
@@ -287,8 +244,6 @@ class Contains(Predicate):
 
 @predicate("not_spilled")
 class NotSpilled(Predicate):
-    args = {"max": Arg("number", 0)}
-    doc = "at most `max` mL fell outside the glass"
 
     def result(self):
         ok = self.cell.spilled * ML_PER_DROP <= self.max
@@ -297,8 +252,6 @@ class NotSpilled(Predicate):
 
 @predicate("capped")
 class Capped(Predicate):
-    args = {"container": Arg("container")}
-    doc = "`container`'s cap (the glass's lid) is on at the end"
 
     def result(self):
         ok = self.cell.is_capped(self.container)
@@ -307,11 +260,6 @@ class Capped(Predicate):
 
 @predicate("shaken")
 class Shaken(Predicate):
-    args = {"object": Arg("object", "glass"), "seconds": Arg("number", SHAKE_TIME), "capped": Arg("boolean", True),
-            "like": Arg("skill", ""), "tolerance": Arg("number", SHAKE_TOLERANCE)}
-    doc = ("the held `object` oscillated (off its moving average by more than 2 mm) for at least `seconds` in "
-           "one shake, (`capped`) capped all the while, and (`like`: a skill) at the frequency and amplitude of that "
-           "skill's demonstrations, each within `tolerance` (a fraction) of their mean")
 
     def __init__(self, cell, services=None, **args):
         super().__init__(cell, services, **args)
@@ -378,8 +326,6 @@ class Shaken(Predicate):
 
 @predicate("with_person")
 class WithPerson(Predicate):
-    args = {"object": Arg("object")}
-    doc = "`object` was handed over: the person took it from the gripper and it stands in their corner"
 
     def result(self):
         ok = self.cell.with_person(self.object)
@@ -387,72 +333,8 @@ class WithPerson(Predicate):
 
 
 # -- building predicates from a tree's expectations ---------------------------------------------------------
-def _resolve(value: Any, board: dict[str, Any]) -> Any:
-    return compile_value(value).get(Scope(Blackboard(board)))
-
-
-def _checked(name: str, arg: str, kind: str, value: Any) -> Any:
-    if kind in ("number", "boolean"):
-        good = isinstance(value, bool) if kind == "boolean" else \
-            isinstance(value, (int, float)) and not isinstance(value, bool) and value >= 0
-        if not good:
-            raise ValueError(f"'{arg}' must be {'true or false' if kind == 'boolean' else 'a number >= 0'}, "
-                             f"got {value!r}")
-        return float(value) if kind == "number" else value
-    if kind == "skill":
-        if not isinstance(value, str):
-            raise ValueError(f"'{arg}' must be a skill name, got {value!r}")
-        return value
-    if value not in CHOICES[kind]:
-        raise ValueError(f"'{arg}' must be one of {', '.join(CHOICES[kind])}, got {value!r}"
-                         f"{did_you_mean(str(value), CHOICES[kind])}")
-    return value
-
-
-def arguments(expectation, board: dict[str, Any]) -> tuple[type[Predicate], list[dict[str, Any]]]:
-    """The predicate class of one expectation and its checked arguments (one set per item of an `each`),
-    resolved against `board`; UserError naming the file, line and predicate for an unknown name or a bad
-    argument. Needs no cell: `eval` calls it through `check` before the first trial."""
-    where = f"{expectation.mark}: expect.{expectation.subtask}: {expectation.predicate}"
-    cls = PREDICATES.get(expectation.predicate)
-    if cls is None:
-        raise UserError(f"{expectation.mark}: expect.{expectation.subtask}: unknown predicate "
-                        f"'{expectation.predicate}'{did_you_mean(expectation.predicate, PREDICATES)}; known: "
-                        f"{', '.join(PREDICATES)}")
-    for arg in expectation.args:
-        if arg not in cls.args:
-            raise UserError(f"{where}: unknown argument '{arg}'{did_you_mean(str(arg), cls.args)}; it takes "
-                            f"{', '.join(cls.args) or 'none'}")
-    boards = [board]
-    try:
-        if expectation.each is not None:
-            items, name = expectation.each
-            items = _resolve(items, board)
-            if not isinstance(items, list):
-                raise ValueError(f"each's items must be a list, got {items!r}")
-            boards = [{**board, name: item} for item in items]
-        sets = []
-        for b in boards:
-            values = {}
-            for arg, spec in cls.args.items():
-                if arg not in expectation.args and spec.default is None:
-                    raise ValueError(f"missing argument '{arg}'")
-                raw = _resolve(expectation.args[arg], b) if arg in expectation.args else spec.default
-                values[arg] = _checked(expectation.predicate, arg, spec.kind, raw)
-            sets.append(values)
-        return cls, sets
-    except (ValueError, MissingEntry) as exc:
-        raise UserError(f"{where}: {exc}") from None
-
-
-def check(expectations, board: dict[str, Any]) -> None:
-    """Refuse, before any trial, what `build` would refuse in each of them (UserError)."""
-    for expectation in expectations or ():
-        arguments(expectation, board)
-
-
 def build(expectation, cell, board: dict[str, Any], services: dict | None = None) -> list[Predicate]:
     """The predicates of one expectation (`arguments`), on `cell`, reading `services` (the backend's)
     where they need one."""
-    cls, sets = arguments(expectation, board)
-    return [cls(cell, services, **values) for values in sets]
+    name, sets = arguments(expectation, board)
+    return [PREDICATES[name](cell, services, **values) for values in sets]

@@ -18,6 +18,7 @@ from scipy.spatial.transform import Rotation
 from .. import gripper, kinematics
 from . import scene
 from .liquid import Liquid
+from .names import CAPS
 from .render import RgbdRenderer
 
 ASSETS = Path(__file__).parent / "assets"
@@ -25,9 +26,6 @@ TAG_IDS = (1, 2, 3, 10, 11, 20, 21, 30)
 TAG_CELL_PIXELS = 16      # texture pixels per marker cell: 6 cells of black square, one white cell round it
 CONTROL_DT = 0.01
 GRIPPER_OPEN_M = gripper.OPENING_M  # finger opening at gripper.OPEN vendor units
-OBJECTS = ("red_cube", "green_cube", "blue_cube", "basket", "tray", "bottle_a", "bottle_b", "glass",
-           "bottle_a_cap", "bottle_b_cap", "glass_lid")
-CAPS = {"bottle_a": "bottle_a_cap", "bottle_b": "bottle_b_cap", "glass": "glass_lid"}
 PARKED_CAPS = {"bottle_a_cap": (-0.08, 0.55), "bottle_b_cap": (-0.04, 0.55), "glass_lid": (0.02, 0.55)}
 HANDED_OVER = (0.26, 0.58)  # the person's corner of the table (their side, +y), past the parked caps
 # where the person stands each object they were given (their corner; anything else at HANDED_OVER)

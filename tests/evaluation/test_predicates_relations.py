@@ -10,8 +10,8 @@ from scipy.spatial.transform import Rotation
 
 from bt_runtime.errors import UserError
 from bt_runtime.treefile import read_tree
+from drivers.evaluation.expectations import check
 from drivers.evaluation.judges import Judge
-from drivers.evaluation.predicates import check
 from drivers.sim import scene
 
 
