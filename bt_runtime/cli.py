@@ -136,6 +136,8 @@ def cmd_run(args) -> int:
     check_entries(doc, overrides)  # a --set key the tree lacks, a value its parameters refuse: before the backend
     if args.groot2 is None and args.groot2_listen is not None:
         raise UserError("--groot2-listen: only with --groot2 PORT")
+    if args.debug and not args.publish:
+        raise UserError("--debug: only with --publish (the debugger's commands come over the bus)")
     if args.log:
         _check_log(args.log)
     if args.record:
@@ -162,15 +164,21 @@ def cmd_run(args) -> int:
             observers.append(status_publisher(args, tree))
             print(f"publishing {tree.name}'s status on the bus: watch it with `bt-runtime monitor`, or "
                   "`bt-runtime view --port 8080` and open http://127.0.0.1:8080/", file=sys.stderr)
+        debugger = None
+        if args.debug:
+            from .debugger import Debugger
+
+            debugger = Debugger(tree, observers[-1].bus, lambda: _read(args, args.file))
         if args.groot2 is not None:
             from .groot2 import LOOPBACK, Groot2Publisher  # its wire protocol only when asked for
 
             host = args.groot2_listen or LOOPBACK
-            observers.append(Groot2Publisher(tree, args.groot2, host))
+            observers.append(Groot2Publisher(tree, args.groot2, host, debugger))
             print(f"serving {printable(tree.name)} to Groot2 on {host} port {args.groot2}: in Groot2's Monitor, "
                   "connect to that address and port", file=sys.stderr)
         try:
-            result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
+            result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers,
+                            debugger=debugger).run()
         except (UserError, KeyboardInterrupt):
             raise
         except Exception as exc:  # a bug in a node (a plugin's, often): one message, its own exit status
@@ -299,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--groot2-listen", metavar="ADDRESS",
                    help="serve Groot2 on ADDRESS instead (0.0.0.0: every interface): every host that reaches it "
                         "reads the tree and every blackboard entry, with no authentication")
+    p.add_argument("--debug", action="store_true",
+                   help="take breakpoints, steps and subtree reloads from the bus (`bt-runtime debug`); with --publish")
     p.add_argument("--realtime", action="store_true",
                    help="hold a simulated run to wall time (to watch it live); default: as fast as it goes")
     p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop (and fail) after S seconds of runner time")
@@ -324,6 +334,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=port_number, default=8765, help="web view port (with --view)")
     p.set_defaults(func=cmd_replay)
 
+    from .debug_cli import register as register_debug
+
+    register_debug(sub)
     for ep in entry_points(group="bt_runtime.commands"):
         try:
             register = ep.load()

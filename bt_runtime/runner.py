@@ -9,6 +9,11 @@ stopped, also when another fails. A service with an `on_tick()` method is called
 ticking thread (the remote robot renews its lease there, so a stalled tick loop lets the lease expire and
 the driver stop the arm).
 
+A debugger (bt_runtime.debugger), when given, is attached once the tree is set up: it may hold the tree
+inside a tick, calling `idle()` every period meanwhile (the hooks run, the observers see the tree, the
+clock waits), and may swap parts of the tree between ticks (`between_ticks`), after which
+`tree_changed()` tells the observers that describe the tree.
+
 While the tree ticks, the objects the process held when it started (the tree, models, the simulator's
 and the bus's Python side) are frozen out of garbage collection (`gc.freeze`): a full collection that
 scans them all took 40 to 100 ms of a tick in `make demo`; the run's own garbage is still collected,
@@ -20,13 +25,15 @@ from __future__ import annotations
 import gc
 import signal
 import threading
+import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Protocol
 
 import py_trees
 from py_trees.common import Status
 
-from .clock import Clock
+from .clock import Clock, SteppedClock
 from .deadline import STOP_GRACE_S, TickAlarm, TickInterrupted
 from .errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK
 
@@ -56,7 +63,7 @@ class Runner:
     """Ticks `tree` every 1/`rate` seconds of `clock` time (the tree's context clock by default)."""
 
     def __init__(self, tree: py_trees.trees.BehaviourTree, clock: Clock | None = None, rate: float = 50.0,
-                 time_limit: float | None = None, observers=()):
+                 time_limit: float | None = None, observers=(), debugger=None):
         if rate <= 0:
             raise ValueError("rate must be positive")
         self.tree = tree
@@ -69,10 +76,34 @@ class Runner:
         self.observers = list(observers)
         self._stop_requested = threading.Event()
         self._alarm: TickAlarm | None = None
+        self.debugger = debugger
+        self.ticks = 0
+        self._hooks: list = []
 
     def request_stop(self) -> None:
         """Ask the run to end after the tick in progress (thread- and signal-safe)."""
         self._stop_requested.set()
+
+    def idle(self) -> None:
+        """One period without a tick (a debugger holds the tree): the services' hooks run, the observers see
+        the tree as it is, the clock waits (and a simulated run not held to wall time sleeps the period: a
+        person is waiting). Raises TickInterrupted when the run must end (a stop request, the time limit)."""
+        for hook in self._hooks:
+            hook()
+        now = self.clock.now()
+        for obs in self.observers:
+            obs.tick(self.tree, self.ticks, now)
+        if self._stop_requested.is_set() or (self.time_limit is not None and now >= self.time_limit):
+            raise TickInterrupted(self)
+        self.clock.wait(self.period)
+        if isinstance(self.clock, SteppedClock):
+            time.sleep(self.period)
+
+    def tree_changed(self) -> None:
+        """The tree's nodes changed (a debugger swapped a subtree in): observers that describe it do again."""
+        for obs in self.observers:
+            if callable(changed := getattr(obs, "tree_changed", None)):
+                changed(self.tree)
 
     def _on_signal(self, signum, frame) -> None:
         self.request_stop()
@@ -81,13 +112,10 @@ class Runner:
 
     def _tick(self, alarm: TickAlarm | None) -> bool:
         """One tick, cut short by a deadline that passes during it; False when the run must end."""
-        if alarm is None:
-            self.tree.tick()
-            return True
         try:
-            with alarm:
+            with alarm or nullcontext():
                 self.tree.tick()
-        except TickInterrupted as exc:
+        except TickInterrupted as exc:  # an alarm's, or a debugger's holding the tree when the run must end
             _count_as_running(exc.__traceback__)
             if exc.owner is self:
                 return False
@@ -98,7 +126,8 @@ class Runner:
     def run(self) -> RunResult:
         previous = self._install_signal_handlers()
         root = self.tree.root
-        ticks, reason = 0, "finished"
+        reason = "finished"
+        self.ticks = 0
         deadlines = self.context.deadlines
         if self.time_limit is not None:
             deadlines.set(self, self.time_limit)
@@ -112,19 +141,23 @@ class Runner:
             for obs in self.observers:
                 obs.start(self.tree, self.context)
             gc.freeze()
-            hooks = [hook for service in self.context.services.values()
-                     if callable(hook := getattr(service, "on_tick", None))]
+            self._hooks = [hook for service in self.context.services.values()
+                           if callable(hook := getattr(service, "on_tick", None))]
+            if self.debugger is not None:
+                self.debugger.attach(self)
             while True:
                 if self._stop_requested.is_set():
                     reason = "interrupted"
                     break
                 cut_short = not self._tick(self._alarm)
-                for hook in hooks:
+                for hook in self._hooks:
                     hook()
-                ticks += 1
+                self.ticks += 1
                 now = self.clock.now()
                 for obs in self.observers:
-                    obs.tick(self.tree, ticks, now)
+                    obs.tick(self.tree, self.ticks, now)
+                if self.debugger is not None:
+                    self.debugger.between_ticks()
                 if cut_short:
                     reason = "interrupted" if self._stop_requested.is_set() else "time limit"
                     break
@@ -139,6 +172,8 @@ class Runner:
             if halted:
                 root.stop(Status.INVALID)  # halts every running behaviour: drivers stop the arm here
             status = Status.FAILURE if halted else root.status
+            if self.debugger is not None:
+                self.debugger.detach()
             failed = []
             for obs in self.observers:  # every one, so that one that fails leaves no other file unfinished
                 try:
@@ -153,7 +188,7 @@ class Runner:
             gc.unfreeze()
             if failed:
                 raise failed[0]
-        return RunResult(status, ticks, self.clock.now(), reason, getattr(self.clock, "overruns", 0))
+        return RunResult(status, self.ticks, self.clock.now(), reason, getattr(self.clock, "overruns", 0))
 
     def _install_signal_handlers(self):
         if threading.current_thread() is not threading.main_thread():

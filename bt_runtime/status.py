@@ -92,12 +92,8 @@ class StatusTracker:
 
     # -- observer interface -------------------------------------------------------------------------
     def start(self, tree: py_trees.trees.BehaviourTree, context: Any = None) -> None:
-        self._nodes, table = describe(tree.root, params=True)
-        run = f"{os.getpid()}-{time.time_ns()}"  # tells a monitor that seq numbers started again
-        self._head = (f'{{"v":{messages.VERSION},"kind":"status","tree":{json.dumps(self.tree_name)},'
-                      f'"run":"{run}","nodes":{messages.dumps(table)}')
+        self._describe(tree)
         self.stats = TickStats()
-        self.seq = 0
         tree.add_pre_tick_handler(self._pre_tick)
         self._board = getattr(tree, "blackboard", None)
         self._entries = {}
@@ -114,6 +110,11 @@ class StatusTracker:
         if state != self._last or self._board_dirty or time.monotonic() - self._last_emit >= self.keepalive:
             self._publish(tick_count, now, done=False, state=state)
 
+    def tree_changed(self, tree: py_trees.trees.BehaviourTree) -> None:
+        """The tree's nodes changed while it runs (a subtree reloaded): described again, as a new run."""
+        self._describe(tree)
+        self._publish(self.stats.ticks, self.stats.last_time, done=False)
+
     def stop(self, tree: py_trees.trees.BehaviourTree, status: py_trees.common.Status) -> None:
         if self._pre_tick in tree.pre_tick_handlers:
             tree.pre_tick_handlers.remove(self._pre_tick)
@@ -122,6 +123,14 @@ class StatusTracker:
         self._publish(self.stats.ticks, self.stats.last_time, done=True)
 
     # -- snapshots ----------------------------------------------------------------------------------
+    def _describe(self, tree: py_trees.trees.BehaviourTree) -> None:
+        self._nodes, table = describe(tree.root, params=True)
+        run = f"{os.getpid()}-{time.time_ns()}"  # tells a monitor that seq numbers started again
+        self._head = (f'{{"v":{messages.VERSION},"kind":"status","tree":{json.dumps(self.tree_name)},'
+                      f'"run":"{run}","nodes":{messages.dumps(table)}')
+        self.seq = 0
+        self._last = None
+
     def _pre_tick(self, tree: py_trees.trees.BehaviourTree) -> None:
         self.stats.begin()
 

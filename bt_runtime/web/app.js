@@ -1,6 +1,8 @@
 // The live tree page: draws the snapshots streamed on /events (see server.py and docs/viewing.md) as a
 // top-down tree of boxes, folds what is finished or untouched, follows the running node, and shows a
-// node's parameters and blackboard entries on click, the blackboard, and a timeline to scrub.
+// node's parameters and blackboard entries on click, the blackboard, and a timeline to scrub; served by
+// `bt-runtime debug view`, the debugger's buttons too (a breakpoint toggle on every node; step, resume,
+// reload) and its state (the node the tree is paused before, the breakpoints, the last reload).
 "use strict";
 
 const COLOURS = { RUNNING: "#d49a00", SUCCESS: "#2f9e44", FAILURE: "#e03131", HANDLED: "#e9b9b9", INVALID: "#c4c8cc" };
@@ -9,6 +11,8 @@ const BOX_W = 168, BOX_H = 54, GAP_X = 14, GAP_Y = 34, MARGIN = 16;
 const trees = new Map();   // name -> entry {run, nodes, children, depth, history: [snapshot], segments}
 const requests = new Map(); // id -> hri.request message
 let allowHri = false;
+let allowDebug = false;
+const debuggers = new Map(); // tree -> the debugger's state (bt_runtime.debugger)
 let selected = null;       // the tree shown
 let position = 0;          // index into the shown tree's history
 let picked = null;         // the node whose details are shown
@@ -94,7 +98,7 @@ function aggregate(entry, display) {
 }
 
 function isFolded(entry, i, agg) {
-  if (!entry.children[i].length) return false;
+  if (!entry.children[i].length || agg.open.has(i)) return false;
   if (drawn.folds.has(i)) return drawn.folds.get(i);
   return agg.autofold && i !== 0 && !agg.counts.RUNNING[i] && !agg.counts.FAILURE[i];
 }
@@ -165,6 +169,18 @@ function buildBoxes(entry) {
     box.dataset.path = node.path;
     box.title = node.location || node.path;
     box.append(el("div", "name", node.name), el("div", "type", node.type), el("div", "feedback"));
+    if (allowDebug) {
+      const bp = el("button", "bp", "●");
+      bp.type = "button";
+      bp.title = "pause before this node starts";
+      bp.onclick = (ev) => {
+        ev.stopPropagation();
+        const state = debuggers.get(drawn.tree);
+        const on = state && state.breakpoints.includes(node.path);
+        debug(on ? "clear" : "break", node.path);
+      };
+      box.append(bp);
+    }
     if (entry.children[i].length) {
       const fold = el("button", "fold");
       fold.type = "button";
@@ -189,6 +205,12 @@ function renderTree(entry, snap) {
   }
   const display = snap.display;
   const agg = aggregate(entry, display);
+  const dbg = debuggers.get(snap.tree);
+  const live = dbg && dbg.running && position === entry.history.length - 1;
+  const paused = live && dbg.paused_id !== null && dbg.paused_id < entry.nodes.length ? dbg.paused_id : null;
+  const armed = new Set(live ? dbg.armed : []);
+  agg.open = new Set(); // the paused node's ancestors (not ticked yet in this tick) stay unfolded
+  for (let p = paused === null ? null : entry.nodes[paused].parent; p !== null; p = entry.nodes[p].parent) agg.open.add(p);
   const shown = visibleNodes(entry, agg);
   const folded = shown.map((i) => isFolded(entry, i, agg));
   const key = shown.map((i, j) => (folded[j] ? `${i}+` : i)).join(",");
@@ -212,7 +234,7 @@ function renderTree(entry, snap) {
   shown.forEach((i, j) => {
     const box = drawn.boxes[i];
     const feedback = display[i] !== "INVALID" ? (snap.feedback[String(i)] || "") : "";
-    const state = `${snap.status[i]}|${display[i]}|${folded[j]}|${i === picked}|${feedback}`;
+    const state = `${snap.status[i]}|${display[i]}|${folded[j]}|${i === picked}|${feedback}|${armed.has(i)}|${i === paused}`;
     drawn.shownStatus[i] = display[i];
     const label = entry.children[i].length ? (folded[j] ? foldLabel(agg, i) : "▾") : "";
     if (cache[i] === state + label) return;
@@ -221,11 +243,13 @@ function renderTree(entry, snap) {
     box.dataset.muted = String(display[i] === "HANDLED");
     box.dataset.folded = String(folded[j]);
     box.dataset.picked = String(i === picked);
+    box.dataset.breakpoint = String(armed.has(i));
+    box.dataset.paused = String(i === paused);
     box.children[2].textContent = feedback;
     box.children[2].title = feedback;
     if (label) box.lastChild.textContent = label;
   });
-  const focus = focusNode(entry, snap, shown);
+  const focus = paused !== null ? paused : focusNode(entry, snap, shown);
   if ($("follow").checked && focus !== null) keepInView(drawn.pos.get(focus));
   const st = snap.stats || {};
   const focusPath = focus !== null ? ` · at ${entry.nodes[focus].path}` : "";
@@ -233,6 +257,7 @@ function renderTree(entry, snap) {
     ` · t = ${snap.time.toFixed(2)} s · ${st.rate_hz || 0} Hz · tick ${st.mean_ms || 0} ms mean,` +
     ` ${st.max_ms || 0} ms max · ${entry.nodes.length} nodes${focusPath}`;
   $("summary").dataset.root = snap.root;
+  renderDebug(dbg);
   return shown;
 }
 
@@ -395,6 +420,32 @@ function renderRequests() {
   }));
 }
 
+// ---- the debugger ---------------------------------------------------------------------------------
+
+function debug(op, node) {
+  const body = { tree: selected, op };
+  if (node !== undefined) body.node = node;
+  fetch("debug", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) })
+    .then((r) => r.json().catch(() => ({ ok: false, error: `HTTP ${r.status}` })))
+    .then((reply) => { $("debug-note").textContent = reply.ok ? reply.result.note : reply.error; })
+    .catch((err) => { $("debug-note").textContent = String(err); });
+}
+
+function renderDebug(state) {
+  const bar = $("debugbar");
+  bar.hidden = !allowDebug;
+  if (!allowDebug) return;
+  const where = !state ? "no debugger (run the tree with --publish --debug)" : !state.running ? "the run ended"
+    : state.paused ? `paused before ${state.paused}` : state.stepping ? "running: pausing at the next node" : "running";
+  $("debug-state").textContent = where;
+  $("debug-state").dataset.paused = String(Boolean(state && state.paused));
+  $("debug-breakpoints").textContent = state && state.breakpoints.length ? `breakpoints: ${state.breakpoints.join(", ")}` : "";
+  const reload = state && state.reload;
+  $("debug-reload").textContent = reload ? `reload ${reload.state}: ${reload.message}` : "";
+  $("debug-reload").dataset.state = reload ? reload.state : "";
+  for (const id of ["debug-step", "debug-resume", "debug-reload-button"]) $(id).disabled = !(state && state.running);
+}
+
 // ---- the timeline: one row per node shown in the tree ---------------------------------------------
 
 function renderTimeline(entry, snap, shown) {
@@ -511,10 +562,15 @@ events.onerror = () => { $("connection").dataset.state = "closed"; $("connection
 events.addEventListener("hello", (ev) => {
   const hello = JSON.parse(ev.data);
   allowHri = hello.allow_hri;
+  allowDebug = Boolean(hello.allow_debug);
   if (hello.mode === "replay") $("live").checked = false;
-  trees.clear(); requests.clear(); drawn = null; picked = null; // a reconnect replays the history
+  trees.clear(); requests.clear(); debuggers.clear(); drawn = null; picked = null; // a reconnect replays the history
   schedule();
 });
 events.addEventListener("status", (ev) => onStatus(JSON.parse(ev.data)));
+events.addEventListener("debug", (ev) => { const m = JSON.parse(ev.data); debuggers.set(m.tree, m); schedule(); });
+$("debug-step").addEventListener("click", () => debug("step"));
+$("debug-resume").addEventListener("click", () => debug("resume"));
+$("debug-reload-button").addEventListener("click", () => debug("reload"));
 events.addEventListener("hri.request", (ev) => { const m = JSON.parse(ev.data); requests.set(m.id, m); schedule(); });
 events.addEventListener("hri.response", (ev) => { requests.delete(JSON.parse(ev.data).id); schedule(); });

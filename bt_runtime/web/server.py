@@ -1,8 +1,10 @@
 """`bt-runtime view`: the live tree page, served by the standard library on 127.0.0.1.
 
 Routes: `/` the page (index.html, app.js, style.css are package files), `/events` a server-sent-event
-stream (every event so far, then live ones: `hello`, `status`, `hri.request`, `hri.response`), and, only
-when human requests may be answered (`allow_hri`), `POST /hri` with `{"id": ..., "answer": ...}`.
+stream (every event so far, then live ones: `hello`, `status`, `hri.request`, `hri.response`, `debug`),
+only when human requests may be answered (`allow_hri`), `POST /hri` with `{"id": ..., "answer": ...}`,
+and only with the debugger's buttons (`bt-runtime debug view`), `POST /debug` with `{"tree": ..., "op": ...,
+"node": ...}` (bt_runtime.debugger's commands), answered with the debugger's reply.
 Requests whose Host is not this server (DNS rebinding) or whose Origin is another site are refused.
 Bounds: a request (line, headers, body) must arrive within TIMEOUT s of the connection or of the previous
 reply, and each write must end within TIMEOUT s; an answer's body is at most MAX_BODY bytes, declared by
@@ -29,6 +31,8 @@ from importlib.resources import files
 from typing import Any
 
 from .. import messages
+from ..bus import BusTimeout
+from ..debugger import debug_keys
 from ..errors import UserError
 from ..logthrottle import ThrottledWarning
 from ..monitor import TreeWatcher
@@ -50,14 +54,16 @@ class ViewServer:
     `answer(id, answer)` is called for a human answer when `allow_hri`."""
 
     def __init__(self, port: int = 8080, allow_hri: bool = False,
-                 answer: Callable[[str, str], None] | None = None, mode: str = "live"):
+                 answer: Callable[[str, str], None] | None = None, mode: str = "live",
+                 debug: Callable[[dict], dict] | None = None):
         self.allow_hri = allow_hri and answer is not None
         self.answer = answer
+        self.debug = debug  # a debugger command (the page's body) -> the debugger's reply
         self._history: deque[str] = deque(maxlen=HISTORY)
         self._history_bytes = 0
         self._clients: set[_Page] = set()
         self._lock = threading.Lock()
-        self._hello = _event("hello", {"allow_hri": self.allow_hri, "mode": mode})
+        self._hello = _event("hello", {"allow_hri": self.allow_hri, "allow_debug": debug is not None, "mode": mode})
         try:
             self.httpd = _Server(("127.0.0.1", port), self._handler_class())
         except OSError as exc:
@@ -178,8 +184,10 @@ class ViewServer:
                 self.close_connection = True  # what is left of a refused body is never read as a request
                 if not self._trusted(answer=True):
                     return
-                if self.path != "/hri" or not server.allow_hri:
-                    self._reply(HTTPStatus.FORBIDDEN, b"read-only view (start it with --allow-hri)\n", "text/plain")
+                allowed = {"/hri": server.allow_hri, "/debug": server.debug is not None}
+                if not allowed.get(self.path):
+                    self._reply(HTTPStatus.FORBIDDEN, b"read-only view (start it with --allow-hri, or as "
+                                b"`bt-runtime debug view` for the debugger)\n", "text/plain")
                     return
                 lengths = self.headers.get_all("Content-Length") or []
                 if len(lengths) != 1 or not re.fullmatch(r"[0-9]{1,9}", lengths[0].strip()):
@@ -193,6 +201,13 @@ class ViewServer:
                     return
                 try:
                     body = json.loads(self.rfile.read(length) or b"null")
+                except ValueError as exc:
+                    self._reply(HTTPStatus.BAD_REQUEST, f"bad request: {exc}\n".encode(), "text/plain")
+                    return
+                if self.path == "/debug":
+                    self._debug(body)
+                    return
+                try:
                     reply = messages.hri_response(body["id"], body["answer"])
                 except (ValueError, KeyError, TypeError) as exc:
                     self._reply(HTTPStatus.BAD_REQUEST, f"bad answer: {exc}\n".encode(), "text/plain")
@@ -204,6 +219,15 @@ class ViewServer:
                     self._reply(HTTPStatus.INTERNAL_SERVER_ERROR, f"answer not sent: {exc}\n".encode(), "text/plain")
                     return
                 self._reply(HTTPStatus.OK, b"{}", "application/json")
+
+            def _debug(self, body: Any) -> None:
+                try:
+                    reply = server.debug(body)
+                except Exception as exc:  # the bus refused, or no debugger answered: the page is told
+                    self._reply(HTTPStatus.BAD_GATEWAY, f"the debugger did not answer: {exc}\n".encode(), "text/plain")
+                    return
+                status = HTTPStatus.OK if reply.get("ok") else HTTPStatus.CONFLICT
+                self._reply(status, messages.dumps(reply).encode(), "application/json")
 
             def _stream(self) -> None:
                 self.send_response(HTTPStatus.OK)
@@ -320,14 +344,44 @@ def _event(kind: str, msg: dict) -> str:
     return f"event: {kind}\ndata: {messages.dumps(msg)}\n\n"
 
 
-def run_view(bus: Any, port: int, allow_hri: bool = False, ready: Callable[[str], None] = print) -> int:
-    """Serve the live page for every tree on `bus` until interrupted."""
+def run_view(bus: Any, port: int, allow_hri: bool = False, ready: Callable[[str], None] = print,
+             debug: bool = False) -> int:
+    """Serve the live page for every tree on `bus` until interrupted; with `debug`, with the buttons of the
+    trees' debuggers (bt_runtime.debugger) and their state."""
     def answer(request_id: str, reply: str) -> None:
         bus.put(bus.keys.hri_response, messages.hri_response(request_id, reply))
 
-    server = ViewServer(port, allow_hri, answer if allow_hri else None)
+    server = ViewServer(port, allow_hri, answer if allow_hri else None, debug=debug_command(bus) if debug else None)
+    if debug:
+        follow_debuggers(bus, server)
     TreeWatcher(bus, on_change=server.publish)
     server.start()
     ready(f"tree view on {server.url} ({'human requests can be answered' if server.allow_hri else 'read-only'});"
           " Ctrl-C to stop")
     return server.run_until_interrupted()
+
+
+def debug_command(bus: Any) -> Callable[[dict], dict]:
+    """The page's debugger command (`{"tree", "op", "node"}`) sent to that tree's debugger: its reply."""
+    def command(body: Any) -> dict:
+        if not isinstance(body, dict) or not isinstance(body.get("tree"), str) or not isinstance(body.get("op"), str):
+            return messages.message("reply", ok=False, error="a debugger command is {tree, op, node}")
+        args = {"node": body["node"]} if isinstance(body.get("node"), str) else {}
+        msg = messages.message("command", client="the web view", op=body["op"], args=args)
+        return bus.query(debug_keys(bus.keys, body["tree"])[0], msg, timeout=5.0, kind="reply")[0]
+    return command
+
+
+def follow_debuggers(bus: Any, server: ViewServer) -> None:
+    """Every debugger's state, as `debug` events (those running now answer at once)."""
+    key = debug_keys(bus.keys, "*")[1]
+
+    def forward(msg: dict) -> None:
+        if msg.get("ok") and isinstance(msg.get("result"), dict):
+            server.publish("debug", msg["result"])
+    bus.subscribe(key, forward, kind="reply")
+    try:
+        for reply in bus.query(key, timeout=0.5, kind="reply", every=True):
+            forward(reply)
+    except BusTimeout:
+        pass
