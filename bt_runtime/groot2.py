@@ -11,9 +11,23 @@ header plus the 16-byte id of this tree:
 - BLACKBOARD ('B', second part "name;name"): MessagePack of {instance: {entry: value}}, the main tree
   by its name and subtree instances by their `_fullpath`.
 
-Hooks (breakpoints and node replacement, Groot2 PRO) need a pre-tick callback py_trees does not offer:
-inserting one is answered with an error, and the requests that list or clear hooks see none. A PUB
-socket on PORT+1 is bound as BT.CPP does (breakpoint notifications), and stays silent.
+Hooks (Groot2 PRO) reach the run's debugger (bt_runtime.debugger, `run --publish --debug`):
+- HOOK_INSERT ('I', second part a JSON hook or a list of them: uid, position, mode, enabled, once): a
+  breakpoint before the node starts (position 0 PRE, mode 0 BREAKPOINT; the others are refused: no
+  breakpoint after a tick, no node replacement), on the node's path (so nodes that share a path share it);
+  `enabled: false` removes it;
+- HOOK_REMOVE ('R', {uid, position}); REMOVE_ALL_HOOKS ('A') and DISABLE_ALL_HOOKS ('X', what BT.CPP sends
+  when Groot2 goes silent) remove every breakpoint and let a paused tree go on;
+- BREAKPOINT_REACHED ('N'): published on the PUB socket on PORT+1 when the tree pauses: the header and
+  the node's uid as text, as BT.CPP sends it;
+- BREAKPOINT_UNLOCK ('U', {uid, desired_status, position, remove_when_done}): go on from the node the tree
+  is paused before (`remove_when_done` also removes the breakpoint); forcing the node's result
+  (desired_status SUCCESS or FAILURE) is refused: bt-runtime runs the node;
+- HOOKS_DUMP ('D'): the breakpoints as BT.CPP's hooks, one per node they name.
+A bt-runtime breakpoint stops only a node about to start; BT.CPP's PRE hook also stops every tick of a
+running node. Without a debugger, inserting a hook is answered with an error and the lists are empty.
+When the debugger swaps a reloaded subtree in, the tree is described again under a new tree id (in
+every reply's header), from which Groot2 asks for the full tree again.
 
 Both listen on 127.0.0.1 unless given another address (`run --groot2-listen`), with no authentication.
 The sockets are `zmtp.ZmtpServer`'s, which bounds each request's size and time and the connections; a
@@ -23,10 +37,12 @@ The tick thread only copies the statuses into a prepared buffer; the server's th
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import struct
 import xml.etree.ElementTree as ET
+from typing import Any
 
 import msgpack
 import py_trees
@@ -47,33 +63,29 @@ DEFAULT_PORT = 1667  # BT.CPP's default
 PROTOCOL = 2
 HEADER = struct.Struct("<BBI")  # protocol, request type, request id
 FULLTREE, STATUS, BLACKBOARD = b"T", b"S", b"B"
-HOOK_INSERT, HOOK_REMOVE, BREAKPOINT_UNLOCK = b"I", b"R", b"U"
+HOOK_INSERT, HOOK_REMOVE, BREAKPOINT_REACHED, BREAKPOINT_UNLOCK = b"I", b"R", b"N", b"U"
 HOOKS_DUMP, REMOVE_ALL_HOOKS, DISABLE_ALL_HOOKS = b"D", b"A", b"X"
+HOOK_REQUESTS = (HOOK_INSERT, HOOK_REMOVE, BREAKPOINT_UNLOCK, HOOKS_DUMP, REMOVE_ALL_HOOKS, DISABLE_ALL_HOOKS)
 IDLE, IDLE_FROM = 0, 10
 CODES = {Status.INVALID: IDLE, Status.RUNNING: 1, Status.SUCCESS: 2, Status.FAILURE: 3}
 LOOPBACK = "127.0.0.1"
 
 
 class Groot2Publisher:
-    """Runner observer serving the tree to Groot2 on `host`:`port` (and `port`+1). Binds when constructed,
-    so a port in use is a UserError before the run starts."""
+    """Runner observer serving the tree to Groot2 on `host`:`port` (and `port`+1), with the breakpoints of
+    `debugger` when given. Binds when constructed, so a port in use is a UserError before the run starts."""
 
-    def __init__(self, tree: py_trees.trees.BehaviourTree, port: int = DEFAULT_PORT, host: str = LOOPBACK):
+    def __init__(self, tree: py_trees.trees.BehaviourTree, port: int = DEFAULT_PORT, host: str = LOOPBACK,
+                 debugger: Any = None):
         if not 0 < port < 65535:
             raise UserError(f"--groot2 {port}: the port must be 1 to 65534 (the next one is used too)")
         self.port = port
-        self.nodes = [node for node, _ in preorder(tree.root)]
-        self.instances: dict[str, object] = {tree.name: None}  # blackboard name -> scope (None: the root)
         self.board = tree.blackboard
-        self.xml = self._tree_xml(tree)
-        self._buffer = bytearray(3 * len(self.nodes))
-        for i in range(len(self.nodes)):
-            struct.pack_into("<HB", self._buffer, 3 * i, i + 1, IDLE)
-        self._codes = [IDLE] * len(self.nodes)
-        self._statuses = [Status.INVALID] * len(self.nodes)
-        self.status = bytes(self._buffer)
-        self.tree_id = os.urandom(16)
+        self.debugger = debugger
+        self._describe(tree)
         self._server = ZmtpServer(self.answer)
+        if debugger is not None:
+            debugger.add_listener(self._on_pause)
         for kind, p in (("REP", port), ("PUB", port + 1)):
             try:
                 self._server.bind(host, p, kind)
@@ -81,9 +93,27 @@ class Groot2Publisher:
                 self._server.close()
                 raise UserError(f"--groot2 {port}: cannot listen on {host}:{p}: {exc.strerror or exc}") from None
 
+    def _describe(self, tree) -> None:
+        nodes = [node for node, _ in preorder(tree.root)]
+        self.instances: dict[str, object] = {tree.name: None}  # blackboard name -> scope (None: the root)
+        self.xml = self._tree_xml(tree, nodes)
+        self._buffer = bytearray(3 * len(nodes))
+        for i in range(len(nodes)):
+            struct.pack_into("<HB", self._buffer, 3 * i, i + 1, IDLE)
+        self._codes = [IDLE] * len(nodes)
+        self._statuses = [Status.INVALID] * len(nodes)
+        self.status = bytes(self._buffer)
+        self.nodes = nodes
+        self.tree_id = os.urandom(16)
+
     # -- runner observer -----------------------------------------------------------------------------
     def start(self, tree, context) -> None:
         self._server.start()
+
+    def tree_changed(self, tree) -> None:
+        """A subtree was swapped in (bt_runtime.debugger): the tree described again, under a new tree id."""
+        self._describe(tree)
+        self.tick(tree, 0, 0.0)
 
     def tick(self, tree, tick_count: int, now: float) -> None:
         """Copy the changed statuses into the status buffer (a reset node shows 10 + its last status)."""
@@ -112,8 +142,8 @@ class Groot2Publisher:
         self._server.close()
 
     # -- the tree as BT.CPP XML, with uids -----------------------------------------------------------
-    def _tree_xml(self, tree) -> str:
-        uids = {id(node): i + 1 for i, node in enumerate(self.nodes)}
+    def _tree_xml(self, tree, nodes: list) -> str:
+        uids = {id(node): i + 1 for i, node in enumerate(nodes)}
         root = ET.Element("root", {"BTCPP_format": FORMAT})
         main = ET.SubElement(root, "BehaviorTree", {"ID": tree.name, "_fullpath": ""})
 
@@ -177,15 +207,78 @@ class Groot2Publisher:
             except UnicodeDecodeError:
                 return [b"error", b"the blackboard names are not UTF-8"]
             return [header, msgpack.packb(self.blackboards(names.split(";")))]
-        if kind == HOOKS_DUMP:
-            return [header, b"[]"]
-        if kind in (REMOVE_ALL_HOOKS, DISABLE_ALL_HOOKS):
-            return [header]
-        if kind == HOOK_INSERT:
-            return [b"error", b"bt-runtime does not support hooks (breakpoints, node replacement)"]
-        if kind in (HOOK_REMOVE, BREAKPOINT_UNLOCK):
-            return [b"error", b"Node ID not found"]
+        if kind in HOOK_REQUESTS:
+            return self._hook_request(kind, request, header)
         return [b"error", b"Request not recognized"]
+
+    # -- hooks: the debugger's breakpoints -----------------------------------------------------------
+    def _hook_request(self, kind: bytes, request: list[bytes], header: bytes) -> list[bytes]:
+        debugger = self.debugger
+        if kind == HOOKS_DUMP:
+            uids = [] if debugger is None else [i + 1 for i in debugger.state()["armed"]]
+            return [header, json.dumps([{"enabled": True, "uid": uid, "mode": 0, "once": False,
+                                         "desired_status": "SKIPPED", "position": 0} for uid in uids]).encode()]
+        if kind in (REMOVE_ALL_HOOKS, DISABLE_ALL_HOOKS):
+            if debugger is not None:
+                debugger.clear_breakpoint()
+                debugger.resume()
+            return [header]
+        if debugger is None:
+            if kind == HOOK_INSERT:
+                return [b"error", b"bt-runtime takes breakpoints only from a run with --publish --debug"]
+            return [b"error", b"Node ID not found"]
+        if len(request) != 2:
+            return [b"error", b"must be 2 parts message"]
+        try:
+            hooks = json.loads(request[1])
+            hooks = hooks if isinstance(hooks, list) else [hooks]
+            for hook in hooks:
+                problem = self._hook(kind, hook)
+                if problem:
+                    return [b"error", problem.encode()]
+        except (ValueError, TypeError, KeyError) as exc:
+            return [b"error", f"a malformed hook: {type(exc).__name__}: {exc}".encode()]
+        return [header]
+
+    def _hook(self, kind: bytes, hook: dict) -> str | None:
+        """Carry out one hook request (HOOK_INSERT, HOOK_REMOVE, BREAKPOINT_UNLOCK); a problem, or None."""
+        uid = hook["uid"]
+        if not isinstance(uid, int) or not 0 < uid <= len(self.nodes):
+            return "Node ID not found"
+        node, debugger = self.nodes[uid - 1], self.debugger
+        path = debugger.path_of(node)
+        if int(hook["position"]) != 0:
+            return "bt-runtime breaks only before a node starts (position 0, PRE)"
+        if kind == HOOK_INSERT:
+            if int(hook["mode"]) != 0:
+                return "bt-runtime does not replace nodes (mode 1): only breakpoints (mode 0)"
+            if hook.get("enabled", True):
+                debugger.add_breakpoint(path)
+            elif path in debugger.breakpoints:
+                debugger.clear_breakpoint(path)
+            return None
+        if kind == HOOK_REMOVE:
+            if path not in debugger.breakpoints:
+                return "Node ID not found"
+            debugger.clear_breakpoint(path)
+            return None
+        if debugger.paused is not node:
+            return "Node ID not found"
+        if hook["desired_status"] in ("SUCCESS", "FAILURE"):
+            return "bt-runtime does not force a node's result: unlock with SKIPPED, and the node runs"
+        if hook["remove_when_done"] and path in debugger.breakpoints:
+            debugger.clear_breakpoint(path)
+        debugger.resume()
+        return None
+
+    def _on_pause(self, node) -> None:
+        """BREAKPOINT_REACHED with the node's uid, when the tree pauses before it."""
+        if node is None:
+            return
+        uid = next((i + 1 for i, known in enumerate(self.nodes) if known is node), None)
+        if uid is not None:
+            self._server.publish([HEADER.pack(PROTOCOL, BREAKPOINT_REACHED[0], int.from_bytes(os.urandom(4), "little")),
+                                  str(uid).encode()])
 
     def blackboards(self, names: list[str]) -> dict[str, dict]:
         """The entries of the named instances: their own, and the ports bound to their caller's."""

@@ -41,13 +41,15 @@ Answer = Callable[[list[bytes]], list[bytes]]
 class ZmtpServer:
     """Sockets bound with `bind` (each when called, so a port in use is an OSError then), served from a
     thread once `start` is called. A REP socket answers each request's parts with `answer(parts)`; a PUB
-    socket publishes nothing and drops what its subscribers send."""
+    socket sends what `publish` is given to every subscriber (which filter by topic themselves, as libzmq's
+    SUB sockets do) and drops what they send."""
 
     def __init__(self, answer: Answer):
         self.answer = answer
         self._loop = asyncio.new_event_loop()
         self._servers: list[asyncio.base_events.Server] = []
         self._peers: list[set[asyncio.StreamWriter]] = []  # each socket's connections
+        self._subscribers: set[asyncio.StreamWriter] = set()  # the PUB sockets' peers past their handshake
         self._thread = threading.Thread(target=self._loop.run_forever, name="zmtp", daemon=True)
         self._refused = ThrottledWarning(log)
 
@@ -70,6 +72,18 @@ class ZmtpServer:
     def start(self) -> None:
         self._thread.start()
 
+    def publish(self, parts: list[bytes]) -> None:
+        """Send one message to every subscriber (from any thread); one that has not taken the last
+        MAX_MESSAGE * 16 bytes misses it, as a libzmq PUB drops at its high-water mark."""
+        if self._thread.is_alive():
+            data = b"".join(_frame(MORE if i < len(parts) - 1 else 0, part) for i, part in enumerate(parts))
+            self._loop.call_soon_threadsafe(self._send, data)
+
+    def _send(self, data: bytes) -> None:
+        for writer in self._subscribers:
+            if writer.transport.get_write_buffer_size() < MAX_MESSAGE * 16:
+                writer.write(data)
+
     def close(self) -> None:
         """Stop serving, close every connection and free the ports."""
         if self._thread.is_alive():
@@ -91,6 +105,8 @@ class ZmtpServer:
         peers.add(writer)
         try:
             await asyncio.wait_for(_handshake(kind, reader, writer), TIMEOUT)
+            if kind == b"PUB":
+                self._subscribers.add(writer)
             while True:
                 message = await asyncio.wait_for(_message(reader, writer), TIMEOUT)
                 if kind == b"REP":
@@ -99,6 +115,7 @@ class ZmtpServer:
             log.debug("ZMTP peer %s disconnected: %s", writer.get_extra_info("peername"), exc or type(exc).__name__)
         finally:
             peers.discard(writer)
+            self._subscribers.discard(writer)
             writer.close()
 
     async def _reply(self, message: list[bytes], writer: asyncio.StreamWriter) -> None:
