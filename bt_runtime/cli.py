@@ -136,8 +136,8 @@ def cmd_run(args) -> int:
     check_entries(doc, overrides)  # a --set key the tree lacks, a value its parameters refuse: before the backend
     if args.groot2 is None and args.groot2_listen is not None:
         raise UserError("--groot2-listen: only with --groot2 PORT")
-    if args.debug and not args.publish:
-        raise UserError("--debug: only with --publish (the debugger's commands come over the bus)")
+    if (args.debug or args.breakpoints) and not (args.debug and args.publish):
+        raise UserError("--debug and --break: only with --publish --debug (the debugger's commands come over the bus)")
     if args.log:
         _check_log(args.log)
     if args.record:
@@ -168,7 +168,10 @@ def cmd_run(args) -> int:
         if args.debug:
             from .debugger import Debugger
 
-            debugger = Debugger(tree, observers[-1].bus, lambda: _read(args, args.file))
+            try:
+                debugger = Debugger(tree, observers[-1].bus, lambda: _read(args, args.file), args.breakpoints)
+            except ValueError as exc:
+                raise UserError(f"--{exc}") from None
         if args.groot2 is not None:
             from .groot2 import LOOPBACK, Groot2Publisher  # its wire protocol only when asked for
 
@@ -309,6 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "reads the tree and every blackboard entry, with no authentication")
     p.add_argument("--debug", action="store_true",
                    help="take breakpoints, steps and subtree reloads from the bus (`bt-runtime debug`); with --publish")
+    p.add_argument("--break", dest="breakpoints", action="append", default=[], metavar="NODE",
+                   help="with --debug: pause before NODE (a path or its end) starts, from the first tick (repeatable)")
     p.add_argument("--realtime", action="store_true",
                    help="hold a simulated run to wall time (to watch it live); default: as fast as it goes")
     p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop (and fail) after S seconds of runner time")

@@ -66,9 +66,11 @@ def matches(path: str, pattern: str) -> bool:
 
 class Debugger:
     """The debugger of one run: attached by the runner (`Runner(debugger=...)`), commanded over `bus`.
-    `reread()` reads the tree's file again (a TreeDoc, or TreeError)."""
+    `reread()` reads the tree's file again (a TreeDoc, or TreeError); `breakpoints` are set from the start
+    (a ValueError names one that names no node)."""
 
-    def __init__(self, tree: py_trees.trees.BehaviourTree, bus: Any, reread: Callable[[], TreeDoc]):
+    def __init__(self, tree: py_trees.trees.BehaviourTree, bus: Any, reread: Callable[[], TreeDoc],
+                 breakpoints: list[str] = ()):
         self.tree = tree
         self.bus = bus
         self.reread = reread
@@ -88,6 +90,9 @@ class Debugger:
         self._listeners: list[Callable[[py_trees.behaviour.Behaviour | None], None]] = []
         self._runner = None
         self._declared: list = []
+        self._describe()
+        for pattern in breakpoints:
+            self.add_breakpoint(pattern)
 
     # -- the runner's side --------------------------------------------------------------------------
     def attach(self, runner: Any) -> None:
@@ -95,7 +100,6 @@ class Debugger:
         self._runner = runner
         for node in self.tree.root.iterate():
             self._wrap(node)
-        self._describe()
         self._declared = [self.bus.queryable(self.command_key, self._on_command, kind="command"),
                           self.bus.queryable(self.state_key, lambda _query: self._state_message())]
         self._publish()
