@@ -190,6 +190,7 @@ class Debugger:
                 self._stepping = True
                 paused = self._paused
                 self._release.set()
+            self._publish()
             return f"stepping from {self.path_of(paused)}" if paused else "pausing before the next node that starts"
         if op == "resume":
             return self.resume()
@@ -206,6 +207,7 @@ class Debugger:
             if pattern not in self.breakpoints:
                 self.breakpoints.append(pattern)
         self._arm()
+        self._publish()
         return f"breakpoint on {pattern} ({len(named)} node{'s' if len(named) > 1 else ''})"
 
     def clear_breakpoint(self, pattern: str | None = None) -> str:
@@ -217,6 +219,7 @@ class Debugger:
             else:
                 raise ValueError(f"clear: no breakpoint '{pattern}' (set: {', '.join(self.breakpoints) or 'none'})")
         self._arm()
+        self._publish()
         return f"cleared {pattern}" if pattern else "cleared every breakpoint"
 
     def resume(self) -> str:
@@ -224,6 +227,7 @@ class Debugger:
             self._stepping = False
             paused = self._paused
             self._release.set()
+        self._publish()
         return f"resumed from {self.path_of(paused)}" if paused else "running (not paused)"
 
     # -- reload -------------------------------------------------------------------------------------
