@@ -222,6 +222,16 @@ class Debugger:
         self._publish()
         return f"cleared {pattern}" if pattern else "cleared every breakpoint"
 
+    def clear_node(self, path: str) -> bool:
+        """Remove every breakpoint that names the node at `path`; whether there was one."""
+        with self._lock:
+            kept = [p for p in self.breakpoints if not matches(path, p)]
+            found, self.breakpoints = len(kept) < len(self.breakpoints), kept
+        if found:
+            self._arm()
+            self._publish()
+        return found
+
     def resume(self) -> str:
         with self._lock:
             self._stepping = False

@@ -16,7 +16,7 @@ Hooks (Groot2 PRO) reach the run's debugger (bt_runtime.debugger, `run --publish
   breakpoint before the node starts (position 0 PRE, mode 0 BREAKPOINT; the others are refused: no
   breakpoint after a tick, no node replacement), on the node's path (so nodes that share a path share it);
   `enabled: false` removes it;
-- HOOK_REMOVE ('R', {uid, position}); REMOVE_ALL_HOOKS ('A') and DISABLE_ALL_HOOKS ('X', what BT.CPP sends
+- HOOK_REMOVE ('R', {uid, position}): removes every breakpoint that names the node (also one set by name); REMOVE_ALL_HOOKS ('A') and DISABLE_ALL_HOOKS ('X', what BT.CPP sends
   when Groot2 goes silent) remove every breakpoint and let a paused tree go on;
 - BREAKPOINT_REACHED ('N'): published on the PUB socket on PORT+1 when the tree pauses: the header and
   the node's uid as text, as BT.CPP sends it;
@@ -254,20 +254,17 @@ class Groot2Publisher:
                 return "bt-runtime does not replace nodes (mode 1): only breakpoints (mode 0)"
             if hook.get("enabled", True):
                 debugger.add_breakpoint(path)
-            elif path in debugger.breakpoints:
-                debugger.clear_breakpoint(path)
+            else:
+                debugger.clear_node(path)
             return None
         if kind == HOOK_REMOVE:
-            if path not in debugger.breakpoints:
-                return "Node ID not found"
-            debugger.clear_breakpoint(path)
-            return None
+            return None if debugger.clear_node(path) else "Node ID not found"
         if debugger.paused is not node:
             return "Node ID not found"
         if hook["desired_status"] in ("SUCCESS", "FAILURE"):
             return "bt-runtime does not force a node's result: unlock with SKIPPED, and the node runs"
-        if hook["remove_when_done"] and path in debugger.breakpoints:
-            debugger.clear_breakpoint(path)
+        if hook["remove_when_done"]:
+            debugger.clear_node(path)
         debugger.resume()
         return None
 
