@@ -63,7 +63,7 @@ class ViewServer:
         self._history_bytes = 0
         self._clients: set[_Page] = set()
         self._lock = threading.Lock()
-        self._hello = _event("hello", {"allow_hri": self.allow_hri, "allow_debug": debug is not None, "mode": mode})
+        self._hello = _event("hello", {"allow_hri": self.allow_hri, "mode": mode, **({"allow_debug": True} if debug else {})})
         try:
             self.httpd = _Server(("127.0.0.1", port), self._handler_class())
         except OSError as exc:
