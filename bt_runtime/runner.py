@@ -87,14 +87,18 @@ class Runner:
     def idle(self) -> None:
         """One period without a tick (a debugger holds the tree): the services' hooks run, the observers see
         the tree as it is, the clock waits (and a simulated run not held to wall time sleeps the period: a
-        person is waiting). Raises TickInterrupted when the run must end (a stop request, the time limit)."""
+        person is waiting). Raises TickInterrupted when a deadline passed (a Timeout's, the time limit) or
+        the run must stop, as the alarm interrupts a tick."""
         for hook in self._hooks:
             hook()
         now = self.clock.now()
         for obs in self.observers:
             obs.tick(self.tree, self.ticks, now)
-        if self._stop_requested.is_set() or (self.time_limit is not None and now >= self.time_limit):
+        if self._stop_requested.is_set():
             raise TickInterrupted(self)
+        earliest = self.context.deadlines.earliest()
+        if earliest is not None and now >= earliest[1]:
+            raise TickInterrupted(earliest[0])
         self.clock.wait(self.period)
         if isinstance(self.clock, SteppedClock):
             time.sleep(self.period)
