@@ -77,7 +77,8 @@ def _run(args: argparse.Namespace) -> int:
         state = send(bus, tree, args.debug_command, args.timeout, **fields)
         print(state.pop("note", ""))
         if args.debug_command == "step":
-            state = _wait(states, args.timeout, lambda s: s.get("paused") or not s.get("running")) or state
+            pauses = state["pauses"]  # the next pause, not the one stepped from
+            state = _wait(states, args.timeout, lambda s: s.get("pauses", 0) > pauses or not s.get("running")) or state
         if args.debug_command == "resume" and state["paused"]:
             state = _wait(states, args.timeout, lambda s: not s.get("paused")) or state
         if args.debug_command == "reload":

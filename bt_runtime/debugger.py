@@ -83,6 +83,7 @@ class Debugger:
         self._index: dict[int, int] = {}  # id() -> the node's id in the status snapshots (pre-order)
         self._stepping = False
         self._paused: py_trees.behaviour.Behaviour | None = None
+        self._pauses = 0  # how often the tree paused (tells a new pause from the last one)
         self._release = threading.Event()
         self._pending: dict[int, tuple[Any, Any, Any]] = {}  # id(old instance) -> (old, new, definition)
         self._built_from: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # swapped-in instance -> its def
@@ -148,6 +149,7 @@ class Debugger:
         with self._lock:
             self._release.clear()
             self._paused, self._stepping = node, False
+            self._pauses += 1
         log.info("paused before %s", self.path_of(node))
         self._publish()
         for fn in self._listeners:
@@ -357,13 +359,14 @@ class Debugger:
         self._armed = frozenset(i for i, path in self._paths.items() if any(matches(path, p) for p in patterns))
 
     def state(self) -> dict[str, Any]:
-        """What the view and the CLI show: the paused node, the breakpoints and the nodes they name (by
-        snapshot id), whether a step is pending, the last reload; `running` false once the run ended."""
+        """What the view and the CLI show: the paused node, how many pauses so far, the breakpoints and the
+        nodes they name (by snapshot id), whether a step is pending, the last reload; `running` false once
+        the run ended."""
         with self._lock:
             paused = self._paused
             return {"tree": self.tree.name, "running": self._runner is not None,
                     "paused": self.path_of(paused) if paused is not None else None,
-                    "paused_id": self._index.get(id(paused)) if paused is not None else None,
+                    "paused_id": self._index.get(id(paused)) if paused is not None else None, "pauses": self._pauses,
                     "breakpoints": list(self.breakpoints),
                     "armed": sorted(self._index[i] for i in self._armed if i in self._index),
                     "stepping": self._stepping, "reload": self.reload}
