@@ -18,7 +18,10 @@ from groot2_client import HEADER, Client, free_port_pair
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "bus"))
-from bus_fakes import free_port  # noqa: E402
+from bus_fakes import free_port, loopback  # noqa: E402
+
+from bt_runtime.bus import Bus  # noqa: E402
+from bt_runtime.debug_cli import send  # noqa: E402
 
 TREE = """version: 1
 name: waits
@@ -102,6 +105,64 @@ def test_groot2_sets_lists_reaches_and_unlocks_breakpoints(tmp_path):
     finally:
         sub.close(0)
         context.term()
+        client.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=30)
+
+
+MAIN = """version: 1
+name: swapped
+include: [parts.yaml]
+root:
+  Sequence:
+    name: job
+    children:
+      - Wait: {name: first, seconds: 0.1}
+      - SubTree: {ref: part, name: later}
+"""
+PARTS = """version: 1
+subtrees:
+  part:
+    root:
+      Wait: {name: old_wait, seconds: 0.1}
+"""
+
+
+@pytest.mark.slow
+def test_after_a_reload_groot2_gets_a_new_tree_id_and_the_new_nodes(tmp_path):
+    (tmp_path / "main.yaml").write_text(MAIN)
+    (tmp_path / "parts.yaml").write_text(PARTS)
+    port, bus_port = free_port_pair(), free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "run", "main.yaml", "--robot", "none", "--publish",
+                             "--debug", "--break", "first", "--groot2", str(port), "--no-multicast",
+                             "--listen", f"tcp/127.0.0.1:{bus_port}"],
+                            cwd=tmp_path, stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    client = connect(port)
+    try:
+        before = client.request(b"T")
+        assert b'name="old_wait"' in before[1]
+        (tmp_path / "parts.yaml").write_text(PARTS.replace("old_wait", "new_wait"))
+        with Bus(loopback(connect=[bus_port])) as bus:
+            send(bus, "swapped", "reload", timeout=10)
+            end = time.monotonic() + 10
+            while b'name="new_wait"' not in (after := client.request(b"T"))[1] and time.monotonic() < end:
+                time.sleep(0.05)
+            assert b'name="new_wait"' in after[1] and b'name="old_wait"' not in after[1]
+            assert after[0][6:] != before[0][6:]  # a new tree id: Groot2 asks for the tree again
+            uid = {e.get("name"): int(e.get("_uid")) for e in ET.fromstring(after[1]).iter() if e.get("_uid")}
+            assert len(client.request(b"I", hook(uid["new_wait"]))) == 1  # the new node takes a breakpoint
+            send(bus, "swapped", "resume", timeout=10)
+            end = time.monotonic() + 10
+            while send(bus, "swapped", "state", timeout=10)["paused"] != "job/later/new_wait":
+                assert time.monotonic() < end
+                time.sleep(0.05)
+            assert client.status()[uid["first"]] == 2
+            send(bus, "swapped", "clear", timeout=10)
+            send(bus, "swapped", "resume", timeout=10)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 0 and "swapped: SUCCESS (finished)" in err, err
+    finally:
         client.close()
         if proc.poll() is None:
             proc.kill()
