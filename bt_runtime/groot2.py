@@ -269,9 +269,11 @@ class Groot2Publisher:
         return None
 
     def _on_pause(self, node) -> None:
-        """BREAKPOINT_REACHED with the node's uid, when the tree pauses before it."""
+        """BREAKPOINT_REACHED with the node's uid, when the tree pauses before it (the statuses copied first:
+        a STATUS request it prompts sees the tree as it paused)."""
         if node is None:
             return
+        self.tick(None, 0, 0.0)
         uid = next((i + 1 for i, known in enumerate(self.nodes) if known is node), None)
         if uid is not None:
             self._server.publish([HEADER.pack(PROTOCOL, BREAKPOINT_REACHED[0], int.from_bytes(os.urandom(4), "little")),
