@@ -5,7 +5,8 @@ Commands are queries on `<prefix>/bt/<tree>/debug/command` whose payload is a `c
 also published on `<prefix>/bt/<tree>/debug/state` (and a query there answers it). The ops:
 
 - `break {node}`: pause before any node whose path (`job/approach/move`, as the view shows it) is NODE
-  or ends with `/NODE` starts; `clear {node}` (every breakpoint without one).
+  or ends with `/NODE` starts; `clear {node}`: that breakpoint, else every one that names the node at
+  path NODE (every breakpoint without a node).
 - `step`: go on until the next node starts, and pause before it (while not paused: pause at the next
   node that starts); `resume`: go on.
 - `reload`: read the tree's files again (its subtrees, in its includes); if they are valid, every
@@ -186,6 +187,8 @@ class Debugger:
                 raise ValueError("break: which node? (its path as the view shows it, or its name)")
             return self.add_breakpoint(node)
         if op == "clear":
+            if node is not None and node not in self.breakpoints and self.clear_node(node):
+                return f"cleared the breakpoints on {node}"
             return self.clear_breakpoint(node)
         if op == "step":
             with self._lock:

@@ -176,8 +176,7 @@ function buildBoxes(entry) {
       bp.onclick = (ev) => {
         ev.stopPropagation();
         const state = debuggers.get(drawn.tree);
-        const on = state && state.breakpoints.includes(node.path);
-        debug(on ? "clear" : "break", node.path);
+        debug(state && state.armed.includes(i) ? "clear" : "break", node.path);
       };
       box.append(bp);
     }

@@ -97,6 +97,9 @@ def test_a_breakpoint_set_on_the_page_holds_the_arm_before_a_move_then_step_relo
                 assert page.evaluate("document.getElementById('debug-state').textContent") == "paused before job/settle"
                 page.evaluate(f"{BOX.format('job/reach')}.querySelector('.bp').click()")  # the node's own button
                 page.wait_for(f"{BOX.format('job/reach')}.dataset.breakpoint === 'true'")
+                page.evaluate(f"{BOX.format('job/settle')}.querySelector('.bp').click()")  # clears 'settle'
+                page.wait_for(f"{BOX.format('job/settle')}.dataset.breakpoint === 'false'")
+                assert debugger.breakpoints == ["job/reach"]
                 page.evaluate("document.getElementById('debug-resume').click()")
                 page.wait_for(f"{BOX.format('job/reach')}.dataset.paused === 'true'")
 
