@@ -53,10 +53,12 @@ def blackboard_request(names: bytes) -> list[bytes]:
 
 
 def answered(port: int) -> bool:
-    """A fresh client gets the status."""
+    """A fresh client gets the status (False while nothing answers within 3 s: a server still starting)."""
     client = Client(port, timeout_ms=3000)
     try:
         return client.request(b"S")[0] != b"error"
+    except zmq.Again:
+        return False
     finally:
         client.close()
 
