@@ -36,6 +36,7 @@ from __future__ import annotations
 import copy
 import functools
 import queue
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,11 +91,10 @@ class CollisionChecker:
         self._mj, self.margin, self.table_margin, self._table = mujoco, margin, table_margin, table
         self._pool: queue.SimpleQueue = queue.SimpleQueue()
         m = self._compile(())
-        self._nq, self._arm = m.nq, [m.joint(f"joint{i}").qposadr[0] for i in range(1, 7)]
+        self._nq, self._joints = m.nq, [m.joint(f"joint{i}").qposadr[0] for i in range(1, 7)]
         self._fingers = [m.joint(name).qposadr[0] for name in ("left_finger", "right_finger")]
         self._body = [m.body(b).name for b in m.geom_bodyid]
-        self._parts = [name if name in (TABLE, body) else f"{body}/{name}"
-                       for name, body in ((m.geom(g).name, self._body[g]) for g in range(m.ngeom))]
+        self._parts = _parts(m)
         on_table = np.array([part == TABLE for part in self._parts])
         self._threshold = np.where(on_table[:, None] | on_table[None], table_margin, margin)   # (ngeom, ngeom)
         static = m.body_weldid[m.geom_bodyid] == 0
@@ -109,48 +109,91 @@ class CollisionChecker:
                                     if frozenset((self._body[g1], self._body[g2])) not in excluded])
         self.checked = tuple(dict.fromkeys((self._body[g1], self._body[g2])    # the body pairs checked
                                            for g1, g2 in zip(self.model.pair_geom1, self.model.pair_geom2, strict=True)))
-        self._rates = _pair_rates(self.model)
-        self._pair_threshold = self.model.pair_margin.copy()
+        names = [m.geom(g).name for g in range(m.ngeom)]
+        self._pairs = [(names[g1], names[g2], float(margin)) for g1, g2, margin in
+                       zip(self.model.pair_geom1, self.model.pair_geom2, self.model.pair_margin, strict=True)]
+        self._arm = _Geometry(self.model, self._parts, self._threshold)
+        self._rates = self._arm.rates
 
-    def first_contact(self, q, gripper=gripper_units.OPEN) -> Contact | None:
+    def first_contact(self, q, gripper=gripper_units.OPEN, geometry: _Geometry | None = None,
+                      allowed: np.ndarray | None = None, place: Callable | None = None) -> Contact | None:
         """The first sample of joint path `q` (M, 6) rad at which two parts are in contact or nearer than
         their margin, the nearest pair there (the one deepest within its margin); None if the path is clear.
         `gripper`: the opening in vendor units (0 closed .. 850 open), one value or one per sample; by default
-        open, the fingers spread widest."""
+        open, the fingers spread widest. `geometry`: a model `extended` from the arm's (default the arm's
+        own); `allowed` (M, its pairs) bool: the pairs that may touch at each sample (none by default);
+        `place(model)`: sets the poses of its geoms on this check's copy of the geometry's model."""
+        geometry = self._arm if geometry is None else geometry
         qpos = self._qpos(q, gripper)
+        if allowed is not None and allowed.shape != (len(qpos), len(geometry.pair_threshold)):
+            raise ValueError(f"allowed is (samples, pairs) = {(len(qpos), len(geometry.pair_threshold))}; "
+                             f"got {allowed.shape}")
         moved = np.zeros_like(qpos)   # how far each joint has moved, sample 0 to each
         np.cumsum(np.abs(np.diff(qpos, axis=0)), axis=0, out=moved[1:])
-        margins = [self._margins(moved, size) for size in WINDOWS[:-1]] + [self._pair_threshold[None]]
-        model, data = self._take()
+        margins = [geometry.margins(moved, size) for size in WINDOWS]
+        # per level, which pair may touch at every sample of each window (a contact of one is no contact)
+        allowed = None if allowed is None or not allowed.any() else \
+            [np.logical_and.reduceat(allowed, np.arange(0, len(qpos), size), axis=0) for size in WINDOWS]
+        model, data = geometry.take()
         try:
-            return self._search(model, data, qpos, margins, 0, range(len(margins[0])))
+            if place is not None:
+                place(model)
+            return self._search(geometry, model, data, qpos, margins, allowed, 0, range(len(margins[0])))
         finally:
-            self._pool.put((model, data))
+            geometry.pool.put((model, data))
+
+    def extended(self, add: Callable) -> _Geometry:
+        """The arm's model (its checked pairs, the table) with what `add(spec)` puts in it: `add` adds geoms
+        to the `mujoco.MjSpec` (to the world or to a body of the arm), each named, and returns the pairs to
+        check among them and the arm's geoms as (geom name, geom name, clearance m); a part's name in a
+        contact is its geom's name (its body's for the arm's unnamed geoms)."""
+        spec = self._spec()
+        pairs = self._pairs + list(add(spec))
+        for a, b, margin in pairs:
+            spec.add_pair(geomname1=a, geomname2=b, margin=margin)
+        model = spec.compile()
+        threshold = np.zeros((model.ngeom, model.ngeom))
+        for g1, g2, margin in zip(model.pair_geom1, model.pair_geom2, model.pair_margin, strict=True):
+            threshold[g1, g2] = threshold[g2, g1] = margin
+        return _Geometry(model, _parts(model), threshold)
+
+    def geom_names(self, body: str) -> list[str]:
+        """The names (as `extended` pairs them) of the geoms of the arm's body `body`."""
+        m = self.model
+        return [m.geom(g).name for g in range(m.ngeom) if self._body[g] == body]
 
     def check(self, q, gripper=gripper_units.OPEN, t=None) -> None:
         """Raise TrajectoryRefused naming the sample (and its time, given times `t` (M,) s), the two parts,
         the point and the distance of `first_contact(q, gripper)`; nothing if the path is clear."""
         contact = self.first_contact(q, gripper)
-        if contact is None:
-            return
+        if contact is not None:
+            raise self.refusal(contact, t)
+
+    def refusal(self, contact: Contact, t=None) -> TrajectoryRefused:
+        """The refusal of a self-collision or a table contact `contact` (see `check`)."""
         (a, b), table = contact.parts, TABLE in contact.parts
         when = "" if t is None else f" (t = {np.asarray(t)[contact.sample]:.3f} s)"
         how = (f"overlap by {-contact.distance * 1000:.1f} mm" if contact.distance < 0
                else f"are {contact.distance * 1000:.1f} mm apart")
-        raise TrajectoryRefused(
+        return TrajectoryRefused(
             f"sample {contact.sample}{when}: {'the arm reaches the table' if table else 'self-collision'}: "
             f"{a} and {b} {how} at {np.round(contact.point, 3).tolist()} m "
             f"(clearance {(self.table_margin if table else self.margin) * 1000:g} mm)")
 
     # -- internals ------------------------------------------------------------------------------------------
-    def _compile(self, pairs):
-        """The model from MJCF colliding exactly `pairs` (geom ids), with the table if asked for."""
+    def _spec(self):
+        """MJCF as an MjSpec in which nothing collides but explicit pairs, every geom named, with the table."""
         mj = self._mj
         spec = mj.MjSpec.from_file(str(MJCF))
         for geom in spec.geoms:
             geom.contype, geom.conaffinity, geom.name = 0, 0, geom.name or geom.parent.name
         if self._table:
             spec.worldbody.add_geom(name=TABLE, type=mj.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], contype=0, conaffinity=0)
+        return spec
+
+    def _compile(self, pairs):
+        """The model from MJCF colliding exactly `pairs` (geom ids), with the table if asked for."""
+        spec = self._spec()
         names = [geom.name for geom in spec.geoms]
         for g1, g2 in pairs:
             spec.add_pair(geomname1=names[g1], geomname2=names[g2], margin=self._threshold[g1, g2])
@@ -164,41 +207,32 @@ class CollisionChecker:
         if g.shape not in ((), (len(q),)) or not np.all((g >= gripper_units.CLOSED) & (g <= gripper_units.OPEN)):
             raise ValueError(f"gripper is one opening or one per sample in {gripper_units.RANGE}; got {g!r}")
         qpos = np.zeros((len(q), self._nq))
-        qpos[:, self._arm] = q
+        qpos[:, self._joints] = q
         qpos[:, self._fingers] = (gripper_units.to_metres(g) / 2 * np.ones(len(q)))[:, None]
         return qpos
 
-    def _take(self):
-        try:
-            return self._pool.get_nowait()
-        except queue.Empty:
-            return copy.copy(self.model), self._mj.MjData(self.model)
-
-    def _margins(self, moved: np.ndarray, size: int) -> np.ndarray:
-        """The pairs' margins (windows, pairs) for windows of `size` samples: each pair's clearance plus how far
-        its distance may change between the window's middle sample and any other of it."""
-        start = np.arange(0, len(moved), size)
-        end = np.minimum(start + size, len(moved)) - 1
-        mid = (start + end) // 2
-        return self._pair_threshold + np.maximum((moved[end] - moved[mid]) @ self._rates.T,
-                                                 (moved[mid] - moved[start]) @ self._rates.T)
-
-    def _search(self, model, data, qpos, margins, level: int, windows) -> Contact | None:
-        """The first contact in `windows` of WINDOWS[level] samples (see the module's docstring)."""
+    def _search(self, geometry, model, data, qpos, margins, allowed, level: int, windows) -> Contact | None:
+        """The first contact in `windows` of WINDOWS[level] samples (see the module's docstring), the contacts
+        of pairs `allowed` over a whole window left out."""
         size, m = WINDOWS[level], len(qpos)
         for w in windows:
-            model.pair_margin[:] = margins[level][w if size > 1 else 0]
+            model.pair_margin[:] = margins[level][w]
             mid = (w * size + min((w + 1) * size, m) - 1) // 2
             self._collide(model, data, qpos[mid])
             if not data.ncon:
                 continue
+            geom = data.contact.geom
+            counted = np.ones(len(geom), bool) if allowed is None else \
+                ~allowed[level][w, geometry.pair_index[geom[:, 0], geom[:, 1]]]
+            if not counted.any():
+                continue
             if size == 1:   # the margins are the clearances: each contact is one
-                geom = data.contact.geom
-                k = int(np.argmin(data.contact.dist - self._threshold[geom[:, 0], geom[:, 1]]))
-                return Contact(mid, (self._parts[geom[k, 0]], self._parts[geom[k, 1]]),
+                k = int(np.argmin(np.where(counted, data.contact.dist - geometry.threshold[geom[:, 0], geom[:, 1]],
+                                           np.inf)))
+                return Contact(mid, (geometry.parts[geom[k, 0]], geometry.parts[geom[k, 1]]),
                                data.contact.pos[k].copy(), float(data.contact.dist[k]))
             finer = WINDOWS[level + 1]   # the finer windows covering this one's samples, the last maybe short
-            found = self._search(model, data, qpos, margins, level + 1,
+            found = self._search(geometry, model, data, qpos, margins, allowed, level + 1,
                                  range(w * size // finer, -(-min((w + 1) * size, m) // finer)))
             if found is not None:
                 return found
@@ -220,6 +254,48 @@ class CollisionChecker:
             found = {frozenset((self._body[g1], self._body[g2])) for g1, g2 in data.contact.geom}
             pairs = found if pairs is None else pairs & found
         return pairs
+
+
+class _Geometry:
+    """A compiled collision model of `CollisionChecker`: each geom's part name, the pairs' clearances
+    (`threshold` (ngeom, ngeom), `pair_threshold` (pairs,)) and rate bounds, and a pool of (model copy, MjData)
+    so that threads never share one (see the module's docstring)."""
+
+    def __init__(self, model, parts: list[str], threshold: np.ndarray):
+        import mujoco
+
+        self.model, self.parts, self.threshold, self._mj = model, parts, threshold, mujoco
+        self.pair_threshold = model.pair_margin.copy()
+        self.pair_index = np.full((model.ngeom, model.ngeom), -1)   # geom ids -> their pair's index
+        self.pair_index[model.pair_geom1, model.pair_geom2] = self.pair_index[model.pair_geom2, model.pair_geom1] = \
+            np.arange(model.npair)
+        self.rates = _pair_rates(model)
+        self.pool: queue.SimpleQueue = queue.SimpleQueue()
+
+    def take(self):
+        try:
+            return self.pool.get_nowait()
+        except queue.Empty:
+            return copy.copy(self.model), self._mj.MjData(self.model)
+
+    def margins(self, moved: np.ndarray, size: int) -> np.ndarray:
+        """The pairs' margins (windows, pairs) for windows of `size` samples: each pair's clearance plus how far
+        its distance may change between the window's middle sample and any other of it."""
+        if size == 1:
+            return np.broadcast_to(self.pair_threshold, (len(moved), len(self.pair_threshold)))
+        start = np.arange(0, len(moved), size)
+        end = np.minimum(start + size, len(moved)) - 1
+        mid = (start + end) // 2
+        return self.pair_threshold + np.maximum((moved[end] - moved[mid]) @ self.rates.T,
+                                                (moved[mid] - moved[start]) @ self.rates.T)
+
+
+def _parts(model) -> list[str]:
+    """Each geom's part name: the geom's name where it differs from its body's (as "body/geom" on the arm),
+    else the body's; the table's and the world's other geoms by their own names."""
+    body = [model.body(b).name for b in model.geom_bodyid]
+    return [name if name in (TABLE, b) or b == "world" else f"{b}/{name}"
+            for name, b in ((model.geom(g).name, body[g]) for g in range(model.ngeom))]
 
 
 def _pair_rates(model) -> np.ndarray:

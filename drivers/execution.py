@@ -5,7 +5,8 @@ Trajectories are duck-typed (`drivers.robot.TrajectoryLike`): `.t (M,)`, `.posit
 
 - `check_trajectory` refuses (TrajectoryRefused, naming the sample and the limit) anything outside the
   workspace box, over the TCP speed/acceleration limits, outside the joint limits through IK, near a
-  singularity, or where the arm would touch itself or the table.
+  singularity, or where the arm would touch itself or the table, or, for a trajectory that carries the
+  cell as the robot knows it (`scene`), an object there (`drivers.scene_check`).
 - `plan_move` is a jerk-limited point-to-point motion from ruckig: one ruckig degree of freedom is the
   path parameter s in [0, 1] of a straight line in position and a constant-axis rotation (the rotation
   vector of R_start^-1 R_goal scaled by s). Its limits are the tightest of the linear and angular ones
@@ -23,7 +24,7 @@ from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchroniza
 from scipy.interpolate import CubicSpline
 from scipy.spatial.transform import Rotation, RotationSpline
 
-from . import collision, gripper, kinematics
+from . import collision, gripper, kinematics, scene_check
 from .robot import Limits, TrajectoryRefused
 
 # Finite differences of a sampled trajectory overshoot the true derivatives slightly.
@@ -39,12 +40,15 @@ ANGULAR_JERK_PER_ACC = 6.0  # s^-1: angular jerk limit = max_angular_acc * this 
 @dataclass
 class TcpTrajectory:
     """A time-parameterised TCP trajectory: the one type the drivers produce, check, stream and receive
-    over the bus (skills hand the drivers theirs as it)."""
+    over the bus (skills hand the drivers theirs as it). `scene`: the cell as the robot knew it when the
+    motion was handed over, checked with the joint path (None: the arm and the table only); `as_path` and
+    `retime` keep it (the bus does not carry it)."""
 
     t: np.ndarray
     position: np.ndarray
     orientation: np.ndarray
     gripper: np.ndarray | None = None
+    scene: scene_check.Scene | None = None
 
     @property
     def duration(self) -> float:
@@ -81,7 +85,7 @@ def as_path(traj) -> TcpTrajectory:
     norms = np.linalg.norm(o, axis=1)
     if np.any(norms < 1e-6):
         raise TrajectoryRefused(f"trajectory orientation at sample {int(np.argmin(norms))} is a zero quaternion")
-    return TcpTrajectory(t, p, o / norms[:, None], g)
+    return TcpTrajectory(t, p, o / norms[:, None], g, getattr(traj, "scene", None))
 
 
 def _check_duration(duration: float, what: str) -> None:
@@ -130,7 +134,8 @@ def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -
     Given the arm's joints `q_start`, every sample is solved by IK (`kinematics.ik_path`: each the
     solution nearest the one before, the first nearest `q_start`) and the joint path (M, 6) is returned
     after checking joint limits, joint speed, the singularity margin and self-collision and the table
-    (`drivers.collision`, with the trajectory's gripper column, open without one) on every sample;
+    (`drivers.collision`), and with the trajectory's `scene` the objects in it (`drivers.scene_check`),
+    with the trajectory's gripper column (without one the scene's opening, else open) on every sample;
     without it the joint checks are skipped and None is returned.
     """
     path = as_path(traj)
@@ -171,7 +176,13 @@ def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -
         i, j = over[0]
         raise TrajectoryRefused(f"joint{j + 1} speed {qd[i, j]:.2f} rad/s at sample {i + 1} "
                                 f"(t = {path.t[i + 1]:.3f} s) exceeds the limit {limits.max_joint_speed} rad/s")
-    collision.shared().check(q, gripper.OPEN if path.gripper is None else path.gripper, path.t)
+    scene = path.scene
+    opening = path.gripper if path.gripper is not None else \
+        gripper.OPEN if scene is None or scene.gripper is None else scene.gripper
+    if scene is None:
+        collision.shared().check(q, opening, path.t)
+    else:
+        scene_check.check(q, opening, path.t, path.position, scene)
     return q
 
 
@@ -279,12 +290,12 @@ def retime(traj, limits: Limits, dt: float = 0.01) -> TcpTrajectory:
     steps = np.diff(t)
     if factor < 1 + 1e-9 and not any(ramps) and np.all(np.abs(steps[:-1] - dt) < 1e-9) and \
             1e-9 < steps[-1] < dt + 1e-9:
-        return TcpTrajectory(path.t - path.t[0], path.position, path.orientation, path.gripper)  # the samples are it
+        return TcpTrajectory(path.t - path.t[0], path.position, path.orientation, path.gripper, path.scene)  # the samples are it
     tau = _time_law(t[-1], *ramps, dt)
     position = CubicSpline(t, path.position)(tau)
     orientation = RotationSpline(t, Rotation.from_quat(path.orientation))(tau).as_quat()
     gripper = None if path.gripper is None else np.interp(tau, t, path.gripper)
-    return TcpTrajectory(dt * np.arange(len(tau)), position, orientation, gripper)
+    return TcpTrajectory(dt * np.arange(len(tau)), position, orientation, gripper, path.scene)
 
 
 def _ramp_time(speed: float, spin: float, limits: Limits, dt: float) -> float:

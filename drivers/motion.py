@@ -28,9 +28,11 @@ from scipy.spatial.transform import Rotation
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param
 
-from . import gripper
+from . import gripper, known_scene
+from .detour import detours
 from .execution import TOLERANCE, TcpTrajectory, as_path, check_trajectory, plan_move, retime
 from .robot import EXECUTION_RANGES, Motion, RobotError, TrajectoryRefused
+from .scene_check import SceneCollision
 
 if TYPE_CHECKING:
     from .rearm import OperatorRequest
@@ -78,6 +80,7 @@ def command_gripper(robot, position: float) -> Motion:
     """`robot.gripper(position)`, remembering the command for IsHolding."""
     motion = robot.gripper(position)
     _GRIPPER_COMMANDS[robot] = float(position)
+    known_scene.gripper_commanded(robot, float(position))
     return motion
 
 
@@ -94,20 +97,32 @@ def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
     return state.position, state.orientation
 
 
-def move_slow_enough(robot, position, orientation, speed=None, acc=None) -> Callable[[], Motion]:
+def move_slow_enough(robot, position, orientation, speed=None, acc=None, scene=None) -> Callable[[], Motion]:
     """A straight jerk-limited move from the commanded pose, planned at the robot's limits and, while the
     driver refuses it (a big wrist turn can break the joint-speed limit at full Cartesian speed), at half
     and a quarter; returns the function that starts it. A driver that `prepares_ahead` is asked here;
-    another refuses only when a motion starts, so then the slower plans are tried when it is started."""
+    another refuses only when a motion starts, so then the slower plans are tried when it is started.
+    With `scene` (a KnownScene) each plan carries its snapshot, and a move that would touch a located object
+    (SceneCollision) is tried by the raised detours of `drivers.detour` instead; refused by all, the move
+    fails with the straight one's reason."""
     def first_accepted(attempt):
         refusal = None
+        snapshot = None if scene is None else scene.snapshot()
         for scale in SLOWER:
             limits = replace(robot.limits, max_tcp_speed=robot.limits.max_tcp_speed * scale,
                              max_angular_speed=robot.limits.max_angular_speed * scale,
                              max_tcp_acc=robot.limits.max_tcp_acc * scale,
                              max_angular_acc=robot.limits.max_angular_acc * scale)
+            start = commanded_pose(robot)
             try:
-                return attempt(plan_move(commanded_pose(robot), (position, orientation), limits, speed, acc))
+                return attempt(replace(plan_move(start, (position, orientation), limits, speed, acc), scene=snapshot))
+            except SceneCollision as exc:
+                for detour in detours(start, (position, orientation), limits, speed, acc, robot.limits):
+                    try:
+                        return attempt(replace(detour, scene=snapshot))
+                    except TrajectoryRefused:
+                        pass
+                raise exc from None   # higher or slower is no way round it
             except TrajectoryRefused as exc:
                 refusal = exc
         raise refusal
@@ -131,14 +146,19 @@ class Step:
 RESUME_WINDOW = 0.1  # a resumed trajectory goes on from the sample nearest the arm at least this much before `progress`
 
 
-def trajectory_step(label: str, robot, trajectory) -> Step:
-    """Execute `trajectory`, prepared (checked, solved) by the driver ahead of its start; resumed after an
-    interruption with the rest of it (`rest_of`) after a straight move back onto it."""
+def trajectory_step(label: str, robot, trajectory, scene=None) -> Step:
+    """Execute `trajectory`, prepared (checked, solved) by the driver ahead of its start, with `scene`'s
+    snapshot (a KnownScene: `drivers.scene_check`) taken then; resumed after an interruption with the rest
+    of it (`rest_of`) after a straight move back onto it."""
     def resume(progress: float) -> list[Step]:
         rest = rest_of(trajectory, commanded_pose(robot)[0], progress)
-        return [move_step(f"{label}: back onto its path", robot, rest.position[0], rest.orientation[0]),
-                trajectory_step(label, robot, rest)]
-    return Step(label, lambda: robot.prepare(trajectory).start, resume)
+        return [move_step(f"{label}: back onto its path", robot, rest.position[0], rest.orientation[0], scene=scene),
+                trajectory_step(label, robot, rest, scene)]
+
+    def prepare():
+        path = trajectory if scene is None else replace(as_path(trajectory), scene=scene.snapshot())
+        return robot.prepare(path).start
+    return Step(label, prepare, resume)
 
 
 def rest_of(trajectory, here, progress: float) -> TcpTrajectory:
@@ -155,9 +175,9 @@ def rest_of(trajectory, here, progress: float) -> TcpTrajectory:
                          None if path.gripper is None else path.gripper[k:])
 
 
-def move_step(label: str, robot, position, orientation, speed=None, acc=None) -> Step:
-    """A straight move to a pose (`move_slow_enough`)."""
-    return Step(label, lambda: move_slow_enough(robot, position, orientation, speed, acc))
+def move_step(label: str, robot, position, orientation, speed=None, acc=None, scene=None) -> Step:
+    """A straight move to a pose (`move_slow_enough`), checked against `scene` (a KnownScene) if given."""
+    return Step(label, lambda: move_slow_enough(robot, position, orientation, speed, acc, scene))
 
 
 def gripper_step(label: str, robot, position: Callable[[], float]) -> Step:
@@ -192,6 +212,7 @@ class MotionLeaf(Leaf):
         self._starting = False
         self._index = -1
         self._operator: OperatorRequest | None = None
+        self.scene = known_scene.of(self.context)   # what motions are checked against (None: no vision)
         self.progress = 0.0
         self.feedback_message = "planning"
         compute = self.plan()

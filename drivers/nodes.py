@@ -43,7 +43,7 @@ class MoveTo(MotionLeaf):
         robot = self.robot()
         position, orientation = pose_parts(robot, self.p("pose"), self.p("offset"), self.p("tool_offset"))
         speed, acc = self.p("speed"), self.p("acc")
-        return lambda: [move_step("move", robot, position, orientation, speed, acc)]
+        return lambda: [move_step("move", robot, position, orientation, speed, acc, self.scene)]
 
 
 @register_node("GripperOpen", kind="action", params=[

@@ -305,13 +305,13 @@ class Skill(MotionLeaf):
         # the motion's own first pose: `start` when given, the recorded one for a replay (which ignores it)
         first = (parts[0].position[0], parts[0].orientation[0])
         if not near(first, r.here):
-            yield move_step("to start", r.robot, *first)
-        yield trajectory_step(r.skill, r.robot, parts[0])
+            yield move_step("to start", r.robot, *first, scene=self.scene)
+        yield trajectory_step(r.skill, r.robot, parts[0], self.scene)
         if event is not None:
             def closing():   # the glossary's closing for `object` (else fully), or open
                 return (closing_for(self.context, r.object) if r.object else 0) if event else GRIPPER_OPEN
             yield gripper_step(f"{r.skill}: gripper {'close' if event else 'open'}", r.robot, closing)
-            yield trajectory_step(r.skill, r.robot, parts[1])
+            yield trajectory_step(r.skill, r.robot, parts[1], self.scene)
 
     def _duration(self, model) -> float:
         if self.has("cycles"):

@@ -1,0 +1,118 @@
+"""The cell as the robot knows it (`KnownScene`), the `Scene` each motion is checked against
+(`drivers.scene_check`): what the vision service located, with the glossary's sizes, and what the robot did
+to it since.
+
+- Each located object is an obstacle where vision last saw it: a cylinder for a round object (glossary
+  `yaw_symmetry` 360), else a box, `width` across and `height` tall, upright at its yaw; one whose tags show
+  it tilted over 45 degrees (lying) a box `height` square and `width` tall, whichever way it lies.
+- A gripper closing (`gripper_commanded`) with the commanded TCP inside an object's box (grown by
+  `GRASP_TOLERANCE`) takes it: from then on it is the held object, fixed where it was in the TCP frame, and
+  no obstacle; while the gripper reads closed on nothing (under `EMPTY_CLOSED`) nothing is held.
+- Opening the gripper lets it go: it stands where the gripper left it until vision sees it again.
+
+Vision is read through its public queries (`objects()`, `glossary`, `now()`); nothing here looks at a
+simulator's ground truth: in the simulation, too, the robot knows what its camera saw.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from . import gripper as gripper_units
+from .scene_check import Obstacle, Scene
+
+GRASP_TOLERANCE = 0.01   # m: the TCP this far outside an object's box still closes on it
+EMPTY_CLOSED = 30        # vendor units: a gripper closed on nothing reads below this (drivers.nodes' IsHolding)
+LYING = 45.0             # degrees of tilt beyond which an object lies
+
+_KNOWN: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # robot -> KnownScene
+_LOCK = threading.Lock()
+
+
+class KnownScene:
+    """What `robot` knows of the cell from `vision` (a vision service) and its own gripper commands."""
+
+    def __init__(self, robot, vision):
+        self.robot, self.vision = robot, vision
+        self._held: Obstacle | None = None            # pose in the TCP frame
+        self._released: dict[str, tuple[Obstacle, float]] = {}   # name -> (where it was let go, when)
+
+    def obstacles(self) -> list[Obstacle]:
+        """The located objects, each where it was last seen or let go, the held one left out."""
+        held = self.held()
+        out = []
+        for obj in self.vision.objects():
+            if held is not None and obj.name == held.name:
+                continue
+            released = self._released.get(obj.name)
+            out.append(released[0] if released is not None and obj.timestamp <= released[1] else self._obstacle(obj))
+        return out
+
+    def held(self) -> Obstacle | None:
+        """The object in the gripper (its pose in the TCP frame), or None."""
+        if self._held is not None and float(self.robot.state().gripper) < EMPTY_CLOSED:
+            return None
+        return self._held
+
+    def snapshot(self) -> Scene:
+        """The scene to check a motion handed over now against."""
+        opening = float(np.clip(self.robot.state().gripper, gripper_units.CLOSED, gripper_units.OPEN))  # reads 850.000002
+        return Scene(tuple(self.obstacles()), self.held(), opening)
+
+    def gripper_commanded(self, position: float) -> None:
+        """A gripper command was sent: closing with the TCP in an object takes it, opening lets go."""
+        p, R = self._tcp()
+        if position >= float(self.robot.state().gripper):   # opening
+            if self._held is not None:
+                held, self._held = self._held, None
+                self._released[held.name] = (Obstacle(held.name, held.shape, held.width, held.height,
+                                                      p + R.apply(held.position),
+                                                      (R * Rotation.from_quat(held.orientation)).as_quat()),
+                                             float(self.vision.now()))
+            return
+        inside = [o for o in self.obstacles() if o.inside(p[None], GRASP_TOLERANCE)[0]]
+        if not inside:
+            return
+        o = min(inside, key=lambda o: float(np.linalg.norm(o.position - p)))
+        self._released.pop(o.name, None)
+        self._held = Obstacle(o.name, o.shape, o.width, o.height, R.inv().apply(o.position - p),
+                              (R.inv() * Rotation.from_quat(o.orientation)).as_quat())
+
+    def _tcp(self) -> tuple[np.ndarray, Rotation]:
+        robot = self.robot
+        p, q = robot.commanded_pose() if hasattr(robot, "commanded_pose") else \
+            (robot.state().position, robot.state().orientation)
+        return np.asarray(p, float), Rotation.from_quat(q)
+
+    def _obstacle(self, obj) -> Obstacle:
+        spec = self.vision.glossary.get(obj.name)
+        yaw = Rotation.from_euler("z", obj.yaw).as_quat()
+        if getattr(obj, "tilt", 0.0) > LYING:
+            side = max(spec.height, spec.width)
+            return Obstacle(obj.name, "box", side, spec.width, np.asarray(obj.position, float), yaw)
+        shape = "cylinder" if spec.yaw_symmetry >= 360 else "box"
+        return Obstacle(obj.name, shape, spec.width, spec.height, np.asarray(obj.position, float), yaw)
+
+
+def of(context) -> KnownScene | None:
+    """The KnownScene of the context's robot from its vision service (made on first use; None without
+    either)."""
+    robot, vision = context.services.get("robot"), context.services.get("vision")
+    if robot is None or vision is None:
+        return None
+    with _LOCK:
+        known = _KNOWN.get(robot)
+        if known is None or known.vision is not vision:
+            known = _KNOWN[robot] = KnownScene(robot, vision)
+        return known
+
+
+def gripper_commanded(robot, position: float) -> None:
+    """Tell `robot`'s KnownScene, if it has one, of a gripper command (`KnownScene.gripper_commanded`)."""
+    known = _KNOWN.get(robot)
+    if known is not None and gripper_units.in_range(position):
+        known.gripper_commanded(float(position))

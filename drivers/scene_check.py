@@ -1,0 +1,223 @@
+"""The check of a joint path against the cell as the robot knows it: the table, the objects vision located
+(boxes and cylinders of their glossary sizes), the object in the gripper and the arm itself.
+
+One MuJoCo model holds it all: the arm's collision geometry and the table (`drivers.collision`, whose
+self-collision pairs and windowed search it reuses), a world geom per located object and, for an object in
+the gripper, a geom on a body fixed to link6 where the object sat relative to the TCP when the gripper
+closed on it. Its pairs are the arm's own, every part of the arm (link1 to the fingers) with every
+obstacle (`MARGIN` apart), and the held object with the obstacles, the table (`TABLE_MARGIN`) and the arm's
+links other than the gripper that holds it. Models are built once per set of shapes (and held pose);
+the obstacles' poses are set on each check's copy.
+
+Intended contacts, the rules (`allowed`), each for the samples where it holds; every other contact is a
+collision:
+
+- grasp and release (PICK, PLACE, a MoveTo into a grasp or out of one): an obstacle whose box, grown by
+  `REACH` on every side, holds the TCP at the motion's first or last sample is that end's target; the
+  gripper (link6 and the fingers) and the held object may touch it at the samples where the TCP is inside
+  that grown box: the fingers close on the object being picked, the held object comes down on the place
+  target's surface (or into the basket), the fingers leave what they let go;
+- pouring: holding an object, the held object may touch an obstacle the motion ends over (the TCP's last
+  position within its footprint grown by `REACH`, above it) at the samples where the TCP is over that
+  footprint: the bottle tipped over the glass under the pour;
+- lifting off and setting down: the held object may touch the table at the samples where the TCP is within
+  `SETTLE` of where the motion starts or ends;
+- the held object never collides with the gripper holding it.
+
+A refusal (`SceneCollision`, a TrajectoryRefused) names the sample and its time, the part of the arm (or
+the held object), the obstacle by its glossary name, the point of contact in the base frame in mm and the
+distance; a self-collision or a table contact is refused as `drivers.collision` words it.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from . import collision
+from .collision import GRIPPER, MARGIN, TABLE, TABLE_MARGIN
+from .kinematics import TCP_OFFSET
+from .robot import TrajectoryRefused
+
+REACH = 0.03    # m: an end's target is an obstacle whose box grown by this holds the TCP there
+SETTLE = 0.03   # m: how far from its ends the held object may touch the table
+ARM = ("link1", "link2", "link3", "link4", "link5", *GRIPPER)   # the bodies that move
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """An object as the check models it: a `shape` ("box": `width` x `width` x `height`, or "cylinder":
+    `width` across, `height` tall) centred at `position` (3,) m with `orientation` (4,) xyzw, both in the base
+    frame, or for the held object in the TCP frame."""
+
+    name: str
+    shape: str
+    width: float
+    height: float
+    position: np.ndarray
+    orientation: np.ndarray
+
+    def __post_init__(self):
+        if self.shape not in ("box", "cylinder") or not (self.width > 0 and self.height > 0):
+            raise ValueError(f"obstacle {self.name}: a box or a cylinder of positive size, got {self.shape} "
+                             f"{self.width} x {self.height} m")
+
+    def inside(self, points: np.ndarray, grow: float, footprint: bool = False) -> np.ndarray:
+        """Which `points` (M, 3) base frame lie in the shape grown by `grow` m on every side (with `footprint`:
+        over or under it, whatever their height)."""
+        local = Rotation.from_quat(self.orientation).inv().apply(np.asarray(points, float) - self.position)
+        half = self.width / 2 + grow
+        across = (np.hypot(local[:, 0], local[:, 1]) <= half if self.shape == "cylinder"
+                  else np.all(np.abs(local[:, :2]) <= half, axis=1))
+        return across if footprint else across & (np.abs(local[:, 2]) <= self.height / 2 + grow)
+
+    def key(self) -> tuple:
+        """What its model geom depends on (not its pose, set on each check)."""
+        return self.name, self.shape, round(self.width, 4), round(self.height, 4)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """The cell as the robot knows it: the located `obstacles`, the `held` object (pose in the TCP frame) and
+    the gripper's opening (vendor units) to check a trajectory without a gripper column with (None: open)."""
+
+    obstacles: tuple[Obstacle, ...] = ()
+    held: Obstacle | None = None
+    gripper: float | None = None
+
+    def names(self) -> list[str]:
+        return [o.name for o in self.obstacles]
+
+
+class SceneCollision(TrajectoryRefused):
+    """A motion that would touch an obstacle: `obstacle` (its glossary name), `part` (of the arm, or the held
+    object), `point` (3,) m base frame, `time` s of the sample."""
+
+    def __init__(self, message: str, obstacle: str, part: str, point: np.ndarray, time: float):
+        super().__init__(message)
+        self.obstacle, self.part, self.point, self.time = obstacle, part, point, time
+
+
+@dataclass(frozen=True)
+class _Model:
+    """A compiled scene geometry and what each of its pairs is: (arm body or "held", obstacle name or
+    "table") for the scene's pairs, None for the arm's own."""
+
+    geometry: object
+    roles: list
+    obstacle_geoms: dict   # obstacle name -> geom id
+
+
+def check(q: np.ndarray, opening, t: np.ndarray, position: np.ndarray, scene: Scene) -> None:
+    """Refuse joint path `q` (M, 6) (TCP positions `position` (M, 3), times `t` (M,), gripper `opening` one
+    value or (M,)) if it touches `scene` other than by the rules (SceneCollision), or itself or the table
+    (TrajectoryRefused as `drivers.collision` words it)."""
+    checker = collision.shared()
+    model = _model(tuple(o.key() for o in scene.obstacles), _held_key(scene.held))
+    allowed = allowed_contacts(model.roles, np.asarray(position, float), scene)
+    contact = checker.first_contact(q, opening, model.geometry, allowed, functools.partial(_place, model, scene))
+    if contact is None:
+        return
+    held = None if scene.held is None else _held_name(scene.held)
+    if not set(contact.parts) & {*scene.names(), held}:
+        raise checker.refusal(contact, t)
+    a, b = contact.parts   # made b the obstacle: a located object, the table, or the arm the held object meets
+    if a in (*scene.names(), TABLE) or b == held:
+        a, b = b, a
+    clearance = TABLE_MARGIN if b == TABLE else MARGIN
+    how = (f"overlap by {-contact.distance * 1000:.1f} mm" if contact.distance < 0
+           else f"{contact.distance * 1000:.1f} mm apart")
+    time = float(np.asarray(t)[contact.sample])
+    point = np.round(contact.point * 1000).astype(int).tolist()
+    raise SceneCollision(
+        f"sample {contact.sample} (t = {time:.3f} s): {'' if a == held else 'the arm: '}{a} would touch {b} at "
+        f"{point} mm in the base frame ({how}, clearance {clearance * 1000:g} mm)", b, a, contact.point, time)
+
+
+def allowed_contacts(roles: list, position: np.ndarray, scene: Scene) -> np.ndarray:
+    """(M, pairs) bool: which pair may touch at which sample, by the rules of the module's docstring."""
+    allowed = np.zeros((len(position), len(roles)), bool)
+    by_obstacle = {o.name: o for o in scene.obstacles}
+    ends = position[[0, -1]]
+    near_end = np.minimum(np.linalg.norm(position - ends[0], axis=1),
+                          np.linalg.norm(position - ends[1], axis=1)) <= SETTLE
+    for i, role in enumerate(roles):
+        if role is None:
+            continue
+        part, other = role
+        if other == TABLE:
+            allowed[:, i] = near_end       # only the held object is paired with the table here
+            continue
+        o = by_obstacle[other]
+        if (part in GRIPPER or part == "held") and o.inside(ends, REACH).any():
+            allowed[:, i] |= o.inside(position, REACH)
+        if part == "held" and o.inside(ends[1:], REACH, footprint=True)[0] and \
+                ends[1, 2] > o.position[2] + o.height / 2:
+            allowed[:, i] |= o.inside(position, REACH, footprint=True)
+    return allowed
+
+
+def _held_name(held: Obstacle) -> str:
+    return f"{held.name} (held)"
+
+
+def _held_key(held: Obstacle | None):
+    if held is None:
+        return None
+    return (*held.key(), *np.round(held.position, 3), *np.round(held.orientation, 2))
+
+
+@functools.lru_cache(maxsize=16)
+def _model(obstacles: tuple, held: tuple | None) -> _Model:
+    """The scene model for obstacle keys `obstacles` and a held key (see the module's docstring)."""
+    import mujoco
+
+    checker = collision.shared()
+    arm = {body: checker.geom_names(body) for body in ARM}
+    roles: dict = {}   # frozenset of two geom names -> role (MuJoCo orders the pairs its own way)
+    geoms: list[str] = []
+
+    def add_geom(parent, name, shape, width, height, pos=(0, 0, 0), quat=(1, 0, 0, 0)):
+        kind, size = ((mujoco.mjtGeom.mjGEOM_CYLINDER, [width / 2, height / 2, 0]) if shape == "cylinder" else
+                      (mujoco.mjtGeom.mjGEOM_BOX, [width / 2, width / 2, height / 2]))
+        parent.add_geom(name=name, type=kind, size=size, pos=list(pos), quat=list(quat), contype=0, conaffinity=0)
+
+    def add(spec):
+        pairs = []
+        for name, shape, width, height in obstacles:
+            add_geom(spec.worldbody, name, shape, width, height)
+            geoms.append(name)
+            for body, names in arm.items():
+                pairs += [(g, name, MARGIN) for g in names]
+                roles.update({frozenset((g, name)): (body, name) for g in names})
+        if held is not None:
+            name, shape, width, height, *pose = held
+            held_name = f"{name} (held)"
+            # the held body's frame is the TCP's: the tcp site's pose in link6
+            body = spec.body("link6").add_body(name=held_name, pos=[0, 0, TCP_OFFSET])
+            xyzw = np.asarray(pose[3:])
+            add_geom(body, held_name, shape, width, height, pose[:3], [xyzw[3], *xyzw[:3]])
+            for other in [o[0] for o in obstacles] + [TABLE]:
+                pairs.append((held_name, other, TABLE_MARGIN if other == TABLE else MARGIN))
+                roles[frozenset((held_name, other))] = ("held", other)
+            for link in (b for b in ARM if b not in GRIPPER):
+                pairs += [(g, held_name, MARGIN) for g in arm[link]]
+        return pairs
+
+    geometry = checker.extended(add)
+    m = geometry.model
+    ordered = [roles.get(frozenset((m.geom(g1).name, m.geom(g2).name)))
+               for g1, g2 in zip(m.pair_geom1, m.pair_geom2, strict=True)]
+    return _Model(geometry, ordered, {name: m.geom(name).id for name in geoms})
+
+
+def _place(model: _Model, scene: Scene, mj_model) -> None:
+    """Put each obstacle's geom at its pose on this check's copy of the model."""
+    for o in scene.obstacles:
+        g = model.obstacle_geoms[o.name]
+        mj_model.geom_pos[g] = o.position
+        mj_model.geom_quat[g] = np.roll(o.orientation, 1)   # MuJoCo's quaternions are wxyz
+        mj_model.geom_sameframe[g] = 0   # compiled at the world's origin, it was taken to be the world's frame
