@@ -14,8 +14,8 @@ collision:
 
 - grasp and release (PICK, PLACE, a MoveTo into a grasp or out of one): an obstacle whose box, grown by
   `REACH` on every side, holds the TCP at the motion's first or last sample is that end's target; the
-  gripper (link6 and the fingers) and the held object may touch it at the samples where the TCP is inside
-  that grown box: the fingers close on the object being picked, the held object comes down on the place
+  fingers (not the gripper's housing) and the held object may touch it at the samples where the TCP is
+  inside that grown box: the fingers close on the object being picked, the held object comes down on the place
   target's surface (or into the basket), the fingers leave what they let go;
 - pouring: holding an object, the held object may touch an obstacle the motion ends over (the TCP's last
   position within its footprint grown by `REACH`, above it) at the samples where the TCP is over that
@@ -45,6 +45,7 @@ from .robot import TrajectoryRefused
 REACH = 0.03    # m: an end's target is an obstacle whose box grown by this holds the TCP there
 SETTLE = 0.03   # m: how far from its ends the held object may touch the table
 ARM = ("link1", "link2", "link3", "link4", "link5", *GRIPPER)   # the bodies that move
+FINGERS = ("left_finger", "right_finger")
 
 
 @dataclass(frozen=True)
@@ -152,7 +153,7 @@ def allowed_contacts(roles: list, position: np.ndarray, scene: Scene) -> np.ndar
             allowed[:, i] = near_end       # only the held object is paired with the table here
             continue
         o = by_obstacle[other]
-        if (part in GRIPPER or part == "held") and o.inside(ends, REACH).any():
+        if (part in FINGERS or part == "held") and o.inside(ends, REACH).any():
             allowed[:, i] |= o.inside(position, REACH)
         if part == "held" and o.inside(ends[1:], REACH, footprint=True)[0] and \
                 ends[1, 2] > o.position[2] + o.height / 2:
