@@ -3,8 +3,11 @@
 to it since.
 
 - Each located object is an obstacle where vision last saw it: a cylinder for a round object (glossary
-  `yaw_symmetry` 360), else a box, `width` across and `height` tall, upright at its yaw; one whose tags show
-  it tilted over 45 degrees (lying) a box `height` square and `width` tall, whichever way it lies.
+  `yaw_symmetry` 360), else a box, `width` across and `height` tall, upright at its yaw; a place target (a
+  glossary `place_area`: the tray, the basket) a box over its place area mirrored about its centre and
+  `WALL` wider on every side (the basket's 200 x 150 mm exactly; its `width` is its longer side only); one
+  whose tags show it tilted over 45 degrees (lying) a box `height` square and `width` tall, whichever way
+  it lies.
 - A gripper closing (`gripper_commanded`) with the commanded TCP inside an object's box (grown by
   `GRASP_TOLERANCE`) takes it: from then on it is the held object, fixed where it was in the TCP frame, and
   no obstacle; while the gripper reads closed on nothing (under `EMPTY_CLOSED`) nothing is held.
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import threading
 import weakref
+from dataclasses import replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -28,6 +32,7 @@ from .scene_check import Obstacle, Scene
 GRASP_TOLERANCE = 0.01   # m: the TCP this far outside an object's box still closes on it
 EMPTY_CLOSED = 30        # vendor units: a gripper closed on nothing reads below this (drivers.nodes' IsHolding)
 LYING = 45.0             # degrees of tilt beyond which an object lies
+WALL = 0.005             # m: a place target's walls (or rim) beyond its place area
 
 _KNOWN: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # robot -> KnownScene
 _LOCK = threading.Lock()
@@ -69,9 +74,8 @@ class KnownScene:
         if position >= float(self.robot.state().gripper):   # opening
             if self._held is not None:
                 held, self._held = self._held, None
-                self._released[held.name] = (Obstacle(held.name, held.shape, held.width, held.height,
-                                                      p + R.apply(held.position),
-                                                      (R * Rotation.from_quat(held.orientation)).as_quat()),
+                self._released[held.name] = (replace(held, position=p + R.apply(held.position),
+                                                     orientation=(R * Rotation.from_quat(held.orientation)).as_quat()),
                                              float(self.vision.now()))
             return
         inside = [o for o in self.obstacles() if o.inside(p[None], GRASP_TOLERANCE)[0]]
@@ -79,8 +83,8 @@ class KnownScene:
             return
         o = min(inside, key=lambda o: float(np.linalg.norm(o.position - p)))
         self._released.pop(o.name, None)
-        self._held = Obstacle(o.name, o.shape, o.width, o.height, R.inv().apply(o.position - p),
-                              (R.inv() * Rotation.from_quat(o.orientation)).as_quat())
+        self._held = replace(o, position=R.inv().apply(o.position - p),
+                             orientation=(R.inv() * Rotation.from_quat(o.orientation)).as_quat())
 
     def _tcp(self) -> tuple[np.ndarray, Rotation]:
         robot = self.robot
@@ -94,6 +98,10 @@ class KnownScene:
         if getattr(obj, "tilt", 0.0) > LYING:
             side = max(spec.height, spec.width)
             return Obstacle(obj.name, "box", side, spec.width, np.asarray(obj.position, float), yaw)
+        if spec.place_area is not None:
+            x0, x1, y0, y1 = spec.place_area
+            return Obstacle(obj.name, "box", 2 * (max(-x0, x1) + WALL), spec.height, np.asarray(obj.position, float),
+                            yaw, 2 * (max(-y0, y1) + WALL))
         shape = "cylinder" if spec.yaw_symmetry >= 360 else "box"
         return Obstacle(obj.name, shape, spec.width, spec.height, np.asarray(obj.position, float), yaw)
 

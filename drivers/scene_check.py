@@ -6,7 +6,9 @@ self-collision pairs and windowed search it reuses), a world geom per located ob
 the gripper, a geom on a body fixed to link6 where the object sat relative to the TCP when the gripper
 closed on it. Its pairs are the arm's own, every part of the arm (link1 to the fingers) with every
 obstacle (`MARGIN` apart), and the held object with the obstacles, the table (`TABLE_MARGIN`) and the arm's
-links other than the gripper that holds it. Models are built once per set of shapes (and held pose);
+links other than the gripper that holds it. An obstacle no taller than `FLAT` (the tray) is kept as far
+from as the table, `TABLE_MARGIN`: it is a raised part of the table top, which the fingertips are meant to
+come near (a cube picked beside the tray), and its glossary box (`width` square) is larger than the tray. Models are built once per set of shapes (and held pose);
 the obstacles' poses are set on each check's copy.
 
 Intended contacts, the rules (`allowed`), each for the samples where it holds; every other contact is a
@@ -46,13 +48,14 @@ REACH = 0.03    # m: an end's target is an obstacle whose box grown by this hold
 SETTLE = 0.03   # m: how far from its ends the held object may touch the table
 ARM = ("link1", "link2", "link3", "link4", "link5", *GRIPPER)   # the bodies that move
 FINGERS = ("left_finger", "right_finger")
+FLAT = 0.02     # m: an obstacle no taller than this is kept TABLE_MARGIN away, as the table is
 
 
 @dataclass(frozen=True)
 class Obstacle:
-    """An object as the check models it: a `shape` ("box": `width` x `width` x `height`, or "cylinder":
-    `width` across, `height` tall) centred at `position` (3,) m with `orientation` (4,) xyzw, both in the base
-    frame, or for the held object in the TCP frame."""
+    """An object as the check models it: a `shape` ("box": `width` along its x, `depth` (default `width`)
+    along its y, `height` tall, or "cylinder": `width` across, `height` tall) centred at `position` (3,) m with
+    `orientation` (4,) xyzw, both in the base frame, or for the held object in the TCP frame."""
 
     name: str
     shape: str
@@ -60,6 +63,12 @@ class Obstacle:
     height: float
     position: np.ndarray
     orientation: np.ndarray
+    depth: float | None = None
+
+    @property
+    def size(self) -> tuple[float, float, float]:
+        """The box's sides (m), or the cylinder's diameter twice and height."""
+        return self.width, self.width if self.depth is None or self.shape == "cylinder" else self.depth, self.height
 
     def __post_init__(self):
         if self.shape not in ("box", "cylinder") or not (self.width > 0 and self.height > 0):
@@ -70,14 +79,14 @@ class Obstacle:
         """Which `points` (M, 3) base frame lie in the shape grown by `grow` m on every side (with `footprint`:
         over or under it, whatever their height)."""
         local = Rotation.from_quat(self.orientation).inv().apply(np.asarray(points, float) - self.position)
-        half = self.width / 2 + grow
-        across = (np.hypot(local[:, 0], local[:, 1]) <= half if self.shape == "cylinder"
+        half = np.array(self.size[:2]) / 2 + grow
+        across = (np.hypot(local[:, 0], local[:, 1]) <= half[0] if self.shape == "cylinder"
                   else np.all(np.abs(local[:, :2]) <= half, axis=1))
         return across if footprint else across & (np.abs(local[:, 2]) <= self.height / 2 + grow)
 
     def key(self) -> tuple:
         """What its model geom depends on (not its pose, set on each check)."""
-        return self.name, self.shape, round(self.width, 4), round(self.height, 4)
+        return (self.name, self.shape, *(round(x, 4) for x in self.size))
 
 
 @dataclass(frozen=True)
@@ -128,7 +137,8 @@ def check(q: np.ndarray, opening, t: np.ndarray, position: np.ndarray, scene: Sc
     a, b = contact.parts   # made b the obstacle: a located object, the table, or the arm the held object meets
     if a in (*scene.names(), TABLE) or b == held:
         a, b = b, a
-    clearance = TABLE_MARGIN if b == TABLE else MARGIN
+    flat = b == TABLE or any(o.name == b and o.height <= FLAT for o in scene.obstacles)
+    clearance = TABLE_MARGIN if flat else MARGIN
     how = (f"overlap by {-contact.distance * 1000:.1f} mm" if contact.distance < 0
            else f"{contact.distance * 1000:.1f} mm apart")
     time = float(np.asarray(t)[contact.sample])
@@ -181,28 +191,30 @@ def _model(obstacles: tuple, held: tuple | None) -> _Model:
     roles: dict = {}   # frozenset of two geom names -> role (MuJoCo orders the pairs its own way)
     geoms: list[str] = []
 
-    def add_geom(parent, name, shape, width, height, pos=(0, 0, 0), quat=(1, 0, 0, 0)):
+    def add_geom(parent, name, shape, width, depth, height, pos=(0, 0, 0), quat=(1, 0, 0, 0)):
         kind, size = ((mujoco.mjtGeom.mjGEOM_CYLINDER, [width / 2, height / 2, 0]) if shape == "cylinder" else
-                      (mujoco.mjtGeom.mjGEOM_BOX, [width / 2, width / 2, height / 2]))
+                      (mujoco.mjtGeom.mjGEOM_BOX, [width / 2, depth / 2, height / 2]))
         parent.add_geom(name=name, type=kind, size=size, pos=list(pos), quat=list(quat), contype=0, conaffinity=0)
 
     def add(spec):
         pairs = []
-        for name, shape, width, height in obstacles:
-            add_geom(spec.worldbody, name, shape, width, height)
+        clearance = {TABLE: TABLE_MARGIN}
+        for name, shape, width, depth, height in obstacles:
+            add_geom(spec.worldbody, name, shape, width, depth, height)
             geoms.append(name)
+            clearance[name] = TABLE_MARGIN if height <= FLAT else MARGIN
             for body, names in arm.items():
-                pairs += [(g, name, MARGIN) for g in names]
+                pairs += [(g, name, clearance[name]) for g in names]
                 roles.update({frozenset((g, name)): (body, name) for g in names})
         if held is not None:
-            name, shape, width, height, *pose = held
+            name, shape, width, depth, height, *pose = held
             held_name = f"{name} (held)"
             # the held body's frame is the TCP's: the tcp site's pose in link6
             body = spec.body("link6").add_body(name=held_name, pos=[0, 0, TCP_OFFSET])
             xyzw = np.asarray(pose[3:])
-            add_geom(body, held_name, shape, width, height, pose[:3], [xyzw[3], *xyzw[:3]])
+            add_geom(body, held_name, shape, width, depth, height, pose[:3], [xyzw[3], *xyzw[:3]])
             for other in [o[0] for o in obstacles] + [TABLE]:
-                pairs.append((held_name, other, TABLE_MARGIN if other == TABLE else MARGIN))
+                pairs.append((held_name, other, clearance[other]))
                 roles[frozenset((held_name, other))] = ("held", other)
             for link in (b for b in ARM if b not in GRIPPER):
                 pairs += [(g, held_name, MARGIN) for g in arm[link]]
