@@ -10,8 +10,12 @@ to it since.
   it lies.
 - A gripper closing (`gripper_commanded`) with the commanded TCP inside an object's box (grown by
   `GRASP_TOLERANCE`) takes it: from then on it is the held object, fixed where it was in the TCP frame, and
-  no obstacle; while the gripper reads closed on nothing (under `EMPTY_CLOSED`) nothing is held.
-- Opening the gripper lets it go: it stands where the gripper left it until vision sees it again.
+  no obstacle, while the fingers stay held up short of the closing (by more than `BLOCKED`, as
+  `IsHolding` judges): once they close on nothing (a miss, the person took it) nothing is held, and
+  where the object is, is not known (the camera saw it in the gripper) until vision sees it again.
+- Opening the gripper on it lets it go: it stands where the gripper left it until vision sees it again,
+  if something is there to stand on (its lowest point within `SUPPORT` of the table or of the top of an
+  object under it); let go in the air (to the person's hand) where it is is not known.
 
 Vision is read through its public queries (`objects()`, `glossary`, `now()`); nothing here looks at a
 simulator's ground truth: in the simulation, too, the robot knows what its camera saw.
@@ -30,9 +34,10 @@ from . import gripper as gripper_units
 from .scene_check import Obstacle, Scene
 
 GRASP_TOLERANCE = 0.01   # m: the TCP this far outside an object's box still closes on it
-EMPTY_CLOSED = 30        # vendor units: a gripper closed on nothing reads below this (drivers.nodes' IsHolding)
+BLOCKED = 30             # vendor units: fingers this far short of the closing are held up by something (IsHolding)
 LYING = 45.0             # degrees of tilt beyond which an object lies
 WALL = 0.005             # m: a place target's walls (or rim) beyond its place area
+SUPPORT = 0.03           # m: an object let go this near what is under it stands on it
 
 _KNOWN: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # robot -> KnownScene
 _LOCK = threading.Lock()
@@ -44,7 +49,9 @@ class KnownScene:
     def __init__(self, robot, vision):
         self.robot, self.vision = robot, vision
         self._held: Obstacle | None = None            # pose in the TCP frame
-        self._released: dict[str, tuple[Obstacle, float]] = {}   # name -> (where it was let go, when)
+        self._closing = 0.0                           # the closing command it was taken with
+        # name -> (where it was let go, None where not known, and when): vision's sightings until then are older
+        self._released: dict[str, tuple[Obstacle | None, float]] = {}
 
     def obstacles(self) -> list[Obstacle]:
         """The located objects, each where it was last seen or let go, the held one left out."""
@@ -54,13 +61,17 @@ class KnownScene:
             if held is not None and obj.name == held.name:
                 continue
             released = self._released.get(obj.name)
-            out.append(released[0] if released is not None and obj.timestamp <= released[1] else self._obstacle(obj))
+            if released is None or obj.timestamp > released[1]:
+                out.append(self._obstacle(obj))
+            elif released[0] is not None:
+                out.append(released[0])
         return out
 
     def held(self) -> Obstacle | None:
         """The object in the gripper (its pose in the TCP frame), or None."""
-        if self._held is not None and float(self.robot.state().gripper) < EMPTY_CLOSED:
-            return None
+        if self._held is not None and float(self.robot.state().gripper) <= self._closing + BLOCKED:
+            self._released[self._held.name] = (None, float(self.vision.now()))   # gone from the gripper
+            self._held = None
         return self._held
 
     def snapshot(self) -> Scene:
@@ -72,19 +83,28 @@ class KnownScene:
         """A gripper command was sent: closing with the TCP in an object takes it, opening lets go."""
         p, R = self._tcp()
         if position >= float(self.robot.state().gripper):   # opening
-            if self._held is not None:
-                held, self._held = self._held, None
-                self._released[held.name] = (replace(held, position=p + R.apply(held.position),
-                                                     orientation=(R * Rotation.from_quat(held.orientation)).as_quat()),
-                                             float(self.vision.now()))
+            held, self._held = self.held(), None
+            if held is not None:
+                put = replace(held, position=p + R.apply(held.position),
+                              orientation=(R * Rotation.from_quat(held.orientation)).as_quat())
+                self._released[held.name] = (put if self._supported(put) else None, float(self.vision.now()))
             return
         inside = [o for o in self.obstacles() if o.inside(p[None], GRASP_TOLERANCE)[0]]
         if not inside:
             return
         o = min(inside, key=lambda o: float(np.linalg.norm(o.position - p)))
         self._released.pop(o.name, None)
+        self._closing = position
         self._held = replace(o, position=R.inv().apply(o.position - p),
                              orientation=(R.inv() * Rotation.from_quat(o.orientation)).as_quat())
+
+    def _supported(self, put: Obstacle) -> bool:
+        """Whether `put` (base frame) is let go near enough the table or an object under it to stand there."""
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * np.array(put.size) / 2
+        lowest = float((Rotation.from_quat(put.orientation).apply(corners) + put.position)[:, 2].min())
+        tops = [0.0] + [o.position[2] + o.height / 2 for o in self.obstacles()
+                        if o.name != put.name and o.inside(put.position[None], 0.0, footprint=True)[0]]
+        return lowest - max(tops) <= SUPPORT
 
     def _tcp(self) -> tuple[np.ndarray, Rotation]:
         robot = self.robot
