@@ -78,11 +78,15 @@ class Obstacle:
     def inside(self, points: np.ndarray, grow: float, footprint: bool = False) -> np.ndarray:
         """Which `points` (M, 3) base frame lie in the shape grown by `grow` m on every side (with `footprint`:
         over or under it, whatever their height)."""
-        local = Rotation.from_quat(self.orientation).inv().apply(np.asarray(points, float) - self.position)
+        local = (np.asarray(points, float) - self.position) @ self._rotation   # the points in its frame
         half = np.array(self.size[:2]) / 2 + grow
         across = (np.hypot(local[:, 0], local[:, 1]) <= half[0] if self.shape == "cylinder"
                   else np.all(np.abs(local[:, :2]) <= half, axis=1))
         return across if footprint else across & (np.abs(local[:, 2]) <= self.height / 2 + grow)
+
+    @functools.cached_property
+    def _rotation(self) -> np.ndarray:
+        return Rotation.from_quat(self.orientation).as_matrix()
 
     def key(self) -> tuple:
         """What its model geom depends on (not its pose, set on each check)."""
@@ -150,25 +154,29 @@ def check(q: np.ndarray, opening, t: np.ndarray, position: np.ndarray, scene: Sc
 
 def allowed_contacts(roles: list, position: np.ndarray, scene: Scene) -> np.ndarray:
     """(M, pairs) bool: which pair may touch at which sample, by the rules of the module's docstring."""
-    allowed = np.zeros((len(position), len(roles)), bool)
-    by_obstacle = {o.name: o for o in scene.obstacles}
     ends = position[[0, -1]]
     near_end = np.minimum(np.linalg.norm(position - ends[0], axis=1),
                           np.linalg.norm(position - ends[1], axis=1)) <= SETTLE
-    for i, role in enumerate(roles):
-        if role is None:
-            continue
-        part, other = role
-        if other == TABLE:
-            allowed[:, i] = near_end       # only the held object is paired with the table here
-            continue
-        o = by_obstacle[other]
-        if (part in FINGERS or part == "held") and o.inside(ends, REACH).any():
-            allowed[:, i] |= o.inside(position, REACH)
-        if part == "held" and o.inside(ends[1:], REACH, footprint=True)[0] and \
+    grasp, pour = {}, {}   # obstacle name -> the samples where the fingers (and the held object) / the held may touch it
+    for o in scene.obstacles:
+        if o.inside(ends, REACH).any():
+            grasp[o.name] = o.inside(position, REACH)
+        if scene.held is not None and o.inside(ends[1:], REACH, footprint=True)[0] and \
                 ends[1, 2] > o.position[2] + o.height / 2:
-            allowed[:, i] |= o.inside(position, REACH, footprint=True)
-    return allowed
+            pour[o.name] = o.inside(position, REACH, footprint=True)
+    never = np.zeros(len(position), bool)
+    columns = []
+    for role in roles:
+        part, other = role or (None, None)
+        if part == "held" and other == TABLE:
+            columns.append(near_end)
+        elif part == "held":
+            columns.append(grasp.get(other, never) | pour.get(other, never))
+        elif part in FINGERS:
+            columns.append(grasp.get(other, never))
+        else:
+            columns.append(never)
+    return np.stack(columns, axis=1)
 
 
 def _held_name(held: Obstacle) -> str:
@@ -232,5 +240,5 @@ def _place(model: _Model, scene: Scene, mj_model) -> None:
     for o in scene.obstacles:
         g = model.obstacle_geoms[o.name]
         mj_model.geom_pos[g] = o.position
-        mj_model.geom_quat[g] = np.roll(o.orientation, 1)   # MuJoCo's quaternions are wxyz
+        mj_model.geom_quat[g] = o.orientation[[3, 0, 1, 2]]   # MuJoCo's quaternions are wxyz
         mj_model.geom_sameframe[g] = 0   # compiled at the world's origin, it was taken to be the world's frame
