@@ -7,8 +7,8 @@
   (checked) before it starts.
 - `pose_parts`, `commanded_pose`, `move_slow_enough`, `command_gripper`, `closing_for`, `POSE_OFFSET`:
   reading a pose port, where a new motion starts, a straight move within the limits, the gripper.
-- `TcpTrajectory`, `check_trajectory`, `retime`, `TOLERANCE`, `TrajectoryRefused`, `GRIPPER_OPEN`: trajectories and
-  their checks; `EXECUTION_RANGES`: the thesis' ranges of the execution parameters.
+- `TcpTrajectory`, `check_trajectory`, `retime`, `TOLERANCE`, `TrajectoryRefused`, `SceneCollision`, `GRIPPER_OPEN`:
+  trajectories and their checks; `EXECUTION_RANGES`: the thesis' ranges of the execution parameters.
 
 Other parts import these names from here, not from the modules that define them.
 """
@@ -37,7 +37,8 @@ from .scene_check import SceneCollision
 if TYPE_CHECKING:
     from .rearm import OperatorRequest
 
-__all__ = ["EXECUTION_RANGES", "GRIPPER_OPEN", "POSE_OFFSET", "TOLERANCE", "MotionLeaf", "TcpTrajectory", "Step", "TrajectoryRefused", "check_trajectory",
+__all__ = ["EXECUTION_RANGES", "GRIPPER_OPEN", "POSE_OFFSET", "TOLERANCE", "MotionLeaf", "SceneCollision", "TcpTrajectory", "Step",
+           "TrajectoryRefused", "check_trajectory",
            "closing_for", "command_gripper", "commanded_pose", "gripper_step", "last_gripper_command",
            "move_slow_enough", "move_step", "pose_parts", "retime", "trajectory_step"]
 

@@ -108,11 +108,13 @@ class Scene:
 
 class SceneCollision(TrajectoryRefused):
     """A motion that would touch an obstacle: `obstacle` (its glossary name), `part` (of the arm, or the held
-    object), `point` (3,) m base frame, `time` s of the sample."""
+    object), `point` (3,) m base frame, `time` s of the sample and `share` its share of the motion's
+    duration, `top` the obstacle's highest point (m; None for the table or the arm the held object meets)."""
 
-    def __init__(self, message: str, obstacle: str, part: str, point: np.ndarray, time: float):
+    def __init__(self, message: str, obstacle: str, part: str, point: np.ndarray, time: float, share: float,
+                 top: float | None):
         super().__init__(message)
-        self.obstacle, self.part, self.point, self.time = obstacle, part, point, time
+        self.obstacle, self.part, self.point, self.time, self.share, self.top = obstacle, part, point, time, share, top
 
 
 @dataclass(frozen=True)
@@ -145,11 +147,15 @@ def check(q: np.ndarray, opening, t: np.ndarray, position: np.ndarray, scene: Sc
     clearance = TABLE_MARGIN if flat else MARGIN
     how = (f"overlap by {-contact.distance * 1000:.1f} mm" if contact.distance < 0
            else f"{contact.distance * 1000:.1f} mm apart")
-    time = float(np.asarray(t)[contact.sample])
+    t = np.asarray(t)
+    time = float(t[contact.sample])
     point = np.round(contact.point * 1000).astype(int).tolist()
+    top = next((o.position[2] + abs(Rotation.from_quat(o.orientation).apply([0, 0, o.height / 2])[2])
+                for o in scene.obstacles if o.name == b), None)
     raise SceneCollision(
         f"sample {contact.sample} (t = {time:.3f} s): {'' if a == held else 'the arm: '}{a} would touch {b} at "
-        f"{point} mm in the base frame ({how}, clearance {clearance * 1000:g} mm)", b, a, contact.point, time)
+        f"{point} mm in the base frame ({how}, clearance {clearance * 1000:g} mm)", b, a, contact.point, time,
+        (time - t[0]) / max(t[-1] - t[0], 1e-9), top)
 
 
 def allowed_contacts(roles: list, position: np.ndarray, scene: Scene) -> np.ndarray:

@@ -54,6 +54,8 @@ from drivers.motion import (
     POSE_OFFSET,
     TOLERANCE,
     MotionLeaf,
+    SceneCollision,
+    Step,
     TcpTrajectory,
     TrajectoryRefused,
     check_trajectory,
@@ -74,6 +76,8 @@ SPEED_RANGE, ACC_RANGE = EXECUTION_RANGES["speed"], EXECUTION_RANGES["acc"]
 EVENT_MIN_CHANGE = 100   # vendor units: a smaller change of the gripper profile is no gripper event
 TILT_REST = np.radians(3.0)
 RAMP = 25    # samples over which a motion started part way (start_min) gathers pace from rest
+VIA_CLEARANCE = 0.03   # m: a via point lifts the part of the arm that would touch an object this far over its top
+VIA_POINTS = 3         # at most this many via points a motion is bent through
 START_TOLERANCE = (0.005, np.radians(1.0))  # m, rad: a motion starting further from the arm is moved to first
 
 log = logging.getLogger("skills.nodes")
@@ -229,6 +233,52 @@ def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
     return path
 
 
+def lifted(path: TcpTrajectory, vias: list[tuple[float, float]]) -> TcpTrajectory:
+    """`path` bent up through via points (share of its duration, height m): each lifts the TCP by a
+    minimum-jerk weight rising from 0 at the start to 1 at its share and back to 0 at the end (its ends
+    stay: the start, the grasp or the release), the lifts of several the highest of them."""
+    s = (path.t - path.t[0]) / max(path.duration, 1e-9)
+    lift = np.zeros(len(s))
+    for share, height in vias:
+        w = np.where(s <= share, min_jerk(np.clip(s / share, 0, 1)), min_jerk(np.clip((1 - s) / (1 - share), 0, 1)))
+        lift = np.maximum(lift, height * w)
+    return TcpTrajectory(path.t, path.position + lift[:, None] * [0.0, 0.0, 1.0], path.orientation, path.gripper)
+
+
+def avoiding_step(label: str, robot, path: TcpTrajectory, scene, limits) -> Step:
+    """`trajectory_step` of a learned motion that, refused for touching a located object (SceneCollision),
+    is bent over it through via points (`lifted`: the part that would touch it passed VIA_CLEARANCE over its
+    top there, the motion fitted to the limits again), up to VIA_POINTS of them, before it fails with the
+    first refusal. What it touches at its very start or end (the grasp), or that has no top (the table),
+    cannot be passed over: it fails so."""
+    accepted = [path]
+
+    def prepare():
+        vias: list[tuple[float, float]] = []
+        candidate, first = path, None
+        while True:
+            try:
+                start = trajectory_step(label, robot, candidate, scene).prepare()
+                accepted[0] = candidate
+                return start
+            except SceneCollision as exc:
+                first = first or exc
+                if exc.top is None or not 0.0 < exc.share < 1.0 or len(vias) == VIA_POINTS:
+                    raise first from None
+                now = float(np.interp(exc.share, *_lift_at(path, candidate)))
+                vias.append((exc.share, now + exc.top + VIA_CLEARANCE - float(exc.point[2])))
+                candidate = fit_limits(lifted(path, vias), limits)
+                log.info("%s: %s; bent over %s through %d via point(s)", label, exc, exc.obstacle, len(vias))
+    return Step(label, prepare, lambda progress: trajectory_step(label, robot, accepted[0], scene).resume(progress))
+
+
+def _lift_at(path: TcpTrajectory, bent: TcpTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    """(shares, heights): how far `bent` (the same samples retimed) is above `path` along its duration."""
+    s = (bent.t - bent.t[0]) / max(bent.duration, 1e-9)
+    base = np.interp(s, (path.t - path.t[0]) / max(path.duration, 1e-9), path.position[:, 2])
+    return s, bent.position[:, 2] - base
+
+
 def _bounds(value) -> np.ndarray:
     """`start_min` as (3,) floats, -inf where null; a bad value fails the node naming it."""
     try:
@@ -306,12 +356,18 @@ class Skill(MotionLeaf):
         first = (parts[0].position[0], parts[0].orientation[0])
         if not near(first, r.here):
             yield move_step("to start", r.robot, *first, scene=self.scene)
-        yield trajectory_step(r.skill, r.robot, parts[0], self.scene)
+        yield self._trajectory_step(r, parts[0])
         if event is not None:
             def closing():   # the glossary's closing for `object` (else fully), or open
                 return (closing_for(self.context, r.object) if r.object else 0) if event else GRIPPER_OPEN
             yield gripper_step(f"{r.skill}: gripper {'close' if event else 'open'}", r.robot, closing)
-            yield trajectory_step(r.skill, r.robot, parts[1], self.scene)
+            yield self._trajectory_step(r, parts[1])
+
+    def _trajectory_step(self, r: Request, part: TcpTrajectory) -> Step:
+        """A part of the motion, bent over what vision located in its way (`avoiding_step`)."""
+        if self.scene is None:
+            return trajectory_step(r.skill, r.robot, part)
+        return avoiding_step(r.skill, r.robot, part, self.scene, r.limits or r.robot.limits)
 
     def _duration(self, model) -> float:
         if self.has("cycles"):

@@ -138,31 +138,56 @@ def run(backend, yaml_root: str, tmp_path: Path, ticks: int = 800):
     return tree
 
 
-@pytest.mark.slow
-def test_a_learned_pick_through_a_located_bottle_is_refused_before_anything_moves(sim, tmp_path):
-    from skills.library import SkillLibrary
-    from skills.nodes import Request, generate
+def pick_tree(cube) -> str:
+    return f"Skill: {{skill: pick, goal: {{position: {cube.tolist()}, orientation: {DOWN.tolist()}}}, object: red_cube}}"
 
+
+@pytest.mark.slow
+def test_a_learned_pick_into_a_located_bottle_is_refused_before_anything_moves_and_runs_with_it_away(sim, tmp_path):
+    """The bottle stands beside the cube, where the open fingers come down: no via point passes over it
+    (the motion must end at the grasp), so the pick fails naming it, and nothing moved."""
     robot = sim.services["robot"]
     cube = sim.services["sim"].object_pose("red_cube")[0]
-    goal = (cube, DOWN)
-    model = SkillLibrary(demos_dir=Path(__file__).resolve().parents[2] / "data" / "demos").model("pick", "dmp")
-    here = robot.commanded_pose()
-    parts, _ = generate(Request(robot, model, here, here, goal, model.mean_duration, "event", None, 0.0,
-                                "red_cube", "pick"))
-    swept = parts[0].position[len(parts[0].t) // 2]       # half way down to the cube
-    sim.services["vision"] = Located(bottle_a=[swept[0], swept[1], 0.1], red_cube=cube)
-    skill = f"Skill: {{skill: pick, goal: {{position: {cube.tolist()}, orientation: {DOWN.tolist()}}}, object: red_cube}}"
+    sim.services["vision"] = Located(bottle_a=[cube[0], cube[1] - 0.075, 0.1], red_cube=cube)
     joints = robot.state().joints
-    tree = run(sim, skill, tmp_path)
+    tree = run(sim, pick_tree(cube), tmp_path)
     assert tree.root.status == Status.FAILURE
     assert "would touch bottle_a at [" in tree.root.feedback_message, tree.root.feedback_message
     assert np.abs(robot.state().joints - joints).max() < 1e-3 and not robot.state().moving
 
     sim.services["vision"] = Located(bottle_a=[0.29, 0.30, 0.1], red_cube=cube)   # moved away
-    tree = run(sim, skill, tmp_path)
+    tree = run(sim, pick_tree(cube), tmp_path)
     assert tree.root.status == Status.SUCCESS, tree.root.feedback_message
     assert sim.services["sim"].held() == "red_cube"
+
+
+@pytest.mark.slow
+def test_a_learned_pick_through_a_located_bottle_is_bent_over_it(sim, tmp_path):
+    """Started 0.3 m from the cube, the learned way down passes where the test stands a bottle (it would
+    sweep through it): bent through via points, it passes over the bottle and still closes on the cube."""
+    from skills.library import SkillLibrary
+    from skills.nodes import Request, generate
+
+    robot = sim.services["robot"]
+    cube = sim.services["sim"].object_pose("red_cube")[0]
+    start = np.array([0.52, 0.05, 0.22])
+    model = SkillLibrary(demos_dir=Path(__file__).resolve().parents[2] / "data" / "demos").model("pick", "dmp")
+    parts, _ = generate(Request(robot, model, robot.commanded_pose(), (start, DOWN), (cube, DOWN),
+                                model.mean_duration, "event", None, 0.0, "red_cube", "pick"))
+    way = parts[0].position
+    apart = np.minimum(np.hypot(*(way[:, :2] - start[:2]).T), np.hypot(*(way[:, :2] - cube[:2]).T))
+    swept = way[np.argmax(np.where(way[:, 2] < 0.19, apart, -1))]   # under the bottle's top, far from both ends
+    assert swept[2] < 0.19 and min(np.hypot(*(swept[:2] - start[:2])), np.hypot(*(swept[:2] - cube[:2]))) > 0.12
+    sim.services["vision"] = Located(bottle_a=[swept[0], swept[1], 0.1], red_cube=cube)
+    planned = []
+    robot.add_trajectory_listener(planned.append)
+    tree = run(sim, pick_tree(cube)[:-1] + f", start: {{position: {start.tolist()}, orientation: {DOWN.tolist()}}}}}",
+               tmp_path)
+    assert tree.root.status == Status.SUCCESS, tree.root.feedback_message
+    assert sim.services["sim"].held() == "red_cube"
+    way_down = planned[1]   # after the move to the start
+    by_bottle = np.hypot(*(way_down.position[:, :2] - swept[:2]).T) < 0.03
+    assert by_bottle.any() and way_down.position[by_bottle, 2].min() > 0.2 + 0.013   # the fingertips over its top
 
 
 def test_a_move_to_through_a_located_bottle_goes_over_it_or_is_refused(sim, tmp_path):
