@@ -26,6 +26,10 @@ here: MuJoCo has no routine bounding how far points move with the joints); a win
 that is not clear is searched the same way in windows of `WINDOWS[1]` samples, and so on down to single
 samples. The first contact found is the one colliding every sample would find.
 
+The same search runs on a model `extended` with other geoms (`drivers.scene_check`'s objects), with pairs
+that may touch at some samples (`allowed`): a contact of such a pair counts for nothing in a window where
+the pair may touch at every sample.
+
 Thread-safety: MuJoCo's calls release the GIL, so calls from two threads run at once (sharing one MjData
 between threads crashed MuJoCo): each call takes a copy of the model (whose pair margins it sets) and an
 MjData of its own from a pool, and gives them back.
@@ -89,7 +93,6 @@ class CollisionChecker:
             if not 0.0 <= value <= 0.1:
                 raise ValueError(f"{name} {value} m must lie in [0, 0.1] m")
         self._mj, self.margin, self.table_margin, self._table = mujoco, margin, table_margin, table
-        self._pool: queue.SimpleQueue = queue.SimpleQueue()
         m = self._compile(())
         self._nq, self._joints = m.nq, [m.joint(f"joint{i}").qposadr[0] for i in range(1, 7)]
         self._fingers = [m.joint(name).qposadr[0] for name in ("left_finger", "right_finger")]

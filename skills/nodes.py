@@ -30,6 +30,10 @@ the relative start took the wrist over the spot where the first bottle was put a
 over; POUR keeps x at 0.28 or more. (Raising the start to the bound instead squeezed the whole motion
 towards the glass, and the jet missed it.)
 
+Objects in the way. Each part is checked by the driver against the cell as the robot knows it (the
+objects vision located, the held one: `drivers.scene_check`); a part that would touch a located object is
+bent over it through via points (`avoiding_step`, docs/drivers.md) before the node fails naming it.
+
 Pouring. `max_tilt` (degrees) caps the rotation away from the starting orientation: the motion is
 followed (eased to rest) until it reaches that tilt, holds there `hold` seconds, and goes back the way
 it came to where the tipping began, then on to the end. A bottle whose flow stops at a tilt that grows
