@@ -145,6 +145,20 @@ class CollisionChecker:
         finally:
             geometry.pool.put((model, data))
 
+    def touching(self, q, gripper, geometry: _Geometry, place: Callable | None = None) -> np.ndarray:
+        """The indices of `geometry`'s pairs nearer than their clearance at joints `q` (6,) and opening
+        `gripper` (the arguments of `first_contact` for one configuration)."""
+        model, data = geometry.take()
+        try:
+            if place is not None:
+                place(model)
+            model.pair_margin[:] = geometry.pair_threshold
+            self._collide(model, data, self._qpos(np.asarray(q)[None], np.asarray(gripper).reshape(-1)[:1].reshape(()))[0])
+            geom = data.contact.geom
+            return np.unique(geometry.pair_index[geom[:, 0], geom[:, 1]]) if data.ncon else np.zeros(0, int)
+        finally:
+            geometry.pool.put((model, data))
+
     def extended(self, add: Callable) -> _Geometry:
         """The arm's model (its checked pairs, the table) with what `add(spec)` puts in it: `add` adds geoms
         to the `mujoco.MjSpec` (to the world or to a body of the arm), each named, and returns the pairs to

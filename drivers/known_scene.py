@@ -5,9 +5,9 @@ to it since.
 - Each located object is an obstacle where vision last saw it: a cylinder for a round object (glossary
   `yaw_symmetry` 360), else a box, `width` across and `height` tall, upright at its yaw; a place target (a
   glossary `place_area`: the tray, the basket) a box over its place area mirrored about its centre and
-  `WALL` wider on every side (the basket's 200 x 150 mm exactly; its `width` is its longer side only); one
-  whose tags show it tilted over 45 degrees (lying) a box `height` square and `width` tall, whichever way
-  it lies.
+  `WALL` wider on every side (the basket's 200 x 150 mm exactly; its `width` is its longer side only); a tall
+  one (a bottle, the glass) whose tags show it tilted over 45 degrees (lying) a box `height` square and
+  `width` tall, whichever way it lies.
 - A gripper closing (`gripper_commanded`) with the commanded TCP inside an object's box (grown by
   `GRASP_TOLERANCE`) takes it: from then on it is the held object, fixed where it was in the TCP frame, and
   no obstacle, while the fingers stay held up short of the closing (by more than `BLOCKED`, as
@@ -115,7 +115,7 @@ class KnownScene:
     def _obstacle(self, obj) -> Obstacle:
         spec = self.vision.glossary.get(obj.name)
         yaw = Rotation.from_euler("z", obj.yaw).as_quat()
-        if getattr(obj, "tilt", 0.0) > LYING:
+        if getattr(obj, "tilt", 0.0) > LYING and spec.height > spec.width:
             side = max(spec.height, spec.width)
             return Obstacle(obj.name, "box", side, spec.width, np.asarray(obj.position, float), yaw)
         if spec.place_area is not None:

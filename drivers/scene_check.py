@@ -5,8 +5,11 @@ One MuJoCo model holds it all: the arm's collision geometry and the table (`driv
 self-collision pairs and windowed search it reuses), a world geom per located object and, for an object in
 the gripper, a geom on a body fixed to link6 where the object sat relative to the TCP when the gripper
 closed on it. Its pairs are the arm's own, every part of the arm (link1 to the fingers) with every
-obstacle (`MARGIN` apart), and the held object with the obstacles, the table (`TABLE_MARGIN`) and the arm's
-links other than the gripper that holds it. An obstacle no taller than `FLAT` (the tray) is kept as far
+obstacle (`OBJECT_MARGIN` apart), and the held object with the obstacles, the table (`TABLE_MARGIN`) and the
+arm's links other than the gripper that holds it. The clearance from an object is smaller than between the
+arm's own parts (`MARGIN`, which also covers the spacing of samples): the windowed search bounds what
+happens between samples, so it only has to hold the arm's tracking error (a millimetre or two); at 5 mm the
+fingers were refused passing 3.7 mm from a cube beside the one picked (level 2). An obstacle no taller than `FLAT` (the tray) is kept as far
 from as the table, `TABLE_MARGIN`: it is a raised part of the table top, which the fingertips are meant to
 come near (a cube picked beside the tray), and its glossary box (`width` square) is larger than the tray. Models are built once per set of shapes (and held pose);
 the obstacles' poses are set on each check's copy.
@@ -16,14 +19,17 @@ collision:
 
 - grasp and release (PICK, PLACE, a MoveTo into a grasp or out of one): an obstacle whose box, grown by
   `REACH` on every side, holds the TCP at the motion's first or last sample is that end's target; the
-  fingers (not the gripper's housing) and the held object may touch it at the samples where the TCP is
-  inside that grown box: the fingers close on the object being picked, the held object comes down on the place
-  target's surface (or into the basket), the fingers leave what they let go;
+  fingers (not the gripper's housing) may touch it at the samples where the TCP is inside that grown box,
+  and so may the held object where the TCP is over the target's footprint at that end (put on or into it,
+  lifted off it; not beside it): the fingers close on the object being picked, the held object comes down
+  on the place target's surface (or into the basket), the fingers leave what they let go;
 - pouring: holding an object, the held object may touch an obstacle the motion ends over (the TCP's last
   position within its footprint grown by `REACH`, above it) at the samples where the TCP is over that
   footprint: the bottle tipped over the glass under the pour;
 - lifting off and setting down: the held object may touch the table at the samples where the TCP is within
   `SETTLE` of where the motion starts or ends;
+- leaving: what the arm or the held object already touches at the motion's first sample (by the scene as
+  known: the arm is there) it may touch at the samples where the TCP is within `SETTLE` of where it starts;
 - the held object never collides with the gripper holding it.
 
 A refusal (`SceneCollision`, a TrajectoryRefused) names the sample and its time, the part of the arm (or
@@ -40,7 +46,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from . import collision
-from .collision import GRIPPER, MARGIN, TABLE, TABLE_MARGIN
+from .collision import GRIPPER, TABLE, TABLE_MARGIN
 from .kinematics import TCP_OFFSET
 from .robot import TrajectoryRefused
 
@@ -49,6 +55,7 @@ SETTLE = 0.03   # m: how far from its ends the held object may touch the table
 ARM = ("link1", "link2", "link3", "link4", "link5", *GRIPPER)   # the bodies that move
 FINGERS = ("left_finger", "right_finger")
 FLAT = 0.02     # m: an obstacle no taller than this is kept TABLE_MARGIN away, as the table is
+OBJECT_MARGIN = 0.003   # m: the clearance between the arm (or the held object) and an object
 
 
 @dataclass(frozen=True)
@@ -133,8 +140,12 @@ def check(q: np.ndarray, opening, t: np.ndarray, position: np.ndarray, scene: Sc
     (TrajectoryRefused as `drivers.collision` words it)."""
     checker = collision.shared()
     model = _model(tuple(o.key() for o in scene.obstacles), _held_key(scene.held))
-    allowed = allowed_contacts(model.roles, np.asarray(position, float), scene)
-    contact = checker.first_contact(q, opening, model.geometry, allowed, functools.partial(_place, model, scene))
+    position = np.asarray(position, float)
+    allowed = allowed_contacts(model.roles, position, scene)
+    place = functools.partial(_place, model, scene)
+    leaving = [i for i in checker.touching(q[0], opening, model.geometry, place) if model.roles[i] is not None]
+    allowed[:, leaving] |= (np.linalg.norm(position - position[0], axis=1) <= SETTLE)[:, None]
+    contact = checker.first_contact(q, opening, model.geometry, allowed, place)
     if contact is None:
         return
     held = None if scene.held is None else _held_name(scene.held)
@@ -144,7 +155,7 @@ def check(q: np.ndarray, opening, t: np.ndarray, position: np.ndarray, scene: Sc
     if a in (*scene.names(), TABLE) or b == held:
         a, b = b, a
     flat = b == TABLE or any(o.name == b and o.height <= FLAT for o in scene.obstacles)
-    clearance = TABLE_MARGIN if flat else MARGIN
+    clearance = TABLE_MARGIN if flat else OBJECT_MARGIN
     how = (f"overlap by {-contact.distance * 1000:.1f} mm" if contact.distance < 0
            else f"{contact.distance * 1000:.1f} mm apart")
     t = np.asarray(t)
@@ -163,10 +174,13 @@ def allowed_contacts(roles: list, position: np.ndarray, scene: Scene) -> np.ndar
     ends = position[[0, -1]]
     near_end = np.minimum(np.linalg.norm(position - ends[0], axis=1),
                           np.linalg.norm(position - ends[1], axis=1)) <= SETTLE
-    grasp, pour = {}, {}   # obstacle name -> the samples where the fingers (and the held object) / the held may touch it
+    grasp, put, pour = {}, {}, {}   # obstacle name -> the samples where the fingers / the held object may touch it
     for o in scene.obstacles:
-        if o.inside(ends, REACH).any():
+        target = o.inside(ends, REACH)
+        if target.any():
             grasp[o.name] = o.inside(position, REACH)
+            if (target & o.inside(ends, 0.0, footprint=True)).any() and scene.held is not None:
+                put[o.name] = grasp[o.name]
         if scene.held is not None and o.inside(ends[1:], REACH, footprint=True)[0] and \
                 ends[1, 2] > o.position[2] + o.height / 2:
             pour[o.name] = o.inside(position, REACH, footprint=True)
@@ -177,7 +191,7 @@ def allowed_contacts(roles: list, position: np.ndarray, scene: Scene) -> np.ndar
         if part == "held" and other == TABLE:
             columns.append(near_end)
         elif part == "held":
-            columns.append(grasp.get(other, never) | pour.get(other, never))
+            columns.append(put.get(other, never) | pour.get(other, never))
         elif part in FINGERS:
             columns.append(grasp.get(other, never))
         else:
@@ -216,7 +230,7 @@ def _model(obstacles: tuple, held: tuple | None) -> _Model:
         for name, shape, width, depth, height in obstacles:
             add_geom(spec.worldbody, name, shape, width, depth, height)
             geoms.append(name)
-            clearance[name] = TABLE_MARGIN if height <= FLAT else MARGIN
+            clearance[name] = TABLE_MARGIN if height <= FLAT else OBJECT_MARGIN
             for body, names in arm.items():
                 pairs += [(g, name, clearance[name]) for g in names]
                 roles.update({frozenset((g, name)): (body, name) for g in names})
@@ -231,7 +245,7 @@ def _model(obstacles: tuple, held: tuple | None) -> _Model:
                 pairs.append((held_name, other, clearance[other]))
                 roles[frozenset((held_name, other))] = ("held", other)
             for link in (b for b in ARM if b not in GRIPPER):
-                pairs += [(g, held_name, MARGIN) for g in arm[link]]
+                pairs += [(g, held_name, OBJECT_MARGIN) for g in arm[link]]
         return pairs
 
     geometry = checker.extended(add)
