@@ -7,12 +7,12 @@ the gripper, a geom on a body fixed to link6 where the object sat relative to th
 closed on it. Its pairs are the arm's own, every part of the arm (link1 to the fingers) with every
 obstacle (`OBJECT_MARGIN` apart), and the held object with the obstacles, the table (`TABLE_MARGIN`) and the
 arm's links other than the gripper that holds it. The clearance from an object is smaller than between the
-arm's own parts (`MARGIN`, which also covers the spacing of samples): the windowed search bounds what
-happens between samples, so it only has to hold the arm's tracking error (a millimetre or two); at 5 mm the
-fingers were refused passing 3.7 mm from a cube beside the one picked (level 2). An obstacle no taller than `FLAT` (the tray) is kept as far
-from as the table, `TABLE_MARGIN`: it is a raised part of the table top, which the fingertips are meant to
-come near (a cube picked beside the tray), and its glossary box (`width` square) is larger than the tray. Models are built once per set of shapes (and held pose);
-the obstacles' poses are set on each check's copy.
+arm's own parts (`collision.MARGIN`, which also covers the spacing of samples): the windowed search bounds
+what happens between samples, so it only has to hold the arm's tracking error (a millimetre or two); at
+5 mm the fingers were refused passing 3.7 mm from a cube beside the one picked (level 2). An obstacle no
+taller than `FLAT` (the tray) is kept as far from as the table, `TABLE_MARGIN`: it is a raised part of the
+table top, which the fingertips are meant to come near (a cube picked beside the tray). Models are built
+once per set of shapes (and held pose); the obstacles' poses are set on each check's copy.
 
 Intended contacts, the rules (`allowed`), each for the samples where it holds; every other contact is a
 collision:
@@ -51,7 +51,7 @@ from .kinematics import TCP_OFFSET
 from .robot import TrajectoryRefused
 
 REACH = 0.03    # m: an end's target is an obstacle whose box grown by this holds the TCP there
-SETTLE = 0.03   # m: how far from its ends the held object may touch the table
+SETTLE = 0.03   # m: how far from its ends the held object may touch the table (from its start, what it touches there)
 ARM = ("link1", "link2", "link3", "link4", "link5", *GRIPPER)   # the bodies that move
 FINGERS = ("left_finger", "right_finger")
 FLAT = 0.02     # m: an obstacle no taller than this is kept TABLE_MARGIN away, as the table is
