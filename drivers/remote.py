@@ -30,6 +30,7 @@ from bt_runtime.bus import Bus, BusConfig, BusError, BusTimeout
 from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
+from . import scene_check
 from .execution import TcpTrajectory
 from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
 
@@ -62,6 +63,9 @@ def _trajectory_args(trajectory: Any) -> dict[str, Any]:
     gripper = getattr(trajectory, "gripper", None)
     if gripper is not None:
         args["gripper"] = np.asarray(gripper, float).tolist()
+    scene = getattr(trajectory, "scene", None)
+    if scene is not None:   # the cell as the runner knows it: the served driver checks the motion against it
+        args["scene"] = scene_check.to_message(scene)
     return args
 
 
@@ -192,10 +196,11 @@ class RobotServer:
         self._motions[motion_id] = motion
         return {"motion": motion_id, **_motion_report(motion)}
 
-    def _op_execute(self, t, position, orientation, gripper=None) -> dict:
+    def _op_execute(self, t, position, orientation, gripper=None, scene=None) -> dict:
         return self._track(self.robot.execute(TcpTrajectory(
             np.asarray(t, float), np.asarray(position, float), np.asarray(orientation, float),
-            None if gripper is None else np.asarray(gripper, float))))
+            None if gripper is None else np.asarray(gripper, float),
+            None if scene is None else scene_check.from_message(scene))))
 
     def _op_move_to(self, position, orientation, speed=None, acc=None) -> dict:
         return self._track(self.robot.move_to(np.asarray(position, float), np.asarray(orientation, float),

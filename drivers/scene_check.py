@@ -113,6 +113,54 @@ class Scene:
         return [o.name for o in self.obstacles]
 
 
+MAX_OBSTACLES = 64   # a scene from the bus with more is refused (the default cell has 11 objects)
+
+
+def to_message(scene: Scene) -> dict:
+    """The scene as JSON data (what `RemoteRobot.execute` sends with a trajectory)."""
+    def obstacle(o: Obstacle) -> dict:
+        return {"name": o.name, "shape": o.shape, "width": o.width, "height": o.height, "depth": o.depth,
+                "position": np.asarray(o.position, float).tolist(), "orientation": np.asarray(o.orientation, float).tolist()}
+    return {"obstacles": [obstacle(o) for o in scene.obstacles], "held": None if scene.held is None else obstacle(scene.held),
+            "gripper": scene.gripper}
+
+
+def from_message(data) -> Scene:
+    """A Scene from `to_message`'s data, as a served driver receives it; ValueError saying what is wrong."""
+    def number(value, what: str, positive: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) \
+                or (positive and not 0 < value <= 2.0):
+            raise ValueError(f"scene: {what} must be a finite number{' in (0, 2] m' if positive else ''}, got {value!r}")
+        return float(value)
+
+    def vector(value, n: int, what: str) -> np.ndarray:
+        if not isinstance(value, list) or len(value) != n:
+            raise ValueError(f"scene: {what} must be a list of {n} numbers, got {value!r}")
+        return np.array([number(v, what) for v in value])
+
+    def obstacle(o) -> Obstacle:
+        if not isinstance(o, dict) or not isinstance(o.get("name"), str) or len(o["name"]) > 64:
+            raise ValueError(f"scene: an obstacle must be a mapping with a name (at most 64 characters), got {o!r:.80}")
+        where = f"obstacle {o['name']}"
+        if o.get("shape") not in ("box", "cylinder"):
+            raise ValueError(f"scene: {where}: shape must be box or cylinder, got {o.get('shape')!r}")
+        quat = vector(o.get("orientation"), 4, f"{where} orientation")
+        if not np.isclose(np.linalg.norm(quat), 1.0, atol=1e-3):
+            raise ValueError(f"scene: {where}: orientation must be a unit quaternion (xyzw)")
+        return Obstacle(o["name"], o["shape"], number(o.get("width"), f"{where} width", True),
+                        number(o.get("height"), f"{where} height", True), vector(o.get("position"), 3, f"{where} position"),
+                        quat, None if o.get("depth") is None else number(o["depth"], f"{where} depth", True))
+
+    if not isinstance(data, dict) or not isinstance(data.get("obstacles", []), list):
+        raise ValueError("scene: a mapping with a list of obstacles")
+    if len(data.get("obstacles", [])) > MAX_OBSTACLES:
+        raise ValueError(f"scene: at most {MAX_OBSTACLES} obstacles, got {len(data['obstacles'])}")
+    gripper = data.get("gripper")
+    return Scene(tuple(obstacle(o) for o in data.get("obstacles", [])),
+                 None if data.get("held") is None else obstacle(data["held"]),
+                 None if gripper is None else number(gripper, "gripper"))
+
+
 class SceneCollision(TrajectoryRefused):
     """A motion that would touch an obstacle: `obstacle` (its glossary name), `part` (of the arm, or the held
     object), `point` (3,) m base frame, `time` s of the sample and `share` its share of the motion's
