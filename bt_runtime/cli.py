@@ -35,6 +35,7 @@ from .context import Context
 from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, NodeCrashed, TreeError, UserError
 from .fileio import check_writable
 from .loader import build_tree, check_entries
+from .nodes.base import missing_services
 from .presets import add_preset_argument, with_preset
 from .recorder import FlightRecorder, node_table
 from .registry import REGISTRY
@@ -164,6 +165,9 @@ def cmd_run(args) -> int:
             clock = PacedClock(clock)
         context = Context(clock=clock, services=backend.services, seed=args.seed)
         tree = build_tree(doc, overrides, context)
+        missing = missing_services(tree.root, context.services)
+        if missing:   # before the first tick: not at the first node that moves, looks or asks
+            raise TreeError(missing)
         observers = [FlightRecorder(args.log)] if args.log else []
         if args.record:
             from .mcap_recorder import McapRecorder

@@ -13,6 +13,22 @@ class MissingService(LookupError):
     """A node needs a service (a robot, vision, ...) that the backend does not provide."""
 
 
+# What each service is and how a user gets one, as the plugins that use it declare (`declare_service`).
+SERVICES: dict[str, str] = {}
+
+
+def declare_service(name: str, what: str) -> None:
+    """Declare the service `name` the declaring plugin's nodes need: `what` says what it is and how a
+    backend comes to provide it (shown when one does not)."""
+    SERVICES[name] = what
+
+
+def missing(name: str, services) -> str:
+    """Why service `name` is not there: what it is, and what the backend provides instead."""
+    what = f" ({SERVICES[name]})" if name in SERVICES else ""
+    return f"service '{name}'{what} is not available (the backend provides: {', '.join(sorted(services)) or 'none'})"
+
+
 @dataclass
 class Context:
     """Shared by every node of a tree. `services` holds e.g. "robot", "vision", "hri" by name."""
@@ -26,6 +42,4 @@ class Context:
         try:
             return self.services[name]
         except KeyError:
-            raise MissingService(
-                f"service '{name}' is not available (backend provides: {', '.join(sorted(self.services)) or 'none'})"
-            ) from None
+            raise MissingService(missing(name, self.services)) from None

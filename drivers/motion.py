@@ -25,6 +25,7 @@ import numpy as np
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
+from bt_runtime.context import declare_service
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param
 
@@ -186,6 +187,9 @@ def gripper_step(label: str, robot, position: Callable[[], float]) -> Step:
     return Step(label, lambda: lambda: command_gripper(robot, position()))
 
 
+declare_service("robot", "an arm: --robot sim, xarm (with --ip) or remote (a driver on the bus)")
+
+
 class MotionLeaf(Leaf):
     """Runs the steps of its plan one after the other, RUNNING while they run, the progress as feedback.
 
@@ -198,9 +202,10 @@ class MotionLeaf(Leaf):
     In stepped time it happens within the tick, so a run still repeats exactly for a seed."""
 
     expected_errors = (RobotError,)
+    needs = ("robot",)
 
     def robot(self):
-        return self.context.service("robot")
+        return self.service("robot")
 
     def plan(self) -> Callable[[], list[Step]]:
         """Read the inputs now, on the tick thread; return the function computing the steps from them."""

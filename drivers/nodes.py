@@ -79,14 +79,15 @@ class GripperClose(MotionLeaf):
         "with no command known, they are neither open nor shut), and, with `object`, the opening fits it.")
 class IsHolding(Leaf):
     expected_errors = (UserError,)
+    needs = ("robot", "glossary")
 
     def update(self) -> Status:
-        robot = self.context.service("robot")
+        robot = self.service("robot")
         opening = float(robot.state().gripper)
         command = last_gripper_command(robot)
         holding = EMPTY_CLOSED < opening < GRIPPER_OPEN - HOLD_MARGIN and (command is None or opening > command + BLOCKED)
         if holding and self.has("object"):
-            glossary = self.context.service("glossary")
+            glossary = self.service("glossary")
             width = gripper.from_metres(glossary.get(self.p("object")).width)
             holding = 0.5 * width <= opening <= width + HOLD_MARGIN
         self.feedback_message = f"gripper at {opening:.0f}"

@@ -13,6 +13,7 @@ import numpy as np
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
+from bt_runtime.context import declare_service
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.poses import side_grasp
 from bt_runtime.registry import MAX_SECONDS, Param, register_node
@@ -22,6 +23,8 @@ from .liquid import read_level
 from .placement import Disc, footprint_radius, free_spots, on_area
 from .service import VisionError
 
+declare_service("vision", "a camera: the simulated cell always has its wrist camera; for the real arm "
+                          "configure one with BT_RUNTIME_CAMERA, or run `bt-runtime serve vision` with --robot remote")
 DOWN = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # TCP z pointing at the table
 GRASPS = ("top", "side", "object", "position")
 MAX_AGE = Param("max_age", "number", default=0.5, minimum=0, maximum=MAX_SECONDS, doc="how old (s) a sighting may be")
@@ -36,10 +39,7 @@ LEVEL = Param("level", "number", default=10.0, minimum=0, maximum=180,
 def vision_of(leaf: Leaf):
     """The vision service, refreshed (a lock-step one renders a frame if its latest is old; in a run in real
     time it detects the markers off the tick thread)."""
-    if "vision" not in leaf.context.services:
-        raise NodeFailure("no vision service: this backend has no camera (configure one with BT_RUNTIME_CAMERA "
-                          "for the real arm; the simulated cell always has its wrist camera)")
-    vision = leaf.context.services["vision"]
+    vision = leaf.service("vision")
     refresh = getattr(vision, "refresh", None)
     if refresh is not None:
         refresh(background=leaf.context.clock.realtime)
@@ -92,6 +92,7 @@ class _Settling(Leaf):
     """An action that gives vision `settle` seconds of runner time from when it starts."""
 
     expected_errors = (VisionError,)
+    needs = ("vision",)
 
     def initialise(self) -> None:
         self._until = self.now() + float(self.p("settle"))
@@ -204,6 +205,7 @@ class LocateObject(_Looking):
     doc="Success while `object` is seen and its sighting is at most `max_age` old, else failure.")
 class ObjectVisible(Leaf):
     expected_errors = (VisionError,)
+    needs = ("vision",)
 
     def update(self) -> Status:
         vision = vision_of(self)
@@ -407,7 +409,7 @@ class LiquidLevel(_Looking):
         """What was poured since `since`, mL, rounded to the glossary's `step` where the liquid comes in
         portions (a reading is off by a fraction of one: at 16.98 drops for 17, the edge of the tolerance,
         it failed a pour the judge passed)."""
-        step = self.context.service("vision").glossary.get(self.p("container")).liquid.step
+        step = self.service("vision").glossary.get(self.p("container")).liquid.step
         poured = self._reading.quantity - self._since
         return float(step * round(poured / step)) if step else float(poured)
 

@@ -322,13 +322,14 @@ def _bounds(value) -> np.ndarray:
               "limit); slowing a rhythmic skill lowers its frequency")],
     doc="Runs a learned skill from the arm's pose to `goal`; running while moving, progress as feedback.")
 class Skill(MotionLeaf):
+    needs = ("robot", "skills")
     expected_errors = (*MotionLeaf.expected_errors, UserError)
 
     def setup(self, **kwargs) -> None:
         """Load (or train) the model before the first tick when skill and method are known by then; when
         they are not (written by another node later), or the model cannot be had, the tick says why."""
         try:
-            self.context.service("skills").model(self.p("skill"), self.p("method"))
+            self.service("skills").model(self.p("skill"), self.p("method"))
         except Exception as exc:  # noqa: BLE001 - reported by the tick that needs the model
             log.debug("%s: model not prepared before the run: %s", self.name, exc)
 
@@ -339,7 +340,7 @@ class Skill(MotionLeaf):
     def _request(self) -> Request:
         """What planning needs from the blackboard and the robot, read now (on the tick thread)."""
         robot = self.robot()
-        model = self.context.service("skills").model(self.p("skill"), self.p("method"))
+        model = self.service("skills").model(self.p("skill"), self.p("method"))
         here = commanded_pose(robot)
         relative = bool(self.p("relative_start"))
         if relative and self.has("start"):

@@ -9,7 +9,7 @@ import py_trees
 from py_trees.common import Status
 
 from ..blackboard import Literal, MissingEntry, Ref, Scope, origin_of
-from ..context import Context, MissingService
+from ..context import Context, MissingService, missing
 from ..registry import NodeSpec
 from ..validate import value_problem
 
@@ -51,13 +51,26 @@ class NodeMixin:
     output parameter names. A missing entry, a missing service or a `NodeFailure` raised while ticking
     fails the node with the message as feedback instead of crashing the run; subclasses add their own
     error types to `expected_errors`.
+
+    `needs` names the backend's services the node uses (`self.service(name)`, which refuses one not
+    named there): a run checks, before its first tick, that its backend provides every service its
+    nodes need (`missing_services`).
     """
 
     expected_errors: tuple[type[BaseException], ...] = ()
+    needs: tuple[str, ...] = ()
 
     def bind(self, args: NodeArgs) -> None:
         self.args = args
         self.context = args.context
+
+    def service(self, name: str) -> Any:
+        """The backend's service `name`, which the node's `needs` declares (a node using one it does not
+        declare is a bug in it: the run's check before the first tick would not have seen it)."""
+        if name not in self.needs:
+            raise RuntimeError(f"{type(self).__name__} uses the service '{name}' without declaring it in "
+                                   f"`needs` {self.needs}")
+        return self.context.service(name)
 
     def p(self, name: str) -> Any:
         compiled = self.args.params[name]
@@ -107,3 +120,16 @@ class Leaf(NodeMixin, py_trees.behaviour.Behaviour):
     def __init__(self, args: NodeArgs):
         super().__init__(args.name)
         self.bind(args)
+
+
+def missing_services(root, services) -> list[str]:
+    """`FILE:LINE:COLUMN: message` for each service the built tree's nodes need (`needs`) that `services`
+    lacks, at the first node needing it."""
+    first: dict[str, list] = {}
+    for node in root.iterate():
+        for name in getattr(node, "needs", ()):
+            if name not in services:
+                first.setdefault(name, []).append(node)
+    return [f"{nodes[0].location}: {nodes[0].node_type}"
+            f"{f' (and {len(nodes) - 1} more nodes)' if len(nodes) > 1 else ''} needs a {missing(name, services)}"
+            for name, nodes in first.items()]

@@ -46,6 +46,8 @@ class AskHuman(Leaf):
     """Publishes a request when it starts and is running until it is answered: success on confirm, failure
     on refusal or timeout. Halting it withdraws the request."""
 
+    needs = ("hri",)
+
     def __init__(self, args: NodeArgs):
         super().__init__(args)
         self.request_id: str | None = None
@@ -60,13 +62,13 @@ class AskHuman(Leaf):
             except ValueError as exc:
                 raise NodeFailure(str(exc)) from None
         timeout = float(self.p("timeout"))
-        req = self.context.service("hri").request(str(self.p("prompt")), timeout, action=action, node=self.name)
+        req = self.service("hri").request(str(self.p("prompt")), timeout, action=action, node=self.name)
         self.request_id = req.id
         if self.has("out"):
             self.write("out", req.id)
 
     def update(self) -> Status:
-        req = self.context.service("hri").get(self.request_id)
+        req = self.service("hri").get(self.request_id)
         if req.state == CONFIRMED:
             self.feedback_message = f"confirmed{' by ' + req.by if req.by else ''}"
             return Status.SUCCESS
@@ -84,7 +86,7 @@ class AskHuman(Leaf):
 
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and self.request_id is not None:
-            if self.context.service("hri").withdraw(self.request_id, f"{self.name} was halted"):
+            if self.service("hri").withdraw(self.request_id, f"{self.name} was halted"):
                 self.feedback_message = "halted: request withdrawn"
             self.request_id = None
 
@@ -94,9 +96,11 @@ class AskHuman(Leaf):
 class HumanConfirmed(Leaf):
     """Success once the request was confirmed; failure while it is pending and after a refusal or timeout."""
 
+    needs = ("hri",)
+
     def update(self) -> Status:
         request_id = str(self.p("request"))
-        req = self.context.service("hri").get(request_id)
+        req = self.service("hri").get(request_id)
         if req is None:
             self.feedback_message = f"no request '{request_id}'"
             return Status.FAILURE

@@ -124,7 +124,7 @@ def test_locate_fails_clearly_without_a_camera(tree_of):
     tree = tree_of("LocateObject: {object: red_cube, out: '{p}'}", backend)
     tick(tree, backend)
     assert tree.root.status == Status.FAILURE
-    assert "no vision service" in tree.root.feedback_message
+    assert "service 'vision' (a camera: " in tree.root.feedback_message and "BT_RUNTIME_CAMERA" in tree.root.feedback_message
 
 
 def test_locate_finds_the_cube_where_the_simulator_has_it(sim, tree_of):

@@ -1,0 +1,38 @@
+"""A run checks, before its first tick, that its robot backend provides every service its nodes need
+(`needs`): a tree that moves, looks or asks on a backend without an arm, a camera or a person's channel
+is refused naming the first such node, instead of failing when it is reached."""
+
+from __future__ import annotations
+
+import textwrap
+
+from bt_runtime.cli import main
+
+TREE = textwrap.dedent("""\
+    version: 2
+    name: needs
+    root:
+      Sequence:
+        children:
+          - Log: {message: started}
+          - Wait: {seconds: 0.1}
+          - MoveTo: {pose: {position: [0.3, 0.0, 0.3]}}
+          - LocateObject: {object: red_cube, out: "{at}"}
+    """)
+
+
+def test_a_tree_needing_an_arm_and_a_camera_is_refused_on_a_backend_without_them(tmp_path, capsys):
+    path = tmp_path / "needs.yaml"
+    path.write_text(TREE)
+    assert main(["run", str(path), "--robot", "none"]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:8:9: MoveTo needs a service 'robot' (an arm: --robot sim, xarm (with --ip) or remote" in err
+    assert f"{path}:9:9: LocateObject needs a service 'vision' (a camera: " in err and "BT_RUNTIME_CAMERA" in err
+    assert "is not available (the backend provides: glossary, hri, skills)" in err
+    assert "started" not in err and "ticks" not in err   # refused before the first tick
+
+
+def test_a_tree_of_core_nodes_runs_without_a_robot(tmp_path, capsys):
+    path = tmp_path / "core.yaml"
+    path.write_text("version: 2\nname: core\nroot:\n  Sequence: {children: [{Wait: {seconds: 0.1}}, Success]}\n")
+    assert main(["run", str(path), "--robot", "none"]) == 0
