@@ -80,10 +80,10 @@ subtrees:
     description: >
       Finds a free spot for `object` on `target`, picks the object, carries it over the table at `high`
       (from the cubes to the basket at 15 cm, below the bottles' tops, a carry swept a bottle off the table)
-      and on to `approach` from the spot, where the place demonstrations start (drivers/sim/teacher.py's
-      PLACE_FROM from where the gripper opens, plus `offset`: every learner then re-targets the place by a
-      translation; from `high` itself BC and GMM-GMR came down aslant onto a spot they were not shown, BC
-      below the table), places it there (the gripper opens `offset` above the spot) and checks with the
+      and on to where the place demonstrations start relative to where their gripper opens (the Skill's
+      `relative_start`: every learner then re-targets the place by a translation; from `high` itself BC
+      and GMM-GMR came down aslant onto a spot they were not shown, BC below the table), places it there
+      (the gripper opens `offset` above the spot) and checks with the
       camera that it landed there; a failed attempt is tried once more from the start (a new spot, a new
       look for the object; the pick left out when the object is still in hand), then fails with its cause.
     ports:
@@ -92,7 +92,6 @@ subtrees:
       pick_method: {default: dmp}
       place_method: {default: dmp}
       offset: {default: [0.0, 0.0, 0.03]}
-      approach: {default: [-0.05, -0.15, 0.29]}   # m from the spot: PLACE_FROM + offset
     root:
       Retry:
         attempts: 2
@@ -107,6 +106,8 @@ subtrees:
                     - IsHolding: {object: "{object}"}
                     - SubTree: {ref: PICK, object: "{=}", method: "{pick_method}"}
               - MoveTo: {name: carry it high, pose: high}
-              - MoveTo: {name: to where the place starts, pose: "{spot}", offset: "{approach}"}
-              - SubTree: {ref: PLACE, _autoremap: true, method: "{place_method}"}
+              # relative_start: first to where the place demonstrations start, relative to where their
+              # gripper opens (derived from the model, not copied from the teacher), then the place
+              - Skill: {name: place, skill: place, method: "{place_method}", goal: "{spot}", offset: "{offset}", relative_start: true}
+              - Inverter: {name: let go, child: {IsHolding: {}}}
               - SubTree: {ref: CHECK_PLACED, _autoremap: true, at: "{spot}"}

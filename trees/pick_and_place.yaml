@@ -17,5 +17,5 @@ root:
   Sequence:
     name: pick and place
     children:
-      - SubTree: {ref: PICK_PLACE_CHECKED, _autoremap: true, offset: [0.0, 0.0, 0.025], approach: [-0.05, -0.15, 0.285]}
+      - SubTree: {ref: PICK_PLACE_CHECKED, _autoremap: true, offset: [0.0, 0.0, 0.025]}
       - SubTree: {ref: HOME}
