@@ -7,12 +7,15 @@ headless, tree, and in "args" every parsed option, those plugins add to `run` in
 Parts add services to whatever backend was made through the group ``bt_runtime.services``: each entry
 is ``provide(backend, options) -> None`` and may add entries to ``backend.services`` (perception adds
 "vision" from the backend's cameras, the HRI channel adds "hri", skills add the model library). They
-run in name order after the backend is built.
+run after the backend is built, each after the providers of what it reads (`service_provider`: what a
+provider `provides` and `requires`), in name order otherwise.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from graphlib import CycleError, TopologicalSorter
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -58,19 +61,49 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
         from .bus import Bus, BusConfig  # zenoh only when the run joins the bus
 
         backend.services["bus"] = Bus(BusConfig.from_options(settings(options)))
-    for ep in sorted(entry_points(group="bt_runtime.services"), key=lambda e: e.name):
+    providers = {}
+    for ep in entry_points(group="bt_runtime.services"):
         try:
-            provide = ep.load()
+            providers[ep.name] = ep.load()
         except ModuleNotFoundError as exc:
             if exc.name == ep.value.split(":")[0]:
                 continue  # that part is not installed
             raise UserError(f"service provider '{ep.name}' cannot be loaded: {exc}") from None
+    for name in provider_order(providers):
         try:
-            provide(backend, options)
+            providers[name](backend, options)
         except BaseException:
             backend.close()
             raise
     return backend
+
+
+def service_provider(provides: tuple[str, ...] = (), requires: tuple[str, ...] = ()):
+    """Decorator of a service provider (entry point group `bt_runtime.services`): the services it adds and
+    those it reads when present, whose providers then run before it."""
+    def declare(provide: Callable[[Backend, dict[str, Any]], None]):
+        provide.provides, provide.requires = tuple(provides), tuple(requires)  # type: ignore[attr-defined]
+        return provide
+    return declare
+
+
+def provider_order(providers: dict[str, Callable]) -> list[str]:
+    """The providers' names, each after those that provide what it requires (ties in name order); a
+    UserError naming them when they require each other."""
+    graph = TopologicalSorter({
+        name: {other for other, q in providers.items()
+               if other != name and set(getattr(q, "provides", ())) & set(getattr(p, "requires", ()))}
+        for name, p in providers.items()})
+    try:
+        graph.prepare()
+    except CycleError as exc:
+        raise UserError(f"service providers require each other's services: {' -> '.join(exc.args[1])}") from None
+    order = []
+    while graph.is_active():
+        ready = sorted(graph.get_ready())
+        order += ready
+        graph.done(*ready)
+    return order
 
 
 def _make(name: str, options: dict[str, Any]) -> Backend:

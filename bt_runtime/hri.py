@@ -29,6 +29,7 @@ from typing import Any
 import zenoh
 
 from . import messages
+from .backend import service_provider
 from .clock import Clock
 
 log = logging.getLogger("bt_runtime.hri")
@@ -214,6 +215,7 @@ def _ignored(request_id: str, answer: str, req: Request | None) -> str:
         (f" ({req.reason})" if req.reason else "")
 
 
+@service_provider(provides=("hri",), requires=("bus",))
 def provide(backend: Any, options: dict[str, Any]) -> None:
     """Service provider (entry point `hri` of `bt_runtime.services`): adds services["hri"], on the bus when
     the backend has one (service "bus": `run --publish` or `--robot remote`), otherwise in-process. A simulated

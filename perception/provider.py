@@ -20,6 +20,7 @@ import os
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
+from bt_runtime.backend import service_provider
 from bt_runtime.errors import UserError
 
 from .glossary import load_glossary
@@ -88,6 +89,7 @@ def _option(options: dict[str, Any], key: str, env: str) -> Any:
     return options.get(key) or os.environ.get(env) or None
 
 
+@service_provider(provides=("glossary", "vision"), requires=("sim", "robot", "randomization"))
 def provide(backend, options: dict[str, Any]) -> None:
     glossary = load_glossary(_option(options, "glossary", "BT_RUNTIME_GLOSSARY"))
     services = backend.services

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from bt_runtime.backend import service_provider
 from bt_runtime.logthrottle import ThrottledWarning
 
 from .glossary import Glossary, load_glossary
@@ -101,6 +102,7 @@ class RemoteVision(ObjectQueries):
         self._subscription.undeclare()
 
 
+@service_provider(provides=("vision", "glossary"), requires=("bus", "sim", "vision", "glossary"))
 def provide(backend: Any, options: dict[str, Any]) -> None:
     """services["vision"] = RemoteVision on the backend's bus, when it has a bus, no simulated cell (whose
     wrist camera perception.provider serves) and no vision service yet; "glossary" too when missing."""

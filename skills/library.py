@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from bt_runtime.backend import service_provider
+
 from .demos import load_demos, read_demo_bytes
 from .errors import ModelError
 from .model_io import load_model, read_metadata
@@ -128,6 +130,7 @@ class SkillLibrary:
         return _LOADED[key]
 
 
+@service_provider(provides=("skills",))
 def provide(backend, options: dict[str, Any]) -> None:
     """Add the "skills" service (a SkillLibrary) to any backend."""
     backend.services.setdefault("skills", SkillLibrary(

@@ -21,7 +21,7 @@ import math
 import random
 from typing import Any
 
-from bt_runtime.backend import settings
+from bt_runtime.backend import service_provider, settings
 from bt_runtime.errors import UserError
 from bt_runtime.hri import HriChannel, Request, parse_action
 
@@ -97,6 +97,7 @@ class SimHuman:
         return None
 
 
+@service_provider(requires=("sim", "hri", "randomization"))
 def provide(backend: Any, options: dict[str, Any]) -> None:
     """Service provider (entry point `sim_human` of `bt_runtime.services`, after `hri`): with a simulated
     cell and an HRI channel, attaches the simulated person the options ask for (see `attach`)."""

@@ -36,3 +36,37 @@ def test_a_tree_of_core_nodes_runs_without_a_robot(tmp_path, capsys):
     path = tmp_path / "core.yaml"
     path.write_text("version: 2\nname: core\nroot:\n  Sequence: {children: [{Wait: {seconds: 0.1}}, Success]}\n")
     assert main(["run", str(path), "--robot", "none"]) == 0
+
+
+def test_service_providers_run_after_the_providers_of_what_they_read_not_in_name_order():
+    from bt_runtime.backend import provider_order, service_provider
+
+    @service_provider(provides=("vision", "glossary"), requires=("bus", "vision"))
+    def remote(backend, options):
+        pass
+
+    @service_provider(provides=("vision",), requires=("sim",))
+    def camera(backend, options):
+        pass
+
+    @service_provider(provides=("hri",))
+    def channel(backend, options):
+        pass
+
+    @service_provider(requires=("hri", "sim"))
+    def person(backend, options):
+        pass
+    assert provider_order({"a_remote": remote, "b_camera": camera, "c_person": person, "d_hri": channel}) == [
+        "b_camera", "d_hri", "a_remote", "c_person"]
+
+
+def test_providers_that_require_each_other_are_one_clear_error():
+    import pytest
+
+    from bt_runtime.backend import provider_order, service_provider
+    from bt_runtime.errors import UserError
+
+    a = service_provider(provides=("x",), requires=("y",))(lambda backend, options: None)
+    b = service_provider(provides=("y",), requires=("x",))(lambda backend, options: None)
+    with pytest.raises(UserError, match="service providers require each other's services: "):
+        provider_order({"a": a, "b": b})
