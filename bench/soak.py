@@ -50,7 +50,8 @@ def rss_mb() -> float:
 def episode(doc, seed: int, log: Path) -> None:
     backend = make_backend("sim", {"seed": seed, "headless": True, "tree": doc.name})
     try:
-        tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=seed))
+        tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=seed,
+                                                tick_hooks=backend.tick_hooks))
         result = Runner(tree, rate=50.0, time_limit=60.0, observers=[FlightRecorder(log)]).run()
         if result.status != Status.SUCCESS:
             raise SystemExit(f"episode {seed}: the soak tree ended {result.status.name} ({result.reason})")

@@ -30,6 +30,8 @@ class Backend:
 
     clock: Clock = field(default_factory=SteppedClock)
     services: dict[str, Any] = field(default_factory=dict)
+    # called by the runner after every tick, in the thread that ticks (a remote arm's lease heartbeat)
+    tick_hooks: list[Callable[[], None]] = field(default_factory=list)
 
     def close(self) -> None:
         """Release what the backend holds, the last added first (a service may use those added before

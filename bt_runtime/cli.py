@@ -163,7 +163,7 @@ def cmd_run(args) -> int:
         clock = backend.clock
         if args.realtime and isinstance(clock, SteppedClock):
             clock = PacedClock(clock)
-        context = Context(clock=clock, services=backend.services, seed=args.seed)
+        context = Context(clock=clock, services=backend.services, seed=args.seed, tick_hooks=backend.tick_hooks)
         tree = build_tree(doc, overrides, context)
         missing = missing_services(tree.root, context.services)
         if missing:   # before the first tick: not at the first node that moves, looks or asks

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,6 +38,7 @@ class Context:
     services: dict[str, Any] = field(default_factory=dict)
     seed: int | None = None
     deadlines: Deadlines = field(default_factory=Deadlines)  # of the running Timeouts (bt_runtime.deadline)
+    tick_hooks: list[Callable[[], None]] = field(default_factory=list)   # the backend's (Backend.tick_hooks)
 
     def service(self, name: str) -> Any:
         try:

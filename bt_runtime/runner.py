@@ -5,9 +5,9 @@ running is halted first, also one whose tick is blocked: the time limit and ever
 interrupt a tick that runs past them, and a signal one still running `STOP_GRACE_S` later
 (bt_runtime.deadline; in the main thread): every running behaviour's `terminate` runs, so a driver stops the arm before
 the process exits. Observers (the flight recorder, the status publisher) see every tick, and every one is
-stopped, also when another fails. A service with an `on_tick()` method is called after every tick, in the
-ticking thread (the remote robot renews its lease there, so a stalled tick loop lets the lease expire and
-the driver stop the arm).
+stopped, also when another fails. The context's `tick_hooks` (the backend's, registered by what needs
+one) are called after every tick, in the ticking thread (the remote robot renews its lease there, so a
+stalled tick loop lets the lease expire and the driver stop the arm).
 
 A debugger (bt_runtime.debugger), when given, is attached once the tree is set up: it may hold the tree
 inside a tick, calling `idle()` every period meanwhile (the hooks run, the observers see the tree, the
@@ -145,8 +145,7 @@ class Runner:
             for obs in self.observers:
                 obs.start(self.tree, self.context)
             gc.freeze()
-            self._hooks = [hook for service in self.context.services.values()
-                           if callable(hook := getattr(service, "on_tick", None))]
+            self._hooks = list(self.context.tick_hooks)
             if self.debugger is not None:
                 self.debugger.attach(self)
             while True:

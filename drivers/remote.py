@@ -286,8 +286,8 @@ class RemoteRobot(Robot):
     """The Robot interface as a client of a driver served on the bus.
 
     The first motion command acquires the arm's lease; every command carries its token. `heartbeat()`
-    renews it and must be called from the thread that ticks the tree (the runner calls `on_tick` after
-    every tick), so a tick loop that stalls lets the lease expire and the driver stop the arm. A driver
+    renews it and must be called from the thread that ticks the tree (`make_remote` registers it as the
+    backend's tick hook: the runner calls it after every tick), so a tick loop that stalls lets the lease expire and the driver stop the arm. A driver
     whose bus session ends (its liveliness token goes) or whose state is older than `stale_s` fails the
     running motions and every later command at once."""
 
@@ -333,8 +333,6 @@ class RemoteRobot(Robot):
                                                    "time": time.time(), "lease": self.lease})
         except BusError:  # the bus closed under us: nothing to keep alive
             pass
-
-    on_tick = heartbeat  # the runner's hook, called in its thread after every tick
 
     def _silence(self) -> str | None:
         """Why the driver counts as dead now (None while it is heard)."""
@@ -487,4 +485,5 @@ def make_remote(options: dict[str, Any]) -> Backend:
     except RobotError as exc:
         bus.close()
         raise UserError(f"remote robot: {exc}") from None
-    return Backend(clock=WallClock(), services={"bus": bus, "robot": robot})  # closed last added first
+    # closed last added first; the lease is renewed from the ticking thread
+    return Backend(clock=WallClock(), services={"bus": bus, "robot": robot}, tick_hooks=[robot.heartbeat])

@@ -109,7 +109,7 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
     started = time.perf_counter()
     backend = make_backend("sim", {"seed": seed, "headless": True, "tree": doc.name, **(options or {})})
     try:
-        context = Context(clock=backend.clock, services=backend.services, seed=seed)
+        context = Context(clock=backend.clock, services=backend.services, seed=seed, tick_hooks=backend.tick_hooks)
         tree = build_tree(doc, overrides, context)
         board = {**doc.blackboard, **overrides}
         cell = backend.services["sim"]

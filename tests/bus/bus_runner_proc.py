@@ -43,7 +43,8 @@ board = Blackboard({"object": "red_cube"})
 nodes = [MoveTo("approach", [0.35, 0.05, 0.25], board), MoveTo("place", [0.4, -0.05, 0.2], board)]
 root = py_trees.composites.Sequence("deliver", memory=True, children=nodes)
 tree = py_trees.trees.BehaviourTree(root)
-tree.blackboard, tree.context = board, Context(clock=backend.clock, services=backend.services)
+tree.blackboard, tree.context = board, Context(clock=backend.clock, services=backend.services,
+                                                       tick_hooks=backend.tick_hooks)
 for node in nodes:
     node.context = tree.context
 time.sleep(1.0)  # let the monitor's subscription reach this peer before the first snapshot

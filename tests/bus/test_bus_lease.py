@@ -110,7 +110,7 @@ root:
       - Sequence: {{children: [Wait: {{seconds: 1.0}}, Block: {{seconds: 1.5}}]}}
 """)
     core_test_nodes.BLOCKED.clear()
-    tree = load_tree(path, context=Context(clock=WallClock(), services={"robot": robot}))
+    tree = load_tree(path, context=Context(clock=WallClock(), services={"robot": robot}, tick_hooks=[robot.heartbeat]))
     result = Runner(tree, rate=50, time_limit=10).run()
     busy.set()
     robot.close()
