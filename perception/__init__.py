@@ -10,7 +10,7 @@ _SOURCES = {"CameraError": "camera", "CameraSource": "camera", "Frame": "camera"
             "chain": "frames", "invert": "frames", "make_T": "frames", "pose_of": "frames",
             "Glossary": "glossary", "GlossaryError": "glossary", "ObjectSpec": "glossary",
             "load_glossary": "glossary", "Extrinsics": "hand_eye", "load_hand_eye": "hand_eye",
-            "Marker": "markers", "detect_markers": "markers", "ObjectTracker": "objects",
+            "Marker": "markers", "detect_markers": "markers", "ObjectTracker": "tracks",
             "TrackedObject": "objects", "VisionError": "service", "VisionService": "service",
             "MujocoCamera": "mujoco_camera", "OpenCVCamera": "opencv_camera", "RealSenseCamera": "realsense_camera"}
 

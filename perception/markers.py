@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 
 import cv2
@@ -18,6 +18,16 @@ _SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01)
 
 
 @dataclass
+class PoseSolution:
+    """One of the two poses of a planar square that IPPE finds: T_cam_tag (4x4), its RMS reprojection
+    error (pixels) and, with depth, its depth residual (m)."""
+
+    T_cam_tag: np.ndarray
+    reprojection_error: float
+    depth_residual: float | None = None
+
+
+@dataclass
 class Marker:
     """One detected marker.
 
@@ -25,7 +35,8 @@ class Marker:
     printed). T_cam_tag: 4x4, OpenCV's marker frame (origin at the centre, x right, y up, z out of the
     face) in the camera frame; None when the marker's size is unknown. reprojection_error: RMS pixels of
     the chosen pose (nan without a pose). depth_residual: median |measured - predicted| depth over the
-    marker face, m (None without depth).
+    marker face, m (None without depth). solutions: every IPPE solution, the lowest reprojection error
+    first (the object tracks choose among the plausible ones, perception/tracks.py).
     """
 
     id: int
@@ -34,6 +45,15 @@ class Marker:
     reprojection_error: float = float("nan")
     marker_length: float | None = None
     depth_residual: float | None = None
+    solutions: list[PoseSolution] = field(default_factory=list)
+
+    def plausible(self) -> list[PoseSolution]:
+        """The solutions that explain the pixels about as well as the best: within twice its error or half
+        a pixel of it (the two mirrored tilts of a small or head-on square fit alike)."""
+        if not self.solutions:
+            return []
+        best = self.solutions[0].reprojection_error
+        return [s for s in self.solutions if s.reprojection_error <= max(2.0 * best, best + 0.5)]
 
     @property
     def centre(self) -> np.ndarray:
@@ -124,17 +144,18 @@ def _estimate_pose(marker: Marker, length: float, K, dist, depth) -> None:
                                                   flags=cv2.SOLVEPNP_IPPE_SQUARE)
     if not n:
         return
-    errors = np.asarray(errors, dtype=float).ravel()
-    poses = [make_T(t.ravel(), cv2.Rodrigues(r)[0]) for r, t in zip(rvecs, tvecs, strict=True)]
-    residuals = [_depth_residual(T, marker, length, depth) for T in poses]
-    best = 0
-    if residuals[0] is not None:
+    solutions = []
+    for r, t, e in zip(rvecs, tvecs, np.asarray(errors, dtype=float).ravel(), strict=True):
+        T = make_T(t.ravel(), cv2.Rodrigues(r)[0])
+        solutions.append(PoseSolution(T, float(e), _depth_residual(T, marker, length, depth)))
+    marker.solutions = sorted(solutions, key=lambda s: s.reprojection_error)
+    best = marker.solutions[0]
+    if best.depth_residual is not None:
         # A planar square seen nearly head-on fits two mirrored tilts almost equally well; among the
         # solutions that explain the pixels, keep the one the depth image agrees with.
-        plausible = [i for i in range(n) if errors[i] <= max(2.0 * errors[0], errors[0] + 0.5)]
-        best = min(plausible, key=lambda i: residuals[i])
-    marker.T_cam_tag, marker.reprojection_error = poses[best], float(errors[best])
-    marker.marker_length, marker.depth_residual = length, residuals[best]
+        best = min(marker.plausible(), key=lambda s: s.depth_residual)
+    marker.T_cam_tag, marker.reprojection_error = best.T_cam_tag, best.reprojection_error
+    marker.marker_length, marker.depth_residual = length, best.depth_residual
 
 
 def _depth_residual(T_cam_tag, marker: Marker, length: float, depth) -> float | None:

@@ -1,16 +1,14 @@
-"""Objects in the base frame: one frame's tag poses turned into object poses, then filtered over frames."""
+"""Objects in the base frame: one tag pose turned into an object pose (tracks.py filters them over frames)."""
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .glossary import Glossary, ObjectSpec
-from .markers import Marker
+from .glossary import ObjectSpec
 
 
 @dataclass
@@ -61,13 +59,19 @@ class TrackedObject:
 
 @dataclass
 class Observation:
-    """One object seen in one frame."""
+    """One object seen in one frame, through one tag and one of its pose solutions.
+
+    rotation: the object frame in the base frame as the tag shows it: z its up axis, x its yaw axis made
+    square to it (unlike `yaw`, it keeps the tilt; two sightings agree when it does up to `yaw_symmetry`).
+    """
 
     position: np.ndarray
     yaw: float
     quality: float
     timestamp: float
     tilt: float = 0.0
+    rotation: Rotation = field(default_factory=Rotation.identity)
+    reprojection_error: float = 0.0
 
 
 def wrap_yaw(yaw: float, symmetry_deg: float) -> float:
@@ -76,8 +80,8 @@ def wrap_yaw(yaw: float, symmetry_deg: float) -> float:
     return (yaw + sym / 2) % sym - sym / 2
 
 
-def observe(spec: ObjectSpec, T_base_tag: np.ndarray, marker: Marker, timestamp: float) -> Observation:
-    """The object's reference point and yaw from one tag pose.
+def observe(spec: ObjectSpec, T_base_tag: np.ndarray, reprojection_error: float, timestamp: float) -> Observation:
+    """The object's reference point and yaw from one tag pose (of RMS `reprojection_error` pixels).
 
     The reference point is `tag_offset` carried through the tag frame. Objects stand upright, so the
     yaw is that of the tag's x axis projected on the table (its y axis when x is near vertical, as for a
@@ -89,10 +93,20 @@ def observe(spec: ObjectSpec, T_base_tag: np.ndarray, marker: Marker, timestamp:
     position = R @ np.asarray(spec.tag_offset) + T_base_tag[:3, 3]
     axis = R[:, 0] if abs(R[2, 0]) < 0.7 else R[:, 1]
     yaw = wrap_yaw(math.atan2(axis[1], axis[0]), spec.yaw_symmetry)
-    quality = 1.0 / (1.0 + max(marker.reprojection_error, 0.0))  # 1 for a perfect fit, 0.5 at 1 px RMS
-    up_z = R[2] @ np.asarray(spec.tag_up) if spec.tag_up is not None else np.abs(R[2]).max()
-    tilt = math.degrees(math.acos(float(np.clip(up_z, -1.0, 1.0))))
-    return Observation(position, yaw, quality, timestamp, tilt)
+    error = max(float(reprojection_error), 0.0)
+    quality = 1.0 / (1.0 + error)  # 1 for a perfect fit, 0.5 at 1 px RMS
+    if spec.tag_up is not None:
+        up = R @ np.asarray(spec.tag_up)
+    else:
+        nearest = int(np.argmax(np.abs(R[2])))
+        up = R[:, nearest] * np.sign(R[2, nearest])
+    tilt = math.degrees(math.acos(float(np.clip(up[2], -1.0, 1.0))))
+    x = axis - (axis @ up) * up
+    if np.linalg.norm(x) < 1e-6:   # the yaw axis along the up axis (a bottle fallen on its tag's x): any other
+        x = np.cross(up, R[:, 2]) if abs(up @ R[:, 2]) < 0.9 else np.cross(up, R[:, 1])
+    x /= np.linalg.norm(x)
+    rotation = Rotation.from_matrix(np.column_stack([x, np.cross(up, x), up]))
+    return Observation(position, yaw, quality, timestamp, tilt, rotation, error)
 
 
 def mean_yaw(yaws: list[float], symmetry_deg: float) -> float:
@@ -100,64 +114,3 @@ def mean_yaw(yaws: list[float], symmetry_deg: float) -> float:
     k = 360.0 / symmetry_deg
     z = np.mean(np.exp(1j * k * np.asarray(yaws)))
     return wrap_yaw(float(np.angle(z)) / k, symmetry_deg)
-
-
-class ObjectTracker:
-    """Filters object poses over the last `window` seconds of frames; flags tag ids seen at two places.
-
-    A new position further than `jump` from the filtered one starts the history afresh (the object was
-    moved); the filtered pose is the median position and circular-mean yaw of the window.
-    """
-
-    def __init__(self, glossary: Glossary, window: float = 0.5, jump: float = 0.02):
-        self.glossary, self.window, self.jump = glossary, window, jump
-        self._history: dict[str, deque[Observation]] = {}
-        self._frames: deque[float] = deque()
-        self.objects: dict[str, TrackedObject] = {}
-
-    @staticmethod
-    def same_place_distance(spec: ObjectSpec) -> float:
-        """Two tags of one id whose reference points are closer than this are one object (faces of a cube)."""
-        return max(0.02, 0.5 * spec.width)
-
-    def update(self, seen: list[tuple[Marker, np.ndarray]], timestamp: float, camera: str = "") -> None:
-        """One frame: (marker, T_base_tag) pairs, captured at `timestamp`; ids not in the glossary are skipped."""
-        self._frames.append(timestamp)
-        while self._frames and self._frames[0] < timestamp - self.window:
-            self._frames.popleft()
-        by_object: dict[str, list[Observation]] = {}
-        for marker, T_base_tag in seen:
-            spec = self.glossary.by_id(marker.id)
-            if spec is None:
-                continue
-            by_object.setdefault(spec.name, []).append(observe(spec, T_base_tag, marker, timestamp))
-        for name, observations in by_object.items():
-            self._update_object(self.glossary.get(name), observations, timestamp, camera)
-
-    def _update_object(self, spec: ObjectSpec, observations: list[Observation], timestamp: float, camera: str):
-        history = self._history.setdefault(spec.name, deque())
-        positions = np.array([o.position for o in observations])
-        spread = np.linalg.norm(positions[:, None] - positions[None], axis=2).max()
-        previous = self.objects.get(spec.name)
-        if spread > self.same_place_distance(spec):
-            history.clear()  # not averaged: which one is the object is not vision's to guess
-            if previous is None:
-                previous = TrackedObject(spec.name, spec.tag_id, positions[0], 0.0, timestamp, 0.0, positions[0])
-                self.objects[spec.name] = previous
-            previous.ambiguous, previous.candidates, previous.confidence = True, list(positions), 0.0
-            previous.timestamp, previous.camera = timestamp, camera
-            return
-        best = max(observations, key=lambda o: o.quality)
-        if history and np.linalg.norm(best.position - previous.position) > self.jump:
-            history.clear()
-        history.append(best)
-        while history[0].timestamp < timestamp - self.window:
-            history.popleft()
-        position = np.median([o.position for o in history], axis=0)
-        yaw = mean_yaw([o.yaw for o in history], spec.yaw_symmetry)
-        seen_share = min(1.0, len(history) / len(self._frames))
-        confidence = float(np.mean([o.quality for o in history]) * seen_share)
-        grasp = position + Rotation.from_euler("z", yaw).apply(spec.grasp_offset)
-        self.objects[spec.name] = TrackedObject(spec.name, spec.tag_id, position, yaw, timestamp, confidence, grasp,
-                                                observations=len(history), camera=camera,
-                                                tilt=float(np.median([o.tilt for o in history])))

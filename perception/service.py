@@ -21,7 +21,8 @@ from .camera import CameraSource, Frame
 from .debug import draw_markers, encode_jpeg, save_image
 from .glossary import Glossary, load_glossary
 from .markers import Marker, MarkerNoise, detect_markers
-from .objects import ObjectTracker, TrackedObject
+from .objects import TrackedObject
+from .tracks import ObjectTracker
 
 log = logging.getLogger(__name__)
 
@@ -77,10 +78,12 @@ class ObjectQueries:
 
 
 class VisionService(ObjectQueries):
-    """Turns camera frames into tracked objects.
+    """Turns camera frames into tracked objects (perception/tracks.py: which of a tag's two poses, and which
+    sightings, to believe).
 
     Drive it in lock-step with a simulation (`step()` per tick) or from a thread (`start(period)`).
-    Markers whose depth disagrees with their pose by more than `depth_tolerance` (m) are dropped.
+    Pose solutions whose depth disagrees with them by more than `depth_tolerance` (m) are left out, and
+    markers without one are dropped.
     `max_age` (s, on the camera's clock) is the default staleness limit of `locate` and `visible`.
     `noise` (a MarkerNoise) perturbs the detections, for randomised simulations.
     """
@@ -128,16 +131,17 @@ class VisionService(ObjectQueries):
             if m.T_cam_tag is None:  # no size: an id the glossary does not list
                 unknown.append(m.id)
                 continue
-            if m.depth_residual is not None and m.depth_residual > self.depth_tolerance:
+            solutions = [s for s in m.plausible() if s.depth_residual is None or s.depth_residual <= self.depth_tolerance]
+            if not solutions:
                 log.debug("tag %d dropped: depth disagrees with its pose by %.3f m", m.id, m.depth_residual)
                 continue
-            seen.append((m, frame.T_base_cam @ m.T_cam_tag))
+            seen.append((m, solutions))
         with self._lock:
             for tag_id in unknown:
                 if tag_id not in self._unknown_ids:
                     log.warning("tag id %d is not in the glossary %s", tag_id, self.glossary.source)
                 self._unknown_ids[tag_id] = frame.timestamp
-            self.tracker.update(seen, frame.timestamp, frame.camera)
+            self.tracker.update(seen, frame.T_base_cam, frame.timestamp, frame.camera)
             self._last = (frame, markers)
             due = [r for r in self._requests if frame.timestamp >= r[0]]
             self._requests = [r for r in self._requests if frame.timestamp < r[0]]

@@ -7,7 +7,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from perception import CameraError, VisionError, VisionService, load_glossary, make_T
-from perception.objects import ObjectTracker, mean_yaw, wrap_yaw
+from perception.markers import Marker, PoseSolution
+from perception.objects import mean_yaw, wrap_yaw
+from perception.tracks import ObjectTracker
 from perception.synthetic import MarkerScene, look_at
 
 CUBE_TOP = 0.04  # the tag on a 40 mm cube's top face, whose centre is 20 mm below it
@@ -116,19 +118,19 @@ def test_frame_without_pose_is_an_error(scene):
         VisionService(scene.camera).process(frame)
 
 
-def test_tracker_filters_and_restarts_after_a_jump():
-    glossary = load_glossary()
-    tracker = ObjectTracker(glossary, window=1.0, jump=0.02)
+def test_tracker_filters_and_a_single_outlier_neither_restarts_nor_moves_it():
+    tracker = ObjectTracker(load_glossary(), window=1.0)
 
-    class M:
-        id, reprojection_error = 3, 0.0
+    def sighting(x):
+        pose = PoseSolution(top_of_cube(x, 0.0, 0), 0.0)
+        return [(Marker(3, np.zeros((4, 2)), solutions=[pose]), [pose])]
 
-    for t, x in enumerate([0.100, 0.101, 0.130, 0.099, 0.100]):  # 0.130: a jump, then back: two restarts
-        tracker.update([(M(), top_of_cube(x, 0.0, 0))], t * 0.1)
+    for t, x in enumerate([0.100, 0.101, 0.140, 0.099, 0.100]):  # 0.140: 4 cm off for one frame, rejected
+        tracker.update(sighting(x), np.eye(4), t * 0.1)
     blue = tracker.objects["blue_cube"]
-    assert blue.observations == 2 and blue.position[0] == pytest.approx(0.0995)
-    for t, x in enumerate([0.100, 0.101, 0.115, 0.099, 0.100]):  # an outlier inside the jump limit: median
-        tracker.update([(M(), top_of_cube(x, 0.0, 0))], 1.0 + t * 0.1)
+    assert blue.observations == 4 and blue.position[0] == pytest.approx(0.1)
+    for t, x in enumerate([0.100, 0.101, 0.115, 0.099, 0.100]):  # an outlier inside the gate: the median
+        tracker.update(sighting(x), np.eye(4), 1.0 + t * 0.1)
     assert tracker.objects["blue_cube"].position[0] == pytest.approx(0.100)
 
 

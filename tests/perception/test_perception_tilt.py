@@ -7,11 +7,10 @@ from scipy.spatial.transform import Rotation
 
 from drivers.sim.cell import SimCell
 from perception import load_glossary
-from perception.markers import Marker
 from perception.objects import observe
 
 GLOSSARY = load_glossary()
-MARKER = Marker(20, np.zeros((4, 2)), reprojection_error=0.1)
+ERROR = 0.1   # px RMS
 
 
 def side_tag(normal_yaw_deg: float, lean: float = 0.0) -> np.ndarray:
@@ -30,14 +29,14 @@ def side_tag(normal_yaw_deg: float, lean: float = 0.0) -> np.ndarray:
 @pytest.mark.parametrize("yaw", [0, 90, 200])
 def test_a_bottles_side_tag_shows_it_upright_or_fallen(yaw):
     bottle = GLOSSARY.get("bottle_a")
-    assert observe(bottle, side_tag(yaw), MARKER, 0.0).tilt == pytest.approx(0, abs=1e-6)
-    assert observe(bottle, side_tag(yaw, lean=10), MARKER, 0.0).tilt == pytest.approx(10, abs=1e-6)
+    assert observe(bottle, side_tag(yaw), ERROR, 0.0).tilt == pytest.approx(0, abs=1e-6)
+    assert observe(bottle, side_tag(yaw, lean=10), ERROR, 0.0).tilt == pytest.approx(10, abs=1e-6)
     # fallen over, the tag facing up or sideways: 90 deg either way
     lying_up = side_tag(yaw, lean=90)
     lying_side = lying_up.copy()
     lying_side[:3, :3] = Rotation.from_rotvec(np.radians(90) * lying_up[:3, 1]).as_matrix() @ lying_up[:3, :3]
     for T in (lying_up, lying_side):
-        assert observe(bottle, T, MARKER, 0.0).tilt == pytest.approx(90, abs=1e-6)
+        assert observe(bottle, T, ERROR, 0.0).tilt == pytest.approx(90, abs=1e-6)
 
 
 def test_a_cube_stands_on_any_face():
@@ -45,8 +44,8 @@ def test_a_cube_stands_on_any_face():
     assert cube.tag_up is None
     top = np.eye(4)
     for T in (top, side_tag(30), side_tag(30, lean=90)):
-        assert observe(cube, T, MARKER, 0.0).tilt == pytest.approx(0, abs=1e-6)
-    assert observe(cube, side_tag(30, lean=20), MARKER, 0.0).tilt == pytest.approx(20, abs=1e-6)
+        assert observe(cube, T, ERROR, 0.0).tilt == pytest.approx(0, abs=1e-6)
+    assert observe(cube, side_tag(30, lean=20), ERROR, 0.0).tilt == pytest.approx(20, abs=1e-6)
 
 
 def test_the_cells_side_tags_have_the_markers_y_up_as_the_glossary_says():
