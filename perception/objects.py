@@ -105,7 +105,7 @@ def observe(spec: ObjectSpec, T_base_tag: np.ndarray, reprojection_error: float,
     if np.linalg.norm(x) < 1e-6:   # the yaw axis along the up axis (a bottle fallen on its tag's x): any other
         x = np.cross(up, R[:, 2]) if abs(up @ R[:, 2]) < 0.9 else np.cross(up, R[:, 1])
     x /= np.linalg.norm(x)
-    rotation = Rotation.from_matrix(np.column_stack([x, np.cross(up, x), up]))
+    rotation = Rotation.from_matrix(np.column_stack([x, np.cross(up, x), up]), assume_valid=True)  # orthonormal
     return Observation(position, yaw, quality, timestamp, tilt, rotation, error)
 
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import logging
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache
 
 import numpy as np
@@ -94,14 +94,31 @@ class _Pose:
 
 
 @dataclass
-class _Track:
-    history: deque[Observation]                 # accepted sightings of the window
-    position: np.ndarray                        # the filtered pose, the "rests" prediction
-    rotation: Rotation
-    last: Observation                           # the latest accepted sighting and the camera that made it
-    camera: str
+class _Seen:
+    """A sighting with the camera that made it and the camera's pose then."""
+
+    observation: Observation
     T_base_cam: np.ndarray
-    candidate: list[Observation] = field(default_factory=list)   # consecutive sightings away from the track
+    camera: str
+
+    def carried_to(self, T_base_cam: np.ndarray, camera: str) -> tuple[np.ndarray, Rotation] | None:
+        """Where the object seen then is now if it moved with the camera since (None for another camera)."""
+        if camera != self.camera:
+            return None
+        moved = T_base_cam @ invert(self.T_base_cam)
+        o = self.observation
+        return moved[:3, :3] @ o.position + moved[:3, 3], Rotation.from_matrix(moved[:3, :3]) * o.rotation
+
+
+@dataclass
+class _Track:
+    history: deque[Observation]     # accepted sightings of the window
+    position: np.ndarray            # the filtered pose: where the object rests
+    rotation: Rotation
+    last: _Seen                     # the latest accepted sighting
+    carried: bool = False           # it moves with the camera (in the gripper under a wrist camera)
+    candidate: list[_Seen] = field(default_factory=list)   # consecutive sightings away from the track
+    agreed: set[str] = field(default_factory=set)          # how they agreed: "base", "camera" (frame)
 
 
 @cache
@@ -110,16 +127,27 @@ def _turns(symmetry_deg: float) -> Rotation:
     return Rotation.from_euler("z", np.arange(round(360.0 / symmetry_deg))[:, None] * symmetry_deg, degrees=True)
 
 
-def rotation_distance(a: Rotation, b: Rotation, symmetry_deg: float = 360.0) -> float:
-    """Degrees between two object orientations, the least over the turns about the object's up axis under
-    which it looks the same."""
-    return float(np.degrees(((a.inv() * b) * _turns(symmetry_deg)).magnitude().min()))
+def rotation_distance(a: Rotation, b: Rotation, symmetry_deg: float = 360.0) -> np.ndarray:
+    """Degrees between each rotation of `a` and each of `b`, shaped (len(a), len(b)) (a single rotation counts
+    as one), the least over the turns about the object's up axis under which it looks the same.
+
+    By quaternions (two rotations an angle t apart have |q1 . q2| = cos(t/2)): one scipy product per call
+    rather than one per pair and turn, which at ~30 us each would cost milliseconds a frame."""
+    turns = _turns(symmetry_deg)
+    k = len(turns)
+    if b.single:
+        qb = (b * turns).as_quat()[None]
+    else:
+        m = len(b)
+        qb = (b[np.repeat(np.arange(m), k)] * turns[np.tile(np.arange(k), m)]).as_quat().reshape(m, k, 4)
+    dots = np.abs(np.einsum("ni,mki->nmk", a.as_quat().reshape(-1, 4), qb)).max(axis=2)
+    return np.degrees(2.0 * np.arccos(np.clip(dots, 0.0, 1.0)))
 
 
 def _aligned(rotation: Rotation, reference: Rotation, symmetry_deg: float) -> Rotation:
     """`rotation` turned about its up axis by the symmetry turn that brings it nearest `reference`."""
     options = rotation * _turns(symmetry_deg)
-    return options[int(np.argmin((reference.inv() * options).magnitude()))]
+    return options[int(np.argmax(np.abs(options.as_quat() @ reference.as_quat())))]
 
 
 class ObjectTracker:
@@ -172,102 +200,112 @@ class ObjectTracker:
                 log.debug("%s", decision)
 
     # --- one object, one frame --------------------------------------------------------------------------
-    def _distance(self, spec: ObjectSpec, position: np.ndarray, rotation: Rotation, pose: _Pose) -> float:
-        """How far a pose is from `pose`, in gates: at most 1 when the two agree."""
-        return max(float(np.linalg.norm(position - pose.position)) / self.gate_position,
-                   rotation_distance(rotation, pose.rotation, spec.yaw_symmetry) / self.gate_angle)
+    def _distances(self, spec: ObjectSpec, observations: list[Observation], position: np.ndarray,
+                   rotation: Rotation) -> np.ndarray:
+        """How far each sighting is from a pose, in gates: at most 1 where the two agree."""
+        rotations = Rotation.concatenate([o.rotation for o in observations])
+        return np.maximum(np.linalg.norm([o.position - position for o in observations], axis=1) / self.gate_position,
+                          rotation_distance(rotations, rotation, spec.yaw_symmetry)[:, 0] / self.gate_angle)
 
-    def _predictions(self, spec: ObjectSpec, track: _Track, T_base_cam: np.ndarray, camera: str) -> list[_Pose]:
-        rests = _Pose("rests", "rests where the track has it", track.position, track.rotation)
-        if camera != track.camera:
-            return [rests]
-        moved = T_base_cam @ invert(track.T_base_cam)   # the camera's motion since the last accepted sighting
-        carried = _Pose("carried", "moved with the camera", moved[:3, :3] @ track.last.position + moved[:3, 3],
-                        Rotation.from_matrix(moved[:3, :3]) * track.last.rotation)
-        if self._distance(spec, carried.position, carried.rotation, rests) <= 1:
-            return [rests]   # the camera has not moved enough to tell the two apart
-        return [rests, carried]
-
-    def _nearest(self, spec: ObjectSpec, options: list[Sighting], poses: list[_Pose]):
-        """(sighting, pose) of the option nearest one of `poses` if they agree, else None."""
-        scored = [(self._distance(spec, s.observation.position, s.observation.rotation, p), i, s, p)
-                  for i, s in enumerate(options) for p in poses]
-        best = min(scored, key=lambda x: x[:2], default=None)
-        return (best[2], best[3]) if best is not None and best[0] <= 1 else None
-
-    def _choose(self, spec: ObjectSpec, options: list[Sighting], predictions: list[_Pose],
-                before: list[_Pose]) -> tuple[Sighting, _Pose]:
-        """A tag's solution: the one agreeing with a prediction, else with the sighting before, else the most
-        upright."""
-        chosen = self._nearest(spec, options, predictions) or self._nearest(spec, options, before)
-        if chosen is None:
-            upright = min(options, key=lambda s: (s.observation.tilt, s.observation.reprojection_error))
-            chosen = upright, _Pose("upright", "stands most upright", upright.observation.position,
-                                    upright.observation.rotation)
-        return chosen
+    def _choose(self, spec: ObjectSpec, options: list[Sighting], poses: list[_Pose]) -> tuple[Sighting, _Pose]:
+        """A tag's solution: the one nearest the first of `poses` that one agrees with, else the most upright."""
+        for pose in poses:
+            d = self._distances(spec, [s.observation for s in options], pose.position, pose.rotation)
+            if d.min() <= 1:
+                return options[int(np.argmin(d))], pose
+        upright = min(options, key=lambda s: (s.observation.tilt, s.observation.reprojection_error))
+        return upright, _Pose("upright", "stands most upright", upright.observation.position,
+                              upright.observation.rotation)
 
     def _update_object(self, spec: ObjectSpec, tags: list[list[Sighting]], T_base_cam: np.ndarray,
                        timestamp: float, camera: str) -> Decision:
         track = self._tracks.get(spec.name)
-        predictions = self._predictions(spec, track, T_base_cam, camera) if track else []
-        before = ([_Pose("before", "where it was seen just before", track.candidate[-1].position,
-                         track.candidate[-1].rotation)] if track and track.candidate else [])
-        choices = [(*self._choose(spec, options, predictions, before), options) for options in tags]
+        poses = []   # what a sighting is compared with, in order
+        if track is not None:
+            carried = track.last.carried_to(T_base_cam, camera) if track.carried else None
+            if carried is not None:
+                poses.append(_Pose("carried", "moves with the camera, as it did", *carried))
+            poses.append(_Pose("rests", "rests where the track has it", track.position, track.rotation))
+            if track.candidate:
+                before = track.candidate[-1]
+                poses.append(_Pose("before", "where it was seen just before", before.observation.position,
+                                   before.observation.rotation))
+                moved = before.carried_to(T_base_cam, camera)
+                if moved is not None:
+                    poses.append(_Pose("before", "moved with the camera since seen just before", *moved))
+        choices = [(*self._choose(spec, options, poses), options) for options in tags]
         positions = np.array([s.observation.position for s, _, _ in choices])
         spread = np.linalg.norm(positions[:, None] - positions[None], axis=2).max()
         if spread > self.same_place_distance(spec):
             return self._ambiguous(spec, positions, timestamp, camera, [s for s, _, _ in choices])
-        agreeing = [c for c in choices if c[1].kind in ("rests", "carried")]
-        sighting, pose, options = max(agreeing or choices, key=lambda c: c[0].observation.quality)
-        left = [s for _, _, o in choices for s in o if s is not sighting]
-        o = sighting.observation
+        agreeing = [c for c in choices if c[1].kind in ("carried", "rests")]
+        sighting, pose, _ = max(agreeing or choices, key=lambda c: c[0].observation.quality)
+        left = [s for _, _, options in choices for s in options if s is not sighting]
+        o, seen = sighting.observation, _Seen(sighting.observation, T_base_cam, camera)
         off = (f"{1000 * np.linalg.norm(o.position - pose.position):.0f} mm, "
-               f"{rotation_distance(o.rotation, pose.rotation, spec.yaw_symmetry):.0f} deg off")
+               f"{rotation_distance(o.rotation, pose.rotation, spec.yaw_symmetry).item():.0f} deg off")
         if agreeing:
-            carried = pose.kind == "carried"
-            self._accept(spec, track, [o], carried, T_base_cam, timestamp, camera)
-            return Decision(spec.name, timestamp, "carried" if carried else "accepted", f"{pose.text} ({off})",
+            track.carried = pose.kind == "carried"
+            self._accept(spec, track, [seen], track.carried, timestamp)
+            return Decision(spec.name, timestamp, "carried" if track.carried else "accepted", f"{pose.text} ({off})",
                             sighting, left)
         if track is None:
-            track = self._tracks[spec.name] = _Track(deque(), o.position, o.rotation, o, camera, T_base_cam)
-            self._accept(spec, track, [o], True, T_base_cam, timestamp, camera)
+            track = self._tracks[spec.name] = _Track(deque(), o.position, o.rotation, seen)
+            self._accept(spec, track, [seen], True, timestamp)
             return Decision(spec.name, timestamp, "new", f"first sighting, the solution that {pose.text}",
                             sighting, left)
-        if pose.kind != "before":
-            track.candidate = []
-        track.candidate.append(o)
-        off = (f"{1000 * np.linalg.norm(o.position - track.position):.0f} mm, "
-               f"{rotation_distance(o.rotation, track.rotation, spec.yaw_symmetry):.0f} deg from the track")
-        if len(track.candidate) >= self.confirm:
-            n = len(track.candidate)
-            self._accept(spec, track, track.candidate, True, T_base_cam, timestamp, camera)
-            return Decision(spec.name, timestamp, "moved", f"{n} consecutive sightings agree there, {off}",
-                            sighting, left)
-        return Decision(spec.name, timestamp, "rejected", f"{off} (no solution agrees with it); "
-                        f"{len(track.candidate)} of {self.confirm} sightings there to move it", sighting, left)
+        return self._away(spec, track, sighting, pose, left, timestamp, seen)
 
-    def _accept(self, spec: ObjectSpec, track: _Track, observations: list[Observation], restart: bool,
-                T_base_cam: np.ndarray, timestamp: float, camera: str) -> None:
-        """Take `observations` into the filter (afresh with `restart`) and publish the filtered pose."""
+    def _away(self, spec: ObjectSpec, track: _Track, sighting: Sighting, pose: _Pose, left: list[Sighting],
+              timestamp: float, seen: _Seen) -> Decision:
+        """A sighting that agrees with no prediction: rejected, unless it is the `confirm`th in a row to agree
+        with the one before (at rest, or moving with the camera): the track then moves there."""
+        o = sighting.observation
+        off = (f"{1000 * np.linalg.norm(o.position - track.position):.0f} mm, "
+               f"{rotation_distance(o.rotation, track.rotation, spec.yaw_symmetry).item():.0f} deg from the track")
+        agreed = set()
+        if pose.kind == "before":   # in which frames it agrees with the sighting before: at rest, with the camera
+            before = track.candidate[-1]
+            moved = before.carried_to(seen.T_base_cam, seen.camera)
+            if self._distances(spec, [o], before.observation.position, before.observation.rotation)[0] > 1:
+                agreed.add("camera")
+            if moved is None or self._distances(spec, [o], *moved)[0] > 1:
+                agreed.add("base")
+        if pose.kind != "before" or (track.agreed | agreed) >= {"base", "camera"}:
+            track.candidate, track.agreed, agreed = [], set(), set()   # a new run starts here
+        track.candidate.append(seen)
+        track.agreed |= agreed
+        if len(track.candidate) < self.confirm:
+            return Decision(spec.name, timestamp, "rejected", f"{off} (no solution agrees with it); "
+                            f"{len(track.candidate)} of {self.confirm} sightings there to move it", sighting, left)
+        n, track.carried = len(track.candidate), "camera" in track.agreed
+        self._accept(spec, track, track.candidate[-1:] if track.carried else track.candidate, True, timestamp)
+        how = "moving with the camera" if track.carried else "there"
+        return Decision(spec.name, timestamp, "moved", f"{n} consecutive sightings agree {how}, {off}", sighting, left)
+
+    def _accept(self, spec: ObjectSpec, track: _Track, seen: list[_Seen], restart: bool, timestamp: float) -> None:
+        """Take `seen` into the filter (afresh with `restart`) and publish the filtered pose."""
         history = track.history
         if restart:
             history.clear()
-        history.extend(observations)
+        for s in seen:   # kept turned by the symmetry to agree with the history, so that they average
+            reference = history[-1].rotation if history else s.observation.rotation
+            history.append(replace(s.observation, rotation=_aligned(s.observation.rotation, reference,
+                                                                       spec.yaw_symmetry)))
         while history[0].timestamp < timestamp - self.window:
             history.popleft()
-        track.candidate = []
-        track.last, track.camera, track.T_base_cam = observations[-1], camera, T_base_cam
+        track.candidate, track.agreed, track.last = [], set(), seen[-1]
         track.position = np.median([o.position for o in history], axis=0)
-        reference = history[-1].rotation
-        track.rotation = Rotation.concatenate([_aligned(o.rotation, reference, spec.yaw_symmetry)
-                                               for o in history]).mean()
+        track.rotation = Rotation.concatenate([o.rotation for o in history]).mean()
+        # the tilt of the mean orientation, not the median tilt: noise tilts a head-on tag every way, and the
+        # median of how much is biased up
+        tilt = float(np.degrees(np.arccos(np.clip(track.rotation.as_matrix()[2, 2], -1.0, 1.0))))
         yaw = mean_yaw([o.yaw for o in history], spec.yaw_symmetry)
         seen_share = min(1.0, len(history) / len(self._frames))
         confidence = float(np.mean([o.quality for o in history]) * seen_share)
         grasp = track.position + Rotation.from_euler("z", yaw).apply(spec.grasp_offset)
         self.objects[spec.name] = TrackedObject(spec.name, spec.tag_id, track.position, yaw, timestamp, confidence,
-                                                grasp, observations=len(history), camera=camera,
-                                                tilt=float(np.median([o.tilt for o in history])))
+                                                grasp, observations=len(history), camera=seen[-1].camera, tilt=tilt)
 
     def _ambiguous(self, spec: ObjectSpec, positions: np.ndarray, timestamp: float, camera: str,
                    chosen: list[Sighting]) -> Decision:

@@ -9,8 +9,8 @@ from scipy.spatial.transform import Rotation
 from perception import CameraError, VisionError, VisionService, load_glossary, make_T
 from perception.markers import Marker, PoseSolution
 from perception.objects import mean_yaw, wrap_yaw
-from perception.tracks import ObjectTracker
 from perception.synthetic import MarkerScene, look_at
+from perception.tracks import ObjectTracker
 
 CUBE_TOP = 0.04  # the tag on a 40 mm cube's top face, whose centre is 20 mm below it
 

@@ -1,0 +1,147 @@
+"""Object tracks on rendered frames (real ArUco detection and IPPE): a mirrored or outlying sighting does not
+move an object, a real move does after `confirm` sightings, an object moving with the camera is followed,
+and a new object's first sighting takes the solution that stands upright."""
+
+import logging
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from perception import VisionService, load_glossary, make_T
+from perception.markers import MarkerNoise, detect_markers
+from perception.objects import observe
+from perception.synthetic import MarkerScene, look_at
+from perception.tracks import ObjectTracker, rotation_distance
+
+GLOSSARY = load_glossary()
+CUBE = GLOSSARY.get("red_cube")
+TOP = make_T([0.0, 0.0, CUBE.height], Rotation.from_euler("z", 20, degrees=True))   # the tag on the cube's top
+TRUTH = observe(CUBE, TOP, 0.0, 0.0)
+FAR = look_at([0.0, 0.0, CUBE.height], 0.6, 20, 30)   # a 30 mm tag at 0.6 m, 20 deg off head-on
+
+
+@pytest.fixture()
+def scene():
+    s = MarkerScene([(CUBE.tag_id, CUBE.marker_size)])
+    s.place_tag(0, TOP)
+    s.place_camera(FAR)
+    yield s
+    s.close()
+
+
+def orientation_error(T_base_tag) -> float:
+    return rotation_distance(observe(CUBE, T_base_tag, 0.0, 0.0).rotation, TRUTH.rotation, CUBE.yaw_symmetry).item()
+
+
+def step(service, scene, dt=0.1):
+    scene.data.time += dt
+    return service.step()
+
+
+def test_a_mirrored_sighting_that_wins_on_reprojection_keeps_the_track(scene, caplog):
+    """Half a pixel of corner noise on a small, distant tag: in some frames IPPE's other solution, the tag
+    mirrored and tilted tens of degrees, fits the pixels best; the track keeps the true one."""
+    service = VisionService(scene.camera, GLOSSARY, noise=MarkerNoise(corner_px=0.5, seed=4))
+    mirrored = 0
+    with caplog.at_level(logging.INFO, logger="perception.tracks"):
+        for _ in range(30):
+            (marker,) = step(service, scene)
+            decision = service.tracker.decisions["red_cube"]
+            if decision.timestamp != scene.data.time:
+                continue   # dropped: its depth disagrees with both solutions
+            own = [s.T_cam_tag is marker.T_cam_tag for s in marker.solutions].index(True)
+            other = marker.solutions[1 - own]
+            if orientation_error(FAR @ marker.T_cam_tag) > 25 and orientation_error(FAR @ other.T_cam_tag) < 15:
+                mirrored += 1   # the marker's own choice is the mirror, the other solution the tag as it is
+                assert decision.verdict == "accepted" and decision.sighting.solution == 2 - own
+            cube = service.locate("red_cube")
+            assert cube.tilt < 10 and np.linalg.norm(cube.position - TRUTH.position) < 0.01
+            assert decision.verdict != "moved"
+    assert mirrored >= 3   # the case this test is about did happen
+    assert "solution 2" in caplog.text and "rests where the track has it" in caplog.text
+
+
+def test_an_outlier_10_cm_off_for_one_frame_is_rejected_and_logged(scene, caplog):
+    service = VisionService(scene.camera, GLOSSARY)
+    for _ in range(3):
+        step(service, scene)
+    before = service.locate("red_cube").position.copy()
+    scene.place_tag(0, make_T([0.10, 0, 0]) @ TOP)
+    with caplog.at_level(logging.INFO, logger="perception.tracks"):
+        step(service, scene)
+    decision = service.tracker.decisions["red_cube"]
+    assert decision.verdict == "rejected"
+    assert np.linalg.norm(decision.sighting.observation.position - (TRUTH.position + [0.10, 0, 0])) < 0.005
+    assert "rejected tag 1 solution" in caplog.text and "100 mm" in caplog.text and "1 of 3 sightings" in caplog.text
+    assert np.allclose(service.tracker.objects["red_cube"].position, before)
+    scene.place_tag(0, TOP)
+    step(service, scene)
+    assert service.tracker.decisions["red_cube"].verdict == "accepted"
+    assert np.linalg.norm(service.locate("red_cube").position - TRUTH.position) < 0.003
+
+
+def test_a_real_move_is_followed_after_confirm_sightings(scene):
+    service = VisionService(scene.camera, GLOSSARY)
+    for _ in range(3):
+        step(service, scene)
+    moved = make_T([0.10, -0.05, 0]) @ TOP @ make_T([0, 0, 0], Rotation.from_euler("z", 30, degrees=True))
+    scene.place_tag(0, moved)
+    verdicts = []
+    for _ in range(service.tracker.confirm):
+        step(service, scene)
+        verdicts.append(service.tracker.decisions["red_cube"].verdict)
+    assert verdicts == ["rejected"] * (service.tracker.confirm - 1) + ["moved"]
+    cube = service.locate("red_cube")
+    assert np.linalg.norm(cube.position - observe(CUBE, moved, 0.0, 0.0).position) < 0.003
+    assert np.degrees(cube.yaw) == pytest.approx(50 - 90, abs=1.0)   # 20 + 30 deg, folded by the cube's 90
+
+
+def test_an_object_moving_with_the_camera_is_followed_and_stays_where_it_is_put(scene):
+    """Picked up (camera and tag move together, as an object in the gripper under the wrist camera), then
+    put down and left (the tag stays, the camera moves on)."""
+    service = VisionService(scene.camera, GLOSSARY)
+    near = look_at([0.0, 0.0, CUBE.height], 0.35, 15, 30)
+    scene.place_camera(near)
+    for _ in range(3):
+        step(service, scene)
+    verdicts, errors = [], []
+    for k in range(1, 9):   # lifted and carried: 3 cm up and 3 cm along x per frame, turning 3 deg
+        carry = make_T([0.03 * k, 0.0, 0.03 * k], Rotation.from_euler("z", 3 * k, degrees=True))
+        scene.place_tag(0, carry @ TOP)
+        scene.place_camera(carry @ near)
+        step(service, scene)
+        verdicts.append(service.tracker.decisions["red_cube"].verdict)
+        errors.append(np.linalg.norm(service.tracker.objects["red_cube"].position
+                                     - observe(CUBE, carry @ TOP, 0.0, 0.0).position))
+    confirm = service.tracker.confirm
+    assert verdicts == ["rejected"] * (confirm - 1) + ["moved"] + ["carried"] * (8 - confirm)
+    assert max(errors[confirm - 1:]) < 0.003
+    put = carry @ TOP
+    for k in range(1, 5):   # let go: the camera backs off and turns away, the cube stays
+        scene.place_camera(carry @ look_at([0.0, 0.0, CUBE.height], 0.35 + 0.1 * k, 15 + 8 * k, 30 + 15 * k))
+        step(service, scene)
+        assert service.tracker.decisions["red_cube"].verdict == "accepted"
+    assert np.linalg.norm(service.locate("red_cube").position - observe(CUBE, put, 0.0, 0.0).position) < 0.003
+
+
+def test_a_new_objects_first_sighting_takes_the_upright_solution(scene):
+    frame = scene.render()
+    for seed in range(100):   # noise under which the best reprojection error is the mirror, tilted
+        (marker,) = detect_markers(frame.rgb, frame.K, frame.dist, CUBE.marker_size, depth=frame.depth,
+                                   noise=MarkerNoise(corner_px=0.5, seed=seed))
+        if orientation_error(frame.T_base_cam @ marker.T_cam_tag) > 25 and len(marker.plausible()) == 2:
+            break
+    else:
+        pytest.fail("no noise draw made the mirror win")
+    service = VisionService(scene.camera, GLOSSARY, noise=MarkerNoise(corner_px=0.5, seed=seed))
+    service.process(frame)
+    decision = service.tracker.decisions["red_cube"]
+    assert decision.verdict == "new" and decision.sighting.solution == 2 and "upright" in decision.why
+    assert service.locate("red_cube").tilt < 15
+    assert orientation_error(frame.T_base_cam @ marker.solutions[1].T_cam_tag) < 20
+
+
+def test_gates_must_be_positive():
+    with pytest.raises(ValueError, match="gate_position > 0"):
+        ObjectTracker(GLOSSARY, gate_position=0)
