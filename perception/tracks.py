@@ -5,24 +5,33 @@ tilted by a few tens of degrees. A small, distant or head-on tag with half a pix
 mirror better in a good share of frames (bench/tracks.py), and through the tag offset the mirror moves and
 tilts the object. So each object keeps a track, and a frame's sighting is used only when it agrees with it:
 
-- Prediction: where the track says the object is now. Either it rests where it was (the filtered pose), or
-  it moved with the camera since its last accepted sighting (an object in the gripper seen by the wrist
-  camera); the second is a prediction of its own only once the camera has moved.
-- Choice: of a tag's plausible solutions (`Marker.plausible`: as good a fit as the best), the one that
-  agrees best with a prediction; for a sighting that agrees with none, the one nearest the place it was seen
-  at just before (a move in progress), else the one that stands most upright (objects stand on the table,
-  config/glossary.yaml): that is also how a new object's first sighting is chosen.
-- Gate: a sighting agrees with a pose when its reference point is within `gate_position` (m) and its
-  orientation within `gate_angle` (degrees, scipy rotation distance, up to the yaw symmetry) of it.
-- Moves: a sighting that agrees with no prediction is rejected; `confirm` consecutive such sightings that
-  agree with each other move the track there (the object was put elsewhere while the camera looked away or
-  stood still). 3 by default: in the bench's noisy static sequences the longest run of mutually consistent
-  rejected sightings was 1, and at 10 frames a second (the simulated camera) 3 sightings follow a move in 0.2 s.
+- Gate: a sighting agrees with a pose when its reference point is within `gate_position` (3 cm) and its
+  orientation within `gate_angle` (20 deg; scipy rotation distance, up to the yaw symmetry) of it. The
+  level-2 hand-eye error alone (5 mm, 1.5 deg: 13 mm at 0.5 m) may put a still object up to twice that
+  apart from two views, and a head-on 30 mm tag at 0.6-0.8 m under 0.5 px of corner noise tilted even the
+  better of its two solutions by up to 21-25 deg in 40 renders.
+- Prediction: the object rests where the track has it (the filtered pose); once it is known to move with
+  the camera (an object in the gripper, seen by the wrist camera), first where it would be had it moved with
+  the camera since its last accepted sighting.
+- Choice: of a tag's plausible solutions (`Marker.plausible`: as good a fit as the best, and not refuted by
+  depth), the one nearest the first prediction one agrees with. A sighting that agrees with none is
+  compared with the one rejected just before (at rest, or moved with the camera since), else its most
+  upright solution is taken (objects stand on the table, config/glossary.yaml); so is a new object's first
+  sighting, which starts its track.
+- Moves: a sighting that agrees with no prediction is rejected; `confirm` (3) consecutive such sightings
+  that agree with each other move the track there: at rest (a person moved the object), or moving with the
+  camera if they agreed only in the camera's frame (the arm carries it), after which each sighting that moves
+  with the camera is taken at once, until one agrees with the object resting where it was last seen (put
+  down). 3 so that one outlier, or a mirror seen twice from a camera held still, moves nothing, while at 10
+  frames a second (the simulated camera) the third sighting comes 0.2 s after the first; in the bench's
+  noisy sequences of a still cell (3 x 300 frames) one move happened, and it put a track that noise had
+  dragged 20 deg off back on the truth.
 
-The filtered pose is the median position, circular-mean yaw and median tilt of the accepted sightings of the
-last `window` seconds (restarted when the track moves or the object rides with the camera). Every choice is
-logged (logger perception.tracks: rejections and moves at INFO, the rest at DEBUG) and `decisions` holds the
-latest per object.
+The filtered pose is the median position, the mean orientation (its tilt is the published tilt) and the
+circular-mean yaw of the accepted sightings of the last `window` seconds, restarted when the track moves or
+the object moves with the camera. Every decision is logged (logger perception.tracks: rejections, moves and
+choices against the lower reprojection error at INFO, the rest at DEBUG) with the solution used, why, the
+reprojection errors and the solutions left aside; `decisions` holds the latest per object.
 """
 
 from __future__ import annotations
