@@ -194,7 +194,7 @@ class ObjectTracker:
             spec = self.glossary.by_id(marker.id)
             if spec is None or not solutions:
                 continue
-            errors = [s.reprojection_error for s in marker.solutions] or [s.reprojection_error for s in solutions]
+            errors = [s.reprojection_error for s in marker.solutions]
             options = [Sighting(marker.id, _index(marker, s), errors,
                                 observe(spec, T_base_cam @ s.T_cam_tag, s.reprojection_error, timestamp))
                        for s in solutions]
@@ -332,7 +332,4 @@ class ObjectTracker:
 
 def _index(marker: Marker, solution: PoseSolution) -> int:
     """1-based place of `solution` among the marker's solutions (by reprojection error)."""
-    for i, s in enumerate(marker.solutions, 1):
-        if s is solution:
-            return i
-    return 1
+    return next(i for i, s in enumerate(marker.solutions, 1) if s is solution)
