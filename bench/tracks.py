@@ -5,7 +5,7 @@ A rendered sequence (MuJoCo, real ArUco detection and IPPE on every frame, depth
 level-2 detection noise: 0.5 px corner noise, 25 % dropout): the red cube's top tag, bottle_a's side tag and
 the basket's tab, seen by a camera that wanders 0.35-0.8 m away and 0-60 deg off the vertical, 10 frames a
 second. Per object and frame:
-  sightings  orientation error above 20 deg (scipy rotation distance to the truth, up to the yaw symmetry) of
+  sightings  orientation error above 20 deg (tracks.orientation_distance to the truth) of
              the sighting used: before, the marker's own choice of its two IPPE solutions (lowest
              reprojection error, or depth), which the old tracker took as it came; with the tracks, the one
              accepted (a rejected frame holds the track)
@@ -35,7 +35,7 @@ from perception import load_glossary, make_T  # noqa: E402
 from perception.markers import MarkerNoise, detect_markers  # noqa: E402
 from perception.objects import observe, wrap_yaw  # noqa: E402
 from perception.synthetic import MarkerScene, look_at  # noqa: E402
-from perception.tracks import ObjectTracker, rotation_distance  # noqa: E402
+from perception.tracks import ObjectTracker, orientation_distance  # noqa: E402
 
 JUMP_DEG, LEVEL_DEG, OFF_MM, YAW_DEG = 20.0, 10.0, 10.0, 10.0
 SIDE = Rotation.from_matrix([[0, 0, 1], [1, 0, 0], [0, 1, 0]])   # tag x along base y, y up, z facing +x
@@ -117,7 +117,7 @@ def run(frames: int, seed: int, baseline: str) -> dict:
                 s, spec = stats[name], glossary.get(name)
                 s["seen"] += 1
                 own = observe(spec, frame.T_base_cam @ m.T_cam_tag, m.reprojection_error, 0.0)
-                s["jumps_old"] += rotation_distance(own.rotation, truth[name].rotation, spec.yaw_symmetry).item() > JUMP_DEG
+                s["jumps_old"] += orientation_distance(own.rotation, truth[name].rotation, spec).item() > JUMP_DEG
                 decision = tracks.decisions[name]
                 if decision.verdict == "rejected":
                     s["rejected"] += 1
@@ -127,7 +127,7 @@ def run(frames: int, seed: int, baseline: str) -> dict:
                     s["run"] = 0
                     s["moved"] += decision.verdict == "moved"
                     used = decision.sighting.observation
-                    s["jumps"] += rotation_distance(used.rotation, truth[name].rotation, spec.yaw_symmetry).item() > JUMP_DEG
+                    s["jumps"] += orientation_distance(used.rotation, truth[name].rotation, spec).item() > JUMP_DEG
                 for tracker, suffix in ((old, "_old"), (tracks, "")):
                     for key, bad in zip(("tilted", "off", "yaw"), published_errors(tracker.objects[name], truth[name], spec),
                                         strict=True):

@@ -5,8 +5,9 @@ tilted by a few tens of degrees. A small, distant or head-on tag with half a pix
 mirror better in a good share of frames (bench/tracks.py), and through the tag offset the mirror moves and
 tilts the object. So each object keeps a track, and a frame's sighting is used only when it agrees with it:
 
-- Gate: a sighting agrees with a pose when its reference point is within `gate_position` (3 cm) and its
-  orientation within `gate_angle` (20 deg; scipy rotation distance, up to the yaw symmetry) of it. The
+- Gate: a sighting agrees with a pose when its orientation is within `gate_angle` (20 deg; scipy rotations,
+  up to the yaw symmetry; a round object by its up axis alone) and its reference point within `gate_position`
+  (3 cm) plus what that angle moves it by, `tag_offset` from the tag (`position_gate`) of it. The
   level-2 hand-eye error alone (5 mm, 1.5 deg: 13 mm at 0.5 m) may put a still object up to twice that
   apart from two views, and a head-on 30 mm tag at 0.6-0.8 m under 0.5 px of corner noise tilted even the
   better of its two solutions by up to 21-25 deg in 40 renders.
@@ -136,7 +137,7 @@ def _turns(symmetry_deg: float) -> Rotation:
     return Rotation.from_euler("z", np.arange(round(360.0 / symmetry_deg))[:, None] * symmetry_deg, degrees=True)
 
 
-def rotation_distance(a: Rotation, b: Rotation, symmetry_deg: float = 360.0) -> np.ndarray:
+def _rotation_distance(a: Rotation, b: Rotation, symmetry_deg: float) -> np.ndarray:
     """Degrees between each rotation of `a` and each of `b`, shaped (len(a), len(b)) (a single rotation counts
     as one), the least over the turns about the object's up axis under which it looks the same.
 
@@ -151,6 +152,15 @@ def rotation_distance(a: Rotation, b: Rotation, symmetry_deg: float = 360.0) -> 
         qb = (b[np.repeat(np.arange(m), k)] * turns[np.tile(np.arange(k), m)]).as_quat().reshape(m, k, 4)
     dots = np.abs(np.einsum("ni,mki->nmk", a.as_quat().reshape(-1, 4), qb)).max(axis=2)
     return np.degrees(2.0 * np.arccos(np.clip(dots, 0.0, 1.0)))
+
+
+def orientation_distance(a: Rotation, b: Rotation, spec: ObjectSpec) -> np.ndarray:
+    """Degrees between orientations of the object `spec` (as `_rotation_distance`), up to its yaw symmetry; a round one (yaw_symmetry 360, whose
+    yaw nothing uses: its tags, one on each side, show yaws a quarter turn apart) by its up axis alone."""
+    if spec.yaw_symmetry < 360:
+        return _rotation_distance(a, b, spec.yaw_symmetry)
+    ups = a.apply([0.0, 0.0, 1.0]).reshape(-1, 3) @ b.apply([0.0, 0.0, 1.0]).reshape(-1, 3).T
+    return np.degrees(np.arccos(np.clip(ups, -1.0, 1.0)))
 
 
 def _aligned(rotation: Rotation, reference: Rotation, symmetry_deg: float) -> Rotation:
@@ -209,12 +219,18 @@ class ObjectTracker:
                 log.debug("%s", decision)
 
     # --- one object, one frame --------------------------------------------------------------------------
+    def position_gate(self, spec: ObjectSpec) -> float:
+        """`gate_position` plus what an orientation within `gate_angle` moves the reference point by, `tag_offset`
+        away from the tag (the basket's, 13 cm from its tag, by 4 cm)."""
+        return self.gate_position + float(np.linalg.norm(spec.tag_offset)) * np.sin(np.radians(self.gate_angle))
+
     def _distances(self, spec: ObjectSpec, observations: list[Observation], position: np.ndarray,
                    rotation: Rotation) -> np.ndarray:
         """How far each sighting is from a pose, in gates: at most 1 where the two agree."""
         rotations = Rotation.concatenate([o.rotation for o in observations])
-        return np.maximum(np.linalg.norm([o.position - position for o in observations], axis=1) / self.gate_position,
-                          rotation_distance(rotations, rotation, spec.yaw_symmetry)[:, 0] / self.gate_angle)
+        offsets = np.linalg.norm([o.position - position for o in observations], axis=1)
+        return np.maximum(offsets / self.position_gate(spec),
+                          orientation_distance(rotations, rotation, spec)[:, 0] / self.gate_angle)
 
     def _choose(self, spec: ObjectSpec, options: list[Sighting], poses: list[_Pose]) -> tuple[Sighting, _Pose]:
         """A tag's solution: the one nearest the first of `poses` that one agrees with, else the most upright."""
@@ -252,7 +268,7 @@ class ObjectTracker:
         left = [s for _, _, options in choices for s in options if s is not sighting]
         o, seen = sighting.observation, _Seen(sighting.observation, T_base_cam, camera)
         off = (f"{1000 * np.linalg.norm(o.position - pose.position):.0f} mm, "
-               f"{rotation_distance(o.rotation, pose.rotation, spec.yaw_symmetry).item():.0f} deg off")
+               f"{orientation_distance(o.rotation, pose.rotation, spec).item():.0f} deg off")
         if agreeing:
             track.carried = pose.kind == "carried"
             self._accept(spec, track, [seen], track.carried, timestamp)
@@ -271,7 +287,7 @@ class ObjectTracker:
         with the one before (at rest, or moving with the camera): the track then moves there."""
         o = sighting.observation
         off = (f"{1000 * np.linalg.norm(o.position - track.position):.0f} mm, "
-               f"{rotation_distance(o.rotation, track.rotation, spec.yaw_symmetry).item():.0f} deg from the track")
+               f"{orientation_distance(o.rotation, track.rotation, spec).item():.0f} deg from the track")
         agreed = set()
         if pose.kind == "before":   # in which frames it agrees with the sighting before: at rest, with the camera
             before = track.candidate[-1]

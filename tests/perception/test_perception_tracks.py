@@ -9,10 +9,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from perception import VisionService, load_glossary, make_T
-from perception.markers import MarkerNoise, detect_markers
+from perception.markers import Marker, MarkerNoise, PoseSolution, detect_markers
 from perception.objects import observe
 from perception.synthetic import MarkerScene, look_at
-from perception.tracks import ObjectTracker, rotation_distance
+from perception.tracks import ObjectTracker, orientation_distance
 
 GLOSSARY = load_glossary()
 CUBE = GLOSSARY.get("red_cube")
@@ -31,7 +31,7 @@ def scene():
 
 
 def orientation_error(T_base_tag) -> float:
-    return rotation_distance(observe(CUBE, T_base_tag, 0.0, 0.0).rotation, TRUTH.rotation, CUBE.yaw_symmetry).item()
+    return orientation_distance(observe(CUBE, T_base_tag, 0.0, 0.0).rotation, TRUTH.rotation, CUBE).item()
 
 
 def step(service, scene, dt=0.1):
@@ -145,3 +145,27 @@ def test_a_new_objects_first_sighting_takes_the_upright_solution(scene):
 def test_gates_must_be_positive():
     with pytest.raises(ValueError, match="gate_position > 0"):
         ObjectTracker(GLOSSARY, gate_position=0)
+
+
+def hand_made(tag_id: int, T_base_tag: np.ndarray):
+    """One marker with a single pose solution, in the base frame (camera at the base origin)."""
+    pose = PoseSolution(T_base_tag, 0.1)
+    return [(Marker(tag_id, np.zeros((4, 2)), solutions=[pose]), [pose])]
+
+
+def test_a_round_objects_sides_agree_and_a_long_tag_offset_widens_the_position_gate():
+    tracker = ObjectTracker(GLOSSARY)
+    bottle = GLOSSARY.get("bottle_a")
+    centre = np.array([0.4, 0.1, bottle.height / 2])
+    for k, yaw in enumerate([0, 90, 180, 270, 0]):   # its four side tags, one after the other
+        out = Rotation.from_euler("z", yaw, degrees=True)
+        side = out * Rotation.from_matrix([[0, 0, 1], [1, 0, 0], [0, 1, 0]])   # tag z out along yaw, y up
+        tracker.update(hand_made(bottle.tag_id, make_T(centre + out.apply([0.03, 0, 0]), side)), np.eye(4), 0.1 * k)
+        assert tracker.decisions["bottle_a"].verdict == ("new" if k == 0 else "accepted")
+    assert np.linalg.norm(tracker.objects["bottle_a"].position - centre) < 1e-9
+    basket = GLOSSARY.get("basket")
+    assert tracker.position_gate(basket) == pytest.approx(0.03 + np.linalg.norm(basket.tag_offset) * np.sin(np.radians(20)))
+    tab = make_T([0.5, 0.3, basket.height])
+    for k, dx in enumerate([0.0, 0.05, 0.0, 0.10]):   # 5 cm off: within its 7 cm; 10 cm: not
+        tracker.update(hand_made(basket.tag_id, make_T([dx, 0, 0]) @ tab), np.eye(4), 1.0 + 0.1 * k)
+        assert tracker.decisions["basket"].verdict == ["new", "accepted", "accepted", "rejected"][k]
