@@ -62,16 +62,16 @@ class Observation:
     """One object seen in one frame, through one tag and one of its pose solutions.
 
     rotation: the object frame in the base frame as the tag shows it: z its up axis, x its yaw axis made
-    square to it (unlike `yaw`, it keeps the tilt; two sightings agree when it does up to `yaw_symmetry`).
+    square to it (unlike `yaw`, it keeps the tilt; tracks.orientation_distance compares two).
     """
 
     position: np.ndarray
     yaw: float
     quality: float
     timestamp: float
-    tilt: float = 0.0
-    rotation: Rotation = field(default_factory=Rotation.identity)
-    reprojection_error: float = 0.0
+    tilt: float
+    rotation: Rotation
+    reprojection_error: float
 
 
 def wrap_yaw(yaw: float, symmetry_deg: float) -> float:
