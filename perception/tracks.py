@@ -15,10 +15,13 @@ tilts the object. So each object keeps a track, and a frame's sighting is used o
   the camera (an object in the gripper, seen by the wrist camera), first where it would be had it moved with
   the camera since its last accepted sighting.
 - Choice: of a tag's plausible solutions (`Marker.plausible`: as good a fit as the best, and not refuted by
-  depth), the one nearest the first prediction one agrees with. A sighting that agrees with none is
-  compared with the one rejected just before (at rest, or moved with the camera since), else its most
-  upright solution is taken (objects stand on the table, config/glossary.yaml); so is a new object's first
-  sighting, which starts its track.
+  depth), those that agree with the first prediction any agrees with, and of these the one that stands most
+  upright (objects stand on the table, config/glossary.yaml). Taking the one nearest the track instead let
+  the noise of head-on views drag the basket's track 20 deg off in the bench (8 sightings over 20 deg off
+  in 206, against 2); an object leaning 20 deg still reads 16.7-21.6 deg (5-95 %) there. A sighting that
+  agrees with no prediction is compared with the one rejected just before (at rest, or moved with the
+  camera since), else its most upright solution is taken; so is a new object's first sighting, which
+  starts its track.
 - Moves: a sighting that agrees with no prediction is rejected; `confirm` (3) consecutive such sightings
   that agree with each other move the track there: at rest (a person moved the object), or moving with the
   camera if they agreed only in the camera's frame (the arm carries it), after which each sighting that moves
@@ -233,11 +236,14 @@ class ObjectTracker:
                           orientation_distance(rotations, rotation, spec)[:, 0] / self.gate_angle)
 
     def _choose(self, spec: ObjectSpec, options: list[Sighting], poses: list[_Pose]) -> tuple[Sighting, _Pose]:
-        """A tag's solution: the one nearest the first of `poses` that one agrees with, else the most upright."""
+        """A tag's solution: of those that agree with the first of `poses` any agrees with, the most upright
+        (not the nearest: that one drags the track along with the noise of a head-on tag), else the most
+        upright of all."""
         for pose in poses:
             d = self._distances(spec, [s.observation for s in options], pose.position, pose.rotation)
             if d.min() <= 1:
-                return options[int(np.argmin(d))], pose
+                return min((s for s, di in zip(options, d, strict=True) if di <= 1),
+                           key=lambda s: s.observation.tilt), pose
         upright = min(options, key=lambda s: (s.observation.tilt, s.observation.reprojection_error))
         return upright, _Pose("upright", "stands most upright", upright.observation.position,
                               upright.observation.rotation)
