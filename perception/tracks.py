@@ -273,9 +273,9 @@ class ObjectTracker:
         sighting, pose, _ = max(agreeing or choices, key=lambda c: c[0].observation.quality)
         left = [s for _, _, options in choices for s in options if s is not sighting]
         o, seen = sighting.observation, _Seen(sighting.observation, T_base_cam, camera)
-        off = (f"{1000 * np.linalg.norm(o.position - pose.position):.0f} mm, "
-               f"{orientation_distance(o.rotation, pose.rotation, spec).item():.0f} deg off")
         if agreeing:
+            off = (f"{1000 * np.linalg.norm(o.position - pose.position):.0f} mm, "
+                   f"{orientation_distance(o.rotation, pose.rotation, spec).item():.0f} deg off")
             track.carried = pose.kind == "carried"
             self._accept(spec, track, [seen], track.carried, timestamp)
             return Decision(spec.name, timestamp, "carried" if track.carried else "accepted", f"{pose.text} ({off})",
