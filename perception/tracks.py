@@ -28,8 +28,7 @@ tilts the object. So each object keeps a track, and a frame's sighting is used o
   with the camera is taken at once, until one agrees with the object resting where it was last seen (put
   down). 3 so that one outlier, or a mirror seen twice from a camera held still, moves nothing, while at 10
   frames a second (the simulated camera) the third sighting comes 0.2 s after the first; in the bench's
-  noisy sequences of a still cell (3 x 300 frames) one move happened, and it put a track that noise had
-  dragged 20 deg off back on the truth.
+  noisy sequences of a still cell (3 x 300 frames) rejected sightings came one at a time and nothing moved.
 
 The filtered pose is the median position, the mean orientation (its tilt is the published tilt) and the
 circular-mean yaw of the accepted sightings of the last `window` seconds, restarted when the track moves or
