@@ -3,6 +3,7 @@ move an object, a real move does after `confirm` sightings, an object moving wit
 and a new object's first sighting takes the solution that stands upright."""
 
 import logging
+import re
 
 import numpy as np
 import pytest
@@ -73,7 +74,10 @@ def test_an_outlier_10_cm_off_for_one_frame_is_rejected_and_logged(scene, caplog
     decision = service.tracker.decisions["red_cube"]
     assert decision.verdict == "rejected"
     assert np.linalg.norm(decision.sighting.observation.position - (TRUTH.position + [0.10, 0, 0])) < 0.005
-    assert "rejected tag 1 solution" in caplog.text and "100 mm" in caplog.text and "1 of 3 sightings" in caplog.text
+    # which solution, where (the rejected pose), the reprojection errors, why
+    assert re.search(r"rejected tag 1 solution \d \(\d\.\d\d px\) at \[0\.1\d*, -?0\.0\d*, 0\.0\d*\] tilted \d+ deg, "
+                     r"errors \d\.\d\d(, \d\.\d\d)? px: 100 mm, \d+ deg from the track", caplog.text), caplog.text
+    assert "1 of 3 sightings there to move it" in caplog.text
     assert np.allclose(service.tracker.objects["red_cube"].position, before)
     scene.place_tag(0, TOP)
     step(service, scene)
