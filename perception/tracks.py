@@ -264,11 +264,15 @@ class ObjectTracker:
                 if moved is not None:
                     poses.append(_Pose("before", "moved with the camera since seen just before", *moved))
         choices = [(*self._choose(spec, options, poses), options) for options in tags]
-        positions = np.array([s.observation.position for s, _, _ in choices])
-        spread = np.linalg.norm(positions[:, None] - positions[None], axis=2).max()
-        if spread > self.same_place_distance(spec):
-            return self._ambiguous(spec, positions, timestamp, camera, [s for s, _, _ in choices])
         agreeing = [c for c in choices if c[1].kind in ("carried", "rests")]
+        # one object if every tag has a solution near the best one's (a tag that agrees with nothing may
+        # have chosen its mirror)
+        reference = max(agreeing or choices, key=lambda c: c[0].observation.quality)[0].observation.position
+        near = [min((s.observation for s in options), key=lambda o: np.linalg.norm(o.position - reference)).position
+                for _, _, options in choices]
+        if max(np.linalg.norm(p - reference) for p in near) > self.same_place_distance(spec):
+            positions = np.array([s.observation.position for s, _, _ in choices])
+            return self._ambiguous(spec, positions, timestamp, camera, [s for s, _, _ in choices])
         sighting, pose, _ = max(agreeing or choices, key=lambda c: c[0].observation.quality)
         left = [s for _, _, options in choices for s in options if s is not sighting]
         o, seen = sighting.observation, _Seen(sighting.observation, T_base_cam, camera)
