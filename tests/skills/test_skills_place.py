@@ -1,5 +1,5 @@
 """The learned place (skill place, trees/common.yaml's PLACE) from where the cube trees start it
-(trees/checks.yaml's PICK_PLACE_CHECKED carries the cube from `high` to `approach` from the spot): every
+(trees/checks.yaml's PICK_PLACE_CHECKED runs it with `relative_start` from `high`): every
 method stays inside the workspace box and the limits, lets go at the spot, comes down onto it from above
 and goes back up from it, on the tray (pick_and_place) and in the basket (collect_objects)."""
 
@@ -23,13 +23,18 @@ SPOTS = {"tray": [[0.52, -0.10, 0.0106], [0.4916, -0.1612, 0.0106], [0.645, -0.1
          "basket": [[0.47, 0.30, 0.0402], [0.403, 0.2557, 0.0402], [0.439, 0.3297, 0.0402], [0.57, 0.38, 0.0402]]}
 
 
-def _tree_ports() -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Target -> (offset, approach) as the cube trees pass them to PICK_PLACE_CHECKED."""
+def _tree_offsets() -> dict[str, np.ndarray]:
+    """Target -> the offset (where the gripper opens above the spot) the cube trees give PICK_PLACE_CHECKED."""
     ports = yaml.safe_load((ROOT / "trees" / "checks.yaml").read_text())["subtrees"]["PICK_PLACE_CHECKED"]["ports"]
-    basket = (np.array(ports["offset"]["default"]), np.array(ports["approach"]["default"]))
     tray_call = yaml.safe_load((ROOT / "trees" / "pick_and_place.yaml").read_text())["root"]["Sequence"]["children"][0]
-    tray = (np.array(tray_call["SubTree"]["offset"]), np.array(tray_call["SubTree"]["approach"]))
-    return {"tray": tray, "basket": basket}
+    return {"tray": np.array(tray_call["SubTree"]["offset"]), "basket": np.array(ports["offset"]["default"])}
+
+
+def _place_call() -> dict:
+    """The place Skill of PICK_PLACE_CHECKED, as the tree file writes it."""
+    ports = yaml.safe_load((ROOT / "trees" / "checks.yaml").read_text())["subtrees"]["PICK_PLACE_CHECKED"]
+    steps = ports["root"]["Retry"]["child"]["Sequence"]["children"]
+    return next(step["Skill"] for step in steps if "Skill" in step and step["Skill"]["skill"] == "place")
 
 
 class _Arm:
@@ -41,19 +46,26 @@ def library(tmp_path_factory):
     return SkillLibrary(tmp_path_factory.mktemp("models"), ROOT / "data" / "demos")
 
 
-def test_the_trees_start_the_place_where_it_was_demonstrated():
-    for target, (offset, approach) in _tree_ports().items():
-        assert np.allclose(approach - offset, PLACE_FROM), target
+@pytest.mark.parametrize("method", ["dmp", "gmm", "bc"])
+def test_the_trees_start_the_place_where_it_was_demonstrated(library, method):
+    """The trees derive where the place starts from the model (`relative_start`): where the demonstrations
+    start relative to where their gripper opens, which is where the teacher taught them from."""
+    assert _place_call()["relative_start"] is True
+    release = np.array([0.5, -0.1, 0.04])
+    (down, _), _ = generate(Request(_Arm(), library.model("place", method), (release, DOWN), (release, DOWN),
+                                    (release, DOWN), 3.0, "event", None, 0.0, None, "place", relative_start=True))
+    assert np.linalg.norm(down.position[0] - release - PLACE_FROM) < 0.01, down.position[0] - release
 
 
 @pytest.mark.parametrize("method", ["dmp", "gmm", "bc"])
 def test_the_place_from_the_trees_start_lets_go_at_the_spot_coming_down_from_above(library, method):
     model = library.model("place", method)
-    for target, (offset, approach) in _tree_ports().items():
+    for target, offset in _tree_offsets().items():
         for spot in np.array(SPOTS[target]):
-            release, start = spot + offset, (spot + approach, DOWN)
-            (down, back), closes = generate(Request(_Arm(), model, start, start, (release, DOWN), model.mean_duration,
-                                                    "event", None, 0.0, None, "place"))
+            release = spot + offset
+            here = (release + [0.0, 0.0, 0.2], DOWN)   # anywhere: the motion starts where its demos did
+            (down, back), closes = generate(Request(_Arm(), model, here, here, (release, DOWN), model.mean_duration,
+                                                    "event", None, 0.0, None, "place", relative_start=True))
             where = (method, target, list(spot))
             assert closes is False, where
             for part in (down, back):   # the driver's check: workspace box, limits, reach

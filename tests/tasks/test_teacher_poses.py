@@ -11,7 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation
 
 from bt_runtime.treefile import read_tree
@@ -29,15 +28,3 @@ def test_the_teachers_high_is_the_trees_high_tool_down():
 
 def test_the_teachers_aside_spot_is_where_the_trees_put_a_bottle_aside():
     assert np.allclose(teacher.ASIDE, POSES["aside"].value["position"][:2])
-
-
-def test_the_cube_trees_start_the_place_where_the_teacher_demonstrated_it():
-    # PICK_PLACE_CHECKED carries the cube to `approach` from the spot: PLACE_FROM from where the gripper
-    # opens, which is `offset` above the spot; written out as a literal in the trees, it must follow both
-    trees = Path(__file__).resolve().parents[2] / "trees"
-    ports = yaml.safe_load((trees / "checks.yaml").read_text())["subtrees"]["PICK_PLACE_CHECKED"]["ports"]
-    assert np.allclose(ports["approach"]["default"], teacher.PLACE_FROM + ports["offset"]["default"])
-    root = yaml.safe_load((trees / "pick_and_place.yaml").read_text())["root"]
-    call = next(c["SubTree"] for c in root["Sequence"]["children"]
-                if "SubTree" in c and c["SubTree"]["ref"] == "PICK_PLACE_CHECKED")
-    assert np.allclose(call["approach"], teacher.PLACE_FROM + call["offset"])
