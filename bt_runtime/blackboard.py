@@ -194,12 +194,20 @@ def has_refs(text: str) -> bool:
     return any(m.group(1) is not None for m in _EMBEDDED.finditer(text))
 
 
+def _embedded_ref(m: re.Match) -> Ref:
+    """The reference an `_EMBEDDED` match with a key names."""
+    ref = parse_ref("{" + m.group(1) + "}")
+    if ref is None:  # _EMBEDDED matches the reference syntax only
+        raise ValueError(f"not a blackboard reference: {m.group(0)!r}")
+    return ref
+
+
 def interpolate(text: str, scope: Scope) -> str:
     """`text` with every embedded `{key}` replaced by the entry's text (`{{` and `}}` are braces)."""
     def replace(m: re.Match) -> str:
         if m.group(1) is None:
             return m.group(0)[0]
-        return str(parse_ref("{" + m.group(1) + "}").get(scope))
+        return str(_embedded_ref(m).get(scope))
 
     return _EMBEDDED.sub(replace, text)
 
@@ -216,7 +224,7 @@ class Interpolated:
         return interpolate(self.text, scope)
 
     def refs(self) -> list[Ref]:
-        return [parse_ref("{" + m.group(1) + "}") for m in _EMBEDDED.finditer(self.text) if m.group(1) is not None]
+        return [_embedded_ref(m) for m in _EMBEDDED.finditer(self.text) if m.group(1) is not None]
 
 
 def compile_value(value: Any):
@@ -234,10 +242,10 @@ def compile_value(value: Any):
         return Composite(items, False) if any(not isinstance(v, Literal) for v in items) else Literal(
             [v.value for v in items])
     if isinstance(value, dict):
-        items = {k: compile_value(v) for k, v in value.items()}
-        if any(not isinstance(v, Literal) for v in items.values()):
-            return Composite(items, True)
-        return Literal({k: v.value for k, v in items.items()})
+        entries = {k: compile_value(v) for k, v in value.items()}
+        if any(not isinstance(v, Literal) for v in entries.values()):
+            return Composite(entries, True)
+        return Literal({k: v.value for k, v in entries.items()})
     return Literal(value)
 
 

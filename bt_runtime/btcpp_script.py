@@ -31,8 +31,8 @@ def _literal(text: str) -> Any:
 def assignments(code: str) -> list[tuple[str, Any]] | None:
     """The (entry, value) pairs of a script of literal assignments, or None for any other script."""
     statements = [s for s in _STATEMENT.findall(code) if s.strip()]
-    matches = [_ASSIGNMENT.fullmatch(s) for s in statements]
-    if not statements or not all(matches) or code.count("'") % 2:
+    matches = [m for s in statements if (m := _ASSIGNMENT.fullmatch(s))]
+    if not statements or len(matches) < len(statements) or code.count("'") % 2:
         return None
     return [(m.group(1), _literal(m.group(2))) for m in matches]
 

@@ -244,11 +244,13 @@ class _XmlReader:
         if model and "description" in model.metadata:
             body["description"] = model.metadata["description"]
         ports: dict[str, Any] = {}
-        for name, default in (model.ports.items() if model else ()):
-            spec = {"required": True} if default is None else {"default": self._value(default, "any", model.mark)}
-            if name in model.choices:
-                spec["choices"] = self._list(model.mark, self._value(model.choices[name], "array", model.mark))
-            ports[name] = self._mapping(model.mark, spec)
+        if model is not None:
+            for name, default in model.ports.items():
+                spec: dict[str, Any] = {"required": True} if default is None else {
+                    "default": self._value(default, "any", model.mark)}
+                if name in model.choices:
+                    spec["choices"] = self._list(model.mark, self._value(model.choices[name], "array", model.mark))
+                ports[name] = self._mapping(model.mark, spec)
         for name in self.extra_ports.get(tree_id, {}):
             ports[name] = self._mapping(element.mark, {})
         if ports:
@@ -301,7 +303,8 @@ class _XmlReader:
         spec = self.registry.get(type_name)
         params: dict[str, Any] = {}
         if builtin:
-            params.update({k: v for k, v in builtin.fixed.items() if spec.params[k].default != v})
+            ours_spec = self.registry.spec(builtin.ours)
+            params.update({k: v for k, v in builtin.fixed.items() if ours_spec.params[k].default != v})
             ours = {port: name for name, port in builtin.ports.items()}
             for attr, text in attrs.items():
                 if attr in builtin.constants:
@@ -310,7 +313,7 @@ class _XmlReader:
                 if name is None:
                     self._err(el.mark, f"{where}: port '{attr}' of BT.CPP's {tag} has no bt-runtime equivalent")
                     continue
-                value = self._value(text, spec.params[name].type, el.mark)
+                value = self._value(text, ours_spec.params[name].type, el.mark)
                 if value == -1 and (tag, attr) in bmap.FOREVER:
                     self._err(el.mark, f"{where}: {attr}=\"-1\" (forever) has no bt-runtime equivalent; nearest: "
                               f"{bmap.FOREVER[tag, attr]} with a number of times")
@@ -397,8 +400,9 @@ class _XmlReader:
 
     def _sequence(self, el: Element, attrs: dict[str, str], children: list) -> dict:
         """A Sequence with memory (BT.CPP's) of these children, named as the element."""
-        params = {**({"name": attrs["name"]} if "name" in attrs else {}), "children": self._list(el.mark, children)}
-        if self.registry.get("Sequence").params["memory"].default is not True:
+        params: dict[str, Any] = {**({"name": attrs["name"]} if "name" in attrs else {}),
+                                  "children": self._list(el.mark, children)}
+        if self.registry.spec("Sequence").params["memory"].default is not True:
             params["memory"] = True
         return self._one(el, "Sequence", params)
 
@@ -425,6 +429,8 @@ class _XmlReader:
                 return self._sequence(el, attrs, [self._one(el, "SetBlackboard", {"key": k, "value": v})
                                                   for k, v in pairs])
             return self._one(el, "SetBlackboard", {**named, "key": pairs[0][0], "value": pairs[0][1]})
+        if test is None:  # `wrong` above refuses a script that is neither assignments nor a test
+            raise RuntimeError(f"{where}: {tag} code {code!r} read as neither assignments nor a test")
         key, equal, value = test
         if tag == "Precondition":
             named = {}  # the Sequence's
@@ -455,6 +461,8 @@ class _XmlReader:
         if problems:
             self._err(el.mark, f"{where}: " + "; ".join(problems))
             return _STAND_IN
+        if key is None:  # a problem above
+            raise RuntimeError(f"{where}: {tag} without the entry its items are written to")
         params = {**({"name": attrs["name"]} if "name" in attrs else {}),
                   "items": items if isinstance(items, str) else self._list(el.mark, items),
                   "as": key.name, "child": self._node(el.children[0])}

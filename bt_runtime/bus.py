@@ -123,9 +123,10 @@ class BusConfig:
 class _Declared:
     """A subscription or queryable; `undeclare()` ends it (once) and forgets it."""
 
-    def __init__(self, registry: list, entry: Any):
+    def __init__(self, registry: list, entry: Any, key: str = ""):
         self._registry = registry
         self._entry = entry
+        self.key = key  # the key a token was declared on
         registry.append(self)
 
     def undeclare(self) -> None:
@@ -314,8 +315,7 @@ class LocalBus:
         class Token:
             def undeclare(self) -> None:
                 bus._presence(key, False)
-        token = _Declared(self._tokens, Token())
-        token.key = key
+        token = _Declared(self._tokens, Token(), key)
         self._presence(key, True)
         return token
 

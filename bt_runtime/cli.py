@@ -41,7 +41,7 @@ from .recorder import FlightRecorder, node_table
 from .registry import REGISTRY
 from .render import as_json, ascii_tree, dot
 from .replay import read_log, state_text, timeline
-from .runner import Runner, tree_failure
+from .runner import Observer, Runner, tree_failure
 from .schema import json_schema, node_reference
 from .termtext import printable, printable_lines
 from .treefile import read_tree
@@ -168,7 +168,7 @@ def cmd_run(args) -> int:
         missing = missing_services(tree.root, context.services)
         if missing:   # before the first tick: not at the first node that moves, looks or asks
             raise TreeError(missing)
-        observers = [FlightRecorder(args.log)] if args.log else []
+        observers: list[Observer] = [FlightRecorder(args.log)] if args.log else []
         if args.record:
             from .mcap_recorder import McapRecorder
 
@@ -176,7 +176,8 @@ def cmd_run(args) -> int:
         if args.publish:
             from .bus_cli import status_publisher  # zenoh only when asked for
 
-            observers.append(status_publisher(args, tree))
+            publisher = status_publisher(args, tree)
+            observers.append(publisher)
             print(f"publishing {tree.name}'s status on the bus: watch it with `bt-runtime monitor`, or "
                   "`bt-runtime view --port 8080` and open http://127.0.0.1:8080/", file=sys.stderr)
         debugger = None
@@ -184,7 +185,7 @@ def cmd_run(args) -> int:
             from .debugger import Debugger
 
             try:
-                debugger = Debugger(tree, observers[-1].bus, lambda: _read(args, args.file), args.breakpoints)
+                debugger = Debugger(tree, publisher.bus, lambda: _read(args, args.file), args.breakpoints)
             except ValueError as exc:
                 raise UserError(f"--{exc}") from None
         if args.groot2 is not None:

@@ -8,7 +8,7 @@ path="common.xml"/>` and back): `converted_includes` converts the included files
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -62,7 +62,7 @@ def converted_include(path: str, to: str) -> str:
     return str(Path(path).with_suffix(SUFFIXES[to]))
 
 
-def tree_data(doc: TreeDoc, included: list[str] = ()) -> dict[str, Any]:
+def tree_data(doc: TreeDoc, included: Sequence[str] = ()) -> dict[str, Any]:
     """The tree-file data (format version 1) of a checked tree, with these includes."""
     data: dict[str, Any] = {"version": 1, **({"name": doc.name} if doc.root is not None else {})}
     if doc.description:
@@ -89,7 +89,7 @@ def tree_data(doc: TreeDoc, included: list[str] = ()) -> dict[str, Any]:
                                 **({"doc": port.doc} if port.doc else {})} or None
         if ports:
             body["ports"] = ports
-        body["root"] = node_data(definition.root)
+        body["root"] = node_data(definition.checked_root)
         subtrees[name] = body
     if subtrees:
         data["subtrees"] = subtrees

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import signal
 import time
+from collections.abc import Callable
+from types import FrameType
 from typing import Any
 
 from .clock import Clock, WallClock
@@ -62,7 +64,7 @@ class TickAlarm:
         self._ticking = False
         self._owner: Any = None
         self._fires_at = float("inf")  # time.monotonic() when the armed timer is due
-        self._previous = None
+        self._previous: Callable[[int, FrameType | None], Any] | int | None = None  # signal.signal's
 
     def install(self) -> None:
         self._previous = signal.signal(signal.SIGALRM, self._fire)

@@ -83,11 +83,12 @@ def _run(args: argparse.Namespace) -> int:
             state = _wait(states, args.timeout, lambda s: not s.get("paused")) or state
         if args.debug_command == "reload":
             request = state["reload"]["id"]
-            state = _wait(states, args.timeout, lambda s: (s.get("reload") or {}).get("id") == request
-                          and s["reload"]["state"] not in ("checking", "checked"))
-            if state is None:
+            outcome = _wait(states, args.timeout, lambda s: (s.get("reload") or {}).get("id") == request
+                            and s["reload"]["state"] not in ("checking", "checked"))
+            if outcome is None:
                 print(f"reload {request}: no outcome within {args.timeout:g} s", file=sys.stderr)
                 return EXIT_INVALID
+            state = outcome
             reload = state["reload"]
             print(f"reload {reload['state']}: {reload['message']}", file=sys.stderr if reload["state"] == "refused"
                   else sys.stdout)

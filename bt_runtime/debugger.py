@@ -32,8 +32,8 @@ import logging
 import threading
 import uuid
 import weakref
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import py_trees
 from py_trees.common import Status
@@ -48,6 +48,10 @@ from .nodes.core import SubTreeInstance
 from .recorder import describe
 from .registry import did_you_mean
 from .treefile import TreeDoc
+
+if TYPE_CHECKING:
+    from .loader import LoadedTree
+    from .runner import Runner
 
 log = logging.getLogger("bt_runtime.debugger")
 
@@ -70,8 +74,8 @@ class Debugger:
     `reread()` reads the tree's file again (a TreeDoc, or TreeError); `breakpoints` are set from the start
     (a ValueError names one that names no node)."""
 
-    def __init__(self, tree: py_trees.trees.BehaviourTree, bus: Any, reread: Callable[[], TreeDoc],
-                 breakpoints: list[str] = ()):
+    def __init__(self, tree: LoadedTree, bus: Any, reread: Callable[[], TreeDoc],
+                 breakpoints: Sequence[str] = ()):
         self.tree = tree
         self.bus = bus
         self.reread = reread
@@ -90,14 +94,14 @@ class Debugger:
         self._built_from: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # swapped-in instance -> its def
         self.reload: dict[str, Any] | None = None  # the last reload: id, state, message, swapped, waiting
         self._listeners: list[Callable[[py_trees.behaviour.Behaviour | None], None]] = []
-        self._runner = None
+        self._runner: Runner | None = None
         self._declared: list = []
         self._describe()
         for pattern in breakpoints:
             self.add_breakpoint(pattern)
 
     # -- the runner's side --------------------------------------------------------------------------
-    def attach(self, runner: Any) -> None:
+    def attach(self, runner: Runner) -> None:
         """Called by the runner once the tree is set up: every node gets its breakpoint check."""
         self._runner = runner
         for node in self.tree.root.iterate():
@@ -105,6 +109,13 @@ class Debugger:
         self._declared = [self.bus.queryable(self.command_key, self._on_command, kind="command"),
                           self.bus.queryable(self.state_key, lambda _query: self._state_message())]
         self._publish()
+
+    @property
+    def runner(self) -> Runner:
+        """The run attached (`attach`): the debugger holds and swaps only while one is."""
+        if self._runner is None:
+            raise RuntimeError("the debugger is not attached to a run")
+        return self._runner
 
     def between_ticks(self) -> None:
         """A safe point: swap the reloaded instances that may be."""
@@ -142,7 +153,7 @@ class Debugger:
                 self._hold(node)
             yield from original()
 
-        node.tick = tick
+        node.tick = tick  # type: ignore[method-assign]  # the instance's tick, wrapped on purpose (above)
 
     def _hold(self, node: py_trees.behaviour.Behaviour) -> None:
         """Hold the tick before `node` starts until a step or resume (or the run must end: TickInterrupted
@@ -158,7 +169,7 @@ class Debugger:
         try:
             while not self._release.is_set():
                 self._swap_ready()
-                self._runner.idle()
+                self.runner.idle()
         finally:
             with self._lock:
                 self._paused = None
@@ -335,7 +346,7 @@ class Debugger:
             return
         if swapped:
             self._describe()
-            self._runner.tree_changed()
+            self.runner.tree_changed()
             log.info("reloaded %s", ", ".join(swapped))
         with self._lock:
             if self.reload is not None:
@@ -388,7 +399,7 @@ def _adopt(old: SubTreeInstance, new: SubTreeInstance, board: Any) -> None:
     """Give the new instance the old one's place on the running tree's blackboard: its caller's scope, its
     own key prefix (and its nested instances' below it), bindings to the same outer entries."""
     old_inner, new_inner = old.args.scope.prefix, new.args.scope.prefix
-    old_outer, new_outer = old.args.outer_scope.prefix, new.args.outer_scope.prefix
+    old_outer, new_outer = old.outer_scope.prefix, new.outer_scope.prefix
 
     def moved(key: str) -> str:
         if key.startswith(new_inner):

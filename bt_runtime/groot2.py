@@ -42,10 +42,9 @@ import logging
 import os
 import struct
 import xml.etree.ElementTree as ET
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import msgpack
-import py_trees
 from py_trees.common import Status
 
 from .btcpp_write import NotExpressible, document_text, node_element, tree_nodes_model
@@ -56,6 +55,10 @@ from .nodes.core import SubTreeInstance
 from .recorder import preorder
 from .registry import REGISTRY
 from .zmtp import ZmtpServer
+
+if TYPE_CHECKING:
+    from .blackboard import Scope
+    from .loader import LoadedTree
 
 log = logging.getLogger("bt_runtime.groot2")
 
@@ -75,7 +78,7 @@ class Groot2Publisher:
     """Runner observer serving the tree to Groot2 on `host`:`port` (and `port`+1), with the breakpoints of
     `debugger` when given. Binds when constructed, so a port in use is a UserError before the run starts."""
 
-    def __init__(self, tree: py_trees.trees.BehaviourTree, port: int = DEFAULT_PORT, host: str = LOOPBACK,
+    def __init__(self, tree: LoadedTree, port: int = DEFAULT_PORT, host: str = LOOPBACK,
                  debugger: Any = None):
         if not 0 < port < 65535:
             raise UserError(f"--groot2 {port}: the port must be 1 to 65534 (the next one is used too)")
@@ -93,9 +96,9 @@ class Groot2Publisher:
                 self._server.close()
                 raise UserError(f"--groot2 {port}: cannot listen on {host}:{p}: {exc.strerror or exc}") from None
 
-    def _describe(self, tree) -> None:
+    def _describe(self, tree: LoadedTree) -> None:
         nodes = [node for node, _ in preorder(tree.root)]
-        self.instances: dict[str, object] = {tree.name: None}  # blackboard name -> scope (None: the root)
+        self.instances: dict[str, Scope | None] = {tree.name: None}  # blackboard name -> scope (None: the root)
         self.xml = self._tree_xml(tree, nodes)
         self._buffer = bytearray(3 * len(nodes))
         for i in range(len(nodes)):
@@ -155,7 +158,7 @@ class Groot2Publisher:
                 path = node.args.scope.prefix.strip("/")
                 self.instances[path] = node.args.scope
                 element.set("_fullpath", path)
-                instance = ET.SubElement(root, "BehaviorTree", {"ID": element.get("ID"), "_fullpath": path})
+                instance = ET.SubElement(root, "BehaviorTree", {"ID": element.attrib["ID"], "_fullpath": path})
                 add(node.decorated, instance)
                 return
             for child in node.children:

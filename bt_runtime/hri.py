@@ -152,19 +152,17 @@ class HriChannel:
 
     # -- internals ----------------------------------------------------------------------------------------
     def _close(self, request_id: str, state: str, reason: str, by: str, answer: str | None = None) -> bool:
+        closed = None
         with self._lock:
             req = self._requests.get(request_id)
             if req is not None and req.pending:
-                req = self._requests[request_id] = dataclasses.replace(req, state=state, reason=reason, by=by)
-                accepted = True
-            else:
-                accepted = False
-        if not accepted:
+                closed = self._requests[request_id] = dataclasses.replace(req, state=state, reason=reason, by=by)
+        if closed is None:
             if answer is not None:
                 log.warning("ignored %s", _ignored(request_id, answer, req))
             return False
         log.info("request %s %s%s%s", request_id, state, f" by {by}" if by else "", f": {reason}" if reason else "")
-        self._notify(req)
+        self._notify(closed)
         if self._bus is not None:
             self._publish(self._bus.keys.hri_response, messages.message(
                 "hri.response", id=request_id, answer="confirm" if state == CONFIRMED else "refuse", closed=state,

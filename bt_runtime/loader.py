@@ -42,8 +42,21 @@ from .validate import case_text, non_finite, value_problem
 WALK_BUDGET = 50_000
 
 
+class LoadedTree(py_trees.trees.BehaviourTree):
+    """A py_trees tree built from a tree file, with what it was built from and runs with."""
+
+    blackboard: Blackboard
+    context: Context
+    doc: TreeDoc
+    name: str
+
+    def __init__(self, root: py_trees.behaviour.Behaviour, blackboard: Blackboard, context: Context, doc: TreeDoc):
+        super().__init__(root)
+        self.blackboard, self.context, self.doc, self.name = blackboard, context, doc, doc.name
+
+
 def load_tree(path: str | Path, blackboard: Blackboard | dict[str, Any] | None = None,
-              context: Context | None = None, registry: Registry = REGISTRY) -> py_trees.trees.BehaviourTree:
+              context: Context | None = None, registry: Registry = REGISTRY) -> LoadedTree:
     """Read, check and build a tree file.
 
     `blackboard` is a Blackboard to use, or a mapping of entries overriding the file's `blackboard:` (an
@@ -55,11 +68,13 @@ def load_tree(path: str | Path, blackboard: Blackboard | dict[str, Any] | None =
 
 
 def build_tree(doc: TreeDoc, blackboard: Blackboard | dict[str, Any] | None = None,
-               context: Context | None = None) -> py_trees.trees.BehaviourTree:
+               context: Context | None = None) -> LoadedTree:
     """Build a checked TreeDoc (see `load_tree`)."""
     board = blackboard if isinstance(blackboard, Blackboard) else Blackboard()
     overrides = blackboard if isinstance(blackboard, dict) else {}
     ctx = context or Context()
+    if doc.root is None:
+        raise TreeError([f"{doc.path}: a library of subtrees without a root is not a tree to run"])
     builder = _Builder(doc, ctx)
     root = builder.node(doc.root, Scope(board))
     entries = _Entries(doc, builder.args_of)
@@ -67,9 +82,7 @@ def build_tree(doc: TreeDoc, blackboard: Blackboard | dict[str, Any] | None = No
     problems += entries.check(board, root)
     if problems:
         raise TreeError(problems)
-    tree = py_trees.trees.BehaviourTree(root)
-    tree.blackboard, tree.context, tree.doc, tree.name = board, ctx, doc, doc.name
-    return tree
+    return LoadedTree(root, board, ctx, doc)
 
 
 def check_entries(doc: TreeDoc, overrides: Overrides | dict[str, Any]) -> None:
@@ -108,7 +121,7 @@ class _Entries:
                 named.update(keys)
             if isinstance(node, SubTreeInstance):  # its bound ports, and what its other ports read outside
                 named.update(args.scope.bindings.values())
-                named.update(args.outer_scope.key(ref.name) for value, _ in node.initial_ports.values()
+                named.update(node.outer_scope.key(ref.name) for value, _ in node.initial_ports.values()
                              for ref in value.refs())
         for expectation in doc.expect or ():
             bound = expectation.each[1] if expectation.each else None
@@ -120,8 +133,8 @@ class _Entries:
         """Set the file's defaults and the overrides on `board`, each with its source; the problems: an
         override of a key that is not the tree's (a preset's is left out instead)."""
         origins = getattr(overrides, "origins", {})
-        optional = getattr(overrides, "optional", set())
-        sources = {}
+        optional: set[str] = getattr(overrides, "optional", set())
+        sources: dict[str, str] = {}
         for key, mark in doc.blackboard_marks.items():
             self.where[absolute(key)] = mark
             sources[absolute(key)] = f"the tree's blackboard default at {mark}"
@@ -195,7 +208,7 @@ class _Start:
 
     def visit(self, node, args: NodeArgs, scope: Scope, children: list) -> list:
         """Check what the node reads; what runs below it: children, and steps between them."""
-        if isinstance(node, SubTreeInstance) and not self.start(node, scope, args.outer_scope.on(self.board)):
+        if isinstance(node, SubTreeInstance) and not self.start(node, scope, node.outer_scope.on(self.board)):
             return []  # the instance fails when it starts: its nodes never run
         for param, value in _inputs(args):
             if self.known(value, scope):
@@ -249,6 +262,15 @@ class _Start:
         return True
 
 
+def _tag(behaviour: py_trees.behaviour.Behaviour, decl: NodeDecl) -> None:
+    """Give a built behaviour `node_type`, `location` and `yaml_params` (see `load_tree`); py_trees'
+    Behaviour declares no such fields, so they are set here, in one place, and read with `getattr`."""
+    params = {**decl.params, **decl.args,  # and a Switch's case labels
+              **{k: list(v) for k, v in decl.branches.items() if isinstance(v, dict)}}
+    for name, value in (("node_type", decl.type), ("location", str(decl.mark)), ("yaml_params", params)):
+        setattr(behaviour, name, value)
+
+
 class _Builder:
     def __init__(self, doc: TreeDoc, context: Context):
         self.doc = doc
@@ -266,10 +288,7 @@ class _Builder:
             args.branches = {name: _map(branch, lambda child: built[id(child)]) for name, branch in decl.branches.items()}
             behaviour = decl.spec.factory(args)
             self.args_of[behaviour] = args
-        behaviour.node_type = decl.type
-        behaviour.location = str(decl.mark)
-        behaviour.yaml_params = {**decl.params, **decl.args,  # and a Switch's case labels
-                                 **{k: list(v) for k, v in decl.branches.items() if isinstance(v, dict)}}
+        _tag(behaviour, decl)
         return behaviour
 
     def args(self, decl: NodeDecl, scope: Scope, children, outer: Scope | None = None) -> NodeArgs:
@@ -300,7 +319,7 @@ class _Builder:
                 initial[port.name] = (compile_value(port.default), f"the default of port '{port.name}' of subtree "
                                                                    f"'{definition.name}' at {port.mark}")
         inner = outer.child(prefix, bindings)
-        child = self.node(definition.root, inner)
+        child = self.node(definition.checked_root, inner)
         choices = {port.name: port.choices for port in definition.ports.values() if port.choices}
         instance = SubTreeInstance(self.args(decl, inner, [child], outer), child, initial, choices)
         self.args_of[instance] = instance.args

@@ -58,7 +58,7 @@ from .jsonsafe import to_jsonable
 from .logthrottle import ThrottledWarning
 from .recorder import FlightRecorder
 
-FRAME_TRANSFORM_SCHEMA = {  # Foxglove's foxglove.FrameTransform, JSON encoding
+FRAME_TRANSFORM_SCHEMA: dict[str, Any] = {  # Foxglove's foxglove.FrameTransform, JSON encoding
     "title": "foxglove.FrameTransform", "type": "object",
     "properties": {
         "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
@@ -69,7 +69,7 @@ FRAME_TRANSFORM_SCHEMA = {  # Foxglove's foxglove.FrameTransform, JSON encoding
 }
 _VECTOR = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
 _QUATERNION = {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}
-POSES_IN_FRAME_SCHEMA = {  # Foxglove's foxglove.PosesInFrame, JSON encoding
+POSES_IN_FRAME_SCHEMA: dict[str, Any] = {  # Foxglove's foxglove.PosesInFrame, JSON encoding
     "title": "foxglove.PosesInFrame", "type": "object",
     "properties": {
         "timestamp": FRAME_TRANSFORM_SCHEMA["properties"]["timestamp"], "frame_id": {"type": "string"},

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 import py_trees
 from py_trees.common import Status
@@ -20,6 +20,10 @@ from .blackboard import Composite, Ref
 from .errors import UserError
 from .fileio import create_stream
 from .jsonsafe import to_jsonable
+
+if TYPE_CHECKING:
+    from .blackboard import Blackboard
+    from .clock import Clock
 
 FORMAT_VERSION = 1
 
@@ -68,7 +72,7 @@ def blackboard_ports(node: py_trees.behaviour.Behaviour) -> list[dict[str, str]]
     args = getattr(node, "args", None)
     if args is None or not hasattr(args, "params"):
         return []
-    out = []
+    out: list[dict[str, str]] = []
     for name, value in args.params.items():
         direction = args.spec.params[name].direction if name in args.spec.params else "in"
         out.extend({"param": name, "key": args.scope.key(ref.name), "dir": direction} for ref in _refs(value))
@@ -89,15 +93,26 @@ def node_table(root: py_trees.behaviour.Behaviour) -> list[dict[str, Any]]:
     return describe(root, params=True)[1]
 
 
+class TextSink(Protocol):
+    """What FlightRecorder writes its lines to: an open text stream, or anything with these two."""
+
+    def write(self, text: str, /) -> object: ...
+    def flush(self) -> None: ...
+
+
 class FlightRecorder:
     """A runner observer writing the run to `path` (or an open text stream)."""
 
-    def __init__(self, path: str | Path | IO[str]):
-        self._own = not hasattr(path, "write")
-        self._name = str(path) if self._own else getattr(path, "name", "the flight log")
+    def __init__(self, path: str | Path | TextSink):
+        self._name = str(path) if isinstance(path, (str, Path)) else getattr(path, "name", "the flight log")
         self._broken = False  # a write failed (a full disk): nothing more is written
+        self._file: IO[str] | None = None  # the file it opened (and closes), if given a path
+        self._out: TextSink
         try:
-            self._out: IO[str] = create_stream(path, "w", encoding="utf-8") if self._own else path
+            if isinstance(path, (str, Path)):
+                self._file = self._out = create_stream(path, "w", encoding="utf-8")
+            else:
+                self._out = path
         except OSError as exc:
             raise UserError(f"cannot write the flight log {self._name}: {exc.strerror or exc}") from None
         self._nodes: list[py_trees.behaviour.Behaviour] = []
@@ -106,8 +121,8 @@ class FlightRecorder:
         self._pending: list[str] = []
         self._tick = 0
         self._now = 0.0
-        self._board = None
-        self._clock = None
+        self._board: Blackboard | None = None
+        self._clock: Clock | None = None
 
     def _emit(self, record: dict[str, Any]) -> None:
         self._pending.append(json.dumps(record, separators=(",", ":")))
@@ -133,6 +148,8 @@ class FlightRecorder:
 
     def _on_write(self, key: str, value: Any) -> None:
         # written during the tick in progress (or between ticks, by a service): stamped with the next tick
+        if self._clock is None:
+            raise RuntimeError("the flight recorder heard a blackboard write before its run started")
         self._emit({"ev": "bb", "tick": self._tick + 1, "t": self._clock.now(), "key": key,
                     "value": to_jsonable(value)})
 
@@ -140,13 +157,13 @@ class FlightRecorder:
         self._nodes, nodes = describe(tree.root, params=True)
         self._status = [n.status for n in self._nodes]
         self._feedback = [n.feedback_message for n in self._nodes]
-        self._board = tree.blackboard
+        self._board = board = tree.blackboard
         self._clock = context.clock
-        self._now = self._clock.now()
+        self._now = context.clock.now()
         self._emit({"ev": "start", "version": FORMAT_VERSION, "tick": 0, "t": self._now,
                     "tree": getattr(tree, "name", ""), "nodes": nodes,
-                    "blackboard": {k: to_jsonable(v) for k, v in self._board.items()}})
-        self._board.subscribe(self._on_write)   # before a write that may fail: stop() unsubscribes it
+                    "blackboard": {k: to_jsonable(v) for k, v in board.items()}})
+        board.subscribe(self._on_write)   # before a write that may fail: stop() unsubscribes it
         self._flush()
 
     def tick(self, tree, tick_count: int, now: float) -> None:
@@ -174,9 +191,9 @@ class FlightRecorder:
             if self._board is not None:
                 self._board.unsubscribe(self._on_write)
                 self._board = None
-            if self._own:
+            if self._file is not None:
                 try:
-                    self._out.close()
+                    self._file.close()
                 except OSError as exc:
                     self._fail(exc)
 

@@ -119,6 +119,13 @@ class Registry:
     def get(self, name: str) -> NodeSpec | None:
         return self._specs.get(name)
 
+    def spec(self, name: str) -> NodeSpec:
+        """The spec of a type known to be registered (a KeyError naming it if not)."""
+        spec = self._specs.get(name)
+        if spec is None:
+            raise KeyError(f"node type '{name}' is not registered{self.suggest(name)}")
+        return spec
+
     def __contains__(self, name: str) -> bool:
         return name in self._specs
 
@@ -184,7 +191,7 @@ def register_node(type_name: str, *, kind: str, params=(), doc: str = "", aliase
         (registry or REGISTRY).add(NodeSpec(
             type=type_name, kind=kind, factory=factory, params=spec_params,
             doc=first_doc[0] if first_doc else "", aliases=tuple(aliases),
-            module=getattr(factory, "__module__", "") or sys.modules.get("__main__").__name__, check=check,
+            module=getattr(factory, "__module__", "") or sys.modules["__main__"].__name__, check=check,
         ))
         return factory
 

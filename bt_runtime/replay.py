@@ -48,8 +48,8 @@ def read_log(path: str | Path) -> RunLog:
             try:
                 lines = data.decode("utf-8").splitlines()   # the recorder writes ASCII
             except UnicodeDecodeError as exc:
-                line = data.count(b"\n", 0, exc.start) + 1
-                raise UserError(f"{path}:{line}: not UTF-8 text") from None
+                bad = data.count(b"\n", 0, exc.start) + 1
+                raise UserError(f"{path}:{bad}: not UTF-8 text") from None
     except OSError as exc:
         raise UserError(f"{path}: cannot read log: {exc.strerror or exc}") from None
     records, numbers = [], []

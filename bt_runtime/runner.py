@@ -28,7 +28,7 @@ import threading
 import time
 from contextlib import nullcontext
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import py_trees
 from py_trees.common import Status
@@ -37,11 +37,14 @@ from .clock import Clock, SteppedClock
 from .deadline import STOP_GRACE_S, TickAlarm, TickInterrupted
 from .errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK
 
+if TYPE_CHECKING:
+    from .loader import LoadedTree
+
 
 class Observer(Protocol):
-    def start(self, tree: py_trees.trees.BehaviourTree, context) -> None: ...
-    def tick(self, tree: py_trees.trees.BehaviourTree, tick_count: int, now: float) -> None: ...
-    def stop(self, tree: py_trees.trees.BehaviourTree, status: Status) -> None: ...
+    def start(self, tree: LoadedTree, context) -> None: ...
+    def tick(self, tree: LoadedTree, tick_count: int, now: float) -> None: ...
+    def stop(self, tree: LoadedTree, status: Status) -> None: ...
 
 
 @dataclass
@@ -62,7 +65,7 @@ class RunResult:
 class Runner:
     """Ticks `tree` every 1/`rate` seconds of `clock` time (the tree's context clock by default)."""
 
-    def __init__(self, tree: py_trees.trees.BehaviourTree, clock: Clock | None = None, rate: float = 50.0,
+    def __init__(self, tree: LoadedTree, clock: Clock | None = None, rate: float = 50.0,
                  time_limit: float | None = None, observers=(), debugger=None):
         if rate <= 0:
             raise ValueError("rate must be positive")

@@ -28,7 +28,7 @@ def _param_schema(param: Param) -> dict[str, Any]:
     elif param.type == "any":
         schema = {}
     else:
-        value = {"$ref": "#/definitions/pose"} if param.type == "pose" else {"type": _BASIC[param.type]}
+        value: dict[str, Any] = {"$ref": "#/definitions/pose"} if param.type == "pose" else {"type": _BASIC[param.type]}
         for bound in ("minimum", "exclusive_minimum", "maximum"):
             if getattr(param, bound) is not None:
                 value["exclusiveMinimum" if bound == "exclusive_minimum" else bound] = getattr(param, bound)

@@ -81,9 +81,16 @@ class PoseDef:
 class SubtreeDef:
     name: str
     ports: dict[str, Port]
-    root: NodeDecl | None
+    root: NodeDecl | None  # None while the file is read, or when it gives none (a problem then)
     mark: Mark
     description: str = ""
+
+    @property
+    def checked_root(self) -> NodeDecl:
+        """The root, which every subtree of a checked file has."""
+        if self.root is None:
+            raise TreeError([f"{self.mark}: subtree '{self.name}' has no root"])
+        return self.root
 
 
 @dataclass
@@ -106,7 +113,7 @@ class TreeDoc:
     name: str
     description: str
     blackboard: dict[str, Any]
-    root: NodeDecl
+    root: NodeDecl | None  # None only for the part a library file defines (convert.own_part)
     subtrees: dict[str, SubtreeDef]
     files: list[str]
     plugins: list[str] = field(default_factory=list)
@@ -128,8 +135,8 @@ def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: 
     roots = [path.resolve().parent, *(Path(d).resolve() for d in include_dirs)]
     reader = _Reader(registry, roots, plugins)
     doc = reader.read_main(path)
-    if reader.problems:
-        raise TreeError(_sorted(reader.problems))
+    if reader.problems or doc is None:  # no doc without a problem: a missing root is one
+        raise TreeError(_sorted(reader.problems) or [f"{path}:1:1: the file gives no tree"])
     from .loader import check_entries  # last: which entries each node reads is known from the built tree
 
     check_entries(doc, {})
@@ -398,6 +405,7 @@ class _Reader:
     # -- nodes ---------------------------------------------------------------------------------------
     def _node(self, raw: Any, container: Any, key: Any, marks: Marks) -> NodeDecl | None:
         mark = marks.value(container, key)
+        body: Any
         if isinstance(raw, str):
             type_name, body = raw, {}
         elif isinstance(raw, dict) and len(raw) == 1:
@@ -450,7 +458,8 @@ class _Reader:
             self._err(mark, f"{spec.type}: {problem}")
         if spec.type == "Fallback" and "memory" not in body:
             self._fallback_memory(params, mark)
-        name = body.get("name") if isinstance(body.get("name"), str) else spec.type
+        given = body.get("name")
+        name = given if isinstance(given, str) else spec.type
         branches = {p.name: branches[p.name] for p in spec.child_params if branches.get(p.name) is not None}
         return NodeDecl(spec, name, params, _flatten(branches), mark, branches=branches)
 
@@ -499,7 +508,8 @@ class _Reader:
         if not isinstance(ref, str):
             self._err(marks.value(body, "ref"), "SubTree: 'ref' must be the name of a subtree")
             return None
-        name = body.get("name") if isinstance(body.get("name"), str) else ref
+        given = body.get("name")
+        name = given if isinstance(given, str) else ref
         args = {k: "{" + str(k) + "}" if v == SAME_NAME else v for k, v in body.items()
                 if k not in ("ref", "name", AUTOREMAP)}
         if body.get(AUTOREMAP, False) not in (True, False):

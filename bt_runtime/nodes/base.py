@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import py_trees
 from py_trees.common import Status
@@ -41,7 +42,14 @@ class NodeArgs:
 GUARDED_ERRORS = (MissingEntry, MissingService, NodeFailure)
 
 
-class NodeMixin:
+# NodeMixin is mixed into py_trees behaviours (before them in the bases): for the type checker it is one.
+if TYPE_CHECKING:
+    _Behaviour = py_trees.behaviour.Behaviour
+else:
+    _Behaviour = object
+
+
+class NodeMixin(_Behaviour):
     """Parameter access for behaviours built from a tree file (leaves and the runtime's decorators).
 
     `self.p(name)` reads a parameter now (so `{key}` references are read when called: in `initialise`
@@ -105,10 +113,11 @@ class NodeMixin:
     def now(self) -> float:
         return self.context.clock.now()
 
-    def tick(self):
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        guarded: tuple[type[BaseException], ...] = (*GUARDED_ERRORS, *self.expected_errors)
         try:
             yield from super().tick()
-        except (*GUARDED_ERRORS, *self.expected_errors) as exc:
+        except guarded as exc:
             self.feedback_message = str(exc)
             self.stop(Status.FAILURE)
             yield self

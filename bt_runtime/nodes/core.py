@@ -5,7 +5,7 @@ blackboard nodes)."""
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
@@ -63,6 +63,11 @@ def parallel(a: NodeArgs):
 class _SwitchTick(py_trees.composites.Composite):
     """Switch's tick (below NodeMixin, which turns a missing entry into a failure with its message)."""
 
+    cases: dict[str, py_trees.behaviour.Behaviour]  # set by Switch, as NodeMixin's `p`
+    default: py_trees.behaviour.Behaviour | None
+    if TYPE_CHECKING:
+        def p(self, name: str) -> Any: ...
+
     def tick(self):
         if self.status != Status.RUNNING:
             for child in self.children:
@@ -70,19 +75,21 @@ class _SwitchTick(py_trees.composites.Composite):
                     child.stop(Status.INVALID)
             value = self.p("variable")  # read when the Switch starts; the route holds until it finishes
             label = case_text(value)
-            self.current_child = self.cases.get(label, self.default)
-            if self.current_child is None:
+            chosen = self.current_child = self.cases.get(label, self.default)
+            if chosen is None:
                 self.feedback_message = f"no case for {value!r} (cases: {', '.join(self.cases)})"
                 self.stop(Status.FAILURE)
                 yield self
                 return
             self.feedback_message = f"case {label}" if label in self.cases else f"default ({value!r})"
-        child = self.current_child
-        yield from child.tick()
-        if child.status == Status.RUNNING:
+        route = self.current_child
+        if route is None:  # chosen above, held while running (py_trees clears it only when stopped)
+            raise RuntimeError(f"Switch '{self.name}' is running without a chosen case")
+        yield from route.tick()
+        if route.status == Status.RUNNING:
             self.status = Status.RUNNING
         else:
-            self.stop(child.status)
+            self.stop(route.status)
         yield self
 
 
@@ -117,7 +124,8 @@ class TryCatch(NodeMixin, py_trees.composites.Composite):
         super().__init__(a.name, children=a.children)
         self.bind(a)
         self.tries, self.catch = a.children[:-1], a.children[-1]
-        self.index, self.cause = 0, None
+        self.index = 0
+        self.cause: str | None = None
 
     def child_role(self, child) -> str:
         return "catch" if child is self.catch else "try"
@@ -314,6 +322,13 @@ class SubTreeInstance(NodeMixin, py_trees.decorators.Decorator):
         self.initial_ports = initial_ports
         self.choices = choices or {}  # port -> the values it allows
 
+    @property
+    def outer_scope(self) -> Scope:
+        """The caller's scope, which the loader gives every instance (`NodeArgs.outer_scope`)."""
+        if self.args.outer_scope is None:
+            raise TypeError(f"{self.args.location}: SubTree instance built without its caller's scope")
+        return self.args.outer_scope
+
     def port_value(self, port: str, outer: Scope) -> tuple[Any, str]:
         """The value a port is set to when the instance starts, read in `outer`, and its source."""
         value, where = self.initial_ports[port]
@@ -326,7 +341,7 @@ class SubTreeInstance(NodeMixin, py_trees.decorators.Decorator):
 
     def initialise(self) -> None:
         for port in self.initial_ports:
-            self.args.scope.set(port, *self.port_value(port, self.args.outer_scope))
+            self.args.scope.set(port, *self.port_value(port, self.outer_scope))
         for port in self.choices:
             if not self.args.scope.exists(port):
                 continue  # an optional port nobody set: nodes reading it fail on the missing entry

@@ -135,10 +135,11 @@ class ViewServer:
             def setup(self) -> None:
                 super().setup()
                 self.rfile.close()
-                self.rfile = io.BufferedReader(_Deadline(self.connection))
+                self.deadline = _Deadline(self.connection)
+                self.rfile = io.BufferedReader(self.deadline)
 
             def handle_one_request(self) -> None:
-                self.rfile.raw.deadline = time.monotonic() + TIMEOUT
+                self.deadline.deadline = time.monotonic() + TIMEOUT
                 super().handle_one_request()
 
             def log_message(self, fmt: str, *args: Any) -> None:
@@ -212,6 +213,8 @@ class ViewServer:
                 except (ValueError, KeyError, TypeError) as exc:
                     self._reply(HTTPStatus.BAD_REQUEST, f"bad answer: {exc}\n".encode(), "text/plain")
                     return
+                if server.answer is None:  # refused above (`allowed`)
+                    raise RuntimeError("an answer reached a view that takes none")
                 try:
                     server.answer(reply["id"], reply["answer"])
                 except Exception as exc:  # the bus refused it: the page is told, the view goes on
@@ -221,6 +224,8 @@ class ViewServer:
                 self._reply(HTTPStatus.OK, b"{}", "application/json")
 
             def _debug(self, body: Any) -> None:
+                if server.debug is None:  # refused in do_POST (`allowed`)
+                    raise RuntimeError("a debugger command reached a view without the debugger")
                 try:
                     reply = server.debug(body)
                 except Exception as exc:  # the bus refused, or no debugger answered: the page is told
