@@ -36,6 +36,7 @@ test-fast: setup
 lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
+	$(BIN)/mypy
 
 docs: setup
 	$(BIN)/bt-runtime nodes --format markdown > docs/nodes.md.tmp && mv docs/nodes.md.tmp docs/nodes.md

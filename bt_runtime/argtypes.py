@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import yaml
 
@@ -12,7 +14,7 @@ from .blackboard import Overrides
 from .errors import UserError
 
 
-def _finite(text: str, ok, expected: str) -> float:
+def _finite(text: str, ok: Callable[[float], bool], expected: str) -> float:
     try:
         value = float(text)
     except ValueError:
@@ -71,7 +73,7 @@ def add_tree_options(parser: argparse.ArgumentParser) -> None:
 _ROBOT_ALIASES = {"sim": "--sim", "remote": "--remote"}
 
 
-def add_robot_argument(parser: argparse.ArgumentParser, names, default: str | None, help: str,
+def add_robot_argument(parser: argparse.ArgumentParser, names: Sequence[str], default: str | None, help: str,
                        checked: bool = True) -> None:
     """`--robot NAME`, the one way a command is told which robot it drives (one of `names`; not `checked`:
     the command checks it), with the old flags (`--sim`, `--remote`) of the names that had one as hidden
@@ -103,7 +105,7 @@ def parse_sets(items: list[str]) -> Overrides:
     return out
 
 
-def _value(item: str, text: str):
+def _value(item: str, text: str) -> Any:
     if not text.strip():
         return ""
     try:
@@ -114,7 +116,7 @@ def _value(item: str, text: str):
         raise UserError(f"--set {item[:60]!r}...: the value is too large or too deeply nested") from None
 
 
-def _set_file(path: str) -> dict:
+def _set_file(path: str) -> dict[str, Any]:
     """A preset, read as a tree file is (a regular file of at most 2 MB, aliases bounded, no duplicate keys)."""
     data, _, problems = yamlsource.load(path)
     if problems:

@@ -12,6 +12,7 @@ run in name order after the backend is built.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any
@@ -81,7 +82,7 @@ def _make(name: str, options: dict[str, Any]) -> Backend:
         raise UserError(f"unknown robot backend '{name}'{did_you_mean(name, backend_names())}; "
                         f"available: {', '.join(backend_names())}")
     try:
-        factory = eps[name].load()
+        factory: Callable[[dict[str, Any]], Backend] = eps[name].load()  # the entry point's contract
     except ImportError as exc:
         raise UserError(f"robot backend '{name}' cannot be loaded: {exc}") from None
     return factory(options)

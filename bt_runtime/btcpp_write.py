@@ -7,13 +7,16 @@ BT.CPP cannot express is refused (`NotExpressible`) naming the node or port.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 from . import btcpp_map as bmap
 from . import btcpp_values
 from .btcpp_xml import FORMAT, SUBTREE
 from .registry import CHILD_TYPES, REGISTRY, NodeSpec, Registry
+
+if TYPE_CHECKING:
+    from .treefile import NodeDecl, TreeDoc
 
 
 class NotExpressible(ValueError):
@@ -67,7 +70,7 @@ def _scaled(value: float, scale: int, what: str) -> int:
     return int(scaled)
 
 
-def write_xml(doc, registry: Registry = REGISTRY, includes: Sequence[str] = ()) -> str:
+def write_xml(doc: TreeDoc, registry: Registry = REGISTRY, includes: Sequence[str] = ()) -> str:
     """BT.CPP 4 XML of a checked TreeDoc: `<include>` of these paths, the main tree (none for a library of
     subtrees, `root` None), every subtree of the TreeDoc, and the models of the node types they use. Raises NotExpressible naming what BT.CPP cannot
     express."""
@@ -80,13 +83,13 @@ def write_xml(doc, registry: Registry = REGISTRY, includes: Sequence[str] = ()) 
     if doc.root is not None:
         ET.SubElement(root, "BehaviorTree", {"ID": doc.name}).append(_decl_element(doc.root))
     for name, definition in doc.subtrees.items():
-        ET.SubElement(root, "BehaviorTree", {"ID": name}).append(_decl_element(definition.root))
+        ET.SubElement(root, "BehaviorTree", {"ID": name}).append(_decl_element(definition.checked_root))
     used = _types_used([d for d in (doc.root, *(d.root for d in doc.subtrees.values())) if d is not None])
     root.append(tree_nodes_model(registry, doc, types=used))
     return document_text(root)
 
 
-def _types_used(decls) -> set[str]:
+def _types_used(decls: Iterable[NodeDecl]) -> set[str]:
     types, todo = set(), list(decls)
     while todo:
         decl = todo.pop()
@@ -101,7 +104,7 @@ def document_text(root: ET.Element) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def _decl_element(decl) -> ET.Element:
+def _decl_element(decl: NodeDecl) -> ET.Element:
     params = {"ref": decl.params["ref"], **decl.args} if decl.type == SUBTREE else {**decl.params, **decl.branches}
     given_name = decl.name if decl.type == SUBTREE else decl.params.get("name")
     element = node_element(decl.spec, params, given_name, str(decl.mark))
@@ -112,7 +115,7 @@ def _decl_element(decl) -> ET.Element:
     return element
 
 
-def tree_nodes_model(registry: Registry = REGISTRY, doc=None, types: set[str] | None = None) -> ET.Element:
+def tree_nodes_model(registry: Registry = REGISTRY, doc: TreeDoc | None = None, types: set[str] | None = None) -> ET.Element:
     """`<TreeNodesModel>`: every registered node type (of `types`, if given) that is not a BT.CPP built-in,
     with its ports, and (given a TreeDoc) the subtrees' ports and the main tree's (the initial blackboard)."""
     model = ET.Element("TreeNodesModel")
@@ -141,21 +144,21 @@ def tree_nodes_model(registry: Registry = REGISTRY, doc=None, types: set[str] | 
     if doc is not None:
         for name, definition in doc.subtrees.items():
             element = ET.SubElement(model, SUBTREE, {"ID": name})
-            for port in definition.ports.values():
-                if not port.required and port.default is None:
+            for declared in definition.ports.values():
+                if not declared.required and declared.default is None:
                     continue  # a key callers may remap, not a port BT.CPP's model can declare
-                attrs = {"name": port.name}
-                if not port.required:
-                    attrs["default"] = btcpp_values.encode(port.default)
-                if port.choices:  # not BT.CPP's: read back by bt-runtime, ignored by BT.CPP
-                    attrs["choices"] = btcpp_values.encode(list(port.choices), "array")
-                ET.SubElement(element, "inout_port", attrs).text = port.doc or None
+                attrs = {"name": declared.name}
+                if not declared.required:
+                    attrs["default"] = btcpp_values.encode(declared.default)
+                if declared.choices:  # not BT.CPP's: read back by bt-runtime, ignored by BT.CPP
+                    attrs["choices"] = btcpp_values.encode(list(declared.choices), "array")
+                ET.SubElement(element, "inout_port", attrs).text = declared.doc or None
             if definition.description:
                 _metadata(element, {"description": definition.description})
     return model
 
 
-def _main_model(model: ET.Element, doc) -> None:
+def _main_model(model: ET.Element, doc: TreeDoc) -> None:
     element = ET.SubElement(model, SUBTREE, {"ID": doc.name})
     for key, value in doc.blackboard.items():
         if value is None:

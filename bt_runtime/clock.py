@@ -25,7 +25,7 @@ class Clock:
 class WallClock(Clock):
     """Real time: `wait` sleeps to hold the period and counts the ticks that overran it."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._t0 = time.monotonic()
         self._deadline: float | None = None
         self.overruns = 0
@@ -54,7 +54,7 @@ class SteppedClock(Clock):
 
     realtime = False
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._t = 0.0
         self._steppers: list[Callable[[float], None]] = []
 

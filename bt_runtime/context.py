@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,7 +24,7 @@ def declare_service(name: str, what: str) -> None:
     SERVICES[name] = what
 
 
-def missing(name: str, services) -> str:
+def missing(name: str, services: Iterable[str]) -> str:
     """Why service `name` is not there: what it is, and what the backend provides instead."""
     what = f" ({SERVICES[name]})" if name in SERVICES else ""
     return f"service '{name}'{what} is not available (the backend provides: {', '.join(sorted(services)) or 'none'})"

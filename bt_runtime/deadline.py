@@ -38,9 +38,9 @@ class TickInterrupted(BaseException):
 class Deadlines:
     """The clock times by which their owners (running Timeouts, the run) want the tick to have ended."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._at: dict[int, tuple[Any, float]] = {}
-        self.changed = lambda: None  # the runner's alarm re-arms on every change
+        self.changed: Callable[[], None] = lambda: None  # the runner's alarm re-arms on every change
 
     def set(self, owner: Any, at: float) -> None:
         self._at[id(owner)] = (owner, at)
@@ -98,7 +98,7 @@ class TickAlarm:
         self._fires_at = time.monotonic() + seconds if seconds > 0 else float("inf")
         signal.setitimer(signal.ITIMER_REAL, seconds)
 
-    def _fire(self, signum, frame) -> None:
+    def _fire(self, signum: int, frame: FrameType | None) -> None:
         # Python runs this handler some bytecodes after the timer went off; a timer re-armed in between
         # (a deadline cleared or set) makes the signal stale, and the new timer is still due
         if self._ticking and time.monotonic() >= self._fires_at:

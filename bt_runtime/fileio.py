@@ -26,7 +26,7 @@ import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import IO, BinaryIO
+from typing import IO, Any, BinaryIO
 
 from .errors import UserError
 
@@ -104,7 +104,7 @@ def _create_beside(path: Path) -> tuple[int, Path]:
 
 
 @contextmanager
-def atomic_open(path: str | Path, mode: str = "w", **kwargs) -> Iterator[IO]:
+def atomic_open(path: str | Path, mode: str = "w", **kwargs: Any) -> Iterator[IO[Any]]:
     """A file object on a temporary file beside `path` (parents created), renamed over `path` when the
     block ends normally and deleted when it raises. A filesystem error becomes a UserError naming `path`."""
     path = Path(path)
@@ -170,7 +170,7 @@ def provenance(command: str, where: str | Path = ".") -> str:
     return f"`{command}` at {out or 'unknown'}, {datetime.date.today().isoformat()}:"
 
 
-def create_stream(path: str | Path, mode: str = "wb", **kwargs) -> IO:
+def create_stream(path: str | Path, mode: str = "wb", **kwargs: Any) -> IO[Any]:
     """A new file at `path` to write a recording into as it grows (what is written is there after a crash):
     created beside it and renamed over it at once. An OSError says why not."""
     path = Path(path)

@@ -176,19 +176,19 @@ class HriChannel:
         for req in due:
             self._close(req.id, EXPIRED, f"no answer within {req.timeout:g} s", "")
 
-    def _publish(self, key: str, msg: dict) -> None:
+    def _publish(self, key: str, msg: dict[str, Any]) -> None:
         try:
             self._bus.put(key, msg)
         except zenoh.ZError as exc:  # the session closed under us (the run is ending): the request stands closed
             log.warning("could not publish on %s: %s", key, exc)
 
-    def _request_message(self, req: Request, now: float) -> dict:
+    def _request_message(self, req: Request, now: float) -> dict[str, Any]:
         # on the wire `deadline` is wall time (the views count down with it); `left` is runner seconds
         return messages.message("hri.request", id=req.id, prompt=req.prompt,
                                 deadline=time.time() + (req.deadline - now), timeout=req.timeout,
                                 left=max(0.0, req.deadline - now), action=req.action, node=req.node)
 
-    def _on_response(self, msg: dict) -> None:
+    def _on_response(self, msg: dict[str, Any]) -> None:
         if "closed" in msg:
             return  # a channel's closing notice (ours or another runner's), not a person's answer
         if not msg["id"].startswith(f"{self.token}-"):
@@ -198,7 +198,7 @@ class HriChannel:
         self.answer(msg["id"], msg["answer"], reason if isinstance(reason, str) else "",
                     by if isinstance(by, str) else "bus")
 
-    def _on_list(self, _query: dict | None) -> dict:
+    def _on_list(self, _query: dict[str, Any] | None) -> dict[str, Any]:
         now = self.clock.now()
         return messages.message("reply", ok=True, result=[self._request_message(r, now) for r in self.pending()])
 

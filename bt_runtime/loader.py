@@ -29,7 +29,7 @@ from .blackboard import (
 )
 from .context import Context
 from .errors import TreeError
-from .nodes.base import NodeArgs
+from .nodes.base import NodeArgs, set_tags
 from .nodes.core import ForEach, SubTreeInstance, Switch
 from .poses import PoseValue, resolve
 from .registry import CHILD_TYPES, REGISTRY, Registry, did_you_mean
@@ -262,15 +262,6 @@ class _Start:
         return True
 
 
-def _tag(behaviour: py_trees.behaviour.Behaviour, decl: NodeDecl) -> None:
-    """Give a built behaviour `node_type`, `location` and `yaml_params` (see `load_tree`); py_trees'
-    Behaviour declares no such fields, so they are set here, in one place, and read with `getattr`."""
-    params = {**decl.params, **decl.args,  # and a Switch's case labels
-              **{k: list(v) for k, v in decl.branches.items() if isinstance(v, dict)}}
-    for name, value in (("node_type", decl.type), ("location", str(decl.mark)), ("yaml_params", params)):
-        setattr(behaviour, name, value)
-
-
 class _Builder:
     def __init__(self, doc: TreeDoc, context: Context):
         self.doc = doc
@@ -288,7 +279,8 @@ class _Builder:
             args.branches = {name: _map(branch, lambda child: built[id(child)]) for name, branch in decl.branches.items()}
             behaviour = decl.spec.factory(args)
             self.args_of[behaviour] = args
-        _tag(behaviour, decl)
+        set_tags(behaviour, decl.type, str(decl.mark), {**decl.params, **decl.args,  # and a Switch's case labels
+                 **{k: list(v) for k, v in decl.branches.items() if isinstance(v, dict)}})
         return behaviour
 
     def args(self, decl: NodeDecl, scope: Scope, children, outer: Scope | None = None) -> NodeArgs:

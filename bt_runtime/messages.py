@@ -12,6 +12,7 @@ import dataclasses
 import json
 import logging
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,7 @@ class MessageError(ValueError):
     """A payload that is not a valid message: the text says what is wrong."""
 
 
-def _vector(n: int):
+def _vector(n: int) -> Callable[[Any], bool]:
     def check(value: Any) -> bool:
         return (isinstance(value, list) and len(value) == n
                 and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
@@ -41,14 +42,14 @@ def _vector(n: int):
     return check
 
 
-def _of(*types: type):
+def _of(*types: type) -> Callable[[Any], bool]:
     def check(value: Any) -> bool:
         return isinstance(value, types) and not (isinstance(value, bool) and bool not in types)
     check.__doc__ = " or ".join("null" if t is type(None) else t.__name__ for t in types)
     return check
 
 
-def _choice(choices: tuple[str, ...]):
+def _choice(choices: tuple[str, ...]) -> Callable[[Any], bool]:
     def check(value: Any) -> bool:
         return value in choices
     check.__doc__ = "one of " + ", ".join(choices)
@@ -190,7 +191,7 @@ def decode(payload: bytes | str, kind: str | None = None) -> dict[str, Any]:
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise MessageError(f"{len(payload)} bytes, more than the {MAX_PAYLOAD_BYTES // 2**20} MB a message may have")
     try:
-        msg = json.loads(payload, parse_constant=_no_constant, parse_float=_finite_float, parse_int=_bounded_int)
+        msg: dict[str, Any] = json.loads(payload, parse_constant=_no_constant, parse_float=_finite_float, parse_int=_bounded_int)
     except (ValueError, UnicodeDecodeError) as exc:
         raise MessageError(f"not JSON: {exc}") from None
     except RecursionError:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from . import yamlsource
 from .blackboard import Overrides
@@ -34,7 +35,7 @@ def preset_path(spec: str) -> Path:
     return local if local.is_file() else PROJECT_ROOT / "data" / "presets" / f"{spec}.yaml"
 
 
-def read_preset(spec: str) -> dict[str, dict]:
+def read_preset(spec: str) -> dict[str, dict[str, Any]]:
     """The rows (tree name -> entries) of the preset `spec`; UserError naming the file when it is not one."""
     path = preset_path(spec)
     if not path.is_file():
@@ -51,7 +52,7 @@ def read_preset(spec: str) -> dict[str, dict]:
     return rows
 
 
-def with_preset(spec: str | None, tree_name: str, sets: Overrides | dict) -> Overrides:
+def with_preset(spec: str | None, tree_name: str, sets: Overrides | dict[str, Any]) -> Overrides:
     """`sets` (the `--set` entries) over the row of preset `spec` for the tree named `tree_name`."""
     sets = Overrides(sets)
     if not spec:

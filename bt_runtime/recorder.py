@@ -24,6 +24,8 @@ from .jsonsafe import to_jsonable
 if TYPE_CHECKING:
     from .blackboard import Blackboard
     from .clock import Clock
+    from .context import Context
+    from .loader import LoadedTree
 
 FORMAT_VERSION = 1
 
@@ -32,7 +34,7 @@ def preorder(root: py_trees.behaviour.Behaviour) -> list[tuple[py_trees.behaviou
     """The nodes in pre-order with their parent's index; a node's index is its stable id."""
     out: list[tuple[py_trees.behaviour.Behaviour, int | None]] = []
 
-    def walk(node, parent: int | None) -> None:
+    def walk(node: py_trees.behaviour.Behaviour, parent: int | None) -> None:
         index = len(out)
         out.append((node, parent))
         for child in node.children:
@@ -153,7 +155,7 @@ class FlightRecorder:
         self._emit({"ev": "bb", "tick": self._tick + 1, "t": self._clock.now(), "key": key,
                     "value": to_jsonable(value)})
 
-    def start(self, tree, context) -> None:
+    def start(self, tree: LoadedTree, context: Context) -> None:
         self._nodes, nodes = describe(tree.root, params=True)
         self._status = [n.status for n in self._nodes]
         self._feedback = [n.feedback_message for n in self._nodes]
@@ -166,7 +168,7 @@ class FlightRecorder:
         board.subscribe(self._on_write)   # before a write that may fail: stop() unsubscribes it
         self._flush()
 
-    def tick(self, tree, tick_count: int, now: float) -> None:
+    def tick(self, tree: LoadedTree, tick_count: int, now: float) -> None:
         self._tick, self._now = tick_count, now
         self._diff()
         self._flush()
@@ -182,7 +184,7 @@ class FlightRecorder:
                 feedback[i] = node.feedback_message
                 emit({"ev": "feedback", "tick": self._tick, "t": self._now, "node": i, "message": feedback[i]})
 
-    def stop(self, tree, status: Status) -> None:
+    def stop(self, tree: LoadedTree, status: Status) -> None:
         self._diff()  # the halt after the last tick
         self._emit({"ev": "end", "tick": self._tick, "t": self._now, "status": status.name})
         try:

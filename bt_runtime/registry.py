@@ -15,10 +15,10 @@ from __future__ import annotations
 import difflib
 import importlib
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any
+from typing import Any, TypeVar
 
 KINDS = ("action", "condition", "composite", "decorator", "subtree")
 TYPES = ("string", "integer", "number", "boolean", "array", "object", "pose", "any", "node", "nodes", "cases")
@@ -65,7 +65,7 @@ class Param:
     exclusive_minimum: float | None = None
     names_entry: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.type not in TYPES:
             raise ValueError(f"parameter {self.name}: unknown type {self.type!r}")
         if self.direction not in ("in", "out"):
@@ -104,7 +104,7 @@ class NodeSpec:
 class Registry:
     """Node types by name (aliases included)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._specs: dict[str, NodeSpec] = {}
         self._loaded_plugins: set[str] = set()
         self._entry_point_warnings: dict[str, list[str]] = {}
@@ -154,7 +154,8 @@ class Registry:
         """
         if group in self._entry_point_warnings:
             return self._entry_point_warnings[group]
-        warnings = self._entry_point_warnings[group] = []
+        warnings: list[str] = []
+        self._entry_point_warnings[group] = warnings
         for ep in entry_points(group=group):
             try:
                 self.load_plugin(ep.value)
@@ -166,7 +167,7 @@ class Registry:
         return warnings
 
 
-def did_you_mean(name: str, candidates) -> str:
+def did_you_mean(name: str, candidates: Iterable[str]) -> str:
     """` (did you mean 'X'?)` for the closest candidate, or an empty string."""
     close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
@@ -175,8 +176,12 @@ def did_you_mean(name: str, candidates) -> str:
 REGISTRY = Registry()
 
 
-def register_node(type_name: str, *, kind: str, params=(), doc: str = "", aliases=(), check=None,
-                  registry=None):
+_Factory = TypeVar("_Factory", bound=Callable[..., Any])
+
+
+def register_node(type_name: str, *, kind: str, params: Iterable[Param] = (), doc: str = "",
+                  aliases: Iterable[str] = (), check: Callable[[dict[str, Any]], list[str]] | None = None,
+                  registry: Registry | None = None) -> Callable[[_Factory], _Factory]:
     """Class or function decorator registering a node type; see the module docstring.
 
     The factory is called as ``factory(args)`` with a `bt_runtime.nodes.base.NodeArgs`. `check`, when
@@ -185,7 +190,7 @@ def register_node(type_name: str, *, kind: str, params=(), doc: str = "", aliase
     if kind not in KINDS:
         raise ValueError(f"{type_name}: unknown kind {kind!r}")
 
-    def decorate(factory):
+    def decorate(factory: _Factory) -> _Factory:
         spec_params = {p.name: p for p in (NAME_PARAM, *params)}
         first_doc = (doc or (factory.__doc__ or "")).strip().splitlines()
         (registry or REGISTRY).add(NodeSpec(

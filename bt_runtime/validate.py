@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from typing import Any
 
 from .blackboard import has_refs, parse_ref
@@ -92,7 +93,7 @@ def case_text(value: Any) -> str:
     return ("true" if value else "false") if isinstance(value, bool) else str(value)
 
 
-def choice_problem(name: str, value: Any, choices) -> str | None:
+def choice_problem(name: str, value: Any, choices: Collection[Any]) -> str | None:
     """Why `value` is not one of `choices` (with a did-you-mean hint), or None when it is."""
     if value in choices:
         return None

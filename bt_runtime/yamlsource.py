@@ -48,7 +48,7 @@ class Marks:
     containers: dict[int, Mark] = field(default_factory=dict)
     keys: dict[tuple[int, Any], Mark] = field(default_factory=dict)
     values: dict[tuple[int, Any], Mark] = field(default_factory=dict)
-    keep: list = field(default_factory=list)  # holds the containers so their ids stay unique
+    keep: list[Any] = field(default_factory=list)  # holds the containers so their ids stay unique
 
     def of(self, container: Any) -> Mark:
         return self.containers.get(id(container), Mark(self.file, 1, 1))
@@ -105,7 +105,7 @@ def load(path: str | Path, display: str | None = None) -> tuple[Any, Marks, list
 class _Builder:
     """Plain values from a composed node graph, counting the values that aliases repeat."""
 
-    def __init__(self, loader, marks: Marks, problems: list[str]):
+    def __init__(self, loader: yaml.SafeLoader, marks: Marks, problems: list[str]):
         self.loader, self.marks, self.problems = loader, marks, problems
         self.seen: set[int] = set()
         self.repeated = 0
@@ -120,7 +120,7 @@ class _Builder:
                 raise _AliasBudgetExceeded
         marks, problems = self.marks, self.problems
         if isinstance(node, yaml.MappingNode):
-            out: dict = {}
+            out: dict[Any, Any] = {}
             marks.containers[id(out)] = _mark(marks.file, node)
             marks.keep.append(out)
             for key_node, value_node in node.value:
@@ -138,7 +138,7 @@ class _Builder:
                 out[key] = self.build(value_node, repeat)
             return out
         if isinstance(node, yaml.SequenceNode):
-            items: list = []
+            items: list[Any] = []
             marks.containers[id(items)] = _mark(marks.file, node)
             marks.keep.append(items)
             for i, item in enumerate(node.value):

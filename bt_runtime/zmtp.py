@@ -128,7 +128,7 @@ class ZmtpServer:
         await writer.drain()
 
 
-async def _finish(tasks: set[asyncio.Task]) -> None:
+async def _finish(tasks: set[asyncio.Task[None]]) -> None:
     await asyncio.gather(*tasks, return_exceptions=True)
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -131,14 +131,27 @@ class Leaf(NodeMixin, py_trees.behaviour.Behaviour):
         self.bind(args)
 
 
-def missing_services(root, services) -> list[str]:
+def set_tags(node: py_trees.behaviour.Behaviour, node_type: str, location: str, yaml_params: dict[str, Any]) -> None:
+    """Tag a behaviour built from a tree file with its YAML type, FILE:LINE:COLUMN and parameters as written
+    (`node.node_type`, `node.location`, `node.yaml_params`): py_trees' Behaviour declares no such fields,
+    so they are set here and read with `tag`."""
+    for name, value in (("node_type", node_type), ("location", location), ("yaml_params", yaml_params)):
+        setattr(node, name, value)
+
+
+def tag(node: py_trees.behaviour.Behaviour, name: str) -> Any:
+    """A tag `set_tags` gave the node (AttributeError for a node not built from a tree file)."""
+    return getattr(node, name)
+
+
+def missing_services(root: py_trees.behaviour.Behaviour, services: Collection[str]) -> list[str]:
     """`FILE:LINE:COLUMN: message` for each service the built tree's nodes need (`needs`) that `services`
     lacks, at the first node needing it."""
-    first: dict[str, list] = {}
+    first: dict[str, list[py_trees.behaviour.Behaviour]] = {}
     for node in root.iterate():
         for name in getattr(node, "needs", ()):
             if name not in services:
                 first.setdefault(name, []).append(node)
-    return [f"{nodes[0].location}: {nodes[0].node_type}"
+    return [f"{tag(nodes[0], 'location')}: {tag(nodes[0], 'node_type')}"
             f"{f' (and {len(nodes) - 1} more nodes)' if len(nodes) > 1 else ''} needs a {missing(name, services)}"
             for name, nodes in first.items()]

@@ -6,6 +6,7 @@ Both use the backend's "hri" service, a `bt_runtime.hri.HriChannel`.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from py_trees.common import Status
 
@@ -14,7 +15,7 @@ from ..registry import MAX_SECONDS, Param, register_node
 from .base import Leaf, NodeArgs, NodeFailure
 
 
-def _full_action(action, obj) -> str:
+def _full_action(action: str, obj: str | None) -> str:
     """VERB:OBJECT from `action` and, when it is given apart, `obj`."""
     if obj is None:
         return action
@@ -23,7 +24,7 @@ def _full_action(action, obj) -> str:
     return f"{action}:{obj}"
 
 
-def _check_action(params: dict) -> list[str]:
+def _check_action(params: dict[str, Any]) -> list[str]:
     action, obj = params.get("action"), params.get("object")
     if isinstance(action, str) and not action.startswith("{") and not (isinstance(obj, str) and obj.startswith("{")):
         try:
