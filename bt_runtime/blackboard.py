@@ -11,7 +11,7 @@ FILE:LINE:COLUMN", ...), so that a value a node cannot use is reported with its 
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any
 
 _REF = re.compile(r"^\{(/?)([A-Za-z_][\w-]*)((?:\.[\w-]+)*)\}$")
@@ -156,8 +156,8 @@ class Composite:
 
     __slots__ = ("items", "is_dict")
 
-    def __init__(self, items, is_dict: bool):
-        self.items = items
+    def __init__(self, items: list[Compiled] | dict[Any, Compiled], is_dict: bool):
+        self.items: Any = items  # the dict when `is_dict`, else the list
         self.is_dict = is_dict
 
     def get(self, scope: Scope) -> Any:
@@ -194,7 +194,7 @@ def has_refs(text: str) -> bool:
     return any(m.group(1) is not None for m in _EMBEDDED.finditer(text))
 
 
-def _embedded_ref(m: re.Match) -> Ref:
+def _embedded_ref(m: re.Match[str]) -> Ref:
     """The reference an `_EMBEDDED` match with a key names."""
     ref = parse_ref("{" + m.group(1) + "}")
     if ref is None:  # _EMBEDDED matches the reference syntax only
@@ -204,9 +204,9 @@ def _embedded_ref(m: re.Match) -> Ref:
 
 def interpolate(text: str, scope: Scope) -> str:
     """`text` with every embedded `{key}` replaced by the entry's text (`{{` and `}}` are braces)."""
-    def replace(m: re.Match) -> str:
+    def replace(m: re.Match[str]) -> str:
         if m.group(1) is None:
-            return m.group(0)[0]
+            return m.group(0)[0]  # a doubled brace
         return str(_embedded_ref(m).get(scope))
 
     return _EMBEDDED.sub(replace, text)
@@ -227,7 +227,10 @@ class Interpolated:
         return [_embedded_ref(m) for m in _EMBEDDED.finditer(self.text) if m.group(1) is not None]
 
 
-def compile_value(value: Any):
+Compiled = Literal | Ref | Interpolated | Composite  # a parameter's value as nodes read it (`get`, `refs`)
+
+
+def compile_value(value: Any) -> Compiled:
     """A Literal, Ref, Interpolated or Composite for a raw YAML value.
 
     A whole-string `"{key}"` is a Ref (the entry keeps its type); a string with `{key}` inside is
@@ -239,17 +242,16 @@ def compile_value(value: Any):
         return Interpolated(value) if has_refs(value) else Literal(_EMBEDDED.sub(lambda m: m.group(0)[0], value))
     if isinstance(value, list):
         items = [compile_value(v) for v in value]
-        return Composite(items, False) if any(not isinstance(v, Literal) for v in items) else Literal(
-            [v.value for v in items])
+        literals = [v.value for v in items if isinstance(v, Literal)]
+        return Composite(items, False) if len(literals) < len(items) else Literal(literals)
     if isinstance(value, dict):
         entries = {k: compile_value(v) for k, v in value.items()}
-        if any(not isinstance(v, Literal) for v in entries.values()):
-            return Composite(entries, True)
-        return Literal({k: v.value for k, v in entries.items()})
+        values = {k: v.value for k, v in entries.items() if isinstance(v, Literal)}
+        return Composite(entries, True) if len(values) < len(entries) else Literal(values)
     return Literal(value)
 
 
-def origin_of(value, scope: Scope) -> str:
+def origin_of(value: Compiled, scope: Scope) -> str:
     """The references a compiled value reads and where their entries came from: `{t} (set by --set t)`,
     `{view} = /v (...)` for a subtree port bound to another entry, several joined by "and"."""
     def one(ref: Ref) -> str:
@@ -259,18 +261,19 @@ def origin_of(value, scope: Scope) -> str:
     return " and ".join(map(one, value.refs()))
 
 
-class Overrides(dict):
+class Overrides(dict[str, Any]):
     """Entries given for one run over a tree's `blackboard:`, with where each came from: `origins[key]`
     names the option ("--set t", "--preset thesis (pour_drink)"); `optional` holds the keys a tree may
     lack (a preset's, written for many trees), which a tree that does not have them ignores. Made from
     another Overrides, it keeps their origins."""
 
-    def __init__(self, entries=(), origins: dict[str, str] | None = None, optional=()):
+    def __init__(self, entries: Mapping[str, Any] | Iterable[tuple[str, Any]] = (),
+                 origins: dict[str, str] | None = None, optional: Iterable[str] = ()):
         super().__init__(entries)
         self.origins = {**getattr(entries, "origins", {}), **(origins or {})}
         self.optional = set(getattr(entries, "optional", ())) | set(optional)
 
-    def merged(self, entries: dict, origins: dict[str, str], optional: bool = False) -> Overrides:
+    def merged(self, entries: dict[str, Any], origins: dict[str, str], optional: bool = False) -> Overrides:
         """These entries with `entries` over them, from `origins` (optional ones with `optional`)."""
         keys = set(entries)
         return Overrides({**self, **entries}, {**self.origins, **origins},

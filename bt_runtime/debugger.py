@@ -32,7 +32,7 @@ import logging
 import threading
 import uuid
 import weakref
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
 import py_trees
@@ -47,7 +47,7 @@ from .nodes.base import NodeArgs
 from .nodes.core import SubTreeInstance
 from .recorder import describe
 from .registry import did_you_mean
-from .treefile import TreeDoc
+from .treefile import SubtreeDef, TreeDoc
 
 if TYPE_CHECKING:
     from .loader import LoadedTree
@@ -91,11 +91,11 @@ class Debugger:
         self._pauses = 0  # how often the tree paused (tells a new pause from the last one)
         self._release = threading.Event()
         self._pending: dict[int, tuple[Any, Any, Any]] = {}  # id(old instance) -> (old, new, definition)
-        self._built_from: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # swapped-in instance -> its def
+        self._built_from: weakref.WeakKeyDictionary[SubTreeInstance, SubtreeDef] = weakref.WeakKeyDictionary()  # swapped-in instance -> its def
         self.reload: dict[str, Any] | None = None  # the last reload: id, state, message, swapped, waiting
         self._listeners: list[Callable[[py_trees.behaviour.Behaviour | None], None]] = []
         self._runner: Runner | None = None
-        self._declared: list = []
+        self._declared: list[Any] = []  # the bus's queryables
         self._describe()
         for pattern in breakpoints:
             self.add_breakpoint(pattern)
@@ -148,7 +148,7 @@ class Debugger:
         # generator is wrapped on the instance, which is what its parent calls
         original = node.tick
 
-        def tick():
+        def tick() -> Iterator[py_trees.behaviour.Behaviour]:
             if node.status != Status.RUNNING and (self._stepping or id(node) in self._armed):
                 self._hold(node)
             yield from original()
@@ -178,7 +178,7 @@ class Debugger:
                 fn(None)
 
     # -- commands -----------------------------------------------------------------------------------
-    def _on_command(self, msg: dict | None) -> dict:
+    def _on_command(self, msg: dict[str, Any] | None) -> dict[str, Any]:
         if msg is None or msg["op"] not in OPS:
             return messages.message("reply", ok=False, error=f"a debugger command's op is one of {', '.join(OPS)}")
         try:
@@ -187,7 +187,7 @@ class Debugger:
             return messages.message("reply", ok=False, error=str(exc))
         return messages.message("reply", ok=True, result={**self.state(), "note": note})
 
-    def command(self, op: str, args: dict, client: str = "") -> str:
+    def command(self, op: str, args: dict[str, Any], client: str = "") -> str:
         """Carry out one command (see the module docstring); what was done, or ValueError saying why not."""
         log.info("debugger command %s %s from %s", op, args or "", client or "?")
         node = args.get("node")
@@ -299,13 +299,16 @@ class Debugger:
             changed = f"{', '.join(names)} changed"
             self.reload = {**self.reload, "state": "checked", "changed": changed, "message": changed}
 
-    def _pairs(self, old, new, doc: TreeDoc):
+    def _pairs(self, old: py_trees.behaviour.Behaviour, new: py_trees.behaviour.Behaviour,
+               doc: TreeDoc) -> Iterator[tuple[SubTreeInstance, SubTreeInstance, SubtreeDef]]:
         """(old instance, new instance, new definition) for every instance whose definition changed, by a
         walk of both trees in step (the main tree's nodes are the same)."""
         if isinstance(old, SubTreeInstance):
             ref = old.args.params["ref"].value
             definition = doc.subtrees[ref]
             if definition != self._built_from.get(old, self.doc.subtrees.get(ref)):
+                if not isinstance(new, SubTreeInstance):  # both built from the same main tree: cannot be
+                    raise TreeError([f"{old.args.location}: the reloaded tree has no instance of '{ref}' here"])
                 yield old, new, definition
                 return
         for a, b in zip(old.children, new.children, strict=True):
@@ -385,7 +388,7 @@ class Debugger:
                     "armed": sorted(self._index[i] for i in self._armed if i in self._index),
                     "stepping": self._stepping, "reload": self.reload}
 
-    def _state_message(self) -> dict:
+    def _state_message(self) -> dict[str, Any]:
         return messages.message("reply", ok=True, result=self.state())
 
     def _publish(self) -> None:

@@ -14,6 +14,7 @@ import queue
 import socket
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 from . import messages
@@ -26,12 +27,12 @@ _ACCEPTED = {"confirm": "confirmed", "refuse": "refused"}
 ASK_AGAIN_S = 0.25
 
 
-def pending_requests(bus: Any, timeout: float) -> list[dict]:
+def pending_requests(bus: Any, timeout: float) -> list[dict[str, Any]]:
     """Pending requests of every runner that answers within `timeout` s, oldest deadline first. Asked
     again every ASK_AGAIN_S until one answers: a session just opened reaches a runner connected to a third
     one (an emulator's or a router's) only once the runner's queryable has been announced to it."""
     deadline = time.monotonic() + timeout
-    replies: list[dict] = []
+    replies: list[dict[str, Any]] = []
     while not replies and time.monotonic() < deadline:
         try:
             replies = bus.query(bus.keys.hri_request, timeout=min(ASK_AGAIN_S, max(deadline - time.monotonic(), 0.01)),
@@ -48,7 +49,7 @@ def pending_requests(bus: Any, timeout: float) -> list[dict]:
     return sorted(found, key=lambda r: r.get("left", 0.0))
 
 
-def _describe(req: dict) -> str:
+def _describe(req: dict[str, Any]) -> str:
     action = f"  [{req['action']}]" if req.get("action") else ""
     left = f"  ({req['left']:.0f} s left)" if isinstance(req.get("left"), (int, float)) else ""
     return f"{req['id']}  {req['prompt']}{action}{left}"
@@ -70,7 +71,7 @@ def _answer(args: argparse.Namespace, answer: str) -> int:
         if args.id not in ids:
             hint = did_you_mean(args.id, ids) + (f"; pending: {', '.join(ids)}" if ids else "; none is pending")
             raise UserError(f"no pending request '{args.id}' on {bus.keys.prefix}{hint}")
-        notices: queue.Queue[dict] = queue.Queue()
+        notices: queue.Queue[dict[str, Any]] = queue.Queue()
         bus.subscribe(bus.keys.hri_response, lambda m: notices.put(m) if m["id"] == args.id and "closed" in m
                       else None, kind="hri.response")
         by = f"terminal on {socket.gethostname()}"
@@ -92,8 +93,8 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("hri", help="answer the human requests of running trees (over the bus)")
     what = p.add_subparsers(dest="hri_command", metavar="ACTION", required=True)
 
-    def sub(name: str, help: str, handler) -> argparse.ArgumentParser:
-        q = what.add_parser(name, help=help)
+    def sub(name: str, help: str, handler: Callable[[argparse.Namespace], int]) -> argparse.ArgumentParser:
+        q: argparse.ArgumentParser = what.add_parser(name, help=help)
         add_bus_arguments(q)
         q.add_argument("--timeout", type=float, default=2.0, metavar="S",
                        help="how long to wait for the runners' replies (default 2 s)")

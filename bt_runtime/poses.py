@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .blackboard import MissingEntry, Scope
+from .blackboard import Compiled, MissingEntry, Ref, Scope
 from .registry import did_you_mean
 
 POSE_KEYS = ("position", "orientation", "rpy_deg", "frame")
@@ -72,18 +73,18 @@ class PoseValue:
 
     __slots__ = ("inner", "poses")
 
-    def __init__(self, inner, poses: dict[str, dict]):
+    def __init__(self, inner: Compiled, poses: dict[str, dict[str, Any]]):
         self.inner = inner
         self.poses = poses
 
     def get(self, scope: Scope) -> Any:
         return resolve(self.inner.get(scope), self.poses)
 
-    def refs(self) -> list:
+    def refs(self) -> list[Ref]:
         return self.inner.refs()
 
 
-def resolve(value: Any, poses: dict[str, dict]) -> Any:
+def resolve(value: Any, poses: dict[str, dict[str, Any]]) -> Any:
     """The canonical pose of a pose value: a name is looked up in `poses` (MissingEntry if unknown)."""
     if isinstance(value, str):
         if value not in poses:
@@ -92,7 +93,7 @@ def resolve(value: Any, poses: dict[str, dict]) -> Any:
     return canonical(value)
 
 
-def side_grasp(direction) -> Rotation:
+def side_grasp(direction: Sequence[float] | np.ndarray) -> Rotation:
     """The tool's orientation grasping from the side while moving horizontally along `direction` (x, y):
     its approach axis z along it, its x axis up, so the fingers (along tool y) close horizontally."""
     approach = np.array([direction[0], direction[1], 0.0]) / np.hypot(direction[0], direction[1])

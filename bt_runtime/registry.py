@@ -30,10 +30,10 @@ class _NoDefault:
     """The default of a parameter without one. Unpickled, it is the same object again (a checked tree
     is pickled to the processes that evaluate it): a plain object() would come back as a default."""
 
-    def __reduce__(self):
+    def __reduce__(self) -> str:
         return "_NO_DEFAULT"
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return "<no default>"
 
 
@@ -58,7 +58,7 @@ class Param:
     required: bool = False
     direction: str = "in"
     doc: str = ""
-    choices: tuple = ()
+    choices: tuple[Any, ...] = ()
     minimum: float | None = None
     ref: bool = True
     maximum: float | None = None

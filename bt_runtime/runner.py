@@ -26,9 +26,11 @@ import gc
 import signal
 import threading
 import time
+from collections.abc import Callable, Iterable
 from contextlib import nullcontext
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from types import FrameType, TracebackType
+from typing import TYPE_CHECKING, Any, Protocol
 
 import py_trees
 from py_trees.common import Status
@@ -38,11 +40,15 @@ from .deadline import STOP_GRACE_S, TickAlarm, TickInterrupted
 from .errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK
 
 if TYPE_CHECKING:
+    from .context import Context
+    from .debugger import Debugger
     from .loader import LoadedTree
+
+_Handler = Callable[[int, FrameType | None], Any] | int | signal.Handlers | None  # what signal.signal returns
 
 
 class Observer(Protocol):
-    def start(self, tree: LoadedTree, context) -> None: ...
+    def start(self, tree: LoadedTree, context: Context) -> None: ...
     def tick(self, tree: LoadedTree, tick_count: int, now: float) -> None: ...
     def stop(self, tree: LoadedTree, status: Status) -> None: ...
 
@@ -66,7 +72,8 @@ class Runner:
     """Ticks `tree` every 1/`rate` seconds of `clock` time (the tree's context clock by default)."""
 
     def __init__(self, tree: LoadedTree, clock: Clock | None = None, rate: float = 50.0,
-                 time_limit: float | None = None, observers=(), debugger=None):
+                 time_limit: float | None = None, observers: Iterable[Observer] = (),
+                 debugger: Debugger | None = None):
         if rate <= 0:
             raise ValueError("rate must be positive")
         self.tree = tree
@@ -81,7 +88,7 @@ class Runner:
         self._alarm: TickAlarm | None = None
         self.debugger = debugger
         self.ticks = 0
-        self._hooks: list = []
+        self._hooks: list[Callable[[], object]] = []  # the services' `on_tick`
 
     def request_stop(self) -> None:
         """Ask the run to end after the tick in progress (thread- and signal-safe)."""
@@ -112,7 +119,7 @@ class Runner:
             if callable(changed := getattr(obs, "tree_changed", None)):
                 changed(self.tree)
 
-    def _on_signal(self, signum, frame) -> None:
+    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
         self.request_stop()
         if self._alarm is not None:  # a tick that blocks is cut short
             self._alarm.soon(self, STOP_GRACE_S)
@@ -197,19 +204,19 @@ class Runner:
                 raise failed[0]
         return RunResult(status, self.ticks, self.clock.now(), reason, getattr(self.clock, "overruns", 0))
 
-    def _install_signal_handlers(self):
+    def _install_signal_handlers(self) -> dict[int, _Handler] | None:
         if threading.current_thread() is not threading.main_thread():
             return None
         return {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     @staticmethod
-    def _restore_signal_handlers(previous) -> None:
+    def _restore_signal_handlers(previous: dict[int, _Handler] | None) -> None:
         for sig, old in (previous or {}).items():
             signal.signal(sig, old)
 
 
 
-def _count_as_running(traceback) -> None:
+def _count_as_running(traceback: TracebackType | None) -> None:
     """The nodes whose tick a TickInterrupted unwound count as running (a node caught in its first tick
     is still INVALID), so that halting their ancestors halts them too."""
     while traceback is not None:
@@ -219,7 +226,7 @@ def _count_as_running(traceback) -> None:
         traceback = traceback.tb_next
 
 
-def tree_failure(root) -> str:
+def tree_failure(root: py_trees.behaviour.Behaviour) -> str:
     """The feedback of the first failed leaf on the failing path (why the tree says it failed)."""
     node = root
     while getattr(node, "children", None):

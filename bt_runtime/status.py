@@ -22,6 +22,8 @@ import py_trees
 from . import messages
 from .recorder import describe
 
+_State = tuple[tuple[str, ...], tuple[str, ...]]  # the nodes' statuses and feedback messages, in pre-order
+
 MAX_ENTRY_CHARS = 2000  # a blackboard value longer than this (as JSON) is shown as a summary
 
 
@@ -82,7 +84,7 @@ class StatusTracker:
         self.seq = 0
         self._nodes: list[py_trees.behaviour.Behaviour] = []
         self._head = ""
-        self._last: tuple | None = None
+        self._last: _State | None = None
         self._last_emit = 0.0
         self._board = None
         self._entries: dict[str, str] = {}
@@ -138,11 +140,11 @@ class StatusTracker:
         self._entries[key] = _entry_json(value)
         self._board_dirty = True
 
-    def _state(self) -> tuple:
+    def _state(self) -> _State:
         return (tuple(node.status.value for node in self._nodes),
                 tuple(node.feedback_message for node in self._nodes))
 
-    def snapshot(self, tick_count: int, now: float, done: bool = False, state: tuple | None = None) -> bytes:
+    def snapshot(self, tick_count: int, now: float, done: bool = False, state: _State | None = None) -> bytes:
         """The encoded snapshot of the tree as it is now."""
         statuses, feedback = state or self._state()
         if self._board_dirty:
@@ -156,7 +158,7 @@ class StatusTracker:
                 f'"status":{json.dumps(statuses)},"feedback":{messages.dumps(notes)},'
                 f'"blackboard":{self._board_json},"stats":{json.dumps(self.stats.as_dict())}}}').encode()
 
-    def _publish(self, tick_count: int, now: float, done: bool, state: tuple | None = None) -> None:
+    def _publish(self, tick_count: int, now: float, done: bool, state: _State | None = None) -> None:
         state = state or self._state()
         self.latest = self.snapshot(tick_count, now, done, state)
         self._board_dirty = False
@@ -193,12 +195,12 @@ class StatusRecorder(StatusTracker):
     """The in-memory variant: keeps every snapshot, decoded, in `snapshots` (tests, embedded viewers)."""
 
     def __init__(self, tree_name: str, keepalive: float = 1.0):
-        self.snapshots: list[dict] = []
+        self.snapshots: list[dict[str, Any]] = []
         super().__init__(tree_name, lambda payload: self.snapshots.append(messages.decode(payload, "status")),
                          keepalive)
 
 
-def nodes_of(snapshot: dict) -> list[dict]:
+def nodes_of(snapshot: dict[str, Any]) -> list[dict[str, Any]]:
     """The nodes of a decoded snapshot with their status, feedback and depth, in pre-order."""
     out = []
     depth: dict[int, int] = {}
