@@ -66,7 +66,7 @@ def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
     stack: list[Element] = []
     top: list[Element] = []
 
-    def start(tag, attrs):
+    def start(tag: str, attrs: dict[str, str]) -> None:
         mark = Mark(display, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1)
         if len(stack) == MAX_DEPTH:
             raise _TooDeep(mark)
@@ -123,7 +123,7 @@ class _XmlReader:
         self.extra_ports: dict[str, dict[str, Mark]] = {}  # subtree -> ports used by instances, not modelled
         self.unnamed = 0  # <BehaviorTree> elements without an ID so far
 
-    def document(self, root: Element, is_main: bool) -> dict | None:
+    def document(self, root: Element, is_main: bool) -> dict[str, Any] | None:
         if root.tag != "root":
             self._err(root.mark, f"<{root.tag}>: a BT.CPP tree file's top element is <root BTCPP_format=\"4\">")
             return None
@@ -206,7 +206,7 @@ class _XmlReader:
                 self._err(model.mark, "<SubTree> model: missing attribute ID (the subtree it describes)")
             self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark, choices)
 
-    def _main_model(self, data: dict, tree_id: str, model: _SubtreeModel, included: bool = False) -> None:
+    def _main_model(self, data: dict[str, Any], tree_id: str, model: _SubtreeModel, included: bool = False) -> None:
         """The main tree's model: the file's description, plugins, poses, `expect` (not of an included file)
         and initial blackboard (its ports' defaults; an included file's ports without one are ports only)."""
         if "description" in model.metadata and not included:
@@ -238,7 +238,7 @@ class _XmlReader:
                         self.extra_ports.setdefault(child.attrs["ID"], {})[attr] = child.mark
             self._scan_instances(child)
 
-    def _subtree(self, tree_id: str, element: Element) -> dict:
+    def _subtree(self, tree_id: str, element: Element) -> dict[str, Any]:
         model = self.models.get(tree_id)
         body: dict[str, Any] = {}
         if model and "description" in model.metadata:
@@ -343,7 +343,7 @@ class _XmlReader:
 
     def _switch(self, el: Element, where: str, n: int, attrs: dict[str, str]) -> Any:
         """`<SwitchN>` as our Switch; a default that is a bare `<AlwaysFailure/>` is no default (the same)."""
-        labels = [attrs.get(f"case_{i}") for i in range(1, n + 1)]
+        labels = [attrs.get(f"case_{i}", "") for i in range(1, n + 1)]  # a missing one is a problem
         allowed = {"name", "variable", *(f"case_{i}" for i in range(1, n + 1))}
         problems = [f"missing attribute {a}" for a in ("variable", *(f"case_{i}" for i in range(1, n + 1)))
                     if a not in attrs] + [f"unknown attribute {a}" for a in attrs if a not in allowed]
@@ -395,10 +395,10 @@ class _XmlReader:
         wait = self._one(el, "Wait", {"seconds": msec / 1000})
         return self._sequence(el, attrs, [wait, self._node(el.children[0])])
 
-    def _one(self, el: Element, type_name: str, params: dict) -> dict:
+    def _one(self, el: Element, type_name: str, params: dict[str, Any]) -> dict[str, Any]:
         return self._mapping(el.mark, {type_name: self._mapping(el.mark, params)})
 
-    def _sequence(self, el: Element, attrs: dict[str, str], children: list) -> dict:
+    def _sequence(self, el: Element, attrs: dict[str, str], children: list[Any]) -> dict[str, Any]:
         """A Sequence with memory (BT.CPP's) of these children, named as the element."""
         params: dict[str, Any] = {**({"name": attrs["name"]} if "name" in attrs else {}),
                                   "children": self._list(el.mark, children)}
@@ -516,7 +516,7 @@ class _XmlReader:
             self._err(mark, f"malformed {btcpp_values.JSON_PREFIX} value {shown!r}: {exc}")
             return text
 
-    def _mapping(self, mark: Mark, items: dict) -> dict:
+    def _mapping(self, mark: Mark, items: dict[str, Any]) -> dict[str, Any]:
         out = dict(items)
         self.marks.containers[id(out)] = mark
         self.marks.keep.append(out)
@@ -525,7 +525,7 @@ class _XmlReader:
             self.marks.values[(id(out), key)] = mark
         return out
 
-    def _list(self, mark: Mark, items: list) -> list:
+    def _list(self, mark: Mark, items: list[Any]) -> list[Any]:
         out = list(items)
         self.marks.containers[id(out)] = mark
         self.marks.keep.append(out)

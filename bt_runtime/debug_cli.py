@@ -14,6 +14,7 @@ import queue
 import socket
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 from . import messages
@@ -26,7 +27,7 @@ from .registry import did_you_mean
 ASK_AGAIN_S = 0.25
 
 
-def debugging_trees(bus: Any, timeout: float) -> dict[str, dict]:
+def debugging_trees(bus: Any, timeout: float) -> dict[str, dict[str, Any]]:
     """tree name -> debugger state, of every running tree whose debugger answers within `timeout` s
     (asked again every ASK_AGAIN_S: a new session reaches the runner once its queryable is announced)."""
     deadline = time.monotonic() + timeout
@@ -41,7 +42,7 @@ def debugging_trees(bus: Any, timeout: float) -> dict[str, dict]:
             return found
 
 
-def send(bus: Any, tree: str, op: str, timeout: float, **args: Any) -> dict:
+def send(bus: Any, tree: str, op: str, timeout: float, **args: Any) -> dict[str, Any]:
     """Send one command to `tree`'s debugger; its state after it (UserError with the debugger's refusal)."""
     command = messages.message("command", client=f"terminal on {socket.gethostname()}", op=op, args=args)
     try:
@@ -50,10 +51,11 @@ def send(bus: Any, tree: str, op: str, timeout: float, **args: Any) -> dict:
         raise UserError(f"the debugger of {tree} did not answer: {exc}") from None
     if not reply["ok"]:
         raise UserError(reply.get("error") or "refused")
-    return reply["result"]
+    result: dict[str, Any] = reply["result"]
+    return result
 
 
-def _describe(state: dict) -> str:
+def _describe(state: dict[str, Any]) -> str:
     where = f"paused before {state['paused']}" if state["paused"] else "running"
     marks = ", ".join(state["breakpoints"]) or "none"
     return f"{state['tree']}: {where}; breakpoints: {marks}"
@@ -71,7 +73,7 @@ def _run(args: argparse.Namespace) -> int:
             what = f"no tree '{args.tree}' is debugging" if args.tree else "which tree? (--tree NAME)"
             hint = did_you_mean(args.tree, trees) if args.tree else ""
             raise UserError(f"{what} on {bus.keys.prefix}{hint}; debugging: {names} (run them with --publish --debug)")
-        states: queue.Queue[dict] = queue.Queue()
+        states: queue.Queue[dict[str, Any]] = queue.Queue()
         bus.subscribe(debug_keys(bus.keys, tree)[1], lambda m: states.put(m.get("result") or {}), kind="reply")
         fields = {"node": args.node} if getattr(args, "node", None) else {}
         state = send(bus, tree, args.debug_command, args.timeout, **fields)
@@ -98,7 +100,8 @@ def _run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _wait(states: queue.Queue, timeout: float, done) -> dict | None:
+def _wait(states: queue.Queue[dict[str, Any]], timeout: float,
+          done: Callable[[dict[str, Any]], bool]) -> dict[str, Any] | None:
     end = time.monotonic() + timeout
     while (left := end - time.monotonic()) > 0:
         try:
@@ -124,7 +127,7 @@ def register(subparsers: Any) -> None:
     what = p.add_subparsers(dest="debug_command", metavar="ACTION", required=True)
 
     def sub(name: str, help: str) -> argparse.ArgumentParser:
-        q = what.add_parser(name, help=help)
+        q: argparse.ArgumentParser = what.add_parser(name, help=help)
         add_bus_arguments(q)
         q.add_argument("--tree", metavar="NAME", help="the tree (when several are debugging)")
         q.add_argument("--timeout", type=float, default=5.0, metavar="S",

@@ -33,12 +33,12 @@ class TreeWatcher:
     """Latest snapshot per tree and pending human requests, from the bus; `on_change(kind, msg)` is called
     (in a bus thread) for every accepted message."""
 
-    def __init__(self, bus: Any, on_change: Callable[[str, dict], None] | None = None):
+    def __init__(self, bus: Any, on_change: Callable[[str, dict[str, Any]], None] | None = None):
         self.bus = bus
         self.on_change = on_change
-        self.trees: dict[str, dict] = {}
+        self.trees: dict[str, dict[str, Any]] = {}
         self.heard: dict[str, float] = {}
-        self.requests: dict[str, dict] = {}
+        self.requests: dict[str, dict[str, Any]] = {}
         self.lock = threading.Lock()
         self.changed = threading.Event()
         bus.subscribe(bus.keys.all_status, self._on_status, kind="status")
@@ -58,7 +58,7 @@ class TreeWatcher:
         except BusTimeout:
             pass
 
-    def _on_status(self, msg: dict) -> None:
+    def _on_status(self, msg: dict[str, Any]) -> None:
         with self.lock:
             current = self.trees.get(msg["tree"])
             if current is not None and current.get("run") == msg.get("run") and current["seq"] >= msg["seq"]:
@@ -67,29 +67,29 @@ class TreeWatcher:
             self.heard[msg["tree"]] = time.monotonic()
         self._changed("status", msg)
 
-    def _on_request(self, msg: dict) -> None:
+    def _on_request(self, msg: dict[str, Any]) -> None:
         with self.lock:
             self.requests[msg["id"]] = msg
         self._changed("hri.request", msg)
 
-    def _on_response(self, msg: dict) -> None:
+    def _on_response(self, msg: dict[str, Any]) -> None:
         with self.lock:
             self.requests.pop(msg["id"], None)
         self._changed("hri.response", msg)
 
-    def _changed(self, kind: str, msg: dict) -> None:
+    def _changed(self, kind: str, msg: dict[str, Any]) -> None:
         self.changed.set()
         if self.on_change is not None:
             self.on_change(kind, msg)
 
-    def view(self) -> tuple[dict[str, dict], dict[str, float], list[dict]]:
+    def view(self) -> tuple[dict[str, dict[str, Any]], dict[str, float], list[dict[str, Any]]]:
         """Copies of the snapshots, their ages (s) and the pending requests, taken under the lock."""
         with self.lock:
             now = time.monotonic()
             return (dict(self.trees), {t: now - h for t, h in self.heard.items()}, list(self.requests.values()))
 
 
-def all_done(trees: dict[str, dict]) -> bool:
+def all_done(trees: dict[str, dict[str, Any]]) -> bool:
     """Whether there are trees and every one of them has finished."""
     return bool(trees) and all(s.get("done") for s in trees.values())
 
@@ -98,7 +98,7 @@ def _paint(text: str, status: str, color: bool) -> str:
     return f"{_COLOURS.get(status, '')}{text}{_RESET}" if color else text
 
 
-def _branches(nodes: list[dict]) -> list[str]:
+def _branches(nodes: list[dict[str, Any]]) -> list[str]:
     """The unicode tree prefix (`├─ `, `│  └─ `, ...) of each node, from the parent links."""
     last_child: dict[Any, int] = {}
     for node in nodes:
@@ -117,7 +117,7 @@ def _branches(nodes: list[dict]) -> list[str]:
     return out
 
 
-def render_tree(snapshot: dict, color: bool = True, age: float = 0.0, height: int | None = None) -> list[str]:
+def render_tree(snapshot: dict[str, Any], color: bool = True, age: float = 0.0, height: int | None = None) -> list[str]:
     """The lines showing one tree: header, nodes with status and feedback, blackboard; within `height`
     lines (when given) the nodes away from the running ones are folded and the blackboard shortened.
     Strings from the bus are shown with their control characters escaped (`termtext.printable`)."""
@@ -155,7 +155,7 @@ def render_tree(snapshot: dict, color: bool = True, age: float = 0.0, height: in
     return lines
 
 
-def render(trees: dict[str, dict], ages: dict[str, float], requests: list[dict], color: bool = True,
+def render(trees: dict[str, dict[str, Any]], ages: dict[str, float], requests: list[dict[str, Any]], color: bool = True,
            height: int | None = None) -> str:
     """The whole monitor screen; within `height` lines when given (each tree gets an equal share)."""
     if not trees and not requests:

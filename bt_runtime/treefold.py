@@ -9,11 +9,14 @@ is kept. Without a running node (not started, or finished) the root stands in fo
 from __future__ import annotations
 
 from collections import Counter, deque
+from typing import Any
+
+Node = dict[str, Any]  # a status snapshot's node: id, parent, status (and depth)
 
 FOLD_ICONS = {"RUNNING": "●", "SUCCESS": "✔", "FAILURE": "✘", "INVALID": "○"}
 
 
-def fold(nodes: list[dict], lines: int) -> list[dict]:
+def fold(nodes: list[Node], lines: int) -> list[Node]:
     """The nodes (pre-order dicts with id, parent, status) to show in at most `lines` lines (when the
     active path alone is longer, it is shown whole), with fold lines: dicts with `folded` (the count),
     `summary`, an id of their own and the parent they stand under."""
@@ -31,13 +34,13 @@ def fold(nodes: list[dict], lines: int) -> list[dict]:
     return best
 
 
-def _kept(nodes: list[dict], budget: int) -> set:
+def _kept(nodes: list[Node], budget: int) -> set[Any]:
     by_id = {n["id"]: n for n in nodes}
-    children: dict = {}
+    children: dict[Any, list[Any]] = {}
     for n in nodes:
         children.setdefault(n["parent"], []).append(n["id"])
     running = [n["id"] for n in nodes if n["status"] == "RUNNING"] or [nodes[0]["id"]]
-    path: list = []  # the active path, from the running nodes up, so that their near nodes come first
+    path: list[Any] = []  # the active path, from the running nodes up, so that their near nodes come first
     for node_id in reversed(running):  # pre-order reversed: the deepest first
         while node_id is not None and node_id not in path:
             path.append(node_id)
@@ -57,11 +60,11 @@ def _kept(nodes: list[dict], budget: int) -> set:
     return kept
 
 
-def _drawing(nodes: list[dict], kept: set) -> list[dict]:
+def _drawing(nodes: list[Node], kept: set[Any]) -> list[Node]:
     """The kept nodes in pre-order, each run of hidden siblings (with their subtrees) as one fold line."""
-    hidden_under: dict = {}  # the id of a hidden subtree's top -> the statuses in it
-    top_of: dict = {}
-    out: list[dict] = []
+    hidden_under: dict[Any, Counter[str]] = {}  # the id of a hidden subtree's top -> the statuses in it
+    top_of: dict[Any, Any] = {}
+    out: list[Node] = []
     for n in nodes:
         if n["id"] in kept:
             out.append(n)
@@ -73,7 +76,7 @@ def _drawing(nodes: list[dict], kept: set) -> list[dict]:
             if last is not None and "folded" in last and last["parent"] == n["parent"]:
                 hidden_under[n["id"]] = last["statuses"]
             else:
-                line = {"id": ("fold", n["id"]), "parent": n["parent"], "folded": 0, "statuses": Counter(),
+                line: Node = {"id": ("fold", n["id"]), "parent": n["parent"], "folded": 0, "statuses": Counter(),
                         "status": "INVALID", "depth": n.get("depth", 0)}
                 out.append(line)
                 hidden_under[n["id"]] = line["statuses"]
