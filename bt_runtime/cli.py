@@ -44,7 +44,7 @@ from .replay import read_log, state_text, timeline
 from .runner import Observer, Runner, tree_failure
 from .schema import json_schema, node_reference
 from .termtext import printable, printable_lines
-from .treefile import read_tree
+from .treefile import TreeDoc, read_tree
 
 
 def _check_log(path: str) -> None:
@@ -61,12 +61,12 @@ def _check_log(path: str) -> None:
         raise UserError(f"--log {printable(path)}: not a writable file path")
 
 
-def _read(args, path: str):
+def _read(args: argparse.Namespace, path: str) -> TreeDoc:
     """read_tree with the command's --include-dir folders (and plugins unless the command gates them)."""
     return read_tree(path, include_dirs=args.include_dir, plugins=getattr(args, "allow_plugins", True))
 
 
-def expectation_problems(doc) -> list[str]:
+def expectation_problems(doc: TreeDoc) -> list[str]:
     """What the plugins' checks of success predicates (entry points `bt_runtime.expectations`: a function
     of the tree giving `FILE:LINE:COLUMN: message` lines) refuse in the tree's `expect:`."""
     if not doc.expect:
@@ -75,7 +75,7 @@ def expectation_problems(doc) -> list[str]:
             for p in ep.load()(doc)]
 
 
-def cmd_validate(args) -> int:
+def cmd_validate(args: argparse.Namespace) -> int:
     bad = 0
     for path in args.files:
         try:
@@ -91,7 +91,7 @@ def cmd_validate(args) -> int:
     return EXIT_INVALID if bad else EXIT_OK
 
 
-def cmd_show(args) -> int:
+def cmd_show(args: argparse.Namespace) -> int:
     tree = build_tree(_read(args, args.file))
     table = node_table(tree.root)
     print({"ascii": lambda: ascii_tree(table), "dot": lambda: dot(table, tree.name),
@@ -99,7 +99,7 @@ def cmd_show(args) -> int:
     return EXIT_OK
 
 
-def cmd_subtrees(args) -> int:
+def cmd_subtrees(args: argparse.Namespace) -> int:
     from .subtrees import listing
 
     print(listing([_read(args, path) for path in args.files], markdown=args.format == "markdown"))
@@ -118,7 +118,7 @@ def _emit(text: str, out: str | None) -> int:
     return EXIT_OK
 
 
-def cmd_convert(args) -> int:
+def cmd_convert(args: argparse.Namespace) -> int:
     # BT.CPP XML only when asked for
     from .convert import convert, converted_include, converted_includes, includes
 
@@ -142,7 +142,7 @@ def _default_robot() -> str:
     return "sim" if "sim" in names else "none"
 
 
-def cmd_run(args) -> int:
+def cmd_run(args: argparse.Namespace) -> int:
     doc = _read(args, args.file)
     overrides = with_preset(args.preset, doc.name, parse_sets(args.set))
     check_entries(doc, overrides)  # a --set key the tree lacks, a value its parameters refuse: before the backend
@@ -228,7 +228,7 @@ def crash_report(exc: BaseException) -> str:
     return f"{who} raised {type(exc).__name__}{where}: {exc}; the tree was halted"  # main() escapes it
 
 
-def cmd_nodes(args) -> int:
+def cmd_nodes(args: argparse.Namespace) -> int:
     for warning in REGISTRY.load_entry_points():
         print(f"warning: {warning}", file=sys.stderr)
     specs = REGISTRY.specs()
@@ -254,13 +254,13 @@ def cmd_nodes(args) -> int:
     return EXIT_OK
 
 
-def cmd_schema(args) -> int:
+def cmd_schema(args: argparse.Namespace) -> int:
     REGISTRY.load_entry_points()
     text = json.dumps(json_schema(), indent=2) + "\n"
     return _emit(text, args.out)
 
 
-def cmd_replay(args) -> int:
+def cmd_replay(args: argparse.Namespace) -> int:
     log = read_log(args.log)
     for warning in log.warnings:
         print(f"warning: {warning}", file=sys.stderr)
@@ -375,7 +375,8 @@ def main(argv: list[str] | None = None) -> int:
     # how it was called (what a generated document says made it)
     args.command_line = " ".join(["bt-runtime", *map(shlex.quote, sys.argv[1:] if argv is None else argv)])
     try:
-        return args.func(args)
+        code: int = args.func(args)  # the subcommand's (set_defaults(func=...))
+        return code
     except UserError as exc:
         print(printable_lines(f"error: {exc}" if not isinstance(exc, TreeError) else str(exc)), file=sys.stderr)
         return exc.exit_code

@@ -45,6 +45,7 @@ import xml.etree.ElementTree as ET
 from typing import TYPE_CHECKING, Any
 
 import msgpack
+import py_trees
 from py_trees.common import Status
 
 from .btcpp_write import NotExpressible, document_text, node_element, tree_nodes_model
@@ -58,6 +59,7 @@ from .zmtp import ZmtpServer
 
 if TYPE_CHECKING:
     from .blackboard import Scope
+    from .context import Context
     from .loader import LoadedTree
 
 log = logging.getLogger("bt_runtime.groot2")
@@ -110,15 +112,18 @@ class Groot2Publisher:
         self.tree_id = os.urandom(16)
 
     # -- runner observer -----------------------------------------------------------------------------
-    def start(self, tree, context) -> None:
+    def start(self, tree: LoadedTree, context: Context) -> None:
         self._server.start()
 
-    def tree_changed(self, tree) -> None:
+    def tree_changed(self, tree: LoadedTree) -> None:
         """A subtree was swapped in (bt_runtime.debugger): the tree described again, under a new tree id."""
         self._describe(tree)
         self.tick(tree, 0, 0.0)
 
-    def tick(self, tree, tick_count: int, now: float) -> None:
+    def tick(self, tree: LoadedTree, tick_count: int, now: float) -> None:
+        self._copy_statuses()
+
+    def _copy_statuses(self) -> None:
         """Copy the changed statuses into the status buffer (a reset node shows 10 + its last status)."""
         statuses, codes, buffer = self._statuses, self._codes, self._buffer
         changed = False
@@ -136,7 +141,7 @@ class Groot2Publisher:
         if changed:
             self.status = bytes(buffer)
 
-    def stop(self, tree, status) -> None:
+    def stop(self, tree: LoadedTree, status: Status) -> None:
         self.tick(tree, 0, 0.0)
         self.close()
 
@@ -145,12 +150,12 @@ class Groot2Publisher:
         self._server.close()
 
     # -- the tree as BT.CPP XML, with uids -----------------------------------------------------------
-    def _tree_xml(self, tree, nodes: list) -> str:
+    def _tree_xml(self, tree: LoadedTree, nodes: list[py_trees.behaviour.Behaviour]) -> str:
         uids = {id(node): i + 1 for i, node in enumerate(nodes)}
         root = ET.Element("root", {"BTCPP_format": FORMAT})
         main = ET.SubElement(root, "BehaviorTree", {"ID": tree.name, "_fullpath": ""})
 
-        def add(node, parent: ET.Element) -> None:
+        def add(node: py_trees.behaviour.Behaviour, parent: ET.Element) -> None:
             element = self._element(node)
             element.set("_uid", str(uids[id(node)]))
             parent.append(element)
@@ -173,7 +178,7 @@ class Groot2Publisher:
         return document_text(root)
 
     @staticmethod
-    def _element(node) -> ET.Element:
+    def _element(node: py_trees.behaviour.Behaviour) -> ET.Element:
         spec = REGISTRY.get(getattr(node, "node_type", ""))
         if spec is None:  # a behaviour not built from a tree file
             return ET.Element(type(node).__name__, {"name": node.name})
@@ -243,7 +248,7 @@ class Groot2Publisher:
             return [b"error", f"a malformed hook: {type(exc).__name__}: {exc}".encode()]
         return [header]
 
-    def _hook(self, kind: bytes, hook: dict) -> str | None:
+    def _hook(self, kind: bytes, hook: dict[str, Any]) -> str | None:
         """Carry out one hook request (HOOK_INSERT, HOOK_REMOVE, BREAKPOINT_UNLOCK); a problem, or None."""
         uid = hook["uid"]
         if not isinstance(uid, int) or not 0 < uid <= len(self.nodes):
@@ -271,18 +276,18 @@ class Groot2Publisher:
         debugger.resume()
         return None
 
-    def _on_pause(self, node) -> None:
+    def _on_pause(self, node: py_trees.behaviour.Behaviour | None) -> None:
         """BREAKPOINT_REACHED with the node's uid, when the tree pauses before it (the statuses copied first:
         a STATUS request it prompts sees the tree as it paused)."""
         if node is None:
             return
-        self.tick(None, 0, 0.0)
+        self._copy_statuses()
         uid = next((i + 1 for i, known in enumerate(self.nodes) if known is node), None)
         if uid is not None:
             self._server.publish([HEADER.pack(PROTOCOL, BREAKPOINT_REACHED[0], int.from_bytes(os.urandom(4), "little")),
                                   str(uid).encode()])
 
-    def blackboards(self, names: list[str]) -> dict[str, dict]:
+    def blackboards(self, names: list[str]) -> dict[str, dict[str, Any]]:
         """The entries of the named instances: their own, and the ports bound to their caller's."""
         entries = list(self.board.items())
         out = {}

@@ -9,6 +9,8 @@ instance are not the tree's: `--set` sets root entries."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from functools import partial
 from itertools import count
 from pathlib import Path
 from typing import Any
@@ -18,6 +20,7 @@ import py_trees
 from . import nodes  # noqa: F401  (registers the core node types)
 from .blackboard import (
     Blackboard,
+    Compiled,
     Literal,
     MissingEntry,
     Overrides,
@@ -32,9 +35,11 @@ from .errors import TreeError
 from .nodes.base import NodeArgs, set_tags
 from .nodes.core import ForEach, SubTreeInstance, Switch
 from .poses import PoseValue, resolve
-from .registry import CHILD_TYPES, REGISTRY, Registry, did_you_mean
+from .registry import CHILD_TYPES, REGISTRY, Param, Registry, did_you_mean
 from .treefile import SUBTREE_TYPE, NodeDecl, TreeDoc, read_tree
 from .validate import case_text, non_finite, value_problem
+
+_Step = py_trees.behaviour.Behaviour | Callable[[], object]  # what the check before the run walks
 
 # Nodes the check before the run visits at most: a ForEach's child is walked once per item only while the
 # walk is below this (a list of a million items, or nested ForEach over long lists, would take minutes);
@@ -91,7 +96,7 @@ def check_entries(doc: TreeDoc, overrides: Overrides | dict[str, Any]) -> None:
     build_tree(doc, overrides)
 
 
-def _inputs(args: NodeArgs):
+def _inputs(args: NodeArgs) -> Iterator[tuple[Param, Compiled]]:
     """(parameter, compiled value) of a node's inputs that read the blackboard through references."""
     for name, value in args.params.items():
         param = args.spec.params[name]
@@ -172,7 +177,8 @@ class _Start:
     is read from it, but for a ForEach's item while it walks its child, when only ForEach nodes write it
     (one writes its `as` only while its own child runs)."""
 
-    def __init__(self, board: Blackboard, writers: dict[str, list[py_trees.behaviour.Behaviour]], args_of: dict):
+    def __init__(self, board: Blackboard, writers: dict[str, list[py_trees.behaviour.Behaviour]],
+                 args_of: dict[py_trees.behaviour.Behaviour, NodeArgs]):
         self.board, self.writers, self.args_of = board.copy(), writers, args_of
         self.dynamic = set(writers)
         self.derived: dict[str, set[str]] = {}  # a port set from other entries -> their keys
@@ -180,10 +186,10 @@ class _Start:
         self.reported: set[str] = set()  # the keys the problems name, and those their values came from
         self.visits = 0
 
-    def known(self, value, scope: Scope) -> bool:
+    def known(self, value: Compiled, scope: Scope) -> bool:
         return all(scope.key(r.name) not in self.dynamic and scope.exists(r.name) for r in value.refs())
 
-    def report(self, message: str, value, scope: Scope) -> None:
+    def report(self, message: str, value: Compiled, scope: Scope) -> None:
         self.problems.append(f"{message}, read from {origin_of(value, scope)}")
         keys = [scope.key(r.name) for r in value.refs()]
         while keys:
@@ -193,7 +199,7 @@ class _Start:
                 keys += self.derived.get(key, ())
 
     def walk(self, root: py_trees.behaviour.Behaviour) -> None:
-        stack: list = [root]  # nodes to visit, and steps (callables) between them
+        stack: list[_Step] = [root]  # nodes to visit, and steps (callables) between them
         while stack:
             node = stack.pop()
             if not isinstance(node, py_trees.behaviour.Behaviour):
@@ -201,12 +207,13 @@ class _Start:
                 continue
             self.visits += 1
             args = self.args_of.get(node)
-            children = list(node.children)
+            children: list[_Step] = list(node.children)
             if args is not None:
                 children = self.visit(node, args, args.scope.on(self.board), children)
             stack.extend(reversed(children))
 
-    def visit(self, node, args: NodeArgs, scope: Scope, children: list) -> list:
+    def visit(self, node: py_trees.behaviour.Behaviour, args: NodeArgs, scope: Scope,
+              children: list[_Step]) -> list[_Step]:
         """Check what the node reads; what runs below it: children, and steps between them."""
         if isinstance(node, SubTreeInstance) and not self.start(node, scope, node.outer_scope.on(self.board)):
             return []  # the instance fails when it starts: its nodes never run
@@ -228,15 +235,15 @@ class _Start:
             pass
         return children
 
-    def items(self, node: ForEach, scope: Scope, items: Any, children: list) -> list:
+    def items(self, node: ForEach, scope: Scope, items: Any, children: list[_Step]) -> list[_Step]:
         key = scope.key(node.args.literal("as"))
         if (not isinstance(items, list) or not all(isinstance(w, ForEach) for w in self.writers[key])
                 or self.visits + len(items) * len(list(node.iterate())) > WALK_BUDGET):
             return children  # not a list: the ForEach fails (reported above); `as` written by other nodes too
         self.dynamic.discard(key)
-        steps: list = []
+        steps: list[_Step] = []
         for i, item in enumerate(items):
-            steps += [lambda i=i, item=item: node.put(scope, i, item), *children]
+            steps += [partial(node.put, scope, i, item), *children]
         return [*steps, lambda: self.dynamic.add(key)]
 
     def start(self, instance: SubTreeInstance, scope: Scope, outer: Scope) -> bool:
@@ -283,7 +290,8 @@ class _Builder:
                  **{k: list(v) for k, v in decl.branches.items() if isinstance(v, dict)}})
         return behaviour
 
-    def args(self, decl: NodeDecl, scope: Scope, children, outer: Scope | None = None) -> NodeArgs:
+    def args(self, decl: NodeDecl, scope: Scope, children: list[py_trees.behaviour.Behaviour],
+             outer: Scope | None = None) -> NodeArgs:
         params = {}
         for name, param in decl.spec.params.items():
             if param.type in CHILD_TYPES:
@@ -317,7 +325,7 @@ class _Builder:
         self.args_of[instance] = instance.args
         return instance
 
-    def pose(self, value: Any):
+    def pose(self, value: Any) -> Literal | PoseValue:
         """A pose parameter: names and `rpy_deg` resolved now, or when a `{key}` is read."""
         compiled = compile_value(value)
         if isinstance(compiled, Literal):
@@ -325,7 +333,7 @@ class _Builder:
         return PoseValue(compiled, self.poses)
 
 
-def _map(branch, f):
+def _map(branch: Any, f: Callable[[NodeDecl], py_trees.behaviour.Behaviour]) -> Any:
     """A `NodeDecl.branches` value (a node, list or mapping of nodes) with `f` applied to each node."""
     if isinstance(branch, dict):
         return {label: f(node) for label, node in branch.items()}
