@@ -123,7 +123,7 @@ class BusConfig:
 class _Declared:
     """A subscription or queryable; `undeclare()` ends it (once) and forgets it."""
 
-    def __init__(self, registry: list, entry: Any, key: str = ""):
+    def __init__(self, registry: list[_Declared], entry: Any, key: str = ""):
         self._registry = registry
         self._entry = entry
         self.key = key  # the key a token was declared on
@@ -144,9 +144,9 @@ class BusTimeout(BusError):
     """No valid reply to a query within its timeout."""
 
 
-def _guarded(callback: Callable, key: str) -> Callable:
+def _guarded(callback: Callable[..., Any], key: str) -> Callable[..., Any]:
     """A callback that logs its exceptions instead of raising them into zenoh's threads."""
-    def call(*args):
+    def call(*args: Any) -> Any:
         try:
             return callback(*args)
         except Exception:
@@ -155,7 +155,7 @@ def _guarded(callback: Callable, key: str) -> Callable:
     return call
 
 
-def _direct(callback: Callable) -> zenoh.handlers.Callback:
+def _direct(callback: Callable[[Any], Any]) -> zenoh.handlers.Callback[Any]:
     """Run `callback` in zenoh's own receiving thread. zenoh-python's default hands every sample to an
     extra Python thread: a thread switch per message (p99 latency) and a non-daemon thread that keeps a
     process whose session was not closed from exiting. Callbacks here must not block or query the bus."""

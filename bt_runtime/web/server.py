@@ -55,7 +55,7 @@ class ViewServer:
 
     def __init__(self, port: int = 8080, allow_hri: bool = False,
                  answer: Callable[[str, str], None] | None = None, mode: str = "live",
-                 debug: Callable[[dict], dict] | None = None):
+                 debug: Callable[[dict[str, Any]], dict[str, Any]] | None = None):
         self.allow_hri = allow_hri and answer is not None
         self.answer = answer
         self.debug = debug  # a debugger command (the page's body) -> the debugger's reply
@@ -75,7 +75,7 @@ class ViewServer:
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}/"
 
-    def publish(self, kind: str, msg: dict | bytes | str) -> None:
+    def publish(self, kind: str, msg: dict[str, Any] | bytes | str) -> None:
         data = msg.decode() if isinstance(msg, bytes) else msg if isinstance(msg, str) else messages.dumps(msg)
         event = f"event: {kind}\ndata: {data}\n\n"
         with self._lock:
@@ -303,7 +303,8 @@ class _Deadline(io.RawIOBase):
             raise TimeoutError("the request took too long")
         self.sock.settimeout(left)
         try:
-            return self.sock.recv_into(buffer)
+            received: int = self.sock.recv_into(buffer)
+            return received
         finally:
             self.sock.settimeout(TIMEOUT)
 
@@ -312,8 +313,8 @@ class _Page:
     """The events waiting for one page. A page that stops reading while the history's worth of bytes and
     PAGE_BACKLOG_BYTES more pile up is ended (`put` says False): a stalled page cannot hold memory."""
 
-    def __init__(self):
-        self._queue: queue.Queue = queue.Queue()
+    def __init__(self) -> None:
+        self._queue: queue.Queue[str | None] = queue.Queue()
         self._lock = threading.Lock()
         self.pending = 0  # bytes queued and not yet taken
 
@@ -345,7 +346,7 @@ class _Page:
         return event
 
 
-def _event(kind: str, msg: dict) -> str:
+def _event(kind: str, msg: dict[str, Any]) -> str:
     return f"event: {kind}\ndata: {messages.dumps(msg)}\n\n"
 
 
@@ -366,14 +367,15 @@ def run_view(bus: Any, port: int, allow_hri: bool = False, ready: Callable[[str]
     return server.run_until_interrupted()
 
 
-def debug_command(bus: Any) -> Callable[[dict], dict]:
+def debug_command(bus: Any) -> Callable[[dict[str, Any]], dict[str, Any]]:
     """The page's debugger command (`{"tree", "op", "node"}`) sent to that tree's debugger: its reply."""
-    def command(body: Any) -> dict:
+    def command(body: Any) -> dict[str, Any]:
         if not isinstance(body, dict) or not isinstance(body.get("tree"), str) or not isinstance(body.get("op"), str):
             return messages.message("reply", ok=False, error="a debugger command is {tree, op, node}")
         args = {"node": body["node"]} if isinstance(body.get("node"), str) else {}
         msg = messages.message("command", client="the web view", op=body["op"], args=args)
-        return bus.query(debug_keys(bus.keys, body["tree"])[0], msg, timeout=5.0, kind="reply")[0]
+        reply: dict[str, Any] = bus.query(debug_keys(bus.keys, body["tree"])[0], msg, timeout=5.0, kind="reply")[0]
+        return reply
     return command
 
 
@@ -381,7 +383,7 @@ def follow_debuggers(bus: Any, server: ViewServer) -> None:
     """Every debugger's state, as `debug` events (those running now answer at once)."""
     key = debug_keys(bus.keys, "*")[1]
 
-    def forward(msg: dict) -> None:
+    def forward(msg: dict[str, Any]) -> None:
         if msg.get("ok") and isinstance(msg.get("result"), dict):
             server.publish("debug", msg["result"])
     bus.subscribe(key, forward, kind="reply")
