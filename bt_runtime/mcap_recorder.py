@@ -47,16 +47,28 @@ import logging
 import os
 import threading
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
+from py_trees.common import Status
 
 from .errors import UserError
 from .fileio import check_writable, create_stream, open_regular
 from .jsonsafe import to_jsonable
 from .logthrottle import ThrottledWarning
 from .recorder import FlightRecorder
+
+if TYPE_CHECKING:
+    from .bus import Bus
+    from .context import Context
+    from .hri import Request
+    from .loader import LoadedTree
+
+_Encode = Callable[..., bytes]  # (log_ns, *args) -> a message's bytes
 
 FRAME_TRANSFORM_SCHEMA: dict[str, Any] = {  # Foxglove's foxglove.FrameTransform, JSON encoding
     "title": "foxglove.FrameTransform", "type": "object",
@@ -105,7 +117,7 @@ STATE_PERIOD = 0.04  # s of run time between the robot's samples in a run (readi
 PATH_PERIOD = 0.02  # s of a planned trajectory's time between the poses recorded of it (50 Hz)
 
 
-def _writer_module():
+def _writer_module() -> ModuleType:
     try:
         from mcap import writer
     except ImportError:
@@ -164,7 +176,7 @@ class McapRecorder:
         self._sampled_at = -float("inf")  # the run clock's time of the last robot sample
         self._robot = None
         self._motions = _Motions(self)
-        self._undo: list = []             # what close() takes back: listeners, subscriptions
+        self._undo: list[Callable[[], object]] = []             # what close() takes back: listeners, subscriptions
         self._sampler: threading.Thread | None = None
         self._closing = threading.Event()
         self._path = path
@@ -172,7 +184,7 @@ class McapRecorder:
         self._reported = self._closed = False
         # the calling threads only append (channel, log time, encoder, its arguments): encoding, chunking,
         # compression and the disk happen in the writer thread
-        self._pending: list[tuple[int, int, Any, tuple]] = []
+        self._pending: list[tuple[int, int, _Encode, tuple[Any, ...]]] = []
         self._pending_lock = threading.Lock()
         self._written = threading.Event()   # set: the writer's last turn
         self._thread = threading.Thread(target=self._write, name="mcap-writer", daemon=True)
@@ -181,7 +193,7 @@ class McapRecorder:
     def _now_ns(self) -> int:
         return time.time_ns() if self._log_ns is None else self._log_ns
 
-    def defer(self, topic: str, encode, *args) -> None:
+    def defer(self, topic: str, encode: _Encode, *args: Any) -> None:
         """A message on `topic` stamped now, whose bytes the writer thread makes: `encode(log_ns, *args)`."""
         item = (self._channels[topic], self._now_ns(), encode, args)
         with self._pending_lock:
@@ -222,11 +234,11 @@ class McapRecorder:
             reason = getattr(self._error, "strerror", None) or self._error
             raise UserError(f"--record {self._path}: writing the recording failed: {reason}")
 
-    def _write_message(self, channel: int, log_ns: int, encode, args: tuple) -> None:
+    def _write_message(self, channel: int, log_ns: int, encode: _Encode, args: tuple[Any, ...]) -> None:
         self._writer.add_message(channel, log_ns, encode(log_ns, *args), log_ns)
 
     # -- the runner's observer ------------------------------------------------------------------------
-    def start(self, tree, context) -> None:
+    def start(self, tree: LoadedTree, context: Context) -> None:
         services = getattr(context, "services", {})
         self._at(context.clock.now())
         robot = services.get("robot")
@@ -244,7 +256,7 @@ class McapRecorder:
         self._sampled_at = context.clock.now()
         self.record_robot()
 
-    def tick(self, tree, tick_count: int, now: float) -> None:
+    def tick(self, tree: LoadedTree, tick_count: int, now: float) -> None:
         self._report()   # a recording that fails stops the run, as a flight log does
         self._at(now)
         self._events.tick(tree, tick_count, now)
@@ -252,7 +264,7 @@ class McapRecorder:
             self._sampled_at = now
             self.record_robot()
 
-    def stop(self, tree, status) -> None:
+    def stop(self, tree: LoadedTree, status: Status) -> None:
         self._events.stop(tree, status)
         self.record_robot()   # where the robot ended
         self.close()
@@ -261,14 +273,14 @@ class McapRecorder:
         self._log_ns = self._t0_ns + int(now * 1e9)
 
     # -- sources --------------------------------------------------------------------------------------
-    def _listen(self, source, fn) -> None:
+    def _listen(self, source: Any, fn: Callable[..., object]) -> None:
         """`source.add_listener(fn)`, removed again by `close` (when the source offers `remove_listener`)."""
         source.add_listener(fn)
         remove = getattr(source, "remove_listener", None)
         if callable(remove):
             self._undo.append(lambda: remove(fn))
 
-    def watch_robot(self, robot) -> None:
+    def watch_robot(self, robot: Any) -> None:  # a drivers.robot.Robot (the core imports no plugin)
         """Record `robot`'s state at each `record_robot()` and, when it takes trajectory listeners (every
         drivers.robot.Robot does), each motion it accepts (planned) with the TCP poses sampled while it
         runs (executed)."""
@@ -277,7 +289,7 @@ class McapRecorder:
             robot.add_trajectory_listener(self._motions.accepted)
             self._undo.append(lambda: robot.remove_trajectory_listener(self._motions.accepted))
 
-    def watch_bus_vision(self, bus) -> None:
+    def watch_bus_vision(self, bus: Bus) -> None:
         """Record the objects messages of a vision process on `bus` (its `keys.vision_objects`)."""
         subscription = bus.subscribe(bus.keys.vision_objects, self._record_objects, kind="objects")
         self._undo.append(subscription.undeclare)
@@ -322,22 +334,23 @@ class McapRecorder:
         self._report()
 
     # -- messages -------------------------------------------------------------------------------------
-    def put_poses(self, topic: str, positions, orientations, t=None) -> None:
+    def put_poses(self, topic: str, positions: ArrayLike, orientations: ArrayLike,
+                  t: Sequence[float] | np.ndarray | None = None) -> None:
         """A path of TCP poses in the base frame as a foxglove.PosesInFrame on `topic`; with its times `t`,
         a pose every PATH_PERIOD of them (and the last)."""
         self.defer(topic, _poses, positions, orientations, t)
 
-    def _record_hri(self, request) -> None:
+    def _record_hri(self, request: Request) -> None:
         self.put("/hri", to_jsonable(request))
 
-    def _record_vision(self, vision, snapshot: dict) -> None:
+    def _record_vision(self, vision: Any, snapshot: dict[str, Any]) -> None:  # a perception service
         """After each processed frame (in the thread that processed it): the image and the objects."""
         jpeg = vision.debug_jpeg()
         if jpeg is not None:
             self.defer("/camera/wrist", _image, jpeg)
         self._record_objects(snapshot)
 
-    def _record_objects(self, snapshot: dict) -> None:
+    def _record_objects(self, snapshot: dict[str, Any]) -> None:
         self.put("/vision/objects", {"time": snapshot["time"], "objects": to_jsonable(snapshot["objects"]),
                                      "unknown_ids": to_jsonable(snapshot.get("unknown_ids", []))})
         for obj in snapshot["objects"]:
@@ -375,7 +388,7 @@ def _as_is(_log_ns: int, data: bytes) -> bytes:
     return data
 
 
-def _json(_log_ns: int, message: dict) -> bytes:
+def _json(_log_ns: int, message: dict[str, Any]) -> bytes:
     return _dumps(message).encode()
 
 
@@ -384,20 +397,20 @@ def _stamp(log_ns: int) -> dict[str, int]:
     return {"sec": sec, "nsec": nsec}
 
 
-def _joints(_log_ns: int, t, joints) -> bytes:
+def _joints(_log_ns: int, t: float, joints: ArrayLike) -> bytes:
     return (_JOINTS % (float(t), *np.asarray(joints, float).tolist())).encode()
 
 
-def _gripper(_log_ns: int, t, position) -> bytes:
+def _gripper(_log_ns: int, t: float, position: float) -> bytes:
     return (_GRIPPER % (float(t), float(position))).encode()
 
 
-def _transform(log_ns: int, child: str, position, quaternion) -> bytes:
+def _transform(log_ns: int, child: str, position: ArrayLike, quaternion: ArrayLike) -> bytes:
     return (_TRANSFORM % (*divmod(log_ns, 1_000_000_000), _dumps(child), *np.asarray(position, float).tolist(),
                           *np.asarray(quaternion, float).tolist())).encode()
 
 
-def _poses(log_ns: int, positions, orientations, t) -> bytes:
+def _poses(log_ns: int, positions: ArrayLike, orientations: ArrayLike, t: Sequence[float] | np.ndarray | None) -> bytes:
     poses = np.hstack([np.asarray(positions, float).reshape(-1, 3), np.asarray(orientations, float).reshape(-1, 4)])
     if t is not None and len(t) > 2:
         slot = np.floor(np.asarray(t, float) / PATH_PERIOD + 1e-6)   # 1e-6: 0.06 / 0.02 is 2.9999...
@@ -418,16 +431,16 @@ class _Motions:
 
     def __init__(self, recorder: McapRecorder):
         self.recorder = recorder
-        self._running: list[tuple[Any, list, list]] = []   # (motion, positions, orientations)
+        self._running: list[tuple[Any, list[Any], list[Any]]] = []   # (motion, positions, orientations)
         self._lock = threading.Lock()
 
-    def accepted(self, planned) -> None:
+    def accepted(self, planned: Any) -> None:
         """The robot's trajectory listener: `planned` (a drivers.robot.PlannedMotion) was started."""
         self.recorder.put_poses("/trajectory/planned", planned.position, planned.orientation, planned.t)
         with self._lock:
             self._running.append((planned.motion, [planned.start.position], [planned.start.orientation]))
 
-    def sampled(self, state) -> None:
+    def sampled(self, state: Any) -> None:  # a drivers.robot state sample
         with self._lock:
             running = self._running
             for _, positions, orientations in running:

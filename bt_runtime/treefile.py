@@ -9,7 +9,7 @@ port choices, missing required parameters and ports, empty children and recursiv
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -63,7 +63,7 @@ class Port:
     required: bool = False
     default: Any = None
     doc: str = ""
-    choices: tuple = ()
+    choices: tuple[Any, ...] = ()
     mark: str = ""  # FILE:LINE:COLUMN of the default
 
 
@@ -148,7 +148,7 @@ def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: 
 
 
 def _sorted(problems: list[str]) -> list[str]:
-    def key(p: str):
+    def key(p: str) -> tuple[str, int, int]:
         file, _, rest = p.partition(":")
         line, _, rest = rest.partition(":")
         col, _, _ = rest.partition(":")
@@ -165,7 +165,7 @@ class _Reader:
         self.problems: list[str] = []
         self.subtrees: dict[str, SubtreeDef] = {}
         self.subtree_files: dict[str, str] = {}
-        self.pending_refs: list[tuple[NodeDecl, dict, Marks, str | None]] = []  # ..., the caller (see _caller_names)
+        self.pending_refs: list[tuple[NodeDecl, dict[Any, Any], Marks, str | None]] = []  # ..., the caller (see _caller_names)
         self.caller: str | None = None  # the subtree being read; None: the main file's root
         self.versions: dict[str, int] = {}  # file -> its format version
         self.warnings: list[str] = []
@@ -226,7 +226,7 @@ class _Reader:
         self._reading.pop()
         return data, marks
 
-    def _check_top(self, data: dict, marks: Marks, main: bool) -> None:
+    def _check_top(self, data: dict[Any, Any], marks: Marks, main: bool) -> None:
         for key in data:
             if key not in TOP_KEYS:
                 self._err(marks.key(data, key), f"unknown top-level key '{key}'{did_you_mean(str(key), TOP_KEYS)}")
@@ -276,7 +276,7 @@ class _Reader:
         for name, body in subtrees.items():
             self._subtree(str(name), body, subtrees, marks)
 
-    def _string_list(self, data: dict, key: str, marks: Marks) -> list[tuple[int, str]]:
+    def _string_list(self, data: dict[Any, Any], key: str, marks: Marks) -> list[tuple[int, str]]:
         value = data.get(key)
         if value is None:
             return []
@@ -291,7 +291,7 @@ class _Reader:
                 self._err(marks.value(value, i), f"'{key}' entries must be strings")
         return good
 
-    def _included_blackboard(self, entries: dict, marks: Marks) -> None:
+    def _included_blackboard(self, entries: dict[Any, Any], marks: Marks) -> None:
         """An included file's entries are initial entries too (the including file's override them)."""
         for key, value in entries.items():
             if key in self.included_blackboard:
@@ -301,7 +301,7 @@ class _Reader:
             self.included_blackboard[key] = value
             self.blackboard_files[key] = str(marks.key(entries, key))
 
-    def _poses(self, data: dict, marks: Marks) -> None:
+    def _poses(self, data: dict[Any, Any], marks: Marks) -> None:
         raw = data.get("poses")
         if raw is None:
             return
@@ -337,7 +337,7 @@ class _Reader:
         self._read_file(path, str(path), main=False)
 
     # -- subtrees ------------------------------------------------------------------------------------
-    def _subtree(self, name: str, body: Any, container: dict, marks: Marks) -> None:
+    def _subtree(self, name: str, body: Any, container: dict[Any, Any], marks: Marks) -> None:
         mark = marks.key(container, name)
         if name in self.subtrees:
             self._err(mark, f"subtree '{name}' is already defined in {self.subtree_files[name]}")
@@ -359,7 +359,7 @@ class _Reader:
             definition.root = self._node(body["root"], body, "root", marks)
             self.ports, self.caller = {}, None
 
-    def _ports(self, name: str, body: dict, marks: Marks) -> dict[str, Port]:
+    def _ports(self, name: str, body: dict[Any, Any], marks: Marks) -> dict[str, Port]:
         raw = body.get("ports") or {}
         if not isinstance(raw, dict):
             self._err(marks.value(body, "ports"), f"'ports' of subtree '{name}' must be a mapping")
@@ -388,7 +388,7 @@ class _Reader:
                                          choices, str(marks.value(spec, "default")))
         return ports
 
-    def _choices(self, subtree: str, port: str, spec: dict, marks: Marks) -> tuple:
+    def _choices(self, subtree: str, port: str, spec: dict[Any, Any], marks: Marks) -> tuple[Any, ...]:
         choices = spec.get("choices")
         if choices is None:
             return ()
@@ -463,14 +463,14 @@ class _Reader:
         branches = {p.name: branches[p.name] for p in spec.child_params if branches.get(p.name) is not None}
         return NodeDecl(spec, name, params, _flatten(branches), mark, branches=branches)
 
-    def _cases(self, value: Any, body: dict, key: str, marks: Marks) -> dict[str, NodeDecl]:
+    def _cases(self, value: Any, body: dict[Any, Any], key: str, marks: Marks) -> dict[str, NodeDecl]:
         if not isinstance(value, dict) or not value:
             self._err(marks.value(body, key), f"'{key}' must be a mapping of case value: node (at least one)")
             return {}
         cases = {case_text(label): self._node(node, value, label, marks) for label, node in value.items()}
         return {label: node for label, node in cases.items() if node is not None}
 
-    def _children(self, value: Any, body: dict, key: str, marks: Marks, many: bool) -> list[NodeDecl]:
+    def _children(self, value: Any, body: dict[Any, Any], key: str, marks: Marks, many: bool) -> list[NodeDecl]:
         if value is None and key not in body:
             return []
         if not many:
@@ -484,7 +484,7 @@ class _Reader:
         nodes = [self._node(item, value, i, marks) for i, item in enumerate(value)]
         return [n for n in nodes if n is not None]
 
-    def _check_cases(self, spec: NodeSpec, body: dict, key: str, marks: Marks) -> None:
+    def _check_cases(self, spec: NodeSpec, body: dict[Any, Any], key: str, marks: Marks) -> None:
         """A Switch on a port with `choices`: every case is a choice, every choice has a case (or a default)."""
         ref = parse_ref(body["variable"]) if isinstance(body.get("variable"), str) else None
         port = self.ports.get(ref.name) if ref is not None and not ref.path else None
@@ -500,7 +500,7 @@ class _Reader:
             self._err(marks.key(body, key), f"{spec.type}: no case for {', '.join(map(repr, missing))} of port "
                       f"'{port.name}''s choices, and no default")
 
-    def _subtree_node(self, spec: NodeSpec, body: dict, mark: Mark, marks: Marks) -> NodeDecl | None:
+    def _subtree_node(self, spec: NodeSpec, body: dict[Any, Any], mark: Mark, marks: Marks) -> NodeDecl | None:
         ref = body.get("ref")
         if "ref" not in body:
             self._err(mark, "SubTree: missing required parameter 'ref' (the subtree's name)")
@@ -536,7 +536,7 @@ class _Reader:
         return message
 
     # -- the success section --------------------------------------------------------------------------
-    def _expect(self, raw: Any, data: dict, marks: Marks) -> list[Expectation]:
+    def _expect(self, raw: Any, data: dict[Any, Any], marks: Marks) -> list[Expectation]:
         """`expect:` is a mapping subtask -> list of predicates, each `{name: {args}}` or
         `{each: {items, as, expect: {name: {args}}}}`; only the structure is checked here (the predicates
         are the evaluator's)."""
@@ -579,7 +579,8 @@ class _Reader:
                     out.append(Expectation(str(subtask), inner[0], inner[1], inner[2], (args["items"], args["as"])))
         return out
 
-    def _predicate(self, entry: Any, container: Any, key: Any, marks: Marks, where: str):
+    def _predicate(self, entry: Any, container: Any, key: Any, marks: Marks,
+                   where: str) -> tuple[str, dict[Any, Any], Mark] | None:
         """(name, args, mark) of `{name: {args}}` (or a bare name), else None with the problem reported."""
         if isinstance(entry, str):
             return entry, {}, marks.value(container, key)
@@ -658,7 +659,7 @@ class _Reader:
                           + ("" if self.poses else " (no file defines 'poses:')"))
 
     def _check_recursion(self) -> None:
-        def refs(decl: NodeDecl | None):
+        def refs(decl: NodeDecl | None) -> Iterator[NodeDecl]:
             if decl is None:
                 return
             if decl.spec.type == SUBTREE_TYPE:

@@ -5,12 +5,13 @@ blackboard nodes)."""
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
 import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
 
-from ..blackboard import Ref, Scope, origin_of
+from ..blackboard import Compiled, Ref, Scope, origin_of
 from ..registry import MAX_SECONDS, Param, register_node
 from ..validate import case_text, choice_problem
 from .base import GUARDED_ERRORS, Leaf, NodeArgs, NodeFailure, NodeMixin
@@ -25,13 +26,13 @@ CHILD = Param("child", "node", required=True, doc="the decorated node", ref=Fals
 @register_node("Sequence", kind="composite", params=[
     CHILDREN, Param("memory", "boolean", default=True, ref=False, doc="resume at the running child")],
     doc="Ticks children in order; fails at the first failure; with memory it resumes at the running child.")
-def sequence(a: NodeArgs):
+def sequence(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.composites.Sequence(a.name, memory=a.literal("memory"), children=a.children)
 
 
 @register_node("ReactiveSequence", kind="composite", params=[CHILDREN],
                doc="Sequence without memory: re-checks earlier children every tick, halting later ones.")
-def reactive_sequence(a: NodeArgs):
+def reactive_sequence(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.composites.Sequence(a.name, memory=False, children=a.children)
 
 
@@ -39,13 +40,13 @@ def reactive_sequence(a: NodeArgs):
     CHILDREN, Param("memory", "boolean", default=False, ref=False,
                     doc="resume at the running child (default true in a version 2 file)")],
     doc="Ticks children in order until one does not fail; with memory it resumes at the running child.")
-def fallback(a: NodeArgs):
+def fallback(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.composites.Selector(a.name, memory=a.literal("memory"), children=a.children)
 
 
 @register_node("ReactiveFallback", kind="composite", params=[CHILDREN],
                doc="Fallback without memory: re-checks earlier children every tick, halting later ones.")
-def reactive_fallback(a: NodeArgs):
+def reactive_fallback(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.composites.Selector(a.name, memory=False, children=a.children)
 
 
@@ -53,7 +54,7 @@ def reactive_fallback(a: NodeArgs):
     CHILDREN, Param("success", "string", default="all", choices=("all", "one"), ref=False,
                     doc="succeed when all children or one child succeeded")],
     doc="Ticks all children each tick; fails when one fails.")
-def parallel(a: NodeArgs):
+def parallel(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     # synchronise: children that already succeeded are not re-run while the others finish
     policy = (ParallelPolicy.SuccessOnAll(synchronise=True) if a.literal("success") == "all"
               else ParallelPolicy.SuccessOnOne())
@@ -68,7 +69,7 @@ class _SwitchTick(py_trees.composites.Composite):
     if TYPE_CHECKING:
         def p(self, name: str) -> Any: ...
 
-    def tick(self):
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         if self.status != Status.RUNNING:
             for child in self.children:
                 if child.status != Status.INVALID:
@@ -107,7 +108,7 @@ class Switch(NodeMixin, _SwitchTick):
         self.cases = a.branches["cases"]  # label (text, see case_text) -> child
         self.default = a.branches.get("default")
 
-    def child_role(self, child) -> str:
+    def child_role(self, child: py_trees.behaviour.Behaviour) -> str:
         """The case label that routes to `child`, or "default"."""
         return next((label for label, node in self.cases.items() if node is child), "default")
 
@@ -127,10 +128,10 @@ class TryCatch(NodeMixin, py_trees.composites.Composite):
         self.index = 0
         self.cause: str | None = None
 
-    def child_role(self, child) -> str:
+    def child_role(self, child: py_trees.behaviour.Behaviour) -> str:
         return "catch" if child is self.catch else "try"
 
-    def tick(self):
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         if self.status != Status.RUNNING:
             for child in self.children:
                 if child.status != Status.INVALID:
@@ -163,7 +164,7 @@ class TryCatch(NodeMixin, py_trees.composites.Composite):
         yield self
 
 
-def failure_cause(node) -> str:
+def failure_cause(node: py_trees.behaviour.Behaviour) -> str:
     """`name: feedback` of the failed leaf below `node` (the last failed child at each level)."""
     while True:
         failed = [c for c in getattr(node, "children", ()) if c.status == Status.FAILURE]
@@ -176,35 +177,35 @@ def failure_cause(node) -> str:
 @register_node("Retry", kind="decorator", params=[
     CHILD, Param("attempts", "integer", required=True, minimum=1, ref=False, doc="attempts in total")],
     doc="Re-runs a failed child up to `attempts` times in total.")
-def retry(a: NodeArgs):
+def retry(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.decorators.Retry(a.name, a.children[0], num_failures=a.literal("attempts"))
 
 
 @register_node("Repeat", kind="decorator", params=[
     CHILD, Param("times", "integer", required=True, minimum=1, ref=False, doc="successful runs wanted")],
     doc="Runs a succeeding child `times` times; fails when it fails.")
-def repeat(a: NodeArgs):
+def repeat(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.decorators.Repeat(a.name, a.children[0], num_success=a.literal("times"))
 
 
 @register_node("Inverter", kind="decorator", params=[CHILD], doc="Success becomes failure and failure success.")
-def inverter(a: NodeArgs):
+def inverter(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.decorators.Inverter(a.name, a.children[0])
 
 
 @register_node("ForceSuccess", kind="decorator", params=[CHILD], doc="Failure becomes success.")
-def force_success(a: NodeArgs):
+def force_success(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.decorators.FailureIsSuccess(a.name, a.children[0])
 
 
 @register_node("ForceFailure", kind="decorator", params=[CHILD], doc="Success becomes failure.")
-def force_failure(a: NodeArgs):
+def force_failure(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.decorators.SuccessIsFailure(a.name, a.children[0])
 
 
 @register_node("OneShot", kind="decorator", params=[CHILD],
                doc="Once the child has finished, returns that result without ticking it again.")
-def one_shot(a: NodeArgs):
+def one_shot(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.decorators.OneShot(a.name, a.children[0], policy=OneShotPolicy.ON_COMPLETION)
 
 
@@ -229,7 +230,7 @@ class Timeout(NodeMixin, py_trees.decorators.Decorator):
         """The runner interrupted a tick that ran past the deadline: fail at the next tick."""
         self.expired = True
 
-    def tick(self):
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         if self.expired and self.status == Status.RUNNING:  # the child is not ticked again: it blocked
             self.feedback_message = f"timed out after {self.p('seconds')} s (a tick blocked past the deadline)"
             self.stop(Status.FAILURE)
@@ -260,7 +261,7 @@ class ForEach(NodeMixin, py_trees.decorators.Decorator):
     def __init__(self, a: NodeArgs):
         super().__init__(a.name, a.children[0])
         self.bind(a)
-        self.items: list = []
+        self.items: list[Any] = []
         self.index = 0
 
     def initialise(self) -> None:
@@ -278,7 +279,7 @@ class ForEach(NodeMixin, py_trees.decorators.Decorator):
         self.put(self.args.scope, self.index, self.items[self.index])
         self.feedback_message = f"item {self.index + 1} of {len(self.items)}"
 
-    def tick(self):
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
         # Decorator.tick always ticks the child; an empty list must not, so the tick is written out here.
         try:
             if self.status != Status.RUNNING:
@@ -315,7 +316,8 @@ class ForEach(NodeMixin, py_trees.decorators.Decorator):
 class SubTreeInstance(NodeMixin, py_trees.decorators.Decorator):
     """One instance of a named subtree: sets its port values when it starts, passes its root's status."""
 
-    def __init__(self, a: NodeArgs, child, initial_ports: dict, choices: dict | None = None):
+    def __init__(self, a: NodeArgs, child: py_trees.behaviour.Behaviour, initial_ports: dict[str, tuple[Compiled, str]],
+                 choices: dict[str, tuple[Any, ...]] | None = None):
         super().__init__(a.name, child)
         self.bind(a)
         # local key -> (compiled value, read in the caller's scope; where it is written: the source)
@@ -363,17 +365,17 @@ register_node("SubTree", kind="subtree", params=[
 
 # -- leaves ---------------------------------------------------------------------------------------------
 @register_node("Success", kind="action", doc="Succeeds at once.")
-def success(a: NodeArgs):
+def success(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.behaviours.Success(a.name)
 
 
 @register_node("Failure", kind="action", doc="Fails at once.")
-def failure(a: NodeArgs):
+def failure(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.behaviours.Failure(a.name)
 
 
 @register_node("Running", kind="action", doc="Always running.")
-def running(a: NodeArgs):
+def running(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     return py_trees.behaviours.Running(a.name)
 
 
@@ -405,7 +407,7 @@ class SetBlackboard(Leaf):
         return Status.SUCCESS
 
 
-def _one_of_equals_exists(params: dict) -> list[str]:
+def _one_of_equals_exists(params: dict[str, Any]) -> list[str]:
     given = [k for k in ("equals", "exists") if k in params]
     return [] if len(given) == 1 else ["give exactly one of 'equals' and 'exists'"]
 
