@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from graphlib import CycleError, TopologicalSorter
 from importlib.metadata import entry_points
-from typing import Any
+from typing import Any, TypeVar
 
 from .clock import Clock, SteppedClock
 from .errors import UserError
@@ -63,7 +63,7 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
         from .bus import Bus, BusConfig  # zenoh only when the run joins the bus
 
         backend.services["bus"] = Bus(BusConfig.from_options(settings(options)))
-    providers = {}
+    providers: dict[str, Callable[[Backend, dict[str, Any]], None]] = {}
     for ep in entry_points(group="bt_runtime.services"):
         try:
             providers[ep.name] = ep.load()
@@ -80,16 +80,20 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
     return backend
 
 
-def service_provider(provides: tuple[str, ...] = (), requires: tuple[str, ...] = ()):
+_Provider = TypeVar("_Provider", bound=Callable[[Backend, dict[str, Any]], None])
+
+
+def service_provider(provides: tuple[str, ...] = (),
+                     requires: tuple[str, ...] = ()) -> Callable[[_Provider], _Provider]:
     """Decorator of a service provider (entry point group `bt_runtime.services`): the services it adds and
     those it reads when present, whose providers then run before it."""
-    def declare(provide: Callable[[Backend, dict[str, Any]], None]):
+    def declare(provide: _Provider) -> _Provider:
         provide.provides, provide.requires = tuple(provides), tuple(requires)  # type: ignore[attr-defined]
         return provide
     return declare
 
 
-def provider_order(providers: dict[str, Callable]) -> list[str]:
+def provider_order(providers: dict[str, Callable[..., Any]]) -> list[str]:
     """The providers' names, each after those that provide what it requires (ties in name order); a
     UserError naming them when they require each other."""
     graph = TopologicalSorter({
@@ -100,7 +104,7 @@ def provider_order(providers: dict[str, Callable]) -> list[str]:
         graph.prepare()
     except CycleError as exc:
         raise UserError(f"service providers require each other's services: {' -> '.join(exc.args[1])}") from None
-    order = []
+    order: list[str] = []
     while graph.is_active():
         ready = sorted(graph.get_ready())
         order += ready
@@ -116,7 +120,7 @@ def _make(name: str, options: dict[str, Any]) -> Backend:
         raise UserError(f"unknown robot backend '{name}'{did_you_mean(name, backend_names())}; "
                         f"available: {', '.join(backend_names())}")
     try:
-        factory = eps[name].load()
+        factory: Callable[[dict[str, Any]], Backend] = eps[name].load()  # the entry point's contract
     except ImportError as exc:
         raise UserError(f"robot backend '{name}' cannot be loaded: {exc}") from None
     return factory(options)

@@ -66,7 +66,7 @@ def parse(path: str | Path, display: str) -> tuple[Element | None, list[str]]:
     stack: list[Element] = []
     top: list[Element] = []
 
-    def start(tag, attrs):
+    def start(tag: str, attrs: dict[str, str]) -> None:
         mark = Mark(display, parser.CurrentLineNumber, parser.CurrentColumnNumber + 1)
         if len(stack) == MAX_DEPTH:
             raise _TooDeep(mark)
@@ -123,7 +123,7 @@ class _XmlReader:
         self.extra_ports: dict[str, dict[str, Mark]] = {}  # subtree -> ports used by instances, not modelled
         self.unnamed = 0  # <BehaviorTree> elements without an ID so far
 
-    def document(self, root: Element, is_main: bool) -> dict | None:
+    def document(self, root: Element, is_main: bool) -> dict[str, Any] | None:
         if root.tag != "root":
             self._err(root.mark, f"<{root.tag}>: a BT.CPP tree file's top element is <root BTCPP_format=\"4\">")
             return None
@@ -206,7 +206,7 @@ class _XmlReader:
                 self._err(model.mark, "<SubTree> model: missing attribute ID (the subtree it describes)")
             self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark, choices)
 
-    def _main_model(self, data: dict, tree_id: str, model: _SubtreeModel, included: bool = False) -> None:
+    def _main_model(self, data: dict[str, Any], tree_id: str, model: _SubtreeModel, included: bool = False) -> None:
         """The main tree's model: the file's description, plugins, poses, `expect` (not of an included file)
         and initial blackboard (its ports' defaults; an included file's ports without one are ports only)."""
         if "description" in model.metadata and not included:
@@ -238,17 +238,19 @@ class _XmlReader:
                         self.extra_ports.setdefault(child.attrs["ID"], {})[attr] = child.mark
             self._scan_instances(child)
 
-    def _subtree(self, tree_id: str, element: Element) -> dict:
+    def _subtree(self, tree_id: str, element: Element) -> dict[str, Any]:
         model = self.models.get(tree_id)
         body: dict[str, Any] = {}
         if model and "description" in model.metadata:
             body["description"] = model.metadata["description"]
         ports: dict[str, Any] = {}
-        for name, default in (model.ports.items() if model else ()):
-            spec = {"required": True} if default is None else {"default": self._value(default, "any", model.mark)}
-            if name in model.choices:
-                spec["choices"] = self._list(model.mark, self._value(model.choices[name], "array", model.mark))
-            ports[name] = self._mapping(model.mark, spec)
+        if model is not None:
+            for name, default in model.ports.items():
+                spec: dict[str, Any] = {"required": True} if default is None else {
+                    "default": self._value(default, "any", model.mark)}
+                if name in model.choices:
+                    spec["choices"] = self._list(model.mark, self._value(model.choices[name], "array", model.mark))
+                ports[name] = self._mapping(model.mark, spec)
         for name in self.extra_ports.get(tree_id, {}):
             ports[name] = self._mapping(element.mark, {})
         if ports:
@@ -301,7 +303,8 @@ class _XmlReader:
         spec = self.registry.get(type_name)
         params: dict[str, Any] = {}
         if builtin:
-            params.update({k: v for k, v in builtin.fixed.items() if spec.params[k].default != v})
+            ours_spec = self.registry.spec(builtin.ours)
+            params.update({k: v for k, v in builtin.fixed.items() if ours_spec.params[k].default != v})
             ours = {port: name for name, port in builtin.ports.items()}
             for attr, text in attrs.items():
                 if attr in builtin.constants:
@@ -310,7 +313,7 @@ class _XmlReader:
                 if name is None:
                     self._err(el.mark, f"{where}: port '{attr}' of BT.CPP's {tag} has no bt-runtime equivalent")
                     continue
-                value = self._value(text, spec.params[name].type, el.mark)
+                value = self._value(text, ours_spec.params[name].type, el.mark)
                 if value == -1 and (tag, attr) in bmap.FOREVER:
                     self._err(el.mark, f"{where}: {attr}=\"-1\" (forever) has no bt-runtime equivalent; nearest: "
                               f"{bmap.FOREVER[tag, attr]} with a number of times")
@@ -340,7 +343,7 @@ class _XmlReader:
 
     def _switch(self, el: Element, where: str, n: int, attrs: dict[str, str]) -> Any:
         """`<SwitchN>` as our Switch; a default that is a bare `<AlwaysFailure/>` is no default (the same)."""
-        labels = [attrs.get(f"case_{i}") for i in range(1, n + 1)]
+        labels = [attrs.get(f"case_{i}", "") for i in range(1, n + 1)]  # a missing one is a problem
         allowed = {"name", "variable", *(f"case_{i}" for i in range(1, n + 1))}
         problems = [f"missing attribute {a}" for a in ("variable", *(f"case_{i}" for i in range(1, n + 1)))
                     if a not in attrs] + [f"unknown attribute {a}" for a in attrs if a not in allowed]
@@ -392,13 +395,14 @@ class _XmlReader:
         wait = self._one(el, "Wait", {"seconds": msec / 1000})
         return self._sequence(el, attrs, [wait, self._node(el.children[0])])
 
-    def _one(self, el: Element, type_name: str, params: dict) -> dict:
+    def _one(self, el: Element, type_name: str, params: dict[str, Any]) -> dict[str, Any]:
         return self._mapping(el.mark, {type_name: self._mapping(el.mark, params)})
 
-    def _sequence(self, el: Element, attrs: dict[str, str], children: list) -> dict:
+    def _sequence(self, el: Element, attrs: dict[str, str], children: list[Any]) -> dict[str, Any]:
         """A Sequence with memory (BT.CPP's) of these children, named as the element."""
-        params = {**({"name": attrs["name"]} if "name" in attrs else {}), "children": self._list(el.mark, children)}
-        if self.registry.get("Sequence").params["memory"].default is not True:
+        params: dict[str, Any] = {**({"name": attrs["name"]} if "name" in attrs else {}),
+                                  "children": self._list(el.mark, children)}
+        if self.registry.spec("Sequence").params["memory"].default is not True:
             params["memory"] = True
         return self._one(el, "Sequence", params)
 
@@ -425,6 +429,8 @@ class _XmlReader:
                 return self._sequence(el, attrs, [self._one(el, "SetBlackboard", {"key": k, "value": v})
                                                   for k, v in pairs])
             return self._one(el, "SetBlackboard", {**named, "key": pairs[0][0], "value": pairs[0][1]})
+        if test is None:  # `wrong` above refuses a script that is neither assignments nor a test
+            raise RuntimeError(f"{where}: {tag} code {code!r} read as neither assignments nor a test")
         key, equal, value = test
         if tag == "Precondition":
             named = {}  # the Sequence's
@@ -455,6 +461,8 @@ class _XmlReader:
         if problems:
             self._err(el.mark, f"{where}: " + "; ".join(problems))
             return _STAND_IN
+        if key is None:  # a problem above
+            raise RuntimeError(f"{where}: {tag} without the entry its items are written to")
         params = {**({"name": attrs["name"]} if "name" in attrs else {}),
                   "items": items if isinstance(items, str) else self._list(el.mark, items),
                   "as": key.name, "child": self._node(el.children[0])}
@@ -508,7 +516,7 @@ class _XmlReader:
             self._err(mark, f"malformed {btcpp_values.JSON_PREFIX} value {shown!r}: {exc}")
             return text
 
-    def _mapping(self, mark: Mark, items: dict) -> dict:
+    def _mapping(self, mark: Mark, items: dict[str, Any]) -> dict[str, Any]:
         out = dict(items)
         self.marks.containers[id(out)] = mark
         self.marks.keep.append(out)
@@ -517,7 +525,7 @@ class _XmlReader:
             self.marks.values[(id(out), key)] = mark
         return out
 
-    def _list(self, mark: Mark, items: list) -> list:
+    def _list(self, mark: Mark, items: list[Any]) -> list[Any]:
         out = list(items)
         self.marks.containers[id(out)] = mark
         self.marks.keep.append(out)

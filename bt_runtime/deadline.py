@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import signal
 import time
+from collections.abc import Callable
+from types import FrameType
 from typing import Any
 
 from .clock import Clock, WallClock
@@ -36,9 +38,9 @@ class TickInterrupted(BaseException):
 class Deadlines:
     """The clock times by which their owners (running Timeouts, the run) want the tick to have ended."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._at: dict[int, tuple[Any, float]] = {}
-        self.changed = lambda: None  # the runner's alarm re-arms on every change
+        self.changed: Callable[[], None] = lambda: None  # the runner's alarm re-arms on every change
 
     def set(self, owner: Any, at: float) -> None:
         self._at[id(owner)] = (owner, at)
@@ -62,7 +64,7 @@ class TickAlarm:
         self._ticking = False
         self._owner: Any = None
         self._fires_at = float("inf")  # time.monotonic() when the armed timer is due
-        self._previous = None
+        self._previous: Callable[[int, FrameType | None], Any] | int | None = None  # signal.signal's
 
     def install(self) -> None:
         self._previous = signal.signal(signal.SIGALRM, self._fire)
@@ -96,7 +98,7 @@ class TickAlarm:
         self._fires_at = time.monotonic() + seconds if seconds > 0 else float("inf")
         signal.setitimer(signal.ITIMER_REAL, seconds)
 
-    def _fire(self, signum, frame) -> None:
+    def _fire(self, signum: int, frame: FrameType | None) -> None:
         # Python runs this handler some bytecodes after the timer went off; a timer re-armed in between
         # (a deadline cleared or set) makes the signal stale, and the new timer is still due
         if self._ticking and time.monotonic() >= self._fires_at:

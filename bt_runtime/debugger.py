@@ -32,8 +32,8 @@ import logging
 import threading
 import uuid
 import weakref
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Iterator, Sequence
+from typing import TYPE_CHECKING, Any
 
 import py_trees
 from py_trees.common import Status
@@ -47,7 +47,11 @@ from .nodes.base import NodeArgs
 from .nodes.core import SubTreeInstance
 from .recorder import describe
 from .registry import did_you_mean
-from .treefile import TreeDoc
+from .treefile import SubtreeDef, TreeDoc
+
+if TYPE_CHECKING:
+    from .loader import LoadedTree
+    from .runner import Runner
 
 log = logging.getLogger("bt_runtime.debugger")
 
@@ -70,8 +74,8 @@ class Debugger:
     `reread()` reads the tree's file again (a TreeDoc, or TreeError); `breakpoints` are set from the start
     (a ValueError names one that names no node)."""
 
-    def __init__(self, tree: py_trees.trees.BehaviourTree, bus: Any, reread: Callable[[], TreeDoc],
-                 breakpoints: list[str] = ()):
+    def __init__(self, tree: LoadedTree, bus: Any, reread: Callable[[], TreeDoc],
+                 breakpoints: Sequence[str] = ()):
         self.tree = tree
         self.bus = bus
         self.reread = reread
@@ -87,17 +91,17 @@ class Debugger:
         self._pauses = 0  # how often the tree paused (tells a new pause from the last one)
         self._release = threading.Event()
         self._pending: dict[int, tuple[Any, Any, Any]] = {}  # id(old instance) -> (old, new, definition)
-        self._built_from: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # swapped-in instance -> its def
+        self._built_from: weakref.WeakKeyDictionary[SubTreeInstance, SubtreeDef] = weakref.WeakKeyDictionary()  # swapped-in instance -> its def
         self.reload: dict[str, Any] | None = None  # the last reload: id, state, message, swapped, waiting
         self._listeners: list[Callable[[py_trees.behaviour.Behaviour | None], None]] = []
-        self._runner = None
-        self._declared: list = []
+        self._runner: Runner | None = None
+        self._declared: list[Any] = []  # the bus's queryables
         self._describe()
         for pattern in breakpoints:
             self.add_breakpoint(pattern)
 
     # -- the runner's side --------------------------------------------------------------------------
-    def attach(self, runner: Any) -> None:
+    def attach(self, runner: Runner) -> None:
         """Called by the runner once the tree is set up: every node gets its breakpoint check."""
         self._runner = runner
         for node in self.tree.root.iterate():
@@ -105,6 +109,13 @@ class Debugger:
         self._declared = [self.bus.queryable(self.command_key, self._on_command, kind="command"),
                           self.bus.queryable(self.state_key, lambda _query: self._state_message())]
         self._publish()
+
+    @property
+    def runner(self) -> Runner:
+        """The run attached (`attach`): the debugger holds and swaps only while one is."""
+        if self._runner is None:
+            raise RuntimeError("the debugger is not attached to a run")
+        return self._runner
 
     def between_ticks(self) -> None:
         """A safe point: swap the reloaded instances that may be."""
@@ -137,12 +148,12 @@ class Debugger:
         # generator is wrapped on the instance, which is what its parent calls
         original = node.tick
 
-        def tick():
+        def tick() -> Iterator[py_trees.behaviour.Behaviour]:
             if node.status != Status.RUNNING and (self._stepping or id(node) in self._armed):
                 self._hold(node)
             yield from original()
 
-        node.tick = tick
+        node.tick = tick  # type: ignore[method-assign]  # the instance's tick, wrapped on purpose (above)
 
     def _hold(self, node: py_trees.behaviour.Behaviour) -> None:
         """Hold the tick before `node` starts until a step or resume (or the run must end: TickInterrupted
@@ -158,7 +169,7 @@ class Debugger:
         try:
             while not self._release.is_set():
                 self._swap_ready()
-                self._runner.idle()
+                self.runner.idle()
         finally:
             with self._lock:
                 self._paused = None
@@ -167,7 +178,7 @@ class Debugger:
                 fn(None)
 
     # -- commands -----------------------------------------------------------------------------------
-    def _on_command(self, msg: dict | None) -> dict:
+    def _on_command(self, msg: dict[str, Any] | None) -> dict[str, Any]:
         if msg is None or msg["op"] not in OPS:
             return messages.message("reply", ok=False, error=f"a debugger command's op is one of {', '.join(OPS)}")
         try:
@@ -176,7 +187,7 @@ class Debugger:
             return messages.message("reply", ok=False, error=str(exc))
         return messages.message("reply", ok=True, result={**self.state(), "note": note})
 
-    def command(self, op: str, args: dict, client: str = "") -> str:
+    def command(self, op: str, args: dict[str, Any], client: str = "") -> str:
         """Carry out one command (see the module docstring); what was done, or ValueError saying why not."""
         log.info("debugger command %s %s from %s", op, args or "", client or "?")
         node = args.get("node")
@@ -288,13 +299,16 @@ class Debugger:
             changed = f"{', '.join(names)} changed"
             self.reload = {**self.reload, "state": "checked", "changed": changed, "message": changed}
 
-    def _pairs(self, old, new, doc: TreeDoc):
+    def _pairs(self, old: py_trees.behaviour.Behaviour, new: py_trees.behaviour.Behaviour,
+               doc: TreeDoc) -> Iterator[tuple[SubTreeInstance, SubTreeInstance, SubtreeDef]]:
         """(old instance, new instance, new definition) for every instance whose definition changed, by a
         walk of both trees in step (the main tree's nodes are the same)."""
         if isinstance(old, SubTreeInstance):
             ref = old.args.params["ref"].value
             definition = doc.subtrees[ref]
             if definition != self._built_from.get(old, self.doc.subtrees.get(ref)):
+                if not isinstance(new, SubTreeInstance):  # both built from the same main tree: cannot be
+                    raise TreeError([f"{old.args.location}: the reloaded tree has no instance of '{ref}' here"])
                 yield old, new, definition
                 return
         for a, b in zip(old.children, new.children, strict=True):
@@ -335,7 +349,7 @@ class Debugger:
             return
         if swapped:
             self._describe()
-            self._runner.tree_changed()
+            self.runner.tree_changed()
             log.info("reloaded %s", ", ".join(swapped))
         with self._lock:
             if self.reload is not None:
@@ -374,7 +388,7 @@ class Debugger:
                     "armed": sorted(self._index[i] for i in self._armed if i in self._index),
                     "stepping": self._stepping, "reload": self.reload}
 
-    def _state_message(self) -> dict:
+    def _state_message(self) -> dict[str, Any]:
         return messages.message("reply", ok=True, result=self.state())
 
     def _publish(self) -> None:
@@ -388,7 +402,7 @@ def _adopt(old: SubTreeInstance, new: SubTreeInstance, board: Any) -> None:
     """Give the new instance the old one's place on the running tree's blackboard: its caller's scope, its
     own key prefix (and its nested instances' below it), bindings to the same outer entries."""
     old_inner, new_inner = old.args.scope.prefix, new.args.scope.prefix
-    old_outer, new_outer = old.args.outer_scope.prefix, new.args.outer_scope.prefix
+    old_outer, new_outer = old.outer_scope.prefix, new.outer_scope.prefix
 
     def moved(key: str) -> str:
         if key.startswith(new_inner):

@@ -42,7 +42,7 @@ import logging
 import os
 import struct
 import xml.etree.ElementTree as ET
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import msgpack
 import py_trees
@@ -56,6 +56,11 @@ from .nodes.core import SubTreeInstance
 from .recorder import preorder
 from .registry import REGISTRY
 from .zmtp import ZmtpServer
+
+if TYPE_CHECKING:
+    from .blackboard import Scope
+    from .context import Context
+    from .loader import LoadedTree
 
 log = logging.getLogger("bt_runtime.groot2")
 
@@ -75,7 +80,7 @@ class Groot2Publisher:
     """Runner observer serving the tree to Groot2 on `host`:`port` (and `port`+1), with the breakpoints of
     `debugger` when given. Binds when constructed, so a port in use is a UserError before the run starts."""
 
-    def __init__(self, tree: py_trees.trees.BehaviourTree, port: int = DEFAULT_PORT, host: str = LOOPBACK,
+    def __init__(self, tree: LoadedTree, port: int = DEFAULT_PORT, host: str = LOOPBACK,
                  debugger: Any = None):
         if not 0 < port < 65535:
             raise UserError(f"--groot2 {port}: the port must be 1 to 65534 (the next one is used too)")
@@ -93,9 +98,9 @@ class Groot2Publisher:
                 self._server.close()
                 raise UserError(f"--groot2 {port}: cannot listen on {host}:{p}: {exc.strerror or exc}") from None
 
-    def _describe(self, tree) -> None:
+    def _describe(self, tree: LoadedTree) -> None:
         nodes = [node for node, _ in preorder(tree.root)]
-        self.instances: dict[str, object] = {tree.name: None}  # blackboard name -> scope (None: the root)
+        self.instances: dict[str, Scope | None] = {tree.name: None}  # blackboard name -> scope (None: the root)
         self.xml = self._tree_xml(tree, nodes)
         self._buffer = bytearray(3 * len(nodes))
         for i in range(len(nodes)):
@@ -107,15 +112,18 @@ class Groot2Publisher:
         self.tree_id = os.urandom(16)
 
     # -- runner observer -----------------------------------------------------------------------------
-    def start(self, tree, context) -> None:
+    def start(self, tree: LoadedTree, context: Context) -> None:
         self._server.start()
 
-    def tree_changed(self, tree) -> None:
+    def tree_changed(self, tree: LoadedTree) -> None:
         """A subtree was swapped in (bt_runtime.debugger): the tree described again, under a new tree id."""
         self._describe(tree)
         self.tick(tree, 0, 0.0)
 
-    def tick(self, tree, tick_count: int, now: float) -> None:
+    def tick(self, tree: LoadedTree, tick_count: int, now: float) -> None:
+        self._copy_statuses()
+
+    def _copy_statuses(self) -> None:
         """Copy the changed statuses into the status buffer (a reset node shows 10 + its last status)."""
         statuses, codes, buffer = self._statuses, self._codes, self._buffer
         changed = False
@@ -133,7 +141,7 @@ class Groot2Publisher:
         if changed:
             self.status = bytes(buffer)
 
-    def stop(self, tree, status) -> None:
+    def stop(self, tree: LoadedTree, status: Status) -> None:
         self.tick(tree, 0, 0.0)
         self.close()
 
@@ -142,12 +150,12 @@ class Groot2Publisher:
         self._server.close()
 
     # -- the tree as BT.CPP XML, with uids -----------------------------------------------------------
-    def _tree_xml(self, tree, nodes: list) -> str:
+    def _tree_xml(self, tree: LoadedTree, nodes: list[py_trees.behaviour.Behaviour]) -> str:
         uids = {id(node): i + 1 for i, node in enumerate(nodes)}
         root = ET.Element("root", {"BTCPP_format": FORMAT})
         main = ET.SubElement(root, "BehaviorTree", {"ID": tree.name, "_fullpath": ""})
 
-        def add(node, parent: ET.Element) -> None:
+        def add(node: py_trees.behaviour.Behaviour, parent: ET.Element) -> None:
             element = self._element(node)
             element.set("_uid", str(uids[id(node)]))
             parent.append(element)
@@ -155,7 +163,7 @@ class Groot2Publisher:
                 path = node.args.scope.prefix.strip("/")
                 self.instances[path] = node.args.scope
                 element.set("_fullpath", path)
-                instance = ET.SubElement(root, "BehaviorTree", {"ID": element.get("ID"), "_fullpath": path})
+                instance = ET.SubElement(root, "BehaviorTree", {"ID": element.attrib["ID"], "_fullpath": path})
                 add(node.decorated, instance)
                 return
             for child in node.children:
@@ -170,7 +178,7 @@ class Groot2Publisher:
         return document_text(root)
 
     @staticmethod
-    def _element(node) -> ET.Element:
+    def _element(node: py_trees.behaviour.Behaviour) -> ET.Element:
         spec = REGISTRY.get(getattr(node, "node_type", ""))
         if spec is None:  # a behaviour not built from a tree file
             return ET.Element(type(node).__name__, {"name": node.name})
@@ -240,7 +248,7 @@ class Groot2Publisher:
             return [b"error", f"a malformed hook: {type(exc).__name__}: {exc}".encode()]
         return [header]
 
-    def _hook(self, kind: bytes, hook: dict) -> str | None:
+    def _hook(self, kind: bytes, hook: dict[str, Any]) -> str | None:
         """Carry out one hook request (HOOK_INSERT, HOOK_REMOVE, BREAKPOINT_UNLOCK); a problem, or None."""
         uid = hook["uid"]
         if not isinstance(uid, int) or not 0 < uid <= len(self.nodes):
@@ -268,18 +276,18 @@ class Groot2Publisher:
         debugger.resume()
         return None
 
-    def _on_pause(self, node) -> None:
+    def _on_pause(self, node: py_trees.behaviour.Behaviour | None) -> None:
         """BREAKPOINT_REACHED with the node's uid, when the tree pauses before it (the statuses copied first:
         a STATUS request it prompts sees the tree as it paused)."""
         if node is None:
             return
-        self.tick(None, 0, 0.0)
+        self._copy_statuses()
         uid = next((i + 1 for i, known in enumerate(self.nodes) if known is node), None)
         if uid is not None:
             self._server.publish([HEADER.pack(PROTOCOL, BREAKPOINT_REACHED[0], int.from_bytes(os.urandom(4), "little")),
                                   str(uid).encode()])
 
-    def blackboards(self, names: list[str]) -> dict[str, dict]:
+    def blackboards(self, names: list[str]) -> dict[str, dict[str, Any]]:
         """The entries of the named instances: their own, and the ports bound to their caller's."""
         entries = list(self.board.items())
         out = {}

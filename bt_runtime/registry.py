@@ -15,10 +15,10 @@ from __future__ import annotations
 import difflib
 import importlib
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any
+from typing import Any, TypeVar
 
 KINDS = ("action", "condition", "composite", "decorator", "subtree")
 TYPES = ("string", "integer", "number", "boolean", "array", "object", "pose", "any", "node", "nodes", "cases")
@@ -30,10 +30,10 @@ class _NoDefault:
     """The default of a parameter without one. Unpickled, it is the same object again (a checked tree
     is pickled to the processes that evaluate it): a plain object() would come back as a default."""
 
-    def __reduce__(self):
+    def __reduce__(self) -> str:
         return "_NO_DEFAULT"
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         return "<no default>"
 
 
@@ -58,14 +58,14 @@ class Param:
     required: bool = False
     direction: str = "in"
     doc: str = ""
-    choices: tuple = ()
+    choices: tuple[Any, ...] = ()
     minimum: float | None = None
     ref: bool = True
     maximum: float | None = None
     exclusive_minimum: float | None = None
     names_entry: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.type not in TYPES:
             raise ValueError(f"parameter {self.name}: unknown type {self.type!r}")
         if self.direction not in ("in", "out"):
@@ -104,7 +104,7 @@ class NodeSpec:
 class Registry:
     """Node types by name (aliases included)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._specs: dict[str, NodeSpec] = {}
         self._loaded_plugins: set[str] = set()
         self._entry_point_warnings: dict[str, list[str]] = {}
@@ -118,6 +118,13 @@ class Registry:
 
     def get(self, name: str) -> NodeSpec | None:
         return self._specs.get(name)
+
+    def spec(self, name: str) -> NodeSpec:
+        """The spec of a type known to be registered (a KeyError naming it if not)."""
+        spec = self._specs.get(name)
+        if spec is None:
+            raise KeyError(f"node type '{name}' is not registered{self.suggest(name)}")
+        return spec
 
     def __contains__(self, name: str) -> bool:
         return name in self._specs
@@ -147,7 +154,8 @@ class Registry:
         """
         if group in self._entry_point_warnings:
             return self._entry_point_warnings[group]
-        warnings = self._entry_point_warnings[group] = []
+        warnings: list[str] = []
+        self._entry_point_warnings[group] = warnings
         for ep in entry_points(group=group):
             try:
                 self.load_plugin(ep.value)
@@ -159,7 +167,7 @@ class Registry:
         return warnings
 
 
-def did_you_mean(name: str, candidates) -> str:
+def did_you_mean(name: str, candidates: Iterable[str]) -> str:
     """` (did you mean 'X'?)` for the closest candidate, or an empty string."""
     close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
     return f" (did you mean '{close[0]}'?)" if close else ""
@@ -168,8 +176,12 @@ def did_you_mean(name: str, candidates) -> str:
 REGISTRY = Registry()
 
 
-def register_node(type_name: str, *, kind: str, params=(), doc: str = "", aliases=(), check=None,
-                  registry=None):
+_Factory = TypeVar("_Factory", bound=Callable[..., Any])
+
+
+def register_node(type_name: str, *, kind: str, params: Iterable[Param] = (), doc: str = "",
+                  aliases: Iterable[str] = (), check: Callable[[dict[str, Any]], list[str]] | None = None,
+                  registry: Registry | None = None) -> Callable[[_Factory], _Factory]:
     """Class or function decorator registering a node type; see the module docstring.
 
     The factory is called as ``factory(args)`` with a `bt_runtime.nodes.base.NodeArgs`. `check`, when
@@ -178,13 +190,13 @@ def register_node(type_name: str, *, kind: str, params=(), doc: str = "", aliase
     if kind not in KINDS:
         raise ValueError(f"{type_name}: unknown kind {kind!r}")
 
-    def decorate(factory):
+    def decorate(factory: _Factory) -> _Factory:
         spec_params = {p.name: p for p in (NAME_PARAM, *params)}
         first_doc = (doc or (factory.__doc__ or "")).strip().splitlines()
         (registry or REGISTRY).add(NodeSpec(
             type=type_name, kind=kind, factory=factory, params=spec_params,
             doc=first_doc[0] if first_doc else "", aliases=tuple(aliases),
-            module=getattr(factory, "__module__", "") or sys.modules.get("__main__").__name__, check=check,
+            module=getattr(factory, "__module__", "") or sys.modules["__main__"].__name__, check=check,
         ))
         return factory
 

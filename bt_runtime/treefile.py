@@ -9,7 +9,7 @@ port choices, missing required parameters and ports, empty children and recursiv
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -63,7 +63,7 @@ class Port:
     required: bool = False
     default: Any = None
     doc: str = ""
-    choices: tuple = ()
+    choices: tuple[Any, ...] = ()
     mark: str = ""  # FILE:LINE:COLUMN of the default
 
 
@@ -81,9 +81,16 @@ class PoseDef:
 class SubtreeDef:
     name: str
     ports: dict[str, Port]
-    root: NodeDecl | None
+    root: NodeDecl | None  # None while the file is read, or when it gives none (a problem then)
     mark: Mark
     description: str = ""
+
+    @property
+    def checked_root(self) -> NodeDecl:
+        """The root, which every subtree of a checked file has."""
+        if self.root is None:
+            raise TreeError([f"{self.mark}: subtree '{self.name}' has no root"])
+        return self.root
 
 
 @dataclass
@@ -106,7 +113,7 @@ class TreeDoc:
     name: str
     description: str
     blackboard: dict[str, Any]
-    root: NodeDecl
+    root: NodeDecl | None  # None only for the part a library file defines (convert.own_part)
     subtrees: dict[str, SubtreeDef]
     files: list[str]
     plugins: list[str] = field(default_factory=list)
@@ -128,8 +135,8 @@ def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: 
     roots = [path.resolve().parent, *(Path(d).resolve() for d in include_dirs)]
     reader = _Reader(registry, roots, plugins)
     doc = reader.read_main(path)
-    if reader.problems:
-        raise TreeError(_sorted(reader.problems))
+    if reader.problems or doc is None:  # no doc without a problem: a missing root is one
+        raise TreeError(_sorted(reader.problems) or [f"{path}:1:1: the file gives no tree"])
     from .loader import check_entries  # last: which entries each node reads is known from the built tree
 
     check_entries(doc, {})
@@ -141,7 +148,7 @@ def read_tree(path: str | Path, registry: Registry = REGISTRY, *, include_dirs: 
 
 
 def _sorted(problems: list[str]) -> list[str]:
-    def key(p: str):
+    def key(p: str) -> tuple[str, int, int]:
         file, _, rest = p.partition(":")
         line, _, rest = rest.partition(":")
         col, _, _ = rest.partition(":")
@@ -158,7 +165,7 @@ class _Reader:
         self.problems: list[str] = []
         self.subtrees: dict[str, SubtreeDef] = {}
         self.subtree_files: dict[str, str] = {}
-        self.pending_refs: list[tuple[NodeDecl, dict, Marks, str | None]] = []  # ..., the caller (see _caller_names)
+        self.pending_refs: list[tuple[NodeDecl, dict[Any, Any], Marks, str | None]] = []  # ..., the caller (see _caller_names)
         self.caller: str | None = None  # the subtree being read; None: the main file's root
         self.versions: dict[str, int] = {}  # file -> its format version
         self.warnings: list[str] = []
@@ -219,7 +226,7 @@ class _Reader:
         self._reading.pop()
         return data, marks
 
-    def _check_top(self, data: dict, marks: Marks, main: bool) -> None:
+    def _check_top(self, data: dict[Any, Any], marks: Marks, main: bool) -> None:
         for key in data:
             if key not in TOP_KEYS:
                 self._err(marks.key(data, key), f"unknown top-level key '{key}'{did_you_mean(str(key), TOP_KEYS)}")
@@ -269,7 +276,7 @@ class _Reader:
         for name, body in subtrees.items():
             self._subtree(str(name), body, subtrees, marks)
 
-    def _string_list(self, data: dict, key: str, marks: Marks) -> list[tuple[int, str]]:
+    def _string_list(self, data: dict[Any, Any], key: str, marks: Marks) -> list[tuple[int, str]]:
         value = data.get(key)
         if value is None:
             return []
@@ -284,7 +291,7 @@ class _Reader:
                 self._err(marks.value(value, i), f"'{key}' entries must be strings")
         return good
 
-    def _included_blackboard(self, entries: dict, marks: Marks) -> None:
+    def _included_blackboard(self, entries: dict[Any, Any], marks: Marks) -> None:
         """An included file's entries are initial entries too (the including file's override them)."""
         for key, value in entries.items():
             if key in self.included_blackboard:
@@ -294,7 +301,7 @@ class _Reader:
             self.included_blackboard[key] = value
             self.blackboard_files[key] = str(marks.key(entries, key))
 
-    def _poses(self, data: dict, marks: Marks) -> None:
+    def _poses(self, data: dict[Any, Any], marks: Marks) -> None:
         raw = data.get("poses")
         if raw is None:
             return
@@ -330,7 +337,7 @@ class _Reader:
         self._read_file(path, str(path), main=False)
 
     # -- subtrees ------------------------------------------------------------------------------------
-    def _subtree(self, name: str, body: Any, container: dict, marks: Marks) -> None:
+    def _subtree(self, name: str, body: Any, container: dict[Any, Any], marks: Marks) -> None:
         mark = marks.key(container, name)
         if name in self.subtrees:
             self._err(mark, f"subtree '{name}' is already defined in {self.subtree_files[name]}")
@@ -352,7 +359,7 @@ class _Reader:
             definition.root = self._node(body["root"], body, "root", marks)
             self.ports, self.caller = {}, None
 
-    def _ports(self, name: str, body: dict, marks: Marks) -> dict[str, Port]:
+    def _ports(self, name: str, body: dict[Any, Any], marks: Marks) -> dict[str, Port]:
         raw = body.get("ports") or {}
         if not isinstance(raw, dict):
             self._err(marks.value(body, "ports"), f"'ports' of subtree '{name}' must be a mapping")
@@ -381,7 +388,7 @@ class _Reader:
                                          choices, str(marks.value(spec, "default")))
         return ports
 
-    def _choices(self, subtree: str, port: str, spec: dict, marks: Marks) -> tuple:
+    def _choices(self, subtree: str, port: str, spec: dict[Any, Any], marks: Marks) -> tuple[Any, ...]:
         choices = spec.get("choices")
         if choices is None:
             return ()
@@ -398,6 +405,7 @@ class _Reader:
     # -- nodes ---------------------------------------------------------------------------------------
     def _node(self, raw: Any, container: Any, key: Any, marks: Marks) -> NodeDecl | None:
         mark = marks.value(container, key)
+        body: Any
         if isinstance(raw, str):
             type_name, body = raw, {}
         elif isinstance(raw, dict) and len(raw) == 1:
@@ -450,18 +458,19 @@ class _Reader:
             self._err(mark, f"{spec.type}: {problem}")
         if spec.type == "Fallback" and "memory" not in body:
             self._fallback_memory(params, mark)
-        name = body.get("name") if isinstance(body.get("name"), str) else spec.type
+        given = body.get("name")
+        name = given if isinstance(given, str) else spec.type
         branches = {p.name: branches[p.name] for p in spec.child_params if branches.get(p.name) is not None}
         return NodeDecl(spec, name, params, _flatten(branches), mark, branches=branches)
 
-    def _cases(self, value: Any, body: dict, key: str, marks: Marks) -> dict[str, NodeDecl]:
+    def _cases(self, value: Any, body: dict[Any, Any], key: str, marks: Marks) -> dict[str, NodeDecl]:
         if not isinstance(value, dict) or not value:
             self._err(marks.value(body, key), f"'{key}' must be a mapping of case value: node (at least one)")
             return {}
         cases = {case_text(label): self._node(node, value, label, marks) for label, node in value.items()}
         return {label: node for label, node in cases.items() if node is not None}
 
-    def _children(self, value: Any, body: dict, key: str, marks: Marks, many: bool) -> list[NodeDecl]:
+    def _children(self, value: Any, body: dict[Any, Any], key: str, marks: Marks, many: bool) -> list[NodeDecl]:
         if value is None and key not in body:
             return []
         if not many:
@@ -475,7 +484,7 @@ class _Reader:
         nodes = [self._node(item, value, i, marks) for i, item in enumerate(value)]
         return [n for n in nodes if n is not None]
 
-    def _check_cases(self, spec: NodeSpec, body: dict, key: str, marks: Marks) -> None:
+    def _check_cases(self, spec: NodeSpec, body: dict[Any, Any], key: str, marks: Marks) -> None:
         """A Switch on a port with `choices`: every case is a choice, every choice has a case (or a default)."""
         ref = parse_ref(body["variable"]) if isinstance(body.get("variable"), str) else None
         port = self.ports.get(ref.name) if ref is not None and not ref.path else None
@@ -491,7 +500,7 @@ class _Reader:
             self._err(marks.key(body, key), f"{spec.type}: no case for {', '.join(map(repr, missing))} of port "
                       f"'{port.name}''s choices, and no default")
 
-    def _subtree_node(self, spec: NodeSpec, body: dict, mark: Mark, marks: Marks) -> NodeDecl | None:
+    def _subtree_node(self, spec: NodeSpec, body: dict[Any, Any], mark: Mark, marks: Marks) -> NodeDecl | None:
         ref = body.get("ref")
         if "ref" not in body:
             self._err(mark, "SubTree: missing required parameter 'ref' (the subtree's name)")
@@ -499,7 +508,8 @@ class _Reader:
         if not isinstance(ref, str):
             self._err(marks.value(body, "ref"), "SubTree: 'ref' must be the name of a subtree")
             return None
-        name = body.get("name") if isinstance(body.get("name"), str) else ref
+        given = body.get("name")
+        name = given if isinstance(given, str) else ref
         args = {k: "{" + str(k) + "}" if v == SAME_NAME else v for k, v in body.items()
                 if k not in ("ref", "name", AUTOREMAP)}
         if body.get(AUTOREMAP, False) not in (True, False):
@@ -526,7 +536,7 @@ class _Reader:
         return message
 
     # -- the success section --------------------------------------------------------------------------
-    def _expect(self, raw: Any, data: dict, marks: Marks) -> list[Expectation]:
+    def _expect(self, raw: Any, data: dict[Any, Any], marks: Marks) -> list[Expectation]:
         """`expect:` is a mapping subtask -> list of predicates, each `{name: {args}}` or
         `{each: {items, as, expect: {name: {args}}}}`; only the structure is checked here (the predicates
         are the evaluator's)."""
@@ -569,7 +579,8 @@ class _Reader:
                     out.append(Expectation(str(subtask), inner[0], inner[1], inner[2], (args["items"], args["as"])))
         return out
 
-    def _predicate(self, entry: Any, container: Any, key: Any, marks: Marks, where: str):
+    def _predicate(self, entry: Any, container: Any, key: Any, marks: Marks,
+                   where: str) -> tuple[str, dict[Any, Any], Mark] | None:
         """(name, args, mark) of `{name: {args}}` (or a bare name), else None with the problem reported."""
         if isinstance(entry, str):
             return entry, {}, marks.value(container, key)
@@ -648,7 +659,7 @@ class _Reader:
                           + ("" if self.poses else " (no file defines 'poses:')"))
 
     def _check_recursion(self) -> None:
-        def refs(decl: NodeDecl | None):
+        def refs(decl: NodeDecl | None) -> Iterator[NodeDecl]:
             if decl is None:
                 return
             if decl.spec.type == SUBTREE_TYPE:
