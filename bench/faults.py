@@ -138,14 +138,13 @@ class Cell:
         self.log = work / "run.jsonl"
         self.run: subprocess.Popen | None = None
 
-    def start(self, tree: str, *args: str, port: int | None = None, env: dict | None = None,
-              preexec: Callable[[], None] | None = None) -> None:
+    def start(self, tree: str, *args: str, port: int | None = None, env: dict | None = None) -> None:
         path = self.work / "tree.yaml"
         path.write_text(TREES[tree])
         self.run = subprocess.Popen(
             [sys.executable, "-m", "bt_runtime", "run", str(path), "--remote", "--log", str(self.log),
              "--no-multicast", "--connect", f"tcp/127.0.0.1:{port or self.port}", *args],
-            cwd=ROOT, env={**ENV, **(env or {})}, preexec_fn=preexec, text=True,
+            cwd=ROOT, env={**ENV, **(env or {})}, text=True,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
     def wait_moving(self, seconds: float = 1.5, timeout: float = 30.0) -> None:
@@ -311,19 +310,28 @@ def hostile(cell: Cell) -> dict:
             "refused": sent["refused"], **cell.finish()}
 
 
+MID_MOVE = re.compile(rb'"message":"move: [4-6]0%"}\n$')
+
+
 def full_disk(cell: Cell) -> dict:
-    """The runner may write only 64 KB (RLIMIT_FSIZE): its flight log fills mid-run."""
-    def limit():
-        resource.setrlimit(resource.RLIMIT_FSIZE, (64 * 1024, 64 * 1024))
-    cell.start("moves", preexec=limit)
-    size, grown = 0, time.time()
-    while cell.run.poll() is None and (size < 64 * 1024 - 512 or time.time() - grown < 0.2):
-        new = cell.log.stat().st_size if cell.log.exists() else 0
-        if new != size:
-            size, grown = new, time.time()
+    """Mid-move (the log's last line a move's 40-60 % feedback) the runner's file-size limit (RLIMIT_FSIZE,
+    its soft limit set from here by prlimit) is set one byte past what its flight log holds, so its next
+    write fails. The fault is that write: the kernel writes up to the limit, then refuses the rest."""
+    cell.start("moves")
+    cell.wait_moving()
+    end, limit = time.monotonic() + 10.0, None
+    while limit is None and cell.run.poll() is None and time.monotonic() < end:
+        held = cell.log.read_bytes()
+        if MID_MOVE.search(held):
+            resource.prlimit(cell.run.pid, resource.RLIMIT_FSIZE, (len(held) + 1, resource.RLIM_INFINITY))
+            # a line written before the limit took effect: set it again past that line
+            limit = len(held) + 1 if cell.log.stat().st_size <= len(held) + 1 else None
         time.sleep(0.002)
-    rest = cell.at_rest_after(grown)
-    return {"rest": rest, "size": size, **cell.finish()}
+    while limit and cell.log.stat().st_size < limit and cell.run.poll() is None and time.monotonic() < end:
+        time.sleep(0.002)
+    full, size = time.time(), cell.log.stat().st_size
+    rest = cell.at_rest_after(full) if size == limit else None
+    return {"rest": rest, "size": size, "limit": limit, **cell.finish()}
 
 
 def person_silent(cell: Cell) -> dict:
@@ -375,7 +383,8 @@ FAULTS: dict[str, tuple[str, Callable[[Cell], dict]]] = {
     "driver frozen": ("SIGSTOP to the driver mid-motion", _signal_driver(signal.SIGSTOP)),
     "hostile messages": ("another client: a move at 1e-7 m/s, a 60 s execute of 60 000 samples, a release in "
                          "the runner's name, a 30 MB query", hostile),
-    "full disk": ("the runner may write 64 KB (RLIMIT_FSIZE): the flight log fills mid-run", full_disk),
+    "full disk": ("mid-move the runner may write one byte more (RLIMIT_FSIZE): its flight log's next line fails",
+                  full_disk),
     "corrupt model": ("the Skill's model file is 2 KB of random bytes", corrupt_model),
     "camera gone": ("the objects messages stop (the tree needs the cube seen within 0.3 s)", camera_gone),
     "person silent": ("nobody answers an AskHuman (timeout 1.5 s) beside the motion", person_silent),
