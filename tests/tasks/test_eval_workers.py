@@ -22,9 +22,12 @@ from drivers.evaluation.workers import TrialCrashed, run_jobs
 TREES = Path(__file__).resolve().parents[2] / "trees"
 
 
-def square(seed: int, pause: float = 0.0, die: int | None = None, fail: int | None = None):
-    """A stand-in trial: sleeps `pause`, kills its own process at seed `die`, raises at seed `fail`;
-    returns the seed's square and the process it ran in."""
+def square(seed: int, pause: float = 0.0, die: int | None = None, fail: int | None = None,
+           started: str | None = None):
+    """A stand-in trial: writes its seed into folder `started`, sleeps `pause`, kills its own process at
+    seed `die`, raises at seed `fail`; returns the seed's square and the process it ran in."""
+    if started:
+        (Path(started) / str(seed)).touch()
     time.sleep(pause)
     if seed == die:
         os.kill(os.getpid(), signal.SIGKILL)
@@ -79,18 +82,30 @@ def test_a_trial_that_raises_is_handed_to_on_error_and_the_rest_run(workers):
     assert results[1][0] == 1 and "ValueError: no square for 1" in results[1][1]
 
 
-def test_ctrl_c_stops_the_workers():
+def test_ctrl_c_stops_the_workers(tmp_path):
+    """Ctrl-C once both workers are in their (minute-long) trials, not after a timer that a loaded machine's
+    start-up of the workers outlasts."""
+    sent = []
+
+    def interrupt_when_both_run():
+        end = time.monotonic() + 60.0
+        while len(list(tmp_path.iterdir())) < 2 and time.monotonic() < end:
+            time.sleep(0.01)
+        sent.append(time.perf_counter())
+        os.kill(os.getpid(), signal.SIGINT)   # what Ctrl-C sends
     # as in a terminal: a shell starts a background job (a CI runner's, say) with SIGINT ignored, and Python
     # keeps that; then Ctrl-C cannot reach this process at all
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT)).start()   # what Ctrl-C sends
-        started = time.perf_counter()
+        threading.Thread(target=interrupt_when_both_run, daemon=True).start()
         with pytest.raises(KeyboardInterrupt):
-            list(run_jobs(square, [{"seed": s, "pause": 60.0} for s in range(4)], workers=2))
+            list(run_jobs(square, [{"seed": s, "pause": 60.0, "started": str(tmp_path)} for s in range(4)],
+                          workers=2))
+        stopped = time.perf_counter()
     finally:
         signal.signal(signal.SIGINT, previous)
-    assert time.perf_counter() - started < 15
+    assert stopped - sent[0] < 15   # the minute-long trials were stopped, not waited for
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["0", "1"]   # in the first two trials
     assert not multiprocessing.active_children()
 
 
