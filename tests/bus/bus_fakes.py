@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from bt_runtime.bus import BusConfig, LocalBus
+from bt_runtime.bus import BusConfig, BusTimeout, LocalBus
 from drivers.remote import RobotServer
 from drivers.robot import Limits, Motion, Robot, RobotState, TrajectoryRefused
 
@@ -34,6 +34,31 @@ def wait_for(predicate, timeout: float = 5.0, what: str = "condition"):
     if not value:
         raise AssertionError(f"timed out waiting for {what} ({timeout} s)")
     return value
+
+
+# A subscription or a queryable reaches the other sessions some time after it is declared (longer on a
+# loaded machine), so a first put or query may find no route: the two below try again until it does.
+ROUTED_S = 10.0
+
+
+def put_until_heard(bus, key: str, msg, heard, within: float = ROUTED_S):
+    """Put `msg` on `key` every 0.1 s until `heard()` gives a true value or `within` s pass; its last value."""
+    end = time.monotonic() + within
+    while True:
+        bus.put(key, msg)
+        if (value := wait_until(heard, 0.1)) or time.monotonic() > end:
+            return value
+
+
+def query_until_answered(bus, key: str, msg=None, within: float = ROUTED_S, **options) -> list:
+    """`bus.query(key, msg, **options)` again while it times out, for up to `within` s; its replies."""
+    end = time.monotonic() + within
+    while True:
+        try:
+            return bus.query(key, msg, **options)
+        except BusTimeout:
+            if time.monotonic() > end:
+                raise
 
 
 def loopback(listen: list[int] = (), connect: list[int] = (), **kw) -> BusConfig:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bus_fakes import Served, free_port, wait_until
+from bus_fakes import ROUTED_S, Served, free_port, put_until_heard, query_until_answered, wait_until
 
 from bt_runtime import messages
 from bt_runtime.bus import Bus, BusConfig, BusTimeout
@@ -104,9 +104,11 @@ def cell(pki, tmp_path):
     router.close()
 
 
-def command(bus: Bus, client_name: str):
-    return bus.query(bus.keys.command, messages.message("command", client=client_name, op="stop", args={}),
-                     timeout=1.0, kind="reply")
+def command(bus: Bus, client_name: str, within: float = 0.0):
+    """A stop command in `client_name`'s name; with `within`, tried again while unanswered for that long."""
+    return query_until_answered(bus, bus.keys.command, messages.message("command", client=client_name, op="stop",
+                                                                        args={}), within=within, timeout=1.0,
+                                kind="reply")
 
 
 def test_a_client_without_a_certificate_of_the_cells_ca_cannot_join(cell, pki, tmp_path):
@@ -123,7 +125,7 @@ def test_a_client_without_a_certificate_of_the_cells_ca_cannot_join(cell, pki, t
             join("runner", config, endpoint)
     with pytest.raises(UserError, match="cannot join the zenoh bus"):
         join("intruder")  # a certificate from another CA, although it trusts the cell's
-    assert command(join("runner"), "runner")[0]["result"] == "runner"  # the router still serves the cell
+    assert command(join("runner"), "runner", ROUTED_S)[0]["result"] == "runner"  # the router still serves the cell
 
 
 def test_the_runner_drives_the_real_driver_and_a_spoofed_state_never_reaches_it(pki, tmp_path):
@@ -156,8 +158,7 @@ def test_the_runner_drives_the_real_driver_and_a_spoofed_state_never_reaches_it(
 def test_the_runner_commands_and_others_cannot(cell):
     router, join, heard = cell
     runner = join("runner")
-    time.sleep(0.3)
-    assert command(runner, "runner")[0]["result"] == "runner"
+    assert command(runner, "runner", ROUTED_S)[0]["result"] == "runner"
     # heartbeats are a stream, each one best effort (one put just after joining was lost once in a CI run):
     # the runner's get through, a stream of the others' in the runner's name does not
     assert _beat_until(runner, 1.0, lambda: heard)
@@ -187,19 +188,18 @@ def test_only_the_driver_publishes_state_and_only_the_operator_answers(cell):
     answers: list[dict] = []
     runner.subscribe(runner.keys.state, states.append, kind="state")
     runner.subscribe(runner.keys.hri_response, answers.append, kind="hri.response")
-    time.sleep(0.5)
     fake = {"v": 1, "kind": "state", "time": 0.0, "joints": [0.0] * 6, "position": [0.123, 0.456, 0.789],
             "orientation": [0.0, 0.0, 0.0, 1.0], "gripper": 850.0, "moving": False}
+    # the routes from the driver and the operator first (each one's subscription takes its time to arrive)
+    assert put_until_heard(router, router.keys.state, {**fake, "position": [0.3, 0.0, 0.3]}, lambda: states)
+    assert put_until_heard(operator, operator.keys.hri_response, messages.hri_response("q2", "refuse"), lambda: answers)
     for spoofer in (vision, operator, stranger):
         spoofer.put(spoofer.keys.state, fake)
     vision.put(vision.keys.hri_response, messages.hri_response("q1", "confirm"))
     stranger.put(stranger.keys.hri_response, messages.hri_response("q0", "confirm"))
-    router.put(router.keys.state, {**fake, "position": [0.3, 0.0, 0.3]})
-    operator.put(operator.keys.hri_response, messages.hri_response("q2", "refuse"))
-    assert wait_until(lambda: states and answers, 3.0)
-    time.sleep(0.3)
-    assert [s["position"] for s in states] == [[0.3, 0.0, 0.3]]
-    assert [a["id"] for a in answers] == ["q2"]
+    time.sleep(0.5)   # a spoofed message that passed would be here by now (the routes are up)
+    assert {tuple(s["position"]) for s in states} == {(0.3, 0.0, 0.3)}
+    assert {a["id"] for a in answers} == {"q2"}
 
 
 def test_the_runner_sees_the_drivers_presence_come_and_go(cell):

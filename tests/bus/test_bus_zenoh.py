@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import logging
-import time
 
 import pytest
-from bus_fakes import free_port, loopback, wait_until
+from bus_fakes import free_port, loopback, put_until_heard, query_until_answered, wait_until
 
 from bt_runtime import messages
 from bt_runtime.bus import Bus, BusConfig, BusTimeout, Keys, LocalBus
@@ -18,7 +17,6 @@ def pair():
     port = free_port()
     a = Bus(loopback(listen=[port], prefix="test/zenoh"))
     b = Bus(loopback(connect=[port], prefix="test/zenoh"))
-    time.sleep(0.3)
     yield a, b
     b.close()
     a.close()
@@ -39,13 +37,13 @@ def test_put_and_subscribe_drop_malformed_messages_with_a_warning(pair, caplog):
     a, b = pair
     got: list[dict] = []
     b.subscribe(b.keys.hri_response, got.append, kind="hri.response")
-    time.sleep(0.2)
+    assert put_until_heard(a, a.keys.hri_response, messages.hri_response("probe", "confirm"), lambda: got)
     with caplog.at_level(logging.WARNING, logger="bt_runtime.bus"):
         a.put(a.keys.hri_response, b"\xff\xfe not json")
         a.put(a.keys.hri_response, messages.encode(messages.hri_request("q0", "wrong kind")))
         a.put(a.keys.hri_response, messages.hri_response("q1", "confirm"))
-        assert wait_until(lambda: got)
-    assert got == [messages.hri_response("q1", "confirm")]
+        assert wait_until(lambda: got[-1]["id"] != "probe")
+    assert [m for m in got if m["id"] != "probe"] == [messages.hri_response("q1", "confirm")]
     assert "ignored a malformed message on test/zenoh/hri/response: not JSON" in caplog.text
 
 
@@ -58,19 +56,17 @@ def test_a_failing_callback_is_logged_and_the_subscription_lives_on(pair, caplog
         if len(got) == 1:
             raise RuntimeError("boom")
     b.subscribe(b.keys.heartbeat, fragile, kind="heartbeat")
-    time.sleep(0.2)
     with caplog.at_level(logging.ERROR, logger="bt_runtime.bus"):
-        for i in range(2):
-            a.put(a.keys.heartbeat, messages.message("heartbeat", client="c", time=float(i)))
-        assert wait_until(lambda: len(got) == 2)
+        assert put_until_heard(a, a.keys.heartbeat, messages.message("heartbeat", client="c", time=0.0),
+                               lambda: len(got) >= 2)   # the first one raised
     assert "handler for test/zenoh/driver/heartbeat failed" in caplog.text
 
 
 def test_query_and_queryable(pair):
     a, b = pair
     a.queryable(a.keys.command, lambda msg: messages.message("reply", ok=True, result=msg["op"]), kind="command")
-    time.sleep(0.2)
-    reply = b.query(b.keys.command, messages.message("command", client="c", op="ping", args={}), kind="reply")
+    reply = query_until_answered(b, b.keys.command, messages.message("command", client="c", op="ping", args={}),
+                                 kind="reply")
     assert reply == [{"v": 1, "kind": "reply", "ok": True, "result": "ping"}]
     bad = b.query(b.keys.command, {"v": 1, "kind": "command", "op": "ping"}, kind="reply")
     assert bad[0]["ok"] is False and "malformed command" in bad[0]["error"]
@@ -87,9 +83,7 @@ def test_zenoh_config_file_is_passed_through_and_options_apply_on_top(tmp_path):
             Bus(loopback(connect=[port], prefix="test/conf")) as b:
         got: list[dict] = []
         b.subscribe(b.keys.heartbeat, got.append)
-        time.sleep(0.3)
-        a.put(a.keys.heartbeat, messages.message("heartbeat", client="x", time=1.0))
-        assert wait_until(lambda: got)
+        assert put_until_heard(a, a.keys.heartbeat, messages.message("heartbeat", client="x", time=1.0), lambda: got)
 
 
 def test_bad_bus_settings_are_user_errors(tmp_path):

@@ -112,9 +112,12 @@ def test_bt_runtime_run_ends_a_blocked_tree_by_the_time_limit_or_a_signal(tmp_pa
     if not args:
         time.sleep(0.3)
         proc.terminate()
+    while '"ev":"end"' not in log.read_text() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    ended = time.monotonic()   # the tree ended: what follows is the interpreter's exit (seconds on a loaded machine)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == code, err
     assert f"FAILURE ({reason})" in err
-    assert time.monotonic() - started < 2.0
+    assert ended - started < 2.0
     assert '"ev":"end"' in log.read_text().splitlines()[-1]
     assert core_test_nodes  # the plugin the tree names

@@ -128,6 +128,7 @@ def test_the_simulated_arm_never_commands_outside_the_limits(sim, drawn):
     assert_within_limits(np.array(record.positions), CONTROL_DT)
 
 
+@pytest.mark.slow  # the real SDK against the emulated controller, in real time (the simulated arm's test above is not)
 @settings(max_examples=15, deadline=None, phases=PHASES)
 @given(trajectories())
 def test_the_xarm_driver_never_sends_a_servo_command_outside_the_limits(drawn):
