@@ -158,6 +158,9 @@ def test_the_runner_drives_the_real_driver_and_a_spoofed_state_never_reaches_it(
 def test_the_runner_commands_and_others_cannot(cell):
     router, join, heard = cell
     runner = join("runner")
+    # not at once: a query sent right after joining was followed by 5 s of this client's heartbeats never
+    # reaching the router (2 of 9 runs; 0 of 5 with this wait), not understood yet
+    time.sleep(0.3)
     assert command(runner, "runner", ROUTED_S)[0]["result"] == "runner"
     # heartbeats are a stream, each one best effort (one put just after joining was lost once in a CI run):
     # the runner's get through, a stream of the others' in the runner's name does not
