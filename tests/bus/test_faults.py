@@ -31,7 +31,14 @@ ENDED = {"bus link lost", "driver killed", "driver frozen", "hostile messages", 
          "person silent"}
 
 
-@pytest.mark.parametrize("name", list(faults.FAULTS))
+# in the fast set in one process: the holder's session ending or its heartbeats stopping (test_bus_remote.py,
+# test_watchdog_brake.py, test_bus_lease.py), a dead or silent driver and the commands of others than the
+# lease holder (test_bus_remote.py)
+SLOW = {"runner killed", "runner frozen", "driver killed", "driver frozen", "hostile messages"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(name, marks=[pytest.mark.slow] if name in SLOW else [])
+                                  for name in faults.FAULTS])
 def test_fault(name):
     got = faults.measure(name)
     assert CHECKS[name](got), got
