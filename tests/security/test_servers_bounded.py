@@ -20,6 +20,7 @@ import zmq
 from bt_runtime import load_tree
 from bt_runtime.groot2 import Groot2Publisher
 from bt_runtime.web import ViewServer
+from tests.bus.bus_fakes import wait_until
 from tests.interop.groot2_client import HEADER, Client, free_port_pair
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -187,8 +188,8 @@ def test_groot2_request_trickled_in_ends_at_its_deadline(groot2):
 def test_groot2_connections_past_the_cap_are_closed_at_once(groot2, monkeypatch):
     port, _ = groot2
     monkeypatch.setattr("bt_runtime.zmtp.MAX_CONNECTIONS", 4)
-    held = [socket.create_connection(("127.0.0.1", port), timeout=3) for _ in range(4)]
-    time.sleep(0.1)
+    monkeypatch.setattr("bt_runtime.zmtp.TIMEOUT", 10.0)   # the held ones outlast the checks on a loaded machine
+    held = [zmtp_peer(port) for _ in range(4)]             # each one taken in by the server
     extra = [socket.create_connection(("127.0.0.1", port), timeout=3) for _ in range(3)]
     assert all(closed_within(sock, 0.3) for sock in extra)
     assert not any(closed_within(sock, 0.05) for sock in held)
@@ -374,18 +375,18 @@ def test_view_idle_keep_alive_connection_is_closed(view):
 
 
 def test_view_connections_past_the_cap_are_closed_at_once(monkeypatch):
-    monkeypatch.setattr("bt_runtime.web.server.TIMEOUT", 0.5)
+    monkeypatch.setattr("bt_runtime.web.server.TIMEOUT", 10.0)   # the held ones outlast the checks
     monkeypatch.setattr("bt_runtime.web.server.MAX_CONNECTIONS", 8)
     capped = ViewServer(0).start()
     try:
         held = [socket.create_connection(("127.0.0.1", capped.port), timeout=3) for _ in range(8)]
-        time.sleep(0.1)
+        assert wait_until(lambda: view_threads() == 8), view_threads()   # each one taken in by the server
         extra = [socket.create_connection(("127.0.0.1", capped.port), timeout=3) for _ in range(4)]
         assert all(closed_within(sock, 0.3) for sock in extra)
         assert view_threads() == 8
         for sock in held + extra:
             sock.close()
-        time.sleep(0.1)
+        assert wait_until(lambda: view_threads() == 0), view_threads()
         assert get_ok(capped)
     finally:
         capped.close()
