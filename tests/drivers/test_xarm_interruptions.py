@@ -90,7 +90,8 @@ def test_a_stop_right_after_a_pause_sends_no_brake_and_re_arms_nothing(execution
                 stopped.append(robot.stop())
         robot._api.register_report_callback(halt_on_the_pause)
         emulator.inject("pause")
-        wait_until(lambda: not motion.running and stopped, 0.5, "the motion ended and stopped")
+        # how soon is the fault matrix's bound (tests/drivers/test_xarm_faults.py); here what follows the stop
+        wait_until(lambda: not motion.running and stopped, 5.0, "the motion ended and stopped")
         wait_until(lambda: not robot._busy(), 3.0, "the motion thread done")
         assert emulator.controller.state in (3, 4)                          # still paused, or its queue dropped
         _, rest_position, _ = emulator.arm.measured()
