@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -31,6 +32,15 @@ def states(port: int):
     got: list[dict] = []
     bus.subscribe(bus.keys.state, got.append, kind="state")
     return bus, got
+
+
+def listening(port: int) -> bool:
+    """Whether something accepts connections on loopback `port`."""
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=1).close()
+    except OSError:
+        return False
+    return True
 
 
 def finish(proc: subprocess.Popen, timeout: float = 15.0) -> tuple[int, str, str]:
@@ -66,12 +76,12 @@ def test_driver_runner_and_monitor_processes_reach_success(driver):
     monitor = spawn("-m", "bt_runtime", "monitor", "--no-multicast", "--listen", f"tcp/127.0.0.1:{monitor_port}",
                     "--connect", f"tcp/127.0.0.1:{driver_port}", "--until-done", "--duration", "40",
                     "--plain", "--no-color")
-    time.sleep(1.5)  # the monitor is up and listening
+    wait_for(lambda: listening(monitor_port) or monitor.poll() is not None, 30, "the monitor to listen")
     with Bus(loopback(connect=[monitor_port])) as rogue:  # a broken publisher must not take the monitor down
-        time.sleep(0.5)
-        rogue.put(rogue.keys.bt_status("junk"), b"{not json")
-        rogue.put(rogue.keys.bt_status("junk"), b'{"v": 1, "kind": "status", "tree": "junk"}')
-        time.sleep(0.3)
+        for _ in range(30):   # for 3 s: the monitor's subscription reaches this session some time after it joins
+            rogue.put(rogue.keys.bt_status("junk"), b"{not json")
+            rogue.put(rogue.keys.bt_status("junk"), b'{"v": 1, "kind": "status", "tree": "junk"}')
+            time.sleep(0.1)
     runner = spawn("bus_runner_proc.py", str(runner_port), str(driver_port), str(monitor_port))
     code, out, err = finish(runner, 40)
     assert code == 0, f"runner failed:\n{out}\n{err}"
