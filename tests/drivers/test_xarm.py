@@ -475,9 +475,8 @@ def test_a_fault_mid_stream_ends_the_motion_and_the_arm_rests(fault, reported):
 def test_dropped_reports_are_a_lost_link_that_refuses_motions_until_recover():
     with emulated() as (emulator, robot):
         emulator.inject("drop-reports")
-        time.sleep(0.3)
+        wait_until(lambda: "no report from the xArm" in (robot.state().error or ""), 5.0, "the lost link latched")
         state = robot.state()
-        assert "no report from the xArm" in state.error
         with pytest.raises(RobotError, match="no report from the xArm"):
             robot.move_to(state.position + [0.02, 0.0, 0.0], state.orientation)
         wait_until(lambda: time.monotonic() - robot._report_time < 0.05, 5.0, "reports again")
@@ -559,8 +558,8 @@ def test_a_controller_answering_garbage_is_refused_within_the_connect_deadline()
 
     host, stop = next_host(), threading.Event()
 
-    def serve(port: int, answers: bool) -> None:
-        with socket.create_server((host, port)) as server:
+    def serve(server: socket.socket, answers: bool) -> None:
+        with server:
             server.settimeout(0.2)
             while not stop.is_set():
                 try:
@@ -581,9 +580,8 @@ def test_a_controller_answering_garbage_is_refused_within_the_connect_deadline()
                     client.sendall(os.urandom(64))
             except OSError:
                 return
-    for port, answers in ((502, True), (30001, False), (30002, False), (30003, False)):
-        threading.Thread(target=serve, args=(port, answers), daemon=True).start()
-    time.sleep(0.2)
+    for port, answers in ((502, True), (30001, False), (30002, False), (30003, False)):   # listening before the driver
+        threading.Thread(target=serve, args=(socket.create_server((host, port)), answers), daemon=True).start()
     t0 = time.monotonic()
     try:
         with pytest.raises(UserError, match=rf"{host.replace('.', '[.]')}: something answers there"):

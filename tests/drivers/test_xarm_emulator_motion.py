@@ -147,9 +147,9 @@ def test_targets_are_poses_of_the_tcp_under_the_offset():
         target = [pose[0] + 40, pose[1] - 20, pose[2] + 10, pose[3], pose[4] - 10, pose[5]]
         assert api.set_position(*target, speed=100, wait=False) == 0
         wait_until(lambda: api.get_cmdnum() == (0, 0) and api.get_state() == (0, 2), 5.0, "the move done")
-        time.sleep(0.2)
-        position, rotation = simulated_tcp(emulator, TILTED_OFFSET)       # the offset's TCP got there
-        assert np.allclose(position, target[:3], atol=0.5)
+        wait_until(lambda: np.allclose(simulated_tcp(emulator, TILTED_OFFSET)[0], target[:3], atol=0.5), 5.0,
+                   "the offset's TCP there")                              # the simulated arm settles
+        _, rotation = simulated_tcp(emulator, TILTED_OFFSET)
         assert (Rotation.from_euler("xyz", target[3:], degrees=True) * rotation.inv()).magnitude() < 1e-3
 
 
