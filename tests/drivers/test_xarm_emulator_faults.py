@@ -71,8 +71,7 @@ def test_a_gripper_moves_only_while_enabled_and_reports_its_status():
         time.sleep(0.3)
         assert opening(emulator) > 840                            # enabling moves nothing
         api.set_gripper_position(200, wait=False)
-        time.sleep(0.1)
-        assert api.get_gripper_status() == (0, 1)                 # moving
+        wait_until(lambda: api.get_gripper_status() == (0, 1), 3.0, "moving")
         wait_until(lambda: api.get_gripper_status() == (0, 0), 3.0, "arrived")
         assert abs(opening(emulator) - 200) < 5 and api.get_gripper_version() == (0, "3.4.3")
         with emulator.physics.lock:                               # no control period in between:
@@ -130,6 +129,5 @@ def test_a_queue_runs_on_while_the_cable_is_pulled():
         api.set_position(pose[0] + 60, *pose[1:], speed=100, wait=False)
         emulator.inject("pull-cable")
         start = flange_mm(emulator)
-        time.sleep(0.4)
-        assert flange_mm(emulator)[0] > start[0] + 20
+        wait_until(lambda: flange_mm(emulator)[0] > start[0] + 20, 5.0, "the queued move going on unplugged")
         emulator.inject("plug-cable")

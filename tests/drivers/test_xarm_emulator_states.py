@@ -155,8 +155,7 @@ def test_two_clients_command_one_controller_one_streaming_the_other_pausing_and_
             time.sleep(0.3)
             assert api.get_state() == (0, 3) and np.linalg.norm(flange_mm(emulator) - held) < 0.2
             assert other.set_state(0) == 0
-            time.sleep(0.2)
-            assert flange_mm(emulator)[0] > held[0] + 10                # on to the streamer's newest target
+            wait_until(lambda: flange_mm(emulator)[0] > held[0] + 10, 5.0, "on to the streamer's newest target")
         finally:
             stop.set()
             streamer.join()
@@ -172,7 +171,8 @@ def test_at_most_five_connections_per_port_a_sixth_is_closed_at_once():
             assert sixth.recv(1) == b""                # closed by the controller
             assert api.get_state()[0] == 0             # the others still served
             held.pop().close()
-            time.sleep(0.05)
+            wait_until(lambda: sum(c.getsockname()[1] == 502 for c in list(emulator._clients)) < 5, 5.0,
+                       "the closed connection let go by the controller")
             late = xarm_wrapper.XArmAPI(emulator.host, is_radian=False)
             try:
                 assert late.connected and late.get_state() == (0, 4)
