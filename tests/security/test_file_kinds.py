@@ -51,9 +51,10 @@ print(json.dumps(out))
 
 
 def read(kind: str, path: Path) -> str:
-    """What reading `path` as a `kind` file raised (a FIFO that blocks fails the test after 5 s)."""
+    """What reading `path` as a `kind` file raised (a FIFO that blocks fails the test after 30 s: a bound for a
+    hang, not for how fast a loaded machine reads)."""
     try:
-        with within(5.0, f"reading a {kind} file"):
+        with within(30.0, f"reading a {kind} file"):
             exec(READERS[kind][1], {"PATH": path, "FOLDER": path.parent})
     except TimeoutError:
         raise
