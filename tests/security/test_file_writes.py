@@ -42,7 +42,7 @@ def cli(folder: Path, argv: list[str], capsys) -> tuple[int, str]:
     cwd = os.getcwd()
     os.chdir(folder)
     try:
-        with within(30.0, " ".join(argv)):   # a hang fails the test; a loaded machine's train may take 10 s
+        with within(30.0, " ".join(argv)):   # a bound for a hang, not for how fast a loaded machine writes
             code = main(argv)
     finally:
         os.chdir(cwd)
