@@ -66,14 +66,21 @@ def test_live_page_in_chromium_shows_node_statuses_as_they_change_and_answers_a_
         with Bus(loopback(connect=[port])) as bus:
             answers: list[dict] = []
             bus.subscribe(bus.keys.hri_response, answers.append, kind="hri.response")
-            time.sleep(0.5)
             tree, gate = gated_tree()
             publisher = StatusPublisher(bus, "job")
             publisher.start(tree)
             tree.tick()
-            publisher.tick(tree, 1, 0.02)
             with Page(url) as page:
-                page.wait_for(f"({NODES_JS}) === 'job=RUNNING job/wait=RUNNING job/done=INVALID'")
+                running = f"({NODES_JS}) === 'job=RUNNING job/wait=RUNNING job/done=INVALID'"
+                end = time.monotonic() + 30   # the first tick's snapshot again until the view's subscription is here
+                while True:
+                    publisher.tick(tree, 1, 0.02)
+                    try:
+                        page.wait_for(running, 0.5)
+                        break
+                    except AssertionError:
+                        if time.monotonic() > end:
+                            raise
                 assert "waiting for the gate" in page.evaluate("document.getElementById('boxes').textContent")
                 assert page.evaluate("document.querySelector('#blackboard tr[data-key=\"/object\"] .value')"
                                      ".textContent") == '"red_cube"'
