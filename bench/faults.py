@@ -310,28 +310,29 @@ def hostile(cell: Cell) -> dict:
             "refused": sent["refused"], **cell.finish()}
 
 
-MID_MOVE = re.compile(rb'"message":"move: [4-6]0%"}\n$')
+def _full_disk(last_line: bytes) -> Callable[[Cell], dict]:
+    """Once the flight log's last line matches `last_line` (a move's feedback), the runner's file-size limit
+    (RLIMIT_FSIZE, its soft limit set from here by prlimit) is set one byte past what the log holds, so its
+    next write fails. The fault is that write: the kernel writes up to the limit, then refuses the rest."""
+    pattern = re.compile(rb'"message":"move: ' + last_line + rb'"}\n$')
 
-
-def full_disk(cell: Cell) -> dict:
-    """Mid-move (the log's last line a move's 40-60 % feedback) the runner's file-size limit (RLIMIT_FSIZE,
-    its soft limit set from here by prlimit) is set one byte past what its flight log holds, so its next
-    write fails. The fault is that write: the kernel writes up to the limit, then refuses the rest."""
-    cell.start("moves")
-    cell.wait_moving()
-    end, limit = time.monotonic() + 10.0, None
-    while limit is None and cell.run.poll() is None and time.monotonic() < end:
-        held = cell.log.read_bytes()
-        if MID_MOVE.search(held):
-            resource.prlimit(cell.run.pid, resource.RLIMIT_FSIZE, (len(held) + 1, resource.RLIM_INFINITY))
-            # a line written before the limit took effect: set it again past that line
-            limit = len(held) + 1 if cell.log.stat().st_size <= len(held) + 1 else None
-        time.sleep(0.002)
-    while limit and cell.log.stat().st_size < limit and cell.run.poll() is None and time.monotonic() < end:
-        time.sleep(0.002)
-    full, size = time.time(), cell.log.stat().st_size
-    rest = cell.at_rest_after(full) if size == limit else None
-    return {"rest": rest, "size": size, "limit": limit, **cell.finish()}
+    def fault(cell: Cell) -> dict:
+        cell.start("moves")
+        cell.wait_moving()
+        end, limit = time.monotonic() + 10.0, None
+        while limit is None and cell.run.poll() is None and time.monotonic() < end:
+            held = cell.log.read_bytes()
+            if pattern.search(held):
+                resource.prlimit(cell.run.pid, resource.RLIMIT_FSIZE, (len(held) + 1, resource.RLIM_INFINITY))
+                # a line written before the limit took effect: set it again past that line
+                limit = len(held) + 1 if cell.log.stat().st_size <= len(held) + 1 else None
+            time.sleep(0.002)
+        while limit and cell.log.stat().st_size < limit and cell.run.poll() is None and time.monotonic() < end:
+            time.sleep(0.002)
+        full, size = time.time(), cell.log.stat().st_size
+        rest = cell.at_rest_after(full) if size == limit else None
+        return {"rest": rest, "size": size, "limit": limit, **cell.finish()}
+    return fault
 
 
 def person_silent(cell: Cell) -> dict:
@@ -384,7 +385,9 @@ FAULTS: dict[str, tuple[str, Callable[[Cell], dict]]] = {
     "hostile messages": ("another client: a move at 1e-7 m/s, a 60 s execute of 60 000 samples, a release in "
                          "the runner's name, a 30 MB query", hostile),
     "full disk": ("mid-move the runner may write one byte more (RLIMIT_FSIZE): its flight log's next line fails",
-                  full_disk),
+                  _full_disk(rb"[4-6]0%")),
+    "full disk at a turn": ("as full disk, but the line that fails is a move's end and the next one's start",
+                            _full_disk(rb"90%")),
     "corrupt model": ("the Skill's model file is 2 KB of random bytes", corrupt_model),
     "camera gone": ("the objects messages stop (the tree needs the cube seen within 0.3 s)", camera_gone),
     "person silent": ("nobody answers an AskHuman (timeout 1.5 s) beside the motion", person_silent),

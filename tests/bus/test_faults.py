@@ -22,7 +22,9 @@ CHECKS = {
     "hostile messages": lambda r: r["moving"] and r["code"] == 130 and r["gap"] < 0.3 and all(
         "refused: the arm is leased by" in r["refused"][i] for i in (0, 2)) and all(
         "read only from the lease holder" in r["refused"][i] for i in (1, 3)),
-    "full disk": lambda r: r["rest"] is not None and r["rest"] < 0.5 and r["code"] == 2 and "File too large" in r["summary"],
+    "full disk": (full_disk := lambda r: r["rest"] is not None and r["rest"] < 0.5 and r["code"] == 2
+                  and "File too large" in r["summary"]),
+    "full disk at a turn": full_disk,   # the tree halted as the next move starts: that move must not go on
     "corrupt model": lambda r: not r["moved"] and r["code"] == 1 and "not a model file" in r["cause"],
     "camera gone": lambda r: r["rest"] < 1.0 and r["cause"] == "ObjectVisible failed",  # max_age 0.3 s, then the stop
     "person silent": lambda r: r["rest"] < 0.5 and "no answer within 1.5 s" in r["cause"],
