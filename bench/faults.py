@@ -318,7 +318,7 @@ def _full_disk(last_line: bytes) -> Callable[[Cell], dict]:
 
     def fault(cell: Cell) -> dict:
         cell.start("moves")
-        cell.wait_moving()
+        cell.wait_moving(0.1)   # under way: the line awaited below is mid-move
         end, limit = time.monotonic() + 10.0, None
         while limit is None and cell.run.poll() is None and time.monotonic() < end:
             held = cell.log.read_bytes()
