@@ -121,10 +121,12 @@ def test_stop_decelerates_to_rest(subject):
     start = robot.state()
     motion = robot.move_to(start.position + [0.2, 0.0, 0.0], start.orientation)
     samples = []
-    while motion.progress < 0.45:
+    while motion.progress < 0.45 and motion.running:     # a motion that ended early fails below, not hangs
         subject.advance(STEP)
         samples.append((robot.state().time, robot.state().position[0]))
-    (t0, x0), (t1, x1) = samples[-11], samples[-1]       # 0.1 s of cruising
+    assert motion.running, motion.error
+    t1, x1 = samples[-1]                                  # the last 0.1 s, cruising (by time: a loaded
+    t0, x0 = next((s for s in reversed(samples) if s[0] <= t1 - 0.1), samples[0])   # machine samples less often)
     v = (x1 - x0) / (t1 - t0)
     robot.stop()
     assert motion.status == "stopped"
