@@ -20,6 +20,7 @@ from importlib.metadata import entry_points
 from typing import Any, TypeVar
 
 from .clock import Clock, SteppedClock
+from .context import contract_problems
 from .errors import UserError
 from .registry import did_you_mean
 
@@ -71,12 +72,16 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
             if exc.name == ep.value.split(":")[0]:
                 continue  # that part is not installed
             raise UserError(f"service provider '{ep.name}' cannot be loaded: {exc}") from None
-    for name in provider_order(providers):
+    for provider in provider_order(providers):
         try:
-            providers[name](backend, options)
+            providers[provider](backend, options)
         except BaseException:
             backend.close()
             raise
+    problems = contract_problems(backend.services)
+    if problems:   # a plugin's bug: said before any node meets it
+        backend.close()
+        raise UserError(f"robot backend '{name}': " + "; ".join(problems))
     return backend
 
 

@@ -14,19 +14,36 @@ class MissingService(LookupError):
     """A node needs a service (a robot, vision, ...) that the backend does not provide."""
 
 
-# What each service is and how a user gets one, as the plugins that use it declare (`declare_service`).
-SERVICES: dict[str, str] = {}
+@dataclass(frozen=True)
+class ServiceDecl:
+    """A declared service: what it is and how a backend comes to provide one, and the interface (a class,
+    an ABC or a runtime-checkable Protocol) every provided one is an instance of."""
+
+    what: str
+    interface: type | None = None
 
 
-def declare_service(name: str, what: str) -> None:
+# The services the plugins' nodes use, as they declare them (`declare_service`).
+SERVICES: dict[str, ServiceDecl] = {}
+
+
+def declare_service(name: str, what: str, interface: type | None = None) -> None:
     """Declare the service `name` the declaring plugin's nodes need: `what` says what it is and how a
-    backend comes to provide it (shown when one does not)."""
-    SERVICES[name] = what
+    backend comes to provide it (shown when one does not); a provided one must be an `interface`."""
+    SERVICES[name] = ServiceDecl(what, interface)
+
+
+def contract_problems(services: dict[str, Any]) -> list[str]:
+    """The provided services that are not what their declaration says they are (a bug in a plugin)."""
+    return [f"service '{name}' must be a {decl.interface.__name__} ({decl.what}), got {type(value).__name__}"
+            for name, value in services.items()
+            if (decl := SERVICES.get(name)) is not None and decl.interface is not None
+            and not isinstance(value, decl.interface)]
 
 
 def missing(name: str, services: Iterable[str]) -> str:
     """Why service `name` is not there: what it is, and what the backend provides instead."""
-    what = f" ({SERVICES[name]})" if name in SERVICES else ""
+    what = f" ({SERVICES[name].what})" if name in SERVICES else ""
     return f"service '{name}'{what} is not available (the backend provides: {', '.join(sorted(services)) or 'none'})"
 
 

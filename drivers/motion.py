@@ -32,7 +32,7 @@ from bt_runtime.registry import Param
 from . import gripper, known_scene
 from .detour import detours
 from .execution import TOLERANCE, TcpTrajectory, as_path, check_trajectory, plan_move, retime
-from .robot import EXECUTION_RANGES, Motion, RobotError, TrajectoryRefused
+from .robot import EXECUTION_RANGES, Motion, Robot, RobotError, TrajectoryRefused
 from .scene_check import SceneCollision
 
 if TYPE_CHECKING:
@@ -187,7 +187,7 @@ def gripper_step(label: str, robot, position: Callable[[], float]) -> Step:
     return Step(label, lambda: lambda: command_gripper(robot, position()))
 
 
-declare_service("robot", "an arm: --robot sim, xarm (with --ip) or remote (a driver on the bus)")
+declare_service("robot", "an arm: --robot sim, xarm (with --ip) or remote (a driver on the bus)", Robot)
 
 
 class MotionLeaf(Leaf):

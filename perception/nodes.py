@@ -21,10 +21,11 @@ from bt_runtime.registry import MAX_SECONDS, Param, register_node
 from .glossary import GlossaryError
 from .liquid import read_level
 from .placement import Disc, footprint_radius, free_spots, on_area
-from .service import VisionError
+from .service import ObjectQueries, VisionError
 
 declare_service("vision", "a camera: the simulated cell always has its wrist camera; for the real arm "
-                          "configure one with BT_RUNTIME_CAMERA, or run `bt-runtime serve vision` with --robot remote")
+                          "configure one with BT_RUNTIME_CAMERA, or run `bt-runtime serve vision` with --robot remote",
+                ObjectQueries)
 DOWN = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # TCP z pointing at the table
 GRASPS = ("top", "side", "object", "position")
 MAX_AGE = Param("max_age", "number", default=0.5, minimum=0, maximum=MAX_SECONDS, doc="how old (s) a sighting may be")

@@ -70,3 +70,18 @@ def test_providers_that_require_each_other_are_one_clear_error():
     b = service_provider(provides=("y",), requires=("x",))(lambda backend, options: None)
     with pytest.raises(UserError, match="service providers require each other's services: "):
         provider_order({"a": a, "b": b})
+
+
+def test_a_provided_service_that_is_not_what_its_declaration_says_is_named():
+    import drivers.motion  # noqa: F401  (declares "robot": a drivers.robot.Robot)
+    import perception.nodes  # noqa: F401  (declares "vision")
+    from bt_runtime.context import contract_problems
+    from drivers.sim.robot import SimRobot
+
+    class Impostor:
+        pass
+    problems = contract_problems({"robot": Impostor(), "vision": Impostor(), "other": Impostor()})
+    assert problems == ["service 'robot' must be a Robot (an arm: --robot sim, xarm (with --ip) or remote (a "
+                        "driver on the bus)), got Impostor", problems[1]]
+    assert problems[1].startswith("service 'vision' must be a ObjectQueries (a camera:") and "got Impostor" in problems[1]
+    assert contract_problems({"robot": SimRobot.__new__(SimRobot)}) == []
