@@ -233,6 +233,7 @@ subtrees:
       put_at: {default: back}
       put: {default: [0.0, 0.0, 0.015]}
       put_view: {default: drinks}
+      view: {default: drinks}   # LOOK's view the bottle is located from at its place (bottle_a: drinks_side, POUR_WITH_HELP)
       pour_method: {default: dmp}
       place_method: {default: dmp}
       pick_method: {default: straight}
@@ -240,7 +241,7 @@ subtrees:
       Sequence:
         name: pour a drink
         children:
-          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{view}", above: 0.2, lift: 0.13, out: "{stood_at}"}
           - Switch:
               name: where it goes
               variable: "{put_at}"

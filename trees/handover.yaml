@@ -123,15 +123,19 @@ subtrees:
 
   POUR_WITH_HELP:
     description: >
-      Takes the closed `bottle` (TAKE_SIDE by `pick_method`), lifts it over the other bottle, has the
+      Takes the closed `bottle` (TAKE_SIDE by `pick_method`, located from `view`), lifts it over the other bottle, has the
       person uncork it at the handover pose, comes back the same way and pours `quantity` into the glass
       (located beforehand: `glass_at`), putting the bottle back where it stood between pours and topping
       up at the tilts of `top_up` while the glass holds too little (POUR_AND_TOP_UP: the glass is read
       with the wrist camera looking down, which a held bottle would spill); then takes the bottle again
       and gives it back to the person, who corks it and puts it away, going there over its place (straight
-      from the pour to the person, the held bottle swept the other bottle over: level 2, seed 3004).
+      from the pour to the person, the held bottle swept the other bottle over: level 2, seed 3004). Every
+      look at the bottle (to take it, to check it stands after a pour) is from `view`: bottle_a's is
+      `drinks_side`, as the arm at the drinks' view reaches up to 12 mm into the corner of bottle_a's
+      level-2 placement box nearest the glass, and it knocked over the bottle put back there (level 2, seed 4005).
     ports:
       bottle: {required: true}
+      view: {default: drinks}   # LOOK's view the bottle is located and checked from
       glass_at: {required: true}
       quantity: {required: true}
       holds: {required: true}
@@ -146,12 +150,12 @@ subtrees:
       Sequence:
         name: pour with help
         children:
-          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{view}", above: 0.2, lift: 0.13, out: "{stood_at}"}
           - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", put_back: "{stood_at}", timeout: "{=}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
-          - SubTree: {ref: POUR_AND_TOP_UP, _autoremap: true, put_spot: "{stood_at}"}
-          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{taken_at}"}
+          - SubTree: {ref: POUR_AND_TOP_UP, _autoremap: true, put_spot: "{stood_at}", put_view: "{view}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{view}", above: 0.2, lift: 0.13, out: "{taken_at}"}
           - MoveTo: {name: up over its place, pose: "{taken_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{taken_at}", timeout: "{=}"}
 

@@ -11,9 +11,11 @@ blackboard:
     # put_at: where the bottle goes afterwards (a pose, or back where it stood), seen from put_view.
     # bottle_a goes aside: bottle_b is taken with the wrist over bottle_a's place; put down a fixed
     # offset from where it stood, it was in bottle_b's way in other layouts (knocked over as bottle_b was taken)
+    # view: where the bottle is seen from at its place (prepare_mixture_hrc puts both back there): bottle_a from
+    # the cubes' side, as the arm at the drinks' view reaches into its level-2 placement box (seed 4005)
     # top_up: the tilts of further pours while the glass holds too little (a bottle short of full)
-    - {bottle: bottle_a, quantity: 125, tilt: 80, top_up: [84, 88, 92], put_at: aside, put_view: aside}
-    - {bottle: bottle_b, quantity: 85, tilt: 66, top_up: [70, 74, 78], put_at: back, put_view: drinks}
+    - {bottle: bottle_a, quantity: 125, tilt: 80, top_up: [84, 88, 92], put_at: aside, put_view: aside, view: drinks_side}
+    - {bottle: bottle_b, quantity: 85, tilt: 66, top_up: [70, 74, 78], put_at: back, put_view: drinks, view: drinks}
   shake_scale: 1.0
   pour_method: dmp
   place_method: dmp
@@ -50,7 +52,7 @@ subtrees:
               items: "{recipe}"
               as: drink
               child:
-                SubTree: {ref: POUR_DRINK, _autoremap: true, bottle: "{drink.bottle}", tilt: "{drink.tilt}", top_up: "{drink.top_up}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", put_at: "{drink.put_at}", put_view: "{drink.put_view}"}
+                SubTree: {ref: POUR_DRINK, _autoremap: true, bottle: "{drink.bottle}", tilt: "{drink.tilt}", top_up: "{drink.top_up}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", put_at: "{drink.put_at}", put_view: "{drink.put_view}", view: "{drink.view}"}
           - ForEach:
               items: "{recipe}"
               as: drink

@@ -15,6 +15,7 @@ blackboard:
   top_up: [84, 88, 92]   # the tilts of further pours while the glass holds too little (a bottle short of full)
   pour_method: dmp
   place_method: dmp
+  bottle_view: drinks_side   # bottle_a is looked at from the cubes' side, where it is taken and put back (POUR_WITH_HELP's `view`)
   bottle_pick_method: straight   # straight (scripted moves) or the learned side pick: dmp, gmm, bc
 expect:
   pick:
@@ -33,5 +34,5 @@ root:
       - SceneSetup: {uncap: ["{bottle}", glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
-      - SubTree: {ref: POUR_DRINK, _autoremap: true, since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}"}
+      - SubTree: {ref: POUR_DRINK, _autoremap: true, since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}", view: "{bottle_view}", put_view: "{bottle_view}"}
       - SubTree: {ref: HOME}

@@ -12,6 +12,7 @@ blackboard:
   tilt: 80
   top_up: [84, 88, 92]   # as pour_drink: the tilts of further pours while the glass holds too little
   pour_method: dmp
+  bottle_view: drinks_side   # bottle_a is looked at from the cubes' side (POUR_WITH_HELP's `view`)
   bottle_pick_method: straight   # straight (scripted moves) or the learned side pick: dmp, gmm, bc
   timeout: 60
 expect:
@@ -33,5 +34,5 @@ root:
       - SceneSetup: {uncap: [glass]}   # the glass starts open, as in the thesis (only the bottles are corked)
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
-      - SubTree: {ref: POUR_WITH_HELP, _autoremap: true, since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}"}
+      - SubTree: {ref: POUR_WITH_HELP, _autoremap: true, since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}", view: "{bottle_view}"}
       - SubTree: {ref: HOME}

@@ -36,7 +36,7 @@ root:
           items: "{recipe}"
           as: drink
           child:
-            SubTree: {ref: POUR_WITH_HELP, _autoremap: true, bottle: "{drink.bottle}", tilt: "{drink.tilt}", top_up: "{drink.top_up}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}"}
+            SubTree: {ref: POUR_WITH_HELP, _autoremap: true, bottle: "{drink.bottle}", tilt: "{drink.tilt}", top_up: "{drink.top_up}", quantity: "{drink.quantity}", since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}", view: "{drink.view}"}
       - SubTree: {ref: HOME}
       - SubTree: {ref: SHAKE_AND_SERVE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}", timeout: "{=}"}
       - SubTree: {ref: HOME}
