@@ -19,6 +19,11 @@ poses:  # the tool in the base frame: position in m; rpy_deg: the xArm's roll, p
   # where a used bottle is put aside: a bottle held from the side (approach yaw 105 deg) standing on the
   # table, clear of the path from the other bottle's place to the pour's start and of the wrist behind it as it is taken
   aside:            {position: [0.20, 0.0, 0.09],      orientation: [0.4305, 0.561, 0.4305, -0.561]}
+  # where the replayed shake demonstration (data/demos/shake, the first) starts, the glass held from the side:
+  # SHAKE moves there before the skill, so the skill is the shake alone (the judge measures the glass while
+  # it runs); left to the skill, its own move to this start came first, and from a glass standing far from
+  # it at level 2 that move's start dominated the shake's measured oscillation (seed 4000: 1.92 Hz for 2.30)
+  shake_start:      {position: [0.491, 0.0785, 0.181], orientation: [0.5254, 0.4734, 0.5252, -0.4732]}
 root:
   Sequence:
     name: survey
@@ -457,7 +462,8 @@ subtrees:
 
   SHAKE:
     description: >
-      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), runs the shake where it was lifted (by
+      Takes the (lidded) glass (TAKE_SIDE by `pick_method`), moves it to where the shake starts
+      (`shake_start`) and runs the shake there (by
       `method`: a demonstration replayed, as the thesis did, or a learned one; `duration_scale` stretches
       it), sets the glass down where it stood and backs away.
     ports:
@@ -469,6 +475,7 @@ subtrees:
         name: shake
         children:
           - SubTree: {ref: TAKE_SIDE, object: glass, method: "{pick_method}", view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
+          - MoveTo: {name: to where the shake starts, pose: shake_start}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - MoveTo: {name: above its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
           - MoveTo: {name: set it down, pose: "{stood_at}", offset: [0.0, 0.0, 0.005], speed: 0.05}

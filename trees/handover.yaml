@@ -163,7 +163,7 @@ subtrees:
     description: >
       The thesis' end of PREPARE_MIXTURE_HRC: takes the open glass (TAKE_SIDE by `pick_method`), brings it
       to the person, who puts the lid on while the arm holds it (BRING_TO_HUMAN), comes back over its
-      place, shakes it there (by `method`: a demonstration replayed, as the thesis did, or a learned one;
+      place and on to where the shake starts (`shake_start`), shakes it (by `method`: a demonstration replayed, as the thesis did, or a learned one;
       not beside the person) and gives the glass to the person.
     ports:
       duration_scale: {default: 1.0}
@@ -177,5 +177,6 @@ subtrees:
           - SubTree: {ref: TAKE_SIDE, object: glass, method: "{pick_method}", view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
           - SubTree: {ref: BRING_TO_HUMAN, object: glass, action: cap, prompt: "Please put the lid on the glass", put_back: "{stood_at}", timeout: "{=}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
+          - MoveTo: {name: to where the shake starts, pose: shake_start}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", put_back: "{stood_at}", timeout: "{=}"}
