@@ -35,6 +35,7 @@ from .context import Context
 from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, NodeCrashed, TreeError, UserError
 from .fileio import check_writable
 from .loader import build_tree, check_entries
+from .nodes.base import missing_services
 from .presets import add_preset_argument, with_preset
 from .recorder import FlightRecorder, node_table
 from .registry import REGISTRY
@@ -65,11 +66,22 @@ def _read(args, path: str):
     return read_tree(path, include_dirs=args.include_dir, plugins=getattr(args, "allow_plugins", True))
 
 
+def expectation_problems(doc) -> list[str]:
+    """What the plugins' checks of success predicates (entry points `bt_runtime.expectations`: a function
+    of the tree giving `FILE:LINE:COLUMN: message` lines) refuse in the tree's `expect:`."""
+    if not doc.expect:
+        return []
+    return [p for ep in sorted(entry_points(group="bt_runtime.expectations"), key=lambda e: e.name)
+            for p in ep.load()(doc)]
+
+
 def cmd_validate(args) -> int:
     bad = 0
     for path in args.files:
         try:
-            _read(args, path)
+            problems = expectation_problems(_read(args, path))
+            if problems:
+                raise TreeError(problems)
             print(f"{path}: ok")
         except TreeError as exc:
             bad += 1
@@ -136,6 +148,8 @@ def cmd_run(args) -> int:
     check_entries(doc, overrides)  # a --set key the tree lacks, a value its parameters refuse: before the backend
     if args.groot2 is None and args.groot2_listen is not None:
         raise UserError("--groot2-listen: only with --groot2 PORT")
+    if (args.debug or args.breakpoints) and not (args.debug and args.publish):
+        raise UserError("--debug and --break: only with --publish --debug (the debugger's commands come over the bus)")
     if args.log:
         _check_log(args.log)
     if args.record:
@@ -149,8 +163,11 @@ def cmd_run(args) -> int:
         clock = backend.clock
         if args.realtime and isinstance(clock, SteppedClock):
             clock = PacedClock(clock)
-        context = Context(clock=clock, services=backend.services, seed=args.seed)
+        context = Context(clock=clock, services=backend.services, seed=args.seed, tick_hooks=backend.tick_hooks)
         tree = build_tree(doc, overrides, context)
+        missing = missing_services(tree.root, context.services)
+        if missing:   # before the first tick: not at the first node that moves, looks or asks
+            raise TreeError(missing)
         observers = [FlightRecorder(args.log)] if args.log else []
         if args.record:
             from .mcap_recorder import McapRecorder
@@ -162,15 +179,24 @@ def cmd_run(args) -> int:
             observers.append(status_publisher(args, tree))
             print(f"publishing {tree.name}'s status on the bus: watch it with `bt-runtime monitor`, or "
                   "`bt-runtime view --port 8080` and open http://127.0.0.1:8080/", file=sys.stderr)
+        debugger = None
+        if args.debug:
+            from .debugger import Debugger
+
+            try:
+                debugger = Debugger(tree, observers[-1].bus, lambda: _read(args, args.file), args.breakpoints)
+            except ValueError as exc:
+                raise UserError(f"--{exc}") from None
         if args.groot2 is not None:
             from .groot2 import LOOPBACK, Groot2Publisher  # its wire protocol only when asked for
 
             host = args.groot2_listen or LOOPBACK
-            observers.append(Groot2Publisher(tree, args.groot2, host))
+            observers.append(Groot2Publisher(tree, args.groot2, host, debugger))
             print(f"serving {printable(tree.name)} to Groot2 on {host} port {args.groot2}: in Groot2's Monitor, "
                   "connect to that address and port", file=sys.stderr)
         try:
-            result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers).run()
+            result = Runner(tree, rate=args.rate, time_limit=args.time_limit, observers=observers,
+                            debugger=debugger).run()
         except (UserError, KeyboardInterrupt):
             raise
         except Exception as exc:  # a bug in a node (a plugin's, often): one message, its own exit status
@@ -299,6 +325,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--groot2-listen", metavar="ADDRESS",
                    help="serve Groot2 on ADDRESS instead (0.0.0.0: every interface): every host that reaches it "
                         "reads the tree and every blackboard entry, with no authentication")
+    p.add_argument("--debug", action="store_true",
+                   help="take breakpoints, steps and subtree reloads from the bus (`bt-runtime debug`); with --publish")
+    p.add_argument("--break", dest="breakpoints", action="append", default=[], metavar="NODE",
+                   help="with --debug: pause before NODE (a path or its end) starts, from the first tick (repeatable)")
     p.add_argument("--realtime", action="store_true",
                    help="hold a simulated run to wall time (to watch it live); default: as fast as it goes")
     p.add_argument("--time-limit", type=positive_number, metavar="S", help="stop (and fail) after S seconds of runner time")
@@ -324,6 +354,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=port_number, default=8765, help="web view port (with --view)")
     p.set_defaults(func=cmd_replay)
 
+    from .debug_cli import register as register_debug
+
+    register_debug(sub)
     for ep in entry_points(group="bt_runtime.commands"):
         try:
             register = ep.load()

@@ -30,6 +30,7 @@ from bt_runtime.bus import Bus, BusConfig, BusError, BusTimeout
 from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
+from . import scene_check
 from .execution import TcpTrajectory
 from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
 
@@ -62,6 +63,9 @@ def _trajectory_args(trajectory: Any) -> dict[str, Any]:
     gripper = getattr(trajectory, "gripper", None)
     if gripper is not None:
         args["gripper"] = np.asarray(gripper, float).tolist()
+    scene = getattr(trajectory, "scene", None)
+    if scene is not None:   # the cell as the runner knows it: the served driver checks the motion against it
+        args["scene"] = scene_check.to_message(scene)
     return args
 
 
@@ -192,10 +196,11 @@ class RobotServer:
         self._motions[motion_id] = motion
         return {"motion": motion_id, **_motion_report(motion)}
 
-    def _op_execute(self, t, position, orientation, gripper=None) -> dict:
+    def _op_execute(self, t, position, orientation, gripper=None, scene=None) -> dict:
         return self._track(self.robot.execute(TcpTrajectory(
             np.asarray(t, float), np.asarray(position, float), np.asarray(orientation, float),
-            None if gripper is None else np.asarray(gripper, float))))
+            None if gripper is None else np.asarray(gripper, float),
+            None if scene is None else scene_check.from_message(scene))))
 
     def _op_move_to(self, position, orientation, speed=None, acc=None) -> dict:
         return self._track(self.robot.move_to(np.asarray(position, float), np.asarray(orientation, float),
@@ -281,8 +286,8 @@ class RemoteRobot(Robot):
     """The Robot interface as a client of a driver served on the bus.
 
     The first motion command acquires the arm's lease; every command carries its token. `heartbeat()`
-    renews it and must be called from the thread that ticks the tree (the runner calls `on_tick` after
-    every tick), so a tick loop that stalls lets the lease expire and the driver stop the arm. A driver
+    renews it and must be called from the thread that ticks the tree (`make_remote` registers it as the
+    backend's tick hook: the runner calls it after every tick), so a tick loop that stalls lets the lease expire and the driver stop the arm. A driver
     whose bus session ends (its liveliness token goes) or whose state is older than `stale_s` fails the
     running motions and every later command at once."""
 
@@ -328,8 +333,6 @@ class RemoteRobot(Robot):
                                                    "time": time.time(), "lease": self.lease})
         except BusError:  # the bus closed under us: nothing to keep alive
             pass
-
-    on_tick = heartbeat  # the runner's hook, called in its thread after every tick
 
     def _silence(self) -> str | None:
         """Why the driver counts as dead now (None while it is heard)."""
@@ -482,4 +485,5 @@ def make_remote(options: dict[str, Any]) -> Backend:
     except RobotError as exc:
         bus.close()
         raise UserError(f"remote robot: {exc}") from None
-    return Backend(clock=WallClock(), services={"bus": bus, "robot": robot})  # closed last added first
+    # closed last added first; the lease is renewed from the ticking thread
+    return Backend(clock=WallClock(), services={"bus": bus, "robot": robot}, tick_hooks=[robot.heartbeat])
