@@ -196,6 +196,26 @@ subtrees:
           - Skill: {skill: place, method: "{method}", goal: "{spot}", offset: "{offset}"}
           - Inverter: {child: {IsHolding: {}}}
 
+  PUT_STRAIGHT:
+    description: >
+      Puts the object held from the side down at `at` (a side grasp's pose) with straight moves: over it
+      by `above`, down to `at` moved by `put` (m, base frame: the gripper opens this far above the
+      table), open, back out along the approach by `back` and up. The held object stays upright all the way.
+    ports:
+      at: {required: true}
+      put: {default: [0.0, 0.0, 0.015]}
+      above: {default: 0.27}
+      back: {default: -0.06}
+    root:
+      Sequence:
+        name: put it down straight
+        children:
+          - MoveTo: {name: over its place, pose: "{at}", offset: [0.0, 0.0, "{above}"]}
+          - MoveTo: {name: down to its place, pose: "{at}", offset: "{put}", speed: 0.1}
+          - GripperOpen
+          - MoveTo: {name: out of the grasp, pose: "{at}", offset: "{put}", tool_offset: [0.0, 0.0, "{back}"], speed: 0.1}
+          - MoveTo: {name: up from it, pose: "{at}", offset: [0.0, 0.0, 0.2], tool_offset: [0.0, 0.0, "{back}"]}
+
   POUR:
     description: >
       Runs the learned pour over `glass_at` (the glass's position): it ends 15 cm over the glass (the
@@ -307,7 +327,8 @@ subtrees:
   POUR_AND_PUT:
     description: >
       Pours the held `bottle` `tilt` degrees' worth over the glass at `glass_at` (POUR), puts it down at
-      `put_spot` moved by `put` (m, base frame: the gripper opens this far above the table) and checks
+      `put_spot` moved by `put` (m, base frame: the gripper opens this far above the table; by the learned
+      place, else, if that fails with the bottle in hand, PUT_STRAIGHT) and checks
       with the camera (from `put_view` first) that it stands there (CHECK_STANDING).
     ports:
       bottle: {required: true}
@@ -323,7 +344,17 @@ subtrees:
         name: pour and put down
         children:
           - SubTree: {ref: POUR, _autoremap: true, method: "{pour_method}"}
-          - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}
+          - Fallback:
+              name: put the bottle down
+              children:
+                - SubTree: {ref: PLACE, spot: "{put_spot}", method: "{place_method}", offset: "{put}"}
+                # the learned place refused (the motion check: at level 2, seed 4008, it swept the held
+                # bottle 2.4 mm past the other), the bottle still in hand: straight down from over its spot
+                - Sequence:
+                    children:
+                      - IsHolding: {object: "{bottle}"}
+                      - Log: {message: "the learned place of {bottle} failed: putting it down with straight moves"}
+                      - SubTree: {ref: PUT_STRAIGHT, at: "{put_spot}", put: "{put}"}
           - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
           - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}", view: "{put_view}"}
 

@@ -92,8 +92,8 @@ subtrees:
     description: >
       After a handover that did not happen: backs away from the person (from `at`, along the approach)
       and, still holding `object`, puts it back where it stood (`put_back`, a side grasp's pose:
-      straight down from `above` over it, let go `put` above it, back out along the approach by `back`
-      and up), then goes home. The held object stays upright all the way: carried home tool down
+      PUT_STRAIGHT, straight down from `above` over it, let go `put` above it, back out along the approach
+      by `back` and up), then goes home. The held object stays upright all the way: carried home tool down
       instead, an open bottle turned on its side and poured itself out. Without the object in hand it
       only goes home.
     ports:
@@ -113,11 +113,7 @@ subtrees:
                     children:
                       - IsHolding: {object: "{object}"}
                       - MoveTo: {name: away from the person, pose: "{at}", tool_offset: [0.0, 0.0, -0.1]}
-                      - MoveTo: {name: over its place, pose: "{put_back}", offset: [0.0, 0.0, "{above}"]}
-                      - MoveTo: {name: down to its place, pose: "{put_back}", offset: [0.0, 0.0, "{put}"], speed: 0.1}
-                      - GripperOpen
-                      - MoveTo: {name: out of the grasp, pose: "{put_back}", offset: [0.0, 0.0, "{put}"], tool_offset: [0.0, 0.0, "{back}"], speed: 0.1}
-                      - MoveTo: {name: up from it, pose: "{put_back}", offset: [0.0, 0.0, 0.2], tool_offset: [0.0, 0.0, "{back}"]}
+                      - SubTree: {ref: PUT_STRAIGHT, at: "{put_back}", put: [0.0, 0.0, "{put}"], above: "{above}", back: "{back}"}
                 - Log: {message: "{object} not in hand: going home"}
           - SubTree: {ref: HOME}
 
