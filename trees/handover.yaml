@@ -92,8 +92,8 @@ subtrees:
     description: >
       After a handover that did not happen: backs away from the person (from `at`, along the approach)
       and, still holding `object`, puts it back where it stood (`put_back`, a side grasp's pose:
-      straight down from `above` over it, let go `put` above it, back out along the approach by `back`
-      and up), then goes home. The held object stays upright all the way: carried home tool down
+      PUT_STRAIGHT, straight down from `above` over it, let go `put` above it, back out along the approach
+      by `back` and up), then goes home. The held object stays upright all the way: carried home tool down
       instead, an open bottle turned on its side and poured itself out. Without the object in hand it
       only goes home.
     ports:
@@ -113,25 +113,25 @@ subtrees:
                     children:
                       - IsHolding: {object: "{object}"}
                       - MoveTo: {name: away from the person, pose: "{at}", tool_offset: [0.0, 0.0, -0.1]}
-                      - MoveTo: {name: over its place, pose: "{put_back}", offset: [0.0, 0.0, "{above}"]}
-                      - MoveTo: {name: down to its place, pose: "{put_back}", offset: [0.0, 0.0, "{put}"], speed: 0.1}
-                      - GripperOpen
-                      - MoveTo: {name: out of the grasp, pose: "{put_back}", offset: [0.0, 0.0, "{put}"], tool_offset: [0.0, 0.0, "{back}"], speed: 0.1}
-                      - MoveTo: {name: up from it, pose: "{put_back}", offset: [0.0, 0.0, 0.2], tool_offset: [0.0, 0.0, "{back}"]}
+                      - SubTree: {ref: PUT_STRAIGHT, at: "{put_back}", put: [0.0, 0.0, "{put}"], above: "{above}", back: "{back}"}
                 - Log: {message: "{object} not in hand: going home"}
           - SubTree: {ref: HOME}
 
   POUR_WITH_HELP:
     description: >
-      Takes the closed `bottle` (TAKE_SIDE by `pick_method`), lifts it over the other bottle, has the
+      Takes the closed `bottle` (TAKE_SIDE by `pick_method`, located from `view`), lifts it over the other bottle, has the
       person uncork it at the handover pose, comes back the same way and pours `quantity` into the glass
       (located beforehand: `glass_at`), putting the bottle back where it stood between pours and topping
       up at the tilts of `top_up` while the glass holds too little (POUR_AND_TOP_UP: the glass is read
       with the wrist camera looking down, which a held bottle would spill); then takes the bottle again
       and gives it back to the person, who corks it and puts it away, going there over its place (straight
-      from the pour to the person, the held bottle swept the other bottle over: level 2, seed 3004).
+      from the pour to the person, the held bottle swept the other bottle over: level 2, seed 3004). Every
+      look at the bottle (to take it, to check it stands after a pour) is from `view`: bottle_a's is
+      `drinks_side`, as the arm at the drinks' view reaches up to 12 mm into the corner of bottle_a's
+      level-2 placement box nearest the glass, and it knocked over the bottle put back there (level 2, seed 4005).
     ports:
       bottle: {required: true}
+      view: {default: drinks}   # LOOK's view the bottle is located and checked from
       glass_at: {required: true}
       quantity: {required: true}
       holds: {required: true}
@@ -146,12 +146,12 @@ subtrees:
       Sequence:
         name: pour with help
         children:
-          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{view}", above: 0.2, lift: 0.13, out: "{stood_at}"}
           - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", put_back: "{stood_at}", timeout: "{=}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
-          - SubTree: {ref: POUR_AND_TOP_UP, _autoremap: true, put_spot: "{stood_at}"}
-          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: drinks, above: 0.2, lift: 0.13, out: "{taken_at}"}
+          - SubTree: {ref: POUR_AND_TOP_UP, _autoremap: true, put_spot: "{stood_at}", put_view: "{view}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{view}", above: 0.2, lift: 0.13, out: "{taken_at}"}
           - MoveTo: {name: up over its place, pose: "{taken_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{taken_at}", timeout: "{=}"}
 
@@ -159,7 +159,7 @@ subtrees:
     description: >
       The thesis' end of PREPARE_MIXTURE_HRC: takes the open glass (TAKE_SIDE by `pick_method`), brings it
       to the person, who puts the lid on while the arm holds it (BRING_TO_HUMAN), comes back over its
-      place, shakes it there (by `method`: a demonstration replayed, as the thesis did, or a learned one;
+      place and on to where the shake starts (`shake_start`), shakes it (by `method`: a demonstration replayed, as the thesis did, or a learned one;
       not beside the person) and gives the glass to the person.
     ports:
       duration_scale: {default: 1.0}
@@ -173,5 +173,6 @@ subtrees:
           - SubTree: {ref: TAKE_SIDE, object: glass, method: "{pick_method}", view: glass, above: 0.08, back: -0.06, lift: 0.12, out: "{stood_at}"}
           - SubTree: {ref: BRING_TO_HUMAN, object: glass, action: cap, prompt: "Please put the lid on the glass", put_back: "{stood_at}", timeout: "{=}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.12]}
+          - MoveTo: {name: to where the shake starts, pose: shake_start}
           - Skill: {name: shake, skill: shake, method: "{method}", duration_scale: "{duration_scale}"}
           - SubTree: {ref: GIVE_TO_HUMAN, object: glass, action: take, prompt: "Please take the glass", put_back: "{stood_at}", timeout: "{=}"}
