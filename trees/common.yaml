@@ -266,7 +266,7 @@ subtrees:
       Sequence:
         name: pour a drink
         children:
-          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{view}", above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{=}", above: 0.2, lift: 0.13, out: "{stood_at}"}
           - Switch:
               name: where it goes
               variable: "{put_at}"
@@ -354,7 +354,7 @@ subtrees:
                     children:
                       - IsHolding: {object: "{bottle}"}
                       - Log: {message: "the learned place of {bottle} failed: putting it down with straight moves"}
-                      - SubTree: {ref: PUT_STRAIGHT, at: "{put_spot}", put: "{put}"}
+                      - SubTree: {ref: PUT_STRAIGHT, at: "{put_spot}", put: "{=}"}
           - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
           - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}", view: "{put_view}"}
 

@@ -113,7 +113,7 @@ subtrees:
                     children:
                       - IsHolding: {object: "{object}"}
                       - MoveTo: {name: away from the person, pose: "{at}", tool_offset: [0.0, 0.0, -0.1]}
-                      - SubTree: {ref: PUT_STRAIGHT, at: "{put_back}", put: [0.0, 0.0, "{put}"], above: "{above}", back: "{back}"}
+                      - SubTree: {ref: PUT_STRAIGHT, at: "{put_back}", put: [0.0, 0.0, "{put}"], above: "{=}", back: "{=}"}
                 - Log: {message: "{object} not in hand: going home"}
           - SubTree: {ref: HOME}
 
@@ -146,12 +146,12 @@ subtrees:
       Sequence:
         name: pour with help
         children:
-          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{view}", above: 0.2, lift: 0.13, out: "{stood_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{=}", above: 0.2, lift: 0.13, out: "{stood_at}"}
           - MoveTo: {name: over the other bottle, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: BRING_TO_HUMAN, object: "{bottle}", action: uncap, prompt: "Please uncork the bottle", put_back: "{stood_at}", timeout: "{=}"}
           - MoveTo: {name: back over its place, pose: "{stood_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: POUR_AND_TOP_UP, _autoremap: true, put_spot: "{stood_at}", put_view: "{view}"}
-          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{view}", above: 0.2, lift: 0.13, out: "{taken_at}"}
+          - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{=}", above: 0.2, lift: 0.13, out: "{taken_at}"}
           - MoveTo: {name: up over its place, pose: "{taken_at}", offset: [0.0, 0.0, 0.27]}
           - SubTree: {ref: GIVE_TO_HUMAN, object: "{bottle}", action: put_away, prompt: "Please cork the bottle and put it away", put_back: "{taken_at}", timeout: "{=}"}
 

@@ -108,13 +108,48 @@ def test_a_retry_after_a_refused_place_keeps_the_cube_in_hand(monkeypatch):
 
 
 @pytest.mark.slow
-def test_pour_drink_sees_a_glass_knocked_over_by_the_bottle_s_place():
-    """Level 1, seed 3015, the DMP side pick and GMM-GMR's place: putting bottle_a back swept it past the
-    glass, which fell and lost the 19 drops poured; the tree checked only the bottle and said SUCCESS."""
-    trial = run_trial(read_tree(TREES / "pour_drink.yaml"), 3015,
-                      {"bottle_pick_method": "dmp", "place_method": "gmm"}, options={"randomize": 1})
-    assert trial.tree_status == "FAILURE" and not trial.success
-    assert "glass fell over" in trial.causes[0], trial.causes
+def test_pour_drink_sees_a_glass_knocked_over_while_the_bottle_is_put_back():
+    """Found at level 1, seed 3015 (the DMP side pick and GMM-GMR's place; since the scene check and the
+    drinks' views, that place no longer sweeps the glass): putting bottle_a back knocked the glass over,
+    which lost what was poured, and the tree, checking only the bottle, said SUCCESS. Here the glass is
+    knocked over as the bottle is let go after the pour; the tree must see it."""
+    import mujoco
+    from scipy.spatial.transform import Rotation
+
+    from bt_runtime.backend import make_backend
+    from bt_runtime.context import Context
+    from bt_runtime.loader import build_tree
+    from bt_runtime.runner import Runner, tree_failure
+    from drivers.sim import scene
+
+    backend = make_backend("sim", {"seed": 1})
+    try:
+        cell = backend.services["sim"]
+
+        class KnockTheGlassOver:
+            done = False
+
+            def start(self, tree, context):
+                pass
+
+            def tick(self, tree, ticks, now):
+                if not self.done and cell.in_glass > 0 and cell.held() is None:
+                    at, _ = cell.object_pose("glass")
+                    scene.set_pose(cell.model, cell.data, "glass", at + [0.0, 0.0, 0.04],
+                                   Rotation.from_euler("x", 90, degrees=True))
+                    mujoco.mj_forward(cell.model, cell.data)
+                    self.done = True
+
+            def stop(self, tree, status):
+                pass
+        knock = KnockTheGlassOver()
+        tree = build_tree(read_tree(TREES / "pour_drink.yaml"), {},
+                          Context(clock=backend.clock, services=backend.services, seed=1))
+        result = Runner(tree, rate=50, time_limit=300, observers=[knock]).run()
+        assert knock.done
+        assert result.status.name == "FAILURE" and "glass fell over" in tree_failure(tree.root), tree_failure(tree.root)
+    finally:
+        backend.close()
 
 
 @pytest.mark.slow
