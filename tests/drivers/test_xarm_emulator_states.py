@@ -163,6 +163,15 @@ def test_two_clients_command_one_controller_one_streaming_the_other_pausing_and_
         assert codes and set(codes) == {0} and api.get_err_warn_code() == (0, [0, 0])
 
 
+def _port(sock: socket.socket) -> int | None:
+    """The local port of a socket the controller holds, None once it closed it (a closed socket's
+    getsockname fails)."""
+    try:
+        return sock.getsockname()[1]
+    except OSError:
+        return None
+
+
 def test_at_most_five_connections_per_port_a_sixth_is_closed_at_once():
     with sdk_on() as (emulator, api):                 # the SDK holds one command connection
         held = [socket.create_connection((emulator.host, 502), timeout=1.0) for _ in range(4)]
@@ -171,7 +180,7 @@ def test_at_most_five_connections_per_port_a_sixth_is_closed_at_once():
             assert sixth.recv(1) == b""                # closed by the controller
             assert api.get_state()[0] == 0             # the others still served
             held.pop().close()
-            wait_until(lambda: sum(c.getsockname()[1] == 502 for c in list(emulator._clients)) < 5, 5.0,
+            wait_until(lambda: sum(_port(c) == 502 for c in list(emulator._clients)) < 5, 5.0,
                        "the closed connection let go by the controller")
             late = xarm_wrapper.XArmAPI(emulator.host, is_radian=False)
             try:
