@@ -137,7 +137,7 @@ def write_block(path: str | Path, begin: str, end: str, block: str, command: str
     only one marker is there, or they are in the wrong order."""
     path = Path(path)
     text = check_block(path, begin, end)
-    new = f"{begin}\n{provenance(command, path.parent)}\n\n{block}\n{end}"
+    new = f"{begin}\n{provenance(command, path.parent, path)}\n\n{block}\n{end}"
     if begin in text:
         text = text[:text.index(begin)] + new + text[text.index(end) + len(end):]
     else:
@@ -159,15 +159,22 @@ def check_block(path: str | Path, begin: str, end: str) -> str:
     return text
 
 
-def provenance(command: str, where: str | Path = ".") -> str:
-    """`command` at COMMIT, DATE: the line a generated block opens with (COMMIT: `git describe --dirty` of
-    the checkout `where` is in, "-dirty" when it had changes not committed; "unknown" outside one)."""
-    try:
-        out = subprocess.run(["git", "-C", str(where), "describe", "--always", "--dirty"],
-                             capture_output=True, text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        out = ""
-    return f"`{command}` at {out or 'unknown'}, {datetime.date.today().isoformat()}:"
+def provenance(command: str, where: str | Path = ".", written: str | Path | None = None) -> str:
+    """`command` at COMMIT, DATE: the line a generated block opens with (COMMIT: `git describe` of the
+    checkout `where` is in, "-dirty" when it has changes not committed other than to the document being
+    `written`, which the command itself changes; "unknown" outside a checkout)."""
+    def git(*args: str) -> str:
+        try:
+            return subprocess.run(["git", "-C", str(where), *args], capture_output=True, text=True,
+                                  timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return ""
+    commit = git("describe", "--always")
+    if commit:
+        others = [":/"] + ([f":(exclude){Path(written).resolve()}"] if written is not None else [])
+        if git("status", "--porcelain", "--untracked-files=no", "--", *others):
+            commit += "-dirty"
+    return f"`{command}` at {commit or 'unknown'}, {datetime.date.today().isoformat()}:"
 
 
 def create_stream(path: str | Path, mode: str = "wb", **kwargs: Any) -> IO[Any]:

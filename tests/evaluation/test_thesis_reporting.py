@@ -124,6 +124,23 @@ def test_a_generated_block_in_the_project_names_its_commit():
                         provenance("make results", Path(__file__).parent))
 
 
+def test_the_document_being_written_does_not_make_its_own_stamp_dirty(tmp_path):
+    import subprocess
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+    git("init", "-q")
+    doc, other = tmp_path / "doc.md", tmp_path / "other.py"
+    doc.write_text("a\n")
+    other.write_text("b\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c")
+    doc.write_text("a table written\n")   # a command writing its second table into the same document
+    assert "-dirty" not in provenance("cmd", tmp_path, doc)
+    other.write_text("changed\n")
+    assert "-dirty," in provenance("cmd", tmp_path, doc)
+
+
 def test_eval_thesis_prints_the_thesis_rows_beside_ours_and_writes_only_its_block(tmp_path):
     rows = thesis_rows()
     assert rows["collect_objects"] == {"table": "5.5", "n_exp": 15, "tsr": 0.733, "ssr": {"pick": 0.733, "place": 1.0}}
