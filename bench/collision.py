@@ -33,6 +33,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from test_collision import cell_move, cell_poses, demo_paths, solve  # noqa: E402
 from test_ik_path import wavy  # noqa: E402
+from timing import best  # noqa: E402  (bench/timing.py)
 
 from drivers import collision  # noqa: E402
 
@@ -68,15 +69,6 @@ def grazing(samples: int = 6000) -> np.ndarray:
     t = 0.01 * np.arange(samples)
     position = np.stack([0.4 + 0.08 * np.sin(0.8 * t), 0.05 * np.sin(0.5 * t), np.full(samples, 0.0185)], axis=1)
     return solve(position, np.tile([1.0, 0, 0, 0], (samples, 1)))
-
-
-def best(fn, repeat: int) -> tuple[float, object]:
-    times, result = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), result
 
 
 def collided(checker, q, g) -> int:

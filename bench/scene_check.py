@@ -32,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from timing import best  # noqa: E402  (bench/timing.py)
 
 from bt_runtime import cli  # noqa: E402
 from drivers import collision, scene_check  # noqa: E402
@@ -85,15 +86,6 @@ def ours(q, opening, t, position, scene) -> int | None:
     except TrajectoryRefused as exc:
         return int(str(exc).split()[1])
     return None
-
-
-def best(fn, repeat: int) -> tuple[float, object]:
-    times, result = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), result
 
 
 def fuller(scene):
