@@ -13,11 +13,11 @@ provider `provides` and `requires`), in name order otherwise.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from graphlib import CycleError, TopologicalSorter
 from importlib.metadata import entry_points
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 from .clock import Clock, SteppedClock
 from .context import contract_problems
@@ -42,6 +42,30 @@ class Backend:
             if callable(close):
                 close()
         self.clock.close()
+
+
+class CellSetup(Protocol):
+    """The service "setup": puts the cell in the state a tree's `setup:` assumes (the simulated cell);
+    ValueError naming what it cannot put so."""
+
+    def arrange(self, setup: Mapping[str, Sequence[str]]) -> None: ...
+
+
+def arrange_cell(backend: Backend, setup: Mapping[str, Sequence[str]], where: str) -> str | None:
+    """Put the cell in the state the tree (file `where`) assumes at its start, through the backend's
+    service "setup"; without one (nothing arranges a real cell), the notice for the person to check it
+    by. A state the service refuses is a UserError naming the file."""
+    if not setup:
+        return None
+    service: CellSetup | None = backend.services.get("setup")
+    if service is None:
+        wanted = "; ".join(f"{', '.join(names)} {state}" for state, names in setup.items())
+        return f"{where} assumes at its start: {wanted}; this backend does not arrange it: check the cell"
+    try:
+        service.arrange(setup)
+    except ValueError as exc:
+        raise UserError(f"{where}: cannot arrange the cell: {exc}") from None
+    return None
 
 
 def settings(options: dict[str, Any]) -> dict[str, Any]:

@@ -169,7 +169,9 @@ def _main_model(model: ET.Element, doc: TreeDoc) -> None:
         metadata["plugins"] = ";".join(doc.plugins)
     if doc.poses:
         metadata["poses"] = btcpp_values.encode({name: pose.written for name, pose in doc.poses.items()})
-    if doc.expect_data is not None:  # the success checks: not BT.CPP's, which ignores metadata
+    if doc.setup:  # the cell the task assumes at its start, and below its success checks: not BT.CPP's,
+        metadata["setup"] = btcpp_values.encode(doc.setup)  # which ignores metadata
+    if doc.expect_data is not None:
         metadata["expect"] = btcpp_values.encode(doc.expect_data)
     if metadata:
         _metadata(element, metadata)

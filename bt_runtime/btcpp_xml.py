@@ -6,7 +6,7 @@ The mapping (docs/interop.md): built-in node types become BT.CPP's built-ins (bt
 custom nodes of the same name; every subtree a `<BehaviorTree>`, its ports the `<SubTree>` model's ports
 (no default: required); a `<SubTree>` element's attributes are its port arguments (`{key}` remaps,
 other text sets the value, `{=}` and `_autoremap="true"` remap to the same name); the tree's initial
-blackboard is the main tree's model ports with their defaults, its poses and `expect` that model's
+blackboard is the main tree's model ports with their defaults, its poses, `setup` and `expect` that model's
 metadata. `Delay`, the `Loop*` decorators and scripts of literals become compositions of our nodes.
 What cannot be expressed (other scripts, pre- and post-conditions, built-ins without an equivalent) is
 refused naming the element and the nearest equivalent.
@@ -207,13 +207,13 @@ class _XmlReader:
             self.models[model.attrs.get("ID", "")] = _SubtreeModel(ports, metadata, model.mark, choices)
 
     def _main_model(self, data: dict[str, Any], tree_id: str, model: _SubtreeModel, included: bool = False) -> None:
-        """The main tree's model: the file's description, plugins, poses, `expect` (not of an included file)
+        """The main tree's model: the file's description, plugins, poses, `setup` and `expect` (not of an included file)
         and initial blackboard (its ports' defaults; an included file's ports without one are ports only)."""
         if "description" in model.metadata and not included:
             data["description"] = model.metadata["description"]
         if model.metadata.get("plugins"):
             data["plugins"] = self._list(model.mark, model.metadata["plugins"].split(";"))
-        for key in ("poses",) if included else ("poses", "expect"):
+        for key in ("poses",) if included else ("poses", "setup", "expect"):
             if key in model.metadata:
                 value = self._value(model.metadata[key], "object", model.mark)
                 data[key] = self._mapping(model.mark, value) if isinstance(value, dict) else value

@@ -29,7 +29,7 @@ from .argtypes import (
     positive_number,
     tick_rate,
 )
-from .backend import backend_names, make_backend
+from .backend import arrange_cell, backend_names, make_backend
 from .clock import PacedClock, SteppedClock
 from .context import Context
 from .errors import EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, NodeCrashed, TreeError, UserError
@@ -160,6 +160,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     options = {"seed": args.seed, "tree": str(args.file), "rate": args.rate, "publish": args.publish, "headless": True, "args": args}
     backend = make_backend(args.robot, options)
     try:
+        notice = arrange_cell(backend, doc.setup, str(args.file))
+        if notice:
+            print(notice, file=sys.stderr)
         clock = backend.clock
         if args.realtime and isinstance(clock, SteppedClock):
             clock = PacedClock(clock)

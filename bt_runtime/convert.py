@@ -1,7 +1,7 @@
 """`bt-runtime convert`: a checked tree (YAML or BT.CPP 4 XML) written as the other format, file for file.
 
 What is written is the file's own content: its root, the subtrees it defines, its blackboard, poses and
-`expect:` (in XML a `<Metadata expect="json:...">` of the main tree's model, which BT.CPP ignores). Its
+`setup:` and `expect:` (in XML `<Metadata setup="json:..."/>` and `expect=` of the main tree's model, which BT.CPP ignores). Its
 includes stay includes, their suffix the target format's (`include: [common.yaml]` is `<include
 path="common.xml"/>` and back): `converted_includes` converts the included files too, to write beside it.
 """
@@ -32,7 +32,7 @@ def own_part(doc: TreeDoc, library: Path | None = None) -> TreeDoc:
                               if doc.blackboard_marks.get(k, "").startswith(f"{file}:")},
                   poses={n: p for n, p in doc.poses.items() if p.mark.file == file})
     return own if library is None else replace(own, path=library, name=library.stem, description="", plugins=[],
-                                               root=None, expect_data=None)
+                                               root=None, expect_data=None, setup={})
 
 
 def _data(path: Path) -> Any:
@@ -75,6 +75,8 @@ def tree_data(doc: TreeDoc, included: Sequence[str] = ()) -> dict[str, Any]:
         data["blackboard"] = dict(doc.blackboard)
     if doc.poses:
         data["poses"] = {name: pose.written for name, pose in doc.poses.items()}
+    if doc.setup:
+        data["setup"] = {state: list(names) for state, names in doc.setup.items()}
     if doc.expect_data is not None:
         data["expect"] = doc.expect_data
     if doc.root is not None:

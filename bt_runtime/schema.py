@@ -7,7 +7,7 @@ from typing import Any
 
 from .poses import NAME
 from .registry import REGISTRY, NodeSpec, Param, Registry
-from .treefile import SUBTREE_TYPE, SUPPORTED_VERSIONS
+from .treefile import SETUP_STATES, SUBTREE_TYPE, SUPPORTED_VERSIONS
 
 REF_PATTERN = r"^\{(=|/?[A-Za-z_][\w-]*(\.[\w-]+)*)\}$"  # `{=}`: the entry of the parameter's own name
 POSE_NAME_PATTERN = NAME.pattern
@@ -114,6 +114,10 @@ def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
             "poses": {"type": "object", "description": "named poses, usable by name in every pose parameter",
                       "propertyNames": {"pattern": POSE_NAME_PATTERN},
                       "additionalProperties": {"$ref": "#/definitions/pose_mapping"}},
+            "setup": {"type": "object", "minProperties": 1, "additionalProperties": False,
+                      "description": "the cell as the task assumes it at its start: state -> objects",
+                      "properties": {state: {"type": "array", "minItems": 1, "items": {"type": "string", "minLength": 1}}
+                                     for state in SETUP_STATES}},
             "expect": {"$ref": "#/definitions/expect"},
             "root": {"$ref": "#/definitions/node"},
             "subtrees": {"type": "object", "additionalProperties": {

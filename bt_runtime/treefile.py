@@ -28,8 +28,12 @@ _warned: set[str] = set()
 SUPPORTED_VERSIONS = (1, 2)  # 2 is 1 with one change: Fallback remembers its running child by default
 FALLBACK_MEMORY_VERSION = 2
 _VERSIONS = " or ".join(map(str, SUPPORTED_VERSIONS))
-TOP_KEYS = ("version", "name", "description", "plugins", "include", "blackboard", "poses", "expect", "root",
-            "subtrees")
+TOP_KEYS = ("version", "name", "description", "plugins", "include", "blackboard", "poses", "setup", "expect",
+            "root", "subtrees")
+# `setup:` is the cell as the task assumes it at its start: state -> the objects in it (the backend arranges
+# it, e.g. the simulated cell, or the run prints it for the person to check); like `root`, an included
+# file's is read only when that file runs as the main tree
+SETUP_STATES = ("open", "closed")
 SUBTREE_KEYS = ("description", "ports", "root")
 PORT_KEYS = ("required", "default", "choices", "doc")
 SUBTREE_TYPE = "SubTree"
@@ -120,6 +124,7 @@ class TreeDoc:
     poses: dict[str, PoseDef] = field(default_factory=dict)
     expect: list[Expectation] | None = None  # None: the file has no `expect:` section
     expect_data: dict[str, Any] | None = None  # the section as written (for convert)
+    setup: dict[str, list[str]] = field(default_factory=dict)  # state -> objects the task assumes in it at its start
     blackboard_marks: dict[str, str] = field(default_factory=dict)  # key -> FILE:LINE:COLUMN of its default
     warnings: list[str] = field(default_factory=list)  # FILE:LINE:COLUMN: warning: ... (logged by read_tree)
 
@@ -189,6 +194,7 @@ class _Reader:
             root_decl = self._node(data["root"], data, "root", marks)
         if isinstance(data, dict) and data.get("expect") is not None:
             expect = self._expect(data["expect"], data, marks)
+        setup = self._setup(data, marks) if isinstance(data, dict) and "setup" in data else {}
         self.main_root, self.expect = root_decl, expect or []
         entries = data.get("blackboard") if isinstance(data, dict) else None
         self.main_blackboard = entries if isinstance(entries, dict) else {}
@@ -202,7 +208,7 @@ class _Reader:
             path=path, name=str(data.get("name") or path.stem), description=str(data.get("description") or ""),
             blackboard={**self.included_blackboard, **entries}, root=root_decl,
             subtrees=self.subtrees, files=self.files, plugins=list(data.get("plugins") or []), poses=self.poses,
-            expect=expect, expect_data=data["expect"] if expect is not None else None,
+            expect=expect, expect_data=data["expect"] if expect is not None else None, setup=setup,
             blackboard_marks={**self.blackboard_files, **{k: str(marks.key(entries, k)) for k in entries}},
             warnings=self.warnings,
         )
@@ -535,7 +541,29 @@ class _Reader:
             message += "; note: " + "; ".join(self.plugin_warnings)
         return message
 
-    # -- the success section --------------------------------------------------------------------------
+    # -- the start and success sections -------------------------------------------------------------
+    def _setup(self, data: dict[Any, Any], marks: Marks) -> dict[str, list[str]]:
+        """`setup:` is a mapping state -> [object names] (states: SETUP_STATES); which objects can be in
+        a state is the backend's to say when it arranges the cell."""
+        raw = data["setup"]
+        if not isinstance(raw, dict) or not raw:
+            self._err(marks.value(data, "setup"), "'setup' must be a mapping of state: [objects], like "
+                      "{open: [bottle_a, glass]}")
+            return {}
+        out: dict[str, list[str]] = {}
+        for state, names in raw.items():
+            if state not in SETUP_STATES:
+                self._err(marks.key(raw, state), f"setup: unknown state '{state}'"
+                          f"{did_you_mean(str(state), SETUP_STATES)} (states: {', '.join(SETUP_STATES)})")
+            elif not isinstance(names, list) or not names or not all(isinstance(n, str) and n for n in names):
+                self._err(marks.value(raw, state), f"setup.{state} must be a non-empty list of object names")
+            else:
+                out[state] = list(names)
+        both = set(out.get("open", [])) & set(out.get("closed", []))
+        if both:
+            self._err(marks.value(data, "setup"), f"setup: {', '.join(sorted(both))} both open and closed")
+        return out
+
     def _expect(self, raw: Any, data: dict[Any, Any], marks: Marks) -> list[Expectation]:
         """`expect:` is a mapping subtask -> list of predicates, each `{name: {args}}` or
         `{each: {items, as, expect: {name: {args}}}}`; only the structure is checked here (the predicates

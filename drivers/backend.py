@@ -92,6 +92,7 @@ def make_sim(options: dict[str, Any]) -> Backend:
     headless (default True; False opens MuJoCo's passive viewer, which needs a display), randomize (a level
     0, 1, 2 or a scenario file: drivers/sim/randomize.py; the draw is the service "randomization")."""
     from .sim import SimCell, SimRobot, randomize
+    from .sim.setup import CellCaps
 
     seed = options.get("seed")
     try:
@@ -105,7 +106,9 @@ def make_sim(options: dict[str, Any]) -> Backend:
     clock.add_stepper(cell.step)
     if options.get("headless", True) is False:
         clock.add_stepper(_viewer(cell))
-    return Backend(clock, {"robot": robot, "sim": cell, "randomization": scenario})
+    caps = CellCaps(cell)
+    return Backend(clock, {"robot": robot, "sim": cell, "randomization": scenario, "setup": caps,
+                           "capping_station": caps})
 
 
 def _viewer(cell):

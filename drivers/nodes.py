@@ -1,12 +1,16 @@
-"""Robot node types: `MoveTo`, `GripperOpen`, `GripperClose`, `IsHolding` (service "robot"), `SceneSetup`.
+"""Robot node types: `MoveTo`, `GripperOpen`, `GripperClose`, `IsHolding` (service "robot"), `CapContainer`
+(service "capping_station").
 
 They are built on `drivers.motion` (`MotionLeaf` and its helpers), as the `Skill` node of skills is.
 """
 
 from __future__ import annotations
 
+from typing import Protocol, runtime_checkable
+
 from py_trees.common import Status
 
+from bt_runtime.context import declare_service
 from bt_runtime.errors import UserError
 from bt_runtime.nodes.base import Leaf, NodeFailure
 from bt_runtime.registry import Param, register_node
@@ -24,10 +28,16 @@ from .motion import (
 )
 from .robot import RobotError
 
+
+@runtime_checkable
+class CappingStation(Protocol):
+    """What closes a container in the cell (the simulated cell's `drivers.sim.setup.CellCaps`)."""
+
+    def cap(self, container: str) -> None: ...
+
 EMPTY_CLOSED = 30      # vendor units: a gripper closed on nothing reads below this
 BLOCKED = 30           # vendor units: fingers this far short of the commanded closing are held up by something
 HOLD_MARGIN = 60       # vendor units above an object's width still counted as holding it
-CONTAINERS = ("bottle_a", "bottle_b", "glass")
 
 
 @register_node("MoveTo", kind="action", params=[
@@ -94,21 +104,22 @@ class IsHolding(Leaf):
         return Status.SUCCESS if holding else Status.FAILURE
 
 
-@register_node("SceneSetup", kind="action", params=[
-    Param("uncap", "array", default=[], doc="containers to open (bottle_a, bottle_b, glass)"),
-    Param("cap", "array", default=[], doc="containers to close (the cell's capping station)")],
-    doc="In simulation, opens or closes containers the way a task without a helper assumes; on the real "
-        "arm it does nothing (the cell is assumed set up so).")
-class SceneSetup(Leaf):
+declare_service("capping_station", "a capping station: the simulated cell has one (the real cell does not: there "
+                "the person puts the lid on, as in prepare_mixture_hrc)", CappingStation)
+
+
+@register_node("CapContainer", kind="action", params=[
+    Param("container", "string", required=True, doc="the container to close: bottle_a, bottle_b or glass")],
+    doc="The cell's capping station puts the container's cap or lid on, wherever it stands (the simulated "
+        "cell's; the real cell has none, and a tree using it is refused before its first tick there).")
+class CapContainer(Leaf):
+    needs = ("capping_station",)
+
     def update(self) -> Status:
-        cell = self.context.services.get("sim")
-        if cell is None:
-            self.feedback_message = "not simulated: the cell is assumed set up"
-            return Status.SUCCESS
-        for key, wanted, act in (("uncap", False, cell.remove_cap), ("cap", True, cell.put_cap)):
-            for container in self.p(key) or []:
-                if container not in CONTAINERS:
-                    raise NodeFailure(f"{key}: '{container}' has no cap (containers: {', '.join(CONTAINERS)})")
-                if cell.is_capped(container) != wanted:
-                    act(container)
+        station = self.service("capping_station")
+        try:
+            station.cap(self.p("container"))
+        except ValueError as exc:
+            raise NodeFailure(str(exc)) from None
+        self.feedback_message = f"{self.p('container')} capped"
         return Status.SUCCESS

@@ -6,6 +6,8 @@ description: >
   docs/tasks.md for the measured tilt-to-quantity table). Run on its own it pours the recipe from open
   bottles into the open glass.
 include: [common.yaml]
+setup:
+  open: [bottle_a, bottle_b, glass]   # the person left the bottles and the glass open
 blackboard:
   recipe:
     # put_at: where the bottle goes afterwards (a pose, or back where it stood), seen from put_view.
@@ -26,7 +28,6 @@ root:
   Sequence:
     name: pour the recipe
     children:
-      - SceneSetup: {uncap: [bottle_a, bottle_b, glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: POUR_RECIPE, _autoremap: true, pick_method: "{bottle_pick_method}"}
       - SubTree: {ref: HOME}

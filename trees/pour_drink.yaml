@@ -8,6 +8,8 @@ description: >
   cell stops pouring once it has emptied down to the tilt's threshold (40 deg full .. 100 deg empty), so
   measured: 60 deg pours 45 mL, 70 deg 77, 80 deg 129 (docs/tasks.md).
 include: [common.yaml]
+setup:
+  open: [bottle_a, bottle_b, glass]   # whichever bottle is poured (`bottle`) starts open, as does the glass
 blackboard:
   bottle: bottle_a
   quantity: 125   # mL (tilt 80 pours 20 drops of the simulated liquid, 129 mL; the thesis poured 100 mL: docs/tasks.md)
@@ -31,7 +33,6 @@ root:
   Sequence:
     name: pour a drink
     children:
-      - SceneSetup: {uncap: ["{bottle}", glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
       - SubTree: {ref: POUR_DRINK, _autoremap: true, since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}", view: "{bottle_view}", put_view: "{bottle_view}"}

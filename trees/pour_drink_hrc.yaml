@@ -6,6 +6,8 @@ description: >
   gives the bottle back to the person, who corks it and puts it away. No answer within the timeout
   (asked three times at a handover): the arm puts the bottle back where it stood, goes home, and the task fails.
 include: [common.yaml, handover.yaml]
+setup:
+  open: [glass]   # as in the thesis: the glass starts open, the bottle corked
 blackboard:
   bottle: bottle_a
   quantity: 125   # mL, as pour_drink
@@ -31,7 +33,6 @@ root:
     name: pour a drink with help
     children:
       - SubTree: {ref: HOME}
-      - SceneSetup: {uncap: [glass]}   # the glass starts open, as in the thesis (only the bottles are corked)
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
       - SubTree: {ref: POUR_WITH_HELP, _autoremap: true, since: "{glass_holds}", holds: "{glass_holds}", pick_method: "{bottle_pick_method}", view: "{bottle_view}"}

@@ -6,6 +6,8 @@ description: >
   cell's capping station puts the lid on before the shake. The recipe, the methods and POUR_RECIPE are
   in mixture.yaml, shared with prepare_mixture_hrc.
 include: [mixture.yaml]
+setup:
+  open: [bottle_a, bottle_b, glass]   # the person left the bottles and the glass open
 expect:
   pick:
     - each: {items: "{recipe}", as: drink, expect: {held: {object: "{drink.bottle}"}}}
@@ -22,9 +24,8 @@ root:
   Sequence:
     name: prepare a mixture
     children:
-      - SceneSetup: {uncap: [bottle_a, bottle_b, glass]}
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: POUR_RECIPE, _autoremap: true, pick_method: "{bottle_pick_method}"}
-      - SceneSetup: {cap: [glass]}
+      - CapContainer: {container: glass}   # the cell's capping station (prepare_mixture_hrc: the person)
       - SubTree: {ref: SHAKE, duration_scale: "{shake_scale}", method: "{shake_method}", pick_method: "{glass_pick_method}"}
       - SubTree: {ref: HOME}

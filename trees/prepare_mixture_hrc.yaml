@@ -8,6 +8,8 @@ description: >
   gives it to the person. No answer within the timeout (asked three times at a handover): the object put back
   where it stood, home, and the task fails. The recipe and the methods come from mixture.yaml.
 include: [mixture.yaml, handover.yaml]
+setup:
+  open: [glass]   # as in the thesis: the glass starts open, the bottles corked
 blackboard:
   timeout: 60
 expect:
@@ -29,7 +31,6 @@ root:
     name: prepare a mixture with help
     children:
       - SubTree: {ref: HOME}
-      - SceneSetup: {uncap: [glass]}   # the glass starts open, as in the thesis (only the bottles are corked)
       - SubTree: {ref: LOCATE_GLASS, out: "{glass_at}"}
       - SubTree: {ref: LIQUID_IN_GLASS, glass_at: "{=}", quantity: null, out: "{glass_holds}"}
       - ForEach:

@@ -18,7 +18,7 @@ import numpy as np
 from py_trees.common import Status
 
 from bt_runtime import hri
-from bt_runtime.backend import make_backend
+from bt_runtime.backend import arrange_cell, make_backend
 from bt_runtime.blackboard import Overrides
 from bt_runtime.context import Context
 from bt_runtime.loader import build_tree
@@ -109,6 +109,7 @@ def run_trial(doc, seed: int, overrides: dict, rate: float = 50.0, time_limit: f
     started = time.perf_counter()
     backend = make_backend("sim", {"seed": seed, "headless": True, "tree": doc.name, **(options or {})})
     try:
+        arrange_cell(backend, doc.setup, str(doc.path))   # the sim backend arranges it: no notice
         context = Context(clock=backend.clock, services=backend.services, seed=seed, tick_hooks=backend.tick_hooks)
         tree = build_tree(doc, overrides, context)
         board = {**doc.blackboard, **overrides}
