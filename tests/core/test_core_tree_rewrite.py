@@ -12,9 +12,12 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from py_trees.common import Status
 
 from bt_runtime.loader import build_tree
+from bt_runtime.nodes.base import Leaf
 from bt_runtime.nodes.core import SubTreeInstance
+from bt_runtime.registry import REGISTRY, Param, Registry, register_node
 from bt_runtime.treefile import read_tree
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -57,8 +60,24 @@ def _dump(behaviour) -> dict:
     return out
 
 
+def _retired_node_types(monkeypatch) -> None:
+    """The node types the trees of then used and today's registry no longer has, as inert stand-ins with
+    their parameters of then (SceneSetup: the trees' `setup:` since)."""
+    retired = Registry()
+
+    @register_node("SceneSetup", kind="action", registry=retired,
+                   params=[Param("uncap", "array", default=[]), Param("cap", "array", default=[])])
+    class SceneSetup(Leaf):
+        def update(self) -> Status:
+            return Status.SUCCESS
+
+    for name in retired.names():
+        monkeypatch.setitem(REGISTRY._specs, name, retired.spec(name))
+
+
 @pytest.mark.skipif(REWRITE is None, reason="needs the git history of trees/ (the rewrite commit)")
-def test_the_rewritten_trees_build_as_the_explicit_ones(tmp_path):
+def test_the_rewritten_trees_build_as_the_explicit_ones(tmp_path, monkeypatch):
+    _retired_node_types(monkeypatch)
     before = _checkout(f"{REWRITE}^", tmp_path / "before")
     after = _checkout(REWRITE, tmp_path / "after")
     assert before == after

@@ -10,7 +10,7 @@ from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
 from bt_runtime import Context, Runner
-from bt_runtime.backend import make_backend
+from bt_runtime.backend import arrange_cell, make_backend
 from bt_runtime.clock import SteppedClock
 from bt_runtime.hri import CONFIRMED, REFUSED, HriChannel
 from bt_runtime.loader import build_tree
@@ -85,6 +85,7 @@ def test_a_bottle_not_taken_back_is_put_back_upright_where_it_stood():
         hri.add_listener(refuse_put_away)
         stood = cell.object_pose("bottle_a")[0]
         doc = read_tree(TREES / "pour_drink_hrc.yaml")
+        arrange_cell(backend, doc.setup, "pour_drink_hrc.yaml")
         tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=1))
         result = Runner(tree, rate=50, time_limit=240).run()
         assert result.status == Status.FAILURE and len(refused) == 3   # three asks

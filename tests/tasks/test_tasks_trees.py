@@ -116,7 +116,7 @@ def test_pour_drink_sees_a_glass_knocked_over_while_the_bottle_is_put_back():
     import mujoco
     from scipy.spatial.transform import Rotation
 
-    from bt_runtime.backend import make_backend
+    from bt_runtime.backend import arrange_cell, make_backend
     from bt_runtime.context import Context
     from bt_runtime.loader import build_tree
     from bt_runtime.runner import Runner, tree_failure
@@ -143,8 +143,9 @@ def test_pour_drink_sees_a_glass_knocked_over_while_the_bottle_is_put_back():
             def stop(self, tree, status):
                 pass
         knock = KnockTheGlassOver()
-        tree = build_tree(read_tree(TREES / "pour_drink.yaml"), {},
-                          Context(clock=backend.clock, services=backend.services, seed=1))
+        doc = read_tree(TREES / "pour_drink.yaml")
+        arrange_cell(backend, doc.setup, "pour_drink.yaml")
+        tree = build_tree(doc, {}, Context(clock=backend.clock, services=backend.services, seed=1))
         result = Runner(tree, rate=50, time_limit=300, observers=[knock]).run()
         assert knock.done
         assert result.status.name == "FAILURE" and "glass fell over" in tree_failure(tree.root), tree_failure(tree.root)
@@ -159,7 +160,7 @@ def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little(fill, top
     tree reported as SUCCESS until it looked into the glass. It now pours more at the next tilt of
     `top_up` (84 deg: 2 more); with none, it fails naming what it read. Under half of it (2 from a bottle of 12) is not
     poured again: more would go where the first went."""
-    from bt_runtime.backend import make_backend
+    from bt_runtime.backend import arrange_cell, make_backend
     from bt_runtime.context import Context
     from bt_runtime.loader import build_tree
     from bt_runtime.runner import Runner, tree_failure
@@ -168,7 +169,9 @@ def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little(fill, top
     try:
         cell = backend.services["sim"]
         cell.liquid.reset({"bottle_a": fill, "bottle_b": 30})
-        tree = build_tree(read_tree(TREES / "pour_drink.yaml"), {} if top_up is None else {"top_up": top_up},
+        doc = read_tree(TREES / "pour_drink.yaml")
+        arrange_cell(backend, doc.setup, "pour_drink.yaml")
+        tree = build_tree(doc, {} if top_up is None else {"top_up": top_up},
                           Context(clock=backend.clock, services=backend.services, seed=3001))
         result = Runner(tree, rate=50, time_limit=300).run()
         assert cell.in_glass == cell.poured("bottle_a") == poured and cell.spilled == 0
