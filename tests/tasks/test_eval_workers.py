@@ -41,14 +41,27 @@ def without_wall_times(report: dict) -> dict:
     return report
 
 
+# a motion over the seeded layout, judged: a whole task adds nothing to what is compared, and takes 5 times as long
+MOVE = """\
+version: 2
+name: move
+expect:
+  stay:
+    - near: {object: red_cube, of: start, within: 0.001}
+root:
+  MoveTo: {pose: {position: [0.40, 0.0, 0.32], rpy_deg: [180, 0, 0]}}
+"""
+
+
 def test_parallel_eval_reports_what_a_serial_one_does(tmp_path):
-    tree = str(TREES / "pick_and_place.yaml")
+    tree = tmp_path / "move.yaml"
+    tree.write_text(MOVE)
     serial, parallel = tmp_path / "serial.json", tmp_path / "parallel.json"
     for out, workers in ((serial, "1"), (parallel, "2")):
-        assert main(["eval", tree, "--trials", "3", "--seed", "4", "--workers", workers, "--json", str(out)]) == 0
+        assert main(["eval", str(tree), "--trials", "3", "--seed", "4", "--workers", workers, "--json", str(out)]) == 0
     first, second = (without_wall_times(json.loads(p.read_text())) for p in (serial, parallel))
     assert first == second
-    assert [r["seed"] for r in second["results"]] == [4, 5, 6]
+    assert [r["seed"] for r in second["results"]] == [4, 5, 6] and second["tsr"] == 1.0
 
 
 def test_jobs_run_in_parallel_and_come_back_by_index():
