@@ -29,9 +29,9 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest
 
-# the inner loop: every test but those marked slow (see CONTRIBUTING.md)
+# the inner loop: every test but those marked slow, two at a time (pytest-xdist; see CONTRIBUTING.md)
 test-fast: setup
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -m "not slow" -n 2
 
 lint: setup
 	$(BIN)/ruff check .
