@@ -264,6 +264,10 @@ class McapRecorder:
             self._sampled_at = now
             self.record_robot()
 
+    def tree_changed(self, tree: LoadedTree) -> None:
+        """A subtree reloaded: the new node table on /bt/events, as the flight log writes it."""
+        self._events.tree_changed(tree)
+
     def stop(self, tree: LoadedTree, status: Status) -> None:
         self._events.stop(tree, status)
         self.record_robot()   # where the robot ended

@@ -2,7 +2,9 @@
 
 One record a line, each with the tick number `tick` and clock time `t`:
 `start` (tree name, the nodes with id, parent, path, type, name, location, the initial blackboard),
-`status` (node, from, to), `feedback` (node, message), `bb` (key, value), `end` (status).
+`status` (node, from, to), `feedback` (node, message), `bb` (key, value), `end` (status), and `nodes`
+(the node table again, with each node's status and feedback, after a debugger swapped a reloaded subtree
+in: the records after it number the nodes by the new table).
 The file is flushed after every tick, so a crash loses at most the tick in progress. It is created new
 (fileio.create_stream: a link, a device or a FIFO at the path is refused, not written through).
 """
@@ -27,7 +29,8 @@ if TYPE_CHECKING:
     from .context import Context
     from .loader import LoadedTree
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2   # 2 adds `nodes` (a reload); version 1 logs read the same
+READ_VERSIONS = (1, 2)
 
 
 def preorder(root: py_trees.behaviour.Behaviour) -> list[tuple[py_trees.behaviour.Behaviour, int | None]]:
@@ -171,6 +174,17 @@ class FlightRecorder:
     def tick(self, tree: LoadedTree, tick_count: int, now: float) -> None:
         self._tick, self._now = tick_count, now
         self._diff()
+        self._flush()
+
+    def tree_changed(self, tree: LoadedTree) -> None:
+        """A subtree was swapped in (bt_runtime.debugger): what changed before the swap, then the new node
+        table with every node's status and feedback; later records number the nodes by it."""
+        self._diff()
+        self._nodes, nodes = describe(tree.root, params=True)
+        self._status = [n.status for n in self._nodes]
+        self._feedback = [n.feedback_message for n in self._nodes]
+        self._emit({"ev": "nodes", "tick": self._tick, "t": self._now, "nodes": nodes,
+                    "status": [s.name for s in self._status], "feedback": self._feedback})
         self._flush()
 
     def _diff(self) -> None:

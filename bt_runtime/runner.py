@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterable
 from contextlib import nullcontext
 from dataclasses import dataclass
 from types import FrameType, TracebackType
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import py_trees
 from py_trees.common import Status
@@ -51,6 +51,14 @@ class Observer(Protocol):
     def start(self, tree: LoadedTree, context: Context) -> None: ...
     def tick(self, tree: LoadedTree, tick_count: int, now: float) -> None: ...
     def stop(self, tree: LoadedTree, status: Status) -> None: ...
+
+
+@runtime_checkable
+class TreeWatcher(Protocol):
+    """An observer that describes the tree's nodes (the flight log, the recording, the live view,
+    Groot2's): told when a debugger swapped a reloaded subtree in, to describe them again."""
+
+    def tree_changed(self, tree: LoadedTree) -> None: ...
 
 
 @dataclass
@@ -116,8 +124,8 @@ class Runner:
     def tree_changed(self) -> None:
         """The tree's nodes changed (a debugger swapped a subtree in): observers that describe it do again."""
         for obs in self.observers:
-            if callable(changed := getattr(obs, "tree_changed", None)):
-                changed(self.tree)
+            if isinstance(obs, TreeWatcher):
+                obs.tree_changed(self.tree)
 
     def _on_signal(self, signum: int, frame: FrameType | None) -> None:
         self.request_stop()

@@ -10,13 +10,19 @@ from .. import messages
 _STATIC = ("id", "parent", "path", "type", "name", "location", "params", "ports")
 
 
+def _table(nodes: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{k: node.get(k) for k in _STATIC} for node in nodes]
+
+
 def snapshots_from_log(log: Any) -> list[dict[str, Any]]:
-    """One `status` message for the start, one per tick that changed something, one for the end."""
-    nodes = [{k: node.get(k) for k in _STATIC} for node in log.nodes]
+    """One `status` message for the start, one per tick that changed something, one for the end. After a
+    reload (a `nodes` event) the snapshots carry the new table under a new run id, as the live view does."""
+    nodes = _table(log.nodes)
     status = ["INVALID"] * len(nodes)
     feedback: dict[str, str] = {}
     board = dict(log.blackboard)
     run = f"replay-{log.tree}"
+    reloads = 0
     out: list[dict[str, Any]] = []
 
     def snapshot(tick: int, t: float, done: bool = False) -> None:
@@ -37,6 +43,10 @@ def snapshots_from_log(log: Any) -> list[dict[str, Any]]:
                     feedback[str(ev["node"])] = ev["message"]
                 else:
                     feedback.pop(str(ev["node"]), None)
+            elif ev["ev"] == "nodes":
+                reloads += 1
+                nodes, status, run = _table(ev["nodes"]), list(ev["status"]), f"replay-{log.tree}-{reloads}"
+                feedback = {str(i): f for i, f in enumerate(ev["feedback"]) if f}
             else:
                 board[ev["key"]] = ev["value"]
         snapshot(tick, t)

@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 from bus_fakes import free_port
 
+from bt_runtime.replay import read_log, state_text
+
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's bt_runtime in every process
 
@@ -99,3 +101,10 @@ def test_paused_before_a_node_stepped_reloaded_and_resumed_over_the_bus(run):
     assert proc.returncode == 0, err
     assert "job: SUCCESS (finished)" in err
     assert notes(folder / "run.jsonl") == ["old", "new"]  # written by the first instance, then by the reloaded second
+    # the flight log has the swapped-in nodes (the second instance at once, the first once the run is past
+    # it): replay shows the second instance's new parameter beside the first's old one
+    log = read_log(folder / "run.jsonl")
+    swaps = [ev["tick"] for ev in log.events if ev["ev"] == "nodes"]
+    assert 'value="new"' not in state_text(log, swaps[0] - 1)
+    shown = state_text(log, swaps[0])
+    assert shown.count('value="old"') == 1 and shown.index('value="old"') < shown.index('value="new"')

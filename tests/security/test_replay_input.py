@@ -48,7 +48,7 @@ def test_a_start_record_without_a_node_table_is_refused(tmp_path, capsys):
 
 def test_another_format_version_or_records_out_of_order_are_refused(tmp_path, capsys):
     code, err = replay(tmp_path, capsys, [{**START, "version": 99}, STATUS, END])
-    assert code == 2 and "run.jsonl:1: flight-log format version 99; this runtime reads version 1" in err
+    assert code == 2 and "run.jsonl:1: flight-log format version 99; this runtime reads versions 1 and 2" in err
     code, err = replay(tmp_path, capsys, [START, END, STATUS])
     assert code == 2 and "run.jsonl:3: tick 1 after tick 3: the records are out of order" in err
     code, out = replay(tmp_path, capsys, [START, STATUS, END])
