@@ -1,4 +1,4 @@
-"""The drivers' commands: `record` (demonstrations), `serve driver` (the robot on the bus), `stop` (its arm,
+"""The drivers' commands: `record` (demonstrations), `teach` (drivers.teach: demonstrations from the browser), `serve driver` (the robot on the bus), `stop` (its arm,
 by anyone), the emulator's, and the options of `run` that the drivers' backends and services read (`--ip`,
 `--human*`)."""
 
@@ -18,9 +18,11 @@ from .robot import RobotError
 
 
 def register(subparsers) -> None:
+    from .teach.cli import register as register_teach
     from .xarm.emulator.cli import register as register_emulator
 
     register_emulator(subparsers)
+    register_teach(subparsers)
     if "run" in subparsers.choices:
         add_run_arguments(subparsers.choices["run"])
     _register_serve(serve_services(subparsers))

@@ -1,0 +1,96 @@
+"""`bt-runtime teach SKILL`: serve the teaching page (drivers.teach) until Ctrl-C or SIGTERM."""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+from pathlib import Path
+
+from bt_runtime.argtypes import add_robot_argument, port_number
+from bt_runtime.bus_cli import stop_on_sigterm
+from bt_runtime.errors import UserError
+
+from ..backend import add_limit_arguments, limits_from
+from ..robot import RobotError
+
+SKILL_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")   # one file-name part, as skills.library takes it
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("teach", help="teach a skill from the browser: drag the simulated arm, or guide the "
+                                            "real one in free drive; kept demonstrations train with `train`")
+    p.add_argument("skill", metavar="SKILL", help="the skill taught (pick, place, insert, ...): names the demos")
+    p.add_argument("--out", metavar="DIR", help="folder for the kept demonstrations (default: the skill's demos "
+                                                "folder, $BT_RUNTIME_DEMOS/SKILL or data/demos/SKILL)")
+    p.add_argument("--rate", type=float, default=100.0, metavar="HZ",
+                   help="demonstration rate, the thesis' 50 to 100 Hz (Table 4.2; in simulation 50 or 100; default 100)")
+    p.add_argument("--port", type=port_number, default=8090, help="port on 127.0.0.1 (default 8090; 0 picks a free one)")
+    p.add_argument("--seed", type=int, default=0, help="the simulated cell's first layout (New scene: the next)")
+    add_robot_argument(p, ("sim", "xarm"), "sim", "sim: the MuJoCo cell, the arm dragged on the page; xarm: the real "
+                                                  "arm in free drive (with --ip)")
+    p.add_argument("--ip", help="the xArm's address (with --robot xarm)")
+    p.add_argument("--open", action="store_true", help="open the page in the default web browser")
+    add_limit_arguments(p)
+    p.set_defaults(func=_teach)
+
+
+def demos_folder(skill: str) -> Path:
+    """The skill's demos folder as the skill library reads it (skills.library: $BT_RUNTIME_DEMOS, else
+    data/demos of the current folder when it has one, else of the project's checkout)."""
+    root = os.environ.get("BT_RUNTIME_DEMOS")
+    if root:
+        return Path(root) / skill
+    here = Path.cwd() / "data" / "demos"
+    return (here if here.is_dir() else PROJECT_ROOT / "data" / "demos") / skill
+
+
+def _teach(args) -> int:
+    from .server import TeachServer
+    from .session import FreeDriveTeach, SimTeach
+
+    if not SKILL_NAME.fullmatch(args.skill):
+        raise UserError(f"teach: skill name {args.skill!r} is not a plain name (letters, digits, '_', '-', '.')")
+    out = Path(args.out) if args.out else demos_folder(args.skill)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"teach: --out {out}: cannot create the folder: {exc.strerror or exc}") from None
+    limits = limits_from(vars(args))
+    backend = None
+    try:
+        if args.robot == "xarm":
+            if not args.ip:
+                raise UserError("teach --robot xarm: --ip IP is required")
+            from ..backend import make_xarm
+
+            backend = make_xarm({"ip": args.ip, "args": args})
+            session = FreeDriveTeach(args.skill, out, backend.services["robot"], args.rate)
+        else:
+            session = SimTeach(args.skill, out, args.rate, limits, args.seed)
+    except (ValueError, RobotError) as exc:
+        if backend is not None:
+            backend.close()
+        raise UserError(f"teach: {exc}") from None
+    stopping = stop_on_sigterm()
+    server = TeachServer(session, args.port)
+    try:
+        session.run()
+        server.start()
+        print(f"teaching {args.skill} on {server.url} ({'MuJoCo' if args.robot == 'sim' else 'xArm free drive'}); "
+              f"kept demonstrations go to {out}; Ctrl-C to stop", flush=True)
+        if args.open:
+            import webbrowser
+
+            webbrowser.open(server.url)
+        while not stopping.is_set():
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+        session.close()
+        if backend is not None:
+            backend.close()
+    return 0
