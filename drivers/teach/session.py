@@ -281,7 +281,7 @@ class SimTeach(Teach):
         position, rotation = self.target
         down = rotation * Rotation.from_euler("x", 180, degrees=True).inv()
         state = super().state()
-        state.update(seed=self.seed, target={"position": position.tolist(), "orientation": rotation.as_quat().tolist(),
+        state.update(seed=self.seed, held=self.cell.held(), target={"position": position.tolist(), "orientation": rotation.as_quat().tolist(),
                                              "yaw_deg": float(np.degrees(down.as_rotvec()[2])), "gripper": self.grip},
                      workspace=[list(self.robot.limits.workspace_min), list(self.robot.limits.workspace_max)],
                      # what the picture shows, for page drivers that aim by numbers (a person aims by eye)

@@ -109,7 +109,8 @@ function show(state) {
   phase.className = state.phase;
   phase.textContent = `${state.phase}: ${state.samples} samples, ${state.seconds.toFixed(2)} s at ${state.rate} Hz`;
   if (state.message) document.getElementById("message").textContent = state.message;
-  document.getElementById("tcp").textContent = `${fmt(state.tcp.position)} m, gripper ${state.tcp.gripper.toFixed(0)}`;
+  document.getElementById("tcp").textContent = `${fmt(state.tcp.position)} m, gripper ${state.tcp.gripper.toFixed(0)}`
+    + (state.held ? `, holding ${state.held}` : "");
   document.getElementById("target").textContent = state.target
     ? `${fmt(state.target.position)} m, yaw ${state.target.yaw_deg.toFixed(0)} deg` : "by hand (free drive)";
   const kept = document.getElementById("kept");
