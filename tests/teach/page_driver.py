@@ -42,10 +42,12 @@ def teach_server(skill: str, out: Path, *options: str, env: dict | None = None):
                              *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})})
     try:
-        line = proc.stdout.readline()
-        if " on http://" not in line:
-            proc.kill()
-            raise AssertionError(f"teach did not start: {line!r} {proc.communicate(timeout=10)[1]}")
+        lines = []
+        while " on http://" not in (line := proc.stdout.readline()):   # the xArm SDK prints its version first
+            lines.append(line)
+            if not line or len(lines) > 20:
+                proc.kill()
+                raise AssertionError(f"teach did not start: {lines!r} {proc.communicate(timeout=10)[1]}")
         yield line.split(" on ", 1)[1].split(" ", 1)[0]
     finally:
         proc.terminate()
