@@ -2,7 +2,7 @@
 
 Routes: `/` the page (`page/index.html`, `teach.js`, `teach.css`, package files), `GET /state` the
 session's state as JSON, `GET /frame.jpg?after=N` the newest frame after frame N (waiting up to 2 s for
-it), its number and camera in the headers `X-Frame` and `X-Camera` (JSON), and `POST /command` with a
+it; 503 before the first), its number and camera in the headers `X-Frame` and `X-Camera` (JSON), and `POST /command` with a
 JSON body `{"op": ...}` (`drivers.teach.session`), answered with the state (409 with `{"error": ...}`
 when refused, 400 when malformed). As the live view (`bt_runtime.web.server`) it refuses requests whose
 Host is not this server or whose Origin is another site, and a command must come from the page (an
@@ -105,7 +105,10 @@ class TeachServer:
                     except ValueError:
                         after = 0
                     n, jpeg, camera = server.session.frame(after)
-                    self._reply(HTTPStatus.OK, jpeg, "image/jpeg", {"X-Frame": str(n), "X-Camera": json.dumps(camera)})
+                    if n == 0:
+                        self._reply(HTTPStatus.SERVICE_UNAVAILABLE, b"no frame rendered yet\n", "text/plain")
+                    else:
+                        self._reply(HTTPStatus.OK, jpeg, "image/jpeg", {"X-Frame": str(n), "X-Camera": json.dumps(camera)})
                 elif url.path in STATIC:
                     name, ctype = STATIC[url.path]
                     self._reply(HTTPStatus.OK, files(__package__).joinpath("page", name).read_bytes(), ctype)

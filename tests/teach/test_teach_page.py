@@ -13,6 +13,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from page_driver import CHROMIUM, TeachPage, teach_server
@@ -75,6 +76,32 @@ def test_takes_out_of_turn_are_refused_and_a_discarded_one_leaves_no_file(tmp_pa
         page.click_button("stop")
         assert page.click_button("discard")["phase"] == "idle"
     assert not list(out.glob("*.csv"))
+
+
+@needs_chromium
+def test_the_page_aims_with_the_camera_of_the_picture_it_shows(tmp_path):
+    """After the camera is orbited and zoomed with the mouse, the page's projection of the glass's lid (a
+    pink disc) falls on pink pixels of the picture on screen: what the drag aims with is what is drawn."""
+    with teach_server("pick", tmp_path) as url, TeachPage(url) as page:
+        before = page.state()["camera"]
+        x, y = page.pixel(*page.state()["target"]["position"])
+        page.mouse("mousePressed", x, y, button="right")
+        for k in range(1, 11):
+            page.mouse("mouseMoved", x + 8 * k, y - 3 * k, button="right")
+        page.mouse("mouseReleased", x + 80, y - 30, button="right")
+        page.page.call("Input.dispatchMouseEvent", type="mouseWheel", x=x, y=y, deltaX=0, deltaY=-100)
+        page.page.wait_for("teach.idle()")
+        after = page.state()["camera"]
+        assert after["azimuth"] == pytest.approx((before["azimuth"] - 24) % 360)
+        assert after["elevation"] == pytest.approx(before["elevation"] + 9)
+        assert after["distance"] == pytest.approx(before["distance"] / 1.1)
+        frame = page.page.evaluate("teach.frame")
+        page.page.wait_for(f"teach.frame > {frame + 2}")   # frames drawn from the new camera
+        lid = page.state()["objects"]["glass_lid"]["position"]
+        u, v = page.pixel(lid[0], lid[1], lid[2] + 0.004)   # its top face
+        shot = cv2.imdecode(np.frombuffer(page.page.screenshot(), np.uint8), cv2.IMREAD_COLOR)
+    b, g, r = shot[round(v) - 2:round(v) + 3, round(u) - 2:round(u) + 3].reshape(-1, 3).mean(axis=0)
+    assert r > 150 and b > 80 and g < 0.75 * r, (r, g, b)   # the lid's pink (0.9, 0.3, 0.6), lit
 
 
 def test_another_sites_requests_are_refused(tmp_path):

@@ -139,13 +139,15 @@ view.addEventListener("mousedown", e => {
   drag = { mode: e.button === 2 || e.shiftKey ? "orbit" : "move", x: e.clientX, y: e.clientY };
   if (drag.mode === "move") moveTo(e.clientX, e.clientY);
 });
-document.addEventListener("mousemove", e => {
+function dragged(e) {
   if (!drag) return;
   if (drag.mode === "move") moveTo(e.clientX, e.clientY);
-  else if (teach.state) orbit(e.clientX - drag.x, e.clientY - drag.y);
+  else if (e.clientX !== drag.x || e.clientY !== drag.y) orbit(e.clientX - drag.x, e.clientY - drag.y);
   drag.x = e.clientX; drag.y = e.clientY;
-});
-document.addEventListener("mouseup", () => { drag = null; });
+}
+document.addEventListener("mousemove", dragged);
+// the release counts as the last move: the browser may have merged the moves before it into none
+document.addEventListener("mouseup", e => { dragged(e); drag = null; });
 view.addEventListener("contextmenu", e => e.preventDefault());
 view.addEventListener("wheel", e => {
   e.preventDefault();
