@@ -28,6 +28,10 @@ def register(subparsers) -> None:
                    help="demonstration rate, the thesis' 50 to 100 Hz (Table 4.2; in simulation 50 or 100; default 100)")
     p.add_argument("--port", type=port_number, default=8090, help="port on 127.0.0.1 (default 8090; 0 picks a free one)")
     p.add_argument("--seed", type=int, default=0, help="the simulated cell's first layout (New scene: the next)")
+    p.add_argument("--scene", metavar="NAME|FILE", help="the simulated cell: a scene of drivers/sim/assets or an "
+                                                         "MJCF .xml file (default the full cell)")
+    p.add_argument("--randomize", metavar="LEVEL|FILE", help="the cell randomised for each seed as `eval "
+                                                              "--randomize` does: level 0, 1, 2 or a scenario file")
     add_robot_argument(p, ("sim", "xarm"), "sim", "sim: the MuJoCo cell, the arm dragged on the page; xarm: the real "
                                                   "arm in free drive (with --ip)")
     p.add_argument("--ip", help="the xArm's address (with --robot xarm)")
@@ -61,6 +65,8 @@ def _teach(args) -> int:
     backend = None
     try:
         if args.robot == "xarm":
+            if args.scene or args.randomize:
+                raise UserError("teach --robot xarm: --scene and --randomize are for the simulated cell")
             if not args.ip:
                 raise UserError("teach --robot xarm: --ip IP is required")
             from ..backend import make_xarm
@@ -68,8 +74,8 @@ def _teach(args) -> int:
             backend = make_xarm({"ip": args.ip, "args": args})
             session = FreeDriveTeach(args.skill, out, backend.services["robot"], args.rate)
         else:
-            session = SimTeach(args.skill, out, args.rate, limits, args.seed)
-    except (ValueError, RobotError) as exc:
+            session = SimTeach(args.skill, out, args.rate, limits, args.seed, args.scene, args.randomize)
+    except (ValueError, RobotError, FileNotFoundError) as exc:
         if backend is not None:
             backend.close()
         raise UserError(f"teach: {exc}") from None

@@ -1,6 +1,7 @@
 """What the teaching page commands: a session of takes (start, stop, keep, discard) on an arm.
 
-`SimTeach`: the MuJoCo cell stepped in real time by a thread of its own; the page sets a target pose
+`SimTeach`: the MuJoCo cell (any scene, randomised as `eval --randomize` would) stepped in real time by a
+thread of its own; the page sets a target pose
 (dragged in the table plane, raised, lowered and turned by keys) and the simulated arm goes there by the
 jerk-limited straight moves every motion takes (`SimRobot.move_to`, checked against the limits; a refused
 target leaves the arm where it is and says why), one after the other: a target set while a move runs is
@@ -40,7 +41,7 @@ class Teach:
 
     robot_kind = ""
 
-    def __init__(self, skill: str, out_dir: str | Path, rate: float, model):
+    def __init__(self, skill: str, out_dir: str | Path, rate: float):
         self.skill, self.out_dir, self.rate = skill, Path(out_dir), float(rate)
         self.lock = threading.RLock()
         self.phase = "idle"          # idle -> recording (start) -> stopped (stop) -> idle (keep, discard)
@@ -49,7 +50,7 @@ class Teach:
         self.message = ""
         self.grip = gripper.OPEN     # the fingers' last command
         self.orbit = Orbit()
-        self._renderer = FrameRenderer(model)
+        self._renderer = FrameRenderer()
         self._frame: tuple[int, bytes, dict] = (0, b"", {})
         self._frame_ready = threading.Condition()
         self._closing = threading.Event()
@@ -138,7 +139,7 @@ class Teach:
     def _render_loop(self) -> None:
         n = 0
         while not self._closing.wait(FRAME_PERIOD):
-            jpeg, camera = self._renderer.render(self._scene_data(), self.orbit, self.lock)
+            jpeg, camera = self._renderer.render(*self._scene(), self.orbit, self.lock)
             n += 1
             with self._frame_ready:
                 self._frame = (n, jpeg, camera)
@@ -174,8 +175,8 @@ class Teach:
     def _end(self) -> None:
         """The take ends (on the real arm: free drive off)."""
 
-    def _scene_data(self):
-        """The MjData to draw (read under `lock`)."""
+    def _scene(self):
+        """The MjModel and MjData to draw (the data read under `lock`)."""
         raise NotImplementedError
 
 
@@ -185,8 +186,9 @@ class SimTeach(Teach):
     robot_kind = "sim"
 
     def __init__(self, skill: str, out_dir, rate: float = 100.0, limits: Limits | None = None, seed: int = 0,
-                 scene: str | None = None):
-        from ..sim import CONTROL_DT, SimCell, SimRobot
+                 scene: str | None = None, randomize: str | None = None):
+        from ..sim import CONTROL_DT
+        from ..sim.randomize import spec
 
         steps = 1.0 / rate / CONTROL_DT
         if not (RATE_RANGE[0] <= rate <= RATE_RANGE[1] and abs(steps - round(steps)) < 1e-9):
@@ -194,11 +196,22 @@ class SimTeach(Teach):
                              f"thesis' {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} Hz, whole periods of the "
                              f"{1 / CONTROL_DT:g} Hz control)")
         self.dt, self._every = CONTROL_DT, round(steps)
-        self.cell = SimCell(scene, seed=seed)
-        self.robot = SimRobot(self.cell, limits)
-        self.seed = seed
-        super().__init__(skill, out_dir, rate, self.cell.model)
+        self.scene, self.level, self.limits = scene, spec(randomize), limits
+        self.cell = None
+        self._build(seed)
+        super().__init__(skill, out_dir, rate)
         self._aim_here()
+
+    def _build(self, seed: int) -> None:
+        """A fresh cell (its objects placed by `seed`, randomised as `eval --randomize` would for that trial
+        seed) and its arm at home; the one before is closed."""
+        from ..sim import SimCell, SimRobot, randomize
+
+        cell = SimCell(self.scene, seed=seed)
+        randomize.apply(cell, randomize.draw(self.level, seed))
+        old, self.cell, self.robot, self.seed = self.cell, cell, SimRobot(cell, self.limits), seed
+        if old is not None:
+            old.close()
 
     def _aim_here(self) -> None:
         position, orientation = self.robot.commanded_pose()
@@ -265,8 +278,7 @@ class SimTeach(Teach):
         """A fresh cell (objects placed by `seed`, default the next one), the arm at home; not while recording."""
         if self.phase == "recording":
             raise RobotError("scene: stop the take first")
-        self.seed = int(_number(body, "seed")) if "seed" in body else self.seed + 1
-        self.cell.reset(self.seed)
+        self._build(int(_number(body, "seed")) if "seed" in body else self.seed + 1)
         self._aim_here()
         self.grip = gripper.OPEN
         return f"new scene (seed {self.seed})"
@@ -288,8 +300,9 @@ class SimTeach(Teach):
                      objects={name: _pose(self.cell.object_pose(name)) for name in OBJECTS})
         return state
 
-    def _scene_data(self):
-        return self.cell.data
+    def _scene(self):
+        cell = self.cell   # once: New scene may swap it meanwhile
+        return cell.model, cell.data
 
     def close(self) -> None:
         super().close()
@@ -313,7 +326,7 @@ class FreeDriveTeach(Teach):
         self.robot = robot
         self.twin = SimCell()
         self._sampling = threading.Event()
-        super().__init__(skill, out_dir, rate, self.twin.model)
+        super().__init__(skill, out_dir, rate)
 
     def run(self) -> FreeDriveTeach:
         super().run()
@@ -345,7 +358,7 @@ class FreeDriveTeach(Teach):
 
     op_height = op_turn = op_scene = op_drag
 
-    def _scene_data(self):
+    def _scene(self):
         import mujoco
 
         s = self.robot.state()
@@ -353,7 +366,7 @@ class FreeDriveTeach(Teach):
         data.qpos[:6] = s.joints
         data.qpos[6:8] = gripper.to_metres(s.gripper) / 2
         mujoco.mj_kinematics(self.twin.model, data)
-        return data
+        return self.twin.model, data
 
 
 def _number(body: dict, key: str) -> float:

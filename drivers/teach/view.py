@@ -52,21 +52,26 @@ class Orbit:
 
 
 class FrameRenderer:
-    """JPEG frames of the cell from an `Orbit`, rendered in the thread that calls `render` (the GL context
-    lives there). `snapshot` (taken under the caller's lock on the simulation) copies what is drawn; the
-    drawing itself runs without it."""
+    """JPEG frames of a model from an `Orbit`, rendered in the thread that calls `render` (the GL context
+    lives there). The scene is copied under the caller's lock on the simulation; the drawing and the
+    encoding run without it."""
 
-    def __init__(self, model: mujoco.MjModel):
-        self.model = model
+    def __init__(self):
         self._renderer: mujoco.Renderer | None = None
+        self._model: mujoco.MjModel | None = None
         self._lock = threading.Lock()
 
-    def render(self, data: mujoco.MjData, orbit: Orbit, sim_lock: threading.Lock) -> tuple[bytes, dict]:
+    def render(self, model: mujoco.MjModel, data: mujoco.MjData, orbit: Orbit,
+               sim_lock: threading.Lock) -> tuple[bytes, dict]:
         """A JPEG of `data` seen from `orbit`, and that camera as the page projects with it: position,
-        forward and up unit vectors, tan of half the vertical field of view, aspect (width / height)."""
+        forward and up unit vectors, tan of half the vertical field of view, aspect (width / height). A
+        model other than the last one's (a new scene) gets a renderer of its own."""
         with self._lock:
+            if self._renderer is not None and model is not self._model:
+                self._renderer.close()
+                self._renderer = None
             if self._renderer is None:
-                self._renderer = mujoco.Renderer(self.model, HEIGHT, WIDTH)
+                self._renderer, self._model = mujoco.Renderer(model, HEIGHT, WIDTH), model
             renderer = self._renderer
             with sim_lock:
                 renderer.update_scene(data, camera=orbit.mjv())
