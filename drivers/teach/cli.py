@@ -52,7 +52,7 @@ def demos_folder(skill: str) -> Path:
 
 def _teach(args) -> int:
     from .server import TeachServer
-    from .session import FreeDriveTeach, SimTeach
+    from .session import FreeDriveTeach, SimTeach, Teach
 
     if not SKILL_NAME.fullmatch(args.skill):
         raise UserError(f"teach: skill name {args.skill!r} is not a plain name (letters, digits, '_', '-', '.')")
@@ -63,6 +63,7 @@ def _teach(args) -> int:
         raise UserError(f"teach: --out {out}: cannot create the folder: {exc.strerror or exc}") from None
     limits = limits_from(vars(args))
     backend = None
+    session: Teach
     try:
         if args.robot == "xarm":
             if args.scene or args.randomize:

@@ -82,7 +82,7 @@ class Teach:
         self._phase("recording", "stop", "nothing is being recorded")
         self._end()
         self.phase = "stopped"
-        return f"stopped: {len(self.recording.rows)} samples; keep or discard"
+        return f"stopped: {len(self._take().rows)} samples; keep or discard"
 
     def op_discard(self, _body) -> str:
         self._phase("stopped", "discard", "stop the take first")
@@ -91,7 +91,7 @@ class Teach:
 
     def op_keep(self, _body) -> str:
         self._phase("stopped", "keep", "stop the take first")
-        rows = self.recording.rows
+        rows = self._take().rows
         if len(rows) < MIN_SAMPLES:
             raise RobotError(f"keep: the take has {len(rows)} samples, a demonstration needs {MIN_SAMPLES}: discard it")
         self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -113,6 +113,12 @@ class Teach:
     def op_camera(self, body) -> str:
         self.orbit.update(body)
         return ""
+
+    def _take(self) -> Recording:
+        """The take recording or stopped (its phase checked before)."""
+        if self.recording is None:
+            raise RuntimeError(f"no take in phase {self.phase}")
+        return self.recording
 
     def _phase(self, needed: str, op: str, why: str) -> None:
         if self.phase != needed:
@@ -175,7 +181,7 @@ class Teach:
     def _end(self) -> None:
         """The take ends (on the real arm: free drive off)."""
 
-    def _scene(self):
+    def _scene(self) -> tuple[Any, Any]:
         """The MjModel and MjData to draw (the data read under `lock`)."""
         raise NotImplementedError
 
@@ -195,27 +201,25 @@ class SimTeach(Teach):
             raise ValueError(f"rate {rate:g} Hz: in simulation the demonstration rate is 50 or 100 Hz (the "
                              f"thesis' {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} Hz, whole periods of the "
                              f"{1 / CONTROL_DT:g} Hz control)")
-        self.dt, self._every = CONTROL_DT, round(steps)
+        self.dt, self._every, self._steps = CONTROL_DT, round(steps), 0
         self.scene, self.level, self.limits = scene, spec(randomize), limits
-        self.cell = None
-        self._build(seed)
+        self.seed = seed
+        self.cell, self.robot = self._build(seed)
         super().__init__(skill, out_dir, rate)
         self._aim_here()
 
-    def _build(self, seed: int) -> None:
+    def _build(self, seed: int):
         """A fresh cell (its objects placed by `seed`, randomised as `eval --randomize` would for that trial
-        seed) and its arm at home; the one before is closed."""
+        seed) and its arm at home."""
         from ..sim import SimCell, SimRobot, randomize
 
         cell = SimCell(self.scene, seed=seed)
         randomize.apply(cell, randomize.draw(self.level, seed))
-        old, self.cell, self.robot, self.seed = self.cell, cell, SimRobot(cell, self.limits), seed
-        if old is not None:
-            old.close()
+        return cell, SimRobot(cell, self.limits)
 
     def _aim_here(self) -> None:
         position, orientation = self.robot.commanded_pose()
-        self.target = [np.asarray(position, float), Rotation.from_quat(orientation)]
+        self.target_position, self.target_rotation = np.asarray(position, float), Rotation.from_quat(orientation)
 
     def run(self) -> SimTeach:
         super().run()
@@ -225,14 +229,15 @@ class SimTeach(Teach):
     def _physics_loop(self) -> None:
         """Step the cell every control period, paced to wall time; sample the take every `_every` steps.
         Sample times are the simulation's: a late step delays the take, never changes its rate."""
-        next_t, step = time.monotonic(), 0
+        next_t = time.monotonic()
         while not self._closing.is_set():
             with self.lock:
                 self._follow()
                 self.cell.step(self.dt)
-                step += 1
-                if self.phase == "recording" and step % self._every == 0:
-                    self.recording.sample()
+                if self.phase == "recording":
+                    self._steps += 1
+                    if self._steps % self._every == 0:
+                        self._take().sample()
             next_t += self.dt
             lag = next_t - time.monotonic()
             if lag > 0:
@@ -240,12 +245,15 @@ class SimTeach(Teach):
             elif lag < -0.5:   # far behind (a loaded machine): go on from now rather than race
                 next_t = time.monotonic()
 
+    def _begin(self) -> None:
+        self._steps = 0   # control periods since the take's first sample
+
     def _follow(self) -> None:
         """At rest and away from the target: start the jerk-limited move there (a refusal is reported and
         the target set back to where the arm is)."""
         if self.robot.state().moving:
             return
-        position, rotation = self.target
+        position, rotation = self.target_position, self.target_rotation
         here, quat = self.robot.commanded_pose()
         gap = float(np.linalg.norm(position - here))
         turn = float((rotation * Rotation.from_quat(quat).inv()).magnitude())
@@ -260,37 +268,40 @@ class SimTeach(Teach):
     def op_drag(self, body) -> str:
         """Move the target to `x`, `y` (m, base frame) at its height, within the workspace."""
         x, y = (_number(body, k) for k in ("x", "y"))
-        self._set_position(np.array([x, y, self.target[0][2]]))
+        self._set_position(np.array([x, y, self.target_position[2]]))
         return ""
 
     def op_height(self, body) -> str:
         """Raise (`steps` > 0) or lower the target by `steps` key steps of STEP_M."""
-        self._set_position(self.target[0] + [0.0, 0.0, STEP_M * _number(body, "steps")])
+        self._set_position(self.target_position + [0.0, 0.0, STEP_M * _number(body, "steps")])
         return ""
 
     def op_turn(self, body) -> str:
         """Turn the target about the vertical by `steps` key steps of TURN_DEG (positive: counter-clockwise
         seen from above)."""
-        self.target[1] = Rotation.from_euler("z", TURN_DEG * _number(body, "steps"), degrees=True) * self.target[1]
+        turn = Rotation.from_euler("z", TURN_DEG * _number(body, "steps"), degrees=True)
+        self.target_rotation = turn * self.target_rotation
         return ""
 
     def op_scene(self, body) -> str:
         """A fresh cell (objects placed by `seed`, default the next one), the arm at home; not while recording."""
         if self.phase == "recording":
             raise RobotError("scene: stop the take first")
-        self._build(int(_number(body, "seed")) if "seed" in body else self.seed + 1)
+        seed = int(_number(body, "seed")) if "seed" in body else self.seed + 1
+        old, (self.cell, self.robot), self.seed = self.cell, self._build(seed), seed
+        old.close()
         self._aim_here()
         self.grip = gripper.OPEN
         return f"new scene (seed {self.seed})"
 
     def _set_position(self, position) -> None:
         lo, hi = np.asarray(self.robot.limits.workspace_min), np.asarray(self.robot.limits.workspace_max)
-        self.target[0] = np.clip(np.asarray(position, float), lo, hi)
+        self.target_position = np.clip(np.asarray(position, float), lo, hi)
 
     def state(self) -> dict:
         from ..sim.names import OBJECTS
 
-        position, rotation = self.target
+        position, rotation = self.target_position, self.target_rotation
         down = rotation * Rotation.from_euler("x", 180, degrees=True).inv()
         state = super().state()
         state.update(seed=self.seed, held=self.cell.held(), target={"position": position.tolist(), "orientation": rotation.as_quat().tolist(),
@@ -341,7 +352,7 @@ class FreeDriveTeach(Teach):
             if self._sampling.is_set():
                 with self.lock:
                     if self.phase == "recording":
-                        self.recording.sample()
+                        self._take().sample()
             next_t += period
             time.sleep(max(0.0, next_t - time.monotonic()))
 

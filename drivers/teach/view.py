@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import threading
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 
 import cv2
@@ -41,7 +42,8 @@ class Orbit:
         if not (isinstance(lookat, (list, tuple)) and len(lookat) == 3
                 and all(isinstance(v, (int, float)) and math.isfinite(v) for v in lookat)):
             raise ValueError(f"camera lookat must be [x, y, z] in m, got {lookat!r}")
-        self.lookat = tuple(min(max(float(v), -2.0), 2.0) for v in lookat)
+        x, y, z = (min(max(float(v), -2.0), 2.0) for v in lookat)
+        self.lookat = (x, y, z)
 
     def mjv(self) -> mujoco.MjvCamera:
         cam = mujoco.MjvCamera()
@@ -62,7 +64,7 @@ class FrameRenderer:
         self._lock = threading.Lock()
 
     def render(self, model: mujoco.MjModel, data: mujoco.MjData, orbit: Orbit,
-               sim_lock: threading.Lock) -> tuple[bytes, dict]:
+               sim_lock: AbstractContextManager) -> tuple[bytes, dict]:
         """A JPEG of `data` seen from `orbit`, and that camera as the page projects with it: position,
         forward and up unit vectors, tan of half the vertical field of view, aspect (width / height). A
         model other than the last one's (a new scene) gets a renderer of its own."""

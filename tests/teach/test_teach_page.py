@@ -125,6 +125,9 @@ def test_another_sites_requests_are_refused(tmp_path):
     (["teach", "pick", "--rate", "120"], "50 or 100 Hz"),
     (["teach", "pick", "--robot", "xarm"], "--ip IP is required"),
     (["teach", "pick", "--max-tcp-speed", "0.5"], "can only be lowered"),
+    (["teach", "pick", "--scene", "nosuch"], "scene 'nosuch': no file"),
+    (["teach", "pick", "--randomize", "5"], "level must be one of 0, 1, 2"),
+    (["teach", "pick", "--robot", "xarm", "--ip", "127.0.0.9", "--randomize", "1"], "for the simulated cell"),
 ])
 def test_bad_options_are_refused_with_one_message(argv, message, tmp_path, capsys):
     assert main([*argv, "--out", str(tmp_path)]) == 2

@@ -154,7 +154,7 @@ view.addEventListener("wheel", e => {
   const o = currentOrbit();
   if (!o) return;
   o.distance = Math.min(3, Math.max(0.3, o.distance * (e.deltaY > 0 ? 1.1 : 1 / 1.1)));
-  send("camera", { distance: o.distance });
+  sendCamera(o);
 }, { passive: false });
 
 function moveTo(clientX, clientY) {
@@ -174,8 +174,10 @@ function orbit(dx, dy) {
   if (!o) return;
   o.azimuth -= 0.3 * dx;
   o.elevation = Math.min(-5, Math.max(-89, o.elevation - 0.3 * dy));
-  send("camera", { azimuth: o.azimuth, elevation: o.elevation });
+  sendCamera(o);
 }
+// the whole orbit each time: a camera command waiting to be sent is replaced by the newer one
+function sendCamera(o) { send("camera", { azimuth: o.azimuth, elevation: o.elevation, distance: o.distance }); }
 
 document.addEventListener("keydown", e => {
   const key = KEYS[e.key];
