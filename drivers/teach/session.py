@@ -272,7 +272,7 @@ class SimTeach(Teach):
         return ""
 
     def op_height(self, body) -> str:
-        """Raise (`steps` > 0) or lower the target by `steps` key steps of STEP_M."""
+        """Raise (`steps` > 0) or lower the target by `steps` (any fraction) key steps of STEP_M."""
         self._set_position(self.target_position + [0.0, 0.0, STEP_M * _number(body, "steps")])
         return ""
 

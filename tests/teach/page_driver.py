@@ -32,7 +32,9 @@ from bus_chromium import CHROMIUM, Page  # noqa: E402
 __all__ = ["CHROMIUM", "TeachPage", "teach_server"]
 
 KEYS = {"w": ("KeyW", 87), "s": ("KeyS", 83), "q": ("KeyQ", 81), "e": ("KeyE", 69), "c": ("KeyC", 67),
-        "o": ("KeyO", 79), "PageUp": ("PageUp", 33), "PageDown": ("PageDown", 34)}
+        "o": ("KeyO", 79), "PageUp": ("PageUp", 33), "PageDown": ("PageDown", 34),
+        "W": ("KeyW", 87), "S": ("KeyS", 83), "Q": ("KeyQ", 81), "E": ("KeyE", 69)}   # with shift: fine steps
+SHIFT = 8   # the DevTools protocol's modifier bit
 
 
 @contextlib.contextmanager
@@ -101,12 +103,14 @@ class TeachPage:
             self.wait_settled()
 
     def press(self, key: str, times: int = 1, gap: float = 0.05) -> None:
-        """Press and release `key` (w s q e c o PageUp PageDown) `times` times."""
+        """Press and release `key` `times` times: w s (up, down 1 cm), q e (turn 5 deg), W S Q E (the same
+        with shift: 1 mm, 0.5 deg), c o (close, open), PageUp PageDown (as w s)."""
         code, vk = KEYS[key]
+        fields = {"key": key, "code": code, "windowsVirtualKeyCode": vk, "modifiers": SHIFT if key in "WSQE" else 0}
         text = {"text": key} if len(key) == 1 else {}
         for _ in range(times):
-            self.page.call("Input.dispatchKeyEvent", type="keyDown", key=key, code=code, windowsVirtualKeyCode=vk, **text)
-            self.page.call("Input.dispatchKeyEvent", type="keyUp", key=key, code=code, windowsVirtualKeyCode=vk)
+            self.page.call("Input.dispatchKeyEvent", type="keyDown", **fields, **text)
+            self.page.call("Input.dispatchKeyEvent", type="keyUp", **fields)
             time.sleep(gap)
 
     def click_button(self, name: str) -> dict:

@@ -37,6 +37,7 @@ def test_a_dragged_take_is_a_demo_at_the_rate_moved_within_the_limits(tmp_path):
         assert page.click_button("start")["phase"] == "recording"
         page.drag_to(goal[0], goal[1])
         page.press("s", 3)
+        page.press("S", 4)                       # fine: 4 mm more
         page.press("q", 4)
         page.wait_settled()
         page.press("c")
@@ -49,7 +50,7 @@ def test_a_dragged_take_is_a_demo_at_the_rate_moved_within_the_limits(tmp_path):
     demo = read_csv(path)
     assert np.allclose(np.diff(demo.t), 0.02, atol=1e-6)                   # 50 Hz
     end = demo.y[-1]
-    assert np.linalg.norm(end[:3] - (goal - [0, 0, 0.03])) < 0.003          # dragged there, then 3 cm down
+    assert np.linalg.norm(end[:3] - (goal - [0, 0, 0.034])) < 0.002         # dragged there, then 34 mm down
     turned = Rotation.from_quat(end[3:7]) * Rotation.from_quat(demo.y[0, 3:7]).inv()
     assert np.degrees(turned.magnitude()) == pytest.approx(20, abs=0.5)      # 4 turns of 5 deg
     assert demo.y[0, 7] > 800 and end[7] < 50                                # open, then closed on nothing
@@ -142,7 +143,7 @@ def test_on_the_real_arm_a_take_is_a_free_drive_demo(tmp_path):
 
     host = next_host()
     with emulator_on(host) as emulator:
-        with teach_server("pick", tmp_path, "--robot", "xarm", "--ip", host) as url, TeachPage(url) as page:
+        with teach_server("pick", tmp_path, "--robot", "xarm", "--ip", host, "--rate", "50") as url, TeachPage(url) as page:
             assert page.state()["robot"] == "xarm"
             start = np.array(emulator.controller.arm.measured()[0], dtype=float)
             page.click_button("start")
@@ -156,7 +157,7 @@ def test_on_the_real_arm_a_take_is_a_free_drive_demo(tmp_path):
             assert emulator.controller.mode == 1                      # back to servo mode
             state = page.click_button("keep")
     demo = read_csv(state["kept"][0])
-    assert np.median(np.diff(demo.t)) == pytest.approx(0.01, abs=0.003)   # 100 Hz of wall time
+    assert np.median(np.diff(demo.t)) == pytest.approx(0.02, abs=0.003)   # 50 Hz of wall time
     travel = np.linalg.norm(demo.y[-1, :3] - demo.y[0, :3])
     assert travel > 0.05                                              # the guided motion is in it
 

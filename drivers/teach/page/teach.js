@@ -8,10 +8,12 @@ const view = document.getElementById("view");
 const teach = { state: null, camera: null, frame: 0, queue: [], inFlight: false, errors: 0 };
 window.teach = teach;
 
-const KEYS = {  // key -> [op, fields]
+const KEYS = {  // key -> [op, fields]; with shift (W S Q E) a tenth of the step, for fine work
   w: ["height", { steps: 1 }], PageUp: ["height", { steps: 1 }],
   s: ["height", { steps: -1 }], PageDown: ["height", { steps: -1 }],
   q: ["turn", { steps: 1 }], e: ["turn", { steps: -1 }],
+  W: ["height", { steps: 0.1 }], S: ["height", { steps: -0.1 }],
+  Q: ["turn", { steps: 0.1 }], E: ["turn", { steps: -0.1 }],
   c: ["grip", { open: false }], o: ["grip", { open: true }],
 };
 const COALESCED = new Set(["drag", "camera"]);
