@@ -299,8 +299,6 @@ class SimTeach(Teach):
         self.target_position = np.clip(np.asarray(position, float), lo, hi)
 
     def state(self) -> dict:
-        from ..sim.names import OBJECTS
-
         position, rotation = self.target_position, self.target_rotation
         down = rotation * Rotation.from_euler("x", 180, degrees=True).inv()
         state = super().state()
@@ -308,7 +306,7 @@ class SimTeach(Teach):
                                              "yaw_deg": float(np.degrees(down.as_rotvec()[2])), "gripper": self.grip},
                      workspace=[list(self.robot.limits.workspace_min), list(self.robot.limits.workspace_max)],
                      # what the picture shows, for page drivers that aim by numbers (a person aims by eye)
-                     objects={name: _pose(self.cell.object_pose(name)) for name in OBJECTS})
+                     objects={name: _pose(self.cell.object_pose(name)) for name in _objects(self.cell)})
         return state
 
     def _scene(self):
@@ -385,6 +383,15 @@ def _number(body: dict, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
         raise ValueError(f"{body.get('op')}: {key} must be a finite number, got {value!r}")
     return float(value)
+
+
+def _objects(cell) -> list[str]:
+    """The names of the bodies on the table of any scene: those hung from the world but the arm and the
+    liquid's drops."""
+    model = cell.model
+    arm = model.body_rootid[model.site("tcp").bodyid[0]]
+    skip = {0, int(arm), *cell.liquid.drops}
+    return [model.body(i).name for i in range(model.nbody) if model.body_parentid[i] == 0 and i not in skip]
 
 
 def _pose(pose) -> dict:
