@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import astuple
 from pathlib import Path
 from typing import Any
 
@@ -143,9 +144,17 @@ class Teach:
             return self._frame
 
     def _render_loop(self) -> None:
-        n = 0
+        """A frame every FRAME_PERIOD while what is drawn changes (the arm's and the objects' joints to
+        0.1 mrad or 0.1 mm, the camera); none while the cell rests, which leaves the machine to the arm."""
+        n, drawn = 0, None
         while not self._closing.wait(FRAME_PERIOD):
-            jpeg, camera = self._renderer.render(*self._scene(), self.orbit, self.lock)
+            model, data = self._scene()
+            with self.lock:
+                key = (np.round(data.qpos, 4).tobytes(), astuple(self.orbit))
+            if key == drawn:
+                continue
+            drawn = key
+            jpeg, camera = self._renderer.render(model, data, self.orbit, self.lock)
             n += 1
             with self._frame_ready:
                 self._frame = (n, jpeg, camera)
