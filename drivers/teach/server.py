@@ -23,6 +23,7 @@ from urllib.parse import parse_qs, urlsplit
 from bt_runtime.errors import UserError
 
 from ..robot import RobotError
+from .session import Refused
 
 log = logging.getLogger("drivers.teach")
 
@@ -134,7 +135,7 @@ class TeachServer:
                     state = server.session.command(json.loads(self.rfile.read(length) or b"null"))
                 except ValueError as exc:
                     self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc)})
-                except RobotError as exc:
+                except (Refused, RobotError) as exc:
                     with server.session.lock:
                         server.session.message = str(exc)
                     self._json(HTTPStatus.CONFLICT, {"error": str(exc)})

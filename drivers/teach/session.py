@@ -1,9 +1,8 @@
 """What the teaching page commands: a session of takes (start, stop, keep, discard) on an arm.
 
 `SimTeach`: the MuJoCo cell (any scene, randomised as `eval --randomize` would) stepped in real time by a
-thread of its own; the page sets a target pose
-(dragged in the table plane, raised, lowered and turned by keys) and the simulated arm goes there by the
-jerk-limited straight moves every motion takes (`SimRobot.move_to`, checked against the limits; a refused
+thread of its own; the page sets a target pose (dragged in the table plane, raised, lowered and turned by
+keys) and the simulated arm goes there by the jerk-limited straight moves every motion takes (`SimRobot.move_to`, checked against the limits; a refused
 target leaves the arm where it is and says why), one after the other: a target set while a move runs is
 taken when it ends. `FreeDriveTeach`: the real arm in the driver's free drive, the person guiding it by
 hand; the page shows its measured joints on the cell's model.
@@ -37,6 +36,10 @@ FRAME_PERIOD = 1 / 15         # s between rendered frames
 MIN_SAMPLES = 5               # a take shorter than this is no demonstration (skills.demos.MIN_ROWS)
 
 
+class Refused(Exception):
+    """A command refused now (out of turn, a take too short, a file that cannot be written): nothing changed."""
+
+
 class Teach:
     """A session of takes of `skill` written to `out_dir`; subclasses own the arm and its sampling."""
 
@@ -60,7 +63,7 @@ class Teach:
     # -- the page's commands --------------------------------------------------------------------------
     def command(self, body: Any) -> dict:
         """Run one command of the page (`{"op": ..., ...}`); the state after it. ValueError: a malformed one;
-        RobotError: one refused now (wrong phase, refused by the arm), nothing changed."""
+        Refused or RobotError (the arm's): one refused now, nothing changed."""
         if not isinstance(body, dict) or not isinstance(body.get("op"), str):
             raise ValueError('a command is {"op": NAME, ...}')
         handler = getattr(self, f"op_{body['op']}", None)
@@ -94,12 +97,15 @@ class Teach:
         self._phase("stopped", "keep", "stop the take first")
         rows = self._take().rows
         if len(rows) < MIN_SAMPLES:
-            raise RobotError(f"keep: the take has {len(rows)} samples, a demonstration needs {MIN_SAMPLES}: discard it")
-        self.out_dir.mkdir(parents=True, exist_ok=True)
+            raise Refused(f"keep: the take has {len(rows)} samples, a demonstration needs {MIN_SAMPLES}: discard it")
         n = 0
         while (path := self.out_dir / f"{self.skill}_taught_{n:03d}.csv").exists():
             n += 1
-        write_csv(path, rows)
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            write_csv(path, rows)
+        except OSError as exc:
+            raise Refused(f"keep: cannot write {path}: {exc.strerror or exc}; the take is kept here") from None
         self.kept.append(str(path))
         self.recording, self.phase = None, "idle"
         return f"kept {path}: {len(rows)} samples, {rows[-1][0]:.2f} s"
@@ -123,7 +129,7 @@ class Teach:
 
     def _phase(self, needed: str, op: str, why: str) -> None:
         if self.phase != needed:
-            raise RobotError(f"{op}: {why} (the take is {self.phase})")
+            raise Refused(f"{op}: {why} (the take is {self.phase})")
 
     # -- state and frames -----------------------------------------------------------------------------
     def state(self) -> dict:
@@ -295,7 +301,7 @@ class SimTeach(Teach):
     def op_scene(self, body) -> str:
         """A fresh cell (objects placed by `seed`, default the next one), the arm at home; not while recording."""
         if self.phase == "recording":
-            raise RobotError("scene: stop the take first")
+            raise Refused("scene: stop the take first")
         seed = int(_number(body, "seed")) if "seed" in body else self.seed + 1
         old, (self.cell, self.robot), self.seed = self.cell, self._build(seed), seed
         old.close()
@@ -372,7 +378,7 @@ class FreeDriveTeach(Teach):
         self.robot.free_drive(False)
 
     def op_drag(self, _body) -> str:
-        raise RobotError("the real arm is guided by hand in free drive (start a take), not dragged on the page")
+        raise Refused("the real arm is guided by hand in free drive (start a take), not dragged on the page")
 
     op_height = op_turn = op_scene = op_drag
 
