@@ -63,6 +63,14 @@ def _teach(args) -> int:
         raise UserError(f"teach: --out {out}: cannot create the folder: {exc.strerror or exc}") from None
     limits = limits_from(vars(args))
     backend = None
+
+    def connect():   # the real arm, once the session's page is ready (FreeDriveTeach.run)
+        nonlocal backend
+        from ..backend import make_xarm
+
+        backend = make_xarm({"ip": args.ip, "args": args})
+        return backend.services["robot"]
+
     session: Teach
     try:
         if args.robot == "xarm":
@@ -70,20 +78,22 @@ def _teach(args) -> int:
                 raise UserError("teach --robot xarm: --scene and --randomize are for the simulated cell")
             if not args.ip:
                 raise UserError("teach --robot xarm: --ip IP is required")
-            from ..backend import make_xarm
-
-            backend = make_xarm({"ip": args.ip, "args": args})
-            session = FreeDriveTeach(args.skill, out, backend.services["robot"], args.rate)
+            session = FreeDriveTeach(args.skill, out, connect, args.rate)
         else:
             session = SimTeach(args.skill, out, args.rate, limits, args.seed, args.scene, args.randomize)
-    except (ValueError, RobotError, FileNotFoundError) as exc:
-        if backend is not None:
-            backend.close()
+    except (ValueError, FileNotFoundError) as exc:
         raise UserError(f"teach: {exc}") from None
     stopping = stop_on_sigterm()
-    server = TeachServer(session, args.port)
     try:
-        session.run()
+        server = TeachServer(session, args.port)
+    except UserError:
+        session.close()
+        raise
+    try:
+        try:
+            session.run()
+        except RobotError as exc:
+            raise UserError(f"teach: {exc}") from None
         server.start()
         print(f"teaching {args.skill} on {server.url} ({'MuJoCo' if args.robot == 'sim' else 'xArm free drive'}); "
               f"kept demonstrations go to {out}; Ctrl-C to stop", flush=True)

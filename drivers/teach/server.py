@@ -55,7 +55,8 @@ class TeachServer:
         return self
 
     def close(self) -> None:
-        self.httpd.shutdown()
+        if self._thread.is_alive():   # shutdown() waits for a serve_forever that was never started
+            self.httpd.shutdown()
         self.httpd.server_close()
 
     def _handler(self) -> type[BaseHTTPRequestHandler]:

@@ -186,6 +186,7 @@ class Teach:
         with self.lock:
             if self.phase == "recording":
                 self._end()
+                self.phase = "stopped"
 
     # -- what a subclass provides ---------------------------------------------------------------------
     robot: Any
@@ -339,21 +340,29 @@ class FreeDriveTeach(Teach):
 
     robot_kind = "xarm"
 
-    def __init__(self, skill: str, out_dir, robot, rate: float = 100.0):
+    def __init__(self, skill: str, out_dir, connect, rate: float = 100.0):
+        """`connect()` returns the arm's driver; `run` calls it once the page's renderer is up, so that
+        compiling the model and making the GL context (the process busy for a while) come before the
+        driver watches the arm's reports: a stall then would read as a lost link."""
         from ..sim import SimCell
 
         if not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
             raise ValueError(f"rate {rate:g} Hz: the demonstration rate is {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} Hz "
                              "(the thesis' Table 4.2)")
-        if not callable(getattr(robot, "free_drive", None)):
-            raise RobotError(f"{type(robot).__name__} has no free drive: the real arm cannot be taught by hand here")
-        self.robot = robot
         self.twin = SimCell()
+        self._connect = connect
+        self.robot = None
         self._sampling = threading.Event()
         super().__init__(skill, out_dir, rate)
 
     def run(self) -> FreeDriveTeach:
         super().run()
+        self.frame(0, timeout=60)
+        robot = self._connect()
+        if not callable(getattr(robot, "free_drive", None)):
+            raise RobotError(f"{type(robot).__name__} has no free drive: the real arm cannot be taught by hand here")
+        with self.lock:
+            self.robot = robot
         self._spawn(self._sample_loop, "teach-sampler")
         return self
 
@@ -385,8 +394,10 @@ class FreeDriveTeach(Teach):
     def _scene(self):
         import mujoco
 
-        s = self.robot.state()
         data = self.twin.data
+        if self.robot is None:   # not connected yet: the model as it is
+            return self.twin.model, data
+        s = self.robot.state()
         data.qpos[:6] = s.joints
         data.qpos[6:8] = gripper.to_metres(s.gripper) / 2
         mujoco.mj_kinematics(self.twin.model, data)
