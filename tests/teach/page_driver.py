@@ -38,10 +38,11 @@ SHIFT = 8   # the DevTools protocol's modifier bit
 
 
 @contextlib.contextmanager
-def teach_server(skill: str, out: Path, *options: str, env: dict | None = None):
-    """`bt-runtime teach SKILL --out OUT --port 0 OPTIONS` in a process of its own; yields the page's URL."""
-    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "teach", skill, "--out", str(out), "--port", "0",
-                             *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+def teach_server(skill: str, out: Path | None, *options: str, env: dict | None = None):
+    """`bt-runtime teach SKILL --out OUT --port 0 OPTIONS` (OUT None: no --out) in a process of its own;
+    yields the page's URL."""
+    where = [] if out is None else ["--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "teach", skill, *where, "--port", "0", *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})})
     try:
         lines = []

@@ -120,6 +120,21 @@ def test_another_sites_requests_are_refused(tmp_path):
         assert state["phase"] == "idle"
 
 
+def test_kept_takes_go_to_the_skills_demos_folder_by_default(tmp_path):
+    """Without --out a kept take is where the skill library reads the skill's demonstrations from."""
+    with teach_server("insert", None, env={"BT_RUNTIME_DEMOS": str(tmp_path)}) as url:
+        def command(op: str) -> dict:
+            request = urllib.request.Request(url + "command", data=json.dumps({"op": op}).encode(), method="POST",
+                                             headers={"Content-Type": "application/json", "Origin": url.rstrip("/")})
+            return json.load(urllib.request.urlopen(request, timeout=10))
+        command("start")
+        time.sleep(0.3)
+        command("stop")
+        kept = command("keep")["kept"]
+    assert kept == [str(tmp_path / "insert" / "insert_taught_000.csv")]
+    assert len(read_csv(kept[0]).t) >= 5
+
+
 @pytest.mark.parametrize("argv, message", [
     (["teach", "../pick"], "not a plain name"),
     (["teach", "pick", "--rate", "70"], "rate 70 Hz: in simulation the demonstration rate is 50 or 100 Hz"),
