@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 DEMO_SEEDS = (1, 2, 3, 4)   # the cell's layouts the demonstrations are taught in (New scene from seed 0)
 RUN_SEED = 11               # the layout the tree runs in
 GRASP_ABOVE = 0.005         # m: the TCP is lowered to this above the cube's centre
+DWELL_S = 1.5               # s at rest over the grasp before the fingers close
 TREE = """version: 2
 name: taught_pick
 include: [{common}]
@@ -63,6 +64,10 @@ def demonstrate_pick(page: TeachPage, cube: str = "red_cube") -> dict:
     down = round((page.state()["target"]["position"][2] - position[2] - GRASP_ABOVE) / 0.01)
     page.press("s", down)
     page.wait_settled()
+    # a careful person rests before closing: the learners take the demos' mean gripper profile against
+    # phase, so closing at once on arriving set the mean closing before the slowest demos' arrival, and the
+    # learned motion went on down past the grasp into the table's clearance
+    time.sleep(DWELL_S)
     page.press("c")
     settled_gripper(page)
     page.press("w", 12)
