@@ -5,7 +5,7 @@
 "use strict";
 
 const view = document.getElementById("view");
-const teach = { state: null, camera: null, frame: 0, queue: [], inFlight: false, errors: 0 };
+const teach = { state: null, camera: null, frame: 0, queue: [], inFlight: false, errors: 0, answered: 0 };
 window.teach = teach;
 
 const KEYS = {  // key -> [op, fields]; with shift (W S Q E) a tenth of the step, for fine work
@@ -90,6 +90,7 @@ async function pump() {
     const reply = await fetch("/command", {
       method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(command) });
     const body = await reply.json();
+    teach.answered += 1;
     if (reply.ok) show(body);
     else { teach.errors += 1; document.getElementById("message").textContent = body.error; }
   } catch (err) {
@@ -126,8 +127,11 @@ function show(state) {
 async function poll() {
   for (;;) {
     try {
+      const answered = teach.answered;
       const reply = await fetch("/state", { cache: "no-store" });
-      if (reply.ok) show(await reply.json());
+      const state = reply.ok ? await reply.json() : null;
+      // a command answered meanwhile showed a newer state than this one, asked before it
+      if (state && answered === teach.answered) show(state);
     } catch (err) { /* the server went away: keep asking */ }
     await new Promise(done => setTimeout(done, 200));
   }
