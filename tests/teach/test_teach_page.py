@@ -1,8 +1,8 @@
 """The teaching page (`bt-runtime teach`) driven in headless Chromium with real mouse and key events: a
 dragged take is written in the demos' CSV at the asked rate, follows the drag and the keys within the
 lowered speed limit (the arm moves, it is never put there); takes are refused out of turn; requests of
-another site are refused; the real arm's takes are free-drive ones (on the emulated xArm); bad options
-are refused with one message."""
+another site are refused; the real arm's takes are free-drive ones at the rate (on the emulated xArm);
+bad options are refused with one message."""
 
 from __future__ import annotations
 
@@ -150,6 +150,16 @@ def test_bad_options_are_refused_with_one_message(argv, message, tmp_path, capsy
     assert message in capsys.readouterr().err
 
 
+def guide_base(emulator, turn: float = 0.3, seconds: float = 1.2) -> None:
+    """A person turns the arm's base joint by `turn` rad over `seconds` (the emulator's teaching mode)."""
+    start = np.array(emulator.controller.arm.measured()[0], dtype=float)
+    for s in np.linspace(0, 1, 60):
+        q = start.copy()
+        q[0] += turn * s
+        emulator.controller.guide(q)
+        time.sleep(seconds / 60)
+
+
 @pytest.mark.slow   # the emulated controller's real-time loop, the page and the server side by side
 @needs_chromium
 def test_on_the_real_arm_a_take_is_a_free_drive_demo(tmp_path):
@@ -158,21 +168,44 @@ def test_on_the_real_arm_a_take_is_a_free_drive_demo(tmp_path):
 
     host = next_host()
     with emulator_on(host) as emulator:
-        with teach_server("pick", tmp_path, "--robot", "xarm", "--ip", host, "--rate", "50") as url, TeachPage(url) as page:
+        with teach_server("pick", tmp_path, "--robot", "xarm", "--ip", host, "--rate", "50") as url, \
+                TeachPage(url) as page:
             assert page.state()["robot"] == "xarm"
-            start = np.array(emulator.controller.arm.measured()[0], dtype=float)
+            with pytest.raises(AssertionError, match="disabled"):
+                page.click_button("scene")
             page.click_button("start")
             assert emulator.controller.mode == 2                      # the controller's teaching mode
-            for s in np.linspace(0, 1, 60):                           # a person turns the base joint
-                q = start.copy()
-                q[0] += 0.3 * s
-                emulator.controller.guide(q)
-                time.sleep(0.02)
+            guide_base(emulator)
             page.click_button("stop")
             assert emulator.controller.mode == 1                      # back to servo mode
             state = page.click_button("keep")
     demo = read_csv(state["kept"][0])
-    assert np.median(np.diff(demo.t)) == pytest.approx(0.02, abs=0.003)   # 50 Hz of wall time
-    travel = np.linalg.norm(demo.y[-1, :3] - demo.y[0, :3])
-    assert travel > 0.05                                              # the guided motion is in it
+    # the guided turn is in it (the base joint's 0.3 rad moves the TCP about 0.1 m); its rate, read across
+    # processes on a loaded machine, is not checked here but below
+    assert np.linalg.norm(demo.y[-1, :3] - demo.y[0, :3]) > 0.05
 
+
+def test_a_free_drive_take_samples_fresh_at_the_rate(tmp_path):
+    """The session's sampler on the emulated xArm in this process: 50 Hz of wall time, each sample a new
+    reading while the arm is guided."""
+    sys.path.insert(0, str(ROOT / "tests" / "drivers"))
+    from xarm_emulated import emulator_on, next_host
+
+    from drivers.teach.session import FreeDriveTeach
+    from drivers.xarm.robot import XArmRobot
+
+    host = next_host()
+    with emulator_on(host) as emulator:
+        session = FreeDriveTeach("pick", tmp_path, lambda: XArmRobot(host), 50.0).run()
+        try:
+            session.command({"op": "start"})
+            guide_base(emulator)
+            session.command({"op": "stop"})
+            kept = session.command({"op": "keep"})["kept"]
+        finally:
+            session.close()
+            session.robot.close()
+    demo = read_csv(kept[0])
+    assert np.median(np.diff(demo.t)) == pytest.approx(0.02, abs=0.003)
+    moving = demo.y[(demo.t > 0.2) & (demo.t < 1.0), 1]
+    assert np.mean(np.abs(np.diff(moving)) > 1e-6) > 0.9                # fresh readings, not a cached report
