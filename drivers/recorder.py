@@ -15,6 +15,8 @@ from bt_runtime.fileio import atomic_open
 
 from .robot import RobotError
 
+INSERTED_DEPTH = 0.025   # m: an insert demonstration counts when the peg's bottom went this far into the hole
+
 HEADER = ("t", "x", "y", "z", "qx", "qy", "qz", "qw", "gripper")
 
 
@@ -54,12 +56,12 @@ def record_sim(skill: str, out_dir, count: int = 8, seed: int = 0, rate: float =
     `seed`, `seed + 1`, ...; a seed whose demonstration is refused by the limits or fails (object not
     held, nothing poured) is reported and skipped. Returns the files written (`<skill>_<seed>.csv`)."""
     from .sim import CONTROL_DT, SimCell, SimRobot
-    from .sim.teacher import SKILLS, Teacher, run_steps
+    from .sim.teacher import SCENES, SKILLS, Teacher, run_steps
 
     if skill not in SKILLS:
         raise ValueError(f"unknown skill '{skill}'; the teacher knows {', '.join(SKILLS)}")
     period = max(CONTROL_DT, round(1.0 / rate / CONTROL_DT) * CONTROL_DT)
-    cell = SimCell()
+    cell = SimCell(SCENES.get(skill))
     robot = SimRobot(cell)
     written = []
     demo_seed = seed
@@ -91,8 +93,11 @@ def record_sim(skill: str, out_dir, count: int = 8, seed: int = 0, rate: float =
 
 def _failure(skill: str, cell) -> str | None:
     held = cell.held()
-    if skill == "place":
-        return f"still holding {held}" if held else None
+    if skill in ("place", "insert"):
+        if held:
+            return f"still holding {held}"
+        depth, off, _ = (0.0, 0.0, 0.0) if skill == "place" else cell.insertion("peg", "hole_block")
+        return None if depth > INSERTED_DEPTH else f"the peg is {1000 * depth:.1f} mm in the hole, {1000 * off:.1f} mm off"
     if held is None:
         return "the object was dropped"
     if skill == "pour" and cell.in_glass == 0:

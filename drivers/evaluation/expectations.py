@@ -13,11 +13,13 @@ from bt_runtime.blackboard import Blackboard, MissingEntry, Scope, compile_value
 from bt_runtime.errors import UserError
 from bt_runtime.registry import did_you_mean
 
-from ..sim.names import BOTTLES, CAPS, LIQUID_CONTAINERS, OBJECTS
+from ..sim.names import BOTTLES, CAPS, HOLES, LIQUID_CONTAINERS, OBJECTS, PEGS
 
 QUANTITY_TOLERANCE = 0.15
 UPRIGHT_DEG = 10.0
 NEAR = 0.03              # m: `near`'s default reach (horizontal)
+INSERTED_DEPTH = 0.025   # m: `inserted`'s default: how far below the hole's mouth the peg's bottom must be
+INSERTED_OFF = 0.002     # m: ... and how far (horizontally) its axis may be from the hole's
 SHAKE_TIME = 0.5         # s of shaking that count as a shake
 SHAKE_TOLERANCE = 0.10   # a shake `like` a skill: its frequency and amplitude within 10 % of the demos'
 TARGETS = ("tray", "basket")
@@ -29,7 +31,7 @@ class Arg:
     number, boolean, skill (a skill name, "" for none), place (an object or `start`); `default` None means
     required."""
 
-    kind: str
+    kind: str    # also peg, hole (scene_insert.xml's)
     default: Any = None
 
 
@@ -42,7 +44,7 @@ class Spec:
 
 
 CHOICES = {"object": OBJECTS, "target": TARGETS, "bottle": BOTTLES, "container": tuple(CAPS),
-           "liquid": LIQUID_CONTAINERS, "place": ("start", *OBJECTS)}
+           "liquid": LIQUID_CONTAINERS, "place": ("start", *OBJECTS), "peg": PEGS, "hole": HOLES}
 
 SPECS = {
     "held": Spec({"object": Arg("object")}, "the gripper held `object` at some time during the run"),
@@ -60,6 +62,10 @@ SPECS = {
     "inside": Spec({"object": Arg("object"), "container": Arg("object")},
                    "`object`'s centre lies within `container`'s collision geometry's box (its own frame, walls "
                    "and floor included: a basket, a glass), let go"),
+    "inserted": Spec({"object": Arg("peg"), "into": Arg("hole"), "depth": Arg("number", INSERTED_DEPTH),
+                      "off": Arg("number", INSERTED_OFF)},
+                     "the peg `object` is down in the hole of `into`, let go: its bottom at least `depth` m below "
+                     "the hole's mouth, its axis within `off` m of the hole's and within 3 deg of it"),
     "poured": Spec({"bottle": Arg("bottle"), "quantity": Arg("number"), "tolerance": Arg("number", QUANTITY_TOLERANCE)},
                    "what left `bottle` is `quantity` mL within `tolerance` (a fraction of it)"),
     "contains": Spec({"container": Arg("liquid", "glass"), "quantity": Arg("number"),

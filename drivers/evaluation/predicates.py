@@ -26,6 +26,7 @@ SHAKE_AMPLITUDE = 0.002  # m: ... and it is being shaken while that exceeds this
 SHAKE_GAP = 0.25         # s: shaking this close in time is one shake (a half period at the demos' 2 Hz)
 SUPPORT_COS = np.cos(np.radians(45))   # `on_top_of`: a supporting contact's normal within this of vertical
 WITH_PERSON = 0.08       # m: an object this close (horizontally) to the person's corner is theirs
+INSERTED_TILT = 3.0      # deg: `inserted`: the peg's axis this close to the hole's
 # Where an object counts as on/in a target, in the target's frame: (half x, half y, z min, z max), m. In
 # the basket, up to 0.14: a cube resting on two others within its walls is in it (its top above the rim).
 TARGET_BOXES = {"tray": (0.10, 0.075, 0.005, 0.06), "basket": (0.095, 0.07, 0.0, 0.14)}
@@ -159,6 +160,20 @@ class Inside(Predicate):
             return True, ""
         return False, f"{self.object} not {'let go' if inside else f'inside the {self.container}'} (at " \
                       f"{self.where(self.object)})"
+
+
+@predicate("inserted")
+class Inserted(Predicate):
+
+    def result(self):
+        depth, off, tilt = self.cell.insertion(self.object, self.into)
+        ok = depth >= self.depth and off <= self.off and tilt <= INSERTED_TILT and self.let_go(self.object)
+        if ok:
+            return True, ""
+        held = "" if self.let_go(self.object) else ", and still held"
+        return False, (f"{self.object} not in the hole of {self.into}: {1000 * depth:.1f} mm in (at least "
+                       f"{1000 * self.depth:.0f}), {1000 * off:.1f} mm off its axis (at most {1000 * self.off:.0f}), "
+                       f"tilted {tilt:.1f} deg{held} (at {self.where(self.object)})")
 
 
 def _body_ids(model, name: str) -> set[int]:

@@ -22,7 +22,7 @@ from .names import CAPS
 from .render import RgbdRenderer
 
 ASSETS = Path(__file__).parent / "assets"
-TAG_IDS = (1, 2, 3, 10, 11, 20, 21, 30)
+TAG_IDS = (1, 2, 3, 10, 11, 20, 21, 30, 40, 41)   # 40, 41: scene_insert.xml's peg and hole block
 TAG_CELL_PIXELS = 16      # texture pixels per marker cell: 6 cells of black square, one white cell round it
 CONTROL_DT = 0.01
 GRIPPER_OPEN_M = gripper.OPENING_M  # finger opening at gripper.OPEN vendor units
@@ -93,7 +93,8 @@ class SimCell:
         self.data.qpos[6:8] = GRIPPER_OPEN_M / 2
         self.seed = seed
         self.given: set[str] = set()  # objects the person took from the gripper
-        scene.apply(self.model, self.data, scene.layout(None if seed is None else np.random.default_rng(seed)))
+        scene.apply(self.model, self.data, scene.layout(None if seed is None else np.random.default_rng(seed),
+                                                          scene.present(self.model)))
         self.data.eq_active[:] = 1
         self.liquid.reset()
         mujoco.mj_forward(self.model, self.data)
@@ -139,6 +140,20 @@ class SimCell:
                     touching.setdefault(root, set()).add(pad)
         both = [name for name, pads in touching.items() if pads == self._pads]
         return both[0] if both else None
+
+    def insertion(self, peg: str, block: str) -> tuple[float, float, float]:
+        """How far `peg`'s bottom (its body's origin, scene_insert.xml) is below the mouth of `block`'s hole
+        (its site "hole"), along the hole's axis (m); how far its axis is from the hole's there (m); and the
+        angle between the two axes (deg)."""
+        if mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, "hole") < 0 or \
+                self.model.site_bodyid[self.model.site("hole").id] != self.model.body(block).id:
+            raise KeyError(f"'{block}' has no hole (a site named 'hole') in this cell")
+        p, q = self.object_pose(peg)
+        mouth = self.data.site("hole").xpos
+        R = self.data.site("hole").xmat.reshape(3, 3)
+        local = R.T @ (p - mouth)
+        tilt = float(np.degrees(np.arccos(np.clip(R[:, 2] @ Rotation.from_quat(q).apply([0.0, 0.0, 1.0]), -1, 1))))
+        return float(-local[2]), float(np.linalg.norm(local[:2])), tilt
 
     def is_capped(self, container: str) -> bool:
         """Whether a bottle's cap or the glass's lid is on."""

@@ -59,6 +59,7 @@ MAXIMA = {"hand_eye_mm": 20.0, "hand_eye_deg": 5.0, "focal_pct": 10.0, "principa
           "dropout_pct": 100.0, "spread_pct": 200.0, "friction_pct": 99.0, "mass_pct": 99.0, "fill_pct": 100.0,
           "human_delay_s": 60.0, "human_jitter_s": 60.0, "refusal_pct": 100.0}
 FREE_OBJECTS = ("red_cube", "green_cube", "blue_cube", "bottle_a", "bottle_b", "glass")
+VARIANT_OBJECTS = ("peg",)   # free objects of scene variants (scene_insert.xml), drawn after the rest
 BOTTLES = ("bottle_a", "bottle_b")
 
 
@@ -136,6 +137,9 @@ def draw(level: Level, seed: int | None) -> Draw:
     friction = {o: float(1 + rng.uniform(-1, 1) * level.friction_pct / 100) for o in FREE_OBJECTS}
     mass = {o: float(1 + rng.uniform(-1, 1) * level.mass_pct / 100) for o in FREE_OBJECTS}
     fill = {b: int(round(FILL * (1 - rng.uniform(0, 1) * level.fill_pct / 100))) for b in BOTTLES}
+    for o in VARIANT_OBJECTS:   # last, so that the default cell's draws stay what they were
+        friction[o] = float(1 + rng.uniform(-1, 1) * level.friction_pct / 100)
+        mass[o] = float(1 + rng.uniform(-1, 1) * level.mass_pct / 100)
     return Draw(level, 0 if seed is None else int(seed), T, float(focal), principal, friction, mass, fill)
 
 
@@ -152,8 +156,8 @@ def apply(cell, d: Draw) -> None:
     model = cell.model
     if d.level.spread_pct:
         rng = np.random.default_rng(d.seed)
-        scene.apply(model, cell.data, scene.layout(rng, spread=1 + d.level.spread_pct / 100))
-    for name in FREE_OBJECTS:
+        scene.apply(model, cell.data, scene.layout(rng, scene.present(model), spread=1 + d.level.spread_pct / 100))
+    for name in (*FREE_OBJECTS, *(o for o in VARIANT_OBJECTS if o in scene.present(model))):
         body = model.body(name).id
         model.body_mass[body] *= d.mass[name]
         model.body_inertia[body] *= d.mass[name]

@@ -20,6 +20,10 @@ PLACEMENT = {
     "bottle_a": ((0.30, 0.08), (0.03, 0.02), 0.045, True),
     "bottle_b": ((0.30, 0.20), (0.03, 0.02), 0.045, True),
     "glass": ((0.50, 0.10), (0.04, 0.03), 0.05, True),
+    # scene variants' own objects (scene_insert.xml), placed after the default cell's, so that its layouts
+    # stay what they were; an object the model does not have is left out (`present`)
+    "hole_block": ((0.24, -0.13), (0.02, 0.02), 0.07, False),
+    "peg": ((0.24, 0.0), (0.02, 0.02), 0.03, True),
 }
 # where an object's centre must stay, however far a randomised layout stretches its box (x and y ranges, m;
 # None: open): the glass beyond x 0.54 is out of the arm's reach for the side grasp the shake takes it by
@@ -28,22 +32,30 @@ ATTACHED = {"bottle_a_cap": ("bottle_a", 0.205), "bottle_b_cap": ("bottle_b", 0.
 HEIGHT = {"red_cube": 0.02, "green_cube": 0.02, "blue_cube": 0.02}
 
 
-def layout(rng: np.random.Generator | None, spread: float = 1.0, attempts: int = 50) -> dict[str, tuple[np.ndarray, float]]:
+def present(model: mujoco.MjModel) -> tuple[str, ...]:
+    """The objects of PLACEMENT that `model` has (its bodies), in PLACEMENT's order."""
+    return tuple(n for n in PLACEMENT if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) >= 0)
+
+
+def layout(rng: np.random.Generator | None, objects: tuple[str, ...], spread: float = 1.0,
+           attempts: int = 50) -> dict[str, tuple[np.ndarray, float]]:
     """Object name -> (x, y) and yaw; nominal when `rng` is None; `spread` scales the jitter boxes, each
     side cut at the object's BOUNDS (the same draws: a box inside its bounds is not changed). Objects
     are placed in turn, each away from those before it; when one finds no room (wider boxes let an earlier
     object cover a later one's whole box), the layout starts over, up to `attempts` times (the same rng,
-    so a seed still gives one layout)."""
+    so a seed still gives one layout). `objects`: the names to place, in PLACEMENT's order (`present`)."""
     for _ in range(attempts if rng is not None else 1):
-        placed = _place_in_turn(rng, spread)
+        placed = _place_in_turn(rng, spread, objects)
         if placed is not None:
             return placed
     raise RuntimeError(f"could not lay the cell out without overlap in {attempts} attempts (spread {spread:g})")
 
 
-def _place_in_turn(rng: np.random.Generator | None, spread: float) -> dict[str, tuple[np.ndarray, float]] | None:
+def _place_in_turn(rng: np.random.Generator | None, spread: float,
+                   names: tuple[str, ...]) -> dict[str, tuple[np.ndarray, float]] | None:
     placed: dict[str, tuple[np.ndarray, float]] = {}
-    for name, (nominal, jitter, radius, spin) in PLACEMENT.items():
+    for name in names:
+        nominal, jitter, radius, spin = PLACEMENT[name]
         reach = _reach(name, nominal, np.asarray(jitter) * spread)
         for _ in range(200):
             if rng is None:

@@ -8,7 +8,8 @@ cell's seeded layout. Skills: pick (a cube, from above), pick_side (a bottle or 
 side, from the `high` pose: down onto it along the approach, as PICK_STRAIGHT takes it), pick_side_glass (the
 same, always the lidded glass), place (a held cube into the basket, from where the cube trees let go of
 it: PLACE_FROM), pour (a held, uncapped bottle over the glass, pivoting about the spout), shake
-(the lidded glass, 2 to 2.6 Hz, peak acceleration 73% of the robot's limit).
+(the lidded glass, 2 to 2.6 Hz, peak acceleration 73% of the robot's limit), insert (a held peg pushed
+down into the hole block's press fit, in scene_insert.xml: INSERT_FROM).
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from .scene import ATTACHED, set_pose
 
 DT = 0.01
 DOWN = Rotation.from_quat([1.0, 0, 0, 0])                           # TCP z pointing down
-SKILLS = ("pick", "pick_side", "pick_side_glass", "place", "pour", "shake")
+SKILLS = ("pick", "pick_side", "pick_side_glass", "place", "pour", "shake", "insert")
+SCENES = {"insert": "scene_insert"}   # the skills shown in a scene variant (drivers/sim/assets), by its name
 CUBES = ("red_cube", "green_cube", "blue_cube")
 # pick_side: what it takes, at the grasp height LocateObject gives a standing object (half its height plus
 # the glossary's grasp offset), from the trees' approach (yaw, as PICK_STRAIGHT's default) and start pose
@@ -42,6 +44,13 @@ HIGH = np.array([0.40, 0.0, 0.32])                 # trees/common.yaml's pose `h
 PLACE_DROP = 0.06
 PLACE_JITTER = np.array([0.03, 0.015])
 PLACE_FROM = np.array([-0.05, -0.15, 0.26])
+# insert: the peg is taken by its head (PEG_HEAD over its base) and let go with its shaft down in the hole,
+# the TCP then PEG_IN over the hole's mouth; the insert starts INSERT_FROM from there (trees/insert_peg.yaml
+# carries the peg there: `relative_start`), comes over the hole INSERT_OVER above, and pushes straight down
+PEG_HEAD = 0.07
+PEG_IN = 0.04
+INSERT_FROM = np.array([0.06, 0.08, 0.16])
+INSERT_OVER = 0.06
 ASIDE = np.array([0.20, 0.0])    # where the recipe (trees/mixture.yaml) puts bottle_a before it takes bottle_b
 PEAK_SPEED, PEAK_ACC = 0.22, 1.0                   # m/s, m/s^2: a person guiding the arm, inside Limits
 PEAK_ANGULAR_SPEED, PEAK_ANGULAR_ACC = 1.2, 4.0    # rad/s, rad/s^2
@@ -98,8 +107,9 @@ class Teacher:
         p, q = robot.commanded_pose()
         return np.asarray(p), Rotation.from_quat(q)
 
-    def _pick_steps(self, robot, cube: str, rest_first: bool = True):
-        c = self.cell.object_pose(cube)[0]
+    def _pick_steps(self, robot, cube: str, rest_first: bool = True, height: float = 0.0):
+        """Steps taking `cube` (or the peg, grasped `height` over its body's origin) from above and lifting it."""
+        c = self.cell.object_pose(cube)[0] + [0, 0, height]
         yaw = Rotation.from_quat(self.cell.object_pose(cube)[1]).as_euler("xyz")[2]
         yaw = (yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4            # the nearest face pair to the fingers
         grasp_R = Rotation.from_euler("z", yaw) * DOWN
@@ -173,6 +183,34 @@ class Teacher:
                 + self.segment(over, release, 1.5))
         back = self.rest(release, 0.3) + self.segment(release, above, 1.0) + self.rest(above, 0.6)
         return [("move", self.to_path(move + self.rest(release, 0.2))), ("grip", gripper.OPEN),
+                ("move", self.to_path(back))]
+
+    def _insert(self, robot):
+        """Picks the peg, carries it by `high` to INSERT_FROM off the hole, from where it is pushed in."""
+        setup = self._pick_steps(robot, "peg", rest_first=False, height=PEG_HEAD)
+        lifted = setup[-1][1]
+        carry_from = (lifted.position[-1], Rotation.from_quat(lifted.orientation[-1]))
+        at = self.cell.data.site("hole").xpos + [0, 0, PEG_IN]
+        start = (at + INSERT_FROM + self.rng.uniform(-0.01, 0.01, 3), carry_from[1])
+        setup += [("move", self.to_path(self.segment(carry_from, (HIGH, carry_from[1]), 2.0))),
+                  ("move", self.to_path(self.segment((HIGH, carry_from[1]), start, 1.5)))]
+        return setup, [("plan", lambda r: self._insert_steps(r, at))]
+
+    def _insert_steps(self, robot, at: np.ndarray):
+        """Over the hole, the peg square to it (the block's yaw, of the four its square allows the nearest),
+        slowly straight down into the press fit to `at`, a pause, open, back up 9 cm."""
+        here = self._here(robot)
+        block_yaw = Rotation.from_quat(self.cell.object_pose("hole_block")[1]).as_euler("xyz")[2]
+        held_yaw = (here[1] * DOWN.inv()).as_euler("xyz")[2]
+        yaw = block_yaw + np.pi / 2 * np.round((held_yaw - block_yaw) / (np.pi / 2))
+        R = Rotation.from_euler("z", yaw) * DOWN
+        over = (at + [0, 0, INSERT_OVER], R)
+        release = (at, R)
+        above = (at + [0, 0, 0.09], R)
+        move = (self.rest(here, 0.6) + self.segment(here, over, 2.2, hesitate=True) + self.rest(over, 0.3)
+                + self.segment(over, release, 2.5))
+        back = self.rest(release, 0.3) + self.segment(release, above, 1.0) + self.rest(above, 0.6)
+        return [("move", self.to_path(move + self.rest(release, 0.3))), ("grip", gripper.OPEN),
                 ("move", self.to_path(back))]
 
     def _grasp_side(self, robot, body: str, height: float, lift: float, turn: float = 0.0):

@@ -127,3 +127,26 @@ objects:
     tag_up: [0.0, 1.0, 0.0]
     liquid: {radius: 0.032, floor: 0.006, step: 6.434}   # the simulated liquid's drop: 2 mm of level, 6.43 mL
     placement: side, a flat quad tangent to the glass at mid-height (z = 0.05 m), tag x horizontal
+  # the insertion cell's (drivers/sim/assets/scene_insert.xml; absent from the default cell, so never seen there)
+  peg:
+    kind: peg
+    tag_id: 40
+    marker_size: 0.030
+    height: 0.090          # a 40 mm head on a 20 x 20 mm shaft 50 mm long, standing on the shaft
+    width: 0.040
+    gripper_closing: 300
+    grasp_offset: [0.0, 0.0, 0.025]   # the head's middle, 25 mm over the bounding box's
+    tag_offset: [0.0, 0.0, -0.045]
+    yaw_symmetry: 90
+    placement: top face of the head, tag x along the body's x
+  hole_block:
+    kind: hole_block
+    tag_id: 41
+    marker_size: 0.030
+    height: 0.030
+    width: 0.070           # 70 x 70 mm, the 19.8 mm square hole through its middle (the reference point)
+    gripper_closing: null
+    grasp_offset: [0.0, 0.0, 0.015]   # the hole's mouth, on the top face
+    tag_offset: [0.056, 0.0, -0.015]
+    yaw_symmetry: 90
+    placement: horizontal tab flush with the top on the robot-facing side, 56 mm from the hole's axis
