@@ -81,10 +81,18 @@ def add_run_arguments(parser) -> None:
     sim.add_argument("--randomize", metavar="LEVEL|FILE",
                      help="a randomised cell, drawn from --seed: level 0, 1 or 2, or a scenario YAML file "
                           "(as `eval --randomize`; drivers/sim/randomize.py)")
+    add_scene_argument(sim)
     sim.add_argument("--human", choices=HUMAN_OPTIONS, default="sim",
                      help="does what is asked and confirms (sim), refuses, or never answers (default sim)")
     sim.add_argument("--human-delay", type=non_negative_number, metavar="S", help="reaction time in sim seconds (default 2)")
     sim.add_argument("--human-jitter", type=non_negative_number, metavar="S", help="random spread of the reaction time")
+
+
+def add_scene_argument(parser) -> None:
+    """`--scene`: the simulated cell's scene (run's and eval's)."""
+    parser.add_argument("--scene", metavar="NAME|FILE",
+                        help="the simulated cell: a scene of drivers/sim/assets (default scene; scene_insert: the "
+                             "cell with the peg and the hole block) or an .xml file")
 
 
 def make_sim(options: dict[str, Any]) -> Backend:
@@ -95,7 +103,7 @@ def make_sim(options: dict[str, Any]) -> Backend:
 
     seed = options.get("seed")
     try:
-        cell = SimCell(options.get("scene"), seed=None if seed is None else int(seed))
+        cell = SimCell(settings(options).get("scene"), seed=None if seed is None else int(seed))
         scenario = randomize.draw(randomize.spec(settings(options).get("randomize")), seed)
         randomize.apply(cell, scenario)
     except (FileNotFoundError, ValueError) as exc:

@@ -23,6 +23,7 @@ from bt_runtime.loader import check_entries
 from bt_runtime.presets import add_preset_argument, with_preset
 from bt_runtime.treefile import read_tree
 
+from ..backend import add_scene_argument
 from . import thesis
 
 OPTION_PREFIX = "option:"  # a sweep key naming a backend option rather than a blackboard entry
@@ -59,6 +60,7 @@ def register(subparsers) -> None:
                    help="fail a trial after S seconds of simulated time (default 600)")
     p.add_argument("--randomize", metavar="LEVEL|FILE",
                    help="randomised cells: level 0, 1 or 2, or a scenario YAML file (drivers/sim/randomize.py)")
+    add_scene_argument(p)
     p.set_defaults(func=eval_command)
     thesis.register(subparsers)
 
@@ -143,7 +145,7 @@ def eval_command(args) -> int:
     check_randomize(args.randomize)
     if args.markdown:   # a document the table cannot go into is refused before the trials, not after
         check_block(args.markdown, *(m.format(name=args.table) for m in MARKERS))
-    runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep), {"randomize": args.randomize},
+    runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep), {"randomize": args.randomize, "scene": args.scene},
                     args.preset, args.include_dir)
     started = time.perf_counter()
     reports = evaluate_all([run for _, _, run in runs], args.trials, args.seed, progress=progress_bar(),

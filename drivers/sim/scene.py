@@ -23,7 +23,7 @@ PLACEMENT = {
     # scene variants' own objects (scene_insert.xml), placed after the default cell's, so that its layouts
     # stay what they were; an object the model does not have is left out (`present`)
     "hole_block": ((0.24, -0.13), (0.02, 0.02), 0.07, False),
-    "peg": ((0.24, 0.0), (0.02, 0.02), 0.03, True),
+    "peg": ((0.22, -0.25), (0.02, 0.02), 0.03, True),
 }
 # where an object's centre must stay, however far a randomised layout stretches its box (x and y ranges, m;
 # None: open): the glass beyond x 0.54 is out of the arm's reach for the side grasp the shake takes it by

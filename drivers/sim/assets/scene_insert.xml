@@ -17,7 +17,7 @@
   </asset>
 
   <worldbody>
-    <body name="peg" pos="0.24 0.0 0">
+    <body name="peg" pos="0.22 -0.25 0">
       <freejoint name="peg"/>
       <geom name="peg_shaft" class="object" type="box" size="0.01 0.01 0.025" pos="0 0 0.025" mass="0.015"
             rgba="0.85 0.6 0.1 1"/>

@@ -1,0 +1,78 @@
+version: 2
+name: insert_peg
+description: >
+  Locates the peg and the block with the hole, picks the peg by its head with the learned pick, INSERTs it
+  (the learned insert, re-targeted to the located hole: it pushes the peg down into the press fit and lets
+  go there) and goes home; judged by `inserted`. Needs the insertion cell: run and eval it with
+  `--scene scene_insert` (drivers/sim/assets/scene_insert.xml).
+include: [common.yaml]
+blackboard:
+  pick_method: dmp
+  insert_method: dmp
+  # the skill that puts the held peg in, and how far over the hole's mouth the gripper opens (m; 0.04: the
+  # shaft in to the table). `--set insert_skill=place --set insert_depth=0.08` lets the learned place drop
+  # it from just over the mouth instead, as PLACE puts things on a target: it stops in the press fit
+  insert_skill: insert
+  insert_depth: 0.04
+poses:
+  # over the peg and the hole block, tool down (the wrist camera 7 cm along +y, 11 cm above the tool)
+  look_insert: {position: [0.23, -0.26, 0.30], rpy_deg: [180, 0, 90]}
+expect:
+  pick:
+    - held: {object: peg}
+  insert:
+    - inserted: {object: peg, into: hole_block}
+root:
+  Sequence:
+    name: insert the peg
+    children:
+      - SubTree: {ref: HOME}
+      - SubTree: {ref: PICK_PEG, method: "{pick_method}"}
+      - SubTree: {ref: INSERT, skill: "{insert_skill}", method: "{insert_method}", depth: "{insert_depth}"}
+      - SubTree: {ref: HOME}
+
+subtrees:
+  PICK_PEG:
+    description: >
+      Looks at the peg and the hole block, locates the peg (the grasp of its head), runs the learned pick
+      and checks the gripper holds it; a miss is looked at again and retried, then given up safely.
+    ports:
+      method: {default: dmp}
+    root:
+      TryCatch:
+        name: pick the peg or give up
+        try:
+          - Retry:
+              attempts: 3
+              child:
+                Sequence:
+                  name: pick the peg
+                  children:
+                    - GripperOpen
+                    - MoveTo: {name: look at the peg and the hole, pose: look_insert}
+                    - LocateObject: {object: peg, out: "{peg_at}"}
+                    - SubTree: {ref: HOME}
+                    - Skill: {skill: pick, method: "{method}", goal: "{peg_at}", object: peg}
+                    - IsHolding: {object: peg}
+        catch: {SubTree: {ref: GIVE_UP}}
+
+  INSERT:
+    description: >
+      With the peg held: looks at the hole block again (the peg hangs under the tool, clear of the
+      camera's view), locates the hole's mouth (its height from the glossary: the block stands on the table; its yaw the one of the square's four nearest the held
+      peg's), runs the learned insert from where its demonstrations started relative to their end, so
+      that the gripper opens with the TCP `depth` over the mouth (the peg down in the hole), checks the
+      gripper let go and comes up.
+    ports:
+      skill: {default: insert}
+      method: {default: dmp}
+      depth: {default: 0.04}   # m: the TCP over the mouth when the peg's shaft is in to the table
+    root:
+      Sequence:
+        name: insert the peg
+        children:
+          - MoveTo: {name: look at the hole, pose: look_insert}
+          - LocateObject: {object: hole_block, out: "{hole_at}", on_table: true}
+          - Skill: {skill: "{skill}", method: "{method}", goal: "{hole_at}", offset: [0.0, 0.0, "{depth}"], relative_start: true}
+          - Inverter: {child: {IsHolding: {}}}
+          - MoveTo: {name: up from the hole, pose: "{hole_at}", offset: [0.0, 0.0, 0.15]}
