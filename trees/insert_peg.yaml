@@ -2,8 +2,8 @@ version: 2
 name: insert_peg
 description: >
   Locates the peg and the block with the hole, picks the peg by its head with the learned pick, INSERTs it
-  (the learned insert, re-targeted to the located hole: it pushes the peg down into the press fit and lets
-  go there) and goes home; judged by `inserted`. Needs the insertion cell: run and eval it with
+  (the learned insert, re-targeted to the located hole: it turns the peg square to the hole, puts it
+  straight down into it, 0.5 mm of clearance on each side, and lets go there) and goes home; judged by `inserted`. Needs the insertion cell: run and eval it with
   `--scene scene_insert` (drivers/sim/assets/scene_insert.xml).
 include: [common.yaml]
 blackboard:
@@ -11,7 +11,7 @@ blackboard:
   insert_method: dmp
   # the skill that puts the held peg in, and how far over the hole's mouth the gripper opens (m; 0.04: the
   # shaft in to the table). `--set insert_skill=place --set insert_depth=0.08` lets the learned place drop
-  # it from just over the mouth instead, as PLACE puts things on a target: it stops in the press fit
+  # it from just over the mouth instead, as PLACE puts things on a target (docs/insert.md: it fails)
   insert_skill: insert
   insert_depth: 0.04
 poses:
@@ -58,11 +58,11 @@ subtrees:
 
   INSERT:
     description: >
-      With the peg held: looks at the hole block again (the peg hangs under the tool, clear of the
-      camera's view), locates the hole's mouth (its height from the glossary: the block stands on the table; its yaw the one of the square's four nearest the held
-      peg's), runs the learned insert from where its demonstrations started relative to their end, so
-      that the gripper opens with the TCP `depth` over the mouth (the peg down in the hole), checks the
-      gripper let go and comes up.
+      With the peg held: looks at the hole block again, then down at it from close by, and locates the
+      hole's mouth (its height from the glossary, as the block stands on the table; of the yaws its square
+      allows, the one nearest the held peg's); runs `skill` (the learned insert) from where its
+      demonstrations started relative to their end, so that the gripper opens with the TCP `depth` over
+      the mouth (the peg down in the hole); checks the gripper let go and comes up.
     ports:
       skill: {default: insert}
       method: {default: dmp}
@@ -72,6 +72,10 @@ subtrees:
         name: insert the peg
         children:
           - MoveTo: {name: look at the hole, pose: look_insert}
+          - LocateObject: {object: hole_block, out: "{hole_seen}", on_table: true}
+          # and from 16 cm over it (the camera over the hole, the held peg 7 cm aside, on the side away from
+          # the tag): at level 1 the hole so located was nearer (TSR 0.9 against 0.8 from the first view)
+          - MoveTo: {name: look down at the hole, pose: "{hole_seen}", tool_offset: [-0.07, 0.0, -0.16]}
           - LocateObject: {object: hole_block, out: "{hole_at}", on_table: true}
           - Skill: {skill: "{skill}", method: "{method}", goal: "{hole_at}", offset: [0.0, 0.0, "{depth}"], relative_start: true}
           - Inverter: {child: {IsHolding: {}}}

@@ -13,7 +13,7 @@ from bt_runtime.blackboard import Blackboard, MissingEntry, Scope, compile_value
 from bt_runtime.errors import UserError
 from bt_runtime.registry import did_you_mean
 
-from ..sim.names import BOTTLES, CAPS, HOLES, LIQUID_CONTAINERS, OBJECTS, PEGS
+from ..sim.names import BOTTLES, CAPS, HOLES, LIQUID_CONTAINERS, OBJECTS, PEGS, VARIANT_OBJECTS
 
 QUANTITY_TOLERANCE = 0.15
 UPRIGHT_DEG = 10.0
@@ -43,8 +43,8 @@ class Spec:
     doc: str
 
 
-CHOICES = {"object": OBJECTS, "target": TARGETS, "bottle": BOTTLES, "container": tuple(CAPS),
-           "liquid": LIQUID_CONTAINERS, "place": ("start", *OBJECTS), "peg": PEGS, "hole": HOLES}
+CHOICES = {"object": (*OBJECTS, *VARIANT_OBJECTS), "target": TARGETS, "bottle": BOTTLES, "container": tuple(CAPS),
+           "liquid": LIQUID_CONTAINERS, "place": ("start", *OBJECTS, *VARIANT_OBJECTS), "peg": PEGS, "hole": HOLES}
 
 SPECS = {
     "held": Spec({"object": Arg("object")}, "the gripper held `object` at some time during the run"),

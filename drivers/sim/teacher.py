@@ -8,8 +8,8 @@ cell's seeded layout. Skills: pick (a cube, from above), pick_side (a bottle or 
 side, from the `high` pose: down onto it along the approach, as PICK_STRAIGHT takes it), pick_side_glass (the
 same, always the lidded glass), place (a held cube into the basket, from where the cube trees let go of
 it: PLACE_FROM), pour (a held, uncapped bottle over the glass, pivoting about the spout), shake
-(the lidded glass, 2 to 2.6 Hz, peak acceleration 73% of the robot's limit), insert (a held peg pushed
-down into the hole block's press fit, in scene_insert.xml: INSERT_FROM).
+(the lidded glass, 2 to 2.6 Hz, peak acceleration 73% of the robot's limit), insert (a held peg turned
+square to the hole block's hole and put straight down into it, in scene_insert.xml: INSERT_FROM).
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ PLACE_JITTER = np.array([0.03, 0.015])
 PLACE_FROM = np.array([-0.05, -0.15, 0.26])
 # insert: the peg is taken by its head (PEG_HEAD over its base) and let go with its shaft down in the hole,
 # the TCP then PEG_IN over the hole's mouth; the insert starts INSERT_FROM from there (trees/insert_peg.yaml
-# carries the peg there: `relative_start`), comes over the hole INSERT_OVER above, and pushes straight down
+# carries the peg there: `relative_start`), comes over the hole INSERT_OVER above, and goes straight down
 PEG_HEAD = 0.07
 PEG_IN = 0.04
 INSERT_FROM = np.array([0.06, 0.08, 0.16])
@@ -186,7 +186,7 @@ class Teacher:
                 ("move", self.to_path(back))]
 
     def _insert(self, robot):
-        """Picks the peg, carries it by `high` to INSERT_FROM off the hole, from where it is pushed in."""
+        """Picks the peg, carries it by `high` to INSERT_FROM off the hole, from where it is put in."""
         setup = self._pick_steps(robot, "peg", rest_first=False, height=PEG_HEAD)
         lifted = setup[-1][1]
         carry_from = (lifted.position[-1], Rotation.from_quat(lifted.orientation[-1]))
@@ -198,7 +198,7 @@ class Teacher:
 
     def _insert_steps(self, robot, at: np.ndarray):
         """Over the hole, the peg square to it (the block's yaw, of the four its square allows the nearest),
-        slowly straight down into the press fit to `at`, a pause, open, back up 9 cm."""
+        slowly straight down into the hole to `at`, a pause, open, back up 9 cm."""
         here = self._here(robot)
         block_yaw = Rotation.from_quat(self.cell.object_pose("hole_block")[1]).as_euler("xyz")[2]
         held_yaw = (here[1] * DOWN.inv()).as_euler("xyz")[2]

@@ -144,7 +144,7 @@ objects:
     tag_id: 41
     marker_size: 0.030
     height: 0.030
-    width: 0.070           # 70 x 70 mm, the 19.8 mm square hole through its middle (the reference point)
+    width: 0.070           # 70 x 70 mm, the 21 mm square hole through its middle (the reference point)
     gripper_closing: null
     grasp_offset: [0.0, 0.0, 0.015]   # the hole's mouth, on the top face
     tag_offset: [0.056, 0.0, -0.015]
