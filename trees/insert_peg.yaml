@@ -9,11 +9,14 @@ include: [common.yaml]
 blackboard:
   pick_method: dmp
   insert_method: dmp
-  # the skill that puts the held peg in, and how far over the hole's mouth the gripper opens (m; 0.04: the
-  # shaft in to the table). `--set insert_skill=place --set insert_depth=0.08` lets the learned place drop
-  # it from just over the mouth instead, as PLACE puts things on a target (docs/insert.md: it fails)
+  # the skill that puts the held peg in, how far over the hole's mouth the gripper opens (m; 0.04: the
+  # shaft in to the table) and what of the hole's pose it is sent to (top: the mouth, square to the hole;
+  # position: the mouth, the tool as it is). `--set insert_skill=place --set insert_depth=0.08 --set
+  # insert_to=position` lets the learned place drop it from 1 cm over the mouth instead, as the trees
+  # PLACE things on a target (docs/insert.md: it does not go in)
   insert_skill: insert
   insert_depth: 0.04
+  insert_to: top
 poses:
   # over the peg and the hole block, tool down (the wrist camera 7 cm along +y, 11 cm above the tool)
   look_insert: {position: [0.23, -0.26, 0.30], rpy_deg: [180, 0, 90]}
@@ -28,7 +31,7 @@ root:
     children:
       - SubTree: {ref: HOME}
       - SubTree: {ref: PICK_PEG, method: "{pick_method}"}
-      - SubTree: {ref: INSERT, skill: "{insert_skill}", method: "{insert_method}", depth: "{insert_depth}"}
+      - SubTree: {ref: INSERT, skill: "{insert_skill}", method: "{insert_method}", depth: "{insert_depth}", to: "{insert_to}"}
       - SubTree: {ref: HOME}
 
 subtrees:
@@ -59,14 +62,15 @@ subtrees:
   INSERT:
     description: >
       With the peg held: looks at the hole block again, then down at it from close by, and locates the
-      hole's mouth (its height from the glossary, as the block stands on the table; of the yaws its square
-      allows, the one nearest the held peg's); runs `skill` (the learned insert) from where its
+      hole's mouth (its height from the glossary, as the block stands on the table; with `to` top, of the
+      yaws its square allows the one nearest the held peg's); runs `skill` (the learned insert) from where its
       demonstrations started relative to their end, so that the gripper opens with the TCP `depth` over
       the mouth (the peg down in the hole); checks the gripper let go and comes up.
     ports:
       skill: {default: insert}
       method: {default: dmp}
       depth: {default: 0.04}   # m: the TCP over the mouth when the peg's shaft is in to the table
+      to: {default: top, choices: [top, position]}   # LocateObject's grasp of the hole
     root:
       Sequence:
         name: insert the peg
@@ -76,7 +80,7 @@ subtrees:
           # and from 16 cm over it (the camera over the hole, the held peg 7 cm aside, on the side away from
           # the tag): at level 1 the hole so located was nearer (TSR 0.9 against 0.8 from the first view)
           - MoveTo: {name: look down at the hole, pose: "{hole_seen}", tool_offset: [-0.07, 0.0, -0.16]}
-          - LocateObject: {object: hole_block, out: "{hole_at}", on_table: true}
+          - LocateObject: {object: hole_block, out: "{hole_at}", on_table: true, grasp: "{to}"}
           - Skill: {skill: "{skill}", method: "{method}", goal: "{hole_at}", offset: [0.0, 0.0, "{depth}"], relative_start: true}
           - Inverter: {child: {IsHolding: {}}}
           - MoveTo: {name: up from the hole, pose: "{hole_at}", offset: [0.0, 0.0, 0.15]}
