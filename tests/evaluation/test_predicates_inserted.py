@@ -3,8 +3,6 @@ physics: in the hole it rests, square to it and within a millimetre of its axis;
 turned, or off its axis, it stays out (what makes a plain PLACE fail there); and `validate` refuses an
 `inserted` of objects that are no peg or no hole."""
 
-import textwrap
-
 import mujoco
 import numpy as np
 import pytest
