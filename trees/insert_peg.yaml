@@ -76,11 +76,17 @@ subtrees:
         name: insert the peg
         children:
           - MoveTo: {name: look at the hole, pose: look_insert}
-          - LocateObject: {object: hole_block, out: "{hole_seen}", on_table: true}
-          # and from 16 cm over it (the camera over the hole, the held peg 7 cm aside, on the side away from
-          # the tag): at level 1 the hole so located was nearer (TSR 0.9 against 0.8 from the first view)
-          - MoveTo: {name: look down at the hole, pose: "{hole_seen}", tool_offset: [-0.07, 0.0, -0.16]}
-          - LocateObject: {object: hole_block, out: "{hole_at}", on_table: true, grasp: "{to}"}
+          - LocateObject: {object: hole_block, out: "{hole_seen}", on_table: true, grasp: "{to}"}
+          # and from 16 cm over it (the camera over the hole, the held peg 7 cm aside), which at level 1
+          # located it nearer (docs/insert.md); where the peg hides the tag from there, as first seen
+          - Fallback:
+              name: the hole from close by
+              children:
+                - Sequence:
+                    children:
+                      - MoveTo: {name: look down at the hole, pose: "{hole_seen}", tool_offset: [-0.07, 0.0, -0.16]}
+                      - LocateObject: {object: hole_block, out: "{hole_at}", on_table: true, grasp: "{to}", settle: 1.0}
+                - SetBlackboard: {key: hole_at, value: "{hole_seen}"}
           - Skill: {skill: "{skill}", method: "{method}", goal: "{hole_at}", offset: [0.0, 0.0, "{depth}"], relative_start: true}
           - Inverter: {child: {IsHolding: {}}}
           - MoveTo: {name: up from the hole, pose: "{hole_at}", offset: [0.0, 0.0, 0.15]}

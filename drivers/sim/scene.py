@@ -22,7 +22,7 @@ PLACEMENT = {
     "glass": ((0.50, 0.10), (0.04, 0.03), 0.05, True),
     # scene variants' own objects (scene_insert.xml), placed after the default cell's, so that its layouts
     # stay what they were; an object the model does not have is left out (`present`)
-    "hole_block": ((0.24, -0.13), (0.02, 0.02), 0.07, False),
+    "hole_block": ((0.24, -0.13), (0.02, 0.02), 0.08, True),
     "peg": ((0.22, -0.25), (0.02, 0.02), 0.03, True),
 }
 # where an object's centre must stay, however far a randomised layout stretches its box (x and y ranges, m;

@@ -12,7 +12,7 @@ def test_default_cell():
     g = load_glossary()
     ids = {o.name: o.tag_id for o in g}
     assert ids == {"red_cube": 1, "green_cube": 2, "blue_cube": 3, "basket": 10, "tray": 11,
-                   "bottle_a": 20, "bottle_b": 21, "glass": 30}
+                   "bottle_a": 20, "bottle_b": 21, "glass": 30, "peg": 40, "hole_block": 41}   # the last two: scene_insert.xml
     cube = g.get("red_cube")
     assert (cube.marker_size, cube.width, cube.height) == (0.03, 0.04, 0.04)
     assert g.by_id(1) is cube and g.by_id(49) is None

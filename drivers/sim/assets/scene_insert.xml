@@ -4,7 +4,7 @@
      3 mm lead-in chamfer: a peg let go over it goes in only if it comes down square to the hole (within
      about 10 deg of its yaw) and within a millimetre or two of its axis; turned further it sits on the
      chamfer, further off it tips and jams (docs/insert.md has the measurements). The block stands on
-     the table (static, like the tray); a tab on its robot-facing side carries its tag, the peg's is on
+     the table (static, like the tray, but turned by the seed); a tab on one side carries its tag, the peg's is on
      the top of its head. drivers/sim/scene.py places both by seed. -->
 <mujoco model="xarm6_cell_insert">
   <include file="scene.xml"/>
