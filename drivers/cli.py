@@ -25,7 +25,7 @@ def register(subparsers) -> None:
         add_run_arguments(subparsers.choices["run"])
     _register_serve(serve_services(subparsers))
     p = subparsers.add_parser("record", help="record demonstrations (scripted teacher in MuJoCo, or free drive)")
-    p.add_argument("skill", help="skill name (the simulated teacher knows pick, pick_side, pick_side_glass, place, pour, shake)")
+    p.add_argument("skill", help="skill name (the simulated teacher knows pick, pick_side, pick_side_glass, place, pour, shake, insert)")
     p.add_argument("--out", required=True, help="folder for the CSV files")
     p.add_argument("--count", type=int, default=8, help="demonstrations to record (simulation)")
     p.add_argument("--seed", type=int, default=0, help="first seed (scene layout and teacher variation)")

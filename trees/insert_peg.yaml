@@ -65,12 +65,14 @@ subtrees:
       hole's mouth (its height from the glossary, as the block stands on the table; with `to` top, of the
       yaws its square allows the one nearest the held peg's); runs `skill` (the learned insert) from where its
       demonstrations started relative to their end, so that the gripper opens with the TCP `depth` over
-      the mouth (the peg down in the hole); checks the gripper let go and comes up.
+      the mouth (the peg down in the hole); checks the gripper let go, comes up and sees the peg in the
+      hole.
     ports:
       skill: {default: insert}
       method: {default: dmp}
       depth: {default: 0.04}   # m: the TCP over the mouth when the peg's shaft is in to the table
       to: {default: top, choices: [top, position]}   # LocateObject's grasp of the hole
+      in_hole: {default: 0.006}   # m: how far (horizontally) from the hole the peg may be seen once in it
     root:
       Sequence:
         name: insert the peg
@@ -90,3 +92,9 @@ subtrees:
           - Skill: {skill: "{skill}", method: "{method}", goal: "{hole_at}", offset: [0.0, 0.0, "{depth}"], relative_start: true}
           - Inverter: {child: {IsHolding: {}}}
           - MoveTo: {name: up from the hole, pose: "{hole_at}", offset: [0.0, 0.0, 0.15]}
+          # the peg seen standing (within 10 deg) in the hole, the camera over it (from straight above the TCP the open
+          # fingers hid its tag): one that jammed at a tilt, fell or was thrown off is seen farther from
+          # it (its reference point is 45 mm up: 10 deg of tilt move it 8 mm); seen for 1.5 s, as vision
+          # believes an object moved only after a few sightings agree (perception/tracks.py)
+          - MoveTo: {name: look down at the peg, pose: "{hole_at}", tool_offset: [-0.07, 0.0, -0.16]}
+          - ObjectAt: {object: peg, at: "{hole_at}", tolerance: "{in_hole}", upright: 10, settle: 1.5}

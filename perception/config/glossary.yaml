@@ -138,6 +138,7 @@ objects:
     grasp_offset: [0.0, 0.0, 0.025]   # the head's middle, 25 mm over the bounding box's
     tag_offset: [0.0, 0.0, -0.045]
     yaw_symmetry: 90
+    tag_up: [0.0, 0.0, 1.0]   # it stands on its shaft: the tag on top faces up
     placement: top face of the head, tag x along the body's x
   hole_block:
     kind: hole_block
