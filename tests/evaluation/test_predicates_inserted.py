@@ -35,10 +35,12 @@ def tree(tmp_path, expect: str = INSERTED):
 
 
 def drop(cell, offset=(0.0, 0.0), height=0.01, yaw_deg=0.0, seconds=2.0) -> np.ndarray:
-    """Let the peg go `height` over the hole's mouth (its bottom), `offset` (m) off its axis, turned
-    `yaw_deg` from square; step `seconds`; the peg's height over the last half second."""
+    """Let the peg go `height` over the hole's mouth (its bottom), `offset` (m, the block's frame) off its
+    axis, turned `yaw_deg` from square; step `seconds`; the peg's height over the last half second."""
     mouth = cell.data.site("hole").xpos.copy()
-    scene.set_pose(cell.model, cell.data, "peg", mouth + [*offset, height], Rotation.from_euler("z", yaw_deg, degrees=True))
+    block = Rotation.from_matrix(cell.data.site("hole").xmat.reshape(3, 3))
+    scene.set_pose(cell.model, cell.data, "peg", mouth + block.apply([*offset, height]),
+                   block * Rotation.from_euler("z", yaw_deg, degrees=True))
     mujoco.mj_forward(cell.model, cell.data)
     heights = []
     for _ in range(int(round(seconds / 0.01))):
@@ -53,14 +55,20 @@ def verdict(cell, doc):
     return judge.verdict(True)
 
 
+# the default cell's layout of seed 3 as drivers/sim/scene.py drew it before the insertion cell existed
+# (main at 21b6a0a): x, y of each object, m
+BEFORE = {"basket": (0.445139, 0.289472), "tray": (0.538076, -0.09507), "red_cube": (0.309413, -0.176687),
+          "green_cube": (0.385974, -0.226542), "blue_cube": (0.291298, -0.298661), "bottle_a": (0.305208, 0.089514),
+          "bottle_b": (0.287052, 0.205942), "glass": (0.483418, 0.070089)}
+
+
 def test_the_default_cell_is_laid_out_as_before_the_variant():
     # the variant's objects come last in the placement, and a cell places only the objects it has
     default, variant = SimCell(seed=3), SimCell("scene_insert", seed=3)
-    assert scene.present(default.model) == ("basket", "tray", "red_cube", "green_cube", "blue_cube", "bottle_a",
-                                            "bottle_b", "glass")
-    assert scene.present(variant.model)[-2:] == ("hole_block", "peg")
-    for name in scene.present(default.model):
-        assert np.allclose(default.object_pose(name)[0], variant.object_pose(name)[0]), name
+    assert scene.present(default.model) == tuple(BEFORE)
+    assert scene.present(variant.model) == (*BEFORE, "hole_block", "peg")
+    for name, xy in BEFORE.items():
+        assert np.allclose(default.object_pose(name)[0][:2], xy, atol=1e-6), name
 
 
 def test_a_peg_put_square_into_the_hole_rests_there_and_is_inserted(cell, tmp_path):

@@ -1,7 +1,7 @@
 """INSERT in MuJoCo: trees/insert_peg.yaml run once on the insertion cell (scene_insert.xml), the learned
 pick and insert trained from the demos in data/demos, judged by its expect: (held, inserted); and the
-same tree with the learned PLACE letting the peg go over the hole, as PLACE puts things on a target,
-judged failed: the peg does not go in."""
+same tree with the learned PLACE letting the peg go over the hole, as PLACE puts things on a target:
+the peg does not go in, and the tree's own look (ObjectAt) sees it."""
 
 from pathlib import Path
 
@@ -26,6 +26,6 @@ def test_the_learned_insert_puts_the_peg_in_the_hole():
 def test_the_learned_place_over_the_hole_does_not_put_it_in():
     plain_place = {"insert_skill": "place", "insert_depth": 0.08, "insert_to": "position"}
     trial = run_trial(read_tree(TREE), 3000, plain_place, options=SCENE)
-    assert trial.subtasks["pick"] == [True] and trial.subtasks["insert"] == [False]
-    assert trial.tree_status == "SUCCESS"   # the place itself went as taught: the peg let go, over the hole
-    assert "peg not in the hole of hole_block" in trial.causes[0]
+    assert trial.subtasks == {"pick": [True], "insert": [False]}
+    assert trial.tree_status == "FAILURE" and trial.causes[0].startswith("tree finished: ObjectAt: peg not where it was put")
+    assert any("peg not in the hole of hole_block" in cause for cause in trial.causes)
