@@ -29,3 +29,13 @@ def test_the_learned_place_over_the_hole_does_not_put_it_in():
     assert trial.subtasks == {"pick": [True], "insert": [False]}
     assert trial.tree_status == "FAILURE" and trial.causes[0].startswith("tree finished: ObjectAt: peg not where it was put")
     assert any("peg not in the hole of hole_block" in cause for cause in trial.causes)
+
+
+def test_the_scripted_teacher_records_an_insert_that_ends_in_the_hole(tmp_path):
+    from drivers.recorder import record_sim
+    from skills.demos import load_demos
+
+    written = record_sim("insert", tmp_path, count=1, seed=0, log=lambda _: None)
+    assert [p.name for p in written] == ["insert_000.csv"]   # kept: the peg went 25 mm or more into the hole
+    demo = load_demos(tmp_path)[0]
+    assert demo.y[0, 7] < 500 and demo.y[-1, 7] > 800          # held from the start, let go by the end
