@@ -139,10 +139,21 @@ def check_randomize(spec: str | None) -> None:
         raise UserError(str(exc)) from None
 
 
+def check_scene(name: str | None) -> None:
+    """A `--scene` that names no scene file: UserError, before the first trial."""
+    from ..sim.cell import scene_path
+
+    try:
+        scene_path(name)
+    except FileNotFoundError as exc:
+        raise UserError(f"--scene: {exc}") from None
+
+
 def eval_command(args) -> int:
     from .trials import evaluate_all, progress_bar
 
     check_randomize(args.randomize)
+    check_scene(args.scene)
     if args.markdown:   # a document the table cannot go into is refused before the trials, not after
         check_block(args.markdown, *(m.format(name=args.table) for m in MARKERS))
     runs = settings(args.files, parse_sets(args.set), parse_sweeps(args.sweep), {"randomize": args.randomize, "scene": args.scene},

@@ -45,12 +45,19 @@ def tag_png(tag_id: int) -> bytes:
     return png.tobytes()
 
 
-def load_model(scene_file: str | None = None) -> mujoco.MjModel:
-    """Compile a scene (a name in drivers/sim/assets or a path; default the full cell) with generated tags."""
+def scene_path(scene_file: str | None = None) -> Path:
+    """The file of a scene (a name in drivers/sim/assets or an .xml path; default the full cell);
+    FileNotFoundError naming it when there is none."""
     path = Path(scene_file) if scene_file and Path(scene_file).suffix == ".xml" else \
         ASSETS / f"{scene_file or 'scene'}.xml"
     if not path.is_file():
         raise FileNotFoundError(f"scene '{scene_file}': no file {path}")
+    return path
+
+
+def load_model(scene_file: str | None = None) -> mujoco.MjModel:
+    """Compile a scene (`scene_path`) with generated tags."""
+    path = scene_path(scene_file)
     assets = {f"tag_{i}.png": tag_png(i) for i in TAG_IDS}
     return mujoco.MjModel.from_xml_path(str(path), assets)
 

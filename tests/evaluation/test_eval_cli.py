@@ -1,4 +1,4 @@
-"""`bt-runtime eval` reads trees as every command does: includes from `--include-dir`, refused without it."""
+"""`bt-runtime eval` reads trees as every command does: includes from `--include-dir`, refused without it; a bad predicate or scene is refused before any trial."""
 
 from bt_runtime.cli import main
 
@@ -28,4 +28,16 @@ def test_a_bad_predicate_is_refused_before_the_first_trial(tmp_path, capsys, mon
     assert f"{tree}:6:7: expect.place: placed: 'target' must be one of tray, basket" in capsys.readouterr().err
     assert main(["eval", str(tree), "--trials", "3", "--workers", "1", "--set", "cube=red_cub"]) == 2
     assert "'object' must be one of" in capsys.readouterr().err
+    assert not ran
+
+
+def test_an_unknown_scene_is_refused_before_the_first_trial(tmp_path, capsys, monkeypatch):
+    from drivers.evaluation import trials
+
+    ran = []
+    monkeypatch.setattr(trials, "run_trial", lambda *a, **k: ran.append(a))
+    tree = tmp_path / "task.yaml"
+    tree.write_text("version: 1\nname: task\nroot: {Wait: {seconds: 0.1}}\n")
+    assert main(["eval", str(tree), "--trials", "2", "--workers", "1", "--scene", "scene_insrt"]) == 2
+    assert "--scene: scene 'scene_insrt': no file " in capsys.readouterr().err
     assert not ran
