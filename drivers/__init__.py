@@ -8,11 +8,11 @@ import os
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-from .execution import TcpTrajectory, check_trajectory, plan_move, retime
+from .execution import Fit, TcpTrajectory, check_trajectory, plan_move, retime, time_path
 from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryLike, TrajectoryRefused
 
 __all__ = ["Limits", "Motion", "TcpTrajectory", "Robot", "RobotError", "RobotState", "SimCell", "SimRobot",
-           "TrajectoryLike", "TrajectoryRefused", "check_trajectory", "plan_move", "retime"]
+           "TrajectoryLike", "TrajectoryRefused", "Fit", "check_trajectory", "plan_move", "retime", "time_path"]
 
 
 def __getattr__(name):

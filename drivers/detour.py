@@ -1,7 +1,7 @@
 """Detours of a straight move that a located object blocks: straight up from the start to a raised
 height, across at that height, straight down to the goal, each leg a jerk-limited move from rest to rest
 (`execution.plan_move`), the three one trajectory. Raised `RISES` above the higher end in turn, never above
-the workspace box; `drivers.motion.move_slow_enough` takes the first the driver accepts."""
+the workspace box; `drivers.motion.straight_move` takes the first the driver accepts."""
 
 from __future__ import annotations
 
@@ -14,11 +14,11 @@ from .execution import TcpTrajectory, plan_move
 RISES = (0.05, 0.10, 0.15, 0.25)   # m above the higher of the move's two ends
 
 
-def detours(start, goal, limits, speed=None, acc=None, box=None) -> Iterator[TcpTrajectory]:
+def detours(start, goal, limits, speed=None, acc=None) -> Iterator[TcpTrajectory]:
     """The raised detours from pose `start` to pose `goal` ((position, quaternion) each), lowest first, planned
-    within `limits` (and `speed`, `acc`); `box` (a Limits, default `limits`) bounds their height."""
+    within `limits` (and `speed`, `acc`), whose workspace box bounds their height."""
     (p0, q0), (p1, q1) = ((np.asarray(p, float), np.asarray(q, float)) for p, q in (start, goal))
-    top = (box or limits).workspace_max[2]
+    top = limits.workspace_max[2]
     base = max(p0[2], p1[2])
     for rise in RISES:
         z = min(base + rise, top)

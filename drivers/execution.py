@@ -1,8 +1,13 @@
-"""Checking, planning and retiming TCP trajectories before anything moves.
+"""Checking, planning and timing TCP trajectories before anything moves.
 
 Trajectories are duck-typed (`drivers.robot.TrajectoryLike`): `.t (M,)`, `.position (M, 3)`,
-`.orientation (M, 4 xyzw)`, optional `.gripper (M,)`. `TcpTrajectory` is this package's own concrete one.
+`.orientation (M, 4 xyzw)`, optional `.gripper (M,)`, optional `.fit` (a `Fit`: the timing is nominal).
+`TcpTrajectory` is this package's own concrete one.
 
+- `time_path` is the one timing policy: every driver's `prepare` calls it, and nothing else decides how fast
+  a path runs. A path whose timing is exact (no `fit`) is refused when over the limits and only resampled; a
+  path with nominal timing (`Fit`: a skill's, a MoveTo's) is slowed uniformly, its shape kept, until its
+  speeds, accelerations and, given the arm's joints, its joint speeds fit the limits.
 - `check_trajectory` refuses (TrajectoryRefused, naming the sample and the limit) anything outside the
   workspace box, over the TCP speed/acceleration limits, outside the joint limits through IK, near a
   singularity, or where the arm would touch itself or the table, or, for a trajectory that carries the
@@ -17,7 +22,7 @@ Trajectories are duck-typed (`drivers.robot.TrajectoryLike`): `.t (M,)`, `.posit
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization, Trajectory
@@ -35,20 +40,45 @@ MAX_DURATION_S = 60.0  # a skill lasts seconds; the sim solves IK for each 10 ms
 MAX_SAMPLES = 60_000  # 60 s at 1 kHz
 GRIPPER_MAX = gripper.OPEN  # gripper units, as Robot.gripper takes them
 ANGULAR_JERK_PER_ACC = 6.0  # s^-1: angular jerk limit = max_angular_acc * this (Limits has no angular jerk)
+STRETCH, STRETCHES = 1.05, 10  # a fitted path still over the limits once resampled is slowed by STRETCH, at most STRETCHES times
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The intent of a path handed over with nominal timing (a learned skill's, a straight move's): the driver
+    may slow it uniformly, its shape kept, until it fits the limits (`time_path`); `speed` (m/s) and `acc`
+    (m/s^2) lower the linear ones for this motion."""
+
+    speed: float | None = None
+    acc: float | None = None
+
+    def __post_init__(self) -> None:
+        for name, value in (("speed", self.speed), ("acc", self.acc)):
+            if value is not None and not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise TrajectoryRefused(f"the fit's {name} {value!r} must be a positive number (or left out for the limit)")
+
+    def limits(self, limits: Limits) -> Limits:
+        """`limits` with the linear speed and acceleration lowered to this motion's."""
+        lowered = {name: min(getattr(limits, name), value) for name, value in
+                   (("max_tcp_speed", self.speed), ("max_tcp_acc", self.acc)) if value is not None}
+        return replace(limits, **lowered)
 
 
 @dataclass
 class TcpTrajectory:
     """A time-parameterised TCP trajectory: the one type the drivers produce, check, stream and receive
     over the bus (skills hand the drivers theirs as it). `scene`: the cell as the robot knew it when the
-    motion was handed over, checked with the joint path (None: the arm and the table only); `as_path` and
-    `retime` keep it (the bus does not carry it)."""
+    motion was handed over, checked with the joint path (None: the arm and the table only); `as_path`,
+    `retime` and `time_path` keep it. `fit`: the timing is nominal, the driver fits it to the limits
+    (`Fit`); None: the timing is exact, refused when over the limits. `as_path` keeps it; what `time_path`
+    returns is exact."""
 
     t: np.ndarray
     position: np.ndarray
     orientation: np.ndarray
     gripper: np.ndarray | None = None
     scene: scene_check.Scene | None = None
+    fit: Fit | None = None
 
     @property
     def duration(self) -> float:
@@ -85,7 +115,7 @@ def as_path(traj) -> TcpTrajectory:
     norms = np.linalg.norm(o, axis=1)
     if np.any(norms < 1e-6):
         raise TrajectoryRefused(f"trajectory orientation at sample {int(np.argmin(norms))} is a zero quaternion")
-    return TcpTrajectory(t, p, o / norms[:, None], g, getattr(traj, "scene", None))
+    return TcpTrajectory(t, p, o / norms[:, None], g, getattr(traj, "scene", None), getattr(traj, "fit", None))
 
 
 def _check_duration(duration: float, what: str) -> None:
@@ -146,20 +176,9 @@ def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -
         raise TrajectoryRefused(
             f"sample {i} (t = {path.t[i]:.3f} s) at {np.round(path.position[i], 3).tolist()} m is outside "
             f"the workspace box {list(limits.workspace_min)} .. {list(limits.workspace_max)}")
-    v, a, w, al = _speeds(path, at_rest)
-    acc_offset = 0 if at_rest else 1
-    for name, values, limit, unit, offset in (
-            ("TCP speed", v, limits.max_tcp_speed, "m/s", 1),
-            ("TCP acceleration", a, limits.max_tcp_acc, "m/s^2", acc_offset),
-            ("angular speed", w, limits.max_angular_speed, "rad/s", 1),
-            ("angular acceleration", al, limits.max_angular_acc, "rad/s^2", acc_offset)):
-        over = np.nonzero(values > limit * TOLERANCE)[0]
-        if len(over):
-            i = over[0]
-            rest = " (the arm rests before and after a trajectory)" if at_rest and offset == 0 and \
-                i in (0, len(path.t) - 1) else ""
-            raise TrajectoryRefused(f"{name} {values[i]:.3f} {unit} at sample {i + offset} "
-                                    f"(t = {path.t[i + offset]:.3f} s) exceeds the limit {limit} {unit}{rest}")
+    too_fast = _over_limits(path, limits, at_rest)
+    if too_fast:
+        raise TrajectoryRefused(too_fast)
     if q_start is None:
         return None
     try:
@@ -184,6 +203,70 @@ def check_trajectory(traj, limits: Limits, q_start=None, at_rest: bool = True) -
     else:
         scene_check.check(q, opening, path.t, path.position, scene)
     return q
+
+
+def _over_limits(path: TcpTrajectory, limits: Limits, at_rest: bool) -> str | None:
+    """What breaks the TCP speed and acceleration limits (and their angular ones) by more than TOLERANCE
+    (the first sample over one, named), or None."""
+    v, a, w, al = _speeds(path, at_rest)
+    acc_offset = 0 if at_rest else 1
+    for name, values, limit, unit, offset in (
+            ("TCP speed", v, limits.max_tcp_speed, "m/s", 1),
+            ("TCP acceleration", a, limits.max_tcp_acc, "m/s^2", acc_offset),
+            ("angular speed", w, limits.max_angular_speed, "rad/s", 1),
+            ("angular acceleration", al, limits.max_angular_acc, "rad/s^2", acc_offset)):
+        over = np.nonzero(values > limit * TOLERANCE)[0]
+        if len(over):
+            i = over[0]
+            rest = " (the arm rests before and after a trajectory)" if at_rest and offset == 0 and \
+                i in (0, len(path.t) - 1) else ""
+            return (f"{name} {values[i]:.3f} {unit} at sample {i + offset} "
+                    f"(t = {path.t[i + offset]:.3f} s) exceeds the limit {limit} {unit}{rest}")
+    return None
+
+
+def time_path(traj, limits: Limits, dt: float, q_start=None) -> TcpTrajectory:
+    """The samples, `dt` apart, from rest and to rest, a driver runs for `traj`: the one place a path's
+    timing is decided (every driver's `prepare` calls it; `check_trajectory` then checks the result).
+
+    Exact timing (`traj.fit` None): checked as given (TrajectoryRefused when over the limits by more than
+    TOLERANCE, not slowed) and resampled by `retime`. Nominal timing (`Fit`): a path within the limits
+    (lowered to the fit's speed and acc) and at rest at its ends is only resampled; another is slowed
+    uniformly, its shape kept, until its samples are within the limits themselves, not only within the
+    check's tolerance: retimed at the limits over TOLERANCE, then stretched by STRETCH while still over
+    (resampled, the accelerations of an uneven path, a BC rollout, can exceed the tolerance), at most
+    STRETCHES times. Given the arm's joints `q_start`, it is then slowed as much as its fastest joint needs
+    to keep to `max_joint_speed` (a big wrist turn at full Cartesian speed breaks it). A path that cannot
+    be fitted (outside the workspace, no IK) is returned for the check to refuse."""
+    path = as_path(traj)
+    if path.fit is None:
+        check_trajectory(path, limits, at_rest=False)
+        return retime(path, limits, dt)
+    lowered = path.fit.limits(limits)
+    factor, ramps = _slowing(path, lowered, dt)
+    if factor > 1 + 1e-9 or any(ramps):
+        strict = replace(lowered, **{name: getattr(lowered, name) / TOLERANCE for name in
+                                     ("max_tcp_speed", "max_tcp_acc", "max_angular_speed", "max_angular_acc")})
+        timed = retime(path, strict, dt)
+        for _ in range(STRETCHES):
+            if _over_limits(timed, strict, at_rest=True) is None:
+                break
+            timed = retime(_stretched(timed, STRETCH), strict, dt)
+    else:
+        timed = _resampled(path, factor, ramps, dt)
+    if q_start is None:
+        return timed
+    try:
+        q = kinematics.ik_path(timed.position, timed.orientation, q_start)
+    except kinematics.UnsolvedSample:
+        return timed
+    joint_factor = float(np.max(np.abs(np.diff(q, axis=0)) / np.diff(timed.t)[:, None])) / limits.max_joint_speed
+    return timed if joint_factor <= 1.0 else retime(_stretched(timed, joint_factor), lowered, dt)
+
+
+def _stretched(path: TcpTrajectory, factor: float) -> TcpTrajectory:
+    """`path` slowed uniformly by `factor` (its samples kept, their times multiplied)."""
+    return replace(path, t=(path.t - path.t[0]) * factor)
 
 
 def plan_move(start_pose, goal_pose, limits: Limits, speed: float | None = None, acc: float | None = None,
@@ -278,6 +361,12 @@ def retime(traj, limits: Limits, dt: float = 0.01) -> TcpTrajectory:
     already within them, at rest at its ends, whose samples are `dt` apart (the last at most `dt`) is
     returned as it is, from time 0."""
     path = as_path(traj)
+    return _resampled(path, *_slowing(path, limits, dt), dt)
+
+
+def _slowing(path: TcpTrajectory, limits: Limits, dt: float) -> tuple[float, list[float]]:
+    """The uniform slowing (1: none) that brings `path`'s sampled speeds within `limits`, and the ramps
+    (s, `_ramp_time`) its start and end need from and to rest at that pace."""
     v, a, w, al = _speeds(path, at_rest=False)
     factor = max(1.0, v.max(initial=0) / limits.max_tcp_speed, w.max(initial=0) / limits.max_angular_speed,
                  np.sqrt(a.max(initial=0) / limits.max_tcp_acc), np.sqrt(al.max(initial=0) / limits.max_angular_acc))
@@ -285,6 +374,11 @@ def retime(traj, limits: Limits, dt: float = 0.01) -> TcpTrajectory:
     while sum(ramps) > 2 * (path.t[-1] - path.t[0]) * factor:   # too short for both ramps: slow it more
         factor *= 1.25
         ramps = [_ramp_time(v[i] / factor, w[i] / factor, limits, dt) for i in (0, -1)]
+    return factor, ramps
+
+
+def _resampled(path: TcpTrajectory, factor: float, ramps: list[float], dt: float) -> TcpTrajectory:
+    """`path` slowed by `factor`, its ends brought from and to rest over `ramps`, sampled every `dt`."""
     t = (path.t - path.t[0]) * factor
     _check_duration(t[-1] + 0.5 * sum(ramps), "the trajectory slowed to the limits")
     steps = np.diff(t)

@@ -5,10 +5,14 @@
   halted (a Timeout, a ReactiveSequence, Ctrl-C), it stops the arm.
 - `Step`, `trajectory_step`, `move_step`, `gripper_step`: the motions a MotionLeaf plans, each prepared
   (checked) before it starts.
-- `pose_parts`, `commanded_pose`, `move_slow_enough`, `command_gripper`, `closing_for`, `POSE_OFFSET`:
-  reading a pose port, where a new motion starts, a straight move within the limits, the gripper.
-- `TcpTrajectory`, `check_trajectory`, `retime`, `TOLERANCE`, `TrajectoryRefused`, `SceneCollision`, `GRIPPER_OPEN`:
+- `pose_parts`, `straight_move`, `command_gripper`, `closing_for`, `POSE_OFFSET`: reading a pose port, a
+  straight move (round what vision located), the gripper.
+- `TcpTrajectory`, `Fit`, `time_path`, `check_trajectory`, `TrajectoryRefused`, `SceneCollision`, `GRIPPER_OPEN`:
   trajectories and their checks; `EXECUTION_RANGES`: the thesis' ranges of the execution parameters.
+
+Motions are handed to the robot as geometry with nominal timing (`Fit`): the driver times them
+(`drivers.execution.time_path`), and the robot says whether a motion needs a move to its start
+(`Robot.starts_near`).
 
 Other parts import these names from here, not from the modules that define them.
 """
@@ -31,20 +35,18 @@ from bt_runtime.registry import Param
 
 from . import gripper, known_scene
 from .detour import detours
-from .execution import TOLERANCE, TcpTrajectory, as_path, check_trajectory, plan_move, retime
+from .execution import Fit, TcpTrajectory, as_path, check_trajectory, plan_move, time_path
 from .robot import EXECUTION_RANGES, Motion, Robot, RobotError, TrajectoryRefused
 from .scene_check import SceneCollision
 
 if TYPE_CHECKING:
     from .rearm import OperatorRequest
 
-__all__ = ["EXECUTION_RANGES", "GRIPPER_OPEN", "POSE_OFFSET", "TOLERANCE", "MotionLeaf", "SceneCollision", "TcpTrajectory", "Step",
-           "TrajectoryRefused", "check_trajectory",
-           "closing_for", "command_gripper", "commanded_pose", "gripper_step", "last_gripper_command",
-           "move_slow_enough", "move_step", "pose_parts", "retime", "trajectory_step"]
+__all__ = ["EXECUTION_RANGES", "GRIPPER_OPEN", "POSE_OFFSET", "Fit", "MotionLeaf", "SceneCollision", "Step", "TcpTrajectory",
+           "TrajectoryRefused", "check_trajectory", "closing_for", "command_gripper", "gripper_step",
+           "last_gripper_command", "move_step", "pose_parts", "straight_move", "time_path", "trajectory_step"]
 
 GRIPPER_OPEN = int(gripper.OPEN)  # the default of an opening command
-SLOWER = (1.0, 0.5, 0.25)  # the limit scales move_slow_enough tries in turn while the driver refuses the motion
 
 # plans and preparations computed off the tick thread (MotionLeaf in real time): one at a time, in order
 _PLANNER = ThreadPoolExecutor(max_workers=1, thread_name_prefix="motion-planner")
@@ -91,43 +93,26 @@ def last_gripper_command(robot) -> float | None:
     return _GRIPPER_COMMANDS.get(robot)
 
 
-def commanded_pose(robot) -> tuple[np.ndarray, np.ndarray]:
-    """Where a new trajectory must start: the commanded pose when the driver tells it, else the state."""
-    if hasattr(robot, "commanded_pose"):
-        return robot.commanded_pose()
-    state = robot.state()
-    return state.position, state.orientation
-
-
-def move_slow_enough(robot, position, orientation, speed=None, acc=None, scene=None) -> Callable[[], Motion]:
-    """A straight jerk-limited move from the commanded pose, planned at the robot's limits and, while the
-    driver refuses it (a big wrist turn can break the joint-speed limit at full Cartesian speed), at half
-    and a quarter; returns the function that starts it. A driver that `prepares_ahead` is asked here;
-    another refuses only when a motion starts, so then the slower plans are tried when it is started.
-    With `scene` (a KnownScene) each plan carries its snapshot, and a move that would touch a located object
-    (SceneCollision) is tried by the raised detours of `drivers.detour` instead; refused by all, the move
-    fails with the straight one's reason."""
+def straight_move(robot, position, orientation, speed=None, acc=None, scene=None) -> Callable[[], Motion]:
+    """A straight jerk-limited move from the commanded pose, handed to the robot with nominal timing (the
+    driver slows it where a joint needs it: a big wrist turn at full Cartesian speed); returns the function
+    that starts it. A driver that `prepares_ahead` is asked here; another refuses only when a motion
+    starts. With `scene` (a KnownScene) the move carries its snapshot, and one that would touch a located
+    object (SceneCollision) is tried by the raised detours of `drivers.detour` instead; refused by all, the
+    move fails with the straight one's reason."""
     def first_accepted(attempt):
-        refusal = None
         snapshot = None if scene is None else scene.snapshot()
-        for scale in SLOWER:
-            limits = replace(robot.limits, max_tcp_speed=robot.limits.max_tcp_speed * scale,
-                             max_angular_speed=robot.limits.max_angular_speed * scale,
-                             max_tcp_acc=robot.limits.max_tcp_acc * scale,
-                             max_angular_acc=robot.limits.max_angular_acc * scale)
-            start = commanded_pose(robot)
-            try:
-                return attempt(replace(plan_move(start, (position, orientation), limits, speed, acc), scene=snapshot))
-            except SceneCollision as exc:
-                for detour in detours(start, (position, orientation), limits, speed, acc, robot.limits):
-                    try:
-                        return attempt(replace(detour, scene=snapshot))
-                    except TrajectoryRefused:
-                        pass
-                raise exc from None   # higher or slower is no way round it
-            except TrajectoryRefused as exc:
-                refusal = exc
-        raise refusal
+        start, fit = robot.commanded_pose(), Fit(speed, acc)
+        try:
+            return attempt(replace(plan_move(start, (position, orientation), robot.limits, speed, acc),
+                                   scene=snapshot, fit=fit))
+        except SceneCollision as exc:
+            for detour in detours(start, (position, orientation), robot.limits, speed, acc):
+                try:
+                    return attempt(replace(detour, scene=snapshot, fit=fit))
+                except TrajectoryRefused:
+                    pass
+            raise exc from None   # higher is no way round it
     if robot.prepares_ahead:
         return first_accepted(robot.prepare).start
     return lambda: first_accepted(robot.execute)
@@ -153,7 +138,7 @@ def trajectory_step(label: str, robot, trajectory, scene=None) -> Step:
     snapshot (a KnownScene: `drivers.scene_check`) taken then; resumed after an interruption with the rest
     of it (`rest_of`) after a straight move back onto it."""
     def resume(progress: float) -> list[Step]:
-        rest = rest_of(trajectory, commanded_pose(robot)[0], progress)
+        rest = rest_of(trajectory, robot.commanded_pose()[0], progress)
         return [move_step(f"{label}: back onto its path", robot, rest.position[0], rest.orientation[0], scene=scene),
                 trajectory_step(label, robot, rest, scene)]
 
@@ -174,12 +159,12 @@ def rest_of(trajectory, here, progress: float) -> TcpTrajectory:
         candidates = np.array([len(share) - 2])
     k = int(candidates[np.argmin(np.linalg.norm(path.position[candidates] - np.asarray(here), axis=1))])
     return TcpTrajectory(path.t[k:] - path.t[k], path.position[k:], path.orientation[k:],
-                         None if path.gripper is None else path.gripper[k:])
+                         None if path.gripper is None else path.gripper[k:], fit=path.fit)
 
 
 def move_step(label: str, robot, position, orientation, speed=None, acc=None, scene=None) -> Step:
-    """A straight move to a pose (`move_slow_enough`), checked against `scene` (a KnownScene) if given."""
-    return Step(label, lambda: move_slow_enough(robot, position, orientation, speed, acc, scene))
+    """A straight move to a pose (`straight_move`), checked against `scene` (a KnownScene) if given."""
+    return Step(label, lambda: straight_move(robot, position, orientation, speed, acc, scene))
 
 
 def gripper_step(label: str, robot, position: Callable[[], float]) -> Step:

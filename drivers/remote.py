@@ -31,7 +31,7 @@ from bt_runtime.clock import WallClock
 from bt_runtime.errors import UserError
 
 from . import scene_check
-from .execution import TcpTrajectory
+from .execution import Fit, TcpTrajectory
 from .robot import Limits, Motion, Robot, RobotError, RobotState, TrajectoryRefused
 
 log = logging.getLogger("drivers.remote")
@@ -66,6 +66,9 @@ def _trajectory_args(trajectory: Any) -> dict[str, Any]:
     scene = getattr(trajectory, "scene", None)
     if scene is not None:   # the cell as the runner knows it: the served driver checks the motion against it
         args["scene"] = scene_check.to_message(scene)
+    fit = getattr(trajectory, "fit", None)
+    if fit is not None:   # nominal timing: the served driver fits it to the limits
+        args["fit"] = asdict(fit)
     return args
 
 
@@ -196,11 +199,12 @@ class RobotServer:
         self._motions[motion_id] = motion
         return {"motion": motion_id, **_motion_report(motion)}
 
-    def _op_execute(self, t, position, orientation, gripper=None, scene=None) -> dict:
+    def _op_execute(self, t, position, orientation, gripper=None, scene=None, fit=None) -> dict:
         return self._track(self.robot.execute(TcpTrajectory(
             np.asarray(t, float), np.asarray(position, float), np.asarray(orientation, float),
             None if gripper is None else np.asarray(gripper, float),
-            None if scene is None else scene_check.from_message(scene))))
+            None if scene is None else scene_check.from_message(scene),
+            None if fit is None else Fit(**fit))))
 
     def _op_move_to(self, position, orientation, speed=None, acc=None) -> dict:
         return self._track(self.robot.move_to(np.asarray(position, float), np.asarray(orientation, float),

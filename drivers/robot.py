@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 log = logging.getLogger("drivers.robot")
 
@@ -62,6 +63,20 @@ class Limits:
     # rad, (low, high) per joint: the connected arm's own ranges (the xArm driver sets them from its serial
     # number); None: the xArm6 ranges of `drivers.kinematics.JOINT_LIMITS`
     joint_limits: tuple[tuple[float, float], ...] | None = None
+    # (m, rad): how far from the commanded pose a trajectory may start, for every driver (the xArm's one servo
+    # step: 2 mm in 1/150 s is the TCP speed limit); a motion starting further is moved to first
+    start_tolerance: tuple[float, float] = (0.002, 0.02)
+
+    def within_start_tolerance(self, a, b) -> bool:
+        """Whether poses `a` and `b` (position, xyzw) are within `start_tolerance` of each other."""
+        gap, turn = pose_gap(a, b)
+        return gap <= self.start_tolerance[0] and turn <= self.start_tolerance[1]
+
+
+def pose_gap(a, b) -> tuple[float, float]:
+    """Distance (m) and angle (rad) between two poses (position, xyzw)."""
+    turn = (Rotation.from_quat(np.asarray(a[1], float)).inv() * Rotation.from_quat(np.asarray(b[1], float))).magnitude()
+    return float(np.linalg.norm(np.asarray(a[0], float) - np.asarray(b[0], float))), float(turn)
 
 
 # The thesis' execution parameters and the ranges it gives them (its Table 4.6): SPEED and ACC of a motion
@@ -177,6 +192,17 @@ class Robot(ABC):
     @abstractmethod
     def state(self) -> RobotState:
         """The latest state."""
+
+    def commanded_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where a new trajectory must start (position, xyzw): the pose the driver last commanded when it
+        keeps one, else the measured one."""
+        state = self.state()
+        return state.position, state.orientation
+
+    def starts_near(self, position, orientation) -> bool:
+        """Whether a trajectory starting at this pose needs no move to its start first: it is within
+        `limits.start_tolerance` of the commanded pose, as every driver's check demands."""
+        return self.limits.within_start_tolerance((position, orientation), self.commanded_pose())
 
     def sample(self) -> RobotState:
         """A fresh measurement for recording; drivers whose `state()` is a cached report read afresh."""

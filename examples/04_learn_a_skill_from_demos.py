@@ -3,9 +3,11 @@
 `load_demos` reads the CSV files of one skill (here the scripted teacher's PICK demonstrations in
 data/demos/pick; `bt-runtime record pick --out DIR` makes more). A learner (`DMP`, `GMMGMR`,
 `BehaviorCloning`, `RhythmicDMP`, `Replay`: one interface) is fitted on them and generates a motion
-to a new goal; `check_trajectory` refuses, before anything moves, a motion that leaves the workspace or
-breaks a speed, acceleration or joint limit (with `kinematics.ik`, sample by sample). The Skill node of
-a tree does the same, from the "skills" service's cached models. Run it:
+to a new goal. Handed over with its nominal timing (`Fit`), a driver times it with `time_path` (slowed
+down uniformly where it is too fast for the arm, its shape kept); `check_trajectory` refuses, before
+anything moves, a motion that leaves the workspace or breaks a speed, acceleration or joint limit (with
+`kinematics.ik`, sample by sample). The Skill node of a tree hands the robot its motions so, from the
+"skills" service's cached models. Run it:
 `python examples/04_learn_a_skill_from_demos.py`.
 """
 
@@ -15,7 +17,7 @@ import numpy as np
 
 import skills
 from drivers import Limits, kinematics
-from drivers.motion import TrajectoryRefused, check_trajectory, retime
+from drivers.motion import Fit, TcpTrajectory, TrajectoryRefused, check_trajectory, time_path
 
 DEMOS = Path(__file__).resolve().parents[1] / "data" / "demos" / "pick"
 
@@ -28,7 +30,8 @@ print(f"{len(demos)} demonstrations; the learnt motion lasts {moved.t[-1]:.2f} s
       f"{1000 * np.linalg.norm(moved.position[-1] - goal[0]):.1f} mm from the new goal")
 
 limits = Limits()
-path = retime(moved, limits, 0.01)             # slowed down uniformly if it is too fast for the arm
+nominal = TcpTrajectory(moved.t, moved.position, moved.orientation, fit=Fit())
+path = time_path(nominal, limits, 0.01, q_start=kinematics.HOME)   # as a driver times it: slowed if too fast
 try:
     joints = check_trajectory(path, limits, q_start=kinematics.HOME)   # IK of every sample too
     print(f"within the limits: {len(path.t)} samples, joint path {joints.shape}")

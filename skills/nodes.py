@@ -4,7 +4,8 @@ What it does when it starts:
 
 1. gets the model of `skill` by `method` from the "skills" service (found, or trained once and cached);
 2. generates a motion from where the arm is (or from `start`, moving there first) to the goal;
-3. shapes it (below), fits it into the robot's speed limits by slowing it down uniformly if needed;
+3. shapes it (below) and hands it to the robot with its nominal timing (`drivers.execution.Fit`, the
+   node's `speed` and `acc`): the driver slows it down uniformly if needed (`time_path`);
 4. executes it through the robot, split at the gripper event: the arm stops there, the gripper
    closes (to the glossary's closing for `object`, else fully) or opens, then the motion goes on.
 
@@ -43,7 +44,7 @@ as it empties pours a quantity set by the tilt; `hold` lets a slow flow finish.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -56,19 +57,15 @@ from drivers.motion import (
     EXECUTION_RANGES,
     GRIPPER_OPEN,
     POSE_OFFSET,
-    TOLERANCE,
+    Fit,
     MotionLeaf,
     SceneCollision,
     Step,
     TcpTrajectory,
-    TrajectoryRefused,
-    check_trajectory,
     closing_for,
-    commanded_pose,
     gripper_step,
     move_step,
     pose_parts,
-    retime,
     trajectory_step,
 )
 
@@ -82,7 +79,6 @@ TILT_REST = np.radians(3.0)
 RAMP = 25    # samples over which a motion started part way (start_min) gathers pace from rest
 VIA_CLEARANCE = 0.03   # m: a via point lifts the part of the arm that would touch an object this far over its top
 VIA_POINTS = 3         # at most this many via points a motion is bent through
-START_TOLERANCE = (0.005, np.radians(1.0))  # m, rad: a motion starting further from the arm is moved to first
 
 log = logging.getLogger("skills.nodes")
 
@@ -212,31 +208,6 @@ def within_bounds(position: np.ndarray, rotations: Rotation, bound: np.ndarray,
     return position, rotations, None if event is None else int(np.searchsorted(s, event))
 
 
-def near(a, b) -> bool:
-    """Whether two poses (position, quaternion) are within START_TOLERANCE of each other."""
-    angle = (Rotation.from_quat(a[1]) * Rotation.from_quat(b[1]).inv()).magnitude()
-    return bool(np.linalg.norm(np.asarray(a[0]) - np.asarray(b[0])) <= START_TOLERANCE[0] and angle <= START_TOLERANCE[1])
-
-
-def fit_limits(path: TcpTrajectory, limits, tries: int = 10) -> TcpTrajectory:
-    """`path` slowed down uniformly until its sampled speeds and accelerations are within the limits
-    themselves, not only within the check's tolerance: the driver retimes what it is given again, and a
-    path over a limit by less than the tolerance is slowed there by a factor that moves every sample off
-    the grid, where the resampled accelerations of an uneven path (a BC rollout) can exceed the
-    tolerance. Within the limits the driver's retime keeps the path as it is. A path the check refuses
-    for another reason (the workspace) is returned as it is, for the driver to refuse."""
-    strict = replace(limits, **{name: getattr(limits, name) / TOLERANCE for name in
-                                ("max_tcp_speed", "max_tcp_acc", "max_angular_speed", "max_angular_acc")})
-    path = retime(path, strict, DT)
-    for _ in range(tries):
-        try:
-            check_trajectory(path, strict)
-            return path
-        except TrajectoryRefused:
-            path = retime(TcpTrajectory(path.t * 1.05, path.position, path.orientation), strict, DT)
-    return path
-
-
 def lifted(path: TcpTrajectory, vias: list[tuple[float, float]]) -> TcpTrajectory:
     """`path` bent up through via points (share of its duration, height m): each lifts the TCP by a
     minimum-jerk weight rising from 0 at the start to 1 at its share and back to 0 at the end (its ends
@@ -246,13 +217,14 @@ def lifted(path: TcpTrajectory, vias: list[tuple[float, float]]) -> TcpTrajector
     for share, height in vias:
         w = np.where(s <= share, min_jerk(np.clip(s / share, 0, 1)), min_jerk(np.clip((1 - s) / (1 - share), 0, 1)))
         lift = np.maximum(lift, height * w)
-    return TcpTrajectory(path.t, path.position + lift[:, None] * [0.0, 0.0, 1.0], path.orientation, path.gripper)
+    return TcpTrajectory(path.t, path.position + lift[:, None] * [0.0, 0.0, 1.0], path.orientation, path.gripper,
+                         fit=path.fit)
 
 
-def avoiding_step(label: str, robot, path: TcpTrajectory, scene, limits) -> Step:
+def avoiding_step(label: str, robot, path: TcpTrajectory, scene) -> Step:
     """`trajectory_step` of a learned motion that, refused for touching a located object (SceneCollision),
     is bent over it through via points (`lifted`: the part that would touch it passed VIA_CLEARANCE over its
-    top there, the motion fitted to the limits again), up to VIA_POINTS of them, before it fails with the
+    top there, the driver timing the bent path afresh), up to VIA_POINTS of them, before it fails with the
     first refusal. What it touches at its very start or end (the grasp), or that has no top (the table),
     cannot be passed over: it fails so."""
     accepted = [path]
@@ -271,13 +243,13 @@ def avoiding_step(label: str, robot, path: TcpTrajectory, scene, limits) -> Step
                     raise first from None
                 now = float(np.interp(exc.share, *_lift_at(path, candidate)))
                 vias.append((exc.share, now + exc.top + VIA_CLEARANCE - float(exc.point[2])))
-                candidate = fit_limits(lifted(path, vias), limits)
+                candidate = lifted(path, vias)
                 log.info("%s: %s; bent over %s through %d via point(s)", label, exc, exc.obstacle, len(vias))
     return Step(label, prepare, lambda progress: trajectory_step(label, robot, accepted[0], scene).resume(progress))
 
 
 def _lift_at(path: TcpTrajectory, bent: TcpTrajectory) -> tuple[np.ndarray, np.ndarray]:
-    """(shares, heights): how far `bent` (the same samples retimed) is above `path` along its duration."""
+    """(shares, heights): how far `bent` (the same samples, bent up) is above `path` along its duration."""
     s = (bent.t - bent.t[0]) / max(bent.duration, 1e-9)
     base = np.interp(s, (path.t - path.t[0]) / max(path.duration, 1e-9), path.position[:, 2])
     return s, bent.position[:, 2] - base
@@ -341,7 +313,7 @@ class Skill(MotionLeaf):
         """What planning needs from the blackboard and the robot, read now (on the tick thread)."""
         robot = self.robot()
         model = self.service("skills").model(self.p("skill"), self.p("method"))
-        here = commanded_pose(robot)
+        here = robot.commanded_pose()
         relative = bool(self.p("relative_start"))
         if relative and self.has("start"):
             raise NodeFailure("give either `start` or `relative_start`, not both")
@@ -349,17 +321,16 @@ class Skill(MotionLeaf):
         start_min = _bounds(self.p("start_min")) if self.has("start_min") else None
         goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
         tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
-        lowered = {name: min(getattr(robot.limits, name), float(self.p(param)))
-                   for name, param in (("max_tcp_speed", "speed"), ("max_tcp_acc", "acc")) if self.has(param)}
-        return Request(robot, model, here, start, goal, self._duration(model), self.p("anchor"), tilt,
+        fit = Fit(*(float(self.p(param)) if self.has(param) else None for param in ("speed", "acc")))
+        return Request(robot, model, start, goal, self._duration(model), self.p("anchor"), tilt,
                        float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"),
-                       relative, start_min, replace(robot.limits, **lowered))
+                       relative, start_min, fit)
 
     def _steps_from(self, r: Request):
         parts, event = generate(r)
         # the motion's own first pose: `start` when given, the recorded one for a replay (which ignores it)
         first = (parts[0].position[0], parts[0].orientation[0])
-        if not near(first, r.here):
+        if not r.robot.starts_near(*first):
             yield move_step("to start", r.robot, *first, scene=self.scene)
         yield self._trajectory_step(r, parts[0])
         if event is not None:
@@ -372,7 +343,7 @@ class Skill(MotionLeaf):
         """A part of the motion, bent over what vision located in its way (`avoiding_step`)."""
         if self.scene is None:
             return trajectory_step(r.skill, r.robot, part)
-        return avoiding_step(r.skill, r.robot, part, self.scene, r.limits or r.robot.limits)
+        return avoiding_step(r.skill, r.robot, part, self.scene)
 
     def _duration(self, model) -> float:
         if self.has("cycles"):
@@ -388,7 +359,6 @@ class Request:
 
     robot: object
     model: object
-    here: tuple            # (position, quaternion) where the arm's next trajectory starts
     start: tuple           # where the skill's motion starts
     goal: tuple | None     # the anchor's pose, offset applied
     duration: float        # s
@@ -399,7 +369,7 @@ class Request:
     skill: str
     relative_start: bool = False  # start at the end less the demos' mean span (`start`'s orientation kept)
     start_min: np.ndarray | None = None  # (3,) the start's lowest coordinates (-inf: none)
-    limits: object = None   # the robot's limits, lowered by the node's speed and acc (None: the robot's)
+    fit: Fit = Fit()        # the node's speed and acc, with which the driver times the motion
 
 
 def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
@@ -427,10 +397,8 @@ def generate(r: Request) -> tuple[list[TcpTrajectory], bool | None]:
         position, rotations, k = within_bounds(position, rotations, r.start_min, None if event is None else event[0])
         event = None if event is None else (k, event[1])
     t = DT * np.arange(len(position))
-    limits = r.limits or r.robot.limits
     if event is None:
-        return [fit_limits(TcpTrajectory(t, position, rotations.as_quat()), limits)], None
+        return [TcpTrajectory(t, position, rotations.as_quat(), fit=r.fit)], None
     k = event[0]
-    parts = [TcpTrajectory(t[:k + 1], position[:k + 1], rotations[:k + 1].as_quat()),
-             TcpTrajectory(t[k:] - t[k], position[k:], rotations[k:].as_quat())]
-    return [fit_limits(p, limits) for p in parts], event[1]
+    return [TcpTrajectory(t[:k + 1], position[:k + 1], rotations[:k + 1].as_quat(), fit=r.fit),
+            TcpTrajectory(t[k:] - t[k], position[k:], rotations[k:].as_quat(), fit=r.fit)], event[1]

@@ -1,7 +1,7 @@
 """The simulated xArm6 (`SimRobot`): follows checked trajectories with the cell's joint position servos.
 
-Every trajectory is resampled at the control period, solved by IK once before it starts (that is the
-joint-limit check too), and each period the servo target is the interpolated joint position plus
+Every trajectory is timed at the control period (`execution.time_path`), solved by IK once before it
+starts (that is the joint-limit check too), and each period the servo target is the interpolated joint position plus
 feed-forward of the velocity (kv/kp times the joint velocity, which removes the servo's velocity lag) and
 of the acceleration (the arm's inertia times the joint acceleration, over kp: without it the servos
 amplified a 2.3 Hz shake by 13 %, 6.4 mm for 5.7 commanded).
@@ -9,16 +9,16 @@ amplified a 2.3 Hz shake by 13 %, 6.4 mm for 5.7 commanded).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .. import gripper, kinematics
-from ..execution import TcpTrajectory, as_path, check_trajectory, plan_move, retime, stop_path
-from ..robot import Limits, Motion, Prepared, Robot, RobotError, RobotState, TrajectoryRefused
+from ..execution import Fit, TcpTrajectory, as_path, check_trajectory, plan_move, stop_path, time_path
+from ..robot import Limits, Motion, Prepared, Robot, RobotError, RobotState, TrajectoryRefused, pose_gap
 from .cell import CONTROL_DT, SimCell, quat_xyzw
-
-START_TOLERANCE = (0.01, 0.05)  # m, rad: how far a trajectory may start from the commanded pose
 
 
 class SimRobot(Robot):
@@ -60,19 +60,18 @@ class SimRobot(Robot):
         return self.start(self.prepare(trajectory))
 
     def prepare(self, trajectory) -> Prepared:
-        """Check `trajectory`, resample it at the control period and solve its joint path from the joints
-        commanded now; `start` uses that path while the commanded joints stay the same."""
+        """Time `trajectory` at the control period (`time_path`), check it and solve its joint path from the
+        joints commanded now; `start` uses that path while the commanded joints stay the same."""
         path = as_path(trajectory)
-        check_trajectory(path, self.limits, at_rest=False)   # retimed below: from and to rest
         q_from = self._q_cmd.copy()
-        p0, o0 = kinematics.fk(q_from)
-        dist = float(np.linalg.norm(path.position[0] - p0))
-        angle = float((Rotation.from_quat(path.orientation[0]) * Rotation.from_quat(o0).inv()).magnitude())
-        if dist > START_TOLERANCE[0] or angle > START_TOLERANCE[1]:
-            raise TrajectoryRefused(f"trajectory starts {dist * 1000:.0f} mm and {np.degrees(angle):.1f} deg from "
-                                    f"the current TCP pose (tolerance {START_TOLERANCE[0] * 1000:.0f} mm, "
-                                    f"{np.degrees(START_TOLERANCE[1]):.0f} deg); move_to its start first")
-        dense = retime(path, self.limits, CONTROL_DT)
+        here = kinematics.fk(q_from)
+        if not self.limits.within_start_tolerance((path.position[0], path.orientation[0]), here):
+            dist, angle = pose_gap((path.position[0], path.orientation[0]), here)
+            tolerance = self.limits.start_tolerance
+            raise TrajectoryRefused(f"trajectory starts {dist * 1000:.1f} mm and {np.degrees(angle):.1f} deg from "
+                                    f"the current TCP pose (tolerance {tolerance[0] * 1000:g} mm, "
+                                    f"{np.degrees(tolerance[1]):.1f} deg); move_to its start first")
+        dense = time_path(path, self.limits, CONTROL_DT, q_start=q_from)
         q = check_trajectory(dense, self.limits, q_start=q_from)
         return Prepared(self, path, (q_from, dense, q))
 
@@ -81,8 +80,7 @@ class SimRobot(Robot):
         if prepared.robot is not self or prepared.plan is None or not np.array_equal(prepared.plan[0], self._q_cmd):
             prepared = self.prepare(prepared.trajectory)   # not ours, or the arm was commanded since
         _, dense, q = prepared.plan
-        path = prepared.trajectory
-        return self._tell(self._start(dense, q), path.position, path.orientation, path.t)
+        return self._tell(self._start(dense, q), dense.position, dense.orientation, dense.t)
 
     def _refuse_if_moving(self) -> None:
         if self._segment is not None and self._segment.get("stopping"):
@@ -91,8 +89,8 @@ class SimRobot(Robot):
             raise RobotError("the arm is moving: wait for the motion to finish or stop() it first")
 
     def move_to(self, position, orientation, speed: float | None = None, acc: float | None = None) -> Motion:
-        return self.execute(plan_move(self.commanded_pose(), (position, orientation), self.limits, speed, acc,
-                                      CONTROL_DT))
+        path = plan_move(self.commanded_pose(), (position, orientation), self.limits, speed, acc, CONTROL_DT)
+        return self.execute(replace(path, fit=Fit(speed, acc)))
 
     def stop(self) -> None:
         self._brake(emergency=False)

@@ -1,6 +1,7 @@
 """`WaypointFeed`: motions as blended `set_position` commands in mode 0 (the thesis' way on the xArm).
 
-The path is checked (workspace, speeds, joints and self-collision from the arm's joints), thinned into
+The path (timed by `execution.time_path`: its speeds become the waypoints') is checked (workspace,
+speeds, joints and self-collision from the arm's joints), thinned into
 waypoints (`drivers.xarm.waypoints`) and fed while the controller's command cache holds fewer than
 `max_queued`, counted with a synchronous `get_cmdnum` (a report may predate the last sends). The
 controller plans between waypoints itself, so reports are not compared with targets while it runs;
@@ -56,8 +57,9 @@ class WaypointFeed:
         self.robot, self.thinning = robot, thinning
 
     def prepare(self, path: TcpTrajectory, joints: np.ndarray) -> FeedPlan:
-        """The waypoints for `path`, checked from the arm's `joints` (TrajectoryRefused: nothing moves)."""
-        check_trajectory(path, self.robot.limits, q_start=joints, at_rest=False)
+        """The waypoints for `path` (timed by `time_path`), checked from the arm's `joints` (TrajectoryRefused:
+        nothing moves)."""
+        check_trajectory(path, self.robot.limits, q_start=joints)
         return FeedPlan(to_waypoints(path, self.robot.limits, self.thinning), path)
 
     def run(self, motion: Motion, plan: FeedPlan) -> None:

@@ -1,8 +1,9 @@
 """The real xArm6 with its gripper over xarm-python-sdk (the optional extra `real`).
 
 SI units stop at this package's edge: the SDK gets millimetres and degrees. This module keeps the
-connection, the controller's configuration, its health and state, and where motions start; how a
-motion is sent is one of two strategies chosen once, `ServoStream` (`stream.py`, mode 1, the default)
+connection, the controller's configuration, its health and state, and where motions start; every path
+is timed at the servo period by `execution.time_path` (the one timing policy of all drivers), and how
+the timed path is sent is one of two strategies chosen once, `ServoStream` (`stream.py`, mode 1, the default)
 or `WaypointFeed` (`feed.py`, mode 0, the thesis' blended waypoints); the gripper has its own thread
 (`gripper_worker.py`).
 
@@ -46,15 +47,14 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from bt_runtime.errors import UserError
 
 from .. import gripper, kinematics
-from ..execution import TcpTrajectory, as_path, plan_move
+from ..execution import Fit, TcpTrajectory, as_path, plan_move, time_path
 from ..robot import (
     Interrupted,
     Limits,
@@ -64,6 +64,7 @@ from ..robot import (
     RobotState,
     TrajectoryLike,
     TrajectoryRefused,
+    pose_gap,
 )
 from .arm_model import arm_limits, reduced_joint_speed
 from .errors import check, controller_error, describe_error, describe_warning, sdk_code
@@ -77,7 +78,6 @@ log = logging.getLogger("drivers.xarm")
 STREAM, WAYPOINTS = "stream", "waypoints"
 RATE_HZ = 150.0
 MAX_QUEUED = 32               # set_position commands kept in the controller's cache (the SDK allows 512)
-START_TOLERANCE = (0.002, 0.02)   # m, rad: a trajectory must start this close to the arm (one servo step)
 SETTLE_S = 0.5                # a motion waits this long for the arm to settle on the last commanded pose
 REPORT_MAX_AGE = 0.1          # s: a newer report than this is needed to start a motion
 LINK_LOST_S = 0.2             # no report for this long (100 Hz expected): the link is lost
@@ -118,12 +118,6 @@ def _sdk_factory(ip: str):
         raise UserError(f"cannot drive the xArm at {ip}: xarm-python-sdk is not installed "
                         "(pip install 'bt-runtime[real]')") from None
     return XArmAPI(ip, is_radian=False, report_type="real", check_is_pause=False, do_not_open=True)
-
-
-def pose_gap(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
-    """Distance (m) and angle (rad) between two poses (position, xyzw)."""
-    turn = (Rotation.from_quat(a[1]).inv() * Rotation.from_quat(b[1])).magnitude()
-    return float(np.linalg.norm(np.asarray(a[0]) - np.asarray(b[0]))), float(turn)
 
 
 @dataclass(frozen=True)
@@ -603,23 +597,31 @@ class XArmRobot(Robot):
         return state
 
     def execute(self, trajectory: TrajectoryLike) -> Motion:
-        """Check `trajectory` (TrajectoryRefused: nothing moves), then start it; returns at once."""
+        """Time and check `trajectory` (TrajectoryRefused: nothing moves), then start it; returns at once."""
         path = as_path(trajectory)
         return self._execute(path, *self._start_pose())
 
+    def commanded_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the next motion starts: the pose last commanded (the measured one before any)."""
+        with self._lock:
+            commanded = self.commanded
+        return commanded if commanded is not None else super().commanded_pose()
+
     def _execute(self, path: TcpTrajectory, start: tuple[np.ndarray, np.ndarray], joints: np.ndarray) -> Motion:
-        """`execute` of a path, the arm at `start` with `joints` (read by `_start_pose`)."""
-        gap, turn = pose_gap((path.position[0], path.orientation[0]), start)
-        if gap > START_TOLERANCE[0] or turn > START_TOLERANCE[1]:
+        """`execute` of a path, the arm at `start` with `joints` (read by `_start_pose`): timed at the servo
+        period (`time_path`, the strategy sends what it returns), checked by the strategy, started."""
+        if not self.limits.within_start_tolerance((path.position[0], path.orientation[0]), start):
+            gap, turn = pose_gap((path.position[0], path.orientation[0]), start)
             raise TrajectoryRefused(f"the trajectory starts {gap * 1000:.1f} mm and {np.degrees(turn):.1f} deg from "
                                     "the TCP; move_to its first pose before executing it")
-        plan = self._strategy.prepare(path, joints)
-        motion = Motion(duration=plan.duration)
+        timed = time_path(path, self.limits, self.dt, q_start=joints)
+        plan = self._strategy.prepare(timed, joints)
+        motion = Motion(duration=timed.duration)
         self.cancelled.clear()
         self._motion = motion
         self._thread = threading.Thread(target=self._run, args=(motion, plan), name="xarm-motion", daemon=True)
         self._thread.start()
-        return self._tell(motion, path.position, path.orientation, path.t)
+        return self._tell(motion, timed.position, timed.orientation, timed.t)
 
     def _start_pose(self) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
         """Where a new motion starts: the pose the last motion commanded once the arm has settled on it,
@@ -639,9 +641,9 @@ class XArmRobot(Robot):
         deadline = time.monotonic() + SETTLE_S
         while True:
             measured = self._read_pose()
-            gap, turn = pose_gap(measured, reference)
-            if gap <= START_TOLERANCE[0] and turn <= START_TOLERANCE[1]:
+            if self.limits.within_start_tolerance(measured, reference):
                 break
+            gap, turn = pose_gap(measured, reference)
             if time.monotonic() > deadline:
                 raise TrajectoryRefused(f"the arm is {gap * 1000:.1f} mm and {np.degrees(turn):.1f} deg from where "
                                         f"the last motion left it after {SETTLE_S} s (still moving, or moved by "
@@ -653,7 +655,8 @@ class XArmRobot(Robot):
         """Jerk-limited straight line to the pose (`execution.plan_move`), checked and run like `execute`."""
         start, joints = self._start_pose()
         goal = (np.asarray(position, dtype=float), np.asarray(orientation, dtype=float))
-        return self._execute(plan_move(start, goal, self.limits, speed, acc, dt=self.dt), start, joints)
+        path = plan_move(start, goal, self.limits, speed, acc, dt=self.dt)
+        return self._execute(replace(path, fit=Fit(speed, acc)), start, joints)
 
     def stop(self) -> None:
         """Cancel the current motion (its status becomes "stopped") and decelerate to rest in the background;

@@ -1,6 +1,6 @@
 """`ServoStream`: motions streamed as `set_servo_cartesian` targets in mode 1 (the xArm driver's default).
 
-A path is resampled every 1/rate_hz (100 to 250 Hz) and checked as streamed (workspace, speeds, joints
+A path, timed every 1/rate_hz (100 to 250 Hz) by `execution.time_path`, is checked as streamed (workspace, speeds, joints
 and self-collision from the arm's joints), then sent from a thread paced by wall time; a late thread slows
 the motion rather than skipping samples, so each step stays as small as planned, and two targets are never
 sent less than MIN_SPACING periods apart (commands arriving within one controller cycle corrupt its
@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from bt_runtime.clock import WallClock
 
-from ..execution import TcpTrajectory, check_trajectory, retime, stop_path
+from ..execution import TcpTrajectory, check_trajectory, stop_path
 from ..robot import Interrupted, Motion
 from .gripper_worker import GripperFollower
 from .sdk import Mode, State
@@ -47,7 +47,7 @@ PAUSE_HOLD_AFTER_S = 0.05
 
 
 class ServoStream:
-    """Mode 1: one `set_servo_cartesian` per sample of the retimed path."""
+    """Mode 1: one `set_servo_cartesian` per sample of the timed path."""
 
     mode = Mode.SERVO
 
@@ -56,16 +56,13 @@ class ServoStream:
         self._last_send = -np.inf
 
     def prepare(self, path: TcpTrajectory, joints: np.ndarray) -> TcpTrajectory:
-        """The samples to stream: `path`, checked against the limits as given, retimed at the servo period
-        and checked as sent, from rest and to rest, from the arm's `joints` (TrajectoryRefused: nothing
-        moves)."""
+        """The samples to stream: `path` (timed at the servo period by `time_path`), checked as sent, from
+        rest and to rest, from the arm's `joints` (TrajectoryRefused: nothing moves)."""
         robot = self.robot
         if robot._api.mode != Mode.SERVO:   # the SDK answers 0 to servo commands in another mode
             raise Interrupted(f"the xArm is in mode {robot._api.mode}, not servo mode: nothing was sent", "reconfigured")
-        check_trajectory(path, robot.limits, at_rest=False)   # as given: one over the limits is refused, not slowed
-        samples = retime(path, robot.limits, dt=robot.dt)
-        check_trajectory(samples, robot.limits, q_start=joints)
-        return samples
+        check_trajectory(path, robot.limits, q_start=joints)
+        return path
 
     def run(self, motion: Motion, path: TcpTrajectory) -> None:
         """Stream `path` (in the motion thread); returns when the last sample is sent or a stop has braked."""

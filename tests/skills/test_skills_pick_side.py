@@ -53,7 +53,7 @@ def test_the_side_pick_re_targets_to_a_bottle_where_none_was_demonstrated(model)
     assert np.linalg.norm(raw.position[k] - grasp) < 0.02
     assert np.degrees((Rotation.from_quat(raw.orientation[k]) * GRASP_R.inv()).magnitude()) < 2.0
 
-    (to_grasp, lift), closes = generate(Request(_Arm(), model, HIGH, HIGH, (grasp, GRASP_R.as_quat()),
+    (to_grasp, lift), closes = generate(Request(_Arm(), model, HIGH, (grasp, GRASP_R.as_quat()),
                                                 model.mean_duration, "event", None, 0.0, "bottle_a", "pick_side"))
     assert closes
     assert np.linalg.norm(to_grasp.position[-1] - grasp) < 0.001
@@ -80,7 +80,7 @@ def test_the_glass_side_pick_comes_down_with_the_fingers_astride_the_lid(library
     # the heading frame 3.8 and 5.2, the DMP 7.4 and 7.8, GMM-GMR 5.3 and 5.6
     model = library.model("pick_side_glass", method)
     grasp = np.array([*glass, 0.06])
-    (to_grasp, _), closes = generate(Request(_Arm(), model, HIGH, HIGH, (grasp, GRASP_R.as_quat()),
+    (to_grasp, _), closes = generate(Request(_Arm(), model, HIGH, (grasp, GRASP_R.as_quat()),
                                              model.mean_duration, "event", None, 0.0, "glass", "pick_side_glass"))
     assert closes
     p = to_grasp.position
@@ -104,7 +104,7 @@ def test_bc_comes_down_astride_every_bottle_from_the_mixed_side_pick_demos(libra
     for x in (0.27, 0.30, 0.33):
         for y in (0.06, 0.12, 0.17, 0.20, 0.23):
             grasp = np.array([x, y, 0.09])
-            (to_grasp, _), closes = generate(Request(_Arm(), model, HIGH, HIGH, (grasp, GRASP_R.as_quat()),
+            (to_grasp, _), closes = generate(Request(_Arm(), model, HIGH, (grasp, GRASP_R.as_quat()),
                                                      model.mean_duration, "event", None, 0.0, "bottle_b",
                                                      "pick_side"))
             assert closes

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from drivers.execution import check_trajectory
+from drivers.execution import check_trajectory, time_path
 from drivers.robot import Limits
 from drivers.sim.teacher import PLACE_FROM
 from skills.library import SkillLibrary
@@ -52,7 +52,7 @@ def test_the_trees_start_the_place_where_it_was_demonstrated(library, method):
     start relative to where their gripper opens, which is where the teacher taught them from."""
     assert _place_call()["relative_start"] is True
     release = np.array([0.5, -0.1, 0.04])
-    (down, _), _ = generate(Request(_Arm(), library.model("place", method), (release, DOWN), (release, DOWN),
+    (down, _), _ = generate(Request(_Arm(), library.model("place", method), (release, DOWN),
                                     (release, DOWN), 3.0, "event", None, 0.0, None, "place", relative_start=True))
     assert np.linalg.norm(down.position[0] - release - PLACE_FROM) < 0.01, down.position[0] - release
 
@@ -64,12 +64,12 @@ def test_the_place_from_the_trees_start_lets_go_at_the_spot_coming_down_from_abo
         for spot in np.array(SPOTS[target]):
             release = spot + offset
             here = (release + [0.0, 0.0, 0.2], DOWN)   # anywhere: the motion starts where its demos did
-            (down, back), closes = generate(Request(_Arm(), model, here, here, (release, DOWN), model.mean_duration,
+            (down, back), closes = generate(Request(_Arm(), model, here, (release, DOWN), model.mean_duration,
                                                     "event", None, 0.0, None, "place", relative_start=True))
             where = (method, target, list(spot))
             assert closes is False, where
-            for part in (down, back):   # the driver's check: workspace box, limits, reach
-                check_trajectory(part, Limits())
+            for part in (down, back):   # as the driver times and checks it: workspace box, limits, reach
+                check_trajectory(time_path(part, Limits(), 0.01), Limits())
             assert np.linalg.norm(down.position[-1] - release) < 0.001, where
             # the held cube (40 mm) comes down onto the spot from above: below 5 cm over the release
             # within 1 cm of it (FreeSpot's spots lie 8 cm or more apart, the basket's walls stand 8 cm)

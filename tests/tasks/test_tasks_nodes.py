@@ -225,7 +225,7 @@ def test_a_relative_start_moves_the_demonstrated_pour_to_the_glass():
     shapes = []
     for glass in ([0.43, 0.07, 0.06], [0.52, 0.12, 0.06]):
         end = (np.array(glass) + [-0.025, -0.003, 0.15], held)
-        request = Request(Robot(), model, here, here, end, model.mean_duration, "end", np.radians(80), 1.0, None,
+        request = Request(Robot(), model, here, end, model.mean_duration, "end", np.radians(80), 1.0, None,
                           "pour", relative_start=True)
         path = generate(request)[0][0]
         assert np.allclose(path.position[0], end[0] - span) and np.allclose(path.position[-1], end[0])
@@ -235,9 +235,9 @@ def test_a_relative_start_moves_the_demonstrated_pour_to_the_glass():
     # start_min keeps the start clear of what stands nearer the robot (the bottle put aside): the motion
     # starts where it first is within the bound, from rest, and the rest of it is the motion generated
     # (raising the start to the bound squeezed the pour towards the glass: 3.3 cm too far on, level 2)
-    free = generate(Request(Robot(), model, here, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
+    free = generate(Request(Robot(), model, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
                             relative_start=True))[0][0]
-    bounded = generate(Request(Robot(), model, here, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
+    bounded = generate(Request(Robot(), model, here, end, model.mean_duration, "end", None, 0.0, None, "pour",
                                relative_start=True, start_min=np.array([0.40, -np.inf, -np.inf])))[0][0]
     assert free.position[0][0] < 0.40 <= bounded.position[0][0] < 0.405
     assert np.linalg.norm(bounded.position[1] - bounded.position[0]) < 1e-4           # from rest
