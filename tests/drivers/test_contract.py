@@ -8,9 +8,11 @@ Each subject therefore brings `advance(seconds)`; the tests are otherwise identi
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
+from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 from xarm_emulated import emulated
 
@@ -150,3 +152,36 @@ def test_gripper_commands_return_at_once_and_complete(subject):
     for bad in (-5, 900):
         with pytest.raises(RobotError, match="gripper"):
             robot.gripper(bad)
+
+
+def test_a_skill_starting_3_mm_off_the_arm_moves_to_its_start_first(subject, tmp_path_factory):
+    """One start tolerance (`Limits.start_tolerance`) for every driver, asked by the Skill node through
+    `Robot.starts_near`: a motion starting 3 mm from the arm gets its move to the start on the simulated arm
+    as on the xArm (with the skill's own 5 mm, the sim ran it from there and the xArm refused it)."""
+    from bt_runtime.context import Context
+    from bt_runtime.loader import load_tree
+    from skills.library import SkillLibrary
+
+    robot = subject.robot
+    here, down = robot.commanded_pose()
+    start = here + [0.003, 0.0, 0.0]
+    assert not robot.starts_near(start, down) and robot.starts_near(here + [0.001, 0.0, 0.0], down)
+    library = SkillLibrary(tmp_path_factory.mktemp("models"), Path(__file__).resolve().parents[2] / "data" / "demos")
+    path = tmp_path_factory.mktemp("tree") / "tree.yaml"
+    pose = {"position": start.tolist(), "orientation": down.tolist()}
+    goal = {"position": (here + [0.05, 0.0, -0.08]).tolist(), "orientation": down.tolist()}
+    path.write_text(f"version: 1\nroot:\n  Skill: {{skill: pick, start: {pose}, goal: {goal}}}\n")
+    planned = []
+    robot.add_trajectory_listener(planned.append)
+    tree = load_tree(path, {}, Context(services={"robot": robot, "skills": library}))
+    try:
+        for _ in range(1500):
+            tree.tick()
+            if tree.root.status != Status.RUNNING:
+                break
+            subject.advance(0.02)
+    finally:
+        robot.remove_trajectory_listener(planned.append)
+    assert tree.root.status == Status.SUCCESS, tree.root.feedback_message
+    to_start, skill = planned[0], planned[1]
+    assert np.linalg.norm(to_start.position[-1] - start) < 1e-6 and np.linalg.norm(skill.position[0] - start) < 1e-6

@@ -1,7 +1,6 @@
 """The thesis' execution parameters (its Table 4.6) as settings: a skill's SPEED and ACC, the waypoints'
 RADIUS, DIST_MIN_MM and DIST_MIN_RAD, each held to the thesis' range, with defaults inside it."""
 
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +9,7 @@ import pytest
 from bt_runtime.errors import TreeError, UserError
 from bt_runtime.loader import check_entries
 from bt_runtime.treefile import read_tree
-from drivers.execution import plan_move
+from drivers.execution import Fit, plan_move, time_path
 from drivers.robot import EXECUTION_RANGES, Limits
 from drivers.xarm.waypoints import Thinning, to_waypoints
 from skills.library import SkillLibrary
@@ -51,14 +50,15 @@ def test_a_skill_s_speed_and_acc_slow_its_motion_to_them():
     class Arm:
         limits = Limits()
 
-    def peak(limits):
+    def peak(fit):
         start = (model.default_start.position, model.default_start.rotation.as_quat())
-        [path], _ = generate(Request(Arm(), model, start, start, None, model.mean_duration, "end", None, 0.0,
-                                     None, "pour", limits=limits))
+        [part], _ = generate(Request(Arm(), model, start, None, model.mean_duration, "end", None, 0.0,
+                                     None, "pour", fit=fit))
+        path = time_path(part, Arm.limits, 0.01)   # as the driver times what the node hands it
         v = np.linalg.norm(np.diff(path.position, axis=0), axis=1) / np.diff(path.t)
         return v.max(), path.duration
 
-    fast, slow = peak(Limits()), peak(replace(Limits(), max_tcp_speed=0.07, max_tcp_acc=0.3))
+    fast, slow = peak(Fit()), peak(Fit(speed=0.07, acc=0.3))
     assert slow[0] <= 0.07 * 1.001 and slow[1] > fast[1]
 
 

@@ -172,7 +172,7 @@ def test_a_learned_pick_through_a_located_bottle_is_bent_over_it(sim, tmp_path):
     cube = sim.services["sim"].object_pose("red_cube")[0]
     start = np.array([0.52, 0.05, 0.22])
     model = SkillLibrary(demos_dir=Path(__file__).resolve().parents[2] / "data" / "demos").model("pick", "dmp")
-    parts, _ = generate(Request(robot, model, robot.commanded_pose(), (start, DOWN), (cube, DOWN),
+    parts, _ = generate(Request(robot, model, (start, DOWN), (cube, DOWN),
                                 model.mean_duration, "event", None, 0.0, "red_cube", "pick"))
     way = parts[0].position
     apart = np.minimum(np.hypot(*(way[:, :2] - start[:2]).T), np.hypot(*(way[:, :2] - cube[:2]).T))
