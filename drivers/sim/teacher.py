@@ -3,7 +3,7 @@
 Each demonstration is a list of steps (TCP paths and gripper commands). Paths are minimum-jerk segments
 whose durations vary by about 20%, with occasional hesitations (short pauses mid-way), rest at the start
 and end, and about 1 mm of tremor (low-passed noise below 3 Hz, so it stays within the acceleration
-limits). The teacher knows the true object poses (it is the person); the pose variation comes from the
+limits; faded in and out at each path's ends, so that a path starts where the arm is). The teacher knows the true object poses (it is the person); the pose variation comes from the
 cell's seeded layout. Skills: pick (a cube, from above), pick_side (a bottle or the lidded glass from the
 side, from the `high` pose: down onto it along the approach, as PICK_STRAIGHT takes it), pick_side_glass (the
 same, always the lidded glass), place (a held cube into the basket, from where the cube trees let go of
@@ -27,6 +27,7 @@ from ..execution import TcpTrajectory
 from .scene import ATTACHED, set_pose
 
 DT = 0.01
+TREMOR_FADE_S = 0.2   # the tremor fades in and out over this long at a path's ends
 DOWN = Rotation.from_quat([1.0, 0, 0, 0])                           # TCP z pointing down
 SKILLS = ("pick", "pick_side", "pick_side_glass", "place", "pour", "shake")
 CUBES = ("red_cube", "green_cube", "blue_cube")
@@ -83,12 +84,16 @@ class Teacher:
         return [pose] * int(round(seconds * self.rng.uniform(0.8, 1.2) / DT))
 
     def to_path(self, poses) -> TcpTrajectory:
-        """Poses every DT with tremor (about 1 mm, below 3 Hz) added to the position."""
+        """Poses every DT with tremor (about 1 mm, below 3 Hz) added to the position, faded in and out over
+        TREMOR_FADE_S: each path starts on its first pose, where the one before ended, as the drivers' start
+        tolerance (2 mm) demands; at full strength at both ends, the tremor of two paths put about one join in
+        fifteen more than 2 mm apart (2000 draws of it)."""
         p = np.array([x[0] for x in poses])
         noise = sosfiltfilt(butter(2, 3.0, fs=1 / DT, output="sos"), self.rng.normal(size=(len(p) + 200, 3)), axis=0)
         noise = noise[100:-100] / (noise.std() + 1e-12) * 0.001 / np.sqrt(3)
         t = DT * np.arange(len(p))
-        return TcpTrajectory(t, p + noise, Rotation.concatenate([x[1] for x in poses]).as_quat())
+        fade = min_jerk(np.clip(np.minimum(t, t[-1] - t) / TREMOR_FADE_S, 0, 1))
+        return TcpTrajectory(t, p + fade[:, None] * noise, Rotation.concatenate([x[1] for x in poses]).as_quat())
 
     # -- skills: each returns (setup steps, demonstrated steps) -------------------------------------------
     def demo(self, skill: str, robot) -> tuple[list, list]:
