@@ -4,7 +4,7 @@ Trajectories are duck-typed (`drivers.robot.TrajectoryLike`): `.t (M,)`, `.posit
 `.orientation (M, 4 xyzw)`, optional `.gripper (M,)`, optional `.fit` (a `Fit`: the timing is nominal).
 `TcpTrajectory` is this package's own concrete one.
 
-- `time_path` is the one timing policy: every driver's `prepare` calls it, and nothing else decides how fast
+- `time_path` is the one timing policy: every driver calls it before its check, and nothing else decides how fast
   a path runs. A path whose timing is exact (no `fit`) is refused when over the limits and only resampled; a
   path with nominal timing (`Fit`: a skill's, a MoveTo's) is slowed uniformly, its shape kept, until its
   speeds, accelerations and, given the arm's joints, its joint speeds fit the limits.
@@ -227,7 +227,8 @@ def _over_limits(path: TcpTrajectory, limits: Limits, at_rest: bool) -> str | No
 
 def time_path(traj, limits: Limits, dt: float, q_start=None) -> TcpTrajectory:
     """The samples, `dt` apart, from rest and to rest, a driver runs for `traj`: the one place a path's
-    timing is decided (every driver's `prepare` calls it; `check_trajectory` then checks the result).
+    timing is decided (every driver calls it before its check: `SimRobot.prepare`, `XArmRobot._execute`, and
+    through them the served driver of a `RemoteRobot`; `check_trajectory` then checks the result).
 
     Exact timing (`traj.fit` None): checked as given (TrajectoryRefused when over the limits by more than
     TOLERANCE, not slowed) and resampled by `retime`. Nominal timing (`Fit`): a path within the limits
