@@ -52,7 +52,9 @@ class SimHuman:
     def step(self, _dt: float) -> None:
         now = self.channel.clock.now()
         pending = self.channel.pending()
-        self._due = {r.id: self._due.get(r.id, now + self._reaction()) for r in pending}
+        # a reaction time is drawn once per request, when it is first seen, so that the draws (and a
+        # seed's outcome) do not depend on how many steps a request stays pending
+        self._due = {r.id: self._due[r.id] if r.id in self._due else now + self._reaction() for r in pending}
         for req in pending:
             if now >= self._due[req.id]:
                 self._answer(req)

@@ -1,5 +1,7 @@
 """The simulated person: performs the requested action on the MuJoCo cell after its reaction time."""
 
+import random
+
 import pytest
 from hri_helpers import build, node
 from py_trees.common import Status
@@ -78,6 +80,23 @@ def test_reaction_times_are_seeded():
     times = _reaction_times(7)
     assert times == _reaction_times(7) != _reaction_times(8)
     assert all(1.5 <= t <= 2.52 for t in times) and len(set(times)) > 1
+
+
+def test_a_reaction_time_is_drawn_once_per_request():
+    # a request pending over many steps draws one reaction time, not one a step: the seeded draws (and a
+    # trial's outcome) do not depend on the step size or on how long a request waits
+    clock = SteppedClock()
+    channel = HriChannel(clock)
+    person = SimHuman(None, channel, delay=1.0, jitter=0.5, seed=3)
+    clock.add_stepper(person.step)
+    for _ in range(3):
+        req = channel.request("Ready?", 10)
+        while channel.get(req.id).pending:
+            clock.wait(0.01)
+    expected = random.Random(3)
+    for _ in range(3):
+        expected.uniform(-0.5, 0.5)
+    assert person._rng.getstate() == expected.getstate()
 
 
 def test_refuse_mode_and_silence():
