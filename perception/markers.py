@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cache
 
 import cv2
@@ -17,14 +17,21 @@ from .frames import make_T
 _SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.01)
 
 
+# The most the depth image may rescale a tag's distance (see _depth_fit): a calibration's focal length is
+# off by a few percent (level 2: 3 %); beyond, the depth is of something else (an occluder, the background).
+MAX_RANGE_CORRECTION = 0.10
+
+
 @dataclass
 class PoseSolution:
     """One of the two poses of a planar square that IPPE finds: T_cam_tag (4x4), its RMS reprojection
-    error (pixels) and, with depth, its depth residual (m)."""
+    error (pixels) and, with depth, its depth residual (m) and the factor its distance was rescaled by to
+    agree with the depth image (`range_scale`, 1 without depth)."""
 
     T_cam_tag: np.ndarray
     reprojection_error: float
     depth_residual: float | None = None
+    range_scale: float = 1.0
 
 
 @dataclass
@@ -147,7 +154,7 @@ def _estimate_pose(marker: Marker, length: float, K, dist, depth) -> None:
     solutions = []
     for r, t, e in zip(rvecs, tvecs, np.asarray(errors, dtype=float).ravel(), strict=True):
         T = make_T(t.ravel(), cv2.Rodrigues(r)[0])
-        solutions.append(PoseSolution(T, float(e), _depth_residual(T, marker, length, depth)))
+        solutions.append(_depth_fit(PoseSolution(T, float(e)), marker, K, dist, depth))
     marker.solutions = sorted(solutions, key=lambda s: s.reprojection_error)
     best = marker.solutions[0]
     if best.depth_residual is not None:
@@ -158,15 +165,36 @@ def _estimate_pose(marker: Marker, length: float, K, dist, depth) -> None:
     marker.marker_length, marker.depth_residual = length, best.depth_residual
 
 
-def _depth_residual(T_cam_tag, marker: Marker, length: float, depth) -> float | None:
-    """Median |measured - predicted| depth at four points half-way between the centre and the corners."""
+def _depth_fit(solution: PoseSolution, marker: Marker, K, dist, depth) -> PoseSolution:
+    """The solution with its distance taken from the depth image, and the depth residual left.
+
+    A tag's distance from its pixels alone is its size times the focal length over its size in pixels, so
+    a focal length calibrated a few percent off puts it that much nearer or farther along its ray (at
+    level 2, up to 3 %: 18 mm at 0.6 m), whereas a depth camera measures it. At four pixels half-way
+    between the centre and the corners, the depth of the solution's plane along each pixel's ray is
+    compared with the measured one: the translation is scaled by their median ratio (by at most
+    MAX_RANGE_CORRECTION; else the depth is of something else and the solution is left as it is) and the
+    residual is the median |measured - predicted| after it, which tells the two mirrored tilts apart."""
     if depth is None:
-        return None
+        return solution
     pixels = marker.centre + 0.5 * (marker.corners - marker.centre)
-    predicted = (T_cam_tag[:3, :3] @ (0.5 * marker_points(length)).T + T_cam_tag[:3, 3:4])[2]
     h, w = depth.shape
     cols = np.clip(np.rint(pixels[:, 0]).astype(int), 0, w - 1)
     rows = np.clip(np.rint(pixels[:, 1]).astype(int), 0, h - 1)
     measured = depth[rows, cols].astype(float)
-    ok = np.isfinite(measured) & (measured > 0)
-    return float(np.median(np.abs(measured[ok] - predicted[ok]))) if ok.any() else None
+    sampled = np.column_stack([cols, rows]).astype(np.float64).reshape(-1, 1, 2)
+    rays = np.vstack([cv2.undistortPoints(sampled, K, dist).reshape(-1, 2).T, np.ones(len(cols))])
+    T = solution.T_cam_tag
+    normal = T[:3, 2]
+    facing = normal @ rays
+    predicted = np.divide(normal @ T[:3, 3], facing, out=np.full(len(cols), np.nan), where=np.abs(facing) > 1e-9)
+    ok = np.isfinite(measured) & (measured > 0) & np.isfinite(predicted) & (predicted > 0)
+    if not ok.any():
+        return solution
+    scale = float(np.median(measured[ok] / predicted[ok]))
+    if abs(scale - 1.0) > MAX_RANGE_CORRECTION:
+        scale = 1.0
+    fitted = T.copy()
+    fitted[:3, 3] *= scale
+    return replace(solution, T_cam_tag=fitted, range_scale=scale,
+                   depth_residual=float(np.median(np.abs(measured[ok] - scale * predicted[ok]))))

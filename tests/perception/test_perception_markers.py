@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from perception import detect_markers, make_T
-from perception.markers import marker_points
+from perception import detect_markers, load_glossary, make_T
+from perception.markers import MarkerNoise, marker_points
+from perception.objects import observe
 from perception.synthetic import MarkerScene, look_at
+from perception.tracks import orientation_distance
 
 L = 0.03
 
@@ -100,6 +102,53 @@ def test_depth_settles_the_planar_ambiguity(scene):
     honest = detect_markers(frame.rgb, frame.K, frame.dist, L, depth=frame.depth)[0]
     assert pose_error(honest.T_cam_tag, scene.T_cam_tag(0))[1] < 1.0
     assert honest.depth_residual < 0.002
+
+
+def test_depth_gives_the_distance_a_wrong_focal_length_gets_wrong(scene):
+    """A focal length believed 3 % short puts the tag 3 % nearer by its pixels alone (12 mm at 0.4 m); with
+    the depth image its distance is the measured one, and the pose's depth residual stays small."""
+    scene.place_tag(1, make_T([5, 0, 0]))
+    scene.place_tag(0, make_T([0, 0, 0]))
+    scene.place_camera(look_at([0, 0, 0], 0.4, 20, 30))
+    frame = scene.render()
+    believed = frame.K.copy()
+    believed[0, 0] *= 0.97
+    believed[1, 1] *= 0.97
+    truth = scene.T_cam_tag(0)
+    (pixels_only,) = detect_markers(frame.rgb, believed, frame.dist, L)
+    (with_depth,) = detect_markers(frame.rgb, believed, frame.dist, L, depth=frame.depth)
+    assert pixels_only.T_cam_tag[2, 3] == pytest.approx(0.97 * truth[2, 3], abs=0.002)
+    assert with_depth.T_cam_tag[2, 3] == pytest.approx(truth[2, 3], abs=0.001)
+    assert with_depth.solutions[0].range_scale == pytest.approx(1 / 0.97, abs=0.005)
+    assert with_depth.depth_residual < 0.002
+
+
+def test_depth_picks_the_true_tilt_of_a_noisy_distant_tag():
+    """A 30 mm tag at 0.6 m with half a pixel of corner noise: by its pixels the mirrored tilt wins in about a
+    third of the frames, never with the depth image (the depth of each solution's plane along the sampled
+    pixels' rays against the measured one)."""
+    glossary = load_glossary()
+    cube = glossary.get("red_cube")
+    top = make_T([0.0, 0.0, cube.height], Rotation.from_euler("z", 20, degrees=True))
+    camera = look_at([0.0, 0.0, cube.height], 0.6, 20, 30)
+    truth = observe(cube, top, 0.0, 0.0).rotation
+    s = MarkerScene([(cube.tag_id, cube.marker_size)])
+    try:
+        s.place_tag(0, top)
+        s.place_camera(camera)
+        mirrored = {False: 0, True: 0}
+        for use_depth in mirrored:
+            noise = MarkerNoise(corner_px=0.5, seed=4)
+            for _ in range(40):
+                s.data.time += 0.1
+                frame = s.camera.read()
+                for m in detect_markers(frame.rgb, frame.K, frame.dist, cube.marker_size,
+                                        depth=frame.depth if use_depth else None, noise=noise):
+                    tilt = orientation_distance(observe(cube, camera @ m.T_cam_tag, 0.0, 0.0).rotation, truth, cube)
+                    mirrored[use_depth] += tilt.item() > 25
+    finally:
+        s.close()
+    assert mirrored[False] >= 5 and mirrored[True] == 0, mirrored
 
 
 def test_no_markers_and_grey_input(scene):

@@ -22,9 +22,9 @@ TRUTH = observe(CUBE, TOP, 0.0, 0.0)
 FAR = look_at([0.0, 0.0, CUBE.height], 0.6, 20, 30)   # a 30 mm tag at 0.6 m, 20 deg off head-on
 
 
-@pytest.fixture()
-def scene():
-    s = MarkerScene([(CUBE.tag_id, CUBE.marker_size)])
+@pytest.fixture(params=[True])
+def scene(request):
+    s = MarkerScene([(CUBE.tag_id, CUBE.marker_size)], depth=request.param)
     s.place_tag(0, TOP)
     s.place_camera(FAR)
     yield s
@@ -40,9 +40,11 @@ def step(service, scene, dt=0.1):
     return service.step()
 
 
+@pytest.mark.parametrize("scene", [False], indirect=True)
 def test_a_mirrored_sighting_that_wins_on_reprojection_keeps_the_track(scene, caplog):
     """Half a pixel of corner noise on a small, distant tag: in some frames IPPE's other solution, the tag
-    mirrored and tilted tens of degrees, fits the pixels best; the track keeps the true one."""
+    mirrored and tilted tens of degrees, fits the pixels best; the track keeps the true one. Without depth,
+    which settles it (test_perception_markers.py), as with a camera that has none."""
     service = VisionService(scene.camera, GLOSSARY, noise=MarkerNoise(corner_px=0.5, seed=4))
     mirrored = 0
     with caplog.at_level(logging.INFO, logger="perception.tracks"):
@@ -57,7 +59,9 @@ def test_a_mirrored_sighting_that_wins_on_reprojection_keeps_the_track(scene, ca
                 mirrored += 1   # the marker's own choice is the mirror, the other solution the tag as it is
                 assert decision.verdict == "accepted" and decision.sighting.solution == 2 - own
             cube = service.locate("red_cube")
-            assert cube.tilt < 10 and np.linalg.norm(cube.position - TRUTH.position) < 0.01
+            # without depth, the distance (here mostly height) of a 30 mm tag at 0.6 m varies by a centimetre
+            assert cube.tilt < 10 and np.linalg.norm(cube.position[:2] - TRUTH.position[:2]) < 0.01
+            assert abs(cube.position[2] - TRUTH.position[2]) < 0.02
             assert decision.verdict != "moved"
     assert mirrored >= 3   # the case this test is about did happen
     assert "solution 2" in caplog.text and "rests where the track has it" in caplog.text
@@ -129,6 +133,7 @@ def test_an_object_moving_with_the_camera_is_followed_and_stays_where_it_is_put(
     assert np.linalg.norm(service.locate("red_cube").position - observe(CUBE, put, 0.0, 0.0).position) < 0.003
 
 
+@pytest.mark.parametrize("scene", [False], indirect=True)   # with depth, the mirror never wins (test_perception_markers.py)
 def test_a_new_objects_first_sighting_takes_the_upright_solution(scene):
     frame = scene.render()
     for seed in range(100):   # noise under which the best reprojection error is the mirror, tilted
