@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -31,6 +33,15 @@ def camera_in_site(model: mujoco.MjModel, camera_name: str, site: str) -> np.nda
     T_body_site = make_T(model.site_pos[st.id], Rotation.from_quat(model.site_quat[st.id], scalar_first=True))
     R = Rotation.from_quat(model.cam_quat[cam.id], scalar_first=True).as_matrix() @ R_MJCAM_CVCAM
     return invert(T_body_site) @ make_T(model.cam_pos[cam.id], R)
+
+
+@dataclass(frozen=True)
+class Capture:
+    """What `MujocoCamera.capture` kept of one moment: the simulation's state, the camera pose, the time."""
+
+    data: mujoco.MjData
+    T_base_cam: np.ndarray | None
+    timestamp: float
 
 
 class MujocoCamera(CameraSource):
@@ -64,6 +75,7 @@ class MujocoCamera(CameraSource):
         if believed_K is not None:
             self.K = np.asarray(believed_K(self.K), dtype=float)
         self.dist = np.zeros(5)
+        self._local = threading.local()   # develop's renderer per thread
         self._render()   # the first render of a context takes ~5 times a later one's CPU: not in a tick
 
     def _world_pose(self) -> np.ndarray:
@@ -76,10 +88,28 @@ class MujocoCamera(CameraSource):
         return Frame(rgb=rgb, depth=depth, K=self.K.copy(), dist=self.dist.copy(), timestamp=float(self.data.time),
                      T_base_cam=T_base_cam, camera=self.name)
 
-    def _render(self) -> tuple[np.ndarray, np.ndarray | None]:
-        """The camera's image and depth (None without `depth`) of the simulation as it is now."""
-        r = self._renderer
-        r.update_scene(self.data, camera=self._cam_id)
+    def capture(self) -> Capture:
+        """The simulation's state and the camera's pose now, to be rendered later by `develop` on another
+        thread (while the caller steps the simulation on): a copy of the MjData, a fraction of a render."""
+        copy = mujoco.MjData(self.model)
+        mujoco.mj_copyData(copy, self.model, self.data)
+        return Capture(copy, self.T_base_cam(), float(self.data.time))
+
+    def develop(self, capture: Capture) -> Frame:
+        """The Frame of a `capture`, rendered with a renderer of the calling thread's own (an OpenGL context is
+        current in one thread only), made at its first call there."""
+        renderer = getattr(self._local, "renderer", None)
+        if renderer is None:
+            renderer = self._local.renderer = mujoco.Renderer(self.model, self.height, self.width)
+        rgb, depth = self._render(renderer, capture.data)
+        return Frame(rgb=rgb, depth=depth, K=self.K.copy(), dist=self.dist.copy(), timestamp=capture.timestamp,
+                     T_base_cam=capture.T_base_cam, camera=self.name)
+
+    def _render(self, renderer: mujoco.Renderer | None = None,
+                data: mujoco.MjData | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+        """The camera's image and depth (None without `depth`) of `data` (the simulation as it is now)."""
+        r = renderer or self._renderer
+        r.update_scene(self.data if data is None else data, camera=self._cam_id)
         rgb = r.render().copy()
         depth = None
         if self.depth:
@@ -91,4 +121,12 @@ class MujocoCamera(CameraSource):
         return rgb, depth
 
     def close(self) -> None:
+        """Close the renderer of `read` (those of `develop`: `close_local`, on their threads)."""
         self._renderer.close()
+
+    def close_local(self) -> None:
+        """Close the calling thread's renderer made by `develop`, if any (on that thread)."""
+        renderer = getattr(self._local, "renderer", None)
+        if renderer is not None:
+            renderer.close()
+            self._local.renderer = None

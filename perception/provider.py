@@ -46,10 +46,10 @@ class LockstepVision(VisionService):
 
     def refresh(self, background: bool = False) -> None:
         """Take a frame if the latest is older than `period` and process it. `background` (a run in real
-        time): the frame is rendered here, on the caller's thread, which also steps the simulation, and
-        the markers are detected in a thread of their own, one frame at a time, so that the tick is not
-        held for the detection; the objects are updated when it ends. Otherwise all at once, so that a
-        stepped run repeats exactly."""
+        time): the simulation's state is captured here, on the caller's thread, which also steps it (a copy
+        of the MjData, about a millisecond), and the frame is rendered and its markers detected in a thread
+        of their own, one frame at a time, so that the tick is held for neither; the objects are updated
+        when it ends. Otherwise all at once, on the caller's thread, so that a stepped run repeats exactly."""
         self._background = background
         if self._detecting is not None and self._detecting.done():
             done, self._detecting = self._detecting, None
@@ -64,7 +64,8 @@ class LockstepVision(VisionService):
             self._last_step = now
             if self._detector is None:
                 self._detector = ThreadPoolExecutor(max_workers=1, thread_name_prefix="marker-detector")
-            self._detecting = self._detector.submit(self.process, self.camera.read())
+            capture = self.camera.capture()
+            self._detecting = self._detector.submit(lambda: self.process(self.camera.develop(capture)))
 
     def measure(self, fn, after: float) -> Future:
         """As VisionService.measure; in a stepped run, the frame just processed serves if it is recent
@@ -80,6 +81,7 @@ class LockstepVision(VisionService):
 
     def close(self) -> None:
         if self._detector is not None:
+            self._detector.submit(self.camera.close_local)   # its renderer, on its own thread
             self._detector.shutdown(wait=True)
             self._detector = None
         super().close()

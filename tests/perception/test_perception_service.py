@@ -201,3 +201,30 @@ def test_a_lockstep_service_measures_on_the_tick_thread_when_stepped_and_off_it_
         assert waiting.result(timeout=5) == pytest.approx(0.2)
     finally:
         service.close()
+
+
+def test_in_real_time_the_frame_is_rendered_off_the_tick_thread_from_the_state_captured_on_it(scene):
+    """The tick thread only copies the simulation's state; the render, from that copy, happens in the
+    detector's thread and gives the image a render on the tick thread gives, even once the simulation
+    has moved on."""
+    import threading
+
+    from perception.provider import LockstepVision
+
+    camera = scene.camera
+    rendered_on = []
+    develop = camera.develop
+    camera.develop = lambda capture: rendered_on.append(threading.get_ident()) or develop(capture)
+    service = LockstepVision(camera, period=0.1)
+    try:
+        here = camera.read()
+        seen = service.measure(lambda frame: frame, after=0.0)
+        service.refresh(background=True)
+        scene.data.time = 5.0   # the simulation moves on before the frame is rendered
+        frame = seen.result(timeout=5)
+        assert rendered_on and threading.get_ident() not in rendered_on
+        assert frame.timestamp == 0.0 and np.array_equal(frame.rgb, here.rgb)
+        assert np.array_equal(frame.depth, here.depth)
+    finally:
+        service.close()
+        del camera.develop
