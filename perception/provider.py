@@ -20,7 +20,7 @@ import os
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
-from bt_runtime.backend import service_provider
+from bt_runtime.backend import service_provider, settings
 from bt_runtime.errors import UserError
 
 from .glossary import load_glossary
@@ -36,13 +36,21 @@ class LockstepVision(VisionService):
     """A VisionService that processes a frame on demand (`refresh`), at most every `period` seconds of
     the camera's clock; the simulation does not pay for images nobody looks at."""
 
-    def __init__(self, camera, glossary=None, *, period: float = SIM_PERIOD, **kwargs):
+    def __init__(self, camera, glossary=None, *, period: float = SIM_PERIOD, realtime: bool = False, **kwargs):
         super().__init__(camera, glossary, **kwargs)
         self.period = period
         self._last_step: float | None = None
         self._detector: ThreadPoolExecutor | None = None
         self._detecting: Future | None = None
         self._background = False
+        if realtime:   # a run in real time will refresh in the background: its renderer is made now
+            self._start_detector()
+
+    def _start_detector(self) -> None:
+        """The detector's thread, its renderer made there first (a context's first render costs about half a
+        second under load: not while a node waits for a frame)."""
+        self._detector = ThreadPoolExecutor(max_workers=1, thread_name_prefix="marker-detector")
+        self._detector.submit(self.camera.develop, self.camera.capture())
 
     def refresh(self, background: bool = False) -> None:
         """Take a frame if the latest is older than `period` and process it. `background` (a run in real
@@ -63,7 +71,7 @@ class LockstepVision(VisionService):
         elif self._detecting is None:
             self._last_step = now
             if self._detector is None:
-                self._detector = ThreadPoolExecutor(max_workers=1, thread_name_prefix="marker-detector")
+                self._start_detector()
             capture = self.camera.capture()
             self._detecting = self._detector.submit(lambda: self.process(self.camera.develop(capture)))
 
@@ -99,8 +107,9 @@ def provide(backend, options: dict[str, Any]) -> None:
     if "vision" in services:
         return
     if "sim" in services:
+        realtime = bool(settings(options).get("realtime"))   # `run --realtime`: frames in the background
         services["vision"] = _sim_vision(services["sim"], services["robot"], glossary,
-                                         _hand_eye(options, SIM_CAMERA), services.get("randomization"))
+                                         _hand_eye(options, SIM_CAMERA), services.get("randomization"), realtime)
         return
     camera = _option(options, "camera", "BT_RUNTIME_CAMERA")
     if camera:
@@ -127,7 +136,7 @@ def _hand_eye(options: dict[str, Any], camera: str):
     return hand_eye.get(camera) or next(iter(hand_eye.values()))
 
 
-def _sim_vision(cell, robot, glossary, extrinsics, scenario=None) -> LockstepVision:
+def _sim_vision(cell, robot, glossary, extrinsics, scenario=None, realtime: bool = False) -> LockstepVision:
     """The wrist camera of the simulated cell: mounted as `extrinsics` say (times the scenario's mount
     error), seen through the scenario's believed intrinsics and detection noise."""
     import mujoco
@@ -146,7 +155,7 @@ def _sim_vision(cell, robot, glossary, extrinsics, scenario=None) -> LockstepVis
     camera = MujocoCamera(cell.model, cell.data, SIM_CAMERA, *SIM_RESOLUTION,
                           T_base_cam_fn=extrinsics.camera_pose_fn(_tcp_pose_fn(robot)),
                           believed_K=None if scenario is None else scenario.believed_K)
-    return LockstepVision(camera, glossary, noise=noise)
+    return LockstepVision(camera, glossary, noise=noise, realtime=realtime)
 
 
 def _real_camera(spec: str, robot):
