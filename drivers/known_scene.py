@@ -8,6 +8,11 @@ to it since.
   `WALL` wider on every side (the basket's 200 x 150 mm exactly; its `width` is its longer side only); a tall
   one (a bottle, the glass) whose tags show it tilted over 45 degrees (lying) a box `height` square and
   `width` tall, whichever way it lies.
+- An upright object whose box, as seen, ends within `ON_TABLE` of the table top stands on it: its box is
+  set on the table (a tag's height is the least certain part of its pose, and a bottle's tag, below its
+  middle, put its top 10 mm low). A round object with a glossary `top` (a bottle's neck and cap) is two
+  cylinders: its body, `width` across, and on it its top (obstacle "<name> top"), which is what the fingers
+  pass when they leave a bottle put down (12 mm from its neck, 2.9 mm from a 60 mm cylinder to its top).
 - A gripper closing (`gripper_commanded`) with the commanded TCP inside an object's box (grown by
   `GRASP_TOLERANCE`) takes it: from then on it is the held object, fixed where it was in the TCP frame, and
   no obstacle, while the fingers stay held up short of the closing (by more than `BLOCKED`, as
@@ -38,6 +43,7 @@ BLOCKED = 30             # vendor units: fingers this far short of the closing a
 LYING = 45.0             # degrees of tilt beyond which an object lies
 WALL = 0.005             # m: a place target's walls (or rim) beyond its place area
 SUPPORT = 0.03           # m: an object let go this near what is under it stands on it
+ON_TABLE = 0.02          # m: an upright object seen with its bottom this near the table top stands on it
 
 _KNOWN: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # robot -> KnownScene
 _LOCK = threading.Lock()
@@ -54,7 +60,11 @@ class KnownScene:
         self._released: dict[str, tuple[Obstacle | None, float]] = {}
 
     def obstacles(self) -> list[Obstacle]:
-        """The located objects, each where it was last seen or let go, the held one left out."""
+        """The located objects, each where it was last seen or let go, the held one left out; a bottle as
+        its body and its top."""
+        return [shape for o in self._located() for shape in self._shapes(o)]
+
+    def _located(self) -> list[Obstacle]:
         held = self.held()
         out = []
         for obj in self.vision.objects():
@@ -89,7 +99,7 @@ class KnownScene:
                               orientation=(R * Rotation.from_quat(held.orientation)).as_quat())
                 self._released[held.name] = (put if self._supported(put) else None, float(self.vision.now()))
             return
-        inside = [o for o in self.obstacles() if o.inside(p[None], GRASP_TOLERANCE)[0]]
+        inside = [o for o in self._located() if o.inside(p[None], GRASP_TOLERANCE)[0]]
         if not inside:
             return
         o = min(inside, key=lambda o: float(np.linalg.norm(o.position - p)))
@@ -115,15 +125,30 @@ class KnownScene:
     def _obstacle(self, obj) -> Obstacle:
         spec = self.vision.glossary.get(obj.name)
         yaw = Rotation.from_euler("z", obj.yaw).as_quat()
+        position = np.asarray(obj.position, float)
         if getattr(obj, "tilt", 0.0) > LYING and spec.height > spec.width:
             side = max(spec.height, spec.width)
-            return Obstacle(obj.name, "box", side, spec.width, np.asarray(obj.position, float), yaw)
+            return Obstacle(obj.name, "box", side, spec.width, position, yaw)
+        if abs(position[2] - spec.height / 2) <= ON_TABLE:   # standing on the table
+            position = np.array([position[0], position[1], spec.height / 2])
         if spec.place_area is not None:
             x0, x1, y0, y1 = spec.place_area
-            return Obstacle(obj.name, "box", 2 * (max(-x0, x1) + WALL), spec.height, np.asarray(obj.position, float),
+            return Obstacle(obj.name, "box", 2 * (max(-x0, x1) + WALL), spec.height, position,
                             yaw, 2 * (max(-y0, y1) + WALL))
         shape = "cylinder" if spec.yaw_symmetry >= 360 else "box"
-        return Obstacle(obj.name, shape, spec.width, spec.height, np.asarray(obj.position, float), yaw)
+        return Obstacle(obj.name, shape, spec.width, spec.height, position, yaw)
+
+    def _shapes(self, o: Obstacle) -> list[Obstacle]:
+        """`o`, or for an upright round object with a glossary `top`, its body and its top."""
+        spec = self.vision.glossary.get(o.name)
+        if spec.top is None or o.shape != "cylinder":
+            return [o]   # lying (a box)
+        up = Rotation.from_quat(o.orientation).apply([0.0, 0.0, 1.0])
+        width, height = spec.top
+        body = replace(o, height=o.height - height, position=o.position - up * height / 2)
+        top = replace(o, name=f"{o.name} top", width=width, height=height,
+                      position=o.position + up * (o.height - height) / 2)
+        return [body, top]
 
 
 def of(context) -> KnownScene | None:

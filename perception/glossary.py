@@ -16,7 +16,7 @@ from .markers import aruco_dictionary
 
 DEFAULT_GLOSSARY = Path(__file__).parent / "config" / "glossary.yaml"
 _FIELDS = {"kind", "colour", "tag_id", "marker_size", "height", "width", "gripper_closing", "grasp_offset", "tag_offset",
-           "yaw_symmetry", "placement", "place_area", "tag_up", "liquid"}
+           "yaw_symmetry", "placement", "place_area", "tag_up", "liquid", "top"}
 _REQUIRED = {"tag_id", "marker_size", "height", "width"}
 
 
@@ -58,6 +58,7 @@ class ObjectSpec:
     liquid: LiquidSpec | None = None
     kind: str = ""
     colour: str = ""
+    top: tuple[float, float] | None = None   # (width, height) m of a narrower top (a bottle's neck)
 
     def to_dict(self) -> dict:
         return {"name": self.name, "kind": self.kind, "colour": self.colour, "tag_id": self.tag_id, "marker_size": self.marker_size, "height": self.height,
@@ -65,7 +66,7 @@ class ObjectSpec:
                 "grasp_offset": list(self.grasp_offset), "tag_offset": list(self.tag_offset),
                 "yaw_symmetry": self.yaw_symmetry, "place_area": list(self.place_area) if self.place_area else None,
                 "tag_up": list(self.tag_up) if self.tag_up else None,
-                "liquid": vars(self.liquid) if self.liquid else None}
+                "liquid": vars(self.liquid) if self.liquid else None, "top": list(self.top) if self.top else None}
 
 
 class Glossary:
@@ -197,6 +198,15 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
     liquid = entry.get("liquid")
     if liquid is not None:
         liquid = _parse_liquid(liquid, f"{where}.liquid", width=length("width"), height=length("height"))
+    top = entry.get("top")
+    if top is not None:
+        width, height = length("width"), length("height")
+        if (not isinstance(top, list) or len(top) != 2
+                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in top)
+                or not (0 < top[0] < width and 0 < top[1] < height)):
+            raise GlossaryError(f"{where}.top: must be [width, height] (m) of a top narrower than the object "
+                                f"({width:g} across) and lower than it ({height:g}), got {top!r}")
+        top = (float(top[0]), float(top[1]))
     closing = entry.get("gripper_closing")
     if closing is not None:
         closing = integer("gripper_closing", 0, 850)
@@ -207,7 +217,7 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
                       height=length("height"), width=length("width"), gripper_closing=closing,
                       grasp_offset=vector("grasp_offset"), tag_offset=vector("tag_offset"),
                       yaw_symmetry=float(sym), placement=str(entry.get("placement", "")), place_area=area,
-                      tag_up=up, liquid=liquid, kind=word("kind"), colour=word("colour"))
+                      tag_up=up, liquid=liquid, kind=word("kind"), colour=word("colour"), top=top)
 
 
 def _parse_liquid(entry, where: str, width: float, height: float) -> LiquidSpec:

@@ -21,6 +21,8 @@
 #                   may be put down (inside the walls, off the tag); FreeSpot packs objects into it
 #   tag_up          the object's up axis in the tag frame (a unit vector), for objects that must stand one
 #                   way up (their tilt is measured from it); without it any tag axis may be up (a cube)
+#   top             round objects narrower at the top (a bottle's neck and cap): [width across, height], m,
+#                   of its top part, the rest `width` across; the scene check models the object so (optional)
 #   liquid          open containers only: {radius: inside radius m, floor: inside bottom above the base m,
 #                   step: mL the liquid comes in, 0 for any}; the level is read with the depth camera
 #                   looking in from above (perception/liquid.py) and is a quantity in mL (the trees pour
@@ -101,6 +103,7 @@ objects:
     tag_offset: [0.0, 0.0, -0.030]
     yaw_symmetry: 360
     tag_up: [0.0, 1.0, 0.0]
+    top: [0.032, 0.030]     # the 24 mm neck over 170 mm of body, its 32 mm cap
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
   bottle_b:
     kind: bottle
@@ -113,6 +116,7 @@ objects:
     tag_offset: [0.0, 0.0, -0.030]
     yaw_symmetry: 360
     tag_up: [0.0, 1.0, 0.0]
+    top: [0.032, 0.030]     # the 24 mm neck over 170 mm of body, its 32 mm cap
     placement: side, a flat quad tangent to the cylinder at mid-height (z = 0.1 m), tag x horizontal
   glass:
     kind: glass

@@ -187,7 +187,8 @@ def test_a_learned_pick_through_a_located_bottle_is_bent_over_it(sim, tmp_path):
     assert sim.services["sim"].held() == "red_cube"
     way_down = planned[1]   # after the move to the start
     by_bottle = np.hypot(*(way_down.position[:, :2] - swept[:2]).T) < 0.03
-    assert by_bottle.any() and way_down.position[by_bottle, 2].min() > 0.2 + 0.013   # the fingertips over its top
+    # the fingertips over its body (170 mm; its 32 mm neck and cap may pass between the open fingers)
+    assert by_bottle.any() and way_down.position[by_bottle, 2].min() > 0.17 + 0.013
 
 
 def test_a_move_to_through_a_located_bottle_goes_over_it_or_is_refused(sim, tmp_path):
@@ -204,3 +205,21 @@ def test_a_move_to_through_a_located_bottle_goes_over_it_or_is_refused(sim, tmp_
     sim.services["vision"] = Located(bottle_a=[0.369, 0.0, 0.1])
     tree = run(sim, f"MoveTo: {{pose: {{position: [0.369, 0.0, 0.08], orientation: {DOWN.tolist()}}}}}", tmp_path)
     assert tree.root.status == Status.FAILURE and "would touch bottle_a" in tree.root.feedback_message
+
+
+def test_a_located_bottle_stands_on_the_table_as_its_body_and_its_narrower_top():
+    """Seen at its tag's height (90 mm, 10 mm under its middle), a bottle is modelled standing on the table:
+    a 60 mm body to 170 mm and its 32 mm neck and cap to 200 mm; a cube seen on another is left up there."""
+    from drivers.known_scene import KnownScene
+
+    known = KnownScene(None, Located(bottle_a=[0.3, 0.1, 0.09], red_cube=[0.4, 0.0, 0.062]))
+    shapes = {o.name: o for o in known.obstacles()}
+    body, top = shapes["bottle_a"], shapes["bottle_a top"]
+    assert (body.width, body.position[2] - body.height / 2, body.position[2] + body.height / 2) == \
+        pytest.approx((0.06, 0.0, 0.17))
+    assert (top.width, top.position[2] - top.height / 2, top.position[2] + top.height / 2) == \
+        pytest.approx((0.032, 0.17, 0.2))
+    assert shapes["red_cube"].position[2] == pytest.approx(0.062)
+    # the fingers leaving the bottle by its neck: 12 mm clear of the top, 3 mm inside the 60 mm cylinder's reach
+    beside_neck = np.array([[0.3 + 0.016 + 0.012, 0.1, 0.19]])
+    assert not top.inside(beside_neck, 0.003).any() and cylinder("whole", [0.3, 0.1, 0.1]).inside(beside_neck, 0.003).any()

@@ -73,3 +73,12 @@ def test_an_object_named_twice_is_refused(tmp_path):
 def test_unknown_name_lists_the_known_ones():
     with pytest.raises(GlossaryError, match="unknown object 'purple_cube'.*red_cube"):
         load_glossary().get("purple_cube")
+
+
+def test_a_top_must_be_narrower_and_lower_than_its_object():
+    from perception.glossary import parse_glossary
+
+    entry = {"tag_id": 1, "marker_size": 0.03, "height": 0.2, "width": 0.06}
+    assert parse_glossary({"objects": {"b": {**entry, "top": [0.032, 0.03]}}}).get("b").top == (0.032, 0.03)
+    with pytest.raises(GlossaryError, match=r"objects\.b\.top: must be \[width, height\] .* narrower than the object"):
+        parse_glossary({"objects": {"b": {**entry, "top": [0.08, 0.03]}}})
