@@ -28,6 +28,7 @@ declare_service("vision", "a camera: the simulated cell always has its wrist cam
                 ObjectQueries)
 DOWN = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # TCP z pointing at the table
 GRASPS = ("top", "side", "object", "position")
+FRAME_LATENCY = 1.0   # s: the longest a look waits for its first frame beyond its `settle`
 MAX_AGE = Param("max_age", "number", default=0.5, minimum=0, maximum=MAX_SECONDS, doc="how old (s) a sighting may be")
 SETTLE = Param("settle", "number", default=0.3, minimum=0, maximum=MAX_SECONDS,
                doc="how long (s of runner time) to keep looking before giving up")
@@ -377,6 +378,14 @@ class LiquidLevel(_Looking):
         self._why = "no frame taken since the look began"
         self._reading = None
         self._since = float(self.p("since"))   # read now: `out` may name the same entry
+        self._read = False   # a frame came back (read or not)
+
+    def update(self) -> Status:
+        # in a run in real time a frame comes back a render and a detection later (0.1-0.3 s under load): the
+        # look lasts `settle` from the first, but at most FRAME_LATENCY more (a stepped run's comes at once)
+        if not self._read and self._until <= self.now() < self._until + FRAME_LATENCY:
+            return Status.SUCCESS if self.found(vision_of(self)) else Status.RUNNING
+        return super().update()
 
     def found(self, vision) -> bool:
         if self._request is None:
@@ -389,6 +398,7 @@ class LiquidLevel(_Looking):
         if not self._request.done():
             return False
         request, self._request = self._request, None
+        self._read = True
         try:
             reading = request.result()
         except VisionError as exc:
