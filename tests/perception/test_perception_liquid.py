@@ -95,3 +95,49 @@ def test_a_bad_liquid_entry_names_the_field(liquid, message):
     doc = {"objects": {"cup": {"tag_id": 3, "marker_size": 0.03, "height": 0.1, "width": 0.07, "liquid": liquid}}}
     with pytest.raises(GlossaryError, match=f"objects.cup.liquid.*{message}"):
         parse_glossary(doc, "g.yaml")
+
+
+class _LateFrames:
+    """A vision service whose frames come back `late` seconds of the clock after they are asked for (a run
+    in real time: a render and a detection later)."""
+
+    def __init__(self, clock, late: float):
+        from concurrent.futures import Future
+
+        self.glossary, self.clock, self.late, self._future = load_glossary(), clock, late, Future
+        self.pending: list = []
+
+    def now(self) -> float:
+        return self.clock.now()
+
+    def measure(self, fn, after):
+        request = self._future()
+        self.pending.append((self.now() + self.late, request))
+        return request
+
+    def deliver(self, reading) -> None:
+        for due, request in [p for p in self.pending if p[0] <= self.now()]:
+            request.set_result(reading)
+            self.pending.remove((due, request))
+
+
+@pytest.mark.parametrize("late, status", [(0.5, "SUCCESS"), (1.5, "FAILURE")])
+def test_a_look_waits_for_a_frame_that_comes_after_its_settle_but_not_for_ever(tmp_path, late, status):
+    from bt_runtime import Context, load_tree
+    from bt_runtime.clock import SteppedClock
+    from perception.liquid import LevelReading
+
+    clock = SteppedClock()
+    vision = _LateFrames(clock, late)
+    path = tmp_path / "tree.yaml"
+    path.write_text("version: 1\nroot: {LiquidLevel: {at: {position: [0.5, 0.1, 0.0]}, quantity: 50}}\n")
+    tree = load_tree(path, context=Context(clock=clock, services={"vision": vision}))
+    for _ in range(150):
+        tree.tick()
+        if tree.root.status.name != "RUNNING":
+            break
+        clock.wait(0.02)
+        vision.deliver(LevelReading(0.0078, 50.2, 400, 900, 0.0))
+    assert tree.root.status.name == status, tree.root.feedback_message
+    if status == "FAILURE":
+        assert "no frame taken since the look began" in tree.root.feedback_message
