@@ -104,7 +104,9 @@ subtrees:
                   name: have it in hand
                   children:   # a retry after a refused place: opening the gripper would drop it from there
                     - IsHolding: {object: "{object}"}
-                    - SubTree: {ref: PICK, object: "{=}", method: "{pick_method}"}
+                    # the cubes stand on the table: the grasp's height from the glossary, not the tag's (at level
+                    # 2 the camera's mount error put a cube 5 mm low and the pads 2 mm over the table, refused)
+                    - SubTree: {ref: PICK, object: "{=}", method: "{pick_method}", on_table: true}
               - MoveTo: {name: carry it high, pose: high}
               # relative_start: first to where the place demonstrations start, relative to where their
               # gripper opens (derived from the model, not copied from the teacher), then the place
