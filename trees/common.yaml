@@ -355,6 +355,13 @@ subtrees:
                       - IsHolding: {object: "{bottle}"}
                       - Log: {message: "the learned place of {bottle} failed: putting it down with straight moves"}
                       - SubTree: {ref: PUT_STRAIGHT, at: "{put_spot}", put: "{=}"}
+                # it let the bottle go and its way out was refused (level 2, seed 4005: the way back passed
+                # the gripper 2.9 mm from bottle_a put aside): out straight up (the next move), and the
+                # camera checks that the bottle stands at its spot
+                - Sequence:
+                    children:
+                      - Inverter: {child: {IsHolding: {}}}
+                      - Log: {message: "the learned place's way out from {bottle} was refused: leaving it straight up"}
           - MoveTo: {name: clear the bottle, pose: "{put_spot}", offset: "{put}", tool_offset: [0.2, 0.0, 0.0]}
           - SubTree: {ref: CHECK_STANDING, object: "{bottle}", at: "{put_spot}", offset: "{put}", view: "{put_view}"}
 
