@@ -17,6 +17,10 @@ root:
   Sequence:
     name: collect objects
     children:
+      # the bottles first, from the cubes' side: a motion is checked against what the camera has seen, and
+      # at level 2 the arm, never shown them, swept a bottle standing by the basket off the table (seed 4015)
+      - SubTree: {ref: LOOK, view: drinks_side}
+      - DetectObjects: {out: "{drinks}", kind: bottle}
       - SubTree: {ref: LOOK, view: cubes}
       - DetectObjects: {out: "{objects}", kind: cube}   # by the glossary's kind, not by name
       - CheckBlackboard: {key: objects, exists: true}
