@@ -20,7 +20,7 @@ import os
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
-from bt_runtime.backend import service_provider
+from bt_runtime.backend import service_provider, settings
 from bt_runtime.errors import UserError
 
 from .glossary import load_glossary
@@ -36,20 +36,28 @@ class LockstepVision(VisionService):
     """A VisionService that processes a frame on demand (`refresh`), at most every `period` seconds of
     the camera's clock; the simulation does not pay for images nobody looks at."""
 
-    def __init__(self, camera, glossary=None, *, period: float = SIM_PERIOD, **kwargs):
+    def __init__(self, camera, glossary=None, *, period: float = SIM_PERIOD, realtime: bool = False, **kwargs):
         super().__init__(camera, glossary, **kwargs)
         self.period = period
         self._last_step: float | None = None
         self._detector: ThreadPoolExecutor | None = None
         self._detecting: Future | None = None
         self._background = False
+        if realtime:   # a run in real time will refresh in the background: its renderer is made now
+            self._start_detector()
+
+    def _start_detector(self) -> None:
+        """The detector's thread, its renderer made there first (a context's first render costs about half a
+        second under load: not while a node waits for a frame)."""
+        self._detector = ThreadPoolExecutor(max_workers=1, thread_name_prefix="marker-detector")
+        self._detector.submit(self.camera.develop, self.camera.capture())
 
     def refresh(self, background: bool = False) -> None:
         """Take a frame if the latest is older than `period` and process it. `background` (a run in real
-        time): the frame is rendered here, on the caller's thread, which also steps the simulation, and
-        the markers are detected in a thread of their own, one frame at a time, so that the tick is not
-        held for the detection; the objects are updated when it ends. Otherwise all at once, so that a
-        stepped run repeats exactly."""
+        time): the simulation's state is captured here, on the caller's thread, which also steps it (a copy
+        of the MjData, about a millisecond), and the frame is rendered and its markers detected in a thread
+        of their own, one frame at a time, so that the tick is held for neither; the objects are updated
+        when it ends. Otherwise all at once, on the caller's thread, so that a stepped run repeats exactly."""
         self._background = background
         if self._detecting is not None and self._detecting.done():
             done, self._detecting = self._detecting, None
@@ -63,8 +71,9 @@ class LockstepVision(VisionService):
         elif self._detecting is None:
             self._last_step = now
             if self._detector is None:
-                self._detector = ThreadPoolExecutor(max_workers=1, thread_name_prefix="marker-detector")
-            self._detecting = self._detector.submit(self.process, self.camera.read())
+                self._start_detector()
+            capture = self.camera.capture()
+            self._detecting = self._detector.submit(lambda: self.process(self.camera.develop(capture)))
 
     def measure(self, fn, after: float) -> Future:
         """As VisionService.measure; in a stepped run, the frame just processed serves if it is recent
@@ -80,6 +89,7 @@ class LockstepVision(VisionService):
 
     def close(self) -> None:
         if self._detector is not None:
+            self._detector.submit(self.camera.close_local)   # its renderer, on its own thread
             self._detector.shutdown(wait=True)
             self._detector = None
         super().close()
@@ -97,8 +107,9 @@ def provide(backend, options: dict[str, Any]) -> None:
     if "vision" in services:
         return
     if "sim" in services:
+        realtime = bool(settings(options).get("realtime"))   # `run --realtime`: frames in the background
         services["vision"] = _sim_vision(services["sim"], services["robot"], glossary,
-                                         _hand_eye(options, SIM_CAMERA), services.get("randomization"))
+                                         _hand_eye(options, SIM_CAMERA), services.get("randomization"), realtime)
         return
     camera = _option(options, "camera", "BT_RUNTIME_CAMERA")
     if camera:
@@ -125,7 +136,7 @@ def _hand_eye(options: dict[str, Any], camera: str):
     return hand_eye.get(camera) or next(iter(hand_eye.values()))
 
 
-def _sim_vision(cell, robot, glossary, extrinsics, scenario=None) -> LockstepVision:
+def _sim_vision(cell, robot, glossary, extrinsics, scenario=None, realtime: bool = False) -> LockstepVision:
     """The wrist camera of the simulated cell: mounted as `extrinsics` say (times the scenario's mount
     error), seen through the scenario's believed intrinsics and detection noise."""
     import mujoco
@@ -144,7 +155,7 @@ def _sim_vision(cell, robot, glossary, extrinsics, scenario=None) -> LockstepVis
     camera = MujocoCamera(cell.model, cell.data, SIM_CAMERA, *SIM_RESOLUTION,
                           T_base_cam_fn=extrinsics.camera_pose_fn(_tcp_pose_fn(robot)),
                           believed_K=None if scenario is None else scenario.believed_K)
-    return LockstepVision(camera, glossary, noise=noise)
+    return LockstepVision(camera, glossary, noise=noise, realtime=realtime)
 
 
 def _real_camera(spec: str, robot):
