@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from bt_runtime.backend import service_provider, settings
 from bt_runtime.errors import UserError
@@ -26,6 +26,9 @@ from bt_runtime.errors import UserError
 from .glossary import load_glossary
 from .hand_eye import load_hand_eye
 from .service import VisionService, fulfil
+
+if TYPE_CHECKING:
+    from .mujoco_camera import MujocoCamera
 
 SIM_CAMERA = "wrist_cam"
 SIM_RESOLUTION = (640, 480)
@@ -36,7 +39,10 @@ class LockstepVision(VisionService):
     """A VisionService that processes a frame on demand (`refresh`), at most every `period` seconds of
     the camera's clock; the simulation does not pay for images nobody looks at."""
 
-    def __init__(self, camera, glossary=None, *, period: float = SIM_PERIOD, realtime: bool = False, **kwargs):
+    camera: MujocoCamera   # it captures the simulation's state and develops it apart
+
+    def __init__(self, camera: MujocoCamera, glossary=None, *, period: float = SIM_PERIOD, realtime: bool = False,
+                 **kwargs):
         super().__init__(camera, glossary, **kwargs)
         self.period = period
         self._last_step: float | None = None
@@ -46,11 +52,12 @@ class LockstepVision(VisionService):
         if realtime:   # a run in real time will refresh in the background: its renderer is made now
             self._start_detector()
 
-    def _start_detector(self) -> None:
+    def _start_detector(self) -> ThreadPoolExecutor:
         """The detector's thread, its renderer made there first (a context's first render costs about half a
         second under load: not while a node waits for a frame)."""
         self._detector = ThreadPoolExecutor(max_workers=1, thread_name_prefix="marker-detector")
         self._detector.submit(self.camera.develop, self.camera.capture())
+        return self._detector
 
     def refresh(self, background: bool = False) -> None:
         """Take a frame if the latest is older than `period` and process it. `background` (a run in real
@@ -70,10 +77,9 @@ class LockstepVision(VisionService):
             self.step()
         elif self._detecting is None:
             self._last_step = now
-            if self._detector is None:
-                self._start_detector()
+            detector = self._detector or self._start_detector()
             capture = self.camera.capture()
-            self._detecting = self._detector.submit(lambda: self.process(self.camera.develop(capture)))
+            self._detecting = detector.submit(lambda: self.process(self.camera.develop(capture)))
 
     def measure(self, fn, after: float) -> Future:
         """As VisionService.measure; in a stepped run, the frame just processed serves if it is recent
