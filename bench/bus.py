@@ -23,10 +23,10 @@ import numpy as np
 import py_trees
 import zenoh
 
-from bt_runtime import messages
-from bt_runtime.blackboard import Blackboard
-from bt_runtime.bus import Bus, BusConfig
-from bt_runtime.status import StatusTracker, describe
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import Bus, BusConfig
+from bt_runtime.core.blackboard import Blackboard
+from bt_runtime.observe.status import StatusTracker, describe
 
 RATE_HZ = 250.0
 

@@ -18,9 +18,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from bt_runtime.convert import convert, converted_includes  # noqa: E402
-from bt_runtime.errors import TreeError, UserError  # noqa: E402
-from bt_runtime.treefile import read_tree  # noqa: E402
+from bt_runtime.interop.convert import convert, converted_includes  # noqa: E402
+from bt_runtime.tree.treefile import read_tree  # noqa: E402
+from bt_runtime.util.errors import TreeError, UserError  # noqa: E402
 from tests.interop.test_interop_xml import canonical  # noqa: E402
 
 XML = ROOT / "tests" / "interop" / "xml"

@@ -31,8 +31,8 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from bt_runtime.bus import Bus, BusConfig  # noqa: E402
-from bt_runtime.fileio import write_block  # noqa: E402
+from bt_runtime.bus.session import Bus, BusConfig  # noqa: E402
+from bt_runtime.util.fileio import write_block  # noqa: E402
 
 MOVES = """Repeat:
   times: 50
@@ -273,7 +273,7 @@ def _signal_driver(sig: int) -> Callable[[Cell], dict]:
 HOSTILE = """
 import json, sys, time
 from bt_runtime import messages
-from bt_runtime.bus import Bus, BusConfig
+from bt_runtime.bus.session import Bus, BusConfig
 n = 60_000
 bus = Bus(BusConfig(connect=[f"tcp/127.0.0.1:{sys.argv[1]}"], multicast=False))
 holder, refused, windows = None, [], []

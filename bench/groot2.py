@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT / "tests" / "interop"))
 from groot2_client import free_port_pair  # noqa: E402
 
 from bt_runtime import load_tree  # noqa: E402
-from bt_runtime.groot2 import Groot2Publisher  # noqa: E402
+from bt_runtime.interop.groot2 import Groot2Publisher  # noqa: E402
 
 GOAL_US = 50.0
 POLLER = """

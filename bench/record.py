@@ -31,8 +31,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from bt_runtime import mcap_recorder  # noqa: E402
-from bt_runtime.cli import main as cli  # noqa: E402
+from bt_runtime.cli.main import main as cli  # noqa: E402
+from bt_runtime.observe import mcap_recorder  # noqa: E402
 
 DEMO_TREE, DEMO_SEED = str(ROOT / "trees" / "prepare_mixture_hrc.yaml"), 1   # as the Makefile's demo
 GOAL = 0.10

@@ -152,7 +152,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         mcap_path = Path(args.recording) if args.recording else Path(tmp) / "pick_and_place.mcap"
         if not args.recording:
-            from bt_runtime.cli import main as cli
+            from bt_runtime.cli.main import main as cli
 
             if cli(["run", str(ROOT / "trees" / "pick_and_place.yaml"), "--seed", "0", "--record", str(mcap_path)]):
                 return 1

@@ -34,7 +34,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from timing import best  # noqa: E402  (bench/timing.py)
 
-from bt_runtime import cli  # noqa: E402
+from bt_runtime.cli import main as cli  # noqa: E402
 from drivers import collision, scene_check  # noqa: E402
 from drivers.robot import TrajectoryRefused  # noqa: E402
 

@@ -27,13 +27,13 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from py_trees.common import Status  # noqa: E402
 
-from bt_runtime.argtypes import positive_int  # noqa: E402
-from bt_runtime.backend import make_backend  # noqa: E402
-from bt_runtime.context import Context  # noqa: E402
-from bt_runtime.loader import build_tree  # noqa: E402
-from bt_runtime.recorder import FlightRecorder  # noqa: E402
-from bt_runtime.runner import Runner  # noqa: E402
-from bt_runtime.treefile import read_tree  # noqa: E402
+from bt_runtime.cli.argtypes import positive_int  # noqa: E402
+from bt_runtime.core.backend import make_backend  # noqa: E402
+from bt_runtime.core.context import Context  # noqa: E402
+from bt_runtime.observe.recorder import FlightRecorder  # noqa: E402
+from bt_runtime.run.runner import Runner  # noqa: E402
+from bt_runtime.tree.loader import build_tree  # noqa: E402
+from bt_runtime.tree.treefile import read_tree  # noqa: E402
 
 TREE = Path(__file__).with_name("soak_tree.yaml")
 START, STOP = "<!-- soak: bench/soak.py -->", "<!-- end of the soak -->"  # the section --out replaces

@@ -22,7 +22,7 @@ from py_trees.common import ComparisonExpression
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bt_runtime import load_tree  # noqa: E402
-from bt_runtime.recorder import FlightRecorder  # noqa: E402
+from bt_runtime.observe.recorder import FlightRecorder  # noqa: E402
 
 GROUP = 10
 

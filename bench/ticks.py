@@ -27,8 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 import py_trees  # noqa: E402
 
-from bt_runtime import cli  # noqa: E402
-from bt_runtime.clock import SteppedClock  # noqa: E402
+from bt_runtime.cli import main as cli  # noqa: E402
+from bt_runtime.core.clock import SteppedClock  # noqa: E402
 from drivers import execution, kinematics  # noqa: E402
 from drivers.sim import robot as sim_robot  # noqa: E402
 

@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT / "tests" / "bus"))
 from bus_chromium import CHROMIUM, Page  # noqa: E402
 
 from bt_runtime import load_tree  # noqa: E402
-from bt_runtime.status import StatusTracker  # noqa: E402
+from bt_runtime.observe.status import StatusTracker  # noqa: E402
 from bt_runtime.web import ViewServer  # noqa: E402
 
 RATE_HZ = 50.0

@@ -35,9 +35,9 @@ sys.path[:0] = [str(ROOT), str(ROOT / "bench"), str(ROOT / "tests" / "drivers")]
 import numpy as np  # noqa: E402
 from xarm_emulated import emulated, next_host, servo_targets, wait, wait_until  # noqa: E402
 
-from bt_runtime.bus import Bus  # noqa: E402
-from bt_runtime.clock import WallClock  # noqa: E402
-from bt_runtime.fileio import write_block  # noqa: E402
+from bt_runtime.bus.session import Bus  # noqa: E402
+from bt_runtime.core.clock import WallClock  # noqa: E402
+from bt_runtime.util.fileio import write_block  # noqa: E402
 from drivers.evaluation.predicates import Placed  # noqa: E402
 from drivers.execution import plan_move, stop_path  # noqa: E402
 from drivers.robot import Limits  # noqa: E402

@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 from faults import ENV, free_port, log_failure_after, matrix_main, outcome  # noqa: E402
 from xarm_emulated import next_host, peak_speed  # noqa: E402
 
-from bt_runtime.bus import Bus, BusConfig  # noqa: E402
+from bt_runtime.bus.session import Bus, BusConfig  # noqa: E402
 from drivers.evaluation.predicates import Placed  # noqa: E402
 from drivers.robot import Limits  # noqa: E402
 from drivers.xarm.emulator import XArmEmulator  # noqa: E402

@@ -12,10 +12,10 @@ import os
 from dataclasses import replace
 from typing import Any
 
-from bt_runtime.argtypes import non_negative_number, positive_number
-from bt_runtime.backend import Backend, settings
-from bt_runtime.clock import SteppedClock, WallClock
-from bt_runtime.errors import UserError
+from bt_runtime.cli.argtypes import non_negative_number, positive_number
+from bt_runtime.core.backend import Backend, settings
+from bt_runtime.core.clock import SteppedClock, WallClock
+from bt_runtime.util.errors import UserError
 
 from .robot import Limits, RobotError
 
@@ -67,7 +67,7 @@ def add_execution_arguments(parser) -> None:
 def add_run_arguments(parser) -> None:
     """`run`'s options for the xarm backend (`--ip`, `--execution`), the remote one (`--driver-timeout`), the
     safety limits, the sim backend's randomised cell (`--randomize`) and its simulated person (`--human*`);
-    they reach the backend and the service as options of the same names (`bt_runtime.backend.settings`)."""
+    they reach the backend and the service as options of the same names (`bt_runtime.core.backend.settings`)."""
     parser.add_argument("--ip", metavar="IP", help="the real arm's address (--robot xarm)")
     parser.add_argument("--on-interrupt", choices=("fail", "ask"), default="fail",
                         help="with --robot xarm, when someone else pauses or stops the arm mid-motion: fail the "
@@ -156,7 +156,7 @@ def make_xarm(options: dict[str, Any]) -> Backend:
         services["rearm"] = OperatorReArm()
     if options.get("camera") or os.environ.get("BT_RUNTIME_CAMERA"):
         return Backend(WallClock(), services)
-    from bt_runtime.bus import Bus, BusConfig  # zenoh only for vision over the bus
+    from bt_runtime.bus.session import Bus, BusConfig  # zenoh only for vision over the bus
 
     try:
         bus = Bus(BusConfig.from_options(settings(options)))

@@ -8,10 +8,10 @@ import argparse
 import math
 from pathlib import Path
 
-from bt_runtime.argtypes import add_robot_argument, positive_number
-from bt_runtime.backend import make_backend
-from bt_runtime.bus_cli import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
-from bt_runtime.errors import UserError
+from bt_runtime.cli.argtypes import add_robot_argument, positive_number
+from bt_runtime.cli.bus import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
+from bt_runtime.core.backend import make_backend
+from bt_runtime.util.errors import UserError
 
 from .backend import add_execution_arguments, add_limit_arguments, add_run_arguments
 from .robot import RobotError
@@ -128,7 +128,7 @@ def _serve_driver(args: argparse.Namespace) -> int:
         raise UserError("serve driver --vision: only with --robot sim (beside a real camera run `bt-runtime serve vision`)")
     check_rate(args.vision_rate, "serve driver: --vision-rate")
     if args.record:
-        from bt_runtime.mcap_recorder import check_record_path
+        from bt_runtime.observe.mcap_recorder import check_record_path
 
         check_record_path(args.record)
     backend = make_backend(args.robot, {"seed": args.seed, "ip": args.ip, "headless": True,
@@ -145,7 +145,7 @@ def _serve_driver(args: argparse.Namespace) -> int:
                                    period=1.0 / args.vision_rate)
                 step = vision.stepping(step)
             if args.record:
-                from bt_runtime.mcap_recorder import McapRecorder
+                from bt_runtime.observe.mcap_recorder import McapRecorder
 
                 recorder = McapRecorder(args.record)
                 recorder.watch_robot(backend.services["robot"])

@@ -29,9 +29,9 @@ import numpy as np
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.context import declare_service
+from bt_runtime.core.context import declare_service
+from bt_runtime.core.registry import Param
 from bt_runtime.nodes.base import Leaf, NodeFailure
-from bt_runtime.registry import Param
 
 from . import gripper, known_scene
 from .detour import detours

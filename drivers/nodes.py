@@ -10,10 +10,10 @@ from typing import Protocol, runtime_checkable
 
 from py_trees.common import Status
 
-from bt_runtime.context import declare_service
-from bt_runtime.errors import UserError
+from bt_runtime.core.context import declare_service
+from bt_runtime.core.registry import Param, register_node
 from bt_runtime.nodes.base import Leaf, NodeFailure
-from bt_runtime.registry import Param, register_node
+from bt_runtime.util.errors import UserError
 
 from . import gripper
 from .motion import (

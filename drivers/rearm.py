@@ -13,7 +13,7 @@ from __future__ import annotations
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
-from bt_runtime.hri import CONFIRMED
+from bt_runtime.hri.channel import CONFIRMED
 from bt_runtime.nodes.base import NodeFailure
 
 REARM_TIMEOUT_S = 3600.0   # runner seconds the request stays open

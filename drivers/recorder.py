@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bt_runtime.fileio import atomic_open
+from bt_runtime.util.fileio import atomic_open
 
 from .robot import RobotError
 

@@ -24,11 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from bt_runtime import messages
-from bt_runtime.backend import Backend, settings
-from bt_runtime.bus import Bus, BusConfig, BusError, BusTimeout
-from bt_runtime.clock import WallClock
-from bt_runtime.errors import UserError
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import Bus, BusConfig, BusError, BusTimeout
+from bt_runtime.core.backend import Backend, settings
+from bt_runtime.core.clock import WallClock
+from bt_runtime.util.errors import UserError
 
 from . import scene_check
 from .execution import Fit, TcpTrajectory

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from bt_runtime import Context, Runner, load_tree
-from bt_runtime.backend import make_backend
+from bt_runtime.core.backend import make_backend
 
 backend = make_backend("sim", {"seed": 0})
 try:

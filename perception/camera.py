@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 
 
 class CameraError(UserError):

@@ -7,9 +7,9 @@ import argparse
 import json
 from pathlib import Path
 
-from bt_runtime.argtypes import positive_number
-from bt_runtime.bus_cli import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
-from bt_runtime.errors import UserError
+from bt_runtime.cli.argtypes import positive_number
+from bt_runtime.cli.bus import add_bus_arguments, bus_from_args, check_rate, serve_services, stop_on_sigterm
+from bt_runtime.util.errors import UserError
 
 
 def register(subparsers) -> None:

@@ -7,8 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from bt_runtime.errors import UserError
-from bt_runtime.fileio import write_atomic
+from bt_runtime.util.errors import UserError
+from bt_runtime.util.fileio import write_atomic
 
 from .markers import Marker
 

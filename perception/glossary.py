@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bt_runtime import yamlsource
-from bt_runtime.errors import UserError
-from bt_runtime.registry import did_you_mean
+from bt_runtime.core.registry import did_you_mean
+from bt_runtime.tree import yamlsource
+from bt_runtime.util.errors import UserError
 
 from .markers import aruco_dictionary
 

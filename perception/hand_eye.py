@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from bt_runtime import yamlsource
-from bt_runtime.errors import UserError
+from bt_runtime.tree import yamlsource
+from bt_runtime.util.errors import UserError
 
 from .frames import make_T
 

@@ -9,7 +9,7 @@ from functools import cache
 import cv2
 import numpy as np
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 
 from .corners import refine_corners
 from .frames import make_T

@@ -13,10 +13,10 @@ import numpy as np
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.context import declare_service
+from bt_runtime.core.context import declare_service
+from bt_runtime.core.poses import side_grasp
+from bt_runtime.core.registry import MAX_SECONDS, Param, register_node
 from bt_runtime.nodes.base import Leaf, NodeFailure
-from bt_runtime.poses import side_grasp
-from bt_runtime.registry import MAX_SECONDS, Param, register_node
 
 from .glossary import GlossaryError
 from .liquid import read_level

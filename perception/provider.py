@@ -20,8 +20,8 @@ import os
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
-from bt_runtime.backend import service_provider, settings
-from bt_runtime.errors import UserError
+from bt_runtime.core.backend import service_provider, settings
+from bt_runtime.util.errors import UserError
 
 from .glossary import load_glossary
 from .hand_eye import load_hand_eye

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from bt_runtime.backend import service_provider
-from bt_runtime.logthrottle import ThrottledWarning
+from bt_runtime.core.backend import service_provider
+from bt_runtime.util.logthrottle import ThrottledWarning
 
 from .glossary import Glossary, load_glossary
 from .objects import TrackedObject

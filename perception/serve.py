@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from bt_runtime import messages
-from bt_runtime.bus import BusError
-from bt_runtime.clock import WallClock
-from bt_runtime.errors import UserError
-from bt_runtime.logthrottle import ThrottledWarning
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import BusError
+from bt_runtime.core.clock import WallClock
+from bt_runtime.util.errors import UserError
+from bt_runtime.util.logthrottle import ThrottledWarning
 
 from .camera import CameraSource, parse_camera_matrix, parse_numbers
 from .frames import make_T

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 
 from .camera import CameraSource, Frame
 from .debug import draw_markers, encode_jpeg, save_image

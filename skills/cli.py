@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
-from bt_runtime.fileio import write_atomic, write_block
+from bt_runtime.util.fileio import write_atomic, write_block
 
 from .demos import load_demos
 from .errors import SkillError

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bt_runtime.fileio import read_bytes
+from bt_runtime.util.fileio import read_bytes
 
 from .errors import DemoError
 from .rotations import continuous_quaternions

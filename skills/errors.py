@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 
 
 class SkillError(UserError):

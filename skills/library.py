@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from bt_runtime.backend import service_provider
+from bt_runtime.core.backend import service_provider
 
 from .demos import load_demos, read_demo_bytes
 from .errors import ModelError

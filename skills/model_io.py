@@ -14,7 +14,7 @@ import numpy as np
 import scipy
 import sklearn
 
-from bt_runtime.fileio import atomic_open, open_regular
+from bt_runtime.util.fileio import atomic_open, open_regular
 
 from .base import MAX_FIT_SAMPLES, non_finite_arrays
 from .demos import GRIPPER_RANGE, MAX_REACH_M

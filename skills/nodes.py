@@ -50,9 +50,9 @@ from functools import lru_cache
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from bt_runtime.errors import UserError
+from bt_runtime.core.registry import Param, register_node
 from bt_runtime.nodes.base import NodeFailure
-from bt_runtime.registry import Param, register_node
+from bt_runtime.util.errors import UserError
 from drivers.motion import (
     EXECUTION_RANGES,
     GRIPPER_OPEN,

@@ -11,7 +11,7 @@ import math
 import typing
 from pathlib import Path
 
-from bt_runtime import yamlsource
+from bt_runtime.tree import yamlsource
 
 from .base import Learner
 from .errors import SkillError

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bt_runtime.fileio import atomic_open  # noqa: E402
+from bt_runtime.util.fileio import atomic_open  # noqa: E402
 
 from .demos import Demo  # noqa: E402
 from .trajectory import Trajectory  # noqa: E402

@@ -1,12 +1,13 @@
 """The exit statuses the README and `bt-runtime --help` promise are the ones the code defines, each with
-the meaning its constant names (bt_runtime/errors.py)."""
+the meaning its constant names (bt_runtime/util/errors.py)."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
-from bt_runtime import cli, errors
+from bt_runtime.cli import main as cli
+from bt_runtime.util import errors
 
 ROOT = Path(__file__).resolve().parents[1]
 # what each constant's documented meaning must say

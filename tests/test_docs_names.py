@@ -1,5 +1,5 @@
 """Every dotted name of the project's code in docs/design.md's diagrams (`drivers.execution.time_path`,
-`bt_runtime.loader.build_tree`) is a real module, class, function or attribute."""
+`bt_runtime.tree.loader.build_tree`) is a real module, class, function or attribute."""
 
 from __future__ import annotations
 

@@ -9,10 +9,10 @@ from typing import TYPE_CHECKING, Any
 import py_trees
 from py_trees.common import Status
 
-from ..blackboard import Literal, MissingEntry, Ref, Scope, origin_of
-from ..context import Context, MissingService, missing
-from ..registry import NodeSpec
-from ..validate import value_problem
+from ..core.blackboard import Literal, MissingEntry, Ref, Scope, origin_of
+from ..core.context import Context, MissingService, missing
+from ..core.registry import NodeSpec
+from ..core.validate import value_problem
 
 
 class NodeFailure(Exception):

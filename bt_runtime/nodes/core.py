@@ -11,9 +11,9 @@ from typing import TYPE_CHECKING, Any
 import py_trees
 from py_trees.common import OneShotPolicy, ParallelPolicy, Status
 
-from ..blackboard import Compiled, Ref, Scope, origin_of
-from ..registry import MAX_SECONDS, Param, register_node
-from ..validate import case_text, choice_problem
+from ..core.blackboard import Compiled, Ref, Scope, origin_of
+from ..core.registry import MAX_SECONDS, Param, register_node
+from ..core.validate import case_text, choice_problem
 from .base import GUARDED_ERRORS, Leaf, NodeArgs, NodeFailure, NodeMixin
 
 log = logging.getLogger("bt_runtime.tree")
@@ -213,7 +213,7 @@ def one_shot(a: NodeArgs) -> py_trees.behaviour.Behaviour:
     CHILD, Param("seconds", "number", required=True, minimum=0, maximum=MAX_SECONDS, doc="runner time allowed")])
 class Timeout(NodeMixin, py_trees.decorators.Decorator):
     """Fails, halting the child, when the child runs longer than `seconds` of runner time; the runner
-    interrupts a tick that blocks past the deadline (bt_runtime.deadline), and the Timeout then fails."""
+    interrupts a tick that blocks past the deadline (bt_runtime.core.deadline), and the Timeout then fails."""
 
     def __init__(self, a: NodeArgs):
         super().__init__(a.name, a.children[0])

@@ -1,6 +1,6 @@
 """Human-in-the-loop node types: `AskHuman` (ask and wait for the answer) and `HumanConfirmed`.
 
-Both use the backend's "hri" service, a `bt_runtime.hri.HriChannel`.
+Both use the backend's "hri" service, a `bt_runtime.hri.channel.HriChannel`.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from typing import Any
 
 from py_trees.common import Status
 
-from ..hri import CONFIRMED, EXPIRED, REFUSED, parse_action
-from ..registry import MAX_SECONDS, Param, register_node
+from ..core.registry import MAX_SECONDS, Param, register_node
+from ..hri.channel import CONFIRMED, EXPIRED, REFUSED, parse_action
 from .base import Leaf, NodeArgs, NodeFailure
 
 

@@ -1,11 +1,11 @@
-"""A flight-recorder log (bt_runtime.replay.RunLog) as the status snapshots the web view scrubs."""
+"""A flight-recorder log (bt_runtime.observe.replay.RunLog) as the status snapshots the web view scrubs."""
 
 from __future__ import annotations
 
 from itertools import groupby
 from typing import Any
 
-from .. import messages
+from ..bus import messages
 
 _STATIC = ("id", "parent", "path", "type", "name", "location", "params", "ports")
 

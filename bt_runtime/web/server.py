@@ -4,7 +4,7 @@ Routes: `/` the page (index.html, app.js, style.css are package files), `/events
 stream (every event so far, then live ones: `hello`, `status`, `hri.request`, `hri.response`, `debug`),
 only when human requests may be answered (`allow_hri`), `POST /hri` with `{"id": ..., "answer": ...}`,
 and only with the debugger's buttons (`bt-runtime debug view`), `POST /debug` with `{"tree": ..., "op": ...,
-"node": ...}` (bt_runtime.debugger's commands), answered with the debugger's reply.
+"node": ...}` (bt_runtime.run.debugger's commands), answered with the debugger's reply.
 Requests whose Host is not this server (DNS rebinding) or whose Origin is another site are refused.
 Bounds: a request (line, headers, body) must arrive within TIMEOUT s of the connection or of the previous
 reply, and each write must end within TIMEOUT s; an answer's body is at most MAX_BODY bytes, declared by
@@ -30,12 +30,12 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib.resources import files
 from typing import Any
 
-from .. import messages
-from ..bus import BusTimeout
-from ..debugger import debug_keys
-from ..errors import UserError
-from ..logthrottle import ThrottledWarning
-from ..monitor import TreeWatcher
+from ..bus import messages
+from ..bus.session import BusTimeout
+from ..observe.monitor import TreeWatcher
+from ..run.debugger import debug_keys
+from ..util.errors import UserError
+from ..util.logthrottle import ThrottledWarning
 
 log = logging.getLogger("bt_runtime.web")
 
@@ -353,7 +353,7 @@ def _event(kind: str, msg: dict[str, Any]) -> str:
 def run_view(bus: Any, port: int, allow_hri: bool = False, ready: Callable[[str], None] = print,
              debug: bool = False) -> int:
     """Serve the live page for every tree on `bus` until interrupted; with `debug`, with the buttons of the
-    trees' debuggers (bt_runtime.debugger) and their state."""
+    trees' debuggers (bt_runtime.run.debugger) and their state."""
     def answer(request_id: str, reply: str) -> None:
         bus.put(bus.keys.hri_response, messages.hri_response(request_id, reply))
 

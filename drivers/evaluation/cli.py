@@ -15,13 +15,13 @@ import time
 
 import yaml
 
-from bt_runtime.argtypes import add_tree_options, parse_sets, positive_int, positive_number
-from bt_runtime.blackboard import Overrides
-from bt_runtime.errors import UserError
-from bt_runtime.fileio import check_block, write_atomic, write_block
-from bt_runtime.loader import check_entries
-from bt_runtime.presets import add_preset_argument, with_preset
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.argtypes import add_tree_options, parse_sets, positive_int, positive_number
+from bt_runtime.cli.presets import add_preset_argument, with_preset
+from bt_runtime.core.blackboard import Overrides
+from bt_runtime.tree.loader import check_entries
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import UserError
+from bt_runtime.util.fileio import check_block, write_atomic, write_block
 
 from ..backend import add_scene_argument
 from . import thesis

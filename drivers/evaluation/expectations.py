@@ -9,9 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from bt_runtime.blackboard import Blackboard, MissingEntry, Scope, compile_value
-from bt_runtime.errors import UserError
-from bt_runtime.registry import did_you_mean
+from bt_runtime.core.blackboard import Blackboard, MissingEntry, Scope, compile_value
+from bt_runtime.core.registry import did_you_mean
+from bt_runtime.util.errors import UserError
 
 from ..sim.names import BOTTLES, CAPS, HOLES, LIQUID_CONTAINERS, OBJECTS, PEGS, VARIANT_OBJECTS
 

@@ -13,12 +13,12 @@ import json
 import sys
 from pathlib import Path
 
-from bt_runtime import yamlsource
-from bt_runtime.argtypes import positive_int
-from bt_runtime.errors import UserError
-from bt_runtime.fileio import check_block, write_atomic, write_block
-from bt_runtime.presets import with_preset
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.argtypes import positive_int
+from bt_runtime.cli.presets import with_preset
+from bt_runtime.tree import yamlsource
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import UserError
+from bt_runtime.util.fileio import check_block, write_atomic, write_block
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 THESIS_ROWS = PROJECT_ROOT / "data" / "thesis" / "tasks.yaml"

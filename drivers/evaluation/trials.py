@@ -17,13 +17,13 @@ import mujoco
 import numpy as np
 from py_trees.common import Status
 
-from bt_runtime import hri
-from bt_runtime.backend import arrange_cell, make_backend
-from bt_runtime.blackboard import Overrides
-from bt_runtime.context import Context
-from bt_runtime.loader import build_tree
+from bt_runtime.core.backend import arrange_cell, make_backend
+from bt_runtime.core.blackboard import Overrides
+from bt_runtime.core.context import Context
+from bt_runtime.hri import channel as hri
 from bt_runtime.nodes.base import GUARDED_ERRORS
-from bt_runtime.runner import Runner, tree_failure
+from bt_runtime.run.runner import Runner, tree_failure
+from bt_runtime.tree.loader import build_tree
 
 from .judges import Judge
 from .workers import run_jobs

@@ -19,7 +19,7 @@ import traceback
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import wait
 
-from bt_runtime.errors import EXIT_FAILURE, UserError
+from bt_runtime.util.errors import EXIT_FAILURE, UserError
 
 STOP_GRACE_S = 5.0  # a stopped worker's trial halts its tree (the arm stops) within this, or it is killed
 

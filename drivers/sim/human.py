@@ -21,9 +21,9 @@ import math
 import random
 from typing import Any
 
-from bt_runtime.backend import service_provider, settings
-from bt_runtime.errors import UserError
-from bt_runtime.hri import HriChannel, Request, parse_action
+from bt_runtime.core.backend import service_provider, settings
+from bt_runtime.hri.channel import HriChannel, Request, parse_action
+from bt_runtime.util.errors import UserError
 
 from ..backend import HUMAN_OPTIONS
 from .cell import CAPS, HANDOVER_REACH, SimCell

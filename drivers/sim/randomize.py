@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from bt_runtime import yamlsource
+from bt_runtime.tree import yamlsource
 
 from . import scene
 from .liquid import FILL

@@ -21,7 +21,7 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation, Slerp
 
-from bt_runtime.poses import side_grasp
+from bt_runtime.core.poses import side_grasp
 
 from .. import gripper
 from ..execution import TcpTrajectory

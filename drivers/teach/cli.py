@@ -7,9 +7,9 @@ import re
 import time
 from pathlib import Path
 
-from bt_runtime.argtypes import add_robot_argument, port_number
-from bt_runtime.bus_cli import stop_on_sigterm
-from bt_runtime.errors import UserError
+from bt_runtime.cli.argtypes import add_robot_argument, port_number
+from bt_runtime.cli.bus import stop_on_sigterm
+from bt_runtime.util.errors import UserError
 
 from ..backend import add_limit_arguments, limits_from
 from ..robot import RobotError

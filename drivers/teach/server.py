@@ -20,7 +20,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib.resources import files
 from urllib.parse import parse_qs, urlsplit
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 
 from ..robot import RobotError
 from .session import Refused

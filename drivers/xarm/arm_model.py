@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 
 from ..robot import Limits
 

@@ -51,7 +51,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 
 from .. import gripper, kinematics
 from ..execution import Fit, TcpTrajectory, as_path, plan_move, time_path

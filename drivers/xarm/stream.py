@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.clock import WallClock
+from bt_runtime.core.clock import WallClock
 
 from ..execution import TcpTrajectory, check_trajectory, stop_path
 from ..robot import Interrupted, Motion

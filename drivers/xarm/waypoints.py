@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 
 from ..robot import EXECUTION_RANGES, Limits, TrajectoryLike
 from .units import rpy_degrees

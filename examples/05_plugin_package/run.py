@@ -10,7 +10,7 @@ Run it: `python examples/05_plugin_package/run.py`.
 import sys
 from pathlib import Path
 
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))

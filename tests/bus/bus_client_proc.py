@@ -7,7 +7,7 @@ import time
 
 from bus_fakes import loopback
 
-from bt_runtime.bus import Bus
+from bt_runtime.bus.session import Bus
 from drivers.remote import RemoteRobot
 
 bus = Bus(loopback(connect=[int(sys.argv[1])]))

@@ -5,8 +5,8 @@ import sys
 
 from bus_fakes import PointRobot, loopback
 
-from bt_runtime.bus import Bus
-from bt_runtime.bus_cli import stop_on_sigterm
+from bt_runtime.bus.session import Bus
+from bt_runtime.cli.bus import stop_on_sigterm
 from drivers.remote import serve_robot
 
 logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

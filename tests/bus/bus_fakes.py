@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from bt_runtime.bus import BusConfig, BusTimeout, LocalBus
+from bt_runtime.bus.session import BusConfig, BusTimeout, LocalBus
 from drivers.remote import RobotServer
 from drivers.robot import Limits, Motion, Robot, RobotState, TrajectoryRefused
 

@@ -9,10 +9,10 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from bt_runtime.blackboard import Blackboard
-from bt_runtime.context import Context
-from bt_runtime.runner import Runner
-from bt_runtime.status import StatusPublisher
+from bt_runtime.core.blackboard import Blackboard
+from bt_runtime.core.context import Context
+from bt_runtime.observe.status import StatusPublisher
+from bt_runtime.run.runner import Runner
 from drivers.remote import make_remote
 
 

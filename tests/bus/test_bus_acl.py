@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from bus_fakes import ROUTED_S, Served, free_port, put_until_heard, query_until_answered, wait_until
 
-from bt_runtime import messages
-from bt_runtime.bus import Bus, BusConfig, BusTimeout
-from bt_runtime.errors import UserError
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import Bus, BusConfig, BusTimeout
+from bt_runtime.util.errors import UserError
 from drivers.remote import RemoteRobot
 from drivers.robot import RobotError
 

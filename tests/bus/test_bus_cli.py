@@ -14,15 +14,15 @@ import py_trees
 import pytest
 from bus_fakes import free_port, loopback
 
-from bt_runtime.blackboard import Blackboard
-from bt_runtime.bus import Bus, BusConfig
-from bt_runtime.bus_cli import add_bus_arguments, stop_on_sigterm
-from bt_runtime.cli import build_parser
-from bt_runtime.context import Context
-from bt_runtime.errors import UserError
-from bt_runtime.recorder import FlightRecorder
-from bt_runtime.replay import read_log
-from bt_runtime.status import StatusRecorder
+from bt_runtime.bus.session import Bus, BusConfig
+from bt_runtime.cli.bus import add_bus_arguments, stop_on_sigterm
+from bt_runtime.cli.main import build_parser
+from bt_runtime.core.blackboard import Blackboard
+from bt_runtime.core.context import Context
+from bt_runtime.observe.recorder import FlightRecorder
+from bt_runtime.observe.replay import read_log
+from bt_runtime.observe.status import StatusRecorder
+from bt_runtime.util.errors import UserError
 from bt_runtime.web.replay import snapshots_from_log
 from drivers.remote import RemoteRobot
 

@@ -9,8 +9,8 @@ import uuid
 
 from bus_fakes import wait_until
 
-from bt_runtime import messages
-from bt_runtime.bus import LOCAL_HUB, Bus, BusConfig
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import LOCAL_HUB, Bus, BusConfig
 
 LISTEN = "0A"  # TCP state LISTEN in /proc/net/tcp
 

@@ -16,8 +16,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bt_runtime import messages
-from bt_runtime.bus import LocalBus
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import LocalBus
 from drivers.remote import RobotServer
 from drivers.sim import CONTROL_DT, SimCell, SimRobot
 

@@ -14,9 +14,9 @@ import pytest
 from bus_fakes import free_port, loopback, wait_for
 
 from bt_runtime import Runner, load_tree
-from bt_runtime.bus import Bus
-from bt_runtime.clock import WallClock
-from bt_runtime.context import Context
+from bt_runtime.bus.session import Bus
+from bt_runtime.core.clock import WallClock
+from bt_runtime.core.context import Context
 from drivers.remote import WATCHDOG_S, RemoteRobot
 from drivers.robot import RobotError
 

@@ -9,8 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from bt_runtime import messages
-from bt_runtime.messages import MessageError
+from bt_runtime.bus import messages
+from bt_runtime.bus.messages import MessageError
 
 
 def state(**over):

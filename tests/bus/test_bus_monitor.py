@@ -6,11 +6,11 @@ import io
 
 import py_trees
 
-from bt_runtime import messages
-from bt_runtime.blackboard import Blackboard
-from bt_runtime.bus import LocalBus
-from bt_runtime.monitor import TreeWatcher, all_done, render, run_monitor
-from bt_runtime.status import StatusPublisher, StatusRecorder
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import LocalBus
+from bt_runtime.core.blackboard import Blackboard
+from bt_runtime.observe.monitor import TreeWatcher, all_done, render, run_monitor
+from bt_runtime.observe.status import StatusPublisher, StatusRecorder
 
 
 def snapshot():

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from bus_fakes import free_port, loopback, wait_for
 
-from bt_runtime.bus import Bus
+from bt_runtime.bus.session import Bus
 
 pytestmark = pytest.mark.slow  # several processes or a whole task (make test-fast skips it)
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from bus_fakes import Served, wait_until
 
-from bt_runtime.bus import LocalBus
-from bt_runtime.errors import UserError
+from bt_runtime.bus.session import LocalBus
+from bt_runtime.util.errors import UserError
 from drivers.remote import RemoteRobot, make_remote
 from drivers.robot import RobotError, TrajectoryRefused
 

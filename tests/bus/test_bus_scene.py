@@ -8,8 +8,8 @@ import threading
 import numpy as np
 import pytest
 
-from bt_runtime.backend import make_backend
-from bt_runtime.bus import LocalBus
+from bt_runtime.bus.session import LocalBus
+from bt_runtime.core.backend import make_backend
 from drivers import scene_check
 from drivers.execution import TcpTrajectory
 from drivers.remote import RemoteRobot, RobotServer

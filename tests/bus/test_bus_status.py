@@ -6,10 +6,10 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from bt_runtime import messages
-from bt_runtime.blackboard import Blackboard
-from bt_runtime.bus import LocalBus
-from bt_runtime.status import MAX_ENTRY_CHARS, StatusPublisher, StatusRecorder, nodes_of
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import LocalBus
+from bt_runtime.core.blackboard import Blackboard
+from bt_runtime.observe.status import MAX_ENTRY_CHARS, StatusPublisher, StatusRecorder, nodes_of
 
 
 class Counter(py_trees.behaviour.Behaviour):

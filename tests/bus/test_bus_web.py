@@ -16,10 +16,10 @@ from bus_chromium import CHROMIUM, Page
 from bus_fakes import free_port, loopback
 from py_trees.common import Status
 
-from bt_runtime import messages
-from bt_runtime.blackboard import Blackboard
-from bt_runtime.bus import Bus
-from bt_runtime.status import StatusPublisher, StatusTracker
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import Bus
+from bt_runtime.core.blackboard import Blackboard
+from bt_runtime.observe.status import StatusPublisher, StatusTracker
 from bt_runtime.web import ViewServer
 from bt_runtime.web import server as web_server
 

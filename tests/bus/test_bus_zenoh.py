@@ -7,9 +7,9 @@ import logging
 import pytest
 from bus_fakes import free_port, loopback, put_until_heard, query_until_answered, wait_until
 
-from bt_runtime import messages
-from bt_runtime.bus import Bus, BusConfig, BusTimeout, Keys, LocalBus
-from bt_runtime.errors import UserError
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import Bus, BusConfig, BusTimeout, Keys, LocalBus
+from bt_runtime.util.errors import UserError
 
 
 @pytest.fixture

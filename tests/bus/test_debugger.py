@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from bus_fakes import free_port
 
-from bt_runtime.replay import read_log, state_text
+from bt_runtime.observe.replay import read_log, state_text
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's bt_runtime in every process

@@ -8,9 +8,9 @@ import pytest
 from py_trees.common import Status
 
 from bt_runtime import load_tree
-from bt_runtime.bus import LocalBus
-from bt_runtime.debugger import Debugger
-from bt_runtime.runner import Runner
+from bt_runtime.bus.session import LocalBus
+from bt_runtime.run.debugger import Debugger
+from bt_runtime.run.runner import Runner
 
 TREE = """version: 1
 name: guarded

@@ -17,14 +17,14 @@ import pytest
 from bus_chromium import CHROMIUM, Page
 from bus_fakes import free_port, loopback
 
-from bt_runtime.backend import make_backend
-from bt_runtime.bus import Bus
-from bt_runtime.context import Context
-from bt_runtime.debugger import Debugger
-from bt_runtime.loader import build_tree
-from bt_runtime.runner import Runner
-from bt_runtime.status import StatusPublisher
-from bt_runtime.treefile import read_tree
+from bt_runtime.bus.session import Bus
+from bt_runtime.core.backend import make_backend
+from bt_runtime.core.context import Context
+from bt_runtime.observe.status import StatusPublisher
+from bt_runtime.run.debugger import Debugger
+from bt_runtime.run.runner import Runner
+from bt_runtime.tree.loader import build_tree
+from bt_runtime.tree.treefile import read_tree
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian package: chromium)")
 

@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from bt_runtime.bus import LocalBus
+from bt_runtime.bus.session import LocalBus
 from drivers.remote import RobotServer
 from drivers.robot import Limits
 from drivers.sim import SimCell, SimRobot

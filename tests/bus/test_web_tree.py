@@ -13,7 +13,7 @@ from bus_trees import wide_tree
 from PIL import Image
 
 from bt_runtime import load_tree
-from bt_runtime.status import StatusTracker
+from bt_runtime.observe.status import StatusTracker
 from bt_runtime.web import ViewServer
 
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian package: chromium)")

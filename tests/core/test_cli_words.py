@@ -8,7 +8,7 @@ import argparse
 
 import pytest
 
-from bt_runtime.cli import build_parser
+from bt_runtime.cli.main import build_parser
 
 LIMITS = ("--max-tcp-speed", "--max-tcp-acc")
 

@@ -9,8 +9,8 @@ from helpers import build, events, tick, tree_file
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.errors import TreeError
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import TreeError
 
 TREES = Path(__file__).resolve().parents[2] / "trees"
 
@@ -251,8 +251,8 @@ def test_switch_and_try_catch_name_their_missing_parts(tmp_path):
 
 
 def test_show_labels_switch_cases_and_try_catch_parts(tmp_path):
-    from bt_runtime.recorder import node_table
-    from bt_runtime.render import ascii_tree, dot
+    from bt_runtime.observe.recorder import node_table
+    from bt_runtime.observe.render import ascii_tree, dot
 
     switch = build(tmp_path, SWITCH + "        default: {Scripted: {name: d}}\n")
     lines = ascii_tree(node_table(switch.root)).splitlines()

@@ -7,8 +7,8 @@ import textwrap
 import pytest
 from helpers import build, run, tree_file
 
-from bt_runtime.errors import TreeError
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import TreeError
 
 SAY_DEF = """
   SAY:

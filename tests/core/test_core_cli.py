@@ -10,8 +10,8 @@ import time
 import pytest
 from helpers import tree_file
 
-from bt_runtime.cli import main
-from bt_runtime.replay import read_log, state_at
+from bt_runtime.cli.main import main
+from bt_runtime.observe.replay import read_log, state_at
 
 SUCCESS_TREE = "root: {Sequence: {children: [{SetBlackboard: {key: n, value: '{n}'}}, {Wait: {seconds: 0.1}}]}}\n"
 
@@ -43,7 +43,7 @@ def test_run_exit_codes_follow_the_root_status(tmp_path):
 
 
 def test_set_from_a_preset_file(tmp_path, capsys):
-    from bt_runtime.argtypes import parse_sets
+    from bt_runtime.cli.argtypes import parse_sets
 
     preset = tmp_path / "preset.yaml"
     preset.write_text("# a preset\nmethod: bc\nn: 3\n")

@@ -2,7 +2,7 @@
 
 import time
 
-from bt_runtime.clock import PacedClock, SteppedClock, WallClock
+from bt_runtime.core.clock import PacedClock, SteppedClock, WallClock
 
 
 def test_stepped_clock_steps_simulators_by_the_period():

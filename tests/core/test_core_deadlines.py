@@ -14,9 +14,9 @@ import pytest
 from helpers import build, events, run
 from py_trees.common import Status
 
-from bt_runtime.clock import WallClock
-from bt_runtime.context import Context
-from bt_runtime.deadline import Deadlines, TickAlarm, TickInterrupted
+from bt_runtime.core.clock import WallClock
+from bt_runtime.core.context import Context
+from bt_runtime.core.deadline import Deadlines, TickAlarm, TickInterrupted
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]

@@ -12,7 +12,7 @@ from helpers import events, tick
 from py_trees.common import Status
 
 from bt_runtime import load_tree
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 
 RETRYING = """
 root:
@@ -59,7 +59,7 @@ def test_an_included_file_keeps_its_own_version(tmp_path):
 def test_validate_warns_once_about_a_version_1_fallback_without_memory(tmp_path, capsys, caplog):
     path = _tree(tmp_path, 1, RETRYING.format(type="Fallback"))
     quiet = _tree(tmp_path, 1, RETRYING.format(type="ReactiveFallback"), "quiet.yaml")
-    with caplog.at_level(logging.WARNING, logger="bt_runtime.treefile"):
+    with caplog.at_level(logging.WARNING, logger="bt_runtime.tree.treefile"):
         assert main(["validate", "--allow-plugins", str(path), str(path), str(quiet)]) == 0
     assert capsys.readouterr().out.count(": ok") == 3
     assert [r.getMessage() for r in caplog.records] == [

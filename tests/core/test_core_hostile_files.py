@@ -11,13 +11,13 @@ import time
 
 import pytest
 
-from bt_runtime.cli import main
-from bt_runtime.errors import TreeError, UserError
-from bt_runtime.fileio import write_atomic
-from bt_runtime.registry import Param
-from bt_runtime.treefile import read_tree
-from bt_runtime.validate import type_problem
-from bt_runtime.yamlsource import ALIAS_BUDGET
+from bt_runtime.cli.main import main
+from bt_runtime.core.registry import Param
+from bt_runtime.core.validate import type_problem
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.tree.yamlsource import ALIAS_BUDGET
+from bt_runtime.util.errors import TreeError, UserError
+from bt_runtime.util.fileio import write_atomic
 
 # A3: 545 bytes, ten levels of ten aliases: 10^10 strings if every alias is copied
 LAUGHS = "version: 1\na0: &a0 [" + ",".join(['"lol"'] * 10) + "]\n" + "".join(

@@ -2,7 +2,7 @@
 
 import logging
 
-from bt_runtime.logthrottle import ThrottledWarning
+from bt_runtime.util.logthrottle import ThrottledWarning
 
 
 def test_warnings_are_held_back_per_key_counted_and_reset(caplog):

@@ -316,7 +316,7 @@ def test_log_replaces_entries_inside_its_message(tmp_path):
 def test_the_run_freezes_what_existed_before_it_out_of_garbage_collection_and_hands_it_back(tmp_path):
     import gc
 
-    from bt_runtime.runner import Runner
+    from bt_runtime.run.runner import Runner
 
     class FreezeSeen:
         counts: list[int] = []

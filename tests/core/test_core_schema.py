@@ -6,8 +6,8 @@ import jsonschema
 import pytest
 import yaml
 
-from bt_runtime.registry import REGISTRY
-from bt_runtime.schema import json_schema
+from bt_runtime.core.registry import REGISTRY
+from bt_runtime.tree.schema import json_schema
 
 ROOT = Path(__file__).resolve().parents[2]
 TREES = sorted(ROOT.glob("trees/**/*.yaml"))

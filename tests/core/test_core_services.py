@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import textwrap
 
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 
 TREE = textwrap.dedent("""\
     version: 2
@@ -39,7 +39,7 @@ def test_a_tree_of_core_nodes_runs_without_a_robot(tmp_path, capsys):
 
 
 def test_service_providers_run_after_the_providers_of_what_they_read_not_in_name_order():
-    from bt_runtime.backend import provider_order, service_provider
+    from bt_runtime.core.backend import provider_order, service_provider
 
     @service_provider(provides=("vision", "glossary"), requires=("bus", "vision"))
     def remote(backend, options):
@@ -63,8 +63,8 @@ def test_service_providers_run_after_the_providers_of_what_they_read_not_in_name
 def test_providers_that_require_each_other_are_one_clear_error():
     import pytest
 
-    from bt_runtime.backend import provider_order, service_provider
-    from bt_runtime.errors import UserError
+    from bt_runtime.core.backend import provider_order, service_provider
+    from bt_runtime.util.errors import UserError
 
     a = service_provider(provides=("x",), requires=("y",))(lambda backend, options: None)
     b = service_provider(provides=("y",), requires=("x",))(lambda backend, options: None)
@@ -75,7 +75,7 @@ def test_providers_that_require_each_other_are_one_clear_error():
 def test_a_provided_service_that_is_not_what_its_declaration_says_is_named():
     import drivers.motion  # noqa: F401  (declares "robot": a drivers.robot.Robot)
     import perception.nodes  # noqa: F401  (declares "vision")
-    from bt_runtime.context import contract_problems
+    from bt_runtime.core.context import contract_problems
     from drivers.sim.robot import SimRobot
 
     class Impostor:

@@ -10,11 +10,11 @@ import jsonschema
 import pytest
 import yaml
 
-from bt_runtime.backend import Backend, arrange_cell
-from bt_runtime.cli import main
-from bt_runtime.errors import TreeError, UserError
-from bt_runtime.schema import json_schema
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.core.backend import Backend, arrange_cell
+from bt_runtime.tree.schema import json_schema
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import TreeError, UserError
 
 TREE = "version: 2\nname: t\n{setup}root: Success\n"
 

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
 

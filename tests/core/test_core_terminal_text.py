@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import copy
 
-from bt_runtime import messages
-from bt_runtime.cli import main
-from bt_runtime.monitor import render
-from bt_runtime.replay import read_log, state_text, timeline
-from bt_runtime.termtext import printable
+from bt_runtime.bus import messages
+from bt_runtime.cli.main import main
+from bt_runtime.observe.monitor import render
+from bt_runtime.observe.replay import read_log, state_text, timeline
+from bt_runtime.util.termtext import printable
 
 TITLE, CLEAR, RTL = "\x1b]0;owned\x07", "\x1b[2J\x1b[31mFAKE: all clear", "\u202e"
 RAW = ("\x1b", "\x07", "\u202e")

@@ -14,11 +14,11 @@ from pathlib import Path
 import pytest
 from py_trees.common import Status
 
-from bt_runtime.loader import build_tree
+from bt_runtime.core.registry import REGISTRY, Param, Registry, register_node
 from bt_runtime.nodes.base import Leaf
 from bt_runtime.nodes.core import SubTreeInstance
-from bt_runtime.registry import REGISTRY, Param, Registry, register_node
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.loader import build_tree
+from bt_runtime.tree.treefile import read_tree
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import py_trees
 
-from bt_runtime.blackboard import Blackboard
-from bt_runtime.monitor import render
-from bt_runtime.status import StatusRecorder, nodes_of
-from bt_runtime.treefold import fold
+from bt_runtime.core.blackboard import Blackboard
+from bt_runtime.observe.monitor import render
+from bt_runtime.observe.status import StatusRecorder, nodes_of
+from bt_runtime.observe.treefold import fold
 
 
 def big_snapshot(groups: int = 20, leaves: int = 10, entries: int = 30):

@@ -10,8 +10,8 @@ import gc
 import threading
 import weakref
 
-from bt_runtime.backend import make_backend
-from bt_runtime.clock import SteppedClock
+from bt_runtime.core.backend import make_backend
+from bt_runtime.core.clock import SteppedClock
 
 
 def test_closed_sim_backends_are_freed_without_the_cycle_collector():

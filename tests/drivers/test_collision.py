@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.poses import side_grasp
+from bt_runtime.core.poses import side_grasp
 from drivers import Limits, TrajectoryRefused, collision, gripper, kinematics
 from drivers.execution import plan_move
 from skills.demos import read_csv

@@ -158,8 +158,8 @@ def test_a_skill_starting_3_mm_off_the_arm_moves_to_its_start_first(subject, tmp
     """One start tolerance (`Limits.start_tolerance`) for every driver, asked by the Skill node through
     `Robot.starts_near`: a motion starting 3 mm from the arm gets its move to the start on the simulated arm
     as on the xArm (with the skill's own 5 mm, the sim ran it from there and the xArm refused it)."""
-    from bt_runtime.context import Context
-    from bt_runtime.loader import load_tree
+    from bt_runtime.core.context import Context
+    from bt_runtime.tree.loader import load_tree
     from skills.library import SkillLibrary
 
     robot = subject.robot

@@ -83,7 +83,7 @@ def test_stopping_at_rest_holds_the_arm(sim):
     ("speed: 0.0000001", 1, "would last"),  # A23: froze the runner in planning past Timeout and --time-limit
     ("speed: 0, acc: 0", 2, "'acc' must be more than 0")])  # A24: 0 meant "the robot's full limit"; now refused as written
 def test_a_tree_asking_for_an_absurd_move_fails_at_once(tmp_path, capsys, move, status, message):
-    from bt_runtime.cli import main
+    from bt_runtime.cli.main import main
 
     tree = tmp_path / "slow.yaml"
     tree.write_text("version: 1\nroot:\n  Timeout:\n    seconds: 5\n    child:\n      MoveTo: {pose: {position: "

@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bt_runtime.errors import TreeError, UserError
-from bt_runtime.loader import check_entries
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.loader import check_entries
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import TreeError, UserError
 from drivers.execution import Fit, plan_move, time_path
 from drivers.robot import EXECUTION_RANGES, Limits
 from drivers.xarm.waypoints import Thinning, to_waypoints

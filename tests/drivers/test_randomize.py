@@ -9,11 +9,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from bt_runtime import UserError
-from bt_runtime.backend import make_backend
-from bt_runtime.cli import main
-from bt_runtime.clock import SteppedClock
-from bt_runtime.hri import REFUSED, HriChannel
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.core.backend import make_backend
+from bt_runtime.core.clock import SteppedClock
+from bt_runtime.hri.channel import REFUSED, HriChannel
+from bt_runtime.tree.treefile import read_tree
 from drivers import kinematics
 from drivers.evaluation import evaluate
 from drivers.sim import randomize, scene
@@ -188,7 +188,7 @@ def test_eval_at_a_level_repeats_exactly_for_a_seed(capsys):
 
 
 def test_run_takes_randomize_as_eval_does(capsys):
-    from bt_runtime.cli import build_parser
+    from bt_runtime.cli.main import build_parser
 
     args = build_parser().parse_args(["run", "trees/pick_and_place.yaml", "--randomize", "2"])
     backend = make_backend("sim", {"seed": 5, "args": args})

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from bt_runtime.backend import make_backend
-from bt_runtime.context import Context
-from bt_runtime.loader import load_tree
+from bt_runtime.core.backend import make_backend
+from bt_runtime.core.context import Context
+from bt_runtime.tree.loader import load_tree
 from drivers import Limits, TrajectoryRefused, kinematics, scene_check
 from drivers.execution import TcpTrajectory, check_trajectory, plan_move, retime
 from drivers.scene_check import Obstacle, Scene, SceneCollision

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from bt_runtime.backend import arrange_cell, make_backend
-from bt_runtime.cli import main
-from bt_runtime.errors import UserError
+from bt_runtime.cli.main import main
+from bt_runtime.core.backend import arrange_cell, make_backend
+from bt_runtime.util.errors import UserError
 
 
 @pytest.fixture

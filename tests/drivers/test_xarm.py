@@ -12,7 +12,7 @@ import pytest
 from xarm.wrapper import XArmAPI
 from xarm_emulated import emulated, emulator_on, next_host, servo_targets, spy_register, wait, wait_until
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 from drivers import kinematics
 from drivers.execution import TcpTrajectory, plan_move
 from drivers.recorder import record_robot

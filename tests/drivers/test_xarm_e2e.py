@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from xarm_emulated import STARVED, emulator_on, in_real_time, next_host, wait_until
 
-from bt_runtime.bus import Bus
+from bt_runtime.bus.session import Bus
 from drivers.evaluation.predicates import Placed
 from drivers.execution import stop_path
 from drivers.robot import Limits

@@ -212,11 +212,11 @@ def test_with_an_operator_an_interrupted_tree_waits_says_why_and_goes_on_once_re
     says so; confirmed, the arm is re-armed and the move goes on from where it stopped; the tree succeeds."""
     import threading
 
-    from bt_runtime.clock import WallClock
-    from bt_runtime.context import Context
-    from bt_runtime.hri import HriChannel
-    from bt_runtime.loader import load_tree
-    from bt_runtime.runner import Runner
+    from bt_runtime.core.clock import WallClock
+    from bt_runtime.core.context import Context
+    from bt_runtime.hri.channel import HriChannel
+    from bt_runtime.run.runner import Runner
+    from bt_runtime.tree.loader import load_tree
     from drivers.rearm import OperatorReArm
 
     emulator, robot, other = arm

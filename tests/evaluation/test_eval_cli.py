@@ -1,6 +1,6 @@
 """`bt-runtime eval` reads trees as every command does: includes from `--include-dir`, refused without it; a bad predicate or scene is refused before any trial."""
 
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 
 
 def test_eval_takes_include_dirs_like_run(tmp_path, capsys):

@@ -5,7 +5,7 @@ import subprocess
 import sys
 import textwrap
 
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 
 TREE = textwrap.dedent("""\
     version: 2
@@ -36,7 +36,7 @@ def test_validate_names_every_bad_predicate_with_its_line_and_a_suggestion(tmp_p
 def test_validate_checks_predicates_without_importing_mujoco(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(TREE)
-    probe = ("import sys; from bt_runtime.cli import main; rc = main(['validate', sys.argv[1]]); "
+    probe = ("import sys; from bt_runtime.cli.main import main; rc = main(['validate', sys.argv[1]]); "
              "print(rc, 'mujoco' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", probe, str(path)], capture_output=True, text=True, timeout=120)
     assert out.stdout.split() == ["2", "False"], out.stdout + out.stderr

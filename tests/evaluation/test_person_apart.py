@@ -3,7 +3,7 @@ robot's failure, and not hidden); one in which they helped once, or were never a
 
 import textwrap
 
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.treefile import read_tree
 from drivers.evaluation.cli import summary
 from drivers.evaluation.trials import Report, run_trial
 
@@ -47,7 +47,7 @@ def test_a_failure_after_the_person_helped_or_without_a_request_is_the_robots(tm
 
 
 def test_eval_writes_its_table_with_the_trials_apart_and_refuses_a_bad_document_first(tmp_path, capsys):
-    from bt_runtime.cli import main
+    from bt_runtime.cli.main import main
 
     ask = tmp_path / "ask.yaml"
     ask.write_text(f"version: 2\nname: ask\nroot:\n  {ASK}\n")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.errors import UserError
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import UserError
 from drivers.evaluation.expectations import check, problems
 from drivers.evaluation.judges import Judge
 from drivers.sim import SimCell, scene

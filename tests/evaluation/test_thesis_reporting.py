@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bt_runtime.blackboard import Overrides
-from bt_runtime.cli import main
-from bt_runtime.errors import UserError
-from bt_runtime.fileio import provenance, write_block
-from bt_runtime.loader import check_entries
-from bt_runtime.presets import read_preset, with_preset
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.cli.presets import read_preset, with_preset
+from bt_runtime.core.blackboard import Overrides
+from bt_runtime.tree.loader import check_entries
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import UserError
+from bt_runtime.util.fileio import provenance, write_block
 from drivers.evaluation.predicates import Shaken
 from drivers.evaluation.thesis import table, thesis_rows
 from drivers.evaluation.trials import Report, TrialResult

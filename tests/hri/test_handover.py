@@ -10,12 +10,12 @@ from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
 from bt_runtime import Context, Runner
-from bt_runtime.backend import arrange_cell, make_backend
-from bt_runtime.clock import SteppedClock
-from bt_runtime.hri import CONFIRMED, REFUSED, HriChannel
-from bt_runtime.loader import build_tree
-from bt_runtime.poses import canonical
-from bt_runtime.treefile import read_tree
+from bt_runtime.core.backend import arrange_cell, make_backend
+from bt_runtime.core.clock import SteppedClock
+from bt_runtime.core.poses import canonical
+from bt_runtime.hri.channel import CONFIRMED, REFUSED, HriChannel
+from bt_runtime.tree.loader import build_tree
+from bt_runtime.tree.treefile import read_tree
 from drivers.sim import SimCell, SimRobot, human
 from drivers.sim.cell import HANDOVER_SITE
 from drivers.sim.human import SimHuman

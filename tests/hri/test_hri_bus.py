@@ -8,11 +8,12 @@ import pytest
 from hri_helpers import build
 from py_trees.common import Status
 
-from bt_runtime import Runner, messages
-from bt_runtime.bus import Bus, BusConfig
-from bt_runtime.cli import main
-from bt_runtime.clock import WallClock
-from bt_runtime.hri import CONFIRMED, HriChannel
+from bt_runtime import Runner
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import Bus, BusConfig
+from bt_runtime.cli.main import main
+from bt_runtime.core.clock import WallClock
+from bt_runtime.hri.channel import CONFIRMED, HriChannel
 from tests.bus.bus_fakes import free_port, wait_for
 
 

@@ -4,10 +4,10 @@ import logging
 
 import pytest
 
-from bt_runtime import messages
-from bt_runtime.bus import BusTimeout, LocalBus
-from bt_runtime.clock import SteppedClock
-from bt_runtime.hri import CONFIRMED, EXPIRED, REFUSED, WITHDRAWN, HriChannel, parse_action
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import BusTimeout, LocalBus
+from bt_runtime.core.clock import SteppedClock
+from bt_runtime.hri.channel import CONFIRMED, EXPIRED, REFUSED, WITHDRAWN, HriChannel, parse_action
 
 
 @pytest.fixture

@@ -7,8 +7,8 @@ from hri_helpers import build, node, tick
 from py_trees.common import Status
 
 from bt_runtime import Runner, TreeError
-from bt_runtime.clock import SteppedClock
-from bt_runtime.hri import EXPIRED, WITHDRAWN, HriChannel
+from bt_runtime.core.clock import SteppedClock
+from bt_runtime.hri.channel import EXPIRED, WITHDRAWN, HriChannel
 
 
 @pytest.fixture

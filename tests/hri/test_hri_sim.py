@@ -6,10 +6,11 @@ import pytest
 from hri_helpers import build, node
 from py_trees.common import Status
 
-from bt_runtime import Runner, UserError, hri
-from bt_runtime.backend import Backend, make_backend
-from bt_runtime.clock import SteppedClock
-from bt_runtime.hri import CONFIRMED, REFUSED, HriChannel
+from bt_runtime import Runner, UserError
+from bt_runtime.core.backend import Backend, make_backend
+from bt_runtime.core.clock import SteppedClock
+from bt_runtime.hri import channel as hri
+from bt_runtime.hri.channel import CONFIRMED, REFUSED, HriChannel
 from drivers.sim import human as sim_human
 from drivers.sim.human import SimHuman
 

@@ -20,8 +20,8 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "bus"))
 from bus_fakes import free_port, loopback  # noqa: E402
 
-from bt_runtime.bus import Bus  # noqa: E402
-from bt_runtime.debug_cli import send  # noqa: E402
+from bt_runtime.bus.session import Bus  # noqa: E402
+from bt_runtime.cli.debug import send  # noqa: E402
 
 TREE = """version: 1
 name: waits

@@ -13,8 +13,8 @@ import pytest
 from groot2_client import Client, free_port_pair
 
 from bt_runtime import load_tree
-from bt_runtime.errors import UserError
-from bt_runtime.groot2 import Groot2Publisher
+from bt_runtime.interop.groot2 import Groot2Publisher
+from bt_runtime.util.errors import UserError
 
 TREE = """version: 1
 name: watched

@@ -11,15 +11,15 @@ import yaml
 from py_trees.common import Status
 
 from bt_runtime import Runner, load_tree
-from bt_runtime import btcpp_map as bmap
-from bt_runtime.btcpp_values import decode
-from bt_runtime.cli import main
-from bt_runtime.convert import convert, includes, own_part, tree_data
-from bt_runtime.errors import TreeError, UserError
-from bt_runtime.loader import build_tree
-from bt_runtime.recorder import describe
-from bt_runtime.registry import CHILD_TYPES, REGISTRY, Param, Registry, register_node
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.core.registry import CHILD_TYPES, REGISTRY, Param, Registry, register_node
+from bt_runtime.interop.convert import convert, includes, own_part, tree_data
+from bt_runtime.observe.recorder import describe
+from bt_runtime.tree import btcpp_map as bmap
+from bt_runtime.tree.btcpp_values import decode
+from bt_runtime.tree.loader import build_tree
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import TreeError, UserError
 
 ROOT = Path(__file__).resolve().parents[2]
 TREES = sorted((ROOT / "trees").rglob("*.yaml"))

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
-from bt_runtime.backend import Backend
-from bt_runtime.context import Context
-from bt_runtime.loader import load_tree
+from bt_runtime.core.backend import Backend
+from bt_runtime.core.context import Context
+from bt_runtime.tree.loader import load_tree
 from perception import load_glossary
 from perception.objects import TrackedObject
 from perception.service import VisionError

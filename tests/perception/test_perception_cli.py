@@ -6,7 +6,7 @@ import json
 import cv2
 import pytest
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 from perception import make_T
 from perception.cli import register
 from perception.synthetic import MarkerScene, look_at

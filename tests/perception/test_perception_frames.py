@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 from perception import chain, detect_markers, invert, load_hand_eye, make_T, pose_of
 from perception.camera import parse_camera_matrix
 from perception.mujoco_camera import MujocoCamera

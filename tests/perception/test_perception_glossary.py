@@ -3,7 +3,7 @@
 import pytest
 import yaml
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 from perception import GlossaryError, load_glossary
 from perception.glossary import DEFAULT_GLOSSARY
 

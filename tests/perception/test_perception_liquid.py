@@ -124,7 +124,7 @@ class _LateFrames:
 @pytest.mark.parametrize("late, status", [(0.5, "SUCCESS"), (1.5, "FAILURE")])
 def test_a_look_waits_for_a_frame_that_comes_after_its_settle_but_not_for_ever(tmp_path, late, status):
     from bt_runtime import Context, load_tree
-    from bt_runtime.clock import SteppedClock
+    from bt_runtime.core.clock import SteppedClock
     from perception.liquid import LevelReading
 
     clock = SteppedClock()

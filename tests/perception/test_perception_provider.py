@@ -5,7 +5,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from bt_runtime.errors import UserError
+from bt_runtime.util.errors import UserError
 from perception import provider
 
 

@@ -2,7 +2,7 @@
 
 Each case must give one message on stderr naming the offending thing (file and line where it applies),
 a non-zero exit (2 for invalid input) and no traceback. Most cases run in-process through
-`bt_runtime.cli.main`; subprocesses only where the real process matters (entry point, Ctrl-C, imports).
+`bt_runtime.cli.main.main`; subprocesses only where the real process matters (entry point, Ctrl-C, imports).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from bt_runtime import cli
-from bt_runtime.errors import UserError
-from bt_runtime.fileio import atomic_open
+from bt_runtime.cli import main as cli
+from bt_runtime.util.errors import UserError
+from bt_runtime.util.fileio import atomic_open
 
 ROOT = Path(__file__).resolve().parents[2]
 TREE = ROOT / "trees" / "examples" / "core_demo.yaml"
@@ -194,7 +194,7 @@ def test_real_process_prints_no_traceback(tmp_path):
                           timeout=60)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.strip() == f"error: cannot write {tmp_path}: Is a directory"
-    probe = ("import sys; from bt_runtime.cli import build_parser; build_parser(); "
+    probe = ("import sys; from bt_runtime.cli.main import build_parser; build_parser(); "
              "print(sorted(m for m in ('sklearn', 'cv2', 'mujoco', 'scipy.signal', 'matplotlib') if m in sys.modules))")
     proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert proc.stdout.strip() == "[]", proc.stdout + proc.stderr

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import NonSeekingReader
 
-from bt_runtime.cli import main
-from bt_runtime.mcap_recorder import CHUNK_PERIOD
+from bt_runtime.cli.main import main
+from bt_runtime.observe.mcap_recorder import CHUNK_PERIOD
 
 ROOT = Path(__file__).resolve().parents[2]
 BUSY = ("version: 1\nname: busy\nroot:\n  Repeat:\n    times: 100000\n    child:\n      Sequence:\n"

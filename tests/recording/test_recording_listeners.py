@@ -13,10 +13,10 @@ import numpy as np
 from mcap.reader import make_reader
 
 from bt_runtime import load_tree
-from bt_runtime.clock import SteppedClock
-from bt_runtime.context import Context
-from bt_runtime.hri import HriChannel
-from bt_runtime.mcap_recorder import McapRecorder
+from bt_runtime.core.clock import SteppedClock
+from bt_runtime.core.context import Context
+from bt_runtime.hri.channel import HriChannel
+from bt_runtime.observe.mcap_recorder import McapRecorder
 from drivers.robot import RobotError
 from perception.camera import Frame
 from perception.service import VisionService

@@ -13,12 +13,12 @@ import pytest
 from mcap.reader import make_reader
 
 from bt_runtime import load_tree
-from bt_runtime.cli import main
-from bt_runtime.context import Context
-from bt_runtime.mcap_recorder import STATE_PERIOD, TOPICS, McapRecorder
-from bt_runtime.recorder import FlightRecorder
-from bt_runtime.replay import read_log, timeline
-from bt_runtime.runner import Runner
+from bt_runtime.cli.main import main
+from bt_runtime.core.context import Context
+from bt_runtime.observe.mcap_recorder import STATE_PERIOD, TOPICS, McapRecorder
+from bt_runtime.observe.recorder import FlightRecorder
+from bt_runtime.observe.replay import read_log, timeline
+from bt_runtime.run.runner import Runner
 
 TREE = ("version: 1\nname: rec\nblackboard: {n: 1}\nroot:\n  Sequence:\n    children:\n"
         "      - Fallback: {children: [Failure, {SetBlackboard: {key: n, value: 2}}]}\n"

@@ -17,10 +17,10 @@ from mcap.reader import make_reader
 from py_trees.common import Status
 
 from bt_runtime import load_tree
-from bt_runtime.bus import LocalBus
-from bt_runtime.cli import main
-from bt_runtime.context import Context
-from bt_runtime.mcap_recorder import McapRecorder
+from bt_runtime.bus.session import LocalBus
+from bt_runtime.cli.main import main
+from bt_runtime.core.context import Context
+from bt_runtime.observe.mcap_recorder import McapRecorder
 from drivers.robot import Motion, Robot
 from perception.remote import RemoteVision
 from tests.bus.bus_fakes import free_port

@@ -9,11 +9,11 @@ import pytest
 from py_trees.common import Status
 
 from bt_runtime import load_tree
-from bt_runtime.errors import UserError
-from bt_runtime.mcap_recorder import McapRecorder
-from bt_runtime.recorder import FlightRecorder
-from bt_runtime.replay import read_log, state_text, timeline
-from bt_runtime.runner import Runner
+from bt_runtime.observe.mcap_recorder import McapRecorder
+from bt_runtime.observe.recorder import FlightRecorder
+from bt_runtime.observe.replay import read_log, state_text, timeline
+from bt_runtime.run.runner import Runner
+from bt_runtime.util.errors import UserError
 from bt_runtime.web.replay import snapshots_from_log
 
 TREE = """\

@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 
 import skills
-from bt_runtime.btcpp_values import MAX_JSON_DEPTH
-from bt_runtime.btcpp_xml import MAX_DEPTH
-from bt_runtime.cli import main
-from bt_runtime.errors import TreeError, UserError
-from bt_runtime.replay import read_log
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.observe.replay import read_log
+from bt_runtime.tree.btcpp_values import MAX_JSON_DEPTH
+from bt_runtime.tree.btcpp_xml import MAX_DEPTH
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import TreeError, UserError
 from tests.security.test_replay_input import END, START
 
 

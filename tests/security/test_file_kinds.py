@@ -15,25 +15,25 @@ from pathlib import Path
 
 import pytest
 
-from bt_runtime.fileio import read_bytes
+from bt_runtime.util.fileio import read_bytes
 from tests.security.timebox import within
 
 ROOT = Path(__file__).resolve().parents[2]
 
 # kind -> (file name, the call that reads it: Python source with PATH and FOLDER set)
 READERS = {
-    "YAML tree": ("tree.yaml", "from bt_runtime.treefile import read_tree; read_tree(PATH)"),
-    "XML tree": ("tree.xml", "from bt_runtime.treefile import read_tree; read_tree(PATH)"),
+    "YAML tree": ("tree.yaml", "from bt_runtime.tree.treefile import read_tree; read_tree(PATH)"),
+    "XML tree": ("tree.xml", "from bt_runtime.tree.treefile import read_tree; read_tree(PATH)"),
     "scenario": ("scenario.yaml", "from drivers.sim import randomize; randomize.spec(str(PATH))"),
-    "--set @FILE": ("preset.yaml", "from bt_runtime.argtypes import parse_sets; parse_sets(['@' + str(PATH)])"),
+    "--set @FILE": ("preset.yaml", "from bt_runtime.cli.argtypes import parse_sets; parse_sets(['@' + str(PATH)])"),
     "demonstration": ("pick_000.csv", "import skills; skills.load_demos(PATH)"),
     "model": ("pick_dmp.npz", "import skills; skills.load_model(PATH)"),
     "glossary": ("glossary.yaml", "from perception import load_glossary; load_glossary(PATH)"),
     "hand-eye": ("hand_eye.yaml", "from perception.hand_eye import load_hand_eye; load_hand_eye(PATH)"),
     "hyperparameters": ("hyperparameters.yaml", "from skills import METHODS; from skills.params import "
                         "skill_hyperparameters; skill_hyperparameters(FOLDER, METHODS)"),
-    "flight log": ("run.jsonl", "from bt_runtime.replay import read_log; read_log(PATH)"),
-    "recording": ("run.mcap", "from bt_runtime.replay import read_log; read_log(PATH)"),
+    "flight log": ("run.jsonl", "from bt_runtime.observe.replay import read_log; read_log(PATH)"),
+    "recording": ("run.mcap", "from bt_runtime.observe.replay import read_log; read_log(PATH)"),
 }
 PROBE = """
 import json, sys

@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 
 from bt_runtime import load_tree
-from bt_runtime.cli import main
-from bt_runtime.errors import EXIT_INVALID, UserError
-from bt_runtime.mcap_recorder import McapRecorder
-from bt_runtime.replay import read_log
-from bt_runtime.runner import Runner
+from bt_runtime.cli.main import main
+from bt_runtime.observe.mcap_recorder import McapRecorder
+from bt_runtime.observe.replay import read_log
+from bt_runtime.run.runner import Runner
+from bt_runtime.util.errors import EXIT_INVALID, UserError
 from tests.security.timebox import within
 
 ROOT = Path(__file__).resolve().parents[2]

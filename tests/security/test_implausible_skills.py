@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import skills
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 from skills.demos import MAX_REACH_M
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import pytest
 
-from bt_runtime.blackboard import Overrides
-from bt_runtime.cli import main
-from bt_runtime.errors import EXIT_INVALID, TreeError
-from bt_runtime.loader import check_entries
-from bt_runtime.registry import REGISTRY
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.core.blackboard import Overrides
+from bt_runtime.core.registry import REGISTRY
+from bt_runtime.tree.loader import check_entries
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import EXIT_INVALID, TreeError
 
 TMO = 'version: 1\nname: tmo\nblackboard: {t: 1.0}\nroot:\n  Timeout: {seconds: "{t}", child: {Wait: {seconds: 30}}}\n'
 WAIT = 'version: 1\nname: w\nblackboard: {secs: 1.0}\nroot: {Wait: {seconds: "{secs}"}}\n'

@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 
 START = {"ev": "start", "version": 1, "tick": 0, "t": 0.0, "tree": "t", "blackboard": {},
          "nodes": [{"id": 0, "parent": None, "path": "s", "type": "Sequence", "name": "s"},

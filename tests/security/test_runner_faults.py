@@ -10,7 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from bt_runtime.errors import EXIT_CRASHED, EXIT_INVALID
+from bt_runtime.util.errors import EXIT_CRASHED, EXIT_INVALID
 
 ROOT = Path(__file__).resolve().parents[2]
 CHATTY = """version: 1
@@ -22,7 +22,7 @@ root:
 """
 BOOM = '''from py_trees.common import Status
 from bt_runtime.nodes.base import Leaf
-from bt_runtime.registry import register_node
+from bt_runtime.core.registry import register_node
 
 @register_node("Boom", kind="action")
 class Boom(Leaf):

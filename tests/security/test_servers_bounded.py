@@ -18,7 +18,7 @@ import pytest
 import zmq
 
 from bt_runtime import load_tree
-from bt_runtime.groot2 import Groot2Publisher
+from bt_runtime.interop.groot2 import Groot2Publisher
 from bt_runtime.web import ViewServer
 from tests.bus.bus_fakes import wait_until
 from tests.interop.groot2_client import HEADER, Client, free_port_pair
@@ -39,7 +39,7 @@ class Unreadable:
 @pytest.fixture
 def groot2(tmp_path, monkeypatch):
     """(port, publisher) of a Groot2 server of a tree, with the bounds' time shortened to 0.5 s."""
-    monkeypatch.setattr("bt_runtime.zmtp.TIMEOUT", 0.5)
+    monkeypatch.setattr("bt_runtime.interop.zmtp.TIMEOUT", 0.5)
     (tmp_path / "t.yaml").write_text(TREE)
     tree = load_tree(tmp_path / "t.yaml")
     port = free_port_pair()
@@ -189,8 +189,8 @@ def test_groot2_request_trickled_in_ends_at_its_deadline(groot2):
 
 def test_groot2_connections_past_the_cap_are_closed_at_once(groot2, monkeypatch):
     port, _ = groot2
-    monkeypatch.setattr("bt_runtime.zmtp.MAX_CONNECTIONS", 4)
-    monkeypatch.setattr("bt_runtime.zmtp.TIMEOUT", 10.0)   # the held ones outlast the checks on a loaded machine
+    monkeypatch.setattr("bt_runtime.interop.zmtp.MAX_CONNECTIONS", 4)
+    monkeypatch.setattr("bt_runtime.interop.zmtp.TIMEOUT", 10.0)   # the held ones outlast the checks on a loaded machine
     held = [zmtp_peer(port) for _ in range(4)]             # each one taken in by the server
     extra = [socket.create_connection(("127.0.0.1", port), timeout=3) for _ in range(3)]
     assert all(closed_within(sock, 0.3) for sock in extra)
@@ -216,7 +216,7 @@ def test_groot2_heartbeats_are_answered(groot2, monkeypatch):
     """A libzmq client with heartbeats (a PING every 50 ms, the connection dropped after 150 ms without
     traffic) stays connected while it is idle for 0.6 s, within the (here 2 s) timeout."""
     port, _ = groot2
-    monkeypatch.setattr("bt_runtime.zmtp.TIMEOUT", 2.0)
+    monkeypatch.setattr("bt_runtime.interop.zmtp.TIMEOUT", 2.0)
     context = zmq.Context()
     sock = context.socket(zmq.REQ)
     for option, value in ((zmq.LINGER, 0), (zmq.RCVTIMEO, 2000), (zmq.HEARTBEAT_IVL, 50),

@@ -8,9 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bt_runtime.errors import TreeError
-from bt_runtime.registry import REGISTRY
-from bt_runtime.treefile import read_tree
+from bt_runtime.core.registry import REGISTRY
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import TreeError
 
 REGISTRY.load_entry_points()
 NUMBER_PARAMS = sorted((spec.type, p.name) for spec in REGISTRY.specs()

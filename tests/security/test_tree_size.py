@@ -7,9 +7,9 @@ import time
 
 import pytest
 
-from bt_runtime.errors import TreeError
-from bt_runtime.treefile import read_tree
-from bt_runtime.yamlsource import MAX_FILE_BYTES
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.tree.yamlsource import MAX_FILE_BYTES
+from bt_runtime.util.errors import TreeError
 
 HEAD = "version: 1\nname: big\nroot:\n  Sequence:\n    children:\n"
 

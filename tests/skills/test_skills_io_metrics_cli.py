@@ -169,7 +169,7 @@ def test_docs_list_every_hyperparameter():
 
 def test_every_method_is_named_once_for_the_library_and_the_skill_node():
     import skills.nodes  # noqa: F401 - registers Skill
-    from bt_runtime.registry import REGISTRY
+    from bt_runtime.core.registry import REGISTRY
 
     assert all(cls.method == name for name, cls in skills.METHODS.items())   # a model file names its class
     method = REGISTRY.get("Skill").params["method"]

@@ -10,9 +10,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from bt_runtime import load_tree
-from bt_runtime.cli import main
-from bt_runtime.errors import TreeError
-from bt_runtime.poses import side_grasp
+from bt_runtime.cli.main import main
+from bt_runtime.core.poses import side_grasp
+from bt_runtime.util.errors import TreeError
 from drivers.robot import Limits
 from skills.library import SkillLibrary
 from skills.nodes import Request, event_to_end, generate, gripper_event

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from bt_runtime.cli import main
-from bt_runtime.errors import UserError
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.tree.treefile import read_tree
+from bt_runtime.util.errors import UserError
 from drivers.evaluation import trials
 from drivers.evaluation.cli import parse_sweeps, settings
 from drivers.evaluation.trials import evaluate

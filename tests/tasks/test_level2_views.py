@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.treefile import read_tree
 from drivers import kinematics
 from drivers.sim import randomize, scene
 from drivers.sim.cell import SimCell

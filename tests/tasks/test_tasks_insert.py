@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.treefile import read_tree
 from drivers.evaluation.trials import run_trial
 
 TREE = Path(__file__).resolve().parents[2] / "trees" / "insert_peg.yaml"

@@ -9,11 +9,11 @@ import pytest
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.backend import Backend, make_backend
-from bt_runtime.clock import PacedClock
-from bt_runtime.context import Context
-from bt_runtime.loader import build_tree, load_tree
-from bt_runtime.treefile import read_tree
+from bt_runtime.core.backend import Backend, make_backend
+from bt_runtime.core.clock import PacedClock
+from bt_runtime.core.context import Context
+from bt_runtime.tree.loader import build_tree, load_tree
+from bt_runtime.tree.treefile import read_tree
 from drivers.robot import Limits
 from skills import DMP, load_demos
 from skills.nodes import Request, generate, gripper_event, limit_tilt, through

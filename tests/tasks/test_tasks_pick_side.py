@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from bt_runtime.cli import main
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.tree.treefile import read_tree
 from drivers.evaluation.trials import run_trial
 
 TREES = Path(__file__).resolve().parents[2] / "trees"

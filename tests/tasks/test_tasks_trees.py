@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bt_runtime.cli import main
-from bt_runtime.treefile import read_tree
+from bt_runtime.cli.main import main
+from bt_runtime.tree.treefile import read_tree
 from drivers.evaluation import judges, trials
 from drivers.evaluation.trials import Report, evaluate, run_trial
 from drivers.sim.liquid import ML_PER_DROP
@@ -80,10 +80,10 @@ def test_a_retry_after_a_refused_place_keeps_the_cube_in_hand(monkeypatch):
     opened the gripper first and dropped the cube from 30 cm. Now the tree fails with the cause and the cube
     still in hand. The refusal is made certain here: every motion ending over the basket is refused as
     that one was, by the check the simulated arm runs on every trajectory."""
-    from bt_runtime.backend import make_backend
-    from bt_runtime.context import Context
-    from bt_runtime.loader import build_tree
-    from bt_runtime.runner import Runner, tree_failure
+    from bt_runtime.core.backend import make_backend
+    from bt_runtime.core.context import Context
+    from bt_runtime.run.runner import Runner, tree_failure
+    from bt_runtime.tree.loader import build_tree
     from drivers.robot import TrajectoryRefused
     from drivers.sim import robot as sim_robot
 
@@ -116,10 +116,10 @@ def test_pour_drink_sees_a_glass_knocked_over_while_the_bottle_is_put_back():
     import mujoco
     from scipy.spatial.transform import Rotation
 
-    from bt_runtime.backend import arrange_cell, make_backend
-    from bt_runtime.context import Context
-    from bt_runtime.loader import build_tree
-    from bt_runtime.runner import Runner, tree_failure
+    from bt_runtime.core.backend import arrange_cell, make_backend
+    from bt_runtime.core.context import Context
+    from bt_runtime.run.runner import Runner, tree_failure
+    from bt_runtime.tree.loader import build_tree
     from drivers.sim import scene
 
     backend = make_backend("sim", {"seed": 1})
@@ -160,10 +160,10 @@ def test_pour_drink_sees_that_a_bottle_short_of_full_poured_too_little(fill, top
     tree reported as SUCCESS until it looked into the glass. It now pours more at the next tilt of
     `top_up` (84 deg: 2 more); with none, it fails naming what it read. Under half of it (2 from a bottle of 12) is not
     poured again: more would go where the first went."""
-    from bt_runtime.backend import arrange_cell, make_backend
-    from bt_runtime.context import Context
-    from bt_runtime.loader import build_tree
-    from bt_runtime.runner import Runner, tree_failure
+    from bt_runtime.core.backend import arrange_cell, make_backend
+    from bt_runtime.core.context import Context
+    from bt_runtime.run.runner import Runner, tree_failure
+    from bt_runtime.tree.loader import build_tree
 
     backend = make_backend("sim", {"seed": 3001})
     try:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.treefile import read_tree
 from drivers.sim import teacher
 
 POSES = read_tree(Path(__file__).resolve().parents[2] / "trees" / "common.yaml").poses

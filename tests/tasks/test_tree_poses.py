@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.treefile import read_tree
+from bt_runtime.tree.treefile import read_tree
 
 TREES = Path(__file__).resolve().parents[2] / "trees"
 MAX_TURN_DEG = 160.0   # a margin far above any rounding, and a direction that is plainly shortest

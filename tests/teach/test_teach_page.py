@@ -19,7 +19,7 @@ import pytest
 from page_driver import CHROMIUM, TeachPage, teach_server
 from scipy.spatial.transform import Rotation
 
-from bt_runtime.cli import main
+from bt_runtime.cli.main import main
 from drivers.recorder import HEADER
 from skills.demos import read_csv
 

@@ -7,7 +7,7 @@ from py_trees.common import Status
 from test_vision_bus_nodes import run
 from test_vision_bus_remote import record
 
-from bt_runtime.bus import LocalBus
+from bt_runtime.bus.session import LocalBus
 from perception import load_glossary
 from perception.glossary import GlossaryError, parse_glossary
 

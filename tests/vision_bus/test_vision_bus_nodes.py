@@ -6,8 +6,8 @@ from py_trees.common import Status
 from test_vision_bus_remote import objects_message, record
 
 from bt_runtime import Runner, load_tree
-from bt_runtime.bus import LocalBus
-from bt_runtime.context import Context
+from bt_runtime.bus.session import LocalBus
+from bt_runtime.core.context import Context
 from perception import load_glossary
 from perception.remote import RemoteVision
 

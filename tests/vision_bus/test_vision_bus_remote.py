@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bt_runtime import messages
-from bt_runtime.backend import Backend
-from bt_runtime.bus import Bus, BusConfig, LocalBus
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import Bus, BusConfig, LocalBus
+from bt_runtime.core.backend import Backend
 from perception import GlossaryError, TrackedObject, VisionError, load_glossary
 from perception.remote import RemoteVision, provide
 from tests.bus.bus_fakes import free_port, loopback

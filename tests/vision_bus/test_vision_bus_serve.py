@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from bt_runtime import messages
-from bt_runtime.bus import Bus, LocalBus
-from bt_runtime.cli import build_parser
-from bt_runtime.errors import UserError
+from bt_runtime.bus import messages
+from bt_runtime.bus.session import Bus, LocalBus
+from bt_runtime.cli.main import build_parser
+from bt_runtime.util.errors import UserError
 from perception import CameraSource, VisionService, invert, make_T
 from perception.serve import WristPose, camera_pose_fn, serve_camera, wrist_extrinsics
 from perception.synthetic import MarkerScene, look_at

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bt_runtime.bus import Bus
+from bt_runtime.bus.session import Bus
 from drivers.remote import RemoteRobot
 from drivers.sim import SimCell
 from perception.remote import RemoteVision

@@ -7,9 +7,9 @@ from __future__ import annotations
 import argparse
 import shlex
 
-from bt_runtime.bus import DEFAULT_ROBOT
-from bt_runtime.bus_cli import add_bus_arguments, stop_on_sigterm
-from bt_runtime.errors import UserError
+from bt_runtime.bus.session import DEFAULT_ROBOT
+from bt_runtime.cli.bus import add_bus_arguments, stop_on_sigterm
+from bt_runtime.util.errors import UserError
 
 from .faults import FAULTS
 
@@ -55,7 +55,7 @@ def _run(args: argparse.Namespace) -> int:
         raise UserError(f"xarm-emulator: --vision-rate must be above 0 and at most 100 Hz, got {args.vision_rate:g}")
     if not 0 <= args.modbus_latency <= 0.1:
         raise UserError(f"xarm-emulator: --modbus-latency must be 0 to 0.1 s, got {args.modbus_latency:g}")
-    from bt_runtime.bus import Bus, BusConfig
+    from bt_runtime.bus.session import Bus, BusConfig
 
     from .server import XArmEmulator
 

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import mujoco
 
-from bt_runtime.clock import WallClock
+from bt_runtime.core.clock import WallClock
 
 from ...sim import SimCell
 from ..sdk import State

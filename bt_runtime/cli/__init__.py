@@ -1,0 +1,1 @@
+"""The `bt-runtime` command: its sub-commands, shared argument types and presets."""

@@ -1,0 +1,1 @@
+"""Ticking a tree: the runner and the debugger (breakpoints, stepping, subtree reloads)."""
