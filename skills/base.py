@@ -22,6 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from .demos import Demo
 from .errors import SkillError
+from .model_file import non_finite_arrays, save_model
 from .preprocess import align, resample, trim_idle
 from .rotations import continuous_quaternions, exp_map, log_map, parse_pose, parse_vector
 from .trajectory import Trajectory
@@ -29,12 +30,6 @@ from .trajectory import Trajectory
 Progress = Callable[[float, str], None]
 GRIPPER_PHASES = 201
 MAX_FIT_SAMPLES = 200_000  # samples of one resampled demo: 2000 s at the default 10 ms
-
-
-def non_finite_arrays(arrays: dict[str, np.ndarray]) -> list[str]:
-    """Names of the numeric arrays in `arrays` that hold a NaN or an infinity."""
-    return [name for name, a in arrays.items()
-            if np.asarray(a).dtype.kind in "fc" and not np.isfinite(np.asarray(a)).all()]
 
 
 @dataclass(frozen=True)
@@ -203,9 +198,7 @@ class Learner:
 
     # ---- model files ---------------------------------------------------------------------------
     def save(self, path, skill: str | None = None) -> None:
-        """Write the model to a `.npz` file atomically (see `skills.model_io`)."""
-        from .model_io import save_model
-
+        """Write the model to a `.npz` file atomically (see `skills.model_file`)."""
         save_model(self, path, skill)
 
     def common_state(self) -> dict[str, np.ndarray]:

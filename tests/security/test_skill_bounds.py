@@ -9,12 +9,13 @@ import zipfile
 import numpy as np
 import pytest
 
-from skills import model_io
+from skills import model_file
 from skills.base import MAX_FIT_SAMPLES
 from skills.demos import Demo
 from skills.dmp import DMP, MAX_BASIS
 from skills.errors import ModelError, SkillError
-from skills.model_io import MAX_MODEL_BYTES, load_model
+from skills.model_file import MAX_MODEL_BYTES
+from skills.model_io import load_model
 
 
 def demo(scale: float = 1.0) -> Demo:
@@ -41,7 +42,7 @@ def test_n_basis_is_bounded():
 
 def test_a_model_file_whose_arrays_inflate_past_the_limit_is_refused_unread(tmp_path, monkeypatch):
     assert MAX_MODEL_BYTES == 256 << 20
-    monkeypatch.setattr(model_io, "MAX_MODEL_BYTES", 8 << 20)  # the same check, on a bomb that is quick to make
+    monkeypatch.setattr(model_file, "MAX_MODEL_BYTES", 8 << 20)  # the same check, on a bomb that is quick to make
     path = tmp_path / "bomb_dmp.npz"
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as archive:  # 10 MB of zeros in about 10 KB
         with archive.open("weights.npy", "w") as entry:

@@ -12,7 +12,7 @@ from synth import reaches, shake, write_csv, write_demos
 import skills
 from skills import metrics
 from skills.cli import register
-from skills.model_io import FORMAT_VERSION
+from skills.model_file import FORMAT_VERSION
 
 
 @pytest.mark.parametrize("cls", [skills.DMP, skills.GMMGMR, skills.RhythmicDMP, skills.Replay])
