@@ -23,9 +23,10 @@ def tree(tmp_path, root: str, name: str):
 
 def test_a_person_who_refuses_or_never_answers_is_counted_apart(tmp_path):
     ask = tree(tmp_path, f"Retry: {{attempts: 2, child: {{{ASK}}}}}", "ask")
-    refused = run_trial(ask, 1, {}, time_limit=30, options={"human": "refuse"})
+    quick = {"human_delay": 0.1, "human_jitter": 0.0}   # within the ask's 2 s: every answer comes in time
+    refused = run_trial(ask, 1, {}, time_limit=30, options={"human": "refuse", **quick})
     silent = run_trial(ask, 2, {}, time_limit=30, options={"human": "silent"})
-    helped = run_trial(ask, 3, {}, time_limit=30, options={"human_delay": 0.1, "human_jitter": 0.0})
+    helped = run_trial(ask, 3, {}, time_limit=30, options=quick)
     assert not refused.success and refused.person == "the person helped with none of the 2 requests (2 refused)"
     assert not silent.success and silent.person == "the person helped with none of the 2 requests (2 expired)"
     assert helped.success and helped.person == ""
