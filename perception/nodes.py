@@ -274,6 +274,9 @@ class FreeSpot(_Looking):
                             "none: anywhere (only `upright` is checked)"),
     Param("offset", "array", default=[0.0, 0.0, 0.0], doc="added to `at` (base frame, m)"),
     Param("tolerance", "number", default=0.03, minimum=0, doc="horizontal distance allowed, m"),
+    Param("height_tolerance", "number", minimum=0,
+          doc="also compare the height with `at` (plus `offset`): the vertical distance allowed, m (default: "
+              "not compared; e.g. a peg resting on a hole's chamfer is where it was put horizontally)"),
     Param("upright", "number", minimum=0, maximum=180,
           doc="also check it stands: its tags show it tilted at most this many degrees (default: not checked)"),
     MAX_AGE, SETTLE],
@@ -285,12 +288,19 @@ class ObjectAt(_Looking):
             obj = vision.locate(self.p("object"), float(self.p("max_age")))
         except VisionError:
             return False
-        self._off = float(np.linalg.norm(obj.position[:2] - self._wanted()[:2])) if self.given("at") else 0.0
+        given = self.given("at")
+        self._off = float(np.linalg.norm(obj.position[:2] - self._wanted()[:2])) if given else 0.0
+        self._rise = float(obj.position[2] - self._wanted()[2]) if given else 0.0
         self._seen = np.round(obj.position, 3).tolist()
         self._tilt = float(obj.tilt)
-        where = f", {1000 * self._off:.0f} mm from where it was put" if self.given("at") else ""
+        where = f", {1000 * self._off:.0f} mm from where it was put" if given else ""
+        if given and self.has("height_tolerance"):
+            where += f", {1000 * self._rise:+.0f} mm in height"
         self.feedback_message = f"{self.p('object')} seen at {self._seen}{where}, tilted {self._tilt:.0f} deg"
-        return self._off <= float(self.p("tolerance")) and not self._fallen()
+        return self._off <= float(self.p("tolerance")) and not self._off_height() and not self._fallen()
+
+    def _off_height(self) -> bool:
+        return self.given("at") and self.has("height_tolerance") and abs(self._rise) > float(self.p("height_tolerance"))
 
     def _wanted(self) -> np.ndarray:
         return _position(self.p("at"), "ObjectAt's at") + _position(self.p("offset"), "ObjectAt's offset")
@@ -307,6 +317,9 @@ class ObjectAt(_Looking):
         if self._fallen():
             return (f"{name} fell over: its tags show it tilted {self._tilt:.0f} deg (at most "
                     f"{float(self.p('upright')):g} allowed), seen at {self._seen}")
+        if self._off <= float(self.p("tolerance")) and self._off_height():
+            return (f"{name} not at the height it was put: seen at {self._seen}, {1000 * self._rise:+.0f} mm "
+                    f"from {np.round(self._wanted()[2], 3)} m (tolerance {1000 * float(self.p('height_tolerance')):.0f} mm)")
         return (f"{name} not where it was put: seen at {self._seen}, {1000 * self._off:.0f} mm "
                 f"from {np.round(self._wanted(), 3).tolist()} (tolerance "
                 f"{1000 * float(self.p('tolerance')):.0f} mm)")

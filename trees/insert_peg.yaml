@@ -95,6 +95,8 @@ subtrees:
           # the peg seen standing (within 10 deg) in the hole, the camera over it (from straight above the TCP the open
           # fingers hid its tag): one that jammed at a tilt, fell or was thrown off is seen farther from
           # it (its reference point is 45 mm up: 10 deg of tilt move it 8 mm); seen for 1.5 s, as vision
-          # believes an object moved only after a few sightings agree (perception/tracks.py)
+          # believes an object moved only after a few sightings agree (perception/tracks.py); and at its height: in
+          # to the table, the peg's reference point (45 mm up) is 15 mm over the block's 30 mm mouth, while one resting
+          # square on the chamfer is seen 26 mm higher, where it is just as near horizontally (level 1, seed 3008)
           - MoveTo: {name: look down at the peg, pose: "{hole_at}", tool_offset: [-0.07, 0.0, -0.16]}
-          - ObjectAt: {object: peg, at: "{hole_at}", tolerance: "{in_hole}", upright: 10, settle: 1.5}
+          - ObjectAt: {object: peg, at: "{hole_at}", offset: [0.0, 0.0, 0.015], tolerance: "{in_hole}", height_tolerance: 0.01, upright: 10, settle: 1.5}

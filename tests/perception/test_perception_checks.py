@@ -70,6 +70,21 @@ def test_a_bottle_off_its_spot_fails_with_the_distance(tmp_path):
     assert root.status == Status.FAILURE and "60 mm from [0.2, 0.01, 0.09]" in root.feedback_message
 
 
+IN_HOLE = ("ObjectAt: {object: peg, at: {position: [0.26, -0.15, 0.03]}, offset: [0.0, 0.0, 0.015], tolerance: 0.006, "
+           "height_tolerance: 0.01, upright: 10, settle: 0}")
+
+
+@pytest.mark.parametrize("z, ok", [(0.045, True), (0.052, True), (0.071, False), (0.033, False)])
+def test_with_a_height_tolerance_a_peg_resting_on_the_chamfer_is_not_in_the_hole(tmp_path, z, ok):
+    root = run(tmp_path, IN_HOLE, {"peg": ([0.262, -0.149, z], 0.0, 2.0)})
+    assert (root.status == Status.SUCCESS) == ok
+    if not ok:
+        assert f"peg not at the height it was put: seen at [0.262, -0.149, {z}], {1000 * (z - 0.045):+.0f} mm from " \
+               "0.045 m (tolerance 10 mm)" in root.feedback_message
+    without = IN_HOLE.replace("height_tolerance: 0.01, ", "")
+    assert run(tmp_path, without, {"peg": ([0.262, -0.149, z], 0.0, 2.0)}).status == Status.SUCCESS  # height not compared
+
+
 def test_without_at_only_standing_is_checked(tmp_path):
     node = "ObjectAt: {object: bottle_a, upright: 15, settle: 0}"
     assert run(tmp_path, node, {"bottle_a": ([0.5, 0.3, 0.09], 0.0, 1.0)}).status == Status.SUCCESS
