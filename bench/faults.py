@@ -272,7 +272,7 @@ def _signal_driver(sig: int) -> Callable[[Cell], dict]:
 
 HOSTILE = """
 import json, sys, time
-from bt_runtime import messages
+from bt_runtime.bus import messages
 from bt_runtime.bus.session import Bus, BusConfig
 n = 60_000
 bus = Bus(BusConfig(connect=[f"tcp/127.0.0.1:{sys.argv[1]}"], multicast=False))

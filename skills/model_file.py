@@ -9,11 +9,11 @@ import json
 import math
 import platform
 import zipfile
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 import scipy
-import sklearn
 
 from bt_runtime.util.fileio import atomic_open, open_regular
 
@@ -41,7 +41,7 @@ def save_model(model, path, skill: str | None = None) -> None:
             "demo_hashes": model.demo_hashes, "demo_sources": model.demo_sources,
             "training_time": model.training_time,
             "versions": {"python": platform.python_version(), "numpy": np.__version__,
-                         "scipy": scipy.__version__, "scikit-learn": sklearn.__version__}}
+                         "scipy": scipy.__version__, "scikit-learn": version("scikit-learn")}}  # read, not imported: a CLI start stays light
     arrays = {f"{COMMON_PREFIX}{k}": v for k, v in model.common_state().items()}
     arrays.update(model._state())
     arrays[META_KEY] = np.array(json.dumps(meta))

@@ -94,6 +94,8 @@ def test_a_stop_right_after_a_pause_sends_no_brake_and_re_arms_nothing(execution
         wait_until(lambda: not motion.running and stopped, 5.0, "the motion ended and stopped")
         wait_until(lambda: not robot._busy(), 3.0, "the motion thread done")
         assert emulator.controller.state in (3, 4)                          # still paused, or its queue dropped
+        # the simulated arm settles onto the pose the controller holds (it follows with a lag): rest is there
+        wait_until(lambda: peak_speed(emulator, time.monotonic() - 0.1, commanded=False) < 1e-3, 3.0, "the arm at rest")
         _, rest_position, _ = emulator.arm.measured()
         t_resume = time.monotonic()
         emulator.inject("resume")
