@@ -36,6 +36,7 @@ from ..observe.monitor import TreeWatcher
 from ..run.debugger import debug_keys
 from ..util.errors import UserError
 from ..util.logthrottle import ThrottledWarning
+from .trust import trusted
 
 log = logging.getLogger("bt_runtime.web")
 
@@ -146,15 +147,8 @@ class ViewServer:
                 log.debug("%s " + fmt, self.address_string(), *args)
 
             def _trusted(self, answer: bool = False) -> bool:
-                """The Host is this server and the Origin, if any, is exactly its page (scheme included).
-                An `answer` must also come from the page: an Origin and a JSON body, which a form or a
-                no-cors request of another site cannot send."""
-                hosts = {f"127.0.0.1:{server.port}", f"localhost:{server.port}"}
-                origin = self.headers.get("Origin")
-                content = self.headers.get("Content-Type", "").split(";", 1)[0].strip().lower()
-                if (self.headers.get("Host", "") not in hosts
-                        or (origin is not None and origin not in {f"http://{h}" for h in hosts})
-                        or (answer and (origin is None or content != "application/json"))):
+                """Whether `trust.trusted` takes the request (an `answer` as a command); forbidden if not."""
+                if not trusted(self.headers, server.port, answer):
                     self._reply(HTTPStatus.FORBIDDEN, b"forbidden\n", "text/plain")
                     return False
                 return True

@@ -21,6 +21,7 @@ from importlib.resources import files
 from urllib.parse import parse_qs, urlsplit
 
 from bt_runtime.util.errors import UserError
+from bt_runtime.web.trust import trusted
 
 from ..robot import RobotError
 from .session import Refused
@@ -70,12 +71,7 @@ class TeachServer:
                 log.debug("%s " + fmt, self.address_string(), *args)
 
             def _trusted(self, command: bool = False) -> bool:
-                hosts = {f"127.0.0.1:{server.port}", f"localhost:{server.port}"}
-                origin = self.headers.get("Origin")
-                content = self.headers.get("Content-Type", "").split(";", 1)[0].strip().lower()
-                if (self.headers.get("Host", "") not in hosts
-                        or (origin is not None and origin not in {f"http://{h}" for h in hosts})
-                        or (command and (origin is None or content != "application/json"))):
+                if not trusted(self.headers, server.port, command):   # the live view's rule
                     self._reply(HTTPStatus.FORBIDDEN, b"forbidden\n", "text/plain")
                     return False
                 return True
