@@ -4,6 +4,7 @@
 each tick's period. Services: "robot" (SimRobot) and "sim" (the SimCell: model, data, ground truth, the
 simulated person). `make_xarm`: the real arm over xarm-python-sdk with wall-clock time.
 `add_run_arguments`: the options of `bt-runtime run` these backends, the simulated cell and person read.
+The simulated cell also names its places (service "places": `drivers.places`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from bt_runtime.core.backend import Backend, settings
 from bt_runtime.core.clock import SteppedClock, WallClock
 from bt_runtime.util.errors import UserError
 
+from .places import scene_places
 from .robot import Limits, RobotError
 
 EXECUTIONS = ("stream", "waypoints")  # how the xArm driver sends motions (drivers.xarm.robot)
@@ -72,6 +74,9 @@ def add_run_arguments(parser) -> None:
     parser.add_argument("--on-interrupt", choices=("fail", "ask"), default="fail",
                         help="with --robot xarm, when someone else pauses or stops the arm mid-motion: fail the "
                              "motion (default), or ask the operator (`bt-runtime hri`) to re-arm it and go on")
+    parser.add_argument("--places", metavar="FILE",
+                        help="the cell's named places, `places: {NAME: pose}` (where the trees' {place: NAME} poses "
+                             "are: the person's handover spot `human`); the simulated cell names its own")
     add_execution_arguments(parser)
     add_limit_arguments(parser)
     parser.add_argument("--driver-timeout", type=positive_number, metavar="S",
@@ -116,7 +121,7 @@ def make_sim(options: dict[str, Any]) -> Backend:
         clock.add_stepper(_viewer(cell))
     caps = CellCaps(cell)
     return Backend(clock, {"robot": robot, "sim": cell, "randomization": scenario, "setup": caps,
-                           "capping_station": caps})
+                           "capping_station": caps, "places": scene_places(cell.model, cell.data)})
 
 
 def _viewer(cell):

@@ -5,7 +5,7 @@ description: >
   BRING_TO_HUMAN (the arm holds an object out to the person, who works on it), GIVE_TO_HUMAN (the person
   takes it), POUR_WITH_HELP (take a closed bottle, have it opened, pour, give it back to be closed and put
   away) and SHAKE_AND_SERVE (have the held glass lidded, shake it and give it to the person). The handover pose is the
-  cell's `human` site: (0.30, 0.35, 0.36), the person at the table's left side, a side grasp's TCP (tool
+  cell's place `human`: in the simulated cell (0.30, 0.35, 0.36), the person at the table's left side, a side grasp's TCP (tool
   x up: a held bottle stands upright) approaching along yaw 105 deg, the way the drinks are taken, so
   nothing turns in the gripper on the way (turned towards a person on the right side, a bottle slid 12 mm
   in the fingers and, off by a 2 mm hand-eye error, then fell out during the pour). The bottles and the
@@ -13,8 +13,7 @@ description: >
   by default, or the learned side pick). Run on its own it hands the glass to the person.
 include: [common.yaml]
 poses:
-  # a side grasp's TCP (tool x up) approaching along yaw 105 deg: quaternion [0.4305, 0.561, 0.4305, -0.561]
-  handover: {position: [0.30, 0.35, 0.36], rpy_deg: [-75, -90, 0]}
+  handover: {place: human}   # the cell's handover spot (the simulated cell: its site `human`; a real cell: --places)
 root:
   Sequence:
     name: hand the glass over

@@ -7,6 +7,8 @@ A pose is written as a mapping `{position: [x, y, z]}` (m, base frame) with at m
 `Rotation.from_euler("xyz", ..., degrees=True)`), optionally `frame`; or as 7 numbers
 `[x, y, z, qx, qy, qz, qw]`; or, where a parameter's type is `pose`, as the name of an entry of the
 file's `poses:` section. Nodes only ever see `position` and `orientation`: `canonical` converts.
+A `poses:` entry may instead be `{place: NAME}`: the cell's place of that name (the person's handover spot),
+which the backend's service "places" (`Places`) gives when the tree is built for it.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -23,6 +25,7 @@ from .blackboard import Compiled, MissingEntry, Ref, Scope
 from .registry import did_you_mean
 
 POSE_KEYS = ("position", "orientation", "rpy_deg", "frame")
+PLACE = "place"   # the key of a `poses:` entry naming the cell's place
 NAME = re.compile(r"^[A-Za-z_][\w-]*$")
 UNIT_TOLERANCE = 1e-3  # how far a written quaternion's norm may be from 1 (4 decimals are 1e-4 off)
 FORMS = ("a pose: a name from `poses:`, {position: [x, y, z], rpy_deg: [roll, pitch, yaw]}, "
@@ -57,6 +60,33 @@ def pose_problem(value: Any, names: bool = True) -> str | None:
     return None
 
 
+class UnknownPlace(MissingEntry):
+    """A pose names the cell's place, and no backend named the cell's places when the tree was built (a
+    check before a backend starts cannot know them)."""
+
+
+@runtime_checkable
+class Places(Protocol):
+    """The service "places": the named places of the cell a tree runs in (poses in the base frame, as
+    `canonical` gives them), where a tree's `{place: NAME}` poses come from."""
+
+    def place(self, name: str) -> dict[str, Any] | None:
+        """The place's pose `{position, orientation}`, or None when the cell has no place of that name."""
+        ...
+
+    def names(self) -> list[str]:
+        """The names of every place of the cell."""
+        ...
+
+
+def place_problem(value: Any) -> str | None:
+    """Why `value` (a `poses:` entry with the key `place`) is not `{place: NAME}`, or None when it is."""
+    extra = [str(k) for k in value if k != PLACE]
+    if extra:
+        return f"a place is written {{place: NAME}} alone, without '{extra[0]}'"
+    return None if isinstance(value[PLACE], str) and NAME.match(value[PLACE]) else "'place' must name a place (a word)"
+
+
 def canonical(value: Any) -> Any:
     """A pose mapping with `rpy_deg` as one with `orientation` (xyzw); anything else unchanged."""
     if not isinstance(value, dict) or "rpy_deg" not in value:
@@ -89,6 +119,9 @@ def resolve(value: Any, poses: dict[str, dict[str, Any]]) -> Any:
     if isinstance(value, str):
         if value not in poses:
             raise MissingEntry(f"'{value}' is not a pose name{did_you_mean(value, poses)}")
+        if PLACE in poses[value]:
+            raise UnknownPlace(f"pose '{value}' is the cell's place '{poses[value][PLACE]}', and no backend named "
+                               "the cell's places when the tree was built")
         return poses[value]
     return canonical(value)
 

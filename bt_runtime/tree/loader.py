@@ -30,8 +30,8 @@ from ..core.blackboard import (
     compile_value,
     origin_of,
 )
-from ..core.context import Context
-from ..core.poses import PoseValue, resolve
+from ..core.context import Context, missing
+from ..core.poses import PLACE, Places, PoseValue, UnknownPlace, resolve
 from ..core.registry import CHILD_TYPES, REGISTRY, Param, Registry, did_you_mean
 from ..core.validate import case_text, non_finite, value_problem
 from ..nodes.base import NodeArgs, set_tags
@@ -221,6 +221,8 @@ class _Start:
             if self.known(value, scope):
                 try:
                     problem = value_problem(param, value.get(scope))
+                except UnknownPlace:
+                    problem = None   # checked without a backend: the cell's places are not known yet
                 except MissingEntry as exc:
                     problem = str(exc)
                 if problem:
@@ -274,8 +276,33 @@ class _Builder:
         self.doc = doc
         self.context = context
         self.instances = count(1)
-        self.poses = {name: pose.value for name, pose in doc.poses.items()}
+        self.poses = self._placed({name: pose.value for name, pose in doc.poses.items()})
         self.args_of: dict[py_trees.behaviour.Behaviour, NodeArgs] = {}  # of every node built
+
+    def _placed(self, poses: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        """`poses` with each `{place: NAME}` entry the pose the backend's service "places" gives it. Without
+        that service, a backend with a robot is refused (the tree would move to a place nobody named); with
+        no backend (a check before one starts) the entries stay, and reading one says why."""
+        wanted = {name: pose[PLACE] for name, pose in poses.items() if PLACE in pose}
+        if not wanted:
+            return poses
+        places: Places | None = self.context.services.get("places")
+        problems = []
+        for name, place in wanted.items():
+            mark = self.doc.poses[name].mark
+            if places is None:
+                if "robot" in self.context.services:
+                    problems.append(f"{mark}: pose '{name}' is the cell's place '{place}', and "
+                                    + missing("places", self.context.services)
+                                    + ": give the cell's places with --places FILE")
+            elif (pose := places.place(place)) is None:
+                problems.append(f"{mark}: pose '{name}': the cell has no place '{place}'"
+                                f"{did_you_mean(place, places.names())} (it has: {', '.join(places.names()) or 'none'})")
+            else:
+                poses[name] = pose
+        if problems:
+            raise TreeError(problems)
+        return poses
 
     def node(self, decl: NodeDecl, scope: Scope) -> py_trees.behaviour.Behaviour:
         if decl.type == SUBTREE_TYPE:
@@ -328,7 +355,8 @@ class _Builder:
     def pose(self, value: Any) -> Literal | PoseValue:
         """A pose parameter: names and `rpy_deg` resolved now, or when a `{key}` is read."""
         compiled = compile_value(value)
-        if isinstance(compiled, Literal):
+        unnamed_place = isinstance(value, str) and PLACE in self.poses.get(value, {})  # no backend: read when used
+        if isinstance(compiled, Literal) and not unnamed_place:
             return Literal(None if value is None else resolve(value, self.poses))
         return PoseValue(compiled, self.poses)
 

@@ -113,7 +113,11 @@ def json_schema(registry: Registry = REGISTRY) -> dict[str, Any]:
             "blackboard": {"type": ["object", "null"]},
             "poses": {"type": "object", "description": "named poses, usable by name in every pose parameter",
                       "propertyNames": {"pattern": POSE_NAME_PATTERN},
-                      "additionalProperties": {"$ref": "#/definitions/pose_mapping"}},
+                      "additionalProperties": {"anyOf": [
+                          {"$ref": "#/definitions/pose_mapping"},
+                          {"type": "object", "required": ["place"], "additionalProperties": False,
+                           "properties": {"place": {"type": "string", "pattern": POSE_NAME_PATTERN,
+                                                    "description": "the cell's place of this name"}}}]}},
             "setup": {"type": "object", "minProperties": 1, "additionalProperties": False,
                       "description": "the cell as the task assumes it at its start: state -> objects",
                       "properties": {state: {"type": "array", "minItems": 1, "items": {"type": "string", "minLength": 1}}

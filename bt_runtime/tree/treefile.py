@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.blackboard import compile_value, has_refs, parse_ref
-from ..core.poses import canonical, pose_problem
+from ..core.poses import PLACE, canonical, place_problem, pose_problem
 from ..core.registry import REGISTRY, NodeSpec, Registry, did_you_mean
 from ..core.validate import case_text, choice_problem, type_problem, unknown_param_message
 from ..util.errors import TreeError
@@ -320,8 +320,9 @@ class _Reader:
                 self._err(mark, f"pose name {name!r} must be a word (letters, digits, _ and -)")
             elif name in self.poses:
                 self._err(mark, f"pose '{name}' is already defined at {self.poses[name].mark}")
-            elif (problem := pose_problem(written, names=False) if isinstance(written, dict)
-                  else "must be a mapping {position, rpy_deg | orientation}") is not None:
+            elif (problem := (place_problem(written) if PLACE in written else pose_problem(written, names=False))
+                  if isinstance(written, dict)
+                  else "must be a mapping {position, rpy_deg | orientation} or {place: NAME}") is not None:
                 self._err(marks.value(raw, name), f"pose '{name}': {problem}")
             else:
                 self.poses[name] = PoseDef(name, written, canonical(written), mark)

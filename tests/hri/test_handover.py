@@ -5,19 +5,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from py_trees.common import Status
 from scipy.spatial.transform import Rotation
 
 from bt_runtime import Context, Runner
 from bt_runtime.core.backend import arrange_cell, make_backend
 from bt_runtime.core.clock import SteppedClock
-from bt_runtime.core.poses import canonical
 from bt_runtime.hri.channel import CONFIRMED, REFUSED, HriChannel
 from bt_runtime.tree.loader import build_tree
 from bt_runtime.tree.treefile import read_tree
 from drivers.sim import SimCell, SimRobot, human
-from drivers.sim.cell import HANDOVER_SITE
 from drivers.sim.human import SimHuman
 from drivers.sim.teacher import Teacher, run_steps
 
@@ -95,20 +92,6 @@ def test_a_bottle_not_taken_back_is_put_back_upright_where_it_stood():
         assert np.allclose(backend.services["robot"].state().position, [0.369, 0.0, 0.197], atol=0.01)  # home
     finally:
         backend.close()
-
-
-def test_the_handover_pose_of_the_trees_is_the_cell_s_site():
-    doc = yaml.safe_load((TREES / "handover.yaml").read_text())
-    cell = SimCell()
-    try:
-        position, quat = cell.object_pose(HANDOVER_SITE)
-        for name in ("BRING_TO_HUMAN", "GIVE_TO_HUMAN"):
-            at = canonical(doc["poses"][doc["subtrees"][name]["ports"]["at"]["default"]])
-            assert np.allclose(at["position"], position, atol=1e-6)
-            turn = Rotation.from_quat(at["orientation"]).inv() * Rotation.from_quat(quat)
-            assert np.degrees(turn.magnitude()) < 0.05
-    finally:
-        cell.close()
 
 
 @pytest.fixture(scope="module")
