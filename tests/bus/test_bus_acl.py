@@ -26,7 +26,8 @@ PROFILE = Path(__file__).resolve().parents[2] / "docs" / "zenoh"
 PLACEHOLDER = "/etc/bt-runtime/tls/"
 CELL = ("driver", "runner", "vision", "operator", "monitor", "stranger")  # signed by the cell's CA
 
-pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command")
+pytestmark = [pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command"),
+              pytest.mark.slow]   # TLS handshakes of a dozen sessions; the fast set has the plain bus tests
 
 
 def openssl(*args: str) -> None:

@@ -33,14 +33,12 @@ ENDED = {"bus link lost", "driver killed", "driver frozen", "hostile messages", 
          "person silent"}
 
 
-# in the fast set in one process: the holder's session ending or its heartbeats stopping (test_bus_remote.py,
-# test_watchdog_brake.py, test_bus_lease.py), a dead or silent driver and the commands of others than the
-# lease holder (test_bus_remote.py)
-SLOW = {"runner killed", "runner frozen", "driver killed", "driver frozen", "hostile messages"}
-
-
-@pytest.mark.parametrize("name", [pytest.param(name, marks=[pytest.mark.slow] if name in SLOW else [])
-                                  for name in faults.FAULTS])
+# each row starts a driver, a runner and the bus in processes of their own (10-20 s a row): `make test` runs
+# them; the fast set has their in-process counterparts (test_bus_remote.py, test_watchdog_brake.py,
+# test_bus_lease.py: the holder's session ending or its heartbeats stopping, a dead or silent driver, the
+# commands of others than the lease holder)
+@pytest.mark.slow
+@pytest.mark.parametrize("name", faults.FAULTS)
 def test_fault(name):
     got = faults.measure(name)
     assert CHECKS[name](got), got

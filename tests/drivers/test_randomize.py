@@ -177,6 +177,7 @@ def test_docs_carry_the_level_table():
     assert randomize.describe() in (Path(__file__).parents[2] / "docs" / "tasks.md").read_text()
 
 
+@pytest.mark.slow
 def test_eval_at_a_level_repeats_exactly_for_a_seed(capsys):
     doc = read_tree(Path(__file__).parents[2] / "trees" / "pick_and_place.yaml")
     first, second = (evaluate(doc, 1, seed=7, options={"randomize": "2"}).as_dict() for _ in range(2))

@@ -66,6 +66,7 @@ def test_a_person_who_refuses_gets_the_glass_put_back_where_it_stood():
         backend.close()
 
 
+@pytest.mark.slow
 def test_a_bottle_not_taken_back_is_put_back_upright_where_it_stood():
     """Level 1, seed 3028 of prepare_mixture_hrc: the person refused both asks to take back the poured
     bottle; the arm went home holding it tool down, turning the open bottle on its side: 5 drops on the

@@ -83,6 +83,7 @@ def long_tree(tmp_path):
     return tmp_path
 
 
+@pytest.mark.slow
 def test_run_groot2_listens_on_loopback_only(long_tree):
     port = free_port_pair()
     found = sockets_of(["run", "long.yaml", "--robot", "none", "--realtime", "--groot2", str(port)],
@@ -131,6 +132,7 @@ def test_xarm_emulator_listens_on_loopback_only(tmp_path):
     assert found == {("tcp", ipaddress.ip_address("127.0.0.1"), p) for p in (502, 30001, 30002, 30003)}
 
 
+@pytest.mark.slow
 def test_replay_view_listens_on_loopback_only(tmp_path):
     (tmp_path / "short.yaml").write_text("version: 1\nname: short\nroot: Success\n")
     subprocess.run([sys.executable, "-m", "bt_runtime", "run", "short.yaml", "--robot", "none", "--log", "run.jsonl"],

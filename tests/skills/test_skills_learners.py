@@ -323,6 +323,7 @@ def test_gmm_pour_tips_where_the_demos_do_on_a_nearer_glass():
     assert np.linalg.norm((tipped(traj.y) - wanted)[:2]) < 0.012   # 8.5 mm; 34 mm with the fixed rule
 
 
+@pytest.mark.slow
 def test_bc_pour_on_the_demos_line_tips_where_the_held_out_demo_does(tmp_path):
     # The POUR demos carry the bottle to the glass in their first third and tip it there. Along a
     # minimum-jerk line over the whole pour, BC (world frame) tipped the bottle 48 and 42 mm from where

@@ -93,6 +93,7 @@ def test_the_glass_side_pick_comes_down_with_the_fingers_astride_the_lid(library
 BOTTLE_GAP = 0.0125  # m a side between the open fingers (85 mm) and a bottle (60 mm)
 
 
+@pytest.mark.slow
 def test_bc_comes_down_astride_every_bottle_from_the_mixed_side_pick_demos(library):
     # the bottles stand behind the carry pose, the glass before it, and BC's state (the deviation from the
     # start-to-goal line) does not say which way the goal lies: taken in the world frame it learned a

@@ -46,6 +46,7 @@ def library(tmp_path_factory):
     return SkillLibrary(tmp_path_factory.mktemp("models"), ROOT / "data" / "demos")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["dmp", "gmm", "bc"])
 def test_the_trees_start_the_place_where_it_was_demonstrated(library, method):
     """The trees derive where the place starts from the model (`relative_start`): where the demonstrations

@@ -53,6 +53,7 @@ root:
 """
 
 
+@pytest.mark.slow
 def test_parallel_eval_reports_what_a_serial_one_does(tmp_path):
     tree = tmp_path / "move.yaml"
     tree.write_text(MOVE)
@@ -64,6 +65,7 @@ def test_parallel_eval_reports_what_a_serial_one_does(tmp_path):
     assert [r["seed"] for r in second["results"]] == [4, 5, 6] and second["tsr"] == 1.0
 
 
+@pytest.mark.slow
 def test_jobs_run_in_parallel_and_come_back_by_index():
     results = dict(run_jobs(square, [{"seed": s, "pause": 0.5} for s in range(4)], workers=2))
     assert {i: r[0] for i, r in results.items()} == {i: i * i for i in range(4)}
@@ -71,6 +73,7 @@ def test_jobs_run_in_parallel_and_come_back_by_index():
     assert len(pids) == 2 and os.getpid() not in pids
 
 
+@pytest.mark.slow
 def test_a_dead_worker_names_the_trial_and_does_not_hang():
     jobs = [{"seed": s, "pause": 0.2, "die": 3} for s in range(6)]
     started = time.perf_counter()
@@ -136,6 +139,7 @@ def test_a_sweep_is_every_combination():
         parse_sweeps(["a=1", "a=2"])
 
 
+@pytest.mark.slow
 def test_eval_sweeps_files_and_values_in_one_command(tmp_path, capsys):
     out = tmp_path / "sweep.json"
     tree = str(TREES / "pick_and_place.yaml")
@@ -165,6 +169,7 @@ def test_ray_runs_the_jobs_and_names_a_crash(monkeypatch):
         ray.shutdown()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_serial_evaluation_not_just_its_trial(monkeypatch):
     """SIGINT in the middle of the second trial (its tenth tick, not a timer that a fast machine outruns)
     ends the evaluation, not only that trial."""

@@ -31,6 +31,7 @@ def test_the_learned_place_over_the_hole_does_not_put_it_in():
     assert any("peg not in the hole of hole_block" in cause for cause in trial.causes)
 
 
+@pytest.mark.slow
 def test_the_scripted_teacher_records_an_insert_that_ends_in_the_hole(tmp_path):
     from drivers.recorder import record_sim
     from skills.demos import load_demos

@@ -216,6 +216,7 @@ def test_eval_repeats_exactly_for_a_seed():
     assert first["trials"] == 1 and set(first["ssr"]) == {"pick", "place"}
 
 
+@pytest.mark.slow
 def test_no_answer_from_the_person_takes_the_safe_branch():
     """The bottle, held out to be uncorked, gets no answer: it is put back where it stood, upright, corked."""
     trial = run_trial(read_tree(TREES / "pour_drink_hrc.yaml"), 0, {"timeout": 2}, options={"human": "silent"})
