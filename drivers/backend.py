@@ -23,7 +23,7 @@ from .robot import Limits, RobotError
 
 EXECUTIONS = ("stream", "waypoints")  # how the xArm driver sends motions (drivers.xarm.robot)
 
-HUMAN_OPTIONS = ("sim", "refuse", "silent")  # the simulated person's modes (option `human`, drivers.sim.human)
+HUMAN_OPTIONS = ("sim", "refuse", "silent", "misplace")  # the simulated person's modes (option `human`, drivers.sim.human)
 
 
 def add_limit_arguments(parser) -> None:
@@ -88,7 +88,8 @@ def add_run_arguments(parser) -> None:
                           "(as `eval --randomize`; drivers/sim/randomize.py)")
     add_scene_argument(sim)
     sim.add_argument("--human", choices=HUMAN_OPTIONS, default="sim",
-                     help="does what is asked and confirms (sim), refuses, or never answers (default sim)")
+                     help="does what is asked and confirms (sim), refuses, never answers, or does what is asked to a "
+                          "held object but stands it on the table instead of giving it back (misplace; default sim)")
     sim.add_argument("--human-delay", type=non_negative_number, metavar="S", help="reaction time in sim seconds (default 2)")
     sim.add_argument("--human-jitter", type=non_negative_number, metavar="S", help="random spread of the reaction time")
 

@@ -29,7 +29,9 @@ subtrees:
       Holds `object` out at the handover pose `at` and asks the person to do `action` to it while the arm
       holds it (`uncap`: they open it). Waits up to `timeout` s; a refusal or no answer is asked again,
       three asks in all (a busy person says no now and yes later); then the arm puts the object back
-      where it stood (NOT_HANDED_OVER: `put_back`) and the subtree fails.
+      where it stood (NOT_HANDED_OVER: `put_back`) and the subtree fails. A person who confirms but keeps
+      the object (stands it down instead of leaving it in the gripper) fails it too, saying so, and the
+      arm goes home empty.
     ports:
       object: {required: true}
       action: {required: true}   # a VERB the person does to `object`
@@ -46,6 +48,14 @@ subtrees:
               attempts: 3
               child:
                 AskHuman: {prompt: "{prompt}", action: "{action}", object: "{object}", timeout: "{timeout}"}
+          - Wait: {name: the fingers settle, seconds: 0.5}   # on what they hold, or shut on nothing if it was taken
+          - Fallback:
+              children:
+                - IsHolding: {name: given back, object: "{object}"}
+                - Sequence:
+                    children:
+                      - Log: {message: "{object} was not given back after: {prompt}", level: warning}
+                      - Failure: {name: not given back}
         catch:
           Sequence:
             name: no help came

@@ -12,7 +12,9 @@ SimCell and confirms. Actions (`ACTIONS`):
 
 A request without an action is a plain question, confirmed. Anything else is refused with the reason.
 With `refusal` > 0 the person also refuses that fraction of requests (seeded), as a busy person would.
-Mode "refuse" refuses everything, for tests of that path.
+Mode "refuse" refuses everything, for tests of that path. Mode "misplace" does what is asked to a held
+object (`uncap`, `cap`), then, instead of leaving it in the gripper, takes it and stands it in their
+corner, and confirms: the handover ends somewhere the tree did not expect.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from ..backend import HUMAN_OPTIONS
 from .cell import CAPS, HANDOVER_REACH, SimCell
 
 ACTIONS = ("uncap", "cap", "take", "put_away")
-MODES = ("act", "refuse")
+MODES = ("act", "refuse", "misplace")
 
 
 class SimHuman:
@@ -91,6 +93,8 @@ class SimHuman:
                                  f"handover pose (the person reaches {HANDOVER_REACH:.2f} m)")
         except (ValueError, KeyError) as exc:
             return f"cannot {verb} {target}: {exc}"
+        if self.mode == "misplace" and verb in ("uncap", "cap") and self.cell.held() == target:
+            self.cell.take(target, reach=HANDOVER_REACH)   # stood in their corner, not given back
         if verb == "uncap":
             self.cell.remove_cap(target)
         elif verb == "cap" or (verb == "put_away" and not self.cell.is_capped(target)):
@@ -111,7 +115,8 @@ def provide(backend: Any, options: dict[str, Any]) -> None:
 def attach(cell: SimCell, channel: HriChannel, clock: Any, options: dict[str, Any],
            scenario=None) -> SimHuman | None:
     """The simulated person the backend options ask for (`human`: "sim" by default, "refuse", "silent" for
-    nobody; `human_delay`, `human_jitter`, `seed`), stepped by `clock`; None when silent. A randomised
+    nobody, "misplace": the object worked on is not given back; `human_delay`, `human_jitter`, `seed`), stepped
+    by `clock`; None when silent. A randomised
     cell (`scenario`, a drivers.sim.randomize.Draw) sets the reaction time the options leave out and the
     refusals."""
     human = options.get("human") or "sim"
@@ -123,7 +128,7 @@ def attach(cell: SimCell, channel: HriChannel, clock: Any, options: dict[str, An
         level = scenario.level if scenario is not None else None
         person = SimHuman(cell, channel, delay=_number(options, "human_delay", level.human_delay_s if level else 2.0),
                           jitter=_number(options, "human_jitter", level.human_jitter_s if level else 0.5),
-                          seed=options.get("seed"), mode="refuse" if human == "refuse" else "act",
+                          seed=options.get("seed"), mode={"refuse": "refuse", "misplace": "misplace"}.get(human, "act"),
                           refusal=level.refusal_pct / 100 if level else 0.0)
     except ValueError as exc:
         raise UserError(f"simulated person: {exc}") from None
