@@ -43,7 +43,7 @@ if TYPE_CHECKING:
     from .rearm import OperatorRequest
 
 __all__ = ["EXECUTION_RANGES", "GRIPPER_OPEN", "POSE_OFFSET", "Fit", "MotionLeaf", "SceneCollision", "Step", "TcpTrajectory",
-           "TrajectoryRefused", "check_trajectory", "closing_for", "command_gripper", "gripper_step",
+           "TO_START", "TrajectoryRefused", "check_trajectory", "closing_for", "command_gripper", "gripper_step",
            "last_gripper_command", "move_step", "pose_parts", "straight_move", "time_path", "trajectory_step"]
 
 GRIPPER_OPEN = int(gripper.OPEN)  # the default of an opening command
@@ -130,6 +130,7 @@ class Step:
     resume: Callable[[float], list[Step]] | None = None
 
 
+TO_START = "to start"   # the label of a move to a motion's start (not part of a learned motion: a correction leaves it out)
 RESUME_WINDOW = 0.1  # a resumed trajectory goes on from the sample nearest the arm at least this much before `progress`
 
 
@@ -240,6 +241,9 @@ class MotionLeaf(Leaf):
         return True
 
     def update(self) -> Status:
+        taken = self._taken_over()
+        if taken is not None:
+            return taken
         if self._operator is not None and not self._operator_done():
             return Status.RUNNING
         while self._ready():
@@ -262,6 +266,12 @@ class MotionLeaf(Leaf):
             self.feedback_message = f"{step.label}: planning"
             self._prepare(lambda steps=self._steps, step=step: (steps, step.prepare()))
         return Status.RUNNING
+
+    def _taken_over(self) -> Status | None:
+        """With service "corrections" (`run --corrections`, drivers.teach.correct) a person may take the arm
+        over from this node: the node's status while they have it, None while they have not (the node goes on)."""
+        corrections = self.context.services.get("corrections")
+        return None if corrections is None else corrections.update(self, getattr(self, "_label", None))
 
     def _ask_operator(self, motion: Motion) -> bool:
         """The arm stopped obeying mid-step: with an operator to re-arm it (service "rearm", `run

@@ -57,6 +57,7 @@ from drivers.motion import (
     EXECUTION_RANGES,
     GRIPPER_OPEN,
     POSE_OFFSET,
+    TO_START,
     Fit,
     MotionLeaf,
     SceneCollision,
@@ -331,7 +332,7 @@ class Skill(MotionLeaf):
         # the motion's own first pose: `start` when given, the recorded one for a replay (which ignores it)
         first = (parts[0].position[0], parts[0].orientation[0])
         if not r.robot.starts_near(*first):
-            yield move_step("to start", r.robot, *first, scene=self.scene)
+            yield move_step(TO_START, r.robot, *first, scene=self.scene)
         yield self._trajectory_step(r, parts[0])
         if event is not None:
             def closing():   # the glossary's closing for `object` (else fully), or open

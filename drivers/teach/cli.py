@@ -1,4 +1,5 @@
-"""`bt-runtime teach SKILL`: serve the teaching page (drivers.teach) until Ctrl-C or SIGTERM."""
+"""`bt-runtime teach SKILL`: serve the teaching page (drivers.teach) until Ctrl-C or SIGTERM; `run
+--corrections`: the page beside a run (drivers.teach.correct)."""
 
 from __future__ import annotations
 
@@ -38,6 +39,19 @@ def register(subparsers) -> None:
     p.add_argument("--open", action="store_true", help="open the page in the default web browser")
     add_limit_arguments(p)
     p.set_defaults(func=_teach)
+    if "run" in subparsers.choices:
+        _register_corrections(subparsers.choices["run"])
+
+
+def _register_corrections(run) -> None:
+    """`run`'s options for the corrections' page (read by `drivers.teach.correct.provide`)."""
+    g = run.add_argument_group("corrections (a person takes a running skill over on the teaching page: docs/teach.md)")
+    g.add_argument("--corrections", type=port_number, nargs="?", const=8090, metavar="PORT",
+                   help="serve the page on 127.0.0.1:PORT (default 8090; 0 picks a free one); with --robot sim "
+                        "and --realtime, --rate 50 to 100 (each tick is a sample)")
+    g.add_argument("--corrections-out", metavar="DIR",
+                   help="corrections go to DIR/SKILL (default: the skill's demos folder, which its model is "
+                        "trained from)")
 
 
 def demos_folder(skill: str) -> Path:

@@ -95,11 +95,17 @@ class Teach:
 
     def op_keep(self, _body) -> str:
         self._phase("stopped", "keep", "stop the take first")
-        rows = self._take().rows
+        message = self._write(self._take().rows, "taught")
+        self.recording, self.phase = None, "idle"
+        return message
+
+    def _write(self, rows: list, kind: str) -> str:
+        """Write `rows` to `<out>/<skill>_<kind>_NNN.csv`, the first number free; what was written (Refused:
+        too short to be a demonstration, or the file cannot be written)."""
         if len(rows) < MIN_SAMPLES:
             raise Refused(f"keep: the take has {len(rows)} samples, a demonstration needs {MIN_SAMPLES}: discard it")
         n = 0
-        while (path := self.out_dir / f"{self.skill}_taught_{n:03d}.csv").exists():
+        while (path := self.out_dir / f"{self.skill}_{kind}_{n:03d}.csv").exists():
             n += 1
         try:
             self.out_dir.mkdir(parents=True, exist_ok=True)
@@ -107,12 +113,11 @@ class Teach:
         except OSError as exc:
             raise Refused(f"keep: cannot write {path}: {exc.strerror or exc}; the take is kept here") from None
         self.kept.append(str(path))
-        self.recording, self.phase = None, "idle"
         return f"kept {path}: {len(rows)} samples, {rows[-1][0]:.2f} s"
 
     def op_grip(self, body) -> str:
         """Open (`open`: true) or close the fingers, or set them to `position` (0 closed .. 850 open)."""
-        value = _number(body, "position") if "position" in body else gripper.OPEN if body.get("open") else gripper.CLOSED
+        value = grip_value(body)
         self.robot.gripper(value)
         self.grip = value
         return ""
@@ -202,67 +207,21 @@ class Teach:
         raise NotImplementedError
 
 
-class SimTeach(Teach):
-    """Teaching the simulated arm: the cell stepped in real time, the arm sent to the page's target."""
+class Jogged:
+    """The simulated arm sent to the page's target: dragged in the table plane, raised, lowered and turned by
+    keys, each target reached by a jerk-limited straight move (`_follow`, called each control period or
+    tick by the owner of the cell). Needs `robot` (a SimRobot), `cell` (its SimCell), `grip` and `message`."""
 
-    robot_kind = "sim"
-
-    def __init__(self, skill: str, out_dir, rate: float = 100.0, limits: Limits | None = None, seed: int = 0,
-                 scene: str | None = None, randomize: str | None = None):
-        from ..sim import CONTROL_DT
-        from ..sim.randomize import spec
-
-        steps = 1.0 / rate / CONTROL_DT
-        if not (RATE_RANGE[0] <= rate <= RATE_RANGE[1] and abs(steps - round(steps)) < 1e-9):
-            raise ValueError(f"rate {rate:g} Hz: in simulation the demonstration rate is 50 or 100 Hz (the "
-                             f"thesis' {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} Hz, whole periods of the "
-                             f"{1 / CONTROL_DT:g} Hz control)")
-        self.dt, self._every, self._steps = CONTROL_DT, round(steps), 0
-        self.scene, self.level, self.limits = scene, spec(randomize), limits
-        self.seed = seed
-        self.cell, self.robot = self._build(seed)
-        super().__init__(skill, out_dir, rate)
-        self._aim_here()
-
-    def _build(self, seed: int):
-        """A fresh cell (its objects placed by `seed`, randomised as `eval --randomize` would for that trial
-        seed) and its arm at home."""
-        from ..sim import SimCell, SimRobot, randomize
-
-        cell = SimCell(self.scene, seed=seed)
-        randomize.apply(cell, randomize.draw(self.level, seed))
-        return cell, SimRobot(cell, self.limits)
+    robot: Any
+    cell: Any
+    grip: float
+    message: str
+    target_position: np.ndarray
+    target_rotation: Rotation
 
     def _aim_here(self) -> None:
         position, orientation = self.robot.commanded_pose()
         self.target_position, self.target_rotation = np.asarray(position, float), Rotation.from_quat(orientation)
-
-    def run(self) -> SimTeach:
-        super().run()
-        self._spawn(self._physics_loop, "teach-physics")
-        return self
-
-    def _physics_loop(self) -> None:
-        """Step the cell every control period, paced to wall time; sample the take every `_every` steps.
-        Sample times are the simulation's: a late step delays the take, never changes its rate."""
-        next_t = time.monotonic()
-        while not self._closing.is_set():
-            with self.lock:
-                self._follow()
-                self.cell.step(self.dt)
-                if self.phase == "recording":
-                    self._steps += 1
-                    if self._steps % self._every == 0:
-                        self._take().sample()
-            next_t += self.dt
-            lag = next_t - time.monotonic()
-            if lag > 0:
-                time.sleep(lag)
-            elif lag < -0.5:   # far behind (a loaded machine): go on from now rather than race
-                next_t = time.monotonic()
-
-    def _begin(self) -> None:
-        self._steps = 0   # control periods since the take's first sample
 
     def _follow(self) -> None:
         """At rest and away from the target: start the jerk-limited move there (a refusal is reported and
@@ -299,6 +258,80 @@ class SimTeach(Teach):
         self.target_rotation = turn * self.target_rotation
         return ""
 
+    def _set_position(self, position) -> None:
+        lo, hi = np.asarray(self.robot.limits.workspace_min), np.asarray(self.robot.limits.workspace_max)
+        self.target_position = np.clip(np.asarray(position, float), lo, hi)
+
+    def jog_state(self) -> dict:
+        """The target, the workspace, what the fingers hold and the objects' poses, for `state`."""
+        position, rotation = self.target_position, self.target_rotation
+        down = rotation * Rotation.from_euler("x", 180, degrees=True).inv()
+        return {"held": self.cell.held(),
+                "target": {"position": position.tolist(), "orientation": rotation.as_quat().tolist(),
+                           "yaw_deg": float(np.degrees(down.as_rotvec()[2])), "gripper": self.grip},
+                "workspace": [list(self.robot.limits.workspace_min), list(self.robot.limits.workspace_max)],
+                # what the picture shows, for page drivers that aim by numbers (a person aims by eye)
+                "objects": {name: _pose(self.cell.object_pose(name)) for name in _objects(self.cell)}}
+
+
+class SimTeach(Jogged, Teach):
+    """Teaching the simulated arm: the cell stepped in real time, the arm sent to the page's target."""
+
+    robot_kind = "sim"
+
+    def __init__(self, skill: str, out_dir, rate: float = 100.0, limits: Limits | None = None, seed: int = 0,
+                 scene: str | None = None, randomize: str | None = None):
+        from ..sim import CONTROL_DT
+        from ..sim.randomize import spec
+
+        steps = 1.0 / rate / CONTROL_DT
+        if not (RATE_RANGE[0] <= rate <= RATE_RANGE[1] and abs(steps - round(steps)) < 1e-9):
+            raise ValueError(f"rate {rate:g} Hz: in simulation the demonstration rate is 50 or 100 Hz (the "
+                             f"thesis' {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} Hz, whole periods of the "
+                             f"{1 / CONTROL_DT:g} Hz control)")
+        self.dt, self._every, self._steps = CONTROL_DT, round(steps), 0
+        self.scene, self.level, self.limits = scene, spec(randomize), limits
+        self.seed = seed
+        self.cell, self.robot = self._build(seed)
+        super().__init__(skill, out_dir, rate)
+        self._aim_here()
+
+    def _build(self, seed: int):
+        """A fresh cell (its objects placed by `seed`, randomised as `eval --randomize` would for that trial
+        seed) and its arm at home."""
+        from ..sim import SimCell, SimRobot, randomize
+
+        cell = SimCell(self.scene, seed=seed)
+        randomize.apply(cell, randomize.draw(self.level, seed))
+        return cell, SimRobot(cell, self.limits)
+
+    def run(self) -> SimTeach:
+        super().run()
+        self._spawn(self._physics_loop, "teach-physics")
+        return self
+
+    def _physics_loop(self) -> None:
+        """Step the cell every control period, paced to wall time; sample the take every `_every` steps.
+        Sample times are the simulation's: a late step delays the take, never changes its rate."""
+        next_t = time.monotonic()
+        while not self._closing.is_set():
+            with self.lock:
+                self._follow()
+                self.cell.step(self.dt)
+                if self.phase == "recording":
+                    self._steps += 1
+                    if self._steps % self._every == 0:
+                        self._take().sample()
+            next_t += self.dt
+            lag = next_t - time.monotonic()
+            if lag > 0:
+                time.sleep(lag)
+            elif lag < -0.5:   # far behind (a loaded machine): go on from now rather than race
+                next_t = time.monotonic()
+
+    def _begin(self) -> None:
+        self._steps = 0   # control periods since the take's first sample
+
     def op_scene(self, body) -> str:
         """A fresh cell (objects placed by `seed`, default the next one), the arm at home; not while recording."""
         if self.phase == "recording":
@@ -310,19 +343,9 @@ class SimTeach(Teach):
         self.grip = gripper.OPEN
         return f"new scene (seed {self.seed})"
 
-    def _set_position(self, position) -> None:
-        lo, hi = np.asarray(self.robot.limits.workspace_min), np.asarray(self.robot.limits.workspace_max)
-        self.target_position = np.clip(np.asarray(position, float), lo, hi)
-
     def state(self) -> dict:
-        position, rotation = self.target_position, self.target_rotation
-        down = rotation * Rotation.from_euler("x", 180, degrees=True).inv()
         state = super().state()
-        state.update(seed=self.seed, held=self.cell.held(), target={"position": position.tolist(), "orientation": rotation.as_quat().tolist(),
-                                             "yaw_deg": float(np.degrees(down.as_rotvec()[2])), "gripper": self.grip},
-                     workspace=[list(self.robot.limits.workspace_min), list(self.robot.limits.workspace_max)],
-                     # what the picture shows, for page drivers that aim by numbers (a person aims by eye)
-                     objects={name: _pose(self.cell.object_pose(name)) for name in _objects(self.cell)})
+        state.update(seed=self.seed, **self.jog_state())
         return state
 
     def _scene(self):
@@ -402,6 +425,11 @@ class FreeDriveTeach(Teach):
         data.qpos[6:8] = gripper.to_metres(s.gripper) / 2
         mujoco.mj_kinematics(self.twin.model, data)
         return self.twin.model, data
+
+
+def grip_value(body: dict) -> float:
+    """The fingers' command of a `grip` op: `position` (0 closed .. 850 open), else open or closed."""
+    return _number(body, "position") if "position" in body else gripper.OPEN if body.get("open") else gripper.CLOSED
 
 
 def _number(body: dict, key: str) -> float:

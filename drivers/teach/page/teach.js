@@ -1,5 +1,5 @@
-// The teaching page (drivers/teach/server.py serves it): frames of the cell, the takes' buttons, the gripper
-// dragged in the table plane and jogged by keys. Commands go to POST /command one at a time, in order; of
+// The teaching page (drivers/teach/server.py serves it): frames of the cell, the takes' buttons (beside a
+// run, `state.mode` "correct": Take over, Done, Give up), the gripper dragged in the table plane and jogged by keys. Commands go to POST /command one at a time, in order; of
 // the drags (and camera moves) waiting to be sent only the newest is kept. `window.teach` is what page
 // drivers (tests/teach/page_driver.py) read: `state`, `camera`, `project`, `unproject`, `idle()`.
 "use strict";
@@ -106,11 +106,14 @@ function fmt(v) { return v.map(x => x.toFixed(3)).join(", "); }
 
 function show(state) {
   teach.state = state;
+  const correct = state.mode === "correct";
+  document.getElementById("title").textContent = correct ? "Correct" : "Teach";
   document.getElementById("skill").textContent = state.skill;
   document.getElementById("robot").textContent = state.robot === "sim" ? "MuJoCo" : "xArm, free drive";
   const phase = document.getElementById("phase");
   phase.className = state.phase;
-  phase.textContent = `${state.phase}: ${state.samples} samples, ${state.seconds.toFixed(2)} s at ${state.rate} Hz`;
+  phase.textContent = `${state.phase}${state.node ? ` (${state.node})` : ""}: ${state.samples} samples, `
+    + `${state.seconds.toFixed(2)} s at ${state.rate} Hz`;
   if (state.message) document.getElementById("message").textContent = state.message;
   document.getElementById("tcp").textContent = `${fmt(state.tcp.position)} m, gripper ${state.tcp.gripper.toFixed(0)}`
     + (state.held ? `, holding ${state.held}` : "");
@@ -118,9 +121,13 @@ function show(state) {
     ? `${fmt(state.target.position)} m, yaw ${state.target.yaw_deg.toFixed(0)} deg` : "by hand (free drive)";
   const kept = document.getElementById("kept");
   kept.replaceChildren(...state.kept.map(p => Object.assign(document.createElement("li"), { textContent: p })));
+  document.getElementById("takes").hidden = correct;
+  document.getElementById("corrections").hidden = !correct;
   const enabled = { start: state.phase === "idle", stop: state.phase === "recording",
                     discard: state.phase === "stopped", keep: state.phase === "stopped",
-                    scene: state.robot === "sim" && state.phase !== "recording" };
+                    scene: state.robot === "sim" && state.phase !== "recording",
+                    takeover: state.phase === "running", done: state.phase === "correcting",
+                    giveup: state.phase === "stopping" || state.phase === "correcting" };
   for (const [id, on] of Object.entries(enabled)) document.getElementById(id).disabled = !on;
 }
 
@@ -192,7 +199,7 @@ document.addEventListener("keydown", e => {
   send(key[0], key[1]);
 });
 
-for (const button of document.querySelectorAll("#takes button")) {
+for (const button of document.querySelectorAll("header nav button")) {
   button.addEventListener("click", () => send(button.dataset.op));
 }
 

@@ -1,0 +1,221 @@
+"""Corrections while a tree runs (`bt-runtime run TREE --robot sim --realtime --corrections`): a person takes
+the arm over from a running skill on the teaching page, finishes the skill's job, and what the arm did is
+kept as a demonstration of that skill.
+
+Service "corrections" (`Corrections`, served by `drivers.teach.server.TeachServer`, service
+"corrections_page"). Every `Skill` node (a MotionLeaf with a `skill` parameter) calls `update` on each of
+its ticks; its learned motion (from its first step that is not the move to the motion's start,
+`drivers.motion.TO_START`) is sampled after every tick, at the run's tick rate (`--rate`, 50 to 100 Hz: the
+thesis' demonstration rate, Table 4.2), into the demos' CSV. The page's buttons:
+
+- Take over (op `takeover`, while a skill runs): on the next tick the arm stops along the driver's
+  jerk-limited stop (`Robot.stop`, as a halted motion stops), and the node stays RUNNING without ever
+  resuming its motion. Once the arm rests it is the person's: dragged and jogged as when teaching
+  (`drivers.teach.session.Jogged`, the same jerk-limited moves), the fingers by their keys.
+- Done (op `done`): once the arm rests, the take (the skill's motion up to the take-over and the person's
+  part after it: one demonstration from the motion's start in this cell, with this run's task
+  parameters) is written to the skill's demos folder (the "skills" service's, or `--corrections-out
+  DIR`/SKILL) as `SKILL_correction_NNN.csv`, and the node ends SUCCESS: what follows it in the tree
+  judges the result as it judges the skill's own (IsHolding, ObjectAt). The skill's next model is then
+  fitted on demonstrations and corrections alike (the library trains on every CSV of the folder;
+  `bt-runtime train SKILL --demos FOLDER` does the same).
+- Give up (op `giveup`, while the person has the arm): nothing is written, the arm stops, the node fails.
+
+A node halted meanwhile (a Timeout, Ctrl-C) ends the take-over the same way: the arm stopped, nothing
+written. The page draws the run's cell from a copy of its positions taken after every tick (the run's
+thread steps it; the page's renderer never reads it while it does).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import mujoco
+from py_trees.common import Status
+
+from bt_runtime.core.backend import service_provider, settings
+from bt_runtime.core.clock import SteppedClock
+from bt_runtime.nodes.base import NodeFailure
+from bt_runtime.util.errors import UserError
+
+from ..motion import TO_START, command_gripper, last_gripper_command
+from ..recorder import Recording
+from .session import RATE_RANGE, Jogged, Refused, Teach, grip_value
+
+JOG_OPS = {"drag", "height", "turn", "grip"}
+TEACH_OPS = {"start", "stop", "keep", "discard", "scene"}
+
+
+class Corrections(Jogged, Teach):
+    """The corrections of one run's skills on the simulated arm (see the module docstring). Phases:
+    watching (no skill runs), running (a skill's motion, recorded), stopping (taken over: the arm braking),
+    correcting (the person's), finishing (done: the arm coming to rest)."""
+
+    robot_kind = "sim"
+
+    def __init__(self, robot, cell, rate: float, out_root: str | Path | None = None):
+        self.robot, self.cell = robot, cell
+        self.out_root = Path(out_root) if out_root else None
+        super().__init__("", Path(), rate)
+        self.phase, self.node, self.label = "watching", None, None
+        self._asked: str | None = None      # takeover, done or giveup: asked by the page, done by the tick
+        self._grip_asked = False
+        self._grip_motion = None
+        self._copy = (cell.data.qpos.copy(), cell.data.mocap_pos.copy(), cell.data.mocap_quat.copy())
+        self._view = mujoco.MjData(cell.model)
+        self._aim_here()
+
+    # -- the page's commands (HTTP threads, under `lock`) ----------------------------------------------
+    def command(self, body: Any) -> dict:
+        op = body.get("op") if isinstance(body, dict) else None
+        if op in TEACH_OPS:
+            raise Refused(f"{op}: a run's corrections are taken with Take over and Done")
+        if op in JOG_OPS and self.phase != "correcting":
+            raise Refused(f"{op}: the arm is the run's (take it over first; the corrections are {self.phase})")
+        return super().command(body)
+
+    def op_takeover(self, _body) -> str:
+        if self.phase != "running":
+            raise Refused(f"takeover: no skill is running (the corrections are {self.phase})")
+        self._asked = "takeover"
+        return f"taking {self.skill} over: the arm stops"
+
+    def op_done(self, _body) -> str:
+        if self.phase != "correcting":
+            raise Refused(f"done: the arm is not yours (the corrections are {self.phase})")
+        self._asked = "done"
+        return "done: the correction is kept once the arm rests"
+
+    def op_giveup(self, _body) -> str:
+        if self.phase not in ("stopping", "correcting"):
+            raise Refused(f"giveup: the arm is not yours (the corrections are {self.phase})")
+        self._asked = "giveup"
+        return "given up: nothing kept, the skill fails"
+
+    def op_grip(self, body) -> str:
+        self.grip, self._grip_asked = grip_value(body), True   # commanded by the tick, as the arm's moves
+        return ""
+
+    # -- the run's side (its tick thread) --------------------------------------------------------------
+    def update(self, node, label: str | None) -> Status | None:
+        """Called by a MotionLeaf's tick (`label`: its current step's): the node's status while the person
+        has the arm (RUNNING, then SUCCESS when done; NodeFailure when given up), None otherwise."""
+        if "skill" not in node.args.spec.params:
+            return None   # only skills are corrected
+        with self.lock:
+            if node is not self.node:
+                self._watch(node)
+            self.label = label
+            if self.phase == "running":
+                if self._asked != "takeover":
+                    return None
+                self._asked = None
+                if self.recording is None:   # taken over before the learned motion began
+                    self.recording = Recording(self.robot)
+                self.robot.stop()
+                self.phase = "stopping"
+                node.feedback_message = "taken over by the person (the page): stopping"
+            elif self.phase == "stopping" and not self.robot.state().moving:
+                self._aim_here()
+                commanded = last_gripper_command(self.robot)
+                self.grip = float(self.robot.state().gripper if commanded is None else commanded)
+                self.phase, self.message = "correcting", "the arm is yours: drag it, then Done"
+                node.feedback_message = "taken over by the person (the page)"
+            if self._asked == "giveup":
+                self.robot.stop()
+                self._forget("given up: nothing kept")
+                raise NodeFailure("the person gave up the correction (nothing kept)")
+            if self.phase == "correcting":
+                if self._grip_asked:
+                    self._grip_motion, self._grip_asked = command_gripper(self.robot, self.grip), False
+                if self._asked == "done":
+                    self.phase, self._asked = "finishing", None
+                else:
+                    self._follow()
+            if self.phase == "finishing" and self._at_rest():
+                try:
+                    kept = self._write(self.recording.rows, "correction")
+                except Refused as exc:
+                    kept = f"the correction is lost: {exc}"
+                self._forget(kept)
+                node.feedback_message = f"corrected by the person: {kept}"
+                return Status.SUCCESS
+            return Status.RUNNING
+
+    def after_tick(self) -> None:
+        """After every tick of the run: the picture's copy of the cell; a tick's sample of the take; a node
+        that ended (or was halted) forgotten, the arm stopped if it was the person's."""
+        with self.lock:
+            data = self.cell.data
+            for mine, now in zip(self._copy, (data.qpos, data.mocap_pos, data.mocap_quat), strict=True):
+                mine[:] = now
+            node = self.node
+            if node is None:
+                return
+            if node.status != Status.RUNNING:
+                if self.phase != "running":
+                    self.robot.stop()
+                self._forget(f"{node.name} ended ({node.status.name})" + (
+                    "" if self.phase == "running" else ": the correction is dropped"))
+                return
+            if self.recording is None and self.label not in (None, TO_START):
+                self.recording = Recording(self.robot)   # the learned motion has begun
+            if self.recording is not None:
+                self.recording.sample()
+
+    def _watch(self, node) -> None:
+        self.node, self.skill, self.phase = node, str(node.p("skill")), "running"
+        self.recording, self._asked, self._grip_asked, self._grip_motion = None, None, False, None
+        library = node.context.services.get("skills")
+        root = self.out_root or getattr(library, "demos_dir", None)
+        self.out_dir = Path(root or ".") / self.skill
+
+    def _forget(self, message: str) -> None:
+        self.node, self.phase, self.recording, self._asked = None, "watching", None, None
+        self.message = message
+
+    def _at_rest(self) -> bool:
+        return not self.robot.state().moving and not (self._grip_motion is not None and self._grip_motion.running)
+
+    # -- the page's view ---------------------------------------------------------------------------------
+    def state(self) -> dict:
+        state = super().state()
+        state.update(mode="correct", node=None if self.node is None else self.node.name, **self.jog_state())
+        return state
+
+    def _scene(self):
+        model, view = self.cell.model, self._view
+        with self.lock:
+            view.qpos[:], view.mocap_pos[:], view.mocap_quat[:] = self._copy
+        mujoco.mj_kinematics(model, view)
+        return model, view
+
+
+@service_provider(provides=("corrections",), requires=("robot", "sim", "skills"))
+def provide(backend: Any, options: dict[str, Any]) -> None:
+    """With `run --corrections [PORT]`: the service "corrections" and its page on 127.0.0.1:PORT."""
+    given = settings(options)
+    port = given.get("corrections")
+    if port is None:
+        return
+    from .server import TeachServer
+
+    cell = backend.services.get("sim")
+    if cell is None:
+        raise UserError("run --corrections: only with --robot sim (taking the real arm over by free drive "
+                        "mid-run is not built yet: teach it with `bt-runtime teach SKILL --robot xarm`)")
+    if isinstance(backend.clock, SteppedClock) and not given.get("realtime"):
+        raise UserError("run --corrections: give --realtime too (a person corrects in wall time)")
+    rate = float(options.get("rate") or 0)
+    if not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
+        raise UserError(f"run --corrections: --rate {rate:g}: a correction is sampled every tick, and the "
+                        f"demonstration rate is {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} Hz (the thesis' Table 4.2)")
+    session = Corrections(backend.services["robot"], cell, rate, given.get("corrections_out"))
+    server = TeachServer(session, port)
+    backend.services["corrections"] = session
+    backend.services["corrections_page"] = server   # closed first (the last added is)
+    backend.tick_hooks.append(session.after_tick)
+    session.run()
+    server.start()
+    print(f"corrections on {server.url} (take a running skill over on the page)", flush=True)
