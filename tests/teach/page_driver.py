@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "bus"))
 from bus_chromium import CHROMIUM, Page  # noqa: E402
 
-__all__ = ["CHROMIUM", "TeachPage", "teach_server"]
+__all__ = ["CHROMIUM", "TeachPage", "corrections_run", "teach_server"]
 
 KEYS = {"w": ("KeyW", 87), "s": ("KeyS", 83), "q": ("KeyQ", 81), "e": ("KeyE", 69), "c": ("KeyC", 67),
         "o": ("KeyO", 79), "PageUp": ("PageUp", 33), "PageDown": ("PageDown", 34),
@@ -42,7 +42,21 @@ def teach_server(skill: str, out: Path | None, *options: str, env: dict | None =
     """`bt-runtime teach SKILL --out OUT --port 0 OPTIONS` (OUT None: no --out) in a process of its own;
     yields the page's URL."""
     where = [] if out is None else ["--out", str(out)]
-    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "teach", skill, *where, "--port", "0", *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    with _serving(["teach", skill, *where, "--port", "0", *options], env) as (url, _):
+        yield url
+
+
+@contextlib.contextmanager
+def corrections_run(tree: Path, *options: str, env: dict | None = None):
+    """`bt-runtime run TREE --robot sim --realtime --corrections 0 OPTIONS` in a process of its own; yields
+    the page's URL and the process (its output read by `communicate`)."""
+    with _serving(["run", str(tree), "--robot", "sim", "--realtime", "--corrections", "0", *options], env) as served:
+        yield served
+
+
+@contextlib.contextmanager
+def _serving(argv: list[str], env: dict | None):
+    proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": str(ROOT), **(env or {})})
     try:
         lines = []
@@ -50,15 +64,16 @@ def teach_server(skill: str, out: Path | None, *options: str, env: dict | None =
             lines.append(line)
             if not line or len(lines) > 20:
                 proc.kill()
-                raise AssertionError(f"teach did not start: {lines!r} {proc.communicate(timeout=10)[1]}")
-        yield line.split(" on ", 1)[1].split(" ", 1)[0]
+                raise AssertionError(f"{argv[0]} did not serve its page: {lines!r} {proc.communicate(timeout=10)[1]}")
+        yield line.split(" on ", 1)[1].split(" ", 1)[0], proc
     finally:
-        proc.terminate()
-        try:
-            proc.communicate(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
+        if proc.poll() is None:   # still serving (a test that waited for its end has read its output)
+            proc.terminate()
+            try:
+                proc.communicate(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
 
 
 class TeachPage:
@@ -115,7 +130,8 @@ class TeachPage:
             time.sleep(gap)
 
     def click_button(self, name: str) -> dict:
-        """Click the button `name` (start, stop, discard, keep, scene) with the mouse; the state after it."""
+        """Click the button `name` (start, stop, discard, keep, scene; beside a run takeover, done, giveup) with
+        the mouse; the state after it."""
         box = self.page.evaluate(f"(() => {{ const b = document.getElementById({json.dumps(name)}); if (!b) return null;"
                                  " const r = b.getBoundingClientRect(); return [r.left + r.width / 2, r.top + r.height / 2,"
                                  " b.disabled]; })()")

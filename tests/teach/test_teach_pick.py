@@ -50,9 +50,16 @@ def settled_gripper(page: TeachPage, timeout: float = 5.0) -> float:
 
 
 def demonstrate_pick(page: TeachPage, cube: str = "red_cube") -> dict:
-    """One PICK as a person at the page would teach it: start, drag the gripper over the cube, turn it to
-    the cube's faces, lower it, close the fingers, lift, stop, keep. Returns the state after keeping."""
+    """One PICK as a person at the page would teach it: start, `guide_pick`, stop, keep. Returns the state
+    after keeping."""
     page.click_button("start")
+    guide_pick(page, cube)
+    page.click_button("stop")
+    return page.click_button("keep")
+
+
+def guide_pick(page: TeachPage, cube: str = "red_cube") -> None:
+    """Drag the gripper over the cube, turn it to the cube's faces, lower it, close the fingers, lift."""
     state = page.state()
     position, orientation = state["objects"][cube]["position"], state["objects"][cube]["orientation"]
     page.drag_to(position[0], position[1])
@@ -72,8 +79,6 @@ def demonstrate_pick(page: TeachPage, cube: str = "red_cube") -> dict:
     settled_gripper(page)
     page.press("w", 12)
     page.wait_settled()
-    page.click_button("stop")
-    return page.click_button("keep")
 
 
 @pytest.mark.slow

@@ -1,0 +1,127 @@
+"""Taking a running skill over (drivers.teach.correct) in a MuJoCo run in this process, the page's commands
+sent to the service as its HTTP server would: the arm comes to rest along the driver's jerk-limited stop,
+its joints never faster than the limit and never jumping; the skill's motion is not resumed; Done keeps the
+motion and the person's part as one demonstration and the node ends SUCCESS; Give up keeps nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from bt_runtime.core.backend import make_backend
+from bt_runtime.core.context import Context
+from bt_runtime.run.runner import Runner
+from bt_runtime.tree.loader import build_tree
+from bt_runtime.tree.treefile import read_tree
+from drivers.teach.correct import Corrections
+from drivers.teach.session import Refused
+from skills.demos import load_demos
+
+RATE = 100.0
+TREE = """version: 2
+name: one_pick
+poses:
+  high: {position: [0.35, 0.0, 0.30], rpy_deg: [180, 0, 0]}
+root:
+  Sequence:
+    children:
+      - MoveTo: {pose: high}
+      - Skill: {skill: pick, goal: {position: [0.40, -0.05, 0.03]}}
+"""
+
+
+class Person:
+    """An observer standing for the page: takes the skill over once its motion goes faster than `fast` m/s, then
+    (`then`) Done or Give up once the arm has rested `rest` s; records the arm's joints every tick."""
+
+    def __init__(self, session: Corrections, cell, fast: float = 0.1, then: str = "done", rest: float = 1.0):
+        self.session, self.cell, self.fast, self.then, self.rest = session, cell, fast, then, rest
+        self.q: list[np.ndarray] = []
+        self.qd: list[np.ndarray] = []
+        self.phases: list[str] = []
+        self.tcp: list[np.ndarray] = []
+        self.ended: Status | None = None
+        self._since: float | None = None
+
+    def start(self, tree, context) -> None:
+        pass
+
+    def tick(self, tree, ticks, now) -> None:
+        s = self.session
+        self.q.append(self.cell.data.qpos[:6].copy())
+        self.qd.append(self.cell.data.qvel[:6].copy())
+        self.tcp.append(self.cell.data.site("tcp").xpos.copy())
+        self.phases.append(s.phase)
+        speed = np.linalg.norm(self.tcp[-1] - self.tcp[-2]) * RATE if len(self.tcp) > 1 else 0.0
+        if s.phase == "running" and s.recording is not None and speed > self.fast:
+            s.command({"op": "takeover"})
+        elif s.phase == "correcting":
+            self._since = now if self._since is None else self._since
+            if now - self._since >= self.rest and s._asked is None:
+                s.command({"op": self.then})
+
+    def stop(self, tree, status) -> None:
+        self.ended = status
+
+
+def run(tmp_path, then: str):
+    backend = make_backend("sim", {"seed": 11})
+    session = Corrections(backend.services["robot"], backend.services["sim"], RATE, out_root=tmp_path)
+    backend.services["corrections"] = session
+    backend.tick_hooks.append(session.after_tick)
+    person = Person(session, backend.services["sim"], then=then)
+    try:
+        (tmp_path / "one_pick.yaml").write_text(TREE)
+        tree = build_tree(read_tree(tmp_path / "one_pick.yaml"), {}, Context(clock=backend.clock, services=backend.services, seed=11,
+                                                         tick_hooks=backend.tick_hooks))
+        result = Runner(tree, rate=RATE, time_limit=60, observers=[person]).run()
+        limits = backend.services["robot"].limits
+    finally:
+        backend.close()
+    return result, person, limits
+
+
+def test_a_take_over_stops_the_arm_within_its_limits_and_done_keeps_the_take(tmp_path):
+    result, person, limits = run(tmp_path, "done")
+    assert result.status == Status.SUCCESS, result
+    phases = person.phases
+    first = phases.index("stopping")
+    handed = phases.index("correcting")
+    speed = np.linalg.norm(np.diff(person.tcp, axis=0), axis=1) * RATE
+    assert speed[first - 1] > 0.1             # the arm was moving fast when it was taken over
+    qd = np.abs(np.array(person.qd))
+    assert qd.max() <= limits.max_joint_speed  # through the stop (and the whole run) within the joints' limit
+    # no jump: between ticks no joint moves more than the limit allows, nor does its speed change by more
+    # than the stop's deceleration allows (here under a tenth of the limit per tick)
+    steps = np.abs(np.diff(np.array(person.q), axis=0))
+    assert steps.max() <= limits.max_joint_speed / RATE
+    assert np.abs(np.diff(qd[first - 1:handed + 1], axis=0)).max() < 0.1 * limits.max_joint_speed
+    assert speed[handed - 1] < 0.005          # at rest when handed over ...
+    rest = slice(handed, len(speed) - 1)
+    assert speed[rest].max() < 0.005          # ... and the skill's motion never resumed (the person did nothing)
+    kept = sorted(tmp_path.glob("pick/*.csv"))
+    assert [f.name for f in kept] == ["pick_correction_000.csv"]
+    demo = load_demos(kept[0])[0]
+    assert np.allclose(np.diff(demo.t), 1 / RATE, atol=1e-6)
+    # from the learned motion's start (the move to it left out) to the rest after the stop
+    assert len(demo.t) >= (handed - first) + 100
+
+
+def test_given_up_the_node_fails_and_nothing_is_kept(tmp_path):
+    result, person, _ = run(tmp_path, "giveup")
+    assert result.status == Status.FAILURE
+    assert not list(tmp_path.rglob("*.csv"))
+    assert person.phases[-1] == "watching"
+
+
+def test_the_page_cannot_jog_the_arm_the_run_has(tmp_path):
+    backend = make_backend("sim", {"seed": 11})
+    try:
+        session = Corrections(backend.services["robot"], backend.services["sim"], RATE, out_root=tmp_path)
+        for op in ({"op": "drag", "x": 0.3, "y": 0.0}, {"op": "grip", "open": False}, {"op": "takeover"},
+                   {"op": "done"}, {"op": "start"}):
+            with pytest.raises(Refused):
+                session.command(op)
+    finally:
+        backend.close()
