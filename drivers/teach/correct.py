@@ -1,6 +1,7 @@
-"""Corrections while a tree runs (`bt-runtime run TREE --robot sim --realtime --corrections`): a person takes
-the arm over from a running skill on the teaching page, finishes the skill's job, and what the arm did is
-kept as a demonstration of that skill.
+"""Corrections while a tree runs (`bt-runtime run TREE --robot sim --realtime --corrections`, or `--robot xarm
+--corrections`): a person takes the arm over from a running skill on the teaching page, finishes the skill's
+job (the simulated arm dragged on the page, the real one guided by hand in the driver's free drive), and
+what the arm did is kept as a demonstration of that skill.
 
 Service "corrections" (`Corrections`, served by `drivers.teach.server.TeachServer`, service
 "corrections_page"). Every `Skill` node (a MotionLeaf with a `skill` parameter) calls `update` on each of
@@ -10,9 +11,10 @@ thesis' demonstration rate, Table 4.2), into the demos' CSV. The page's buttons:
 
 - Take over (op `takeover`, while a skill runs): on the next tick the arm stops along the driver's
   jerk-limited stop (`Robot.stop`, as a halted motion stops), and the node stays RUNNING without ever
-  resuming its motion. Once the arm rests it is the person's: dragged and jogged as when teaching
-  (`drivers.teach.session.Jogged`, the same jerk-limited moves), the fingers by their keys.
-- Done (op `done`): once the arm rests, the take (the skill's motion up to the take-over and the person's
+  resuming its motion. Once the arm rests it is the person's: the simulated arm dragged and jogged as when
+  teaching (`drivers.teach.session.Jogged`, the same jerk-limited moves; `SimCorrections`), the real one put
+  in free drive and guided by hand (`FreeDriveCorrections`); the fingers by their keys.
+- Done (op `done`): once the arm rests (out of free drive), the take (the skill's motion up to the take-over and the person's
   part after it: one demonstration from the motion's start in this cell, with this run's task
   parameters) is written to the skill's demos folder (the "skills" service's, or `--corrections-out
   DIR`/SKILL) as `SKILL_correction_NNN.csv`, and the node ends SUCCESS: what follows it in the tree
@@ -21,9 +23,10 @@ thesis' demonstration rate, Table 4.2), into the demos' CSV. The page's buttons:
   `bt-runtime train SKILL --demos FOLDER` does the same).
 - Give up (op `giveup`, while the person has the arm): nothing is written, the arm stops, the node fails.
 
-A node halted meanwhile (a Timeout, Ctrl-C) ends the take-over the same way: the arm stopped, nothing
-written. The page draws the run's cell from a copy of its positions taken after every tick (the run's
-thread steps it; the page's renderer never reads it while it does).
+A node halted meanwhile (a Timeout, Ctrl-C) ends the take-over the same way: the arm stopped (out of free
+drive), nothing written. The page draws the simulated cell from a copy of its positions taken after every
+tick (the run's thread steps it; the page's renderer never reads it while it does), the real arm's
+measured joints on the cell's model.
 """
 
 from __future__ import annotations
@@ -41,37 +44,33 @@ from bt_runtime.util.errors import UserError
 
 from ..motion import TO_START, command_gripper, last_gripper_command
 from ..recorder import Recording
-from .session import RATE_RANGE, Jogged, Refused, Teach, grip_value
+from .session import RATE_RANGE, Jogged, Refused, Teach, grip_value, joints_scene
 
-JOG_OPS = {"drag", "height", "turn", "grip"}
 TEACH_OPS = {"start", "stop", "keep", "discard", "scene"}
 
 
-class Corrections(Jogged, Teach):
-    """The corrections of one run's skills on the simulated arm (see the module docstring). Phases:
-    watching (no skill runs), running (a skill's motion, recorded), stopping (taken over: the arm braking),
-    correcting (the person's), finishing (done: the arm coming to rest)."""
+class Corrections(Teach):
+    """The corrections of one run's skills (see the module docstring); a subclass hands the arm over.
+    Phases: watching (no skill runs), running (a skill's motion, recorded), stopping (taken over: the arm
+    braking), correcting (the person's), finishing (done: the arm coming to rest)."""
 
-    robot_kind = "sim"
+    jog_ops = frozenset({"grip"})   # the ops the person's arm takes (the others' refusal says why)
 
-    def __init__(self, robot, cell, rate: float, out_root: str | Path | None = None):
-        self.robot, self.cell = robot, cell
+    def __init__(self, robot, rate: float, out_root: str | Path | None = None):
+        self.robot = robot
         self.out_root = Path(out_root) if out_root else None
         super().__init__("", Path(), rate)
         self.phase, self.node, self.label = "watching", None, None
         self._asked: str | None = None      # takeover, done or giveup: asked by the page, done by the tick
         self._grip_asked = False
         self._grip_motion = None
-        self._copy = (cell.data.qpos.copy(), cell.data.mocap_pos.copy(), cell.data.mocap_quat.copy())
-        self._view = mujoco.MjData(cell.model)
-        self._aim_here()
 
     # -- the page's commands (HTTP threads, under `lock`) ----------------------------------------------
     def command(self, body: Any) -> dict:
         op = body.get("op") if isinstance(body, dict) else None
         if op in TEACH_OPS:
             raise Refused(f"{op}: a run's corrections are taken with Take over and Done")
-        if op in JOG_OPS and self.phase != "correcting":
+        if op in self.jog_ops and self.phase != "correcting":
             raise Refused(f"{op}: the arm is the run's (take it over first; the corrections are {self.phase})")
         return super().command(body)
 
@@ -117,13 +116,13 @@ class Corrections(Jogged, Teach):
                 self.phase = "stopping"
                 node.feedback_message = "taken over by the person (the page): stopping"
             elif self.phase == "stopping" and not self.robot.state().moving:
-                self._aim_here()
                 commanded = last_gripper_command(self.robot)
                 self.grip = float(self.robot.state().gripper if commanded is None else commanded)
-                self.phase, self.message = "correcting", "the arm is yours: drag it, then Done"
+                self.message = self._hand_over()
+                self.phase = "correcting"
                 node.feedback_message = "taken over by the person (the page)"
             if self._asked == "giveup":
-                self.robot.stop()
+                self._take_back()
                 self._forget("given up: nothing kept")
                 raise NodeFailure("the person gave up the correction (nothing kept)")
             if self.phase == "correcting":
@@ -131,8 +130,9 @@ class Corrections(Jogged, Teach):
                     self._grip_motion, self._grip_asked = command_gripper(self.robot, self.grip), False
                 if self._asked == "done":
                     self.phase, self._asked = "finishing", None
+                    self._take_back()
                 else:
-                    self._follow()
+                    self._person_tick()
             if self.phase == "finishing" and self._at_rest():
                 try:
                     kept = self._write(self.recording.rows, "correction")
@@ -147,15 +147,13 @@ class Corrections(Jogged, Teach):
         """After every tick of the run: the picture's copy of the cell; a tick's sample of the take; a node
         that ended (or was halted) forgotten, the arm stopped if it was the person's."""
         with self.lock:
-            data = self.cell.data
-            for mine, now in zip(self._copy, (data.qpos, data.mocap_pos, data.mocap_quat), strict=True):
-                mine[:] = now
+            self._picture()
             node = self.node
             if node is None:
                 return
             if node.status != Status.RUNNING:
-                if self.phase != "running":
-                    self.robot.stop()
+                if self.phase in ("stopping", "correcting"):
+                    self._take_back()
                 self._forget(f"{node.name} ended ({node.status.name})" + (
                     "" if self.phase == "running" else ": the correction is dropped"))
                 return
@@ -178,10 +176,55 @@ class Corrections(Jogged, Teach):
     def _at_rest(self) -> bool:
         return not self.robot.state().moving and not (self._grip_motion is not None and self._grip_motion.running)
 
-    # -- the page's view ---------------------------------------------------------------------------------
     def state(self) -> dict:
         state = super().state()
-        state.update(mode="correct", node=None if self.node is None else self.node.name, **self.jog_state())
+        state.update(mode="correct", node=None if self.node is None else self.node.name)
+        return state
+
+    # -- what a subclass provides (on the tick thread, under `lock`) -----------------------------------
+    def _hand_over(self) -> str:
+        """The arm, stopped and at rest, is the person's now; what the page says."""
+        raise NotImplementedError
+
+    def _person_tick(self) -> None:
+        """A tick while the person has the arm."""
+
+    def _take_back(self) -> None:
+        """The person's turn ends (done, given up, the node halted): the arm stopped, back under the run."""
+        self.robot.stop()
+
+    def _picture(self) -> None:
+        """After every tick: what the page's picture needs of the cell."""
+
+
+class SimCorrections(Jogged, Corrections):
+    """The simulated arm's: dragged and jogged on the page as when teaching."""
+
+    robot_kind = "sim"
+    jog_ops = frozenset({"drag", "height", "turn", "grip"})
+
+    def __init__(self, robot, cell, rate: float, out_root: str | Path | None = None):
+        self.cell = cell
+        super().__init__(robot, rate, out_root)
+        self._copy = (cell.data.qpos.copy(), cell.data.mocap_pos.copy(), cell.data.mocap_quat.copy())
+        self._view = mujoco.MjData(cell.model)
+        self._aim_here()
+
+    def _hand_over(self) -> str:
+        self._aim_here()
+        return "the arm is yours: drag it, then Done"
+
+    def _person_tick(self) -> None:
+        self._follow()
+
+    def _picture(self) -> None:
+        data = self.cell.data
+        for mine, now in zip(self._copy, (data.qpos, data.mocap_pos, data.mocap_quat), strict=True):
+            mine[:] = now
+
+    def state(self) -> dict:
+        state = super().state()
+        state.update(self.jog_state())
         return state
 
     def _scene(self):
@@ -190,6 +233,34 @@ class Corrections(Jogged, Teach):
             view.qpos[:], view.mocap_pos[:], view.mocap_quat[:] = self._copy
         mujoco.mj_kinematics(model, view)
         return model, view
+
+
+class FreeDriveCorrections(Corrections):
+    """The real arm's: put in the driver's free drive (`free_drive`) and guided by hand; the page draws its
+    measured joints on the cell's model `twin` (a SimCell: its objects are the model's, not the real ones)."""
+
+    robot_kind = "xarm"
+    jog_ops = frozenset({"grip", "drag", "height", "turn"})
+
+    def __init__(self, robot, twin, rate: float, out_root: str | Path | None = None):
+        self.twin = twin
+        super().__init__(robot, rate, out_root)
+
+    def command(self, body: Any) -> dict:
+        op = body.get("op") if isinstance(body, dict) else None
+        if op in ("drag", "height", "turn") and self.phase == "correcting":
+            raise Refused(f"{op}: the real arm is guided by hand in free drive, not dragged on the page")
+        return super().command(body)
+
+    def _hand_over(self) -> str:
+        self.robot.free_drive(True)
+        return "the arm is yours: guide it by hand (free drive), then Done"
+
+    def _take_back(self) -> None:
+        self.robot.free_drive(False)
+
+    def _scene(self):
+        return joints_scene(self.twin, self.robot)
 
 
 @service_provider(provides=("corrections",), requires=("robot", "sim", "skills"))
@@ -201,17 +272,23 @@ def provide(backend: Any, options: dict[str, Any]) -> None:
         return
     from .server import TeachServer
 
-    cell = backend.services.get("sim")
-    if cell is None:
-        raise UserError("run --corrections: only with --robot sim (taking the real arm over by free drive "
-                        "mid-run is not built yet: teach it with `bt-runtime teach SKILL --robot xarm`)")
+    robot, cell = backend.services["robot"], backend.services.get("sim")
     if isinstance(backend.clock, SteppedClock) and not given.get("realtime"):
         raise UserError("run --corrections: give --realtime too (a person corrects in wall time)")
     rate = float(options.get("rate") or 0)
     if not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
         raise UserError(f"run --corrections: --rate {rate:g}: a correction is sampled every tick, and the "
                         f"demonstration rate is {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} Hz (the thesis' Table 4.2)")
-    session = Corrections(backend.services["robot"], cell, rate, given.get("corrections_out"))
+    session: Corrections
+    if cell is not None:
+        session = SimCorrections(robot, cell, rate, given.get("corrections_out"))
+    elif callable(getattr(robot, "free_drive", None)):
+        from ..sim import SimCell
+
+        session = FreeDriveCorrections(robot, SimCell(), rate, given.get("corrections_out"))
+    else:
+        raise UserError(f"run --corrections: {type(robot).__name__} has no free drive to hand the arm over "
+                        "by (--robot sim or xarm)")
     server = TeachServer(session, port)
     backend.services["corrections"] = session
     backend.services["corrections_page"] = server   # closed first (the last added is)

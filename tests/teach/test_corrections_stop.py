@@ -14,7 +14,7 @@ from bt_runtime.core.context import Context
 from bt_runtime.run.runner import Runner
 from bt_runtime.tree.loader import build_tree
 from bt_runtime.tree.treefile import read_tree
-from drivers.teach.correct import Corrections
+from drivers.teach.correct import SimCorrections
 from drivers.teach.session import Refused
 from skills.demos import load_demos
 
@@ -35,7 +35,7 @@ class Person:
     """An observer standing for the page: takes the skill over once its motion goes faster than `fast` m/s, then
     (`then`) Done or Give up once the arm has rested `rest` s; records the arm's joints every tick."""
 
-    def __init__(self, session: Corrections, cell, fast: float = 0.1, then: str = "done", rest: float = 1.0):
+    def __init__(self, session: SimCorrections, cell, fast: float = 0.1, then: str = "done", rest: float = 1.0):
         self.session, self.cell, self.fast, self.then, self.rest = session, cell, fast, then, rest
         self.q: list[np.ndarray] = []
         self.qd: list[np.ndarray] = []
@@ -67,7 +67,7 @@ class Person:
 
 def run(tmp_path, then: str):
     backend = make_backend("sim", {"seed": 11})
-    session = Corrections(backend.services["robot"], backend.services["sim"], RATE, out_root=tmp_path)
+    session = SimCorrections(backend.services["robot"], backend.services["sim"], RATE, out_root=tmp_path)
     backend.services["corrections"] = session
     backend.tick_hooks.append(session.after_tick)
     person = Person(session, backend.services["sim"], then=then)
@@ -118,10 +118,77 @@ def test_given_up_the_node_fails_and_nothing_is_kept(tmp_path):
 def test_the_page_cannot_jog_the_arm_the_run_has(tmp_path):
     backend = make_backend("sim", {"seed": 11})
     try:
-        session = Corrections(backend.services["robot"], backend.services["sim"], RATE, out_root=tmp_path)
+        session = SimCorrections(backend.services["robot"], backend.services["sim"], RATE, out_root=tmp_path)
         for op in ({"op": "drag", "x": 0.3, "y": 0.0}, {"op": "grip", "open": False}, {"op": "takeover"},
                    {"op": "done"}, {"op": "start"}):
             with pytest.raises(Refused):
                 session.command(op)
     finally:
         backend.close()
+
+
+class GuidingPerson(Person):
+    """The person at the real arm: takes the moving skill over, then guides the base joint by hand (the
+    emulator's teaching mode) in a thread of its own while the run ticks, then Done."""
+
+    def __init__(self, session, emulator):
+        super().__init__(session, None, fast=0.03)
+        self.emulator, self.guide, self.modes = emulator, None, []
+
+    def tick(self, tree, ticks, now) -> None:
+        import threading
+
+        from test_teach_page import guide_base
+
+        s = self.session
+        self.tcp.append(np.asarray(s.robot.state().position))
+        self.phases.append(s.phase)
+        self.modes.append(self.emulator.controller.mode)
+        speed = np.linalg.norm(self.tcp[-1] - self.tcp[-2]) * 50 if len(self.tcp) > 1 else 0.0
+        if s.phase == "running" and s.recording is not None and speed > self.fast:
+            s.command({"op": "takeover"})
+        elif s.phase == "correcting" and self.guide is None:
+            self.guide = threading.Thread(target=guide_base, args=(self.emulator,))
+            self.guide.start()
+        elif s.phase == "correcting" and not self.guide.is_alive() and s._asked is None:
+            s.command({"op": "done"})
+
+
+@pytest.mark.slow   # the emulated controller's real-time loop
+def test_on_the_real_arm_a_take_over_is_free_drive_guided_by_hand(tmp_path):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "drivers"))
+    from xarm_emulated import emulator_on, next_host
+
+    from bt_runtime.core.backend import Backend
+    from bt_runtime.core.clock import WallClock
+    from drivers.sim import SimCell
+    from drivers.teach.correct import FreeDriveCorrections
+    from drivers.xarm.robot import XArmRobot
+    from skills.library import SkillLibrary
+
+    host = next_host()
+    with emulator_on(host) as emulator:
+        robot = XArmRobot(host)
+        session = FreeDriveCorrections(robot, SimCell(), 50.0, out_root=tmp_path)
+        backend = Backend(WallClock(), {"robot": robot, "skills": SkillLibrary(models_dir=tmp_path / "models"),
+                                        "corrections": session})
+        backend.tick_hooks.append(session.after_tick)
+        person = GuidingPerson(session, emulator)
+        try:
+            (tmp_path / "one_pick.yaml").write_text(TREE)
+            tree = build_tree(read_tree(tmp_path / "one_pick.yaml"), {},
+                              Context(clock=backend.clock, services=backend.services, tick_hooks=backend.tick_hooks))
+            result = Runner(tree, rate=50, time_limit=120, observers=[person]).run()
+        finally:
+            backend.close()
+    assert result.status == Status.SUCCESS, result
+    handed = person.phases.index("correcting")
+    assert person.modes[handed] == 2 and person.modes[-1] == 1   # free drive (teaching mode), then servo again
+    kept = sorted(tmp_path.glob("pick/*.csv"))
+    assert [f.name for f in kept] == ["pick_correction_000.csv"]
+    demo = load_demos(kept[0])[0]
+    # the guided turn of the base (0.3 rad: about 0.1 m at the TCP) is in the take, after the skill's motion
+    assert np.linalg.norm(demo.y[-1, :3] - person.tcp[handed]) > 0.05
