@@ -44,6 +44,7 @@ from bt_runtime.util.errors import UserError
 
 from ..motion import TO_START, command_gripper, last_gripper_command
 from ..recorder import Recording
+from ..robot import Motion
 from .session import RATE_RANGE, Jogged, Refused, Teach, grip_value, joints_scene
 
 TEACH_OPS = {"start", "stop", "keep", "discard", "scene"}
@@ -60,10 +61,12 @@ class Corrections(Teach):
         self.robot = robot
         self.out_root = Path(out_root) if out_root else None
         super().__init__("", Path(), rate)
-        self.phase, self.node, self.label = "watching", None, None
+        self.phase = "watching"
+        self.node: Any = None               # the Skill node watched
+        self.label: str | None = None       # its current step's
         self._asked: str | None = None      # takeover, done or giveup: asked by the page, done by the tick
         self._grip_asked = False
-        self._grip_motion = None
+        self._grip_motion: Motion | None = None
 
     # -- the page's commands (HTTP threads, under `lock`) ----------------------------------------------
     def command(self, body: Any) -> dict:
@@ -135,7 +138,7 @@ class Corrections(Teach):
                     self._person_tick()
             if self.phase == "finishing" and self._at_rest():
                 try:
-                    kept = self._write(self.recording.rows, "correction")
+                    kept = self._write(self._take().rows, "correction")
                 except Refused as exc:
                     kept = f"the correction is lost: {exc}"
                 self._forget(kept)
