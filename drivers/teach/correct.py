@@ -265,6 +265,10 @@ class FreeDriveCorrections(Corrections):
     def _scene(self):
         return joints_scene(self.twin, self.robot)
 
+    def close(self) -> None:
+        super().close()
+        self.twin.close()
+
 
 @service_provider(provides=("corrections",), requires=("robot", "sim", "skills"))
 def provide(backend: Any, options: dict[str, Any]) -> None:
@@ -297,5 +301,8 @@ def provide(backend: Any, options: dict[str, Any]) -> None:
     backend.services["corrections_page"] = server   # closed first (the last added is)
     backend.tick_hooks.append(session.after_tick)
     session.run()
+    # the renderer made (the process busy a while) before the tree's first tick; against the real arm that
+    # stall still comes after the driver connected, which its report watchdog takes for a lost link (docs/teach.md)
+    session.frame(0, timeout=60)
     server.start()
     print(f"corrections on {server.url} (take a running skill over on the page)", flush=True)
