@@ -192,3 +192,16 @@ def test_on_the_real_arm_a_take_over_is_free_drive_guided_by_hand(tmp_path):
     demo = load_demos(kept[0])[0]
     # the guided turn of the base (0.3 rad: about 0.1 m at the TCP) is in the take, after the skill's motion
     assert np.linalg.norm(demo.y[-1, :3] - person.tcp[handed]) > 0.05
+
+
+@pytest.mark.parametrize("options, says", [
+    ((), "give --realtime too"),
+    (("--realtime", "--rate", "200"), "--rate 200: a correction is sampled every tick"),
+])
+def test_run_corrections_refuses_a_run_no_person_can_correct(tmp_path, capsys, options, says):
+    from bt_runtime.cli.main import main
+
+    (tmp_path / "one_pick.yaml").write_text(TREE)
+    code = main(["run", str(tmp_path / "one_pick.yaml"), "--robot", "sim", "--corrections", "0", *options])
+    assert code != 0
+    assert says in capsys.readouterr().err
