@@ -1,7 +1,8 @@
-"""Corrections while a tree runs (`bt-runtime run TREE --robot sim --realtime --corrections`, or `--robot xarm
---corrections`): a person takes the arm over from a running skill on the teaching page, finishes the skill's
-job (the simulated arm dragged on the page, the real one guided by hand in the driver's free drive), and
-what the arm did is kept as a demonstration of that skill.
+"""Corrections while a tree runs (`bt-runtime run TREE --robot sim --realtime --corrections`): a person takes
+the arm over from a running skill on the teaching page, finishes the skill's job (the simulated arm dragged
+on the page; the real one guided by hand in the driver's free drive, which from the command line still
+trips the driver's link watchdog when the page's renderer is made: docs/teach.md), and what the arm did is
+kept as a demonstration of that skill.
 
 Service "corrections" (`Corrections`, served by `drivers.teach.server.TeachServer`, service
 "corrections_page"). Every `Skill` node (a MotionLeaf with a `skill` parameter) calls `update` on each of
