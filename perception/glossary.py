@@ -28,11 +28,14 @@ class GlossaryError(UserError):
 class LiquidSpec:
     """What an open container holds, as its level: inside `radius` (m), inside bottom `floor` m above its
     base; the quantity (mL) is the level times the inside cross-section, rounded to `step` mL where the
-    liquid comes in portions (the simulated cell's drops; 0: not rounded)."""
+    liquid comes in portions (the simulated cell's drops; 0: not rounded); `colour` is the liquid's (RGB,
+    0-255) as the camera sees it, by which a spill is told from the table, or None: a clear liquid, whose
+    spill cannot be seen."""
 
     radius: float
     floor: float
     step: float
+    colour: tuple[int, int, int] | None = None
 
     def millilitres(self, level: float) -> float:
         """The quantity in mL that a level of `level` m holds."""
@@ -222,12 +225,17 @@ def _parse_object(name: str, entry, n_ids: int, where: str) -> ObjectSpec:
 
 def _parse_liquid(entry, where: str, width: float, height: float) -> LiquidSpec:
     keys = {"radius", "floor", "step"}
-    if not isinstance(entry, dict) or set(entry) != keys:
-        raise GlossaryError(f"{where}: must be a mapping of exactly {', '.join(sorted(keys))}, got {entry!r}")
+    if not isinstance(entry, dict) or not keys <= set(entry) <= keys | {"colour"}:
+        raise GlossaryError(f"{where}: must be a mapping of {', '.join(sorted(keys))} and optionally colour, "
+                            f"got {entry!r}")
     # radius inside the width, floor inside the height (0 allowed), step any number >= 0
     for key, high, zero_ok in (("radius", width / 2, False), ("floor", height, True), ("step", math.inf, True)):
         v = entry[key]
         number = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
         if not number or v >= high or v < 0 or (v == 0 and not zero_ok):
             raise GlossaryError(f"{where}.{key}: must be a number in {'[' if zero_ok else '('}0, {high:g}), got {v!r}")
-    return LiquidSpec(**{key: float(entry[key]) for key in keys})
+    colour = entry.get("colour")
+    if colour is not None and (not isinstance(colour, list) or len(colour) != 3 or not all(
+            isinstance(c, int) and not isinstance(c, bool) and 0 <= c <= 255 for c in colour)):
+        raise GlossaryError(f"{where}.colour: must be [r, g, b], integers 0-255 (or null: a clear liquid), got {colour!r}")
+    return LiquidSpec(**{key: float(entry[key]) for key in keys}, colour=None if colour is None else tuple(colour))

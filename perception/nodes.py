@@ -1,5 +1,5 @@
 """Perception node types: `DetectObjects`, `LocateObject`, `ObjectVisible`, `FreeSpot`, `ObjectAt`, `ObjectIn`,
-`LiquidLevel` (service "vision").
+`LiquidLevel`, `NothingSpilt` (service "vision").
 
 A lock-step vision service (the simulated wrist camera) renders when these nodes ask (`refresh`); a
 threaded one (a real camera) is simply read. Poses written to the blackboard are plain lists,
@@ -19,7 +19,7 @@ from bt_runtime.core.registry import MAX_SECONDS, Param, register_node
 from bt_runtime.nodes.base import Leaf, NodeFailure
 
 from .glossary import GlossaryError
-from .liquid import read_level
+from .liquid import LevelReading, SpillReading, read_level, read_spill
 from .placement import Disc, footprint_radius, free_spots, on_area
 from .service import ObjectQueries, VisionError
 
@@ -368,23 +368,10 @@ class ObjectIn(_Looking):
                 f"{target}'s frame, outside its place area {area}")
 
 
-@register_node("LiquidLevel", kind="action", params=[
-    Param("container", "string", default="glass", doc="glossary name of the container (an entry with `liquid`)"),
-    Param("at", "pose", required=True, doc="where it stands: a pose or a position (only x, y are used)"),
-    Param("quantity", "number", minimum=0,
-          doc="mL that should have been poured into it since `since` (default or null: only read)"),
-    Param("since", "number", default=0.0, minimum=0, doc="what it held before (the `out` of an earlier reading)"),
-    Param("tolerance", "number", default=0.15, minimum=0, maximum=1, doc="fraction of `quantity` the pour may be off"),
-    Param("short", "boolean", default=False,
-          doc="succeed only when less than `quantity` was poured, by more than the tolerance, but at least half "
-              "of it (the case for pouring more: under half, the pour missed the glass, or the liquid does not "
-              "show, and more would go the same way)"),
-    Param("out", "number", direction="out", doc="entry for what it holds now, mL"),
-    SETTLE],
-    doc="Reads what the container holds from the depth camera looking into it from above (perception/liquid.py), "
-        "writes it to `out` and, given `quantity`, checks that `quantity` was poured since `since`; fails "
-        "naming what it read, or why it could not.")
-class LiquidLevel(_Looking):
+class _LiquidLook(_Looking):
+    """Reads one depth frame taken over a container (`container`, standing `at`) by `read(frame, axis,
+    spec)`, on the vision service (see measure()); `accept(reading)` decides."""
+
     def initialise(self) -> None:
         super().initialise()
         self._request = None   # the read of a frame, by the vision service (see measure())
@@ -403,11 +390,11 @@ class LiquidLevel(_Looking):
     def found(self, vision) -> bool:
         if self._request is None:
             if getattr(vision, "measure", None) is None:
-                raise NodeFailure("this vision service sends objects only (no depth images): the level in the "
-                                  f"{self.p('container')} cannot be read here")
-            spec, axis = vision.glossary.get(self.p("container")), _position(self.p("at"), "LiquidLevel's at")
+                raise NodeFailure("this vision service sends objects only (no depth images): the "
+                                  f"{self.p('container')} cannot be looked into here")
+            spec, axis = vision.glossary.get(self.p("container")), _position(self.p("at"), f"{self.args.spec.type}'s at")
             # only frames taken from now on: the arm stands over the container
-            self._request = vision.measure(lambda frame: read_level(frame, axis, spec), after=vision.now())
+            self._request = vision.measure(lambda frame: self.read(frame, axis, spec), after=vision.now())
         if not self._request.done():
             return False
         request, self._request = self._request, None
@@ -418,37 +405,120 @@ class LiquidLevel(_Looking):
             self._why = str(exc)   # a later frame may serve
             return False
         self._reading = reading
-        held = round(reading.quantity, 1)
-        if self.has("out"):
-            self.write("out", held)
-        self.feedback_message = f"the {self.p('container')} holds {held:g} mL ({1000 * reading.level:.0f} mm)"
-        return not self.given("quantity") or self._poured_ok()
+        return self.accept(reading)
 
     def terminate(self, new_status: Status) -> None:
         if getattr(self, "_request", None) is not None:
             self._request.cancel()
             self._request = None
 
-    def _poured(self) -> float:
+    def read(self, frame, axis, spec):
+        raise NotImplementedError
+
+    def accept(self, reading) -> bool:
+        raise NotImplementedError
+
+    def poured(self, level: LevelReading) -> float:
         """What was poured since `since`, mL, rounded to the glossary's `step` where the liquid comes in
         portions (a reading is off by a fraction of one: at 16.98 drops for 17, the edge of the tolerance,
         it failed a pour the judge passed)."""
         step = self.service("vision").glossary.get(self.p("container")).liquid.step
-        poured = self._reading.quantity - self._since
+        poured = level.quantity - self._since
         return float(step * round(poured / step)) if step else float(poured)
+
+@register_node("LiquidLevel", kind="action", params=[
+    Param("container", "string", default="glass", doc="glossary name of the container (an entry with `liquid`)"),
+    Param("at", "pose", required=True, doc="where it stands: a pose or a position (only x, y are used)"),
+    Param("quantity", "number", minimum=0,
+          doc="mL that should have been poured into it since `since` (default or null: only read)"),
+    Param("since", "number", default=0.0, minimum=0, doc="what it held before (the `out` of an earlier reading)"),
+    Param("tolerance", "number", default=0.15, minimum=0, maximum=1, doc="fraction of `quantity` the pour may be off"),
+    Param("short", "boolean", default=False,
+          doc="succeed only when less than `quantity` was poured, by more than the tolerance, but at least half "
+              "of it (the case for pouring more: under half, the pour missed the glass, or the liquid does not "
+              "show, and more would go the same way)"),
+    Param("out", "number", direction="out", doc="entry for what it holds now, mL"),
+    SETTLE],
+    doc="Reads what the container holds from the depth camera looking into it from above (perception/liquid.py), "
+        "writes it to `out` and, given `quantity`, checks that `quantity` was poured since `since`; fails "
+        "naming what it read, or why it could not.")
+class LiquidLevel(_LiquidLook):
+    def read(self, frame, axis, spec) -> LevelReading:
+        return read_level(frame, axis, spec)
+
+    def accept(self, reading: LevelReading) -> bool:
+        held = round(reading.quantity, 1)
+        if self.has("out"):
+            self.write("out", held)
+        self.feedback_message = f"the {self.p('container')} holds {held:g} mL ({1000 * reading.level:.0f} mm)"
+        return not self.given("quantity") or self._poured_ok()
 
     def _poured_ok(self) -> bool:
         wanted, tolerance = float(self.p("quantity")), float(self.p("tolerance")) * float(self.p("quantity"))
+        poured = self.poured(self._reading)
         if self.p("short"):
-            return wanted / 2 <= self._poured() < wanted - tolerance
-        return abs(self._poured() - wanted) <= tolerance
+            return wanted / 2 <= poured < wanted - tolerance
+        return abs(poured - wanted) <= tolerance
 
     def give_up(self, vision) -> str:
         name = self.p("container")
         if self._reading is None:
             return f"level in the {name} not read: {self._why}"
+        poured = self.poured(self._reading)
         why = f"tolerance {100 * float(self.p('tolerance')):g} %"
         if self.p("short"):
-            why = "under half of it: not poured again" if self._poured() < float(self.p("quantity")) / 2 else "not short"
-        return (f"{self._poured():.1f} mL poured into the {name} for {float(self.p('quantity')):g} wanted ({why}): it "
+            why = "under half of it: not poured again" if poured < float(self.p("quantity")) / 2 else "not short"
+        return (f"{poured:.1f} mL poured into the {name} for {float(self.p('quantity')):g} wanted ({why}): it "
                 f"holds {self._reading.quantity:.1f} mL ({1000 * self._reading.level:.0f} mm), it held {self._since:g} before")
+
+
+@register_node("NothingSpilt", kind="action", params=[
+    Param("container", "string", default="glass",
+          doc="glossary name of the container (an entry with `liquid` and the liquid's `colour`)"),
+    Param("at", "pose", required=True, doc="where it stands: a pose or a position (only x, y are used)"),
+    Param("since", "number", default=0.0, minimum=0,
+          doc="what it held before the pour (an earlier LiquidLevel's `out`): what was poured is named with the spill"),
+    Param("allowed", "number", default=0.0, minimum=0, doc="mL that may lie spilt round it"),
+    Param("reach", "number", default=0.25, minimum=0.05, maximum=1.0, doc="how far from its axis (m) the table is looked at"),
+    Param("out", "number", direction="out", doc="entry for the mL seen spilt round it"),
+    SETTLE],
+    doc="Looks for liquid spilt on the table round the container, in the image the camera takes looking into it "
+        "from above (perception/liquid.py: the liquid's colour lying on the table, its volume from the depth "
+        "image, rounded to the glossary's `step`); writes it to `out` and fails when more than `allowed` is "
+        "seen, naming the spilt and the poured volumes and where the spill lies. A liquid without a colour in "
+        "the glossary (a clear one) is not looked for: the node fails saying so. The feedback says what share "
+        "of the table within `reach` the camera saw.")
+class NothingSpilt(_LiquidLook):
+    def initialise(self) -> None:
+        super().initialise()
+        self._reach = float(self.p("reach"))   # read here: `read` runs on the vision service's thread
+
+    def read(self, frame, axis, spec) -> tuple[LevelReading, SpillReading]:
+        return read_level(frame, axis, spec), read_spill(frame, axis, spec, self._reach)
+
+    def accept(self, reading) -> bool:
+        level, spill = reading
+        spilt = self._spilt(spill)
+        if self.has("out"):
+            self.write("out", spilt)
+        self.feedback_message = (f"{spilt:g} mL spilt seen round the {self.p('container')} ({self._seen(spill)}); "
+                                 f"{self.poured(level):.1f} mL poured into it")
+        return spilt <= float(self.p("allowed"))
+
+    def _spilt(self, spill: SpillReading) -> float:
+        step = self.service("vision").glossary.get(self.p("container")).liquid.step
+        return round(float(step * round(spill.quantity / step)) if step else spill.quantity, 1)
+
+    @staticmethod
+    def _seen(spill: SpillReading) -> str:
+        return f"{100 * spill.seen:.0f} % of the table within {100 * spill.reach:g} cm of its axis seen"
+
+    def give_up(self, vision) -> str:
+        name = self.p("container")
+        if self._reading is None:
+            return f"spill round the {name} not looked for: {self._why}"
+        level, spill = self._reading
+        where = ", ".join(f"{ml:.0f} mL at ({x:.3f}, {y:.3f})" for x, y, ml in spill.patches)
+        return (f"spilt: {self._spilt(spill):g} mL seen on the table round the {name} ({where}; "
+                f"{float(self.p('allowed')):g} allowed, {self._seen(spill)}); {self.poured(level):.1f} mL poured into "
+                f"it (it holds {level.quantity:.1f} mL, it held {self._since:g} before)")

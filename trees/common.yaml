@@ -284,6 +284,8 @@ subtrees:
       `holds`). A tilt pours the quantity only from a full bottle: while too little was poured, it
       takes the bottle again (from `put_view` first) and pours at the next tilt of `top_up` (each a
       little more than the last). Too much, or too little once `top_up` is spent, fails naming both.
+      After each pour it looks for liquid on the table round the glass (NothingSpilt): a pour that
+      spilt fails, naming the spilt and the poured volumes, and is not poured again.
     ports:
       bottle: {required: true}
       glass_at: {required: true}
@@ -305,6 +307,8 @@ subtrees:
           - SetBlackboard: {key: before, value: "{since}"}   # `holds` may name the same entry as `since`
           - SubTree: {ref: POUR_AND_PUT, _autoremap: true}
           - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
+          # a pour that spilt is not poured again (more would go the same way): the tree fails naming it
+          - NothingSpilt: {name: nothing spilt, at: "{glass_at}", since: "{before}"}
           - ForEach:
               items: "{top_up}"
               as: more
@@ -321,6 +325,7 @@ subtrees:
                           - SubTree: {ref: TAKE_SIDE, object: "{bottle}", method: "{pick_method}", view: "{put_view}", above: 0.2, lift: 0.13, out: "{taken_at}"}
                           - SubTree: {ref: POUR_AND_PUT, _autoremap: true, tilt: "{more}"}
                           - SubTree: {ref: LOOK_INTO_GLASS, glass_at: "{=}"}
+                          - NothingSpilt: {name: nothing spilt, at: "{glass_at}", since: "{before}"}
           - LiquidLevel: {name: poured, at: "{glass_at}", quantity: "{quantity}", since: "{before}", out: "{holds}"}
           - MoveTo: {name: up from the glass, pose: high}
 

@@ -7,7 +7,11 @@ the tilt beyond the threshold, with the spout's own velocity plus a small outflo
 From then on they are ordinary physics: they fly, hit the glass walls, the rim, the lid, the table.
 A drop is retired (parked under the table with gravity compensated, so it costs no contacts) once it has
 landed: counted `in_glass` when it is inside the glass below the rim and slow, `spilled` when it rests or
-lands anywhere else. Whether a pour succeeds is decided by where the spout is and how the arm moves, which
+lands anywhere else. A spilt drop over the table leaves a puddle there, under where it landed (or came to
+rest): a flat disc PUDDLE_DEPTH high holding the drop's volume (geoms `puddle<i>`, drawn, never touched,
+so a camera can see the spill at no physics cost); puddles that touch merge into one of their joint area
+(volume-weighted centre), so what the puddles show is what was spilt on the table. A drop off the table
+(on the floor, which is not drawn) shows nowhere. Whether a pour succeeds is decided by where the spout is and how the arm moves, which
 is what a pour should be judged on; only the flow out of the bottle is modelled, not the liquid at rest.
 An uncovered glass tipped past 60 deg loses its contents to `spilled`.
 What the glass holds is shown to the cameras as a surface at LEVEL_PER_DROP per drop (geom `glass_liquid`,
@@ -24,10 +28,12 @@ RATE_MAX = 40.0               # drops per second at full flow
 OUTFLOW = 0.12                # m/s along the neck
 GLASS_INNER_RADIUS = 0.032
 GLASS_HEIGHT = 0.10
+GLASS_BASE_RADIUS = 0.035
 GLASS_FLOOR = 0.006           # the inside bottom above the glass's base
 LEVEL_PER_DROP = 0.002        # m of level a drop adds in the glass
 ML_PER_DROP = 1e6 * np.pi * GLASS_INNER_RADIUS**2 * LEVEL_PER_DROP   # 6.43 mL: the thesis' 100 mL is 15.5 drops
 PARK_Z = -0.3
+PUDDLE_DEPTH = 0.003          # m: spilt water stands about 3 mm high on a table; a drop spreads to a 26 mm radius
 
 
 class Liquid:
@@ -35,7 +41,7 @@ class Liquid:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, bottles=("bottle_a", "bottle_b")):
         self.m, self.d = model, data
-        self.drops = [model.body(f"drop{i}").id for i in range(_pool_size(model))]
+        self.drops = [model.body(f"drop{i}").id for i in range(_count(model, mujoco.mjtObj.mjOBJ_BODY, "drop"))]
         self._qadr = [model.jnt_qposadr[model.body_jntadr[b]] for b in self.drops]
         self._vadr = [model.jnt_dofadr[model.body_jntadr[b]] for b in self.drops]
         self._park = [model.body_pos[b].copy() for b in self.drops]
@@ -44,6 +50,11 @@ class Liquid:
         self.glass = model.body("glass").id
         self.lid = model.equality("glass_lid").id
         self.surface = model.geom("glass_liquid").id
+        self.puddle_geoms = [model.geom(f"puddle{i}").id for i in range(_count(model, mujoco.mjtObj.mjOBJ_GEOM, "puddle"))]
+        table = model.geom("table").id
+        self._table = (model.geom_pos[table][:2] - model.geom_size[table][:2],
+                       model.geom_pos[table][:2] + model.geom_size[table][:2],
+                       float(model.geom_pos[table][2] + model.geom_size[table][2]))
         self.reset()
 
     def reset(self, fill: int | dict[str, int] = FILL) -> None:
@@ -53,11 +64,69 @@ class Liquid:
         self._credit = dict.fromkeys(self.bottles, 0.0)
         self.in_glass = 0
         self.spilled = 0
+        self.puddles: list[tuple[np.ndarray, int]] = []   # (centre x, y; drops) on the table
         self.active: dict[int, float] = {}  # pool index -> emission time
         for i in range(len(self.drops)):
             self._retire(i)
         self._shown: int | None = None
         self._show_level()
+        self._show_puddles()
+
+    @property
+    def on_table(self) -> int:
+        """Spilt drops lying on the table (as puddles): the rest of `spilled` fell off it."""
+        return sum(drops for _, drops in self.puddles)
+
+    def spill(self, xy, drops: int = 1) -> None:
+        """`drops` spilt at `xy` (base frame, m): a puddle there when over the table."""
+        self.spilled += drops
+        low, high, _ = self._table
+        if not (np.all(xy >= low) and np.all(xy <= high)):
+            return
+        self.puddles.append((np.asarray(xy, float)[:2].copy(), int(drops)))
+        self._merge()
+        self._show_puddles()
+
+    def _around_glass(self, centre: np.ndarray, drops: int) -> np.ndarray:
+        """`centre` moved out from the standing glass's axis until the puddle only touches its base: liquid
+        runs round the glass, not under it."""
+        axis = self.d.xpos[self.glass][:2]
+        away = centre - axis
+        clear = GLASS_BASE_RADIUS + puddle_radius(drops)
+        distance = np.linalg.norm(away)
+        if distance >= clear or self.d.xmat[self.glass].reshape(3, 3)[2, 2] < 0.9:
+            return centre
+        return axis + clear * (away / distance if distance > 1e-6 else np.array([1.0, 0.0]))
+
+    def _merge(self) -> None:
+        """Puddles that overlap become one (their areas add, the centre volume-weighted), as do the two
+        nearest while there are more puddles than geoms to show them."""
+        self.puddles = [(self._around_glass(c, n), n) for c, n in self.puddles]
+        while len(self.puddles) > 1:
+            pairs = [(np.linalg.norm(a[0] - b[0]) - puddle_radius(a[1]) - puddle_radius(b[1]), i, j)
+                     for i, a in enumerate(self.puddles) for j, b in enumerate(self.puddles) if i < j]
+            gap, i, j = min(pairs)
+            if gap >= 0 and len(self.puddles) <= len(self.puddle_geoms):
+                return
+            (a, n), (b, k) = self.puddles[i], self.puddles[j]
+            self.puddles[i] = (self._around_glass((n * a + k * b) / (n + k), n + k), n + k)
+            del self.puddles[j]
+
+    def _show_puddles(self) -> None:
+        top = self._table[2]
+        # a cylinder is drawn as a polygon of `numslices` sides: its radius is set so that the polygon has
+        # the puddle's area
+        n = int(self.m.vis.quality.numslices)
+        drawn = np.sqrt(2 * np.pi / (n * np.sin(2 * np.pi / n)))
+        for g, geom in enumerate(self.puddle_geoms):
+            if g < len(self.puddles):
+                centre, drops = self.puddles[g]
+                self.m.geom_pos[geom] = (centre[0], centre[1], top + PUDDLE_DEPTH / 2)
+                self.m.geom_size[geom, :2] = (drawn * puddle_radius(drops), PUDDLE_DEPTH / 2)
+                self.m.geom_rgba[geom, 3] = 1.0
+            else:
+                self.m.geom_pos[geom] = (0.0, 0.0, PARK_Z)
+                self.m.geom_rgba[geom, 3] = 0.0
 
     def tilt(self, bottle: str) -> float:
         """Angle (rad) between the bottle's axis and up."""
@@ -79,7 +148,7 @@ class Liquid:
         self._classify()
         glass_up = self.d.xmat[self.glass].reshape(3, 3)[2, 2]
         if not self.d.eq_active[self.lid] and glass_up < np.cos(np.radians(60)) and self.in_glass:
-            self.spilled += self.in_glass
+            self.spill(self.d.xpos[self.glass][:2], self.in_glass)
             self.in_glass = 0
         self._show_level()
 
@@ -126,7 +195,7 @@ class Liquid:
                 self.in_glass += 1
                 self._retire(i)
             elif p[2] < 0.008 or age > 3.0 or (speed < 0.03 and age > 0.3):
-                self.spilled += 1
+                self.spill(p[:2].copy())
                 self._retire(i)
 
     def _retire(self, i: int) -> None:
@@ -138,8 +207,14 @@ class Liquid:
         self.active.pop(i, None)
 
 
-def _pool_size(model: mujoco.MjModel) -> int:
+def puddle_radius(drops: int) -> float:
+    """Radius (m) of the puddle that `drops` spilt drops make on the table."""
+    return float(np.sqrt(drops * ML_PER_DROP * 1e-6 / (np.pi * PUDDLE_DEPTH)))
+
+
+def _count(model: mujoco.MjModel, kind: mujoco.mjtObj, prefix: str) -> int:
+    """How many of `prefix`0, `prefix`1, ... the model has."""
     n = 0
-    while mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"drop{n}") >= 0:
+    while mujoco.mj_name2id(model, kind, f"{prefix}{n}") >= 0:
         n += 1
     return n

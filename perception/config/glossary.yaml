@@ -24,9 +24,11 @@
 #   top             round objects narrower at the top (a bottle's neck and cap): [width across, height], m,
 #                   of its top part, the rest `width` across; the scene check models the object so (optional)
 #   liquid          open containers only: {radius: inside radius m, floor: inside bottom above the base m,
-#                   step: mL the liquid comes in, 0 for any}; the level is read with the depth camera
+#                   step: mL the liquid comes in, 0 for any, colour: the liquid's [r, g, b] 0-255 as the
+#                   camera sees it (optional; none: a clear liquid)}; the level is read with the depth camera
 #                   looking in from above (perception/liquid.py) and is a quantity in mL (the trees pour
-#                   in mL): the level times the inside cross-section, rounded to `step`
+#                   in mL): the level times the inside cross-section, rounded to `step`; a spill is the
+#                   liquid's colour on the table round the container (none: a spill cannot be seen)
 #
 # Object frame: origin at the reference point, z up (objects stand upright on the table), x along the
 # horizontal projection of the seen tag's x axis (its y axis when x is near vertical).
@@ -129,7 +131,7 @@ objects:
     tag_offset: [0.0, 0.0, -0.035]
     yaw_symmetry: 360
     tag_up: [0.0, 1.0, 0.0]
-    liquid: {radius: 0.032, floor: 0.006, step: 6.434}   # the simulated liquid's drop: 2 mm of level, 6.43 mL
+    liquid: {radius: 0.032, floor: 0.006, step: 6.434, colour: [77, 128, 255]}   # the simulated liquid: a drop is 2 mm of level, 6.43 mL
     placement: side, a flat quad tangent to the glass at mid-height (z = 0.05 m), tag x horizontal
   # the insertion cell's (drivers/sim/assets/scene_insert.xml; absent from the default cell, so never seen there)
   peg:

@@ -59,6 +59,32 @@
           group="3"/>
     <geom name="table" type="box" size="0.5 0.65 0.025" pos="0.35 0 -0.025" rgba="0.75 0.68 0.55 1"
           contype="1" conaffinity="1" friction="1 0.005 0.0001"/>
+    <!-- Spilt liquid as the cameras see it: flat puddles on the table where drops landed (liquid.py moves,
+         sizes and shows them; drawn, never touched: no physics cost). -->
+    <geom name="puddle0" type="cylinder" size="0.001 0.0015" pos="-0.60 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle1" type="cylinder" size="0.001 0.0015" pos="-0.57 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle2" type="cylinder" size="0.001 0.0015" pos="-0.54 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle3" type="cylinder" size="0.001 0.0015" pos="-0.51 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle4" type="cylinder" size="0.001 0.0015" pos="-0.48 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle5" type="cylinder" size="0.001 0.0015" pos="-0.45 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle6" type="cylinder" size="0.001 0.0015" pos="-0.42 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle7" type="cylinder" size="0.001 0.0015" pos="-0.39 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle8" type="cylinder" size="0.001 0.0015" pos="-0.36 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle9" type="cylinder" size="0.001 0.0015" pos="-0.33 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle10" type="cylinder" size="0.001 0.0015" pos="-0.30 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
+    <geom name="puddle11" type="cylinder" size="0.001 0.0015" pos="-0.27 0.3 -0.3" contype="0" conaffinity="0"
+          rgba="0.3 0.5 1 0"/>
     <camera name="scene_cam" pos="1.3 0 0.9" xyaxes="0 1 0 -0.687 0 0.727" fovy="50"/>
     <!-- Handover pose: where the arm meets the person at the table's left side (+y), a side grasp's TCP
          (tool x up, so a held bottle stands upright) approaching along yaw 105 deg, the way the bottles
