@@ -29,6 +29,7 @@ from .service import VisionError
 
 SPILL_REACH = 0.25      # m from the container's axis: where spilt liquid is looked for (the wrist camera 41 cm over the table sees 19 to 25 cm round it)
 SPILL_LAYER = 0.015     # m: liquid on the table lies lower than this; the liquid's colour higher up is an object
+                        # (the blue cube's top; its sides, low down, are a band too small to count)
 SPILL_MIN_AREA = 2e-4   # m^2: a patch of the liquid's colour smaller than this (2 cm^2) is not counted
 HUE_TOLERANCE = 10      # OpenCV hue units (2 deg each) between a pixel and the liquid's colour
 SURFACE_SHARE = 0.6     # the surface is read inside this share of the inside radius (clear of the walls)
@@ -141,13 +142,8 @@ def read_spill(frame: Frame, axis: np.ndarray, spec: ObjectSpec, reach: float = 
     table_z = plane.predict(np.nan_to_num(grid[..., :2]).reshape(-1, 2)).reshape(r.shape)
     height = np.where(valid, grid[..., 2] - table_z, np.nan)
     area = _pixel_area(frame, grid, STRIDE)
-    low = around & (np.abs(height) < SPILL_LAYER)   # the table and what lies on it
-    # the liquid's colour standing higher than a layer is an object of that colour (the blue cube): its
-    # sides, low down, are not liquid either
-    tall = (coloured & around & (height >= SPILL_LAYER)).astype(np.uint8)
-    near = int(np.ceil(SPILL_LAYER * frame.K[0, 0] / STRIDE / np.nanmedian(frame.depth)))
-    beside_tall = cv2.dilate(tall, np.ones((2 * near + 1, 2 * near + 1), np.uint8)).astype(bool)
-    liquid = (low & coloured & ~beside_tall).astype(np.uint8)
+    low = around & (np.abs(height) < SPILL_LAYER)   # the table and what lies on it, not what stands on it
+    liquid = (low & coloured).astype(np.uint8)
     count, labels = cv2.connectedComponents(liquid, connectivity=8)
     patches, spilt = [], np.zeros(r.shape, bool)
     for label in range(1, count):
