@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from sklearn.linear_model import RANSACRegressor
+from sklearn.linear_model import LinearRegression, RANSACRegressor
 
 from .camera import Frame
 from .glossary import ObjectSpec
@@ -35,6 +35,8 @@ HUE_TOLERANCE = 10      # OpenCV hue units (2 deg each) between a pixel and the 
 SURFACE_SHARE = 0.6     # the surface is read inside this share of the inside radius (clear of the walls)
 GROUND_RING = (0.01, 0.04)   # the table is read this far outside the container's wall, m
 GROUND_FIT = 0.002      # m: ring points this close to the fitted table plane are on it
+TABLE_FIT = 0.003       # m: the table round a spill is refitted to its points this close to that plane, which
+                        # sets the puddles' 3 mm: a depth sensor's noise spreads them wider than GROUND_FIT
 MIN_POINTS = 50         # depth points needed on the surface and on the ring
 STRIDE = 2              # every STRIDE-th pixel in each direction is used
 RANSAC_POINTS = 4000    # about this many of the table's points fit its plane
@@ -139,6 +141,9 @@ def read_spill(frame: Frame, axis: np.ndarray, spec: ObjectSpec, reach: float = 
         raise VisionError(f"the table round the {spec.name} at {np.round(axis[:2], 3).tolist()} is not in view from "
                           f"here: {len(table_points)} depth points on it ({MIN_POINTS} needed)")
     plane = _table_plane(table_points[::max(1, len(table_points) // RANSAC_POINTS)])
+    for _ in range(2):   # refit to every point near it: a noisy table's points spread wider than GROUND_FIT
+        near = np.abs(table_points[:, 2] - plane.predict(table_points[:, :2])) < TABLE_FIT
+        plane = LinearRegression().fit(table_points[near, :2], table_points[near, 2])
     table_z = plane.predict(np.nan_to_num(grid[..., :2]).reshape(-1, 2)).reshape(r.shape)
     height = np.where(valid, grid[..., 2] - table_z, np.nan)
     area = _pixel_area(frame, grid, STRIDE)
