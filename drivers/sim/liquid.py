@@ -7,13 +7,15 @@ the tilt beyond the threshold, with the spout's own velocity plus a small outflo
 From then on they are ordinary physics: they fly, hit the glass walls, the rim, the lid, the table.
 A drop is retired (parked under the table with gravity compensated, so it costs no contacts) once it has
 landed: counted `in_glass` when it is inside the glass below the rim and slow, `spilled` when it rests or
-lands anywhere else. A spilt drop over the table leaves a puddle there, under where it landed (or came to
-rest): a flat disc PUDDLE_DEPTH high holding the drop's volume (geoms `puddle<i>`, drawn, never touched,
-so a camera can see the spill at no physics cost); puddles that touch merge into one of their joint area
-(volume-weighted centre), so what the puddles show is what was spilt on the table. A drop off the table
-(on the floor, which is not drawn) shows nowhere. Whether a pour succeeds is decided by where the spout is and how the arm moves, which
+lands anywhere else. Whether a pour succeeds is decided by where the spout is and how the arm moves, which
 is what a pour should be judged on; only the flow out of the bottle is modelled, not the liquid at rest.
 An uncovered glass tipped past 60 deg loses its contents to `spilled`.
+A spilt drop over the table leaves a puddle under where it landed (or came to rest), and a tipped glass
+one where it lies: a flat disc PUDDLE_DEPTH high holding the drops' volume (geoms `puddle<i>`, drawn,
+never touched, so that a camera sees the spill at no physics cost). Puddles that touch merge into one of
+their joint area (volume-weighted centre), and a puddle runs round the standing glass, not under it, so
+what the puddles show is what was spilt on the table. A drop off the table (on the floor, which is not
+drawn) shows nowhere.
 What the glass holds is shown to the cameras as a surface at LEVEL_PER_DROP per drop (geom `glass_liquid`,
 drawn and never touched), so a depth camera looking into the glass can measure it.
 """
