@@ -7,9 +7,10 @@ hand-eye calibration, the arm's own) moves and tilts both alike and cancels. The
 into a quantity. A liquid the depth sensor does not see (clear water, to many sensors) reads as the floor:
 empty, never more than was poured.
 
-A spill is read from the same image (`read_spill`): the pixels of the liquid's colour (the glossary's) on the
-table round the container, out to `reach`, each holding its height above the table (the same RANSAC plane,
-fitted to the table's own colour further out) times the patch of table it covers. What the check cannot see:
+A spill is read from the same image (`read_spill`): the pixels of the liquid's colour (the glossary's) lying
+on the table round the container, out to `reach`, each holding its height above the table (a plane fitted
+by RANSAC to the rest of that disc, then refitted to its points near it) times the patch of table it
+covers. What the check cannot see:
 a clear liquid (no colour: it refuses, it does not read "nothing"), a film thinner than the depth noise
 (counted by colour, with its height as measured), liquid under or behind an object or out of view (`seen`
 is the share of the table round the container that the camera sees), liquid on an object or off the table.
@@ -27,7 +28,8 @@ from .camera import Frame
 from .glossary import ObjectSpec
 from .service import VisionError
 
-SPILL_REACH = 0.25      # m from the container's axis: where spilt liquid is looked for (the wrist camera 41 cm over the table sees 19 to 25 cm round it)
+SPILL_REACH = 0.25      # m from the container's axis: where spilt liquid is looked for (the wrist camera, 42 cm
+                        # over the table, sees 20 to 26 cm round it)
 SPILL_LAYER = 0.015     # m: liquid on the table lies lower than this; the liquid's colour higher up is an object
                         # (the blue cube's top; its sides, low down, are a band too small to count)
 SPILL_MIN_AREA = 2e-4   # m^2: a patch of the liquid's colour smaller than this (2 cm^2) is not counted
