@@ -136,7 +136,8 @@ def read_spill(frame: Frame, axis: np.ndarray, spec: ObjectSpec, reach: float = 
     grid = _grid(frame, STRIDE)
     valid = np.isfinite(grid[..., 2])
     r = np.where(valid, np.hypot(grid[..., 0] - axis[0], grid[..., 1] - axis[1]), np.inf)
-    around = valid & (r > spec.width / 2 + GROUND_RING[0] / 2) & (r < reach)
+    inner = spec.width / 2 + GROUND_RING[0] / 2   # clear of the wall
+    around = valid & (r > inner) & (r < reach)
     coloured = _liquid_coloured(frame, spec, STRIDE)
     table_points = grid[around & ~coloured & (r > spec.width / 2 + GROUND_RING[0])]
     if len(table_points) < MIN_POINTS:
@@ -159,8 +160,8 @@ def read_spill(frame: Frame, axis: np.ndarray, spec: ObjectSpec, reach: float = 
             continue
         spilt |= patch
         centre = np.average(grid[patch][:, :2], axis=0, weights=area[patch])
-        patches.append((float(centre[0]), float(centre[1]), 1e6 * float(np.sum(np.clip(height[patch], 0.0, None) * area[patch]))))
-    inner = spec.width / 2 + GROUND_RING[0] / 2
+        ml = 1e6 * float(np.sum(np.clip(height[patch], 0.0, None) * area[patch]))
+        patches.append((float(centre[0]), float(centre[1]), ml))
     seen = float(min(1.0, area[low].sum() / (np.pi * (reach**2 - inner**2))))
     return SpillReading(sum(p[2] for p in patches), float(area[spilt].sum()),
                         tuple(sorted(patches, key=lambda p: -p[2])), seen, reach)
