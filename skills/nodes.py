@@ -44,7 +44,7 @@ as it empties pours a quantity set by the tilt; `hold` lets a slow flow finish.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
@@ -306,13 +306,22 @@ class Skill(MotionLeaf):
             log.debug("%s: model not prepared before the run: %s", self.name, exc)
 
     def plan(self):
-        request = self._request()
-        return lambda: list(self._steps_from(request))
+        request, library, method = self._request(), self.service("skills"), self.p("method")
+        cycles = float(self.p("cycles")) if self.has("cycles") else None
+        scale = float(self.p("duration_scale"))
+
+        def steps():
+            # the model is looked up with the steps, in real time off the tick: reading its file and hashing
+            # the demonstrations took 8-14 ms of a tick (bench/ticks.py)
+            model = library.model(request.skill, method)
+            duration = self._duration(model, method, request.skill, cycles, scale)
+            return list(self._steps_from(replace(request, model=model, duration=duration)))
+        return steps
 
     def _request(self) -> Request:
-        """What planning needs from the blackboard and the robot, read now (on the tick thread)."""
+        """What planning needs from the blackboard and the robot, read now (on the tick thread); the model and
+        the duration are left to `plan`'s steps."""
         robot = self.robot()
-        model = self.service("skills").model(self.p("skill"), self.p("method"))
         here = robot.commanded_pose()
         relative = bool(self.p("relative_start"))
         if relative and self.has("start"):
@@ -322,7 +331,7 @@ class Skill(MotionLeaf):
         goal = pose_parts(robot, self.p("goal"), self.p("offset")) if self.has("goal") else None
         tilt = np.radians(self.p("max_tilt")) if self.has("max_tilt") else None
         fit = Fit(*(float(self.p(param)) if self.has(param) else None for param in ("speed", "acc")))
-        return Request(robot, model, start, goal, self._duration(model), self.p("anchor"), tilt,
+        return Request(robot, None, start, goal, 0.0, self.p("anchor"), tilt,
                        float(self.p("hold")), self.p("object") if self.has("object") else None, self.p("skill"),
                        relative, start_min, fit)
 
@@ -345,12 +354,13 @@ class Skill(MotionLeaf):
             return trajectory_step(r.skill, r.robot, part)
         return avoiding_step(r.skill, r.robot, part, self.scene)
 
-    def _duration(self, model) -> float:
-        if self.has("cycles"):
+    @staticmethod
+    def _duration(model, method: str, skill: str, cycles: float | None, scale: float) -> float:
+        if cycles is not None:
             if not hasattr(model, "frequency"):
-                raise NodeFailure(f"'cycles' applies to rhythmic skills; {self.p('skill')} is {self.p('method')}")
-            return float(self.p("cycles")) / model.frequency
-        return model.mean_duration * float(self.p("duration_scale"))
+                raise NodeFailure(f"'cycles' applies to rhythmic skills; {skill} is {method}")
+            return cycles / model.frequency
+        return model.mean_duration * scale
 
 
 @dataclass(frozen=True)
