@@ -103,6 +103,21 @@ def test_in_real_time_a_move_is_checked_off_the_tick_thread_and_started_on_it(si
     tree.root.stop(Status.INVALID)
 
 
+def test_in_real_time_a_skill_looks_its_model_up_off_the_tick_thread(sim, tree_of, monkeypatch):
+    library, paced = sim.services["skills"], PacedClock(sim.clock)
+    tree = tree_of("Skill: {skill: place, goal: {position: [0.47, 0.25, 0.10]}}", Backend(paced, sim.services))
+    looked_up_in, model = [], library.model   # the model file read, the demonstrations hashed
+    monkeypatch.setattr(library, "model", lambda *a: looked_up_in.append(threading.current_thread()) or model(*a))
+    for _ in range(100):
+        tree.tick()
+        if sim.services["robot"].state().moving:
+            break
+        paced.wait(0.02)
+    assert sim.services["robot"].state().moving
+    assert looked_up_in and threading.main_thread() not in looked_up_in
+    tree.root.stop(Status.INVALID)
+
+
 def test_a_refused_move_fails_the_node_with_the_refusal(sim, tree_of):
     tree = tree_of("MoveTo: {pose: {position: [1.5, 0.0, 0.2]}}", sim)
     tick(tree, sim)
