@@ -3,19 +3,20 @@
 Runs `bt-runtime run` in this process with the demo's arguments (or those given after the script's name),
 timing every `tree.tick()` and every physics step between ticks (the stepped clock's `wait`, without the
 real-time sleep). Baseline in the same run: the longest joint path checked (one `check_trajectory` with
-IK) solved again sample by sample with the warm-started `kinematics.ik`, as it was before `ik_path`.
-Goal: the largest tick (tick plus the physics step after it) at most 50 ms. Wall and CPU (thread) time are
+IK) solved again sample by sample with the warm-started `kinematics.ik`, as it was before `ik_path`. Also
+printed: the checks that ran on the tick thread (none should in real time), the motion planner's CPU.
+Goal: the largest tick (tick plus the physics step after it) at most 20 ms. Wall and CPU (thread) time are
 both printed: on a loaded machine a tick's wall time includes waiting for a core. What the wall time beyond
-the CPU was is told for the largest ticks: the tick thread's voluntary context switches (it blocked: on
-the GIL or a lock, the tick does no I/O), its involuntary ones (the kernel gave its core to another
-process) and the CPU the process's other threads used meanwhile (by name; "native" is the threads Python
-does not know, zenoh's). `--profile` also prints where the largest ticks spent their time (cProfile, on
-the tick thread only; it slows every tick).
+the CPU was is told for the largest ticks: the tick thread's voluntary context switches ("blocked": on the
+GIL, which every MuJoCo step releases and must take back, or a lock), its involuntary ones ("preempted":
+the kernel gave its core to another thread) and the CPU the process's other threads used meanwhile (by
+name; "native" is the threads Python does not know: zenoh's, the renderer's). `--profile` also prints
+where the largest ticks spent their time (cProfile, on the tick thread only; it slows every tick).
 
     python bench/ticks.py                       # make demo's run
     python bench/ticks.py trees/pick_and_place.yaml --seed 3
     python bench/ticks.py --profile             # and cProfile of the largest ticks
-    python bench/ticks.py --switch 5            # the GIL's switch interval in real time 5 ms (Python's default)
+    python bench/ticks.py --switch 0.5          # with the GIL's switch interval at 0.5 ms (Python's default: 5)
 """
 
 from __future__ import annotations
@@ -43,11 +44,10 @@ import py_trees  # noqa: E402
 
 from bt_runtime.cli import main as cli  # noqa: E402
 from bt_runtime.core.clock import SteppedClock  # noqa: E402
-from bt_runtime.run import runner  # noqa: E402
 from drivers import execution, kinematics  # noqa: E402
 from drivers.sim import robot as sim_robot  # noqa: E402
 
-GOAL_MS = 50.0
+GOAL_MS = 20.0   # issue 29: the largest tick in `make demo` under 20 ms
 DEMO = ["trees/prepare_mixture_hrc.yaml", "--seed", "1", "--publish", "--realtime"]
 
 
@@ -135,11 +135,11 @@ def instrument(profile: bool):
         steps.append(timed(lambda: wait(self, period))[1])
 
     def recorded_check(traj, limits, *a, **k):
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.thread_time()
         q = check(traj, limits, *a, **k)
         if q is not None:
             checks.append((time.perf_counter() - t, traj, k.get("q_start"),
-                           threading.current_thread() is threading.main_thread()))
+                           threading.current_thread() is threading.main_thread(), time.thread_time() - cpu))
         return q
 
     py_trees.trees.BehaviourTree.tick = timed_tick
@@ -182,8 +182,8 @@ def short(path: str, names: int = 4) -> str:
 def main(argv: list[str]) -> int:
     profile = "--profile" in argv
     args = [a for a in argv if a != "--profile"]
-    if args[:1] == ["--switch"]:   # the GIL's switch interval in real time, ms
-        runner.REALTIME_SWITCH_S = float(args[1]) / 1000
+    if args[:1] == ["--switch"]:   # the GIL's switch interval, ms
+        sys.setswitchinterval(float(args[1]) / 1000)
         args = args[2:]
     args = args or DEMO
     ticks, steps, checks = instrument(profile)
@@ -210,7 +210,7 @@ def main(argv: list[str]) -> int:
     step_ms, step_cpu_ms = (np.array([(s.wall, s.cpu) for s in steps]) * 1000).T
     gap_ms = tick_ms + step_ms
     print(f"bt-runtime run {' '.join(args)}: {len(ticks)} ticks, {wall:.1f} s wall, GIL switch interval "
-          f"{runner.REALTIME_SWITCH_S * 1000:g} ms in real time")
+          f"{sys.getswitchinterval() * 1000:g} ms")
     print(f"  load average {' '.join(f'{x:.1f}' for x in os.getloadavg())} on {os.cpu_count()} cores (wall times "
           "include waiting for a core; CPU times do not)")
     for name, ms in (("tick", tick_ms), ("tick CPU", cpu_ms), ("physics step", step_ms),
@@ -232,13 +232,17 @@ def main(argv: list[str]) -> int:
               f"{(waited & calm).sum()} of {calm.sum()} ticks not preempted, {(waited & ~calm).sum()} of "
               f"{(~calm).sum()} preempted")
     if checks:
-        seconds, traj, q_start, _ = max(checks, key=lambda c: len(c[1].t))
+        seconds, traj, q_start, _, _ = max(checks, key=lambda c: len(c[1].t))
         old, diff = baseline(traj, sim_robot.Limits(), q_start)
         print(f"  longest checked joint path: {len(traj.t)} samples, ik_path + checks {seconds * 1000:.1f} ms; "
               f"baseline sample by sample {old * 1000:.1f} ms; joint paths differ by at most {diff:.1e} rad")
         print(f"  joint paths checked: {len(checks)}, {sum(len(c[1].t) for c in checks)} samples, "
               f"{sum(c[0] for c in checks) * 1000:.0f} ms in all; on the tick thread: "
               f"{sum(c[3] for c in checks)} ({sum(c[0] for c in checks if c[3]) * 1000:.0f} ms)")
+    planner = [t for t in threading.enumerate() if t.name.startswith("motion-planner")]
+    if planner:
+        print(f"  the motion planner's thread: {time.clock_gettime(time.pthread_getcpuclockid(planner[0].ident)):.2f} s "
+              f"CPU in all, {sum(c[4] for c in checks if not c[3]):.2f} s of it in the checks")
     if profile:
         profiles(ticks, keep=3)
         for span, path in sorted((t for t in ticks if t[0].profile), key=lambda t: -t[0].wall):

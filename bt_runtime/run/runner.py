@@ -18,17 +18,12 @@ While the tree ticks, the objects the process held when it started (the tree, mo
 and the bus's Python side) are frozen out of garbage collection (`gc.freeze`): a full collection that
 scans them all took 40 to 100 ms of a tick in `make demo`; the run's own garbage is still collected,
 and all of it is handed back to the collector when the run ends.
-
-In real time the interpreter's GIL switch interval is `REALTIME_SWITCH_S` while the tree ticks (Python's
-default is 5 ms): a MuJoCo step releases the GIL, and taking it back from a thread that computes (the
-motion planner, the marker detector) waited up to a whole interval, several times in a physics step.
 """
 
 from __future__ import annotations
 
 import gc
 import signal
-import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -43,8 +38,6 @@ from py_trees.common import Status
 from ..core.clock import Clock, SteppedClock
 from ..core.deadline import STOP_GRACE_S, TickAlarm, TickInterrupted
 from ..util.errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK
-
-REALTIME_SWITCH_S = 0.0005   # the GIL switch interval of a run in real time (docs/drivers.md, bench/ticks.py)
 
 if TYPE_CHECKING:
     from ..core.context import Context
@@ -153,7 +146,7 @@ class Runner:
         return True
 
     def run(self) -> RunResult:
-        previous, switch_interval = self._install_signal_handlers(), sys.getswitchinterval()
+        previous = self._install_signal_handlers()
         root = self.tree.root
         reason = "finished"
         self.ticks = 0
@@ -170,8 +163,6 @@ class Runner:
             for obs in self.observers:
                 obs.start(self.tree, self.context)
             gc.freeze()
-            if self.clock.realtime:
-                sys.setswitchinterval(REALTIME_SWITCH_S)
             self._hooks = list(self.context.tick_hooks)
             if self.debugger is not None:
                 self.debugger.attach(self)
@@ -215,7 +206,6 @@ class Runner:
                 self._alarm = None
             deadlines.clear(self)
             self._restore_signal_handlers(previous)
-            sys.setswitchinterval(switch_interval)
             gc.unfreeze()
             if failed:
                 raise failed[0]
