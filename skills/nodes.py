@@ -312,15 +312,15 @@ class Skill(MotionLeaf):
 
         def steps():
             # the model is looked up with the steps, in real time off the tick: reading its file and hashing
-            # the demonstrations took 8-14 ms of a tick (bench/ticks.py)
+            # the demonstrations took 8-14 ms of a tick under the profiler (bench/ticks.py --profile)
             model = library.model(request.skill, method)
             duration = self._duration(model, method, request.skill, cycles, scale)
             return list(self._steps_from(replace(request, model=model, duration=duration)))
         return steps
 
     def _request(self) -> Request:
-        """What planning needs from the blackboard and the robot, read now (on the tick thread); the model and
-        the duration are left to `plan`'s steps."""
+        """What planning needs from the blackboard and the robot, read now (on the tick thread); its model (None)
+        and duration (0) are filled in by `plan`'s steps."""
         robot = self.robot()
         here = robot.commanded_pose()
         relative = bool(self.p("relative_start"))
