@@ -17,6 +17,7 @@ where the largest ticks spent their time (cProfile, on the tick thread only; it 
     python bench/ticks.py trees/pick_and_place.yaml --seed 3
     python bench/ticks.py --profile             # and cProfile of the largest ticks
     python bench/ticks.py --switch 0.5          # with the GIL's switch interval at 0.5 ms (Python's default: 5)
+    python bench/ticks.py --prepare-apart       # experiment: the sim's path timing and check in a worker process
 """
 
 from __future__ import annotations
@@ -179,9 +180,45 @@ def short(path: str, names: int = 4) -> str:
     return " > ".join(parts if len(parts) <= names else ["...", *parts[-names:]])
 
 
+def _apart(name: str, *args, **kwargs):
+    """In the worker process: `drivers.execution.<name>(*args, **kwargs)`, a refusal returned to be raised again
+    (a SceneCollision does not unpickle: its arguments are more than its message)."""
+    try:
+        return True, getattr(execution, name)(*args, **kwargs)
+    except sim_robot.TrajectoryRefused as exc:
+        return False, (type(exc), exc.args, exc.__dict__)
+
+
+def prepare_apart():
+    """Experiment: the simulated arm's timing and check of a path (`time_path`, `check_trajectory`), called
+    off the tick thread, run in a worker process; the planner thread waits for it without the GIL."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("forkserver"))
+    pool.submit(_apart, "Fit").result()   # the worker's imports, before the run
+
+    def apart(name, local):
+        def call(*args, **kwargs):
+            if threading.current_thread() is threading.main_thread():
+                return local(*args, **kwargs)
+            done, value = pool.submit(_apart, name, *args, **kwargs).result()
+            if done:
+                return value
+            kind, exc_args, state = value
+            exc = kind.__new__(kind)
+            exc.args, exc.__dict__ = exc_args, state
+            raise exc
+        return call
+    sim_robot.time_path = apart("time_path", sim_robot.time_path)
+    sim_robot.check_trajectory = apart("check_trajectory", sim_robot.check_trajectory)
+    return pool
+
+
 def main(argv: list[str]) -> int:
     profile = "--profile" in argv
-    args = [a for a in argv if a != "--profile"]
+    worker = prepare_apart() if "--prepare-apart" in argv else None
+    args = [a for a in argv if a not in ("--profile", "--prepare-apart")]
     if args[:1] == ["--switch"]:   # the GIL's switch interval, ms
         sys.setswitchinterval(float(args[1]) / 1000)
         args = args[2:]
@@ -201,6 +238,8 @@ def main(argv: list[str]) -> int:
         started = time.perf_counter()
         code = cli.main(["run", *args, "--log", os.path.join(tmp, "run.jsonl")])
         wall = time.perf_counter() - started
+    if worker is not None:
+        worker.shutdown()
     if code != 0 or not ticks:
         print(f"the run failed (exit {code})", file=sys.stderr)
         return 1
