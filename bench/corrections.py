@@ -16,7 +16,8 @@ seeds 3000 to 3009 by default.
      the cube's yaw and dragged over it, lowered to the demonstrations' grasp height, closed on it, lifted
      as the demonstrations lift, Done;
 3. `bt-runtime eval` again (the skill's model is trained anew from its demos folder, corrections included),
-   after one correction and after three (the next failing seeds of the first evaluation, in order).
+   after one correction and after three (the next failing seeds of the first evaluation, in order, or those
+   of `--correct`).
 """
 
 from __future__ import annotations
@@ -198,6 +199,9 @@ def main() -> int:
     parser.add_argument("--method", default="dmp", choices=("dmp", "gmm", "bc"), help="the skill's learner")
     parser.add_argument("--trials", type=int, default=10)
     parser.add_argument("--seed", type=int, default=3000)
+    parser.add_argument("--correct", metavar="SEEDS", type=lambda v: [int(x) for x in v.split(",")],
+                        help="the seeds corrected, in order (default: the first evaluation's failing seeds); for "
+                             "failures that are not the skill's (a cell where every learner fails alike)")
     parser.add_argument("--markdown", metavar="FILE", help="write the table into FILE between its markers")
     args = parser.parse_args()
     bench = SKILLS[args.skill]
@@ -207,9 +211,9 @@ def main() -> int:
            "BT_RUNTIME_MODELS": str(work / "models"), "OMP_NUM_THREADS": "1"}
     rows, corrected = [], []
     before = evaluate(bench, args.trials, args.seed, args.method, env, work / "before.json")
-    failing = [f["seed"] for f in before["failures"]]
+    failing = args.correct or [f["seed"] for f in before["failures"]]
     rows.append((0, before))
-    print(f"before: TSR {before['tsr']:.2f}, failing {failing}", flush=True)
+    print(f"before: TSR {before['tsr']:.2f}, failing {[f['seed'] for f in before['failures']]}", flush=True)
     for n in (1, 3):
         while len(corrected) < n and len(corrected) < len(failing):
             seed = failing[len(corrected)]
