@@ -23,6 +23,7 @@ seeds 3000 to 3009 by default.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -167,8 +168,8 @@ def take_correction(page: PageClient, bench: Bench) -> str:
     return page.wait(lambda s: len(s["kept"]) > kept, "the correction kept")["kept"][-1]
 
 
-def run_corrected(bench: Bench, seed: int, method: str, env: dict) -> tuple[str, str]:
-    """A run of the tree in `seed` with its skill corrected; (the file kept, the run's last line)."""
+def run_corrected(bench: Bench, seed: int, method: str, env: dict) -> tuple[str | None, str]:
+    """A run of the tree in `seed` with its skill corrected; (the file kept or None, the run's last line)."""
     proc = subprocess.Popen([sys.executable, "-m", "bt_runtime", "run", bench.tree, "--robot", "sim",
                              *bench.args(method), "--seed", str(seed), "--realtime", "--rate", "100",
                              "--corrections", "0"],
@@ -177,7 +178,14 @@ def run_corrected(bench: Bench, seed: int, method: str, env: dict) -> tuple[str,
         line = proc.stdout.readline()
         if " on http://" not in line:
             raise RuntimeError(f"the run did not serve its page: {line!r} {proc.communicate(timeout=30)[1]}")
-        kept = take_correction(PageClient(line.split(" on ", 1)[1].split(" ", 1)[0]), bench)
+        page = PageClient(line.split(" on ", 1)[1].split(" ", 1)[0])
+        try:
+            kept = take_correction(page, bench)
+        except (RuntimeError, OSError) as exc:   # no correction made: the run failed first, or a move was refused
+            kept = None
+            print(f"seed {seed}: no correction made: {exc}", flush=True)
+            with contextlib.suppress(OSError):
+                page.command("giveup")
         _, err = proc.communicate(timeout=300)
     finally:
         if proc.poll() is None:
@@ -209,27 +217,27 @@ def main() -> int:
     shutil.copytree(ROOT / "data" / "demos", work / "demos")
     env = {**os.environ, "PYTHONPATH": str(ROOT), "BT_RUNTIME_DEMOS": str(work / "demos"),
            "BT_RUNTIME_MODELS": str(work / "models"), "OMP_NUM_THREADS": "1"}
-    rows, corrected = [], []
+    rows = []
     before = evaluate(bench, args.trials, args.seed, args.method, env, work / "before.json")
     failing = args.correct or [f["seed"] for f in before["failures"]]
     rows.append((0, before))
     print(f"before: TSR {before['tsr']:.2f}, failing {[f['seed'] for f in before['failures']]}", flush=True)
+    attempts, corrected = iter(failing), []   # corrected: (seed, the file kept or None, the run's last line)
     for n in (1, 3):
-        while len(corrected) < n and len(corrected) < len(failing):
-            seed = failing[len(corrected)]
+        while sum(1 for _, kept, _ in corrected if kept) < n and (seed := next(attempts, None)) is not None:
             kept, result = run_corrected(bench, seed, args.method, env)
-            corrected.append((seed, Path(kept).name, result))
+            corrected.append((seed, kept and Path(kept).name, result))
             print(f"corrected seed {seed}: {kept}; {result}", flush=True)
         after = evaluate(bench, args.trials, args.seed, args.method, env, work / f"after_{n}.json")
         rows.append((len(corrected), after))
-        print(f"after {len(corrected)}: TSR {after['tsr']:.2f}, failing {[f['seed'] for f in after['failures']]}",
-              flush=True)
+        print(f"after {n}: TSR {after['tsr']:.2f}, failing {[f['seed'] for f in after['failures']]}", flush=True)
     table = ["| corrections | corrected in seeds | TSR | trials | failing seeds |", "| --- | --- | --- | --- | --- |"]
     for n, report in rows:
-        seeds = ", ".join(str(s) for s, _, _ in corrected[:n]) or "-"
-        table.append(f"| {n} | {seeds} | {report['tsr']:.2f} | {report['trials']} | "
+        seeds = [str(s) for s, kept, _ in corrected[:n] if kept]
+        table.append(f"| {len(seeds)} | {', '.join(seeds) or '-'} | {report['tsr']:.2f} | {report['trials']} | "
                      f"{', '.join(str(f['seed']) for f in report['failures']) or '-'} |")
-    runs = [f"- seed {s}: kept `{name}`; the corrected run: `{result}`" for s, name, result in corrected]
+    runs = [f"- seed {s}: " + (f"kept `{kept}`" if kept else "no correction made") + f"; the run: `{result}`"
+            for s, kept, result in corrected]
     text = "\n".join(table + ["", "The corrected runs (the correction made by this script through the page's HTTP API):", *runs])
     print(text)
     if args.markdown:
