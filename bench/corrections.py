@@ -2,7 +2,8 @@
 measured"): a skill (`--skill`, each with its tree, cell and randomisation in SKILLS) by `--method`, trials on
 seeds 3000 to 3009 by default.
 
-    python bench/corrections.py [--skill insert] [--method dmp] [--trials 10] [--seed 3000] [--markdown docs/teach.md]
+    python bench/corrections.py [--skill insert|pick] [--method dmp|gmm|bc] [--trials 10] [--seed 3000]
+                                [--correct SEED,...] [--markdown docs/teach.md]
 
 1. `bt-runtime eval` on the trials with the skill's demonstrations (a copy of data/demos in a work folder:
    the repository's are left as they are);
@@ -17,7 +18,8 @@ seeds 3000 to 3009 by default.
      as the demonstrations lift, Done;
 3. `bt-runtime eval` again (the skill's model is trained anew from its demos folder, corrections included),
    after one correction and after three (the next failing seeds of the first evaluation, in order, or those
-   of `--correct`).
+   of `--correct`). A seed where no correction can be made (the run failed before the take-over, a wait
+   timed out) is given up, reported in the table's notes, and the next seed taken.
 """
 
 from __future__ import annotations
