@@ -28,6 +28,7 @@ needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not in
 SPEED = 0.1   # m/s: --max-tcp-speed of the take
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_a_dragged_take_is_a_demo_at_the_rate_moved_within_the_limits(tmp_path):
     out = tmp_path / "demos"
@@ -58,6 +59,7 @@ def test_a_dragged_take_is_a_demo_at_the_rate_moved_within_the_limits(tmp_path):
     assert SPEED * 0.8 < speed.max() < SPEED * 1.05                          # moved at the lowered limit, not put
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_takes_out_of_turn_are_refused_and_a_discarded_one_leaves_no_file(tmp_path):
     out = tmp_path / "demos"
@@ -79,6 +81,7 @@ def test_takes_out_of_turn_are_refused_and_a_discarded_one_leaves_no_file(tmp_pa
     assert not list(out.glob("*.csv"))
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_the_page_aims_with_the_camera_of_the_picture_it_shows(tmp_path):
     """After the camera is orbited and zoomed with the mouse, the page's projection of the glass's lid (a
