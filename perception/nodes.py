@@ -56,12 +56,27 @@ def _tcp_yaw(leaf: Leaf) -> float:
     return float(down_yaw.as_euler("xyz")[2])
 
 
+FINGER_REACH = 0.05   # m: the open fingers' outer faces from the TCP, along the tool's y axis
+FINGER_ROOM = 0.015   # m: a top grasp whose open fingers come nearer another object takes the other pair of faces
+
+
+def finger_room(position, yaw: float, others: list[Disc]) -> float:
+    """How far (m) the open fingers of a top grasp at `position` turned `yaw` stay from the footprints of
+    `others` (inf with none)."""
+    across = Rotation.from_euler("z", yaw).apply([0.0, 1.0, 0.0])[:2] * FINGER_REACH
+    return min((float(np.hypot(*(np.asarray(position[:2]) + side * across - (d.x, d.y)))) - d.radius
+                for d in others for side in (1, -1)), default=np.inf)
+
+
 def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0, on_table: bool = False,
-               approach: float | None = None) -> dict:
+               approach: float | None = None, others: list[Disc] = ()) -> dict:
     """The TCP pose that takes `obj` (a TrackedObject with glossary entry `spec`) the way `kind` says.
 
     top: from above, the fingers across a pair of faces; of the yaws the object's symmetry allows, the
-    one nearest the current TCP yaw (the wrist turns least). side: horizontally, the tool's x axis up,
+    one nearest the current TCP yaw (the wrist turns least), unless its open fingers come within
+    FINGER_ROOM of one of `others` (footprints of the objects around it): then the one whose fingers
+    stay farthest from them (at level 2 the fingers opened along the line to a cube 8 cm away came 2.9 mm
+    from its corner, seed 4016). side: horizontally, the tool's x axis up,
     along `approach` (yaw of the approach direction in the base frame, rad) or by default the tangent of
     the circle about the robot's base through the object (the tool then stands square to the forearm,
     far from the wrist singularity). object: the object's own pose (z up, its yaw).
@@ -79,6 +94,9 @@ def grasp_pose(obj, spec, kind: str, tcp_yaw: float = 0.0, on_table: bool = Fals
     if kind == "top":
         sym = np.radians(spec.yaw_symmetry)
         yaw = tcp_yaw if spec.yaw_symmetry >= 360 else obj.yaw + sym * np.round((tcp_yaw - obj.yaw) / sym)
+        if spec.yaw_symmetry < 180 and finger_room(position, yaw, list(others)) < FINGER_ROOM:
+            turns = [yaw + sym * k for k in (-1, 1)]   # the next faces round, the wrist turned either way
+            yaw = min(turns, key=lambda y: (finger_room(position, y, list(others)) < FINGER_ROOM, abs(y - tcp_yaw)))
         rotation = Rotation.from_euler("z", yaw) * DOWN
     else:
         if approach is None:
@@ -193,13 +211,21 @@ class LocateObject(_Looking):
             return False
         approach = self.p("approach") if self.has("approach") else None
         pose = grasp_pose(obj, vision.glossary.get(name), self.p("grasp"), _tcp_yaw(self), bool(self.p("on_table")),
-                          None if approach is None else np.radians(float(approach)))
+                          None if approach is None else np.radians(float(approach)), _around(vision, name))
         self.write("out", pose)
         self.feedback_message = f"{name} at {np.round(obj.position, 3).tolist()}"
         return True
 
     def give_up(self, vision) -> str:
         return self.why_not_located(vision, self.p("object"))
+
+
+def _around(vision, name: str) -> list[Disc]:
+    """The footprints of the objects located around `name` (place targets, flat or open, left out)."""
+    glossary = vision.glossary
+    return [Disc(float(o.position[0]), float(o.position[1]),
+                 footprint_radius(glossary.get(o.name).width, glossary.get(o.name).yaw_symmetry))
+            for o in vision.objects() if o.name != name and not o.ambiguous and glossary.get(o.name).place_area is None]
 
 
 @register_node("ObjectVisible", kind="condition", params=[

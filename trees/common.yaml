@@ -38,9 +38,18 @@ root:
 
 subtrees:
   HOME:
-    description: The rest pose, tool down above the middle of the table.
+    description: >
+      The rest pose, tool down above the middle of the table; where the scene check refuses it (a located
+      object under it), the same pose `raise` higher: at level 2 a bottle can stand under HOME, its cap 2.2 mm
+      from the open fingers (seed 4005), and a pick starts from either (the learned picks start where the arm is).
+    ports:
+      raise: {default: 0.06}   # m: the fingertips clear a 200 mm bottle under HOME by 5 cm
     root:
-      MoveTo: {name: home, pose: home}
+      Fallback:
+        name: home or above it
+        children:
+          - MoveTo: {name: home, pose: home}
+          - MoveTo: {name: above home, pose: home, offset: [0.0, 0.0, "{raise}"]}
 
   LOOK:
     description: >
