@@ -110,6 +110,21 @@ subtrees:
               - MoveTo: {name: carry it high, pose: high}
               # relative_start: first to where the place demonstrations start, relative to where their
               # gripper opens (derived from the model, not copied from the teacher), then the place
-              - Skill: {name: place, skill: place, method: "{place_method}", goal: "{spot}", offset: "{offset}", relative_start: true}
+              - Fallback:
+                  name: place it
+                  children:
+                    - Skill: {name: place, skill: place, method: "{place_method}", goal: "{spot}", offset: "{offset}", relative_start: true}
+                    # the demonstrated way there, 17 cm over the spot with the tool down, is out of the arm's reach
+                    # over a far corner of the basket (level 2, seed 4019: 0.62 m out at 0.34 m up; the learned
+                    # place from over the spot swung out of reach too): the cube still in hand, straight down
+                    - Sequence:
+                        name: put it down straight
+                        children:
+                          - IsHolding: {object: "{object}"}
+                          - Log: {message: "the learned place of {object} failed: putting it down with straight moves"}
+                          - MoveTo: {name: over the spot, pose: "{spot}", offset: [0.0, 0.0, 0.15]}
+                          - MoveTo: {name: down to the spot, pose: "{spot}", offset: "{offset}", speed: 0.1}
+                          - GripperOpen
+                          - MoveTo: {name: up from the spot, pose: "{spot}", offset: [0.0, 0.0, 0.15]}
               - Inverter: {name: let go, child: {IsHolding: {}}}
               - SubTree: {ref: CHECK_PLACED, _autoremap: true, at: "{spot}"}
