@@ -42,7 +42,9 @@ class Marker:
     printed). T_cam_tag: 4x4, OpenCV's marker frame (origin at the centre, x right, y up, z out of the
     face) in the camera frame; None when the marker's size is unknown. reprojection_error: RMS pixels of
     the chosen pose (nan without a pose). depth_residual: median |measured - predicted| depth over the
-    marker face, m (None without depth). solutions: every IPPE solution, the lowest reprojection error
+    marker face, m (None without depth). depth_normal: (3,) the unit normal, towards the camera, of the
+    plane the depth image shows over the inner half of the face (`depth_normal`; None without depth, or
+    where that is not one plane). solutions: every IPPE solution, the lowest reprojection error
     first (the object tracks choose among the plausible ones, perception/tracks.py).
     """
 
@@ -53,6 +55,7 @@ class Marker:
     marker_length: float | None = None
     depth_residual: float | None = None
     solutions: list[PoseSolution] = field(default_factory=list)
+    depth_normal: np.ndarray | None = None
 
     def plausible(self) -> list[PoseSolution]:
         """The solutions that explain the pixels about as well as the best: within twice its error or half
@@ -163,6 +166,42 @@ def _estimate_pose(marker: Marker, length: float, K, dist, depth) -> None:
         best = min(marker.plausible(), key=lambda s: s.depth_residual)
     marker.T_cam_tag, marker.reprojection_error = best.T_cam_tag, best.reprojection_error
     marker.marker_length, marker.depth_residual = length, best.depth_residual
+    if depth is not None:
+        marker.depth_normal = depth_normal(marker, K, dist, depth)
+
+
+FACE_SAMPLES = 5             # per side: the grid of pixels over the inner half of a face that depth_normal fits
+MAX_PLANE_RESIDUAL = 0.002   # m RMS: beyond, the depth over the face is not one plane (an edge, an occluder)
+
+
+def depth_normal(marker: Marker, K, dist, depth: np.ndarray) -> np.ndarray | None:
+    """The normal (camera frame, towards the camera) of the plane fitted to the depth image over the inner half
+    of the marker's face, or None (too few pixels with depth, or not one plane).
+
+    A face's tilt from its four corners is what an occluder touching one corner corrupts: at level 2 a
+    bottle's cap over a corner of the basket's tag put the corner 5 px off and the basket 12 deg tilted
+    (seed 4013), whereas the depth camera measures the face's plane itself, and the inner half of the
+    face lies on the tag even with a corner a few pixels off."""
+    u = 0.5 + 0.5 * ((np.arange(FACE_SAMPLES) + 0.5) / FACE_SAMPLES - 0.5)   # 0.25 .. 0.75 of the face
+    s, t = (g.ravel()[:, None] for g in np.meshgrid(u, u))
+    c = marker.corners   # bilinear over the quad, in the marker's corner order
+    top, bottom = c[0] + s * (c[1] - c[0]), c[3] + s * (c[2] - c[3])
+    pixels = top + t * (bottom - top)
+    h, w = depth.shape
+    cols, rows = np.rint(pixels[:, 0]).astype(int), np.rint(pixels[:, 1]).astype(int)
+    inside = (cols >= 0) & (cols < w) & (rows >= 0) & (rows < h)
+    measured = np.full(len(pixels), np.nan)
+    measured[inside] = depth[rows[inside], cols[inside]]
+    ok = np.isfinite(measured) & (measured > 0)
+    if ok.sum() < len(pixels) // 2:
+        return None
+    sampled = np.column_stack([cols[ok], rows[ok]]).astype(np.float64).reshape(-1, 1, 2)
+    rays = np.column_stack([cv2.undistortPoints(sampled, K, dist).reshape(-1, 2), np.ones(int(ok.sum()))])
+    points = rays * measured[ok, None]
+    _, sv, vt = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)
+    if sv[2] / np.sqrt(len(points)) > MAX_PLANE_RESIDUAL:
+        return None
+    return -vt[2] if vt[2] @ points.mean(axis=0) > 0 else vt[2]
 
 
 def _depth_fit(solution: PoseSolution, marker: Marker, K, dist, depth) -> PoseSolution:

@@ -30,6 +30,12 @@ tilts the object. So each object keeps a track, and a frame's sighting is used o
   frames a second (the simulated camera) the third sighting comes 0.2 s after the first; in the bench's
   noisy sequences of a still cell (3 x 300 frames) rejected sightings came one at a time and nothing moved.
 
+A place target's (the tray, the basket: a glossary `place_area`) tag is turned, about its centre, into the
+plane the depth image shows over its face (`Marker.depth_normal`) where depth shows one: the target's centre
+lies 8 to 12 cm from its tag, so a tilt of its tag moves it by centimetres, and a face's tilt from its corners
+is what an occluder over one corner corrupts (level 2, seed 4013: a bottle's cap over a corner of the
+basket's tag, the basket seen tilted 12 deg and 2 cm low from the table view, FreeSpot refused it).
+
 The filtered pose is the median position, the mean orientation (its tilt is the published tilt) and the
 circular-mean yaw of the accepted sightings of the last `window` seconds, restarted when the track moves or
 the object moves with the camera. Every decision is logged (logger perception.tracks: rejections, moves and
@@ -208,7 +214,8 @@ class ObjectTracker:
                 continue
             errors = [s.reprojection_error for s in marker.solutions]
             options = [Sighting(marker.id, _index(marker, s), errors,
-                                observe(spec, T_base_cam @ s.T_cam_tag, s.reprojection_error, timestamp))
+                                observe(spec, self._face(spec, marker, T_base_cam @ s.T_cam_tag, T_base_cam),
+                                        s.reprojection_error, timestamp))
                        for s in solutions]
             by_object.setdefault(spec.name, []).append(options)
         for name, tags in by_object.items():
@@ -219,6 +226,19 @@ class ObjectTracker:
                 log.info("%s", decision)
             else:
                 log.debug("%s", decision)
+
+    @staticmethod
+    def _face(spec: ObjectSpec, marker: Marker, T_base_tag: np.ndarray, T_base_cam: np.ndarray) -> np.ndarray:
+        """A place target's tag pose turned (about the tag's centre) so that its face lies in the plane the
+        depth image shows there (`Marker.depth_normal`), if it shows one: its tilt then moves the target's
+        centre, 12 cm away, by 2.5 cm (see the module docstring)."""
+        if spec.place_area is None or marker.depth_normal is None:
+            return T_base_tag
+        normal = T_base_cam[:3, :3] @ marker.depth_normal
+        turn, _ = Rotation.align_vectors(normal[None], T_base_tag[:3, 2][None])
+        out = T_base_tag.copy()
+        out[:3, :3] = turn.as_matrix() @ T_base_tag[:3, :3]
+        return out
 
     # --- one object, one frame --------------------------------------------------------------------------
     def position_gate(self, spec: ObjectSpec) -> float:
