@@ -6,6 +6,7 @@ earlier, an ambiguous sighting included."""
 import numpy as np
 import pytest
 from py_trees.common import Status
+from scipy.spatial.transform import Rotation
 
 from bt_runtime.core.backend import Backend
 from bt_runtime.core.context import Context
@@ -143,3 +144,25 @@ def test_free_spot_keeps_clear_of_an_ambiguous_cube_where_it_was_last_seen_unamb
     empty = free_spot(tmp_path, {})
     ambiguous = {"green_cube": ([*empty, 0.025], 0.0, 0.0, 0.0, [[*empty, 0.025], [0.50, 0.31, 0.006]])}
     assert np.linalg.norm(free_spot(tmp_path, ambiguous) - empty) > 0.08
+
+
+def test_a_top_grasp_opens_its_fingers_clear_of_the_next_cube():
+    """Level 2, seed 4016: the fingers of the grasp nearest the wrist's yaw opened along the line to a cube
+    8 cm away and came 2.9 mm from its corner; the grasp takes the next pair of faces, the wrist turned least."""
+    from perception.nodes import FINGER_ROOM, finger_room, grasp_pose
+    from perception.placement import Disc
+
+    glossary = load_glossary()
+    spec = glossary.get("green_cube")
+    green = TrackedObject("green_cube", spec.tag_id, np.array([0.449, -0.348, 0.02]), np.radians(15), 0.0, 1.0,
+                          np.array([0.449, -0.348, 0.02]))
+    blue = Disc(0.369, -0.348, 0.02 * np.sqrt(2))
+
+    def yaw(pose):
+        return (Rotation.from_quat(pose["orientation"]) * Rotation.from_quat([1.0, 0.0, 0.0, 0.0]).inv()).as_euler("xyz")[2]
+
+    alone = yaw(grasp_pose(green, spec, "top", tcp_yaw=np.radians(100)))
+    assert finger_room(green.position, alone, [blue]) < 0.01   # the fingers along the line to the blue cube
+    beside = yaw(grasp_pose(green, spec, "top", tcp_yaw=np.radians(100), others=[blue]))
+    assert finger_room(green.position, beside, [blue]) >= FINGER_ROOM
+    assert abs(np.degrees(beside - alone)) == pytest.approx(90, abs=1e-6)

@@ -178,3 +178,34 @@ def test_a_round_objects_sides_agree_and_a_long_tag_offset_widens_the_position_g
     for k, dx in enumerate([0.0, 0.05, 0.0, 0.10]):   # 5 cm off: within its 7 cm; 10 cm: not
         tracker.update(hand_made(basket.tag_id, make_T([dx, 0, 0]) @ tab), np.eye(4), 1.0 + 0.1 * k)
         assert tracker.decisions["basket"].verdict == ["new", "accepted", "accepted", "rejected"][k]
+
+
+BASKET = GLOSSARY.get("basket")
+
+
+def test_a_place_targets_tag_with_a_corner_off_takes_its_faces_plane_from_depth():
+    """Level 2, seed 4013: a bottle's cap over a corner of the basket's tag put that corner 5 px off (6 here), and the
+    corners alone tilted the basket 12 deg (its centre, 12 cm from the tag, 2 cm low): FreeSpot refused it.
+    The depth image shows the face level; the track takes that plane."""
+    tag = make_T([0.34, 0.28, 0.0804], Rotation.from_euler("z", 0.0))   # the tab's tag, facing up
+    s = MarkerScene([(BASKET.tag_id, BASKET.marker_size)], depth=True)
+    try:
+        s.place_tag(0, tag)
+        s.place_camera(look_at([0.34, 0.28, 0.0804], 0.55, 35, 60))
+        frame = s.render()
+    finally:
+        s.close()
+
+    def corner_off(corners):
+        out = corners.copy()
+        out[3, 1] += 6.0   # the corner under the cap
+        return out
+
+    (marker,) = detect_markers(frame.rgb, frame.K, frame.dist, BASKET.marker_size, depth=frame.depth, noise=corner_off)
+    truth = observe(BASKET, tag, 0.0, 0.0)
+    corners_only = min(observe(BASKET, frame.T_base_cam @ p.T_cam_tag, 0.0, 0.0).tilt for p in marker.plausible())
+    assert corners_only > 10   # what FreeSpot refused
+    tracker = ObjectTracker(GLOSSARY)
+    tracker.update([(marker, marker.plausible())], frame.T_base_cam, 0.0)
+    basket = tracker.objects["basket"]
+    assert basket.tilt < 2 and np.linalg.norm(basket.position - truth.position) < 0.005
