@@ -6,6 +6,10 @@ square one's half its diagonal. Putting an object down also needs room for the g
 open (`reach`, from the object's centre): a neighbour closer than that is pushed away. The target's area is a rectangle in its own frame (the glossary's
 `place_area`). The free region is rasterised; spots are filled from the area's corner of least x and y
 (column by column), which packs identical objects densely, unlike putting the first at the centre.
+When no spot leaves the fingers' reach clear, the spot is the free cell farthest from what stands there,
+footprints apart: the opening fingers may nudge a neighbour then. Packed densely, the basket's third cube
+has room for its fingers only if the two before landed, and were seen, exactly on their spots; at level 2
+they were 1 to 2.5 cm off (seeds 4005 and 4011), and there was no spot at all.
 """
 
 from __future__ import annotations
@@ -49,18 +53,49 @@ def free_spots(area: tuple[float, float, float, float], origin: tuple[float, flo
     """Up to `count` spots (x, y, base frame) for objects of footprint `radius` in `area` = (x min, x max,
     y min, y max) of the target's frame (at `origin`, turned by `yaw` rad): the footprint inside the area,
     and the footprint and the gripper's `reach` clear of `occupied` and of each other; in the order they
-    should be used, fewer (or none) when no more fit."""
-    keep = max(radius, reach)
+    should be used, fewer (or none) when no more fit. With none that fits so, the one spot farthest from
+    `occupied` with the footprints apart (see the module docstring), or none."""
+    spots = _packed(area, origin, yaw, occupied, radius, count, max(radius, reach), clearance)
+    if spots or not occupied:
+        return spots
+    return _emptiest(area, origin, yaw, occupied, radius, clearance)
+
+
+def _cells(area, origin, yaw, radius: float, clearance: float):
+    """The raster of centres inside `area` (footprint and `clearance` inside), (i, j) x-major, in the base
+    frame; None when the area is smaller than the footprint."""
     x0, x1, y0, y1 = area
     inset = radius + clearance
     xs = np.arange(x0 + inset, x1 - inset + 1e-9, RESOLUTION)
     ys = np.arange(y0 + inset, y1 - inset + 1e-9, RESOLUTION)
     if not len(xs) or not len(ys):
-        return []
+        return None
     gx, gy = np.meshgrid(xs, ys, indexing="ij")           # x-major: row order is column by column
     c, s = np.cos(yaw), np.sin(yaw)
-    bx, by = origin[0] + c * gx - s * gy, origin[1] + s * gx + c * gy
-    free = np.ones(gx.shape, bool)
+    return origin[0] + c * gx - s * gy, origin[1] + s * gx + c * gy
+
+
+def _emptiest(area, origin, yaw, occupied: list[Disc], radius: float, clearance: float) -> list[tuple[float, float]]:
+    """[the cell whose footprint stays farthest from those of `occupied`], or [] when none stays clear."""
+    cells = _cells(area, origin, yaw, radius, clearance)
+    if cells is None:
+        return []
+    bx, by = cells
+    room = np.min([np.hypot(bx - d.x, by - d.y) - d.radius for d in occupied], axis=0) - radius
+    k = int(np.argmax(room))
+    if room.ravel()[k] < clearance:
+        return []
+    return [(float(bx.ravel()[k]), float(by.ravel()[k]))]
+
+
+def _packed(area, origin, yaw, occupied: list[Disc], radius: float, count: int, keep: float,
+            clearance: float) -> list[tuple[float, float]]:
+    """free_spots' dense packing, each footprint `keep` plus `clearance` clear of the others' footprints."""
+    cells = _cells(area, origin, yaw, radius, clearance)
+    if cells is None:
+        return []
+    bx, by = cells
+    free = np.ones(bx.shape, bool)
     for disc in occupied:
         free &= np.hypot(bx - disc.x, by - disc.y) >= disc.radius + keep + clearance
     spots: list[tuple[float, float]] = []

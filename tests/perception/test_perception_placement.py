@@ -42,15 +42,26 @@ def test_three_cubes_fit_each_target_inside_its_area_and_apart(target, yaw):
 def test_one_spot_at_a_time_avoids_what_is_already_there():
     """The way a tree fills a target: one spot, an object put there (and seen), the next spot."""
     area, origin = areas()["basket"], (0.47, 0.30)
+    packed = free_spots(area, origin, 0.0, [], CUBE, count=10)
     seen: list[Disc] = []
-    while True:
+    for _ in packed:
         spot = free_spots(area, origin, 0.0, seen, CUBE)
-        if not spot:
-            break
         for other in seen:
             assert np.hypot(spot[0][0] - other.x, spot[0][1] - other.y) >= CUBE + GRIPPER_REACH
         seen.append(Disc(*spot[0], CUBE))
-    assert len(seen) == len(free_spots(area, origin, 0.0, [], CUBE, count=10)) >= 3
+    assert len(seen) >= 3
+
+
+def test_with_no_room_for_the_fingers_the_spot_farthest_from_the_others():
+    """Level 2, seed 4005: the basket's first two cubes seen 1.5 and 2.5 cm off the spots they were put at
+    (the second in its middle) left no spot with the fingers' reach clear of them: the third goes where it
+    stays farthest from them, its footprint clear, the opening fingers nudging a neighbour at most."""
+    area, origin = areas()["basket"], (0.522, 0.273)
+    seen = [Disc(0.475, 0.224, CUBE), Disc(0.522, 0.281, CUBE)]
+    (spot,) = free_spots(area, origin, 0.0, seen, CUBE)
+    gaps = [np.hypot(spot[0] - d.x, spot[1] - d.y) for d in seen]
+    assert 2 * CUBE < min(gaps) < CUBE + GRIPPER_REACH
+    assert min(gaps) > 0.07   # the basket's corner farthest from both (the middle cube 78 mm away)
 
 
 def test_a_full_or_blocked_target_has_no_spot():
