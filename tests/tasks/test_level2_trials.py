@@ -42,3 +42,16 @@ def test_a_glass_standing_far_from_the_shake_demos_is_shaken_like_them(tmp_path)
     path.write_text(SHAKE_ONLY.format(common=TREES / "common.yaml"))
     trial = run_trial(read_tree(path, include_dirs=[TREES]), 4000, {}, options={"randomize": 2})
     assert trial.success, trial.causes
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed, why", [
+    (4005, "bottle_a stands under HOME, its cap 2.2 mm from the open fingers; then the first two cubes, a "
+           "centimetre or two off their spots, left the third no spot with its fingers' reach clear"),
+    (4013, "bottle_b's cap over a corner of the basket's tag from the table view: the basket seen tilted 12 deg"),
+    (4016, "the green cube's grasp opened the fingers along the line to the blue cube, 2.9 mm from its corner"),
+    (4019, "the learned place's way over the basket's far corner is out of the arm's reach"),
+])
+def test_collect_objects_at_level_2(seed, why):
+    trial = run_trial(read_tree(TREES / "collect_objects.yaml"), seed, {}, options={"randomize": 2})
+    assert trial.success, (why, trial.causes)
