@@ -41,10 +41,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
-import py_trees  # noqa: E402
 
 from bt_runtime.cli import main as cli  # noqa: E402
 from bt_runtime.core.clock import SteppedClock  # noqa: E402
+from bt_runtime.tree.loader import LoadedTree  # noqa: E402
 from drivers import execution, kinematics  # noqa: E402
 from drivers.sim import robot as sim_robot  # noqa: E402
 
@@ -122,7 +122,7 @@ def timed(fn, profile: bool = False) -> tuple[object, Span]:
 def instrument(profile: bool):
     """Patch the tick, the physics step and the sim's trajectory check to record their durations."""
     ticks, steps, checks = [], [], []
-    tick, wait, check = py_trees.trees.BehaviourTree.tick, SteppedClock.wait, sim_robot.check_trajectory
+    tick, wait, check = LoadedTree.tick, SteppedClock.wait, sim_robot.check_trajectory
 
     def timed_tick(self, *a, **k):
         span = None
@@ -143,7 +143,7 @@ def instrument(profile: bool):
                            threading.current_thread() is threading.main_thread(), time.thread_time() - cpu))
         return q
 
-    py_trees.trees.BehaviourTree.tick = timed_tick
+    LoadedTree.tick = timed_tick
     SteppedClock.wait = timed_wait
     sim_robot.check_trajectory = recorded_check
     return ticks, steps, checks
@@ -226,14 +226,14 @@ def main(argv: list[str]) -> int:
     ticks, steps, checks = instrument(profile)
     if profile:   # keep the profiles of the largest ticks only
         count = [0]
-        tick = py_trees.trees.BehaviourTree.tick
+        tick = LoadedTree.tick
 
         def pruned(self, *a, **k):
             tick(self, *a, **k)
             count[0] += 1
             if count[0] % 200 == 0:
                 profiles(ticks)
-        py_trees.trees.BehaviourTree.tick = pruned
+        LoadedTree.tick = pruned
     with tempfile.TemporaryDirectory() as tmp:
         started = time.perf_counter()
         code = cli.main(["run", *args, "--log", os.path.join(tmp, "run.jsonl")])
