@@ -31,10 +31,19 @@ def _tree_offsets() -> dict[str, np.ndarray]:
 
 
 def _place_call() -> dict:
-    """The place Skill of PICK_PLACE_CHECKED, as the tree file writes it."""
-    ports = yaml.safe_load((ROOT / "trees" / "checks.yaml").read_text())["subtrees"]["PICK_PLACE_CHECKED"]
-    steps = ports["root"]["Retry"]["child"]["Sequence"]["children"]
-    return next(step["Skill"] for step in steps if "Skill" in step and step["Skill"]["skill"] == "place")
+    """The place Skill of PICK_PLACE_CHECKED, as the tree file writes it (wherever in the subtree it is)."""
+    def skills(node):
+        if isinstance(node, dict):
+            if isinstance(node.get("Skill"), dict):
+                yield node["Skill"]
+            for value in node.values():
+                yield from skills(value)
+        elif isinstance(node, list):
+            for item in node:
+                yield from skills(item)
+    subtree = yaml.safe_load((ROOT / "trees" / "checks.yaml").read_text())["subtrees"]["PICK_PLACE_CHECKED"]
+    (place,) = [call for call in skills(subtree["root"]) if call.get("skill") == "place"]
+    return place
 
 
 class _Arm:
