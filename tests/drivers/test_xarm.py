@@ -304,16 +304,20 @@ def test_a_trajectory_gripper_column_is_followed_without_delaying_the_servo_stre
         return send(*args, **kwargs)
     robot._api.set_gripper_position = spy
     state = robot.state()
-    goal = state.position + [0.1, 0.0, 0.0]
-    path = plan_move((state.position, state.orientation), (goal, state.orientation), robot.limits, dt=0.01)
-    path.gripper = np.linspace(850.0, 100.0, len(path.t))
-    wait(robot.execute(path))
+    start, goal = state.position, state.position + [0.1, 0.0, 0.0]
+    there = plan_move((start, state.orientation), (goal, state.orientation), robot.limits, dt=0.01)
+    wait(robot.execute(there))   # the baseline: the same stream without a gripper column
+    plain = np.diff(servo_targets(emulator)[0])
+    back = plan_move((goal, state.orientation), (start, state.orientation), robot.limits, dt=0.01)
+    back.gripper = np.linspace(850.0, 100.0, len(back.t))
+    wait(robot.execute(back))
     wait_until(lambda: abs(robot.state().gripper - 100) < 30, 3.0, "gripper closed")
     assert len(threads) > 5 and set(threads) == {"xarm-gripper"}
-    gaps = np.diff(servo_targets(emulator)[0])
-    # in the servo thread each command would cost two round trips (8 ms) on top of the period
-    assert np.percentile(gaps, 99) < robot.dt + 2 * emulator.controller.modbus_latency, \
-        f"p99 servo interval {1000 * np.percentile(gaps, 99):.1f} ms"
+    gripped = np.diff(servo_targets(emulator)[0][len(plain) + 1:])
+    # in the servo thread each gripper command would cost two round trips (8 ms) on top of the period; the
+    # baseline in the same run, not a fixed bound, as a loaded machine stretches both streams alike
+    assert np.percentile(gripped, 99) < np.percentile(plain, 99) + emulator.controller.modbus_latency, \
+        f"p99 servo interval {1000 * np.percentile(gripped, 99):.1f} ms, without the gripper {1000 * np.percentile(plain, 99):.1f} ms"
 
 
 def test_execute_while_moving_is_refused_and_close_stops_the_arm():
