@@ -62,7 +62,7 @@ class LoadedTree(py_trees.trees.BehaviourTree):
     def tick(self, pre_tick_handler: Callable[[py_trees.trees.BehaviourTree], None] | None = None,
              post_tick_handler: Callable[[py_trees.trees.BehaviourTree], None] | None = None) -> None:
         """py_trees' tick; without visitors (the runtime adds none) it skips py_trees' walk of every node for
-        them after the tick, which took about 0.4 ms of a 0.9 ms median tick of make demo's 644 nodes."""
+        them after the tick, 0.25 to 0.35 ms a tick on prepare_mixture_hrc's 658 nodes (bench/tick.py gives the ratio)."""
         if self.visitors:
             super().tick(pre_tick_handler, post_tick_handler)
             return
