@@ -8,12 +8,14 @@ Parts add services to whatever backend was made through the group ``bt_runtime.s
 is ``provide(backend, options) -> None`` and may add entries to ``backend.services`` (perception adds
 "vision" from the backend's cameras, the HRI channel adds "hri", skills add the model library). They
 run after the backend is built, each after the providers of what it reads (`service_provider`: what a
-provider `provides` and `requires`), in name order otherwise.
+provider `provides` and `requires`), in name order otherwise. A provider may also `prepare` before the
+backend is built: work that would stall a connected driver (making a GL context holds the interpreter
+past the xArm driver's link watchdog) is done before the arm connects.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from graphlib import CycleError, TopologicalSorter
 from importlib.metadata import entry_points
@@ -37,10 +39,7 @@ class Backend:
     def close(self) -> None:
         """Release what the backend holds, the last added first (a service may use those added before
         it), then the clock's steppers; the runner has already halted the tree (and stopped the arm)."""
-        for service in reversed(list(self.services.values())):
-            close = getattr(service, "close", None)
-            if callable(close):
-                close()
+        _close(reversed(list(self.services.values())))
         self.clock.close()
 
 
@@ -83,11 +82,7 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
     """Build the named backend and let the service providers add to it; an unknown or broken one is a
     UserError naming it. With option `publish` the backend gets a bus session (service "bus") that the
     status publisher and the providers share."""
-    backend = _make(name, options)
-    if options.get("publish") and "bus" not in backend.services:
-        from ..bus.session import Bus, BusConfig  # zenoh only when the run joins the bus
-
-        backend.services["bus"] = Bus(BusConfig.from_options(settings(options)))
+    factory = _factory(name)
     providers: dict[str, Callable[[Backend, dict[str, Any]], None]] = {}
     for ep in entry_points(group="bt_runtime.services"):
         try:
@@ -96,11 +91,28 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
             if exc.name == ep.value.split(":")[0]:
                 continue  # that part is not installed
             raise UserError(f"service provider '{ep.name}' cannot be loaded: {exc}") from None
-    for provider in provider_order(providers):
+    prepared = _prepare(name, providers, options)
+    try:
+        backend = factory(options)
+    except BaseException:
+        _close(prepared.values())
+        raise
+    if options.get("publish") and "bus" not in backend.services:
+        from ..bus.session import Bus, BusConfig  # zenoh only when the run joins the bus
+
         try:
-            providers[provider](backend, options)
+            backend.services["bus"] = Bus(BusConfig.from_options(settings(options)))
         except BaseException:
             backend.close()
+            _close(prepared.values())
+            raise
+    for provider in provider_order(providers):
+        given = {**options, "prepared": prepared.pop(provider)} if provider in prepared else options
+        try:
+            providers[provider](backend, given)
+        except BaseException:
+            backend.close()
+            _close(prepared.values())
             raise
     problems = contract_problems(backend.services)
     if problems:   # a plugin's bug: said before any node meets it
@@ -112,14 +124,43 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
 _Provider = TypeVar("_Provider", bound=Callable[[Backend, dict[str, Any]], None])
 
 
-def service_provider(provides: tuple[str, ...] = (),
-                     requires: tuple[str, ...] = ()) -> Callable[[_Provider], _Provider]:
+def service_provider(provides: tuple[str, ...] = (), requires: tuple[str, ...] = (),
+                     prepare: Callable[[str, dict[str, Any]], Any] | None = None) -> Callable[[_Provider], _Provider]:
     """Decorator of a service provider (entry point group `bt_runtime.services`): the services it adds and
-    those it reads when present, whose providers then run before it."""
+    those it reads when present, whose providers then run before it. `prepare(backend_name, options)`, when
+    given, runs before the backend is built; what it returns (None: nothing) is handed to the provider as
+    `options["prepared"]`, which owns it from then on (closed with the backend once it is a service), and
+    closed unused if the backend or an earlier provider fails."""
     def declare(provide: _Provider) -> _Provider:
         provide.provides, provide.requires = tuple(provides), tuple(requires)  # type: ignore[attr-defined]
+        provide.prepare = prepare  # type: ignore[attr-defined]
         return provide
     return declare
+
+
+def _prepare(name: str, providers: dict[str, Callable[..., Any]], options: dict[str, Any]) -> dict[str, Any]:
+    """The providers' `prepare` results for backend `name`, made before it is built (those made closed if
+    one fails)."""
+    prepared: dict[str, Any] = {}
+    for provider in sorted(providers):
+        prepare = getattr(providers[provider], "prepare", None)
+        if prepare is None:
+            continue
+        try:
+            made = prepare(name, options)
+        except BaseException:
+            _close(prepared.values())
+            raise
+        if made is not None:
+            prepared[provider] = made
+    return prepared
+
+
+def _close(things: Iterable[Any]) -> None:
+    for thing in things:
+        close = getattr(thing, "close", None)
+        if callable(close):
+            close()
 
 
 def provider_order(providers: dict[str, Callable[..., Any]]) -> list[str]:
@@ -141,9 +182,9 @@ def provider_order(providers: dict[str, Callable[..., Any]]) -> list[str]:
     return order
 
 
-def _make(name: str, options: dict[str, Any]) -> Backend:
+def _factory(name: str) -> Callable[[dict[str, Any]], Backend]:
     if name == "none":
-        return Backend()
+        return lambda _options: Backend()
     eps = {ep.name: ep for ep in entry_points(group="bt_runtime.backends")}
     if name not in eps:
         raise UserError(f"unknown robot backend '{name}'{did_you_mean(name, backend_names())}; "
@@ -152,4 +193,4 @@ def _make(name: str, options: dict[str, Any]) -> Backend:
         factory: Callable[[dict[str, Any]], Backend] = eps[name].load()  # the entry point's contract
     except ImportError as exc:
         raise UserError(f"robot backend '{name}' cannot be loaded: {exc}") from None
-    return factory(options)
+    return factory

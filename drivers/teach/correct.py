@@ -1,8 +1,7 @@
 """Corrections while a tree runs (`bt-runtime run TREE --robot sim --realtime --corrections`): a person takes
 the arm over from a running skill on the teaching page, finishes the skill's job (the simulated arm dragged
-on the page; the real one guided by hand in the driver's free drive, which from the command line still
-trips the driver's link watchdog when the page's renderer is made: docs/teach.md), and what the arm did is
-kept as a demonstration of that skill.
+on the page; the real one guided by hand in the driver's free drive), and what the arm did is kept as a
+demonstration of that skill.
 
 Service "corrections" (`Corrections`, served by `drivers.teach.server.TeachServer`, service
 "corrections_page"). Every `Skill` node (a MotionLeaf with a `skill` parameter) calls `update` on each of
@@ -241,7 +240,8 @@ class SimCorrections(Jogged, Corrections):
 
 class FreeDriveCorrections(Corrections):
     """The real arm's: put in the driver's free drive (`free_drive`) and guided by hand; the page draws its
-    measured joints on the cell's model `twin` (a SimCell: its objects are the model's, not the real ones)."""
+    measured joints on the cell's model `twin` (a SimCell: its objects are the model's, not the real ones).
+    `robot` may be None until `attach`: the session is made, its renderer up, before the arm connects."""
 
     robot_kind = "xarm"
     jog_ops = frozenset({"grip", "drag", "height", "turn"})
@@ -249,6 +249,11 @@ class FreeDriveCorrections(Corrections):
     def __init__(self, robot, twin, rate: float, out_root: str | Path | None = None):
         self.twin = twin
         super().__init__(robot, rate, out_root)
+
+    def attach(self, robot) -> None:
+        """The arm, once connected."""
+        with self.lock:
+            self.robot = robot
 
     def command(self, body: Any) -> dict:
         op = body.get("op") if isinstance(body, dict) else None
@@ -271,39 +276,61 @@ class FreeDriveCorrections(Corrections):
         self.twin.close()
 
 
-@service_provider(provides=("corrections",), requires=("robot", "sim", "skills"))
-def provide(backend: Any, options: dict[str, Any]) -> None:
-    """With `run --corrections [PORT]`: the service "corrections" and its page on 127.0.0.1:PORT."""
-    given = settings(options)
-    port = given.get("corrections")
-    if port is None:
-        return
-    from .server import TeachServer
-
-    robot, cell = backend.services["robot"], backend.services.get("sim")
-    if isinstance(backend.clock, SteppedClock) and not given.get("realtime"):
-        raise UserError("run --corrections: give --realtime too (a person corrects in wall time)")
+def _rate(options: dict[str, Any]) -> float:
+    """`--rate`, which must be the demonstration rate (a correction is sampled every tick)."""
     rate = float(options.get("rate") or 0)
     if not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
         raise UserError(f"run --corrections: --rate {rate:g}: a correction is sampled every tick, and the "
                         f"demonstration rate is {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} Hz (the thesis' Table 4.2)")
+    return rate
+
+
+def prepare(backend: str, options: dict[str, Any]) -> FreeDriveCorrections | None:
+    """With `run --corrections` on an arm that is not the simulated cell: the real arm's page session, its
+    renderer up, before the arm connects. Making the renderer's GL context holds the interpreter for up to
+    0.33 s at a stretch on this machine (0.73 s to the first frame); made after the driver connected, that stall outlasts the xArm driver's link
+    watchdog (no report for 0.2 s), which then latches a lost link and refuses the run's first motion."""
+    given = settings(options)
+    if given.get("corrections") is None or backend == "sim":   # the simulated cell's page is made on its cell
+        return None
+    from ..sim import SimCell
+
+    session = FreeDriveCorrections(None, SimCell(), _rate(options), given.get("corrections_out"))
+    session.run()
+    session.frame(0, timeout=60)
+    return session
+
+
+@service_provider(provides=("corrections",), requires=("robot", "sim", "skills"), prepare=prepare)
+def provide(backend: Any, options: dict[str, Any]) -> None:
+    """With `run --corrections [PORT]`: the service "corrections" and its page on 127.0.0.1:PORT."""
+    given = settings(options)
+    port = given.get("corrections")
+    prepared: FreeDriveCorrections | None = options.get("prepared")
+    if prepared is not None:
+        backend.services["corrections"] = prepared   # closed with the backend, whatever follows
+    if port is None:
+        return
+    from .server import TeachServer
+
+    robot, cell = backend.services.get("robot"), backend.services.get("sim")
+    if isinstance(backend.clock, SteppedClock) and not given.get("realtime"):
+        raise UserError("run --corrections: give --realtime too (a person corrects in wall time)")
+    rate = _rate(options)
     session: Corrections
     if cell is not None:
         session = SimCorrections(robot, cell, rate, given.get("corrections_out"))
-    elif callable(getattr(robot, "free_drive", None)):
-        from ..sim import SimCell
-
-        session = FreeDriveCorrections(robot, SimCell(), rate, given.get("corrections_out"))
+        backend.services["corrections"] = session
+        session.run()
+        session.frame(0, timeout=60)   # the renderer made (the process busy a while) before the first tick
+    elif prepared is not None and callable(getattr(robot, "free_drive", None)):
+        session = prepared
+        session.attach(robot)
     else:
-        raise UserError(f"run --corrections: {type(robot).__name__} has no free drive to hand the arm over "
-                        "by (--robot sim or xarm)")
+        has = "this backend has no arm" if robot is None else f"{type(robot).__name__} has no free drive"
+        raise UserError(f"run --corrections: {has} to hand the arm over by (--robot sim or xarm)")
     server = TeachServer(session, port)
-    backend.services["corrections"] = session
     backend.services["corrections_page"] = server   # closed first (the last added is)
     backend.tick_hooks.append(session.after_tick)
-    session.run()
-    # the renderer made (the process busy a while) before the tree's first tick; against the real arm that
-    # stall still comes after the driver connected, which its report watchdog takes for a lost link (docs/teach.md)
-    session.frame(0, timeout=60)
     server.start()
     print(f"corrections on {server.url} (take a running skill over on the page)", flush=True)

@@ -415,16 +415,16 @@ class FreeDriveTeach(Teach):
     op_height = op_turn = op_scene = op_drag
 
     def _scene(self):
-        if self.robot is None:   # not connected yet: the model as it is
-            return self.twin.model, self.twin.data
         return joints_scene(self.twin, self.robot)
 
 
 def joints_scene(twin, robot) -> tuple[Any, Any]:
     """The MjModel and MjData of the cell `twin` (a SimCell) with the arm and fingers where `robot` measures
-    them (the real arm drawn on the cell's model)."""
+    them (the real arm drawn on the cell's model); `robot` None (not connected yet): the model as it is."""
     import mujoco
 
+    if robot is None:
+        return twin.model, twin.data
     data, s = twin.data, robot.state()
     data.qpos[:6] = s.joints
     data.qpos[6:8] = gripper.to_metres(s.gripper) / 2

@@ -85,3 +85,73 @@ def test_a_provided_service_that_is_not_what_its_declaration_says_is_named():
                         "driver on the bus)), got Impostor", problems[1]]
     assert problems[1].startswith("service 'vision' must be a ObjectQueries (a camera:") and "got Impostor" in problems[1]
     assert contract_problems({"robot": SimRobot.__new__(SimRobot)}) == []
+
+
+class _EntryPoint:
+    def __init__(self, name, target):
+        self.name, self.value, self._target = name, f"fake:{name}", target
+
+    def load(self):
+        return self._target
+
+
+def _with_entry_points(monkeypatch, backends, services):
+    import bt_runtime.core.backend as core
+
+    groups = {"bt_runtime.backends": backends, "bt_runtime.services": services}
+    monkeypatch.setattr(core, "entry_points",
+                        lambda group: [_EntryPoint(n, t) for n, t in groups[group].items()])
+
+
+def test_a_providers_preparation_is_made_before_the_backend_connects_and_handed_to_it(monkeypatch):
+    from bt_runtime.core.backend import Backend, make_backend, service_provider
+
+    events = []
+
+    class Page:
+        def close(self):
+            events.append("page closed")
+
+    def arm(options):
+        events.append("arm connected")
+        return Backend(services={"arm": object()})
+
+    def prepare(name, options):
+        events.append(f"prepared for {name}")
+        return Page()
+
+    @service_provider(provides=("page",), prepare=prepare)
+    def page(backend, options):
+        events.append("provided")
+        backend.services["page"] = options["prepared"]
+
+    _with_entry_points(monkeypatch, {"arm": arm}, {"page": page})
+    backend = make_backend("arm", {})
+    assert events == ["prepared for arm", "arm connected", "provided"]
+    backend.close()
+    assert events[-1] == "page closed"
+
+
+def test_a_preparation_is_closed_when_the_backend_cannot_be_made(monkeypatch):
+    import pytest
+
+    from bt_runtime.core.backend import make_backend, service_provider
+    from bt_runtime.util.errors import UserError
+
+    closed = []
+
+    class Page:
+        def close(self):
+            closed.append(True)
+
+    def unreachable(options):
+        raise UserError("cannot reach the arm")
+
+    provider = service_provider(prepare=lambda name, options: Page())(lambda backend, options: None)
+    _with_entry_points(monkeypatch, {"arm": unreachable}, {"page": provider})
+    with pytest.raises(UserError, match="cannot reach the arm"):
+        make_backend("arm", {})
+    assert closed == [True]
+    with pytest.raises(UserError, match="unknown robot backend 'arn'"):   # a wrong name: nothing prepared
+        make_backend("arn", {})
+    assert closed == [True]

@@ -47,10 +47,11 @@ def teach_server(skill: str, out: Path | None, *options: str, env: dict | None =
 
 
 @contextlib.contextmanager
-def corrections_run(tree: Path, *options: str, env: dict | None = None):
-    """`bt-runtime run TREE --robot sim --realtime --corrections 0 OPTIONS` in a process of its own; yields
-    the page's URL and the process (its output read by `communicate`)."""
-    with _serving(["run", str(tree), "--robot", "sim", "--realtime", "--corrections", "0", *options], env) as served:
+def corrections_run(tree: Path, *options: str, env: dict | None = None, robot: tuple[str, ...] = ("sim",)):
+    """`bt-runtime run TREE --robot ROBOT --realtime --corrections 0 OPTIONS` in a process of its own (`robot`:
+    the backend's name and its options); yields the page's URL and the process (its output read by
+    `communicate`)."""
+    with _serving(["run", str(tree), "--robot", *robot, "--realtime", "--corrections", "0", *options], env) as served:
         yield served
 
 
