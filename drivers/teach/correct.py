@@ -184,6 +184,15 @@ class Corrections(Teach):
         state.update(mode="correct", node=None if self.node is None else self.node.name)
         return state
 
+    def close(self) -> None:
+        """The run is over (an interrupt ends it without another tick): a take-over still on ends as a halt
+        does, the arm taken back (out of free drive) and nothing kept; then the page's threads."""
+        with self.lock:
+            if self.phase in ("stopping", "correcting"):
+                self._take_back()
+                self._forget("the run ended: the correction is dropped")
+        super().close()
+
     # -- what a subclass provides (on the tick thread, under `lock`) -----------------------------------
     def _hand_over(self) -> str:
         """The arm, stopped and at rest, is the person's now; what the page says."""

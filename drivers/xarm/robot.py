@@ -737,7 +737,9 @@ class XArmRobot(Robot):
         self._check(ret, "set_servo_cartesian")
 
     def close(self) -> None:
-        """Stop the arm (decelerating), wait for it to rest, release the callbacks and disconnect."""
+        """Stop the arm (decelerating), wait for it to rest, take it out of free drive (the controller is
+        never left in teaching mode by a process that ends: it holds where it is), release the callbacks and
+        disconnect."""
         if self._closed:
             return
         self._closed = True
@@ -745,6 +747,11 @@ class XArmRobot(Robot):
         try:
             if self._api.connected:
                 self._preempt()
+                if self._free_drive:
+                    try:
+                        self.free_drive(False)
+                    except RobotError as exc:
+                        log.warning("the xArm at %s may still be in free drive (teaching mode): %s", self.ip, exc)
         finally:
             self._closing.set()
             self.gripper_worker.close()

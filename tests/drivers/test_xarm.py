@@ -428,6 +428,15 @@ def test_free_drive_enters_teaching_mode_through_mode_0():
         assert emulator.controller.mode == 1
 
 
+def test_a_driver_closed_in_free_drive_leaves_the_controller_in_servo_mode_holding():
+    """A process that ends while a person guides the arm (an interrupt) does not leave it in teaching mode."""
+    with emulated() as (emulator, robot):
+        robot.free_drive(True)
+        assert emulator.controller.mode == 2
+        robot.close()
+        assert emulator.controller.mode == 1
+
+
 def test_unit_conversion_round_trip():
     p = np.array([[0.3, -0.1, 0.25]])
     q = np.array([[1.0, 0.0, 0.0, 0.0]])

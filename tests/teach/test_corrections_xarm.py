@@ -59,3 +59,39 @@ def test_a_run_on_the_real_arm_is_corrected_by_hand_in_free_drive(tmp_path):
         f"largest gap {spacing.max():.3f} s at sample {spacing.argmax()} of {len(spacing)}"
     # the guided turn of the base (0.3 rad: about 0.1 m at the TCP) is in the take, after the skill's motion
     assert np.linalg.norm(demo.y[-1, :3] - np.asarray(handed["tcp"]["position"])) > 0.05
+
+
+def test_an_interrupt_while_the_person_guides_the_arm_takes_it_out_of_free_drive_before_the_run_exits(tmp_path):
+    import signal
+
+    (tmp_path / "one_pick.yaml").write_text(TREE)
+    port, host = free_port(), next_host()
+    robot = ("xarm", "--ip", host, "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}")
+    with Bus(loopback(listen=[port])), emulator_on(host) as emulator, \
+            corrections_run(tmp_path / "one_pick.yaml", "--rate", str(RATE), "--time-limit", "120",
+                            "--corrections-out", str(tmp_path / "corrections"), robot=robot) as (url, proc):
+        page = PageClient(url)
+        page.wait(lambda s: s["phase"] == "running" and s["samples"] > 10, "the pick's learned motion", 120)
+        page.command("takeover")
+        page.wait(lambda s: s["phase"] == "correcting", "the arm stopped and handed over", 30)
+        assert emulator.controller.mode == 2
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+        mode = emulator.controller.mode
+    assert proc.returncode == 130, err[-3000:]
+    assert mode != 2, "the run exited with the arm still in free drive"
+    assert not list(tmp_path.rglob("*.csv"))   # a correction not finished is not kept
+
+
+def test_an_unreachable_arm_is_one_message_and_the_prepared_page_does_not_hold_the_process(tmp_path):
+    import subprocess
+    import time
+
+    (tmp_path / "one_pick.yaml").write_text(TREE)
+    start = time.monotonic()
+    run = subprocess.run([sys.executable, "-m", "bt_runtime", "run", str(tmp_path / "one_pick.yaml"), "--robot",
+                          "xarm", "--ip", next_host(), "--realtime", "--rate", str(RATE), "--corrections", "0"],
+                         capture_output=True, text=True, timeout=120, cwd=Path(__file__).resolve().parents[2])
+    assert run.returncode == 2, run.stderr[-2000:]
+    assert "cannot connect to the xArm at" in run.stderr and "Traceback" not in run.stderr
+    assert time.monotonic() - start < 60
