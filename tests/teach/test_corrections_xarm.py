@@ -7,7 +7,11 @@ process past the driver's link watchdog and the run's first motion was refused."
 
 from __future__ import annotations
 
+import signal
+import subprocess
 import sys
+import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +33,10 @@ pytestmark = pytest.mark.slow   # the emulated controller's real-time loop besid
 RATE = 50
 
 
-def test_a_run_on_the_real_arm_is_corrected_by_hand_in_free_drive(tmp_path):
+@contextmanager
+def taken_over(tmp_path):
+    """`run` of TREE on an emulated xArm with the page beside it, its PICK taken over (the page's HTTP API);
+    yields the emulator, the page, the run's process and the state when the arm was handed over."""
     (tmp_path / "one_pick.yaml").write_text(TREE)
     port, host = free_port(), next_host()
     robot = ("xarm", "--ip", host, "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}")
@@ -42,6 +49,11 @@ def test_a_run_on_the_real_arm_is_corrected_by_hand_in_free_drive(tmp_path):
         page.command("takeover")
         handed = page.wait(lambda s: s["phase"] == "correcting", "the arm stopped and handed over", 30)
         assert emulator.controller.mode == 2                      # free drive: the controller's teaching mode
+        yield emulator, page, proc, handed
+
+
+def test_a_run_on_the_real_arm_is_corrected_by_hand_in_free_drive(tmp_path):
+    with taken_over(tmp_path) as (emulator, page, proc, handed):
         guide_base(emulator)
         page.command("done")
         out, err = proc.communicate(timeout=120)
@@ -62,19 +74,7 @@ def test_a_run_on_the_real_arm_is_corrected_by_hand_in_free_drive(tmp_path):
 
 
 def test_an_interrupt_while_the_person_guides_the_arm_takes_it_out_of_free_drive_before_the_run_exits(tmp_path):
-    import signal
-
-    (tmp_path / "one_pick.yaml").write_text(TREE)
-    port, host = free_port(), next_host()
-    robot = ("xarm", "--ip", host, "--no-multicast", "--connect", f"tcp/127.0.0.1:{port}")
-    with Bus(loopback(listen=[port])), emulator_on(host) as emulator, \
-            corrections_run(tmp_path / "one_pick.yaml", "--rate", str(RATE), "--time-limit", "120",
-                            "--corrections-out", str(tmp_path / "corrections"), robot=robot) as (url, proc):
-        page = PageClient(url)
-        page.wait(lambda s: s["phase"] == "running" and s["samples"] > 10, "the pick's learned motion", 120)
-        page.command("takeover")
-        page.wait(lambda s: s["phase"] == "correcting", "the arm stopped and handed over", 30)
-        assert emulator.controller.mode == 2
+    with taken_over(tmp_path) as (emulator, _page, proc, _handed):
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
         mode = emulator.controller.mode
@@ -84,9 +84,6 @@ def test_an_interrupt_while_the_person_guides_the_arm_takes_it_out_of_free_drive
 
 
 def test_an_unreachable_arm_is_one_message_and_the_prepared_page_does_not_hold_the_process(tmp_path):
-    import subprocess
-    import time
-
     (tmp_path / "one_pick.yaml").write_text(TREE)
     start = time.monotonic()
     run = subprocess.run([sys.executable, "-m", "bt_runtime", "run", str(tmp_path / "one_pick.yaml"), "--robot",
