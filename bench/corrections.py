@@ -2,8 +2,8 @@
 measured"): a skill (`--skill`, each with its tree, cell and randomisation in SKILLS) by `--method`, trials on
 seeds 3000 to 3009 by default.
 
-    python bench/corrections.py [--skill insert|pick] [--method dmp|gmm|bc] [--trials 10] [--seed 3000]
-                                [--correct SEED,...] [--markdown docs/teach.md]
+    python bench/corrections.py [--skill insert|pick|pick_cell] [--method dmp|gmm|bc] [--trials 10] [--seed 3000]
+                                [--correct SEED,...] [--correction-weight N] [--markdown docs/teach.md]
 
 1. `bt-runtime eval` on the trials with the skill's demonstrations (a copy of data/demos in a work folder:
    the repository's are left as they are);
@@ -16,6 +16,9 @@ seeds 3000 to 3009 by default.
      0's, nothing else perturbed): Take over when the TCP comes below PICK_TAKEOVER_Z, the gripper turned to
      the cube's yaw and dragged over it, lowered to the demonstrations' grasp height, closed on it, lifted
      as the demonstrations lift, Done;
+   - pick_cell (the same, in one cell of that layout, data/scenarios/one_wide_cell.yaml: the objects stand as
+     seed 3009 stands them in every trial, the camera and the physics drawn per trial as at level 1): as
+     pick, or, where the skill's motion is refused before it moves (offered to the person), Take over then;
 3. `bt-runtime eval` again (the skill's model is trained anew from its demos folder, corrections included),
    after one correction and after three (the next failing seeds of the first evaluation, in order, or those
    of `--correct`). A seed where no correction can be made (the run failed before the take-over, a wait
@@ -78,8 +81,9 @@ def _yaw_gap(state: dict, name: str) -> float:
 def correct_pick(page: PageClient, bench: Bench) -> None:
     """One correction of PICK, as described in the module docstring, up to Done."""
     cube = bench.blackboard["object"]
-    page.wait(lambda s: s["skill"] == "pick" and s["phase"] == "running"
-              and s["tcp"]["position"][2] < PICK_TAKEOVER_Z, "the pick coming down to the cube", 300)
+    page.wait(lambda s: s["skill"] == "pick" and (s["phase"] == "offered" or s["phase"] == "running"
+                                                  and s["tcp"]["position"][2] < PICK_TAKEOVER_Z),
+              "the pick coming down to the cube, or offered (its motion refused)", 300)
     page.command("takeover")
     state = page.wait(lambda s: s["phase"] == "correcting", "the arm stopped and handed over")
     if state["tcp"]["position"][2] < GRASP_Z + 0.04:   # stopped low: up first, clear of the cubes' tops
@@ -127,6 +131,7 @@ class Bench:
 SKILLS = {
     "insert": Bench("insert", "trees/insert_peg.yaml", "scene_insert", "1", correct_insert),
     "pick": Bench("pick", "trees/pick_and_place.yaml", None, "data/scenarios/wide_layout.yaml", correct_pick),
+    "pick_cell": Bench("pick", "trees/pick_and_place.yaml", None, "data/scenarios/one_wide_cell.yaml", correct_pick),
 }
 
 
@@ -180,11 +185,20 @@ def main() -> int:
     parser.add_argument("--correct", metavar="SEEDS", type=lambda v: [int(x) for x in v.split(",")],
                         help="the seeds corrected, in order (default: the first evaluation's failing seeds); for "
                              "failures that are not the skill's (a cell where every learner fails alike)")
+    parser.add_argument("--correction-weight", type=int, metavar="N",
+                        help="how many times a correction counts in the refit (the learners' correction_weight, "
+                             "written into the work copy's hyperparameters.yaml; default: the learners' own, as "
+                             "many as the demonstrations)")
     parser.add_argument("--markdown", metavar="FILE", help="write the table into FILE between its markers")
     args = parser.parse_args()
     bench = SKILLS[args.skill]
     work = Path(tempfile.mkdtemp(prefix="corrections-"))
     shutil.copytree(ROOT / "data" / "demos", work / "demos")
+    if args.correction_weight is not None:
+        own = work / "demos" / bench.skill / "hyperparameters.yaml"
+        chosen = (yaml.safe_load(own.read_text()) if own.exists() else None) or {}
+        chosen.setdefault(args.method, {})["correction_weight"] = args.correction_weight
+        own.write_text(yaml.safe_dump(chosen))
     env = {**os.environ, "PYTHONPATH": str(ROOT), "BT_RUNTIME_DEMOS": str(work / "demos"),
            "BT_RUNTIME_MODELS": str(work / "models"), "OMP_NUM_THREADS": "1"}
     rows = []
@@ -214,7 +228,8 @@ def main() -> int:
         from bt_runtime.util.fileio import write_block
 
         command = "python bench/corrections.py " + " ".join(sys.argv[1:])
-        write_block(args.markdown, *(m.format(skill=args.skill, method=args.method) for m in MARKERS), text, command)
+        method = args.method + ("" if args.correction_weight is None else f" weight {args.correction_weight}")
+        write_block(args.markdown, *(m.format(skill=args.skill, method=method) for m in MARKERS), text, command)
         print(f"wrote the table into {args.markdown}")
     print(f"work folder (demos with the corrections, models): {work}")
     return 0

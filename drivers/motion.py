@@ -212,7 +212,11 @@ class MotionLeaf(Leaf):
         def first():
             steps = list(compute())
             return steps, steps[0].prepare()
-        self._prepare(first)
+        try:
+            self._prepare(first)
+        except TrajectoryRefused as exc:
+            if not self._offered(exc):
+                raise
 
     def _prepare(self, work: Callable[[], tuple[list[Step], Callable[[], Motion]]]) -> None:
         """Compute the next step (steps and its start) now, or, in real time on a robot that `prepares_ahead`,
@@ -246,6 +250,15 @@ class MotionLeaf(Leaf):
             return taken
         if self._operator is not None and not self._operator_done():
             return Status.RUNNING
+        try:
+            return self._steps_status()
+        except TrajectoryRefused as exc:
+            if not self._offered(exc):
+                raise
+            return Status.RUNNING
+
+    def _steps_status(self) -> Status:
+        """The node's status from its steps: each started once prepared, the next once one is done."""
         while self._ready():
             motion = self._motion
             n = len(self._steps)
@@ -272,6 +285,12 @@ class MotionLeaf(Leaf):
         over from this node: the node's status while they have it, None while they have not (the node goes on)."""
         corrections = self.context.services.get("corrections")
         return None if corrections is None else corrections.update(self, getattr(self, "_label", None))
+
+    def _offered(self, refused: TrajectoryRefused) -> bool:
+        """A step refused before it moved: with service "corrections", offered to the person to take over
+        (the node then RUNNING, `_taken_over` deciding it) instead of failing; False: the node fails."""
+        corrections = self.context.services.get("corrections")
+        return corrections is not None and corrections.refused(self, str(refused))
 
     def _ask_operator(self, motion: Motion) -> bool:
         """The arm stopped obeying mid-step: with an operator to re-arm it (service "rearm", `run

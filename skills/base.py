@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .demos import Demo
+from .demos import Demo, weighted
 from .errors import SkillError
 from .model_file import non_finite_arrays, save_model
 from .preprocess import align, resample, trim_idle
@@ -57,17 +57,23 @@ class Learner:
     Subclasses set `method`, take their hyperparameters as keyword arguments (stored in
     `self.hyperparameters`, saved in model files) and implement `_fit`, `_generate`, `_state`, `_load_state`.
     Common ones: `fit_dt` (resampling step, s), `trim` (drop idle runs at the start and end) and
-    `min_idle` (s: the shortest run that counts as idle, `preprocess.trim_idle`).
+    `min_idle` (s: the shortest run that counts as idle, `preprocess.trim_idle`), `correction_weight` (how
+    many times a person's correction counts: `demos.weighted`; none, the default, as many as the
+    demonstrations).
     """
 
     method = ""
 
-    def __init__(self, *, fit_dt: float = 0.01, trim: bool = True, min_idle: float = 0.5, **hyperparameters):
+    def __init__(self, *, fit_dt: float = 0.01, trim: bool = True, min_idle: float = 0.5,
+                 correction_weight: int | None = None, **hyperparameters):
         if not fit_dt > 0:
             raise SkillError(f"{self.method}: fit_dt must be > 0, got {fit_dt}")
         if not min_idle >= 0:
             raise SkillError(f"{self.method}: min_idle must be >= 0 s, got {min_idle}")
-        self.hyperparameters = {"fit_dt": fit_dt, "trim": trim, "min_idle": float(min_idle), **hyperparameters}
+        if correction_weight is not None and not (isinstance(correction_weight, int) and correction_weight >= 1):
+            raise SkillError(f"{self.method}: correction_weight must be an integer >= 1 or none, got {correction_weight!r}")
+        self.hyperparameters = {"fit_dt": fit_dt, "trim": trim, "min_idle": float(min_idle),
+                                "correction_weight": correction_weight, **hyperparameters}
         self.fitted = False
 
     # ---- fitting -------------------------------------------------------------------------------
@@ -83,7 +89,8 @@ class Learner:
         started = time.perf_counter()
         self.pose, self.dim = demos[0].pose, demos[0].dim
         hp = self.hyperparameters
-        trimmed = [trim_idle(d, min_idle=hp["min_idle"]) if hp["trim"] else d for d in demos]
+        training = weighted(demos, hp["correction_weight"])   # the demos, each correction repeated
+        trimmed = [trim_idle(d, min_idle=hp["min_idle"]) if hp["trim"] else d for d in training]
         shortest = min(trimmed, key=lambda d: d.duration)
         if hp["fit_dt"] > shortest.duration / 4:  # resampled at it, the demo would keep 5 samples or fewer
             raise SkillError(f"{self.method}: fit_dt {hp['fit_dt']:g} s is more than a quarter of the shortest "
@@ -96,10 +103,10 @@ class Learner:
         prepared = [resample(d, hp["fit_dt"]) for d in trimmed]
         episodes = [self._episode(d) for d in prepared]
         self.mean_duration = float(np.mean([d.duration for d in prepared]))
-        self.recorded_duration = float(np.mean([d.duration for d in demos]))
+        self.recorded_duration = float(np.mean([d.duration for d in training]))
         # where the motion lay in the recorded time: shares of each demo's duration idle before and after
         self.idle_shares = np.mean([[(m.t[0] - d.t[0]) / d.duration, (d.t[-1] - m.t[-1]) / d.duration]
-                                    for m, d in zip(trimmed, demos, strict=True)], axis=0)
+                                    for m, d in zip(trimmed, training, strict=True)], axis=0)
         self.default_start = _mean_endpoint([e.start for e in episodes], self.pose)
         self.default_goal = _mean_endpoint([e.goal for e in episodes], self.pose)
         if self.pose:

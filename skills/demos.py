@@ -164,6 +164,23 @@ def read_csv(path: str | Path) -> Demo:
     return Demo(t=demo.t, y=demo.y, pose=True, source=name, sha256=hashlib.sha256(raw).hexdigest())
 
 
+CORRECTION_MARK = "_correction_"   # a run's corrections are kept as SKILL_correction_NNN.csv (`run --corrections`)
+
+
+def is_correction(demo: Demo) -> bool:
+    """Whether `demo` is a person's correction of a run (its file is named SKILL_correction_NNN.csv)."""
+    return CORRECTION_MARK in Path(demo.source).name
+
+
+def weighted(demos: list[Demo], weight: int | None = None) -> list[Demo]:
+    """The demonstrations as a model is fitted on them: each correction `weight` times (None: as many times
+    as there are demonstrations that are not corrections, so that one correction weighs as much as all of
+    them together), the others once. Weighted 1, a correction was averaged away: three corrections in one
+    cell of the wide layout left PICK by BC failing there as before (docs/teach.md)."""
+    times = max(1, sum(not is_correction(d) for d in demos)) if weight is None else weight
+    return [d for d in demos for _ in range(times if is_correction(d) else 1)]
+
+
 def load_demos(path: str | Path) -> list[Demo]:
     """Load one CSV file or every `*.csv` in a folder (sorted by name)."""
     path = Path(path)

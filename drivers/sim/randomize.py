@@ -2,7 +2,8 @@
 
 A level (`LEVELS`: 0, 1, 2) or a scenario file (YAML: `level: N` and any field of `Level` overriding it)
 gives ranges; `draw(spec, seed)` picks one cell from them with a generator seeded by the trial seed, so a
-seed repeats exactly. The simulator backend applies the draw (`apply`, after the cell's reset); the vision
+seed repeats exactly. A scenario's `layout_seed` stands the objects as that seed does in every trial: one
+cell, its camera, physics and person drawn per trial. The simulator backend applies the draw (`apply`, after the cell's reset); the vision
 provider (the camera's true mount and calibration, the detector's noise) and the simulated person (reaction
 time, refusals) read it from the backend's service "randomization". Level 0 changes nothing.
 """
@@ -41,6 +42,7 @@ class Level:
     human_delay_s: float = 2.0   # the person's mean reaction time
     human_jitter_s: float = 0.5  # ... spread uniformly by this
     refusal_pct: float = 0.0     # chance that the person refuses a request
+    layout_seed: int | None = None   # a scenario's: the objects stand as this seed stands them in every trial
 
 
 LEVELS = {
@@ -92,12 +94,15 @@ def load_scenario(path: Path) -> Level:
     if base not in LEVELS:
         raise ScenarioError(f"{path}: level must be one of {', '.join(map(str, LEVELS))}, got {base!r}")
     known = {f.name for f in fields(Level)}
+    layout_seed = doc.pop("layout_seed", None)
+    if layout_seed is not None and (isinstance(layout_seed, bool) or not isinstance(layout_seed, int) or layout_seed < 0):
+        raise ScenarioError(f"{path}: layout_seed must be a whole number from 0 (a trial seed), got {layout_seed!r}")
     for key, value in doc.items():
         if key not in known:
             raise ScenarioError(f"{path}: unknown field '{key}' (known: level, {', '.join(sorted(known))})")
         if isinstance(value, bool) or not isinstance(value, int | float) or not 0 <= value <= MAXIMA[key]:
             raise ScenarioError(f"{path}: {key} must be a number from 0 to {MAXIMA[key]:g}, got {value!r}")
-    return replace(LEVELS[base], **{k: float(v) for k, v in doc.items()})
+    return replace(LEVELS[base], layout_seed=layout_seed, **{k: float(v) for k, v in doc.items()})
 
 
 @dataclass(frozen=True)
@@ -150,12 +155,13 @@ def _direction(rng: np.random.Generator) -> np.ndarray:
 
 def apply(cell, d: Draw) -> None:
     """Put the draw's physics into a freshly reset cell: the wider layout (the scene's own seeded
-    directions, stretched), friction, masses, fill levels."""
+    directions, stretched; a scenario's `layout_seed` in place of the trial's), friction, masses, fill
+    levels."""
     if not d.changes_anything:
         return
     model = cell.model
-    if d.level.spread_pct:
-        rng = np.random.default_rng(d.seed)
+    if d.level.spread_pct or d.level.layout_seed is not None:
+        rng = np.random.default_rng(d.seed if d.level.layout_seed is None else d.level.layout_seed)
         scene.apply(model, cell.data, scene.layout(rng, scene.present(model), spread=1 + d.level.spread_pct / 100))
     for name in (*FREE_OBJECTS, *(o for o in VARIANT_OBJECTS if o in scene.present(model))):
         body = model.body(name).id

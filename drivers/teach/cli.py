@@ -52,6 +52,9 @@ def _register_corrections(run) -> None:
     g.add_argument("--corrections-out", metavar="DIR",
                    help="corrections go to DIR/SKILL (default: the skill's demos folder, which its model is "
                         "trained from)")
+    g.add_argument("--corrections-offer", type=float, default=30.0, metavar="SECONDS",
+                   help="a skill whose motion is refused before it moves waits this long for the person to take "
+                        "it over before it fails (default 30; 0: it fails at once, as without --corrections)")
 
 
 def demos_folder(skill: str) -> Path:

@@ -21,7 +21,14 @@ thesis' demonstration rate, Table 4.2), into the demos' CSV. The page's buttons:
   judges the result as it judges the skill's own (IsHolding, ObjectAt). The skill's next model is then
   fitted on demonstrations and corrections alike (the library trains on every CSV of the folder;
   `bt-runtime train SKILL --demos FOLDER` does the same).
-- Give up (op `giveup`, while the person has the arm): nothing is written, the arm stops, the node fails.
+- Give up (op `giveup`, while the person has the arm or is offered it): nothing is written, the arm stops,
+  the node fails.
+
+A skill whose motion is refused before it moves (the limits, the workspace, a collision the check
+foresees: `TrajectoryRefused`) does not fail at once: it is offered to the person (phase offered, the
+refusal on the page) for `--corrections-offer` seconds of runner time (default 30), the arm at rest where
+the refused motion would have started. Take over then hands it over as above, and the correction is the
+person's part alone, from there; Give up, or no take-over in time, fails the node with the refusal.
 
 A node halted meanwhile (a Timeout, Ctrl-C) ends the take-over the same way: the arm stopped (out of free
 drive), nothing written. The page draws the simulated cell from a copy of its positions taken after every
@@ -48,18 +55,22 @@ from ..robot import Motion
 from .session import RATE_RANGE, Jogged, Refused, Teach, grip_value, joints_scene
 
 TEACH_OPS = {"start", "stop", "keep", "discard", "scene"}
+OFFER_S = 30.0   # s a refused skill waits for the person by default (`run --corrections-offer`)
 
 
 class Corrections(Teach):
     """The corrections of one run's skills (see the module docstring); a subclass hands the arm over.
-    Phases: watching (no skill runs), running (a skill's motion, recorded), stopping (taken over: the arm
-    braking), correcting (the person's), finishing (done: the arm coming to rest)."""
+    Phases: watching (no skill runs), running (a skill's motion, recorded), offered (a skill's motion
+    refused before it moved, waiting for the person), stopping (taken over: the arm braking), correcting
+    (the person's), finishing (done: the arm coming to rest)."""
 
     jog_ops = frozenset({"grip"})   # the ops the person's arm takes (the others' refusal says why)
 
-    def __init__(self, robot, rate: float, out_root: str | Path | None = None):
+    def __init__(self, robot, rate: float, out_root: str | Path | None = None, offer_s: float = OFFER_S):
         self.robot = robot
         self.out_root = Path(out_root) if out_root else None
+        self.offer_s = offer_s
+        self._refused = ("", 0.0)   # an offered skill's refusal, and when (runner time) it was offered
         super().__init__("", Path(), rate)
         self.phase = "watching"
         self.node: Any = None               # the Skill node watched
@@ -78,7 +89,7 @@ class Corrections(Teach):
         return super().command(body)
 
     def op_takeover(self, _body) -> str:
-        if self.phase != "running":
+        if self.phase not in ("running", "offered"):
             raise Refused(f"takeover: no skill is running (the corrections are {self.phase})")
         self._asked = "takeover"
         return f"taking {self.skill} over: the arm stops"
@@ -90,7 +101,7 @@ class Corrections(Teach):
         return "done: the correction is kept once the arm rests"
 
     def op_giveup(self, _body) -> str:
-        if self.phase not in ("stopping", "correcting"):
+        if self.phase not in ("offered", "stopping", "correcting"):
             raise Refused(f"giveup: the arm is not yours (the corrections are {self.phase})")
         self._asked = "giveup"
         return "given up: nothing kept, the skill fails"
@@ -109,9 +120,15 @@ class Corrections(Teach):
             if node is not self.node:
                 self._watch(node)
             self.label = label
-            if self.phase == "running":
-                if self._asked != "takeover":
-                    return None
+            if self.phase == "offered" and self._asked is None:
+                why, since = self._refused
+                if node.now() - since > self.offer_s:
+                    self._forget(f"{self.skill} not taken over within {self.offer_s:g} s")
+                    raise NodeFailure(f"{why} (not taken over within {self.offer_s:g} s)")
+                return Status.RUNNING
+            if self.phase == "running" and self._asked != "takeover":
+                return None
+            if self.phase in ("running", "offered") and self._asked == "takeover":
                 self._asked = None
                 if self.recording is None:   # taken over before the learned motion began
                     self.recording = Recording(self.robot)
@@ -160,10 +177,24 @@ class Corrections(Teach):
                 self._forget(f"{node.name} ended ({node.status.name})" + (
                     "" if self.phase == "running" else ": the correction is dropped"))
                 return
-            if self.recording is None and self.label not in (None, TO_START):
+            if self.phase == "running" and self.recording is None and self.label not in (None, TO_START):
                 self.recording = Recording(self.robot)   # the learned motion has begun
             if self.recording is not None:
                 self.recording.sample()
+
+    def refused(self, node, why: str) -> bool:
+        """Called by a Skill whose step was refused before it moved (`why`): offered to the person (phase
+        offered: Take over, or Give up) for up to `offer_s` s of runner time instead of failing; False (the
+        node fails) when it is not a skill or no offer is to be made."""
+        if "skill" not in node.args.spec.params or self.offer_s <= 0:
+            return False
+        with self.lock:
+            if node is not self.node:
+                self._watch(node)
+            self.phase, self._refused = "offered", (why, node.now())
+            self.message = f"{self.skill}'s motion was refused ({why}): take it over to show it, or give up"
+            node.feedback_message = f"refused, offered to the person (the page): {why}"
+        return True
 
     def _watch(self, node) -> None:
         self.node, self.skill, self.phase = node, str(node.p("skill")), "running"
@@ -215,9 +246,9 @@ class SimCorrections(Jogged, Corrections):
     robot_kind = "sim"
     jog_ops = frozenset({"drag", "height", "turn", "grip"})
 
-    def __init__(self, robot, cell, rate: float, out_root: str | Path | None = None):
+    def __init__(self, robot, cell, rate: float, out_root: str | Path | None = None, offer_s: float = OFFER_S):
         self.cell = cell
-        super().__init__(robot, rate, out_root)
+        super().__init__(robot, rate, out_root, offer_s)
         self._copy = (cell.data.qpos.copy(), cell.data.mocap_pos.copy(), cell.data.mocap_quat.copy())
         self._view = mujoco.MjData(cell.model)
         self._aim_here()
@@ -255,9 +286,9 @@ class FreeDriveCorrections(Corrections):
     robot_kind = "xarm"
     jog_ops = frozenset({"grip", "drag", "height", "turn"})
 
-    def __init__(self, robot, twin, rate: float, out_root: str | Path | None = None):
+    def __init__(self, robot, twin, rate: float, out_root: str | Path | None = None, offer_s: float = OFFER_S):
         self.twin = twin
-        super().__init__(robot, rate, out_root)
+        super().__init__(robot, rate, out_root, offer_s)
 
     def attach(self, robot) -> None:
         """The arm, once connected."""
@@ -294,6 +325,15 @@ def _rate(options: dict[str, Any]) -> float:
     return rate
 
 
+def _offer(given: dict[str, Any]) -> float:
+    """`--corrections-offer`: how long a refused skill waits for the person (s, at least 0)."""
+    offer = given.get("corrections_offer")
+    offer = OFFER_S if offer is None else float(offer)
+    if not offer >= 0:
+        raise UserError(f"run --corrections-offer {offer:g}: give the seconds a refused skill waits (0 or more)")
+    return offer
+
+
 def prepare(backend: str, options: dict[str, Any]) -> FreeDriveCorrections | None:
     """With `run --corrections` on an arm that is not the simulated cell: the real arm's page session, its
     renderer up, before the arm connects. Making the renderer's GL context holds the interpreter for up to
@@ -304,7 +344,7 @@ def prepare(backend: str, options: dict[str, Any]) -> FreeDriveCorrections | Non
         return None
     from ..sim import SimCell
 
-    session = FreeDriveCorrections(None, SimCell(), _rate(options), given.get("corrections_out"))
+    session = FreeDriveCorrections(None, SimCell(), _rate(options), given.get("corrections_out"), _offer(given))
     session.run()
     session.frame(0, timeout=60)
     return session
@@ -328,7 +368,7 @@ def provide(backend: Any, options: dict[str, Any]) -> None:
     rate = _rate(options)
     session: Corrections
     if cell is not None:
-        session = SimCorrections(robot, cell, rate, given.get("corrections_out"))
+        session = SimCorrections(robot, cell, rate, given.get("corrections_out"), _offer(given))
         backend.services["corrections"] = session
         session.run()
         session.frame(0, timeout=60)   # the renderer made (the process busy a while) before the first tick

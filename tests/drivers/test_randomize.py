@@ -68,8 +68,29 @@ def test_scenario_files_override_a_level_and_bad_ones_say_where(tmp_path):
         make_backend("sim", {"seed": 1, "randomize": str(tmp_path / "missing.yaml")})
 
 
+def test_a_scenario_s_layout_seed_stands_the_objects_alike_in_every_trial_and_draws_the_rest(tmp_path):
+    one = tmp_path / "one.yaml"
+    one.write_text("level: 1\nspread_pct: 200\nlayout_seed: 3009\n")
+
+    def cell(seed, randomize_as):
+        backend = make_backend("sim", {"seed": seed, "randomize": randomize_as})
+        try:
+            data = backend.services["sim"].data
+            return data.body("red_cube").xpos.copy(), backend.services["randomization"].focal_scale
+        finally:
+            backend.close()
+    (at_a, focal_a), (at_b, focal_b) = cell(3000, str(one)), cell(3001, str(one))
+    assert np.allclose(at_a, at_b) and focal_a != focal_b                  # one cell, its camera drawn per trial
+    wide = Path(__file__).resolve().parents[2] / "data" / "scenarios" / "wide_layout.yaml"
+    assert np.allclose(at_a, cell(3009, str(wide))[0])   # the cell seed 3009 draws in the wide layout
+    for value in ("-1", "1.5", "true"):
+        one.write_text(f"layout_seed: {value}\n")
+        with pytest.raises(randomize.ScenarioError, match="one.yaml: layout_seed must be a whole number"):
+            randomize.spec(str(one))
+
+
 def test_every_field_of_a_level_has_a_maximum_the_levels_keep():
-    names = {f.name for f in fields(randomize.Level)}
+    names = {f.name for f in fields(randomize.Level)} - {"layout_seed"}   # a scenario's choice of cell, not a range
     assert set(randomize.MAXIMA) == names
     for level in randomize.LEVELS.values():
         assert all(0 <= getattr(level, name) <= randomize.MAXIMA[name] for name in names)

@@ -163,7 +163,7 @@ def test_docs_list_every_hyperparameter():
              (Path(__file__).parents[2] / "docs" / "skills.md").read_text().splitlines()
              if line.startswith("| ") and line.count("|") == 3}
     for method, cls in skills.METHODS.items():
-        listed = {name.strip() for name in table[method].split(",")} | {"fit_dt", "trim", "min_idle"}
+        listed = {name.strip() for name in table[method].split(",")} | {"fit_dt", "trim", "min_idle", "correction_weight"}
         assert listed == set(hyperparameters(cls)), method
 
 

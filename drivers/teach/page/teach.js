@@ -126,8 +126,9 @@ function show(state) {
   const enabled = { start: state.phase === "idle", stop: state.phase === "recording",
                     discard: state.phase === "stopped", keep: state.phase === "stopped",
                     scene: state.robot === "sim" && state.phase !== "recording",
-                    takeover: state.phase === "running", done: state.phase === "correcting",
-                    giveup: state.phase === "stopping" || state.phase === "correcting" };
+                    takeover: state.phase === "running" || state.phase === "offered",
+                    done: state.phase === "correcting",
+                    giveup: ["offered", "stopping", "correcting"].includes(state.phase) };
   for (const [id, on] of Object.entries(enabled)) document.getElementById(id).disabled = !on;
 }
 
