@@ -187,8 +187,7 @@ def main() -> int:
                              "failures that are not the skill's (a cell where every learner fails alike)")
     parser.add_argument("--correction-weight", type=int, metavar="N",
                         help="how many times a correction counts in the refit (the learners' correction_weight, "
-                             "written into the work copy's hyperparameters.yaml; default: the learners' own, as "
-                             "many as the demonstrations)")
+                             "written into the work copy's hyperparameters.yaml; default: the learners' own, 1)")
     parser.add_argument("--markdown", metavar="FILE", help="write the table into FILE between its markers")
     args = parser.parse_args()
     bench = SKILLS[args.skill]

@@ -58,20 +58,19 @@ class Learner:
     `self.hyperparameters`, saved in model files) and implement `_fit`, `_generate`, `_state`, `_load_state`.
     Common ones: `fit_dt` (resampling step, s), `trim` (drop idle runs at the start and end) and
     `min_idle` (s: the shortest run that counts as idle, `preprocess.trim_idle`), `correction_weight` (how
-    many times a person's correction counts: `demos.weighted`; none, the default, as many as the
-    demonstrations).
+    many times a person's correction counts: `demos.weighted`; 1 by default, as a demonstration).
     """
 
     method = ""
 
     def __init__(self, *, fit_dt: float = 0.01, trim: bool = True, min_idle: float = 0.5,
-                 correction_weight: int | None = None, **hyperparameters):
+                 correction_weight: int = 1, **hyperparameters):
         if not fit_dt > 0:
             raise SkillError(f"{self.method}: fit_dt must be > 0, got {fit_dt}")
         if not min_idle >= 0:
             raise SkillError(f"{self.method}: min_idle must be >= 0 s, got {min_idle}")
-        if correction_weight is not None and not (isinstance(correction_weight, int) and correction_weight >= 1):
-            raise SkillError(f"{self.method}: correction_weight must be an integer >= 1 or none, got {correction_weight!r}")
+        if isinstance(correction_weight, bool) or not (isinstance(correction_weight, int) and correction_weight >= 1):
+            raise SkillError(f"{self.method}: correction_weight must be an integer >= 1, got {correction_weight!r}")
         self.hyperparameters = {"fit_dt": fit_dt, "trim": trim, "min_idle": float(min_idle),
                                 "correction_weight": correction_weight, **hyperparameters}
         self.fitted = False
@@ -89,7 +88,7 @@ class Learner:
         started = time.perf_counter()
         self.pose, self.dim = demos[0].pose, demos[0].dim
         hp = self.hyperparameters
-        training = weighted(demos, hp["correction_weight"])   # the demos, each correction repeated
+        training = weighted(demos, hp["correction_weight"])   # the demos, each correction `weight` times
         trimmed = [trim_idle(d, min_idle=hp["min_idle"]) if hp["trim"] else d for d in training]
         shortest = min(trimmed, key=lambda d: d.duration)
         if hp["fit_dt"] > shortest.duration / 4:  # resampled at it, the demo would keep 5 samples or fewer

@@ -172,13 +172,12 @@ def is_correction(demo: Demo) -> bool:
     return CORRECTION_MARK in Path(demo.source).name
 
 
-def weighted(demos: list[Demo], weight: int | None = None) -> list[Demo]:
-    """The demonstrations as a model is fitted on them: each correction `weight` times (None: as many times
-    as there are demonstrations that are not corrections, so that one correction weighs as much as all of
-    them together), the others once. Weighted 1, a correction was averaged away: three corrections in one
-    cell of the wide layout left PICK by BC failing there as before (docs/teach.md)."""
-    times = max(1, sum(not is_correction(d) for d in demos)) if weight is None else weight
-    return [d for d in demos for _ in range(times if is_correction(d) else 1)]
+def weighted(demos: list[Demo], weight: int = 1) -> list[Demo]:
+    """The demonstrations as a model is fitted on them: each correction `weight` times, the others once.
+    The default counts a correction as a demonstration: weighted as much as all of PICK's eight together,
+    three corrections in one cell made PICK by BC succeed there, and every other cell of the wide layout
+    fail (docs/teach.md)."""
+    return [d for d in demos for _ in range(weight if is_correction(d) else 1)]
 
 
 def load_demos(path: str | Path) -> list[Demo]:

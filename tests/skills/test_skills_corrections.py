@@ -1,6 +1,6 @@
-"""A person's corrections (SKILL_correction_NNN.csv, kept by `run --corrections`) weigh in a skill's fit as
-much as all its demonstrations together by default (`correction_weight`), so that the correction of one
-cell is not averaged away; the model still names each file once (the library's cache matches the folder)."""
+"""A person's corrections (SKILL_correction_NNN.csv, kept by `run --corrections`) count in a skill's fit
+`correction_weight` times (1 by default: as a demonstration); the model still names each file once (the
+library's cache matches the folder)."""
 
 from __future__ import annotations
 
@@ -21,14 +21,14 @@ DEMOS = [line(1.0, "pick_000.csv"), line(2.0, "pick_001.csv"), line(3.0, "pick_0
 CORRECTION = line(7.0, "pick_correction_000.csv")
 
 
-def test_a_correction_counts_as_many_times_as_there_are_demonstrations():
+def test_a_correction_counts_its_weight_the_demonstrations_once():
     assert [is_correction(d) for d in (*DEMOS, CORRECTION)] == [False, False, False, True]
-    assert [d.source for d in weighted([*DEMOS, CORRECTION])].count(CORRECTION.source) == 3
-    assert [d.source for d in weighted([*DEMOS, CORRECTION], 1)].count(CORRECTION.source) == 1
-    assert weighted(DEMOS) == DEMOS
+    assert weighted([*DEMOS, CORRECTION]) == [*DEMOS, CORRECTION]
+    assert [d.source for d in weighted([*DEMOS, CORRECTION], 3)].count(CORRECTION.source) == 3
+    assert weighted(DEMOS, 3) == DEMOS
 
 
-@pytest.mark.parametrize("weight, goal", [(None, (1 + 2 + 3 + 3 * 7) / 6), (1, (1 + 2 + 3 + 7) / 4)])
+@pytest.mark.parametrize("weight, goal", [(3, (1 + 2 + 3 + 3 * 7) / 6), (1, (1 + 2 + 3 + 7) / 4)])
 def test_the_fit_leans_on_the_correction_by_its_weight(weight, goal):
     model = DMP(correction_weight=weight).fit([*DEMOS, CORRECTION])
     assert model.generate().y[-1, 0] == pytest.approx(goal, abs=1e-3)   # to the demos' (weighted) mean goal
@@ -38,3 +38,5 @@ def test_the_fit_leans_on_the_correction_by_its_weight(weight, goal):
 def test_a_weight_below_one_is_refused():
     with pytest.raises(SkillError, match="correction_weight must be an integer >= 1"):
         DMP(correction_weight=0)
+    with pytest.raises(SkillError, match="correction_weight must be an integer >= 1"):
+        DMP(correction_weight=2.5)
