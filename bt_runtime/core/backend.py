@@ -92,28 +92,21 @@ def make_backend(name: str, options: dict[str, Any]) -> Backend:
                 continue  # that part is not installed
             raise UserError(f"service provider '{ep.name}' cannot be loaded: {exc}") from None
     prepared = _prepare(name, providers, options)
+    backend: Backend | None = None
     try:
         backend = factory(options)
-    except BaseException:
-        _close(prepared.values())
-        raise
-    if options.get("publish") and "bus" not in backend.services:
-        from ..bus.session import Bus, BusConfig  # zenoh only when the run joins the bus
+        if options.get("publish") and "bus" not in backend.services:
+            from ..bus.session import Bus, BusConfig  # zenoh only when the run joins the bus
 
-        try:
             backend.services["bus"] = Bus(BusConfig.from_options(settings(options)))
-        except BaseException:
-            backend.close()
-            _close(prepared.values())
-            raise
-    for provider in provider_order(providers):
-        given = {**options, "prepared": prepared.pop(provider)} if provider in prepared else options
-        try:
+        for provider in provider_order(providers):
+            given = {**options, "prepared": prepared.pop(provider)} if provider in prepared else options
             providers[provider](backend, given)
-        except BaseException:
+    except BaseException:
+        if backend is not None:
             backend.close()
-            _close(prepared.values())
-            raise
+        _close(prepared.values())   # those no provider was handed yet
+        raise
     problems = contract_problems(backend.services)
     if problems:   # a plugin's bug: said before any node meets it
         backend.close()

@@ -43,6 +43,9 @@ def register(subparsers) -> None:
         _register_corrections(subparsers.choices["run"])
 
 
+OFFER_S = 30.0   # s a refused skill waits for the person by default (drivers.teach.correct)
+
+
 def _register_corrections(run) -> None:
     """`run`'s options for the corrections' page (read by `drivers.teach.correct.provide`)."""
     g = run.add_argument_group("corrections (a person takes a running skill over on the teaching page: docs/teach.md)")
@@ -52,9 +55,9 @@ def _register_corrections(run) -> None:
     g.add_argument("--corrections-out", metavar="DIR",
                    help="corrections go to DIR/SKILL (default: the skill's demos folder, which its model is "
                         "trained from)")
-    g.add_argument("--corrections-offer", type=float, default=30.0, metavar="SECONDS",
+    g.add_argument("--corrections-offer", type=float, default=OFFER_S, metavar="SECONDS",
                    help="a skill whose motion is refused before it moves waits this long for the person to take "
-                        "it over before it fails (default 30; 0: it fails at once, as without --corrections)")
+                        f"it over before it fails (default {OFFER_S:g}; 0: it fails at once, as without --corrections)")
 
 
 def demos_folder(skill: str) -> Path:

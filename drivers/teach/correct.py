@@ -52,10 +52,10 @@ from bt_runtime.util.errors import UserError
 from ..motion import TO_START, command_gripper, last_gripper_command
 from ..recorder import Recording
 from ..robot import Motion
+from .cli import OFFER_S
 from .session import RATE_RANGE, Jogged, Refused, Teach, grip_value, joints_scene
 
 TEACH_OPS = {"start", "stop", "keep", "discard", "scene"}
-OFFER_S = 30.0   # s a refused skill waits for the person by default (`run --corrections-offer`)
 
 
 class Corrections(Teach):
@@ -327,8 +327,7 @@ def _rate(options: dict[str, Any]) -> float:
 
 def _offer(given: dict[str, Any]) -> float:
     """`--corrections-offer`: how long a refused skill waits for the person (s, at least 0)."""
-    offer = given.get("corrections_offer")
-    offer = OFFER_S if offer is None else float(offer)
+    offer = float(given.get("corrections_offer", OFFER_S))
     if not offer >= 0:
         raise UserError(f"run --corrections-offer {offer:g}: give the seconds a refused skill waits (0 or more)")
     return offer
